@@ -1,0 +1,113 @@
+"""Force and torque effectiveness of the tilt-rotor airframe: seed eqs. (3), (5) and the trim of eq. (14).
+
+Frames: body frame x toward rotor 1, y toward rotor 2, z up ("+" layout, MODEL.md §2). Rotor i sits at
+Rz((i-1)·π/2)·(L, 0, 0) and is tilted by αᵢ about its arm. With wᵢ = ϖᵢ|ϖᵢ| (rad²/s²):
+
+    body force  f = F(α) w     [N]       (F already contains K_f)
+    body torque t = τ(α) w     [N·m]     (column i = rᵢ × Fᵢ ± (K_m/K_f) Fᵢ, + for rotors 1, 3)
+
+These functions are the single definition used by the physics (``sitl``), the control law and the analysis. They are
+numba-compiled, write into caller-owned arrays (no allocation in the hot loop) and take sin αᵢ, cos αᵢ so that a caller
+evaluating several matrices at one tilt computes the trigonometry once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from autopilot.parameters import VehicleParameters
+
+#: Signs of the rotor speeds: ϖ₁,₃ < 0, ϖ₂,₄ > 0 (seed Section 2).
+ROTOR_SPIN_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def force_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, out: np.ndarray) -> None:
+    """F(α), seed eq. (3): body force [N] per unit wᵢ [rad²/s²]; written into ``out`` (3×4)."""
+    kf = params.thrust_coefficient_n_s2
+    s1, s2, s3, s4 = sin_tilt[0], sin_tilt[1], sin_tilt[2], sin_tilt[3]
+    c1, c2, c3, c4 = cos_tilt[0], cos_tilt[1], cos_tilt[2], cos_tilt[3]
+    out[0, 0] = 0.0
+    out[0, 1] = kf * s2
+    out[0, 2] = 0.0
+    out[0, 3] = -kf * s4
+    out[1, 0] = kf * s1
+    out[1, 1] = 0.0
+    out[1, 2] = -kf * s3
+    out[1, 3] = 0.0
+    out[2, 0] = -kf * c1
+    out[2, 1] = kf * c2
+    out[2, 2] = -kf * c3
+    out[2, 3] = kf * c4
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def torque_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, out: np.ndarray) -> None:
+    """τ(α), seed eq. (5): body torque [N·m] per unit wᵢ [rad²/s²]; written into ``out`` (3×4)."""
+    lkf = params.arm_length_m * params.thrust_coefficient_n_s2
+    km = params.drag_coefficient_nm_s2
+    s1, s2, s3, s4 = sin_tilt[0], sin_tilt[1], sin_tilt[2], sin_tilt[3]
+    c1, c2, c3, c4 = cos_tilt[0], cos_tilt[1], cos_tilt[2], cos_tilt[3]
+    out[0, 0] = 0.0
+    out[0, 1] = lkf * c2 - km * s2
+    out[0, 2] = 0.0
+    out[0, 3] = -lkf * c4 + km * s4
+    out[1, 0] = lkf * c1 + km * s1
+    out[1, 1] = 0.0
+    out[1, 2] = -lkf * c3 - km * s3
+    out[1, 3] = 0.0
+    out[2, 0] = lkf * s1 - km * c1
+    out[2, 1] = -lkf * s2 - km * c2
+    out[2, 2] = lkf * s3 - km * c3
+    out[2, 3] = -lkf * s4 - km * c4
+
+
+def effectiveness(tilt_rad: np.ndarray, params: VehicleParameters) -> tuple[np.ndarray, np.ndarray]:
+    """(F(α), τ(α)) as new 3×4 arrays for tilt angles α [rad]; convenience wrapper for non-hot code."""
+    tilt = np.asarray(tilt_rad, dtype=np.float64)
+    force = np.empty((3, 4))
+    torque = np.empty((3, 4))
+    force_matrix(np.sin(tilt), np.cos(tilt), params, force)
+    torque_matrix(np.sin(tilt), np.cos(tilt), params, torque)
+    return force, torque
+
+
+def rotor_speed_from_thrust_vector(w: np.ndarray) -> np.ndarray:
+    """Signed rotor speeds ϖ [rad/s] with ϖᵢ|ϖᵢ| = wᵢ [rad²/s²]."""
+    w = np.asarray(w, dtype=np.float64)
+    return np.sign(w) * np.sqrt(np.abs(w))
+
+
+@dataclass(frozen=True)
+class Trim:
+    """Rotor solution of seed eq. (14) at a fixed tilt, level attitude: zero body torque, vertical force = weight.
+
+    ``w_rad2_s2``: the solved wᵢ = ϖᵢ|ϖᵢ|; ``rotor_speed_rad_s``: the signed speeds ϖᵢ;
+    ``lateral_force_n``: (F_X, F_Y), rows 1–2 of F(α) w, body frame [N];
+    ``reverses_rotor``: True when some wᵢ has the wrong sign for its rotor (the trim needs a rotor to reverse,
+    which the vehicle cannot do).
+    """
+
+    w_rad2_s2: np.ndarray
+    rotor_speed_rad_s: np.ndarray
+    lateral_force_n: np.ndarray
+    reverses_rotor: bool
+
+
+def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:
+    """Solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g) (seed eq. 14 with its extra K_f removed, MODEL.md §6).
+
+    Raises ``numpy.linalg.LinAlgError`` when the matrix is singular at this tilt.
+    """
+    force, torque = effectiveness(tilt_rad, params)
+    system = np.vstack([torque, force[2:3] / params.mass_kg])
+    w = np.linalg.solve(system, np.array([0.0, 0.0, 0.0, params.gravity_m_s2]))
+    return Trim(
+        w_rad2_s2=w,
+        rotor_speed_rad_s=rotor_speed_from_thrust_vector(w),
+        lateral_force_n=force[:2] @ w,
+        reverses_rotor=bool(np.any(np.sign(w) != ROTOR_SPIN_SIGN)),
+    )

@@ -1,0 +1,212 @@
+"""Rigid-body physics of the tilt-rotor: the state derivative of MODEL.md §3 (seed eqs. 1, 4, 6, corrected).
+
+    Ṗ = V
+    V̇ = −g e₃ + (1/m) R F(α) w                 (eq. 1)
+    Ṙ = R ω̂                                    (eq. 6)
+    ω̇ = I_B⁻¹ ( τ(α) w − ω × I_B ω )            (eq. 4 plus the gyroscopic term; ``gyroscopic=False`` gives eq. 4)
+    ϖ̇ = U                                      (rotor angular accelerations, the control input)
+
+with wᵢ = ϖᵢ|ϖᵢ|. Frames: world X, Y horizontal, Z up; body FLU (x toward rotor 1); R maps body to world.
+
+The state is a flat float64 array (layout below) so that compiled loops carry it without Python objects;
+:class:`sitl.vehicle.VehicleState` is the named view of it. Two effects sit outside the smooth ODE and are applied
+here too: rotor speed limits (|ϖᵢ| in [min, max], signs fixed) and a rigid ground plane.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from autopilot.airframe import force_matrix, torque_matrix
+from autopilot.parameters import VehicleParameters
+
+# State layout (indices into the flat state array).
+POSITION = slice(0, 3)  # world position [m], Z up
+VELOCITY = slice(3, 6)  # world velocity [m/s]
+ROTATION = slice(6, 15)  # body → world rotation matrix, row-major
+BODY_RATE = slice(15, 18)  # body angular velocity ω [rad/s], FLU
+ROTOR_SPEED = slice(18, 22)  # signed rotor speeds ϖ [rad/s]
+STATE_SIZE = 22
+
+# Flags returned by a step (bit field).
+FLAG_ROTOR_SATURATED = 0b1111  # bit i: rotor i+1 was held at a speed limit during the step
+FLAG_ON_GROUND = 1 << 4  # the vehicle is in contact with the ground after the step
+FLAG_REJECTED = 1 << 5  # non-finite input or result: the state was left unchanged
+
+
+class PhysicsOptions(NamedTuple):
+    """Switches of the physics model.
+
+    ``gyroscopic``: include −ω × I_B ω in ω̇ (True by default; False reproduces the seed's eq. 4).
+    ``ground_height_m``: world Z of the ground plane [m]; ``-inf`` removes the ground (free flight, as in the seed's
+    Simulink runs).
+    """
+
+    gyroscopic: bool = True
+    ground_height_m: float = 0.0
+
+
+FREE_FLIGHT = PhysicsOptions(gyroscopic=True, ground_height_m=-math.inf)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rotor_speed_rate(rotor_speed: float, rotor_accel: float, spin_sign: float, params: VehicleParameters) -> float:
+    """ϖ̇ᵢ = Uᵢ, except that a rotor held at a speed limit does not accelerate past it."""
+    magnitude = rotor_speed * spin_sign
+    outward = rotor_accel * spin_sign
+    if magnitude >= params.rotor_speed_max_rad_s and outward > 0.0:
+        return 0.0
+    if magnitude <= params.rotor_speed_min_rad_s and outward < 0.0:
+        return 0.0
+    return rotor_accel
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def state_derivative(
+    state: np.ndarray,
+    rotor_accel: np.ndarray,
+    sin_tilt: np.ndarray,
+    cos_tilt: np.ndarray,
+    params: VehicleParameters,
+    options: PhysicsOptions,
+    effectiveness: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write dstate/dt into ``out`` (22,).
+
+    ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ (4,);
+    ``effectiveness``: caller-owned scratch (6, 4) that receives F(α) (rows 0–2) and τ(α) (rows 3–5).
+    """
+    force = effectiveness[0:3]
+    torque = effectiveness[3:6]
+    force_matrix(sin_tilt, cos_tilt, params, force)
+    torque_matrix(sin_tilt, cos_tilt, params, torque)
+
+    w0 = state[18] * abs(state[18])
+    w1 = state[19] * abs(state[19])
+    w2 = state[20] * abs(state[20])
+    w3 = state[21] * abs(state[21])
+    fx = force[0, 0] * w0 + force[0, 1] * w1 + force[0, 2] * w2 + force[0, 3] * w3
+    fy = force[1, 0] * w0 + force[1, 1] * w1 + force[1, 2] * w2 + force[1, 3] * w3
+    fz = force[2, 0] * w0 + force[2, 1] * w1 + force[2, 2] * w2 + force[2, 3] * w3
+    tx = torque[0, 0] * w0 + torque[0, 1] * w1 + torque[0, 2] * w2 + torque[0, 3] * w3
+    ty = torque[1, 0] * w0 + torque[1, 1] * w1 + torque[1, 2] * w2 + torque[1, 3] * w3
+    tz = torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3
+
+    r00, r01, r02 = state[6], state[7], state[8]
+    r10, r11, r12 = state[9], state[10], state[11]
+    r20, r21, r22 = state[12], state[13], state[14]
+    p, q, r = state[15], state[16], state[17]
+
+    # Eq. (1): world acceleration.
+    inv_m = 1.0 / params.mass_kg
+    ax = (r00 * fx + r01 * fy + r02 * fz) * inv_m
+    ay = (r10 * fx + r11 * fy + r12 * fz) * inv_m
+    az = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
+
+    # Eq. (4) with the gyroscopic term ω × I_B ω.
+    ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
+    if options.gyroscopic:
+        tx -= q * izz * r - r * iyy * q
+        ty -= r * ixx * p - p * izz * r
+        tz -= p * iyy * q - q * ixx * p
+    dp = tx / ixx
+    dq = ty / iyy
+    dr = tz / izz
+
+    # Rigid ground: while in contact and pressed into it, the ground cancels the linear and angular acceleration
+    # (no sinking, no sliding, no tipping); a net upward force lifts the vehicle off.
+    if state[2] <= options.ground_height_m and state[5] <= 0.0 and az <= 0.0:
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        dp = 0.0
+        dq = 0.0
+        dr = 0.0
+
+    out[0] = state[3]
+    out[1] = state[4]
+    out[2] = state[5]
+    out[3] = ax
+    out[4] = ay
+    out[5] = az
+    # Eq. (6): Ṙ = R ω̂, ω̂ = [[0, −r, q], [r, 0, −p], [−q, p, 0]].
+    out[6] = r01 * r - r02 * q
+    out[7] = -r00 * r + r02 * p
+    out[8] = r00 * q - r01 * p
+    out[9] = r11 * r - r12 * q
+    out[10] = -r10 * r + r12 * p
+    out[11] = r10 * q - r11 * p
+    out[12] = r21 * r - r22 * q
+    out[13] = -r20 * r + r22 * p
+    out[14] = r20 * q - r21 * p
+    out[15] = dp
+    out[16] = dq
+    out[17] = dr
+    out[18] = _rotor_speed_rate(state[18], rotor_accel[0], -1.0, params)
+    out[19] = _rotor_speed_rate(state[19], rotor_accel[1], 1.0, params)
+    out[20] = _rotor_speed_rate(state[20], rotor_accel[2], -1.0, params)
+    out[21] = _rotor_speed_rate(state[21], rotor_accel[3], 1.0, params)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def apply_constraints(
+    state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions
+) -> int:
+    """Project an integrated state back onto the admissible set, in place; return the step flags.
+
+    - rotor speeds: |ϖᵢ| clamped to [min, max] with the sign of rotor i; bit i set if rotor i is at a limit that
+      Uᵢ pushes against;
+    - attitude: Newton steps of the polar decomposition, R ← R (3I − RᵀR)/2, until RᵀR = I to rounding;
+    - ground: below the plane the vehicle is put back on it, and a downward velocity is removed with the body rates
+      (a touchdown neither bounces nor slides).
+    """
+    flags = 0
+    for i in range(4):
+        sign = -1.0 if i % 2 == 0 else 1.0
+        magnitude = state[18 + i] * sign
+        outward = rotor_accel[i] * sign
+        if magnitude >= params.rotor_speed_max_rad_s:
+            state[18 + i] = sign * params.rotor_speed_max_rad_s
+            if outward > 0.0:
+                flags |= 1 << i
+        elif magnitude <= params.rotor_speed_min_rad_s:
+            state[18 + i] = sign * params.rotor_speed_min_rad_s
+            if outward < 0.0:
+                flags |= 1 << i
+
+    # Newton iterations of the polar decomposition on the row-major R in state[6:15]; one suffices at ordinary body
+    # rates, more are taken only when a fast spin (|ω| h ~ 1) left R far from orthonormal.
+    for _ in range(6):
+        g00 = state[6] * state[6] + state[9] * state[9] + state[12] * state[12]
+        g01 = state[6] * state[7] + state[9] * state[10] + state[12] * state[13]
+        g02 = state[6] * state[8] + state[9] * state[11] + state[12] * state[14]
+        g11 = state[7] * state[7] + state[10] * state[10] + state[13] * state[13]
+        g12 = state[7] * state[8] + state[10] * state[11] + state[13] * state[14]
+        g22 = state[8] * state[8] + state[11] * state[11] + state[14] * state[14]
+        error = max(abs(g00 - 1.0), abs(g11 - 1.0), abs(g22 - 1.0), abs(g01), abs(g02), abs(g12))
+        if error < 1e-15:
+            break
+        for row in range(3):
+            a = state[6 + 3 * row]
+            b = state[7 + 3 * row]
+            c = state[8 + 3 * row]
+            state[6 + 3 * row] = 0.5 * (a * (3.0 - g00) - b * g01 - c * g02)
+            state[7 + 3 * row] = 0.5 * (-a * g01 + b * (3.0 - g11) - c * g12)
+            state[8 + 3 * row] = 0.5 * (-a * g02 - b * g12 + c * (3.0 - g22))
+
+    if state[2] <= options.ground_height_m:
+        state[2] = options.ground_height_m
+        if state[5] < 0.0:
+            state[3] = 0.0
+            state[4] = 0.0
+            state[5] = 0.0
+            state[15] = 0.0
+            state[16] = 0.0
+            state[17] = 0.0
+        flags |= FLAG_ON_GROUND
+    return flags
