@@ -13,6 +13,7 @@ evaluating several matrices at one tilt computes the trigonometry once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,20 +92,55 @@ class Trim:
     which the vehicle cannot do).
     """
 
+
     w_rad2_s2: np.ndarray
     rotor_speed_rad_s: np.ndarray
     lateral_force_n: np.ndarray
     reverses_rotor: bool
 
 
-def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:
-    """Solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g) (seed eq. 14 with its extra K_f removed, MODEL.md §6).
+@njit(cache=True, error_model="numpy")
+def trim_series(tilts_rad: np.ndarray, params: VehicleParameters, w_out: np.ndarray) -> None:
+    """Seed eq. (14), made consistent: for each tilt row (n, 4) solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g).
 
-    Raises ``numpy.linalg.LinAlgError`` when the matrix is singular at this tilt.
+    Writes w [rad²/s²] into ``w_out`` (n, 4); a row is NaN where the matrix is singular (relative det < 1e-12).
     """
-    force, torque = effectiveness(tilt_rad, params)
-    system = np.vstack([torque, force[2:3] / params.mass_kg])
-    w = np.linalg.solve(system, np.array([0.0, 0.0, 0.0, params.gravity_m_s2]))
+    effect = np.empty((6, 4))
+    system = np.empty((4, 4))
+    rhs = np.array([0.0, 0.0, 0.0, params.gravity_m_s2])
+    sin_t = np.empty(4)
+    cos_t = np.empty(4)
+    for k in range(tilts_rad.shape[0]):
+        for i in range(4):
+            sin_t[i] = math.sin(tilts_rad[k, i])
+            cos_t[i] = math.cos(tilts_rad[k, i])
+        force_matrix(sin_t, cos_t, params, effect[0:3])
+        torque_matrix(sin_t, cos_t, params, effect[3:6])
+        for j in range(4):
+            for r in range(3):
+                system[r, j] = effect[3 + r, j]
+            system[3, j] = effect[2, j] / params.mass_kg
+        scale = 1.0
+        for r in range(4):
+            norm = 0.0
+            for j in range(4):
+                norm += system[r, j] * system[r, j]
+            scale *= math.sqrt(norm)
+        if abs(np.linalg.det(system)) <= 1e-12 * scale:
+            w_out[k, :] = np.nan
+        else:
+            w_out[k, :] = np.linalg.solve(system, rhs)
+
+
+def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:
+    """Seed eq. (14) at one tilt α [rad] (see :func:`trim_series`); raises ``ValueError`` where it is singular."""
+    tilt = np.asarray(tilt_rad, dtype=np.float64).reshape(1, 4)
+    w_rows = np.empty((1, 4))
+    trim_series(tilt, params, w_rows)
+    w = w_rows[0]
+    if not np.all(np.isfinite(w)):
+        raise ValueError(f"eq. (14) is singular at tilt {tilt[0].tolist()} rad: no trim exists")
+    force, _ = effectiveness(tilt[0], params)
     return Trim(
         w_rad2_s2=w,
         rotor_speed_rad_s=rotor_speed_from_thrust_vector(w),
