@@ -142,7 +142,7 @@ class CurveEnvelope:
 
     ``upper_deg``/``lower_deg``: lowest curve above and highest curve below (0, 0) at each φ, clipped to ±90°;
     ``nearest_deg``: min over the cycle of |θ*(φ)|; ``left_deg``/``right_deg``: the nearest vertical lines
-    (φ* < 0 and φ* > 0), ±90° when there are none.
+    (φ* < 0 and φ* > 0), ∓inf when there are none.
     """
 
     roll_deg: np.ndarray
@@ -190,13 +190,14 @@ def curve_envelope(alpha_rad: np.ndarray, resolution_deg: float = 0.25,
     _envelope_ratios(coeff.a, coeff.b, coeff.c, np.radians(roll_deg), upper, lower, nearest)
     vertical = np.abs(coeff.a) < _VERTICAL_EPS
     lines = np.degrees(np.arctan(-coeff.c[vertical] / np.where(coeff.b[vertical] == 0.0, 1e-300, coeff.b[vertical])))
+    lines = lines[np.abs(lines) < 90.0 - 1e-9]  # a line at φ = ±90° is the edge of the square itself
     return CurveEnvelope(
         roll_deg,
         np.minimum(np.degrees(np.arctan(upper)), 90.0),
         np.maximum(np.degrees(np.arctan(lower)), -90.0),
         np.degrees(np.arctan(nearest)),
-        float(lines[lines < 0.0].max(initial=-90.0)),
-        float(lines[lines > 0.0].min(initial=90.0)),
+        float(lines[lines < 0.0].max(initial=-math.inf)),
+        float(lines[lines > 0.0].min(initial=math.inf)),
     )
 
 

@@ -1,0 +1,79 @@
+"""Figures of the paper's analysis, drawn with matplotlib (Agg, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from autopilot.gaits import Gait  # noqa: E402
+from autopilot.singularity import analyze_gait, curve_envelope, singular_curves  # noqa: E402
+
+#: Colours of scales 1, 2, 3 in the seed's Figs. 9–11 (blue, green, brown); further scales cycle through the rest.
+SCALE_COLOURS = ("tab:blue", "tab:green", "tab:brown", "tab:purple", "tab:orange", "tab:gray")
+
+
+def plot_singular_curves(gait: Gait, scales: Sequence[int], out: Path | str, samples: int = 200,
+                         resolution_deg: float = 0.25) -> Path:
+    """The attitudes (φ, θ) [deg] where the decoupling matrix is singular during one cycle, one colour per scale,
+    with the accepted region around (0, 0) outlined (like the seed's Figs. 9–11). Returns the written path."""
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    handles = []
+    for index, n in enumerate(scales):
+        scaled = gait.with_scale(n)
+        colour = SCALE_COLOURS[index % len(SCALE_COLOURS)]
+        tilt = scaled.cycle(samples).tilt_rad
+        curves = singular_curves(tilt, resolution_deg)
+        segments = [np.column_stack([curves.roll_deg, row]) for row in curves.pitch_deg if not np.isnan(row[0])]
+        segments += [np.array([[x, -90.0], [x, 90.0]]) for x in curves.vertical_roll_deg if not np.isnan(x)]
+        ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, alpha=0.35))
+        result = analyze_gait(scaled, samples=max(samples, 1000), resolution_deg=resolution_deg)
+        if not result.singular_at_level:
+            envelope = curve_envelope(scaled.cycle(max(samples, 1000)).tilt_rad, resolution_deg)
+            inside = (envelope.upper_deg > envelope.lower_deg) & (envelope.roll_deg > envelope.left_deg) & (
+                envelope.roll_deg < envelope.right_deg)
+            ax.fill_between(envelope.roll_deg, envelope.lower_deg, envelope.upper_deg, where=inside, color=colour,
+                            alpha=0.08, linewidth=0)
+        label = (f"scale 1/{n}: singular at level" if result.singular_at_level else
+                 f"scale 1/{n}: margin {result.margin_deg:.1f}°, accepted {result.accepted_area_deg2:,.0f} deg²")
+        handles.append(plt.Line2D([], [], color=colour, label=label))
+    ax.plot([0.0], [0.0], "k+", markersize=10)
+    ax.set_xlim(-90.0, 90.0)
+    ax.set_ylim(-90.0, 90.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("roll φ [deg]")
+    ax.set_ylabel("pitch θ [deg]")
+    ax.set_title(f"Singular attitudes over one cycle: {gait.name} (T = {gait.period_s:g} s)")
+    ax.legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    ax.grid(True, linewidth=0.3)
+    return _save(fig, out)
+
+
+def plot_gait(gait: Gait, out: Path | str, samples: int = 1000) -> Path:
+    """α₁..α₄ [deg] over one period (like the seed's Figs. 2–8). Returns the written path."""
+    series = gait.cycle(samples)
+    fig, ax = plt.subplots(figsize=(7.0, 3.6))
+    for i, rotor in enumerate(gait.rotors):
+        ax.plot(series.time_s, np.degrees(series.tilt_rad[:, i]), label=f"α{i + 1} ({rotor.leg}, {rotor.sign:+d})")
+    ax.set_xlim(0.0, gait.period_s)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("tilt angle [deg]")
+    ax.set_title(f"{gait.name}: period {gait.period_s:g} s, scale 1/{gait.scale}")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    ax.grid(True, linewidth=0.3)
+    return _save(fig, out)
+
+
+def _save(fig: plt.Figure, out: Path | str) -> Path:
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,201 @@
+"""``tiltrotor-gaits``: the gait catalog and its singularity analysis.
+
+Gaits are named from the catalog, given as ``fixed:A1,A2,A3,A4`` (constant tilt in degrees), or as a path to a
+``.toml`` gait file. Directories of extra gait files come from ``--gait-dir`` and ``$TILTROTOR_GAIT_PATH``
+(colon-separated).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.gaits import Gait, GaitError, catalog_names, load_gait
+from autopilot.singularity import analyze_gait, min_scale
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _scale_list(text: str) -> list[int]:
+    try:
+        scales = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected integers ≥ 1 separated by commas, got {text!r}") from None
+    if not scales or any(n < 1 for n in scales):
+        raise argparse.ArgumentTypeError(f"expected integers ≥ 1 separated by commas, got {text!r}")
+    return scales
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tiltrotor-gaits", description=__doc__.split("\n")[0])
+    parser.add_argument("--gait-dir", action="append", default=[], metavar="DIR",
+                        help="directory of extra NAME.toml gait files (repeatable)")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    commands.add_parser("list", help="the gaits of the catalog")
+
+    show = commands.add_parser("show", help="the tilt angles over one cycle")
+    show.add_argument("gait")
+    show.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
+    show.add_argument("--scale", type=_positive_int, help="scale n, α ← α/n (default: the gait's)")
+    show.add_argument("--samples", type=_positive_int, default=20, help="rows over the cycle (default 20)")
+    show.add_argument("--json", action="store_true")
+
+    analyze = commands.add_parser("analyze", help="singular attitudes of each gait")
+    analyze.add_argument("gaits", nargs="*", metavar="GAIT", help="gaits to analyse (default: the whole catalog)")
+    analyze.add_argument("--scale", type=_scale_list, help="scale n, or several as 1,2,3 (default: the gait's)")
+    analyze.add_argument("--margin", type=_positive_float, metavar="D",
+                         help="also find the smallest scale with a margin of at least D degrees")
+    analyze.add_argument("--samples", type=_positive_int, default=1000, help="tilt samples per cycle (default 1000)")
+    analyze.add_argument("--resolution", type=_positive_float, default=0.25, help="attitude grid [deg] (default 0.25)")
+    analyze.add_argument("--json", action="store_true")
+
+    plot = commands.add_parser("plot", help="singular curves at several scales in one figure (seed Figs. 9–11)")
+    plot.add_argument("gait")
+    plot.add_argument("--scales", type=_scale_list, default=[1, 2, 3], help="scales to draw (default 1,2,3)")
+    plot.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
+    plot.add_argument("--samples", type=_positive_int, default=200, help="curves drawn per cycle (default 200)")
+    plot.add_argument("--out", required=True, type=Path, help="output image (.png)")
+
+    plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
+    plot_gait.add_argument("gait")
+    plot_gait.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
+    plot_gait.add_argument("--scale", type=_positive_int, help="scale n (default: the gait's)")
+    plot_gait.add_argument("--out", required=True, type=Path, help="output image (.png)")
+    return parser
+
+
+def _gait_dirs(args: argparse.Namespace) -> list[str]:
+    from_env = [d for d in os.environ.get("TILTROTOR_GAIT_PATH", "").split(os.pathsep) if d]
+    return [*args.gait_dir, *from_env]
+
+
+def _load(spec: str, args: argparse.Namespace) -> Gait:
+    gait = load_gait(spec, _gait_dirs(args))
+    if getattr(args, "period", None) is not None:
+        gait = gait.with_period(args.period)
+    if getattr(args, "scale", None) is not None and isinstance(args.scale, int):
+        gait = gait.with_scale(args.scale)
+    return gait
+
+
+def _list(args: argparse.Namespace) -> int:
+    for name in catalog_names(_gait_dirs(args)):
+        gait = load_gait(name, _gait_dirs(args))
+        print(f"{name:<18} {gait.description}")
+    print(f"{'fixed:A1,A2,A3,A4':<18} constant tilt, angles in degrees (fixed:0,0,0,0 is an ordinary quadrotor)")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    gait = _load(args.gait, args)
+    series = gait.cycle(args.samples)
+    if args.json:
+        print(json.dumps({"gait": gait.name, "period_s": gait.period_s, "scale": gait.scale,
+                          "time_s": series.time_s.tolist(), "tilt_deg": np.degrees(series.tilt_rad).tolist(),
+                          "tilt_rate_deg_s": np.degrees(series.tilt_rate_rad_s).tolist()}))
+        return 0
+    print(f"{gait.label}: {gait.description}")
+    print(f"{'t [s]':>8} " + " ".join(f"{f'α{i + 1} [deg]':>10}" for i in range(4)))
+    for t, row in zip(series.time_s, np.degrees(series.tilt_rad)):
+        print(f"{t:8.4f} " + " ".join(f"{v:10.3f}" for v in row))
+    return 0
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    names = args.gaits or catalog_names(_gait_dirs(args))
+    report: dict[str, dict[str, object]] = {}
+    for spec in names:
+        gait = load_gait(spec, _gait_dirs(args))
+        scales = args.scale or [gait.scale]
+        per_scale = {}
+        for n in scales:
+            result = analyze_gait(gait.with_scale(n), args.samples, args.resolution)
+            per_scale[str(n)] = {
+                "scale": n,
+                "singular_at_level": result.singular_at_level,
+                "margin_deg": round(result.margin_deg, 4),
+                "accepted_area_deg2": round(result.accepted_area_deg2, 2),
+                "hover_feasible": result.hover_feasible,
+                "level_det_range": [round(result.level_det_min, 6), round(result.level_det_max, 6)],
+            }
+        entry: dict[str, object] = dict(per_scale[str(scales[0])])
+        entry["period_s"] = gait.period_s
+        entry["min_scale"] = min_scale(gait, None, args.samples, args.resolution)
+        if args.margin is not None:
+            entry["margin_required_deg"] = args.margin
+            entry["min_scale_for_margin"] = min_scale(gait, args.margin, args.samples, args.resolution)
+        entry["scales"] = per_scale
+        report[gait.name] = entry
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    header = f"{'gait':<18} {'n':>3} {'singular@level':>14} {'margin°':>8} {'area deg²':>10} {'hover':>6} {'min n':>5}"
+    if args.margin is not None:
+        header += f" {f'n(≥{args.margin:g}°)':>9}"
+    print(header)
+    for name, entry in report.items():
+        for n_text, result in entry["scales"].items():  # type: ignore[union-attr]
+            line = (f"{name:<18} {n_text:>3} {str(result['singular_at_level']):>14} {result['margin_deg']:>8.2f} "
+                    f"{result['accepted_area_deg2']:>10,.0f} {str(result['hover_feasible']):>6} "
+                    f"{str(entry['min_scale']):>5}")
+            if args.margin is not None:
+                line += f" {str(entry['min_scale_for_margin']):>9}"
+            print(line)
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from gcs_scripts.figures import plot_singular_curves
+
+    path = plot_singular_curves(_load(args.gait, args), args.scales, args.out, samples=args.samples)
+    print(f"wrote {path}")
+    return 0
+
+
+def _plot_gait(args: argparse.Namespace) -> int:
+    from gcs_scripts.figures import plot_gait
+
+    path = plot_gait(_load(args.gait, args), args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``tiltrotor-gaits``; returns the exit code (2 on a bad gait or flag, with a one-line reason)."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    handlers = {"list": _list, "show": _show, "analyze": _analyze, "plot": _plot, "plot-gait": _plot_gait}
+    try:
+        return handlers[args.command](args)
+    except GaitError as error:
+        print(f"tiltrotor-gaits: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
