@@ -176,6 +176,12 @@ class Gait:
         """The same gait scaled by 1/n (seed eq. 16); n is an integer ≥ 1."""
         return replace(self, scale=_check_scale(scale, self.source or self.name))
 
+    def with_amplitude(self, amplitude_deg: float) -> "Gait":
+        """The same gait with every rotor's amplitude set to ``amplitude_deg`` [deg] (in [0, 90))."""
+        if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < 90.0):
+            raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, 90), got {amplitude_deg!r}")
+        return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
+
     @property
     def label(self) -> str:
         """Name with period and scale, e.g. ``walk T=2s n=3``."""

@@ -232,9 +232,7 @@ def analyze_gait(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
     else:
         envelope = curve_envelope(tilt, resolution_deg, params)
         margin, area = _margin_deg(envelope), _accepted_area_deg2(envelope)
-    w = np.empty_like(tilt)
-    trim_series(tilt, params, w)
-    hover_feasible = bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN))
+    hover_feasible = hover_trim_feasible(gait, samples, params)
     return GaitSingularity(gait.name, gait.period_s, gait.scale, singular_at_level, margin, area, hover_feasible,
                            float(level.min()), float(level.max()))
 
@@ -245,13 +243,23 @@ def level_singular(gait: Gait, samples: int = 1000, params: VehicleParameters = 
     return bool(level.min() <= 0.0 <= level.max())
 
 
+def hover_trim_feasible(gait: Gait, samples: int = 1000, params: VehicleParameters = SEED) -> bool:
+    """Whether the eq.-(14) hover rotor speeds exist and keep the rotors' signs at every sample of the cycle."""
+    tilt = gait.cycle(samples).tilt_rad
+    w = np.empty_like(tilt)
+    trim_series(tilt, params, w)
+    return bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN))
+
+
 def min_scale(gait: Gait, margin_deg: float | None = None, samples: int = 1000, resolution_deg: float = 0.25,
-              params: VehicleParameters = SEED, max_scale: int = 100) -> int | None:
-    """Smallest integer n ≥ 1 whose gait α/n is non-singular at level, or, given ``margin_deg``, has a margin at
-    least that large; None if no n ≤ ``max_scale`` does."""
+              params: VehicleParameters = SEED, max_scale: int = 100, hover_trim: bool = False) -> int | None:
+    """Smallest integer n ≥ 1 whose gait α/n is non-singular at level; given ``margin_deg``, whose margin is also at
+    least that large; with ``hover_trim``, whose hover trim is also feasible. None if no n ≤ ``max_scale`` does."""
     for n in range(1, max_scale + 1):
         scaled = gait.with_scale(n)
         if level_singular(scaled, samples, params):
+            continue
+        if hover_trim and not hover_trim_feasible(scaled, samples, params):
             continue
         if margin_deg is None:
             return n

@@ -40,6 +40,16 @@ def _scale_list(text: str) -> list[int]:
     return scales
 
 
+def _amplitude(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of degrees, got {text!r}") from None
+    if not (math.isfinite(value) and 0.0 <= value < 90.0):
+        raise argparse.ArgumentTypeError(f"expected an amplitude in [0, 90) degrees, got {text!r}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -60,6 +70,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
     show = commands.add_parser("show", help="the tilt angles over one cycle")
     show.add_argument("gait")
+    show.add_argument("--amplitude", type=_amplitude, metavar="DEG",
+                         help="override every rotor's amplitude [deg]")
     show.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
     show.add_argument("--scale", type=_positive_int, help="scale n, α ← α/n (default: the gait's)")
     show.add_argument("--samples", type=_positive_int, default=20, help="rows over the cycle (default 20)")
@@ -68,6 +80,8 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze = commands.add_parser("analyze", help="singular attitudes of each gait")
     analyze.add_argument("gaits", nargs="*", metavar="GAIT", help="gaits to analyse (default: the whole catalog)")
     analyze.add_argument("--scale", type=_scale_list, help="scale n, or several as 1,2,3 (default: the gait's)")
+    analyze.add_argument("--amplitude", type=_amplitude, metavar="DEG",
+                         help="override every rotor's amplitude [deg]")
     analyze.add_argument("--margin", type=_positive_float, metavar="D",
                          help="also find the smallest scale with a margin of at least D degrees")
     analyze.add_argument("--samples", type=_positive_int, default=1000, help="tilt samples per cycle (default 1000)")
@@ -77,12 +91,16 @@ def _build_parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="singular curves at several scales in one figure (seed Figs. 9–11)")
     plot.add_argument("gait")
     plot.add_argument("--scales", type=_scale_list, default=[1, 2, 3], help="scales to draw (default 1,2,3)")
+    plot.add_argument("--amplitude", type=_amplitude, metavar="DEG",
+                         help="override every rotor's amplitude [deg]")
     plot.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
     plot.add_argument("--samples", type=_positive_int, default=200, help="curves drawn per cycle (default 200)")
     plot.add_argument("--out", required=True, type=Path, help="output image (.png)")
 
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
+    plot_gait.add_argument("--amplitude", type=_amplitude, metavar="DEG",
+                         help="override every rotor's amplitude [deg]")
     plot_gait.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
     plot_gait.add_argument("--scale", type=_positive_int, help="scale n (default: the gait's)")
     plot_gait.add_argument("--out", required=True, type=Path, help="output image (.png)")
@@ -96,6 +114,8 @@ def _gait_dirs(args: argparse.Namespace) -> list[str]:
 
 def _load(spec: str, args: argparse.Namespace) -> Gait:
     gait = load_gait(spec, _gait_dirs(args))
+    if getattr(args, "amplitude", None) is not None:
+        gait = gait.with_amplitude(args.amplitude)
     if getattr(args, "period", None) is not None:
         gait = gait.with_period(args.period)
     if getattr(args, "scale", None) is not None and isinstance(args.scale, int):
@@ -130,7 +150,7 @@ def _analyze(args: argparse.Namespace) -> int:
     names = args.gaits or catalog_names(_gait_dirs(args))
     report: dict[str, dict[str, object]] = {}
     for spec in names:
-        gait = load_gait(spec, _gait_dirs(args))
+        gait = _load(spec, args)
         scales = args.scale or [gait.scale]
         per_scale = {}
         for n in scales:
@@ -146,6 +166,7 @@ def _analyze(args: argparse.Namespace) -> int:
         entry: dict[str, object] = dict(per_scale[str(scales[0])])
         entry["period_s"] = gait.period_s
         entry["min_scale"] = min_scale(gait, None, args.samples, args.resolution)
+        entry["min_scale_hover_feasible"] = min_scale(gait, None, args.samples, args.resolution, hover_trim=True)
         if args.margin is not None:
             entry["margin_required_deg"] = args.margin
             entry["min_scale_for_margin"] = min_scale(gait, args.margin, args.samples, args.resolution)
@@ -154,7 +175,8 @@ def _analyze(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
-    header = f"{'gait':<18} {'n':>3} {'singular@level':>14} {'margin°':>8} {'area deg²':>10} {'hover':>6} {'min n':>5}"
+    header = (f"{'gait':<18} {'n':>3} {'singular@level':>14} {'margin°':>8} {'area deg²':>10} {'hover':>6} "
+              f"{'min n':>5} {'n(hover)':>8}")
     if args.margin is not None:
         header += f" {f'n(≥{args.margin:g}°)':>9}"
     print(header)
@@ -162,7 +184,7 @@ def _analyze(args: argparse.Namespace) -> int:
         for n_text, result in entry["scales"].items():  # type: ignore[union-attr]
             line = (f"{name:<18} {n_text:>3} {str(result['singular_at_level']):>14} {result['margin_deg']:>8.2f} "
                     f"{result['accepted_area_deg2']:>10,.0f} {str(result['hover_feasible']):>6} "
-                    f"{str(entry['min_scale']):>5}")
+                    f"{str(entry['min_scale']):>5} {str(entry['min_scale_hover_feasible']):>8}")
             if args.margin is not None:
                 line += f" {str(entry['min_scale_for_margin']):>9}"
             print(line)

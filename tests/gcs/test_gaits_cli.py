@@ -97,3 +97,13 @@ def test_malformed_file_is_reported(tmp_path: Path) -> None:
     path.write_text(WALK_TEXT.replace('leg = "LF"', 'leg = 3'))
     run = _run("analyze", str(path))
     assert run.returncode == 2 and "rotors.1.leg must be one of" in run.stderr
+
+
+def test_amplitude_override_changes_the_answer() -> None:
+    # docs/reproduction.md: at 25° the walk is regular unscaled, at 30° it is not.
+    low = json.loads(_run("analyze", "walk", "--amplitude", "25", "--json").stdout)["walk"]
+    high = json.loads(_run("analyze", "walk", "--json").stdout)["walk"]
+    assert low["singular_at_level"] is False and high["singular_at_level"] is True
+    assert high["min_scale_hover_feasible"] == 3 and low["min_scale_hover_feasible"] == 3
+    run = _run("analyze", "walk", "--amplitude", "95")
+    assert run.returncode == 2 and "expected an amplitude in [0, 90)" in run.stderr
