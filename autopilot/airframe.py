@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from autopilot.linalg import solve4
 from autopilot.parameters import VehicleParameters
 
 #: Signs of the rotor speeds: ϖ₁,₃ < 0, ϖ₂,₄ > 0 (seed Section 2).
@@ -66,6 +67,11 @@ def torque_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehiclePar
     out[2, 3] = -lkf * s4 - km * c4
 
 
+# Time derivatives. Each column j of F and τ is linear in (sin αⱼ, cos αⱼ), so ∂F/∂αⱼ is column j of F evaluated at
+# (cos αⱼ, −sin αⱼ): d/dt F(α) = force_matrix(cos α, −sin α) · diag(α̇), and likewise for τ. The control law uses
+# this instead of a second copy of eqs. (3) and (5).
+
+
 def effectiveness(tilt_rad: np.ndarray, params: VehicleParameters) -> tuple[np.ndarray, np.ndarray]:
     """(F(α), τ(α)) as new 3×4 arrays for tilt angles α [rad]; convenience wrapper for non-hot code."""
     tilt = np.asarray(tilt_rad, dtype=np.float64)
@@ -99,37 +105,48 @@ class Trim:
     reverses_rotor: bool
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def trim_thrust(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, effectiveness_scratch: np.ndarray,
+                system: np.ndarray, work: np.ndarray, w_out: np.ndarray) -> float:
+    """Seed eq. (14), made consistent: solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g) for w [rad²/s²].
+
+    Returns the determinant normalised by the product of the row norms (0: singular, 1: orthogonal rows); ``w_out``
+    is NaN when it is exactly singular. Scratch: ``effectiveness_scratch`` (6, 4), ``system`` (5, 4: the matrix and
+    the right-hand side), ``work`` (4, 5).
+    The lateral body force of the trim is then rows 0–1 of ``effectiveness_scratch`` (F) times ``w_out``.
+    """
+    force_matrix(sin_tilt, cos_tilt, params, effectiveness_scratch[0:3])
+    torque_matrix(sin_tilt, cos_tilt, params, effectiveness_scratch[3:6])
+    row_norms = 1.0
+    for r in range(4):
+        norm = 0.0
+        for j in range(4):
+            value = effectiveness_scratch[3 + r, j] if r < 3 else effectiveness_scratch[2, j] / params.mass_kg
+            system[r, j] = value
+            norm += value * value
+        row_norms *= math.sqrt(norm)
+    system[4, 0] = 0.0
+    system[4, 1] = 0.0
+    system[4, 2] = 0.0
+    system[4, 3] = params.gravity_m_s2
+    return solve4(system[0:4], system[4], work, w_out) / row_norms
+
+
 @njit(cache=True, error_model="numpy")
 def trim_series(tilts_rad: np.ndarray, params: VehicleParameters, w_out: np.ndarray) -> None:
-    """Seed eq. (14), made consistent: for each tilt row (n, 4) solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g).
-
-    Writes w [rad²/s²] into ``w_out`` (n, 4); a row is NaN where the matrix is singular (relative det < 1e-12).
-    """
+    """:func:`trim_thrust` for each tilt row (n, 4) [rad], into ``w_out`` (n, 4); a row is NaN where the normalised
+    determinant is below 1e-12 (singular)."""
     effect = np.empty((6, 4))
-    system = np.empty((4, 4))
-    rhs = np.array([0.0, 0.0, 0.0, params.gravity_m_s2])
+    system = np.empty((5, 4))
+    work = np.empty((4, 5))
     sin_t = np.empty(4)
     cos_t = np.empty(4)
     for k in range(tilts_rad.shape[0]):
         for i in range(4):
             sin_t[i] = math.sin(tilts_rad[k, i])
             cos_t[i] = math.cos(tilts_rad[k, i])
-        force_matrix(sin_t, cos_t, params, effect[0:3])
-        torque_matrix(sin_t, cos_t, params, effect[3:6])
-        for j in range(4):
-            for r in range(3):
-                system[r, j] = effect[3 + r, j]
-            system[3, j] = effect[2, j] / params.mass_kg
-        scale = 1.0
-        for r in range(4):
-            norm = 0.0
-            for j in range(4):
-                norm += system[r, j] * system[r, j]
-            scale *= math.sqrt(norm)
-        if abs(np.linalg.det(system)) <= 1e-12 * scale:
+        if abs(trim_thrust(sin_t, cos_t, params, effect, system, work, w_out[k])) <= 1e-12:
             w_out[k, :] = np.nan
-        else:
-            w_out[k, :] = np.linalg.solve(system, rhs)
 
 
 def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:

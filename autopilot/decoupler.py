@@ -1,0 +1,137 @@
+"""Attitude–position decouplers: desired horizontal acceleration → desired roll and pitch (seed eqs. 12–14).
+
+    conventional:  φ_d = (Ẍ_d sψ − Ÿ_d cψ)/g,            θ_d = (Ẍ_d cψ + Ÿ_d sψ)/g
+    modified:      φ_d = conventional + F_Y/(m g),         θ_d = conventional − F_X/(m g)
+
+with (F_X, F_Y) the lateral body force of the eq.-(14) trim at the current tilt α(t) (MODEL.md §6). Frames: seed world
+(Z up) for the acceleration, ψ the yaw; F_X, F_Y in the body frame.
+
+The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. They come from two parts:
+
+- the **feedback part** (from the position loop) goes through a causal third-order filter ω³/(s + ω)³
+  (:class:`CommandFilter`), whose states are the filtered value and its derivatives;
+- the **feed-forward part** F_Y/(m g), −F_X/(m g) of the modified decoupler depends only on the prescribed gait, so it
+  is known in advance: it is tabulated over one gait period and smoothed with the same magnitude response but zero
+  phase (no lag), and its derivatives are the exact derivatives of the smoothed periodic table (spectral, FFT).
+  α(t) is only C¹, so the raw feed-forward has jumps in its second derivative; the smoothing is what makes a third
+  derivative exist.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+import scipy.linalg
+from numba import njit
+
+from autopilot.airframe import effectiveness, trim_series
+from autopilot.gaits import Gait
+from autopilot.parameters import VehicleParameters
+
+CONVENTIONAL = 0
+MODIFIED = 1
+DECOUPLERS: dict[str, int] = {"conventional": CONVENTIONAL, "modified": MODIFIED}
+
+FEEDFORWARD_SAMPLES = 1024
+
+
+class CommandFilter(NamedTuple):
+    """Exact discretisation x⁺ = Φ x + Γ u of ω³/(s + ω)³, state x = (y, ẏ, ÿ); ``bandwidth_rad_s`` = ω."""
+
+    transition: np.ndarray  # Φ (3, 3)
+    input_gain: np.ndarray  # Γ (3,)
+    bandwidth_rad_s: float
+
+
+def command_filter(bandwidth_rad_s: float, step_s: float) -> CommandFilter:
+    """The filter of bandwidth ω [rad/s] discretised (zero-order hold) at ``step_s`` [s]."""
+    w = bandwidth_rad_s
+    continuous = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-(w**3), -3.0 * w**2, -3.0 * w]])
+    augmented = np.zeros((4, 4))
+    augmented[:3, :3] = continuous
+    augmented[2, 3] = w**3
+    discrete = scipy.linalg.expm(augmented * step_s)
+    return CommandFilter(discrete[:3, :3].copy(), discrete[:3, 3].copy(), float(w))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def filter_derivatives(filt: CommandFilter, state: np.ndarray, command: float, out: np.ndarray) -> None:
+    """(y, ẏ, ÿ, y⃛) of the filter now, for the current input ``command``; ``out`` (4,)."""
+    w = filt.bandwidth_rad_s
+    out[0] = state[0]
+    out[1] = state[1]
+    out[2] = state[2]
+    out[3] = w * w * w * (command - state[0]) - 3.0 * w * w * state[1] - 3.0 * w * state[2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def filter_advance(filt: CommandFilter, state: np.ndarray, command: float) -> None:
+    """One step of the filter with the input held, in place."""
+    y0, y1, y2 = state[0], state[1], state[2]
+    for i in range(3):
+        state[i] = (filt.transition[i, 0] * y0 + filt.transition[i, 1] * y1 + filt.transition[i, 2] * y2
+                    + filt.input_gain[i] * command)
+
+
+class DecouplerFeedforward(NamedTuple):
+    """The modified decoupler's feed-forward over one gait period: ``table`` (2, 4, N) holds, for φ (row 0,
+    F_Y/(m g)) and θ (row 1, −F_X/(m g)), the value [rad] and its first three time derivatives at N evenly spaced
+    times of the period. ``reverses_rotor`` is True if the trim needed a rotor to reverse somewhere in the cycle;
+    ``singular`` if it did not exist (its feed-forward is then 0 there)."""
+
+    period_s: float
+    table: np.ndarray
+    reverses_rotor: bool
+    singular: bool
+
+
+def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s: float,
+                          samples: int = FEEDFORWARD_SAMPLES) -> DecouplerFeedforward:
+    """Tabulate F_Y/(m g) and −F_X/(m g) of the eq.-(14) trim along the gait, zero-phase smoothed, with derivatives."""
+    times = np.arange(samples) * (gait.period_s / samples)
+    tilt = gait.series(times).tilt_rad
+    w = np.empty_like(tilt)
+    trim_series(tilt, params, w)
+    singular = bool(np.any(~np.isfinite(w)))
+    w = np.where(np.isfinite(w), w, 0.0)
+    lateral = np.empty((samples, 2))
+    for k in range(samples):
+        force, _ = effectiveness(tilt[k], params)
+        lateral[k] = force[:2] @ w[k]
+    weight = params.mass_kg * params.gravity_m_s2
+    raw = np.stack([lateral[:, 1] / weight, -lateral[:, 0] / weight])  # (φ_ff, θ_ff)
+    spectrum = np.fft.rfft(raw, axis=1)
+    omega = 2.0 * math.pi * np.fft.rfftfreq(samples, d=gait.period_s / samples)
+    smoothing = (1.0 + (omega / bandwidth_rad_s) ** 2) ** -1.5  # |ω³/(s+ω)³|, zero phase
+    table = np.empty((2, 4, samples))
+    for order in range(4):
+        table[:, order, :] = np.fft.irfft(spectrum * smoothing * (1j * omega) ** order, n=samples, axis=1)
+    reverses = bool(np.any(np.sign(w) != np.array([-1.0, 1.0, -1.0, 1.0])))
+    return DecouplerFeedforward(float(gait.period_s), table, reverses, singular)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.ndarray) -> None:
+    """The feed-forward (2, 4) at ``time_s``: rows φ, θ; columns value and three derivatives (linear interpolation)."""
+    n = feedforward.table.shape[2]
+    position = time_s / feedforward.period_s
+    position = (position - math.floor(position)) * n
+    i0 = int(position)
+    if i0 >= n:
+        i0 = n - 1
+    frac = position - i0
+    i1 = i0 + 1 if i0 + 1 < n else 0
+    for axis in range(2):
+        for order in range(4):
+            out[axis, order] = ((1.0 - frac) * feedforward.table[axis, order, i0]
+                                + frac * feedforward.table[axis, order, i1])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def conventional_attitude(accel_x: float, accel_y: float, yaw_rad: float, gravity: float) -> tuple[float, float]:
+    """Seed eqs. (12)–(13) without the tilt-rotor terms: (φ_d, θ_d) [rad] for a world acceleration [m/s²]."""
+    s = math.sin(yaw_rad)
+    c = math.cos(yaw_rad)
+    return (accel_x * s - accel_y * c) / gravity, (accel_x * c + accel_y * s) / gravity

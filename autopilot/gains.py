@@ -1,0 +1,80 @@
+"""Gain design with python-control: pole placement on each channel's chain of integrators.
+
+The designed gains are data (:class:`ControlGains`, a NamedTuple that compiled code takes as an argument); nothing in
+the control law is a hand-typed gain.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import control
+import numpy as np
+
+from autopilot.parameters import ControlSpec
+
+
+class ControlGains(NamedTuple):
+    """Feedback gains per channel, lowest derivative first.
+
+    ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e for φ, θ, ψ; ``altitude``: the same for Z;
+    ``position``: (k_p, k_d) or (k_i, k_p, k_d) of the horizontal acceleration command;
+    plus the limits and guard settings of the :class:`ControlSpec` they came from.
+    """
+
+    attitude: np.ndarray
+    altitude: np.ndarray
+    position: np.ndarray
+    position_integral: bool
+    command_filter_bandwidth_rad_s: float
+    max_tilt_rad: float
+    max_horizontal_accel_m_s2: float
+    max_rotor_accel_rad_s2: float
+    singular_threshold: float
+    singular_damping: float
+
+
+def chain_of_integrators(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ``order`` integrators in series, state (y, ẏ, …), input the highest derivative."""
+    a = np.diag(np.ones(order - 1), k=1)
+    b = np.zeros((order, 1))
+    b[-1, 0] = 1.0
+    return a, b
+
+
+def place_chain(poles: Sequence[float]) -> np.ndarray:
+    """Gains k (lowest derivative first) with u = −k·x placing the chain's closed-loop poles at ``poles``."""
+    poles = np.asarray(poles, dtype=complex)
+    if poles.ndim != 1 or poles.size < 1:
+        raise ValueError(f"poles must be a non-empty sequence, got {poles!r}")
+    if np.any(poles.real >= 0.0):
+        raise ValueError(f"closed-loop poles must have negative real parts, got {poles.tolist()}")
+    a, b = chain_of_integrators(poles.size)
+    if poles.size == 1:
+        return np.array([-poles[0].real])
+    return np.asarray(control.acker(a, b, poles), dtype=np.float64).reshape(-1)
+
+
+def design_gains(spec: ControlSpec) -> ControlGains:
+    """Gains meeting ``spec``: pole placement (python-control's Ackermann formula) on each chain of integrators."""
+    if len(spec.attitude_poles_rad_s) != 3 or len(spec.altitude_poles_rad_s) != 3:
+        raise ValueError("attitude and altitude channels are triple integrators: give exactly 3 poles each")
+    if len(spec.position_poles_rad_s) not in (2, 3):
+        raise ValueError("the position loop takes 2 poles (PD) or 3 poles (PID)")
+    for name in ("command_filter_bandwidth_rad_s", "max_tilt_rad", "max_horizontal_accel_m_s2",
+                 "max_rotor_accel_rad_s2", "singular_threshold", "singular_damping"):
+        value = getattr(spec, name)
+        if not (np.isfinite(value) and value > 0.0):
+            raise ValueError(f"control spec {name} must be finite and > 0, got {value!r}")
+    return ControlGains(
+        attitude=place_chain(spec.attitude_poles_rad_s),
+        altitude=place_chain(spec.altitude_poles_rad_s),
+        position=place_chain(spec.position_poles_rad_s),
+        position_integral=len(spec.position_poles_rad_s) == 3,
+        command_filter_bandwidth_rad_s=float(spec.command_filter_bandwidth_rad_s),
+        max_tilt_rad=float(spec.max_tilt_rad),
+        max_horizontal_accel_m_s2=float(spec.max_horizontal_accel_m_s2),
+        max_rotor_accel_rad_s2=float(spec.max_rotor_accel_rad_s2),
+        singular_threshold=float(spec.singular_threshold),
+        singular_damping=float(spec.singular_damping),
+    )

@@ -1,0 +1,76 @@
+"""The seed's references (Section 5, eqs. 19–20) and hover, as setpoints sampled at the vehicle's clock.
+
+    hover:        P = start
+    rectilinear:  X = X₀ + 1.5 t,  Y = Y₀ + 1.5 t                 (eq. 19)
+    circle:       X = X₀ + 5 cos(0.1 t),  Y = Y₀ + 5 sin(0.1 t)   (eq. 20)
+
+with Z = altitude and ψ = 0 throughout; velocity and acceleration are the exact derivatives (feed-forward). World
+frame of the seed (Z up). Times in s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from autopilot.setpoint import SETPOINT_SIZE
+
+HOVER = 0
+RECTILINEAR = 1
+CIRCLE = 2
+REFERENCES: dict[str, int] = {"hover": HOVER, "rectilinear": RECTILINEAR, "circle": CIRCLE}
+
+RECTILINEAR_SPEED_M_S = 1.5  # per axis, eq. (19)
+CIRCLE_RADIUS_M = 5.0  # eq. (20)
+CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
+
+
+class Reference(NamedTuple):
+    """A reference trajectory: ``kind`` (HOVER, RECTILINEAR, CIRCLE), ``origin_m`` (X₀, Y₀, altitude)."""
+
+    kind: int
+    origin_m: np.ndarray
+
+    @classmethod
+    def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
+        """The reference called ``name`` (hover, rectilinear, circle); unknown names raise ``ValueError``."""
+        if name not in REFERENCES:
+            raise ValueError(f"unknown reference {name!r}; known: {', '.join(REFERENCES)}")
+        origin = np.asarray(origin_m, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(origin)):
+            raise ValueError(f"reference origin must be finite, got {origin.tolist()}")
+        return cls(REFERENCES[name], origin)
+
+    def sample(self, time_s: float) -> np.ndarray:
+        """The flat setpoint at ``time_s``."""
+        out = np.empty(SETPOINT_SIZE)
+        reference_setpoint(self, time_s, out)
+        return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> None:
+    """Write the setpoint of ``reference`` at ``time_s`` into ``out`` (flat layout of :mod:`autopilot.setpoint`)."""
+    for i in range(SETPOINT_SIZE):
+        out[i] = 0.0
+    out[0] = reference.origin_m[0]
+    out[1] = reference.origin_m[1]
+    out[2] = reference.origin_m[2]
+    if reference.kind == RECTILINEAR:
+        out[0] += RECTILINEAR_SPEED_M_S * time_s
+        out[1] += RECTILINEAR_SPEED_M_S * time_s
+        out[3] = RECTILINEAR_SPEED_M_S
+        out[4] = RECTILINEAR_SPEED_M_S
+    elif reference.kind == CIRCLE:
+        w = CIRCLE_RATE_RAD_S
+        c = math.cos(w * time_s)
+        s = math.sin(w * time_s)
+        out[0] += CIRCLE_RADIUS_M * c
+        out[1] += CIRCLE_RADIUS_M * s
+        out[3] = -CIRCLE_RADIUS_M * w * s
+        out[4] = CIRCLE_RADIUS_M * w * c
+        out[6] = -CIRCLE_RADIUS_M * w * w * c
+        out[7] = -CIRCLE_RADIUS_M * w * w * s
