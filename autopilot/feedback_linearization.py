@@ -65,7 +65,7 @@ def _wrap(angle: float) -> float:
     return angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def output_dynamics(
     law: int,
     state: np.ndarray,
@@ -202,7 +202,7 @@ def output_dynamics(
         work.decoupling[2, j] = (sphi * uy + cphi * uz) * sec
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def linearizing_control(
     law: int,
     state: np.ndarray,
@@ -220,12 +220,17 @@ def linearizing_control(
     columns φ, θ, ψ, Z. Returns (guard flags, signed normalised det of A). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
     output_dynamics(law, state, sin_tilt, cos_tilt, tilt_rate, params, work, outputs)
     residual = work.vectors[0]
+    attitude_gain = gains.attitude
+    altitude_gain = gains.altitude
     for c in range(4):
-        k = gains.altitude if c == 3 else gains.attitude
+        if c == 3:
+            k0, k1, k2 = altitude_gain[0], altitude_gain[1], altitude_gain[2]
+        else:
+            k0, k1, k2 = attitude_gain[0], attitude_gain[1], attitude_gain[2]
         error = desired[0, c] - outputs[0, c]
         if c == 2:
             error = _wrap(error)
-        v = desired[3, c] + k[2] * (desired[2, c] - outputs[2, c]) + k[1] * (desired[1, c] - outputs[1, c]) + k[0] * error
+        v = desired[3, c] + k2 * (desired[2, c] - outputs[2, c]) + k1 * (desired[1, c] - outputs[1, c]) + k0 * error
         residual[c] = v - outputs[3, c]
     # Row-normalise A and the residual so that the determinant and the damping are scale-free.
     matrix = work.decoupling

@@ -77,3 +77,36 @@ def _save(fig: plt.Figure, out: Path | str) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_radar(results: Sequence, out: Path | str, title: str) -> Path:
+    """Radar charts like the seed's Figs. 12–13: one per gait period, an axis per gait, the conventional decoupler's
+    sup error as the outer (blue) polygon and the modified decoupler's as the inner (purple) one.
+
+    ``results``: :class:`gcs_scripts.paper.CaseResult` of one reference and one law."""
+    from gcs_scripts.paper import GAIT_AXIS_LABELS, PAPER_GAITS
+
+    periods = sorted({r.case.period_s for r in results})
+    gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
+    value = {(r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m for r in results}
+    angles = np.linspace(0.0, 2.0 * np.pi, len(gaits), endpoint=False)
+    closed = np.append(angles, angles[0])
+    fig, axes = plt.subplots(1, len(periods), figsize=(4.2 * len(periods), 4.4), subplot_kw={"projection": "polar"})
+    axes = np.atleast_1d(axes)
+    top = max(value.values()) if value else 1.0
+    for ax, period, shade in zip(axes, periods, ("0.85", "#f4c7c3", "#fbe7a1")):
+        ax.set_facecolor(shade)
+        for decoupler, colour in (("conventional", "tab:blue"), ("modified", "tab:purple")):
+            radii = [value.get((g, period, decoupler), np.nan) for g in gaits]
+            ax.plot(closed, radii + radii[:1], color=colour, marker="o", label=decoupler)
+            ax.fill(closed, radii + radii[:1], color=colour, alpha=0.15)
+            for angle, radius in zip(angles, radii):
+                ax.annotate(f"{radius:.3g}", (angle, radius), fontsize=6, color=colour, ha="center", va="bottom")
+        ax.set_xticks(angles)
+        ax.set_xticklabels([GAIT_AXIS_LABELS[g] for g in gaits])
+        ax.set_ylim(0.0, 1.1 * top)
+        ax.set_title(f"T = {period:g} s", fontsize=10)
+        ax.tick_params(axis="y", labelsize=6)
+    axes[0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.2), fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, out)

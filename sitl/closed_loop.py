@@ -220,12 +220,11 @@ def fly(
     error_norm = np.zeros(n_steps)
     state = initial.to_array()
     method_id = METHODS[method]
+    arguments = (ref, gait.table(), np.array(STAGE_FRACTIONS[method_id]), config, memory, new_workspace(), options,
+                 new_integrator_workspace(), log_every, log_state, log_setpoint, log_tilt, log_output, error_norm)
+    run_closed_loop(method_id, state, 0, step_s, *arguments)  # compile or load outside the timed run
     wall = time.perf_counter()
-    ticks, _, saturated = run_closed_loop(
-        method_id, state, n_steps, step_s, ref, gait.table(), np.array(STAGE_FRACTIONS[method_id]), config, memory,
-        new_workspace(), options, new_integrator_workspace(), log_every, log_state, log_setpoint, log_tilt, log_output,
-        error_norm,
-    )
+    ticks, _, saturated = run_closed_loop(method_id, state, n_steps, step_s, *arguments)
     wall = time.perf_counter() - wall
     rows = (ticks + log_every - 1) // log_every if ticks < n_steps else n_rows
     log_state, log_setpoint, log_tilt, log_output = log_state[:rows], log_setpoint[:rows], log_tilt[:rows], log_output[:rows]

@@ -1,0 +1,197 @@
+"""The seed's experiment grid (Sections 5–6), flown in process and in parallel.
+
+Grid: gaits walk, run, transverse gallop, rotary gallop and trot × periods 1, 2, 3 s × {conventional, modified}
+decoupler × {rectilinear, circle} reference × {paper, exact} law, each gait at the scale the gait analysis requires
+(``scale_policy="analysis"``: the smallest n that is regular at level and keeps a hover trim through the cycle) or at
+the seed's scales (``"seed"``: 1/3 for walk and both gallops, 1 for run and trot). Metric: ``sup_error_m`` of
+:mod:`autopilot.metrics` (max position error over the last half of each flight).
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+from autopilot.gaits import load_gait
+from autopilot.singularity import min_scale
+
+PAPER_GAITS = ("walk", "run", "transverse_gallop", "rotary_gallop", "trot")
+GAIT_AXIS_LABELS = {"walk": "W", "run": "R", "transverse_gallop": "TG", "rotary_gallop": "RG", "trot": "T"}
+PAPER_PERIODS_S = (1.0, 2.0, 3.0)
+PAPER_REFERENCES = ("rectilinear", "circle")
+PAPER_DECOUPLERS = ("conventional", "modified")
+PAPER_LAWS = ("paper", "exact")
+SEED_SCALES = {"walk": 3, "run": 1, "transverse_gallop": 3, "rotary_gallop": 3, "trot": 1}
+SCALE_POLICIES = ("analysis", "seed")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One flight of the grid."""
+
+    gait: str
+    scale: int
+    period_s: float
+    reference: str
+    decoupler: str
+    law: str
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The outcome of one :class:`Case` (errors in m; counts of autopilot ticks)."""
+
+    case: Case
+    sup_error_m: float
+    rms_error_m: float
+    singular_events: int
+    clipped_events: int
+    rotor_saturated_steps: int
+    steps_per_s: float
+
+
+def required_scale(gait_name: str, policy: str = "analysis") -> int:
+    """The scale a gait is flown at: by the analysis (regular at level and a hover trim throughout), or the seed's."""
+    if policy == "seed":
+        return SEED_SCALES[gait_name]
+    if policy != "analysis":
+        raise ValueError(f"unknown scale policy {policy!r}; known: {', '.join(SCALE_POLICIES)}")
+    n = min_scale(load_gait(gait_name), hover_trim=True)
+    if n is None:
+        raise ValueError(f"gait {gait_name!r} has no scale ≤ 100 that is regular with a hover trim")
+    return n
+
+
+def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
+                gaits: Iterable[str] = PAPER_GAITS) -> list[Case]:
+    """Every case of the grid, in a fixed order."""
+    scales = {g: required_scale(g, policy) for g in gaits}
+    return [Case(g, scales[g], period, reference, decoupler, law, duration_s)
+            for law in PAPER_LAWS for reference in PAPER_REFERENCES for g in scales for period in PAPER_PERIODS_S
+            for decoupler in PAPER_DECOUPLERS]
+
+
+def fly_case(case: Case) -> CaseResult:
+    """Fly one case in this process (the seed's airborne start, free flight)."""
+    from sitl.closed_loop import fly
+
+    gait = load_gait(case.gait).with_scale(case.scale).with_period(case.period_s)
+    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, log_rate_hz=1.0)
+    return CaseResult(case, flight.metrics.sup_error_m, flight.metrics.rms_error_m, flight.singular_events,
+                      flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s)
+
+
+def _warm() -> None:
+    fly_case(Case("trot", 1, 1.0, "circle", "modified", "exact", 0.01))
+
+
+def run_grid(cases: list[Case], workers: int, progress: Callable[[int, int], None] | None = None) -> list[CaseResult]:
+    """Fly ``cases`` on ``workers`` processes (forked after the compiled code is loaded); results in case order."""
+    _warm()
+    if workers <= 1:
+        results = []
+        for i, case in enumerate(cases):
+            results.append(fly_case(case))
+            if progress:
+                progress(i + 1, len(cases))
+        return results
+    context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    by_index: dict[int, CaseResult] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        futures = {pool.submit(fly_case, case): i for i, case in enumerate(cases)}
+        for done, future in enumerate(as_completed(futures), start=1):
+            by_index[futures[future]] = future.result()
+            if progress:
+                progress(done, len(cases))
+    return [by_index[i] for i in range(len(cases))]
+
+
+def progress_bar(done: int, total: int, width: int = 40) -> None:
+    """A one-line progress bar on stderr."""
+    filled = int(width * done / total)
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} flights")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def results_json(results: list[CaseResult], wall_s: float, policy: str) -> dict[str, object]:
+    """The grid as one JSON-ready object."""
+    return {
+        "metric": "sup_error_m: max of |P - P_ref| over the last half of each flight (docs/reproduction.md)",
+        "scale_policy": policy,
+        "wall_s": wall_s,
+        "cases": [{**asdict(r.case), **{k: v for k, v in asdict(r).items() if k != "case"}} for r in results],
+    }
+
+
+def results_markdown(results: list[CaseResult]) -> str:
+    """One Markdown table per law and reference: rows gait × period, columns both decouplers and the reduction."""
+    index = {(r.case.law, r.case.reference, r.case.gait, r.case.period_s, r.case.decoupler): r for r in results}
+    laws = sorted({r.case.law for r in results}, key=PAPER_LAWS.index)
+    references = sorted({r.case.reference for r in results}, key=PAPER_REFERENCES.index)
+    gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
+    periods = sorted({r.case.period_s for r in results})
+    lines: list[str] = []
+    for law in laws:
+        for reference in references:
+            lines += [f"**{reference}, {law} law** (sup error [m], last half of each flight)", "",
+                      "| gait | scale | T [s] | conventional | modified | modified / conventional |",
+                      "|---|---|---|---|---|---|"]
+            for gait in gaits:
+                for period in periods:
+                    conv = index.get((law, reference, gait, period, "conventional"))
+                    mod = index.get((law, reference, gait, period, "modified"))
+                    if conv is None or mod is None:
+                        continue
+                    ratio = mod.sup_error_m / conv.sup_error_m if conv.sup_error_m > 0 else float("nan")
+                    lines.append(f"| {gait} | 1/{conv.case.scale} | {period:g} | {conv.sup_error_m:.4g} | "
+                                 f"{mod.sup_error_m:.4g} | {ratio:.3f} |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_path: Path | None,
+                  figures_dir: Path | None) -> list[Path]:
+    """Write the JSON, the Markdown table (beside the JSON, or in the figures directory) and the radar charts."""
+    written: list[Path] = []
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(results_json(results, wall_s, policy), indent=1))
+        markdown = json_path.with_suffix(".md")
+        markdown.write_text(results_markdown(results))
+        written += [json_path, markdown]
+    if figures_dir is not None:
+        from gcs_scripts.figures import plot_radar
+
+        figures_dir.mkdir(parents=True, exist_ok=True)
+        for law in sorted({r.case.law for r in results}):
+            for reference in sorted({r.case.reference for r in results}):
+                subset = [r for r in results if r.case.law == law and r.case.reference == reference]
+                written.append(plot_radar(subset, figures_dir / f"radar_{reference}_{law}.png",
+                                          f"{reference} reference, {law} law: sup error [m]"))
+        if json_path is None:
+            markdown = figures_dir / "paper_grid.md"
+            markdown.write_text(results_markdown(results))
+            written.append(markdown)
+    return written
+
+
+def default_workers() -> int:
+    """One worker per available core."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def timed_grid(cases: list[Case], workers: int, show_progress: bool = True) -> tuple[list[CaseResult], float]:
+    """:func:`run_grid` with its wall time [s]."""
+    start = time.perf_counter()
+    results = run_grid(cases, workers, progress_bar if show_progress else None)
+    return results, time.perf_counter() - start

@@ -1,0 +1,215 @@
+"""``tiltrotor-sim``: in-process simulations of the tilt-rotor.
+
+Subcommands:
+    openloop   the model alone, rotors held at the analytic hover speed with α = 0, from the seed's airborne start;
+    fly        one closed-loop flight (gait, decoupler, law, reference);
+    paper      the seed's experiment grid, in parallel, with its tables and radar charts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from pathlib import Path
+
+from autopilot.decoupler import DECOUPLERS
+from autopilot.feedback_linearization import LAWS
+from autopilot.frames import euler_from_rotation
+from autopilot.gaits import GaitError, load_gait
+from autopilot.parameters import PARAMETER_SETS, vehicle_parameters
+from autopilot.references import REFERENCES
+from autopilot.singularity import min_scale
+from autopilot.tilt import HarmonicTilt
+from gcs_scripts.paper import SCALE_POLICIES, default_workers, paper_cases, results_markdown, timed_grid, write_outputs
+from sitl.closed_loop import STARTS, fly
+from sitl.integrators import METHODS
+from sitl.open_loop import fly_open_loop
+from sitl.physics import FREE_FLIGHT, PhysicsOptions
+from sitl.vehicle import VehicleState
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tiltrotor-sim", description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    openloop = commands.add_parser(
+        "openloop",
+        help="hold the rotors at the analytic hover speed (α = 0) from the seed's airborne start and print the "
+        "final state",
+    )
+    openloop.add_argument("--duration", type=_positive_float, default=10.0, help="flight time [s] (default 10)")
+    openloop.add_argument("--step", type=_positive_float, default=1e-3, help="integrator step [s] (default 0.001)")
+    openloop.add_argument("--method", choices=sorted(METHODS), default="ode3", help="integrator (default ode3)")
+    openloop.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
+    openloop.add_argument("--no-gyroscopic", action="store_true", help="drop ω × I_B ω (the seed's eq. 4)")
+    openloop.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+    fly_cmd = commands.add_parser("fly", help="one closed-loop flight in process")
+    fly_cmd.add_argument("--gait", default="walk", help="catalog name, fixed:A1,A2,A3,A4 or a .toml file (default walk)")
+    fly_cmd.add_argument("--period", type=_positive_float, help="gait period T [s] (default: the gait's)")
+    fly_cmd.add_argument("--scale", type=_scale, default="auto",
+                         help="gait scale n, or 'auto': the smallest regular n with a hover trim (default auto)")
+    fly_cmd.add_argument("--decoupler", choices=sorted(DECOUPLERS), default="modified")
+    fly_cmd.add_argument("--law", choices=sorted(LAWS), default="exact")
+    fly_cmd.add_argument("--reference", choices=sorted(REFERENCES), default="circle")
+    fly_cmd.add_argument("--duration", type=_positive_float, default=120.0, help="flight time [s] (default 120)")
+    fly_cmd.add_argument("--start", choices=STARTS, default="seed",
+                         help="seed: airborne at the origin, 300 rad/s, free flight; ground: at rest on Z = 0, "
+                              "reference raised by 1 m")
+    fly_cmd.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
+    fly_cmd.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    fly_cmd.add_argument("--csv", type=Path, help="write the flight log (100 Hz) as CSV")
+
+    paper = commands.add_parser("paper", help="the seed's grid: 5 gaits x 3 periods x 2 decouplers x 2 references "
+                                              "x 2 laws")
+    paper.add_argument("--workers", type=_positive_int, default=default_workers(),
+                       help="parallel processes (default: one per core)")
+    paper.add_argument("--duration", type=_positive_float, default=120.0, help="flight time per case [s]")
+    paper.add_argument("--scales", choices=SCALE_POLICIES, default="analysis",
+                       help="analysis: the scale the gait analysis requires; seed: the seed's (default analysis)")
+    paper.add_argument("--json", type=Path, help="write the results as JSON (and the table as Markdown beside it)")
+    paper.add_argument("--figures", type=Path, help="directory for the radar charts")
+    return parser
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
+    return value
+
+
+def _scale(text: str) -> int | str:
+    return "auto" if text == "auto" else _positive_int(text)
+
+
+def _fly(args: argparse.Namespace) -> int:
+    params = vehicle_parameters(args.params)
+    gait = load_gait(args.gait)
+    if args.period is not None:
+        gait = gait.with_period(args.period)
+    if args.scale == "auto":
+        scale = min_scale(gait, hover_trim=True, params=params)
+        if scale is None:
+            print(f"tiltrotor-sim: error: gait {gait.name!r} has no scale ≤ 100 with a hover trim; give --scale",
+                  file=sys.stderr)
+            return 2
+    else:
+        scale = args.scale
+    gait = gait.with_scale(scale)
+    flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params)
+    final = flight.final
+    result = {
+        "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
+        "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
+        "sup_error_m": flight.metrics.sup_error_m, "rms_error_m": flight.metrics.rms_error_m,
+        "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
+        "singular_events": flight.singular_events, "clipped_events": flight.clipped_events,
+        "rotor_saturated_steps": flight.rotor_saturated_steps, "refused_setpoints": flight.refused_setpoints,
+        "tilt_limited_events": flight.tilt_limited_events, "ticks": flight.ticks, "steps_per_s": flight.steps_per_s,
+        "final": {
+            "position_m": final.position_m.tolist(),
+            "attitude_rpy_rad": final.euler_rad().tolist(),
+            "rotor_speed_rad_s": final.rotor_speed_rad_s.tolist(),
+            "tilt_rad": flight.final_tilt_rad.tolist(),
+        },
+    }
+    if args.csv is not None:
+        flight.log.to_csv(str(args.csv))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{gait.label}, {args.reference}, {args.decoupler} decoupler, {args.law} law, {args.duration:g} s "
+              f"from the {args.start} start")
+        print(f"  sup error {flight.metrics.sup_error_m:.6g} m, rms {flight.metrics.rms_error_m:.6g} m "
+              f"(t in [{flight.metrics.window_start_s:g}, {flight.metrics.window_end_s:g}] s)")
+        print(f"  guard: {flight.singular_events} damped, {flight.clipped_events} clipped; rotor limit "
+              f"{flight.rotor_saturated_steps} steps; tilt limit {flight.tilt_limited_events} ticks")
+        print(f"  final position {np.array2string(final.position_m, precision=4)} m, attitude "
+              f"{np.array2string(final.euler_rad(), precision=4)} rad")
+        print(f"  {flight.steps_per_s:,.0f} steps/s")
+        if args.csv is not None:
+            print(f"  log written to {args.csv}")
+    return 0
+
+
+def _paper(args: argparse.Namespace) -> int:
+    cases = paper_cases(args.duration, args.scales)
+    results, wall_s = timed_grid(cases, args.workers)
+    written = write_outputs(results, wall_s, args.scales, args.json, args.figures)
+    print(results_markdown(results))
+    print(f"{len(cases)} flights of {args.duration:g} s on {args.workers} workers in {wall_s:.1f} s wall")
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def _openloop(args: argparse.Namespace) -> int:
+    params = vehicle_parameters(args.params)
+    options = PhysicsOptions(gyroscopic=not args.no_gyroscopic, ground_height_m=FREE_FLIGHT.ground_height_m)
+    start = VehicleState.hover(params)
+    zero = [0.0, 0.0, 0.0, 0.0]
+    tilt = HarmonicTilt.create(zero, zero, zero, 1.0)
+    wall_start = time.perf_counter()
+    flight = fly_open_loop(start, np.zeros(4), tilt, args.duration, params, options, args.method, args.step)
+    wall_s = time.perf_counter() - wall_start
+    final = flight.final
+    drift_m = float(np.linalg.norm(final.position_m - start.position_m))
+    result = {
+        "duration_s": args.duration,
+        "method": args.method,
+        "params": args.params,
+        "hover_rotor_speed_rad_s": params.hover_rotor_speed_rad_s(),
+        "final": {
+            "position_m": final.position_m.tolist(),
+            "velocity_m_s": final.velocity_m_s.tolist(),
+            "attitude_rpy_rad": euler_from_rotation(np.ascontiguousarray(final.rotation)).tolist(),
+            "body_rate_rad_s": final.body_rate_rad_s.tolist(),
+            "rotor_speed_rad_s": final.rotor_speed_rad_s.tolist(),
+        },
+        "drift_m": drift_m,
+        "wall_s": wall_s,
+    }
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"open loop, {args.duration:g} s, {args.method} at {args.step * 1e3:g} ms, parameters {args.params!r}")
+        print(f"rotors held at ±{params.hover_rotor_speed_rad_s():.4f} rad/s, α = 0, from the seed's airborne start")
+        for key, value in result["final"].items():
+            print(f"  final {key:<18} {np.array2string(np.asarray(value), precision=9)}")
+        print(f"  drift from start   {drift_m:.3e} m")
+        print(f"  wall time          {wall_s:.3f} s (includes compilation on a cold cache)")
+    return 0 if drift_m <= 1e-6 else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``tiltrotor-sim``; returns the process exit code."""
+    args = _build_parser().parse_args(argv)
+    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper}
+    try:
+        return handlers[args.command](args)
+    except (GaitError, ValueError) as error:
+        print(f"tiltrotor-sim: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
