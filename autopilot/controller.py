@@ -43,6 +43,7 @@ from autopilot.feedback_linearization import (
     LinearizationWorkspace,
     linearizing_control,
     new_linearization_workspace,
+    nominal_row_scale,
 )
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.gains import ControlGains, design_gains
@@ -59,7 +60,7 @@ COUNT_TILT_LIMITED = 4  # ticks on which the desired roll or pitch hit max_tilt_
 # Output layout (flat, AUTOPILOT_OUTPUT_SIZE).
 OUT_ROTOR_ACCEL = slice(0, 4)  # U [rad/s²]
 OUT_DESIRED_RPY = slice(4, 7)  # φ_d, θ_d, ψ_d [rad]
-OUT_DET = 7  # signed det of the row-normalised decoupling matrix
+OUT_DET = 7  # signed det of the row-scaled decoupling matrix (1 at the nominal hover, 0 singular)
 OUT_FLAGS = 8  # guard flags of this tick
 AUTOPILOT_OUTPUT_SIZE = 9
 
@@ -74,6 +75,7 @@ class AutopilotConfig(NamedTuple):
     feedforward: DecouplerFeedforward
     params: VehicleParameters
     step_s: float
+    decoupling_row_scale: np.ndarray  # (4,): see feedback_linearization.nominal_row_scale
 
 
 class AutopilotMemory(NamedTuple):
@@ -209,7 +211,8 @@ def autopilot_step(
         work.trig[0, i] = math.sin(tilt[i])
         work.trig[1, i] = math.cos(tilt[i])
     flags, det = linearizing_control(config.law, state, work.trig[0], work.trig[1], tilt_rate, desired, gains,
-                                     config.params, work.linearization, work.outputs, work.rotor_accel)
+                                     config.params, config.decoupling_row_scale, work.linearization, work.outputs,
+                                     work.rotor_accel)
     if flags & GUARD_DAMPED:
         memory.counters[COUNT_SINGULAR] += 1
     if flags & GUARD_CLIPPED:
@@ -250,12 +253,14 @@ def autopilot_config(gait: Gait, law: str = "exact", decoupler: str = "modified"
         decoupler_feedforward(gait, params, gains.command_filter_bandwidth_rad_s),
         params,
         float(step_s),
+        nominal_row_scale(LAWS[law], params),
     )
 
 
 @dataclass(frozen=True)
 class AutopilotOutput:
-    """One tick's result: U [rad/s²], desired (φ, θ, ψ) [rad], signed normalised det of A, guard flags."""
+    """One tick's result: U [rad/s²], desired (φ, θ, ψ) [rad], signed scaled det of A (1 at the nominal hover),
+    guard flags."""
 
     rotor_accel_rad_s2: np.ndarray
     desired_rpy_rad: np.ndarray

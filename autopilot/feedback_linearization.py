@@ -13,8 +13,9 @@ Two laws:
 Here f = F(α) w, τ w are the body force and torque, Ḟ = ∂F/∂α·α̇ (see :mod:`autopilot.airframe`). Frames: seed world
 (Z up), body FLU, η = (φ, θ, ψ) of ᵂR = Rz(ψ)·Ry(θ)·Rx(φ).
 
-Guard: A is row-normalised (each row divided by its norm, so rows are comparable); when |det| of the normalised
-matrix falls below ``singular_threshold`` the inverse is replaced by damped least squares,
+Guard: A is row-scaled by the row norms of A at the nominal hover (α = 0, level, |ϖ| = 361.4 rad/s; see
+:func:`nominal_row_scale`), so that the rows are comparable and the nominal scaled matrix has |det| = 1. When |det| of
+the scaled matrix falls below ``singular_threshold`` the inverse is replaced by damped least squares,
 (ÃᵀÃ + λ² I) U = Ãᵀ r̃ with λ² = λ₀² (1 − (|det|/threshold)²), and the event is counted. U is then clipped to
 ±``max_rotor_accel_rad_s2``; a non-finite U is replaced by 0 (also counted).
 """
@@ -212,12 +213,14 @@ def linearizing_control(
     desired: np.ndarray,
     gains: ControlGains,
     params: VehicleParameters,
+    row_scale: np.ndarray,
     work: LinearizationWorkspace,
     outputs: np.ndarray,
     rotor_accel: np.ndarray,
 ) -> tuple[int, float]:
     """U [rad/s²] into ``rotor_accel`` (4,) for the desired outputs ``desired`` (4, 4): rows y_d, ẏ_d, ÿ_d, y⃛_d,
-    columns φ, θ, ψ, Z. Returns (guard flags, signed normalised det of A). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
+    columns φ, θ, ψ, Z. ``row_scale``: :func:`nominal_row_scale`. Returns (guard flags, signed det of the scaled A:
+    1 at the nominal hover, 0 when singular). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
     output_dynamics(law, state, sin_tilt, cos_tilt, tilt_rate, params, work, outputs)
     residual = work.vectors[0]
     attitude_gain = gains.attitude
@@ -232,17 +235,14 @@ def linearizing_control(
             error = _wrap(error)
         v = desired[3, c] + k2 * (desired[2, c] - outputs[2, c]) + k1 * (desired[1, c] - outputs[1, c]) + k0 * error
         residual[c] = v - outputs[3, c]
-    # Row-normalise A and the residual so that the determinant and the damping are scale-free.
+    # Scale A's rows and the residual by the nominal row norms: the determinant and the damping become unit-free,
+    # and a row that vanishes (e.g. the yaw row at α = ±atan(K_m/(L K_f))) stays small instead of being blown up.
     matrix = work.decoupling
     for rrow in range(4):
-        norm = 0.0
+        inverse = 1.0 / row_scale[rrow]
         for j in range(4):
-            norm += matrix[rrow, j] * matrix[rrow, j]
-        norm = math.sqrt(norm)
-        if norm > 0.0:
-            for j in range(4):
-                matrix[rrow, j] /= norm
-            residual[rrow] /= norm
+            matrix[rrow, j] *= inverse
+        residual[rrow] *= inverse
     solution = work.vectors[2]
     det = solve4(matrix, residual, work.solve, solution)
     flags = 0
@@ -277,3 +277,15 @@ def linearizing_control(
         else:
             rotor_accel[i] = u
     return flags, det
+
+
+def nominal_row_scale(law: int, params: VehicleParameters) -> np.ndarray:
+    """Row norms of A at the nominal hover: α = 0, level, at rest, |ϖᵢ| = sqrt(m g / 4 K_f)."""
+    state = np.zeros(22)
+    state[6] = state[10] = state[14] = 1.0
+    speed = params.hover_rotor_speed_rad_s()
+    state[18:22] = np.array([-speed, speed, -speed, speed])
+    work = new_linearization_workspace()
+    outputs = np.empty((4, 4))
+    output_dynamics(law, state, np.zeros(4), np.ones(4), np.zeros(4), params, work, outputs)
+    return np.sqrt(np.sum(work.decoupling**2, axis=1))

@@ -25,12 +25,16 @@ class TrackingMetrics:
     window_end_s: float
 
 
-def tracking_metrics(time_s: np.ndarray, error_m: np.ndarray) -> TrackingMetrics:
-    """The metric over the samples (``time_s`` [s] increasing, ``error_m`` [m] the error norm at those times)."""
+def tracking_metrics(time_s: np.ndarray, error_m: np.ndarray, end_time_s: float | None = None) -> TrackingMetrics:
+    """The metric over the samples (``time_s`` [s] increasing from the start of the flight, ``error_m`` [m] the error
+    norm at those times); ``end_time_s`` is the end of the flight (default: the last sample)."""
     time = np.asarray(time_s, dtype=np.float64)
     error = np.asarray(error_m, dtype=np.float64)
     if time.shape != error.shape or time.size == 0:
         raise ValueError(f"time and error must be non-empty and of one shape, got {time.shape} and {error.shape}")
-    start = time[0] + SUP_ERROR_WINDOW_START * (time[-1] - time[0])
+    end = float(time[-1]) if end_time_s is None else float(end_time_s)
+    start = time[0] + SUP_ERROR_WINDOW_START * (end - time[0])
     window = error[time >= start]
-    return TrackingMetrics(float(np.max(window)), float(np.sqrt(np.mean(window**2))), float(start), float(time[-1]))
+    if window.size == 0:
+        raise ValueError(f"no samples in the window [{start}, {end}] s")
+    return TrackingMetrics(float(np.max(window)), float(np.sqrt(np.mean(window**2))), float(start), end)

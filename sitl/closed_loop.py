@@ -115,7 +115,7 @@ class FlightLog:
     Per row: ``time_s``; ``position_m``, ``velocity_m_s`` (world); ``attitude_rpy_rad``; ``body_rate_rad_s``;
     ``rotor_speed_rad_s`` (signed); ``setpoint_position_m``, ``setpoint_velocity_m_s``; ``tilt_rad`` α;
     ``rotor_accel_rad_s2`` U; ``desired_rpy_rad`` (φ_d, θ_d, ψ_d); ``decoupling_det`` the signed determinant of the
-    row-normalised decoupling matrix (1: orthogonal rows, 0: singular); ``det_polynomial`` P(α, φ, θ) of MODEL.md §5
+    decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of MODEL.md §5
     (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖.
     """
 
@@ -251,7 +251,7 @@ def fly(
     counters = memory.counters
     return Flight(
         log=log,
-        metrics=tracking_metrics(error_time, error_norm[:ticks]) if ticks else TrackingMetrics(math.nan, math.nan, 0, 0),
+        metrics=tracking_metrics(error_time, error_norm[:ticks], ticks * step_s) if ticks else TrackingMetrics(math.nan, math.nan, 0, 0),
         singular_events=int(counters[COUNT_SINGULAR]),
         clipped_events=int(counters[COUNT_CLIPPED]),
         non_finite_events=int(counters[COUNT_NON_FINITE]),

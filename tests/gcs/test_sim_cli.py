@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "gcs_scripts.sim_cli", *args], capture_output=True, text=True, timeout=300)
@@ -35,3 +37,54 @@ def test_bad_flags_exit_non_zero_with_a_reason() -> None:
         run = _run(*args)
         assert run.returncode == 2
         assert reason in run.stderr
+
+
+def test_fly_json_has_the_documented_fields(tmp_path) -> None:
+    csv = tmp_path / "log.csv"
+    run = _run("fly", "--gait", "walk", "--period", "2", "--reference", "circle", "--duration", "20", "--json",
+               "--csv", str(csv))
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    for key in ("sup_error_m", "rms_error_m", "singular_events", "steps_per_s"):
+        assert key in result
+    assert set(result["final"]) == {"position_m", "attitude_rpy_rad", "rotor_speed_rad_s", "tilt_rad"}
+    assert result["scale"] == 3  # auto: the smallest regular scale with a hover trim
+    assert result["sup_error_m"] < 0.01 and result["steps_per_s"] > 10_000
+    assert result["error_window_s"][0] == 10.0
+    assert csv.read_text().startswith("time_s,")
+
+
+def test_fly_conventional_is_worse_than_modified() -> None:
+    sup = {}
+    for decoupler in ("conventional", "modified"):
+        run = _run("fly", "--gait", "trot", "--reference", "rectilinear", "--duration", "20", "--decoupler",
+                   decoupler, "--law", "paper", "--json")
+        assert run.returncode == 0, run.stderr
+        sup[decoupler] = json.loads(run.stdout)["sup_error_m"]
+    assert sup["modified"] < 0.5 * sup["conventional"]
+
+
+def test_fly_refuses_bad_input() -> None:
+    for args, reason in [(("fly", "--gait", "gallop"), "unknown gait 'gallop'"),
+                         (("fly", "--decoupler", "magic"), "invalid choice: 'magic'"),
+                         (("fly", "--scale", "0"), "expected an integer ≥ 1"),
+                         (("fly", "--duration", "inf"), "expected a finite number > 0")]:
+        run = _run(*args)
+        assert run.returncode == 2 and reason in run.stderr, (args, run.stderr)
+
+
+def test_paper_grid_writes_tables_and_figures(tmp_path) -> None:
+    out = tmp_path / "grid.json"
+    run = _run("paper", "--duration", "4", "--workers", "2", "--json", str(out), "--figures", str(tmp_path))
+    assert run.returncode == 0, run.stderr
+    data = json.loads(out.read_text())
+    assert len(data["cases"]) == 5 * 3 * 2 * 2 * 2
+    scales = {c["gait"]: c["scale"] for c in data["cases"]}
+    assert scales == {"walk": 3, "run": 3, "transverse_gallop": 4, "rotary_gallop": 4, "trot": 1}
+    assert all(np.isfinite(c["sup_error_m"]) for c in data["cases"])
+    markdown = out.with_suffix(".md").read_text()
+    assert "| walk | 1/3 | 1 |" in markdown and "**circle, exact law**" in markdown
+    for reference in ("circle", "rectilinear"):
+        for law in ("paper", "exact"):
+            assert (tmp_path / f"radar_{reference}_{law}.png").stat().st_size > 10_000
+    assert "flights" in run.stderr  # the progress bar
