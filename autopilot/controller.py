@@ -158,46 +158,52 @@ def autopilot_step(
     ``state``: flat physics state (true state, seed frames); ``setpoint``: flat setpoint; ``time_s``: the gait clock
     [s]; ``tilt``, ``tilt_rate``: α(t) [rad], α̇(t) [rad/s].
     """
+    sp = memory.last_setpoint
+    counters = memory.counters
     valid = True
     for i in range(SETPOINT_SIZE):
         if not math.isfinite(setpoint[i]):
             valid = False
     if valid:
-        memory.last_setpoint[:] = setpoint
+        for i in range(SETPOINT_SIZE):
+            sp[i] = setpoint[i]
     else:
-        memory.counters[COUNT_REFUSED_SETPOINT] += 1
-    sp = memory.last_setpoint
+        counters[COUNT_REFUSED_SETPOINT] += 1
     gains = config.gains
     g = config.params.gravity_m_s2
 
     ax, ay = horizontal_acceleration(gains, memory, state, sp, config.step_s)
     yaw = math.atan2(state[9], state[6])
     roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, g)
+    roll_filter = memory.filter_state[0]
+    pitch_filter = memory.filter_state[1]
     if memory.started[0] == 0.0:
-        memory.filter_state[0, 0] = roll_cmd
-        memory.filter_state[1, 0] = pitch_cmd
+        roll_filter[0] = roll_cmd
+        pitch_filter[0] = pitch_cmd
         memory.started[0] = 1.0
 
     desired = work.desired
+    filtered = work.filtered
     filt = config.command_filter
-    filter_derivatives(filt, memory.filter_state[0], roll_cmd, work.filtered)
+    filter_derivatives(filt, roll_filter, roll_cmd, filtered)
     for order in range(4):
-        desired[order, 0] = work.filtered[order]
-    filter_derivatives(filt, memory.filter_state[1], pitch_cmd, work.filtered)
+        desired[order, 0] = filtered[order]
+    filter_derivatives(filt, pitch_filter, pitch_cmd, filtered)
     for order in range(4):
-        desired[order, 1] = work.filtered[order]
+        desired[order, 1] = filtered[order]
     if config.decoupler == MODIFIED:
-        feedforward_at(config.feedforward, time_s, work.feedforward)
+        feedforward = work.feedforward
+        feedforward_at(config.feedforward, time_s, feedforward)
         for order in range(4):
-            desired[order, 0] += work.feedforward[0, order]
-            desired[order, 1] += work.feedforward[1, order]
+            desired[order, 0] += feedforward[0, order]
+            desired[order, 1] += feedforward[1, order]
     limit = gains.max_tilt_rad
     for axis in range(2):
         if abs(desired[0, axis]) > limit:
             desired[0, axis] = limit if desired[0, axis] > 0.0 else -limit
             for order in range(1, 4):
                 desired[order, axis] = 0.0
-            memory.counters[COUNT_TILT_LIMITED] += 1
+            counters[COUNT_TILT_LIMITED] += 1
     desired[0, 2] = sp[9]
     desired[1, 2] = sp[10]
     desired[2, 2] = 0.0
@@ -207,24 +213,27 @@ def autopilot_step(
     desired[2, 3] = sp[8]
     desired[3, 3] = 0.0
 
+    sin_tilt = work.trig[0]
+    cos_tilt = work.trig[1]
     for i in range(4):
-        work.trig[0, i] = math.sin(tilt[i])
-        work.trig[1, i] = math.cos(tilt[i])
-    flags, det = linearizing_control(config.law, state, work.trig[0], work.trig[1], tilt_rate, desired, gains,
+        sin_tilt[i] = math.sin(tilt[i])
+        cos_tilt[i] = math.cos(tilt[i])
+    rotor_accel = work.rotor_accel
+    flags, det = linearizing_control(config.law, state, sin_tilt, cos_tilt, tilt_rate, desired, gains,
                                      config.params, config.decoupling_row_scale, work.linearization, work.outputs,
-                                     work.rotor_accel)
+                                     rotor_accel)
     if flags & GUARD_DAMPED:
-        memory.counters[COUNT_SINGULAR] += 1
+        counters[COUNT_SINGULAR] += 1
     if flags & GUARD_CLIPPED:
-        memory.counters[COUNT_CLIPPED] += 1
+        counters[COUNT_CLIPPED] += 1
     if flags & GUARD_NON_FINITE:
-        memory.counters[COUNT_NON_FINITE] += 1
+        counters[COUNT_NON_FINITE] += 1
 
-    filter_advance(filt, memory.filter_state[0], roll_cmd)
-    filter_advance(filt, memory.filter_state[1], pitch_cmd)
+    filter_advance(filt, roll_filter, roll_cmd)
+    filter_advance(filt, pitch_filter, pitch_cmd)
 
     for i in range(4):
-        out[i] = work.rotor_accel[i]
+        out[i] = rotor_accel[i]
     out[4] = desired[0, 0]
     out[5] = desired[0, 1]
     out[6] = desired[0, 2]

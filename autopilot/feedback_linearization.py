@@ -88,6 +88,11 @@ def output_dynamics(
     roll = math.atan2(r21, r22)
     pitch = -math.asin(min(1.0, max(-1.0, r20)))
     yaw = math.atan2(state[9], state[6])
+    # sin, cos of φ and θ straight from R (third row = (−sθ, sφ cθ, cφ cθ)), no further trigonometry.
+    cth = math.sqrt(r21 * r21 + r22 * r22)
+    sth = -r20
+    sphi = r21 / cth
+    cphi = r22 / cth
     p, q, r = state[15], state[16], state[17]
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
     inv_m = 1.0 / params.mass_kg
@@ -164,8 +169,6 @@ def output_dynamics(
     rdd = (dtz - (pd * hy - qd * hx) - (p * hdy - q * hdx)) / izz
 
     # Euler-angle kinematics η̇ = W ω written with a = sφ q + cφ r, b = cφ q − sφ r, and two time derivatives.
-    sphi, cphi = math.sin(roll), math.cos(roll)
-    sth, cth = math.sin(pitch), math.cos(pitch)
     sec = 1.0 / cth
     tth = sth * sec
     a = sphi * q + cphi * r

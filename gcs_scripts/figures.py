@@ -70,10 +70,11 @@ def plot_gait(gait: Gait, out: Path | str, samples: int = 1000) -> Path:
     return _save(fig, out)
 
 
-def _save(fig: plt.Figure, out: Path | str) -> Path:
+def _save(fig: plt.Figure, out: Path | str, tight: bool = True) -> Path:
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -100,13 +101,13 @@ def plot_radar(results: Sequence, out: Path | str, title: str) -> Path:
             radii = [value.get((g, period, decoupler), np.nan) for g in gaits]
             ax.plot(closed, radii + radii[:1], color=colour, marker="o", label=decoupler)
             ax.fill(closed, radii + radii[:1], color=colour, alpha=0.15)
-            for angle, radius in zip(angles, radii):
-                ax.annotate(f"{radius:.3g}", (angle, radius), fontsize=6, color=colour, ha="center", va="bottom")
         ax.set_xticks(angles)
         ax.set_xticklabels([GAIT_AXIS_LABELS[g] for g in gaits])
         ax.set_ylim(0.0, 1.1 * top)
         ax.set_title(f"T = {period:g} s", fontsize=10)
         ax.tick_params(axis="y", labelsize=6)
-    axes[0].legend(loc="lower left", bbox_to_anchor=(-0.25, -0.2), fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=9, frameon=False)
     fig.suptitle(title, fontsize=11)
-    return _save(fig, out)
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 0.95))
+    return _save(fig, out, tight=False)

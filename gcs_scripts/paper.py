@@ -159,6 +159,59 @@ def results_markdown(results: list[CaseResult]) -> str:
     return "\n".join(lines)
 
 
+def claims_markdown(results: list[CaseResult]) -> str:
+    """The seed's claims (MODEL.md §8) checked against the grid, case by case, as Markdown."""
+    index = {(r.case.law, r.case.reference, r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m
+             for r in results}
+    laws = [law for law in PAPER_LAWS if any(r.case.law == law for r in results)]
+    references = [ref for ref in PAPER_REFERENCES if any(r.case.reference == ref for r in results)]
+    gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
+    periods = sorted({r.case.period_s for r in results})
+    lines = ["**Claim 1: the modified decoupler reduces the error for every gait and period.**", ""]
+    exceptions, total = [], 0
+    for law in laws:
+        for ref in references:
+            for g in gaits:
+                for t in periods:
+                    total += 1
+                    conv, mod = index[(law, ref, g, t, "conventional")], index[(law, ref, g, t, "modified")]
+                    if not mod < conv:
+                        exceptions.append(f"{g} T={t:g} s, {ref}, {law} law ({mod:.4g} ≥ {conv:.4g} m)")
+    lines.append(f"Holds in {total - len(exceptions)} of {total} (gait, period, reference, law) cases."
+                 + (" Exceptions: " + "; ".join(exceptions) + "." if exceptions else ""))
+    lines += ["", "**Claim 2: the longer the period, the larger the error.** Cases whose sup error grows "
+              "monotonically with T (1 → 2 → 3 s):", "", "| law | decoupler | reference | grows with T | does not |",
+              "|---|---|---|---|---|"]
+    for law in laws:
+        for dec in PAPER_DECOUPLERS:
+            for ref in references:
+                grows = [g for g in gaits if all(index[(law, ref, g, a, dec)] <= index[(law, ref, g, b, dec)]
+                                                 for a, b in zip(periods, periods[1:]))]
+                rest = [g for g in gaits if g not in grows]
+                lines.append(f"| {law} | {dec} | {ref} | {', '.join(grows) or '–'} | {', '.join(rest) or '–'} |")
+    lines += ["", "**Claim 3: the walk is barely affected by the period, the run strongly.** Period sensitivity = "
+              "max / min of the sup error over T = 1, 2, 3 s:", "",
+              "| law | decoupler | reference | " + " | ".join(gaits) + " |", "|---|---|---|" + "---|" * len(gaits)]
+    for law in laws:
+        for dec in PAPER_DECOUPLERS:
+            for ref in references:
+                cells = []
+                for g in gaits:
+                    values = [index[(law, ref, g, t, dec)] for t in periods]
+                    cells.append(f"{max(values) / min(values):.2f}")
+                lines.append(f"| {law} | {dec} | {ref} | " + " | ".join(cells) + " |")
+    if "paper" in laws and "exact" in laws:
+        lines += ["", "**The exact law against the paper law**: sup error of the paper law divided by that of the "
+                  "exact law, per case:", "", "| decoupler | reference | min | median | max |", "|---|---|---|---|---|"]
+        for dec in PAPER_DECOUPLERS:
+            for ref in references:
+                ratios = sorted(index[("paper", ref, g, t, dec)] / index[("exact", ref, g, t, dec)]
+                                for g in gaits for t in periods)
+                lines.append(f"| {dec} | {ref} | {ratios[0]:.2f} | {ratios[len(ratios) // 2]:.2f} | "
+                             f"{ratios[-1]:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_path: Path | None,
                   figures_dir: Path | None) -> list[Path]:
     """Write the JSON, the Markdown table (beside the JSON, or in the figures directory) and the radar charts."""
@@ -167,7 +220,7 @@ def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_pa
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(results_json(results, wall_s, policy), indent=1))
         markdown = json_path.with_suffix(".md")
-        markdown.write_text(results_markdown(results))
+        markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))
         written += [json_path, markdown]
     if figures_dir is not None:
         from gcs_scripts.figures import plot_radar
@@ -180,7 +233,7 @@ def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_pa
                                           f"{reference} reference, {law} law: sup error [m]"))
         if json_path is None:
             markdown = figures_dir / "paper_grid.md"
-            markdown.write_text(results_markdown(results))
+            markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))
             written.append(markdown)
     return written
 
