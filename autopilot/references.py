@@ -21,6 +21,7 @@ from autopilot.setpoint import SETPOINT_SIZE
 HOVER = 0
 RECTILINEAR = 1
 CIRCLE = 2
+TARGET = 3  # a setpoint given at one instant, propagated with its own velocity and acceleration
 REFERENCES: dict[str, int] = {"hover": HOVER, "rectilinear": RECTILINEAR, "circle": CIRCLE}
 
 RECTILINEAR_SPEED_M_S = 1.5  # per axis, eq. (19)
@@ -29,10 +30,20 @@ CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
 
 
 class Reference(NamedTuple):
-    """A reference trajectory: ``kind`` (HOVER, RECTILINEAR, CIRCLE), ``origin_m`` (X₀, Y₀, altitude)."""
+    """A reference trajectory: ``kind`` (HOVER, RECTILINEAR, CIRCLE, TARGET), ``origin_m`` (X₀, Y₀, altitude);
+    for TARGET, ``target`` is a flat setpoint valid at ``target_time_s``, propagated in time as
+    P + V dt + ½ A dt², V + A dt, ψ + ψ̇ dt."""
 
     kind: int
     origin_m: np.ndarray
+    target: np.ndarray = np.zeros(SETPOINT_SIZE)
+    target_time_s: float = 0.0
+
+    @classmethod
+    def propagated(cls, setpoint: np.ndarray, time_s: float) -> "Reference":
+        """A TARGET reference from a flat setpoint valid at ``time_s`` [s]."""
+        target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
+        return cls(TARGET, target[0:3].copy(), target, float(time_s))
 
     @classmethod
     def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
@@ -54,6 +65,16 @@ class Reference(NamedTuple):
 @njit(cache=True, error_model="numpy", inline="always")
 def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> None:
     """Write the setpoint of ``reference`` at ``time_s`` into ``out`` (flat layout of :mod:`autopilot.setpoint`)."""
+    if reference.kind == TARGET:
+        dt = time_s - reference.target_time_s
+        target = reference.target
+        for i in range(3):
+            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt
+            out[3 + i] = target[3 + i] + target[6 + i] * dt
+            out[6 + i] = target[6 + i]
+        out[9] = target[9] + target[10] * dt
+        out[10] = target[10]
+        return
     for i in range(SETPOINT_SIZE):
         out[i] = 0.0
     out[0] = reference.origin_m[0]

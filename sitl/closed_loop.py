@@ -51,6 +51,7 @@ GROUND_START_ALTITUDE_M = 1.0
 def run_closed_loop(
     method: int,
     state: np.ndarray,
+    start_time_s: float,
     n_steps: int,
     step_s: float,
     reference: Reference,
@@ -68,7 +69,7 @@ def run_closed_loop(
     log_output: np.ndarray,
     error_norm: np.ndarray,
 ) -> tuple[int, int, int]:
-    """Fly ``n_steps`` ticks in place. Every ``log_every`` ticks (starting at tick 0) one row is logged: the state
+    """Fly ``n_steps`` ticks from ``start_time_s`` in place. Every ``log_every`` ticks (from tick 0) one row is logged: the state
     before the tick, its setpoint, tilt and autopilot output. ``error_norm`` (n_steps,) gets ‖P − P_ref‖ at every tick.
 
     Returns (ticks flown, OR of the physics flags, ticks with a rotor held at a speed limit).
@@ -83,7 +84,7 @@ def run_closed_loop(
     saturated = 0
     row = 0
     for k in range(n_steps):
-        t = k * step_s
+        t = start_time_s + k * step_s
         reference_setpoint(reference, t, setpoint)
         gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
         autopilot_step(config, memory, work, state, setpoint, t, tilt[0], tilt_rate, output)
@@ -222,9 +223,9 @@ def fly(
     method_id = METHODS[method]
     arguments = (ref, gait.table(), np.array(STAGE_FRACTIONS[method_id]), config, memory, new_workspace(), options,
                  new_integrator_workspace(), log_every, log_state, log_setpoint, log_tilt, log_output, error_norm)
-    run_closed_loop(method_id, state, 0, step_s, *arguments)  # compile or load outside the timed run
+    run_closed_loop(method_id, state, 0.0, 0, step_s, *arguments)  # compile or load outside the timed run
     wall = time.perf_counter()
-    ticks, _, saturated = run_closed_loop(method_id, state, n_steps, step_s, *arguments)
+    ticks, _, saturated = run_closed_loop(method_id, state, 0.0, n_steps, step_s, *arguments)
     wall = time.perf_counter() - wall
     rows = (ticks + log_every - 1) // log_every if ticks < n_steps else n_rows
     log_state, log_setpoint, log_tilt, log_output = log_state[:rows], log_setpoint[:rows], log_tilt[:rows], log_output[:rows]

@@ -1,0 +1,140 @@
+"""The autopilot's parameter table as a ground station sees it: names, types, ranges, defaults, and what they build.
+
+Every tunable of the flight stack that is exposed over MAVLink lives here once. :func:`build_configuration` turns a
+set of values into the objects the autopilot runs on (gait, :class:`ControlSpec`, :class:`VehicleParameters`).
+Units are SI (rad, rad/s, m, m/s, s) unless the description says otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot.gaits import Gait, load_gait
+from autopilot.parameters import SEED, SEED_CONTROL, ControlSpec, VehicleParameters
+
+#: GAIT_TYPE values, in order. 7 is the untilted quadrotor (fixed:0,0,0,0).
+GAIT_TYPES = ("trot", "walk", "run", "transverse_gallop", "rotary_gallop", "pace", "bound", "fixed:0,0,0,0")
+
+
+@dataclass(frozen=True)
+class ParameterDefinition:
+    """One parameter: ``integer`` ones are sent as MAV_PARAM_TYPE_INT32, the others as REAL32."""
+
+    name: str
+    default: float
+    minimum: float
+    maximum: float
+    integer: bool
+    description: str
+    #: Changing it while the vehicle is armed is refused (it rebuilds the controller).
+    locked_when_armed: bool = False
+
+
+_SPEC = SEED_CONTROL
+DEFINITIONS: tuple[ParameterDefinition, ...] = (
+    ParameterDefinition("GAIT_TYPE", 1, 0, len(GAIT_TYPES) - 1, True,
+                        "gait: " + ", ".join(f"{i} {g}" for i, g in enumerate(GAIT_TYPES)), True),
+    ParameterDefinition("GAIT_PERIOD", 1.0, 0.2, 10.0, False, "gait period T [s]", True),
+    ParameterDefinition("GAIT_SCALE", 0, 0, 100, True, "gait scale n (α ← α/n); 0: the smallest regular n with a "
+                        "hover trim", True),
+    ParameterDefinition("DECOUPLER", 1, 0, 1, True, "attitude-position decoupler: 0 conventional, 1 modified", True),
+    ParameterDefinition("FL_LAW", 1, 0, 1, True, "feedback linearization law: 0 paper, 1 exact", True),
+    *(ParameterDefinition(f"ATT_POLE{i + 1}", _SPEC.attitude_poles_rad_s[i], -200.0, -0.1, False,
+                          f"attitude closed-loop pole {i + 1} [rad/s]", True) for i in range(3)),
+    *(ParameterDefinition(f"ALT_POLE{i + 1}", _SPEC.altitude_poles_rad_s[i], -200.0, -0.1, False,
+                          f"altitude closed-loop pole {i + 1} [rad/s]", True) for i in range(3)),
+    *(ParameterDefinition(f"POS_POLE{i + 1}", _SPEC.position_poles_rad_s[i], -50.0, -0.05, False,
+                          f"horizontal position closed-loop pole {i + 1} [rad/s] (PD)", True) for i in range(2)),
+    ParameterDefinition("CMD_FILT_BW", _SPEC.command_filter_bandwidth_rad_s, 1.0, 500.0, False,
+                        "desired-attitude command filter bandwidth [rad/s]", True),
+    ParameterDefinition("MAX_TILT", _SPEC.max_tilt_rad, 0.05, 1.2, False, "largest desired roll or pitch [rad]", True),
+    ParameterDefinition("MAX_ACC_XY", _SPEC.max_horizontal_accel_m_s2, 0.1, 20.0, False,
+                        "largest desired horizontal acceleration [m/s²]", True),
+    ParameterDefinition("ROT_ACC_MAX", _SPEC.max_rotor_accel_rad_s2, 100.0, 1e6, False,
+                        "largest commanded rotor angular acceleration [rad/s²]", True),
+    ParameterDefinition("SING_THRESH", _SPEC.singular_threshold, 1e-6, 0.5, False,
+                        "scaled |det A| below which the law damps its inverse", True),
+    ParameterDefinition("ROT_SPD_MIN", SEED.rotor_speed_min_rad_s, 5.0, 300.0, False,
+                        "smallest rotor speed magnitude [rad/s] (disarmed rotors turn at it)", True),
+    ParameterDefinition("ROT_SPD_MAX", SEED.rotor_speed_max_rad_s, 400.0, 2000.0, False,
+                        "largest rotor speed magnitude [rad/s]", True),
+    ParameterDefinition("IDLE_SPEED", 150.0, 10.0, 340.0, False,
+                        "rotor speed magnitude when armed on the ground [rad/s]"),
+    ParameterDefinition("LAND_SPEED", 0.5, 0.1, 3.0, False, "descent speed in LAND [m/s]"),
+    ParameterDefinition("TKOFF_ALT_MAX", 100.0, 0.5, 1000.0, False, "highest accepted takeoff altitude [m]"),
+    ParameterDefinition("FS_GCS_ENABLE", 1, 0, 1, True, "ground-station link-loss failsafe: 0 off, 1 LAND"),
+    ParameterDefinition("FS_GCS_TIMEOUT", 5.0, 0.5, 120.0, False,
+                        "no message from a ground station for this long [wall-clock s] -> failsafe"),
+    ParameterDefinition("FS_TGT_TIMEOUT", 3.0, 0.1, 60.0, False,
+                        "a velocity or acceleration target not renewed for this long [sim s] -> BRAKE"),
+    ParameterDefinition("DISARM_DELAY", 10.0, 0.0, 120.0, False,
+                        "armed on the ground without taking off for this long [s] -> disarm (0: never)"),
+    ParameterDefinition("SYSID_MYGCS", 255, 1, 255, True, "system id of the ground station whose heartbeat counts"),
+)
+BY_NAME: dict[str, ParameterDefinition] = {d.name: d for d in DEFINITIONS}
+
+
+class ParameterError(ValueError):
+    """An unknown parameter name, or a value outside its range or of the wrong type."""
+
+
+def default_values() -> dict[str, float]:
+    """Every parameter at its default."""
+    return {d.name: float(d.default) for d in DEFINITIONS}
+
+
+def check_value(name: str, value: float) -> float:
+    """The value, validated: known name, finite, in range, integral for integer parameters."""
+    definition = BY_NAME.get(name)
+    if definition is None:
+        raise ParameterError(f"unknown parameter {name!r}")
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    if definition.integer and float(value) != round(float(value)):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    if not definition.minimum <= value <= definition.maximum:
+        raise ParameterError(f"{name} must be in [{definition.minimum:g}, {definition.maximum:g}], got {value:g}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """What the parameter values build: the gait (scaled), the law and decoupler names, the control spec and the
+    vehicle parameters."""
+
+    gait: Gait
+    law: str
+    decoupler: str
+    spec: ControlSpec
+    params: VehicleParameters
+
+
+def build_configuration(values: dict[str, float]) -> Configuration:
+    """Build the autopilot's configuration from parameter values (raises :class:`ParameterError` if inconsistent)."""
+    from autopilot.singularity import min_scale
+
+    v = {**default_values(), **values}
+    params = SEED._replace(rotor_speed_min_rad_s=v["ROT_SPD_MIN"], rotor_speed_max_rad_s=v["ROT_SPD_MAX"])
+    gait = load_gait(GAIT_TYPES[int(v["GAIT_TYPE"])]).with_period(v["GAIT_PERIOD"])
+    scale = int(v["GAIT_SCALE"])
+    if scale == 0:
+        found = min_scale(gait, hover_trim=True, params=params)
+        if found is None:
+            raise ParameterError(f"gait {gait.name!r} has no scale ≤ 100 with a hover trim")
+        scale = found
+    spec = ControlSpec(
+        attitude_poles_rad_s=(v["ATT_POLE1"], v["ATT_POLE2"], v["ATT_POLE3"]),
+        altitude_poles_rad_s=(v["ALT_POLE1"], v["ALT_POLE2"], v["ALT_POLE3"]),
+        position_poles_rad_s=(v["POS_POLE1"], v["POS_POLE2"]),
+        command_filter_bandwidth_rad_s=v["CMD_FILT_BW"],
+        max_tilt_rad=v["MAX_TILT"],
+        max_horizontal_accel_m_s2=v["MAX_ACC_XY"],
+        max_rotor_accel_rad_s2=v["ROT_ACC_MAX"],
+        singular_threshold=v["SING_THRESH"],
+        singular_damping=SEED_CONTROL.singular_damping,
+    )
+    if v["IDLE_SPEED"] <= v["ROT_SPD_MIN"]:
+        raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
+    return Configuration(gait.with_scale(scale), ("paper", "exact")[int(v["FL_LAW"])],
+                         ("conventional", "modified")[int(v["DECOUPLER"])], spec, params)

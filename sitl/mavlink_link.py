@@ -1,0 +1,170 @@
+"""The vehicle's MAVLink 2 link over UDP: one socket, the peers it talks to, signing, and the telemetry log.
+
+The socket is bound to a fixed local port (``local_port``) and sends to configured destinations (``--udp``,
+``--out``) plus every peer that has sent it a valid packet. Each peer has its own parser (so that a peer's garbage
+cannot corrupt another's stream) and its own telemetry rates. No control law here: messages go in and out.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import socket
+import struct
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+LOG = logging.getLogger("sitl.mavlink")
+Address = tuple[str, int]
+MAX_DATAGRAM = 65535
+
+
+def signing_key(passphrase: str) -> bytes:
+    """The 32-byte key: a 64-digit hex string is the raw key, anything else is SHA-256 of the passphrase (as
+    MAVProxy's ``signing setup PASSPHRASE``)."""
+    text = passphrase.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode("utf-8")).digest()
+
+
+@dataclass
+class Peer:
+    """A ground station (or configured destination) and its per-link state."""
+
+    address: Address
+    parser: mavlink2.MAVLink
+    intervals_s: dict[int, float] = field(default_factory=dict)  # message id -> interval [sim s]; <= 0: off
+    next_due_s: dict[int, float] = field(default_factory=dict)
+    last_heard_wall_s: float = -1.0
+    system_id: int = 0
+
+
+@dataclass
+class LinkStatistics:
+    """Counters of what the link received and refused."""
+
+    datagrams: int = 0
+    messages: int = 0
+    bad_data: int = 0
+    unsigned_rejected: int = 0
+    sent: int = 0
+
+
+class MavlinkLink:
+    """UDP MAVLink 2 endpoint of the vehicle (system ``system_id``, component 1)."""
+
+    def __init__(self, local_port: int, destinations: list[Address], system_id: int, default_intervals: dict[int, float],
+                 key: bytes | None = None, tlog: Path | None = None) -> None:
+        self.system_id = system_id
+        self.default_intervals = dict(default_intervals)
+        self.key = key
+        self.statistics = LinkStatistics()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind(("0.0.0.0", local_port))
+        except OSError as error:
+            self.sock.close()
+            raise OSError(f"cannot bind UDP port {local_port}: {error.strerror}") from None
+        self.sock.setblocking(False)
+        self.encoder = self._new_mavlink()
+        self.peers: dict[Address, Peer] = {}
+        for address in destinations:
+            self._peer(address)
+        self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None
+
+    def _new_mavlink(self) -> mavlink2.MAVLink:
+        mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=1)
+        mav.robust_parsing = True
+        if self.key is not None:
+            mav.signing.secret_key = self.key
+            mav.signing.sign_outgoing = True
+            mav.signing.link_id = 0
+            mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)  # 10 µs since 2015-01-01
+            mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == mavlink2.MAVLINK_MSG_ID_RADIO_STATUS
+        return mav
+
+    def _peer(self, address: Address) -> Peer:
+        peer = self.peers.get(address)
+        if peer is None:
+            peer = Peer(address, self._new_mavlink(), dict(self.default_intervals))
+            self.peers[address] = peer
+            LOG.info("new peer %s:%d", *address)
+        return peer
+
+    def fileno(self) -> int:
+        """The socket's descriptor (for select)."""
+        return self.sock.fileno()
+
+    def receive(self) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
+        """Every message waiting on the socket, with the peer it came from. Bad data is counted and dropped."""
+        received: list[tuple[Peer, mavlink2.MAVLink_message]] = []
+        while True:
+            try:
+                data, address = self.sock.recvfrom(MAX_DATAGRAM)
+            except BlockingIOError:
+                return received
+            except OSError as error:  # e.g. ICMP port unreachable from a destination that is not listening
+                LOG.debug("recv error %s", error)
+                continue
+            self.statistics.datagrams += 1
+            known = address in self.peers
+            peer = self.peers.get(address) or Peer(address, self._new_mavlink(), dict(self.default_intervals))
+            rejected_before = peer.parser.signing.reject_count
+            try:
+                messages = peer.parser.parse_buffer(data) or []
+            except Exception as error:  # pymavlink raises on some malformed frames even when robust
+                LOG.debug("parse error from %s: %s", address, error)
+                peer.parser.buf = bytearray()
+                peer.parser.buf_index = 0
+                self.statistics.bad_data += 1
+                continue
+            self.statistics.unsigned_rejected += peer.parser.signing.reject_count - rejected_before
+            good = []
+            for message in messages:
+                if message.get_type() == "BAD_DATA" or isinstance(message, mavlink2.MAVLink_unknown):
+                    self.statistics.bad_data += 1
+                    continue
+                good.append(message)
+            if not good:
+                continue
+            if not known:
+                self.peers[address] = peer
+                LOG.info("new peer %s:%d", *address)
+            peer.last_heard_wall_s = time.monotonic()
+            for message in good:
+                self.statistics.messages += 1
+                peer.system_id = message.get_srcSystem()
+                self._log(message.get_msgbuf())
+                received.append((peer, message))
+
+    def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
+        """Pack ``message`` once and send it to ``peers`` (default: all)."""
+        buffer = message.pack(self.encoder)
+        self.encoder.seq = (self.encoder.seq + 1) % 256
+        self._log(buffer)
+        for peer in (self.peers.values() if peers is None else peers):
+            try:
+                self.sock.sendto(buffer, peer.address)
+                self.statistics.sent += 1
+            except OSError as error:
+                LOG.debug("send to %s failed: %s", peer.address, error)
+
+    def _log(self, buffer: bytes | bytearray) -> None:
+        if self._tlog is not None:
+            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(buffer))
+
+    def close(self) -> None:
+        """Flush the telemetry log and close the socket."""
+        if self._tlog is not None:
+            self._tlog.flush()
+            self._tlog.close()
+            self._tlog = None
+        self.sock.close()

@@ -1,0 +1,292 @@
+"""End-to-end: a real sitl-tiltrotor process, a pymavlink client, UDP on 127.0.0.1."""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from autopilot.gaits import load_gait
+from autopilot.metrics import tracking_metrics
+from sitl.closed_loop import fly
+from tests.e2e.conftest import free_udp_port, start_sitl
+
+MAV = mavutil.mavlink
+
+
+def test_heartbeat_identity(sitl) -> None:
+    heartbeat = sitl.wait("HEARTBEAT")
+    assert heartbeat.type == MAV.MAV_TYPE_QUADROTOR and heartbeat.autopilot == MAV.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert heartbeat.get_srcSystem() == 1 and heartbeat.get_srcComponent() == 1
+    assert heartbeat.custom_mode == 5 and not heartbeat.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+    assert sitl.link.flightmode == "LOITER"  # pymavlink maps the mode name as for ArduCopter
+    version = sitl.command(MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert version.result == MAV.MAV_RESULT_ACCEPTED
+    autopilot = sitl.link.messages["AUTOPILOT_VERSION"]  # sent just before its ACK
+    assert autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    assert sitl.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
+    assert sitl.link.messages["HOME_POSITION"].latitude == round(35.7126e7)
+    assert sitl.command(31337).result == MAV.MAV_RESULT_UNSUPPORTED
+
+
+def test_parameters_list_read_set_and_refusal(sitl) -> None:
+    sitl.link.mav.param_request_list_send(sitl.link.target_system, 0)
+    names = set()
+    count = None
+    deadline = time.monotonic() + 20
+    while (count is None or len(names) < count) and time.monotonic() < deadline:
+        message = sitl.wait("PARAM_VALUE")
+        names.add(message.param_id)
+        count = message.param_count
+    assert {"GAIT_TYPE", "GAIT_PERIOD", "GAIT_SCALE", "DECOUPLER", "FL_LAW", "ATT_POLE1", "POS_POLE1",
+            "FS_GCS_TIMEOUT", "ROT_SPD_MAX"} <= names and len(names) == count
+    sitl.link.mav.param_request_read_send(sitl.link.target_system, 0, b"GAIT_PERIOD", -1)
+    assert sitl.wait("PARAM_VALUE", lambda m: m.param_id == "GAIT_PERIOD").param_value == 1.0
+    assert sitl.set_param("LAND_SPEED", 0.8).param_value == pytest.approx(0.8)
+    refused = sitl.set_param("LAND_SPEED", 50.0)
+    assert refused.param_value == pytest.approx(0.8)
+    sitl.statustext("LAND_SPEED must be in")
+    integer = sitl.set_param("GAIT_TYPE", 2.5)
+    assert integer.param_value == 1.0 and integer.param_type == MAV.MAV_PARAM_TYPE_INT32
+    sitl.link.mav.param_set_send(sitl.link.target_system, 0, b"NO_SUCH_PARAM", 1.0, MAV.MAV_PARAM_TYPE_REAL32)
+    sitl.statustext("unknown parameter 'NO_SUCH_PARAM'")
+
+
+def test_arm_refused_with_a_reason_then_accepted_and_modes(sitl) -> None:
+    assert sitl.set_param("GAIT_SCALE", 1).param_value == 1.0  # the walk unscaled is singular at level
+    ack = sitl.command(400, 1)
+    assert ack.result == MAV.MAV_RESULT_FAILED
+    assert "singular at level" in sitl.statustext("PreArm").text
+    sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
+    sitl.set_param("GAIT_SCALE", 0)
+    sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
+    assert sitl.command(400, 1).result == MAV.MAV_RESULT_ACCEPTED
+    sitl.wait("HEARTBEAT", lambda m: m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+    # Locked while armed:
+    assert sitl.set_param("GAIT_TYPE", 0).param_value == 1.0
+    sitl.statustext("disarm first")
+    # Modes by DO_SET_MODE and by SET_MODE.
+    assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 4)
+    sitl.link.set_mode("BRAKE")  # pymavlink sends DO_SET_MODE 1, 17
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 17)
+    sitl.link.mav.set_mode_send(sitl.link.target_system, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5)
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 5)
+    assert sitl.mode(3).result == MAV.MAV_RESULT_DENIED  # AUTO is not flown
+    assert sitl.command(400, 0).result == MAV.MAV_RESULT_ACCEPTED
+    sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def test_takeoff_target_land_and_disarm(sitl) -> None:
+    sitl.takeoff(5.0)
+    sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.05)
+    sitl.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == MAV.MAV_LANDED_STATE_IN_AIR)
+    sitl.goto_ned(4.0, -3.0, -6.0)
+    reached = sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (4.0, -3.0, -6.0)) < 0.05, 60)
+    assert reached.time_boot_ms > 0
+    target = sitl.wait("POSITION_TARGET_LOCAL_NED")
+    assert (target.x, target.y, target.z) == pytest.approx((4.0, -3.0, -6.0), abs=1e-3)
+    actuators = sitl.wait("ACTUATOR_OUTPUT_STATUS")
+    assert actuators.actuator[0] < 0 < actuators.actuator[1] and abs(actuators.actuator[4]) < 0.2
+    names = {sitl.wait("NAMED_VALUE_FLOAT").name for _ in range(6)}
+    assert {"GAIT_PHASE", "DET_A"} <= names
+    # NaN in a used field is refused; the vehicle keeps its target.
+    sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111111000, float("nan"), 0, -6, 0, 0, 0, 0, 0,
+                                                     0, 0, 0)
+    sitl.statustext("target refused")
+    sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (4.0, -3.0, -6.0)) < 0.05)
+    assert sitl.command(MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
+    sitl.statustext("Land complete", timeout=60)
+    sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED and m.custom_mode == 9)
+    assert sitl.wait("LOCAL_POSITION_NED").z == pytest.approx(0.0, abs=1e-6)
+
+
+def test_link_loss_triggers_the_failsafe(sitl) -> None:
+    sitl.set_param("FS_GCS_TIMEOUT", 1.0)
+    sitl.takeoff(3.0)
+    silent_since = time.monotonic()
+    failsafe = sitl.wait("STATUSTEXT", lambda m: "Failsafe" in m.text, timeout=20, keepalive=False)
+    assert "GCS link lost" in failsafe.text and time.monotonic() - silent_since >= 1.0
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9, keepalive=False)
+
+
+def test_stale_velocity_target_brakes(sitl) -> None:
+    sitl.takeoff(3.0)
+    sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111000111, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0)
+    sitl.statustext("target stale", timeout=30)
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 17)
+
+
+def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stream the seed's circle (eq. 20, at 5 m) at 20 Hz of vehicle time; return (t, error) samples."""
+    sitl.takeoff(5.0)
+    sitl.goto_ned(5.0, 0.0, -5.0)
+    sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (5.0, 0.0, -5.0)) < 0.05, 60)
+    start_ms = sitl.wait("LOCAL_POSITION_NED").time_boot_ms
+    w, r = 0.1, 5.0
+    times, errors = [], []
+    next_setpoint = 0.0
+    while True:
+        message = sitl.wait(["LOCAL_POSITION_NED", "SYSTEM_TIME"])
+        t = (message.time_boot_ms - start_ms) / 1000.0
+        if t >= next_setpoint:
+            ts = max(t, 0.0)
+            x, y = r * math.cos(w * ts), r * math.sin(w * ts)
+            vx, vy = -r * w * math.sin(w * ts), r * w * math.cos(w * ts)
+            ax, ay = -r * w * w * math.cos(w * ts), -r * w * w * math.sin(w * ts)
+            sitl.link.mav.set_position_target_local_ned_send(message.time_boot_ms, 1, 0, 1, 0b110000000000,
+                                                             x, -y, -5.0, vx, -vy, 0, ax, -ay, 0, 0, 0)
+            next_setpoint = t + 0.05
+        if message.get_type() == "LOCAL_POSITION_NED" and t >= 0.0:
+            x, y = r * math.cos(w * t), r * math.sin(w * t)
+            times.append(t)
+            errors.append(math.dist((message.x, -message.y, -message.z), (x, y, 5.0)))
+        if t >= duration_s:
+            return np.array(times), np.array(errors)
+
+
+def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> None:
+    vehicle = start_sitl(tmp_path, speedup=20.0)
+    try:
+        times, errors = _fly_circle_over_mavlink(vehicle, 120.0)
+    finally:
+        vehicle.stop()
+    over_the_wire = tracking_metrics(times, errors, 120.0).sup_error_m
+    in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=120.0).metrics.sup_error_m
+    assert over_the_wire == pytest.approx(in_process, rel=0.10, abs=0.0005)
+
+
+def test_speedup_is_honoured(tmp_path: Path) -> None:
+    vehicle = start_sitl(tmp_path, speedup=20.0)
+    try:
+        first = vehicle.wait("SYSTEM_TIME")
+        wall = time.monotonic()
+        time.sleep(2.0)
+        last = vehicle.wait("SYSTEM_TIME", lambda m: True)
+        wall = time.monotonic() - wall
+        ratio = (last.time_boot_ms - first.time_boot_ms) / 1000.0 / wall
+        assert ratio == pytest.approx(20.0, rel=0.15)
+    finally:
+        vehicle.stop()
+
+
+def test_signing_accepts_signed_and_drops_unsigned(tmp_path: Path) -> None:
+    import hashlib
+
+    key = hashlib.sha256(b"cat gaits").digest()
+    vehicle = start_sitl(tmp_path, "--signing-key", "cat gaits", signing=key)
+    try:
+        heartbeat = vehicle.wait("HEARTBEAT")
+        assert heartbeat.get_signed()
+        assert vehicle.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
+        # An unsigned client: its command is dropped (no ACK), the vehicle keeps flying its telemetry.
+        plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{_vehicle_port(vehicle)}", source_system=254)
+        for _ in range(5):
+            plain.mav.command_long_send(1, 0, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.05)
+        time.sleep(0.5)
+        assert not vehicle.wait("HEARTBEAT").base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        plain.close()
+    finally:
+        vehicle.stop()
+
+
+def _vehicle_port(vehicle) -> int:
+    index = vehicle.process.args.index("--local-port")
+    return int(vehicle.process.args[index + 1])
+
+
+def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
+    sitl.takeoff(4.0)
+    sitl.goto_ned(2.0, 1.0, -4.0)
+    sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 1.0, -4.0)) < 0.05, 60)
+    rng = random.Random(1234)
+    valid = [sitl.link.mav.command_long_encode(1, 0, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(sitl.link.mav),
+             sitl.link.mav.param_set_encode(1, 0, b"LAND_SPEED", 0.7, 9).pack(sitl.link.mav),
+             sitl.link.mav.set_position_target_local_ned_encode(0, 1, 0, 1, 0, 2.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, 0,
+                                                                0).pack(sitl.link.mav)]
+    fuzz = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    port = _vehicle_port(sitl)
+    for k in range(10_000):
+        kind = k % 4
+        if kind == 0:
+            data = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300)))
+        else:
+            data = bytearray(rng.choice(valid))
+            for _ in range(rng.randint(1, 6)):
+                data[rng.randrange(len(data))] = rng.getrandbits(8)
+            if kind == 3:
+                data = data[: rng.randint(1, len(data))]  # truncated
+        fuzz.sendto(bytes(data), ("127.0.0.1", port))
+        if k % 500 == 0:
+            sitl.heartbeat()
+    fuzz.close()
+    assert sitl.process.poll() is None
+    sitl.goto_ned(2.0, 1.0, -4.0)
+    position = sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 1.0, -4.0)) < 0.1, 60)
+    assert all(math.isfinite(v) for v in (position.x, position.y, position.z))
+
+
+def test_params_file_survives_a_restart(tmp_path: Path) -> None:
+    params = tmp_path / "eeprom.parm"
+    vehicle = start_sitl(tmp_path, "--params", str(params))
+    try:
+        assert vehicle.set_param("LAND_SPEED", 1.25).param_value == pytest.approx(1.25)
+    finally:
+        vehicle.stop()
+    assert "LAND_SPEED 1.25" in params.read_text()
+    vehicle = start_sitl(tmp_path, "--params", str(params))
+    try:
+        vehicle.link.mav.param_request_read_send(1, 0, b"LAND_SPEED", -1)
+        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "LAND_SPEED").param_value == pytest.approx(1.25)
+    finally:
+        vehicle.stop()
+
+
+def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
+    tlog = tmp_path / "flight.tlog"
+    vehicle = start_sitl(tmp_path, "--tlog", str(tlog))
+    try:
+        vehicle.wait("HEARTBEAT")
+        vehicle.command(MAV.MAV_CMD_GET_HOME_POSITION)
+    finally:
+        assert vehicle.stop() == 0  # SIGTERM: clean stop
+    log = mavutil.mavlink_connection(str(tlog))
+    kinds = set()
+    while (message := log.recv_match()) is not None:
+        kinds.add(message.get_type())
+    assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
+
+
+@pytest.mark.parametrize("args, reason", [
+    (("--bogus",), "unrecognized arguments: --bogus"),
+    (("--speedup", "-3"), "expected a finite number > 0"),
+    (("--udp", "70000"), "expected a UDP port in 1..65535"),
+    (("--param", "LAND_SPEED=99"), "LAND_SPEED must be in"),
+    (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
+])
+def test_bad_command_lines_exit_non_zero_with_a_reason(args, reason) -> None:
+    run = subprocess.run([sys.executable, "-m", "sitl.vehicle_process", *args], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode != 0 and reason in run.stderr
+
+
+def test_port_in_use_exits_with_a_reason() -> None:
+    busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    busy.bind(("0.0.0.0", 0))
+    port = busy.getsockname()[1]
+    try:
+        run = subprocess.run([sys.executable, "-m", "sitl.vehicle_process", "--local-port", str(port)],
+                             capture_output=True, text=True, timeout=120)
+    finally:
+        busy.close()
+    assert run.returncode == 1 and f"cannot bind UDP port {port}" in run.stderr
