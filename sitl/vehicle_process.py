@@ -43,7 +43,7 @@ from sitl.vehicle_runtime import SimulatedVehicle
 LOG = logging.getLogger("sitl")
 EARTH_RADIUS_M = 6378137.0
 LOCAL_PORT_BASE = 5760  # the vehicle's own UDP port: 5760 + 10·instance
-MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link
+MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link (more at high speedup: below)
 FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces
 VERSION = (0, 1, 0)
 
@@ -113,6 +113,10 @@ class VehicleProcess:
         self.last_gcs_wall = time.monotonic()
         self.lag_warned_wall = -1e9
         self.boot_unix_us = int(time.time() * 1e6)
+        # At high speedup, look at the link every 0.25 ms of wall time rather than every 20 ms of sim time.
+        self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup / 4.0))
+        self._prearm_cache: list[str] | None = None
+        self._snapshot: dict[str, object] | None = None
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
@@ -134,12 +138,15 @@ class VehicleProcess:
         self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
 
     def prearm_failures(self) -> list[str]:
-        """Reasons the vehicle may not arm (empty: it may)."""
-        failures = []
-        if self.configuration_error:
-            failures.append(f"invalid parameters: {self.configuration_error}")
-        if level_singular(self.vehicle.gait):
-            failures.append(f"gait {self.vehicle.gait.label} is singular at level (raise GAIT_SCALE)")
+        """Reasons the vehicle may not arm (empty: it may). The gait check is cached until the configuration changes."""
+        if self._prearm_cache is None:
+            cached = []
+            if self.configuration_error:
+                cached.append(f"invalid parameters: {self.configuration_error}")
+            if level_singular(self.vehicle.gait):
+                cached.append(f"gait {self.vehicle.gait.label} is singular at level (raise GAIT_SCALE)")
+            self._prearm_cache = cached
+        failures = list(self._prearm_cache)
         if not np.all(np.isfinite(self.vehicle.state)):
             failures.append("state not finite")
         return failures
@@ -164,12 +171,13 @@ class VehicleProcess:
             target_sim = self.sim_start + self.speedup * (now - self.wall_start)
             due = int((target_sim - self.vehicle.time_s) / step + 1e-9)
             if due > 0:
-                batch = min(due, MAX_BATCH_TICKS)
+                batch = min(due, self.max_batch_ticks)
                 self._advance(batch)
                 if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
                     self._lagging(now, target_sim)
                 self._send_due_telemetry()
-            wait = max(0.0, (self.vehicle.time_s + step - target_sim) / self.speedup) if due <= MAX_BATCH_TICKS else 0.0
+            wait = max(0.0, (self.vehicle.time_s + step - target_sim) / self.speedup) if due <= self.max_batch_ticks \
+                else 0.0
             readable, _, _ = select.select([self.link.fileno()], [], [], min(wait, 0.01))
             if readable:
                 for peer, message in self.link.receive():
@@ -193,6 +201,7 @@ class VehicleProcess:
         for event in self._drain_events():
             self.statustext(event, M.MAV_SEVERITY_WARNING if "Failsafe" in event else M.MAV_SEVERITY_INFO)
         report = self.vehicle.advance(ticks, command)
+        self._snapshot = None
         if report.flags & FLAG_REJECTED:
             self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
             self.modes.disarm(force=True)
@@ -206,7 +215,7 @@ class VehicleProcess:
 
     def time_boot_ms(self) -> int:
         """Sim time since boot [ms] (the vehicle's clock on the wire)."""
-        return int(self.vehicle.time_s * 1000.0)
+        return int(round(self.vehicle.time_s * 1000.0))
 
     def _send_due_telemetry(self) -> None:
         now = self.vehicle.time_s
@@ -218,20 +227,36 @@ class VehicleProcess:
                 if now >= peer.next_due_s.get(message_id, 0.0):
                     due_by_message.setdefault(message_id, []).append(peer)
                     peer.next_due_s[message_id] = max(peer.next_due_s.get(message_id, 0.0) + interval, now)
+        self._snapshot = None
         for message_id, peers in due_by_message.items():
             for message in self.telemetry(message_id):
                 self.link.send(message, peers)
+
+    def _state_snapshot(self) -> dict[str, object]:
+        """The state in MAVLink frames, computed once per telemetry round."""
+        if self._snapshot is None:
+            s = self.vehicle.state
+            rotation = s[6:15].reshape(3, 3)
+            euler = frames.euler_from_rotation(np.ascontiguousarray(rotation))
+            self._snapshot = {
+                "rotation": rotation,
+                "rpy_ned": frames.euler_seed_to_ned(euler),
+                "rates_frd": frames.body_vector_flu_to_frd(s[15:18]),
+                "position_ned": frames.vector_seed_to_ned(s[0:3]),
+                "velocity_ned": frames.vector_seed_to_ned(s[3:6]),
+            }
+        return self._snapshot
 
     def telemetry(self, message_id: int) -> list[mavlink2.MAVLink_message]:
         """The current value of a streamable message (empty if it is not one)."""
         s = self.vehicle.state
         t_ms = self.time_boot_ms()
-        rotation = s[6:15].reshape(3, 3)
-        euler = frames.euler_from_rotation(np.ascontiguousarray(rotation))
-        rpy_ned = frames.euler_seed_to_ned(euler)
-        rates_frd = frames.body_vector_flu_to_frd(s[15:18])
-        position_ned = frames.vector_seed_to_ned(s[0:3])
-        velocity_ned = frames.vector_seed_to_ned(s[3:6])
+        snapshot = self._state_snapshot()
+        rotation = snapshot["rotation"]
+        rpy_ned = snapshot["rpy_ned"]
+        rates_frd = snapshot["rates_frd"]
+        position_ned = snapshot["position_ned"]
+        velocity_ned = snapshot["velocity_ned"]
         if message_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return [self.heartbeat()]
         if message_id == M.MAVLINK_MSG_ID_SYS_STATUS:
@@ -526,6 +551,7 @@ class VehicleProcess:
                 return f"{name} refused: {error}"
             self.vehicle.configure(configuration)
             self.configuration_error = None
+            self._prearm_cache = None
         self.values = candidate
         self._apply_mode_parameters()
         self.save_parameters()
@@ -589,7 +615,13 @@ class VehicleProcess:
         if setpoint[2] < 0.0:
             setpoint[2] = 0.0  # no target below the ground
         dynamic = mask & (IGNORE_VELOCITY | IGNORE_ACCELERATION) != (IGNORE_VELOCITY | IGNORE_ACCELERATION)
-        reason = self.modes.set_target(setpoint, dynamic, self.vehicle.time_s)
+        # A target stamped with the vehicle's clock (time_boot_ms, within the last 2 s) is valid at that time and
+        # propagated from it, so link and client latency do not delay a moving reference.
+        valid_at = self.vehicle.time_s
+        stamp = getattr(message, "time_boot_ms", 0) / 1000.0
+        if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
+            valid_at = stamp
+        reason = self.modes.set_target(setpoint, dynamic, valid_at)
         if reason:
             LOG.debug("%s", reason)
 
