@@ -44,16 +44,21 @@ class Motors(IntEnum):
 
 
 TAKEOFF_CLIMB_RATE_M_S = 1.0
+#: Consecutive acceleration targets closer than this in time give a jerk estimate for the propagation [s].
+JERK_ESTIMATE_WINDOW_S = 0.5
+#: Largest estimated jerk used [m/s³]; a step in the acceleration target is not turned into a jerk spike.
+JERK_ESTIMATE_MAX_M_S3 = 5.0
 
 
 @dataclass
 class Command:
     """The mode logic's output: the rotor regime and, when flying, the target (flat setpoint valid at
-    ``target_time_s``, propagated with its own velocity and acceleration)."""
+    ``target_time_s``, propagated with its own velocity, acceleration and ``target_jerk`` [m/s³])."""
 
     motors: Motors
     target: np.ndarray
     target_time_s: float
+    target_jerk: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 @dataclass
@@ -72,6 +77,7 @@ class ModeLogic:
     events: list[str] = field(default_factory=list)
     _target: np.ndarray = field(default_factory=lambda: np.zeros(SETPOINT_SIZE))
     _target_time_s: float = 0.0
+    _target_jerk: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _target_dynamic: bool = False
     _climb_to_m: float = math.nan
     _landed_since_s: float = 0.0
@@ -130,6 +136,7 @@ class ModeLogic:
         if self.flying:
             return "Takeoff: already flying"
         self.flying = True
+        self._target_jerk = np.zeros(3)
         self._target = np.zeros(SETPOINT_SIZE)
         self._target[0:3] = position_m
         self._target[5] = TAKEOFF_CLIMB_RATE_M_S
@@ -152,6 +159,13 @@ class ModeLogic:
         target = np.asarray(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
         if not np.all(np.isfinite(target)):
             return "target refused: not finite"
+        # Jerk from two consecutive acceleration targets, so that a streamed curve is propagated without lag.
+        interval = time_s - self._target_time_s
+        self._target_jerk = np.zeros(3)
+        if dynamic and self._target_dynamic and 0.0 < interval <= JERK_ESTIMATE_WINDOW_S:
+            jerk = (target[6:9] - self._target[6:9]) / interval
+            if np.linalg.norm(jerk) <= JERK_ESTIMATE_MAX_M_S3:
+                self._target_jerk = jerk
         self._target = target.copy()
         self._target_time_s = time_s
         self._target_dynamic = dynamic
@@ -182,6 +196,7 @@ class ModeLogic:
         if math.isfinite(self._climb_to_m):
             reached = self._target[2] + self._target[5] * (time_s - self._target_time_s) >= self._climb_to_m
             if reached:
+                self._target_jerk = np.zeros(3)
                 self._target = np.zeros(SETPOINT_SIZE)
                 self._target[0:2] = position_m[0:2]
                 self._target[2] = self._climb_to_m
@@ -192,11 +207,12 @@ class ModeLogic:
             if on_ground:
                 self._disarm("Land complete, disarming")
                 return Command(Motors.DISARMED, self._target, self._target_time_s)
-        return Command(Motors.FLYING, self._target, self._target_time_s)
+        return Command(Motors.FLYING, self._target, self._target_time_s, self._target_jerk)
 
     # --- helpers -----------------------------------------------------------------------------------------------------
 
     def _hold(self, time_s: float, position_m: np.ndarray) -> None:
+        self._target_jerk = np.zeros(3)
         self._target = np.zeros(SETPOINT_SIZE)
         self._target[0:3] = position_m
         self._target_time_s = time_s

@@ -31,19 +31,22 @@ CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
 
 class Reference(NamedTuple):
     """A reference trajectory: ``kind`` (HOVER, RECTILINEAR, CIRCLE, TARGET), ``origin_m`` (X₀, Y₀, altitude);
-    for TARGET, ``target`` is a flat setpoint valid at ``target_time_s``, propagated in time as
-    P + V dt + ½ A dt², V + A dt, ψ + ψ̇ dt."""
+    for TARGET, ``target`` is a flat setpoint valid at ``target_time_s``, propagated in time with its own velocity
+    and acceleration and an estimated jerk J [m/s³]: P + V dt + ½ A dt² + ⅙ J dt³, V + A dt + ½ J dt², A + J dt,
+    ψ + ψ̇ dt."""
 
     kind: int
     origin_m: np.ndarray
     target: np.ndarray = np.zeros(SETPOINT_SIZE)
     target_time_s: float = 0.0
+    target_jerk: np.ndarray = np.zeros(3)
 
     @classmethod
-    def propagated(cls, setpoint: np.ndarray, time_s: float) -> "Reference":
-        """A TARGET reference from a flat setpoint valid at ``time_s`` [s]."""
+    def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None) -> "Reference":
+        """A TARGET reference from a flat setpoint valid at ``time_s`` [s] (and a jerk estimate, default 0)."""
         target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
-        return cls(TARGET, target[0:3].copy(), target, float(time_s))
+        jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
+        return cls(TARGET, target[0:3].copy(), target, float(time_s), jerk)
 
     @classmethod
     def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
@@ -68,10 +71,11 @@ def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> 
     if reference.kind == TARGET:
         dt = time_s - reference.target_time_s
         target = reference.target
+        jerk = reference.target_jerk
         for i in range(3):
-            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt
-            out[3 + i] = target[3 + i] + target[6 + i] * dt
-            out[6 + i] = target[6 + i]
+            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt + jerk[i] * dt * dt * dt / 6.0
+            out[3 + i] = target[3 + i] + target[6 + i] * dt + 0.5 * jerk[i] * dt * dt
+            out[6 + i] = target[6 + i] + jerk[i] * dt
         out[9] = target[9] + target[10] * dt
         out[10] = target[10]
         return

@@ -356,7 +356,7 @@ class VehicleProcess:
     def _for_us(self, message: mavlink2.MAVLink_message) -> bool:
         system = getattr(message, "target_system", self.link.system_id)
         component = getattr(message, "target_component", 0)
-        return system == self.link.system_id and component in (0, 1)
+        return system in (0, self.link.system_id) and component in (0, 1)  # 0: broadcast
 
     def handle(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
         """Dispatch one incoming message."""

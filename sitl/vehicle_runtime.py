@@ -116,7 +116,7 @@ class SimulatedVehicle:
         if command.motors == Motors.FLYING:
             if not self._was_flying:
                 self._memory = new_memory(command.target)
-            reference = Reference.propagated(command.target, command.target_time_s)
+            reference = Reference.propagated(command.target, command.target_time_s, command.target_jerk)
             if len(self._errors) < n_ticks:
                 self._errors = np.zeros(n_ticks)
             _, flags, saturated = run_closed_loop(

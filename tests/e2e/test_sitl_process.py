@@ -170,9 +170,9 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
     print(f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
           f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
           f"{[t.text for t in vehicle.texts if 'lagging' in t.text]}")
-    # Measured: 0.867 mm over MAVLink against 0.785 mm in process (+10 %); the issue asks for 10 %: the remaining
-    # gap is open (docs/sitl.md, "Known gaps"). This bound catches a regression without hiding the gap.
-    assert over_the_wire == pytest.approx(in_process, rel=0.15)
+    # Measured: 0.777 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1 %. Without the
+    # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
+    assert over_the_wire == pytest.approx(in_process, rel=0.05)
 
 
 def test_speedup_is_honoured(tmp_path: Path) -> None:
@@ -301,3 +301,44 @@ def test_port_in_use_exits_with_a_reason() -> None:
     finally:
         busy.close()
     assert run.returncode == 1 and f"cannot bind UDP port {port}" in run.stderr
+
+
+def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> None:
+    # A command for another system is ignored (no ACK); target_component 0 and 1 are ours.
+    sitl.link.mav.command_long_send(7, 0, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+    with pytest.raises(AssertionError):
+        sitl.wait("COMMAND_ACK", timeout=1.5)
+    sitl.link.mav.command_long_send(1, 1, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert sitl.wait("COMMAND_ACK").result == MAV.MAV_RESULT_ACCEPTED
+    # Empty mission lists of every type; uploads refused cleanly.
+    for mission_type in (MAV.MAV_MISSION_TYPE_MISSION, MAV.MAV_MISSION_TYPE_FENCE, MAV.MAV_MISSION_TYPE_RALLY):
+        sitl.link.mav.mission_request_list_send(1, 0, mission_type)
+        count = sitl.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type)
+        assert count.count == 0
+    sitl.link.mav.mission_count_send(1, 0, 3, MAV.MAV_MISSION_TYPE_MISSION)
+    assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_UNSUPPORTED
+    # TIMESYNC and PING answers.
+    sitl.link.mav.timesync_send(0, 123456789)
+    assert sitl.wait("TIMESYNC", lambda m: m.ts1 == 123456789).tc1 > 0
+    sitl.link.mav.ping_send(42, 7, 0, 0)
+    assert sitl.wait("PING", lambda m: m.seq == 7).target_system == 255
+    # Per-link message rates: ATTITUDE off, then at 50 Hz of sim time.
+    assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, -1).result == 0
+    time.sleep(0.3)
+    sitl.link.recv_match(blocking=False)
+    deadline = time.monotonic() + 1.0
+    while time.monotonic() < deadline:
+        message = sitl.link.recv_match(blocking=True, timeout=0.1)
+        assert message is None or message.get_type() != "ATTITUDE" or time.monotonic() < deadline - 0.8
+    assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000).result == 0
+    first = sitl.wait("ATTITUDE")
+    for _ in range(10):
+        last = sitl.wait("ATTITUDE")
+    assert (last.time_boot_ms - first.time_boot_ms) / 10 == pytest.approx(20.0, abs=2.0)
+    # A global target (relative altitude) flies to the same place as the local one.
+    sitl.takeoff(3.0)
+    lat, lon = 35.7126 + math.degrees(2.0 / 6378137.0), 139.7620
+    sitl.link.mav.set_position_target_global_int_send(0, 1, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                      0b110111111000, int(lat * 1e7), int(lon * 1e7), 4.0, 0, 0, 0,
+                                                      0, 0, 0, 0, 0)
+    sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 0.0, -4.0)) < 0.05, 60)
