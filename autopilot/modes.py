@@ -209,6 +209,11 @@ class ModeLogic:
                 return Command(Motors.DISARMED, self._target, self._target_time_s)
         return Command(Motors.FLYING, self._target, self._target_time_s, self._target_jerk)
 
+    def hold_at(self, time_s: float, position_m: np.ndarray, yaw_rad: float = 0.0) -> None:
+        """Make the current target a hold at ``position_m`` with yaw ψ = ``yaw_rad`` (start-up, seed frame)."""
+        self._hold(time_s, position_m)
+        self._target[9] = yaw_rad
+
     # --- helpers -----------------------------------------------------------------------------------------------------
 
     def _hold(self, time_s: float, position_m: np.ndarray) -> None:

@@ -104,8 +104,7 @@ class VehicleProcess:
         self.vehicle.state[6:15] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
         self.modes = ModeLogic()
         self._apply_mode_parameters()
-        self.modes._hold(0.0, self.vehicle.state[0:3].copy())
-        self.modes.target[9] = yaw_seed
+        self.modes.hold_at(0.0, self.vehicle.state[0:3].copy(), yaw_seed)
         self.running = True
         self.on_ground = True
         self.wall_start = time.monotonic()
