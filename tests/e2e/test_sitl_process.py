@@ -342,3 +342,18 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
                                                       0b110111111000, int(lat * 1e7), int(lon * 1e7), 4.0, 0, 0, 0,
                                                       0, 0, 0, 0, 0)
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 0.0, -4.0)) < 0.05, 60)
+
+
+def test_command_int_extra_destination_and_lag_report(tmp_path: Path) -> None:
+    extra = free_udp_port()
+    listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{extra}")
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{extra}", speedup=20000.0)
+    try:
+        assert listener.wait_heartbeat(timeout=30) is not None  # the second destination gets the stream too
+        vehicle.statustext("SITL lagging", timeout=30)  # 20000x cannot be kept up: it says so
+        vehicle.link.mav.command_int_send(1, 0, 0, MAV.MAV_CMD_DO_SET_MODE, 0, 0, 1, 4, 0, 0, 0, 0, 0)
+        assert vehicle.wait("COMMAND_ACK", lambda m: m.command == MAV.MAV_CMD_DO_SET_MODE).result == 0
+        vehicle.wait("HEARTBEAT", lambda m: m.custom_mode == 4)
+    finally:
+        vehicle.stop()
+        listener.close()
