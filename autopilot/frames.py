@@ -78,6 +78,16 @@ def quaternion_from_rotation(rot: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0.0 else -q
 
 
+def quaternion_from_euler(euler_rad: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) of Rz(ψ)·Ry(θ)·Rx(φ) for (φ, θ, ψ) rows; shape (..., 3) → (..., 4), vectorised."""
+    e = np.asarray(euler_rad, dtype=np.float64) * 0.5
+    cr, sr = np.cos(e[..., 0]), np.sin(e[..., 0])
+    cp, sp = np.cos(e[..., 1]), np.sin(e[..., 1])
+    cy, sy = np.cos(e[..., 2]), np.sin(e[..., 2])
+    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy], axis=-1)
+
+
 def rotation_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
     """3×3 rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first."""
     q = np.asarray(quaternion, dtype=np.float64)

@@ -73,7 +73,8 @@ def _build_parser() -> argparse.ArgumentParser:
                               "reference raised by 1 m")
     fly_cmd.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
     fly_cmd.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    fly_cmd.add_argument("--csv", type=Path, help="write the flight log (100 Hz) as CSV")
+    fly_cmd.add_argument("--csv", type=Path, help="write the flight log (100 Hz; 1 kHz with --rrd) as CSV")
+    fly_cmd.add_argument("--rrd", type=Path, help="write a Rerun recording at the full physics rate (docs/gcs.md)")
 
     paper = commands.add_parser("paper", help="the seed's grid: 5 gaits x 3 periods x 2 decouplers x 2 references "
                                               "x 2 laws")
@@ -115,7 +116,13 @@ def _fly(args: argparse.Namespace) -> int:
     else:
         scale = args.scale
     gait = gait.with_scale(scale)
-    flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params)
+    flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
+                 log_rate_hz=1000.0 if args.rrd is not None else 100.0)
+    if args.rrd is not None:
+        from gcs_scripts.recording import record_in_process_flight
+
+        record_in_process_flight(flight.log, gait.period_s, args.rrd,
+                                 f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}")
     final = flight.final
     result = {
         "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
@@ -148,6 +155,8 @@ def _fly(args: argparse.Namespace) -> int:
         print(f"  {flight.steps_per_s:,.0f} steps/s")
         if args.csv is not None:
             print(f"  log written to {args.csv}")
+        if args.rrd is not None:
+            print(f"  recording written to {args.rrd} (open it with: rerun {args.rrd})")
     return 0
 
 

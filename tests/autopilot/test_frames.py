@@ -98,3 +98,10 @@ def test_bad_quaternion_is_refused() -> None:
         frames.rotation_from_quaternion([0.0, 0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="quaternion must be finite"):
         frames.rotation_from_quaternion([1.0, np.nan, 0.0, 0.0])
+
+
+def test_quaternion_from_euler_matches_the_matrix(rng: np.random.Generator) -> None:
+    euler = _random_euler(rng, 100)
+    quaternions = frames.quaternion_from_euler(euler)
+    for e, q in zip(euler, quaternions):
+        np.testing.assert_allclose(frames.rotation_from_quaternion(q), frames.rotation_from_euler(*e), atol=1e-14)

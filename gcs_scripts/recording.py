@@ -1,0 +1,169 @@
+"""Flight recordings for the Rerun viewer: one entity layout for in-process flights and SITL flights.
+
+The scene is in the seed frame (world Z up, right-handed): ``world/vehicle`` (its transform), ``world/vehicle/arms``,
+``world/vehicle/rotor_i`` (tilted by αᵢ about its arm, with a thrust arrow scaled by ϖᵢ²), ``world/path`` (flown),
+``world/reference`` and ``world/setpoint``. Time series under ``plots/``: position and reference per axis, tracking
+error, roll/pitch/yaw and their desired values, tilt angles, rotor speeds, decoupling determinant, gait phase, mode.
+Everything is logged in batches with ``send_columns`` on the ``sim_time`` timeline. ``close()`` writes the footer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from autopilot.frames import quaternion_from_euler
+from autopilot.parameters import SEED
+
+TIMELINE = "sim_time"
+ARM_ANGLES_RAD = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)
+THRUST_ARROW_M_PER_N = 0.05
+
+
+@dataclass(frozen=True)
+class FlightSamples:
+    """A batch of samples (seed frames): times [s], position/reference [m] (n, 3), attitude and desired attitude
+    (φ, θ, ψ) [rad] (n, 3), tilt α [rad] and signed rotor speeds [rad/s] (n, 4), decoupling determinant (scaled, 1 at
+    the nominal hover), gait phase (0..1) and the ArduPilot mode number (n,)."""
+
+    time_s: np.ndarray
+    position_m: np.ndarray
+    reference_m: np.ndarray
+    attitude_rpy_rad: np.ndarray
+    desired_rpy_rad: np.ndarray
+    tilt_rad: np.ndarray
+    rotor_speed_rad_s: np.ndarray
+    decoupling_det: np.ndarray
+    gait_phase: np.ndarray
+    mode: np.ndarray
+
+    @property
+    def error_m(self) -> np.ndarray:
+        """‖P − P_ref‖ [m] per sample."""
+        return np.linalg.norm(self.position_m - self.reference_m, axis=1)
+
+
+def default_blueprint() -> rrb.Blueprint:
+    """3-D scene on the left, time series on the right."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="scene"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="plots/position", name="position vs reference"),
+                rrb.TimeSeriesView(origin="plots/error", name="tracking error"),
+                rrb.TimeSeriesView(origin="plots/attitude", name="attitude vs desired"),
+                rrb.TimeSeriesView(origin="plots/tilt", name="tilt angles"),
+                rrb.TimeSeriesView(origin="plots/rotor_speed", name="rotor speeds"),
+                rrb.TimeSeriesView(origin="plots/decoupling", name="determinant, gait phase, mode"),
+            ),
+            column_shares=[3, 2],
+        )
+    )
+
+
+class FlightRecorder:
+    """Write a flight to an ``.rrd`` file or stream it to a viewer (``connect_url``, e.g. rerun+http://…/proxy)."""
+
+    def __init__(self, name: str, rrd_path: Path | str | None = None, connect_url: str | None = None,
+                 arm_length_m: float = SEED.arm_length_m) -> None:
+        self.stream = rr.RecordingStream("tiltrotor", recording_id=None)
+        blueprint = default_blueprint()
+        if rrd_path is not None:
+            self.stream.save(str(rrd_path), default_blueprint=blueprint)
+        elif connect_url is not None:
+            self.stream.connect_grpc(connect_url, default_blueprint=blueprint)
+        else:
+            raise ValueError("give an .rrd path or a viewer URL")
+        self.stream.send_recording_name(name)
+        self.arm_length_m = arm_length_m
+        self._path: list[np.ndarray] = []
+        self._static_scene()
+
+    def _static_scene(self) -> None:
+        s = self.stream
+        s.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        s.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[20.0, 20.0, 0.005]],
+                                         colors=[[90, 120, 90, 80]]), static=True)
+        s.log("world/axes", rr.Arrows3D(vectors=np.eye(3), colors=[[255, 0, 0], [0, 255, 0], [0, 0, 255]],
+                                        labels=["X", "Y", "Z up"]), static=True)
+        ends = [[self.arm_length_m * math.cos(a), self.arm_length_m * math.sin(a), 0.0] for a in ARM_ANGLES_RAD]
+        s.log("world/vehicle/arms", rr.LineStrips3D([[[0.0, 0.0, 0.0], e] for e in ends], radii=0.006), static=True)
+
+    def log_reference_path(self, points_m: np.ndarray) -> None:
+        """The whole reference path (static)."""
+        self.stream.log("world/reference", rr.LineStrips3D([np.asarray(points_m)], colors=[[255, 200, 0]],
+                                                           radii=0.01), static=True)
+
+    def log(self, samples: FlightSamples) -> None:
+        """Log a batch of samples (any length ≥ 1)."""
+        n = samples.time_s.size
+        if n == 0:
+            return
+        s = self.stream
+        index = [rr.TimeColumn(TIMELINE, duration=samples.time_s)]
+
+        def series(path: str, values: np.ndarray) -> None:
+            s.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+
+        for i, axis in enumerate("xyz"):
+            series(f"plots/position/{axis}", samples.position_m[:, i])
+            series(f"plots/position/{axis}_reference", samples.reference_m[:, i])
+        series("plots/error/position_error_m", samples.error_m)
+        for i, axis in enumerate(("roll", "pitch", "yaw")):
+            series(f"plots/attitude/{axis}", samples.attitude_rpy_rad[:, i])
+            series(f"plots/attitude/{axis}_desired", samples.desired_rpy_rad[:, i])
+        for i in range(4):
+            series(f"plots/tilt/alpha{i + 1}", samples.tilt_rad[:, i])
+            series(f"plots/rotor_speed/rotor{i + 1}", samples.rotor_speed_rad_s[:, i])
+        series("plots/decoupling/det", samples.decoupling_det)
+        series("plots/decoupling/gait_phase", samples.gait_phase)
+        series("plots/decoupling/mode", samples.mode)
+
+        quaternions = np.roll(quaternion_from_euler(samples.attitude_rpy_rad), -1, axis=1)  # (w,x,y,z) → (x,y,z,w)
+        s.send_columns("world/vehicle", indexes=index,
+                       columns=rr.Transform3D.columns(translation=samples.position_m, quaternion=quaternions))
+        for i, arm in enumerate(ARM_ANGLES_RAD):
+            # Rz(arm)·Rx(α) as a quaternion (x, y, z, w): (cos(arm/2), 0, 0, sin(arm/2)) ⊗ (cos(α/2), sin(α/2), 0, 0).
+            half = 0.5 * samples.tilt_rad[:, i]
+            cz, sz = math.cos(0.5 * arm), math.sin(0.5 * arm)
+            rotor = np.column_stack([cz * np.sin(half), sz * np.sin(half), sz * np.cos(half), cz * np.cos(half)])
+            translation = np.tile([self.arm_length_m * math.cos(arm), self.arm_length_m * math.sin(arm), 0.0], (n, 1))
+            s.send_columns(f"world/vehicle/rotor{i + 1}", indexes=index,
+                           columns=rr.Transform3D.columns(translation=translation, quaternion=rotor))
+            thrust = SEED.thrust_coefficient_n_s2 * samples.rotor_speed_rad_s[:, i] ** 2 * THRUST_ARROW_M_PER_N
+            vectors = np.column_stack([np.zeros(n), np.zeros(n), thrust])
+            s.send_columns(f"world/vehicle/rotor{i + 1}/thrust", indexes=index,
+                           columns=rr.Arrows3D.columns(vectors=vectors))
+        s.send_columns("world/setpoint", indexes=index, columns=rr.Points3D.columns(positions=samples.reference_m))
+        self._path.append(samples.position_m[:: max(1, n // 200)])
+        path = np.concatenate(self._path)
+        if path.shape[0] > 5000:
+            path = path[:: path.shape[0] // 5000 + 1]
+            self._path = [path]
+        s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
+        s.log("world/path", rr.LineStrips3D([path], colors=[[80, 160, 255]], radii=0.008))
+
+    def close(self) -> None:
+        """Flush and write the footer."""
+        self.stream.disconnect()
+
+
+def record_in_process_flight(log, gait_period_s: float, rrd_path: Path | str, name: str, batch: int = 20_000) -> None:
+    """Write a :class:`sitl.closed_loop.FlightLog` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4)."""
+    recorder = FlightRecorder(name, rrd_path=rrd_path)
+    try:
+        recorder.log_reference_path(log.setpoint_position_m[:: max(1, log.time_s.size // 5000)])
+        for start in range(0, log.time_s.size, batch):
+            part = slice(start, start + batch)
+            times = log.time_s[part]
+            recorder.log(FlightSamples(times, log.position_m[part], log.setpoint_position_m[part],
+                                       log.attitude_rpy_rad[part], log.desired_rpy_rad[part], log.tilt_rad[part],
+                                       log.rotor_speed_rad_s[part], log.decoupling_det[part],
+                                       (times / gait_period_s) % 1.0, np.full(times.size, 4.0)))
+    finally:
+        recorder.close()

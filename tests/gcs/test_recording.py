@@ -1,0 +1,69 @@
+"""Rerun recordings read back with the Rerun SDK."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from rerun.chunk import RrdReader
+
+from autopilot.frames import quaternion_from_rotation, rotation_from_euler
+from autopilot.gaits import load_gait
+from gcs_scripts.recording import record_in_process_flight
+from sitl.closed_loop import fly
+
+
+def _columns(path: Path, entity: str, column: str) -> np.ndarray:
+    parts = []
+    for chunk in RrdReader(str(path)).stream():
+        if str(chunk.entity_path) == entity:
+            batch = chunk.to_record_batch()
+            if column in batch.schema.names:
+                rows = [np.asarray(v, dtype=np.float64).reshape(-1) for v in batch.column(column).to_pylist()]
+                parts.append(np.array(rows))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def _entities(path: Path) -> set[str]:
+    return {str(chunk.entity_path) for chunk in RrdReader(str(path)).stream()}
+
+
+def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> None:
+    gait = load_gait("walk").with_scale(3)
+    flight = fly(gait, "circle", duration_s=5.0, log_rate_hz=1000.0)
+    rrd = tmp_path / "flight.rrd"
+    record_in_process_flight(flight.log, gait.period_s, rrd, "test", batch=1_500)
+    entities = _entities(rrd)
+    for expected in ("/world/vehicle", "/world/vehicle/arms", "/world/vehicle/rotor1/thrust", "/world/path",
+                     "/world/reference", "/world/setpoint", "/plots/position/x", "/plots/position/x_reference",
+                     "/plots/error/position_error_m", "/plots/attitude/roll_desired", "/plots/tilt/alpha4",
+                     "/plots/rotor_speed/rotor2", "/plots/decoupling/det", "/plots/decoupling/gait_phase"):
+        assert expected in entities, expected
+    log = flight.log
+    np.testing.assert_allclose(_columns(rrd, "/plots/position/y", "Scalars:scalars").ravel(), log.position_m[:, 1])
+    np.testing.assert_allclose(_columns(rrd, "/plots/rotor_speed/rotor3", "Scalars:scalars").ravel(),
+                               log.rotor_speed_rad_s[:, 2])
+    np.testing.assert_allclose(_columns(rrd, "/plots/error/position_error_m", "Scalars:scalars").ravel(),
+                               log.position_error_m, atol=1e-12)
+    translation = _columns(rrd, "/world/vehicle", "Transform3D:translation")
+    np.testing.assert_allclose(translation, log.position_m, rtol=1e-6, atol=1e-6)
+    # Rotor 2's transform is Rz(90°)·Rx(α₂): compare with the matrix route, sample 1234.
+    quaternion = _columns(rrd, "/world/vehicle/rotor2", "Transform3D:quaternion")[1234]
+    alpha = log.tilt_rad[1234, 1]
+    rz = rotation_from_euler(0.0, 0.0, math.pi / 2)
+    rx = rotation_from_euler(alpha, 0.0, 0.0)
+    w, x, y, z = quaternion_from_rotation(rz @ rx)
+    np.testing.assert_allclose(np.abs(quaternion), np.abs([x, y, z, w]), atol=1e-6)
+
+
+def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
+    rrd = tmp_path / "cli.rrd"
+    run = subprocess.run([sys.executable, "-m", "gcs_scripts.sim_cli", "fly", "--gait", "trot", "--reference",
+                          "hover", "--duration", "3", "--rrd", str(rrd)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "rerun " in run.stdout
+    values = _columns(rrd, "/plots/position/z", "Scalars:scalars")
+    assert values.shape[0] == 3000  # the full physics rate
