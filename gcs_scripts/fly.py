@@ -1,0 +1,241 @@
+"""``gcs-fly``: fly one of the seed's references over MAVLink, measure it, and (optionally) record it for Rerun.
+
+Waits for the vehicle, sets the gait parameters, arms, takes off in GUIDED to the altitude, goes to the reference's
+start, and from a whole gait period on streams SET_POSITION_TARGET_LOCAL_NED (position, velocity, acceleration) at
+20 Hz of the **vehicle's** clock (time_boot_ms), so the flight is the same at any ``--speedup``. Then BRAKE and LAND.
+The error is ‖P − P_ref‖ from LOCAL_POSITION_NED against the reference at the same vehicle time, summarised by the one
+metric of :mod:`autopilot.metrics`. Any step that fails ends the flight safely (LAND) with a message and exit code 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.metrics import tracking_metrics
+from autopilot.parameter_table import GAIT_TYPES
+from autopilot.references import REFERENCES, Reference
+from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink
+
+SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time
+GUIDED, BRAKE = 4, 17
+#: The telemetry this script reads (interval in vehicle seconds; 0: off). At high speedup a Python client cannot parse
+#: the vehicle's whole default stream, so it asks for what it uses.
+STREAMS_S = {
+    MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    MAV.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
+    MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,
+    MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
+    MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
+    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.0,
+    MAV.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
+    MAV.MAVLINK_MSG_ID_VFR_HUD: 0.0,
+    MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
+}
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM during the flight."""
+
+
+def _spawn(port: int, speedup: float) -> subprocess.Popen:
+    command = [sys.executable, "-m", "sitl.vehicle_process", "--udp", str(port), "--speedup", f"{speedup:g}",
+               "--log-level", "warning"]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL)
+
+
+def _port_of(url: str) -> int:
+    try:
+        return int(url.rsplit(":", 1)[1])
+    except (IndexError, ValueError):
+        raise SystemExit(f"gcs-fly: error: cannot read a UDP port from --connect {url!r}") from None
+
+
+def request_streams(vehicle: VehicleLink) -> None:
+    """Set the message intervals of :data:`STREAMS_S` on this link."""
+    for message_id, interval in STREAMS_S.items():
+        vehicle.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval * 1e6 if interval > 0 else -1,
+                        what=f"SET_MESSAGE_INTERVAL {message_id}")
+
+
+def fly_reference(vehicle: VehicleLink, reference_name: str, duration_s: float, altitude_m: float,
+                  recorder=None, gait_period_s: float = 1.0) -> dict[str, float]:
+    """Take off, fly ``reference_name`` for ``duration_s`` [vehicle s] at ``altitude_m``, brake and land.
+
+    Returns the metrics and the achieved speedup."""
+    vehicle.set_mode(GUIDED, "GUIDED")
+    vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
+    vehicle.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m, what="takeoff")
+    vehicle.text_seen("Takeoff complete", 120.0)
+    reference = Reference.named(reference_name, (0.0, 0.0, altitude_m))
+    start_point = frames.vector_seed_to_ned(reference.sample(0.0)[0:3])
+    now = vehicle.wait("LOCAL_POSITION_NED").time_boot_ms
+    vehicle.position_target(now, start_point, use_velocity=False)
+    vehicle.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), start_point) < 0.05, 120.0,
+                 "the vehicle at the reference's start")
+    period_ms = int(round(gait_period_s * 1000))
+    start_ms = (vehicle.wait("LOCAL_POSITION_NED").time_boot_ms // period_ms + 2) * period_ms
+    times, errors = [], []
+    rows: dict[str, list] = {"time": [], "position": [], "reference": [], "rpy": []}
+    state = {"rotor": np.zeros(4), "tilt": np.zeros(4), "det": 1.0, "phase": 0.0, "mode": GUIDED}
+    next_setpoint = -1.0
+    wall_start, boot_start = time.monotonic(), None
+    while True:
+        message = vehicle.receive()
+        if message is None:
+            continue
+        kind = message.get_type()
+        if kind == "ACTUATOR_OUTPUT_STATUS":
+            state["rotor"], state["tilt"] = np.array(message.actuator[0:4]), np.array(message.actuator[4:8])
+        elif kind == "NAMED_VALUE_FLOAT":
+            if message.name == "DET_A":
+                state["det"] = message.value
+            elif message.name == "GAIT_PHASE":
+                state["phase"] = message.value
+        elif kind == "ATTITUDE":
+            rows["rpy"].append(frames.euler_ned_to_seed([message.roll, message.pitch, message.yaw]))
+        if not hasattr(message, "time_boot_ms") or kind == "ATTITUDE":
+            continue
+        if boot_start is None:
+            boot_start = message.time_boot_ms
+        t = (message.time_boot_ms - start_ms) / 1000.0
+        if t < 0.0:
+            if t >= next_setpoint:
+                vehicle.position_target(message.time_boot_ms, start_point, use_velocity=False)
+                next_setpoint = t + SETPOINT_INTERVAL_S
+            continue
+        if t >= next_setpoint:
+            sp = reference.sample(t)
+            vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[0:3]),
+                                    frames.vector_seed_to_ned(sp[3:6]), frames.vector_seed_to_ned(sp[6:9]))
+            next_setpoint = t + SETPOINT_INTERVAL_S
+        if kind == "LOCAL_POSITION_NED":
+            position = frames.vector_ned_to_seed([message.x, message.y, message.z])
+            expected = reference.sample(t)[0:3]
+            times.append(t)
+            errors.append(float(np.linalg.norm(position - expected)))
+            if recorder is not None:
+                rows["time"].append(t)
+                rows["position"].append(position)
+                rows["reference"].append(expected)
+                if len(rows["time"]) >= 100:
+                    _flush(recorder, rows, state)
+        if t >= duration_s:
+            break
+    elapsed = time.monotonic() - wall_start
+    achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
+    if recorder is not None:
+        _flush(recorder, rows, state)
+    vehicle.set_mode(BRAKE, "BRAKE")
+    vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
+    vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
+    metrics = tracking_metrics(np.array(times), np.array(errors), duration_s)
+    return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
+            "error_window_s": [metrics.window_start_s, metrics.window_end_s], "achieved_speedup": achieved,
+            "samples": len(times)}
+
+
+def _flush(recorder, rows: dict[str, list], state: dict) -> None:
+    from gcs_scripts.recording import FlightSamples
+
+    n = len(rows["time"])
+    if n == 0:
+        return
+    rpy = np.array(rows["rpy"][-n:]) if len(rows["rpy"]) >= n else np.zeros((n, 3))
+    recorder.log(FlightSamples(np.array(rows["time"]), np.array(rows["position"]), np.array(rows["reference"]), rpy,
+                               np.zeros((n, 3)), np.tile(state["tilt"], (n, 1)), np.tile(state["rotor"], (n, 1)),
+                               np.full(n, state["det"]), np.full(n, state["phase"]), np.full(n, float(state["mode"]))))
+    for key in rows:
+        rows[key].clear()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``gcs-fly``."""
+    parser = argparse.ArgumentParser(prog="gcs-fly", description=__doc__.split("\n")[0])
+    parser.add_argument("reference", choices=sorted(REFERENCES))
+    parser.add_argument("--connect", default="udpin:0.0.0.0:14550", help="pymavlink URL (default udpin:0.0.0.0:14550)")
+    parser.add_argument("--gait", default="walk", choices=[g for g in GAIT_TYPES if not g.startswith("fixed")])
+    parser.add_argument("--period", type=float, default=1.0, help="gait period [s]")
+    parser.add_argument("--scale", type=int, default=0, help="gait scale n (0: the analysis picks it)")
+    parser.add_argument("--decoupler", choices=("conventional", "modified"), default="modified")
+    parser.add_argument("--law", choices=("paper", "exact"), default="exact")
+    parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
+    parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--rrd", type=Path, help="record the flight to a Rerun file")
+    parser.add_argument("--spawn-sitl", action="store_true", help="start a sitl-tiltrotor for this flight")
+    parser.add_argument("--speedup", type=float, default=1.0, help="with --spawn-sitl: its speedup")
+    parser.add_argument("--timeout", type=float, default=120.0, help="wait this long for a heartbeat [s]")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``gcs-fly``: 0 after a completed flight, 1 when a step failed, 2 on a bad flag."""
+    args = build_parser().parse_args(argv)
+    for name in ("period", "duration", "altitude", "speedup", "timeout"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            print(f"gcs-fly: error: --{name} must be a finite number > 0", file=sys.stderr)
+            return 2
+    sitl = _spawn(_port_of(args.connect), args.speedup) if args.spawn_sitl else None
+
+    def interrupt(_signum: int, _frame: object) -> None:
+        raise Interrupted()
+
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
+    recorder = None
+    code = 0
+    if args.rrd is not None:  # before connecting: importing Rerun takes a while and telemetry would pile up
+        from gcs_scripts.recording import FlightRecorder
+
+        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd)
+    vehicle = VehicleLink(args.connect)
+    try:
+        vehicle.wait_heartbeat(args.timeout)
+        request_streams(vehicle)
+        vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
+        vehicle.set_param("GAIT_PERIOD", args.period)
+        vehicle.set_param("GAIT_SCALE", args.scale)
+        vehicle.set_param("DECOUPLER", 1 if args.decoupler == "modified" else 0)
+        vehicle.set_param("FL_LAW", 1 if args.law == "exact" else 0)
+        result = fly_reference(vehicle, args.reference, args.duration, args.altitude, recorder, args.period)
+        result.update({"reference": args.reference, "gait": args.gait, "period_s": args.period,
+                       "decoupler": args.decoupler, "law": args.law, "duration_s": args.duration})
+        if args.json:
+            print(json.dumps(result))
+        else:
+            print(f"{args.reference} with {args.gait} (T = {args.period:g} s), {args.decoupler}, {args.law}: "
+                  f"sup error {result['sup_error_m']:.6g} m, rms {result['rms_error_m']:.6g} m, "
+                  f"achieved speedup {result['achieved_speedup']:.1f}x")
+    except (LinkError, Interrupted) as error:
+        reason = "interrupted" if isinstance(error, Interrupted) else str(error)
+        print(f"gcs-fly: {reason}; ending the flight", file=sys.stderr)
+        code = 1
+        try:
+            vehicle.set_mode(9, "LAND")
+        except (LinkError, Interrupted):
+            pass
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if recorder is not None:
+            recorder.close()
+        vehicle.close()
+        if sitl is not None:
+            sitl.terminate()
+            sitl.wait(timeout=30)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

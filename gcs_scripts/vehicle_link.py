@@ -1,0 +1,104 @@
+"""A ground station's connection to a vehicle: the handful of MAVLink conversations a flight script needs.
+
+Talks only MAVLink (pymavlink). Every wait keeps the link alive with GCS heartbeats and records the STATUSTEXTs it
+sees, so that a message that arrives while waiting for something else is not lost.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Iterable
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 2 / ArduPilot
+
+
+class LinkError(RuntimeError):
+    """A step of a flight that failed (no heartbeat, a refused command, a timeout); the message says which."""
+
+
+class VehicleLink:
+    """pymavlink connection + helpers. ``url`` as pymavlink takes it (``udpin:0.0.0.0:14550``)."""
+
+    def __init__(self, url: str, source_system: int = 255, source_component: int = 190) -> None:
+        self.url = url
+        self.link = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component)
+        self.texts: list[str] = []
+        self._last_beat = 0.0
+
+    def wait_heartbeat(self, timeout_s: float) -> None:
+        """Wait for the vehicle's first heartbeat; :class:`LinkError` after ``timeout_s`` [wall s]."""
+        if self.link.wait_heartbeat(timeout=timeout_s) is None:
+            raise LinkError(f"no heartbeat from a vehicle on {self.url} within {timeout_s:g} s")
+
+    def heartbeat(self) -> None:
+        """Send a GCS heartbeat (at most every 0.2 s)."""
+        now = time.monotonic()
+        if now - self._last_beat > 0.2:
+            self.link.mav.heartbeat_send(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._last_beat = now
+
+    def receive(self, timeout_s: float = 0.1):
+        """The next message (or None), keeping the link alive and recording STATUSTEXTs."""
+        self.heartbeat()
+        message = self.link.recv_match(blocking=True, timeout=timeout_s)
+        if message is not None and message.get_type() == "STATUSTEXT":
+            self.texts.append(message.text)
+        return message
+
+    def wait(self, types: str | Iterable[str], condition: Callable[[object], bool] = lambda m: True,
+             timeout_s: float = 20.0, what: str = ""):
+        """The first message of ``types`` meeting ``condition``; :class:`LinkError` after ``timeout_s``."""
+        wanted = {types} if isinstance(types, str) else set(types)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            message = self.receive()
+            if message is not None and message.get_type() in wanted and condition(message):
+                return message
+        raise LinkError(f"timed out after {timeout_s:g} s waiting for {what or ', '.join(sorted(wanted))}")
+
+    def text_seen(self, fragment: str, timeout_s: float) -> str:
+        """A STATUSTEXT containing ``fragment``, already seen or within ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for text in self.texts:
+                if fragment in text:
+                    self.texts.remove(text)
+                    return text
+            if time.monotonic() > deadline:
+                raise LinkError(f"timed out after {timeout_s:g} s waiting for '{fragment}'")
+            self.receive()
+
+    def command(self, command: int, *params: float, what: str = "") -> None:
+        """COMMAND_LONG; :class:`LinkError` unless ACCEPTED (with the vehicle's last STATUSTEXT as the reason)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.link.mav.command_long_send(self.link.target_system, 0, command, 0, *p)
+        ack = self.wait("COMMAND_ACK", lambda m: m.command == command, 10.0, f"the answer to {what or command}")
+        if ack.result != MAV.MAV_RESULT_ACCEPTED:
+            reason = self.texts[-1] if self.texts else f"result {ack.result}"
+            raise LinkError(f"{what or command} refused: {reason}")
+
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET and check the echo."""
+        self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value),
+                                     MAV.MAV_PARAM_TYPE_REAL32)
+        echo = self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
+        if abs(echo.param_value - value) > 1e-6 * max(1.0, abs(value)):
+            reason = self.texts[-1] if self.texts else "refused"
+            raise LinkError(f"parameter {name} = {value:g} refused: {reason}")
+
+    def set_mode(self, mode: int, name: str) -> None:
+        """DO_SET_MODE with an ArduPilot Copter mode number."""
+        self.command(MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode, what=f"mode {name}")
+
+    def position_target(self, time_boot_ms: int, position_ned, velocity_ned=(0.0, 0.0, 0.0),
+                        acceleration_ned=(0.0, 0.0, 0.0), use_velocity: bool = True) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED), yaw and yaw rate ignored, stamped with the vehicle's clock."""
+        mask = 0b110000000000 if use_velocity else 0b110111111000
+        self.link.mav.set_position_target_local_ned_send(time_boot_ms, self.link.target_system, 0,
+                                                         MAV.MAV_FRAME_LOCAL_NED, mask, *position_ned, *velocity_ned,
+                                                         *acceleration_ned, 0.0, 0.0)
+
+    def close(self) -> None:
+        """Close the connection."""
+        self.link.close()
