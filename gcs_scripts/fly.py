@@ -24,24 +24,10 @@ from autopilot import frames
 from autopilot.metrics import tracking_metrics
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
-from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink
+from gcs_scripts.vehicle_link import MAV, FLIGHT_STREAMS_S, LinkError, VehicleLink
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time
 GUIDED, BRAKE = 4, 17
-#: The telemetry this script reads (interval in vehicle seconds; 0: off). At high speedup a Python client cannot parse
-#: the vehicle's whole default stream, so it asks for what it uses.
-STREAMS_S = {
-    MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
-    MAV.MAVLINK_MSG_ID_ATTITUDE: 0.1,
-    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
-    MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,
-    MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
-    MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
-    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.0,
-    MAV.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
-    MAV.MAVLINK_MSG_ID_VFR_HUD: 0.0,
-    MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
-}
 
 
 class Interrupted(Exception):
@@ -59,13 +45,6 @@ def _port_of(url: str) -> int:
         return int(url.rsplit(":", 1)[1])
     except (IndexError, ValueError):
         raise SystemExit(f"gcs-fly: error: cannot read a UDP port from --connect {url!r}") from None
-
-
-def request_streams(vehicle: VehicleLink) -> None:
-    """Set the message intervals of :data:`STREAMS_S` on this link."""
-    for message_id, interval in STREAMS_S.items():
-        vehicle.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval * 1e6 if interval > 0 else -1,
-                        what=f"SET_MESSAGE_INTERVAL {message_id}")
 
 
 def fly_reference(vehicle: VehicleLink, reference_name: str, duration_s: float, altitude_m: float,
@@ -203,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     vehicle = VehicleLink(args.connect)
     try:
         vehicle.wait_heartbeat(args.timeout)
-        request_streams(vehicle)
+        vehicle.request_streams(FLIGHT_STREAMS_S)
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
         vehicle.set_param("GAIT_PERIOD", args.period)
         vehicle.set_param("GAIT_SCALE", args.scale)

@@ -13,6 +13,22 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 2 / ArduPilot
 
 
+#: The telemetry the flight scripts read (interval in vehicle seconds; 0: off). At high speedup a Python client cannot
+#: parse the vehicle's whole default stream, so it asks, on its own link, for what it uses.
+FLIGHT_STREAMS_S = {
+    MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    MAV.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
+    MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,
+    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
+    MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
+    MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
+    MAV.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
+    MAV.MAVLINK_MSG_ID_VFR_HUD: 0.0,
+    MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
+}
+
+
 class LinkError(RuntimeError):
     """A step of a flight that failed (no heartbeat, a refused command, a timeout); the message says which."""
 
@@ -98,6 +114,12 @@ class VehicleLink:
         self.link.mav.set_position_target_local_ned_send(time_boot_ms, self.link.target_system, 0,
                                                          MAV.MAV_FRAME_LOCAL_NED, mask, *position_ned, *velocity_ned,
                                                          *acceleration_ned, 0.0, 0.0)
+
+    def request_streams(self, intervals_s: dict[int, float]) -> None:
+        """SET_MESSAGE_INTERVAL for each message id (interval in vehicle seconds; 0 turns it off)."""
+        for message_id, interval in intervals_s.items():
+            self.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval * 1e6 if interval > 0 else -1,
+                         what=f"SET_MESSAGE_INTERVAL {message_id}")
 
     def close(self) -> None:
         """Close the connection."""

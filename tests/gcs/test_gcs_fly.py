@@ -71,3 +71,31 @@ def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     assert process.returncode == 1 and "interrupted" in stderr
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     assert "/plots/position/x" in _entities(rrd)
+
+
+def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
+    from tests.e2e.conftest import start_sitl
+
+    listen = free_udp_port()
+    rrd = tmp_path / "telemetry.rrd"
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", speedup=10.0)
+    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect",
+                                 f"udpin:127.0.0.1:{listen}", "--rrd", str(rrd), "--batch", "20"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        vehicle.takeoff(3.0)
+        vehicle.goto_ned(2.0, -1.0, -3.0)
+        vehicle.wait("LOCAL_POSITION_NED", lambda m: abs(m.x - 2.0) < 0.05 and abs(m.y + 1.0) < 0.05, 60)
+        time.sleep(1.0)
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        stdout, stderr = recorder.communicate(timeout=60)
+        vehicle.stop()
+    assert recorder.returncode == 0, stderr
+    assert rrd.read_bytes()[-12:].startswith(FOOTER)
+    x = _columns(rrd, "/plots/position/x", "Scalars:scalars").ravel()
+    y = _columns(rrd, "/plots/position/y", "Scalars:scalars").ravel()
+    assert x.size > 50 and x[-1] == pytest.approx(2.0, abs=0.05) and y[-1] == pytest.approx(1.0, abs=0.05)  # seed Y = −E
+    target = _columns(rrd, "/plots/position/x_reference", "Scalars:scalars").ravel()
+    assert target[-1] == pytest.approx(2.0, abs=1e-3)
+    assert {"/world/vehicle", "/world/vehicle/rotor4/thrust", "/plots/decoupling/mode"} <= _entities(rrd)
