@@ -24,14 +24,10 @@ from autopilot import frames
 from autopilot.metrics import tracking_metrics
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
-from gcs_scripts.vehicle_link import MAV, FLIGHT_STREAMS_S, LinkError, VehicleLink
+from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, MAV, LinkError, VehicleLink
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time
 GUIDED, BRAKE = 4, 17
-
-
-class Interrupted(Exception):
-    """SIGINT or SIGTERM during the flight."""
 
 
 def _spawn(port: int, speedup: float) -> subprocess.Popen:
@@ -151,7 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--rrd", type=Path, help="record the flight to a Rerun file")
+    sink = parser.add_mutually_exclusive_group()
+    sink.add_argument("--rrd", type=Path, help="record the flight to a Rerun file")
+    sink.add_argument("--rerun-connect", metavar="URL", help="stream the flight to a running Rerun viewer")
     parser.add_argument("--spawn-sitl", action="store_true", help="start a sitl-tiltrotor for this flight")
     parser.add_argument("--speedup", type=float, default=1.0, help="with --spawn-sitl: its speedup")
     parser.add_argument("--timeout", type=float, default=120.0, help="wait this long for a heartbeat [s]")
@@ -168,18 +166,20 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     sitl = _spawn(_port_of(args.connect), args.speedup) if args.spawn_sitl else None
 
+    recorder = None
+    code = 0
+    if args.rrd is not None or args.rerun_connect:  # before connecting: importing Rerun takes a while
+        from gcs_scripts.recording import FlightRecorder
+
+        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
+                                  connect_url=args.rerun_connect)
+    vehicle = VehicleLink(args.connect)
+
     def interrupt(_signum: int, _frame: object) -> None:
-        raise Interrupted()
+        vehicle.interrupted = True
 
     signal.signal(signal.SIGINT, interrupt)
     signal.signal(signal.SIGTERM, interrupt)
-    recorder = None
-    code = 0
-    if args.rrd is not None:  # before connecting: importing Rerun takes a while and telemetry would pile up
-        from gcs_scripts.recording import FlightRecorder
-
-        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd)
-    vehicle = VehicleLink(args.connect)
     try:
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(FLIGHT_STREAMS_S)
@@ -197,13 +197,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.reference} with {args.gait} (T = {args.period:g} s), {args.decoupler}, {args.law}: "
                   f"sup error {result['sup_error_m']:.6g} m, rms {result['rms_error_m']:.6g} m, "
                   f"achieved speedup {result['achieved_speedup']:.1f}x")
-    except (LinkError, Interrupted) as error:
-        reason = "interrupted" if isinstance(error, Interrupted) else str(error)
-        print(f"gcs-fly: {reason}; ending the flight", file=sys.stderr)
+    except LinkError as error:
+        print(f"gcs-fly: {error}; ending the flight", file=sys.stderr)
         code = 1
+        vehicle.interrupted = False  # a second signal while landing gives up
         try:
             vehicle.set_mode(9, "LAND")
-        except (LinkError, Interrupted):
+        except LinkError:
             pass
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -18,11 +18,7 @@ import numpy as np
 
 from autopilot import frames
 from gcs_scripts.recording import FlightRecorder, FlightSamples
-from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, LinkError, VehicleLink
-
-
-class _Stop(Exception):
-    pass
+from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, Interrupted, LinkError, VehicleLink
 
 
 def stream(vehicle: VehicleLink, recorder: FlightRecorder, batch: int = 50, max_samples: int | None = None) -> int:
@@ -59,7 +55,7 @@ def stream(vehicle: VehicleLink, recorder: FlightRecorder, batch: int = 50, max_
                 logged += 1
                 if len(rows["time"]) >= batch:
                     _flush(recorder, rows)
-    except _Stop:
+    except Interrupted:
         pass
     finally:
         _flush(recorder, rows)
@@ -101,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     vehicle = VehicleLink(args.connect)
 
     def stop(_signum: int, _frame: object) -> None:
-        raise _Stop()
+        vehicle.interrupted = True
 
     try:
         vehicle.wait_heartbeat(args.timeout)

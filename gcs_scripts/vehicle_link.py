@@ -33,6 +33,10 @@ class LinkError(RuntimeError):
     """A step of a flight that failed (no heartbeat, a refused command, a timeout); the message says which."""
 
 
+class Interrupted(LinkError):
+    """The script was asked to stop (SIGINT or SIGTERM): raised by the next :meth:`VehicleLink.receive`."""
+
+
 class VehicleLink:
     """pymavlink connection + helpers. ``url`` as pymavlink takes it (``udpin:0.0.0.0:14550``)."""
 
@@ -41,6 +45,9 @@ class VehicleLink:
         self.link = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component)
         self.texts: list[str] = []
         self._last_beat = 0.0
+        #: Set by a signal handler; the next receive raises :class:`Interrupted` (a flag, because pymavlink swallows
+        #: exceptions raised inside its receive loop).
+        self.interrupted = False
 
     def wait_heartbeat(self, timeout_s: float) -> None:
         """Wait for the vehicle's first heartbeat; :class:`LinkError` after ``timeout_s`` [wall s]."""
@@ -56,6 +63,8 @@ class VehicleLink:
 
     def receive(self, timeout_s: float = 0.1):
         """The next message (or None), keeping the link alive and recording STATUSTEXTs."""
+        if self.interrupted:
+            raise Interrupted("interrupted")
         self.heartbeat()
         message = self.link.recv_match(blocking=True, timeout=timeout_s)
         if message is not None and message.get_type() == "STATUSTEXT":
