@@ -18,16 +18,7 @@ import numpy as np
 
 from autopilot.gaits import Gait, GaitError, catalog_names, load_gait
 from autopilot.singularity import analyze_gait, min_scale
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
+from sitl.argtypes import positive_float, positive_int
 
 
 def _scale_list(text: str) -> list[int]:
@@ -50,16 +41,6 @@ def _amplitude(text: str) -> float:
     return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
-    return value
-
-
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tiltrotor-gaits", description=__doc__.split("\n")[0])
     parser.add_argument("--gait-dir", action="append", default=[], metavar="DIR",
@@ -72,9 +53,9 @@ def _build_parser() -> argparse.ArgumentParser:
     show.add_argument("gait")
     show.add_argument("--amplitude", type=_amplitude, metavar="DEG",
                          help="override every rotor's amplitude [deg]")
-    show.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
-    show.add_argument("--scale", type=_positive_int, help="scale n, α ← α/n (default: the gait's)")
-    show.add_argument("--samples", type=_positive_int, default=20, help="rows over the cycle (default 20)")
+    show.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    show.add_argument("--scale", type=positive_int, help="scale n, α ← α/n (default: the gait's)")
+    show.add_argument("--samples", type=positive_int, default=20, help="rows over the cycle (default 20)")
     show.add_argument("--json", action="store_true")
 
     analyze = commands.add_parser("analyze", help="singular attitudes of each gait")
@@ -82,10 +63,10 @@ def _build_parser() -> argparse.ArgumentParser:
     analyze.add_argument("--scale", type=_scale_list, help="scale n, or several as 1,2,3 (default: the gait's)")
     analyze.add_argument("--amplitude", type=_amplitude, metavar="DEG",
                          help="override every rotor's amplitude [deg]")
-    analyze.add_argument("--margin", type=_positive_float, metavar="D",
+    analyze.add_argument("--margin", type=positive_float, metavar="D",
                          help="also find the smallest scale with a margin of at least D degrees")
-    analyze.add_argument("--samples", type=_positive_int, default=1000, help="tilt samples per cycle (default 1000)")
-    analyze.add_argument("--resolution", type=_positive_float, default=0.25, help="attitude grid [deg] (default 0.25)")
+    analyze.add_argument("--samples", type=positive_int, default=1000, help="tilt samples per cycle (default 1000)")
+    analyze.add_argument("--resolution", type=positive_float, default=0.25, help="attitude grid [deg] (default 0.25)")
     analyze.add_argument("--json", action="store_true")
 
     plot = commands.add_parser("plot", help="singular curves at several scales in one figure (seed Figs. 9–11)")
@@ -93,16 +74,16 @@ def _build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--scales", type=_scale_list, default=[1, 2, 3], help="scales to draw (default 1,2,3)")
     plot.add_argument("--amplitude", type=_amplitude, metavar="DEG",
                          help="override every rotor's amplitude [deg]")
-    plot.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
-    plot.add_argument("--samples", type=_positive_int, default=200, help="curves drawn per cycle (default 200)")
+    plot.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    plot.add_argument("--samples", type=positive_int, default=200, help="curves drawn per cycle (default 200)")
     plot.add_argument("--out", required=True, type=Path, help="output image (.png)")
 
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
     plot_gait.add_argument("--amplitude", type=_amplitude, metavar="DEG",
                          help="override every rotor's amplitude [deg]")
-    plot_gait.add_argument("--period", type=_positive_float, help="period T [s] (default: the gait's)")
-    plot_gait.add_argument("--scale", type=_positive_int, help="scale n (default: the gait's)")
+    plot_gait.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    plot_gait.add_argument("--scale", type=positive_int, help="scale n (default: the gait's)")
     plot_gait.add_argument("--out", required=True, type=Path, help="output image (.png)")
     return parser
 

@@ -27,21 +27,12 @@ from autopilot.references import REFERENCES
 from autopilot.singularity import min_scale
 from autopilot.tilt import HarmonicTilt
 from gcs_scripts.paper import SCALE_POLICIES, default_workers, paper_cases, results_markdown, timed_grid, write_outputs
+from sitl.argtypes import positive_float, positive_int
 from sitl.closed_loop import STARTS, fly
 from sitl.integrators import METHODS
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT, PhysicsOptions
 from sitl.vehicle import VehicleState
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -52,8 +43,8 @@ def _build_parser() -> argparse.ArgumentParser:
         help="hold the rotors at the analytic hover speed (α = 0) from the seed's airborne start and print the "
         "final state",
     )
-    openloop.add_argument("--duration", type=_positive_float, default=10.0, help="flight time [s] (default 10)")
-    openloop.add_argument("--step", type=_positive_float, default=1e-3, help="integrator step [s] (default 0.001)")
+    openloop.add_argument("--duration", type=positive_float, default=10.0, help="flight time [s] (default 10)")
+    openloop.add_argument("--step", type=positive_float, default=1e-3, help="integrator step [s] (default 0.001)")
     openloop.add_argument("--method", choices=sorted(METHODS), default="ode3", help="integrator (default ode3)")
     openloop.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
     openloop.add_argument("--no-gyroscopic", action="store_true", help="drop ω × I_B ω (the seed's eq. 4)")
@@ -61,13 +52,13 @@ def _build_parser() -> argparse.ArgumentParser:
 
     fly_cmd = commands.add_parser("fly", help="one closed-loop flight in process")
     fly_cmd.add_argument("--gait", default="walk", help="catalog name, fixed:A1,A2,A3,A4 or a .toml file (default walk)")
-    fly_cmd.add_argument("--period", type=_positive_float, help="gait period T [s] (default: the gait's)")
+    fly_cmd.add_argument("--period", type=positive_float, help="gait period T [s] (default: the gait's)")
     fly_cmd.add_argument("--scale", type=_scale, default="auto",
                          help="gait scale n, or 'auto': the smallest regular n with a hover trim (default auto)")
     fly_cmd.add_argument("--decoupler", choices=sorted(DECOUPLERS), default="modified")
     fly_cmd.add_argument("--law", choices=sorted(LAWS), default="exact")
     fly_cmd.add_argument("--reference", choices=sorted(REFERENCES), default="circle")
-    fly_cmd.add_argument("--duration", type=_positive_float, default=120.0, help="flight time [s] (default 120)")
+    fly_cmd.add_argument("--duration", type=positive_float, default=120.0, help="flight time [s] (default 120)")
     fly_cmd.add_argument("--start", choices=STARTS, default="seed",
                          help="seed: airborne at the origin, 300 rad/s, free flight; ground: at rest on Z = 0, "
                               "reference raised by 1 m")
@@ -78,9 +69,9 @@ def _build_parser() -> argparse.ArgumentParser:
 
     paper = commands.add_parser("paper", help="the seed's grid: 5 gaits x 3 periods x 2 decouplers x 2 references "
                                               "x 2 laws")
-    paper.add_argument("--workers", type=_positive_int, default=default_workers(),
+    paper.add_argument("--workers", type=positive_int, default=default_workers(),
                        help="parallel processes (default: one per core)")
-    paper.add_argument("--duration", type=_positive_float, default=120.0, help="flight time per case [s]")
+    paper.add_argument("--duration", type=positive_float, default=120.0, help="flight time per case [s]")
     paper.add_argument("--scales", choices=SCALE_POLICIES, default="analysis",
                        help="analysis: the scale the gait analysis requires; seed: the seed's (default analysis)")
     paper.add_argument("--json", type=Path, help="write the results as JSON (and the table as Markdown beside it)")
@@ -88,18 +79,8 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}")
-    return value
-
-
 def _scale(text: str) -> int | str:
-    return "auto" if text == "auto" else _positive_int(text)
+    return "auto" if text == "auto" else positive_int(text)
 
 
 def _fly(args: argparse.Namespace) -> int:

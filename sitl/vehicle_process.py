@@ -36,6 +36,7 @@ from autopilot.parameter_table import (
 )
 from autopilot.setpoint import SETPOINT_SIZE
 from autopilot.singularity import level_singular
+from sitl.argtypes import positive_float, udp_port
 from sitl.mavlink_link import MavlinkLink, Peer, signing_key
 from sitl.physics import FLAG_REJECTED
 from sitl.vehicle_runtime import SimulatedVehicle
@@ -633,31 +634,11 @@ def _param_name(raw: bytes | str) -> str:
 # --- command line ------------------------------------------------------------------------------------------------
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
-
-
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a UDP port, got {text!r}") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a UDP port in 1..65535, got {text!r}")
-    return value
-
-
 def _address(text: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if not host:
         raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
-    return host, _port(port)
+    return host, udp_port(port)
 
 
 def _home(text: str) -> tuple[float, float, float, float]:
@@ -683,22 +664,22 @@ def _param_assignment(text: str) -> tuple[str, float]:
 def build_parser() -> argparse.ArgumentParser:
     """The command line of ``sitl-tiltrotor``."""
     parser = argparse.ArgumentParser(prog="sitl-tiltrotor", description="Tilt-rotor SITL vehicle speaking MAVLink 2")
-    parser.add_argument("--udp", type=_port, default=14550, help="send telemetry to 127.0.0.1:PORT (default 14550)")
+    parser.add_argument("--udp", type=udp_port, default=14550, help="send telemetry to 127.0.0.1:PORT (default 14550)")
     parser.add_argument("--out", type=_address, action="append", default=[], metavar="HOST:PORT",
                         help="another destination (repeatable)")
-    parser.add_argument("--speedup", type=_positive_float, default=1.0, help="sim time per wall time (default 1)")
+    parser.add_argument("--speedup", type=positive_float, default=1.0, help="sim time per wall time (default 1)")
     parser.add_argument("--home", type=_home, default=(35.7126, 139.7620, 40.0, 0.0), metavar="LAT,LON,ALT,YAW",
                         help="home position and initial heading (default: University of Tokyo, 40 m, north)")
     parser.add_argument("--instance", type=int, default=0, help="ports +10·N and system id N+1 (default 0)")
     parser.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
-    parser.add_argument("--local-port", type=_port, help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N)")
+    parser.add_argument("--local-port", type=udp_port, help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N)")
     parser.add_argument("--signing-key", help="MAVLink 2 signing passphrase (SHA-256) or 64 hex digits")
     parser.add_argument("--tlog", type=Path, help="log every packet sent and received (pymavlink .tlog)")
     parser.add_argument("--params", type=Path, help="parameter file: loaded at start, saved on change")
     parser.add_argument("--param", type=_param_assignment, action="append", default=[], metavar="NAME=VALUE",
                         help="set a parameter at start (repeatable)")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
-    parser.add_argument("--duration", type=_positive_float, help="stop after this much sim time [s]")
+    parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
     return parser
 
 
