@@ -88,6 +88,18 @@ def quaternion_from_euler(euler_rad: np.ndarray) -> np.ndarray:
                      cr * cp * sy - sr * sp * cy], axis=-1)
 
 
+def euler_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
+    """(φ, θ, ψ) [rad] of quaternions (w, x, y, z) in the Rz·Ry·Rx convention (inverse of
+    :func:`quaternion_from_euler`); shape (..., 4) → (..., 3), vectorised, normalised first."""
+    q = np.asarray(quaternion, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
 def rotation_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
     """3×3 rotation matrix of a quaternion (w, x, y, z); the quaternion is normalised first."""
     q = np.asarray(quaternion, dtype=np.float64)

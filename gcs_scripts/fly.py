@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -24,10 +25,13 @@ from autopilot import frames
 from autopilot.metrics import tracking_metrics
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
+from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, MAV, LinkError, VehicleLink
 
-SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time
+SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time: one setpoint per LOCAL_POSITION_NED
 GUIDED, BRAKE = 4, 17
+RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
+FLY_STREAMS_S = {**FLIGHT_STREAMS_S, MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: SETPOINT_INTERVAL_S}
 
 
 def _spawn(port: int, speedup: float) -> subprocess.Popen:
@@ -43,95 +47,97 @@ def _port_of(url: str) -> int:
         raise SystemExit(f"gcs-fly: error: cannot read a UDP port from --connect {url!r}") from None
 
 
-def fly_reference(vehicle: VehicleLink, reference_name: str, duration_s: float, altitude_m: float,
-                  recorder=None, gait_period_s: float = 1.0) -> dict[str, float]:
-    """Take off, fly ``reference_name`` for ``duration_s`` [vehicle s] at ``altitude_m``, brake and land.
+def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, recorder=None,
+                  gait_period_s: float = 1.0, progress: Callable[[str], None] = lambda _text: None) -> dict[str, float]:
+    """Take off to the reference's altitude, fly ``reference`` for ``duration_s`` [vehicle s], brake and land.
 
-    Returns the metrics and the achieved speedup."""
+    Setpoints go out on every LOCAL_POSITION_NED (asked for at 20 Hz of vehicle time), stamped with its
+    time_boot_ms. ``progress`` is told each step. Returns the metrics, the number of samples and the achieved
+    speedup."""
+    altitude_m = float(reference.origin_m[2])
     vehicle.set_mode(GUIDED, "GUIDED")
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
+    progress("armed")
     vehicle.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m, what="takeoff")
     vehicle.text_seen("Takeoff complete", 120.0)
-    reference = Reference.named(reference_name, (0.0, 0.0, altitude_m))
+    progress(f"took off to {altitude_m:g} m")
     start_point = frames.vector_seed_to_ned(reference.sample(0.0)[0:3])
     now = vehicle.wait("LOCAL_POSITION_NED").time_boot_ms
     vehicle.position_target(now, start_point, use_velocity=False)
     vehicle.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), start_point) < 0.05, 120.0,
                  "the vehicle at the reference's start")
+    # Start on a gait-cycle boundary, one whole cycle ahead, as the in-process flights do.
     period_ms = int(round(gait_period_s * 1000))
     start_ms = (vehicle.wait("LOCAL_POSITION_NED").time_boot_ms // period_ms + 2) * period_ms
+    sampler = TelemetrySampler(time_origin_ms=start_ms) if recorder is not None else None
+    if recorder is not None:
+        path = np.array([reference.sample(t)[0:3] for t in np.linspace(0.0, duration_s, 2001)])
+        recorder.log_reference_path(path)
     times, errors = [], []
-    rows: dict[str, list] = {"time": [], "position": [], "reference": [], "rpy": []}
-    state = {"rotor": np.zeros(4), "tilt": np.zeros(4), "det": 1.0, "phase": 0.0, "mode": GUIDED}
-    next_setpoint = -1.0
+    progress(f"at the start; flying for {duration_s:g} s from vehicle time {start_ms / 1000:g} s")
     wall_start, boot_start = time.monotonic(), None
-    while True:
-        message = vehicle.receive()
-        if message is None:
-            continue
-        kind = message.get_type()
-        if kind == "ACTUATOR_OUTPUT_STATUS":
-            state["rotor"], state["tilt"] = np.array(message.actuator[0:4]), np.array(message.actuator[4:8])
-        elif kind == "NAMED_VALUE_FLOAT":
-            if message.name == "DET_A":
-                state["det"] = message.value
-            elif message.name == "GAIT_PHASE":
-                state["phase"] = message.value
-        elif kind == "ATTITUDE":
-            rows["rpy"].append(frames.euler_ned_to_seed([message.roll, message.pitch, message.yaw]))
-        if not hasattr(message, "time_boot_ms") or kind == "ATTITUDE":
-            continue
-        if boot_start is None:
-            boot_start = message.time_boot_ms
-        t = (message.time_boot_ms - start_ms) / 1000.0
-        if t < 0.0:
-            if t >= next_setpoint:
+    last_flush = wall_start
+    try:
+        while True:
+            message = vehicle.receive()
+            if message is None:
+                continue
+            if message.get_type() != "LOCAL_POSITION_NED":
+                if sampler is not None:
+                    sampler.add(message)
+                continue
+            if boot_start is None:
+                boot_start = message.time_boot_ms
+            t = (message.time_boot_ms - start_ms) / 1000.0
+            if t < 0.0:
                 vehicle.position_target(message.time_boot_ms, start_point, use_velocity=False)
-                next_setpoint = t + SETPOINT_INTERVAL_S
-            continue
-        if t >= next_setpoint:
+                continue
             sp = reference.sample(t)
             vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[0:3]),
                                     frames.vector_seed_to_ned(sp[3:6]), frames.vector_seed_to_ned(sp[6:9]))
-            next_setpoint = t + SETPOINT_INTERVAL_S
-        if kind == "LOCAL_POSITION_NED":
             position = frames.vector_ned_to_seed([message.x, message.y, message.z])
-            expected = reference.sample(t)[0:3]
             times.append(t)
-            errors.append(float(np.linalg.norm(position - expected)))
-            if recorder is not None:
-                rows["time"].append(t)
-                rows["position"].append(position)
-                rows["reference"].append(expected)
-                if len(rows["time"]) >= 100:
-                    _flush(recorder, rows, state)
-        if t >= duration_s:
-            break
+            errors.append(float(np.linalg.norm(position - sp[0:3])))
+            if sampler is not None:
+                sampler.add(message, tuple(frames.vector_seed_to_ned(sp[0:3])))
+                if time.monotonic() - last_flush > RECORD_FLUSH_INTERVAL_S:
+                    recorder.log(sampler.take())
+                    last_flush = time.monotonic()
+            if t >= duration_s:
+                break
+    finally:  # also when interrupted or failed: what was flown is recorded
+        if sampler is not None and len(sampler):
+            recorder.log(sampler.take())
     elapsed = time.monotonic() - wall_start
     achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
-    if recorder is not None:
-        _flush(recorder, rows, state)
+    progress("reference flown; braking and landing")
     vehicle.set_mode(BRAKE, "BRAKE")
     vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
     vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
+    progress("landed")
     metrics = tracking_metrics(np.array(times), np.array(errors), duration_s)
     return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
             "error_window_s": [metrics.window_start_s, metrics.window_end_s], "achieved_speedup": achieved,
             "samples": len(times)}
 
 
-def _flush(recorder, rows: dict[str, list], state: dict) -> None:
-    from gcs_scripts.recording import FlightSamples
+def reference_from_start(name: str, start_north_east_m: tuple[float, float], altitude_m: float) -> Reference:
+    """The reference ``name`` that begins (t = 0) at ``start_north_east_m`` [m, local NED] and ``altitude_m`` [m up]:
+    eqs. (19)–(20) with their origin (X₀, Y₀) moved so that P_ref(0) is the start."""
+    at_zero = Reference.named(name).sample(0.0)[0:2]
+    start_seed = frames.vector_ned_to_seed([start_north_east_m[0], start_north_east_m[1], 0.0])[0:2]
+    return Reference.named(name, (*(start_seed - at_zero), altitude_m))
 
-    n = len(rows["time"])
-    if n == 0:
-        return
-    rpy = np.array(rows["rpy"][-n:]) if len(rows["rpy"]) >= n else np.zeros((n, 3))
-    recorder.log(FlightSamples(np.array(rows["time"]), np.array(rows["position"]), np.array(rows["reference"]), rpy,
-                               np.zeros((n, 3)), np.tile(state["tilt"], (n, 1)), np.tile(state["rotor"], (n, 1)),
-                               np.full(n, state["det"]), np.full(n, state["phase"]), np.full(n, float(state["mode"]))))
-    for key in rows:
-        rows[key].clear()
+
+def _north_east(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        north, east = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected NORTH,EAST in metres, got {text!r}") from None
+    if not (math.isfinite(north) and math.isfinite(east)):
+        raise argparse.ArgumentTypeError(f"expected finite NORTH,EAST, got {text!r}")
+    return north, east
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -146,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--law", choices=("paper", "exact"), default="exact")
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
+    parser.add_argument("--start", type=_north_east, default=None, metavar="NORTH,EAST",
+                        help="where the reference begins [m from home, NED] (default: eqs. 19-20 with X0 = Y0 = 0 "
+                             "at home, so the circle begins 5 m north)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     sink = parser.add_mutually_exclusive_group()
     sink.add_argument("--rrd", type=Path, help="record the flight to a Rerun file")
@@ -182,14 +191,18 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, interrupt)
     try:
         vehicle.wait_heartbeat(args.timeout)
-        vehicle.request_streams(FLIGHT_STREAMS_S)
+        vehicle.request_streams(FLY_STREAMS_S)
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
         vehicle.set_param("GAIT_PERIOD", args.period)
         vehicle.set_param("GAIT_SCALE", args.scale)
         vehicle.set_param("DECOUPLER", 1 if args.decoupler == "modified" else 0)
         vehicle.set_param("FL_LAW", 1 if args.law == "exact" else 0)
-        result = fly_reference(vehicle, args.reference, args.duration, args.altitude, recorder, args.period)
-        result.update({"reference": args.reference, "gait": args.gait, "period_s": args.period,
+        reference = (Reference.named(args.reference, (0.0, 0.0, args.altitude)) if args.start is None else
+                     reference_from_start(args.reference, args.start, args.altitude))
+        result = fly_reference(vehicle, reference, args.duration, recorder, args.period,
+                               lambda text: print(f"gcs-fly: {text}", file=sys.stderr, flush=True))
+        result.update({"reference": args.reference, "start_ned_m": frames.vector_seed_to_ned(reference.sample(0.0)[0:3]).tolist(), "gait": args.gait,
+                       "period_s": args.period,
                        "decoupler": args.decoupler, "law": args.law, "duration_s": args.duration})
         if args.json:
             print(json.dumps(result))

@@ -66,6 +66,21 @@ def default_blueprint() -> rrb.Blueprint:
     )
 
 
+class _DecimatedPath:
+    """A growing polyline kept under ``max_points`` by decimation (the viewer redraws it whole at every batch)."""
+
+    def __init__(self, max_points: int = 5000, per_batch: int = 200) -> None:
+        self.max_points, self.per_batch = max_points, per_batch
+        self._points = np.zeros((0, 3))
+
+    def extend(self, points_m: np.ndarray) -> np.ndarray:
+        """Append a batch (decimated to ``per_batch`` points); the whole polyline so far."""
+        self._points = np.concatenate([self._points, points_m[:: max(1, points_m.shape[0] // self.per_batch)]])
+        if self._points.shape[0] > self.max_points:
+            self._points = self._points[:: self._points.shape[0] // self.max_points + 1]
+        return self._points
+
+
 class FlightRecorder:
     """Write a flight to an ``.rrd`` file or stream it to a viewer (``connect_url``, e.g. rerun+http://…/proxy)."""
 
@@ -81,7 +96,8 @@ class FlightRecorder:
             raise ValueError("give an .rrd path or a viewer URL")
         self.stream.send_recording_name(name)
         self.arm_length_m = arm_length_m
-        self._path: list[np.ndarray] = []
+        self._flown = _DecimatedPath()
+        self._reference: _DecimatedPath | None = _DecimatedPath()  # None once a static reference path is logged
         self._static_scene()
 
     def _static_scene(self) -> None:
@@ -95,7 +111,9 @@ class FlightRecorder:
         s.log("world/vehicle/arms", rr.LineStrips3D([[[0.0, 0.0, 0.0], e] for e in ends], radii=0.006), static=True)
 
     def log_reference_path(self, points_m: np.ndarray) -> None:
-        """The whole reference path (static)."""
+        """The whole reference path (static), when it is known in advance; otherwise the path is drawn from the
+        samples' references as they come."""
+        self._reference = None
         self.stream.log("world/reference", rr.LineStrips3D([np.asarray(points_m)], colors=[[255, 200, 0]],
                                                            radii=0.01), static=True)
 
@@ -140,13 +158,12 @@ class FlightRecorder:
             s.send_columns(f"world/vehicle/rotor{i + 1}/thrust", indexes=index,
                            columns=rr.Arrows3D.columns(vectors=vectors))
         s.send_columns("world/setpoint", indexes=index, columns=rr.Points3D.columns(positions=samples.reference_m))
-        self._path.append(samples.position_m[:: max(1, n // 200)])
-        path = np.concatenate(self._path)
-        if path.shape[0] > 5000:
-            path = path[:: path.shape[0] // 5000 + 1]
-            self._path = [path]
         s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
-        s.log("world/path", rr.LineStrips3D([path], colors=[[80, 160, 255]], radii=0.008))
+        s.log("world/path", rr.LineStrips3D([self._flown.extend(samples.position_m)], colors=[[80, 160, 255]],
+                                            radii=0.008))
+        if self._reference is not None:
+            s.log("world/reference", rr.LineStrips3D([self._reference.extend(samples.reference_m)],
+                                                     colors=[[255, 200, 0]], radii=0.01))
 
     def close(self) -> None:
         """Flush and write the footer."""

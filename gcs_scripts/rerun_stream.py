@@ -1,76 +1,60 @@
 """``gcs-rerun``: stream a vehicle's telemetry to Rerun until stopped (SIGINT/SIGTERM write the file's footer).
 
-Listens to a vehicle (or to the same stream another ground station gets), and logs, in batches of ``--batch``
-LOCAL_POSITION_NED samples, the entity layout of :mod:`gcs_scripts.recording`: the vehicle, its rotors with their
-tilt and thrust, the flown path, the current target (POSITION_TARGET_LOCAL_NED) and the time series. The time axis is
-the vehicle's clock (time_boot_ms). Sink: ``--rrd FILE``, ``--rerun-connect URL`` (a running viewer), or ``--spawn``
-(start a viewer; needs a display).
+Listens to a vehicle (or to the same stream another ground station gets), asks for the telemetry it records at
+``--rate`` Hz of vehicle time, and logs, a batch every ``--flush-interval`` wall seconds, the entity layout of
+:mod:`gcs_scripts.recording`: the vehicle, its rotors with their tilt and thrust, the flown path, the path of the
+targets and the current one (POSITION_TARGET_LOCAL_NED), and the time series, desired attitude from ATTITUDE_TARGET.
+One row per LOCAL_POSITION_NED (:mod:`gcs_scripts.telemetry`). The time axis is the vehicle's clock (time_boot_ms).
+Sink: ``--rrd FILE``, ``--rerun-connect URL`` (a running viewer), or ``--spawn`` (start a viewer; needs a display).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
+import time
 from pathlib import Path
 
-import numpy as np
-
-from autopilot import frames
-from gcs_scripts.recording import FlightRecorder, FlightSamples
+from gcs_scripts.recording import FlightRecorder
+from gcs_scripts.telemetry import TelemetrySampler
+from sitl.argtypes import positive_float
 from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, Interrupted, LinkError, VehicleLink
 
 
-def stream(vehicle: VehicleLink, recorder: FlightRecorder, batch: int = 50, max_samples: int | None = None) -> int:
-    """Log until stopped (or ``max_samples`` positions); returns the number of position samples logged."""
-    rows: dict[str, list] = {k: [] for k in ("time", "position", "reference", "rpy", "desired", "tilt", "rotor",
-                                             "det", "phase", "mode")}
-    latest = {"reference": np.zeros(3), "rpy": np.zeros(3), "tilt": np.zeros(4), "rotor": np.zeros(4), "det": 1.0,
-              "phase": 0.0, "mode": 0.0}
+def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: float = 0.1,
+           max_samples: int | None = None) -> int:
+    """Log until stopped (or ``max_samples`` positions), a batch every ``flush_interval_s`` [wall s]; returns the
+    number of position samples logged."""
+    sampler = TelemetrySampler()
     logged = 0
+    last_flush = time.monotonic()
     try:
         while max_samples is None or logged < max_samples:
             message = vehicle.receive()
-            if message is None:
-                continue
-            kind = message.get_type()
-            if kind == "ATTITUDE":
-                latest["rpy"] = frames.euler_ned_to_seed([message.roll, message.pitch, message.yaw])
-            elif kind == "POSITION_TARGET_LOCAL_NED":
-                latest["reference"] = frames.vector_ned_to_seed([message.x, message.y, message.z])
-            elif kind == "ACTUATOR_OUTPUT_STATUS":
-                latest["rotor"] = np.array(message.actuator[0:4])
-                latest["tilt"] = np.array(message.actuator[4:8])
-            elif kind == "NAMED_VALUE_FLOAT" and message.name in ("DET_A", "GAIT_PHASE"):
-                latest["det" if message.name == "DET_A" else "phase"] = message.value
-            elif kind == "HEARTBEAT" and message.get_srcComponent() == 1:
-                latest["mode"] = float(message.custom_mode)
-            elif kind == "LOCAL_POSITION_NED":
-                rows["time"].append(message.time_boot_ms / 1000.0)
-                rows["position"].append(frames.vector_ned_to_seed([message.x, message.y, message.z]))
-                for key, row in (("reference", "reference"), ("rpy", "rpy"), ("tilt", "tilt"), ("rotor", "rotor"),
-                                 ("det", "det"), ("phase", "phase"), ("mode", "mode")):
-                    rows[row].append(latest[key])
-                rows["desired"].append(np.zeros(3))
+            if message is not None and sampler.add(message):
                 logged += 1
-                if len(rows["time"]) >= batch:
-                    _flush(recorder, rows)
+            if time.monotonic() - last_flush >= flush_interval_s:
+                _flush(recorder, sampler)
+                last_flush = time.monotonic()
     except Interrupted:
         pass
     finally:
-        _flush(recorder, rows)
+        _flush(recorder, sampler)
     return logged
 
 
-def _flush(recorder: FlightRecorder, rows: dict[str, list]) -> None:
-    if not rows["time"]:
-        return
-    recorder.log(FlightSamples(np.array(rows["time"]), np.array(rows["position"]), np.array(rows["reference"]),
-                               np.array(rows["rpy"]), np.array(rows["desired"]), np.array(rows["tilt"]),
-                               np.array(rows["rotor"]), np.array(rows["det"], dtype=float),
-                               np.array(rows["phase"], dtype=float), np.array(rows["mode"], dtype=float)))
-    for values in rows.values():
-        values.clear()
+def _flush(recorder: FlightRecorder, sampler: TelemetrySampler) -> None:
+    samples = sampler.take()
+    if samples is not None:
+        recorder.log(samples)
+
+
+def recording_streams(rate_hz: float) -> dict[int, float]:
+    """The telemetry a recording reads, every ``1/rate_hz`` vehicle seconds; the rest of the default set off."""
+    interval = 1.0 / rate_hz
+    return {message_id: (interval if value > 0 else 0.0) for message_id, value in FLIGHT_STREAMS_S.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,12 +65,13 @@ def main(argv: list[str] | None = None) -> int:
     sink.add_argument("--rrd", type=Path, help="write a recording file")
     sink.add_argument("--rerun-connect", metavar="URL", help="stream to a running viewer (rerun+http://…/proxy)")
     sink.add_argument("--spawn", action="store_true", help="start a viewer (needs a display)")
-    parser.add_argument("--batch", type=int, default=50, help="position samples per logged batch (default 50)")
-    parser.add_argument("--timeout", type=float, default=60.0, help="wait this long for a heartbeat [s]")
+    parser.add_argument("--rate", type=positive_float, default=50.0,
+                        help="telemetry rate to ask for [Hz of vehicle time] (default 50)")
+    parser.add_argument("--flush-interval", type=positive_float, default=0.1,
+                        help="log a batch this often [wall s] (default 0.1)")
+    parser.add_argument("--timeout", type=positive_float, default=60.0, help="wait this long for a heartbeat [s]")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary at the end")
     args = parser.parse_args(argv)
-    if args.batch < 1:
-        print("gcs-rerun: error: --batch must be ≥ 1", file=sys.stderr)
-        return 2
     url = args.rerun_connect
     if args.spawn:
         import rerun as rr
@@ -101,11 +86,13 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         vehicle.wait_heartbeat(args.timeout)
-        vehicle.request_streams(FLIGHT_STREAMS_S)
+        vehicle.request_streams(recording_streams(args.rate))
         signal.signal(signal.SIGINT, stop)
         signal.signal(signal.SIGTERM, stop)
-        samples = stream(vehicle, recorder, args.batch)
-        print(f"logged {samples} position samples")
+        samples = stream(vehicle, recorder, args.flush_interval)
+        summary = {"position_samples": samples, "lost_messages": vehicle.lost_messages}
+        print(json.dumps(summary) if args.json else
+              f"logged {samples} position samples ({vehicle.lost_messages} messages lost on the link)")
         return 0
     except LinkError as error:
         print(f"gcs-rerun: {error}", file=sys.stderr)

@@ -6,6 +6,9 @@ sees, so that a message that arrives while waiting for something else is not los
 
 from __future__ import annotations
 
+import collections
+import select
+import socket
 import time
 from typing import Callable, Iterable
 
@@ -18,6 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 
 FLIGHT_STREAMS_S = {
     MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     MAV.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    MAV.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
     MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
     MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,
     MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
@@ -45,6 +49,15 @@ class VehicleLink:
         self.link = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component)
         self.texts: list[str] = []
         self._last_beat = 0.0
+        self._pending: collections.deque = collections.deque()
+        # A UDP link is drained a socket-full at a time (pymavlink's recv_match parses ~4,000 datagrams/s, its parser
+        # alone ~100,000/s); other links (TCP, serial) go through recv_match.
+        self._udp = isinstance(self.link, mavutil.mavudp)
+        if self._udp:
+            try:  # room for a burst at high speedup (the kernel caps it at net.core.rmem_max)
+                self.link.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+            except OSError:
+                pass
         #: Set by a signal handler; the next receive raises :class:`Interrupted` (a flag, because pymavlink swallows
         #: exceptions raised inside its receive loop).
         self.interrupted = False
@@ -66,10 +79,47 @@ class VehicleLink:
         if self.interrupted:
             raise Interrupted("interrupted")
         self.heartbeat()
-        message = self.link.recv_match(blocking=True, timeout=timeout_s)
-        if message is not None and message.get_type() == "STATUSTEXT":
-            self.texts.append(message.text)
-        return message
+        if not self._udp:
+            message = self.link.recv_match(blocking=True, timeout=timeout_s)
+            if message is not None and message.get_type() == "STATUSTEXT":
+                self.texts.append(message.text)
+            return message
+        if not self._pending:
+            self._drain(timeout_s)
+        return self._pending.popleft() if self._pending else None
+
+    def _drain(self, timeout_s: float, max_datagrams: int = 2000) -> None:
+        """Parse every datagram waiting on the UDP socket (waiting up to ``timeout_s`` for the first) into the queue,
+        with pymavlink's own bookkeeping (post_message: target system, sequence loss, last messages)."""
+        link = self.link
+        if not select.select([link.port], [], [], timeout_s)[0]:
+            return
+        for _ in range(max_datagrams):
+            try:
+                data = link.recv()
+            except OSError:  # e.g. ICMP port unreachable after the vehicle went away
+                continue
+            if not data:
+                return
+            if link.first_byte:
+                link.auto_mavlink_version(data)
+            try:
+                messages = link.mav.parse_buffer(data) or ()
+            except MAV.MAVError:  # a corrupt datagram: drop it and what the parser held
+                link.mav.buf, link.mav.buf_index = bytearray(), 0
+                continue
+            for message in messages:
+                if message.get_type() == "BAD_DATA":
+                    continue
+                link.post_message(message)
+                if message.get_type() == "STATUSTEXT":
+                    self.texts.append(message.text)
+                self._pending.append(message)
+
+    @property
+    def lost_messages(self) -> int:
+        """Messages missing by their sequence numbers, since the link opened (pymavlink's count)."""
+        return int(self.link.mav_loss)
 
     def wait(self, types: str | Iterable[str], condition: Callable[[object], bool] = lambda m: True,
              timeout_s: float = 20.0, what: str = ""):

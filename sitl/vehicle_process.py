@@ -56,6 +56,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.2,
     M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
     M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
@@ -70,7 +71,8 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
-    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION),
+    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
     M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
                                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
@@ -272,6 +274,14 @@ class VehicleProcess:
         if message_id == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
             q = frames.quaternion_seed_to_ned(frames.quaternion_from_rotation(rotation))
             return [M.MAVLink_attitude_quaternion_message(t_ms, *q, *rates_frd, [0.0, 0.0, 0.0, 0.0])]
+        if message_id == M.MAVLINK_MSG_ID_ATTITUDE_TARGET:
+            # The decoupler's desired (φ, θ) and the setpoint's ψ; rates not given, thrust as in VFR_HUD (0..1).
+            desired = np.array(self.vehicle.output[4:7])
+            q = frames.quaternion_seed_to_ned(frames.quaternion_from_euler(desired))
+            ignore_rates = M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | \
+                M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+            return [M.MAVLink_attitude_target_message(t_ms, ignore_rates, [float(v) for v in q], 0.0, 0.0, 0.0,
+                                                      self._collective_thrust())]
         if message_id == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
             return [M.MAVLink_local_position_ned_message(t_ms, *position_ned, *velocity_ned)]
         if message_id == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
@@ -291,9 +301,9 @@ class VehicleProcess:
                 landed = M.MAV_LANDED_STATE_IN_AIR
             return [M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)]
         if message_id == M.MAVLINK_MSG_ID_VFR_HUD:
-            thrust = float(np.sum(s[18:22] ** 2) / (4.0 * self.vehicle.params.rotor_speed_max_rad_s ** 2))
             return [M.MAVLink_vfr_hud_message(float(np.linalg.norm(s[3:5])), float(np.linalg.norm(s[3:5])),
-                                              int(math.degrees(rpy_ned[2]) % 360), int(round(100 * thrust)),
+                                              int(math.degrees(rpy_ned[2]) % 360),
+                                              int(round(100 * self._collective_thrust())),
                                               float(self.home_alt_m + s[2]), float(s[5]))]
         if message_id == M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
             sp = self.vehicle.setpoint
@@ -313,6 +323,11 @@ class VehicleProcess:
         if message_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return [self.autopilot_version()]
         return []
+
+    def _collective_thrust(self) -> float:
+        """Σϖᵢ² / (4 ϖ_max²): 0 stopped, 1 all rotors at their limit."""
+        speeds = self.vehicle.state[18:22]
+        return float(np.sum(speeds ** 2) / (4.0 * self.vehicle.params.rotor_speed_max_rad_s ** 2))
 
     def heartbeat(self) -> mavlink2.MAVLink_heartbeat_message:
         """HEARTBEAT: a quadrotor with ArduPilot's autopilot id, so clients map mode names as for Copter."""

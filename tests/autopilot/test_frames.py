@@ -105,3 +105,15 @@ def test_quaternion_from_euler_matches_the_matrix(rng: np.random.Generator) -> N
     quaternions = frames.quaternion_from_euler(euler)
     for e, q in zip(euler, quaternions):
         np.testing.assert_allclose(frames.rotation_from_quaternion(q), frames.rotation_from_euler(*e), atol=1e-14)
+
+
+def test_euler_from_quaternion_inverts_quaternion_from_euler(rng: np.random.Generator) -> None:
+    euler = np.column_stack([rng.uniform(-3.1, 3.1, 500), rng.uniform(-1.5, 1.5, 500), rng.uniform(-3.1, 3.1, 500)])
+    quaternions = frames.quaternion_from_euler(euler)
+    np.testing.assert_allclose(frames.euler_from_quaternion(quaternions), euler, atol=1e-9)
+    # Scaled and sign-flipped quaternions are the same attitude.
+    np.testing.assert_allclose(frames.euler_from_quaternion(-3.0 * quaternions), euler, atol=1e-9)
+    # A NED quaternion on the wire → the seed's angles, as the Euler route does.
+    ned = frames.quaternion_seed_to_ned(quaternions[:20])
+    np.testing.assert_allclose(frames.euler_from_quaternion(frames.quaternion_ned_to_seed(ned)),
+                               frames.euler_ned_to_seed(frames.euler_seed_to_ned(euler[:20])), atol=1e-9)

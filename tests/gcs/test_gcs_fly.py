@@ -15,7 +15,7 @@ import pytest
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
 from tests.e2e.conftest import free_udp_port
-from tests.gcs.test_recording import _columns, _entities
+from tests.gcs.test_recording import _columns, _entities, _times_s
 
 FOOTER = b"RRF2FOOT"
 
@@ -59,13 +59,13 @@ def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     process = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect",
                                 f"udpin:127.0.0.1:{port}", "--spawn-sitl", "--speedup", "2", "--rrd", str(rrd)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and not rrd.exists():
-        time.sleep(0.2)
-    time.sleep(1.0)
-    static_size = rrd.stat().st_size  # the static scene and the blueprint
-    while time.monotonic() < deadline and rrd.stat().st_size < static_size + 20_000:
-        time.sleep(0.5)  # wait until the flight has logged samples
+    progress = []
+    for line in process.stderr:  # the script's progress, until the reference flight has begun
+        progress.append(line)
+        if "flying for" in line:
+            break
+    assert progress and "flying for" in progress[-1], progress
+    time.sleep(3.0)  # 6 s of vehicle time: samples logged in batches of 100 at 20 Hz
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 1 and "interrupted" in stderr
@@ -73,14 +73,24 @@ def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     assert "/plots/position/x" in _entities(rrd)
 
 
+def _tlog_messages(path: Path, kind: str) -> list:
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    messages = []
+    while (message := log.recv_match(type=kind)) is not None:
+        messages.append(message)
+    return messages
+
+
 def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     from tests.e2e.conftest import start_sitl
 
     listen = free_udp_port()
-    rrd = tmp_path / "telemetry.rrd"
-    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", speedup=10.0)
+    rrd, tlog = tmp_path / "telemetry.rrd", tmp_path / "vehicle.tlog"
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=10.0)
     recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect",
-                                 f"udpin:127.0.0.1:{listen}", "--rrd", str(rrd), "--batch", "20"],
+                                 f"udpin:127.0.0.1:{listen}", "--rrd", str(rrd), "--rate", "20", "--json"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         vehicle.takeoff(3.0)
@@ -92,10 +102,29 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
         stdout, stderr = recorder.communicate(timeout=60)
         vehicle.stop()
     assert recorder.returncode == 0, stderr
+    summary = json.loads(stdout)
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     x = _columns(rrd, "/plots/position/x", "Scalars:scalars").ravel()
     y = _columns(rrd, "/plots/position/y", "Scalars:scalars").ravel()
-    assert x.size > 50 and x[-1] == pytest.approx(2.0, abs=0.05) and y[-1] == pytest.approx(1.0, abs=0.05)  # seed Y = −E
+    assert x.size == summary["position_samples"] > 50
+    assert x[-1] == pytest.approx(2.0, abs=0.05) and y[-1] == pytest.approx(1.0, abs=0.05)  # seed Y = −E
+    # Every logged position is one the vehicle sent (its tlog), in the seed frame, at its own time_boot_ms.
+    sent = {m.time_boot_ms: (m.x, -m.y, -m.z) for m in _tlog_messages(tlog, "LOCAL_POSITION_NED")}
+    times = _times_s(rrd, "/plots/position/x")
+    z = _columns(rrd, "/plots/position/z", "Scalars:scalars").ravel()
+    assert times.size == x.size
+    for t, logged in zip(times[::10], np.column_stack([x, y, z])[::10]):
+        np.testing.assert_allclose(logged, sent[int(round(t * 1000))], atol=1e-6)
     target = _columns(rrd, "/plots/position/x_reference", "Scalars:scalars").ravel()
     assert target[-1] == pytest.approx(2.0, abs=1e-3)
-    assert {"/world/vehicle", "/world/vehicle/rotor4/thrust", "/plots/decoupling/mode"} <= _entities(rrd)
+    # The desired attitude (ATTITUDE_TARGET) moves with the gait, and the attitude follows it.
+    for axis in ("roll", "pitch"):
+        desired = _columns(rrd, f"/plots/attitude/{axis}_desired", "Scalars:scalars").ravel()
+        actual = _columns(rrd, f"/plots/attitude/{axis}", "Scalars:scalars").ravel()
+        airborne = slice(x.size // 2, None)
+        print(axis, np.std(desired[airborne]), np.corrcoef(desired[airborne], actual[airborne])[0, 1],
+              np.sqrt(np.mean((desired[airborne] - actual[airborne]) ** 2)))
+        assert np.std(desired[airborne]) > 0.005
+        assert np.corrcoef(desired[airborne], actual[airborne])[0, 1] > 0.9
+    assert {"/world/vehicle", "/world/vehicle/rotor4/thrust", "/plots/decoupling/mode", "/world/reference",
+            "/world/setpoint"} <= _entities(rrd)

@@ -27,6 +27,19 @@ def _columns(path: Path, entity: str, column: str) -> np.ndarray:
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
+def _times_s(path: Path, entity: str, timeline: str = "sim_time") -> np.ndarray:
+    """The ``timeline`` values [s] of ``entity``'s rows, in file order."""
+    import pyarrow as pa
+
+    parts = []
+    for chunk in RrdReader(str(path)).stream():
+        if str(chunk.entity_path) == entity:
+            batch = chunk.to_record_batch()
+            if timeline in batch.schema.names:
+                parts.append(batch.column(timeline).cast(pa.int64()).to_numpy() * 1e-9)
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def _entities(path: Path) -> set[str]:
     return {str(chunk.entity_path) for chunk in RrdReader(str(path)).stream()}
 

@@ -1,0 +1,102 @@
+"""The vehicle's telemetry as recording samples: one row per LOCAL_POSITION_NED, every other stream held at its
+latest value (sample and hold), converted to the seed's frames a batch at a time.
+
+Used by ``gcs-fly`` and ``gcs-rerun`` alike, so a recording of either has the same content. Per message only floats
+are stored (the hot path at 20,000 messages/s); frames are converted with numpy when a batch is taken.
+
+What each column comes from (see docs/sitl.md, Telemetry):
+
+- position: LOCAL_POSITION_NED; reference: the latest POSITION_TARGET_LOCAL_NED (or the caller's own reference);
+- attitude: ATTITUDE; desired attitude: ATTITUDE_TARGET's quaternion;
+- rotor speeds and tilts: ACTUATOR_OUTPUT_STATUS actuator[0..3] and [4..7];
+- decoupling determinant and gait phase: NAMED_VALUE_FLOAT ``DET_A`` and ``GAIT_PHASE``; mode: HEARTBEAT.custom_mode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from autopilot import frames
+from gcs_scripts.recording import FlightSamples
+
+_ZERO3 = (0.0, 0.0, 0.0)
+_LEVEL = (1.0, 0.0, 0.0, 0.0)
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+
+class TelemetrySampler:
+    """Accumulates rows from the messages of one vehicle (system ``vehicle_system``, component 1).
+
+    ``time_origin_ms``: vehicle time (time_boot_ms) that is t = 0 of the rows [ms]."""
+
+    def __init__(self, time_origin_ms: int = 0, vehicle_system: int | None = None) -> None:
+        self.time_origin_ms = time_origin_ms
+        self.vehicle_system = vehicle_system
+        self.target_ned = _ZERO3
+        self.attitude_ned = _ZERO3
+        self.desired_quaternion_ned = _LEVEL
+        self.rotor_speed = _ZERO4
+        self.tilt = _ZERO4
+        self.det = 1.0
+        self.gait_phase = 0.0
+        self.mode = 0.0
+        self.last_time_boot_ms = -1
+        self._rows: list[tuple] = []
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def add(self, message, reference_ned: tuple[float, float, float] | None = None) -> bool:
+        """Take one message; a LOCAL_POSITION_NED appends a row (True) with ``reference_ned`` [m, NED] as its
+        reference, or the latest target when None."""
+        if self.vehicle_system is not None and message.get_srcSystem() != self.vehicle_system:
+            return False
+        kind = message.get_type()
+        if kind == "LOCAL_POSITION_NED":
+            self.last_time_boot_ms = message.time_boot_ms
+            self._rows.append(((message.time_boot_ms - self.time_origin_ms) * 1e-3, message.x, message.y, message.z,
+                               self.target_ned if reference_ned is None else reference_ned, self.attitude_ned,
+                               self.desired_quaternion_ned, self.tilt, self.rotor_speed, self.det, self.gait_phase,
+                               self.mode))
+            return True
+        if kind == "ATTITUDE":
+            self.attitude_ned = (message.roll, message.pitch, message.yaw)
+        elif kind == "ATTITUDE_TARGET":
+            q = tuple(message.q)
+            if 0.5 < q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] < 2.0:  # a unit quaternion (NaN: False)
+                self.desired_quaternion_ned = q
+        elif kind == "POSITION_TARGET_LOCAL_NED":
+            self.target_ned = (message.x, message.y, message.z)
+        elif kind == "ACTUATOR_OUTPUT_STATUS":
+            actuator = message.actuator
+            self.rotor_speed = tuple(actuator[0:4])
+            self.tilt = tuple(actuator[4:8])
+        elif kind == "NAMED_VALUE_FLOAT":
+            if message.name == "DET_A":
+                self.det = message.value
+            elif message.name == "GAIT_PHASE":
+                self.gait_phase = message.value
+        elif kind == "HEARTBEAT" and message.get_srcComponent() == 1:
+            self.mode = float(message.custom_mode)
+        return False
+
+    def take(self) -> FlightSamples | None:
+        """The rows so far as seed-frame samples (None if there are none); the rows are cleared."""
+        if not self._rows:
+            return None
+        rows, self._rows = self._rows, []
+        columns = list(zip(*rows))
+        position_ned = np.column_stack([columns[1], columns[2], columns[3]])
+        desired_q = frames.quaternion_ned_to_seed(np.array(columns[6], dtype=np.float64))
+        return FlightSamples(
+            time_s=np.array(columns[0], dtype=np.float64),
+            position_m=frames.vector_ned_to_seed(position_ned),
+            reference_m=frames.vector_ned_to_seed(np.array(columns[4], dtype=np.float64)),
+            attitude_rpy_rad=frames.euler_ned_to_seed(np.array(columns[5], dtype=np.float64)),
+            desired_rpy_rad=frames.euler_from_quaternion(desired_q),
+            tilt_rad=np.array(columns[7], dtype=np.float64),
+            rotor_speed_rad_s=np.array(columns[8], dtype=np.float64),
+            decoupling_det=np.array(columns[9], dtype=np.float64),
+            gait_phase=np.array(columns[10], dtype=np.float64),
+            mode=np.array(columns[11], dtype=np.float64),
+        )
