@@ -15,6 +15,8 @@ from typing import Callable, Iterable
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 2 / ArduPilot
 
+from sitl.mavlink_link import start_datagram
+
 
 #: The telemetry the flight scripts read (interval in vehicle seconds; 0: off). At high speedup a Python client cannot
 #: parse the vehicle's whole default stream, so it asks, on its own link, for what it uses.
@@ -31,6 +33,12 @@ FLIGHT_STREAMS_S = {
     MAV.MAVLINK_MSG_ID_VFR_HUD: 0.0,
     MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
 }
+
+
+#: High-rate telemetry that skips pymavlink's per-message bookkeeping (see VehicleLink._drain).
+_STREAMED = frozenset({"LOCAL_POSITION_NED", "ATTITUDE", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED",
+                       "ACTUATOR_OUTPUT_STATUS", "NAMED_VALUE_FLOAT", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
+                       "SYSTEM_TIME", "VFR_HUD"})
 
 
 class LinkError(RuntimeError):
@@ -50,6 +58,8 @@ class VehicleLink:
         self.texts: list[str] = []
         self._last_beat = 0.0
         self._pending: collections.deque = collections.deque()
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._lost = 0
         # A UDP link is drained a socket-full at a time (pymavlink's recv_match parses ~4,000 datagrams/s, its parser
         # alone ~100,000/s); other links (TCP, serial) go through recv_match.
         self._udp = isinstance(self.link, mavutil.mavudp)
@@ -89,9 +99,13 @@ class VehicleLink:
         return self._pending.popleft() if self._pending else None
 
     def _drain(self, timeout_s: float, max_datagrams: int = 2000) -> None:
-        """Parse every datagram waiting on the UDP socket (waiting up to ``timeout_s`` for the first) into the queue,
-        with pymavlink's own bookkeeping (post_message: target system, sequence loss, last messages)."""
+        """Parse every datagram waiting on the UDP socket (waiting up to ``timeout_s`` for the first) into the queue.
+
+        Sequence gaps are counted here per (system, component); pymavlink's own bookkeeping (post_message: the
+        vehicle's id, the last message of each type) runs for everything but the high-rate telemetry, where it would
+        cost a quarter of the time per message."""
         link = self.link
+        last_seq = self._last_seq
         if not select.select([link.port], [], [], timeout_s)[0]:
             return
         for _ in range(max_datagrams):
@@ -103,23 +117,31 @@ class VehicleLink:
                 return
             if link.first_byte:
                 link.auto_mavlink_version(data)
+            start_datagram(link.mav)
             try:
                 messages = link.mav.parse_buffer(data) or ()
-            except MAV.MAVError:  # a corrupt datagram: drop it and what the parser held
-                link.mav.buf, link.mav.buf_index = bytearray(), 0
+            except MAV.MAVError:  # a corrupt datagram: dropped
                 continue
             for message in messages:
-                if message.get_type() == "BAD_DATA":
+                kind = message.get_type()
+                if kind == "BAD_DATA":
                     continue
-                link.post_message(message)
-                if message.get_type() == "STATUSTEXT":
+                source = (message.get_srcSystem(), message.get_srcComponent())
+                seq = message.get_seq()
+                previous = last_seq.get(source)
+                if previous is not None:
+                    self._lost += (seq - previous - 1) % 256
+                last_seq[source] = seq
+                if kind not in _STREAMED:
+                    link.post_message(message)
+                if kind == "STATUSTEXT":
                     self.texts.append(message.text)
                 self._pending.append(message)
 
     @property
     def lost_messages(self) -> int:
-        """Messages missing by their sequence numbers, since the link opened (pymavlink's count)."""
-        return int(self.link.mav_loss)
+        """Messages missing by their sequence numbers since the link opened (UDP links; pymavlink's count on others)."""
+        return self._lost if self._udp else int(self.link.mav_loss)
 
     def wait(self, types: str | Iterable[str], condition: Callable[[object], bool] = lambda m: True,
              timeout_s: float = 20.0, what: str = ""):

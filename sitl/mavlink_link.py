@@ -35,12 +35,22 @@ def signing_key(passphrase: str) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()
 
 
+def start_datagram(parser: mavlink2.MAVLink) -> None:
+    """Forget any partial frame: over UDP a MAVLink frame never spans datagrams, so a corrupt datagram must not eat
+    the start of the next one."""
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink2.HEADER_LEN_V1 + 2
+    parser.have_prefix_error = False
+
+
 @dataclass
 class Peer:
     """A ground station (or configured destination) and its per-link state."""
 
     address: Address
     parser: mavlink2.MAVLink
+    encoder: mavlink2.MAVLink  # its own sequence numbers (and signing timestamps): MAVLink counts per link
     intervals_s: dict[int, float] = field(default_factory=dict)  # message id -> interval [sim s]; <= 0: off
     next_due_s: dict[int, float] = field(default_factory=dict)
     last_heard_wall_s: float = -1.0
@@ -74,7 +84,6 @@ class MavlinkLink:
             self.sock.close()
             raise OSError(f"cannot bind UDP port {local_port}: {error.strerror}") from None
         self.sock.setblocking(False)
-        self.encoder = self._new_mavlink()
         self.peers: dict[Address, Peer] = {}
         for address in destinations:
             self._peer(address)
@@ -94,10 +103,13 @@ class MavlinkLink:
     def _peer(self, address: Address) -> Peer:
         peer = self.peers.get(address)
         if peer is None:
-            peer = Peer(address, self._new_mavlink(), dict(self.default_intervals))
+            peer = self._new_peer(address)
             self.peers[address] = peer
             LOG.info("new peer %s:%d", *address)
         return peer
+
+    def _new_peer(self, address: Address) -> Peer:
+        return Peer(address, self._new_mavlink(), self._new_mavlink(), dict(self.default_intervals))
 
     def fileno(self) -> int:
         """The socket's descriptor (for select)."""
@@ -116,14 +128,13 @@ class MavlinkLink:
                 continue
             self.statistics.datagrams += 1
             known = address in self.peers
-            peer = self.peers.get(address) or Peer(address, self._new_mavlink(), dict(self.default_intervals))
+            peer = self.peers.get(address) or self._new_peer(address)
             rejected_before = peer.parser.signing.reject_count
+            start_datagram(peer.parser)
             try:
                 messages = peer.parser.parse_buffer(data) or []
             except Exception as error:  # pymavlink raises on some malformed frames even when robust
                 LOG.debug("parse error from %s: %s", address, error)
-                peer.parser.buf = bytearray()
-                peer.parser.buf_index = 0
                 self.statistics.bad_data += 1
                 continue
             self.statistics.unsigned_rejected += peer.parser.signing.reject_count - rejected_before
@@ -146,11 +157,15 @@ class MavlinkLink:
                 received.append((peer, message))
 
     def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
-        """Pack ``message`` once and send it to ``peers`` (default: all)."""
-        buffer = message.pack(self.encoder)
-        self.encoder.seq = (self.encoder.seq + 1) % 256
-        self._log(buffer)
+        """Send ``message`` to ``peers`` (default: all), packed for each with that link's own sequence number (so a
+        ground station's loss count is right); the telemetry log gets it once."""
+        logged = False
         for peer in (self.peers.values() if peers is None else peers):
+            buffer = message.pack(peer.encoder)
+            peer.encoder.seq = (peer.encoder.seq + 1) % 256
+            if not logged:
+                self._log(buffer)
+                logged = True
             try:
                 self.sock.sendto(buffer, peer.address)
                 self.statistics.sent += 1

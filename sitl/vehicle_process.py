@@ -117,6 +117,7 @@ class VehicleProcess:
         self.boot_unix_us = int(time.time() * 1e6)
         # At high speedup, look at the link every 0.25 ms of wall time rather than every 20 ms of sim time.
         self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup / 4.0))
+        self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
         self._prearm_cache: list[str] | None = None
         self._snapshot: dict[str, object] | None = None
 
@@ -174,6 +175,10 @@ class VehicleProcess:
             due = int((target_sim - self.vehicle.time_s) / step + 1e-9)
             if due > 0:
                 batch = min(due, self.max_batch_ticks)
+                # End the batch on the next telemetry instant, so that messages carry their exact due times.
+                to_telemetry = math.ceil((self.next_telemetry_s - self.vehicle.time_s) / step - 1e-6)
+                if to_telemetry >= 1:
+                    batch = min(batch, to_telemetry)
                 self._advance(batch)
                 if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
                     self._lagging(now, target_sim)
@@ -222,13 +227,18 @@ class VehicleProcess:
     def _send_due_telemetry(self) -> None:
         now = self.vehicle.time_s
         due_by_message: dict[int, list[Peer]] = {}
+        next_due = math.inf
         for peer in self.link.peers.values():
             for message_id, interval in peer.intervals_s.items():
                 if interval <= 0.0:
                     continue
-                if now >= peer.next_due_s.get(message_id, 0.0):
+                due = peer.next_due_s.get(message_id, 0.0)
+                if now >= due - 1e-9:
                     due_by_message.setdefault(message_id, []).append(peer)
-                    peer.next_due_s[message_id] = max(peer.next_due_s.get(message_id, 0.0) + interval, now)
+                    due = max(due + interval, now)
+                    peer.next_due_s[message_id] = due
+                next_due = min(next_due, due)
+        self.next_telemetry_s = next_due
         self._snapshot = None
         for message_id, peers in due_by_message.items():
             for message in self.telemetry(message_id):

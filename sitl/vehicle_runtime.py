@@ -68,7 +68,8 @@ class SimulatedVehicle:
 
     def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3) -> None:
         self.step_s = step_s
-        self.time_s = 0.0
+        self.ticks = 0
+        self.time_s = 0.0  # ticks · step_s (a count, so that the clock does not drift by rounding)
         self.options = PhysicsOptions(gyroscopic=True, ground_height_m=0.0)
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
@@ -134,7 +135,8 @@ class SimulatedVehicle:
             self.setpoint[:] = 0.0
             self.setpoint[0:3] = self._state[0:3]
         self._was_flying = command.motors == Motors.FLYING
-        self.time_s += n_ticks * self.step_s
+        self.ticks += n_ticks
+        self.time_s = self.ticks * self.step_s
         tilt, rate, accel = np.empty(4), np.empty(4), np.empty(4)
         gait_tilt(self._gait_table, self.time_s, tilt, rate, accel)
         self.tilt_rad = tilt

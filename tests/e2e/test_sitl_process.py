@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
@@ -240,6 +241,18 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
         fuzz.sendto(bytes(data), ("127.0.0.1", port))
         if k % 500 == 0:
             sitl.heartbeat()
+    # A frame cut short must not eat the next datagram: each of these requests is answered.
+    request = sitl.link.mav.param_request_read_encode(1, 0, b"LAND_SPEED", -1).pack(sitl.link.mav)
+    fuzz.settimeout(5.0)
+    parser = mavlink2.MAVLink(None)
+    parser.robust_parsing = True
+    for _ in range(3):
+        fuzz.sendto(bytes(valid[1][:9]), ("127.0.0.1", port))
+        fuzz.sendto(bytes(request), ("127.0.0.1", port))
+        while True:
+            replies = parser.parse_buffer(fuzz.recv(65535)) or []
+            if any(m.get_type() == "PARAM_VALUE" and m.param_id == "LAND_SPEED" for m in replies):
+                break
     fuzz.close()
     assert sitl.process.poll() is None
     sitl.goto_ned(2.0, 1.0, -4.0)

@@ -107,6 +107,8 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     x = _columns(rrd, "/plots/position/x", "Scalars:scalars").ravel()
     y = _columns(rrd, "/plots/position/y", "Scalars:scalars").ravel()
     assert x.size == summary["position_samples"] > 50
+    # Two links at different rates (the harness at the defaults, gcs-rerun at 20 Hz): each has its own sequence.
+    assert summary["lost_messages"] == 0
     assert x[-1] == pytest.approx(2.0, abs=0.05) and y[-1] == pytest.approx(1.0, abs=0.05)  # seed Y = −E
     # Every logged position is one the vehicle sent (its tlog), in the seed frame, at its own time_boot_ms.
     sent = {m.time_boot_ms: (m.x, -m.y, -m.z) for m in _tlog_messages(tlog, "LOCAL_POSITION_NED")}
