@@ -40,11 +40,11 @@ BASELINE = """
 import signal, sys, json
 from gcs_scripts import rerun_stream
 from gcs_scripts.recording import FlightRecorder
-from gcs_scripts.vehicle_link import VehicleLink
+from gcs_scripts.vehicle_link import VehicleLink, flight_streams
 vehicle = VehicleLink(sys.argv[1]); vehicle._udp = False
 recorder = FlightRecorder("baseline", rrd_path=sys.argv[2])
 vehicle.wait_heartbeat(120)
-vehicle.request_streams(rerun_stream.recording_streams(float(sys.argv[3])))
+vehicle.request_streams(flight_streams(1.0 / float(sys.argv[3])))
 signal.signal(signal.SIGINT, lambda *_: setattr(vehicle, "interrupted", True))
 samples = rerun_stream.stream(vehicle, recorder)
 recorder.close()

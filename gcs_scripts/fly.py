@@ -26,12 +26,11 @@ from autopilot.metrics import tracking_metrics
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
 from gcs_scripts.telemetry import TelemetrySampler
-from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, MAV, LinkError, VehicleLink
+from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink, flight_streams
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time: one setpoint per LOCAL_POSITION_NED
 GUIDED, BRAKE = 4, 17
 RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
-FLY_STREAMS_S = {**FLIGHT_STREAMS_S, MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: SETPOINT_INTERVAL_S}
 
 
 def _spawn(port: int, speedup: float) -> subprocess.Popen:
@@ -191,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, interrupt)
     try:
         vehicle.wait_heartbeat(args.timeout)
-        vehicle.request_streams(FLY_STREAMS_S)
+        vehicle.request_streams(flight_streams(SETPOINT_INTERVAL_S))  # all at the setpoint rate
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
         vehicle.set_param("GAIT_PERIOD", args.period)
         vehicle.set_param("GAIT_SCALE", args.scale)

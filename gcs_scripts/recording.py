@@ -49,10 +49,15 @@ class FlightSamples:
 
 
 def default_blueprint() -> rrb.Blueprint:
-    """3-D scene on the left, time series on the right."""
+    """The scene above a close-up of the vehicle in its own frame (rotors, tilts, thrust arrows) on the left, the
+    time series on the right; side panels collapsed so the views get the room."""
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="scene"),
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="world", name="scene"),
+                rrb.Spatial3DView(origin="world/vehicle", name="vehicle (body frame)"),
+                row_shares=[3, 2],
+            ),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="plots/position", name="position vs reference"),
                 rrb.TimeSeriesView(origin="plots/error", name="tracking error"),
@@ -62,7 +67,10 @@ def default_blueprint() -> rrb.Blueprint:
                 rrb.TimeSeriesView(origin="plots/decoupling", name="determinant, gait phase, mode"),
             ),
             column_shares=[3, 2],
-        )
+        ),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed"),
     )
 
 
@@ -103,7 +111,7 @@ class FlightRecorder:
     def _static_scene(self) -> None:
         s = self.stream
         s.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        s.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[20.0, 20.0, 0.005]],
+        s.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[8.0, 8.0, 0.005]],
                                          colors=[[90, 120, 90, 80]]), static=True)
         s.log("world/axes", rr.Arrows3D(vectors=np.eye(3), colors=[[255, 0, 0], [0, 255, 0], [0, 0, 255]],
                                         labels=["X", "Y", "Z up"]), static=True)

@@ -20,7 +20,7 @@ from pathlib import Path
 from gcs_scripts.recording import FlightRecorder
 from gcs_scripts.telemetry import TelemetrySampler
 from sitl.argtypes import positive_float
-from gcs_scripts.vehicle_link import FLIGHT_STREAMS_S, Interrupted, LinkError, VehicleLink
+from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
 
 
 def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: float = 0.1,
@@ -49,12 +49,6 @@ def _flush(recorder: FlightRecorder, sampler: TelemetrySampler) -> None:
     samples = sampler.take()
     if samples is not None:
         recorder.log(samples)
-
-
-def recording_streams(rate_hz: float) -> dict[int, float]:
-    """The telemetry a recording reads, every ``1/rate_hz`` vehicle seconds; the rest of the default set off."""
-    interval = 1.0 / rate_hz
-    return {message_id: (interval if value > 0 else 0.0) for message_id, value in FLIGHT_STREAMS_S.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         vehicle.wait_heartbeat(args.timeout)
-        vehicle.request_streams(recording_streams(args.rate))
+        vehicle.request_streams(flight_streams(1.0 / args.rate))
         signal.signal(signal.SIGINT, stop)
         signal.signal(signal.SIGTERM, stop)
         samples = stream(vehicle, recorder, args.flush_interval)

@@ -18,21 +18,20 @@ from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 
 from sitl.mavlink_link import start_datagram
 
 
-#: The telemetry the flight scripts read (interval in vehicle seconds; 0: off). At high speedup a Python client cannot
-#: parse the vehicle's whole default stream, so it asks, on its own link, for what it uses.
-FLIGHT_STREAMS_S = {
-    MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
-    MAV.MAVLINK_MSG_ID_ATTITUDE: 0.1,
-    MAV.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
-    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
-    MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.2,
-    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
-    MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.0,
-    MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
-    MAV.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
-    MAV.MAVLINK_MSG_ID_VFR_HUD: 0.0,
-    MAV.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
-}
+#: The telemetry the flight scripts read, and the vehicle's other default streams, which they turn off on their own
+#: link (at high speedup a Python client should parse only what it uses).
+FLIGHT_MESSAGES = (MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, MAV.MAVLINK_MSG_ID_ATTITUDE, MAV.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+                   MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+                   MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
+UNUSED_MESSAGES = (MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                   MAV.MAVLINK_MSG_ID_SYSTEM_TIME, MAV.MAVLINK_MSG_ID_VFR_HUD, MAV.MAVLINK_MSG_ID_HOME_POSITION)
+
+
+def flight_streams(interval_s: float) -> dict[int, float]:
+    """Message id → interval [vehicle s] for :meth:`VehicleLink.request_streams`: the flight messages every
+    ``interval_s``, the unused ones off (0)."""
+    return {**{message_id: interval_s for message_id in FLIGHT_MESSAGES},
+            **{message_id: 0.0 for message_id in UNUSED_MESSAGES}}
 
 
 #: High-rate telemetry that skips pymavlink's per-message bookkeeping (see VehicleLink._drain).
@@ -71,6 +70,8 @@ class VehicleLink:
         #: Set by a signal handler; the next receive raises :class:`Interrupted` (a flag, because pymavlink swallows
         #: exceptions raised inside its receive loop).
         self.interrupted = False
+        #: Send GCS heartbeats while receiving (False: stay silent, e.g. to exercise the vehicle's link-loss failsafe).
+        self.keepalive = True
 
     def wait_heartbeat(self, timeout_s: float) -> None:
         """Wait for the vehicle's first heartbeat; :class:`LinkError` after ``timeout_s`` [wall s]."""
@@ -88,7 +89,8 @@ class VehicleLink:
         """The next message (or None), keeping the link alive and recording STATUSTEXTs."""
         if self.interrupted:
             raise Interrupted("interrupted")
-        self.heartbeat()
+        if self.keepalive:
+            self.heartbeat()
         if not self._udp:
             message = self.link.recv_match(blocking=True, timeout=timeout_s)
             if message is not None and message.get_type() == "STATUSTEXT":
@@ -166,20 +168,28 @@ class VehicleLink:
                 raise LinkError(f"timed out after {timeout_s:g} s waiting for '{fragment}'")
             self.receive()
 
-    def command(self, command: int, *params: float, what: str = "") -> None:
-        """COMMAND_LONG; :class:`LinkError` unless ACCEPTED (with the vehicle's last STATUSTEXT as the reason)."""
+    def command_ack(self, command: int, *params: float, what: str = "", timeout_s: float = 10.0):
+        """COMMAND_LONG (up to 7 params) and the vehicle's COMMAND_ACK, whatever its result."""
         p = list(params) + [0.0] * (7 - len(params))
         self.link.mav.command_long_send(self.link.target_system, 0, command, 0, *p)
-        ack = self.wait("COMMAND_ACK", lambda m: m.command == command, 10.0, f"the answer to {what or command}")
+        return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout_s, f"the answer to {what or command}")
+
+    def command(self, command: int, *params: float, what: str = "") -> None:
+        """COMMAND_LONG; :class:`LinkError` unless ACCEPTED (with the vehicle's last STATUSTEXT as the reason)."""
+        ack = self.command_ack(command, *params, what=what)
         if ack.result != MAV.MAV_RESULT_ACCEPTED:
             reason = self.texts[-1] if self.texts else f"result {ack.result}"
             raise LinkError(f"{what or command} refused: {reason}")
 
-    def set_param(self, name: str, value: float) -> None:
-        """PARAM_SET and check the echo."""
+    def param_set(self, name: str, value: float):
+        """PARAM_SET and the vehicle's PARAM_VALUE echo (its value is the old one if the vehicle refused)."""
         self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value),
                                      MAV.MAV_PARAM_TYPE_REAL32)
-        echo = self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
+
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET and check the echo; :class:`LinkError` if refused."""
+        echo = self.param_set(name, value)
         if abs(echo.param_value - value) > 1e-6 * max(1.0, abs(value)):
             reason = self.texts[-1] if self.texts else "refused"
             raise LinkError(f"parameter {name} = {value:g} refused: {reason}")

@@ -56,7 +56,6 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.2,
     M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
-    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.1,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
     M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
@@ -176,9 +175,9 @@ class VehicleProcess:
             if due > 0:
                 batch = min(due, self.max_batch_ticks)
                 # End the batch on the next telemetry instant, so that messages carry their exact due times.
-                to_telemetry = math.ceil((self.next_telemetry_s - self.vehicle.time_s) / step - 1e-6)
-                if to_telemetry >= 1:
-                    batch = min(batch, to_telemetry)
+                ahead = (self.next_telemetry_s - self.vehicle.time_s) / step
+                if ahead < batch:  # (inf when no link streams anything)
+                    batch = max(1, math.ceil(ahead - 1e-6))
                 self._advance(batch)
                 if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
                     self._lagging(now, target_sim)
@@ -474,6 +473,7 @@ class VehicleProcess:
         else:
             return M.MAV_RESULT_DENIED
         peer.next_due_s[message_id] = self.vehicle.time_s
+        self.next_telemetry_s = self.vehicle.time_s
         return M.MAV_RESULT_ACCEPTED
 
     def _request_message(self, peer: Peer, message_id: int, p: list[float]) -> int:
@@ -504,6 +504,7 @@ class VehicleProcess:
             else:
                 peer.intervals_s[message_id] = 1.0 / message.req_message_rate
             peer.next_due_s[message_id] = self.vehicle.time_s
+            self.next_telemetry_s = self.vehicle.time_s
 
     def _on_heartbeat(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
         self.last_gcs_wall = time.monotonic()

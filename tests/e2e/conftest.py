@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from gcs_scripts.vehicle_link import LinkError, VehicleLink
+
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -21,57 +23,53 @@ def free_udp_port() -> int:
 
 @dataclass
 class Sitl:
-    """A running vehicle process and a ground-station connection to it."""
+    """A running vehicle process and a ground-station connection to it: the product's VehicleLink, with the raw
+    answers (ACKs, echoes) a test asserts on, and AssertionError for a timeout."""
 
     process: subprocess.Popen
-    link: mavutil.mavfile
+    vehicle: VehicleLink
     port: int
     log: Path
-    texts: list = None  # every STATUSTEXT seen, whatever was being waited for
 
-    def __post_init__(self) -> None:
-        self.texts = []
+    @property
+    def link(self) -> mavutil.mavfile:
+        return self.vehicle.link
+
+    @property
+    def texts(self) -> list[str]:
+        """Every STATUSTEXT seen and not yet claimed by :meth:`statustext`."""
+        return self.vehicle.texts
 
     def heartbeat(self) -> None:
-        self.link.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        self.vehicle.heartbeat()
 
     def wait(self, types, condition=lambda m: True, timeout: float = 20.0, keepalive: bool = True):
-        """The first message of ``types`` meeting ``condition``, sending GCS heartbeats meanwhile."""
-        wanted = {types} if isinstance(types, str) else set(types)
-        deadline = time.monotonic() + timeout
-        last_beat = 0.0
-        while time.monotonic() < deadline:
-            if keepalive and time.monotonic() - last_beat > 0.2:
-                self.heartbeat()
-                last_beat = time.monotonic()
-            message = self.link.recv_match(blocking=True, timeout=0.1)
-            if message is None:
-                continue
-            if message.get_type() == "STATUSTEXT":
-                self.texts.append(message)
-            if message.get_type() in wanted and condition(message):
-                return message
-        raise AssertionError(f"no {types} meeting the condition within {timeout} s")
+        """The first message of ``types`` meeting ``condition``, sending GCS heartbeats meanwhile (unless not)."""
+        self.vehicle.keepalive = keepalive
+        try:
+            return self.vehicle.wait(types, condition, timeout)
+        except LinkError as error:
+            raise AssertionError(str(error)) from None
+        finally:
+            self.vehicle.keepalive = True
 
     def command(self, command: int, *params: float, timeout: float = 10.0):
-        p = list(params) + [0.0] * (7 - len(params))
-        self.link.mav.command_long_send(self.link.target_system, self.link.target_component, command, 0, *p)
-        return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout)
+        """COMMAND_LONG and its COMMAND_ACK."""
+        try:
+            return self.vehicle.command_ack(command, *params, timeout_s=timeout)
+        except LinkError as error:
+            raise AssertionError(str(error)) from None
 
-    def statustext(self, fragment: str, timeout: float = 10.0):
+    def statustext(self, fragment: str, timeout: float = 10.0) -> str:
         """A STATUSTEXT containing ``fragment``, already seen or still to come."""
-        for message in self.texts:
-            if fragment in message.text:
-                self.texts.remove(message)
-                return message
-        message = self.wait("STATUSTEXT", lambda m: fragment in m.text, timeout)
-        self.texts.remove(message)
-        return message
+        try:
+            return self.vehicle.text_seen(fragment, timeout)
+        except LinkError as error:
+            raise AssertionError(str(error)) from None
 
     def set_param(self, name: str, value: float):
-        self.link.mav.param_set_send(self.link.target_system, self.link.target_component, name.encode(), value,
-                                     mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-        return self.wait("PARAM_VALUE", lambda m: m.param_id == name)
+        """PARAM_SET and the PARAM_VALUE echo."""
+        return self.vehicle.param_set(name, value)
 
     def mode(self, mode: int):
         return self.command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode)
@@ -83,16 +81,14 @@ class Sitl:
         self.statustext("Takeoff complete", timeout=60)
 
     def goto_ned(self, north: float, east: float, down: float, time_boot_ms: int = 0) -> None:
-        self.link.mav.set_position_target_local_ned_send(time_boot_ms, self.link.target_system,
-                                                         self.link.target_component, 1, 0b110111111000, north, east,
-                                                         down, 0, 0, 0, 0, 0, 0, 0, 0)
+        self.vehicle.position_target(time_boot_ms, (north, east, down), use_velocity=False)
 
     def stop(self) -> int:
         self.process.terminate()
         try:
             return self.process.wait(timeout=20)
         finally:
-            self.link.close()
+            self.vehicle.close()
 
 
 def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: bytes | None = None) -> Sitl:
@@ -103,13 +99,15 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
                "--instance", "0", "--log-level", "info", *extra]
     command += ["--local-port", str(instance_port)]  # each test its own vehicle port
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=open(log, "w"))
-    link = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=230)
+    vehicle = VehicleLink(f"udpin:127.0.0.1:{port}", source_component=230)
     if signing is not None:
-        link.setup_signing(signing, sign_outgoing=True)
-    sitl = Sitl(process, link, port, log)
-    if link.wait_heartbeat(timeout=120) is None:
+        vehicle.link.setup_signing(signing, sign_outgoing=True)
+    sitl = Sitl(process, vehicle, port, log)
+    try:
+        vehicle.wait_heartbeat(120)
+    except LinkError:
         sitl.stop()
-        raise AssertionError(f"no heartbeat; log:\n{log.read_text()}")
+        raise AssertionError(f"no heartbeat; log:\n{log.read_text()}") from None
     return sitl
 
 

@@ -66,7 +66,7 @@ def test_arm_refused_with_a_reason_then_accepted_and_modes(sitl) -> None:
     assert sitl.set_param("GAIT_SCALE", 1).param_value == 1.0  # the walk unscaled is singular at level
     ack = sitl.command(400, 1)
     assert ack.result == MAV.MAV_RESULT_FAILED
-    assert "singular at level" in sitl.statustext("PreArm").text
+    assert "singular at level" in sitl.statustext("PreArm")
     sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
     sitl.set_param("GAIT_SCALE", 0)
     sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_PREARM_CHECK)
@@ -170,7 +170,7 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
     in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=120.0).metrics.sup_error_m
     print(f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
           f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
-          f"{[t.text for t in vehicle.texts if 'lagging' in t.text]}")
+          f"{[t for t in vehicle.texts if 'lagging' in t]}")
     # Measured: 0.777 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1 %. Without the
     # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
@@ -338,10 +338,9 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     # Per-link message rates: ATTITUDE off, then at 50 Hz of sim time.
     assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, -1).result == 0
     time.sleep(0.3)
-    sitl.link.recv_match(blocking=False)
     deadline = time.monotonic() + 1.0
     while time.monotonic() < deadline:
-        message = sitl.link.recv_match(blocking=True, timeout=0.1)
+        message = sitl.vehicle.receive(timeout_s=0.1)
         assert message is None or message.get_type() != "ATTITUDE" or time.monotonic() < deadline - 0.8
     assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000).result == 0
     first = sitl.wait("ATTITUDE")
@@ -370,3 +369,18 @@ def test_command_int_extra_destination_and_lag_report(tmp_path: Path) -> None:
     finally:
         vehicle.stop()
         listener.close()
+
+
+def test_every_stream_off_keeps_the_vehicle_running(sitl) -> None:
+    from sitl.vehicle_process import DEFAULT_INTERVALS_S
+
+    for message_id in DEFAULT_INTERVALS_S:
+        assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, -1).result == MAV.MAV_RESULT_ACCEPTED
+    time.sleep(0.5)  # nothing is due on any link now
+    assert sitl.process.poll() is None
+    sitl.link.mav.ping_send(42, 9, 0, 0)
+    assert sitl.wait("PING", lambda m: m.seq == 9).target_system == 255
+    assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_SYSTEM_TIME, 100_000).result == 0
+    sitl.wait("SYSTEM_TIME")  # the first, at the next tick after the request
+    times = [sitl.wait("SYSTEM_TIME").time_boot_ms for _ in range(5)]
+    assert np.diff(times).tolist() == [100] * 4  # then exactly on its 10 Hz instants
