@@ -117,7 +117,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     metrics = tracking_metrics(np.array(times), np.array(errors), duration_s)
     return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
             "error_window_s": [metrics.window_start_s, metrics.window_end_s], "achieved_speedup": achieved,
-            "samples": len(times)}
+            "samples": len(times), "reference_start_time_boot_ms": start_ms}
 
 
 def reference_from_start(name: str, start_north_east_m: tuple[float, float], altitude_m: float) -> Reference:
@@ -200,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
                      reference_from_start(args.reference, args.start, args.altitude))
         result = fly_reference(vehicle, reference, args.duration, recorder, args.period,
                                lambda text: print(f"gcs-fly: {text}", file=sys.stderr, flush=True))
-        result.update({"reference": args.reference, "start_ned_m": frames.vector_seed_to_ned(reference.sample(0.0)[0:3]).tolist(), "gait": args.gait,
+        start_ned = frames.vector_seed_to_ned(reference.sample(0.0)[0:3]) + 0.0  # (+0.0: no "-0.0" in the JSON)
+        result.update({"reference": args.reference, "start_ned_m": start_ned.tolist(), "gait": args.gait,
                        "period_s": args.period,
                        "decoupler": args.decoupler, "law": args.law, "duration_s": args.duration})
         if args.json:

@@ -48,7 +48,8 @@ MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link 
 FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces
 VERSION = (0, 1, 0)
 
-# Default telemetry intervals [sim s] (ArduPilot's SITL streams at least this often).
+# Default telemetry intervals [sim s] (ArduPilot's SITL streams at least this often); every streamable message is
+# here, 0 for off by default.
 M = mavlink2
 DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -56,6 +57,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.2,
     M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,  # streamable, off unless asked for
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
     M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,

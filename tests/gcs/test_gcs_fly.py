@@ -83,6 +83,35 @@ def _tlog_messages(path: Path, kind: str) -> list:
     return messages
 
 
+def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> None:
+    from gcs_scripts.fly import reference_from_start
+    from tests.e2e.conftest import start_sitl
+
+    listen = free_udp_port()
+    tlog = tmp_path / "vehicle.tlog"
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=20.0)
+    try:
+        run = _gcs_fly("circle", "--connect", f"udpin:127.0.0.1:{listen}", "--duration", "20", "--start", "3,-2",
+                       "--altitude", "4", "--json")
+    finally:
+        vehicle.stop()
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["start_ned_m"] == pytest.approx([3.0, -2.0, -4.0])
+    assert result["achieved_speedup"] == pytest.approx(20.0, rel=0.1)
+    reference = reference_from_start("circle", (3.0, -2.0), 4.0)
+    start_ms = result["reference_start_time_boot_ms"]
+    # What the vehicle was flying to (its POSITION_TARGET_LOCAL_NED, propagated from the last setpoint) is the
+    # reference at the vehicle's own time: 20 s of reference in 20 s of vehicle time, 1 s of wall.
+    targets = [m for m in _tlog_messages(tlog, "POSITION_TARGET_LOCAL_NED")
+               if start_ms + 100 <= m.time_boot_ms <= start_ms + 20_000]
+    assert len(targets) > 150
+    for target in targets:
+        expected = reference.sample((target.time_boot_ms - start_ms) / 1000.0)
+        np.testing.assert_allclose([target.x, -target.y, -target.z], expected[0:3], atol=1e-4)
+        np.testing.assert_allclose([target.vx, -target.vy, -target.vz], expected[3:6], atol=1e-4)
+
+
 def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     from tests.e2e.conftest import start_sitl
 
