@@ -159,3 +159,42 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
         assert np.corrcoef(desired[airborne], actual[airborne])[0, 1] > 0.9
     assert {"/world/vehicle", "/world/vehicle/rotor4/thrust", "/plots/decoupling/mode", "/world/reference",
             "/world/setpoint"} <= _entities(rrd)
+
+
+def _free_tcp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
+    """--rerun-connect to a running Rerun server (``rerun --save``: what a viewer would receive, written to disk)."""
+    from tests.e2e.conftest import start_sitl
+
+    listen, grpc_port = free_udp_port(), _free_tcp_port()
+    received = tmp_path / "received.rrd"
+    server = subprocess.Popen([str(Path(sys.executable).with_name("rerun")), "--port", str(grpc_port), "--save",
+                               str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", speedup=10.0)
+    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect",
+                                 f"udpin:127.0.0.1:{listen}", "--rerun-connect",
+                                 f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20", "--json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        vehicle.takeoff(2.0)
+        time.sleep(1.0)
+    finally:
+        recorder.send_signal(signal.SIGINT)
+        stdout, stderr = recorder.communicate(timeout=60)
+        vehicle.stop()
+        time.sleep(1.0)
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=30)
+    assert recorder.returncode == 0, stderr
+    summary = json.loads(stdout)
+    z = _columns(received, "/plots/position/z", "Scalars:scalars").ravel()
+    assert z.size == summary["position_samples"] > 20
+    assert z.max() == pytest.approx(2.0, abs=0.1)  # it took off to 2 m
+    assert {"/world/vehicle", "/world/reference", "/plots/attitude/roll_desired"} <= _entities(received)
