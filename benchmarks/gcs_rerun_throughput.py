@@ -66,7 +66,7 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
                                    "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=work)
         for line in flight.stderr:
             if "flying for" in line or "reference flown" in line:
-                cpu_window.append((_cpu_s(recorder.pid), time.monotonic()))
+                cpu_window.append((_cpu_s(recorder.pid), time.monotonic(), _cpu_s(vehicle.pid)))
         flown_stdout = flight.stdout.read()
         if flight.wait(timeout=600) != 0 or len(cpu_window) != 2:
             raise RuntimeError("gcs-fly failed")
@@ -77,7 +77,7 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
         drained = time.monotonic() - stopped
         vehicle.terminate()
         vehicle.wait(timeout=30)
-    (cpu0, wall0), (cpu1, wall1) = cpu_window
+    (cpu0, wall0, vehicle_cpu0), (cpu1, wall1, vehicle_cpu1) = cpu_window
     if recorder.returncode != 0:
         raise RuntimeError(f"recorder failed: {stderr}")
     summary = json.loads(stdout.strip().splitlines()[-1])
@@ -87,7 +87,7 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
     steady = times[(times > times.max() - duration_s - 5.0) & (times < times.max() - 20.0)]
     steps = np.diff(steady)
     expected = round((steady[-1] - steady[0]) * RATE_HZ) + 1
-    distinct = np.unique(np.round(steady * RATE_HZ)).size  # instants of the 50 Hz grid that have a sample
+    distinct = np.unique(np.round((steady - steady[0]) * RATE_HZ)).size  # instants of the 50 Hz grid with a sample
     return {
         "position_samples": summary["position_samples"],
         "lost_messages": summary["lost_messages"],
@@ -99,6 +99,7 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
         "vehicle_achieved_speedup": flown["achieved_speedup"],
         "sup_error_m": flown["sup_error_m"],
         "recorder_cpu_fraction": (cpu1 - cpu0) / (wall1 - wall0),
+        "vehicle_cpu_fraction": (vehicle_cpu1 - vehicle_cpu0) / (wall1 - wall0),
         "flight_wall_s": wall1 - wall0,
         "exit_after_sigint_s": drained,
     }

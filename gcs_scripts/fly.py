@@ -120,6 +120,14 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
             "samples": len(times), "reference_start_time_boot_ms": start_ms}
 
 
+def fly_streams(recording: bool) -> dict[int, float]:
+    """What gcs-fly asks for on its link: LOCAL_POSITION_NED at the setpoint rate (it clocks the setpoints), and
+    when recording every flight message at that rate too; everything else off (the vehicle pays for each message)."""
+    streams = flight_streams(SETPOINT_INTERVAL_S if recording else 0.0)
+    streams[MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED] = SETPOINT_INTERVAL_S
+    return streams
+
+
 def reference_from_start(name: str, start_north_east_m: tuple[float, float], altitude_m: float) -> Reference:
     """The reference ``name`` that begins (t = 0) at ``start_north_east_m`` [m, local NED] and ``altitude_m`` [m up]:
     eqs. (19)–(20) with their origin (X₀, Y₀) moved so that P_ref(0) is the start."""
@@ -190,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, interrupt)
     try:
         vehicle.wait_heartbeat(args.timeout)
-        vehicle.request_streams(flight_streams(SETPOINT_INTERVAL_S))  # all at the setpoint rate
+        vehicle.request_streams(fly_streams(recording=recorder is not None))
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
         vehicle.set_param("GAIT_PERIOD", args.period)
         vehicle.set_param("GAIT_SCALE", args.scale)

@@ -118,6 +118,8 @@ class VehicleProcess:
         self.boot_unix_us = int(time.time() * 1e6)
         # At high speedup, look at the link every 0.25 ms of wall time rather than every 20 ms of sim time.
         self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup / 4.0))
+        # Wake at most about once per wall millisecond when keeping up (at 1x: every tick).
+        self.min_batch_ticks = max(1, min(self.max_batch_ticks, int(self.speedup * 1e-3 / self.vehicle.step_s)))
         self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
         self._prearm_cache: list[str] | None = None
         self._snapshot: dict[str, object] | None = None
@@ -174,19 +176,22 @@ class VehicleProcess:
             now = time.monotonic()
             target_sim = self.sim_start + self.speedup * (now - self.wall_start)
             due = int((target_sim - self.vehicle.time_s) / step + 1e-9)
-            if due > 0:
-                batch = min(due, self.max_batch_ticks)
-                # End the batch on the next telemetry instant, so that messages carry their exact due times.
-                ahead = (self.next_telemetry_s - self.vehicle.time_s) / step
-                if ahead < batch:  # (inf when no link streams anything)
-                    batch = max(1, math.ceil(ahead - 1e-6))
+            # A batch ends on the next telemetry instant (so messages carry their exact due times) and is at most
+            # max_batch_ticks; the loop waits for min_batch_ticks to be due unless a telemetry instant comes first.
+            ahead = (self.next_telemetry_s - self.vehicle.time_s) / step  # inf when no link streams anything
+            longest = max(1, math.ceil(ahead - 1e-6)) if ahead < self.max_batch_ticks else self.max_batch_ticks
+            wanted = min(self.min_batch_ticks, longest)
+            wait = 0.01
+            if due >= wanted:
+                batch = min(due, longest)
                 self._advance(batch)
                 if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
                     self._lagging(now, target_sim)
                 self._send_due_telemetry()
-            wait = max(0.0, (self.vehicle.time_s + step - target_sim) / self.speedup) if due <= self.max_batch_ticks \
-                else 0.0
-            readable, _, _ = select.select([self.link.fileno()], [], [], min(wait, 0.01))
+                wait = 0.0 if due - batch >= 1 else wait
+            if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
+                wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
+            readable, _, _ = select.select([self.link.fileno()], [], [], max(0.0, wait))
             if readable:
                 for peer, message in self.link.receive():
                     try:
@@ -236,7 +241,9 @@ class VehicleProcess:
                 due = peer.next_due_s.get(message_id, 0.0)
                 if now >= due - 1e-9:
                     due_by_message.setdefault(message_id, []).append(peer)
-                    due = max(due + interval, now)
+                    # Next on the stream's grid (multiples of its interval on the vehicle clock), so that streams of
+                    # one rate share their instants whenever they were asked for: fewer batch ends, aligned samples.
+                    due = (math.floor(now / interval + 1e-6) + 1) * interval
                     peer.next_due_s[message_id] = due
                 next_due = min(next_due, due)
         self.next_telemetry_s = next_due
