@@ -32,6 +32,15 @@ def test_no_vehicle_times_out_with_a_clear_message() -> None:
     assert f"no heartbeat from a vehicle on udpin:127.0.0.1:{port} within 2 s" in run.stderr
 
 
+def test_refused_arming_ends_with_the_vehicles_reason() -> None:
+    # The walk unscaled is singular at level: the vehicle's pre-arm check refuses, gcs-fly says why and exits 1.
+    port = free_udp_port()
+    run = _gcs_fly("hover", "--connect", f"udpin:127.0.0.1:{port}", "--spawn-sitl", "--speedup", "10", "--scale", "1")
+    assert run.returncode == 1
+    assert "gcs-fly: arm refused:" in run.stderr and "singular at level" in run.stderr, run.stderr
+    assert "ending the flight" in run.stderr
+
+
 def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) -> None:
     rrd = tmp_path / "sitl.rrd"
     port = free_udp_port()
