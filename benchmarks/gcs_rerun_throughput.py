@@ -8,7 +8,8 @@ messages per vehicle second, 20,000 datagrams per wall second. The recording is 
 count no lost messages. CPU of the recorder: its user+system time over the wall time of the flight (1.0 = one core).
 
 Baseline in the same run: the same recorder reading with pymavlink's ``recv_match`` (one datagram per call), the
-ordinary way a pymavlink script reads a link.
+ordinary way a pymavlink script reads a link. Also the reader's CPU per message on a socket pre-filled with the same
+eight messages, both ways (``reader_us_per_message``).
 
     python benchmarks/gcs_rerun_throughput.py [--speedup 50] [--rate 50] [--duration 300]
 
@@ -105,6 +106,49 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
     }
 
 
+def reader_cost_us(mode: str, rounds: int = 20, per_round: int = 2000) -> float:
+    """CPU per message [µs] of VehicleLink reading a socket pre-filled with the eight recorded messages, through its
+    bulk UDP drain (``mode="drain"``) or pymavlink's recv_match (``"recv_match"``); the sampler included."""
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as MAV
+
+    from gcs_scripts.telemetry import TelemetrySampler
+    from gcs_scripts.vehicle_link import VehicleLink
+
+    port = free_udp_port()
+    link = VehicleLink(f"udpin:127.0.0.1:{port}")
+    link.keepalive = False
+    link._udp = mode == "drain"
+    encoder = MAV.MAVLink(None, srcSystem=1, srcComponent=1)
+    messages = [MAV.MAVLink_local_position_ned_message(1000, 1.0, 2.0, 3.0, 0.1, 0.2, 0.3),
+                MAV.MAVLink_attitude_message(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0),
+                MAV.MAVLink_attitude_target_message(1000, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5),
+                MAV.MAVLink_position_target_local_ned_message(1000, 1, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0),
+                MAV.MAVLink_actuator_output_status_message(1000, 0xFF, [1.0] * 32),
+                MAV.MAVLink_named_value_float_message(1000, b"DET_A", 1.0),
+                MAV.MAVLink_named_value_float_message(1000, b"GAIT_PHASE", 0.5),
+                MAV.MAVLink_named_value_float_message(1000, b"SPEEDUP", 50.0)]
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sampler = TelemetrySampler()
+    cpu = 0.0
+    for _ in range(rounds):
+        for i in range(per_round):
+            sender.sendto(bytes(messages[i % 8].pack(encoder)), ("127.0.0.1", port))
+            encoder.seq = (encoder.seq + 1) % 256
+        start, got = time.process_time(), 0
+        while got < per_round:
+            message = link.receive(timeout_s=0.1)
+            if message is not None:
+                sampler.add(message)
+                got += 1
+        sampler.take()
+        cpu += time.process_time() - start
+    sender.close()
+    link.close()
+    return cpu / (rounds * per_round) * 1e6
+
+
 def _cpu_s(pid: int) -> float:
     """User + system CPU time of a running process [s] (Linux /proc)."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -132,6 +176,8 @@ def main() -> None:
             results[name] = run(command, Path(work) / f"{name}.rrd", args.speedup, args.duration, Path(work))
             print(name, json.dumps(results[name]))
     product_result = results["gcs_rerun"]
+    drain_us, recv_match_us = reader_cost_us("drain"), reader_cost_us("recv_match")
+    print(f"reader_us_per_message drain {drain_us:.1f} recv_match {recv_match_us:.1f}")
     print(f"telemetry_messages_per_wall_s {8 * args.rate * args.speedup:.0f}")
     print(f"baseline_recv_match_coverage_percent {results['baseline_recv_match']['coverage_percent']:.2f}")
     print(f"gcs_rerun_coverage_percent {product_result['coverage_percent']:.2f}")
