@@ -166,6 +166,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=300.0)
     args = parser.parse_args()
     RATE_HZ = args.rate
+    # First, in a quiet process (reading .rrd files back later leaves the SDK's threads behind).
+    drain_us, recv_match_us = reader_cost_us("drain"), reader_cost_us("recv_match")
     product = [sys.executable, "-c", "import sys; from gcs_scripts.rerun_stream import main; "
                f"sys.exit(main(['--connect', sys.argv[1], '--rrd', sys.argv[2], '--rate', '{args.rate:g}', "
                "'--timeout', '120', '--json']))"]
@@ -176,7 +178,6 @@ def main() -> None:
             results[name] = run(command, Path(work) / f"{name}.rrd", args.speedup, args.duration, Path(work))
             print(name, json.dumps(results[name]))
     product_result = results["gcs_rerun"]
-    drain_us, recv_match_us = reader_cost_us("drain"), reader_cost_us("recv_match")
     print(f"reader_us_per_message drain {drain_us:.1f} recv_match {recv_match_us:.1f}")
     print(f"telemetry_messages_per_wall_s {8 * args.rate * args.speedup:.0f}")
     print(f"baseline_recv_match_coverage_percent {results['baseline_recv_match']['coverage_percent']:.2f}")
