@@ -282,7 +282,10 @@ class VehicleProcess:
         if message_id == M.MAVLINK_MSG_ID_SYS_STATUS:
             sensors = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | \
                 M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            health = sensors | (M.MAV_SYS_STATUS_PREARM_CHECK if not self.prearm_failures() else 0)
+            # No fence, none breached: GEOFENCE healthy but neither present nor enabled, as ArduPilot reports it
+            # (a ground station reads a missing health bit as "fence breach").
+            health = sensors | M.MAV_SYS_STATUS_GEOFENCE | \
+                (M.MAV_SYS_STATUS_PREARM_CHECK if not self.prearm_failures() else 0)
             return [M.MAVLink_sys_status_message(sensors | M.MAV_SYS_STATUS_PREARM_CHECK, sensors, health, 0, 12600,
                                                  -1, -1, 0, 0, 0, 0, 0, 0)]
         if message_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:

@@ -37,6 +37,10 @@ def test_heartbeat_identity(sitl) -> None:
     assert sitl.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
     assert sitl.link.messages["HOME_POSITION"].latitude == round(35.7126e7)
     assert sitl.command(31337).result == MAV.MAV_RESULT_UNSUPPORTED
+    # No fence: the GEOFENCE bit healthy, not present (MAVProxy says "fence breach" when the health bit is missing).
+    status = sitl.wait("SYS_STATUS")
+    assert status.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_GEOFENCE
+    assert not status.onboard_control_sensors_present & MAV.MAV_SYS_STATUS_GEOFENCE
 
 
 def test_parameters_list_read_set_and_refusal(sitl) -> None:
