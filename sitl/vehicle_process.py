@@ -17,6 +17,7 @@ import os
 import select
 import signal
 import sys
+import struct
 import time
 from pathlib import Path
 
@@ -79,6 +80,11 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
                                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
 }
 DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values() for m in group)
+
+# MAVLink FTP (FILE_TRANSFER_PROTOCOL payload): the opcodes and errors the vehicle answers.
+FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS, FTP_LIST_DIRECTORY, FTP_OPEN_FILE_RO = 1, 2, 3, 4
+FTP_ACK, FTP_NAK = 128, 129
+FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
 
 IGNORE_POSITION = 0b111
 IGNORE_VELOCITY = 0b111 << 3
@@ -529,6 +535,23 @@ class VehicleProcess:
         if message.target_system == 0:
             self.link.send(M.MAVLink_ping_message(message.time_usec, message.seq, message.get_srcSystem(),
                                                   message.get_srcComponent()), [peer])
+
+    def _on_file_transfer_protocol(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
+        """MAVLink FTP: the vehicle has no file system. Session resets and ends are acknowledged, opening or listing
+        answers FileNotFound and anything else UnknownCommand, so that a ground station (MAVProxy fetching
+        @PARAM/param.pck) falls back to the parameter protocol at once instead of timing out."""
+        payload = bytes(message.payload)
+        seq, session, opcode = struct.unpack_from("<HBB", payload)
+        if opcode in (FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS):
+            reply_opcode, data = FTP_ACK, b""
+        else:
+            reply_opcode = FTP_NAK
+            data = bytes([FTP_ERR_FILE_NOT_FOUND if opcode in (FTP_LIST_DIRECTORY, FTP_OPEN_FILE_RO)
+                          else FTP_ERR_UNKNOWN_COMMAND])
+        header = struct.pack("<HBBBBBBI", (seq + 1) % 65536, session, reply_opcode, len(data), opcode, 0, 0, 0)
+        reply = (header + data).ljust(251, b"\0")
+        self.link.send(M.MAVLink_file_transfer_protocol_message(0, message.get_srcSystem(), message.get_srcComponent(),
+                                                                list(reply)), [peer])
 
     def _on_mission_request_list(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
         self.link.send(M.MAVLink_mission_count_message(message.get_srcSystem(), message.get_srcComponent(), 0,

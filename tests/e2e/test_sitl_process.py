@@ -388,3 +388,20 @@ def test_every_stream_off_keeps_the_vehicle_running(sitl) -> None:
     sitl.wait("SYSTEM_TIME")  # the first, at the next tick after the request
     times = [sitl.wait("SYSTEM_TIME").time_boot_ms for _ in range(5)]
     assert np.diff(times).tolist() == [100] * 4  # then exactly on its 10 Hz instants
+
+
+def test_mavlink_ftp_is_answered_not_left_to_time_out(sitl) -> None:
+    import struct
+
+    def request(seq: int, opcode: int, data: bytes = b"") -> tuple:
+        header = struct.pack("<HBBBBBBI", seq, 0, opcode, len(data), 0, 0, 0, 0)
+        sitl.link.mav.file_transfer_protocol_send(0, 1, 1, list((header + data).ljust(251, b"\0")))
+        reply = sitl.wait("FILE_TRANSFER_PROTOCOL", timeout=5.0)
+        return struct.unpack_from("<HBBBBBBI", bytes(reply.payload)) + (bytes(reply.payload)[12],)
+
+    seq, _, opcode, size, req_opcode, _, _, _, _ = request(7, 2)  # ResetSessions: nothing to reset, ACK
+    assert (seq, opcode, size, req_opcode) == (8, 128, 0, 2)
+    _, _, opcode, size, req_opcode, _, _, _, error = request(8, 4, b"@PARAM/param.pck\0")  # OpenFileRO
+    assert (opcode, size, req_opcode, error) == (129, 1, 4, 10)  # NAK FileNotFound: fall back to PARAM_REQUEST_LIST
+    _, _, opcode, _, req_opcode, _, _, _, error = request(9, 6, b"x\0")  # CreateFile: not supported
+    assert (opcode, req_opcode, error) == (129, 6, 7)
