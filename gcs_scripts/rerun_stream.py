@@ -19,8 +19,8 @@ from pathlib import Path
 
 from gcs_scripts.recording import FlightRecorder
 from gcs_scripts.telemetry import TelemetrySampler
-from sitl.argtypes import positive_float
 from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
+from sitl.argtypes import positive_float
 
 
 def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: float = 0.1,

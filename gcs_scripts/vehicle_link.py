@@ -59,8 +59,8 @@ class VehicleLink:
         self._pending: collections.deque = collections.deque()
         self._last_seq: dict[tuple[int, int], int] = {}
         self._lost = 0
-        # A UDP link is drained a socket-full at a time (pymavlink's recv_match parses ~4,000 datagrams/s, its parser
-        # alone ~100,000/s); other links (TCP, serial) go through recv_match.
+        # A UDP link is drained a socket-full at a time (13 µs per message against 19 µs through recv_match:
+        # benchmarks/gcs_rerun_throughput.py); other links (TCP, serial) go through recv_match.
         self._udp = isinstance(self.link, mavutil.mavudp)
         if self._udp:
             try:  # room for a burst at high speedup (the kernel caps it at net.core.rmem_max)
