@@ -9,10 +9,11 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
 - LOITER, BRAKE: hold the position where the mode was entered;
 - LAND: descend at LAND_SPEED from the current position; touchdown disarms;
 - TAKEOFF (command 22, GUIDED, armed, on the ground): climb at 1 m/s to the requested altitude and hold;
-- failsafes: no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying → LAND;
-  a GUIDED target with velocity or acceleration not renewed for FS_TGT_TIMEOUT sim seconds → BRAKE.
+- failsafes: no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
+  → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
+  and holds, staying in GUIDED (ArduPilot's ModeGuided timeout).
 
-Positions are in the seed frame (Z up, origin at home on the ground).
+Positions are in the seed frame (Z up, origin at home on the ground). Targets: :mod:`autopilot.targets`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from enum import IntEnum
 
 import numpy as np
 
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.setpoint import SETPOINT_YAW
+from autopilot.targets import TIMED_KINDS, Target, TargetRequest, hold, moving, next_target, stopped
 
 
 class Mode(IntEnum):
@@ -44,21 +46,14 @@ class Motors(IntEnum):
 
 
 TAKEOFF_CLIMB_RATE_M_S = 1.0
-#: Consecutive acceleration targets closer than this in time give a jerk estimate for the propagation [s].
-JERK_ESTIMATE_WINDOW_S = 0.5
-#: Largest estimated jerk used [m/s³]; a step in the acceleration target is not turned into a jerk spike.
-JERK_ESTIMATE_MAX_M_S3 = 5.0
 
 
 @dataclass
 class Command:
-    """The mode logic's output: the rotor regime and, when flying, the target (flat setpoint valid at
-    ``target_time_s``, propagated with its own velocity, acceleration and ``target_jerk`` [m/s³])."""
+    """The mode logic's output: the rotor regime and, when flying, the target to follow."""
 
     motors: Motors
-    target: np.ndarray
-    target_time_s: float
-    target_jerk: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    target: Target
 
 
 @dataclass
@@ -75,10 +70,7 @@ class ModeLogic:
     armed: bool = False
     flying: bool = False
     events: list[str] = field(default_factory=list)
-    _target: np.ndarray = field(default_factory=lambda: np.zeros(SETPOINT_SIZE))
-    _target_time_s: float = 0.0
-    _target_jerk: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    _target_dynamic: bool = False
+    _target: Target = field(default_factory=lambda: hold(np.zeros(3), 0.0, 0.0))
     _climb_to_m: float = math.nan
     _landed_since_s: float = 0.0
     _failsafe_active: bool = False
@@ -121,7 +113,8 @@ class ModeLogic:
         if new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
             self._hold(time_s, position_m)
         elif new == Mode.LAND:
-            self._start_descent(time_s, position_m)
+            self._target = moving(position_m, np.array([0.0, 0.0, -self.land_speed_m_s]), self._yaw(time_s), time_s)
+            self._climb_to_m = math.nan
         self.events.append(f"Mode {new.name}")
         return None
 
@@ -136,12 +129,7 @@ class ModeLogic:
         if self.flying:
             return "Takeoff: already flying"
         self.flying = True
-        self._target_jerk = np.zeros(3)
-        self._target = np.zeros(SETPOINT_SIZE)
-        self._target[0:3] = position_m
-        self._target[5] = TAKEOFF_CLIMB_RATE_M_S
-        self._target_time_s = time_s
-        self._target_dynamic = False
+        self._target = moving(position_m, np.array([0.0, 0.0, TAKEOFF_CLIMB_RATE_M_S]), self._yaw(time_s), time_s)
         self._climb_to_m = altitude_m
         self.events.append(f"Takeoff to {altitude_m:g} m")
         return None
@@ -150,27 +138,27 @@ class ModeLogic:
         """Switch to LAND."""
         return self.set_mode(Mode.LAND, time_s, position_m)
 
-    def set_target(self, setpoint: np.ndarray, dynamic: bool, time_s: float) -> str | None:
-        """A GUIDED target (flat setpoint, finite); ``dynamic``: it carries velocity or acceleration."""
+    def set_target(self, request: TargetRequest, time_s: float, position_m: np.ndarray,
+                   velocity_m_s: np.ndarray) -> str | None:
+        """A GUIDED target valid at ``time_s`` [sim s]; ``position_m``, ``velocity_m_s``: the vehicle's (seed frame).
+        Returns None or the reason it was ignored or refused (the current target is kept)."""
         if self.mode != Mode.GUIDED:
             return "target ignored: not in GUIDED"
         if not self.flying:
             return "target ignored: not flying (take off first)"
-        target = np.asarray(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
-        if not np.all(np.isfinite(target)):
-            return "target refused: not finite"
-        # Jerk from two consecutive acceleration targets, so that a streamed curve is propagated without lag.
-        interval = time_s - self._target_time_s
-        self._target_jerk = np.zeros(3)
-        if dynamic and self._target_dynamic and 0.0 < interval <= JERK_ESTIMATE_WINDOW_S:
-            jerk = (target[6:9] - self._target[6:9]) / interval
-            if np.linalg.norm(jerk) <= JERK_ESTIMATE_MAX_M_S3:
-                self._target_jerk = jerk
-        self._target = target.copy()
-        self._target_time_s = time_s
-        self._target_dynamic = dynamic
+        try:
+            target = next_target(self._target, request, time_s, position_m, velocity_m_s, self.target_timeout_s)
+        except ValueError as error:
+            return f"{error}"
+        self._target = target
         self._climb_to_m = math.nan
         return None
+
+    def stop(self, time_s: float) -> None:
+        """Stop the target where its propagation is now and hold there (ArduPilot's GUIDED answer to a target it
+        cannot use)."""
+        self._target = stopped(self._target, time_s)
+        self._climb_to_m = math.nan
 
     # --- the tick ----------------------------------------------------------------------------------------------------
 
@@ -178,55 +166,46 @@ class ModeLogic:
         """Advance the logic to ``time_s`` [sim s] and return what the rotors and the autopilot should do.
         ``gcs_silent_s``: wall-clock seconds since the last message from the ground station."""
         if not self.armed:
-            return Command(Motors.DISARMED, self._target, self._target_time_s)
+            return Command(Motors.DISARMED, self._target)
         if not self.flying:
             if self.disarm_delay_s > 0.0 and time_s - self._landed_since_s > self.disarm_delay_s:
                 self._disarm("Disarming: no takeoff")
-                return Command(Motors.DISARMED, self._target, self._target_time_s)
-            return Command(Motors.IDLE, self._target, self._target_time_s)
+                return Command(Motors.DISARMED, self._target)
+            return Command(Motors.IDLE, self._target)
 
         if self.gcs_failsafe and gcs_silent_s > self.gcs_timeout_s and not self._failsafe_active \
                 and self.mode != Mode.LAND:
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
             self.events.append(f"Failsafe: GCS link lost for {gcs_silent_s:.1f} s, LAND")
-        if self.mode == Mode.GUIDED and self._target_dynamic and time_s - self._target_time_s > self.target_timeout_s:
-            self.set_mode(Mode.BRAKE, time_s, position_m)
-            self.events.append("Failsafe: velocity/acceleration target stale, BRAKE")
+        if self.mode == Mode.GUIDED and self._target.kind in TIMED_KINDS and self._target.timed_out(time_s):
+            self._target = stopped(self._target, time_s)
+            self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")
         if math.isfinite(self._climb_to_m):
-            reached = self._target[2] + self._target[5] * (time_s - self._target_time_s) >= self._climb_to_m
-            if reached:
-                self._target_jerk = np.zeros(3)
-                self._target = np.zeros(SETPOINT_SIZE)
-                self._target[0:2] = position_m[0:2]
-                self._target[2] = self._climb_to_m
-                self._target_time_s = time_s
+            if self._target.sample(time_s)[2] >= self._climb_to_m:
+                self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s),
+                                    time_s)
                 self._climb_to_m = math.nan
                 self.events.append("Takeoff complete")
         if self.mode == Mode.LAND:
             if on_ground:
                 self._disarm("Land complete, disarming")
-                return Command(Motors.DISARMED, self._target, self._target_time_s)
-        return Command(Motors.FLYING, self._target, self._target_time_s, self._target_jerk)
+                return Command(Motors.DISARMED, self._target)
+        return Command(Motors.FLYING, self._target)
 
     def hold_at(self, time_s: float, position_m: np.ndarray, yaw_rad: float = 0.0) -> None:
         """Make the current target a hold at ``position_m`` with yaw ψ = ``yaw_rad`` (start-up, seed frame)."""
-        self._hold(time_s, position_m)
-        self._target[9] = yaw_rad
+        self._target = hold(position_m, yaw_rad, time_s)
+        self._climb_to_m = math.nan
 
     # --- helpers -----------------------------------------------------------------------------------------------------
 
-    def _hold(self, time_s: float, position_m: np.ndarray) -> None:
-        self._target_jerk = np.zeros(3)
-        self._target = np.zeros(SETPOINT_SIZE)
-        self._target[0:3] = position_m
-        self._target_time_s = time_s
-        self._target_dynamic = False
-        self._climb_to_m = math.nan
+    def _yaw(self, time_s: float) -> float:
+        """The current target's yaw ψ at ``time_s`` [rad] (kept across mode changes)."""
+        return float(self._target.sample(time_s)[SETPOINT_YAW])
 
-    def _start_descent(self, time_s: float, position_m: np.ndarray) -> None:
-        self._hold(time_s, position_m)
-        self._target[5] = -self.land_speed_m_s
+    def _hold(self, time_s: float, position_m: np.ndarray) -> None:
+        self.hold_at(time_s, position_m, self._yaw(time_s))
 
     def _disarm(self, message: str) -> None:
         self.armed = False
@@ -235,11 +214,6 @@ class ModeLogic:
         self.events.append(message)
 
     @property
-    def target(self) -> np.ndarray:
-        """The current target (flat setpoint at its own time)."""
+    def target(self) -> Target:
+        """The target being flown."""
         return self._target
-
-    @property
-    def target_time_s(self) -> float:
-        """When the current target was valid [sim s]."""
-        return self._target_time_s

@@ -31,22 +31,29 @@ CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
 
 class Reference(NamedTuple):
     """A reference trajectory: ``kind`` (HOVER, RECTILINEAR, CIRCLE, TARGET), ``origin_m`` (X₀, Y₀, altitude);
-    for TARGET, ``target`` is a flat setpoint valid at ``target_time_s``, propagated in time with its own velocity
-    and acceleration and an estimated jerk J [m/s³]: P + V dt + ½ A dt² + ⅙ J dt³, V + A dt + ½ J dt², A + J dt,
-    ψ + ψ̇ dt."""
+    for TARGET, ``target`` is a flat setpoint valid at ``target_time_s``, propagated in time with its own velocity V
+    and acceleration A and a jerk J [m/s³] that acts for τ = min(dt, ``target_jerk_duration_s``):
+    A + J τ,  V + A dt + J (τ²/2 + τ (dt − τ)),  P + V dt + ½ A dt² + J (τ³/6 + τ² (dt − τ)/2 + τ (dt − τ)²/2),
+    ψ + ψ̇ dt; after ``target_hold_after_s`` it holds where it got to (V = A = ψ̇ = 0). See
+    :mod:`autopilot.targets`."""
 
     kind: int
     origin_m: np.ndarray
     target: np.ndarray = np.zeros(SETPOINT_SIZE)
     target_time_s: float = 0.0
     target_jerk: np.ndarray = np.zeros(3)
+    target_jerk_duration_s: float = 0.0
+    target_hold_after_s: float = math.inf
 
     @classmethod
-    def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None) -> "Reference":
-        """A TARGET reference from a flat setpoint valid at ``time_s`` [s] (and a jerk estimate, default 0)."""
+    def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None,
+                   jerk_duration_s: float = 0.0, hold_after_s: float = math.inf) -> "Reference":
+        """A TARGET reference from a flat setpoint valid at ``time_s`` [s], a jerk [m/s³] acting for
+        ``jerk_duration_s`` [s] (default none) and a hold after ``hold_after_s`` [s] (default never)."""
         target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
         jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
-        return cls(TARGET, target[0:3].copy(), target, float(time_s), jerk)
+        return cls(TARGET, target[0:3].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
+                   float(hold_after_s))
 
     @classmethod
     def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
@@ -69,15 +76,22 @@ class Reference(NamedTuple):
 def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> None:
     """Write the setpoint of ``reference`` at ``time_s`` into ``out`` (flat layout of :mod:`autopilot.setpoint`)."""
     if reference.kind == TARGET:
-        dt = time_s - reference.target_time_s
+        dt = max(0.0, time_s - reference.target_time_s)
+        holding = dt > reference.target_hold_after_s
+        if holding:
+            dt = reference.target_hold_after_s
+        tau = min(dt, reference.target_jerk_duration_s)
+        rest = dt - tau
         target = reference.target
         jerk = reference.target_jerk
+        jerk_p = tau * tau * tau / 6.0 + 0.5 * tau * tau * rest + 0.5 * tau * rest * rest
+        jerk_v = 0.5 * tau * tau + tau * rest
         for i in range(3):
-            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt + jerk[i] * dt * dt * dt / 6.0
-            out[3 + i] = target[3 + i] + target[6 + i] * dt + 0.5 * jerk[i] * dt * dt
-            out[6 + i] = target[6 + i] + jerk[i] * dt
+            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt + jerk[i] * jerk_p
+            out[3 + i] = 0.0 if holding else target[3 + i] + target[6 + i] * dt + jerk[i] * jerk_v
+            out[6 + i] = 0.0 if holding else target[6 + i] + jerk[i] * tau
         out[9] = target[9] + target[10] * dt
-        out[10] = target[10]
+        out[10] = 0.0 if holding else target[10]
         return
     for i in range(SETPOINT_SIZE):
         out[i] = 0.0

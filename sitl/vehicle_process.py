@@ -35,9 +35,10 @@ from autopilot.parameter_table import (
     check_value,
     default_values,
 )
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.targets import TargetRequest, hold
 from autopilot.singularity import level_singular
 from sitl.argtypes import positive_float, udp_port
+from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink_link import MavlinkLink, Peer, signing_key
 from sitl.physics import FLAG_REJECTED
 from sitl.vehicle_runtime import SimulatedVehicle
@@ -86,12 +87,6 @@ FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS, FTP_LIST_DIRECTORY, FTP_OPEN_FILE_RO 
 FTP_ACK, FTP_NAK = 128, 129
 FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 7, 10
 
-IGNORE_POSITION = 0b111
-IGNORE_VELOCITY = 0b111 << 3
-IGNORE_ACCELERATION = 0b111 << 6
-IGNORE_YAW = 1 << 10
-IGNORE_YAW_RATE = 1 << 11
-
 
 class VehicleProcess:
     """The SITL vehicle: see the module docstring."""
@@ -133,9 +128,8 @@ class VehicleProcess:
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
         scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s)
-        target = np.zeros(SETPOINT_SIZE)
         for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
-            scratch.advance(2, Command(motors, target, 0.0))
+            scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
 
     # --- configuration -------------------------------------------------------------------------------------------
 
@@ -145,7 +139,7 @@ class VehicleProcess:
         self.modes.disarm_delay_s = v["DISARM_DELAY"]
         self.modes.gcs_failsafe = bool(v["FS_GCS_ENABLE"])
         self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
-        self.modes.target_timeout_s = v["FS_TGT_TIMEOUT"]
+        self.modes.target_timeout_s = v["GUID_TIMEOUT"]
         self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
         self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
 
@@ -631,59 +625,50 @@ class VehicleProcess:
     # --- setpoints -----------------------------------------------------------------------------------------------
 
     def _on_set_position_target_local_ned(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
-        if message.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
-            self.statustext(f"target frame {message.coordinate_frame} not supported", M.MAV_SEVERITY_WARNING)
+        m = message
+        try:
+            request = local_target_request(m.type_mask, m.coordinate_frame, np.array([m.x, m.y, m.z]),
+                                           np.array([m.vx, m.vy, m.vz]), np.array([m.afx, m.afy, m.afz]), m.yaw,
+                                           m.yaw_rate, self._state_snapshot()["position_ned"],
+                                           float(self._state_snapshot()["rpy_ned"][2]))
+        except UnsupportedFrame as error:
+            self._stop_guided(f"{error}: stopping")
             return
-        position = np.array([message.x, message.y, message.z], dtype=np.float64)
-        if message.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
-            position = position + frames.vector_seed_to_ned(self.vehicle.state[0:3])
-        self._target(message, position)
+        self._target(message, request)
 
     def _on_set_position_target_global_int(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
+        m = message
         frames_relative = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
-        if message.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *frames_relative):
-            self.statustext(f"target frame {message.coordinate_frame} not supported", M.MAV_SEVERITY_WARNING)
+        if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *frames_relative):
+            self._stop_guided(f"target frame {m.coordinate_frame} not supported: stopping")
             return
-        north, east = self.global_to_local(message.lat_int * 1e-7, message.lon_int * 1e-7)
-        altitude = message.alt if message.coordinate_frame in frames_relative else message.alt - self.home_alt_m
-        self._target(message, np.array([north, east, -altitude]))
+        north, east = self.global_to_local(m.lat_int * 1e-7, m.lon_int * 1e-7)
+        altitude = m.alt if m.coordinate_frame in frames_relative else m.alt - self.home_alt_m
+        request = global_target_request(m.type_mask, np.array([north, east, -altitude]), np.array([m.vx, m.vy, m.vz]),
+                                        np.array([m.afx, m.afy, m.afz]), m.yaw, m.yaw_rate)
+        self._target(message, request)
 
-    def _target(self, message: mavlink2.MAVLink_message, position_ned: np.ndarray) -> None:
-        mask = message.type_mask
-        state = self.vehicle.state
-        used = []
-        current = self.modes.target
-        setpoint = np.zeros(SETPOINT_SIZE)
-        if mask & IGNORE_POSITION == IGNORE_POSITION:
-            setpoint[0:3] = state[0:3]
-        else:
-            setpoint[0:3] = frames.vector_ned_to_seed(position_ned)
-            used.append(position_ned)
-        if mask & IGNORE_VELOCITY != IGNORE_VELOCITY:
-            velocity = np.array([message.vx, message.vy, message.vz], dtype=np.float64)
-            setpoint[3:6] = frames.vector_ned_to_seed(velocity)
-            used.append(velocity)
-        if mask & IGNORE_ACCELERATION != IGNORE_ACCELERATION:
-            acceleration = np.array([message.afx, message.afy, message.afz], dtype=np.float64)
-            setpoint[6:9] = frames.vector_ned_to_seed(acceleration)
-            used.append(acceleration)
-        setpoint[9] = current[9] if mask & IGNORE_YAW else -float(message.yaw)
-        setpoint[10] = 0.0 if mask & IGNORE_YAW_RATE else -float(message.yaw_rate)
-        values = np.concatenate([np.ravel(u) for u in used] + [setpoint[9:11]])
-        if not np.all(np.isfinite(values)) or np.any(np.abs(values) > 1e6):
-            self.statustext("target refused: not finite or absurd", M.MAV_SEVERITY_WARNING)
+    def _stop_guided(self, reason: str) -> None:
+        """ArduPilot's answer to a target it cannot use: in GUIDED flight, stop and hold where the target is."""
+        self.statustext(reason, M.MAV_SEVERITY_WARNING)
+        if self.modes.mode == Mode.GUIDED and self.modes.flying:
+            self.modes.stop(self.vehicle.time_s)
+
+    def _target(self, message: mavlink2.MAVLink_message, request: TargetRequest) -> None:
+        if request.kind() is None:
+            self._stop_guided(f"target type_mask 0x{message.type_mask:04X} gives no GUIDED sub-mode: stopping")
             return
-        if setpoint[2] < 0.0:
-            setpoint[2] = 0.0  # no target below the ground
-        dynamic = mask & (IGNORE_VELOCITY | IGNORE_ACCELERATION) != (IGNORE_VELOCITY | IGNORE_ACCELERATION)
         # A target stamped with the vehicle's clock (time_boot_ms, within the last 2 s) is valid at that time and
         # propagated from it, so link and client latency do not delay a moving reference.
         valid_at = self.vehicle.time_s
         stamp = getattr(message, "time_boot_ms", 0) / 1000.0
         if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
             valid_at = stamp
-        reason = self.modes.set_target(setpoint, dynamic, valid_at)
-        if reason:
+        state = self.vehicle.state
+        reason = self.modes.set_target(request, valid_at, state[0:3].copy(), state[3:6].copy())
+        if reason and reason.startswith("target refused"):
+            self.statustext(reason, M.MAV_SEVERITY_WARNING)
+        elif reason:
             LOG.debug("%s", reason)
 
 

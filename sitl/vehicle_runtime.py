@@ -18,7 +18,6 @@ from autopilot.controller import AUTOPILOT_OUTPUT_SIZE, autopilot_config, new_me
 from autopilot.gaits import GaitTable, gait_tilt
 from autopilot.modes import Command, Motors
 from autopilot.parameter_table import Configuration
-from autopilot.references import Reference
 from autopilot.setpoint import SETPOINT_SIZE
 from sitl.closed_loop import run_closed_loop
 from sitl.integrators import ODE3, STAGE_FRACTIONS, Workspace, integrate_step
@@ -115,9 +114,9 @@ class SimulatedVehicle:
             return BatchReport(0, bool(self._state[2] <= 0.0), 0)
         saturated = 0
         if command.motors == Motors.FLYING:
+            reference = command.target.reference()
             if not self._was_flying:
-                self._memory = new_memory(command.target)
-            reference = Reference.propagated(command.target, command.target_time_s, command.target_jerk)
+                self._memory = new_memory(reference.sample(self.time_s))
             if len(self._errors) < n_ticks:
                 self._errors = np.zeros(n_ticks)
             _, flags, saturated = run_closed_loop(

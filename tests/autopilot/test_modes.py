@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.modes import Mode, ModeLogic, Motors
 from autopilot.parameter_table import DEFINITIONS, ParameterError, build_configuration, check_value, default_values
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.targets import TargetRequest
 
 HOME = np.zeros(3)
 
@@ -25,62 +25,66 @@ def test_arming_takeoff_and_landing_sequence() -> None:
     assert logic.takeoff(500.0, 0.2, HOME).startswith("Takeoff: altitude")
     assert logic.takeoff(5.0, 0.3, HOME) is None
     command = logic.update(1.3, HOME, False, 0.0)
-    assert command.motors == Motors.FLYING and command.target[5] == 1.0  # climbing at 1 m/s
+    assert command.motors == Motors.FLYING and command.target.sample(1.3)[5] == 1.0  # climbing at 1 m/s
+    assert command.target.sample(1.3)[2] == pytest.approx(1.0)
     command = logic.update(5.4, np.array([0.0, 0.0, 5.0]), False, 0.0)
-    assert command.target[2] == 5.0 and command.target[5] == 0.0 and "Takeoff complete" in logic.events
+    assert "Takeoff complete" in logic.events
+    assert command.target.sample(9.0)[2] == 5.0 and command.target.sample(9.0)[5] == 0.0
     assert logic.disarm() == "Disarm: vehicle is flying (use force)"
     assert logic.land(6.0, np.array([1.0, 2.0, 5.0])) is None
     command = logic.update(7.0, np.array([1.0, 2.0, 4.5]), False, 0.0)
-    assert command.target[5] == -0.5 and list(command.target[0:2]) == [1.0, 2.0]
+    assert command.target.sample(7.0)[5] == -0.5 and list(command.target.sample(7.0)[0:2]) == [1.0, 2.0]
     assert logic.update(20.0, np.array([1.0, 2.0, 0.0]), True, 0.0).motors == Motors.DISARMED
     assert not logic.armed and "Land complete, disarming" in logic.events
 
 
-def test_failsafes() -> None:
-    logic = ModeLogic(gcs_timeout_s=2.0, target_timeout_s=1.0)
+def _flying(**options) -> ModeLogic:
+    logic = ModeLogic(**options)
     logic.set_mode(Mode.GUIDED, 0.0, HOME)
     logic.arm(0.0, [])
     logic.takeoff(2.0, 0.0, HOME)
-    target = np.zeros(SETPOINT_SIZE)
-    target[3] = 1.0  # a velocity target
-    assert logic.set_target(target, True, 1.0) is None
+    return logic
+
+
+def test_stale_velocity_target_stops_and_holds_in_guided() -> None:
+    """ArduPilot's GUIDED timeout: velocity and acceleration go to zero, the vehicle holds, the mode stays GUIDED."""
+    logic = _flying(gcs_timeout_s=2.0, target_timeout_s=1.0)
+    request = TargetRequest(velocity_m_s=np.array([1.0, 0.0, 0.0]))
+    assert logic.set_target(request, 1.0, np.array([0.0, 0.0, 2.0]), np.zeros(3)) is None
     logic.update(1.5, HOME, False, 0.0)
-    assert logic.mode == Mode.GUIDED
-    logic.update(2.1, HOME, False, 0.0)
-    assert logic.mode == Mode.BRAKE and any("stale" in e for e in logic.events)
-    logic.set_mode(Mode.GUIDED, 2.2, HOME)
+    assert logic.mode == Mode.GUIDED and logic.target.sample(1.5)[3] == 1.0
+    command = logic.update(2.1, HOME, False, 0.0)
+    assert logic.mode == Mode.GUIDED and any("not renewed" in e for e in logic.events)
+    held = command.target.sample(30.0)
+    assert held[0] == pytest.approx(1.0) and held[2] == 2.0  # where it was at the timeout and np.all(held[3:9] == 0.0)
     logic.update(2.3, HOME, False, gcs_silent_s=2.5)
     assert logic.mode == Mode.LAND and any("GCS link lost" in e for e in logic.events)
 
 
 def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None:
     logic = ModeLogic()
-    target = np.zeros(SETPOINT_SIZE)
-    assert logic.set_target(target, False, 0.0) == "target ignored: not in GUIDED"
+    request = TargetRequest(position_m=np.array([1.0, 2.0, 3.0]))
+    assert logic.set_target(request, 0.0, HOME, HOME) == "target ignored: not in GUIDED"
     logic.set_mode(Mode.GUIDED, 0.0, HOME)
-    assert logic.set_target(target, False, 0.0).startswith("target ignored: not flying")
+    assert logic.set_target(request, 0.0, HOME, HOME).startswith("target ignored: not flying")
     logic.arm(0.0, [])
     logic.takeoff(2.0, 0.0, HOME)
-    target[1] = math.nan
-    assert logic.set_target(target, False, 0.1) == "target refused: not finite"
+    before = logic.target
+    bad = TargetRequest(position_m=np.array([1.0, math.nan, 3.0]))
+    assert logic.set_target(bad, 0.1, HOME, HOME) == "target refused: position_m not finite or absurd"
+    assert logic.target is before
     assert logic.set_mode(99, 0.1, HOME) == "Mode 99 not supported"
 
 
-def test_jerk_estimate_from_consecutive_targets() -> None:
-    logic = ModeLogic()
-    logic.set_mode(Mode.GUIDED, 0.0, HOME)
-    logic.arm(0.0, [])
-    logic.takeoff(2.0, 0.0, HOME)
-    first, second = np.zeros(SETPOINT_SIZE), np.zeros(SETPOINT_SIZE)
-    first[6], second[6] = 0.10, 0.12
-    logic.set_target(first, True, 1.0)
-    logic.set_target(second, True, 1.05)
+def test_jerk_estimate_from_consecutive_acceleration_targets() -> None:
+    logic = _flying()
+    position = np.array([0.0, 0.0, 2.0])
+    logic.set_target(TargetRequest(acceleration_m_s2=np.array([0.10, 0.0, 0.0])), 1.0, position, HOME)
+    logic.set_target(TargetRequest(acceleration_m_s2=np.array([0.12, 0.0, 0.0])), 1.05, position, HOME)
     command = logic.update(1.06, HOME, False, 0.0)
-    assert command.target_jerk[0] == pytest.approx(0.4)
-    step = np.zeros(SETPOINT_SIZE)
-    step[6] = 3.0  # a step in acceleration is not a jerk
-    logic.set_target(step, True, 1.10)
-    assert np.all(logic.update(1.11, HOME, False, 0.0).target_jerk == 0.0)
+    assert command.target.jerk_m_s3[0] == pytest.approx(0.4) and command.target.jerk_duration_s == 0.5
+    logic.set_target(TargetRequest(acceleration_m_s2=np.array([3.0, 0.0, 0.0])), 1.10, position, HOME)
+    assert np.all(logic.update(1.11, HOME, False, 0.0).target.jerk_m_s3 == 0.0)  # a step is not a jerk
 
 
 def test_parameter_table() -> None:

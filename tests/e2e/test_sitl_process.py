@@ -125,11 +125,49 @@ def test_link_loss_triggers_the_failsafe(sitl) -> None:
     sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9, keepalive=False)
 
 
-def test_stale_velocity_target_brakes(sitl) -> None:
+def test_stale_velocity_target_stops_and_holds_in_guided(sitl) -> None:
+    """ArduPilot's GUIDED timeout (GUID_TIMEOUT, 3 s): velocity and acceleration go to zero, the vehicle holds where
+    it is, and the mode stays GUIDED."""
     sitl.takeoff(3.0)
     sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111000111, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0)
-    sitl.statustext("target stale", timeout=30)
-    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 17)
+    sitl.statustext("not renewed", timeout=30)
+    stopped = sitl.wait("POSITION_TARGET_LOCAL_NED")
+    assert (stopped.vx, stopped.vy, stopped.vz) == (0.0, 0.0, 0.0) and 2.5 < stopped.x < 3.5
+    settled = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx) < 0.01 and abs(m.x - stopped.x) < 0.05, 30)
+    assert abs(settled.z + 3.0) < 0.1
+    assert sitl.wait("HEARTBEAT").custom_mode == 4
+
+
+def test_acceleration_targets_then_a_position_target_do_not_run_away(sitl) -> None:
+    """Issue 10's runaway: from a hover at (0, 0, −10) NED, four acceleration-only targets (type_mask 0x0C3F, ax = 1
+    m/s²) 0.25 s apart, then a position target (0x0DC0) at (0, 0, −10) with zero velocity. The vehicle used to fly
+    46 m away at 15 m/s; it must stay within 1.5 m of the hover point."""
+    sitl.takeoff(10.0)
+    sitl.goto_ned(0.0, 0.0, -10.0)
+    first = sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -10.0)) < 0.05, 60)
+    start_ms = first.time_boot_ms + 100
+    for k in range(5):  # each target stamped with, and sent at, the vehicle's own clock
+        stamp = start_ms + 250 * k
+        sitl.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= stamp)
+        if k < 4:
+            sitl.link.mav.set_position_target_local_ned_send(stamp, 1, 0, 1, 0x0C3F, 0, 0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0)
+        else:
+            sitl.link.mav.set_position_target_local_ned_send(stamp, 1, 0, 1, 0x0DC0, 0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0,
+                                                             0)
+    end_ms = start_ms + 1000 + 15000
+    farthest = target_farthest = 0.0
+    message = first
+    while message.time_boot_ms < end_ms:
+        message = sitl.wait(["LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED"])
+        distance = math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0))
+        if message.get_type() == "LOCAL_POSITION_NED":
+            farthest = max(farthest, distance)
+        elif message.time_boot_ms > start_ms + 1000:
+            target_farthest = max(target_farthest, distance)
+    assert farthest < 1.5, f"vehicle went {farthest:.2f} m from the hover point"
+    assert target_farthest < 1e-3, f"the echoed target drifted {target_farthest:.3f} m"
+    assert math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0)) < 0.05 or \
+        sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -10.0)) < 0.05)
 
 
 def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,191 @@
+"""GUIDED targets: what a ground station asked for, and how the autopilot propagates it between messages.
+
+Pure functions of their arguments (no socket, no clock). The MAVLink layer decodes SET_POSITION_TARGET_* into a
+:class:`TargetRequest` (seed frame, Z up); :func:`next_target` turns it into a :class:`Target`, which the mode logic
+holds and the closed loop samples at every tick through :meth:`Target.reference`.
+
+The four kinds are ArduPilot Copter's GUIDED sub-modes (ModeGuided::set_destination, set_destination_posvelaccel,
+set_velaccel, set_accel); any other combination of given fields means "stop" (ModeGuided::init), as in ArduPilot:
+
+    kind        given                      the rest
+    POSITION    position                   velocity = acceleration = 0
+    POS_VEL     position, velocity (acc)   acceleration 0 when not given
+    VEL         velocity (acc)             position continues (integrated)
+    ACCEL       acceleration               position and velocity continue (integrated)
+
+"Continues" means: taken from the current target propagated to the new target's time when the current target is of
+the same kind, else from the vehicle's own position and velocity (ArduPilot initialises its position controller from
+the vehicle when the sub-mode changes).
+
+Propagation of a target given at t₀ with position P, velocity V, acceleration A (dt = t − t₀ ≥ 0):
+
+    P + V dt + ½ A dt² (+ jerk terms),   V + A dt (+ …),   A (+ J τ),   ψ + ψ̇ dt
+
+A jerk J is estimated only between two consecutive targets of one kind that **both carry acceleration**, at most
+``JERK_ESTIMATE_MAX_M_S3`` and only when they are at most ``JERK_ESTIMATE_WINDOW_S`` apart; it acts for τ = min(dt,
+``JERK_ESTIMATE_WINDOW_S``) (long enough to bridge the next target's latency at a high speedup), after which the
+acceleration stays at A + J τ. A velocity or acceleration target that is not renewed within ``timeout_s`` (GUID_TIMEOUT)
+stops where its propagation has reached: velocity, acceleration and yaw rate become zero and the position holds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+from autopilot.references import Reference
+from autopilot.setpoint import (
+    SETPOINT_ACCELERATION,
+    SETPOINT_POSITION,
+    SETPOINT_SIZE,
+    SETPOINT_VELOCITY,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+)
+
+#: Consecutive acceleration targets at most this far apart in time give a jerk estimate [s].
+JERK_ESTIMATE_WINDOW_S = 0.5
+#: Largest estimated jerk used [m/s³]; a step in the acceleration target is not turned into a jerk spike.
+JERK_ESTIMATE_MAX_M_S3 = 5.0
+
+
+class TargetKind(IntEnum):
+    """Which fields a target carries (ArduPilot Copter's GUIDED sub-modes); HOLD: a position the autopilot set itself
+    (mode entry, stop, timeout), which never times out."""
+
+    HOLD = 0
+    POSITION = 1
+    POS_VEL = 2
+    VEL = 3
+    ACCEL = 4
+
+
+#: Kinds whose velocity or acceleration must be renewed (GUID_TIMEOUT).
+TIMED_KINDS = frozenset({TargetKind.POS_VEL, TargetKind.VEL, TargetKind.ACCEL})
+
+
+@dataclass(frozen=True)
+class TargetRequest:
+    """A decoded GUIDED target in the seed frame (world Z up): each field given, or None when the message ignores it.
+    Positions [m], velocities [m/s], accelerations [m/s²], yaw ψ [rad] (seed convention), yaw rate ψ̇ [rad/s]."""
+
+    position_m: np.ndarray | None = None
+    velocity_m_s: np.ndarray | None = None
+    acceleration_m_s2: np.ndarray | None = None
+    yaw_rad: float | None = None
+    yaw_rate_rad_s: float | None = None
+
+    def kind(self) -> TargetKind | None:
+        """The sub-mode this request selects, or None for a combination ArduPilot answers with "stop"."""
+        has_p, has_v, has_a = (x is not None for x in (self.position_m, self.velocity_m_s, self.acceleration_m_s2))
+        if has_p and has_v:
+            return TargetKind.POS_VEL
+        if has_v:
+            return TargetKind.VEL
+        if has_a and not has_p:
+            return TargetKind.ACCEL
+        if has_p and not has_a:
+            return TargetKind.POSITION
+        return None
+
+    def check(self) -> None:
+        """Raise ``ValueError`` naming the first field that is not finite or is absurd (|x| > 1e6)."""
+        for name in ("position_m", "velocity_m_s", "acceleration_m_s2", "yaw_rad", "yaw_rate_rad_s"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = np.asarray(value, dtype=np.float64)
+            if not np.all(np.isfinite(array)) or np.any(np.abs(array) > 1e6):
+                raise ValueError(f"target refused: {name} not finite or absurd")
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target the closed loop follows: the flat setpoint ``setpoint`` (layout of :mod:`autopilot.setpoint`) valid at
+    ``time_s`` [sim s], propagated as the module docstring says with ``jerk_m_s3`` for ``jerk_duration_s`` and held
+    after ``timeout_s`` (inf: never)."""
+
+    setpoint: np.ndarray
+    time_s: float
+    kind: TargetKind = TargetKind.HOLD
+    jerk_m_s3: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    jerk_duration_s: float = 0.0
+    timeout_s: float = math.inf
+    acceleration_given: bool = False  # by the ground station (a jerk may be formed against it)
+
+    def reference(self) -> Reference:
+        """The compiled reference the closed loop samples at every tick."""
+        return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s)
+
+    def sample(self, time_s: float) -> np.ndarray:
+        """The propagated flat setpoint at ``time_s`` [sim s]."""
+        return self.reference().sample(time_s)
+
+    def timed_out(self, time_s: float) -> bool:
+        """Whether the target has not been renewed within its timeout at ``time_s``."""
+        return time_s - self.time_s > self.timeout_s
+
+
+def hold(position_m: np.ndarray, yaw_rad: float, time_s: float) -> Target:
+    """Hold ``position_m`` (seed frame) at yaw ψ = ``yaw_rad`` from ``time_s`` on."""
+    setpoint = np.zeros(SETPOINT_SIZE)
+    setpoint[SETPOINT_POSITION] = position_m
+    setpoint[SETPOINT_YAW] = yaw_rad
+    return Target(setpoint, float(time_s))
+
+
+def moving(position_m: np.ndarray, velocity_m_s: np.ndarray, yaw_rad: float, time_s: float) -> Target:
+    """A constant-velocity target that never times out (takeoff climb, landing descent)."""
+    target = hold(position_m, yaw_rad, time_s)
+    target.setpoint[SETPOINT_VELOCITY] = velocity_m_s
+    return target
+
+
+def stopped(target: Target, time_s: float) -> Target:
+    """``target`` frozen where its propagation is at ``time_s``: zero velocity, acceleration and yaw rate."""
+    now = target.sample(min(time_s, target.time_s + target.timeout_s))
+    return hold(now[SETPOINT_POSITION], float(now[SETPOINT_YAW]), time_s)
+
+
+def next_target(current: Target, request: TargetRequest, time_s: float, vehicle_position_m: np.ndarray,
+                vehicle_velocity_m_s: np.ndarray, timeout_s: float) -> Target:
+    """The target after ``request`` arrives valid at ``time_s`` [sim s] (seed frame throughout).
+
+    ``current`` is the target being flown, ``vehicle_*`` the vehicle's own state (used when the kind changes),
+    ``timeout_s`` GUID_TIMEOUT [s]. A request ArduPilot answers with "stop" (``request.kind()`` is None) gives a hold
+    where ``current`` is now. Raises ``ValueError`` for a non-finite or absurd field (``current`` stays as it was).
+    """
+    request.check()
+    kind = request.kind()
+    now = current.sample(time_s)
+    if kind is None:
+        return stopped(current, time_s)
+    continuing = current.kind == kind
+    setpoint = np.zeros(SETPOINT_SIZE)
+    if request.position_m is not None:
+        setpoint[SETPOINT_POSITION] = request.position_m
+        setpoint[2] = max(setpoint[2], 0.0)  # no position target below the ground at home
+    else:
+        setpoint[SETPOINT_POSITION] = now[SETPOINT_POSITION] if continuing else vehicle_position_m
+    if request.velocity_m_s is not None:
+        setpoint[SETPOINT_VELOCITY] = request.velocity_m_s
+    elif kind == TargetKind.ACCEL:
+        setpoint[SETPOINT_VELOCITY] = now[SETPOINT_VELOCITY] if continuing else vehicle_velocity_m_s
+    if request.acceleration_m_s2 is not None:
+        setpoint[SETPOINT_ACCELERATION] = request.acceleration_m_s2
+    setpoint[SETPOINT_YAW] = now[SETPOINT_YAW] if request.yaw_rad is None else request.yaw_rad
+    setpoint[SETPOINT_YAW_RATE] = 0.0 if request.yaw_rate_rad_s is None else request.yaw_rate_rad_s
+
+    jerk = np.zeros(3)
+    jerk_duration_s = 0.0
+    interval = time_s - current.time_s
+    both_accelerate = request.acceleration_m_s2 is not None and current.acceleration_given and continuing
+    if both_accelerate and 0.0 < interval <= JERK_ESTIMATE_WINDOW_S and not current.timed_out(time_s):
+        estimate = (setpoint[SETPOINT_ACCELERATION] - current.setpoint[SETPOINT_ACCELERATION]) / interval
+        if np.linalg.norm(estimate) <= JERK_ESTIMATE_MAX_M_S3:
+            jerk, jerk_duration_s = estimate, JERK_ESTIMATE_WINDOW_S
+    return Target(setpoint, float(time_s), kind, jerk, jerk_duration_s,
+                  timeout_s if kind in TIMED_KINDS else math.inf, request.acceleration_m_s2 is not None)
