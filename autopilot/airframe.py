@@ -1,6 +1,6 @@
 """Force and torque effectiveness of the tilt-rotor airframe: seed eqs. (3), (5) and the trim of eq. (14).
 
-Frames: body frame x toward rotor 1, y toward rotor 2, z up ("+" layout, MODEL.md §2). Rotor i sits at
+Frames: body frame x toward rotor 1, y toward rotor 2, z up ("+" layout, docs/model.md §2). Rotor i sits at
 Rz((i-1)·π/2)·(L, 0, 0) and is tilted by αᵢ about its arm. With wᵢ = ϖᵢ|ϖᵢ| (rad²/s²):
 
     body force  f = F(α) w     [N]       (F already contains K_f)
@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from autopilot.linalg import solve4
-from autopilot.parameters import VehicleParameters
+from autopilot.vehicle_parameters import VehicleParameters
 
 #: Signs of the rotor speeds: ϖ₁,₃ < 0, ϖ₂,₄ > 0 (seed Section 2).
 ROTOR_SPIN_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
@@ -65,6 +65,34 @@ def torque_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehiclePar
     out[2, 1] = -lkf * s2 - km * c2
     out[2, 2] = lkf * s3 - km * c3
     out[2, 3] = -lkf * s4 - km * c4
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def thrust_signal(rotor_speed_rad_s: float) -> float:
+    """wᵢ = ϖᵢ|ϖᵢ| [rad²/s²]: what F(α) and τ(α) multiply (thrust along the rotor axis whatever the spin sign)."""
+    return rotor_speed_rad_s * abs(rotor_speed_rad_s)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def body_wrench(force: np.ndarray, torque: np.ndarray, w: np.ndarray) -> tuple[float, float, float, float, float,
+                                                                                 float]:
+    """Body force f = F w [N] and torque t = τ w [N·m] (eqs. 1, 4) from F, τ (3×4) and w (4,): (fx, fy, fz, tx, ty,
+    tz), body frame."""
+    w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
+    return (force[0, 0] * w0 + force[0, 1] * w1 + force[0, 2] * w2 + force[0, 3] * w3,
+            force[1, 0] * w0 + force[1, 1] * w1 + force[1, 2] * w2 + force[1, 3] * w3,
+            force[2, 0] * w0 + force[2, 1] * w1 + force[2, 2] * w2 + force[2, 3] * w3,
+            torque[0, 0] * w0 + torque[0, 1] * w1 + torque[0, 2] * w2 + torque[0, 3] * w3,
+            torque[1, 0] * w0 + torque[1, 1] * w1 + torque[1, 2] * w2 + torque[1, 3] * w3,
+            torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gyroscopic_torque(p: float, q: float, r: float, ixx: float, iyy: float, izz: float) -> tuple[float, float,
+                                                                                                  float]:
+    """ω × I_B ω [N·m] for ω = (p, q, r) [rad/s] and the diagonal inertia I_B [kg·m²] (body frame; eq. 4's missing
+    term, docs/model.md §3)."""
+    return q * izz * r - r * iyy * q, r * ixx * p - p * izz * r, p * iyy * q - q * ixx * p
 
 
 # Time derivatives. Each column j of F and τ is linear in (sin αⱼ, cos αⱼ), so ∂F/∂αⱼ is column j of F evaluated at

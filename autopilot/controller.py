@@ -10,7 +10,8 @@ Stages (PX4-style, each a pure function with small inputs and outputs):
 4. feedback linearization (:mod:`autopilot.feedback_linearization`): U = A⁻¹(v − b) with the singularity guard;
    altitude and yaw track the setpoint directly.
 
-:class:`Autopilot` is the object front door (the vehicle process, tests); compiled loops call :func:`autopilot_step`.
+:class:`Autopilot` is the object front door for code that ticks one step at a time (tests, notebooks); the compiled loops
+(the in-process flights and the vehicle process) call :func:`autopilot_step`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ import numpy as np
 from numba import njit
 
 from autopilot.decoupler import (
-    CONVENTIONAL,
     DECOUPLERS,
     MODIFIED,
     CommandFilter,
@@ -45,10 +45,24 @@ from autopilot.feedback_linearization import (
     new_linearization_workspace,
     nominal_row_scale,
 )
+from autopilot.gains import SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
-from autopilot.gains import ControlGains, design_gains
-from autopilot.parameters import SEED, SEED_CONTROL, ControlSpec, VehicleParameters
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.navigation import NAV_R00, NAV_R10, NAV_SIZE, NAV_VX, NAV_VY, NAV_X, NAV_Y, NavigationState
+from autopilot.setpoint import (
+    SETPOINT_AX,
+    SETPOINT_AY,
+    SETPOINT_AZ,
+    SETPOINT_SIZE,
+    SETPOINT_VX,
+    SETPOINT_VY,
+    SETPOINT_VZ,
+    SETPOINT_X,
+    SETPOINT_Y,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+    SETPOINT_Z,
+)
+from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 # Counters (AutopilotMemory.counters).
 COUNT_SINGULAR = 0  # ticks on which the damped inverse was used
@@ -60,10 +74,11 @@ COUNT_TILT_LIMITED = 4  # ticks on which the desired roll or pitch hit max_tilt_
 # Output layout (flat, AUTOPILOT_OUTPUT_SIZE).
 OUT_ROTOR_ACCEL = slice(0, 4)  # U [rad/s²]
 OUT_DESIRED_RPY = slice(4, 7)  # φ_d, θ_d, ψ_d [rad]
+OUT_U1 = 0  # U₁; U₂..U₄ follow
+OUT_DESIRED_ROLL, OUT_DESIRED_PITCH, OUT_DESIRED_YAW = 4, 5, 6
 OUT_DET = 7  # signed det of the row-scaled decoupling matrix (1 at the nominal hover, 0 singular)
 OUT_FLAGS = 8  # guard flags of this tick
 AUTOPILOT_OUTPUT_SIZE = 9
-
 
 class AutopilotConfig(NamedTuple):
     """Everything fixed for a flight: law and decoupler ids, gains, command filter, gait feed-forward, parameters."""
@@ -115,21 +130,34 @@ def new_workspace() -> AutopilotWorkspace:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, state: np.ndarray, setpoint: np.ndarray,
+def accept_setpoint(memory: AutopilotMemory, setpoint: np.ndarray) -> np.ndarray:
+    """Stage 1, the setpoint guard: a finite setpoint replaces the last valid one, a non-finite one is refused and
+    counted. Returns the setpoint to fly (the memory's copy)."""
+    for i in range(SETPOINT_SIZE):
+        if not math.isfinite(setpoint[i]):
+            memory.counters[COUNT_REFUSED_SETPOINT] += 1
+            return memory.last_setpoint
+    for i in range(SETPOINT_SIZE):
+        memory.last_setpoint[i] = setpoint[i]
+    return memory.last_setpoint
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, nav: np.ndarray, setpoint: np.ndarray,
                             step_s: float) -> tuple[float, float]:
-    """Desired world horizontal acceleration [m/s²]: setpoint feed-forward + PD (PID) on the position error, limited
-    in norm to ``max_horizontal_accel_m_s2`` (the integral is frozen while limited)."""
-    ex = setpoint[0] - state[0]
-    ey = setpoint[1] - state[1]
-    evx = setpoint[3] - state[3]
-    evy = setpoint[4] - state[4]
+    """Stage 2, the position loop: desired world horizontal acceleration [m/s²] = setpoint feed-forward + PD (PID) on
+    the position error, limited in norm to ``max_horizontal_accel_m_s2`` (the integral is frozen while limited)."""
+    ex = setpoint[SETPOINT_X] - nav[NAV_X]
+    ey = setpoint[SETPOINT_Y] - nav[NAV_Y]
+    evx = setpoint[SETPOINT_VX] - nav[NAV_VX]
+    evy = setpoint[SETPOINT_VY] - nav[NAV_VY]
     k = gains.position
     if gains.position_integral:
-        ax = setpoint[6] + k[0] * memory.position_integral[0] + k[1] * ex + k[2] * evx
-        ay = setpoint[7] + k[0] * memory.position_integral[1] + k[1] * ey + k[2] * evy
+        ax = setpoint[SETPOINT_AX] + k[0] * memory.position_integral[0] + k[1] * ex + k[2] * evx
+        ay = setpoint[SETPOINT_AY] + k[0] * memory.position_integral[1] + k[1] * ey + k[2] * evy
     else:
-        ax = setpoint[6] + k[0] * ex + k[1] * evx
-        ay = setpoint[7] + k[0] * ey + k[1] * evy
+        ax = setpoint[SETPOINT_AX] + k[0] * ex + k[1] * evx
+        ay = setpoint[SETPOINT_AY] + k[0] * ey + k[1] * evy
     norm = math.sqrt(ax * ax + ay * ay)
     limit = gains.max_horizontal_accel_m_s2
     if norm > limit:
@@ -141,12 +169,63 @@ def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, state:
     return ax, ay
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def desired_attitude(filt: CommandFilter, feedforward: DecouplerFeedforward, modified: bool, max_tilt_rad: float,
+                     filter_state: np.ndarray, counters: np.ndarray, roll_cmd: float, pitch_cmd: float, time_s: float,
+                     filtered: np.ndarray, gait_term: np.ndarray, desired: np.ndarray) -> None:
+    """Stage 3b: φ_d, θ_d and three derivatives into ``desired`` columns 0, 1: the command filter (``filter_state``
+    (2, 3)) of the conventional command, plus the gait feed-forward when ``modified``, limited to ``max_tilt_rad``
+    (derivatives zeroed and the tick counted when limited). ``filtered`` (4,), ``gait_term`` (2, 4): scratch.
+    (Arrays, not the config and memory tuples, as arguments: numba inlines those at a cost of ~300 ns a tick.)"""
+    filter_derivatives(filt, filter_state[0], roll_cmd, filtered)
+    for order in range(4):
+        desired[order, 0] = filtered[order]
+    filter_derivatives(filt, filter_state[1], pitch_cmd, filtered)
+    for order in range(4):
+        desired[order, 1] = filtered[order]
+    if modified:
+        feedforward_at(feedforward, time_s, gait_term)
+        for order in range(4):
+            desired[order, 0] += gait_term[0, order]
+            desired[order, 1] += gait_term[1, order]
+    for axis in range(2):
+        if abs(desired[0, axis]) > max_tilt_rad:
+            desired[0, axis] = max_tilt_rad if desired[0, axis] > 0.0 else -max_tilt_rad
+            for order in range(1, 4):
+                desired[order, axis] = 0.0
+            counters[COUNT_TILT_LIMITED] += 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def desired_yaw_and_altitude(setpoint: np.ndarray, desired: np.ndarray) -> None:
+    """Stage 3c: ψ_d, ψ̇_d and Z_d, Ż_d, Z̈_d straight from the setpoint into ``desired`` columns 2, 3."""
+    desired[0, 2] = setpoint[SETPOINT_YAW]
+    desired[1, 2] = setpoint[SETPOINT_YAW_RATE]
+    desired[2, 2] = 0.0
+    desired[3, 2] = 0.0
+    desired[0, 3] = setpoint[SETPOINT_Z]
+    desired[1, 3] = setpoint[SETPOINT_VZ]
+    desired[2, 3] = setpoint[SETPOINT_AZ]
+    desired[3, 3] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def count_guards(counters: np.ndarray, flags: int) -> None:
+    """Stage 4b: the guard events of the law into the counters."""
+    if flags & GUARD_DAMPED:
+        counters[COUNT_SINGULAR] += 1
+    if flags & GUARD_CLIPPED:
+        counters[COUNT_CLIPPED] += 1
+    if flags & GUARD_NON_FINITE:
+        counters[COUNT_NON_FINITE] += 1
+
+
 @njit(cache=True, error_model="numpy")
 def autopilot_step(
     config: AutopilotConfig,
     memory: AutopilotMemory,
     work: AutopilotWorkspace,
-    state: np.ndarray,
+    nav: np.ndarray,
     setpoint: np.ndarray,
     time_s: float,
     tilt: np.ndarray,
@@ -155,90 +234,44 @@ def autopilot_step(
 ) -> None:
     """One tick of the autopilot: writes U, desired attitude, det and flags into ``out`` (AUTOPILOT_OUTPUT_SIZE,).
 
-    ``state``: flat physics state (true state, seed frames); ``setpoint``: flat setpoint; ``time_s``: the gait clock
-    [s]; ``tilt``, ``tilt_rate``: α(t) [rad], α̇(t) [rad/s].
+    ``nav``: the navigation state (:mod:`autopilot.navigation`, seed frames); ``setpoint``: flat setpoint;
+    ``time_s``: the gait clock [s]; ``tilt``, ``tilt_rate``: α(t) [rad], α̇(t) [rad/s].
     """
-    sp = memory.last_setpoint
-    counters = memory.counters
-    valid = True
-    for i in range(SETPOINT_SIZE):
-        if not math.isfinite(setpoint[i]):
-            valid = False
-    if valid:
-        for i in range(SETPOINT_SIZE):
-            sp[i] = setpoint[i]
-    else:
-        counters[COUNT_REFUSED_SETPOINT] += 1
     gains = config.gains
-    g = config.params.gravity_m_s2
-
-    ax, ay = horizontal_acceleration(gains, memory, state, sp, config.step_s)
-    yaw = math.atan2(state[9], state[6])
-    roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, g)
-    roll_filter = memory.filter_state[0]
-    pitch_filter = memory.filter_state[1]
-    if memory.started[0] == 0.0:
-        roll_filter[0] = roll_cmd
-        pitch_filter[0] = pitch_cmd
-        memory.started[0] = 1.0
-
-    desired = work.desired
-    filtered = work.filtered
     filt = config.command_filter
-    filter_derivatives(filt, roll_filter, roll_cmd, filtered)
-    for order in range(4):
-        desired[order, 0] = filtered[order]
-    filter_derivatives(filt, pitch_filter, pitch_cmd, filtered)
-    for order in range(4):
-        desired[order, 1] = filtered[order]
-    if config.decoupler == MODIFIED:
-        feedforward = work.feedforward
-        feedforward_at(config.feedforward, time_s, feedforward)
-        for order in range(4):
-            desired[order, 0] += feedforward[0, order]
-            desired[order, 1] += feedforward[1, order]
-    limit = gains.max_tilt_rad
-    for axis in range(2):
-        if abs(desired[0, axis]) > limit:
-            desired[0, axis] = limit if desired[0, axis] > 0.0 else -limit
-            for order in range(1, 4):
-                desired[order, axis] = 0.0
-            counters[COUNT_TILT_LIMITED] += 1
-    desired[0, 2] = sp[9]
-    desired[1, 2] = sp[10]
-    desired[2, 2] = 0.0
-    desired[3, 2] = 0.0
-    desired[0, 3] = sp[2]
-    desired[1, 3] = sp[5]
-    desired[2, 3] = sp[8]
-    desired[3, 3] = 0.0
+    filter_state = memory.filter_state
+    desired = work.desired
+    rotor_accel = work.rotor_accel
+    sp = accept_setpoint(memory, setpoint)
+    ax, ay = horizontal_acceleration(gains, memory, nav, sp, config.step_s)
+    yaw = math.atan2(nav[NAV_R10], nav[NAV_R00])  # ψ of R (eq. 2), as frames.euler_from_rotation_entries
+    roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, config.params.gravity_m_s2)
+    if memory.started[0] == 0.0:  # the command filter starts at the first command
+        filter_state[0, 0] = roll_cmd
+        filter_state[1, 0] = pitch_cmd
+        memory.started[0] = 1.0
+    desired_attitude(filt, config.feedforward, config.decoupler == MODIFIED, gains.max_tilt_rad, filter_state,
+                     memory.counters, roll_cmd, pitch_cmd, time_s, work.filtered, work.feedforward, desired)
+    desired_yaw_and_altitude(sp, desired)
 
     sin_tilt = work.trig[0]
     cos_tilt = work.trig[1]
     for i in range(4):
         sin_tilt[i] = math.sin(tilt[i])
         cos_tilt[i] = math.cos(tilt[i])
-    rotor_accel = work.rotor_accel
-    flags, det = linearizing_control(config.law, state, sin_tilt, cos_tilt, tilt_rate, desired, gains,
-                                     config.params, config.decoupling_row_scale, work.linearization, work.outputs,
-                                     rotor_accel)
-    if flags & GUARD_DAMPED:
-        counters[COUNT_SINGULAR] += 1
-    if flags & GUARD_CLIPPED:
-        counters[COUNT_CLIPPED] += 1
-    if flags & GUARD_NON_FINITE:
-        counters[COUNT_NON_FINITE] += 1
-
-    filter_advance(filt, roll_filter, roll_cmd)
-    filter_advance(filt, pitch_filter, pitch_cmd)
+    flags, det = linearizing_control(config.law, nav, sin_tilt, cos_tilt, tilt_rate, desired, gains, config.params,
+                                     config.decoupling_row_scale, work.linearization, work.outputs, rotor_accel)
+    count_guards(memory.counters, flags)
+    filter_advance(filt, filter_state[0], roll_cmd)
+    filter_advance(filt, filter_state[1], pitch_cmd)
 
     for i in range(4):
-        out[i] = rotor_accel[i]
-    out[4] = desired[0, 0]
-    out[5] = desired[0, 1]
-    out[6] = desired[0, 2]
-    out[7] = det
-    out[8] = flags
+        out[OUT_U1 + i] = rotor_accel[i]
+    out[OUT_DESIRED_ROLL] = desired[0, 0]
+    out[OUT_DESIRED_PITCH] = desired[0, 1]
+    out[OUT_DESIRED_YAW] = desired[0, 2]
+    out[OUT_DET] = det
+    out[OUT_FLAGS] = flags
 
 
 def autopilot_config(gait: Gait, law: str = "exact", decoupler: str = "modified",
@@ -280,7 +313,8 @@ class AutopilotOutput:
 class Autopilot:
     """The autopilot for one gait: evaluates the gait at the clock it is given and runs :func:`autopilot_step`.
 
-    ``update`` takes the true flat state and a flat setpoint (seed frames) and returns U. Counters of guard events
+    ``update`` takes the navigation state (:class:`NavigationState` or its flat form) and a flat setpoint (seed frames)
+    and returns U. Counters of guard events
     and refused setpoints are properties.
     """
 
@@ -295,10 +329,11 @@ class Autopilot:
         self._tilt = np.zeros((3, 4))
         self._out = np.zeros(AUTOPILOT_OUTPUT_SIZE)
 
-    def update(self, state: np.ndarray, setpoint: np.ndarray, time_s: float) -> AutopilotOutput:
+    def update(self, navigation: NavigationState | np.ndarray, setpoint: np.ndarray, time_s: float) -> AutopilotOutput:
         """One tick at gait time ``time_s`` [s]; a non-finite setpoint is refused and the last valid one used."""
+        nav = navigation.to_array() if isinstance(navigation, NavigationState) else navigation
         gait_tilt(self._gait_table, float(time_s), self._tilt[0], self._tilt[1], self._tilt[2])
-        autopilot_step(self.config, self.memory, self._work, np.ascontiguousarray(state, dtype=np.float64),
+        autopilot_step(self.config, self.memory, self._work, np.ascontiguousarray(nav, dtype=np.float64).reshape(NAV_SIZE),
                        np.ascontiguousarray(setpoint, dtype=np.float64), float(time_s), self._tilt[0], self._tilt[1],
                        self._out)
         return AutopilotOutput(self._out[OUT_ROTOR_ACCEL].copy(), self._out[OUT_DESIRED_RPY].copy(),

@@ -28,7 +28,7 @@ from numba import njit
 
 from autopilot.airframe import effectiveness, trim_series
 from autopilot.gaits import Gait
-from autopilot.parameters import VehicleParameters
+from autopilot.vehicle_parameters import VehicleParameters
 
 CONVENTIONAL = 0
 MODIFIED = 1

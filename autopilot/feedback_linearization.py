@@ -1,4 +1,4 @@
-"""Feedback linearization of (φ, θ, ψ, Z), relative degree 3 in U = ϖ̇ (seed eqs. 7–10 corrected, MODEL.md §4).
+"""Feedback linearization of (φ, θ, ψ, Z), relative degree 3 in U = ϖ̇ (seed eqs. 7–10 corrected, docs/model.md §4).
 
     y⃛ = A(x, α) U + b(x, α, α̇),   U = A⁻¹ (v − b),
     v = y⃛_d + k₂ (ÿ_d − ÿ) + k₁ (ẏ_d − ẏ) + k₀ (y_d − y)
@@ -28,10 +28,32 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from autopilot.airframe import force_matrix, torque_matrix
+from autopilot.airframe import (
+    ROTOR_SPIN_SIGN,
+    body_wrench,
+    force_matrix,
+    gyroscopic_torque,
+    thrust_signal,
+    torque_matrix,
+)
+from autopilot.frames import euler_from_rotation_entries, wrap_angle
 from autopilot.gains import ControlGains
 from autopilot.linalg import solve4
-from autopilot.parameters import VehicleParameters
+from autopilot.navigation import (
+    NAV_P,
+    NAV_Q,
+    NAV_R,
+    NAV_R00,
+    NAV_R10,
+    NAV_R20,
+    NAV_R21,
+    NAV_R22,
+    NAV_ROTOR_SPEED,
+    NAV_VZ,
+    NAV_Z,
+    NavigationState,
+)
+from autopilot.vehicle_parameters import VehicleParameters
 
 PAPER = 0
 EXACT = 1
@@ -52,7 +74,7 @@ class LinearizationWorkspace(NamedTuple):
     normal: np.ndarray  # (4, 4): ÃᵀÃ + λ² I
     vectors: np.ndarray  # (4, 4): rows: v − b, Ãᵀ r̃, solution, spare
     solve: np.ndarray  # (4, 5)
-    rotor: np.ndarray  # (3, 4): rows w = ϖ|ϖ|, 2|ϖ|, −sin α
+    rotor: np.ndarray  # (3, 4): rows w = ϖ|ϖ|, 2|ϖ|, scratch (−sin α, then α̇ w)
 
 
 def new_linearization_workspace() -> LinearizationWorkspace:
@@ -62,14 +84,142 @@ def new_linearization_workspace() -> LinearizationWorkspace:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _wrap(angle: float) -> float:
-    return angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
+def _body_wrench(nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.ndarray,
+                 gain: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """w = ϖ|ϖ| and 2|ϖ| into ``w``, ``gain``; returns the body force and torque (F, τ already filled)."""
+    for i in range(4):
+        speed = nav[NAV_ROTOR_SPEED + i]
+        w[i] = thrust_signal(speed)
+        gain[i] = 2.0 * abs(speed)
+    return body_wrench(force, torque, w)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _altitude_channel(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, force: np.ndarray, gain: np.ndarray,
+                      params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
+    """Z, Ż, Z̈ = (R f)_z/m − g and b_Z = (1/m) e₃ᵀ R (ω × f + Ḟ w) (Ḟ w = 0 for the paper law); A's Z row
+    (1/m) e₃ᵀ R F · 2 diag|ϖ|."""
+    fx, fy, fz = wrench[0], wrench[1], wrench[2]
+    r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
+    p, q, r = nav[NAV_P], nav[NAV_Q], nav[NAV_R]
+    inv_m = 1.0 / params.mass_kg
+    outputs[0, 3] = nav[NAV_Z]
+    outputs[1, 3] = nav[NAV_VZ]
+    outputs[2, 3] = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
+    cx = q * fz - r * fy
+    cy = r * fx - p * fz
+    cz = p * fy - q * fx
+    outputs[3, 3] = (r20 * (cx + wrench_rate[0]) + r21 * (cy + wrench_rate[1]) + r22 * (cz + wrench_rate[2])) * inv_m
+    for j in range(4):
+        decoupling[3, j] = (r20 * force[0, j] + r21 * force[1, j] + r22 * force[2, j]) * inv_m * gain[j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _wrench_rate(sin_tilt: np.ndarray, cos_tilt: np.ndarray, tilt_rate: np.ndarray, w: np.ndarray,
+                 params: VehicleParameters, force_rate: np.ndarray, torque_rate: np.ndarray,
+                 scratch: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """Ḟ w and τ̇ w from the gait's α̇ (the parts of ḟ, ṫ not carried by ẇ): column j of ∂F/∂αⱼ is F's column at
+    (cos αⱼ, −sin αⱼ) (see :mod:`autopilot.airframe`), so eqs. (3), (5) are evaluated there, then scaled by α̇ⱼ wⱼ."""
+    for i in range(4):
+        scratch[i] = -sin_tilt[i]
+    force_matrix(cos_tilt, scratch, params, force_rate)
+    torque_matrix(cos_tilt, scratch, params, torque_rate)
+    for j in range(4):
+        scratch[j] = tilt_rate[j] * w[j]
+    return body_wrench(force_rate, torque_rate, scratch)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _paper_attitude(nav: np.ndarray, wrench: tuple, torque: np.ndarray, gain: np.ndarray, params: VehicleParameters,
+                    decoupling: np.ndarray, outputs: np.ndarray) -> None:
+    """The paper law's attitude model: body rates taken as Euler rates, no gyroscopic term, α̇ = 0, W = I (no drift);
+    A's attitude rows I⁻¹ τ · 2 diag|ϖ|."""
+    ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
+    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(
+        nav[NAV_R00], nav[NAV_R10], nav[NAV_R20], nav[NAV_R21], nav[NAV_R22])
+    outputs[1, 0] = nav[NAV_P]
+    outputs[1, 1] = nav[NAV_Q]
+    outputs[1, 2] = nav[NAV_R]
+    outputs[2, 0] = wrench[3] / ixx
+    outputs[2, 1] = wrench[4] / iyy
+    outputs[2, 2] = wrench[5] / izz
+    outputs[3, 0] = 0.0
+    outputs[3, 1] = 0.0
+    outputs[3, 2] = 0.0
+    for j in range(4):
+        decoupling[0, j] = torque[0, j] / ixx * gain[j]
+        decoupling[1, j] = torque[1, j] / iyy * gain[j]
+        decoupling[2, j] = torque[2, j] / izz * gain[j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _exact_attitude(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, torque: np.ndarray, gain: np.ndarray,
+                    params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
+    """The exact law's attitude model: η̇ = W(η) ω and two further derivatives with ω̇ = I⁻¹ (τ w − ω × Iω) and the
+    drift of ω̈ = I⁻¹ (τ̇ w − ω̇ × Iω − ω × Iω̇) (the τ ẇ part is A's); A's attitude rows W I⁻¹ τ · 2 diag|ϖ|."""
+    r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
+    p, q, r = nav[NAV_P], nav[NAV_Q], nav[NAV_R]
+    ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
+    dtx, dty, dtz = wrench_rate[3], wrench_rate[4], wrench_rate[5]
+    gx, gy, gz = gyroscopic_torque(p, q, r, ixx, iyy, izz)
+    pd = (wrench[3] - gx) / ixx
+    qd = (wrench[4] - gy) / iyy
+    rd = (wrench[5] - gz) / izz
+    # d/dt (ω × Iω) = ω̇ × Iω + ω × Iω̇: the same cross product twice, with one factor differentiated.
+    ax_, ay_, az_ = _cross(pd, qd, rd, ixx * p, iyy * q, izz * r)
+    bx_, by_, bz_ = _cross(p, q, r, ixx * pd, iyy * qd, izz * rd)
+    pdd = (dtx - ax_ - bx_) / ixx
+    qdd = (dty - ay_ - by_) / iyy
+    rdd = (dtz - az_ - bz_) / izz
+
+    # sin, cos of φ and θ straight from R (third row = (−sθ, sφ cθ, cφ cθ)), no further trigonometry. Euler-angle
+    # kinematics η̇ = W ω written with a = sφ q + cφ r, b = cφ q − sφ r, and two time derivatives.
+    cth = math.sqrt(r21 * r21 + r22 * r22)
+    sth = -r20
+    sphi = r21 / cth
+    cphi = r22 / cth
+    sec = 1.0 / cth
+    tth = sth * sec
+    a = sphi * q + cphi * r
+    b = cphi * q - sphi * r
+    phid = p + tth * a
+    thd = b
+    ad = b * phid + sphi * qd + cphi * rd
+    bd = -a * phid + cphi * qd - sphi * rd
+    phidd = pd + sec * sec * thd * a + tth * ad
+    thdd = bd
+    add = phidd * b + 2.0 * phid * bd + phid * phid * a + sphi * qdd + cphi * rdd
+    bdd = -phidd * a - 2.0 * phid * ad + phid * phid * b + cphi * qdd - sphi * rdd
+    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(nav[NAV_R00], nav[NAV_R10], r20, r21,
+                                                                              r22)
+    outputs[1, 0] = phid
+    outputs[1, 1] = thd
+    outputs[1, 2] = a * sec
+    outputs[2, 0] = phidd
+    outputs[2, 1] = thdd
+    outputs[2, 2] = ad * sec + a * sec * tth * thd
+    outputs[3, 0] = pdd + 2.0 * sec * sec * tth * thd * thd * a + sec * sec * thdd * a + 2.0 * sec * sec * thd * ad + tth * add
+    outputs[3, 1] = bdd
+    outputs[3, 2] = (add * sec + 2.0 * ad * sec * tth * thd + a * (sec * tth * tth + sec * sec * sec) * thd * thd
+                     + a * sec * tth * thdd)
+    for j in range(4):
+        ux = torque[0, j] / ixx * gain[j]
+        uy = torque[1, j] / iyy * gain[j]
+        uz = torque[2, j] / izz * gain[j]
+        decoupling[0, j] = ux + sphi * tth * uy + cphi * tth * uz
+        decoupling[1, j] = cphi * uy - sphi * uz
+        decoupling[2, j] = (sphi * uy + cphi * uz) * sec
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple[float, float, float]:
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def output_dynamics(
     law: int,
-    state: np.ndarray,
+    nav: np.ndarray,
     sin_tilt: np.ndarray,
     cos_tilt: np.ndarray,
     tilt_rate: np.ndarray,
@@ -78,138 +228,29 @@ def output_dynamics(
     outputs: np.ndarray,
 ) -> None:
     """Outputs and their model: ``outputs`` (4, 4) gets rows y, ẏ, ÿ, b (columns φ, θ, ψ, Z); A goes into
-    ``work.decoupling``. ``state``: the flat physics state; ``tilt_rate``: α̇ [rad/s] (ignored by the paper law)."""
+    ``work.decoupling``. ``nav``: the navigation state (:mod:`autopilot.navigation`); ``tilt_rate``: α̇ [rad/s]
+    (ignored by the paper law). Stages: F, τ and the body wrench → (exact: Ḟ w, τ̇ w) → altitude channel → attitude channels."""
     force = work.effectiveness[0:3]
     torque = work.effectiveness[3:6]
-    force_matrix(sin_tilt, cos_tilt, params, force)
-    torque_matrix(sin_tilt, cos_tilt, params, torque)
-
-    r20, r21, r22 = state[12], state[13], state[14]
-    roll = math.atan2(r21, r22)
-    pitch = -math.asin(min(1.0, max(-1.0, r20)))
-    yaw = math.atan2(state[9], state[6])
-    # sin, cos of φ and θ straight from R (third row = (−sθ, sφ cθ, cφ cθ)), no further trigonometry.
-    cth = math.sqrt(r21 * r21 + r22 * r22)
-    sth = -r20
-    sphi = r21 / cth
-    cphi = r22 / cth
-    p, q, r = state[15], state[16], state[17]
-    ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
-    inv_m = 1.0 / params.mass_kg
-
     w = work.rotor[0]
     gain = work.rotor[1]
-    for i in range(4):
-        w[i] = state[18 + i] * abs(state[18 + i])
-        gain[i] = 2.0 * abs(state[18 + i])
-    fx = force[0, 0] * w[0] + force[0, 1] * w[1] + force[0, 2] * w[2] + force[0, 3] * w[3]
-    fy = force[1, 0] * w[0] + force[1, 1] * w[1] + force[1, 2] * w[2] + force[1, 3] * w[3]
-    fz = force[2, 0] * w[0] + force[2, 1] * w[1] + force[2, 2] * w[2] + force[2, 3] * w[3]
-    tx = torque[0, 0] * w[0] + torque[0, 1] * w[1] + torque[0, 2] * w[2] + torque[0, 3] * w[3]
-    ty = torque[1, 0] * w[0] + torque[1, 1] * w[1] + torque[1, 2] * w[2] + torque[1, 3] * w[3]
-    tz = torque[2, 0] * w[0] + torque[2, 1] * w[1] + torque[2, 2] * w[2] + torque[2, 3] * w[3]
-
-    # Z channel (both laws): Ż = V_z, Z̈ = (R f)_z/m − g, b_Z = (1/m) e₃ᵀ R (ω × f [+ Ḟ w]).
-    outputs[0, 3] = state[2]
-    outputs[1, 3] = state[5]
-    outputs[2, 3] = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
-    cx = q * fz - r * fy
-    cy = r * fx - p * fz
-    cz = p * fy - q * fx
-    for j in range(4):
-        work.decoupling[3, j] = (r20 * force[0, j] + r21 * force[1, j] + r22 * force[2, j]) * inv_m * gain[j]
-
+    force_matrix(sin_tilt, cos_tilt, params, force)
+    torque_matrix(sin_tilt, cos_tilt, params, torque)
+    wrench = _body_wrench(nav, force, torque, w, gain)
     if law == PAPER:
-        outputs[3, 3] = (r20 * cx + r21 * cy + r22 * cz) * inv_m
-        outputs[0, 0] = roll
-        outputs[0, 1] = pitch
-        outputs[0, 2] = yaw
-        outputs[1, 0] = p  # body rates taken as Euler rates
-        outputs[1, 1] = q
-        outputs[1, 2] = r
-        outputs[2, 0] = tx / ixx  # no gyroscopic term
-        outputs[2, 1] = ty / iyy
-        outputs[2, 2] = tz / izz
-        outputs[3, 0] = 0.0  # α̇ = 0, W = I: no drift
-        outputs[3, 1] = 0.0
-        outputs[3, 2] = 0.0
-        for j in range(4):
-            work.decoupling[0, j] = torque[0, j] / ixx * gain[j]
-            work.decoupling[1, j] = torque[1, j] / iyy * gain[j]
-            work.decoupling[2, j] = torque[2, j] / izz * gain[j]
+        _altitude_channel(nav, wrench, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), force, gain, params, work.decoupling, outputs)
+        _paper_attitude(nav, wrench, torque, gain, params, work.decoupling, outputs)
         return
-
-    # Exact law. Ḟ w and τ̇ w: column j of ∂F/∂αⱼ is F's column at (cos αⱼ, −sin αⱼ) (see autopilot.airframe).
-    force_rate = work.effectiveness_rate[0:3]
-    torque_rate = work.effectiveness_rate[3:6]
-    neg_sin = work.rotor[2]
-    for i in range(4):
-        neg_sin[i] = -sin_tilt[i]
-    force_matrix(cos_tilt, neg_sin, params, force_rate)
-    torque_matrix(cos_tilt, neg_sin, params, torque_rate)
-    dfx = dfy = dfz = dtx = dty = dtz = 0.0
-    for j in range(4):
-        k = tilt_rate[j] * w[j]
-        dfx += force_rate[0, j] * k
-        dfy += force_rate[1, j] * k
-        dfz += force_rate[2, j] * k
-        dtx += torque_rate[0, j] * k
-        dty += torque_rate[1, j] * k
-        dtz += torque_rate[2, j] * k
-    outputs[3, 3] = (r20 * (cx + dfx) + r21 * (cy + dfy) + r22 * (cz + dfz)) * inv_m
-
-    # ω̇ = I⁻¹ (τ w − ω × Iω) and the drift of ω̈ = I⁻¹ (τ̇ w − ω̇ × Iω − ω × Iω̇) (the τ ẇ part is A's).
-    pd = (tx - (q * izz * r - r * iyy * q)) / ixx
-    qd = (ty - (r * ixx * p - p * izz * r)) / iyy
-    rd = (tz - (p * iyy * q - q * ixx * p)) / izz
-    hx, hy, hz = ixx * p, iyy * q, izz * r
-    hdx, hdy, hdz = ixx * pd, iyy * qd, izz * rd
-    pdd = (dtx - (qd * hz - rd * hy) - (q * hdz - r * hdy)) / ixx
-    qdd = (dty - (rd * hx - pd * hz) - (r * hdx - p * hdz)) / iyy
-    rdd = (dtz - (pd * hy - qd * hx) - (p * hdy - q * hdx)) / izz
-
-    # Euler-angle kinematics η̇ = W ω written with a = sφ q + cφ r, b = cφ q − sφ r, and two time derivatives.
-    sec = 1.0 / cth
-    tth = sth * sec
-    a = sphi * q + cphi * r
-    b = cphi * q - sphi * r
-    phid = p + tth * a
-    thd = b
-    psid = a * sec
-    ad = b * phid + sphi * qd + cphi * rd
-    bd = -a * phid + cphi * qd - sphi * rd
-    phidd = pd + sec * sec * thd * a + tth * ad
-    thdd = bd
-    psidd = ad * sec + a * sec * tth * thd
-    add = phidd * b + 2.0 * phid * bd + phid * phid * a + sphi * qdd + cphi * rdd
-    bdd = -phidd * a - 2.0 * phid * ad + phid * phid * b + cphi * qdd - sphi * rdd
-    outputs[0, 0] = roll
-    outputs[0, 1] = pitch
-    outputs[0, 2] = yaw
-    outputs[1, 0] = phid
-    outputs[1, 1] = thd
-    outputs[1, 2] = psid
-    outputs[2, 0] = phidd
-    outputs[2, 1] = thdd
-    outputs[2, 2] = psidd
-    outputs[3, 0] = pdd + 2.0 * sec * sec * tth * thd * thd * a + sec * sec * thdd * a + 2.0 * sec * sec * thd * ad + tth * add
-    outputs[3, 1] = bdd
-    outputs[3, 2] = (add * sec + 2.0 * ad * sec * tth * thd + a * (sec * tth * tth + sec * sec * sec) * thd * thd
-                     + a * sec * tth * thdd)
-    # A's attitude rows: W I⁻¹ τ · 2 diag|ϖ|.
-    for j in range(4):
-        ux = torque[0, j] / ixx * gain[j]
-        uy = torque[1, j] / iyy * gain[j]
-        uz = torque[2, j] / izz * gain[j]
-        work.decoupling[0, j] = ux + sphi * tth * uy + cphi * tth * uz
-        work.decoupling[1, j] = cphi * uy - sphi * uz
-        work.decoupling[2, j] = (sphi * uy + cphi * uz) * sec
+    wrench_rate = _wrench_rate(sin_tilt, cos_tilt, tilt_rate, w, params, work.effectiveness_rate[0:3],
+                               work.effectiveness_rate[3:6], work.rotor[2])
+    _altitude_channel(nav, wrench, wrench_rate, force, gain, params, work.decoupling, outputs)
+    _exact_attitude(nav, wrench, wrench_rate, torque, gain, params, work.decoupling, outputs)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def linearizing_control(
     law: int,
-    state: np.ndarray,
+    nav: np.ndarray,
     sin_tilt: np.ndarray,
     cos_tilt: np.ndarray,
     tilt_rate: np.ndarray,
@@ -224,7 +265,7 @@ def linearizing_control(
     """U [rad/s²] into ``rotor_accel`` (4,) for the desired outputs ``desired`` (4, 4): rows y_d, ẏ_d, ÿ_d, y⃛_d,
     columns φ, θ, ψ, Z. ``row_scale``: :func:`nominal_row_scale`. Returns (guard flags, signed det of the scaled A:
     1 at the nominal hover, 0 when singular). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
-    output_dynamics(law, state, sin_tilt, cos_tilt, tilt_rate, params, work, outputs)
+    output_dynamics(law, nav, sin_tilt, cos_tilt, tilt_rate, params, work, outputs)
     residual = work.vectors[0]
     attitude_gain = gains.attitude
     altitude_gain = gains.altitude
@@ -235,7 +276,7 @@ def linearizing_control(
             k0, k1, k2 = attitude_gain[0], attitude_gain[1], attitude_gain[2]
         error = desired[0, c] - outputs[0, c]
         if c == 2:
-            error = _wrap(error)
+            error = wrap_angle(error)
         v = desired[3, c] + k2 * (desired[2, c] - outputs[2, c]) + k1 * (desired[1, c] - outputs[1, c]) + k0 * error
         residual[c] = v - outputs[3, c]
     # Scale A's rows and the residual by the nominal row norms: the determinant and the damping become unit-free,
@@ -282,13 +323,18 @@ def linearizing_control(
     return flags, det
 
 
+def decoupling_matrix(law: int, nav: np.ndarray, tilt_rad: np.ndarray, params: VehicleParameters) -> np.ndarray:
+    """A (4×4) of eq. (9) corrected for the navigation state ``nav`` at tilt α [rad] (a new array; the one
+    definition is :func:`output_dynamics`)."""
+    work = new_linearization_workspace()
+    tilt = np.asarray(tilt_rad, dtype=np.float64)
+    output_dynamics(law, np.ascontiguousarray(nav, dtype=np.float64), np.sin(tilt), np.cos(tilt), np.zeros(4), params,
+                    work, np.empty((4, 4)))
+    return work.decoupling.copy()
+
+
 def nominal_row_scale(law: int, params: VehicleParameters) -> np.ndarray:
     """Row norms of A at the nominal hover: α = 0, level, at rest, |ϖᵢ| = sqrt(m g / 4 K_f)."""
-    state = np.zeros(22)
-    state[6] = state[10] = state[14] = 1.0
-    speed = params.hover_rotor_speed_rad_s()
-    state[18:22] = np.array([-speed, speed, -speed, speed])
-    work = new_linearization_workspace()
-    outputs = np.empty((4, 4))
-    output_dynamics(law, state, np.zeros(4), np.ones(4), np.zeros(4), params, work, outputs)
-    return np.sqrt(np.sum(work.decoupling**2, axis=1))
+    hover = NavigationState(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3),
+                            params.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+    return np.sqrt(np.sum(decoupling_matrix(law, hover.to_array(), np.zeros(4), params) ** 2, axis=1))

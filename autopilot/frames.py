@@ -1,4 +1,4 @@
-"""Every frame and attitude convention of the project, in one module (MODEL.md §2).
+"""Every frame and attitude convention of the project, in one module (docs/model.md §2).
 
 Seed frames: world X, Y horizontal, **Z up** (gravity (0, 0, −g)); body x toward rotor 1, y toward rotor 2, z up (FLU).
 Attitude: ᵂR = Rz(ψ)·Ry(θ)·Rx(φ) maps body vectors to world vectors (seed eq. 2); (φ, θ, ψ) = (roll, pitch, yaw).
@@ -46,14 +46,27 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
     return rot
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def euler_from_rotation_entries(r00: float, r10: float, r20: float, r21: float, r22: float) -> tuple[float, float,
+                                                                                                     float]:
+    """(φ, θ, ψ) [rad] from the entries of R = Rz(ψ)·Ry(θ)·Rx(φ) they depend on (eq. 2): the third row
+    (−sθ, sφ cθ, cφ cθ) and the first column (cψ cθ, sψ cθ, ·); θ in [−π/2, π/2], φ, ψ in (−π, π]."""
+    return math.atan2(r21, r22), -math.asin(min(1.0, max(-1.0, r20))), math.atan2(r10, r00)
+
+
 @njit(cache=True, error_model="numpy")
 def euler_from_rotation(rot: np.ndarray) -> np.ndarray:
     """(φ, θ, ψ) [rad] of a rotation matrix in the Rz·Ry·Rx convention; θ in [−π/2, π/2], φ, ψ in (−π, π]."""
     out = np.empty(3)
-    out[0] = math.atan2(rot[2, 1], rot[2, 2])
-    out[1] = -math.asin(min(1.0, max(-1.0, rot[2, 0])))
-    out[2] = math.atan2(rot[1, 0], rot[0, 0])
+    out[0], out[1], out[2] = euler_from_rotation_entries(rot[0, 0], rot[1, 0], rot[2, 0], rot[2, 1], rot[2, 2])
     return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def wrap_angle(angle_rad):  # noqa: ANN001, ANN201 (a float or an array, compiled for each)
+    """Angle [rad] wrapped to (−π, π]; a float or an array of any shape."""
+    wrapped = angle_rad - 2.0 * math.pi * np.floor((angle_rad + math.pi) / (2.0 * math.pi))
+    return wrapped + (wrapped == -math.pi) * (2.0 * math.pi)
 
 
 def quaternion_from_rotation(rot: np.ndarray) -> np.ndarray:
@@ -139,17 +152,11 @@ def body_vector_frd_to_flu(vector_frd: np.ndarray) -> np.ndarray:
     return np.asarray(vector_frd, dtype=np.float64) * _FLIP_YZ
 
 
-def _wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
-    """Angle wrapped to (−π, π]."""
-    wrapped = np.mod(np.asarray(angle_rad, dtype=np.float64) + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(wrapped == -math.pi, math.pi, wrapped)
-
-
 def euler_seed_to_ned(euler_seed_rad: np.ndarray) -> np.ndarray:
     """(φ, θ, ψ) of the seed → MAVLink (roll, pitch, yaw) = (φ, −θ, −ψ), yaw wrapped to (−π, π]; shape (..., 3)."""
     e = np.asarray(euler_seed_rad, dtype=np.float64)
     out = e * _FLIP_YZ
-    out[..., 2] = _wrap_angle(out[..., 2])
+    out[..., 2] = wrap_angle(np.ascontiguousarray(out[..., 2]))
     return out
 
 
@@ -157,7 +164,7 @@ def euler_ned_to_seed(euler_ned_rad: np.ndarray) -> np.ndarray:
     """MAVLink (roll, pitch, yaw) → seed (φ, θ, ψ) = (roll, −pitch, −yaw), ψ wrapped to (−π, π]; shape (..., 3)."""
     e = np.asarray(euler_ned_rad, dtype=np.float64)
     out = e * _FLIP_YZ
-    out[..., 2] = _wrap_angle(out[..., 2])
+    out[..., 2] = wrap_angle(np.ascontiguousarray(out[..., 2]))
     return out
 
 

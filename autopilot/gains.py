@@ -11,7 +11,34 @@ from typing import NamedTuple, Sequence
 import control
 import numpy as np
 
-from autopilot.parameters import ControlSpec
+
+class ControlSpec(NamedTuple):
+    """Closed-loop specifications of the autopilot; :func:`design_gains` turns them into gains.
+
+    Poles are closed-loop pole locations [rad/s] (real parts negative). The attitude and altitude channels are triple
+    integrators (relative degree 3, jerk-level virtual input); the horizontal position loop is a double integrator
+    closed through the attitude (PD: two poles; PID: three).
+    """
+
+    attitude_poles_rad_s: tuple[float, ...] = (-10.0, -12.0, -14.0)
+    altitude_poles_rad_s: tuple[float, ...] = (-6.0, -8.0, -10.0)
+    position_poles_rad_s: tuple[float, ...] = (-1.5, -2.0)
+    #: Bandwidth of the third-order filter (ω³/(s+ω)³) that smooths the desired roll and pitch and yields their
+    #: first three derivatives for the jerk-level law.
+    command_filter_bandwidth_rad_s: float = 40.0
+    #: Largest desired roll or pitch of the body [rad].
+    max_tilt_rad: float = 0.6
+    #: Largest desired horizontal acceleration [m/s²] (norm).
+    max_horizontal_accel_m_s2: float = 6.0
+    #: Largest commanded rotor angular acceleration |Uᵢ| [rad/s²] (motor torque limit).
+    max_rotor_accel_rad_s2: float = 20000.0
+    #: Normalised |det A| (determinant over the product of row norms) below which the law damps its inverse.
+    singular_threshold: float = 0.02
+    #: Damping λ of the damped least-squares inverse at an exactly singular A (row-normalised units).
+    singular_damping: float = 0.05
+
+
+SEED_CONTROL = ControlSpec()
 
 
 class ControlGains(NamedTuple):

@@ -25,7 +25,15 @@ from enum import IntEnum
 import numpy as np
 
 from autopilot.setpoint import SETPOINT_YAW
-from autopilot.targets import TIMED_KINDS, Target, TargetRequest, hold, moving, next_target, stopped
+from autopilot.targets import (
+    TIMED_KINDS,
+    Target,
+    TargetRequest,
+    hold,
+    moving,
+    next_target,
+    stopped,
+)
 
 
 class Mode(IntEnum):

@@ -10,8 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from autopilot.decoupler import DECOUPLERS
+from autopilot.feedback_linearization import LAWS
+from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, load_gait
-from autopilot.parameters import SEED, SEED_CONTROL, ControlSpec, VehicleParameters
+from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: GAIT_TYPE values, in order. 7 is the untilted quadrotor (fixed:0,0,0,0).
 GAIT_TYPES = ("trot", "walk", "run", "transverse_gallop", "rotary_gallop", "pace", "bound", "fixed:0,0,0,0")
@@ -32,14 +35,18 @@ class ParameterDefinition:
 
 
 _SPEC = SEED_CONTROL
+_LAW_NAMES = {i: n for n, i in LAWS.items()}
+_DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("GAIT_TYPE", 1, 0, len(GAIT_TYPES) - 1, True,
                         "gait: " + ", ".join(f"{i} {g}" for i, g in enumerate(GAIT_TYPES)), True),
     ParameterDefinition("GAIT_PERIOD", 1.0, 0.2, 10.0, False, "gait period T [s]", True),
     ParameterDefinition("GAIT_SCALE", 0, 0, 100, True, "gait scale n (α ← α/n); 0: the smallest regular n with a "
                         "hover trim", True),
-    ParameterDefinition("DECOUPLER", 1, 0, 1, True, "attitude-position decoupler: 0 conventional, 1 modified", True),
-    ParameterDefinition("FL_LAW", 1, 0, 1, True, "feedback linearization law: 0 paper, 1 exact", True),
+    ParameterDefinition("DECOUPLER", DECOUPLERS["modified"], 0, len(DECOUPLERS) - 1, True,
+                        "attitude-position decoupler: " + ", ".join(f"{i} {n}" for n, i in DECOUPLERS.items()), True),
+    ParameterDefinition("FL_LAW", LAWS["exact"], 0, len(LAWS) - 1, True,
+                        "feedback linearization law: " + ", ".join(f"{i} {n}" for n, i in LAWS.items()), True),
     *(ParameterDefinition(f"ATT_POLE{i + 1}", _SPEC.attitude_poles_rad_s[i], -200.0, -0.1, False,
                           f"attitude closed-loop pole {i + 1} [rad/s]", True) for i in range(3)),
     *(ParameterDefinition(f"ALT_POLE{i + 1}", _SPEC.altitude_poles_rad_s[i], -200.0, -0.1, False,
@@ -112,17 +119,17 @@ class Configuration:
 
 def build_configuration(values: dict[str, float]) -> Configuration:
     """Build the autopilot's configuration from parameter values (raises :class:`ParameterError` if inconsistent)."""
-    from autopilot.singularity import min_scale
+    from autopilot.singularity import flying_scale
 
     v = {**default_values(), **values}
     params = SEED._replace(rotor_speed_min_rad_s=v["ROT_SPD_MIN"], rotor_speed_max_rad_s=v["ROT_SPD_MAX"])
     gait = load_gait(GAIT_TYPES[int(v["GAIT_TYPE"])]).with_period(v["GAIT_PERIOD"])
     scale = int(v["GAIT_SCALE"])
     if scale == 0:
-        found = min_scale(gait, hover_trim=True, params=params)
-        if found is None:
-            raise ParameterError(f"gait {gait.name!r} has no scale ≤ 100 with a hover trim")
-        scale = found
+        try:
+            scale = flying_scale(gait, params)
+        except ValueError as error:
+            raise ParameterError(str(error)) from None
     spec = ControlSpec(
         attitude_poles_rad_s=(v["ATT_POLE1"], v["ATT_POLE2"], v["ATT_POLE3"]),
         altitude_poles_rad_s=(v["ALT_POLE1"], v["ALT_POLE2"], v["ALT_POLE3"]),
@@ -136,5 +143,5 @@ def build_configuration(values: dict[str, float]) -> Configuration:
     )
     if v["IDLE_SPEED"] <= v["ROT_SPD_MIN"]:
         raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
-    return Configuration(gait.with_scale(scale), ("paper", "exact")[int(v["FL_LAW"])],
-                         ("conventional", "modified")[int(v["DECOUPLER"])], spec, params)
+    return Configuration(gait.with_scale(scale), _LAW_NAMES[int(v["FL_LAW"])],
+                         _DECOUPLER_NAMES[int(v["DECOUPLER"])], spec, params)

@@ -18,6 +18,10 @@ SETPOINT_ACCELERATION = slice(6, 9)  # world acceleration [m/s²] (feed-forward)
 SETPOINT_YAW = 9  # yaw ψ [rad]
 SETPOINT_YAW_RATE = 10  # ψ̇ [rad/s]
 SETPOINT_SIZE = 11
+# Single entries by name (compile-time constants inside numba).
+SETPOINT_X, SETPOINT_Y, SETPOINT_Z = 0, 1, 2
+SETPOINT_VX, SETPOINT_VY, SETPOINT_VZ = 3, 4, 5
+SETPOINT_AX, SETPOINT_AY, SETPOINT_AZ = 6, 7, 8
 
 
 @dataclass(frozen=True)

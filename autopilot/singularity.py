@@ -1,4 +1,4 @@
-"""When the decoupling matrix is singular: seed eqs. (11), (15), (18) corrected (MODEL.md §5), and gait analysis.
+"""When the decoupling matrix is singular: seed eqs. (11), (15), (18) corrected (docs/model.md §5), and gait analysis.
 
     det A = ∏ 2|ϖᵢ| · det W · det M,   det W = 1/cos θ,   det M = (2 K_f³ K_m L² / (m Ixx Iyy Izz)) · P
     P(α, φ, θ) = sin θ · A(α) + cos θ · (sin φ · B(α) + cos φ · C(α))
@@ -20,7 +20,7 @@ from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, trim_series
 from autopilot.gaits import Gait
-from autopilot.parameters import SEED, VehicleParameters
+from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: A(α) with |A| below this is treated as zero (vertical singular line).
 _VERTICAL_EPS = 1e-12
@@ -36,7 +36,7 @@ class DetCoefficients:
 
 
 def det_coefficients(alpha_rad: np.ndarray, params: VehicleParameters = SEED) -> DetCoefficients:
-    """A, B, C of MODEL.md §5 for tilt angles α [rad] (last axis of length 4), κ = K_m/(L K_f), q = (1 − κ²)/(2κ)."""
+    """A, B, C of docs/model.md §5 for tilt angles α [rad] (last axis of length 4), κ = K_m/(L K_f), q = (1 − κ²)/(2κ)."""
     alpha = np.asarray(alpha_rad, dtype=np.float64)
     if alpha.shape[-1] != 4:
         raise ValueError(f"alpha must have 4 entries in its last axis, got shape {alpha.shape}")
@@ -266,3 +266,13 @@ def min_scale(gait: Gait, margin_deg: float | None = None, samples: int = 1000, 
         if _margin_deg(curve_envelope(scaled.cycle(samples).tilt_rad, resolution_deg, params)) >= margin_deg:
             return n
     return None
+
+
+def flying_scale(gait: Gait, params: VehicleParameters = SEED) -> int:
+    """The scale n a gait is flown at when none is given (GAIT_SCALE 0, ``--scale auto``, the paper grid): the smallest
+    that is regular at level **and** keeps the eq.-(14) hover trim with the rotors' signs through the cycle
+    (docs/control.md, "Which scale a gait flies at"). ``ValueError`` when no n ≤ 100 does."""
+    n = min_scale(gait, hover_trim=True, params=params)
+    if n is None:
+        raise ValueError(f"gait {gait.name!r} has no scale ≤ 100 that is regular at level with a hover trim")
+    return n

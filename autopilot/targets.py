@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
+from functools import cached_property
 
 import numpy as np
 
@@ -116,9 +117,13 @@ class Target:
     timeout_s: float = math.inf
     acceleration_given: bool = False  # by the ground station (a jerk may be formed against it)
 
-    def reference(self) -> Reference:
-        """The compiled reference the closed loop samples at every tick."""
+    @cached_property
+    def _reference(self) -> Reference:
         return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s)
+
+    def reference(self) -> Reference:
+        """The compiled reference the closed loop samples at every tick (built once per target)."""
+        return self._reference
 
     def sample(self, time_s: float) -> np.ndarray:
         """The propagated flat setpoint at ``time_s`` [sim s]."""

@@ -56,7 +56,7 @@ def main() -> None:
         warm = _subprocess_seconds(_COMPILE, env)
         print(f"compile: cold {cold:.1f} s (empty cache), warm {warm:.1f} s (both laws)")
         if args.grid:
-            grid = [sys.executable, "-m", "gcs_scripts.sim_cli", "paper", "--workers", "2"]
+            grid = [sys.executable, "-m", "sitl.offline.sim_cli", "paper", "--workers", "2"]
             grid_cold = _command_seconds(grid, dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp()))
             grid_warm = statistics.median(_command_seconds(grid, dict(os.environ)) for _ in range(3))
             print(f"tiltrotor-sim paper (120 flights x 120 s, 2 workers, whole command): cold {grid_cold:.1f} s, "
@@ -68,12 +68,12 @@ def main() -> None:
     import numpy as np
 
     from autopilot.gaits import load_gait
-    from autopilot.parameters import SEED
     from autopilot.tilt import HarmonicTilt
+    from autopilot.vehicle_parameters import SEED
     from sitl.closed_loop import fly
     from sitl.open_loop import fly_open_loop
     from sitl.physics import FREE_FLIGHT
-    from sitl.vehicle import VehicleState
+    from sitl.plant import VehicleState
 
     gait = load_gait("walk").with_scale(3)
     fly(gait, "circle", duration_s=0.01)

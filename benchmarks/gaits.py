@@ -76,7 +76,7 @@ def main() -> None:
     print(f"the {len(regular)} non-singular cases: {fast_regular_s * 1e3:.1f} ms (whole analysis: gait sampling, envelope, hover trim) vs "
           f"{direct_s * 1e3:.1f} ms (baseline: only the curves, every θ*_k(φ) evaluated): {direct_s / fast_regular_s:.1f}x")
 
-    command = [sys.executable, "-m", "gcs_scripts.gaits_cli", "analyze", "--scale", "1,2,3", "--json"]
+    command = [sys.executable, "-m", "sitl.offline.gaits_cli", "analyze", "--scale", "1,2,3", "--json"]
     with tempfile.TemporaryDirectory() as cache_dir:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
         t0 = time.perf_counter()

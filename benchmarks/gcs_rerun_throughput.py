@@ -33,14 +33,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tests.e2e.conftest import free_udp_port  # noqa: E402
 from tests.gcs.test_recording import _times_s  # noqa: E402  (reads an .rrd back with the Rerun SDK)
+
+from tests.e2e.conftest import free_udp_port  # noqa: E402
 
 # The baseline: gcs-rerun's loop, but reading with recv_match (as VehicleLink does for non-UDP links).
 BASELINE = """
 import signal, sys, json
 from gcs_scripts import rerun_stream
-from gcs_scripts.recording import FlightRecorder
+from sitl.recording import FlightRecorder
 from gcs_scripts.vehicle_link import VehicleLink, flight_streams
 vehicle = VehicleLink(sys.argv[1]); vehicle._udp = False
 recorder = FlightRecorder("baseline", rrd_path=sys.argv[2])
@@ -55,7 +56,7 @@ print(json.dumps({"position_samples": samples, "lost_messages": vehicle.lost_mes
 
 def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: float, work: Path) -> dict:
     fly_port, listen_port = free_udp_port(), free_udp_port()
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.vehicle_process", "--udp", str(fly_port), "--out",
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(fly_port), "--out",
                                 f"127.0.0.1:{listen_port}", "--speedup", f"{speedup:g}", "--local-port",
                                 str(free_udp_port()), "--log-level", "warning"], stdout=subprocess.DEVNULL)
     recorder = subprocess.Popen([*recorder_command, f"udpin:127.0.0.1:{listen_port}", str(rrd)],

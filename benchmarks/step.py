@@ -3,7 +3,7 @@
 Prints, in one run:
 - cold compile time (fresh numba cache in a subprocess) and warm load time (cache filled);
 - steps per second of the compiled loop (ode3 and RK4, time-varying tilt) and of two baselines: the same step
-  driven one tick at a time from Python (``Vehicle.step``) and the uncompiled step (``NUMBA_DISABLE_JIT=1``);
+  driven one tick at a time from Python (``Plant.step``) and the uncompiled step (``NUMBA_DISABLE_JIT=1``);
 - the position error of ode3 at 1 ms against DOP853 (rtol 1e-10, atol 1e-12) on the 10 s test manoeuvre.
 
 The last line is ``step_steps_per_s N``: ode3 with a harmonic (time-varying) tilt, median of the repeats.
@@ -25,11 +25,11 @@ _COMPILE_SNIPPET = """
 import time
 t0 = time.perf_counter()
 import numpy as np
-from autopilot.parameters import SEED
+from autopilot.vehicle_parameters import SEED
 from autopilot.tilt import HarmonicTilt
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT
-from sitl.vehicle import VehicleState
+from sitl.plant import VehicleState
 tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0] * 4, 1.0)
 for method in ("ode3", "rk4"):
     fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 0.01, SEED, FREE_FLIGHT, method)
@@ -39,11 +39,11 @@ print(time.perf_counter() - t0)
 _UNCOMPILED_SNIPPET = """
 import time
 import numpy as np
-from autopilot.parameters import SEED
+from autopilot.vehicle_parameters import SEED
 from autopilot.tilt import HarmonicTilt
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT
-from sitl.vehicle import VehicleState
+from sitl.plant import VehicleState
 tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0] * 4, 1.0)
 t0 = time.perf_counter()
 fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 2.0, SEED, FREE_FLIGHT, "ode3")
@@ -72,12 +72,12 @@ def main() -> None:
 
     import numpy as np
 
-    from autopilot.parameters import SEED
     from autopilot.tilt import HarmonicTilt
+    from autopilot.vehicle_parameters import SEED
     from sitl.open_loop import fly_open_loop
     from sitl.physics import FREE_FLIGHT
+    from sitl.plant import Plant, VehicleState
     from sitl.reference_solution import CHECK_MANOEUVRE, fly_manoeuvre, solve_reference
-    from sitl.vehicle import Vehicle, VehicleState
 
     tilt = HarmonicTilt.create([0.0] * 4, [0.1, 0.12, 0.08, 0.11], [0.0, 1.0, 2.0, 3.0], 1.0)
     start = VehicleState.hover(SEED)
@@ -94,14 +94,14 @@ def main() -> None:
         print(f"{method:>4} compiled loop, harmonic tilt: {rates[method]:>12,.0f} steps/s "
               f"(min {min(samples):,.0f}, max {max(samples):,.0f})")
 
-    vehicle = Vehicle(SEED, FREE_FLIGHT, start)
+    vehicle = Plant(SEED, FREE_FLIGHT, start)
     n_python = 20_000
     zero = np.zeros(4)
     t0 = time.perf_counter()
     for _ in range(n_python):
         vehicle.step(zero, tilt)
     python_rate = n_python / (time.perf_counter() - t0)
-    print(f"baseline: Vehicle.step from Python (compiled step, Python tick): {python_rate:>10,.0f} steps/s")
+    print(f"baseline: Plant.step from Python (compiled step, Python tick): {python_rate:>10,.0f} steps/s")
     uncompiled_rate = _subprocess_float(_UNCOMPILED_SNIPPET, dict(os.environ, NUMBA_DISABLE_JIT="1"))
     print(f"baseline: uncompiled step (NUMBA_DISABLE_JIT=1):                {uncompiled_rate:>10,.0f} steps/s")
     print(f"speed-up of the compiled loop: {rates['ode3'] / python_rate:,.0f}x over the Python tick, "

@@ -22,28 +22,25 @@ from typing import Callable
 import numpy as np
 
 from autopilot import frames
+from autopilot.decoupler import DECOUPLERS
+from autopilot.feedback_linearization import LAWS
 from autopilot.metrics import tracking_metrics
+from autopilot.modes import Mode
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
 from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink, flight_streams
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time: one setpoint per LOCAL_POSITION_NED
-GUIDED, BRAKE = 4, 17
+PROGRESS_INTERVAL_S = 10.0  # vehicle time between two progress lines while flying the reference
 RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
 
 
 def _spawn(port: int, speedup: float) -> subprocess.Popen:
-    command = [sys.executable, "-m", "sitl.vehicle_process", "--udp", str(port), "--speedup", f"{speedup:g}",
-               "--log-level", "warning"]
+    """A vehicle process sending to 127.0.0.1:``port``, on a UDP port of its own that the system chooses."""
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--speedup",
+               f"{speedup:g}", "--log-level", "warning"]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL)
-
-
-def _port_of(url: str) -> int:
-    try:
-        return int(url.rsplit(":", 1)[1])
-    except (IndexError, ValueError):
-        raise SystemExit(f"gcs-fly: error: cannot read a UDP port from --connect {url!r}") from None
 
 
 def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, recorder=None,
@@ -54,7 +51,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     time_boot_ms. ``progress`` is told each step. Returns the metrics, the number of samples and the achieved
     speedup."""
     altitude_m = float(reference.origin_m[2])
-    vehicle.set_mode(GUIDED, "GUIDED")
+    vehicle.set_mode(Mode.GUIDED, "GUIDED")
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
     progress("armed")
     vehicle.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m, what="takeoff")
@@ -75,6 +72,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     times, errors = [], []
     progress(f"at the start; flying for {duration_s:g} s from vehicle time {start_ms / 1000:g} s")
     wall_start, boot_start = time.monotonic(), None
+    next_progress_s = PROGRESS_INTERVAL_S
     last_flush = wall_start
     try:
         while True:
@@ -97,6 +95,9 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
             position = frames.vector_ned_to_seed([message.x, message.y, message.z])
             times.append(t)
             errors.append(float(np.linalg.norm(position - sp[0:3])))
+            if t >= next_progress_s:
+                progress(f"flown {t:.0f} s of {duration_s:g} s")
+                next_progress_s += PROGRESS_INTERVAL_S
             if sampler is not None:
                 sampler.add(message, tuple(frames.vector_seed_to_ned(sp[0:3])))
                 if time.monotonic() - last_flush > RECORD_FLUSH_INTERVAL_S:
@@ -110,7 +111,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     elapsed = time.monotonic() - wall_start
     achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
     progress("reference flown; braking and landing")
-    vehicle.set_mode(BRAKE, "BRAKE")
+    vehicle.set_mode(Mode.BRAKE, "BRAKE")
     vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
     vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
     progress("landed")
@@ -155,8 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--gait", default="walk", choices=[g for g in GAIT_TYPES if not g.startswith("fixed")])
     parser.add_argument("--period", type=float, default=1.0, help="gait period [s]")
     parser.add_argument("--scale", type=int, default=0, help="gait scale n (0: the analysis picks it)")
-    parser.add_argument("--decoupler", choices=("conventional", "modified"), default="modified")
-    parser.add_argument("--law", choices=("paper", "exact"), default="exact")
+    parser.add_argument("--decoupler", choices=tuple(DECOUPLERS), default="modified")
+    parser.add_argument("--law", choices=tuple(LAWS), default="exact")
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
     parser.add_argument("--start", type=_north_east, default=None, metavar="NORTH,EAST",
@@ -180,30 +181,34 @@ def main(argv: list[str] | None = None) -> int:
         if not (math.isfinite(value) and value > 0):
             print(f"gcs-fly: error: --{name} must be a finite number > 0", file=sys.stderr)
             return 2
-    sitl = _spawn(_port_of(args.connect), args.speedup) if args.spawn_sitl else None
-
-    recorder = None
-    code = 0
-    if args.rrd is not None or args.rerun_connect:  # before connecting: importing Rerun takes a while
-        from gcs_scripts.recording import FlightRecorder
-
-        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
-                                  connect_url=args.rerun_connect)
-    vehicle = VehicleLink(args.connect)
+    vehicle = VehicleLink(args.connect)  # bound first, so that a spawned vehicle has someone to send to
 
     def interrupt(_signum: int, _frame: object) -> None:
         vehicle.interrupted = True
 
     signal.signal(signal.SIGINT, interrupt)
     signal.signal(signal.SIGTERM, interrupt)
+    listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
+    print(f"gcs-fly: listening on {listening}", file=sys.stderr, flush=True)  # the readiness line
+    if args.spawn_sitl and vehicle.local_port is None:
+        print(f"gcs-fly: error: --spawn-sitl needs a udpin: --connect URL, got {args.connect!r}", file=sys.stderr)
+        return 2
+    sitl = _spawn(vehicle.local_port, args.speedup) if args.spawn_sitl else None
+    recorder = None
+    code = 0
+    if args.rrd is not None or args.rerun_connect:
+        from sitl.recording import FlightRecorder
+
+        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
+                                  connect_url=args.rerun_connect)
     try:
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(fly_streams(recording=recorder is not None))
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
         vehicle.set_param("GAIT_PERIOD", args.period)
         vehicle.set_param("GAIT_SCALE", args.scale)
-        vehicle.set_param("DECOUPLER", 1 if args.decoupler == "modified" else 0)
-        vehicle.set_param("FL_LAW", 1 if args.law == "exact" else 0)
+        vehicle.set_param("DECOUPLER", DECOUPLERS[args.decoupler])
+        vehicle.set_param("FL_LAW", LAWS[args.law])
         reference = (Reference.named(args.reference, (0.0, 0.0, args.altitude)) if args.start is None else
                      reference_from_start(args.reference, args.start, args.altitude))
         result = fly_reference(vehicle, reference, args.duration, recorder, args.period,
@@ -223,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         code = 1
         vehicle.interrupted = False  # a second signal while landing gives up
         try:
-            vehicle.set_mode(9, "LAND")
+            vehicle.set_mode(Mode.LAND, "LAND")
         except LinkError:
             pass
     finally:

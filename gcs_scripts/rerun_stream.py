@@ -2,7 +2,7 @@
 
 Listens to a vehicle (or to the same stream another ground station gets), asks for the telemetry it records at
 ``--rate`` Hz of vehicle time, and logs, a batch every ``--flush-interval`` wall seconds, the entity layout of
-:mod:`gcs_scripts.recording`: the vehicle, its rotors with their tilt and thrust, the flown path, the path of the
+:mod:`sitl.recording`: the vehicle, its rotors with their tilt and thrust, the flown path, the path of the
 targets and the current one (POSITION_TARGET_LOCAL_NED), and the time series, desired attitude from ATTITUDE_TARGET.
 One row per LOCAL_POSITION_NED (:mod:`gcs_scripts.telemetry`). The time axis is the vehicle's clock (time_boot_ms).
 Sink: ``--rrd FILE``, ``--rerun-connect URL`` (a running viewer), or ``--spawn`` (start a viewer; needs a display).
@@ -16,33 +16,48 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
-from gcs_scripts.recording import FlightRecorder
 from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
 from sitl.argtypes import positive_float
+from sitl.recording import FlightRecorder
+
+PROGRESS_INTERVAL_S = 1.0  # wall time between two progress lines
 
 
 def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: float = 0.1,
-           max_samples: int | None = None) -> int:
+           max_samples: int | None = None, progress: Callable[[int, float], None] = lambda _n, _t: None) -> int:
     """Log until stopped (or ``max_samples`` positions), a batch every ``flush_interval_s`` [wall s]; returns the
-    number of position samples logged."""
+    number of position samples logged. ``progress`` gets (samples logged, vehicle time [s] of the last) about once a
+    wall second."""
     sampler = TelemetrySampler()
     logged = 0
-    last_flush = time.monotonic()
+    last_flush = last_progress = time.monotonic()
+    last_time_s = 0.0
     try:
         while max_samples is None or logged < max_samples:
             message = vehicle.receive()
             if message is not None and sampler.add(message):
                 logged += 1
-            if time.monotonic() - last_flush >= flush_interval_s:
+                last_time_s = message.time_boot_ms / 1000.0
+            now = time.monotonic()
+            if now - last_flush >= flush_interval_s:
                 _flush(recorder, sampler)
-                last_flush = time.monotonic()
+                last_flush = now
+                if now - last_progress >= PROGRESS_INTERVAL_S:
+                    progress(logged, last_time_s)
+                    last_progress = now
     except Interrupted:
         pass
     finally:
         _flush(recorder, sampler)
     return logged
+
+
+def _say(text: str) -> None:
+    """A progress line on stderr (flushed: scripts and tests wait on these)."""
+    print(f"gcs-rerun: {text}", file=sys.stderr, flush=True)
 
 
 def _flush(recorder: FlightRecorder, sampler: TelemetrySampler) -> None:
@@ -72,21 +87,28 @@ def main(argv: list[str] | None = None) -> int:
 
         rr.spawn(connect=False)
         url = "rerun+http://127.0.0.1:9876/proxy"
-    recorder = FlightRecorder("SITL telemetry", rrd_path=args.rrd, connect_url=url)
     vehicle = VehicleLink(args.connect)
 
     def stop(_signum: int, _frame: object) -> None:
         vehicle.interrupted = True
 
+    signal.signal(signal.SIGINT, stop)  # before any wait: a signal during start-up ends the script cleanly
+    signal.signal(signal.SIGTERM, stop)
+    recorder = FlightRecorder("SITL telemetry", rrd_path=args.rrd, connect_url=url)
+    listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
+    _say(f"ready: listening on {listening}")
     try:
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(flight_streams(1.0 / args.rate))
-        signal.signal(signal.SIGINT, stop)
-        signal.signal(signal.SIGTERM, stop)
-        samples = stream(vehicle, recorder, args.flush_interval)
+        _say("vehicle heard; recording")
+        samples = stream(vehicle, recorder, args.flush_interval,
+                         progress=lambda n, t: _say(f"logged {n} position samples, vehicle time {t:.3f} s"))
         summary = {"position_samples": samples, "lost_messages": vehicle.lost_messages}
         print(json.dumps(summary) if args.json else
               f"logged {samples} position samples ({vehicle.lost_messages} messages lost on the link)")
+        return 0
+    except Interrupted:  # stopped before a vehicle was heard: nothing recorded, a clean stop
+        print(json.dumps({"position_samples": 0, "lost_messages": 0}) if args.json else "logged 0 position samples")
         return 0
     except LinkError as error:
         print(f"gcs-rerun: {error}", file=sys.stderr)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot import frames
-from gcs_scripts.recording import FlightSamples
+from sitl.recording import FlightSamples
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _LEVEL = (1.0, 0.0, 0.0, 0.0)

@@ -13,10 +13,11 @@ import time
 from typing import Callable, Iterable
 
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as MAV  # constants of MAVLink 2 / ArduPilot
+from pymavlink.dialects.v20 import (
+    ardupilotmega as MAV,  # constants of MAVLink 2 / ArduPilot
+)
 
-from sitl.mavlink_link import start_datagram
-
+from sitl.mavlink.link import start_datagram
 
 #: The telemetry the flight scripts read, and the vehicle's other default streams, which they turn off on their own
 #: link (at high speedup a Python client should parse only what it uses).
@@ -73,10 +74,20 @@ class VehicleLink:
         #: Send GCS heartbeats while receiving (False: stay silent, e.g. to exercise the vehicle's link-loss failsafe).
         self.keepalive = True
 
+    @property
+    def local_port(self) -> int | None:
+        """The UDP port this end is bound to (the one the system chose for ``udpin:HOST:0``); None for other links."""
+        return self.link.port.getsockname()[1] if self._udp else None
+
     def wait_heartbeat(self, timeout_s: float) -> None:
-        """Wait for the vehicle's first heartbeat; :class:`LinkError` after ``timeout_s`` [wall s]."""
-        if self.link.wait_heartbeat(timeout=timeout_s) is None:
-            raise LinkError(f"no heartbeat from a vehicle on {self.url} within {timeout_s:g} s")
+        """Wait for the vehicle's first heartbeat; :class:`LinkError` after ``timeout_s`` [wall s], :class:`Interrupted`
+        at once when a signal handler set ``interrupted``."""
+        try:
+            self.wait("HEARTBEAT", lambda m: m.type != MAV.MAV_TYPE_GCS, timeout_s)
+        except Interrupted:
+            raise
+        except LinkError:
+            raise LinkError(f"no heartbeat from a vehicle on {self.url} within {timeout_s:g} s") from None
 
     def heartbeat(self) -> None:
         """Send a GCS heartbeat (at most every 0.2 s)."""

@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
 from autopilot.controller import (
     AUTOPILOT_OUTPUT_SIZE,
@@ -22,6 +23,10 @@ from autopilot.controller import (
     COUNT_REFUSED_SETPOINT,
     COUNT_SINGULAR,
     COUNT_TILT_LIMITED,
+    OUT_DESIRED_RPY,
+    OUT_DET,
+    OUT_ROTOR_ACCEL,
+    OUT_U1,
     AutopilotConfig,
     AutopilotMemory,
     AutopilotWorkspace,
@@ -31,55 +36,147 @@ from autopilot.controller import (
     new_workspace,
 )
 from autopilot.frames import euler_from_rotation
+from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.metrics import TrackingMetrics, tracking_metrics
-from autopilot.parameters import SEED, SEED_CONTROL, ControlSpec, VehicleParameters
+from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
 from autopilot.references import Reference, reference_setpoint
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 from autopilot.singularity import det_polynomial
+from autopilot.vehicle_parameters import SEED, VehicleParameters
 from sitl.integrators import METHODS, STAGE_FRACTIONS, Workspace, integrate_step
 from sitl.integrators import new_workspace as new_integrator_workspace
-from sitl.physics import FLAG_REJECTED, FLAG_ROTOR_SATURATED, FREE_FLIGHT, STATE_SIZE, PhysicsOptions
-from sitl.vehicle import VehicleState, validate_state
+from sitl.physics import (
+    BODY_RATE,
+    FLAG_REJECTED,
+    FLAG_ROTOR_SATURATED,
+    FREE_FLIGHT,
+    POSITION,
+    ROTATION,
+    ROTOR_SPEED,
+    STATE_BODY_RATE,
+    STATE_POSITION,
+    STATE_ROTATION,
+    STATE_ROTOR_SPEED,
+    STATE_SIZE,
+    STATE_VELOCITY,
+    VELOCITY,
+    PhysicsOptions,
+)
+from sitl.plant import VehicleState, validate_state
 
 STARTS = ("seed", "ground")
 #: With ``start="ground"`` the vehicle rests on the ground plane Z = 0 and the reference is raised by this much [m].
 GROUND_START_ALTITUDE_M = 1.0
 
 
+class LoopSetup(NamedTuple):
+    """What is fixed for a closed-loop flight: integrator id (:data:`sitl.integrators.METHODS`) and step [s], the
+    stage fractions of that integrator, the gait table, the autopilot's configuration and the physics options."""
+
+    method: int
+    step_s: float
+    stage_fractions: np.ndarray
+    gait: GaitTable
+    autopilot: AutopilotConfig
+    options: PhysicsOptions
+
+
+class LoopMemory(NamedTuple):
+    """What a closed loop carries and scribbles on: the autopilot's memory and workspace, the integrator's
+    workspace, and the navigation state handed to the autopilot."""
+
+    autopilot: AutopilotMemory
+    work: AutopilotWorkspace
+    integrator: Workspace
+    nav: np.ndarray  # (NAV_SIZE,)
+
+
+class LoopLog(NamedTuple):
+    """Where a closed loop logs: one row every ``every`` ticks, at the ticks k ≡ ``phase`` (mod ``every``): the
+    state before the tick, its setpoint, tilt and autopilot output; ``error_norm`` (n_steps,) gets ‖P − P_ref‖ at every
+    tick."""
+
+    every: int
+    phase: int
+    state: np.ndarray  # (rows, STATE_SIZE)
+    setpoint: np.ndarray  # (rows, SETPOINT_SIZE)
+    tilt: np.ndarray  # (rows, 4)
+    output: np.ndarray  # (rows, AUTOPILOT_OUTPUT_SIZE)
+    error_norm: np.ndarray  # (n_steps,)
+
+
+def new_loop_memory(initial_setpoint: np.ndarray) -> LoopMemory:
+    """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite)."""
+    return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE))
+
+
+def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
+    """Log buffers for ``n_rows`` rows and ``n_steps`` error samples."""
+    return LoopLog(every, phase, np.zeros((n_rows, STATE_SIZE)), np.zeros((n_rows, SETPOINT_SIZE)),
+                   np.zeros((n_rows, 4)), np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)), np.zeros(max(1, n_steps)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def navigation_from_truth(state: np.ndarray, nav: np.ndarray) -> None:
+    """The autopilot's navigation state from the true state (the seed's reproduction flies on truth): each field
+    copied from the physics' layout into the autopilot's."""
+    for i in range(3):
+        nav[NAV_POSITION + i] = state[STATE_POSITION + i]
+        nav[NAV_VELOCITY + i] = state[STATE_VELOCITY + i]
+        nav[NAV_BODY_RATE + i] = state[STATE_BODY_RATE + i]
+    for i in range(9):
+        nav[NAV_ROTATION + i] = state[STATE_ROTATION + i]
+    for i in range(4):
+        nav[NAV_ROTOR_SPEED + i] = state[STATE_ROTOR_SPEED + i]
+
+
+class DirectCall:
+    """A compiled function called without numba's dispatch: the machine-code entry point for the argument types of
+    the first call is looked up once and reused (the dispatcher's type resolution of nested NamedTuples costs ~20 µs
+    a call, four times a batch's own overhead at high speedup). Arguments must keep their types from call to call."""
+
+    def __init__(self, dispatcher) -> None:  # noqa: ANN001 (a numba dispatcher)
+        self._dispatcher = dispatcher
+        self._entry = None
+
+    def __call__(self, *args):  # noqa: ANN002, ANN204
+        if self._entry is None:
+            result = self._dispatcher(*args)  # compiles or loads the specialisation
+            signature = tuple(typeof(a) for a in args)
+            compiled = self._dispatcher.overloads.get(signature)
+            self._entry = compiled.entry_point if compiled is not None else self._dispatcher
+            return result
+        return self._entry(*args)
+
+
 @njit(cache=True, error_model="numpy")
-def run_closed_loop(
-    method: int,
-    state: np.ndarray,
-    start_time_s: float,
-    n_steps: int,
-    step_s: float,
-    reference: Reference,
-    gait: GaitTable,
-    stage_fractions: np.ndarray,
-    config: AutopilotConfig,
-    memory: AutopilotMemory,
-    work: AutopilotWorkspace,
-    options: PhysicsOptions,
-    integrator: Workspace,
-    log_every: int,
-    log_state: np.ndarray,
-    log_setpoint: np.ndarray,
-    log_tilt: np.ndarray,
-    log_output: np.ndarray,
-    error_norm: np.ndarray,
-) -> tuple[int, int, int]:
-    """Fly ``n_steps`` ticks from ``start_time_s`` in place. Every ``log_every`` ticks (from tick 0) one row is logged: the state
-    before the tick, its setpoint, tilt and autopilot output. ``error_norm`` (n_steps,) gets ‖P − P_ref‖ at every tick.
+def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
+                    start_time_s: float, n_steps: int) -> tuple[int, int, int]:
+    """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state). Each tick:
+    reference → setpoint; gait → α, α̇; navigation state from the truth; autopilot → U; one integrator step with α at
+    the stage times. Logs into ``log`` (see :class:`LoopLog`).
 
     Returns (ticks flown, OR of the physics flags, ticks with a rotor held at a speed limit).
     """
+    # Fields hoisted out of the loop: numba re-reads (and reference-counts) a tuple's arrays at every access.
+    step_s = setup.step_s
+    gait = setup.gait
+    fractions = setup.stage_fractions
+    config = setup.autopilot
+    params = config.params
+    options = setup.options
+    autopilot_memory, work, integrator, nav = memory.autopilot, memory.work, memory.integrator, memory.nav
+    every, phase, error_norm = log.every, log.phase, log.error_norm
+    log_state, log_setpoint, log_tilt, log_output = log.state, log.setpoint, log.tilt, log.output
+    rows = log_state.shape[0]
     setpoint = np.empty(SETPOINT_SIZE)
     tilt = np.empty((3, 4))
     tilt_rate = np.empty(4)
     tilt_accel = np.empty(4)
     stage_rate = np.empty(4)
     output = np.empty(AUTOPILOT_OUTPUT_SIZE)
+    rotor_accel = output[OUT_U1:OUT_U1 + 4]
     flags = 0
     saturated = 0
     row = 0
@@ -87,20 +184,21 @@ def run_closed_loop(
         t = start_time_s + k * step_s
         reference_setpoint(reference, t, setpoint)
         gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
-        autopilot_step(config, memory, work, state, setpoint, t, tilt[0], tilt_rate, output)
-        ex = state[0] - setpoint[0]
-        ey = state[1] - setpoint[1]
-        ez = state[2] - setpoint[2]
+        navigation_from_truth(state, nav)
+        autopilot_step(config, autopilot_memory, work, nav, setpoint, t, tilt[0], tilt_rate, output)
+        ex = state[STATE_POSITION] - setpoint[SETPOINT_X]
+        ey = state[STATE_POSITION + 1] - setpoint[SETPOINT_Y]
+        ez = state[STATE_POSITION + 2] - setpoint[SETPOINT_Z]
         error_norm[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if k % log_every == 0 and row < log_state.shape[0]:
+        if k % every == phase and row < rows:
             log_state[row, :] = state
             log_setpoint[row, :] = setpoint
             log_tilt[row, :] = tilt[0]
             log_output[row, :] = output
             row += 1
         for s in range(1, 3):
-            gait_tilt(gait, t + stage_fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
-        step_flags = integrate_step(method, state, step_s, output[0:4], tilt, config.params, options, integrator)
+            gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
+        step_flags = integrate_step(setup.method, state, step_s, rotor_accel, tilt, params, options, integrator)
         flags |= step_flags
         if step_flags & FLAG_ROTOR_SATURATED:
             saturated += 1
@@ -116,7 +214,7 @@ class FlightLog:
     Per row: ``time_s``; ``position_m``, ``velocity_m_s`` (world); ``attitude_rpy_rad``; ``body_rate_rad_s``;
     ``rotor_speed_rad_s`` (signed); ``setpoint_position_m``, ``setpoint_velocity_m_s``; ``tilt_rad`` α;
     ``rotor_accel_rad_s2`` U; ``desired_rpy_rad`` (φ_d, θ_d, ψ_d); ``decoupling_det`` the signed determinant of the
-    decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of MODEL.md §5
+    decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of docs/model.md §5
     (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖.
     """
 
@@ -191,68 +289,29 @@ def fly(
     ``start``: ``"seed"`` (the seed's airborne start at the origin, free flight) or ``"ground"`` (at rest on the
     ground plane Z = 0 at the origin, rotors at 300 rad/s, the reference raised by ``GROUND_START_ALTITUDE_M``).
     """
-    if start not in STARTS:
-        raise ValueError(f"unknown start {start!r}; known: {', '.join(STARTS)}")
-    if not (math.isfinite(duration_s) and duration_s > 0.0):
-        raise ValueError(f"duration_s must be finite and > 0, got {duration_s!r}")
-    if not (math.isfinite(log_rate_hz) and log_rate_hz > 0.0):
-        raise ValueError(f"log_rate_hz must be finite and > 0, got {log_rate_hz!r}")
-    if method not in METHODS:
-        raise ValueError(f"unknown integrator {method!r}; known: {', '.join(METHODS)}")
-    if start == "seed":
-        initial = VehicleState.seed_airborne()
-        options = PhysicsOptions(gyroscopic=gyroscopic, ground_height_m=FREE_FLIGHT.ground_height_m)
-        origin = np.zeros(3)
-    else:
-        initial = VehicleState.level()
-        options = PhysicsOptions(gyroscopic=gyroscopic, ground_height_m=0.0)
-        origin = np.array([0.0, 0.0, GROUND_START_ALTITUDE_M])
+    _check_flight_arguments(start, duration_s, log_rate_hz, method)
+    initial, options, origin = _start(start, gyroscopic)
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
-    config = autopilot_config(gait, law, decoupler, params, spec, step_s)
-    memory = new_memory(ref.sample(0.0))
+    method_id = METHODS[method]
+    setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
+                      autopilot_config(gait, law, decoupler, params, spec, step_s), options)
+    memory = new_loop_memory(ref.sample(0.0))
     n_steps = int(round(duration_s / step_s))
     log_every = max(1, int(round(1.0 / (log_rate_hz * step_s))))
-    n_rows = (n_steps + log_every - 1) // log_every
-    log_state = np.zeros((n_rows, STATE_SIZE))
-    log_setpoint = np.zeros((n_rows, SETPOINT_SIZE))
-    log_tilt = np.zeros((n_rows, 4))
-    log_output = np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE))
-    error_norm = np.zeros(n_steps)
+    log = new_loop_log((n_steps + log_every - 1) // log_every, n_steps, log_every)
     state = initial.to_array()
-    method_id = METHODS[method]
-    arguments = (ref, gait.table(), np.array(STAGE_FRACTIONS[method_id]), config, memory, new_workspace(), options,
-                 new_integrator_workspace(), log_every, log_state, log_setpoint, log_tilt, log_output, error_norm)
-    run_closed_loop(method_id, state, 0.0, 0, step_s, *arguments)  # compile or load outside the timed run
+    run_closed_loop(setup, memory, log, state, ref, 0.0, 0)  # compile or load outside the timed run
     wall = time.perf_counter()
-    ticks, _, saturated = run_closed_loop(method_id, state, 0.0, n_steps, step_s, *arguments)
+    ticks, _, saturated = run_closed_loop(setup, memory, log, state, ref, 0.0, n_steps)
     wall = time.perf_counter() - wall
-    rows = (ticks + log_every - 1) // log_every if ticks < n_steps else n_rows
-    log_state, log_setpoint, log_tilt, log_output = log_state[:rows], log_setpoint[:rows], log_tilt[:rows], log_output[:rows]
-    attitude = np.array([euler_from_rotation(np.ascontiguousarray(row[6:15].reshape(3, 3))) for row in log_state])
-    attitude = attitude.reshape(rows, 3)
-    log = FlightLog(
-        time_s=np.arange(rows) * log_every * step_s,
-        position_m=log_state[:, 0:3],
-        velocity_m_s=log_state[:, 3:6],
-        attitude_rpy_rad=attitude,
-        body_rate_rad_s=log_state[:, 15:18],
-        rotor_speed_rad_s=log_state[:, 18:22],
-        setpoint_position_m=log_setpoint[:, 0:3],
-        setpoint_velocity_m_s=log_setpoint[:, 3:6],
-        tilt_rad=log_tilt,
-        rotor_accel_rad_s2=log_output[:, 0:4],
-        desired_rpy_rad=log_output[:, 4:7],
-        decoupling_det=log_output[:, 7],
-        det_polynomial=det_polynomial(log_tilt, attitude[:, 0], attitude[:, 1], params) if rows else np.zeros(0),
-        position_error_m=np.linalg.norm(log_state[:, 0:3] - log_setpoint[:, 0:3], axis=1),
-    )
+    rows = (ticks + log_every - 1) // log_every if ticks < n_steps else log.state.shape[0]
     error_time = np.arange(ticks) * step_s
-    final_tilt = gait.sample(ticks * step_s).tilt_rad
-    counters = memory.counters
+    counters = memory.autopilot.counters
     return Flight(
-        log=log,
-        metrics=tracking_metrics(error_time, error_norm[:ticks], ticks * step_s) if ticks else TrackingMetrics(math.nan, math.nan, 0, 0),
+        log=_flight_log(log, rows, step_s, params),
+        metrics=tracking_metrics(error_time, log.error_norm[:ticks], ticks * step_s) if ticks
+        else TrackingMetrics(math.nan, math.nan, 0, 0),
         singular_events=int(counters[COUNT_SINGULAR]),
         clipped_events=int(counters[COUNT_CLIPPED]),
         non_finite_events=int(counters[COUNT_NON_FINITE]),
@@ -261,8 +320,49 @@ def fly(
         rotor_saturated_steps=saturated,
         ticks=ticks,
         final=VehicleState.from_array(state),
-        final_tilt_rad=final_tilt,
+        final_tilt_rad=gait.sample(ticks * step_s).tilt_rad,
         steps_per_s=ticks / wall if wall > 0 else math.inf,
         error_time_s=error_time,
-        error_norm_m=error_norm[:ticks],
+        error_norm_m=log.error_norm[:ticks],
+    )
+
+
+def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, method: str) -> None:
+    if start not in STARTS:
+        raise ValueError(f"unknown start {start!r}; known: {', '.join(STARTS)}")
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ValueError(f"duration_s must be finite and > 0, got {duration_s!r}")
+    if not (math.isfinite(log_rate_hz) and log_rate_hz > 0.0):
+        raise ValueError(f"log_rate_hz must be finite and > 0, got {log_rate_hz!r}")
+    if method not in METHODS:
+        raise ValueError(f"unknown integrator {method!r}; known: {', '.join(METHODS)}")
+
+
+def _start(start: str, gyroscopic: bool) -> tuple[VehicleState, PhysicsOptions, np.ndarray]:
+    """Initial state, physics options and reference origin [m] of a start (see :func:`fly`)."""
+    if start == "seed":
+        return (VehicleState.seed_airborne(), PhysicsOptions(gyroscopic, FREE_FLIGHT.ground_height_m), np.zeros(3))
+    return (VehicleState.level(), PhysicsOptions(gyroscopic, 0.0), np.array([0.0, 0.0, GROUND_START_ALTITUDE_M]))
+
+
+def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameters) -> FlightLog:
+    """The first ``rows`` rows of a loop log, named (attitude from R, P(α, φ, θ) of docs/model.md §5)."""
+    state, setpoint, tilt, output = log.state[:rows], log.setpoint[:rows], log.tilt[:rows], log.output[:rows]
+    attitude = np.array([euler_from_rotation(np.ascontiguousarray(row[ROTATION].reshape(3, 3))) for row in state])
+    attitude = attitude.reshape(rows, 3)
+    return FlightLog(
+        time_s=np.arange(rows) * log.every * step_s,
+        position_m=state[:, POSITION],
+        velocity_m_s=state[:, VELOCITY],
+        attitude_rpy_rad=attitude,
+        body_rate_rad_s=state[:, BODY_RATE],
+        rotor_speed_rad_s=state[:, ROTOR_SPEED],
+        setpoint_position_m=setpoint[:, SETPOINT_POSITION],
+        setpoint_velocity_m_s=setpoint[:, SETPOINT_VELOCITY],
+        tilt_rad=tilt,
+        rotor_accel_rad_s2=output[:, OUT_ROTOR_ACCEL],
+        desired_rpy_rad=output[:, OUT_DESIRED_RPY],
+        decoupling_det=output[:, OUT_DET],
+        det_polynomial=det_polynomial(tilt, attitude[:, 0], attitude[:, 1], params) if rows else np.zeros(0),
+        position_error_m=np.linalg.norm(state[:, POSITION] - setpoint[:, SETPOINT_POSITION], axis=1),
     )

@@ -17,8 +17,14 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from autopilot.parameters import VehicleParameters
-from sitl.physics import FLAG_REJECTED, STATE_SIZE, PhysicsOptions, apply_constraints, state_derivative
+from autopilot.vehicle_parameters import VehicleParameters
+from sitl.physics import (
+    FLAG_REJECTED,
+    STATE_SIZE,
+    PhysicsOptions,
+    apply_constraints,
+    state_derivative,
+)
 
 ODE3 = 0
 RK4 = 1

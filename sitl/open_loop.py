@@ -10,11 +10,17 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from autopilot.parameters import VehicleParameters
 from autopilot.tilt import HarmonicTilt, harmonic_tilt
-from sitl.integrators import METHODS, STAGE_FRACTIONS, Workspace, integrate_step, new_workspace
+from autopilot.vehicle_parameters import VehicleParameters
+from sitl.integrators import (
+    METHODS,
+    STAGE_FRACTIONS,
+    Workspace,
+    integrate_step,
+    new_workspace,
+)
 from sitl.physics import FLAG_REJECTED, PhysicsOptions
-from sitl.vehicle import VehicleState, validate_state
+from sitl.plant import VehicleState, validate_state
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,4 +1,4 @@
-"""Rigid-body physics of the tilt-rotor: the state derivative of MODEL.md §3 (seed eqs. 1, 4, 6, corrected).
+"""Rigid-body physics of the tilt-rotor: the state derivative of docs/model.md §3 (seed eqs. 1, 4, 6, corrected).
 
     Ṗ = V
     V̇ = −g e₃ + (1/m) R F(α) w                 (eq. 1)
@@ -9,7 +9,7 @@
 with wᵢ = ϖᵢ|ϖᵢ|. Frames: world X, Y horizontal, Z up; body FLU (x toward rotor 1); R maps body to world.
 
 The state is a flat float64 array (layout below) so that compiled loops carry it without Python objects;
-:class:`sitl.vehicle.VehicleState` is the named view of it. Two effects sit outside the smooth ODE and are applied
+:class:`sitl.plant.VehicleState` is the named view of it. Two effects sit outside the smooth ODE and are applied
 here too: rotor speed limits (|ϖᵢ| in [min, max], signs fixed) and a rigid ground plane.
 """
 
@@ -21,8 +21,15 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from autopilot.airframe import force_matrix, torque_matrix
-from autopilot.parameters import VehicleParameters
+from autopilot.airframe import (
+    ROTOR_SPIN_SIGN,
+    body_wrench,
+    force_matrix,
+    gyroscopic_torque,
+    thrust_signal,
+    torque_matrix,
+)
+from autopilot.vehicle_parameters import VehicleParameters
 
 # State layout (indices into the flat state array).
 POSITION = slice(0, 3)  # world position [m], Z up
@@ -31,6 +38,9 @@ ROTATION = slice(6, 15)  # body → world rotation matrix, row-major
 BODY_RATE = slice(15, 18)  # body angular velocity ω [rad/s], FLU
 ROTOR_SPEED = slice(18, 22)  # signed rotor speeds ϖ [rad/s]
 STATE_SIZE = 22
+# First index of each block, and single entries by name (compile-time constants inside numba).
+STATE_POSITION, STATE_VELOCITY, STATE_ROTATION, STATE_BODY_RATE, STATE_ROTOR_SPEED = 0, 3, 6, 15, 18
+STATE_Z, STATE_VZ = 2, 5
 
 # Flags returned by a step (bit field).
 FLAG_ROTOR_SATURATED = 0b1111  # bit i: rotor i+1 was held at a speed limit during the step
@@ -86,21 +96,16 @@ def state_derivative(
     force_matrix(sin_tilt, cos_tilt, params, force)
     torque_matrix(sin_tilt, cos_tilt, params, torque)
 
-    w0 = state[18] * abs(state[18])
-    w1 = state[19] * abs(state[19])
-    w2 = state[20] * abs(state[20])
-    w3 = state[21] * abs(state[21])
-    fx = force[0, 0] * w0 + force[0, 1] * w1 + force[0, 2] * w2 + force[0, 3] * w3
-    fy = force[1, 0] * w0 + force[1, 1] * w1 + force[1, 2] * w2 + force[1, 3] * w3
-    fz = force[2, 0] * w0 + force[2, 1] * w1 + force[2, 2] * w2 + force[2, 3] * w3
-    tx = torque[0, 0] * w0 + torque[0, 1] * w1 + torque[0, 2] * w2 + torque[0, 3] * w3
-    ty = torque[1, 0] * w0 + torque[1, 1] * w1 + torque[1, 2] * w2 + torque[1, 3] * w3
-    tz = torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3
+    w = out[STATE_ROTOR_SPEED:STATE_ROTOR_SPEED + 4]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
+    for i in range(4):
+        w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i])
+    fx, fy, fz, tx, ty, tz = body_wrench(force, torque, w)
 
-    r00, r01, r02 = state[6], state[7], state[8]
-    r10, r11, r12 = state[9], state[10], state[11]
-    r20, r21, r22 = state[12], state[13], state[14]
-    p, q, r = state[15], state[16], state[17]
+    R = STATE_ROTATION
+    r00, r01, r02 = state[R], state[R + 1], state[R + 2]
+    r10, r11, r12 = state[R + 3], state[R + 4], state[R + 5]
+    r20, r21, r22 = state[R + 6], state[R + 7], state[R + 8]
+    p, q, r = state[STATE_BODY_RATE], state[STATE_BODY_RATE + 1], state[STATE_BODY_RATE + 2]
 
     # Eq. (1): world acceleration.
     inv_m = 1.0 / params.mass_kg
@@ -111,16 +116,17 @@ def state_derivative(
     # Eq. (4) with the gyroscopic term ω × I_B ω.
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
     if options.gyroscopic:
-        tx -= q * izz * r - r * iyy * q
-        ty -= r * ixx * p - p * izz * r
-        tz -= p * iyy * q - q * ixx * p
+        gx, gy, gz = gyroscopic_torque(p, q, r, ixx, iyy, izz)
+        tx -= gx
+        ty -= gy
+        tz -= gz
     dp = tx / ixx
     dq = ty / iyy
     dr = tz / izz
 
     # Rigid ground: while in contact and pressed into it, the ground cancels the linear and angular acceleration
     # (no sinking, no sliding, no tipping); a net upward force lifts the vehicle off.
-    if state[2] <= options.ground_height_m and state[5] <= 0.0 and az <= 0.0:
+    if state[STATE_Z] <= options.ground_height_m and state[STATE_VZ] <= 0.0 and az <= 0.0:
         ax = 0.0
         ay = 0.0
         az = 0.0
@@ -128,29 +134,27 @@ def state_derivative(
         dq = 0.0
         dr = 0.0
 
-    out[0] = state[3]
-    out[1] = state[4]
-    out[2] = state[5]
-    out[3] = ax
-    out[4] = ay
-    out[5] = az
+    for i in range(3):
+        out[STATE_POSITION + i] = state[STATE_VELOCITY + i]
+    out[STATE_VELOCITY] = ax
+    out[STATE_VELOCITY + 1] = ay
+    out[STATE_VELOCITY + 2] = az
     # Eq. (6): Ṙ = R ω̂, ω̂ = [[0, −r, q], [r, 0, −p], [−q, p, 0]].
-    out[6] = r01 * r - r02 * q
-    out[7] = -r00 * r + r02 * p
-    out[8] = r00 * q - r01 * p
-    out[9] = r11 * r - r12 * q
-    out[10] = -r10 * r + r12 * p
-    out[11] = r10 * q - r11 * p
-    out[12] = r21 * r - r22 * q
-    out[13] = -r20 * r + r22 * p
-    out[14] = r20 * q - r21 * p
-    out[15] = dp
-    out[16] = dq
-    out[17] = dr
-    out[18] = _rotor_speed_rate(state[18], rotor_accel[0], -1.0, params)
-    out[19] = _rotor_speed_rate(state[19], rotor_accel[1], 1.0, params)
-    out[20] = _rotor_speed_rate(state[20], rotor_accel[2], -1.0, params)
-    out[21] = _rotor_speed_rate(state[21], rotor_accel[3], 1.0, params)
+    out[R + 0] = r01 * r - r02 * q
+    out[R + 1] = -r00 * r + r02 * p
+    out[R + 2] = r00 * q - r01 * p
+    out[R + 3] = r11 * r - r12 * q
+    out[R + 4] = -r10 * r + r12 * p
+    out[R + 5] = r10 * q - r11 * p
+    out[R + 6] = r21 * r - r22 * q
+    out[R + 7] = -r20 * r + r22 * p
+    out[R + 8] = r20 * q - r21 * p
+    out[STATE_BODY_RATE] = dp
+    out[STATE_BODY_RATE + 1] = dq
+    out[STATE_BODY_RATE + 2] = dr
+    for i in range(4):
+        out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i], rotor_accel[i],
+                                                       ROTOR_SPIN_SIGN[i], params)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -165,48 +169,46 @@ def apply_constraints(
     - ground: below the plane the vehicle is put back on it, and a downward velocity is removed with the body rates
       (a touchdown neither bounces nor slides).
     """
+    R = STATE_ROTATION
     flags = 0
     for i in range(4):
-        sign = -1.0 if i % 2 == 0 else 1.0
-        magnitude = state[18 + i] * sign
+        sign = ROTOR_SPIN_SIGN[i]
+        magnitude = state[STATE_ROTOR_SPEED + i] * sign
         outward = rotor_accel[i] * sign
         if magnitude >= params.rotor_speed_max_rad_s:
-            state[18 + i] = sign * params.rotor_speed_max_rad_s
+            state[STATE_ROTOR_SPEED + i] = sign * params.rotor_speed_max_rad_s
             if outward > 0.0:
                 flags |= 1 << i
         elif magnitude <= params.rotor_speed_min_rad_s:
-            state[18 + i] = sign * params.rotor_speed_min_rad_s
+            state[STATE_ROTOR_SPEED + i] = sign * params.rotor_speed_min_rad_s
             if outward < 0.0:
                 flags |= 1 << i
 
     # Newton iterations of the polar decomposition on the row-major R in state[6:15]; one suffices at ordinary body
     # rates, more are taken only when a fast spin (|ω| h ~ 1) left R far from orthonormal.
     for _ in range(6):
-        g00 = state[6] * state[6] + state[9] * state[9] + state[12] * state[12]
-        g01 = state[6] * state[7] + state[9] * state[10] + state[12] * state[13]
-        g02 = state[6] * state[8] + state[9] * state[11] + state[12] * state[14]
-        g11 = state[7] * state[7] + state[10] * state[10] + state[13] * state[13]
-        g12 = state[7] * state[8] + state[10] * state[11] + state[13] * state[14]
-        g22 = state[8] * state[8] + state[11] * state[11] + state[14] * state[14]
+        g00 = state[R] * state[R] + state[R + 3] * state[R + 3] + state[R + 6] * state[R + 6]
+        g01 = state[R] * state[R + 1] + state[R + 3] * state[R + 4] + state[R + 6] * state[R + 7]
+        g02 = state[R] * state[R + 2] + state[R + 3] * state[R + 5] + state[R + 6] * state[R + 8]
+        g11 = state[R + 1] * state[R + 1] + state[R + 4] * state[R + 4] + state[R + 7] * state[R + 7]
+        g12 = state[R + 1] * state[R + 2] + state[R + 4] * state[R + 5] + state[R + 7] * state[R + 8]
+        g22 = state[R + 2] * state[R + 2] + state[R + 5] * state[R + 5] + state[R + 8] * state[R + 8]
         error = max(abs(g00 - 1.0), abs(g11 - 1.0), abs(g22 - 1.0), abs(g01), abs(g02), abs(g12))
         if error < 1e-15:
             break
         for row in range(3):
-            a = state[6 + 3 * row]
-            b = state[7 + 3 * row]
-            c = state[8 + 3 * row]
-            state[6 + 3 * row] = 0.5 * (a * (3.0 - g00) - b * g01 - c * g02)
-            state[7 + 3 * row] = 0.5 * (-a * g01 + b * (3.0 - g11) - c * g12)
-            state[8 + 3 * row] = 0.5 * (-a * g02 - b * g12 + c * (3.0 - g22))
+            a = state[R + 3 * row]
+            b = state[R + 1 + 3 * row]
+            c = state[R + 2 + 3 * row]
+            state[R + 3 * row] = 0.5 * (a * (3.0 - g00) - b * g01 - c * g02)
+            state[R + 1 + 3 * row] = 0.5 * (-a * g01 + b * (3.0 - g11) - c * g12)
+            state[R + 2 + 3 * row] = 0.5 * (-a * g02 - b * g12 + c * (3.0 - g22))
 
-    if state[2] <= options.ground_height_m:
-        state[2] = options.ground_height_m
-        if state[5] < 0.0:
-            state[3] = 0.0
-            state[4] = 0.0
-            state[5] = 0.0
-            state[15] = 0.0
-            state[16] = 0.0
-            state[17] = 0.0
+    if state[STATE_Z] <= options.ground_height_m:
+        state[STATE_Z] = options.ground_height_m
+        if state[STATE_VZ] < 0.0:
+            for i in range(3):
+                state[STATE_VELOCITY + i] = 0.0
+                state[STATE_BODY_RATE + i] = 0.0
         flags |= FLAG_ON_GROUND
     return flags

@@ -10,12 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from autopilot.parameters import VehicleParameters
-from autopilot.tilt import HarmonicTilt, harmonic_tilt
 from autopilot.airframe import ROTOR_SPIN_SIGN
+from autopilot.tilt import HarmonicTilt, harmonic_tilt
+from autopilot.vehicle_parameters import VehicleParameters
 from sitl.open_loop import OpenLoopFlight, fly_open_loop
 from sitl.physics import STATE_SIZE, PhysicsOptions, state_derivative
-from sitl.vehicle import VehicleState
+from sitl.plant import VehicleState
 
 
 @dataclass(frozen=True)

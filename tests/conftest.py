@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.parameters import AUTHORS_SIMULINK, SEED, VehicleParameters
+from autopilot.vehicle_parameters import AUTHORS_SIMULINK, SEED, VehicleParameters
 
 
 @pytest.fixture

@@ -6,8 +6,12 @@ import math
 
 import numpy as np
 
-from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness, rotor_speed_from_thrust_vector
-from autopilot.parameters import SEED
+from autopilot.airframe import (
+    ROTOR_SPIN_SIGN,
+    effectiveness,
+    rotor_speed_from_thrust_vector,
+)
+from autopilot.vehicle_parameters import SEED
 
 
 def _rx(a: float) -> np.ndarray:

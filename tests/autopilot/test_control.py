@@ -11,19 +11,38 @@ import sys
 import numpy as np
 import pytest
 
-from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness, force_matrix, torque_matrix
+from autopilot.airframe import (
+    ROTOR_SPIN_SIGN,
+    effectiveness,
+    force_matrix,
+    torque_matrix,
+)
 from autopilot.controller import Autopilot
-from autopilot.decoupler import command_filter, decoupler_feedforward, filter_advance, filter_derivatives
-from autopilot.feedback_linearization import EXACT, PAPER, new_linearization_workspace, output_dynamics
+from autopilot.decoupler import (
+    command_filter,
+    decoupler_feedforward,
+    filter_advance,
+    filter_derivatives,
+)
+from autopilot.feedback_linearization import (
+    EXACT,
+    PAPER,
+    new_linearization_workspace,
+    output_dynamics,
+)
 from autopilot.frames import euler_from_rotation, rotation_from_euler
-from autopilot.gains import chain_of_integrators, design_gains, place_chain
+from autopilot.gains import (
+    SEED_CONTROL,
+    chain_of_integrators,
+    design_gains,
+    place_chain,
+)
 from autopilot.gaits import load_gait
-from autopilot.parameters import SEED, SEED_CONTROL, ControlSpec
 from autopilot.setpoint import SETPOINT_SIZE, Setpoint
+from autopilot.vehicle_parameters import SEED
 from sitl.integrators import RK4, integrate_step, new_workspace
 from sitl.physics import FREE_FLIGHT
-from sitl.vehicle import VehicleState
-
+from sitl.plant import VehicleState
 
 _DRAG_ANGLE_DEG = math.degrees(math.atan(SEED.drag_coefficient_nm_s2 / (SEED.arm_length_m * SEED.thrust_coefficient_n_s2)))
 #: α = a·(1, −1, 1, −1) with a = atan(K_m/(L K_f)) ≈ 9.57°: the yaw row of τ vanishes, A is singular everywhere.

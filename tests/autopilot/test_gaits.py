@@ -125,13 +125,13 @@ def test_fixed_spec() -> None:
 
 
 def test_a_gait_is_a_tilt_schedule() -> None:
-    from autopilot.parameters import SEED
+    from autopilot.vehicle_parameters import SEED
     from sitl.physics import FREE_FLIGHT
-    from sitl.vehicle import Vehicle, VehicleState
+    from sitl.plant import Plant, VehicleState
 
     gait = load_gait("walk").with_scale(3)
     assert isinstance(gait, TiltSchedule)
-    vehicle = Vehicle(SEED, FREE_FLIGHT, VehicleState.hover(SEED))
+    vehicle = Plant(SEED, FREE_FLIGHT, VehicleState.hover(SEED))
     for _ in range(50):
         vehicle.step(np.zeros(4), gait)
     assert np.linalg.norm(vehicle.state.velocity_m_s) > 0.0  # the tilted thrust moved it

@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from autopilot.modes import Mode, ModeLogic, Motors
-from autopilot.parameter_table import DEFINITIONS, ParameterError, build_configuration, check_value, default_values
+from autopilot.parameter_table import (
+    DEFINITIONS,
+    ParameterError,
+    build_configuration,
+    check_value,
+    default_values,
+)
 from autopilot.targets import TargetRequest
 
 HOME = np.zeros(3)

@@ -9,10 +9,10 @@ import pytest
 from scipy import ndimage
 
 from autopilot.airframe import ROTOR_SPIN_SIGN
-from autopilot.decoupling import decoupling_matrix
+from autopilot.feedback_linearization import EXACT, decoupling_matrix
 from autopilot.frames import rotation_from_euler
 from autopilot.gaits import catalog_names, load_gait
-from autopilot.parameters import SEED
+from autopilot.navigation import NavigationState
 from autopilot.singularity import (
     analyze_gait,
     decoupling_determinant,
@@ -21,15 +21,14 @@ from autopilot.singularity import (
     min_scale,
     singular_curves,
 )
+from autopilot.vehicle_parameters import SEED
 
 CATALOG = catalog_names()
 
 
 def _numeric_det(alpha: np.ndarray, roll: float, pitch: float, yaw: float, speed: np.ndarray) -> float:
-    out = np.empty((4, 4))
-    decoupling_matrix(np.sin(alpha), np.cos(alpha), rotation_from_euler(roll, pitch, yaw), roll, pitch, speed, SEED,
-                      np.empty((9, 4)), out)
-    return float(np.linalg.det(out))
+    nav = NavigationState(np.zeros(3), np.zeros(3), rotation_from_euler(roll, pitch, yaw), np.zeros(3), speed)
+    return float(np.linalg.det(decoupling_matrix(EXACT, nav.to_array(), alpha, SEED)))
 
 
 def test_closed_form_matches_the_numeric_determinant(rng: np.random.Generator) -> None:

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,12 +13,6 @@ from pymavlink import mavutil
 from gcs_scripts.vehicle_link import LinkError, VehicleLink
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 @dataclass
 class Sitl:
     """A running vehicle process and a ground-station connection to it: the product's VehicleLink, with the raw
@@ -28,8 +20,9 @@ class Sitl:
 
     process: subprocess.Popen
     vehicle: VehicleLink
-    port: int
+    port: int  # the ground station's
     log: Path
+    vehicle_port: int = 0  # the vehicle's own (from its readiness line)
 
     @property
     def link(self) -> mavutil.mavfile:
@@ -91,23 +84,36 @@ class Sitl:
             self.vehicle.close()
 
 
+def wait_for_line(process: subprocess.Popen, stream, prefix: str, log: Path | None = None) -> str:
+    """The first line of ``stream`` (a child's stdout or stderr) that starts with ``prefix``: the child's readiness
+    line. Blocks until it comes; fails with the child's log if the child ends first."""
+    for line in stream:
+        if line.startswith(prefix):
+            return line.strip()
+    process.wait(timeout=30)
+    raise AssertionError(f"exited ({process.returncode}) before '{prefix}'" +
+                         (f"; log:\n{log.read_text()}" if log is not None else ""))
+
+
 def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: bytes | None = None) -> Sitl:
-    port = free_udp_port()
-    instance_port = free_udp_port()
+    """A vehicle process sending to a ground-station link bound to a port the system chose, on a port of its own the
+    system chose too (read back from its readiness line): no fixed port, so suites can run side by side."""
+    vehicle = VehicleLink("udpin:127.0.0.1:0", source_component=230)
+    port = vehicle.local_port
     log = tmp_path / f"sitl-{port}.log"
-    command = [sys.executable, "-m", "sitl.vehicle_process", "--udp", str(port), "--speedup", str(speedup),
-               "--instance", "0", "--log-level", "info", *extra]
-    command += ["--local-port", str(instance_port)]  # each test its own vehicle port
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=open(log, "w"))
-    vehicle = VehicleLink(f"udpin:127.0.0.1:{port}", source_component=230)
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--speedup",
+               str(speedup), "--instance", "0", "--log-level", "info", *extra]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
     if signing is not None:
         vehicle.link.setup_signing(signing, sign_outgoing=True)
     sitl = Sitl(process, vehicle, port, log)
     try:
+        ready = wait_for_line(process, process.stdout, "sitl-tiltrotor ready", log)
+        sitl.vehicle_port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
         vehicle.wait_heartbeat(120)
-    except LinkError:
+    except (LinkError, AssertionError) as error:
         sitl.stop()
-        raise AssertionError(f"no heartbeat; log:\n{log.read_text()}") from None
+        raise AssertionError(f"{error}; log:\n{log.read_text()}") from None
     return sitl
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 import random
 import socket
 import subprocess
@@ -19,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
 from sitl.closed_loop import fly
-from tests.e2e.conftest import free_udp_port, start_sitl
+from tests.e2e.conftest import start_sitl
 
 MAV = mavutil.mavlink
 
@@ -243,20 +242,16 @@ def test_signing_accepts_signed_and_drops_unsigned(tmp_path: Path) -> None:
         assert heartbeat.get_signed()
         assert vehicle.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
         # An unsigned client: its command is dropped (no ACK), the vehicle keeps flying its telemetry.
-        plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{_vehicle_port(vehicle)}", source_system=254)
+        plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.vehicle_port}", source_system=254)
         for _ in range(5):
             plain.mav.command_long_send(1, 0, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-            time.sleep(0.05)
-        time.sleep(0.5)
+        # A signed PING after them: once it is answered, the unsigned commands (sent first) have been handled.
+        vehicle.link.mav.ping_send(77, 3, 0, 0)
+        vehicle.wait("PING", lambda m: m.seq == 3)
         assert not vehicle.wait("HEARTBEAT").base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
         plain.close()
     finally:
         vehicle.stop()
-
-
-def _vehicle_port(vehicle) -> int:
-    index = vehicle.process.args.index("--local-port")
-    return int(vehicle.process.args[index + 1])
 
 
 def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
@@ -269,7 +264,7 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
              sitl.link.mav.set_position_target_local_ned_encode(0, 1, 0, 1, 0, 2.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, 0,
                                                                 0).pack(sitl.link.mav)]
     fuzz = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    port = _vehicle_port(sitl)
+    port = sitl.vehicle_port
     for k in range(10_000):
         kind = k % 4
         if kind == 0:
@@ -341,7 +336,7 @@ def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
     (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
 ])
 def test_bad_command_lines_exit_non_zero_with_a_reason(args, reason) -> None:
-    run = subprocess.run([sys.executable, "-m", "sitl.vehicle_process", *args], capture_output=True, text=True,
+    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", *args], capture_output=True, text=True,
                          timeout=120)
     assert run.returncode != 0 and reason in run.stderr
 
@@ -351,7 +346,7 @@ def test_port_in_use_exits_with_a_reason() -> None:
     busy.bind(("0.0.0.0", 0))
     port = busy.getsockname()[1]
     try:
-        run = subprocess.run([sys.executable, "-m", "sitl.vehicle_process", "--local-port", str(port)],
+        run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--local-port", str(port)],
                              capture_output=True, text=True, timeout=120)
     finally:
         busy.close()
@@ -361,8 +356,8 @@ def test_port_in_use_exits_with_a_reason() -> None:
 def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> None:
     # A command for another system is ignored (no ACK); target_component 0 and 1 are ours.
     sitl.link.mav.command_long_send(7, 0, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
-    with pytest.raises(AssertionError):
-        sitl.wait("COMMAND_ACK", timeout=1.5)
+    sitl.link.mav.ping_send(1, 5, 0, 0)  # answered after the command was handled (or ignored)
+    assert sitl.wait(["COMMAND_ACK", "PING"], lambda m: m.get_type() == "COMMAND_ACK" or m.seq == 5).get_type() == "PING"
     sitl.link.mav.command_long_send(1, 1, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
     assert sitl.wait("COMMAND_ACK").result == MAV.MAV_RESULT_ACCEPTED
     # Empty mission lists of every type; uploads refused cleanly.
@@ -379,11 +374,11 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     assert sitl.wait("PING", lambda m: m.seq == 7).target_system == 255
     # Per-link message rates: ATTITUDE off, then at 50 Hz of sim time.
     assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, -1).result == 0
-    time.sleep(0.3)
-    deadline = time.monotonic() + 1.0
-    while time.monotonic() < deadline:
-        message = sitl.vehicle.receive(timeout_s=0.1)
-        assert message is None or message.get_type() != "ATTITUDE" or time.monotonic() < deadline - 0.8
+    off_since = sitl.wait("SYSTEM_TIME").time_boot_ms  # sent after the ACK: no ATTITUDE from then on
+    message = sitl.wait(["SYSTEM_TIME", "ATTITUDE"])
+    while message.get_type() == "ATTITUDE" or message.time_boot_ms < off_since + 1000:  # 1 s of vehicle time
+        assert message.get_type() != "ATTITUDE" or message.time_boot_ms < off_since, "ATTITUDE still streamed"
+        message = sitl.wait(["SYSTEM_TIME", "ATTITUDE"])
     assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_ATTITUDE, 20_000).result == 0
     first = sitl.wait("ATTITUDE")
     for _ in range(10):
@@ -399,8 +394,8 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
 
 
 def test_command_int_extra_destination_and_lag_report(tmp_path: Path) -> None:
-    extra = free_udp_port()
-    listener = mavutil.mavlink_connection(f"udpin:127.0.0.1:{extra}")
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0")
+    extra = listener.port.getsockname()[1]
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{extra}", speedup=20000.0)
     try:
         assert listener.wait_heartbeat(timeout=30) is not None  # the second destination gets the stream too
@@ -414,14 +409,14 @@ def test_command_int_extra_destination_and_lag_report(tmp_path: Path) -> None:
 
 
 def test_every_stream_off_keeps_the_vehicle_running(sitl) -> None:
-    from sitl.vehicle_process import DEFAULT_INTERVALS_S
+    from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
 
     for message_id in DEFAULT_INTERVALS_S:
         assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, -1).result == MAV.MAV_RESULT_ACCEPTED
-    time.sleep(0.5)  # nothing is due on any link now
+    for seq in range(10, 20):  # nothing is due on any link now: the loop still answers
+        sitl.link.mav.ping_send(42, seq, 0, 0)
+        assert sitl.wait("PING", lambda m, seq=seq: m.seq == seq).target_system == 255
     assert sitl.process.poll() is None
-    sitl.link.mav.ping_send(42, 9, 0, 0)
-    assert sitl.wait("PING", lambda m: m.seq == 9).target_system == 255
     assert sitl.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, MAV.MAVLINK_MSG_ID_SYSTEM_TIME, 100_000).result == 0
     sitl.wait("SYSTEM_TIME")  # the first, at the next tick after the request
     times = [sitl.wait("SYSTEM_TIME").time_boot_ms for _ in range(5)]

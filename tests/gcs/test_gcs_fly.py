@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +13,10 @@ import pytest
 
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
-from tests.e2e.conftest import free_udp_port
-from tests.gcs.test_recording import _columns, _entities, _times_s
+from tests.e2e.conftest import wait_for_line
+from tests.rrd import columns as _columns
+from tests.rrd import entities as _entities
+from tests.rrd import times_s as _times_s
 
 FOOTER = b"RRF2FOOT"
 
@@ -26,16 +27,14 @@ def _gcs_fly(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[st
 
 
 def test_no_vehicle_times_out_with_a_clear_message() -> None:
-    port = free_udp_port()
-    run = _gcs_fly("hover", "--connect", f"udpin:127.0.0.1:{port}", "--timeout", "2")
+    run = _gcs_fly("hover", "--connect", "udpin:127.0.0.1:0", "--timeout", "2")
     assert run.returncode == 1
-    assert f"no heartbeat from a vehicle on udpin:127.0.0.1:{port} within 2 s" in run.stderr
+    assert "no heartbeat from a vehicle on udpin:127.0.0.1:0 within 2 s" in run.stderr
 
 
 def test_refused_arming_ends_with_the_vehicles_reason() -> None:
     # The walk unscaled is singular at level: the vehicle's pre-arm check refuses, gcs-fly says why and exits 1.
-    port = free_udp_port()
-    run = _gcs_fly("hover", "--connect", f"udpin:127.0.0.1:{port}", "--spawn-sitl", "--speedup", "10", "--scale", "1")
+    run = _gcs_fly("hover", "--connect", "udpin:127.0.0.1:0", "--spawn-sitl", "--speedup", "10", "--scale", "1")
     assert run.returncode == 1
     assert "gcs-fly: arm refused:" in run.stderr and "singular at level" in run.stderr, run.stderr
     assert "ending the flight" in run.stderr
@@ -43,8 +42,7 @@ def test_refused_arming_ends_with_the_vehicles_reason() -> None:
 
 def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) -> None:
     rrd = tmp_path / "sitl.rrd"
-    port = free_udp_port()
-    run = _gcs_fly("circle", "--connect", f"udpin:127.0.0.1:{port}", "--spawn-sitl", "--speedup", "20",
+    run = _gcs_fly("circle", "--connect", "udpin:127.0.0.1:0", "--spawn-sitl", "--speedup", "20",
                    "--period", "2", "--json", "--rrd", str(rrd))
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
@@ -64,22 +62,25 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
 
 def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     rrd = tmp_path / "interrupted.rrd"
-    port = free_udp_port()
-    process = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect",
-                                f"udpin:127.0.0.1:{port}", "--spawn-sitl", "--speedup", "2", "--rrd", str(rrd)],
+    process = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect", "udpin:127.0.0.1:0",
+                                "--spawn-sitl", "--speedup", "5", "--rrd", str(rrd)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    progress = []
-    for line in process.stderr:  # the script's progress, until the reference flight has begun
-        progress.append(line)
-        if "flying for" in line:
-            break
-    assert progress and "flying for" in progress[-1], progress
-    time.sleep(3.0)  # 6 s of vehicle time: samples logged in batches of 100 at 20 Hz
+    # The script's progress, until 10 s of the reference are flown (samples are logged in batches meanwhile).
+    wait_for_line(process, process.stderr, "gcs-fly: flown 10 s")
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 1 and "interrupted" in stderr
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     assert "/plots/position/x" in _entities(rrd)
+    assert _times_s(rrd, "/plots/position/x").size >= 100  # at least the 10 s flown, at 10 Hz and more
+
+
+def _listening_port(process: subprocess.Popen, script: str) -> int:
+    """The UDP port a ground-station script bound to (``udpin:…:0``), from its readiness line on stderr."""
+    line = wait_for_line(process, process.stderr, f"{script}: ")
+    while "listening on udpin:" not in line:
+        line = wait_for_line(process, process.stderr, f"{script}: ")
+    return int(line.rsplit(":", 1)[1])
 
 
 def _tlog_messages(path: Path, kind: str) -> list:
@@ -96,16 +97,18 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     from gcs_scripts.fly import reference_from_start
     from tests.e2e.conftest import start_sitl
 
-    listen = free_udp_port()
     tlog = tmp_path / "vehicle.tlog"
+    script = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect", "udpin:127.0.0.1:0",
+                               "--duration", "20", "--start", "3,-2", "--altitude", "4", "--json"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    listen = _listening_port(script, "gcs-fly")
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=20.0)
     try:
-        run = _gcs_fly("circle", "--connect", f"udpin:127.0.0.1:{listen}", "--duration", "20", "--start", "3,-2",
-                       "--altitude", "4", "--json")
+        stdout, stderr = script.communicate(timeout=300)
     finally:
         vehicle.stop()
-    assert run.returncode == 0, run.stderr
-    result = json.loads(run.stdout)
+    assert script.returncode == 0, stderr
+    result = json.loads(stdout)
     assert result["start_ned_m"] == pytest.approx([3.0, -2.0, -4.0])
     assert result["achieved_speedup"] == pytest.approx(20.0, rel=0.1)
     reference = reference_from_start("circle", (3.0, -2.0), 4.0)
@@ -124,17 +127,17 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
 def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     from tests.e2e.conftest import start_sitl
 
-    listen = free_udp_port()
     rrd, tlog = tmp_path / "telemetry.rrd", tmp_path / "vehicle.tlog"
-    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=10.0)
-    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect",
-                                 f"udpin:127.0.0.1:{listen}", "--rrd", str(rrd), "--rate", "20", "--json"],
+    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
+                                 "--rrd", str(rrd), "--rate", "20", "--json"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    listen = _listening_port(recorder, "gcs-rerun")
+    vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=10.0)
     try:
         vehicle.takeoff(3.0)
         vehicle.goto_ned(2.0, -1.0, -3.0)
-        vehicle.wait("LOCAL_POSITION_NED", lambda m: abs(m.x - 2.0) < 0.05 and abs(m.y + 1.0) < 0.05, 60)
-        time.sleep(1.0)
+        there = vehicle.wait("LOCAL_POSITION_NED", lambda m: abs(m.x - 2.0) < 0.05 and abs(m.y + 1.0) < 0.05, 60)
+        _recorded_until(recorder, there.time_boot_ms / 1000.0 + 1.0)
     finally:
         recorder.send_signal(signal.SIGINT)
         stdout, stderr = recorder.communicate(timeout=60)
@@ -170,6 +173,14 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
             "/world/setpoint"} <= _entities(rrd)
 
 
+def _recorded_until(recorder: subprocess.Popen, time_s: float) -> None:
+    """Wait until gcs-rerun says it has logged a sample at vehicle time ``time_s`` or later (its progress lines)."""
+    while True:
+        line = wait_for_line(recorder, recorder.stderr, "gcs-rerun: logged ")
+        if float(line.split("vehicle time ")[1].split(" s")[0]) >= time_s:
+            return
+
+
 def _free_tcp_port() -> int:
     import socket
 
@@ -182,28 +193,28 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
     """--rerun-connect to a running Rerun server (``rerun --save``: what a viewer would receive, written to disk)."""
     from tests.e2e.conftest import start_sitl
 
-    listen, grpc_port = free_udp_port(), _free_tcp_port()
+    grpc_port = _free_tcp_port()  # the rerun CLI takes no port 0: a port the system just gave out
     received = tmp_path / "received.rrd"
     server = subprocess.Popen([str(Path(sys.executable).with_name("rerun")), "--port", str(grpc_port), "--save",
                                str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
+                                 "--rerun-connect", f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20",
+                                 "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    listen = _listening_port(recorder, "gcs-rerun")
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", speedup=10.0)
-    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect",
-                                 f"udpin:127.0.0.1:{listen}", "--rerun-connect",
-                                 f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20", "--json"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         vehicle.takeoff(2.0)
-        time.sleep(1.0)
+        _recorded_until(recorder, vehicle.wait("LOCAL_POSITION_NED").time_boot_ms / 1000.0 + 1.0)
     finally:
         recorder.send_signal(signal.SIGINT)
-        stdout, stderr = recorder.communicate(timeout=60)
+        stdout, stderr = recorder.communicate(timeout=60)  # the recorder flushed its stream before it exited
         vehicle.stop()
-        time.sleep(1.0)
         server.send_signal(signal.SIGINT)
         server.wait(timeout=30)
     assert recorder.returncode == 0, stderr
     summary = json.loads(stdout)
     z = _columns(received, "/plots/position/z", "Scalars:scalars").ravel()
     assert z.size == summary["position_samples"] > 20
-    assert z.max() == pytest.approx(2.0, abs=0.1)  # it took off to 2 m
+    # It took off to 2 m; the climb at 1 m/s overshoots by 0.107 m (the same flight in process, a fixed number).
+    assert z.max() == pytest.approx(2.0, abs=0.15)
     assert {"/world/vehicle", "/world/reference", "/plots/attitude/roll_desired"} <= _entities(received)

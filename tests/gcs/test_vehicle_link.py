@@ -8,7 +8,6 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as MAV
 
 from gcs_scripts.vehicle_link import VehicleLink
-from tests.e2e.conftest import free_udp_port
 
 
 def _vehicle_encoder() -> MAV.MAVLink:
@@ -26,8 +25,8 @@ def _receive_all(link: VehicleLink, count: int) -> list:
 
 
 def test_drains_in_order_and_counts_sequence_gaps() -> None:
-    port = free_udp_port()
-    link = VehicleLink(f"udpin:127.0.0.1:{port}")
+    link = VehicleLink("udpin:127.0.0.1:0")
+    port = link.local_port
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     encoder = _vehicle_encoder()
     try:
@@ -49,8 +48,8 @@ def test_drains_in_order_and_counts_sequence_gaps() -> None:
 
 
 def test_heartbeat_still_reaches_pymavlink_bookkeeping() -> None:
-    port = free_udp_port()
-    link = VehicleLink(f"udpin:127.0.0.1:{port}")
+    link = VehicleLink("udpin:127.0.0.1:0")
+    port = link.local_port
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     encoder = MAV.MAVLink(None, srcSystem=7, srcComponent=1)
     try:

@@ -7,8 +7,8 @@ import pytest
 
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
-from autopilot.parameters import SEED
 from autopilot.singularity import analyze_gait
+from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 
 

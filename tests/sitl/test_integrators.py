@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.parameters import SEED
+from autopilot.vehicle_parameters import SEED
 from sitl.physics import FREE_FLIGHT
 from sitl.reference_solution import CHECK_MANOEUVRE, fly_manoeuvre, solve_reference
 

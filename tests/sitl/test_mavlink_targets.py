@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from autopilot.targets import TargetKind
-from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
+from sitl.mavlink.targets import (
+    UnsupportedFrame,
+    global_target_request,
+    local_target_request,
+)
 
 POS, VEL, ACC = np.array([1.0, 2.0, -3.0]), np.array([0.1, 0.2, 0.3]), np.array([0.01, 0.02, 0.03])
 YAW, YAW_RATE = 0.5, 0.1

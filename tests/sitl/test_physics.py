@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, trim
-from autopilot.parameters import SEED, vehicle_parameters
 from autopilot.tilt import FixedTilt, HarmonicTilt, TiltSample
+from autopilot.vehicle_parameters import SEED, vehicle_parameters
 from sitl.integrators import new_workspace
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT, STATE_SIZE, PhysicsOptions, state_derivative
-from sitl.vehicle import Vehicle, VehicleState
+from sitl.plant import Plant, VehicleState
 
 LEVEL = FixedTilt([0.0, 0.0, 0.0, 0.0])
 NO_TILT = HarmonicTilt.create([0.0] * 4, [0.0] * 4, [0.0] * 4, 1.0)
@@ -77,7 +77,7 @@ def test_pure_yaw_torque_gives_the_analytic_angular_acceleration(params) -> None
     assert d[15] == 0.0 and d[16] == 0.0
     assert d[3] == 0.0 and d[4] == 0.0
     # Integrated: constant angular acceleration, so ψ(t) = ½ ψ̈ t² and r(t) = ψ̈ t.
-    vehicle = Vehicle(params, FREE_FLIGHT, state)
+    vehicle = Plant(params, FREE_FLIGHT, state)
     for _ in range(500):
         vehicle.step(np.zeros(4), LEVEL)
     assert vehicle.state.body_rate_rad_s[2] == pytest.approx(expected * 0.5, rel=1e-9)
@@ -131,7 +131,7 @@ def test_attitude_stays_orthonormal_over_a_million_steps() -> None:
 
 def test_rotor_speeds_saturate_at_their_limits_and_never_change_sign() -> None:
     start = VehicleState.hover(SEED)
-    vehicle = Vehicle(SEED, FREE_FLIGHT, start)
+    vehicle = Plant(SEED, FREE_FLIGHT, start)
     # Rotor 1 decelerated toward zero, rotor 2 accelerated past the maximum, rotors 3, 4 untouched.
     push = np.array([50_000.0, 50_000.0, 0.0, 0.0])
     reports = [vehicle.step(push, LEVEL) for _ in range(100)]
@@ -151,7 +151,7 @@ def test_rotor_speeds_saturate_at_their_limits_and_never_change_sign() -> None:
 
 def test_resting_on_the_ground_stays_at_rest() -> None:
     ground = PhysicsOptions(ground_height_m=0.0)
-    vehicle = Vehicle(SEED, ground, VehicleState.level())  # 300 rad/s: 69 % of the weight
+    vehicle = Plant(SEED, ground, VehicleState.level())  # 300 rad/s: 69 % of the weight
     for _ in range(10_000):
         report = vehicle.step(np.zeros(4), LEVEL)
         assert report.on_ground
@@ -162,7 +162,7 @@ def test_resting_on_the_ground_stays_at_rest() -> None:
 
 def test_lifts_off_when_thrust_exceeds_weight() -> None:
     speed = 400.0
-    vehicle = Vehicle(SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(rotor_speed_rad_s=speed * ROTOR_SPIN_SIGN))
+    vehicle = Plant(SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(rotor_speed_rad_s=speed * ROTOR_SPIN_SIGN))
     for _ in range(1000):
         report = vehicle.step(np.zeros(4), LEVEL)
     accel = 4 * SEED.thrust_coefficient_n_s2 * speed**2 / SEED.mass_kg - SEED.gravity_m_s2
@@ -171,7 +171,7 @@ def test_lifts_off_when_thrust_exceeds_weight() -> None:
 
 
 def test_touchdown_neither_sinks_nor_bounces() -> None:
-    vehicle = Vehicle(SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(position_m=(0.0, 0.0, 0.5)))
+    vehicle = Plant(SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(position_m=(0.0, 0.0, 0.5)))
     heights = []
     for _ in range(3000):
         report = vehicle.step(np.zeros(4), LEVEL)
@@ -192,7 +192,7 @@ class _BadTilt:
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 def test_non_finite_input_is_refused_and_changes_nothing(bad: float) -> None:
-    vehicle = Vehicle(SEED, FREE_FLIGHT, VehicleState.seed_airborne())
+    vehicle = Plant(SEED, FREE_FLIGHT, VehicleState.seed_airborne())
     vehicle.step(np.zeros(4), LEVEL)
     before, time_before = vehicle.state_array, vehicle.time_s
     with pytest.raises(ValueError, match="rotor_accel_rad_s2 must be finite"):
@@ -221,24 +221,24 @@ def test_compiled_step_refuses_non_finite_input_itself() -> None:
 
 def test_inadmissible_initial_states_are_refused() -> None:
     with pytest.raises(ValueError, match=r"rotor_speed_rad_s\[0\].*must spin negative"):
-        Vehicle(SEED, FREE_FLIGHT, VehicleState.level(rotor_speed_rad_s=[300.0, 300.0, -300.0, 300.0]))
+        Plant(SEED, FREE_FLIGHT, VehicleState.level(rotor_speed_rad_s=[300.0, 300.0, -300.0, 300.0]))
     with pytest.raises(ValueError, match=r"rotor_speed_rad_s\[1\]"):
-        Vehicle(SEED, FREE_FLIGHT, VehicleState.level(rotor_speed_rad_s=[-300.0, 900.0, -300.0, 300.0]))
+        Plant(SEED, FREE_FLIGHT, VehicleState.level(rotor_speed_rad_s=[-300.0, 900.0, -300.0, 300.0]))
     with pytest.raises(ValueError, match="position_m must be finite"):
-        Vehicle(SEED, FREE_FLIGHT, VehicleState.level(position_m=[0.0, np.nan, 0.0]))
+        Plant(SEED, FREE_FLIGHT, VehicleState.level(position_m=[0.0, np.nan, 0.0]))
     skewed = VehicleState(np.zeros(3), np.zeros(3), 1.1 * np.eye(3), np.zeros(3), VehicleState.level().rotor_speed_rad_s)
     with pytest.raises(ValueError, match="orthonormal"):
-        Vehicle(SEED, FREE_FLIGHT, skewed)
+        Plant(SEED, FREE_FLIGHT, skewed)
     with pytest.raises(ValueError, match="mass_kg must be finite"):
-        Vehicle(SEED._replace(mass_kg=float("nan")))
+        Plant(SEED._replace(mass_kg=float("nan")))
     with pytest.raises(ValueError, match="unknown integrator"):
-        Vehicle(method="euler")
+        Plant(method="euler")
 
 
 _UNCOMPILED_SCRIPT = """
 import json, sys
 import numpy as np
-from autopilot.parameters import SEED
+from autopilot.vehicle_parameters import SEED
 from sitl.physics import PhysicsOptions, STATE_SIZE, state_derivative
 cases = json.loads(sys.stdin.read())
 outs = []

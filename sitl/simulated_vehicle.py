@@ -14,16 +14,28 @@ import numpy as np
 from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN
-from autopilot.controller import AUTOPILOT_OUTPUT_SIZE, autopilot_config, new_memory, new_workspace
+from autopilot.controller import (
+    AUTOPILOT_OUTPUT_SIZE,
+    OUT_DESIRED_RPY,
+    OUT_DET,
+    autopilot_config,
+)
 from autopilot.gaits import GaitTable, gait_tilt
 from autopilot.modes import Command, Motors
 from autopilot.parameter_table import Configuration
-from autopilot.setpoint import SETPOINT_SIZE
-from sitl.closed_loop import run_closed_loop
+from autopilot.references import reference_setpoint
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
+from sitl.closed_loop import DirectCall, LoopLog, LoopSetup, new_loop_log, new_loop_memory, run_closed_loop
 from sitl.integrators import ODE3, STAGE_FRACTIONS, Workspace, integrate_step
-from sitl.integrators import new_workspace as new_integrator_workspace
-from sitl.physics import FLAG_ON_GROUND, FLAG_REJECTED, FLAG_ROTOR_SATURATED, STATE_SIZE, PhysicsOptions
-from sitl.vehicle import VehicleState
+from sitl.physics import (
+    FLAG_ON_GROUND,
+    FLAG_REJECTED,
+    POSITION,
+    STATE_ROTOR_SPEED,
+    STATE_Z,
+    PhysicsOptions,
+)
+from sitl.plant import VehicleState
 
 SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1/s]
 
@@ -43,8 +55,7 @@ def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: floa
         for s in range(3):
             gait_tilt(gait, t + stage_fractions[s] * step_s, tilt[s], rate, accel)
         for i in range(4):
-            sign = -1.0 if i % 2 == 0 else 1.0
-            u = SPOOL_RATE_PER_S * (sign * speed_rad_s - state[18 + i])
+            u = SPOOL_RATE_PER_S * (ROTOR_SPIN_SIGN[i] * speed_rad_s - state[STATE_ROTOR_SPEED + i])
             rotor_accel[i] = min(max_accel_rad_s2, max(-max_accel_rad_s2, u))
         step_flags = integrate_step(ODE3, state, step_s, rotor_accel, tilt, params, options, integrator)
         flags |= step_flags
@@ -63,7 +74,11 @@ class BatchReport:
 
 
 class SimulatedVehicle:
-    """Model + autopilot on the seed frame with a ground plane at Z = 0 (home), stepped at ``step_s``."""
+    """Model + autopilot on the seed frame with a ground plane at Z = 0 (home), stepped at ``step_s`` [s].
+
+    After each :meth:`advance`, ``state``, ``setpoint`` and ``tilt_rad`` are at ``time_s`` (the end of the batch) and
+    ``desired_rpy_rad``, ``decoupling_det`` are the autopilot's output on the batch's last tick, one step before (they
+    were the first tick's, up to a batch stale)."""
 
     def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3) -> None:
         self.step_s = step_s
@@ -72,71 +87,81 @@ class SimulatedVehicle:
         self.options = PhysicsOptions(gyroscopic=True, ground_height_m=0.0)
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
-        self._integrator = new_integrator_workspace()
         self._state = VehicleState.level(
             rotor_speed_rad_s=configuration.params.rotor_speed_min_rad_s * ROTOR_SPIN_SIGN).to_array()
-        self.output = np.zeros(AUTOPILOT_OUTPUT_SIZE)
         self.setpoint = np.zeros(SETPOINT_SIZE)
         self.tilt_rad = np.zeros(4)
+        self._output = np.zeros(AUTOPILOT_OUTPUT_SIZE)
         self.configure(configuration)
         self._was_flying = False
-        # Scratch logs of run_closed_loop (one row per batch is enough: the process reads the state directly).
-        self._log_state = np.zeros((1, STATE_SIZE))
-        self._log_setpoint = np.zeros((1, SETPOINT_SIZE))
-        self._log_tilt = np.zeros((1, 4))
-        self._log_output = np.zeros((1, AUTOPILOT_OUTPUT_SIZE))
-        self._errors = np.zeros(1)
+        self._logs: dict[int, LoopLog] = {}  # by batch length: one row, the batch's last tick
+        self._run_closed_loop = DirectCall(run_closed_loop)
+        self._run_spool = DirectCall(run_spool)
 
     def configure(self, configuration: Configuration) -> None:
         """Rebuild the autopilot for a new configuration (only between flights)."""
         self.configuration = configuration
         self.params = configuration.params
         self.gait = configuration.gait
-        self._gait_table = configuration.gait.table()
-        self.autopilot = autopilot_config(configuration.gait, configuration.law, configuration.decoupler,
-                                          configuration.params, configuration.spec, self.step_s)
-        self._memory = new_memory(np.zeros(SETPOINT_SIZE))
-        self._work = new_workspace()
+        self.autopilot_config = autopilot_config(configuration.gait, configuration.law, configuration.decoupler,
+                                                 configuration.params, configuration.spec, self.step_s)
+        self._setup = LoopSetup(ODE3, self.step_s, self._fractions, configuration.gait.table(), self.autopilot_config,
+                                self.options)
+        self._memory = new_loop_memory(np.zeros(SETPOINT_SIZE))
 
     @property
     def state(self) -> np.ndarray:
-        """The true flat state (a view: read only)."""
+        """The true flat state (layout of :mod:`sitl.physics`; a view: read only)."""
         return self._state
 
     @property
     def counters(self) -> np.ndarray:
         """The autopilot's guard counters (see ``autopilot.controller.COUNT_*``)."""
-        return self._memory.counters
+        return self._memory.autopilot.counters
+
+    @property
+    def desired_rpy_rad(self) -> np.ndarray:
+        """The decoupler's desired (φ_d, θ_d) and ψ_d [rad] of the last tick (seed convention); zeros when not flying."""
+        return self._output[OUT_DESIRED_RPY].copy()
+
+    @property
+    def decoupling_det(self) -> float:
+        """Scaled det of the decoupling matrix on the last tick (1 at the nominal hover); 0 when not flying."""
+        return float(self._output[OUT_DET])
+
+    def _log_for(self, n_ticks: int) -> LoopLog:
+        log = self._logs.get(n_ticks)
+        if log is None:
+            log = self._logs[n_ticks] = new_loop_log(1, n_ticks, n_ticks, n_ticks - 1)
+        return log
 
     def advance(self, n_ticks: int, command: Command) -> BatchReport:
         """Run ``n_ticks`` ticks under ``command``."""
         if n_ticks <= 0:
-            return BatchReport(0, bool(self._state[2] <= 0.0), 0)
+            return BatchReport(0, bool(self._state[STATE_Z] <= 0.0), 0)
         saturated = 0
         if command.motors == Motors.FLYING:
             reference = command.target.reference()
             if not self._was_flying:
-                self._memory = new_memory(reference.sample(self.time_s))
-            if len(self._errors) < n_ticks:
-                self._errors = np.zeros(n_ticks)
-            _, flags, saturated = run_closed_loop(
-                ODE3, self._state, self.time_s, n_ticks, self.step_s, reference, self._gait_table, self._fractions,
-                self.autopilot, self._memory, self._work, self.options, self._integrator, n_ticks + 1,
-                self._log_state, self._log_setpoint, self._log_tilt, self._log_output, self._errors)
-            self.output[:] = self._log_output[0]
-            self.setpoint[:] = reference.sample(self.time_s + n_ticks * self.step_s)
+                self._memory = new_loop_memory(reference.sample(self.time_s))
+            log = self._log_for(n_ticks)
+            _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
+                                                        self.time_s, n_ticks)
+            self._output[:] = log.output[0]
         else:
             speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s
-            flags = run_spool(self._state, self.time_s, n_ticks, self.step_s, speed,
-                              self.configuration.spec.max_rotor_accel_rad_s2, self._gait_table, self._fractions,
-                              self.params, self.options, self._integrator)
-            self.output[:] = 0.0
-            self.setpoint[:] = 0.0
-            self.setpoint[0:3] = self._state[0:3]
+            flags = self._run_spool(self._state, self.time_s, n_ticks, self.step_s, speed,
+                              self.configuration.spec.max_rotor_accel_rad_s2, self._setup.gait, self._fractions,
+                              self.params, self.options, self._memory.integrator)
+            self._output[:] = 0.0
         self._was_flying = command.motors == Motors.FLYING
         self.ticks += n_ticks
         self.time_s = self.ticks * self.step_s
-        tilt, rate, accel = np.empty(4), np.empty(4), np.empty(4)
-        gait_tilt(self._gait_table, self.time_s, tilt, rate, accel)
-        self.tilt_rad = tilt
-        return BatchReport(flags, bool(flags & FLAG_ON_GROUND) or self._state[2] <= 1e-9, saturated)
+        if command.motors == Motors.FLYING:
+            reference_setpoint(command.target.reference(), self.time_s, self.setpoint)
+        else:
+            self.setpoint[:] = 0.0
+            self.setpoint[SETPOINT_POSITION] = self._state[POSITION]
+        rate, accel = np.empty(4), np.empty(4)
+        gait_tilt(self._setup.gait, self.time_s, self.tilt_rad, rate, accel)
+        return BatchReport(flags, bool(flags & FLAG_ON_GROUND) or self._state[STATE_Z] <= 1e-9, saturated)

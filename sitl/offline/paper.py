@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from autopilot.gaits import load_gait
-from autopilot.singularity import min_scale
+from autopilot.singularity import flying_scale
 
 PAPER_GAITS = ("walk", "run", "transverse_gallop", "rotary_gallop", "trot")
 GAIT_AXIS_LABELS = {"walk": "W", "run": "R", "transverse_gallop": "TG", "rotary_gallop": "RG", "trot": "T"}
@@ -64,10 +64,7 @@ def required_scale(gait_name: str, policy: str = "analysis") -> int:
         return SEED_SCALES[gait_name]
     if policy != "analysis":
         raise ValueError(f"unknown scale policy {policy!r}; known: {', '.join(SCALE_POLICIES)}")
-    n = min_scale(load_gait(gait_name), hover_trim=True)
-    if n is None:
-        raise ValueError(f"gait {gait_name!r} has no scale ≤ 100 that is regular with a hover trim")
-    return n
+    return flying_scale(load_gait(gait_name))
 
 
 def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
@@ -223,7 +220,7 @@ def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_pa
         markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))
         written += [json_path, markdown]
     if figures_dir is not None:
-        from gcs_scripts.figures import plot_radar
+        from sitl.offline.figures import plot_radar
 
         figures_dir.mkdir(parents=True, exist_ok=True)
         for law in sorted({r.case.law for r in results}):

@@ -10,29 +10,34 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
-
-from pathlib import Path
 
 from autopilot.decoupler import DECOUPLERS
 from autopilot.feedback_linearization import LAWS
 from autopilot.frames import euler_from_rotation
 from autopilot.gaits import GaitError, load_gait
-from autopilot.parameters import PARAMETER_SETS, vehicle_parameters
 from autopilot.references import REFERENCES
-from autopilot.singularity import min_scale
+from autopilot.singularity import flying_scale
 from autopilot.tilt import HarmonicTilt
-from gcs_scripts.paper import SCALE_POLICIES, default_workers, paper_cases, results_markdown, timed_grid, write_outputs
+from autopilot.vehicle_parameters import PARAMETER_SETS, vehicle_parameters
 from sitl.argtypes import positive_float, positive_int
 from sitl.closed_loop import STARTS, fly
 from sitl.integrators import METHODS
+from sitl.offline.paper import (
+    SCALE_POLICIES,
+    default_workers,
+    paper_cases,
+    results_markdown,
+    timed_grid,
+    write_outputs,
+)
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT, PhysicsOptions
-from sitl.vehicle import VehicleState
+from sitl.plant import VehicleState
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -89,10 +94,10 @@ def _fly(args: argparse.Namespace) -> int:
     if args.period is not None:
         gait = gait.with_period(args.period)
     if args.scale == "auto":
-        scale = min_scale(gait, hover_trim=True, params=params)
-        if scale is None:
-            print(f"tiltrotor-sim: error: gait {gait.name!r} has no scale ≤ 100 with a hover trim; give --scale",
-                  file=sys.stderr)
+        try:
+            scale = flying_scale(gait, params)
+        except ValueError as error:
+            print(f"tiltrotor-sim: error: {error}; give --scale", file=sys.stderr)
             return 2
     else:
         scale = args.scale
@@ -100,7 +105,7 @@ def _fly(args: argparse.Namespace) -> int:
     flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
                  log_rate_hz=1000.0 if args.rrd is not None else 100.0)
     if args.rrd is not None:
-        from gcs_scripts.recording import record_in_process_flight
+        from sitl.recording import record_in_process_flight
 
         record_in_process_flight(flight.log, gait.period_s, args.rrd,
                                  f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}")

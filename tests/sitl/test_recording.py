@@ -8,40 +8,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from rerun.chunk import RrdReader
 
 from autopilot.frames import quaternion_from_rotation, rotation_from_euler
 from autopilot.gaits import load_gait
-from gcs_scripts.recording import record_in_process_flight
 from sitl.closed_loop import fly
-
-
-def _columns(path: Path, entity: str, column: str) -> np.ndarray:
-    parts = []
-    for chunk in RrdReader(str(path)).stream():
-        if str(chunk.entity_path) == entity:
-            batch = chunk.to_record_batch()
-            if column in batch.schema.names:
-                rows = [np.asarray(v, dtype=np.float64).reshape(-1) for v in batch.column(column).to_pylist()]
-                parts.append(np.array(rows))
-    return np.concatenate(parts) if parts else np.zeros(0)
-
-
-def _times_s(path: Path, entity: str, timeline: str = "sim_time") -> np.ndarray:
-    """The ``timeline`` values [s] of ``entity``'s rows, in file order."""
-    import pyarrow as pa
-
-    parts = []
-    for chunk in RrdReader(str(path)).stream():
-        if str(chunk.entity_path) == entity:
-            batch = chunk.to_record_batch()
-            if timeline in batch.schema.names:
-                parts.append(batch.column(timeline).cast(pa.int64()).to_numpy() * 1e-9)
-    return np.concatenate(parts) if parts else np.zeros(0)
-
-
-def _entities(path: Path) -> set[str]:
-    return {str(chunk.entity_path) for chunk in RrdReader(str(path)).stream()}
+from sitl.recording import record_in_process_flight
+from tests.rrd import columns as _columns
+from tests.rrd import entities as _entities
 
 
 def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> None:
@@ -74,7 +47,7 @@ def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> N
 
 def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
     rrd = tmp_path / "cli.rrd"
-    run = subprocess.run([sys.executable, "-m", "gcs_scripts.sim_cli", "fly", "--gait", "trot", "--reference",
+    run = subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", "fly", "--gait", "trot", "--reference",
                           "hover", "--duration", "3", "--rrd", str(rrd)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "rerun " in run.stdout

@@ -10,7 +10,7 @@ import numpy as np
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "gcs_scripts.sim_cli", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", *args], capture_output=True, text=True, timeout=300)
 
 
 def test_openloop_demo_holds_hover_for_ten_seconds() -> None:

@@ -16,7 +16,7 @@ FIELDS = {"singular_at_level", "margin_deg", "accepted_area_deg2", "min_scale", 
 
 
 def _run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "gcs_scripts.gaits_cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "sitl.offline.gaits_cli", *args], capture_output=True, text=True,
                           timeout=300, env=env)
 
 

@@ -173,7 +173,7 @@ def _analyze(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from gcs_scripts.figures import plot_singular_curves
+    from sitl.offline.figures import plot_singular_curves
 
     path = plot_singular_curves(_load(args.gait, args), args.scales, args.out, samples=args.samples)
     print(f"wrote {path}")
@@ -181,7 +181,7 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _plot_gait(args: argparse.Namespace) -> int:
-    from gcs_scripts.figures import plot_gait
+    from sitl.offline.figures import plot_gait
 
     path = plot_gait(_load(args.gait, args), args.out)
     print(f"wrote {path}")

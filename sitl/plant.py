@@ -1,6 +1,6 @@
 """The simulated vehicle: a named state, initial conditions, and a step that refuses bad input.
 
-:class:`Vehicle` wraps the compiled physics (:mod:`sitl.physics`) and integrator (:mod:`sitl.integrators`) for code that
+:class:`Plant` wraps the compiled physics (:mod:`sitl.physics`) and integrator (:mod:`sitl.integrators`) for code that
 steps one tick at a time (the vehicle process, tests). Batch loops call :func:`sitl.integrators.integrate_step`
 directly on the flat state array.
 """
@@ -14,8 +14,8 @@ import numpy as np
 
 from autopilot.airframe import ROTOR_SPIN_SIGN
 from autopilot.frames import euler_from_rotation
-from autopilot.parameters import SEED, VehicleParameters
 from autopilot.tilt import TiltSchedule
+from autopilot.vehicle_parameters import SEED, VehicleParameters
 from sitl.integrators import METHODS, STAGE_FRACTIONS, integrate_step, new_workspace
 from sitl.physics import (
     BODY_RATE,
@@ -131,7 +131,7 @@ class StepReport:
 
 
 @dataclass
-class Vehicle:
+class Plant:
     """A tilt-rotor integrated with a fixed step.
 
     ``method``: ``"ode3"`` (Bogacki–Shampine, the seed's solver) or ``"rk4"``; ``step_s``: the fixed step [s].

@@ -84,8 +84,8 @@ def plot_radar(results: Sequence, out: Path | str, title: str) -> Path:
     """Radar charts like the seed's Figs. 12–13: one per gait period, an axis per gait, the conventional decoupler's
     sup error as the outer (blue) polygon and the modified decoupler's as the inner (purple) one.
 
-    ``results``: :class:`gcs_scripts.paper.CaseResult` of one reference and one law."""
-    from gcs_scripts.paper import GAIT_AXIS_LABELS, PAPER_GAITS
+    ``results``: :class:`sitl.offline.paper.CaseResult` of one reference and one law."""
+    from sitl.offline.paper import GAIT_AXIS_LABELS, PAPER_GAITS
 
     periods = sorted({r.case.period_s for r in results})
     gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]

@@ -1,6 +1,6 @@
 """The vehicle's MAVLink 2 link over UDP: one socket, the peers it talks to, signing, and the telemetry log.
 
-The socket is bound to a fixed local port (``local_port``) and sends to configured destinations (``--udp``,
+The socket is bound to a local port (``local_port``; 0: one the system chooses) and sends to configured destinations (``--udp``,
 ``--out``) plus every peer that has sent it a valid packet. Each peer has its own parser (so that a peer's garbage
 cannot corrupt another's stream) and its own telemetry rates. No control law here: messages go in and out.
 """
@@ -110,6 +110,11 @@ class MavlinkLink:
 
     def _new_peer(self, address: Address) -> Peer:
         return Peer(address, self._new_mavlink(), self._new_mavlink(), dict(self.default_intervals))
+
+    @property
+    def local_port(self) -> int:
+        """The UDP port the socket is bound to (the one the system chose when asked for port 0)."""
+        return self.sock.getsockname()[1]
 
     def fileno(self) -> int:
         """The socket's descriptor (for select)."""

@@ -18,7 +18,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from autopilot.frames import quaternion_from_euler
-from autopilot.parameters import SEED
+from autopilot.vehicle_parameters import SEED
 
 TIMELINE = "sim_time"
 ARM_ANGLES_RAD = (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi)

@@ -1,0 +1,132 @@
+"""``sitl-tiltrotor``: the command line of the vehicle process (flags as ArduPilot's SITL where they exist).
+
+Once the compiled code is loaded the process prints one readiness line on stdout and flushes it, for scripts and
+tests to wait on instead of sleeping::
+
+    sitl-tiltrotor ready: system 1, udp 127.0.0.1:5760, sending to 127.0.0.1:14550
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+from pathlib import Path
+
+from autopilot.parameter_table import ParameterError, check_value, default_values
+from sitl.argtypes import positive_float, udp_port
+from sitl.mavlink.link import MavlinkLink, signing_key
+from sitl.mavlink.params import ParameterStore, load_params_file
+from sitl.mavlink.process import VehicleProcess
+from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, Home
+
+LOCAL_PORT_BASE = 5760  # the vehicle's own UDP port: 5760 + 10·instance (ArduPilot SITL's first port)
+READY = "sitl-tiltrotor ready"
+
+
+def _address(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, udp_port(port)
+
+
+def _local_port(text: str) -> int:
+    """A UDP port, or 0 for one the system chooses."""
+    return 0 if text.strip() == "0" else udp_port(text)
+
+
+def _home(text: str) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or not all(math.isfinite(v) for v in values) or abs(values[0]) > 90 or abs(values[1]) > 180:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON,ALT,YAW (degrees, m, degrees), got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _param_assignment(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name.strip(), check_value(name.strip(), float(value))
+    except (ParameterError, ValueError) as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line of ``sitl-tiltrotor``."""
+    parser = argparse.ArgumentParser(prog="sitl-tiltrotor", description="Tilt-rotor SITL vehicle speaking MAVLink 2")
+    parser.add_argument("--udp", type=udp_port, default=14550, help="send telemetry to 127.0.0.1:PORT (default 14550)")
+    parser.add_argument("--out", type=_address, action="append", default=[], metavar="HOST:PORT",
+                        help="another destination (repeatable)")
+    parser.add_argument("--speedup", type=positive_float, default=1.0, help="sim time per wall time (default 1)")
+    parser.add_argument("--home", type=_home, default=(35.7126, 139.7620, 40.0, 0.0), metavar="LAT,LON,ALT,YAW",
+                        help="home position and initial heading (default: University of Tokyo, 40 m, north)")
+    parser.add_argument("--instance", type=int, default=0, help="ports +10·N and system id N+1 (default 0)")
+    parser.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
+    parser.add_argument("--local-port", type=_local_port,
+                        help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N; 0: any free port)")
+    parser.add_argument("--signing-key", help="MAVLink 2 signing passphrase (SHA-256) or 64 hex digits")
+    parser.add_argument("--tlog", type=Path, help="log every packet sent and received (pymavlink .tlog)")
+    parser.add_argument("--params", type=Path, help="parameter file: loaded at start, saved on change")
+    parser.add_argument("--param", type=_param_assignment, action="append", default=[], metavar="NAME=VALUE",
+                        help="set a parameter at start (repeatable)")
+    parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
+    parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``sitl-tiltrotor``: 0 on a clean stop, 2 on a bad flag or value, 1 on a start-up failure."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if not 0 <= args.instance <= 100:
+        print("sitl-tiltrotor: error: --instance must be in 0..100", file=sys.stderr)
+        return 2
+    sysid = args.sysid if args.sysid is not None else args.instance + 1
+    if not 1 <= sysid <= 255:
+        print("sitl-tiltrotor: error: --sysid must be in 1..255", file=sys.stderr)
+        return 2
+    values = default_values()
+    try:
+        if args.params is not None:
+            values.update(load_params_file(args.params))
+    except ValueError as error:
+        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
+        return 2
+    values.update(dict(args.param))
+    offset = 10 * args.instance
+    destinations = [("127.0.0.1", args.udp + offset), *args.out]
+    try:
+        local_port = args.local_port if args.local_port is not None else LOCAL_PORT_BASE + offset
+        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S,
+                           signing_key(args.signing_key) if args.signing_key else None, args.tlog)
+    except OSError as error:
+        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
+        return 1
+    lat, lon, alt, heading = args.home
+    process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params))
+
+    def stop(_signum: int, _frame: object) -> None:
+        process.running = False
+
+    def ready() -> None:
+        sending = ", ".join(f"{host}:{port}" for host, port in destinations)
+        print(f"{READY}: system {sysid}, udp 127.0.0.1:{link.local_port}, sending to {sending}", flush=True)
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        process.run(args.duration if args.duration is not None else math.inf, ready)
+    finally:
+        link.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

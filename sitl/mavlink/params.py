@@ -1,0 +1,87 @@
+"""The parameter protocol (ArduPilot's GCS_Param): PARAM_REQUEST_LIST / READ / SET → PARAM_VALUE, and the
+``--params`` file (MAVProxy's "NAME VALUE" lines).
+
+:class:`ParameterStore` is pure (no socket): it holds the values, checks a change against the table of
+:mod:`autopilot.parameter_table`, and encodes PARAM_VALUE with C-cast encoding (integers sent as their value converted
+to float, type INT32). Whether a change is allowed while armed, and what it rebuilds, is the process's business.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autopilot.parameter_table import BY_NAME, DEFINITIONS, ParameterError, check_value, default_values
+
+M = mavlink2
+INDEX: dict[str, int] = {d.name: i for i, d in enumerate(DEFINITIONS)}
+
+
+def param_name(raw: bytes | str) -> str:
+    """The name in a param_id field (NUL-padded to 16 bytes)."""
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else str(raw)
+    return text.split("\x00", 1)[0].strip()
+
+
+def load_params_file(path: Path) -> dict[str, float]:
+    """Values from a "NAME VALUE" file (``#`` comments; commas allowed). A missing file gives {}; a bad line raises
+    ``ValueError`` naming the file and line, a bad name or value :class:`ParameterError`."""
+    values: dict[str, float] = {}
+    if not path.exists():
+        return values
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.replace(",", " ").split()
+        if len(parts) != 2:
+            raise ValueError(f"{path}:{number}: expected 'NAME VALUE'")
+        try:
+            values[parts[0]] = check_value(parts[0], float(parts[1]))
+        except ValueError as error:
+            raise ValueError(f"{path}:{number}: {error}") from None
+    return values
+
+
+class ParameterStore:
+    """The vehicle's parameter values, saved to ``path`` (when given) on every accepted change."""
+
+    def __init__(self, values: dict[str, float], path: Path | None = None) -> None:
+        self.values = dict(values)
+        self.path = path
+
+    def __getitem__(self, name: str) -> float:
+        return self.values[name]
+
+    def param_value(self, index: int) -> mavlink2.MAVLink_param_value_message:
+        """PARAM_VALUE of parameter ``index``."""
+        definition = DEFINITIONS[index]
+        kind = M.MAV_PARAM_TYPE_INT32 if definition.integer else M.MAV_PARAM_TYPE_REAL32
+        return M.MAVLink_param_value_message(definition.name.encode(), float(self.values[definition.name]), kind,
+                                             len(DEFINITIONS), index)
+
+    def index_of(self, name: str, index: int = -1) -> int | None:
+        """The table index of a PARAM_REQUEST_READ (by index when ≥ 0, else by name); None when unknown."""
+        if index < 0:
+            index = INDEX.get(name, -1)
+        return index if 0 <= index < len(DEFINITIONS) else None
+
+    def candidate(self, name: str, value: float) -> tuple[dict[str, float], float]:
+        """The values with ``name`` set to ``value`` (checked); raises :class:`ParameterError` naming the reason."""
+        if name not in BY_NAME:
+            raise ParameterError(f"unknown parameter {name!r}")
+        value = check_value(name, value)
+        return {**self.values, name: value}, value
+
+    def commit(self, values: dict[str, float]) -> None:
+        """Take ``values`` and save the ones that differ from the defaults (atomically: write, then rename)."""
+        self.values = dict(values)
+        if self.path is None:
+            return
+        defaults = default_values()
+        lines = [f"{name} {value:.9g}\n" for name, value in self.values.items() if value != defaults[name]]
+        temporary = self.path.with_suffix(self.path.suffix + ".tmp")
+        temporary.write_text("".join(lines))
+        os.replace(temporary, self.path)

@@ -1,0 +1,460 @@
+"""The vehicle process: physics + autopilot at 1 kHz of sim time, paced to ``speedup`` × wall time, speaking MAVLink 2
+as an ArduPilot Copter SITL does (docs/sitl.md).
+
+:class:`VehicleProcess` owns the simulated vehicle (:mod:`sitl.simulated_vehicle`), the mode logic
+(:mod:`autopilot.modes`), the parameters (:mod:`sitl.mavlink.params`) and the link (:mod:`sitl.mavlink.link`). Its
+loop advances the vehicle in batches, hands every incoming message to its handler in :data:`HANDLERS` (message id →
+function) and sends the telemetry that is due (:mod:`sitl.mavlink.telemetry`). Commands are in
+:mod:`sitl.mavlink.commands`, target decoding in :mod:`sitl.mavlink.targets`, FTP in :mod:`sitl.mavlink.ftp`. Frames:
+the vehicle works in the seed frame (Z up); everything on the wire is NED/FRD through :mod:`autopilot.frames`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import select
+import time
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autopilot import frames
+from autopilot.gaits import GaitError
+from autopilot.modes import Command, Mode, ModeLogic, Motors
+from autopilot.parameter_table import BY_NAME, ParameterError, build_configuration, default_values
+from autopilot.setpoint import (
+    SETPOINT_ACCELERATION,
+    SETPOINT_POSITION,
+    SETPOINT_VELOCITY,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+)
+from autopilot.singularity import level_singular
+from autopilot.targets import TargetRequest, hold
+from sitl.mavlink import commands, ftp
+from sitl.mavlink.link import MavlinkLink, Peer
+from sitl.mavlink.params import ParameterStore, param_name
+from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
+from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
+from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
+from sitl.simulated_vehicle import SimulatedVehicle
+
+LOG = logging.getLogger("sitl")
+M = mavlink2
+MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link (more at high speedup: below)
+
+
+class VehicleProcess:
+    """The SITL vehicle: see the module docstring. ``home``: where the local origin is; ``heading_deg``: the initial
+    heading (NED, degrees from north)."""
+
+    def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
+                 parameters: ParameterStore) -> None:
+        self.link = link
+        self.speedup = speedup
+        self.home = home
+        self.parameters = parameters
+        self.configuration_error: str | None = None
+        try:
+            configuration = build_configuration(parameters.values)
+        except (ParameterError, GaitError) as error:
+            self.configuration_error = str(error)
+            configuration = build_configuration(default_values())
+        self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"])
+        yaw_seed = -math.radians(heading_deg)
+        self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
+        self.modes = ModeLogic()
+        self._apply_mode_parameters()
+        self.modes.hold_at(0.0, self.position_m(), yaw_seed)
+        self.running = True
+        self.on_ground = True
+        self.wall_start = time.monotonic()
+        self.sim_start = 0.0
+        self.last_gcs_wall = time.monotonic()
+        self.lag_warned_wall = -1e9
+        self.boot_unix_us = int(time.time() * 1e6)
+        # At high speedup, look at the link every 1 ms of wall time rather than every 20 ms of sim time.
+        self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup))
+        # Wake at most about once per wall millisecond when keeping up (at 1x: every tick).
+        self.min_batch_ticks = max(1, min(self.max_batch_ticks, int(self.speedup * 1e-3 / self.vehicle.step_s)))
+        self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
+        self._prearm_cache: list[str] | None = None
+        self._view: VehicleView | None = None
+
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
+        scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s)
+        for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
+            scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
+
+    # --- state the handlers share --------------------------------------------------------------------------------
+
+    def position_m(self) -> np.ndarray:
+        """The vehicle's position (seed frame, Z up) [m], a copy."""
+        return self.vehicle.state[POSITION].copy()
+
+    def _apply_mode_parameters(self) -> None:
+        v = self.parameters
+        self.modes.land_speed_m_s = v["LAND_SPEED"]
+        self.modes.disarm_delay_s = v["DISARM_DELAY"]
+        self.modes.gcs_failsafe = bool(v["FS_GCS_ENABLE"])
+        self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
+        self.modes.target_timeout_s = v["GUID_TIMEOUT"]
+        self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
+        self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
+
+    def prearm_failures(self) -> list[str]:
+        """Reasons the vehicle may not arm (empty: it may). The gait check is cached until the configuration changes."""
+        if self._prearm_cache is None:
+            cached = []
+            if self.configuration_error:
+                cached.append(f"invalid parameters: {self.configuration_error}")
+            if level_singular(self.vehicle.gait):
+                cached.append(f"gait {self.vehicle.gait.label} is singular at level (raise GAIT_SCALE)")
+            self._prearm_cache = cached
+        failures = list(self._prearm_cache)
+        if not math.isfinite(self.vehicle.state.sum()):  # one reduction: a NaN or inf anywhere makes the sum so
+            failures.append("state not finite")
+        return failures
+
+    def statustext(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        """Send a STATUSTEXT (and log it)."""
+        LOG.info("%s", text)
+        self.link.send(M.MAVLink_statustext_message(severity, text.encode("utf-8")[:50], 0, 0))
+
+    def announce_events(self) -> None:
+        """STATUSTEXT for every event the mode logic collected (failsafes as warnings)."""
+        events, self.modes.events = self.modes.events, []
+        for event in events:
+            failsafe = "Failsafe" in event or "not renewed" in event
+            self.statustext(event, M.MAV_SEVERITY_WARNING if failsafe else M.MAV_SEVERITY_INFO)
+
+    def set_parameter(self, name: str, value: float) -> str | None:
+        """Set a parameter; None or the reason it was refused (the old value is kept)."""
+        try:
+            candidate, value = self.parameters.candidate(name, value)
+        except ParameterError as error:
+            return f"{error}"
+        locked = BY_NAME[name].locked_when_armed
+        if locked and self.modes.armed and value != self.parameters[name]:
+            return f"{name} refused: disarm first (changes the controller)"
+        if locked:
+            try:
+                configuration = build_configuration(candidate)
+            except (ParameterError, GaitError, ValueError) as error:
+                return f"{name} refused: {error}"
+            self.vehicle.configure(configuration)
+            self.configuration_error = None
+            self._prearm_cache = None
+        self.parameters.commit(candidate)
+        self._apply_mode_parameters()
+        return None
+
+    # --- the loop ------------------------------------------------------------------------------------------------
+
+    def run(self, stop_after_sim_s: float = math.inf, ready: Callable[[], None] | None = None) -> None:
+        """Run until stopped (SIGINT/SIGTERM or ``running = False``) or ``stop_after_sim_s`` of sim time; ``ready`` is
+        called once the compiled code is loaded, just before the clock starts."""
+        step = self.vehicle.step_s
+        self.warm_up()
+        if ready is not None:
+            ready()
+        self.wall_start = time.monotonic()
+        self.sim_start = self.vehicle.time_s
+        self.statustext(f"sitl-tiltrotor {'.'.join(map(str, VERSION))}: {self.vehicle.gait.label}, speedup "
+                        f"{self.speedup:g}")
+        while self.running and self.vehicle.time_s < stop_after_sim_s:
+            now = time.monotonic()
+            target_sim = self.sim_start + self.speedup * (now - self.wall_start)
+            due = int((target_sim - self.vehicle.time_s) / step + 1e-9)
+            # A batch ends on the next telemetry instant (so messages carry their exact due times) and is at most
+            # max_batch_ticks; the loop waits for min_batch_ticks to be due unless a telemetry instant comes first.
+            ahead = (self.next_telemetry_s - self.vehicle.time_s) / step  # inf when no link streams anything
+            longest = max(1, math.ceil(ahead - 1e-6)) if ahead < self.max_batch_ticks else self.max_batch_ticks
+            wanted = min(self.min_batch_ticks, longest)
+            wait = 0.01
+            if due >= wanted:
+                batch = min(due, longest)
+                self._advance(batch)
+                if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
+                    self._lagging(now, target_sim)
+                self._send_due_telemetry()
+                wait = 0.0 if due - batch >= 1 else wait
+            if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
+                wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
+            readable, _, _ = select.select([self.link.fileno()], [], [], max(0.0, wait))
+            if readable:
+                for peer, message in self.link.receive():
+                    try:
+                        self.handle(peer, message)
+                    except Exception:  # never let one message take the vehicle down
+                        LOG.exception("while handling %s", message.get_type())
+
+    def _lagging(self, now: float, target_sim: float) -> None:
+        behind = target_sim - self.vehicle.time_s
+        if now - self.lag_warned_wall > 10.0:
+            self.statustext(f"SITL lagging: {behind:.2f} s behind speedup {self.speedup:g}", M.MAV_SEVERITY_WARNING)
+            self.lag_warned_wall = now
+        # Re-anchor so that the process does not try to catch up forever.
+        self.sim_start = self.vehicle.time_s
+        self.wall_start = now
+
+    def _advance(self, ticks: int) -> None:
+        silent = time.monotonic() - self.last_gcs_wall
+        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent)
+        self.announce_events()
+        report = self.vehicle.advance(ticks, command)
+        self._view = None
+        if report.flags & FLAG_REJECTED:
+            self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
+            self.modes.disarm(force=True)
+        self.on_ground = report.on_ground
+
+    # --- telemetry -----------------------------------------------------------------------------------------------
+
+    def view(self) -> VehicleView:
+        """The vehicle in MAVLink frames, computed once per telemetry round."""
+        if self._view is None:
+            v = self.vehicle
+            s = v.state
+            setpoint = v.setpoint
+            target_ned = np.empty(9)
+            target_ned[0:3] = frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION])
+            target_ned[3:6] = frames.vector_seed_to_ned(setpoint[SETPOINT_VELOCITY])
+            target_ned[6:9] = frames.vector_seed_to_ned(setpoint[SETPOINT_ACCELERATION])
+            elapsed = time.monotonic() - self.wall_start
+            self._view = VehicleView(
+                time_s=v.time_s,
+                wall_unix_us=int(time.time() * 1e6),
+                position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
+                velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),
+                rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
+                body_rate_flu_rad_s=s[BODY_RATE].copy(),
+                rotor_speed_rad_s=s[ROTOR_SPEED].copy(),
+                rotor_speed_max_rad_s=v.params.rotor_speed_max_rad_s,
+                tilt_rad=v.tilt_rad.copy(),
+                desired_rpy_seed_rad=v.desired_rpy_rad,
+                decoupling_det=v.decoupling_det,
+                target_ned=target_ned,
+                target_yaw_ned_rad=float(-setpoint[SETPOINT_YAW]),
+                target_yaw_rate_ned_rad_s=float(-setpoint[SETPOINT_YAW_RATE]),
+                gait_phase=(v.time_s / v.gait.period_s) % 1.0,
+                achieved_speedup=(v.time_s - self.sim_start) / elapsed if elapsed > 0 else 0.0,
+                mode=self.modes.mode,
+                armed=self.modes.armed,
+                flying=self.modes.flying,
+                prearm_ok=not self.prearm_failures(),
+                home=self.home,
+                system_id=self.link.system_id,
+            )
+        return self._view
+
+    def send_now(self, message_id: int, peer: Peer) -> None:
+        """Send the current value of ``message_id`` to ``peer``."""
+        for message in encode(message_id, self.view()):
+            self.link.send(message, [peer])
+
+    def set_interval(self, peer: Peer, message_id: int, interval_s: float) -> None:
+        """Stream ``message_id`` to ``peer`` every ``interval_s`` of sim time (0: off), the first one at once."""
+        peer.intervals_s[message_id] = interval_s
+        peer.next_due_s[message_id] = self.vehicle.time_s
+        self.next_telemetry_s = self.vehicle.time_s
+
+    def time_boot_ms(self) -> int:
+        """Sim time since boot [ms] (the vehicle's clock on the wire)."""
+        return int(round(self.vehicle.time_s * 1000.0))
+
+    def _send_due_telemetry(self) -> None:
+        now = self.vehicle.time_s
+        due_by_message: dict[int, list[Peer]] = {}
+        next_due = math.inf
+        for peer in self.link.peers.values():
+            for message_id, interval in peer.intervals_s.items():
+                if interval <= 0.0:
+                    continue
+                due = peer.next_due_s.get(message_id, 0.0)
+                if now >= due - 1e-9:
+                    due_by_message.setdefault(message_id, []).append(peer)
+                    # Next on the stream's grid (multiples of its interval on the vehicle clock), so that streams of
+                    # one rate share their instants whenever they were asked for: fewer batch ends, aligned samples.
+                    due = (math.floor(now / interval + 1e-6) + 1) * interval
+                    peer.next_due_s[message_id] = due
+                next_due = min(next_due, due)
+        self.next_telemetry_s = next_due
+        self._view = None
+        for message_id, peers in due_by_message.items():
+            for message in encode(message_id, self.view()):
+                self.link.send(message, peers)
+
+    # --- incoming messages ---------------------------------------------------------------------------------------
+
+    def _for_us(self, message: mavlink2.MAVLink_message) -> bool:
+        system = getattr(message, "target_system", self.link.system_id)
+        component = getattr(message, "target_component", 0)
+        return system in (0, self.link.system_id) and component in (0, 1)  # 0: broadcast
+
+    def handle(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
+        """Dispatch one incoming message through :data:`HANDLERS`."""
+        if message.get_srcSystem() != self.link.system_id:
+            self.last_gcs_wall = time.monotonic()
+        handler = HANDLERS.get(message.get_msgId())
+        if handler is None:
+            return
+        if hasattr(message, "target_system") and not self._for_us(message):
+            return
+        handler(self, peer, message)
+
+    def stop_guided(self, reason: str) -> None:
+        """ArduPilot's answer to a target it cannot use: in GUIDED flight, stop and hold where the target is."""
+        self.statustext(reason, M.MAV_SEVERITY_WARNING)
+        if self.modes.mode == Mode.GUIDED and self.modes.flying:
+            self.modes.stop(self.vehicle.time_s)
+
+    def set_target(self, message: mavlink2.MAVLink_message, request: TargetRequest) -> None:
+        """Hand a decoded target to the mode logic, valid at the message's own time when it carries the vehicle's
+        clock (time_boot_ms within the last 2 s), so that link and client latency do not delay a moving reference."""
+        if request.kind() is None:
+            self.stop_guided(f"target type_mask 0x{message.type_mask:04X} gives no GUIDED sub-mode: stopping")
+            return
+        valid_at = self.vehicle.time_s
+        stamp = getattr(message, "time_boot_ms", 0) / 1000.0
+        if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
+            valid_at = stamp
+        state = self.vehicle.state
+        reason = self.modes.set_target(request, valid_at, state[POSITION].copy(), state[VELOCITY].copy())
+        if reason and reason.startswith("target refused"):
+            self.statustext(reason, M.MAV_SEVERITY_WARNING)
+        elif reason:
+            LOG.debug("%s", reason)
+
+
+# --- message handlers (message id → function) ----------------------------------------------------------------------
+
+def _ack(process: VehicleProcess, peer: Peer, message: mavlink2.MAVLink_message, result: int) -> None:
+    process.link.send(M.MAVLink_command_ack_message(message.command, result, 0, 0, message.get_srcSystem(),
+                                                    message.get_srcComponent()), [peer])
+
+
+def on_command_long(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+    _ack(process, peer, m, commands.execute(process, peer, m.command, params))
+
+
+def on_command_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    params = [m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z]
+    _ack(process, peer, m, commands.execute(process, peer, m.command, params))
+
+
+def on_set_mode(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if m.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        commands.set_mode(process, int(m.custom_mode))
+
+
+def on_request_data_stream(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    for message_id in DATA_STREAMS.get(m.req_stream_id, ()):
+        off = m.start_stop == 0 or m.req_message_rate == 0
+        process.set_interval(peer, message_id, 0.0 if off else 1.0 / m.req_message_rate)
+
+
+def on_heartbeat(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    process.last_gcs_wall = time.monotonic()
+
+
+def on_timesync(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if m.tc1 == 0:
+        process.link.send(M.MAVLink_timesync_message(int(process.vehicle.time_s * 1e9), m.ts1), [peer])
+
+
+def on_ping(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if m.target_system == 0:
+        process.link.send(M.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()), [peer])
+
+
+def on_file_transfer_protocol(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    payload = ftp.reply(bytes(m.payload))
+    process.link.send(M.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(), m.get_srcComponent(),
+                                                               list(payload)), [peer])
+
+
+def on_mission_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    process.link.send(M.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0, m.mission_type),
+                      [peer])
+
+
+def on_mission_count(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    process.link.send(M.MAVLink_mission_ack_message(m.get_srcSystem(), m.get_srcComponent(),
+                                                    M.MAV_MISSION_UNSUPPORTED, m.mission_type), [peer])
+
+
+def on_param_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    for index in range(len(process.parameters.values)):
+        process.link.send(process.parameters.param_value(index), [peer])
+
+
+def on_param_request_read(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    name = param_name(m.param_id)
+    index = process.parameters.index_of(name, m.param_index)
+    if index is None:
+        process.statustext(f"unknown parameter {name!r}", M.MAV_SEVERITY_WARNING)
+        return
+    process.link.send(process.parameters.param_value(index), [peer])
+
+
+def on_param_set(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    name = param_name(m.param_id)
+    index = process.parameters.index_of(name)
+    if index is None:
+        process.statustext(f"unknown parameter {name!r}", M.MAV_SEVERITY_WARNING)
+        return
+    reason = process.set_parameter(name, float(m.param_value))
+    if reason:
+        process.statustext(reason, M.MAV_SEVERITY_WARNING)
+    process.link.send(process.parameters.param_value(index))  # to every link, as ArduPilot
+
+
+def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    view = process.view()
+    try:
+        request = local_target_request(m.type_mask, m.coordinate_frame, np.array([m.x, m.y, m.z]),
+                                       np.array([m.vx, m.vy, m.vz]), np.array([m.afx, m.afy, m.afz]), m.yaw,
+                                       m.yaw_rate, view.position_ned_m, float(view.rpy_ned_rad[2]))
+    except UnsupportedFrame as error:
+        process.stop_guided(f"{error}: stopping")
+        return
+    process.set_target(m, request)
+
+
+def on_set_position_target_global_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    relative = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
+    if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *relative):
+        process.stop_guided(f"target frame {m.coordinate_frame} not supported: stopping")
+        return
+    north, east = process.home.to_local(m.lat_int * 1e-7, m.lon_int * 1e-7)
+    altitude = m.alt if m.coordinate_frame in relative else m.alt - process.home.alt_m
+    request = global_target_request(m.type_mask, np.array([north, east, -altitude]), np.array([m.vx, m.vy, m.vz]),
+                                    np.array([m.afx, m.afy, m.afz]), m.yaw, m.yaw_rate)
+    process.set_target(m, request)
+
+
+Handler = Callable[[VehicleProcess, Peer, mavlink2.MAVLink_message], None]
+
+#: Incoming message id → handler; anything else is ignored.
+HANDLERS: dict[int, Handler] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: on_heartbeat,
+    M.MAVLINK_MSG_ID_COMMAND_LONG: on_command_long,
+    M.MAVLINK_MSG_ID_COMMAND_INT: on_command_int,
+    M.MAVLINK_MSG_ID_SET_MODE: on_set_mode,
+    M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: on_request_data_stream,
+    M.MAVLINK_MSG_ID_TIMESYNC: on_timesync,
+    M.MAVLINK_MSG_ID_PING: on_ping,
+    M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_file_transfer_protocol,
+    M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: on_mission_request_list,
+    M.MAVLINK_MSG_ID_MISSION_COUNT: on_mission_count,
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: on_param_request_list,
+    M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: on_param_request_read,
+    M.MAVLINK_MSG_ID_PARAM_SET: on_param_set,
+    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: on_set_position_target_local_ned,
+    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: on_set_position_target_global_int,
+}

@@ -1,0 +1,269 @@
+"""Telemetry: which messages the vehicle streams, at what default rates, and one encoder per message id.
+
+Pure: every encoder takes a :class:`VehicleView` (the vehicle's state in MAVLink frames and units, built once per
+telemetry round by the process) and returns the messages to send. No socket, no clock: the view carries the times.
+Frames: NED world, FRD body (:mod:`autopilot.frames`); home is the local origin on the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autopilot import frames
+from autopilot.modes import Mode
+
+M = mavlink2
+EARTH_RADIUS_M = 6378137.0
+VERSION = (0, 1, 0)
+
+# Default intervals [sim s] (ArduPilot's SITL streams at least this often); every streamable message is here, 0 for
+# off by default.
+DEFAULT_INTERVALS_S: dict[int, float] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.2,
+    M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,  # streamable, off unless asked for
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 0.25,
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.1,
+}
+# REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
+DATA_STREAMS: dict[int, tuple[int, ...]] = {
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                                        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
+    M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET),
+    M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
+    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
+                               M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
+}
+DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values() for m in group)
+
+
+@dataclass(frozen=True)
+class Home:
+    """Home: latitude, longitude [deg], altitude AMSL [m]; the local origin (on the ground)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+    def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
+        """Flat-earth (latitude, longitude) [deg] of a local NED offset from home."""
+        lat = self.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+        lon = self.lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
+        return lat, lon
+
+    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
+        """Local (north, east) [m] of a position, flat earth about home."""
+        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
+        east = math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))
+        return north, east
+
+
+@dataclass(frozen=True)
+class VehicleView:
+    """What telemetry reports, in MAVLink frames and units, at one instant of the vehicle's clock. Built once per
+    telemetry round; the attitude forms and the thrust are computed on first use (a round rarely needs them all)."""
+
+    time_s: float  # sim time since boot [s]
+    wall_unix_us: int  # wall clock [µs since 1970] (SYSTEM_TIME, HOME_POSITION)
+    position_ned_m: np.ndarray
+    velocity_ned_m_s: np.ndarray
+    rotation_seed: np.ndarray  # ᵂR, body FLU → world Z up (3×3); the NED forms below come from it
+    body_rate_flu_rad_s: np.ndarray
+    rotor_speed_rad_s: np.ndarray  # signed ϖ₁..ϖ₄
+    rotor_speed_max_rad_s: float
+    tilt_rad: np.ndarray  # α₁..α₄
+    desired_rpy_seed_rad: np.ndarray  # the decoupler's (φ_d, θ_d) and ψ_d, seed convention
+    decoupling_det: float  # scaled det of A (1 at the nominal hover)
+    target_ned: np.ndarray  # (9,): propagated target position, velocity, acceleration, NED
+    target_yaw_ned_rad: float
+    target_yaw_rate_ned_rad_s: float
+    gait_phase: float  # 0..1
+    achieved_speedup: float
+    mode: Mode
+    armed: bool
+    flying: bool
+    prearm_ok: bool
+    home: Home
+    system_id: int
+
+    @property
+    def time_boot_ms(self) -> int:
+        """The vehicle's clock on the wire [ms]."""
+        return int(round(self.time_s * 1000.0))
+
+    @cached_property
+    def rpy_ned_rad(self) -> np.ndarray:
+        """roll, pitch, yaw (NED/FRD) [rad], yaw in (−π, π]."""
+        return frames.euler_seed_to_ned(frames.euler_from_rotation(self.rotation_seed))
+
+    @cached_property
+    def quaternion_ned(self) -> np.ndarray:
+        """(w, x, y, z), body FRD → NED."""
+        return frames.quaternion_seed_to_ned(frames.quaternion_from_rotation(self.rotation_seed))
+
+    @cached_property
+    def rates_frd_rad_s(self) -> np.ndarray:
+        return frames.body_vector_flu_to_frd(self.body_rate_flu_rad_s)
+
+    @cached_property
+    def collective_thrust(self) -> float:
+        """Σϖᵢ²/(4 ϖ_max²): 0 stopped, 1 every rotor at its limit."""
+        w1, w2, w3, w4 = (float(x) for x in self.rotor_speed_rad_s)
+        return (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4) / (4.0 * self.rotor_speed_max_rad_s ** 2)
+
+
+Encoder = Callable[[VehicleView], list]
+
+_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_GPS
+            | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+
+
+def heartbeat(v: VehicleView) -> list:
+    """HEARTBEAT: a quadrotor with ArduPilot's autopilot id, so clients map mode names as for Copter."""
+    base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    if v.armed:
+        base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+    status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
+    return [M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status,
+                                        3)]
+
+
+def sys_status(v: VehicleView) -> list:
+    # No fence, none breached: GEOFENCE healthy but neither present nor enabled, as ArduPilot reports it (a ground
+    # station reads a missing health bit as "fence breach").
+    health = _SENSORS | M.MAV_SYS_STATUS_GEOFENCE | (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
+    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK, _SENSORS, health, 0, 12600, -1, -1,
+                                         0, 0, 0, 0, 0, 0)]
+
+
+def system_time(v: VehicleView) -> list:
+    return [M.MAVLink_system_time_message(v.wall_unix_us, v.time_boot_ms)]
+
+
+def attitude(v: VehicleView) -> list:
+    return [M.MAVLink_attitude_message(v.time_boot_ms, *v.rpy_ned_rad, *v.rates_frd_rad_s)]
+
+
+def attitude_quaternion(v: VehicleView) -> list:
+    return [M.MAVLink_attitude_quaternion_message(v.time_boot_ms, *v.quaternion_ned, *v.rates_frd_rad_s,
+                                                  [0.0, 0.0, 0.0, 0.0])]
+
+
+def attitude_target(v: VehicleView) -> list:
+    """The decoupler's desired (φ, θ) and the setpoint's ψ; rates not given, thrust as in VFR_HUD (0..1)."""
+    q = frames.quaternion_seed_to_ned(frames.quaternion_from_euler(np.asarray(v.desired_rpy_seed_rad)))
+    ignore_rates = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                    | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+    return [M.MAVLink_attitude_target_message(v.time_boot_ms, ignore_rates, [float(x) for x in q], 0.0, 0.0, 0.0,
+                                              v.collective_thrust)]
+
+
+def local_position_ned(v: VehicleView) -> list:
+    return [M.MAVLink_local_position_ned_message(v.time_boot_ms, *v.position_ned_m, *v.velocity_ned_m_s)]
+
+
+def global_position_int(v: VehicleView) -> list:
+    north, east, down = v.position_ned_m
+    lat, lon = v.home.to_global(north, east)
+    heading = int(round(math.degrees(v.rpy_ned_rad[2]) % 360.0 * 100.0)) % 36000
+    return [M.MAVLink_global_position_int_message(
+        v.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),
+        int(round(-down * 1000)), *(int(round(x * 100)) for x in v.velocity_ned_m_s), heading)]
+
+
+def home_position(v: VehicleView) -> list:
+    """HOME_POSITION: home on the ground at the local origin."""
+    return [M.MAVLink_home_position_message(int(round(v.home.lat_deg * 1e7)), int(round(v.home.lon_deg * 1e7)),
+                                            int(round(v.home.alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+                                            0.0, 0.0, 0.0, v.wall_unix_us)]
+
+
+def extended_sys_state(v: VehicleView) -> list:
+    if not v.armed or not v.flying:
+        landed = M.MAV_LANDED_STATE_ON_GROUND
+    elif v.mode == Mode.LAND:
+        landed = M.MAV_LANDED_STATE_LANDING
+    else:
+        landed = M.MAV_LANDED_STATE_IN_AIR
+    return [M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)]
+
+
+def vfr_hud(v: VehicleView) -> list:
+    ground_speed = math.hypot(float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1]))
+    return [M.MAVLink_vfr_hud_message(ground_speed, ground_speed, int(math.degrees(v.rpy_ned_rad[2]) % 360),
+                                      int(round(100 * v.collective_thrust)), float(v.home.alt_m - v.position_ned_m[2]),
+                                      float(-v.velocity_ned_m_s[2]))]
+
+
+def position_target_local_ned(v: VehicleView) -> list:
+    """The propagated target the autopilot is flying."""
+    return [M.MAVLink_position_target_local_ned_message(v.time_boot_ms, M.MAV_FRAME_LOCAL_NED, 0, *v.target_ned,
+                                                        v.target_yaw_ned_rad, v.target_yaw_rate_ned_rad_s)]
+
+
+def actuator_output_status(v: VehicleView) -> list:
+    """actuator[0..3] = signed rotor speeds [rad/s], actuator[4..7] = tilts [rad]."""
+    actuators = [float(x) for x in v.rotor_speed_rad_s] + [float(a) for a in v.tilt_rad] + [0.0] * 24
+    return [M.MAVLink_actuator_output_status_message(int(v.time_s * 1e6), 0xFF, actuators)]
+
+
+def named_value_float(v: VehicleView) -> list:
+    t = v.time_boot_ms
+    return [M.MAVLink_named_value_float_message(t, b"GAIT_PHASE", float(v.gait_phase)),
+            M.MAVLink_named_value_float_message(t, b"DET_A", float(v.decoupling_det)),
+            M.MAVLink_named_value_float_message(t, b"SPEEDUP", float(v.achieved_speedup))]
+
+
+def autopilot_version(v: VehicleView) -> list:
+    """AUTOPILOT_VERSION with the capabilities we implement (C-cast parameter encoding among them)."""
+    capabilities = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+    version = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 255
+    return [M.MAVLink_autopilot_version_message(capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+                                                v.system_id, [0] * 18)]
+
+
+#: Message id → encoder: every message the vehicle can send on request (REQUEST_MESSAGE) or stream.
+ENCODERS: dict[int, Encoder] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    M.MAVLINK_MSG_ID_ATTITUDE: attitude,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    M.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    M.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: named_value_float,
+    M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+}
+assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
+
+
+def encode(message_id: int, view: VehicleView) -> list:
+    """The messages of ``message_id`` for ``view`` (empty if the vehicle does not send it)."""
+    encoder = ENCODERS.get(message_id)
+    return encoder(view) if encoder is not None else []
