@@ -3,7 +3,7 @@
     conventional:  φ_d = (Ẍ_d sψ − Ÿ_d cψ)/g,            θ_d = (Ẍ_d cψ + Ÿ_d sψ)/g
     modified:      φ_d = conventional + F_Y/(m g),         θ_d = conventional − F_X/(m g)
 
-with (F_X, F_Y) the lateral body force of the eq.-(14) trim at the current tilt α(t) (MODEL.md §6). Frames: seed world
+with (F_X, F_Y) the lateral body force of the eq.-(14) trim at the current tilt α(t) (docs/model.md §6). Frames: seed world
 (Z up) for the acceleration, ψ the yaw; F_X, F_Y in the body frame.
 
 The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. They come from two parts:
@@ -26,7 +26,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from autopilot.airframe import effectiveness, trim_series
+from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness, trim_series
 from autopilot.gaits import Gait
 from autopilot.vehicle_parameters import VehicleParameters
 
@@ -108,7 +108,7 @@ def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s
     table = np.empty((2, 4, samples))
     for order in range(4):
         table[:, order, :] = np.fft.irfft(spectrum * smoothing * (1j * omega) ** order, n=samples, axis=1)
-    reverses = bool(np.any(np.sign(w) != np.array([-1.0, 1.0, -1.0, 1.0])))
+    reverses = bool(np.any(np.sign(w) != ROTOR_SPIN_SIGN))
     return DecouplerFeedforward(float(gait.period_s), table, reverses, singular)
 
 

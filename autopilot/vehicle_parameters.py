@@ -1,6 +1,6 @@
 """The vehicle parameter table: one home for every physical constant of the tilt-rotor.
 
-Values are from the seed, Section 2 (MODEL.md §1). Two named sets differ only in the inertia: ``"seed"`` uses the
+Values are from the seed, Section 2 (docs/model.md §1). Two named sets differ only in the inertia: ``"seed"`` uses the
 rounded values printed in the paper, ``"authors_simulink"`` the values of the authors' public Simulink parameter file.
 
 :class:`VehicleParameters` is a ``NamedTuple`` so that compiled (numba) code can take it as an argument unchanged;

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -51,29 +52,65 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     time_boot_ms. ``progress`` is told each step. Returns the metrics, the number of samples and the achieved
     speedup."""
     altitude_m = float(reference.origin_m[2])
+    _take_off(vehicle, altitude_m, progress)
+    start_point = frames.vector_seed_to_ned(reference.sample(0.0)[0:3])
+    _go_to(vehicle, start_point)
+    # Start on a gait-cycle boundary, one whole cycle ahead, as the in-process flights do.
+    period_ms = int(round(gait_period_s * 1000))
+    start_ms = (vehicle.wait("LOCAL_POSITION_NED").time_boot_ms // period_ms + 2) * period_ms
+    progress(f"at the start; flying for {duration_s:g} s from vehicle time {start_ms / 1000:g} s")
+    flown = _stream_reference(vehicle, reference, duration_s, start_ms, start_point, recorder, progress)
+    progress("reference flown; braking and landing")
+    vehicle.set_mode(Mode.BRAKE, "BRAKE")
+    vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
+    vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
+    progress("landed")
+    metrics = tracking_metrics(flown.times_s, flown.errors_m, duration_s)
+    return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
+            "error_window_s": [metrics.window_start_s, metrics.window_end_s],
+            "achieved_speedup": flown.achieved_speedup, "samples": len(flown.times_s),
+            "reference_start_time_boot_ms": start_ms}
+
+
+def _take_off(vehicle: VehicleLink, altitude_m: float, progress: Callable[[str], None]) -> None:
+    """GUIDED, arm, take off to ``altitude_m`` [m above home] and wait for "Takeoff complete"."""
     vehicle.set_mode(Mode.GUIDED, "GUIDED")
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
     progress("armed")
     vehicle.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m, what="takeoff")
     vehicle.text_seen("Takeoff complete", 120.0)
     progress(f"took off to {altitude_m:g} m")
-    start_point = frames.vector_seed_to_ned(reference.sample(0.0)[0:3])
+
+
+def _go_to(vehicle: VehicleLink, point_ned_m: np.ndarray) -> None:
+    """A position target at ``point_ned_m`` and the wait until the vehicle is within 5 cm of it."""
     now = vehicle.wait("LOCAL_POSITION_NED").time_boot_ms
-    vehicle.position_target(now, start_point, use_velocity=False)
-    vehicle.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), start_point) < 0.05, 120.0,
+    vehicle.position_target(now, point_ned_m, use_velocity=False)
+    vehicle.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), point_ned_m) < 0.05, 120.0,
                  "the vehicle at the reference's start")
-    # Start on a gait-cycle boundary, one whole cycle ahead, as the in-process flights do.
-    period_ms = int(round(gait_period_s * 1000))
-    start_ms = (vehicle.wait("LOCAL_POSITION_NED").time_boot_ms // period_ms + 2) * period_ms
+
+
+@dataclass
+class _Flown:
+    """What :func:`_stream_reference` measured: error samples [s, m] and the achieved speedup."""
+
+    times_s: np.ndarray
+    errors_m: np.ndarray
+    achieved_speedup: float
+
+
+def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, start_ms: int,
+                      start_point: np.ndarray, recorder, progress: Callable[[str], None]) -> _Flown:  # noqa: ANN001
+    """One setpoint per LOCAL_POSITION_NED (the hold at ``start_point`` until ``start_ms``, then the reference at the
+    message's own time) and its error; everything else goes to the recording. What was flown is recorded even when
+    interrupted."""
     sampler = TelemetrySampler(time_origin_ms=start_ms) if recorder is not None else None
     if recorder is not None:
-        path = np.array([reference.sample(t)[0:3] for t in np.linspace(0.0, duration_s, 2001)])
-        recorder.log_reference_path(path)
+        recorder.log_reference_path(np.array([reference.sample(t)[0:3] for t in np.linspace(0.0, duration_s, 2001)]))
     times, errors = [], []
-    progress(f"at the start; flying for {duration_s:g} s from vehicle time {start_ms / 1000:g} s")
     wall_start, boot_start = time.monotonic(), None
-    next_progress_s = PROGRESS_INTERVAL_S
     last_flush = wall_start
+    next_progress_s = PROGRESS_INTERVAL_S
     try:
         while True:
             message = vehicle.receive()
@@ -92,9 +129,8 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
             sp = reference.sample(t)
             vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[0:3]),
                                     frames.vector_seed_to_ned(sp[3:6]), frames.vector_seed_to_ned(sp[6:9]))
-            position = frames.vector_ned_to_seed([message.x, message.y, message.z])
             times.append(t)
-            errors.append(float(np.linalg.norm(position - sp[0:3])))
+            errors.append(float(np.linalg.norm(frames.vector_ned_to_seed([message.x, message.y, message.z]) - sp[0:3])))
             if t >= next_progress_s:
                 progress(f"flown {t:.0f} s of {duration_s:g} s")
                 next_progress_s += PROGRESS_INTERVAL_S
@@ -110,15 +146,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
             recorder.log(sampler.take())
     elapsed = time.monotonic() - wall_start
     achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
-    progress("reference flown; braking and landing")
-    vehicle.set_mode(Mode.BRAKE, "BRAKE")
-    vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
-    vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
-    progress("landed")
-    metrics = tracking_metrics(np.array(times), np.array(errors), duration_s)
-    return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
-            "error_window_s": [metrics.window_start_s, metrics.window_end_s], "achieved_speedup": achieved,
-            "samples": len(times), "reference_start_time_boot_ms": start_ms}
+    return _Flown(np.array(times), np.array(errors), achieved)
 
 
 def fly_streams(recording: bool) -> dict[int, float]:

@@ -80,15 +80,15 @@ def _save(fig: plt.Figure, out: Path | str, tight: bool = True) -> Path:
     return path
 
 
-def plot_radar(results: Sequence, out: Path | str, title: str) -> Path:
-    """Radar charts like the seed's Figs. 12–13: one per gait period, an axis per gait, the conventional decoupler's
-    sup error as the outer (blue) polygon and the modified decoupler's as the inner (purple) one.
+def plot_radar(results: Sequence, out: Path | str, title: str, gait_order: Sequence[str],
+               axis_labels: dict[str, str]) -> Path:
+    """Radar charts like the seed's Figs. 12–13: one per gait period, an axis per gait (in ``gait_order``, labelled
+    by ``axis_labels``), the conventional decoupler's sup error as the outer (blue) polygon and the modified
+    decoupler's as the inner (purple) one.
 
     ``results``: :class:`sitl.offline.paper.CaseResult` of one reference and one law."""
-    from sitl.offline.paper import GAIT_AXIS_LABELS, PAPER_GAITS
-
     periods = sorted({r.case.period_s for r in results})
-    gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
+    gaits = [g for g in gait_order if any(r.case.gait == g for r in results)]
     value = {(r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m for r in results}
     angles = np.linspace(0.0, 2.0 * np.pi, len(gaits), endpoint=False)
     closed = np.append(angles, angles[0])
@@ -102,7 +102,7 @@ def plot_radar(results: Sequence, out: Path | str, title: str) -> Path:
             ax.plot(closed, radii + radii[:1], color=colour, marker="o", label=decoupler)
             ax.fill(closed, radii + radii[:1], color=colour, alpha=0.15)
         ax.set_xticks(angles)
-        ax.set_xticklabels([GAIT_AXIS_LABELS[g] for g in gaits])
+        ax.set_xticklabels([axis_labels[g] for g in gaits])
         ax.set_ylim(0.0, 1.1 * top)
         ax.set_title(f"T = {period:g} s", fontsize=10)
         ax.tick_params(axis="y", labelsize=6)

@@ -41,6 +41,12 @@ def _amplitude(text: str) -> float:
     return value
 
 
+def _shape_options(command: argparse.ArgumentParser) -> None:
+    """--amplitude and --period, shared by the commands that show or draw one gait's cycle."""
+    command.add_argument("--amplitude", type=_amplitude, metavar="DEG", help="override every rotor's amplitude [deg]")
+    command.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tiltrotor-gaits", description=__doc__.split("\n")[0])
     parser.add_argument("--gait-dir", action="append", default=[], metavar="DIR",
@@ -51,9 +57,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     show = commands.add_parser("show", help="the tilt angles over one cycle")
     show.add_argument("gait")
-    show.add_argument("--amplitude", type=_amplitude, metavar="DEG",
-                         help="override every rotor's amplitude [deg]")
-    show.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    _shape_options(show)
     show.add_argument("--scale", type=positive_int, help="scale n, α ← α/n (default: the gait's)")
     show.add_argument("--samples", type=positive_int, default=20, help="rows over the cycle (default 20)")
     show.add_argument("--json", action="store_true")
@@ -72,17 +76,13 @@ def _build_parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="singular curves at several scales in one figure (seed Figs. 9–11)")
     plot.add_argument("gait")
     plot.add_argument("--scales", type=_scale_list, default=[1, 2, 3], help="scales to draw (default 1,2,3)")
-    plot.add_argument("--amplitude", type=_amplitude, metavar="DEG",
-                         help="override every rotor's amplitude [deg]")
-    plot.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    _shape_options(plot)
     plot.add_argument("--samples", type=positive_int, default=200, help="curves drawn per cycle (default 200)")
     plot.add_argument("--out", required=True, type=Path, help="output image (.png)")
 
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
-    plot_gait.add_argument("--amplitude", type=_amplitude, metavar="DEG",
-                         help="override every rotor's amplitude [deg]")
-    plot_gait.add_argument("--period", type=positive_float, help="period T [s] (default: the gait's)")
+    _shape_options(plot_gait)
     plot_gait.add_argument("--scale", type=positive_int, help="scale n (default: the gait's)")
     plot_gait.add_argument("--out", required=True, type=Path, help="output image (.png)")
     return parser

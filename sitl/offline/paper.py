@@ -17,7 +17,9 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Iterable
+
+from tqdm import tqdm
 
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
@@ -90,34 +92,28 @@ def _warm() -> None:
     fly_case(Case("trot", 1, 1.0, "circle", "modified", "exact", 0.01))
 
 
-def run_grid(cases: list[Case], workers: int, progress: Callable[[int, int], None] | None = None) -> list[CaseResult]:
-    """Fly ``cases`` on ``workers`` processes (forked after the compiled code is loaded); results in case order."""
+def run_grid(cases: list[Case], workers: int, show_progress: bool = False) -> list[CaseResult]:
+    """Fly ``cases`` on ``workers`` processes (forked after the compiled code is loaded); results in case order.
+    ``show_progress``: a progress bar on stderr (tqdm)."""
     _warm()
-    if workers <= 1:
-        results = []
-        for i, case in enumerate(cases):
-            results.append(fly_case(case))
-            if progress:
-                progress(i + 1, len(cases))
-        return results
-    context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    by_index: dict[int, CaseResult] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = {pool.submit(fly_case, case): i for i, case in enumerate(cases)}
-        for done, future in enumerate(as_completed(futures), start=1):
-            by_index[futures[future]] = future.result()
-            if progress:
-                progress(done, len(cases))
-    return [by_index[i] for i in range(len(cases))]
-
-
-def progress_bar(done: int, total: int, width: int = 40) -> None:
-    """A one-line progress bar on stderr."""
-    filled = int(width * done / total)
-    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} flights")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+    bar = tqdm(total=len(cases), unit=" flights", disable=not show_progress, file=sys.stderr)
+    try:
+        if workers <= 1:
+            results = []
+            for case in cases:
+                results.append(fly_case(case))
+                bar.update()
+            return results
+        context = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        by_index: dict[int, CaseResult] = {}
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            futures = {pool.submit(fly_case, case): i for i, case in enumerate(cases)}
+            for future in as_completed(futures):
+                by_index[futures[future]] = future.result()
+                bar.update()
+        return [by_index[i] for i in range(len(cases))]
+    finally:
+        bar.close()
 
 
 def results_json(results: list[CaseResult], wall_s: float, policy: str) -> dict[str, object]:
@@ -157,7 +153,7 @@ def results_markdown(results: list[CaseResult]) -> str:
 
 
 def claims_markdown(results: list[CaseResult]) -> str:
-    """The seed's claims (MODEL.md §8) checked against the grid, case by case, as Markdown."""
+    """The seed's claims (docs/model.md §8) checked against the grid, case by case, as Markdown."""
     index = {(r.case.law, r.case.reference, r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m
              for r in results}
     laws = [law for law in PAPER_LAWS if any(r.case.law == law for r in results)]
@@ -227,7 +223,8 @@ def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_pa
             for reference in sorted({r.case.reference for r in results}):
                 subset = [r for r in results if r.case.law == law and r.case.reference == reference]
                 written.append(plot_radar(subset, figures_dir / f"radar_{reference}_{law}.png",
-                                          f"{reference} reference, {law} law: sup error [m]"))
+                                          f"{reference} reference, {law} law: sup error [m]", PAPER_GAITS,
+                                          GAIT_AXIS_LABELS))
         if json_path is None:
             markdown = figures_dir / "paper_grid.md"
             markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))
@@ -243,5 +240,5 @@ def default_workers() -> int:
 def timed_grid(cases: list[Case], workers: int, show_progress: bool = True) -> tuple[list[CaseResult], float]:
     """:func:`run_grid` with its wall time [s]."""
     start = time.perf_counter()
-    results = run_grid(cases, workers, progress_bar if show_progress else None)
+    results = run_grid(cases, workers, show_progress)
     return results, time.perf_counter() - start

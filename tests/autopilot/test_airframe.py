@@ -1,4 +1,4 @@
-"""F(α) and τ(α) of eqs. (3), (5) against the rotor geometry of MODEL.md §2."""
+"""F(α) and τ(α) of eqs. (3), (5) against the rotor geometry of docs/model.md §2."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The closed-form determinant P (MODEL.md §5) and the singularity analysis of the gait catalog."""
+"""The closed-form determinant P (docs/model.md §5) and the singularity analysis of the gait catalog."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The physics model against analytic results (MODEL.md §1–3, §6)."""
+"""The physics model against analytic results (docs/model.md §1–3, §6)."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_hover_equilibrium_holds_for_ten_seconds(params) -> None:
 
 
 def test_seed_start_drops_at_the_documented_rate() -> None:
-    # MODEL.md §1: at 300 rad/s the rotors lift 69 % of the weight, Z̈(0) = −3.05 m/s².
+    # docs/model.md §1: at 300 rad/s the rotors lift 69 % of the weight, Z̈(0) = −3.05 m/s².
     d = derivative(VehicleState.seed_airborne())
     assert d[5] == pytest.approx(-3.05, abs=0.005)
     assert 4 * SEED.thrust_coefficient_n_s2 * 300.0**2 / (SEED.mass_kg * SEED.gravity_m_s2) == pytest.approx(0.69, abs=0.005)

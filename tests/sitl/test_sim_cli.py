@@ -87,4 +87,4 @@ def test_paper_grid_writes_tables_and_figures(tmp_path) -> None:
     for reference in ("circle", "rectilinear"):
         for law in ("paper", "exact"):
             assert (tmp_path / f"radar_{reference}_{law}.png").stat().st_size > 10_000
-    assert "flights" in run.stderr  # the progress bar
+    assert "120/120" in run.stderr  # the progress bar (tqdm) reached the end

@@ -1,0 +1,142 @@
+"""The vehicle's MAVLink face, part by part, without a socket: telemetry encoders, the parameter store and file,
+MAVLink FTP answers, the command and message tables."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autopilot import frames
+from autopilot.modes import Mode
+from autopilot.parameter_table import DEFINITIONS, ParameterError, default_values
+from sitl.mavlink import ftp
+from sitl.mavlink.commands import COMMANDS
+from sitl.mavlink.params import ParameterStore, load_params_file, param_name
+from sitl.mavlink.process import HANDLERS
+from sitl.mavlink.telemetry import DATA_STREAMS, DEFAULT_INTERVALS_S, ENCODERS, Home, VehicleView, encode
+
+M = mavlink2
+HOME = Home(35.0, 139.0, 40.0)
+
+
+def _view(**changes) -> VehicleView:
+    yaw = 0.5  # seed ψ; NED yaw −0.5
+    fields = dict(time_s=12.3456, wall_unix_us=1_700_000_000_000_000, position_ned_m=np.array([10.0, -5.0, -3.0]),
+                  velocity_ned_m_s=np.array([3.0, 4.0, -1.0]),
+                  rotation_seed=frames.rotation_from_euler(0.1, -0.2, yaw),
+                  body_rate_flu_rad_s=np.array([0.1, 0.2, 0.3]), rotor_speed_rad_s=np.array([-400.0, 400, -400, 400]),
+                  rotor_speed_max_rad_s=800.0, tilt_rad=np.array([0.1, -0.1, 0.1, -0.1]),
+                  desired_rpy_seed_rad=np.zeros(3), decoupling_det=0.9, target_ned=np.arange(9.0),
+                  target_yaw_ned_rad=-0.5, target_yaw_rate_ned_rad_s=0.0, gait_phase=0.25, achieved_speedup=10.0,
+                  mode=Mode.GUIDED, armed=True, flying=True, prearm_ok=True, home=HOME, system_id=1)
+    fields.update(changes)
+    return VehicleView(**fields)
+
+
+def _roundtrip(message):
+    """Pack and parse again, as a ground station would read it."""
+    parser = M.MAVLink(None)
+    return parser.parse_buffer(message.pack(M.MAVLink(None, srcSystem=1, srcComponent=1)))[0]
+
+
+def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
+    assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
+    assert {m for group in DATA_STREAMS.values() for m in group} <= set(ENCODERS)
+    view = _view()
+    for message_id in ENCODERS:
+        messages = encode(message_id, view)
+        assert messages and all(m.get_msgId() == message_id for m in messages)
+        for message in messages:
+            _roundtrip(message)  # packs: every field in range of its wire type
+    assert encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, view) == []  # not sent (yet): nothing, not a crash
+
+
+def test_encoders_carry_frames_units_and_state() -> None:
+    view = _view()
+    heartbeat = _roundtrip(encode(M.MAVLINK_MSG_ID_HEARTBEAT, view)[0])
+    assert heartbeat.custom_mode == 4 and heartbeat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert not encode(M.MAVLINK_MSG_ID_HEARTBEAT, _view(armed=False))[0].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    status = encode(M.MAVLINK_MSG_ID_SYS_STATUS, _view(prearm_ok=False))[0]
+    assert not status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    attitude = encode(M.MAVLINK_MSG_ID_ATTITUDE, view)[0]
+    assert (attitude.roll, attitude.pitch, attitude.yaw) == pytest.approx((0.1, 0.2, -0.5))  # pitch, yaw flip
+    assert (attitude.rollspeed, attitude.pitchspeed, attitude.yawspeed) == pytest.approx((0.1, -0.2, -0.3))
+    assert attitude.time_boot_ms == 12346
+    position = encode(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, view)[0]
+    assert position.relative_alt == 3000 and position.alt == 43000 and (position.vx, position.vy) == (300, 400)
+    north, east = HOME.to_local(position.lat * 1e-7, position.lon * 1e-7)
+    assert (north, east) == pytest.approx((10.0, -5.0), abs=0.02)
+    assert position.hdg == round(math.degrees(-0.5) % 360 * 100)
+    hud = encode(M.MAVLINK_MSG_ID_VFR_HUD, view)[0]
+    assert hud.groundspeed == pytest.approx(5.0) and hud.climb == pytest.approx(1.0) and hud.throttle == 25
+    target = encode(M.MAVLINK_MSG_ID_ATTITUDE_TARGET, view)[0]
+    assert list(target.q) == pytest.approx([1.0, 0.0, 0.0, 0.0])  # zero desired attitude: identity
+    names = {m.name: m.value for m in encode(M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, view)}
+    assert names == pytest.approx({"GAIT_PHASE": 0.25, "DET_A": 0.9, "SPEEDUP": 10.0})
+    landed = encode(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, _view(mode=Mode.LAND))[0]
+    assert landed.landed_state == M.MAV_LANDED_STATE_LANDING
+
+
+def test_home_conversions_are_inverse() -> None:
+    for north, east in ((0.0, 0.0), (120.0, -45.5), (-3000.0, 2500.0)):
+        assert HOME.to_local(*HOME.to_global(north, east)) == pytest.approx((north, east), abs=1e-6)
+
+
+def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path: Path) -> None:
+    path = tmp_path / "vehicle.parm"
+    store = ParameterStore(default_values(), path)
+    for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("LAND_SPEED", 99.0, "must be in"),
+                                ("GAIT_TYPE", 1.5, "must be an integer"), ("GAIT_PERIOD", math.nan, "finite")]:
+        with pytest.raises(ParameterError, match=reason):
+            store.candidate(name, value)
+    assert store.values == default_values() and not path.exists()
+    candidate, _ = store.candidate("LAND_SPEED", 0.8)
+    store.commit(candidate)
+    assert path.read_text() == "LAND_SPEED 0.8\n" and not path.with_suffix(".parm.tmp").exists()
+    assert load_params_file(path) == {"LAND_SPEED": 0.8}
+    message = _roundtrip(store.param_value(store.index_of("LAND_SPEED")))
+    assert message.param_id == "LAND_SPEED" and message.param_value == pytest.approx(0.8)
+    assert message.param_count == len(DEFINITIONS)
+    assert store.index_of("NOPE") is None and store.index_of("", len(DEFINITIONS)) is None
+    assert param_name(b"GAIT_TYPE\x00\x00\x00") == "GAIT_TYPE"
+
+
+def test_a_bad_params_file_is_named_by_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "bad.parm"
+    path.write_text("# comment\nLAND_SPEED 0.7\nGAIT_PERIOD 1 2\n")
+    with pytest.raises(ValueError, match=r"bad.parm:3: expected 'NAME VALUE'"):
+        load_params_file(path)
+    path.write_text("LAND_SPEED 70\n")
+    with pytest.raises(ValueError, match=r"bad.parm:1: LAND_SPEED must be in"):
+        load_params_file(path)
+
+
+def _ftp(opcode: int, seq: int = 41) -> tuple[int, int, int, int, bytes]:
+    reply = ftp.reply(struct.pack("<HBB", seq, 3, opcode) + bytes(8))
+    assert len(reply) == ftp.PAYLOAD_SIZE
+    seq_out, session, reply_opcode, size, request = struct.unpack_from("<HBBBB", reply)
+    assert session == 3 and request == opcode
+    return seq_out, reply_opcode, size, request, reply[12:12 + size]
+
+
+def test_ftp_answers_without_a_file_system() -> None:
+    assert _ftp(ftp.RESET_SESSIONS)[:3] == (42, ftp.ACK, 0)
+    assert _ftp(ftp.TERMINATE_SESSION, seq=65535)[0] == 0  # sequence wraps
+    assert _ftp(ftp.OPEN_FILE_RO)[1] == ftp.NAK and _ftp(ftp.OPEN_FILE_RO)[4] == bytes([ftp.ERR_FILE_NOT_FOUND])
+    assert _ftp(ftp.LIST_DIRECTORY)[4] == bytes([ftp.ERR_FILE_NOT_FOUND])
+    assert _ftp(30)[4] == bytes([ftp.ERR_UNKNOWN_COMMAND])
+    with pytest.raises(ValueError, match="no header"):
+        ftp.reply(b"\x01\x02")
+
+
+def test_dispatch_tables_are_explicit() -> None:
+    assert {M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND,
+            M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_MESSAGE} <= set(COMMANDS)
+    assert {M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_PARAM_SET,
+            M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, M.MAVLINK_MSG_ID_HEARTBEAT} <= set(HANDLERS)
+    assert all(message_id in M.mavlink_map for message_id in HANDLERS)
