@@ -16,7 +16,19 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.setpoint import (
+    SETPOINT_AX,
+    SETPOINT_AY,
+    SETPOINT_POSITION,
+    SETPOINT_SIZE,
+    SETPOINT_VX,
+    SETPOINT_VY,
+    SETPOINT_X,
+    SETPOINT_Y,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+    SETPOINT_Z,
+)
 
 HOVER = 0
 RECTILINEAR = 1
@@ -52,7 +64,7 @@ class Reference(NamedTuple):
         ``jerk_duration_s`` [s] (default none) and a hold after ``hold_after_s`` [s] (default never)."""
         target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
         jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
-        return cls(TARGET, target[0:3].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
+        return cls(TARGET, target[SETPOINT_POSITION].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
                    float(hold_after_s))
 
     @classmethod
@@ -87,29 +99,30 @@ def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> 
         jerk_p = tau * tau * tau / 6.0 + 0.5 * tau * tau * rest + 0.5 * tau * rest * rest
         jerk_v = 0.5 * tau * tau + tau * rest
         for i in range(3):
-            out[i] = target[i] + target[3 + i] * dt + 0.5 * target[6 + i] * dt * dt + jerk[i] * jerk_p
-            out[3 + i] = 0.0 if holding else target[3 + i] + target[6 + i] * dt + jerk[i] * jerk_v
-            out[6 + i] = 0.0 if holding else target[6 + i] + jerk[i] * tau
-        out[9] = target[9] + target[10] * dt
-        out[10] = 0.0 if holding else target[10]
+            p, v, a = SETPOINT_X + i, SETPOINT_VX + i, SETPOINT_AX + i
+            out[p] = target[p] + target[v] * dt + 0.5 * target[a] * dt * dt + jerk[i] * jerk_p
+            out[v] = 0.0 if holding else target[v] + target[a] * dt + jerk[i] * jerk_v
+            out[a] = 0.0 if holding else target[a] + jerk[i] * tau
+        out[SETPOINT_YAW] = target[SETPOINT_YAW] + target[SETPOINT_YAW_RATE] * dt
+        out[SETPOINT_YAW_RATE] = 0.0 if holding else target[SETPOINT_YAW_RATE]
         return
     for i in range(SETPOINT_SIZE):
         out[i] = 0.0
-    out[0] = reference.origin_m[0]
-    out[1] = reference.origin_m[1]
-    out[2] = reference.origin_m[2]
+    out[SETPOINT_X] = reference.origin_m[0]
+    out[SETPOINT_Y] = reference.origin_m[1]
+    out[SETPOINT_Z] = reference.origin_m[2]
     if reference.kind == RECTILINEAR:
-        out[0] += RECTILINEAR_SPEED_M_S * time_s
-        out[1] += RECTILINEAR_SPEED_M_S * time_s
-        out[3] = RECTILINEAR_SPEED_M_S
-        out[4] = RECTILINEAR_SPEED_M_S
+        out[SETPOINT_X] += RECTILINEAR_SPEED_M_S * time_s
+        out[SETPOINT_Y] += RECTILINEAR_SPEED_M_S * time_s
+        out[SETPOINT_VX] = RECTILINEAR_SPEED_M_S
+        out[SETPOINT_VY] = RECTILINEAR_SPEED_M_S
     elif reference.kind == CIRCLE:
         w = CIRCLE_RATE_RAD_S
         c = math.cos(w * time_s)
         s = math.sin(w * time_s)
-        out[0] += CIRCLE_RADIUS_M * c
-        out[1] += CIRCLE_RADIUS_M * s
-        out[3] = -CIRCLE_RADIUS_M * w * s
-        out[4] = CIRCLE_RADIUS_M * w * c
-        out[6] = -CIRCLE_RADIUS_M * w * w * c
-        out[7] = -CIRCLE_RADIUS_M * w * w * s
+        out[SETPOINT_X] += CIRCLE_RADIUS_M * c
+        out[SETPOINT_Y] += CIRCLE_RADIUS_M * s
+        out[SETPOINT_VX] = -CIRCLE_RADIUS_M * w * s
+        out[SETPOINT_VY] = CIRCLE_RADIUS_M * w * c
+        out[SETPOINT_AX] = -CIRCLE_RADIUS_M * w * w * c
+        out[SETPOINT_AY] = -CIRCLE_RADIUS_M * w * w * s

@@ -33,9 +33,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tests.gcs.test_recording import _times_s  # noqa: E402  (reads an .rrd back with the Rerun SDK)
+from tests.rrd import times_s as _times_s  # noqa: E402  (reads an .rrd back with the Rerun SDK)
 
-from tests.e2e.conftest import free_udp_port  # noqa: E402
+
+def free_udp_port() -> int:
+    """A UDP port the system just gave out (a benchmark may take the tiny race; the tests bind port 0 instead)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 # The baseline: gcs-rerun's loop, but reading with recv_match (as VehicleLink does for non-UDP links).
 BASELINE = """

@@ -29,6 +29,7 @@ from autopilot.metrics import tracking_metrics
 from autopilot.modes import Mode
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
+from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_VELOCITY
 from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink, flight_streams
 
@@ -53,7 +54,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     speedup."""
     altitude_m = float(reference.origin_m[2])
     _take_off(vehicle, altitude_m, progress)
-    start_point = frames.vector_seed_to_ned(reference.sample(0.0)[0:3])
+    start_point = frames.vector_seed_to_ned(reference.sample(0.0)[SETPOINT_POSITION])
     _go_to(vehicle, start_point)
     # Start on a gait-cycle boundary, one whole cycle ahead, as the in-process flights do.
     period_ms = int(round(gait_period_s * 1000))
@@ -106,7 +107,7 @@ def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: fl
     interrupted."""
     sampler = TelemetrySampler(time_origin_ms=start_ms) if recorder is not None else None
     if recorder is not None:
-        recorder.log_reference_path(np.array([reference.sample(t)[0:3] for t in np.linspace(0.0, duration_s, 2001)]))
+        recorder.log_reference_path(np.array([reference.sample(t)[SETPOINT_POSITION] for t in np.linspace(0.0, duration_s, 2001)]))
     times, errors = [], []
     wall_start, boot_start = time.monotonic(), None
     last_flush = wall_start
@@ -127,15 +128,15 @@ def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: fl
                 vehicle.position_target(message.time_boot_ms, start_point, use_velocity=False)
                 continue
             sp = reference.sample(t)
-            vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[0:3]),
-                                    frames.vector_seed_to_ned(sp[3:6]), frames.vector_seed_to_ned(sp[6:9]))
+            vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[SETPOINT_POSITION]),
+                                    frames.vector_seed_to_ned(sp[SETPOINT_VELOCITY]), frames.vector_seed_to_ned(sp[SETPOINT_ACCELERATION]))
             times.append(t)
-            errors.append(float(np.linalg.norm(frames.vector_ned_to_seed([message.x, message.y, message.z]) - sp[0:3])))
+            errors.append(float(np.linalg.norm(frames.vector_ned_to_seed([message.x, message.y, message.z]) - sp[SETPOINT_POSITION])))
             if t >= next_progress_s:
                 progress(f"flown {t:.0f} s of {duration_s:g} s")
                 next_progress_s += PROGRESS_INTERVAL_S
             if sampler is not None:
-                sampler.add(message, tuple(frames.vector_seed_to_ned(sp[0:3])))
+                sampler.add(message, tuple(frames.vector_seed_to_ned(sp[SETPOINT_POSITION])))
                 if time.monotonic() - last_flush > RECORD_FLUSH_INTERVAL_S:
                     recorder.log(sampler.take())
                     last_flush = time.monotonic()
@@ -241,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
                      reference_from_start(args.reference, args.start, args.altitude))
         result = fly_reference(vehicle, reference, args.duration, recorder, args.period,
                                lambda text: print(f"gcs-fly: {text}", file=sys.stderr, flush=True))
-        start_ned = frames.vector_seed_to_ned(reference.sample(0.0)[0:3]) + 0.0  # (+0.0: no "-0.0" in the JSON)
+        start_ned = frames.vector_seed_to_ned(reference.sample(0.0)[SETPOINT_POSITION]) + 0.0  # (+0.0: no "-0.0" in the JSON)
         result.update({"reference": args.reference, "start_ned_m": start_ned.tolist(), "gait": args.gait,
                        "period_s": args.period,
                        "decoupler": args.decoupler, "law": args.law, "duration_s": args.duration})

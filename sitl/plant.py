@@ -1,8 +1,8 @@
 """The simulated vehicle: a named state, initial conditions, and a step that refuses bad input.
 
 :class:`Plant` wraps the compiled physics (:mod:`sitl.physics`) and integrator (:mod:`sitl.integrators`) for code that
-steps one tick at a time (the vehicle process, tests). Batch loops call :func:`sitl.integrators.integrate_step`
-directly on the flat state array.
+steps one tick at a time (tests, benchmarks, notebooks). Batch loops (the in-process flights, the vehicle process)
+call :func:`sitl.integrators.integrate_step` directly on the flat state array.
 """
 
 from __future__ import annotations

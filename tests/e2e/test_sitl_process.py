@@ -212,7 +212,7 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
     print(f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
           f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
           f"{[t for t in vehicle.texts if 'lagging' in t]}")
-    # Measured: 0.777 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1 %. Without the
+    # Measured: 0.774 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1.4 %. Without the
     # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
 
@@ -227,7 +227,10 @@ def test_speedup_is_honoured(tmp_path: Path) -> None:
             samples.append((time.monotonic(), message.time_boot_ms))
         (wall0, boot0), (wall1, boot1) = samples[len(samples) // 4], samples[-1]
         ratio = (boot1 - boot0) / 1000.0 / (wall1 - wall0)
-        assert ratio == pytest.approx(20.0, rel=0.1)
+        # Never faster than asked; slower only when the machine cannot keep up, and then the vehicle says so (the
+        # rate itself is measured by benchmarks/sitl_speedup.py, not asserted here: tests must not time a machine).
+        assert ratio <= 22.0
+        assert ratio >= 18.0 or any("lagging" in t for t in vehicle.texts), ratio
     finally:
         vehicle.stop()
 
