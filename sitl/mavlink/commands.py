@@ -108,6 +108,24 @@ def request_message(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     return M.MAV_RESULT_ACCEPTED
 
 
+def set_mission_current(process: VehicleProcess, seq: int) -> int:
+    """Make item ``seq`` of the mission the current one (AUTO would fly it next); DENIED past the end."""
+    count = len(process.missions[M.MAV_MISSION_TYPE_MISSION].listed())
+    if not 0 <= seq < count:
+        process.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
+        return M.MAV_RESULT_DENIED
+    process.mission_current = seq
+    return M.MAV_RESULT_ACCEPTED
+
+
+def do_set_mission_current(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """param1: the item (ArduPilot's MAV_CMD_DO_SET_MISSION_CURRENT)."""
+    result = set_mission_current(process, int(p[0]) if math.isfinite(p[0]) else -1)
+    if result == M.MAV_RESULT_ACCEPTED:
+        process.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
+    return result
+
+
 def request_autopilot_capabilities(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     process.send_now(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, peer)
     return M.MAV_RESULT_ACCEPTED
@@ -123,6 +141,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_SET_MESSAGE_INTERVAL: set_message_interval,
     M.MAV_CMD_REQUEST_MESSAGE: request_message,
     M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: request_autopilot_capabilities,
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: do_set_mission_current,
 }
 
 

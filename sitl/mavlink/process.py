@@ -35,6 +35,7 @@ from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
+from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_from_message, reply_message
 from sitl.mavlink.params import ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
@@ -43,6 +44,8 @@ from sitl.simulated_vehicle import SimulatedVehicle
 
 LOG = logging.getLogger("sitl")
 M = mavlink2
+_MISSION_NAMES = {M.MAV_MISSION_TYPE_MISSION: "Mission", M.MAV_MISSION_TYPE_FENCE: "Fence",
+                  M.MAV_MISSION_TYPE_RALLY: "Rally"}
 MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link (more at high speedup: below)
 
 
@@ -82,6 +85,11 @@ class VehicleProcess:
         self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
         self._prearm_cache: list[str] | None = None
         self._view: VehicleView | None = None
+        self.missions = {t: MissionProtocol(t) for t in CAPACITY}
+        self.missions[M.MAV_MISSION_TYPE_MISSION].home = MissionItem(
+            0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=int(round(home.lat_deg * 1e7)),
+            y=int(round(home.lon_deg * 1e7)), z=home.alt_m)
+        self.mission_current = 0  # the item AUTO would fly (MISSION_CURRENT); 0 is home
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
@@ -184,6 +192,7 @@ class VehicleProcess:
                 wait = 0.0 if due - batch >= 1 else wait
             if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
                 wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
+            self._update_missions()
             readable, _, _ = select.select([self.link.fileno()], [], [], max(0.0, wait))
             if readable:
                 for peer, message in self.link.receive():
@@ -191,6 +200,23 @@ class VehicleProcess:
                         self.handle(peer, message)
                     except Exception:  # never let one message take the vehicle down
                         LOG.exception("while handling %s", message.get_type())
+
+    def send_mission_replies(self, peer: Peer, replies: list, float_item: bool = False) -> None:
+        """MAVLink messages for the mission protocol's replies, to ``peer``."""
+        for reply in replies:
+            self.link.send(reply_message(reply, float_item), [peer])
+
+    def _update_missions(self) -> None:
+        now = time.monotonic()
+        for protocol in self.missions.values():
+            if protocol.receiving:
+                for reply in protocol.update(now):
+                    peer = next((p for p in self.link.peers.values() if p.system_id == reply.system), None)
+                    if peer is not None:
+                        self.link.send(reply_message(reply), [peer])
+            if protocol.changed:
+                protocol.changed = False
+                self.statustext(f"{_MISSION_NAMES[protocol.mission_type]}: {len(protocol.items)} items stored")
 
     def _lagging(self, now: float, target_sim: float) -> None:
         behind = target_sim - self.vehicle.time_s
@@ -248,6 +274,8 @@ class VehicleProcess:
                 prearm_ok=not self.prearm_failures(),
                 home=self.home,
                 system_id=self.link.system_id,
+                mission_current=self.mission_current,
+                mission_count=len(self.missions[M.MAV_MISSION_TYPE_MISSION].listed()),
             )
         return self._view
 
@@ -378,14 +406,51 @@ def on_file_transfer_protocol(process: VehicleProcess, peer: Peer, m: mavlink2.M
                                                                list(payload)), [peer])
 
 
+def _mission(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> MissionProtocol | None:
+    """The protocol of the message's mission type; an unknown type is answered UNSUPPORTED (None)."""
+    protocol = process.missions.get(getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION))
+    if protocol is None:
+        process.link.send(M.MAVLink_mission_ack_message(m.get_srcSystem(), m.get_srcComponent(),
+                                                        M.MAV_MISSION_UNSUPPORTED, m.mission_type), [peer])
+    return protocol
+
+
+def _source(m: mavlink2.MAVLink_message) -> tuple[int, int]:
+    return m.get_srcSystem(), m.get_srcComponent()
+
+
 def on_mission_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    process.link.send(M.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0, m.mission_type),
-                      [peer])
+    if (protocol := _mission(process, peer, m)) is not None:
+        process.send_mission_replies(peer, protocol.on_request_list(_source(m)))
 
 
 def on_mission_count(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    process.link.send(M.MAVLink_mission_ack_message(m.get_srcSystem(), m.get_srcComponent(),
-                                                    M.MAV_MISSION_UNSUPPORTED, m.mission_type), [peer])
+    if (protocol := _mission(process, peer, m)) is not None:
+        process.send_mission_replies(peer, protocol.on_count(_source(m), m.count, time.monotonic()))
+
+
+def on_mission_item(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """MISSION_ITEM_INT, and the float MISSION_ITEM that older ground stations send."""
+    if (protocol := _mission(process, peer, m)) is not None:
+        process.send_mission_replies(peer, protocol.on_item(_source(m), item_from_message(m), time.monotonic()))
+
+
+def on_mission_request(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """MISSION_REQUEST_INT → MISSION_ITEM_INT; MISSION_REQUEST → MISSION_ITEM."""
+    if (protocol := _mission(process, peer, m)) is not None:
+        float_item = m.get_msgId() == M.MAVLINK_MSG_ID_MISSION_REQUEST
+        process.send_mission_replies(peer, protocol.on_request(_source(m), m.seq), float_item)
+
+
+def on_mission_clear_all(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if (protocol := _mission(process, peer, m)) is not None:
+        process.send_mission_replies(peer, protocol.on_clear_all(_source(m)))
+
+
+def on_mission_set_current(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """MISSION_SET_CURRENT (deprecated for MAV_CMD_DO_SET_MISSION_CURRENT, served alike): MISSION_CURRENT back."""
+    commands.set_mission_current(process, m.seq)
+    process.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
 
 
 def on_param_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
@@ -452,6 +517,12 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_file_transfer_protocol,
     M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: on_mission_request_list,
     M.MAVLINK_MSG_ID_MISSION_COUNT: on_mission_count,
+    M.MAVLINK_MSG_ID_MISSION_ITEM_INT: on_mission_item,
+    M.MAVLINK_MSG_ID_MISSION_ITEM: on_mission_item,
+    M.MAVLINK_MSG_ID_MISSION_REQUEST_INT: on_mission_request,
+    M.MAVLINK_MSG_ID_MISSION_REQUEST: on_mission_request,
+    M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: on_mission_clear_all,
+    M.MAVLINK_MSG_ID_MISSION_SET_CURRENT: on_mission_set_current,
     M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: on_param_request_list,
     M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: on_param_request_read,
     M.MAVLINK_MSG_ID_PARAM_SET: on_param_set,

@@ -39,11 +39,13 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.1,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                                        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED),
+                                        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+                                        M.MAVLINK_MSG_ID_MISSION_CURRENT),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                                M.MAVLINK_MSG_ID_ATTITUDE_TARGET),
@@ -102,6 +104,8 @@ class VehicleView:
     prearm_ok: bool
     home: Home
     system_id: int
+    mission_current: int = 0  # the current mission item (0: home)
+    mission_count: int = 1  # items in the mission, home included
 
     @property
     def time_boot_ms(self) -> int:
@@ -231,10 +235,18 @@ def named_value_float(v: VehicleView) -> list:
             M.MAVLink_named_value_float_message(t, b"SPEEDUP", float(v.achieved_speedup))]
 
 
+def mission_current(v: VehicleView) -> list:
+    """MISSION_CURRENT: the current item and the mission's size (home included, as ArduPilot counts it)."""
+    state = M.MISSION_STATE_NOT_STARTED if v.mission_count > 1 else M.MISSION_STATE_NO_MISSION
+    return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
+
+
 def autopilot_version(v: VehicleView) -> list:
     """AUTOPILOT_VERSION with the capabilities we implement (C-cast parameter encoding among them)."""
     capabilities = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
                     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
                     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
     version = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 255
@@ -259,6 +271,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: named_value_float,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
 }
 assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
 

@@ -363,13 +363,12 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     assert sitl.wait(["COMMAND_ACK", "PING"], lambda m: m.get_type() == "COMMAND_ACK" or m.seq == 5).get_type() == "PING"
     sitl.link.mav.command_long_send(1, 1, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
     assert sitl.wait("COMMAND_ACK").result == MAV.MAV_RESULT_ACCEPTED
-    # Empty mission lists of every type; uploads refused cleanly.
-    for mission_type in (MAV.MAV_MISSION_TYPE_MISSION, MAV.MAV_MISSION_TYPE_FENCE, MAV.MAV_MISSION_TYPE_RALLY):
+    # Empty lists of every type: the mission holds home only (as ArduPilot's), fence and rally nothing.
+    for mission_type, expected in ((MAV.MAV_MISSION_TYPE_MISSION, 1), (MAV.MAV_MISSION_TYPE_FENCE, 0),
+                                   (MAV.MAV_MISSION_TYPE_RALLY, 0)):
         sitl.link.mav.mission_request_list_send(1, 0, mission_type)
         count = sitl.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type)
-        assert count.count == 0
-    sitl.link.mav.mission_count_send(1, 0, 3, MAV.MAV_MISSION_TYPE_MISSION)
-    assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_UNSUPPORTED
+        assert count.count == expected
     # TIMESYNC and PING answers.
     sitl.link.mav.timesync_send(0, 123456789)
     assert sitl.wait("TIMESYNC", lambda m: m.ts1 == 123456789).tc1 > 0
@@ -441,3 +440,76 @@ def test_mavlink_ftp_is_answered_not_left_to_time_out(sitl) -> None:
     assert (opcode, size, req_opcode, error) == (129, 1, 4, 10)  # NAK FileNotFound: fall back to PARAM_REQUEST_LIST
     _, _, opcode, _, req_opcode, _, _, _, error = request(9, 6, b"x\0")  # CreateFile: not supported
     assert (opcode, req_opcode, error) == (129, 6, 7)
+
+
+WPL = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t35.7126000\t139.7620000\t40.000000\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0.0000000\t0.0000000\t10.000000\t1
+2\t0\t3\t16\t2\t0\t0\t0\t35.7127000\t139.7620000\t10.000000\t1
+3\t0\t3\t16\t0\t0\t0\t0\t35.7127000\t139.7621000\t10.000000\t1
+4\t0\t3\t16\t0\t0\t0\t0\t35.7126000\t139.7621000\t10.000000\t1
+5\t0\t3\t20\t0\t0\t0\t0\t0.0000000\t0.0000000\t0.000000\t1
+"""
+
+
+def _upload_wpl(sitl, loader) -> int:
+    """Upload a pymavlink mavwp mission as a ground station does: MISSION_COUNT, then each MISSION_ITEM_INT the
+    vehicle asks for. Returns the MISSION_ACK type."""
+    sitl.link.mav.mission_count_send(1, 0, loader.count(), MAV.MAV_MISSION_TYPE_MISSION)
+    while True:
+        message = sitl.wait(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"])
+        if message.get_type() == "MISSION_ACK":
+            return message.type
+        wp = loader.wp(message.seq)
+        sitl.link.mav.mission_item_int_send(1, 0, wp.seq, wp.frame, wp.command, wp.current, wp.autocontinue,
+                                            wp.param1, wp.param2, wp.param3, wp.param4, int(round(wp.x * 1e7)),
+                                            int(round(wp.y * 1e7)), wp.z, MAV.MAV_MISSION_TYPE_MISSION)
+
+
+def _download(sitl) -> list:
+    sitl.link.mav.mission_request_list_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
+    count = sitl.wait("MISSION_COUNT").count
+    items = []
+    for seq in range(count):
+        sitl.link.mav.mission_request_int_send(1, 0, seq, MAV.MAV_MISSION_TYPE_MISSION)
+        items.append(sitl.wait("MISSION_ITEM_INT", lambda m, seq=seq: m.seq == seq))
+    sitl.link.mav.mission_ack_send(1, 0, MAV.MAV_MISSION_ACCEPTED, MAV.MAV_MISSION_TYPE_MISSION)
+    return items
+
+
+def test_mission_upload_download_and_refusals_with_a_mavwp_file(sitl, tmp_path: Path) -> None:
+    from pymavlink import mavwp
+
+    path = tmp_path / "square.waypoints"
+    path.write_text(WPL)
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(path)) == 6
+    assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
+    sitl.statustext("Mission: 6 items stored")
+    items = _download(sitl)
+    assert [m.command for m in items] == [16, 22, 16, 16, 16, 20]
+    assert (items[2].x, items[2].y, items[2].z, items[2].param1) == (357127000, 1397620000, 10.0, 2.0)
+    assert items[0].x == 357126000  # home
+    # MISSION_CURRENT streams; the current item is set by message and by command, past the end is refused.
+    sitl.link.mav.mission_set_current_send(1, 0, 3)
+    assert sitl.wait("MISSION_CURRENT", lambda m: m.seq == 3).total == 6
+    assert sitl.command(MAV.MAV_CMD_DO_SET_MISSION_CURRENT, 2).result == MAV.MAV_RESULT_ACCEPTED
+    assert sitl.command(MAV.MAV_CMD_DO_SET_MISSION_CURRENT, 9).result == MAV.MAV_RESULT_DENIED
+    # A bad item ends an upload with its result, and the stored mission stays as it was.
+    bad = mavwp.MAVWPLoader()
+    bad.load(str(path))
+    bad.wp(3).x = 95.0  # latitude out of range
+    assert _upload_wpl(sitl, bad) == MAV.MAV_MISSION_INVALID_PARAM5_X
+    assert [m.x for m in _download(sitl)] == [m.x for m in items]
+    # Too many items, and an upload abandoned half way, keep it too.
+    sitl.link.mav.mission_count_send(1, 0, 5000, MAV.MAV_MISSION_TYPE_MISSION)
+    assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_NO_SPACE
+    sitl.link.mav.mission_count_send(1, 0, 3, MAV.MAV_MISSION_TYPE_MISSION)
+    sitl.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    cancelled = sitl.wait("MISSION_ACK", timeout=30)  # no item sent: cancelled after 8 s of wall time
+    assert cancelled.type == MAV.MAV_MISSION_OPERATION_CANCELLED
+    assert len(_download(sitl)) == 6
+    # MISSION_CLEAR_ALL leaves home.
+    sitl.link.mav.mission_clear_all_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
+    assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_ACCEPTED
+    assert len(_download(sitl)) == 1

@@ -1,0 +1,259 @@
+"""The mission protocol (MAVLink's mission microservice, as ArduPilot's MissionItemProtocol serves it), as a pure
+state machine: no socket and no clock of its own (every call takes the wall time it is handed).
+
+One :class:`MissionProtocol` per mission type (MISSION, FENCE, RALLY). What the vehicle must send back is returned as
+:class:`Reply` values; the process turns them into MAVLink messages. ArduPilot's semantics, with one difference on
+purpose: an upload is staged and replaces the stored list only when it completes, so a partial, refused or timed-out
+upload keeps the old list (ArduPilot writes items into its storage as they arrive).
+
+- MISSION_COUNT n: n > capacity → NO_SPACE; n = 0 clears the list (ACCEPTED); otherwise MISSION_REQUEST_INT 0..n−1
+  follow, each re-sent after ``REQUEST_RESEND_S`` without an answer; ``UPLOAD_TIMEOUT_S`` without an item cancels
+  (OPERATION_CANCELLED). A second ground station's COUNT during an upload is DENIED; the same one restarts.
+- MISSION_ITEM_INT: not the requested seq → INVALID_SEQUENCE (the upload goes on); a bad item → its specific
+  MAV_MISSION_RESULT and the upload ends; the last item → ACCEPTED and the list is replaced.
+- MISSION_REQUEST_LIST → MISSION_COUNT; MISSION_REQUEST_INT seq → MISSION_ITEM_INT (INVALID_SEQUENCE past the end);
+  both DENIED during an upload. MISSION_CLEAR_ALL → ACCEPTED (ERROR during an upload).
+- Item 0 of a MISSION is home, as in ArduPilot (MAVProxy's ``wp load`` files carry it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from enum import IntEnum
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+M = mavlink2
+UPLOAD_TIMEOUT_S = 8.0  # ArduPilot's upload_timeout_ms [wall s]
+REQUEST_RESEND_S = 1.0  # ArduPilot's wp_recv_timeout_ms (without stream slow-down) [wall s]
+CAPACITY = {M.MAV_MISSION_TYPE_MISSION: 700, M.MAV_MISSION_TYPE_FENCE: 100, M.MAV_MISSION_TYPE_RALLY: 10}
+
+#: Frames an item may use: global positions (absolute, relative to home; float or int), and MISSION for commands
+#: without a position.
+GLOBAL_FRAMES = frozenset({M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT,
+                           M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+MISSION_FRAMES = GLOBAL_FRAMES | {M.MAV_FRAME_MISSION}
+#: Commands each mission type accepts (the mission executor flies the MISSION ones; see docs/sitl.md).
+COMMANDS = {
+    M.MAV_MISSION_TYPE_MISSION: frozenset({
+        M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME,
+        M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_DO_JUMP,
+        M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_CONDITION_YAW}),
+    M.MAV_MISSION_TYPE_FENCE: frozenset({
+        M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION}),
+    M.MAV_MISSION_TYPE_RALLY: frozenset({M.MAV_CMD_NAV_RALLY_POINT}),
+}
+#: Commands whose x, y, z are a position (checked as latitude, longitude, altitude).
+POSITIONED = frozenset({
+    M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_LAND,
+    M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+    M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, M.MAV_CMD_NAV_RALLY_POINT})
+_INVALID_PARAM = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2, M.MAV_MISSION_INVALID_PARAM3,
+                  M.MAV_MISSION_INVALID_PARAM4)
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One item as MISSION_ITEM_INT carries it: x, y are latitude, longitude × 1e7 for global frames, z metres."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    mission_type: int = M.MAV_MISSION_TYPE_MISSION
+
+
+def check_item(item: MissionItem) -> int:
+    """MAV_MISSION_ACCEPTED, or the result that names what is wrong with ``item`` (frame, command, a parameter)."""
+    if item.command not in COMMANDS.get(item.mission_type, ()):
+        return M.MAV_MISSION_UNSUPPORTED
+    positioned = item.command in POSITIONED
+    if item.frame not in (GLOBAL_FRAMES if positioned else MISSION_FRAMES):
+        return M.MAV_MISSION_UNSUPPORTED_FRAME
+    for index, value in enumerate((item.param1, item.param2, item.param3, item.param4)):
+        if math.isinf(value):  # NaN is MAVLink's "not set"; an infinity is never meant
+            return _INVALID_PARAM[index]
+    if positioned:
+        if not -900_000_000 <= item.x <= 900_000_000:
+            return M.MAV_MISSION_INVALID_PARAM5_X
+        if not -1_800_000_000 <= item.y <= 1_800_000_000:
+            return M.MAV_MISSION_INVALID_PARAM6_Y
+    if not math.isfinite(item.z):
+        return M.MAV_MISSION_INVALID_PARAM7
+    return M.MAV_MISSION_ACCEPTED
+
+
+class ReplyKind(IntEnum):
+    """The message a :class:`Reply` stands for."""
+
+    ACK = 0  # MISSION_ACK, value: MAV_MISSION_RESULT
+    REQUEST = 1  # MISSION_REQUEST_INT, value: the seq asked for
+    COUNT = 2  # MISSION_COUNT, value: the number of items
+    ITEM = 3  # MISSION_ITEM_INT (or MISSION_ITEM), item
+
+
+@dataclass(frozen=True)
+class Reply:
+    """What the vehicle sends back to the ground station ``(system, component)``."""
+
+    kind: ReplyKind
+    system: int
+    component: int
+    mission_type: int
+    value: int = 0
+    item: MissionItem | None = None
+
+
+class MissionProtocol:
+    """The stored list of one mission type and its upload in progress."""
+
+    def __init__(self, mission_type: int, items: tuple[MissionItem, ...] = ()) -> None:
+        self.mission_type = mission_type
+        self.items: tuple[MissionItem, ...] = items
+        self.capacity = CAPACITY[mission_type]
+        self._staged: list[MissionItem] | None = None  # the upload in progress
+        self._expected = 0
+        self._count = 0
+        self._peer = (0, 0)
+        self._last_receive_s = 0.0
+        self._last_request_s = 0.0
+        #: Set when an upload completed (the process saves the list, tells the executor); cleared by the process.
+        self.changed = False
+        #: MISSION only: item 0 as downloads give it (home, set by the process), as ArduPilot's list always has it.
+        self.home: MissionItem | None = None
+
+    def listed(self) -> tuple[MissionItem, ...]:
+        """The items as a download gives them: for a MISSION, item 0 is the current home."""
+        if self.home is None:
+            return self.items
+        return (replace(self.home, seq=0),) + self.items[1:]
+
+    @property
+    def receiving(self) -> bool:
+        """Whether an upload is in progress."""
+        return self._staged is not None
+
+    def _reply(self, kind: ReplyKind, peer: tuple[int, int], value: int = 0, item: MissionItem | None = None) -> Reply:
+        return Reply(kind, peer[0], peer[1], self.mission_type, value, item)
+
+    def on_count(self, peer: tuple[int, int], count: int, now_s: float) -> list[Reply]:
+        """MISSION_COUNT from ``peer`` (system, component)."""
+        if self.receiving and peer != self._peer:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_DENIED)]
+        if count > self.capacity:
+            self._staged = None
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_NO_SPACE)]
+        if count == 0:
+            self._staged = None
+            self._commit(())
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_ACCEPTED)]
+        self._staged, self._expected, self._count, self._peer = [], 0, count, peer
+        self._last_receive_s = self._last_request_s = now_s
+        return [self._reply(ReplyKind.REQUEST, peer, 0)]
+
+    def on_item(self, peer: tuple[int, int], item: MissionItem, now_s: float) -> list[Reply]:
+        """MISSION_ITEM_INT (or MISSION_ITEM converted) from ``peer``."""
+        if not self.receiving:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_ERROR)]
+        if peer != self._peer:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_DENIED)]
+        if item.seq != self._expected:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_INVALID_SEQUENCE)]
+        result = check_item(item)
+        if result != M.MAV_MISSION_ACCEPTED:
+            self._staged = None  # the upload ends; the stored list is untouched
+            return [self._reply(ReplyKind.ACK, peer, result)]
+        assert self._staged is not None
+        self._staged.append(replace(item, mission_type=self.mission_type))
+        self._expected += 1
+        self._last_receive_s = self._last_request_s = now_s
+        if self._expected == self._count:
+            staged, self._staged = self._staged, None
+            self._commit(tuple(staged))
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_ACCEPTED)]
+        return [self._reply(ReplyKind.REQUEST, peer, self._expected)]
+
+    def on_request_list(self, peer: tuple[int, int]) -> list[Reply]:
+        """MISSION_REQUEST_LIST: the number of stored items."""
+        if self.receiving:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_DENIED)]
+        return [self._reply(ReplyKind.COUNT, peer, len(self.listed()))]
+
+    def on_request(self, peer: tuple[int, int], seq: int) -> list[Reply]:
+        """MISSION_REQUEST_INT (or MISSION_REQUEST) for item ``seq``."""
+        if self.receiving:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_DENIED)]
+        listed = self.listed()
+        if not 0 <= seq < len(listed):
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_INVALID_SEQUENCE)]
+        return [self._reply(ReplyKind.ITEM, peer, seq, listed[seq])]
+
+    def on_clear_all(self, peer: tuple[int, int]) -> list[Reply]:
+        """MISSION_CLEAR_ALL."""
+        if self.receiving:
+            return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_ERROR)]
+        self._commit(())
+        return [self._reply(ReplyKind.ACK, peer, M.MAV_MISSION_ACCEPTED)]
+
+    def update(self, now_s: float) -> list[Reply]:
+        """Re-send the pending request, or cancel a stalled upload (wall time ``now_s``)."""
+        if not self.receiving:
+            return []
+        if now_s - self._last_receive_s > UPLOAD_TIMEOUT_S:
+            self._staged = None
+            return [self._reply(ReplyKind.ACK, self._peer, M.MAV_MISSION_OPERATION_CANCELLED)]
+        if now_s - self._last_request_s > REQUEST_RESEND_S:
+            self._last_request_s = now_s
+            return [self._reply(ReplyKind.REQUEST, self._peer, self._expected)]
+        return []
+
+    def _commit(self, items: tuple[MissionItem, ...]) -> None:
+        self.items = items
+        self.changed = True
+
+
+def item_from_message(message: mavlink2.MAVLink_message) -> MissionItem:
+    """A MISSION_ITEM_INT, or a MISSION_ITEM (float latitude and longitude, converted to × 1e7), as an item."""
+    x, y = message.x, message.y
+    if message.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM:
+        if message.frame in GLOBAL_FRAMES:
+            x, y = (int(round(v * 1e7)) if math.isfinite(v) and abs(v) < 1e3 else 2**31 - 1 for v in (x, y))
+        else:
+            x, y = (int(v) if math.isfinite(v) and abs(v) < 2**31 else 2**31 - 1 for v in (x, y))
+    return MissionItem(message.seq, message.frame, message.command, message.current, message.autocontinue,
+                       message.param1, message.param2, message.param3, message.param4, int(x), int(y), message.z,
+                       getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION))
+
+
+def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_message:
+    """The MAVLink message of a reply (``float_item``: MISSION_ITEM rather than MISSION_ITEM_INT, for a ground
+    station that asked with MISSION_REQUEST)."""
+    if reply.kind == ReplyKind.ACK:
+        return M.MAVLink_mission_ack_message(reply.system, reply.component, reply.value, reply.mission_type)
+    if reply.kind == ReplyKind.REQUEST:
+        return M.MAVLink_mission_request_int_message(reply.system, reply.component, reply.value, reply.mission_type)
+    if reply.kind == ReplyKind.COUNT:
+        return M.MAVLink_mission_count_message(reply.system, reply.component, reply.value, reply.mission_type)
+    item = reply.item
+    assert item is not None
+    if float_item:
+        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1.0
+        return M.MAVLink_mission_item_message(reply.system, reply.component, item.seq, item.frame, item.command,
+                                              item.current, item.autocontinue, item.param1, item.param2,
+                                              item.param3, item.param4, item.x * scale, item.y * scale, item.z,
+                                              item.mission_type)
+    return M.MAVLink_mission_item_int_message(reply.system, reply.component, item.seq, item.frame, item.command,
+                                              item.current, item.autocontinue, item.param1, item.param2, item.param3,
+                                              item.param4, item.x, item.y, item.z, item.mission_type)

@@ -1,0 +1,151 @@
+"""The mission protocol state machine (sitl.mavlink.missions) without a socket: uploads, downloads, refusals with
+ArduPilot's MAV_MISSION_RESULT codes, time-outs that keep the old list."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from sitl.mavlink.missions import (
+    CAPACITY,
+    REQUEST_RESEND_S,
+    UPLOAD_TIMEOUT_S,
+    MissionItem,
+    MissionProtocol,
+    ReplyKind,
+    check_item,
+    item_from_message,
+    reply_message,
+)
+
+M = mavlink2
+GCS, OTHER = (255, 190), (254, 1)
+MISSION = M.MAV_MISSION_TYPE_MISSION
+
+
+def _waypoint(seq: int, lat: float = 35.71, lon: float = 139.76, alt: float = 10.0, **changes) -> MissionItem:
+    fields = dict(seq=seq, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=M.MAV_CMD_NAV_WAYPOINT,
+                  x=int(lat * 1e7), y=int(lon * 1e7), z=alt)
+    fields.update(changes)
+    return MissionItem(**fields)
+
+
+def _upload(protocol: MissionProtocol, items: list[MissionItem], now: float = 0.0):
+    replies = protocol.on_count(GCS, len(items), now)
+    for item in items:
+        assert replies[-1].kind == ReplyKind.REQUEST and replies[-1].value == item.seq
+        replies = protocol.on_item(GCS, item, now)
+    return replies
+
+
+def test_upload_then_download_round_trips() -> None:
+    protocol = MissionProtocol(MISSION)
+    items = [_waypoint(0), _waypoint(1, alt=20.0), _waypoint(2, command=M.MAV_CMD_NAV_LAND, z=0.0)]
+    replies = _upload(protocol, items)
+    assert [(r.kind, r.value) for r in replies] == [(ReplyKind.ACK, M.MAV_MISSION_ACCEPTED)]
+    assert protocol.changed and protocol.items == tuple(items)
+    assert protocol.on_request_list(GCS)[0].value == 3
+    assert [protocol.on_request(GCS, i)[0].item for i in range(3)] == items
+    assert protocol.on_request(GCS, 3)[0].value == M.MAV_MISSION_INVALID_SEQUENCE
+
+
+def test_item_zero_of_a_mission_downloads_as_home() -> None:
+    protocol = MissionProtocol(MISSION)
+    protocol.home = _waypoint(0, lat=1.0, lon=2.0, alt=40.0, frame=M.MAV_FRAME_GLOBAL)
+    assert protocol.on_request_list(GCS)[0].value == 1  # an empty mission still lists home, as ArduPilot's
+    _upload(protocol, [_waypoint(0), _waypoint(1)])
+    assert protocol.on_request(GCS, 0)[0].item.x == int(1e7) and protocol.on_request(GCS, 1)[0].item.seq == 1
+
+
+@pytest.mark.parametrize("change, result", [
+    (dict(frame=M.MAV_FRAME_LOCAL_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
+    (dict(command=M.MAV_CMD_DO_SET_SERVO), M.MAV_MISSION_UNSUPPORTED),
+    (dict(x=950_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
+    (dict(y=-1_900_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
+    (dict(z=math.nan), M.MAV_MISSION_INVALID_PARAM7),
+    (dict(param1=math.inf), M.MAV_MISSION_INVALID_PARAM1),
+    (dict(param4=-math.inf), M.MAV_MISSION_INVALID_PARAM4),
+])
+def test_a_bad_item_gets_its_result_and_the_old_mission_stays(change, result) -> None:
+    protocol = MissionProtocol(MISSION)
+    _upload(protocol, [_waypoint(0), _waypoint(1)])
+    protocol.changed = False
+    old = protocol.items
+    replies = protocol.on_count(GCS, 3, 0.0)
+    replies = protocol.on_item(GCS, _waypoint(0), 0.0)
+    replies = protocol.on_item(GCS, _waypoint(1, **change), 0.0)
+    assert [(r.kind, r.value) for r in replies] == [(ReplyKind.ACK, result)]
+    assert protocol.items == old and not protocol.changed and not protocol.receiving
+    assert check_item(_waypoint(1, **change)) == result
+
+
+def test_nan_params_mean_not_set_and_commands_without_a_position_take_the_mission_frame() -> None:
+    assert check_item(_waypoint(1, param4=math.nan)) == M.MAV_MISSION_ACCEPTED  # yaw not set
+    jump = MissionItem(3, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_JUMP, param1=1, param2=2)
+    assert check_item(jump) == M.MAV_MISSION_ACCEPTED
+    assert check_item(_waypoint(1, frame=M.MAV_FRAME_MISSION)) == M.MAV_MISSION_UNSUPPORTED_FRAME
+
+
+def test_out_of_sequence_items_are_refused_and_the_upload_goes_on() -> None:
+    protocol = MissionProtocol(MISSION)
+    protocol.on_count(GCS, 2, 0.0)
+    assert protocol.on_item(GCS, _waypoint(1), 0.0)[0].value == M.MAV_MISSION_INVALID_SEQUENCE
+    assert protocol.receiving
+    assert protocol.on_item(GCS, _waypoint(0), 0.0)[0].kind == ReplyKind.REQUEST
+    assert protocol.on_item(GCS, _waypoint(1), 0.0)[0].value == M.MAV_MISSION_ACCEPTED
+
+
+def test_no_space_other_stations_and_clear_all() -> None:
+    protocol = MissionProtocol(MISSION)
+    assert protocol.on_count(GCS, CAPACITY[MISSION] + 1, 0.0)[0].value == M.MAV_MISSION_NO_SPACE
+    protocol.on_count(GCS, 2, 0.0)
+    assert protocol.on_count(OTHER, 1, 0.0)[0].value == M.MAV_MISSION_DENIED  # someone else is uploading
+    assert protocol.on_item(OTHER, _waypoint(0), 0.0)[0].value == M.MAV_MISSION_DENIED
+    assert protocol.on_request_list(OTHER)[0].value == M.MAV_MISSION_DENIED
+    assert protocol.on_clear_all(GCS)[0].value == M.MAV_MISSION_ERROR
+    assert protocol.on_count(GCS, 1, 0.0)[0].kind == ReplyKind.REQUEST  # the same station restarts
+    protocol.on_item(GCS, _waypoint(0), 0.0)
+    assert len(protocol.items) == 1
+    assert protocol.on_clear_all(GCS)[0].value == M.MAV_MISSION_ACCEPTED and protocol.items == ()
+    _upload(protocol, [_waypoint(0)])
+    assert protocol.on_count(GCS, 0, 0.0)[0].value == M.MAV_MISSION_ACCEPTED and protocol.items == ()
+
+
+def test_requests_are_resent_and_a_stalled_upload_is_cancelled_keeping_the_old_list() -> None:
+    protocol = MissionProtocol(MISSION)
+    _upload(protocol, [_waypoint(0)])
+    old = protocol.items
+    protocol.on_count(GCS, 3, 100.0)
+    protocol.on_item(GCS, _waypoint(0), 100.5)
+    assert protocol.update(100.5 + REQUEST_RESEND_S / 2) == []
+    resent = protocol.update(100.5 + REQUEST_RESEND_S * 1.5)
+    assert [(r.kind, r.value) for r in resent] == [(ReplyKind.REQUEST, 1)]
+    cancelled = protocol.update(100.5 + UPLOAD_TIMEOUT_S + 0.1)
+    assert [(r.kind, r.value) for r in cancelled] == [(ReplyKind.ACK, M.MAV_MISSION_OPERATION_CANCELLED)]
+    assert protocol.items == old and not protocol.receiving and protocol.update(200.0) == []
+
+
+def test_fence_and_rally_take_their_own_commands() -> None:
+    fence = MissionProtocol(M.MAV_MISSION_TYPE_FENCE)
+    vertices = [MissionItem(i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1=3,
+                            x=int((35.71 + 0.001 * (i == 1)) * 1e7), y=int((139.76 + 0.001 * (i == 2)) * 1e7),
+                            mission_type=M.MAV_MISSION_TYPE_FENCE) for i in range(3)]
+    assert _upload(fence, vertices)[0].value == M.MAV_MISSION_ACCEPTED
+    assert _upload(fence, [_waypoint(0, mission_type=M.MAV_MISSION_TYPE_FENCE)])[0].value == \
+        M.MAV_MISSION_UNSUPPORTED
+    assert len(fence.items) == 3
+    rally = MissionProtocol(M.MAV_MISSION_TYPE_RALLY)
+    assert rally.on_request_list(GCS)[0].value == 0  # answered, empty
+
+
+def test_float_items_convert_both_ways() -> None:
+    message = M.MAVLink_mission_item_message(1, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                                             0, 2.0, 0, math.nan, 35.7126, 139.762, 10.0, MISSION)
+    item = item_from_message(message)
+    assert (item.x, item.y, item.z, item.param2) == (357126000, 1397620000, 10.0, 2.0)
+    back = reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item), float_item=True)
+    assert back.get_type() == "MISSION_ITEM" and back.x == pytest.approx(35.7126)
+    assert reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item)).get_type() == \
+        "MISSION_ITEM_INT"
