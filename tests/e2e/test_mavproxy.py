@@ -1,0 +1,85 @@
+"""MAVProxy (from the test extras) as the ground station, driven on its console as a user types: it connects, loads a
+mission with ``wp load``, lists it back with ``wp list``."""
+
+from __future__ import annotations
+
+import os
+import select
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.conftest import wait_for_line
+from tests.e2e.test_sitl_process import WPL
+
+pytestmark = pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is a test extra")
+
+
+class Console:
+    """MAVProxy's console: commands in on stdin, its output read until an expected text appears."""
+
+    def __init__(self, process: subprocess.Popen) -> None:
+        self.process = process
+        self.output = ""
+        os.set_blocking(process.stdout.fileno(), False)
+
+    def type(self, command: str) -> None:
+        self.process.stdin.write(command + "\n")
+        self.process.stdin.flush()
+
+    def expect(self, text: str, timeout_s: float = 60.0) -> str:
+        """Wait until ``text`` has appeared in the output (since the start); the output so far."""
+        deadline = time.monotonic() + timeout_s
+        while text not in self.output:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self.process.poll() is not None:
+                raise AssertionError(f"MAVProxy never printed {text!r}; output:\n{self.output[-3000:]}")
+            if select.select([self.process.stdout], [], [], remaining)[0]:
+                self.output += self.process.stdout.read() or ""
+        return self.output
+
+
+def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
+    sink.bind(("127.0.0.1", 0))
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
+                                "--local-port", "0", "--speedup", "5"], stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True)
+    mavproxy = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        (tmp_path / "square.waypoints").write_text(WPL)
+        # MAVProxy talks first (udpout), so the vehicle answers it on the address it came from.
+        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        console = Console(mavproxy)
+        console.expect("online system 1")
+        console.expect("Received 28 parameters")
+        console.type("wp load square.waypoints")
+        console.expect("Sent all 6 waypoints")
+        console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        console.expect("Mission: 6 items stored")
+        console.type("wp list")
+        output = console.expect("Saved 6 waypoints to way.txt")
+        assert "16 3 35.7127000000 139.7620000000 10.000000 p1=2.0" in output
+        saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
+        loaded = [line.split()[3:11] for line in WPL.splitlines()[1:]]
+        assert [[float(v) for v in row] for row in saved] == [[float(v) for v in row] for row in loaded]
+    finally:
+        if mavproxy is not None:  # MAVProxy leaves on "exit" (it does not stop on SIGTERM while its threads run)
+            try:
+                mavproxy.stdin.write("exit\n")
+                mavproxy.stdin.close()
+                mavproxy.wait(timeout=30)
+            except (OSError, subprocess.TimeoutExpired):
+                mavproxy.kill()
+                mavproxy.wait(timeout=30)
+        vehicle.terminate()
+        vehicle.wait(timeout=30)
+        sink.close()
