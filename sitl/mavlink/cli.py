@@ -18,6 +18,7 @@ from pathlib import Path
 from autopilot.parameter_table import ParameterError, check_value, default_values
 from sitl.argtypes import positive_float, udp_port
 from sitl.mavlink.link import MavlinkLink, signing_key
+from sitl.mavlink.missions import MissionFileError, load_wpl
 from sitl.mavlink.params import ParameterStore, load_params_file
 from sitl.mavlink.process import VehicleProcess
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, Home
@@ -74,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--signing-key", help="MAVLink 2 signing passphrase (SHA-256) or 64 hex digits")
     parser.add_argument("--tlog", type=Path, help="log every packet sent and received (pymavlink .tlog)")
     parser.add_argument("--params", type=Path, help="parameter file: loaded at start, saved on change")
+    parser.add_argument("--mission", type=Path, help="QGC WPL 110 mission file (MAVProxy's wp save): loaded at start "
+                        "if it exists, saved on every completed upload")
     parser.add_argument("--param", type=_param_assignment, action="append", default=[], metavar="NAME=VALUE",
                         help="set a parameter at start (repeatable)")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
@@ -100,6 +103,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 2
     values.update(dict(args.param))
+    mission: tuple = ()
+    if args.mission is not None and args.mission.exists():
+        try:
+            mission = load_wpl(args.mission)
+        except (MissionFileError, OSError) as error:
+            print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
+            return 2
     offset = 10 * args.instance
     destinations = [("127.0.0.1", args.udp + offset), *args.out]
     try:
@@ -110,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1
     lat, lon, alt, heading = args.home
-    process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params))
+    process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params),
+                             args.mission, mission)
 
     def stop(_signum: int, _frame: object) -> None:
         process.running = False

@@ -19,8 +19,10 @@ upload keeps the old list (ArduPilot writes items into its storage as they arriv
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, replace
 from enum import IntEnum
+from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -257,3 +259,62 @@ def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_me
     return M.MAVLink_mission_item_int_message(reply.system, reply.component, item.seq, item.frame, item.command,
                                               item.current, item.autocontinue, item.param1, item.param2, item.param3,
                                               item.param4, item.x, item.y, item.z, item.mission_type)
+
+
+WPL_HEADER = "QGC WPL 110"
+
+
+class MissionFileError(ValueError):
+    """A mission file that cannot be read: names the file and the line."""
+
+
+def load_wpl(path: Path) -> tuple[MissionItem, ...]:
+    """The items of a QGC WPL 110 file (MAVProxy's ``wp save``, QGroundControl's plain-text export): per line, tab or
+    space separated, seq, current, frame, command, param1..4, latitude, longitude [deg] (or x, y), altitude [m],
+    autocontinue. Each item must be one the vehicle accepts (:func:`check_item`); the seqs count up from 0."""
+    lines = path.read_text().splitlines()
+    if not lines or lines[0].strip() != WPL_HEADER:
+        raise MissionFileError(f"{path}:1: expected the header '{WPL_HEADER}'")
+    items = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        fields = line.split()
+        try:
+            if len(fields) != 12:
+                raise ValueError(f"expected 12 fields, got {len(fields)}")
+            seq, current, frame, command = (int(f) for f in fields[0:4])
+            p1, p2, p3, p4, x, y, z = (float(f) for f in fields[4:11])
+            autocontinue = int(fields[11])
+        except ValueError as error:
+            raise MissionFileError(f"{path}:{number}: {error}") from None
+        scale = 1e7 if frame in GLOBAL_FRAMES else 1.0
+        xi, yi = (int(round(v * scale)) if math.isfinite(v) and abs(v * scale) < 2**31 else 2**31 - 1 for v in (x, y))
+        item = MissionItem(seq, frame, command, current, autocontinue, p1, p2, p3, p4, xi, yi, z)
+        if seq != len(items):
+            raise MissionFileError(f"{path}:{number}: item {seq} where {len(items)} was expected")
+        result = check_item(item)
+        if result != M.MAV_MISSION_ACCEPTED:
+            name = M.enums["MAV_MISSION_RESULT"][result].name
+            raise MissionFileError(f"{path}:{number}: item {seq} refused ({name})")
+        items.append(item)
+    return tuple(items)
+
+
+def wpl_text(items: tuple[MissionItem, ...]) -> str:
+    """The QGC WPL 110 text of ``items`` (what :func:`load_wpl` reads back)."""
+    rows = [WPL_HEADER]
+    for item in items:
+        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1.0
+        rows.append("\t".join([str(item.seq), str(item.current), str(item.frame), str(item.command),
+                               *(f"{v:.8g}" for v in (item.param1, item.param2, item.param3, item.param4)),
+                               f"{item.x * scale:.10f}", f"{item.y * scale:.10f}", f"{item.z:.6f}",
+                               str(item.autocontinue)]))
+    return "\n".join(rows) + "\n"
+
+
+def save_wpl(path: Path, items: tuple[MissionItem, ...]) -> None:
+    """Write ``items`` to ``path`` atomically (a temporary file, then a rename): a crash never leaves half a file."""
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(wpl_text(items))
+    os.replace(temporary, path)

@@ -15,6 +15,7 @@ import logging
 import math
 import select
 import time
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -35,7 +36,7 @@ from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
-from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_from_message, reply_message
+from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_from_message, reply_message, save_wpl
 from sitl.mavlink.params import ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
@@ -54,7 +55,8 @@ class VehicleProcess:
     heading (NED, degrees from north)."""
 
     def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
-                 parameters: ParameterStore) -> None:
+                 parameters: ParameterStore, mission_file: Path | None = None,
+                 mission: tuple[MissionItem, ...] = ()) -> None:
         self.link = link
         self.speedup = speedup
         self.home = home
@@ -85,7 +87,9 @@ class VehicleProcess:
         self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
         self._prearm_cache: list[str] | None = None
         self._view: VehicleView | None = None
+        self.mission_file = mission_file
         self.missions = {t: MissionProtocol(t) for t in CAPACITY}
+        self.missions[M.MAV_MISSION_TYPE_MISSION].items = mission
         self.missions[M.MAV_MISSION_TYPE_MISSION].home = MissionItem(
             0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=int(round(home.lat_deg * 1e7)),
             y=int(round(home.lon_deg * 1e7)), z=home.alt_m)
@@ -216,6 +220,11 @@ class VehicleProcess:
                         self.link.send(reply_message(reply), [peer])
             if protocol.changed:
                 protocol.changed = False
+                if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
+                    try:  # saved before it is announced: whoever reads the announcement finds the file written
+                        save_wpl(self.mission_file, protocol.items)
+                    except OSError as error:
+                        self.statustext(f"Mission not saved: {error.strerror}", M.MAV_SEVERITY_WARNING)
                 self.statustext(f"{_MISSION_NAMES[protocol.mission_type]}: {len(protocol.items)} items stored")
 
     def _lagging(self, now: float, target_sim: float) -> None:

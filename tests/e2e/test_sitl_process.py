@@ -513,3 +513,26 @@ def test_mission_upload_download_and_refusals_with_a_mavwp_file(sitl, tmp_path: 
     sitl.link.mav.mission_clear_all_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
     assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_ACCEPTED
     assert len(_download(sitl)) == 1
+
+
+def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> None:
+    from pymavlink import mavwp
+
+    path = tmp_path / "mission.waypoints"
+    path.write_text(WPL)
+    vehicle = start_sitl(tmp_path, "--mission", str(path))
+    try:
+        assert [m.command for m in _download(vehicle)] == [16, 22, 16, 16, 16, 20]
+        shorter = mavwp.MAVWPLoader()
+        shorter.load(str(path))
+        shorter.remove(shorter.wp(4))
+        assert _upload_wpl(vehicle, shorter) == MAV.MAV_MISSION_ACCEPTED
+        vehicle.statustext("Mission: 5 items stored")
+        assert [line.split("\t")[3] for line in path.read_text().splitlines()[1:]] == ["16", "22", "16", "16", "20"]
+    finally:
+        vehicle.stop()
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n")
+    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "bad.waypoints:2: item 0 refused (MAV_MISSION_INVALID_PARAM5_X)" in run.stderr

@@ -12,12 +12,15 @@ from sitl.mavlink.missions import (
     CAPACITY,
     REQUEST_RESEND_S,
     UPLOAD_TIMEOUT_S,
+    MissionFileError,
     MissionItem,
     MissionProtocol,
     ReplyKind,
     check_item,
     item_from_message,
+    load_wpl,
     reply_message,
+    save_wpl,
 )
 
 M = mavlink2
@@ -149,3 +152,36 @@ def test_float_items_convert_both_ways() -> None:
     assert back.get_type() == "MISSION_ITEM" and back.x == pytest.approx(35.7126)
     assert reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item)).get_type() == \
         "MISSION_ITEM_INT"
+
+
+WPL_TEXT = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t35.7126000\t139.7620000\t40.000000\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t10\t1
+2\t0\t3\t16\t2\t0\t0\t0\t35.7127\t139.762\t10\t1
+3\t0\t2\t177\t1\t2\t0\t0\t0\t0\t0\t1
+"""
+
+
+def test_wpl_files_load_save_and_round_trip(tmp_path) -> None:
+    path = tmp_path / "m.waypoints"
+    path.write_text(WPL_TEXT)
+    items = load_wpl(path)
+    assert [i.command for i in items] == [16, 22, 16, 177] and items[2].x == 357127000 and items[2].param1 == 2.0
+    assert items[3].frame == M.MAV_FRAME_MISSION and (items[3].param1, items[3].param2) == (1.0, 2.0)
+    saved = tmp_path / "saved.waypoints"
+    save_wpl(saved, items)
+    assert load_wpl(saved) == items and not saved.with_suffix(".waypoints.tmp").exists()
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("QGC WPL 100\n", r"m.waypoints:1: expected the header 'QGC WPL 110'"),
+    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\n", r"m.waypoints:2: expected 12 fields, got 7"),
+    ("QGC WPL 110\n0\t1\t0\tsixteen\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: invalid literal"),
+    ("QGC WPL 110\n1\t1\t0\t16\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: item 1 where 0 was expected"),
+    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n", r"m.waypoints:2: item 0 refused \(MAV_MISSION_INVALID_PARAM5_X\)"),
+])
+def test_bad_wpl_files_are_refused_naming_file_and_line(tmp_path, text, reason) -> None:
+    path = tmp_path / "m.waypoints"
+    path.write_text(text)
+    with pytest.raises(MissionFileError, match=reason):
+        load_wpl(path)
