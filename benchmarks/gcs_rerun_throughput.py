@@ -65,7 +65,8 @@ def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: floa
     fly_port, listen_port = free_udp_port(), free_udp_port()
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(fly_port), "--out",
                                 f"127.0.0.1:{listen_port}", "--speedup", f"{speedup:g}", "--local-port",
-                                str(free_udp_port()), "--log-level", "warning"], stdout=subprocess.DEVNULL)
+                                str(free_udp_port()), "--tcp", "0", "--log-level", "warning"],
+                               stdout=subprocess.DEVNULL)
     recorder = subprocess.Popen([*recorder_command, f"udpin:127.0.0.1:{listen_port}", str(rrd)],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     cpu_window = []  # (recorder CPU [s], wall [s]) when the reference flight begins and ends

@@ -40,8 +40,8 @@ RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
 
 def _spawn(port: int, speedup: float) -> subprocess.Popen:
     """A vehicle process sending to 127.0.0.1:``port``, on a UDP port of its own that the system chooses."""
-    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--speedup",
-               f"{speedup:g}", "--log-level", "warning"]
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
+               "--speedup", f"{speedup:g}", "--log-level", "warning"]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL)
 
 

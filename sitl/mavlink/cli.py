@@ -3,7 +3,7 @@
 Once the compiled code is loaded the process prints one readiness line on stdout and flushes it, for scripts and
 tests to wait on instead of sleeping::
 
-    sitl-tiltrotor ready: system 1, udp 127.0.0.1:5760, sending to 127.0.0.1:14550
+    sitl-tiltrotor ready: system 1, udp 127.0.0.1:5760, tcp 127.0.0.1:5760, sending to 127.0.0.1:14550
 """
 
 from __future__ import annotations
@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
     parser.add_argument("--local-port", type=_local_port,
                         help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N; 0: any free port)")
+    parser.add_argument("--tcp", type=_local_port, help="listen for MAVLink over TCP on this port "
+                        f"(default {LOCAL_PORT_BASE}+10·N, ArduPilot SITL's first port; 0: any free port)")
+    parser.add_argument("--no-tcp", action="store_true", help="do not listen on TCP")
     parser.add_argument("--signing-key", help="MAVLink 2 signing passphrase (SHA-256) or 64 hex digits")
     parser.add_argument("--tlog", type=Path, help="log every packet sent and received (pymavlink .tlog)")
     parser.add_argument("--params", type=Path, help="parameter file: loaded at start, saved on change")
@@ -114,8 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     destinations = [("127.0.0.1", args.udp + offset), *args.out]
     try:
         local_port = args.local_port if args.local_port is not None else LOCAL_PORT_BASE + offset
+        tcp_port = None if args.no_tcp else (args.tcp if args.tcp is not None else LOCAL_PORT_BASE + offset)
         link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S,
-                           signing_key(args.signing_key) if args.signing_key else None, args.tlog)
+                           signing_key(args.signing_key) if args.signing_key else None, args.tlog, tcp_port)
     except OSError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1
@@ -128,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def ready() -> None:
         sending = ", ".join(f"{host}:{port}" for host, port in destinations)
-        print(f"{READY}: system {sysid}, udp 127.0.0.1:{link.local_port}, sending to {sending}", flush=True)
+        tcp = f", tcp 127.0.0.1:{link.tcp_port}" if link.tcp_port is not None else ""
+        print(f"{READY}: system {sysid}, udp 127.0.0.1:{link.local_port}{tcp}, sending to {sending}", flush=True)
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)

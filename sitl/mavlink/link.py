@@ -55,6 +55,8 @@ class Peer:
     next_due_s: dict[int, float] = field(default_factory=dict)
     last_heard_wall_s: float = -1.0
     system_id: int = 0
+    stream: socket.socket | None = None  # a TCP client's connection (None: a UDP peer)
+    pending: bytearray = field(default_factory=bytearray)  # TCP bytes the kernel did not take yet (whole frames)
 
 
 @dataclass
@@ -66,13 +68,14 @@ class LinkStatistics:
     bad_data: int = 0
     unsigned_rejected: int = 0
     sent: int = 0
+    dropped: int = 0  # messages not sent to a TCP client whose connection was full
 
 
 class MavlinkLink:
     """UDP MAVLink 2 endpoint of the vehicle (system ``system_id``, component 1)."""
 
     def __init__(self, local_port: int, destinations: list[Address], system_id: int, default_intervals: dict[int, float],
-                 key: bytes | None = None, tlog: Path | None = None) -> None:
+                 key: bytes | None = None, tlog: Path | None = None, tcp_port: int | None = None) -> None:
         self.system_id = system_id
         self.default_intervals = dict(default_intervals)
         self.key = key
@@ -84,7 +87,20 @@ class MavlinkLink:
             self.sock.close()
             raise OSError(f"cannot bind UDP port {local_port}: {error.strerror}") from None
         self.sock.setblocking(False)
+        self.listener: socket.socket | None = None
+        if tcp_port is not None:  # ArduPilot SITL's first serial port: TCP, several clients at once
+            self.listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            self.listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                self.listener.bind(("0.0.0.0", tcp_port))
+                self.listener.listen(8)
+            except OSError as error:
+                self.listener.close()
+                self.sock.close()
+                raise OSError(f"cannot bind TCP port {tcp_port}: {error.strerror}") from None
+            self.listener.setblocking(False)
         self.peers: dict[Address, Peer] = {}
+        self._tcp_peers: dict[int, Peer] = {}  # by the connection's descriptor
         for address in destinations:
             self._peer(address)
         self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None
@@ -116,12 +132,83 @@ class MavlinkLink:
         """The UDP port the socket is bound to (the one the system chose when asked for port 0)."""
         return self.sock.getsockname()[1]
 
-    def fileno(self) -> int:
-        """The socket's descriptor (for select)."""
-        return self.sock.fileno()
+    @property
+    def tcp_port(self) -> int | None:
+        """The TCP port clients connect to (None: no TCP)."""
+        return self.listener.getsockname()[1] if self.listener is not None else None
+
+    def filenos(self) -> list[int]:
+        """Every descriptor to wait on (for select): the UDP socket, the TCP listener and its clients."""
+        descriptors = [self.sock.fileno()]
+        if self.listener is not None:
+            descriptors.append(self.listener.fileno())
+        descriptors.extend(self._tcp_peers)
+        return descriptors
 
     def receive(self) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
-        """Every message waiting on the socket, with the peer it came from. Bad data is counted and dropped."""
+        """Every message waiting on the sockets, with the peer it came from. Bad data is counted and dropped."""
+        received = self._receive_udp()
+        if self.listener is not None:
+            self._accept()
+            for peer in list(self._tcp_peers.values()):
+                received.extend(self._receive_tcp(peer))
+        return received
+
+    def _accept(self) -> None:
+        while True:
+            try:
+                stream, address = self.listener.accept()
+            except (BlockingIOError, OSError):
+                return
+            stream.setblocking(False)
+            stream.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            peer = Peer(("tcp", *address), self._new_mavlink(), self._new_mavlink(), dict(self.default_intervals),
+                        stream=stream)
+            self._tcp_peers[stream.fileno()] = peer
+            self.peers[peer.address] = peer
+            LOG.info("new TCP client %s:%d", *address)
+
+    def _receive_tcp(self, peer: Peer) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
+        """A TCP client's bytes are a stream: frames may span reads, so its parser keeps what it has."""
+        received: list[tuple[Peer, mavlink2.MAVLink_message]] = []
+        while True:
+            try:
+                data = peer.stream.recv(MAX_DATAGRAM)
+            except BlockingIOError:
+                return received
+            except OSError:
+                data = b""
+            if not data:  # the client went away
+                self._drop(peer)
+                return received
+            try:
+                messages = peer.parser.parse_buffer(data) or []
+            except Exception as error:  # pymavlink raises on some malformed frames even when robust
+                LOG.debug("parse error from %s: %s", peer.address, error)
+                self.statistics.bad_data += 1
+                continue
+            received.extend(self._accepted(peer, messages))
+
+    def _drop(self, peer: Peer) -> None:
+        self._tcp_peers.pop(peer.stream.fileno(), None)
+        self.peers.pop(peer.address, None)
+        peer.stream.close()
+        LOG.info("TCP client %s:%d left", *peer.address[1:])
+
+    def _accepted(self, peer: Peer, messages: list) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
+        good = []
+        for message in messages:
+            if message.get_type() == "BAD_DATA" or isinstance(message, mavlink2.MAVLink_unknown):
+                self.statistics.bad_data += 1
+                continue
+            self.statistics.messages += 1
+            peer.system_id = message.get_srcSystem()
+            peer.last_heard_wall_s = time.monotonic()
+            self._log(message.get_msgbuf())
+            good.append((peer, message))
+        return good
+
+    def _receive_udp(self) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
         received: list[tuple[Peer, mavlink2.MAVLink_message]] = []
         while True:
             try:
@@ -143,23 +230,11 @@ class MavlinkLink:
                 self.statistics.bad_data += 1
                 continue
             self.statistics.unsigned_rejected += peer.parser.signing.reject_count - rejected_before
-            good = []
-            for message in messages:
-                if message.get_type() == "BAD_DATA" or isinstance(message, mavlink2.MAVLink_unknown):
-                    self.statistics.bad_data += 1
-                    continue
-                good.append(message)
-            if not good:
-                continue
-            if not known:
+            good = self._accepted(peer, messages)
+            if good and not known:
                 self.peers[address] = peer
                 LOG.info("new peer %s:%d", *address)
-            peer.last_heard_wall_s = time.monotonic()
-            for message in good:
-                self.statistics.messages += 1
-                peer.system_id = message.get_srcSystem()
-                self._log(message.get_msgbuf())
-                received.append((peer, message))
+            received.extend(good)
 
     def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
         """Send ``message`` to ``peers`` (default: all), packed for each with that link's own sequence number (so a
@@ -171,11 +246,34 @@ class MavlinkLink:
             if not logged:
                 self._log(buffer)
                 logged = True
+            if peer.stream is not None:
+                self._send_tcp(peer, bytes(buffer))
+                continue
             try:
                 self.sock.sendto(buffer, peer.address)
                 self.statistics.sent += 1
             except OSError as error:
                 LOG.debug("send to %s failed: %s", peer.address, error)
+
+    def _send_tcp(self, peer: Peer, frame: bytes) -> None:
+        """Whole frames only: what the kernel did not take waits in ``pending`` and goes first next time; while some
+        is still waiting, a new frame is dropped (counted), as a full serial port drops in ArduPilot."""
+        try:
+            if peer.pending:
+                sent = peer.stream.send(peer.pending)
+                del peer.pending[:sent]
+                if peer.pending:
+                    self.statistics.dropped += 1
+                    return
+            sent = peer.stream.send(frame)
+        except BlockingIOError:
+            self.statistics.dropped += 1
+            return
+        except OSError:
+            self._drop(peer)
+            return
+        peer.pending.extend(frame[sent:])
+        self.statistics.sent += 1
 
     def _log(self, buffer: bytes | bytearray) -> None:
         if self._tlog is not None:
@@ -187,4 +285,8 @@ class MavlinkLink:
             self._tlog.flush()
             self._tlog.close()
             self._tlog = None
+        for peer in list(self._tcp_peers.values()):
+            self._drop(peer)
+        if self.listener is not None:
+            self.listener.close()
         self.sock.close()

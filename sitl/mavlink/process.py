@@ -197,7 +197,7 @@ class VehicleProcess:
             if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
                 wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
             self._update_missions()
-            readable, _, _ = select.select([self.link.fileno()], [], [], max(0.0, wait))
+            readable, _, _ = select.select(self.link.filenos(), [], [], max(0.0, wait))
             if readable:
                 for peer, message in self.link.receive():
                     try:

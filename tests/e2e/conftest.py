@@ -23,6 +23,7 @@ class Sitl:
     port: int  # the ground station's
     log: Path
     vehicle_port: int = 0  # the vehicle's own (from its readiness line)
+    tcp_port: int = 0  # where it listens for TCP clients (from its readiness line)
 
     @property
     def link(self) -> mavutil.mavfile:
@@ -101,8 +102,8 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
     vehicle = VehicleLink("udpin:127.0.0.1:0", source_component=230)
     port = vehicle.local_port
     log = tmp_path / f"sitl-{port}.log"
-    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--speedup",
-               str(speedup), "--instance", "0", "--log-level", "info", *extra]
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
+               "--speedup", str(speedup), "--instance", "0", "--log-level", "info", *extra]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
     if signing is not None:
         vehicle.link.setup_signing(signing, sign_outgoing=True)
@@ -110,6 +111,7 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
     try:
         ready = wait_for_line(process, process.stdout, "sitl-tiltrotor ready", log)
         sitl.vehicle_port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        sitl.tcp_port = int(ready.split("tcp 127.0.0.1:")[1].split(",")[0])
         vehicle.wait_heartbeat(120)
     except (LinkError, AssertionError) as error:
         sitl.stop()

@@ -1,5 +1,6 @@
-"""MAVProxy (from the test extras) as the ground station, driven on its console as a user types: it connects, loads a
-mission with ``wp load``, lists it back with ``wp list``."""
+"""MAVProxy (from the test extras) as the ground station, driven on its console as a user types: it connects over UDP
+or TCP (as to ArduPilot's SITL on tcp:127.0.0.1:5760), loads a mission with ``wp load``, lists it back with
+``wp list``."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.conftest import wait_for_line
+from tests.e2e.conftest import start_sitl, wait_for_line
 from tests.e2e.test_sitl_process import WPL
 
 pytestmark = pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is a test extra")
@@ -48,7 +49,7 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
     sink.bind(("127.0.0.1", 0))
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--speedup", "5"], stdout=subprocess.PIPE,
+                                "--local-port", "0", "--tcp", "0", "--speedup", "5"], stdout=subprocess.PIPE,
                                stderr=subprocess.DEVNULL, text=True)
     mavproxy = None
     try:
@@ -83,3 +84,45 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
         vehicle.terminate()
         vehicle.wait(timeout=30)
         sink.close()
+
+
+def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
+    """ArduPilot SITL's first port is TCP: MAVProxy connects there (``--master tcp:…``) while two more TCP clients
+    come and go; each gets the stream, a client leaving disturbs nobody, and the UDP ground station keeps flying."""
+    from pymavlink import mavutil
+
+    sitl = start_sitl(tmp_path)
+    mavproxy = None
+    try:
+        first = mavutil.mavlink_connection(f"tcp:127.0.0.1:{sitl.tcp_port}", source_system=201)
+        second = mavutil.mavlink_connection(f"tcp:127.0.0.1:{sitl.tcp_port}", source_system=202)
+        for client in (first, second):
+            assert client.wait_heartbeat(timeout=30) is not None
+        # A command over TCP is answered over TCP, to that client.
+        second.mav.command_long_send(1, 0, mavutil.mavlink.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+        ack = second.recv_match(type="COMMAND_ACK", blocking=True, timeout=30)
+        assert ack is not None and ack.result == 0 and ack.target_system == 202
+        first.close()
+        assert second.recv_match(type="HEARTBEAT", blocking=True, timeout=30) is not None
+        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=tcp:127.0.0.1:{sitl.tcp_port}"],
+                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                    cwd=tmp_path)
+        console = Console(mavproxy)
+        console.expect("online system 1")
+        console.expect("Received 28 parameters")  # the whole parameter list, over TCP
+        console.type("param show GAIT_PERIOD")
+        assert "1.0" in console.expect("GAIT_PERIOD").split("GAIT_PERIOD", 1)[1].splitlines()[0]
+        console.type("mode guided")
+        console.expect("GUIDED>")
+        assert sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 4).custom_mode == 4  # seen on UDP too
+        second.close()
+    finally:
+        if mavproxy is not None:
+            try:
+                mavproxy.stdin.write("exit\n")
+                mavproxy.stdin.close()
+                mavproxy.wait(timeout=30)
+            except (OSError, subprocess.TimeoutExpired):
+                mavproxy.kill()
+                mavproxy.wait(timeout=30)
+        sitl.stop()

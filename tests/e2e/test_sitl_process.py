@@ -349,7 +349,7 @@ def test_port_in_use_exits_with_a_reason() -> None:
     busy.bind(("0.0.0.0", 0))
     port = busy.getsockname()[1]
     try:
-        run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--local-port", str(port)],
+        run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--local-port", str(port), "--tcp", "0"],
                              capture_output=True, text=True, timeout=120)
     finally:
         busy.close()
@@ -533,6 +533,6 @@ def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> 
         vehicle.stop()
     bad = tmp_path / "bad.waypoints"
     bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n")
-    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0"],
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0", "--tcp",
+                          "0"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and "bad.waypoints:2: item 0 refused (MAV_MISSION_INVALID_PARAM5_X)" in run.stderr
