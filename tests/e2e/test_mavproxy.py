@@ -45,6 +45,17 @@ class Console:
         return self.output
 
 
+def _quit(mavproxy: subprocess.Popen) -> None:
+    """MAVProxy leaves on "exit" (it does not stop on SIGTERM while its threads run)."""
+    try:
+        mavproxy.stdin.write("exit\n")
+        mavproxy.stdin.close()
+        mavproxy.wait(timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        mavproxy.kill()
+        mavproxy.wait(timeout=30)
+
+
 def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
     sink.bind(("127.0.0.1", 0))
@@ -73,14 +84,8 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
         loaded = [line.split()[3:11] for line in WPL.splitlines()[1:]]
         assert [[float(v) for v in row] for row in saved] == [[float(v) for v in row] for row in loaded]
     finally:
-        if mavproxy is not None:  # MAVProxy leaves on "exit" (it does not stop on SIGTERM while its threads run)
-            try:
-                mavproxy.stdin.write("exit\n")
-                mavproxy.stdin.close()
-                mavproxy.wait(timeout=30)
-            except (OSError, subprocess.TimeoutExpired):
-                mavproxy.kill()
-                mavproxy.wait(timeout=30)
+        if mavproxy is not None:
+            _quit(mavproxy)
         vehicle.terminate()
         vehicle.wait(timeout=30)
         sink.close()
@@ -118,11 +123,5 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
         second.close()
     finally:
         if mavproxy is not None:
-            try:
-                mavproxy.stdin.write("exit\n")
-                mavproxy.stdin.close()
-                mavproxy.wait(timeout=30)
-            except (OSError, subprocess.TimeoutExpired):
-                mavproxy.kill()
-                mavproxy.wait(timeout=30)
+            _quit(mavproxy)
         sitl.stop()
