@@ -40,18 +40,23 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.1,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,  # on request (and REQUEST_MESSAGE), as ArduPilot
+    M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
+    M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0,
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
-                                        M.MAVLINK_MSG_ID_MISSION_CURRENT),
+                                        M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
+                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                                M.MAVLINK_MSG_ID_ATTITUDE_TARGET),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
     M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
-                               M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT),
+                               M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
 }
 DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values() for m in group)
 
@@ -135,8 +140,16 @@ class VehicleView:
 
 Encoder = Callable[[VehicleView], list]
 
-_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_GPS
+# What a vehicle of ArduPilot's reports as present, enabled and healthy (the sensors are ideal until the sensors
+# issue gives them noise and failures): gyro, accelerometer, magnetometer, barometer, GPS, AHRS, motor outputs.
+_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+            | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS
             | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+# A simulated GPS: a 3-D fix of the truth, with the quality figures of a good receiver (HDOP 1.21, 10 satellites).
+GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
+# EKF_STATUS_REPORT of a healthy filter: attitude, velocity and absolute and relative position estimates valid.
+_EKF_FLAGS = (M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_VELOCITY_VERT | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
+              | M.EKF_POS_VERT_ABS | M.EKF_PRED_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_ABS)
 
 
 def heartbeat(v: VehicleView) -> list:
@@ -241,6 +254,40 @@ def mission_current(v: VehicleView) -> list:
     return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
 
 
+def gps_raw_int(v: VehicleView) -> list:
+    """GPS_RAW_INT: a 3-D fix at the true position (the GPS sensor model replaces it with the sensors issue)."""
+    north, east, down = v.position_ned_m
+    lat, lon = v.home.to_global(north, east)
+    vn, ve = float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1])
+    course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000 if math.hypot(vn, ve) > 0.1 else 0
+    return [M.MAVLink_gps_raw_int_message(int(v.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                                          int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),
+                                          GPS_HDOP_CM, GPS_VDOP_CM, int(round(math.hypot(vn, ve) * 100)), course,
+                                          GPS_SATELLITES)]
+
+
+def gps_global_origin(v: VehicleView) -> list:
+    """GPS_GLOBAL_ORIGIN: the local frame's origin, home on the ground."""
+    return [M.MAVLink_gps_global_origin_message(int(round(v.home.lat_deg * 1e7)), int(round(v.home.lon_deg * 1e7)),
+                                                int(round(v.home.alt_m * 1000)), int(v.time_s * 1e6))]
+
+
+def ekf_status_report(v: VehicleView) -> list:
+    """EKF_STATUS_REPORT: healthy (the autopilot flies on the truth until the navigation filter lands)."""
+    return [M.MAVLink_ekf_status_report_message(_EKF_FLAGS, 0.01, 0.01, 0.01, 0.01, 0.0)]
+
+
+def nav_controller_output(v: VehicleView) -> list:
+    """NAV_CONTROLLER_OUTPUT: the desired roll and pitch [deg], the bearing to the target and its horizontal distance,
+    the altitude error [m] (target minus vehicle, up positive)."""
+    dn, de = float(v.target_ned[0] - v.position_ned_m[0]), float(v.target_ned[1] - v.position_ned_m[1])
+    bearing = int(round(math.degrees(math.atan2(de, dn)))) % 360 if math.hypot(dn, de) > 0.01 else 0
+    rpy = frames.euler_seed_to_ned(np.asarray(v.desired_rpy_seed_rad))
+    return [M.MAVLink_nav_controller_output_message(
+        float(math.degrees(rpy[0])), float(math.degrees(rpy[1])), bearing, bearing,
+        min(65535, int(round(math.hypot(dn, de)))), float(v.position_ned_m[2] - v.target_ned[2]), 0.0, 0.0)]
+
+
 def autopilot_version(v: VehicleView) -> list:
     """AUTOPILOT_VERSION with the capabilities we implement (C-cast parameter encoding among them)."""
     capabilities = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
@@ -272,6 +319,10 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: named_value_float,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
+    M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
+    M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
 }
 assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
 

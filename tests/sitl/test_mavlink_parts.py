@@ -53,7 +53,7 @@ def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
         assert messages and all(m.get_msgId() == message_id for m in messages)
         for message in messages:
             _roundtrip(message)  # packs: every field in range of its wire type
-    assert encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, view) == []  # not sent (yet): nothing, not a crash
+    assert encode(M.MAVLINK_MSG_ID_BATTERY_STATUS, view) == []  # not sent (yet): nothing, not a crash
 
 
 def test_encoders_carry_frames_units_and_state() -> None:
@@ -78,6 +78,19 @@ def test_encoders_carry_frames_units_and_state() -> None:
     assert list(target.q) == pytest.approx([1.0, 0.0, 0.0, 0.0])  # zero desired attitude: identity
     names = {m.name: m.value for m in encode(M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, view)}
     assert names == pytest.approx({"GAIT_PHASE": 0.25, "DET_A": 0.9, "SPEEDUP": 10.0})
+    gps = encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, view)[0]
+    assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible >= 6 and gps.eph < 200
+    assert (gps.lat, gps.lon, gps.alt) == (position.lat, position.lon, position.alt) and gps.vel == 500
+    assert gps.cog == round(math.degrees(math.atan2(4.0, 3.0)) * 100)
+    assert status.onboard_control_sensors_health & M.MAV_SYS_STATUS_SENSOR_3D_MAG  # MAVSDK's health needs it
+    ekf = encode(M.MAVLINK_MSG_ID_EKF_STATUS_REPORT, view)[0]
+    assert ekf.flags & M.EKF_POS_HORIZ_ABS and not ekf.flags & M.EKF_CONST_POS_MODE
+    nav = encode(M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, view)[0]
+    # target (0, 1, 2) NED against the vehicle at (10, −5, −3): 11.7 m away, bearing 151°, 5 m below the vehicle
+    assert nav.wp_dist == 12 and nav.target_bearing == round(math.degrees(math.atan2(6.0, -10.0))) % 360
+    assert nav.alt_error == pytest.approx(-5.0)
+    origin = encode(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, view)[0]
+    assert (origin.latitude, origin.altitude) == (350000000, 40000)
     landed = encode(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, _view(mode=Mode.LAND))[0]
     assert landed.landed_state == M.MAV_LANDED_STATE_LANDING
 
