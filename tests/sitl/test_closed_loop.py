@@ -99,3 +99,24 @@ def test_bad_flight_arguments_are_refused() -> None:
         fly(gait, "spiral")
     with pytest.raises(ValueError, match="duration_s must be finite"):
         fly(gait, duration_s=float("nan"))
+
+
+def test_simulated_vehicle_reports_its_last_ticks_output() -> None:
+    """After a batch, the desired attitude and det are the autopilot's output on the batch's last tick (they were the
+    first tick's, so ATTITUDE_TARGET and DET_A lagged the state beside them by up to a batch)."""
+    from autopilot.modes import Command, Motors
+    from autopilot.parameter_table import build_configuration, default_values
+    from autopilot.targets import hold
+    from sitl.simulated_vehicle import SimulatedVehicle
+
+    command = Command(Motors.FLYING, hold(np.array([1.0, -0.5, 2.0]), 0.3, 0.0))
+    one_batch, two_batches = (SimulatedVehicle(build_configuration(default_values()), 150.0) for _ in range(2))
+    one_batch.advance(50, command)
+    two_batches.advance(49, command)
+    before_last = two_batches.desired_rpy_rad
+    two_batches.advance(1, command)
+    np.testing.assert_array_equal(one_batch.state, two_batches.state)
+    np.testing.assert_array_equal(one_batch.desired_rpy_rad, two_batches.desired_rpy_rad)
+    assert one_batch.decoupling_det == two_batches.decoupling_det
+    assert not np.array_equal(one_batch.desired_rpy_rad, before_last)  # it moves from tick to tick
+    assert one_batch.setpoint[0] == 1.0 and one_batch.time_s == pytest.approx(0.05)
