@@ -23,7 +23,7 @@ Propagation of a target given at t₀ with position P, velocity V, acceleration 
 
 A jerk J is estimated only between two consecutive targets of one kind that **both carry acceleration**, at most
 ``JERK_ESTIMATE_MAX_M_S3`` and only when they are at most ``JERK_ESTIMATE_WINDOW_S`` apart; it acts for τ = min(dt,
-``JERK_ESTIMATE_WINDOW_S``) (long enough to bridge the next target's latency at a high speedup), after which the
+``JERK_HOLD_S``) (long enough to bridge a client's latency at a high speedup on a loaded machine), after which the
 acceleration stays at A + J τ. A velocity or acceleration target that is not renewed within ``timeout_s`` (GUID_TIMEOUT)
 stops where its propagation has reached: velocity, acceleration and yaw rate become zero and the position holds.
 """
@@ -49,6 +49,9 @@ from autopilot.setpoint import (
 
 #: Consecutive acceleration targets at most this far apart in time give a jerk estimate [s].
 JERK_ESTIMATE_WINDOW_S = 0.5
+#: How long an estimated jerk acts after its target [s]: a 20 Hz stream at --speedup 20 whose client lags 50 ms of
+#: wall time is 1 s of sim time late (the gcs-fly circle test measured that on a loaded machine).
+JERK_HOLD_S = 1.0
 #: Largest estimated jerk used [m/s³]; a step in the acceleration target is not turned into a jerk spike.
 JERK_ESTIMATE_MAX_M_S3 = 5.0
 
@@ -191,6 +194,6 @@ def next_target(current: Target, request: TargetRequest, time_s: float, vehicle_
     if both_accelerate and 0.0 < interval <= JERK_ESTIMATE_WINDOW_S and not current.timed_out(time_s):
         estimate = (setpoint[SETPOINT_ACCELERATION] - current.setpoint[SETPOINT_ACCELERATION]) / interval
         if np.linalg.norm(estimate) <= JERK_ESTIMATE_MAX_M_S3:
-            jerk, jerk_duration_s = estimate, JERK_ESTIMATE_WINDOW_S
+            jerk, jerk_duration_s = estimate, JERK_HOLD_S
     return Target(setpoint, float(time_s), kind, jerk, jerk_duration_s,
                   timeout_s if kind in TIMED_KINDS else math.inf, request.acceleration_m_s2 is not None)

@@ -88,7 +88,7 @@ def test_jerk_estimate_from_consecutive_acceleration_targets() -> None:
     logic.set_target(TargetRequest(acceleration_m_s2=np.array([0.10, 0.0, 0.0])), 1.0, position, HOME)
     logic.set_target(TargetRequest(acceleration_m_s2=np.array([0.12, 0.0, 0.0])), 1.05, position, HOME)
     command = logic.update(1.06, HOME, False, 0.0)
-    assert command.target.jerk_m_s3[0] == pytest.approx(0.4) and command.target.jerk_duration_s == 0.5
+    assert command.target.jerk_m_s3[0] == pytest.approx(0.4) and command.target.jerk_duration_s == 1.0
     logic.set_target(TargetRequest(acceleration_m_s2=np.array([3.0, 0.0, 0.0])), 1.10, position, HOME)
     assert np.all(logic.update(1.11, HOME, False, 0.0).target.jerk_m_s3 == 0.0)  # a step is not a jerk
 

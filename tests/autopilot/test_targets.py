@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from autopilot.targets import (
     JERK_ESTIMATE_MAX_M_S3,
     JERK_ESTIMATE_WINDOW_S,
+    JERK_HOLD_S,
     Target,
     TargetKind,
     TargetRequest,
@@ -82,10 +83,10 @@ def test_continuing_kind_integrates_ignored_fields_and_forms_a_jerk() -> None:
     np.testing.assert_allclose(second.setpoint[0:3], HERE + [0.125, 0.0, 0.0])  # ½·1·0.5²
     np.testing.assert_allclose(second.setpoint[3:6], [0.5, 0.0, 0.0])
     np.testing.assert_allclose(second.jerk_m_s3, [0.4, 0.0, 0.0])
-    assert second.jerk_duration_s == JERK_ESTIMATE_WINDOW_S
-    # The jerk acts for JERK_ESTIMATE_WINDOW_S only: afterwards the acceleration stays at A + J·0.5.
+    assert second.jerk_duration_s == JERK_HOLD_S == 1.0
+    # The jerk acts for JERK_HOLD_S only: afterwards the acceleration stays at A + J·1.0.
     np.testing.assert_allclose(second.sample(1.75)[6], 1.3)
-    np.testing.assert_allclose(second.sample(3.0)[6], 1.4)
+    np.testing.assert_allclose(second.sample(4.0)[6], 1.6)
     # A kind change (acceleration → velocity + acceleration) never carries a jerk over.
     third = _follow(second, TargetRequest(velocity_m_s=np.zeros(3), acceleration_m_s2=np.zeros(3)), 1.6)
     assert np.all(third.jerk_m_s3 == 0.0)
@@ -146,7 +147,7 @@ def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(message
         target = _follow(previous, request, time_s)
         if np.any(target.jerk_m_s3 != 0.0):  # a jerk only between consecutive targets that both carry acceleration
             assert previous.acceleration_given and target.acceleration_given
-            assert 0.0 < target.jerk_duration_s <= JERK_ESTIMATE_WINDOW_S
+            assert 0.0 < target.jerk_duration_s <= JERK_HOLD_S
             assert np.linalg.norm(target.jerk_m_s3) <= JERK_ESTIMATE_MAX_M_S3
         if target.kind == TargetKind.HOLD:
             assert np.all(target.setpoint[3:9] == 0.0)
