@@ -281,6 +281,18 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
         fuzz.sendto(bytes(data), ("127.0.0.1", port))
         if k % 500 == 0:
             sitl.heartbeat()
+    # Wait until the vehicle has worked through the flood (its socket buffer may have overflowed, dropping some):
+    # a PING answered means every datagram before it was handled or dropped. Re-sent, since it may be dropped too.
+    answered = False
+    for seq in range(100, 160):
+        sitl.link.mav.ping_send(7, seq, 0, 0)
+        try:
+            sitl.wait("PING", lambda m, seq=seq: m.seq == seq, timeout=2.0)
+            answered = True
+            break
+        except AssertionError:
+            continue
+    assert answered, "the vehicle never answered a PING after the flood"
     # A frame cut short must not eat the next datagram: each of these requests is answered.
     request = sitl.link.mav.param_request_read_encode(1, 0, b"LAND_SPEED", -1).pack(sitl.link.mav)
     fuzz.settimeout(5.0)
