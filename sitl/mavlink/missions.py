@@ -226,14 +226,23 @@ class MissionProtocol:
         self.changed = True
 
 
+def to_fixed(value: float, frame: int) -> int:
+    """x or y as MISSION_ITEM_INT carries it: degrees × 1e7 in a global frame, else the number itself; a value that
+    does not fit (or is not finite) becomes INT32_MAX, which :func:`check_item` refuses for a position."""
+    scaled = value * (1e7 if frame in GLOBAL_FRAMES else 1.0)
+    return int(round(scaled)) if math.isfinite(scaled) and abs(scaled) < 2**31 else 2**31 - 1
+
+
+def from_fixed(value: int, frame: int) -> float:
+    """The inverse of :func:`to_fixed`: degrees in a global frame, else the number itself."""
+    return value * (1e-7 if frame in GLOBAL_FRAMES else 1.0)
+
+
 def item_from_message(message: mavlink2.MAVLink_message) -> MissionItem:
     """A MISSION_ITEM_INT, or a MISSION_ITEM (float latitude and longitude, converted to × 1e7), as an item."""
     x, y = message.x, message.y
     if message.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM:
-        if message.frame in GLOBAL_FRAMES:
-            x, y = (int(round(v * 1e7)) if math.isfinite(v) and abs(v) < 1e3 else 2**31 - 1 for v in (x, y))
-        else:
-            x, y = (int(v) if math.isfinite(v) and abs(v) < 2**31 else 2**31 - 1 for v in (x, y))
+        x, y = to_fixed(x, message.frame), to_fixed(y, message.frame)
     return MissionItem(message.seq, message.frame, message.command, message.current, message.autocontinue,
                        message.param1, message.param2, message.param3, message.param4, int(x), int(y), message.z,
                        getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION))
@@ -251,11 +260,10 @@ def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_me
     item = reply.item
     assert item is not None
     if float_item:
-        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1.0
         return M.MAVLink_mission_item_message(reply.system, reply.component, item.seq, item.frame, item.command,
                                               item.current, item.autocontinue, item.param1, item.param2,
-                                              item.param3, item.param4, item.x * scale, item.y * scale, item.z,
-                                              item.mission_type)
+                                              item.param3, item.param4, from_fixed(item.x, item.frame),
+                                              from_fixed(item.y, item.frame), item.z, item.mission_type)
     return M.MAVLink_mission_item_int_message(reply.system, reply.component, item.seq, item.frame, item.command,
                                               item.current, item.autocontinue, item.param1, item.param2, item.param3,
                                               item.param4, item.x, item.y, item.z, item.mission_type)
@@ -288,9 +296,8 @@ def load_wpl(path: Path) -> tuple[MissionItem, ...]:
             autocontinue = int(fields[11])
         except ValueError as error:
             raise MissionFileError(f"{path}:{number}: {error}") from None
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1.0
-        xi, yi = (int(round(v * scale)) if math.isfinite(v) and abs(v * scale) < 2**31 else 2**31 - 1 for v in (x, y))
-        item = MissionItem(seq, frame, command, current, autocontinue, p1, p2, p3, p4, xi, yi, z)
+        item = MissionItem(seq, frame, command, current, autocontinue, p1, p2, p3, p4, to_fixed(x, frame),
+                           to_fixed(y, frame), z)
         if seq != len(items):
             raise MissionFileError(f"{path}:{number}: item {seq} where {len(items)} was expected")
         result = check_item(item)
@@ -305,10 +312,10 @@ def wpl_text(items: tuple[MissionItem, ...]) -> str:
     """The QGC WPL 110 text of ``items`` (what :func:`load_wpl` reads back)."""
     rows = [WPL_HEADER]
     for item in items:
-        scale = 1e-7 if item.frame in GLOBAL_FRAMES else 1.0
         rows.append("\t".join([str(item.seq), str(item.current), str(item.frame), str(item.command),
                                *(f"{v:.8g}" for v in (item.param1, item.param2, item.param3, item.param4)),
-                               f"{item.x * scale:.10f}", f"{item.y * scale:.10f}", f"{item.z:.6f}",
+                               f"{from_fixed(item.x, item.frame):.10f}", f"{from_fixed(item.y, item.frame):.10f}",
+                               f"{item.z:.6f}",
                                str(item.autocontinue)]))
     return "\n".join(rows) + "\n"
 
