@@ -24,7 +24,9 @@ import numpy as np
 from numba import njit
 
 from autopilot.decoupler import (
+    CAUSAL,
     DECOUPLERS,
+    FEEDFORWARDS,
     MODIFIED,
     CommandFilter,
     DecouplerFeedforward,
@@ -34,6 +36,7 @@ from autopilot.decoupler import (
     feedforward_at,
     filter_advance,
     filter_derivatives,
+    raw_feedforward_at,
 )
 from autopilot.feedback_linearization import (
     GUARD_CLIPPED,
@@ -81,10 +84,12 @@ OUT_FLAGS = 8  # guard flags of this tick
 AUTOPILOT_OUTPUT_SIZE = 9
 
 class AutopilotConfig(NamedTuple):
-    """Everything fixed for a flight: law and decoupler ids, gains, command filter, gait feed-forward, parameters."""
+    """Everything fixed for a flight: law, decoupler and feed-forward ids, gains, command filter, gait feed-forward,
+    parameters (the autopilot's model of the vehicle)."""
 
     law: int
     decoupler: int
+    feedforward_mode: int
     gains: ControlGains
     command_filter: CommandFilter
     feedforward: DecouplerFeedforward
@@ -246,11 +251,17 @@ def autopilot_step(
     ax, ay = horizontal_acceleration(gains, memory, nav, sp, config.step_s)
     yaw = math.atan2(nav[NAV_R10], nav[NAV_R00])  # ψ of R (eq. 2), as frames.euler_from_rotation_entries
     roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, config.params.gravity_m_s2)
+    preview = config.decoupler == MODIFIED
+    if preview and config.feedforward_mode == CAUSAL:
+        roll_ff, pitch_ff = raw_feedforward_at(config.feedforward, time_s)
+        roll_cmd += roll_ff
+        pitch_cmd += pitch_ff
+        preview = False
     if memory.started[0] == 0.0:  # the command filter starts at the first command
         filter_state[0, 0] = roll_cmd
         filter_state[1, 0] = pitch_cmd
         memory.started[0] = 1.0
-    desired_attitude(filt, config.feedforward, config.decoupler == MODIFIED, gains.max_tilt_rad, filter_state,
+    desired_attitude(filt, config.feedforward, preview, gains.max_tilt_rad, filter_state,
                      memory.counters, roll_cmd, pitch_cmd, time_s, work.filtered, work.feedforward, desired)
     desired_yaw_and_altitude(sp, desired)
 
@@ -276,9 +287,12 @@ def autopilot_step(
 
 def autopilot_config(gait: Gait, law: str = "exact", decoupler: str = "modified",
                      params: VehicleParameters = SEED, spec: ControlSpec = SEED_CONTROL,
-                     step_s: float = 1e-3) -> AutopilotConfig:
+                     step_s: float = 1e-3, feedforward: str = "preview") -> AutopilotConfig:
     """Build the fixed part of the autopilot: gains from ``spec`` (python-control), the command filter at ``step_s``,
-    and the modified decoupler's feed-forward table for ``gait``. Unknown law or decoupler names raise ``ValueError``."""
+    and the modified decoupler's feed-forward table for ``gait`` (``feedforward``: ``preview`` or ``causal``, see
+    :mod:`autopilot.decoupler`). Unknown names raise ``ValueError``."""
+    if feedforward not in FEEDFORWARDS:
+        raise ValueError(f"unknown feed-forward {feedforward!r}; known: {', '.join(FEEDFORWARDS)}")
     if law not in LAWS:
         raise ValueError(f"unknown control law {law!r}; known: {', '.join(LAWS)}")
     if decoupler not in DECOUPLERS:
@@ -290,6 +304,7 @@ def autopilot_config(gait: Gait, law: str = "exact", decoupler: str = "modified"
     return AutopilotConfig(
         LAWS[law],
         DECOUPLERS[decoupler],
+        FEEDFORWARDS[feedforward],
         gains,
         command_filter(gains.command_filter_bandwidth_rad_s, step_s),
         decoupler_feedforward(gait, params, gains.command_filter_bandwidth_rad_s),

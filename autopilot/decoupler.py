@@ -11,10 +11,11 @@ The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. 
 - the **feedback part** (from the position loop) goes through a causal third-order filter ω³/(s + ω)³
   (:class:`CommandFilter`), whose states are the filtered value and its derivatives;
 - the **feed-forward part** F_Y/(m g), −F_X/(m g) of the modified decoupler depends only on the prescribed gait, so it
-  is known in advance: it is tabulated over one gait period and smoothed with the same magnitude response but zero
-  phase (no lag), and its derivatives are the exact derivatives of the smoothed periodic table (spectral, FFT).
-  α(t) is only C¹, so the raw feed-forward has jumps in its second derivative; the smoothing is what makes a third
-  derivative exist.
+  is known in advance. ``preview`` (our default): it is tabulated over one gait period and smoothed with the same
+  magnitude response but zero phase (no lag), and its derivatives are the exact derivatives of the smoothed periodic
+  table (spectral, FFT). α(t) is only C¹, so the raw feed-forward has jumps in its second derivative; the smoothing is
+  what makes a third derivative exist. ``causal``: the raw value at the current time is added to the conventional
+  command before the causal filter, so it lags like the feedback part and uses no future value of the gait.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ from autopilot.vehicle_parameters import VehicleParameters
 CONVENTIONAL = 0
 MODIFIED = 1
 DECOUPLERS: dict[str, int] = {"conventional": CONVENTIONAL, "modified": MODIFIED}
+
+# How the modified decoupler's gait feed-forward reaches the attitude law (a design choice of ours, not the seed's):
+PREVIEW = 0  # zero-phase smoothed table with exact derivatives: uses the prescribed gait's future
+CAUSAL = 1  # the raw feed-forward at the current time through the same causal filter as the feedback command
+FEEDFORWARDS: dict[str, int] = {"preview": PREVIEW, "causal": CAUSAL}
 
 FEEDFORWARD_SAMPLES = 1024
 
@@ -78,11 +84,13 @@ def filter_advance(filt: CommandFilter, state: np.ndarray, command: float) -> No
 class DecouplerFeedforward(NamedTuple):
     """The modified decoupler's feed-forward over one gait period: ``table`` (2, 4, N) holds, for φ (row 0,
     F_Y/(m g)) and θ (row 1, −F_X/(m g)), the value [rad] and its first three time derivatives at N evenly spaced
-    times of the period. ``reverses_rotor`` is True if the trim needed a rotor to reverse somewhere in the cycle;
-    ``singular`` if it did not exist (its feed-forward is then 0 there)."""
+    times of the period; ``raw`` (2, N) the unsmoothed values (what the causal mode filters). ``reverses_rotor`` is
+    True if the trim needed a rotor to reverse somewhere in the cycle; ``singular`` if it did not exist (its
+    feed-forward is then 0 there)."""
 
     period_s: float
     table: np.ndarray
+    raw: np.ndarray
     reverses_rotor: bool
     singular: bool
 
@@ -109,7 +117,7 @@ def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s
     for order in range(4):
         table[:, order, :] = np.fft.irfft(spectrum * smoothing * (1j * omega) ** order, n=samples, axis=1)
     reverses = bool(np.any(np.sign(w) != ROTOR_SPIN_SIGN))
-    return DecouplerFeedforward(float(gait.period_s), table, reverses, singular)
+    return DecouplerFeedforward(float(gait.period_s), table, np.ascontiguousarray(raw), reverses, singular)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -127,6 +135,21 @@ def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.nda
         for order in range(4):
             out[axis, order] = ((1.0 - frac) * feedforward.table[axis, order, i0]
                                 + frac * feedforward.table[axis, order, i1])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def raw_feedforward_at(feedforward: DecouplerFeedforward, time_s: float) -> tuple[float, float]:
+    """The unsmoothed feed-forward (φ, θ) [rad] at ``time_s`` (linear interpolation of the raw table)."""
+    n = feedforward.raw.shape[1]
+    position = time_s / feedforward.period_s
+    position = (position - math.floor(position)) * n
+    i0 = int(position)
+    if i0 >= n:
+        i0 = n - 1
+    frac = position - i0
+    i1 = i0 + 1 if i0 + 1 < n else 0
+    raw = feedforward.raw
+    return ((1.0 - frac) * raw[0, i0] + frac * raw[0, i1], (1.0 - frac) * raw[1, i0] + frac * raw[1, i1])
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -60,10 +60,14 @@ from sitl.physics import (
     STATE_ROTOR_SPEED,
     STATE_SIZE,
     STATE_VELOCITY,
+    TILT,
     VELOCITY,
     PhysicsOptions,
+    servo_feedback,
 )
 from sitl.plant import VehicleState, validate_state
+from sitl.world import IDEAL, World, WorldProfile
+from sitl.world.runtime import WorldConfig, world_tick
 
 STARTS = ("seed", "ground")
 #: With ``start="ground"`` the vehicle rests on the ground plane Z = 0 and the reference is raised by this much [m].
@@ -72,7 +76,8 @@ GROUND_START_ALTITUDE_M = 1.0
 
 class LoopSetup(NamedTuple):
     """What is fixed for a closed-loop flight: integrator id (:data:`sitl.integrators.METHODS`) and step [s], the
-    stage fractions of that integrator, the gait table, the autopilot's configuration and the physics options."""
+    stage fractions of that integrator, the gait table, the autopilot's configuration, the physics options, the
+    plant's parameters (the autopilot's may differ: model mismatch) and the world (wind, failures)."""
 
     method: int
     step_s: float
@@ -80,16 +85,19 @@ class LoopSetup(NamedTuple):
     gait: GaitTable
     autopilot: AutopilotConfig
     options: PhysicsOptions
+    plant: VehicleParameters
+    world: WorldConfig
 
 
 class LoopMemory(NamedTuple):
     """What a closed loop carries and scribbles on: the autopilot's memory and workspace, the integrator's
-    workspace, and the navigation state handed to the autopilot."""
+    workspace, the navigation state handed to the autopilot, and the world's memory."""
 
     autopilot: AutopilotMemory
     work: AutopilotWorkspace
     integrator: Workspace
     nav: np.ndarray  # (NAV_SIZE,)
+    world: WorldMemory
 
 
 class LoopLog(NamedTuple):
@@ -106,9 +114,10 @@ class LoopLog(NamedTuple):
     error_norm: np.ndarray  # (n_steps,)
 
 
-def new_loop_memory(initial_setpoint: np.ndarray) -> LoopMemory:
-    """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite)."""
-    return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE))
+def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None) -> LoopMemory:
+    """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal)."""
+    return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE),
+                      (world or World()).new_memory())
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
@@ -152,10 +161,11 @@ class DirectCall:
 
 @njit(cache=True, error_model="numpy")
 def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
-                    start_time_s: float, n_steps: int) -> tuple[int, int, int]:
+                    start_time_s: float, n_steps: int, noise: np.ndarray) -> tuple[int, int, int]:
     """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state). Each tick:
-    reference → setpoint; gait → α, α̇; navigation state from the truth; autopilot → U; one integrator step with α at
-    the stage times. Logs into ``log`` (see :class:`LoopLog`).
+    reference → setpoint; world (wind, failures; ``noise`` (n_steps, 3, 2) drives the turbulence, empty without);
+    gait → commanded α, α̇; servo feedback → measured α, α̇; navigation state from the truth; autopilot → U; one
+    integrator step with the commanded α at the stage times. Logs into ``log`` (see :class:`LoopLog`).
 
     Returns (ticks flown, OR of the physics flags, ticks with a rotor held at a speed limit).
     """
@@ -164,8 +174,11 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     gait = setup.gait
     fractions = setup.stage_fractions
     config = setup.autopilot
-    params = config.params
+    params = setup.plant
     options = setup.options
+    world = setup.world
+    world_memory = memory.world
+    environment = world_memory.environment
     autopilot_memory, work, integrator, nav = memory.autopilot, memory.work, memory.integrator, memory.nav
     every, phase, error_norm = log.every, log.phase, log.error_norm
     log_state, log_setpoint, log_tilt, log_output = log.state, log.setpoint, log.tilt, log.output
@@ -175,6 +188,8 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     tilt_rate = np.empty(4)
     tilt_accel = np.empty(4)
     stage_rate = np.empty(4)
+    measured_tilt = np.empty(4)
+    measured_rate = np.empty(4)
     output = np.empty(AUTOPILOT_OUTPUT_SIZE)
     rotor_accel = output[OUT_U1:OUT_U1 + 4]
     flags = 0
@@ -183,9 +198,11 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     for k in range(n_steps):
         t = start_time_s + k * step_s
         reference_setpoint(reference, t, setpoint)
+        world_tick(world, world_memory, noise, k, t, state)
         gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
+        servo_feedback(state, tilt[0], tilt_rate, options, environment, measured_tilt, measured_rate)
         navigation_from_truth(state, nav)
-        autopilot_step(config, autopilot_memory, work, nav, setpoint, t, tilt[0], tilt_rate, output)
+        autopilot_step(config, autopilot_memory, work, nav, setpoint, t, measured_tilt, measured_rate, output)
         ex = state[STATE_POSITION] - setpoint[SETPOINT_X]
         ey = state[STATE_POSITION + 1] - setpoint[SETPOINT_Y]
         ez = state[STATE_POSITION + 2] - setpoint[SETPOINT_Z]
@@ -193,12 +210,13 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
         if k % every == phase and row < rows:
             log_state[row, :] = state
             log_setpoint[row, :] = setpoint
-            log_tilt[row, :] = tilt[0]
+            log_tilt[row, :] = measured_tilt
             log_output[row, :] = output
             row += 1
         for s in range(1, 3):
             gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
-        step_flags = integrate_step(setup.method, state, step_s, rotor_accel, tilt, params, options, integrator)
+        step_flags = integrate_step(setup.method, state, step_s, rotor_accel, tilt, params, options, environment,
+                                    integrator)
         flags |= step_flags
         if step_flags & FLAG_ROTOR_SATURATED:
             saturated += 1
@@ -283,27 +301,36 @@ def fly(
     log_rate_hz: float = 100.0,
     gyroscopic: bool = True,
     method: str = "ode3",
+    world: WorldProfile = IDEAL,
+    feedforward: str = "preview",
 ) -> Flight:
     """Fly ``gait`` along ``reference`` (hover, rectilinear, circle) for ``duration_s`` [s] in process.
 
     ``start``: ``"seed"`` (the seed's airborne start at the origin, free flight) or ``"ground"`` (at rest on the
     ground plane Z = 0 at the origin, rotors at 300 rad/s, the reference raised by ``GROUND_START_ALTITUDE_M``).
+    ``params``: the plant's parameters; ``world``: what surrounds it (servos, motors, air, wind, the autopilot's model
+    errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
+    ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
-    initial, options, origin = _start(start, gyroscopic)
+    ready = World(world, step_s)
+    initial, options, origin = _start(start, gyroscopic, ready)
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
     method_id = METHODS[method]
     setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
-                      autopilot_config(gait, law, decoupler, params, spec, step_s), options)
-    memory = new_loop_memory(ref.sample(0.0))
+                      autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s,
+                                       feedforward), options, params, ready.config)
+    memory = new_loop_memory(ref.sample(0.0), ready)
     n_steps = int(round(duration_s / step_s))
     log_every = max(1, int(round(1.0 / (log_rate_hz * step_s))))
     log = new_loop_log((n_steps + log_every - 1) // log_every, n_steps, log_every)
     state = initial.to_array()
-    run_closed_loop(setup, memory, log, state, ref, 0.0, 0)  # compile or load outside the timed run
+    state[TILT] = gait.sample(0.0).tilt_rad  # the servos start where the gait does
+    noise = ready.noise(n_steps)
+    run_closed_loop(setup, memory, log, state, ref, 0.0, 0, noise)  # compile or load outside the timed run
     wall = time.perf_counter()
-    ticks, _, saturated = run_closed_loop(setup, memory, log, state, ref, 0.0, n_steps)
+    ticks, _, saturated = run_closed_loop(setup, memory, log, state, ref, 0.0, n_steps, noise)
     wall = time.perf_counter() - wall
     rows = (ticks + log_every - 1) // log_every if ticks < n_steps else log.state.shape[0]
     error_time = np.arange(ticks) * step_s
@@ -320,7 +347,7 @@ def fly(
         rotor_saturated_steps=saturated,
         ticks=ticks,
         final=VehicleState.from_array(state),
-        final_tilt_rad=gait.sample(ticks * step_s).tilt_rad,
+        final_tilt_rad=state[TILT].copy(),
         steps_per_s=ticks / wall if wall > 0 else math.inf,
         error_time_s=error_time,
         error_norm_m=log.error_norm[:ticks],
@@ -338,11 +365,13 @@ def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, m
         raise ValueError(f"unknown integrator {method!r}; known: {', '.join(METHODS)}")
 
 
-def _start(start: str, gyroscopic: bool) -> tuple[VehicleState, PhysicsOptions, np.ndarray]:
+def _start(start: str, gyroscopic: bool, world: World) -> tuple[VehicleState, PhysicsOptions, np.ndarray]:
     """Initial state, physics options and reference origin [m] of a start (see :func:`fly`)."""
     if start == "seed":
-        return (VehicleState.seed_airborne(), PhysicsOptions(gyroscopic, FREE_FLIGHT.ground_height_m), np.zeros(3))
-    return (VehicleState.level(), PhysicsOptions(gyroscopic, 0.0), np.array([0.0, 0.0, GROUND_START_ALTITUDE_M]))
+        return (VehicleState.seed_airborne(), world.physics_options(gyroscopic, FREE_FLIGHT.ground_height_m),
+                np.zeros(3))
+    return (VehicleState.level(), world.physics_options(gyroscopic, 0.0),
+            np.array([0.0, 0.0, GROUND_START_ALTITUDE_M]))
 
 
 def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameters) -> FlightLog:

@@ -19,7 +19,7 @@ from sitl.integrators import (
     integrate_step,
     new_workspace,
 )
-from sitl.physics import FLAG_REJECTED, PhysicsOptions
+from sitl.physics import FLAG_REJECTED, PhysicsOptions, ideal_environment
 from sitl.plant import VehicleState, validate_state
 
 
@@ -44,13 +44,15 @@ def integrate_harmonic(
     Returns the OR of the step flags; stops early (state at the last good step) on ``FLAG_REJECTED``.
     """
     tilt_stages = np.empty((3, 4))
+    environment = ideal_environment()
     flags = 0
     row = 0
     for k in range(n_steps):
         t = start_time_s + k * step_s
         for s in range(3):
             harmonic_tilt(tilt, t + stage_fractions[s] * step_s, tilt_stages[s])
-        step_flags = integrate_step(method, state, step_s, rotor_accel, tilt_stages, params, options, work)
+        step_flags = integrate_step(method, state, step_s, rotor_accel, tilt_stages, params, options,
+                                    environment, work)
         flags |= step_flags
         if step_flags & FLAG_REJECTED:
             return flags

@@ -37,10 +37,22 @@ VELOCITY = slice(3, 6)  # world velocity [m/s]
 ROTATION = slice(6, 15)  # body → world rotation matrix, row-major
 BODY_RATE = slice(15, 18)  # body angular velocity ω [rad/s], FLU
 ROTOR_SPEED = slice(18, 22)  # signed rotor speeds ϖ [rad/s]
-STATE_SIZE = 22
+TILT = slice(22, 26)  # actual tilt angles α [rad] (a state only with servo dynamics; else the last command)
+ROTOR_COMMAND = slice(26, 30)  # the ESC's commanded speeds ∫U [rad/s] (a state only with motor lag; else = ϖ)
+STATE_SIZE = 30
+RIGID_BODY_SIZE = 22  # the seed's state: position .. rotor speed
 # First index of each block, and single entries by name (compile-time constants inside numba).
 STATE_POSITION, STATE_VELOCITY, STATE_ROTATION, STATE_BODY_RATE, STATE_ROTOR_SPEED = 0, 3, 6, 15, 18
+STATE_TILT, STATE_ROTOR_COMMAND = 22, 26
 STATE_Z, STATE_VZ = 2, 5
+
+# The environment of a step (a flat array the caller fills each tick; held over the step), docs/model.md §11.
+ENV_WIND = 0  # 3: world velocity of the air [m/s], Z up
+ENV_EFFICIENCY = 3  # 4: thrust and drag-torque factor of each rotor (1: healthy)
+ENV_SERVO_STUCK = 7  # 4: 1.0 where the rotor's tilt servo is stuck
+ENV_STUCK_ANGLE = 11  # 4: the angle a stuck servo holds [rad]
+ENV_PAYLOAD_KG = 15  # added mass at the centre of gravity [kg]
+ENV_SIZE = 16
 
 # Flags returned by a step (bit field).
 FLAG_ROTOR_SATURATED = 0b1111  # bit i: rotor i+1 was held at a speed limit during the step
@@ -54,13 +66,49 @@ class PhysicsOptions(NamedTuple):
     ``gyroscopic``: include −ω × I_B ω in ω̇ (True by default; False reproduces the seed's eq. 4).
     ``ground_height_m``: world Z of the ground plane [m]; ``-inf`` removes the ground (free flight, as in the seed's
     Simulink runs).
+
+    The world around the rigid body (docs/model.md §11; every default is the ideal world of the seed):
+
+    - ``servo_time_constant_s`` τ_s: 0 makes the tilt follow the gait's command exactly; > 0 makes it a state with
+      α̇ = clamp((α_cmd − α)/τ_s, ±``servo_rate_limit_rad_s``); ``servo_min_rad``, ``servo_max_rad`` bound α either way;
+    - ``motor_time_constant_s`` τ_m, ``motor_max_accel_rad_s2``: with τ_m = 0 the rotor speed integrates U (bounded by
+      the acceleration limit); with τ_m > 0 U integrates to the ESC's commanded speed and the rotor follows it with
+      ϖ̇ = clamp((ϖ_cmd − ϖ)/τ_m, ±limit);
+    - ``rotor_drag_coefficient`` k_d [N/((rad/s)(m/s))]: in-plane drag −k_d |ϖᵢ| v⊥ of each rotor from the body-frame
+      air-relative velocity; ``body_drag_area_m2`` C_D·A [m²]: −½ ρ C_D A |v_a| v_a with ``air_density_kg_m3`` ρ;
+    - ``cog_offset_*_m``: the plant's centre of gravity in the body frame, away from the rotor plane's centre.
     """
 
     gyroscopic: bool = True
     ground_height_m: float = 0.0
+    servo_time_constant_s: float = 0.0
+    servo_rate_limit_rad_s: float = math.inf
+    servo_min_rad: float = -math.inf
+    servo_max_rad: float = math.inf
+    motor_time_constant_s: float = 0.0
+    motor_max_accel_rad_s2: float = math.inf
+    rotor_drag_coefficient: float = 0.0
+    body_drag_area_m2: float = 0.0
+    air_density_kg_m3: float = 1.225
+    cog_offset_x_m: float = 0.0
+    cog_offset_y_m: float = 0.0
+    cog_offset_z_m: float = 0.0
 
 
 FREE_FLIGHT = PhysicsOptions(gyroscopic=True, ground_height_m=-math.inf)
+
+
+@njit(cache=True)
+def ideal_environment() -> np.ndarray:
+    """The environment of the seed's world (ENV_SIZE,): still air, healthy rotors and servos, no payload."""
+    environment = np.zeros(ENV_SIZE)
+    environment[ENV_EFFICIENCY:ENV_EFFICIENCY + 4] = 1.0
+    return environment
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _clamp(value: float, low: float, high: float) -> float:
+    return min(high, max(low, value))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -76,19 +124,95 @@ def _rotor_speed_rate(rotor_speed: float, rotor_accel: float, spin_sign: float, 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def actual_tilt(state: np.ndarray, command_rad: np.ndarray, options: PhysicsOptions, environment: np.ndarray,
+                out: np.ndarray) -> None:
+    """α [rad] the rotors have (4,), docs/model.md §11: a stuck servo's angle; with servo dynamics the state's α;
+    else the gait's command within the servo's travel."""
+    for i in range(4):
+        if environment[ENV_SERVO_STUCK + i] != 0.0:
+            out[i] = environment[ENV_STUCK_ANGLE + i]
+        elif options.servo_time_constant_s > 0.0:
+            out[i] = state[STATE_TILT + i]
+        else:
+            out[i] = _clamp(command_rad[i], options.servo_min_rad, options.servo_max_rad)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def servo_rate(tilt_rad: float, command_rad: float, stuck: bool, options: PhysicsOptions) -> float:
+    """α̇ [rad/s] of a servo with dynamics (docs/model.md §11): first-order toward the command held inside the
+    travel, rate-limited; 0 when stuck."""
+    if stuck:
+        return 0.0
+    target = _clamp(command_rad, options.servo_min_rad, options.servo_max_rad)
+    return _clamp((target - tilt_rad) / options.servo_time_constant_s, -options.servo_rate_limit_rad_s,
+                  options.servo_rate_limit_rad_s)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def servo_feedback(state: np.ndarray, command_rad: np.ndarray, command_rate_rad_s: np.ndarray, options: PhysicsOptions,
+                   environment: np.ndarray, tilt_out: np.ndarray, rate_out: np.ndarray) -> None:
+    """What the servos report (4,): the actual α [rad] and α̇ [rad/s] (docs/model.md §11). Without servo dynamics the
+    gait's α_cmd and α̇_cmd within the travel (α̇ = 0 at a travel limit); a stuck servo reports its angle at rest."""
+    actual_tilt(state, command_rad, options, environment, tilt_out)
+    dynamic = options.servo_time_constant_s > 0.0
+    for i in range(4):
+        stuck = environment[ENV_SERVO_STUCK + i] != 0.0
+        if stuck:
+            rate_out[i] = 0.0
+        elif dynamic:
+            rate_out[i] = servo_rate(state[STATE_TILT + i], command_rad[i], False, options)
+        elif tilt_out[i] != command_rad[i]:
+            rate_out[i] = 0.0
+        else:
+            rate_out[i] = command_rate_rad_s[i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rotor_drag(state: np.ndarray, force: np.ndarray, va_x: float, va_y: float, va_z: float, params: VehicleParameters,
+                options: PhysicsOptions) -> tuple[float, float, float, float, float, float]:
+    """Σ of the rotors' in-plane drag −k_d |ϖᵢ| (v_b − (v_b·nᵢ) nᵢ) [N] and its torque about the rotor-plane centre
+    [N·m], body frame; v_b = Rᵀ v_a, nᵢ the unit thrust axis of rotor i (column i of F(α) / K_f, signed)."""
+    R = STATE_ROTATION
+    vbx = state[R] * va_x + state[R + 3] * va_y + state[R + 6] * va_z
+    vby = state[R + 1] * va_x + state[R + 4] * va_y + state[R + 7] * va_z
+    vbz = state[R + 2] * va_x + state[R + 5] * va_y + state[R + 8] * va_z
+    fx = fy = fz = tx = ty = tz = 0.0
+    arm = params.arm_length_m
+    for i in range(4):
+        axis_sign = ROTOR_SPIN_SIGN[i] / params.thrust_coefficient_n_s2
+        nx, ny, nz = force[0, i] * axis_sign, force[1, i] * axis_sign, force[2, i] * axis_sign
+        along = vbx * nx + vby * ny + vbz * nz
+        k = -options.rotor_drag_coefficient * abs(state[STATE_ROTOR_SPEED + i])
+        dx, dy, dz = k * (vbx - along * nx), k * (vby - along * ny), k * (vbz - along * nz)
+        # rotor i sits at Rz(i·π/2)·(L, 0, 0): (L, 0), (0, L), (−L, 0), (0, −L)
+        rx = arm if i == 0 else (-arm if i == 2 else 0.0)
+        ry = arm if i == 1 else (-arm if i == 3 else 0.0)
+        fx += dx
+        fy += dy
+        fz += dz
+        tx += ry * dz
+        ty -= rx * dz
+        tz += rx * dy - ry * dx
+    return fx, fy, fz, tx, ty, tz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def state_derivative(
     state: np.ndarray,
     rotor_accel: np.ndarray,
     sin_tilt: np.ndarray,
     cos_tilt: np.ndarray,
+    tilt_command: np.ndarray,
     params: VehicleParameters,
     options: PhysicsOptions,
+    environment: np.ndarray,
     effectiveness: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Write dstate/dt into ``out`` (22,).
+    """Write dstate/dt into ``out`` (STATE_SIZE,).
 
-    ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ (4,);
+    ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ of the actual tilt (4,);
+    ``tilt_command``: the gait's α_cmd [rad] (4,), read only with servo dynamics; ``environment``: ENV_* layout;
     ``effectiveness``: caller-owned scratch (6, 4) that receives F(α) (rows 0–2) and τ(α) (rows 3–5).
     """
     force = effectiveness[0:3]
@@ -98,7 +222,7 @@ def state_derivative(
 
     w = out[STATE_ROTOR_SPEED:STATE_ROTOR_SPEED + 4]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
     for i in range(4):
-        w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i])
+        w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i]) * environment[ENV_EFFICIENCY + i]
     fx, fy, fz, tx, ty, tz = body_wrench(force, torque, w)
 
     R = STATE_ROTATION
@@ -107,11 +231,36 @@ def state_derivative(
     r20, r21, r22 = state[R + 6], state[R + 7], state[R + 8]
     p, q, r = state[STATE_BODY_RATE], state[STATE_BODY_RATE + 1], state[STATE_BODY_RATE + 2]
 
+    # Air: drag from the velocity relative to the wind (§11).
+    va_x = state[STATE_VELOCITY] - environment[ENV_WIND]
+    va_y = state[STATE_VELOCITY + 1] - environment[ENV_WIND + 1]
+    va_z = state[STATE_VELOCITY + 2] - environment[ENV_WIND + 2]
+    if options.rotor_drag_coefficient != 0.0:
+        dfx, dfy, dfz, dtx, dty, dtz = _rotor_drag(state, force, va_x, va_y, va_z, params, options)
+        fx += dfx
+        fy += dfy
+        fz += dfz
+        tx += dtx
+        ty += dty
+        tz += dtz
+    # The rotor forces act about the plant's centre of gravity, c away from the rotor plane's centre: τ − c × f.
+    cx, cy, cz = options.cog_offset_x_m, options.cog_offset_y_m, options.cog_offset_z_m
+    if cx != 0.0 or cy != 0.0 or cz != 0.0:
+        tx -= cy * fz - cz * fy
+        ty -= cz * fx - cx * fz
+        tz -= cx * fy - cy * fx
+
     # Eq. (1): world acceleration.
-    inv_m = 1.0 / params.mass_kg
+    inv_m = 1.0 / (params.mass_kg + environment[ENV_PAYLOAD_KG])
     ax = (r00 * fx + r01 * fy + r02 * fz) * inv_m
     ay = (r10 * fx + r11 * fy + r12 * fz) * inv_m
     az = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
+    if options.body_drag_area_m2 != 0.0:
+        k = -0.5 * options.air_density_kg_m3 * options.body_drag_area_m2 * math.sqrt(
+            va_x * va_x + va_y * va_y + va_z * va_z) * inv_m
+        ax += k * va_x
+        ay += k * va_y
+        az += k * va_z
 
     # Eq. (4) with the gyroscopic term ω × I_B ω.
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
@@ -152,14 +301,36 @@ def state_derivative(
     out[STATE_BODY_RATE] = dp
     out[STATE_BODY_RATE + 1] = dq
     out[STATE_BODY_RATE + 2] = dr
+    # Motors (§11): ϖ̇ = U within the speed limits (and the acceleration bound), or the ESC's ∫U followed with a lag.
+    accel_limit = options.motor_max_accel_rad_s2
+    lagged = options.motor_time_constant_s > 0.0
     for i in range(4):
-        out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i], rotor_accel[i],
-                                                       ROTOR_SPIN_SIGN[i], params)
+        sign = ROTOR_SPIN_SIGN[i]
+        if lagged:
+            out[STATE_ROTOR_COMMAND + i] = _rotor_speed_rate(state[STATE_ROTOR_COMMAND + i], rotor_accel[i], sign,
+                                                             params)
+            follow = (state[STATE_ROTOR_COMMAND + i] - state[STATE_ROTOR_SPEED + i]) / options.motor_time_constant_s
+            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i],
+                                                           _clamp(follow, -accel_limit, accel_limit), sign, params)
+        else:
+            out[STATE_ROTOR_COMMAND + i] = 0.0
+            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i],
+                                                           _clamp(rotor_accel[i], -accel_limit, accel_limit), sign,
+                                                           params)
+    # Tilt servos (§11).
+    servo_dynamics = options.servo_time_constant_s > 0.0
+    for i in range(4):
+        if servo_dynamics:
+            out[STATE_TILT + i] = servo_rate(state[STATE_TILT + i], tilt_command[i],
+                                             environment[ENV_SERVO_STUCK + i] != 0.0, options)
+        else:
+            out[STATE_TILT + i] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def apply_constraints(
-    state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions
+    state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions,
+    environment: np.ndarray, start_tilt: np.ndarray
 ) -> int:
     """Project an integrated state back onto the admissible set, in place; return the step flags.
 
@@ -167,7 +338,9 @@ def apply_constraints(
       Uᵢ pushes against;
     - attitude: Newton steps of the polar decomposition, R ← R (3I − RᵀR)/2, until RᵀR = I to rounding;
     - ground: below the plane the vehicle is put back on it, and a downward velocity is removed with the body rates
-      (a touchdown neither bounces nor slides).
+      (a touchdown neither bounces nor slides);
+    - the world's states (§11): the ESC command within the speed limits (= ϖ without motor lag); the tilt within the
+      servo travel, a stuck servo at its angle (without servo dynamics: ``start_tilt``, the step's actual α).
     """
     R = STATE_ROTATION
     flags = 0
@@ -183,6 +356,18 @@ def apply_constraints(
             state[STATE_ROTOR_SPEED + i] = sign * params.rotor_speed_min_rad_s
             if outward < 0.0:
                 flags |= 1 << i
+        if options.motor_time_constant_s > 0.0:
+            command = state[STATE_ROTOR_COMMAND + i] * sign
+            state[STATE_ROTOR_COMMAND + i] = sign * _clamp(command, params.rotor_speed_min_rad_s,
+                                                           params.rotor_speed_max_rad_s)
+        else:
+            state[STATE_ROTOR_COMMAND + i] = state[STATE_ROTOR_SPEED + i]
+        if environment[ENV_SERVO_STUCK + i] != 0.0:
+            state[STATE_TILT + i] = environment[ENV_STUCK_ANGLE + i]
+        elif options.servo_time_constant_s > 0.0:
+            state[STATE_TILT + i] = _clamp(state[STATE_TILT + i], options.servo_min_rad, options.servo_max_rad)
+        else:
+            state[STATE_TILT + i] = start_tilt[i]
 
     # Newton iterations of the polar decomposition on the row-major R in state[6:15]; one suffices at ordinary body
     # rates, more are taken only when a fast spin (|ω| h ~ 1) left R far from orthonormal.

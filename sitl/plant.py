@@ -23,10 +23,13 @@ from sitl.physics import (
     FLAG_REJECTED,
     POSITION,
     ROTATION,
+    ROTOR_COMMAND,
     ROTOR_SPEED,
     STATE_SIZE,
+    TILT,
     VELOCITY,
     PhysicsOptions,
+    ideal_environment,
 )
 
 #: The seed's initial rotor speeds (Section 5): |ϖᵢ| = 300 rad/s, ϖ₁,₃ < 0, ϖ₂,₄ > 0.
@@ -47,19 +50,22 @@ class VehicleState:
     body_rate_rad_s: np.ndarray
     rotor_speed_rad_s: np.ndarray
 
-    def to_array(self) -> np.ndarray:
-        """The flat layout of :mod:`sitl.physics` (22,)."""
+    def to_array(self, tilt_rad: np.ndarray | None = None) -> np.ndarray:
+        """The flat layout of :mod:`sitl.physics` (STATE_SIZE,): the servos at ``tilt_rad`` [rad] (default 0) and
+        the ESC commands at the rotor speeds."""
         state = np.empty(STATE_SIZE)
         state[POSITION] = self.position_m
         state[VELOCITY] = self.velocity_m_s
         state[ROTATION] = np.asarray(self.rotation, dtype=np.float64).reshape(9)
         state[BODY_RATE] = self.body_rate_rad_s
         state[ROTOR_SPEED] = self.rotor_speed_rad_s
+        state[TILT] = 0.0 if tilt_rad is None else tilt_rad
+        state[ROTOR_COMMAND] = self.rotor_speed_rad_s
         return state
 
     @classmethod
     def from_array(cls, state: np.ndarray) -> "VehicleState":
-        """Named copy of a flat state array (22,)."""
+        """Named copy of the rigid body in a flat state array (STATE_SIZE,)."""
         s = np.array(state, dtype=np.float64)
         return cls(s[POSITION], s[VELOCITY], s[ROTATION].reshape(3, 3), s[BODY_RATE], s[ROTOR_SPEED])
 
@@ -155,6 +161,7 @@ class Plant:
         self._method_id = METHODS[self.method]
         self._fractions = np.array(STAGE_FRACTIONS[self._method_id])
         self._state = self.initial_state.to_array()
+        self._environment = ideal_environment()
         self._work = new_workspace()
         self._tilt_stages = np.zeros((3, 4))
         self.saturation_count = np.zeros(4, dtype=np.int64)
@@ -166,8 +173,13 @@ class Plant:
 
     @property
     def state_array(self) -> np.ndarray:
-        """A copy of the current flat state (22,)."""
+        """A copy of the current flat state (STATE_SIZE,)."""
         return self._state.copy()
+
+    @property
+    def environment(self) -> np.ndarray:
+        """The environment held over each step (ENV_* layout of :mod:`sitl.physics`; writable: set the wind here)."""
+        return self._environment
 
     def step(self, rotor_accel_rad_s2: np.ndarray | list[float], tilt: TiltSchedule) -> StepReport:
         """Advance one step with rotor accelerations U [rad/s²] held and the tilt schedule evaluated at stage times.
@@ -186,7 +198,7 @@ class Plant:
             self._tilt_stages[row] = tilt_rad
         flags = integrate_step(
             self._method_id, self._state, self.step_s, rotor_accel, self._tilt_stages, self.params, self.options,
-            self._work,
+            self._environment, self._work,
         )
         if flags & FLAG_REJECTED:
             raise ValueError("the step produced a non-finite state; state unchanged")

@@ -14,7 +14,7 @@ from autopilot.airframe import ROTOR_SPIN_SIGN
 from autopilot.tilt import HarmonicTilt, harmonic_tilt
 from autopilot.vehicle_parameters import VehicleParameters
 from sitl.open_loop import OpenLoopFlight, fly_open_loop
-from sitl.physics import STATE_SIZE, PhysicsOptions, state_derivative
+from sitl.physics import STATE_SIZE, PhysicsOptions, ideal_environment, state_derivative
 from sitl.plant import VehicleState
 
 
@@ -45,7 +45,7 @@ def solve_reference(
     rtol: float = 1e-10,
     atol: float = 1e-12,
 ) -> np.ndarray:
-    """Final flat state (22,) at the end of the manoeuvre, by DOP853 at the given tolerances.
+    """Final flat state (STATE_SIZE,) at the end of the manoeuvre, by DOP853 at the given tolerances.
 
     The attitude is integrated as the raw 9-component ODE Ṙ = R ω̂ (no re-orthonormalisation); keep the flight clear
     of the ground and of the rotor speed limits so that the right-hand side is smooth.
@@ -54,11 +54,13 @@ def solve_reference(
     tilt = manoeuvre.tilt
     tilt_now = np.empty(4)
     scratch = np.empty((6, 4))
+    environment = ideal_environment()
 
     def rhs(time_s: float, state: np.ndarray) -> np.ndarray:
         harmonic_tilt(tilt, time_s, tilt_now)
         out = np.empty(STATE_SIZE)
-        state_derivative(state, rotor_accel, np.sin(tilt_now), np.cos(tilt_now), params, options, scratch, out)
+        state_derivative(state, rotor_accel, np.sin(tilt_now), np.cos(tilt_now), tilt_now, params, options,
+                         environment, scratch, out)
         return out
 
     solution = solve_ivp(rhs, (0.0, manoeuvre.duration_s), manoeuvre.initial_state.to_array(), method="DOP853", rtol=rtol, atol=atol)

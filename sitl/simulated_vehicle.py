@@ -25,7 +25,15 @@ from autopilot.modes import Command, Motors
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
-from sitl.closed_loop import DirectCall, LoopLog, LoopSetup, new_loop_log, new_loop_memory, run_closed_loop
+from sitl.closed_loop import (
+    DirectCall,
+    LoopLog,
+    LoopMemory,
+    LoopSetup,
+    new_loop_log,
+    new_loop_memory,
+    run_closed_loop,
+)
 from sitl.integrators import ODE3, STAGE_FRACTIONS, Workspace, integrate_step
 from sitl.physics import (
     FLAG_ON_GROUND,
@@ -33,9 +41,12 @@ from sitl.physics import (
     POSITION,
     STATE_ROTOR_SPEED,
     STATE_Z,
-    PhysicsOptions,
+    TILT,
+    servo_feedback,
 )
 from sitl.plant import VehicleState
+from sitl.world import IDEAL, World, WorldProfile
+from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
 SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1/s]
 
@@ -43,8 +54,9 @@ SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1
 @njit(cache=True, error_model="numpy")
 def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: float, speed_rad_s: float,
               max_accel_rad_s2: float, gait: GaitTable, stage_fractions: np.ndarray, params, options,
-              integrator: Workspace) -> int:
-    """Drive every rotor toward ``speed_rad_s`` (with its sign) for ``n_steps`` ticks, no control; OR of the flags."""
+              world: WorldConfig, world_memory: WorldMemory, noise: np.ndarray, integrator: Workspace) -> int:
+    """Drive every rotor toward ``speed_rad_s`` (with its sign) for ``n_steps`` ticks, no control, in the world;
+    OR of the flags."""
     tilt = np.empty((3, 4))
     rate = np.empty(4)
     accel = np.empty(4)
@@ -52,12 +64,14 @@ def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: floa
     flags = 0
     for k in range(n_steps):
         t = start_time_s + k * step_s
+        world_tick(world, world_memory, noise, k, t, state)
         for s in range(3):
             gait_tilt(gait, t + stage_fractions[s] * step_s, tilt[s], rate, accel)
         for i in range(4):
             u = SPOOL_RATE_PER_S * (ROTOR_SPIN_SIGN[i] * speed_rad_s - state[STATE_ROTOR_SPEED + i])
             rotor_accel[i] = min(max_accel_rad_s2, max(-max_accel_rad_s2, u))
-        step_flags = integrate_step(ODE3, state, step_s, rotor_accel, tilt, params, options, integrator)
+        step_flags = integrate_step(ODE3, state, step_s, rotor_accel, tilt, params, options, world_memory.environment,
+                                    integrator)
         flags |= step_flags
         if step_flags & FLAG_REJECTED:
             return flags
@@ -80,11 +94,14 @@ class SimulatedVehicle:
     ``desired_rpy_rad``, ``decoupling_det`` are the autopilot's output on the batch's last tick, one step before (they
     were the first tick's, up to a batch stale)."""
 
-    def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3) -> None:
+    def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3,
+                 world: WorldProfile = IDEAL) -> None:
         self.step_s = step_s
         self.ticks = 0
         self.time_s = 0.0  # ticks · step_s (a count, so that the clock does not drift by rounding)
-        self.options = PhysicsOptions(gyroscopic=True, ground_height_m=0.0)
+        self.world = World(world, step_s)
+        self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
+        self._world_memory = self.world.new_memory()
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
@@ -93,6 +110,7 @@ class SimulatedVehicle:
         self.tilt_rad = np.zeros(4)
         self._output = np.zeros(AUTOPILOT_OUTPUT_SIZE)
         self.configure(configuration)
+        self._state[TILT] = configuration.gait.sample(0.0).tilt_rad  # the servos start where the gait does
         self._was_flying = False
         self._logs: dict[int, LoopLog] = {}  # by batch length: one row, the batch's last tick
         self._run_closed_loop = DirectCall(run_closed_loop)
@@ -104,10 +122,29 @@ class SimulatedVehicle:
         self.params = configuration.params
         self.gait = configuration.gait
         self.autopilot_config = autopilot_config(configuration.gait, configuration.law, configuration.decoupler,
-                                                 configuration.params, configuration.spec, self.step_s)
+                                                 self.world.autopilot_parameters(configuration.params),
+                                                 configuration.spec, self.step_s)
         self._setup = LoopSetup(ODE3, self.step_s, self._fractions, configuration.gait.table(), self.autopilot_config,
-                                self.options)
-        self._memory = new_loop_memory(np.zeros(SETPOINT_SIZE))
+                                self.options, configuration.params, self.world.config)
+        self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
+
+    def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
+        """Fresh autopilot memory; the world (its filters, applied failures, environment) carries on."""
+        memory = new_loop_memory(setpoint)
+        return memory._replace(world=self._world_memory)
+
+    def set_world(self, world: WorldProfile) -> None:
+        """Change the world while flying (SIM_* parameters): wind and the plant's options take effect on the next
+        batch; the turbulence filters and the failures already applied carry on."""
+        self.world = World(world, self.step_s)
+        self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
+        self._setup = self._setup._replace(options=self.options, world=self.world.config._replace(
+            failures=self._setup.world.failures))
+
+    @property
+    def environment(self) -> np.ndarray:
+        """The environment of the last step (ENV_* layout of :mod:`sitl.physics`: wind, rotor efficiency, ...)."""
+        return self._world_memory.environment
 
     @property
     def state(self) -> np.ndarray:
@@ -143,16 +180,17 @@ class SimulatedVehicle:
         if command.motors == Motors.FLYING:
             reference = command.target.reference()
             if not self._was_flying:
-                self._memory = new_loop_memory(reference.sample(self.time_s))
+                self._memory = self._new_loop_memory(reference.sample(self.time_s))
             log = self._log_for(n_ticks)
             _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
-                                                        self.time_s, n_ticks)
+                                                        self.time_s, n_ticks, self.world.noise(n_ticks))
             self._output[:] = log.output[0]
         else:
             speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s
             flags = self._run_spool(self._state, self.time_s, n_ticks, self.step_s, speed,
                               self.configuration.spec.max_rotor_accel_rad_s2, self._setup.gait, self._fractions,
-                              self.params, self.options, self._memory.integrator)
+                              self.params, self.options, self._setup.world, self._world_memory,
+                              self.world.noise(n_ticks), self._memory.integrator)
             self._output[:] = 0.0
         self._was_flying = command.motors == Motors.FLYING
         self.ticks += n_ticks
@@ -162,6 +200,7 @@ class SimulatedVehicle:
         else:
             self.setpoint[:] = 0.0
             self.setpoint[SETPOINT_POSITION] = self._state[POSITION]
-        rate, accel = np.empty(4), np.empty(4)
-        gait_tilt(self._setup.gait, self.time_s, self.tilt_rad, rate, accel)
+        command, rate, accel = np.empty(4), np.empty(4), np.empty(4)
+        gait_tilt(self._setup.gait, self.time_s, command, rate, accel)
+        servo_feedback(self._state, command, rate, self.options, self._world_memory.environment, self.tilt_rad, accel)
         return BatchReport(flags, bool(flags & FLAG_ON_GROUND) or self._state[STATE_Z] <= 1e-9, saturated)

@@ -38,10 +38,11 @@ from autopilot.gains import (
     place_chain,
 )
 from autopilot.gaits import load_gait
+from autopilot.navigation import NavigationState
 from autopilot.setpoint import SETPOINT_SIZE, Setpoint
 from autopilot.vehicle_parameters import SEED
 from sitl.integrators import RK4, integrate_step, new_workspace
-from sitl.physics import FREE_FLIGHT
+from sitl.physics import FREE_FLIGHT, ideal_environment
 from sitl.plant import VehicleState
 
 _DRAG_ANGLE_DEG = math.degrees(math.atan(SEED.drag_coefficient_nm_s2 / (SEED.arm_length_m * SEED.thrust_coefficient_n_s2)))
@@ -120,7 +121,8 @@ def test_exact_law_models_the_third_derivative_of_the_outputs(rng: np.random.Gen
         t = k * h
         for s, fraction in enumerate((0.0, 0.5, 1.0)):
             tilt_stages[s] = gait.sample(t + fraction * h).tilt_rad
-        integrate_step(RK4, state, h, rotor_accel, tilt_stages, SEED, FREE_FLIGHT, new_integrator_workspace)
+        integrate_step(RK4, state, h, rotor_accel, tilt_stages, SEED, FREE_FLIGHT, ideal_environment(),
+                       new_integrator_workspace)
         states.append(state.copy())
     outputs = np.unwrap(np.array([_outputs(s) for s in states]), axis=0)
     lin_work = new_linearization_workspace()
@@ -181,10 +183,16 @@ def test_feedforward_derivatives_of_a_gait() -> None:
         np.testing.assert_allclose(fd, ff.table[:, order + 1], atol=0.02 * scale)
 
 
+def _nav(state: VehicleState) -> np.ndarray:
+    """The autopilot's navigation layout of a true state (what the in-process loop hands it when flying on truth)."""
+    return NavigationState(state.position_m, state.velocity_m_s, state.rotation, state.body_rate_rad_s,
+                           state.rotor_speed_rad_s).to_array()
+
+
 def test_nan_setpoint_is_refused_and_the_last_valid_one_kept() -> None:
     autopilot = Autopilot(load_gait("trot"))
     reference = Autopilot(load_gait("trot"))
-    state = VehicleState.seed_airborne().to_array()
+    state = _nav(VehicleState.seed_airborne())
     good = Setpoint(np.array([1.0, 2.0, 0.5])).to_array()
     for pilot in (autopilot, reference):
         pilot.update(state, good, 0.0)
@@ -209,7 +217,7 @@ def test_unknown_law_or_decoupler_is_refused() -> None:
 def test_guard_damps_a_singular_decoupling_matrix_and_stays_finite() -> None:
     """α = a·(1, −1, 1, −1), a = atan(K_m/(L K_f)), makes A singular at every attitude: the law must not blow up."""
     autopilot = Autopilot(load_gait(SINGULAR_FIXED_TILT))
-    state = VehicleState.hover(SEED).to_array()
+    state = _nav(VehicleState.hover(SEED))
     out = autopilot.update(state, np.zeros(SETPOINT_SIZE), 0.0)
     assert autopilot.singular_events == 1
     assert abs(out.decoupling_det) < SEED_CONTROL.singular_threshold
@@ -241,9 +249,9 @@ def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) ->
                                  (SINGULAR_FIXED_TILT, "exact", "modified")):
         states, setpoints = [], []
         for _ in range(5):
-            state = VehicleState(rng.normal(size=3), rng.normal(size=3),
-                                 rotation_from_euler(*rng.uniform(-0.5, 0.5, 3)), rng.normal(size=3),
-                                 rng.uniform(200.0, 600.0, 4) * ROTOR_SPIN_SIGN).to_array()
+            state = _nav(VehicleState(rng.normal(size=3), rng.normal(size=3),
+                                      rotation_from_euler(*rng.uniform(-0.5, 0.5, 3)), rng.normal(size=3),
+                                      rng.uniform(200.0, 600.0, 4) * ROTOR_SPIN_SIGN))
             states.append(state.tolist())
             setpoints.append(Setpoint(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3),
                                       float(rng.uniform(-3, 3))).to_array().tolist())

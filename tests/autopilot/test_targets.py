@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 
 from autopilot.targets import (
     JERK_ESTIMATE_MAX_M_S3,
-    JERK_ESTIMATE_WINDOW_S,
     JERK_HOLD_S,
     Target,
     TargetKind,

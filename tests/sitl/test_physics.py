@@ -15,7 +15,7 @@ from autopilot.tilt import FixedTilt, HarmonicTilt, TiltSample
 from autopilot.vehicle_parameters import SEED, vehicle_parameters
 from sitl.integrators import new_workspace
 from sitl.open_loop import fly_open_loop
-from sitl.physics import FREE_FLIGHT, STATE_SIZE, PhysicsOptions, state_derivative
+from sitl.physics import FREE_FLIGHT, STATE_SIZE, PhysicsOptions, ideal_environment, state_derivative
 from sitl.plant import Plant, VehicleState
 
 LEVEL = FixedTilt([0.0, 0.0, 0.0, 0.0])
@@ -26,8 +26,8 @@ def derivative(state: VehicleState, tilt_rad=(0.0, 0.0, 0.0, 0.0), rotor_accel=(
                params=SEED, options=FREE_FLIGHT) -> np.ndarray:
     tilt = np.asarray(tilt_rad, dtype=np.float64)
     out = np.empty(STATE_SIZE)
-    state_derivative(state.to_array(), np.asarray(rotor_accel, dtype=np.float64), np.sin(tilt), np.cos(tilt),
-                     params, options, np.empty((6, 4)), out)
+    state_derivative(state.to_array(), np.asarray(rotor_accel, dtype=np.float64), np.sin(tilt), np.cos(tilt), tilt,
+                     params, options, ideal_environment(), np.empty((6, 4)), out)
     return out
 
 
@@ -211,11 +211,11 @@ def test_compiled_step_refuses_non_finite_input_itself() -> None:
     state = VehicleState.seed_airborne().to_array()
     before = state.copy()
     flags = integrate_step(ODE3, state, 1e-3, np.array([np.nan, 0, 0, 0.0]), np.zeros((3, 4)), SEED, FREE_FLIGHT,
-                           new_workspace())
+                           ideal_environment(), new_workspace())
     assert flags & FLAG_REJECTED and np.array_equal(state, before)
     tilt = np.zeros((3, 4))
     tilt[2, 1] = np.nan
-    flags = integrate_step(ODE3, state, 1e-3, np.zeros(4), tilt, SEED, FREE_FLIGHT, new_workspace())
+    flags = integrate_step(ODE3, state, 1e-3, np.zeros(4), tilt, SEED, FREE_FLIGHT, ideal_environment(), new_workspace())
     assert flags & FLAG_REJECTED and np.array_equal(state, before)
 
 
@@ -245,8 +245,8 @@ outs = []
 for case in cases:
     out = np.empty(STATE_SIZE)
     tilt = np.array(case["tilt"])
-    state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt), SEED,
-                     PhysicsOptions(gyroscopic=True, ground_height_m=case["ground"]), np.empty((6, 4)), out)
+    state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt), np.array(case["cmd"]),
+                     SEED, PhysicsOptions(**case["options"]), np.array(case["env"]), np.empty((6, 4)), out)
     outs.append(out.tolist())
 print(json.dumps(outs))
 """
@@ -267,8 +267,23 @@ def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> 
         if k % 4 == 0:  # exercise the ground and the speed limits too
             state[2], state[5] = -0.1, -0.2
             state[18] = -SEED.rotor_speed_max_rad_s
+        state[22:26] = rng.uniform(-1.0, 1.0, size=4)
+        state[26:30] = state[18:22] + rng.normal(scale=20.0, size=4)
+        options = {"gyroscopic": True, "ground_height_m": 0.0 if k % 2 == 0 else -1e300}
+        environment = ideal_environment()
+        if k % 3 != 0:  # the world's effects (docs/model.md §11): servos, motors, drag, wind, CoG, failures
+            options.update(servo_time_constant_s=0.02, servo_rate_limit_rad_s=8.0, servo_min_rad=-1.0,
+                           servo_max_rad=1.0, motor_time_constant_s=0.03, motor_max_accel_rad_s2=5000.0,
+                           rotor_drag_coefficient=1e-4, body_drag_area_m2=0.01, cog_offset_x_m=0.01,
+                           cog_offset_y_m=-0.005, cog_offset_z_m=0.002)
+            environment[0:3] = rng.normal(scale=4.0, size=3)
+            environment[3:7] = rng.uniform(0.5, 1.0, size=4)
+            environment[7] = 1.0
+            environment[11] = 0.3
+            environment[15] = 0.05
         cases.append({"state": state.tolist(), "u": rng.normal(scale=500.0, size=4).tolist(),
-                      "tilt": rng.uniform(-1.2, 1.2, size=4).tolist(), "ground": 0.0 if k % 2 == 0 else -1e300})
+                      "tilt": rng.uniform(-1.2, 1.2, size=4).tolist(), "cmd": rng.uniform(-1.2, 1.2, size=4).tolist(),
+                      "options": options, "env": environment.tolist()})
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     run = subprocess.run([sys.executable, "-c", _UNCOMPILED_SCRIPT], input=json.dumps(cases), capture_output=True,
                          text=True, env=env, check=True)
@@ -277,8 +292,9 @@ def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> 
     for case in cases:
         out = np.empty(STATE_SIZE)
         tilt = np.array(case["tilt"])
-        state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt), SEED,
-                         PhysicsOptions(gyroscopic=True, ground_height_m=case["ground"]), np.empty((6, 4)), out)
+        state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt),
+                         np.array(case["cmd"]), SEED, PhysicsOptions(**case["options"]), np.array(case["env"]),
+                         np.empty((6, 4)), out)
         compiled.append(out)
     compiled = np.array(compiled)
     assert np.any(compiled[:, 3:6] == 0.0)  # some cases were resting on the ground

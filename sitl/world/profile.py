@@ -1,0 +1,324 @@
+"""World profiles: what surrounds the vehicle, one description for every tool (docs/model.md §11, docs/world.md).
+
+A profile is a TOML file with the tables ``[servo]``, ``[motor]``, ``[aero]``, ``[wind]`` (with ``[[wind.gust]]``),
+``[mismatch]`` and ``[[failure]]``; every table and key is optional and defaults to the ideal world of the seed.
+Built-in profiles ship in ``sitl/world/profiles/`` (``ideal``, ``realistic``); a user passes a file path instead.
+Unknown tables or keys and bad values raise :class:`WorldError` naming the file, the table and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from sitl.world.dryden import TURBULENCE_LEVELS_W20_M_S
+
+PROFILE_SUFFIX = ".toml"
+FAILURE_KINDS = ("rotor_efficiency", "servo_stuck", "payload")
+
+
+class WorldError(ValueError):
+    """A world profile (name, file, table or key) that cannot be used; the message names what was wrong."""
+
+
+@dataclass(frozen=True)
+class Servo:
+    """Tilt servos: first-order lag τ [s] (0: the tilt follows the gait exactly), rate limit [rad/s], travel [rad]."""
+
+    time_constant_s: float = 0.0
+    rate_limit_rad_s: float = math.inf
+    min_rad: float = -math.inf
+    max_rad: float = math.inf
+
+
+@dataclass(frozen=True)
+class Motor:
+    """Rotors: lag τ [s] from the ESC's commanded speed (0: ϖ̇ = U) and the largest |ϖ̇| [rad/s²]."""
+
+    time_constant_s: float = 0.0
+    max_accel_rad_s2: float = math.inf
+
+
+@dataclass(frozen=True)
+class Aero:
+    """Drag from the air-relative velocity: rotor drag k_d [N/((rad/s)(m/s))], body C_D·A [m²], air density
+    [kg/m³]."""
+
+    rotor_drag_coefficient: float = 0.0
+    body_drag_area_m2: float = 0.0
+    air_density_kg_m3: float = 1.225
+
+
+@dataclass(frozen=True)
+class Gust:
+    """A discrete 1 − cos gust: from ``start_s`` for ``duration_s`` [s], peak ``speed_m_s`` from ``direction_deg``
+    (NED, the direction it blows from) and peak ``vertical_m_s`` (up)."""
+
+    start_s: float
+    duration_s: float
+    speed_m_s: float = 0.0
+    direction_deg: float = 0.0
+    vertical_m_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Wind:
+    """Mean wind ``speed_m_s`` from ``direction_deg`` (NED, as ArduPilot's SIM_WIND_DIR), ``vertical_m_s`` (up);
+    Dryden ``turbulence`` ("none", "light", "moderate", "severe" or σ_w [m/s]) at ``height_m`` with seed ``seed``;
+    ``gusts``."""
+
+    speed_m_s: float = 0.0
+    direction_deg: float = 0.0
+    vertical_m_s: float = 0.0
+    turbulence: str | float = "none"
+    height_m: float = 10.0
+    seed: int = 0
+    gusts: tuple[Gust, ...] = ()
+
+    def turbulence_sigma_w_m_s(self) -> float:
+        """σ_w [m/s]: 0.1 W₂₀ of a named level (MIL-HDBK-1797), the number itself, 0 for "none"."""
+        if isinstance(self.turbulence, str):
+            return 0.0 if self.turbulence == "none" else 0.1 * TURBULENCE_LEVELS_W20_M_S[self.turbulence]
+        return float(self.turbulence)
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """Relative errors of the autopilot's model against the plant (autopilot value = plant value · (1 + error)),
+    and the plant's centre-of-gravity offset [m] (body FLU) that the autopilot does not know."""
+
+    mass: float = 0.0
+    inertia: float = 0.0
+    thrust_coefficient: float = 0.0
+    drag_torque_coefficient: float = 0.0
+    arm_length: float = 0.0
+    cog_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Failure:
+    """An event at ``time_s`` [s]: ``rotor_efficiency`` (``rotor`` 1–4 keeps ``factor`` of its thrust and torque),
+    ``servo_stuck`` (``rotor``'s tilt holds ``angle_rad``), ``payload`` (``mass_kg`` added at the centre of
+    gravity; negative drops it)."""
+
+    time_s: float
+    kind: str
+    rotor: int = 0
+    factor: float = 1.0
+    angle_rad: float = 0.0
+    mass_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+class WorldProfile:
+    """A world: ``name``, ``description`` and its parts (see the module docstring)."""
+
+    name: str = "ideal"
+    description: str = "the seed's world: exact servos and motors, no air, the autopilot's model is the plant"
+    servo: Servo = field(default_factory=Servo)
+    motor: Motor = field(default_factory=Motor)
+    aero: Aero = field(default_factory=Aero)
+    wind: Wind = field(default_factory=Wind)
+    mismatch: Mismatch = field(default_factory=Mismatch)
+    failures: tuple[Failure, ...] = ()
+    source: str = ""
+
+    @property
+    def is_ideal(self) -> bool:
+        """True when nothing differs from the seed's world."""
+        return replace(self, name="", description="", source="") == replace(WorldProfile(), name="", description="")
+
+    def with_wind(self, **changes: Any) -> "WorldProfile":
+        """The same world with some wind fields replaced (values checked as a file's would be)."""
+        wind = replace(self.wind, **changes)
+        _check_wind(wind, self.source or self.name)
+        return replace(self, wind=wind)
+
+
+def _number(value: object, where: str, key: str, low: float = -math.inf, high: float = math.inf,
+            allow_inf: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise WorldError(f"{where}: {key} must be a number, got {value!r}")
+    number = float(value)
+    if math.isnan(number) or (math.isinf(number) and not allow_inf):
+        raise WorldError(f"{where}: {key} must be finite, got {value!r}")
+    if not low <= number <= high:
+        raise WorldError(f"{where}: {key} must be in [{low}, {high}], got {value!r}")
+    return number
+
+
+def _table(cls: type, data: object, where: str, checks: dict[str, dict[str, Any]]) -> Any:
+    if not isinstance(data, dict):
+        raise WorldError(f"{where} must be a table, got {data!r}")
+    known = {f.name for f in fields(cls)}
+    values: dict[str, Any] = {}
+    for key, value in data.items():
+        if key not in known or key not in checks:
+            allowed = ", ".join(k for k in checks)
+            raise WorldError(f"{where}: unknown key {key!r}; known: {allowed}")
+        values[key] = _number(value, where, key, **checks[key]) if checks[key] is not None else value
+    return cls(**values)
+
+
+def _check_wind(wind: Wind, source: str) -> None:
+    where = f"{source} [wind]"
+    _number(wind.speed_m_s, where, "speed_m_s", 0.0, 100.0)
+    _number(wind.direction_deg, where, "direction_deg", -360.0, 360.0)
+    _number(wind.vertical_m_s, where, "vertical_m_s", -50.0, 50.0)
+    _number(wind.height_m, where, "height_m", 0.0, 10000.0)
+    if isinstance(wind.turbulence, str):
+        if wind.turbulence not in ("none", *TURBULENCE_LEVELS_W20_M_S):
+            raise WorldError(f"{where}: turbulence must be none, light, moderate, severe or σ_w in m/s, got "
+                             f"{wind.turbulence!r}")
+    else:
+        _number(wind.turbulence, where, "turbulence", 0.0, 20.0)
+    if isinstance(wind.seed, bool) or not isinstance(wind.seed, int) or wind.seed < 0:
+        raise WorldError(f"{where}: seed must be an integer >= 0, got {wind.seed!r}")
+
+
+def _wind(data: object, source: str) -> Wind:
+    where = f"{source} [wind]"
+    if not isinstance(data, dict):
+        raise WorldError(f"{where} must be a table, got {data!r}")
+    data = dict(data)
+    gusts_data = data.pop("gust", [])
+    if not isinstance(gusts_data, list):
+        raise WorldError(f"{source} [[wind.gust]] must be an array of tables, got {gusts_data!r}")
+    known = ("speed_m_s", "direction_deg", "vertical_m_s", "turbulence", "height_m", "seed")
+    for key in data:
+        if key not in known:
+            raise WorldError(f"{where}: unknown key {key!r}; known: {', '.join(known)}, gust")
+    turbulence = data.get("turbulence", "none")
+    if not isinstance(turbulence, str):
+        turbulence = _number(turbulence, where, "turbulence", 0.0, 20.0)
+    numbers = {key: _number(data[key], where, key) for key in ("speed_m_s", "direction_deg", "vertical_m_s", "height_m")
+               if key in data}
+    wind = Wind(**{**data, **numbers, "turbulence": turbulence})
+    gusts = []
+    checks: dict[str, dict[str, Any]] = {"start_s": {"low": 0.0}, "duration_s": {"low": 1e-3},
+                                         "speed_m_s": {"low": 0.0, "high": 100.0},
+                                         "direction_deg": {"low": -360.0, "high": 360.0},
+                                         "vertical_m_s": {"low": -50.0, "high": 50.0}}
+    for i, gust in enumerate(gusts_data):
+        gust_where = f"{source} [[wind.gust]] #{i + 1}"
+        if not isinstance(gust, dict) or "start_s" not in gust or "duration_s" not in gust:
+            raise WorldError(f"{gust_where}: needs start_s and duration_s, got {gust!r}")
+        gusts.append(_table(Gust, gust, gust_where, checks))
+    wind = replace(wind, gusts=tuple(gusts))
+    _check_wind(wind, source)
+    return wind
+
+
+def _mismatch(data: object, source: str) -> Mismatch:
+    where = f"{source} [mismatch]"
+    if not isinstance(data, dict):
+        raise WorldError(f"{where} must be a table, got {data!r}")
+    data = dict(data)
+    cog = data.pop("cog_offset_m", (0.0, 0.0, 0.0))
+    if not isinstance(cog, (list, tuple)) or len(cog) != 3:
+        raise WorldError(f"{where}: cog_offset_m must be [x, y, z] in metres, got {cog!r}")
+    cog_m = tuple(_number(c, where, "cog_offset_m", -0.1, 0.1) for c in cog)
+    relative = {"low": -0.9, "high": 9.0}
+    mismatch = _table(Mismatch, data, where, {k: relative for k in ("mass", "inertia", "thrust_coefficient",
+                                                                    "drag_torque_coefficient", "arm_length")})
+    return replace(mismatch, cog_offset_m=cog_m)  # type: ignore[arg-type]
+
+
+def _failures(data: object, source: str) -> tuple[Failure, ...]:
+    if not isinstance(data, list):
+        raise WorldError(f"{source} [[failure]] must be an array of tables, got {data!r}")
+    events = []
+    for i, item in enumerate(data):
+        where = f"{source} [[failure]] #{i + 1}"
+        if not isinstance(item, dict):
+            raise WorldError(f"{where} must be a table, got {item!r}")
+        kind = item.get("kind")
+        if kind not in FAILURE_KINDS:
+            raise WorldError(f"{where}: kind must be one of {', '.join(FAILURE_KINDS)}, got {kind!r}")
+        keys = {"rotor_efficiency": ("rotor", "factor"), "servo_stuck": ("rotor", "angle_rad"),
+                "payload": ("mass_kg",)}[kind]
+        checks: dict[str, dict[str, Any] | None] = {"time_s": {"low": 0.0}, "kind": None}
+        limits = {"rotor": {"low": 1, "high": 4}, "factor": {"low": 0.0, "high": 1.0},
+                  "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2}, "mass_kg": {"low": -10.0, "high": 10.0}}
+        checks.update({k: limits[k] for k in keys})
+        for key in ("time_s", *keys):
+            if key not in item:
+                raise WorldError(f"{where}: a {kind} failure needs {key}")
+        event = _table(Failure, item, where, checks)  # type: ignore[arg-type]
+        if "rotor" in keys:
+            if float(event.rotor) != int(event.rotor):
+                raise WorldError(f"{where}: rotor must be 1, 2, 3 or 4, got {item['rotor']!r}")
+            event = replace(event, rotor=int(event.rotor))
+        events.append(event)
+    return tuple(sorted(events, key=lambda e: e.time_s))
+
+
+def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
+    """Build a profile from parsed TOML ``data``; ``source`` names the file in errors."""
+    known = ("name", "description", "servo", "motor", "aero", "wind", "mismatch", "failure")
+    for key in data:
+        if key not in known:
+            raise WorldError(f"{source}: unknown table or key {key!r}; known: {', '.join(known)}")
+    servo = _table(Servo, data.get("servo", {}), f"{source} [servo]",
+                   {"time_constant_s": {"low": 0.0, "high": 10.0}, "rate_limit_rad_s": {"low": 1e-3, "allow_inf": True},
+                    "min_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True},
+                    "max_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True}})
+    if servo.min_rad >= servo.max_rad:
+        raise WorldError(f"{source} [servo]: min_rad must be below max_rad, got {servo.min_rad} >= {servo.max_rad}")
+    if servo.time_constant_s == 0.0 and math.isfinite(servo.rate_limit_rad_s):
+        raise WorldError(f"{source} [servo]: rate_limit_rad_s needs time_constant_s > 0 (a servo without lag follows "
+                         "the gait exactly)")
+    motor = _table(Motor, data.get("motor", {}), f"{source} [motor]",
+                   {"time_constant_s": {"low": 0.0, "high": 10.0},
+                    "max_accel_rad_s2": {"low": 1.0, "allow_inf": True}})
+    aero = _table(Aero, data.get("aero", {}), f"{source} [aero]",
+                  {"rotor_drag_coefficient": {"low": 0.0, "high": 1.0}, "body_drag_area_m2": {"low": 0.0, "high": 10.0},
+                   "air_density_kg_m3": {"low": 0.01, "high": 5.0}})
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise WorldError(f"{source}: {key} must be a string, got {data[key]!r}")
+    return WorldProfile(
+        name=data.get("name", Path(source).stem),
+        description=data.get("description", ""),
+        servo=servo,
+        motor=motor,
+        aero=aero,
+        wind=_wind(data.get("wind", {}), source),
+        mismatch=_mismatch(data.get("mismatch", {}), source),
+        failures=_failures(data.get("failure", []), source),
+        source=source,
+    )
+
+
+def builtin_profiles() -> list[str]:
+    """Names of the shipped profiles."""
+    folder = resources.files("sitl.world") / "profiles"
+    return sorted(p.name[: -len(PROFILE_SUFFIX)] for p in folder.iterdir() if p.name.endswith(PROFILE_SUFFIX))
+
+
+def load_world(name_or_path: str | Path) -> WorldProfile:
+    """A built-in profile by name, or a TOML file by path (anything ending in .toml or naming an existing file)."""
+    text_name = str(name_or_path)
+    path = Path(text_name)
+    if text_name.endswith(PROFILE_SUFFIX) or path.is_file():
+        if not path.is_file():
+            raise WorldError(f"world file {text_name} does not exist")
+        source = text_name
+        raw = path.read_bytes()
+    else:
+        if text_name not in builtin_profiles():
+            raise WorldError(f"unknown world {text_name!r}; built-in: {', '.join(builtin_profiles())}, or a .toml file")
+        source = f"world {text_name}"
+        raw = (resources.files("sitl.world") / "profiles" / f"{text_name}{PROFILE_SUFFIX}").read_bytes()
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise WorldError(f"{source}: not valid TOML: {error}") from None
+    return profile_from_dict(data, source)
+
+
+IDEAL = WorldProfile()
