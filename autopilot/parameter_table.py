@@ -86,14 +86,15 @@ class ParameterError(ValueError):
     """An unknown parameter name, or a value outside its range or of the wrong type."""
 
 
-def default_values() -> dict[str, float]:
-    """Every parameter at its default."""
-    return {d.name: float(d.default) for d in DEFINITIONS}
+def default_values(definitions: tuple[ParameterDefinition, ...] = DEFINITIONS) -> dict[str, float]:
+    """Every parameter of ``definitions`` at its default."""
+    return {d.name: float(d.default) for d in definitions}
 
 
-def check_value(name: str, value: float) -> float:
-    """The value, validated: known name, finite, in range, integral for integer parameters."""
-    definition = BY_NAME.get(name)
+def check_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
+    """The value, validated against ``table`` (default: the autopilot's): known name, finite, in range, integral for
+    integer parameters."""
+    definition = (BY_NAME if table is None else table).get(name)
     if definition is None:
         raise ParameterError(f"unknown parameter {name!r}")
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):

@@ -67,7 +67,7 @@ from sitl.physics import (
 )
 from sitl.plant import VehicleState, validate_state
 from sitl.world import IDEAL, World, WorldProfile
-from sitl.world.runtime import WorldConfig, world_tick
+from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
 STARTS = ("seed", "ground")
 #: With ``start="ground"`` the vehicle rests on the ground plane Z = 0 and the reference is raised by this much [m].
@@ -286,6 +286,27 @@ class Flight:
     steps_per_s: float
     error_time_s: np.ndarray
     error_norm_m: np.ndarray
+
+    def effort(self) -> "FlightEffort":
+        """Attitude error, rotor effort and saturation over the metric window (the logged rows in it)."""
+        log = self.log
+        window = log.time_s >= self.metrics.window_start_s
+        if not np.any(window) or self.ticks == 0:
+            return FlightEffort(math.nan, math.nan, 0.0)
+        attitude_error = log.attitude_rpy_rad[window, :2] - log.desired_rpy_rad[window, :2]
+        return FlightEffort(float(np.sqrt(np.mean(np.sum(attitude_error**2, axis=1)))),
+                            float(np.sqrt(np.mean(log.rotor_accel_rad_s2[window] ** 2))),
+                            self.rotor_saturated_steps / self.ticks)
+
+
+@dataclass(frozen=True)
+class FlightEffort:
+    """``attitude_error_rms_rad``: RMS of ‖(φ, θ) − (φ_d, θ_d)‖ over the metric window; ``rotor_effort_rms_rad_s2``:
+    RMS of the commanded U over it; ``saturation_fraction``: share of all ticks with a rotor held at a speed limit."""
+
+    attitude_error_rms_rad: float
+    rotor_effort_rms_rad_s2: float
+    saturation_fraction: float
 
 
 def fly(

@@ -36,6 +36,7 @@ from sitl.closed_loop import (
 )
 from sitl.integrators import ODE3, STAGE_FRACTIONS, Workspace, integrate_step
 from sitl.physics import (
+    ENV_EFFICIENCY,
     FLAG_ON_GROUND,
     FLAG_REJECTED,
     POSITION,
@@ -140,6 +141,10 @@ class SimulatedVehicle:
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         self._setup = self._setup._replace(options=self.options, world=self.world.config._replace(
             failures=self._setup.world.failures))
+
+    def set_engine_efficiency(self, efficiency: np.ndarray) -> None:
+        """Thrust factor of each rotor (4,) from now on (SIM_ENGINE_MUL / SIM_ENGINE_FAIL)."""
+        self._world_memory.environment[ENV_EFFICIENCY:ENV_EFFICIENCY + 4] = efficiency
 
     @property
     def environment(self) -> np.ndarray:

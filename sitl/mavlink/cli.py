@@ -15,13 +15,15 @@ import signal
 import sys
 from pathlib import Path
 
-from autopilot.parameter_table import ParameterError, check_value, default_values
+from autopilot.parameter_table import ParameterError
 from sitl.argtypes import positive_float, udp_port
 from sitl.mavlink.link import MavlinkLink, signing_key
 from sitl.mavlink.missions import MissionFileError, load_wpl
-from sitl.mavlink.params import ParameterStore, load_params_file
+from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, Home
+from sitl.world import WorldError, builtin_profiles, load_world
+from sitl.world.sim_parameters import sim_values
 
 LOCAL_PORT_BASE = 5760  # the vehicle's own UDP port: 5760 + 10·instance (ArduPilot SITL's first port)
 READY = "sitl-tiltrotor ready"
@@ -54,7 +56,7 @@ def _param_assignment(text: str) -> tuple[str, float]:
     if not sep:
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
     try:
-        return name.strip(), check_value(name.strip(), float(value))
+        return name.strip(), check_vehicle_value(name.strip(), float(value))
     except (ParameterError, ValueError) as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 
@@ -82,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "if it exists, saved on every completed upload")
     parser.add_argument("--param", type=_param_assignment, action="append", default=[], metavar="NAME=VALUE",
                         help="set a parameter at start (repeatable)")
+    parser.add_argument("--world", default="ideal",
+                        help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md); its "
+                             "wind, drag and lags start the SIM_* parameters (default ideal)")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
     return parser
@@ -98,7 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     if not 1 <= sysid <= 255:
         print("sitl-tiltrotor: error: --sysid must be in 1..255", file=sys.stderr)
         return 2
-    values = default_values()
+    try:
+        world = load_world(args.world)
+    except WorldError as error:
+        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
+        return 2
+    values = {**vehicle_defaults(), **sim_values(world)}
     try:
         if args.params is not None:
             values.update(load_params_file(args.params))
@@ -125,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     lat, lon, alt, heading = args.home
     process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params),
-                             args.mission, mission)
+                             args.mission, mission, world)
 
     def stop(_signum: int, _frame: object) -> None:
         process.running = False

@@ -13,10 +13,25 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from autopilot.parameter_table import BY_NAME, DEFINITIONS, ParameterError, check_value, default_values
+from autopilot.parameter_table import DEFINITIONS as AUTOPILOT_DEFINITIONS
+from autopilot.parameter_table import ParameterError, check_value, default_values
+from sitl.world.sim_parameters import SIM_DEFINITIONS
 
 M = mavlink2
+#: The vehicle's parameter table: the autopilot's, then the simulator's SIM_* (as one ArduPilot SITL table).
+DEFINITIONS = AUTOPILOT_DEFINITIONS + SIM_DEFINITIONS
+BY_NAME = {d.name: d for d in DEFINITIONS}
 INDEX: dict[str, int] = {d.name: i for i, d in enumerate(DEFINITIONS)}
+
+
+def vehicle_defaults() -> dict[str, float]:
+    """Every parameter of the vehicle at its table default."""
+    return default_values(DEFINITIONS)
+
+
+def check_vehicle_value(name: str, value: float) -> float:
+    """A value checked against the vehicle's table (raises :class:`ParameterError` naming the reason)."""
+    return check_value(name, value, BY_NAME)
 
 
 def param_name(raw: bytes | str) -> str:
@@ -39,7 +54,7 @@ def load_params_file(path: Path) -> dict[str, float]:
         if len(parts) != 2:
             raise ValueError(f"{path}:{number}: expected 'NAME VALUE'")
         try:
-            values[parts[0]] = check_value(parts[0], float(parts[1]))
+            values[parts[0]] = check_vehicle_value(parts[0], float(parts[1]))
         except ValueError as error:
             raise ValueError(f"{path}:{number}: {error}") from None
     return values
@@ -72,7 +87,7 @@ class ParameterStore:
         """The values with ``name`` set to ``value`` (checked); raises :class:`ParameterError` naming the reason."""
         if name not in BY_NAME:
             raise ParameterError(f"unknown parameter {name!r}")
-        value = check_value(name, value)
+        value = check_vehicle_value(name, value)
         return {**self.values, name: value}, value
 
     def commit(self, values: dict[str, float]) -> None:
@@ -80,7 +95,7 @@ class ParameterStore:
         self.values = dict(values)
         if self.path is None:
             return
-        defaults = default_values()
+        defaults = vehicle_defaults()
         lines = [f"{name} {value:.9g}\n" for name, value in self.values.items() if value != defaults[name]]
         temporary = self.path.with_suffix(self.path.suffix + ".tmp")
         temporary.write_text("".join(lines))

@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot import frames
 from autopilot.gaits import GaitError
 from autopilot.modes import Command, Mode, ModeLogic, Motors
-from autopilot.parameter_table import BY_NAME, ParameterError, build_configuration, default_values
+from autopilot.parameter_table import ParameterError, build_configuration, default_values
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
     SETPOINT_POSITION,
@@ -37,11 +37,13 @@ from autopilot.targets import TargetRequest, hold
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
 from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_from_message, reply_message, save_wpl
-from sitl.mavlink.params import ParameterStore, param_name
+from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
 from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
 from sitl.simulated_vehicle import SimulatedVehicle
+from sitl.world import IDEAL, WorldProfile
+from sitl.world.sim_parameters import SIM_BY_NAME, engine_efficiency, world_from_sim_values
 
 LOG = logging.getLogger("sitl")
 M = mavlink2
@@ -56,8 +58,9 @@ class VehicleProcess:
 
     def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
                  parameters: ParameterStore, mission_file: Path | None = None,
-                 mission: tuple[MissionItem, ...] = ()) -> None:
+                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL) -> None:
         self.link = link
+        self.world = world
         self.speedup = speedup
         self.home = home
         self.parameters = parameters
@@ -67,7 +70,9 @@ class VehicleProcess:
         except (ParameterError, GaitError) as error:
             self.configuration_error = str(error)
             configuration = build_configuration(default_values())
-        self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"])
+        self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
+                                        world=world_from_sim_values(world, parameters.values))
+        self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
         self.modes = ModeLogic()
@@ -161,6 +166,9 @@ class VehicleProcess:
             self.configuration_error = None
             self._prearm_cache = None
         self.parameters.commit(candidate)
+        if name in SIM_BY_NAME:  # the world changes under the flying vehicle
+            self.vehicle.set_world(world_from_sim_values(self.world, candidate))
+            self.vehicle.set_engine_efficiency(engine_efficiency(candidate))
         self._apply_mode_parameters()
         return None
 

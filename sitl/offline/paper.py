@@ -9,6 +9,7 @@ the seed's scales (``"seed"``: 1/3 for walk and both gallops, 1 for run and trot
 
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing
 import os
@@ -23,6 +24,7 @@ from tqdm import tqdm
 
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
+from sitl.world import WorldProfile, load_world
 
 PAPER_GAITS = ("walk", "run", "transverse_gallop", "rotary_gallop", "trot")
 GAIT_AXIS_LABELS = {"walk": "W", "run": "R", "transverse_gallop": "TG", "rotary_gallop": "RG", "trot": "T"}
@@ -45,11 +47,15 @@ class Case:
     decoupler: str
     law: str
     duration_s: float
+    world: str = "ideal"
+    feedforward: str = "preview"
+    plant_gyro: bool = True
 
 
 @dataclass(frozen=True)
 class CaseResult:
-    """The outcome of one :class:`Case` (errors in m; counts of autopilot ticks)."""
+    """The outcome of one :class:`Case` (errors in m; counts of autopilot ticks; see
+    :class:`sitl.closed_loop.FlightEffort` for the effort fields)."""
 
     case: Case
     sup_error_m: float
@@ -58,6 +64,9 @@ class CaseResult:
     clipped_events: int
     rotor_saturated_steps: int
     steps_per_s: float
+    saturation_fraction: float = 0.0
+    attitude_error_rms_rad: float = 0.0
+    rotor_effort_rms_rad_s2: float = 0.0
 
 
 def required_scale(gait_name: str, policy: str = "analysis") -> int:
@@ -70,10 +79,12 @@ def required_scale(gait_name: str, policy: str = "analysis") -> int:
 
 
 def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
-                gaits: Iterable[str] = PAPER_GAITS) -> list[Case]:
-    """Every case of the grid, in a fixed order."""
+                gaits: Iterable[str] = PAPER_GAITS, world: str = "ideal", feedforward: str = "preview",
+                plant_gyro: bool = True) -> list[Case]:
+    """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward``."""
+    load_world(world)  # refuse a bad profile before any flight
     scales = {g: required_scale(g, policy) for g in gaits}
-    return [Case(g, scales[g], period, reference, decoupler, law, duration_s)
+    return [Case(g, scales[g], period, reference, decoupler, law, duration_s, world, feedforward, plant_gyro)
             for law in PAPER_LAWS for reference in PAPER_REFERENCES for g in scales for period in PAPER_PERIODS_S
             for decoupler in PAPER_DECOUPLERS]
 
@@ -83,9 +94,17 @@ def fly_case(case: Case) -> CaseResult:
     from sitl.closed_loop import fly
 
     gait = load_gait(case.gait).with_scale(case.scale).with_period(case.period_s)
-    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, log_rate_hz=1.0)
+    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, log_rate_hz=100.0,
+                 gyroscopic=case.plant_gyro, world=_world(case.world), feedforward=case.feedforward)
+    effort = flight.effort()
     return CaseResult(case, flight.metrics.sup_error_m, flight.metrics.rms_error_m, flight.singular_events,
-                      flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s)
+                      flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s,
+                      effort.saturation_fraction, effort.attitude_error_rms_rad, effort.rotor_effort_rms_rad_s2)
+
+
+@functools.lru_cache(maxsize=8)
+def _world(name_or_path: str) -> WorldProfile:
+    return load_world(name_or_path)
 
 
 def _warm() -> None:
@@ -136,9 +155,12 @@ def results_markdown(results: list[CaseResult]) -> str:
     lines: list[str] = []
     for law in laws:
         for reference in references:
-            lines += [f"**{reference}, {law} law** (sup error [m], last half of each flight)", "",
-                      "| gait | scale | T [s] | conventional | modified | modified / conventional |",
-                      "|---|---|---|---|---|---|"]
+            lines += [f"**{reference}, {law} law** (sup error [m], last half of each flight; per decoupler "
+                      "conventional / modified: saturation = share of ticks with a rotor at a speed limit, guard = "
+                      "ticks of the damped inverse, att = RMS attitude error [mrad], U = RMS rotor effort [rad/s²])", "",
+                      "| gait | scale | T [s] | conventional | modified | modified / conventional | saturation | "
+                      "guard | att | U |",
+                      "|---|---|---|---|---|---|---|---|---|---|"]
             for gait in gaits:
                 for period in periods:
                     conv = index.get((law, reference, gait, period, "conventional"))
@@ -147,7 +169,10 @@ def results_markdown(results: list[CaseResult]) -> str:
                         continue
                     ratio = mod.sup_error_m / conv.sup_error_m if conv.sup_error_m > 0 else float("nan")
                     lines.append(f"| {gait} | 1/{conv.case.scale} | {period:g} | {conv.sup_error_m:.4g} | "
-                                 f"{mod.sup_error_m:.4g} | {ratio:.3f} |")
+                                 f"{mod.sup_error_m:.4g} | {ratio:.3f} | {conv.saturation_fraction:.1%} / "
+                                 f"{mod.saturation_fraction:.1%} | {conv.singular_events} / {mod.singular_events} | "
+                                 f"{1e3 * conv.attitude_error_rms_rad:.3g} / {1e3 * mod.attitude_error_rms_rad:.3g} | "
+                                 f"{conv.rotor_effort_rms_rad_s2:.0f} / {mod.rotor_effort_rms_rad_s2:.0f} |")
             lines.append("")
     return "\n".join(lines)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.decoupler import DECOUPLERS
+from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.frames import euler_from_rotation
 from autopilot.gaits import GaitError, load_gait
@@ -38,6 +38,7 @@ from sitl.offline.paper import (
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT, PhysicsOptions
 from sitl.plant import VehicleState
+from sitl.world import builtin_profiles, load_world
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -68,6 +69,7 @@ def _build_parser() -> argparse.ArgumentParser:
                          help="seed: airborne at the origin, 300 rad/s, free flight; ground: at rest on Z = 0, "
                               "reference raised by 1 m")
     fly_cmd.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
+    _world_arguments(fly_cmd)
     fly_cmd.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     fly_cmd.add_argument("--csv", type=Path, help="write the flight log (100 Hz; 1 kHz with --rrd) as CSV")
     fly_cmd.add_argument("--rrd", type=Path, help="write a Rerun recording at the full physics rate (docs/gcs.md)")
@@ -79,9 +81,21 @@ def _build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--duration", type=positive_float, default=120.0, help="flight time per case [s]")
     paper.add_argument("--scales", choices=SCALE_POLICIES, default="analysis",
                        help="analysis: the scale the gait analysis requires; seed: the seed's (default analysis)")
+    _world_arguments(paper)
     paper.add_argument("--json", type=Path, help="write the results as JSON (and the table as Markdown beside it)")
     paper.add_argument("--figures", type=Path, help="directory for the radar charts")
     return parser
+
+
+def _world_arguments(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--world", default="ideal",
+                         help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md; "
+                              "default ideal)")
+    command.add_argument("--feedforward", choices=sorted(FEEDFORWARDS), default="preview",
+                         help="the modified decoupler's gait feed-forward: preview (zero-phase, uses the gait's "
+                              "future) or causal (default preview)")
+    command.add_argument("--plant-gyro", choices=("on", "off"), default="on",
+                         help="the plant's gyroscopic term ω × I_B ω (the seed's plant has none; default on)")
 
 
 def _scale(text: str) -> int | str:
@@ -102,8 +116,11 @@ def _fly(args: argparse.Namespace) -> int:
     else:
         scale = args.scale
     gait = gait.with_scale(scale)
+    world = load_world(args.world)
     flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
-                 log_rate_hz=1000.0 if args.rrd is not None else 100.0)
+                 log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
+                 world=world, feedforward=args.feedforward)
+    effort = flight.effort()
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
 
@@ -113,11 +130,14 @@ def _fly(args: argparse.Namespace) -> int:
     result = {
         "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
         "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
+        "world": world.name, "feedforward": args.feedforward, "plant_gyro": args.plant_gyro == "on",
         "sup_error_m": flight.metrics.sup_error_m, "rms_error_m": flight.metrics.rms_error_m,
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
         "singular_events": flight.singular_events, "clipped_events": flight.clipped_events,
         "rotor_saturated_steps": flight.rotor_saturated_steps, "refused_setpoints": flight.refused_setpoints,
         "tilt_limited_events": flight.tilt_limited_events, "ticks": flight.ticks, "steps_per_s": flight.steps_per_s,
+        "saturation_fraction": effort.saturation_fraction, "attitude_error_rms_rad": effort.attitude_error_rms_rad,
+        "rotor_effort_rms_rad_s2": effort.rotor_effort_rms_rad_s2,
         "final": {
             "position_m": final.position_m.tolist(),
             "attitude_rpy_rad": final.euler_rad().tolist(),
@@ -130,8 +150,8 @@ def _fly(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{gait.label}, {args.reference}, {args.decoupler} decoupler, {args.law} law, {args.duration:g} s "
-              f"from the {args.start} start")
+        print(f"{gait.label}, {args.reference}, {args.decoupler} decoupler ({args.feedforward} feed-forward), "
+              f"{args.law} law, {args.duration:g} s from the {args.start} start, world {world.name}")
         print(f"  sup error {flight.metrics.sup_error_m:.6g} m, rms {flight.metrics.rms_error_m:.6g} m "
               f"(t in [{flight.metrics.window_start_s:g}, {flight.metrics.window_end_s:g}] s)")
         print(f"  guard: {flight.singular_events} damped, {flight.clipped_events} clipped; rotor limit "
@@ -147,7 +167,8 @@ def _fly(args: argparse.Namespace) -> int:
 
 
 def _paper(args: argparse.Namespace) -> int:
-    cases = paper_cases(args.duration, args.scales)
+    cases = paper_cases(args.duration, args.scales, world=args.world, feedforward=args.feedforward,
+                        plant_gyro=args.plant_gyro == "on")
     results, wall_s = timed_grid(cases, args.workers)
     written = write_outputs(results, wall_s, args.scales, args.json, args.figures)
     print(results_markdown(results))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from sitl.mavlink.params import DEFINITIONS
 from tests.e2e.conftest import start_sitl, wait_for_line
 from tests.e2e.test_sitl_process import WPL
 
@@ -72,7 +73,7 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
         console = Console(mavproxy)
         console.expect("online system 1")
-        console.expect("Received 28 parameters")
+        console.expect(f"Received {len(DEFINITIONS)} parameters")
         console.type("wp load square.waypoints")
         console.expect("Sent all 6 waypoints")
         console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
@@ -114,7 +115,7 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
                                     cwd=tmp_path)
         console = Console(mavproxy)
         console.expect("online system 1")
-        console.expect("Received 28 parameters")  # the whole parameter list, over TCP
+        console.expect(f"Received {len(DEFINITIONS)} parameters")  # the whole parameter list, over TCP
         console.type("param show GAIT_PERIOD")
         assert "1.0" in console.expect("GAIT_PERIOD").split("GAIT_PERIOD", 1)[1].splitlines()[0]
         console.type("mode guided")

@@ -548,3 +548,24 @@ def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> 
     run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0", "--tcp",
                           "0"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and "bad.waypoints:2: item 0 refused (MAV_MISSION_INVALID_PARAM5_X)" in run.stderr
+
+
+def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Path) -> None:
+    """SIM_WIND_SPD / SIM_WIND_DIR set over MAVLink while hovering: the vehicle settles downwind at the PD loop's
+    offset F / (m k_p) (0.51 m for 4 m/s with this drag; docs/world.md)."""
+    world = tmp_path / "air.toml"
+    world.write_text("[aero]\nrotor_drag_coefficient = 1.0e-4\nbody_drag_area_m2 = 0.008\n")
+    sitl = start_sitl(tmp_path, "--world", str(world), speedup=20.0)
+    try:
+        assert sitl.set_param("SIM_WIND_SPD", 0.0).param_value == 0.0
+        sitl.takeoff(5.0)
+        start = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.05)
+        assert abs(start.x) < 0.05
+        assert sitl.set_param("SIM_WIND_DIR", 0.0).param_value == 0.0  # from the north: blows south
+        assert sitl.set_param("SIM_WIND_SPD", 4.0).param_value == pytest.approx(4.0)
+        blown = sitl.wait("LOCAL_POSITION_NED", lambda m: m.x < -0.45, timeout=60)
+        assert abs(blown.y) < 0.05 and blown.x > -0.6
+        sitl.set_param("SIM_WIND_SPD", 0.0)
+        sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.x) < 0.05, timeout=60)  # calm again: back over home
+    finally:
+        assert sitl.stop() == 0

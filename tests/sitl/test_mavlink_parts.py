@@ -13,7 +13,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.modes import Mode
-from autopilot.parameter_table import DEFINITIONS, ParameterError, default_values
+from autopilot.parameter_table import ParameterError, default_values
+from sitl.mavlink.params import DEFINITIONS
 from sitl.mavlink import ftp
 from sitl.mavlink.commands import COMMANDS
 from sitl.mavlink.params import ParameterStore, load_params_file, param_name
@@ -102,12 +103,12 @@ def test_home_conversions_are_inverse() -> None:
 
 def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path: Path) -> None:
     path = tmp_path / "vehicle.parm"
-    store = ParameterStore(default_values(), path)
+    store = ParameterStore(vehicle_defaults(), path)
     for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("LAND_SPEED", 99.0, "must be in"),
                                 ("GAIT_TYPE", 1.5, "must be an integer"), ("GAIT_PERIOD", math.nan, "finite")]:
         with pytest.raises(ParameterError, match=reason):
             store.candidate(name, value)
-    assert store.values == default_values() and not path.exists()
+    assert store.values == vehicle_defaults() and not path.exists()
     candidate, _ = store.candidate("LAND_SPEED", 0.8)
     store.commit(candidate)
     assert path.read_text() == "LAND_SPEED 0.8\n" and not path.with_suffix(".parm.tmp").exists()

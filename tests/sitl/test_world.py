@@ -1,0 +1,221 @@
+"""The world's effects against what physics says they must do (docs/model.md §11, docs/world.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.signal
+from numba import njit
+
+from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness
+from autopilot.gaits import load_gait
+from autopilot.gains import SEED_CONTROL, design_gains
+from autopilot.vehicle_parameters import SEED
+from sitl.closed_loop import fly
+from sitl.integrators import ODE3, integrate_step, new_workspace
+from sitl.physics import (
+    ENV_WIND,
+    FREE_FLIGHT,
+    STATE_SIZE,
+    STATE_TILT,
+    STATE_VELOCITY,
+    ideal_environment,
+    state_derivative,
+)
+from sitl.plant import VehicleState
+from sitl.world import IDEAL, World, WorldError, load_world
+from sitl.world.dryden import low_altitude_scales, one_sided_psd
+from sitl.world.profile import Aero, Failure, Mismatch, Servo, Wind
+from sitl.world.runtime import world_tick
+
+LEVEL = "fixed:0,0,0,0"
+
+
+def _servo_response(options, command: float, seconds: float, step_s: float = 1e-4) -> np.ndarray:
+    state = VehicleState.hover().to_array()
+    tilt = np.full((3, 4), command)
+    work, environment = new_workspace(), ideal_environment()
+    trace = [state[STATE_TILT]]
+    for _ in range(int(round(seconds / step_s))):
+        integrate_step(ODE3, state, step_s, np.zeros(4), tilt, SEED, options, environment, work)
+        trace.append(state[STATE_TILT])
+    return np.array(trace)
+
+
+def test_servo_step_reaches_63_percent_at_its_time_constant() -> None:
+    options = FREE_FLIGHT._replace(servo_time_constant_s=0.05)
+    trace = _servo_response(options, 0.4, 0.05)
+    assert trace[-1] == pytest.approx(0.4 * (1.0 - math.exp(-1.0)), rel=1e-6)
+    assert trace[-1] / 0.4 == pytest.approx(0.632, abs=1e-3)
+
+
+def test_a_rate_limited_servo_ramps_at_the_limit_and_stops_at_its_travel() -> None:
+    options = FREE_FLIGHT._replace(servo_time_constant_s=0.01, servo_rate_limit_rad_s=2.0, servo_max_rad=0.5)
+    trace = _servo_response(options, 1.0, 0.4)
+    slope = (trace[1500] - trace[500]) / 0.1  # 0.05 s .. 0.15 s: far from the target, on the limit
+    assert slope == pytest.approx(2.0, rel=1e-9)
+    assert trace[-1] == pytest.approx(0.5, abs=1e-6)  # the command is beyond the travel: settles at max_rad
+    assert np.max(trace) <= 0.5
+
+
+def _hover_derivative(wind_m_s: np.ndarray, options) -> np.ndarray:
+    state = VehicleState.hover().to_array()
+    environment = ideal_environment()
+    environment[ENV_WIND:ENV_WIND + 3] = wind_m_s
+    out = np.empty(STATE_SIZE)
+    zero = np.zeros(4)
+    state_derivative(state, zero, np.sin(zero), np.cos(zero), zero, SEED, options, environment, np.empty((6, 4)), out)
+    return out
+
+
+def test_constant_wind_on_a_hovering_vehicle_gives_the_predicted_drag() -> None:
+    kd, area, rho = 1e-4, 0.008, 1.225
+    options = FREE_FLIGHT._replace(rotor_drag_coefficient=kd, body_drag_area_m2=area, air_density_kg_m3=rho)
+    wind = 5.0
+    accel = _hover_derivative(np.array([wind, 0.0, 0.0]), options)[STATE_VELOCITY:STATE_VELOCITY + 3]
+    hover = SEED.hover_rotor_speed_rad_s()
+    predicted = (4 * kd * hover * wind + 0.5 * rho * area * wind**2) / SEED.mass_kg  # v_air = −wind: pushed along it
+    assert accel[0] == pytest.approx(predicted, rel=1e-12)
+    assert accel[1] == pytest.approx(0.0, abs=1e-12) and accel[2] == pytest.approx(0.0, abs=1e-9)
+    still = _hover_derivative(np.zeros(3), options)[STATE_VELOCITY:STATE_VELOCITY + 3]
+    assert np.allclose(still, 0.0, atol=1e-12)  # no air-relative velocity, no drag
+
+
+def test_a_pd_position_loop_holds_its_predicted_offset_in_wind() -> None:
+    """Steady state of a PD loop against a constant drag force F: k_p e = F / m."""
+    world = replace(IDEAL, aero=Aero(rotor_drag_coefficient=1e-4, body_drag_area_m2=0.008),
+                    wind=Wind(speed_m_s=4.0, direction_deg=0.0))  # from the north: blows toward −X (seed)
+    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=30.0, world=world)
+    kp = design_gains(SEED_CONTROL).position[0]
+    hover = SEED.hover_rotor_speed_rad_s()
+    force = 4 * 1e-4 * hover * 4.0 + 0.5 * 1.225 * 0.008 * 16.0
+    offset = flight.final.position_m[0] - flight.log.setpoint_position_m[-1, 0]
+    assert offset == pytest.approx(-force / (SEED.mass_kg * kp), rel=0.03)
+
+
+def test_a_mass_mismatch_gives_the_altitude_offset_the_loop_predicts() -> None:
+    """The law tracks its model's Z̈ = f_z/m_model − g; at equilibrium f_z = m g, so k₀ e = k₂ g (m/m_model − 1)."""
+    world = replace(IDEAL, mismatch=Mismatch(mass=0.10))
+    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=20.0, world=world)
+    k0, _, k2 = design_gains(SEED_CONTROL).altitude
+    predicted = -k2 / k0 * SEED.gravity_m_s2 * (1.0 / 1.1 - 1.0)  # Z − Z_d
+    offset = flight.final.position_m[2] - flight.log.setpoint_position_m[-1, 2]
+    assert offset == pytest.approx(predicted, rel=0.01)
+
+
+def _trim_with_efficiency(efficiency: np.ndarray) -> np.ndarray | None:
+    """Rotor speeds that hold a level hover at α = 0 with rotor i keeping efficiency[i] of its thrust and torque;
+    None when no trim exists (singular, a rotor reversing, or beyond the speed limits)."""
+    force, torque = effectiveness(np.zeros(4), SEED)
+    system = np.vstack([torque, force[2:3] / SEED.mass_kg]) * efficiency
+    if abs(np.linalg.det(system)) < 1e-12 * np.prod(np.linalg.norm(system, axis=1) + 1e-300):
+        return None
+    w = np.linalg.solve(system, [0.0, 0.0, 0.0, SEED.gravity_m_s2])
+    speed = np.sign(w) * np.sqrt(np.abs(w))
+    ok = np.all(np.sign(w) == ROTOR_SPIN_SIGN) and np.all(np.abs(speed) <= SEED.rotor_speed_max_rad_s)
+    return speed if ok else None
+
+
+@pytest.mark.parametrize("factor", [0.8, 0.0])
+def test_a_rotor_efficiency_loss_is_survived_or_lost_as_the_trim_analysis_says(factor: float) -> None:
+    efficiency = np.array([factor, 1.0, 1.0, 1.0])
+    trim = _trim_with_efficiency(efficiency)
+    world = replace(IDEAL, failures=(Failure(time_s=2.0, kind="rotor_efficiency", rotor=1, factor=factor),))
+    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=20.0, world=world)
+    late = flight.error_norm_m[int(10.0 / 1e-3):]
+    if trim is not None:
+        # a trim exists within the limits: the vehicle, unaware of the loss, settles at a steady offset (the PD
+        # loop's answer to the torque imbalance it sees as an attitude disturbance)
+        assert factor == 0.8 and np.ptp(late) < 1e-3 and np.max(late) < 2.0
+    else:
+        assert factor == 0.0 and np.max(late) > 10.0  # no trim exists: control is lost
+
+
+def test_a_stuck_servo_holds_its_angle_and_the_autopilot_sees_it() -> None:
+    world = replace(IDEAL, servo=Servo(time_constant_s=0.02, rate_limit_rad_s=8.0, min_rad=-1.0, max_rad=1.0),
+                    failures=(Failure(time_s=1.0, kind="servo_stuck", rotor=2, angle_rad=0.05),))
+    flight = fly(load_gait("walk").with_scale(3), "hover", "exact", "modified", duration_s=3.0, world=world)
+    assert np.all(flight.log.tilt_rad[flight.log.time_s > 1.0, 1] == 0.05)
+    assert flight.final_tilt_rad[1] == 0.05
+
+
+@njit
+def _wind_samples(config, memory, noise, step_s):
+    out = np.empty((noise.shape[0], 3))
+    state = np.zeros(STATE_SIZE)
+    for k in range(noise.shape[0]):
+        world_tick(config, memory, noise, k, k * step_s, state)
+        for j in range(3):
+            out[k, j] = memory.environment[ENV_WIND + j]
+    return out
+
+
+def test_dryden_samples_have_the_variance_and_spectrum_of_mil_hdbk_1797() -> None:
+    """Variance within 5 % of σ² and band-averaged Welch PSD within 10 % of the analytic spectrum over a decade."""
+    step_s, speed, height = 0.01, 20.0, 3.0
+    wind = Wind(speed_m_s=speed, direction_deg=90.0, turbulence=1.0, height_m=height, seed=7)  # from the east
+    world = World(replace(IDEAL, wind=wind), step_s)
+    n = 2_000_000
+    samples = _wind_samples(world.config, world.new_memory(), world.noise(n), step_s)
+    mean = world.config.mean_wind_m_s
+    # axes: u along the mean wind (toward the west: seed +Y), v across (seed −X), w up (seed Z)
+    axes = np.column_stack([samples[:, 1] - mean[1], -(samples[:, 0] - mean[0]), samples[:, 2] - mean[2]])
+    scales = low_altitude_scales(height, 1.0)
+    for axis in range(3):
+        series = axes[n // 100:, axis]
+        assert np.var(series) == pytest.approx(scales.sigma_m_s[axis] ** 2, rel=0.05)
+        freq, psd = scipy.signal.welch(series, fs=1.0 / step_s, nperseg=2**15)
+        corner = speed / scales.length_m[axis] / (2 * math.pi)  # [Hz]
+        for low in (corner / 3, corner, 3 * corner):  # a decade around the corner, in three bands
+            band = (freq >= low) & (freq < low * 10 ** (1 / 3))
+            analytic = 2 * math.pi * one_sided_psd(axis, 2 * math.pi * freq[band], scales, speed)
+            assert np.mean(psd[band]) == pytest.approx(np.mean(analytic), rel=0.10)
+
+
+def test_the_same_seed_gives_the_same_turbulence_and_another_seed_another() -> None:
+    world = load_world("realistic")
+    a = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world)
+    b = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world)
+    c = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world.with_wind(seed=2))
+    assert np.array_equal(a.error_norm_m, b.error_norm_m)
+    assert not np.array_equal(a.error_norm_m, c.error_norm_m)
+
+
+def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
+    gait = load_gait("walk").with_scale(3)
+    default = fly(gait, "circle", duration_s=3.0)
+    named = fly(gait, "circle", duration_s=3.0, world=load_world("ideal"))
+    assert load_world("ideal").is_ideal
+    assert np.array_equal(default.error_norm_m, named.error_norm_m)
+    assert np.array_equal(default.final.position_m, named.final.position_m)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("[wind]\nspeed_m_s = 3\nfoo = 1\n", r"\[wind\]: unknown key 'foo'"),
+    ("[servo]\ntime_constant_s = -1\n", r"\[servo\]: time_constant_s must be in"),
+    ("[servo]\nrate_limit_rad_s = 5\n", r"rate_limit_rad_s needs time_constant_s > 0"),
+    ("[wind]\nturbulence = \"stormy\"\n", r"turbulence must be none, light"),
+    ("[mismatch]\ncog_offset_m = [0.1]\n", r"cog_offset_m must be \[x, y, z\]"),
+    ("[[failure]]\ntime_s = 1\nkind = \"servo_stuck\"\nrotor = 5\nangle_rad = 0.1\n", r"rotor must be in \[1, 4\]"),
+    ("[[failure]]\ntime_s = 1\nkind = \"explode\"\n", r"kind must be one of"),
+    ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be finite"),
+    ("[weather]\nrain = 1\n", r"unknown table or key 'weather'"),
+    ("not toml [", r"not valid TOML"),
+])
+def test_bad_world_files_are_refused_naming_file_table_and_key(tmp_path: Path, text: str, message: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(WorldError, match=message) as error:
+        load_world(path)
+    assert str(path) in str(error.value)
+
+
+def test_builtin_profiles_load_and_an_unknown_name_is_refused() -> None:
+    realistic = load_world("realistic")
+    assert not realistic.is_ideal and realistic.wind.turbulence == "light"
+    with pytest.raises(WorldError, match="unknown world 'nope'"):
+        load_world("nope")
