@@ -177,6 +177,23 @@ def trim_series(tilts_rad: np.ndarray, params: VehicleParameters, w_out: np.ndar
             w_out[k, :] = np.nan
 
 
+@njit(cache=True, error_model="numpy")
+def lateral_force_series(tilts_rad: np.ndarray, w: np.ndarray, params: VehicleParameters, out: np.ndarray) -> None:
+    """(F_X, F_Y) = rows 0–1 of F(α) w [N], body frame, for each tilt row (n, 4) [rad] and thrust signal row w (n, 4),
+    into ``out`` (n, 2)."""
+    force = np.empty((3, 4))
+    sin_t = np.empty(4)
+    cos_t = np.empty(4)
+    for k in range(tilts_rad.shape[0]):
+        for i in range(4):
+            sin_t[i] = math.sin(tilts_rad[k, i])
+            cos_t[i] = math.cos(tilts_rad[k, i])
+        force_matrix(sin_t, cos_t, params, force)
+        for axis in range(2):
+            out[k, axis] = (force[axis, 0] * w[k, 0] + force[axis, 1] * w[k, 1] + force[axis, 2] * w[k, 2]
+                            + force[axis, 3] * w[k, 3])
+
+
 def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:
     """Seed eq. (14) at one tilt α [rad] (see :func:`trim_series`); raises ``ValueError`` where it is singular."""
     tilt = np.asarray(tilt_rad, dtype=np.float64).reshape(1, 4)

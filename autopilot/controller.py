@@ -50,6 +50,7 @@ from autopilot.feedback_linearization import (
 )
 from autopilot.gains import SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
+from autopilot.kernel import kernel
 from autopilot.navigation import NAV_R00, NAV_R10, NAV_SIZE, NAV_VX, NAV_VY, NAV_X, NAV_Y, NavigationState
 from autopilot.setpoint import (
     SETPOINT_AX,
@@ -225,7 +226,7 @@ def count_guards(counters: np.ndarray, flags: int) -> None:
         counters[COUNT_NON_FINITE] += 1
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def autopilot_step(
     config: AutopilotConfig,
     memory: AutopilotMemory,

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
-from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness, trim_series
+from autopilot.airframe import ROTOR_SPIN_SIGN, lateral_force_series, trim_series
 from autopilot.gaits import Gait
 from autopilot.vehicle_parameters import VehicleParameters
 
@@ -105,9 +105,7 @@ def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s
     singular = bool(np.any(~np.isfinite(w)))
     w = np.where(np.isfinite(w), w, 0.0)
     lateral = np.empty((samples, 2))
-    for k in range(samples):
-        force, _ = effectiveness(tilt[k], params)
-        lateral[k] = force[:2] @ w[k]
+    lateral_force_series(np.ascontiguousarray(tilt), w, params, lateral)
     weight = params.mass_kg * params.gravity_m_s2
     raw = np.stack([lateral[:, 1] / weight, -lateral[:, 0] / weight])  # (φ_ff, θ_ff)
     spectrum = np.fft.rfft(raw, axis=1)

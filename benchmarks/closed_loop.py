@@ -6,7 +6,9 @@ Prints, in one run:
   with the open-loop physics alone (same machine, same run) as the baseline it cannot beat;
 - with ``--grid``: the wall time of ``tiltrotor-sim paper`` (120 flights of 120 s, 2 workers), cold and warm.
 
-The last line is ``closed_loop_steps_per_s N`` (median of the repeats; target ≥ 500,000).
+The last lines are ``closed_loop_steps_per_s N`` (ideal world) and ``closed_loop_realistic_steps_per_s N`` (the
+realistic world: servos, motors, drag, Dryden turbulence, mismatch), medians of the repeats; targets ≥ 1,000,000 and
+≥ 500,000; with ``--grid`` the warm paper grid, target ≤ 10 s.
 
     python benchmarks/closed_loop.py [--seconds 120] [--repeats 5] [--grid]
 """
@@ -74,16 +76,22 @@ def main() -> None:
     from sitl.open_loop import fly_open_loop
     from sitl.physics import FREE_FLIGHT
     from sitl.plant import VehicleState
+    from sitl.world import IDEAL, load_world
 
     gait = load_gait("walk").with_scale(3)
     fly(gait, "circle", duration_s=0.01)
-    rates = []
-    for _ in range(args.repeats):
-        flight = fly(gait, "circle", duration_s=args.seconds, log_rate_hz=10.0)
-        rates.append(flight.steps_per_s)
-    closed = statistics.median(rates)
-    print(f"closed loop (walk 1/3, circle, exact, modified): {closed:,.0f} steps/s "
-          f"(min {min(rates):,.0f}, max {max(rates):,.0f}), {closed / 1000:.0f}x real time at 1 kHz")
+    realistic = load_world("realistic")
+    fly(gait, "circle", duration_s=0.01, world=realistic)
+    measured = {}
+    for name, world in (("ideal", IDEAL), ("realistic", realistic)):
+        rates = []
+        for _ in range(args.repeats):
+            flight = fly(gait, "circle", duration_s=args.seconds, log_rate_hz=10.0, world=world)
+            rates.append(flight.steps_per_s)
+        measured[name] = statistics.median(rates)
+        print(f"closed loop, {name} world (walk 1/3, circle, exact, modified): {measured[name]:,.0f} steps/s "
+              f"(min {min(rates):,.0f}, max {max(rates):,.0f}), {measured[name] / 1000:.0f}x real time at 1 kHz")
+    closed = measured["ideal"]
 
     tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0, 1.0, 2.0, 3.0], 1.0)
     fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 0.01, SEED, FREE_FLIGHT)
@@ -93,6 +101,7 @@ def main() -> None:
     print(f"baseline: physics alone (open loop, ode3): {physics:,.0f} steps/s; the autopilot takes "
           f"{(1 / closed - 1 / physics) * 1e9:.0f} ns of each {1e9 / closed:.0f} ns tick")
     print(f"closed_loop_steps_per_s {closed:.0f}")
+    print(f"closed_loop_realistic_steps_per_s {measured['realistic']:.0f}")
 
 
 if __name__ == "__main__":

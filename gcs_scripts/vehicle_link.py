@@ -7,6 +7,7 @@ sees, so that a message that arrives while waiting for something else is not los
 from __future__ import annotations
 
 import collections
+import os
 import select
 import socket
 import time
@@ -54,6 +55,11 @@ class VehicleLink:
 
     def __init__(self, url: str, source_system: int = 255, source_component: int = 190) -> None:
         self.url = url
+        if "MAVLINK20" not in os.environ:
+            # Speak MAVLink 2 from the first byte: pymavlink otherwise starts in 1 and, at the first MAVLink 2 packet,
+            # rebuilds its parser, dropping any signing set up on it (a signed link would then never verify).
+            os.environ["MAVLINK20"] = "1"
+            mavutil.set_dialect("ardupilotmega")
         self.link = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component)
         self.texts: list[str] = []
         self._last_beat = 0.0

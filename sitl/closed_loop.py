@@ -38,6 +38,7 @@ from autopilot.controller import (
 from autopilot.frames import euler_from_rotation
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
+from autopilot.kernel import kernel
 from autopilot.metrics import TrackingMetrics, tracking_metrics
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
 from autopilot.references import Reference, reference_setpoint
@@ -89,15 +90,27 @@ class LoopSetup(NamedTuple):
     world: WorldConfig
 
 
+class LoopScratch(NamedTuple):
+    """The loop's own per-tick arrays (allocated once: the compiled loop allocates nothing)."""
+
+    setpoint: np.ndarray  # (SETPOINT_SIZE,)
+    tilt: np.ndarray  # (3, 4): commanded α at the integrator's stage times
+    tilt_rate: np.ndarray  # (4,): commanded α̇ now
+    scratch: np.ndarray  # (2, 4): α̇ and α̈ of the stage samples, unused
+    measured: np.ndarray  # (2, 4): the servos' α and α̇
+    output: np.ndarray  # (AUTOPILOT_OUTPUT_SIZE,)
+
+
 class LoopMemory(NamedTuple):
     """What a closed loop carries and scribbles on: the autopilot's memory and workspace, the integrator's
-    workspace, the navigation state handed to the autopilot, and the world's memory."""
+    workspace, the navigation state handed to the autopilot, the world's memory and the loop's scratch."""
 
     autopilot: AutopilotMemory
     work: AutopilotWorkspace
     integrator: Workspace
     nav: np.ndarray  # (NAV_SIZE,)
     world: WorldMemory
+    scratch: LoopScratch
 
 
 class LoopLog(NamedTuple):
@@ -116,8 +129,10 @@ class LoopLog(NamedTuple):
 
 def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None) -> LoopMemory:
     """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal)."""
+    scratch = LoopScratch(np.zeros(SETPOINT_SIZE), np.zeros((3, 4)), np.zeros(4), np.zeros((2, 4)), np.zeros((2, 4)),
+                          np.zeros(AUTOPILOT_OUTPUT_SIZE))
     return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE),
-                      (world or World()).new_memory())
+                      (world or World()).new_memory(), scratch)
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
@@ -159,7 +174,7 @@ class DirectCall:
         return self._entry(*args)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
                     start_time_s: float, n_steps: int, noise: np.ndarray) -> tuple[int, int, int]:
     """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state). Each tick:
@@ -183,14 +198,15 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     every, phase, error_norm = log.every, log.phase, log.error_norm
     log_state, log_setpoint, log_tilt, log_output = log.state, log.setpoint, log.tilt, log.output
     rows = log_state.shape[0]
-    setpoint = np.empty(SETPOINT_SIZE)
-    tilt = np.empty((3, 4))
-    tilt_rate = np.empty(4)
-    tilt_accel = np.empty(4)
-    stage_rate = np.empty(4)
-    measured_tilt = np.empty(4)
-    measured_rate = np.empty(4)
-    output = np.empty(AUTOPILOT_OUTPUT_SIZE)
+    scratch = memory.scratch
+    setpoint = scratch.setpoint
+    tilt = scratch.tilt
+    tilt_rate = scratch.tilt_rate
+    stage_rate = scratch.scratch[0]
+    tilt_accel = scratch.scratch[1]
+    measured_tilt = scratch.measured[0]
+    measured_rate = scratch.measured[1]
+    output = scratch.output
     rotor_accel = output[OUT_U1:OUT_U1 + 4]
     flags = 0
     saturated = 0
@@ -208,10 +224,14 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
         ez = state[STATE_POSITION + 2] - setpoint[SETPOINT_Z]
         error_norm[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
         if k % every == phase and row < rows:
-            log_state[row, :] = state
-            log_setpoint[row, :] = setpoint
-            log_tilt[row, :] = measured_tilt
-            log_output[row, :] = output
+            for j in range(STATE_SIZE):
+                log_state[row, j] = state[j]
+            for j in range(SETPOINT_SIZE):
+                log_setpoint[row, j] = setpoint[j]
+            for j in range(4):
+                log_tilt[row, j] = measured_tilt[j]
+            for j in range(AUTOPILOT_OUTPUT_SIZE):
+                log_output[row, j] = output[j]
             row += 1
         for s in range(1, 3):
             gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)

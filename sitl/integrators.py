@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from autopilot.kernel import kernel
 from autopilot.vehicle_parameters import VehicleParameters
 from sitl.physics import (
     FLAG_REJECTED,
@@ -73,13 +74,22 @@ def _stage(
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _all_finite(values: np.ndarray) -> bool:
-    for v in values.flat:
-        if not math.isfinite(v):
+    for i in range(values.shape[0]):
+        if not math.isfinite(values[i]):
             return False
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _all_finite_rows(values: np.ndarray) -> bool:
+    for i in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            if not math.isfinite(values[i, j]):
+                return False
+    return True
+
+
+@kernel
 def integrate_step(
     method: int,
     state: np.ndarray,
@@ -97,7 +107,7 @@ def integrate_step(
     method's stage times (3, 4); ``environment``: wind, rotor efficiency, stuck servos, payload (the ENV_* layout of
     :mod:`sitl.physics`), held over the step.
     """
-    if not (_all_finite(rotor_accel) and _all_finite(tilt_stages) and _all_finite(environment)
+    if not (_all_finite(rotor_accel) and _all_finite_rows(tilt_stages) and _all_finite(environment)
             and math.isfinite(step_s)):
         return FLAG_REJECTED
     k = work.stages
@@ -106,7 +116,8 @@ def integrate_step(
     n = state.shape[0]
     _stage(state, rotor_accel, tilt_stages[0], params, options, environment, work, k[0])
     start_tilt = work.tilt[1]
-    start_tilt[:] = work.tilt[0]
+    for i in range(4):
+        start_tilt[i] = work.tilt[0, i]
     for j in range(n):
         trial[j] = state[j] + 0.5 * h * k[0, j]
     _stage(trial, rotor_accel, tilt_stages[1], params, options, environment, work, k[1])
@@ -130,5 +141,6 @@ def integrate_step(
     flags = apply_constraints(trial, rotor_accel, params, options, environment, start_tilt)
     if not _all_finite(trial):
         return FLAG_REJECTED
-    state[:] = trial
+    for j in range(n):
+        state[j] = trial[j]
     return flags

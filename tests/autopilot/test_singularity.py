@@ -6,20 +6,21 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 from scipy import ndimage
 
 from autopilot.airframe import ROTOR_SPIN_SIGN
-from autopilot.feedback_linearization import EXACT, decoupling_matrix
+from autopilot.feedback_linearization import EXACT, decoupling_matrix, new_linearization_workspace, output_dynamics
 from autopilot.frames import rotation_from_euler
 from autopilot.gaits import catalog_names, load_gait
-from autopilot.navigation import NavigationState
+from autopilot.linalg import solve4
+from autopilot.navigation import NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NavigationState
 from autopilot.singularity import (
     analyze_gait,
     decoupling_determinant,
     det_coefficients,
     det_polynomial,
     min_scale,
-    singular_curves,
 )
 from autopilot.vehicle_parameters import SEED
 
@@ -90,15 +91,50 @@ def test_yaw_row_cancels_at_the_drag_angle(rng: np.random.Generator) -> None:
         assert abs(_numeric_det(alpha, r, p, 0.0, speed)) < 1e-12 * reference
 
 
-def _brute_force(gait_name: str, scale: int, samples: int = 200, step_deg: float = 0.25) -> tuple[float, float]:
-    """Accepted area and margin by evaluating P on a grid and flood-filling from (0, 0): independent of the
-    closed-form θ*(φ) the analysis uses."""
+def _numeric_regular(tilts: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarray) -> np.ndarray:
+    """regular[i, j]: det A > 0 (the sign it has level and untilted) at (φᵢ, θⱼ) for every tilt row, with A built by
+    the control law's own model (output_dynamics) and its determinant by elimination: no closed form involved."""
+    return _numeric_regular_core(tilts, roll_rad, pitch_rad, new_linearization_workspace(), SEED,
+                                 SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+
+
+@njit(cache=False)
+def _numeric_regular_core(tilts, roll_rad, pitch_rad, work, params, rotor_speed):  # noqa: ANN001, ANN202
+    outputs = np.empty((4, 4))
+    scratch = np.empty((4, 5))
+    solution = np.empty(4)
+    rhs = np.ones(4)
+    nav = np.zeros(NAV_SIZE)
+    for i in range(4):
+        nav[NAV_ROTOR_SPEED + i] = rotor_speed[i]
+    sin_t = np.empty(4)
+    cos_t = np.empty(4)
+    zero = np.zeros(4)
+    regular = np.ones((roll_rad.size, pitch_rad.size), dtype=np.bool_)
+    for i in range(roll_rad.size):
+        for j in range(pitch_rad.size):
+            rot = rotation_from_euler(roll_rad[i], pitch_rad[j], 0.0)
+            for r in range(3):
+                for c in range(3):
+                    nav[NAV_ROTATION + 3 * r + c] = rot[r, c]
+            for k in range(tilts.shape[0]):
+                for m in range(4):
+                    sin_t[m] = math.sin(tilts[k, m])
+                    cos_t[m] = math.cos(tilts[k, m])
+                output_dynamics(EXACT, nav, sin_t, cos_t, zero, params, work, outputs)
+                if not solve4(work.decoupling, rhs, scratch, solution) > 0.0:
+                    regular[i, j] = False
+                    break
+    return regular
+
+
+def _brute_force(gait_name: str, scale: int, samples: int = 200, step_deg: float = 1.0) -> tuple[float, float]:
+    """Accepted area and margin from the numeric determinant on a grid, flood-filled from (0, 0): independent of
+    the closed form P and of the θ*(φ) the analysis uses."""
     tilt = load_gait(gait_name).with_scale(scale).cycle(samples).tilt_rad
     grid = np.arange(-90.0 + step_deg / 2, 90.0, step_deg)
     roll, pitch = np.meshgrid(np.radians(grid), np.radians(grid), indexing="ij")
-    regular = np.ones(roll.shape, dtype=bool)
-    for alpha in tilt:
-        regular &= det_polynomial(alpha, roll, pitch) > 0.0
+    regular = _numeric_regular(np.ascontiguousarray(tilt), np.radians(grid), np.radians(grid))
     labels, _ = ndimage.label(regular)
     centre = labels[grid.size // 2, grid.size // 2]
     area = float(np.sum(labels == centre)) * step_deg**2
@@ -110,8 +146,8 @@ def _brute_force(gait_name: str, scale: int, samples: int = 200, step_deg: float
 def test_area_and_margin_agree_with_a_brute_force_grid(gait_name: str, scale: int) -> None:
     result = analyze_gait(load_gait(gait_name).with_scale(scale), samples=200)
     area, margin = _brute_force(gait_name, scale)
-    assert result.accepted_area_deg2 == pytest.approx(area, rel=2e-3)
-    assert result.margin_deg == pytest.approx(margin, abs=0.2)
+    assert result.accepted_area_deg2 == pytest.approx(area, rel=1e-2)
+    assert result.margin_deg == pytest.approx(margin, abs=1.0)
 
 
 def test_ordinary_quadrotor_is_regular_on_the_whole_open_square() -> None:
@@ -153,11 +189,14 @@ def test_proposition_1_is_overstated() -> None:
     square regular; the margin only approaches 90°."""
     gait = load_gait("walk")
     margins = []
+    roll = np.radians(np.arange(-85.0, 86.0, 5.0))
+    pitch = np.radians(90.0 - np.logspace(-4, math.log10(180.0 - 1e-4), 400))  # dense toward ±90°, open at both
     for n in (3, 10, 100, 1000):
-        tilt = gait.with_scale(n).cycle(100).tilt_rad
-        curves = singular_curves(tilt)
-        graphs = curves.pitch_deg[~np.isnan(curves.pitch_deg[:, 0])]
-        assert graphs.size and np.all(np.abs(graphs) < 90.0)  # inside the open square, at every φ of the grid
+        tilt = np.ascontiguousarray(gait.with_scale(n).cycle(100).tilt_rad)
+        # numerically (A's determinant, not the closed form): at every φ some θ in (−90°, 90°) is singular
+        regular = _numeric_regular(tilt, roll, pitch)
+        assert np.all(~regular.all(axis=1)), f"n = {n}: a roll angle with no singular pitch"
+        assert regular[roll.size // 2].any()  # and not trivially: the level attitude's row has regular points
         margins.append(analyze_gait(gait.with_scale(n), samples=100).margin_deg)
     assert margins == sorted(margins) and margins[-1] < 90.0 and margins[-1] > 89.0
 

@@ -13,11 +13,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.modes import Mode
-from autopilot.parameter_table import ParameterError, default_values
-from sitl.mavlink.params import DEFINITIONS
+from autopilot.parameter_table import ParameterError
 from sitl.mavlink import ftp
 from sitl.mavlink.commands import COMMANDS
-from sitl.mavlink.params import ParameterStore, load_params_file, param_name
+from sitl.mavlink.params import DEFINITIONS, ParameterStore, load_params_file, param_name, vehicle_defaults
 from sitl.mavlink.process import HANDLERS
 from sitl.mavlink.telemetry import DATA_STREAMS, DEFAULT_INTERVALS_S, ENCODERS, Home, VehicleView, encode
 

@@ -12,8 +12,8 @@ import scipy.signal
 from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness
-from autopilot.gaits import load_gait
 from autopilot.gains import SEED_CONTROL, design_gains
+from autopilot.gaits import load_gait
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 from sitl.integrators import ODE3, integrate_step, new_workspace
