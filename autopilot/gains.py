@@ -39,6 +39,12 @@ class ControlSpec(NamedTuple):
 
 
 SEED_CONTROL = ControlSpec()
+#: The horizontal position loop: ``pd`` (the default, as the seed's experiments) or ``pid`` (our option: an integral
+#: that removes the steady offset a constant force leaves, e.g. wind drag or a centre-of-gravity offset).
+POSITION_LOOPS: dict[str, ControlSpec] = {
+    "pd": SEED_CONTROL,
+    "pid": SEED_CONTROL._replace(position_poles_rad_s=(-1.0, -1.5, -2.0)),
+}
 
 
 class ControlGains(NamedTuple):

@@ -22,8 +22,10 @@ from typing import Iterable
 
 from tqdm import tqdm
 
+from autopilot.gains import POSITION_LOOPS
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
+from sitl.offline.claims import DIVERGED_M
 from sitl.world import WorldProfile, load_world
 
 PAPER_GAITS = ("walk", "run", "transverse_gallop", "rotary_gallop", "trot")
@@ -50,6 +52,7 @@ class Case:
     world: str = "ideal"
     feedforward: str = "preview"
     plant_gyro: bool = True
+    position_loop: str = "pd"
 
 
 @dataclass(frozen=True)
@@ -80,11 +83,15 @@ def required_scale(gait_name: str, policy: str = "analysis") -> int:
 
 def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
                 gaits: Iterable[str] = PAPER_GAITS, world: str = "ideal", feedforward: str = "preview",
-                plant_gyro: bool = True) -> list[Case]:
-    """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward``."""
+                plant_gyro: bool = True, position_loop: str = "pd") -> list[Case]:
+    """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward`` and the
+    ``position_loop`` (:data:`autopilot.gains.POSITION_LOOPS`)."""
     load_world(world)  # refuse a bad profile before any flight
+    if position_loop not in POSITION_LOOPS:
+        raise ValueError(f"unknown position loop {position_loop!r}; known: {', '.join(POSITION_LOOPS)}")
     scales = {g: required_scale(g, policy) for g in gaits}
-    return [Case(g, scales[g], period, reference, decoupler, law, duration_s, world, feedforward, plant_gyro)
+    return [Case(g, scales[g], period, reference, decoupler, law, duration_s, world, feedforward, plant_gyro,
+                 position_loop)
             for law in PAPER_LAWS for reference in PAPER_REFERENCES for g in scales for period in PAPER_PERIODS_S
             for decoupler in PAPER_DECOUPLERS]
 
@@ -94,8 +101,9 @@ def fly_case(case: Case) -> CaseResult:
     from sitl.closed_loop import fly
 
     gait = load_gait(case.gait).with_scale(case.scale).with_period(case.period_s)
-    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, log_rate_hz=100.0,
-                 gyroscopic=case.plant_gyro, world=_world(case.world), feedforward=case.feedforward)
+    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, spec=POSITION_LOOPS[case.position_loop],
+                 log_rate_hz=100.0, gyroscopic=case.plant_gyro, world=_world(case.world),
+                 feedforward=case.feedforward)
     effort = flight.effort()
     return CaseResult(case, flight.metrics.sup_error_m, flight.metrics.rms_error_m, flight.singular_events,
                       flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s,
@@ -186,16 +194,21 @@ def claims_markdown(results: list[CaseResult]) -> str:
     gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
     periods = sorted({r.case.period_s for r in results})
     lines = ["**Claim 1: the modified decoupler reduces the error for every gait and period.**", ""]
-    exceptions, total = [], 0
+    exceptions, total, diverged = [], 0, []
     for law in laws:
         for ref in references:
             for g in gaits:
                 for t in periods:
-                    total += 1
                     conv, mod = index[(law, ref, g, t, "conventional")], index[(law, ref, g, t, "modified")]
+                    if not (conv < DIVERGED_M or mod < DIVERGED_M):
+                        diverged.append(f"{g} T={t:g} s, {ref}, {law} law")
+                        continue
+                    total += 1
                     if not mod < conv:
                         exceptions.append(f"{g} T={t:g} s, {ref}, {law} law ({mod:.4g} ≥ {conv:.4g} m)")
-    lines.append(f"Holds in {total - len(exceptions)} of {total} (gait, period, reference, law) cases."
+    lines.append(f"Holds in {total - len(exceptions)} of {total} (gait, period, reference, law) cases"
+                 + (f" where at least one decoupler flew ({len(diverged)} where both diverged, sup error > "
+                    f"{DIVERGED_M:g} m, left out: {'; '.join(diverged)})" if diverged else "") + "."
                  + (" Exceptions: " + "; ".join(exceptions) + "." if exceptions else ""))
     lines += ["", "**Claim 2: the longer the period, the larger the error.** Cases whose sup error grows "
               "monotonically with T (1 → 2 → 3 s):", "", "| law | decoupler | reference | grows with T | does not |",

@@ -19,6 +19,7 @@ import numpy as np
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.frames import euler_from_rotation
+from autopilot.gains import POSITION_LOOPS
 from autopilot.gaits import GaitError, load_gait
 from autopilot.references import REFERENCES
 from autopilot.singularity import flying_scale
@@ -27,6 +28,7 @@ from autopilot.vehicle_parameters import PARAMETER_SETS, vehicle_parameters
 from sitl.argtypes import positive_float, positive_int
 from sitl.closed_loop import STARTS, fly
 from sitl.integrators import METHODS
+from sitl.offline.claims import claims_json, claims_table, load_grid, summarize
 from sitl.offline.paper import (
     SCALE_POLICIES,
     default_workers,
@@ -84,7 +86,17 @@ def _build_parser() -> argparse.ArgumentParser:
     _world_arguments(paper)
     paper.add_argument("--json", type=Path, help="write the results as JSON (and the table as Markdown beside it)")
     paper.add_argument("--figures", type=Path, help="directory for the radar charts")
+    claims = commands.add_parser("claims", help="the seed's claims as numbers, from grid files of paper --json, "
+                                                "side by side")
+    claims.add_argument("grids", type=Path, nargs="+", help="grid result files (tiltrotor-sim paper --json)")
+    claims.add_argument("--json", action="store_true", help="print a JSON list instead of the Markdown table")
     return parser
+
+
+def _claims(args: argparse.Namespace) -> int:
+    summaries = [summarize(load_grid(path), str(path)) for path in args.grids]
+    print(json.dumps(claims_json(summaries)) if args.json else claims_table(summaries), end="")
+    return 0
 
 
 def _world_arguments(command: argparse.ArgumentParser) -> None:
@@ -96,6 +108,9 @@ def _world_arguments(command: argparse.ArgumentParser) -> None:
                               "future) or causal (default preview)")
     command.add_argument("--plant-gyro", choices=("on", "off"), default="on",
                          help="the plant's gyroscopic term ω × I_B ω (the seed's plant has none; default on)")
+    command.add_argument("--position-loop", choices=sorted(POSITION_LOOPS), default="pd",
+                         help="horizontal position loop: pd, or pid (adds an integral: removes steady offsets; "
+                              "default pd)")
 
 
 def _scale(text: str) -> int | str:
@@ -118,7 +133,7 @@ def _fly(args: argparse.Namespace) -> int:
     gait = gait.with_scale(scale)
     world = load_world(args.world)
     flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
-                 log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
+                 POSITION_LOOPS[args.position_loop], log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
                  world=world, feedforward=args.feedforward)
     effort = flight.effort()
     if args.rrd is not None:
@@ -131,6 +146,7 @@ def _fly(args: argparse.Namespace) -> int:
         "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
         "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
         "world": world.name, "feedforward": args.feedforward, "plant_gyro": args.plant_gyro == "on",
+        "position_loop": args.position_loop,
         "sup_error_m": flight.metrics.sup_error_m, "rms_error_m": flight.metrics.rms_error_m,
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
         "singular_events": flight.singular_events, "clipped_events": flight.clipped_events,
@@ -168,7 +184,7 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     cases = paper_cases(args.duration, args.scales, world=args.world, feedforward=args.feedforward,
-                        plant_gyro=args.plant_gyro == "on")
+                        plant_gyro=args.plant_gyro == "on", position_loop=args.position_loop)
     results, wall_s = timed_grid(cases, args.workers)
     written = write_outputs(results, wall_s, args.scales, args.json, args.figures)
     print(results_markdown(results))
@@ -219,7 +235,7 @@ def _openloop(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tiltrotor-sim``; returns the process exit code."""
     args = _build_parser().parse_args(argv)
-    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper}
+    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper, "claims": _claims}
     try:
         return handlers[args.command](args)
     except (GaitError, ValueError) as error:
