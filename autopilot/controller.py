@@ -336,9 +336,9 @@ class Autopilot:
 
     def __init__(self, gait: Gait, law: str = "exact", decoupler: str = "modified", params: VehicleParameters = SEED,
                  spec: ControlSpec = SEED_CONTROL, step_s: float = 1e-3,
-                 initial_setpoint: np.ndarray | None = None) -> None:
+                 initial_setpoint: np.ndarray | None = None, feedforward: str = "preview") -> None:
         self.gait = gait
-        self.config = autopilot_config(gait, law, decoupler, params, spec, step_s)
+        self.config = autopilot_config(gait, law, decoupler, params, spec, step_s, feedforward)
         self._gait_table: GaitTable = gait.table()
         self.memory = new_memory(np.zeros(SETPOINT_SIZE) if initial_setpoint is None else initial_setpoint)
         self._work = new_workspace()

@@ -233,7 +233,8 @@ from autopilot.gaits import load_gait
 cases = json.loads(sys.stdin.read())
 out = []
 for case in cases:
-    pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"])
+    pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"],
+                      feedforward=case["feedforward"])
     rows = []
     for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
         result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
@@ -245,8 +246,10 @@ print(json.dumps(out))
 
 def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) -> None:
     cases = []
-    for gait, law, decoupler in (("walk", "exact", "modified"), ("run", "paper", "conventional"),
-                                 (SINGULAR_FIXED_TILT, "exact", "modified")):
+    for gait, law, decoupler, feedforward in (("walk", "exact", "modified", "preview"),
+                                              ("run", "paper", "conventional", "preview"),
+                                              (SINGULAR_FIXED_TILT, "exact", "modified", "preview"),
+                                              ("walk", "paper", "modified", "causal")):
         states, setpoints = [], []
         for _ in range(5):
             state = _nav(VehicleState(rng.normal(size=3), rng.normal(size=3),
@@ -255,12 +258,14 @@ def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) ->
             states.append(state.tolist())
             setpoints.append(Setpoint(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3),
                                       float(rng.uniform(-3, 3))).to_array().tolist())
-        cases.append({"gait": gait, "law": law, "decoupler": decoupler, "states": states, "setpoints": setpoints})
+        cases.append({"gait": gait, "law": law, "decoupler": decoupler, "feedforward": feedforward, "states": states,
+                      "setpoints": setpoints})
     run = subprocess.run([sys.executable, "-c", _UNCOMPILED], input=json.dumps(cases), capture_output=True, text=True,
                          env=dict(os.environ, NUMBA_DISABLE_JIT="1"), check=True, timeout=600)
     uncompiled = json.loads(run.stdout)
     for case, expected in zip(cases, uncompiled):
-        pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"])
+        pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"],
+                          feedforward=case["feedforward"])
         for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
             result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
             got = result.rotor_accel_rad_s2.tolist() + result.desired_rpy_rad.tolist() + [result.decoupling_det]

@@ -46,6 +46,17 @@ class Console:
         return self.output
 
 
+    def expect_count(self, text: str, count: int, timeout_s: float = 60.0) -> None:
+        """Wait until ``text`` has appeared ``count`` times in the output."""
+        deadline = time.monotonic() + timeout_s
+        while self.output.count(text) < count:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or self.process.poll() is not None:
+                raise AssertionError(f"MAVProxy printed {text!r} fewer than {count} times:\n{self.output[-3000:]}")
+            if select.select([self.process.stdout], [], [], remaining)[0]:
+                self.output += self.process.stdout.read() or ""
+
+
 def _quit(mavproxy: subprocess.Popen) -> None:
     """MAVProxy leaves on "exit" (it does not stop on SIGTERM while its threads run)."""
     try:
@@ -84,6 +95,16 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
         saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
         loaded = [line.split()[3:11] for line in WPL.splitlines()[1:]]
         assert [[float(v) for v in row] for row in saved] == [[float(v) for v in row] for row in loaded]
+        # The world's SIM_* parameters, as with ArduPilot SITL: set and read back from MAVProxy.
+        console.type("param set SIM_WIND_SPD 6")
+        for _ in range(20):  # MAVProxy sends the set from its idle loop: read back until the vehicle has it
+            seen = console.output.count("SIM_WIND_SPD = ")
+            console.type("param fetch SIM_WIND_SPD")
+            console.expect_count("SIM_WIND_SPD = ", seen + 1)
+            if console.output.rsplit("SIM_WIND_SPD = ", 1)[1].startswith("6.0"):
+                break
+        else:
+            raise AssertionError(f"SIM_WIND_SPD never read back as 6; output:\n{console.output[-2000:]}")
     finally:
         if mavproxy is not None:
             _quit(mavproxy)

@@ -4,7 +4,6 @@ the numbers docs/reproduction.md quotes pinned to the files they come from."""
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import pytest

@@ -219,3 +219,43 @@ def test_builtin_profiles_load_and_an_unknown_name_is_refused() -> None:
     assert not realistic.is_ideal and realistic.wind.turbulence == "light"
     with pytest.raises(WorldError, match="unknown world 'nope'"):
         load_world("nope")
+
+
+_UNCOMPILED_FLIGHT = """
+import json
+from autopilot.gaits import load_gait
+from sitl.closed_loop import fly
+from sitl.world import load_world
+flight = fly(load_gait("walk").with_scale(3), "circle", "exact", "modified", duration_s=0.3, world=load_world("GUSTY"),
+             feedforward="causal")
+print(json.dumps(flight.error_norm_m.tolist() + flight.final.position_m.tolist()))
+"""
+
+
+def test_compiled_and_uncompiled_flights_in_a_full_world_agree(tmp_path: Path) -> None:
+    """The whole realistic world plus a gust and every failure kind, flown compiled and with NUMBA_DISABLE_JIT."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    gusty = tmp_path / "gusty.toml"
+    gusty.write_text(_realistic_text())
+    with gusty.open("a") as f:
+        f.write("\n[[wind.gust]]\nstart_s = 0.05\nduration_s = 0.2\nspeed_m_s = 5.0\ndirection_deg = 90.0\n"
+                "\n[[failure]]\ntime_s = 0.1\nkind = \"rotor_efficiency\"\nrotor = 3\nfactor = 0.9\n"
+                "\n[[failure]]\ntime_s = 0.15\nkind = \"servo_stuck\"\nrotor = 4\nangle_rad = 0.02\n"
+                "\n[[failure]]\ntime_s = 0.2\nkind = \"payload\"\nmass_kg = 0.02\n")
+    run = subprocess.run([sys.executable, "-c", _UNCOMPILED_FLIGHT.replace("GUSTY", str(gusty))], capture_output=True,
+                         text=True, env=dict(os.environ, NUMBA_DISABLE_JIT="1"), check=True, timeout=900)
+    uncompiled = np.array(json.loads(run.stdout))
+    flight = fly(load_gait("walk").with_scale(3), "circle", "exact", "modified", duration_s=0.3,
+                 world=load_world(gusty), feedforward="causal")
+    compiled = np.concatenate([flight.error_norm_m, flight.final.position_m])
+    np.testing.assert_allclose(compiled, uncompiled, rtol=1e-9, atol=1e-12)
+
+
+def _realistic_text() -> str:
+    from importlib import resources
+
+    return (resources.files("sitl.world") / "profiles" / "realistic.toml").read_text()
