@@ -29,8 +29,9 @@ from sitl.physics import (
 from sitl.plant import VehicleState
 from sitl.world import IDEAL, World, WorldError, load_world
 from sitl.world.dryden import low_altitude_scales, one_sided_psd
-from sitl.world.profile import Aero, Failure, Mismatch, Servo, Wind
+from sitl.world.profile import Aero, Failure, Gust, Mismatch, Servo, Wind
 from sitl.world.runtime import world_tick
+from sitl.world.sim_parameters import engine_efficiency, sim_values, world_from_sim_values
 
 LEVEL = "fixed:0,0,0,0"
 
@@ -259,3 +260,28 @@ def _realistic_text() -> str:
     from importlib import resources
 
     return (resources.files("sitl.world") / "profiles" / "realistic.toml").read_text()
+
+
+def test_a_discrete_gust_has_the_one_minus_cosine_shape() -> None:
+    gust = Gust(start_s=1.0, duration_s=2.0, speed_m_s=4.0, direction_deg=0.0, vertical_m_s=1.0)
+    world = World(replace(IDEAL, wind=Wind(gusts=(gust,))), 0.01)
+    samples = _wind_samples(world.config, world.new_memory(), np.zeros((400, 3, 2)), 0.01)
+    t = np.arange(400) * 0.01
+    shape = np.where((t >= 1.0) & (t <= 3.0), 0.5 * (1 - np.cos(2 * np.pi * (t - 1.0) / 2.0)), 0.0)
+    np.testing.assert_allclose(samples[:, 0], -4.0 * shape, atol=1e-12)  # from the north: toward −X (south)
+    np.testing.assert_allclose(samples[:, 2], 1.0 * shape, atol=1e-12)
+    assert samples[200, 0] == pytest.approx(-4.0) and np.all(samples[:100] == 0.0)
+
+
+def test_sim_parameters_map_onto_the_world_and_the_engines() -> None:
+    realistic = load_world("realistic")
+    values = sim_values(realistic)
+    assert values["SIM_WIND_SPD"] == 3.0 and values["SIM_WIND_DIR"] == 270.0
+    assert values["SIM_WIND_TURB"] == pytest.approx(0.7717, abs=1e-4)  # light: 0.1 W20, W20 = 15 kt
+    assert world_from_sim_values(realistic, values).wind.speed_m_s == pytest.approx(3.0)
+    tilted = world_from_sim_values(realistic, {**values, "SIM_WIND_SPD": 5.0, "SIM_WIND_DIR_Z": 30.0})
+    assert tilted.wind.speed_m_s == pytest.approx(5.0 * math.cos(math.radians(30.0)))
+    assert tilted.wind.vertical_m_s == pytest.approx(-2.5)  # positive SIM_WIND_DIR_Z blows downward
+    assert tilted.mismatch == realistic.mismatch and tilted.servo.min_rad == realistic.servo.min_rad
+    efficiency = engine_efficiency({**values, "SIM_ENGINE_MUL": 0.6, "SIM_ENGINE_FAIL": 0b0101})
+    assert efficiency.tolist() == [0.6, 1.0, 0.6, 1.0]
