@@ -35,6 +35,15 @@ from autopilot.controller import (
     new_memory,
     new_workspace,
 )
+from autopilot.estimator import (
+    FUSE_KINDS,
+    MEAS_SIZE,
+    EstimatorConfig,
+    EstimatorMemory,
+    estimator_config,
+    estimator_step,
+    new_estimator,
+)
 from autopilot.frames import euler_from_rotation
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
@@ -67,8 +76,13 @@ from sitl.physics import (
     servo_feedback,
 )
 from sitl.plant import VehicleState, validate_state
+from sitl.sensors import SENSOR_NOISE_SIZE, SensorConfig, SensorMemory, new_sensor_memory, sample_sensors, sensor_config
 from sitl.world import IDEAL, World, WorldProfile
 from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
+
+#: The filter configuration carried by flights on truth (never run; keeps the loop's argument types fixed).
+PLACEHOLDER_ESTIMATOR = estimator_config()
+PLACEHOLDER_SENSORS = sensor_config()
 
 STARTS = ("seed", "ground")
 #: With ``start="ground"`` the vehicle rests on the ground plane Z = 0 and the reference is raised by this much [m].
@@ -88,6 +102,21 @@ class LoopSetup(NamedTuple):
     options: PhysicsOptions
     plant: VehicleParameters
     world: WorldConfig
+    nav_mode: int  # NAV_TRUTH or NAV_EKF
+    sensors: SensorConfig
+    estimator: EstimatorConfig
+
+
+NAV_TRUTH, NAV_EKF = 0, 1
+NAV_MODES: dict[str, int] = {"truth": NAV_TRUTH, "ekf": NAV_EKF}
+
+
+class LoopNoise(NamedTuple):
+    """Unit normals for a run of ticks, one row per tick: the turbulence's (n, 3, 2) and the sensors' (n,
+    SENSOR_NOISE_SIZE); empty blocks when the world has no turbulence or the autopilot flies on truth."""
+
+    turbulence: np.ndarray
+    sensors: np.ndarray
 
 
 class LoopScratch(NamedTuple):
@@ -99,6 +128,7 @@ class LoopScratch(NamedTuple):
     scratch: np.ndarray  # (2, 4): α̇ and α̈ of the stage samples, unused
     measured: np.ndarray  # (2, 4): the servos' α and α̇
     output: np.ndarray  # (AUTOPILOT_OUTPUT_SIZE,)
+    meas: np.ndarray  # (MEAS_SIZE,): this tick's sensor readings
 
 
 class LoopMemory(NamedTuple):
@@ -111,6 +141,8 @@ class LoopMemory(NamedTuple):
     nav: np.ndarray  # (NAV_SIZE,)
     world: WorldMemory
     scratch: LoopScratch
+    sensors: SensorMemory
+    estimator: EstimatorMemory
 
 
 class LoopLog(NamedTuple):
@@ -125,20 +157,30 @@ class LoopLog(NamedTuple):
     tilt: np.ndarray  # (rows, 4)
     output: np.ndarray  # (rows, AUTOPILOT_OUTPUT_SIZE)
     error_norm: np.ndarray  # (n_steps,)
+    nav: np.ndarray  # (rows, NAV_SIZE): what the autopilot flew on
+    covariance: np.ndarray  # (rows, 9, 9): the filter's δp, δv, δθ covariance (zeros on truth)
+    nis: np.ndarray  # (rows, FUSE_KINDS): the filter's last NIS of each kind of correction
 
 
-def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None) -> LoopMemory:
-    """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal)."""
+def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None,
+                    sensors: SensorMemory | None = None, estimator: EstimatorMemory | None = None) -> LoopMemory:
+    """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal);
+    ``sensors`` and ``estimator`` for a flight on the EKF (placeholders otherwise)."""
     scratch = LoopScratch(np.zeros(SETPOINT_SIZE), np.zeros((3, 4)), np.zeros(4), np.zeros((2, 4)), np.zeros((2, 4)),
-                          np.zeros(AUTOPILOT_OUTPUT_SIZE))
+                          np.zeros(AUTOPILOT_OUTPUT_SIZE), np.zeros(MEAS_SIZE))
+    if sensors is None:
+        sensors = new_sensor_memory(np.random.default_rng(0))
+    if estimator is None:
+        estimator = new_estimator(PLACEHOLDER_ESTIMATOR, np.zeros(3), np.zeros(3), np.eye(3))
     return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE),
-                      (world or World()).new_memory(), scratch)
+                      (world or World()).new_memory(), scratch, sensors, estimator)
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
     """Log buffers for ``n_rows`` rows and ``n_steps`` error samples."""
     return LoopLog(every, phase, np.zeros((n_rows, STATE_SIZE)), np.zeros((n_rows, SETPOINT_SIZE)),
-                   np.zeros((n_rows, 4)), np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)), np.zeros(max(1, n_steps)))
+                   np.zeros((n_rows, 4)), np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)), np.zeros(max(1, n_steps)),
+                   np.zeros((n_rows, NAV_SIZE)), np.zeros((n_rows, 9, 9)), np.zeros((n_rows, FUSE_KINDS)))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -176,11 +218,12 @@ class DirectCall:
 
 @kernel
 def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
-                    start_time_s: float, n_steps: int, noise: np.ndarray) -> tuple[int, int, int]:
+                    start_time_s: float, n_steps: int, noise: LoopNoise) -> tuple[int, int, int]:
     """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state). Each tick:
-    reference → setpoint; world (wind, failures; ``noise`` (n_steps, 3, 2) drives the turbulence, empty without);
-    gait → commanded α, α̇; servo feedback → measured α, α̇; navigation state from the truth; autopilot → U; one
-    integrator step with the commanded α at the stage times. Logs into ``log`` (see :class:`LoopLog`).
+    reference → setpoint; world (wind, failures; ``noise`` drives the turbulence and the sensors, see
+    :class:`LoopNoise`); gait → commanded α, α̇; servo feedback → measured α, α̇; navigation state from the truth, or
+    sensors → EKF; autopilot → U; one integrator step with the commanded α at the stage times. Logs into ``log``
+    (see :class:`LoopLog`).
 
     Returns (ticks flown, OR of the physics flags, ticks with a rotor held at a speed limit).
     """
@@ -197,6 +240,12 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     autopilot_memory, work, integrator, nav = memory.autopilot, memory.work, memory.integrator, memory.nav
     every, phase, error_norm = log.every, log.phase, log.error_norm
     log_state, log_setpoint, log_tilt, log_output = log.state, log.setpoint, log.tilt, log.output
+    log_nav, log_covariance = log.nav, log.covariance
+    on_ekf = setup.nav_mode == NAV_EKF
+    sensors, estimator = setup.sensors, setup.estimator
+    sensor_memory, estimator_memory = memory.sensors, memory.estimator
+    meas = memory.scratch.meas
+    turbulence_noise, sensor_noise = noise.turbulence, noise.sensors
     rows = log_state.shape[0]
     scratch = memory.scratch
     setpoint = scratch.setpoint
@@ -214,10 +263,14 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
     for k in range(n_steps):
         t = start_time_s + k * step_s
         reference_setpoint(reference, t, setpoint)
-        world_tick(world, world_memory, noise, k, t, state)
+        world_tick(world, world_memory, turbulence_noise, k, t, state)
         gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
         servo_feedback(state, tilt[0], tilt_rate, options, environment, measured_tilt, measured_rate)
-        navigation_from_truth(state, nav)
+        if on_ekf:
+            sample_sensors(sensors, sensor_memory, state, params.gravity_m_s2, t, sensor_noise[k], meas)
+            estimator_step(estimator, estimator_memory, meas, nav)
+        else:
+            navigation_from_truth(state, nav)
         autopilot_step(config, autopilot_memory, work, nav, setpoint, t, measured_tilt, measured_rate, output)
         ex = state[STATE_POSITION] - setpoint[SETPOINT_X]
         ey = state[STATE_POSITION + 1] - setpoint[SETPOINT_Y]
@@ -232,6 +285,14 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
                 log_tilt[row, j] = measured_tilt[j]
             for j in range(AUTOPILOT_OUTPUT_SIZE):
                 log_output[row, j] = output[j]
+            for j in range(NAV_SIZE):
+                log_nav[row, j] = nav[j]
+            if on_ekf:
+                for i in range(9):
+                    for j in range(9):
+                        log_covariance[row, i, j] = estimator_memory.cov[i, j]
+                for i in range(FUSE_KINDS):
+                    log.nis[row, i] = estimator_memory.nis[i]
             row += 1
         for s in range(1, 3):
             gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
@@ -253,7 +314,8 @@ class FlightLog:
     ``rotor_speed_rad_s`` (signed); ``setpoint_position_m``, ``setpoint_velocity_m_s``; ``tilt_rad`` α;
     ``rotor_accel_rad_s2`` U; ``desired_rpy_rad`` (φ_d, θ_d, ψ_d); ``decoupling_det`` the signed determinant of the
     decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of docs/model.md §5
-    (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖.
+    (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖; ``rotation`` the true R (rows, 3, 3); ``nav_*`` the
+    navigation state the autopilot flew on (the estimate with ``nav="ekf"``, the truth otherwise).
     """
 
     time_s: np.ndarray
@@ -270,6 +332,10 @@ class FlightLog:
     decoupling_det: np.ndarray
     det_polynomial: np.ndarray
     position_error_m: np.ndarray
+    rotation: np.ndarray
+    nav_position_m: np.ndarray
+    nav_velocity_m_s: np.ndarray
+    nav_rotation: np.ndarray
 
     def to_csv(self, path: str) -> None:
         """Write the log as CSV with one header row naming each column with its unit."""
@@ -306,6 +372,25 @@ class Flight:
     steps_per_s: float
     error_time_s: np.ndarray
     error_norm_m: np.ndarray
+    covariance: np.ndarray  # (rows, 9, 9): the filter's δp, δv, δθ covariance per log row (zeros on truth)
+    nis: np.ndarray  # (rows, 4): last NIS of GPS position, GPS velocity, baro, heading per log row
+    estimator_state: np.ndarray  # (X_SIZE,): the filter's final nominal state (autopilot.estimator X_* layout)
+    estimator_rejected: np.ndarray  # (4,): gated-out corrections of each kind
+    sensor_bias: np.ndarray  # (6,): the IMU's true gyro and accelerometer biases at the end
+
+    def estimation_error(self) -> "EstimationError":
+        """Estimate minus truth over the metric window: RMS position [m], velocity [m/s], attitude angle [rad]
+        (zeros when flown on truth)."""
+        log = self.log
+        window = log.time_s >= self.metrics.window_start_s
+        if not np.any(window):
+            return EstimationError(math.nan, math.nan, math.nan)
+        dp = log.nav_position_m[window] - log.position_m[window]
+        dv = log.nav_velocity_m_s[window] - log.velocity_m_s[window]
+        angles = [_rotation_angle(t.T @ e) for t, e in zip(log.rotation[window], log.nav_rotation[window])]
+        return EstimationError(float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
+                               float(np.sqrt(np.mean(np.sum(dv**2, axis=1)))),
+                               float(np.sqrt(np.mean(np.square(angles)))))
 
     def effort(self) -> "FlightEffort":
         """Attitude error, rotor effort and saturation over the metric window (the logged rows in it)."""
@@ -317,6 +402,19 @@ class Flight:
         return FlightEffort(float(np.sqrt(np.mean(np.sum(attitude_error**2, axis=1)))),
                             float(np.sqrt(np.mean(log.rotor_accel_rad_s2[window] ** 2))),
                             self.rotor_saturated_steps / self.ticks)
+
+
+@dataclass(frozen=True)
+class EstimationError:
+    """RMS of the navigation estimate minus the truth over the metric window (see :meth:`Flight.estimation_error`)."""
+
+    position_rms_m: float
+    velocity_rms_m_s: float
+    attitude_rms_rad: float
+
+
+def _rotation_angle(rotation: np.ndarray) -> float:
+    return math.acos(min(1.0, max(-1.0, (np.trace(rotation) - 1.0) / 2.0)))
 
 
 @dataclass(frozen=True)
@@ -344,6 +442,10 @@ def fly(
     method: str = "ode3",
     world: WorldProfile = IDEAL,
     feedforward: str = "preview",
+    nav: str = "truth",
+    sensors: SensorConfig | None = None,
+    estimator: EstimatorConfig | None = None,
+    sensor_seed: int = 0,
 ) -> Flight:
     """Fly ``gait`` along ``reference`` (hover, rectilinear, circle) for ``duration_s`` [s] in process.
 
@@ -351,24 +453,37 @@ def fly(
     ground plane Z = 0 at the origin, rotors at 300 rad/s, the reference raised by ``GROUND_START_ALTITUDE_M``).
     ``params``: the plant's parameters; ``world``: what surrounds it (servos, motors, air, wind, the autopilot's model
     errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
-    ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`).
+    ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
+    reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
+    ``sensors`` and ``estimator``, default hobby grade; ``sensor_seed`` seeds their noise, the turn-on biases and the
+    filter's initial error, drawn from its initial covariance).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
+    if nav not in NAV_MODES:
+        raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_MODES)}")
     ready = World(world, step_s)
     initial, options, origin = _start(start, gyroscopic, ready)
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
     method_id = METHODS[method]
+    sensors = sensors or sensor_config(step_s)
+    estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
     setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
                       autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s,
-                                       feedforward), options, params, ready.config)
-    memory = new_loop_memory(ref.sample(0.0), ready)
+                                       feedforward), options, params, ready.config, NAV_MODES[nav], sensors, estimator)
+    rng = np.random.default_rng(sensor_seed)
+    sensor_memory = new_sensor_memory(rng, velocity_m_s=initial.velocity_m_s)
+    error = rng.normal(0.0, estimator.initial_sigma[:9])  # the filter starts off by a draw of its own covariance
+    filter_memory = new_estimator(estimator, initial.position_m + error[0:3], initial.velocity_m_s + error[3:6],
+                                  initial.rotation @ _exp_so3(error[6:9]))
+    memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory)
     n_steps = int(round(duration_s / step_s))
     log_every = max(1, int(round(1.0 / (log_rate_hz * step_s))))
     log = new_loop_log((n_steps + log_every - 1) // log_every, n_steps, log_every)
     state = initial.to_array()
     state[TILT] = gait.sample(0.0).tilt_rad  # the servos start where the gait does
-    noise = ready.noise(n_steps)
+    noise = LoopNoise(ready.noise(n_steps), rng.standard_normal((n_steps, SENSOR_NOISE_SIZE)) if nav == "ekf"
+                      else np.zeros((0, SENSOR_NOISE_SIZE)))
     run_closed_loop(setup, memory, log, state, ref, 0.0, 0, noise)  # compile or load outside the timed run
     wall = time.perf_counter()
     ticks, _, saturated = run_closed_loop(setup, memory, log, state, ref, 0.0, n_steps, noise)
@@ -392,7 +507,34 @@ def fly(
         steps_per_s=ticks / wall if wall > 0 else math.inf,
         error_time_s=error_time,
         error_norm_m=log.error_norm[:ticks],
+        covariance=log.covariance[:rows],
+        nis=log.nis[:rows],
+        estimator_state=memory.estimator.x.copy(),
+        estimator_rejected=memory.estimator.rejected.copy(),
+        sensor_bias=memory.sensors.bias.copy(),
     )
+
+
+def _exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
+    """Exp of a rotation vector [rad] as a 3×3 matrix (Rodrigues)."""
+    angle = float(np.linalg.norm(rotation_vector))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = np.asarray(rotation_vector) / angle
+    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * skew + (1.0 - math.cos(angle)) * skew @ skew
+
+
+def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8) -> EstimatorConfig:
+    """The filter configured from the sensors' own noise figures (its assumptions match the models, except that the
+    GPS's Gauss–Markov error is taken as white: docs/estimation.md)."""
+    field = sensors.earth_field_gauss
+    horizontal = math.hypot(field[0], field[1])
+    return estimator_config(
+        sensors.step_s, gravity_m_s2, sensors.gyro_noise, sensors.accel_noise, sensors.gyro_bias_walk,
+        sensors.accel_bias_walk, math.hypot(sensors.gps_position_noise_m, sensors.gps_markov_sigma_m),
+        sensors.gps_velocity_noise_m_s, sensors.baro_noise_m, sensors.mag_noise_gauss / horizontal,
+        max_gps_lag_ticks=max(sensors.gps_lag_ticks + 20, 40), earth_field=tuple(field))
 
 
 def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, method: str) -> None:
@@ -435,4 +577,8 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         decoupling_det=output[:, OUT_DET],
         det_polynomial=det_polynomial(tilt, attitude[:, 0], attitude[:, 1], params) if rows else np.zeros(0),
         position_error_m=np.linalg.norm(state[:, POSITION] - setpoint[:, SETPOINT_POSITION], axis=1),
+        rotation=state[:, ROTATION].reshape(rows, 3, 3),
+        nav_position_m=log.nav[:rows, NAV_POSITION:NAV_POSITION + 3],
+        nav_velocity_m_s=log.nav[:rows, NAV_VELOCITY:NAV_VELOCITY + 3],
+        nav_rotation=log.nav[:rows, NAV_ROTATION:NAV_ROTATION + 9].reshape(rows, 3, 3),
     )

@@ -26,9 +26,13 @@ from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
 from sitl.closed_loop import (
+    NAV_TRUTH,
+    PLACEHOLDER_ESTIMATOR,
+    PLACEHOLDER_SENSORS,
     DirectCall,
     LoopLog,
     LoopMemory,
+    LoopNoise,
     LoopSetup,
     new_loop_log,
     new_loop_memory,
@@ -46,9 +50,11 @@ from sitl.physics import (
     servo_feedback,
 )
 from sitl.plant import VehicleState
+from sitl.sensors import SENSOR_NOISE_SIZE
 from sitl.world import IDEAL, World, WorldProfile
 from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
+NO_SENSOR_NOISE = np.zeros((0, SENSOR_NOISE_SIZE))
 SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1/s]
 
 
@@ -126,7 +132,8 @@ class SimulatedVehicle:
                                                  self.world.autopilot_parameters(configuration.params),
                                                  configuration.spec, self.step_s)
         self._setup = LoopSetup(ODE3, self.step_s, self._fractions, configuration.gait.table(), self.autopilot_config,
-                                self.options, configuration.params, self.world.config)
+                                self.options, configuration.params, self.world.config, NAV_TRUTH, PLACEHOLDER_SENSORS,
+                                PLACEHOLDER_ESTIMATOR)
         self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
 
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
@@ -188,7 +195,8 @@ class SimulatedVehicle:
                 self._memory = self._new_loop_memory(reference.sample(self.time_s))
             log = self._log_for(n_ticks)
             _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
-                                                        self.time_s, n_ticks, self.world.noise(n_ticks))
+                                                        self.time_s, n_ticks,
+                                                        LoopNoise(self.world.noise(n_ticks), NO_SENSOR_NOISE))
             self._output[:] = log.output[0]
         else:
             speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s

@@ -1,0 +1,434 @@
+"""The navigation filter: an error-state extended Kalman filter on the IMU, GPS, barometer and magnetometer.
+
+Nominal state (flat, ``X_*``): position p, velocity v (world, Z up), attitude R (body FLU → world), gyro bias b_g,
+accelerometer bias b_a. Error state (15, ``E_*``): δp, δv, δθ (body-frame attitude error, R_true = R Exp(δθ)), δb_g,
+δb_a. Frames and conventions as everywhere in the autopilot (docs/model.md §2); equations in docs/estimation.md.
+
+- **Prediction**, every tick with the IMU sample (delta-velocity form: the mean specific force over the tick, and
+  the body rate): ω̂ = ω_m − b_g, f̂ = f_m − b_a, a = R f̂ + (0, 0, −g); p ← p + v h + ½ a h², v ← v + a h,
+  R ← R Exp(ω̂ h). The covariance every ``covariance_every`` ticks over Δt: P ← Φ P Φᵀ + Q, Φ = I + A Δt with
+  δṗ = δv, δv̇ = −R [f̂]× δθ − R δb_a, δθ̇ = −[ω̂]× δθ − δb_g, random-walk biases.
+- **Corrections**, scalar and sequential, each gated (NIS = ν²/S ≤ ``gate_sigma``²): GPS position and velocity,
+  barometric height, magnetometer heading (the body field levelled by the estimate, against the known declination).
+- **Delay compensation** (as a state buffer): a GPS sample measured ``age`` ticks ago is fused at its own time. The
+  filter restores the snapshot taken then, fuses, and replays the buffered measurements up to now. With
+  ``delay_compensation`` off it is fused as if it were current (for comparison).
+- **Health**: covariance symmetrised, its diagonal bounded; NIS of the last correction of each kind kept; a
+  non-finite result resets the filter to its last good snapshot.
+
+Pure and compiled: no I/O, no clock; measurements arrive as a flat array of the ``MEAS_*`` layout this module owns.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_VELOCITY
+
+# Measurement layout (one row per tick, written by the sensors, read here).
+MEAS_GYRO = 0  # 3: body rate [rad/s], FLU
+MEAS_ACCEL = 3  # 3: mean specific force over the tick [m/s²], FLU
+MEAS_GPS_VALID = 6  # 1.0 when a GPS sample is delivered on this tick
+MEAS_GPS_POSITION = 7  # 3: world position [m] (the local frame of home), Z up
+MEAS_GPS_VELOCITY = 10  # 3: world velocity [m/s]
+MEAS_GPS_AGE = 13  # ticks between the sample's time and its delivery (the receiver's latency)
+MEAS_BARO_VALID = 14
+MEAS_BARO_HEIGHT = 15  # barometric height above home [m]
+MEAS_MAG_VALID = 16
+MEAS_MAG = 17  # 3: magnetic field in the body frame [gauss]
+MEAS_ROTOR_SPEED = 20  # 4: ESC telemetry, signed rotor speeds [rad/s]
+MEAS_SIZE = 24
+
+# Nominal state layout.
+X_POSITION, X_VELOCITY, X_ROTATION, X_GYRO_BIAS, X_ACCEL_BIAS = 0, 3, 6, 15, 18
+X_SIZE = 21
+# Error state layout.
+E_POSITION, E_VELOCITY, E_ATTITUDE, E_GYRO_BIAS, E_ACCEL_BIAS = 0, 3, 6, 9, 12
+E_SIZE = 15
+
+# Kinds of correction (indices of EstimatorMemory.nis / fused / rejected).
+FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = 0, 1, 2, 3
+FUSE_KINDS = 4
+
+
+class EstimatorConfig(NamedTuple):
+    """What the filter assumes (noise densities and sigmas in SI units) and how it runs.
+
+    ``gyro_noise`` [rad/s/√Hz], ``accel_noise`` [m/s²/√Hz]; ``gyro_bias_walk`` [rad/s²/√Hz], ``accel_bias_walk``
+    [m/s³/√Hz]; ``gps_position_sigma_m``, ``gps_velocity_sigma_m_s``, ``baro_sigma_m``, ``heading_sigma_rad``: 1σ of one
+    sample; ``gate_sigma``: innovation gate; ``step_s`` the tick; ``covariance_every`` ticks per covariance
+    prediction; ``buffer_ticks`` how far back a delayed GPS sample can be fused; ``declination_rad`` of the Earth
+    field at home (east positive); ``delay_compensation``; ``gravity_m_s2``.
+    """
+
+    gyro_noise: float
+    accel_noise: float
+    gyro_bias_walk: float
+    accel_bias_walk: float
+    gps_position_sigma_m: float
+    gps_velocity_sigma_m_s: float
+    baro_sigma_m: float
+    heading_sigma_rad: float
+    gate_sigma: float
+    step_s: float
+    covariance_every: int
+    buffer_ticks: int
+    earth_field: np.ndarray  # (3,)
+    delay_compensation: bool
+    gravity_m_s2: float
+    initial_sigma: np.ndarray  # (15,): 1σ of the initial error per error-state component
+
+
+class EstimatorMemory(NamedTuple):
+    """The filter's state: nominal ``x`` (X_SIZE,), covariance ``cov`` (15, 15), the ring of measurement rows
+    (buffer_ticks, MEAS_SIZE) and of snapshots at covariance steps (x and cov), the tick count, per kind of
+    correction the last NIS, fused and rejected counts, and scratch."""
+
+    x: np.ndarray
+    cov: np.ndarray
+    meas_ring: np.ndarray
+    x_ring: np.ndarray
+    cov_ring: np.ndarray
+    tick: np.ndarray  # int64 (1,)
+    nis: np.ndarray  # (FUSE_KINDS,)
+    fused: np.ndarray  # int64 (FUSE_KINDS,)
+    rejected: np.ndarray  # int64 (FUSE_KINDS,)
+    resets: np.ndarray  # int64 (1,)
+    scratch: np.ndarray  # (3, 15, 15): Φ, Φ P, and a row scratch
+    imu_sum: np.ndarray  # (6,): ω̂ and f̂ summed since the last covariance step
+
+
+def estimator_config(step_s: float = 1e-3, gravity_m_s2: float = 9.8, gyro_noise: float = 3e-3,
+                     accel_noise: float = 3e-2, gyro_bias_walk: float = 1e-4, accel_bias_walk: float = 1e-3,
+                     gps_position_sigma_m: float = 0.5, gps_velocity_sigma_m_s: float = 0.1,
+                     baro_sigma_m: float = 0.3, heading_sigma_rad: float = 0.05, gate_sigma: float = 5.0,
+                     covariance_every: int = 10, max_gps_lag_ticks: int = 400,
+                     earth_field: tuple[float, float, float] = (0.3, 0.0, -0.35), delay_compensation: bool = True,
+                     initial_sigma: tuple[float, ...] = (0.5, 0.5, 0.5, 0.2, 0.2, 0.2, 0.05, 0.05, 0.1,
+                                                          0.01, 0.01, 0.01, 0.2, 0.2, 0.2)) -> EstimatorConfig:
+    """A filter configuration (defaults: a hobby-grade IMU and GPS; see docs/estimation.md)."""
+    if covariance_every < 1 or max_gps_lag_ticks < covariance_every:
+        raise ValueError("covariance_every must be >= 1 and max_gps_lag_ticks >= covariance_every")
+    buffer = (max_gps_lag_ticks // covariance_every + 2) * covariance_every
+    return EstimatorConfig(gyro_noise, accel_noise, gyro_bias_walk, accel_bias_walk, gps_position_sigma_m,
+                           gps_velocity_sigma_m_s, baro_sigma_m, heading_sigma_rad, gate_sigma, step_s,
+                           int(covariance_every), int(buffer), np.array(earth_field, dtype=np.float64),
+                           delay_compensation, gravity_m_s2,
+                           np.array(initial_sigma, dtype=np.float64))
+
+
+def new_estimator(config: EstimatorConfig, position_m: np.ndarray, velocity_m_s: np.ndarray,
+                  rotation: np.ndarray) -> EstimatorMemory:
+    """A filter started at the given estimate (world frame; R body → world) with the configured initial sigmas."""
+    x = np.zeros(X_SIZE)
+    x[X_POSITION:X_POSITION + 3] = position_m
+    x[X_VELOCITY:X_VELOCITY + 3] = velocity_m_s
+    x[X_ROTATION:X_ROTATION + 9] = np.asarray(rotation, dtype=np.float64).reshape(9)
+    cov = np.diag(np.asarray(config.initial_sigma) ** 2)
+    slots = config.buffer_ticks // config.covariance_every
+    return EstimatorMemory(x, cov, np.zeros((config.buffer_ticks, MEAS_SIZE)), np.zeros((slots, X_SIZE)),
+                           np.zeros((slots, E_SIZE, E_SIZE)), np.zeros(1, dtype=np.int64), np.zeros(FUSE_KINDS),
+                           np.zeros(FUSE_KINDS, dtype=np.int64), np.zeros(FUSE_KINDS, dtype=np.int64),
+                           np.zeros(1, dtype=np.int64), np.zeros((3, E_SIZE, E_SIZE)), np.zeros(6))
+
+
+def level_attitude(specific_force_body: np.ndarray, field_body: np.ndarray, declination_rad: float) -> np.ndarray:
+    """Alignment at rest: roll and pitch from the accelerometer (it reads +g up), heading from the magnetometer
+    levelled by them; R (3, 3) body → world."""
+    f = np.asarray(specific_force_body, dtype=np.float64)
+    roll = math.atan2(f[1], f[2])
+    pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    tilt = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(θ) Rx(φ)
+    level = tilt @ np.asarray(field_body, dtype=np.float64)
+    yaw = -declination_rad - math.atan2(level[1], level[0])  # the field points −declination from world X
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ tilt
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rotate_by(x: np.ndarray, wx: float, wy: float, wz: float) -> None:
+    """R ← R Exp([w]×) (Rodrigues), in place on the nominal state's R."""
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        a, b = 1.0, 0.5
+    else:
+        a, b = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    # E = I + a [w]× + b [w]×²
+    e00 = 1.0 - b * (wy * wy + wz * wz)
+    e11 = 1.0 - b * (wx * wx + wz * wz)
+    e22 = 1.0 - b * (wx * wx + wy * wy)
+    e01 = -a * wz + b * wx * wy
+    e10 = a * wz + b * wx * wy
+    e02 = a * wy + b * wx * wz
+    e20 = -a * wy + b * wx * wz
+    e12 = -a * wx + b * wy * wz
+    e21 = a * wx + b * wy * wz
+    R = X_ROTATION
+    for row in range(3):
+        r0, r1, r2 = x[R + 3 * row], x[R + 3 * row + 1], x[R + 3 * row + 2]
+        x[R + 3 * row] = r0 * e00 + r1 * e10 + r2 * e20
+        x[R + 3 * row + 1] = r0 * e01 + r1 * e11 + r2 * e21
+        x[R + 3 * row + 2] = r0 * e02 + r1 * e12 + r2 * e22
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _propagate_nominal(config: EstimatorConfig, x: np.ndarray, meas: np.ndarray, imu_sum: np.ndarray) -> None:
+    h = config.step_s
+    wx = meas[MEAS_GYRO] - x[X_GYRO_BIAS]
+    wy = meas[MEAS_GYRO + 1] - x[X_GYRO_BIAS + 1]
+    wz = meas[MEAS_GYRO + 2] - x[X_GYRO_BIAS + 2]
+    fx = meas[MEAS_ACCEL] - x[X_ACCEL_BIAS]
+    fy = meas[MEAS_ACCEL + 1] - x[X_ACCEL_BIAS + 1]
+    fz = meas[MEAS_ACCEL + 2] - x[X_ACCEL_BIAS + 2]
+    imu_sum[0] += wx
+    imu_sum[1] += wy
+    imu_sum[2] += wz
+    imu_sum[3] += fx
+    imu_sum[4] += fy
+    imu_sum[5] += fz
+    R = X_ROTATION
+    for i in range(3):
+        a = x[R + 3 * i] * fx + x[R + 3 * i + 1] * fy + x[R + 3 * i + 2] * fz
+        if i == 2:
+            a -= config.gravity_m_s2
+        x[X_POSITION + i] += x[X_VELOCITY + i] * h + 0.5 * a * h * h
+        x[X_VELOCITY + i] += a * h
+    _rotate_by(x, wx * h, wy * h, wz * h)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarray, imu_sum: np.ndarray,
+                          scratch: np.ndarray) -> None:
+    """P ← Φ P Φᵀ + Q over Δt = covariance_every · step_s with the mean ω̂, f̂ of the interval."""
+    n = config.covariance_every
+    dt = n * config.step_s
+    wx, wy, wz = imu_sum[0] / n, imu_sum[1] / n, imu_sum[2] / n
+    fx, fy, fz = imu_sum[3] / n, imu_sum[4] / n, imu_sum[5] / n
+    for i in range(6):
+        imu_sum[i] = 0.0
+    phi = scratch[0]
+    for i in range(E_SIZE):
+        for j in range(E_SIZE):
+            phi[i, j] = 1.0 if i == j else 0.0
+    R = X_ROTATION
+    for i in range(3):
+        phi[E_POSITION + i, E_VELOCITY + i] = dt
+        r0, r1, r2 = x[R + 3 * i], x[R + 3 * i + 1], x[R + 3 * i + 2]
+        # −R [f̂]×: row i = −(r × … ) written out: [f]× = [[0, −fz, fy], [fz, 0, −fx], [−fy, fx, 0]]
+        phi[E_VELOCITY + i, E_ATTITUDE] = -(r1 * fz - r2 * fy) * dt
+        phi[E_VELOCITY + i, E_ATTITUDE + 1] = -(-r0 * fz + r2 * fx) * dt
+        phi[E_VELOCITY + i, E_ATTITUDE + 2] = -(r0 * fy - r1 * fx) * dt
+        for j in range(3):
+            phi[E_VELOCITY + i, E_ACCEL_BIAS + j] = -x[R + 3 * i + j] * dt
+        phi[E_ATTITUDE + i, E_GYRO_BIAS + i] = -dt
+    # −[ω̂]× δθ
+    phi[E_ATTITUDE, E_ATTITUDE + 1] = wz * dt
+    phi[E_ATTITUDE, E_ATTITUDE + 2] = -wy * dt
+    phi[E_ATTITUDE + 1, E_ATTITUDE] = -wz * dt
+    phi[E_ATTITUDE + 1, E_ATTITUDE + 2] = wx * dt
+    phi[E_ATTITUDE + 2, E_ATTITUDE] = wy * dt
+    phi[E_ATTITUDE + 2, E_ATTITUDE + 1] = -wx * dt
+    phi_cov = scratch[1]
+    for i in range(E_SIZE):
+        for j in range(E_SIZE):
+            total = 0.0
+            for k in range(E_SIZE):
+                if phi[i, k] != 0.0:
+                    total += phi[i, k] * cov[k, j]
+            phi_cov[i, j] = total
+    for i in range(E_SIZE):
+        for j in range(i, E_SIZE):
+            total = 0.0
+            for k in range(E_SIZE):
+                if phi[j, k] != 0.0:
+                    total += phi_cov[i, k] * phi[j, k]
+            cov[i, j] = total
+            cov[j, i] = total
+    q_v = config.accel_noise ** 2 * dt
+    q_t = config.gyro_noise ** 2 * dt
+    q_bg = config.gyro_bias_walk ** 2 * dt
+    q_ba = config.accel_bias_walk ** 2 * dt
+    for i in range(3):
+        cov[E_VELOCITY + i, E_VELOCITY + i] += q_v
+        cov[E_ATTITUDE + i, E_ATTITUDE + i] += q_t
+        cov[E_GYRO_BIAS + i, E_GYRO_BIAS + i] += q_bg
+        cov[E_ACCEL_BIAS + i, E_ACCEL_BIAS + i] += q_ba
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _inject(x: np.ndarray, dx: np.ndarray) -> None:
+    for i in range(3):
+        x[X_POSITION + i] += dx[E_POSITION + i]
+        x[X_VELOCITY + i] += dx[E_VELOCITY + i]
+        x[X_GYRO_BIAS + i] += dx[E_GYRO_BIAS + i]
+        x[X_ACCEL_BIAS + i] += dx[E_ACCEL_BIAS + i]
+    _rotate_by(x, dx[E_ATTITUDE], dx[E_ATTITUDE + 1], dx[E_ATTITUDE + 2])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _scalar_update(config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float,
+                   variance: float, kind: int) -> None:
+    """One gated scalar correction with the measurement row ``h`` (15,) and innovation ν; P ← P − K Kᵀ S."""
+    cov = memory.cov
+    ph = memory.scratch[2, 0]
+    s = variance
+    for i in range(E_SIZE):
+        total = 0.0
+        for j in range(E_SIZE):
+            if h[j] != 0.0:
+                total += cov[i, j] * h[j]
+        ph[i] = total
+    for i in range(E_SIZE):
+        s += h[i] * ph[i]
+    nis = innovation * innovation / s
+    memory.nis[kind] = nis
+    if not nis <= config.gate_sigma * config.gate_sigma:
+        memory.rejected[kind] += 1
+        return
+    memory.fused[kind] += 1
+    dx = memory.scratch[2, 1]
+    for i in range(E_SIZE):
+        dx[i] = ph[i] / s * innovation
+    for i in range(E_SIZE):
+        for j in range(E_SIZE):
+            cov[i, j] -= ph[i] * ph[j] / s
+    _inject(memory.x, dx)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
+    h = memory.scratch[2, 2]
+    x = memory.x
+    for axis in range(3):
+        for i in range(E_SIZE):
+            h[i] = 0.0
+        h[E_POSITION + axis] = 1.0
+        _scalar_update(config, memory, h, meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis],
+                       config.gps_position_sigma_m ** 2, FUSE_GPS_POSITION)
+    for axis in range(3):
+        for i in range(E_SIZE):
+            h[i] = 0.0
+        h[E_VELOCITY + axis] = 1.0
+        _scalar_update(config, memory, h, meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis],
+                       config.gps_velocity_sigma_m_s ** 2, FUSE_GPS_VELOCITY)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
+    h = memory.scratch[2, 2]
+    x = memory.x
+    if meas[MEAS_BARO_VALID] != 0.0:
+        for i in range(E_SIZE):
+            h[i] = 0.0
+        h[E_POSITION + 2] = 1.0
+        _scalar_update(config, memory, h, meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2], config.baro_sigma_m ** 2,
+                       FUSE_BARO)
+    if meas[MEAS_MAG_VALID] != 0.0:
+        # Heading: the measured field brought to the world frame by the estimate, l = R m_b, against the known
+        # field m. With R_true = R Exp(δθ), l ≈ m + m × (R δθ), so the heading of l moves with the tilt error too
+        # (through m_z): ∂β/∂u = (m_x m_z, m_y m_z, −m_h²)/m_h² for the world-frame error u = R δθ.
+        R = X_ROTATION
+        mx, my, mz = meas[MEAS_MAG], meas[MEAS_MAG + 1], meas[MEAS_MAG + 2]
+        lx = x[R] * mx + x[R + 1] * my + x[R + 2] * mz
+        ly = x[R + 3] * mx + x[R + 4] * my + x[R + 5] * mz
+        field = config.earth_field
+        horizontal = field[0] * field[0] + field[1] * field[1]
+        if lx * lx + ly * ly > 1e-12 and horizontal > 1e-12:
+            innovation = math.atan2(field[1], field[0]) - math.atan2(ly, lx)
+            innovation = innovation - 2.0 * math.pi * math.floor((innovation + math.pi) / (2.0 * math.pi))
+            c0 = field[0] * field[2] / horizontal
+            c1 = field[1] * field[2] / horizontal
+            for i in range(E_SIZE):
+                h[i] = 0.0
+            for j in range(3):
+                h[E_ATTITUDE + j] = -(c0 * x[R + j] + c1 * x[R + 3 + j] - x[R + 6 + j])
+            _scalar_update(config, memory, h, innovation, config.heading_sigma_rad ** 2, FUSE_MAG)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _bound_covariance(cov: np.ndarray) -> None:
+    for i in range(E_SIZE):
+        for j in range(i + 1, E_SIZE):
+            mean = 0.5 * (cov[i, j] + cov[j, i])
+            cov[i, j] = mean
+            cov[j, i] = mean
+        cov[i, i] = min(max(cov[i, i], 1e-12), 1e6)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _filter_tick(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray, tick: int) -> None:
+    """Predict with this tick's IMU sample, fuse its barometer and magnetometer, and at a covariance step predict
+    the covariance and take a snapshot."""
+    _propagate_nominal(config, memory.x, meas, memory.imu_sum)
+    if tick % config.covariance_every == 0:
+        _propagate_covariance(config, memory.x, memory.cov, memory.imu_sum, memory.scratch)
+        _bound_covariance(memory.cov)
+    _fuse_baro_and_mag(config, memory, meas)
+    if tick % config.covariance_every == 0:
+        slot = (tick // config.covariance_every) % memory.x_ring.shape[0]
+        for i in range(X_SIZE):
+            memory.x_ring[slot, i] = memory.x[i]
+        for i in range(E_SIZE):
+            for j in range(E_SIZE):
+                memory.cov_ring[slot, i, j] = memory.cov[i, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray, nav: np.ndarray) -> None:
+    """One tick: buffer the measurement row, predict and correct (a delayed GPS sample fused at its own time and the
+    buffered ticks replayed), then write the estimate into ``nav`` (NAV_* layout; body rate = ω_m − b_g, rotor
+    speeds from the ESC telemetry)."""
+    tick = memory.tick[0] + 1
+    memory.tick[0] = tick
+    ring = memory.meas_ring
+    size = ring.shape[0]
+    row = tick % size
+    for i in range(MEAS_SIZE):
+        ring[row, i] = meas[i]
+    _filter_tick(config, memory, meas, tick)
+    if meas[MEAS_GPS_VALID] != 0.0:
+        age = int(meas[MEAS_GPS_AGE])
+        sample_tick = tick - age
+        n = config.covariance_every
+        if (config.delay_compensation and age > 0 and sample_tick % n == 0 and age < size - n
+                and sample_tick > 0):
+            slot = (sample_tick // n) % memory.x_ring.shape[0]
+            for i in range(X_SIZE):
+                memory.x[i] = memory.x_ring[slot, i]
+            for i in range(E_SIZE):
+                for j in range(E_SIZE):
+                    memory.cov[i, j] = memory.cov_ring[slot, i, j]
+            for i in range(6):
+                memory.imu_sum[i] = 0.0
+            _fuse_gps(config, memory, meas)
+            for i in range(X_SIZE):
+                memory.x_ring[slot, i] = memory.x[i]
+            for i in range(E_SIZE):
+                for j in range(E_SIZE):
+                    memory.cov_ring[slot, i, j] = memory.cov[i, j]
+            for replay in range(sample_tick + 1, tick + 1):
+                _filter_tick(config, memory, ring[replay % size], replay)
+        else:
+            _fuse_gps(config, memory, meas)
+    x = memory.x
+    for i in range(X_SIZE):
+        if not math.isfinite(x[i]):
+            memory.resets[0] += 1
+            slot = ((tick // config.covariance_every) - 1) % memory.x_ring.shape[0]
+            for j in range(X_SIZE):
+                x[j] = memory.x_ring[slot, j]
+            break
+    for i in range(3):
+        nav[NAV_POSITION + i] = x[X_POSITION + i]
+        nav[NAV_VELOCITY + i] = x[X_VELOCITY + i]
+        nav[NAV_BODY_RATE + i] = meas[MEAS_GYRO + i] - x[X_GYRO_BIAS + i]
+    for i in range(9):
+        nav[NAV_ROTATION + i] = x[X_ROTATION + i]
+    for i in range(4):
+        nav[NAV_ROTOR_SPEED + i] = meas[MEAS_ROTOR_SPEED + i]
+

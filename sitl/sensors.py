@@ -1,0 +1,209 @@
+"""Simulated sensors: IMU, GPS, barometer, magnetometer and ESC telemetry, sampled from the true state each tick.
+
+Each writes its part of the estimator's measurement row (the ``MEAS_*`` layout of :mod:`autopilot.estimator`).
+Models (docs/estimation.md; parameter names follow ArduPilot's SIM_* where it has them):
+
+- **IMU** every tick: gyro ω + b_g + n_g and accelerometer f + b_a + n_a, with f the mean specific force over the
+  tick (Rᵀ (Δv/h − g), delta-velocity form), per-axis scale factor, saturation; white noise of density ``*_noise``
+  (per-sample σ = density/√h), a turn-on bias drawn once, and a bias random walk.
+- **GPS** every ``gps_period_ticks``: position + first-order Gauss–Markov error (σ, τ) + white noise, velocity + white
+  noise, delivered ``gps_lag_ticks`` later (the receiver's latency); none during an outage.
+- **Barometer**: height + white noise + a random-walk drift; **magnetometer**: Rᵀ m_earth + hard-iron offset + white
+  noise; **ESC telemetry**: rotor speed + white noise, quantised.
+
+Randomness comes in as a block of unit normals (one row of ``SENSOR_NOISE_SIZE`` per tick) from a seeded
+``numpy.random.Generator``; nothing reads global state.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from autopilot.estimator import (
+    MEAS_ACCEL,
+    MEAS_BARO_HEIGHT,
+    MEAS_BARO_VALID,
+    MEAS_GPS_AGE,
+    MEAS_GPS_POSITION,
+    MEAS_GPS_VALID,
+    MEAS_GPS_VELOCITY,
+    MEAS_GYRO,
+    MEAS_MAG,
+    MEAS_MAG_VALID,
+    MEAS_ROTOR_SPEED,
+)
+from sitl.physics import STATE_BODY_RATE, STATE_POSITION, STATE_ROTATION, STATE_ROTOR_SPEED, STATE_VELOCITY
+
+# Columns of a tick's noise row.
+N_GYRO, N_ACCEL, N_GYRO_WALK, N_ACCEL_WALK, N_GPS_MARKOV, N_GPS_POSITION, N_GPS_VELOCITY = 0, 3, 6, 9, 12, 15, 18
+N_BARO, N_BARO_WALK, N_MAG, N_ESC = 21, 22, 23, 26
+SENSOR_NOISE_SIZE = 30
+GPS_SLOTS = 16  # GPS samples in flight between measurement and delivery
+
+
+class SensorConfig(NamedTuple):
+    """Sensor models (SI units; densities per √Hz; periods and lags in ticks of ``step_s``)."""
+
+    step_s: float
+    gyro_noise: float  # SIM_GYR1_RND as a density [rad/s/√Hz]
+    accel_noise: float  # SIM_ACC1_RND as a density [m/s²/√Hz]
+    gyro_bias_walk: float  # [rad/s²/√Hz]
+    accel_bias_walk: float  # [m/s³/√Hz]
+    gyro_scale: np.ndarray  # (3,): 1 + scale-factor error
+    accel_scale: np.ndarray  # (3,)
+    gyro_limit_rad_s: float
+    accel_limit_m_s2: float
+    gps_period_ticks: int
+    gps_lag_ticks: int  # SIM_GPS1_LAG_MS / step
+    gps_markov_sigma_m: float
+    gps_markov_time_s: float
+    gps_position_noise_m: float
+    gps_velocity_noise_m_s: float
+    gps_outage_start_s: float
+    gps_outage_end_s: float
+    baro_period_ticks: int
+    baro_noise_m: float  # SIM_BARO_RND
+    baro_drift_m_sqrt_s: float
+    mag_period_ticks: int
+    earth_field_gauss: np.ndarray  # (3,) world frame
+    mag_offset_gauss: np.ndarray  # (3,) hard iron, body frame (SIM_MAG1_OFS)
+    mag_noise_gauss: float  # SIM_MAG_RND
+    esc_noise_rad_s: float
+    esc_quantum_rad_s: float
+
+
+class SensorMemory(NamedTuple):
+    """What the sensors carry: the IMU biases (6,), the GPS Gauss–Markov error (3,), the barometer drift (1,),
+    GPS samples in flight (GPS_SLOTS, 8: delivery tick, position, velocity, sample tick; delivery −1 = empty), the
+    previous true velocity (3,) for the delta-velocity accelerometer, and the tick count (1,)."""
+
+    bias: np.ndarray
+    gps_markov: np.ndarray
+    baro_drift: np.ndarray
+    gps_pending: np.ndarray
+    previous_velocity: np.ndarray
+    tick: np.ndarray
+
+
+def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: float) -> np.ndarray:
+    """The Earth's field in the seed world frame (X north, Y west, Z up) for a declination (east +) and an
+    inclination (down +)."""
+    d, i = math.radians(declination_deg), math.radians(inclination_deg)
+    return strength_gauss * np.array([math.cos(i) * math.cos(d), -math.cos(i) * math.sin(d), -math.sin(i)])
+
+
+def sensor_config(step_s: float = 1e-3, gyro_noise: float = 3e-3, accel_noise: float = 3e-2,
+                  gyro_bias_walk: float = 1e-4, accel_bias_walk: float = 1e-3, gps_rate_hz: float = 10.0,
+                  gps_lag_s: float = 0.2, gps_markov_sigma_m: float = 0.4, gps_markov_time_s: float = 60.0,
+                  gps_position_noise_m: float = 0.3, gps_velocity_noise_m_s: float = 0.1,
+                  gps_outage_s: tuple[float, float] = (math.inf, math.inf), baro_rate_hz: float = 50.0,
+                  baro_noise_m: float = 0.3, baro_drift_m_sqrt_s: float = 0.01, mag_rate_hz: float = 50.0,
+                  declination_deg: float = -7.5, inclination_deg: float = 49.5, field_gauss: float = 0.46,
+                  mag_offset_gauss: tuple[float, float, float] = (0.0, 0.0, 0.0), mag_noise_gauss: float = 0.005,
+                  esc_noise_rad_s: float = 2.0, esc_quantum_rad_s: float = 1.0,
+                  gyro_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                  accel_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> SensorConfig:
+    """Sensors of a hobby flight controller and GPS (defaults; reasons in docs/estimation.md). The default field is
+    Tokyo's (the default home): declination −7.5°, inclination 49.5°, 0.46 gauss."""
+    period = int(round(1.0 / (gps_rate_hz * step_s)))
+    lag = int(round(gps_lag_s / step_s))
+    if lag // period + 2 > GPS_SLOTS:
+        raise ValueError(f"GPS lag {gps_lag_s} s at {gps_rate_hz} Hz keeps more than {GPS_SLOTS - 2} samples in flight")
+    return SensorConfig(step_s, gyro_noise, accel_noise, gyro_bias_walk, accel_bias_walk,
+                        1.0 + np.array(gyro_scale_error), 1.0 + np.array(accel_scale_error), math.radians(2000.0),
+                        16 * 9.80665, period, lag, gps_markov_sigma_m, gps_markov_time_s, gps_position_noise_m,
+                        gps_velocity_noise_m_s, gps_outage_s[0], gps_outage_s[1],
+                        int(round(1.0 / (baro_rate_hz * step_s))), baro_noise_m, baro_drift_m_sqrt_s,
+                        int(round(1.0 / (mag_rate_hz * step_s))),
+                        earth_field(declination_deg, inclination_deg, field_gauss), np.array(mag_offset_gauss),
+                        mag_noise_gauss, esc_noise_rad_s, esc_quantum_rad_s)
+
+
+def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1),
+                      velocity_m_s: np.ndarray | None = None) -> SensorMemory:
+    """Fresh sensors: turn-on gyro [rad/s] and accelerometer [m/s²] biases drawn with the given 1σ, no GPS in
+    flight."""
+    bias = np.concatenate([rng.normal(0.0, turn_on_bias[0], 3), rng.normal(0.0, turn_on_bias[1], 3)])
+    pending = np.zeros((GPS_SLOTS, 8))
+    pending[:, 0] = -1.0
+    previous = np.zeros(3) if velocity_m_s is None else np.array(velocity_m_s, dtype=np.float64)
+    return SensorMemory(bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray, gravity_m_s2: float,
+                   time_s: float, noise: np.ndarray, meas: np.ndarray) -> None:
+    """Write this tick's measurement row ``meas`` from the true ``state`` (the physics' layout) at ``time_s``;
+    ``noise``: this tick's unit normals (SENSOR_NOISE_SIZE,)."""
+    h = config.step_s
+    tick = memory.tick[0] + 1
+    memory.tick[0] = tick
+    bias = memory.bias
+    root_h = math.sqrt(h)
+    for i in range(3):
+        bias[i] += config.gyro_bias_walk * root_h * noise[N_GYRO_WALK + i]
+        bias[3 + i] += config.accel_bias_walk * root_h * noise[N_ACCEL_WALK + i]
+    R = STATE_ROTATION
+    # mean specific force over the tick in the world frame, then in the body frame
+    wx = (state[STATE_VELOCITY] - memory.previous_velocity[0]) / h
+    wy = (state[STATE_VELOCITY + 1] - memory.previous_velocity[1]) / h
+    wz = (state[STATE_VELOCITY + 2] - memory.previous_velocity[2]) / h + gravity_m_s2
+    for i in range(3):
+        memory.previous_velocity[i] = state[STATE_VELOCITY + i]
+        specific = state[R + i] * wx + state[R + 3 + i] * wy + state[R + 6 + i] * wz
+        accel = config.accel_scale[i] * specific + bias[3 + i] + config.accel_noise / root_h * noise[N_ACCEL + i]
+        gyro = (config.gyro_scale[i] * state[STATE_BODY_RATE + i] + bias[i]
+                + config.gyro_noise / root_h * noise[N_GYRO + i])
+        meas[MEAS_ACCEL + i] = min(config.accel_limit_m_s2, max(-config.accel_limit_m_s2, accel))
+        meas[MEAS_GYRO + i] = min(config.gyro_limit_rad_s, max(-config.gyro_limit_rad_s, gyro))
+    # GPS: a Gauss–Markov error advanced every tick; a sample taken every period, delivered after the lag
+    decay = math.exp(-h / config.gps_markov_time_s)
+    drive = config.gps_markov_sigma_m * math.sqrt(1.0 - decay * decay)
+    for i in range(3):
+        memory.gps_markov[i] = decay * memory.gps_markov[i] + drive * noise[N_GPS_MARKOV + i]
+    pending = memory.gps_pending
+    outage = config.gps_outage_start_s <= time_s < config.gps_outage_end_s
+    if tick % config.gps_period_ticks == 0 and not outage:
+        for slot in range(pending.shape[0]):
+            if pending[slot, 0] < 0.0:
+                pending[slot, 0] = tick + config.gps_lag_ticks
+                for i in range(3):
+                    pending[slot, 1 + i] = (state[STATE_POSITION + i] + memory.gps_markov[i]
+                                            + config.gps_position_noise_m * noise[N_GPS_POSITION + i])
+                    pending[slot, 4 + i] = (state[STATE_VELOCITY + i]
+                                            + config.gps_velocity_noise_m_s * noise[N_GPS_VELOCITY + i])
+                pending[slot, 7] = tick
+                break
+    meas[MEAS_GPS_VALID] = 0.0
+    for slot in range(pending.shape[0]):
+        if 0.0 <= pending[slot, 0] <= tick:
+            meas[MEAS_GPS_VALID] = 1.0
+            for i in range(3):
+                meas[MEAS_GPS_POSITION + i] = pending[slot, 1 + i]
+                meas[MEAS_GPS_VELOCITY + i] = pending[slot, 4 + i]
+            meas[MEAS_GPS_AGE] = tick - pending[slot, 7]
+            pending[slot, 0] = -1.0
+            break
+    # barometer
+    memory.baro_drift[0] += config.baro_drift_m_sqrt_s * root_h * noise[N_BARO_WALK]
+    meas[MEAS_BARO_VALID] = 0.0
+    if tick % config.baro_period_ticks == 0:
+        meas[MEAS_BARO_VALID] = 1.0
+        meas[MEAS_BARO_HEIGHT] = state[STATE_POSITION + 2] + memory.baro_drift[0] + config.baro_noise_m * noise[N_BARO]
+    # magnetometer: Rᵀ m + hard iron + noise
+    meas[MEAS_MAG_VALID] = 0.0
+    if tick % config.mag_period_ticks == 0:
+        meas[MEAS_MAG_VALID] = 1.0
+        m = config.earth_field_gauss
+        for i in range(3):
+            meas[MEAS_MAG + i] = (state[R + i] * m[0] + state[R + 3 + i] * m[1] + state[R + 6 + i] * m[2]
+                                  + config.mag_offset_gauss[i] + config.mag_noise_gauss * noise[N_MAG + i])
+    # ESC telemetry
+    q = config.esc_quantum_rad_s
+    for i in range(4):
+        value = state[STATE_ROTOR_SPEED + i] + config.esc_noise_rad_s * noise[N_ESC + i]
+        meas[MEAS_ROTOR_SPEED + i] = q * math.floor(value / q + 0.5) if q > 0.0 else value
