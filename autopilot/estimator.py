@@ -254,6 +254,10 @@ def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarra
     q_bg = config.gyro_bias_walk ** 2 * dt
     q_ba = config.accel_bias_walk ** 2 * dt
     for i in range(3):
+        # white acceleration noise integrated twice: the position terms of the discretised Q too
+        cov[E_POSITION + i, E_POSITION + i] += q_v * dt * dt / 3.0
+        cov[E_POSITION + i, E_VELOCITY + i] += q_v * dt / 2.0
+        cov[E_VELOCITY + i, E_POSITION + i] += q_v * dt / 2.0
         cov[E_VELOCITY + i, E_VELOCITY + i] += q_v
         cov[E_ATTITUDE + i, E_ATTITUDE + i] += q_t
         cov[E_GYRO_BIAS + i, E_GYRO_BIAS + i] += q_bg
