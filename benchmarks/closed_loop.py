@@ -8,7 +8,8 @@ Prints, in one run:
 
 The last lines are ``closed_loop_steps_per_s N`` (ideal world) and ``closed_loop_realistic_steps_per_s N`` (the
 realistic world: servos, motors, drag, Dryden turbulence, mismatch), medians of the repeats; targets ≥ 1,000,000 and
-≥ 500,000; with ``--grid`` the warm paper grid, target ≤ 10 s.
+≥ 500,000; ``closed_loop_realistic_ekf_steps_per_s N`` (the realistic world flown on the EKF and the simulated
+sensors), target ≥ 300,000; with ``--grid`` the warm paper grid, target ≤ 10 s.
 
     python benchmarks/closed_loop.py [--seconds 120] [--repeats 5] [--grid]
 """
@@ -83,10 +84,12 @@ def main() -> None:
     realistic = load_world("realistic")
     fly(gait, "circle", duration_s=0.01, world=realistic)
     measured = {}
-    for name, world in (("ideal", IDEAL), ("realistic", realistic)):
+    fly(gait, "circle", duration_s=0.01, world=realistic, nav="ekf")
+    for name, world, nav in (("ideal", IDEAL, "truth"), ("realistic", realistic, "truth"),
+                             ("realistic+ekf", realistic, "ekf")):
         rates = []
         for _ in range(args.repeats):
-            flight = fly(gait, "circle", duration_s=args.seconds, log_rate_hz=10.0, world=world)
+            flight = fly(gait, "circle", duration_s=args.seconds, log_rate_hz=10.0, world=world, nav=nav)
             rates.append(flight.steps_per_s)
         measured[name] = statistics.median(rates)
         print(f"closed loop, {name} world (walk 1/3, circle, exact, modified): {measured[name]:,.0f} steps/s "
@@ -102,6 +105,7 @@ def main() -> None:
           f"{(1 / closed - 1 / physics) * 1e9:.0f} ns of each {1e9 / closed:.0f} ns tick")
     print(f"closed_loop_steps_per_s {closed:.0f}")
     print(f"closed_loop_realistic_steps_per_s {measured['realistic']:.0f}")
+    print(f"closed_loop_realistic_ekf_steps_per_s {measured['realistic+ekf']:.0f}")
 
 
 if __name__ == "__main__":

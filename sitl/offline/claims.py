@@ -30,6 +30,7 @@ class ClaimSummary:
     world: str
     feedforward: str
     position_loop: str
+    nav: str
     flights: int
     claim1_cases: int
     claim1_holds: int
@@ -112,7 +113,7 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
     first = rows[0]
     return ClaimSummary(
         source=source, world=first.get("world", "ideal"), feedforward=first.get("feedforward", "preview"),
-        position_loop=first.get("position_loop", "pd"), flights=len(rows), claim1_cases=len(ratios),
+        position_loop=first.get("position_loop", "pd"), nav=first.get("nav", "truth"), flights=len(rows), claim1_cases=len(ratios),
         claim1_holds=holds, claim1_both_diverged=diverged, claim1_ratio_min=min(ratios),
         claim1_ratio_median=statistics.median(ratios), claim1_ratio_max=max(ratios),
         claim1_worst=f"{worst[1][2]} T={worst[1][3]:g} s, {worst[1][1]}, {worst[1][0]} law" if worst[1] else "",
@@ -131,7 +132,8 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
 
 
 _ROWS = (
-    ("world / feed-forward / position loop", lambda s: f"{s.world} / {s.feedforward} / {s.position_loop}"),
+    ("world / feed-forward / position loop / nav",
+     lambda s: f"{s.world} / {s.feedforward} / {s.position_loop} / {s.nav}"),
     ("claim 1: modified < conventional", lambda s: f"{s.claim1_holds} of {s.claim1_cases}"
      + (f" (+{s.claim1_both_diverged} both diverged)" if s.claim1_both_diverged else "")),
     ("claim 1: modified / conventional (min, median, max)",

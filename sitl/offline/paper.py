@@ -53,6 +53,7 @@ class Case:
     feedforward: str = "preview"
     plant_gyro: bool = True
     position_loop: str = "pd"
+    nav: str = "truth"
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ def required_scale(gait_name: str, policy: str = "analysis") -> int:
 
 def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
                 gaits: Iterable[str] = PAPER_GAITS, world: str = "ideal", feedforward: str = "preview",
-                plant_gyro: bool = True, position_loop: str = "pd") -> list[Case]:
+                plant_gyro: bool = True, position_loop: str = "pd", nav: str = "truth") -> list[Case]:
     """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward`` and the
     ``position_loop`` (:data:`autopilot.gains.POSITION_LOOPS`)."""
     load_world(world)  # refuse a bad profile before any flight
@@ -91,7 +92,7 @@ def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
         raise ValueError(f"unknown position loop {position_loop!r}; known: {', '.join(POSITION_LOOPS)}")
     scales = {g: required_scale(g, policy) for g in gaits}
     return [Case(g, scales[g], period, reference, decoupler, law, duration_s, world, feedforward, plant_gyro,
-                 position_loop)
+                 position_loop, nav)
             for law in PAPER_LAWS for reference in PAPER_REFERENCES for g in scales for period in PAPER_PERIODS_S
             for decoupler in PAPER_DECOUPLERS]
 
@@ -103,7 +104,7 @@ def fly_case(case: Case) -> CaseResult:
     gait = load_gait(case.gait).with_scale(case.scale).with_period(case.period_s)
     flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, spec=POSITION_LOOPS[case.position_loop],
                  log_rate_hz=100.0, gyroscopic=case.plant_gyro, world=_world(case.world),
-                 feedforward=case.feedforward)
+                 feedforward=case.feedforward, nav=case.nav)
     effort = flight.effort()
     return CaseResult(case, flight.metrics.sup_error_m, flight.metrics.rms_error_m, flight.singular_events,
                       flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s,

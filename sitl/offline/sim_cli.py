@@ -9,6 +9,7 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -108,6 +109,9 @@ def _world_arguments(command: argparse.ArgumentParser) -> None:
                               "future) or causal (default preview)")
     command.add_argument("--plant-gyro", choices=("on", "off"), default="on",
                          help="the plant's gyroscopic term ω × I_B ω (the seed's plant has none; default on)")
+    command.add_argument("--nav", choices=("truth", "ekf"), default="truth",
+                         help="what the autopilot flies on: the true state (the seed's reproduction) or the EKF fed "
+                              "by simulated sensors (docs/estimation.md; default truth)")
     command.add_argument("--position-loop", choices=sorted(POSITION_LOOPS), default="pd",
                          help="horizontal position loop: pd, or pid (adds an integral: removes steady offsets; "
                               "default pd)")
@@ -134,7 +138,7 @@ def _fly(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
                  POSITION_LOOPS[args.position_loop], log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
-                 world=world, feedforward=args.feedforward)
+                 world=world, feedforward=args.feedforward, nav=args.nav)
     effort = flight.effort()
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
@@ -146,7 +150,7 @@ def _fly(args: argparse.Namespace) -> int:
         "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
         "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
         "world": world.name, "feedforward": args.feedforward, "plant_gyro": args.plant_gyro == "on",
-        "position_loop": args.position_loop,
+        "position_loop": args.position_loop, "nav": args.nav,
         "sup_error_m": flight.metrics.sup_error_m, "rms_error_m": flight.metrics.rms_error_m,
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
         "singular_events": flight.singular_events, "clipped_events": flight.clipped_events,
@@ -154,6 +158,8 @@ def _fly(args: argparse.Namespace) -> int:
         "tilt_limited_events": flight.tilt_limited_events, "ticks": flight.ticks, "steps_per_s": flight.steps_per_s,
         "saturation_fraction": effort.saturation_fraction, "attitude_error_rms_rad": effort.attitude_error_rms_rad,
         "rotor_effort_rms_rad_s2": effort.rotor_effort_rms_rad_s2,
+        "estimation_error": dataclasses.asdict(flight.estimation_error()) if args.nav == "ekf" else
+        {"position_rms_m": 0.0, "velocity_rms_m_s": 0.0, "attitude_rms_rad": 0.0},
         "final": {
             "position_m": final.position_m.tolist(),
             "attitude_rpy_rad": final.euler_rad().tolist(),
@@ -184,7 +190,7 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _paper(args: argparse.Namespace) -> int:
     cases = paper_cases(args.duration, args.scales, world=args.world, feedforward=args.feedforward,
-                        plant_gyro=args.plant_gyro == "on", position_loop=args.position_loop)
+                        plant_gyro=args.plant_gyro == "on", position_loop=args.position_loop, nav=args.nav)
     results, wall_s = timed_grid(cases, args.workers)
     written = write_outputs(results, wall_s, args.scales, args.json, args.figures)
     print(results_markdown(results))

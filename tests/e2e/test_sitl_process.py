@@ -299,12 +299,19 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
     parser = mavlink2.MAVLink(None)
     parser.robust_parsing = True
     for _ in range(3):
-        fuzz.sendto(bytes(valid[1][:9]), ("127.0.0.1", port))
-        fuzz.sendto(bytes(request), ("127.0.0.1", port))
-        while True:
-            replies = parser.parse_buffer(fuzz.recv(65535)) or []
-            if any(m.get_type() == "PARAM_VALUE" and m.param_id == "LAND_SPEED" for m in replies):
+        # The fuzz socket is a peer now and gets the telemetry stream too; a reply the kernel dropped from a full
+        # receive buffer (a slow, loaded test process) is asked for again rather than waited for forever.
+        for attempt in range(10):
+            fuzz.sendto(bytes(valid[1][:9]), ("127.0.0.1", port))
+            fuzz.sendto(bytes(request), ("127.0.0.1", port))
+            deadline = time.monotonic() + 2.0
+            answered = False
+            while not answered and time.monotonic() < deadline:
+                replies = parser.parse_buffer(fuzz.recv(65535)) or []
+                answered = any(m.get_type() == "PARAM_VALUE" and m.param_id == "LAND_SPEED" for m in replies)
+            if answered:
                 break
+        assert answered, "a request after a truncated frame was never answered"
     fuzz.close()
     assert sitl.process.poll() is None
     sitl.goto_ned(2.0, 1.0, -4.0)
