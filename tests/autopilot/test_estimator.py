@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from scipy.stats import chi2
 
 from autopilot.estimator import (
@@ -25,8 +24,6 @@ from autopilot.estimator import (
     X_ACCEL_BIAS,
     X_GYRO_BIAS,
     X_POSITION,
-    X_ROTATION,
-    X_VELOCITY,
     estimator_config,
     estimator_step,
     level_attitude,

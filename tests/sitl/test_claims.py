@@ -70,6 +70,8 @@ def test_the_numbers_the_report_quotes() -> None:
         "world/grid_realistic_causal.json": (56, 0.99, 19, 14, 0.99),
         "world/grid_realistic_preview_pid.json": (52, 0.90, 20, 20, 1.02),
         "world/grid_realistic_causal_pid.json": (59, 0.91, 20, 16, 1.04),
+        "world/grid_realistic_preview_ekf.json": (50, 0.98, 17, 16, 1.0),
+        "world/grid_realistic_preview_pid_ekf.json": (54, 0.97, 14, 15, 1.01),
     }
     for name, (holds, ratio, conv, mod, gain) in table.items():
         s = _summary(name)
@@ -77,6 +79,10 @@ def test_the_numbers_the_report_quotes() -> None:
                 s.claim2_modified_grows, round(s.exact_gain_modified_median, 2)) == (holds, ratio, conv, mod, gain), name
     causal = _summary("world/grid_ideal_causal.json")
     assert causal.claim1_worst == "walk T=1 s, rectilinear, paper law" and round(causal.claim1_ratio_max, 2) == 3.25
+    ekf_pid = {(r["gait"], r["period_s"], r["reference"], r["decoupler"], r["law"]): r["sup_error_m"]
+               for r in load_grid(RESULTS / "world/grid_realistic_preview_pid_ekf.json")}
+    assert [k for k, v in ekf_pid.items() if v > 10.0] == [("walk", 3.0, "rectilinear", "conventional", "exact")]
+    assert round(ekf_pid[("walk", 3.0, "rectilinear", "conventional", "exact")]) == 579
     pid = _summary("world/grid_realistic_preview_pid.json")
     assert (round(pid.claim3_walk_sensitivity, 2), round(pid.claim3_run_sensitivity, 2)) == (3.76, 1.25)
     effects = {"servo": (58, 0.073), "motor": (60, 0.074), "air": (60, 0.94), "turbulence": (60, 0.97),
