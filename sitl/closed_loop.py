@@ -455,7 +455,7 @@ def fly(
     errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
     ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
     reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
-    ``sensors`` and ``estimator``, default hobby grade; ``sensor_seed`` seeds their noise, the turn-on biases and the
+    ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed`` seeds their noise, the turn-on biases and the
     filter's initial error, drawn from its initial covariance).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
@@ -466,7 +466,7 @@ def fly(
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
     method_id = METHODS[method]
-    sensors = sensors or sensor_config(step_s)
+    sensors = sensors or sensor_config(step_s, world.sensors)
     estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
     setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
                       autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s,

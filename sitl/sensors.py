@@ -18,6 +18,7 @@ Randomness comes in as a block of unit normals (one row of ``SENSOR_NOISE_SIZE``
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
@@ -37,6 +38,7 @@ from autopilot.estimator import (
     MEAS_ROTOR_SPEED,
 )
 from sitl.physics import STATE_BODY_RATE, STATE_POSITION, STATE_ROTATION, STATE_ROTOR_SPEED, STATE_VELOCITY
+from sitl.world.profile import Sensors
 
 # Columns of a tick's noise row.
 N_GYRO, N_ACCEL, N_GYRO_WALK, N_ACCEL_WALK, N_GPS_MARKOV, N_GPS_POSITION, N_GPS_VELOCITY = 0, 3, 6, 9, 12, 15, 18
@@ -96,31 +98,23 @@ def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: 
     return strength_gauss * np.array([math.cos(i) * math.cos(d), -math.cos(i) * math.sin(d), -math.sin(i)])
 
 
-def sensor_config(step_s: float = 1e-3, gyro_noise: float = 3e-3, accel_noise: float = 3e-2,
-                  gyro_bias_walk: float = 1e-4, accel_bias_walk: float = 1e-3, gps_rate_hz: float = 10.0,
-                  gps_lag_s: float = 0.2, gps_markov_sigma_m: float = 0.4, gps_markov_time_s: float = 60.0,
-                  gps_position_noise_m: float = 0.3, gps_velocity_noise_m_s: float = 0.1,
-                  gps_outage_s: tuple[float, float] = (math.inf, math.inf), baro_rate_hz: float = 50.0,
-                  baro_noise_m: float = 0.3, baro_drift_m_sqrt_s: float = 0.01, mag_rate_hz: float = 50.0,
-                  declination_deg: float = -7.5, inclination_deg: float = 49.5, field_gauss: float = 0.46,
-                  mag_offset_gauss: tuple[float, float, float] = (0.0, 0.0, 0.0), mag_noise_gauss: float = 0.005,
-                  esc_noise_rad_s: float = 2.0, esc_quantum_rad_s: float = 1.0,
-                  gyro_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                  accel_scale_error: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> SensorConfig:
-    """Sensors of a hobby flight controller and GPS (defaults; reasons in docs/estimation.md). The default field is
-    Tokyo's (the default home): declination −7.5°, inclination 49.5°, 0.46 gauss."""
+def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, **changes: float) -> SensorConfig:
+    """The compiled sensor models for a loop stepped at ``step_s`` [s] from a world profile's ``[sensors]`` table
+    (default: :class:`sitl.world.profile.Sensors`), with ``changes`` to its fields."""
+    model = replace(sensors or Sensors(), **changes)
+    gps_rate_hz, gps_lag_s = model.gps_rate_hz, model.gps_lag_s
     period = int(round(1.0 / (gps_rate_hz * step_s)))
     lag = int(round(gps_lag_s / step_s))
     if lag // period + 2 > GPS_SLOTS:
         raise ValueError(f"GPS lag {gps_lag_s} s at {gps_rate_hz} Hz keeps more than {GPS_SLOTS - 2} samples in flight")
-    return SensorConfig(step_s, gyro_noise, accel_noise, gyro_bias_walk, accel_bias_walk,
-                        1.0 + np.array(gyro_scale_error), 1.0 + np.array(accel_scale_error), math.radians(2000.0),
-                        16 * 9.80665, period, lag, gps_markov_sigma_m, gps_markov_time_s, gps_position_noise_m,
-                        gps_velocity_noise_m_s, gps_outage_s[0], gps_outage_s[1],
-                        int(round(1.0 / (baro_rate_hz * step_s))), baro_noise_m, baro_drift_m_sqrt_s,
-                        int(round(1.0 / (mag_rate_hz * step_s))),
-                        earth_field(declination_deg, inclination_deg, field_gauss), np.array(mag_offset_gauss),
-                        mag_noise_gauss, esc_noise_rad_s, esc_quantum_rad_s)
+    m = model
+    return SensorConfig(step_s, m.gyro_noise, m.accel_noise, m.gyro_bias_walk, m.accel_bias_walk, np.ones(3),
+                        np.ones(3), math.radians(2000.0), 16 * 9.80665, period, lag, m.gps_markov_sigma_m,
+                        m.gps_markov_time_s, m.gps_position_noise_m, m.gps_velocity_noise_m_s, m.gps_outage_start_s,
+                        m.gps_outage_end_s, int(round(1.0 / (m.baro_rate_hz * step_s))), m.baro_noise_m,
+                        m.baro_drift_m_sqrt_s, int(round(1.0 / (m.mag_rate_hz * step_s))),
+                        earth_field(m.declination_deg, m.inclination_deg, m.field_gauss), np.zeros(3),
+                        m.mag_noise_gauss, m.esc_noise_rad_s, m.esc_quantum_rad_s)
 
 
 def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1),

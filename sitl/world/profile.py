@@ -1,7 +1,7 @@
 """World profiles: what surrounds the vehicle, one description for every tool (docs/model.md §11, docs/world.md).
 
 A profile is a TOML file with the tables ``[servo]``, ``[motor]``, ``[aero]``, ``[wind]`` (with ``[[wind.gust]]``),
-``[mismatch]`` and ``[[failure]]``; every table and key is optional and defaults to the ideal world of the seed.
+``[mismatch]``, ``[[failure]]`` and ``[sensors]``; every table and key is optional and defaults to the ideal world of the seed.
 Built-in profiles ship in ``sitl/world/profiles/`` (``ideal``, ``realistic``); a user passes a file path instead.
 Unknown tables or keys and bad values raise :class:`WorldError` naming the file, the table and the key.
 """
@@ -114,6 +114,51 @@ class Failure:
 
 
 @dataclass(frozen=True)
+class Sensors:
+    """The simulated sensors' models (docs/estimation.md; SI units, densities per √Hz, rates in Hz); read by
+    :func:`sitl.sensors.sensor_config` when the autopilot flies on the EKF. Defaults: a hobby flight controller and
+    GPS; the field is Tokyo's (the default home)."""
+
+    gyro_noise: float = 3e-3
+    accel_noise: float = 3e-2
+    gyro_bias_walk: float = 1e-4
+    accel_bias_walk: float = 1e-3
+    gps_rate_hz: float = 10.0
+    gps_lag_s: float = 0.2
+    gps_markov_sigma_m: float = 0.4
+    gps_markov_time_s: float = 60.0
+    gps_position_noise_m: float = 0.3
+    gps_velocity_noise_m_s: float = 0.1
+    gps_outage_start_s: float = math.inf
+    gps_outage_end_s: float = math.inf
+    baro_rate_hz: float = 50.0
+    baro_noise_m: float = 0.3
+    baro_drift_m_sqrt_s: float = 0.01
+    mag_rate_hz: float = 50.0
+    declination_deg: float = -7.5
+    inclination_deg: float = 49.5
+    field_gauss: float = 0.46
+    mag_noise_gauss: float = 0.005
+    esc_noise_rad_s: float = 2.0
+    esc_quantum_rad_s: float = 1.0
+
+
+_SENSOR_CHECKS: dict[str, dict[str, Any]] = {
+    "gyro_noise": {"low": 0.0, "high": 1.0}, "accel_noise": {"low": 0.0, "high": 10.0},
+    "gyro_bias_walk": {"low": 0.0, "high": 1.0}, "accel_bias_walk": {"low": 0.0, "high": 1.0},
+    "gps_rate_hz": {"low": 1.0, "high": 50.0}, "gps_lag_s": {"low": 0.0, "high": 0.5},
+    "gps_markov_sigma_m": {"low": 0.0, "high": 100.0}, "gps_markov_time_s": {"low": 0.1, "high": 1e6},
+    "gps_position_noise_m": {"low": 0.0, "high": 100.0}, "gps_velocity_noise_m_s": {"low": 0.0, "high": 10.0},
+    "gps_outage_start_s": {"low": 0.0, "allow_inf": True}, "gps_outage_end_s": {"low": 0.0, "allow_inf": True},
+    "baro_rate_hz": {"low": 1.0, "high": 1000.0}, "baro_noise_m": {"low": 0.0, "high": 100.0},
+    "baro_drift_m_sqrt_s": {"low": 0.0, "high": 10.0}, "mag_rate_hz": {"low": 1.0, "high": 1000.0},
+    "declination_deg": {"low": -180.0, "high": 180.0}, "inclination_deg": {"low": -89.0, "high": 89.0},
+    "field_gauss": {"low": 0.01, "high": 2.0}, "mag_noise_gauss": {"low": 0.0, "high": 1.0},
+    "esc_noise_rad_s": {"low": 0.0, "high": 1000.0}, "esc_quantum_rad_s": {"low": 0.0, "high": 100.0},
+}
+
+
+@dataclass(frozen=True)
 class WorldProfile:
     """A world: ``name``, ``description`` and its parts (see the module docstring)."""
 
@@ -125,6 +170,7 @@ class WorldProfile:
     wind: Wind = field(default_factory=Wind)
     mismatch: Mismatch = field(default_factory=Mismatch)
     failures: tuple[Failure, ...] = ()
+    sensors: Sensors = field(default_factory=Sensors)
     source: str = ""
 
     @property
@@ -259,7 +305,7 @@ def _failures(data: object, source: str) -> tuple[Failure, ...]:
 
 def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
     """Build a profile from parsed TOML ``data``; ``source`` names the file in errors."""
-    known = ("name", "description", "servo", "motor", "aero", "wind", "mismatch", "failure")
+    known = ("name", "description", "servo", "motor", "aero", "wind", "mismatch", "failure", "sensors")
     for key in data:
         if key not in known:
             raise WorldError(f"{source}: unknown table or key {key!r}; known: {', '.join(known)}")
@@ -290,6 +336,7 @@ def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
         wind=_wind(data.get("wind", {}), source),
         mismatch=_mismatch(data.get("mismatch", {}), source),
         failures=_failures(data.get("failure", []), source),
+        sensors=_table(Sensors, data.get("sensors", {}), f"{source} [sensors]", _SENSOR_CHECKS),
         source=source,
     )
 

@@ -231,7 +231,7 @@ def test_delay_compensation_more_than_halves_the_position_error() -> None:
 
 
 def test_a_ten_second_gps_outage_drifts_within_three_sigma_and_recovers() -> None:
-    sensors = sensor_config(gps_markov_sigma_m=0.0, gps_outage_s=(20.0, 30.0))
+    sensors = sensor_config(gps_markov_sigma_m=0.0, gps_outage_start_s=20.0, gps_outage_end_s=30.0)
     flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=45.0, nav="ekf", sensors=sensors, sensor_seed=4,
                  log_rate_hz=10.0)
     log = flight.log

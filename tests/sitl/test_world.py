@@ -205,6 +205,8 @@ def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
     ("[[failure]]\ntime_s = 1\nkind = \"explode\"\n", r"kind must be one of"),
     ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be finite"),
     ("[weather]\nrain = 1\n", r"unknown table or key 'weather'"),
+    ("[sensors]\ngps_lag_s = 2.0\n", r"\[sensors\]: gps_lag_s must be in"),
+    ("[sensors]\nlidar = 1\n", r"\[sensors\]: unknown key 'lidar'"),
     ("not toml [", r"not valid TOML"),
 ])
 def test_bad_world_files_are_refused_naming_file_table_and_key(tmp_path: Path, text: str, message: str) -> None:
@@ -213,6 +215,16 @@ def test_bad_world_files_are_refused_naming_file_table_and_key(tmp_path: Path, t
     with pytest.raises(WorldError, match=message) as error:
         load_world(path)
     assert str(path) in str(error.value)
+
+
+def test_a_profile_sensors_table_reaches_the_sensor_models(tmp_path: Path) -> None:
+    from sitl.sensors import sensor_config
+
+    path = tmp_path / "sensors.toml"
+    path.write_text("[sensors]\ngps_lag_s = 0.1\ngps_rate_hz = 5.0\nbaro_noise_m = 0.5\n")
+    config = sensor_config(1e-3, load_world(path).sensors)
+    assert (config.gps_lag_ticks, config.gps_period_ticks, config.baro_noise_m) == (100, 200, 0.5)
+    assert sensor_config(1e-3, IDEAL.sensors).gps_lag_ticks == 200
 
 
 def test_builtin_profiles_load_and_an_unknown_name_is_refused() -> None:
