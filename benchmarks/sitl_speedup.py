@@ -5,7 +5,8 @@ GUIDED at 5 m (so the autopilot, not just the spool, runs), and a pymavlink clie
 sends for 3 s of wall time; the achieved speedup is Δ(time_boot_ms) / Δ(wall) of SYSTEM_TIME. Also: the wall time of
 a 120 s circle at --speedup 50 streamed at 20 Hz of vehicle time (target ≤ 3 s).
 
-The last line is ``sitl_max_speedup N``: the highest achieved speedup over the runs (target ≥ 200).
+Then ``sitl_max_speedup N``: the highest achieved speedup over the runs (target ≥ 200); the last line,
+``sitl_max_speedup_ekf N``, the same with the vehicle on its EKF (``--nav ekf``, target ≥ 150).
 
     python benchmarks/sitl_speedup.py
 """
@@ -23,9 +24,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from tests.e2e.conftest import start_sitl  # noqa: E402  (the same harness the end-to-end tests use)
 
 
-def achieved_speedup(requested: float, work: Path) -> float:
-    vehicle = start_sitl(work, speedup=requested)
+def achieved_speedup(requested: float, work: Path, *extra: str) -> float:
+    vehicle = start_sitl(work, *extra, speedup=requested)
     try:
+        vehicle.wait_aligned()
         vehicle.takeoff(5.0)
         samples = []
         end = time.monotonic() + 3.0
@@ -73,6 +75,15 @@ def main() -> None:
             if achieved < 0.8 * requested:
                 break
     print(f"sitl_max_speedup {best:.0f}")
+    with tempfile.TemporaryDirectory() as work:  # the same on the EKF and the simulated sensors
+        best_ekf = 0.0
+        for requested in (50, 100, 200, 400, 800):
+            achieved = achieved_speedup(requested, Path(work), "--nav", "ekf")
+            best_ekf = max(best_ekf, achieved)
+            print(f"--nav ekf: requested {requested:>5}x: achieved {achieved:7.1f}x")
+            if achieved < 0.8 * requested:
+                break
+    print(f"sitl_max_speedup_ekf {best_ekf:.0f}")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ with the target propagated at every tick, or spools the rotors when not flying.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,20 +21,32 @@ from autopilot.controller import (
     OUT_DET,
     autopilot_config,
 )
+from autopilot.estimator import (
+    FUSE_GPS_POSITION,
+    MEAS_ACCEL,
+    MEAS_MAG,
+    MEAS_MAG_VALID,
+    MEAS_SIZE,
+    estimator_step,
+    level_attitude,
+    new_estimator,
+)
 from autopilot.gaits import GaitTable, gait_tilt
 from autopilot.modes import Command, Motors
+from autopilot.navigation import NAV_SIZE
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
 from sitl.closed_loop import (
-    NAV_TRUTH,
-    PLACEHOLDER_ESTIMATOR,
-    PLACEHOLDER_SENSORS,
+    NAV_EKF,
+    NAV_MODES,
     DirectCall,
     LoopLog,
     LoopMemory,
     LoopNoise,
     LoopSetup,
+    matched_estimator,
+    navigation_from_truth,
     new_loop_log,
     new_loop_memory,
     run_closed_loop,
@@ -50,7 +63,7 @@ from sitl.physics import (
     servo_feedback,
 )
 from sitl.plant import VehicleState
-from sitl.sensors import SENSOR_NOISE_SIZE
+from sitl.sensors import SENSOR_NOISE_SIZE, new_sensor_memory, sample_sensors, sensor_config
 from sitl.world import IDEAL, World, WorldProfile
 from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
@@ -61,9 +74,11 @@ SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1
 @njit(cache=True, error_model="numpy")
 def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: float, speed_rad_s: float,
               max_accel_rad_s2: float, gait: GaitTable, stage_fractions: np.ndarray, params, options,
-              world: WorldConfig, world_memory: WorldMemory, noise: np.ndarray, integrator: Workspace) -> int:
+              world: WorldConfig, world_memory: WorldMemory, noise: np.ndarray, integrator: Workspace,
+              setup: LoopSetup, memory: LoopMemory, sensor_noise: np.ndarray) -> int:
     """Drive every rotor toward ``speed_rad_s`` (with its sign) for ``n_steps`` ticks, no control, in the world;
-    OR of the flags."""
+    on the EKF the sensors and the filter run too (the estimate keeps up on the ground). OR of the flags."""
+    on_ekf = setup.nav_mode == NAV_EKF
     tilt = np.empty((3, 4))
     rate = np.empty(4)
     accel = np.empty(4)
@@ -72,6 +87,10 @@ def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: floa
     for k in range(n_steps):
         t = start_time_s + k * step_s
         world_tick(world, world_memory, noise, k, t, state)
+        if on_ekf:
+            sample_sensors(setup.sensors, memory.sensors, state, params.gravity_m_s2, t, sensor_noise[k],
+                           memory.scratch.meas)
+            estimator_step(setup.estimator, memory.estimator, memory.scratch.meas, memory.nav)
         for s in range(3):
             gait_tilt(gait, t + stage_fractions[s] * step_s, tilt[s], rate, accel)
         for i in range(4):
@@ -102,13 +121,22 @@ class SimulatedVehicle:
     were the first tick's, up to a batch stale)."""
 
     def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3,
-                 world: WorldProfile = IDEAL) -> None:
+                 world: WorldProfile = IDEAL, nav: str = "truth") -> None:
+        if nav not in NAV_MODES:
+            raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_MODES)}")
+        self.nav = nav
         self.step_s = step_s
         self.ticks = 0
         self.time_s = 0.0  # ticks · step_s (a count, so that the clock does not drift by rounding)
         self.world = World(world, step_s)
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         self._world_memory = self.world.new_memory()
+        self.sensors = sensor_config(step_s, world.sensors)
+        self.estimator = matched_estimator(self.sensors)
+        self._sensor_rng = np.random.default_rng(world.wind.seed + 1)
+        self._sensor_memory = new_sensor_memory(self._sensor_rng)
+        self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
+        self._nav = np.zeros(NAV_SIZE)
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
@@ -132,14 +160,72 @@ class SimulatedVehicle:
                                                  self.world.autopilot_parameters(configuration.params),
                                                  configuration.spec, self.step_s)
         self._setup = LoopSetup(ODE3, self.step_s, self._fractions, configuration.gait.table(), self.autopilot_config,
-                                self.options, configuration.params, self.world.config, NAV_TRUTH, PLACEHOLDER_SENSORS,
-                                PLACEHOLDER_ESTIMATOR)
+                                self.options, configuration.params, self.world.config, NAV_MODES[self.nav],
+                                self.sensors, self.estimator)
         self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
 
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
-        """Fresh autopilot memory; the world (its filters, applied failures, environment) carries on."""
+        """Fresh autopilot memory; the world (its filters, applied failures, environment), the sensors and the
+        navigation filter carry on."""
         memory = new_loop_memory(setpoint)
-        return memory._replace(world=self._world_memory)
+        return memory._replace(world=self._world_memory, sensors=self._sensor_memory,
+                               estimator=self._estimator_memory, nav=self._nav)
+
+    def align(self, samples: int = 500) -> None:
+        """Ground alignment of the navigation filter (on the EKF): average ``samples`` readings of the accelerometer
+        and magnetometer at rest, level from the first and head from the second; position at home, within the
+        filter's initial covariance. Restarts the filter (and the sensors' clock)."""
+        if self.nav != "ekf":
+            return
+        sensor_memory = new_sensor_memory(self._sensor_rng)
+        meas = np.zeros(MEAS_SIZE)
+        accel, field = np.zeros(3), np.zeros(3)
+        noise = self._sensor_rng.standard_normal((samples, SENSOR_NOISE_SIZE))
+        mag_samples = 0
+        for k in range(samples):
+            sample_sensors(self.sensors, sensor_memory, self._state, self.params.gravity_m_s2, 0.0, noise[k], meas)
+            accel += meas[MEAS_ACCEL:MEAS_ACCEL + 3]
+            if meas[MEAS_MAG_VALID]:
+                field += meas[MEAS_MAG:MEAS_MAG + 3]
+                mag_samples += 1
+        rotation = level_attitude(accel / samples, field / max(mag_samples, 1),
+                                  math.atan2(-self.sensors.earth_field_gauss[1], self.sensors.earth_field_gauss[0]))
+        self._sensor_memory = new_sensor_memory(self._sensor_rng)
+        self._estimator_memory = new_estimator(self.estimator, self._state[POSITION], np.zeros(3), rotation)
+        self._memory = self._new_loop_memory(self._memory.autopilot.last_setpoint)
+
+    @property
+    def navigation(self) -> np.ndarray:
+        """What the autopilot knows of itself (NAV_* layout of :mod:`autopilot.navigation`): the filter's estimate
+        on the EKF, the truth otherwise (a copy)."""
+        if self.nav == "ekf":
+            return self._nav.copy()
+        nav = np.zeros(NAV_SIZE)
+        navigation_from_truth(self._state, nav)
+        return nav
+
+    @property
+    def measurement(self) -> np.ndarray | None:
+        """The last sensor readings (MEAS_* layout of :mod:`autopilot.estimator`, a copy) on the EKF; None on
+        truth."""
+        return self._memory.scratch.meas.copy() if self.nav == "ekf" else None
+
+    def navigation_sigma(self) -> tuple[float, float, float]:
+        """The filter's 1σ of horizontal position [m], vertical position [m] and attitude [rad] (zeros on truth)."""
+        if self.nav != "ekf":
+            return 0.0, 0.0, 0.0
+        cov = self._estimator_memory.cov
+        return (math.sqrt(max(cov[0, 0], cov[1, 1])), math.sqrt(cov[2, 2]),
+                math.sqrt(max(cov[6, 6], cov[7, 7], cov[8, 8])))
+
+    def navigation_aligned(self) -> bool:
+        """On the EKF: GPS positions have been fused and the filter's position and attitude sigmas are small (the
+        "EKF not aligned" pre-arm check); always on truth."""
+        if self.nav != "ekf":
+            return True
+        horizontal, vertical, attitude = self.navigation_sigma()
+        fused = int(self._estimator_memory.fused[FUSE_GPS_POSITION])
+        return fused >= 30 and horizontal < 1.0 and vertical < 1.0 and attitude < 0.1
 
     def set_world(self, world: WorldProfile) -> None:
         """Change the world while flying (SIM_* parameters): wind and the plant's options take effect on the next
@@ -148,6 +234,11 @@ class SimulatedVehicle:
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         self._setup = self._setup._replace(options=self.options, world=self.world.config._replace(
             failures=self._setup.world.failures))
+
+    def _sensor_noise(self, n_ticks: int) -> np.ndarray:
+        if self.nav != "ekf":
+            return NO_SENSOR_NOISE
+        return self._sensor_rng.standard_normal((n_ticks, SENSOR_NOISE_SIZE))
 
     def set_engine_efficiency(self, efficiency: np.ndarray) -> None:
         """Thrust factor of each rotor (4,) from now on (SIM_ENGINE_MUL / SIM_ENGINE_FAIL)."""
@@ -196,14 +287,15 @@ class SimulatedVehicle:
             log = self._log_for(n_ticks)
             _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
                                                         self.time_s, n_ticks,
-                                                        LoopNoise(self.world.noise(n_ticks), NO_SENSOR_NOISE))
+                                                        LoopNoise(self.world.noise(n_ticks), self._sensor_noise(n_ticks)))
             self._output[:] = log.output[0]
         else:
             speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s
             flags = self._run_spool(self._state, self.time_s, n_ticks, self.step_s, speed,
                               self.configuration.spec.max_rotor_accel_rad_s2, self._setup.gait, self._fractions,
                               self.params, self.options, self._setup.world, self._world_memory,
-                              self.world.noise(n_ticks), self._memory.integrator)
+                              self.world.noise(n_ticks), self._memory.integrator, self._setup, self._memory,
+                              self._sensor_noise(n_ticks))
             self._output[:] = 0.0
         self._was_flying = command.motors == Motors.FLYING
         self.ticks += n_ticks

@@ -87,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--world", default="ideal",
                         help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md); its "
                              "wind, drag and lags start the SIM_* parameters (default ideal)")
+    parser.add_argument("--nav", choices=("truth", "ekf"), default="truth",
+                        help="what the autopilot flies on: the true state, or the EKF fed by the simulated sensors "
+                             "(aligned on the ground at start; docs/estimation.md; default truth)")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
     return parser
@@ -135,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     lat, lon, alt, heading = args.home
     process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params),
-                             args.mission, mission, world)
+                             args.mission, mission, world, args.nav)
 
     def stop(_signum: int, _frame: object) -> None:
         process.running = False

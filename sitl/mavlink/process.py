@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot import frames
 from autopilot.gaits import GaitError
 from autopilot.modes import Command, Mode, ModeLogic, Motors
+from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, default_values
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
@@ -40,7 +41,7 @@ from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_f
 from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
-from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
+from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED
 from sitl.simulated_vehicle import SimulatedVehicle
 from sitl.world import IDEAL, WorldProfile
 from sitl.world.sim_parameters import SIM_BY_NAME, engine_efficiency, world_from_sim_values
@@ -58,7 +59,7 @@ class VehicleProcess:
 
     def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
                  parameters: ParameterStore, mission_file: Path | None = None,
-                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL) -> None:
+                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL, nav: str = "truth") -> None:
         self.link = link
         self.world = world
         self.speedup = speedup
@@ -71,10 +72,11 @@ class VehicleProcess:
             self.configuration_error = str(error)
             configuration = build_configuration(default_values())
         self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
-                                        world=world_from_sim_values(world, parameters.values))
+                                        world=world_from_sim_values(world, parameters.values), nav=nav)
         self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
+        self.vehicle.align()  # on the EKF: level and heading from the sensors at rest
         self.modes = ModeLogic()
         self._apply_mode_parameters()
         self.modes.hold_at(0.0, self.position_m(), yaw_seed)
@@ -109,8 +111,8 @@ class VehicleProcess:
     # --- state the handlers share --------------------------------------------------------------------------------
 
     def position_m(self) -> np.ndarray:
-        """The vehicle's position (seed frame, Z up) [m], a copy."""
-        return self.vehicle.state[POSITION].copy()
+        """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""
+        return self.vehicle.navigation[NAV_POSITION:NAV_POSITION + 3]
 
     def _apply_mode_parameters(self) -> None:
         v = self.parameters
@@ -134,6 +136,8 @@ class VehicleProcess:
         failures = list(self._prearm_cache)
         if not math.isfinite(self.vehicle.state.sum()):  # one reduction: a NaN or inf anywhere makes the sum so
             failures.append("state not finite")
+        if not self.vehicle.navigation_aligned():
+            failures.append("EKF not aligned")
         return failures
 
     def statustext(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
@@ -262,6 +266,7 @@ class VehicleProcess:
         if self._view is None:
             v = self.vehicle
             s = v.state
+            nav = v.navigation
             setpoint = v.setpoint
             target_ned = np.empty(9)
             target_ned[0:3] = frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION])
@@ -271,10 +276,10 @@ class VehicleProcess:
             self._view = VehicleView(
                 time_s=v.time_s,
                 wall_unix_us=int(time.time() * 1e6),
-                position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
-                velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),
-                rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
-                body_rate_flu_rad_s=s[BODY_RATE].copy(),
+                position_ned_m=frames.vector_seed_to_ned(nav[NAV_POSITION:NAV_POSITION + 3]),
+                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV_VELOCITY:NAV_VELOCITY + 3]),
+                rotation_seed=np.ascontiguousarray(nav[NAV_ROTATION:NAV_ROTATION + 9].reshape(3, 3)),
+                body_rate_flu_rad_s=nav[NAV_BODY_RATE:NAV_BODY_RATE + 3].copy(),
                 rotor_speed_rad_s=s[ROTOR_SPEED].copy(),
                 rotor_speed_max_rad_s=v.params.rotor_speed_max_rad_s,
                 tilt_rad=v.tilt_rad.copy(),
@@ -293,6 +298,12 @@ class VehicleProcess:
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
                 mission_count=len(self.missions[M.MAV_MISSION_TYPE_MISSION].listed()),
+                truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
+                truth_rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
+                truth_body_rate_flu_rad_s=s[BODY_RATE].copy(),
+                nav_sigma=v.navigation_sigma(),
+                nav_aligned=v.navigation_aligned(),
+                measurement=v.measurement,
             )
         return self._view
 
@@ -367,8 +378,9 @@ class VehicleProcess:
         stamp = getattr(message, "time_boot_ms", 0) / 1000.0
         if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
             valid_at = stamp
-        state = self.vehicle.state
-        reason = self.modes.set_target(request, valid_at, state[POSITION].copy(), state[VELOCITY].copy())
+        nav = self.vehicle.navigation
+        reason = self.modes.set_target(request, valid_at, nav[NAV_POSITION:NAV_POSITION + 3],
+                                       nav[NAV_VELOCITY:NAV_VELOCITY + 3])
         if reason and reason.startswith("target refused"):
             self.statustext(reason, M.MAV_SEVERITY_WARNING)
         elif reason:

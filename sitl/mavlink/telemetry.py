@@ -16,6 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
+from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_GYRO, MEAS_MAG
 from autopilot.modes import Mode
 
 M = mavlink2
@@ -44,16 +45,20 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,  # on request (and REQUEST_MESSAGE), as ArduPilot
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0,
+    M.MAVLINK_MSG_ID_SIMSTATE: 0.1,
+    M.MAVLINK_MSG_ID_SCALED_IMU: 0.2,
+    M.MAVLINK_MSG_ID_SCALED_PRESSURE: 0.2,
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_SCALED_IMU, M.MAVLINK_MSG_ID_SCALED_PRESSURE),
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
                                         M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
                                         M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET),
+                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
     M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
                                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
@@ -111,6 +116,15 @@ class VehicleView:
     system_id: int
     mission_current: int = 0  # the current mission item (0: home)
     mission_count: int = 1  # items in the mission, home included
+    # The truth, for SIMSTATE (position, velocity, attitude and rates above are what the autopilot knows: the
+    # navigation filter's estimate on the EKF, the truth otherwise).
+    truth_position_ned_m: np.ndarray | None = None
+    truth_rotation_seed: np.ndarray | None = None
+    truth_body_rate_flu_rad_s: np.ndarray | None = None
+    nav_sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the filter's 1σ: horizontal, vertical [m], attitude [rad]
+    nav_aligned: bool = True
+    # The last sensor readings (autopilot.estimator MEAS_* layout) on the EKF; None on truth.
+    measurement: np.ndarray | None = None
 
     @property
     def time_boot_ms(self) -> int:
@@ -266,6 +280,28 @@ def gps_raw_int(v: VehicleView) -> list:
                                           GPS_SATELLITES)]
 
 
+def scaled_imu(v: VehicleView) -> list:
+    """SCALED_IMU: the simulated IMU and magnetometer (body FRD; mG, mrad/s, mgauss), on the EKF only."""
+    if v.measurement is None:
+        return []
+    m = v.measurement
+    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL:MEAS_ACCEL + 3]) / 9.80665 * 1000.0
+    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO:MEAS_GYRO + 3]) * 1000.0
+    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG:MEAS_MAG + 3]) * 1000.0
+    values = [int(round(float(x))) for x in (*accel, *gyro, *mag)]
+    return [M.MAVLink_scaled_imu_message(v.time_boot_ms, *[max(-32768, min(32767, x)) for x in values])]
+
+
+def scaled_pressure(v: VehicleView) -> list:
+    """SCALED_PRESSURE: the barometer's height as pressure (ISA: p = 1013.25 (1 − 2.25577e-5 h)^5.25588 hPa, h above
+    mean sea level), 20 °C; on the EKF only."""
+    if v.measurement is None:
+        return []
+    height = v.home.alt_m + float(v.measurement[MEAS_BARO_HEIGHT])
+    pressure = 1013.25 * (1.0 - 2.25577e-5 * height) ** 5.25588
+    return [M.MAVLink_scaled_pressure_message(v.time_boot_ms, pressure, 0.0, 2000)]
+
+
 def gps_global_origin(v: VehicleView) -> list:
     """GPS_GLOBAL_ORIGIN: the local frame's origin, home on the ground."""
     return [M.MAVLink_gps_global_origin_message(int(round(v.home.lat_deg * 1e7)), int(round(v.home.lon_deg * 1e7)),
@@ -273,8 +309,25 @@ def gps_global_origin(v: VehicleView) -> list:
 
 
 def ekf_status_report(v: VehicleView) -> list:
-    """EKF_STATUS_REPORT: healthy (the autopilot flies on the truth until the navigation filter lands)."""
-    return [M.MAVLink_ekf_status_report_message(_EKF_FLAGS, 0.01, 0.01, 0.01, 0.01, 0.0)]
+    """EKF_STATUS_REPORT: the filter's 1σ against its alignment thresholds (1 m, 1 m, 0.1 rad: below 1 is healthy,
+    as ArduPilot's test ratios); the estimate flags only once aligned (on truth: healthy)."""
+    horizontal, vertical, attitude = v.nav_sigma
+    flags = _EKF_FLAGS if v.nav_aligned else M.EKF_ATTITUDE
+    return [M.MAVLink_ekf_status_report_message(flags, horizontal, horizontal, vertical, attitude / 0.1, 0.0)]
+
+
+def simstate(v: VehicleView) -> list:
+    """SIMSTATE (ardupilotmega): the simulator's truth, as ArduPilot SITL sends it: attitude [rad, NED], body rates
+    [rad/s, FRD], position [degE7]; the accelerations are not reported (0)."""
+    position = v.position_ned_m if v.truth_position_ned_m is None else v.truth_position_ned_m
+    rotation = v.rotation_seed if v.truth_rotation_seed is None else v.truth_rotation_seed
+    rates = v.body_rate_flu_rad_s if v.truth_body_rate_flu_rad_s is None else v.truth_body_rate_flu_rad_s
+    rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(np.ascontiguousarray(rotation)))
+    frd = frames.body_vector_flu_to_frd(np.asarray(rates))
+    lat, lon = v.home.to_global(float(position[0]), float(position[1]))
+    return [M.MAVLink_simstate_message(float(rpy[0]), float(rpy[1]), float(rpy[2]), 0.0, 0.0, 0.0,
+                                       float(frd[0]), float(frd[1]), float(frd[2]), int(round(lat * 1e7)),
+                                       int(round(lon * 1e7)))]
 
 
 def nav_controller_output(v: VehicleView) -> list:
@@ -322,6 +375,9 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
+    M.MAVLINK_MSG_ID_SIMSTATE: simstate,
+    M.MAVLINK_MSG_ID_SCALED_IMU: scaled_imu,
+    M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
 }
 assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)

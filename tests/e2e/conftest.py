@@ -68,6 +68,10 @@ class Sitl:
     def mode(self, mode: int):
         return self.command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode)
 
+    def wait_aligned(self, timeout: float = 60.0):
+        """Until EKF_STATUS_REPORT says the position estimate is valid (on ``--nav ekf``: the filter has aligned)."""
+        return self.wait("EKF_STATUS_REPORT", lambda m: m.flags & mavutil.mavlink.EKF_POS_HORIZ_ABS, timeout=timeout)
+
     def takeoff(self, altitude: float) -> None:
         assert self.mode(4).result == 0
         assert self.command(400, 1).result == 0

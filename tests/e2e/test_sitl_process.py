@@ -576,3 +576,26 @@ def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Pa
         sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.x) < 0.05, timeout=60)  # calm again: back over home
     finally:
         assert sitl.stop() == 0
+
+
+def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path: Path) -> None:
+    """``--nav ekf``: aligned on the ground, armed once the filter has converged, takes off and holds on the
+    estimate; LOCAL_POSITION_NED is the estimate, SIMSTATE the truth, EKF_STATUS_REPORT the filter's sigmas."""
+    sitl = start_sitl(tmp_path, "--nav", "ekf", speedup=10.0)
+    try:
+        status = sitl.wait_aligned()
+        assert 0.0 < status.pos_horiz_variance < 1.0
+        sitl.takeoff(5.0)
+        hover = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.5, timeout=60)
+        truth = sitl.wait("SIMSTATE")
+        home = sitl.wait("HOME_POSITION")
+        north = (truth.lat - home.latitude) * 1e-7 * math.pi / 180 * 6378137.0
+        assert abs(north - hover.x) < 2.0  # estimate and truth agree to the GPS's metres
+        attitude = sitl.wait("ATTITUDE")
+        assert abs(attitude.roll - truth.roll) < 0.1 and abs(attitude.pitch - truth.pitch) < 0.1
+        imu = sitl.wait("SCALED_IMU")
+        assert 900 < -imu.zacc < 1100  # FRD: a hovering accelerometer reads −1 g on z (mG)
+        pressure = sitl.wait("SCALED_PRESSURE")
+        assert 1000.0 < pressure.press_abs < 1013.25  # home at 40 m AMSL plus 5 m
+    finally:
+        assert sitl.stop() == 0

@@ -12,6 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
+from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_MAG, MEAS_SIZE
 from autopilot.modes import Mode
 from autopilot.parameter_table import ParameterError
 from sitl.mavlink import ftp
@@ -33,9 +34,16 @@ def _view(**changes) -> VehicleView:
                   rotor_speed_max_rad_s=800.0, tilt_rad=np.array([0.1, -0.1, 0.1, -0.1]),
                   desired_rpy_seed_rad=np.zeros(3), decoupling_det=0.9, target_ned=np.arange(9.0),
                   target_yaw_ned_rad=-0.5, target_yaw_rate_ned_rad_s=0.0, gait_phase=0.25, achieved_speedup=10.0,
-                  mode=Mode.GUIDED, armed=True, flying=True, prearm_ok=True, home=HOME, system_id=1)
+                  mode=Mode.GUIDED, armed=True, flying=True, prearm_ok=True, home=HOME, system_id=1,
+                  measurement=_MEASUREMENT)
     fields.update(changes)
     return VehicleView(**fields)
+
+
+_MEASUREMENT = np.zeros(MEAS_SIZE)
+_MEASUREMENT[MEAS_ACCEL:MEAS_ACCEL + 3] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
+_MEASUREMENT[MEAS_MAG:MEAS_MAG + 3] = (0.3, 0.04, -0.35)
+_MEASUREMENT[MEAS_BARO_HEIGHT] = 3.0
 
 
 def _roundtrip(message):
@@ -54,6 +62,12 @@ def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
         for message in messages:
             _roundtrip(message)  # packs: every field in range of its wire type
     assert encode(M.MAVLINK_MSG_ID_BATTERY_STATUS, view) == []  # not sent (yet): nothing, not a crash
+    on_truth = _view(measurement=None)  # no simulated sensors on truth: no sensor messages
+    assert encode(M.MAVLINK_MSG_ID_SCALED_IMU, on_truth) == encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, on_truth) == []
+    imu = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_IMU, view)[0])
+    assert (imu.xacc, imu.yacc, imu.zacc) == (10, 20, -999)  # FRD, mG
+    pressure = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, view)[0])
+    assert pressure.press_abs == pytest.approx(1013.25 * (1 - 2.25577e-5 * (HOME.alt_m + 3.0)) ** 5.25588, rel=1e-6)
 
 
 def test_encoders_carry_frames_units_and_state() -> None:

@@ -297,3 +297,21 @@ def test_sim_parameters_map_onto_the_world_and_the_engines() -> None:
     assert tilted.mismatch == realistic.mismatch and tilted.servo.min_rad == realistic.servo.min_rad
     efficiency = engine_efficiency({**values, "SIM_ENGINE_MUL": 0.6, "SIM_ENGINE_FAIL": 0b0101})
     assert efficiency.tolist() == [0.6, 1.0, 0.6, 1.0]
+
+
+def test_a_vehicle_on_the_ekf_is_not_aligned_until_the_filter_has_converged() -> None:
+    from autopilot.modes import Command, Motors
+    from autopilot.parameter_table import build_configuration, default_values
+    from autopilot.targets import hold
+    from sitl.simulated_vehicle import SimulatedVehicle
+
+    vehicle = SimulatedVehicle(build_configuration(default_values()), 150.0, nav="ekf")
+    vehicle.align()
+    assert not vehicle.navigation_aligned()
+    for _ in range(30):  # 3 s on the ground, idling
+        vehicle.advance(100, Command(Motors.IDLE, hold(np.zeros(3), 0.0, 0.0)))
+    assert vehicle.navigation_aligned()
+    estimate = vehicle.navigation
+    assert np.linalg.norm(estimate[0:3] - vehicle.state[0:3]) < 1.5
+    truth = SimulatedVehicle(build_configuration(default_values()), 150.0)
+    assert truth.navigation_aligned() and np.array_equal(truth.navigation[0:3], truth.state[0:3])
