@@ -9,7 +9,8 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
 - LOITER, BRAKE: hold the position where the mode was entered;
 - LAND: descend at LAND_SPEED from the current position; touchdown disarms;
 - TAKEOFF (command 22, GUIDED, armed, on the ground): climb at 1 m/s to the requested altitude and hold;
-- failsafes: no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
+- failsafes: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND, as
+  ArduPilot's EKF failsafe; no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
   → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
   and holds, staying in GUIDED (ArduPilot's ModeGuided timeout).
 
@@ -82,6 +83,8 @@ class ModeLogic:
     _climb_to_m: float = math.nan
     _landed_since_s: float = 0.0
     _failsafe_active: bool = False
+    ekf_failsafe: bool = True  # FS_EKF_ACTION ≠ 0
+    ekf_threshold: float = 0.8  # FS_EKF_THRESH
 
     # --- commands ----------------------------------------------------------------------------------------------------
 
@@ -170,9 +173,11 @@ class ModeLogic:
 
     # --- the tick ----------------------------------------------------------------------------------------------------
 
-    def update(self, time_s: float, position_m: np.ndarray, on_ground: bool, gcs_silent_s: float) -> Command:
+    def update(self, time_s: float, position_m: np.ndarray, on_ground: bool, gcs_silent_s: float,
+               navigation_ratio: float = 0.0) -> Command:
         """Advance the logic to ``time_s`` [sim s] and return what the rotors and the autopilot should do.
-        ``gcs_silent_s``: wall-clock seconds since the last message from the ground station."""
+        ``gcs_silent_s``: wall-clock seconds since the last message from the ground station; ``navigation_ratio``:
+        the navigation filter's worst 1σ over its limit (EKF_STATUS_REPORT's ratios; 0 on truth)."""
         if not self.armed:
             return Command(Motors.DISARMED, self._target)
         if not self.flying:
@@ -186,6 +191,11 @@ class ModeLogic:
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
             self.events.append(f"Failsafe: GCS link lost for {gcs_silent_s:.1f} s, LAND")
+        if self.ekf_failsafe and navigation_ratio > self.ekf_threshold and not self._failsafe_active \
+                and self.mode != Mode.LAND:
+            self.set_mode(Mode.LAND, time_s, position_m)
+            self._failsafe_active = True
+            self.events.append(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND")
         if self.mode == Mode.GUIDED and self._target.kind in TIMED_KINDS and self._target.timed_out(time_s):
             self._target = stopped(self._target, time_s)
             self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")

@@ -235,6 +235,12 @@ class SimulatedVehicle:
         self._setup = self._setup._replace(options=self.options, world=self.world.config._replace(
             failures=self._setup.world.failures))
 
+    def set_gps_disabled(self, disabled: bool) -> None:
+        """No GPS samples from now on (SIM_GPS_DISABLE = 1), or again (0); samples already in flight arrive."""
+        start = self.time_s if disabled else math.inf
+        self.sensors = self.sensors._replace(gps_outage_start_s=start, gps_outage_end_s=math.inf)
+        self._setup = self._setup._replace(sensors=self.sensors)
+
     def _sensor_noise(self, n_ticks: int) -> np.ndarray:
         if self.nav != "ekf":
             return NO_SENSOR_NOISE

@@ -74,6 +74,7 @@ class VehicleProcess:
         self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
                                         world=world_from_sim_values(world, parameters.values), nav=nav)
         self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
+        self.vehicle.set_gps_disabled(bool(parameters.values["SIM_GPS_DISABLE"]))
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
         self.vehicle.align()  # on the EKF: level and heading from the sensors at rest
@@ -120,6 +121,8 @@ class VehicleProcess:
         self.modes.disarm_delay_s = v["DISARM_DELAY"]
         self.modes.gcs_failsafe = bool(v["FS_GCS_ENABLE"])
         self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
+        self.modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
+        self.modes.ekf_threshold = v["FS_EKF_THRESH"]
         self.modes.target_timeout_s = v["GUID_TIMEOUT"]
         self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
         self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
@@ -149,7 +152,7 @@ class VehicleProcess:
         """STATUSTEXT for every event the mode logic collected (failsafes as warnings)."""
         events, self.modes.events = self.modes.events, []
         for event in events:
-            failsafe = "Failsafe" in event or "not renewed" in event
+            failsafe = "failsafe" in event.lower() or "not renewed" in event
             self.statustext(event, M.MAV_SEVERITY_WARNING if failsafe else M.MAV_SEVERITY_INFO)
 
     def set_parameter(self, name: str, value: float) -> str | None:
@@ -173,6 +176,7 @@ class VehicleProcess:
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
             self.vehicle.set_world(world_from_sim_values(self.world, candidate))
             self.vehicle.set_engine_efficiency(engine_efficiency(candidate))
+            self.vehicle.set_gps_disabled(bool(candidate["SIM_GPS_DISABLE"]))
         self._apply_mode_parameters()
         return None
 
@@ -250,7 +254,9 @@ class VehicleProcess:
 
     def _advance(self, ticks: int) -> None:
         silent = time.monotonic() - self.last_gcs_wall
-        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent)
+        horizontal, vertical, attitude = self.vehicle.navigation_sigma()
+        ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
+        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent, ratio)
         self.announce_events()
         report = self.vehicle.advance(ticks, command)
         self._view = None

@@ -107,3 +107,21 @@ def test_parameter_table() -> None:
             check_value(name, value)
     with pytest.raises(ParameterError, match="IDLE_SPEED must be above"):
         build_configuration({**values, "IDLE_SPEED": 20.0})
+
+
+def test_the_ekf_failsafe_lands_once_when_the_variance_ratio_passes_its_threshold() -> None:
+    logic = ModeLogic()
+    logic.set_mode(4, 0.0, HOME)
+    logic.arm(0.0, [])
+    logic.takeoff(5.0, 0.1, HOME)
+    logic.update(1.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=0.5)
+    assert logic.mode != Mode.LAND
+    logic.update(2.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=0.81)
+    assert logic.mode == Mode.LAND and any("EKF failsafe" in e for e in logic.events)
+    logic.ekf_failsafe = False
+    other = ModeLogic(ekf_failsafe=False)
+    other.set_mode(4, 0.0, HOME)
+    other.arm(0.0, [])
+    other.takeoff(5.0, 0.1, HOME)
+    other.update(2.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=5.0)
+    assert other.mode != Mode.LAND  # FS_EKF_ACTION 0: reported, not acted on

@@ -130,8 +130,10 @@ def test_stale_velocity_target_stops_and_holds_in_guided(sitl) -> None:
     sitl.takeoff(3.0)
     sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111000111, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0)
     sitl.statustext("not renewed", timeout=30)
-    stopped = sitl.wait("POSITION_TARGET_LOCAL_NED")
-    assert (stopped.vx, stopped.vy, stopped.vz) == (0.0, 0.0, 0.0) and 2.5 < stopped.x < 3.5
+    # The first zero-velocity target after the text (one sent in the round before it may still be queued): stopped
+    # where the 1 m/s target had carried it over GUID_TIMEOUT, not back at the takeoff hold (x = 0).
+    stopped = sitl.wait("POSITION_TARGET_LOCAL_NED", lambda m: (m.vx, m.vy, m.vz) == (0.0, 0.0, 0.0), 10)
+    assert 2.5 < stopped.x < 3.5
     settled = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx) < 0.01 and abs(m.x - stopped.x) < 0.05, 30)
     assert abs(settled.z + 3.0) < 0.1
     assert sitl.wait("HEARTBEAT").custom_mode == 4
@@ -591,11 +593,33 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
         home = sitl.wait("HOME_POSITION")
         north = (truth.lat - home.latitude) * 1e-7 * math.pi / 180 * 6378137.0
         assert abs(north - hover.x) < 2.0  # estimate and truth agree to the GPS's metres
-        attitude = sitl.wait("ATTITUDE")
-        assert abs(attitude.roll - truth.roll) < 0.1 and abs(attitude.pitch - truth.pitch) < 0.1
-        imu = sitl.wait("SCALED_IMU")
-        assert 900 < -imu.zacc < 1100  # FRD: a hovering accelerometer reads −1 g on z (mG)
+        # The gait rocks the vehicle by a few degrees: compare the estimate and the truth over a second, not one
+        # message of each from different instants.
+        estimated = [sitl.wait("ATTITUDE") for _ in range(10)]
+        true = [sitl.wait("SIMSTATE") for _ in range(10)]
+        for axis in ("roll", "pitch"):
+            assert abs(np.mean([getattr(m, axis) for m in estimated]) - np.mean([getattr(m, axis) for m in true])) < 0.05
+        # FRD: a hovering accelerometer reads about −1 g on z (mG); one sample carries ~100 mG of noise (0.03 m/s²/√Hz
+        # at 1 kHz), ten of them ~30 mG
+        zacc = np.mean([sitl.wait("SCALED_IMU").zacc for _ in range(10)])
+        assert 850 < -zacc < 1150
         pressure = sitl.wait("SCALED_PRESSURE")
         assert 1000.0 < pressure.press_abs < 1013.25  # home at 40 m AMSL plus 5 m
+    finally:
+        assert sitl.stop() == 0
+
+
+def test_losing_the_gps_on_the_ekf_triggers_the_ekf_failsafe_and_lands(tmp_path: Path) -> None:
+    """SIM_GPS_DISABLE = 1 while hovering on the EKF: the filter's position variance grows past FS_EKF_THRESH, the
+    EKF failsafe switches to LAND (STATUSTEXT, as ArduPilot), and the vehicle lands and disarms."""
+    sitl = start_sitl(tmp_path, "--nav", "ekf", speedup=20.0)
+    try:
+        sitl.wait_aligned()
+        sitl.takeoff(3.0)
+        assert sitl.set_param("SIM_GPS_DISABLE", 1).param_value == 1
+        text = sitl.statustext("EKF failsafe", timeout=120)
+        assert "LAND" in text
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9)  # LAND
+        sitl.statustext("Land complete", timeout=120)
     finally:
         assert sitl.stop() == 0
