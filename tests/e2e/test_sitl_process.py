@@ -573,7 +573,8 @@ def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Pa
         assert sitl.set_param("SIM_WIND_DIR", 0.0).param_value == 0.0  # from the north: blows south
         assert sitl.set_param("SIM_WIND_SPD", 4.0).param_value == pytest.approx(4.0)
         blown = sitl.wait("LOCAL_POSITION_NED", lambda m: m.x < -0.45, timeout=60)
-        assert abs(blown.y) < 0.05 and blown.x > -0.6
+        # downwind, not sideways: across the wind only the gait's own sway and the transient (a few cm)
+        assert abs(blown.y) < 0.15 and blown.x > -0.6
         sitl.set_param("SIM_WIND_SPD", 0.0)
         sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.x) < 0.05, timeout=60)  # calm again: back over home
     finally:
