@@ -16,7 +16,14 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
-from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_GYRO, MEAS_MAG
+from autopilot.estimator import (
+    MEAS_ACCEL,
+    MEAS_BARO_HEIGHT,
+    MEAS_GPS_POSITION,
+    MEAS_GPS_VELOCITY,
+    MEAS_GYRO,
+    MEAS_MAG,
+)
 from autopilot.modes import Mode
 
 M = mavlink2
@@ -269,10 +276,16 @@ def mission_current(v: VehicleView) -> list:
 
 
 def gps_raw_int(v: VehicleView) -> list:
-    """GPS_RAW_INT: a 3-D fix at the true position (the GPS sensor model replaces it with the sensors issue)."""
-    north, east, down = v.position_ned_m
+    """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency); on truth a
+    3-D fix at the position the autopilot flies on."""
+    if v.measurement is not None:
+        position = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3])
+        velocity = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_VELOCITY:MEAS_GPS_VELOCITY + 3])
+    else:
+        position, velocity = v.position_ned_m, v.velocity_ned_m_s
+    north, east, down = (float(x) for x in position)
     lat, lon = v.home.to_global(north, east)
-    vn, ve = float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1])
+    vn, ve = float(velocity[0]), float(velocity[1])
     course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000 if math.hypot(vn, ve) > 0.1 else 0
     return [M.MAVLink_gps_raw_int_message(int(v.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
                                           int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),

@@ -12,7 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
-from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_MAG, MEAS_SIZE
+from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_GPS_POSITION, MEAS_MAG, MEAS_SIZE
 from autopilot.modes import Mode
 from autopilot.parameter_table import ParameterError
 from sitl.mavlink import ftp
@@ -44,6 +44,7 @@ _MEASUREMENT = np.zeros(MEAS_SIZE)
 _MEASUREMENT[MEAS_ACCEL:MEAS_ACCEL + 3] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
 _MEASUREMENT[MEAS_MAG:MEAS_MAG + 3] = (0.3, 0.04, -0.35)
 _MEASUREMENT[MEAS_BARO_HEIGHT] = 3.0
+_MEASUREMENT[MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3] = (11.0, 4.0, 2.5)  # seed frame: 11 m north, 4 m west
 
 
 def _roundtrip(message):
@@ -66,6 +67,9 @@ def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
     assert encode(M.MAVLINK_MSG_ID_SCALED_IMU, on_truth) == encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, on_truth) == []
     imu = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_IMU, view)[0])
     assert (imu.xacc, imu.yacc, imu.zacc) == (10, 20, -999)  # FRD, mG
+    fix = _roundtrip(encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, view)[0])  # on the EKF: the receiver's own fix
+    assert (fix.lat, fix.lon) == tuple(int(round(x * 1e7)) for x in HOME.to_global(11.0, -4.0))
+    assert fix.alt == int(round((HOME.alt_m + 2.5) * 1000))
     pressure = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, view)[0])
     assert pressure.press_abs == pytest.approx(1013.25 * (1 - 2.25577e-5 * (HOME.alt_m + 3.0)) ** 5.25588, rel=1e-6)
 
@@ -92,7 +96,7 @@ def test_encoders_carry_frames_units_and_state() -> None:
     assert list(target.q) == pytest.approx([1.0, 0.0, 0.0, 0.0])  # zero desired attitude: identity
     names = {m.name: m.value for m in encode(M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, view)}
     assert names == pytest.approx({"GAIT_PHASE": 0.25, "DET_A": 0.9, "SPEEDUP": 10.0})
-    gps = encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, view)[0]
+    gps = encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, _view(measurement=None))[0]  # on truth: the flown position
     assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible >= 6 and gps.eph < 200
     assert (gps.lat, gps.lon, gps.alt) == (position.lat, position.lon, position.alt) and gps.vel == 500
     assert gps.cog == round(math.degrees(math.atan2(4.0, 3.0)) * 100)
