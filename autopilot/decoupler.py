@@ -119,16 +119,20 @@ def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.ndarray) -> None:
-    """The feed-forward (2, 4) at ``time_s``: rows φ, θ; columns value and three derivatives (linear interpolation)."""
-    n = feedforward.table.shape[2]
-    position = time_s / feedforward.period_s
+def _table_position(period_s: float, n: int, time_s: float) -> tuple[int, int, float]:
+    """Where ``time_s`` falls in a periodic table of ``n`` samples over ``period_s``: (i0, i1, fraction)."""
+    position = time_s / period_s
     position = (position - math.floor(position)) * n
     i0 = int(position)
     if i0 >= n:
         i0 = n - 1
-    frac = position - i0
-    i1 = i0 + 1 if i0 + 1 < n else 0
+    return i0, i0 + 1 if i0 + 1 < n else 0, position - i0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.ndarray) -> None:
+    """The feed-forward (2, 4) at ``time_s``: rows φ, θ; columns value and three derivatives (linear interpolation)."""
+    i0, i1, frac = _table_position(feedforward.period_s, feedforward.table.shape[2], time_s)
     for axis in range(2):
         for order in range(4):
             out[axis, order] = ((1.0 - frac) * feedforward.table[axis, order, i0]
@@ -138,14 +142,7 @@ def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.nda
 @njit(cache=True, error_model="numpy", inline="always")
 def raw_feedforward_at(feedforward: DecouplerFeedforward, time_s: float) -> tuple[float, float]:
     """The unsmoothed feed-forward (φ, θ) [rad] at ``time_s`` (linear interpolation of the raw table)."""
-    n = feedforward.raw.shape[1]
-    position = time_s / feedforward.period_s
-    position = (position - math.floor(position)) * n
-    i0 = int(position)
-    if i0 >= n:
-        i0 = n - 1
-    frac = position - i0
-    i1 = i0 + 1 if i0 + 1 < n else 0
+    i0, i1, frac = _table_position(feedforward.period_s, feedforward.raw.shape[1], time_s)
     raw = feedforward.raw
     return ((1.0 - frac) * raw[0, i0] + frac * raw[0, i1], (1.0 - frac) * raw[1, i0] + frac * raw[1, i1])
 

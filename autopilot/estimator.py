@@ -365,6 +365,24 @@ def _bound_covariance(cov: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _save_snapshot(memory: EstimatorMemory, slot: int) -> None:
+    for i in range(X_SIZE):
+        memory.x_ring[slot, i] = memory.x[i]
+    for i in range(E_SIZE):
+        for j in range(E_SIZE):
+            memory.cov_ring[slot, i, j] = memory.cov[i, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _restore_snapshot(memory: EstimatorMemory, slot: int) -> None:
+    for i in range(X_SIZE):
+        memory.x[i] = memory.x_ring[slot, i]
+    for i in range(E_SIZE):
+        for j in range(E_SIZE):
+            memory.cov[i, j] = memory.cov_ring[slot, i, j]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _filter_tick(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray, tick: int) -> None:
     """Predict with this tick's IMU sample, fuse its barometer and magnetometer, and at a covariance step predict
     the covariance and take a snapshot."""
@@ -374,12 +392,7 @@ def _filter_tick(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndar
         _bound_covariance(memory.cov)
     _fuse_baro_and_mag(config, memory, meas)
     if tick % config.covariance_every == 0:
-        slot = (tick // config.covariance_every) % memory.x_ring.shape[0]
-        for i in range(X_SIZE):
-            memory.x_ring[slot, i] = memory.x[i]
-        for i in range(E_SIZE):
-            for j in range(E_SIZE):
-                memory.cov_ring[slot, i, j] = memory.cov[i, j]
+        _save_snapshot(memory, (tick // config.covariance_every) % memory.x_ring.shape[0])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -402,19 +415,11 @@ def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.nd
         if (config.delay_compensation and age > 0 and sample_tick % n == 0 and age < size - n
                 and sample_tick > 0):
             slot = (sample_tick // n) % memory.x_ring.shape[0]
-            for i in range(X_SIZE):
-                memory.x[i] = memory.x_ring[slot, i]
-            for i in range(E_SIZE):
-                for j in range(E_SIZE):
-                    memory.cov[i, j] = memory.cov_ring[slot, i, j]
+            _restore_snapshot(memory, slot)
             for i in range(6):
                 memory.imu_sum[i] = 0.0
             _fuse_gps(config, memory, meas)
-            for i in range(X_SIZE):
-                memory.x_ring[slot, i] = memory.x[i]
-            for i in range(E_SIZE):
-                for j in range(E_SIZE):
-                    memory.cov_ring[slot, i, j] = memory.cov[i, j]
+            _save_snapshot(memory, slot)
             for replay in range(sample_tick + 1, tick + 1):
                 _filter_tick(config, memory, ring[replay % size], replay)
         else:
