@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 _FLIP_YZ = np.array([1.0, -1.0, -1.0])
+EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius: the flat-earth map between a local NED offset and lat/lon
 
 
 # --- attitude representations in one frame -------------------------------------------------------------------------

@@ -76,7 +76,16 @@ from sitl.physics import (
     servo_feedback,
 )
 from sitl.plant import VehicleState, validate_state
-from sitl.sensors import SENSOR_NOISE_SIZE, SensorConfig, SensorMemory, new_sensor_memory, sample_sensors, sensor_config
+from sitl.sensors import (
+    SENSOR_NOISE_SIZE,
+    UNIFORM_TO_SIGMA,
+    SensorConfig,
+    SensorMemory,
+    encoder_reading,
+    new_sensor_memory,
+    sample_sensors,
+    sensor_config,
+)
 from sitl.world import IDEAL, World, WorldProfile
 from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
@@ -267,6 +276,7 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
         gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
         servo_feedback(state, tilt[0], tilt_rate, options, environment, measured_tilt, measured_rate)
         if on_ekf:
+            encoder_reading(sensors, sensor_noise[k], measured_tilt)
             sample_sensors(sensors, sensor_memory, state, params.gravity_m_s2, t, sensor_noise[k], meas)
             estimator_step(estimator, estimator_memory, meas, nav)
         else:
@@ -466,7 +476,7 @@ def fly(
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
     method_id = METHODS[method]
-    sensors = sensors or sensor_config(step_s, world.sensors)
+    sensors = sensors or sensor_config(step_s, world.sensors, params.rotor_speed_max_rad_s)
     estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
     setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
                       autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s,
@@ -525,16 +535,21 @@ def _exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * skew + (1.0 - math.cos(angle)) * skew @ skew
 
 
-def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8) -> EstimatorConfig:
+def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8, max_lag_s: float = 0.0) -> EstimatorConfig:
     """The filter configured from the sensors' own noise figures (its assumptions match the models, except that the
-    GPS's Gauss–Markov error is taken as white: docs/estimation.md)."""
+    GPS's Gauss–Markov error is taken as white and the vibration as at full throttle: docs/estimation.md); its buffer
+    holds GPS samples as late as the sensors' lag or ``max_lag_s`` [s], whichever is longer."""
     field = sensors.earth_field_gauss
     horizontal = math.hypot(field[0], field[1])
+    root_h = math.sqrt(sensors.step_s)  # a per-sample σ as a density: σ·√h
+    gyro = math.hypot(sensors.gyro_noise, sensors.vibration_gyro_rad_s * UNIFORM_TO_SIGMA * root_h)
+    accel = math.hypot(sensors.accel_noise, sensors.vibration_accel_m_s2 * UNIFORM_TO_SIGMA * root_h)
     return estimator_config(
-        sensors.step_s, gravity_m_s2, sensors.gyro_noise, sensors.accel_noise, sensors.gyro_bias_walk,
+        sensors.step_s, gravity_m_s2, gyro, accel, sensors.gyro_bias_walk,
         sensors.accel_bias_walk, math.hypot(sensors.gps_position_noise_m, sensors.gps_markov_sigma_m),
         sensors.gps_velocity_noise_m_s, sensors.baro_noise_m, sensors.mag_noise_gauss / horizontal,
-        max_gps_lag_ticks=max(sensors.gps_lag_ticks + 20, 40), earth_field=tuple(field))
+        max_gps_lag_ticks=max(sensors.gps_lag_ticks + 20, int(round(max_lag_s / sensors.step_s)) + 20, 40),
+        earth_field=tuple(field))
 
 
 def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, method: str) -> None:

@@ -8,8 +8,12 @@ Models (docs/estimation.md; parameter names follow ArduPilot's SIM_* where it ha
   (per-sample σ = density/√h), a turn-on bias drawn once, and a bias random walk.
 - **GPS** every ``gps_period_ticks``: position + first-order Gauss–Markov error (σ, τ) + white noise, velocity + white
   noise, delivered ``gps_lag_ticks`` later (the receiver's latency); none during an outage.
+  A glitch adds a fixed offset to the positions sampled inside its window (as ArduPilot's SIM_GPS1_GLTCH).
+- **Vibration** (ArduPilot's SIM_ACC1_RND, SIM_GYR1_RND): extra white noise on the accelerometer and gyro scaled by
+  the throttle (mean |ϖᵢ| / ϖ_max), with the variance of ArduPilot's uniform ±amplitude.
 - **Barometer**: height + white noise + a random-walk drift; **magnetometer**: Rᵀ m_earth + hard-iron offset + white
-  noise; **ESC telemetry**: rotor speed + white noise, quantised.
+  noise; **ESC telemetry**: rotor speed + white noise, quantised; **tilt encoders**: the servo's angle + white noise,
+  quantised.
 
 Randomness comes in as a block of unit normals (one row of ``SENSOR_NOISE_SIZE`` per tick) from a seeded
 ``numpy.random.Generator``; nothing reads global state.
@@ -43,7 +47,9 @@ from sitl.world.profile import Sensors
 # Columns of a tick's noise row.
 N_GYRO, N_ACCEL, N_GYRO_WALK, N_ACCEL_WALK, N_GPS_MARKOV, N_GPS_POSITION, N_GPS_VELOCITY = 0, 3, 6, 9, 12, 15, 18
 N_BARO, N_BARO_WALK, N_MAG, N_ESC = 21, 22, 23, 26
-SENSOR_NOISE_SIZE = 30
+N_VIBRATION_ACCEL, N_VIBRATION_GYRO, N_ENCODER = 30, 33, 36
+SENSOR_NOISE_SIZE = 40
+UNIFORM_TO_SIGMA = 1.0 / math.sqrt(3.0)  # σ of a uniform ±1
 GPS_SLOTS = 16  # GPS samples in flight between measurement and delivery
 
 
@@ -76,12 +82,22 @@ class SensorConfig(NamedTuple):
     mag_noise_gauss: float  # SIM_MAG_RND
     esc_noise_rad_s: float
     esc_quantum_rad_s: float
+    vibration_accel_m_s2: float  # SIM_ACC1_RND: uniform ±amplitude at full throttle
+    vibration_gyro_rad_s: float  # SIM_GYR1_RND (in rad/s here)
+    full_speed_rad_s: float  # ϖ at full throttle
+    gps_glitch_start_s: float
+    gps_glitch_end_s: float
+    gps_glitch_m: np.ndarray  # (3,) world frame (X north, Y west, Z up)
+    gps_satellites: int
+    encoder_noise_rad: float
+    encoder_quantum_rad: float
 
 
 class SensorMemory(NamedTuple):
     """What the sensors carry: the IMU biases (6,), the GPS Gauss–Markov error (3,), the barometer drift (1,),
     GPS samples in flight (GPS_SLOTS, 8: delivery tick, position, velocity, sample tick; delivery −1 = empty), the
-    previous true velocity (3,) for the delta-velocity accelerometer, and the tick count (1,)."""
+    previous true velocity (3,) for the delta-velocity accelerometer, the tick count (1,) and the tick of the last GPS
+    delivery (1,; −1: none yet)."""
 
     bias: np.ndarray
     gps_markov: np.ndarray
@@ -89,6 +105,7 @@ class SensorMemory(NamedTuple):
     gps_pending: np.ndarray
     previous_velocity: np.ndarray
     tick: np.ndarray
+    last_fix_tick: np.ndarray
 
 
 def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: float) -> np.ndarray:
@@ -98,9 +115,11 @@ def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: 
     return strength_gauss * np.array([math.cos(i) * math.cos(d), -math.cos(i) * math.sin(d), -math.sin(i)])
 
 
-def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, **changes: float) -> SensorConfig:
+def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, full_speed_rad_s: float = 800.0,
+                  **changes: float) -> SensorConfig:
     """The compiled sensor models for a loop stepped at ``step_s`` [s] from a world profile's ``[sensors]`` table
-    (default: :class:`sitl.world.profile.Sensors`), with ``changes`` to its fields."""
+    (default: :class:`sitl.world.profile.Sensors`), with ``changes`` to its fields; ``full_speed_rad_s`` is the rotor
+    speed at full throttle (the vibration's scale; the airframe's ϖ_max)."""
     model = replace(sensors or Sensors(), **changes)
     gps_rate_hz, gps_lag_s = model.gps_rate_hz, model.gps_lag_s
     period = int(round(1.0 / (gps_rate_hz * step_s)))
@@ -113,8 +132,14 @@ def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, **change
                         m.gps_markov_time_s, m.gps_position_noise_m, m.gps_velocity_noise_m_s, m.gps_outage_start_s,
                         m.gps_outage_end_s, int(round(1.0 / (m.baro_rate_hz * step_s))), m.baro_noise_m,
                         m.baro_drift_m_sqrt_s, int(round(1.0 / (m.mag_rate_hz * step_s))),
-                        earth_field(m.declination_deg, m.inclination_deg, m.field_gauss), np.zeros(3),
-                        m.mag_noise_gauss, m.esc_noise_rad_s, m.esc_quantum_rad_s)
+                        earth_field(m.declination_deg, m.inclination_deg, m.field_gauss),
+                        # SIM_MAG1_OFS is body FRD in mgauss; the readings are FLU in gauss
+                        1e-3 * np.array([m.mag_offset_x_mgauss, -m.mag_offset_y_mgauss, -m.mag_offset_z_mgauss]),
+                        m.mag_noise_gauss, m.esc_noise_rad_s, m.esc_quantum_rad_s, m.vibration_accel_m_s2,
+                        math.radians(m.vibration_gyro_deg_s), full_speed_rad_s, m.gps_glitch_start_s,
+                        m.gps_glitch_end_s,
+                        np.array([m.gps_glitch_north_m, -m.gps_glitch_east_m, m.gps_glitch_up_m]),
+                        int(m.gps_satellites), m.encoder_noise_rad, m.encoder_quantum_rad)
 
 
 def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1),
@@ -125,7 +150,8 @@ def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float
     pending = np.zeros((GPS_SLOTS, 8))
     pending[:, 0] = -1.0
     previous = np.zeros(3) if velocity_m_s is None else np.array(velocity_m_s, dtype=np.float64)
-    return SensorMemory(bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64))
+    return SensorMemory(bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64),
+                        np.full(1, -1, dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -142,6 +168,12 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
         bias[i] += config.gyro_bias_walk * root_h * noise[N_GYRO_WALK + i]
         bias[3 + i] += config.accel_bias_walk * root_h * noise[N_ACCEL_WALK + i]
     R = STATE_ROTATION
+    throttle = 0.0
+    for i in range(4):
+        throttle += abs(state[STATE_ROTOR_SPEED + i])
+    throttle *= 0.25 / config.full_speed_rad_s
+    vibration_accel = config.vibration_accel_m_s2 * throttle * UNIFORM_TO_SIGMA
+    vibration_gyro = config.vibration_gyro_rad_s * throttle * UNIFORM_TO_SIGMA
     # mean specific force over the tick in the world frame, then in the body frame
     wx = (state[STATE_VELOCITY] - memory.previous_velocity[0]) / h
     wy = (state[STATE_VELOCITY + 1] - memory.previous_velocity[1]) / h
@@ -149,9 +181,10 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
     for i in range(3):
         memory.previous_velocity[i] = state[STATE_VELOCITY + i]
         specific = state[R + i] * wx + state[R + 3 + i] * wy + state[R + 6 + i] * wz
-        accel = config.accel_scale[i] * specific + bias[3 + i] + config.accel_noise / root_h * noise[N_ACCEL + i]
+        accel = (config.accel_scale[i] * specific + bias[3 + i] + config.accel_noise / root_h * noise[N_ACCEL + i]
+                 + vibration_accel * noise[N_VIBRATION_ACCEL + i])
         gyro = (config.gyro_scale[i] * state[STATE_BODY_RATE + i] + bias[i]
-                + config.gyro_noise / root_h * noise[N_GYRO + i])
+                + config.gyro_noise / root_h * noise[N_GYRO + i] + vibration_gyro * noise[N_VIBRATION_GYRO + i])
         meas[MEAS_ACCEL + i] = min(config.accel_limit_m_s2, max(-config.accel_limit_m_s2, accel))
         meas[MEAS_GYRO + i] = min(config.gyro_limit_rad_s, max(-config.gyro_limit_rad_s, gyro))
     # GPS: a Gauss–Markov error advanced every tick; a sample taken every period, delivered after the lag
@@ -161,13 +194,15 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
         memory.gps_markov[i] = decay * memory.gps_markov[i] + drive * noise[N_GPS_MARKOV + i]
     pending = memory.gps_pending
     outage = config.gps_outage_start_s <= time_s < config.gps_outage_end_s
+    glitch = 1.0 if config.gps_glitch_start_s <= time_s < config.gps_glitch_end_s else 0.0
     if tick % config.gps_period_ticks == 0 and not outage:
         for slot in range(pending.shape[0]):
             if pending[slot, 0] < 0.0:
                 pending[slot, 0] = tick + config.gps_lag_ticks
                 for i in range(3):
                     pending[slot, 1 + i] = (state[STATE_POSITION + i] + memory.gps_markov[i]
-                                            + config.gps_position_noise_m * noise[N_GPS_POSITION + i])
+                                            + config.gps_position_noise_m * noise[N_GPS_POSITION + i]
+                                            + glitch * config.gps_glitch_m[i])
                     pending[slot, 4 + i] = (state[STATE_VELOCITY + i]
                                             + config.gps_velocity_noise_m_s * noise[N_GPS_VELOCITY + i])
                 pending[slot, 7] = tick
@@ -181,6 +216,7 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
                 meas[MEAS_GPS_VELOCITY + i] = pending[slot, 4 + i]
             meas[MEAS_GPS_AGE] = tick - pending[slot, 7]
             pending[slot, 0] = -1.0
+            memory.last_fix_tick[0] = tick
             break
     # barometer
     memory.baro_drift[0] += config.baro_drift_m_sqrt_s * root_h * noise[N_BARO_WALK]
@@ -201,3 +237,13 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
     for i in range(4):
         value = state[STATE_ROTOR_SPEED + i] + config.esc_noise_rad_s * noise[N_ESC + i]
         meas[MEAS_ROTOR_SPEED + i] = q * math.floor(value / q + 0.5) if q > 0.0 else value
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def encoder_reading(config: SensorConfig, noise: np.ndarray, tilt_rad: np.ndarray) -> None:
+    """The tilt-servo encoders (4,) in place: the servo's angle [rad] + white noise, quantised; ``noise`` is this
+    tick's row (its N_ENCODER columns)."""
+    q = config.encoder_quantum_rad
+    for i in range(4):
+        value = tilt_rad[i] + config.encoder_noise_rad * noise[N_ENCODER + i]
+        tilt_rad[i] = q * math.floor(value / q + 0.5) if q > 0.0 else value

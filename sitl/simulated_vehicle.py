@@ -68,6 +68,7 @@ from sitl.world import IDEAL, World, WorldProfile
 from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
 NO_SENSOR_NOISE = np.zeros((0, SENSOR_NOISE_SIZE))
+MAX_GPS_LAG_S = 0.5  # the longest SIM_GPS1_LAG_MS the filter's buffer is sized for
 SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1/s]
 
 
@@ -131,8 +132,9 @@ class SimulatedVehicle:
         self.world = World(world, step_s)
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         self._world_memory = self.world.new_memory()
-        self.sensors = sensor_config(step_s, world.sensors)
-        self.estimator = matched_estimator(self.sensors)
+        self.sensors = sensor_config(step_s, world.sensors, configuration.params.rotor_speed_max_rad_s)
+        self.estimator = matched_estimator(self.sensors, configuration.params.gravity_m_s2,
+                                           max_lag_s=MAX_GPS_LAG_S)
         self._sensor_rng = np.random.default_rng(world.wind.seed + 1)
         self._sensor_memory = new_sensor_memory(self._sensor_rng)
         self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
@@ -210,6 +212,14 @@ class SimulatedVehicle:
         truth."""
         return self._memory.scratch.meas.copy() if self.nav == "ekf" else None
 
+    @property
+    def gps_fix_age_s(self) -> float:
+        """Time since the simulated receiver's last fix [s] (inf before the first; 0 on truth)."""
+        if self.nav != "ekf":
+            return 0.0
+        last = int(self._sensor_memory.last_fix_tick[0])
+        return math.inf if last < 0 else (int(self._sensor_memory.tick[0]) - last) * self.step_s
+
     def navigation_sigma(self) -> tuple[float, float, float]:
         """The filter's 1σ of horizontal position [m], vertical position [m] and attitude [rad] (zeros on truth)."""
         if self.nav != "ekf":
@@ -228,15 +238,19 @@ class SimulatedVehicle:
         return fused >= 30 and horizontal < 1.0 and vertical < 1.0 and attitude < 0.1
 
     def set_world(self, world: WorldProfile) -> None:
-        """Change the world while flying (SIM_* parameters): wind and the plant's options take effect on the next
-        batch; the turbulence filters and the failures already applied carry on."""
+        """Change the world while flying (SIM_* parameters): wind, the plant's options and the sensors' models take
+        effect on the next batch; the turbulence filters, the sensors' biases, the GPS samples in flight and the
+        failures already applied carry on, and the navigation filter keeps its tuning (firmware does not know)."""
         self.world = World(world, self.step_s)
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
-        self._setup = self._setup._replace(options=self.options, world=self.world.config._replace(
+        outage = (self.sensors.gps_outage_start_s, self.sensors.gps_outage_end_s)
+        self.sensors = sensor_config(self.step_s, world.sensors, self.params.rotor_speed_max_rad_s)._replace(
+            gps_outage_start_s=outage[0], gps_outage_end_s=outage[1])
+        self._setup = self._setup._replace(options=self.options, sensors=self.sensors, world=self.world.config._replace(
             failures=self._setup.world.failures))
 
     def set_gps_disabled(self, disabled: bool) -> None:
-        """No GPS samples from now on (SIM_GPS_DISABLE = 1), or again (0); samples already in flight arrive."""
+        """No GPS samples from now on (SIM_GPS1_ENABLE = 0), or again (1); samples already in flight arrive."""
         start = self.time_s if disabled else math.inf
         self.sensors = self.sensors._replace(gps_outage_start_s=start, gps_outage_end_s=math.inf)
         self._setup = self._setup._replace(sensors=self.sensors)

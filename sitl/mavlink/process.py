@@ -72,9 +72,9 @@ class VehicleProcess:
             self.configuration_error = str(error)
             configuration = build_configuration(default_values())
         self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
-                                        world=world_from_sim_values(world, parameters.values), nav=nav)
+                                        world=world_from_sim_values(world, parameters.values, home.lat_deg), nav=nav)
         self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
-        self.vehicle.set_gps_disabled(bool(parameters.values["SIM_GPS_DISABLE"]))
+        self.vehicle.set_gps_disabled(not parameters.values["SIM_GPS1_ENABLE"])
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
         self.vehicle.align()  # on the EKF: level and heading from the sensors at rest
@@ -174,9 +174,9 @@ class VehicleProcess:
             self._prearm_cache = None
         self.parameters.commit(candidate)
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
-            self.vehicle.set_world(world_from_sim_values(self.world, candidate))
+            self.vehicle.set_world(world_from_sim_values(self.world, candidate, self.home.lat_deg))
             self.vehicle.set_engine_efficiency(engine_efficiency(candidate))
-            self.vehicle.set_gps_disabled(bool(candidate["SIM_GPS_DISABLE"]))
+            self.vehicle.set_gps_disabled(not candidate["SIM_GPS1_ENABLE"])
         self._apply_mode_parameters()
         return None
 
@@ -310,6 +310,8 @@ class VehicleProcess:
                 nav_sigma=v.navigation_sigma(),
                 nav_aligned=v.navigation_aligned(),
                 measurement=v.measurement,
+                gps_fix_age_s=v.gps_fix_age_s,
+                gps_satellites=v.sensors.gps_satellites,
             )
         return self._view
 

@@ -27,7 +27,9 @@ from autopilot.estimator import (
 from autopilot.modes import Mode
 
 M = mavlink2
-EARTH_RADIUS_M = 6378137.0
+EARTH_RADIUS_M = frames.EARTH_RADIUS_M
+GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
+GPS_FIX_TIMEOUT_S = 1.0  # no fix for this long: GPS_RAW_INT reports no fix
 VERSION = (0, 1, 0)
 
 # Default intervals [sim s] (ArduPilot's SITL streams at least this often); every streamable message is here, 0 for
@@ -54,11 +56,13 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0,
     M.MAVLINK_MSG_ID_SIMSTATE: 0.1,
     M.MAVLINK_MSG_ID_SCALED_IMU: 0.2,
+    M.MAVLINK_MSG_ID_RAW_IMU: 0.2,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: 0.2,
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
-    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_SCALED_IMU, M.MAVLINK_MSG_ID_SCALED_PRESSURE),
+    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_RAW_IMU, M.MAVLINK_MSG_ID_SCALED_IMU,
+                                    M.MAVLINK_MSG_ID_SCALED_PRESSURE),
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
                                         M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
@@ -132,6 +136,8 @@ class VehicleView:
     nav_aligned: bool = True
     # The last sensor readings (autopilot.estimator MEAS_* layout) on the EKF; None on truth.
     measurement: np.ndarray | None = None
+    gps_fix_age_s: float = 0.0  # since the receiver's last fix (inf: none yet)
+    gps_satellites: int = GPS_SATELLITES
 
     @property
     def time_boot_ms(self) -> int:
@@ -167,7 +173,6 @@ _SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL |
             | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS
             | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 # A simulated GPS: a 3-D fix of the truth, with the quality figures of a good receiver (HDOP 1.21, 10 satellites).
-GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
 # EKF_STATUS_REPORT of a healthy filter: attitude, velocity and absolute and relative position estimates valid.
 _EKF_FLAGS = (M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_VELOCITY_VERT | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
               | M.EKF_POS_VERT_ABS | M.EKF_PRED_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_ABS)
@@ -276,8 +281,11 @@ def mission_current(v: VehicleView) -> list:
 
 
 def gps_raw_int(v: VehicleView) -> list:
-    """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency); on truth a
-    3-D fix at the position the autopilot flies on."""
+    """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency; no fix once it
+    is GPS_FIX_TIMEOUT_S old); on truth a 3-D fix at the position the autopilot flies on."""
+    fix, satellites = M.GPS_FIX_TYPE_3D_FIX, v.gps_satellites
+    if v.measurement is not None and v.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
+        fix, satellites = M.GPS_FIX_TYPE_NO_FIX, 0
     if v.measurement is not None:
         position = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3])
         velocity = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_VELOCITY:MEAS_GPS_VELOCITY + 3])
@@ -287,22 +295,33 @@ def gps_raw_int(v: VehicleView) -> list:
     lat, lon = v.home.to_global(north, east)
     vn, ve = float(velocity[0]), float(velocity[1])
     course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000 if math.hypot(vn, ve) > 0.1 else 0
-    return [M.MAVLink_gps_raw_int_message(int(v.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+    return [M.MAVLink_gps_raw_int_message(int(v.time_s * 1e6), fix, int(round(lat * 1e7)),
                                           int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),
                                           GPS_HDOP_CM, GPS_VDOP_CM, int(round(math.hypot(vn, ve) * 100)), course,
-                                          GPS_SATELLITES)]
+                                          satellites)]
+
+
+def _imu_fields(m: np.ndarray) -> list[int]:
+    """The IMU and magnetometer readings as SCALED_IMU/RAW_IMU carry them: body FRD, mG, mrad/s, mgauss (int16)."""
+    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL:MEAS_ACCEL + 3]) / 9.80665 * 1000.0
+    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO:MEAS_GYRO + 3]) * 1000.0
+    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG:MEAS_MAG + 3]) * 1000.0
+    return [max(-32768, min(32767, int(round(float(x))))) for x in (*accel, *gyro, *mag)]
 
 
 def scaled_imu(v: VehicleView) -> list:
     """SCALED_IMU: the simulated IMU and magnetometer (body FRD; mG, mrad/s, mgauss), on the EKF only."""
     if v.measurement is None:
         return []
-    m = v.measurement
-    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL:MEAS_ACCEL + 3]) / 9.80665 * 1000.0
-    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO:MEAS_GYRO + 3]) * 1000.0
-    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG:MEAS_MAG + 3]) * 1000.0
-    values = [int(round(float(x))) for x in (*accel, *gyro, *mag)]
-    return [M.MAVLink_scaled_imu_message(v.time_boot_ms, *[max(-32768, min(32767, x)) for x in values])]
+    return [M.MAVLink_scaled_imu_message(v.time_boot_ms, *_imu_fields(v.measurement))]
+
+
+def raw_imu(v: VehicleView) -> list:
+    """RAW_IMU: the same readings in the same units as SCALED_IMU (ArduPilot sends calibrated values in both), with a
+    µs timestamp; on the EKF only."""
+    if v.measurement is None:
+        return []
+    return [M.MAVLink_raw_imu_message(int(v.time_s * 1e6), *_imu_fields(v.measurement))]
 
 
 def scaled_pressure(v: VehicleView) -> list:
@@ -390,6 +409,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
     M.MAVLINK_MSG_ID_SIMSTATE: simstate,
     M.MAVLINK_MSG_ID_SCALED_IMU: scaled_imu,
+    M.MAVLINK_MSG_ID_RAW_IMU: raw_imu,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
 }

@@ -141,6 +141,19 @@ class Sensors:
     mag_noise_gauss: float = 0.005
     esc_noise_rad_s: float = 2.0
     esc_quantum_rad_s: float = 1.0
+    vibration_accel_m_s2: float = 0.0  # SIM_ACC1_RND: motor vibration at full throttle
+    vibration_gyro_deg_s: float = 0.0  # SIM_GYR1_RND
+    gps_glitch_start_s: float = math.inf
+    gps_glitch_end_s: float = math.inf
+    gps_glitch_north_m: float = 0.0
+    gps_glitch_east_m: float = 0.0
+    gps_glitch_up_m: float = 0.0
+    gps_satellites: int = 10  # SIM_GPS1_NUMSATS
+    mag_offset_x_mgauss: float = 0.0  # SIM_MAG1_OFS_X/Y/Z: hard iron, body FRD
+    mag_offset_y_mgauss: float = 0.0
+    mag_offset_z_mgauss: float = 0.0
+    encoder_noise_rad: float = 0.002  # tilt-servo position feedback
+    encoder_quantum_rad: float = 0.0015339807878856412  # 12 bits over a turn
 
 
 _SENSOR_CHECKS: dict[str, dict[str, Any]] = {
@@ -155,6 +168,13 @@ _SENSOR_CHECKS: dict[str, dict[str, Any]] = {
     "declination_deg": {"low": -180.0, "high": 180.0}, "inclination_deg": {"low": -89.0, "high": 89.0},
     "field_gauss": {"low": 0.01, "high": 2.0}, "mag_noise_gauss": {"low": 0.0, "high": 1.0},
     "esc_noise_rad_s": {"low": 0.0, "high": 1000.0}, "esc_quantum_rad_s": {"low": 0.0, "high": 100.0},
+    "vibration_accel_m_s2": {"low": 0.0, "high": 100.0}, "vibration_gyro_deg_s": {"low": 0.0, "high": 1000.0},
+    "gps_glitch_start_s": {"low": 0.0, "allow_inf": True}, "gps_glitch_end_s": {"low": 0.0, "allow_inf": True},
+    "gps_glitch_north_m": {"low": -1e5, "high": 1e5}, "gps_glitch_east_m": {"low": -1e5, "high": 1e5},
+    "gps_glitch_up_m": {"low": -1e5, "high": 1e5}, "gps_satellites": {"low": 0, "high": 50},
+    "mag_offset_x_mgauss": {"low": -2000.0, "high": 2000.0}, "mag_offset_y_mgauss": {"low": -2000.0, "high": 2000.0},
+    "mag_offset_z_mgauss": {"low": -2000.0, "high": 2000.0}, "encoder_noise_rad": {"low": 0.0, "high": 0.5},
+    "encoder_quantum_rad": {"low": 0.0, "high": 0.5},
 }
 
 

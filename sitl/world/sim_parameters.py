@@ -3,8 +3,11 @@
 ArduPilot's names, units and meanings where it has them (SIM_WIND_SPD [m/s], SIM_WIND_DIR [deg, the direction the
 wind comes from], SIM_WIND_DIR_Z [deg, the wind's vertical angle: positive blows downward, as ArduPilot's rotation of
 the wind vector], SIM_WIND_TURB [m/s], SIM_ENGINE_MUL [thrust factor], SIM_ENGINE_FAIL [bitmask of the motors
-SIM_ENGINE_MUL applies to]); project names for the rest. Their starting values come from the world profile
-(``--world``); a change takes effect on the next tick and keeps the turbulence state and applied failures.
+SIM_ENGINE_MUL applies to]) and for the sensors (SIM_ACC1_RND [m/s², vibration at full throttle], SIM_GYR1_RND
+[deg/s], SIM_GPS1_ENABLE, SIM_GPS1_LAG_MS [ms], SIM_GPS1_HZ [Hz], SIM_GPS1_NUMSATS, SIM_GPS1_GLTCH_X/Y [deg of
+latitude/longitude], SIM_GPS1_GLTCH_Z [m], SIM_BARO_RND [m], SIM_MAG_RND [mgauss], SIM_MAG1_OFS_X/Y/Z [mgauss, body
+FRD]); project names for the rest. Their starting values come from the world profile (``--world``); a change takes
+effect on the next tick and keeps the turbulence state, the sensors' biases and the applied failures.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from autopilot.frames import EARTH_RADIUS_M
 from autopilot.parameter_table import ParameterDefinition
 from sitl.world.profile import WorldProfile
 
@@ -25,7 +29,20 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_WIND_TURB", 0.0, 0.0, 20.0, False, "Dryden vertical turbulence intensity σ_w [m/s]"),
     ParameterDefinition("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, False, "thrust factor of the motors in SIM_ENGINE_FAIL"),
     ParameterDefinition("SIM_ENGINE_FAIL", 0, 0, 15, True, "bitmask of the motors SIM_ENGINE_MUL applies to"),
-    ParameterDefinition("SIM_GPS_DISABLE", 0, 0, 1, True, "1: the GPS delivers nothing (ArduPilot's)"),
+    ParameterDefinition("SIM_GPS1_ENABLE", 1, 0, 1, True, "0: the GPS delivers nothing (ArduPilot's)"),
+    ParameterDefinition("SIM_GPS1_LAG_MS", 200, 0, 500, True, "GPS latency [ms]"),
+    ParameterDefinition("SIM_GPS1_HZ", 10, 1, 20, True, "GPS update rate [Hz]"),
+    ParameterDefinition("SIM_GPS1_NUMSATS", 10, 0, 50, True, "satellites the GPS reports"),
+    ParameterDefinition("SIM_GPS1_GLTCH_X", 0.0, -1.0, 1.0, False, "GPS glitch: latitude offset [deg]"),
+    ParameterDefinition("SIM_GPS1_GLTCH_Y", 0.0, -1.0, 1.0, False, "GPS glitch: longitude offset [deg]"),
+    ParameterDefinition("SIM_GPS1_GLTCH_Z", 0.0, -1000.0, 1000.0, False, "GPS glitch: altitude offset [m]"),
+    ParameterDefinition("SIM_ACC1_RND", 0.0, 0.0, 100.0, False, "accelerometer vibration at full throttle [m/s²]"),
+    ParameterDefinition("SIM_GYR1_RND", 0.0, 0.0, 1000.0, False, "gyro vibration at full throttle [deg/s]"),
+    ParameterDefinition("SIM_BARO_RND", 0.3, 0.0, 100.0, False, "barometer noise [m]"),
+    ParameterDefinition("SIM_MAG_RND", 5.0, 0.0, 1000.0, False, "magnetometer noise [mgauss]"),
+    ParameterDefinition("SIM_MAG1_OFS_X", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, forward [mgauss]"),
+    ParameterDefinition("SIM_MAG1_OFS_Y", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, right [mgauss]"),
+    ParameterDefinition("SIM_MAG1_OFS_Z", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, down [mgauss]"),
     ParameterDefinition("SIM_DRAG_ROTOR", 0.0, 0.0, 1.0, False, "rotor drag coefficient [N/((rad/s)(m/s))]"),
     ParameterDefinition("SIM_DRAG_BODY", 0.0, 0.0, 10.0, False, "body drag area C_D·A [m²]"),
     ParameterDefinition("SIM_SERVO_TC", 0.0, 0.0, 1.0, False, "tilt servo time constant [s] (0: exact)"),
@@ -34,9 +51,14 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
 SIM_BY_NAME = {d.name: d for d in SIM_DEFINITIONS}
 
 
+
+
+
 def sim_values(profile: WorldProfile) -> dict[str, float]:
-    """SIM_* values that describe ``profile`` (its wind as speed and angles; σ_w of its turbulence)."""
+    """SIM_* values that describe ``profile`` (its wind as speed and angles; σ_w of its turbulence; its sensors; no
+    glitch: the profile's timed glitch stays in the profile)."""
     wind = profile.wind
+    sensors = profile.sensors
     speed = math.hypot(wind.speed_m_s, wind.vertical_m_s)
     return {
         "SIM_WIND_SPD": speed,
@@ -45,7 +67,20 @@ def sim_values(profile: WorldProfile) -> dict[str, float]:
         "SIM_WIND_TURB": wind.turbulence_sigma_w_m_s(),
         "SIM_ENGINE_MUL": 1.0,
         "SIM_ENGINE_FAIL": 0.0,
-        "SIM_GPS_DISABLE": 0.0,
+        "SIM_GPS1_ENABLE": 1.0,
+        "SIM_GPS1_LAG_MS": round(sensors.gps_lag_s * 1000.0),
+        "SIM_GPS1_HZ": round(sensors.gps_rate_hz),
+        "SIM_GPS1_NUMSATS": sensors.gps_satellites,
+        "SIM_GPS1_GLTCH_X": 0.0,
+        "SIM_GPS1_GLTCH_Y": 0.0,
+        "SIM_GPS1_GLTCH_Z": 0.0,
+        "SIM_ACC1_RND": sensors.vibration_accel_m_s2,
+        "SIM_GYR1_RND": sensors.vibration_gyro_deg_s,
+        "SIM_BARO_RND": sensors.baro_noise_m,
+        "SIM_MAG_RND": sensors.mag_noise_gauss * 1000.0,
+        "SIM_MAG1_OFS_X": sensors.mag_offset_x_mgauss,
+        "SIM_MAG1_OFS_Y": sensors.mag_offset_y_mgauss,
+        "SIM_MAG1_OFS_Z": sensors.mag_offset_z_mgauss,
         "SIM_DRAG_ROTOR": profile.aero.rotor_drag_coefficient,
         "SIM_DRAG_BODY": profile.aero.body_drag_area_m2,
         "SIM_SERVO_TC": profile.servo.time_constant_s,
@@ -53,9 +88,10 @@ def sim_values(profile: WorldProfile) -> dict[str, float]:
     }
 
 
-def world_from_sim_values(profile: WorldProfile, values: dict[str, float]) -> WorldProfile:
+def world_from_sim_values(profile: WorldProfile, values: dict[str, float], latitude_deg: float = 0.0) -> WorldProfile:
     """``profile`` with the SIM_* values applied (the rest of the profile: servo limits, mismatch, gusts, failures,
-    stays)."""
+    stays); ``latitude_deg`` of home scales SIM_GPS1_GLTCH_Y to metres. A non-zero SIM_GPS1_GLTCH_* is a glitch from
+    now on, in place of the profile's."""
     tilt = math.radians(values["SIM_WIND_DIR_Z"])
     speed = values["SIM_WIND_SPD"]
     servo_tc = values["SIM_SERVO_TC"]
@@ -69,7 +105,23 @@ def world_from_sim_values(profile: WorldProfile, values: dict[str, float]) -> Wo
                      body_drag_area_m2=values["SIM_DRAG_BODY"]),
         servo=servo,
         motor=replace(profile.motor, time_constant_s=values["SIM_MOTOR_TC"]),
+        sensors=_sensors_from_sim_values(profile, values, latitude_deg),
     )
+
+
+def _sensors_from_sim_values(profile: WorldProfile, values: dict[str, float], latitude_deg: float):  # noqa: ANN202
+    sensors = profile.sensors
+    glitch = (values["SIM_GPS1_GLTCH_X"], values["SIM_GPS1_GLTCH_Y"], values["SIM_GPS1_GLTCH_Z"])
+    if any(glitch):
+        sensors = replace(sensors, gps_glitch_start_s=0.0, gps_glitch_end_s=math.inf,
+                          gps_glitch_north_m=math.radians(glitch[0]) * EARTH_RADIUS_M,
+                          gps_glitch_east_m=math.radians(glitch[1]) * EARTH_RADIUS_M * math.cos(math.radians(latitude_deg)),
+                          gps_glitch_up_m=glitch[2])
+    return replace(sensors, gps_lag_s=values["SIM_GPS1_LAG_MS"] / 1000.0, gps_rate_hz=float(values["SIM_GPS1_HZ"]),
+                   gps_satellites=int(values["SIM_GPS1_NUMSATS"]), vibration_accel_m_s2=values["SIM_ACC1_RND"],
+                   vibration_gyro_deg_s=values["SIM_GYR1_RND"], baro_noise_m=values["SIM_BARO_RND"],
+                   mag_noise_gauss=values["SIM_MAG_RND"] / 1000.0, mag_offset_x_mgauss=values["SIM_MAG1_OFS_X"],
+                   mag_offset_y_mgauss=values["SIM_MAG1_OFS_Y"], mag_offset_z_mgauss=values["SIM_MAG1_OFS_Z"])
 
 
 def engine_efficiency(values: dict[str, float]) -> np.ndarray:
