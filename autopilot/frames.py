@@ -25,6 +25,22 @@ _FLIP_YZ = np.array([1.0, -1.0, -1.0])
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius: the flat-earth map between a local NED offset and lat/lon
 
 
+def global_from_local(origin_lat_deg: float, origin_lon_deg: float, north_m: float, east_m: float) -> tuple[float,
+                                                                                                          float]:
+    """Flat-earth (latitude, longitude) [deg] of a local (north, east) offset [m] from an origin."""
+    lat = origin_lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = origin_lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(origin_lat_deg))))
+    return lat, lon
+
+
+def local_from_global(origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float) -> tuple[float,
+                                                                                                          float]:
+    """Local (north, east) [m] of a position about an origin, flat earth (the inverse of global_from_local)."""
+    north = math.radians(lat_deg - origin_lat_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - origin_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(origin_lat_deg))
+    return north, east
+
+
 # --- attitude representations in one frame -------------------------------------------------------------------------
 
 

@@ -38,10 +38,11 @@ PROGRESS_INTERVAL_S = 10.0  # vehicle time between two progress lines while flyi
 RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
 
 
-def _spawn(port: int, speedup: float) -> subprocess.Popen:
-    """A vehicle process sending to 127.0.0.1:``port``, on a UDP port of its own that the system chooses."""
+def _spawn(port: int, speedup: float, nav: str) -> subprocess.Popen:
+    """A vehicle process flying on ``nav`` (truth or ekf) sending to 127.0.0.1:``port``, on a UDP port of its own
+    that the system chooses."""
     command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
-               "--speedup", f"{speedup:g}", "--log-level", "warning"]
+               "--speedup", f"{speedup:g}", "--nav", nav, "--log-level", "warning"]
     return subprocess.Popen(command, stdout=subprocess.DEVNULL)
 
 
@@ -74,7 +75,10 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
 
 
 def _take_off(vehicle: VehicleLink, altitude_m: float, progress: Callable[[str], None]) -> None:
-    """GUIDED, arm, take off to ``altitude_m`` [m above home] and wait for "Takeoff complete"."""
+    """Wait for the navigation filter (EKF_STATUS_REPORT: horizontal position valid), GUIDED, arm, take off to
+    ``altitude_m`` [m above home] and wait for "Takeoff complete"."""
+    vehicle.wait("EKF_STATUS_REPORT", lambda m: m.flags & MAV.EKF_POS_HORIZ_ABS, 120.0,
+                 "the navigation filter aligned (EKF_STATUS_REPORT)")
     vehicle.set_mode(Mode.GUIDED, "GUIDED")
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
     progress("armed")
@@ -138,13 +142,13 @@ def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: fl
             if sampler is not None:
                 sampler.add(message, tuple(frames.vector_seed_to_ned(sp[SETPOINT_POSITION])))
                 if time.monotonic() - last_flush > RECORD_FLUSH_INTERVAL_S:
-                    recorder.log(sampler.take())
+                    sampler.flush(recorder)
                     last_flush = time.monotonic()
             if t >= duration_s:
                 break
     finally:  # also when interrupted or failed: what was flown is recorded
-        if sampler is not None and len(sampler):
-            recorder.log(sampler.take())
+        if sampler is not None:
+            sampler.flush(recorder)
     elapsed = time.monotonic() - wall_start
     achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
     return _Flown(np.array(times), np.array(errors), achieved)
@@ -198,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
     sink.add_argument("--rerun-connect", metavar="URL", help="stream the flight to a running Rerun viewer")
     parser.add_argument("--spawn-sitl", action="store_true", help="start a sitl-tiltrotor for this flight")
     parser.add_argument("--speedup", type=float, default=1.0, help="with --spawn-sitl: its speedup")
+    parser.add_argument("--nav", choices=("truth", "ekf"), default="truth",
+                        help="with --spawn-sitl: what the vehicle flies on (default truth, the seed's reproduction; "
+                             "the vehicle's own default is its EKF)")
     parser.add_argument("--timeout", type=float, default=120.0, help="wait this long for a heartbeat [s]")
     return parser
 
@@ -222,14 +229,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.spawn_sitl and vehicle.local_port is None:
         print(f"gcs-fly: error: --spawn-sitl needs a udpin: --connect URL, got {args.connect!r}", file=sys.stderr)
         return 2
-    sitl = _spawn(vehicle.local_port, args.speedup) if args.spawn_sitl else None
+    sitl = _spawn(vehicle.local_port, args.speedup, args.nav) if args.spawn_sitl else None
     recorder = None
     code = 0
     if args.rrd is not None or args.rerun_connect:
         from sitl.recording import FlightRecorder
 
         recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
-                                  connect_url=args.rerun_connect)
+                                  connect_url=args.rerun_connect, estimation=True)
     try:
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(fly_streams(recording=recorder is not None))

@@ -43,7 +43,7 @@ def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: flo
                 last_time_s = message.time_boot_ms / 1000.0
             now = time.monotonic()
             if now - last_flush >= flush_interval_s:
-                _flush(recorder, sampler)
+                sampler.flush(recorder)
                 last_flush = now
                 if now - last_progress >= PROGRESS_INTERVAL_S:
                     progress(logged, last_time_s)
@@ -51,7 +51,7 @@ def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: flo
     except Interrupted:
         pass
     finally:
-        _flush(recorder, sampler)
+        sampler.flush(recorder)
     return logged
 
 
@@ -59,11 +59,6 @@ def _say(text: str) -> None:
     """A progress line on stderr (flushed: scripts and tests wait on these)."""
     print(f"gcs-rerun: {text}", file=sys.stderr, flush=True)
 
-
-def _flush(recorder: FlightRecorder, sampler: TelemetrySampler) -> None:
-    samples = sampler.take()
-    if samples is not None:
-        recorder.log(samples)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -94,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, stop)  # before any wait: a signal during start-up ends the script cleanly
     signal.signal(signal.SIGTERM, stop)
-    recorder = FlightRecorder("SITL telemetry", rrd_path=args.rrd, connect_url=url)
+    recorder = FlightRecorder("SITL telemetry", rrd_path=args.rrd, connect_url=url, estimation=True)
     listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
     _say(f"ready: listening on {listening}")
     try:

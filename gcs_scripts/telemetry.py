@@ -10,6 +10,10 @@ What each column comes from (see docs/sitl.md, Telemetry):
 - attitude: ATTITUDE; desired attitude: ATTITUDE_TARGET's quaternion;
 - rotor speeds and tilts: ACTUATOR_OUTPUT_STATUS actuator[0..3] and [4..7];
 - decoupling determinant and gait phase: NAMED_VALUE_FLOAT ``DET_A`` and ``GAIT_PHASE``; mode: HEARTBEAT.custom_mode.
+
+Beside them, once HOME_POSITION and SIM_STATE have come, the navigation rows (:meth:`TelemetrySampler.take_estimation`):
+LOCAL_POSITION_NED and ATTITUDE (what the autopilot knows: its EKF's estimate) against SIM_STATE (the simulator's
+truth, made local with home), and EKF_STATUS_REPORT's variance ratios.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot import frames
-from sitl.recording import FlightSamples
+from sitl.recording import EstimationSamples, FlightSamples
+
+EKF_RATIO_NAMES = ("velocity_ratio", "pos_horiz_ratio", "pos_vert_ratio", "compass_ratio")
 
 _ZERO3 = (0.0, 0.0, 0.0)
 _LEVEL = (1.0, 0.0, 0.0, 0.0)
@@ -42,6 +48,11 @@ class TelemetrySampler:
         self.mode = 0.0
         self.last_time_boot_ms = -1
         self._rows: list[tuple] = []
+        self.home: tuple[float, float, float] | None = None  # lat, lon [deg], alt [m AMSL]
+        self.truth_ned: tuple[float, float, float] | None = None
+        self.truth_attitude_ned = _ZERO3
+        self.ekf_ratios = _ZERO4
+        self._estimation_rows: list[tuple] = []
 
     def __len__(self) -> int:
         return len(self._rows)
@@ -54,6 +65,10 @@ class TelemetrySampler:
         kind = message.get_type()
         if kind == "LOCAL_POSITION_NED":
             self.last_time_boot_ms = message.time_boot_ms
+            if self.truth_ned is not None:
+                self._estimation_rows.append(((message.time_boot_ms - self.time_origin_ms) * 1e-3, message.x,
+                                              message.y, message.z, self.truth_ned, self.attitude_ned,
+                                              self.truth_attitude_ned, self.ekf_ratios))
             self._rows.append(((message.time_boot_ms - self.time_origin_ms) * 1e-3, message.x, message.y, message.z,
                                self.target_ned if reference_ned is None else reference_ned, self.attitude_ned,
                                self.desired_quaternion_ned, self.tilt, self.rotor_speed, self.det, self.gait_phase,
@@ -78,7 +93,48 @@ class TelemetrySampler:
                 self.gait_phase = message.value
         elif kind == "HEARTBEAT" and message.get_srcComponent() == 1:
             self.mode = float(message.custom_mode)
+        elif kind == "HOME_POSITION":
+            self.home = (message.latitude * 1e-7, message.longitude * 1e-7, message.altitude * 1e-3)
+        elif kind == "SIM_STATE" and self.home is not None:
+            # lat_int / lon_int (degE7, ~1 cm) where the sender fills them: the float degrees are ~0.4 m coarse
+            lat, lon = ((message.lat_int * 1e-7, message.lon_int * 1e-7) if message.lat_int or message.lon_int
+                        else (message.lat, message.lon))
+            north, east = frames.local_from_global(self.home[0], self.home[1], lat, lon)
+            self.truth_ned = (north, east, self.home[2] - message.alt)
+            self.truth_attitude_ned = (message.roll, message.pitch, message.yaw)
+        elif kind == "EKF_STATUS_REPORT":
+            self.ekf_ratios = (message.velocity_variance, message.pos_horiz_variance, message.pos_vert_variance,
+                               message.compass_variance)
         return False
+
+    def flush(self, recorder) -> None:  # noqa: ANN001 (a sitl.recording.FlightRecorder)
+        """Log the rows so far to ``recorder`` (flight samples, then the navigation rows) and clear them."""
+        samples = self.take()
+        if samples is not None:
+            recorder.log(samples)
+        estimation = self.take_estimation()
+        if estimation is not None:
+            recorder.log_estimation(estimation)
+
+    def take_estimation(self) -> EstimationSamples | None:
+        """The navigation rows so far (estimate beside truth, seed frames; None if there are none); cleared. The
+        filter's 1σ is not on the wire: NaN."""
+        if not self._estimation_rows:
+            return None
+        rows, self._estimation_rows = self._estimation_rows, []
+        columns = list(zip(*rows))
+        estimate_ned = np.column_stack([columns[1], columns[2], columns[3]])
+        n = len(rows)
+        return EstimationSamples(
+            time_s=np.array(columns[0], dtype=np.float64),
+            truth_position_m=frames.vector_ned_to_seed(np.array(columns[4], dtype=np.float64)),
+            estimate_position_m=frames.vector_ned_to_seed(estimate_ned),
+            truth_rpy_rad=frames.euler_ned_to_seed(np.array(columns[6], dtype=np.float64)),
+            estimate_rpy_rad=frames.euler_ned_to_seed(np.array(columns[5], dtype=np.float64)),
+            innovations=np.array(columns[7], dtype=np.float64),
+            innovation_names=EKF_RATIO_NAMES,
+            sigma=np.full((n, 3), np.nan),
+        )
 
     def take(self) -> FlightSamples | None:
         """The rows so far as seed-frame samples (None if there are none); the rows are cleared."""

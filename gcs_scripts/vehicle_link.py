@@ -26,20 +26,25 @@ FLIGHT_MESSAGES = (MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, MAV.MAVLINK_MSG_ID_ATT
                    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
                    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
 UNUSED_MESSAGES = (MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                   MAV.MAVLINK_MSG_ID_SYSTEM_TIME, MAV.MAVLINK_MSG_ID_VFR_HUD, MAV.MAVLINK_MSG_ID_HOME_POSITION)
+                   MAV.MAVLINK_MSG_ID_SYSTEM_TIME, MAV.MAVLINK_MSG_ID_VFR_HUD)
+# The navigation filter beside the truth (recordings): SIM_STATE with the flight messages, home and the EKF's
+# ratios once a second.
+NAVIGATION_MESSAGES = (MAV.MAVLINK_MSG_ID_SIM_STATE,)
+SLOW_MESSAGES = (MAV.MAVLINK_MSG_ID_HOME_POSITION, MAV.MAVLINK_MSG_ID_EKF_STATUS_REPORT)
 
 
 def flight_streams(interval_s: float) -> dict[int, float]:
-    """Message id → interval [vehicle s] for :meth:`VehicleLink.request_streams`: the flight messages every
-    ``interval_s``, the unused ones off (0)."""
-    return {**{message_id: interval_s for message_id in FLIGHT_MESSAGES},
+    """Message id → interval [vehicle s] for :meth:`VehicleLink.request_streams`: the flight messages (and the
+    truth) every ``interval_s`` (0: off), home and the EKF status every second, the unused ones off."""
+    return {**{message_id: interval_s for message_id in FLIGHT_MESSAGES + NAVIGATION_MESSAGES},
+            **{message_id: 1.0 for message_id in SLOW_MESSAGES},
             **{message_id: 0.0 for message_id in UNUSED_MESSAGES}}
 
 
 #: High-rate telemetry that skips pymavlink's per-message bookkeeping (see VehicleLink._drain).
 _STREAMED = frozenset({"LOCAL_POSITION_NED", "ATTITUDE", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED",
                        "ACTUATOR_OUTPUT_STATUS", "NAMED_VALUE_FLOAT", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
-                       "SYSTEM_TIME", "VFR_HUD"})
+                       "SYSTEM_TIME", "VFR_HUD", "SIM_STATE"})
 
 
 class LinkError(RuntimeError):

@@ -38,6 +38,8 @@ from autopilot.controller import (
 from autopilot.estimator import (
     FUSE_KINDS,
     MEAS_SIZE,
+    X_ACCEL_BIAS,
+    X_GYRO_BIAS,
     EstimatorConfig,
     EstimatorMemory,
     estimator_config,
@@ -169,6 +171,7 @@ class LoopLog(NamedTuple):
     nav: np.ndarray  # (rows, NAV_SIZE): what the autopilot flew on
     covariance: np.ndarray  # (rows, 9, 9): the filter's δp, δv, δθ covariance (zeros on truth)
     nis: np.ndarray  # (rows, FUSE_KINDS): the filter's last NIS of each kind of correction
+    bias: np.ndarray  # (rows, 2, 6): the filter's gyro and accelerometer biases, then the sensors' true ones
 
 
 def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None,
@@ -189,7 +192,8 @@ def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopL
     """Log buffers for ``n_rows`` rows and ``n_steps`` error samples."""
     return LoopLog(every, phase, np.zeros((n_rows, STATE_SIZE)), np.zeros((n_rows, SETPOINT_SIZE)),
                    np.zeros((n_rows, 4)), np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)), np.zeros(max(1, n_steps)),
-                   np.zeros((n_rows, NAV_SIZE)), np.zeros((n_rows, 9, 9)), np.zeros((n_rows, FUSE_KINDS)))
+                   np.zeros((n_rows, NAV_SIZE)), np.zeros((n_rows, 9, 9)), np.zeros((n_rows, FUSE_KINDS)),
+                   np.zeros((n_rows, 2, 6)))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -303,6 +307,11 @@ def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: n
                         log_covariance[row, i, j] = estimator_memory.cov[i, j]
                 for i in range(FUSE_KINDS):
                     log.nis[row, i] = estimator_memory.nis[i]
+                for i in range(3):
+                    log.bias[row, 0, i] = estimator_memory.x[X_GYRO_BIAS + i]
+                    log.bias[row, 0, 3 + i] = estimator_memory.x[X_ACCEL_BIAS + i]
+                for i in range(6):
+                    log.bias[row, 1, i] = sensor_memory.bias[i]
             row += 1
         for s in range(1, 3):
             gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
@@ -325,7 +334,8 @@ class FlightLog:
     ``rotor_accel_rad_s2`` U; ``desired_rpy_rad`` (φ_d, θ_d, ψ_d); ``decoupling_det`` the signed determinant of the
     decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of docs/model.md §5
     (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖; ``rotation`` the true R (rows, 3, 3); ``nav_*`` the
-    navigation state the autopilot flew on (the estimate with ``nav="ekf"``, the truth otherwise).
+    navigation state the autopilot flew on (the estimate with ``nav="ekf"``, the truth otherwise); ``nav_bias`` and
+    ``true_bias`` the IMU biases, estimated and simulated.
     """
 
     time_s: np.ndarray
@@ -346,6 +356,8 @@ class FlightLog:
     nav_position_m: np.ndarray
     nav_velocity_m_s: np.ndarray
     nav_rotation: np.ndarray
+    nav_bias: np.ndarray  # (rows, 6): the filter's gyro [rad/s] and accelerometer [m/s²] biases (zeros on truth)
+    true_bias: np.ndarray  # (rows, 6): the sensors' own (zeros on truth)
 
     def to_csv(self, path: str) -> None:
         """Write the log as CSV with one header row naming each column with its unit."""
@@ -596,4 +608,6 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         nav_position_m=log.nav[:rows, NAV_POSITION:NAV_POSITION + 3],
         nav_velocity_m_s=log.nav[:rows, NAV_VELOCITY:NAV_VELOCITY + 3],
         nav_rotation=log.nav[:rows, NAV_ROTATION:NAV_ROTATION + 9].reshape(rows, 3, 3),
+        nav_bias=log.bias[:rows, 0].copy(),
+        true_bias=log.bias[:rows, 1].copy(),
     )

@@ -4,6 +4,9 @@ The scene is in the seed frame (world Z up, right-handed): ``world/vehicle`` (it
 ``world/vehicle/rotor_i`` (tilted by αᵢ about its arm, with a thrust arrow scaled by ϖᵢ²), ``world/path`` (flown),
 ``world/reference`` and ``world/setpoint``. Time series under ``plots/``: position and reference per axis, tracking
 error, roll/pitch/yaw and their desired values, tilt angles, rotor speeds, decoupling determinant, gait phase, mode.
+A flight on the navigation filter adds, under ``plots/estimation/``, the estimate beside the truth (position and
+attitude per axis), the IMU biases estimated and simulated, the innovations' NIS (or EKF_STATUS_REPORT's ratios over
+MAVLink) and the filter's 1σ, and ``world/truth_path`` beside ``world/path``.
 Everything is logged in batches with ``send_columns`` on the ``sim_time`` timeline. ``close()`` writes the footer.
 """
 
@@ -17,7 +20,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from autopilot.frames import quaternion_from_euler
+from autopilot.frames import euler_from_rotation, quaternion_from_euler
 from autopilot.vehicle_parameters import SEED
 
 TIMELINE = "sim_time"
@@ -48,9 +51,48 @@ class FlightSamples:
         return np.linalg.norm(self.position_m - self.reference_m, axis=1)
 
 
-def default_blueprint() -> rrb.Blueprint:
+@dataclass(frozen=True)
+class EstimationSamples:
+    """A batch of the navigation filter's samples beside the truth (seed frames): times [s]; true and estimated
+    position [m] and attitude (φ, θ, ψ) [rad] (n, 3); estimated and true IMU biases (gyro [rad/s], accelerometer
+    [m/s²]) (n, 6), or None where they are not known (over MAVLink); ``innovations`` (n, k) with their ``names``: the
+    NIS of each kind of correction in process, EKF_STATUS_REPORT's ratios over MAVLink; the filter's 1σ of
+    horizontal and vertical position [m] and attitude [rad] (n, 3)."""
+
+    time_s: np.ndarray
+    truth_position_m: np.ndarray
+    estimate_position_m: np.ndarray
+    truth_rpy_rad: np.ndarray
+    estimate_rpy_rad: np.ndarray
+    innovations: np.ndarray
+    innovation_names: tuple[str, ...]
+    sigma: np.ndarray
+    estimate_bias: np.ndarray | None = None
+    true_bias: np.ndarray | None = None
+
+
+def default_blueprint(estimation: bool = False) -> rrb.Blueprint:
     """The scene above a close-up of the vehicle in its own frame (rotors, tilts, thrust arrows) on the left, the
-    time series on the right; side panels collapsed so the views get the room."""
+    time series on the right (with ``estimation``, a second tab of the filter's estimate beside the truth); side
+    panels collapsed so the views get the room."""
+    flight = rrb.Vertical(
+        rrb.TimeSeriesView(origin="plots/position", name="position vs reference"),
+        rrb.TimeSeriesView(origin="plots/error", name="tracking error"),
+        rrb.TimeSeriesView(origin="plots/attitude", name="attitude vs desired"),
+        rrb.TimeSeriesView(origin="plots/tilt", name="tilt angles"),
+        rrb.TimeSeriesView(origin="plots/rotor_speed", name="rotor speeds"),
+        rrb.TimeSeriesView(origin="plots/decoupling", name="determinant, gait phase, mode"),
+        name="flight",
+    )
+    series: rrb.Container = flight
+    if estimation:
+        series = rrb.Tabs(flight, rrb.Vertical(
+            rrb.TimeSeriesView(origin="plots/estimation/position", name="position: estimate vs truth"),
+            rrb.TimeSeriesView(origin="plots/estimation/attitude", name="attitude: estimate vs truth"),
+            rrb.TimeSeriesView(origin="plots/estimation/bias", name="IMU biases: estimate vs truth"),
+            rrb.TimeSeriesView(origin="plots/estimation/innovations", name="innovations"),
+            rrb.TimeSeriesView(origin="plots/estimation/sigma", name="filter 1σ"),
+            name="navigation"))
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -58,14 +100,7 @@ def default_blueprint() -> rrb.Blueprint:
                 rrb.Spatial3DView(origin="world/vehicle", name="vehicle (body frame)"),
                 row_shares=[3, 2],
             ),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin="plots/position", name="position vs reference"),
-                rrb.TimeSeriesView(origin="plots/error", name="tracking error"),
-                rrb.TimeSeriesView(origin="plots/attitude", name="attitude vs desired"),
-                rrb.TimeSeriesView(origin="plots/tilt", name="tilt angles"),
-                rrb.TimeSeriesView(origin="plots/rotor_speed", name="rotor speeds"),
-                rrb.TimeSeriesView(origin="plots/decoupling", name="determinant, gait phase, mode"),
-            ),
+            series,
             column_shares=[3, 2],
         ),
         rrb.BlueprintPanel(state="collapsed"),
@@ -93,9 +128,9 @@ class FlightRecorder:
     """Write a flight to an ``.rrd`` file or stream it to a viewer (``connect_url``, e.g. rerun+http://…/proxy)."""
 
     def __init__(self, name: str, rrd_path: Path | str | None = None, connect_url: str | None = None,
-                 arm_length_m: float = SEED.arm_length_m) -> None:
+                 arm_length_m: float = SEED.arm_length_m, estimation: bool = False) -> None:
         self.stream = rr.RecordingStream("tiltrotor", recording_id=None)
-        blueprint = default_blueprint()
+        blueprint = default_blueprint(estimation)
         if rrd_path is not None:
             self.stream.save(str(rrd_path), default_blueprint=blueprint)
         elif connect_url is not None:
@@ -105,6 +140,7 @@ class FlightRecorder:
         self.stream.send_recording_name(name)
         self.arm_length_m = arm_length_m
         self._flown = _DecimatedPath()
+        self._truth = _DecimatedPath()
         self._reference: _DecimatedPath | None = _DecimatedPath()  # None once a static reference path is logged
         self._static_scene()
 
@@ -173,14 +209,50 @@ class FlightRecorder:
             s.log("world/reference", rr.LineStrips3D([self._reference.extend(samples.reference_m)],
                                                      colors=[[255, 200, 0]], radii=0.01))
 
+    def log_estimation(self, samples: EstimationSamples) -> None:
+        """Log a batch of the filter's samples beside the truth (any length ≥ 1)."""
+        if samples.time_s.size == 0:
+            return
+        s = self.stream
+        index = [rr.TimeColumn(TIMELINE, duration=samples.time_s)]
+
+        def series(path: str, values: np.ndarray) -> None:
+            s.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+
+        base = "plots/estimation"
+        for i, axis in enumerate("xyz"):
+            series(f"{base}/position/{axis}_estimate", samples.estimate_position_m[:, i])
+            series(f"{base}/position/{axis}_truth", samples.truth_position_m[:, i])
+        for i, axis in enumerate(("roll", "pitch", "yaw")):
+            series(f"{base}/attitude/{axis}_estimate", samples.estimate_rpy_rad[:, i])
+            series(f"{base}/attitude/{axis}_truth", samples.truth_rpy_rad[:, i])
+        if samples.estimate_bias is not None:
+            for i, name in enumerate(("gyro_x", "gyro_y", "gyro_z", "accel_x", "accel_y", "accel_z")):
+                series(f"{base}/bias/{name}_estimate", samples.estimate_bias[:, i])
+                if samples.true_bias is not None:
+                    series(f"{base}/bias/{name}_truth", samples.true_bias[:, i])
+        for i, name in enumerate(samples.innovation_names):
+            series(f"{base}/innovations/{name}", samples.innovations[:, i])
+        for i, name in enumerate(("horizontal_m", "vertical_m", "attitude_rad")):
+            series(f"{base}/sigma/{name}", samples.sigma[:, i])
+        s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
+        s.log("world/truth_path", rr.LineStrips3D([self._truth.extend(samples.truth_position_m)],
+                                                  colors=[[255, 90, 90]], radii=0.006))
+
     def close(self) -> None:
         """Flush and write the footer."""
         self.stream.disconnect()
 
 
-def record_in_process_flight(log, gait_period_s: float, rrd_path: Path | str, name: str, batch: int = 20_000) -> None:
-    """Write a :class:`sitl.closed_loop.FlightLog` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4)."""
-    recorder = FlightRecorder(name, rrd_path=rrd_path)
+NIS_NAMES = ("gps_position_nis", "gps_velocity_nis", "baro_nis", "heading_nis")  # autopilot.estimator FUSE_* order
+
+
+def record_in_process_flight(flight, gait_period_s: float, rrd_path: Path | str, name: str, on_ekf: bool = False,
+                             batch: int = 20_000) -> None:
+    """Write a :class:`sitl.closed_loop.Flight` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4); with
+    ``on_ekf`` the filter's estimate beside the truth too. The flown path is the truth."""
+    log = flight.log
+    recorder = FlightRecorder(name, rrd_path=rrd_path, estimation=on_ekf)
     try:
         recorder.log_reference_path(log.setpoint_position_m[:: max(1, log.time_s.size // 5000)])
         for start in range(0, log.time_s.size, batch):
@@ -190,5 +262,20 @@ def record_in_process_flight(log, gait_period_s: float, rrd_path: Path | str, na
                                        log.attitude_rpy_rad[part], log.desired_rpy_rad[part], log.tilt_rad[part],
                                        log.rotor_speed_rad_s[part], log.decoupling_det[part],
                                        (times / gait_period_s) % 1.0, np.full(times.size, 4.0)))
+            if on_ekf:
+                recorder.log_estimation(_in_process_estimation(flight, part))
     finally:
         recorder.close()
+
+
+def _in_process_estimation(flight, part: slice) -> EstimationSamples:
+    """The filter's rows ``part`` of an in-process flight as :class:`EstimationSamples`."""
+    log = flight.log
+    covariance = flight.covariance[part]
+    sigma = np.sqrt(np.column_stack([np.maximum(covariance[:, 0, 0], covariance[:, 1, 1]), covariance[:, 2, 2],
+                                     np.max(np.diagonal(covariance[:, 6:9, 6:9], axis1=1, axis2=2), axis=1)]))
+    return EstimationSamples(log.time_s[part], log.position_m[part], log.nav_position_m[part],
+                             log.attitude_rpy_rad[part],
+                             np.array([euler_from_rotation(np.ascontiguousarray(r)) for r in log.nav_rotation[part]])
+                             .reshape(-1, 3),
+                             flight.nis[part], NIS_NAMES, sigma, log.nav_bias[part], log.true_bias[part])

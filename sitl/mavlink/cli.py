@@ -87,9 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--world", default="ideal",
                         help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md); its "
                              "wind, drag and lags start the SIM_* parameters (default ideal)")
-    parser.add_argument("--nav", choices=("truth", "ekf"), default="truth",
-                        help="what the autopilot flies on: the true state, or the EKF fed by the simulated sensors "
-                             "(aligned on the ground at start; docs/estimation.md; default truth)")
+    parser.add_argument("--nav", choices=("truth", "ekf"), default="ekf",
+                        help="what the autopilot flies on: the EKF fed by the simulated sensors (aligned on the "
+                             "ground at start; docs/estimation.md; the default, as firmware), or the true state")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
     return parser

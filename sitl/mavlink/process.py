@@ -41,7 +41,7 @@ from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_f
 from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
-from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED
+from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
 from sitl.simulated_vehicle import SimulatedVehicle
 from sitl.world import IDEAL, WorldProfile
 from sitl.world.sim_parameters import SIM_BY_NAME, engine_efficiency, world_from_sim_values
@@ -305,6 +305,7 @@ class VehicleProcess:
                 mission_current=self.mission_current,
                 mission_count=len(self.missions[M.MAV_MISSION_TYPE_MISSION].listed()),
                 truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
+                truth_velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),
                 truth_rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
                 truth_body_rate_flu_rad_s=s[BODY_RATE].copy(),
                 nav_sigma=v.navigation_sigma(),

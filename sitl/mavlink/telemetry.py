@@ -27,7 +27,6 @@ from autopilot.estimator import (
 from autopilot.modes import Mode
 
 M = mavlink2
-EARTH_RADIUS_M = frames.EARTH_RADIUS_M
 GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
 GPS_FIX_TIMEOUT_S = 1.0  # no fix for this long: GPS_RAW_INT reports no fix
 VERSION = (0, 1, 0)
@@ -55,6 +54,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0,
     M.MAVLINK_MSG_ID_SIMSTATE: 0.1,
+    M.MAVLINK_MSG_ID_SIM_STATE: 0.0,  # streamable (EXTRA1), off unless asked for: gcs-rerun asks
     M.MAVLINK_MSG_ID_SCALED_IMU: 0.2,
     M.MAVLINK_MSG_ID_RAW_IMU: 0.2,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: 0.2,
@@ -69,7 +69,8 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
                                         M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE),
+                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE,
+                               M.MAVLINK_MSG_ID_SIM_STATE),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
     M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
                                M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
@@ -87,15 +88,11 @@ class Home:
 
     def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
         """Flat-earth (latitude, longitude) [deg] of a local NED offset from home."""
-        lat = self.lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
-        lon = self.lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))))
-        return lat, lon
+        return frames.global_from_local(self.lat_deg, self.lon_deg, north_m, east_m)
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """Local (north, east) [m] of a position, flat earth about home."""
-        north = math.radians(lat_deg - self.lat_deg) * EARTH_RADIUS_M
-        east = math.radians(lon_deg - self.lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(self.lat_deg))
-        return north, east
+        return frames.local_from_global(self.lat_deg, self.lon_deg, lat_deg, lon_deg)
 
 
 @dataclass(frozen=True)
@@ -130,6 +127,7 @@ class VehicleView:
     # The truth, for SIMSTATE (position, velocity, attitude and rates above are what the autopilot knows: the
     # navigation filter's estimate on the EKF, the truth otherwise).
     truth_position_ned_m: np.ndarray | None = None
+    truth_velocity_ned_m_s: np.ndarray | None = None
     truth_rotation_seed: np.ndarray | None = None
     truth_body_rate_flu_rad_s: np.ndarray | None = None
     nav_sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the filter's 1σ: horizontal, vertical [m], attitude [rad]
@@ -362,6 +360,24 @@ def simstate(v: VehicleView) -> list:
                                        int(round(lon * 1e7)))]
 
 
+def sim_state(v: VehicleView) -> list:
+    """SIM_STATE (common): the simulator's truth as ArduPilot SITL sends it: attitude quaternion and angles [rad,
+    NED], body rates [rad/s, FRD], position [deg, m AMSL], velocity [m/s, NED]; accelerations and standard deviations
+    not reported (0)."""
+    position = v.position_ned_m if v.truth_position_ned_m is None else v.truth_position_ned_m
+    velocity = v.velocity_ned_m_s if v.truth_velocity_ned_m_s is None else v.truth_velocity_ned_m_s
+    rotation = np.ascontiguousarray(v.rotation_seed if v.truth_rotation_seed is None else v.truth_rotation_seed)
+    rates = v.body_rate_flu_rad_s if v.truth_body_rate_flu_rad_s is None else v.truth_body_rate_flu_rad_s
+    q = frames.quaternion_seed_to_ned(frames.quaternion_from_rotation(rotation))
+    rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(rotation))
+    frd = frames.body_vector_flu_to_frd(np.asarray(rates))
+    lat, lon = v.home.to_global(float(position[0]), float(position[1]))
+    return [M.MAVLink_sim_state_message(*(float(x) for x in q), *(float(x) for x in rpy), 0.0, 0.0, 0.0,
+                                        *(float(x) for x in frd), lat, lon, v.home.alt_m - float(position[2]), 0.0,
+                                        0.0, *(float(x) for x in velocity), int(round(lat * 1e7)),
+                                        int(round(lon * 1e7)))]
+
+
 def nav_controller_output(v: VehicleView) -> list:
     """NAV_CONTROLLER_OUTPUT: the desired roll and pitch [deg], the bearing to the target and its horizontal distance,
     the altitude error [m] (target minus vehicle, up positive)."""
@@ -408,6 +424,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
     M.MAVLINK_MSG_ID_SIMSTATE: simstate,
+    M.MAVLINK_MSG_ID_SIM_STATE: sim_state,
     M.MAVLINK_MSG_ID_SCALED_IMU: scaled_imu,
     M.MAVLINK_MSG_ID_RAW_IMU: raw_imu,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,

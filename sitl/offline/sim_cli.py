@@ -143,8 +143,9 @@ def _fly(args: argparse.Namespace) -> int:
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
 
-        record_in_process_flight(flight.log, gait.period_s, args.rrd,
-                                 f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}")
+        record_in_process_flight(flight, gait.period_s, args.rrd,
+                                 f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}",
+                                 on_ekf=args.nav == "ekf")
     final = flight.final
     result = {
         "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,

@@ -17,7 +17,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from autopilot.frames import EARTH_RADIUS_M
+from autopilot.frames import local_from_global
 from autopilot.parameter_table import ParameterDefinition
 from sitl.world.profile import WorldProfile
 
@@ -113,10 +113,9 @@ def _sensors_from_sim_values(profile: WorldProfile, values: dict[str, float], la
     sensors = profile.sensors
     glitch = (values["SIM_GPS1_GLTCH_X"], values["SIM_GPS1_GLTCH_Y"], values["SIM_GPS1_GLTCH_Z"])
     if any(glitch):
-        sensors = replace(sensors, gps_glitch_start_s=0.0, gps_glitch_end_s=math.inf,
-                          gps_glitch_north_m=math.radians(glitch[0]) * EARTH_RADIUS_M,
-                          gps_glitch_east_m=math.radians(glitch[1]) * EARTH_RADIUS_M * math.cos(math.radians(latitude_deg)),
-                          gps_glitch_up_m=glitch[2])
+        north, east = local_from_global(latitude_deg, 0.0, latitude_deg + glitch[0], glitch[1])
+        sensors = replace(sensors, gps_glitch_start_s=0.0, gps_glitch_end_s=math.inf, gps_glitch_north_m=north,
+                          gps_glitch_east_m=east, gps_glitch_up_m=glitch[2])
     return replace(sensors, gps_lag_s=values["SIM_GPS1_LAG_MS"] / 1000.0, gps_rate_hz=float(values["SIM_GPS1_HZ"]),
                    gps_satellites=int(values["SIM_GPS1_NUMSATS"]), vibration_accel_m_s2=values["SIM_ACC1_RND"],
                    vibration_gyro_deg_s=values["SIM_GYR1_RND"], baro_noise_m=values["SIM_BARO_RND"],

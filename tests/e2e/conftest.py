@@ -73,6 +73,7 @@ class Sitl:
         return self.wait("EKF_STATUS_REPORT", lambda m: m.flags & mavutil.mavlink.EKF_POS_HORIZ_ABS, timeout=timeout)
 
     def takeoff(self, altitude: float) -> None:
+        self.wait_aligned()
         assert self.mode(4).result == 0
         assert self.command(400, 1).result == 0
         assert self.command(22, 0, 0, 0, 0, 0, 0, altitude).result == 0

@@ -111,7 +111,8 @@ def test_takeoff_target_land_and_disarm(sitl) -> None:
     assert sitl.command(MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
     sitl.statustext("Land complete", timeout=60)
     sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED and m.custom_mode == 9)
-    assert sitl.wait("LOCAL_POSITION_NED").z == pytest.approx(0.0, abs=1e-6)
+    # on the ground: the estimate within its barometer's noise (the truth is at 0 exactly; on --nav truth to 1e-6)
+    assert sitl.wait("LOCAL_POSITION_NED").z == pytest.approx(0.0, abs=0.5)
 
 
 def test_link_loss_triggers_the_failsafe(sitl) -> None:
@@ -204,7 +205,7 @@ def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.nd
 
 
 def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> None:
-    vehicle = start_sitl(tmp_path, speedup=20.0)
+    vehicle = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         times, errors = _fly_circle_over_mavlink(vehicle, 120.0)
     finally:
@@ -564,7 +565,7 @@ def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Pa
     offset F / (m k_p) (0.51 m for 4 m/s with this drag; docs/world.md)."""
     world = tmp_path / "air.toml"
     world.write_text("[aero]\nrotor_drag_coefficient = 1.0e-4\nbody_drag_area_m2 = 0.008\n")
-    sitl = start_sitl(tmp_path, "--world", str(world), speedup=20.0)
+    sitl = start_sitl(tmp_path, "--world", str(world), "--nav", "truth", speedup=20.0)
     try:
         assert sitl.set_param("SIM_WIND_SPD", 0.0).param_value == 0.0
         sitl.takeoff(5.0)
@@ -604,6 +605,10 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
         # at 1 kHz), ten of them ~30 mG
         zacc = np.mean([sitl.wait("SCALED_IMU").zacc for _ in range(10)])
         assert 850 < -zacc < 1150
+        assert 850 < -np.mean([sitl.wait("RAW_IMU").zacc for _ in range(10)]) < 1150  # same units as ArduPilot's
+        # SIM_STATE (common) carries the truth with altitude: 5 m over home (40 m AMSL) within the loop's error
+        sitl.vehicle.request_streams({mavutil.mavlink.MAVLINK_MSG_ID_SIM_STATE: 0.1})  # off unless asked for
+        assert sitl.wait("SIM_STATE").alt == pytest.approx(45.0, abs=0.5)
         pressure = sitl.wait("SCALED_PRESSURE")
         assert 1000.0 < pressure.press_abs < 1013.25  # home at 40 m AMSL plus 5 m
     finally:
@@ -611,13 +616,16 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
 
 
 def test_losing_the_gps_on_the_ekf_triggers_the_ekf_failsafe_and_lands(tmp_path: Path) -> None:
-    """SIM_GPS_DISABLE = 1 while hovering on the EKF: the filter's position variance grows past FS_EKF_THRESH, the
-    EKF failsafe switches to LAND (STATUSTEXT, as ArduPilot), and the vehicle lands and disarms."""
-    sitl = start_sitl(tmp_path, "--nav", "ekf", speedup=20.0)
+    """SIM_GPS1_ENABLE = 0 while hovering on the EKF: GPS_RAW_INT reports no fix, the filter's position variance grows
+    past FS_EKF_THRESH, the EKF failsafe switches to LAND (STATUSTEXT, as ArduPilot), and the vehicle lands and
+    disarms."""
+    sitl = start_sitl(tmp_path, speedup=20.0)  # the vehicle's default: its EKF
     try:
         sitl.wait_aligned()
         sitl.takeoff(3.0)
-        assert sitl.set_param("SIM_GPS_DISABLE", 1).param_value == 1
+        assert sitl.set_param("SIM_GPS1_ENABLE", 0).param_value == 0
+        lost = sitl.wait("GPS_RAW_INT", lambda m: m.fix_type == mavutil.mavlink.GPS_FIX_TYPE_NO_FIX, timeout=30)
+        assert lost.satellites_visible == 0
         text = sitl.statustext("EKF failsafe", timeout=120)
         assert "LAND" in text
         sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9)  # LAND

@@ -152,7 +152,14 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     assert x.size == summary["position_samples"] > 50
     # Two links at different rates (the harness at the defaults, gcs-rerun at 20 Hz): each has its own sequence.
     assert summary["lost_messages"] == 0
-    assert x[-1] == pytest.approx(2.0, abs=0.05) and y[-1] == pytest.approx(1.0, abs=0.05)  # seed Y = −E
+    # seed Y = −E; the vehicle flies on its EKF: the estimate wanders by a few centimetres after arriving
+    assert x[-1] == pytest.approx(2.0, abs=0.3) and y[-1] == pytest.approx(1.0, abs=0.3)
+    # The navigation tab: LOCAL_POSITION_NED (the estimate) beside SIM_STATE (the truth), within the GPS's error.
+    estimate = _columns(rrd, "/plots/estimation/position/x_estimate", "Scalars:scalars").ravel()
+    truth = _columns(rrd, "/plots/estimation/position/x_truth", "Scalars:scalars").ravel()
+    assert estimate.size == truth.size > 0.8 * x.size  # from the first SIM_STATE after HOME_POSITION on
+    assert np.max(np.abs(estimate - truth)) < 1.5 and np.std(truth) > 0.3  # the truth moved with the vehicle
+    assert estimate[-1] == pytest.approx(x[-1], abs=1e-6)
     # Every logged position is one the vehicle sent (its tlog), in the seed frame, at its own time_boot_ms.
     sent = {m.time_boot_ms: (m.x, -m.y, -m.z) for m in _tlog_messages(tlog, "LOCAL_POSITION_NED")}
     times = _times_s(rrd, "/plots/position/x")

@@ -21,7 +21,7 @@ def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> N
     gait = load_gait("walk").with_scale(3)
     flight = fly(gait, "circle", duration_s=5.0, log_rate_hz=1000.0)
     rrd = tmp_path / "flight.rrd"
-    record_in_process_flight(flight.log, gait.period_s, rrd, "test", batch=1_500)
+    record_in_process_flight(flight, gait.period_s, rrd, "test", batch=1_500)
     entities = _entities(rrd)
     for expected in ("/world/vehicle", "/world/vehicle/arms", "/world/vehicle/rotor1/thrust", "/world/path",
                      "/world/reference", "/world/setpoint", "/plots/position/x", "/plots/position/x_reference",
@@ -43,6 +43,28 @@ def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> N
     rx = rotation_from_euler(alpha, 0.0, 0.0)
     w, x, y, z = quaternion_from_rotation(rz @ rx)
     np.testing.assert_allclose(np.abs(quaternion), np.abs([x, y, z, w]), atol=1e-6)
+
+
+def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Path) -> None:
+    """Position and attitude estimate and truth, the IMU biases both ways, the NIS and the filter's 1σ, read back."""
+    gait = load_gait("walk").with_scale(3)
+    flight = fly(gait, "hover", duration_s=6.0, log_rate_hz=100.0, nav="ekf", sensor_seed=1)
+    rrd = tmp_path / "ekf.rrd"
+    record_in_process_flight(flight, gait.period_s, rrd, "test", on_ekf=True, batch=250)
+    log = flight.log
+    np.testing.assert_allclose(_columns(rrd, "/plots/estimation/position/x_estimate", "Scalars:scalars").ravel(),
+                               log.nav_position_m[:, 0])
+    np.testing.assert_allclose(_columns(rrd, "/plots/estimation/position/x_truth", "Scalars:scalars").ravel(),
+                               log.position_m[:, 0])
+    gyro_estimate = _columns(rrd, "/plots/estimation/bias/gyro_z_estimate", "Scalars:scalars").ravel()
+    gyro_truth = _columns(rrd, "/plots/estimation/bias/gyro_z_truth", "Scalars:scalars").ravel()
+    np.testing.assert_allclose(gyro_truth, log.true_bias[:, 2])
+    assert abs(gyro_truth[-1]) > 1e-4 and abs(gyro_estimate[-1] - gyro_truth[-1]) < abs(gyro_truth[-1])  # learning it
+    nis = _columns(rrd, "/plots/estimation/innovations/gps_position_nis", "Scalars:scalars").ravel()
+    np.testing.assert_allclose(nis, flight.nis[:, 0])
+    sigma = _columns(rrd, "/plots/estimation/sigma/vertical_m", "Scalars:scalars").ravel()
+    np.testing.assert_allclose(sigma, np.sqrt(flight.covariance[:, 2, 2]))
+    assert "/world/truth_path" in _entities(rrd)
 
 
 def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
