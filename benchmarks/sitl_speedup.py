@@ -5,8 +5,10 @@ GUIDED at 5 m (so the autopilot, not just the spool, runs), and a pymavlink clie
 sends for 3 s of wall time; the achieved speedup is Δ(time_boot_ms) / Δ(wall) of SYSTEM_TIME. Also: the wall time of
 a 120 s circle at --speedup 50 streamed at 20 Hz of vehicle time (target ≤ 3 s).
 
-Then ``sitl_max_speedup N``: the highest achieved speedup over the runs (target ≥ 200); the last line,
-``sitl_max_speedup_ekf N``, the same with the vehicle on its EKF (``--nav ekf``, target ≥ 150).
+The requests go up until asking for more no longer raises the achieved speedup (a vehicle asked for more than it can
+do runs flat out, without pacing). Then ``sitl_max_speedup N``: the highest achieved speedup over the runs with the vehicle on the truth (``--nav
+truth``, target ≥ 200); the last line, ``sitl_max_speedup_ekf N``, the same on its EKF (the vehicle's default,
+target ≥ 150).
 
     python benchmarks/sitl_speedup.py
 """
@@ -41,7 +43,7 @@ def achieved_speedup(requested: float, work: Path, *extra: str) -> float:
 
 
 def circle_wall_time(work: Path) -> tuple[float, float]:
-    vehicle = start_sitl(work, speedup=50.0)
+    vehicle = start_sitl(work, "--nav", "truth", speedup=50.0)
     try:
         vehicle.takeoff(5.0)
         start = vehicle.wait("SYSTEM_TIME")
@@ -69,19 +71,21 @@ def main() -> None:
         print(f"120 s circle at --speedup 50, 20 Hz setpoints: {elapsed:.2f} s wall (achieved {speedup:.1f}x)")
         best = 0.0
         for requested in (50, 100, 200, 400, 800, 1600):
-            achieved = achieved_speedup(requested, Path(work))
+            achieved = achieved_speedup(requested, Path(work), "--nav", "truth")
+            saturated = achieved < 0.8 * requested and achieved <= 1.05 * best  # asking for more no longer helps
             best = max(best, achieved)
             print(f"requested {requested:>5}x: achieved {achieved:7.1f}x")
-            if achieved < 0.8 * requested:
+            if saturated:
                 break
     print(f"sitl_max_speedup {best:.0f}")
     with tempfile.TemporaryDirectory() as work:  # the same on the EKF and the simulated sensors
         best_ekf = 0.0
         for requested in (50, 100, 200, 400, 800):
             achieved = achieved_speedup(requested, Path(work), "--nav", "ekf")
+            saturated = achieved < 0.8 * requested and achieved <= 1.05 * best_ekf
             best_ekf = max(best_ekf, achieved)
             print(f"--nav ekf: requested {requested:>5}x: achieved {achieved:7.1f}x")
-            if achieved < 0.8 * requested:
+            if saturated:
                 break
     print(f"sitl_max_speedup_ekf {best_ekf:.0f}")
 

@@ -143,6 +143,11 @@ class MissionProtocol:
         return (replace(self.home, seq=0),) + self.items[1:]
 
     @property
+    def count(self) -> int:
+        """How many items a download gives (without building them)."""
+        return len(self.items) if self.home is None else 1 + max(0, len(self.items) - 1)
+
+    @property
     def receiving(self) -> bool:
         """Whether an upload is in progress."""
         return self._staged is not None

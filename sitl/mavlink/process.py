@@ -299,11 +299,11 @@ class VehicleProcess:
                 mode=self.modes.mode,
                 armed=self.modes.armed,
                 flying=self.modes.flying,
-                prearm_ok=not self.prearm_failures(),
+                prearm_ok=self.modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
                 home=self.home,
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
-                mission_count=len(self.missions[M.MAV_MISSION_TYPE_MISSION].listed()),
+                mission_count=self.missions[M.MAV_MISSION_TYPE_MISSION].count,
                 truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
                 truth_velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),
                 truth_rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),

@@ -31,33 +31,34 @@ GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
 GPS_FIX_TIMEOUT_S = 1.0  # no fix for this long: GPS_RAW_INT reports no fix
 VERSION = (0, 1, 0)
 
-# Default intervals [sim s] (ArduPilot's SITL streams at least this often); every streamable message is here, 0 for
-# off by default.
+# Default intervals [sim s]: what the vehicle sends before a ground station asks for anything. The flight's core
+# (attitude, positions) at 10 Hz, the rest at MAVProxy's default stream rate (4 Hz) or slower; a ground station sets
+# its own with REQUEST_DATA_STREAM or SET_MESSAGE_INTERVAL. Every streamable message is here, 0 for off by default.
 DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.2,
     M.MAVLINK_MSG_ID_ATTITUDE: 0.1,
-    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.25,
     M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 0.0,  # streamable, off unless asked for
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1,
     M.MAVLINK_MSG_ID_HOME_POSITION: 5.0,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_VFR_HUD: 0.25,
-    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
-    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.1,
-    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.1,
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.25,
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.25,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.5,  # three names each time
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,  # on request (and REQUEST_MESSAGE), as ArduPilot
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 1.0,
-    M.MAVLINK_MSG_ID_SIMSTATE: 0.1,
+    M.MAVLINK_MSG_ID_SIMSTATE: 0.25,
     M.MAVLINK_MSG_ID_SIM_STATE: 0.0,  # streamable (EXTRA1), off unless asked for: gcs-rerun asks
-    M.MAVLINK_MSG_ID_SCALED_IMU: 0.2,
-    M.MAVLINK_MSG_ID_RAW_IMU: 0.2,
-    M.MAVLINK_MSG_ID_SCALED_PRESSURE: 0.2,
+    M.MAVLINK_MSG_ID_SCALED_IMU: 0.25,
+    M.MAVLINK_MSG_ID_RAW_IMU: 0.0,  # streamable (RAW_SENSORS), off unless asked for: SCALED_IMU carries the same
+    M.MAVLINK_MSG_ID_SCALED_PRESSURE: 0.25,
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sitl.offline.claims import load_grid, summarize
@@ -70,8 +71,8 @@ def test_the_numbers_the_report_quotes() -> None:
         "world/grid_realistic_causal.json": (56, 0.99, 19, 14, 0.99),
         "world/grid_realistic_preview_pid.json": (52, 0.90, 20, 20, 1.02),
         "world/grid_realistic_causal_pid.json": (59, 0.91, 20, 16, 1.04),
-        "world/grid_realistic_preview_ekf.json": (50, 0.98, 17, 16, 1.0),
-        "world/grid_realistic_preview_pid_ekf.json": (54, 0.97, 14, 15, 1.01),
+        "world/grid_realistic_preview_ekf.json": (48, 0.99, 11, 7, 0.99),
+        "world/grid_realistic_preview_pid_ekf.json": (46, 0.97, 16, 10, 1.0),
     }
     for name, (holds, ratio, conv, mod, gain) in table.items():
         s = _summary(name)
@@ -81,8 +82,29 @@ def test_the_numbers_the_report_quotes() -> None:
     assert causal.claim1_worst == "walk T=1 s, rectilinear, paper law" and round(causal.claim1_ratio_max, 2) == 3.25
     ekf_pid = {(r["gait"], r["period_s"], r["reference"], r["decoupler"], r["law"]): r["sup_error_m"]
                for r in load_grid(RESULTS / "world/grid_realistic_preview_pid_ekf.json")}
-    assert [k for k, v in ekf_pid.items() if v > 10.0] == [("walk", 3.0, "rectilinear", "conventional", "exact")]
-    assert round(ekf_pid[("walk", 3.0, "rectilinear", "conventional", "exact")]) == 579
+    lost = [k for k, v in ekf_pid.items() if v > 10.0]
+    assert lost == [("walk", 3.0, "rectilinear", decoupler, "exact") for decoupler in ("conventional", "modified")]
+    assert [round(ekf_pid[k]) for k in lost] == [541, 1014]
+    medians = {name: (round(_summary(name).median_conventional_m, 2), round(_summary(name).median_modified_m, 2))
+               for name in ("world/grid_realistic_preview.json", "world/grid_realistic_preview_ekf.json",
+                            "world/grid_realistic_preview_pid.json", "world/grid_realistic_preview_pid_ekf.json")}
+    assert list(medians.values()) == [(1.37, 1.26), (1.33, 1.32), (0.2, 0.17), (0.43, 0.41)]
+    ekf_pd = _summary("world/grid_realistic_preview_ekf.json")
+    ekf_pid_summary = _summary("world/grid_realistic_preview_pid_ekf.json")
+    assert (round(ekf_pd.claim3_walk_sensitivity, 2), round(ekf_pd.claim3_run_sensitivity, 2)) == (1.37, 1.04)
+    assert (round(ekf_pid_summary.claim3_walk_sensitivity, 2), round(ekf_pid_summary.claim3_run_sensitivity, 2)) == \
+        (3.04, 1.2)
+    assert (ekf_pid_summary.claim1_cases, ekf_pid_summary.claim1_both_diverged) == (59, 1)
+    # the lost case's family has the largest attitude errors on the truth
+    by_attitude = sorted(load_grid(RESULTS / "world/grid_realistic_preview_pid.json"),
+                         key=lambda r: -r["attitude_error_rms_rad"])
+    top = by_attitude[:10]
+    assert sum(r["gait"] == "walk" and r["reference"] == "rectilinear" for r in top) == 9
+    assert (round(top[-1]["attitude_error_rms_rad"], 2), round(top[0]["attitude_error_rms_rad"], 2)) == (0.29, 0.34)
+    assert round(float(np.median([r["attitude_error_rms_rad"] for r in by_attitude])), 2) == 0.20
+    case = {r["decoupler"]: round(r["attitude_error_rms_rad"], 2) for r in by_attitude
+            if (r["gait"], r["period_s"], r["reference"], r["law"]) == ("walk", 3.0, "rectilinear", "exact")}
+    assert case == {"conventional": 0.29, "modified": 0.30}
     pid = _summary("world/grid_realistic_preview_pid.json")
     assert (round(pid.claim3_walk_sensitivity, 2), round(pid.claim3_run_sensitivity, 2)) == (3.76, 1.25)
     effects = {"servo": (58, 0.073), "motor": (60, 0.074), "air": (60, 0.94), "turbulence": (60, 0.97),
@@ -91,3 +113,32 @@ def test_the_numbers_the_report_quotes() -> None:
         s = _summary(f"world/effects/grid_{name}.json")
         assert (s.claim1_holds, round(s.claim1_ratio_median, 3 if ratio < 0.1 or name == "mismatch" else 2)) == \
             (holds, ratio), name
+
+
+def test_the_flight_lost_on_the_ekf_is_lost_to_navigation_noise_at_the_realistic_worlds_margin() -> None:
+    """The walk (T = 3 s, 1/3) on the rectilinear reference, exact law, PID loop, realistic world, on the EKF: lost
+    with the default sensors; flown as on the truth when the same filter is fed noise-free sensors; flown in the ideal
+    world with the default sensors (docs/reproduction.md, "On the navigation filter")."""
+    from autopilot.gains import POSITION_LOOPS
+    from autopilot.gaits import load_gait
+    from sitl.closed_loop import fly, matched_estimator
+    from sitl.sensors import sensor_config
+    from sitl.world import IDEAL, load_world
+
+    realistic = load_world("realistic")
+    gait = load_gait("walk").with_scale(3).with_period(3.0)
+    default = sensor_config(1e-3, realistic.sensors)
+    quiet = sensor_config(1e-3, realistic.sensors, gyro_noise=0.0, accel_noise=0.0, gyro_bias_walk=0.0,
+                          accel_bias_walk=0.0, gps_markov_sigma_m=0.0, gps_position_noise_m=0.0,
+                          gps_velocity_noise_m_s=0.0, baro_noise_m=0.0, baro_drift_m_sqrt_s=0.0, mag_noise_gauss=0.0,
+                          encoder_noise_rad=0.0, encoder_quantum_rad=0.0, esc_noise_rad_s=0.0, esc_quantum_rad_s=0.0)
+
+    def sup(world, nav: str, sensors=None) -> float:
+        return fly(gait, "rectilinear", "exact", "conventional", 120.0, spec=POSITION_LOOPS["pid"], log_rate_hz=10.0,
+                   world=world, nav=nav, sensors=sensors, estimator=matched_estimator(default)).metrics.sup_error_m
+
+    truth = sup(realistic, "truth")
+    assert round(truth, 2) == 0.89
+    assert sup(realistic, "ekf", default) > 100.0
+    assert abs(sup(realistic, "ekf", quiet) - truth) < 0.01 * truth
+    assert sup(IDEAL, "ekf", sensor_config(1e-3, IDEAL.sensors)) < 2.0
