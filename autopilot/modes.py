@@ -9,6 +9,10 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
 - LOITER, BRAKE: hold the position where the mode was entered;
 - LAND: descend at LAND_SPEED from the current position; touchdown disarms;
 - TAKEOFF (command 22, GUIDED, armed, on the ground): climb at 1 m/s to the requested altitude and hold;
+- AUTO: fly the mission (:mod:`autopilot.mission`); entered armed on the ground it takes off when the mission's first
+  navigation command is NAV_TAKEOFF (ArduPilot waits for throttle or MISSION_START there; so do we for the latter);
+- RTL: climb to RTL_ALT, fly home, land, disarm (:mod:`autopilot.mission`); arming is refused in AUTO and RTL, as
+  ArduPilot's default AUTO_OPTIONS does;
 - failsafes: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND, as
   ArduPilot's EKF failsafe; no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
   → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
@@ -25,6 +29,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from autopilot.mission import NAVIGATION, MissionRunner, MissionStep, NavCommand, WaypointSettings
 from autopilot.setpoint import SETPOINT_YAW
 from autopilot.targets import (
     TIMED_KINDS,
@@ -40,10 +45,16 @@ from autopilot.targets import (
 class Mode(IntEnum):
     """ArduPilot Copter mode numbers of the modes this autopilot flies."""
 
+    AUTO = 3
     GUIDED = 4
     LOITER = 5
+    RTL = 6
     LAND = 9
     BRAKE = 17
+
+
+#: Modes the vehicle cannot be armed in (ArduPilot Copter with its default AUTO_OPTIONS).
+NOT_ARMABLE = frozenset({Mode.AUTO, Mode.RTL, Mode.LAND})
 
 
 class Motors(IntEnum):
@@ -85,6 +96,10 @@ class ModeLogic:
     _failsafe_active: bool = False
     ekf_failsafe: bool = True  # FS_EKF_ACTION ≠ 0
     ekf_threshold: float = 0.8  # FS_EKF_THRESH
+    mission: tuple[MissionStep, ...] = ()  # what AUTO flies (seed frame)
+    waypoints: WaypointSettings = field(default_factory=WaypointSettings)
+    reached: list[int] = field(default_factory=list)  # mission items reached since last read (MISSION_ITEM_REACHED)
+    _runner: MissionRunner | None = None
 
     # --- commands ----------------------------------------------------------------------------------------------------
 
@@ -92,8 +107,8 @@ class ModeLogic:
         """Arm; returns None on success or the reason it was refused."""
         if self.armed:
             return None
-        if self.mode == Mode.LAND:
-            return "Arm: not in LAND"
+        if self.mode in NOT_ARMABLE:
+            return f"Arm: mode {self.mode.name} not armable"
         if prearm_failures and not force:
             return "PreArm: " + prearm_failures[0]
         self.armed = True
@@ -119,14 +134,68 @@ class ModeLogic:
             return f"Mode {mode} not supported"
         if new == self.mode:
             return None
+        if new == Mode.AUTO:
+            refused = self._auto_refusal()
+            if refused:
+                return refused
         self.mode = new
         self._failsafe_active = False
+        self._runner = None
         if new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
             self._hold(time_s, position_m)
         elif new == Mode.LAND:
             self._target = moving(position_m, np.array([0.0, 0.0, -self.land_speed_m_s]), self._yaw(time_s), time_s)
             self._climb_to_m = math.nan
+        elif new == Mode.AUTO:
+            self._start_mission(time_s, position_m, None)
+        elif new == Mode.RTL and self.flying:
+            self._hold(time_s, position_m)
+            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self.waypoints)
+            self._runner.start(time_s, self._target)
         self.events.append(f"Mode {new.name}")
+        return None
+
+    def start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None = None) -> str | None:
+        """MAV_CMD_MISSION_START: AUTO from item ``seq`` (default the first); None or the reason it was refused."""
+        if not self.armed:
+            return "Mission start: not armed"
+        if self.mode != Mode.AUTO:
+            refused = self.set_mode(Mode.AUTO, time_s, position_m)
+            if refused:
+                return refused
+        return self._start_mission(time_s, position_m, seq)
+
+    def set_mission_item(self, seq: int, time_s: float, position_m: np.ndarray) -> str | None:
+        """Fly item ``seq`` next (MISSION_SET_CURRENT): at once in AUTO; None or the reason it was refused."""
+        if not any(step.seq == seq for step in self.mission):
+            return f"Mission: no item {seq}"
+        if self.mode == Mode.AUTO and self.flying:
+            return self._start_mission(time_s, position_m, seq)
+        return None
+
+    @property
+    def mission_current(self) -> int:
+        """The mission item AUTO flies (0 when not flying one)."""
+        return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0
+
+    def _auto_refusal(self) -> str | None:
+        navigation = [step for step in self.mission if step.command in NAVIGATION]
+        if not navigation:
+            return "Mode AUTO: no mission"
+        if self.armed and not self.flying and navigation[0].command != NavCommand.TAKEOFF:
+            return "Mode AUTO: on the ground the mission must start with NAV_TAKEOFF"
+        return None
+
+    def _start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None) -> str | None:
+        if not self.armed:
+            return None  # AUTO selected on the ground, disarmed: nothing to fly yet (and arming is refused in AUTO)
+        if not self.flying:
+            self.flying = True  # the first navigation command is a takeoff (checked on entry)
+            self._landed_since_s = time_s
+        self._hold(time_s, position_m)
+        self._climb_to_m = math.nan
+        self._runner = MissionRunner(self.mission, self.waypoints)
+        self._runner.start(time_s, self._target, seq)
         return None
 
     def takeoff(self, altitude_m: float, time_s: float, position_m: np.ndarray) -> str | None:
@@ -205,6 +274,14 @@ class ModeLogic:
                                     time_s)
                 self._climb_to_m = math.nan
                 self.events.append("Takeoff complete")
+        if self.mode in (Mode.AUTO, Mode.RTL) and self._runner is not None:
+            update = self._runner.update(time_s, position_m, on_ground)
+            self._target = update.target
+            self.events.extend(update.events)
+            self.reached.extend(update.reached)
+            if update.touched_down:
+                self._disarm("Land complete, disarming")
+                return Command(Motors.DISARMED, self._target)
         if self.mode == Mode.LAND:
             if on_ground:
                 self._disarm("Land complete, disarming")

@@ -6,6 +6,16 @@
 
 with Z = altitude and ψ = 0 throughout; velocity and acceleration are the exact derivatives (feed-forward). World
 frame of the seed (Z up). Times in s.
+
+Two more kinds carry the autopilot's own targets: TARGET (a setpoint propagated from one instant, see
+:mod:`autopilot.targets`) and SEGMENT, a straight leg from ``origin_m`` to an end point flown with a smooth trapezoid of
+speed: the acceleration rises and falls as A sin²(π t / T_a) over T_a = 2V/A, so the speed goes 0 → V with no step in
+the acceleration, cruises at V, and comes back to 0 the same way at the end (V lowered to √(D A / 2) when the leg of
+length D is too short to reach it). Over the acceleration phase
+
+    a(t) = A sin²(π t/T_a),  v(t) = ½A (t − T_a/(2π) sin(2π t/T_a)),  s(t) = ½A (t²/2 + (T_a/(2π))² (cos(2π t/T_a) − 1))
+
+with s(T_a) = V T_a / 2; the deceleration mirrors it. After the leg the reference holds the end point.
 """
 
 from __future__ import annotations
@@ -34,11 +44,17 @@ HOVER = 0
 RECTILINEAR = 1
 CIRCLE = 2
 TARGET = 3  # a setpoint given at one instant, propagated with its own velocity and acceleration
+SEGMENT = 4  # a straight leg with a smooth trapezoid of speed (module docstring)
 REFERENCES: dict[str, int] = {"hover": HOVER, "rectilinear": RECTILINEAR, "circle": CIRCLE}
 
 RECTILINEAR_SPEED_M_S = 1.5  # per axis, eq. (19)
 CIRCLE_RADIUS_M = 5.0  # eq. (20)
 CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
+
+# Layout of Reference.segment (SEGMENT): unit direction, length [m], cruise speed V [m/s], acceleration time T_a [s],
+# cruise time [s], peak acceleration A [m/s²].
+SEG_DIRECTION, SEG_LENGTH, SEG_SPEED, SEG_ACCEL_TIME, SEG_CRUISE_TIME, SEG_PEAK_ACCEL = 0, 3, 4, 5, 6, 7
+SEGMENT_SIZE = 8
 
 
 class Reference(NamedTuple):
@@ -56,6 +72,7 @@ class Reference(NamedTuple):
     target_jerk: np.ndarray = np.zeros(3)
     target_jerk_duration_s: float = 0.0
     target_hold_after_s: float = math.inf
+    segment: np.ndarray = np.zeros(SEGMENT_SIZE)
 
     @classmethod
     def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None,
@@ -66,6 +83,37 @@ class Reference(NamedTuple):
         jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
         return cls(TARGET, target[SETPOINT_POSITION].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
                    float(hold_after_s))
+
+    @classmethod
+    def leg(cls, start_m: np.ndarray, end_m: np.ndarray, time_s: float, speed_m_s: float, accel_m_s2: float,
+            yaw_rad: float = 0.0) -> "Reference":
+        """A SEGMENT from ``start_m`` to ``end_m`` [m] begun at ``time_s`` [s] with cruise speed ``speed_m_s`` and
+        peak acceleration ``accel_m_s2`` (both > 0), at yaw ψ = ``yaw_rad``."""
+        start = np.array(start_m, dtype=np.float64).reshape(3)
+        delta = np.array(end_m, dtype=np.float64).reshape(3) - start
+        if not (np.all(np.isfinite(delta)) and speed_m_s > 0.0 and accel_m_s2 > 0.0):
+            raise ValueError(f"a leg needs finite ends and speed, acceleration > 0, got {delta}, {speed_m_s}, "
+                             f"{accel_m_s2}")
+        length = float(np.linalg.norm(delta))
+        speed = min(speed_m_s, math.sqrt(0.5 * length * accel_m_s2))
+        segment = np.zeros(SEGMENT_SIZE)
+        if length > 0.0:
+            segment[SEG_DIRECTION:SEG_DIRECTION + 3] = delta / length
+            accel_time = 2.0 * speed / accel_m_s2
+            segment[SEG_LENGTH], segment[SEG_SPEED], segment[SEG_ACCEL_TIME] = length, speed, accel_time
+            segment[SEG_CRUISE_TIME] = max(0.0, (length - speed * accel_time) / speed)
+            segment[SEG_PEAK_ACCEL] = accel_m_s2
+        target = np.zeros(SETPOINT_SIZE)
+        target[SETPOINT_POSITION] = start
+        target[SETPOINT_YAW] = yaw_rad
+        return cls(SEGMENT, start, target, float(time_s), segment=segment)
+
+    @property
+    def duration_s(self) -> float:
+        """How long a SEGMENT takes [s] (0 for the other kinds)."""
+        if self.kind != SEGMENT:
+            return 0.0
+        return 2.0 * float(self.segment[SEG_ACCEL_TIME]) + float(self.segment[SEG_CRUISE_TIME])
 
     @classmethod
     def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
@@ -85,8 +133,46 @@ class Reference(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _accel_phase(peak_accel: float, accel_time: float, t: float) -> tuple[float, float, float]:
+    """(s, v, a) after ``t`` ∈ [0, T_a] of the acceleration phase (module docstring)."""
+    w = 2.0 * math.pi / accel_time
+    return (0.5 * peak_accel * (0.5 * t * t + (math.cos(w * t) - 1.0) / (w * w)),
+            0.5 * peak_accel * (t - math.sin(w * t) / w), 0.5 * peak_accel * (1.0 - math.cos(w * t)))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _leg_profile(segment: np.ndarray, dt: float) -> tuple[float, float, float]:
+    """Distance [m], speed [m/s] and acceleration [m/s²] along a SEGMENT ``dt`` [s] after its start."""
+    length, speed = segment[SEG_LENGTH], segment[SEG_SPEED]
+    accel_time, cruise_time, peak = segment[SEG_ACCEL_TIME], segment[SEG_CRUISE_TIME], segment[SEG_PEAK_ACCEL]
+    if length <= 0.0 or dt >= 2.0 * accel_time + cruise_time:
+        return length, 0.0, 0.0
+    if dt <= 0.0:
+        return 0.0, 0.0, 0.0
+    if dt < accel_time:
+        return _accel_phase(peak, accel_time, dt)
+    ramp = 0.5 * speed * accel_time  # s(T_a)
+    if dt < accel_time + cruise_time:
+        return ramp + speed * (dt - accel_time), speed, 0.0
+    t = dt - accel_time - cruise_time
+    s, v, a = _accel_phase(peak, accel_time, t)
+    return ramp + speed * cruise_time + speed * t - s, speed - v, -a
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> None:
     """Write the setpoint of ``reference`` at ``time_s`` into ``out`` (flat layout of :mod:`autopilot.setpoint`)."""
+    if reference.kind == SEGMENT:
+        distance, speed, accel = _leg_profile(reference.segment, time_s - reference.target_time_s)
+        for i in range(SETPOINT_SIZE):
+            out[i] = 0.0
+        u = reference.segment
+        for i in range(3):
+            out[SETPOINT_X + i] = reference.origin_m[i] + u[SEG_DIRECTION + i] * distance
+            out[SETPOINT_VX + i] = u[SEG_DIRECTION + i] * speed
+            out[SETPOINT_AX + i] = u[SEG_DIRECTION + i] * accel
+        out[SETPOINT_YAW] = reference.target[SETPOINT_YAW]
+        return
     if reference.kind == TARGET:
         dt = max(0.0, time_s - reference.target_time_s)
         holding = dt > reference.target_hold_after_s

@@ -119,9 +119,12 @@ class Target:
     jerk_duration_s: float = 0.0
     timeout_s: float = math.inf
     acceleration_given: bool = False  # by the ground station (a jerk may be formed against it)
+    path: Reference | None = None  # a whole path instead (a mission leg); ``setpoint`` is then its start
 
     @cached_property
     def _reference(self) -> Reference:
+        if self.path is not None:
+            return self.path
         return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s)
 
     def reference(self) -> Reference:
@@ -150,6 +153,14 @@ def moving(position_m: np.ndarray, velocity_m_s: np.ndarray, yaw_rad: float, tim
     target = hold(position_m, yaw_rad, time_s)
     target.setpoint[SETPOINT_VELOCITY] = velocity_m_s
     return target
+
+
+def leg(start_m: np.ndarray, end_m: np.ndarray, yaw_rad: float, time_s: float, speed_m_s: float,
+        accel_m_s2: float) -> Target:
+    """A straight leg from ``start_m`` to ``end_m`` (seed frame) begun at ``time_s``, at cruise speed ``speed_m_s``
+    and peak acceleration ``accel_m_s2`` (:meth:`autopilot.references.Reference.leg`); it holds the end after."""
+    path = Reference.leg(start_m, end_m, time_s, speed_m_s, accel_m_s2, yaw_rad)
+    return Target(path.target.copy(), float(time_s), path=path)
 
 
 def stopped(target: Target, time_s: float) -> Target:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot.modes import Mode
 from sitl.mavlink.link import Peer
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, ENCODERS
 
@@ -114,6 +115,10 @@ def set_mission_current(process: VehicleProcess, seq: int) -> int:
     if not 0 <= seq < count:
         process.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
         return M.MAV_RESULT_DENIED
+    reason = process.modes.set_mission_item(seq, process.vehicle.time_s, process.position_m()) if seq > 0 else None
+    if reason:
+        process.statustext(reason, M.MAV_SEVERITY_WARNING)
+        return M.MAV_RESULT_DENIED
     process.mission_current = seq
     return M.MAV_RESULT_ACCEPTED
 
@@ -124,6 +129,18 @@ def do_set_mission_current(process: VehicleProcess, peer: Peer, p: list[float]) 
     if result == M.MAV_RESULT_ACCEPTED:
         process.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
     return result
+
+
+def mission_start(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_MISSION_START: AUTO from item param1 (0: the first); param2 (the last item) is not used."""
+    first = int(p[0]) if math.isfinite(p[0]) and p[0] > 0 else None
+    reason = process.modes.start_mission(process.vehicle.time_s, process.position_m(), first)
+    return _result(process, reason, M.MAV_RESULT_FAILED)
+
+
+def nav_return_to_launch(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_NAV_RETURN_TO_LAUNCH: the RTL mode."""
+    return set_mode(process, Mode.RTL)
 
 
 def request_autopilot_capabilities(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -142,6 +159,8 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_REQUEST_MESSAGE: request_message,
     M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: request_autopilot_capabilities,
     M.MAV_CMD_DO_SET_MISSION_CURRENT: do_set_mission_current,
+    M.MAV_CMD_MISSION_START: mission_start,
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_return_to_launch,
 }
 
 

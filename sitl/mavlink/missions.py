@@ -26,6 +26,9 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot import frames
+from autopilot.mission import MissionStep
+
 M = mavlink2
 UPLOAD_TIMEOUT_S = 8.0  # ArduPilot's upload_timeout_ms [wall s]
 REQUEST_RESEND_S = 1.0  # ArduPilot's wp_recv_timeout_ms (without stream slow-down) [wall s]
@@ -330,3 +333,22 @@ def save_wpl(path: Path, items: tuple[MissionItem, ...]) -> None:
     temporary = path.with_suffix(path.suffix + ".tmp")
     temporary.write_text(wpl_text(items))
     os.replace(temporary, path)
+
+
+def mission_steps(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float,
+                  home_alt_m: float) -> tuple[MissionStep, ...]:
+    """The executor's steps (:mod:`autopilot.mission`, seed frame) of a stored MISSION: every item after item 0 (home).
+    Latitude and longitude both 0 mean "where the vehicle is" (NaN), as an altitude of 0 does (ArduPilot's defaults);
+    GLOBAL frames' altitudes are above mean sea level, the RELATIVE_ALT ones above home."""
+    steps = []
+    for item in items[1:]:
+        north = east = up = math.nan
+        if item.command in POSITIONED:
+            if item.x != 0 or item.y != 0:
+                north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
+            if item.z != 0.0:
+                relative = item.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+                up = item.z if relative else item.z - home_alt_m
+        steps.append(MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3,
+                                 item.param4))
+    return tuple(steps)

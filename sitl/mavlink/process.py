@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.gaits import GaitError
+from autopilot.mission import WaypointSettings
 from autopilot.modes import Command, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, default_values
@@ -37,7 +38,15 @@ from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
-from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, item_from_message, reply_message, save_wpl
+from sitl.mavlink.missions import (
+    CAPACITY,
+    MissionItem,
+    MissionProtocol,
+    item_from_message,
+    mission_steps,
+    reply_message,
+    save_wpl,
+)
 from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
@@ -102,6 +111,12 @@ class VehicleProcess:
             0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=int(round(home.lat_deg * 1e7)),
             y=int(round(home.lon_deg * 1e7)), z=home.alt_m)
         self.mission_current = 0  # the item AUTO would fly (MISSION_CURRENT); 0 is home
+        self._mission_changed()
+
+    def _mission_changed(self) -> None:
+        """Hand the stored mission to the mode logic as steps in the seed frame (AUTO flies them)."""
+        self.modes.mission = mission_steps(self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg,
+                                           self.home.lon_deg, self.home.alt_m)
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
@@ -117,7 +132,12 @@ class VehicleProcess:
 
     def _apply_mode_parameters(self) -> None:
         v = self.parameters
-        self.modes.land_speed_m_s = v["LAND_SPEED"]
+        self.modes.land_speed_m_s = v["LAND_SPEED"] / 100.0  # ArduPilot's units on the wire: cm, cm/s, ms
+        self.modes.waypoints = WaypointSettings(
+            speed_m_s=v["WPNAV_SPEED"] / 100.0, accel_m_s2=v["WPNAV_ACCEL"] / 100.0, radius_m=v["WPNAV_RADIUS"] / 100.0,
+            speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0, speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
+            land_speed_m_s=v["LAND_SPEED"] / 100.0, rtl_altitude_m=v["RTL_ALT"] / 100.0,
+            rtl_speed_m_s=v["RTL_SPEED"] / 100.0, rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0)
         self.modes.disarm_delay_s = v["DISARM_DELAY"]
         self.modes.gcs_failsafe = bool(v["FS_GCS_ENABLE"])
         self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
@@ -236,6 +256,8 @@ class VehicleProcess:
                         self.link.send(reply_message(reply), [peer])
             if protocol.changed:
                 protocol.changed = False
+                if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION:
+                    self._mission_changed()
                 if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
                     try:  # saved before it is announced: whoever reads the announcement finds the file written
                         save_wpl(self.mission_file, protocol.items)
@@ -258,6 +280,11 @@ class VehicleProcess:
         ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
         command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent, ratio)
         self.announce_events()
+        if self.modes.mode == Mode.AUTO:
+            self.mission_current = self.modes.mission_current
+        for seq in self.modes.reached:
+            self.link.send(M.MAVLink_mission_item_reached_message(seq))
+        self.modes.reached.clear()
         report = self.vehicle.advance(ticks, command)
         self._view = None
         if report.flags & FLAG_REJECTED:
@@ -303,6 +330,7 @@ class VehicleProcess:
                 home=self.home,
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
+                mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
                 mission_count=self.missions[M.MAV_MISSION_TYPE_MISSION].count,
                 truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
                 truth_velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),

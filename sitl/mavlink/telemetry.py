@@ -125,6 +125,7 @@ class VehicleView:
     system_id: int
     mission_current: int = 0  # the current mission item (0: home)
     mission_count: int = 1  # items in the mission, home included
+    mission_active: bool = False  # AUTO is flying the mission
     # The truth, for SIMSTATE (position, velocity, attitude and rates above are what the autopilot knows: the
     # navigation filter's estimate on the EKF, the truth otherwise).
     truth_position_ned_m: np.ndarray | None = None
@@ -275,7 +276,10 @@ def named_value_float(v: VehicleView) -> list:
 
 def mission_current(v: VehicleView) -> list:
     """MISSION_CURRENT: the current item and the mission's size (home included, as ArduPilot counts it)."""
-    state = M.MISSION_STATE_NOT_STARTED if v.mission_count > 1 else M.MISSION_STATE_NO_MISSION
+    if v.mission_count <= 1:
+        state = M.MISSION_STATE_NO_MISSION
+    else:
+        state = M.MISSION_STATE_ACTIVE if v.mission_active else M.MISSION_STATE_NOT_STARTED
     return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
 
 

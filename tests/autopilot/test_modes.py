@@ -102,7 +102,7 @@ def test_parameter_table() -> None:
     assert configuration.spec.attitude_poles_rad_s == (-10.0, -12.0, -14.0)
     assert build_configuration({**values, "GAIT_TYPE": 0, "FL_LAW": 0}).gait.name == "trot"
     for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("GAIT_TYPE", 1.5, "must be an integer"),
-                                ("LAND_SPEED", 99.0, "must be in"), ("GAIT_PERIOD", math.inf, "finite")]:
+                                ("LAND_SPEED", 999.0, "must be in"), ("GAIT_PERIOD", math.inf, "finite")]:
         with pytest.raises(ParameterError, match=reason):
             check_value(name, value)
     with pytest.raises(ParameterError, match="IDLE_SPEED must be above"):

@@ -55,9 +55,9 @@ def test_parameters_list_read_set_and_refusal(sitl) -> None:
             "FS_GCS_TIMEOUT", "ROT_SPD_MAX"} <= names and len(names) == count
     sitl.link.mav.param_request_read_send(sitl.link.target_system, 0, b"GAIT_PERIOD", -1)
     assert sitl.wait("PARAM_VALUE", lambda m: m.param_id == "GAIT_PERIOD").param_value == 1.0
-    assert sitl.set_param("LAND_SPEED", 0.8).param_value == pytest.approx(0.8)
-    refused = sitl.set_param("LAND_SPEED", 50.0)
-    assert refused.param_value == pytest.approx(0.8)
+    assert sitl.set_param("LAND_SPEED", 80).param_value == pytest.approx(80)  # cm/s, as ArduPilot's
+    refused = sitl.set_param("LAND_SPEED", 500.0)
+    assert refused.param_value == pytest.approx(80)
     sitl.statustext("LAND_SPEED must be in")
     integer = sitl.set_param("GAIT_TYPE", 2.5)
     assert integer.param_value == 1.0 and integer.param_type == MAV.MAV_PARAM_TYPE_INT32
@@ -116,6 +116,7 @@ def test_takeoff_target_land_and_disarm(sitl) -> None:
 
 
 def test_link_loss_triggers_the_failsafe(sitl) -> None:
+    assert sitl.set_param("FS_GCS_ENABLE", 1).param_value == 1  # off by default, as ArduPilot's
     sitl.set_param("FS_GCS_TIMEOUT", 1.0)
     sitl.takeoff(3.0)
     silent_since = time.monotonic()
@@ -266,7 +267,7 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 1.0, -4.0)) < 0.05, 60)
     rng = random.Random(1234)
     valid = [sitl.link.mav.command_long_encode(1, 0, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(sitl.link.mav),
-             sitl.link.mav.param_set_encode(1, 0, b"LAND_SPEED", 0.7, 9).pack(sitl.link.mav),
+             sitl.link.mav.param_set_encode(1, 0, b"LAND_SPEED", 70, 9).pack(sitl.link.mav),
              sitl.link.mav.set_position_target_local_ned_encode(0, 1, 0, 1, 0, 2.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, 0,
                                                                 0).pack(sitl.link.mav)]
     fuzz = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -326,14 +327,14 @@ def test_params_file_survives_a_restart(tmp_path: Path) -> None:
     params = tmp_path / "eeprom.parm"
     vehicle = start_sitl(tmp_path, "--params", str(params))
     try:
-        assert vehicle.set_param("LAND_SPEED", 1.25).param_value == pytest.approx(1.25)
+        assert vehicle.set_param("LAND_SPEED", 125).param_value == pytest.approx(125)
     finally:
         vehicle.stop()
-    assert "LAND_SPEED 1.25" in params.read_text()
+    assert "LAND_SPEED 125" in params.read_text()
     vehicle = start_sitl(tmp_path, "--params", str(params))
     try:
         vehicle.link.mav.param_request_read_send(1, 0, b"LAND_SPEED", -1)
-        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "LAND_SPEED").param_value == pytest.approx(1.25)
+        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "LAND_SPEED").param_value == pytest.approx(125)
     finally:
         vehicle.stop()
 
@@ -357,7 +358,7 @@ def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
     (("--bogus",), "unrecognized arguments: --bogus"),
     (("--speedup", "-3"), "expected a finite number > 0"),
     (("--udp", "70000"), "expected a UDP port in 1..65535"),
-    (("--param", "LAND_SPEED=99"), "LAND_SPEED must be in"),
+    (("--param", "LAND_SPEED=999"), "LAND_SPEED must be in"),
     (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
 ])
 def test_bad_command_lines_exit_non_zero_with_a_reason(args, reason) -> None:
@@ -605,9 +606,11 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
         # at 1 kHz), ten of them ~30 mG
         zacc = np.mean([sitl.wait("SCALED_IMU").zacc for _ in range(10)])
         assert 850 < -zacc < 1150
+        # RAW_IMU and SIM_STATE are off unless asked for
+        sitl.vehicle.request_streams({mavutil.mavlink.MAVLINK_MSG_ID_SIM_STATE: 0.1,
+                                      mavutil.mavlink.MAVLINK_MSG_ID_RAW_IMU: 0.1})
         assert 850 < -np.mean([sitl.wait("RAW_IMU").zacc for _ in range(10)]) < 1150  # same units as ArduPilot's
         # SIM_STATE (common) carries the truth with altitude: 5 m over home (40 m AMSL) within the loop's error
-        sitl.vehicle.request_streams({mavutil.mavlink.MAVLINK_MSG_ID_SIM_STATE: 0.1})  # off unless asked for
         assert sitl.wait("SIM_STATE").alt == pytest.approx(45.0, abs=0.5)
         pressure = sitl.wait("SCALED_PRESSURE")
         assert 1000.0 < pressure.press_abs < 1013.25  # home at 40 m AMSL plus 5 m

@@ -119,7 +119,7 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     # reference at the vehicle's own time: 20 s of reference in 20 s of vehicle time, 1 s of wall.
     targets = [m for m in _tlog_messages(tlog, "POSITION_TARGET_LOCAL_NED")
                if start_ms + 100 <= m.time_boot_ms <= start_ms + 20_000]
-    assert len(targets) > 150
+    assert len(targets) > 70  # POSITION_TARGET_LOCAL_NED's default 4 Hz over 20 s
     for target in targets:
         expected = reference.sample((target.time_boot_ms - start_ms) / 1000.0)
         np.testing.assert_allclose([target.x, -target.y, -target.z], expected[0:3], atol=1e-4)

@@ -121,17 +121,17 @@ def test_home_conversions_are_inverse() -> None:
 def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path: Path) -> None:
     path = tmp_path / "vehicle.parm"
     store = ParameterStore(vehicle_defaults(), path)
-    for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("LAND_SPEED", 99.0, "must be in"),
+    for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("LAND_SPEED", 999.0, "must be in"),
                                 ("GAIT_TYPE", 1.5, "must be an integer"), ("GAIT_PERIOD", math.nan, "finite")]:
         with pytest.raises(ParameterError, match=reason):
             store.candidate(name, value)
     assert store.values == vehicle_defaults() and not path.exists()
-    candidate, _ = store.candidate("LAND_SPEED", 0.8)
+    candidate, _ = store.candidate("LAND_SPEED", 80)
     store.commit(candidate)
-    assert path.read_text() == "LAND_SPEED 0.8\n" and not path.with_suffix(".parm.tmp").exists()
-    assert load_params_file(path) == {"LAND_SPEED": 0.8}
+    assert path.read_text() == "LAND_SPEED 80\n" and not path.with_suffix(".parm.tmp").exists()
+    assert load_params_file(path) == {"LAND_SPEED": 80.0}
     message = _roundtrip(store.param_value(store.index_of("LAND_SPEED")))
-    assert message.param_id == "LAND_SPEED" and message.param_value == pytest.approx(0.8)
+    assert message.param_id == "LAND_SPEED" and message.param_value == pytest.approx(80)
     assert message.param_count == len(DEFINITIONS)
     assert store.index_of("NOPE") is None and store.index_of("", len(DEFINITIONS)) is None
     assert param_name(b"GAIT_TYPE\x00\x00\x00") == "GAIT_TYPE"
@@ -139,10 +139,10 @@ def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path:
 
 def test_a_bad_params_file_is_named_by_file_and_line(tmp_path: Path) -> None:
     path = tmp_path / "bad.parm"
-    path.write_text("# comment\nLAND_SPEED 0.7\nGAIT_PERIOD 1 2\n")
+    path.write_text("# comment\nLAND_SPEED 70\nGAIT_PERIOD 1 2\n")
     with pytest.raises(ValueError, match=r"bad.parm:3: expected 'NAME VALUE'"):
         load_params_file(path)
-    path.write_text("LAND_SPEED 70\n")
+    path.write_text("LAND_SPEED 700\n")
     with pytest.raises(ValueError, match=r"bad.parm:1: LAND_SPEED must be in"):
         load_params_file(path)
 

@@ -1,0 +1,139 @@
+"""The mission executor (autopilot.mission) and AUTO / RTL in the mode logic, flown by a vehicle that is exactly where
+its target says: the sequence of items, the limits of the legs, DO commands, RTL; no physics, no socket."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.mission import MissionRunner, MissionStep, NavCommand, WaypointSettings
+from autopilot.modes import Mode, ModeLogic, Motors
+from autopilot.references import Reference
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
+from autopilot.targets import hold
+
+N = math.nan
+SETTINGS = WaypointSettings(speed_m_s=5.0, accel_m_s2=2.0, radius_m=0.5, speed_up_m_s=2.0, speed_down_m_s=1.0,
+                            land_speed_m_s=0.5, rtl_altitude_m=15.0, rtl_loiter_s=2.0)
+SQUARE = (MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+          MissionStep(2, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+          MissionStep(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0), param1=2.0),
+          MissionStep(4, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
+          MissionStep(5, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+          MissionStep(6, NavCommand.RETURN_TO_LAUNCH))
+STEP_S = 0.02
+
+
+def _fly(runner: MissionRunner, start_m=(0.0, 0.0, 0.0), until_s: float = 400.0):
+    """Fly ``runner`` with a vehicle on its target; (times, setpoints, reached, events) until touchdown or
+    ``until_s``."""
+    runner.start(0.0, hold(np.array(start_m, dtype=float), 0.0, 0.0))
+    times, setpoints, reached, events = [], [], [], []
+    position = np.array(start_m, dtype=float)
+    t = 0.0
+    while t < until_s:
+        update = runner.update(t, position, on_ground=position[2] <= 0.0 and t > 1.0)
+        reached += update.reached
+        events += update.events
+        if update.touched_down:
+            break
+        setpoint = update.target.sample(t)
+        position = setpoint[SETPOINT_POSITION].copy()
+        times.append(t)
+        setpoints.append(setpoint)
+        t += STEP_S
+    return np.array(times), np.array(setpoints), reached, events
+
+
+def test_a_leg_is_a_smooth_trapezoid_of_speed_within_its_limits() -> None:
+    leg = Reference.leg([0.0, 0.0, 5.0], [30.0, 40.0, 5.0], 10.0, speed_m_s=5.0, accel_m_s2=2.0)
+    t = np.linspace(9.0, 10.0 + leg.duration_s + 1.0, 20001)
+    p = np.array([leg.sample(x) for x in t])
+    speed = np.linalg.norm(p[:, 3:6], axis=1)
+    accel = np.linalg.norm(p[:, 6:9], axis=1)
+    assert leg.duration_s == pytest.approx(50.0 / 5.0 + 2.0 * 5.0 / 2.0)  # D/V + T_a, T_a = 2V/A
+    assert speed.max() == pytest.approx(5.0, abs=1e-9) and accel.max() == pytest.approx(2.0, abs=1e-6)
+    np.testing.assert_allclose(p[0, 0:3], [0.0, 0.0, 5.0])
+    np.testing.assert_allclose(p[-1, 0:3], [30.0, 40.0, 5.0], atol=1e-9)
+    # the velocity and acceleration are the derivatives of the position (no step in the acceleration)
+    dt = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(p[:, 0], dt)[1:-1], p[1:-1, 3], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(p[:, 3], dt)[1:-1], p[1:-1, 6], atol=2e-3)
+    assert np.max(np.abs(np.diff(p[:, 6]))) < 1e-3  # continuous acceleration
+    short = Reference.leg([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], 0.0, speed_m_s=5.0, accel_m_s2=2.0)
+    peak = max(np.linalg.norm(short.sample(x)[3:6]) for x in np.linspace(0.0, short.duration_s, 2001))
+    assert peak == pytest.approx(math.sqrt(0.5 * 2.0 * 2.0), rel=1e-4)  # V lowered to √(D A / 2)
+
+
+def test_the_square_is_flown_item_by_item_within_the_waypoint_limits() -> None:
+    times, setpoints, reached, events = _fly(MissionRunner(SQUARE, SETTINGS))
+    assert reached == [1, 2, 3, 4, 5, 6]
+    assert [e for e in events if e.startswith("Reached")] == [f"Reached command #{n}" for n in range(1, 7)]
+    positions, velocities = setpoints[:, SETPOINT_POSITION], setpoints[:, SETPOINT_VELOCITY]
+    for _, point, *_ in ((s.seq, s.position_m) for s in SQUARE[1:5]):
+        assert np.min(np.linalg.norm(positions - np.array(point), axis=1)) < 1e-6
+    horizontal = np.linalg.norm(velocities[:, 0:2], axis=1)
+    assert horizontal.max() <= 5.0 + 1e-9 and horizontal.max() > 4.9
+    assert velocities[:, 2].max() <= 2.0 + 1e-9 and velocities[:, 2].min() >= -1.0 - 1e-9
+    assert positions[:, 2].max() == pytest.approx(15.0)  # RTL climbed to RTL_ALT first
+    np.testing.assert_allclose(positions[-1], [0.0, 0.0, 0.0], atol=0.05)  # and landed at home
+    at_three = np.nonzero(np.linalg.norm(positions - [40.0, 40.0, 10.0], axis=1) < 1e-6)[0]
+    assert (at_three.size - 1) * STEP_S >= 2.0  # param1's hold at item 3
+
+
+def test_do_jump_repeats_and_do_change_speed_sets_the_next_legs_speed() -> None:
+    steps = (MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+             MissionStep(2, NavCommand.DO_CHANGE_SPEED, param2=2.0),
+             MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+             MissionStep(4, NavCommand.DO_JUMP, param1=1, param2=2),
+             MissionStep(5, NavCommand.LOITER_TIME, (N, N, N), param1=3.0))
+    times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), start_m=(0.0, 0.0, 10.0), until_s=200.0)
+    assert reached == [1, 3, 1, 3, 1, 3, 5]
+    assert "Mission complete" in events
+    speeds = np.linalg.norm(setpoints[:, SETPOINT_VELOCITY], axis=1)
+    first_leg = times < 12.0  # 40 m at 5 m/s with 2.5 s ramps
+    assert speeds[first_leg].max() == pytest.approx(5.0, abs=1e-6)
+    assert speeds[~first_leg].max() == pytest.approx(2.0, abs=1e-6)  # the change holds after the jumps too
+
+
+def test_condition_yaw_turns_the_heading_and_a_zero_position_means_here() -> None:
+    steps = (MissionStep(1, NavCommand.CONDITION_YAW, param1=90.0),
+             MissionStep(2, NavCommand.WAYPOINT, (N, N, 12.0)),
+             MissionStep(3, NavCommand.CONDITION_YAW, param1=30.0, param3=-1.0, param4=1.0))
+    times, setpoints, reached, _ = _fly(MissionRunner(steps, SETTINGS), start_m=(3.0, 4.0, 10.0), until_s=30.0)
+    assert reached == [2]
+    np.testing.assert_allclose(setpoints[-1, SETPOINT_POSITION], [3.0, 4.0, 12.0], atol=1e-9)
+    # NED heading 90° (east) is seed ψ = −90° while climbing; then 30° to the left (counter-clockwise seen from
+    # above, NED) once the waypoint is reached
+    assert setpoints[times < 1.0, SETPOINT_YAW] == pytest.approx(-math.pi / 2)
+    assert setpoints[-1, SETPOINT_YAW] == pytest.approx(-math.radians(60.0))
+
+
+def _follow(logic: ModeLogic, t0: float, t1: float, position: np.ndarray) -> tuple[float, np.ndarray]:
+    t = t0
+    while t < t1 and logic.armed:
+        command = logic.update(t, position, position[2] <= 0.0, 0.0)
+        if command.motors == Motors.FLYING:
+            position = command.target.sample(t)[SETPOINT_POSITION].copy()
+        t += STEP_S
+    return t, position
+
+
+def test_auto_and_rtl_in_the_mode_logic() -> None:
+    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS)
+    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) == "Mode AUTO: no mission"
+    logic.mission = SQUARE[1:]
+    logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3))
+    assert logic.arm(0.0, []) is None
+    assert "NAV_TAKEOFF" in logic.set_mode(Mode.AUTO, 0.0, np.zeros(3))
+    logic.mission = SQUARE
+    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None and logic.flying  # takes off on its own
+    t, position = _follow(logic, 0.0, 30.0, np.zeros(3))
+    assert logic.mission_current >= 2 and logic.reached[:2] == [1, 2]
+    assert logic.set_mode(Mode.RTL, t, position) is None
+    t, position = _follow(logic, t, 400.0, position)
+    assert not logic.armed and "Land complete, disarming" in logic.events
+    np.testing.assert_allclose(position, [0.0, 0.0, 0.0], atol=0.05)
+    assert logic.arm(t, []) == "Arm: mode RTL not armable"

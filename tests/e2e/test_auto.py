@@ -1,0 +1,101 @@
+"""End-to-end: missions flown in AUTO and RTL by a real vehicle process, uploaded with pymavlink's mavwp loader."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from pymavlink import mavutil, mavwp
+
+from autopilot import frames
+from tests.e2e.conftest import start_sitl
+from tests.e2e.test_sitl_process import _upload_wpl
+
+MAV = mavutil.mavlink
+HOME = (35.7126, 139.7620, 40.0)
+CORNERS_NE_M = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 10.0)]
+
+
+def _square_wpl(altitude_m: float = 10.0) -> str:
+    """Home, NAV_TAKEOFF, four waypoints of a 20 m square (north, east of home) and NAV_RETURN_TO_LAUNCH."""
+    lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
+             f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1"]
+    for seq, (north, east) in enumerate(CORNERS_NE_M, start=2):
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
+        lines.append(f"{seq}\t0\t3\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t{altitude_m:.6f}\t1")
+    lines.append("6\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1")
+    return "\n".join(lines) + "\n"
+
+
+def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path) -> None:
+    """MISSION_START from GUIDED on the ground: the vehicle takes off, passes every corner within WPNAV_RADIUS
+    (MISSION_ITEM_REACHED for each, in order), returns and lands within 1 m of home, and disarms."""
+    path = tmp_path / "square.waypoints"
+    path.write_text(_square_wpl())
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(path)) == 7
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    try:
+        assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
+        for name, value in (("WPNAV_SPEED", 400), ("WPNAV_RADIUS", 100), ("RTL_ALT", 1000), ("RTL_LOIT_TIME", 1000),
+                            ("LAND_SPEED", 100)):
+            assert sitl.set_param(name, value).param_value == value
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 3)  # AUTO
+        closest = [math.inf] * len(CORNERS_NE_M)
+        reached, states = [], set()
+        while len(reached) < 6:  # the last one, RTL's, comes at touchdown
+            message = sitl.wait(["LOCAL_POSITION_NED", "MISSION_ITEM_REACHED", "MISSION_CURRENT"], timeout=120)
+            if message.get_type() == "MISSION_ITEM_REACHED":
+                reached.append(message.seq)
+            elif message.get_type() == "MISSION_CURRENT":
+                states.add(message.mission_state)
+            else:
+                for i, (north, east) in enumerate(CORNERS_NE_M):
+                    closest[i] = min(closest[i], math.dist((message.x, message.y, message.z), (north, east, -10.0)))
+        sitl.statustext("Land complete")
+        assert MAV.MISSION_STATE_ACTIVE in states
+        assert reached == [1, 2, 3, 4, 5, 6]
+        assert max(closest) <= 1.0, closest  # WPNAV_RADIUS
+        sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        truth = sitl.wait("SIMSTATE")
+        north, east = frames.local_from_global(HOME[0], HOME[1], truth.lat * 1e-7, truth.lng * 1e-7)
+        print(f"closest approach to each corner [m]: {[round(c, 3) for c in closest]}; landed "
+              f"{math.hypot(north, east):.3f} m from home")
+        assert math.hypot(north, east) < 1.0
+    finally:
+        assert sitl.stop() == 0
+
+
+def test_rtl_from_guided_climbs_to_rtl_alt_flies_home_and_lands(tmp_path: Path) -> None:
+    """MAV_CMD_NAV_RETURN_TO_LAUNCH from a GUIDED hover 12 m away at 4 m: RTL (6), a climb to RTL_ALT (8 m), home,
+    landed and disarmed; on the vehicle's default EKF."""
+    sitl = start_sitl(tmp_path, speedup=20.0)
+    try:
+        for name, value in (("RTL_ALT", 800), ("RTL_LOIT_TIME", 0), ("LAND_SPEED", 100)):
+            assert sitl.set_param(name, value).param_value == value
+        sitl.takeoff(4.0)
+        sitl.goto_ned(12.0, 0.0, -4.0)
+        sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (12.0, 0.0, -4.0)) < 0.3, 60)
+        assert sitl.command(MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 6)
+        high = sitl.wait("LOCAL_POSITION_NED", lambda m: m.z < -7.7, timeout=60)
+        assert high.x > 10.0  # climbed before going home
+        sitl.statustext("Land complete", timeout=120)
+        landed = sitl.wait("LOCAL_POSITION_NED")
+        assert math.hypot(landed.x, landed.y) < 1.5  # the estimate's error and the loop's
+    finally:
+        assert sitl.stop() == 0
+
+
+def test_auto_is_refused_without_a_mission_and_arming_in_auto(tmp_path: Path) -> None:
+    sitl = start_sitl(tmp_path, "--nav", "truth")
+    try:
+        assert sitl.mode(3).result == MAV.MAV_RESULT_DENIED
+        sitl.statustext("Mode AUTO: no mission")
+        assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_FAILED
+        sitl.statustext("Mission start: not armed")
+    finally:
+        assert sitl.stop() == 0
