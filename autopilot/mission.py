@@ -25,7 +25,7 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
 import numpy as np
@@ -112,15 +112,40 @@ class _Action:
     arrival: bool = False  # GOTO: arriving reports the item reached (MISSION_ITEM_REACHED)
 
 
+def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings: WaypointSettings) -> float:
+    """The cruise speed [m/s] along a leg from ``start_m`` to ``end_m``: ``speed_m_s``, lowered so that its vertical
+    part stays within WPNAV_SPEED_UP (climbing) or WPNAV_SPEED_DN (descending)."""
+    delta = np.asarray(end_m, dtype=np.float64) - np.asarray(start_m, dtype=np.float64)
+    length = float(np.linalg.norm(delta))
+    if length == 0.0 or delta[2] == 0.0:
+        return speed_m_s
+    vertical_share = abs(float(delta[2])) / length
+    limit = settings.speed_up_m_s if delta[2] > 0.0 else settings.speed_down_m_s
+    return min(speed_m_s, limit / vertical_share)
+
+
+def change_speed(settings: WaypointSettings, speed_type: int, speed_m_s: float) -> WaypointSettings:
+    """DO_CHANGE_SPEED: ``speed_type`` 0 or 1 (air or ground speed) sets the cruise speed, 2 the climb speed, 3 the
+    descent speed; a speed ≤ 0 changes nothing. Raises ``ValueError`` for another type."""
+    if speed_m_s <= 0.0 or not math.isfinite(speed_m_s):
+        return settings
+    if speed_type in (0, 1):
+        return replace(settings, speed_m_s=speed_m_s)
+    if speed_type == 2:
+        return replace(settings, speed_up_m_s=speed_m_s)
+    if speed_type == 3:
+        return replace(settings, speed_down_m_s=speed_m_s)
+    raise ValueError(f"DO_CHANGE_SPEED: speed type {speed_type} not supported")
+
+
 class MissionRunner:
     """Flies ``steps`` (in order, DO_JUMP aside) with ``settings``; ``home_m`` the launch point (seed frame)."""
 
     def __init__(self, steps: tuple[MissionStep, ...], settings: WaypointSettings,
                  home_m: np.ndarray | None = None) -> None:
         self.steps = tuple(steps)
-        self.settings = settings
+        self.settings = self._initial_settings = settings
         self.home_m = np.zeros(3) if home_m is None else np.array(home_m, dtype=np.float64)
-        self.speed_m_s = settings.speed_m_s
         self.finished = False
         self._index = 0
         self._actions: list[_Action] = []
@@ -144,7 +169,7 @@ class MissionRunner:
         self._index = 0 if seq is None else next((i for i, s in enumerate(self.steps) if s.seq == seq), 0)
         self._jumps.clear()
         self.finished = False
-        self.speed_m_s = self.settings.speed_m_s
+        self.settings = self._initial_settings
         now = target.sample(time_s)
         self._yaw_rad = float(now[SETPOINT_YAW])
         self._target = hold(now[SETPOINT_POSITION], self._yaw_rad, time_s)
@@ -194,8 +219,11 @@ class MissionRunner:
         self.finished = True
 
     def _run_do(self, step: MissionStep) -> None:
-        if step.command == NavCommand.DO_CHANGE_SPEED and step.param2 > 0.0:
-            self.speed_m_s = float(step.param2)
+        if step.command == NavCommand.DO_CHANGE_SPEED:
+            try:
+                self.settings = change_speed(self.settings, int(step.param1), float(step.param2))
+            except ValueError as error:
+                self._pending.events.append(str(error))
             self._index += 1
         elif step.command == NavCommand.CONDITION_YAW:
             heading_rad = math.radians(step.param1)
@@ -251,23 +279,13 @@ class MissionRunner:
             if end[2] == -math.inf:  # the descent's first part
                 end[2] = min(here[2], LAND_ALT_LOW_M)
             end[2] = max(end[2], 0.0)
-            speed = self._leg_speed(here, end, action.speed_m_s or self.speed_m_s)
+            speed = leg_speed(here, end, action.speed_m_s or self.settings.speed_m_s, s)
             self._target = leg(here, end, self._yaw_rad, time_s, speed, s.accel_m_s2)
         elif action.kind == _Kind.HOLD:
             self._target = hold(here, self._yaw_rad, time_s)
         else:
             self._target = moving(here, np.array([0.0, 0.0, -s.land_speed_m_s]), self._yaw_rad, time_s)
 
-    def _leg_speed(self, start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float) -> float:
-        """The cruise speed along a leg: ``speed_m_s``, lowered so that its vertical part stays within WPNAV_SPEED_UP
-        (climbing) or WPNAV_SPEED_DN (descending)."""
-        delta = end_m - start_m
-        length = float(np.linalg.norm(delta))
-        if length == 0.0 or delta[2] == 0.0:
-            return speed_m_s
-        vertical_share = abs(float(delta[2])) / length
-        limit = self.settings.speed_up_m_s if delta[2] > 0.0 else self.settings.speed_down_m_s
-        return min(speed_m_s, limit / vertical_share)
 
     def _action_done(self, time_s: float, position_m: np.ndarray, on_ground: bool) -> bool:
         action = self._actions[0]

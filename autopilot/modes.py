@@ -29,16 +29,26 @@ from enum import IntEnum
 
 import numpy as np
 
-from autopilot.mission import NAVIGATION, MissionRunner, MissionStep, NavCommand, WaypointSettings
+from autopilot.mission import (
+    NAVIGATION,
+    MissionRunner,
+    MissionStep,
+    NavCommand,
+    WaypointSettings,
+    change_speed,
+    leg_speed,
+)
 from autopilot.setpoint import SETPOINT_YAW
 from autopilot.targets import (
     TIMED_KINDS,
     Target,
     TargetRequest,
     hold,
+    leg,
     moving,
     next_target,
     stopped,
+    with_yaw,
 )
 
 
@@ -99,6 +109,7 @@ class ModeLogic:
     mission: tuple[MissionStep, ...] = ()  # what AUTO flies (seed frame)
     waypoints: WaypointSettings = field(default_factory=WaypointSettings)
     reached: list[int] = field(default_factory=list)  # mission items reached since last read (MISSION_ITEM_REACHED)
+    home_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where RTL returns to (seed frame)
     _runner: MissionRunner | None = None
 
     # --- commands ----------------------------------------------------------------------------------------------------
@@ -150,7 +161,7 @@ class ModeLogic:
             self._start_mission(time_s, position_m, None)
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
-            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self.waypoints)
+            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self.waypoints, self.home_m)
             self._runner.start(time_s, self._target)
         self.events.append(f"Mode {new.name}")
         return None
@@ -194,7 +205,7 @@ class ModeLogic:
             self._landed_since_s = time_s
         self._hold(time_s, position_m)
         self._climb_to_m = math.nan
-        self._runner = MissionRunner(self.mission, self.waypoints)
+        self._runner = MissionRunner(self.mission, self.waypoints, self.home_m)
         self._runner.start(time_s, self._target, seq)
         return None
 
@@ -232,6 +243,42 @@ class ModeLogic:
             return f"{error}"
         self._target = target
         self._climb_to_m = math.nan
+        return None
+
+    def goto(self, position_m: np.ndarray, time_s: float, speed_m_s: float | None = None,
+             yaw_rad: float | None = None) -> str | None:
+        """GUIDED: fly a straight leg to ``position_m`` (seed frame) at ``speed_m_s`` (default WPNAV_SPEED) and hold
+        there (DO_REPOSITION, MAVProxy's ``guided``); None or the reason it was refused."""
+        if self.mode != Mode.GUIDED:
+            return "goto ignored: not in GUIDED"
+        if not self.flying:
+            return "goto ignored: not flying (take off first)"
+        end = np.array(position_m, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(end)) or np.any(np.abs(end) > 1e6):
+            return "goto refused: position not finite or absurd"
+        end[2] = max(end[2], 0.0)
+        start = self._target.sample(time_s)
+        yaw = float(start[SETPOINT_YAW]) if yaw_rad is None else yaw_rad
+        speed = leg_speed(start[0:3], end, speed_m_s or self.waypoints.speed_m_s, self.waypoints)
+        self._target = leg(start[0:3], end, yaw, time_s, speed, self.waypoints.accel_m_s2)
+        self._climb_to_m = math.nan
+        return None
+
+    def change_speed(self, speed_type: int, speed_m_s: float) -> str | None:
+        """DO_CHANGE_SPEED for what follows (GUIDED gotos, the mission, RTL); None or the reason it was refused."""
+        try:
+            self.waypoints = change_speed(self.waypoints, speed_type, speed_m_s)
+            if self._runner is not None:
+                self._runner.settings = change_speed(self._runner.settings, speed_type, speed_m_s)
+        except ValueError as error:
+            return str(error)
+        return None
+
+    def set_yaw(self, yaw_rad: float, time_s: float) -> str | None:
+        """CONDITION_YAW in GUIDED: turn the target to yaw ψ = ``yaw_rad`` [rad] (at once: no turn rate)."""
+        if self.mode != Mode.GUIDED or not self.flying:
+            return "CONDITION_YAW ignored: not flying in GUIDED"
+        self._target = with_yaw(self._target, yaw_rad)
         return None
 
     def stop(self, time_s: float) -> None:

@@ -31,7 +31,7 @@ stops where its propagation has reached: velocity, acceleration and yaw rate bec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 from functools import cached_property
 
@@ -161,6 +161,15 @@ def leg(start_m: np.ndarray, end_m: np.ndarray, yaw_rad: float, time_s: float, s
     and peak acceleration ``accel_m_s2`` (:meth:`autopilot.references.Reference.leg`); it holds the end after."""
     path = Reference.leg(start_m, end_m, time_s, speed_m_s, accel_m_s2, yaw_rad)
     return Target(path.target.copy(), float(time_s), path=path)
+
+
+def with_yaw(target: Target, yaw_rad: float) -> Target:
+    """``target`` turned to yaw ψ = ``yaw_rad`` [rad] (yaw rate zero); its position, velocity and acceleration as they
+    were (CONDITION_YAW in GUIDED)."""
+    setpoint = target.setpoint.copy()
+    setpoint[SETPOINT_YAW], setpoint[SETPOINT_YAW_RATE] = yaw_rad, 0.0
+    path = None if target.path is None else target.path._replace(target=setpoint)
+    return replace(target, setpoint=setpoint, path=path)
 
 
 def stopped(target: Target, time_s: float) -> Target:

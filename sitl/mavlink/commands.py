@@ -10,9 +10,11 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Callable
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.modes import Mode
+from autopilot.setpoint import SETPOINT_YAW
 from sitl.mavlink.link import Peer
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, ENCODERS
 
@@ -143,6 +145,78 @@ def nav_return_to_launch(process: VehicleProcess, peer: Peer, p: list[float]) ->
     return set_mode(process, Mode.RTL)
 
 
+#: Commands whose params 5, 6, 7 are a location: the handlers get latitude, longitude [deg] and the altitude above
+#: home [m], whatever COMMAND_INT frame or COMMAND_LONG carried them (see :func:`location_params`).
+LOCATION_COMMANDS = frozenset({M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_SET_HOME})
+RELATIVE_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+
+
+def location_params(process: VehicleProcess, params: list[float], frame: int | None) -> list[float]:
+    """``params`` with 5, 6, 7 as latitude, longitude [deg] and altitude above home [m]: COMMAND_INT carries degE7
+    and an altitude in its frame (GLOBAL: above mean sea level; RELATIVE_ALT: above home); COMMAND_LONG degrees and
+    an altitude above mean sea level (ArduPilot's reading of DO_SET_HOME)."""
+    out = list(params)
+    if frame is not None:
+        out[4], out[5] = params[4] * 1e-7, params[5] * 1e-7
+    if frame not in RELATIVE_FRAMES:
+        out[6] = params[6] - process.home.alt_m
+    return out
+
+
+def _seed_position(process: VehicleProcess, p: list[float]) -> np.ndarray:
+    """The location params (5, 6, 7 after :func:`location_params`) in the seed frame [m]."""
+    north, east = process.home.to_local(p[4], p[5])
+    return np.array([north, -east, p[6]])
+
+
+def do_reposition(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_DO_REPOSITION: param1 ground speed [m/s] (≤ 0: WPNAV_SPEED), param2 bit 1 switches to GUIDED, param4
+    yaw [deg, NED] (NaN: unchanged), then the location. Outside GUIDED without the bit: DENIED (ArduPilot's)."""
+    if not all(math.isfinite(x) for x in p[4:7]):
+        return M.MAV_RESULT_DENIED
+    if process.modes.mode != Mode.GUIDED:
+        if not int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+            return M.MAV_RESULT_DENIED
+        if set_mode(process, Mode.GUIDED) != M.MAV_RESULT_ACCEPTED:
+            return M.MAV_RESULT_DENIED
+    yaw = -math.radians(p[3]) if math.isfinite(p[3]) else None
+    reason = process.modes.goto(_seed_position(process, p), process.vehicle.time_s,
+                                p[0] if math.isfinite(p[0]) and p[0] > 0 else None, yaw)
+    return _result(process, reason, M.MAV_RESULT_TEMPORARILY_REJECTED)
+
+
+def do_change_speed(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_DO_CHANGE_SPEED: param1 speed type (0 air, 1 ground: cruise; 2 climb; 3 descent), param2 [m/s]."""
+    if not math.isfinite(p[1]):
+        return M.MAV_RESULT_DENIED
+    return _result(process, process.modes.change_speed(int(p[0]), p[1]), M.MAV_RESULT_DENIED)
+
+
+def condition_yaw(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_CONDITION_YAW in GUIDED: param1 heading [deg, NED], param3 direction (−1 counter-clockwise, 1
+    clockwise) and param4 = 1 for a turn relative to the current heading; param2 (the turn rate) is not used."""
+    if not math.isfinite(p[0]):
+        return M.MAV_RESULT_DENIED
+    current = float(process.modes.target.sample(process.vehicle.time_s)[SETPOINT_YAW])
+    turn = math.radians(p[0]) * (-1.0 if p[2] < 0.0 else 1.0)
+    yaw = current - turn if p[3] == 1.0 else -math.radians(p[0])  # seed ψ is −heading
+    return _result(process, process.modes.set_yaw(yaw, process.vehicle.time_s), M.MAV_RESULT_TEMPORARILY_REJECTED)
+
+
+def do_set_home(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_DO_SET_HOME: param1 = 1 here, else the location; RTL returns there, HOME_POSITION reports it. The
+    local frame's origin (GPS_GLOBAL_ORIGIN) does not move, as ArduPilot's EKF origin."""
+    if p[0] == 1.0:
+        home = process.position_m().copy()
+        home[2] = 0.0
+    elif all(math.isfinite(x) for x in p[4:7]) and -90.0 <= p[4] <= 90.0 and -180.0 <= p[5] <= 180.0:
+        home = _seed_position(process, p)
+    else:
+        return M.MAV_RESULT_DENIED
+    process.set_home(home)
+    return M.MAV_RESULT_ACCEPTED
+
+
 def request_autopilot_capabilities(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     process.send_now(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, peer)
     return M.MAV_RESULT_ACCEPTED
@@ -161,10 +235,18 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_DO_SET_MISSION_CURRENT: do_set_mission_current,
     M.MAV_CMD_MISSION_START: mission_start,
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_return_to_launch,
+    M.MAV_CMD_DO_REPOSITION: do_reposition,
+    M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
+    M.MAV_CMD_CONDITION_YAW: condition_yaw,
+    M.MAV_CMD_DO_SET_HOME: do_set_home,
 }
 
 
-def execute(process: VehicleProcess, peer: Peer, command: int, params: list[float]) -> int:
-    """Run ``command``; its MAV_RESULT."""
+def execute(process: VehicleProcess, peer: Peer, command: int, params: list[float], frame: int | None = None) -> int:
+    """Run ``command`` (``frame``: COMMAND_INT's, None for COMMAND_LONG); its MAV_RESULT."""
     handler = COMMANDS.get(command)
-    return handler(process, peer, params) if handler is not None else M.MAV_RESULT_UNSUPPORTED
+    if handler is None:
+        return M.MAV_RESULT_UNSUPPORTED
+    if command in LOCATION_COMMANDS:
+        params = location_params(process, params, frame)
+    return handler(process, peer, params)

@@ -118,6 +118,14 @@ class VehicleProcess:
         self.modes.mission = mission_steps(self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg,
                                            self.home.lon_deg, self.home.alt_m)
 
+    def set_home(self, home_m: np.ndarray) -> None:
+        """Home moves to ``home_m`` (seed frame): RTL returns there and HOME_POSITION reports it; the local origin
+        stays."""
+        self.modes.home_m = np.array(home_m, dtype=np.float64)
+        self.statustext("Home set")
+        for peer in self.link.peers.values():
+            self.send_now(M.MAVLINK_MSG_ID_HOME_POSITION, peer)
+
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
         scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s)
@@ -328,6 +336,7 @@ class VehicleProcess:
                 flying=self.modes.flying,
                 prearm_ok=self.modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
                 home=self.home,
+                home_ned_m=frames.vector_seed_to_ned(self.modes.home_m),
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
                 mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
@@ -438,7 +447,7 @@ def on_command_long(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_mes
 
 def on_command_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     params = [m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z]
-    _ack(process, peer, m, commands.execute(process, peer, m.command, params))
+    _ack(process, peer, m, commands.execute(process, peer, m.command, params, m.frame))
 
 
 def on_set_mode(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
@@ -496,7 +505,17 @@ def on_mission_count(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_me
 
 
 def on_mission_item(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """MISSION_ITEM_INT, and the float MISSION_ITEM that older ground stations send."""
+    """MISSION_ITEM_INT, and the float MISSION_ITEM that older ground stations send; current = 2 is a GUIDED "go
+    there" (MAVProxy's ``guided LAT LON ALT``), answered with MISSION_ACK, as ArduPilot."""
+    if m.current == 2 and getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_TYPE_MISSION:
+        item = item_from_message(m)
+        params = commands.location_params(process, [0.0] * 4 + [float(item.x), float(item.y), item.z], item.frame)
+        result = commands.do_reposition(process, peer, params)
+        process.link.send(M.MAVLink_mission_ack_message(
+            m.get_srcSystem(), m.get_srcComponent(),
+            M.MAV_MISSION_ACCEPTED if result == M.MAV_RESULT_ACCEPTED else M.MAV_MISSION_ERROR,
+            M.MAV_MISSION_TYPE_MISSION), [peer])
+        return
     if (protocol := _mission(process, peer, m)) is not None:
         process.send_mission_replies(peer, protocol.on_item(_source(m), item_from_message(m), time.monotonic()))
 
@@ -557,6 +576,14 @@ def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mav
     process.set_target(m, request)
 
 
+def on_set_home_position(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """SET_HOME_POSITION: latitude, longitude [degE7], altitude [mm above mean sea level]."""
+    params = commands.location_params(process, [0.0] * 4 + [float(m.latitude), float(m.longitude), m.altitude * 1e-3],
+                                      M.MAV_FRAME_GLOBAL_INT)
+    if commands.do_set_home(process, peer, params) != M.MAV_RESULT_ACCEPTED:
+        process.statustext("SET_HOME_POSITION refused: location out of range", M.MAV_SEVERITY_WARNING)
+
+
 def on_set_position_target_global_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     relative = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
     if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *relative):
@@ -585,6 +612,7 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_MISSION_COUNT: on_mission_count,
     M.MAVLINK_MSG_ID_MISSION_ITEM_INT: on_mission_item,
     M.MAVLINK_MSG_ID_MISSION_ITEM: on_mission_item,
+    M.MAVLINK_MSG_ID_SET_HOME_POSITION: on_set_home_position,
     M.MAVLINK_MSG_ID_MISSION_REQUEST_INT: on_mission_request,
     M.MAVLINK_MSG_ID_MISSION_REQUEST: on_mission_request,
     M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: on_mission_clear_all,

@@ -8,7 +8,7 @@ Frames: NED world, FRD body (:mod:`autopilot.frames`); home is the local origin 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Callable
 
@@ -123,6 +123,7 @@ class VehicleView:
     prearm_ok: bool
     home: Home
     system_id: int
+    home_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # home (RTL's) from the local origin
     mission_current: int = 0  # the current mission item (0: home)
     mission_count: int = 1  # items in the mission, home included
     mission_active: bool = False  # AUTO is flying the mission
@@ -232,10 +233,13 @@ def global_position_int(v: VehicleView) -> list:
 
 
 def home_position(v: VehicleView) -> list:
-    """HOME_POSITION: home on the ground at the local origin."""
-    return [M.MAVLink_home_position_message(int(round(v.home.lat_deg * 1e7)), int(round(v.home.lon_deg * 1e7)),
-                                            int(round(v.home.alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                                            0.0, 0.0, 0.0, v.wall_unix_us)]
+    """HOME_POSITION: home (the local origin unless DO_SET_HOME moved it), as latitude, longitude, altitude and as a
+    local NED position."""
+    north, east, down = (float(x) for x in v.home_ned_m)
+    lat, lon = v.home.to_global(north, east)
+    return [M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                            int(round((v.home.alt_m - down) * 1000)), north, east, down,
+                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.wall_unix_us)]
 
 
 def extended_sys_state(v: VehicleView) -> list:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil, mavwp
 
 from autopilot import frames
@@ -97,5 +98,48 @@ def test_auto_is_refused_without_a_mission_and_arming_in_auto(tmp_path: Path) ->
         sitl.statustext("Mode AUTO: no mission")
         assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_FAILED
         sitl.statustext("Mission start: not armed")
+    finally:
+        assert sitl.stop() == 0
+
+
+def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None:
+    """DO_REPOSITION (COMMAND_INT, relative altitude), MAVProxy's "guided" (MISSION_ITEM_INT current = 2),
+    CONDITION_YAW, DO_CHANGE_SPEED and DO_SET_HOME: each flown or applied as ArduPilot's GUIDED does, and RTL then
+    returns to the new home."""
+    sitl = start_sitl(tmp_path, speedup=20.0)
+    try:
+        assert sitl.set_param("RTL_LOIT_TIME", 0).param_value == 0
+        sitl.takeoff(5.0)
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], 15.0, -5.0)
+        assert sitl.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.link.mav.command_int_send(1, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_CMD_DO_REPOSITION, 0, 0,
+                                       -1, 0, 0, math.nan, int(round(lat * 1e7)), int(round(lon * 1e7)), 7.0)
+        assert sitl.wait("COMMAND_ACK", lambda m: m.command == MAV.MAV_CMD_DO_REPOSITION).result == \
+            MAV.MAV_RESULT_ACCEPTED
+        speeds = []
+        there = None
+        while there is None:
+            message = sitl.wait("LOCAL_POSITION_NED", timeout=60)
+            speeds.append(math.hypot(message.vx, message.vy))
+            if math.dist((message.x, message.y, message.z), (15.0, -5.0, -7.0)) < 0.3:
+                there = message
+        assert 2.5 < max(speeds) < 3.5  # DO_CHANGE_SPEED's 3 m/s, not WPNAV_SPEED's 10
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], 5.0, 5.0)
+        sitl.link.mav.mission_item_int_send(1, 0, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_CMD_NAV_WAYPOINT,
+                                            2, 1, 0, 0, 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), 6.0,
+                                            MAV.MAV_MISSION_TYPE_MISSION)
+        assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_ACCEPTED
+        sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (5.0, 5.0, -6.0)) < 0.3, 60)
+        assert sitl.command(MAV.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.wait("ATTITUDE", lambda m: abs(m.yaw - math.pi / 2) < 0.1, 60)
+        assert sitl.command(MAV.MAV_CMD_DO_SET_HOME, 1).result == MAV.MAV_RESULT_ACCEPTED
+        home = sitl.wait("HOME_POSITION")
+        assert (home.x, home.y) == pytest.approx((5.0, 5.0), abs=0.3) and home.z == 0.0
+        sitl.goto_ned(0.0, 0.0, -5.0)
+        sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -5.0)) < 0.3, 60)
+        assert sitl.command(MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.statustext("Land complete", timeout=120)
+        landed = sitl.wait("LOCAL_POSITION_NED")
+        assert math.hypot(landed.x - home.x, landed.y - home.y) < 0.5
     finally:
         assert sitl.stop() == 0

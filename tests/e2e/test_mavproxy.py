@@ -147,3 +147,50 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
         if mavproxy is not None:
             _quit(mavproxy)
         sitl.stop()
+
+
+def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
+    """`wp load`, `mode guided`, `arm throttle`, `mode auto` (the mission takes off from the ground), then `rtl`
+    after the first waypoint: the vehicle flies home, lands and disarms; on the vehicle's default EKF."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
+                                "--local-port", "0", "--tcp", "0", "--speedup", "10"], stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True)
+    mavproxy = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        (tmp_path / "square.waypoints").write_text(WPL)
+        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        console = Console(mavproxy)
+        console.expect("online system 1")
+        console.type("wp load square.waypoints")
+        console.expect("Mission: 6 items stored")
+        console.type("mode guided")
+        console.expect("Mode GUIDED")
+        for _ in range(60):  # until the EKF has aligned (each refusal says "PreArm: EKF not aligned")
+            refusals = console.output.count("PreArm")
+            console.type("arm throttle")
+            deadline = time.monotonic() + 5.0
+            while "Arming motors" not in console.output and console.output.count("PreArm") == refusals:
+                if time.monotonic() > deadline:
+                    break
+                if select.select([mavproxy.stdout], [], [], 0.2)[0]:
+                    console.output += mavproxy.stdout.read() or ""
+            if "Arming motors" in console.output:
+                break
+        console.expect("Arming motors")
+        console.type("mode auto")
+        console.expect("Mode AUTO")
+        console.expect("Reached command #2", timeout_s=120)
+        console.type("rtl")
+        console.expect("Mode RTL")
+        console.expect("Land complete", timeout_s=180)
+    finally:
+        if mavproxy is not None:
+            _quit(mavproxy)
+        vehicle.terminate()
+        vehicle.wait(timeout=30)
+        sink.close()
