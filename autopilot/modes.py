@@ -13,6 +13,8 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
   navigation command is NAV_TAKEOFF (ArduPilot waits for throttle or MISSION_START there; so do we for the latter);
 - RTL: climb to RTL_ALT, fly home, land, disarm (:mod:`autopilot.mission`); arming is refused in AUTO and RTL, as
   ArduPilot's default AUTO_OPTIONS does;
+- geofence (:mod:`autopilot.fence`, FENCE_*): a new breach while flying acts as FENCE_ACTION says (RTL, LAND or
+  BRAKE; report only), with a STATUSTEXT; arming is refused outside an enabled fence;
 - failsafes: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND, as
   ArduPilot's EKF failsafe; no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
   → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
@@ -24,11 +26,12 @@ Positions are in the seed frame (Z up, origin at home on the ground). Targets: :
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
 import numpy as np
 
+from autopilot.fence import FenceAction, FenceMonitor, FenceSettings, FenceType, FenceZones, breaches
 from autopilot.mission import (
     NAVIGATION,
     MissionRunner,
@@ -110,6 +113,9 @@ class ModeLogic:
     waypoints: WaypointSettings = field(default_factory=WaypointSettings)
     reached: list[int] = field(default_factory=list)  # mission items reached since last read (MISSION_ITEM_REACHED)
     home_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where RTL returns to (seed frame)
+    fence: FenceSettings = field(default_factory=FenceSettings)
+    fence_zones: FenceZones = field(default_factory=FenceZones)
+    fence_monitor: FenceMonitor = field(default_factory=FenceMonitor)
     _runner: MissionRunner | None = None
 
     # --- commands ----------------------------------------------------------------------------------------------------
@@ -161,7 +167,8 @@ class ModeLogic:
             self._start_mission(time_s, position_m, None)
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
-            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self.waypoints, self.home_m)
+            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(),
+                                         self.home_m)
             self._runner.start(time_s, self._target)
         self.events.append(f"Mode {new.name}")
         return None
@@ -189,6 +196,31 @@ class ModeLogic:
         """The mission item AUTO flies (0 when not flying one)."""
         return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0
 
+    def fence_failures(self, position_m: np.ndarray) -> list[str]:
+        """The pre-arm check of an enabled fence: empty, or why arming is refused at ``position_m`` (seed frame)."""
+        if self.fence.enabled and breaches(self.fence, self.fence_zones, position_m, self.home_m):
+            return ["Fence: vehicle outside fence"]
+        return []
+
+    def _rtl_settings(self) -> WaypointSettings:
+        """The waypoint settings with RTL_ALT kept under an enabled maximum-altitude fence (less its margin)."""
+        if self.fence.enabled and self.fence.types & FenceType.ALT_MAX:
+            ceiling = self.fence.alt_max_m - self.fence.margin_m
+            if self.waypoints.rtl_altitude_m > ceiling:
+                return replace(self.waypoints, rtl_altitude_m=max(0.0, ceiling))
+        return self.waypoints
+
+    def _fence_action(self, time_s: float, position_m: np.ndarray) -> None:
+        action = self.fence.action
+        if action == FenceAction.REPORT_ONLY:
+            return
+        if action == FenceAction.LAND:
+            self.set_mode(Mode.LAND, time_s, position_m)
+        elif action == FenceAction.BRAKE_OR_LAND:
+            self.set_mode(Mode.BRAKE, time_s, position_m)
+        elif self.mode != Mode.RTL:
+            self.set_mode(Mode.RTL, time_s, position_m)
+
     def _auto_refusal(self) -> str | None:
         navigation = [step for step in self.mission if step.command in NAVIGATION]
         if not navigation:
@@ -205,7 +237,7 @@ class ModeLogic:
             self._landed_since_s = time_s
         self._hold(time_s, position_m)
         self._climb_to_m = math.nan
-        self._runner = MissionRunner(self.mission, self.waypoints, self.home_m)
+        self._runner = MissionRunner(self.mission, self._rtl_settings(), self.home_m)
         self._runner.start(time_s, self._target, seq)
         return None
 
@@ -312,6 +344,11 @@ class ModeLogic:
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
             self.events.append(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND")
+        breached = self.fence_monitor.update(self.fence, self.fence_zones, position_m, self.home_m, time_s)
+        self.events.extend(self.fence_monitor.events)
+        self.fence_monitor.events.clear()
+        if breached and self.mode != Mode.LAND:
+            self._fence_action(time_s, position_m)
         if self.mode == Mode.GUIDED and self._target.kind in TIMED_KINDS and self._target.timed_out(time_s):
             self._target = stopped(self._target, time_s)
             self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")

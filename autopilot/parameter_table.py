@@ -78,6 +78,14 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("RTL_SPEED", 0, 0, 2000, False, "RTL: speed home [cm/s] (0: WPNAV_SPEED)"),
     ParameterDefinition("RTL_LOIT_TIME", 5000, 0, 60000, True, "RTL: hold above home this long [ms]"),
     ParameterDefinition("TKOFF_ALT_MAX", 100.0, 0.5, 1000.0, False, "highest accepted takeoff altitude [m]"),
+    ParameterDefinition("FENCE_ENABLE", 0, 0, 1, True, "geofence: 1 enabled (DO_FENCE_ENABLE sets it too)"),
+    ParameterDefinition("FENCE_TYPE", 7, 0, 7, True, "geofence bits: 1 max altitude, 2 circle about home, 4 polygons "
+                        "and circles uploaded as FENCE items"),
+    ParameterDefinition("FENCE_ACTION", 1, 0, 5, True, "on a breach: 0 report only, 1 RTL (or LAND), 2 LAND, 3 and 5 "
+                        "RTL (no SmartRTL here), 4 BRAKE"),
+    ParameterDefinition("FENCE_ALT_MAX", 100.0, 10.0, 1000.0, False, "geofence: highest altitude above home [m]"),
+    ParameterDefinition("FENCE_RADIUS", 300.0, 30.0, 10000.0, False, "geofence: circle about home [m]"),
+    ParameterDefinition("FENCE_MARGIN", 2.0, 1.0, 10.0, False, "geofence: a breach clears this far back inside [m]"),
     ParameterDefinition("FS_GCS_ENABLE", 0, 0, 1, True, "ground-station link-loss failsafe: 0 off (ArduPilot's "
                         "default), 1 LAND"),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),

@@ -217,6 +217,14 @@ def do_set_home(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     return M.MAV_RESULT_ACCEPTED
 
 
+def do_fence_enable(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
+    """MAV_CMD_DO_FENCE_ENABLE: param1 0 off, 1 on (FENCE_ENABLE); 2 (the floor only) is not supported."""
+    if p[0] not in (0.0, 1.0):
+        return M.MAV_RESULT_DENIED
+    reason = process.set_parameter("FENCE_ENABLE", p[0])
+    return _result(process, reason, M.MAV_RESULT_FAILED)
+
+
 def request_autopilot_capabilities(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     process.send_now(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, peer)
     return M.MAV_RESULT_ACCEPTED
@@ -239,6 +247,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_DO_CHANGE_SPEED: do_change_speed,
     M.MAV_CMD_CONDITION_YAW: condition_yaw,
     M.MAV_CMD_DO_SET_HOME: do_set_home,
+    M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
 }
 
 

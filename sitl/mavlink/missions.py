@@ -24,9 +24,11 @@ from dataclasses import dataclass, replace
 from enum import IntEnum
 from pathlib import Path
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
+from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
 
 M = mavlink2
@@ -352,3 +354,33 @@ def mission_steps(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_
         steps.append(MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3,
                                  item.param4))
     return tuple(steps)
+
+
+def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float) -> FenceZones:
+    """The geofence's zones (:mod:`autopilot.fence`, seed frame) from stored FENCE items: runs of polygon vertices
+    (param1 the vertex count of their polygon) and circles (param1 the radius [m]); the return point is not used."""
+    def seed_xy(item: MissionItem) -> tuple[float, float]:
+        north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
+        return north, -east
+
+    polygons: dict[int, list[np.ndarray]] = {M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: [],
+                                             M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: []}
+    circles: dict[int, list[tuple[float, float, float]]] = {M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: [],
+                                                            M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: []}
+    index = 0
+    while index < len(items):
+        item = items[index]
+        if item.command in polygons:
+            count = max(3, int(item.param1))
+            run = [seed_xy(v) for v in items[index:index + count] if v.command == item.command]
+            if len(run) >= 3:
+                polygons[item.command].append(np.array(run))
+            index += len(run) or 1
+            continue
+        if item.command in circles:
+            circles[item.command].append((*seed_xy(item), float(item.param1)))
+        index += 1
+    return FenceZones(tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION]),
+                      tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION]),
+                      tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION]),
+                      tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION]))

@@ -22,6 +22,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
+from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
 from autopilot.modes import Command, Mode, ModeLogic, Motors
@@ -42,6 +43,7 @@ from sitl.mavlink.missions import (
     CAPACITY,
     MissionItem,
     MissionProtocol,
+    fence_zones,
     item_from_message,
     mission_steps,
     reply_message,
@@ -117,6 +119,8 @@ class VehicleProcess:
         """Hand the stored mission to the mode logic as steps in the seed frame (AUTO flies them)."""
         self.modes.mission = mission_steps(self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg,
                                            self.home.lon_deg, self.home.alt_m)
+        self.modes.fence_zones = fence_zones(self.missions[M.MAV_MISSION_TYPE_FENCE].items, self.home.lat_deg,
+                                             self.home.lon_deg)
 
     def set_home(self, home_m: np.ndarray) -> None:
         """Home moves to ``home_m`` (seed frame): RTL returns there and HOME_POSITION reports it; the local origin
@@ -152,6 +156,9 @@ class VehicleProcess:
         self.modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
         self.modes.ekf_threshold = v["FS_EKF_THRESH"]
         self.modes.target_timeout_s = v["GUID_TIMEOUT"]
+        self.modes.fence = FenceSettings(bool(v["FENCE_ENABLE"]), FenceType(int(v["FENCE_TYPE"])),
+                                         int(v["FENCE_ACTION"]), v["FENCE_ALT_MAX"], v["FENCE_RADIUS"],
+                                         v["FENCE_MARGIN"])
         self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
         self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
 
@@ -169,6 +176,7 @@ class VehicleProcess:
             failures.append("state not finite")
         if not self.vehicle.navigation_aligned():
             failures.append("EKF not aligned")
+        failures += self.modes.fence_failures(self.position_m())
         return failures
 
     def statustext(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
@@ -264,7 +272,7 @@ class VehicleProcess:
                         self.link.send(reply_message(reply), [peer])
             if protocol.changed:
                 protocol.changed = False
-                if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION:
+                if protocol.mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE):
                     self._mission_changed()
                 if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
                     try:  # saved before it is announced: whoever reads the announcement finds the file written
@@ -340,6 +348,10 @@ class VehicleProcess:
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
                 mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
+                fence_enabled=self.modes.fence.enabled,
+                fence_breached=int(self.modes.fence_monitor.breached),
+                fence_breach_count=self.modes.fence_monitor.count,
+                fence_breach_time_ms=int(self.modes.fence_monitor.last_breach_s * 1000),
                 mission_count=self.missions[M.MAV_MISSION_TYPE_MISSION].count,
                 truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
                 truth_velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),

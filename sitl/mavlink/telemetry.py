@@ -50,6 +50,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 0.25,
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.5,  # three names each time
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    M.MAVLINK_MSG_ID_FENCE_STATUS: 1.0,  # sent only with FENCE_ENABLE
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,  # on request (and REQUEST_MESSAGE), as ArduPilot
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
@@ -67,7 +68,7 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
                                         M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT),
+                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_FENCE_STATUS),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                                M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE,
@@ -127,6 +128,10 @@ class VehicleView:
     mission_current: int = 0  # the current mission item (0: home)
     mission_count: int = 1  # items in the mission, home included
     mission_active: bool = False  # AUTO is flying the mission
+    fence_enabled: bool = False
+    fence_breached: int = 0  # autopilot.fence.FenceType bits breached now
+    fence_breach_count: int = 0
+    fence_breach_time_ms: int = 0  # of the last breach, on the vehicle's clock
     # The truth, for SIMSTATE (position, velocity, attitude and rates above are what the autopilot knows: the
     # navigation filter's estimate on the EKF, the truth otherwise).
     truth_position_ned_m: np.ndarray | None = None
@@ -190,11 +195,24 @@ def heartbeat(v: VehicleView) -> list:
 
 
 def sys_status(v: VehicleView) -> list:
-    # No fence, none breached: GEOFENCE healthy but neither present nor enabled, as ArduPilot reports it (a ground
-    # station reads a missing health bit as "fence breach").
-    health = _SENSORS | M.MAV_SYS_STATUS_GEOFENCE | (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
-    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK, _SENSORS, health, 0, 12600, -1, -1,
-                                         0, 0, 0, 0, 0, 0)]
+    # GEOFENCE present and enabled with FENCE_ENABLE, healthy unless breached (also when off: a ground station reads a
+    # missing health bit as "fence breach"), as ArduPilot reports it.
+    fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence_enabled else 0
+    health = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence_breached else 0) | \
+        (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
+    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence, _SENSORS | fence, health, 0,
+                                         12600, -1, -1, 0, 0, 0, 0, 0, 0)]
+
+
+def fence_status(v: VehicleView) -> list:
+    """FENCE_STATUS (with FENCE_ENABLE): breached now, breaches so far, the kind (MAXALT or BOUNDARY) and the time of
+    the last [ms since boot]; mitigation not reported (UNKNOWN)."""
+    if not v.fence_enabled:
+        return []
+    kind = (M.FENCE_BREACH_BOUNDARY if v.fence_breached & ~1 else M.FENCE_BREACH_MAXALT if v.fence_breached
+            else M.FENCE_BREACH_NONE)
+    return [M.MAVLink_fence_status_message(1 if v.fence_breached else 0, min(v.fence_breach_count, 65535), kind,
+                                           v.fence_breach_time_ms, M.FENCE_MITIGATE_UNKNOWN)]
 
 
 def system_time(v: VehicleView) -> list:
@@ -429,6 +447,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: named_value_float,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+    M.MAVLINK_MSG_ID_FENCE_STATUS: fence_status,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,

@@ -143,3 +143,51 @@ def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None
         assert math.hypot(landed.x - home.x, landed.y - home.y) < 0.5
     finally:
         assert sitl.stop() == 0
+
+
+def _upload_fence(sitl, items: list[tuple[int, float, float, float]]) -> int:
+    """Upload FENCE items (command, param1, north, east [m from home]) with the mission protocol; the MISSION_ACK."""
+    sitl.link.mav.mission_count_send(1, 0, len(items), MAV.MAV_MISSION_TYPE_FENCE)
+    while True:
+        message = sitl.wait(["MISSION_REQUEST_INT", "MISSION_ACK"])
+        if message.get_type() == "MISSION_ACK":
+            return message.type
+        command, param1, north, east = items[message.seq]
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
+        sitl.link.mav.mission_item_int_send(1, 0, message.seq, MAV.MAV_FRAME_GLOBAL, command, 0, 1, param1, 0, 0, 0,
+                                            int(round(lat * 1e7)), int(round(lon * 1e7)), 0.0,
+                                            MAV.MAV_MISSION_TYPE_FENCE)
+
+
+def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_path: Path) -> None:
+    """FENCE items over the mission protocol: an exclusion circle about home refuses arming; an inclusion square
+    (±15 m) enabled with DO_FENCE_ENABLE turns a GUIDED goto 25 m north into a breach: STATUSTEXT, FENCE_STATUS,
+    SYS_STATUS's geofence health bit down, RTL, landing at home."""
+    vertex = MAV.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    try:
+        assert _upload_fence(sitl, [(MAV.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 0.0, 0.0)]) == MAV.MAV_MISSION_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_DO_FENCE_ENABLE, 1).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_FAILED
+        sitl.statustext("PreArm: Fence: vehicle outside fence")
+        square = [(vertex, 4, 15.0, -15.0), (vertex, 4, 15.0, 15.0), (vertex, 4, -15.0, 15.0), (vertex, 4, -15.0, -15.0)]
+        assert _upload_fence(sitl, square) == MAV.MAV_MISSION_ACCEPTED
+        sitl.statustext("Fence: 4 items stored")
+        assert sitl.set_param("RTL_LOIT_TIME", 0).param_value == 0
+        sitl.takeoff(5.0)
+        status = sitl.wait("SYS_STATUS")
+        assert status.onboard_control_sensors_enabled & MAV.MAV_SYS_STATUS_GEOFENCE
+        assert status.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_GEOFENCE
+        sitl.goto_ned(25.0, 0.0, -5.0)
+        sitl.statustext("Fence breached: polygon", timeout=60)
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 6)  # RTL
+        fence = sitl.wait("FENCE_STATUS", lambda m: m.breach_status == 1)
+        assert fence.breach_type == MAV.FENCE_BREACH_BOUNDARY and fence.breach_count == 1
+        sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_GEOFENCE)
+        sitl.statustext("Fence breach cleared", timeout=60)
+        sitl.statustext("Land complete", timeout=120)
+        landed = sitl.wait("LOCAL_POSITION_NED")
+        assert math.hypot(landed.x, landed.y) < 0.5
+    finally:
+        assert sitl.stop() == 0
