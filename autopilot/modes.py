@@ -15,6 +15,8 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
   ArduPilot's default AUTO_OPTIONS does;
 - geofence (:mod:`autopilot.fence`, FENCE_*): a new breach while flying acts as FENCE_ACTION says (RTL, LAND or
   BRAKE; report only), with a STATUSTEXT; arming is refused outside an enabled fence;
+- battery (:mod:`autopilot.battery`, BATT_*): a LOW or CRITICAL level reached while flying acts as BATT_FS_LOW_ACT
+  or BATT_FS_CRT_ACT say (LAND, RTL; none), with ArduPilot's STATUSTEXT;
 - failsafes: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND, as
   ArduPilot's EKF failsafe; no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
   → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
@@ -31,6 +33,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from autopilot.battery import BatteryAction, BatteryLevel, BatteryMonitor, BatterySettings
 from autopilot.fence import FenceAction, FenceMonitor, FenceSettings, FenceType, FenceZones, breaches
 from autopilot.mission import (
     NAVIGATION,
@@ -116,6 +119,8 @@ class ModeLogic:
     fence: FenceSettings = field(default_factory=FenceSettings)
     fence_zones: FenceZones = field(default_factory=FenceZones)
     fence_monitor: FenceMonitor = field(default_factory=FenceMonitor)
+    battery_settings: BatterySettings = field(default_factory=BatterySettings)
+    battery_monitor: BatteryMonitor = field(default_factory=BatteryMonitor)
     _runner: MissionRunner | None = None
 
     # --- commands ----------------------------------------------------------------------------------------------------
@@ -195,6 +200,25 @@ class ModeLogic:
     def mission_current(self) -> int:
         """The mission item AUTO flies (0 when not flying one)."""
         return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0
+
+    def battery_reading(self, voltage_v: float, current_a: float, dt_s: float, time_s: float,
+                        position_m: np.ndarray) -> None:
+        """A battery reading held for ``dt_s`` ending at ``time_s``: a new LOW or CRITICAL level sends ArduPilot's
+        message and, while flying, does what BATT_FS_LOW_ACT / BATT_FS_CRT_ACT say."""
+        level = self.battery_monitor.update(self.battery_settings, voltage_v, current_a, dt_s, time_s)
+        if level is None:
+            return
+        name = "low" if level == BatteryLevel.LOW else "critical"
+        self.events.append(f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh")
+        action = (self.battery_settings.low_action if level == BatteryLevel.LOW
+                  else self.battery_settings.critical_action)
+        if not self.flying or action == BatteryAction.NONE or self.mode == Mode.LAND:
+            return
+        if action in (BatteryAction.LAND, BatteryAction.TERMINATE):
+            self.set_mode(Mode.LAND, time_s, position_m)
+        elif self.mode != Mode.RTL:
+            self.set_mode(Mode.RTL, time_s, position_m)
+        self.events.append(f"Battery failsafe: {Mode(self.mode).name}")
 
     def fence_failures(self, position_m: np.ndarray) -> list[str]:
         """The pre-arm check of an enabled fence: empty, or why arming is refused at ``position_m`` (seed frame)."""

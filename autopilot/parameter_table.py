@@ -86,6 +86,17 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("FENCE_ALT_MAX", 100.0, 10.0, 1000.0, False, "geofence: highest altitude above home [m]"),
     ParameterDefinition("FENCE_RADIUS", 300.0, 30.0, 10000.0, False, "geofence: circle about home [m]"),
     ParameterDefinition("FENCE_MARGIN", 2.0, 1.0, 10.0, False, "geofence: a breach clears this far back inside [m]"),
+    ParameterDefinition("BATT_CAPACITY", 3300.0, 0.0, 100000.0, False, "battery capacity [mAh] (remaining %)"),
+    ParameterDefinition("BATT_LOW_VOLT", 10.5, 0.0, 100.0, False, "battery low below this for BATT_LOW_TIMER [V] "
+                        "(0: off)"),
+    ParameterDefinition("BATT_CRT_VOLT", 0.0, 0.0, 100.0, False, "battery critical below this [V] (0: off)"),
+    ParameterDefinition("BATT_LOW_MAH", 0.0, 0.0, 100000.0, False, "battery low with this much left [mAh] (0: off)"),
+    ParameterDefinition("BATT_CRT_MAH", 0.0, 0.0, 100000.0, False, "battery critical with this much left [mAh] "
+                        "(0: off)"),
+    ParameterDefinition("BATT_LOW_TIMER", 10, 0, 120, True, "seconds below a voltage threshold before it counts"),
+    ParameterDefinition("BATT_FS_LOW_ACT", 0, 0, 5, True, "battery low: 0 none, 1 LAND, 2 RTL, 3 and 4 RTL (no "
+                        "SmartRTL here), 5 LAND (never a terminate)"),
+    ParameterDefinition("BATT_FS_CRT_ACT", 0, 0, 5, True, "battery critical: as BATT_FS_LOW_ACT"),
     ParameterDefinition("FS_GCS_ENABLE", 0, 0, 1, True, "ground-station link-loss failsafe: 0 off (ArduPilot's "
                         "default), 1 LAND"),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),

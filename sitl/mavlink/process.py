@@ -22,6 +22,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
+from autopilot.battery import BatterySettings
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
@@ -37,6 +38,7 @@ from autopilot.setpoint import (
 )
 from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
+from sitl.battery import Battery, rotor_electrical_power_w
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
 from sitl.mavlink.missions import (
@@ -55,7 +57,7 @@ from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, enc
 from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
 from sitl.simulated_vehicle import SimulatedVehicle
 from sitl.world import IDEAL, WorldProfile
-from sitl.world.sim_parameters import SIM_BY_NAME, engine_efficiency, world_from_sim_values
+from sitl.world.sim_parameters import SIM_BY_NAME, battery_model, engine_efficiency, world_from_sim_values
 
 LOG = logging.getLogger("sitl")
 M = mavlink2
@@ -85,6 +87,7 @@ class VehicleProcess:
         self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
                                         world=world_from_sim_values(world, parameters.values, home.lat_deg), nav=nav)
         self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
+        self.battery = Battery(battery_model(parameters.values))
         self.vehicle.set_gps_disabled(not parameters.values["SIM_GPS1_ENABLE"])
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
@@ -156,6 +159,9 @@ class VehicleProcess:
         self.modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
         self.modes.ekf_threshold = v["FS_EKF_THRESH"]
         self.modes.target_timeout_s = v["GUID_TIMEOUT"]
+        self.modes.battery_settings = BatterySettings(
+            v["BATT_CAPACITY"], v["BATT_LOW_VOLT"], v["BATT_CRT_VOLT"], v["BATT_LOW_MAH"], v["BATT_CRT_MAH"],
+            v["BATT_LOW_TIMER"], int(v["BATT_FS_LOW_ACT"]), int(v["BATT_FS_CRT_ACT"]))
         self.modes.fence = FenceSettings(bool(v["FENCE_ENABLE"]), FenceType(int(v["FENCE_TYPE"])),
                                          int(v["FENCE_ACTION"]), v["FENCE_ALT_MAX"], v["FENCE_RADIUS"],
                                          v["FENCE_MARGIN"])
@@ -210,6 +216,7 @@ class VehicleProcess:
             self._prearm_cache = None
         self.parameters.commit(candidate)
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
+            self.battery.model = battery_model(candidate)
             self.vehicle.set_world(world_from_sim_values(self.world, candidate, self.home.lat_deg))
             self.vehicle.set_engine_efficiency(engine_efficiency(candidate))
             self.vehicle.set_gps_disabled(not candidate["SIM_GPS1_ENABLE"])
@@ -303,6 +310,12 @@ class VehicleProcess:
         self.modes.reached.clear()
         report = self.vehicle.advance(ticks, command)
         self._view = None
+        dt = ticks * self.vehicle.step_s
+        power = rotor_electrical_power_w(self.vehicle.state[ROTOR_SPEED], self.vehicle.params.drag_coefficient_nm_s2,
+                                         self.battery.model)
+        self.battery.step(power, dt)
+        self.modes.battery_reading(self.battery.voltage_v, self.battery.current_a, dt, self.vehicle.time_s,
+                                   self.position_m())
         if report.flags & FLAG_REJECTED:
             self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
             self.modes.disarm(force=True)
@@ -349,6 +362,12 @@ class VehicleProcess:
                 mission_current=self.mission_current,
                 mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
                 fence_enabled=self.modes.fence.enabled,
+                battery_voltage_v=self.battery.voltage_v,
+                battery_current_a=self.battery.current_a,
+                battery_consumed_mah=self.modes.battery_monitor.consumed_mah,
+                battery_consumed_j=self.modes.battery_monitor.consumed_j,
+                battery_remaining_pct=self.modes.battery_monitor.remaining_pct(self.modes.battery_settings),
+                battery_level=int(self.modes.battery_monitor.level),
                 fence_breached=int(self.modes.fence_monitor.breached),
                 fence_breach_count=self.modes.fence_monitor.count,
                 fence_breach_time_ms=int(self.modes.fence_monitor.last_breach_s * 1000),

@@ -51,6 +51,7 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
     M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: 0.5,  # three names each time
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_FENCE_STATUS: 1.0,  # sent only with FENCE_ENABLE
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.0,  # on request (and REQUEST_MESSAGE), as ArduPilot
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
@@ -68,7 +69,8 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                         M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
                                         M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_FENCE_STATUS),
+                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_FENCE_STATUS,
+                                        M.MAVLINK_MSG_ID_BATTERY_STATUS),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
     M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
                                M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE,
@@ -129,6 +131,12 @@ class VehicleView:
     mission_count: int = 1  # items in the mission, home included
     mission_active: bool = False  # AUTO is flying the mission
     fence_enabled: bool = False
+    battery_voltage_v: float = 12.6
+    battery_current_a: float = 0.0
+    battery_consumed_mah: float = 0.0
+    battery_consumed_j: float = 0.0
+    battery_remaining_pct: int = 100
+    battery_level: int = 0  # autopilot.battery.BatteryLevel
     fence_breached: int = 0  # autopilot.fence.FenceType bits breached now
     fence_breach_count: int = 0
     fence_breach_time_ms: int = 0  # of the last breach, on the vehicle's clock
@@ -200,8 +208,25 @@ def sys_status(v: VehicleView) -> list:
     fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence_enabled else 0
     health = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence_breached else 0) | \
         (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
-    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence, _SENSORS | fence, health, 0,
-                                         12600, -1, -1, 0, 0, 0, 0, 0, 0)]
+    battery = M.MAV_SYS_STATUS_SENSOR_BATTERY
+    health |= battery if v.battery_level == 0 else 0
+    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
+                                         _SENSORS | fence | battery, health, 0,
+                                         int(round(v.battery_voltage_v * 1000)), int(round(v.battery_current_a * 100)),
+                                         v.battery_remaining_pct, 0, 0, 0, 0, 0, 0)]
+
+
+_CHARGE_STATE = (M.MAV_BATTERY_CHARGE_STATE_OK, M.MAV_BATTERY_CHARGE_STATE_LOW, M.MAV_BATTERY_CHARGE_STATE_CRITICAL)
+
+
+def battery_status(v: VehicleView) -> list:
+    """BATTERY_STATUS: one LiPo pack; its voltage in voltages[0] (cells unknown, as ArduPilot without cell monitoring),
+    current [cA], charge [mAh] and energy [hJ] used, remaining %, the failsafe level as charge state."""
+    voltages = [min(65534, int(round(v.battery_voltage_v * 1000)))] + [65535] * 9
+    return [M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
+                                             int(round(v.battery_current_a * 100)), int(round(v.battery_consumed_mah)),
+                                             int(round(v.battery_consumed_j / 100.0)), v.battery_remaining_pct, 0,
+                                             _CHARGE_STATE[v.battery_level])]
 
 
 def fence_status(v: VehicleView) -> list:
@@ -448,6 +473,7 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     M.MAVLINK_MSG_ID_FENCE_STATUS: fence_status,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     M.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,

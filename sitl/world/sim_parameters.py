@@ -19,6 +19,7 @@ import numpy as np
 
 from autopilot.frames import local_from_global
 from autopilot.parameter_table import ParameterDefinition
+from sitl.battery import BatteryModel
 from sitl.world.profile import WorldProfile
 
 SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
@@ -43,6 +44,8 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_MAG1_OFS_X", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, forward [mgauss]"),
     ParameterDefinition("SIM_MAG1_OFS_Y", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, right [mgauss]"),
     ParameterDefinition("SIM_MAG1_OFS_Z", 0.0, -2000.0, 2000.0, False, "magnetometer hard iron, down [mgauss]"),
+    ParameterDefinition("SIM_BATT_VOLTAGE", 12.6, 1.0, 60.0, False, "battery voltage when full [V] (its cells)"),
+    ParameterDefinition("SIM_BATT_CAP_AH", 0.0, 0.0, 100.0, False, "battery capacity [Ah] (0: never depletes)"),
     ParameterDefinition("SIM_DRAG_ROTOR", 0.0, 0.0, 1.0, False, "rotor drag coefficient [N/((rad/s)(m/s))]"),
     ParameterDefinition("SIM_DRAG_BODY", 0.0, 0.0, 10.0, False, "body drag area C_D·A [m²]"),
     ParameterDefinition("SIM_SERVO_TC", 0.0, 0.0, 1.0, False, "tilt servo time constant [s] (0: exact)"),
@@ -81,6 +84,8 @@ def sim_values(profile: WorldProfile) -> dict[str, float]:
         "SIM_MAG1_OFS_X": sensors.mag_offset_x_mgauss,
         "SIM_MAG1_OFS_Y": sensors.mag_offset_y_mgauss,
         "SIM_MAG1_OFS_Z": sensors.mag_offset_z_mgauss,
+        "SIM_BATT_VOLTAGE": 12.6,
+        "SIM_BATT_CAP_AH": 0.0,
         "SIM_DRAG_ROTOR": profile.aero.rotor_drag_coefficient,
         "SIM_DRAG_BODY": profile.aero.body_drag_area_m2,
         "SIM_SERVO_TC": profile.servo.time_constant_s,
@@ -127,3 +132,8 @@ def engine_efficiency(values: dict[str, float]) -> np.ndarray:
     """Thrust factor of each rotor (4,): SIM_ENGINE_MUL for the motors in the SIM_ENGINE_FAIL mask, else 1."""
     mask = int(values["SIM_ENGINE_FAIL"])
     return np.array([values["SIM_ENGINE_MUL"] if mask & (1 << i) else 1.0 for i in range(4)])
+
+
+def battery_model(values: dict[str, float]) -> BatteryModel:
+    """The simulated pack of SIM_BATT_VOLTAGE and SIM_BATT_CAP_AH (:mod:`sitl.battery`)."""
+    return BatteryModel(full_voltage_v=values["SIM_BATT_VOLTAGE"], capacity_ah=values["SIM_BATT_CAP_AH"])

@@ -191,3 +191,26 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
         assert math.hypot(landed.x, landed.y) < 0.5
     finally:
         assert sitl.stop() == 0
+
+
+def test_a_small_battery_runs_low_and_its_failsafe_lands(tmp_path: Path) -> None:
+    """SIM_BATT_CAP_AH 0.02 (20 mAh) with BATT_FS_LOW_ACT 1: hovering draws ~5.5 A (BATTERY_STATUS, SYS_STATUS), the
+    pack's voltage falls under BATT_LOW_VOLT, "Battery 1 is low", LAND, touchdown and disarm."""
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=10.0)
+    try:
+        for name, value in (("SIM_BATT_CAP_AH", 0.02), ("BATT_FS_LOW_ACT", 1), ("BATT_LOW_TIMER", 1)):
+            assert sitl.set_param(name, value).param_value == pytest.approx(value)
+        sitl.takeoff(3.0)
+        status = sitl.wait("BATTERY_STATUS", lambda m: m.current_battery > 300)
+        assert 400 < status.current_battery < 700 and status.voltages[0] < 12600  # cA: ~5.5 A; sagging
+        assert status.charge_state == MAV.MAV_BATTERY_CHARGE_STATE_OK
+        system = sitl.wait("SYS_STATUS")
+        assert system.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_SENSOR_BATTERY
+        assert 10000 < system.voltage_battery < 12600 and 0 <= system.battery_remaining <= 100
+        text = sitl.statustext("Battery 1 is low", timeout=60)
+        assert "used" in text and "mAh" in text
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9)  # LAND
+        assert sitl.wait("BATTERY_STATUS").charge_state == MAV.MAV_BATTERY_CHARGE_STATE_LOW
+        sitl.statustext("Land complete", timeout=60)
+    finally:
+        assert sitl.stop() == 0

@@ -56,13 +56,18 @@ def _roundtrip(message):
 def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
     assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
     assert {m for group in DATA_STREAMS.values() for m in group} <= set(ENCODERS)
-    view = _view()
+    view = _view(fence_enabled=True, fence_breached=4, fence_breach_count=2, battery_level=1)
     for message_id in ENCODERS:
         messages = encode(message_id, view)
         assert messages and all(m.get_msgId() == message_id for m in messages)
         for message in messages:
             _roundtrip(message)  # packs: every field in range of its wire type
-    assert encode(M.MAVLINK_MSG_ID_BATTERY_STATUS, view) == []  # not sent (yet): nothing, not a crash
+    assert encode(M.MAVLINK_MSG_ID_FENCE_STATUS, _view()) == []  # no fence enabled: nothing, not a crash
+    fence = _roundtrip(encode(M.MAVLINK_MSG_ID_FENCE_STATUS, view)[0])
+    assert (fence.breach_status, fence.breach_count, fence.breach_type) == (1, 2, M.FENCE_BREACH_BOUNDARY)
+    battery = _roundtrip(encode(M.MAVLINK_MSG_ID_BATTERY_STATUS, view)[0])
+    assert battery.voltages[0] == 12600 and battery.voltages[1] == 65535
+    assert battery.charge_state == M.MAV_BATTERY_CHARGE_STATE_LOW
     on_truth = _view(measurement=None)  # no simulated sensors on truth: no sensor messages
     assert encode(M.MAVLINK_MSG_ID_SCALED_IMU, on_truth) == encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, on_truth) == []
     imu = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_IMU, view)[0])
