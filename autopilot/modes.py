@@ -197,6 +197,11 @@ class ModeLogic:
         return None
 
     @property
+    def mission_finished(self) -> bool:
+        """AUTO has flown the mission's last item."""
+        return self._runner is not None and self.mode == Mode.AUTO and self._runner.finished
+
+    @property
     def mission_current(self) -> int:
         """The mission item AUTO flies (0 when not flying one)."""
         return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0

@@ -97,8 +97,8 @@ def check_item(item: MissionItem) -> int:
             return M.MAV_MISSION_INVALID_PARAM5_X
         if not -1_800_000_000 <= item.y <= 1_800_000_000:
             return M.MAV_MISSION_INVALID_PARAM6_Y
-    if not math.isfinite(item.z):
-        return M.MAV_MISSION_INVALID_PARAM7
+        if not math.isfinite(item.z):  # a command without a position may leave z unset (NaN), as MAVSDK does
+            return M.MAV_MISSION_INVALID_PARAM7
     return M.MAV_MISSION_ACCEPTED
 
 

@@ -361,6 +361,7 @@ class VehicleProcess:
                 system_id=self.link.system_id,
                 mission_current=self.mission_current,
                 mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
+                mission_finished=self.modes.mission_finished,
                 fence_enabled=self.modes.fence.enabled,
                 battery_voltage_v=self.battery.voltage_v,
                 battery_current_a=self.battery.current_a,

@@ -130,6 +130,7 @@ class VehicleView:
     mission_current: int = 0  # the current mission item (0: home)
     mission_count: int = 1  # items in the mission, home included
     mission_active: bool = False  # AUTO is flying the mission
+    mission_finished: bool = False  # AUTO has flown its last item
     fence_enabled: bool = False
     battery_voltage_v: float = 12.6
     battery_current_a: float = 0.0
@@ -326,7 +327,8 @@ def mission_current(v: VehicleView) -> list:
     if v.mission_count <= 1:
         state = M.MISSION_STATE_NO_MISSION
     else:
-        state = M.MISSION_STATE_ACTIVE if v.mission_active else M.MISSION_STATE_NOT_STARTED
+        state = (M.MISSION_STATE_COMPLETE if v.mission_finished else
+                 M.MISSION_STATE_ACTIVE if v.mission_active else M.MISSION_STATE_NOT_STARTED)
     return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
 
 

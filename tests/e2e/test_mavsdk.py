@@ -1,0 +1,93 @@
+"""MAVSDK-Python 4 (the native binding, from the test extras) as the ground station of a real vehicle process:
+health, a mission uploaded and flown, goto_location, return_to_launch."""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from autopilot import frames
+from tests.e2e.conftest import wait_for_line
+
+mavsdk = pytest.importorskip("mavsdk", minversion="4.1")
+
+HOME = (35.7126, 139.7620, 40.0)
+
+
+def _until(condition, timeout_s: float, what: str) -> None:
+    """Poll a MAVSDK getter until ``condition()`` (MAVSDK's blocking API has no wait of its own)."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
+        time.sleep(0.1)
+
+
+def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -> None:
+    """health_all_ok once the EKF has aligned; upload_mission, arm, takeoff, start_mission (MAVSDK's Mission plugin
+    does not add ArduPilot's home item 0, so the plan's first item is a placeholder, as it is for ArduPilot);
+    goto_location; return_to_launch lands within 1 m of home and disarms."""
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+    from mavsdk.plugins.telemetry import Telemetry
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
+    sink.bind(("127.0.0.1", 0))
+    log = tmp_path / "sitl.log"
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
+                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-level", "info"],
+                               stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+    system_of = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(
+            mavsdk.ComponentType.GROUND_STATION))
+        # MAVSDK talks first (udpout), so the vehicle answers it on the address it came from.
+        assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
+        system = system_of.first_autopilot(60.0)
+        assert system is not None and system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
+        telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
+        _until(telemetry.health_all_ok, 60.0, "health_all_ok")
+        corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]  # the first: ArduPilot's home slot
+        items = []
+        for north, east in corners:
+            lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
+            items.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=6.0, speed_m_s=4.0,
+                                     is_fly_through=False, acceptance_radius_m=1.0))
+        mission.upload_mission(MissionPlan(items))
+        action.arm()
+        action.set_takeoff_altitude(6.0)
+        action.takeoff()
+        _until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
+        mission.start_mission()
+        _until(mission.is_mission_finished, 120.0, "the mission's end")
+        position = telemetry.position()
+        north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
+        assert math.hypot(north - 0.0, east - 12.0) < 1.5  # at the last corner
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], 6.0, 4.0)
+        action.goto_location(lat, lon, HOME[2] + 5.0, 0.0)  # absolute altitude, as MAVSDK's API takes it
+
+        def near_goal() -> bool:
+            p = telemetry.position()
+            n, e = frames.local_from_global(HOME[0], HOME[1], p.latitude_deg, p.longitude_deg)
+            return math.hypot(n - 6.0, e - 4.0) < 0.5 and abs(p.relative_altitude_m - 5.0) < 0.5
+
+        _until(near_goal, 60.0, "goto_location's point")
+        action.return_to_launch()
+        _until(lambda: not telemetry.armed(), 120.0, "landing and disarm")
+        position = telemetry.position()
+        north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
+        assert math.hypot(north, east) < 1.0 and not telemetry.in_air()
+    finally:
+        if system_of is not None:
+            system_of.destroy()
+        vehicle.terminate()
+        sink.close()
+        assert vehicle.wait(timeout=30) == 0
