@@ -90,6 +90,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--nav", choices=("truth", "ekf"), default="ekf",
                         help="what the autopilot flies on: the EKF fed by the simulated sensors (aligned on the "
                              "ground at start; docs/estimation.md; the default, as firmware), or the true state")
+    parser.add_argument("--log-dir", type=Path,
+                        help="flight logs (a tlog per arming, served by LOG_REQUEST_*): default beside --tlog, else "
+                             "~/.cache/tiltrotor-flight-stack/logs/instance-N")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
     return parser
@@ -137,8 +140,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1
     lat, lon, alt, heading = args.home
-    process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading, ParameterStore(values, args.params),
-                             args.mission, mission, world, args.nav)
+    log_dir = args.log_dir or (args.tlog.parent / "logs" if args.tlog is not None else
+                               Path.home() / ".cache" / "tiltrotor-flight-stack" / "logs" / f"instance-{args.instance}")
+    try:
+        process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading,
+                                 ParameterStore(values, args.params), args.mission, mission, world, args.nav, log_dir)
+    except OSError as error:
+        link.close()
+        print(f"sitl-tiltrotor: error: log directory {log_dir}: {error.strerror}", file=sys.stderr)
+        return 1
 
     def stop(_signum: int, _frame: object) -> None:
         process.running = False
@@ -153,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         process.run(args.duration if args.duration is not None else math.inf, ready)
     finally:
+        process.close_logs()
         link.close()
     return 0
 

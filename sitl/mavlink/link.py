@@ -10,13 +10,14 @@ from __future__ import annotations
 import hashlib
 import logging
 import socket
-import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from sitl.mavlink.logs import FlightLogs, stamped
 
 LOG = logging.getLogger("sitl.mavlink")
 Address = tuple[str, int]
@@ -104,6 +105,7 @@ class MavlinkLink:
         for address in destinations:
             self._peer(address)
         self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None
+        self.flight_log: FlightLogs | None = None  # the per-flight logs (sitl.mavlink.logs), when the process keeps them
 
     def _new_mavlink(self) -> mavlink2.MAVLink:
         mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=1)
@@ -276,8 +278,13 @@ class MavlinkLink:
         self.statistics.sent += 1
 
     def _log(self, buffer: bytes | bytearray) -> None:
+        if self._tlog is None and (self.flight_log is None or not self.flight_log.writing):
+            return
+        record = stamped(buffer)
         if self._tlog is not None:
-            self._tlog.write(struct.pack(">Q", int(time.time() * 1e6)) + bytes(buffer))
+            self._tlog.write(record)
+        if self.flight_log is not None:
+            self.flight_log.write(record)
 
     def close(self) -> None:
         """Flush the telemetry log and close the socket."""

@@ -41,6 +41,7 @@ from autopilot.targets import TargetRequest, hold
 from sitl.battery import Battery, rotor_electrical_power_w
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.link import MavlinkLink, Peer
+from sitl.mavlink.logs import LOG_DATA_BYTES, FlightLogs
 from sitl.mavlink.missions import (
     CAPACITY,
     MissionItem,
@@ -72,8 +73,12 @@ class VehicleProcess:
 
     def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
                  parameters: ParameterStore, mission_file: Path | None = None,
-                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL, nav: str = "truth") -> None:
+                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL, nav: str = "truth",
+                 log_dir: Path | None = None) -> None:
         self.link = link
+        self.logs = FlightLogs(log_dir) if log_dir is not None else None  # a log per arming (sitl.mavlink.logs)
+        self._log_peer: Peer | None = None  # who asked for LOG_DATA
+        link.flight_log = self.logs
         self.world = world
         self.speedup = speedup
         self.home = home
@@ -256,6 +261,7 @@ class VehicleProcess:
             if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
                 wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
             self._update_missions()
+            self._update_logs()
             readable, _, _ = select.select(self.link.filenos(), [], [], max(0.0, wait))
             if readable:
                 for peer, message in self.link.receive():
@@ -263,6 +269,25 @@ class VehicleProcess:
                         self.handle(peer, message)
                     except Exception:  # never let one message take the vehicle down
                         LOG.exception("while handling %s", message.get_type())
+
+    def _update_logs(self) -> None:
+        """A log opens at arming and closes at disarming; a download in progress sends its next LOG_DATA batch."""
+        if self.logs is None:
+            return
+        if self.modes.armed and not self.logs.writing:
+            self.logs.start()
+        elif not self.modes.armed and self.logs.writing:
+            self.logs.stop()
+        if self._log_peer is not None:
+            for chunk in self.logs.pending_data():
+                data = chunk.data + bytes(LOG_DATA_BYTES - len(chunk.data))
+                self.link.send(M.MAVLink_log_data_message(chunk.log_id, chunk.offset, len(chunk.data), data),
+                               [self._log_peer])
+
+    def close_logs(self) -> None:
+        """Close the log being written (at shutdown)."""
+        if self.logs is not None:
+            self.logs.stop()
 
     def send_mission_replies(self, peer: Peer, replies: list, float_item: bool = False) -> None:
         """MAVLink messages for the mission protocol's replies, to ``peer``."""
@@ -608,6 +633,37 @@ def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mav
     process.set_target(m, request)
 
 
+def on_log_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """LOG_ENTRY for each log in [start, end] (one with num_logs 0 when there are none, as ArduPilot)."""
+    logs = process.logs.entries() if process.logs is not None else []
+    last = logs[-1].log_id if logs else 0
+    listed = [e for e in logs if m.start <= e.log_id <= m.end]
+    for entry in listed:
+        process.link.send(M.MAVLink_log_entry_message(entry.log_id, len(logs), last, entry.time_utc, entry.size),
+                          [peer])
+    if not listed:
+        process.link.send(M.MAVLink_log_entry_message(0, len(logs), last, 0, 0), [peer])
+
+
+def on_log_request_data(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if process.logs is not None and process.logs.request_data(m.id, m.ofs, m.count):
+        process._log_peer = peer
+    else:
+        process.link.send(M.MAVLink_log_data_message(m.id, m.ofs, 0, bytes(LOG_DATA_BYTES)), [peer])
+
+
+def on_log_erase(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if process.logs is not None:
+        process.logs.erase()
+        process.statustext("Logs erased")
+
+
+def on_log_request_end(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    if process.logs is not None:
+        process.logs.end()
+    process._log_peer = None
+
+
 def on_set_home_position(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     """SET_HOME_POSITION: latitude, longitude [degE7], altitude [mm above mean sea level]."""
     params = commands.location_params(process, [0.0] * 4 + [float(m.latitude), float(m.longitude), m.altitude * 1e-3],
@@ -645,6 +701,10 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_MISSION_ITEM_INT: on_mission_item,
     M.MAVLINK_MSG_ID_MISSION_ITEM: on_mission_item,
     M.MAVLINK_MSG_ID_SET_HOME_POSITION: on_set_home_position,
+    M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: on_log_request_list,
+    M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: on_log_request_data,
+    M.MAVLINK_MSG_ID_LOG_ERASE: on_log_erase,
+    M.MAVLINK_MSG_ID_LOG_REQUEST_END: on_log_request_end,
     M.MAVLINK_MSG_ID_MISSION_REQUEST_INT: on_mission_request,
     M.MAVLINK_MSG_ID_MISSION_REQUEST: on_mission_request,
     M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: on_mission_clear_all,

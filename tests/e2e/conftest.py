@@ -108,7 +108,8 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
     port = vehicle.local_port
     log = tmp_path / f"sitl-{port}.log"
     command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
-               "--speedup", str(speedup), "--instance", "0", "--log-level", "info", *extra]
+               "--speedup", str(speedup), "--instance", "0", "--log-level", "info", "--log-dir", str(tmp_path / "logs"),
+               *extra]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
     if signing is not None:
         vehicle.link.setup_signing(signing, sign_outgoing=True)

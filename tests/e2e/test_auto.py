@@ -214,3 +214,42 @@ def test_a_small_battery_runs_low_and_its_failsafe_lands(tmp_path: Path) -> None
         sitl.statustext("Land complete", timeout=60)
     finally:
         assert sitl.stop() == 0
+
+
+def test_each_arming_writes_a_flight_log_that_downloads_and_parses(tmp_path: Path) -> None:
+    """Arm, take off, land, disarm: log 1 in --log-dir; LOG_REQUEST_LIST → LOG_ENTRY; LOG_REQUEST_DATA → LOG_DATA to
+    its end, written to a file pymavlink reads as a tlog of the flight; LOG_ERASE empties the list."""
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    try:
+        sitl.link.mav.log_request_list_send(1, 0, 0, 0xFFFF)
+        assert sitl.wait("LOG_ENTRY").num_logs == 0
+        sitl.takeoff(2.0)
+        assert sitl.command(MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.statustext("Land complete", timeout=60)
+        sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        sitl.link.mav.log_request_list_send(1, 0, 0, 0xFFFF)
+        entry = sitl.wait("LOG_ENTRY", lambda m: m.num_logs == 1)
+        assert (entry.id, entry.last_log_num) == (1, 1) and entry.size > 1000
+        sitl.link.mav.log_request_data_send(1, 0, 1, 0, 0xFFFFFFFF)
+        received: dict[int, bytes] = {}
+        while sum(len(d) for d in received.values()) < entry.size:
+            chunk = sitl.wait("LOG_DATA", timeout=30)
+            received[chunk.ofs] = bytes(chunk.data[:chunk.count])
+        sitl.link.mav.log_request_end_send(1, 0)
+        data = b"".join(received[o] for o in sorted(received))
+        assert len(data) == entry.size
+        (tmp_path / "flight.tlog").write_bytes(data)
+        log = mavutil.mavlink_connection(str(tmp_path / "flight.tlog"))
+        kinds, texts = set(), []
+        while (message := log.recv_match()) is not None:
+            kinds.add(message.get_type())
+            if message.get_type() == "STATUSTEXT":
+                texts.append(message.text)
+        assert {"HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_LONG"} <= kinds
+        assert "Takeoff complete" in texts and "Land complete, disarming" in texts
+        sitl.link.mav.log_erase_send(1, 0)
+        sitl.statustext("Logs erased")
+        sitl.link.mav.log_request_list_send(1, 0, 0, 0xFFFF)
+        assert sitl.wait("LOG_ENTRY").num_logs == 0
+    finally:
+        assert sitl.stop() == 0

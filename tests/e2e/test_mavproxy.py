@@ -151,12 +151,13 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
 
 def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
     """`wp load`, `mode guided`, `arm throttle`, `mode auto` (the mission takes off from the ground), then `rtl`
-    after the first waypoint: the vehicle flies home, lands and disarms; on the vehicle's default EKF."""
+    after the first waypoint: the vehicle flies home, lands and disarms, on the vehicle's default EKF; `log list`
+    then lists that flight's log."""
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "10"], stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True)
+                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-dir",
+                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     mavproxy = None
     try:
         ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
@@ -188,6 +189,8 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         console.type("rtl")
         console.expect("Mode RTL")
         console.expect("Land complete", timeout_s=180)
+        console.type("log list")  # the flight just flown is log 1
+        console.expect("Log 1  numLogs 1 lastLog 1 size")
     finally:
         if mavproxy is not None:
             _quit(mavproxy)
