@@ -17,7 +17,7 @@ from pathlib import Path
 
 from autopilot.parameter_table import ParameterError
 from sitl.argtypes import positive_float, udp_port
-from sitl.mavlink.link import MavlinkLink, signing_key
+from sitl.mavlink.link import MavlinkLink, signing_key, stored_signing_key
 from sitl.mavlink.missions import MissionFileError, load_wpl
 from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
@@ -134,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         local_port = args.local_port if args.local_port is not None else LOCAL_PORT_BASE + offset
         tcp_port = None if args.no_tcp else (args.tcp if args.tcp is not None else LOCAL_PORT_BASE + offset)
-        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S,
-                           signing_key(args.signing_key) if args.signing_key else None, args.tlog, tcp_port)
+        key = signing_key(args.signing_key) if args.signing_key else stored_signing_key(args.params)
+        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port)
     except OSError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1

@@ -36,6 +36,22 @@ def signing_key(passphrase: str) -> bytes:
     return hashlib.sha256(text.encode("utf-8")).digest()
 
 
+def signing_file(params_path: Path | None) -> Path | None:
+    """Where a key set with SETUP_SIGNING is kept: beside the --params file (``vehicle.parm.signing``), or nowhere."""
+    return None if params_path is None else params_path.with_suffix(params_path.suffix + ".signing")
+
+
+def stored_signing_key(params_path: Path | None) -> bytes | None:
+    """The key SETUP_SIGNING stored beside the --params file, if there is one (64 hex digits)."""
+    path = signing_file(params_path)
+    if path is None or not path.exists():
+        return None
+    try:
+        return bytes.fromhex(path.read_text().strip())
+    except ValueError:
+        return None
+
+
 def start_datagram(parser: mavlink2.MAVLink) -> None:
     """Forget any partial frame: over UDP a MAVLink frame never spans datagrams, so a corrupt datagram must not eat
     the start of the next one."""
@@ -110,13 +126,29 @@ class MavlinkLink:
     def _new_mavlink(self) -> mavlink2.MAVLink:
         mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=1)
         mav.robust_parsing = True
-        if self.key is not None:
-            mav.signing.secret_key = self.key
-            mav.signing.sign_outgoing = True
-            mav.signing.link_id = 0
-            mav.signing.timestamp = int((time.time() - 1420070400) * 1e5)  # 10 µs since 2015-01-01
-            mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == mavlink2.MAVLINK_MSG_ID_RADIO_STATUS
+        self._sign(mav, 0)
         return mav
+
+    def _sign(self, mav: mavlink2.MAVLink, initial_timestamp: int) -> None:
+        """Signing on ``mav`` with the link's key (off without one); the timestamp at least ``initial_timestamp``."""
+        if self.key is None:
+            mav.signing.secret_key = None
+            mav.signing.sign_outgoing = False
+            mav.signing.allow_unsigned_callback = None
+            return
+        mav.signing.secret_key = self.key
+        mav.signing.sign_outgoing = True
+        mav.signing.link_id = 0
+        now = int((time.time() - 1420070400) * 1e5)  # 10 µs since 2015-01-01
+        mav.signing.timestamp = max(now, initial_timestamp, mav.signing.timestamp or 0)
+        mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == mavlink2.MAVLINK_MSG_ID_RADIO_STATUS
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
+        """SETUP_SIGNING: sign with ``key`` (32 bytes) from now on on every link, or stop signing (None)."""
+        self.key = key
+        for peer in self.peers.values():
+            self._sign(peer.parser, initial_timestamp)
+            self._sign(peer.encoder, initial_timestamp)
 
     def _peer(self, address: Address) -> Peer:
         peer = self.peers.get(address)

@@ -40,7 +40,7 @@ from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.battery import Battery, rotor_electrical_power_w
 from sitl.mavlink import commands, ftp
-from sitl.mavlink.link import MavlinkLink, Peer
+from sitl.mavlink.link import MavlinkLink, Peer, signing_file
 from sitl.mavlink.logs import LOG_DATA_BYTES, FlightLogs
 from sitl.mavlink.missions import (
     CAPACITY,
@@ -283,6 +283,21 @@ class VehicleProcess:
                 data = chunk.data + bytes(LOG_DATA_BYTES - len(chunk.data))
                 self.link.send(M.MAVLink_log_data_message(chunk.log_id, chunk.offset, len(chunk.data), data),
                                [self._log_peer])
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
+        """Sign with ``key`` (None: stop signing) and keep it in the signing file beside --params (if any)."""
+        self.link.set_signing_key(key, initial_timestamp)
+        self.statustext("Signing on" if key is not None else "Signing off")
+        path = signing_file(self.parameters.path)
+        if path is None:
+            return
+        try:
+            if key is None:
+                path.unlink(missing_ok=True)
+            else:
+                path.write_text(key.hex() + "\n")
+        except OSError as error:
+            self.statustext(f"Signing key not saved: {error.strerror}", M.MAV_SEVERITY_WARNING)
 
     def close_logs(self) -> None:
         """Close the log being written (at shutdown)."""
@@ -633,6 +648,13 @@ def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mav
     process.set_target(m, request)
 
 
+def on_setup_signing(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """SETUP_SIGNING: the key signs every link from now on (all zeros: signing off), kept beside the --params file so
+    that it survives a restart, as ArduPilot keeps it in its storage; no reply, as ArduPilot."""
+    key = bytes(m.secret_key)
+    process.set_signing_key(None if not any(key) else key, m.initial_timestamp)
+
+
 def on_log_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     """LOG_ENTRY for each log in [start, end] (one with num_logs 0 when there are none, as ArduPilot)."""
     logs = process.logs.entries() if process.logs is not None else []
@@ -701,6 +723,7 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_MISSION_ITEM_INT: on_mission_item,
     M.MAVLINK_MSG_ID_MISSION_ITEM: on_mission_item,
     M.MAVLINK_MSG_ID_SET_HOME_POSITION: on_set_home_position,
+    M.MAVLINK_MSG_ID_SETUP_SIGNING: on_setup_signing,
     M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: on_log_request_list,
     M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: on_log_request_data,
     M.MAVLINK_MSG_ID_LOG_ERASE: on_log_erase,

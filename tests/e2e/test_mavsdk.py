@@ -7,10 +7,12 @@ import math
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
+from pymavlink import mavutil
 
 from autopilot import frames
 from tests.e2e.conftest import wait_for_line
@@ -32,8 +34,9 @@ def _until(condition, timeout_s: float, what: str) -> None:
 def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -> None:
     """health_all_ok once the EKF has aligned; upload_mission, arm, takeoff, start_mission (MAVSDK's Mission plugin
     does not add ArduPilot's home item 0, so the plan's first item is a placeholder, as it is for ArduPilot);
-    goto_location; return_to_launch lands within 1 m of home and disarms."""
+    goto_location; return_to_launch lands within 1 m of home and disarms; log_files lists and downloads its log."""
     from mavsdk.plugins.action import Action
+    from mavsdk.plugins.log_files import LogFiles, LogFilesResult
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
@@ -41,7 +44,8 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
     sink.bind(("127.0.0.1", 0))
     log = tmp_path / "sitl.log"
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-level", "info"],
+                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-level", "info",
+                                "--log-dir", str(tmp_path / "logs")],
                                stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
     system_of = None
     try:
@@ -85,6 +89,27 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north, east) < 1.0 and not telemetry.in_air()
+        # log_files: the flight just flown, downloaded and read back as a tlog
+        log_files = LogFiles(system)  # one instance: it downloads the entries it listed
+        entries = log_files.get_entries()
+        assert [e.id for e in entries] == [1] and entries[0].size_bytes > 1000
+        done = threading.Event()
+        outcome = {}
+
+        def progress(result, data, _user) -> None:
+            outcome["result"] = result
+            if result != LogFilesResult.NEXT:
+                done.set()
+
+        path = tmp_path / "downloaded.tlog"
+        log_files.download_log_file_async(entries[0], str(path), progress)
+        assert done.wait(60.0) and outcome["result"] == LogFilesResult.SUCCESS
+        assert path.stat().st_size == entries[0].size_bytes
+        log = mavutil.mavlink_connection(str(path))
+        texts = []
+        while (message := log.recv_match(type="STATUSTEXT")) is not None:
+            texts.append(message.text)
+        assert "Land complete, disarming" in texts
     finally:
         if system_of is not None:
             system_of.destroy()

@@ -261,6 +261,41 @@ def test_signing_accepts_signed_and_drops_unsigned(tmp_path: Path) -> None:
         vehicle.stop()
 
 
+def test_setup_signing_turns_signing_on_and_survives_a_restart(tmp_path: Path) -> None:
+    """SETUP_SIGNING from the ground station: the vehicle signs from then on and drops unsigned commands; the key is
+    kept beside the --params file, so a restarted vehicle signs too; an all-zero key turns signing off."""
+    key = bytes(range(32))
+    params = tmp_path / "vehicle.parm"
+    vehicle = start_sitl(tmp_path, "--params", str(params))
+    try:
+        assert not vehicle.wait("HEARTBEAT").get_signed()
+        vehicle.link.mav.setup_signing_send(1, 0, list(key), 0)
+        vehicle.statustext("Signing on")
+        vehicle.link.setup_signing(key, sign_outgoing=True)
+        vehicle.wait("HEARTBEAT", lambda m: m.get_signed())
+        assert vehicle.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
+    finally:
+        vehicle.stop()
+    assert (tmp_path / "vehicle.parm.signing").read_text().strip() == key.hex()
+    vehicle = start_sitl(tmp_path, "--params", str(params), signing=key)
+    try:
+        assert vehicle.wait("HEARTBEAT").get_signed()
+        plain = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.vehicle_port}", source_system=254)
+        for _ in range(3):
+            plain.mav.command_long_send(1, 0, MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        vehicle.link.mav.ping_send(77, 5, 0, 0)
+        vehicle.wait("PING", lambda m: m.seq == 5)  # after the unsigned commands: they were dropped
+        assert not vehicle.wait("HEARTBEAT").base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED
+        plain.close()
+        vehicle.link.mav.setup_signing_send(1, 0, [0] * 32, 0)
+        vehicle.link.mav.signing.secret_key = None  # the vehicle stops signing: read it unsigned from now on
+        vehicle.link.mav.signing.sign_outgoing = False
+        vehicle.wait("HEARTBEAT", lambda m: not m.get_signed())
+    finally:
+        vehicle.stop()
+    assert not (tmp_path / "vehicle.parm.signing").exists()
+
+
 def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
     sitl.takeoff(4.0)
     sitl.goto_ned(2.0, 1.0, -4.0)
