@@ -197,3 +197,43 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         vehicle.terminate()
         vehicle.wait(timeout=30)
         sink.close()
+
+
+FENCE_WPL = """QGC WPL 110
+0\t0\t0\t5001\t4\t0\t0\t0\t35.7127000\t139.7619000\t0.000000\t1
+1\t0\t0\t5001\t4\t0\t0\t0\t35.7127000\t139.7621000\t0.000000\t1
+2\t0\t0\t5001\t4\t0\t0\t0\t35.7125000\t139.7621000\t0.000000\t1
+3\t0\t0\t5001\t4\t0\t0\t0\t35.7125000\t139.7619000\t0.000000\t1
+"""
+
+
+def test_mavproxy_loads_enables_and_lists_a_fence(tmp_path: Path) -> None:
+    """`fence load` (an inclusion square, QGC WPL items of the FENCE type), `fence enable` (DO_FENCE_ENABLE: MAVProxy
+    reads SYS_STATUS's geofence bits and says so), `fence list` (downloaded back)."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
+                                "--local-port", "0", "--tcp", "0", "--speedup", "5", "--log-dir",
+                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    mavproxy = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        (tmp_path / "square.fence").write_text(FENCE_WPL)
+        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        console = Console(mavproxy)
+        console.expect("online system 1")
+        console.type("fence load square.fence")
+        console.expect("Sent all 4 fence items")
+        console.expect("Fence: 4 items stored")
+        console.type("fence enable")
+        console.expect("fence enabled")
+        console.type("fence list")
+        console.expect("Saved 4 fence items")
+    finally:
+        if mavproxy is not None:
+            _quit(mavproxy)
+        vehicle.terminate()
+        vehicle.wait(timeout=30)
+        sink.close()
