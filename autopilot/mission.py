@@ -124,6 +124,15 @@ def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings
     return min(speed_m_s, limit / vertical_share)
 
 
+def condition_yaw(yaw_rad: float, heading_deg: float, direction: float, relative: bool) -> float:
+    """CONDITION_YAW's new seed yaw ψ [rad] from the current ``yaw_rad``: ``heading_deg`` is a NED heading, or with
+    ``relative`` a turn by that much, counter-clockwise (seen from above) when ``direction`` < 0; seed ψ is −heading."""
+    heading_rad = math.radians(heading_deg)
+    if relative:
+        return yaw_rad - heading_rad * (-1.0 if direction < 0.0 else 1.0)
+    return -heading_rad
+
+
 def change_speed(settings: WaypointSettings, speed_type: int, speed_m_s: float) -> WaypointSettings:
     """DO_CHANGE_SPEED: ``speed_type`` 0 or 1 (air or ground speed) sets the cruise speed, 2 the climb speed, 3 the
     descent speed; a speed ≤ 0 changes nothing. Raises ``ValueError`` for another type."""
@@ -226,11 +235,7 @@ class MissionRunner:
                 self._pending.events.append(str(error))
             self._index += 1
         elif step.command == NavCommand.CONDITION_YAW:
-            heading_rad = math.radians(step.param1)
-            if step.param4 == 1.0:  # relative: the NED heading turns by ±param1 (seed ψ is −heading)
-                self._yaw_rad -= heading_rad * (-1.0 if step.param3 < 0.0 else 1.0)
-            else:
-                self._yaw_rad = -heading_rad
+            self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)
             self._index += 1
         elif step.command == NavCommand.DO_JUMP:
             done = self._jumps.get(self._index, 0)

@@ -96,7 +96,6 @@ class Command:
 class ModeLogic:
     """The state machine. ``events`` collects human-readable messages (mode changes, failsafes) for STATUSTEXT."""
 
-    land_speed_m_s: float = 0.5
     disarm_delay_s: float = 10.0
     gcs_failsafe: bool = True
     gcs_timeout_s: float = 5.0
@@ -166,7 +165,7 @@ class ModeLogic:
         if new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
             self._hold(time_s, position_m)
         elif new == Mode.LAND:
-            self._target = moving(position_m, np.array([0.0, 0.0, -self.land_speed_m_s]), self._yaw(time_s), time_s)
+            self._target = moving(position_m, np.array([0.0, 0.0, -self.waypoints.land_speed_m_s]), self._yaw(time_s), time_s)
             self._climb_to_m = math.nan
         elif new == Mode.AUTO:
             self._start_mission(time_s, position_m, None)

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot import mission
 from autopilot.modes import Mode
 from autopilot.setpoint import SETPOINT_YAW
 from sitl.mavlink.link import Peer
@@ -198,8 +199,7 @@ def condition_yaw(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     if not math.isfinite(p[0]):
         return M.MAV_RESULT_DENIED
     current = float(process.modes.target.sample(process.vehicle.time_s)[SETPOINT_YAW])
-    turn = math.radians(p[0]) * (-1.0 if p[2] < 0.0 else 1.0)
-    yaw = current - turn if p[3] == 1.0 else -math.radians(p[0])  # seed ψ is −heading
+    yaw = mission.condition_yaw(current, p[0], p[2], p[3] == 1.0)
     return _result(process, process.modes.set_yaw(yaw, process.vehicle.time_s), M.MAV_RESULT_TEMPORARILY_REJECTED)
 
 

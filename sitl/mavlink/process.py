@@ -152,8 +152,7 @@ class VehicleProcess:
 
     def _apply_mode_parameters(self) -> None:
         v = self.parameters
-        self.modes.land_speed_m_s = v["LAND_SPEED"] / 100.0  # ArduPilot's units on the wire: cm, cm/s, ms
-        self.modes.waypoints = WaypointSettings(
+        self.modes.waypoints = WaypointSettings(  # ArduPilot's units on the wire: cm, cm/s, ms
             speed_m_s=v["WPNAV_SPEED"] / 100.0, accel_m_s2=v["WPNAV_ACCEL"] / 100.0, radius_m=v["WPNAV_RADIUS"] / 100.0,
             speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0, speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
             land_speed_m_s=v["LAND_SPEED"] / 100.0, rtl_altitude_m=v["RTL_ALT"] / 100.0,

@@ -4,6 +4,7 @@ or TCP (as to ArduPilot's SITL on tcp:127.0.0.1:5760), loads a mission with ``wp
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import shutil
@@ -68,22 +69,36 @@ def _quit(mavproxy: subprocess.Popen) -> None:
         mavproxy.wait(timeout=30)
 
 
-def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
+@contextlib.contextmanager
+def vehicle_and_mavproxy(tmp_path: Path, speedup: float):
+    """A vehicle process (its --udp destination a bound socket nobody reads; logs in tmp_path) and MAVProxy connected
+    to it over UDP, started in ``tmp_path``; yields MAVProxy's :class:`Console`. MAVProxy talks first (udpout), so the
+    vehicle answers it on the address it came from."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "5"], stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True)
+                                "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}", "--log-dir",
+                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     mavproxy = None
     try:
         ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
         port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        (tmp_path / "square.waypoints").write_text(WPL)
-        # MAVProxy talks first (udpout), so the vehicle answers it on the address it came from.
         mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
         console = Console(mavproxy)
         console.expect("online system 1")
+        yield console
+    finally:
+        if mavproxy is not None:
+            _quit(mavproxy)
+        vehicle.terminate()
+        vehicle.wait(timeout=30)
+        sink.close()
+
+
+def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
+    (tmp_path / "square.waypoints").write_text(WPL)
+    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
         console.expect(f"Received {len(DEFINITIONS)} parameters")
         console.type("wp load square.waypoints")
         console.expect("Sent all 6 waypoints")
@@ -105,12 +120,6 @@ def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
                 break
         else:
             raise AssertionError(f"SIM_WIND_SPD never read back as 6; output:\n{console.output[-2000:]}")
-    finally:
-        if mavproxy is not None:
-            _quit(mavproxy)
-        vehicle.terminate()
-        vehicle.wait(timeout=30)
-        sink.close()
 
 
 def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
@@ -153,20 +162,8 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
     """`wp load`, `mode guided`, `arm throttle`, `mode auto` (the mission takes off from the ground), then `rtl`
     after the first waypoint: the vehicle flies home, lands and disarms, on the vehicle's default EKF; `log list`
     then lists that flight's log."""
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sink.bind(("127.0.0.1", 0))
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-dir",
-                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    mavproxy = None
-    try:
-        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
-        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        (tmp_path / "square.waypoints").write_text(WPL)
-        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
-        console = Console(mavproxy)
-        console.expect("online system 1")
+    (tmp_path / "square.waypoints").write_text(WPL)
+    with vehicle_and_mavproxy(tmp_path, 10.0) as console:
         console.type("wp load square.waypoints")
         console.expect("Mission: 6 items stored")
         console.type("mode guided")
@@ -178,8 +175,8 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
             while "Arming motors" not in console.output and console.output.count("PreArm") == refusals:
                 if time.monotonic() > deadline:
                     break
-                if select.select([mavproxy.stdout], [], [], 0.2)[0]:
-                    console.output += mavproxy.stdout.read() or ""
+                if select.select([console.process.stdout], [], [], 0.2)[0]:
+                    console.output += console.process.stdout.read() or ""
             if "Arming motors" in console.output:
                 break
         console.expect("Arming motors")
@@ -191,12 +188,6 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         console.expect("Land complete", timeout_s=180)
         console.type("log list")  # the flight just flown is log 1
         console.expect("Log 1  numLogs 1 lastLog 1 size")
-    finally:
-        if mavproxy is not None:
-            _quit(mavproxy)
-        vehicle.terminate()
-        vehicle.wait(timeout=30)
-        sink.close()
 
 
 FENCE_WPL = """QGC WPL 110
@@ -210,20 +201,8 @@ FENCE_WPL = """QGC WPL 110
 def test_mavproxy_loads_enables_and_lists_a_fence(tmp_path: Path) -> None:
     """`fence load` (an inclusion square, QGC WPL items of the FENCE type), `fence enable` (DO_FENCE_ENABLE: MAVProxy
     reads SYS_STATUS's geofence bits and says so), `fence list` (downloaded back)."""
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sink.bind(("127.0.0.1", 0))
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "5", "--log-dir",
-                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    mavproxy = None
-    try:
-        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
-        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        (tmp_path / "square.fence").write_text(FENCE_WPL)
-        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
-        console = Console(mavproxy)
-        console.expect("online system 1")
+    (tmp_path / "square.fence").write_text(FENCE_WPL)
+    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
         console.type("fence load square.fence")
         console.expect("Sent all 4 fence items")
         console.expect("Fence: 4 items stored")
@@ -231,9 +210,3 @@ def test_mavproxy_loads_enables_and_lists_a_fence(tmp_path: Path) -> None:
         console.expect("fence enabled")
         console.type("fence list")
         console.expect("Saved 4 fence items")
-    finally:
-        if mavproxy is not None:
-            _quit(mavproxy)
-        vehicle.terminate()
-        vehicle.wait(timeout=30)
-        sink.close()
