@@ -182,6 +182,14 @@ class Gait:
             raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, 90), got {amplitude_deg!r}")
         return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
 
+    def with_start_phase(self, phase_cycles: float) -> "Gait":
+        """The same gait started ``phase_cycles`` (in [0, 1)) into its cycle: α_new(t) = α(t + phase · T)."""
+        if isinstance(phase_cycles, bool) or not (isinstance(phase_cycles, (int, float)) and 0.0 <= phase_cycles < 1.0):
+            raise GaitError(f"{self.source or self.name}: start phase must be a number in [0, 1), got {phase_cycles!r}")
+        shifted = tuple(replace(r, touchdown_phase=((r.touchdown_phase - phase_cycles) % 1.0) % 1.0)  # -0.0 % 1 is 1
+                        for r in self.rotors)
+        return replace(self, rotors=shifted)
+
     @property
     def label(self) -> str:
         """Name with period and scale, e.g. ``walk T=2s n=3``."""

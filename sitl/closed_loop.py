@@ -414,6 +414,16 @@ class Flight:
                                float(np.sqrt(np.mean(np.sum(dv**2, axis=1)))),
                                float(np.sqrt(np.mean(np.square(angles)))))
 
+    def outcome(self) -> "FlightOutcome":
+        """Every scalar result of the flight in one record: the one ``tiltrotor-sim fly --json`` prints and a
+        campaign stores."""
+        effort, nav = self.effort(), self.estimation_error()
+        return FlightOutcome(self.metrics.sup_error_m, self.metrics.rms_error_m, effort.saturation_fraction,
+                             effort.attitude_error_rms_rad, effort.rotor_effort_rms_rad_s2, nav.position_rms_m,
+                             nav.velocity_rms_m_s, nav.attitude_rms_rad, self.singular_events, self.clipped_events,
+                             self.non_finite_events, self.rotor_saturated_steps, self.refused_setpoints,
+                             self.tilt_limited_events, self.ticks, self.steps_per_s)
+
     def effort(self) -> "FlightEffort":
         """Attitude error, rotor effort and saturation over the metric window (the logged rows in it)."""
         log = self.log
@@ -424,6 +434,31 @@ class Flight:
         return FlightEffort(float(np.sqrt(np.mean(np.sum(attitude_error**2, axis=1)))),
                             float(np.sqrt(np.mean(log.rotor_accel_rad_s2[window] ** 2))),
                             self.rotor_saturated_steps / self.ticks)
+
+
+@dataclass(frozen=True)
+class FlightOutcome:
+    """The scalar results of a flight (see :meth:`Flight.outcome`): tracking errors [m] over the metric window, effort
+    (:class:`FlightEffort`), navigation error (:class:`EstimationError`; zeros on truth), then counts of autopilot
+    ticks (guard: damped inverse, clipped commands, non-finite states refused; rotor at a speed limit; setpoints
+    refused; tilt commands limited), all ticks, and the loop's throughput [steps/s]."""
+
+    sup_error_m: float
+    rms_error_m: float
+    saturation_fraction: float
+    attitude_error_rms_rad: float
+    rotor_effort_rms_rad_s2: float
+    nav_position_rms_m: float
+    nav_velocity_rms_m_s: float
+    nav_attitude_rms_rad: float
+    singular_events: int
+    clipped_events: int
+    non_finite_events: int
+    rotor_saturated_steps: int
+    refused_setpoints: int
+    tilt_limited_events: int
+    ticks: int
+    steps_per_s: float
 
 
 @dataclass(frozen=True)

@@ -116,14 +116,15 @@ def _world(name_or_path: str) -> WorldProfile:
     return load_world(name_or_path)
 
 
-def _warm() -> None:
+def warm_up() -> None:
+    """Compile the closed loop or load it from numba's cache (one short flight) in this process."""
     fly_case(Case("trot", 1, 1.0, "circle", "modified", "exact", 0.01))
 
 
 def run_grid(cases: list[Case], workers: int, show_progress: bool = False) -> list[CaseResult]:
     """Fly ``cases`` on ``workers`` processes (forked after the compiled code is loaded); results in case order.
     ``show_progress``: a progress bar on stderr (tqdm)."""
-    _warm()
+    warm_up()
     bar = tqdm(total=len(cases), unit=" flights", disable=not show_progress, file=sys.stderr)
     try:
         if workers <= 1:

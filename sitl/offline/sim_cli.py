@@ -3,7 +3,9 @@
 Subcommands:
     openloop   the model alone, rotors held at the analytic hover speed with α = 0, from the seed's airborne start;
     fly        one closed-loop flight (gait, decoupler, law, reference);
-    paper      the seed's experiment grid, in parallel, with its tables and radar charts.
+    paper      the seed's experiment grid, in parallel, with its tables and radar charts;
+    claims     the seed's claims as numbers, from grid files;
+    campaign   thousands of flights over factors and random draws on Dask, and their statistical report.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from autopilot.vehicle_parameters import PARAMETER_SETS, vehicle_parameters
 from sitl.argtypes import positive_float, positive_int
 from sitl.closed_loop import STARTS, fly
 from sitl.integrators import METHODS
+from sitl.offline.campaign.cli import add_campaign_parser, campaign_main
 from sitl.offline.claims import claims_json, claims_table, load_grid, summarize
 from sitl.offline.paper import (
     SCALE_POLICIES,
@@ -91,6 +94,7 @@ def _build_parser() -> argparse.ArgumentParser:
                                                 "side by side")
     claims.add_argument("grids", type=Path, nargs="+", help="grid result files (tiltrotor-sim paper --json)")
     claims.add_argument("--json", action="store_true", help="print a JSON list instead of the Markdown table")
+    add_campaign_parser(commands)
     return parser
 
 
@@ -139,7 +143,6 @@ def _fly(args: argparse.Namespace) -> int:
     flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
                  POSITION_LOOPS[args.position_loop], log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
                  world=world, feedforward=args.feedforward, nav=args.nav)
-    effort = flight.effort()
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
 
@@ -152,13 +155,8 @@ def _fly(args: argparse.Namespace) -> int:
         "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
         "world": world.name, "feedforward": args.feedforward, "plant_gyro": args.plant_gyro == "on",
         "position_loop": args.position_loop, "nav": args.nav,
-        "sup_error_m": flight.metrics.sup_error_m, "rms_error_m": flight.metrics.rms_error_m,
+        **dataclasses.asdict(flight.outcome()),
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
-        "singular_events": flight.singular_events, "clipped_events": flight.clipped_events,
-        "rotor_saturated_steps": flight.rotor_saturated_steps, "refused_setpoints": flight.refused_setpoints,
-        "tilt_limited_events": flight.tilt_limited_events, "ticks": flight.ticks, "steps_per_s": flight.steps_per_s,
-        "saturation_fraction": effort.saturation_fraction, "attitude_error_rms_rad": effort.attitude_error_rms_rad,
-        "rotor_effort_rms_rad_s2": effort.rotor_effort_rms_rad_s2,
         "estimation_error": dataclasses.asdict(flight.estimation_error()) if args.nav == "ekf" else
         {"position_rms_m": 0.0, "velocity_rms_m_s": 0.0, "attitude_rms_rad": 0.0},
         "final": {
@@ -242,7 +240,7 @@ def _openloop(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tiltrotor-sim``; returns the process exit code."""
     args = _build_parser().parse_args(argv)
-    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper, "claims": _claims}
+    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper, "claims": _claims, "campaign": campaign_main}
     try:
         return handlers[args.command](args)
     except (GaitError, ValueError) as error:

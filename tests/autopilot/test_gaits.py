@@ -96,6 +96,20 @@ def test_amplitude_is_the_peak_tilt_and_scaling_divides_it(name: str) -> None:
         np.testing.assert_allclose(peak, expected, rtol=1e-4)
 
 
+@pytest.mark.parametrize("name", CATALOG)
+def test_start_phase_shifts_the_cycle(name: str) -> None:
+    gait = load_gait(name).with_period(2.0)
+    times = np.linspace(0.0, 4.0, 37)
+    for phase in (0.0, 0.25, 0.7):
+        shifted = gait.with_start_phase(phase)
+        np.testing.assert_allclose(shifted.series(times).tilt_rad, gait.series(times + phase * 2.0).tilt_rad,
+                                   atol=1e-12)
+        assert all(0.0 <= r.touchdown_phase < 1.0 for r in shifted.rotors)
+    for bad in (1.0, -0.1, float("nan"), True):
+        with pytest.raises(GaitError, match="start phase"):
+            gait.with_start_phase(bad)
+
+
 def test_touchdown_is_full_protraction() -> None:
     gait = load_gait("walk").with_period(2.0)
     for i, rotor in enumerate(gait.rotors):

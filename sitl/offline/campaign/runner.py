@@ -1,0 +1,140 @@
+"""Fly a campaign through Dask's futures API: a ``LocalCluster`` here, or the cluster of ``--scheduler``.
+
+One code path for both: the plan's missing flights are cut into batches, each batch is one task (so the per-task cost
+of the scheduler is shared by many flights), and the client stores each batch's rows the moment they arrive. The
+scheduler retries a task once after its worker dies (``allowed-failures`` 1; Dask's default is 3); a second death
+records its flights as failed, with the reason. Ctrl-C (SIGINT) cancels what is still running, keeps every stored row,
+and ``--resume`` later flies only the flights not yet stored.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Iterator
+
+from tqdm import tqdm
+
+from sitl.offline.campaign.flights import STATUS_FAILED, failed_rows, fly_batch, package_version
+from sitl.offline.campaign.spec import CampaignSpec, PlannedFlight
+from sitl.offline.campaign.store import CampaignStore
+
+PROGRESS_MODES = ("bar", "lines", "none")
+#: Loop throughput used to size batches [physics steps/s per worker] (benchmarks/closed_loop.py measures more).
+_STEPS_PER_S = {"truth": 1.0e6, "ekf": 4.0e5}
+_TARGET_TASK_S = 2.0
+_TASKS_PER_WORKER = 4
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a run did: flights in the plan, stored (this run and before), failed among them, wall time [s]."""
+
+    flights_total: int
+    flights_done: int
+    flights_failed: int
+    flights_this_run: int
+    wall_s: float
+    out: str
+    workers: int
+    interrupted: bool = False
+
+
+def batch_size(spec: CampaignSpec, flights: int, workers: int) -> int:
+    """Flights per task: the spec's ``batch_flights``, else about ``_TARGET_TASK_S`` of compute, but at least
+    ``_TASKS_PER_WORKER`` tasks per worker so the load balances."""
+    if spec.batch_flights:
+        return spec.batch_flights
+    per_flight_s = spec.duration_s * 1000.0 / min(_STEPS_PER_S[nav] for nav in spec.factors["nav"])
+    by_time = max(1, int(_TARGET_TASK_S / per_flight_s))
+    by_balance = max(1, math.ceil(flights / (workers * _TASKS_PER_WORKER)))
+    return max(1, min(by_time, by_balance))
+
+
+@contextmanager
+def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
+    """A client of ``scheduler`` (``tcp://host:port``), or of a new ``LocalCluster`` of ``workers`` processes with
+    one thread each; the scheduler retries a task once after its worker dies."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
+        client = Client(cluster)
+    else:
+        cluster = None
+        client = Client(scheduler, timeout=30)
+        client.run_on_scheduler(_allow_one_retry)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _allow_one_retry(dask_scheduler: object) -> None:
+    dask_scheduler.allowed_failures = 1  # type: ignore[attr-defined]
+
+
+def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progress: str = "bar") -> RunSummary:
+    """Fly the flights of ``spec`` not yet in ``store`` on ``client``'s cluster, storing rows as they arrive."""
+    from distributed import as_completed
+
+    version = package_version()
+    start = time.perf_counter()
+    plan = spec.plan()
+    stored = store.stored_ids()
+    todo = [f for f in plan if f.flight_id not in stored]
+    workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))  # type: ignore[attr-defined]
+    size = batch_size(spec, len(todo), workers)
+    batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+    failed_before = _failed_count(store)
+    done, failed, interrupted = len(stored), failed_before, False
+    bar = tqdm(total=len(plan), initial=len(stored), unit=" flights", file=sys.stderr, disable=progress != "bar",
+               smoothing=0.1)
+    if progress == "lines":
+        print(f"campaign {spec.name}: {len(todo)} flights to fly of {len(plan)} in {len(batches)} tasks on "
+              f"{workers} workers", file=sys.stderr, flush=True)
+    futures = {client.submit(fly_batch, batch, spec.metrics, version, spec.spec_hash,  # type: ignore[attr-defined]
+                             key=f"campaign-{spec.spec_hash}-{batch[0].flight_id}", pure=False): batch
+               for batch in batches}
+    try:
+        for future in as_completed(futures):
+            batch = futures.pop(future)
+            rows = _rows_of(future, batch, version, spec.spec_hash)
+            store.append(rows)
+            done += len(rows)
+            failed += sum(r["status"] == STATUS_FAILED for r in rows)
+            bar.update(len(rows))
+            if progress == "lines":
+                print(f"stored {done}/{len(plan)} flights ({failed} failed)", file=sys.stderr, flush=True)
+    except KeyboardInterrupt:
+        interrupted = True
+        client.cancel(list(futures))  # type: ignore[attr-defined]
+    finally:
+        bar.close()
+    return RunSummary(len(plan), done, failed, done - len(stored), time.perf_counter() - start, str(store.root), workers,
+                      interrupted)
+
+
+def _rows_of(future: object, batch: list[PlannedFlight], version: str, spec_hash: str) -> list[dict]:
+    try:
+        return future.result()  # type: ignore[attr-defined]
+    except Exception as error:  # noqa: BLE001 - KilledWorker after the retry, or a task that could not run
+        return failed_rows(batch, f"{type(error).__name__}: {error}", version, spec_hash)
+
+
+def _failed_count(store: CampaignStore) -> int:
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    if not store.stored_ids():
+        return 0
+    status = pq.read_table(store.root / "flights", columns=["status"]).column("status")
+    return int(pc.sum(pc.equal(status, STATUS_FAILED)).as_py() or 0)
