@@ -10,7 +10,9 @@ and ``--resume`` later flies only the flights not yet stored.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -104,16 +106,19 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
     futures = {client.submit(fly_batch, batch, spec.metrics, version, spec.spec_hash,  # type: ignore[attr-defined]
                              key=f"campaign-{spec.spec_hash}-{batch[0].flight_id}", pure=False): batch
                for batch in batches}
+    interrupt = _Interrupt()
     try:
-        for future in as_completed(futures):
-            batch = futures.pop(future)
-            rows = _rows_of(future, batch, version, spec.spec_hash)
-            store.append(rows)
-            done += len(rows)
-            failed += sum(r["status"] == STATUS_FAILED for r in rows)
-            bar.update(len(rows))
-            if progress == "lines":
-                print(f"stored {done}/{len(plan)} flights ({failed} failed)", file=sys.stderr, flush=True)
+        with interrupt.installed():
+            for future in as_completed(futures):
+                batch = futures.pop(future)
+                rows = _rows_of(future, batch, version, spec.spec_hash)
+                with interrupt.shielded():  # a batch is stored whole or not at all
+                    store.append(rows)
+                    done += len(rows)
+                    failed += sum(r["status"] == STATUS_FAILED for r in rows)
+                bar.update(len(rows))
+                if progress == "lines":
+                    print(f"stored {done}/{len(plan)} flights ({failed} failed)", file=sys.stderr, flush=True)
     except KeyboardInterrupt:
         interrupted = True
         client.cancel(list(futures))  # type: ignore[attr-defined]
@@ -121,6 +126,45 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
         bar.close()
     return RunSummary(len(plan), done, failed, done - len(stored), time.perf_counter() - start, str(store.root), workers,
                       interrupted)
+
+
+class _Interrupt:
+    """SIGINT as KeyboardInterrupt, except inside :meth:`shielded` (then raised once the block is done). Arrow's own
+    temporary SIGINT handler is turned off: it could take the signal during a write and drop it."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.shield = False
+
+    def _handle(self, signum: int, frame: object) -> None:
+        self.requested = True
+        if not self.shield:
+            raise KeyboardInterrupt
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        import pyarrow
+
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        pyarrow.enable_signal_handlers(False)
+        previous = signal.signal(signal.SIGINT, self._handle)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            pyarrow.enable_signal_handlers(True)
+
+    @contextmanager
+    def shielded(self) -> Iterator[None]:
+        self.shield = True
+        try:
+            yield
+        finally:
+            self.shield = False
+        if self.requested:
+            raise KeyboardInterrupt
 
 
 def _rows_of(future: object, batch: list[PlannedFlight], version: str, spec_hash: str) -> list[dict]:

@@ -1,0 +1,75 @@
+"""Campaigns on a real Dask cluster: a killed worker, an interrupted client, and the worker count change no row."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from sitl.offline.campaign.cli import EXIT_INTERRUPTED
+from sitl.offline.campaign.spec import load_spec, spec_from_text, example_text
+from tests.campaign.conftest import DaskCluster, campaign_client, small_spec
+
+#: Columns that say how a row was computed, not what: the only ones allowed to differ between runs.
+TIMING = ("wall_s", "worker")
+
+
+def _rows(out: Path):
+    return pq.read_table(out / "flights").sort_by("flight_id")
+
+
+def _finish(client) -> dict:
+    client.process.wait(timeout=600)
+    lines = client.process.stdout.read().strip().splitlines()
+    return json.loads(lines[-1])
+
+
+def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Path) -> None:
+    spec = small_spec(tmp_path)
+    plan = {f.flight_id for f in load_spec(spec).plan()}
+    client = campaign_client(spec, tmp_path / "out", "--scheduler", dask_cluster.address)
+    client.wait_for("stored ")
+    dask_cluster.workers[0].kill_group()  # mid-run: its running task goes to the other worker
+    summary = _finish(client)
+    assert client.process.returncode == 0, "\n".join(client.lines)
+    ids = _rows(tmp_path / "out").column("flight_id").to_pylist()
+    assert sorted(ids) == sorted(plan) and len(ids) == len(set(ids)) == 32
+    assert summary["flights_done"] == 32 and summary["flights_failed"] == 0
+    statuses = set(_rows(tmp_path / "out").column("status").to_pylist())
+    assert statuses == {"ok"}
+
+
+def test_sigint_keeps_stored_rows_and_resume_flies_the_rest(dask_cluster: DaskCluster, tmp_path: Path) -> None:
+    spec = small_spec(tmp_path, draws=16, batch_flights=2)  # 128 flights in 64 tasks: Ctrl-C lands mid-run
+    plan = {f.flight_id for f in load_spec(spec).plan()}
+    out = tmp_path / "out"
+    client = campaign_client(spec, out, "--scheduler", dask_cluster.address)
+    client.wait_for("stored ")
+    client.process.send_signal(signal.SIGINT)
+    first = _finish(client)
+    assert client.process.returncode == EXIT_INTERRUPTED and first["interrupted"]
+    kept = _rows(out).column("flight_id").to_pylist()
+    assert 0 < len(kept) == first["flights_done"] < 128 and len(set(kept)) == len(kept)
+    resumed = campaign_client(spec, out, "--scheduler", dask_cluster.address, "--resume")
+    second = _finish(resumed)
+    assert resumed.process.returncode == 0, "\n".join(resumed.lines)
+    assert second["flights_done"] == 128 and not second["interrupted"]
+    ids = _rows(out).column("flight_id").to_pylist()
+    assert sorted(ids) == sorted(plan) and len(ids) == len(set(ids))
+    assert set(kept) <= set(ids)
+
+
+def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
+    spec = small_spec(tmp_path)
+    tables = {}
+    for workers in (1, 2):
+        out = tmp_path / f"out{workers}"
+        client = campaign_client(spec, out, "--workers", str(workers))
+        summary = _finish(client)
+        assert client.process.returncode == 0 and summary["flights_done"] == 32, "\n".join(client.lines)
+        tables[workers] = _rows(out)
+    columns = [c for c in tables[1].column_names if c not in TIMING]
+    assert tables[1].select(columns).equals(tables[2].select(columns))
+    assert len({w for w in tables[2].column("worker").to_pylist()}) == 2  # both workers flew
