@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
 
 from sitl.offline.campaign.cli import EXIT_INTERRUPTED
-from sitl.offline.campaign.spec import load_spec, spec_from_text, example_text
+from sitl.offline.campaign.spec import load_spec
 from tests.campaign.conftest import DaskCluster, campaign_client, small_spec
 
 #: Columns that say how a row was computed, not what: the only ones allowed to differ between runs.
@@ -73,3 +75,9 @@ def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     columns = [c for c in tables[1].column_names if c not in TIMING]
     assert tables[1].select(columns).equals(tables[2].select(columns))
     assert len({w for w in tables[2].column("worker").to_pylist()}) == 2  # both workers flew
+    report = subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", "campaign", "report", str(tmp_path / "out2"),
+                             "--json"], capture_output=True, text=True, check=True)
+    data = json.loads(report.stdout)
+    assert [c["claim"] for c in data["claims"]] == ["claim 1", "claim 2", "claim 3"]
+    assert data["claims"][0]["pairs"] == 16 and data["rows"] == 32
+    assert all(Path(f).is_file() for f in data["figures"]) and Path(data["markdown_path"]).is_file()

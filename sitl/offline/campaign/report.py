@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import wilcoxon
+from scipy.stats import spearmanr, wilcoxon
 
 from sitl.offline.campaign.flights import STATUS_OK
 from sitl.offline.campaign.spec import VARIABLES
@@ -73,6 +73,8 @@ class CampaignReport:
     failed: int
     claims: tuple[PairedComparison, ...]
     rates: tuple[tuple[str, int, float, float, float], ...]  # (decoupler, flights, diverged, saturated, guard)
+    correlations: tuple[tuple[str, float], ...]  # (drawn variable, Spearman ρ with the sup error)
+    diverged: tuple[str, ...]  # one line per diverged flight: its id, cell and draw
     markdown_path: Path
     figures: tuple[Path, ...]
 
@@ -191,6 +193,29 @@ def _rates(rows: list[dict]) -> tuple[tuple[str, int, float, float, float], ...]
     return tuple(out)
 
 
+def _correlations(rows: list[dict]) -> tuple[tuple[str, float], ...]:
+    """Spearman's ρ between each drawn continuous variable and the sup error, over every usable flight."""
+    if len(rows) < 3:
+        return ()
+    errors = [r["sup_error_m"] for r in rows]
+    out = []
+    for name in drawn_variables(rows):
+        values = [r[name] for r in rows]
+        if not VARIABLES[name].is_seed and len(set(values)) > 1:
+            out.append((name, float(spearmanr(values, errors).statistic)))
+    return tuple(out)
+
+
+def _diverged_flights(rows: list[dict]) -> tuple[str, ...]:
+    lines = []
+    for r in rows:
+        if _diverged(r["sup_error_m"]):
+            draws = ", ".join(f"{v} {r[v]:.4g}" for v in drawn_variables([r]) if not VARIABLES[v].is_seed)
+            lines.append(f"{r['flight_id']}: {r['gait']} T={r['period_s']:g} s, {r['reference']}, {r['law']} law, "
+                         f"{r['decoupler']}, {r['world']}/{r['nav']}: sup {r['sup_error_m']:.4g} m ({draws})")
+    return tuple(lines)
+
+
 def build_report(root: Path, resamples: int = 2000) -> tuple[CampaignReport, list[dict]]:
     """The claims and rates of the campaign in ``root`` (no files written) and its usable rows."""
     manifest = read_manifest(root)
@@ -203,7 +228,8 @@ def build_report(root: Path, resamples: int = 2000) -> tuple[CampaignReport, lis
                                _claim3(rows, periods, rng, resamples)) if c is not None)
     report = CampaignReport(manifest.get("name", root.name), manifest["spec_hash"], len(all_rows),
                             int(manifest.get("flights_total", len(all_rows))), len(all_rows) - len(rows), claims,
-                            _rates(rows) if rows else (), root / REPORT, ())
+                            _rates(rows) if rows else (), _correlations(rows), _diverged_flights(rows), root / REPORT,
+                            ())
     return report, rows
 
 
@@ -241,6 +267,11 @@ def report_markdown(report: CampaignReport) -> str:
               "rotor at a speed limit at least once, mean share of ticks on the damped inverse):", "",
               "| decoupler | flights | diverged | saturated | guard |", "|---|---|---|---|---|"]
     lines += [f"| {d} | {n} | {dv:.1%} | {s:.1%} | {g:.2%} |" for d, n, dv, s, g in report.rates]
+    if report.diverged:
+        lines += ["", f"**Diverged flights** ({len(report.diverged)}):", ""] + [f"- {d}" for d in report.diverged]
+    if report.correlations:
+        lines += ["", "**Rank correlation** (Spearman ρ) of the sup error with each drawn variable, all flights:", "",
+                  "| variable | ρ |", "|---|---|"] + [f"| {v} | {rho:+.3f} |" for v, rho in report.correlations]
     if report.figures:
         lines += [""] + [f"![{p.stem}]({p.name})" for p in report.figures]
     return "\n".join(lines) + "\n"

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from sitl.offline.campaign.flights import STATUS_FAILED, failed_rows, fly_batch, package_version
 from sitl.offline.campaign.spec import CampaignSpec, PlannedFlight
-from sitl.offline.campaign.store import CampaignStore
+from sitl.offline.campaign.store import FLIGHTS, CampaignStore
 
 PROGRESS_MODES = ("bar", "lines", "none")
 #: Loop throughput used to size batches [physics steps/s per worker] (benchmarks/closed_loop.py measures more).
@@ -124,6 +124,8 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
         client.cancel(list(futures))  # type: ignore[attr-defined]
     finally:
         bar.close()
+    if not interrupted:
+        store.compact()
     return RunSummary(len(plan), done, failed, done - len(stored), time.perf_counter() - start, str(store.root), workers,
                       interrupted)
 
@@ -180,5 +182,5 @@ def _failed_count(store: CampaignStore) -> int:
 
     if not store.stored_ids():
         return 0
-    status = pq.read_table(store.root / "flights", columns=["status"]).column("status")
+    status = pq.read_table(store.root / FLIGHTS, columns=["status"]).column("status")
     return int(pc.sum(pc.equal(status, STATUS_FAILED)).as_py() or 0)

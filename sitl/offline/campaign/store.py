@@ -8,7 +8,8 @@ Layout of the output folder::
                                  ``pandas.read_parquet``)
 
 Each batch of rows becomes one part file, written under a hidden name, flushed to disk and renamed into place, so
-an interrupted client, a killed worker or a power cut leaves whole part files only (readers skip hidden files).
+an interrupted client, a killed worker or a power cut leaves whole part files only (readers skip hidden files). A
+finished run merges its parts into one file (:meth:`CampaignStore.compact`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from sitl.offline.campaign.spec import COUNTS, VARIABLES, CampaignSpec
 MANIFEST = "campaign.json"
 SPEC_COPY = "spec.toml"
 FLIGHTS = "flights"
+COMPACTING = ".compacting.json"  # hidden: Parquet readers skip it
 _STRING = pa.string()
 
 
@@ -78,6 +80,7 @@ class CampaignStore:
         elif root.exists() and any(root.iterdir()):
             raise StoreError(f"{root} exists and is not a campaign folder (no {MANIFEST}); use a new --out")
         (root / FLIGHTS).mkdir(parents=True, exist_ok=True)
+        recover(root)
         if not manifest_path.exists():
             (root / SPEC_COPY).write_text(spec_text, encoding="utf-8")
             manifest = {"name": spec.name, "spec_hash": spec.spec_hash, "version": version,
@@ -87,14 +90,30 @@ class CampaignStore:
 
     def stored_ids(self) -> set[str]:
         """``flight_id`` of every stored row."""
-        if not self._parts():
+        if not _parts(self.root):
             return set()
         return set(pq.read_table(self.root / FLIGHTS, columns=["flight_id"]).column("flight_id").to_pylist())
 
     def append(self, rows: list[dict[str, Any]]) -> Path:
         """Store ``rows`` as one new part file (atomically); returns its path."""
-        table = pa.Table.from_pylist(rows, schema=self.schema)
+        return self._write(pa.Table.from_pylist(rows, schema=self.schema), f"part-{uuid.uuid4().hex}.parquet")
+
+    def compact(self) -> Path | None:
+        """Merge the part files into one, sorted by ``flight_id`` (a finished run's many small batches become one
+        file). A marker naming the merged file and the parts it replaces is written first, so an interruption at any
+        point is repaired by :func:`recover` with every row present exactly once."""
+        parts = _parts(self.root)
+        if len(parts) <= 1:
+            return None
+        table = pq.read_table(self.root / FLIGHTS).sort_by("flight_id")
         name = f"part-{uuid.uuid4().hex}.parquet"
+        marker = self.root / FLIGHTS / COMPACTING
+        _write_atomically(marker, json.dumps({"merged": name, "parts": [p.name for p in parts]}).encode())
+        merged = self._write(table, name)
+        recover(self.root)
+        return merged
+
+    def _write(self, table: pa.Table, name: str) -> Path:
         hidden = self.root / FLIGHTS / f".{name}.tmp"
         pq.write_table(table, hidden)
         with open(hidden, "rb") as handle:
@@ -103,8 +122,22 @@ class CampaignStore:
         os.replace(hidden, final)
         return final
 
-    def _parts(self) -> list[Path]:
-        return sorted((self.root / FLIGHTS).glob("part-*.parquet"))
+
+def _parts(root: Path) -> list[Path]:
+    return sorted((root / FLIGHTS).glob("part-*.parquet"))
+
+
+def recover(root: Path) -> None:
+    """Finish or undo an interrupted :meth:`CampaignStore.compact`: once the merged file is in place its parts go,
+    before that the merge never happened."""
+    marker = root / FLIGHTS / COMPACTING
+    if not marker.exists():
+        return
+    plan = json.loads(marker.read_text())
+    if (root / FLIGHTS / plan["merged"]).exists():
+        for name in plan["parts"]:
+            (root / FLIGHTS / name).unlink(missing_ok=True)
+    marker.unlink()
 
 
 def read_rows(root: Path) -> pa.Table:
@@ -112,7 +145,8 @@ def read_rows(root: Path) -> pa.Table:
     folder = root / FLIGHTS
     if not (root / MANIFEST).exists() or not folder.is_dir():
         raise StoreError(f"{root}: not a campaign folder (no {MANIFEST} and {FLIGHTS}/)")
-    if not any(folder.glob("part-*.parquet")):
+    recover(root)
+    if not _parts(root):
         raise StoreError(f"{root}: no flights stored yet")
     return pq.read_table(folder).sort_by("flight_id")
 

@@ -1,0 +1,57 @@
+"""What a worker does with a batch: the paper's flight bit for bit when nothing is drawn, a failed row with the
+reason for a flight that cannot fly (its batch flies on)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from sitl.offline.campaign.flights import STATUS_FAILED, STATUS_OK, fly_batch
+from sitl.offline.campaign.spec import COUNTS, spec_from_text
+from sitl.offline.paper import Case, fly_case
+
+PLAIN = """
+[campaign]
+duration_s = 6.0
+draws = 1
+[factors]
+gait = "trot"
+period_s = 2.0
+decoupler = ["conventional", "modified"]
+reference = "circle"
+world = "realistic"
+"""
+
+
+def test_a_flight_without_draws_is_the_papers_case() -> None:
+    spec = spec_from_text(PLAIN, "plain")
+    rows = fly_batch(spec.plan(), spec.metrics, "test", spec.spec_hash)
+    for row in rows:
+        case = Case("trot", row["scale"], 2.0, "circle", row["decoupler"], "exact", 6.0, "realistic")
+        expected = fly_case(case)
+        assert row["status"] == STATUS_OK and row["sup_error_m"] == expected.sup_error_m
+        assert row["singular_events"] == expected.singular_events
+        assert row["version"] == "test" and row["spec_hash"] == spec.spec_hash
+        assert set(COUNTS) <= set(row) and row["ticks"] == 6000
+
+
+def test_a_flight_that_cannot_fly_is_a_failed_row_and_the_batch_goes_on() -> None:
+    spec = spec_from_text(PLAIN, "plain")
+    good = spec.plan()[0]
+    bad = dataclasses.replace(good, flight_id="bad", draw=dataclasses.replace(good.draw, wind_speed_m_s=-3.0))
+    rows = fly_batch([bad, good], spec.metrics, "test", spec.spec_hash)
+    assert [r["status"] for r in rows] == [STATUS_FAILED, STATUS_OK]
+    assert "speed_m_s" in rows[0]["reason"] and "WorldError" in rows[0]["reason"]
+    assert "sup_error_m" not in rows[0] and rows[0]["flight_id"] == "bad"
+
+
+def test_the_start_phase_and_the_sensor_seed_reach_the_flight() -> None:
+    text = PLAIN.replace('decoupler = ["conventional", "modified"]', 'decoupler = "modified"\nnav = "ekf"')
+    spec = spec_from_text(text, "plain")
+    flight = spec.plan()[0]
+    base = fly_batch([flight], spec.metrics, "t", "h")[0]
+    shifted = dataclasses.replace(flight, draw=dataclasses.replace(flight.draw, start_phase=0.5))
+    reseeded = dataclasses.replace(flight, draw=dataclasses.replace(flight.draw, sensor_seed=99))
+    assert fly_batch([shifted], spec.metrics, "t", "h")[0]["sup_error_m"] != base["sup_error_m"]
+    again = fly_batch([reseeded], spec.metrics, "t", "h")[0]
+    assert again["nav_position_rms_m"] != base["nav_position_rms_m"]
+    assert again["sensor_seed"] == 99 and shifted.draw.values() == {"start_phase": 0.5}
