@@ -12,6 +12,7 @@ same flights, with the same ``flight_id``, on any machine and any number of work
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -210,8 +211,9 @@ class CampaignSpec:
     source: str = ""
     gaits: dict[str, Gait] = field(default_factory=dict, repr=False)
     worlds: dict[str, WorldProfile] = field(default_factory=dict, repr=False)
+    analysis_scales: dict[str, int] = field(default_factory=dict, repr=False)  # gait → its scale by the analysis
 
-    @property
+    @functools.cached_property
     def spec_hash(self) -> str:
         """16 hex digits of SHA-256 over the parsed spec and the content of every gait and world it names."""
         canonical = {
@@ -259,10 +261,17 @@ class CampaignSpec:
             chosen = dict(zip(names, values))
             gait = self.gaits[chosen["gait"]]
             period = gait.period_s if chosen["period_s"] is None else chosen["period_s"]
-            cells.append(Cell(index, chosen["gait"], float(period), _scale(chosen["scale"], chosen["gait"], gait),
+            cells.append(Cell(index, chosen["gait"], float(period), self._scale(chosen["scale"], chosen["gait"]),
                               chosen["decoupler"], chosen["law"], chosen["feedforward"], chosen["reference"],
                               chosen["world"], chosen["nav"], chosen["position_loop"]))
         return cells
+
+    def _scale(self, policy: str | int, gait: str) -> int:
+        if policy == "analysis":
+            return self.analysis_scales[gait]
+        if policy == "seed":
+            return SEED_SCALES.get(gait, 1)
+        return int(policy)
 
     def plan(self) -> list[PlannedFlight]:
         """Every flight of the campaign, cell-major, each with its unique ``flight_id``."""
@@ -280,14 +289,6 @@ class CampaignSpec:
 
 def _content(data: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k != "source"}
-
-
-def _scale(policy: str | int, name: str, gait: Gait) -> int:
-    if policy == "analysis":
-        return flying_scale(gait)
-    if policy == "seed":
-        return SEED_SCALES.get(name, 1)
-    return int(policy)
 
 
 # --- parsing ------------------------------------------------------------------------------------------------------------
@@ -387,14 +388,21 @@ def _parse_factors(data: object, source: str, base: Path) -> tuple[dict[str, tup
                 raise SpecError(f"{key}: unknown value {value!r}; known: {', '.join(_FACTOR_CHOICES[name])}")
             checked.append(value)
         factors[name] = tuple(checked)
-    for gait_name, gait in gaits.items():
-        if "analysis" in factors["scale"]:
-            try:
-                flying_scale(gait)
-            except ValueError as error:
-                raise SpecError(f"{where}: scale analysis for gait {gait_name!r}: {error}; give an integer "
-                                "scale") from None
     return factors, gaits, worlds
+
+
+def _analysis_scales(factors: dict[str, tuple[Any, ...]], gaits: dict[str, Gait], source: str) -> dict[str, int]:
+    """The scale the analysis gives each gait (once per gait: it takes ~0.1 s), when a cell asks for it."""
+    if "analysis" not in factors["scale"]:
+        return {}
+    scales = {}
+    for name, gait in gaits.items():
+        try:
+            scales[name] = flying_scale(gait)
+        except ValueError as error:
+            raise SpecError(f"{source} [factors]: scale analysis for gait {name!r}: {error}; give an integer "
+                            "scale") from None
+    return scales
 
 
 def _relative(value: str, base: Path) -> str:
@@ -451,7 +459,8 @@ def parse_spec(data: dict[str, Any], source: str, base: Path = Path(".")) -> Cam
     campaign = _parse_campaign(data.get("campaign"), source)
     factors, gaits, worlds = _parse_factors(data.get("factors", {}), source, base)
     return CampaignSpec(**campaign, factors=factors, random=_parse_random(data.get("random", {}), source),
-                        source=source, gaits=gaits, worlds=worlds)
+                        source=source, gaits=gaits, worlds=worlds,
+                        analysis_scales=_analysis_scales(factors, gaits, source))
 
 
 def load_spec(path: Path | str) -> CampaignSpec:

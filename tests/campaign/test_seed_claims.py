@@ -1,0 +1,76 @@
+"""The campaign docs/reproduction.md reports ("Over random worlds"): its stored rows belong to the shipped spec, fly
+again bit for bit, and give the report's numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sitl.offline.campaign.flights import fly_batch
+from sitl.offline.campaign.report import build_report
+from sitl.offline.campaign.spec import example_text, load_spec, spec_from_text
+from sitl.offline.campaign.store import read_manifest, read_rows
+
+RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "campaigns"
+PREVIEW = RESULTS / "seed-claims-realistic"
+CAUSAL = RESULTS / "seed-claims-realistic-causal"
+
+
+def test_the_stored_rows_are_the_shipped_specs_and_fly_again_bit_for_bit() -> None:
+    spec = spec_from_text(example_text("seed-claims-realistic"), "seed-claims-realistic")
+    assert read_manifest(PREVIEW)["spec_hash"] == spec.spec_hash
+    rows = {r["flight_id"]: r for r in read_rows(PREVIEW).to_pylist()}
+    plan = {f.flight_id: f for f in spec.plan()}
+    assert rows.keys() == plan.keys() and {r["status"] for r in rows.values()} == {"ok"}
+    diverged = "98c779a4-c00019-d0021"  # the walk at T = 3 s on the circle, exact law: lost in this world
+    for flight_id in (next(iter(plan)), diverged, "98c779a4-c00087-d0029"):
+        again = fly_batch([plan[flight_id]], spec.metrics, "test", spec.spec_hash)[0]
+        for metric in spec.metrics:
+            if metric != "steps_per_s":
+                assert again[metric] == rows[flight_id][metric], (flight_id, metric)
+        assert again["singular_events"] == rows[flight_id]["singular_events"]
+
+
+def test_the_preview_campaign_gives_the_reproduction_numbers() -> None:
+    report, _ = build_report(PREVIEW)
+    one, two, three = report.claims
+    assert (one.pairs, one.holds, one.both_diverged) == (1798, 1356, 2)
+    assert one.median_ratio == pytest.approx(0.989, abs=5e-4) and one.p_value < 1e-130
+    assert (one.ratio_ci_low, one.ratio_ci_high) == pytest.approx((0.986, 0.989), abs=5e-4)
+    breakdown = {group: median for group, _, _, median in one.breakdown}
+    assert [round(breakdown[f"trot T={t} s"], 3) for t in (1, 2, 3)] == [0.948, 0.847, 0.746]
+    assert (two.pairs, two.holds) == (1200, 951) and two.median_ratio == pytest.approx(1.028, abs=5e-4)
+    assert (three.pairs, three.holds) == (240, 63) and three.median_ratio == pytest.approx(0.967, abs=5e-4)
+    assert three.p_value > 0.99  # not supported
+    assert len(report.diverged) == 4 and all("exact law" in line for line in report.diverged)
+    rho = dict(report.correlations)
+    assert rho["wind_speed_m_s"] == pytest.approx(0.44, abs=5e-3)
+    assert rho["mismatch_drag_torque_coefficient"] == pytest.approx(-0.32, abs=5e-3)
+    assert abs(rho["start_phase"]) < 0.05
+
+
+def test_the_causal_campaign_flies_the_same_draws() -> None:
+    spec = load_spec(RESULTS / "specs" / "seed-claims-realistic-causal.toml")
+    assert read_manifest(CAUSAL)["spec_hash"] == spec.spec_hash
+    preview = spec_from_text(example_text("seed-claims-realistic"), "p")
+    assert spec.draw_samples() == preview.draw_samples()
+    assert read_rows(CAUSAL).num_rows == 3600
+
+
+def test_the_causal_campaign_gives_the_reproduction_numbers_and_the_same_conventional_flights() -> None:
+    report, _ = build_report(CAUSAL)
+    one, two, three = report.claims
+    assert (one.pairs, one.holds, one.both_diverged) == (1800, 1275, 0)
+    assert one.median_ratio == pytest.approx(0.990, abs=5e-4) and one.p_value < 1e-90
+    walk = {group: (pairs, holds, median) for group, pairs, holds, median in one.breakdown}
+    assert walk["walk T=1 s"][1] == 38 and walk["walk T=1 s"][2] == pytest.approx(1.035, abs=5e-4)
+    assert (two.holds, three.holds) == (934, 64)
+    assert len(report.diverged) == 2 and all("conventional" in line for line in report.diverged)
+    columns = ["cell", "draw", "sup_error_m", "rms_error_m", "singular_events", "rotor_saturated_steps"]
+
+    def conventional(folder: Path) -> list[dict]:
+        table = read_rows(folder).select(["decoupler", *columns]).to_pylist()
+        return [{k: r[k] for k in columns} for r in table if r["decoupler"] == "conventional"]
+
+    assert conventional(CAUSAL) == conventional(PREVIEW)  # no feed-forward in it: the same flights
