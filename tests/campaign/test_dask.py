@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 
 from sitl.offline.campaign.cli import EXIT_INTERRUPTED
 from sitl.offline.campaign.spec import load_spec
@@ -43,17 +44,24 @@ def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Pa
     assert statuses == {"ok"}
 
 
-def test_sigint_keeps_stored_rows_and_resume_flies_the_rest(dask_cluster: DaskCluster, tmp_path: Path) -> None:
-    spec = small_spec(tmp_path, draws=16, batch_flights=2)  # 128 flights in 64 tasks: Ctrl-C lands mid-run
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL])
+def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_rest(
+        signum: int, dask_cluster: DaskCluster, tmp_path: Path) -> None:
+    spec = small_spec(tmp_path, draws=16, batch_flights=2)  # 128 flights in 64 tasks: the signal lands mid-run
     plan = {f.flight_id for f in load_spec(spec).plan()}
     out = tmp_path / "out"
     client = campaign_client(spec, out, "--scheduler", dask_cluster.address)
     client.wait_for("stored ")
-    client.process.send_signal(signal.SIGINT)
-    first = _finish(client)
-    assert client.process.returncode == EXIT_INTERRUPTED and first["interrupted"]
+    client.process.send_signal(signum)
+    client.process.wait(timeout=120)
     kept = _rows(out).column("flight_id").to_pylist()
-    assert 0 < len(kept) == first["flights_done"] < 128 and len(set(kept)) == len(kept)
+    assert 0 < len(kept) < 128 and len(set(kept)) == len(kept)
+    if signum == signal.SIGINT:  # Ctrl-C: a clean stop, with its summary
+        first = json.loads(client.process.stdout.read().strip().splitlines()[-1])
+        assert client.process.returncode == EXIT_INTERRUPTED and first["interrupted"]
+        assert first["flights_done"] == len(kept)
+    else:
+        assert client.process.returncode == -signal.SIGKILL
     resumed = campaign_client(spec, out, "--scheduler", dask_cluster.address, "--resume")
     second = _finish(resumed)
     assert resumed.process.returncode == 0, "\n".join(resumed.lines)
@@ -81,3 +89,19 @@ def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     assert [c["claim"] for c in data["claims"]] == ["claim 1", "claim 2", "claim 3"]
     assert data["claims"][0]["pairs"] == 16 and data["rows"] == 32
     assert all(Path(f).is_file() for f in data["figures"]) and Path(data["markdown_path"]).is_file()
+
+
+def test_a_batch_whose_worker_dies_twice_is_stored_as_failed_with_the_reason(tmp_path: Path) -> None:
+    import os
+
+    from sitl.offline.campaign.runner import _rows_of, dask_client
+    from sitl.offline.campaign.spec import example_text, spec_from_text
+
+    spec = spec_from_text(example_text("small"), "small")
+    batch = spec.plan()[:3]
+    with dask_client(None, 1) as client:
+        dying = client.submit(os._exit, 1, pure=False)  # a real task that kills its real worker, every time
+        rows = _rows_of(dying, batch, "v", spec.spec_hash)
+    assert [r["flight_id"] for r in rows] == [f.flight_id for f in batch]
+    assert {r["status"] for r in rows} == {"failed"}
+    assert all("KilledWorker" in r["reason"] and "2 different workers" in r["reason"] for r in rows)

@@ -66,7 +66,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
     if scheduler is None:
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address=None)
+                                   host="127.0.0.1", dashboard_address="127.0.0.1:0")  # any free port
         client = Client(cluster)
     else:
         cluster = None
@@ -93,7 +93,11 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
     plan = spec.plan()
     stored = store.stored_ids()
     todo = [f for f in plan if f.flight_id not in stored]
-    workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))  # type: ignore[attr-defined]
+    workers = len(client.scheduler_info(n_workers=-1)["workers"])  # type: ignore[attr-defined]
+    if workers == 0:
+        print("campaign: waiting for a worker to join the scheduler", file=sys.stderr, flush=True)
+        client.wait_for_workers(1)  # type: ignore[attr-defined]
+        workers = len(client.scheduler_info(n_workers=-1)["workers"])  # type: ignore[attr-defined]
     size = batch_size(spec, len(todo), workers)
     batches = [todo[i:i + size] for i in range(0, len(todo), size)]
     failed_before = _failed_count(store)
