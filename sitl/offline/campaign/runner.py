@@ -28,7 +28,7 @@ PROGRESS_MODES = ("bar", "lines", "none")
 #: Loop throughput used to size batches [physics steps/s per worker] (benchmarks/closed_loop.py measures more).
 _STEPS_PER_S = {"truth": 1.0e6, "ekf": 4.0e5}
 _TARGET_TASK_S = 2.0
-_TASKS_PER_WORKER = 4
+_TASKS_PER_WORKER = 16  # the last task of a worker is then at most 1/16 of its share: a short tail
 
 
 @dataclass(frozen=True)
