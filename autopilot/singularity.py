@@ -221,20 +221,39 @@ def _margin_deg(envelope: CurveEnvelope) -> float:
     return min(nearest, -envelope.left_deg, envelope.right_deg)
 
 
-def analyze_gait(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
-                 params: VehicleParameters = SEED) -> GaitSingularity:
-    """Singularity analysis of ``gait`` (at its own scale) over one cycle of ``samples`` tilt samples."""
-    tilt = gait.cycle(samples).tilt_rad
-    level = det_coefficients(tilt, params).c
+@dataclass(frozen=True)
+class TiltAnalysis:
+    """The singularity analysis of a cycle of tilt rows (fields as in :class:`GaitSingularity`)."""
+
+    singular_at_level: bool
+    margin_deg: float
+    accepted_area_deg2: float
+    hover_feasible: bool
+    level_det_min: float
+    level_det_max: float
+
+
+def analyze_tilt(tilt_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED) -> TiltAnalysis:
+    """Singularity analysis of the tilt rows ``tilt_rad`` (K, 4) [rad] sampled over one cycle (any scale, integer or
+    not: the rows are what is analysed)."""
+    level = det_coefficients(tilt_rad, params).c
     singular_at_level = bool(level.min() <= 0.0 <= level.max())
     if singular_at_level:
         margin, area = 0.0, 0.0
     else:
-        envelope = curve_envelope(tilt, resolution_deg, params)
+        envelope = curve_envelope(tilt_rad, resolution_deg, params)
         margin, area = _margin_deg(envelope), _accepted_area_deg2(envelope)
-    hover_feasible = hover_trim_feasible(gait, samples, params)
-    return GaitSingularity(gait.name, gait.period_s, gait.scale, singular_at_level, margin, area, hover_feasible,
-                           float(level.min()), float(level.max()))
+    return TiltAnalysis(singular_at_level, margin, area, _hover_feasible(tilt_rad, params), float(level.min()),
+                        float(level.max()))
+
+
+def analyze_gait(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
+                 params: VehicleParameters = SEED) -> GaitSingularity:
+    """Singularity analysis of ``gait`` (at its own scale) over one cycle of ``samples`` tilt samples."""
+    result = analyze_tilt(gait.cycle(samples).tilt_rad, resolution_deg, params)
+    return GaitSingularity(gait.name, gait.period_s, gait.scale, result.singular_at_level, result.margin_deg,
+                           result.accepted_area_deg2, result.hover_feasible, result.level_det_min,
+                           result.level_det_max)
 
 
 def level_singular(gait: Gait, samples: int = 1000, params: VehicleParameters = SEED) -> bool:
@@ -245,9 +264,12 @@ def level_singular(gait: Gait, samples: int = 1000, params: VehicleParameters = 
 
 def hover_trim_feasible(gait: Gait, samples: int = 1000, params: VehicleParameters = SEED) -> bool:
     """Whether the eq.-(14) hover rotor speeds exist and keep the rotors' signs at every sample of the cycle."""
-    tilt = gait.cycle(samples).tilt_rad
-    w = np.empty_like(tilt)
-    trim_series(tilt, params, w)
+    return _hover_feasible(gait.cycle(samples).tilt_rad, params)
+
+
+def _hover_feasible(tilt_rad: np.ndarray, params: VehicleParameters) -> bool:
+    w = np.empty_like(tilt_rad)
+    trim_series(tilt_rad, params, w)
     return bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN))
 
 

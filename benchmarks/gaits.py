@@ -7,7 +7,11 @@ Prints, in one run:
 - the wall time of the whole command (``tiltrotor-gaits analyze --scale 1,2,3 --json``, a new process), cold
   (empty numba cache) and warm.
 
-The last line is ``gaits_analyze_wall_s S``: the warm wall time of the whole command (target ≤ 2 s).
+- the whole-catalog trade-off (``tiltrotor-gaits tradeoff --json``: every gait at s = 0.05, …, 1), in process and as
+  a command.
+
+The last lines are ``gaits_analyze_wall_s S``: the warm wall time of the whole command (target ≤ 2 s), and
+``gaits_tradeoff_wall_s S``: the trade-off command's (target ≤ 5 s).
 
     python benchmarks/gaits.py
 """
@@ -25,6 +29,7 @@ import numpy as np
 
 from autopilot.gaits import catalog_names, load_gait
 from autopilot.singularity import analyze_gait, det_coefficients
+from autopilot.tradeoff import DEFAULT_SCALES, tradeoff
 
 SCALES = (1, 2, 3)
 SAMPLES = 1000
@@ -90,7 +95,18 @@ def main() -> None:
     warm_s = statistics.median(warm)
     print(f"whole command `tiltrotor-gaits analyze --scale 1,2,3 --json`: cold {cold_s:.2f} s (empty cache), "
           f"warm {warm_s:.2f} s (median of 5, includes Python start-up and imports)")
+    tradeoff_command = [sys.executable, "-m", "sitl.offline.gaits_cli", "tradeoff", "--json"]
+    tradeoff_runs = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        subprocess.run(tradeoff_command, check=True, capture_output=True)
+        tradeoff_runs.append(time.perf_counter() - t0)
+    tradeoff_s = statistics.median(tradeoff_runs)
+    in_process_s = _time(lambda: [tradeoff(g) for g in gaits], repeats=3)
+    print(f"whole-catalog trade-off `tiltrotor-gaits tradeoff --json` ({len(gaits)} gaits x {len(DEFAULT_SCALES)} "
+          f"scales): {in_process_s:.2f} s in process, {tradeoff_s:.2f} s the whole command (median of 3)")
     print(f"gaits_analyze_wall_s {warm_s:.3f}")
+    print(f"gaits_tradeoff_wall_s {tradeoff_s:.3f}")
 
 
 if __name__ == "__main__":

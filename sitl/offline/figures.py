@@ -111,3 +111,35 @@ def plot_radar(results: Sequence, out: Path | str, title: str, gait_order: Seque
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0.0, 0.06, 1.0, 0.95))
     return _save(fig, out, tight=False)
+
+
+def plot_tradeoff(points: Sequence, front: Sequence, out: Path | str) -> Path:
+    """The seed's "another interesting story", drawn: per gait, the singularity margin [deg] and the lateral-force
+    capacity [N] along the continuous scale s (left), and capacity against margin with the Pareto front across the
+    gaits (right). ``points``/``front``: :class:`autopilot.tradeoff.TradeoffPoint`."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11.5, 4.6))
+    twin = left.twinx()
+    gaits = list(dict.fromkeys(p.gait for p in points))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for index, gait in enumerate(gaits):
+        colour = colours[index % len(colours)]
+        mine = [p for p in points if p.gait == gait]
+        scales = [p.scale for p in mine]
+        left.plot(scales, [p.margin_deg for p in mine], color=colour, label=gait)
+        twin.plot(scales, [p.lateral_capacity_n for p in mine], color=colour, linestyle="--")
+        usable = [p for p in mine if p.hover_feasible and not p.singular_at_level]
+        right.plot([p.margin_deg for p in usable], [p.lateral_capacity_n for p in usable], marker=".", color=colour,
+                   label=gait)
+    right.plot([p.margin_deg for p in front], [p.lateral_capacity_n for p in front], color="black", linewidth=2.5,
+               alpha=0.35, label="Pareto front")
+    left.set_xlabel("scale s (α ← s·α)")
+    left.set_ylabel("singularity margin [deg] (solid)")
+    twin.set_ylabel("lateral capacity at the hover trim [N] (dashed)")
+    left.legend(fontsize=7, loc="lower left")
+    right.set_xlabel("singularity margin [deg]")
+    right.set_ylabel("lateral capacity [N] (mean |F_lat| over the cycle)")
+    right.set_title("regular at level with a hover trim", fontsize=9)
+    right.legend(fontsize=7)
+    fig.suptitle("scaling: attitude margin against lateral force")
+    fig.tight_layout()
+    return _save(fig, out, tight=False)

@@ -18,6 +18,7 @@ import numpy as np
 
 from autopilot.gaits import Gait, GaitError, catalog_names, load_gait
 from autopilot.singularity import analyze_gait, min_scale
+from autopilot.tradeoff import DEFAULT_SCALES, pareto_front, tradeoff
 from sitl.argtypes import positive_float, positive_int
 
 
@@ -28,6 +29,16 @@ def _scale_list(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(f"expected integers ≥ 1 separated by commas, got {text!r}") from None
     if not scales or any(n < 1 for n in scales):
         raise argparse.ArgumentTypeError(f"expected integers ≥ 1 separated by commas, got {text!r}")
+    return scales
+
+
+def _fraction_list(text: str) -> list[float]:
+    try:
+        scales = [float(part) for part in text.split(",")]
+    except ValueError:
+        scales = []
+    if not scales or not all(math.isfinite(s) and 0.0 < s <= 1.0 for s in scales):
+        raise argparse.ArgumentTypeError(f"expected scales in (0, 1] separated by commas, got {text!r}")
     return scales
 
 
@@ -79,6 +90,16 @@ def _build_parser() -> argparse.ArgumentParser:
     _shape_options(plot)
     plot.add_argument("--samples", type=positive_int, default=200, help="curves drawn per cycle (default 200)")
     plot.add_argument("--out", required=True, type=Path, help="output image (.png)")
+
+    trade = commands.add_parser("tradeoff", help="singularity margin against lateral-force capacity along a "
+                                                 "continuous scale s, and the Pareto front (docs/gaits.md)")
+    trade.add_argument("gaits", nargs="*", metavar="GAIT", help="gaits (default: the whole catalog)")
+    trade.add_argument("--scales", type=_fraction_list, default=list(DEFAULT_SCALES),
+                       help="scales s in (0, 1], α ← s·α (default 0.05,0.10,…,1)")
+    trade.add_argument("--samples", type=positive_int, default=500, help="tilt samples per cycle (default 500)")
+    trade.add_argument("--resolution", type=positive_float, default=0.25, help="attitude grid [deg] (default 0.25)")
+    trade.add_argument("--json", action="store_true", help="one row per gait and scale")
+    trade.add_argument("--plot", type=Path, metavar="FILE", help="draw the trade-off (.png)")
 
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
@@ -180,6 +201,40 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tradeoff(args: argparse.Namespace) -> int:
+    points = [p for spec in (args.gaits or catalog_names(_gait_dirs(args)))
+              for p in tradeoff(_load(spec, args), args.scales, args.samples, args.resolution)]
+    front = pareto_front(points)
+    on_front = {(p.gait, p.scale) for p in front}
+
+    def finite(value: float) -> float | None:
+        return value if math.isfinite(value) else None
+
+    rows = [{"gait": p.gait, "scale": p.scale, "margin_deg": round(p.margin_deg, 4),
+             "accepted_area_deg2": round(p.accepted_area_deg2, 2), "singular_at_level": p.singular_at_level,
+             "hover_feasible": p.hover_feasible, "lateral_capacity_n": finite(p.lateral_capacity_n),
+             "lateral_worst_n": finite(p.lateral_worst_n), "lateral_peak_n": finite(p.lateral_peak_n),
+             "pareto": (p.gait, p.scale) in on_front} for p in points]
+    if args.plot is not None:
+        from sitl.offline.figures import plot_tradeoff
+
+        plot_tradeoff(points, front, args.plot)
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{'gait':<18} {'s':>5} {'margin°':>8} {'area deg²':>10} {'hover':>6} {'F_lat mean N':>12} "
+          f"{'worst N':>8} {'peak N':>8} {'Pareto':>6}")
+    for row in rows:
+        capacity = "–" if row["lateral_capacity_n"] is None else f"{row['lateral_capacity_n']:.4f}"
+        worst = "–" if row["lateral_worst_n"] is None else f"{row['lateral_worst_n']:.4f}"
+        peak = "–" if row["lateral_peak_n"] is None else f"{row['lateral_peak_n']:.4f}"
+        print(f"{row['gait']:<18} {row['scale']:>5.2f} {row['margin_deg']:>8.2f} {row['accepted_area_deg2']:>10,.0f} "
+              f"{str(row['hover_feasible']):>6} {capacity:>12} {worst:>8} {peak:>8} {'*' if row['pareto'] else '':>6}")
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
 def _plot_gait(args: argparse.Namespace) -> int:
     from sitl.offline.figures import plot_gait
 
@@ -192,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tiltrotor-gaits``; returns the exit code (2 on a bad gait or flag, with a one-line reason)."""
     parser = _build_parser()
     args = parser.parse_args(argv)
-    handlers = {"list": _list, "show": _show, "analyze": _analyze, "plot": _plot, "plot-gait": _plot_gait}
+    handlers = {"list": _list, "show": _show, "analyze": _analyze, "plot": _plot, "plot-gait": _plot_gait,
+                "tradeoff": _tradeoff}
     try:
         return handlers[args.command](args)
     except GaitError as error:

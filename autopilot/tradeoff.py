@@ -1,0 +1,91 @@
+"""The seed's open trade-off (Section 7): scaling a gait enlarges the accepted attitude zone but shrinks the lateral
+force the tilts produce. Both sides along a continuous scale s ∈ (0, 1], α_s(t) = s · α(t) (the seed's 1/n is
+s = 1/n), computed from the closed forms (docs/gaits.md "Lateral force and the trade-off").
+
+Lateral-force capacity at scale s: hold the vehicle level at the hover trim of eq. (14) (zero torque, vertical force
+= weight) through the cycle; the tilts then push sideways with F_lat(t) = rows X, Y of F(α_s(t)) w(t) [N, body frame].
+``lateral_capacity_n`` is the cycle mean of |F_lat|, ``lateral_worst_n`` its minimum, ``lateral_peak_n`` its
+maximum. They exist only where the trim does and keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from autopilot.airframe import ROTOR_SPIN_SIGN, lateral_force_series, trim_series
+from autopilot.gaits import Gait
+from autopilot.singularity import analyze_tilt
+from autopilot.vehicle_parameters import SEED, VehicleParameters
+
+#: The scales ``tiltrotor-gaits tradeoff`` evaluates by default: 0.05, 0.10, …, 1.
+DEFAULT_SCALES = tuple(round(0.05 * k, 2) for k in range(1, 21))
+
+
+@dataclass(frozen=True)
+class LateralCapacity:
+    """|F_lat| over the cycle at the hover trim [N]: mean, minimum, maximum (NaN where the trim is infeasible)."""
+
+    mean_n: float
+    worst_n: float
+    peak_n: float
+
+
+@dataclass(frozen=True)
+class TradeoffPoint:
+    """One gait at one continuous scale s: the singularity side (margin [deg], accepted area [deg²], regular at
+    level, hover trim feasible) and the lateral-force side (:class:`LateralCapacity`)."""
+
+    gait: str
+    scale: float
+    singular_at_level: bool
+    margin_deg: float
+    accepted_area_deg2: float
+    hover_feasible: bool
+    lateral_capacity_n: float
+    lateral_worst_n: float
+    lateral_peak_n: float
+
+
+def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> LateralCapacity:
+    """The lateral force at the hover trim over the tilt rows ``tilt_rad`` (K, 4) [rad] of one cycle."""
+    tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
+    w = np.empty_like(tilt)
+    trim_series(tilt, params, w)
+    if not (np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN)):
+        return LateralCapacity(math.nan, math.nan, math.nan)
+    force = np.empty((tilt.shape[0], 2))
+    lateral_force_series(tilt, w, params, force)
+    magnitude = np.hypot(force[:, 0], force[:, 1])
+    return LateralCapacity(float(magnitude.mean()), float(magnitude.min()), float(magnitude.max()))
+
+
+def tradeoff(gait: Gait, scales: Sequence[float] = DEFAULT_SCALES, samples: int = 500, resolution_deg: float = 0.25,
+             params: VehicleParameters = SEED) -> list[TradeoffPoint]:
+    """Both sides of the trade-off for ``gait`` (its unscaled shape) at each scale s ∈ (0, 1]."""
+    base = gait.with_scale(1).cycle(samples).tilt_rad
+    points = []
+    for s in scales:
+        if not (math.isfinite(s) and 0.0 < s <= 1.0):
+            raise ValueError(f"scale must be in (0, 1], got {s!r}")
+        tilt = s * base
+        analysis = analyze_tilt(tilt, resolution_deg, params)
+        capacity = lateral_capacity(tilt, params)
+        points.append(TradeoffPoint(gait.name, float(s), analysis.singular_at_level, analysis.margin_deg,
+                                    analysis.accepted_area_deg2, analysis.hover_feasible, capacity.mean_n,
+                                    capacity.worst_n, capacity.peak_n))
+    return points
+
+
+def pareto_front(points: Sequence[TradeoffPoint]) -> list[TradeoffPoint]:
+    """The points no other point beats in both margin and lateral capacity (among those regular at level with a
+    hover trim), by increasing capacity."""
+    usable = [p for p in points if p.hover_feasible and not p.singular_at_level and math.isfinite(p.lateral_capacity_n)]
+    front = [p for p in usable
+             if not any(q.margin_deg >= p.margin_deg and q.lateral_capacity_n >= p.lateral_capacity_n
+                        and (q.margin_deg > p.margin_deg or q.lateral_capacity_n > p.lateral_capacity_n)
+                        for q in usable)]
+    return sorted(front, key=lambda p: p.lateral_capacity_n)
