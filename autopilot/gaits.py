@@ -279,7 +279,7 @@ def parse_gait(text: str, source: str = "<text>", name: str | None = None) -> Ga
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise GaitError(f"{source}: not valid TOML: {error}") from None
-    known = {"name", "description", "period_s", "scale", "defaults", "rotors"}
+    known = {"name", "description", "period_s", "scale", "defaults", "rotors", "provenance"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise GaitError(f"{source}: unknown field {unknown[0]!r} (fields: {', '.join(sorted(known))})")
@@ -294,6 +294,8 @@ def parse_gait(text: str, source: str = "<text>", name: str | None = None) -> Ga
     defaults = data.get("defaults", {})
     if not isinstance(defaults, dict):
         raise GaitError(f"{source}: defaults must be a table")
+    if not isinstance(data.get("provenance", {}), dict):  # how a designed gait was made; read by people, not tools
+        raise GaitError(f"{source}: provenance must be a table")
     rotors = data.get("rotors")
     if not isinstance(rotors, dict) or sorted(rotors) != ["1", "2", "3", "4"]:
         found = sorted(rotors) if isinstance(rotors, dict) else rotors

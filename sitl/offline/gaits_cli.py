@@ -8,6 +8,7 @@ Gaits are named from the catalog, given as ``fixed:A1,A2,A3,A4`` (constant tilt 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.gait_design import CONSTRAINTS, OBJECTIVES, DesignSpec, design_gait, gait_toml
 from autopilot.gaits import Gait, GaitError, catalog_names, load_gait
 from autopilot.singularity import analyze_gait, min_scale
 from autopilot.tradeoff import DEFAULT_SCALES, pareto_front, tradeoff
@@ -40,6 +42,18 @@ def _fraction_list(text: str) -> list[float]:
     if not scales or not all(math.isfinite(s) and 0.0 < s <= 1.0 for s in scales):
         raise argparse.ArgumentTypeError(f"expected scales in (0, 1] separated by commas, got {text!r}")
     return scales
+
+
+def _constraint(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition(">=")
+    try:
+        floor = float(value)
+    except ValueError:
+        floor = math.nan
+    if not sep or name.strip() not in CONSTRAINTS or not math.isfinite(floor):
+        raise argparse.ArgumentTypeError(f"expected NAME>=VALUE with NAME one of {', '.join(CONSTRAINTS)}, got "
+                                         f"{text!r}")
+    return name.strip(), floor
 
 
 def _amplitude(text: str) -> float:
@@ -100,6 +114,22 @@ def _build_parser() -> argparse.ArgumentParser:
     trade.add_argument("--resolution", type=positive_float, default=0.25, help="attitude grid [deg] (default 0.25)")
     trade.add_argument("--json", action="store_true", help="one row per gait and scale")
     trade.add_argument("--plot", type=Path, metavar="FILE", help="draw the trade-off (.png)")
+
+    design = commands.add_parser("design", help="optimise a gait's shape for lateral force or margin under the "
+                                                "vehicle's constraints; writes a gait file (docs/gaits.md)")
+    design.add_argument("--from", dest="base", default="walk", metavar="GAIT", help="starting gait (default walk)")
+    design.add_argument("--objective", choices=OBJECTIVES, default="capacity",
+                        help="maximise capacity (lateral force at the hover trim) or margin (default capacity)")
+    design.add_argument("--constraint", action="append", default=[], type=_constraint, metavar="NAME>=VALUE",
+                        help=f"a floor, repeatable; NAME one of {', '.join(CONSTRAINTS)}")
+    design.add_argument("--world", default="realistic", help="world profile whose servo travel and rate bound the "
+                                                             "tilts (default realistic)")
+    design.add_argument("--period", type=positive_float, help="period T [s] the servo rate is checked at (default: "
+                                                              "the gait's)")
+    design.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0): the same seed, the same file")
+    design.add_argument("--maxiter", type=positive_int, default=60, help="generations (default 60)")
+    design.add_argument("--out", type=Path, required=True, help="the designed gait file (.toml)")
+    design.add_argument("--json", action="store_true", help="print the result as JSON")
 
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
@@ -235,6 +265,41 @@ def _tradeoff(args: argparse.Namespace) -> int:
     return 0
 
 
+def _design(args: argparse.Namespace) -> int:
+    from sitl.offline.campaign.flights import package_version
+    from sitl.world import load_world
+
+    if args.out.suffix != ".toml":
+        raise GaitError(f"--out must name a .toml gait file, got {str(args.out)!r}")
+    servo = load_world(args.world).servo
+    base = _load(args.base, args)
+    travel = min(abs(servo.min_rad), abs(servo.max_rad))
+    spec = DesignSpec(args.objective, tuple(args.constraint), travel, servo.rate_limit_rad_s, args.seed, args.maxiter)
+    result = design_gait(base, spec, args.out.stem)
+    provenance = {
+        "designed_from": base.name, "objective": args.objective,
+        "constraints": ["regular at level", "hover trim with the rotors' signs", f"servo travel {travel:.4f} rad",
+                        f"servo rate {servo.rate_limit_rad_s:g} rad/s at T = {base.period_s:g} s (world "
+                        f"{args.world})", *(f"{n} >= {v:g}" for n, v in args.constraint)],
+        "seed": args.seed, "maxiter": args.maxiter, "popsize": spec.popsize, "optimiser": "scipy differential_evolution",
+        "score_lateral_capacity_n": result.score.lateral_capacity_n, "score_margin_deg": result.score.margin_deg,
+        "score_accepted_area_deg2": result.score.accepted_area_deg2, "evaluations": result.evaluations,
+        "version": package_version(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(gait_toml(result.gait, provenance), encoding="utf-8")
+    summary = {"out": str(args.out), "objective": args.objective, "objective_value": result.objective_value,
+               **dataclasses.asdict(result.score), "evaluations": result.evaluations, "wall_s": result.wall_s}
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"designed {args.out} from {base.name}: {args.objective} {result.objective_value:.4g} "
+              f"(lateral capacity {result.score.lateral_capacity_n:.4f} N, margin {result.score.margin_deg:.2f} deg, "
+              f"area {result.score.accepted_area_deg2:,.0f} deg²), {result.evaluations} evaluations in "
+              f"{result.wall_s:.1f} s")
+    return 0
+
+
 def _plot_gait(args: argparse.Namespace) -> int:
     from sitl.offline.figures import plot_gait
 
@@ -248,10 +313,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     handlers = {"list": _list, "show": _show, "analyze": _analyze, "plot": _plot, "plot-gait": _plot_gait,
-                "tradeoff": _tradeoff}
+                "tradeoff": _tradeoff, "design": _design}
     try:
         return handlers[args.command](args)
-    except GaitError as error:
+    except (GaitError, ValueError) as error:
         print(f"tiltrotor-gaits: error: {error}", file=sys.stderr)
         return 2
 

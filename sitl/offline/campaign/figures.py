@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from sitl.offline.campaign.report import gait_label  # noqa: E402
 from sitl.offline.campaign.spec import VARIABLES  # noqa: E402
 from sitl.offline.claims import DIVERGED_M  # noqa: E402
 
@@ -36,6 +37,7 @@ def plot_error_distributions(rows: list[dict], out: Path) -> Path:
     for j, decoupler in enumerate(decouplers):
         data = [_errors([r for r in rows if (r["gait"], r["period_s"]) == cell and r["decoupler"] == decoupler])
                 for cell in cells]
+        data = [d if d.size else np.array([np.nan]) for d in data]
         positions = np.arange(len(cells)) + (j - (len(decouplers) - 1) / 2) * width
         boxes = ax.boxplot(data, positions=positions, widths=width * 0.9, patch_artist=True, showfliers=True,
                            flierprops={"markersize": 2})
@@ -43,7 +45,8 @@ def plot_error_distributions(rows: list[dict], out: Path) -> Path:
             patch.set_facecolor(_colour(decoupler))
             patch.set_alpha(0.5)
         ax.plot([], [], color=_colour(decoupler), linewidth=6, alpha=0.5, label=decoupler)
-    ax.set_xticks(np.arange(len(cells)), [f"{g}\nT={t:g}" for g, t in cells], fontsize=7)
+    ax.set_xticks(np.arange(len(cells)), [f"{gait_label(g)}\nT={t:g}" for g, t in cells], fontsize=7,
+                  rotation=90 if len(cells) > 20 else 0)
     ax.set_yscale("log")
     ax.set_ylabel("sup error [m]")
     ax.set_title("sup error over the draws, per gait and period")

@@ -73,6 +73,7 @@ class CampaignReport:
     failed: int
     claims: tuple[PairedComparison, ...]
     rates: tuple[tuple[str, int, float, float, float], ...]  # (decoupler, flights, diverged, saturated, guard)
+    medians: tuple[tuple[str, str, str, int, float], ...]  # (gait, world, decoupler, flights, median sup error [m])
     correlations: tuple[tuple[str, float], ...]  # (drawn variable, Spearman ρ with the sup error)
     diverged: tuple[str, ...]  # one line per diverged flight: its id, cell and draw
     markdown_path: Path
@@ -85,6 +86,11 @@ class CampaignReport:
         data["figures"] = [str(p) for p in self.figures]
         data["claims"] = [{**asdict(c), "share": c.share} for c in self.claims]
         return data
+
+
+def gait_label(gait: str) -> str:
+    """A gait factor as a reader knows it: a file by its stem (``designed_walk``), a catalog name as it is."""
+    return Path(gait).stem if gait.endswith(".toml") else gait
 
 
 def _diverged(error: float) -> bool:
@@ -124,10 +130,12 @@ def _compare(claim: str, statement: str, pairs: list[tuple[str, float, float, bo
 def _claim1(rows: list[dict], rng: np.random.Generator, resamples: int) -> PairedComparison | None:
     by_key: dict[tuple, dict[str, float]] = defaultdict(dict)
     labels: dict[tuple, str] = {}
+    worlds = len({(r["world"], r["nav"]) for r in rows}) > 1  # then a group is per world too: they do not mix
     for row in rows:
         key = _key(row, ("decoupler",))
         by_key[key][row["decoupler"]] = row["sup_error_m"]
-        labels[key] = f"{row['gait']} T={row['period_s']:g} s"
+        labels[key] = f"{gait_label(row['gait'])} T={row['period_s']:g} s" + (
+            f", {row['world']}/{row['nav']}" if worlds else "")
     pairs = [(labels[k], v["modified"], v["conventional"], _diverged(v["modified"]) and _diverged(v["conventional"]))
              for k, v in by_key.items() if "modified" in v and "conventional" in v]
     if not pairs:
@@ -153,7 +161,7 @@ def _claim2(rows: list[dict], periods: list[float], rng: np.random.Generator,
     for row, by_period in _series(rows, ("period_s",)).values():
         if len(by_period) == len(periods):
             longest, shortest = by_period[periods[-1]], by_period[periods[0]]
-            pairs.append((f"{row['gait']}, {row['decoupler']}", longest, shortest,
+            pairs.append((f"{gait_label(row['gait'])}, {row['decoupler']}", longest, shortest,
                           _diverged(longest) and _diverged(shortest)))
     if not pairs:
         return None
@@ -193,6 +201,14 @@ def _rates(rows: list[dict]) -> tuple[tuple[str, int, float, float, float], ...]
     return tuple(out)
 
 
+def _medians(rows: list[dict]) -> tuple[tuple[str, str, str, int, float], ...]:
+    """The median sup error per gait, world and decoupler, in the order the rows' cells come."""
+    groups: dict[tuple[str, str, str], list[float]] = {}
+    for row in sorted(rows, key=lambda r: r["cell"]):
+        groups.setdefault((row["gait"], row["world"], row["decoupler"]), []).append(row["sup_error_m"])
+    return tuple((gait_label(g), w, d, len(v), float(np.median(v))) for (g, w, d), v in groups.items())
+
+
 def _correlations(rows: list[dict]) -> tuple[tuple[str, float], ...]:
     """Spearman's ρ between each drawn continuous variable and the sup error, over every usable flight."""
     if len(rows) < 3:
@@ -211,7 +227,7 @@ def _diverged_flights(rows: list[dict]) -> tuple[str, ...]:
     for r in rows:
         if _diverged(r["sup_error_m"]):
             draws = ", ".join(f"{v} {r[v]:.4g}" for v in drawn_variables([r]) if not VARIABLES[v].is_seed)
-            lines.append(f"{r['flight_id']}: {r['gait']} T={r['period_s']:g} s, {r['reference']}, {r['law']} law, "
+            lines.append(f"{r['flight_id']}: {gait_label(r['gait'])} T={r['period_s']:g} s, {r['reference']}, {r['law']} law, "
                          f"{r['decoupler']}, {r['world']}/{r['nav']}: sup {r['sup_error_m']:.4g} m ({draws})")
     return tuple(lines)
 
@@ -228,8 +244,8 @@ def build_report(root: Path, resamples: int = 2000) -> tuple[CampaignReport, lis
                                _claim3(rows, periods, rng, resamples)) if c is not None)
     report = CampaignReport(manifest.get("name", root.name), manifest["spec_hash"], len(all_rows),
                             int(manifest.get("flights_total", len(all_rows))), len(all_rows) - len(rows), claims,
-                            _rates(rows) if rows else (), _correlations(rows), _diverged_flights(rows), root / REPORT,
-                            ())
+                            _rates(rows) if rows else (), _medians(rows), _correlations(rows), _diverged_flights(rows),
+                            root / REPORT, ())
     return report, rows
 
 
@@ -267,6 +283,10 @@ def report_markdown(report: CampaignReport) -> str:
               "rotor at a speed limit at least once, mean share of ticks on the damped inverse):", "",
               "| decoupler | flights | diverged | saturated | guard |", "|---|---|---|---|---|"]
     lines += [f"| {d} | {n} | {dv:.1%} | {s:.1%} | {g:.2%} |" for d, n, dv, s, g in report.rates]
+    if report.medians:
+        lines += ["", "**Median sup error** per gait, world and decoupler [m] (over every period, reference, law and "
+                  "draw):", "", "| gait | world | decoupler | flights | median sup error [m] |", "|---|---|---|---|---|"]
+        lines += [f"| {g} | {w} | {d} | {n} | {m:.4g} |" for g, w, d, n, m in report.medians]
     if report.diverged:
         lines += ["", f"**Diverged flights** ({len(report.diverged)}):", ""] + [f"- {d}" for d in report.diverged]
     if report.correlations:

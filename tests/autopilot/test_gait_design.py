@@ -1,0 +1,59 @@
+"""Designed gaits: every constraint holds by the analysis functions (not the optimiser's word), and a seed
+reproduces the file."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.gaits import load_gait
+from autopilot.singularity import analyze_gait
+from autopilot.tradeoff import lateral_capacity
+from sitl.offline.gaits_cli import main
+from sitl.world import load_world
+
+
+def _design(out: Path, *extra: str) -> int:
+    return main(["design", "--from", "walk", "--constraint", "margin_deg>=82", "--maxiter", "8", "--out", str(out),
+                 *extra])
+
+
+def test_a_designed_gait_meets_every_constraint_it_was_designed_under(tmp_path: Path) -> None:
+    out = tmp_path / "designed.toml"
+    assert _design(out, "--seed", "3") == 0
+    gait = load_gait(str(out))  # what every tool reads: --gait PATH.toml
+    analysis = analyze_gait(gait, samples=2000, resolution_deg=0.1)  # finer than the design's own check
+    assert not analysis.singular_at_level and analysis.hover_feasible and analysis.margin_deg >= 82.0
+    servo = load_world("realistic").servo
+    cycle = gait.cycle(4000)
+    assert np.max(np.abs(cycle.tilt_rad)) <= min(abs(servo.min_rad), servo.max_rad)
+    assert np.max(np.abs(cycle.tilt_rate_rad_s)) <= servo.rate_limit_rad_s
+    capacity = lateral_capacity(gait.cycle(1000).tilt_rad).mean_n
+    provenance = tomllib.loads(out.read_text())["provenance"]
+    assert provenance["seed"] == 3 and "margin_deg >= 82" in provenance["constraints"]
+    assert capacity == pytest.approx(provenance["score_lateral_capacity_n"], rel=1e-12)
+    scaled_walk = lateral_capacity(load_gait("walk").with_scale(3).cycle(1000).tilt_rad).mean_n
+    assert capacity > scaled_walk  # the search starts from the walk at its flying scale and keeps the best
+
+
+def test_the_same_seed_gives_the_same_file(tmp_path: Path) -> None:
+    for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
+        assert _design(tmp_path / f"{name}.toml", "--seed", seed) == 0
+    assert (tmp_path / "a.toml").read_text().replace("name = \"a\"", "") == \
+        (tmp_path / "b.toml").read_text().replace("name = \"b\"", "")
+    assert (tmp_path / "a.toml").read_text().split("[rotors.1]")[1] != \
+        (tmp_path / "c.toml").read_text().split("[rotors.1]")[1]
+
+
+def test_bad_design_requests_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["design", "--constraint", "lift>=3", "--out", str(tmp_path / "x.toml")])
+    assert "expected NAME>=VALUE" in capsys.readouterr().err
+    assert main(["design", "--out", str(tmp_path / "x.txt"), "--maxiter", "1"]) == 2
+    assert "must name a .toml gait file" in capsys.readouterr().err
+    assert main(["design", "--constraint", "margin_deg>=89.99", "--maxiter", "2", "--out",
+                 str(tmp_path / "y.toml")]) == 2
+    assert "no feasible design" in capsys.readouterr().err and not (tmp_path / "y.toml").exists()
