@@ -131,6 +131,10 @@ def _build_parser() -> argparse.ArgumentParser:
     design.add_argument("--out", type=Path, required=True, help="the designed gait file (.toml)")
     design.add_argument("--json", action="store_true", help="print the result as JSON")
 
+    sensitivity = commands.add_parser("sensitivity", help="which reconstructions of the seed's gaits (mapping, signs, "
+                                                          "duty factor, waveform, amplitude) give its classification")
+    sensitivity.add_argument("--json", action="store_true")
+
     plot_gait = commands.add_parser("plot-gait", help="α₁..α₄ over one period (seed Figs. 2–8)")
     plot_gait.add_argument("gait")
     _shape_options(plot_gait)
@@ -300,6 +304,29 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sensitivity(args: argparse.Namespace) -> int:
+    from sitl.offline.reconstruction import sweep
+
+    result = sweep()
+    if args.json:
+        print(json.dumps({"total": result.total, "reproducing": result.reproducing, "run_unscaled": result.run_unscaled,
+                          "by_choice": result.by_choice, "ours_reproduces": result.ours.reproduces,
+                          "ours_run_unscaled": result.ours.run_flies_unscaled,
+                          "run_unscaled_variants": [dataclasses.asdict(v) for v in result.flying]}))
+        return 0
+    print(f"{result.reproducing} of {result.total} reconstructions give the seed's classification; "
+          f"{result.run_unscaled} of them also fly the run unscaled (hover trim at scale 1)")
+    print(f"ours (mapping LF,LH,RH,RF, signs +,+,-,-, 30 deg, retract_linear): reproduces "
+          f"{result.ours.reproduces}, run unscaled {result.ours.run_flies_unscaled}")
+    for choice in ("duty_shift", "waveform", "amplitude_deg"):
+        cells = ", ".join(f"{value}: {hits}/{n}" for value, (n, hits) in result.by_choice[choice].items())
+        print(f"  {choice}: {cells}")
+    for choice in ("mapping", "signs"):
+        good = sum(1 for n, hits in result.by_choice[choice].values() if hits)
+        print(f"  {choice}: {good} of {len(result.by_choice[choice])} values reproduce in some variant")
+    return 0
+
+
 def _plot_gait(args: argparse.Namespace) -> int:
     from sitl.offline.figures import plot_gait
 
@@ -313,7 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
     handlers = {"list": _list, "show": _show, "analyze": _analyze, "plot": _plot, "plot-gait": _plot_gait,
-                "tradeoff": _tradeoff, "design": _design}
+                "tradeoff": _tradeoff, "design": _design, "sensitivity": _sensitivity}
     try:
         return handlers[args.command](args)
     except (GaitError, ValueError) as error:
