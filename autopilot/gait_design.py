@@ -2,7 +2,8 @@
 constraints a vehicle imposes (docs/gaits.md "Designed gaits").
 
 Design variables, per rotor: the amplitude [deg], the touchdown phase (rotor 1's is kept: only the offsets matter)
-and the duty factor; the legs, signs and waveforms are the starting gait's. Constraints, always: regular at level,
+and the duty factor; optionally the waveform (one search per waveform, the best kept); the legs and signs are the
+starting gait's. Constraints, always: regular at level,
 the eq.-(14) hover trim with the rotors' signs through the cycle, and the servo limits (travel [rad], rate [rad/s] at
 the gait's period); optionally a floor on the margin, the accepted area or the capacity. Objective: maximise the
 lateral-force capacity or the margin (:mod:`autopilot.tradeoff`). Optimiser: ``scipy.optimize.differential_evolution``
@@ -18,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from autopilot.gaits import Gait
+from autopilot.gaits import WAVEFORMS, Gait
 from autopilot.singularity import analyze_tilt, flying_scale
 from autopilot.tradeoff import lateral_capacity
 from autopilot.vehicle_parameters import SEED, VehicleParameters
@@ -120,9 +121,29 @@ def _start(base: Gait) -> np.ndarray:
     return np.array([r.amplitude_deg / n for r in base.rotors] + offsets + duties)
 
 
-def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED) -> DesignResult:
-    """Optimise ``base``'s shape under ``spec``; the result is checked by :func:`score_shape` at 1000 samples and
-    raises ``ValueError`` naming what it breaks if the optimiser found no feasible shape."""
+def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED,
+                waveforms: tuple[str, ...] = ()) -> DesignResult:
+    """Optimise ``base``'s shape under ``spec``; with ``waveforms``, once per waveform (every rotor's) and the best
+    feasible result is kept. The result is checked by :func:`score_shape` at 1000 samples; ``ValueError`` names what
+    it breaks when no feasible shape was found."""
+    if not waveforms:
+        return _design_one(base, spec, name, params)
+    results, errors = [], []
+    for waveform in waveforms:
+        if waveform not in WAVEFORMS or waveform == "constant":
+            raise ValueError(f"unknown waveform {waveform!r}; known: {', '.join(w for w in WAVEFORMS if w != 'constant')}")
+        shaped = replace(base, rotors=tuple(replace(r, waveform=waveform) for r in base.rotors))
+        try:
+            results.append(_design_one(shaped, spec, name, params))
+        except ValueError as error:
+            errors.append(str(error))
+    if not results:
+        raise ValueError("; ".join(errors))
+    best = max(results, key=lambda r: r.objective_value)
+    return replace(best, evaluations=sum(r.evaluations for r in results), wall_s=sum(r.wall_s for r in results))
+
+
+def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters) -> DesignResult:
     if spec.objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {spec.objective!r}; known: {', '.join(OBJECTIVES)}")
     for constraint, _ in spec.minimums:

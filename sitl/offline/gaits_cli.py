@@ -126,6 +126,9 @@ def _build_parser() -> argparse.ArgumentParser:
                                                              "tilts (default realistic)")
     design.add_argument("--period", type=positive_float, help="period T [s] the servo rate is checked at (default: "
                                                               "the gait's)")
+    design.add_argument("--waveform", default="", metavar="NAME|all",
+                        help="also choose the waveform: one of retract_linear, cosine, sine, or all (one search each, "
+                             "the best kept; default: the starting gait's)")
     design.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0): the same seed, the same file")
     design.add_argument("--maxiter", type=positive_int, default=60, help="generations (default 60)")
     design.add_argument("--out", type=Path, required=True, help="the designed gait file (.toml)")
@@ -279,12 +282,15 @@ def _design(args: argparse.Namespace) -> int:
     base = _load(args.base, args)
     travel = min(abs(servo.min_rad), abs(servo.max_rad))
     spec = DesignSpec(args.objective, tuple(args.constraint), travel, servo.rate_limit_rad_s, args.seed, args.maxiter)
-    result = design_gait(base, spec, args.out.stem)
+    waveforms = ("retract_linear", "cosine", "sine") if args.waveform == "all" else (
+        (args.waveform,) if args.waveform else ())
+    result = design_gait(base, spec, args.out.stem, waveforms=waveforms)
     provenance = {
         "designed_from": base.name, "objective": args.objective,
         "constraints": ["regular at level", "hover trim with the rotors' signs", f"servo travel {travel:.4f} rad",
                         f"servo rate {servo.rate_limit_rad_s:g} rad/s at T = {base.period_s:g} s (world "
                         f"{args.world})", *(f"{n} >= {v:g}" for n, v in args.constraint)],
+        "waveforms_searched": list(waveforms) or [r.waveform for r in base.rotors[:1]],
         "seed": args.seed, "maxiter": args.maxiter, "popsize": spec.popsize, "optimiser": "scipy differential_evolution",
         "score_lateral_capacity_n": result.score.lateral_capacity_n, "score_margin_deg": result.score.margin_deg,
         "score_accepted_area_deg2": result.score.accepted_area_deg2, "evaluations": result.evaluations,

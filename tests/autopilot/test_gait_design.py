@@ -57,3 +57,15 @@ def test_bad_design_requests_are_refused(tmp_path: Path, capsys: pytest.CaptureF
     assert main(["design", "--constraint", "margin_deg>=89.99", "--maxiter", "2", "--out",
                  str(tmp_path / "y.toml")]) == 2
     assert "no feasible design" in capsys.readouterr().err and not (tmp_path / "y.toml").exists()
+
+
+def test_the_waveform_can_be_chosen_too(tmp_path: Path) -> None:
+    out = tmp_path / "any_waveform.toml"
+    assert _design(out, "--seed", "2", "--waveform", "all", "--maxiter", "4") == 0
+    provenance = tomllib.loads(out.read_text())["provenance"]
+    assert provenance["waveforms_searched"] == ["retract_linear", "cosine", "sine"]
+    gait = load_gait(str(out))
+    assert len({r.waveform for r in gait.rotors}) == 1
+    analysis = analyze_gait(gait)
+    assert not analysis.singular_at_level and analysis.hover_feasible and analysis.margin_deg >= 82.0
+    assert main(["design", "--waveform", "square", "--maxiter", "1", "--out", str(tmp_path / "z.toml")]) == 2
