@@ -69,3 +69,15 @@ def test_the_tradeoff_command(capsys: pytest.CaptureFixture[str], tmp_path) -> N
         with pytest.raises(SystemExit):
             main(["tradeoff", "walk", "--scales", bad])
         assert "scales in (0, 1]" in capsys.readouterr().err
+
+
+def test_the_catalogs_front_as_docs_gaits_md_reports_it() -> None:
+    from collections import Counter
+
+    points = [p for name in CATALOG for p in tradeoff(load_gait(name), DEFAULT_SCALES)]
+    front = pareto_front(points)
+    assert len(front) == 43
+    assert Counter(p.gait for p in front) == {"trot": 18, "run": 9, "rotary_gallop": 6, "bound": 5, "pace": 2,
+                                              "transverse_gallop": 2, "walk": 1}
+    top = front[-1]
+    assert top.gait == "trot" and top.scale == 1.0 and top.lateral_capacity_n == pytest.approx(0.953, abs=5e-4)

@@ -59,3 +59,17 @@ def test_the_reported_medians_and_claim_one() -> None:
                 and g.endswith("realistic/truth")]
     assert sum(n for _, n, _, _ in designed) == sum(h for _, _, h, _ in designed) == 60
     assert 0.87 <= min(m for *_, m in designed) and max(m for *_, m in designed) <= 0.985
+
+
+SEED_AT_FLYING_SCALE = {"walk": (3, 0.176, 85.9), "run": (3, 0.245, 85.9), "trot": (1, 0.953, 72.7),
+                        "transverse_gallop": (4, 0.122, 87.3), "rotary_gallop": (4, 0.041, 89.4)}
+
+
+@pytest.mark.parametrize("name", sorted(SEED_AT_FLYING_SCALE))
+def test_the_seed_gaits_capacity_and_margin_at_their_flying_scale(name: str) -> None:
+    n, capacity, margin = SEED_AT_FLYING_SCALE[name]
+    gait = load_gait(name)
+    assert flying_scale(gait) == n
+    scaled = gait.with_scale(n)
+    assert lateral_capacity(scaled.cycle(1000).tilt_rad).mean_n == pytest.approx(capacity, abs=5e-4)
+    assert analyze_gait(scaled).margin_deg == pytest.approx(margin, abs=0.05)
