@@ -267,10 +267,16 @@ def hover_trim_feasible(gait: Gait, samples: int = 1000, params: VehicleParamete
     return _hover_feasible(gait.cycle(samples).tilt_rad, params)
 
 
-def _hover_feasible(tilt_rad: np.ndarray, params: VehicleParameters) -> bool:
+def hover_trim_rows(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> np.ndarray | None:
+    """The eq.-(14) hover trim w [rad²/s²] (K, 4) at each tilt row, or None where it fails somewhere in the cycle
+    (singular, or a rotor would have to reverse)."""
     w = np.empty_like(tilt_rad)
     trim_series(tilt_rad, params, w)
-    return bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN))
+    return w if bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN)) else None
+
+
+def _hover_feasible(tilt_rad: np.ndarray, params: VehicleParameters) -> bool:
+    return hover_trim_rows(tilt_rad, params) is not None
 
 
 def min_scale(gait: Gait, margin_deg: float | None = None, samples: int = 1000, resolution_deg: float = 0.25,

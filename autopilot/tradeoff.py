@@ -16,9 +16,9 @@ from typing import Sequence
 
 import numpy as np
 
-from autopilot.airframe import ROTOR_SPIN_SIGN, lateral_force_series, trim_series
+from autopilot.airframe import lateral_force_series
 from autopilot.gaits import Gait
-from autopilot.singularity import analyze_tilt
+from autopilot.singularity import analyze_tilt, hover_trim_rows
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: The scales ``tiltrotor-gaits tradeoff`` evaluates by default: 0.05, 0.10, …, 1.
@@ -53,9 +53,8 @@ class TradeoffPoint:
 def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> LateralCapacity:
     """The lateral force at the hover trim over the tilt rows ``tilt_rad`` (K, 4) [rad] of one cycle."""
     tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
-    w = np.empty_like(tilt)
-    trim_series(tilt, params, w)
-    if not (np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN)):
+    w = hover_trim_rows(tilt, params)
+    if w is None:
         return LateralCapacity(math.nan, math.nan, math.nan)
     force = np.empty((tilt.shape[0], 2))
     lateral_force_series(tilt, w, params, force)
