@@ -2,10 +2,11 @@
 constraints a vehicle imposes (docs/gaits.md "Designed gaits").
 
 Design variables, per rotor: the amplitude [deg], the touchdown phase (rotor 1's is kept: only the offsets matter)
-and the duty factor; optionally the waveform (one search per waveform, the best kept); the legs and signs are the
-starting gait's. Constraints, always: regular at level,
+and the duty factor; optionally the constant bias [deg] (``DesignSpec.vary_bias``) and the waveform (one search per
+waveform, the best kept); the legs and signs are the starting gait's. Constraints, always: regular at level,
 the eq.-(14) hover trim with the rotors' signs through the cycle, and the servo limits (travel [rad], rate [rad/s] at
-the gait's period); optionally a floor on the margin, the accepted area or the capacity. Objective: maximise the
+the gait's period), and a steady push the position loop can lean against (:func:`holdable_push_n`); optionally a
+floor or a ceiling on the margin, the accepted area, the capacity or the steady push. Objective: maximise the
 lateral-force capacity or the margin (:mod:`autopilot.tradeoff`). Optimiser: ``scipy.optimize.differential_evolution``
 with a penalty for infeasible shapes, seeded (``seed``), started from the starting gait at its flying scale.
 """
@@ -19,28 +20,40 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import WAVEFORMS, Gait
 from autopilot.singularity import analyze_tilt, flying_scale
 from autopilot.tradeoff import lateral_capacity
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 OBJECTIVES = ("capacity", "margin")
-#: Floors a design may require (``--constraint NAME>=VALUE``).
-CONSTRAINTS = ("margin_deg", "accepted_area_deg2", "lateral_capacity_n")
+#: What a design may bound from below or above (``--constraint NAME>=VALUE`` / ``NAME<=VALUE``).
+CONSTRAINTS = ("margin_deg", "accepted_area_deg2", "lateral_capacity_n", "lateral_net_n")
+LIMIT_OPS = (">=", "<=")
 _DUTY_RANGE = (0.2, 0.8)
 _INFEASIBLE = 1.0e3
 
 
+def holdable_push_n(params: VehicleParameters = SEED, control: ControlSpec = SEED_CONTROL) -> float:
+    """The largest steady horizontal push [N] the position loop can cancel: mass times the smaller of its
+    acceleration limit and g·tan(its tilt limit). A gait whose cycle-mean lateral force exceeds it drifts away (a
+    constant tilt pushing 6.7 m/s² diverged, 5.3 m/s² flew; docs/gaits.md "Designed gaits")."""
+    accel = min(control.max_horizontal_accel_m_s2, params.gravity_m_s2 * math.tan(control.max_tilt_rad))
+    return params.mass_kg * accel
+
+
 @dataclass(frozen=True)
 class DesignSpec:
-    """What to optimise (``objective``), the floors (``minimums``: name → value), the servo limits (travel [rad],
-    rate [rad/s]) and the optimiser's settings (``seed``, ``maxiter``, ``popsize``; analysis ``samples`` and
-    ``resolution_deg``)."""
+    """What to optimise (``objective``), the bounds (``limits``: (name, ">=" or "<=", value)), the servo limits
+    (travel [rad], rate [rad/s]), the largest steady lateral push [N] (``max_push_n``), whether the per-rotor bias is a variable (``vary_bias``; else the starting gait's is kept) and the
+    optimiser's settings (``seed``, ``maxiter``, ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
 
     objective: str = "capacity"
-    minimums: tuple[tuple[str, float], ...] = ()
+    limits: tuple[tuple[str, str, float], ...] = ()
     servo_travel_rad: float = math.radians(60.0)
     servo_rate_rad_s: float = math.inf
+    max_push_n: float = holdable_push_n()
+    vary_bias: bool = False
     seed: int = 0
     maxiter: int = 60
     popsize: int = 12
@@ -57,6 +70,7 @@ class ShapeScore:
     margin_deg: float
     accepted_area_deg2: float
     lateral_capacity_n: float
+    lateral_net_n: float
     peak_tilt_rad: float
     peak_rate_rad_s: float
 
@@ -79,7 +93,8 @@ def score_shape(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
     analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params)
     capacity = lateral_capacity(cycle.tilt_rad, params)
     return ShapeScore(analysis.singular_at_level, analysis.hover_feasible, analysis.margin_deg,
-                      analysis.accepted_area_deg2, capacity.mean_n, float(np.max(np.abs(cycle.tilt_rad))),
+                      analysis.accepted_area_deg2, capacity.mean_n, capacity.net_n,
+                      float(np.max(np.abs(cycle.tilt_rad))),
                       float(np.max(np.abs(cycle.tilt_rate_rad_s))))
 
 
@@ -94,23 +109,33 @@ def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
         broken.append(f"tilt {score.peak_tilt_rad:.4f} rad beyond the servo travel {spec.servo_travel_rad:.4f} rad")
     if score.peak_rate_rad_s > spec.servo_rate_rad_s:
         broken.append(f"tilt rate {score.peak_rate_rad_s:.3f} rad/s beyond the servo rate {spec.servo_rate_rad_s:.3f}")
-    for name, floor in spec.minimums:
+    if not score.lateral_net_n <= spec.max_push_n:
+        broken.append(f"steady push {score.lateral_net_n:.4g} N beyond the {spec.max_push_n:.4g} N the position loop "
+                      f"can hold")
+    for name, op, bound in spec.limits:
         value = getattr(score, name)
-        if not (math.isfinite(value) and value >= floor):
-            broken.append(f"{name} {value:.4g} below {floor:g}")
+        if not (math.isfinite(value) and (value >= bound if op == ">=" else value <= bound)):
+            broken.append(f"{name} {value:.4g} {'below' if op == '>=' else 'above'} {bound:g}")
     return broken
 
 
+# The design vector: amplitudes [deg], phase offsets of rotors 2–4 from rotor 1 [cycles], duty factors, and (with
+# vary_bias) biases [deg].
+_AMPLITUDES, _OFFSETS, _DUTIES, _BIASES = slice(0, 4), slice(4, 7), slice(7, 11), slice(11, 15)
+
+
 def _shape(base: Gait, x: np.ndarray) -> Gait:
-    amplitudes, offsets, duties = x[0:4], x[4:7], x[7:11]
+    amplitudes, offsets, duties = x[_AMPLITUDES], x[_OFFSETS], x[_DUTIES]
+    biases = x[_BIASES] if x.size > _BIASES.start else [r.bias_deg for r in base.rotors]
     phases = [base.rotors[0].touchdown_phase] + [(base.rotors[0].touchdown_phase + o) % 1.0 for o in offsets]
-    rotors = tuple(replace(r, amplitude_deg=float(a), touchdown_phase=float(p) % 1.0, duty_factor=float(d))
-                   for r, a, p, d in zip(base.rotors, amplitudes, phases, duties))
+    rotors = tuple(replace(r, amplitude_deg=float(a), touchdown_phase=float(p) % 1.0, duty_factor=float(d),
+                           bias_deg=float(c))
+                   for r, a, p, d, c in zip(base.rotors, amplitudes, phases, duties, biases))
     return replace(base, rotors=rotors, scale=1)
 
 
-def _start(base: Gait) -> np.ndarray:
-    """The starting gait at its flying scale, as design variables (amplitudes shrunk by 1/n)."""
+def _start(base: Gait, vary_bias: bool) -> np.ndarray:
+    """The starting gait at its flying scale, as design variables (amplitudes and biases shrunk by 1/n)."""
     try:
         n = flying_scale(base)
     except ValueError:
@@ -118,7 +143,13 @@ def _start(base: Gait) -> np.ndarray:
     first = base.rotors[0].touchdown_phase
     offsets = [(r.touchdown_phase - first) % 1.0 for r in base.rotors[1:]]
     duties = [min(max(r.duty_factor, _DUTY_RANGE[0]), _DUTY_RANGE[1]) for r in base.rotors]
-    return np.array([r.amplitude_deg / n for r in base.rotors] + offsets + duties)
+    biases = [r.bias_deg / n for r in base.rotors] if vary_bias else []
+    return np.array([r.amplitude_deg / n for r in base.rotors] + offsets + duties + biases)
+
+
+def _writable(gait: Gait) -> bool:
+    """Whether the gait file format accepts the shape (amplitude + |bias| < 90° per rotor)."""
+    return all(r.amplitude_deg + abs(r.bias_deg) < 90.0 for r in gait.rotors)
 
 
 def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED,
@@ -146,21 +177,28 @@ def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
 def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters) -> DesignResult:
     if spec.objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {spec.objective!r}; known: {', '.join(OBJECTIVES)}")
-    for constraint, _ in spec.minimums:
-        if constraint not in CONSTRAINTS:
-            raise ValueError(f"unknown constraint {constraint!r}; known: {', '.join(CONSTRAINTS)}")
+    for constraint, op, _ in spec.limits:
+        if constraint not in CONSTRAINTS or op not in LIMIT_OPS:
+            raise ValueError(f"unknown constraint {constraint!r} {op!r}; known: {', '.join(CONSTRAINTS)} with "
+                             f"{' or '.join(LIMIT_OPS)}")
     top_deg = min(89.0, math.degrees(spec.servo_travel_rad))
-    bounds = [(0.0, top_deg)] * 4 + [(0.0, 1.0)] * 3 + [_DUTY_RANGE] * 4
+    bounds = [(0.0, top_deg)] * 4 + [(0.0, 1.0)] * 3 + [_DUTY_RANGE] * 4 + [(-top_deg, top_deg)] * (4 * spec.vary_bias)
     evaluations = 0
 
-    # The search samples the cycle coarser than the final check: it aims a little above each floor.
-    searching = replace(spec, minimums=tuple((n, v + (0.2 if n == "margin_deg" else 0.01 * abs(v)))
-                                             for n, v in spec.minimums))
+    # The search samples the cycle coarser than the final check: it aims a little inside each bound.
+    def inside(name: str, op: str, v: float) -> tuple[str, str, float]:
+        step = 0.2 if name == "margin_deg" else 0.01 * abs(v)
+        return name, op, v + step if op == ">=" else v - step
+
+    searching = replace(spec, limits=tuple(inside(*limit) for limit in spec.limits), max_push_n=0.99 * spec.max_push_n)
 
     def cost(x: np.ndarray) -> float:
         nonlocal evaluations
         evaluations += 1
-        score = score_shape(_shape(base, x), spec.samples, spec.resolution_deg, params)
+        shape = _shape(base, x)
+        if not _writable(shape):
+            return 2.0 * _INFEASIBLE
+        score = score_shape(shape, spec.samples, spec.resolution_deg, params)
         broken = violations(score, searching)
         if broken:
             return _INFEASIBLE + len(broken)
@@ -168,13 +206,13 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
         return -value
 
     start = time.perf_counter()
-    x0 = np.clip(_start(base), [b[0] for b in bounds], [b[1] for b in bounds])
+    x0 = np.clip(_start(base, spec.vary_bias), [b[0] for b in bounds], [b[1] for b in bounds])
     result = differential_evolution(cost, bounds, seed=spec.seed, maxiter=spec.maxiter, popsize=spec.popsize,
                                     polish=False, x0=x0, tol=1e-8, updating="immediate")
     gait = replace(_shape(base, result.x), name=name,
                    description=f"designed from {base.name}: maximise {spec.objective}")
     score = score_shape(gait, 1000, 0.25, params)
-    broken = violations(score, spec)
+    broken = violations(score, spec) + ([] if _writable(gait) else ["amplitude + |bias| reaches 90 deg"])
     if broken:
         raise ValueError(f"no feasible design found from {base.name!r} (seed {spec.seed}): {'; '.join(broken)}")
     value = score.lateral_capacity_n if spec.objective == "capacity" else score.margin_deg
@@ -199,4 +237,6 @@ def gait_toml(gait: Gait, provenance: dict[str, object]) -> str:
         lines += ["", f"[rotors.{i}]", f"leg = {value(rotor.leg)}", f"touchdown_phase = {rotor.touchdown_phase!r}",
                   f"duty_factor = {rotor.duty_factor!r}", f"sign = {rotor.sign}",
                   f"amplitude_deg = {rotor.amplitude_deg!r}", f"waveform = {value(rotor.waveform)}"]
+        if rotor.bias_deg != 0.0:
+            lines.append(f"bias_deg = {rotor.bias_deg!r}")
     return "\n".join(lines) + "\n"

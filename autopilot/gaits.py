@@ -1,16 +1,17 @@
 """Gaits as data: the tilt angles αᵢ(t) of the four rotors follow a cat's footfall pattern (seed Section 3.2).
 
 A gait is read from a TOML file (the catalog ships in ``autopilot/gait_files/``; a user adds one by writing a file).
-Per rotor it gives the leg it mimics, the touchdown phase and duty factor of that leg, a sign, an amplitude and a
-swing waveform; for the whole gait a period T [s] and a scale n (α ← α/n, seed eq. 16).
+Per rotor it gives the leg it mimics, the touchdown phase and duty factor of that leg, a sign, an amplitude, a
+swing waveform and a constant bias; for the whole gait a period T [s] and a scale n (α ← α/n, seed eq. 16).
 
 The leg's fore–aft swing x(u) ∈ [−1, 1] is a function of its own phase u = (t/T − touchdown) mod 1: x = +1 at
 touchdown (leg fully protracted), retraction through stance (u < duty factor) to x = −1 at lift-off, protraction
 through swing back to +1. Then
 
-    αᵢ(t) = signᵢ · (amplitudeᵢ / n) · x(uᵢ) / max|x|
+    αᵢ(t) = (signᵢ · amplitudeᵢ · x(uᵢ) / max|x| + biasᵢ) / n
 
-so ``amplitude_deg`` is the largest tilt of the unscaled gait. Waveforms (all periodic; α and α̇ continuous):
+so ``amplitude_deg`` is the largest tilt of the unscaled, unbiased gait (``bias_deg`` defaults to 0; the catalog has
+none) and |α| ≤ (amplitude + |bias|) / n. Waveforms (all periodic; α and α̇ continuous):
 
 - ``retract_linear``: linear retraction through stance, cubic Hermite protraction through swing matching the stance
   slope at both ends (C¹; α̈ is piecewise linear, jumping at touchdown and lift-off);
@@ -49,7 +50,8 @@ class RotorGait:
     """The pattern of one rotor: the leg it mimics and that leg's timing, and how the leg swing becomes tilt.
 
     ``touchdown_phase`` and ``duty_factor`` are fractions of the cycle; ``sign`` is +1 or −1; ``amplitude_deg`` is the
-    largest |αᵢ| of the unscaled gait [deg].
+    largest swing of the unscaled gait [deg] about ``bias_deg``, a constant tilt [deg] added after the sign (both are
+    scaled by 1/n). amplitude + |bias| < 90°.
     """
 
     leg: str
@@ -58,6 +60,7 @@ class RotorGait:
     sign: int
     amplitude_deg: float
     waveform: str
+    bias_deg: float = 0.0
 
 
 class GaitTable(NamedTuple):
@@ -69,6 +72,7 @@ class GaitTable(NamedTuple):
     gain_rad: np.ndarray  # sign · amplitude / (n · max|x|)
     waveform: np.ndarray  # int64 waveform ids
     swing_cubic: np.ndarray  # (4, 3): k, a, b of the Hermite swing x(v) = −1 + k v + a v² + b v³
+    bias_rad: np.ndarray  # bias / n
 
 
 def _hermite_swing(duty_factor: float) -> tuple[float, float, float]:
@@ -133,7 +137,7 @@ def gait_tilt(table: GaitTable, time_s: float, tilt: np.ndarray, tilt_rate: np.n
     for i in range(4):
         x, dx, ddx = _leg_swing(table, i, phase)
         g = table.gain_rad[i]
-        tilt[i] = g * x
+        tilt[i] = g * x + table.bias_rad[i]
         tilt_rate[i] = g * dx * inv_t
         tilt_accel[i] = g * ddx * inv_t * inv_t
 
@@ -177,9 +181,10 @@ class Gait:
         return replace(self, scale=_check_scale(scale, self.source or self.name))
 
     def with_amplitude(self, amplitude_deg: float) -> "Gait":
-        """The same gait with every rotor's amplitude set to ``amplitude_deg`` [deg] (in [0, 90))."""
-        if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < 90.0):
-            raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, 90), got {amplitude_deg!r}")
+        """The same gait with every rotor's amplitude set to ``amplitude_deg`` [deg] (amplitude + |bias| < 90)."""
+        top = 90.0 - max(abs(r.bias_deg) for r in self.rotors)
+        if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < top):
+            raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, {top:g}), got {amplitude_deg!r}")
         return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
 
     def with_start_phase(self, phase_cycles: float) -> "Gait":
@@ -206,6 +211,7 @@ class Gait:
             gain,
             np.array([WAVEFORMS[r.waveform] for r in self.rotors], dtype=np.int64),
             np.array([_hermite_swing(r.duty_factor) for r in self.rotors]),
+            np.array([math.radians(r.bias_deg) / self.scale for r in self.rotors]),
         )
 
     def sample(self, time_s: float) -> TiltSample:
@@ -244,12 +250,13 @@ def _check_scale(value: object, source: str) -> int:
 def _rotor_from_table(entry: object, defaults: dict[str, object], where: str) -> RotorGait:
     if not isinstance(entry, dict):
         raise GaitError(f"{where} must be a table")
-    known = {"leg", "touchdown_phase", "duty_factor", "sign", "amplitude_deg", "waveform"}
+    required = {"leg", "touchdown_phase", "duty_factor", "sign", "amplitude_deg", "waveform"}
+    known = required | {"bias_deg"}
     unknown = sorted(set(entry) - known)
     if unknown:
         raise GaitError(f"{where}: unknown field {unknown[0]!r} (fields: {', '.join(sorted(known))})")
-    merged = {**defaults, **entry}
-    for field in sorted(known):
+    merged = {"bias_deg": 0.0, **defaults, **entry}
+    for field in sorted(required):
         if field not in merged:
             raise GaitError(f"{where}.{field} is missing")
     leg = merged["leg"]
@@ -270,7 +277,10 @@ def _rotor_from_table(entry: object, defaults: dict[str, object], where: str) ->
     amplitude = merged["amplitude_deg"]
     if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float)) or not (0.0 <= amplitude < 90.0):
         raise GaitError(f"{where}.amplitude_deg must be a number in [0, 90), got {amplitude!r}")
-    return RotorGait(leg, float(phase), float(duty), int(sign), float(amplitude), waveform)
+    bias = merged["bias_deg"]
+    if isinstance(bias, bool) or not isinstance(bias, (int, float)) or not abs(bias) + amplitude < 90.0:
+        raise GaitError(f"{where}.bias_deg must be a number with amplitude_deg + |bias_deg| < 90, got {bias!r}")
+    return RotorGait(leg, float(phase), float(duty), int(sign), float(amplitude), waveform, float(bias))
 
 
 def parse_gait(text: str, source: str = "<text>", name: str | None = None) -> Gait:

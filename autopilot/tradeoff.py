@@ -5,7 +5,8 @@ s = 1/n), computed from the closed forms (docs/gaits.md "Lateral force and the t
 Lateral-force capacity at scale s: hold the vehicle level at the hover trim of eq. (14) (zero torque, vertical force
 = weight) through the cycle; the tilts then push sideways with F_lat(t) = rows X, Y of F(α_s(t)) w(t) [N, body frame].
 ``lateral_capacity_n`` is the cycle mean of |F_lat|, ``lateral_worst_n`` its minimum, ``lateral_peak_n`` its
-maximum. They exist only where the trim does and keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
+maximum, and ``lateral_net_n`` = |cycle mean of F_lat| the steady push (what a constant tilt bias adds, and what the
+position loop must lean against; zero for a gait whose push averages out). They exist only where the trim does and keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
 """
 
 from __future__ import annotations
@@ -27,11 +28,13 @@ DEFAULT_SCALES = tuple(round(0.05 * k, 2) for k in range(1, 21))
 
 @dataclass(frozen=True)
 class LateralCapacity:
-    """|F_lat| over the cycle at the hover trim [N]: mean, minimum, maximum (NaN where the trim is infeasible)."""
+    """|F_lat| over the cycle at the hover trim [N]: mean, minimum, maximum, and the steady push |mean F_lat| (NaN
+    where the trim is infeasible)."""
 
     mean_n: float
     worst_n: float
     peak_n: float
+    net_n: float
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,7 @@ class TradeoffPoint:
     lateral_capacity_n: float
     lateral_worst_n: float
     lateral_peak_n: float
+    lateral_net_n: float
 
 
 def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> LateralCapacity:
@@ -55,11 +59,13 @@ def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> 
     tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
     w = hover_trim_rows(tilt, params)
     if w is None:
-        return LateralCapacity(math.nan, math.nan, math.nan)
+        return LateralCapacity(math.nan, math.nan, math.nan, math.nan)
     force = np.empty((tilt.shape[0], 2))
     lateral_force_series(tilt, w, params, force)
     magnitude = np.hypot(force[:, 0], force[:, 1])
-    return LateralCapacity(float(magnitude.mean()), float(magnitude.min()), float(magnitude.max()))
+    net = force.mean(axis=0)
+    return LateralCapacity(float(magnitude.mean()), float(magnitude.min()), float(magnitude.max()),
+                           float(math.hypot(net[0], net[1])))
 
 
 def tradeoff(gait: Gait, scales: Sequence[float] = DEFAULT_SCALES, samples: int = 500, resolution_deg: float = 0.25,
@@ -75,7 +81,7 @@ def tradeoff(gait: Gait, scales: Sequence[float] = DEFAULT_SCALES, samples: int 
         capacity = lateral_capacity(tilt, params)
         points.append(TradeoffPoint(gait.name, float(s), analysis.singular_at_level, analysis.margin_deg,
                                     analysis.accepted_area_deg2, analysis.hover_feasible, capacity.mean_n,
-                                    capacity.worst_n, capacity.peak_n))
+                                    capacity.worst_n, capacity.peak_n, capacity.net_n))
     return points
 
 

@@ -9,11 +9,12 @@ Prints, in one run:
 
 - the whole-catalog trade-off (``tiltrotor-gaits tradeoff --json``: every gait at s = 0.05, …, 1), in process and as
   a command;
-- one design run (``tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1``).
+- one design run (``tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1``), and the same with
+  ``--bias`` (15 variables instead of 11).
 
 The last lines are ``gaits_analyze_wall_s S``: the warm wall time of the whole command (target ≤ 2 s), and
-``gaits_tradeoff_wall_s S``: the trade-off command's (target ≤ 5 s), and ``gaits_design_wall_s S``: one design run
-(target ≤ 60 s).
+``gaits_tradeoff_wall_s S``: the trade-off command's (target ≤ 5 s), ``gaits_design_wall_s S`` and
+``gaits_design_bias_wall_s S``: one design run (target ≤ 60 s).
 
     python benchmarks/gaits.py
 """
@@ -107,17 +108,21 @@ def main() -> None:
     in_process_s = _time(lambda: [tradeoff(g) for g in gaits], repeats=3)
     print(f"whole-catalog trade-off `tiltrotor-gaits tradeoff --json` ({len(gaits)} gaits x {len(DEFAULT_SCALES)} "
           f"scales): {in_process_s:.2f} s in process, {tradeoff_s:.2f} s the whole command (median of 3)")
-    with tempfile.TemporaryDirectory() as folder:
-        design_command = [sys.executable, "-m", "sitl.offline.gaits_cli", "design", "--from", "walk", "--constraint",
-                          "margin_deg>=80", "--seed", "1", "--out", os.path.join(folder, "designed.toml"), "--json"]
-        t0 = time.perf_counter()
-        run = subprocess.run(design_command, check=True, capture_output=True, text=True)
-        design_s = time.perf_counter() - t0
-    print(f"one design run (`tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1`, 60 "
-          f"generations): {design_s:.1f} s; {run.stdout.strip()}")
+    design_s = {}
+    for label, extra in (("", []), (" --bias", ["--bias"])):
+        with tempfile.TemporaryDirectory() as folder:
+            design_command = [sys.executable, "-m", "sitl.offline.gaits_cli", "design", "--from", "walk",
+                              "--constraint", "margin_deg>=80", "--seed", "1", *extra,
+                              "--out", os.path.join(folder, "designed.toml"), "--json"]
+            t0 = time.perf_counter()
+            run = subprocess.run(design_command, check=True, capture_output=True, text=True)
+            design_s[label] = time.perf_counter() - t0
+        print(f"one design run (`tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1{label}`, 60 "
+              f"generations): {design_s[label]:.1f} s; {run.stdout.strip()}")
     print(f"gaits_analyze_wall_s {warm_s:.3f}")
     print(f"gaits_tradeoff_wall_s {tradeoff_s:.3f}")
-    print(f"gaits_design_wall_s {design_s:.3f}")
+    print(f"gaits_design_wall_s {design_s['']:.3f}")
+    print(f"gaits_design_bias_wall_s {design_s[' --bias']:.3f}")
 
 
 if __name__ == "__main__":

@@ -44,16 +44,17 @@ def _fraction_list(text: str) -> list[float]:
     return scales
 
 
-def _constraint(text: str) -> tuple[str, float]:
-    name, sep, value = text.partition(">=")
+def _constraint(text: str) -> tuple[str, str, float]:
+    op = ">=" if ">=" in text else "<="
+    name, sep, value = text.partition(op)
     try:
-        floor = float(value)
+        bound = float(value)
     except ValueError:
-        floor = math.nan
-    if not sep or name.strip() not in CONSTRAINTS or not math.isfinite(floor):
-        raise argparse.ArgumentTypeError(f"expected NAME>=VALUE with NAME one of {', '.join(CONSTRAINTS)}, got "
-                                         f"{text!r}")
-    return name.strip(), floor
+        bound = math.nan
+    if not sep or name.strip() not in CONSTRAINTS or not math.isfinite(bound):
+        raise argparse.ArgumentTypeError(f"expected NAME>=VALUE or NAME<=VALUE with NAME one of "
+                                         f"{', '.join(CONSTRAINTS)}, got {text!r}")
+    return name.strip(), op, bound
 
 
 def _amplitude(text: str) -> float:
@@ -121,7 +122,8 @@ def _build_parser() -> argparse.ArgumentParser:
     design.add_argument("--objective", choices=OBJECTIVES, default="capacity",
                         help="maximise capacity (lateral force at the hover trim) or margin (default capacity)")
     design.add_argument("--constraint", action="append", default=[], type=_constraint, metavar="NAME>=VALUE",
-                        help=f"a floor, repeatable; NAME one of {', '.join(CONSTRAINTS)}")
+                        help=f"a floor (NAME>=VALUE) or a ceiling (NAME<=VALUE), repeatable; NAME one of "
+                             f"{', '.join(CONSTRAINTS)}")
     design.add_argument("--world", default="realistic", help="world profile whose servo travel and rate bound the "
                                                              "tilts (default realistic)")
     design.add_argument("--period", type=positive_float, help="period T [s] the servo rate is checked at (default: "
@@ -129,6 +131,8 @@ def _build_parser() -> argparse.ArgumentParser:
     design.add_argument("--waveform", default="", metavar="NAME|all",
                         help="also choose the waveform: one of retract_linear, cosine, sine, or all (one search each, "
                              "the best kept; default: the starting gait's)")
+    design.add_argument("--bias", action="store_true", help="also choose each rotor's constant tilt bias (default: "
+                                                            "the starting gait's)")
     design.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0): the same seed, the same file")
     design.add_argument("--maxiter", type=positive_int, default=60, help="generations (default 60)")
     design.add_argument("--out", type=Path, required=True, help="the designed gait file (.toml)")
@@ -251,7 +255,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
              "accepted_area_deg2": round(p.accepted_area_deg2, 2), "singular_at_level": p.singular_at_level,
              "hover_feasible": p.hover_feasible, "lateral_capacity_n": finite(p.lateral_capacity_n),
              "lateral_worst_n": finite(p.lateral_worst_n), "lateral_peak_n": finite(p.lateral_peak_n),
-             "pareto": (p.gait, p.scale) in on_front} for p in points]
+             "lateral_net_n": finite(p.lateral_net_n), "pareto": (p.gait, p.scale) in on_front} for p in points]
     if args.plot is not None:
         from sitl.offline.figures import plot_tradeoff
 
@@ -260,13 +264,13 @@ def _tradeoff(args: argparse.Namespace) -> int:
         print(json.dumps(rows))
         return 0
     print(f"{'gait':<18} {'s':>5} {'margin°':>8} {'area deg²':>10} {'hover':>6} {'F_lat mean N':>12} "
-          f"{'worst N':>8} {'peak N':>8} {'Pareto':>6}")
+          f"{'worst N':>8} {'peak N':>8} {'net N':>8} {'Pareto':>6}")
     for row in rows:
-        capacity = "–" if row["lateral_capacity_n"] is None else f"{row['lateral_capacity_n']:.4f}"
-        worst = "–" if row["lateral_worst_n"] is None else f"{row['lateral_worst_n']:.4f}"
-        peak = "–" if row["lateral_peak_n"] is None else f"{row['lateral_peak_n']:.4f}"
+        capacity, worst, peak, net = ("–" if row[k] is None else f"{row[k]:.4f}" for k in
+                                      ("lateral_capacity_n", "lateral_worst_n", "lateral_peak_n", "lateral_net_n"))
         print(f"{row['gait']:<18} {row['scale']:>5.2f} {row['margin_deg']:>8.2f} {row['accepted_area_deg2']:>10,.0f} "
-              f"{str(row['hover_feasible']):>6} {capacity:>12} {worst:>8} {peak:>8} {'*' if row['pareto'] else '':>6}")
+              f"{str(row['hover_feasible']):>6} {capacity:>12} {worst:>8} {peak:>8} {net:>8} "
+              f"{'*' if row['pareto'] else '':>6}")
     if args.plot is not None:
         print(f"wrote {args.plot}")
     return 0
@@ -281,7 +285,8 @@ def _design(args: argparse.Namespace) -> int:
     servo = load_world(args.world).servo
     base = _load(args.base, args)
     travel = min(abs(servo.min_rad), abs(servo.max_rad))
-    spec = DesignSpec(args.objective, tuple(args.constraint), travel, servo.rate_limit_rad_s, args.seed, args.maxiter)
+    spec = DesignSpec(args.objective, tuple(args.constraint), travel, servo.rate_limit_rad_s, vary_bias=args.bias,
+                      seed=args.seed, maxiter=args.maxiter)
     waveforms = ("retract_linear", "cosine", "sine") if args.waveform == "all" else (
         (args.waveform,) if args.waveform else ())
     result = design_gait(base, spec, args.out.stem, waveforms=waveforms)
@@ -289,8 +294,9 @@ def _design(args: argparse.Namespace) -> int:
         "designed_from": base.name, "objective": args.objective,
         "constraints": ["regular at level", "hover trim with the rotors' signs", f"servo travel {travel:.4f} rad",
                         f"servo rate {servo.rate_limit_rad_s:g} rad/s at T = {base.period_s:g} s (world "
-                        f"{args.world})", *(f"{n} >= {v:g}" for n, v in args.constraint)],
-        "waveforms_searched": list(waveforms) or [r.waveform for r in base.rotors[:1]],
+                        f"{args.world})", f"steady push <= {spec.max_push_n:.4f} N",
+                        *(f"{n} {op} {v:g}" for n, op, v in args.constraint)],
+        "waveforms_searched": list(waveforms) or [r.waveform for r in base.rotors[:1]], "bias_varied": args.bias,
         "seed": args.seed, "maxiter": args.maxiter, "popsize": spec.popsize, "optimiser": "scipy differential_evolution",
         "score_lateral_capacity_n": result.score.lateral_capacity_n, "score_margin_deg": result.score.margin_deg,
         "score_accepted_area_deg2": result.score.accepted_area_deg2, "evaluations": result.evaluations,

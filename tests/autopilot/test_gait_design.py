@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.gait_design import DesignSpec, holdable_push_n, score_shape, violations
 from autopilot.gaits import load_gait
 from autopilot.singularity import analyze_gait
 from autopilot.tradeoff import lateral_capacity
@@ -51,7 +52,7 @@ def test_the_same_seed_gives_the_same_file(tmp_path: Path) -> None:
 def test_bad_design_requests_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit):
         main(["design", "--constraint", "lift>=3", "--out", str(tmp_path / "x.toml")])
-    assert "expected NAME>=VALUE" in capsys.readouterr().err
+    assert "expected NAME>=VALUE or NAME<=VALUE" in capsys.readouterr().err
     assert main(["design", "--out", str(tmp_path / "x.txt"), "--maxiter", "1"]) == 2
     assert "must name a .toml gait file" in capsys.readouterr().err
     assert main(["design", "--constraint", "margin_deg>=89.99", "--maxiter", "2", "--out",
@@ -69,3 +70,31 @@ def test_the_waveform_can_be_chosen_too(tmp_path: Path) -> None:
     analysis = analyze_gait(gait)
     assert not analysis.singular_at_level and analysis.hover_feasible and analysis.margin_deg >= 82.0
     assert main(["design", "--waveform", "square", "--maxiter", "1", "--out", str(tmp_path / "z.toml")]) == 2
+
+
+def test_a_bias_can_be_designed_and_every_constraint_still_holds(tmp_path: Path) -> None:
+    out = tmp_path / "biased.toml"
+    assert _design(out, "--seed", "4", "--bias", "--constraint", "lateral_net_n<=0.3") == 0
+    gait = load_gait(str(out))
+    assert any(abs(r.bias_deg) > 0.5 for r in gait.rotors)
+    assert tomllib.loads(out.read_text())["provenance"]["bias_varied"] is True
+    analysis = analyze_gait(gait, samples=2000, resolution_deg=0.1)
+    assert not analysis.singular_at_level and analysis.hover_feasible and analysis.margin_deg >= 82.0
+    servo = load_world("realistic").servo
+    cycle = gait.cycle(4000)
+    assert np.max(np.abs(cycle.tilt_rad)) <= min(abs(servo.min_rad), servo.max_rad)  # bias included
+    capacity = lateral_capacity(cycle.tilt_rad)
+    assert capacity.net_n <= 0.3 and all(r.amplitude_deg + abs(r.bias_deg) < 90.0 for r in gait.rotors)
+
+
+def test_a_steady_push_beyond_what_the_position_loop_holds_is_refused() -> None:
+    assert holdable_push_n() == pytest.approx(0.429 * 6.0)  # m · a_max; g·tan(0.6 rad) = 6.7 m/s² is not the bound
+    spec = DesignSpec()
+    # fixed tilts that push 2.9 N (6.7 m/s²; this one diverges in flight) and 2.3 N (5.3 m/s²; flies)
+    beyond = score_shape(load_gait("fixed:-31.32,19.74,46.617,-1.992"))
+    within = score_shape(load_gait("fixed:-27.405,17.273,40.79,-1.743"))
+    assert beyond.lateral_net_n > holdable_push_n() > within.lateral_net_n
+    assert any("steady push" in v for v in violations(beyond, spec))
+    assert not violations(within, spec)
+    ceiling = DesignSpec(limits=(("lateral_net_n", "<=", 1.0),))
+    assert violations(within, ceiling) == [f"lateral_net_n {within.lateral_net_n:.4g} above 1"]

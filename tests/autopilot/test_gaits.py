@@ -170,6 +170,10 @@ def test_user_gait_file(tmp_path: Path) -> None:
         (lambda t: t.replace('waveform = "cosine"', 'waveform = "square"'), r"rotors\.1\.waveform must be one of"),
         (lambda t: t.replace('sign = -1', 'sign = 2', 1), r"rotors\.3\.sign must be 1 or -1"),
         (lambda t: t.replace('amplitude_deg = 20.0', 'amplitude_deg = "big"'), r"rotors\.1\.amplitude_deg"),
+        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = 70.0', 1),
+         r"rotors\.3\.bias_deg must be a number with amplitude_deg \+ \|bias_deg\| < 90, got 70\.0"),
+        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = nan', 1), r"rotors\.3\.bias_deg"),
+        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = true', 1), r"rotors\.3\.bias_deg"),
         (lambda t: t.replace('period_s = 2.0', 'period_s = -1'), r"period_s must be a finite number > 0"),
         (lambda t: t.replace('period_s = 2.0', 'scale = 0'), r"scale must be an integer ≥ 1"),
         (lambda t: t.replace('[rotors.4]', '[rotors.5]'), r"rotors must have exactly the tables \[rotors\.1\]"),
@@ -202,3 +206,19 @@ def test_parse_gait_and_period_scale_checks() -> None:
     with pytest.raises(GaitError, match="scale must be an integer ≥ 1"):
         gait.with_scale(0)
     assert gait.with_scale(3).label == "my_walk T=2s n=3"
+
+
+def test_a_bias_adds_a_constant_tilt_scaled_with_the_gait() -> None:
+    plain = parse_gait(WALK_TEXT, "inline")
+    biased = parse_gait(WALK_TEXT.replace("[defaults]", "[defaults]\nbias_deg = -12.5").replace(
+        "sign = -1\n[rotors.4]", "sign = -1\nbias_deg = 30.0\n[rotors.4]"), "inline")
+    assert [r.bias_deg for r in plain.rotors] == [0.0] * 4
+    assert [r.bias_deg for r in biased.rotors] == [-12.5, -12.5, 30.0, -12.5]
+    for n in (1, 3):
+        a, b = plain.with_scale(n).cycle(200), biased.with_scale(n).cycle(200)
+        shift = np.radians([-12.5, -12.5, 30.0, -12.5]) / n
+        assert np.allclose(b.tilt_rad - a.tilt_rad, shift, atol=1e-15, rtol=0.0)
+        assert np.array_equal(b.tilt_rate_rad_s, a.tilt_rate_rad_s)
+        assert np.array_equal(b.tilt_accel_rad_s2, a.tilt_accel_rad_s2)
+    with pytest.raises(GaitError, match=r"amplitude_deg must be in \[0, 60\)"):
+        biased.with_amplitude(65.0)  # 65 + |30| would reach 90°

@@ -25,6 +25,7 @@ def test_capacity_is_the_lateral_force_of_the_hover_trim() -> None:
     capacity = lateral_capacity(tilt, SEED)
     expected = float(np.hypot(*trim(tilt[0], SEED).lateral_force_n))
     assert capacity.mean_n == pytest.approx(expected, rel=1e-12) and capacity.worst_n == capacity.peak_n
+    assert capacity.net_n == pytest.approx(expected, rel=1e-12)  # a constant tilt's push is all steady
     reversing = np.radians([[12.0, -5.0, 20.0, 3.0]])  # its trim needs a rotor to reverse: no capacity
     assert trim(reversing[0], SEED).reverses_rotor and np.isnan(lateral_capacity(reversing, SEED).mean_n)
 
@@ -81,3 +82,16 @@ def test_the_catalogs_front_as_docs_gaits_md_reports_it() -> None:
                                               "transverse_gallop": 2, "walk": 1}
     top = front[-1]
     assert top.gait == "trot" and top.scale == 1.0 and top.lateral_capacity_n == pytest.approx(0.953, abs=5e-4)
+
+
+def test_the_steady_push_is_the_cycle_mean_force_and_a_bias_adds_to_it() -> None:
+    trot = load_gait("trot")
+    symmetric = lateral_capacity(trot.cycle(1000).tilt_rad)
+    assert symmetric.net_n < 1e-12 < symmetric.mean_n  # the trot's push averages out over the cycle
+    def biased(biases_deg: tuple[float, ...]):
+        rotors = tuple(type(r)(**{**r.__dict__, "bias_deg": b}) for r, b in zip(trot.rotors, biases_deg))
+        return lateral_capacity(type(trot)(**{**trot.__dict__, "rotors": rotors}).cycle(1000).tilt_rad)
+
+    pushing = biased((8.0, 0.0, -8.0, 0.0))  # opposite rotors tilted opposite ways about their arms: one push
+    assert 0.29 < pushing.net_n < 0.30 and pushing.net_n < pushing.mean_n
+    assert biased((8.0, 0.0, 8.0, 0.0)).net_n < 1e-12  # the same way: their pushes cancel (a yaw torque)

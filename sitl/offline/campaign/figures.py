@@ -16,6 +16,7 @@ from sitl.offline.campaign.spec import VARIABLES  # noqa: E402
 from sitl.offline.claims import DIVERGED_M  # noqa: E402
 
 DECOUPLER_COLOURS = {"conventional": "tab:red", "modified": "tab:blue"}
+_CELLS_PER_ROW = 15  # a figure a page can hold; more cells wrap onto further rows
 _MODEL_ERRORS = tuple(v for v in VARIABLES if v.startswith(("mismatch_", "cog_offset_")))
 
 
@@ -29,28 +30,32 @@ def _colour(decoupler: str) -> str:
 
 
 def plot_error_distributions(rows: list[dict], out: Path) -> Path:
-    """Box plots of the sup error [m] per (gait, period), one box per decoupler."""
+    """Box plots of the sup error [m] per (gait, period), one box per decoupler; rows of at most
+    ``_CELLS_PER_ROW`` cells."""
     cells = list(dict.fromkeys((r["gait"], r["period_s"]) for r in sorted(rows, key=lambda r: r["cell"])))
     decouplers = sorted({r["decoupler"] for r in rows})
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(cells) * len(decouplers)), 4.2))
+    lines = [cells[k:k + _CELLS_PER_ROW] for k in range(0, len(cells), _CELLS_PER_ROW)]
+    fig, axes = plt.subplots(len(lines), 1, squeeze=False,
+                             figsize=(max(6.0, 0.9 * len(lines[0]) * len(decouplers)), 1.0 + 3.2 * len(lines)))
     width = 0.8 / len(decouplers)
-    for j, decoupler in enumerate(decouplers):
-        data = [_errors([r for r in rows if (r["gait"], r["period_s"]) == cell and r["decoupler"] == decoupler])
-                for cell in cells]
-        data = [d if d.size else np.array([np.nan]) for d in data]
-        positions = np.arange(len(cells)) + (j - (len(decouplers) - 1) / 2) * width
-        boxes = ax.boxplot(data, positions=positions, widths=width * 0.9, patch_artist=True, showfliers=True,
-                           flierprops={"markersize": 2})
-        for patch in boxes["boxes"]:
-            patch.set_facecolor(_colour(decoupler))
-            patch.set_alpha(0.5)
-        ax.plot([], [], color=_colour(decoupler), linewidth=6, alpha=0.5, label=decoupler)
-    ax.set_xticks(np.arange(len(cells)), [f"{gait_label(g)}\nT={t:g}" for g, t in cells], fontsize=7,
-                  rotation=90 if len(cells) > 20 else 0)
-    ax.set_yscale("log")
-    ax.set_ylabel("sup error [m]")
-    ax.set_title("sup error over the draws, per gait and period")
-    ax.legend(fontsize=8)
+    for ax, line in zip(axes[:, 0], lines):
+        for j, decoupler in enumerate(decouplers):
+            data = [_errors([r for r in rows if (r["gait"], r["period_s"]) == cell and r["decoupler"] == decoupler])
+                    for cell in line]
+            data = [d if d.size else np.array([np.nan]) for d in data]
+            positions = np.arange(len(line)) + (j - (len(decouplers) - 1) / 2) * width
+            boxes = ax.boxplot(data, positions=positions, widths=width * 0.9, patch_artist=True, showfliers=True,
+                               flierprops={"markersize": 2})
+            for patch in boxes["boxes"]:
+                patch.set_facecolor(_colour(decoupler))
+                patch.set_alpha(0.5)
+            ax.plot([], [], color=_colour(decoupler), linewidth=6, alpha=0.5, label=decoupler)
+        ax.set_xticks(np.arange(len(line)), [f"{gait_label(g)}\nT={t:g}" for g, t in line], fontsize=7)
+        ax.set_xlim(-0.5, len(lines[0]) - 0.5)
+        ax.set_yscale("log")
+        ax.set_ylabel("sup error [m]")
+    axes[0, 0].set_title("sup error over the draws, per gait and period")
+    axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
