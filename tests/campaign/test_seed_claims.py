@@ -23,8 +23,8 @@ def test_the_stored_rows_are_the_shipped_specs_and_fly_again_bit_for_bit() -> No
     rows = {r["flight_id"]: r for r in read_rows(PREVIEW).to_pylist()}
     plan = {f.flight_id: f for f in spec.plan()}
     assert rows.keys() == plan.keys() and {r["status"] for r in rows.values()} == {"ok"}
-    diverged = "98c779a4-c00019-d0021"  # the walk at T = 3 s on the circle, exact law: lost in this world
-    for flight_id in (next(iter(plan)), diverged, "98c779a4-c00087-d0029"):
+    diverged = "876250fa-c00019-d0021"  # the walk at T = 3 s on the circle, exact law: lost in this world
+    for flight_id in (next(iter(plan)), diverged, "876250fa-c00087-d0029"):
         again = fly_batch([plan[flight_id]], spec.metrics, "test", spec.spec_hash)[0]
         for metric in spec.metrics:
             if metric != "steps_per_s":
