@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from typing import NamedTuple, Sequence
 
-import control
 import numpy as np
 
 
@@ -85,6 +84,8 @@ def place_chain(poles: Sequence[float]) -> np.ndarray:
     a, b = chain_of_integrators(poles.size)
     if poles.size == 1:
         return np.array([-poles[0].real])
+    import control  # here, not at the top: it takes ~1 s to import, and the specs and limits above do not need it
+
     return np.asarray(control.acker(a, b, poles), dtype=np.float64).reshape(-1)
 
 

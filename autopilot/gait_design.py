@@ -45,8 +45,9 @@ def holdable_push_n(params: VehicleParameters = SEED, control: ControlSpec = SEE
 @dataclass(frozen=True)
 class DesignSpec:
     """What to optimise (``objective``), the bounds (``limits``: (name, ">=" or "<=", value)), the servo limits
-    (travel [rad], rate [rad/s]), the largest steady lateral push [N] (``max_push_n``), whether the per-rotor bias is a variable (``vary_bias``; else the starting gait's is kept) and the
-    optimiser's settings (``seed``, ``maxiter``, ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
+    (travel [rad], rate [rad/s]), the largest steady lateral push [N] (``max_push_n``), whether the per-rotor bias is
+    a variable (``vary_bias``; else the starting gait's is kept) and the optimiser's settings (``seed``, ``maxiter``,
+    ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
 
     objective: str = "capacity"
     limits: tuple[tuple[str, str, float], ...] = ()

@@ -6,7 +6,8 @@ Lateral-force capacity at scale s: hold the vehicle level at the hover trim of e
 = weight) through the cycle; the tilts then push sideways with F_lat(t) = rows X, Y of F(α_s(t)) w(t) [N, body frame].
 ``lateral_capacity_n`` is the cycle mean of |F_lat|, ``lateral_worst_n`` its minimum, ``lateral_peak_n`` its
 maximum, and ``lateral_net_n`` = |cycle mean of F_lat| the steady push (what a constant tilt bias adds, and what the
-position loop must lean against; zero for a gait whose push averages out). They exist only where the trim does and keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
+position loop must lean against; zero for a gait whose push averages out). They exist only where the trim does and
+keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
 """
 
 from __future__ import annotations

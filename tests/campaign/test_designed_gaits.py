@@ -97,7 +97,8 @@ def test_the_seed_gaits_capacity_and_margin_at_their_flying_scale(name: str) -> 
     assert analyze_gait(scaled).margin_deg == pytest.approx(margin, abs=0.05)
 
 
-@pytest.mark.parametrize("angles, flies", [("-27.405,17.273,40.79,-1.743", True), ("-31.32,19.74,46.617,-1.992", False)])
+@pytest.mark.parametrize("angles, flies", [("-27.405,17.273,40.79,-1.743", True),
+                                           ("-31.32,19.74,46.617,-1.992", False)])
 def test_the_steady_push_limit_is_where_flight_ends(angles: str, flies: bool) -> None:
     """docs/gaits.md: a constant tilt pushing 5.3 m/s² flies the circle, one pushing 6.7 m/s² diverges; the design's
     limit (6 m/s², the position loop's acceleration limit) lies between."""
