@@ -93,7 +93,9 @@ def test_the_seed_gaits_capacity_and_margin_at_their_flying_scale(name: str) -> 
     gait = load_gait(name)
     assert flying_scale(gait) == n
     scaled = gait.with_scale(n)
-    assert lateral_capacity(scaled.cycle(1000).tilt_rad).mean_n == pytest.approx(capacity, abs=5e-4)
+    lateral = lateral_capacity(scaled.cycle(1000).tilt_rad)
+    assert lateral.mean_n == pytest.approx(capacity, abs=5e-4)
+    assert lateral.net_n < (1e-12 if name in ("run", "trot") else 0.0135)  # docs/gaits.md: the steady push
     assert analyze_gait(scaled).margin_deg == pytest.approx(margin, abs=0.05)
 
 
