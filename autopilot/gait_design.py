@@ -45,13 +45,14 @@ def holdable_push_n(params: VehicleParameters = SEED, control: ControlSpec = SEE
 @dataclass(frozen=True)
 class DesignSpec:
     """What to optimise (``objective``), the bounds (``limits``: (name, ">=" or "<=", value)), the servo limits
-    (travel [rad], rate [rad/s]), the largest steady lateral push [N] (``max_push_n``), whether the per-rotor bias is
-    a variable (``vary_bias``; else the starting gait's is kept) and the optimiser's settings (``seed``, ``maxiter``,
-    ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
+    (travel ``servo_min_rad`` … ``servo_max_rad`` [rad], rate [rad/s]), the largest steady lateral push [N]
+    (``max_push_n``), whether the per-rotor bias is a variable (``vary_bias``; else the starting gait's is kept) and
+    the optimiser's settings (``seed``, ``maxiter``, ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
 
     objective: str = "capacity"
     limits: tuple[tuple[str, str, float], ...] = ()
-    servo_travel_rad: float = math.radians(60.0)
+    servo_min_rad: float = -math.radians(60.0)
+    servo_max_rad: float = math.radians(60.0)
     servo_rate_rad_s: float = math.inf
     max_push_n: float = holdable_push_n()
     vary_bias: bool = False
@@ -72,7 +73,8 @@ class ShapeScore:
     accepted_area_deg2: float
     lateral_capacity_n: float
     lateral_net_n: float
-    peak_tilt_rad: float
+    lowest_tilt_rad: float
+    highest_tilt_rad: float
     peak_rate_rad_s: float
 
 
@@ -95,7 +97,7 @@ def score_shape(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
     capacity = lateral_capacity(cycle.tilt_rad, params)
     return ShapeScore(analysis.singular_at_level, analysis.hover_feasible, analysis.margin_deg,
                       analysis.accepted_area_deg2, capacity.mean_n, capacity.net_n,
-                      float(np.max(np.abs(cycle.tilt_rad))),
+                      float(np.min(cycle.tilt_rad)), float(np.max(cycle.tilt_rad)),
                       float(np.max(np.abs(cycle.tilt_rate_rad_s))))
 
 
@@ -106,8 +108,9 @@ def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
         broken.append("singular at level")
     if not score.hover_feasible:
         broken.append("no hover trim with the rotors' signs")
-    if score.peak_tilt_rad > spec.servo_travel_rad + 1e-12:
-        broken.append(f"tilt {score.peak_tilt_rad:.4f} rad beyond the servo travel {spec.servo_travel_rad:.4f} rad")
+    if score.lowest_tilt_rad < spec.servo_min_rad - 1e-12 or score.highest_tilt_rad > spec.servo_max_rad + 1e-12:
+        broken.append(f"tilt {score.lowest_tilt_rad:.4f} … {score.highest_tilt_rad:.4f} rad beyond the servo travel "
+                      f"{spec.servo_min_rad:.4f} … {spec.servo_max_rad:.4f} rad")
     if score.peak_rate_rad_s > spec.servo_rate_rad_s:
         broken.append(f"tilt rate {score.peak_rate_rad_s:.3f} rad/s beyond the servo rate {spec.servo_rate_rad_s:.3f}")
     if not score.lateral_net_n <= spec.max_push_n:
@@ -182,8 +185,9 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
         if constraint not in CONSTRAINTS or op not in LIMIT_OPS:
             raise ValueError(f"unknown constraint {constraint!r} {op!r}; known: {', '.join(CONSTRAINTS)} with "
                              f"{' or '.join(LIMIT_OPS)}")
-    top_deg = min(89.0, math.degrees(spec.servo_travel_rad))
-    bounds = [(0.0, top_deg)] * 4 + [(0.0, 1.0)] * 3 + [_DUTY_RANGE] * 4 + [(-top_deg, top_deg)] * (4 * spec.vary_bias)
+    low_deg, high_deg = max(-89.0, math.degrees(spec.servo_min_rad)), min(89.0, math.degrees(spec.servo_max_rad))
+    swing = (0.0, min(-low_deg, high_deg))  # a swing spans ± its amplitude
+    bounds = [swing] * 4 + [(0.0, 1.0)] * 3 + [_DUTY_RANGE] * 4 + [(low_deg, high_deg)] * (4 * spec.vary_bias)
     evaluations = 0
 
     # The search samples the cycle coarser than the final check: it aims a little inside each bound.

@@ -284,15 +284,15 @@ def _design(args: argparse.Namespace) -> int:
         raise GaitError(f"--out must name a .toml gait file, got {str(args.out)!r}")
     servo = load_world(args.world).servo
     base = _load(args.base, args)
-    travel = min(abs(servo.min_rad), abs(servo.max_rad))
-    spec = DesignSpec(args.objective, tuple(args.constraint), travel, servo.rate_limit_rad_s, vary_bias=args.bias,
-                      seed=args.seed, maxiter=args.maxiter)
+    spec = DesignSpec(args.objective, tuple(args.constraint), servo.min_rad, servo.max_rad, servo.rate_limit_rad_s,
+                      vary_bias=args.bias, seed=args.seed, maxiter=args.maxiter)
     waveforms = ("retract_linear", "cosine", "sine") if args.waveform == "all" else (
         (args.waveform,) if args.waveform else ())
     result = design_gait(base, spec, args.out.stem, waveforms=waveforms)
     provenance = {
         "designed_from": base.name, "objective": args.objective,
-        "constraints": ["regular at level", "hover trim with the rotors' signs", f"servo travel {travel:.4f} rad",
+        "constraints": ["regular at level", "hover trim with the rotors' signs",
+                        f"servo travel {servo.min_rad:.4f} … {servo.max_rad:.4f} rad",
                         f"servo rate {servo.rate_limit_rad_s:g} rad/s at T = {base.period_s:g} s (world "
                         f"{args.world})", f"steady push <= {spec.max_push_n:.4f} N",
                         *(f"{n} {op} {v:g}" for n, op, v in args.constraint)],

@@ -98,3 +98,15 @@ def test_a_steady_push_beyond_what_the_position_loop_holds_is_refused() -> None:
     assert not violations(within, spec)
     ceiling = DesignSpec(limits=(("lateral_net_n", "<=", 1.0),))
     assert violations(within, ceiling) == [f"lateral_net_n {within.lateral_net_n:.4g} above 1"]
+
+
+def test_an_asymmetric_servo_travel_bounds_each_side() -> None:
+    from autopilot.gait_design import design_gait
+
+    spec = DesignSpec(limits=(("margin_deg", ">=", 80.0),), servo_min_rad=-0.15, servo_max_rad=0.9, vary_bias=True,
+                      seed=2, maxiter=6)
+    gait = design_gait(load_gait("walk"), spec, "asymmetric").gait
+    tilt = gait.cycle(4000).tilt_rad
+    assert -0.15 <= tilt.min() and tilt.max() <= 0.9
+    assert any(r.bias_deg > 0.0 for r in gait.rotors)  # the bias uses the room on the + side
+    assert "-0.1500 … 0.9000 rad" in violations(score_shape(load_gait("fixed:-20,0,0,0")), spec)[0]
