@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from autopilot.gains import SEED_CONTROL, ControlSpec
-from autopilot.gaits import WAVEFORMS, Gait
+from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait
 from autopilot.singularity import analyze_tilt, flying_scale
 from autopilot.tradeoff import lateral_capacity
 from autopilot.vehicle_parameters import SEED, VehicleParameters
@@ -153,7 +153,7 @@ def _start(base: Gait, vary_bias: bool) -> np.ndarray:
 
 def _writable(gait: Gait) -> bool:
     """Whether the gait file format accepts the shape (amplitude + |bias| < 90° per rotor)."""
-    return all(r.amplitude_deg + abs(r.bias_deg) < 90.0 for r in gait.rotors)
+    return all(r.reach_deg < TILT_LIMIT_DEG for r in gait.rotors)
 
 
 def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED,

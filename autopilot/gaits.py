@@ -38,6 +38,8 @@ LEGS = ("LF", "LH", "RH", "RF")
 WAVEFORMS: dict[str, int] = {"constant": 0, "retract_linear": 1, "cosine": 2, "sine": 3}
 _WAVEFORM_CONSTANT, _WAVEFORM_RETRACT_LINEAR, _WAVEFORM_COSINE, _WAVEFORM_SINE = 0, 1, 2, 3
 FIXED_PREFIX = "fixed:"
+#: Every tilt the format holds stays below this [deg]: amplitude + |bias| < 90 per rotor, |A| < 90 for a fixed tilt.
+TILT_LIMIT_DEG = 90.0
 GAIT_FILE_SUFFIX = ".toml"
 
 
@@ -61,6 +63,11 @@ class RotorGait:
     amplitude_deg: float
     waveform: str
     bias_deg: float = 0.0
+
+    @property
+    def reach_deg(self) -> float:
+        """amplitude + |bias| [deg]: the bound on |α| of the unscaled pattern (must stay below TILT_LIMIT_DEG)."""
+        return self.amplitude_deg + abs(self.bias_deg)
 
 
 class GaitTable(NamedTuple):
@@ -182,7 +189,7 @@ class Gait:
 
     def with_amplitude(self, amplitude_deg: float) -> "Gait":
         """The same gait with every rotor's amplitude set to ``amplitude_deg`` [deg] (amplitude + |bias| < 90)."""
-        top = 90.0 - max(abs(r.bias_deg) for r in self.rotors)
+        top = TILT_LIMIT_DEG - max(abs(r.bias_deg) for r in self.rotors)
         if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < top):
             raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, {top:g}), got {amplitude_deg!r}")
         return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
@@ -278,9 +285,11 @@ def _rotor_from_table(entry: object, defaults: dict[str, object], where: str) ->
     if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float)) or not (0.0 <= amplitude < 90.0):
         raise GaitError(f"{where}.amplitude_deg must be a number in [0, 90), got {amplitude!r}")
     bias = merged["bias_deg"]
-    if isinstance(bias, bool) or not isinstance(bias, (int, float)) or not abs(bias) + amplitude < 90.0:
+    rotor = RotorGait(leg, float(phase), float(duty), int(sign), float(amplitude), waveform,
+                      float(bias) if isinstance(bias, (int, float)) and not isinstance(bias, bool) else math.nan)
+    if not rotor.reach_deg < TILT_LIMIT_DEG:
         raise GaitError(f"{where}.bias_deg must be a number with amplitude_deg + |bias_deg| < 90, got {bias!r}")
-    return RotorGait(leg, float(phase), float(duty), int(sign), float(amplitude), waveform, float(bias))
+    return rotor
 
 
 def parse_gait(text: str, source: str = "<text>", name: str | None = None) -> Gait:

@@ -140,3 +140,32 @@ def test_with_the_steady_push_capped_a_bias_buys_nothing(tmp_path: Path) -> None
     capacity = lateral_capacity(load_gait(str(out)).cycle(1000).tilt_rad)
     assert capacity.mean_n == pytest.approx(0.6108, abs=5e-4) and capacity.net_n <= 0.05
     assert capacity.mean_n < CAPACITY_N["walk"][0]
+
+
+def _claim_one_realistic(report, kind: str) -> tuple[int, int, float, float]:
+    def of_kind(group: str) -> bool:
+        gait = group.split(" ")[0]
+        return {"seed": not gait.startswith("designed"), "bias": gait.endswith("_bias"),
+                "designed": gait.startswith("designed") and not gait.endswith("_bias")}[kind]
+
+    rows = [(n, h, m) for g, n, h, m in report.claims[0].breakdown if g.endswith("realistic/truth") and of_kind(g)]
+    ratios = [m for *_, m in rows]
+    return sum(n for n, _, _ in rows), sum(h for _, h, _ in rows), min(ratios), max(ratios)
+
+
+def test_the_designed_gaits_verdicts_under_the_causal_feedforward() -> None:
+    """docs/reproduction.md: the same grid with our other feed-forward choice."""
+    causal = CAMPAIGN.with_name("designed-vs-seed-causal")
+    spec = load_spec(DOCS / "results" / "campaigns" / "specs" / "designed-vs-seed-causal.toml")
+    assert read_manifest(causal)["spec_hash"] == spec.spec_hash
+    report, _ = build_report(causal)
+    pairs, holds, low, high = _claim_one_realistic(report, "designed")
+    assert (pairs, holds) == (60, 45) and 0.919 <= low and high <= 1.046
+    assert _claim_one_realistic(report, "bias")[:2] == (60, 12)
+    assert _claim_one_realistic(report, "seed")[:2] == (60, 56)
+    median = {(g, w, d): m for g, w, d, _, m in report.medians}
+    designed = [m for (g, w, d), m in median.items() if g.startswith("designed") and not g.endswith("_bias")
+                and w == "ideal" and d == "modified"]
+    biased = [m for (g, w, d), m in median.items() if g.endswith("_bias") and w == "ideal" and d == "modified"]
+    assert 0.0294 <= min(designed) and max(designed) <= 0.0374
+    assert 0.0097 <= min(biased) and max(biased) <= 0.0191
