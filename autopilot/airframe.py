@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from autopilot.kernel import inner_stage, stage
 from autopilot.linalg import solve4
 from autopilot.vehicle_parameters import VehicleParameters
 
@@ -26,7 +27,7 @@ from autopilot.vehicle_parameters import VehicleParameters
 ROTOR_SPIN_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def force_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, out: np.ndarray) -> None:
     """F(α), seed eq. (3): body force [N] per unit wᵢ [rad²/s²]; written into ``out`` (3×4)."""
     kf = params.thrust_coefficient_n_s2
@@ -46,7 +47,7 @@ def force_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehiclePara
     out[2, 3] = kf * c4
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def torque_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, out: np.ndarray) -> None:
     """τ(α), seed eq. (5): body torque [N·m] per unit wᵢ [rad²/s²]; written into ``out`` (3×4)."""
     lkf = params.arm_length_m * params.thrust_coefficient_n_s2
@@ -67,13 +68,13 @@ def torque_matrix(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehiclePar
     out[2, 3] = -lkf * s4 - km * c4
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def thrust_signal(rotor_speed_rad_s: float) -> float:
     """wᵢ = ϖᵢ|ϖᵢ| [rad²/s²]: what F(α) and τ(α) multiply (thrust along the rotor axis whatever the spin sign)."""
     return rotor_speed_rad_s * abs(rotor_speed_rad_s)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def body_wrench(force: np.ndarray, torque: np.ndarray, w: np.ndarray) -> tuple[float, float, float, float, float,
                                                                                  float]:
     """Body force f = F w [N] and torque t = τ w [N·m] (eqs. 1, 4) from F, τ (3×4) and w (4,): (fx, fy, fz, tx, ty,
@@ -87,7 +88,7 @@ def body_wrench(force: np.ndarray, torque: np.ndarray, w: np.ndarray) -> tuple[f
             torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def gyroscopic_torque(p: float, q: float, r: float, ixx: float, iyy: float, izz: float) -> tuple[float, float,
                                                                                                   float]:
     """ω × I_B ω [N·m] for ω = (p, q, r) [rad/s] and the diagonal inertia I_B [kg·m²] (body frame; eq. 4's missing
@@ -133,7 +134,7 @@ class Trim:
     reverses_rotor: bool
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def trim_thrust(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, effectiveness_scratch: np.ndarray,
                 system: np.ndarray, work: np.ndarray, w_out: np.ndarray) -> float:
     """Seed eq. (14), made consistent: solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g) for w [rad²/s²].

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from autopilot.decoupler import (
     CAUSAL,
@@ -50,7 +49,7 @@ from autopilot.feedback_linearization import (
 )
 from autopilot.gains import SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
-from autopilot.kernel import kernel
+from autopilot.kernel import inner_stage, stage
 from autopilot.navigation import NAV_R00, NAV_R10, NAV_SIZE, NAV_VX, NAV_VY, NAV_X, NAV_Y, NavigationState
 from autopilot.setpoint import (
     SETPOINT_AX,
@@ -135,20 +134,20 @@ def new_workspace() -> AutopilotWorkspace:
                               np.zeros(4), np.zeros((2, 4)), np.zeros(4))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def accept_setpoint(memory: AutopilotMemory, setpoint: np.ndarray) -> np.ndarray:
+@stage
+def accept_setpoint(memory: AutopilotMemory, setpoint: np.ndarray) -> bool:
     """Stage 1, the setpoint guard: a finite setpoint replaces the last valid one, a non-finite one is refused and
-    counted. Returns the setpoint to fly (the memory's copy)."""
+    counted. Returns whether it was accepted; either way the setpoint to fly is ``memory.last_setpoint``."""
     for i in range(SETPOINT_SIZE):
         if not math.isfinite(setpoint[i]):
             memory.counters[COUNT_REFUSED_SETPOINT] += 1
-            return memory.last_setpoint
+            return False
     for i in range(SETPOINT_SIZE):
         memory.last_setpoint[i] = setpoint[i]
-    return memory.last_setpoint
+    return True
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, nav: np.ndarray, setpoint: np.ndarray,
                             step_s: float) -> tuple[float, float]:
     """Stage 2, the position loop: desired world horizontal acceleration [m/s²] = setpoint feed-forward + PD (PID) on
@@ -175,7 +174,7 @@ def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, nav: n
     return ax, ay
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def desired_attitude(filt: CommandFilter, feedforward: DecouplerFeedforward, modified: bool, max_tilt_rad: float,
                      filter_state: np.ndarray, counters: np.ndarray, roll_cmd: float, pitch_cmd: float, time_s: float,
                      filtered: np.ndarray, gait_term: np.ndarray, desired: np.ndarray) -> None:
@@ -202,7 +201,7 @@ def desired_attitude(filt: CommandFilter, feedforward: DecouplerFeedforward, mod
             counters[COUNT_TILT_LIMITED] += 1
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def desired_yaw_and_altitude(setpoint: np.ndarray, desired: np.ndarray) -> None:
     """Stage 3c: ψ_d, ψ̇_d and Z_d, Ż_d, Z̈_d straight from the setpoint into ``desired`` columns 2, 3."""
     desired[0, 2] = setpoint[SETPOINT_YAW]
@@ -215,7 +214,7 @@ def desired_yaw_and_altitude(setpoint: np.ndarray, desired: np.ndarray) -> None:
     desired[3, 3] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def count_guards(counters: np.ndarray, flags: int) -> None:
     """Stage 4b: the guard events of the law into the counters."""
     if flags & GUARD_DAMPED:
@@ -226,7 +225,7 @@ def count_guards(counters: np.ndarray, flags: int) -> None:
         counters[COUNT_NON_FINITE] += 1
 
 
-@kernel
+@stage
 def autopilot_step(
     config: AutopilotConfig,
     memory: AutopilotMemory,
@@ -248,7 +247,8 @@ def autopilot_step(
     filter_state = memory.filter_state
     desired = work.desired
     rotor_accel = work.rotor_accel
-    sp = accept_setpoint(memory, setpoint)
+    accept_setpoint(memory, setpoint)
+    sp = memory.last_setpoint
     ax, ay = horizontal_acceleration(gains, memory, nav, sp, config.step_s)
     yaw = math.atan2(nav[NAV_R10], nav[NAV_R00])  # ψ of R (eq. 2), as frames.euler_from_rotation_entries
     roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, config.params.gravity_m_s2)

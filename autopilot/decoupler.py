@@ -25,10 +25,10 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
-from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, lateral_force_series, trim_series
 from autopilot.gaits import Gait
+from autopilot.kernel import inner_stage, stage
 from autopilot.vehicle_parameters import VehicleParameters
 
 CONVENTIONAL = 0
@@ -62,7 +62,7 @@ def command_filter(bandwidth_rad_s: float, step_s: float) -> CommandFilter:
     return CommandFilter(discrete[:3, :3].copy(), discrete[:3, 3].copy(), float(w))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def filter_derivatives(filt: CommandFilter, state: np.ndarray, command: float, out: np.ndarray) -> None:
     """(y, ẏ, ÿ, y⃛) of the filter now, for the current input ``command``; ``out`` (4,)."""
     w = filt.bandwidth_rad_s
@@ -72,7 +72,7 @@ def filter_derivatives(filt: CommandFilter, state: np.ndarray, command: float, o
     out[3] = w * w * w * (command - state[0]) - 3.0 * w * w * state[1] - 3.0 * w * state[2]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def filter_advance(filt: CommandFilter, state: np.ndarray, command: float) -> None:
     """One step of the filter with the input held, in place."""
     y0, y1, y2 = state[0], state[1], state[2]
@@ -118,7 +118,7 @@ def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s
     return DecouplerFeedforward(float(gait.period_s), table, np.ascontiguousarray(raw), reverses, singular)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _table_position(period_s: float, n: int, time_s: float) -> tuple[int, int, float]:
     """Where ``time_s`` falls in a periodic table of ``n`` samples over ``period_s``: (i0, i1, fraction)."""
     position = time_s / period_s
@@ -129,7 +129,7 @@ def _table_position(period_s: float, n: int, time_s: float) -> tuple[int, int, f
     return i0, i0 + 1 if i0 + 1 < n else 0, position - i0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.ndarray) -> None:
     """The feed-forward (2, 4) at ``time_s``: rows φ, θ; columns value and three derivatives (linear interpolation)."""
     i0, i1, frac = _table_position(feedforward.period_s, feedforward.table.shape[2], time_s)
@@ -139,7 +139,7 @@ def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.nda
                                 + frac * feedforward.table[axis, order, i1])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def raw_feedforward_at(feedforward: DecouplerFeedforward, time_s: float) -> tuple[float, float]:
     """The unsmoothed feed-forward (φ, θ) [rad] at ``time_s`` (linear interpolation of the raw table)."""
     i0, i1, frac = _table_position(feedforward.period_s, feedforward.raw.shape[1], time_s)
@@ -147,7 +147,7 @@ def raw_feedforward_at(feedforward: DecouplerFeedforward, time_s: float) -> tupl
     return ((1.0 - frac) * raw[0, i0] + frac * raw[0, i1], (1.0 - frac) * raw[1, i0] + frac * raw[1, i1])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def conventional_attitude(accel_x: float, accel_y: float, yaw_rad: float, gravity: float) -> tuple[float, float]:
     """Seed eqs. (12)–(13) without the tilt-rotor terms: (φ_d, θ_d) [rad] for a world acceleration [m/s²]."""
     s = math.sin(yaw_rad)

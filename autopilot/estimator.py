@@ -25,8 +25,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from autopilot.kernel import inner_stage, stage
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_VELOCITY
 
 # Measurement layout (one row per tick, written by the sensors, read here).
@@ -51,7 +51,8 @@ E_POSITION, E_VELOCITY, E_ATTITUDE, E_GYRO_BIAS, E_ACCEL_BIAS = 0, 3, 6, 9, 12
 E_SIZE = 15
 
 # Kinds of correction (indices of EstimatorMemory.nis / fused / rejected).
-FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = 0, 1, 2, 3
+# np.int64, not int: numba would compile the correction once per kind for a literal int argument.
+FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = (np.int64(k) for k in range(4))
 FUSE_KINDS = 4
 
 
@@ -150,7 +151,7 @@ def level_attitude(specific_force_body: np.ndarray, field_body: np.ndarray, decl
     return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ tilt
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _rotate_by(x: np.ndarray, wx: float, wy: float, wz: float) -> None:
     """R ← R Exp([w]×) (Rodrigues), in place on the nominal state's R."""
     angle = math.sqrt(wx * wx + wy * wy + wz * wz)
@@ -176,7 +177,7 @@ def _rotate_by(x: np.ndarray, wx: float, wy: float, wz: float) -> None:
         x[R + 3 * row + 2] = r0 * e02 + r1 * e12 + r2 * e22
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _propagate_nominal(config: EstimatorConfig, x: np.ndarray, meas: np.ndarray, imu_sum: np.ndarray) -> None:
     h = config.step_s
     wx = meas[MEAS_GYRO] - x[X_GYRO_BIAS]
@@ -201,7 +202,7 @@ def _propagate_nominal(config: EstimatorConfig, x: np.ndarray, meas: np.ndarray,
     _rotate_by(x, wx * h, wy * h, wz * h)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarray, imu_sum: np.ndarray,
                           scratch: np.ndarray) -> None:
     """P ← Φ P Φᵀ + Q over Δt = covariance_every · step_s with the mean ω̂, f̂ of the interval."""
@@ -264,7 +265,7 @@ def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarra
         cov[E_ACCEL_BIAS + i, E_ACCEL_BIAS + i] += q_ba
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _inject(x: np.ndarray, dx: np.ndarray) -> None:
     for i in range(3):
         x[X_POSITION + i] += dx[E_POSITION + i]
@@ -274,7 +275,7 @@ def _inject(x: np.ndarray, dx: np.ndarray) -> None:
     _rotate_by(x, dx[E_ATTITUDE], dx[E_ATTITUDE + 1], dx[E_ATTITUDE + 2])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _scalar_update(config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float,
                    variance: float, kind: int) -> None:
     """One gated scalar correction with the measurement row ``h`` (15,) and innovation ν; P ← P − K Kᵀ S."""
@@ -304,7 +305,7 @@ def _scalar_update(config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarr
     _inject(memory.x, dx)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
     h = memory.scratch[2, 2]
     x = memory.x
@@ -322,7 +323,7 @@ def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray
                        config.gps_velocity_sigma_m_s ** 2, FUSE_GPS_VELOCITY)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
     h = memory.scratch[2, 2]
     x = memory.x
@@ -354,7 +355,7 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
             _scalar_update(config, memory, h, innovation, config.heading_sigma_rad ** 2, FUSE_MAG)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _bound_covariance(cov: np.ndarray) -> None:
     for i in range(E_SIZE):
         for j in range(i + 1, E_SIZE):
@@ -364,7 +365,7 @@ def _bound_covariance(cov: np.ndarray) -> None:
         cov[i, i] = min(max(cov[i, i], 1e-12), 1e6)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _save_snapshot(memory: EstimatorMemory, slot: int) -> None:
     for i in range(X_SIZE):
         memory.x_ring[slot, i] = memory.x[i]
@@ -373,7 +374,7 @@ def _save_snapshot(memory: EstimatorMemory, slot: int) -> None:
             memory.cov_ring[slot, i, j] = memory.cov[i, j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _restore_snapshot(memory: EstimatorMemory, slot: int) -> None:
     for i in range(X_SIZE):
         memory.x[i] = memory.x_ring[slot, i]
@@ -382,7 +383,7 @@ def _restore_snapshot(memory: EstimatorMemory, slot: int) -> None:
             memory.cov[i, j] = memory.cov_ring[slot, i, j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _filter_tick(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray, tick: int) -> None:
     """Predict with this tick's IMU sample, fuse its barometer and magnetometer, and at a covariance step predict
     the covariance and take a snapshot."""
@@ -395,7 +396,7 @@ def _filter_tick(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndar
         _save_snapshot(memory, (tick // config.covariance_every) % memory.x_ring.shape[0])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray, nav: np.ndarray) -> None:
     """One tick: buffer the measurement row, predict and correct (a delayed GPS sample fused at its own time and the
     buffered ticks replayed), then write the estimate into ``nav`` (NAV_* layout; body rate = ω_m − b_g, rotor

@@ -26,7 +26,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from autopilot.airframe import (
     ROTOR_SPIN_SIGN,
@@ -38,6 +37,7 @@ from autopilot.airframe import (
 )
 from autopilot.frames import euler_from_rotation_entries, wrap_angle
 from autopilot.gains import ControlGains
+from autopilot.kernel import inner_stage, stage
 from autopilot.linalg import solve4
 from autopilot.navigation import (
     NAV_P,
@@ -83,7 +83,7 @@ def new_linearization_workspace() -> LinearizationWorkspace:
                                   np.zeros((4, 4)), np.zeros((4, 5)), np.zeros((3, 4)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _body_wrench(nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.ndarray,
                  gain: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """w = ϖ|ϖ| and 2|ϖ| into ``w``, ``gain``; returns the body force and torque (F, τ already filled)."""
@@ -94,7 +94,7 @@ def _body_wrench(nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.n
     return body_wrench(force, torque, w)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _altitude_channel(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, force: np.ndarray, gain: np.ndarray,
                       params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
     """Z, Ż, Z̈ = (R f)_z/m − g and b_Z = (1/m) e₃ᵀ R (ω × f + Ḟ w) (Ḟ w = 0 for the paper law); A's Z row
@@ -114,7 +114,7 @@ def _altitude_channel(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, force:
         decoupling[3, j] = (r20 * force[0, j] + r21 * force[1, j] + r22 * force[2, j]) * inv_m * gain[j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _wrench_rate(sin_tilt: np.ndarray, cos_tilt: np.ndarray, tilt_rate: np.ndarray, w: np.ndarray,
                  params: VehicleParameters, force_rate: np.ndarray, torque_rate: np.ndarray,
                  scratch: np.ndarray) -> tuple[float, float, float, float, float, float]:
@@ -129,7 +129,7 @@ def _wrench_rate(sin_tilt: np.ndarray, cos_tilt: np.ndarray, tilt_rate: np.ndarr
     return body_wrench(force_rate, torque_rate, scratch)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _paper_attitude(nav: np.ndarray, wrench: tuple, torque: np.ndarray, gain: np.ndarray, params: VehicleParameters,
                     decoupling: np.ndarray, outputs: np.ndarray) -> None:
     """The paper law's attitude model: body rates taken as Euler rates, no gyroscopic term, α̇ = 0, W = I (no drift);
@@ -152,7 +152,7 @@ def _paper_attitude(nav: np.ndarray, wrench: tuple, torque: np.ndarray, gain: np
         decoupling[2, j] = torque[2, j] / izz * gain[j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _exact_attitude(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, torque: np.ndarray, gain: np.ndarray,
                     params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
     """The exact law's attitude model: η̇ = W(η) ω and two further derivatives with ω̇ = I⁻¹ (τ w − ω × Iω) and the
@@ -211,12 +211,12 @@ def _exact_attitude(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, torque: 
         decoupling[2, j] = (sphi * uy + cphi * uz) * sec
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _cross(ax: float, ay: float, az: float, bx: float, by: float, bz: float) -> tuple[float, float, float]:
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def output_dynamics(
     law: int,
     nav: np.ndarray,
@@ -247,7 +247,7 @@ def output_dynamics(
     _exact_attitude(nav, wrench, wrench_rate, torque, gain, params, work.decoupling, outputs)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def linearizing_control(
     law: int,
     nav: np.ndarray,

@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numba import njit
 
+from autopilot.kernel import inner_stage
+
 _FLIP_YZ = np.array([1.0, -1.0, -1.0])
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius: the flat-earth map between a local NED offset and lat/lon
 
@@ -63,7 +65,7 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
     return rot
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def euler_from_rotation_entries(r00: float, r10: float, r20: float, r21: float, r22: float) -> tuple[float, float,
                                                                                                      float]:
     """(φ, θ, ψ) [rad] from the entries of R = Rz(ψ)·Ry(θ)·Rx(φ) they depend on (eq. 2): the third row
@@ -79,7 +81,7 @@ def euler_from_rotation(rot: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")  # not a stage: the array form allocates (the loop calls the float form)
 def wrap_angle(angle_rad):  # noqa: ANN001, ANN201 (a float or an array, compiled for each)
     """Angle [rad] wrapped to (−π, π]; a float or an array of any shape."""
     wrapped = angle_rad - 2.0 * math.pi * np.floor((angle_rad + math.pi) / (2.0 * math.pi))

@@ -32,6 +32,7 @@ from typing import Iterable, NamedTuple
 import numpy as np
 from numba import njit
 
+from autopilot.kernel import inner_stage
 from autopilot.tilt import TiltSample
 
 LEGS = ("LF", "LH", "RH", "RF")
@@ -103,7 +104,7 @@ def _waveform_peak(waveform: str, duty_factor: float) -> float:
     return peak
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _leg_swing(table: GaitTable, rotor: int, phase: float) -> tuple[float, float, float]:
     """x, dx/du, d²x/du² of one rotor's waveform at gait phase ``phase`` (cycles)."""
     waveform = table.waveform[rotor]

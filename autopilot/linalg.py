@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from autopilot.kernel import inner_stage
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def solve4(matrix: np.ndarray, rhs: np.ndarray, work: np.ndarray, out: np.ndarray) -> float:
     """Solve ``matrix @ out = rhs`` (4×4) by Gaussian elimination with partial pivoting; return det(matrix).
 

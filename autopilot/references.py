@@ -24,8 +24,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from autopilot.kernel import inner_stage, stage
 from autopilot.setpoint import (
     SETPOINT_AX,
     SETPOINT_AY,
@@ -132,7 +132,7 @@ class Reference(NamedTuple):
         return out
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _accel_phase(peak_accel: float, accel_time: float, t: float) -> tuple[float, float, float]:
     """(s, v, a) after ``t`` ∈ [0, T_a] of the acceleration phase (module docstring)."""
     w = 2.0 * math.pi / accel_time
@@ -140,7 +140,7 @@ def _accel_phase(peak_accel: float, accel_time: float, t: float) -> tuple[float,
             0.5 * peak_accel * (t - math.sin(w * t) / w), 0.5 * peak_accel * (1.0 - math.cos(w * t)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _leg_profile(segment: np.ndarray, dt: float) -> tuple[float, float, float]:
     """Distance [m], speed [m/s] and acceleration [m/s²] along a SEGMENT ``dt`` [s] after its start."""
     length, speed = segment[SEG_LENGTH], segment[SEG_SPEED]
@@ -159,7 +159,7 @@ def _leg_profile(segment: np.ndarray, dt: float) -> tuple[float, float, float]:
     return ramp + speed * cruise_time + speed * t - s, speed - v, -a
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> None:
     """Write the setpoint of ``reference`` at ``time_s`` into ``out`` (flat layout of :mod:`autopilot.setpoint`)."""
     if reference.kind == SEGMENT:

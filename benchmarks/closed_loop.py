@@ -2,27 +2,32 @@
 
 Prints, in one run:
 - cold compile time of the closed loop (empty numba cache, in a subprocess) and warm load time;
-- steps per second of the compiled closed loop (gait walk at 1/3, circle reference, exact law, modified decoupler),
-  with the open-loop physics alone (same machine, same run) as the baseline it cannot beat;
+- steps per second of the compiled closed loop (gait walk at 1/3, circle reference, exact law, modified decoupler) in
+  the ideal world, the realistic world, and the realistic world flown on the EKF, each the median over ``--rounds``
+  fresh processes; with the open-loop physics alone (same machine, same run) as the baseline it cannot beat;
+- with ``--baseline DIR``: the same flights from another checkout (e.g. ``git worktree add /tmp/before <commit>``),
+  its rounds interleaved with this checkout's, so that both see the same machine (this 2-core machine's speed varies
+  by tens of percent from hour to hour);
 - with ``--grid``: the wall time of ``tiltrotor-sim paper`` (120 flights of 120 s, 2 workers), cold and warm.
 
-The last lines are ``closed_loop_steps_per_s N`` (ideal world) and ``closed_loop_realistic_steps_per_s N`` (the
-realistic world: servos, motors, drag, Dryden turbulence, mismatch), medians of the repeats; targets ≥ 1,000,000 and
-≥ 500,000; ``closed_loop_realistic_ekf_steps_per_s N`` (the realistic world flown on the EKF and the simulated
-sensors), target ≥ 300,000; with ``--grid`` the warm paper grid, target ≤ 10 s.
+The last lines are ``closed_loop_steps_per_s N`` (ideal world), ``closed_loop_realistic_steps_per_s N`` (servos,
+motors, drag, Dryden turbulence, mismatch) and ``closed_loop_realistic_ekf_steps_per_s N`` (the same flown on the
+EKF and the simulated sensors); targets ≥ 1,200,000, ≥ 1,000,000 and ≥ 450,000.
 
-    python benchmarks/closed_loop.py [--seconds 120] [--repeats 5] [--grid]
+    python benchmarks/closed_loop.py [--seconds 60] [--rounds 5] [--baseline DIR] [--grid]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 _COMPILE = """
 import time
@@ -33,6 +38,39 @@ for law in ("exact", "paper"):
     fly(load_gait("walk").with_scale(3), "circle", law=law, duration_s=0.01)
 print(time.perf_counter() - t0)
 """
+
+#: One round in a fresh process, pinned to one core: each world's flight once, then the physics alone; JSON out.
+_ROUND = """
+import json, os, sys
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+import time
+import numpy as np
+from autopilot.gaits import load_gait
+from autopilot.tilt import HarmonicTilt
+from autopilot.vehicle_parameters import SEED
+from sitl.closed_loop import fly
+from sitl.open_loop import fly_open_loop
+from sitl.physics import FREE_FLIGHT
+from sitl.plant import VehicleState
+from sitl.world import IDEAL, load_world
+
+seconds = float(sys.argv[1])
+gait = load_gait("walk").with_scale(3)
+realistic = load_world("realistic")
+rates = {}
+for name, world, nav in (("ideal", IDEAL, "truth"), ("realistic", realistic, "truth"),
+                         ("realistic+ekf", realistic, "ekf")):
+    fly(gait, "circle", duration_s=0.01, world=world, nav=nav)  # compile or load outside the timed flight
+    rates[name] = fly(gait, "circle", duration_s=seconds, log_rate_hz=10.0, world=world, nav=nav).steps_per_s
+tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0, 1.0, 2.0, 3.0], 1.0)
+fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 0.01, SEED, FREE_FLIGHT)
+t0 = time.perf_counter()
+fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, seconds, SEED, FREE_FLIGHT)
+rates["physics"] = seconds * 1000 / (time.perf_counter() - t0)
+print(json.dumps(rates))
+"""
+NAMES = ("ideal", "realistic", "realistic+ekf", "physics")
 
 
 def _subprocess_seconds(code: str, env: dict[str, str]) -> float:
@@ -46,10 +84,31 @@ def _command_seconds(args: list[str], env: dict[str, str]) -> float:
     return time.perf_counter() - t0
 
 
+def _round(checkout: Path | None, seconds: float) -> dict[str, float]:
+    """One round of flights in a fresh process from ``checkout`` (None: this one), with that checkout's own cache
+    (its sources' digest names it: two checkouts never share compiled code)."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    if checkout is not None:
+        env["PYTHONPATH"] = str(checkout)
+    run = subprocess.run([sys.executable, "-c", _ROUND, str(seconds)], capture_output=True, text=True, env=env,
+                         cwd=checkout, check=True)
+    return json.loads(run.stdout.strip().splitlines()[-1])
+
+
+def _report(label: str, rounds: list[dict[str, float]]) -> dict[str, float]:
+    medians = {name: statistics.median(r[name] for r in rounds) for name in NAMES}
+    for name in NAMES:
+        values = [r[name] for r in rounds]
+        what = "physics alone (open loop, ode3)" if name == "physics" else f"closed loop, {name} world"
+        print(f"{label:9s} {what:40s} {medians[name]:>11,.0f} steps/s (min {min(values):,.0f}, max {max(values):,.0f})")
+    return medians
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=120.0, help="simulated seconds per timed flight")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per timed flight")
+    parser.add_argument("--rounds", type=int, default=5, help="fresh processes per checkout (medians are reported)")
+    parser.add_argument("--baseline", type=Path, help="another checkout, measured in the same run, interleaved")
     parser.add_argument("--grid", action="store_true", help="also time the whole paper grid (cold and warm)")
     args = parser.parse_args()
 
@@ -65,47 +124,24 @@ def main() -> None:
             print(f"tiltrotor-sim paper (120 flights x 120 s, 2 workers, whole command): cold {grid_cold:.1f} s, "
                   f"warm {grid_warm:.1f} s (median of 3)")
 
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
-
-    import numpy as np
-
-    from autopilot.gaits import load_gait
-    from autopilot.tilt import HarmonicTilt
-    from autopilot.vehicle_parameters import SEED
-    from sitl.closed_loop import fly
-    from sitl.open_loop import fly_open_loop
-    from sitl.physics import FREE_FLIGHT
-    from sitl.plant import VehicleState
-    from sitl.world import IDEAL, load_world
-
-    gait = load_gait("walk").with_scale(3)
-    fly(gait, "circle", duration_s=0.01)
-    realistic = load_world("realistic")
-    fly(gait, "circle", duration_s=0.01, world=realistic)
-    measured = {}
-    fly(gait, "circle", duration_s=0.01, world=realistic, nav="ekf")
-    for name, world, nav in (("ideal", IDEAL, "truth"), ("realistic", realistic, "truth"),
-                             ("realistic+ekf", realistic, "ekf")):
-        rates = []
-        for _ in range(args.repeats):
-            flight = fly(gait, "circle", duration_s=args.seconds, log_rate_hz=10.0, world=world, nav=nav)
-            rates.append(flight.steps_per_s)
-        measured[name] = statistics.median(rates)
-        print(f"closed loop, {name} world (walk 1/3, circle, exact, modified): {measured[name]:,.0f} steps/s "
-              f"(min {min(rates):,.0f}, max {max(rates):,.0f}), {measured[name] / 1000:.0f}x real time at 1 kHz")
-    closed = measured["ideal"]
-
-    tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0, 1.0, 2.0, 3.0], 1.0)
-    fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 0.01, SEED, FREE_FLIGHT)
-    t0 = time.perf_counter()
-    fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, args.seconds, SEED, FREE_FLIGHT)
-    physics = args.seconds * 1000 / (time.perf_counter() - t0)
-    print(f"baseline: physics alone (open loop, ode3): {physics:,.0f} steps/s; the autopilot takes "
-          f"{(1 / closed - 1 / physics) * 1e9:.0f} ns of each {1e9 / closed:.0f} ns tick")
+    checkouts = [None] if args.baseline is None else [args.baseline.resolve(), None]
+    for checkout in checkouts:  # fill each checkout's cache before anything is timed
+        _round(checkout, 0.01)
+    rounds: dict[Path | None, list[dict[str, float]]] = {c: [] for c in checkouts}
+    for _ in range(args.rounds):
+        for checkout in checkouts:
+            rounds[checkout].append(_round(checkout, args.seconds))
+    if args.baseline is not None:
+        before = _report("baseline", rounds[args.baseline.resolve()])
+    medians = _report("this", rounds[None])
+    if args.baseline is not None:
+        print("this / baseline: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in NAMES))
+    closed = medians["ideal"]
+    print(f"the autopilot and the loop take {(1 / closed - 1 / medians['physics']) * 1e9:.0f} ns of each "
+          f"{1e9 / closed:.0f} ns tick (ideal world)")
     print(f"closed_loop_steps_per_s {closed:.0f}")
-    print(f"closed_loop_realistic_steps_per_s {measured['realistic']:.0f}")
-    print(f"closed_loop_realistic_ekf_steps_per_s {measured['realistic+ekf']:.0f}")
+    print(f"closed_loop_realistic_steps_per_s {medians['realistic']:.0f}")
+    print(f"closed_loop_realistic_ekf_steps_per_s {medians['realistic+ekf']:.0f}")
 
 
 if __name__ == "__main__":

@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -31,19 +31,44 @@ from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_VELOCITY
 from gcs_scripts.telemetry import TelemetrySampler
-from gcs_scripts.vehicle_link import MAV, LinkError, VehicleLink, flight_streams
+from gcs_scripts.vehicle_link import MAV, Interrupted, LinkError, VehicleLink, flight_streams
+from sitl.lifecycle import EXIT_SIGNALLED, ChildProcess, SignalDeadline
+
+VEHICLE_READY = "sitl-tiltrotor ready"  # the vehicle's readiness line (sitl.mavlink.cli.READY)
+READY_PROGRESS_INTERVAL_S = 10.0  # wall time between two lines while waiting for a spawned vehicle
+STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM, gcs-fly and its vehicle are gone within this [wall s]
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time: one setpoint per LOCAL_POSITION_NED
 PROGRESS_INTERVAL_S = 10.0  # vehicle time between two progress lines while flying the reference
 RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
 
 
-def _spawn(port: int, speedup: float, nav: str) -> subprocess.Popen:
-    """A vehicle process flying on ``nav`` (truth or ekf) sending to 127.0.0.1:``port``, on a UDP port of its own
-    that the system chooses."""
-    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
-               "--speedup", f"{speedup:g}", "--nav", nav, "--log-level", "warning"]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL)
+def _vehicle_argv(command: str, port: int, speedup: float, nav: str) -> list[str]:
+    """The vehicle process to start: ``command`` (shell words; empty: this Python's ``-m sitl.mavlink``) flying on
+    ``nav`` (truth or ekf), sending to 127.0.0.1:``port``, on a UDP and a TCP port the system chooses."""
+    program = shlex.split(command) if command.strip() else [sys.executable, "-m", "sitl.mavlink"]
+    return [*program, "--udp", str(port), "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}",
+            "--nav", nav, "--log-level", "warning"]
+
+
+def _start_vehicle(argv: list[str], stop: SignalDeadline, vehicle: VehicleLink,
+                   say: Callable[[str], None]) -> ChildProcess | None:
+    """Start the vehicle process and wait for its readiness line as long as it lives (it compiles its flight loop on
+    a first run), saying what is awaited every 10 s. None when it exited first (its last stderr lines are told)."""
+    child = ChildProcess(argv, VEHICLE_READY)
+    stop.children.append(child)
+    say(f"started the vehicle process (pid {child.pid}); waiting for its readiness line")
+    if child.wait_ready("the vehicle process's readiness line (a first run compiles the flight loop)", say,
+                        READY_PROGRESS_INTERVAL_S, stopped=lambda: vehicle.interrupted):
+        say(f"vehicle process ready after {child.ready_after_s:.1f} s")
+        return child
+    if vehicle.interrupted:
+        return child
+    code = child.stop()
+    lines = child.last_stderr()
+    say(f"the vehicle process exited with code {code} before it was ready" +
+        (";\n" + "\n".join(f"  | {line}" for line in lines) if lines else " (nothing on its stderr)"))
+    return None
 
 
 def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, recorder=None,
@@ -205,12 +230,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--nav", choices=("truth", "ekf"), default="truth",
                         help="with --spawn-sitl: what the vehicle flies on (default truth, the seed's reproduction; "
                              "the vehicle's own default is its EKF)")
-    parser.add_argument("--timeout", type=float, default=120.0, help="wait this long for a heartbeat [s]")
+    parser.add_argument("--sitl-command", default="", metavar="COMMAND",
+                        help="with --spawn-sitl: the program to start (shell words; the vehicle flags are appended; "
+                             "default: this Python's -m sitl.mavlink)")
+    parser.add_argument("--timeout", type=float, default=120.0,
+                        help="wait this long for a heartbeat [s] (with --spawn-sitl: from the vehicle's readiness line)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``gcs-fly``: 0 after a completed flight, 1 when a step failed, 2 on a bad flag."""
+    """Entry point of ``gcs-fly``: 0 after a completed flight, 1 when a step failed (or a spawned vehicle exited
+    before it was ready), 2 on a bad flag, 130 after SIGINT and 143 after SIGTERM."""
     args = build_parser().parse_args(argv)
     for name in ("period", "duration", "altitude", "speedup", "timeout"):
         value = getattr(args, name)
@@ -218,26 +248,40 @@ def main(argv: list[str] | None = None) -> int:
             print(f"gcs-fly: error: --{name} must be a finite number > 0", file=sys.stderr)
             return 2
     vehicle = VehicleLink(args.connect)  # bound first, so that a spawned vehicle has someone to send to
-
-    def interrupt(_signum: int, _frame: object) -> None:
-        vehicle.interrupted = True
-
-    signal.signal(signal.SIGINT, interrupt)
-    signal.signal(signal.SIGTERM, interrupt)
-    listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
-    print(f"gcs-fly: listening on {listening}", file=sys.stderr, flush=True)  # the readiness line
     if args.spawn_sitl and vehicle.local_port is None:
+        vehicle.close()
         print(f"gcs-fly: error: --spawn-sitl needs a udpin: --connect URL, got {args.connect!r}", file=sys.stderr)
         return 2
-    sitl = _spawn(vehicle.local_port, args.speedup, args.nav) if args.spawn_sitl else None
+
+    def interrupt(_signum: int) -> None:
+        vehicle.interrupted = True
+
+    with SignalDeadline(interrupt, STOP_DEADLINE_S) as stop:
+        return _run(args, vehicle, stop)
+
+
+def _say(text: str) -> None:
+    print(f"gcs-fly: {text}", file=sys.stderr, flush=True)
+
+
+def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -> int:
+    """Everything after the link is bound, under ``stop`` (SIGINT/SIGTERM end it within ``STOP_DEADLINE_S``)."""
+    listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
+    print(f"gcs-fly: listening on {listening}", file=sys.stderr, flush=True)  # the readiness line
+    sitl: ChildProcess | None = None
     recorder = None
     code = 0
-    if args.rrd is not None or args.rerun_connect:
-        from sitl.recording import FlightRecorder
-
-        recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
-                                  connect_url=args.rerun_connect, estimation=True)
     try:
+        if args.spawn_sitl:
+            sitl = _start_vehicle(_vehicle_argv(args.sitl_command, vehicle.local_port, args.speedup, args.nav), stop,
+                                  vehicle, _say)
+            if sitl is None:
+                return 1
+        if args.rrd is not None or args.rerun_connect:
+            from sitl.recording import FlightRecorder
+
+            recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
+                                      connect_url=args.rerun_connect, estimation=True)
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(fly_streams(recording=recorder is not None))
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
@@ -247,8 +291,7 @@ def main(argv: list[str] | None = None) -> int:
         vehicle.set_param("FL_LAW", LAWS[args.law])
         reference = (Reference.named(args.reference, (0.0, 0.0, args.altitude)) if args.start is None else
                      reference_from_start(args.reference, args.start, args.altitude))
-        result = fly_reference(vehicle, reference, args.duration, recorder, args.period,
-                               lambda text: print(f"gcs-fly: {text}", file=sys.stderr, flush=True))
+        result = fly_reference(vehicle, reference, args.duration, recorder, args.period, _say)
         start_ned = frames.vector_seed_to_ned(reference.sample(0.0)[SETPOINT_POSITION]) + 0.0  # (+0.0: no "-0.0" in the JSON)
         result.update({"reference": args.reference, "start_ned_m": start_ned.tolist(), "gait": args.gait,
                        "period_s": args.period,
@@ -259,23 +302,31 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{args.reference} with {args.gait} (T = {args.period:g} s), {args.decoupler}, {args.law}: "
                   f"sup error {result['sup_error_m']:.6g} m, rms {result['rms_error_m']:.6g} m, "
                   f"achieved speedup {result['achieved_speedup']:.1f}x")
+    except Interrupted:
+        _say(f"interrupted by {signal.Signals(stop.signum or signal.SIGINT).name}; ending the flight")
+        code = EXIT_SIGNALLED.get(stop.signum or signal.SIGINT, 1)
     except LinkError as error:
-        print(f"gcs-fly: {error}; ending the flight", file=sys.stderr)
+        _say(f"{error}; ending the flight")
         code = 1
-        vehicle.interrupted = False  # a second signal while landing gives up
-        try:
-            vehicle.set_mode(Mode.LAND, "LAND")
-        except LinkError:
-            pass
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if code != 0 and sitl is None:  # someone else's vehicle is left landing (a spawned one is stopped)
+            _command_land(vehicle)
         if recorder is not None:
             recorder.close()
         vehicle.close()
         if sitl is not None:
-            sitl.terminate()
-            sitl.wait(timeout=30)
+            sitl.stop(timeout_s=2.0)
     return code
+
+
+def _command_land(vehicle: VehicleLink) -> None:
+    """LAND, best effort and briefly (a second signal, or no answer within 1 s, gives up)."""
+    vehicle.interrupted = False
+    try:
+        vehicle.command_ack(MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.LAND, what="LAND",
+                            timeout_s=1.0)
+    except LinkError:
+        pass
 
 
 if __name__ == "__main__":

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, typeof
+from numba import typeof
 
+from autopilot.airframe import ROTOR_SPIN_SIGN
 from autopilot.controller import (
     AUTOPILOT_OUTPUT_SIZE,
     COUNT_CLIPPED,
@@ -49,7 +50,7 @@ from autopilot.estimator import (
 from autopilot.frames import euler_from_rotation
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
-from autopilot.kernel import kernel
+from autopilot.kernel import inner_stage, kernel, stage
 from autopilot.metrics import TrackingMetrics, tracking_metrics
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
 from autopilot.references import Reference, reference_setpoint
@@ -196,7 +197,7 @@ def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopL
                    np.zeros((n_rows, 2, 6)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def navigation_from_truth(state: np.ndarray, nav: np.ndarray) -> None:
     """The autopilot's navigation state from the true state (the seed's reproduction flies on truth): each field
     copied from the physics' layout into the autopilot's."""
@@ -229,100 +230,144 @@ class DirectCall:
         return self._entry(*args)
 
 
+#: ``spool_speed_rad_s`` of a batch the autopilot flies (any value < 0); ≥ 0 spools the rotors instead.
+FLY = -1.0
+SPOOL_RATE_PER_S = 8.0  # when spooling, each rotor's speed error decays at this rate [1/s]
+
+
+@inner_stage
+def _tick_inputs(setup: LoopSetup, memory: LoopMemory, state: np.ndarray, reference: Reference, noise: LoopNoise,
+                 k: int, t: float) -> None:
+    """The first half of tick ``k`` at time ``t`` [s]: reference → setpoint; the world (wind, failures; the
+    turbulence's noise row ``k``); gait → commanded α, α̇ (``scratch.tilt[0]``, ``scratch.tilt_rate``); the servos →
+    measured α, α̇ (``scratch.measured``)."""
+    scratch = memory.scratch
+    reference_setpoint(reference, t, scratch.setpoint)
+    world_tick(setup.world, memory.world, noise.turbulence, k, t, state)
+    gait_tilt(setup.gait, t, scratch.tilt[0], scratch.tilt_rate, scratch.scratch[1])
+    servo_feedback(state, scratch.tilt[0], scratch.tilt_rate, setup.options, memory.world.environment,
+                   scratch.measured[0], scratch.measured[1])
+
+
+@inner_stage
+def _tick_control_and_step(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, k: int, t: float,
+                           spool_speed_rad_s: float) -> int:
+    """The second half of tick ``k``, once ``memory.nav`` holds the navigation state: the autopilot → U (or, with
+    ``spool_speed_rad_s`` ≥ 0, every rotor driven toward that speed with its sign and no control); the error and the
+    log row; one integrator step with the commanded α at the stage times. Returns the step's physics flags."""
+    scratch = memory.scratch
+    setpoint, output = scratch.setpoint, scratch.output
+    rotor_accel = output[OUT_U1:OUT_U1 + 4]
+    if spool_speed_rad_s < 0.0:
+        autopilot_step(setup.autopilot, memory.autopilot, memory.work, memory.nav, setpoint, t, scratch.measured[0],
+                       scratch.measured[1], output)
+    else:
+        limit = setup.autopilot.gains.max_rotor_accel_rad_s2
+        for j in range(AUTOPILOT_OUTPUT_SIZE):
+            output[j] = 0.0
+        for i in range(4):
+            u = SPOOL_RATE_PER_S * (ROTOR_SPIN_SIGN[i] * spool_speed_rad_s - state[STATE_ROTOR_SPEED + i])
+            rotor_accel[i] = min(limit, max(-limit, u))
+    ex = state[STATE_POSITION] - setpoint[SETPOINT_X]
+    ey = state[STATE_POSITION + 1] - setpoint[SETPOINT_Y]
+    ez = state[STATE_POSITION + 2] - setpoint[SETPOINT_Z]
+    log.error_norm[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
+    row = k // log.every
+    if k % log.every == log.phase and row < log.state.shape[0]:
+        for j in range(STATE_SIZE):
+            log.state[row, j] = state[j]
+        for j in range(SETPOINT_SIZE):
+            log.setpoint[row, j] = setpoint[j]
+        for j in range(4):
+            log.tilt[row, j] = scratch.measured[0, j]
+        for j in range(AUTOPILOT_OUTPUT_SIZE):
+            log.output[row, j] = output[j]
+        for j in range(NAV_SIZE):
+            log.nav[row, j] = memory.nav[j]
+    step_s = setup.step_s
+    for s in range(1, 3):
+        gait_tilt(setup.gait, t + setup.stage_fractions[s] * step_s, scratch.tilt[s], scratch.scratch[0],
+                  scratch.scratch[1])
+    return integrate_step(setup.method, state, step_s, rotor_accel, scratch.tilt, setup.plant, setup.options,
+                          memory.world.environment, memory.integrator)
+
+
+@inner_stage
+def _log_estimator(memory: LoopMemory, log: LoopLog, k: int) -> None:
+    """The filter's covariance (δp, δv, δθ), last NIS and biases, and the sensors' true biases into log row ``k``'s
+    (a row every ``log.every`` ticks, as :func:`_tick_control_and_step` logs)."""
+    row = k // log.every
+    if k % log.every != log.phase or row >= log.state.shape[0]:
+        return
+    estimator_memory = memory.estimator
+    for i in range(9):
+        for j in range(9):
+            log.covariance[row, i, j] = estimator_memory.cov[i, j]
+    for i in range(FUSE_KINDS):
+        log.nis[row, i] = estimator_memory.nis[i]
+    for i in range(3):
+        log.bias[row, 0, i] = estimator_memory.x[X_GYRO_BIAS + i]
+        log.bias[row, 0, 3 + i] = estimator_memory.x[X_ACCEL_BIAS + i]
+    for i in range(6):
+        log.bias[row, 1, i] = memory.sensors.bias[i]
+
+
 @kernel
-def run_closed_loop(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
-                    start_time_s: float, n_steps: int, noise: LoopNoise) -> tuple[int, int, int]:
-    """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state). Each tick:
-    reference → setpoint; world (wind, failures; ``noise`` drives the turbulence and the sensors, see
-    :class:`LoopNoise`); gait → commanded α, α̇; servo feedback → measured α, α̇; navigation state from the truth, or
-    sensors → EKF; autopilot → U; one integrator step with the commanded α at the stage times. Logs into ``log``
-    (see :class:`LoopLog`).
+def run_closed_loop_truth(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray,
+                          reference: Reference, start_time_s: float, n_steps: int, noise: LoopNoise,
+                          spool_speed_rad_s: float) -> tuple[int, int, int]:
+    """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state) with the autopilot
+    on the true state. Each tick: :func:`_tick_inputs`; navigation state from the truth; :func:`_tick_control_and_step`
+    (``spool_speed_rad_s``: :data:`FLY`, or a speed to spool the rotors to). Logs into ``log`` (see
+    :class:`LoopLog`).
 
     Returns (ticks flown, OR of the physics flags, ticks with a rotor held at a speed limit).
     """
-    # Fields hoisted out of the loop: numba re-reads (and reference-counts) a tuple's arrays at every access.
-    step_s = setup.step_s
-    gait = setup.gait
-    fractions = setup.stage_fractions
-    config = setup.autopilot
-    params = setup.plant
-    options = setup.options
-    world = setup.world
-    world_memory = memory.world
-    environment = world_memory.environment
-    autopilot_memory, work, integrator, nav = memory.autopilot, memory.work, memory.integrator, memory.nav
-    every, phase, error_norm = log.every, log.phase, log.error_norm
-    log_state, log_setpoint, log_tilt, log_output = log.state, log.setpoint, log.tilt, log.output
-    log_nav, log_covariance = log.nav, log.covariance
-    on_ekf = setup.nav_mode == NAV_EKF
-    sensors, estimator = setup.sensors, setup.estimator
-    sensor_memory, estimator_memory = memory.sensors, memory.estimator
-    meas = memory.scratch.meas
-    turbulence_noise, sensor_noise = noise.turbulence, noise.sensors
-    rows = log_state.shape[0]
-    scratch = memory.scratch
-    setpoint = scratch.setpoint
-    tilt = scratch.tilt
-    tilt_rate = scratch.tilt_rate
-    stage_rate = scratch.scratch[0]
-    tilt_accel = scratch.scratch[1]
-    measured_tilt = scratch.measured[0]
-    measured_rate = scratch.measured[1]
-    output = scratch.output
-    rotor_accel = output[OUT_U1:OUT_U1 + 4]
     flags = 0
     saturated = 0
-    row = 0
     for k in range(n_steps):
-        t = start_time_s + k * step_s
-        reference_setpoint(reference, t, setpoint)
-        world_tick(world, world_memory, turbulence_noise, k, t, state)
-        gait_tilt(gait, t, tilt[0], tilt_rate, tilt_accel)
-        servo_feedback(state, tilt[0], tilt_rate, options, environment, measured_tilt, measured_rate)
-        if on_ekf:
-            encoder_reading(sensors, sensor_noise[k], measured_tilt)
-            sample_sensors(sensors, sensor_memory, state, params.gravity_m_s2, t, sensor_noise[k], meas)
-            estimator_step(estimator, estimator_memory, meas, nav)
-        else:
-            navigation_from_truth(state, nav)
-        autopilot_step(config, autopilot_memory, work, nav, setpoint, t, measured_tilt, measured_rate, output)
-        ex = state[STATE_POSITION] - setpoint[SETPOINT_X]
-        ey = state[STATE_POSITION + 1] - setpoint[SETPOINT_Y]
-        ez = state[STATE_POSITION + 2] - setpoint[SETPOINT_Z]
-        error_norm[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
-        if k % every == phase and row < rows:
-            for j in range(STATE_SIZE):
-                log_state[row, j] = state[j]
-            for j in range(SETPOINT_SIZE):
-                log_setpoint[row, j] = setpoint[j]
-            for j in range(4):
-                log_tilt[row, j] = measured_tilt[j]
-            for j in range(AUTOPILOT_OUTPUT_SIZE):
-                log_output[row, j] = output[j]
-            for j in range(NAV_SIZE):
-                log_nav[row, j] = nav[j]
-            if on_ekf:
-                for i in range(9):
-                    for j in range(9):
-                        log_covariance[row, i, j] = estimator_memory.cov[i, j]
-                for i in range(FUSE_KINDS):
-                    log.nis[row, i] = estimator_memory.nis[i]
-                for i in range(3):
-                    log.bias[row, 0, i] = estimator_memory.x[X_GYRO_BIAS + i]
-                    log.bias[row, 0, 3 + i] = estimator_memory.x[X_ACCEL_BIAS + i]
-                for i in range(6):
-                    log.bias[row, 1, i] = sensor_memory.bias[i]
-            row += 1
-        for s in range(1, 3):
-            gait_tilt(gait, t + fractions[s] * step_s, tilt[s], stage_rate, tilt_accel)
-        step_flags = integrate_step(setup.method, state, step_s, rotor_accel, tilt, params, options, environment,
-                                    integrator)
+        t = start_time_s + k * setup.step_s
+        _tick_inputs(setup, memory, state, reference, noise, k, t)
+        navigation_from_truth(state, memory.nav)
+        step_flags = _tick_control_and_step(setup, memory, log, state, k, t, spool_speed_rad_s)
         flags |= step_flags
         if step_flags & FLAG_ROTOR_SATURATED:
             saturated += 1
         if step_flags & FLAG_REJECTED:
             return k, flags, saturated
     return n_steps, flags, saturated
+
+
+@kernel
+def run_closed_loop_ekf(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
+                        start_time_s: float, n_steps: int, noise: LoopNoise,
+                        spool_speed_rad_s: float) -> tuple[int, int, int]:
+    """As :func:`run_closed_loop_truth`, with the autopilot on the EKF: between the two halves of a tick the tilt
+    encoders, the sensors (``noise.sensors`` row k) and one filter step make the navigation state; the filter's
+    covariance, NIS and biases are logged too."""
+    flags = 0
+    saturated = 0
+    sensors, sensor_memory, meas = setup.sensors, memory.sensors, memory.scratch.meas
+    for k in range(n_steps):
+        t = start_time_s + k * setup.step_s
+        _tick_inputs(setup, memory, state, reference, noise, k, t)
+        encoder_reading(sensors, noise.sensors[k], memory.scratch.measured[0])
+        sample_sensors(sensors, sensor_memory, state, setup.plant.gravity_m_s2, t, noise.sensors[k], meas)
+        estimator_step(setup.estimator, memory.estimator, meas, memory.nav)
+        _log_estimator(memory, log, k)
+        step_flags = _tick_control_and_step(setup, memory, log, state, k, t, spool_speed_rad_s)
+        flags |= step_flags
+        if step_flags & FLAG_ROTOR_SATURATED:
+            saturated += 1
+        if step_flags & FLAG_REJECTED:
+            return k, flags, saturated
+    return n_steps, flags, saturated
+
+
+def closed_loop_kernel(setup: LoopSetup):  # noqa: ANN201 (a numba dispatcher)
+    """The compiled loop for ``setup``'s navigation source: :func:`run_closed_loop_truth` or
+    :func:`run_closed_loop_ekf` (two entry points, so that a process compiles only the one it flies)."""
+    return run_closed_loop_ekf if setup.nav_mode == NAV_EKF else run_closed_loop_truth
 
 
 @dataclass(frozen=True)
@@ -541,9 +586,10 @@ def fly(
     state[TILT] = gait.sample(0.0).tilt_rad  # the servos start where the gait does
     noise = LoopNoise(ready.noise(n_steps), rng.standard_normal((n_steps, SENSOR_NOISE_SIZE)) if nav == "ekf"
                       else np.zeros((0, SENSOR_NOISE_SIZE)))
-    run_closed_loop(setup, memory, log, state, ref, 0.0, 0, noise)  # compile or load outside the timed run
+    run = closed_loop_kernel(setup)
+    run(setup, memory, log, state, ref, 0.0, 0, noise, FLY)  # compile or load outside the timed run
     wall = time.perf_counter()
-    ticks, _, saturated = run_closed_loop(setup, memory, log, state, ref, 0.0, n_steps, noise)
+    ticks, _, saturated = run(setup, memory, log, state, ref, 0.0, n_steps, noise, FLY)
     wall = time.perf_counter() - wall
     rows = (ticks + log_every - 1) // log_every if ticks < n_steps else log.state.shape[0]
     error_time = np.arange(ticks) * step_s

@@ -15,9 +15,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from autopilot.kernel import kernel
+from autopilot.kernel import inner_stage, stage
 from autopilot.vehicle_parameters import VehicleParameters
 from sitl.physics import (
     FLAG_REJECTED,
@@ -52,7 +51,7 @@ def new_workspace() -> Workspace:
                      np.zeros((2, 4)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _stage(
     state: np.ndarray,
     rotor_accel: np.ndarray,
@@ -72,7 +71,7 @@ def _stage(
                      work.effectiveness, out)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _all_finite(values: np.ndarray) -> bool:
     for i in range(values.shape[0]):
         if not math.isfinite(values[i]):
@@ -80,7 +79,7 @@ def _all_finite(values: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _all_finite_rows(values: np.ndarray) -> bool:
     for i in range(values.shape[0]):
         for j in range(values.shape[1]):
@@ -89,7 +88,7 @@ def _all_finite_rows(values: np.ndarray) -> bool:
     return True
 
 
-@kernel
+@stage
 def integrate_step(
     method: int,
     state: np.ndarray,

@@ -29,6 +29,7 @@ from autopilot.airframe import (
     thrust_signal,
     torque_matrix,
 )
+from autopilot.kernel import inner_stage, stage
 from autopilot.vehicle_parameters import VehicleParameters
 
 # State layout (indices into the flat state array).
@@ -106,12 +107,12 @@ def ideal_environment() -> np.ndarray:
     return environment
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _clamp(value: float, low: float, high: float) -> float:
     return min(high, max(low, value))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _rotor_speed_rate(rotor_speed: float, rotor_accel: float, spin_sign: float, params: VehicleParameters) -> float:
     """ϖ̇ᵢ = Uᵢ, except that a rotor held at a speed limit does not accelerate past it."""
     magnitude = rotor_speed * spin_sign
@@ -123,7 +124,7 @@ def _rotor_speed_rate(rotor_speed: float, rotor_accel: float, spin_sign: float, 
     return rotor_accel
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def actual_tilt(state: np.ndarray, command_rad: np.ndarray, options: PhysicsOptions, environment: np.ndarray,
                 out: np.ndarray) -> None:
     """α [rad] the rotors have (4,), docs/model.md §11: a stuck servo's angle; with servo dynamics the state's α;
@@ -137,7 +138,7 @@ def actual_tilt(state: np.ndarray, command_rad: np.ndarray, options: PhysicsOpti
             out[i] = _clamp(command_rad[i], options.servo_min_rad, options.servo_max_rad)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def servo_rate(tilt_rad: float, command_rad: float, stuck: bool, options: PhysicsOptions) -> float:
     """α̇ [rad/s] of a servo with dynamics (docs/model.md §11): first-order toward the command held inside the
     travel, rate-limited; 0 when stuck."""
@@ -148,7 +149,7 @@ def servo_rate(tilt_rad: float, command_rad: float, stuck: bool, options: Physic
                   options.servo_rate_limit_rad_s)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def servo_feedback(state: np.ndarray, command_rad: np.ndarray, command_rate_rad_s: np.ndarray, options: PhysicsOptions,
                    environment: np.ndarray, tilt_out: np.ndarray, rate_out: np.ndarray) -> None:
     """What the servos report (4,): the actual α [rad] and α̇ [rad/s] (docs/model.md §11). Without servo dynamics the
@@ -160,14 +161,14 @@ def servo_feedback(state: np.ndarray, command_rad: np.ndarray, command_rate_rad_
         if stuck:
             rate_out[i] = 0.0
         elif dynamic:
-            rate_out[i] = servo_rate(state[STATE_TILT + i], command_rad[i], False, options)
+            rate_out[i] = servo_rate(state[STATE_TILT + i], command_rad[i], stuck, options)
         elif tilt_out[i] != command_rad[i]:
             rate_out[i] = 0.0
         else:
             rate_out[i] = command_rate_rad_s[i]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def _rotor_drag(state: np.ndarray, force: np.ndarray, va_x: float, va_y: float, va_z: float, params: VehicleParameters,
                 options: PhysicsOptions) -> tuple[float, float, float, float, float, float]:
     """Σ of the rotors' in-plane drag −k_d |ϖᵢ| (v_b − (v_b·nᵢ) nᵢ) [N] and its torque about the rotor-plane centre
@@ -196,7 +197,7 @@ def _rotor_drag(state: np.ndarray, force: np.ndarray, va_x: float, va_y: float, 
     return fx, fy, fz, tx, ty, tz
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def state_derivative(
     state: np.ndarray,
     rotor_accel: np.ndarray,
@@ -327,7 +328,7 @@ def state_derivative(
             out[STATE_TILT + i] = 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def apply_constraints(
     state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions,
     environment: np.ndarray, start_tilt: np.ndarray

@@ -26,7 +26,6 @@ from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from autopilot.estimator import (
     MEAS_ACCEL,
@@ -41,6 +40,7 @@ from autopilot.estimator import (
     MEAS_MAG_VALID,
     MEAS_ROTOR_SPEED,
 )
+from autopilot.kernel import stage
 from sitl.physics import STATE_BODY_RATE, STATE_POSITION, STATE_ROTATION, STATE_ROTOR_SPEED, STATE_VELOCITY
 from sitl.world.profile import Sensors
 
@@ -154,7 +154,7 @@ def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float
                         np.full(1, -1, dtype=np.int64))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray, gravity_m_s2: float,
                    time_s: float, noise: np.ndarray, meas: np.ndarray) -> None:
     """Write this tick's measurement row ``meas`` from the true ``state`` (the physics' layout) at ``time_s``;
@@ -239,7 +239,7 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
         meas[MEAS_ROTOR_SPEED + i] = q * math.floor(value / q + 0.5) if q > 0.0 else value
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@stage
 def encoder_reading(config: SensorConfig, noise: np.ndarray, tilt_rad: np.ndarray) -> None:
     """The tilt-servo encoders (4,) in place: the servo's angle [rad] + white noise, quantised; ``noise`` is this
     tick's row (its N_ENCODER columns)."""

@@ -2,8 +2,8 @@
 
 :class:`SimulatedVehicle` owns the true state, the autopilot's configuration and memory, and the gait clock. The
 process calls :meth:`SimulatedVehicle.advance` with the mode logic's :class:`autopilot.modes.Command` for a batch of
-ticks; the batch runs the same compiled closed loop as the in-process flights (:func:`sitl.closed_loop.run_closed_loop`)
-with the target propagated at every tick, or spools the rotors when not flying.
+ticks; the batch runs the same compiled closed loop as the in-process flights (:func:`sitl.closed_loop.closed_loop_kernel`)
+with the target propagated at every tick, or spools the rotors (no control) when not flying.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN
 from autopilot.controller import (
@@ -27,37 +26,34 @@ from autopilot.estimator import (
     MEAS_MAG,
     MEAS_MAG_VALID,
     MEAS_SIZE,
-    estimator_step,
     level_attitude,
     new_estimator,
 )
-from autopilot.gaits import GaitTable, gait_tilt
+from autopilot.gaits import gait_tilt
 from autopilot.modes import Command, Motors
 from autopilot.navigation import NAV_SIZE
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
 from sitl.closed_loop import (
-    NAV_EKF,
+    FLY,
     NAV_MODES,
     DirectCall,
     LoopLog,
     LoopMemory,
     LoopNoise,
     LoopSetup,
+    closed_loop_kernel,
     matched_estimator,
     navigation_from_truth,
     new_loop_log,
     new_loop_memory,
-    run_closed_loop,
 )
-from sitl.integrators import ODE3, STAGE_FRACTIONS, Workspace, integrate_step
+from sitl.integrators import ODE3, STAGE_FRACTIONS
 from sitl.physics import (
     ENV_EFFICIENCY,
     FLAG_ON_GROUND,
-    FLAG_REJECTED,
     POSITION,
-    STATE_ROTOR_SPEED,
     STATE_Z,
     TILT,
     servo_feedback,
@@ -65,44 +61,9 @@ from sitl.physics import (
 from sitl.plant import VehicleState
 from sitl.sensors import SENSOR_NOISE_SIZE, new_sensor_memory, sample_sensors, sensor_config
 from sitl.world import IDEAL, World, WorldProfile
-from sitl.world.runtime import WorldConfig, WorldMemory, world_tick
 
 NO_SENSOR_NOISE = np.zeros((0, SENSOR_NOISE_SIZE))
 MAX_GPS_LAG_S = 0.5  # the longest SIM_GPS1_LAG_MS the filter's buffer is sized for
-SPOOL_RATE_PER_S = 8.0  # rotor speed error decays at this rate when spooling [1/s]
-
-
-@njit(cache=True, error_model="numpy")
-def run_spool(state: np.ndarray, start_time_s: float, n_steps: int, step_s: float, speed_rad_s: float,
-              max_accel_rad_s2: float, gait: GaitTable, stage_fractions: np.ndarray, params, options,
-              world: WorldConfig, world_memory: WorldMemory, noise: np.ndarray, integrator: Workspace,
-              setup: LoopSetup, memory: LoopMemory, sensor_noise: np.ndarray) -> int:
-    """Drive every rotor toward ``speed_rad_s`` (with its sign) for ``n_steps`` ticks, no control, in the world;
-    on the EKF the sensors and the filter run too (the estimate keeps up on the ground). OR of the flags."""
-    on_ekf = setup.nav_mode == NAV_EKF
-    tilt = np.empty((3, 4))
-    rate = np.empty(4)
-    accel = np.empty(4)
-    rotor_accel = np.empty(4)
-    flags = 0
-    for k in range(n_steps):
-        t = start_time_s + k * step_s
-        world_tick(world, world_memory, noise, k, t, state)
-        if on_ekf:
-            sample_sensors(setup.sensors, memory.sensors, state, params.gravity_m_s2, t, sensor_noise[k],
-                           memory.scratch.meas)
-            estimator_step(setup.estimator, memory.estimator, memory.scratch.meas, memory.nav)
-        for s in range(3):
-            gait_tilt(gait, t + stage_fractions[s] * step_s, tilt[s], rate, accel)
-        for i in range(4):
-            u = SPOOL_RATE_PER_S * (ROTOR_SPIN_SIGN[i] * speed_rad_s - state[STATE_ROTOR_SPEED + i])
-            rotor_accel[i] = min(max_accel_rad_s2, max(-max_accel_rad_s2, u))
-        step_flags = integrate_step(ODE3, state, step_s, rotor_accel, tilt, params, options, world_memory.environment,
-                                    integrator)
-        flags |= step_flags
-        if step_flags & FLAG_REJECTED:
-            return flags
-    return flags
 
 
 @dataclass(frozen=True)
@@ -150,8 +111,7 @@ class SimulatedVehicle:
         self._state[TILT] = configuration.gait.sample(0.0).tilt_rad  # the servos start where the gait does
         self._was_flying = False
         self._logs: dict[int, LoopLog] = {}  # by batch length: one row, the batch's last tick
-        self._run_closed_loop = DirectCall(run_closed_loop)
-        self._run_spool = DirectCall(run_spool)
+        self._run_closed_loop = DirectCall(closed_loop_kernel(self._setup))
 
     def configure(self, configuration: Configuration) -> None:
         """Rebuild the autopilot for a new configuration (only between flights)."""
@@ -299,24 +259,20 @@ class SimulatedVehicle:
         """Run ``n_ticks`` ticks under ``command``."""
         if n_ticks <= 0:
             return BatchReport(0, bool(self._state[STATE_Z] <= 0.0), 0)
-        saturated = 0
+        reference = command.target.reference()
         if command.motors == Motors.FLYING:
-            reference = command.target.reference()
             if not self._was_flying:
                 self._memory = self._new_loop_memory(reference.sample(self.time_s))
-            log = self._log_for(n_ticks)
-            _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
-                                                        self.time_s, n_ticks,
-                                                        LoopNoise(self.world.noise(n_ticks), self._sensor_noise(n_ticks)))
-            self._output[:] = log.output[0]
-        else:
-            speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s
-            flags = self._run_spool(self._state, self.time_s, n_ticks, self.step_s, speed,
-                              self.configuration.spec.max_rotor_accel_rad_s2, self._setup.gait, self._fractions,
-                              self.params, self.options, self._setup.world, self._world_memory,
-                              self.world.noise(n_ticks), self._memory.integrator, self._setup, self._memory,
-                              self._sensor_noise(n_ticks))
-            self._output[:] = 0.0
+            spool_speed = FLY
+        else:  # the rotors spool to idle (armed) or to their minimum (disarmed), no control
+            spool_speed = (self.idle_speed_rad_s if command.motors == Motors.IDLE
+                           else self.params.rotor_speed_min_rad_s)
+        log = self._log_for(n_ticks)
+        _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
+                                                    self.time_s, n_ticks,
+                                                    LoopNoise(self.world.noise(n_ticks), self._sensor_noise(n_ticks)),
+                                                    spool_speed)
+        self._output[:] = log.output[0] if command.motors == Motors.FLYING else 0.0
         self._was_flying = command.motors == Motors.FLYING
         self.ticks += n_ticks
         self.time_s = self.ticks * self.step_s

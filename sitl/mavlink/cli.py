@@ -4,6 +4,10 @@ Once the compiled code is loaded the process prints one readiness line on stdout
 tests to wait on instead of sleeping::
 
     sitl-tiltrotor ready: system 1, udp 127.0.0.1:5760, tcp 127.0.0.1:5760, sending to 127.0.0.1:14550
+
+Before that, on a first run (an empty numba cache), it says on stderr that it compiles (``COMPILING``). SIGINT and
+SIGTERM stop it at any moment: in the loop, cleanly (logs closed, exit 0); before the readiness line, at once (exit
+0), and within 4 s even in the middle of one long compile step (then with 130 or 143).
 """
 
 from __future__ import annotations
@@ -11,12 +15,13 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import signal
+import os
 import sys
 from pathlib import Path
 
 from autopilot.parameter_table import ParameterError
 from sitl.argtypes import positive_float, udp_port
+from sitl.lifecycle import SignalDeadline, announce_first_compile
 from sitl.mavlink.link import MavlinkLink, signing_key, stored_signing_key
 from sitl.mavlink.missions import MissionFileError, load_wpl
 from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
@@ -27,6 +32,8 @@ from sitl.world.sim_parameters import sim_values
 
 LOCAL_PORT_BASE = 5760  # the vehicle's own UDP port: 5760 + 10·instance (ArduPilot SITL's first port)
 READY = "sitl-tiltrotor ready"
+COMPILING = "sitl-tiltrotor: compiling the flight loop (first run only) …"
+STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM the process is gone within this [wall s]
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -101,6 +108,20 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``sitl-tiltrotor``: 0 on a clean stop, 2 on a bad flag or value, 1 on a start-up failure."""
     args = build_parser().parse_args(argv)
+    announce_first_compile(COMPILING)
+    started: list[VehicleProcess] = []  # the process, once its loop runs
+
+    def stop(_signum: int) -> None:
+        if started:
+            started[0].running = False  # the loop ends after its batch
+        else:  # still starting (compiling, loading): nothing to flush yet. An exception raised here could land in a
+            os._exit(0)  # ctypes callback of LLVM's, which would print it and carry on compiling
+
+    with SignalDeadline(stop, STOP_DEADLINE_S):
+        return _start_and_run(args, started)
+
+
+def _start_and_run(args: argparse.Namespace, started: list) -> int:
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if not 0 <= args.instance <= 100:
         print("sitl-tiltrotor: error: --instance must be in 0..100", file=sys.stderr)
@@ -150,16 +171,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sitl-tiltrotor: error: log directory {log_dir}: {error.strerror}", file=sys.stderr)
         return 1
 
-    def stop(_signum: int, _frame: object) -> None:
-        process.running = False
-
     def ready() -> None:
         sending = ", ".join(f"{host}:{port}" for host, port in destinations)
         tcp = f", tcp 127.0.0.1:{link.tcp_port}" if link.tcp_port is not None else ""
+        started.append(process)
         print(f"{READY}: system {sysid}, udp 127.0.0.1:{link.local_port}{tcp}, sending to {sending}", flush=True)
 
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
     try:
         process.run(args.duration if args.duration is not None else math.inf, ready)
     finally:

@@ -140,7 +140,7 @@ class VehicleProcess:
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
-        scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s)
+        scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s, nav=self.vehicle.nav)
         for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
             scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
 

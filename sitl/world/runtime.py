@@ -13,9 +13,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from autopilot.frames import vector_ned_to_seed
+from autopilot.kernel import inner_stage
 from autopilot.vehicle_parameters import VehicleParameters
 from sitl.physics import (
     ENV_EFFICIENCY,
@@ -96,7 +96,7 @@ def failure_table(profile: WorldProfile) -> np.ndarray:
     return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@inner_stage
 def world_tick(config: WorldConfig, memory: WorldMemory, noise: np.ndarray, k: int, time_s: float,
                state: np.ndarray) -> None:
     """Advance the world to tick ``k`` at ``time_s`` [s]: apply the failure events that are due, step the

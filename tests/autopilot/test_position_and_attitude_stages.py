@@ -90,8 +90,10 @@ def test_tilt_limit_clamps_zeroes_the_derivatives_and_counts() -> None:
 def test_setpoint_guard_keeps_the_last_valid_setpoint() -> None:
     memory = new_memory(np.zeros(SETPOINT_SIZE))
     good = _setpoint(x=1.0)
-    np.testing.assert_array_equal(accept_setpoint(memory, good), good)
+    assert accept_setpoint(memory, good)
+    np.testing.assert_array_equal(memory.last_setpoint, good)
     bad = good.copy()
     bad[4] = math.inf
-    np.testing.assert_array_equal(accept_setpoint(memory, bad), good)
+    assert not accept_setpoint(memory, bad)
+    np.testing.assert_array_equal(memory.last_setpoint, good)
     assert memory.counters[COUNT_REFUSED_SETPOINT] == 1

@@ -8,13 +8,13 @@ import contextlib
 import os
 import select
 import shutil
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from pymavlink import mavutil
 
 from sitl.mavlink.params import DEFINITIONS
 from tests.e2e.conftest import start_sitl, wait_for_line
@@ -26,8 +26,9 @@ pytestmark = pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAV
 class Console:
     """MAVProxy's console: commands in on stdin, its output read until an expected text appears."""
 
-    def __init__(self, process: subprocess.Popen) -> None:
+    def __init__(self, process: subprocess.Popen, vehicle: mavutil.mavfile | None = None) -> None:
         self.process = process
+        self.vehicle = vehicle  # what the vehicle itself sends (a console may drop a STATUSTEXT; this link does not)
         self.output = ""
         os.set_blocking(process.stdout.fileno(), False)
 
@@ -46,6 +47,26 @@ class Console:
                 self.output += self.process.stdout.read() or ""
         return self.output
 
+
+    def vehicle_message(self, kind: str, condition, within_vehicle_s: float):  # noqa: ANN001, ANN201
+        """The first ``kind`` message the vehicle sends meeting ``condition``, within ``within_vehicle_s`` of the
+        vehicle's own clock (SYSTEM_TIME), however slowly a loaded machine runs it; MAVProxy's output is read
+        meanwhile."""
+        deadline_ms = None
+        while True:
+            message = self.vehicle.recv_match(type=[kind, "SYSTEM_TIME"], blocking=True, timeout=0.5)
+            if select.select([self.process.stdout], [], [], 0)[0]:
+                self.output += self.process.stdout.read() or ""
+            if message is None:
+                if self.process.poll() is not None:
+                    raise AssertionError(f"MAVProxy exited while waiting for {kind}")
+                continue
+            if message.get_type() == "SYSTEM_TIME":
+                deadline_ms = deadline_ms or message.time_boot_ms + within_vehicle_s * 1000.0
+                if message.time_boot_ms > deadline_ms:
+                    raise AssertionError(f"no {kind} within {within_vehicle_s} s of vehicle time")
+            elif condition(message):
+                return message
 
     def expect_count(self, text: str, count: int, timeout_s: float = 60.0) -> None:
         """Wait until ``text`` has appeared ``count`` times in the output."""
@@ -74,9 +95,8 @@ def vehicle_and_mavproxy(tmp_path: Path, speedup: float):
     """A vehicle process (its --udp destination a bound socket nobody reads; logs in tmp_path) and MAVProxy connected
     to it over UDP, started in ``tmp_path``; yields MAVProxy's :class:`Console`. MAVProxy talks first (udpout), so the
     vehicle answers it on the address it came from."""
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sink.bind(("127.0.0.1", 0))
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
+    sink = mavutil.mavlink_connection("udpin:127.0.0.1:0")  # the vehicle's --udp destination: its own word
+    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.port.getsockname()[1]),
                                 "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}", "--log-dir",
                                 str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     mavproxy = None
@@ -85,14 +105,14 @@ def vehicle_and_mavproxy(tmp_path: Path, speedup: float):
         port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
         mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
-        console = Console(mavproxy)
+        console = Console(mavproxy, sink)
         console.expect("online system 1")
         yield console
     finally:
         if mavproxy is not None:
             _quit(mavproxy)
         vehicle.terminate()
-        vehicle.wait(timeout=30)
+        vehicle.wait()
         sink.close()
 
 
@@ -182,10 +202,11 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         console.expect("Arming motors")
         console.type("mode auto")
         console.expect("Mode AUTO")
-        console.expect("Reached command #2", timeout_s=120)
+        console.vehicle_message("MISSION_ITEM_REACHED", lambda m: m.seq == 2, within_vehicle_s=600.0)
         console.type("rtl")
         console.expect("Mode RTL")
-        console.expect("Land complete", timeout_s=180)
+        console.vehicle_message("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not
+                                m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, within_vehicle_s=600.0)
         console.type("log list")  # the flight just flown is log 1
         console.expect("Log 1  numLogs 1 lastLog 1 size")
 

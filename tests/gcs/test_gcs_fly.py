@@ -70,7 +70,7 @@ def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     wait_for_line(process, process.stderr, "gcs-fly: flown 10 s")
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
-    assert process.returncode == 1 and "interrupted" in stderr
+    assert process.returncode == 130 and "interrupted by SIGINT" in stderr
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     assert "/plots/position/x" in _entities(rrd)
     assert _times_s(rrd, "/plots/position/x").size >= 100  # at least the 10 s flown, at 10 Hz and more

@@ -5,13 +5,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import signal
+import sys
 from pathlib import Path
 
 from sitl.argtypes import positive_int
+from sitl.lifecycle import EXIT_SIGNALLED, SignalDeadline
 from sitl.offline.campaign.spec import example_names, example_text, load_spec
 
 #: Exit status after Ctrl-C (128 + SIGINT), as a shell reports it.
-EXIT_INTERRUPTED = 130
+EXIT_INTERRUPTED = 130  # after SIGINT; 143 after SIGTERM
+STOP_DEADLINE_S = 4.0
 
 
 def add_campaign_parser(commands: argparse._SubParsersAction) -> None:
@@ -66,8 +70,22 @@ def _run(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)  # a SpecError is reported by tiltrotor-sim's main
     store = CampaignStore.open(args.out, spec, args.spec.read_text(encoding="utf-8"), package_version(), args.resume)
-    with dask_client(args.scheduler, args.workers) as client:
-        summary = run_campaign(spec, store, client, args.progress)
+    stopped: list[int] = []
+
+    def stop(signum: int) -> None:  # while the cluster starts or closes (run_campaign handles its own)
+        stopped.append(signum)
+        raise KeyboardInterrupt
+
+    # A local cluster's nannies and workers are gone with the client STOP_DEADLINE_S after a signal at the latest.
+    with SignalDeadline(stop, STOP_DEADLINE_S):
+        try:
+            with dask_client(args.scheduler, args.workers) as client:
+                summary = run_campaign(spec, store, client, args.progress)
+        except KeyboardInterrupt:
+            signum = stopped[0] if stopped else signal.SIGINT
+            print(f"campaign {spec.name}: interrupted by {signal.Signals(signum).name}; stored rows are kept",
+                  file=sys.stderr)
+            return EXIT_SIGNALLED[signum]
     if args.json:
         fields = ("flights_total", "flights_done", "flights_failed", "wall_s", "out", "workers", "interrupted")
         print(json.dumps({k: v for k, v in dataclasses.asdict(summary).items() if k in fields}))
@@ -78,4 +96,4 @@ def _run(args: argparse.Namespace) -> int:
               f"{summary.workers} workers; rows in {summary.out}/flights")
         if not summary.interrupted:
             print(f"report: tiltrotor-sim campaign report {summary.out}")
-    return EXIT_INTERRUPTED if summary.interrupted else 0
+    return EXIT_SIGNALLED.get(summary.stop_signal, EXIT_INTERRUPTED) if summary.interrupted else 0

@@ -3,8 +3,8 @@
 One code path for both: the plan's missing flights are cut into batches, each batch is one task (so the per-task cost
 of the scheduler is shared by many flights), and the client stores each batch's rows the moment they arrive. The
 scheduler retries a task once after its worker dies (``allowed-failures`` 1; Dask's default is 3); a second death
-records its flights as failed, with the reason. Ctrl-C (SIGINT) cancels what is still running, keeps every stored row,
-and ``--resume`` later flies only the flights not yet stored.
+records its flights as failed, with the reason. Ctrl-C (SIGINT) or SIGTERM cancels what is still running, keeps every
+stored row, and ``--resume`` later flies only the flights not yet stored.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ class RunSummary:
     out: str
     workers: int
     interrupted: bool = False
+    stop_signal: int | None = None  # SIGINT or SIGTERM when interrupted
 
 
 def batch_size(spec: CampaignSpec, flights: int, workers: int) -> int:
@@ -67,7 +68,11 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address="127.0.0.1:0")  # any free port
-        client = Client(cluster)
+        try:
+            client = Client(cluster)
+        except BaseException:  # interrupted while connecting: the workers go too
+            cluster.close()
+            raise
     else:
         cluster = None
         client = Client(scheduler, timeout=30)
@@ -131,19 +136,21 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
     if not interrupted:
         store.compact()
     return RunSummary(len(plan), done, failed, done - len(stored), time.perf_counter() - start, str(store.root), workers,
-                      interrupted)
+                      interrupted, interrupt.signum if interrupted else None)
 
 
 class _Interrupt:
-    """SIGINT as KeyboardInterrupt, except inside :meth:`shielded` (then raised once the block is done). Arrow's own
-    temporary SIGINT handler is turned off: it could take the signal during a write and drop it."""
+    """SIGINT and SIGTERM as KeyboardInterrupt, except inside :meth:`shielded` (then raised once the block is done).
+    Arrow's own temporary SIGINT handler is turned off: it could take the signal during a write and drop it."""
 
     def __init__(self) -> None:
         self.requested = False
         self.shield = False
+        self.signum: int | None = None
 
     def _handle(self, signum: int, frame: object) -> None:
         self.requested = True
+        self.signum = self.signum or signum
         if not self.shield:
             raise KeyboardInterrupt
 
@@ -155,11 +162,12 @@ class _Interrupt:
             yield
             return
         pyarrow.enable_signal_handlers(False)
-        previous = signal.signal(signal.SIGINT, self._handle)
+        previous = {signum: signal.signal(signum, self._handle) for signum in (signal.SIGINT, signal.SIGTERM)}
         try:
             yield
         finally:
-            signal.signal(signal.SIGINT, previous)
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
             pyarrow.enable_signal_handlers(True)
 
     @contextmanager
