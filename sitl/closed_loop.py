@@ -221,6 +221,8 @@ class DirectCall:
         self._entry = None
 
     def __call__(self, *args):  # noqa: ANN002, ANN204
+        if not hasattr(self._dispatcher, "overloads"):  # NUMBA_DISABLE_JIT: a plain function
+            return self._dispatcher(*args)
         if self._entry is None:
             result = self._dispatcher(*args)  # compiles or loads the specialisation
             signature = tuple(typeof(a) for a in args)

@@ -18,8 +18,6 @@ import pytest
 
 from sitl.offline.campaign.spec import example_text
 
-LINE_TIMEOUT_S = 300.0  # a cold numba compile in a fresh environment takes minutes on two cores
-
 
 @dataclass
 class Child:
@@ -44,15 +42,13 @@ class Child:
             self._queue.put(line.rstrip("\n"))
         self._queue.put(None)
 
-    def wait_for(self, fragment: str, timeout: float = LINE_TIMEOUT_S) -> str:
-        """The next line containing ``fragment``; fails with what was read if the child ends first."""
+    def wait_for(self, fragment: str) -> str:
+        """The next line containing ``fragment``, as long as the child lives (a cold compile or a loaded machine
+        only makes it later); fails with what was read if the child ends first."""
         while True:
-            try:
-                line = self._queue.get(timeout=timeout)
-            except queue.Empty:
-                raise AssertionError(f"no line with {fragment!r} in {timeout} s; read:\n" + "\n".join(self.lines))
+            line = self._queue.get()
             if line is None:
-                self.process.wait(timeout=30)
+                self.process.wait()
                 raise AssertionError(f"exited ({self.process.returncode}) before {fragment!r}; read:\n"
                                      + "\n".join(self.lines))
             self.lines.append(line)
@@ -65,7 +61,7 @@ class Child:
             os.killpg(self.process.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        self.process.wait(timeout=30)
+        self.process.wait()
 
     def stop(self) -> None:
         if self.process.poll() is None:

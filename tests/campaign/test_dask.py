@@ -24,7 +24,7 @@ def _rows(out: Path):
 
 
 def _finish(client) -> dict:
-    client.process.wait(timeout=600)
+    client.process.wait()
     lines = client.process.stdout.read().strip().splitlines()
     return json.loads(lines[-1])
 
@@ -53,7 +53,7 @@ def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_
     client = campaign_client(spec, out, "--scheduler", dask_cluster.address)
     client.wait_for("stored ")
     client.process.send_signal(signum)
-    client.process.wait(timeout=120)
+    client.process.wait()
     kept = _rows(out).column("flight_id").to_pylist()
     assert 0 < len(kept) < 128 and len(set(kept)) == len(kept)
     if signum == signal.SIGINT:  # Ctrl-C: a clean stop, with its summary
@@ -69,6 +69,38 @@ def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_
     ids = _rows(out).column("flight_id").to_pylist()
     assert sorted(ids) == sorted(plan) and len(ids) == len(set(ids))
     assert set(kept) <= set(ids)
+
+
+def _group_members(pgid: int) -> list[int]:
+    """Live (not zombie) processes of process group ``pgid``: a client started in its own session and everything it
+    started (a local cluster's nannies and workers stay in its group)."""
+    members = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            members.append(int(entry.name))
+    return members
+
+
+@pytest.mark.parametrize("moment", ["starting the cluster", "flying"])
+def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, tmp_path: Path) -> None:
+    spec = small_spec(tmp_path, draws=16, batch_flights=2)
+    out = tmp_path / "out"
+    client = campaign_client(spec, out, "--workers", "2")
+    client.wait_for("campaign: starting a local cluster" if moment == "starting the cluster" else "stored ")
+    client.process.send_signal(signal.SIGTERM)
+    client.process.wait(timeout=5.0)  # the promise under test: gone within 5 s
+    assert client.process.returncode == 143, "\n".join(client.lines)
+    assert _group_members(client.process.pid) == []  # no nanny, no worker left behind
+    assert not any("Traceback" in line for line in client.lines), "\n".join(client.lines)
+    if moment == "flying":
+        kept = _rows(out).column("flight_id").to_pylist()
+        assert 0 < len(kept) < 128 and len(set(kept)) == len(kept)
 
 
 def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:

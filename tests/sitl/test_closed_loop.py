@@ -10,6 +10,7 @@ from autopilot.metrics import tracking_metrics
 from autopilot.singularity import analyze_gait
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
+from sitl.world import load_world
 
 
 @pytest.mark.parametrize("law", ["exact", "paper"])
@@ -120,3 +121,38 @@ def test_simulated_vehicle_reports_its_last_ticks_output() -> None:
     assert one_batch.decoupling_det == two_batches.decoupling_det
     assert not np.array_equal(one_batch.desired_rpy_rad, before_last)  # it moves from tick to tick
     assert one_batch.setpoint[0] == 1.0 and one_batch.time_s == pytest.approx(0.05)
+
+
+
+def ekf_and_spool() -> list[list]:
+    """A realistic-world flight on the EKF, and a vehicle on the EKF spooling (disarmed, idle) then flying."""
+    from autopilot.modes import Command, Motors
+    from autopilot.parameter_table import build_configuration, default_values
+    from autopilot.targets import hold
+    from sitl.simulated_vehicle import SimulatedVehicle
+
+    world = load_world("realistic")
+    flight = fly(load_gait("walk").with_scale(3), "circle", duration_s=0.2, world=world, nav="ekf")
+    vehicle = SimulatedVehicle(build_configuration(default_values()), 300.0, world=world, nav="ekf")
+    vehicle.align(50)
+    target = hold(np.zeros(3), 0.0, 0.0)
+    for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
+        vehicle.advance(40, Command(motors, target))
+    return [flight.error_norm_m.tolist(), flight.estimator_state.tolist(), flight.log.nav_position_m.ravel().tolist(),
+            vehicle.state.tolist(), vehicle.navigation.tolist()]
+
+
+def test_the_ekf_loop_and_the_spool_agree_compiled_and_uncompiled() -> None:
+    """The EKF kernel (sensors, filter, its log) and the vehicle's spool batches, compiled and with
+    NUMBA_DISABLE_JIT (the truth kernel's agreement: tests/sitl/test_world.py)."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = "import json; from tests.sitl.test_closed_loop import ekf_and_spool; print(json.dumps(ekf_and_spool()))"
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
+                         cwd=Path(__file__).parents[2], env=dict(os.environ, NUMBA_DISABLE_JIT="1"))
+    for got, expected in zip(ekf_and_spool(), json.loads(run.stdout)):
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)

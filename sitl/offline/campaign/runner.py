@@ -65,6 +65,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
     from distributed import Client, LocalCluster
 
     if scheduler is None:
+        print(f"campaign: starting a local cluster of {workers} workers", file=sys.stderr, flush=True)
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host="127.0.0.1", dashboard_address="127.0.0.1:0")  # any free port
