@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 import time
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Callable
 from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
 from sitl.argtypes import positive_float
+from sitl.lifecycle import SignalDeadline
 from sitl.recording import FlightRecorder
 
 PROGRESS_INTERVAL_S = 1.0  # wall time between two progress lines
@@ -55,6 +55,9 @@ def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: flo
     return logged
 
 
+STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM the script is gone within this [wall s]
+
+
 def _say(text: str) -> None:
     """A progress line on stderr (flushed: scripts and tests wait on these)."""
     print(f"gcs-rerun: {text}", file=sys.stderr, flush=True)
@@ -84,11 +87,15 @@ def main(argv: list[str] | None = None) -> int:
         url = "rerun+http://127.0.0.1:9876/proxy"
     vehicle = VehicleLink(args.connect)
 
-    def stop(_signum: int, _frame: object) -> None:
+    def stop(_signum: int) -> None:
         vehicle.interrupted = True
 
-    signal.signal(signal.SIGINT, stop)  # before any wait: a signal during start-up ends the script cleanly
-    signal.signal(signal.SIGTERM, stop)
+    # Installed before any wait: a signal during start-up ends the script cleanly, and within 4 s whatever it does.
+    with SignalDeadline(stop, STOP_DEADLINE_S):
+        return _record(args, vehicle, url)
+
+
+def _record(args: argparse.Namespace, vehicle: VehicleLink, url: str | None) -> int:
     recorder = FlightRecorder("SITL telemetry", rrd_path=args.rrd, connect_url=url, estimation=True)
     listening = f"udpin:127.0.0.1:{vehicle.local_port}" if vehicle.local_port is not None else args.connect
     _say(f"ready: listening on {listening}")
@@ -109,9 +116,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"gcs-rerun: {error}", file=sys.stderr)
         return 1
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
         recorder.close()
         vehicle.close()
+
+
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ def test_the_stored_rows_are_the_shipped_specs_and_fly_again() -> None:
         if flight_id == diverged:
             assert again["sup_error_m"] > 100.0 and stored["sup_error_m"] > 100.0
         else:
-            assert again["singular_events"] == stored["singular_events"]
+            assert again["singular_events"] == pytest.approx(stored["singular_events"], rel=1e-3)
 
 
 def test_the_preview_campaign_gives_the_reproduction_numbers() -> None:

@@ -43,9 +43,12 @@ def test_the_ideal_grid_matches_its_golden_file_and_verdicts() -> None:
 def test_each_world_grid_file_is_what_the_code_flies(path: Path) -> None:
     rows = load_grid(path)
     assert len(rows) == 120
+    # 1e-9 on one machine; an EKF grid flown on another CPU differs by ~1e-4 (the libm's last bits, carried by the
+    # filter over a 120 s flight: measured on this project's 2-core machine of 2026-12-17, main and this change alike).
+    tolerance = 1e-3 if "ekf" in path.name else 1e-9
     for row in (rows[0], rows[77]):  # a paper-law and an exact-law case
         result = fly_case(_case(row))
-        assert result.sup_error_m == pytest.approx(row["sup_error_m"], rel=1e-9), (path.name, row)
+        assert result.sup_error_m == pytest.approx(row["sup_error_m"], rel=tolerance), (path.name, row)
 
 
 def _summary(name: str):
