@@ -7,7 +7,7 @@ Prints, in one run:
   fresh processes; with the open-loop physics alone (same machine, same run) as the baseline it cannot beat;
 - with ``--baseline DIR``: the same flights from another checkout (e.g. ``git worktree add /tmp/before <commit>``),
   its rounds interleaved with this checkout's, so that both see the same machine (this 2-core machine's speed varies
-  by tens of percent from hour to hour);
+  by tens of percent from minute to minute: the medians and the best rounds are compared);
 - with ``--grid``: the wall time of ``tiltrotor-sim paper`` (120 flights of 120 s, 2 workers), cold and warm.
 
 The last lines are ``closed_loop_steps_per_s N`` (ideal world), ``closed_loop_realistic_steps_per_s N`` (servos,
@@ -135,7 +135,10 @@ def main() -> None:
         before = _report("baseline", rounds[args.baseline.resolve()])
     medians = _report("this", rounds[None])
     if args.baseline is not None:
-        print("this / baseline: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in NAMES))
+        print("this / baseline, medians: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in NAMES))
+        best = {c: {name: max(r[name] for r in rounds[c]) for name in NAMES} for c in checkouts}
+        print("this / baseline, best rounds (least disturbed by the machine's neighbours): " + ", ".join(
+            f"{name} {best[None][name] / best[args.baseline.resolve()][name]:.2f}x" for name in NAMES))
     closed = medians["ideal"]
     print(f"the autopilot and the loop take {(1 / closed - 1 / medians['physics']) * 1e9:.0f} ns of each "
           f"{1e9 / closed:.0f} ns tick (ideal world)")

@@ -13,7 +13,7 @@ compiling it, without the callees it compiled on the way (self) and with them (t
 ``--baseline DIR`` runs the same programs from another checkout (``PYTHONPATH=DIR``) in the same run, e.g. a worktree
 of the previous main: ``git worktree add /tmp/before <commit>``. The last lines are ``cold_start_s NAME N``.
 
-    python benchmarks/compile_time.py [--readme] [--baseline DIR] [--top 12]
+    python benchmarks/compile_time.py [--readme] [--baseline DIR] [--programs TEXT] [--top 12]
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -106,7 +107,7 @@ def _run(program: Program, cache: str, pythonpath: str | None) -> Run:
     return Run(wall, compiled)
 
 
-def _readme_seconds(cache: str, pythonpath: str | None) -> float:
+def _readme_seconds(cache: str, pythonpath: str | None) -> tuple[float, str]:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
@@ -114,17 +115,27 @@ def _readme_seconds(cache: str, pythonpath: str | None) -> float:
         argv = [sys.executable, "-m", "gcs_scripts.fly", "circle", "--spawn-sitl", "--speedup", "20", "--period", "2",
                 "--rrd", os.path.join(work, "flight.rrd"), "--connect", f"udpin:127.0.0.1:{_free_udp_port()}"]
         start = time.perf_counter()
-        done = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=pythonpath or work)
+        fly = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                               cwd=pythonpath or work, start_new_session=True)
+        _, stderr = fly.communicate()
         wall = time.perf_counter() - start
-        if done.returncode != 0:
-            raise SystemExit(f"gcs-fly: exit code {done.returncode}\n{done.stderr[-2000:]}")
-        return wall
+        try:  # a vehicle left compiling by a gcs-fly that gave up (today's main) would slow what is measured next
+            os.killpg(fly.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        done = subprocess.CompletedProcess(argv, fly.returncode, "", stderr)
+        if done.returncode != 0:  # today's main fails here on a cold cache: that is a result too
+            last = done.stderr.strip().splitlines()[-1:] or [""]
+            return wall, f"FAILED, exit code {done.returncode}: {last[0][:160]}"
+        return wall, "flew the circle" if (Path(work) / "flight.rrd").is_file() else "no recording"
 
 
-def _measure(label: str, pythonpath: str | None, readme: bool, top: int) -> dict[str, float]:
+def _measure(label: str, pythonpath: str | None, readme: bool, top: int, only: str) -> dict[str, float]:
     print(f"== {label}")
     cold_figures: dict[str, float] = {}
     for program in _programs():
+        if only not in program.name:
+            continue
         with tempfile.TemporaryDirectory() as cache:
             cold = _run(program, cache, pythonpath)
             warm = _run(program, cache, pythonpath)
@@ -138,10 +149,11 @@ def _measure(label: str, pythonpath: str | None, readme: bool, top: int) -> dict
             print(f"    {own:6.2f} s self {whole:7.2f} s total  {name}")
     if readme:
         with tempfile.TemporaryDirectory() as cache:
-            cold = _readme_seconds(cache, pythonpath)
-            warm = _readme_seconds(cache, pythonpath)
+            cold, cold_outcome = _readme_seconds(cache, pythonpath)
+            warm, warm_outcome = _readme_seconds(cache, pythonpath)
         cold_figures["README first command"] = cold
-        print(f"{'README first command (gcs-fly)':34s} cold {cold:6.1f} s   warm {warm:5.1f} s")
+        print(f"{'README first command (gcs-fly)':34s} cold {cold:6.1f} s ({cold_outcome})   warm {warm:5.1f} s "
+              f"({warm_outcome})")
     return cold_figures
 
 
@@ -150,12 +162,15 @@ def main() -> None:
     parser.add_argument("--readme", action="store_true", help="also the README's first command (without the install)")
     parser.add_argument("--baseline", type=Path, help="another checkout to measure the same way, in the same run")
     parser.add_argument("--top", type=int, default=12, help="compiled functions listed per program (by self time)")
+    parser.add_argument("--programs", default="", metavar="TEXT",
+                        help="only the programs whose name contains TEXT (today's main takes minutes for each)")
     args = parser.parse_args()
     figures = {}
     if args.baseline is not None:
-        baseline = _measure(f"baseline {args.baseline}", str(args.baseline.resolve()), args.readme, args.top)
+        baseline = _measure(f"baseline {args.baseline}", str(args.baseline.resolve()), args.readme, args.top,
+                            args.programs)
         figures.update({f"baseline {name}": value for name, value in baseline.items()})
-    figures.update(_measure("this checkout", None, args.readme, args.top))
+    figures.update(_measure("this checkout", None, args.readme, args.top, args.programs))
     for name, value in figures.items():
         print(f"cold_start_s {name.replace(' ', '_')} {value:.1f}")
 
