@@ -49,10 +49,19 @@ class Console:
 
 
     def vehicle_message(self, kind: str, condition, within_vehicle_s: float):  # noqa: ANN001, ANN201
-        """The first ``kind`` message the vehicle sends meeting ``condition``, within ``within_vehicle_s`` of the
-        vehicle's own clock (SYSTEM_TIME), however slowly a loaded machine runs it; MAVProxy's output is read
-        meanwhile."""
-        deadline_ms = None
+        """The first ``kind`` message the vehicle sends meeting ``condition`` (what is queued already counts), within
+        ``within_vehicle_s`` of the vehicle's own clock (SYSTEM_TIME) from now, however slowly a loaded machine runs
+        it; MAVProxy's output is read meanwhile."""
+        now_ms = None
+        while True:  # what queued up since the last call: a match, and the vehicle's time now
+            message = self.vehicle.recv_match(type=[kind, "SYSTEM_TIME"], blocking=False)
+            if message is None:
+                break
+            if message.get_type() == "SYSTEM_TIME":
+                now_ms = message.time_boot_ms
+            elif condition(message):
+                return message
+        deadline_ms = None if now_ms is None else now_ms + within_vehicle_s * 1000.0
         while True:
             message = self.vehicle.recv_match(type=[kind, "SYSTEM_TIME"], blocking=True, timeout=0.5)
             if select.select([self.process.stdout], [], [], 0)[0]:
@@ -91,14 +100,15 @@ def _quit(mavproxy: subprocess.Popen) -> None:
 
 
 @contextlib.contextmanager
-def vehicle_and_mavproxy(tmp_path: Path, speedup: float):
+def vehicle_and_mavproxy(tmp_path: Path, speedup: float, *vehicle_flags: str):
     """A vehicle process (its --udp destination a bound socket nobody reads; logs in tmp_path) and MAVProxy connected
     to it over UDP, started in ``tmp_path``; yields MAVProxy's :class:`Console`. MAVProxy talks first (udpout), so the
     vehicle answers it on the address it came from."""
     sink = mavutil.mavlink_connection("udpin:127.0.0.1:0")  # the vehicle's --udp destination: its own word
     vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.port.getsockname()[1]),
                                 "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}", "--log-dir",
-                                str(tmp_path / "logs")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                                str(tmp_path / "logs"), *vehicle_flags], stdout=subprocess.PIPE,
+                               stderr=subprocess.DEVNULL, text=True)
     mavproxy = None
     try:
         ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
@@ -178,33 +188,36 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
         sitl.stop()
 
 
+def _in_mode(custom_mode: int):  # noqa: ANN202
+    """A HEARTBEAT of the vehicle's autopilot in ArduPilot Copter mode ``custom_mode``."""
+    return lambda m: m.get_srcComponent() == 1 and m.custom_mode == custom_mode
+
+
 def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
     """`wp load`, `mode guided`, `arm throttle`, `mode auto` (the mission takes off from the ground), then `rtl`
     after the first waypoint: the vehicle flies home, lands and disarms, on the vehicle's default EKF; `log list`
     then lists that flight's log."""
     (tmp_path / "square.waypoints").write_text(WPL)
-    with vehicle_and_mavproxy(tmp_path, 10.0) as console:
+    # DISARM_DELAY at its top: on a loaded machine MAVProxy may take seconds of wall time (tens of vehicle seconds at
+    # --speedup 10) to pass on "mode auto", and an armed vehicle that has not taken off disarms after the delay.
+    with vehicle_and_mavproxy(tmp_path, 10.0, "--param", "DISARM_DELAY=120") as console:
         console.type("wp load square.waypoints")
         console.expect("Mission: 6 items stored")
         console.type("mode guided")
-        console.expect("Mode GUIDED")
-        for _ in range(60):  # until the EKF has aligned (each refusal says "PreArm: EKF not aligned")
-            refusals = console.output.count("PreArm")
+        console.vehicle_message("HEARTBEAT", _in_mode(4), within_vehicle_s=60.0)
+        for _ in range(60):  # until the EKF has aligned ("PreArm: EKF not aligned" until then): the vehicle's word
             console.type("arm throttle")
-            deadline = time.monotonic() + 5.0
-            while "Arming motors" not in console.output and console.output.count("PreArm") == refusals:
-                if time.monotonic() > deadline:
-                    break
-                if select.select([console.process.stdout], [], [], 0.2)[0]:
-                    console.output += console.process.stdout.read() or ""
-            if "Arming motors" in console.output:
+            try:
+                console.vehicle_message("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and
+                                        m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, within_vehicle_s=5.0)
                 break
-        console.expect("Arming motors")
+            except AssertionError:
+                continue
         console.type("mode auto")
-        console.expect("Mode AUTO")
+        console.vehicle_message("HEARTBEAT", _in_mode(3), within_vehicle_s=60.0)
         console.vehicle_message("MISSION_ITEM_REACHED", lambda m: m.seq == 2, within_vehicle_s=600.0)
         console.type("rtl")
-        console.expect("Mode RTL")
+        console.vehicle_message("HEARTBEAT", _in_mode(6), within_vehicle_s=60.0)
         console.vehicle_message("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not
                                 m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, within_vehicle_s=600.0)
         console.type("log list")  # the flight just flown is log 1
