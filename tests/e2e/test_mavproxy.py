@@ -37,16 +37,25 @@ class Console:
         self.process.stdin.flush()
 
     def expect(self, text: str, timeout_s: float = 60.0) -> str:
-        """Wait until ``text`` has appeared in the output (since the start); the output so far."""
+        """Wait until ``text`` has appeared in the output (since the start); the output so far. With the vehicle's
+        own link, ``timeout_s`` × 10 of the vehicle's clock (SYSTEM_TIME; the tests run it at 5-10x) bound the wait,
+        so a loaded machine, which slows the vehicle too, does not fail it; else ``timeout_s`` of wall time."""
         deadline = time.monotonic() + timeout_s
+        deadline_ms = None
         while text not in self.output:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or self.process.poll() is not None:
+            if self.process.poll() is not None:
+                raise AssertionError(f"MAVProxy exited before printing {text!r}; output:\n{self.output[-3000:]}")
+            if self.vehicle is not None:
+                while (beat := self.vehicle.recv_match(type="SYSTEM_TIME", blocking=False)) is not None:
+                    deadline_ms = deadline_ms or beat.time_boot_ms + timeout_s * 10_000.0
+                    if beat.time_boot_ms > deadline_ms:
+                        raise AssertionError(f"MAVProxy never printed {text!r} in {10 * timeout_s:g} s of vehicle "
+                                             f"time; output:\n{self.output[-3000:]}")
+            elif time.monotonic() > deadline:
                 raise AssertionError(f"MAVProxy never printed {text!r}; output:\n{self.output[-3000:]}")
-            if select.select([self.process.stdout], [], [], remaining)[0]:
+            if select.select([self.process.stdout], [], [], 0.2)[0]:
                 self.output += self.process.stdout.read() or ""
         return self.output
-
 
     def vehicle_message(self, kind: str, condition, within_vehicle_s: float):  # noqa: ANN001, ANN201
         """The first ``kind`` message the vehicle sends meeting ``condition`` (what is queued already counts), within

@@ -21,7 +21,7 @@ from tests.rrd import times_s as _times_s
 FOOTER = b"RRF2FOOT"
 
 
-def _gcs_fly(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+def _gcs_fly(*args: str, timeout: float | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "gcs_scripts.fly", *args], capture_output=True, text=True,
                           timeout=timeout)
 
@@ -42,15 +42,17 @@ def test_refused_arming_ends_with_the_vehicles_reason() -> None:
 
 def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) -> None:
     rrd = tmp_path / "sitl.rrd"
-    run = _gcs_fly("circle", "--connect", "udpin:127.0.0.1:0", "--spawn-sitl", "--speedup", "20",
-                   "--period", "2", "--json", "--rrd", str(rrd))
+    # --speedup 5: a setpoint late by a wall millisecond is late by five of the vehicle's (at 20x, on a loaded
+    # machine, late setpoints took the error from 0.66 mm to 7 mm); 40 s of the reference, 5 gait periods.
+    run = _gcs_fly("circle", "--connect", "udpin:127.0.0.1:0", "--spawn-sitl", "--speedup", "5",
+                   "--period", "2", "--duration", "40", "--json", "--rrd", str(rrd))
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
-    in_process = fly(load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=120.0)
+    in_process = fly(load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0)
     print(f"sup error over MAVLink {result['sup_error_m']:.6f} m, in process {in_process.metrics.sup_error_m:.6f} m")
     assert result["sup_error_m"] == pytest.approx(in_process.metrics.sup_error_m, rel=0.05)
     # Never faster than asked; how close to 20x a loaded machine gets is the benchmarks' business, not a test's.
-    assert 0.0 < result["achieved_speedup"] <= 22.0
+    assert 0.0 < result["achieved_speedup"] <= 5.5
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     entities = _entities(rrd)
     assert {"/world/vehicle", "/world/vehicle/rotor1/thrust", "/plots/error/position_error_m",

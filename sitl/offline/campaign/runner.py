@@ -20,6 +20,7 @@ from typing import Iterator
 
 from tqdm import tqdm
 
+from sitl.lifecycle import kill_descendants
 from sitl.offline.campaign.flights import STATUS_FAILED, failed_rows, fly_batch, package_version
 from sitl.offline.campaign.spec import CampaignSpec, PlannedFlight
 from sitl.offline.campaign.store import FLIGHTS, CampaignStore
@@ -83,7 +84,12 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
     finally:
         client.close()
         if cluster is not None:
-            cluster.close()
+            try:
+                cluster.close()
+            except Exception as error:  # noqa: BLE001 - a nanny whose worker is restarting can trip Dask's own close
+                print(f"campaign: closing the local cluster: {type(error).__name__}: {error}; killing its processes",
+                      file=sys.stderr, flush=True)
+                kill_descendants()
 
 
 def _allow_one_retry(dask_scheduler: object) -> None:
