@@ -17,10 +17,20 @@ wall-clock time of the last message from a ground station). Mode numbers are Ard
   BRAKE; report only), with a STATUSTEXT; arming is refused outside an enabled fence;
 - battery (:mod:`autopilot.battery`, BATT_*): a LOW or CRITICAL level reached while flying acts as BATT_FS_LOW_ACT
   or BATT_FS_CRT_ACT say (LAND, RTL; none), with ArduPilot's STATUSTEXT;
+- the envelope: every GUIDED target carries the limits of :mod:`autopilot.envelope` (WPNAV_*, ANGLE_MAX) for its
+  sub-mode, and the closed loop shapes it; a stop holds, shaped, at the stopping point of the setpoint flown last
+  (:meth:`ModeLogic.track`);
+- land detector: flying, in ground contact, descending under ``LANDED_SPEED_M_S`` with the flown setpoint at the
+  ground, for ``LANDED_S`` → landed (EXTENDED_SYS_STATE ON_GROUND); in GUIDED the rotors then go to idle and
+  DISARM_DELAY disarms ("Disarming: landed"); LAND, AUTO and RTL disarm at touchdown, as ArduPilot's;
+- crash check (FS_CRASH_CHECK, ArduPilot's crash_check): an attitude error above 30° for 2 s while flying and not
+  landed, or an impact (ground contact faster than ``IMPACT_SPEED_M_S`` down or leaning past ``IMPACT_LEAN_RAD``),
+  disarms with "Crash: Disarming";
 - failsafes: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND, as
-  ArduPilot's EKF failsafe; no message from the ground station for FS_GCS_TIMEOUT wall-clock seconds while flying (FS_GCS_ENABLE)
-  → LAND; a GUIDED velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops where it got to
-  and holds, staying in GUIDED (ArduPilot's ModeGuided timeout).
+  ArduPilot's EKF failsafe; no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT wall-clock seconds while flying, once
+  one was heard: what FS_GCS_ENABLE says (:class:`GcsFailsafe`); a GUIDED velocity or acceleration target not renewed
+  for GUID_TIMEOUT sim seconds stops from where it is (a position + velocity target keeps its position) and holds,
+  staying in GUIDED (ArduPilot's ModeGuided timeout).
 
 Positions are in the seed frame (Z up, origin at home on the ground). Targets: :mod:`autopilot.targets`.
 """
@@ -34,6 +44,16 @@ from enum import IntEnum
 import numpy as np
 
 from autopilot.battery import BatteryAction, BatteryLevel, BatteryMonitor, BatterySettings
+from autopilot.envelope import (
+    SHAPE_ACCELERATION,
+    SHAPE_POSITION,
+    SHAPE_VELOCITY,
+    SHAPED_POSITION,
+    SHAPED_SIZE,
+    SHAPED_VELOCITY,
+    envelope_limits,
+    stopping_point,
+)
 from autopilot.fence import FenceAction, FenceMonitor, FenceSettings, FenceType, FenceZones, breaches
 from autopilot.mission import (
     NAVIGATION,
@@ -44,10 +64,11 @@ from autopilot.mission import (
     change_speed,
     leg_speed,
 )
-from autopilot.setpoint import SETPOINT_YAW
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_YAW
 from autopilot.targets import (
     TIMED_KINDS,
     Target,
+    TargetKind,
     TargetRequest,
     hold,
     leg,
@@ -83,6 +104,54 @@ class Motors(IntEnum):
 
 TAKEOFF_CLIMB_RATE_M_S = 1.0
 
+#: How each GUIDED sub-mode is shaped by the envelope (:mod:`autopilot.envelope`).
+SHAPING: dict[TargetKind, int] = {TargetKind.HOLD: SHAPE_POSITION, TargetKind.POSITION: SHAPE_POSITION,
+                                  TargetKind.POS_VEL: SHAPE_POSITION, TargetKind.VEL: SHAPE_VELOCITY,
+                                  TargetKind.ACCEL: SHAPE_ACCELERATION}
+
+
+class GcsFailsafe(IntEnum):
+    """FS_GCS_ENABLE, ArduPilot Copter's values; what this vehicle lacks falls back as ArduPilot does without it."""
+
+    DISABLED = 0
+    RTL = 1
+    CONTINUE_MISSION = 2  # removed from ArduPilot 4.0 on: RTL
+    SMARTRTL_OR_RTL = 3  # no SmartRTL here: RTL
+    SMARTRTL_OR_LAND = 4  # no SmartRTL here: LAND
+    LAND = 5
+    AUTO_DO_LAND_START_OR_RTL = 6  # no DO_LAND_START here: RTL
+    BRAKE_OR_LAND = 7  # BRAKE (the vehicle always has a position)
+
+
+#: The mode each FS_GCS_ENABLE value switches to.
+GCS_FAILSAFE_MODE: dict[GcsFailsafe, Mode] = {
+    GcsFailsafe.RTL: Mode.RTL, GcsFailsafe.CONTINUE_MISSION: Mode.RTL, GcsFailsafe.SMARTRTL_OR_RTL: Mode.RTL,
+    GcsFailsafe.SMARTRTL_OR_LAND: Mode.LAND, GcsFailsafe.LAND: Mode.LAND,
+    GcsFailsafe.AUTO_DO_LAND_START_OR_RTL: Mode.RTL, GcsFailsafe.BRAKE_OR_LAND: Mode.BRAKE}
+
+#: Crash check (ArduPilot's crash_check.cpp): an attitude error above this for ``CRASH_CHECK_S`` while flying (not
+#: landed) disarms, unless the vehicle accelerates by more than ``CRASH_CHECK_ACCEL_M_S2`` (it is still flying).
+CRASH_ANGLE_ERROR_RAD = math.radians(30.0)
+CRASH_CHECK_S = 2.0
+CRASH_CHECK_ACCEL_M_S2 = 3.0
+#: An impact: ground contact while flying at a descent faster than this [m/s], or at a lean beyond
+#: ``IMPACT_LEAN_RAD``, disarms at once ("Crash: Disarming").
+IMPACT_SPEED_M_S = 3.0
+IMPACT_LEAN_RAD = math.radians(60.0)
+#: Land detector: in contact with the ground and descending no faster than this [m/s] for ``LANDED_S`` [s].
+LANDED_SPEED_M_S = 1.0
+LANDED_S = 1.0
+
+
+@dataclass(frozen=True)
+class FlightCheck:
+    """What the land detector and the crash check read each batch: the angle between the desired and the flown
+    attitude [rad], the lean from level [rad] and the descent speed (> 0 down) [m/s]."""
+
+    attitude_error_rad: float
+    lean_rad: float
+    descent_speed_m_s: float
+
 
 @dataclass
 class Command:
@@ -97,7 +166,7 @@ class ModeLogic:
     """The state machine. ``events`` collects human-readable messages (mode changes, failsafes) for STATUSTEXT."""
 
     disarm_delay_s: float = 10.0
-    gcs_failsafe: bool = True
+    gcs_failsafe: GcsFailsafe = GcsFailsafe.DISABLED
     gcs_timeout_s: float = 5.0
     target_timeout_s: float = 3.0
     takeoff_alt_max_m: float = 100.0
@@ -120,7 +189,16 @@ class ModeLogic:
     fence_monitor: FenceMonitor = field(default_factory=FenceMonitor)
     battery_settings: BatterySettings = field(default_factory=BatterySettings)
     battery_monitor: BatteryMonitor = field(default_factory=BatteryMonitor)
+    angle_max_rad: float = math.radians(30.0)  # ANGLE_MAX: the envelope's lean limit
+    accel_z_m_s2: float = 1.0  # WPNAV_ACCEL_Z
+    gravity_m_s2: float = 9.80665
+    crash_check: bool = True  # FS_CRASH_CHECK
+    landed: bool = True  # the land detector's verdict (EXTENDED_SYS_STATE's ON_GROUND)
+    flown: np.ndarray = field(default_factory=lambda: np.zeros(SETPOINT_SIZE))  # the setpoint flown last (shaped)
     _runner: MissionRunner | None = None
+    _crash_since_s: float = math.nan
+    _contact_since_s: float = math.nan
+    _touched_down: bool = False  # landed by the land detector since arming (DISARM_DELAY's message)
 
     # --- commands ----------------------------------------------------------------------------------------------------
 
@@ -134,6 +212,8 @@ class ModeLogic:
             return "PreArm: " + prearm_failures[0]
         self.armed = True
         self.flying = False
+        self._touched_down = False
+        self._crash_since_s = self._contact_since_s = math.nan
         self._landed_since_s = time_s
         self.events.append("Arming motors")
         return None
@@ -162,7 +242,9 @@ class ModeLogic:
         self.mode = new
         self._failsafe_active = False
         self._runner = None
-        if new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
+        if new == Mode.GUIDED and self.flying:  # brake within the envelope from the setpoint being flown
+            self._shaped_stop(time_s)
+        elif new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
             self._hold(time_s, position_m)
         elif new == Mode.LAND:
             self._target = moving(position_m, np.array([0.0, 0.0, -self.waypoints.land_speed_m_s]), self._yaw(time_s), time_s)
@@ -297,13 +379,45 @@ class ModeLogic:
             return "target ignored: not in GUIDED"
         if not self.flying:
             return "target ignored: not flying (take off first)"
+        if request.position_m is not None and self.outside_fence(request.position_m):
+            return "target refused: outside the fence"
         try:
             target = next_target(self._target, request, time_s, position_m, velocity_m_s, self.target_timeout_s)
         except ValueError as error:
             return f"{error}"
-        self._target = target
+        if target.kind == TargetKind.HOLD:  # a request ArduPilot answers with "stop"
+            self.stop(time_s)
+            return None
+        self._target = replace(target, envelope=self.envelope(SHAPING[target.kind]))
         self._climb_to_m = math.nan
         return None
+
+    def envelope(self, shaping: int) -> np.ndarray:
+        """The envelope's limits (:mod:`autopilot.envelope`) for ``shaping`` from WPNAV_* and ANGLE_MAX."""
+        w = self.waypoints
+        return envelope_limits(shaping, w.speed_m_s, w.speed_up_m_s, w.speed_down_m_s, w.accel_m_s2,
+                               self.accel_z_m_s2, self.angle_max_rad, self.gravity_m_s2)
+
+    def track(self, flown_setpoint: np.ndarray) -> None:
+        """The setpoint the autopilot flew on the last tick (the shaped one when shaped): stops begin from it."""
+        self.flown = np.array(flown_setpoint, dtype=np.float64)
+
+    def outside_fence(self, position_m: np.ndarray) -> bool:
+        """Whether ``position_m`` (seed frame) is outside an enabled fence (a target there is refused)."""
+        return self.fence.enabled and bool(breaches(self.fence, self.fence_zones, np.asarray(position_m), self.home_m))
+
+    def _stopping_point(self, limits: np.ndarray) -> np.ndarray:
+        """Where the flown setpoint can stop within the envelope ``limits`` (seed frame) [m]."""
+        shaped = np.zeros(SHAPED_SIZE)
+        shaped[SHAPED_POSITION] = self.flown[SETPOINT_POSITION]
+        shaped[SHAPED_VELOCITY] = self.flown[SETPOINT_VELOCITY]
+        return stopping_point(shaped, limits)
+
+    def _shaped_stop(self, time_s: float) -> None:
+        """Hold, shaped, at the point where the flown setpoint can stop within the envelope."""
+        limits = self.envelope(SHAPE_POSITION)
+        self._target = replace(hold(self._stopping_point(limits), self._yaw(time_s), time_s), envelope=limits)
+        self._climb_to_m = math.nan
 
     def goto(self, position_m: np.ndarray, time_s: float, speed_m_s: float | None = None,
              yaw_rad: float | None = None) -> str | None:
@@ -318,6 +432,8 @@ class ModeLogic:
             return "goto refused: position not finite or absurd"
         end[2] = max(end[2], 0.0)
         start = self._target.sample(time_s)
+        if self._target.shaped:  # from where the shaped setpoint can stop, not where the raw target has got to
+            start[SETPOINT_POSITION] = self._stopping_point(self._target.envelope)
         yaw = float(start[SETPOINT_YAW]) if yaw_rad is None else yaw_rad
         speed = leg_speed(start[0:3], end, speed_m_s or self.waypoints.speed_m_s, self.waypoints)
         self._target = leg(start[0:3], end, yaw, time_s, speed, self.waypoints.accel_m_s2)
@@ -342,31 +458,42 @@ class ModeLogic:
         return None
 
     def stop(self, time_s: float) -> None:
-        """Stop the target where its propagation is now and hold there (ArduPilot's GUIDED answer to a target it
-        cannot use)."""
-        self._target = stopped(self._target, time_s)
-        self._climb_to_m = math.nan
+        """Stop and hold (ArduPilot's GUIDED answer to a target it cannot use, and its GUID_TIMEOUT): a shaped target
+        from where the flown setpoint can stop within the envelope; any other where its propagation is now."""
+        if self._target.shaped:
+            self._shaped_stop(time_s)
+        else:
+            self._target = stopped(self._target, time_s)
+            self._climb_to_m = math.nan
 
     # --- the tick ----------------------------------------------------------------------------------------------------
 
     def update(self, time_s: float, position_m: np.ndarray, on_ground: bool, gcs_silent_s: float,
-               navigation_ratio: float = 0.0) -> Command:
+               navigation_ratio: float = 0.0, flight: FlightCheck | None = None) -> Command:
         """Advance the logic to ``time_s`` [sim s] and return what the rotors and the autopilot should do.
-        ``gcs_silent_s``: wall-clock seconds since the last message from the ground station; ``navigation_ratio``:
-        the navigation filter's worst 1σ over its limit (EKF_STATUS_REPORT's ratios; 0 on truth)."""
+        ``gcs_silent_s``: wall-clock seconds since the last heartbeat of the ground station (SYSID_MYGCS; inf when
+        none was ever heard: no failsafe then, as ArduPilot); ``navigation_ratio``: the navigation filter's worst 1σ
+        over its limit (EKF_STATUS_REPORT's ratios; 0 on truth); ``flight``: what the land detector and the crash
+        check read (None: neither runs)."""
         if not self.armed:
+            self.landed = on_ground
             return Command(Motors.DISARMED, self._target)
         if not self.flying:
+            self.landed = True
             if self.disarm_delay_s > 0.0 and time_s - self._landed_since_s > self.disarm_delay_s:
-                self._disarm("Disarming: no takeoff")
+                self._disarm("Disarming: landed" if self._touched_down else "Disarming: no takeoff")
                 return Command(Motors.DISARMED, self._target)
             return Command(Motors.IDLE, self._target)
+        if flight is not None and self._check_crash_and_landing(time_s, on_ground, flight):
+            return Command(Motors.DISARMED if not self.armed else Motors.IDLE, self._target)
 
-        if self.gcs_failsafe and gcs_silent_s > self.gcs_timeout_s and not self._failsafe_active \
-                and self.mode != Mode.LAND:
-            self.set_mode(Mode.LAND, time_s, position_m)
+        if self.gcs_failsafe != GcsFailsafe.DISABLED and math.isfinite(gcs_silent_s) \
+                and gcs_silent_s > self.gcs_timeout_s and not self._failsafe_active and self.mode != Mode.LAND:
+            action = GCS_FAILSAFE_MODE[self.gcs_failsafe]
+            if self.mode != action:
+                self.set_mode(action, time_s, position_m)
             self._failsafe_active = True
-            self.events.append(f"Failsafe: GCS link lost for {gcs_silent_s:.1f} s, LAND")
+            self.events.append(f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}")
         if self.ekf_failsafe and navigation_ratio > self.ekf_threshold and not self._failsafe_active \
                 and self.mode != Mode.LAND:
             self.set_mode(Mode.LAND, time_s, position_m)
@@ -378,7 +505,10 @@ class ModeLogic:
         if breached and self.mode != Mode.LAND:
             self._fence_action(time_s, position_m)
         if self.mode == Mode.GUIDED and self._target.kind in TIMED_KINDS and self._target.timed_out(time_s):
-            self._target = stopped(self._target, time_s)
+            if self._target.kind == TargetKind.POS_VEL:  # ArduPilot zeroes velocity and acceleration, keeps position
+                self._target = replace(stopped(self._target, time_s), envelope=self.envelope(SHAPE_POSITION))
+            else:  # velocity or acceleration: it brakes from where it is
+                self.stop(time_s)
             self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")
         if math.isfinite(self._climb_to_m):
             if self._target.sample(time_s)[2] >= self._climb_to_m:
@@ -399,6 +529,35 @@ class ModeLogic:
                 self._disarm("Land complete, disarming")
                 return Command(Motors.DISARMED, self._target)
         return Command(Motors.FLYING, self._target)
+
+    def _check_crash_and_landing(self, time_s: float, on_ground: bool, flight: FlightCheck) -> bool:
+        """The crash check and the land detector while flying; True when they ended the flight (disarmed, or landed
+        in GUIDED: the rotors spool down to idle and DISARM_DELAY counts from now)."""
+        impact = on_ground and (flight.descent_speed_m_s > IMPACT_SPEED_M_S or flight.lean_rad > IMPACT_LEAN_RAD)
+        if self.crash_check and flight.attitude_error_rad > CRASH_ANGLE_ERROR_RAD and not self.landed:
+            if math.isnan(self._crash_since_s):
+                self._crash_since_s = time_s
+        else:
+            self._crash_since_s = math.nan
+        crashed = self.crash_check and (impact or time_s - self._crash_since_s >= CRASH_CHECK_S)
+        if crashed:
+            self._disarm(f"Crash: Disarming: AngErr={math.degrees(flight.attitude_error_rad):.0f}>30")
+            self.landed = on_ground
+            return True
+        if on_ground and flight.descent_speed_m_s <= LANDED_SPEED_M_S and self.flown[SETPOINT_POSITION][2] <= 0.1:
+            if math.isnan(self._contact_since_s):
+                self._contact_since_s = time_s
+        else:
+            self._contact_since_s = math.nan
+        self.landed = time_s - self._contact_since_s >= LANDED_S
+        if self.landed and self.mode == Mode.GUIDED:
+            self.flying = False
+            self._touched_down = True
+            self._landed_since_s = time_s
+            self._hold(time_s, np.array([self.flown[0], self.flown[1], 0.0]))
+            self.events.append("Land complete")
+            return True
+        return False
 
     def hold_at(self, time_s: float, position_m: np.ndarray, yaw_rad: float = 0.0) -> None:
         """Make the current target a hold at ``position_m`` with yaw ψ = ``yaw_rad`` (start-up, seed frame)."""

@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.envelope import UNSHAPED
 from autopilot.kernel import inner_stage, stage
 from autopilot.setpoint import (
     SETPOINT_AX,
@@ -63,7 +64,8 @@ class Reference(NamedTuple):
     and acceleration A and a jerk J [m/s³] that acts for τ = min(dt, ``target_jerk_duration_s``):
     A + J τ,  V + A dt + J (τ²/2 + τ (dt − τ)),  P + V dt + ½ A dt² + J (τ³/6 + τ² (dt − τ)/2 + τ (dt − τ)²/2),
     ψ + ψ̇ dt; after ``target_hold_after_s`` it holds where it got to (V = A = ψ̇ = 0). See
-    :mod:`autopilot.targets`."""
+    :mod:`autopilot.targets`. ``envelope``: how the closed loop shapes the sampled setpoint
+    (:mod:`autopilot.envelope`; default not at all)."""
 
     kind: int
     origin_m: np.ndarray
@@ -73,16 +75,19 @@ class Reference(NamedTuple):
     target_jerk_duration_s: float = 0.0
     target_hold_after_s: float = math.inf
     segment: np.ndarray = np.zeros(SEGMENT_SIZE)
+    envelope: np.ndarray = UNSHAPED  # limits of :mod:`autopilot.envelope` the loop shapes this reference with
 
     @classmethod
     def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None,
-                   jerk_duration_s: float = 0.0, hold_after_s: float = math.inf) -> "Reference":
+                   jerk_duration_s: float = 0.0, hold_after_s: float = math.inf,
+                   envelope: np.ndarray = UNSHAPED) -> "Reference":
         """A TARGET reference from a flat setpoint valid at ``time_s`` [s], a jerk [m/s³] acting for
-        ``jerk_duration_s`` [s] (default none) and a hold after ``hold_after_s`` [s] (default never)."""
+        ``jerk_duration_s`` [s] (default none), a hold after ``hold_after_s`` [s] (default never), shaped by
+        ``envelope`` (default not)."""
         target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
         jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
         return cls(TARGET, target[SETPOINT_POSITION].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
-                   float(hold_after_s))
+                   float(hold_after_s), envelope=np.array(envelope, dtype=np.float64))
 
     @classmethod
     def leg(cls, start_m: np.ndarray, end_m: np.ndarray, time_s: float, speed_m_s: float, accel_m_s2: float,

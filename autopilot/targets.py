@@ -37,6 +37,7 @@ from functools import cached_property
 
 import numpy as np
 
+from autopilot.envelope import LIMIT_MODE, SHAPE_OFF, TOUCHDOWN_DEPTH_M, UNSHAPED
 from autopilot.references import Reference
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
@@ -54,6 +55,15 @@ JERK_ESTIMATE_WINDOW_S = 0.5
 JERK_HOLD_S = 1.0
 #: Largest estimated jerk used [m/s³]; a step in the acceleration target is not turned into a jerk spike.
 JERK_ESTIMATE_MAX_M_S3 = 5.0
+
+#: What a target may ask for before it is refused (the envelope, :mod:`autopilot.envelope`, then shapes what is
+#: accepted): a position within 50 km of home horizontally (ArduPilot's EKF_ORIGIN_MAX_DIST_M) and 10 km vertically,
+#: a speed up to 1000 m/s, an acceleration up to 100 m/s² (about 10 g), a yaw rate up to 100 rad/s.
+TARGET_MAX_DISTANCE_M = 50_000.0
+TARGET_MAX_ALTITUDE_M = 10_000.0
+TARGET_MAX_SPEED_M_S = 1000.0
+TARGET_MAX_ACCEL_M_S2 = 100.0
+TARGET_MAX_YAW_RATE_RAD_S = 100.0
 
 
 class TargetKind(IntEnum):
@@ -96,14 +106,26 @@ class TargetRequest:
         return None
 
     def check(self) -> None:
-        """Raise ``ValueError`` naming the first field that is not finite or is absurd (|x| > 1e6)."""
+        """Raise :class:`TargetRefused` naming the first field that is not finite or outside the bounds above."""
         for name in ("position_m", "velocity_m_s", "acceleration_m_s2", "yaw_rad", "yaw_rate_rad_s"):
             value = getattr(self, name)
-            if value is None:
-                continue
-            array = np.asarray(value, dtype=np.float64)
-            if not np.all(np.isfinite(array)) or np.any(np.abs(array) > 1e6):
-                raise ValueError(f"target refused: {name} not finite or absurd")
+            if value is not None and not np.all(np.isfinite(np.asarray(value, dtype=np.float64))):
+                raise TargetRefused(f"target refused: {name} not finite")
+        if self.position_m is not None:
+            if math.hypot(self.position_m[0], self.position_m[1]) > TARGET_MAX_DISTANCE_M:
+                raise TargetRefused(f"target refused: position beyond {TARGET_MAX_DISTANCE_M / 1000:g} km")
+            if abs(self.position_m[2]) > TARGET_MAX_ALTITUDE_M:
+                raise TargetRefused(f"target refused: altitude beyond {TARGET_MAX_ALTITUDE_M / 1000:g} km")
+        for name, vector, bound in (("velocity", self.velocity_m_s, TARGET_MAX_SPEED_M_S),
+                                    ("acceleration", self.acceleration_m_s2, TARGET_MAX_ACCEL_M_S2)):
+            if vector is not None and float(np.linalg.norm(vector)) > bound:
+                raise TargetRefused(f"target refused: {name} above {bound:g}")
+        if self.yaw_rate_rad_s is not None and abs(self.yaw_rate_rad_s) > TARGET_MAX_YAW_RATE_RAD_S:
+            raise TargetRefused(f"target refused: yaw rate above {TARGET_MAX_YAW_RATE_RAD_S:g} rad/s")
+
+
+class TargetRefused(ValueError):
+    """A target the vehicle does not fly (the reason is the message); the current target stays."""
 
 
 @dataclass(frozen=True)
@@ -120,12 +142,19 @@ class Target:
     timeout_s: float = math.inf
     acceleration_given: bool = False  # by the ground station (a jerk may be formed against it)
     path: Reference | None = None  # a whole path instead (a mission leg); ``setpoint`` is then its start
+    envelope: np.ndarray = field(default_factory=lambda: UNSHAPED)  # how the loop shapes it (autopilot.envelope)
 
     @cached_property
     def _reference(self) -> Reference:
         if self.path is not None:
             return self.path
-        return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s)
+        return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s,
+                                    self.envelope)
+
+    @property
+    def shaped(self) -> bool:
+        """Whether the closed loop flies this target through the envelope."""
+        return self.path is None and self.envelope[LIMIT_MODE] != SHAPE_OFF
 
     def reference(self) -> Reference:
         """The compiled reference the closed loop samples at every tick (built once per target)."""
@@ -195,7 +224,8 @@ def next_target(current: Target, request: TargetRequest, time_s: float, vehicle_
     setpoint = np.zeros(SETPOINT_SIZE)
     if request.position_m is not None:
         setpoint[SETPOINT_POSITION] = request.position_m
-        setpoint[2] = max(setpoint[2], 0.0)  # no position target below the ground at home
+        if setpoint[2] <= 0.0:  # at or below the ground at home: a touchdown, flown firmly onto the ground
+            setpoint[2] = -TOUCHDOWN_DEPTH_M
     else:
         setpoint[SETPOINT_POSITION] = now[SETPOINT_POSITION] if continuing else vehicle_position_m
     if request.velocity_m_s is not None:

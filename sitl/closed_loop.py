@@ -53,6 +53,7 @@ from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, kernel, stage
 from autopilot.metrics import TrackingMetrics, tracking_metrics
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
+from autopilot.envelope import SHAPED_SIZE, shape_setpoint
 from autopilot.references import Reference, reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 from autopilot.singularity import det_polynomial
@@ -155,6 +156,7 @@ class LoopMemory(NamedTuple):
     scratch: LoopScratch
     sensors: SensorMemory
     estimator: EstimatorMemory
+    shaped: np.ndarray  # (SHAPED_SIZE,): the envelope's shaped setpoint state (autopilot.envelope)
 
 
 class LoopLog(NamedTuple):
@@ -186,7 +188,7 @@ def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None,
     if estimator is None:
         estimator = new_estimator(PLACEHOLDER_ESTIMATOR, np.zeros(3), np.zeros(3), np.eye(3))
     return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE),
-                      (world or World()).new_memory(), scratch, sensors, estimator)
+                      (world or World()).new_memory(), scratch, sensors, estimator, np.zeros(SHAPED_SIZE))
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
@@ -240,11 +242,13 @@ SPOOL_RATE_PER_S = 8.0  # when spooling, each rotor's speed error decays at this
 @inner_stage
 def _tick_inputs(setup: LoopSetup, memory: LoopMemory, state: np.ndarray, reference: Reference, noise: LoopNoise,
                  k: int, t: float) -> None:
-    """The first half of tick ``k`` at time ``t`` [s]: reference → setpoint; the world (wind, failures; the
+    """The first half of tick ``k`` at time ``t`` [s]: reference → setpoint, shaped by the reference's envelope; the
+    world (wind, failures; the
     turbulence's noise row ``k``); gait → commanded α, α̇ (``scratch.tilt[0]``, ``scratch.tilt_rate``); the servos →
     measured α, α̇ (``scratch.measured``)."""
     scratch = memory.scratch
     reference_setpoint(reference, t, scratch.setpoint)
+    shape_setpoint(reference.envelope, memory.shaped, scratch.setpoint, setup.step_s)
     world_tick(setup.world, memory.world, noise.turbulence, k, t, state)
     gait_tilt(setup.gait, t, scratch.tilt[0], scratch.tilt_rate, scratch.scratch[1])
     servo_feedback(state, scratch.tilt[0], scratch.tilt_rate, setup.options, memory.world.environment,

@@ -20,6 +20,7 @@ from autopilot.controller import (
     OUT_DET,
     autopilot_config,
 )
+from autopilot.envelope import LIMIT_MODE, SHAPE_OFF, SHAPED_ACCELERATION, SHAPED_POSITION, SHAPED_VELOCITY
 from autopilot.estimator import (
     FUSE_GPS_POSITION,
     MEAS_ACCEL,
@@ -31,10 +32,10 @@ from autopilot.estimator import (
 )
 from autopilot.gaits import gait_tilt
 from autopilot.modes import Command, Motors
-from autopilot.navigation import NAV_SIZE
+from autopilot.navigation import NAV_POSITION, NAV_SIZE, NAV_VELOCITY
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
-from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE
+from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
 from sitl.closed_loop import (
     FLY,
     NAV_MODES,
@@ -64,6 +65,9 @@ from sitl.world import IDEAL, World, WorldProfile
 
 NO_SENSOR_NOISE = np.zeros((0, SENSOR_NOISE_SIZE))
 MAX_GPS_LAG_S = 0.5  # the longest SIM_GPS1_LAG_MS the filter's buffer is sized for
+#: At rest on the ground, an estimate faster than this [m/s] or deeper than this under the ground [m] is wrong.
+REST_SPEED_M_S = 0.5
+REST_DEPTH_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,8 @@ class SimulatedVehicle:
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
             rotor_speed_rad_s=configuration.params.rotor_speed_min_rad_s * ROTOR_SPIN_SIGN).to_array()
-        self.setpoint = np.zeros(SETPOINT_SIZE)
+        self.setpoint = np.zeros(SETPOINT_SIZE)  # the target's (raw) setpoint at time_s
+        self.flown_setpoint = np.zeros(SETPOINT_SIZE)  # what the autopilot flew: the envelope's when it shapes
         self.tilt_rad = np.zeros(4)
         self._output = np.zeros(AUTOPILOT_OUTPUT_SIZE)
         self.configure(configuration)
@@ -130,6 +135,10 @@ class SimulatedVehicle:
         """Fresh autopilot memory; the world (its filters, applied failures, environment), the sensors and the
         navigation filter carry on."""
         memory = new_loop_memory(setpoint)
+        shaped = memory.shaped  # shaping starts from the setpoint flown (autopilot.envelope)
+        shaped[SHAPED_POSITION] = setpoint[SETPOINT_POSITION]
+        shaped[SHAPED_VELOCITY] = setpoint[SETPOINT_VELOCITY]
+        shaped[SHAPED_ACCELERATION] = setpoint[SETPOINT_ACCELERATION]
         return memory._replace(world=self._world_memory, sensors=self._sensor_memory,
                                estimator=self._estimator_memory, nav=self._nav)
 
@@ -187,6 +196,15 @@ class SimulatedVehicle:
         cov = self._estimator_memory.cov
         return (math.sqrt(max(cov[0, 0], cov[1, 1])), math.sqrt(cov[2, 2]),
                 math.sqrt(max(cov[6, 6], cov[7, 7], cov[8, 8])))
+
+    def navigation_contradicts_rest(self) -> bool:
+        """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
+        (below ``-REST_DEPTH_M``) while it rests on the ground disarmed (what a crash's tumble does to the filter)."""
+        if self.nav != "ekf":
+            return False
+        nav = self._nav
+        speed = math.sqrt(sum(nav[NAV_VELOCITY + i] ** 2 for i in range(3)))
+        return speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
 
     def navigation_aligned(self) -> bool:
         """On the EKF: GPS positions have been fused and the filter's position and attitude sigmas are small (the
@@ -277,10 +295,16 @@ class SimulatedVehicle:
         self.ticks += n_ticks
         self.time_s = self.ticks * self.step_s
         if command.motors == Motors.FLYING:
-            reference_setpoint(command.target.reference(), self.time_s, self.setpoint)
+            reference_setpoint(reference, self.time_s, self.setpoint)
         else:
             self.setpoint[:] = 0.0
             self.setpoint[SETPOINT_POSITION] = self._state[POSITION]
+        self.flown_setpoint[:] = self.setpoint
+        if command.motors == Motors.FLYING and reference.envelope[LIMIT_MODE] != SHAPE_OFF:
+            shaped = self._memory.shaped  # what the autopilot flew on the last tick: the shaped setpoint
+            self.flown_setpoint[SETPOINT_POSITION] = shaped[SHAPED_POSITION]
+            self.flown_setpoint[SETPOINT_VELOCITY] = shaped[SHAPED_VELOCITY]
+            self.flown_setpoint[SETPOINT_ACCELERATION] = shaped[SHAPED_ACCELERATION]
         command, rate, accel = np.empty(4), np.empty(4), np.empty(4)
         gait_tilt(self._setup.gait, self.time_s, command, rate, accel)
         servo_feedback(self._state, command, rate, self.options, self._world_memory.environment, self.tilt_rad, accel)

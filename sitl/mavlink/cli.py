@@ -22,7 +22,7 @@ from pathlib import Path
 from autopilot.parameter_table import ParameterError
 from sitl.argtypes import positive_float, udp_port
 from sitl.lifecycle import SignalDeadline, announce_first_compile
-from sitl.mavlink.link import MavlinkLink, signing_key, stored_signing_key
+from sitl.mavlink.link import MAX_UDP_PEERS, PEER_TIMEOUT_S, MavlinkLink, signing_key, stored_signing_key
 from sitl.mavlink.missions import MissionFileError, load_wpl
 from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "~/.cache/tiltrotor-flight-stack/logs/instance-N")
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
+    parser.add_argument("--peer-timeout", type=positive_float, default=PEER_TIMEOUT_S, metavar="SECONDS",
+                        help="a UDP sender (other than --udp, --out) silent this long [wall s] stops receiving "
+                             f"telemetry (default {PEER_TIMEOUT_S:g}; at most {MAX_UDP_PEERS} such senders at once)")
     return parser
 
 
@@ -156,7 +159,8 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
         local_port = args.local_port if args.local_port is not None else LOCAL_PORT_BASE + offset
         tcp_port = None if args.no_tcp else (args.tcp if args.tcp is not None else LOCAL_PORT_BASE + offset)
         key = signing_key(args.signing_key) if args.signing_key else stored_signing_key(args.params)
-        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port)
+        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port,
+                           args.peer_timeout)
     except OSError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1

@@ -28,6 +28,12 @@ FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces
 Handler = Callable[["VehicleProcess", Peer, list[float]], int]
 
 
+def integer(param: float) -> int:
+    """A command parameter that carries an integer (a mode, a message id, flags): NaN, ±inf or a value beyond
+    int32 is -1, which no handler accepts (a float parameter can hold anything a client puts in it)."""
+    return int(param) if math.isfinite(param) and abs(param) < 2**31 else -1
+
+
 def _result(process: VehicleProcess, reason: str | None, failure: int) -> int:
     process.announce_events()
     if reason:
@@ -60,7 +66,8 @@ def arm_disarm(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
 
 
 def do_set_mode(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
-    return set_mode(process, int(p[1]) if int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else -1)
+    return set_mode(process, integer(p[1]) if integer(p[0]) > 0 and integer(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                    else -1)
 
 
 def nav_takeoff(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -82,7 +89,7 @@ def get_home_position(process: VehicleProcess, peer: Peer, p: list[float]) -> in
 
 def set_message_interval(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     """param1 message id, param2 interval [µs]: −1 off, 0 the default, > 0 that interval (at most one per tick)."""
-    message_id, interval_us = int(p[0]), p[1]
+    message_id, interval_us = integer(p[0]), p[1]
     if message_id not in ENCODERS:
         return M.MAV_RESULT_DENIED if message_id not in M.mavlink_map else M.MAV_RESULT_UNSUPPORTED
     if interval_us == -1.0:
@@ -99,9 +106,9 @@ def set_message_interval(process: VehicleProcess, peer: Peer, p: list[float]) ->
 
 def request_message(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     """param1 message id (MESSAGE_INTERVAL: param2 the message asked about); the message goes out before the ACK."""
-    message_id = int(p[0])
+    message_id = integer(p[0])
     if message_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
-        asked = int(p[1])
+        asked = integer(p[1])
         interval = peer.intervals_s.get(asked, 0.0)
         process.link.send(M.MAVLink_message_interval_message(asked, int(interval * 1e6) if interval > 0 else -1),
                           [peer])
@@ -128,7 +135,7 @@ def set_mission_current(process: VehicleProcess, seq: int) -> int:
 
 def do_set_mission_current(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     """param1: the item (ArduPilot's MAV_CMD_DO_SET_MISSION_CURRENT)."""
-    result = set_mission_current(process, int(p[0]) if math.isfinite(p[0]) else -1)
+    result = set_mission_current(process, integer(p[0]))
     if result == M.MAV_RESULT_ACCEPTED:
         process.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
     return result
@@ -176,11 +183,14 @@ def do_reposition(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     if not all(math.isfinite(x) for x in p[4:7]):
         return M.MAV_RESULT_DENIED
     if process.modes.mode != Mode.GUIDED:
-        if not int(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
+        if integer(p[1]) < 0 or not integer(p[1]) & M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE:
             return M.MAV_RESULT_DENIED
         if set_mode(process, Mode.GUIDED) != M.MAV_RESULT_ACCEPTED:
             return M.MAV_RESULT_DENIED
     yaw = -math.radians(p[3]) if math.isfinite(p[3]) else None
+    if process.modes.outside_fence(_seed_position(process, p)):  # ArduPilot's set_destination refuses it
+        process.statustext("Reposition refused: outside the fence", M.MAV_SEVERITY_WARNING)
+        return M.MAV_RESULT_FAILED
     reason = process.modes.goto(_seed_position(process, p), process.vehicle.time_s,
                                 p[0] if math.isfinite(p[0]) and p[0] > 0 else None, yaw)
     return _result(process, reason, M.MAV_RESULT_TEMPORARILY_REJECTED)
@@ -190,7 +200,7 @@ def do_change_speed(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     """MAV_CMD_DO_CHANGE_SPEED: param1 speed type (0 air, 1 ground: cruise; 2 climb; 3 descent), param2 [m/s]."""
     if not math.isfinite(p[1]):
         return M.MAV_RESULT_DENIED
-    return _result(process, process.modes.change_speed(int(p[0]), p[1]), M.MAV_RESULT_DENIED)
+    return _result(process, process.modes.change_speed(integer(p[0]), p[1]), M.MAV_RESULT_DENIED)
 
 
 def condition_yaw(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -203,14 +213,26 @@ def condition_yaw(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     return _result(process, process.modes.set_yaw(yaw, process.vehicle.time_s), M.MAV_RESULT_TEMPORARILY_REJECTED)
 
 
+#: A home further than this from the local origin is refused (ArduPilot's EKF_ORIGIN_MAX_DIST_M) [m].
+HOME_MAX_DISTANCE_M = 50_000.0
+#: A home more than this above or below the local origin is refused [m].
+HOME_MAX_ALTITUDE_M = 10_000.0
+
+
 def do_set_home(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
-    """MAV_CMD_DO_SET_HOME: param1 = 1 here, else the location; RTL returns there, HOME_POSITION reports it. The
-    local frame's origin (GPS_GLOBAL_ORIGIN) does not move, as ArduPilot's EKF origin."""
-    if p[0] == 1.0:
+    """MAV_CMD_DO_SET_HOME: param1 = 1 (or latitude = longitude = 0) here, else the location; RTL returns there,
+    HOME_POSITION reports it. The local frame's origin (GPS_GLOBAL_ORIGIN) does not move, as ArduPilot's EKF origin.
+    As ArduPilot's handle_command_do_set_home: a location that is not one (non-finite, latitude outside ±90°,
+    longitude outside ±180°) is DENIED; one too far from the origin (``HOME_MAX_DISTANCE_M``, or
+    ``HOME_MAX_ALTITUDE_M`` above or below it) FAILED."""
+    if p[0] == 1.0 or (p[4] == 0.0 and p[5] == 0.0):
         home = process.position_m().copy()
         home[2] = 0.0
     elif all(math.isfinite(x) for x in p[4:7]) and -90.0 <= p[4] <= 90.0 and -180.0 <= p[5] <= 180.0:
         home = _seed_position(process, p)
+        if math.hypot(home[0], home[1]) > HOME_MAX_DISTANCE_M or abs(home[2]) > HOME_MAX_ALTITUDE_M:
+            process.statustext("Home refused: too far from the origin", M.MAV_SEVERITY_WARNING)
+            return M.MAV_RESULT_FAILED
     else:
         return M.MAV_RESULT_DENIED
     process.set_home(home)

@@ -1,8 +1,13 @@
 """The vehicle's MAVLink 2 link over UDP: one socket, the peers it talks to, signing, and the telemetry log.
 
 The socket is bound to a local port (``local_port``; 0: one the system chooses) and sends to configured destinations (``--udp``,
-``--out``) plus every peer that has sent it a valid packet. Each peer has its own parser (so that a peer's garbage
-cannot corrupt another's stream) and its own telemetry rates. No control law here: messages go in and out.
+``--out``), every TCP client, and the UDP peers that sent it a valid packet within the last ``peer_timeout_s`` of wall
+time, at most ``MAX_UDP_PEERS`` of them (a new one displaces the one heard from longest ago): one-shot senders cost
+nothing once they fall silent. Each peer has its own parser (so that a peer's garbage cannot corrupt another's
+stream) and its own telemetry rates. Signing keeps **one** table of stream timestamps for every link, as ArduPilot
+does, so a signed packet captured on one link is refused when replayed on any other; a signature is checked before
+its timestamp is recorded (the MAVLink C library's order), so a forged packet cannot block a stream. No control law
+here: messages go in and out.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import socket
+import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,11 +23,39 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from sitl.mavlink.fields import clamped
 from sitl.mavlink.logs import FlightLogs, stamped
 
 LOG = logging.getLogger("sitl.mavlink")
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
+#: UDP peers (not configured destinations, not TCP clients) that receive telemetry at once.
+MAX_UDP_PEERS = 8
+#: A UDP peer silent for this long [wall s] no longer receives telemetry (``--peer-timeout``).
+PEER_TIMEOUT_S = 10.0
+#: A new signed stream is accepted when its timestamp is at most this far behind the link's [10 µs units] (1 min).
+NEW_STREAM_WINDOW = 6000 * 1000
+
+
+class Parser(mavlink2.MAVLink):
+    """pymavlink's parser with the signature checked before the stream's timestamp is recorded."""
+
+    def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
+        signing = self.signing
+        digest = hashlib.sha256(signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+        if digest != bytes(msgbuf[-6:]):
+            return False
+        low, high = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+        timestamp = low + (high << 32)
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        last = signing.stream_timestamps.get(stream)
+        if last is None and timestamp + NEW_STREAM_WINDOW < signing.timestamp:
+            return False
+        if last is not None and timestamp <= last:
+            return False
+        signing.stream_timestamps[stream] = timestamp
+        signing.timestamp = max(signing.timestamp, timestamp)
+        return True
 
 
 def signing_key(passphrase: str) -> bytes:
@@ -72,6 +106,7 @@ class Peer:
     next_due_s: dict[int, float] = field(default_factory=dict)
     last_heard_wall_s: float = -1.0
     system_id: int = 0
+    configured: bool = False  # a --udp / --out destination: always a recipient
     stream: socket.socket | None = None  # a TCP client's connection (None: a UDP peer)
     pending: bytearray = field(default_factory=bytearray)  # TCP bytes the kernel did not take yet (whole frames)
 
@@ -92,10 +127,13 @@ class MavlinkLink:
     """UDP MAVLink 2 endpoint of the vehicle (system ``system_id``, component 1)."""
 
     def __init__(self, local_port: int, destinations: list[Address], system_id: int, default_intervals: dict[int, float],
-                 key: bytes | None = None, tlog: Path | None = None, tcp_port: int | None = None) -> None:
+                 key: bytes | None = None, tlog: Path | None = None, tcp_port: int | None = None,
+                 peer_timeout_s: float = PEER_TIMEOUT_S) -> None:
         self.system_id = system_id
         self.default_intervals = dict(default_intervals)
         self.key = key
+        self.peer_timeout_s = peer_timeout_s
+        self._receive_signing = mavlink2.MAVLinkSigning()  # one stream-timestamp table for every link (ArduPilot's)
         self.statistics = LinkStatistics()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -119,36 +157,42 @@ class MavlinkLink:
         self.peers: dict[Address, Peer] = {}
         self._tcp_peers: dict[int, Peer] = {}  # by the connection's descriptor
         for address in destinations:
-            self._peer(address)
+            self._peer(address).configured = True
         self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None
         self.flight_log: FlightLogs | None = None  # the per-flight logs (sitl.mavlink.logs), when the process keeps them
 
-    def _new_mavlink(self) -> mavlink2.MAVLink:
+    def _new_encoder(self) -> mavlink2.MAVLink:
         mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=1)
-        mav.robust_parsing = True
-        self._sign(mav, 0)
+        self._sign(mav.signing, 0)
         return mav
 
-    def _sign(self, mav: mavlink2.MAVLink, initial_timestamp: int) -> None:
-        """Signing on ``mav`` with the link's key (off without one); the timestamp at least ``initial_timestamp``."""
+    def _new_parser(self) -> Parser:
+        parser = Parser(None, srcSystem=self.system_id, srcComponent=1)
+        parser.robust_parsing = True
+        parser.signing = self._receive_signing
+        self._sign(parser.signing, 0)
+        return parser
+
+    def _sign(self, signing: mavlink2.MAVLinkSigning, initial_timestamp: int) -> None:
+        """Signing with the link's key (off without one); the timestamp at least ``initial_timestamp``."""
         if self.key is None:
-            mav.signing.secret_key = None
-            mav.signing.sign_outgoing = False
-            mav.signing.allow_unsigned_callback = None
+            signing.secret_key = None
+            signing.sign_outgoing = False
+            signing.allow_unsigned_callback = None
             return
-        mav.signing.secret_key = self.key
-        mav.signing.sign_outgoing = True
-        mav.signing.link_id = 0
+        signing.secret_key = self.key
+        signing.sign_outgoing = True
+        signing.link_id = 0
         now = int((time.time() - 1420070400) * 1e5)  # 10 µs since 2015-01-01
-        mav.signing.timestamp = max(now, initial_timestamp, mav.signing.timestamp or 0)
-        mav.signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == mavlink2.MAVLINK_MSG_ID_RADIO_STATUS
+        signing.timestamp = max(now, initial_timestamp, signing.timestamp or 0)
+        signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id == mavlink2.MAVLINK_MSG_ID_RADIO_STATUS
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
         """SETUP_SIGNING: sign with ``key`` (32 bytes) from now on on every link, or stop signing (None)."""
         self.key = key
+        self._sign(self._receive_signing, initial_timestamp)
         for peer in self.peers.values():
-            self._sign(peer.parser, initial_timestamp)
-            self._sign(peer.encoder, initial_timestamp)
+            self._sign(peer.encoder.signing, initial_timestamp)
 
     def _peer(self, address: Address) -> Peer:
         peer = self.peers.get(address)
@@ -159,7 +203,24 @@ class MavlinkLink:
         return peer
 
     def _new_peer(self, address: Address) -> Peer:
-        return Peer(address, self._new_mavlink(), self._new_mavlink(), dict(self.default_intervals))
+        return Peer(address, self._new_parser(), self._new_encoder(), dict(self.default_intervals))
+
+    def _admit(self, peer: Peer) -> None:
+        """A new UDP sender becomes a recipient; past ``MAX_UDP_PEERS`` it displaces the one heard from longest ago."""
+        transient = [p for p in self.peers.values() if not p.configured and p.stream is None]
+        if len(transient) >= MAX_UDP_PEERS:
+            oldest = min(transient, key=lambda p: p.last_heard_wall_s)
+            del self.peers[oldest.address]
+            LOG.info("peer %s:%d displaced (at most %d UDP peers)", *oldest.address, MAX_UDP_PEERS)
+        self.peers[peer.address] = peer
+        LOG.info("new peer %s:%d", *peer.address)
+
+    def forget_silent(self, now_wall_s: float) -> None:
+        """Stop sending to UDP peers (not configured destinations) silent for longer than ``peer_timeout_s``."""
+        for address, peer in list(self.peers.items()):
+            if not peer.configured and peer.stream is None and now_wall_s - peer.last_heard_wall_s > self.peer_timeout_s:
+                del self.peers[address]
+                LOG.info("peer %s:%d silent for %.0f s: no longer a recipient", *address, self.peer_timeout_s)
 
     @property
     def local_port(self) -> int:
@@ -196,7 +257,7 @@ class MavlinkLink:
                 return
             stream.setblocking(False)
             stream.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            peer = Peer(("tcp", *address), self._new_mavlink(), self._new_mavlink(), dict(self.default_intervals),
+            peer = Peer(("tcp", *address), self._new_parser(), self._new_encoder(), dict(self.default_intervals),
                         stream=stream)
             self._tcp_peers[stream.fileno()] = peer
             self.peers[peer.address] = peer
@@ -215,12 +276,14 @@ class MavlinkLink:
             if not data:  # the client went away
                 self._drop(peer)
                 return received
+            rejected_before = peer.parser.signing.reject_count
             try:
                 messages = peer.parser.parse_buffer(data) or []
             except Exception as error:  # pymavlink raises on some malformed frames even when robust
                 LOG.debug("parse error from %s: %s", peer.address, error)
                 self.statistics.bad_data += 1
                 continue
+            self.statistics.unsigned_rejected += peer.parser.signing.reject_count - rejected_before
             received.extend(self._accepted(peer, messages))
 
     def _drop(self, peer: Peer) -> None:
@@ -266,8 +329,7 @@ class MavlinkLink:
             self.statistics.unsigned_rejected += peer.parser.signing.reject_count - rejected_before
             good = self._accepted(peer, messages)
             if good and not known:
-                self.peers[address] = peer
-                LOG.info("new peer %s:%d", *address)
+                self._admit(peer)
             received.extend(good)
 
     def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
@@ -275,7 +337,10 @@ class MavlinkLink:
         ground station's loss count is right); the telemetry log gets it once."""
         logged = False
         for peer in (self.peers.values() if peers is None else peers):
-            buffer = message.pack(peer.encoder)
+            try:
+                buffer = message.pack(peer.encoder)
+            except (struct.error, OverflowError, ValueError):  # a value outside its field: saturate, once
+                buffer = clamped(message).pack(peer.encoder)
             peer.encoder.seq = (peer.encoder.seq + 1) % 256
             if not logged:
                 self._log(buffer)

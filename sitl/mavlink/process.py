@@ -26,7 +26,7 @@ from autopilot.battery import BatterySettings
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
-from autopilot.modes import Command, Mode, ModeLogic, Motors
+from autopilot.modes import Command, FlightCheck, GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, default_values
 from autopilot.setpoint import (
@@ -104,8 +104,10 @@ class VehicleProcess:
         self.on_ground = True
         self.wall_start = time.monotonic()
         self.sim_start = 0.0
-        self.last_gcs_wall = time.monotonic()
+        self.last_gcs_wall = math.nan  # the last heartbeat of SYSID_MYGCS [wall s]; NaN: none yet
         self.lag_warned_wall = -1e9
+        self._peers_swept_wall = -1e9
+        self._faults_reported: set[str] = set()
         self.boot_unix_us = int(time.time() * 1e6)
         # At high speedup, look at the link every 1 ms of wall time rather than every 20 ms of sim time.
         self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup))
@@ -158,7 +160,11 @@ class VehicleProcess:
             land_speed_m_s=v["LAND_SPEED"] / 100.0, rtl_altitude_m=v["RTL_ALT"] / 100.0,
             rtl_speed_m_s=v["RTL_SPEED"] / 100.0, rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0)
         self.modes.disarm_delay_s = v["DISARM_DELAY"]
-        self.modes.gcs_failsafe = bool(v["FS_GCS_ENABLE"])
+        self.modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))
+        self.modes.crash_check = bool(v["FS_CRASH_CHECK"])
+        self.modes.angle_max_rad = math.radians(v["ANGLE_MAX"] / 100.0)
+        self.modes.accel_z_m_s2 = v["WPNAV_ACCEL_Z"] / 100.0
+        self.modes.gravity_m_s2 = self.vehicle.params.gravity_m_s2
         self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
         self.modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
         self.modes.ekf_threshold = v["FS_EKF_THRESH"]
@@ -261,13 +267,29 @@ class VehicleProcess:
                 wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
             self._update_missions()
             self._update_logs()
+            if now - self._peers_swept_wall > 1.0:
+                self.link.forget_silent(now)
+                self._peers_swept_wall = now
             readable, _, _ = select.select(self.link.filenos(), [], [], max(0.0, wait))
             if readable:
-                for peer, message in self.link.receive():
-                    try:
-                        self.handle(peer, message)
-                    except Exception:  # never let one message take the vehicle down
-                        LOG.exception("while handling %s", message.get_type())
+                self.receive()
+
+    def receive(self) -> None:
+        """Hand every message waiting on the link to its handler; a handler's fault skips that message only."""
+        for peer, message in self.link.receive():
+            try:
+                self.handle(peer, message)
+            except Exception as error:  # never let one message take the vehicle down
+                self._report_fault(message.get_type(), error)
+
+    def step(self, ticks: int) -> None:
+        """One turn of the loop without its clock (in-process drivers and tests): ``ticks`` of flight, the telemetry
+        due, the mission protocols and logs, and every message waiting."""
+        self._advance(ticks)
+        self._send_due_telemetry()
+        self._update_missions()
+        self._update_logs()
+        self.receive()
 
     def _update_logs(self) -> None:
         """A log opens at arming and closes at disarming; a download in progress sends its next LOG_DATA batch."""
@@ -337,10 +359,11 @@ class VehicleProcess:
         self.wall_start = now
 
     def _advance(self, ticks: int) -> None:
-        silent = time.monotonic() - self.last_gcs_wall
+        silent = math.inf if math.isnan(self.last_gcs_wall) else time.monotonic() - self.last_gcs_wall
         horizontal, vertical, attitude = self.vehicle.navigation_sigma()
         ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
-        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent, ratio)
+        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent, ratio,
+                                    self._flight_check())
         self.announce_events()
         if self.modes.mode == Mode.AUTO:
             self.mission_current = self.modes.mission_current
@@ -348,6 +371,7 @@ class VehicleProcess:
             self.link.send(M.MAVLink_mission_item_reached_message(seq))
         self.modes.reached.clear()
         report = self.vehicle.advance(ticks, command)
+        self.modes.track(self.vehicle.flown_setpoint)
         self._view = None
         dt = ticks * self.vehicle.step_s
         power = rotor_electrical_power_w(self.vehicle.state[ROTOR_SPEED], self.vehicle.params.drag_coefficient_nm_s2,
@@ -359,6 +383,21 @@ class VehicleProcess:
             self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
             self.modes.disarm(force=True)
         self.on_ground = report.on_ground
+        if not self.modes.armed and self.on_ground and self.vehicle.navigation_contradicts_rest():
+            # Disarmed on the ground, the filter says it moves or is under the ground (a crash's tumble): it holds
+            # the ground again by a fresh alignment at rest, as at start-up.
+            self.vehicle.align()
+            self.statustext("EKF: re-aligned at rest on the ground", M.MAV_SEVERITY_WARNING)
+
+    def _flight_check(self) -> FlightCheck:
+        """What the land detector and the crash check read, from the navigation state and the decoupler's desired
+        attitude of the last tick (seed frame)."""
+        nav = self.vehicle.navigation
+        rotation = nav[NAV_ROTATION:NAV_ROTATION + 9].reshape(3, 3)
+        desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad)
+        error = math.acos(min(1.0, max(-1.0, 0.5 * (float(np.trace(desired.T @ rotation)) - 1.0))))
+        lean = math.acos(min(1.0, max(-1.0, float(rotation[2, 2]))))
+        return FlightCheck(error, lean, -float(nav[NAV_VELOCITY + 2]))
 
     # --- telemetry -----------------------------------------------------------------------------------------------
 
@@ -458,8 +497,18 @@ class VehicleProcess:
         self.next_telemetry_s = next_due
         self._view = None
         for message_id, peers in due_by_message.items():
-            for message in encode(message_id, self.view()):
-                self.link.send(message, peers)
+            try:
+                for message in encode(message_id, self.view()):
+                    self.link.send(message, peers)
+            except Exception as error:  # one encoder's fault skips its message, never the vehicle
+                self._report_fault(f"telemetry {message_id}", error)
+
+    def _report_fault(self, where: str, error: Exception) -> None:
+        """A fault in a handler or an encoder: logged each time, reported by STATUSTEXT once per place."""
+        LOG.error("fault in %s: %r", where, error)
+        if where not in self._faults_reported:
+            self._faults_reported.add(where)
+            self.statustext(f"Internal error in {where}: skipped", M.MAV_SEVERITY_ERROR)
 
     # --- incoming messages ---------------------------------------------------------------------------------------
 
@@ -470,8 +519,6 @@ class VehicleProcess:
 
     def handle(self, peer: Peer, message: mavlink2.MAVLink_message) -> None:
         """Dispatch one incoming message through :data:`HANDLERS`."""
-        if message.get_srcSystem() != self.link.system_id:
-            self.last_gcs_wall = time.monotonic()
         handler = HANDLERS.get(message.get_msgId())
         if handler is None:
             return
@@ -533,7 +580,9 @@ def on_request_data_stream(process: VehicleProcess, peer: Peer, m: mavlink2.MAVL
 
 
 def on_heartbeat(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    process.last_gcs_wall = time.monotonic()
+    """Only the heartbeat of SYSID_MYGCS keeps the GCS failsafe away, as ArduPilot's."""
+    if m.get_srcSystem() == int(process.parameters["SYSID_MYGCS"]):
+        process.last_gcs_wall = time.monotonic()
 
 
 def on_timesync(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:

@@ -2,7 +2,7 @@
 decoding of ArduPilot Copter's GCS_MAVLINK_Copter::handle_message, without a socket.
 
 Bits of type_mask (POSITION_TARGET_TYPEMASK): 0–2 position ignored, 3–5 velocity, 6–8 acceleration, 9 force
-(ignored, as in ArduPilot: the values are accelerations), 10 yaw, 11 yaw rate. A group counts as ignored when any of its
+(with an acceleration given: not supported, the vehicle stops, as ArduPilot), 10 yaw, 11 yaw rate. A group counts as ignored when any of its
 bits is set, as ArduPilot tests it (MAVLINK_SET_POS_TYPE_MASK_POS_IGNORE etc. are the three bits together, tested with
 ``&``). Frames: LOCAL_NED (1), LOCAL_OFFSET_NED (7: position relative to the vehicle), BODY_NED (8) and BODY_OFFSET_NED
 (9: position, velocity and acceleration rotated by the vehicle's heading, position relative to the vehicle, yaw relative
@@ -52,6 +52,8 @@ def local_target_request(type_mask: int, frame: int, position_ned_m: np.ndarray,
     if frame not in LOCAL_FRAMES:
         raise UnsupportedFrame(f"target frame {frame} not supported (use 1, 7, 8 or 9)")
     body = frame in BODY_FRAMES
+    if type_mask & FORCE_SETPOINT and not type_mask & IGNORE_ACCELERATION:
+        return TargetRequest()  # force inputs are not supported: ArduPilot stops (no sub-mode)
 
     def oriented(vector: np.ndarray) -> np.ndarray:
         vector = np.asarray(vector, dtype=np.float64)

@@ -25,6 +25,7 @@ from autopilot.estimator import (
     MEAS_MAG,
 )
 from autopilot.modes import Mode
+from sitl.mavlink.fields import wire_int
 
 M = mavlink2
 GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
@@ -157,7 +158,7 @@ class VehicleView:
     @property
     def time_boot_ms(self) -> int:
         """The vehicle's clock on the wire [ms]."""
-        return int(round(self.time_s * 1000.0))
+        return wire_int(self.time_s * 1000.0)
 
     @cached_property
     def rpy_ned_rad(self) -> np.ndarray:
@@ -213,7 +214,7 @@ def sys_status(v: VehicleView) -> list:
     health |= battery if v.battery_level == 0 else 0
     return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
                                          _SENSORS | fence | battery, health, 0,
-                                         int(round(v.battery_voltage_v * 1000)), int(round(v.battery_current_a * 100)),
+                                         wire_int(v.battery_voltage_v * 1000), wire_int(v.battery_current_a * 100),
                                          v.battery_remaining_pct, 0, 0, 0, 0, 0, 0)]
 
 
@@ -223,10 +224,10 @@ _CHARGE_STATE = (M.MAV_BATTERY_CHARGE_STATE_OK, M.MAV_BATTERY_CHARGE_STATE_LOW, 
 def battery_status(v: VehicleView) -> list:
     """BATTERY_STATUS: one LiPo pack; its voltage in voltages[0] (cells unknown, as ArduPilot without cell monitoring),
     current [cA], charge [mAh] and energy [hJ] used, remaining %, the failsafe level as charge state."""
-    voltages = [min(65534, int(round(v.battery_voltage_v * 1000)))] + [65535] * 9
+    voltages = [min(65534, wire_int(v.battery_voltage_v * 1000))] + [65535] * 9
     return [M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
-                                             int(round(v.battery_current_a * 100)), int(round(v.battery_consumed_mah)),
-                                             int(round(v.battery_consumed_j / 100.0)), v.battery_remaining_pct, 0,
+                                             wire_int(v.battery_current_a * 100), wire_int(v.battery_consumed_mah),
+                                             wire_int(v.battery_consumed_j / 100.0), v.battery_remaining_pct, 0,
                                              _CHARGE_STATE[v.battery_level])]
 
 
@@ -270,10 +271,10 @@ def local_position_ned(v: VehicleView) -> list:
 def global_position_int(v: VehicleView) -> list:
     north, east, down = v.position_ned_m
     lat, lon = v.home.to_global(north, east)
-    heading = int(round(math.degrees(v.rpy_ned_rad[2]) % 360.0 * 100.0)) % 36000
+    heading = wire_int(math.degrees(v.rpy_ned_rad[2]) % 360.0 * 100.0) % 36000
     return [M.MAVLink_global_position_int_message(
-        v.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),
-        int(round(-down * 1000)), *(int(round(x * 100)) for x in v.velocity_ned_m_s), heading)]
+        v.time_boot_ms, wire_int(lat * 1e7), wire_int(lon * 1e7), wire_int((v.home.alt_m - down) * 1000),
+        wire_int(-down * 1000), *(wire_int(x * 100) for x in v.velocity_ned_m_s), heading)]
 
 
 def home_position(v: VehicleView) -> list:
@@ -281,8 +282,8 @@ def home_position(v: VehicleView) -> list:
     local NED position."""
     north, east, down = (float(x) for x in v.home_ned_m)
     lat, lon = v.home.to_global(north, east)
-    return [M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                            int(round((v.home.alt_m - down) * 1000)), north, east, down,
+    return [M.MAVLink_home_position_message(wire_int(lat * 1e7), wire_int(lon * 1e7),
+                                            wire_int((v.home.alt_m - down) * 1000), north, east, down,
                                             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.wall_unix_us)]
 
 
@@ -298,8 +299,8 @@ def extended_sys_state(v: VehicleView) -> list:
 
 def vfr_hud(v: VehicleView) -> list:
     ground_speed = math.hypot(float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1]))
-    return [M.MAVLink_vfr_hud_message(ground_speed, ground_speed, int(math.degrees(v.rpy_ned_rad[2]) % 360),
-                                      int(round(100 * v.collective_thrust)), float(v.home.alt_m - v.position_ned_m[2]),
+    return [M.MAVLink_vfr_hud_message(ground_speed, ground_speed, wire_int(math.degrees(v.rpy_ned_rad[2]) // 1 % 360),
+                                      wire_int(100 * v.collective_thrust), float(v.home.alt_m - v.position_ned_m[2]),
                                       float(-v.velocity_ned_m_s[2]))]
 
 
@@ -312,7 +313,7 @@ def position_target_local_ned(v: VehicleView) -> list:
 def actuator_output_status(v: VehicleView) -> list:
     """actuator[0..3] = signed rotor speeds [rad/s], actuator[4..7] = tilts [rad]."""
     actuators = [float(x) for x in v.rotor_speed_rad_s] + [float(a) for a in v.tilt_rad] + [0.0] * 24
-    return [M.MAVLink_actuator_output_status_message(int(v.time_s * 1e6), 0xFF, actuators)]
+    return [M.MAVLink_actuator_output_status_message(wire_int(v.time_s * 1e6), 0xFF, actuators)]
 
 
 def named_value_float(v: VehicleView) -> list:
@@ -346,10 +347,10 @@ def gps_raw_int(v: VehicleView) -> list:
     north, east, down = (float(x) for x in position)
     lat, lon = v.home.to_global(north, east)
     vn, ve = float(velocity[0]), float(velocity[1])
-    course = int(round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0)) % 36000 if math.hypot(vn, ve) > 0.1 else 0
-    return [M.MAVLink_gps_raw_int_message(int(v.time_s * 1e6), fix, int(round(lat * 1e7)),
-                                          int(round(lon * 1e7)), int(round((v.home.alt_m - down) * 1000)),
-                                          GPS_HDOP_CM, GPS_VDOP_CM, int(round(math.hypot(vn, ve) * 100)), course,
+    course = wire_int(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0) % 36000 if math.hypot(vn, ve) > 0.1 else 0
+    return [M.MAVLink_gps_raw_int_message(wire_int(v.time_s * 1e6), fix, wire_int(lat * 1e7),
+                                          wire_int(lon * 1e7), wire_int((v.home.alt_m - down) * 1000),
+                                          GPS_HDOP_CM, GPS_VDOP_CM, wire_int(math.hypot(vn, ve) * 100), course,
                                           satellites)]
 
 
@@ -358,7 +359,7 @@ def _imu_fields(m: np.ndarray) -> list[int]:
     accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL:MEAS_ACCEL + 3]) / 9.80665 * 1000.0
     gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO:MEAS_GYRO + 3]) * 1000.0
     mag = frames.body_vector_flu_to_frd(m[MEAS_MAG:MEAS_MAG + 3]) * 1000.0
-    return [max(-32768, min(32767, int(round(float(x))))) for x in (*accel, *gyro, *mag)]
+    return [max(-32768, min(32767, wire_int(float(x)))) for x in (*accel, *gyro, *mag)]
 
 
 def scaled_imu(v: VehicleView) -> list:
@@ -373,7 +374,7 @@ def raw_imu(v: VehicleView) -> list:
     µs timestamp; on the EKF only."""
     if v.measurement is None:
         return []
-    return [M.MAVLink_raw_imu_message(int(v.time_s * 1e6), *_imu_fields(v.measurement))]
+    return [M.MAVLink_raw_imu_message(wire_int(v.time_s * 1e6), *_imu_fields(v.measurement))]
 
 
 def scaled_pressure(v: VehicleView) -> list:
@@ -388,8 +389,8 @@ def scaled_pressure(v: VehicleView) -> list:
 
 def gps_global_origin(v: VehicleView) -> list:
     """GPS_GLOBAL_ORIGIN: the local frame's origin, home on the ground."""
-    return [M.MAVLink_gps_global_origin_message(int(round(v.home.lat_deg * 1e7)), int(round(v.home.lon_deg * 1e7)),
-                                                int(round(v.home.alt_m * 1000)), int(v.time_s * 1e6))]
+    return [M.MAVLink_gps_global_origin_message(wire_int(v.home.lat_deg * 1e7), wire_int(v.home.lon_deg * 1e7),
+                                                wire_int(v.home.alt_m * 1000), wire_int(v.time_s * 1e6))]
 
 
 def ekf_status_report(v: VehicleView) -> list:
@@ -410,8 +411,8 @@ def simstate(v: VehicleView) -> list:
     frd = frames.body_vector_flu_to_frd(np.asarray(rates))
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
     return [M.MAVLink_simstate_message(float(rpy[0]), float(rpy[1]), float(rpy[2]), 0.0, 0.0, 0.0,
-                                       float(frd[0]), float(frd[1]), float(frd[2]), int(round(lat * 1e7)),
-                                       int(round(lon * 1e7)))]
+                                       float(frd[0]), float(frd[1]), float(frd[2]), wire_int(lat * 1e7),
+                                       wire_int(lon * 1e7))]
 
 
 def sim_state(v: VehicleView) -> list:
@@ -428,19 +429,19 @@ def sim_state(v: VehicleView) -> list:
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
     return [M.MAVLink_sim_state_message(*(float(x) for x in q), *(float(x) for x in rpy), 0.0, 0.0, 0.0,
                                         *(float(x) for x in frd), lat, lon, v.home.alt_m - float(position[2]), 0.0,
-                                        0.0, *(float(x) for x in velocity), int(round(lat * 1e7)),
-                                        int(round(lon * 1e7)))]
+                                        0.0, *(float(x) for x in velocity), wire_int(lat * 1e7),
+                                        wire_int(lon * 1e7))]
 
 
 def nav_controller_output(v: VehicleView) -> list:
     """NAV_CONTROLLER_OUTPUT: the desired roll and pitch [deg], the bearing to the target and its horizontal distance,
     the altitude error [m] (target minus vehicle, up positive)."""
     dn, de = float(v.target_ned[0] - v.position_ned_m[0]), float(v.target_ned[1] - v.position_ned_m[1])
-    bearing = int(round(math.degrees(math.atan2(de, dn)))) % 360 if math.hypot(dn, de) > 0.01 else 0
+    bearing = wire_int(math.degrees(math.atan2(de, dn))) % 360 if math.hypot(dn, de) > 0.01 else 0
     rpy = frames.euler_seed_to_ned(np.asarray(v.desired_rpy_seed_rad))
     return [M.MAVLink_nav_controller_output_message(
         float(math.degrees(rpy[0])), float(math.degrees(rpy[1])), bearing, bearing,
-        min(65535, int(round(math.hypot(dn, de)))), float(v.position_ned_m[2] - v.target_ned[2]), 0.0, 0.0)]
+        min(65535, wire_int(math.hypot(dn, de))), float(v.position_ned_m[2] - v.target_ned[2]), 0.0, 0.0)]
 
 
 def autopilot_version(v: VehicleView) -> list:

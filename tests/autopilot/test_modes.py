@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.modes import Mode, ModeLogic, Motors
+from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
+from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.parameter_table import (
     DEFINITIONS,
     ParameterError,
@@ -52,19 +53,43 @@ def _flying(**options) -> ModeLogic:
     return logic
 
 
-def test_stale_velocity_target_stops_and_holds_in_guided() -> None:
-    """ArduPilot's GUIDED timeout: velocity and acceleration go to zero, the vehicle holds, the mode stays GUIDED."""
-    logic = _flying(gcs_timeout_s=2.0, target_timeout_s=1.0)
-    request = TargetRequest(velocity_m_s=np.array([1.0, 0.0, 0.0]))
+def test_stale_velocity_target_stops_from_the_flown_setpoint_and_holds_in_guided() -> None:
+    """ArduPilot's GUIDED timeout: the vehicle stops from where it is (the setpoint it flies, braking within the
+    envelope), not where the raw target's propagation has got to; the mode stays GUIDED."""
+    logic = _flying(gcs_timeout_s=2.0, target_timeout_s=1.0, gcs_failsafe=GcsFailsafe.LAND)
+    request = TargetRequest(velocity_m_s=np.array([400.0, 0.0, 0.0]))
     assert logic.set_target(request, 1.0, np.array([0.0, 0.0, 2.0]), np.zeros(3)) is None
+    assert logic.target.shaped and logic.target.envelope[LIMIT_MODE] == SHAPE_VELOCITY
+    flown = np.zeros(11)
+    flown[0], flown[2], flown[3] = 5.0, 2.0, 10.0  # where the shaped setpoint is: 5 m on, at 10 m/s
+    logic.track(flown)
     logic.update(1.5, HOME, False, 0.0)
-    assert logic.mode == Mode.GUIDED and logic.target.sample(1.5)[3] == 1.0
     command = logic.update(2.1, HOME, False, 0.0)
     assert logic.mode == Mode.GUIDED and any("not renewed" in e for e in logic.events)
     held = command.target.sample(30.0)
-    assert held[0] == pytest.approx(1.0) and held[2] == 2.0  # where it was at the timeout and np.all(held[3:9] == 0.0)
+    braking = BRAKING_FRACTION * logic.waypoints.accel_m_s2
+    assert held[0] == pytest.approx(5.0 + 10.0**2 / (2.0 * braking)) and held[2] == 2.0  # p + v|v|/(2 A_b)
+    assert np.all(held[3:9] == 0.0) and command.target.shaped  # a shaped hold: the envelope brakes onto it
     logic.update(2.3, HOME, False, gcs_silent_s=2.5)
-    assert logic.mode == Mode.LAND and any("GCS link lost" in e for e in logic.events)
+    assert logic.mode == Mode.LAND and any("GCS Failsafe" in e for e in logic.events)
+
+
+@pytest.mark.parametrize(("value", "mode"), [(1, Mode.RTL), (2, Mode.RTL), (3, Mode.RTL), (4, Mode.LAND),
+                                             (5, Mode.LAND), (6, Mode.RTL), (7, Mode.BRAKE)])
+def test_gcs_failsafe_acts_as_fs_gcs_enable_says(value: int, mode: Mode) -> None:
+    """FS_GCS_ENABLE 1–7 with ArduPilot's meanings (SmartRTL and DO_LAND_START, which this vehicle lacks, fall back to
+    RTL or LAND as ArduPilot's do without them); no heartbeat ever heard (inf) is no failsafe, as ArduPilot's."""
+    logic = _flying(gcs_timeout_s=2.0, gcs_failsafe=GcsFailsafe(value))
+    logic.update(1.0, HOME, False, gcs_silent_s=math.inf)
+    assert logic.mode == Mode.GUIDED
+    logic.update(1.1, HOME, False, gcs_silent_s=2.5)
+    assert logic.mode == mode and any("GCS Failsafe" in e for e in logic.events)
+
+
+def test_gcs_failsafe_disabled_does_nothing() -> None:
+    logic = _flying(gcs_timeout_s=2.0, gcs_failsafe=GcsFailsafe.DISABLED)
+    logic.update(1.1, HOME, False, gcs_silent_s=100.0)
+    assert logic.mode == Mode.GUIDED
 
 
 def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None:
@@ -77,7 +102,12 @@ def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None
     logic.takeoff(2.0, 0.0, HOME)
     before = logic.target
     bad = TargetRequest(position_m=np.array([1.0, math.nan, 3.0]))
-    assert logic.set_target(bad, 0.1, HOME, HOME) == "target refused: position_m not finite or absurd"
+    assert logic.set_target(bad, 0.1, HOME, HOME) == "target refused: position_m not finite"
+    for absurd, reason in ((TargetRequest(position_m=np.array([9e5, 0.0, 5.0])), "position beyond 50 km"),
+                           (TargetRequest(position_m=np.array([0.0, 0.0, 2e4])), "altitude beyond 10 km"),
+                           (TargetRequest(velocity_m_s=np.array([0.0, 2e3, 0.0])), "velocity above 1000"),
+                           (TargetRequest(acceleration_m_s2=np.array([1e5, 0.0, 0.0])), "acceleration above 100")):
+        assert logic.set_target(absurd, 0.1, HOME, HOME) == f"target refused: {reason}"
     assert logic.target is before
     assert logic.set_mode(99, 0.1, HOME) == "Mode 99 not supported"
 

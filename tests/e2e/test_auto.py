@@ -161,8 +161,8 @@ def _upload_fence(sitl, items: list[tuple[int, float, float, float]]) -> int:
 
 def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_path: Path) -> None:
     """FENCE items over the mission protocol: an exclusion circle about home refuses arming; an inclusion square
-    (±15 m) enabled with DO_FENCE_ENABLE turns a GUIDED goto 25 m north into a breach: STATUSTEXT, FENCE_STATUS,
-    SYS_STATUS's geofence health bit down, RTL, landing at home."""
+    (±15 m) enabled with DO_FENCE_ENABLE refuses a GUIDED goto 25 m north, and a velocity target north makes a breach:
+    STATUSTEXT, FENCE_STATUS, SYS_STATUS's geofence health bit down, RTL, landing at home."""
     vertex = MAV.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
     sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
     try:
@@ -179,8 +179,15 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
         status = sitl.wait("SYS_STATUS")
         assert status.onboard_control_sensors_enabled & MAV.MAV_SYS_STATUS_GEOFENCE
         assert status.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_GEOFENCE
-        sitl.goto_ned(25.0, 0.0, -5.0)
-        sitl.statustext("Fence breached: polygon", timeout=60)
+        sitl.goto_ned(25.0, 0.0, -5.0)  # outside: refused, as ArduPilot's set_destination
+        sitl.statustext("target refused: outside the fence")
+        start = sitl.wait("LOCAL_POSITION_NED")
+        while not any("Fence breached: polygon" in text for text in sitl.texts):  # 5 m/s north crosses it
+            sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, MAV.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 5.0,
+                                                             0, 0, 0, 0, 0, 0, 0)
+            position = sitl.wait("LOCAL_POSITION_NED")
+            assert position.time_boot_ms - start.time_boot_ms < 60_000, "no breach"
+        sitl.statustext("Fence breached: polygon")
         sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 6)  # RTL
         fence = sitl.wait("FENCE_STATUS", lambda m: m.breach_status == 1)
         assert fence.breach_type == MAV.FENCE_BREACH_BOUNDARY and fence.breach_count == 1

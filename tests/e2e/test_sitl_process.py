@@ -115,29 +115,36 @@ def test_takeoff_target_land_and_disarm(sitl) -> None:
     assert sitl.wait("LOCAL_POSITION_NED").z == pytest.approx(0.0, abs=0.5)
 
 
-def test_link_loss_triggers_the_failsafe(sitl) -> None:
+def test_link_loss_triggers_the_failsafe_as_fs_gcs_enable_says(sitl) -> None:
+    """FS_GCS_ENABLE = 1 is RTL (ArduPilot's; main landed), and only SYSID_MYGCS's heartbeat keeps it away: another
+    system's messages (here: heartbeats from system 200 and parameter reads) do not."""
     assert sitl.set_param("FS_GCS_ENABLE", 1).param_value == 1  # off by default, as ArduPilot's
     sitl.set_param("FS_GCS_TIMEOUT", 1.0)
     sitl.takeoff(3.0)
+    other = sitl.link.mav.srcSystem
+    sitl.link.mav.srcSystem = 200  # from now on the test speaks as another ground station
     silent_since = time.monotonic()
-    failsafe = sitl.wait("STATUSTEXT", lambda m: "Failsafe" in m.text, timeout=20, keepalive=False)
-    # The last heartbeat went out up to 0.2 s before `silent_since`; the timeout is 1 s of wall time.
-    assert "GCS link lost" in failsafe.text and time.monotonic() - silent_since >= 0.75
-    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9, keepalive=False)
+    failsafe = sitl.wait("STATUSTEXT", lambda m: "Failsafe" in m.text, timeout=20)  # keepalive: system 200's
+    # The last heartbeat of system 255 went out up to 0.2 s before `silent_since`; the timeout is 1 s of wall time.
+    assert "GCS Failsafe" in failsafe.text and "RTL" in failsafe.text
+    assert time.monotonic() - silent_since >= 0.75
+    sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 6)
+    sitl.link.mav.srcSystem = other
 
 
 def test_stale_velocity_target_stops_and_holds_in_guided(sitl) -> None:
-    """ArduPilot's GUIDED timeout (GUID_TIMEOUT, 3 s): velocity and acceleration go to zero, the vehicle holds where
-    it is, and the mode stays GUIDED."""
+    """ArduPilot's GUIDED timeout (GUID_TIMEOUT, 3 s): velocity and acceleration go to zero, the vehicle stops from
+    where it is (its stopping point within the envelope) and holds, and the mode stays GUIDED."""
     sitl.takeoff(3.0)
     sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111000111, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0)
     sitl.statustext("not renewed", timeout=30)
-    # The first zero-velocity target after the text (one sent in the round before it may still be queued): stopped
-    # where the 1 m/s target had carried it over GUID_TIMEOUT, not back at the takeoff hold (x = 0).
+    # The first zero-velocity target after the text (one sent in the round before it may still be queued): where the
+    # 1 m/s target (reached in about 0.6 s through the envelope) had carried it over GUID_TIMEOUT, plus the braking
+    # distance v²/(2 A_b) = 0.4 m; not back at the takeoff hold (x = 0).
     stopped = sitl.wait("POSITION_TARGET_LOCAL_NED", lambda m: (m.vx, m.vy, m.vz) == (0.0, 0.0, 0.0), 10)
-    assert 2.5 < stopped.x < 3.5
+    assert 2.2 < stopped.x < 3.5
     settled = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.vx) < 0.01 and abs(m.x - stopped.x) < 0.05, 30)
-    assert abs(settled.z + 3.0) < 0.1
+    assert abs(settled.z + 3.0) < 0.25  # on the EKF: the barometer's noise (0.11 m seen on a loaded machine)
     assert sitl.wait("HEARTBEAT").custom_mode == 4
 
 

@@ -221,7 +221,7 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
         stdout, stderr = recorder.communicate(timeout=60)  # the recorder flushed its stream before it exited
         vehicle.stop()
         server.send_signal(signal.SIGINT)
-        server.wait(timeout=30)
+        server.wait(timeout=300)  # it writes the file out as it exits: a loaded CI machine took more than 30 s
     assert recorder.returncode == 0, stderr
     summary = json.loads(stdout)
     z = _columns(received, "/plots/position/z", "Scalars:scalars").ravel()

@@ -34,7 +34,8 @@ MASKS = [
     (0x0DC0, TargetKind.POS_VEL, "pos, vel"),
     (0x0C00, TargetKind.POS_VEL, "pos, vel, acc"),
     (0x0000, TargetKind.POS_VEL, "everything"),
-    (0x0E00, TargetKind.POS_VEL, "force bit: still accelerations, as ArduPilot"),
+    (0x0E00, None, "force bit with an acceleration: not supported, stop (ArduPilot's)"),
+    (0x0FC0, TargetKind.POS_VEL, "force bit, acceleration ignored: pos, vel"),
     (0x0C38, None, "pos, acc: no sub-mode (stop)"),
     (0x0DFF, None, "nothing (stop)"),
     (0x09FF, None, "yaw only (stop, as ArduPilot)"),
@@ -53,6 +54,9 @@ def test_every_mask_decodes_by_groups() -> None:
     rate by their own bit; values come out in the seed frame (N, −E, −D), yaw ψ = −yaw."""
     for mask in range(1 << 12):
         request = _decode(mask)
+        if mask & (1 << 9) and not mask & (0b111 << 6):  # force with an acceleration: nothing (stop)
+            assert request.kind() is None and request.position_m is None and request.velocity_m_s is None
+            continue
         for bits, field, value in ((0b111, "position_m", POS), (0b111 << 3, "velocity_m_s", VEL),
                                    (0b111 << 6, "acceleration_m_s2", ACC)):
             got = getattr(request, field)
