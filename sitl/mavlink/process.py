@@ -362,8 +362,9 @@ class VehicleProcess:
         silent = math.inf if math.isnan(self.last_gcs_wall) else time.monotonic() - self.last_gcs_wall
         horizontal, vertical, attitude = self.vehicle.navigation_sigma()
         ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
-        command = self.modes.update(self.vehicle.time_s, self.position_m(), self.on_ground, silent, ratio,
-                                    self._flight_check())
+        nav = self.vehicle.navigation
+        command = self.modes.update(self.vehicle.time_s, nav[NAV_POSITION:NAV_POSITION + 3], self.on_ground, silent,
+                                    ratio, self._flight_check(nav) if self.modes.flying else None)
         self.announce_events()
         if self.modes.mode == Mode.AUTO:
             self.mission_current = self.modes.mission_current
@@ -389,14 +390,15 @@ class VehicleProcess:
             self.vehicle.align()
             self.statustext("EKF: re-aligned at rest on the ground", M.MAV_SEVERITY_WARNING)
 
-    def _flight_check(self) -> FlightCheck:
-        """What the land detector and the crash check read, from the navigation state and the decoupler's desired
-        attitude of the last tick (seed frame)."""
-        nav = self.vehicle.navigation
-        rotation = nav[NAV_ROTATION:NAV_ROTATION + 9].reshape(3, 3)
-        desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad)
-        error = math.acos(min(1.0, max(-1.0, 0.5 * (float(np.trace(desired.T @ rotation)) - 1.0))))
-        lean = math.acos(min(1.0, max(-1.0, float(rotation[2, 2]))))
+    def _flight_check(self, nav: np.ndarray) -> FlightCheck:
+        """What the land detector and the crash check read, from the navigation state ``nav`` (NAV_* layout) and the
+        decoupler's desired attitude of the last tick (seed frame). The attitude error is the angle of R_dᵀ R:
+        cos = (tr(R_dᵀ R) − 1)/2, tr(R_dᵀ R) = Σ R_d,ij R_ij."""
+        rotation = nav[NAV_ROTATION:NAV_ROTATION + 9]
+        desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad).reshape(9)
+        cosine = 0.5 * (float(desired @ rotation) - 1.0)
+        error = math.acos(min(1.0, max(-1.0, cosine)))
+        lean = math.acos(min(1.0, max(-1.0, float(rotation.reshape(3, 3)[2, 2]))))  # R₃₃: cos of the lean
         return FlightCheck(error, lean, -float(nav[NAV_VELOCITY + 2]))
 
     # --- telemetry -----------------------------------------------------------------------------------------------
