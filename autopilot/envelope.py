@@ -7,14 +7,16 @@ follows the raw setpoint R = (p_R, v_R, a_R) within the limits, and the autopilo
 frame (Z up); horizontal (x, y) and vertical (z) are limited apart.
 
 Per tick (dt, the tick length), first the state is brought from the last tick to this one with the acceleration
-it had (p += v dt + ½ a dt², v += a dt; p_z kept ≥ −TOUCHDOWN_DEPTH_M: a firm touchdown, no deeper), then in each of
-the two groups (horizontal as a 2-vector, vertical as a scalar):
+it had (p += v dt + ½ a dt², v += a dt), kept within the leashes of the vehicle's own position and velocity
+(``LEASH_M``, ``LEASH_M_S``) and above the floor (−``TOUCHDOWN_DEPTH_M``, a firm touchdown, when slower than
+``TOUCHDOWN_SPEED_M_S`` horizontally; ``CLEARANCE_M`` above the ground when faster), then in each of the two groups
+(horizontal as a 2-vector, vertical as a scalar):
 
     e      = p_R − p                                         (position error of the shaped state)
     v_cmd  = v_R + √-controller(e)   POSITION                   √-controller: k e for |e| ≤ A_b/k²,
            = v_R                      VELOCITY                   else √(2 A_b (|e| − A_b/(2k²))) along e
            = v + a_R / k_v            ACCELERATION
-    v_cmd  limited: ‖v_xy‖ ≤ V_xy;  −V_down ≤ v_z ≤ V_up
+    v_cmd  limited: ‖v_xy‖ ≤ V_xy;  −min(V_down, √(2 A_b,z (p_z − floor))) ≤ v_z ≤ V_up
     a_cmd  = a_R + k_v (v_cmd − v)   (POSITION, VELOCITY; a_R dropped in a group whose v_cmd was limited: the
                                       feed-forward of a velocity that cannot be flown would push past the limit)
            = k_v (v_cmd − v)         (ACCELERATION)
@@ -39,6 +41,7 @@ import math
 import numpy as np
 
 from autopilot.kernel import inner_stage, stage
+from autopilot.navigation import NAV_POSITION, NAV_VELOCITY
 from autopilot.setpoint import SETPOINT_AX, SETPOINT_VX, SETPOINT_X
 
 # Shaping modes (LIMIT_MODE): what the raw setpoint's fields mean.
@@ -74,6 +77,15 @@ JERK_M_S3 = 5.0
 #: A target at or below the ground (z ≤ 0) is a touchdown: flown this far into it [m], so that the vehicle rests its
 #: weight on the ground and the land detector sees the contact (LAND's descent does the same by going on down).
 TOUCHDOWN_DEPTH_M = 0.2
+#: A touchdown only below this horizontal speed [m/s]: faster, the setpoint keeps ``CLEARANCE_M`` above the ground
+#: (a contact while moving drags and tips the vehicle).
+TOUCHDOWN_SPEED_M_S = 0.5
+CLEARANCE_M = 0.5
+#: Leashes: the shaped state is kept within this distance [m] and this speed difference [m/s] of the vehicle's own
+#: (navigation) state, so that a vehicle held back (by the ground, a gust) is not then chased by a setpoint that ran on
+#: (ArduPilot's position controller limits its position error alike). Far above the tracking errors of a flight.
+LEASH_M = 2.0
+LEASH_M_S = 2.0
 
 
 def envelope_limits(mode: int, speed_xy_m_s: float, speed_up_m_s: float, speed_down_m_s: float,
@@ -137,11 +149,27 @@ def _limit_norm2(x: float, y: float, limit: float) -> tuple[float, float]:
     return x, y
 
 
+@inner_stage
+def _leash(shaped: np.ndarray, offset: int, nav: np.ndarray, nav_offset: int, length: float) -> None:
+    """Pull the shaped 3-vector at ``offset`` to within ``length`` of the navigation one at ``nav_offset``."""
+    dx = shaped[offset] - nav[nav_offset]
+    dy = shaped[offset + 1] - nav[nav_offset + 1]
+    dz = shaped[offset + 2] - nav[nav_offset + 2]
+    distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if distance > length:
+        scale = length / distance
+        shaped[offset] = nav[nav_offset] + dx * scale
+        shaped[offset + 1] = nav[nav_offset + 1] + dy * scale
+        shaped[offset + 2] = nav[nav_offset + 2] + dz * scale
+
+
 @stage
-def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray, step_s: float) -> None:
+def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray, nav: np.ndarray,
+                   step_s: float) -> None:
     """One tick of the envelope (module docstring): the raw ``setpoint`` (flat, :mod:`autopilot.setpoint`) is
     replaced by the shaped one of this tick, which ``shaped`` keeps; with mode OFF, ``shaped`` copies the setpoint and
-    the setpoint is left as it is. ``step_s``: the tick [s]."""
+    the setpoint is left as it is. ``nav``: the vehicle's navigation state (NAV_* layout; the leashes); ``step_s``:
+    the tick [s]."""
     mode = int(limits[LIMIT_MODE])
     if mode == SHAPE_OFF:
         for i in range(3):
@@ -155,8 +183,12 @@ def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray,
         a = shaped[SHAPED_A + i]
         shaped[SHAPED_P + i] += shaped[SHAPED_V + i] * step_s + 0.5 * a * step_s * step_s
         shaped[SHAPED_V + i] += a * step_s
-    if shaped[SHAPED_P + 2] <= -TOUCHDOWN_DEPTH_M:  # no deeper than a firm touchdown at the ground (home)
-        shaped[SHAPED_P + 2] = -TOUCHDOWN_DEPTH_M
+    _leash(shaped, SHAPED_P, nav, NAV_POSITION, LEASH_M)
+    _leash(shaped, SHAPED_V, nav, NAV_VELOCITY, LEASH_M_S)
+    moving = math.sqrt(shaped[SHAPED_V] ** 2 + shaped[SHAPED_V + 1] ** 2) > TOUCHDOWN_SPEED_M_S
+    floor = CLEARANCE_M if moving else -TOUCHDOWN_DEPTH_M  # a firm touchdown at the ground (home), at rest only
+    if shaped[SHAPED_P + 2] <= floor:
+        shaped[SHAPED_P + 2] = floor
         shaped[SHAPED_V + 2] = max(shaped[SHAPED_V + 2], 0.0)
         shaped[SHAPED_A + 2] = max(shaped[SHAPED_A + 2], 0.0)
     k, kv = POSITION_GAIN_PER_S, VELOCITY_GAIN_PER_S
@@ -177,7 +209,10 @@ def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray,
         v_cmd = (vx + setpoint[SETPOINT_AX] / kv, vy + setpoint[SETPOINT_AX + 1] / kv,
                  vz + setpoint[SETPOINT_AX + 2] / kv)
     cx, cy = _limit_norm2(v_cmd[0], v_cmd[1], limits[LIMIT_SPEED_XY])
-    cz = min(limits[LIMIT_SPEED_UP], max(-limits[LIMIT_SPEED_DOWN], v_cmd[2]))
+    # Descend no faster than the speed that can brake onto the floor.
+    above = max(0.0, shaped[SHAPED_P + 2] - floor)
+    descent = min(limits[LIMIT_SPEED_DOWN], math.sqrt(2.0 * BRAKING_FRACTION * accel_z * above))
+    cz = min(limits[LIMIT_SPEED_UP], max(-descent, v_cmd[2]))
     # The acceleration feed-forward belongs to a feasible velocity: where v_cmd was limited, it is dropped.
     ff_xy = 0.0 if mode == SHAPE_ACCELERATION or cx != v_cmd[0] or cy != v_cmd[1] else 1.0
     ff_z = 0.0 if mode == SHAPE_ACCELERATION or cz != v_cmd[2] else 1.0

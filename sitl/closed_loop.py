@@ -248,7 +248,7 @@ def _tick_inputs(setup: LoopSetup, memory: LoopMemory, state: np.ndarray, refere
     measured α, α̇ (``scratch.measured``)."""
     scratch = memory.scratch
     reference_setpoint(reference, t, scratch.setpoint)
-    shape_setpoint(reference.envelope, memory.shaped, scratch.setpoint, setup.step_s)
+    shape_setpoint(reference.envelope, memory.shaped, scratch.setpoint, memory.nav, setup.step_s)
     world_tick(setup.world, memory.world, noise.turbulence, k, t, state)
     gait_tilt(setup.gait, t, scratch.tilt[0], scratch.tilt_rate, scratch.scratch[1])
     servo_feedback(state, scratch.tilt[0], scratch.tilt_rate, setup.options, memory.world.environment,

@@ -27,7 +27,7 @@ from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
 from autopilot.modes import Command, FlightCheck, GcsFailsafe, Mode, ModeLogic, Motors
-from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_VELOCITY
+from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_R22, NAV_ROTATION, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, default_values
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
@@ -398,7 +398,7 @@ class VehicleProcess:
         desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad).reshape(9)
         cosine = 0.5 * (float(desired @ rotation) - 1.0)
         error = math.acos(min(1.0, max(-1.0, cosine)))
-        lean = math.acos(min(1.0, max(-1.0, float(rotation.reshape(3, 3)[2, 2]))))  # R₃₃: cos of the lean
+        lean = math.acos(min(1.0, max(-1.0, float(nav[NAV_R22]))))  # R₃₃: the cosine of the lean
         return FlightCheck(error, lean, -float(nav[NAV_VELOCITY + 2]))
 
     # --- telemetry -----------------------------------------------------------------------------------------------

@@ -206,8 +206,13 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
 
     grpc_port = _free_tcp_port()  # the rerun CLI takes no port 0: a port the system just gave out
     received = tmp_path / "received.rrd"
-    server = subprocess.Popen([str(Path(sys.executable).with_name("rerun")), "--port", str(grpc_port), "--save",
-                               str(received)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    import rerun_cli
+
+    # The native server itself: the `rerun` script wraps it in subprocess.call, which a SIGINT that lands while it
+    # starts leaves waiting for ever (seen on loaded CI runs), and which otherwise SIGKILLs the server on SIGINT.
+    native = Path(rerun_cli.__file__).with_name("rerun")
+    server = subprocess.Popen([str(native), "--port", str(grpc_port), "--save", str(received)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
                                  "--rerun-connect", f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20",
                                  "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -221,7 +226,7 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
         stdout, stderr = recorder.communicate(timeout=60)  # the recorder flushed its stream before it exited
         vehicle.stop()
         server.send_signal(signal.SIGINT)
-        server.wait(timeout=300)  # it writes the file out as it exits: a loaded CI machine took more than 30 s
+        server.wait(timeout=60)  # it writes the file out as it exits
     assert recorder.returncode == 0, stderr
     summary = json.loads(stdout)
     z = _columns(received, "/plots/position/z", "Scalars:scalars").ravel()
