@@ -208,11 +208,13 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
     received = tmp_path / "received.rrd"
     import rerun_cli
 
-    # The native server itself: the `rerun` script wraps it in subprocess.call, which a SIGINT that lands while it
-    # starts leaves waiting for ever (seen on loaded CI runs), and which otherwise SIGKILLs the server on SIGINT.
+    # The native server itself (the `rerun` script wraps it in subprocess.call, which SIGKILLs it on SIGINT), with
+    # SIGINT's default action: a test run started in the background by a non-interactive shell inherits SIGINT
+    # ignored, and the server then never ends on it (seen in CI runs started with `&`).
     native = Path(rerun_cli.__file__).with_name("rerun")
     server = subprocess.Popen([str(native), "--port", str(grpc_port), "--save", str(received)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
                                  "--rerun-connect", f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20",
                                  "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
