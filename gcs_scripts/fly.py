@@ -95,7 +95,7 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     metrics = tracking_metrics(flown.times_s, flown.errors_m, duration_s)
     return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
             "error_window_s": [metrics.window_start_s, metrics.window_end_s],
-            "achieved_speedup": flown.achieved_speedup, "samples": len(flown.times_s),
+            "achieved_speedup": flown.achieved_speedup, "reference_wall_s": flown.wall_s, "samples": len(flown.times_s),
             "reference_start_time_boot_ms": start_ms}
 
 
@@ -122,11 +122,13 @@ def _go_to(vehicle: VehicleLink, point_ned_m: np.ndarray) -> None:
 
 @dataclass
 class _Flown:
-    """What :func:`_stream_reference` measured: error samples [s, m] and the achieved speedup."""
+    """What :func:`_stream_reference` measured: error samples [s, m], the achieved speedup (vehicle s per wall s)
+    and the wall time it was measured over [s]."""
 
     times_s: np.ndarray
     errors_m: np.ndarray
     achieved_speedup: float
+    wall_s: float
 
 
 def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, start_ms: int,
@@ -176,7 +178,7 @@ def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: fl
             sampler.flush(recorder)
     elapsed = time.monotonic() - wall_start
     achieved = (message.time_boot_ms - boot_start) / 1000.0 / elapsed if elapsed > 0 else math.nan
-    return _Flown(np.array(times), np.array(errors), achieved)
+    return _Flown(np.array(times), np.array(errors), achieved, elapsed)
 
 
 def fly_streams(recording: bool) -> dict[int, float]:

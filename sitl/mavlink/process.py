@@ -64,6 +64,12 @@ LOG = logging.getLogger("sitl")
 M = mavlink2
 _MISSION_NAMES = {M.MAV_MISSION_TYPE_MISSION: "Mission", M.MAV_MISSION_TYPE_FENCE: "Fence",
                   M.MAV_MISSION_TYPE_RALLY: "Rally"}
+def catch_up_limit_s(speedup: float) -> float:
+    """How far [sim s] the vehicle may fall behind its clock and still catch up; beyond it re-anchors (SITL lagging).
+    So in any wall window, sim time advanced ≤ speedup × window + this."""
+    return max(1.0, 0.25 * speedup)
+
+
 MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link (more at high speedup: below)
 
 
@@ -259,7 +265,7 @@ class VehicleProcess:
             if due >= wanted:
                 batch = min(due, longest)
                 self._advance(batch)
-                if target_sim - self.vehicle.time_s > max(1.0, 0.25 * self.speedup):
+                if target_sim - self.vehicle.time_s > catch_up_limit_s(self.speedup):
                     self._lagging(now, target_sim)
                 self._send_due_telemetry()
                 wait = 0.0 if due - batch >= 1 else wait

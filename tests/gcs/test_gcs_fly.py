@@ -13,6 +13,7 @@ import pytest
 
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
+from sitl.mavlink.process import catch_up_limit_s
 from tests.e2e.conftest import wait_for_line
 from tests.rrd import columns as _columns
 from tests.rrd import entities as _entities
@@ -51,8 +52,9 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     in_process = fly(load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0)
     print(f"sup error over MAVLink {result['sup_error_m']:.6f} m, in process {in_process.metrics.sup_error_m:.6f} m")
     assert result["sup_error_m"] == pytest.approx(in_process.metrics.sup_error_m, rel=0.05)
-    # Never faster than asked; how close to 20x a loaded machine gets is the benchmarks' business, not a test's.
-    assert 0.0 < result["achieved_speedup"] <= 5.5
+    # Never faster than asked beyond the pacing's catch-up; how close to 5x a loaded machine gets is the benchmarks'.
+    wall_s = result["reference_wall_s"]
+    assert 0.0 < result["achieved_speedup"] * wall_s <= 5.0 * wall_s + catch_up_limit_s(5.0) + 0.05
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     entities = _entities(rrd)
     assert {"/world/vehicle", "/world/vehicle/rotor1/thrust", "/plots/error/position_error_m",
@@ -113,8 +115,10 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     assert script.returncode == 0, stderr
     result = json.loads(stdout)
     assert result["start_ned_m"] == pytest.approx([3.0, -2.0, -4.0])
-    # Never faster than asked; how close to 20x a loaded machine gets is the benchmarks' business, not a test's.
-    assert 0.0 < result["achieved_speedup"] <= 22.0
+    # Never faster than asked beyond the catch-up the pacing allows (a vehicle behind its clock catches up); how
+    # close to 20x a loaded machine gets is the benchmarks' business, not a test's.
+    vehicle_s, wall_s = result["achieved_speedup"] * result["reference_wall_s"], result["reference_wall_s"]
+    assert 0.0 < vehicle_s <= 20.0 * wall_s + catch_up_limit_s(20.0) + 0.05  # + one telemetry period
     reference = reference_from_start("circle", (3.0, -2.0), 4.0)
     start_ms = result["reference_start_time_boot_ms"]
     # What the vehicle was flying to (its POSITION_TARGET_LOCAL_NED, propagated from the last setpoint) is the
