@@ -75,22 +75,24 @@ def thrust_signal(rotor_speed_rad_s: float) -> float:
 
 
 @inner_stage
-def body_wrench(force: np.ndarray, torque: np.ndarray, w: np.ndarray) -> tuple[float, float, float, float, float,
-                                                                                 float]:
+def body_wrench(
+    force: np.ndarray, torque: np.ndarray, w: np.ndarray
+) -> tuple[float, float, float, float, float, float]:
     """Body force f = F w [N] and torque t = τ w [N·m] (eqs. 1, 4) from F, τ (3×4) and w (4,): (fx, fy, fz, tx, ty,
     tz), body frame."""
     w0, w1, w2, w3 = w[0], w[1], w[2], w[3]
-    return (force[0, 0] * w0 + force[0, 1] * w1 + force[0, 2] * w2 + force[0, 3] * w3,
-            force[1, 0] * w0 + force[1, 1] * w1 + force[1, 2] * w2 + force[1, 3] * w3,
-            force[2, 0] * w0 + force[2, 1] * w1 + force[2, 2] * w2 + force[2, 3] * w3,
-            torque[0, 0] * w0 + torque[0, 1] * w1 + torque[0, 2] * w2 + torque[0, 3] * w3,
-            torque[1, 0] * w0 + torque[1, 1] * w1 + torque[1, 2] * w2 + torque[1, 3] * w3,
-            torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3)
+    return (
+        force[0, 0] * w0 + force[0, 1] * w1 + force[0, 2] * w2 + force[0, 3] * w3,
+        force[1, 0] * w0 + force[1, 1] * w1 + force[1, 2] * w2 + force[1, 3] * w3,
+        force[2, 0] * w0 + force[2, 1] * w1 + force[2, 2] * w2 + force[2, 3] * w3,
+        torque[0, 0] * w0 + torque[0, 1] * w1 + torque[0, 2] * w2 + torque[0, 3] * w3,
+        torque[1, 0] * w0 + torque[1, 1] * w1 + torque[1, 2] * w2 + torque[1, 3] * w3,
+        torque[2, 0] * w0 + torque[2, 1] * w1 + torque[2, 2] * w2 + torque[2, 3] * w3,
+    )
 
 
 @inner_stage
-def gyroscopic_torque(p: float, q: float, r: float, ixx: float, iyy: float, izz: float) -> tuple[float, float,
-                                                                                                  float]:
+def gyroscopic_torque(p: float, q: float, r: float, ixx: float, iyy: float, izz: float) -> tuple[float, float, float]:
     """ω × I_B ω [N·m] for ω = (p, q, r) [rad/s] and the diagonal inertia I_B [kg·m²] (body frame; eq. 4's missing
     term, docs/model.md §3)."""
     return q * izz * r - r * iyy * q, r * ixx * p - p * izz * r, p * iyy * q - q * ixx * p
@@ -127,7 +129,6 @@ class Trim:
     which the vehicle cannot do).
     """
 
-
     w_rad2_s2: np.ndarray
     rotor_speed_rad_s: np.ndarray
     lateral_force_n: np.ndarray
@@ -135,8 +136,15 @@ class Trim:
 
 
 @inner_stage
-def trim_thrust(sin_tilt: np.ndarray, cos_tilt: np.ndarray, params: VehicleParameters, effectiveness_scratch: np.ndarray,
-                system: np.ndarray, work: np.ndarray, w_out: np.ndarray) -> float:
+def trim_thrust(
+    sin_tilt: np.ndarray,
+    cos_tilt: np.ndarray,
+    params: VehicleParameters,
+    effectiveness_scratch: np.ndarray,
+    system: np.ndarray,
+    work: np.ndarray,
+    w_out: np.ndarray,
+) -> float:
     """Seed eq. (14), made consistent: solve [τ(α); (1/m) e₃ᵀ F(α)] w = (0, 0, 0, g) for w [rad²/s²].
 
     Returns the determinant normalised by the product of the row norms (0: singular, 1: orthogonal rows); ``w_out``
@@ -191,8 +199,12 @@ def lateral_force_series(tilts_rad: np.ndarray, w: np.ndarray, params: VehiclePa
             cos_t[i] = math.cos(tilts_rad[k, i])
         force_matrix(sin_t, cos_t, params, force)
         for axis in range(2):
-            out[k, axis] = (force[axis, 0] * w[k, 0] + force[axis, 1] * w[k, 1] + force[axis, 2] * w[k, 2]
-                            + force[axis, 3] * w[k, 3])
+            out[k, axis] = (
+                force[axis, 0] * w[k, 0]
+                + force[axis, 1] * w[k, 1]
+                + force[axis, 2] * w[k, 2]
+                + force[axis, 3] * w[k, 3]
+            )
 
 
 def trim(tilt_rad: np.ndarray, params: VehicleParameters) -> Trim:

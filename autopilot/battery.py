@@ -65,8 +65,9 @@ class BatteryMonitor:
             return 100
         return int(round(max(0.0, min(100.0, 100.0 * (1.0 - self.consumed_mah / settings.capacity_mah)))))
 
-    def update(self, settings: BatterySettings, voltage_v: float, current_a: float, dt_s: float,
-               time_s: float) -> BatteryLevel | None:
+    def update(
+        self, settings: BatterySettings, voltage_v: float, current_a: float, dt_s: float, time_s: float
+    ) -> BatteryLevel | None:
         """Take a reading held for ``dt_s`` [s] ending at ``time_s``; the level newly reached, or None."""
         self.voltage_v, self.current_a = voltage_v, current_a
         self.consumed_mah += current_a * dt_s / 3.6
@@ -89,8 +90,9 @@ class BatteryMonitor:
             return None
         return time_s if since is None else since
 
-    def _reached(self, below_since_s: float | None, reserve_mah: float, settings: BatterySettings,
-                 time_s: float) -> bool:
+    def _reached(
+        self, below_since_s: float | None, reserve_mah: float, settings: BatterySettings, time_s: float
+    ) -> bool:
         by_voltage = below_since_s is not None and time_s - below_since_s >= settings.low_timer_s
         by_charge = reserve_mah > 0.0 and self.consumed_mah >= settings.capacity_mah - reserve_mah
         return by_voltage or by_charge

@@ -10,7 +10,8 @@ Stages (PX4-style, each a pure function with small inputs and outputs):
 4. feedback linearization (:mod:`autopilot.feedback_linearization`): U = A⁻¹(v − b) with the singularity guard;
    altitude and yaw track the setpoint directly.
 
-:class:`Autopilot` is the object front door for code that ticks one step at a time (tests, notebooks); the compiled loops
+:class:`Autopilot` is the object front door for code that ticks one step at a time (tests, notebooks); the compiled
+loops
 (the in-process flights and the vehicle process) call :func:`autopilot_step`.
 """
 
@@ -83,6 +84,7 @@ OUT_DET = 7  # signed det of the row-scaled decoupling matrix (1 at the nominal 
 OUT_FLAGS = 8  # guard flags of this tick
 AUTOPILOT_OUTPUT_SIZE = 9
 
+
 class AutopilotConfig(NamedTuple):
     """Everything fixed for a flight: law, decoupler and feed-forward ids, gains, command filter, gait feed-forward,
     parameters (the autopilot's model of the vehicle)."""
@@ -130,8 +132,15 @@ def new_memory(initial_setpoint: np.ndarray) -> AutopilotMemory:
 
 def new_workspace() -> AutopilotWorkspace:
     """Fresh scratch space for :func:`autopilot_step`."""
-    return AutopilotWorkspace(new_linearization_workspace(), np.zeros((4, 4)), np.zeros((4, 4)), np.zeros((2, 4)),
-                              np.zeros(4), np.zeros((2, 4)), np.zeros(4))
+    return AutopilotWorkspace(
+        new_linearization_workspace(),
+        np.zeros((4, 4)),
+        np.zeros((4, 4)),
+        np.zeros((2, 4)),
+        np.zeros(4),
+        np.zeros((2, 4)),
+        np.zeros(4),
+    )
 
 
 @stage
@@ -148,8 +157,9 @@ def accept_setpoint(memory: AutopilotMemory, setpoint: np.ndarray) -> bool:
 
 
 @stage
-def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, nav: np.ndarray, setpoint: np.ndarray,
-                            step_s: float) -> tuple[float, float]:
+def horizontal_acceleration(
+    gains: ControlGains, memory: AutopilotMemory, nav: np.ndarray, setpoint: np.ndarray, step_s: float
+) -> tuple[float, float]:
     """Stage 2, the position loop: desired world horizontal acceleration [m/s²] = setpoint feed-forward + PD (PID) on
     the position error, limited in norm to ``max_horizontal_accel_m_s2`` (the integral is frozen while limited)."""
     ex = setpoint[SETPOINT_X] - nav[NAV_X]
@@ -175,9 +185,20 @@ def horizontal_acceleration(gains: ControlGains, memory: AutopilotMemory, nav: n
 
 
 @stage
-def desired_attitude(filt: CommandFilter, feedforward: DecouplerFeedforward, modified: bool, max_tilt_rad: float,
-                     filter_state: np.ndarray, counters: np.ndarray, roll_cmd: float, pitch_cmd: float, time_s: float,
-                     filtered: np.ndarray, gait_term: np.ndarray, desired: np.ndarray) -> None:
+def desired_attitude(
+    filt: CommandFilter,
+    feedforward: DecouplerFeedforward,
+    modified: bool,
+    max_tilt_rad: float,
+    filter_state: np.ndarray,
+    counters: np.ndarray,
+    roll_cmd: float,
+    pitch_cmd: float,
+    time_s: float,
+    filtered: np.ndarray,
+    gait_term: np.ndarray,
+    desired: np.ndarray,
+) -> None:
     """Stage 3b: φ_d, θ_d and three derivatives into ``desired`` columns 0, 1: the command filter (``filter_state``
     (2, 3)) of the conventional command, plus the gait feed-forward when ``modified``, limited to ``max_tilt_rad``
     (derivatives zeroed and the tick counted when limited). ``filtered`` (4,), ``gait_term`` (2, 4): scratch.
@@ -262,8 +283,20 @@ def autopilot_step(
         filter_state[0, 0] = roll_cmd
         filter_state[1, 0] = pitch_cmd
         memory.started[0] = 1.0
-    desired_attitude(filt, config.feedforward, preview, gains.max_tilt_rad, filter_state,
-                     memory.counters, roll_cmd, pitch_cmd, time_s, work.filtered, work.feedforward, desired)
+    desired_attitude(
+        filt,
+        config.feedforward,
+        preview,
+        gains.max_tilt_rad,
+        filter_state,
+        memory.counters,
+        roll_cmd,
+        pitch_cmd,
+        time_s,
+        work.filtered,
+        work.feedforward,
+        desired,
+    )
     desired_yaw_and_altitude(sp, desired)
 
     sin_tilt = work.trig[0]
@@ -271,8 +304,20 @@ def autopilot_step(
     for i in range(4):
         sin_tilt[i] = math.sin(tilt[i])
         cos_tilt[i] = math.cos(tilt[i])
-    flags, det = linearizing_control(config.law, nav, sin_tilt, cos_tilt, tilt_rate, desired, gains, config.params,
-                                     config.decoupling_row_scale, work.linearization, work.outputs, rotor_accel)
+    flags, det = linearizing_control(
+        config.law,
+        nav,
+        sin_tilt,
+        cos_tilt,
+        tilt_rate,
+        desired,
+        gains,
+        config.params,
+        config.decoupling_row_scale,
+        work.linearization,
+        work.outputs,
+        rotor_accel,
+    )
     count_guards(memory.counters, flags)
     filter_advance(filt, filter_state[0], roll_cmd)
     filter_advance(filt, filter_state[1], pitch_cmd)
@@ -286,9 +331,15 @@ def autopilot_step(
     out[OUT_FLAGS] = flags
 
 
-def autopilot_config(gait: Gait, law: str = "exact", decoupler: str = "modified",
-                     params: VehicleParameters = SEED, spec: ControlSpec = SEED_CONTROL,
-                     step_s: float = 1e-3, feedforward: str = "preview") -> AutopilotConfig:
+def autopilot_config(
+    gait: Gait,
+    law: str = "exact",
+    decoupler: str = "modified",
+    params: VehicleParameters = SEED,
+    spec: ControlSpec = SEED_CONTROL,
+    step_s: float = 1e-3,
+    feedforward: str = "preview",
+) -> AutopilotConfig:
     """Build the fixed part of the autopilot: gains from ``spec`` (python-control), the command filter at ``step_s``,
     and the modified decoupler's feed-forward table for ``gait`` (``feedforward``: ``preview`` or ``causal``, see
     :mod:`autopilot.decoupler`). Unknown names raise ``ValueError``."""
@@ -334,9 +385,17 @@ class Autopilot:
     and refused setpoints are properties.
     """
 
-    def __init__(self, gait: Gait, law: str = "exact", decoupler: str = "modified", params: VehicleParameters = SEED,
-                 spec: ControlSpec = SEED_CONTROL, step_s: float = 1e-3,
-                 initial_setpoint: np.ndarray | None = None, feedforward: str = "preview") -> None:
+    def __init__(
+        self,
+        gait: Gait,
+        law: str = "exact",
+        decoupler: str = "modified",
+        params: VehicleParameters = SEED,
+        spec: ControlSpec = SEED_CONTROL,
+        step_s: float = 1e-3,
+        initial_setpoint: np.ndarray | None = None,
+        feedforward: str = "preview",
+    ) -> None:
         self.gait = gait
         self.config = autopilot_config(gait, law, decoupler, params, spec, step_s, feedforward)
         self._gait_table: GaitTable = gait.table()
@@ -349,11 +408,23 @@ class Autopilot:
         """One tick at gait time ``time_s`` [s]; a non-finite setpoint is refused and the last valid one used."""
         nav = navigation.to_array() if isinstance(navigation, NavigationState) else navigation
         gait_tilt(self._gait_table, float(time_s), self._tilt[0], self._tilt[1], self._tilt[2])
-        autopilot_step(self.config, self.memory, self._work, np.ascontiguousarray(nav, dtype=np.float64).reshape(NAV_SIZE),
-                       np.ascontiguousarray(setpoint, dtype=np.float64), float(time_s), self._tilt[0], self._tilt[1],
-                       self._out)
-        return AutopilotOutput(self._out[OUT_ROTOR_ACCEL].copy(), self._out[OUT_DESIRED_RPY].copy(),
-                               float(self._out[OUT_DET]), int(self._out[OUT_FLAGS]))
+        autopilot_step(
+            self.config,
+            self.memory,
+            self._work,
+            np.ascontiguousarray(nav, dtype=np.float64).reshape(NAV_SIZE),
+            np.ascontiguousarray(setpoint, dtype=np.float64),
+            float(time_s),
+            self._tilt[0],
+            self._tilt[1],
+            self._out,
+        )
+        return AutopilotOutput(
+            self._out[OUT_ROTOR_ACCEL].copy(),
+            self._out[OUT_DESIRED_RPY].copy(),
+            float(self._out[OUT_DET]),
+            int(self._out[OUT_FLAGS]),
+        )
 
     @property
     def singular_events(self) -> int:

@@ -3,7 +3,8 @@
     conventional:  φ_d = (Ẍ_d sψ − Ÿ_d cψ)/g,            θ_d = (Ẍ_d cψ + Ÿ_d sψ)/g
     modified:      φ_d = conventional + F_Y/(m g),         θ_d = conventional − F_X/(m g)
 
-with (F_X, F_Y) the lateral body force of the eq.-(14) trim at the current tilt α(t) (docs/model.md §6). Frames: seed world
+with (F_X, F_Y) the lateral body force of the eq.-(14) trim at the current tilt α(t) (docs/model.md §6). Frames: seed
+world
 (Z up) for the acceleration, ψ the yaw; F_X, F_Y in the body frame.
 
 The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. They come from two parts:
@@ -77,8 +78,12 @@ def filter_advance(filt: CommandFilter, state: np.ndarray, command: float) -> No
     """One step of the filter with the input held, in place."""
     y0, y1, y2 = state[0], state[1], state[2]
     for i in range(3):
-        state[i] = (filt.transition[i, 0] * y0 + filt.transition[i, 1] * y1 + filt.transition[i, 2] * y2
-                    + filt.input_gain[i] * command)
+        state[i] = (
+            filt.transition[i, 0] * y0
+            + filt.transition[i, 1] * y1
+            + filt.transition[i, 2] * y2
+            + filt.input_gain[i] * command
+        )
 
 
 class DecouplerFeedforward(NamedTuple):
@@ -95,8 +100,9 @@ class DecouplerFeedforward(NamedTuple):
     singular: bool
 
 
-def decoupler_feedforward(gait: Gait, params: VehicleParameters, bandwidth_rad_s: float,
-                          samples: int = FEEDFORWARD_SAMPLES) -> DecouplerFeedforward:
+def decoupler_feedforward(
+    gait: Gait, params: VehicleParameters, bandwidth_rad_s: float, samples: int = FEEDFORWARD_SAMPLES
+) -> DecouplerFeedforward:
     """Tabulate F_Y/(m g) and −F_X/(m g) of the eq.-(14) trim along the gait, zero-phase smoothed, with derivatives."""
     times = np.arange(samples) * (gait.period_s / samples)
     tilt = gait.series(times).tilt_rad
@@ -135,8 +141,9 @@ def feedforward_at(feedforward: DecouplerFeedforward, time_s: float, out: np.nda
     i0, i1, frac = _table_position(feedforward.period_s, feedforward.table.shape[2], time_s)
     for axis in range(2):
         for order in range(4):
-            out[axis, order] = ((1.0 - frac) * feedforward.table[axis, order, i0]
-                                + frac * feedforward.table[axis, order, i1])
+            out[axis, order] = (1.0 - frac) * feedforward.table[axis, order, i0] + frac * feedforward.table[
+                axis, order, i1
+            ]
 
 
 @inner_stage

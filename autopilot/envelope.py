@@ -88,14 +88,28 @@ LEASH_M = 2.0
 LEASH_M_S = 2.0
 
 
-def envelope_limits(mode: int, speed_xy_m_s: float, speed_up_m_s: float, speed_down_m_s: float,
-                    accel_xy_m_s2: float, accel_z_m_s2: float, angle_max_rad: float, gravity_m_s2: float,
-                    jerk_m_s3: float = JERK_M_S3) -> np.ndarray:
+def envelope_limits(
+    mode: int,
+    speed_xy_m_s: float,
+    speed_up_m_s: float,
+    speed_down_m_s: float,
+    accel_xy_m_s2: float,
+    accel_z_m_s2: float,
+    angle_max_rad: float,
+    gravity_m_s2: float,
+    jerk_m_s3: float = JERK_M_S3,
+) -> np.ndarray:
     """The flat limits for ``mode`` (``SHAPE_*``): speeds [m/s], accelerations [m/s²] (the horizontal one lowered to
     g tan ``angle_max_rad``), jerk [m/s³]. Raises ``ValueError`` naming a limit that is not finite and positive."""
-    values = {"speed_xy_m_s": speed_xy_m_s, "speed_up_m_s": speed_up_m_s, "speed_down_m_s": speed_down_m_s,
-              "accel_xy_m_s2": accel_xy_m_s2, "accel_z_m_s2": accel_z_m_s2, "jerk_m_s3": jerk_m_s3,
-              "gravity_m_s2": gravity_m_s2}
+    values = {
+        "speed_xy_m_s": speed_xy_m_s,
+        "speed_up_m_s": speed_up_m_s,
+        "speed_down_m_s": speed_down_m_s,
+        "accel_xy_m_s2": accel_xy_m_s2,
+        "accel_z_m_s2": accel_z_m_s2,
+        "jerk_m_s3": jerk_m_s3,
+        "gravity_m_s2": gravity_m_s2,
+    }
     for name, value in values.items():
         if not (math.isfinite(value) and value > 0.0):
             raise ValueError(f"envelope limit {name} must be finite and > 0, got {value}")
@@ -103,7 +117,11 @@ def envelope_limits(mode: int, speed_xy_m_s: float, speed_up_m_s: float, speed_d
         raise ValueError(f"envelope angle_max_rad must be in (0, π/2), got {angle_max_rad}")
     limits = np.zeros(LIMITS_SIZE)
     limits[LIMIT_MODE] = mode
-    limits[LIMIT_SPEED_XY], limits[LIMIT_SPEED_UP], limits[LIMIT_SPEED_DOWN] = speed_xy_m_s, speed_up_m_s, speed_down_m_s
+    limits[LIMIT_SPEED_XY], limits[LIMIT_SPEED_UP], limits[LIMIT_SPEED_DOWN] = (
+        speed_xy_m_s,
+        speed_up_m_s,
+        speed_down_m_s,
+    )
     limits[LIMIT_ACCEL_XY] = min(accel_xy_m_s2, gravity_m_s2 * math.tan(angle_max_rad))
     limits[LIMIT_ACCEL_Z] = accel_z_m_s2
     limits[LIMIT_JERK] = jerk_m_s3
@@ -164,8 +182,9 @@ def _leash(shaped: np.ndarray, offset: int, nav: np.ndarray, nav_offset: int, le
 
 
 @stage
-def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray, nav: np.ndarray,
-                   step_s: float) -> None:
+def shape_setpoint(
+    limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray, nav: np.ndarray, step_s: float
+) -> None:
     """One tick of the envelope (module docstring): the raw ``setpoint`` (flat, :mod:`autopilot.setpoint`) is
     replaced by the shaped one of this tick, which ``shaped`` keeps; with mode OFF, ``shaped`` copies the setpoint and
     the setpoint is left as it is. ``nav``: the vehicle's navigation state (NAV_* layout; the leashes); ``step_s``:
@@ -201,13 +220,19 @@ def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray,
         distance = math.sqrt(ex * ex + ey * ey)
         correction = _sqrt_controller(distance, k, BRAKING_FRACTION * accel_xy)
         scale = correction / distance if distance > 0.0 else 0.0
-        v_cmd = (setpoint[SETPOINT_VX] + ex * scale, setpoint[SETPOINT_VX + 1] + ey * scale,
-                 setpoint[SETPOINT_VX + 2] + _sqrt_controller(ez, k, BRAKING_FRACTION * accel_z))
+        v_cmd = (
+            setpoint[SETPOINT_VX] + ex * scale,
+            setpoint[SETPOINT_VX + 1] + ey * scale,
+            setpoint[SETPOINT_VX + 2] + _sqrt_controller(ez, k, BRAKING_FRACTION * accel_z),
+        )
     elif mode == SHAPE_VELOCITY:
         v_cmd = (setpoint[SETPOINT_VX], setpoint[SETPOINT_VX + 1], setpoint[SETPOINT_VX + 2])
     else:
-        v_cmd = (vx + setpoint[SETPOINT_AX] / kv, vy + setpoint[SETPOINT_AX + 1] / kv,
-                 vz + setpoint[SETPOINT_AX + 2] / kv)
+        v_cmd = (
+            vx + setpoint[SETPOINT_AX] / kv,
+            vy + setpoint[SETPOINT_AX + 1] / kv,
+            vz + setpoint[SETPOINT_AX + 2] / kv,
+        )
     cx, cy = _limit_norm2(v_cmd[0], v_cmd[1], limits[LIMIT_SPEED_XY])
     # Descend no faster than the speed that can brake onto the floor.
     above = max(0.0, shaped[SHAPED_P + 2] - floor)
@@ -216,8 +241,9 @@ def shape_setpoint(limits: np.ndarray, shaped: np.ndarray, setpoint: np.ndarray,
     # The acceleration feed-forward belongs to a feasible velocity: where v_cmd was limited, it is dropped.
     ff_xy = 0.0 if mode == SHAPE_ACCELERATION or cx != v_cmd[0] or cy != v_cmd[1] else 1.0
     ff_z = 0.0 if mode == SHAPE_ACCELERATION or cz != v_cmd[2] else 1.0
-    ax, ay = _limit_norm2(ff_xy * setpoint[SETPOINT_AX] + kv * (cx - vx), ff_xy * setpoint[SETPOINT_AX + 1] + kv * (cy - vy),
-                          accel_xy)
+    ax, ay = _limit_norm2(
+        ff_xy * setpoint[SETPOINT_AX] + kv * (cx - vx), ff_xy * setpoint[SETPOINT_AX + 1] + kv * (cy - vy), accel_xy
+    )
     az = min(accel_z, max(-accel_z, ff_z * setpoint[SETPOINT_AX + 2] + kv * (cz - vz)))
     dx, dy, dz = ax - shaped[SHAPED_A], ay - shaped[SHAPED_A + 1], az - shaped[SHAPED_A + 2]
     jump = math.sqrt(dx * dx + dy * dy + dz * dz)

@@ -103,38 +103,72 @@ class EstimatorMemory(NamedTuple):
     imu_sum: np.ndarray  # (6,): ω̂ and f̂ summed since the last covariance step
 
 
-def estimator_config(step_s: float = 1e-3, gravity_m_s2: float = 9.8, gyro_noise: float = 3e-3,
-                     accel_noise: float = 3e-2, gyro_bias_walk: float = 1e-4, accel_bias_walk: float = 1e-3,
-                     gps_position_sigma_m: float = 0.5, gps_velocity_sigma_m_s: float = 0.1,
-                     baro_sigma_m: float = 0.3, heading_sigma_rad: float = 0.05, gate_sigma: float = 5.0,
-                     covariance_every: int = 10, max_gps_lag_ticks: int = 400,
-                     earth_field: tuple[float, float, float] = (0.3, 0.0, -0.35), delay_compensation: bool = True,
-                     initial_sigma: tuple[float, ...] = (0.5, 0.5, 0.5, 0.2, 0.2, 0.2, 0.05, 0.05, 0.1,
-                                                          0.01, 0.01, 0.01, 0.2, 0.2, 0.2)) -> EstimatorConfig:
+def estimator_config(
+    step_s: float = 1e-3,
+    gravity_m_s2: float = 9.8,
+    gyro_noise: float = 3e-3,
+    accel_noise: float = 3e-2,
+    gyro_bias_walk: float = 1e-4,
+    accel_bias_walk: float = 1e-3,
+    gps_position_sigma_m: float = 0.5,
+    gps_velocity_sigma_m_s: float = 0.1,
+    baro_sigma_m: float = 0.3,
+    heading_sigma_rad: float = 0.05,
+    gate_sigma: float = 5.0,
+    covariance_every: int = 10,
+    max_gps_lag_ticks: int = 400,
+    earth_field: tuple[float, float, float] = (0.3, 0.0, -0.35),
+    delay_compensation: bool = True,
+    initial_sigma: tuple[float, ...] = (0.5, 0.5, 0.5, 0.2, 0.2, 0.2, 0.05, 0.05, 0.1, 0.01, 0.01, 0.01, 0.2, 0.2, 0.2),
+) -> EstimatorConfig:
     """A filter configuration (defaults: a hobby-grade IMU and GPS; see docs/estimation.md)."""
     if covariance_every < 1 or max_gps_lag_ticks < covariance_every:
         raise ValueError("covariance_every must be >= 1 and max_gps_lag_ticks >= covariance_every")
     buffer = (max_gps_lag_ticks // covariance_every + 2) * covariance_every
-    return EstimatorConfig(gyro_noise, accel_noise, gyro_bias_walk, accel_bias_walk, gps_position_sigma_m,
-                           gps_velocity_sigma_m_s, baro_sigma_m, heading_sigma_rad, gate_sigma, step_s,
-                           int(covariance_every), int(buffer), np.array(earth_field, dtype=np.float64),
-                           delay_compensation, gravity_m_s2,
-                           np.array(initial_sigma, dtype=np.float64))
+    return EstimatorConfig(
+        gyro_noise,
+        accel_noise,
+        gyro_bias_walk,
+        accel_bias_walk,
+        gps_position_sigma_m,
+        gps_velocity_sigma_m_s,
+        baro_sigma_m,
+        heading_sigma_rad,
+        gate_sigma,
+        step_s,
+        int(covariance_every),
+        int(buffer),
+        np.array(earth_field, dtype=np.float64),
+        delay_compensation,
+        gravity_m_s2,
+        np.array(initial_sigma, dtype=np.float64),
+    )
 
 
-def new_estimator(config: EstimatorConfig, position_m: np.ndarray, velocity_m_s: np.ndarray,
-                  rotation: np.ndarray) -> EstimatorMemory:
+def new_estimator(
+    config: EstimatorConfig, position_m: np.ndarray, velocity_m_s: np.ndarray, rotation: np.ndarray
+) -> EstimatorMemory:
     """A filter started at the given estimate (world frame; R body → world) with the configured initial sigmas."""
     x = np.zeros(X_SIZE)
-    x[X_POSITION:X_POSITION + 3] = position_m
-    x[X_VELOCITY:X_VELOCITY + 3] = velocity_m_s
-    x[X_ROTATION:X_ROTATION + 9] = np.asarray(rotation, dtype=np.float64).reshape(9)
+    x[X_POSITION : X_POSITION + 3] = position_m
+    x[X_VELOCITY : X_VELOCITY + 3] = velocity_m_s
+    x[X_ROTATION : X_ROTATION + 9] = np.asarray(rotation, dtype=np.float64).reshape(9)
     cov = np.diag(np.asarray(config.initial_sigma) ** 2)
     slots = config.buffer_ticks // config.covariance_every
-    return EstimatorMemory(x, cov, np.zeros((config.buffer_ticks, MEAS_SIZE)), np.zeros((slots, X_SIZE)),
-                           np.zeros((slots, E_SIZE, E_SIZE)), np.zeros(1, dtype=np.int64), np.zeros(FUSE_KINDS),
-                           np.zeros(FUSE_KINDS, dtype=np.int64), np.zeros(FUSE_KINDS, dtype=np.int64),
-                           np.zeros(1, dtype=np.int64), np.zeros((3, E_SIZE, E_SIZE)), np.zeros(6))
+    return EstimatorMemory(
+        x,
+        cov,
+        np.zeros((config.buffer_ticks, MEAS_SIZE)),
+        np.zeros((slots, X_SIZE)),
+        np.zeros((slots, E_SIZE, E_SIZE)),
+        np.zeros(1, dtype=np.int64),
+        np.zeros(FUSE_KINDS),
+        np.zeros(FUSE_KINDS, dtype=np.int64),
+        np.zeros(FUSE_KINDS, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        np.zeros((3, E_SIZE, E_SIZE)),
+        np.zeros(6),
+    )
 
 
 def level_attitude(specific_force_body: np.ndarray, field_body: np.ndarray, declination_rad: float) -> np.ndarray:
@@ -203,8 +237,9 @@ def _propagate_nominal(config: EstimatorConfig, x: np.ndarray, meas: np.ndarray,
 
 
 @inner_stage
-def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarray, imu_sum: np.ndarray,
-                          scratch: np.ndarray) -> None:
+def _propagate_covariance(
+    config: EstimatorConfig, x: np.ndarray, cov: np.ndarray, imu_sum: np.ndarray, scratch: np.ndarray
+) -> None:
     """P ← Φ P Φᵀ + Q over Δt = covariance_every · step_s with the mean ω̂, f̂ of the interval."""
     n = config.covariance_every
     dt = n * config.step_s
@@ -250,10 +285,10 @@ def _propagate_covariance(config: EstimatorConfig, x: np.ndarray, cov: np.ndarra
                     total += phi_cov[i, k] * phi[j, k]
             cov[i, j] = total
             cov[j, i] = total
-    q_v = config.accel_noise ** 2 * dt
-    q_t = config.gyro_noise ** 2 * dt
-    q_bg = config.gyro_bias_walk ** 2 * dt
-    q_ba = config.accel_bias_walk ** 2 * dt
+    q_v = config.accel_noise**2 * dt
+    q_t = config.gyro_noise**2 * dt
+    q_bg = config.gyro_bias_walk**2 * dt
+    q_ba = config.accel_bias_walk**2 * dt
     for i in range(3):
         # white acceleration noise integrated twice: the position terms of the discretised Q too
         cov[E_POSITION + i, E_POSITION + i] += q_v * dt * dt / 3.0
@@ -276,8 +311,9 @@ def _inject(x: np.ndarray, dx: np.ndarray) -> None:
 
 
 @inner_stage
-def _scalar_update(config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float,
-                   variance: float, kind: int) -> None:
+def _scalar_update(
+    config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float, variance: float, kind: int
+) -> None:
     """One gated scalar correction with the measurement row ``h`` (15,) and innovation ν; P ← P − K Kᵀ S."""
     cov = memory.cov
     ph = memory.scratch[2, 0]
@@ -313,14 +349,26 @@ def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray
         for i in range(E_SIZE):
             h[i] = 0.0
         h[E_POSITION + axis] = 1.0
-        _scalar_update(config, memory, h, meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis],
-                       config.gps_position_sigma_m ** 2, FUSE_GPS_POSITION)
+        _scalar_update(
+            config,
+            memory,
+            h,
+            meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis],
+            config.gps_position_sigma_m**2,
+            FUSE_GPS_POSITION,
+        )
     for axis in range(3):
         for i in range(E_SIZE):
             h[i] = 0.0
         h[E_VELOCITY + axis] = 1.0
-        _scalar_update(config, memory, h, meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis],
-                       config.gps_velocity_sigma_m_s ** 2, FUSE_GPS_VELOCITY)
+        _scalar_update(
+            config,
+            memory,
+            h,
+            meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis],
+            config.gps_velocity_sigma_m_s**2,
+            FUSE_GPS_VELOCITY,
+        )
 
 
 @inner_stage
@@ -331,8 +379,7 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
         for i in range(E_SIZE):
             h[i] = 0.0
         h[E_POSITION + 2] = 1.0
-        _scalar_update(config, memory, h, meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2], config.baro_sigma_m ** 2,
-                       FUSE_BARO)
+        _scalar_update(config, memory, h, meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2], config.baro_sigma_m**2, FUSE_BARO)
     if meas[MEAS_MAG_VALID] != 0.0:
         # Heading: the measured field brought to the world frame by the estimate, l = R m_b, against the known
         # field m. With R_true = R Exp(δθ), l ≈ m + m × (R δθ), so the heading of l moves with the tilt error too
@@ -352,7 +399,7 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
                 h[i] = 0.0
             for j in range(3):
                 h[E_ATTITUDE + j] = -(c0 * x[R + j] + c1 * x[R + 3 + j] - x[R + 6 + j])
-            _scalar_update(config, memory, h, innovation, config.heading_sigma_rad ** 2, FUSE_MAG)
+            _scalar_update(config, memory, h, innovation, config.heading_sigma_rad**2, FUSE_MAG)
 
 
 @inner_stage
@@ -413,8 +460,7 @@ def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.nd
         age = int(meas[MEAS_GPS_AGE])
         sample_tick = tick - age
         n = config.covariance_every
-        if (config.delay_compensation and age > 0 and sample_tick % n == 0 and age < size - n
-                and sample_tick > 0):
+        if config.delay_compensation and age > 0 and sample_tick % n == 0 and age < size - n and sample_tick > 0:
             slot = (sample_tick // n) % memory.x_ring.shape[0]
             _restore_snapshot(memory, slot)
             for i in range(6):
@@ -441,4 +487,3 @@ def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.nd
         nav[NAV_ROTATION + i] = x[X_ROTATION + i]
     for i in range(4):
         nav[NAV_ROTOR_SPEED + i] = meas[MEAS_ROTOR_SPEED + i]
-

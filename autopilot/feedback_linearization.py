@@ -79,13 +79,21 @@ class LinearizationWorkspace(NamedTuple):
 
 def new_linearization_workspace() -> LinearizationWorkspace:
     """Fresh scratch space for :func:`linearizing_control`."""
-    return LinearizationWorkspace(np.zeros((6, 4)), np.zeros((6, 4)), np.zeros((4, 4)), np.zeros((4, 4)),
-                                  np.zeros((4, 4)), np.zeros((4, 5)), np.zeros((3, 4)))
+    return LinearizationWorkspace(
+        np.zeros((6, 4)),
+        np.zeros((6, 4)),
+        np.zeros((4, 4)),
+        np.zeros((4, 4)),
+        np.zeros((4, 4)),
+        np.zeros((4, 5)),
+        np.zeros((3, 4)),
+    )
 
 
 @inner_stage
-def _body_wrench(nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.ndarray,
-                 gain: np.ndarray) -> tuple[float, float, float, float, float, float]:
+def _body_wrench(
+    nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.ndarray, gain: np.ndarray
+) -> tuple[float, float, float, float, float, float]:
     """w = ϖ|ϖ| and 2|ϖ| into ``w``, ``gain``; returns the body force and torque (F, τ already filled)."""
     for i in range(4):
         speed = nav[NAV_ROTOR_SPEED + i]
@@ -95,8 +103,16 @@ def _body_wrench(nav: np.ndarray, force: np.ndarray, torque: np.ndarray, w: np.n
 
 
 @inner_stage
-def _altitude_channel(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, force: np.ndarray, gain: np.ndarray,
-                      params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
+def _altitude_channel(
+    nav: np.ndarray,
+    wrench: tuple,
+    wrench_rate: tuple,
+    force: np.ndarray,
+    gain: np.ndarray,
+    params: VehicleParameters,
+    decoupling: np.ndarray,
+    outputs: np.ndarray,
+) -> None:
     """Z, Ż, Z̈ = (R f)_z/m − g and b_Z = (1/m) e₃ᵀ R (ω × f + Ḟ w) (Ḟ w = 0 for the paper law); A's Z row
     (1/m) e₃ᵀ R F · 2 diag|ϖ|."""
     fx, fy, fz = wrench[0], wrench[1], wrench[2]
@@ -115,9 +131,16 @@ def _altitude_channel(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, force:
 
 
 @inner_stage
-def _wrench_rate(sin_tilt: np.ndarray, cos_tilt: np.ndarray, tilt_rate: np.ndarray, w: np.ndarray,
-                 params: VehicleParameters, force_rate: np.ndarray, torque_rate: np.ndarray,
-                 scratch: np.ndarray) -> tuple[float, float, float, float, float, float]:
+def _wrench_rate(
+    sin_tilt: np.ndarray,
+    cos_tilt: np.ndarray,
+    tilt_rate: np.ndarray,
+    w: np.ndarray,
+    params: VehicleParameters,
+    force_rate: np.ndarray,
+    torque_rate: np.ndarray,
+    scratch: np.ndarray,
+) -> tuple[float, float, float, float, float, float]:
     """Ḟ w and τ̇ w from the gait's α̇ (the parts of ḟ, ṫ not carried by ẇ): column j of ∂F/∂αⱼ is F's column at
     (cos αⱼ, −sin αⱼ) (see :mod:`autopilot.airframe`), so eqs. (3), (5) are evaluated there, then scaled by α̇ⱼ wⱼ."""
     for i in range(4):
@@ -130,13 +153,21 @@ def _wrench_rate(sin_tilt: np.ndarray, cos_tilt: np.ndarray, tilt_rate: np.ndarr
 
 
 @inner_stage
-def _paper_attitude(nav: np.ndarray, wrench: tuple, torque: np.ndarray, gain: np.ndarray, params: VehicleParameters,
-                    decoupling: np.ndarray, outputs: np.ndarray) -> None:
+def _paper_attitude(
+    nav: np.ndarray,
+    wrench: tuple,
+    torque: np.ndarray,
+    gain: np.ndarray,
+    params: VehicleParameters,
+    decoupling: np.ndarray,
+    outputs: np.ndarray,
+) -> None:
     """The paper law's attitude model: body rates taken as Euler rates, no gyroscopic term, α̇ = 0, W = I (no drift);
     A's attitude rows I⁻¹ τ · 2 diag|ϖ|."""
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
     outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(
-        nav[NAV_R00], nav[NAV_R10], nav[NAV_R20], nav[NAV_R21], nav[NAV_R22])
+        nav[NAV_R00], nav[NAV_R10], nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
+    )
     outputs[1, 0] = nav[NAV_P]
     outputs[1, 1] = nav[NAV_Q]
     outputs[1, 2] = nav[NAV_R]
@@ -153,8 +184,16 @@ def _paper_attitude(nav: np.ndarray, wrench: tuple, torque: np.ndarray, gain: np
 
 
 @inner_stage
-def _exact_attitude(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, torque: np.ndarray, gain: np.ndarray,
-                    params: VehicleParameters, decoupling: np.ndarray, outputs: np.ndarray) -> None:
+def _exact_attitude(
+    nav: np.ndarray,
+    wrench: tuple,
+    wrench_rate: tuple,
+    torque: np.ndarray,
+    gain: np.ndarray,
+    params: VehicleParameters,
+    decoupling: np.ndarray,
+    outputs: np.ndarray,
+) -> None:
     """The exact law's attitude model: η̇ = W(η) ω and two further derivatives with ω̇ = I⁻¹ (τ w − ω × Iω) and the
     drift of ω̈ = I⁻¹ (τ̇ w − ω̇ × Iω − ω × Iω̇) (the τ ẇ part is A's); A's attitude rows W I⁻¹ τ · 2 diag|ϖ|."""
     r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
@@ -190,18 +229,23 @@ def _exact_attitude(nav: np.ndarray, wrench: tuple, wrench_rate: tuple, torque: 
     thdd = bd
     add = phidd * b + 2.0 * phid * bd + phid * phid * a + sphi * qdd + cphi * rdd
     bdd = -phidd * a - 2.0 * phid * ad + phid * phid * b + cphi * qdd - sphi * rdd
-    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(nav[NAV_R00], nav[NAV_R10], r20, r21,
-                                                                              r22)
+    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(nav[NAV_R00], nav[NAV_R10], r20, r21, r22)
     outputs[1, 0] = phid
     outputs[1, 1] = thd
     outputs[1, 2] = a * sec
     outputs[2, 0] = phidd
     outputs[2, 1] = thdd
     outputs[2, 2] = ad * sec + a * sec * tth * thd
-    outputs[3, 0] = pdd + 2.0 * sec * sec * tth * thd * thd * a + sec * sec * thdd * a + 2.0 * sec * sec * thd * ad + tth * add
+    outputs[3, 0] = (
+        pdd + 2.0 * sec * sec * tth * thd * thd * a + sec * sec * thdd * a + 2.0 * sec * sec * thd * ad + tth * add
+    )
     outputs[3, 1] = bdd
-    outputs[3, 2] = (add * sec + 2.0 * ad * sec * tth * thd + a * (sec * tth * tth + sec * sec * sec) * thd * thd
-                     + a * sec * tth * thdd)
+    outputs[3, 2] = (
+        add * sec
+        + 2.0 * ad * sec * tth * thd
+        + a * (sec * tth * tth + sec * sec * sec) * thd * thd
+        + a * sec * tth * thdd
+    )
     for j in range(4):
         ux = torque[0, j] / ixx * gain[j]
         uy = torque[1, j] / iyy * gain[j]
@@ -229,7 +273,8 @@ def output_dynamics(
 ) -> None:
     """Outputs and their model: ``outputs`` (4, 4) gets rows y, ẏ, ÿ, b (columns φ, θ, ψ, Z); A goes into
     ``work.decoupling``. ``nav``: the navigation state (:mod:`autopilot.navigation`); ``tilt_rate``: α̇ [rad/s]
-    (ignored by the paper law). Stages: F, τ and the body wrench → (exact: Ḟ w, τ̇ w) → altitude channel → attitude channels."""
+    (ignored by the paper law). Stages: F, τ and the body wrench → (exact: Ḟ w, τ̇ w) → altitude channel → attitude
+    channels."""
     force = work.effectiveness[0:3]
     torque = work.effectiveness[3:6]
     w = work.rotor[0]
@@ -241,8 +286,16 @@ def output_dynamics(
         _altitude_channel(nav, wrench, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), force, gain, params, work.decoupling, outputs)
         _paper_attitude(nav, wrench, torque, gain, params, work.decoupling, outputs)
         return
-    wrench_rate = _wrench_rate(sin_tilt, cos_tilt, tilt_rate, w, params, work.effectiveness_rate[0:3],
-                               work.effectiveness_rate[3:6], work.rotor[2])
+    wrench_rate = _wrench_rate(
+        sin_tilt,
+        cos_tilt,
+        tilt_rate,
+        w,
+        params,
+        work.effectiveness_rate[0:3],
+        work.effectiveness_rate[3:6],
+        work.rotor[2],
+    )
     _altitude_channel(nav, wrench, wrench_rate, force, gain, params, work.decoupling, outputs)
     _exact_attitude(nav, wrench, wrench_rate, torque, gain, params, work.decoupling, outputs)
 
@@ -328,13 +381,22 @@ def decoupling_matrix(law: int, nav: np.ndarray, tilt_rad: np.ndarray, params: V
     definition is :func:`output_dynamics`)."""
     work = new_linearization_workspace()
     tilt = np.asarray(tilt_rad, dtype=np.float64)
-    output_dynamics(law, np.ascontiguousarray(nav, dtype=np.float64), np.sin(tilt), np.cos(tilt), np.zeros(4), params,
-                    work, np.empty((4, 4)))
+    output_dynamics(
+        law,
+        np.ascontiguousarray(nav, dtype=np.float64),
+        np.sin(tilt),
+        np.cos(tilt),
+        np.zeros(4),
+        params,
+        work,
+        np.empty((4, 4)),
+    )
     return work.decoupling.copy()
 
 
 def nominal_row_scale(law: int, params: VehicleParameters) -> np.ndarray:
     """Row norms of A at the nominal hover: α = 0, level, at rest, |ϖᵢ| = sqrt(m g / 4 K_f)."""
-    hover = NavigationState(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3),
-                            params.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+    hover = NavigationState(
+        np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), params.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN
+    )
     return np.sqrt(np.sum(decoupling_matrix(law, hover.to_array(), np.zeros(4), params) ** 2, axis=1))

@@ -60,8 +60,9 @@ class FenceZones:
 
     @property
     def empty(self) -> bool:
-        return not (self.inclusion_polygons or self.exclusion_polygons or self.inclusion_circles
-                    or self.exclusion_circles)
+        return not (
+            self.inclusion_polygons or self.exclusion_polygons or self.inclusion_circles or self.exclusion_circles
+        )
 
 
 def inside_polygon(point_xy: np.ndarray, vertices: np.ndarray) -> bool:
@@ -89,8 +90,9 @@ def _distance_to_polygon_edge(point_xy: np.ndarray, vertices: np.ndarray) -> flo
     return best
 
 
-def breaches(settings: FenceSettings, zones: FenceZones, position_m: np.ndarray, home_m: np.ndarray,
-             margin_m: float = 0.0) -> FenceType:
+def breaches(
+    settings: FenceSettings, zones: FenceZones, position_m: np.ndarray, home_m: np.ndarray, margin_m: float = 0.0
+) -> FenceType:
     """The enabled fences ``position_m`` is outside of (FENCE_ENABLE aside: the caller decides when fences act).
     ``margin_m`` > 0 asks whether it is outside of or within that distance of each (the clearing test)."""
     found = FenceType.NONE
@@ -115,10 +117,7 @@ def _outside_zones(zones: FenceZones, xy: np.ndarray, margin_m: float) -> bool:
     for x, y, radius in zones.inclusion_circles:
         if math.dist(xy, (x, y)) > radius - margin_m:
             return True
-    for x, y, radius in zones.exclusion_circles:
-        if math.dist(xy, (x, y)) < radius + margin_m:
-            return True
-    return False
+    return any(math.dist(xy, (x, y)) < radius + margin_m for x, y, radius in zones.exclusion_circles)
 
 
 @dataclass
@@ -130,8 +129,9 @@ class FenceMonitor:
     last_breach_s: float = 0.0
     events: list[str] = field(default_factory=list)
 
-    def update(self, settings: FenceSettings, zones: FenceZones, position_m: np.ndarray, home_m: np.ndarray,
-               time_s: float) -> FenceType:
+    def update(
+        self, settings: FenceSettings, zones: FenceZones, position_m: np.ndarray, home_m: np.ndarray, time_s: float
+    ) -> FenceType:
         """The fences newly breached at ``time_s`` (none when disabled); clears those the vehicle is back inside by
         FENCE_MARGIN."""
         if not settings.enabled:
@@ -155,5 +155,12 @@ class FenceMonitor:
 
 
 def _names(types: FenceType) -> str:
-    return ", ".join(name for flag, name in ((FenceType.ALT_MAX, "max altitude"), (FenceType.CIRCLE, "circle"),
-                                             (FenceType.POLYGON, "polygon")) if types & flag)
+    return ", ".join(
+        name
+        for flag, name in (
+            (FenceType.ALT_MAX, "max altitude"),
+            (FenceType.CIRCLE, "circle"),
+            (FenceType.POLYGON, "polygon"),
+        )
+        if types & flag
+    )

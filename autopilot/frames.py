@@ -27,16 +27,18 @@ _FLIP_YZ = np.array([1.0, -1.0, -1.0])
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius: the flat-earth map between a local NED offset and lat/lon
 
 
-def global_from_local(origin_lat_deg: float, origin_lon_deg: float, north_m: float, east_m: float) -> tuple[float,
-                                                                                                          float]:
+def global_from_local(
+    origin_lat_deg: float, origin_lon_deg: float, north_m: float, east_m: float
+) -> tuple[float, float]:
     """Flat-earth (latitude, longitude) [deg] of a local (north, east) offset [m] from an origin."""
     lat = origin_lat_deg + math.degrees(north_m / EARTH_RADIUS_M)
     lon = origin_lon_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(origin_lat_deg))))
     return lat, lon
 
 
-def local_from_global(origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float) -> tuple[float,
-                                                                                                          float]:
+def local_from_global(
+    origin_lat_deg: float, origin_lon_deg: float, lat_deg: float, lon_deg: float
+) -> tuple[float, float]:
     """Local (north, east) [m] of a position about an origin, flat earth (the inverse of global_from_local)."""
     north = math.radians(lat_deg - origin_lat_deg) * EARTH_RADIUS_M
     east = math.radians(lon_deg - origin_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(origin_lat_deg))
@@ -66,8 +68,9 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
 
 
 @inner_stage
-def euler_from_rotation_entries(r00: float, r10: float, r20: float, r21: float, r22: float) -> tuple[float, float,
-                                                                                                     float]:
+def euler_from_rotation_entries(
+    r00: float, r10: float, r20: float, r21: float, r22: float
+) -> tuple[float, float, float]:
     """(φ, θ, ψ) [rad] from the entries of R = Rz(ψ)·Ry(θ)·Rx(φ) they depend on (eq. 2): the third row
     (−sθ, sφ cθ, cφ cθ) and the first column (cψ cθ, sψ cθ, ·); θ in [−π/2, π/2], φ, ψ in (−π, π]."""
     return math.atan2(r21, r22), -math.asin(min(1.0, max(-1.0, r20))), math.atan2(r10, r00)
@@ -82,7 +85,7 @@ def euler_from_rotation(rot: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")  # not a stage: the array form allocates (the loop calls the float form)
-def wrap_angle(angle_rad):  # noqa: ANN001, ANN201 (a float or an array, compiled for each)
+def wrap_angle(angle_rad):
     """Angle [rad] wrapped to (−π, π]; a float or an array of any shape."""
     wrapped = angle_rad - 2.0 * math.pi * np.floor((angle_rad + math.pi) / (2.0 * math.pi))
     return wrapped + (wrapped == -math.pi) * (2.0 * math.pi)
@@ -116,8 +119,15 @@ def quaternion_from_euler(euler_rad: np.ndarray) -> np.ndarray:
     cr, sr = np.cos(e[..., 0]), np.sin(e[..., 0])
     cp, sp = np.cos(e[..., 1]), np.sin(e[..., 1])
     cy, sy = np.cos(e[..., 2]), np.sin(e[..., 2])
-    return np.stack([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy], axis=-1)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        axis=-1,
+    )
 
 
 def euler_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
@@ -148,7 +158,7 @@ def rotation_from_quaternion(quaternion: np.ndarray) -> np.ndarray:
     )
 
 
-# --- seed frame (Z up, FLU) <-> MAVLink (NED, FRD) ---------------------------------------------------------------------
+# --- seed frame (Z up, FLU) <-> MAVLink (NED, FRD) --------------------------------------------------------------------
 
 
 def vector_seed_to_ned(vector_seed: np.ndarray) -> np.ndarray:

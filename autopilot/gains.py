@@ -6,7 +6,8 @@ the control law is a hand-typed gain.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -95,8 +96,14 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         raise ValueError("attitude and altitude channels are triple integrators: give exactly 3 poles each")
     if len(spec.position_poles_rad_s) not in (2, 3):
         raise ValueError("the position loop takes 2 poles (PD) or 3 poles (PID)")
-    for name in ("command_filter_bandwidth_rad_s", "max_tilt_rad", "max_horizontal_accel_m_s2",
-                 "max_rotor_accel_rad_s2", "singular_threshold", "singular_damping"):
+    for name in (
+        "command_filter_bandwidth_rad_s",
+        "max_tilt_rad",
+        "max_horizontal_accel_m_s2",
+        "max_rotor_accel_rad_s2",
+        "singular_threshold",
+        "singular_damping",
+    ):
         value = getattr(spec, name)
         if not (np.isfinite(value) and value > 0.0):
             raise ValueError(f"control spec {name} must be finite and > 0, got {value!r}")

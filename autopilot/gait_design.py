@@ -89,16 +89,24 @@ class DesignResult:
     wall_s: float
 
 
-def score_shape(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
-                params: VehicleParameters = SEED) -> ShapeScore:
+def score_shape(
+    gait: Gait, samples: int = 1000, resolution_deg: float = 0.25, params: VehicleParameters = SEED
+) -> ShapeScore:
     """The analysis of ``gait`` at its own scale: singularity, hover trim, capacity, peak tilt and rate."""
     cycle = gait.cycle(samples)
     analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params)
     capacity = lateral_capacity(cycle.tilt_rad, params)
-    return ShapeScore(analysis.singular_at_level, analysis.hover_feasible, analysis.margin_deg,
-                      analysis.accepted_area_deg2, capacity.mean_n, capacity.net_n,
-                      float(np.min(cycle.tilt_rad)), float(np.max(cycle.tilt_rad)),
-                      float(np.max(np.abs(cycle.tilt_rate_rad_s))))
+    return ShapeScore(
+        analysis.singular_at_level,
+        analysis.hover_feasible,
+        analysis.margin_deg,
+        analysis.accepted_area_deg2,
+        capacity.mean_n,
+        capacity.net_n,
+        float(np.min(cycle.tilt_rad)),
+        float(np.max(cycle.tilt_rad)),
+        float(np.max(np.abs(cycle.tilt_rate_rad_s))),
+    )
 
 
 def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
@@ -109,13 +117,16 @@ def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
     if not score.hover_feasible:
         broken.append("no hover trim with the rotors' signs")
     if score.lowest_tilt_rad < spec.servo_min_rad - 1e-12 or score.highest_tilt_rad > spec.servo_max_rad + 1e-12:
-        broken.append(f"tilt {score.lowest_tilt_rad:.4f} … {score.highest_tilt_rad:.4f} rad beyond the servo travel "
-                      f"{spec.servo_min_rad:.4f} … {spec.servo_max_rad:.4f} rad")
+        broken.append(
+            f"tilt {score.lowest_tilt_rad:.4f} … {score.highest_tilt_rad:.4f} rad beyond the servo travel "
+            f"{spec.servo_min_rad:.4f} … {spec.servo_max_rad:.4f} rad"
+        )
     if score.peak_rate_rad_s > spec.servo_rate_rad_s:
         broken.append(f"tilt rate {score.peak_rate_rad_s:.3f} rad/s beyond the servo rate {spec.servo_rate_rad_s:.3f}")
     if not score.lateral_net_n <= spec.max_push_n:
-        broken.append(f"steady push {score.lateral_net_n:.4g} N beyond the {spec.max_push_n:.4g} N the position loop "
-                      f"can hold")
+        broken.append(
+            f"steady push {score.lateral_net_n:.4g} N beyond the {spec.max_push_n:.4g} N the position loop can hold"
+        )
     for name, op, bound in spec.limits:
         value = getattr(score, name)
         if not (math.isfinite(value) and (value >= bound if op == ">=" else value <= bound)):
@@ -132,9 +143,10 @@ def _shape(base: Gait, x: np.ndarray) -> Gait:
     amplitudes, offsets, duties = x[_AMPLITUDES], x[_OFFSETS], x[_DUTIES]
     biases = x[_BIASES] if x.size > _BIASES.start else [r.bias_deg for r in base.rotors]
     phases = [base.rotors[0].touchdown_phase] + [(base.rotors[0].touchdown_phase + o) % 1.0 for o in offsets]
-    rotors = tuple(replace(r, amplitude_deg=float(a), touchdown_phase=float(p) % 1.0, duty_factor=float(d),
-                           bias_deg=float(c))
-                   for r, a, p, d, c in zip(base.rotors, amplitudes, phases, duties, biases))
+    rotors = tuple(
+        replace(r, amplitude_deg=float(a), touchdown_phase=float(p) % 1.0, duty_factor=float(d), bias_deg=float(c))
+        for r, a, p, d, c in zip(base.rotors, amplitudes, phases, duties, biases)
+    )
     return replace(base, rotors=rotors, scale=1)
 
 
@@ -156,8 +168,9 @@ def _writable(gait: Gait) -> bool:
     return all(r.reach_deg < TILT_LIMIT_DEG for r in gait.rotors)
 
 
-def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED,
-                waveforms: tuple[str, ...] = ()) -> DesignResult:
+def design_gait(
+    base: Gait, spec: DesignSpec, name: str, params: VehicleParameters = SEED, waveforms: tuple[str, ...] = ()
+) -> DesignResult:
     """Optimise ``base``'s shape under ``spec``; with ``waveforms``, once per waveform (every rotor's) and the best
     feasible result is kept. The result is checked by :func:`score_shape` at 1000 samples; ``ValueError`` names what
     it breaks when no feasible shape was found."""
@@ -166,7 +179,9 @@ def design_gait(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
     results, errors = [], []
     for waveform in waveforms:
         if waveform not in WAVEFORMS or waveform == "constant":
-            raise ValueError(f"unknown waveform {waveform!r}; known: {', '.join(w for w in WAVEFORMS if w != 'constant')}")
+            raise ValueError(
+                f"unknown waveform {waveform!r}; known: {', '.join(w for w in WAVEFORMS if w != 'constant')}"
+            )
         shaped = replace(base, rotors=tuple(replace(r, waveform=waveform) for r in base.rotors))
         try:
             results.append(_design_one(shaped, spec, name, params))
@@ -183,8 +198,10 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
         raise ValueError(f"unknown objective {spec.objective!r}; known: {', '.join(OBJECTIVES)}")
     for constraint, op, _ in spec.limits:
         if constraint not in CONSTRAINTS or op not in LIMIT_OPS:
-            raise ValueError(f"unknown constraint {constraint!r} {op!r}; known: {', '.join(CONSTRAINTS)} with "
-                             f"{' or '.join(LIMIT_OPS)}")
+            raise ValueError(
+                f"unknown constraint {constraint!r} {op!r}; known: {', '.join(CONSTRAINTS)} with "
+                f"{' or '.join(LIMIT_OPS)}"
+            )
     low_deg, high_deg = max(-89.0, math.degrees(spec.servo_min_rad)), min(89.0, math.degrees(spec.servo_max_rad))
     swing = (0.0, min(-low_deg, high_deg))  # a swing spans ± its amplitude
     bounds = [swing] * 4 + [(0.0, 1.0)] * 3 + [_DUTY_RANGE] * 4 + [(low_deg, high_deg)] * (4 * spec.vary_bias)
@@ -212,10 +229,20 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
 
     start = time.perf_counter()
     x0 = np.clip(_start(base, spec.vary_bias), [b[0] for b in bounds], [b[1] for b in bounds])
-    result = differential_evolution(cost, bounds, seed=spec.seed, maxiter=spec.maxiter, popsize=spec.popsize,
-                                    polish=False, x0=x0, tol=1e-8, updating="immediate")
-    gait = replace(_shape(base, result.x), name=name,
-                   description=f"designed from {base.name}: maximise {spec.objective}")
+    result = differential_evolution(
+        cost,
+        bounds,
+        seed=spec.seed,
+        maxiter=spec.maxiter,
+        popsize=spec.popsize,
+        polish=False,
+        x0=x0,
+        tol=1e-8,
+        updating="immediate",
+    )
+    gait = replace(
+        _shape(base, result.x), name=name, description=f"designed from {base.name}: maximise {spec.objective}"
+    )
     score = score_shape(gait, 1000, 0.25, params)
     broken = violations(score, spec) + ([] if _writable(gait) else ["amplitude + |bias| reaches 90 deg"])
     if broken:
@@ -226,6 +253,7 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
 
 def gait_toml(gait: Gait, provenance: dict[str, object]) -> str:
     """The text of a gait file for ``gait`` (every rotor spelled out) with a ``[provenance]`` table."""
+
     def value(v: object) -> str:
         if isinstance(v, str):
             return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -235,13 +263,26 @@ def gait_toml(gait: Gait, provenance: dict[str, object]) -> str:
             return "[" + ", ".join(value(e) for e in v) + "]"
         return repr(float(v)) if isinstance(v, float) else str(v)
 
-    lines = [f"name = {value(gait.name)}", f"description = {value(gait.description)}",
-             f"period_s = {value(float(gait.period_s))}", f"scale = {gait.scale}", "", "[provenance]"]
+    lines = [
+        f"name = {value(gait.name)}",
+        f"description = {value(gait.description)}",
+        f"period_s = {value(float(gait.period_s))}",
+        f"scale = {gait.scale}",
+        "",
+        "[provenance]",
+    ]
     lines += [f"{k} = {value(v)}" for k, v in provenance.items()]
     for i, rotor in enumerate(gait.rotors, start=1):
-        lines += ["", f"[rotors.{i}]", f"leg = {value(rotor.leg)}", f"touchdown_phase = {rotor.touchdown_phase!r}",
-                  f"duty_factor = {rotor.duty_factor!r}", f"sign = {rotor.sign}",
-                  f"amplitude_deg = {rotor.amplitude_deg!r}", f"waveform = {value(rotor.waveform)}"]
+        lines += [
+            "",
+            f"[rotors.{i}]",
+            f"leg = {value(rotor.leg)}",
+            f"touchdown_phase = {rotor.touchdown_phase!r}",
+            f"duty_factor = {rotor.duty_factor!r}",
+            f"sign = {rotor.sign}",
+            f"amplitude_deg = {rotor.amplitude_deg!r}",
+            f"waveform = {value(rotor.waveform)}",
+        ]
         if rotor.bias_deg != 0.0:
             lines.append(f"bias_deg = {rotor.bias_deg!r}")
     return "\n".join(lines) + "\n"

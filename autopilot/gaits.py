@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
-from typing import Iterable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -151,8 +152,9 @@ def gait_tilt(table: GaitTable, time_s: float, tilt: np.ndarray, tilt_rate: np.n
 
 
 @njit(cache=True, error_model="numpy")
-def gait_tilt_series(table: GaitTable, times_s: np.ndarray, tilt: np.ndarray, tilt_rate: np.ndarray,
-                     tilt_accel: np.ndarray) -> None:
+def gait_tilt_series(
+    table: GaitTable, times_s: np.ndarray, tilt: np.ndarray, tilt_rate: np.ndarray, tilt_accel: np.ndarray
+) -> None:
     """:func:`gait_tilt` at each of ``times_s`` (n,), into (n, 4) arrays."""
     for k in range(times_s.shape[0]):
         gait_tilt(table, times_s[k], tilt[k], tilt_rate[k], tilt_accel[k])
@@ -179,28 +181,30 @@ class Gait:
     rotors: tuple[RotorGait, RotorGait, RotorGait, RotorGait]
     source: str = ""
 
-    def with_period(self, period_s: float) -> "Gait":
+    def with_period(self, period_s: float) -> Gait:
         """The same gait with another period [s] (finite, > 0)."""
         _check_positive("period_s", period_s, self.source or self.name)
         return replace(self, period_s=float(period_s))
 
-    def with_scale(self, scale: int) -> "Gait":
+    def with_scale(self, scale: int) -> Gait:
         """The same gait scaled by 1/n (seed eq. 16); n is an integer ≥ 1."""
         return replace(self, scale=_check_scale(scale, self.source or self.name))
 
-    def with_amplitude(self, amplitude_deg: float) -> "Gait":
+    def with_amplitude(self, amplitude_deg: float) -> Gait:
         """The same gait with every rotor's amplitude set to ``amplitude_deg`` [deg] (amplitude + |bias| < 90)."""
         top = TILT_LIMIT_DEG - max(abs(r.bias_deg) for r in self.rotors)
         if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < top):
             raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, {top:g}), got {amplitude_deg!r}")
         return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
 
-    def with_start_phase(self, phase_cycles: float) -> "Gait":
+    def with_start_phase(self, phase_cycles: float) -> Gait:
         """The same gait started ``phase_cycles`` (in [0, 1)) into its cycle: α_new(t) = α(t + phase · T)."""
         if isinstance(phase_cycles, bool) or not (isinstance(phase_cycles, (int, float)) and 0.0 <= phase_cycles < 1.0):
             raise GaitError(f"{self.source or self.name}: start phase must be a number in [0, 1), got {phase_cycles!r}")
-        shifted = tuple(replace(r, touchdown_phase=((r.touchdown_phase - phase_cycles) % 1.0) % 1.0)  # -0.0 % 1 is 1
-                        for r in self.rotors)
+        shifted = tuple(
+            replace(r, touchdown_phase=((r.touchdown_phase - phase_cycles) % 1.0) % 1.0)  # -0.0 % 1 is 1
+            for r in self.rotors
+        )
         return replace(self, rotors=shifted)
 
     @property
@@ -210,8 +214,12 @@ class Gait:
 
     def table(self) -> GaitTable:
         """The compiled form of this gait."""
-        gain = np.array([r.sign * math.radians(r.amplitude_deg) / (self.scale * _waveform_peak(r.waveform, r.duty_factor))
-                         for r in self.rotors])
+        gain = np.array(
+            [
+                r.sign * math.radians(r.amplitude_deg) / (self.scale * _waveform_peak(r.waveform, r.duty_factor))
+                for r in self.rotors
+            ]
+        )
         return GaitTable(
             float(self.period_s),
             np.array([r.touchdown_phase for r in self.rotors]),
@@ -240,7 +248,7 @@ class Gait:
         return self.series(np.arange(samples) * (self.period_s / samples))
 
 
-# --- reading gait files ------------------------------------------------------------------------------------------------
+# --- reading gait files -----------------------------------------------------------------------------------------------
 
 
 def _check_positive(field: str, value: object, source: str) -> float:
@@ -286,8 +294,15 @@ def _rotor_from_table(entry: object, defaults: dict[str, object], where: str) ->
     if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float)) or not (0.0 <= amplitude < 90.0):
         raise GaitError(f"{where}.amplitude_deg must be a number in [0, 90), got {amplitude!r}")
     bias = merged["bias_deg"]
-    rotor = RotorGait(leg, float(phase), float(duty), int(sign), float(amplitude), waveform,
-                      float(bias) if isinstance(bias, (int, float)) and not isinstance(bias, bool) else math.nan)
+    rotor = RotorGait(
+        leg,
+        float(phase),
+        float(duty),
+        int(sign),
+        float(amplitude),
+        waveform,
+        float(bias) if isinstance(bias, (int, float)) and not isinstance(bias, bool) else math.nan,
+    )
     if not rotor.reach_deg < TILT_LIMIT_DEG:
         raise GaitError(f"{where}.bias_deg must be a number with amplitude_deg + |bias_deg| < 90, got {bias!r}")
     return rotor
@@ -342,7 +357,7 @@ def catalog_names(extra_dirs: Iterable[Path | str] = ()) -> list[str]:
 
 def fixed_gait(spec: str) -> Gait:
     """The gait of a ``fixed:A1,A2,A3,A4`` spec: constant tilt, angles in degrees."""
-    body = spec[len(FIXED_PREFIX):]
+    body = spec[len(FIXED_PREFIX) :]
     parts = body.split(",")
     try:
         angles = [float(p) for p in parts]
@@ -370,7 +385,9 @@ def load_gait(spec: str, extra_dirs: Iterable[Path | str] = ()) -> Gait:
         return parse_gait(text, str(path), name=path.stem)
     files = _catalog_files(extra_dirs)
     if spec not in files:
-        raise GaitError(f"unknown gait {spec!r}; known: {', '.join(files)}, or fixed:A1,A2,A3,A4, or a path to a "
-                        f"{GAIT_FILE_SUFFIX} file")
+        raise GaitError(
+            f"unknown gait {spec!r}; known: {', '.join(files)}, or fixed:A1,A2,A3,A4, or a path to a "
+            f"{GAIT_FILE_SUFFIX} file"
+        )
     entry = files[spec]
     return parse_gait(entry.read_text(encoding="utf-8"), f"{spec}{GAIT_FILE_SUFFIX}", name=spec)

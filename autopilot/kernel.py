@@ -19,7 +19,7 @@ function taking the loop's tuples of arrays costs seconds to compile), and calli
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from numba import config, njit
 from numba.core.registry import CPUDispatcher
@@ -35,9 +35,11 @@ stage = njit(**_OPTIONS, forceinline=True)
 class _CompiledOnly(CPUDispatcher):
     """A dispatcher without a CPython wrapper: calling it from Python would jump to no code at all."""
 
-    def __call__(self, *args, **kwargs):  # noqa: ANN002, ANN003, ANN204
-        raise TypeError(f"{self.py_func.__module__}.{self.py_func.__qualname__} is an inner stage of the compiled "
-                        "loop: it can be called from compiled code only")
+    def __call__(self, *args, **kwargs):
+        raise TypeError(
+            f"{self.py_func.__module__}.{self.py_func.__qualname__} is an inner stage of the compiled "
+            "loop: it can be called from compiled code only"
+        )
 
 
 def inner_stage(function: Callable) -> Callable:

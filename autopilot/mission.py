@@ -51,8 +51,16 @@ class NavCommand(IntEnum):
     DO_CHANGE_SPEED = 178
 
 
-NAVIGATION = frozenset({NavCommand.WAYPOINT, NavCommand.LOITER_UNLIM, NavCommand.LOITER_TIME,
-                        NavCommand.RETURN_TO_LAUNCH, NavCommand.LAND, NavCommand.TAKEOFF})
+NAVIGATION = frozenset(
+    {
+        NavCommand.WAYPOINT,
+        NavCommand.LOITER_UNLIM,
+        NavCommand.LOITER_TIME,
+        NavCommand.RETURN_TO_LAUNCH,
+        NavCommand.LAND,
+        NavCommand.TAKEOFF,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -150,8 +158,9 @@ def change_speed(settings: WaypointSettings, speed_type: int, speed_m_s: float) 
 class MissionRunner:
     """Flies ``steps`` (in order, DO_JUMP aside) with ``settings``; ``home_m`` the launch point (seed frame)."""
 
-    def __init__(self, steps: tuple[MissionStep, ...], settings: WaypointSettings,
-                 home_m: np.ndarray | None = None) -> None:
+    def __init__(
+        self, steps: tuple[MissionStep, ...], settings: WaypointSettings, home_m: np.ndarray | None = None
+    ) -> None:
         self.steps = tuple(steps)
         self.settings = self._initial_settings = settings
         self.home_m = np.zeros(3) if home_m is None else np.array(home_m, dtype=np.float64)
@@ -242,8 +251,7 @@ class MissionRunner:
             repeats = int(step.param2)
             if repeats < 0 or done < repeats:
                 self._jumps[self._index] = done + 1
-                self._index = next((i for i, s in enumerate(self.steps) if s.seq == int(step.param1)),
-                                   len(self.steps))
+                self._index = next((i for i, s in enumerate(self.steps) if s.seq == int(step.param1)), len(self.steps))
             else:
                 self._index += 1
         else:
@@ -264,14 +272,16 @@ class MissionRunner:
         # RETURN_TO_LAUNCH
         altitude = max(float(here_m[2]), s.rtl_altitude_m)
         home = self.home_m
-        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, altitude])),
-                _Action(_Kind.GOTO, np.array([home[0], home[1], altitude]), s.rtl_speed_m_s),
-                _Action(_Kind.HOLD, duration_s=s.rtl_loiter_s), *self._descent(arrival=True)]
+        return [
+            _Action(_Kind.GOTO, np.array([math.nan, math.nan, altitude])),
+            _Action(_Kind.GOTO, np.array([home[0], home[1], altitude]), s.rtl_speed_m_s),
+            _Action(_Kind.HOLD, duration_s=s.rtl_loiter_s),
+            *self._descent(arrival=True),
+        ]
 
     def _descent(self, arrival: bool) -> list[_Action]:
         """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""
-        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])),
-                _Action(_Kind.DESCEND, arrival=arrival)]
+        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND, arrival=arrival)]
 
     # --- the actions ------------------------------------------------------------------------------------------------
 
@@ -290,7 +300,6 @@ class MissionRunner:
             self._target = hold(here, self._yaw_rad, time_s)
         else:
             self._target = moving(here, np.array([0.0, 0.0, -s.land_speed_m_s]), self._yaw_rad, time_s)
-
 
     def _action_done(self, time_s: float, position_m: np.ndarray, on_ground: bool) -> bool:
         action = self._actions[0]

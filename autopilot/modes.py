@@ -105,9 +105,13 @@ class Motors(IntEnum):
 TAKEOFF_CLIMB_RATE_M_S = 1.0
 
 #: How each GUIDED sub-mode is shaped by the envelope (:mod:`autopilot.envelope`).
-SHAPING: dict[TargetKind, int] = {TargetKind.HOLD: SHAPE_POSITION, TargetKind.POSITION: SHAPE_POSITION,
-                                  TargetKind.POS_VEL: SHAPE_POSITION, TargetKind.VEL: SHAPE_VELOCITY,
-                                  TargetKind.ACCEL: SHAPE_ACCELERATION}
+SHAPING: dict[TargetKind, int] = {
+    TargetKind.HOLD: SHAPE_POSITION,
+    TargetKind.POSITION: SHAPE_POSITION,
+    TargetKind.POS_VEL: SHAPE_POSITION,
+    TargetKind.VEL: SHAPE_VELOCITY,
+    TargetKind.ACCEL: SHAPE_ACCELERATION,
+}
 
 
 class GcsFailsafe(IntEnum):
@@ -125,9 +129,14 @@ class GcsFailsafe(IntEnum):
 
 #: The mode each FS_GCS_ENABLE value switches to.
 GCS_FAILSAFE_MODE: dict[GcsFailsafe, Mode] = {
-    GcsFailsafe.RTL: Mode.RTL, GcsFailsafe.CONTINUE_MISSION: Mode.RTL, GcsFailsafe.SMARTRTL_OR_RTL: Mode.RTL,
-    GcsFailsafe.SMARTRTL_OR_LAND: Mode.LAND, GcsFailsafe.LAND: Mode.LAND,
-    GcsFailsafe.AUTO_DO_LAND_START_OR_RTL: Mode.RTL, GcsFailsafe.BRAKE_OR_LAND: Mode.BRAKE}
+    GcsFailsafe.RTL: Mode.RTL,
+    GcsFailsafe.CONTINUE_MISSION: Mode.RTL,
+    GcsFailsafe.SMARTRTL_OR_RTL: Mode.RTL,
+    GcsFailsafe.SMARTRTL_OR_LAND: Mode.LAND,
+    GcsFailsafe.LAND: Mode.LAND,
+    GcsFailsafe.AUTO_DO_LAND_START_OR_RTL: Mode.RTL,
+    GcsFailsafe.BRAKE_OR_LAND: Mode.BRAKE,
+}
 
 #: Crash check (ArduPilot's crash_check.cpp): an attitude error above this for ``CRASH_CHECK_S`` while flying (not
 #: landed) disarms, unless the vehicle accelerates by more than ``CRASH_CHECK_ACCEL_M_S2`` (it is still flying).
@@ -247,14 +256,17 @@ class ModeLogic:
         elif new in (Mode.LOITER, Mode.BRAKE, Mode.GUIDED):
             self._hold(time_s, position_m)
         elif new == Mode.LAND:
-            self._target = moving(position_m, np.array([0.0, 0.0, -self.waypoints.land_speed_m_s]), self._yaw(time_s), time_s)
+            self._target = moving(
+                position_m, np.array([0.0, 0.0, -self.waypoints.land_speed_m_s]), self._yaw(time_s), time_s
+            )
             self._climb_to_m = math.nan
         elif new == Mode.AUTO:
             self._start_mission(time_s, position_m, None)
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
-            self._runner = MissionRunner((MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(),
-                                         self.home_m)
+            self._runner = MissionRunner(
+                (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(), self.home_m
+            )
             self._runner.start(time_s, self._target)
         self.events.append(f"Mode {new.name}")
         return None
@@ -287,8 +299,9 @@ class ModeLogic:
         """The mission item AUTO flies (0 when not flying one)."""
         return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0
 
-    def battery_reading(self, voltage_v: float, current_a: float, dt_s: float, time_s: float,
-                        position_m: np.ndarray) -> None:
+    def battery_reading(
+        self, voltage_v: float, current_a: float, dt_s: float, time_s: float, position_m: np.ndarray
+    ) -> None:
         """A battery reading held for ``dt_s`` ending at ``time_s``: a new LOW or CRITICAL level sends ArduPilot's
         message and, while flying, does what BATT_FS_LOW_ACT / BATT_FS_CRT_ACT say."""
         level = self.battery_monitor.update(self.battery_settings, voltage_v, current_a, dt_s, time_s)
@@ -296,8 +309,9 @@ class ModeLogic:
             return
         name = "low" if level == BatteryLevel.LOW else "critical"
         self.events.append(f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh")
-        action = (self.battery_settings.low_action if level == BatteryLevel.LOW
-                  else self.battery_settings.critical_action)
+        action = (
+            self.battery_settings.low_action if level == BatteryLevel.LOW else self.battery_settings.critical_action
+        )
         if not self.flying or action == BatteryAction.NONE or self.mode == Mode.LAND:
             return
         if action in (BatteryAction.LAND, BatteryAction.TERMINATE):
@@ -371,8 +385,9 @@ class ModeLogic:
         """Switch to LAND."""
         return self.set_mode(Mode.LAND, time_s, position_m)
 
-    def set_target(self, request: TargetRequest, time_s: float, position_m: np.ndarray,
-                   velocity_m_s: np.ndarray) -> str | None:
+    def set_target(
+        self, request: TargetRequest, time_s: float, position_m: np.ndarray, velocity_m_s: np.ndarray
+    ) -> str | None:
         """A GUIDED target valid at ``time_s`` [sim s]; ``position_m``, ``velocity_m_s``: the vehicle's (seed frame).
         Returns None or the reason it was ignored or refused (the current target is kept)."""
         if self.mode != Mode.GUIDED:
@@ -395,8 +410,16 @@ class ModeLogic:
     def envelope(self, shaping: int) -> np.ndarray:
         """The envelope's limits (:mod:`autopilot.envelope`) for ``shaping`` from WPNAV_* and ANGLE_MAX."""
         w = self.waypoints
-        return envelope_limits(shaping, w.speed_m_s, w.speed_up_m_s, w.speed_down_m_s, w.accel_m_s2,
-                               self.accel_z_m_s2, self.angle_max_rad, self.gravity_m_s2)
+        return envelope_limits(
+            shaping,
+            w.speed_m_s,
+            w.speed_up_m_s,
+            w.speed_down_m_s,
+            w.accel_m_s2,
+            self.accel_z_m_s2,
+            self.angle_max_rad,
+            self.gravity_m_s2,
+        )
 
     def track(self, flown_setpoint: np.ndarray) -> None:
         """The setpoint the autopilot flew on the last tick (the shaped one when shaped): stops begin from it."""
@@ -419,8 +442,9 @@ class ModeLogic:
         self._target = replace(hold(self._stopping_point(limits), self._yaw(time_s), time_s), envelope=limits)
         self._climb_to_m = math.nan
 
-    def goto(self, position_m: np.ndarray, time_s: float, speed_m_s: float | None = None,
-             yaw_rad: float | None = None) -> str | None:
+    def goto(
+        self, position_m: np.ndarray, time_s: float, speed_m_s: float | None = None, yaw_rad: float | None = None
+    ) -> str | None:
         """GUIDED: fly a straight leg to ``position_m`` (seed frame) at ``speed_m_s`` (default WPNAV_SPEED) and hold
         there (DO_REPOSITION, MAVProxy's ``guided``); None or the reason it was refused."""
         if self.mode != Mode.GUIDED:
@@ -468,8 +492,15 @@ class ModeLogic:
 
     # --- the tick ----------------------------------------------------------------------------------------------------
 
-    def update(self, time_s: float, position_m: np.ndarray, on_ground: bool, gcs_silent_s: float,
-               navigation_ratio: float = 0.0, flight: FlightCheck | None = None) -> Command:
+    def update(
+        self,
+        time_s: float,
+        position_m: np.ndarray,
+        on_ground: bool,
+        gcs_silent_s: float,
+        navigation_ratio: float = 0.0,
+        flight: FlightCheck | None = None,
+    ) -> Command:
         """Advance the logic to ``time_s`` [sim s] and return what the rotors and the autopilot should do.
         ``gcs_silent_s``: wall-clock seconds since the last heartbeat of the ground station (SYSID_MYGCS; inf when
         none was ever heard: no failsafe then, as ArduPilot); ``navigation_ratio``: the navigation filter's worst 1σ
@@ -487,15 +518,24 @@ class ModeLogic:
         if flight is not None and self._check_crash_and_landing(time_s, on_ground, flight):
             return Command(Motors.DISARMED if not self.armed else Motors.IDLE, self._target)
 
-        if self.gcs_failsafe != GcsFailsafe.DISABLED and math.isfinite(gcs_silent_s) \
-                and gcs_silent_s > self.gcs_timeout_s and not self._failsafe_active and self.mode != Mode.LAND:
+        if (
+            self.gcs_failsafe != GcsFailsafe.DISABLED
+            and math.isfinite(gcs_silent_s)
+            and gcs_silent_s > self.gcs_timeout_s
+            and not self._failsafe_active
+            and self.mode != Mode.LAND
+        ):
             action = GCS_FAILSAFE_MODE[self.gcs_failsafe]
             if self.mode != action:
                 self.set_mode(action, time_s, position_m)
             self._failsafe_active = True
             self.events.append(f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}")
-        if self.ekf_failsafe and navigation_ratio > self.ekf_threshold and not self._failsafe_active \
-                and self.mode != Mode.LAND:
+        if (
+            self.ekf_failsafe
+            and navigation_ratio > self.ekf_threshold
+            and not self._failsafe_active
+            and self.mode != Mode.LAND
+        ):
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
             self.events.append(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND")
@@ -510,12 +550,10 @@ class ModeLogic:
             else:  # velocity or acceleration: it brakes from where it is
                 self.stop(time_s)
             self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")
-        if math.isfinite(self._climb_to_m):
-            if self._target.sample(time_s)[2] >= self._climb_to_m:
-                self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s),
-                                    time_s)
-                self._climb_to_m = math.nan
-                self.events.append("Takeoff complete")
+        if math.isfinite(self._climb_to_m) and self._target.sample(time_s)[2] >= self._climb_to_m:
+            self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s), time_s)
+            self._climb_to_m = math.nan
+            self.events.append("Takeoff complete")
         if self.mode in (Mode.AUTO, Mode.RTL) and self._runner is not None:
             update = self._runner.update(time_s, position_m, on_ground)
             self._target = update.target
@@ -524,10 +562,9 @@ class ModeLogic:
             if update.touched_down:
                 self._disarm("Land complete, disarming")
                 return Command(Motors.DISARMED, self._target)
-        if self.mode == Mode.LAND:
-            if on_ground:
-                self._disarm("Land complete, disarming")
-                return Command(Motors.DISARMED, self._target)
+        if self.mode == Mode.LAND and on_ground:
+            self._disarm("Land complete, disarming")
+            return Command(Motors.DISARMED, self._target)
         return Command(Motors.FLYING, self._target)
 
     def _check_crash_and_landing(self, time_s: float, on_ground: bool, flight: FlightCheck) -> bool:

@@ -44,17 +44,21 @@ class NavigationState:
     def to_array(self) -> np.ndarray:
         """The flat layout (NAV_SIZE,)."""
         out = np.empty(NAV_SIZE)
-        out[NAV_POSITION:NAV_POSITION + 3] = self.position_m
-        out[NAV_VELOCITY:NAV_VELOCITY + 3] = self.velocity_m_s
-        out[NAV_ROTATION:NAV_ROTATION + 9] = np.asarray(self.rotation, dtype=np.float64).reshape(9)
-        out[NAV_BODY_RATE:NAV_BODY_RATE + 3] = self.body_rate_rad_s
-        out[NAV_ROTOR_SPEED:NAV_ROTOR_SPEED + 4] = self.rotor_speed_rad_s
+        out[NAV_POSITION : NAV_POSITION + 3] = self.position_m
+        out[NAV_VELOCITY : NAV_VELOCITY + 3] = self.velocity_m_s
+        out[NAV_ROTATION : NAV_ROTATION + 9] = np.asarray(self.rotation, dtype=np.float64).reshape(9)
+        out[NAV_BODY_RATE : NAV_BODY_RATE + 3] = self.body_rate_rad_s
+        out[NAV_ROTOR_SPEED : NAV_ROTOR_SPEED + 4] = self.rotor_speed_rad_s
         return out
 
     @classmethod
-    def from_array(cls, values: np.ndarray) -> "NavigationState":
+    def from_array(cls, values: np.ndarray) -> NavigationState:
         """Named copy of a flat navigation state."""
         v = np.array(values, dtype=np.float64).reshape(NAV_SIZE)
-        return cls(v[NAV_POSITION:NAV_POSITION + 3], v[NAV_VELOCITY:NAV_VELOCITY + 3],
-                   v[NAV_ROTATION:NAV_ROTATION + 9].reshape(3, 3), v[NAV_BODY_RATE:NAV_BODY_RATE + 3],
-                   v[NAV_ROTOR_SPEED:NAV_ROTOR_SPEED + 4])
+        return cls(
+            v[NAV_POSITION : NAV_POSITION + 3],
+            v[NAV_VELOCITY : NAV_VELOCITY + 3],
+            v[NAV_ROTATION : NAV_ROTATION + 9].reshape(3, 3),
+            v[NAV_BODY_RATE : NAV_BODY_RATE + 3],
+            v[NAV_ROTOR_SPEED : NAV_ROTOR_SPEED + 4],
+        )

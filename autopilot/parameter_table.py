@@ -38,85 +38,244 @@ _SPEC = SEED_CONTROL
 _LAW_NAMES = {i: n for n, i in LAWS.items()}
 _DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
-    ParameterDefinition("GAIT_TYPE", 1, 0, len(GAIT_TYPES) - 1, True,
-                        "gait: " + ", ".join(f"{i} {g}" for i, g in enumerate(GAIT_TYPES)), True),
+    ParameterDefinition(
+        "GAIT_TYPE",
+        1,
+        0,
+        len(GAIT_TYPES) - 1,
+        True,
+        "gait: " + ", ".join(f"{i} {g}" for i, g in enumerate(GAIT_TYPES)),
+        True,
+    ),
     ParameterDefinition("GAIT_PERIOD", 1.0, 0.2, 10.0, False, "gait period T [s]", True),
-    ParameterDefinition("GAIT_SCALE", 0, 0, 100, True, "gait scale n (α ← α/n); 0: the smallest regular n with a "
-                        "hover trim", True),
-    ParameterDefinition("DECOUPLER", DECOUPLERS["modified"], 0, len(DECOUPLERS) - 1, True,
-                        "attitude-position decoupler: " + ", ".join(f"{i} {n}" for n, i in DECOUPLERS.items()), True),
-    ParameterDefinition("FL_LAW", LAWS["exact"], 0, len(LAWS) - 1, True,
-                        "feedback linearization law: " + ", ".join(f"{i} {n}" for n, i in LAWS.items()), True),
-    *(ParameterDefinition(f"ATT_POLE{i + 1}", _SPEC.attitude_poles_rad_s[i], -200.0, -0.1, False,
-                          f"attitude closed-loop pole {i + 1} [rad/s]", True) for i in range(3)),
-    *(ParameterDefinition(f"ALT_POLE{i + 1}", _SPEC.altitude_poles_rad_s[i], -200.0, -0.1, False,
-                          f"altitude closed-loop pole {i + 1} [rad/s]", True) for i in range(3)),
-    *(ParameterDefinition(f"POS_POLE{i + 1}", _SPEC.position_poles_rad_s[i], -50.0, -0.05, False,
-                          f"horizontal position closed-loop pole {i + 1} [rad/s] (PD)", True) for i in range(2)),
-    ParameterDefinition("CMD_FILT_BW", _SPEC.command_filter_bandwidth_rad_s, 1.0, 500.0, False,
-                        "desired-attitude command filter bandwidth [rad/s]", True),
+    ParameterDefinition(
+        "GAIT_SCALE", 0, 0, 100, True, "gait scale n (α ← α/n); 0: the smallest regular n with a hover trim", True
+    ),
+    ParameterDefinition(
+        "DECOUPLER",
+        DECOUPLERS["modified"],
+        0,
+        len(DECOUPLERS) - 1,
+        True,
+        "attitude-position decoupler: " + ", ".join(f"{i} {n}" for n, i in DECOUPLERS.items()),
+        True,
+    ),
+    ParameterDefinition(
+        "FL_LAW",
+        LAWS["exact"],
+        0,
+        len(LAWS) - 1,
+        True,
+        "feedback linearization law: " + ", ".join(f"{i} {n}" for n, i in LAWS.items()),
+        True,
+    ),
+    *(
+        ParameterDefinition(
+            f"ATT_POLE{i + 1}",
+            _SPEC.attitude_poles_rad_s[i],
+            -200.0,
+            -0.1,
+            False,
+            f"attitude closed-loop pole {i + 1} [rad/s]",
+            True,
+        )
+        for i in range(3)
+    ),
+    *(
+        ParameterDefinition(
+            f"ALT_POLE{i + 1}",
+            _SPEC.altitude_poles_rad_s[i],
+            -200.0,
+            -0.1,
+            False,
+            f"altitude closed-loop pole {i + 1} [rad/s]",
+            True,
+        )
+        for i in range(3)
+    ),
+    *(
+        ParameterDefinition(
+            f"POS_POLE{i + 1}",
+            _SPEC.position_poles_rad_s[i],
+            -50.0,
+            -0.05,
+            False,
+            f"horizontal position closed-loop pole {i + 1} [rad/s] (PD)",
+            True,
+        )
+        for i in range(2)
+    ),
+    ParameterDefinition(
+        "CMD_FILT_BW",
+        _SPEC.command_filter_bandwidth_rad_s,
+        1.0,
+        500.0,
+        False,
+        "desired-attitude command filter bandwidth [rad/s]",
+        True,
+    ),
     ParameterDefinition("MAX_TILT", _SPEC.max_tilt_rad, 0.05, 1.2, False, "largest desired roll or pitch [rad]", True),
-    ParameterDefinition("MAX_ACC_XY", _SPEC.max_horizontal_accel_m_s2, 0.1, 20.0, False,
-                        "largest desired horizontal acceleration [m/s²]", True),
-    ParameterDefinition("ROT_ACC_MAX", _SPEC.max_rotor_accel_rad_s2, 100.0, 1e6, False,
-                        "largest commanded rotor angular acceleration [rad/s²]", True),
-    ParameterDefinition("SING_THRESH", _SPEC.singular_threshold, 1e-6, 0.5, False,
-                        "scaled |det A| below which the law damps its inverse", True),
-    ParameterDefinition("ROT_SPD_MIN", SEED.rotor_speed_min_rad_s, 5.0, 300.0, False,
-                        "smallest rotor speed magnitude [rad/s] (disarmed rotors turn at it)", True),
-    ParameterDefinition("ROT_SPD_MAX", SEED.rotor_speed_max_rad_s, 400.0, 2000.0, False,
-                        "largest rotor speed magnitude [rad/s]", True),
-    ParameterDefinition("IDLE_SPEED", 150.0, 10.0, 340.0, False,
-                        "rotor speed magnitude when armed on the ground [rad/s]"),
+    ParameterDefinition(
+        "MAX_ACC_XY",
+        _SPEC.max_horizontal_accel_m_s2,
+        0.1,
+        20.0,
+        False,
+        "largest desired horizontal acceleration [m/s²]",
+        True,
+    ),
+    ParameterDefinition(
+        "ROT_ACC_MAX",
+        _SPEC.max_rotor_accel_rad_s2,
+        100.0,
+        1e6,
+        False,
+        "largest commanded rotor angular acceleration [rad/s²]",
+        True,
+    ),
+    ParameterDefinition(
+        "SING_THRESH",
+        _SPEC.singular_threshold,
+        1e-6,
+        0.5,
+        False,
+        "scaled |det A| below which the law damps its inverse",
+        True,
+    ),
+    ParameterDefinition(
+        "ROT_SPD_MIN",
+        SEED.rotor_speed_min_rad_s,
+        5.0,
+        300.0,
+        False,
+        "smallest rotor speed magnitude [rad/s] (disarmed rotors turn at it)",
+        True,
+    ),
+    ParameterDefinition(
+        "ROT_SPD_MAX", SEED.rotor_speed_max_rad_s, 400.0, 2000.0, False, "largest rotor speed magnitude [rad/s]", True
+    ),
+    ParameterDefinition(
+        "IDLE_SPEED", 150.0, 10.0, 340.0, False, "rotor speed magnitude when armed on the ground [rad/s]"
+    ),
     ParameterDefinition("LAND_SPEED", 50, 30, 200, False, "final descent speed in LAND, AUTO and RTL [cm/s]"),
-    ParameterDefinition("WPNAV_SPEED", 1000, 20, 2000, False,
-                        "AUTO, RTL and GUIDED (the envelope): horizontal speed limit [cm/s]"),
+    ParameterDefinition(
+        "WPNAV_SPEED", 1000, 20, 2000, False, "AUTO, RTL and GUIDED (the envelope): horizontal speed limit [cm/s]"
+    ),
     ParameterDefinition("WPNAV_RADIUS", 200, 5, 1000, False, "AUTO: a waypoint is reached within this distance [cm]"),
-    ParameterDefinition("WPNAV_ACCEL", 250, 50, 500, False,
-                        "AUTO, RTL: peak acceleration along a leg; GUIDED: the envelope's horizontal limit [cm/s²]"),
+    ParameterDefinition(
+        "WPNAV_ACCEL",
+        250,
+        50,
+        500,
+        False,
+        "AUTO, RTL: peak acceleration along a leg; GUIDED: the envelope's horizontal limit [cm/s²]",
+    ),
     ParameterDefinition("WPNAV_ACCEL_Z", 100, 20, 500, False, "GUIDED: the envelope's vertical acceleration [cm/s²]"),
     ParameterDefinition("WPNAV_SPEED_UP", 250, 10, 1000, False, "AUTO, RTL, GUIDED: climb speed [cm/s]"),
     ParameterDefinition("WPNAV_SPEED_DN", 150, 10, 500, False, "AUTO, RTL, GUIDED: descent speed [cm/s]"),
-    ParameterDefinition("ANGLE_MAX", 3000, 1000, 8000, True,
-                        "lean limit [cdeg]: the envelope's acceleration and the position loop's ≤ g tan ANGLE_MAX",
-                        True),
+    ParameterDefinition(
+        "ANGLE_MAX",
+        3000,
+        1000,
+        8000,
+        True,
+        "lean limit [cdeg]: the envelope's acceleration and the position loop's ≤ g tan ANGLE_MAX",
+        True,
+    ),
     ParameterDefinition("RTL_ALT", 1500, 200, 300000, False, "RTL: climb to this altitude above home first [cm]"),
     ParameterDefinition("RTL_SPEED", 0, 0, 2000, False, "RTL: speed home [cm/s] (0: WPNAV_SPEED)"),
     ParameterDefinition("RTL_LOIT_TIME", 5000, 0, 60000, True, "RTL: hold above home this long [ms]"),
     ParameterDefinition("TKOFF_ALT_MAX", 100.0, 0.5, 1000.0, False, "highest accepted takeoff altitude [m]"),
     ParameterDefinition("FENCE_ENABLE", 0, 0, 1, True, "geofence: 1 enabled (DO_FENCE_ENABLE sets it too)"),
-    ParameterDefinition("FENCE_TYPE", 7, 0, 7, True, "geofence bits: 1 max altitude, 2 circle about home, 4 polygons "
-                        "and circles uploaded as FENCE items"),
-    ParameterDefinition("FENCE_ACTION", 1, 0, 5, True, "on a breach: 0 report only, 1 RTL (or LAND), 2 LAND, 3 and 5 "
-                        "RTL (no SmartRTL here), 4 BRAKE"),
+    ParameterDefinition(
+        "FENCE_TYPE",
+        7,
+        0,
+        7,
+        True,
+        "geofence bits: 1 max altitude, 2 circle about home, 4 polygons and circles uploaded as FENCE items",
+    ),
+    ParameterDefinition(
+        "FENCE_ACTION",
+        1,
+        0,
+        5,
+        True,
+        "on a breach: 0 report only, 1 RTL (or LAND), 2 LAND, 3 and 5 RTL (no SmartRTL here), 4 BRAKE",
+    ),
     ParameterDefinition("FENCE_ALT_MAX", 100.0, 10.0, 1000.0, False, "geofence: highest altitude above home [m]"),
     ParameterDefinition("FENCE_RADIUS", 300.0, 30.0, 10000.0, False, "geofence: circle about home [m]"),
     ParameterDefinition("FENCE_MARGIN", 2.0, 1.0, 10.0, False, "geofence: a breach clears this far back inside [m]"),
     ParameterDefinition("BATT_CAPACITY", 3300.0, 0.0, 100000.0, False, "battery capacity [mAh] (remaining %)"),
-    ParameterDefinition("BATT_LOW_VOLT", 10.5, 0.0, 100.0, False, "battery low below this for BATT_LOW_TIMER [V] "
-                        "(0: off)"),
+    ParameterDefinition(
+        "BATT_LOW_VOLT", 10.5, 0.0, 100.0, False, "battery low below this for BATT_LOW_TIMER [V] (0: off)"
+    ),
     ParameterDefinition("BATT_CRT_VOLT", 0.0, 0.0, 100.0, False, "battery critical below this [V] (0: off)"),
     ParameterDefinition("BATT_LOW_MAH", 0.0, 0.0, 100000.0, False, "battery low with this much left [mAh] (0: off)"),
-    ParameterDefinition("BATT_CRT_MAH", 0.0, 0.0, 100000.0, False, "battery critical with this much left [mAh] "
-                        "(0: off)"),
+    ParameterDefinition(
+        "BATT_CRT_MAH", 0.0, 0.0, 100000.0, False, "battery critical with this much left [mAh] (0: off)"
+    ),
     ParameterDefinition("BATT_LOW_TIMER", 10, 0, 120, True, "seconds below a voltage threshold before it counts"),
-    ParameterDefinition("BATT_FS_LOW_ACT", 0, 0, 5, True, "battery low: 0 none, 1 LAND, 2 RTL, 3 and 4 RTL (no "
-                        "SmartRTL here), 5 LAND (never a terminate)"),
+    ParameterDefinition(
+        "BATT_FS_LOW_ACT",
+        0,
+        0,
+        5,
+        True,
+        "battery low: 0 none, 1 LAND, 2 RTL, 3 and 4 RTL (no SmartRTL here), 5 LAND (never a terminate)",
+    ),
     ParameterDefinition("BATT_FS_CRT_ACT", 0, 0, 5, True, "battery critical: as BATT_FS_LOW_ACT"),
-    ParameterDefinition("FS_GCS_ENABLE", 0, 0, 7, True, "ground-station link-loss failsafe (ArduPilot's values): "
-                        "0 off, 1 RTL, 2 RTL, 3 RTL (no SmartRTL), 4 LAND (no SmartRTL), 5 LAND, 6 RTL (no "
-                        "DO_LAND_START), 7 BRAKE"),
-    ParameterDefinition("FS_CRASH_CHECK", 1, 0, 1, True,
-                        "crash check: disarm after 2 s with an attitude error above 30°, or at an impact"),
+    ParameterDefinition(
+        "FS_GCS_ENABLE",
+        0,
+        0,
+        7,
+        True,
+        "ground-station link-loss failsafe (ArduPilot's values): "
+        "0 off, 1 RTL, 2 RTL, 3 RTL (no SmartRTL), 4 LAND (no SmartRTL), 5 LAND, 6 RTL (no "
+        "DO_LAND_START), 7 BRAKE",
+    ),
+    ParameterDefinition(
+        "FS_CRASH_CHECK",
+        1,
+        0,
+        1,
+        True,
+        "crash check: disarm after 2 s with an attitude error above 30°, or at an impact",
+    ),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),
-    ParameterDefinition("FS_EKF_THRESH", 0.8, 0.6, 1.0, False,
-                        "EKF failsafe: the filter's variance ratio above which it acts (ArduPilot's default 0.8)"),
-    ParameterDefinition("FS_GCS_TIMEOUT", 5.0, 0.5, 120.0, False,
-                        "no heartbeat from SYSID_MYGCS for this long [wall-clock s] -> failsafe"),
-    ParameterDefinition("GUID_TIMEOUT", 3.0, 0.1, 5.0, False,
-                        "GUIDED: a velocity or acceleration target not renewed for this long [sim s] stops and holds"),
-    ParameterDefinition("DISARM_DELAY", 10.0, 0.0, 120.0, False,
-                        "armed on the ground without taking off for this long [s] -> disarm (0: never)"),
+    ParameterDefinition(
+        "FS_EKF_THRESH",
+        0.8,
+        0.6,
+        1.0,
+        False,
+        "EKF failsafe: the filter's variance ratio above which it acts (ArduPilot's default 0.8)",
+    ),
+    ParameterDefinition(
+        "FS_GCS_TIMEOUT",
+        5.0,
+        0.5,
+        120.0,
+        False,
+        "no heartbeat from SYSID_MYGCS for this long [wall-clock s] -> failsafe",
+    ),
+    ParameterDefinition(
+        "GUID_TIMEOUT",
+        3.0,
+        0.1,
+        5.0,
+        False,
+        "GUIDED: a velocity or acceleration target not renewed for this long [sim s] stops and holds",
+    ),
+    ParameterDefinition(
+        "DISARM_DELAY",
+        10.0,
+        0.0,
+        120.0,
+        False,
+        "armed on the ground without taking off for this long [s] -> disarm (0: never)",
+    ),
     ParameterDefinition("SYSID_MYGCS", 255, 1, 255, True, "system id of the ground station whose heartbeat counts"),
 )
 BY_NAME: dict[str, ParameterDefinition] = {d.name: d for d in DEFINITIONS}
@@ -178,13 +337,15 @@ def build_configuration(values: dict[str, float]) -> Configuration:
         command_filter_bandwidth_rad_s=v["CMD_FILT_BW"],
         max_tilt_rad=v["MAX_TILT"],
         # ANGLE_MAX bounds what the position loop may ask for too (ArduPilot's lean limit)
-        max_horizontal_accel_m_s2=min(v["MAX_ACC_XY"],
-                                      params.gravity_m_s2 * math.tan(math.radians(v["ANGLE_MAX"] / 100.0))),
+        max_horizontal_accel_m_s2=min(
+            v["MAX_ACC_XY"], params.gravity_m_s2 * math.tan(math.radians(v["ANGLE_MAX"] / 100.0))
+        ),
         max_rotor_accel_rad_s2=v["ROT_ACC_MAX"],
         singular_threshold=v["SING_THRESH"],
         singular_damping=SEED_CONTROL.singular_damping,
     )
     if v["IDLE_SPEED"] <= v["ROT_SPD_MIN"]:
         raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
-    return Configuration(gait.with_scale(scale), _LAW_NAMES[int(v["FL_LAW"])],
-                         _DECOUPLER_NAMES[int(v["DECOUPLER"])], spec, params)
+    return Configuration(
+        gait.with_scale(scale), _LAW_NAMES[int(v["FL_LAW"])], _DECOUPLER_NAMES[int(v["DECOUPLER"])], spec, params
+    )

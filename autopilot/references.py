@@ -78,32 +78,54 @@ class Reference(NamedTuple):
     envelope: np.ndarray = UNSHAPED  # limits of :mod:`autopilot.envelope` the loop shapes this reference with
 
     @classmethod
-    def propagated(cls, setpoint: np.ndarray, time_s: float, jerk_m_s3: np.ndarray | None = None,
-                   jerk_duration_s: float = 0.0, hold_after_s: float = math.inf,
-                   envelope: np.ndarray = UNSHAPED) -> "Reference":
+    def propagated(
+        cls,
+        setpoint: np.ndarray,
+        time_s: float,
+        jerk_m_s3: np.ndarray | None = None,
+        jerk_duration_s: float = 0.0,
+        hold_after_s: float = math.inf,
+        envelope: np.ndarray = UNSHAPED,
+    ) -> Reference:
         """A TARGET reference from a flat setpoint valid at ``time_s`` [s], a jerk [m/s³] acting for
         ``jerk_duration_s`` [s] (default none), a hold after ``hold_after_s`` [s] (default never), shaped by
         ``envelope`` (default not)."""
         target = np.array(setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
         jerk = np.zeros(3) if jerk_m_s3 is None else np.array(jerk_m_s3, dtype=np.float64).reshape(3)
-        return cls(TARGET, target[SETPOINT_POSITION].copy(), target, float(time_s), jerk, float(max(0.0, jerk_duration_s)),
-                   float(hold_after_s), envelope=np.array(envelope, dtype=np.float64))
+        return cls(
+            TARGET,
+            target[SETPOINT_POSITION].copy(),
+            target,
+            float(time_s),
+            jerk,
+            float(max(0.0, jerk_duration_s)),
+            float(hold_after_s),
+            envelope=np.array(envelope, dtype=np.float64),
+        )
 
     @classmethod
-    def leg(cls, start_m: np.ndarray, end_m: np.ndarray, time_s: float, speed_m_s: float, accel_m_s2: float,
-            yaw_rad: float = 0.0) -> "Reference":
+    def leg(
+        cls,
+        start_m: np.ndarray,
+        end_m: np.ndarray,
+        time_s: float,
+        speed_m_s: float,
+        accel_m_s2: float,
+        yaw_rad: float = 0.0,
+    ) -> Reference:
         """A SEGMENT from ``start_m`` to ``end_m`` [m] begun at ``time_s`` [s] with cruise speed ``speed_m_s`` and
         peak acceleration ``accel_m_s2`` (both > 0), at yaw ψ = ``yaw_rad``."""
         start = np.array(start_m, dtype=np.float64).reshape(3)
         delta = np.array(end_m, dtype=np.float64).reshape(3) - start
         if not (np.all(np.isfinite(delta)) and speed_m_s > 0.0 and accel_m_s2 > 0.0):
-            raise ValueError(f"a leg needs finite ends and speed, acceleration > 0, got {delta}, {speed_m_s}, "
-                             f"{accel_m_s2}")
+            raise ValueError(
+                f"a leg needs finite ends and speed, acceleration > 0, got {delta}, {speed_m_s}, {accel_m_s2}"
+            )
         length = float(np.linalg.norm(delta))
         speed = min(speed_m_s, math.sqrt(0.5 * length * accel_m_s2))
         segment = np.zeros(SEGMENT_SIZE)
         if length > 0.0:
-            segment[SEG_DIRECTION:SEG_DIRECTION + 3] = delta / length
+            segment[SEG_DIRECTION : SEG_DIRECTION + 3] = delta / length
             accel_time = 2.0 * speed / accel_m_s2
             segment[SEG_LENGTH], segment[SEG_SPEED], segment[SEG_ACCEL_TIME] = length, speed, accel_time
             segment[SEG_CRUISE_TIME] = max(0.0, (length - speed * accel_time) / speed)
@@ -121,7 +143,7 @@ class Reference(NamedTuple):
         return 2.0 * float(self.segment[SEG_ACCEL_TIME]) + float(self.segment[SEG_CRUISE_TIME])
 
     @classmethod
-    def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "Reference":
+    def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> Reference:
         """The reference called ``name`` (hover, rectilinear, circle); unknown names raise ``ValueError``."""
         if name not in REFERENCES:
             raise ValueError(f"unknown reference {name!r}; known: {', '.join(REFERENCES)}")
@@ -141,8 +163,11 @@ class Reference(NamedTuple):
 def _accel_phase(peak_accel: float, accel_time: float, t: float) -> tuple[float, float, float]:
     """(s, v, a) after ``t`` ∈ [0, T_a] of the acceleration phase (module docstring)."""
     w = 2.0 * math.pi / accel_time
-    return (0.5 * peak_accel * (0.5 * t * t + (math.cos(w * t) - 1.0) / (w * w)),
-            0.5 * peak_accel * (t - math.sin(w * t) / w), 0.5 * peak_accel * (1.0 - math.cos(w * t)))
+    return (
+        0.5 * peak_accel * (0.5 * t * t + (math.cos(w * t) - 1.0) / (w * w)),
+        0.5 * peak_accel * (t - math.sin(w * t) / w),
+        0.5 * peak_accel * (1.0 - math.cos(w * t)),
+    )
 
 
 @inner_stage

@@ -37,8 +37,11 @@ class Setpoint:
     def to_array(self) -> np.ndarray:
         """The flat form (``SETPOINT_SIZE``,); raises ``ValueError`` naming a non-finite or misshapen field."""
         out = np.empty(SETPOINT_SIZE)
-        for name, where in (("position_m", SETPOINT_POSITION), ("velocity_m_s", SETPOINT_VELOCITY),
-                            ("acceleration_m_s2", SETPOINT_ACCELERATION)):
+        for name, where in (
+            ("position_m", SETPOINT_POSITION),
+            ("velocity_m_s", SETPOINT_VELOCITY),
+            ("acceleration_m_s2", SETPOINT_ACCELERATION),
+        ):
             value = np.asarray(getattr(self, name), dtype=np.float64)
             if value.shape != (3,):
                 raise ValueError(f"setpoint {name} must have 3 entries, got shape {value.shape}")
@@ -50,8 +53,13 @@ class Setpoint:
         return out
 
     @classmethod
-    def from_array(cls, values: np.ndarray) -> "Setpoint":
+    def from_array(cls, values: np.ndarray) -> Setpoint:
         """Named copy of a flat setpoint."""
         v = np.array(values, dtype=np.float64)
-        return cls(v[SETPOINT_POSITION], v[SETPOINT_VELOCITY], v[SETPOINT_ACCELERATION], float(v[SETPOINT_YAW]),
-                   float(v[SETPOINT_YAW_RATE]))
+        return cls(
+            v[SETPOINT_POSITION],
+            v[SETPOINT_VELOCITY],
+            v[SETPOINT_ACCELERATION],
+            float(v[SETPOINT_YAW]),
+            float(v[SETPOINT_YAW_RATE]),
+        )

@@ -36,7 +36,8 @@ class DetCoefficients:
 
 
 def det_coefficients(alpha_rad: np.ndarray, params: VehicleParameters = SEED) -> DetCoefficients:
-    """A, B, C of docs/model.md §5 for tilt angles α [rad] (last axis of length 4), κ = K_m/(L K_f), q = (1 − κ²)/(2κ)."""
+    """A, B, C of docs/model.md §5 for tilt angles α [rad] (last axis of length 4), κ = K_m/(L K_f), q = (1 −
+    κ²)/(2κ)."""
     alpha = np.asarray(alpha_rad, dtype=np.float64)
     if alpha.shape[-1] != 4:
         raise ValueError(f"alpha must have 4 entries in its last axis, got shape {alpha.shape}")
@@ -44,20 +45,33 @@ def det_coefficients(alpha_rad: np.ndarray, params: VehicleParameters = SEED) ->
     q = (1.0 - kappa**2) / (2.0 * kappa)
     s1, s2, s3, s4 = np.moveaxis(np.sin(alpha), -1, 0)
     c1, c2, c3, c4 = np.moveaxis(np.cos(alpha), -1, 0)
-    c = (4.0 * c1 * c2 * c3 * c4
-         + (1.0 / kappa - 2.0 * kappa) * (c1 * c2 * c3 * s4 - c1 * c2 * s3 * c4 + c1 * s2 * c3 * c4 - s1 * c2 * c3 * c4)
-         + (1.0 - kappa**2) * (c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 + s1 * c2 * c3 * s4 + s1 * s2 * c3 * c4)
-         - 2.0 * (c1 * s2 * c3 * s4 + s1 * c2 * s3 * c4)
-         + kappa * (-c1 * s2 * s3 * s4 + s1 * c2 * s3 * s4 - s1 * s2 * c3 * s4 + s1 * s2 * s3 * c4))
-    a = (c1 * c2 * c3 * s4 - c1 * s2 * c3 * c4 + s1 * s2 * s3 * c4 - s1 * c2 * s3 * s4
-         + q * (-c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 - s1 * c2 * c3 * s4 + s1 * s2 * c3 * c4))
-    b = (c1 * c2 * s3 * c4 - s1 * c2 * c3 * c4 + s1 * s2 * c3 * s4 - c1 * s2 * s3 * s4
-         + q * (c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 - s1 * c2 * c3 * s4 - s1 * s2 * c3 * c4))
+    c = (
+        4.0 * c1 * c2 * c3 * c4
+        + (1.0 / kappa - 2.0 * kappa) * (c1 * c2 * c3 * s4 - c1 * c2 * s3 * c4 + c1 * s2 * c3 * c4 - s1 * c2 * c3 * c4)
+        + (1.0 - kappa**2) * (c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 + s1 * c2 * c3 * s4 + s1 * s2 * c3 * c4)
+        - 2.0 * (c1 * s2 * c3 * s4 + s1 * c2 * s3 * c4)
+        + kappa * (-c1 * s2 * s3 * s4 + s1 * c2 * s3 * s4 - s1 * s2 * c3 * s4 + s1 * s2 * s3 * c4)
+    )
+    a = (
+        c1 * c2 * c3 * s4
+        - c1 * s2 * c3 * c4
+        + s1 * s2 * s3 * c4
+        - s1 * c2 * s3 * s4
+        + q * (-c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 - s1 * c2 * c3 * s4 + s1 * s2 * c3 * c4)
+    )
+    b = (
+        c1 * c2 * s3 * c4
+        - s1 * c2 * c3 * c4
+        + s1 * s2 * c3 * s4
+        - c1 * s2 * s3 * s4
+        + q * (c1 * c2 * s3 * s4 + c1 * s2 * s3 * c4 - s1 * c2 * c3 * s4 - s1 * s2 * c3 * c4)
+    )
     return DetCoefficients(a, b, c)
 
 
-def det_polynomial(alpha_rad: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarray,
-                   params: VehicleParameters = SEED) -> np.ndarray:
+def det_polynomial(
+    alpha_rad: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarray, params: VehicleParameters = SEED
+) -> np.ndarray:
     """P(α, φ, θ), broadcast over α (last axis 4) and the attitude arrays [rad]; α = 0 gives 4 cos φ cos θ."""
     coeff = det_coefficients(alpha_rad, params)
     roll = np.asarray(roll_rad, dtype=np.float64)
@@ -68,15 +82,29 @@ def det_polynomial(alpha_rad: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.nd
 def det_scale(params: VehicleParameters = SEED) -> float:
     """2 K_f³ K_m L² / (m Ixx Iyy Izz): det M = det_scale · P."""
     p = params
-    return (2.0 * p.thrust_coefficient_n_s2**3 * p.drag_coefficient_nm_s2 * p.arm_length_m**2
-            / (p.mass_kg * p.inertia_xx_kg_m2 * p.inertia_yy_kg_m2 * p.inertia_zz_kg_m2))
+    return (
+        2.0
+        * p.thrust_coefficient_n_s2**3
+        * p.drag_coefficient_nm_s2
+        * p.arm_length_m**2
+        / (p.mass_kg * p.inertia_xx_kg_m2 * p.inertia_yy_kg_m2 * p.inertia_zz_kg_m2)
+    )
 
 
-def decoupling_determinant(alpha_rad: np.ndarray, roll_rad: float, pitch_rad: float, rotor_speed_rad_s: np.ndarray,
-                           params: VehicleParameters = SEED) -> float:
+def decoupling_determinant(
+    alpha_rad: np.ndarray,
+    roll_rad: float,
+    pitch_rad: float,
+    rotor_speed_rad_s: np.ndarray,
+    params: VehicleParameters = SEED,
+) -> float:
     """det A in closed form: ∏ 2|ϖᵢ| · (1/cos θ) · det_scale · P."""
-    return float(np.prod(2.0 * np.abs(rotor_speed_rad_s)) / math.cos(pitch_rad) * det_scale(params)
-                 * det_polynomial(alpha_rad, roll_rad, pitch_rad, params))
+    return float(
+        np.prod(2.0 * np.abs(rotor_speed_rad_s))
+        / math.cos(pitch_rad)
+        * det_scale(params)
+        * det_polynomial(alpha_rad, roll_rad, pitch_rad, params)
+    )
 
 
 # --- singular curves of a gait ----------------------------------------------------------------------------------------
@@ -97,7 +125,9 @@ class SingularCurves:
     level_value: np.ndarray
 
 
-def singular_curves(alpha_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED) -> SingularCurves:
+def singular_curves(
+    alpha_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED
+) -> SingularCurves:
     """θ*(φ) on the φ grid [−90°, 90°] (step ``resolution_deg``) for each tilt row of ``alpha_rad`` (K, 4)."""
     coeff = det_coefficients(np.atleast_2d(alpha_rad), params)
     roll_deg = np.linspace(-90.0, 90.0, int(round(180.0 / resolution_deg)) + 1)
@@ -154,8 +184,15 @@ class CurveEnvelope:
 
 
 @njit(cache=True, error_model="numpy")
-def _envelope_ratios(a: np.ndarray, b: np.ndarray, c: np.ndarray, roll_rad: np.ndarray, upper: np.ndarray,
-                     lower: np.ndarray, nearest: np.ndarray) -> None:
+def _envelope_ratios(
+    a: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    roll_rad: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+    nearest: np.ndarray,
+) -> None:
     """Per φ: the extreme values of g_k(φ) = −(sin φ B_k + cos φ C_k)/A_k over the graph curves k (|A_k| ≥ eps).
 
     tan θ* = g and atan is monotone, so one atan per φ (in the caller) replaces one per curve and φ. A curve is above
@@ -181,8 +218,9 @@ def _envelope_ratios(a: np.ndarray, b: np.ndarray, c: np.ndarray, roll_rad: np.n
         nearest[j] = near
 
 
-def curve_envelope(alpha_rad: np.ndarray, resolution_deg: float = 0.25,
-                   params: VehicleParameters = SEED) -> CurveEnvelope:
+def curve_envelope(
+    alpha_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED
+) -> CurveEnvelope:
     """The envelope of the singular curves of the tilt rows ``alpha_rad`` (K, 4) on the φ grid [−90°, 90°]."""
     coeff = det_coefficients(np.atleast_2d(alpha_rad), params)
     roll_deg = np.linspace(-90.0, 90.0, int(round(180.0 / resolution_deg)) + 1)
@@ -243,17 +281,27 @@ def analyze_tilt(tilt_rad: np.ndarray, resolution_deg: float = 0.25, params: Veh
     else:
         envelope = curve_envelope(tilt_rad, resolution_deg, params)
         margin, area = _margin_deg(envelope), _accepted_area_deg2(envelope)
-    return TiltAnalysis(singular_at_level, margin, area, _hover_feasible(tilt_rad, params), float(level.min()),
-                        float(level.max()))
+    return TiltAnalysis(
+        singular_at_level, margin, area, _hover_feasible(tilt_rad, params), float(level.min()), float(level.max())
+    )
 
 
-def analyze_gait(gait: Gait, samples: int = 1000, resolution_deg: float = 0.25,
-                 params: VehicleParameters = SEED) -> GaitSingularity:
+def analyze_gait(
+    gait: Gait, samples: int = 1000, resolution_deg: float = 0.25, params: VehicleParameters = SEED
+) -> GaitSingularity:
     """Singularity analysis of ``gait`` (at its own scale) over one cycle of ``samples`` tilt samples."""
     result = analyze_tilt(gait.cycle(samples).tilt_rad, resolution_deg, params)
-    return GaitSingularity(gait.name, gait.period_s, gait.scale, result.singular_at_level, result.margin_deg,
-                           result.accepted_area_deg2, result.hover_feasible, result.level_det_min,
-                           result.level_det_max)
+    return GaitSingularity(
+        gait.name,
+        gait.period_s,
+        gait.scale,
+        result.singular_at_level,
+        result.margin_deg,
+        result.accepted_area_deg2,
+        result.hover_feasible,
+        result.level_det_min,
+        result.level_det_max,
+    )
 
 
 def level_singular(gait: Gait, samples: int = 1000, params: VehicleParameters = SEED) -> bool:
@@ -279,8 +327,15 @@ def _hover_feasible(tilt_rad: np.ndarray, params: VehicleParameters) -> bool:
     return hover_trim_rows(tilt_rad, params) is not None
 
 
-def min_scale(gait: Gait, margin_deg: float | None = None, samples: int = 1000, resolution_deg: float = 0.25,
-              params: VehicleParameters = SEED, max_scale: int = 100, hover_trim: bool = False) -> int | None:
+def min_scale(
+    gait: Gait,
+    margin_deg: float | None = None,
+    samples: int = 1000,
+    resolution_deg: float = 0.25,
+    params: VehicleParameters = SEED,
+    max_scale: int = 100,
+    hover_trim: bool = False,
+) -> int | None:
     """Smallest integer n ≥ 1 whose gait α/n is non-singular at level; given ``margin_deg``, whose margin is also at
     least that large; with ``hover_trim``, whose hover trim is also feasible. None if no n ≤ ``max_scale`` does."""
     for n in range(1, max_scale + 1):

@@ -116,8 +116,10 @@ class TargetRequest:
                 raise TargetRefused(f"target refused: position beyond {TARGET_MAX_DISTANCE_M / 1000:g} km")
             if abs(self.position_m[2]) > TARGET_MAX_ALTITUDE_M:
                 raise TargetRefused(f"target refused: altitude beyond {TARGET_MAX_ALTITUDE_M / 1000:g} km")
-        for name, vector, bound in (("velocity", self.velocity_m_s, TARGET_MAX_SPEED_M_S),
-                                    ("acceleration", self.acceleration_m_s2, TARGET_MAX_ACCEL_M_S2)):
+        for name, vector, bound in (
+            ("velocity", self.velocity_m_s, TARGET_MAX_SPEED_M_S),
+            ("acceleration", self.acceleration_m_s2, TARGET_MAX_ACCEL_M_S2),
+        ):
             if vector is not None and float(np.linalg.norm(vector)) > bound:
                 raise TargetRefused(f"target refused: {name} above {bound:g}")
         if self.yaw_rate_rad_s is not None and abs(self.yaw_rate_rad_s) > TARGET_MAX_YAW_RATE_RAD_S:
@@ -148,8 +150,9 @@ class Target:
     def _reference(self) -> Reference:
         if self.path is not None:
             return self.path
-        return Reference.propagated(self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s,
-                                    self.envelope)
+        return Reference.propagated(
+            self.setpoint, self.time_s, self.jerk_m_s3, self.jerk_duration_s, self.timeout_s, self.envelope
+        )
 
     @property
     def shaped(self) -> bool:
@@ -184,8 +187,9 @@ def moving(position_m: np.ndarray, velocity_m_s: np.ndarray, yaw_rad: float, tim
     return target
 
 
-def leg(start_m: np.ndarray, end_m: np.ndarray, yaw_rad: float, time_s: float, speed_m_s: float,
-        accel_m_s2: float) -> Target:
+def leg(
+    start_m: np.ndarray, end_m: np.ndarray, yaw_rad: float, time_s: float, speed_m_s: float, accel_m_s2: float
+) -> Target:
     """A straight leg from ``start_m`` to ``end_m`` (seed frame) begun at ``time_s``, at cruise speed ``speed_m_s``
     and peak acceleration ``accel_m_s2`` (:meth:`autopilot.references.Reference.leg`); it holds the end after."""
     path = Reference.leg(start_m, end_m, time_s, speed_m_s, accel_m_s2, yaw_rad)
@@ -207,8 +211,14 @@ def stopped(target: Target, time_s: float) -> Target:
     return hold(now[SETPOINT_POSITION], float(now[SETPOINT_YAW]), time_s)
 
 
-def next_target(current: Target, request: TargetRequest, time_s: float, vehicle_position_m: np.ndarray,
-                vehicle_velocity_m_s: np.ndarray, timeout_s: float) -> Target:
+def next_target(
+    current: Target,
+    request: TargetRequest,
+    time_s: float,
+    vehicle_position_m: np.ndarray,
+    vehicle_velocity_m_s: np.ndarray,
+    timeout_s: float,
+) -> Target:
     """The target after ``request`` arrives valid at ``time_s`` [sim s] (seed frame throughout).
 
     ``current`` is the target being flown, ``vehicle_*`` the vehicle's own state (used when the kind changes),
@@ -245,5 +255,12 @@ def next_target(current: Target, request: TargetRequest, time_s: float, vehicle_
         estimate = (setpoint[SETPOINT_ACCELERATION] - current.setpoint[SETPOINT_ACCELERATION]) / interval
         if np.linalg.norm(estimate) <= JERK_ESTIMATE_MAX_M_S3:
             jerk, jerk_duration_s = estimate, JERK_HOLD_S
-    return Target(setpoint, float(time_s), kind, jerk, jerk_duration_s,
-                  timeout_s if kind in TIMED_KINDS else math.inf, request.acceleration_m_s2 is not None)
+    return Target(
+        setpoint,
+        float(time_s),
+        kind,
+        jerk,
+        jerk_duration_s,
+        timeout_s if kind in TIMED_KINDS else math.inf,
+        request.acceleration_m_s2 is not None,
+    )

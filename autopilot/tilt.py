@@ -67,7 +67,7 @@ class HarmonicTilt(NamedTuple):
         amplitude_rad: np.ndarray | list[float],
         phase_rad: np.ndarray | list[float],
         period_s: float,
-    ) -> "HarmonicTilt":
+    ) -> HarmonicTilt:
         """Validated constructor: four finite entries per array, period finite and > 0."""
         if not (math.isfinite(period_s) and period_s > 0.0):
             raise ValueError(f"period_s must be finite and > 0, got {period_s!r}")

@@ -13,8 +13,8 @@ keeps the rotors' signs (``hover_feasible``); elsewhere they are NaN.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -65,12 +65,18 @@ def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> 
     lateral_force_series(tilt, w, params, force)
     magnitude = np.hypot(force[:, 0], force[:, 1])
     net = force.mean(axis=0)
-    return LateralCapacity(float(magnitude.mean()), float(magnitude.min()), float(magnitude.max()),
-                           float(math.hypot(net[0], net[1])))
+    return LateralCapacity(
+        float(magnitude.mean()), float(magnitude.min()), float(magnitude.max()), float(math.hypot(net[0], net[1]))
+    )
 
 
-def tradeoff(gait: Gait, scales: Sequence[float] = DEFAULT_SCALES, samples: int = 500, resolution_deg: float = 0.25,
-             params: VehicleParameters = SEED) -> list[TradeoffPoint]:
+def tradeoff(
+    gait: Gait,
+    scales: Sequence[float] = DEFAULT_SCALES,
+    samples: int = 500,
+    resolution_deg: float = 0.25,
+    params: VehicleParameters = SEED,
+) -> list[TradeoffPoint]:
     """Both sides of the trade-off for ``gait`` (its unscaled shape) at each scale s ∈ (0, 1]."""
     base = gait.with_scale(1).cycle(samples).tilt_rad
     points = []
@@ -80,9 +86,20 @@ def tradeoff(gait: Gait, scales: Sequence[float] = DEFAULT_SCALES, samples: int 
         tilt = s * base
         analysis = analyze_tilt(tilt, resolution_deg, params)
         capacity = lateral_capacity(tilt, params)
-        points.append(TradeoffPoint(gait.name, float(s), analysis.singular_at_level, analysis.margin_deg,
-                                    analysis.accepted_area_deg2, analysis.hover_feasible, capacity.mean_n,
-                                    capacity.worst_n, capacity.peak_n, capacity.net_n))
+        points.append(
+            TradeoffPoint(
+                gait.name,
+                float(s),
+                analysis.singular_at_level,
+                analysis.margin_deg,
+                analysis.accepted_area_deg2,
+                analysis.hover_feasible,
+                capacity.mean_n,
+                capacity.worst_n,
+                capacity.peak_n,
+                capacity.net_n,
+            )
+        )
     return points
 
 
@@ -90,8 +107,14 @@ def pareto_front(points: Sequence[TradeoffPoint]) -> list[TradeoffPoint]:
     """The points no other point beats in both margin and lateral capacity (among those regular at level with a
     hover trim), by increasing capacity."""
     usable = [p for p in points if p.hover_feasible and not p.singular_at_level and math.isfinite(p.lateral_capacity_n)]
-    front = [p for p in usable
-             if not any(q.margin_deg >= p.margin_deg and q.lateral_capacity_n >= p.lateral_capacity_n
-                        and (q.margin_deg > p.margin_deg or q.lateral_capacity_n > p.lateral_capacity_n)
-                        for q in usable)]
+    front = [
+        p
+        for p in usable
+        if not any(
+            q.margin_deg >= p.margin_deg
+            and q.lateral_capacity_n >= p.lateral_capacity_n
+            and (q.margin_deg > p.margin_deg or q.lateral_capacity_n > p.lateral_capacity_n)
+            for q in usable
+        )
+    ]
     return sorted(front, key=lambda p: p.lateral_capacity_n)

@@ -66,9 +66,11 @@ def main() -> int:
     rows = fly_batch(plan, spec.metrics, package_version(), spec.spec_hash)
     serial_s = time.perf_counter() - start
     compute_s = sum(r["wall_s"] for r in rows) / len(rows)
-    print(f"baseline: {len(plan)} flights of {args.duration:g} s ({args.nav}, realistic world) in this process, "
-          f"no Dask: {serial_s:.2f} s, {len(plan) / serial_s:.2f} flights/s, {compute_s * 1e3:.1f} ms of compute "
-          "per flight")
+    print(
+        f"baseline: {len(plan)} flights of {args.duration:g} s ({args.nav}, realistic world) in this process, "
+        f"no Dask: {serial_s:.2f} s, {len(plan) / serial_s:.2f} flights/s, {compute_s * 1e3:.1f} ms of compute "
+        "per flight"
+    )
     rates: dict[int, list[float]] = {1: [], 2: []}
     overheads: list[float] = []
     for _ in range(args.repeats):  # alternate 1 and 2 workers so that drift of the machine hits both alike
@@ -84,17 +86,21 @@ def main() -> int:
             assert summary.flights_done == len(plan) and summary.flights_failed == 0
             rates[workers].append(len(plan) / summary.wall_s)
             flight_compute_s = sum(r["wall_s"] for r in stored)
-            line = (f"{workers} worker(s): cluster up and warm in {startup_s:.1f} s; {len(plan)} flights in "
-                    f"{summary.wall_s:.2f} s = {rates[workers][-1]:.2f} flights/s (their own compute "
-                    f"{flight_compute_s:.2f} s)")
+            line = (
+                f"{workers} worker(s): cluster up and warm in {startup_s:.1f} s; {len(plan)} flights in "
+                f"{summary.wall_s:.2f} s = {rates[workers][-1]:.2f} flights/s (their own compute "
+                f"{flight_compute_s:.2f} s)"
+            )
             if workers == 1:
                 overheads.append((summary.wall_s - flight_compute_s) / len(plan))
                 line += f"; overhead {overheads[-1] * 1e3:.2f} ms per flight"
             print(line, flush=True)
     rate_1, rate_2 = statistics.median(rates[1]), statistics.median(rates[2])
     overhead = statistics.median(overheads)
-    print(f"medians of {args.repeats}: {rate_1:.2f} flights/s on 1 worker, {rate_2:.2f} on 2; overhead "
-          f"{overhead * 1e3:.2f} ms per flight = {overhead / compute_s:.1%} of a {args.duration:g} s flight's compute")
+    print(
+        f"medians of {args.repeats}: {rate_1:.2f} flights/s on 1 worker, {rate_2:.2f} on 2; overhead "
+        f"{overhead * 1e3:.2f} ms per flight = {overhead / compute_s:.1%} of a {args.duration:g} s flight's compute"
+    )
     print(f"campaign_flights_per_s_1 {rate_1:.3f}")
     print(f"campaign_flights_per_s_2 {rate_2:.3f}")
     print(f"campaign_scaling {rate_2 / rate_1:.3f}")

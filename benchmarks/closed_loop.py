@@ -90,8 +90,9 @@ def _round(checkout: Path | None, seconds: float) -> dict[str, float]:
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     if checkout is not None:
         env["PYTHONPATH"] = str(checkout)
-    run = subprocess.run([sys.executable, "-c", _ROUND, str(seconds)], capture_output=True, text=True, env=env,
-                         cwd=checkout, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", _ROUND, str(seconds)], capture_output=True, text=True, env=env, cwd=checkout, check=True
+    )
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
@@ -121,8 +122,10 @@ def main() -> None:
             grid = [sys.executable, "-m", "sitl.offline.sim_cli", "paper", "--workers", "2"]
             grid_cold = _command_seconds(grid, dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp()))
             grid_warm = statistics.median(_command_seconds(grid, dict(os.environ)) for _ in range(3))
-            print(f"tiltrotor-sim paper (120 flights x 120 s, 2 workers, whole command): cold {grid_cold:.1f} s, "
-                  f"warm {grid_warm:.1f} s (median of 3)")
+            print(
+                f"tiltrotor-sim paper (120 flights x 120 s, 2 workers, whole command): cold {grid_cold:.1f} s, "
+                f"warm {grid_warm:.1f} s (median of 3)"
+            )
 
     checkouts = [None] if args.baseline is None else [args.baseline.resolve(), None]
     for checkout in checkouts:  # fill each checkout's cache before anything is timed
@@ -137,11 +140,15 @@ def main() -> None:
     if args.baseline is not None:
         print("this / baseline, medians: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in NAMES))
         best = {c: {name: max(r[name] for r in rounds[c]) for name in NAMES} for c in checkouts}
-        print("this / baseline, best rounds (least disturbed by the machine's neighbours): " + ", ".join(
-            f"{name} {best[None][name] / best[args.baseline.resolve()][name]:.2f}x" for name in NAMES))
+        print(
+            "this / baseline, best rounds (least disturbed by the machine's neighbours): "
+            + ", ".join(f"{name} {best[None][name] / best[args.baseline.resolve()][name]:.2f}x" for name in NAMES)
+        )
     closed = medians["ideal"]
-    print(f"the autopilot and the loop take {(1 / closed - 1 / medians['physics']) * 1e9:.0f} ns of each "
-          f"{1e9 / closed:.0f} ns tick (ideal world)")
+    print(
+        f"the autopilot and the loop take {(1 / closed - 1 / medians['physics']) * 1e9:.0f} ns of each "
+        f"{1e9 / closed:.0f} ns tick (ideal world)"
+    )
     print(f"closed_loop_steps_per_s {closed:.0f}")
     print(f"closed_loop_realistic_steps_per_s {medians['realistic']:.0f}")
     print(f"closed_loop_realistic_ekf_steps_per_s {medians['realistic+ekf']:.0f}")

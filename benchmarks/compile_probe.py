@@ -30,8 +30,9 @@ class _Recorder(event.Listener):
     @staticmethod
     def _append(ev: event.Event, status: str) -> None:
         function = ev.data["dispatcher"].py_func
-        _records.append({"t": time.perf_counter(), "status": status,
-                         "name": f"{function.__module__}.{function.__qualname__}"})
+        _records.append(
+            {"t": time.perf_counter(), "status": status, "name": f"{function.__module__}.{function.__qualname__}"}
+        )
 
 
 def _dump() -> None:

@@ -87,8 +87,9 @@ def _run(program: Program, cache: str, pythonpath: str | None) -> Run:
     if program.ready_line:
         argv[3:3] = ["--udp", str(_free_udp_port())]
     start = time.perf_counter()
-    child = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                             cwd=pythonpath or None)
+    child = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=pythonpath or None
+    )
     if program.ready_line:
         for line in child.stdout:
             if line.startswith(program.ready_line):
@@ -112,11 +113,31 @@ def _readme_seconds(cache: str, pythonpath: str | None) -> tuple[float, str]:
     if pythonpath:
         env["PYTHONPATH"] = pythonpath
     with tempfile.TemporaryDirectory() as work:
-        argv = [sys.executable, "-m", "gcs_scripts.fly", "circle", "--spawn-sitl", "--speedup", "20", "--period", "2",
-                "--rrd", os.path.join(work, "flight.rrd"), "--connect", f"udpin:127.0.0.1:{_free_udp_port()}"]
+        argv = [
+            sys.executable,
+            "-m",
+            "gcs_scripts.fly",
+            "circle",
+            "--spawn-sitl",
+            "--speedup",
+            "20",
+            "--period",
+            "2",
+            "--rrd",
+            os.path.join(work, "flight.rrd"),
+            "--connect",
+            f"udpin:127.0.0.1:{_free_udp_port()}",
+        ]
         start = time.perf_counter()
-        fly = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                               cwd=pythonpath or work, start_new_session=True)
+        fly = subprocess.Popen(
+            argv,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            cwd=pythonpath or work,
+            start_new_session=True,
+        )
         _, stderr = fly.communicate()
         wall = time.perf_counter() - start
         try:  # a vehicle left compiling by a gcs-fly that gave up (today's main) would slow what is measured next
@@ -141,9 +162,11 @@ def _measure(label: str, pythonpath: str | None, readme: bool, top: int, only: s
             warm = _run(program, cache, pythonpath)
         cold_figures[program.name] = cold.wall_s
         compile_s = sum(own for own, _ in cold.compiled.values())
-        print(f"{program.name:34s} cold {cold.wall_s:6.1f} s (compiling {compile_s:5.1f} s, "
-              f"{len(cold.compiled)} functions)   warm {warm.wall_s:5.1f} s (compiling "
-              f"{sum(own for own, _ in warm.compiled.values()):.1f} s)")
+        print(
+            f"{program.name:34s} cold {cold.wall_s:6.1f} s (compiling {compile_s:5.1f} s, "
+            f"{len(cold.compiled)} functions)   warm {warm.wall_s:5.1f} s (compiling "
+            f"{sum(own for own, _ in warm.compiled.values()):.1f} s)"
+        )
         ranked = sorted(cold.compiled.items(), key=lambda item: -item[1][0])
         for name, (own, whole) in ranked[:top]:
             print(f"    {own:6.2f} s self {whole:7.2f} s total  {name}")
@@ -152,8 +175,10 @@ def _measure(label: str, pythonpath: str | None, readme: bool, top: int, only: s
             cold, cold_outcome = _readme_seconds(cache, pythonpath)
             warm, warm_outcome = _readme_seconds(cache, pythonpath)
         cold_figures["README first command"] = cold
-        print(f"{'README first command (gcs-fly)':34s} cold {cold:6.1f} s ({cold_outcome})   warm {warm:5.1f} s "
-              f"({warm_outcome})")
+        print(
+            f"{'README first command (gcs-fly)':34s} cold {cold:6.1f} s ({cold_outcome})   warm {warm:5.1f} s "
+            f"({warm_outcome})"
+        )
     return cold_figures
 
 
@@ -162,13 +187,18 @@ def main() -> None:
     parser.add_argument("--readme", action="store_true", help="also the README's first command (without the install)")
     parser.add_argument("--baseline", type=Path, help="another checkout to measure the same way, in the same run")
     parser.add_argument("--top", type=int, default=12, help="compiled functions listed per program (by self time)")
-    parser.add_argument("--programs", default="", metavar="TEXT",
-                        help="only the programs whose name contains TEXT (today's main takes minutes for each)")
+    parser.add_argument(
+        "--programs",
+        default="",
+        metavar="TEXT",
+        help="only the programs whose name contains TEXT (today's main takes minutes for each)",
+    )
     args = parser.parse_args()
     figures = {}
     if args.baseline is not None:
-        baseline = _measure(f"baseline {args.baseline}", str(args.baseline.resolve()), args.readme, args.top,
-                            args.programs)
+        baseline = _measure(
+            f"baseline {args.baseline}", str(args.baseline.resolve()), args.readme, args.top, args.programs
+        )
         figures.update({f"baseline {name}": value for name, value in baseline.items()})
     figures.update(_measure("this checkout", None, args.readme, args.top, args.programs))
     for name, value in figures.items():

@@ -45,8 +45,11 @@ def _direct_analysis(tilt: np.ndarray) -> tuple[float, float]:
     np.seterr(divide="ignore")  # an instant with A = 0 gives θ* = ±90°, which the reductions below handle
     roll_deg = np.linspace(-90.0, 90.0, int(round(180.0 / RESOLUTION_DEG)) + 1)
     roll = np.radians(roll_deg)
-    pitch = np.degrees(np.arctan(-(np.sin(roll)[None, :] * coeff.b[:, None] + np.cos(roll)[None, :] * coeff.c[:, None])
-                                 / coeff.a[:, None]))
+    pitch = np.degrees(
+        np.arctan(
+            -(np.sin(roll)[None, :] * coeff.b[:, None] + np.cos(roll)[None, :] * coeff.c[:, None]) / coeff.a[:, None]
+        )
+    )
     margin = float(np.min(np.hypot(roll_deg[None, :], pitch)))
     above = (-coeff.c / coeff.a) > 0.0
     upper = np.min(np.where(above[:, None], pitch, 90.0), axis=0)
@@ -79,10 +82,16 @@ def main() -> None:
         result = analyze_gait(case, SAMPLES, RESOLUTION_DEG)
         margin, area = _direct_analysis(tilt)
         assert abs(margin - result.margin_deg) < 1e-6 and abs(area - result.accepted_area_deg2) < 1e-3 * area
-    print(f"analysis of {len(gaits)} gaits x scales {SCALES} ({SAMPLES} samples, {RESOLUTION_DEG} deg): "
-          f"{fast_s * 1e3:.1f} ms in process")
-    print(f"the {len(regular)} non-singular cases: {fast_regular_s * 1e3:.1f} ms (whole analysis: gait sampling, envelope, hover trim) vs "
-          f"{direct_s * 1e3:.1f} ms (baseline: only the curves, every θ*_k(φ) evaluated): {direct_s / fast_regular_s:.1f}x")
+    print(
+        f"analysis of {len(gaits)} gaits x scales {SCALES} ({SAMPLES} samples, {RESOLUTION_DEG} deg): "
+        f"{fast_s * 1e3:.1f} ms in process"
+    )
+    print(
+        f"the {len(regular)} non-singular cases: {fast_regular_s * 1e3:.1f} ms "
+        "(whole analysis: gait sampling, envelope, hover trim) vs "
+        f"{direct_s * 1e3:.1f} ms (baseline: only the curves, every θ*_k(φ) evaluated): "
+        f"{direct_s / fast_regular_s:.1f}x"
+    )
 
     command = [sys.executable, "-m", "sitl.offline.gaits_cli", "analyze", "--scale", "1,2,3", "--json"]
     with tempfile.TemporaryDirectory() as cache_dir:
@@ -96,8 +105,10 @@ def main() -> None:
         subprocess.run(command, check=True, capture_output=True)
         warm.append(time.perf_counter() - t0)
     warm_s = statistics.median(warm)
-    print(f"whole command `tiltrotor-gaits analyze --scale 1,2,3 --json`: cold {cold_s:.2f} s (empty cache), "
-          f"warm {warm_s:.2f} s (median of 5, includes Python start-up and imports)")
+    print(
+        f"whole command `tiltrotor-gaits analyze --scale 1,2,3 --json`: cold {cold_s:.2f} s (empty cache), "
+        f"warm {warm_s:.2f} s (median of 5, includes Python start-up and imports)"
+    )
     tradeoff_command = [sys.executable, "-m", "sitl.offline.gaits_cli", "tradeoff", "--json"]
     tradeoff_runs = []
     for _ in range(3):
@@ -106,19 +117,36 @@ def main() -> None:
         tradeoff_runs.append(time.perf_counter() - t0)
     tradeoff_s = statistics.median(tradeoff_runs)
     in_process_s = _time(lambda: [tradeoff(g) for g in gaits], repeats=3)
-    print(f"whole-catalog trade-off `tiltrotor-gaits tradeoff --json` ({len(gaits)} gaits x {len(DEFAULT_SCALES)} "
-          f"scales): {in_process_s:.2f} s in process, {tradeoff_s:.2f} s the whole command (median of 3)")
+    print(
+        f"whole-catalog trade-off `tiltrotor-gaits tradeoff --json` ({len(gaits)} gaits x {len(DEFAULT_SCALES)} "
+        f"scales): {in_process_s:.2f} s in process, {tradeoff_s:.2f} s the whole command (median of 3)"
+    )
     design_s = {}
     for label, extra in (("", []), (" --bias", ["--bias"])):
         with tempfile.TemporaryDirectory() as folder:
-            design_command = [sys.executable, "-m", "sitl.offline.gaits_cli", "design", "--from", "walk",
-                              "--constraint", "margin_deg>=80", "--seed", "1", *extra,
-                              "--out", os.path.join(folder, "designed.toml"), "--json"]
+            design_command = [
+                sys.executable,
+                "-m",
+                "sitl.offline.gaits_cli",
+                "design",
+                "--from",
+                "walk",
+                "--constraint",
+                "margin_deg>=80",
+                "--seed",
+                "1",
+                *extra,
+                "--out",
+                os.path.join(folder, "designed.toml"),
+                "--json",
+            ]
             t0 = time.perf_counter()
             run = subprocess.run(design_command, check=True, capture_output=True, text=True)
             design_s[label] = time.perf_counter() - t0
-        print(f"one design run (`tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1{label}`, 60 "
-              f"generations): {design_s[label]:.1f} s; {run.stdout.strip()}")
+        print(
+            f"one design run (`tiltrotor-gaits design --from walk --constraint margin_deg>=80 --seed 1{label}`, 60 "
+            f"generations): {design_s[label]:.1f} s; {run.stdout.strip()}"
+        )
     print(f"gaits_analyze_wall_s {warm_s:.3f}")
     print(f"gaits_tradeoff_wall_s {tradeoff_s:.3f}")
     print(f"gaits_design_wall_s {design_s['']:.3f}")

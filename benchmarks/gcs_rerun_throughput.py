@@ -44,6 +44,7 @@ def free_udp_port() -> int:
         sock.bind(("127.0.0.1", 0))
         return sock.getsockname()[1]
 
+
 # The baseline: gcs-rerun's loop, but reading with recv_match (as VehicleLink does for non-UDP links).
 BASELINE = """
 import signal, sys, json
@@ -63,17 +64,53 @@ print(json.dumps({"position_samples": samples, "lost_messages": vehicle.lost_mes
 
 def run(recorder_command: list[str], rrd: Path, speedup: float, duration_s: float, work: Path) -> dict:
     fly_port, listen_port = free_udp_port(), free_udp_port()
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(fly_port), "--out",
-                                f"127.0.0.1:{listen_port}", "--speedup", f"{speedup:g}", "--local-port",
-                                str(free_udp_port()), "--tcp", "0", "--log-level", "warning"],
-                               stdout=subprocess.DEVNULL)
-    recorder = subprocess.Popen([*recorder_command, f"udpin:127.0.0.1:{listen_port}", str(rrd)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    vehicle = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.mavlink",
+            "--udp",
+            str(fly_port),
+            "--out",
+            f"127.0.0.1:{listen_port}",
+            "--speedup",
+            f"{speedup:g}",
+            "--local-port",
+            str(free_udp_port()),
+            "--tcp",
+            "0",
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.DEVNULL,
+    )
+    recorder = subprocess.Popen(
+        [*recorder_command, f"udpin:127.0.0.1:{listen_port}", str(rrd)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     cpu_window = []  # (recorder CPU [s], wall [s]) when the reference flight begins and ends
     try:
-        flight = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect",
-                                   f"udpin:127.0.0.1:{fly_port}", "--period", "2", "--duration", f"{duration_s:g}",
-                                   "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=work)
+        flight = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "gcs_scripts.fly",
+                "circle",
+                "--connect",
+                f"udpin:127.0.0.1:{fly_port}",
+                "--period",
+                "2",
+                "--duration",
+                f"{duration_s:g}",
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=work,
+        )
         for line in flight.stderr:
             if "flying for" in line or "reference flown" in line:
                 cpu_window.append((_cpu_s(recorder.pid), time.monotonic(), _cpu_s(vehicle.pid)))
@@ -130,14 +167,16 @@ def reader_cost_us(mode: str, rounds: int = 20, per_round: int = 2000) -> float:
     link.keepalive = False
     link._udp = mode == "drain"
     encoder = MAV.MAVLink(None, srcSystem=1, srcComponent=1)
-    messages = [MAV.MAVLink_local_position_ned_message(1000, 1.0, 2.0, 3.0, 0.1, 0.2, 0.3),
-                MAV.MAVLink_attitude_message(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0),
-                MAV.MAVLink_attitude_target_message(1000, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5),
-                MAV.MAVLink_position_target_local_ned_message(1000, 1, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0),
-                MAV.MAVLink_actuator_output_status_message(1000, 0xFF, [1.0] * 32),
-                MAV.MAVLink_named_value_float_message(1000, b"DET_A", 1.0),
-                MAV.MAVLink_named_value_float_message(1000, b"GAIT_PHASE", 0.5),
-                MAV.MAVLink_named_value_float_message(1000, b"SPEEDUP", 50.0)]
+    messages = [
+        MAV.MAVLink_local_position_ned_message(1000, 1.0, 2.0, 3.0, 0.1, 0.2, 0.3),
+        MAV.MAVLink_attitude_message(1000, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0),
+        MAV.MAVLink_attitude_target_message(1000, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.5),
+        MAV.MAVLink_position_target_local_ned_message(1000, 1, 0, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0),
+        MAV.MAVLink_actuator_output_status_message(1000, 0xFF, [1.0] * 32),
+        MAV.MAVLink_named_value_float_message(1000, b"DET_A", 1.0),
+        MAV.MAVLink_named_value_float_message(1000, b"GAIT_PHASE", 0.5),
+        MAV.MAVLink_named_value_float_message(1000, b"SPEEDUP", 50.0),
+    ]
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sampler = TelemetrySampler()
     cpu = 0.0
@@ -177,9 +216,13 @@ def main() -> None:
     RATE_HZ = args.rate
     # First, in a quiet process (reading .rrd files back later leaves the SDK's threads behind).
     drain_us, recv_match_us = reader_cost_us("drain"), reader_cost_us("recv_match")
-    product = [sys.executable, "-c", "import sys; from gcs_scripts.rerun_stream import main; "
-               f"sys.exit(main(['--connect', sys.argv[1], '--rrd', sys.argv[2], '--rate', '{args.rate:g}', "
-               "'--timeout', '120', '--json']))"]
+    product = [
+        sys.executable,
+        "-c",
+        "import sys; from gcs_scripts.rerun_stream import main; "
+        f"sys.exit(main(['--connect', sys.argv[1], '--rrd', sys.argv[2], '--rate', '{args.rate:g}', "
+        "'--timeout', '120', '--json']))",
+    ]
     baseline = [sys.executable, "-c", BASELINE.replace("sys.argv[3]", repr(str(args.rate)))]
     with tempfile.TemporaryDirectory() as work:
         results = {}

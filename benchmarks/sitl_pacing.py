@@ -17,7 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tests.e2e.conftest import start_sitl  # noqa: E402
+from tests.e2e.conftest import start_sitl
 
 
 def main() -> None:

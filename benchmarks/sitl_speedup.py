@@ -6,7 +6,8 @@ sends for 3 s of wall time; the achieved speedup is Δ(time_boot_ms) / Δ(wall) 
 a 120 s circle at --speedup 50 streamed at 20 Hz of vehicle time (target ≤ 3 s).
 
 The requests go up until asking for more no longer raises the achieved speedup (a vehicle asked for more than it can
-do runs flat out, without pacing). Then ``sitl_max_speedup N``: the highest achieved speedup over the runs with the vehicle on the truth (``--nav
+do runs flat out, without pacing). Then ``sitl_max_speedup N``: the highest achieved speedup over the runs with the
+vehicle on the truth (``--nav
 truth``, target ≥ 200); the last line, ``sitl_max_speedup_ekf N``, the same on its EKF (the vehicle's default,
 target ≥ 150).
 
@@ -23,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tests.e2e.conftest import start_sitl  # noqa: E402  (the same harness the end-to-end tests use)
+from tests.e2e.conftest import start_sitl
 
 
 def achieved_speedup(requested: float, work: Path, *extra: str) -> float:
@@ -54,9 +55,24 @@ def circle_wall_time(work: Path) -> tuple[float, float]:
             t = (message.time_boot_ms - start.time_boot_ms) / 1000.0
             if t >= next_setpoint:
                 x, y = 5.0 * math.cos(0.1 * t), 5.0 * math.sin(0.1 * t)
-                vehicle.link.mav.set_position_target_local_ned_send(message.time_boot_ms, 1, 0, 1, 0b110111000000,
-                                                                    x, -y, -5.0, -0.5 * math.sin(0.1 * t),
-                                                                    -0.5 * math.cos(0.1 * t), 0, 0, 0, 0, 0, 0)
+                vehicle.link.mav.set_position_target_local_ned_send(
+                    message.time_boot_ms,
+                    1,
+                    0,
+                    1,
+                    0b110111000000,
+                    x,
+                    -y,
+                    -5.0,
+                    -0.5 * math.sin(0.1 * t),
+                    -0.5 * math.cos(0.1 * t),
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
                 next_setpoint = t + 0.05
             if t >= 120.0:
                 elapsed = time.monotonic() - wall

@@ -91,8 +91,10 @@ def main() -> None:
             fly_open_loop(start, np.zeros(4), tilt, duration_s, SEED, FREE_FLIGHT, method)
             samples.append(args.steps / (time.perf_counter() - t0))
         rates[method] = statistics.median(samples)
-        print(f"{method:>4} compiled loop, harmonic tilt: {rates[method]:>12,.0f} steps/s "
-              f"(min {min(samples):,.0f}, max {max(samples):,.0f})")
+        print(
+            f"{method:>4} compiled loop, harmonic tilt: {rates[method]:>12,.0f} steps/s "
+            f"(min {min(samples):,.0f}, max {max(samples):,.0f})"
+        )
 
     vehicle = Plant(SEED, FREE_FLIGHT, start)
     n_python = 20_000
@@ -104,14 +106,18 @@ def main() -> None:
     print(f"baseline: Plant.step from Python (compiled step, Python tick): {python_rate:>10,.0f} steps/s")
     uncompiled_rate = _subprocess_float(_UNCOMPILED_SNIPPET, dict(os.environ, NUMBA_DISABLE_JIT="1"))
     print(f"baseline: uncompiled step (NUMBA_DISABLE_JIT=1):                {uncompiled_rate:>10,.0f} steps/s")
-    print(f"speed-up of the compiled loop: {rates['ode3'] / python_rate:,.0f}x over the Python tick, "
-          f"{rates['ode3'] / uncompiled_rate:,.0f}x over uncompiled")
+    print(
+        f"speed-up of the compiled loop: {rates['ode3'] / python_rate:,.0f}x over the Python tick, "
+        f"{rates['ode3'] / uncompiled_rate:,.0f}x over uncompiled"
+    )
 
     reference = solve_reference(CHECK_MANOEUVRE, SEED, FREE_FLIGHT)
     flight = fly_manoeuvre(CHECK_MANOEUVRE, SEED, FREE_FLIGHT, "ode3", 1e-3)
     error_m = float(np.linalg.norm(flight.final.position_m - reference[:3]))
-    print(f"ode3 at 1 ms vs DOP853 (rtol 1e-10, atol 1e-12), 10 s manoeuvre: position error {error_m:.2e} m "
-          f"after {np.linalg.norm(reference[:3]):.0f} m of flight")
+    print(
+        f"ode3 at 1 ms vs DOP853 (rtol 1e-10, atol 1e-12), 10 s manoeuvre: position error {error_m:.2e} m "
+        f"after {np.linalg.norm(reference[:3]):.0f} m of flight"
+    )
     print(f"step_steps_per_s {rates['ode3']:.0f}")
 
 

@@ -16,9 +16,9 @@ import shlex
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -47,32 +47,58 @@ def _vehicle_argv(command: str, port: int, speedup: float, nav: str) -> list[str
     """The vehicle process to start: ``command`` (shell words; empty: this Python's ``-m sitl.mavlink``) flying on
     ``nav`` (truth or ekf), sending to 127.0.0.1:``port``, on a UDP and a TCP port the system chooses."""
     program = shlex.split(command) if command.strip() else [sys.executable, "-m", "sitl.mavlink"]
-    return [*program, "--udp", str(port), "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}",
-            "--nav", nav, "--log-level", "warning"]
+    return [
+        *program,
+        "--udp",
+        str(port),
+        "--local-port",
+        "0",
+        "--tcp",
+        "0",
+        "--speedup",
+        f"{speedup:g}",
+        "--nav",
+        nav,
+        "--log-level",
+        "warning",
+    ]
 
 
-def _start_vehicle(argv: list[str], stop: SignalDeadline, vehicle: VehicleLink,
-                   say: Callable[[str], None]) -> ChildProcess | None:
+def _start_vehicle(
+    argv: list[str], stop: SignalDeadline, vehicle: VehicleLink, say: Callable[[str], None]
+) -> ChildProcess | None:
     """Start the vehicle process and wait for its readiness line as long as it lives (it compiles its flight loop on
     a first run), saying what is awaited every 10 s. None when it exited first (its last stderr lines are told)."""
     child = ChildProcess(argv, VEHICLE_READY)
     stop.children.append(child)
     say(f"started the vehicle process (pid {child.pid}); waiting for its readiness line")
-    if child.wait_ready("the vehicle process's readiness line (a first run compiles the flight loop)", say,
-                        READY_PROGRESS_INTERVAL_S, stopped=lambda: vehicle.interrupted):
+    if child.wait_ready(
+        "the vehicle process's readiness line (a first run compiles the flight loop)",
+        say,
+        READY_PROGRESS_INTERVAL_S,
+        stopped=lambda: vehicle.interrupted,
+    ):
         say(f"vehicle process ready after {child.ready_after_s:.1f} s")
         return child
     if vehicle.interrupted:
         return child
     code = child.stop()
     lines = child.last_stderr()
-    say(f"the vehicle process exited with code {code} before it was ready" +
-        (";\n" + "\n".join(f"  | {line}" for line in lines) if lines else " (nothing on its stderr)"))
+    say(
+        f"the vehicle process exited with code {code} before it was ready"
+        + (";\n" + "\n".join(f"  | {line}" for line in lines) if lines else " (nothing on its stderr)")
+    )
     return None
 
 
-def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, recorder=None,
-                  gait_period_s: float = 1.0, progress: Callable[[str], None] = lambda _text: None) -> dict[str, float]:
+def fly_reference(
+    vehicle: VehicleLink,
+    reference: Reference,
+    duration_s: float,
+    recorder=None,
+    gait_period_s: float = 1.0,
+    progress: Callable[[str], None] = lambda _text: None,
+) -> dict[str, float]:
     """Take off to the reference's altitude, fly ``reference`` for ``duration_s`` [vehicle s], brake and land.
 
     Setpoints go out on every LOCAL_POSITION_NED (asked for at 20 Hz of vehicle time), stamped with its
@@ -93,17 +119,26 @@ def fly_reference(vehicle: VehicleLink, reference: Reference, duration_s: float,
     vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
     progress("landed")
     metrics = tracking_metrics(flown.times_s, flown.errors_m, duration_s)
-    return {"sup_error_m": metrics.sup_error_m, "rms_error_m": metrics.rms_error_m,
-            "error_window_s": [metrics.window_start_s, metrics.window_end_s],
-            "achieved_speedup": flown.achieved_speedup, "reference_wall_s": flown.wall_s, "samples": len(flown.times_s),
-            "reference_start_time_boot_ms": start_ms}
+    return {
+        "sup_error_m": metrics.sup_error_m,
+        "rms_error_m": metrics.rms_error_m,
+        "error_window_s": [metrics.window_start_s, metrics.window_end_s],
+        "achieved_speedup": flown.achieved_speedup,
+        "reference_wall_s": flown.wall_s,
+        "samples": len(flown.times_s),
+        "reference_start_time_boot_ms": start_ms,
+    }
 
 
 def _take_off(vehicle: VehicleLink, altitude_m: float, progress: Callable[[str], None]) -> None:
     """Wait for the navigation filter (EKF_STATUS_REPORT: horizontal position valid), GUIDED, arm, take off to
     ``altitude_m`` [m above home] and wait for "Takeoff complete"."""
-    vehicle.wait("EKF_STATUS_REPORT", lambda m: m.flags & MAV.EKF_POS_HORIZ_ABS, 120.0,
-                 "the navigation filter aligned (EKF_STATUS_REPORT)")
+    vehicle.wait(
+        "EKF_STATUS_REPORT",
+        lambda m: m.flags & MAV.EKF_POS_HORIZ_ABS,
+        120.0,
+        "the navigation filter aligned (EKF_STATUS_REPORT)",
+    )
     vehicle.set_mode(Mode.GUIDED, "GUIDED")
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
     progress("armed")
@@ -116,8 +151,12 @@ def _go_to(vehicle: VehicleLink, point_ned_m: np.ndarray) -> None:
     """A position target at ``point_ned_m`` and the wait until the vehicle is within 5 cm of it."""
     now = vehicle.wait("LOCAL_POSITION_NED").time_boot_ms
     vehicle.position_target(now, point_ned_m, use_velocity=False)
-    vehicle.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), point_ned_m) < 0.05, 120.0,
-                 "the vehicle at the reference's start")
+    vehicle.wait(
+        "LOCAL_POSITION_NED",
+        lambda m: math.dist((m.x, m.y, m.z), point_ned_m) < 0.05,
+        120.0,
+        "the vehicle at the reference's start",
+    )
 
 
 @dataclass
@@ -131,14 +170,23 @@ class _Flown:
     wall_s: float
 
 
-def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: float, start_ms: int,
-                      start_point: np.ndarray, recorder, progress: Callable[[str], None]) -> _Flown:  # noqa: ANN001
+def _stream_reference(
+    vehicle: VehicleLink,
+    reference: Reference,
+    duration_s: float,
+    start_ms: int,
+    start_point: np.ndarray,
+    recorder,
+    progress: Callable[[str], None],
+) -> _Flown:
     """One setpoint per LOCAL_POSITION_NED (the hold at ``start_point`` until ``start_ms``, then the reference at the
     message's own time) and its error; everything else goes to the recording. What was flown is recorded even when
     interrupted."""
     sampler = TelemetrySampler(time_origin_ms=start_ms) if recorder is not None else None
     if recorder is not None:
-        recorder.log_reference_path(np.array([reference.sample(t)[SETPOINT_POSITION] for t in np.linspace(0.0, duration_s, 2001)]))
+        recorder.log_reference_path(
+            np.array([reference.sample(t)[SETPOINT_POSITION] for t in np.linspace(0.0, duration_s, 2001)])
+        )
     times, errors = [], []
     wall_start, boot_start = time.monotonic(), None
     last_flush = wall_start
@@ -159,10 +207,18 @@ def _stream_reference(vehicle: VehicleLink, reference: Reference, duration_s: fl
                 vehicle.position_target(message.time_boot_ms, start_point, use_velocity=False)
                 continue
             sp = reference.sample(t)
-            vehicle.position_target(message.time_boot_ms, frames.vector_seed_to_ned(sp[SETPOINT_POSITION]),
-                                    frames.vector_seed_to_ned(sp[SETPOINT_VELOCITY]), frames.vector_seed_to_ned(sp[SETPOINT_ACCELERATION]))
+            vehicle.position_target(
+                message.time_boot_ms,
+                frames.vector_seed_to_ned(sp[SETPOINT_POSITION]),
+                frames.vector_seed_to_ned(sp[SETPOINT_VELOCITY]),
+                frames.vector_seed_to_ned(sp[SETPOINT_ACCELERATION]),
+            )
             times.append(t)
-            errors.append(float(np.linalg.norm(frames.vector_ned_to_seed([message.x, message.y, message.z]) - sp[SETPOINT_POSITION])))
+            errors.append(
+                float(
+                    np.linalg.norm(frames.vector_ned_to_seed([message.x, message.y, message.z]) - sp[SETPOINT_POSITION])
+                )
+            )
             if t >= next_progress_s:
                 progress(f"flown {t:.0f} s of {duration_s:g} s")
                 next_progress_s += PROGRESS_INTERVAL_S
@@ -220,23 +276,40 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--law", choices=tuple(LAWS), default="exact")
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
-    parser.add_argument("--start", type=_north_east, default=None, metavar="NORTH,EAST",
-                        help="where the reference begins [m from home, NED] (default: eqs. 19-20 with X0 = Y0 = 0 "
-                             "at home, so the circle begins 5 m north)")
+    parser.add_argument(
+        "--start",
+        type=_north_east,
+        default=None,
+        metavar="NORTH,EAST",
+        help="where the reference begins [m from home, NED] (default: eqs. 19-20 with X0 = Y0 = 0 "
+        "at home, so the circle begins 5 m north)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     sink = parser.add_mutually_exclusive_group()
     sink.add_argument("--rrd", type=Path, help="record the flight to a Rerun file")
     sink.add_argument("--rerun-connect", metavar="URL", help="stream the flight to a running Rerun viewer")
     parser.add_argument("--spawn-sitl", action="store_true", help="start a sitl-tiltrotor for this flight")
     parser.add_argument("--speedup", type=float, default=1.0, help="with --spawn-sitl: its speedup")
-    parser.add_argument("--nav", choices=("truth", "ekf"), default="truth",
-                        help="with --spawn-sitl: what the vehicle flies on (default truth, the seed's reproduction; "
-                             "the vehicle's own default is its EKF)")
-    parser.add_argument("--sitl-command", default="", metavar="COMMAND",
-                        help="with --spawn-sitl: the program to start (shell words; the vehicle flags are appended; "
-                             "default: this Python's -m sitl.mavlink)")
-    parser.add_argument("--timeout", type=float, default=120.0,
-                        help="wait this long for a heartbeat [s] (with --spawn-sitl: from the vehicle's readiness line)")
+    parser.add_argument(
+        "--nav",
+        choices=("truth", "ekf"),
+        default="truth",
+        help="with --spawn-sitl: what the vehicle flies on (default truth, the seed's reproduction; "
+        "the vehicle's own default is its EKF)",
+    )
+    parser.add_argument(
+        "--sitl-command",
+        default="",
+        metavar="COMMAND",
+        help="with --spawn-sitl: the program to start (shell words; the vehicle flags are appended; "
+        "default: this Python's -m sitl.mavlink)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=120.0,
+        help="wait this long for a heartbeat [s] (with --spawn-sitl: from the vehicle's readiness line)",
+    )
     return parser
 
 
@@ -275,15 +348,17 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
     code = 0
     try:
         if args.spawn_sitl:
-            sitl = _start_vehicle(_vehicle_argv(args.sitl_command, vehicle.local_port, args.speedup, args.nav), stop,
-                                  vehicle, _say)
+            sitl = _start_vehicle(
+                _vehicle_argv(args.sitl_command, vehicle.local_port, args.speedup, args.nav), stop, vehicle, _say
+            )
             if sitl is None:
                 return 1
         if args.rrd is not None or args.rerun_connect:
             from sitl.recording import FlightRecorder
 
-            recorder = FlightRecorder(f"SITL {args.gait} {args.reference}", rrd_path=args.rrd,
-                                      connect_url=args.rerun_connect, estimation=True)
+            recorder = FlightRecorder(
+                f"SITL {args.gait} {args.reference}", rrd_path=args.rrd, connect_url=args.rerun_connect, estimation=True
+            )
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(fly_streams(recording=recorder is not None))
         vehicle.set_param("GAIT_TYPE", GAIT_TYPES.index(args.gait))
@@ -291,19 +366,34 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
         vehicle.set_param("GAIT_SCALE", args.scale)
         vehicle.set_param("DECOUPLER", DECOUPLERS[args.decoupler])
         vehicle.set_param("FL_LAW", LAWS[args.law])
-        reference = (Reference.named(args.reference, (0.0, 0.0, args.altitude)) if args.start is None else
-                     reference_from_start(args.reference, args.start, args.altitude))
+        reference = (
+            Reference.named(args.reference, (0.0, 0.0, args.altitude))
+            if args.start is None
+            else reference_from_start(args.reference, args.start, args.altitude)
+        )
         result = fly_reference(vehicle, reference, args.duration, recorder, args.period, _say)
-        start_ned = frames.vector_seed_to_ned(reference.sample(0.0)[SETPOINT_POSITION]) + 0.0  # (+0.0: no "-0.0" in the JSON)
-        result.update({"reference": args.reference, "start_ned_m": start_ned.tolist(), "gait": args.gait,
-                       "period_s": args.period,
-                       "decoupler": args.decoupler, "law": args.law, "duration_s": args.duration})
+        start_ned = (
+            frames.vector_seed_to_ned(reference.sample(0.0)[SETPOINT_POSITION]) + 0.0
+        )  # (+0.0: no "-0.0" in the JSON)
+        result.update(
+            {
+                "reference": args.reference,
+                "start_ned_m": start_ned.tolist(),
+                "gait": args.gait,
+                "period_s": args.period,
+                "decoupler": args.decoupler,
+                "law": args.law,
+                "duration_s": args.duration,
+            }
+        )
         if args.json:
             print(json.dumps(result))
         else:
-            print(f"{args.reference} with {args.gait} (T = {args.period:g} s), {args.decoupler}, {args.law}: "
-                  f"sup error {result['sup_error_m']:.6g} m, rms {result['rms_error_m']:.6g} m, "
-                  f"achieved speedup {result['achieved_speedup']:.1f}x")
+            print(
+                f"{args.reference} with {args.gait} (T = {args.period:g} s), {args.decoupler}, {args.law}: "
+                f"sup error {result['sup_error_m']:.6g} m, rms {result['rms_error_m']:.6g} m, "
+                f"achieved speedup {result['achieved_speedup']:.1f}x"
+            )
     except Interrupted:
         _say(f"interrupted by {signal.Signals(stop.signum or signal.SIGINT).name}; ending the flight")
         code = EXIT_SIGNALLED.get(stop.signum or signal.SIGINT, 1)
@@ -325,8 +415,9 @@ def _command_land(vehicle: VehicleLink) -> None:
     """LAND, best effort and briefly (a second signal, or no answer within 1 s, gives up)."""
     vehicle.interrupted = False
     try:
-        vehicle.command_ack(MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.LAND, what="LAND",
-                            timeout_s=1.0)
+        vehicle.command_ack(
+            MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.LAND, what="LAND", timeout_s=1.0
+        )
     except LinkError:
         pass
 

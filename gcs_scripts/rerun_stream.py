@@ -14,8 +14,8 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from gcs_scripts.telemetry import TelemetrySampler
 from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
@@ -26,8 +26,13 @@ from sitl.recording import FlightRecorder
 PROGRESS_INTERVAL_S = 1.0  # wall time between two progress lines
 
 
-def stream(vehicle: VehicleLink, recorder: FlightRecorder, flush_interval_s: float = 0.1,
-           max_samples: int | None = None, progress: Callable[[int, float], None] = lambda _n, _t: None) -> int:
+def stream(
+    vehicle: VehicleLink,
+    recorder: FlightRecorder,
+    flush_interval_s: float = 0.1,
+    max_samples: int | None = None,
+    progress: Callable[[int, float], None] = lambda _n, _t: None,
+) -> int:
     """Log until stopped (or ``max_samples`` positions), a batch every ``flush_interval_s`` [wall s]; returns the
     number of position samples logged. ``progress`` gets (samples logged, vehicle time [s] of the last) about once a
     wall second."""
@@ -63,7 +68,6 @@ def _say(text: str) -> None:
     print(f"gcs-rerun: {text}", file=sys.stderr, flush=True)
 
 
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``gcs-rerun``: 0 when stopped by a signal, 1 when no vehicle was heard, 2 on a bad flag."""
     parser = argparse.ArgumentParser(prog="gcs-rerun", description=__doc__.split("\n")[0])
@@ -72,10 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     sink.add_argument("--rrd", type=Path, help="write a recording file")
     sink.add_argument("--rerun-connect", metavar="URL", help="stream to a running viewer (rerun+http://…/proxy)")
     sink.add_argument("--spawn", action="store_true", help="start a viewer (needs a display)")
-    parser.add_argument("--rate", type=positive_float, default=50.0,
-                        help="telemetry rate to ask for [Hz of vehicle time] (default 50)")
-    parser.add_argument("--flush-interval", type=positive_float, default=0.1,
-                        help="log a batch this often [wall s] (default 0.1)")
+    parser.add_argument(
+        "--rate", type=positive_float, default=50.0, help="telemetry rate to ask for [Hz of vehicle time] (default 50)"
+    )
+    parser.add_argument(
+        "--flush-interval", type=positive_float, default=0.1, help="log a batch this often [wall s] (default 0.1)"
+    )
     parser.add_argument("--timeout", type=positive_float, default=60.0, help="wait this long for a heartbeat [s]")
     parser.add_argument("--json", action="store_true", help="print a JSON summary at the end")
     args = parser.parse_args(argv)
@@ -103,11 +109,18 @@ def _record(args: argparse.Namespace, vehicle: VehicleLink, url: str | None) -> 
         vehicle.wait_heartbeat(args.timeout)
         vehicle.request_streams(flight_streams(1.0 / args.rate))
         _say("vehicle heard; recording")
-        samples = stream(vehicle, recorder, args.flush_interval,
-                         progress=lambda n, t: _say(f"logged {n} position samples, vehicle time {t:.3f} s"))
+        samples = stream(
+            vehicle,
+            recorder,
+            args.flush_interval,
+            progress=lambda n, t: _say(f"logged {n} position samples, vehicle time {t:.3f} s"),
+        )
         summary = {"position_samples": samples, "lost_messages": vehicle.lost_messages}
-        print(json.dumps(summary) if args.json else
-              f"logged {samples} position samples ({vehicle.lost_messages} messages lost on the link)")
+        print(
+            json.dumps(summary)
+            if args.json
+            else f"logged {samples} position samples ({vehicle.lost_messages} messages lost on the link)"
+        )
         return 0
     except Interrupted:  # stopped before a vehicle was heard: nothing recorded, a clean stop
         print(json.dumps({"position_samples": 0, "lost_messages": 0}) if args.json else "logged 0 position samples")
@@ -118,8 +131,6 @@ def _record(args: argparse.Namespace, vehicle: VehicleLink, url: str | None) -> 
     finally:
         recorder.close()
         vehicle.close()
-
-
 
 
 if __name__ == "__main__":

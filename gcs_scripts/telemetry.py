@@ -66,13 +66,34 @@ class TelemetrySampler:
         if kind == "LOCAL_POSITION_NED":
             self.last_time_boot_ms = message.time_boot_ms
             if self.truth_ned is not None:
-                self._estimation_rows.append(((message.time_boot_ms - self.time_origin_ms) * 1e-3, message.x,
-                                              message.y, message.z, self.truth_ned, self.attitude_ned,
-                                              self.truth_attitude_ned, self.ekf_ratios))
-            self._rows.append(((message.time_boot_ms - self.time_origin_ms) * 1e-3, message.x, message.y, message.z,
-                               self.target_ned if reference_ned is None else reference_ned, self.attitude_ned,
-                               self.desired_quaternion_ned, self.tilt, self.rotor_speed, self.det, self.gait_phase,
-                               self.mode))
+                self._estimation_rows.append(
+                    (
+                        (message.time_boot_ms - self.time_origin_ms) * 1e-3,
+                        message.x,
+                        message.y,
+                        message.z,
+                        self.truth_ned,
+                        self.attitude_ned,
+                        self.truth_attitude_ned,
+                        self.ekf_ratios,
+                    )
+                )
+            self._rows.append(
+                (
+                    (message.time_boot_ms - self.time_origin_ms) * 1e-3,
+                    message.x,
+                    message.y,
+                    message.z,
+                    self.target_ned if reference_ned is None else reference_ned,
+                    self.attitude_ned,
+                    self.desired_quaternion_ned,
+                    self.tilt,
+                    self.rotor_speed,
+                    self.det,
+                    self.gait_phase,
+                    self.mode,
+                )
+            )
             return True
         if kind == "ATTITUDE":
             self.attitude_ned = (message.roll, message.pitch, message.yaw)
@@ -97,17 +118,24 @@ class TelemetrySampler:
             self.home = (message.latitude * 1e-7, message.longitude * 1e-7, message.altitude * 1e-3)
         elif kind == "SIM_STATE" and self.home is not None:
             # lat_int / lon_int (degE7, ~1 cm) where the sender fills them: the float degrees are ~0.4 m coarse
-            lat, lon = ((message.lat_int * 1e-7, message.lon_int * 1e-7) if message.lat_int or message.lon_int
-                        else (message.lat, message.lon))
+            lat, lon = (
+                (message.lat_int * 1e-7, message.lon_int * 1e-7)
+                if message.lat_int or message.lon_int
+                else (message.lat, message.lon)
+            )
             north, east = frames.local_from_global(self.home[0], self.home[1], lat, lon)
             self.truth_ned = (north, east, self.home[2] - message.alt)
             self.truth_attitude_ned = (message.roll, message.pitch, message.yaw)
         elif kind == "EKF_STATUS_REPORT":
-            self.ekf_ratios = (message.velocity_variance, message.pos_horiz_variance, message.pos_vert_variance,
-                               message.compass_variance)
+            self.ekf_ratios = (
+                message.velocity_variance,
+                message.pos_horiz_variance,
+                message.pos_vert_variance,
+                message.compass_variance,
+            )
         return False
 
-    def flush(self, recorder) -> None:  # noqa: ANN001 (a sitl.recording.FlightRecorder)
+    def flush(self, recorder) -> None:
         """Log the rows so far to ``recorder`` (flight samples, then the navigation rows) and clear them."""
         samples = self.take()
         if samples is not None:

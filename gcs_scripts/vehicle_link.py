@@ -11,7 +11,7 @@ import os
 import select
 import socket
 import time
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import (
@@ -22,11 +22,20 @@ from sitl.mavlink.link import start_datagram
 
 #: The telemetry the flight scripts read, and the vehicle's other default streams, which they turn off on their own
 #: link (at high speedup a Python client should parse only what it uses).
-FLIGHT_MESSAGES = (MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED, MAV.MAVLINK_MSG_ID_ATTITUDE, MAV.MAVLINK_MSG_ID_ATTITUDE_TARGET,
-                   MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
-                   MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
-UNUSED_MESSAGES = (MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-                   MAV.MAVLINK_MSG_ID_SYSTEM_TIME, MAV.MAVLINK_MSG_ID_VFR_HUD)
+FLIGHT_MESSAGES = (
+    MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    MAV.MAVLINK_MSG_ID_ATTITUDE,
+    MAV.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    MAV.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
+    MAV.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+    MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+)
+UNUSED_MESSAGES = (
+    MAV.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    MAV.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+    MAV.MAVLINK_MSG_ID_SYSTEM_TIME,
+    MAV.MAVLINK_MSG_ID_VFR_HUD,
+)
 # The navigation filter beside the truth (recordings): SIM_STATE with the flight messages, home and the EKF's
 # ratios once a second.
 NAVIGATION_MESSAGES = (MAV.MAVLINK_MSG_ID_SIM_STATE,)
@@ -36,15 +45,29 @@ SLOW_MESSAGES = (MAV.MAVLINK_MSG_ID_HOME_POSITION, MAV.MAVLINK_MSG_ID_EKF_STATUS
 def flight_streams(interval_s: float) -> dict[int, float]:
     """Message id → interval [vehicle s] for :meth:`VehicleLink.request_streams`: the flight messages (and the
     truth) every ``interval_s`` (0: off), home and the EKF status every second, the unused ones off."""
-    return {**{message_id: interval_s for message_id in FLIGHT_MESSAGES + NAVIGATION_MESSAGES},
-            **{message_id: 1.0 for message_id in SLOW_MESSAGES},
-            **{message_id: 0.0 for message_id in UNUSED_MESSAGES}}
+    return {
+        **{message_id: interval_s for message_id in FLIGHT_MESSAGES + NAVIGATION_MESSAGES},
+        **{message_id: 1.0 for message_id in SLOW_MESSAGES},
+        **{message_id: 0.0 for message_id in UNUSED_MESSAGES},
+    }
 
 
 #: High-rate telemetry that skips pymavlink's per-message bookkeeping (see VehicleLink._drain).
-_STREAMED = frozenset({"LOCAL_POSITION_NED", "ATTITUDE", "ATTITUDE_TARGET", "POSITION_TARGET_LOCAL_NED",
-                       "ACTUATOR_OUTPUT_STATUS", "NAMED_VALUE_FLOAT", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
-                       "SYSTEM_TIME", "VFR_HUD", "SIM_STATE"})
+_STREAMED = frozenset(
+    {
+        "LOCAL_POSITION_NED",
+        "ATTITUDE",
+        "ATTITUDE_TARGET",
+        "POSITION_TARGET_LOCAL_NED",
+        "ACTUATOR_OUTPUT_STATUS",
+        "NAMED_VALUE_FLOAT",
+        "ATTITUDE_QUATERNION",
+        "GLOBAL_POSITION_INT",
+        "SYSTEM_TIME",
+        "VFR_HUD",
+        "SIM_STATE",
+    }
+)
 
 
 class LinkError(RuntimeError):
@@ -167,8 +190,13 @@ class VehicleLink:
         """Messages missing by their sequence numbers since the link opened (UDP links; pymavlink's count on others)."""
         return self._lost if self._udp else int(self.link.mav_loss)
 
-    def wait(self, types: str | Iterable[str], condition: Callable[[object], bool] = lambda m: True,
-             timeout_s: float = 20.0, what: str = ""):
+    def wait(
+        self,
+        types: str | Iterable[str],
+        condition: Callable[[object], bool] = lambda m: True,
+        timeout_s: float = 20.0,
+        what: str = "",
+    ):
         """The first message of ``types`` meeting ``condition``; :class:`LinkError` after ``timeout_s``."""
         wanted = {types} if isinstance(types, str) else set(types)
         deadline = time.monotonic() + timeout_s
@@ -205,8 +233,7 @@ class VehicleLink:
 
     def param_set(self, name: str, value: float):
         """PARAM_SET and the vehicle's PARAM_VALUE echo (its value is the old one if the vehicle refused)."""
-        self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value),
-                                     MAV.MAV_PARAM_TYPE_REAL32)
+        self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value), MAV.MAV_PARAM_TYPE_REAL32)
         return self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
 
     def set_param(self, name: str, value: float) -> None:
@@ -220,19 +247,38 @@ class VehicleLink:
         """DO_SET_MODE with an ArduPilot Copter mode number."""
         self.command(MAV.MAV_CMD_DO_SET_MODE, MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode, what=f"mode {name}")
 
-    def position_target(self, time_boot_ms: int, position_ned, velocity_ned=(0.0, 0.0, 0.0),
-                        acceleration_ned=(0.0, 0.0, 0.0), use_velocity: bool = True) -> None:
+    def position_target(
+        self,
+        time_boot_ms: int,
+        position_ned,
+        velocity_ned=(0.0, 0.0, 0.0),
+        acceleration_ned=(0.0, 0.0, 0.0),
+        use_velocity: bool = True,
+    ) -> None:
         """SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED), yaw and yaw rate ignored, stamped with the vehicle's clock."""
         mask = 0b110000000000 if use_velocity else 0b110111111000
-        self.link.mav.set_position_target_local_ned_send(time_boot_ms, self.link.target_system, 0,
-                                                         MAV.MAV_FRAME_LOCAL_NED, mask, *position_ned, *velocity_ned,
-                                                         *acceleration_ned, 0.0, 0.0)
+        self.link.mav.set_position_target_local_ned_send(
+            time_boot_ms,
+            self.link.target_system,
+            0,
+            MAV.MAV_FRAME_LOCAL_NED,
+            mask,
+            *position_ned,
+            *velocity_ned,
+            *acceleration_ned,
+            0.0,
+            0.0,
+        )
 
     def request_streams(self, intervals_s: dict[int, float]) -> None:
         """SET_MESSAGE_INTERVAL for each message id (interval in vehicle seconds; 0 turns it off)."""
         for message_id, interval in intervals_s.items():
-            self.command(MAV.MAV_CMD_SET_MESSAGE_INTERVAL, message_id, interval * 1e6 if interval > 0 else -1,
-                         what=f"SET_MESSAGE_INTERVAL {message_id}")
+            self.command(
+                MAV.MAV_CMD_SET_MESSAGE_INTERVAL,
+                message_id,
+                interval * 1e6 if interval > 0 else -1,
+                what=f"SET_MESSAGE_INTERVAL {message_id}",
+            )
 
     def close(self) -> None:
         """Close the connection."""

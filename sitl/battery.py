@@ -36,7 +36,9 @@ class BatteryModel:
         return max(1, round(self.full_voltage_v / CELL_FULL_V))
 
 
-def rotor_electrical_power_w(rotor_speed_rad_s: np.ndarray, drag_coefficient_nm_s2: float, model: BatteryModel) -> float:
+def rotor_electrical_power_w(
+    rotor_speed_rad_s: np.ndarray, drag_coefficient_nm_s2: float, model: BatteryModel
+) -> float:
     """P [W] drawn for the rotors at ``rotor_speed_rad_s`` (4,) and the avionics."""
     shaft = drag_coefficient_nm_s2 * float(np.sum(np.abs(np.asarray(rotor_speed_rad_s)) ** 3))
     return shaft / model.efficiency + model.avionics_w

@@ -36,6 +36,7 @@ from autopilot.controller import (
     new_memory,
     new_workspace,
 )
+from autopilot.envelope import SHAPED_SIZE, shape_setpoint
 from autopilot.estimator import (
     FUSE_KINDS,
     MEAS_SIZE,
@@ -53,7 +54,6 @@ from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, kernel, stage
 from autopilot.metrics import TrackingMetrics, tracking_metrics
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
-from autopilot.envelope import SHAPED_SIZE, shape_setpoint
 from autopilot.references import Reference, reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 from autopilot.singularity import det_polynomial
@@ -177,26 +177,55 @@ class LoopLog(NamedTuple):
     bias: np.ndarray  # (rows, 2, 6): the filter's gyro and accelerometer biases, then the sensors' true ones
 
 
-def new_loop_memory(initial_setpoint: np.ndarray, world: World | None = None,
-                    sensors: SensorMemory | None = None, estimator: EstimatorMemory | None = None) -> LoopMemory:
+def new_loop_memory(
+    initial_setpoint: np.ndarray,
+    world: World | None = None,
+    sensors: SensorMemory | None = None,
+    estimator: EstimatorMemory | None = None,
+) -> LoopMemory:
     """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal);
     ``sensors`` and ``estimator`` for a flight on the EKF (placeholders otherwise)."""
-    scratch = LoopScratch(np.zeros(SETPOINT_SIZE), np.zeros((3, 4)), np.zeros(4), np.zeros((2, 4)), np.zeros((2, 4)),
-                          np.zeros(AUTOPILOT_OUTPUT_SIZE), np.zeros(MEAS_SIZE))
+    scratch = LoopScratch(
+        np.zeros(SETPOINT_SIZE),
+        np.zeros((3, 4)),
+        np.zeros(4),
+        np.zeros((2, 4)),
+        np.zeros((2, 4)),
+        np.zeros(AUTOPILOT_OUTPUT_SIZE),
+        np.zeros(MEAS_SIZE),
+    )
     if sensors is None:
         sensors = new_sensor_memory(np.random.default_rng(0))
     if estimator is None:
         estimator = new_estimator(PLACEHOLDER_ESTIMATOR, np.zeros(3), np.zeros(3), np.eye(3))
-    return LoopMemory(new_memory(initial_setpoint), new_workspace(), new_integrator_workspace(), np.zeros(NAV_SIZE),
-                      (world or World()).new_memory(), scratch, sensors, estimator, np.zeros(SHAPED_SIZE))
+    return LoopMemory(
+        new_memory(initial_setpoint),
+        new_workspace(),
+        new_integrator_workspace(),
+        np.zeros(NAV_SIZE),
+        (world or World()).new_memory(),
+        scratch,
+        sensors,
+        estimator,
+        np.zeros(SHAPED_SIZE),
+    )
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
     """Log buffers for ``n_rows`` rows and ``n_steps`` error samples."""
-    return LoopLog(every, phase, np.zeros((n_rows, STATE_SIZE)), np.zeros((n_rows, SETPOINT_SIZE)),
-                   np.zeros((n_rows, 4)), np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)), np.zeros(max(1, n_steps)),
-                   np.zeros((n_rows, NAV_SIZE)), np.zeros((n_rows, 9, 9)), np.zeros((n_rows, FUSE_KINDS)),
-                   np.zeros((n_rows, 2, 6)))
+    return LoopLog(
+        every,
+        phase,
+        np.zeros((n_rows, STATE_SIZE)),
+        np.zeros((n_rows, SETPOINT_SIZE)),
+        np.zeros((n_rows, 4)),
+        np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)),
+        np.zeros(max(1, n_steps)),
+        np.zeros((n_rows, NAV_SIZE)),
+        np.zeros((n_rows, 9, 9)),
+        np.zeros((n_rows, FUSE_KINDS)),
+        np.zeros((n_rows, 2, 6)),
+    )
 
 
 @stage
@@ -218,11 +247,11 @@ class DirectCall:
     the first call is looked up once and reused (the dispatcher's type resolution of nested NamedTuples costs ~20 µs
     a call, four times a batch's own overhead at high speedup). Arguments must keep their types from call to call."""
 
-    def __init__(self, dispatcher) -> None:  # noqa: ANN001 (a numba dispatcher)
+    def __init__(self, dispatcher) -> None:
         self._dispatcher = dispatcher
         self._entry = None
 
-    def __call__(self, *args):  # noqa: ANN002, ANN204
+    def __call__(self, *args):
         if not hasattr(self._dispatcher, "overloads"):  # NUMBA_DISABLE_JIT: a plain function
             return self._dispatcher(*args)
         if self._entry is None:
@@ -240,8 +269,9 @@ SPOOL_RATE_PER_S = 8.0  # when spooling, each rotor's speed error decays at this
 
 
 @inner_stage
-def _tick_inputs(setup: LoopSetup, memory: LoopMemory, state: np.ndarray, reference: Reference, noise: LoopNoise,
-                 k: int, t: float) -> None:
+def _tick_inputs(
+    setup: LoopSetup, memory: LoopMemory, state: np.ndarray, reference: Reference, noise: LoopNoise, k: int, t: float
+) -> None:
     """The first half of tick ``k`` at time ``t`` [s]: reference → setpoint, shaped by the reference's envelope; the
     world (wind, failures; the
     turbulence's noise row ``k``); gait → commanded α, α̇ (``scratch.tilt[0]``, ``scratch.tilt_rate``); the servos →
@@ -251,22 +281,39 @@ def _tick_inputs(setup: LoopSetup, memory: LoopMemory, state: np.ndarray, refere
     shape_setpoint(reference.envelope, memory.shaped, scratch.setpoint, memory.nav, setup.step_s)
     world_tick(setup.world, memory.world, noise.turbulence, k, t, state)
     gait_tilt(setup.gait, t, scratch.tilt[0], scratch.tilt_rate, scratch.scratch[1])
-    servo_feedback(state, scratch.tilt[0], scratch.tilt_rate, setup.options, memory.world.environment,
-                   scratch.measured[0], scratch.measured[1])
+    servo_feedback(
+        state,
+        scratch.tilt[0],
+        scratch.tilt_rate,
+        setup.options,
+        memory.world.environment,
+        scratch.measured[0],
+        scratch.measured[1],
+    )
 
 
 @inner_stage
-def _tick_control_and_step(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, k: int, t: float,
-                           spool_speed_rad_s: float) -> int:
+def _tick_control_and_step(
+    setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, k: int, t: float, spool_speed_rad_s: float
+) -> int:
     """The second half of tick ``k``, once ``memory.nav`` holds the navigation state: the autopilot → U (or, with
     ``spool_speed_rad_s`` ≥ 0, every rotor driven toward that speed with its sign and no control); the error and the
     log row; one integrator step with the commanded α at the stage times. Returns the step's physics flags."""
     scratch = memory.scratch
     setpoint, output = scratch.setpoint, scratch.output
-    rotor_accel = output[OUT_U1:OUT_U1 + 4]
+    rotor_accel = output[OUT_U1 : OUT_U1 + 4]
     if spool_speed_rad_s < 0.0:
-        autopilot_step(setup.autopilot, memory.autopilot, memory.work, memory.nav, setpoint, t, scratch.measured[0],
-                       scratch.measured[1], output)
+        autopilot_step(
+            setup.autopilot,
+            memory.autopilot,
+            memory.work,
+            memory.nav,
+            setpoint,
+            t,
+            scratch.measured[0],
+            scratch.measured[1],
+            output,
+        )
     else:
         limit = setup.autopilot.gains.max_rotor_accel_rad_s2
         for j in range(AUTOPILOT_OUTPUT_SIZE):
@@ -292,10 +339,20 @@ def _tick_control_and_step(setup: LoopSetup, memory: LoopMemory, log: LoopLog, s
             log.nav[row, j] = memory.nav[j]
     step_s = setup.step_s
     for s in range(1, 3):
-        gait_tilt(setup.gait, t + setup.stage_fractions[s] * step_s, scratch.tilt[s], scratch.scratch[0],
-                  scratch.scratch[1])
-    return integrate_step(setup.method, state, step_s, rotor_accel, scratch.tilt, setup.plant, setup.options,
-                          memory.world.environment, memory.integrator)
+        gait_tilt(
+            setup.gait, t + setup.stage_fractions[s] * step_s, scratch.tilt[s], scratch.scratch[0], scratch.scratch[1]
+        )
+    return integrate_step(
+        setup.method,
+        state,
+        step_s,
+        rotor_accel,
+        scratch.tilt,
+        setup.plant,
+        setup.options,
+        memory.world.environment,
+        memory.integrator,
+    )
 
 
 @inner_stage
@@ -319,9 +376,17 @@ def _log_estimator(memory: LoopMemory, log: LoopLog, k: int) -> None:
 
 
 @kernel
-def run_closed_loop_truth(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray,
-                          reference: Reference, start_time_s: float, n_steps: int, noise: LoopNoise,
-                          spool_speed_rad_s: float) -> tuple[int, int, int]:
+def run_closed_loop_truth(
+    setup: LoopSetup,
+    memory: LoopMemory,
+    log: LoopLog,
+    state: np.ndarray,
+    reference: Reference,
+    start_time_s: float,
+    n_steps: int,
+    noise: LoopNoise,
+    spool_speed_rad_s: float,
+) -> tuple[int, int, int]:
     """Fly ``n_steps`` ticks from ``start_time_s`` [s] in place (``state``: the physics' flat state) with the autopilot
     on the true state. Each tick: :func:`_tick_inputs`; navigation state from the truth; :func:`_tick_control_and_step`
     (``spool_speed_rad_s``: :data:`FLY`, or a speed to spool the rotors to). Logs into ``log`` (see
@@ -345,9 +410,17 @@ def run_closed_loop_truth(setup: LoopSetup, memory: LoopMemory, log: LoopLog, st
 
 
 @kernel
-def run_closed_loop_ekf(setup: LoopSetup, memory: LoopMemory, log: LoopLog, state: np.ndarray, reference: Reference,
-                        start_time_s: float, n_steps: int, noise: LoopNoise,
-                        spool_speed_rad_s: float) -> tuple[int, int, int]:
+def run_closed_loop_ekf(
+    setup: LoopSetup,
+    memory: LoopMemory,
+    log: LoopLog,
+    state: np.ndarray,
+    reference: Reference,
+    start_time_s: float,
+    n_steps: int,
+    noise: LoopNoise,
+    spool_speed_rad_s: float,
+) -> tuple[int, int, int]:
     """As :func:`run_closed_loop_truth`, with the autopilot on the EKF: between the two halves of a tick the tilt
     encoders, the sensors (``noise.sensors`` row k) and one filter step make the navigation state; the filter's
     covariance, NIS and biases are logged too."""
@@ -370,7 +443,7 @@ def run_closed_loop_ekf(setup: LoopSetup, memory: LoopMemory, log: LoopLog, stat
     return n_steps, flags, saturated
 
 
-def closed_loop_kernel(setup: LoopSetup):  # noqa: ANN201 (a numba dispatcher)
+def closed_loop_kernel(setup: LoopSetup):
     """The compiled loop for ``setup``'s navigation source: :func:`run_closed_loop_truth` or
     :func:`run_closed_loop_ekf` (two entry points, so that a process compiles only the one it flies)."""
     return run_closed_loop_ekf if setup.nav_mode == NAV_EKF else run_closed_loop_truth
@@ -383,7 +456,8 @@ class FlightLog:
     Per row: ``time_s``; ``position_m``, ``velocity_m_s`` (world); ``attitude_rpy_rad``; ``body_rate_rad_s``;
     ``rotor_speed_rad_s`` (signed); ``setpoint_position_m``, ``setpoint_velocity_m_s``; ``tilt_rad`` α;
     ``rotor_accel_rad_s2`` U; ``desired_rpy_rad`` (φ_d, θ_d, ψ_d); ``decoupling_det`` the signed determinant of the
-    decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular); ``det_polynomial`` P(α, φ, θ) of docs/model.md §5
+    decoupling matrix with its rows scaled by their nominal-hover norms (1 at the nominal hover, 0: singular);
+    ``det_polynomial`` P(α, φ, θ) of docs/model.md §5
     (4 at α = 0 and level); ``position_error_m`` ‖P − P_ref‖; ``rotation`` the true R (rows, 3, 3); ``nav_*`` the
     navigation state the autopilot flew on (the estimate with ``nav="ekf"``, the truth otherwise); ``nav_bias`` and
     ``true_bias`` the IMU biases, estimated and simulated.
@@ -413,15 +487,26 @@ class FlightLog:
     def to_csv(self, path: str) -> None:
         """Write the log as CSV with one header row naming each column with its unit."""
         columns: list[tuple[str, np.ndarray]] = [("time_s", self.time_s)]
-        for name, axes in (("position_m", "xyz"), ("velocity_m_s", "xyz"), ("attitude_rpy_rad", ("roll", "pitch", "yaw")),
-                           ("body_rate_rad_s", "pqr"), ("rotor_speed_rad_s", "1234"), ("setpoint_position_m", "xyz"),
-                           ("setpoint_velocity_m_s", "xyz"), ("tilt_rad", "1234"), ("rotor_accel_rad_s2", "1234"),
-                           ("desired_rpy_rad", ("roll", "pitch", "yaw"))):
+        for name, axes in (
+            ("position_m", "xyz"),
+            ("velocity_m_s", "xyz"),
+            ("attitude_rpy_rad", ("roll", "pitch", "yaw")),
+            ("body_rate_rad_s", "pqr"),
+            ("rotor_speed_rad_s", "1234"),
+            ("setpoint_position_m", "xyz"),
+            ("setpoint_velocity_m_s", "xyz"),
+            ("tilt_rad", "1234"),
+            ("rotor_accel_rad_s2", "1234"),
+            ("desired_rpy_rad", ("roll", "pitch", "yaw")),
+        ):
             values = getattr(self, name)
             for i, axis in enumerate(axes):
                 columns.append((f"{name}[{axis}]", values[:, i]))
-        columns += [("decoupling_det", self.decoupling_det), ("det_polynomial", self.det_polynomial),
-                    ("position_error_m", self.position_error_m)]
+        columns += [
+            ("decoupling_det", self.decoupling_det),
+            ("det_polynomial", self.det_polynomial),
+            ("position_error_m", self.position_error_m),
+        ]
         data = np.column_stack([c for _, c in columns])
         np.savetxt(path, data, delimiter=",", header=",".join(n for n, _ in columns), comments="", fmt="%.9g")
 
@@ -451,7 +536,7 @@ class Flight:
     estimator_rejected: np.ndarray  # (4,): gated-out corrections of each kind
     sensor_bias: np.ndarray  # (6,): the IMU's true gyro and accelerometer biases at the end
 
-    def estimation_error(self) -> "EstimationError":
+    def estimation_error(self) -> EstimationError:
         """Estimate minus truth over the metric window: RMS position [m], velocity [m/s], attitude angle [rad]
         (zeros when flown on truth)."""
         log = self.log
@@ -461,30 +546,47 @@ class Flight:
         dp = log.nav_position_m[window] - log.position_m[window]
         dv = log.nav_velocity_m_s[window] - log.velocity_m_s[window]
         angles = [_rotation_angle(t.T @ e) for t, e in zip(log.rotation[window], log.nav_rotation[window])]
-        return EstimationError(float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
-                               float(np.sqrt(np.mean(np.sum(dv**2, axis=1)))),
-                               float(np.sqrt(np.mean(np.square(angles)))))
+        return EstimationError(
+            float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
+            float(np.sqrt(np.mean(np.sum(dv**2, axis=1)))),
+            float(np.sqrt(np.mean(np.square(angles)))),
+        )
 
-    def outcome(self) -> "FlightOutcome":
+    def outcome(self) -> FlightOutcome:
         """Every scalar result of the flight in one record: the one ``tiltrotor-sim fly --json`` prints and a
         campaign stores."""
         effort, nav = self.effort(), self.estimation_error()
-        return FlightOutcome(self.metrics.sup_error_m, self.metrics.rms_error_m, effort.saturation_fraction,
-                             effort.attitude_error_rms_rad, effort.rotor_effort_rms_rad_s2, nav.position_rms_m,
-                             nav.velocity_rms_m_s, nav.attitude_rms_rad, self.singular_events, self.clipped_events,
-                             self.non_finite_events, self.rotor_saturated_steps, self.refused_setpoints,
-                             self.tilt_limited_events, self.ticks, self.steps_per_s)
+        return FlightOutcome(
+            self.metrics.sup_error_m,
+            self.metrics.rms_error_m,
+            effort.saturation_fraction,
+            effort.attitude_error_rms_rad,
+            effort.rotor_effort_rms_rad_s2,
+            nav.position_rms_m,
+            nav.velocity_rms_m_s,
+            nav.attitude_rms_rad,
+            self.singular_events,
+            self.clipped_events,
+            self.non_finite_events,
+            self.rotor_saturated_steps,
+            self.refused_setpoints,
+            self.tilt_limited_events,
+            self.ticks,
+            self.steps_per_s,
+        )
 
-    def effort(self) -> "FlightEffort":
+    def effort(self) -> FlightEffort:
         """Attitude error, rotor effort and saturation over the metric window (the logged rows in it)."""
         log = self.log
         window = log.time_s >= self.metrics.window_start_s
         if not np.any(window) or self.ticks == 0:
             return FlightEffort(math.nan, math.nan, 0.0)
         attitude_error = log.attitude_rpy_rad[window, :2] - log.desired_rpy_rad[window, :2]
-        return FlightEffort(float(np.sqrt(np.mean(np.sum(attitude_error**2, axis=1)))),
-                            float(np.sqrt(np.mean(log.rotor_accel_rad_s2[window] ** 2))),
-                            self.rotor_saturated_steps / self.ticks)
+        return FlightEffort(
+            float(np.sqrt(np.mean(np.sum(attitude_error**2, axis=1)))),
+            float(np.sqrt(np.mean(log.rotor_accel_rad_s2[window] ** 2))),
+            self.rotor_saturated_steps / self.ticks,
+        )
 
 
 @dataclass(frozen=True)
@@ -563,7 +665,8 @@ def fly(
     errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
     ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
     reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
-    ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed`` seeds their noise, the turn-on biases and the
+    ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed``
+    seeds their noise, the turn-on biases and the
     filter's initial error, drawn from its initial covariance).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
@@ -576,22 +679,38 @@ def fly(
     method_id = METHODS[method]
     sensors = sensors or sensor_config(step_s, world.sensors, params.rotor_speed_max_rad_s)
     estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
-    setup = LoopSetup(method_id, step_s, np.array(STAGE_FRACTIONS[method_id]), gait.table(),
-                      autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s,
-                                       feedforward), options, params, ready.config, NAV_MODES[nav], sensors, estimator)
+    setup = LoopSetup(
+        method_id,
+        step_s,
+        np.array(STAGE_FRACTIONS[method_id]),
+        gait.table(),
+        autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s, feedforward),
+        options,
+        params,
+        ready.config,
+        NAV_MODES[nav],
+        sensors,
+        estimator,
+    )
     rng = np.random.default_rng(sensor_seed)
     sensor_memory = new_sensor_memory(rng, velocity_m_s=initial.velocity_m_s)
     error = rng.normal(0.0, estimator.initial_sigma[:9])  # the filter starts off by a draw of its own covariance
-    filter_memory = new_estimator(estimator, initial.position_m + error[0:3], initial.velocity_m_s + error[3:6],
-                                  initial.rotation @ _exp_so3(error[6:9]))
+    filter_memory = new_estimator(
+        estimator,
+        initial.position_m + error[0:3],
+        initial.velocity_m_s + error[3:6],
+        initial.rotation @ _exp_so3(error[6:9]),
+    )
     memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory)
     n_steps = int(round(duration_s / step_s))
     log_every = max(1, int(round(1.0 / (log_rate_hz * step_s))))
     log = new_loop_log((n_steps + log_every - 1) // log_every, n_steps, log_every)
     state = initial.to_array()
     state[TILT] = gait.sample(0.0).tilt_rad  # the servos start where the gait does
-    noise = LoopNoise(ready.noise(n_steps), rng.standard_normal((n_steps, SENSOR_NOISE_SIZE)) if nav == "ekf"
-                      else np.zeros((0, SENSOR_NOISE_SIZE)))
+    noise = LoopNoise(
+        ready.noise(n_steps),
+        rng.standard_normal((n_steps, SENSOR_NOISE_SIZE)) if nav == "ekf" else np.zeros((0, SENSOR_NOISE_SIZE)),
+    )
     run = closed_loop_kernel(setup)
     run(setup, memory, log, state, ref, 0.0, 0, noise, FLY)  # compile or load outside the timed run
     wall = time.perf_counter()
@@ -602,7 +721,8 @@ def fly(
     counters = memory.autopilot.counters
     return Flight(
         log=_flight_log(log, rows, step_s, params),
-        metrics=tracking_metrics(error_time, log.error_norm[:ticks], ticks * step_s) if ticks
+        metrics=tracking_metrics(error_time, log.error_norm[:ticks], ticks * step_s)
+        if ticks
         else TrackingMetrics(math.nan, math.nan, 0, 0),
         singular_events=int(counters[COUNT_SINGULAR]),
         clipped_events=int(counters[COUNT_CLIPPED]),
@@ -644,11 +764,19 @@ def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8, max_lag_
     gyro = math.hypot(sensors.gyro_noise, sensors.vibration_gyro_rad_s * UNIFORM_TO_SIGMA * root_h)
     accel = math.hypot(sensors.accel_noise, sensors.vibration_accel_m_s2 * UNIFORM_TO_SIGMA * root_h)
     return estimator_config(
-        sensors.step_s, gravity_m_s2, gyro, accel, sensors.gyro_bias_walk,
-        sensors.accel_bias_walk, math.hypot(sensors.gps_position_noise_m, sensors.gps_markov_sigma_m),
-        sensors.gps_velocity_noise_m_s, sensors.baro_noise_m, sensors.mag_noise_gauss / horizontal,
+        sensors.step_s,
+        gravity_m_s2,
+        gyro,
+        accel,
+        sensors.gyro_bias_walk,
+        sensors.accel_bias_walk,
+        math.hypot(sensors.gps_position_noise_m, sensors.gps_markov_sigma_m),
+        sensors.gps_velocity_noise_m_s,
+        sensors.baro_noise_m,
+        sensors.mag_noise_gauss / horizontal,
         max_gps_lag_ticks=max(sensors.gps_lag_ticks + 20, int(round(max_lag_s / sensors.step_s)) + 20, 40),
-        earth_field=tuple(field))
+        earth_field=tuple(field),
+    )
 
 
 def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, method: str) -> None:
@@ -665,10 +793,12 @@ def _check_flight_arguments(start: str, duration_s: float, log_rate_hz: float, m
 def _start(start: str, gyroscopic: bool, world: World) -> tuple[VehicleState, PhysicsOptions, np.ndarray]:
     """Initial state, physics options and reference origin [m] of a start (see :func:`fly`)."""
     if start == "seed":
-        return (VehicleState.seed_airborne(), world.physics_options(gyroscopic, FREE_FLIGHT.ground_height_m),
-                np.zeros(3))
-    return (VehicleState.level(), world.physics_options(gyroscopic, 0.0),
-            np.array([0.0, 0.0, GROUND_START_ALTITUDE_M]))
+        return (
+            VehicleState.seed_airborne(),
+            world.physics_options(gyroscopic, FREE_FLIGHT.ground_height_m),
+            np.zeros(3),
+        )
+    return (VehicleState.level(), world.physics_options(gyroscopic, 0.0), np.array([0.0, 0.0, GROUND_START_ALTITUDE_M]))
 
 
 def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameters) -> FlightLog:
@@ -692,9 +822,9 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         det_polynomial=det_polynomial(tilt, attitude[:, 0], attitude[:, 1], params) if rows else np.zeros(0),
         position_error_m=np.linalg.norm(state[:, POSITION] - setpoint[:, SETPOINT_POSITION], axis=1),
         rotation=state[:, ROTATION].reshape(rows, 3, 3),
-        nav_position_m=log.nav[:rows, NAV_POSITION:NAV_POSITION + 3],
-        nav_velocity_m_s=log.nav[:rows, NAV_VELOCITY:NAV_VELOCITY + 3],
-        nav_rotation=log.nav[:rows, NAV_ROTATION:NAV_ROTATION + 9].reshape(rows, 3, 3),
+        nav_position_m=log.nav[:rows, NAV_POSITION : NAV_POSITION + 3],
+        nav_velocity_m_s=log.nav[:rows, NAV_VELOCITY : NAV_VELOCITY + 3],
+        nav_rotation=log.nav[:rows, NAV_ROTATION : NAV_ROTATION + 9].reshape(rows, 3, 3),
         nav_bias=log.bias[:rows, 0].copy(),
         true_bias=log.bias[:rows, 1].copy(),
     )

@@ -47,8 +47,9 @@ class Workspace(NamedTuple):
 
 def new_workspace() -> Workspace:
     """Fresh scratch space for :func:`integrate_step`."""
-    return Workspace(np.zeros((4, STATE_SIZE)), np.zeros(STATE_SIZE), np.zeros((6, 4)), np.zeros((2, 4)),
-                     np.zeros((2, 4)))
+    return Workspace(
+        np.zeros((4, STATE_SIZE)), np.zeros(STATE_SIZE), np.zeros((6, 4)), np.zeros((2, 4)), np.zeros((2, 4))
+    )
 
 
 @inner_stage
@@ -67,13 +68,23 @@ def _stage(
     for i in range(4):
         work.trig[0, i] = math.sin(tilt[i])
         work.trig[1, i] = math.cos(tilt[i])
-    state_derivative(state, rotor_accel, work.trig[0], work.trig[1], tilt_command, params, options, environment,
-                     work.effectiveness, out)
+    state_derivative(
+        state,
+        rotor_accel,
+        work.trig[0],
+        work.trig[1],
+        tilt_command,
+        params,
+        options,
+        environment,
+        work.effectiveness,
+        out,
+    )
 
 
 @inner_stage
 def _all_finite(values: np.ndarray) -> bool:
-    for i in range(values.shape[0]):
+    for i in range(values.shape[0]):  # noqa: SIM110 (numba compiles no generator into all())
         if not math.isfinite(values[i]):
             return False
     return True
@@ -106,8 +117,12 @@ def integrate_step(
     method's stage times (3, 4); ``environment``: wind, rotor efficiency, stuck servos, payload (the ENV_* layout of
     :mod:`sitl.physics`), held over the step.
     """
-    if not (_all_finite(rotor_accel) and _all_finite_rows(tilt_stages) and _all_finite(environment)
-            and math.isfinite(step_s)):
+    if not (
+        _all_finite(rotor_accel)
+        and _all_finite_rows(tilt_stages)
+        and _all_finite(environment)
+        and math.isfinite(step_s)
+    ):
         return FLAG_REJECTED
     k = work.stages
     trial = work.trial

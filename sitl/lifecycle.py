@@ -22,7 +22,8 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Callable, Iterable, TextIO
+from collections.abc import Callable, Iterable
+from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
 EXIT_SIGNALLED = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + N, the shell's convention
@@ -39,8 +40,14 @@ class ChildProcess:
     """A child process (``argv``) with pipes: stdout is scanned for a line starting with ``ready_prefix``, stderr is
     forwarded to ``forward`` (our stderr by default) and its last ``keep_lines`` lines are kept."""
 
-    def __init__(self, argv: list[str], ready_prefix: str, env: dict[str, str] | None = None,
-                 forward: TextIO | None = None, keep_lines: int = 20) -> None:
+    def __init__(
+        self,
+        argv: list[str],
+        ready_prefix: str,
+        env: dict[str, str] | None = None,
+        forward: TextIO | None = None,
+        keep_lines: int = 20,
+    ) -> None:
         self.argv = argv
         self.ready_prefix = ready_prefix
         self.ready_line: str | None = None
@@ -49,11 +56,20 @@ class ChildProcess:
         self._ready = threading.Event()
         self._last = collections.deque(maxlen=keep_lines)
         self._forward = forward if forward is not None else sys.stderr
-        self.process = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                        stderr=subprocess.PIPE, text=True, bufsize=1, env=env,
-                                        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
-        self._readers = [threading.Thread(target=self._read_stdout, daemon=True),
-                         threading.Thread(target=self._read_stderr, daemon=True)]
+        self.process = subprocess.Popen(
+            argv,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+            env=env,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+        )
+        self._readers = [
+            threading.Thread(target=self._read_stdout, daemon=True),
+            threading.Thread(target=self._read_stderr, daemon=True),
+        ]
         for reader in self._readers:
             reader.start()
 
@@ -83,8 +99,13 @@ class ChildProcess:
             self._readers[1].join(timeout=1.0)
         return list(self._last)
 
-    def wait_ready(self, what: str, progress: Callable[[str], None], progress_every_s: float = 10.0,
-                   stopped: Callable[[], bool] = lambda: False) -> bool:
+    def wait_ready(
+        self,
+        what: str,
+        progress: Callable[[str], None],
+        progress_every_s: float = 10.0,
+        stopped: Callable[[], bool] = lambda: False,
+    ) -> bool:
         """Wait for the readiness line as long as the child lives. Every ``progress_every_s`` of waiting,
         ``progress`` is told what is awaited and for how long. True once ready; False when the child exited first
         or ``stopped()`` became true."""
@@ -127,9 +148,13 @@ class SignalDeadline:
     forced exit (default 128 + N). Use as a context manager around the command's work; ``signum`` is the first
     signal received (None if none)."""
 
-    def __init__(self, on_signal: Callable[[int], None], deadline_s: float = 4.0,
-                 children: Iterable[ChildProcess] = (),
-                 exit_code: Callable[[int], int] = lambda signum: EXIT_SIGNALLED.get(signum, 1)) -> None:
+    def __init__(
+        self,
+        on_signal: Callable[[int], None],
+        deadline_s: float = 4.0,
+        children: Iterable[ChildProcess] = (),
+        exit_code: Callable[[int], int] = lambda signum: EXIT_SIGNALLED.get(signum, 1),
+    ) -> None:
         self.on_signal = on_signal
         self.deadline_s = deadline_s
         self.children: list[ChildProcess] = list(children)
@@ -141,7 +166,7 @@ class SignalDeadline:
         self._previous_fd = -1
         self._done = threading.Event()
 
-    def __enter__(self) -> "SignalDeadline":
+    def __enter__(self) -> SignalDeadline:
         for signum in (signal.SIGINT, signal.SIGTERM):
             self._previous[signum] = signal.signal(signum, self._handle)
         self._previous_fd = signal.set_wakeup_fd(self._write_fd, warn_on_full_buffer=False)

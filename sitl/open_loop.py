@@ -51,8 +51,7 @@ def integrate_harmonic(
         t = start_time_s + k * step_s
         for s in range(3):
             harmonic_tilt(tilt, t + stage_fractions[s] * step_s, tilt_stages[s])
-        step_flags = integrate_step(method, state, step_s, rotor_accel, tilt_stages, params, options,
-                                    environment, work)
+        step_flags = integrate_step(method, state, step_s, rotor_accel, tilt_stages, params, options, environment, work)
         flags |= step_flags
         if step_flags & FLAG_REJECTED:
             return flags
@@ -100,8 +99,19 @@ def fly_open_loop(
     state = initial_state.to_array()
     method_id = METHODS[method]
     flags = integrate_harmonic(
-        method_id, state, 0.0, step_s, n_steps, rotor_accel, tilt, np.array(STAGE_FRACTIONS[method_id]), params,
-        options, new_workspace(), record_every, record,
+        method_id,
+        state,
+        0.0,
+        step_s,
+        n_steps,
+        rotor_accel,
+        tilt,
+        np.array(STAGE_FRACTIONS[method_id]),
+        params,
+        options,
+        new_workspace(),
+        record_every,
+        record,
     )
     times = step_s * record_every * np.arange(1, n_records + 1)
     return OpenLoopFlight(times, record, VehicleState.from_array(state), flags)

@@ -103,7 +103,7 @@ FREE_FLIGHT = PhysicsOptions(gyroscopic=True, ground_height_m=-math.inf)
 def ideal_environment() -> np.ndarray:
     """The environment of the seed's world (ENV_SIZE,): still air, healthy rotors and servos, no payload."""
     environment = np.zeros(ENV_SIZE)
-    environment[ENV_EFFICIENCY:ENV_EFFICIENCY + 4] = 1.0
+    environment[ENV_EFFICIENCY : ENV_EFFICIENCY + 4] = 1.0
     return environment
 
 
@@ -125,8 +125,9 @@ def _rotor_speed_rate(rotor_speed: float, rotor_accel: float, spin_sign: float, 
 
 
 @inner_stage
-def actual_tilt(state: np.ndarray, command_rad: np.ndarray, options: PhysicsOptions, environment: np.ndarray,
-                out: np.ndarray) -> None:
+def actual_tilt(
+    state: np.ndarray, command_rad: np.ndarray, options: PhysicsOptions, environment: np.ndarray, out: np.ndarray
+) -> None:
     """α [rad] the rotors have (4,), docs/model.md §11: a stuck servo's angle; with servo dynamics the state's α;
     else the gait's command within the servo's travel."""
     for i in range(4):
@@ -145,13 +146,23 @@ def servo_rate(tilt_rad: float, command_rad: float, stuck: bool, options: Physic
     if stuck:
         return 0.0
     target = _clamp(command_rad, options.servo_min_rad, options.servo_max_rad)
-    return _clamp((target - tilt_rad) / options.servo_time_constant_s, -options.servo_rate_limit_rad_s,
-                  options.servo_rate_limit_rad_s)
+    return _clamp(
+        (target - tilt_rad) / options.servo_time_constant_s,
+        -options.servo_rate_limit_rad_s,
+        options.servo_rate_limit_rad_s,
+    )
 
 
 @stage
-def servo_feedback(state: np.ndarray, command_rad: np.ndarray, command_rate_rad_s: np.ndarray, options: PhysicsOptions,
-                   environment: np.ndarray, tilt_out: np.ndarray, rate_out: np.ndarray) -> None:
+def servo_feedback(
+    state: np.ndarray,
+    command_rad: np.ndarray,
+    command_rate_rad_s: np.ndarray,
+    options: PhysicsOptions,
+    environment: np.ndarray,
+    tilt_out: np.ndarray,
+    rate_out: np.ndarray,
+) -> None:
     """What the servos report (4,): the actual α [rad] and α̇ [rad/s] (docs/model.md §11). Without servo dynamics the
     gait's α_cmd and α̇_cmd within the travel (α̇ = 0 at a travel limit); a stuck servo reports its angle at rest."""
     actual_tilt(state, command_rad, options, environment, tilt_out)
@@ -169,8 +180,15 @@ def servo_feedback(state: np.ndarray, command_rad: np.ndarray, command_rate_rad_
 
 
 @inner_stage
-def _rotor_drag(state: np.ndarray, force: np.ndarray, va_x: float, va_y: float, va_z: float, params: VehicleParameters,
-                options: PhysicsOptions) -> tuple[float, float, float, float, float, float]:
+def _rotor_drag(
+    state: np.ndarray,
+    force: np.ndarray,
+    va_x: float,
+    va_y: float,
+    va_z: float,
+    params: VehicleParameters,
+    options: PhysicsOptions,
+) -> tuple[float, float, float, float, float, float]:
     """Σ of the rotors' in-plane drag −k_d |ϖᵢ| (v_b − (v_b·nᵢ) nᵢ) [N] and its torque about the rotor-plane centre
     [N·m], body frame; v_b = Rᵀ v_a, nᵢ the unit thrust axis of rotor i (column i of F(α) / K_f, signed)."""
     R = STATE_ROTATION
@@ -221,7 +239,7 @@ def state_derivative(
     force_matrix(sin_tilt, cos_tilt, params, force)
     torque_matrix(sin_tilt, cos_tilt, params, torque)
 
-    w = out[STATE_ROTOR_SPEED:STATE_ROTOR_SPEED + 4]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
+    w = out[STATE_ROTOR_SPEED : STATE_ROTOR_SPEED + 4]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
     for i in range(4):
         w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i]) * environment[ENV_EFFICIENCY + i]
     fx, fy, fz, tx, ty, tz = body_wrench(force, torque, w)
@@ -257,8 +275,13 @@ def state_derivative(
     ay = (r10 * fx + r11 * fy + r12 * fz) * inv_m
     az = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
     if options.body_drag_area_m2 != 0.0:
-        k = -0.5 * options.air_density_kg_m3 * options.body_drag_area_m2 * math.sqrt(
-            va_x * va_x + va_y * va_y + va_z * va_z) * inv_m
+        k = (
+            -0.5
+            * options.air_density_kg_m3
+            * options.body_drag_area_m2
+            * math.sqrt(va_x * va_x + va_y * va_y + va_z * va_z)
+            * inv_m
+        )
         ax += k * va_x
         ay += k * va_y
         az += k * va_z
@@ -308,30 +331,37 @@ def state_derivative(
     for i in range(4):
         sign = ROTOR_SPIN_SIGN[i]
         if lagged:
-            out[STATE_ROTOR_COMMAND + i] = _rotor_speed_rate(state[STATE_ROTOR_COMMAND + i], rotor_accel[i], sign,
-                                                             params)
+            out[STATE_ROTOR_COMMAND + i] = _rotor_speed_rate(
+                state[STATE_ROTOR_COMMAND + i], rotor_accel[i], sign, params
+            )
             follow = (state[STATE_ROTOR_COMMAND + i] - state[STATE_ROTOR_SPEED + i]) / options.motor_time_constant_s
-            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i],
-                                                           _clamp(follow, -accel_limit, accel_limit), sign, params)
+            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(
+                state[STATE_ROTOR_SPEED + i], _clamp(follow, -accel_limit, accel_limit), sign, params
+            )
         else:
             out[STATE_ROTOR_COMMAND + i] = 0.0
-            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(state[STATE_ROTOR_SPEED + i],
-                                                           _clamp(rotor_accel[i], -accel_limit, accel_limit), sign,
-                                                           params)
+            out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(
+                state[STATE_ROTOR_SPEED + i], _clamp(rotor_accel[i], -accel_limit, accel_limit), sign, params
+            )
     # Tilt servos (§11).
     servo_dynamics = options.servo_time_constant_s > 0.0
     for i in range(4):
         if servo_dynamics:
-            out[STATE_TILT + i] = servo_rate(state[STATE_TILT + i], tilt_command[i],
-                                             environment[ENV_SERVO_STUCK + i] != 0.0, options)
+            out[STATE_TILT + i] = servo_rate(
+                state[STATE_TILT + i], tilt_command[i], environment[ENV_SERVO_STUCK + i] != 0.0, options
+            )
         else:
             out[STATE_TILT + i] = 0.0
 
 
 @inner_stage
 def apply_constraints(
-    state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions,
-    environment: np.ndarray, start_tilt: np.ndarray
+    state: np.ndarray,
+    rotor_accel: np.ndarray,
+    params: VehicleParameters,
+    options: PhysicsOptions,
+    environment: np.ndarray,
+    start_tilt: np.ndarray,
 ) -> int:
     """Project an integrated state back onto the admissible set, in place; return the step flags.
 
@@ -359,8 +389,9 @@ def apply_constraints(
                 flags |= 1 << i
         if options.motor_time_constant_s > 0.0:
             command = state[STATE_ROTOR_COMMAND + i] * sign
-            state[STATE_ROTOR_COMMAND + i] = sign * _clamp(command, params.rotor_speed_min_rad_s,
-                                                           params.rotor_speed_max_rad_s)
+            state[STATE_ROTOR_COMMAND + i] = sign * _clamp(
+                command, params.rotor_speed_min_rad_s, params.rotor_speed_max_rad_s
+            )
         else:
             state[STATE_ROTOR_COMMAND + i] = state[STATE_ROTOR_SPEED + i]
         if environment[ENV_SERVO_STUCK + i] != 0.0:

@@ -64,7 +64,7 @@ class VehicleState:
         return state
 
     @classmethod
-    def from_array(cls, state: np.ndarray) -> "VehicleState":
+    def from_array(cls, state: np.ndarray) -> VehicleState:
         """Named copy of the rigid body in a flat state array (STATE_SIZE,)."""
         s = np.array(state, dtype=np.float64)
         return cls(s[POSITION], s[VELOCITY], s[ROTATION].reshape(3, 3), s[BODY_RATE], s[ROTOR_SPEED])
@@ -78,7 +78,7 @@ class VehicleState:
         cls,
         position_m: np.ndarray | list[float] = (0.0, 0.0, 0.0),
         rotor_speed_rad_s: np.ndarray | list[float] = SEED_INITIAL_ROTOR_SPEED_RAD_S,
-    ) -> "VehicleState":
+    ) -> VehicleState:
         """At rest and level at ``position_m`` with the given signed rotor speeds."""
         return cls(
             np.array(position_m, dtype=np.float64),
@@ -89,7 +89,7 @@ class VehicleState:
         )
 
     @classmethod
-    def seed_airborne(cls) -> "VehicleState":
+    def seed_airborne(cls) -> VehicleState:
         """The seed's initial condition: at the origin, level, at rest, ϖ = (−300, 300, −300, 300) rad/s.
 
         At 300 rad/s the rotors lift 69 % of the weight, so the vehicle first drops. Fly it with
@@ -98,8 +98,11 @@ class VehicleState:
         return cls.level()
 
     @classmethod
-    def hover(cls, params: VehicleParameters = SEED, position_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> "VehicleState":
-        """Level, at rest, rotors at the analytic hover speed sqrt(m g / 4 K_f) with α = 0 (361.4 rad/s for the seed)."""
+    def hover(
+        cls, params: VehicleParameters = SEED, position_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)
+    ) -> VehicleState:
+        """Level, at rest, rotors at the analytic hover speed sqrt(m g / 4 K_f) with α = 0 (361.4 rad/s for the
+        seed)."""
         return cls.level(position_m, params.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
 
 
@@ -145,7 +148,7 @@ class Plant:
     """
 
     params: VehicleParameters = SEED
-    options: PhysicsOptions = PhysicsOptions()
+    options: PhysicsOptions = PhysicsOptions()  # noqa: RUF009 (a NamedTuple: one shared default is safe)
     initial_state: VehicleState = field(default_factory=VehicleState.seed_airborne)
     method: str = "ode3"
     step_s: float = 1e-3
@@ -197,8 +200,15 @@ class Plant:
                 raise ValueError(f"tilt schedule gave an invalid tilt {tilt_rad.tolist()}; state unchanged")
             self._tilt_stages[row] = tilt_rad
         flags = integrate_step(
-            self._method_id, self._state, self.step_s, rotor_accel, self._tilt_stages, self.params, self.options,
-            self._environment, self._work,
+            self._method_id,
+            self._state,
+            self.step_s,
+            rotor_accel,
+            self._tilt_stages,
+            self.params,
+            self.options,
+            self._environment,
+            self._work,
         )
         if flags & FLAG_REJECTED:
             raise ValueError("the step produced a non-finite state; state unchanged")

@@ -86,13 +86,17 @@ def default_blueprint(estimation: bool = False) -> rrb.Blueprint:
     )
     series: rrb.Container = flight
     if estimation:
-        series = rrb.Tabs(flight, rrb.Vertical(
-            rrb.TimeSeriesView(origin="plots/estimation/position", name="position: estimate vs truth"),
-            rrb.TimeSeriesView(origin="plots/estimation/attitude", name="attitude: estimate vs truth"),
-            rrb.TimeSeriesView(origin="plots/estimation/bias", name="IMU biases: estimate vs truth"),
-            rrb.TimeSeriesView(origin="plots/estimation/innovations", name="innovations"),
-            rrb.TimeSeriesView(origin="plots/estimation/sigma", name="filter 1σ"),
-            name="navigation"))
+        series = rrb.Tabs(
+            flight,
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="plots/estimation/position", name="position: estimate vs truth"),
+                rrb.TimeSeriesView(origin="plots/estimation/attitude", name="attitude: estimate vs truth"),
+                rrb.TimeSeriesView(origin="plots/estimation/bias", name="IMU biases: estimate vs truth"),
+                rrb.TimeSeriesView(origin="plots/estimation/innovations", name="innovations"),
+                rrb.TimeSeriesView(origin="plots/estimation/sigma", name="filter 1σ"),
+                name="navigation",
+            ),
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -127,8 +131,14 @@ class _DecimatedPath:
 class FlightRecorder:
     """Write a flight to an ``.rrd`` file or stream it to a viewer (``connect_url``, e.g. rerun+http://…/proxy)."""
 
-    def __init__(self, name: str, rrd_path: Path | str | None = None, connect_url: str | None = None,
-                 arm_length_m: float = SEED.arm_length_m, estimation: bool = False) -> None:
+    def __init__(
+        self,
+        name: str,
+        rrd_path: Path | str | None = None,
+        connect_url: str | None = None,
+        arm_length_m: float = SEED.arm_length_m,
+        estimation: bool = False,
+    ) -> None:
         self.stream = rr.RecordingStream("tiltrotor", recording_id=None)
         blueprint = default_blueprint(estimation)
         if rrd_path is not None:
@@ -147,10 +157,16 @@ class FlightRecorder:
     def _static_scene(self) -> None:
         s = self.stream
         s.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        s.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[8.0, 8.0, 0.005]],
-                                         colors=[[90, 120, 90, 80]]), static=True)
-        s.log("world/axes", rr.Arrows3D(vectors=np.eye(3), colors=[[255, 0, 0], [0, 255, 0], [0, 0, 255]],
-                                        labels=["X", "Y", "Z up"]), static=True)
+        s.log(
+            "world/ground",
+            rr.Boxes3D(centers=[[0.0, 0.0, -0.005]], half_sizes=[[8.0, 8.0, 0.005]], colors=[[90, 120, 90, 80]]),
+            static=True,
+        )
+        s.log(
+            "world/axes",
+            rr.Arrows3D(vectors=np.eye(3), colors=[[255, 0, 0], [0, 255, 0], [0, 0, 255]], labels=["X", "Y", "Z up"]),
+            static=True,
+        )
         ends = [[self.arm_length_m * math.cos(a), self.arm_length_m * math.sin(a), 0.0] for a in ARM_ANGLES_RAD]
         s.log("world/vehicle/arms", rr.LineStrips3D([[[0.0, 0.0, 0.0], e] for e in ends], radii=0.006), static=True)
 
@@ -158,8 +174,9 @@ class FlightRecorder:
         """The whole reference path (static), when it is known in advance; otherwise the path is drawn from the
         samples' references as they come."""
         self._reference = None
-        self.stream.log("world/reference", rr.LineStrips3D([np.asarray(points_m)], colors=[[255, 200, 0]],
-                                                           radii=0.01), static=True)
+        self.stream.log(
+            "world/reference", rr.LineStrips3D([np.asarray(points_m)], colors=[[255, 200, 0]], radii=0.01), static=True
+        )
 
     def log(self, samples: FlightSamples) -> None:
         """Log a batch of samples (any length ≥ 1)."""
@@ -170,7 +187,9 @@ class FlightRecorder:
         index = [rr.TimeColumn(TIMELINE, duration=samples.time_s)]
 
         def series(path: str, values: np.ndarray) -> None:
-            s.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+            s.send_columns(
+                path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64))
+            )
 
         for i, axis in enumerate("xyz"):
             series(f"plots/position/{axis}", samples.position_m[:, i])
@@ -187,27 +206,38 @@ class FlightRecorder:
         series("plots/decoupling/mode", samples.mode)
 
         quaternions = np.roll(quaternion_from_euler(samples.attitude_rpy_rad), -1, axis=1)  # (w,x,y,z) → (x,y,z,w)
-        s.send_columns("world/vehicle", indexes=index,
-                       columns=rr.Transform3D.columns(translation=samples.position_m, quaternion=quaternions))
+        s.send_columns(
+            "world/vehicle",
+            indexes=index,
+            columns=rr.Transform3D.columns(translation=samples.position_m, quaternion=quaternions),
+        )
         for i, arm in enumerate(ARM_ANGLES_RAD):
             # Rz(arm)·Rx(α) as a quaternion (x, y, z, w): (cos(arm/2), 0, 0, sin(arm/2)) ⊗ (cos(α/2), sin(α/2), 0, 0).
             half = 0.5 * samples.tilt_rad[:, i]
             cz, sz = math.cos(0.5 * arm), math.sin(0.5 * arm)
             rotor = np.column_stack([cz * np.sin(half), sz * np.sin(half), sz * np.cos(half), cz * np.cos(half)])
             translation = np.tile([self.arm_length_m * math.cos(arm), self.arm_length_m * math.sin(arm), 0.0], (n, 1))
-            s.send_columns(f"world/vehicle/rotor{i + 1}", indexes=index,
-                           columns=rr.Transform3D.columns(translation=translation, quaternion=rotor))
+            s.send_columns(
+                f"world/vehicle/rotor{i + 1}",
+                indexes=index,
+                columns=rr.Transform3D.columns(translation=translation, quaternion=rotor),
+            )
             thrust = SEED.thrust_coefficient_n_s2 * samples.rotor_speed_rad_s[:, i] ** 2 * THRUST_ARROW_M_PER_N
             vectors = np.column_stack([np.zeros(n), np.zeros(n), thrust])
-            s.send_columns(f"world/vehicle/rotor{i + 1}/thrust", indexes=index,
-                           columns=rr.Arrows3D.columns(vectors=vectors))
+            s.send_columns(
+                f"world/vehicle/rotor{i + 1}/thrust", indexes=index, columns=rr.Arrows3D.columns(vectors=vectors)
+            )
         s.send_columns("world/setpoint", indexes=index, columns=rr.Points3D.columns(positions=samples.reference_m))
         s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
-        s.log("world/path", rr.LineStrips3D([self._flown.extend(samples.position_m)], colors=[[80, 160, 255]],
-                                            radii=0.008))
+        s.log(
+            "world/path",
+            rr.LineStrips3D([self._flown.extend(samples.position_m)], colors=[[80, 160, 255]], radii=0.008),
+        )
         if self._reference is not None:
-            s.log("world/reference", rr.LineStrips3D([self._reference.extend(samples.reference_m)],
-                                                     colors=[[255, 200, 0]], radii=0.01))
+            s.log(
+                "world/reference",
+                rr.LineStrips3D([self._reference.extend(samples.reference_m)], colors=[[255, 200, 0]], radii=0.01),
+            )
 
     def log_estimation(self, samples: EstimationSamples) -> None:
         """Log a batch of the filter's samples beside the truth (any length ≥ 1)."""
@@ -217,7 +247,9 @@ class FlightRecorder:
         index = [rr.TimeColumn(TIMELINE, duration=samples.time_s)]
 
         def series(path: str, values: np.ndarray) -> None:
-            s.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)))
+            s.send_columns(
+                path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64))
+            )
 
         base = "plots/estimation"
         for i, axis in enumerate("xyz"):
@@ -236,8 +268,10 @@ class FlightRecorder:
         for i, name in enumerate(("horizontal_m", "vertical_m", "attitude_rad")):
             series(f"{base}/sigma/{name}", samples.sigma[:, i])
         s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
-        s.log("world/truth_path", rr.LineStrips3D([self._truth.extend(samples.truth_position_m)],
-                                                  colors=[[255, 90, 90]], radii=0.006))
+        s.log(
+            "world/truth_path",
+            rr.LineStrips3D([self._truth.extend(samples.truth_position_m)], colors=[[255, 90, 90]], radii=0.006),
+        )
 
     def close(self) -> None:
         """Flush and write the footer."""
@@ -247,8 +281,9 @@ class FlightRecorder:
 NIS_NAMES = ("gps_position_nis", "gps_velocity_nis", "baro_nis", "heading_nis")  # autopilot.estimator FUSE_* order
 
 
-def record_in_process_flight(flight, gait_period_s: float, rrd_path: Path | str, name: str, on_ekf: bool = False,
-                             batch: int = 20_000) -> None:
+def record_in_process_flight(
+    flight, gait_period_s: float, rrd_path: Path | str, name: str, on_ekf: bool = False, batch: int = 20_000
+) -> None:
     """Write a :class:`sitl.closed_loop.Flight` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4); with
     ``on_ekf`` the filter's estimate beside the truth too. The flown path is the truth."""
     log = flight.log
@@ -258,10 +293,20 @@ def record_in_process_flight(flight, gait_period_s: float, rrd_path: Path | str,
         for start in range(0, log.time_s.size, batch):
             part = slice(start, start + batch)
             times = log.time_s[part]
-            recorder.log(FlightSamples(times, log.position_m[part], log.setpoint_position_m[part],
-                                       log.attitude_rpy_rad[part], log.desired_rpy_rad[part], log.tilt_rad[part],
-                                       log.rotor_speed_rad_s[part], log.decoupling_det[part],
-                                       (times / gait_period_s) % 1.0, np.full(times.size, 4.0)))
+            recorder.log(
+                FlightSamples(
+                    times,
+                    log.position_m[part],
+                    log.setpoint_position_m[part],
+                    log.attitude_rpy_rad[part],
+                    log.desired_rpy_rad[part],
+                    log.tilt_rad[part],
+                    log.rotor_speed_rad_s[part],
+                    log.decoupling_det[part],
+                    (times / gait_period_s) % 1.0,
+                    np.full(times.size, 4.0),
+                )
+            )
             if on_ekf:
                 recorder.log_estimation(_in_process_estimation(flight, part))
     finally:
@@ -272,10 +317,24 @@ def _in_process_estimation(flight, part: slice) -> EstimationSamples:
     """The filter's rows ``part`` of an in-process flight as :class:`EstimationSamples`."""
     log = flight.log
     covariance = flight.covariance[part]
-    sigma = np.sqrt(np.column_stack([np.maximum(covariance[:, 0, 0], covariance[:, 1, 1]), covariance[:, 2, 2],
-                                     np.max(np.diagonal(covariance[:, 6:9, 6:9], axis1=1, axis2=2), axis=1)]))
-    return EstimationSamples(log.time_s[part], log.position_m[part], log.nav_position_m[part],
-                             log.attitude_rpy_rad[part],
-                             np.array([euler_from_rotation(np.ascontiguousarray(r)) for r in log.nav_rotation[part]])
-                             .reshape(-1, 3),
-                             flight.nis[part], NIS_NAMES, sigma, log.nav_bias[part], log.true_bias[part])
+    sigma = np.sqrt(
+        np.column_stack(
+            [
+                np.maximum(covariance[:, 0, 0], covariance[:, 1, 1]),
+                covariance[:, 2, 2],
+                np.max(np.diagonal(covariance[:, 6:9, 6:9], axis1=1, axis2=2), axis=1),
+            ]
+        )
+    )
+    return EstimationSamples(
+        log.time_s[part],
+        log.position_m[part],
+        log.nav_position_m[part],
+        log.attitude_rpy_rad[part],
+        np.array([euler_from_rotation(np.ascontiguousarray(r)) for r in log.nav_rotation[part]]).reshape(-1, 3),
+        flight.nis[part],
+        NIS_NAMES,
+        sigma,
+        log.nav_bias[part],
+        log.true_bias[part],
+    )

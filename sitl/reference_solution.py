@@ -31,7 +31,9 @@ class OpenLoopManoeuvre:
 #: The integrator check of docs/model.md: 10 s, all four tilts oscillating at 1.25 Hz with different phases, rotors
 #: drifting by up to 80 rad/s, initial body rates; it falls and tumbles over ~350 m, away from every limit.
 CHECK_MANOEUVRE = OpenLoopManoeuvre(
-    initial_state=VehicleState(np.zeros(3), np.zeros(3), np.eye(3), np.array([0.3, -0.2, 0.5]), 361.0 * ROTOR_SPIN_SIGN),
+    initial_state=VehicleState(
+        np.zeros(3), np.zeros(3), np.eye(3), np.array([0.3, -0.2, 0.5]), 361.0 * ROTOR_SPIN_SIGN
+    ),
     rotor_accel_rad_s2=np.array([-8.0, 5.0, -3.0, 6.0]),
     tilt=HarmonicTilt.create([0.0] * 4, [0.25, 0.15, 0.2, 0.3], [0.0, 1.0, 2.0, 3.0], 0.8),
     duration_s=10.0,
@@ -59,18 +61,30 @@ def solve_reference(
     def rhs(time_s: float, state: np.ndarray) -> np.ndarray:
         harmonic_tilt(tilt, time_s, tilt_now)
         out = np.empty(STATE_SIZE)
-        state_derivative(state, rotor_accel, np.sin(tilt_now), np.cos(tilt_now), tilt_now, params, options,
-                         environment, scratch, out)
+        state_derivative(
+            state, rotor_accel, np.sin(tilt_now), np.cos(tilt_now), tilt_now, params, options, environment, scratch, out
+        )
         return out
 
-    solution = solve_ivp(rhs, (0.0, manoeuvre.duration_s), manoeuvre.initial_state.to_array(), method="DOP853", rtol=rtol, atol=atol)
+    solution = solve_ivp(
+        rhs, (0.0, manoeuvre.duration_s), manoeuvre.initial_state.to_array(), method="DOP853", rtol=rtol, atol=atol
+    )
     if not solution.success:
         raise RuntimeError(f"reference integration failed: {solution.message}")
     return solution.y[:, -1]
 
 
-def fly_manoeuvre(manoeuvre: OpenLoopManoeuvre, params: VehicleParameters, options: PhysicsOptions, method: str,
-                  step_s: float) -> OpenLoopFlight:
+def fly_manoeuvre(
+    manoeuvre: OpenLoopManoeuvre, params: VehicleParameters, options: PhysicsOptions, method: str, step_s: float
+) -> OpenLoopFlight:
     """The manoeuvre flown by the fixed-step integrator ``method`` at ``step_s`` [s]."""
-    return fly_open_loop(manoeuvre.initial_state, manoeuvre.rotor_accel_rad_s2, manoeuvre.tilt, manoeuvre.duration_s,
-                         params, options, method, step_s)
+    return fly_open_loop(
+        manoeuvre.initial_state,
+        manoeuvre.rotor_accel_rad_s2,
+        manoeuvre.tilt,
+        manoeuvre.duration_s,
+        params,
+        options,
+        method,
+        step_s,
+    )

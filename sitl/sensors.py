@@ -115,8 +115,9 @@ def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: 
     return strength_gauss * np.array([math.cos(i) * math.cos(d), -math.cos(i) * math.sin(d), -math.sin(i)])
 
 
-def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, full_speed_rad_s: float = 800.0,
-                  **changes: float) -> SensorConfig:
+def sensor_config(
+    step_s: float = 1e-3, sensors: Sensors | None = None, full_speed_rad_s: float = 800.0, **changes: float
+) -> SensorConfig:
     """The compiled sensor models for a loop stepped at ``step_s`` [s] from a world profile's ``[sensors]`` table
     (default: :class:`sitl.world.profile.Sensors`), with ``changes`` to its fields; ``full_speed_rad_s`` is the rotor
     speed at full throttle (the vibration's scale; the airframe's ϖ_max)."""
@@ -127,36 +128,70 @@ def sensor_config(step_s: float = 1e-3, sensors: Sensors | None = None, full_spe
     if lag // period + 2 > GPS_SLOTS:
         raise ValueError(f"GPS lag {gps_lag_s} s at {gps_rate_hz} Hz keeps more than {GPS_SLOTS - 2} samples in flight")
     m = model
-    return SensorConfig(step_s, m.gyro_noise, m.accel_noise, m.gyro_bias_walk, m.accel_bias_walk, np.ones(3),
-                        np.ones(3), math.radians(2000.0), 16 * 9.80665, period, lag, m.gps_markov_sigma_m,
-                        m.gps_markov_time_s, m.gps_position_noise_m, m.gps_velocity_noise_m_s, m.gps_outage_start_s,
-                        m.gps_outage_end_s, int(round(1.0 / (m.baro_rate_hz * step_s))), m.baro_noise_m,
-                        m.baro_drift_m_sqrt_s, int(round(1.0 / (m.mag_rate_hz * step_s))),
-                        earth_field(m.declination_deg, m.inclination_deg, m.field_gauss),
-                        # SIM_MAG1_OFS is body FRD in mgauss; the readings are FLU in gauss
-                        1e-3 * np.array([m.mag_offset_x_mgauss, -m.mag_offset_y_mgauss, -m.mag_offset_z_mgauss]),
-                        m.mag_noise_gauss, m.esc_noise_rad_s, m.esc_quantum_rad_s, m.vibration_accel_m_s2,
-                        math.radians(m.vibration_gyro_deg_s), full_speed_rad_s, m.gps_glitch_start_s,
-                        m.gps_glitch_end_s,
-                        np.array([m.gps_glitch_north_m, -m.gps_glitch_east_m, m.gps_glitch_up_m]),
-                        int(m.gps_satellites), m.encoder_noise_rad, m.encoder_quantum_rad)
+    return SensorConfig(
+        step_s,
+        m.gyro_noise,
+        m.accel_noise,
+        m.gyro_bias_walk,
+        m.accel_bias_walk,
+        np.ones(3),
+        np.ones(3),
+        math.radians(2000.0),
+        16 * 9.80665,
+        period,
+        lag,
+        m.gps_markov_sigma_m,
+        m.gps_markov_time_s,
+        m.gps_position_noise_m,
+        m.gps_velocity_noise_m_s,
+        m.gps_outage_start_s,
+        m.gps_outage_end_s,
+        int(round(1.0 / (m.baro_rate_hz * step_s))),
+        m.baro_noise_m,
+        m.baro_drift_m_sqrt_s,
+        int(round(1.0 / (m.mag_rate_hz * step_s))),
+        earth_field(m.declination_deg, m.inclination_deg, m.field_gauss),
+        # SIM_MAG1_OFS is body FRD in mgauss; the readings are FLU in gauss
+        1e-3 * np.array([m.mag_offset_x_mgauss, -m.mag_offset_y_mgauss, -m.mag_offset_z_mgauss]),
+        m.mag_noise_gauss,
+        m.esc_noise_rad_s,
+        m.esc_quantum_rad_s,
+        m.vibration_accel_m_s2,
+        math.radians(m.vibration_gyro_deg_s),
+        full_speed_rad_s,
+        m.gps_glitch_start_s,
+        m.gps_glitch_end_s,
+        np.array([m.gps_glitch_north_m, -m.gps_glitch_east_m, m.gps_glitch_up_m]),
+        int(m.gps_satellites),
+        m.encoder_noise_rad,
+        m.encoder_quantum_rad,
+    )
 
 
-def new_sensor_memory(rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1),
-                      velocity_m_s: np.ndarray | None = None) -> SensorMemory:
+def new_sensor_memory(
+    rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1), velocity_m_s: np.ndarray | None = None
+) -> SensorMemory:
     """Fresh sensors: turn-on gyro [rad/s] and accelerometer [m/s²] biases drawn with the given 1σ, no GPS in
     flight."""
     bias = np.concatenate([rng.normal(0.0, turn_on_bias[0], 3), rng.normal(0.0, turn_on_bias[1], 3)])
     pending = np.zeros((GPS_SLOTS, 8))
     pending[:, 0] = -1.0
     previous = np.zeros(3) if velocity_m_s is None else np.array(velocity_m_s, dtype=np.float64)
-    return SensorMemory(bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64),
-                        np.full(1, -1, dtype=np.int64))
+    return SensorMemory(
+        bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64)
+    )
 
 
 @stage
-def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray, gravity_m_s2: float,
-                   time_s: float, noise: np.ndarray, meas: np.ndarray) -> None:
+def sample_sensors(
+    config: SensorConfig,
+    memory: SensorMemory,
+    state: np.ndarray,
+    gravity_m_s2: float,
+    time_s: float,
+    noise: np.ndarray,
+    meas: np.ndarray,
+) -> None:
     """Write this tick's measurement row ``meas`` from the true ``state`` (the physics' layout) at ``time_s``;
     ``noise``: this tick's unit normals (SENSOR_NOISE_SIZE,)."""
     h = config.step_s
@@ -181,10 +216,18 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
     for i in range(3):
         memory.previous_velocity[i] = state[STATE_VELOCITY + i]
         specific = state[R + i] * wx + state[R + 3 + i] * wy + state[R + 6 + i] * wz
-        accel = (config.accel_scale[i] * specific + bias[3 + i] + config.accel_noise / root_h * noise[N_ACCEL + i]
-                 + vibration_accel * noise[N_VIBRATION_ACCEL + i])
-        gyro = (config.gyro_scale[i] * state[STATE_BODY_RATE + i] + bias[i]
-                + config.gyro_noise / root_h * noise[N_GYRO + i] + vibration_gyro * noise[N_VIBRATION_GYRO + i])
+        accel = (
+            config.accel_scale[i] * specific
+            + bias[3 + i]
+            + config.accel_noise / root_h * noise[N_ACCEL + i]
+            + vibration_accel * noise[N_VIBRATION_ACCEL + i]
+        )
+        gyro = (
+            config.gyro_scale[i] * state[STATE_BODY_RATE + i]
+            + bias[i]
+            + config.gyro_noise / root_h * noise[N_GYRO + i]
+            + vibration_gyro * noise[N_VIBRATION_GYRO + i]
+        )
         meas[MEAS_ACCEL + i] = min(config.accel_limit_m_s2, max(-config.accel_limit_m_s2, accel))
         meas[MEAS_GYRO + i] = min(config.gyro_limit_rad_s, max(-config.gyro_limit_rad_s, gyro))
     # GPS: a Gauss–Markov error advanced every tick; a sample taken every period, delivered after the lag
@@ -200,11 +243,15 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
             if pending[slot, 0] < 0.0:
                 pending[slot, 0] = tick + config.gps_lag_ticks
                 for i in range(3):
-                    pending[slot, 1 + i] = (state[STATE_POSITION + i] + memory.gps_markov[i]
-                                            + config.gps_position_noise_m * noise[N_GPS_POSITION + i]
-                                            + glitch * config.gps_glitch_m[i])
-                    pending[slot, 4 + i] = (state[STATE_VELOCITY + i]
-                                            + config.gps_velocity_noise_m_s * noise[N_GPS_VELOCITY + i])
+                    pending[slot, 1 + i] = (
+                        state[STATE_POSITION + i]
+                        + memory.gps_markov[i]
+                        + config.gps_position_noise_m * noise[N_GPS_POSITION + i]
+                        + glitch * config.gps_glitch_m[i]
+                    )
+                    pending[slot, 4 + i] = (
+                        state[STATE_VELOCITY + i] + config.gps_velocity_noise_m_s * noise[N_GPS_VELOCITY + i]
+                    )
                 pending[slot, 7] = tick
                 break
     meas[MEAS_GPS_VALID] = 0.0
@@ -230,8 +277,13 @@ def sample_sensors(config: SensorConfig, memory: SensorMemory, state: np.ndarray
         meas[MEAS_MAG_VALID] = 1.0
         m = config.earth_field_gauss
         for i in range(3):
-            meas[MEAS_MAG + i] = (state[R + i] * m[0] + state[R + 3 + i] * m[1] + state[R + 6 + i] * m[2]
-                                  + config.mag_offset_gauss[i] + config.mag_noise_gauss * noise[N_MAG + i])
+            meas[MEAS_MAG + i] = (
+                state[R + i] * m[0]
+                + state[R + 3 + i] * m[1]
+                + state[R + 6 + i] * m[2]
+                + config.mag_offset_gauss[i]
+                + config.mag_noise_gauss * noise[N_MAG + i]
+            )
     # ESC telemetry
     q = config.esc_quantum_rad_s
     for i in range(4):

@@ -2,7 +2,8 @@
 
 :class:`SimulatedVehicle` owns the true state, the autopilot's configuration and memory, and the gait clock. The
 process calls :meth:`SimulatedVehicle.advance` with the mode logic's :class:`autopilot.modes.Command` for a batch of
-ticks; the batch runs the same compiled closed loop as the in-process flights (:func:`sitl.closed_loop.closed_loop_kernel`)
+ticks; the batch runs the same compiled closed loop as the in-process flights
+(:func:`sitl.closed_loop.closed_loop_kernel`)
 with the target propagated at every tick, or spools the rotors (no control) when not flying.
 """
 
@@ -86,8 +87,14 @@ class SimulatedVehicle:
     ``desired_rpy_rad``, ``decoupling_det`` are the autopilot's output on the batch's last tick, one step before (they
     were the first tick's, up to a batch stale)."""
 
-    def __init__(self, configuration: Configuration, idle_speed_rad_s: float, step_s: float = 1e-3,
-                 world: WorldProfile = IDEAL, nav: str = "truth") -> None:
+    def __init__(
+        self,
+        configuration: Configuration,
+        idle_speed_rad_s: float,
+        step_s: float = 1e-3,
+        world: WorldProfile = IDEAL,
+        nav: str = "truth",
+    ) -> None:
         if nav not in NAV_MODES:
             raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_MODES)}")
         self.nav = nav
@@ -98,8 +105,7 @@ class SimulatedVehicle:
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         self._world_memory = self.world.new_memory()
         self.sensors = sensor_config(step_s, world.sensors, configuration.params.rotor_speed_max_rad_s)
-        self.estimator = matched_estimator(self.sensors, configuration.params.gravity_m_s2,
-                                           max_lag_s=MAX_GPS_LAG_S)
+        self.estimator = matched_estimator(self.sensors, configuration.params.gravity_m_s2, max_lag_s=MAX_GPS_LAG_S)
         self._sensor_rng = np.random.default_rng(world.wind.seed + 1)
         self._sensor_memory = new_sensor_memory(self._sensor_rng)
         self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
@@ -107,7 +113,8 @@ class SimulatedVehicle:
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
-            rotor_speed_rad_s=configuration.params.rotor_speed_min_rad_s * ROTOR_SPIN_SIGN).to_array()
+            rotor_speed_rad_s=configuration.params.rotor_speed_min_rad_s * ROTOR_SPIN_SIGN
+        ).to_array()
         self.setpoint = np.zeros(SETPOINT_SIZE)  # the target's (raw) setpoint at time_s
         self.flown_setpoint = np.zeros(SETPOINT_SIZE)  # what the autopilot flew: the envelope's when it shapes
         self.tilt_rad = np.zeros(4)
@@ -123,12 +130,27 @@ class SimulatedVehicle:
         self.configuration = configuration
         self.params = configuration.params
         self.gait = configuration.gait
-        self.autopilot_config = autopilot_config(configuration.gait, configuration.law, configuration.decoupler,
-                                                 self.world.autopilot_parameters(configuration.params),
-                                                 configuration.spec, self.step_s)
-        self._setup = LoopSetup(ODE3, self.step_s, self._fractions, configuration.gait.table(), self.autopilot_config,
-                                self.options, configuration.params, self.world.config, NAV_MODES[self.nav],
-                                self.sensors, self.estimator)
+        self.autopilot_config = autopilot_config(
+            configuration.gait,
+            configuration.law,
+            configuration.decoupler,
+            self.world.autopilot_parameters(configuration.params),
+            configuration.spec,
+            self.step_s,
+        )
+        self._setup = LoopSetup(
+            ODE3,
+            self.step_s,
+            self._fractions,
+            configuration.gait.table(),
+            self.autopilot_config,
+            self.options,
+            configuration.params,
+            self.world.config,
+            NAV_MODES[self.nav],
+            self.sensors,
+            self.estimator,
+        )
         self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
 
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
@@ -139,8 +161,9 @@ class SimulatedVehicle:
         shaped[SHAPED_POSITION] = setpoint[SETPOINT_POSITION]
         shaped[SHAPED_VELOCITY] = setpoint[SETPOINT_VELOCITY]
         shaped[SHAPED_ACCELERATION] = setpoint[SETPOINT_ACCELERATION]
-        return memory._replace(world=self._world_memory, sensors=self._sensor_memory,
-                               estimator=self._estimator_memory, nav=self._nav)
+        return memory._replace(
+            world=self._world_memory, sensors=self._sensor_memory, estimator=self._estimator_memory, nav=self._nav
+        )
 
     def align(self, samples: int = 500) -> None:
         """Ground alignment of the navigation filter (on the EKF): average ``samples`` readings of the accelerometer
@@ -155,12 +178,15 @@ class SimulatedVehicle:
         mag_samples = 0
         for k in range(samples):
             sample_sensors(self.sensors, sensor_memory, self._state, self.params.gravity_m_s2, 0.0, noise[k], meas)
-            accel += meas[MEAS_ACCEL:MEAS_ACCEL + 3]
+            accel += meas[MEAS_ACCEL : MEAS_ACCEL + 3]
             if meas[MEAS_MAG_VALID]:
-                field += meas[MEAS_MAG:MEAS_MAG + 3]
+                field += meas[MEAS_MAG : MEAS_MAG + 3]
                 mag_samples += 1
-        rotation = level_attitude(accel / samples, field / max(mag_samples, 1),
-                                  math.atan2(-self.sensors.earth_field_gauss[1], self.sensors.earth_field_gauss[0]))
+        rotation = level_attitude(
+            accel / samples,
+            field / max(mag_samples, 1),
+            math.atan2(-self.sensors.earth_field_gauss[1], self.sensors.earth_field_gauss[0]),
+        )
         self._sensor_memory = new_sensor_memory(self._sensor_rng)
         self._estimator_memory = new_estimator(self.estimator, self._state[POSITION], np.zeros(3), rotation)
         self._memory = self._new_loop_memory(self._memory.autopilot.last_setpoint)
@@ -194,8 +220,11 @@ class SimulatedVehicle:
         if self.nav != "ekf":
             return 0.0, 0.0, 0.0
         cov = self._estimator_memory.cov
-        return (math.sqrt(max(cov[0, 0], cov[1, 1])), math.sqrt(cov[2, 2]),
-                math.sqrt(max(cov[6, 6], cov[7, 7], cov[8, 8])))
+        return (
+            math.sqrt(max(cov[0, 0], cov[1, 1])),
+            math.sqrt(cov[2, 2]),
+            math.sqrt(max(cov[6, 6], cov[7, 7], cov[8, 8])),
+        )
 
     def navigation_contradicts_rest(self) -> bool:
         """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
@@ -223,9 +252,13 @@ class SimulatedVehicle:
         self.options = self.world.physics_options(gyroscopic=True, ground_height_m=0.0)
         outage = (self.sensors.gps_outage_start_s, self.sensors.gps_outage_end_s)
         self.sensors = sensor_config(self.step_s, world.sensors, self.params.rotor_speed_max_rad_s)._replace(
-            gps_outage_start_s=outage[0], gps_outage_end_s=outage[1])
-        self._setup = self._setup._replace(options=self.options, sensors=self.sensors, world=self.world.config._replace(
-            failures=self._setup.world.failures))
+            gps_outage_start_s=outage[0], gps_outage_end_s=outage[1]
+        )
+        self._setup = self._setup._replace(
+            options=self.options,
+            sensors=self.sensors,
+            world=self.world.config._replace(failures=self._setup.world.failures),
+        )
 
     def set_gps_disabled(self, disabled: bool) -> None:
         """No GPS samples from now on (SIM_GPS1_ENABLE = 0), or again (1); samples already in flight arrive."""
@@ -240,7 +273,7 @@ class SimulatedVehicle:
 
     def set_engine_efficiency(self, efficiency: np.ndarray) -> None:
         """Thrust factor of each rotor (4,) from now on (SIM_ENGINE_MUL / SIM_ENGINE_FAIL)."""
-        self._world_memory.environment[ENV_EFFICIENCY:ENV_EFFICIENCY + 4] = efficiency
+        self._world_memory.environment[ENV_EFFICIENCY : ENV_EFFICIENCY + 4] = efficiency
 
     @property
     def environment(self) -> np.ndarray:
@@ -259,7 +292,8 @@ class SimulatedVehicle:
 
     @property
     def desired_rpy_rad(self) -> np.ndarray:
-        """The decoupler's desired (φ_d, θ_d) and ψ_d [rad] of the last tick (seed convention); zeros when not flying."""
+        """The decoupler's desired (φ_d, θ_d) and ψ_d [rad] of the last tick (seed convention); zeros when not
+        flying."""
         return self._output[OUT_DESIRED_RPY].copy()
 
     @property
@@ -283,13 +317,19 @@ class SimulatedVehicle:
                 self._memory = self._new_loop_memory(reference.sample(self.time_s))
             spool_speed = FLY
         else:  # the rotors spool to idle (armed) or to their minimum (disarmed), no control
-            spool_speed = (self.idle_speed_rad_s if command.motors == Motors.IDLE
-                           else self.params.rotor_speed_min_rad_s)
+            spool_speed = self.idle_speed_rad_s if command.motors == Motors.IDLE else self.params.rotor_speed_min_rad_s
         log = self._log_for(n_ticks)
-        _, flags, saturated = self._run_closed_loop(self._setup, self._memory, log, self._state, reference,
-                                                    self.time_s, n_ticks,
-                                                    LoopNoise(self.world.noise(n_ticks), self._sensor_noise(n_ticks)),
-                                                    spool_speed)
+        _, flags, saturated = self._run_closed_loop(
+            self._setup,
+            self._memory,
+            log,
+            self._state,
+            reference,
+            self.time_s,
+            n_ticks,
+            LoopNoise(self.world.noise(n_ticks), self._sensor_noise(n_ticks)),
+            spool_speed,
+        )
         self._output[:] = log.output[0] if command.motors == Motors.FLYING else 0.0
         self._was_flying = command.motors == Motors.FLYING
         self.ticks += n_ticks

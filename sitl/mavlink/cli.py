@@ -72,39 +72,82 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line of ``sitl-tiltrotor``."""
     parser = argparse.ArgumentParser(prog="sitl-tiltrotor", description="Tilt-rotor SITL vehicle speaking MAVLink 2")
     parser.add_argument("--udp", type=udp_port, default=14550, help="send telemetry to 127.0.0.1:PORT (default 14550)")
-    parser.add_argument("--out", type=_address, action="append", default=[], metavar="HOST:PORT",
-                        help="another destination (repeatable)")
+    parser.add_argument(
+        "--out",
+        type=_address,
+        action="append",
+        default=[],
+        metavar="HOST:PORT",
+        help="another destination (repeatable)",
+    )
     parser.add_argument("--speedup", type=positive_float, default=1.0, help="sim time per wall time (default 1)")
-    parser.add_argument("--home", type=_home, default=(35.7126, 139.7620, 40.0, 0.0), metavar="LAT,LON,ALT,YAW",
-                        help="home position and initial heading (default: University of Tokyo, 40 m, north)")
+    parser.add_argument(
+        "--home",
+        type=_home,
+        default=(35.7126, 139.7620, 40.0, 0.0),
+        metavar="LAT,LON,ALT,YAW",
+        help="home position and initial heading (default: University of Tokyo, 40 m, north)",
+    )
     parser.add_argument("--instance", type=int, default=0, help="ports +10·N and system id N+1 (default 0)")
     parser.add_argument("--sysid", type=int, help="MAVLink system id (default instance+1)")
-    parser.add_argument("--local-port", type=_local_port,
-                        help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N; 0: any free port)")
-    parser.add_argument("--tcp", type=_local_port, help="listen for MAVLink over TCP on this port "
-                        f"(default {LOCAL_PORT_BASE}+10·N, ArduPilot SITL's first port; 0: any free port)")
+    parser.add_argument(
+        "--local-port",
+        type=_local_port,
+        help=f"the vehicle's own UDP port (default {LOCAL_PORT_BASE}+10·N; 0: any free port)",
+    )
+    parser.add_argument(
+        "--tcp",
+        type=_local_port,
+        help="listen for MAVLink over TCP on this port "
+        f"(default {LOCAL_PORT_BASE}+10·N, ArduPilot SITL's first port; 0: any free port)",
+    )
     parser.add_argument("--no-tcp", action="store_true", help="do not listen on TCP")
     parser.add_argument("--signing-key", help="MAVLink 2 signing passphrase (SHA-256) or 64 hex digits")
     parser.add_argument("--tlog", type=Path, help="log every packet sent and received (pymavlink .tlog)")
     parser.add_argument("--params", type=Path, help="parameter file: loaded at start, saved on change")
-    parser.add_argument("--mission", type=Path, help="QGC WPL 110 mission file (MAVProxy's wp save): loaded at start "
-                        "if it exists, saved on every completed upload")
-    parser.add_argument("--param", type=_param_assignment, action="append", default=[], metavar="NAME=VALUE",
-                        help="set a parameter at start (repeatable)")
-    parser.add_argument("--world", default="ideal",
-                        help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md); its "
-                             "wind, drag and lags start the SIM_* parameters (default ideal)")
-    parser.add_argument("--nav", choices=("truth", "ekf"), default="ekf",
-                        help="what the autopilot flies on: the EKF fed by the simulated sensors (aligned on the "
-                             "ground at start; docs/estimation.md; the default, as firmware), or the true state")
-    parser.add_argument("--log-dir", type=Path,
-                        help="flight logs (a tlog per arming, served by LOG_REQUEST_*): default beside --tlog, else "
-                             "~/.cache/tiltrotor-flight-stack/logs/instance-N")
+    parser.add_argument(
+        "--mission",
+        type=Path,
+        help="QGC WPL 110 mission file (MAVProxy's wp save): loaded at start "
+        "if it exists, saved on every completed upload",
+    )
+    parser.add_argument(
+        "--param",
+        type=_param_assignment,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter at start (repeatable)",
+    )
+    parser.add_argument(
+        "--world",
+        default="ideal",
+        help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md); its "
+        "wind, drag and lags start the SIM_* parameters (default ideal)",
+    )
+    parser.add_argument(
+        "--nav",
+        choices=("truth", "ekf"),
+        default="ekf",
+        help="what the autopilot flies on: the EKF fed by the simulated sensors (aligned on the "
+        "ground at start; docs/estimation.md; the default, as firmware), or the true state",
+    )
+    parser.add_argument(
+        "--log-dir",
+        type=Path,
+        help="flight logs (a tlog per arming, served by LOG_REQUEST_*): default beside --tlog, else "
+        "~/.cache/tiltrotor-flight-stack/logs/instance-N",
+    )
     parser.add_argument("--log-level", choices=("debug", "info", "warning", "error"), default="info")
     parser.add_argument("--duration", type=positive_float, help="stop after this much sim time [s]")
-    parser.add_argument("--peer-timeout", type=positive_float, default=PEER_TIMEOUT_S, metavar="SECONDS",
-                        help="a UDP sender (other than --udp, --out) silent this long [wall s] stops receiving "
-                             f"telemetry (default {PEER_TIMEOUT_S:g}; at most {MAX_UDP_PEERS} such senders at once)")
+    parser.add_argument(
+        "--peer-timeout",
+        type=positive_float,
+        default=PEER_TIMEOUT_S,
+        metavar="SECONDS",
+        help="a UDP sender (other than --udp, --out) silent this long [wall s] stops receiving "
+        f"telemetry (default {PEER_TIMEOUT_S:g}; at most {MAX_UDP_PEERS} such senders at once)",
+    )
     return parser
 
 
@@ -159,17 +202,31 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
         local_port = args.local_port if args.local_port is not None else LOCAL_PORT_BASE + offset
         tcp_port = None if args.no_tcp else (args.tcp if args.tcp is not None else LOCAL_PORT_BASE + offset)
         key = signing_key(args.signing_key) if args.signing_key else stored_signing_key(args.params)
-        link = MavlinkLink(local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port,
-                           args.peer_timeout)
+        link = MavlinkLink(
+            local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port, args.peer_timeout
+        )
     except OSError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 1
     lat, lon, alt, heading = args.home
-    log_dir = args.log_dir or (args.tlog.parent / "logs" if args.tlog is not None else
-                               Path.home() / ".cache" / "tiltrotor-flight-stack" / "logs" / f"instance-{args.instance}")
+    log_dir = args.log_dir or (
+        args.tlog.parent / "logs"
+        if args.tlog is not None
+        else Path.home() / ".cache" / "tiltrotor-flight-stack" / "logs" / f"instance-{args.instance}"
+    )
     try:
-        process = VehicleProcess(link, args.speedup, Home(lat, lon, alt), heading,
-                                 ParameterStore(values, args.params), args.mission, mission, world, args.nav, log_dir)
+        process = VehicleProcess(
+            link,
+            args.speedup,
+            Home(lat, lon, alt),
+            heading,
+            ParameterStore(values, args.params),
+            args.mission,
+            mission,
+            world,
+            args.nav,
+            log_dir,
+        )
     except OSError as error:
         link.close()
         print(f"sitl-tiltrotor: error: log directory {log_dir}: {error.strerror}", file=sys.stderr)

@@ -8,7 +8,8 @@ A handler takes the process (:class:`sitl.mavlink.process.VehicleProcess`), the 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -46,8 +47,9 @@ def set_mode(process: VehicleProcess, mode: int) -> int:
     """Change mode (also the SET_MODE message); DENIED for a mode we do not fly."""
     if mode < 0:
         return M.MAV_RESULT_DENIED
-    return _result(process, process.modes.set_mode(mode, process.vehicle.time_s, process.position_m()),
-                   M.MAV_RESULT_DENIED)
+    return _result(
+        process, process.modes.set_mode(mode, process.vehicle.time_s, process.position_m()), M.MAV_RESULT_DENIED
+    )
 
 
 def arm_disarm(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -66,14 +68,16 @@ def arm_disarm(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
 
 
 def do_set_mode(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
-    return set_mode(process, integer(p[1]) if integer(p[0]) > 0 and integer(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                    else -1)
+    return set_mode(
+        process, integer(p[1]) if integer(p[0]) > 0 and integer(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else -1
+    )
 
 
 def nav_takeoff(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     reason = process.modes.takeoff(float(p[6]), process.vehicle.time_s, process.position_m())
-    return _result(process, reason, M.MAV_RESULT_DENIED if reason and "altitude" in reason
-                   else M.MAV_RESULT_TEMPORARILY_REJECTED)
+    return _result(
+        process, reason, M.MAV_RESULT_DENIED if reason and "altitude" in reason else M.MAV_RESULT_TEMPORARILY_REJECTED
+    )
 
 
 def nav_land(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -110,8 +114,9 @@ def request_message(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     if message_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
         asked = integer(p[1])
         interval = peer.intervals_s.get(asked, 0.0)
-        process.link.send(M.MAVLink_message_interval_message(asked, int(interval * 1e6) if interval > 0 else -1),
-                          [peer])
+        process.link.send(
+            M.MAVLink_message_interval_message(asked, int(interval * 1e6) if interval > 0 else -1), [peer]
+        )
         return M.MAV_RESULT_ACCEPTED
     if message_id not in ENCODERS:
         return M.MAV_RESULT_UNSUPPORTED if message_id in M.mavlink_map else M.MAV_RESULT_DENIED
@@ -191,8 +196,9 @@ def do_reposition(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     if process.modes.outside_fence(_seed_position(process, p)):  # ArduPilot's set_destination refuses it
         process.statustext("Reposition refused: outside the fence", M.MAV_SEVERITY_WARNING)
         return M.MAV_RESULT_FAILED
-    reason = process.modes.goto(_seed_position(process, p), process.vehicle.time_s,
-                                p[0] if math.isfinite(p[0]) and p[0] > 0 else None, yaw)
+    reason = process.modes.goto(
+        _seed_position(process, p), process.vehicle.time_s, p[0] if math.isfinite(p[0]) and p[0] > 0 else None, yaw
+    )
     return _result(process, reason, M.MAV_RESULT_TEMPORARILY_REJECTED)
 
 

@@ -1,6 +1,7 @@
 """The vehicle's MAVLink 2 link over UDP: one socket, the peers it talks to, signing, and the telemetry log.
 
-The socket is bound to a local port (``local_port``; 0: one the system chooses) and sends to configured destinations (``--udp``,
+The socket is bound to a local port (``local_port``; 0: one the system chooses) and sends to configured destinations
+(``--udp``,
 ``--out``), every TCP client, and the UDP peers that sent it a valid packet within the last ``peer_timeout_s`` of wall
 time, at most ``MAX_UDP_PEERS`` of them (a new one displaces the one heard from longest ago): one-shot senders cost
 nothing once they fall silent. Each peer has its own parser (so that a peer's garbage cannot corrupt another's
@@ -126,9 +127,17 @@ class LinkStatistics:
 class MavlinkLink:
     """UDP MAVLink 2 endpoint of the vehicle (system ``system_id``, component 1)."""
 
-    def __init__(self, local_port: int, destinations: list[Address], system_id: int, default_intervals: dict[int, float],
-                 key: bytes | None = None, tlog: Path | None = None, tcp_port: int | None = None,
-                 peer_timeout_s: float = PEER_TIMEOUT_S) -> None:
+    def __init__(
+        self,
+        local_port: int,
+        destinations: list[Address],
+        system_id: int,
+        default_intervals: dict[int, float],
+        key: bytes | None = None,
+        tlog: Path | None = None,
+        tcp_port: int | None = None,
+        peer_timeout_s: float = PEER_TIMEOUT_S,
+    ) -> None:
         self.system_id = system_id
         self.default_intervals = dict(default_intervals)
         self.key = key
@@ -158,8 +167,11 @@ class MavlinkLink:
         self._tcp_peers: dict[int, Peer] = {}  # by the connection's descriptor
         for address in destinations:
             self._peer(address).configured = True
-        self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None
-        self.flight_log: FlightLogs | None = None  # the per-flight logs (sitl.mavlink.logs), when the process keeps them
+        # Open for the link's life; close() closes it.
+        self._tlog: BinaryIO | None = open(tlog, "ab") if tlog is not None else None  # noqa: SIM115
+        self.flight_log: FlightLogs | None = (
+            None  # the per-flight logs (sitl.mavlink.logs), when the process keeps them
+        )
 
     def _new_encoder(self) -> mavlink2.MAVLink:
         mav = mavlink2.MAVLink(None, srcSystem=self.system_id, srcComponent=1)
@@ -218,7 +230,11 @@ class MavlinkLink:
     def forget_silent(self, now_wall_s: float) -> None:
         """Stop sending to UDP peers (not configured destinations) silent for longer than ``peer_timeout_s``."""
         for address, peer in list(self.peers.items()):
-            if not peer.configured and peer.stream is None and now_wall_s - peer.last_heard_wall_s > self.peer_timeout_s:
+            if (
+                not peer.configured
+                and peer.stream is None
+                and now_wall_s - peer.last_heard_wall_s > self.peer_timeout_s
+            ):
                 del self.peers[address]
                 LOG.info("peer %s:%d silent for %.0f s: no longer a recipient", *address, self.peer_timeout_s)
 
@@ -257,8 +273,9 @@ class MavlinkLink:
                 return
             stream.setblocking(False)
             stream.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            peer = Peer(("tcp", *address), self._new_parser(), self._new_encoder(), dict(self.default_intervals),
-                        stream=stream)
+            peer = Peer(
+                ("tcp", *address), self._new_parser(), self._new_encoder(), dict(self.default_intervals), stream=stream
+            )
             self._tcp_peers[stream.fileno()] = peer
             self.peers[peer.address] = peer
             LOG.info("new TCP client %s:%d", *address)
@@ -336,7 +353,7 @@ class MavlinkLink:
         """Send ``message`` to ``peers`` (default: all), packed for each with that link's own sequence number (so a
         ground station's loss count is right); the telemetry log gets it once."""
         logged = False
-        for peer in (self.peers.values() if peers is None else peers):
+        for peer in self.peers.values() if peers is None else peers:
             try:
                 buffer = message.pack(peer.encoder)
             except (struct.error, OverflowError, ValueError):  # a value outside its field: saturate, once

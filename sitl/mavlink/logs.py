@@ -65,7 +65,7 @@ class FlightLogs:
         """Open the next log (at arming); its id."""
         self.stop()
         self._writing_id = max((e.log_id for e in self.entries()), default=0) + 1
-        self._writing = open(self._path(self._writing_id), "wb")
+        self._writing = open(self._path(self._writing_id), "wb")  # noqa: SIM115 (open until stop())
         return self._writing_id
 
     def write(self, stamped_packet: bytes) -> None:

@@ -38,29 +38,58 @@ CAPACITY = {M.MAV_MISSION_TYPE_MISSION: 700, M.MAV_MISSION_TYPE_FENCE: 100, M.MA
 
 #: Frames an item may use: global positions (absolute, relative to home; float or int), and MISSION for commands
 #: without a position.
-GLOBAL_FRAMES = frozenset({M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT,
-                           M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+GLOBAL_FRAMES = frozenset(
+    {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+)
 MISSION_FRAMES = GLOBAL_FRAMES | {M.MAV_FRAME_MISSION}
 #: Commands each mission type accepts (the mission executor flies the MISSION ones; see docs/sitl.md).
 COMMANDS = {
-    M.MAV_MISSION_TYPE_MISSION: frozenset({
-        M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME,
-        M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_NAV_LAND, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_DO_JUMP,
-        M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_CONDITION_YAW}),
-    M.MAV_MISSION_TYPE_FENCE: frozenset({
-        M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-        M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION}),
+    M.MAV_MISSION_TYPE_MISSION: frozenset(
+        {
+            M.MAV_CMD_NAV_WAYPOINT,
+            M.MAV_CMD_NAV_LOITER_UNLIM,
+            M.MAV_CMD_NAV_LOITER_TIME,
+            M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            M.MAV_CMD_NAV_LAND,
+            M.MAV_CMD_NAV_TAKEOFF,
+            M.MAV_CMD_DO_JUMP,
+            M.MAV_CMD_DO_CHANGE_SPEED,
+            M.MAV_CMD_CONDITION_YAW,
+        }
+    ),
+    M.MAV_MISSION_TYPE_FENCE: frozenset(
+        {
+            M.MAV_CMD_NAV_FENCE_RETURN_POINT,
+            M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+            M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+            M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        }
+    ),
     M.MAV_MISSION_TYPE_RALLY: frozenset({M.MAV_CMD_NAV_RALLY_POINT}),
 }
 #: Commands whose x, y, z are a position (checked as latitude, longitude, altitude).
-POSITIONED = frozenset({
-    M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LOITER_UNLIM, M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_LAND,
-    M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_FENCE_RETURN_POINT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-    M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-    M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, M.MAV_CMD_NAV_RALLY_POINT})
-_INVALID_PARAM = (M.MAV_MISSION_INVALID_PARAM1, M.MAV_MISSION_INVALID_PARAM2, M.MAV_MISSION_INVALID_PARAM3,
-                  M.MAV_MISSION_INVALID_PARAM4)
+POSITIONED = frozenset(
+    {
+        M.MAV_CMD_NAV_WAYPOINT,
+        M.MAV_CMD_NAV_LOITER_UNLIM,
+        M.MAV_CMD_NAV_LOITER_TIME,
+        M.MAV_CMD_NAV_LAND,
+        M.MAV_CMD_NAV_TAKEOFF,
+        M.MAV_CMD_NAV_FENCE_RETURN_POINT,
+        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        M.MAV_CMD_NAV_RALLY_POINT,
+    }
+)
+_INVALID_PARAM = (
+    M.MAV_MISSION_INVALID_PARAM1,
+    M.MAV_MISSION_INVALID_PARAM2,
+    M.MAV_MISSION_INVALID_PARAM3,
+    M.MAV_MISSION_INVALID_PARAM4,
+)
 
 
 @dataclass(frozen=True)
@@ -253,9 +282,21 @@ def item_from_message(message: mavlink2.MAVLink_message) -> MissionItem:
     x, y = message.x, message.y
     if message.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM:
         x, y = to_fixed(x, message.frame), to_fixed(y, message.frame)
-    return MissionItem(message.seq, message.frame, message.command, message.current, message.autocontinue,
-                       message.param1, message.param2, message.param3, message.param4, int(x), int(y), message.z,
-                       getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION))
+    return MissionItem(
+        message.seq,
+        message.frame,
+        message.command,
+        message.current,
+        message.autocontinue,
+        message.param1,
+        message.param2,
+        message.param3,
+        message.param4,
+        int(x),
+        int(y),
+        message.z,
+        getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION),
+    )
 
 
 def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_message:
@@ -270,13 +311,40 @@ def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_me
     item = reply.item
     assert item is not None
     if float_item:
-        return M.MAVLink_mission_item_message(reply.system, reply.component, item.seq, item.frame, item.command,
-                                              item.current, item.autocontinue, item.param1, item.param2,
-                                              item.param3, item.param4, from_fixed(item.x, item.frame),
-                                              from_fixed(item.y, item.frame), item.z, item.mission_type)
-    return M.MAVLink_mission_item_int_message(reply.system, reply.component, item.seq, item.frame, item.command,
-                                              item.current, item.autocontinue, item.param1, item.param2, item.param3,
-                                              item.param4, item.x, item.y, item.z, item.mission_type)
+        return M.MAVLink_mission_item_message(
+            reply.system,
+            reply.component,
+            item.seq,
+            item.frame,
+            item.command,
+            item.current,
+            item.autocontinue,
+            item.param1,
+            item.param2,
+            item.param3,
+            item.param4,
+            from_fixed(item.x, item.frame),
+            from_fixed(item.y, item.frame),
+            item.z,
+            item.mission_type,
+        )
+    return M.MAVLink_mission_item_int_message(
+        reply.system,
+        reply.component,
+        item.seq,
+        item.frame,
+        item.command,
+        item.current,
+        item.autocontinue,
+        item.param1,
+        item.param2,
+        item.param3,
+        item.param4,
+        item.x,
+        item.y,
+        item.z,
+        item.mission_type,
+    )
 
 
 WPL_HEADER = "QGC WPL 110"
@@ -306,8 +374,9 @@ def load_wpl(path: Path) -> tuple[MissionItem, ...]:
             autocontinue = int(fields[11])
         except ValueError as error:
             raise MissionFileError(f"{path}:{number}: {error}") from None
-        item = MissionItem(seq, frame, command, current, autocontinue, p1, p2, p3, p4, to_fixed(x, frame),
-                           to_fixed(y, frame), z)
+        item = MissionItem(
+            seq, frame, command, current, autocontinue, p1, p2, p3, p4, to_fixed(x, frame), to_fixed(y, frame), z
+        )
         if seq != len(items):
             raise MissionFileError(f"{path}:{number}: item {seq} where {len(items)} was expected")
         result = check_item(item)
@@ -322,11 +391,21 @@ def wpl_text(items: tuple[MissionItem, ...]) -> str:
     """The QGC WPL 110 text of ``items`` (what :func:`load_wpl` reads back)."""
     rows = [WPL_HEADER]
     for item in items:
-        rows.append("\t".join([str(item.seq), str(item.current), str(item.frame), str(item.command),
-                               *(f"{v:.8g}" for v in (item.param1, item.param2, item.param3, item.param4)),
-                               f"{from_fixed(item.x, item.frame):.10f}", f"{from_fixed(item.y, item.frame):.10f}",
-                               f"{item.z:.6f}",
-                               str(item.autocontinue)]))
+        rows.append(
+            "\t".join(
+                [
+                    str(item.seq),
+                    str(item.current),
+                    str(item.frame),
+                    str(item.command),
+                    *(f"{v:.8g}" for v in (item.param1, item.param2, item.param3, item.param4)),
+                    f"{from_fixed(item.x, item.frame):.10f}",
+                    f"{from_fixed(item.y, item.frame):.10f}",
+                    f"{item.z:.6f}",
+                    str(item.autocontinue),
+                ]
+            )
+        )
     return "\n".join(rows) + "\n"
 
 
@@ -337,8 +416,9 @@ def save_wpl(path: Path, items: tuple[MissionItem, ...]) -> None:
     os.replace(temporary, path)
 
 
-def mission_steps(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float,
-                  home_alt_m: float) -> tuple[MissionStep, ...]:
+def mission_steps(
+    items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float, home_alt_m: float
+) -> tuple[MissionStep, ...]:
     """The executor's steps (:mod:`autopilot.mission`, seed frame) of a stored MISSION: every item after item 0 (home).
     Latitude and longitude both 0 mean "where the vehicle is" (NaN), as an altitude of 0 does (ArduPilot's defaults);
     GLOBAL frames' altitudes are above mean sea level, the RELATIVE_ALT ones above home."""
@@ -351,28 +431,34 @@ def mission_steps(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_
             if item.z != 0.0:
                 relative = item.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
                 up = item.z if relative else item.z - home_alt_m
-        steps.append(MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3,
-                                 item.param4))
+        steps.append(
+            MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3, item.param4)
+        )
     return tuple(steps)
 
 
 def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float) -> FenceZones:
     """The geofence's zones (:mod:`autopilot.fence`, seed frame) from stored FENCE items: runs of polygon vertices
     (param1 the vertex count of their polygon) and circles (param1 the radius [m]); the return point is not used."""
+
     def seed_xy(item: MissionItem) -> tuple[float, float]:
         north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
         return north, -east
 
-    polygons: dict[int, list[np.ndarray]] = {M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: [],
-                                             M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: []}
-    circles: dict[int, list[tuple[float, float, float]]] = {M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: [],
-                                                            M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: []}
+    polygons: dict[int, list[np.ndarray]] = {
+        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: [],
+        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: [],
+    }
+    circles: dict[int, list[tuple[float, float, float]]] = {
+        M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: [],
+        M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: [],
+    }
     index = 0
     while index < len(items):
         item = items[index]
         if item.command in polygons:
             count = max(3, int(item.param1))
-            run = [seed_xy(v) for v in items[index:index + count] if v.command == item.command]
+            run = [seed_xy(v) for v in items[index : index + count] if v.command == item.command]
             if len(run) >= 3:
                 polygons[item.command].append(np.array(run))
             index += len(run) or 1
@@ -380,7 +466,9 @@ def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_de
         if item.command in circles:
             circles[item.command].append((*seed_xy(item), float(item.param1)))
         index += 1
-    return FenceZones(tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION]),
-                      tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION]),
-                      tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION]),
-                      tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION]))
+    return FenceZones(
+        tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION]),
+        tuple(polygons[M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION]),
+        tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION]),
+        tuple(circles[M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION]),
+    )

@@ -74,8 +74,9 @@ class ParameterStore:
         """PARAM_VALUE of parameter ``index``."""
         definition = DEFINITIONS[index]
         kind = M.MAV_PARAM_TYPE_INT32 if definition.integer else M.MAV_PARAM_TYPE_REAL32
-        return M.MAVLink_param_value_message(definition.name.encode(), float(self.values[definition.name]), kind,
-                                             len(DEFINITIONS), index)
+        return M.MAVLink_param_value_message(
+            definition.name.encode(), float(self.values[definition.name]), kind, len(DEFINITIONS), index
+        )
 
     def index_of(self, name: str, index: int = -1) -> int | None:
         """The table index of a PARAM_REQUEST_READ (by index when ≥ 0, else by name); None when unknown."""

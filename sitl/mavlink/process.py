@@ -15,8 +15,8 @@ import logging
 import math
 import select
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -62,8 +62,13 @@ from sitl.world.sim_parameters import SIM_BY_NAME, battery_model, engine_efficie
 
 LOG = logging.getLogger("sitl")
 M = mavlink2
-_MISSION_NAMES = {M.MAV_MISSION_TYPE_MISSION: "Mission", M.MAV_MISSION_TYPE_FENCE: "Fence",
-                  M.MAV_MISSION_TYPE_RALLY: "Rally"}
+_MISSION_NAMES = {
+    M.MAV_MISSION_TYPE_MISSION: "Mission",
+    M.MAV_MISSION_TYPE_FENCE: "Fence",
+    M.MAV_MISSION_TYPE_RALLY: "Rally",
+}
+
+
 def catch_up_limit_s(speedup: float) -> float:
     """How far [sim s] the vehicle may fall behind its clock and still catch up; beyond it re-anchors (SITL lagging).
     So in any wall window, sim time advanced ≤ speedup × window + this."""
@@ -77,10 +82,19 @@ class VehicleProcess:
     """The SITL vehicle: see the module docstring. ``home``: where the local origin is; ``heading_deg``: the initial
     heading (NED, degrees from north)."""
 
-    def __init__(self, link: MavlinkLink, speedup: float, home: Home, heading_deg: float,
-                 parameters: ParameterStore, mission_file: Path | None = None,
-                 mission: tuple[MissionItem, ...] = (), world: WorldProfile = IDEAL, nav: str = "truth",
-                 log_dir: Path | None = None) -> None:
+    def __init__(
+        self,
+        link: MavlinkLink,
+        speedup: float,
+        home: Home,
+        heading_deg: float,
+        parameters: ParameterStore,
+        mission_file: Path | None = None,
+        mission: tuple[MissionItem, ...] = (),
+        world: WorldProfile = IDEAL,
+        nav: str = "truth",
+        log_dir: Path | None = None,
+    ) -> None:
         self.link = link
         self.logs = FlightLogs(log_dir) if log_dir is not None else None  # a log per arming (sitl.mavlink.logs)
         self._log_peer: Peer | None = None  # who asked for LOG_DATA
@@ -95,8 +109,12 @@ class VehicleProcess:
         except (ParameterError, GaitError) as error:
             self.configuration_error = str(error)
             configuration = build_configuration(default_values())
-        self.vehicle = SimulatedVehicle(configuration, parameters["IDLE_SPEED"],
-                                        world=world_from_sim_values(world, parameters.values, home.lat_deg), nav=nav)
+        self.vehicle = SimulatedVehicle(
+            configuration,
+            parameters["IDLE_SPEED"],
+            world=world_from_sim_values(world, parameters.values, home.lat_deg),
+            nav=nav,
+        )
         self.vehicle.set_engine_efficiency(engine_efficiency(parameters.values))
         self.battery = Battery(battery_model(parameters.values))
         self.vehicle.set_gps_disabled(not parameters.values["SIM_GPS1_ENABLE"])
@@ -126,17 +144,24 @@ class VehicleProcess:
         self.missions = {t: MissionProtocol(t) for t in CAPACITY}
         self.missions[M.MAV_MISSION_TYPE_MISSION].items = mission
         self.missions[M.MAV_MISSION_TYPE_MISSION].home = MissionItem(
-            0, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, x=int(round(home.lat_deg * 1e7)),
-            y=int(round(home.lon_deg * 1e7)), z=home.alt_m)
+            0,
+            M.MAV_FRAME_GLOBAL,
+            M.MAV_CMD_NAV_WAYPOINT,
+            x=int(round(home.lat_deg * 1e7)),
+            y=int(round(home.lon_deg * 1e7)),
+            z=home.alt_m,
+        )
         self.mission_current = 0  # the item AUTO would fly (MISSION_CURRENT); 0 is home
         self._mission_changed()
 
     def _mission_changed(self) -> None:
         """Hand the stored mission to the mode logic as steps in the seed frame (AUTO flies them)."""
-        self.modes.mission = mission_steps(self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg,
-                                           self.home.lon_deg, self.home.alt_m)
-        self.modes.fence_zones = fence_zones(self.missions[M.MAV_MISSION_TYPE_FENCE].items, self.home.lat_deg,
-                                             self.home.lon_deg)
+        self.modes.mission = mission_steps(
+            self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg, self.home.lon_deg, self.home.alt_m
+        )
+        self.modes.fence_zones = fence_zones(
+            self.missions[M.MAV_MISSION_TYPE_FENCE].items, self.home.lat_deg, self.home.lon_deg
+        )
 
     def set_home(self, home_m: np.ndarray) -> None:
         """Home moves to ``home_m`` (seed frame): RTL returns there and HOME_POSITION reports it; the local origin
@@ -156,15 +181,21 @@ class VehicleProcess:
 
     def position_m(self) -> np.ndarray:
         """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""
-        return self.vehicle.navigation[NAV_POSITION:NAV_POSITION + 3]
+        return self.vehicle.navigation[NAV_POSITION : NAV_POSITION + 3]
 
     def _apply_mode_parameters(self) -> None:
         v = self.parameters
         self.modes.waypoints = WaypointSettings(  # ArduPilot's units on the wire: cm, cm/s, ms
-            speed_m_s=v["WPNAV_SPEED"] / 100.0, accel_m_s2=v["WPNAV_ACCEL"] / 100.0, radius_m=v["WPNAV_RADIUS"] / 100.0,
-            speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0, speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
-            land_speed_m_s=v["LAND_SPEED"] / 100.0, rtl_altitude_m=v["RTL_ALT"] / 100.0,
-            rtl_speed_m_s=v["RTL_SPEED"] / 100.0, rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0)
+            speed_m_s=v["WPNAV_SPEED"] / 100.0,
+            accel_m_s2=v["WPNAV_ACCEL"] / 100.0,
+            radius_m=v["WPNAV_RADIUS"] / 100.0,
+            speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0,
+            speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
+            land_speed_m_s=v["LAND_SPEED"] / 100.0,
+            rtl_altitude_m=v["RTL_ALT"] / 100.0,
+            rtl_speed_m_s=v["RTL_SPEED"] / 100.0,
+            rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0,
+        )
         self.modes.disarm_delay_s = v["DISARM_DELAY"]
         self.modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))
         self.modes.crash_check = bool(v["FS_CRASH_CHECK"])
@@ -176,11 +207,23 @@ class VehicleProcess:
         self.modes.ekf_threshold = v["FS_EKF_THRESH"]
         self.modes.target_timeout_s = v["GUID_TIMEOUT"]
         self.modes.battery_settings = BatterySettings(
-            v["BATT_CAPACITY"], v["BATT_LOW_VOLT"], v["BATT_CRT_VOLT"], v["BATT_LOW_MAH"], v["BATT_CRT_MAH"],
-            v["BATT_LOW_TIMER"], int(v["BATT_FS_LOW_ACT"]), int(v["BATT_FS_CRT_ACT"]))
-        self.modes.fence = FenceSettings(bool(v["FENCE_ENABLE"]), FenceType(int(v["FENCE_TYPE"])),
-                                         int(v["FENCE_ACTION"]), v["FENCE_ALT_MAX"], v["FENCE_RADIUS"],
-                                         v["FENCE_MARGIN"])
+            v["BATT_CAPACITY"],
+            v["BATT_LOW_VOLT"],
+            v["BATT_CRT_VOLT"],
+            v["BATT_LOW_MAH"],
+            v["BATT_CRT_MAH"],
+            v["BATT_LOW_TIMER"],
+            int(v["BATT_FS_LOW_ACT"]),
+            int(v["BATT_FS_CRT_ACT"]),
+        )
+        self.modes.fence = FenceSettings(
+            bool(v["FENCE_ENABLE"]),
+            FenceType(int(v["FENCE_TYPE"])),
+            int(v["FENCE_ACTION"]),
+            v["FENCE_ALT_MAX"],
+            v["FENCE_RADIUS"],
+            v["FENCE_MARGIN"],
+        )
         self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
         self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
 
@@ -250,8 +293,9 @@ class VehicleProcess:
             ready()
         self.wall_start = time.monotonic()
         self.sim_start = self.vehicle.time_s
-        self.statustext(f"sitl-tiltrotor {'.'.join(map(str, VERSION))}: {self.vehicle.gait.label}, speedup "
-                        f"{self.speedup:g}")
+        self.statustext(
+            f"sitl-tiltrotor {'.'.join(map(str, VERSION))}: {self.vehicle.gait.label}, speedup {self.speedup:g}"
+        )
         while self.running and self.vehicle.time_s < stop_after_sim_s:
             now = time.monotonic()
             target_sim = self.sim_start + self.speedup * (now - self.wall_start)
@@ -308,8 +352,9 @@ class VehicleProcess:
         if self._log_peer is not None:
             for chunk in self.logs.pending_data():
                 data = chunk.data + bytes(LOG_DATA_BYTES - len(chunk.data))
-                self.link.send(M.MAVLink_log_data_message(chunk.log_id, chunk.offset, len(chunk.data), data),
-                               [self._log_peer])
+                self.link.send(
+                    M.MAVLink_log_data_message(chunk.log_id, chunk.offset, len(chunk.data), data), [self._log_peer]
+                )
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
         """Sign with ``key`` (None: stop signing) and keep it in the signing file beside --params (if any)."""
@@ -369,8 +414,14 @@ class VehicleProcess:
         horizontal, vertical, attitude = self.vehicle.navigation_sigma()
         ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
         nav = self.vehicle.navigation
-        command = self.modes.update(self.vehicle.time_s, nav[NAV_POSITION:NAV_POSITION + 3], self.on_ground, silent,
-                                    ratio, self._flight_check(nav) if self.modes.flying else None)
+        command = self.modes.update(
+            self.vehicle.time_s,
+            nav[NAV_POSITION : NAV_POSITION + 3],
+            self.on_ground,
+            silent,
+            ratio,
+            self._flight_check(nav) if self.modes.flying else None,
+        )
         self.announce_events()
         if self.modes.mode == Mode.AUTO:
             self.mission_current = self.modes.mission_current
@@ -381,11 +432,13 @@ class VehicleProcess:
         self.modes.track(self.vehicle.flown_setpoint)
         self._view = None
         dt = ticks * self.vehicle.step_s
-        power = rotor_electrical_power_w(self.vehicle.state[ROTOR_SPEED], self.vehicle.params.drag_coefficient_nm_s2,
-                                         self.battery.model)
+        power = rotor_electrical_power_w(
+            self.vehicle.state[ROTOR_SPEED], self.vehicle.params.drag_coefficient_nm_s2, self.battery.model
+        )
         self.battery.step(power, dt)
-        self.modes.battery_reading(self.battery.voltage_v, self.battery.current_a, dt, self.vehicle.time_s,
-                                   self.position_m())
+        self.modes.battery_reading(
+            self.battery.voltage_v, self.battery.current_a, dt, self.vehicle.time_s, self.position_m()
+        )
         if report.flags & FLAG_REJECTED:
             self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
             self.modes.disarm(force=True)
@@ -400,7 +453,7 @@ class VehicleProcess:
         """What the land detector and the crash check read, from the navigation state ``nav`` (NAV_* layout) and the
         decoupler's desired attitude of the last tick (seed frame). The attitude error is the angle of R_dᵀ R:
         cos = (tr(R_dᵀ R) − 1)/2, tr(R_dᵀ R) = Σ R_d,ij R_ij."""
-        rotation = nav[NAV_ROTATION:NAV_ROTATION + 9]
+        rotation = nav[NAV_ROTATION : NAV_ROTATION + 9]
         desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad).reshape(9)
         cosine = 0.5 * (float(desired @ rotation) - 1.0)
         error = math.acos(min(1.0, max(-1.0, cosine)))
@@ -424,10 +477,10 @@ class VehicleProcess:
             self._view = VehicleView(
                 time_s=v.time_s,
                 wall_unix_us=int(time.time() * 1e6),
-                position_ned_m=frames.vector_seed_to_ned(nav[NAV_POSITION:NAV_POSITION + 3]),
-                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV_VELOCITY:NAV_VELOCITY + 3]),
-                rotation_seed=np.ascontiguousarray(nav[NAV_ROTATION:NAV_ROTATION + 9].reshape(3, 3)),
-                body_rate_flu_rad_s=nav[NAV_BODY_RATE:NAV_BODY_RATE + 3].copy(),
+                position_ned_m=frames.vector_seed_to_ned(nav[NAV_POSITION : NAV_POSITION + 3]),
+                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV_VELOCITY : NAV_VELOCITY + 3]),
+                rotation_seed=np.ascontiguousarray(nav[NAV_ROTATION : NAV_ROTATION + 9].reshape(3, 3)),
+                body_rate_flu_rad_s=nav[NAV_BODY_RATE : NAV_BODY_RATE + 3].copy(),
                 rotor_speed_rad_s=s[ROTOR_SPEED].copy(),
                 rotor_speed_max_rad_s=v.params.rotor_speed_max_rad_s,
                 tilt_rad=v.tilt_rad.copy(),
@@ -551,8 +604,9 @@ class VehicleProcess:
         if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
             valid_at = stamp
         nav = self.vehicle.navigation
-        reason = self.modes.set_target(request, valid_at, nav[NAV_POSITION:NAV_POSITION + 3],
-                                       nav[NAV_VELOCITY:NAV_VELOCITY + 3])
+        reason = self.modes.set_target(
+            request, valid_at, nav[NAV_POSITION : NAV_POSITION + 3], nav[NAV_VELOCITY : NAV_VELOCITY + 3]
+        )
         if reason and reason.startswith("target refused"):
             self.statustext(reason, M.MAV_SEVERITY_WARNING)
         elif reason:
@@ -561,9 +615,14 @@ class VehicleProcess:
 
 # --- message handlers (message id → function) ----------------------------------------------------------------------
 
+
 def _ack(process: VehicleProcess, peer: Peer, message: mavlink2.MAVLink_message, result: int) -> None:
-    process.link.send(M.MAVLink_command_ack_message(message.command, result, 0, 0, message.get_srcSystem(),
-                                                    message.get_srcComponent()), [peer])
+    process.link.send(
+        M.MAVLink_command_ack_message(
+            message.command, result, 0, 0, message.get_srcSystem(), message.get_srcComponent()
+        ),
+        [peer],
+    )
 
 
 def on_command_long(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
@@ -605,16 +664,21 @@ def on_ping(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) ->
 
 def on_file_transfer_protocol(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     payload = ftp.reply(bytes(m.payload))
-    process.link.send(M.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(), m.get_srcComponent(),
-                                                               list(payload)), [peer])
+    process.link.send(
+        M.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(), m.get_srcComponent(), list(payload)), [peer]
+    )
 
 
 def _mission(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> MissionProtocol | None:
     """The protocol of the message's mission type; an unknown type is answered UNSUPPORTED (None)."""
     protocol = process.missions.get(getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION))
     if protocol is None:
-        process.link.send(M.MAVLink_mission_ack_message(m.get_srcSystem(), m.get_srcComponent(),
-                                                        M.MAV_MISSION_UNSUPPORTED, m.mission_type), [peer])
+        process.link.send(
+            M.MAVLink_mission_ack_message(
+                m.get_srcSystem(), m.get_srcComponent(), M.MAV_MISSION_UNSUPPORTED, m.mission_type
+            ),
+            [peer],
+        )
     return protocol
 
 
@@ -639,10 +703,15 @@ def on_mission_item(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_mes
         item = item_from_message(m)
         params = commands.location_params(process, [0.0] * 4 + [float(item.x), float(item.y), item.z], item.frame)
         result = commands.do_reposition(process, peer, params)
-        process.link.send(M.MAVLink_mission_ack_message(
-            m.get_srcSystem(), m.get_srcComponent(),
-            M.MAV_MISSION_ACCEPTED if result == M.MAV_RESULT_ACCEPTED else M.MAV_MISSION_ERROR,
-            M.MAV_MISSION_TYPE_MISSION), [peer])
+        process.link.send(
+            M.MAVLink_mission_ack_message(
+                m.get_srcSystem(),
+                m.get_srcComponent(),
+                M.MAV_MISSION_ACCEPTED if result == M.MAV_RESULT_ACCEPTED else M.MAV_MISSION_ERROR,
+                M.MAV_MISSION_TYPE_MISSION,
+            ),
+            [peer],
+        )
         return
     if (protocol := _mission(process, peer, m)) is not None:
         process.send_mission_replies(peer, protocol.on_item(_source(m), item_from_message(m), time.monotonic()))
@@ -695,9 +764,17 @@ def on_param_set(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_messag
 def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     view = process.view()
     try:
-        request = local_target_request(m.type_mask, m.coordinate_frame, np.array([m.x, m.y, m.z]),
-                                       np.array([m.vx, m.vy, m.vz]), np.array([m.afx, m.afy, m.afz]), m.yaw,
-                                       m.yaw_rate, view.position_ned_m, float(view.rpy_ned_rad[2]))
+        request = local_target_request(
+            m.type_mask,
+            m.coordinate_frame,
+            np.array([m.x, m.y, m.z]),
+            np.array([m.vx, m.vy, m.vz]),
+            np.array([m.afx, m.afy, m.afz]),
+            m.yaw,
+            m.yaw_rate,
+            view.position_ned_m,
+            float(view.rpy_ned_rad[2]),
+        )
     except UnsupportedFrame as error:
         process.stop_guided(f"{error}: stopping")
         return
@@ -717,8 +794,9 @@ def on_log_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink
     last = logs[-1].log_id if logs else 0
     listed = [e for e in logs if m.start <= e.log_id <= m.end]
     for entry in listed:
-        process.link.send(M.MAVLink_log_entry_message(entry.log_id, len(logs), last, entry.time_utc, entry.size),
-                          [peer])
+        process.link.send(
+            M.MAVLink_log_entry_message(entry.log_id, len(logs), last, entry.time_utc, entry.size), [peer]
+        )
     if not listed:
         process.link.send(M.MAVLink_log_entry_message(0, len(logs), last, 0, 0), [peer])
 
@@ -744,8 +822,9 @@ def on_log_request_end(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_
 
 def on_set_home_position(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     """SET_HOME_POSITION: latitude, longitude [degE7], altitude [mm above mean sea level]."""
-    params = commands.location_params(process, [0.0] * 4 + [float(m.latitude), float(m.longitude), m.altitude * 1e-3],
-                                      M.MAV_FRAME_GLOBAL_INT)
+    params = commands.location_params(
+        process, [0.0] * 4 + [float(m.latitude), float(m.longitude), m.altitude * 1e-3], M.MAV_FRAME_GLOBAL_INT
+    )
     if commands.do_set_home(process, peer, params) != M.MAV_RESULT_ACCEPTED:
         process.statustext("SET_HOME_POSITION refused: location out of range", M.MAV_SEVERITY_WARNING)
 
@@ -757,8 +836,14 @@ def on_set_position_target_global_int(process: VehicleProcess, peer: Peer, m: ma
         return
     north, east = process.home.to_local(m.lat_int * 1e-7, m.lon_int * 1e-7)
     altitude = m.alt if m.coordinate_frame in relative else m.alt - process.home.alt_m
-    request = global_target_request(m.type_mask, np.array([north, east, -altitude]), np.array([m.vx, m.vy, m.vz]),
-                                    np.array([m.afx, m.afy, m.afz]), m.yaw, m.yaw_rate)
+    request = global_target_request(
+        m.type_mask,
+        np.array([north, east, -altitude]),
+        np.array([m.vx, m.vy, m.vz]),
+        np.array([m.afx, m.afy, m.afz]),
+        m.yaw,
+        m.yaw_rate,
+    )
     process.set_target(m, request)
 
 

@@ -8,9 +8,9 @@ Frames: NED world, FRD body (:mod:`autopilot.frames`); home is the local origin 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -65,20 +65,36 @@ DEFAULT_INTERVALS_S: dict[int, float] = {
 }
 # REQUEST_DATA_STREAM groups (MAV_DATA_STREAM) → messages.
 DATA_STREAMS: dict[int, tuple[int, ...]] = {
-    M.MAV_DATA_STREAM_RAW_SENSORS: (M.MAVLINK_MSG_ID_RAW_IMU, M.MAVLINK_MSG_ID_SCALED_IMU,
-                                    M.MAVLINK_MSG_ID_SCALED_PRESSURE),
-    M.MAV_DATA_STREAM_EXTENDED_STATUS: (M.MAVLINK_MSG_ID_SYS_STATUS, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                                        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
-                                        M.MAVLINK_MSG_ID_MISSION_CURRENT, M.MAVLINK_MSG_ID_GPS_RAW_INT,
-                                        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, M.MAVLINK_MSG_ID_FENCE_STATUS,
-                                        M.MAVLINK_MSG_ID_BATTERY_STATUS),
+    M.MAV_DATA_STREAM_RAW_SENSORS: (
+        M.MAVLINK_MSG_ID_RAW_IMU,
+        M.MAVLINK_MSG_ID_SCALED_IMU,
+        M.MAVLINK_MSG_ID_SCALED_PRESSURE,
+    ),
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: (
+        M.MAVLINK_MSG_ID_SYS_STATUS,
+        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+        M.MAVLINK_MSG_ID_MISSION_CURRENT,
+        M.MAVLINK_MSG_ID_GPS_RAW_INT,
+        M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+        M.MAVLINK_MSG_ID_FENCE_STATUS,
+        M.MAVLINK_MSG_ID_BATTERY_STATUS,
+    ),
     M.MAV_DATA_STREAM_POSITION: (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
-    M.MAV_DATA_STREAM_EXTRA1: (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-                               M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SIMSTATE,
-                               M.MAVLINK_MSG_ID_SIM_STATE),
+    M.MAV_DATA_STREAM_EXTRA1: (
+        M.MAVLINK_MSG_ID_ATTITUDE,
+        M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+        M.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+        M.MAVLINK_MSG_ID_SIMSTATE,
+        M.MAVLINK_MSG_ID_SIM_STATE,
+    ),
     M.MAV_DATA_STREAM_EXTRA2: (M.MAVLINK_MSG_ID_VFR_HUD,),
-    M.MAV_DATA_STREAM_EXTRA3: (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
-                               M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, M.MAVLINK_MSG_ID_EKF_STATUS_REPORT),
+    M.MAV_DATA_STREAM_EXTRA3: (
+        M.MAVLINK_MSG_ID_SYSTEM_TIME,
+        M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS,
+        M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT,
+        M.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+    ),
 }
 DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values() for m in group)
 
@@ -178,20 +194,34 @@ class VehicleView:
     def collective_thrust(self) -> float:
         """Σϖᵢ²/(4 ϖ_max²): 0 stopped, 1 every rotor at its limit."""
         w1, w2, w3, w4 = (float(x) for x in self.rotor_speed_rad_s)
-        return (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4) / (4.0 * self.rotor_speed_max_rad_s ** 2)
+        return (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4) / (4.0 * self.rotor_speed_max_rad_s**2)
 
 
 Encoder = Callable[[VehicleView], list]
 
 # What a vehicle of ArduPilot's reports as present, enabled and healthy (the sensors are ideal until the sensors
 # issue gives them noise and failures): gyro, accelerometer, magnetometer, barometer, GPS, AHRS, motor outputs.
-_SENSORS = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL | M.MAV_SYS_STATUS_SENSOR_3D_MAG
-            | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS | M.MAV_SYS_STATUS_AHRS
-            | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+_SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+)
 # A simulated GPS: a 3-D fix of the truth, with the quality figures of a good receiver (HDOP 1.21, 10 satellites).
 # EKF_STATUS_REPORT of a healthy filter: attitude, velocity and absolute and relative position estimates valid.
-_EKF_FLAGS = (M.EKF_ATTITUDE | M.EKF_VELOCITY_HORIZ | M.EKF_VELOCITY_VERT | M.EKF_POS_HORIZ_REL | M.EKF_POS_HORIZ_ABS
-              | M.EKF_POS_VERT_ABS | M.EKF_PRED_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_ABS)
+_EKF_FLAGS = (
+    M.EKF_ATTITUDE
+    | M.EKF_VELOCITY_HORIZ
+    | M.EKF_VELOCITY_VERT
+    | M.EKF_POS_HORIZ_REL
+    | M.EKF_POS_HORIZ_ABS
+    | M.EKF_POS_VERT_ABS
+    | M.EKF_PRED_POS_HORIZ_REL
+    | M.EKF_PRED_POS_HORIZ_ABS
+)
 
 
 def heartbeat(v: VehicleView) -> list:
@@ -200,22 +230,39 @@ def heartbeat(v: VehicleView) -> list:
     if v.armed:
         base |= M.MAV_MODE_FLAG_SAFETY_ARMED
     status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
-    return [M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status,
-                                        3)]
+    return [
+        M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status, 3)
+    ]
 
 
 def sys_status(v: VehicleView) -> list:
     # GEOFENCE present and enabled with FENCE_ENABLE, healthy unless breached (also when off: a ground station reads a
     # missing health bit as "fence breach"), as ArduPilot reports it.
     fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence_enabled else 0
-    health = _SENSORS | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence_breached else 0) | \
-        (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
+    health = (
+        _SENSORS
+        | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence_breached else 0)
+        | (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
+    )
     battery = M.MAV_SYS_STATUS_SENSOR_BATTERY
     health |= battery if v.battery_level == 0 else 0
-    return [M.MAVLink_sys_status_message(_SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
-                                         _SENSORS | fence | battery, health, 0,
-                                         wire_int(v.battery_voltage_v * 1000), wire_int(v.battery_current_a * 100),
-                                         v.battery_remaining_pct, 0, 0, 0, 0, 0, 0)]
+    return [
+        M.MAVLink_sys_status_message(
+            _SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
+            _SENSORS | fence | battery,
+            health,
+            0,
+            wire_int(v.battery_voltage_v * 1000),
+            wire_int(v.battery_current_a * 100),
+            v.battery_remaining_pct,
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+    ]
 
 
 _CHARGE_STATE = (M.MAV_BATTERY_CHARGE_STATE_OK, M.MAV_BATTERY_CHARGE_STATE_LOW, M.MAV_BATTERY_CHARGE_STATE_CRITICAL)
@@ -225,10 +272,21 @@ def battery_status(v: VehicleView) -> list:
     """BATTERY_STATUS: one LiPo pack; its voltage in voltages[0] (cells unknown, as ArduPilot without cell monitoring),
     current [cA], charge [mAh] and energy [hJ] used, remaining %, the failsafe level as charge state."""
     voltages = [min(65534, wire_int(v.battery_voltage_v * 1000))] + [65535] * 9
-    return [M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, voltages,
-                                             wire_int(v.battery_current_a * 100), wire_int(v.battery_consumed_mah),
-                                             wire_int(v.battery_consumed_j / 100.0), v.battery_remaining_pct, 0,
-                                             _CHARGE_STATE[v.battery_level])]
+    return [
+        M.MAVLink_battery_status_message(
+            0,
+            M.MAV_BATTERY_FUNCTION_ALL,
+            M.MAV_BATTERY_TYPE_LIPO,
+            32767,
+            voltages,
+            wire_int(v.battery_current_a * 100),
+            wire_int(v.battery_consumed_mah),
+            wire_int(v.battery_consumed_j / 100.0),
+            v.battery_remaining_pct,
+            0,
+            _CHARGE_STATE[v.battery_level],
+        )
+    ]
 
 
 def fence_status(v: VehicleView) -> list:
@@ -236,10 +294,22 @@ def fence_status(v: VehicleView) -> list:
     the last [ms since boot]; mitigation not reported (UNKNOWN)."""
     if not v.fence_enabled:
         return []
-    kind = (M.FENCE_BREACH_BOUNDARY if v.fence_breached & ~1 else M.FENCE_BREACH_MAXALT if v.fence_breached
-            else M.FENCE_BREACH_NONE)
-    return [M.MAVLink_fence_status_message(1 if v.fence_breached else 0, min(v.fence_breach_count, 65535), kind,
-                                           v.fence_breach_time_ms, M.FENCE_MITIGATE_UNKNOWN)]
+    kind = (
+        M.FENCE_BREACH_BOUNDARY
+        if v.fence_breached & ~1
+        else M.FENCE_BREACH_MAXALT
+        if v.fence_breached
+        else M.FENCE_BREACH_NONE
+    )
+    return [
+        M.MAVLink_fence_status_message(
+            1 if v.fence_breached else 0,
+            min(v.fence_breach_count, 65535),
+            kind,
+            v.fence_breach_time_ms,
+            M.FENCE_MITIGATE_UNKNOWN,
+        )
+    ]
 
 
 def system_time(v: VehicleView) -> list:
@@ -251,17 +321,26 @@ def attitude(v: VehicleView) -> list:
 
 
 def attitude_quaternion(v: VehicleView) -> list:
-    return [M.MAVLink_attitude_quaternion_message(v.time_boot_ms, *v.quaternion_ned, *v.rates_frd_rad_s,
-                                                  [0.0, 0.0, 0.0, 0.0])]
+    return [
+        M.MAVLink_attitude_quaternion_message(
+            v.time_boot_ms, *v.quaternion_ned, *v.rates_frd_rad_s, [0.0, 0.0, 0.0, 0.0]
+        )
+    ]
 
 
 def attitude_target(v: VehicleView) -> list:
     """The decoupler's desired (φ, θ) and the setpoint's ψ; rates not given, thrust as in VFR_HUD (0..1)."""
     q = frames.quaternion_seed_to_ned(frames.quaternion_from_euler(np.asarray(v.desired_rpy_seed_rad)))
-    ignore_rates = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-                    | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
-    return [M.MAVLink_attitude_target_message(v.time_boot_ms, ignore_rates, [float(x) for x in q], 0.0, 0.0, 0.0,
-                                              v.collective_thrust)]
+    ignore_rates = (
+        M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+        | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+        | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE
+    )
+    return [
+        M.MAVLink_attitude_target_message(
+            v.time_boot_ms, ignore_rates, [float(x) for x in q], 0.0, 0.0, 0.0, v.collective_thrust
+        )
+    ]
 
 
 def local_position_ned(v: VehicleView) -> list:
@@ -272,9 +351,17 @@ def global_position_int(v: VehicleView) -> list:
     north, east, down = v.position_ned_m
     lat, lon = v.home.to_global(north, east)
     heading = wire_int(math.degrees(v.rpy_ned_rad[2]) % 360.0 * 100.0) % 36000
-    return [M.MAVLink_global_position_int_message(
-        v.time_boot_ms, wire_int(lat * 1e7), wire_int(lon * 1e7), wire_int((v.home.alt_m - down) * 1000),
-        wire_int(-down * 1000), *(wire_int(x * 100) for x in v.velocity_ned_m_s), heading)]
+    return [
+        M.MAVLink_global_position_int_message(
+            v.time_boot_ms,
+            wire_int(lat * 1e7),
+            wire_int(lon * 1e7),
+            wire_int((v.home.alt_m - down) * 1000),
+            wire_int(-down * 1000),
+            *(wire_int(x * 100) for x in v.velocity_ned_m_s),
+            heading,
+        )
+    ]
 
 
 def home_position(v: VehicleView) -> list:
@@ -282,9 +369,21 @@ def home_position(v: VehicleView) -> list:
     local NED position."""
     north, east, down = (float(x) for x in v.home_ned_m)
     lat, lon = v.home.to_global(north, east)
-    return [M.MAVLink_home_position_message(wire_int(lat * 1e7), wire_int(lon * 1e7),
-                                            wire_int((v.home.alt_m - down) * 1000), north, east, down,
-                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, v.wall_unix_us)]
+    return [
+        M.MAVLink_home_position_message(
+            wire_int(lat * 1e7),
+            wire_int(lon * 1e7),
+            wire_int((v.home.alt_m - down) * 1000),
+            north,
+            east,
+            down,
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+            v.wall_unix_us,
+        )
+    ]
 
 
 def extended_sys_state(v: VehicleView) -> list:
@@ -299,15 +398,25 @@ def extended_sys_state(v: VehicleView) -> list:
 
 def vfr_hud(v: VehicleView) -> list:
     ground_speed = math.hypot(float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1]))
-    return [M.MAVLink_vfr_hud_message(ground_speed, ground_speed, wire_int(math.degrees(v.rpy_ned_rad[2]) // 1 % 360),
-                                      wire_int(100 * v.collective_thrust), float(v.home.alt_m - v.position_ned_m[2]),
-                                      float(-v.velocity_ned_m_s[2]))]
+    return [
+        M.MAVLink_vfr_hud_message(
+            ground_speed,
+            ground_speed,
+            wire_int(math.degrees(v.rpy_ned_rad[2]) // 1 % 360),
+            wire_int(100 * v.collective_thrust),
+            float(v.home.alt_m - v.position_ned_m[2]),
+            float(-v.velocity_ned_m_s[2]),
+        )
+    ]
 
 
 def position_target_local_ned(v: VehicleView) -> list:
     """The propagated target the autopilot is flying."""
-    return [M.MAVLink_position_target_local_ned_message(v.time_boot_ms, M.MAV_FRAME_LOCAL_NED, 0, *v.target_ned,
-                                                        v.target_yaw_ned_rad, v.target_yaw_rate_ned_rad_s)]
+    return [
+        M.MAVLink_position_target_local_ned_message(
+            v.time_boot_ms, M.MAV_FRAME_LOCAL_NED, 0, *v.target_ned, v.target_yaw_ned_rad, v.target_yaw_rate_ned_rad_s
+        )
+    ]
 
 
 def actuator_output_status(v: VehicleView) -> list:
@@ -318,9 +427,11 @@ def actuator_output_status(v: VehicleView) -> list:
 
 def named_value_float(v: VehicleView) -> list:
     t = v.time_boot_ms
-    return [M.MAVLink_named_value_float_message(t, b"GAIT_PHASE", float(v.gait_phase)),
-            M.MAVLink_named_value_float_message(t, b"DET_A", float(v.decoupling_det)),
-            M.MAVLink_named_value_float_message(t, b"SPEEDUP", float(v.achieved_speedup))]
+    return [
+        M.MAVLink_named_value_float_message(t, b"GAIT_PHASE", float(v.gait_phase)),
+        M.MAVLink_named_value_float_message(t, b"DET_A", float(v.decoupling_det)),
+        M.MAVLink_named_value_float_message(t, b"SPEEDUP", float(v.achieved_speedup)),
+    ]
 
 
 def mission_current(v: VehicleView) -> list:
@@ -328,8 +439,13 @@ def mission_current(v: VehicleView) -> list:
     if v.mission_count <= 1:
         state = M.MISSION_STATE_NO_MISSION
     else:
-        state = (M.MISSION_STATE_COMPLETE if v.mission_finished else
-                 M.MISSION_STATE_ACTIVE if v.mission_active else M.MISSION_STATE_NOT_STARTED)
+        state = (
+            M.MISSION_STATE_COMPLETE
+            if v.mission_finished
+            else M.MISSION_STATE_ACTIVE
+            if v.mission_active
+            else M.MISSION_STATE_NOT_STARTED
+        )
     return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
 
 
@@ -340,25 +456,35 @@ def gps_raw_int(v: VehicleView) -> list:
     if v.measurement is not None and v.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
         fix, satellites = M.GPS_FIX_TYPE_NO_FIX, 0
     if v.measurement is not None:
-        position = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3])
-        velocity = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_VELOCITY:MEAS_GPS_VELOCITY + 3])
+        position = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3])
+        velocity = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_VELOCITY : MEAS_GPS_VELOCITY + 3])
     else:
         position, velocity = v.position_ned_m, v.velocity_ned_m_s
     north, east, down = (float(x) for x in position)
     lat, lon = v.home.to_global(north, east)
     vn, ve = float(velocity[0]), float(velocity[1])
     course = wire_int(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0) % 36000 if math.hypot(vn, ve) > 0.1 else 0
-    return [M.MAVLink_gps_raw_int_message(wire_int(v.time_s * 1e6), fix, wire_int(lat * 1e7),
-                                          wire_int(lon * 1e7), wire_int((v.home.alt_m - down) * 1000),
-                                          GPS_HDOP_CM, GPS_VDOP_CM, wire_int(math.hypot(vn, ve) * 100), course,
-                                          satellites)]
+    return [
+        M.MAVLink_gps_raw_int_message(
+            wire_int(v.time_s * 1e6),
+            fix,
+            wire_int(lat * 1e7),
+            wire_int(lon * 1e7),
+            wire_int((v.home.alt_m - down) * 1000),
+            GPS_HDOP_CM,
+            GPS_VDOP_CM,
+            wire_int(math.hypot(vn, ve) * 100),
+            course,
+            satellites,
+        )
+    ]
 
 
 def _imu_fields(m: np.ndarray) -> list[int]:
     """The IMU and magnetometer readings as SCALED_IMU/RAW_IMU carry them: body FRD, mG, mrad/s, mgauss (int16)."""
-    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL:MEAS_ACCEL + 3]) / 9.80665 * 1000.0
-    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO:MEAS_GYRO + 3]) * 1000.0
-    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG:MEAS_MAG + 3]) * 1000.0
+    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL : MEAS_ACCEL + 3]) / 9.80665 * 1000.0
+    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO : MEAS_GYRO + 3]) * 1000.0
+    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG : MEAS_MAG + 3]) * 1000.0
     return [max(-32768, min(32767, wire_int(float(x)))) for x in (*accel, *gyro, *mag)]
 
 
@@ -389,8 +515,14 @@ def scaled_pressure(v: VehicleView) -> list:
 
 def gps_global_origin(v: VehicleView) -> list:
     """GPS_GLOBAL_ORIGIN: the local frame's origin, home on the ground."""
-    return [M.MAVLink_gps_global_origin_message(wire_int(v.home.lat_deg * 1e7), wire_int(v.home.lon_deg * 1e7),
-                                                wire_int(v.home.alt_m * 1000), wire_int(v.time_s * 1e6))]
+    return [
+        M.MAVLink_gps_global_origin_message(
+            wire_int(v.home.lat_deg * 1e7),
+            wire_int(v.home.lon_deg * 1e7),
+            wire_int(v.home.alt_m * 1000),
+            wire_int(v.time_s * 1e6),
+        )
+    ]
 
 
 def ekf_status_report(v: VehicleView) -> list:
@@ -410,9 +542,21 @@ def simstate(v: VehicleView) -> list:
     rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(np.ascontiguousarray(rotation)))
     frd = frames.body_vector_flu_to_frd(np.asarray(rates))
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
-    return [M.MAVLink_simstate_message(float(rpy[0]), float(rpy[1]), float(rpy[2]), 0.0, 0.0, 0.0,
-                                       float(frd[0]), float(frd[1]), float(frd[2]), wire_int(lat * 1e7),
-                                       wire_int(lon * 1e7))]
+    return [
+        M.MAVLink_simstate_message(
+            float(rpy[0]),
+            float(rpy[1]),
+            float(rpy[2]),
+            0.0,
+            0.0,
+            0.0,
+            float(frd[0]),
+            float(frd[1]),
+            float(frd[2]),
+            wire_int(lat * 1e7),
+            wire_int(lon * 1e7),
+        )
+    ]
 
 
 def sim_state(v: VehicleView) -> list:
@@ -427,10 +571,24 @@ def sim_state(v: VehicleView) -> list:
     rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(rotation))
     frd = frames.body_vector_flu_to_frd(np.asarray(rates))
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
-    return [M.MAVLink_sim_state_message(*(float(x) for x in q), *(float(x) for x in rpy), 0.0, 0.0, 0.0,
-                                        *(float(x) for x in frd), lat, lon, v.home.alt_m - float(position[2]), 0.0,
-                                        0.0, *(float(x) for x in velocity), wire_int(lat * 1e7),
-                                        wire_int(lon * 1e7))]
+    return [
+        M.MAVLink_sim_state_message(
+            *(float(x) for x in q),
+            *(float(x) for x in rpy),
+            0.0,
+            0.0,
+            0.0,
+            *(float(x) for x in frd),
+            lat,
+            lon,
+            v.home.alt_m - float(position[2]),
+            0.0,
+            0.0,
+            *(float(x) for x in velocity),
+            wire_int(lat * 1e7),
+            wire_int(lon * 1e7),
+        )
+    ]
 
 
 def nav_controller_output(v: VehicleView) -> list:
@@ -439,22 +597,39 @@ def nav_controller_output(v: VehicleView) -> list:
     dn, de = float(v.target_ned[0] - v.position_ned_m[0]), float(v.target_ned[1] - v.position_ned_m[1])
     bearing = wire_int(math.degrees(math.atan2(de, dn))) % 360 if math.hypot(dn, de) > 0.01 else 0
     rpy = frames.euler_seed_to_ned(np.asarray(v.desired_rpy_seed_rad))
-    return [M.MAVLink_nav_controller_output_message(
-        float(math.degrees(rpy[0])), float(math.degrees(rpy[1])), bearing, bearing,
-        min(65535, wire_int(math.hypot(dn, de))), float(v.position_ned_m[2] - v.target_ned[2]), 0.0, 0.0)]
+    return [
+        M.MAVLink_nav_controller_output_message(
+            float(math.degrees(rpy[0])),
+            float(math.degrees(rpy[1])),
+            bearing,
+            bearing,
+            min(65535, wire_int(math.hypot(dn, de))),
+            float(v.position_ned_m[2] - v.target_ned[2]),
+            0.0,
+            0.0,
+        )
+    ]
 
 
 def autopilot_version(v: VehicleView) -> list:
     """AUTOPILOT_VERSION with the capabilities we implement (C-cast parameter encoding among them)."""
-    capabilities = (M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-                    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-                    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
-                    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
-                    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-                    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT)
+    capabilities = (
+        M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+        | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+        | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+        | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    )
     version = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 255
-    return [M.MAVLink_autopilot_version_message(capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-                                                v.system_id, [0] * 18)]
+    return [
+        M.MAVLink_autopilot_version_message(
+            capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.system_id, [0] * 18
+        )
+    ]
 
 
 #: Message id → encoder: every message the vehicle can send on request (REQUEST_MESSAGE) or stream.

@@ -85,8 +85,13 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
     series = sorted({(k[0], k[1], k[2]) for k in pairs})
 
     def grows(decoupler: str) -> int:
-        return sum(all(index[(law, ref, g, a, decoupler)]["sup_error_m"] <= index[(law, ref, g, b, decoupler)]
-                       ["sup_error_m"] for a, b in zip(PERIODS_S, PERIODS_S[1:])) for law, ref, g in series)
+        return sum(
+            all(
+                index[(law, ref, g, a, decoupler)]["sup_error_m"] <= index[(law, ref, g, b, decoupler)]["sup_error_m"]
+                for a, b in zip(PERIODS_S, PERIODS_S[1:])
+            )
+            for law, ref, g in series
+        )
 
     def sensitivity(gait: str) -> float:
         values = []
@@ -98,33 +103,53 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
                 values.append(max(errors) / min(errors))
         return statistics.median(values) if values else math.nan
 
-    differences = [abs(index[(law, "rectilinear", g, t, d)]["sup_error_m"] - r["sup_error_m"]) / r["sup_error_m"]
-                   for (law, ref, g, t, d), r in index.items() if ref == "circle"]
+    differences = [
+        abs(index[(law, "rectilinear", g, t, d)]["sup_error_m"] - r["sup_error_m"]) / r["sup_error_m"]
+        for (law, ref, g, t, d), r in index.items()
+        if ref == "circle"
+    ]
     correlations = []
     for law in sorted({k[0] for k in pairs}):
         for ref in sorted({k[1] for k in pairs}):
             keys = [k for k in pairs if k[0] == law and k[1] == ref]
             conv = [index[k + ("conventional",)]["sup_error_m"] for k in keys]
-            reduction = [1.0 - index[k + ("modified",)]["sup_error_m"] / index[k + ("conventional",)]["sup_error_m"]
-                         for k in keys]
+            reduction = [
+                1.0 - index[k + ("modified",)]["sup_error_m"] / index[k + ("conventional",)]["sup_error_m"]
+                for k in keys
+            ]
             correlations.append(float(spearmanr(conv, reduction).statistic))
-    gains = [index[("paper",) + k[1:] + ("modified",)]["sup_error_m"] / index[k + ("modified",)]["sup_error_m"]
-             for k in pairs if k[0] == "exact" and ("paper",) + k[1:] + ("modified",) in index]
+    gains = [
+        index[("paper",) + k[1:] + ("modified",)]["sup_error_m"] / index[k + ("modified",)]["sup_error_m"]
+        for k in pairs
+        if k[0] == "exact" and ("paper",) + k[1:] + ("modified",) in index
+    ]
     first = rows[0]
     return ClaimSummary(
-        source=source, world=first.get("world", "ideal"), feedforward=first.get("feedforward", "preview"),
-        position_loop=first.get("position_loop", "pd"), nav=first.get("nav", "truth"), flights=len(rows), claim1_cases=len(ratios),
-        claim1_holds=holds, claim1_both_diverged=diverged, claim1_ratio_min=min(ratios),
-        claim1_ratio_median=statistics.median(ratios), claim1_ratio_max=max(ratios),
+        source=source,
+        world=first.get("world", "ideal"),
+        feedforward=first.get("feedforward", "preview"),
+        position_loop=first.get("position_loop", "pd"),
+        nav=first.get("nav", "truth"),
+        flights=len(rows),
+        claim1_cases=len(ratios),
+        claim1_holds=holds,
+        claim1_both_diverged=diverged,
+        claim1_ratio_min=min(ratios),
+        claim1_ratio_median=statistics.median(ratios),
+        claim1_ratio_max=max(ratios),
         claim1_worst=f"{worst[1][2]} T={worst[1][3]:g} s, {worst[1][1]}, {worst[1][0]} law" if worst[1] else "",
         claim1_worst_saturation=worst_row.get("rotor_saturated_steps", 0) / ticks,
         claim1_worst_guard_fraction=worst_row.get("singular_events", 0) / ticks,
-        claim2_conventional_grows=grows("conventional"), claim2_modified_grows=grows("modified"),
-        claim2_series=len(series), claim3_walk_sensitivity=sensitivity("walk"),
+        claim2_conventional_grows=grows("conventional"),
+        claim2_modified_grows=grows("modified"),
+        claim2_series=len(series),
+        claim3_walk_sensitivity=sensitivity("walk"),
         claim3_run_sensitivity=sensitivity("run"),
-        rectilinear_within_2pct=sum(d < 0.02 for d in differences), rectilinear_pairs=len(differences),
+        rectilinear_within_2pct=sum(d < 0.02 for d in differences),
+        rectilinear_pairs=len(differences),
         rectilinear_worst_difference=max(differences),
-        reduction_rank_correlation_min=min(correlations), reduction_rank_correlation_max=max(correlations),
+        reduction_rank_correlation_min=min(correlations),
+        reduction_rank_correlation_max=max(correlations),
         median_conventional_m=statistics.median(index[k + ("conventional",)]["sup_error_m"] for k in pairs),
         median_modified_m=statistics.median(index[k + ("modified",)]["sup_error_m"] for k in pairs),
         exact_gain_modified_median=statistics.median(gains) if gains else math.nan,
@@ -132,33 +157,58 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
 
 
 _ROWS = (
-    ("world / feed-forward / position loop / nav",
-     lambda s: f"{s.world} / {s.feedforward} / {s.position_loop} / {s.nav}"),
-    ("claim 1: modified < conventional", lambda s: f"{s.claim1_holds} of {s.claim1_cases}"
-     + (f" (+{s.claim1_both_diverged} both diverged)" if s.claim1_both_diverged else "")),
-    ("claim 1: modified / conventional (min, median, max)",
-     lambda s: f"{s.claim1_ratio_min:.3g}, {s.claim1_ratio_median:.3g}, {s.claim1_ratio_max:.3g}"),
-    ("claim 1: worst case", lambda s: f"{s.claim1_worst} (rotor at a limit {s.claim1_worst_saturation:.1%}, "
-     f"guard {s.claim1_worst_guard_fraction:.1%} of ticks)"),
-    ("claim 2: grows with T (conventional / modified)",
-     lambda s: f"{s.claim2_conventional_grows} / {s.claim2_modified_grows} of {s.claim2_series}"),
-    ("claim 3: period sensitivity walk vs run (median max/min)",
-     lambda s: f"{s.claim3_walk_sensitivity:.2f} vs {s.claim3_run_sensitivity:.2f}"),
-    ("rectilinear within 2 % of circle", lambda s: f"{s.rectilinear_within_2pct} of {s.rectilinear_pairs} "
-     f"(worst {s.rectilinear_worst_difference:.0%})"),
-    ("rank correlation: conventional error vs reduction",
-     lambda s: f"{s.reduction_rank_correlation_min:.2f} to {s.reduction_rank_correlation_max:.2f}"),
-    ("median sup error conventional / modified [m]",
-     lambda s: f"{s.median_conventional_m:.3g} / {s.median_modified_m:.3g}"),
-    ("exact law's gain with the modified decoupler (median paper / exact)",
-     lambda s: f"{s.exact_gain_modified_median:.2f}×"),
+    (
+        "world / feed-forward / position loop / nav",
+        lambda s: f"{s.world} / {s.feedforward} / {s.position_loop} / {s.nav}",
+    ),
+    (
+        "claim 1: modified < conventional",
+        lambda s: (
+            f"{s.claim1_holds} of {s.claim1_cases}"
+            + (f" (+{s.claim1_both_diverged} both diverged)" if s.claim1_both_diverged else "")
+        ),
+    ),
+    (
+        "claim 1: modified / conventional (min, median, max)",
+        lambda s: f"{s.claim1_ratio_min:.3g}, {s.claim1_ratio_median:.3g}, {s.claim1_ratio_max:.3g}",
+    ),
+    (
+        "claim 1: worst case",
+        lambda s: (
+            f"{s.claim1_worst} (rotor at a limit {s.claim1_worst_saturation:.1%}, "
+            f"guard {s.claim1_worst_guard_fraction:.1%} of ticks)"
+        ),
+    ),
+    (
+        "claim 2: grows with T (conventional / modified)",
+        lambda s: f"{s.claim2_conventional_grows} / {s.claim2_modified_grows} of {s.claim2_series}",
+    ),
+    (
+        "claim 3: period sensitivity walk vs run (median max/min)",
+        lambda s: f"{s.claim3_walk_sensitivity:.2f} vs {s.claim3_run_sensitivity:.2f}",
+    ),
+    (
+        "rectilinear within 2 % of circle",
+        lambda s: f"{s.rectilinear_within_2pct} of {s.rectilinear_pairs} (worst {s.rectilinear_worst_difference:.0%})",
+    ),
+    (
+        "rank correlation: conventional error vs reduction",
+        lambda s: f"{s.reduction_rank_correlation_min:.2f} to {s.reduction_rank_correlation_max:.2f}",
+    ),
+    (
+        "median sup error conventional / modified [m]",
+        lambda s: f"{s.median_conventional_m:.3g} / {s.median_modified_m:.3g}",
+    ),
+    (
+        "exact law's gain with the modified decoupler (median paper / exact)",
+        lambda s: f"{s.exact_gain_modified_median:.2f}×",
+    ),
 )
 
 
 def claims_table(summaries: list[ClaimSummary]) -> str:
     """The summaries side by side, one column per grid, as Markdown."""
-    lines = ["| | " + " | ".join(Path(s.source).stem for s in summaries) + " |",
-             "|---|" + "---|" * len(summaries)]
+    lines = ["| | " + " | ".join(Path(s.source).stem for s in summaries) + " |", "|---|" + "---|" * len(summaries)]
     for label, cell in _ROWS:
         lines.append(f"| {label} | " + " | ".join(cell(s) for s in summaries) + " |")
     return "\n".join(lines) + "\n"

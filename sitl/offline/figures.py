@@ -2,25 +2,26 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import LineCollection
 
-from autopilot.gaits import Gait  # noqa: E402
-from autopilot.singularity import analyze_gait, curve_envelope, singular_curves  # noqa: E402
+from autopilot.gaits import Gait
+from autopilot.singularity import analyze_gait, curve_envelope, singular_curves
 
 #: Colours of scales 1, 2, 3 in the seed's Figs. 9–11 (blue, green, brown); further scales cycle through the rest.
 SCALE_COLOURS = ("tab:blue", "tab:green", "tab:brown", "tab:purple", "tab:orange", "tab:gray")
 
 
-def plot_singular_curves(gait: Gait, scales: Sequence[int], out: Path | str, samples: int = 200,
-                         resolution_deg: float = 0.25) -> Path:
+def plot_singular_curves(
+    gait: Gait, scales: Sequence[int], out: Path | str, samples: int = 200, resolution_deg: float = 0.25
+) -> Path:
     """The attitudes (φ, θ) [deg] where the decoupling matrix is singular during one cycle, one colour per scale,
     with the accepted region around (0, 0) outlined (like the seed's Figs. 9–11). Returns the written path."""
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
@@ -36,12 +37,25 @@ def plot_singular_curves(gait: Gait, scales: Sequence[int], out: Path | str, sam
         result = analyze_gait(scaled, samples=max(samples, 1000), resolution_deg=resolution_deg)
         if not result.singular_at_level:
             envelope = curve_envelope(scaled.cycle(max(samples, 1000)).tilt_rad, resolution_deg)
-            inside = (envelope.upper_deg > envelope.lower_deg) & (envelope.roll_deg > envelope.left_deg) & (
-                envelope.roll_deg < envelope.right_deg)
-            ax.fill_between(envelope.roll_deg, envelope.lower_deg, envelope.upper_deg, where=inside, color=colour,
-                            alpha=0.08, linewidth=0)
-        label = (f"scale 1/{n}: singular at level" if result.singular_at_level else
-                 f"scale 1/{n}: margin {result.margin_deg:.1f}°, accepted {result.accepted_area_deg2:,.0f} deg²")
+            inside = (
+                (envelope.upper_deg > envelope.lower_deg)
+                & (envelope.roll_deg > envelope.left_deg)
+                & (envelope.roll_deg < envelope.right_deg)
+            )
+            ax.fill_between(
+                envelope.roll_deg,
+                envelope.lower_deg,
+                envelope.upper_deg,
+                where=inside,
+                color=colour,
+                alpha=0.08,
+                linewidth=0,
+            )
+        label = (
+            f"scale 1/{n}: singular at level"
+            if result.singular_at_level
+            else f"scale 1/{n}: margin {result.margin_deg:.1f}°, accepted {result.accepted_area_deg2:,.0f} deg²"
+        )
         handles.append(plt.Line2D([], [], color=colour, label=label))
     ax.plot([0.0], [0.0], "k+", markersize=10)
     ax.set_xlim(-90.0, 90.0)
@@ -80,8 +94,9 @@ def _save(fig: plt.Figure, out: Path | str, tight: bool = True) -> Path:
     return path
 
 
-def plot_radar(results: Sequence, out: Path | str, title: str, gait_order: Sequence[str],
-               axis_labels: dict[str, str]) -> Path:
+def plot_radar(
+    results: Sequence, out: Path | str, title: str, gait_order: Sequence[str], axis_labels: dict[str, str]
+) -> Path:
     """Radar charts like the seed's Figs. 12–13: one per gait period, an axis per gait (in ``gait_order``, labelled
     by ``axis_labels``), the conventional decoupler's sup error as the outer (blue) polygon and the modified
     decoupler's as the inner (purple) one.
@@ -128,10 +143,17 @@ def plot_tradeoff(points: Sequence, front: Sequence, out: Path | str) -> Path:
         left.plot(scales, [p.margin_deg for p in mine], color=colour, label=gait)
         twin.plot(scales, [p.lateral_capacity_n for p in mine], color=colour, linestyle="--")
         usable = [p for p in mine if p.hover_feasible and not p.singular_at_level]
-        right.plot([p.margin_deg for p in usable], [p.lateral_capacity_n for p in usable], marker=".", color=colour,
-                   label=gait)
-    right.plot([p.margin_deg for p in front], [p.lateral_capacity_n for p in front], color="black", linewidth=2.5,
-               alpha=0.35, label="Pareto front")
+        right.plot(
+            [p.margin_deg for p in usable], [p.lateral_capacity_n for p in usable], marker=".", color=colour, label=gait
+        )
+    right.plot(
+        [p.margin_deg for p in front],
+        [p.lateral_capacity_n for p in front],
+        color="black",
+        linewidth=2.5,
+        alpha=0.35,
+        label="Pareto front",
+    )
     left.set_xlabel("scale s (α ← s·α)")
     left.set_ylabel("singularity margin [deg] (solid)")
     twin.set_ylabel("lateral capacity at the hover trim [N] (dashed)")

@@ -15,10 +15,10 @@ import multiprocessing
 import os
 import sys
 import time
+from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable
 
 from tqdm import tqdm
 
@@ -82,19 +82,43 @@ def required_scale(gait_name: str, policy: str = "analysis") -> int:
     return flying_scale(load_gait(gait_name))
 
 
-def paper_cases(duration_s: float = 120.0, policy: str = "analysis",
-                gaits: Iterable[str] = PAPER_GAITS, world: str = "ideal", feedforward: str = "preview",
-                plant_gyro: bool = True, position_loop: str = "pd", nav: str = "truth") -> list[Case]:
+def paper_cases(
+    duration_s: float = 120.0,
+    policy: str = "analysis",
+    gaits: Iterable[str] = PAPER_GAITS,
+    world: str = "ideal",
+    feedforward: str = "preview",
+    plant_gyro: bool = True,
+    position_loop: str = "pd",
+    nav: str = "truth",
+) -> list[Case]:
     """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward`` and the
     ``position_loop`` (:data:`autopilot.gains.POSITION_LOOPS`)."""
     load_world(world)  # refuse a bad profile before any flight
     if position_loop not in POSITION_LOOPS:
         raise ValueError(f"unknown position loop {position_loop!r}; known: {', '.join(POSITION_LOOPS)}")
     scales = {g: required_scale(g, policy) for g in gaits}
-    return [Case(g, scales[g], period, reference, decoupler, law, duration_s, world, feedforward, plant_gyro,
-                 position_loop, nav)
-            for law in PAPER_LAWS for reference in PAPER_REFERENCES for g in scales for period in PAPER_PERIODS_S
-            for decoupler in PAPER_DECOUPLERS]
+    return [
+        Case(
+            g,
+            scales[g],
+            period,
+            reference,
+            decoupler,
+            law,
+            duration_s,
+            world,
+            feedforward,
+            plant_gyro,
+            position_loop,
+            nav,
+        )
+        for law in PAPER_LAWS
+        for reference in PAPER_REFERENCES
+        for g in scales
+        for period in PAPER_PERIODS_S
+        for decoupler in PAPER_DECOUPLERS
+    ]
 
 
 def fly_case(case: Case) -> CaseResult:
@@ -102,13 +126,32 @@ def fly_case(case: Case) -> CaseResult:
     from sitl.closed_loop import fly
 
     gait = load_gait(case.gait).with_scale(case.scale).with_period(case.period_s)
-    flight = fly(gait, case.reference, case.law, case.decoupler, case.duration_s, spec=POSITION_LOOPS[case.position_loop],
-                 log_rate_hz=100.0, gyroscopic=case.plant_gyro, world=_world(case.world),
-                 feedforward=case.feedforward, nav=case.nav)
+    flight = fly(
+        gait,
+        case.reference,
+        case.law,
+        case.decoupler,
+        case.duration_s,
+        spec=POSITION_LOOPS[case.position_loop],
+        log_rate_hz=100.0,
+        gyroscopic=case.plant_gyro,
+        world=_world(case.world),
+        feedforward=case.feedforward,
+        nav=case.nav,
+    )
     effort = flight.effort()
-    return CaseResult(case, flight.metrics.sup_error_m, flight.metrics.rms_error_m, flight.singular_events,
-                      flight.clipped_events, flight.rotor_saturated_steps, flight.steps_per_s,
-                      effort.saturation_fraction, effort.attitude_error_rms_rad, effort.rotor_effort_rms_rad_s2)
+    return CaseResult(
+        case,
+        flight.metrics.sup_error_m,
+        flight.metrics.rms_error_m,
+        flight.singular_events,
+        flight.clipped_events,
+        flight.rotor_saturated_steps,
+        flight.steps_per_s,
+        effort.saturation_fraction,
+        effort.attitude_error_rms_rad,
+        effort.rotor_effort_rms_rad_s2,
+    )
 
 
 @functools.lru_cache(maxsize=8)
@@ -165,12 +208,15 @@ def results_markdown(results: list[CaseResult]) -> str:
     lines: list[str] = []
     for law in laws:
         for reference in references:
-            lines += [f"**{reference}, {law} law** (sup error [m], last half of each flight; per decoupler "
-                      "conventional / modified: saturation = share of ticks with a rotor at a speed limit, guard = "
-                      "ticks of the damped inverse, att = RMS attitude error [mrad], U = RMS rotor effort [rad/s²])", "",
-                      "| gait | scale | T [s] | conventional | modified | modified / conventional | saturation | "
-                      "guard | att | U |",
-                      "|---|---|---|---|---|---|---|---|---|---|"]
+            lines += [
+                f"**{reference}, {law} law** (sup error [m], last half of each flight; per decoupler "
+                "conventional / modified: saturation = share of ticks with a rotor at a speed limit, guard = "
+                "ticks of the damped inverse, att = RMS attitude error [mrad], U = RMS rotor effort [rad/s²])",
+                "",
+                "| gait | scale | T [s] | conventional | modified | modified / conventional | saturation | "
+                "guard | att | U |",
+                "|---|---|---|---|---|---|---|---|---|---|",
+            ]
             for gait in gaits:
                 for period in periods:
                     conv = index.get((law, reference, gait, period, "conventional"))
@@ -178,19 +224,22 @@ def results_markdown(results: list[CaseResult]) -> str:
                     if conv is None or mod is None:
                         continue
                     ratio = mod.sup_error_m / conv.sup_error_m if conv.sup_error_m > 0 else float("nan")
-                    lines.append(f"| {gait} | 1/{conv.case.scale} | {period:g} | {conv.sup_error_m:.4g} | "
-                                 f"{mod.sup_error_m:.4g} | {ratio:.3f} | {conv.saturation_fraction:.1%} / "
-                                 f"{mod.saturation_fraction:.1%} | {conv.singular_events} / {mod.singular_events} | "
-                                 f"{1e3 * conv.attitude_error_rms_rad:.3g} / {1e3 * mod.attitude_error_rms_rad:.3g} | "
-                                 f"{conv.rotor_effort_rms_rad_s2:.0f} / {mod.rotor_effort_rms_rad_s2:.0f} |")
+                    lines.append(
+                        f"| {gait} | 1/{conv.case.scale} | {period:g} | {conv.sup_error_m:.4g} | "
+                        f"{mod.sup_error_m:.4g} | {ratio:.3f} | {conv.saturation_fraction:.1%} / "
+                        f"{mod.saturation_fraction:.1%} | {conv.singular_events} / {mod.singular_events} | "
+                        f"{1e3 * conv.attitude_error_rms_rad:.3g} / {1e3 * mod.attitude_error_rms_rad:.3g} | "
+                        f"{conv.rotor_effort_rms_rad_s2:.0f} / {mod.rotor_effort_rms_rad_s2:.0f} |"
+                    )
             lines.append("")
     return "\n".join(lines)
 
 
 def claims_markdown(results: list[CaseResult]) -> str:
     """The seed's claims (docs/model.md §8) checked against the grid, case by case, as Markdown."""
-    index = {(r.case.law, r.case.reference, r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m
-             for r in results}
+    index = {
+        (r.case.law, r.case.reference, r.case.gait, r.case.period_s, r.case.decoupler): r.sup_error_m for r in results
+    }
     laws = [law for law in PAPER_LAWS if any(r.case.law == law for r in results)]
     references = [ref for ref in PAPER_REFERENCES if any(r.case.reference == ref for r in results)]
     gaits = [g for g in PAPER_GAITS if any(r.case.gait == g for r in results)]
@@ -208,23 +257,46 @@ def claims_markdown(results: list[CaseResult]) -> str:
                     total += 1
                     if not mod < conv:
                         exceptions.append(f"{g} T={t:g} s, {ref}, {law} law ({mod:.4g} ≥ {conv:.4g} m)")
-    lines.append(f"Holds in {total - len(exceptions)} of {total} (gait, period, reference, law) cases"
-                 + (f" where at least one decoupler flew ({len(diverged)} where both diverged, sup error > "
-                    f"{DIVERGED_M:g} m, left out: {'; '.join(diverged)})" if diverged else "") + "."
-                 + (" Exceptions: " + "; ".join(exceptions) + "." if exceptions else ""))
-    lines += ["", "**Claim 2: the longer the period, the larger the error.** Cases whose sup error grows "
-              "monotonically with T (1 → 2 → 3 s):", "", "| law | decoupler | reference | grows with T | does not |",
-              "|---|---|---|---|---|"]
+    lines.append(
+        f"Holds in {total - len(exceptions)} of {total} (gait, period, reference, law) cases"
+        + (
+            f" where at least one decoupler flew ({len(diverged)} where both diverged, sup error > "
+            f"{DIVERGED_M:g} m, left out: {'; '.join(diverged)})"
+            if diverged
+            else ""
+        )
+        + "."
+        + (" Exceptions: " + "; ".join(exceptions) + "." if exceptions else "")
+    )
+    lines += [
+        "",
+        "**Claim 2: the longer the period, the larger the error.** Cases whose sup error grows "
+        "monotonically with T (1 → 2 → 3 s):",
+        "",
+        "| law | decoupler | reference | grows with T | does not |",
+        "|---|---|---|---|---|",
+    ]
     for law in laws:
         for dec in PAPER_DECOUPLERS:
             for ref in references:
-                grows = [g for g in gaits if all(index[(law, ref, g, a, dec)] <= index[(law, ref, g, b, dec)]
-                                                 for a, b in zip(periods, periods[1:]))]
+                grows = [
+                    g
+                    for g in gaits
+                    if all(
+                        index[(law, ref, g, a, dec)] <= index[(law, ref, g, b, dec)]
+                        for a, b in zip(periods, periods[1:])
+                    )
+                ]
                 rest = [g for g in gaits if g not in grows]
                 lines.append(f"| {law} | {dec} | {ref} | {', '.join(grows) or '–'} | {', '.join(rest) or '–'} |")
-    lines += ["", "**Claim 3: the walk is barely affected by the period, the run strongly.** Period sensitivity = "
-              "max / min of the sup error over T = 1, 2, 3 s:", "",
-              "| law | decoupler | reference | " + " | ".join(gaits) + " |", "|---|---|---|" + "---|" * len(gaits)]
+    lines += [
+        "",
+        "**Claim 3: the walk is barely affected by the period, the run strongly.** Period sensitivity = "
+        "max / min of the sup error over T = 1, 2, 3 s:",
+        "",
+        "| law | decoupler | reference | " + " | ".join(gaits) + " |",
+        "|---|---|---|" + "---|" * len(gaits),
+    ]
     for law in laws:
         for dec in PAPER_DECOUPLERS:
             for ref in references:
@@ -234,19 +306,26 @@ def claims_markdown(results: list[CaseResult]) -> str:
                     cells.append(f"{max(values) / min(values):.2f}")
                 lines.append(f"| {law} | {dec} | {ref} | " + " | ".join(cells) + " |")
     if "paper" in laws and "exact" in laws:
-        lines += ["", "**The exact law against the paper law**: sup error of the paper law divided by that of the "
-                  "exact law, per case:", "", "| decoupler | reference | min | median | max |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "**The exact law against the paper law**: sup error of the paper law divided by that of the "
+            "exact law, per case:",
+            "",
+            "| decoupler | reference | min | median | max |",
+            "|---|---|---|---|---|",
+        ]
         for dec in PAPER_DECOUPLERS:
             for ref in references:
-                ratios = sorted(index[("paper", ref, g, t, dec)] / index[("exact", ref, g, t, dec)]
-                                for g in gaits for t in periods)
-                lines.append(f"| {dec} | {ref} | {ratios[0]:.2f} | {ratios[len(ratios) // 2]:.2f} | "
-                             f"{ratios[-1]:.2f} |")
+                ratios = sorted(
+                    index[("paper", ref, g, t, dec)] / index[("exact", ref, g, t, dec)] for g in gaits for t in periods
+                )
+                lines.append(f"| {dec} | {ref} | {ratios[0]:.2f} | {ratios[len(ratios) // 2]:.2f} | {ratios[-1]:.2f} |")
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_path: Path | None,
-                  figures_dir: Path | None) -> list[Path]:
+def write_outputs(
+    results: list[CaseResult], wall_s: float, policy: str, json_path: Path | None, figures_dir: Path | None
+) -> list[Path]:
     """Write the JSON, the Markdown table (beside the JSON, or in the figures directory) and the radar charts."""
     written: list[Path] = []
     if json_path is not None:
@@ -262,9 +341,15 @@ def write_outputs(results: list[CaseResult], wall_s: float, policy: str, json_pa
         for law in sorted({r.case.law for r in results}):
             for reference in sorted({r.case.reference for r in results}):
                 subset = [r for r in results if r.case.law == law and r.case.reference == reference]
-                written.append(plot_radar(subset, figures_dir / f"radar_{reference}_{law}.png",
-                                          f"{reference} reference, {law} law: sup error [m]", PAPER_GAITS,
-                                          GAIT_AXIS_LABELS))
+                written.append(
+                    plot_radar(
+                        subset,
+                        figures_dir / f"radar_{reference}_{law}.png",
+                        f"{reference} reference, {law} law: sup error [m]",
+                        PAPER_GAITS,
+                        GAIT_AXIS_LABELS,
+                    )
+                )
         if json_path is None:
             markdown = figures_dir / "paper_grid.md"
             markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))

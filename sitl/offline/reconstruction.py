@@ -23,8 +23,13 @@ SEED_REGULAR = ("run", "trot")  # regular unscaled
 AMPLITUDES_DEG = (20.0, 25.0, 30.0, 35.0, 40.0)
 DUTY_SHIFTS = (-0.1, 0.0, 0.1)
 SWEPT_WAVEFORMS = tuple(w for w in WAVEFORMS if w != "constant")
-OURS = {"mapping": LEGS, "signs": (1, 1, -1, -1), "duty_shift": 0.0, "waveform": "retract_linear",
-        "amplitude_deg": 30.0}
+OURS = {
+    "mapping": LEGS,
+    "signs": (1, 1, -1, -1),
+    "duty_shift": 0.0,
+    "waveform": "retract_linear",
+    "amplitude_deg": 30.0,
+}
 
 
 @dataclass(frozen=True)
@@ -51,14 +56,21 @@ class VariantResult:
 def build(base: Gait, variant: Variant) -> Gait:
     """``base`` (a catalog gait: its legs' timing) rebuilt under ``variant``."""
     by_leg = {r.leg: r for r in base.rotors}
-    rotors = tuple(replace(by_leg[leg], leg=leg, sign=sign, waveform=variant.waveform,
-                           amplitude_deg=variant.amplitude_deg,
-                           duty_factor=min(0.95, max(0.05, by_leg[leg].duty_factor + variant.duty_shift)))
-                   for leg, sign in zip(variant.mapping, variant.signs))
+    rotors = tuple(
+        replace(
+            by_leg[leg],
+            leg=leg,
+            sign=sign,
+            waveform=variant.waveform,
+            amplitude_deg=variant.amplitude_deg,
+            duty_factor=min(0.95, max(0.05, by_leg[leg].duty_factor + variant.duty_shift)),
+        )
+        for leg, sign in zip(variant.mapping, variant.signs)
+    )
     return replace(base, rotors=rotors, scale=1)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _base(name: str) -> Gait:
     return load_gait(name)
 
@@ -82,15 +94,25 @@ def classify(variant: Variant, samples: int = 200) -> VariantResult:
 
 def variants() -> list[Variant]:
     """Every combination of the swept choices (24 × 16 × 3 × 3 × 5 = 17,280)."""
-    return [Variant(mapping, signs, shift, waveform, amplitude)
-            for mapping in itertools.permutations(LEGS) for signs in itertools.product((1, -1), repeat=4)
-            for shift in DUTY_SHIFTS for waveform in SWEPT_WAVEFORMS for amplitude in AMPLITUDES_DEG]
+    return [
+        Variant(mapping, signs, shift, waveform, amplitude)
+        for mapping in itertools.permutations(LEGS)
+        for signs in itertools.product((1, -1), repeat=4)
+        for shift in DUTY_SHIFTS
+        for waveform in SWEPT_WAVEFORMS
+        for amplitude in AMPLITUDES_DEG
+    ]
 
 
 def ours() -> Variant:
     """The catalog's own choices."""
-    return Variant(tuple(OURS["mapping"]), tuple(OURS["signs"]), OURS["duty_shift"], OURS["waveform"],  # type: ignore
-                   OURS["amplitude_deg"])  # type: ignore[arg-type]
+    return Variant(
+        tuple(OURS["mapping"]),
+        tuple(OURS["signs"]),
+        OURS["duty_shift"],
+        OURS["waveform"],  # type: ignore
+        OURS["amplitude_deg"],
+    )  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -112,12 +134,21 @@ def sweep(samples: int = 200) -> Sweep:
     by_choice: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(lambda: [0, 0]))
     for r in results:
         v = r.variant
-        for choice, value in (("mapping", ",".join(v.mapping)), ("signs", ",".join(f"{s:+d}" for s in v.signs)),
-                              ("duty_shift", f"{v.duty_shift:+g}"), ("waveform", v.waveform),
-                              ("amplitude_deg", f"{v.amplitude_deg:g}")):
+        for choice, value in (
+            ("mapping", ",".join(v.mapping)),
+            ("signs", ",".join(f"{s:+d}" for s in v.signs)),
+            ("duty_shift", f"{v.duty_shift:+g}"),
+            ("waveform", v.waveform),
+            ("amplitude_deg", f"{v.amplitude_deg:g}"),
+        ):
             cell = by_choice[choice][value]
             cell[0] += 1
             cell[1] += r.reproduces
-    return Sweep(len(results), sum(r.reproduces for r in results), sum(r.run_flies_unscaled for r in results),
-                 {c: {k: (n, h) for k, (n, h) in values.items()} for c, values in by_choice.items()},
-                 tuple(r.variant for r in results if r.run_flies_unscaled), classify(ours(), samples))
+    return Sweep(
+        len(results),
+        sum(r.reproduces for r in results),
+        sum(r.run_flies_unscaled for r in results),
+        {c: {k: (n, h) for k, (n, h) in values.items()} for c, values in by_choice.items()},
+        tuple(r.variant for r in results if r.run_flies_unscaled),
+        classify(ours(), samples),
+    )

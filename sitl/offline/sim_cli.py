@@ -63,35 +63,51 @@ def _build_parser() -> argparse.ArgumentParser:
     openloop.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
     fly_cmd = commands.add_parser("fly", help="one closed-loop flight in process")
-    fly_cmd.add_argument("--gait", default="walk", help="catalog name, fixed:A1,A2,A3,A4 or a .toml file (default walk)")
+    fly_cmd.add_argument(
+        "--gait", default="walk", help="catalog name, fixed:A1,A2,A3,A4 or a .toml file (default walk)"
+    )
     fly_cmd.add_argument("--period", type=positive_float, help="gait period T [s] (default: the gait's)")
-    fly_cmd.add_argument("--scale", type=_scale, default="auto",
-                         help="gait scale n, or 'auto': the smallest regular n with a hover trim (default auto)")
+    fly_cmd.add_argument(
+        "--scale",
+        type=_scale,
+        default="auto",
+        help="gait scale n, or 'auto': the smallest regular n with a hover trim (default auto)",
+    )
     fly_cmd.add_argument("--decoupler", choices=sorted(DECOUPLERS), default="modified")
     fly_cmd.add_argument("--law", choices=sorted(LAWS), default="exact")
     fly_cmd.add_argument("--reference", choices=sorted(REFERENCES), default="circle")
     fly_cmd.add_argument("--duration", type=positive_float, default=120.0, help="flight time [s] (default 120)")
-    fly_cmd.add_argument("--start", choices=STARTS, default="seed",
-                         help="seed: airborne at the origin, 300 rad/s, free flight; ground: at rest on Z = 0, "
-                              "reference raised by 1 m")
+    fly_cmd.add_argument(
+        "--start",
+        choices=STARTS,
+        default="seed",
+        help="seed: airborne at the origin, 300 rad/s, free flight; ground: at rest on Z = 0, reference raised by 1 m",
+    )
     fly_cmd.add_argument("--params", choices=sorted(PARAMETER_SETS), default="seed", help="parameter set")
     _world_arguments(fly_cmd)
     fly_cmd.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     fly_cmd.add_argument("--csv", type=Path, help="write the flight log (100 Hz; 1 kHz with --rrd) as CSV")
     fly_cmd.add_argument("--rrd", type=Path, help="write a Rerun recording at the full physics rate (docs/gcs.md)")
 
-    paper = commands.add_parser("paper", help="the seed's grid: 5 gaits x 3 periods x 2 decouplers x 2 references "
-                                              "x 2 laws")
-    paper.add_argument("--workers", type=positive_int, default=default_workers(),
-                       help="parallel processes (default: one per core)")
+    paper = commands.add_parser(
+        "paper", help="the seed's grid: 5 gaits x 3 periods x 2 decouplers x 2 references x 2 laws"
+    )
+    paper.add_argument(
+        "--workers", type=positive_int, default=default_workers(), help="parallel processes (default: one per core)"
+    )
     paper.add_argument("--duration", type=positive_float, default=120.0, help="flight time per case [s]")
-    paper.add_argument("--scales", choices=SCALE_POLICIES, default="analysis",
-                       help="analysis: the scale the gait analysis requires; seed: the seed's (default analysis)")
+    paper.add_argument(
+        "--scales",
+        choices=SCALE_POLICIES,
+        default="analysis",
+        help="analysis: the scale the gait analysis requires; seed: the seed's (default analysis)",
+    )
     _world_arguments(paper)
     paper.add_argument("--json", type=Path, help="write the results as JSON (and the table as Markdown beside it)")
     paper.add_argument("--figures", type=Path, help="directory for the radar charts")
-    claims = commands.add_parser("claims", help="the seed's claims as numbers, from grid files of paper --json, "
-                                                "side by side")
+    claims = commands.add_parser(
+        "claims", help="the seed's claims as numbers, from grid files of paper --json, side by side"
+    )
     claims.add_argument("grids", type=Path, nargs="+", help="grid result files (tiltrotor-sim paper --json)")
     claims.add_argument("--json", action="store_true", help="print a JSON list instead of the Markdown table")
     add_campaign_parser(commands)
@@ -105,20 +121,37 @@ def _claims(args: argparse.Namespace) -> int:
 
 
 def _world_arguments(command: argparse.ArgumentParser) -> None:
-    command.add_argument("--world", default="ideal",
-                         help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md; "
-                              "default ideal)")
-    command.add_argument("--feedforward", choices=sorted(FEEDFORWARDS), default="preview",
-                         help="the modified decoupler's gait feed-forward: preview (zero-phase, uses the gait's "
-                              "future) or causal (default preview)")
-    command.add_argument("--plant-gyro", choices=("on", "off"), default="on",
-                         help="the plant's gyroscopic term ω × I_B ω (the seed's plant has none; default on)")
-    command.add_argument("--nav", choices=("truth", "ekf"), default="truth",
-                         help="what the autopilot flies on: the true state (the seed's reproduction) or the EKF fed "
-                              "by simulated sensors (docs/estimation.md; default truth)")
-    command.add_argument("--position-loop", choices=sorted(POSITION_LOOPS), default="pd",
-                         help="horizontal position loop: pd, or pid (adds an integral: removes steady offsets; "
-                              "default pd)")
+    command.add_argument(
+        "--world",
+        default="ideal",
+        help=f"world profile: {', '.join(builtin_profiles())} or a .toml file (docs/world.md; default ideal)",
+    )
+    command.add_argument(
+        "--feedforward",
+        choices=sorted(FEEDFORWARDS),
+        default="preview",
+        help="the modified decoupler's gait feed-forward: preview (zero-phase, uses the gait's "
+        "future) or causal (default preview)",
+    )
+    command.add_argument(
+        "--plant-gyro",
+        choices=("on", "off"),
+        default="on",
+        help="the plant's gyroscopic term ω × I_B ω (the seed's plant has none; default on)",
+    )
+    command.add_argument(
+        "--nav",
+        choices=("truth", "ekf"),
+        default="truth",
+        help="what the autopilot flies on: the true state (the seed's reproduction) or the EKF fed "
+        "by simulated sensors (docs/estimation.md; default truth)",
+    )
+    command.add_argument(
+        "--position-loop",
+        choices=sorted(POSITION_LOOPS),
+        default="pd",
+        help="horizontal position loop: pd, or pid (adds an integral: removes steady offsets; default pd)",
+    )
 
 
 def _scale(text: str) -> int | str:
@@ -140,25 +173,51 @@ def _fly(args: argparse.Namespace) -> int:
         scale = args.scale
     gait = gait.with_scale(scale)
     world = load_world(args.world)
-    flight = fly(gait, args.reference, args.law, args.decoupler, args.duration, args.start, params,
-                 POSITION_LOOPS[args.position_loop], log_rate_hz=1000.0 if args.rrd is not None else 100.0, gyroscopic=args.plant_gyro == "on",
-                 world=world, feedforward=args.feedforward, nav=args.nav)
+    flight = fly(
+        gait,
+        args.reference,
+        args.law,
+        args.decoupler,
+        args.duration,
+        args.start,
+        params,
+        POSITION_LOOPS[args.position_loop],
+        log_rate_hz=1000.0 if args.rrd is not None else 100.0,
+        gyroscopic=args.plant_gyro == "on",
+        world=world,
+        feedforward=args.feedforward,
+        nav=args.nav,
+    )
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
 
-        record_in_process_flight(flight, gait.period_s, args.rrd,
-                                 f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}",
-                                 on_ekf=args.nav == "ekf")
+        record_in_process_flight(
+            flight,
+            gait.period_s,
+            args.rrd,
+            f"in-process {gait.label} {args.reference} {args.decoupler} {args.law}",
+            on_ekf=args.nav == "ekf",
+        )
     final = flight.final
     result = {
-        "gait": gait.name, "period_s": gait.period_s, "scale": gait.scale, "decoupler": args.decoupler,
-        "law": args.law, "reference": args.reference, "duration_s": args.duration, "start": args.start,
-        "world": world.name, "feedforward": args.feedforward, "plant_gyro": args.plant_gyro == "on",
-        "position_loop": args.position_loop, "nav": args.nav,
+        "gait": gait.name,
+        "period_s": gait.period_s,
+        "scale": gait.scale,
+        "decoupler": args.decoupler,
+        "law": args.law,
+        "reference": args.reference,
+        "duration_s": args.duration,
+        "start": args.start,
+        "world": world.name,
+        "feedforward": args.feedforward,
+        "plant_gyro": args.plant_gyro == "on",
+        "position_loop": args.position_loop,
+        "nav": args.nav,
         **dataclasses.asdict(flight.outcome()),
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
-        "estimation_error": dataclasses.asdict(flight.estimation_error()) if args.nav == "ekf" else
-        {"position_rms_m": 0.0, "velocity_rms_m_s": 0.0, "attitude_rms_rad": 0.0},
+        "estimation_error": dataclasses.asdict(flight.estimation_error())
+        if args.nav == "ekf"
+        else {"position_rms_m": 0.0, "velocity_rms_m_s": 0.0, "attitude_rms_rad": 0.0},
         "final": {
             "position_m": final.position_m.tolist(),
             "attitude_rpy_rad": final.euler_rad().tolist(),
@@ -171,14 +230,22 @@ def _fly(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{gait.label}, {args.reference}, {args.decoupler} decoupler ({args.feedforward} feed-forward), "
-              f"{args.law} law, {args.duration:g} s from the {args.start} start, world {world.name}")
-        print(f"  sup error {flight.metrics.sup_error_m:.6g} m, rms {flight.metrics.rms_error_m:.6g} m "
-              f"(t in [{flight.metrics.window_start_s:g}, {flight.metrics.window_end_s:g}] s)")
-        print(f"  guard: {flight.singular_events} damped, {flight.clipped_events} clipped; rotor limit "
-              f"{flight.rotor_saturated_steps} steps; tilt limit {flight.tilt_limited_events} ticks")
-        print(f"  final position {np.array2string(final.position_m, precision=4)} m, attitude "
-              f"{np.array2string(final.euler_rad(), precision=4)} rad")
+        print(
+            f"{gait.label}, {args.reference}, {args.decoupler} decoupler ({args.feedforward} feed-forward), "
+            f"{args.law} law, {args.duration:g} s from the {args.start} start, world {world.name}"
+        )
+        print(
+            f"  sup error {flight.metrics.sup_error_m:.6g} m, rms {flight.metrics.rms_error_m:.6g} m "
+            f"(t in [{flight.metrics.window_start_s:g}, {flight.metrics.window_end_s:g}] s)"
+        )
+        print(
+            f"  guard: {flight.singular_events} damped, {flight.clipped_events} clipped; rotor limit "
+            f"{flight.rotor_saturated_steps} steps; tilt limit {flight.tilt_limited_events} ticks"
+        )
+        print(
+            f"  final position {np.array2string(final.position_m, precision=4)} m, attitude "
+            f"{np.array2string(final.euler_rad(), precision=4)} rad"
+        )
         print(f"  {flight.steps_per_s:,.0f} steps/s")
         if args.csv is not None:
             print(f"  log written to {args.csv}")
@@ -188,8 +255,15 @@ def _fly(args: argparse.Namespace) -> int:
 
 
 def _paper(args: argparse.Namespace) -> int:
-    cases = paper_cases(args.duration, args.scales, world=args.world, feedforward=args.feedforward,
-                        plant_gyro=args.plant_gyro == "on", position_loop=args.position_loop, nav=args.nav)
+    cases = paper_cases(
+        args.duration,
+        args.scales,
+        world=args.world,
+        feedforward=args.feedforward,
+        plant_gyro=args.plant_gyro == "on",
+        position_loop=args.position_loop,
+        nav=args.nav,
+    )
     results, wall_s = timed_grid(cases, args.workers)
     written = write_outputs(results, wall_s, args.scales, args.json, args.figures)
     print(results_markdown(results))

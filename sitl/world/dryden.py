@@ -66,16 +66,23 @@ def _continuous(axis: int, scales: DrydenScales, airspeed_m_s: float) -> tuple[n
     length, sigma = scales.length_m[axis], scales.sigma_m_s[axis]
     a = length / airspeed_m_s  # time constant [s]
     if axis == 0:
-        return (np.array([[-1.0 / a, 0.0], [0.0, -1.0 / a]]), np.array([1.0, 0.0]),
-                np.array([sigma * math.sqrt(2.0 * a) / a, 0.0]))
+        return (
+            np.array([[-1.0 / a, 0.0], [0.0, -1.0 / a]]),
+            np.array([1.0, 0.0]),
+            np.array([sigma * math.sqrt(2.0 * a) / a, 0.0]),
+        )
     # (1 + √3 a s)/(1 + a s)²: controllable canonical form of (√3/a s + 1/a²)/(s² + 2 s/a + 1/a²)
     gain = sigma * math.sqrt(a)
-    return (np.array([[0.0, 1.0], [-1.0 / a**2, -2.0 / a]]), np.array([0.0, 1.0]),
-            gain * np.array([1.0 / a**2, math.sqrt(3.0) / a]))
+    return (
+        np.array([[0.0, 1.0], [-1.0 / a**2, -2.0 / a]]),
+        np.array([0.0, 1.0]),
+        gain * np.array([1.0 / a**2, math.sqrt(3.0) / a]),
+    )
 
 
-def discrete_filters(scales: DrydenScales, airspeed_m_s: float, step_s: float) -> tuple[np.ndarray, np.ndarray,
-                                                                                          np.ndarray]:
+def discrete_filters(
+    scales: DrydenScales, airspeed_m_s: float, step_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Φ (3, 2, 2), G (3, 2, 2), c (3, 2)) of the three axes at ``step_s`` [s] (see the module docstring)."""
     transition = np.zeros((3, 2, 2))
     noise_gain = np.zeros((3, 2, 2))

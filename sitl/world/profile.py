@@ -1,7 +1,8 @@
 """World profiles: what surrounds the vehicle, one description for every tool (docs/model.md §11, docs/world.md).
 
 A profile is a TOML file with the tables ``[servo]``, ``[motor]``, ``[aero]``, ``[wind]`` (with ``[[wind.gust]]``),
-``[mismatch]``, ``[[failure]]`` and ``[sensors]``; every table and key is optional and defaults to the ideal world of the seed.
+``[mismatch]``, ``[[failure]]`` and ``[sensors]``; every table and key is optional and defaults to the ideal world of
+the seed.
 Built-in profiles ship in ``sitl/world/profiles/`` (``ideal``, ``realistic``); a user passes a file path instead.
 Unknown tables or keys and bad values raise :class:`WorldError` naming the file, the table and the key.
 """
@@ -157,23 +158,40 @@ class Sensors:
 
 
 _SENSOR_CHECKS: dict[str, dict[str, Any]] = {
-    "gyro_noise": {"low": 0.0, "high": 1.0}, "accel_noise": {"low": 0.0, "high": 10.0},
-    "gyro_bias_walk": {"low": 0.0, "high": 1.0}, "accel_bias_walk": {"low": 0.0, "high": 1.0},
-    "gps_rate_hz": {"low": 1.0, "high": 50.0}, "gps_lag_s": {"low": 0.0, "high": 0.5},
-    "gps_markov_sigma_m": {"low": 0.0, "high": 100.0}, "gps_markov_time_s": {"low": 0.1, "high": 1e6},
-    "gps_position_noise_m": {"low": 0.0, "high": 100.0}, "gps_velocity_noise_m_s": {"low": 0.0, "high": 10.0},
-    "gps_outage_start_s": {"low": 0.0, "allow_inf": True}, "gps_outage_end_s": {"low": 0.0, "allow_inf": True},
-    "baro_rate_hz": {"low": 1.0, "high": 1000.0}, "baro_noise_m": {"low": 0.0, "high": 100.0},
-    "baro_drift_m_sqrt_s": {"low": 0.0, "high": 10.0}, "mag_rate_hz": {"low": 1.0, "high": 1000.0},
-    "declination_deg": {"low": -180.0, "high": 180.0}, "inclination_deg": {"low": -89.0, "high": 89.0},
-    "field_gauss": {"low": 0.01, "high": 2.0}, "mag_noise_gauss": {"low": 0.0, "high": 1.0},
-    "esc_noise_rad_s": {"low": 0.0, "high": 1000.0}, "esc_quantum_rad_s": {"low": 0.0, "high": 100.0},
-    "vibration_accel_m_s2": {"low": 0.0, "high": 100.0}, "vibration_gyro_deg_s": {"low": 0.0, "high": 1000.0},
-    "gps_glitch_start_s": {"low": 0.0, "allow_inf": True}, "gps_glitch_end_s": {"low": 0.0, "allow_inf": True},
-    "gps_glitch_north_m": {"low": -1e5, "high": 1e5}, "gps_glitch_east_m": {"low": -1e5, "high": 1e5},
-    "gps_glitch_up_m": {"low": -1e5, "high": 1e5}, "gps_satellites": {"low": 0, "high": 50},
-    "mag_offset_x_mgauss": {"low": -2000.0, "high": 2000.0}, "mag_offset_y_mgauss": {"low": -2000.0, "high": 2000.0},
-    "mag_offset_z_mgauss": {"low": -2000.0, "high": 2000.0}, "encoder_noise_rad": {"low": 0.0, "high": 0.5},
+    "gyro_noise": {"low": 0.0, "high": 1.0},
+    "accel_noise": {"low": 0.0, "high": 10.0},
+    "gyro_bias_walk": {"low": 0.0, "high": 1.0},
+    "accel_bias_walk": {"low": 0.0, "high": 1.0},
+    "gps_rate_hz": {"low": 1.0, "high": 50.0},
+    "gps_lag_s": {"low": 0.0, "high": 0.5},
+    "gps_markov_sigma_m": {"low": 0.0, "high": 100.0},
+    "gps_markov_time_s": {"low": 0.1, "high": 1e6},
+    "gps_position_noise_m": {"low": 0.0, "high": 100.0},
+    "gps_velocity_noise_m_s": {"low": 0.0, "high": 10.0},
+    "gps_outage_start_s": {"low": 0.0, "allow_inf": True},
+    "gps_outage_end_s": {"low": 0.0, "allow_inf": True},
+    "baro_rate_hz": {"low": 1.0, "high": 1000.0},
+    "baro_noise_m": {"low": 0.0, "high": 100.0},
+    "baro_drift_m_sqrt_s": {"low": 0.0, "high": 10.0},
+    "mag_rate_hz": {"low": 1.0, "high": 1000.0},
+    "declination_deg": {"low": -180.0, "high": 180.0},
+    "inclination_deg": {"low": -89.0, "high": 89.0},
+    "field_gauss": {"low": 0.01, "high": 2.0},
+    "mag_noise_gauss": {"low": 0.0, "high": 1.0},
+    "esc_noise_rad_s": {"low": 0.0, "high": 1000.0},
+    "esc_quantum_rad_s": {"low": 0.0, "high": 100.0},
+    "vibration_accel_m_s2": {"low": 0.0, "high": 100.0},
+    "vibration_gyro_deg_s": {"low": 0.0, "high": 1000.0},
+    "gps_glitch_start_s": {"low": 0.0, "allow_inf": True},
+    "gps_glitch_end_s": {"low": 0.0, "allow_inf": True},
+    "gps_glitch_north_m": {"low": -1e5, "high": 1e5},
+    "gps_glitch_east_m": {"low": -1e5, "high": 1e5},
+    "gps_glitch_up_m": {"low": -1e5, "high": 1e5},
+    "gps_satellites": {"low": 0, "high": 50},
+    "mag_offset_x_mgauss": {"low": -2000.0, "high": 2000.0},
+    "mag_offset_y_mgauss": {"low": -2000.0, "high": 2000.0},
+    "mag_offset_z_mgauss": {"low": -2000.0, "high": 2000.0},
+    "encoder_noise_rad": {"low": 0.0, "high": 0.5},
     "encoder_quantum_rad": {"low": 0.0, "high": 0.5},
 }
 
@@ -198,15 +216,16 @@ class WorldProfile:
         """True when nothing differs from the seed's world."""
         return replace(self, name="", description="", source="") == replace(WorldProfile(), name="", description="")
 
-    def with_wind(self, **changes: Any) -> "WorldProfile":
+    def with_wind(self, **changes: Any) -> WorldProfile:
         """The same world with some wind fields replaced (values checked as a file's would be)."""
         wind = replace(self.wind, **changes)
         _check_wind(wind, self.source or self.name)
         return replace(self, wind=wind)
 
 
-def _number(value: object, where: str, key: str, low: float = -math.inf, high: float = math.inf,
-            allow_inf: bool = False) -> float:
+def _number(
+    value: object, where: str, key: str, low: float = -math.inf, high: float = math.inf, allow_inf: bool = False
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise WorldError(f"{where}: {key} must be a number, got {value!r}")
     number = float(value)
@@ -238,8 +257,9 @@ def _check_wind(wind: Wind, source: str) -> None:
     _number(wind.height_m, where, "height_m", 0.0, 10000.0)
     if isinstance(wind.turbulence, str):
         if wind.turbulence not in ("none", *TURBULENCE_LEVELS_W20_M_S):
-            raise WorldError(f"{where}: turbulence must be none, light, moderate, severe or σ_w in m/s, got "
-                             f"{wind.turbulence!r}")
+            raise WorldError(
+                f"{where}: turbulence must be none, light, moderate, severe or σ_w in m/s, got {wind.turbulence!r}"
+            )
     else:
         _number(wind.turbulence, where, "turbulence", 0.0, 20.0)
     if isinstance(wind.seed, bool) or not isinstance(wind.seed, int) or wind.seed < 0:
@@ -261,14 +281,20 @@ def _wind(data: object, source: str) -> Wind:
     turbulence = data.get("turbulence", "none")
     if not isinstance(turbulence, str):
         turbulence = _number(turbulence, where, "turbulence", 0.0, 20.0)
-    numbers = {key: _number(data[key], where, key) for key in ("speed_m_s", "direction_deg", "vertical_m_s", "height_m")
-               if key in data}
+    numbers = {
+        key: _number(data[key], where, key)
+        for key in ("speed_m_s", "direction_deg", "vertical_m_s", "height_m")
+        if key in data
+    }
     wind = Wind(**{**data, **numbers, "turbulence": turbulence})
     gusts = []
-    checks: dict[str, dict[str, Any]] = {"start_s": {"low": 0.0}, "duration_s": {"low": 1e-3},
-                                         "speed_m_s": {"low": 0.0, "high": 100.0},
-                                         "direction_deg": {"low": -360.0, "high": 360.0},
-                                         "vertical_m_s": {"low": -50.0, "high": 50.0}}
+    checks: dict[str, dict[str, Any]] = {
+        "start_s": {"low": 0.0},
+        "duration_s": {"low": 1e-3},
+        "speed_m_s": {"low": 0.0, "high": 100.0},
+        "direction_deg": {"low": -360.0, "high": 360.0},
+        "vertical_m_s": {"low": -50.0, "high": 50.0},
+    }
     for i, gust in enumerate(gusts_data):
         gust_where = f"{source} [[wind.gust]] #{i + 1}"
         if not isinstance(gust, dict) or "start_s" not in gust or "duration_s" not in gust:
@@ -289,8 +315,12 @@ def _mismatch(data: object, source: str) -> Mismatch:
         raise WorldError(f"{where}: cog_offset_m must be [x, y, z] in metres, got {cog!r}")
     cog_m = tuple(_number(c, where, "cog_offset_m", -0.1, 0.1) for c in cog)
     relative = {"low": -0.9, "high": 9.0}
-    mismatch = _table(Mismatch, data, where, {k: relative for k in ("mass", "inertia", "thrust_coefficient",
-                                                                    "drag_torque_coefficient", "arm_length")})
+    mismatch = _table(
+        Mismatch,
+        data,
+        where,
+        {k: relative for k in ("mass", "inertia", "thrust_coefficient", "drag_torque_coefficient", "arm_length")},
+    )
     return replace(mismatch, cog_offset_m=cog_m)  # type: ignore[arg-type]
 
 
@@ -305,11 +335,18 @@ def _failures(data: object, source: str) -> tuple[Failure, ...]:
         kind = item.get("kind")
         if kind not in FAILURE_KINDS:
             raise WorldError(f"{where}: kind must be one of {', '.join(FAILURE_KINDS)}, got {kind!r}")
-        keys = {"rotor_efficiency": ("rotor", "factor"), "servo_stuck": ("rotor", "angle_rad"),
-                "payload": ("mass_kg",)}[kind]
+        keys = {
+            "rotor_efficiency": ("rotor", "factor"),
+            "servo_stuck": ("rotor", "angle_rad"),
+            "payload": ("mass_kg",),
+        }[kind]
         checks: dict[str, dict[str, Any] | None] = {"time_s": {"low": 0.0}, "kind": None}
-        limits = {"rotor": {"low": 1, "high": 4}, "factor": {"low": 0.0, "high": 1.0},
-                  "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2}, "mass_kg": {"low": -10.0, "high": 10.0}}
+        limits = {
+            "rotor": {"low": 1, "high": 4},
+            "factor": {"low": 0.0, "high": 1.0},
+            "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2},
+            "mass_kg": {"low": -10.0, "high": 10.0},
+        }
         checks.update({k: limits[k] for k in keys})
         for key in ("time_s", *keys):
             if key not in item:
@@ -329,21 +366,40 @@ def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
     for key in data:
         if key not in known:
             raise WorldError(f"{source}: unknown table or key {key!r}; known: {', '.join(known)}")
-    servo = _table(Servo, data.get("servo", {}), f"{source} [servo]",
-                   {"time_constant_s": {"low": 0.0, "high": 10.0}, "rate_limit_rad_s": {"low": 1e-3, "allow_inf": True},
-                    "min_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True},
-                    "max_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True}})
+    servo = _table(
+        Servo,
+        data.get("servo", {}),
+        f"{source} [servo]",
+        {
+            "time_constant_s": {"low": 0.0, "high": 10.0},
+            "rate_limit_rad_s": {"low": 1e-3, "allow_inf": True},
+            "min_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True},
+            "max_rad": {"low": -math.pi, "high": math.pi, "allow_inf": True},
+        },
+    )
     if servo.min_rad >= servo.max_rad:
         raise WorldError(f"{source} [servo]: min_rad must be below max_rad, got {servo.min_rad} >= {servo.max_rad}")
     if servo.time_constant_s == 0.0 and math.isfinite(servo.rate_limit_rad_s):
-        raise WorldError(f"{source} [servo]: rate_limit_rad_s needs time_constant_s > 0 (a servo without lag follows "
-                         "the gait exactly)")
-    motor = _table(Motor, data.get("motor", {}), f"{source} [motor]",
-                   {"time_constant_s": {"low": 0.0, "high": 10.0},
-                    "max_accel_rad_s2": {"low": 1.0, "allow_inf": True}})
-    aero = _table(Aero, data.get("aero", {}), f"{source} [aero]",
-                  {"rotor_drag_coefficient": {"low": 0.0, "high": 1.0}, "body_drag_area_m2": {"low": 0.0, "high": 10.0},
-                   "air_density_kg_m3": {"low": 0.01, "high": 5.0}})
+        raise WorldError(
+            f"{source} [servo]: rate_limit_rad_s needs time_constant_s > 0 (a servo without lag follows "
+            "the gait exactly)"
+        )
+    motor = _table(
+        Motor,
+        data.get("motor", {}),
+        f"{source} [motor]",
+        {"time_constant_s": {"low": 0.0, "high": 10.0}, "max_accel_rad_s2": {"low": 1.0, "allow_inf": True}},
+    )
+    aero = _table(
+        Aero,
+        data.get("aero", {}),
+        f"{source} [aero]",
+        {
+            "rotor_drag_coefficient": {"low": 0.0, "high": 1.0},
+            "body_drag_area_m2": {"low": 0.0, "high": 10.0},
+            "air_density_kg_m3": {"low": 0.01, "high": 5.0},
+        },
+    )
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise WorldError(f"{source}: {key} must be a string, got {data[key]!r}")

@@ -35,8 +35,7 @@ MIN_CONVECTION_SPEED_M_S = 1.0
 
 # Failure kinds in the compiled event table (columns: time [s], kind, rotor index 0–3, value).
 FAILURE_EFFICIENCY, FAILURE_SERVO_STUCK, FAILURE_PAYLOAD = 0, 1, 2
-_FAILURE_IDS = {"rotor_efficiency": FAILURE_EFFICIENCY, "servo_stuck": FAILURE_SERVO_STUCK,
-                "payload": FAILURE_PAYLOAD}
+_FAILURE_IDS = {"rotor_efficiency": FAILURE_EFFICIENCY, "servo_stuck": FAILURE_SERVO_STUCK, "payload": FAILURE_PAYLOAD}
 
 
 class WorldConfig(NamedTuple):
@@ -80,8 +79,12 @@ def world_config(wind: Wind, failures_table: np.ndarray, step_s: float) -> World
         transition, noise_gain, output = discrete_filters(scales, max(wind.speed_m_s, MIN_CONVECTION_SPEED_M_S), step_s)
     along = air_velocity_seed(1.0, wind.direction_deg, 0.0)  # u: where the mean wind goes (north wind: south)
     axes = np.column_stack([along, np.cross([0.0, 0.0, 1.0], along), [0.0, 0.0, 1.0]])
-    gusts = np.array([[g.start_s, g.duration_s, *air_velocity_seed(g.speed_m_s, g.direction_deg, g.vertical_m_s)]
-                      for g in wind.gusts]).reshape(-1, 5)
+    gusts = np.array(
+        [
+            [g.start_s, g.duration_s, *air_velocity_seed(g.speed_m_s, g.direction_deg, g.vertical_m_s)]
+            for g in wind.gusts
+        ]
+    ).reshape(-1, 5)
     return WorldConfig(mean, sigma_w > 0.0, transition, noise_gain, output, axes, gusts, failures_table)
 
 
@@ -90,15 +93,19 @@ def failure_table(profile: WorldProfile) -> np.ndarray:
     rows = []
     for event in profile.failures:
         kind = _FAILURE_IDS[event.kind]
-        value = {FAILURE_EFFICIENCY: event.factor, FAILURE_SERVO_STUCK: event.angle_rad,
-                 FAILURE_PAYLOAD: event.mass_kg}[kind]
+        value = {
+            FAILURE_EFFICIENCY: event.factor,
+            FAILURE_SERVO_STUCK: event.angle_rad,
+            FAILURE_PAYLOAD: event.mass_kg,
+        }[kind]
         rows.append([event.time_s, kind, max(event.rotor - 1, 0), value])
     return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
 
 @inner_stage
-def world_tick(config: WorldConfig, memory: WorldMemory, noise: np.ndarray, k: int, time_s: float,
-               state: np.ndarray) -> None:
+def world_tick(
+    config: WorldConfig, memory: WorldMemory, noise: np.ndarray, k: int, time_s: float, state: np.ndarray
+) -> None:
     """Advance the world to tick ``k`` at ``time_s`` [s]: apply the failure events that are due, step the
     turbulence filters with ``noise[k]`` (3, 2), and write the wind (mean + turbulence + gusts) into the
     environment."""
@@ -155,13 +162,21 @@ class World:
         p = self.profile
         cog = p.mismatch.cog_offset_m
         return PhysicsOptions(
-            gyroscopic=gyroscopic, ground_height_m=ground_height_m,
-            servo_time_constant_s=p.servo.time_constant_s, servo_rate_limit_rad_s=p.servo.rate_limit_rad_s,
-            servo_min_rad=p.servo.min_rad, servo_max_rad=p.servo.max_rad,
-            motor_time_constant_s=p.motor.time_constant_s, motor_max_accel_rad_s2=p.motor.max_accel_rad_s2,
-            rotor_drag_coefficient=p.aero.rotor_drag_coefficient, body_drag_area_m2=p.aero.body_drag_area_m2,
+            gyroscopic=gyroscopic,
+            ground_height_m=ground_height_m,
+            servo_time_constant_s=p.servo.time_constant_s,
+            servo_rate_limit_rad_s=p.servo.rate_limit_rad_s,
+            servo_min_rad=p.servo.min_rad,
+            servo_max_rad=p.servo.max_rad,
+            motor_time_constant_s=p.motor.time_constant_s,
+            motor_max_accel_rad_s2=p.motor.max_accel_rad_s2,
+            rotor_drag_coefficient=p.aero.rotor_drag_coefficient,
+            body_drag_area_m2=p.aero.body_drag_area_m2,
             air_density_kg_m3=p.aero.air_density_kg_m3,
-            cog_offset_x_m=float(cog[0]), cog_offset_y_m=float(cog[1]), cog_offset_z_m=float(cog[2]))
+            cog_offset_x_m=float(cog[0]),
+            cog_offset_y_m=float(cog[1]),
+            cog_offset_z_m=float(cog[2]),
+        )
 
     def autopilot_parameters(self, plant: VehicleParameters) -> VehicleParameters:
         """What the autopilot believes: the plant's parameters with the profile's relative errors."""
@@ -175,12 +190,13 @@ class World:
             inertia_zz_kg_m2=plant.inertia_zz_kg_m2 * (1.0 + m.inertia),
             thrust_coefficient_n_s2=plant.thrust_coefficient_n_s2 * (1.0 + m.thrust_coefficient),
             drag_coefficient_nm_s2=plant.drag_coefficient_nm_s2 * (1.0 + m.drag_torque_coefficient),
-            arm_length_m=plant.arm_length_m * (1.0 + m.arm_length))
+            arm_length_m=plant.arm_length_m * (1.0 + m.arm_length),
+        )
 
     def new_memory(self) -> WorldMemory:
         """Fresh world memory: filters at rest, no event applied, the ideal environment plus the mean wind."""
         environment = ideal_environment()
-        environment[ENV_WIND:ENV_WIND + 3] = self.config.mean_wind_m_s
+        environment[ENV_WIND : ENV_WIND + 3] = self.config.mean_wind_m_s
         return WorldMemory(np.zeros((3, 2)), np.zeros(1, dtype=np.int64), environment)
 
     def noise(self, n_ticks: int) -> np.ndarray:

@@ -25,8 +25,9 @@ from sitl.world.profile import WorldProfile
 SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_WIND_SPD", 0.0, 0.0, 100.0, False, "wind speed [m/s]"),
     ParameterDefinition("SIM_WIND_DIR", 180.0, -360.0, 360.0, False, "direction the wind comes from [deg, NED]"),
-    ParameterDefinition("SIM_WIND_DIR_Z", 0.0, -90.0, 90.0, False,
-                        "vertical angle of the wind [deg]; positive blows downward"),
+    ParameterDefinition(
+        "SIM_WIND_DIR_Z", 0.0, -90.0, 90.0, False, "vertical angle of the wind [deg]; positive blows downward"
+    ),
     ParameterDefinition("SIM_WIND_TURB", 0.0, 0.0, 20.0, False, "Dryden vertical turbulence intensity σ_w [m/s]"),
     ParameterDefinition("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, False, "thrust factor of the motors in SIM_ENGINE_FAIL"),
     ParameterDefinition("SIM_ENGINE_FAIL", 0, 0, 15, True, "bitmask of the motors SIM_ENGINE_MUL applies to"),
@@ -52,9 +53,6 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_MOTOR_TC", 0.0, 0.0, 1.0, False, "motor time constant [s] (0: ϖ̇ = U)"),
 )
 SIM_BY_NAME = {d.name: d for d in SIM_DEFINITIONS}
-
-
-
 
 
 def sim_values(profile: WorldProfile) -> dict[str, float]:
@@ -100,32 +98,55 @@ def world_from_sim_values(profile: WorldProfile, values: dict[str, float], latit
     tilt = math.radians(values["SIM_WIND_DIR_Z"])
     speed = values["SIM_WIND_SPD"]
     servo_tc = values["SIM_SERVO_TC"]
-    servo = replace(profile.servo, time_constant_s=servo_tc,
-                    rate_limit_rad_s=profile.servo.rate_limit_rad_s if servo_tc > 0 else math.inf)
+    servo = replace(
+        profile.servo,
+        time_constant_s=servo_tc,
+        rate_limit_rad_s=profile.servo.rate_limit_rad_s if servo_tc > 0 else math.inf,
+    )
     return replace(
         profile,
-        wind=replace(profile.wind, speed_m_s=speed * math.cos(tilt), direction_deg=values["SIM_WIND_DIR"],
-                     vertical_m_s=-speed * math.sin(tilt), turbulence=float(values["SIM_WIND_TURB"])),
-        aero=replace(profile.aero, rotor_drag_coefficient=values["SIM_DRAG_ROTOR"],
-                     body_drag_area_m2=values["SIM_DRAG_BODY"]),
+        wind=replace(
+            profile.wind,
+            speed_m_s=speed * math.cos(tilt),
+            direction_deg=values["SIM_WIND_DIR"],
+            vertical_m_s=-speed * math.sin(tilt),
+            turbulence=float(values["SIM_WIND_TURB"]),
+        ),
+        aero=replace(
+            profile.aero, rotor_drag_coefficient=values["SIM_DRAG_ROTOR"], body_drag_area_m2=values["SIM_DRAG_BODY"]
+        ),
         servo=servo,
         motor=replace(profile.motor, time_constant_s=values["SIM_MOTOR_TC"]),
         sensors=_sensors_from_sim_values(profile, values, latitude_deg),
     )
 
 
-def _sensors_from_sim_values(profile: WorldProfile, values: dict[str, float], latitude_deg: float):  # noqa: ANN202
+def _sensors_from_sim_values(profile: WorldProfile, values: dict[str, float], latitude_deg: float):
     sensors = profile.sensors
     glitch = (values["SIM_GPS1_GLTCH_X"], values["SIM_GPS1_GLTCH_Y"], values["SIM_GPS1_GLTCH_Z"])
     if any(glitch):
         north, east = local_from_global(latitude_deg, 0.0, latitude_deg + glitch[0], glitch[1])
-        sensors = replace(sensors, gps_glitch_start_s=0.0, gps_glitch_end_s=math.inf, gps_glitch_north_m=north,
-                          gps_glitch_east_m=east, gps_glitch_up_m=glitch[2])
-    return replace(sensors, gps_lag_s=values["SIM_GPS1_LAG_MS"] / 1000.0, gps_rate_hz=float(values["SIM_GPS1_HZ"]),
-                   gps_satellites=int(values["SIM_GPS1_NUMSATS"]), vibration_accel_m_s2=values["SIM_ACC1_RND"],
-                   vibration_gyro_deg_s=values["SIM_GYR1_RND"], baro_noise_m=values["SIM_BARO_RND"],
-                   mag_noise_gauss=values["SIM_MAG_RND"] / 1000.0, mag_offset_x_mgauss=values["SIM_MAG1_OFS_X"],
-                   mag_offset_y_mgauss=values["SIM_MAG1_OFS_Y"], mag_offset_z_mgauss=values["SIM_MAG1_OFS_Z"])
+        sensors = replace(
+            sensors,
+            gps_glitch_start_s=0.0,
+            gps_glitch_end_s=math.inf,
+            gps_glitch_north_m=north,
+            gps_glitch_east_m=east,
+            gps_glitch_up_m=glitch[2],
+        )
+    return replace(
+        sensors,
+        gps_lag_s=values["SIM_GPS1_LAG_MS"] / 1000.0,
+        gps_rate_hz=float(values["SIM_GPS1_HZ"]),
+        gps_satellites=int(values["SIM_GPS1_NUMSATS"]),
+        vibration_accel_m_s2=values["SIM_ACC1_RND"],
+        vibration_gyro_deg_s=values["SIM_GYR1_RND"],
+        baro_noise_m=values["SIM_BARO_RND"],
+        mag_noise_gauss=values["SIM_MAG_RND"] / 1000.0,
+        mag_offset_x_mgauss=values["SIM_MAG1_OFS_X"],
+        mag_offset_y_mgauss=values["SIM_MAG1_OFS_Y"],
+        mag_offset_z_mgauss=values["SIM_MAG1_OFS_Z"],
+    )
 
 
 def engine_efficiency(values: dict[str, float]) -> np.ndarray:

@@ -45,9 +45,11 @@ from sitl.integrators import RK4, integrate_step, new_workspace
 from sitl.physics import FREE_FLIGHT, ideal_environment
 from sitl.plant import VehicleState
 
-_DRAG_ANGLE_DEG = math.degrees(math.atan(SEED.drag_coefficient_nm_s2 / (SEED.arm_length_m * SEED.thrust_coefficient_n_s2)))
+_DRAG_ANGLE_DEG = math.degrees(
+    math.atan(SEED.drag_coefficient_nm_s2 / (SEED.arm_length_m * SEED.thrust_coefficient_n_s2))
+)
 #: α = a·(1, −1, 1, −1) with a = atan(K_m/(L K_f)) ≈ 9.57°: the yaw row of τ vanishes, A is singular everywhere.
-SINGULAR_FIXED_TILT = "fixed:{0:.12f},-{0:.12f},{0:.12f},-{0:.12f}".format(_DRAG_ANGLE_DEG)
+SINGULAR_FIXED_TILT = "fixed:" + ",".join(f"{sign * _DRAG_ANGLE_DEG:.12f}" for sign in (1, -1, 1, -1))
 
 
 def _closed_loop_poles(gains: np.ndarray) -> np.ndarray:
@@ -58,14 +60,19 @@ def _closed_loop_poles(gains: np.ndarray) -> np.ndarray:
 def _assert_places(gains: np.ndarray, poles) -> None:
     """The closed loop's characteristic polynomial is ∏(s − pᵢ) (robust to repeated poles, unlike eigenvalues)."""
     a, b = chain_of_integrators(gains.size)
-    np.testing.assert_allclose(np.poly(a - b @ gains.reshape(1, -1)), np.real(np.poly(np.array(poles, dtype=complex))),
-                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        np.poly(a - b @ gains.reshape(1, -1)), np.real(np.poly(np.array(poles, dtype=complex))), rtol=1e-9, atol=1e-9
+    )
     if len(set(poles)) == len(poles):
-        np.testing.assert_allclose(_closed_loop_poles(gains), np.sort_complex(np.array(poles, dtype=complex)), atol=1e-6)
+        np.testing.assert_allclose(
+            _closed_loop_poles(gains), np.sort_complex(np.array(poles, dtype=complex)), atol=1e-6
+        )
 
 
-@pytest.mark.parametrize("poles", [(-10.0, -12.0, -14.0), (-3.0, -3.0, -3.0), (-2.0 + 1.0j, -2.0 - 1.0j, -5.0),
-                                   (-1.5, -2.0), (-0.5, -1.5, -2.0)])
+@pytest.mark.parametrize(
+    "poles",
+    [(-10.0, -12.0, -14.0), (-3.0, -3.0, -3.0), (-2.0 + 1.0j, -2.0 - 1.0j, -5.0), (-1.5, -2.0), (-0.5, -1.5, -2.0)],
+)
 def test_pole_placement_places_the_requested_poles(poles: tuple[complex, ...]) -> None:
     _assert_places(place_chain(poles), poles)
 
@@ -81,9 +88,11 @@ def test_design_gains_follows_the_spec() -> None:
     # The authors' earlier position gains 750, 1875, 1562 are s³ + 750 s² + 1875 s + 1562: poles in, gains out.
     seed_poles = np.roots([1.0, 750.0, 1875.0, 1562.0])
     np.testing.assert_allclose(place_chain(seed_poles), [1562.0, 1875.0, 750.0], rtol=1e-9)
-    for bad in (SEED_CONTROL._replace(attitude_poles_rad_s=(1.0, -2.0, -3.0)),
-                SEED_CONTROL._replace(altitude_poles_rad_s=(-1.0, -2.0)),
-                SEED_CONTROL._replace(max_tilt_rad=float("nan"))):
+    for bad in (
+        SEED_CONTROL._replace(attitude_poles_rad_s=(1.0, -2.0, -3.0)),
+        SEED_CONTROL._replace(altitude_poles_rad_s=(-1.0, -2.0)),
+        SEED_CONTROL._replace(max_tilt_rad=float("nan")),
+    ):
         with pytest.raises(ValueError):
             design_gains(bad)
 
@@ -110,8 +119,13 @@ def test_exact_law_models_the_third_derivative_of_the_outputs(rng: np.random.Gen
     """Along a tumbling flight with a gait (α̇ ≠ 0) and U held, y⃛ from finite differences of the integrated outputs
     equals A U + b of the exact law; the paper law's approximations miss it."""
     gait = load_gait("walk").with_scale(2).with_period(1.3)
-    state = VehicleState(np.zeros(3), np.zeros(3), rotation_from_euler(0.3, -0.2, 0.4), np.array([0.8, -0.6, 0.5]),
-                         np.array([-380.0, 350.0, -340.0, 390.0])).to_array()
+    state = VehicleState(
+        np.zeros(3),
+        np.zeros(3),
+        rotation_from_euler(0.3, -0.2, 0.4),
+        np.array([0.8, -0.6, 0.5]),
+        np.array([-380.0, 350.0, -340.0, 390.0]),
+    ).to_array()
     rotor_accel = np.array([30.0, -20.0, 15.0, 25.0])
     h = 2e-4
     new_integrator_workspace = new_workspace()
@@ -121,8 +135,9 @@ def test_exact_law_models_the_third_derivative_of_the_outputs(rng: np.random.Gen
         t = k * h
         for s, fraction in enumerate((0.0, 0.5, 1.0)):
             tilt_stages[s] = gait.sample(t + fraction * h).tilt_rad
-        integrate_step(RK4, state, h, rotor_accel, tilt_stages, SEED, FREE_FLIGHT, ideal_environment(),
-                       new_integrator_workspace)
+        integrate_step(
+            RK4, state, h, rotor_accel, tilt_stages, SEED, FREE_FLIGHT, ideal_environment(), new_integrator_workspace
+        )
         states.append(state.copy())
     outputs = np.unwrap(np.array([_outputs(s) for s in states]), axis=0)
     lin_work = new_linearization_workspace()
@@ -134,8 +149,16 @@ def test_exact_law_models_the_third_derivative_of_the_outputs(rng: np.random.Gen
         sample = gait.sample(k * h)
         predictions = {}
         for law in (EXACT, PAPER):
-            output_dynamics(law, states[k], np.sin(sample.tilt_rad), np.cos(sample.tilt_rad), sample.tilt_rate_rad_s,
-                            SEED, lin_work, model_out)
+            output_dynamics(
+                law,
+                states[k],
+                np.sin(sample.tilt_rad),
+                np.cos(sample.tilt_rad),
+                sample.tilt_rate_rad_s,
+                SEED,
+                lin_work,
+                model_out,
+            )
             predictions[law] = lin_work.decoupling @ rotor_accel + model_out[3]
         scale = np.max(np.abs(jerk_fd))
         np.testing.assert_allclose(predictions[EXACT], jerk_fd, atol=1e-4 * scale)
@@ -185,8 +208,9 @@ def test_feedforward_derivatives_of_a_gait() -> None:
 
 def _nav(state: VehicleState) -> np.ndarray:
     """The autopilot's navigation layout of a true state (what the in-process loop hands it when flying on truth)."""
-    return NavigationState(state.position_m, state.velocity_m_s, state.rotation, state.body_rate_rad_s,
-                           state.rotor_speed_rad_s).to_array()
+    return NavigationState(
+        state.position_m, state.velocity_m_s, state.rotation, state.body_rate_rad_s, state.rotor_speed_rad_s
+    ).to_array()
 
 
 def test_nan_setpoint_is_refused_and_the_last_valid_one_kept() -> None:
@@ -246,26 +270,53 @@ print(json.dumps(out))
 
 def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) -> None:
     cases = []
-    for gait, law, decoupler, feedforward in (("walk", "exact", "modified", "preview"),
-                                              ("run", "paper", "conventional", "preview"),
-                                              (SINGULAR_FIXED_TILT, "exact", "modified", "preview"),
-                                              ("walk", "paper", "modified", "causal")):
+    for gait, law, decoupler, feedforward in (
+        ("walk", "exact", "modified", "preview"),
+        ("run", "paper", "conventional", "preview"),
+        (SINGULAR_FIXED_TILT, "exact", "modified", "preview"),
+        ("walk", "paper", "modified", "causal"),
+    ):
         states, setpoints = [], []
         for _ in range(5):
-            state = _nav(VehicleState(rng.normal(size=3), rng.normal(size=3),
-                                      rotation_from_euler(*rng.uniform(-0.5, 0.5, 3)), rng.normal(size=3),
-                                      rng.uniform(200.0, 600.0, 4) * ROTOR_SPIN_SIGN))
+            state = _nav(
+                VehicleState(
+                    rng.normal(size=3),
+                    rng.normal(size=3),
+                    rotation_from_euler(*rng.uniform(-0.5, 0.5, 3)),
+                    rng.normal(size=3),
+                    rng.uniform(200.0, 600.0, 4) * ROTOR_SPIN_SIGN,
+                )
+            )
             states.append(state.tolist())
-            setpoints.append(Setpoint(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3),
-                                      float(rng.uniform(-3, 3))).to_array().tolist())
-        cases.append({"gait": gait, "law": law, "decoupler": decoupler, "feedforward": feedforward, "states": states,
-                      "setpoints": setpoints})
-    run = subprocess.run([sys.executable, "-c", _UNCOMPILED], input=json.dumps(cases), capture_output=True, text=True,
-                         env=dict(os.environ, NUMBA_DISABLE_JIT="1"), check=True, timeout=600)
+            setpoints.append(
+                Setpoint(rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), float(rng.uniform(-3, 3)))
+                .to_array()
+                .tolist()
+            )
+        cases.append(
+            {
+                "gait": gait,
+                "law": law,
+                "decoupler": decoupler,
+                "feedforward": feedforward,
+                "states": states,
+                "setpoints": setpoints,
+            }
+        )
+    run = subprocess.run(
+        [sys.executable, "-c", _UNCOMPILED],
+        input=json.dumps(cases),
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+        check=True,
+        timeout=600,
+    )
     uncompiled = json.loads(run.stdout)
     for case, expected in zip(cases, uncompiled):
-        pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"],
-                          feedforward=case["feedforward"])
+        pilot = Autopilot(
+            load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"], feedforward=case["feedforward"]
+        )
         for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
             result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
             got = result.rotor_accel_rad_s2.tolist() + result.desired_rpy_rad.tolist() + [result.decoupling_det]

@@ -53,7 +53,7 @@ def _exp(v: np.ndarray) -> np.ndarray:
 def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The filter of docs/estimation.md written plainly in numpy (GPS fused on delivery, age 0)."""
     rot, bg, ba = rot.copy(), np.zeros(3), np.zeros(3)
-    cov = np.diag(config.initial_sigma ** 2)
+    cov = np.diag(config.initial_sigma**2)
     h, n, g = config.step_s, config.covariance_every, np.array([0.0, 0.0, -config.gravity_m_s2])
     sums = np.zeros(6)
 
@@ -69,8 +69,8 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
         rot = rot @ _exp(dx[6:9])
 
     for tick, meas in enumerate(rows, start=1):
-        w = meas[MEAS_GYRO:MEAS_GYRO + 3] - bg
-        f = meas[MEAS_ACCEL:MEAS_ACCEL + 3] - ba
+        w = meas[MEAS_GYRO : MEAS_GYRO + 3] - bg
+        f = meas[MEAS_ACCEL : MEAS_ACCEL + 3] - ba
         sums += np.concatenate([w, f])
         a = rot @ f + g
         p, v, rot = p + v * h + 0.5 * a * h * h, v + a * h, rot @ _exp(w * h)
@@ -86,19 +86,24 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             big_a[6:9, 9:12] = -np.eye(3)
             phi = np.eye(E_SIZE) + big_a * dt
             qa = config.accel_noise**2 * dt
-            q = np.diag([qa * dt * dt / 3.0] * 3 + [qa] * 3 + [config.gyro_noise**2 * dt] * 3
-                        + [config.gyro_bias_walk**2 * dt] * 3 + [config.accel_bias_walk**2 * dt] * 3)
+            q = np.diag(
+                [qa * dt * dt / 3.0] * 3
+                + [qa] * 3
+                + [config.gyro_noise**2 * dt] * 3
+                + [config.gyro_bias_walk**2 * dt] * 3
+                + [config.accel_bias_walk**2 * dt] * 3
+            )
             q[0:3, 3:6] = q[3:6, 0:3] = np.eye(3) * qa * dt / 2.0
             cov = phi @ cov @ phi.T + q
             np.fill_diagonal(cov, np.clip(np.diag(cov), 1e-12, 1e6))
         if meas[MEAS_BARO_VALID]:
             update(np.eye(E_SIZE)[2], meas[MEAS_BARO_HEIGHT] - p[2], config.baro_sigma_m**2)
         if meas[MEAS_MAG_VALID]:
-            level = rot @ meas[MEAS_MAG:MEAS_MAG + 3]
+            level = rot @ meas[MEAS_MAG : MEAS_MAG + 3]
             m = config.earth_field
             innovation = math.atan2(m[1], m[0]) - math.atan2(level[1], level[0])
             innovation = (innovation + math.pi) % (2 * math.pi) - math.pi
-            c = np.array([m[0] * m[2], m[1] * m[2], -(m[0]**2 + m[1]**2)]) / (m[0]**2 + m[1]**2)
+            c = np.array([m[0] * m[2], m[1] * m[2], -(m[0] ** 2 + m[1] ** 2)]) / (m[0] ** 2 + m[1] ** 2)
             row = np.zeros(E_SIZE)
             row[6:9] = -(c @ rot)
             update(row, innovation, config.heading_sigma_rad**2)
@@ -106,8 +111,9 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             for axis in range(3):
                 update(np.eye(E_SIZE)[axis], meas[MEAS_GPS_POSITION + axis] - p[axis], config.gps_position_sigma_m**2)
             for axis in range(3):
-                update(np.eye(E_SIZE)[3 + axis], meas[MEAS_GPS_VELOCITY + axis] - v[axis],
-                       config.gps_velocity_sigma_m_s**2)
+                update(
+                    np.eye(E_SIZE)[3 + axis], meas[MEAS_GPS_VELOCITY + axis] - v[axis], config.gps_velocity_sigma_m_s**2
+                )
     return np.concatenate([p, v, rot.reshape(9), bg, ba]), cov
 
 
@@ -117,18 +123,22 @@ def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0) -> np.nd
     rows = np.zeros((n, MEAS_SIZE))
     for k in range(n):
         t = (k + 1) * 1e-3
-        rows[k, MEAS_GYRO:MEAS_GYRO + 3] = [0.2 * math.sin(t), 0.1 * math.cos(2 * t), 0.05] + rng.normal(0, 0.01, 3)
-        rows[k, MEAS_ACCEL:MEAS_ACCEL + 3] = [0.3 * math.cos(t), 0.1, 9.8] + rng.normal(0, 0.05, 3)
+        rows[k, MEAS_GYRO : MEAS_GYRO + 3] = [0.2 * math.sin(t), 0.1 * math.cos(2 * t), 0.05] + rng.normal(0, 0.01, 3)
+        rows[k, MEAS_ACCEL : MEAS_ACCEL + 3] = [0.3 * math.cos(t), 0.1, 9.8] + rng.normal(0, 0.05, 3)
         if (k + 1) % 20 == 0:
             rows[k, MEAS_BARO_VALID] = 1.0
             rows[k, MEAS_BARO_HEIGHT] = 0.05 * t + rng.normal(0, 0.3)
             rows[k, MEAS_MAG_VALID] = 1.0
-            rows[k, MEAS_MAG:MEAS_MAG + 3] = rotation_from_euler(0.01, -0.02, 0.05 * t).T @ FIELD + rng.normal(0, 0.005, 3)
+            rows[k, MEAS_MAG : MEAS_MAG + 3] = rotation_from_euler(0.01, -0.02, 0.05 * t).T @ FIELD + rng.normal(
+                0, 0.005, 3
+            )
         if (k + 1) % 100 == 0 and k + gps_age < n:
             target = k + gps_age
             rows[target, MEAS_GPS_VALID] = 1.0
-            rows[target, MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3] = [0.1 * t, 0.02 * t, 0.05 * t] + rng.normal(0, 0.3, 3)
-            rows[target, MEAS_GPS_VELOCITY:MEAS_GPS_VELOCITY + 3] = [0.1, 0.02, 0.05] + rng.normal(0, 0.1, 3)
+            rows[target, MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3] = [0.1 * t, 0.02 * t, 0.05 * t] + rng.normal(
+                0, 0.3, 3
+            )
+            rows[target, MEAS_GPS_VELOCITY : MEAS_GPS_VELOCITY + 3] = [0.1, 0.02, 0.05] + rng.normal(0, 0.1, 3)
             rows[target, MEAS_GPS_AGE] = gps_age
     return rows
 
@@ -183,8 +193,9 @@ def _nees(flight) -> tuple[np.ndarray, np.ndarray]:
         angle = math.acos(min(1.0, max(-1.0, (np.trace(rel) - 1.0) / 2.0)))
         vee = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
         theta = vee * (0.5 if angle < 1e-9 else angle / (2.0 * math.sin(angle)))
-        error = np.concatenate([log.position_m[k] - log.nav_position_m[k], log.velocity_m_s[k] - log.nav_velocity_m_s[k],
-                                theta])
+        error = np.concatenate(
+            [log.position_m[k] - log.nav_position_m[k], log.velocity_m_s[k] - log.nav_velocity_m_s[k], theta]
+        )
         values.append(error @ np.linalg.solve(flight.covariance[k], error))
     return np.array(values), flight.nis[:, 0]
 
@@ -197,8 +208,15 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights() -> None:
     nees, nis = [], []
     for seed in range(50):
         reference = "hover" if seed % 2 == 0 else "circle"
-        flight = fly(load_gait("walk").with_scale(3), reference, duration_s=30.0, nav="ekf", sensors=sensors,
-                     sensor_seed=seed, log_rate_hz=10.0)
+        flight = fly(
+            load_gait("walk").with_scale(3),
+            reference,
+            duration_s=30.0,
+            nav="ekf",
+            sensors=sensors,
+            sensor_seed=seed,
+            log_rate_hz=10.0,
+        )
         a, b = _nees(flight)
         nees.append(a[50:])  # after 5 s
         nis.append(b[50:])
@@ -211,10 +229,16 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights() -> None:
 
 
 def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
-    flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=60.0, nav="ekf",
-                 sensors=sensor_config(gps_markov_sigma_m=0.0), sensor_seed=3)
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "hover",
+        duration_s=60.0,
+        nav="ekf",
+        sensors=sensor_config(gps_markov_sigma_m=0.0),
+        sensor_seed=3,
+    )
     true_bias, estimate = flight.sensor_bias, flight.estimator_state
-    assert np.max(np.abs(estimate[X_GYRO_BIAS:X_GYRO_BIAS + 3] - true_bias[0:3])) < 1e-3  # of biases ~1e-2 rad/s
+    assert np.max(np.abs(estimate[X_GYRO_BIAS : X_GYRO_BIAS + 3] - true_bias[0:3])) < 1e-3  # of biases ~1e-2 rad/s
     assert abs(estimate[X_ACCEL_BIAS + 2] - true_bias[5]) < 0.02
     assert np.max(np.abs(true_bias[0:3])) > 5e-3  # there was a bias to find
 
@@ -224,16 +248,36 @@ def test_delay_compensation_more_than_halves_the_position_error() -> None:
     errors = {}
     for compensate in (True, False):
         estimator = matched_estimator(sensors)._replace(delay_compensation=compensate)
-        errors[compensate] = np.mean([
-            fly(load_gait("walk").with_scale(3), "circle", duration_s=30.0, nav="ekf", sensors=sensors,
-                estimator=estimator, sensor_seed=seed).estimation_error().position_rms_m for seed in range(3)])
+        errors[compensate] = np.mean(
+            [
+                fly(
+                    load_gait("walk").with_scale(3),
+                    "circle",
+                    duration_s=30.0,
+                    nav="ekf",
+                    sensors=sensors,
+                    estimator=estimator,
+                    sensor_seed=seed,
+                )
+                .estimation_error()
+                .position_rms_m
+                for seed in range(3)
+            ]
+        )
     assert errors[True] < 0.5 * errors[False], errors
 
 
 def test_a_ten_second_gps_outage_drifts_within_three_sigma_and_recovers() -> None:
     sensors = sensor_config(gps_markov_sigma_m=0.0, gps_outage_start_s=20.0, gps_outage_end_s=30.0)
-    flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=45.0, nav="ekf", sensors=sensors, sensor_seed=4,
-                 log_rate_hz=10.0)
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "hover",
+        duration_s=45.0,
+        nav="ekf",
+        sensors=sensors,
+        sensor_seed=4,
+        log_rate_hz=10.0,
+    )
     log = flight.log
     error = log.position_m - log.nav_position_m
     sigma = np.sqrt(np.stack([np.diag(c)[:3] for c in flight.covariance]))

@@ -18,8 +18,9 @@ SQUARE = np.array([[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]])
 CONCAVE = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [5.0, 3.0], [0.0, 10.0]])  # a notch from above
 
 
-@pytest.mark.parametrize("point, inside", [((0.0, 0.0), True), ((9.9, 9.9), True), ((10.1, 0.0), False),
-                                           ((0.0, -12.0), False)])
+@pytest.mark.parametrize(
+    "point, inside", [((0.0, 0.0), True), ((9.9, 9.9), True), ((10.1, 0.0), False), ((0.0, -12.0), False)]
+)
 def test_a_point_in_a_square(point, inside) -> None:
     assert inside_polygon(np.array(point), SQUARE) == inside
 
@@ -81,12 +82,24 @@ def test_fence_items_become_zones_in_the_seed_frame() -> None:
 
     def item(seq: int, command: int, north: float, east: float, param1: float) -> MissionItem:
         lat, lon = frames.global_from_local(lat0, lon0, north, east)
-        return MissionItem(seq, M.MAV_FRAME_GLOBAL, command, param1=param1, x=int(round(lat * 1e7)),
-                           y=int(round(lon * 1e7)), mission_type=M.MAV_MISSION_TYPE_FENCE)
+        return MissionItem(
+            seq,
+            M.MAV_FRAME_GLOBAL,
+            command,
+            param1=param1,
+            x=int(round(lat * 1e7)),
+            y=int(round(lon * 1e7)),
+            mission_type=M.MAV_MISSION_TYPE_FENCE,
+        )
 
     vertex = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-    items = (item(0, vertex, 30.0, -30.0, 4), item(1, vertex, 30.0, 30.0, 4), item(2, vertex, -30.0, 30.0, 4),
-             item(3, vertex, -30.0, -30.0, 4), item(4, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 10.0, 0.0, 3.0))
+    items = (
+        item(0, vertex, 30.0, -30.0, 4),
+        item(1, vertex, 30.0, 30.0, 4),
+        item(2, vertex, -30.0, 30.0, 4),
+        item(3, vertex, -30.0, -30.0, 4),
+        item(4, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 10.0, 0.0, 3.0),
+    )
     zones = fence_zones(items, lat0, lon0)
     assert len(zones.inclusion_polygons) == 1 and len(zones.exclusion_circles) == 1
     np.testing.assert_allclose(zones.inclusion_polygons[0][0], [30.0, 30.0], atol=0.02)  # seed Y = −east

@@ -11,7 +11,9 @@ from autopilot import frames
 
 
 def _random_euler(rng: np.random.Generator, n: int) -> np.ndarray:
-    return np.column_stack([rng.uniform(-math.pi, math.pi, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-math.pi, math.pi, n)])
+    return np.column_stack(
+        [rng.uniform(-math.pi, math.pi, n), rng.uniform(-1.5, 1.5, n), rng.uniform(-math.pi, math.pi, n)]
+    )
 
 
 def test_known_vectors() -> None:
@@ -84,8 +86,9 @@ def test_the_conversions_agree_with_each_other(rng: np.random.Generator) -> None
         np.testing.assert_allclose(frames.rotation_from_quaternion(q_ned), rot_ned, atol=1e-14)
         # A world vector and a body vector transform consistently: R_NED · FRD(v) = NED(R · v).
         v = rng.normal(size=3)
-        np.testing.assert_allclose(rot_ned @ frames.body_vector_flu_to_frd(v), frames.vector_seed_to_ned(rot_seed @ v),
-                                   atol=1e-14)
+        np.testing.assert_allclose(
+            rot_ned @ frames.body_vector_flu_to_frd(v), frames.vector_seed_to_ned(rot_seed @ v), atol=1e-14
+        )
 
 
 def test_yaw_is_wrapped() -> None:
@@ -115,5 +118,8 @@ def test_euler_from_quaternion_inverts_quaternion_from_euler(rng: np.random.Gene
     np.testing.assert_allclose(frames.euler_from_quaternion(-3.0 * quaternions), euler, atol=1e-9)
     # A NED quaternion on the wire → the seed's angles, as the Euler route does.
     ned = frames.quaternion_seed_to_ned(quaternions[:20])
-    np.testing.assert_allclose(frames.euler_from_quaternion(frames.quaternion_ned_to_seed(ned)),
-                               frames.euler_ned_to_seed(frames.euler_seed_to_ned(euler[:20])), atol=1e-9)
+    np.testing.assert_allclose(
+        frames.euler_from_quaternion(frames.quaternion_ned_to_seed(ned)),
+        frames.euler_ned_to_seed(frames.euler_seed_to_ned(euler[:20])),
+        atol=1e-9,
+    )

@@ -18,8 +18,9 @@ from sitl.world import load_world
 
 
 def _design(out: Path, *extra: str) -> int:
-    return main(["design", "--from", "walk", "--constraint", "margin_deg>=82", "--maxiter", "8", "--out", str(out),
-                 *extra])
+    return main(
+        ["design", "--from", "walk", "--constraint", "margin_deg>=82", "--maxiter", "8", "--out", str(out), *extra]
+    )
 
 
 def test_a_designed_gait_meets_every_constraint_it_was_designed_under(tmp_path: Path) -> None:
@@ -43,10 +44,12 @@ def test_a_designed_gait_meets_every_constraint_it_was_designed_under(tmp_path: 
 def test_the_same_seed_gives_the_same_file(tmp_path: Path) -> None:
     for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
         assert _design(tmp_path / f"{name}.toml", "--seed", seed) == 0
-    assert (tmp_path / "a.toml").read_text().replace("name = \"a\"", "") == \
-        (tmp_path / "b.toml").read_text().replace("name = \"b\"", "")
-    assert (tmp_path / "a.toml").read_text().split("[rotors.1]")[1] != \
-        (tmp_path / "c.toml").read_text().split("[rotors.1]")[1]
+    assert (tmp_path / "a.toml").read_text().replace('name = "a"', "") == (tmp_path / "b.toml").read_text().replace(
+        'name = "b"', ""
+    )
+    assert (tmp_path / "a.toml").read_text().split("[rotors.1]")[1] != (tmp_path / "c.toml").read_text().split(
+        "[rotors.1]"
+    )[1]
 
 
 def test_bad_design_requests_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -55,8 +58,9 @@ def test_bad_design_requests_are_refused(tmp_path: Path, capsys: pytest.CaptureF
     assert "expected NAME>=VALUE or NAME<=VALUE" in capsys.readouterr().err
     assert main(["design", "--out", str(tmp_path / "x.txt"), "--maxiter", "1"]) == 2
     assert "must name a .toml gait file" in capsys.readouterr().err
-    assert main(["design", "--constraint", "margin_deg>=89.99", "--maxiter", "2", "--out",
-                 str(tmp_path / "y.toml")]) == 2
+    assert (
+        main(["design", "--constraint", "margin_deg>=89.99", "--maxiter", "2", "--out", str(tmp_path / "y.toml")]) == 2
+    )
     assert "no feasible design" in capsys.readouterr().err and not (tmp_path / "y.toml").exists()
 
 
@@ -103,10 +107,11 @@ def test_a_steady_push_beyond_what_the_position_loop_holds_is_refused() -> None:
 def test_an_asymmetric_servo_travel_bounds_each_side() -> None:
     from autopilot.gait_design import design_gait
 
-    spec = DesignSpec(limits=(("margin_deg", ">=", 80.0),), servo_min_rad=-0.15, servo_max_rad=0.9, vary_bias=True,
-                      seed=2, maxiter=6)
+    spec = DesignSpec(
+        limits=(("margin_deg", ">=", 80.0),), servo_min_rad=-0.15, servo_max_rad=0.9, vary_bias=True, seed=2, maxiter=6
+    )
     gait = design_gait(load_gait("walk"), spec, "asymmetric").gait
     tilt = gait.cycle(4000).tilt_rad
-    assert -0.15 <= tilt.min() and tilt.max() <= 0.9
+    assert tilt.min() >= -0.15 and tilt.max() <= 0.9
     assert any(r.bias_deg > 0.0 for r in gait.rotors)  # the bias uses the room on the + side
     assert "-0.1500 … 0.9000 rad" in violations(score_shape(load_gait("fixed:-20,0,0,0")), spec)[0]

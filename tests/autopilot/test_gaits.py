@@ -54,7 +54,9 @@ def test_catalog_has_the_papers_gaits() -> None:
     assert {"pace", "bound"} <= set(CATALOG)
 
 
-@pytest.mark.parametrize("name, waveform, gait", list(_all_variants()), ids=lambda v: str(v) if isinstance(v, str) else "")
+@pytest.mark.parametrize(
+    "name, waveform, gait", list(_all_variants()), ids=lambda v: str(v) if isinstance(v, str) else ""
+)
 def test_rate_and_acceleration_match_finite_differences(name: str, waveform: str, gait) -> None:
     gait = gait.with_period(1.7)
     times = np.linspace(0.01313, 3.38717, 997)  # no sample within h of a touchdown or lift-off
@@ -102,8 +104,9 @@ def test_start_phase_shifts_the_cycle(name: str) -> None:
     times = np.linspace(0.0, 4.0, 37)
     for phase in (0.0, 0.25, 0.7):
         shifted = gait.with_start_phase(phase)
-        np.testing.assert_allclose(shifted.series(times).tilt_rad, gait.series(times + phase * 2.0).tilt_rad,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            shifted.series(times).tilt_rad, gait.series(times + phase * 2.0).tilt_rad, atol=1e-12
+        )
         assert all(0.0 <= r.touchdown_phase < 1.0 for r in shifted.rotors)
     for bad in (1.0, -0.1, float("nan"), True):
         with pytest.raises(GaitError, match="start phase"):
@@ -165,23 +168,25 @@ def test_user_gait_file(tmp_path: Path) -> None:
     "edit, message",
     [
         (lambda t: t.replace('leg = "LH"', 'leg = "XX"'), r"rotors\.2\.leg must be one of LF, LH, RH, RF"),
-        (lambda t: t.replace('touchdown_phase = 0.45', 'touchdown_phase = 1.5'), r"rotors\.3\.touchdown_phase"),
-        (lambda t: t.replace('duty_factor = 0.65', 'duty_factor = 0'), r"rotors\.1\.duty_factor"),
+        (lambda t: t.replace("touchdown_phase = 0.45", "touchdown_phase = 1.5"), r"rotors\.3\.touchdown_phase"),
+        (lambda t: t.replace("duty_factor = 0.65", "duty_factor = 0"), r"rotors\.1\.duty_factor"),
         (lambda t: t.replace('waveform = "cosine"', 'waveform = "square"'), r"rotors\.1\.waveform must be one of"),
-        (lambda t: t.replace('sign = -1', 'sign = 2', 1), r"rotors\.3\.sign must be 1 or -1"),
-        (lambda t: t.replace('amplitude_deg = 20.0', 'amplitude_deg = "big"'), r"rotors\.1\.amplitude_deg"),
-        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = 70.0', 1),
-         r"rotors\.3\.bias_deg must be a number with amplitude_deg \+ \|bias_deg\| < 90, got 70\.0"),
-        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = nan', 1), r"rotors\.3\.bias_deg"),
-        (lambda t: t.replace('sign = -1', 'sign = -1\nbias_deg = true', 1), r"rotors\.3\.bias_deg"),
-        (lambda t: t.replace('period_s = 2.0', 'period_s = -1'), r"period_s must be a finite number > 0"),
-        (lambda t: t.replace('period_s = 2.0', 'scale = 0'), r"scale must be an integer ≥ 1"),
-        (lambda t: t.replace('[rotors.4]', '[rotors.5]'), r"rotors must have exactly the tables \[rotors\.1\]"),
-        (lambda t: t.replace('sign = 1\n[rotors.2]', 'sgn = 1\n[rotors.2]'), r"rotors\.1: unknown field 'sgn'"),
-        (lambda t: t.replace('[defaults]\nduty_factor = 0.65\n', '[defaults]\n'), r"rotors\.1\.duty_factor is missing"),
+        (lambda t: t.replace("sign = -1", "sign = 2", 1), r"rotors\.3\.sign must be 1 or -1"),
+        (lambda t: t.replace("amplitude_deg = 20.0", 'amplitude_deg = "big"'), r"rotors\.1\.amplitude_deg"),
+        (
+            lambda t: t.replace("sign = -1", "sign = -1\nbias_deg = 70.0", 1),
+            r"rotors\.3\.bias_deg must be a number with amplitude_deg \+ \|bias_deg\| < 90, got 70\.0",
+        ),
+        (lambda t: t.replace("sign = -1", "sign = -1\nbias_deg = nan", 1), r"rotors\.3\.bias_deg"),
+        (lambda t: t.replace("sign = -1", "sign = -1\nbias_deg = true", 1), r"rotors\.3\.bias_deg"),
+        (lambda t: t.replace("period_s = 2.0", "period_s = -1"), r"period_s must be a finite number > 0"),
+        (lambda t: t.replace("period_s = 2.0", "scale = 0"), r"scale must be an integer ≥ 1"),
+        (lambda t: t.replace("[rotors.4]", "[rotors.5]"), r"rotors must have exactly the tables \[rotors\.1\]"),
+        (lambda t: t.replace("sign = 1\n[rotors.2]", "sgn = 1\n[rotors.2]"), r"rotors\.1: unknown field 'sgn'"),
+        (lambda t: t.replace("[defaults]\nduty_factor = 0.65\n", "[defaults]\n"), r"rotors\.1\.duty_factor is missing"),
         (lambda t: t + "\nperiod = 3\n", r"unknown field 'period'"),
         (lambda t: t.replace('name = "my_walk"', 'name = "my walk"'), r"name must be a non-empty string"),
-        (lambda t: t.replace('[defaults]', '[defaults'), r"not valid TOML"),
+        (lambda t: t.replace("[defaults]", "[defaults"), r"not valid TOML"),
     ],
 )
 def test_malformed_gait_files_are_rejected_naming_the_field(edit, message: str, tmp_path: Path) -> None:
@@ -210,8 +215,12 @@ def test_parse_gait_and_period_scale_checks() -> None:
 
 def test_a_bias_adds_a_constant_tilt_scaled_with_the_gait() -> None:
     plain = parse_gait(WALK_TEXT, "inline")
-    biased = parse_gait(WALK_TEXT.replace("[defaults]", "[defaults]\nbias_deg = -12.5").replace(
-        "sign = -1\n[rotors.4]", "sign = -1\nbias_deg = 30.0\n[rotors.4]"), "inline")
+    biased = parse_gait(
+        WALK_TEXT.replace("[defaults]", "[defaults]\nbias_deg = -12.5").replace(
+            "sign = -1\n[rotors.4]", "sign = -1\nbias_deg = 30.0\n[rotors.4]"
+        ),
+        "inline",
+    )
     assert [r.bias_deg for r in plain.rotors] == [0.0] * 4
     assert [r.bias_deg for r in biased.rotors] == [-12.5, -12.5, 30.0, -12.5]
     for n in (1, 3):

@@ -15,14 +15,24 @@ from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YA
 from autopilot.targets import hold
 
 N = math.nan
-SETTINGS = WaypointSettings(speed_m_s=5.0, accel_m_s2=2.0, radius_m=0.5, speed_up_m_s=2.0, speed_down_m_s=1.0,
-                            land_speed_m_s=0.5, rtl_altitude_m=15.0, rtl_loiter_s=2.0)
-SQUARE = (MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
-          MissionStep(2, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
-          MissionStep(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0), param1=2.0),
-          MissionStep(4, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
-          MissionStep(5, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
-          MissionStep(6, NavCommand.RETURN_TO_LAUNCH))
+SETTINGS = WaypointSettings(
+    speed_m_s=5.0,
+    accel_m_s2=2.0,
+    radius_m=0.5,
+    speed_up_m_s=2.0,
+    speed_down_m_s=1.0,
+    land_speed_m_s=0.5,
+    rtl_altitude_m=15.0,
+    rtl_loiter_s=2.0,
+)
+SQUARE = (
+    MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+    MissionStep(2, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+    MissionStep(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0), param1=2.0),
+    MissionStep(4, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
+    MissionStep(5, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+    MissionStep(6, NavCommand.RETURN_TO_LAUNCH),
+)
 STEP_S = 0.02
 
 
@@ -68,7 +78,7 @@ def test_a_leg_is_a_smooth_trapezoid_of_speed_within_its_limits() -> None:
 
 
 def test_the_square_is_flown_item_by_item_within_the_waypoint_limits() -> None:
-    times, setpoints, reached, events = _fly(MissionRunner(SQUARE, SETTINGS))
+    _, setpoints, reached, events = _fly(MissionRunner(SQUARE, SETTINGS))
     assert reached == [1, 2, 3, 4, 5, 6]
     assert [e for e in events if e.startswith("Reached")] == [f"Reached command #{n}" for n in range(1, 7)]
     positions, velocities = setpoints[:, SETPOINT_POSITION], setpoints[:, SETPOINT_VELOCITY]
@@ -84,11 +94,13 @@ def test_the_square_is_flown_item_by_item_within_the_waypoint_limits() -> None:
 
 
 def test_do_jump_repeats_and_do_change_speed_sets_the_next_legs_speed() -> None:
-    steps = (MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
-             MissionStep(2, NavCommand.DO_CHANGE_SPEED, param2=2.0),
-             MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
-             MissionStep(4, NavCommand.DO_JUMP, param1=1, param2=2),
-             MissionStep(5, NavCommand.LOITER_TIME, (N, N, N), param1=3.0))
+    steps = (
+        MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+        MissionStep(2, NavCommand.DO_CHANGE_SPEED, param2=2.0),
+        MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+        MissionStep(4, NavCommand.DO_JUMP, param1=1, param2=2),
+        MissionStep(5, NavCommand.LOITER_TIME, (N, N, N), param1=3.0),
+    )
     times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), start_m=(0.0, 0.0, 10.0), until_s=200.0)
     assert reached == [1, 3, 1, 3, 1, 3, 5]
     assert "Mission complete" in events
@@ -99,9 +111,11 @@ def test_do_jump_repeats_and_do_change_speed_sets_the_next_legs_speed() -> None:
 
 
 def test_condition_yaw_turns_the_heading_and_a_zero_position_means_here() -> None:
-    steps = (MissionStep(1, NavCommand.CONDITION_YAW, param1=90.0),
-             MissionStep(2, NavCommand.WAYPOINT, (N, N, 12.0)),
-             MissionStep(3, NavCommand.CONDITION_YAW, param1=30.0, param3=-1.0, param4=1.0))
+    steps = (
+        MissionStep(1, NavCommand.CONDITION_YAW, param1=90.0),
+        MissionStep(2, NavCommand.WAYPOINT, (N, N, 12.0)),
+        MissionStep(3, NavCommand.CONDITION_YAW, param1=30.0, param3=-1.0, param4=1.0),
+    )
     times, setpoints, reached, _ = _fly(MissionRunner(steps, SETTINGS), start_m=(3.0, 4.0, 10.0), until_s=30.0)
     assert reached == [2]
     np.testing.assert_allclose(setpoints[-1, SETPOINT_POSITION], [3.0, 4.0, 12.0], atol=1e-9)

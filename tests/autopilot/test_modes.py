@@ -74,8 +74,10 @@ def test_stale_velocity_target_stops_from_the_flown_setpoint_and_holds_in_guided
     assert logic.mode == Mode.LAND and any("GCS Failsafe" in e for e in logic.events)
 
 
-@pytest.mark.parametrize(("value", "mode"), [(1, Mode.RTL), (2, Mode.RTL), (3, Mode.RTL), (4, Mode.LAND),
-                                             (5, Mode.LAND), (6, Mode.RTL), (7, Mode.BRAKE)])
+@pytest.mark.parametrize(
+    ("value", "mode"),
+    [(1, Mode.RTL), (2, Mode.RTL), (3, Mode.RTL), (4, Mode.LAND), (5, Mode.LAND), (6, Mode.RTL), (7, Mode.BRAKE)],
+)
 def test_gcs_failsafe_acts_as_fs_gcs_enable_says(value: int, mode: Mode) -> None:
     """FS_GCS_ENABLE 1–7 with ArduPilot's meanings (SmartRTL and DO_LAND_START, which this vehicle lacks, fall back to
     RTL or LAND as ArduPilot's do without them); no heartbeat ever heard (inf) is no failsafe, as ArduPilot's."""
@@ -103,10 +105,12 @@ def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None
     before = logic.target
     bad = TargetRequest(position_m=np.array([1.0, math.nan, 3.0]))
     assert logic.set_target(bad, 0.1, HOME, HOME) == "target refused: position_m not finite"
-    for absurd, reason in ((TargetRequest(position_m=np.array([9e5, 0.0, 5.0])), "position beyond 50 km"),
-                           (TargetRequest(position_m=np.array([0.0, 0.0, 2e4])), "altitude beyond 10 km"),
-                           (TargetRequest(velocity_m_s=np.array([0.0, 2e3, 0.0])), "velocity above 1000"),
-                           (TargetRequest(acceleration_m_s2=np.array([1e5, 0.0, 0.0])), "acceleration above 100")):
+    for absurd, reason in (
+        (TargetRequest(position_m=np.array([9e5, 0.0, 5.0])), "position beyond 50 km"),
+        (TargetRequest(position_m=np.array([0.0, 0.0, 2e4])), "altitude beyond 10 km"),
+        (TargetRequest(velocity_m_s=np.array([0.0, 2e3, 0.0])), "velocity above 1000"),
+        (TargetRequest(acceleration_m_s2=np.array([1e5, 0.0, 0.0])), "acceleration above 100"),
+    ):
         assert logic.set_target(absurd, 0.1, HOME, HOME) == f"target refused: {reason}"
     assert logic.target is before
     assert logic.set_mode(99, 0.1, HOME) == "Mode 99 not supported"
@@ -131,8 +135,12 @@ def test_parameter_table() -> None:
     assert configuration.law == "exact" and configuration.decoupler == "modified"
     assert configuration.spec.attitude_poles_rad_s == (-10.0, -12.0, -14.0)
     assert build_configuration({**values, "GAIT_TYPE": 0, "FL_LAW": 0}).gait.name == "trot"
-    for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("GAIT_TYPE", 1.5, "must be an integer"),
-                                ("LAND_SPEED", 999.0, "must be in"), ("GAIT_PERIOD", math.inf, "finite")]:
+    for name, value, reason in [
+        ("NOPE", 1.0, "unknown parameter"),
+        ("GAIT_TYPE", 1.5, "must be an integer"),
+        ("LAND_SPEED", 999.0, "must be in"),
+        ("GAIT_PERIOD", math.inf, "finite"),
+    ]:
         with pytest.raises(ParameterError, match=reason):
             check_value(name, value)
     with pytest.raises(ParameterError, match="IDLE_SPEED must be above"):

@@ -27,8 +27,9 @@ PID = SEED_CONTROL._replace(position_poles_rad_s=(-1.0, -1.5, -2.0), max_horizon
 
 
 def _nav(x: float = 0.0, y: float = 0.0) -> np.ndarray:
-    return NavigationState(np.array([x, y, 5.0]), np.zeros(3), np.eye(3), np.zeros(3),
-                           np.array([-361.0, 361.0, -361.0, 361.0])).to_array()
+    return NavigationState(
+        np.array([x, y, 5.0]), np.zeros(3), np.eye(3), np.zeros(3), np.array([-361.0, 361.0, -361.0, 361.0])
+    ).to_array()
 
 
 def _setpoint(x: float = 0.0, y: float = 0.0, ax: float = 0.0) -> np.ndarray:
@@ -76,14 +77,38 @@ def test_tilt_limit_clamps_zeroes_the_derivatives_and_counts() -> None:
     memory.filter_state[1, 0] = 0.5 * limit  # pitch inside it
     memory.filter_state[1, 1] = 0.3
     desired = work.desired
-    desired_attitude(config.command_filter, config.feedforward, False, limit, memory.filter_state, memory.counters,
-                     2.0 * limit, 0.5 * limit, 0.0, work.filtered, work.feedforward, desired)
+    desired_attitude(
+        config.command_filter,
+        config.feedforward,
+        False,
+        limit,
+        memory.filter_state,
+        memory.counters,
+        2.0 * limit,
+        0.5 * limit,
+        0.0,
+        work.filtered,
+        work.feedforward,
+        desired,
+    )
     assert desired[0, 0] == limit and np.all(desired[1:4, 0] == 0.0)
     assert desired[0, 1] == pytest.approx(0.5 * limit) and desired[1, 1] == pytest.approx(0.3)
     assert memory.counters[COUNT_TILT_LIMITED] == 1
     memory.filter_state[0, 0] = -3.0 * limit
-    desired_attitude(config.command_filter, config.feedforward, False, limit, memory.filter_state, memory.counters,
-                     -3.0 * limit, 0.0, 0.0, work.filtered, work.feedforward, desired)
+    desired_attitude(
+        config.command_filter,
+        config.feedforward,
+        False,
+        limit,
+        memory.filter_state,
+        memory.counters,
+        -3.0 * limit,
+        0.0,
+        0.0,
+        work.filtered,
+        work.feedforward,
+        desired,
+    )
     assert desired[0, 0] == -limit and memory.counters[COUNT_TILT_LIMITED] == 2
 
 

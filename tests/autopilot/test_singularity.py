@@ -94,12 +94,18 @@ def test_yaw_row_cancels_at_the_drag_angle(rng: np.random.Generator) -> None:
 def _numeric_regular(tilts: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarray) -> np.ndarray:
     """regular[i, j]: det A > 0 (the sign it has level and untilted) at (φᵢ, θⱼ) for every tilt row, with A built by
     the control law's own model (output_dynamics) and its determinant by elimination: no closed form involved."""
-    return _numeric_regular_core(tilts, roll_rad, pitch_rad, new_linearization_workspace(), SEED,
-                                 SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+    return _numeric_regular_core(
+        tilts,
+        roll_rad,
+        pitch_rad,
+        new_linearization_workspace(),
+        SEED,
+        SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN,
+    )
 
 
 @njit(cache=False)
-def _numeric_regular_core(tilts, roll_rad, pitch_rad, work, params, rotor_speed):  # noqa: ANN001, ANN202
+def _numeric_regular_core(tilts, roll_rad, pitch_rad, work, params, rotor_speed):
     outputs = np.empty((4, 4))
     scratch = np.empty((4, 5))
     solution = np.empty(4)

@@ -60,13 +60,14 @@ def test_each_sub_mode_sets_and_propagates_its_fields(kind, request_, expected) 
     if kind == TargetKind.POSITION:
         np.testing.assert_allclose(late[0:3], P)  # a position target never times out
     else:
-        at_timeout = p + v * TIMEOUT_S + 0.5 * a * TIMEOUT_S ** 2
+        at_timeout = p + v * TIMEOUT_S + 0.5 * a * TIMEOUT_S**2
         np.testing.assert_allclose(late[0:3], at_timeout, atol=1e-12)
         assert np.all(late[3:9] == 0.0)  # stopped: held where it got to
 
 
-@pytest.mark.parametrize("request_", [TargetRequest(position_m=P, acceleration_m_s2=A), TargetRequest(),
-                                      TargetRequest(yaw_rad=1.0)])
+@pytest.mark.parametrize(
+    "request_", [TargetRequest(position_m=P, acceleration_m_s2=A), TargetRequest(), TargetRequest(yaw_rad=1.0)]
+)
 def test_combinations_without_a_sub_mode_stop(request_) -> None:
     """Position with acceleration but no velocity, or nothing: ArduPilot stops (ModeGuided::init)."""
     moving = next_target(hold(HERE, 0.0, 0.0), TargetRequest(velocity_m_s=V), 0.0, HERE, np.zeros(3), TIMEOUT_S)
@@ -98,12 +99,14 @@ def test_runaway_sequence_of_issue_10_stays_put() -> None:
     target = hold(np.array([0.0, 0.0, 10.0]), 0.0, 0.0)
     time_s = 10.0
     for _ in range(4):
-        request = local_target_request(0x0C3F, 1, np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.0, 0.0,
-                                       np.array([0.0, 0.0, -10.0]), 0.0)
+        request = local_target_request(
+            0x0C3F, 1, np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.0, 0.0, np.array([0.0, 0.0, -10.0]), 0.0
+        )
         target = _follow(target, request, time_s)
         time_s += 0.25
-    request = local_target_request(0x0DC0, 1, np.array([0.0, 0.0, -10.0]), np.zeros(3), np.zeros(3), 0.0, 0.0,
-                                   np.zeros(3), 0.0)
+    request = local_target_request(
+        0x0DC0, 1, np.array([0.0, 0.0, -10.0]), np.zeros(3), np.zeros(3), 0.0, 0.0, np.zeros(3), 0.0
+    )
     final = _follow(target, request, time_s)
     assert final.kind == TargetKind.POS_VEL and np.all(final.jerk_m_s3 == 0.0)
     for dt in np.linspace(0.0, 10.0, 41):
@@ -114,14 +117,27 @@ def test_runaway_sequence_of_issue_10_stays_put() -> None:
 
 VECTORS = st.lists(st.floats(-20.0, 20.0, allow_nan=False), min_size=3, max_size=3).map(np.array)
 MASK_GROUPS = st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans(), st.booleans())
-MESSAGES = st.tuples(MASK_GROUPS, st.sampled_from([1, 7, 8, 9]), VECTORS, VECTORS, VECTORS,
-                     st.floats(-math.pi, math.pi), st.floats(-1.0, 1.0), st.floats(0.0, 1.0))
+MESSAGES = st.tuples(
+    MASK_GROUPS,
+    st.sampled_from([1, 7, 8, 9]),
+    VECTORS,
+    VECTORS,
+    VECTORS,
+    st.floats(-math.pi, math.pi),
+    st.floats(-1.0, 1.0),
+    st.floats(0.0, 1.0),
+)
 
 
 def _mask(groups: tuple[bool, bool, bool, bool, bool]) -> int:
     ignore_p, ignore_v, ignore_a, ignore_yaw, ignore_rate = groups
-    return (0b111 * ignore_p) | (0b111 << 3) * ignore_v | (0b111 << 6) * ignore_a | (1 << 10) * ignore_yaw | \
-        (1 << 11) * ignore_rate
+    return (
+        (0b111 * ignore_p)
+        | (0b111 << 3) * ignore_v
+        | (0b111 << 6) * ignore_a
+        | (1 << 10) * ignore_yaw
+        | (1 << 11) * ignore_rate
+    )
 
 
 def _jerk_bounds(dt: float, duration_s: float) -> tuple[float, float, float]:
@@ -129,7 +145,7 @@ def _jerk_bounds(dt: float, duration_s: float) -> tuple[float, float, float]:
     tau = min(dt, duration_s)
     rest = dt - tau
     j = JERK_ESTIMATE_MAX_M_S3 * 1.0000001
-    return (j * (tau ** 3 / 6 + tau ** 2 * rest / 2 + tau * rest ** 2 / 2), j * (tau ** 2 / 2 + tau * rest), j * tau)
+    return (j * (tau**3 / 6 + tau**2 * rest / 2 + tau * rest**2 / 2), j * (tau**2 / 2 + tau * rest), j * tau)
 
 
 @settings(max_examples=300, deadline=None)
@@ -141,8 +157,9 @@ def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(message
         previous = target
         time_s += spacing
         now = previous.sample(time_s)
-        request = local_target_request(_mask(groups), frame, position, velocity, acceleration, yaw, yaw_rate,
-                                       now[0:3] * [1, -1, -1], -now[9])
+        request = local_target_request(
+            _mask(groups), frame, position, velocity, acceleration, yaw, yaw_rate, now[0:3] * [1, -1, -1], -now[9]
+        )
         target = _follow(previous, request, time_s)
         if np.any(target.jerk_m_s3 != 0.0):  # a jerk only between consecutive targets that both carry acceleration
             assert previous.acceleration_given and target.acceleration_given

@@ -48,8 +48,11 @@ def test_the_pareto_front_is_exactly_the_undominated_points() -> None:
     usable = [p for p in points if p.hover_feasible and not p.singular_at_level]
 
     def dominates(q, p) -> bool:
-        return (q.margin_deg >= p.margin_deg and q.lateral_capacity_n >= p.lateral_capacity_n
-                and (q.margin_deg > p.margin_deg or q.lateral_capacity_n > p.lateral_capacity_n))
+        return (
+            q.margin_deg >= p.margin_deg
+            and q.lateral_capacity_n >= p.lateral_capacity_n
+            and (q.margin_deg > p.margin_deg or q.lateral_capacity_n > p.lateral_capacity_n)
+        )
 
     assert front and all(not any(dominates(q, p) for q in usable) for p in front)
     assert all(any(dominates(q, p) for q in front) for p in usable if p not in front)
@@ -78,8 +81,15 @@ def test_the_catalogs_front_as_docs_gaits_md_reports_it() -> None:
     points = [p for name in CATALOG for p in tradeoff(load_gait(name), DEFAULT_SCALES)]
     front = pareto_front(points)
     assert len(front) == 43
-    assert Counter(p.gait for p in front) == {"trot": 18, "run": 9, "rotary_gallop": 6, "bound": 5, "pace": 2,
-                                              "transverse_gallop": 2, "walk": 1}
+    assert Counter(p.gait for p in front) == {
+        "trot": 18,
+        "run": 9,
+        "rotary_gallop": 6,
+        "bound": 5,
+        "pace": 2,
+        "transverse_gallop": 2,
+        "walk": 1,
+    }
     top = front[-1]
     assert top.gait == "trot" and top.scale == 1.0 and top.lateral_capacity_n == pytest.approx(0.953, abs=5e-4)
 
@@ -88,6 +98,7 @@ def test_the_steady_push_is_the_cycle_mean_force_and_a_bias_adds_to_it() -> None
     trot = load_gait("trot")
     symmetric = lateral_capacity(trot.cycle(1000).tilt_rad)
     assert symmetric.net_n < 1e-12 < symmetric.mean_n  # the trot's push averages out over the cycle
+
     def biased(biases_deg: tuple[float, ...]):
         rotors = tuple(type(r)(**{**r.__dict__, "bias_deg": b}) for r, b in zip(trot.rotors, biases_deg))
         return lateral_capacity(type(trot)(**{**trot.__dict__, "rotors": rotors}).cycle(1000).tilt_rad)

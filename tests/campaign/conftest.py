@@ -10,9 +10,9 @@ import signal
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import pytest
 
@@ -25,12 +25,15 @@ class Child:
 
     process: subprocess.Popen
     lines: list[str] = field(default_factory=list)
-    _queue: "queue.Queue[str | None]" = field(default_factory=queue.Queue)
+    _queue: queue.Queue[str | None] = field(default_factory=queue.Queue)
 
     @classmethod
-    def start(cls, command: list[str], stream: str = "stderr", **popen) -> "Child":
-        pipes = {"stdout": subprocess.PIPE} if stream == "stdout" else {"stderr": subprocess.PIPE,
-                                                                        "stdout": subprocess.PIPE}
+    def start(cls, command: list[str], stream: str = "stderr", **popen) -> Child:
+        pipes = (
+            {"stdout": subprocess.PIPE}
+            if stream == "stdout"
+            else {"stderr": subprocess.PIPE, "stdout": subprocess.PIPE}
+        )
         process = subprocess.Popen(command, text=True, start_new_session=True, **pipes, **popen)
         child = cls(process)
         source = process.stdout if stream == "stdout" else process.stderr
@@ -49,8 +52,9 @@ class Child:
             line = self._queue.get()
             if line is None:
                 self.process.wait()
-                raise AssertionError(f"exited ({self.process.returncode}) before {fragment!r}; read:\n"
-                                     + "\n".join(self.lines))
+                raise AssertionError(
+                    f"exited ({self.process.returncode}) before {fragment!r}; read:\n" + "\n".join(self.lines)
+                )
             self.lines.append(line)
             if fragment in line:
                 return line
@@ -80,15 +84,47 @@ class DaskCluster:
 @pytest.fixture
 def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
     """``dask scheduler`` on a free port of 127.0.0.1 and two ``dask worker`` processes (one thread each)."""
-    scheduler = Child.start([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                             "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], cwd=tmp_path)
+    scheduler = Child.start(
+        [
+            sys.executable,
+            "-m",
+            "dask",
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--dashboard-address",
+            "127.0.0.1:0",
+        ],
+        cwd=tmp_path,
+    )
     children = [scheduler]
     try:
         address = scheduler.wait_for("Scheduler at:").split("Scheduler at:")[1].strip()
         for i in range(2):
-            worker = Child.start([sys.executable, "-m", "dask", "worker", address, "--host", "127.0.0.1",
-                                  "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--dashboard-address",
-                                  "127.0.0.1:0", "--name", f"w{i}"], cwd=tmp_path)
+            worker = Child.start(
+                [
+                    sys.executable,
+                    "-m",
+                    "dask",
+                    "worker",
+                    address,
+                    "--host",
+                    "127.0.0.1",
+                    "--nworkers",
+                    "1",
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--dashboard-address",
+                    "127.0.0.1:0",
+                    "--name",
+                    f"w{i}",
+                ],
+                cwd=tmp_path,
+            )
             children.append(worker)
         for worker in children[1:]:
             worker.wait_for("Registered to:")
@@ -100,8 +136,22 @@ def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
 
 def campaign_client(spec: Path, out: Path, *extra: str) -> Child:
     """``tiltrotor-sim campaign run SPEC --out OUT --progress lines --json ...``: stored-batch lines on stderr."""
-    return Child.start([sys.executable, "-m", "sitl.offline.sim_cli", "campaign", "run", str(spec), "--out", str(out),
-                        "--progress", "lines", "--json", *extra])
+    return Child.start(
+        [
+            sys.executable,
+            "-m",
+            "sitl.offline.sim_cli",
+            "campaign",
+            "run",
+            str(spec),
+            "--out",
+            str(out),
+            "--progress",
+            "lines",
+            "--json",
+            *extra,
+        ]
+    )
 
 
 def small_spec(folder: Path, **changes: object) -> Path:

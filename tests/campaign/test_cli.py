@@ -17,8 +17,9 @@ def test_example_prints_a_shipped_spec(capsys: pytest.CaptureFixture[str]) -> No
         main(["campaign", "example", "nope"])
 
 
-def test_a_bad_spec_is_refused_naming_the_key_and_creates_nothing(tmp_path: Path,
-                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_bad_spec_is_refused_naming_the_key_and_creates_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     spec = tmp_path / "bad.toml"
     spec.write_text(example_text("small").replace("draws = 4", "draws = -4"))
     assert main(["campaign", "run", str(spec), "--out", str(tmp_path / "out")]) == 2

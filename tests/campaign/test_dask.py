@@ -46,7 +46,8 @@ def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Pa
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL])
 def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_rest(
-        signum: int, dask_cluster: DaskCluster, tmp_path: Path) -> None:
+    signum: int, dask_cluster: DaskCluster, tmp_path: Path
+) -> None:
     spec = small_spec(tmp_path, draws=16, batch_flights=2)  # 128 flights in 64 tasks: the signal lands mid-run
     plan = {f.flight_id for f in load_spec(spec).plan()}
     out = tmp_path / "out"
@@ -115,8 +116,12 @@ def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     columns = [c for c in tables[1].column_names if c not in TIMING]
     assert tables[1].select(columns).equals(tables[2].select(columns))
     assert len({w for w in tables[2].column("worker").to_pylist()}) == 2  # both workers flew
-    report = subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", "campaign", "report", str(tmp_path / "out2"),
-                             "--json"], capture_output=True, text=True, check=True)
+    report = subprocess.run(
+        [sys.executable, "-m", "sitl.offline.sim_cli", "campaign", "report", str(tmp_path / "out2"), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     data = json.loads(report.stdout)
     assert [c["claim"] for c in data["claims"]] == ["claim 1", "claim 2", "claim 3"]
     assert data["claims"][0]["pairs"] == 16 and data["rows"] == 32

@@ -21,10 +21,18 @@ DOCS = Path(__file__).resolve().parents[2] / "docs"
 DESIGNED = DOCS / "results" / "designed"
 CAMPAIGN = DOCS / "results" / "campaigns" / "designed-vs-seed"
 #: (capacity, steady push) [N] of each designed gait; the ``_bias`` ones were designed with ``--bias``.
-CAPACITY_N = {"walk": (0.6384, 0.0195), "run": (0.6161, 0.0943), "trot": (0.6175, 0.0242),
-              "transverse_gallop": (0.6289, 0.0357), "rotary_gallop": (0.5914, 0.0709),
-              "walk_bias": (0.8390, 0.8382), "run_bias": (0.8888, 0.8881), "trot_bias": (0.7856, 0.7801),
-              "transverse_gallop_bias": (0.8699, 0.8697), "rotary_gallop_bias": (0.9273, 0.9271)}
+CAPACITY_N = {
+    "walk": (0.6384, 0.0195),
+    "run": (0.6161, 0.0943),
+    "trot": (0.6175, 0.0242),
+    "transverse_gallop": (0.6289, 0.0357),
+    "rotary_gallop": (0.5914, 0.0709),
+    "walk_bias": (0.8390, 0.8382),
+    "run_bias": (0.8888, 0.8881),
+    "trot_bias": (0.7856, 0.7801),
+    "transverse_gallop_bias": (0.8699, 0.8697),
+    "rotary_gallop_bias": (0.9273, 0.9271),
+}
 
 
 @pytest.mark.parametrize("design", sorted(CAPACITY_N))
@@ -53,8 +61,10 @@ def test_the_seed_gaits_rows_are_the_paper_grids_flights() -> None:
         paper = {(c["gait"], c["period_s"], c["decoupler"], c["law"], c["reference"]): c["sup_error_m"] for c in cases}
         mine = [r for r in rows if r["world"] == world and not r["gait"].endswith(".toml")]
         assert len(mine) == 120
-        assert all(r["sup_error_m"] == paper[(r["gait"], r["period_s"], r["decoupler"], r["law"], r["reference"])]
-                   for r in mine)
+        assert all(
+            r["sup_error_m"] == paper[(r["gait"], r["period_s"], r["decoupler"], r["law"], r["reference"])]
+            for r in mine
+        )
 
 
 def test_the_reported_medians_and_claim_one() -> None:
@@ -66,25 +76,35 @@ def test_the_reported_medians_and_claim_one() -> None:
     assert median[("trot", "ideal", "modified")] == pytest.approx(0.01412, abs=5e-6)
     biased = [m for (g, w, d), m in median.items() if g.endswith("_bias")]
     ideal_modified = [m for (g, w, d), m in median.items() if g.endswith("_bias") and w == "ideal" and d == "modified"]
-    assert len(biased) == 20 and 0.0090 <= min(ideal_modified) and max(ideal_modified) <= 0.0142
+    assert len(biased) == 20 and min(ideal_modified) >= 0.0090 and max(ideal_modified) <= 0.0142
     realistic = [m for (g, w, _), m in median.items() if g.endswith("_bias") and w == "realistic"]
-    assert 0.957 <= min(realistic) and max(realistic) <= 2.94
+    assert min(realistic) >= 0.957 and max(realistic) <= 2.94
     others = [m for (g, w, _), m in median.items() if not g.endswith("_bias") and w == "realistic"]
-    assert 1.26 <= min(others) and max(others) <= 1.40
+    assert min(others) >= 1.26 and max(others) <= 1.40
 
     def claim_one(biased: bool) -> tuple[int, int, list[float]]:
-        rows = [(n, h, m) for g, n, h, m in report.claims[0].breakdown if g.startswith("designed")
-                and g.endswith("realistic/truth") and (" " in g and g.split(" ")[0].endswith("_bias")) is biased]
+        rows = [
+            (n, h, m)
+            for g, n, h, m in report.claims[0].breakdown
+            if g.startswith("designed")
+            and g.endswith("realistic/truth")
+            and (" " in g and g.split(" ")[0].endswith("_bias")) is biased
+        ]
         return sum(n for n, _, _ in rows), sum(h for _, h, _ in rows), [m for *_, m in rows]
 
     pairs, holds, ratios = claim_one(False)
-    assert (pairs, holds) == (60, 46) and 0.933 <= min(ratios) and max(ratios) <= 1.041
+    assert (pairs, holds) == (60, 46) and min(ratios) >= 0.933 and max(ratios) <= 1.041
     pairs, holds, ratios = claim_one(True)
-    assert (pairs, holds) == (60, 12) and 0.49 <= min(ratios) and max(ratios) <= 1.591
+    assert (pairs, holds) == (60, 12) and min(ratios) >= 0.49 and max(ratios) <= 1.591
 
 
-SEED_AT_FLYING_SCALE = {"walk": (3, 0.176, 85.9), "run": (3, 0.245, 85.9), "trot": (1, 0.953, 72.7),
-                        "transverse_gallop": (4, 0.122, 87.3), "rotary_gallop": (4, 0.041, 89.4)}
+SEED_AT_FLYING_SCALE = {
+    "walk": (3, 0.176, 85.9),
+    "run": (3, 0.245, 85.9),
+    "trot": (1, 0.953, 72.7),
+    "transverse_gallop": (4, 0.122, 87.3),
+    "rotary_gallop": (4, 0.041, 89.4),
+}
 
 
 @pytest.mark.parametrize("name", sorted(SEED_AT_FLYING_SCALE))
@@ -99,8 +119,9 @@ def test_the_seed_gaits_capacity_and_margin_at_their_flying_scale(name: str) -> 
     assert analyze_gait(scaled).margin_deg == pytest.approx(margin, abs=0.05)
 
 
-@pytest.mark.parametrize("angles, flies", [("-27.405,17.273,40.79,-1.743", True),
-                                           ("-31.32,19.74,46.617,-1.992", False)])
+@pytest.mark.parametrize(
+    "angles, flies", [("-27.405,17.273,40.79,-1.743", True), ("-31.32,19.74,46.617,-1.992", False)]
+)
 def test_the_steady_push_limit_is_where_flight_ends(angles: str, flies: bool) -> None:
     """docs/gaits.md: a constant tilt pushing 5.3 m/s² flies the circle, one pushing 6.7 m/s² diverges; the design's
     limit (6 m/s², the position loop's acceleration limit) lies between."""
@@ -120,8 +141,23 @@ def test_with_a_bias_free_the_search_finds_a_constant_push_at_the_limit(tmp_path
     from sitl.offline.gaits_cli import main
 
     out = tmp_path / "fixed_best.toml"
-    assert main(["design", "--from", "fixed:0,0,0,0", "--constraint", "margin_deg>=80", "--seed", "1", "--bias",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "design",
+                "--from",
+                "fixed:0,0,0,0",
+                "--constraint",
+                "margin_deg>=80",
+                "--seed",
+                "1",
+                "--bias",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     gait = load_gait(str(out))
     capacity = lateral_capacity(gait.cycle(1000).tilt_rad)
     assert capacity.mean_n == pytest.approx(2.4934, abs=5e-4) and capacity.net_n == pytest.approx(capacity.mean_n)
@@ -135,8 +171,25 @@ def test_with_the_steady_push_capped_a_bias_buys_nothing(tmp_path: Path) -> None
     from sitl.offline.gaits_cli import main
 
     out = tmp_path / "capped.toml"
-    assert main(["design", "--from", "walk", "--constraint", "margin_deg>=80", "--constraint", "lateral_net_n<=0.05",
-                 "--seed", "1", "--bias", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "design",
+                "--from",
+                "walk",
+                "--constraint",
+                "margin_deg>=80",
+                "--constraint",
+                "lateral_net_n<=0.05",
+                "--seed",
+                "1",
+                "--bias",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     capacity = lateral_capacity(load_gait(str(out)).cycle(1000).tilt_rad)
     assert capacity.mean_n == pytest.approx(0.6108, abs=5e-4) and capacity.net_n <= 0.05
     assert capacity.mean_n < CAPACITY_N["walk"][0]
@@ -145,8 +198,11 @@ def test_with_the_steady_push_capped_a_bias_buys_nothing(tmp_path: Path) -> None
 def _claim_one_realistic(report, kind: str) -> tuple[int, int, float, float]:
     def of_kind(group: str) -> bool:
         gait = group.split(" ")[0]
-        return {"seed": not gait.startswith("designed"), "bias": gait.endswith("_bias"),
-                "designed": gait.startswith("designed") and not gait.endswith("_bias")}[kind]
+        return {
+            "seed": not gait.startswith("designed"),
+            "bias": gait.endswith("_bias"),
+            "designed": gait.startswith("designed") and not gait.endswith("_bias"),
+        }[kind]
 
     rows = [(n, h, m) for g, n, h, m in report.claims[0].breakdown if g.endswith("realistic/truth") and of_kind(g)]
     ratios = [m for *_, m in rows]
@@ -160,12 +216,15 @@ def test_the_designed_gaits_verdicts_under_the_causal_feedforward() -> None:
     assert read_manifest(causal)["spec_hash"] == spec.spec_hash
     report, _ = build_report(causal)
     pairs, holds, low, high = _claim_one_realistic(report, "designed")
-    assert (pairs, holds) == (60, 45) and 0.919 <= low and high <= 1.046
+    assert (pairs, holds) == (60, 45) and low >= 0.919 and high <= 1.046
     assert _claim_one_realistic(report, "bias")[:2] == (60, 12)
     assert _claim_one_realistic(report, "seed")[:2] == (60, 56)
     median = {(g, w, d): m for g, w, d, _, m in report.medians}
-    designed = [m for (g, w, d), m in median.items() if g.startswith("designed") and not g.endswith("_bias")
-                and w == "ideal" and d == "modified"]
+    designed = [
+        m
+        for (g, w, d), m in median.items()
+        if g.startswith("designed") and not g.endswith("_bias") and w == "ideal" and d == "modified"
+    ]
     biased = [m for (g, w, d), m in median.items() if g.endswith("_bias") and w == "ideal" and d == "modified"]
-    assert 0.0294 <= min(designed) and max(designed) <= 0.0374
-    assert 0.0097 <= min(biased) and max(biased) <= 0.0191
+    assert min(designed) >= 0.0294 and max(designed) <= 0.0374
+    assert min(biased) >= 0.0097 and max(biased) <= 0.0191

@@ -44,7 +44,7 @@ def _campaign(tmp_path, error):
 def _planted(flight) -> float:
     """Modified = 0.5 x conventional; the error grows with T; the walk's does not depend on T, the run's does."""
     cell = flight.cell
-    base = 0.01 * (1.0 + flight.draw.index) * (1.0 if cell.gait == "walk" else cell.period_s ** 2)
+    base = 0.01 * (1.0 + flight.draw.index) * (1.0 if cell.gait == "walk" else cell.period_s**2)
     base *= 1.0 + 1e-3 * cell.period_s  # the walk grows too, barely
     return base * (0.5 if cell.decoupler == "modified" else 1.0)
 
@@ -77,8 +77,10 @@ def test_no_effect_gives_no_verdict_and_divergence_is_counted_apart(tmp_path) ->
     one = {c.claim: c for c in report.claims}["claim 1"]
     assert one.both_diverged == 12 and one.pairs == 60
     assert one.p_value > 0.01 and one.ratio_ci_low < 1.0 < one.ratio_ci_high
-    assert {r[0]: r[2] for r in report.rates} == {"conventional": pytest.approx(12 / 72),
-                                                  "modified": pytest.approx(12 / 72)}
+    assert {r[0]: r[2] for r in report.rates} == {
+        "conventional": pytest.approx(12 / 72),
+        "modified": pytest.approx(12 / 72),
+    }
 
 
 def test_the_report_is_written_with_its_figures_and_reproduces(tmp_path) -> None:

@@ -83,29 +83,45 @@ def test_the_hash_follows_the_content_of_a_world_file(tmp_path: Path) -> None:
     assert load_spec(spec_path).spec_hash != first
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda t: t + "\n[extra]\n", "unknown key 'extra'"),
-    (lambda t: t.replace("draws = 4", "draws = 0"), r"\[campaign\]: draws must be an integer in \[1, 100000\]"),
-    (lambda t: t.replace("draws = 4\n", ""), r"\[campaign\]: draws is required"),
-    (lambda t: t.replace("duration_s = 20.0", "duration_s = nan"), "duration_s must be a finite number"),
-    (lambda t: t.replace('sampler = "lhs"', 'sampler = "sobol"'), "sampler must be one of lhs, monte_carlo"),
-    (lambda t: t.replace('"rms_error_m"', '"rmse"'), "metrics: unknown metric 'rmse'"),
-    (lambda t: t.replace("[factors]", "[factors]\ngaits = ['walk']"), r"\[factors\]: unknown key 'gaits'"),
-    (lambda t: t.replace('"conventional", "modified"', '"conventional", "fancy"'),
-     r"\[factors\]: decoupler: unknown value 'fancy'"),
-    (lambda t: t.replace('gait = ["walk", "run"]', 'gait = ["walk", "moonwalk"]'), r"\[factors\]: gait: .*moonwalk"),
-    (lambda t: t.replace('world = "realistic"', 'world = "mars"'), r"\[factors\]: world: unknown world 'mars'"),
-    (lambda t: t.replace("period_s = [1.0, 2.0]", "period_s = [1.0, 1.0]"), "period_s lists a value twice"),
-    (lambda t: t.replace("period_s = [1.0, 2.0]", "period_s = [-1.0]"), r"period_s must be in \[0.05, 600\]"),
-    (lambda t: t.replace("[random.start_phase]", "[random.gait_phase]"), r"\[random\]: unknown variable 'gait_phase'"),
-    (lambda t: t.replace("distribution = \"uniform\"\nlow = 0.0\nhigh = 5.0", "distribution = \"seed\""),
-     r"\[random.wind_speed_m_s\]: distribution must be uniform or normal"),
-    (lambda t: t.replace("low = 0.0\nhigh = 5.0", "low = 5.0\nhigh = 0.0"), "low must not exceed high"),
-    (lambda t: t.replace("high = 5.0", "high = 500.0"), r"\[random.wind_speed_m_s\]: draws must stay in \[0, 100\]"),
-    (lambda t: t.replace("std = 0.03", "std = 0.3"), r"\[random.mismatch_mass\]: draws must stay .* within 6 std"),
-    (lambda t: t.replace("std = 0.03", "sigma = 0.03"), r"\[random.mismatch_mass\]: unknown key 'sigma'"),
-    (lambda t: t.replace("[campaign]", "[campaign"), "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda t: t + "\n[extra]\n", "unknown key 'extra'"),
+        (lambda t: t.replace("draws = 4", "draws = 0"), r"\[campaign\]: draws must be an integer in \[1, 100000\]"),
+        (lambda t: t.replace("draws = 4\n", ""), r"\[campaign\]: draws is required"),
+        (lambda t: t.replace("duration_s = 20.0", "duration_s = nan"), "duration_s must be a finite number"),
+        (lambda t: t.replace('sampler = "lhs"', 'sampler = "sobol"'), "sampler must be one of lhs, monte_carlo"),
+        (lambda t: t.replace('"rms_error_m"', '"rmse"'), "metrics: unknown metric 'rmse'"),
+        (lambda t: t.replace("[factors]", "[factors]\ngaits = ['walk']"), r"\[factors\]: unknown key 'gaits'"),
+        (
+            lambda t: t.replace('"conventional", "modified"', '"conventional", "fancy"'),
+            r"\[factors\]: decoupler: unknown value 'fancy'",
+        ),
+        (
+            lambda t: t.replace('gait = ["walk", "run"]', 'gait = ["walk", "moonwalk"]'),
+            r"\[factors\]: gait: .*moonwalk",
+        ),
+        (lambda t: t.replace('world = "realistic"', 'world = "mars"'), r"\[factors\]: world: unknown world 'mars'"),
+        (lambda t: t.replace("period_s = [1.0, 2.0]", "period_s = [1.0, 1.0]"), "period_s lists a value twice"),
+        (lambda t: t.replace("period_s = [1.0, 2.0]", "period_s = [-1.0]"), r"period_s must be in \[0.05, 600\]"),
+        (
+            lambda t: t.replace("[random.start_phase]", "[random.gait_phase]"),
+            r"\[random\]: unknown variable 'gait_phase'",
+        ),
+        (
+            lambda t: t.replace('distribution = "uniform"\nlow = 0.0\nhigh = 5.0', 'distribution = "seed"'),
+            r"\[random.wind_speed_m_s\]: distribution must be uniform or normal",
+        ),
+        (lambda t: t.replace("low = 0.0\nhigh = 5.0", "low = 5.0\nhigh = 0.0"), "low must not exceed high"),
+        (
+            lambda t: t.replace("high = 5.0", "high = 500.0"),
+            r"\[random.wind_speed_m_s\]: draws must stay in \[0, 100\]",
+        ),
+        (lambda t: t.replace("std = 0.03", "std = 0.3"), r"\[random.mismatch_mass\]: draws must stay .* within 6 std"),
+        (lambda t: t.replace("std = 0.03", "sigma = 0.03"), r"\[random.mismatch_mass\]: unknown key 'sigma'"),
+        (lambda t: t.replace("[campaign]", "[campaign"), "not valid TOML"),
+    ],
+)
 def test_bad_specs_are_refused_naming_the_key(edit, message: str) -> None:
     with pytest.raises(SpecError, match=message):
         spec_from_text(edit(SMALL), "spec.toml")

@@ -16,10 +16,23 @@ SMALL = example_text("small")
 
 
 def _ok_row(flight, spec, error: float) -> dict:
-    return {**identity_columns(flight), **{m: error for m in spec.metrics}, "singular_events": 0, "clipped_events": 0,
-            "non_finite_events": 0, "rotor_saturated_steps": 0, "refused_setpoints": 0, "tilt_limited_events": 0,
-            "ticks": 1000, "status": "ok", "reason": "", "wall_s": 0.1, "worker": "w", "version": "v",
-            "spec_hash": spec.spec_hash}
+    return {
+        **identity_columns(flight),
+        **{m: error for m in spec.metrics},
+        "singular_events": 0,
+        "clipped_events": 0,
+        "non_finite_events": 0,
+        "rotor_saturated_steps": 0,
+        "refused_setpoints": 0,
+        "tilt_limited_events": 0,
+        "ticks": 1000,
+        "status": "ok",
+        "reason": "",
+        "wall_s": 0.1,
+        "worker": "w",
+        "version": "v",
+        "spec_hash": spec.spec_hash,
+    }
 
 
 def test_rows_are_stored_in_part_files_that_pyarrow_and_pandas_read(tmp_path) -> None:
@@ -61,7 +74,7 @@ def test_compaction_merges_the_parts_and_an_interrupted_one_is_repaired(tmp_path
     plan = spec.plan()
     store = CampaignStore.open(tmp_path / "out", spec, SMALL, "v", resume=False)
     for i in range(0, 12, 3):
-        store.append([_ok_row(f, spec, 0.5) for f in plan[i:i + 3]])
+        store.append([_ok_row(f, spec, 0.5) for f in plan[i : i + 3]])
     before = read_rows(tmp_path / "out")
     merged = store.compact()
     assert [p.name for p in (tmp_path / "out" / FLIGHTS).glob("part-*")] == [merged.name]
@@ -75,8 +88,9 @@ def test_compaction_merges_the_parts_and_an_interrupted_one_is_repaired(tmp_path
     assert read_rows(tmp_path / "out").equals(both)  # read_rows repairs first: each row once
     assert [p.name for p in (tmp_path / "out" / FLIGHTS).glob("part-*")] == ["part-merged.parquet"]
     # interrupted before the merged file existed: the marker is dropped and nothing else changes
-    (tmp_path / "out" / FLIGHTS / ".compacting.json").write_text(json.dumps({"merged": "part-x.parquet",
-                                                                             "parts": ["part-merged.parquet"]}))
+    (tmp_path / "out" / FLIGHTS / ".compacting.json").write_text(
+        json.dumps({"merged": "part-x.parquet", "parts": ["part-merged.parquet"]})
+    )
     assert store.stored_ids() == {f.flight_id for f in plan[:14]}
     CampaignStore.open(tmp_path / "out", spec, SMALL, "v", resume=True)
     assert not (tmp_path / "out" / FLIGHTS / ".compacting.json").exists()

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,15 +92,30 @@ class Sitl:
             self.vehicle.close()
 
 
-def wait_for_line(process: subprocess.Popen, stream, prefix: str, log: Path | None = None) -> str:
+#: How long [wall s] a child may take to print a line a test waits for: the cold numba compile of the vehicle on a
+#: loaded 2-core machine is the longest wait (about 60 s, docs/sitl.md "Cold start"), five times over.
+LINE_TIMEOUT_S = 300.0
+
+
+def wait_for_line(
+    process: subprocess.Popen, stream, prefix: str, log: Path | None = None, timeout_s: float = LINE_TIMEOUT_S
+) -> str:
     """The first line of ``stream`` (a child's stdout or stderr) that starts with ``prefix``: the child's readiness
-    line. Blocks until it comes; fails with the child's log if the child ends first."""
-    for line in stream:
-        if line.startswith(prefix):
-            return line.strip()
+    line. Fails with the child's log if the child ends first, or if no such line comes within ``timeout_s`` (then the
+    child is killed: a blocked read ends only with the stream)."""
+    watchdog = threading.Timer(timeout_s, process.kill)
+    watchdog.daemon = True
+    watchdog.start()
+    try:
+        for line in stream:
+            if line.startswith(prefix):
+                return line.strip()
+    finally:
+        watchdog.cancel()
     process.wait(timeout=30)
-    raise AssertionError(f"exited ({process.returncode}) before '{prefix}'" +
-                         (f"; log:\n{log.read_text()}" if log is not None else ""))
+    timed_out = f"no line '{prefix}' within {timeout_s:g} s" if process.returncode == -signal.SIGKILL else None
+    what = timed_out or f"exited ({process.returncode}) before '{prefix}'"
+    raise AssertionError(what + (f"; log:\n{log.read_text()}" if log is not None else ""))
 
 
 def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: bytes | None = None) -> Sitl:
@@ -107,10 +124,28 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
     vehicle = VehicleLink("udpin:127.0.0.1:0", source_component=230)
     port = vehicle.local_port
     log = tmp_path / f"sitl-{port}.log"
-    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(port), "--local-port", "0", "--tcp", "0",
-               "--speedup", str(speedup), "--instance", "0", "--log-level", "info", "--log-dir", str(tmp_path / "logs"),
-               *extra]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+    command = [
+        sys.executable,
+        "-m",
+        "sitl.mavlink",
+        "--udp",
+        str(port),
+        "--local-port",
+        "0",
+        "--tcp",
+        "0",
+        "--speedup",
+        str(speedup),
+        "--instance",
+        "0",
+        "--log-level",
+        "info",
+        "--log-dir",
+        str(tmp_path / "logs"),
+        *extra,
+    ]
+    with open(log, "w") as stderr:  # the child has its own descriptor; ours is closed at once
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, text=True)
     if signing is not None:
         vehicle.link.setup_signing(signing, sign_outgoing=True)
     sitl = Sitl(process, vehicle, port, log)

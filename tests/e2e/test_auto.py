@@ -19,8 +19,11 @@ CORNERS_NE_M = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 10.0)]
 
 def _square_wpl(altitude_m: float = 10.0) -> str:
     """Home, NAV_TAKEOFF, four waypoints of a 20 m square (north, east of home) and NAV_RETURN_TO_LAUNCH."""
-    lines = ["QGC WPL 110", f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
-             f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1"]
+    lines = [
+        "QGC WPL 110",
+        f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
+        f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1",
+    ]
     for seq, (north, east) in enumerate(CORNERS_NE_M, start=2):
         lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
         lines.append(f"{seq}\t0\t3\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t{altitude_m:.6f}\t1")
@@ -38,8 +41,13 @@ def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path)
     sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
-        for name, value in (("WPNAV_SPEED", 400), ("WPNAV_RADIUS", 100), ("RTL_ALT", 1000), ("RTL_LOIT_TIME", 1000),
-                            ("LAND_SPEED", 100)):
+        for name, value in (
+            ("WPNAV_SPEED", 400),
+            ("WPNAV_RADIUS", 100),
+            ("RTL_ALT", 1000),
+            ("RTL_LOIT_TIME", 1000),
+            ("LAND_SPEED", 100),
+        ):
             assert sitl.set_param(name, value).param_value == value
         assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
         assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
@@ -63,8 +71,10 @@ def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path)
         sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
         truth = sitl.wait("SIMSTATE")
         north, east = frames.local_from_global(HOME[0], HOME[1], truth.lat * 1e-7, truth.lng * 1e-7)
-        print(f"closest approach to each corner [m]: {[round(c, 3) for c in closest]}; landed "
-              f"{math.hypot(north, east):.3f} m from home")
+        print(
+            f"closest approach to each corner [m]: {[round(c, 3) for c in closest]}; landed "
+            f"{math.hypot(north, east):.3f} m from home"
+        )
         assert math.hypot(north, east) < 1.0
     finally:
         assert sitl.stop() == 0
@@ -112,10 +122,24 @@ def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None
         sitl.takeoff(5.0)
         lat, lon = frames.global_from_local(HOME[0], HOME[1], 15.0, -5.0)
         assert sitl.command(MAV.MAV_CMD_DO_CHANGE_SPEED, 1, 3.0).result == MAV.MAV_RESULT_ACCEPTED
-        sitl.link.mav.command_int_send(1, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_CMD_DO_REPOSITION, 0, 0,
-                                       -1, 0, 0, math.nan, int(round(lat * 1e7)), int(round(lon * 1e7)), 7.0)
-        assert sitl.wait("COMMAND_ACK", lambda m: m.command == MAV.MAV_CMD_DO_REPOSITION).result == \
-            MAV.MAV_RESULT_ACCEPTED
+        sitl.link.mav.command_int_send(
+            1,
+            0,
+            MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MAV.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            0,
+            math.nan,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            7.0,
+        )
+        assert (
+            sitl.wait("COMMAND_ACK", lambda m: m.command == MAV.MAV_CMD_DO_REPOSITION).result == MAV.MAV_RESULT_ACCEPTED
+        )
         speeds = []
         there = None
         while there is None:
@@ -125,9 +149,23 @@ def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None
                 there = message
         assert 2.5 < max(speeds) < 3.5  # DO_CHANGE_SPEED's 3 m/s, not WPNAV_SPEED's 10
         lat, lon = frames.global_from_local(HOME[0], HOME[1], 5.0, 5.0)
-        sitl.link.mav.mission_item_int_send(1, 0, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV.MAV_CMD_NAV_WAYPOINT,
-                                            2, 1, 0, 0, 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), 6.0,
-                                            MAV.MAV_MISSION_TYPE_MISSION)
+        sitl.link.mav.mission_item_int_send(
+            1,
+            0,
+            0,
+            MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MAV.MAV_CMD_NAV_WAYPOINT,
+            2,
+            1,
+            0,
+            0,
+            0,
+            0,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            6.0,
+            MAV.MAV_MISSION_TYPE_MISSION,
+        )
         assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_ACCEPTED
         sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (5.0, 5.0, -6.0)) < 0.3, 60)
         assert sitl.command(MAV.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0).result == MAV.MAV_RESULT_ACCEPTED
@@ -154,9 +192,23 @@ def _upload_fence(sitl, items: list[tuple[int, float, float, float]]) -> int:
             return message.type
         command, param1, north, east = items[message.seq]
         lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
-        sitl.link.mav.mission_item_int_send(1, 0, message.seq, MAV.MAV_FRAME_GLOBAL, command, 0, 1, param1, 0, 0, 0,
-                                            int(round(lat * 1e7)), int(round(lon * 1e7)), 0.0,
-                                            MAV.MAV_MISSION_TYPE_FENCE)
+        sitl.link.mav.mission_item_int_send(
+            1,
+            0,
+            message.seq,
+            MAV.MAV_FRAME_GLOBAL,
+            command,
+            0,
+            1,
+            param1,
+            0,
+            0,
+            0,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            0.0,
+            MAV.MAV_MISSION_TYPE_FENCE,
+        )
 
 
 def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_path: Path) -> None:
@@ -166,12 +218,19 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
     vertex = MAV.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
     sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
     try:
-        assert _upload_fence(sitl, [(MAV.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 0.0, 0.0)]) == MAV.MAV_MISSION_ACCEPTED
+        assert (
+            _upload_fence(sitl, [(MAV.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 0.0, 0.0)]) == MAV.MAV_MISSION_ACCEPTED
+        )
         assert sitl.command(MAV.MAV_CMD_DO_FENCE_ENABLE, 1).result == MAV.MAV_RESULT_ACCEPTED
         assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
         assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_FAILED
         sitl.statustext("PreArm: Fence: vehicle outside fence")
-        square = [(vertex, 4, 15.0, -15.0), (vertex, 4, 15.0, 15.0), (vertex, 4, -15.0, 15.0), (vertex, 4, -15.0, -15.0)]
+        square = [
+            (vertex, 4, 15.0, -15.0),
+            (vertex, 4, 15.0, 15.0),
+            (vertex, 4, -15.0, 15.0),
+            (vertex, 4, -15.0, -15.0),
+        ]
         assert _upload_fence(sitl, square) == MAV.MAV_MISSION_ACCEPTED
         sitl.statustext("Fence: 4 items stored")
         assert sitl.set_param("RTL_LOIT_TIME", 0).param_value == 0
@@ -183,8 +242,9 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
         sitl.statustext("target refused: outside the fence")
         start = sitl.wait("LOCAL_POSITION_NED")
         while not any("Fence breached: polygon" in text for text in sitl.texts):  # 5 m/s north crosses it
-            sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, MAV.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 5.0,
-                                                             0, 0, 0, 0, 0, 0, 0)
+            sitl.link.mav.set_position_target_local_ned_send(
+                0, 1, 0, MAV.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 5.0, 0, 0, 0, 0, 0, 0, 0
+            )
             position = sitl.wait("LOCAL_POSITION_NED")
             assert position.time_boot_ms - start.time_boot_ms < 60_000, "no breach"
         sitl.statustext("Fence breached: polygon")
@@ -241,7 +301,7 @@ def test_each_arming_writes_a_flight_log_that_downloads_and_parses(tmp_path: Pat
         received: dict[int, bytes] = {}
         while sum(len(d) for d in received.values()) < entry.size:
             chunk = sitl.wait("LOG_DATA", timeout=30)
-            received[chunk.ofs] = bytes(chunk.data[:chunk.count])
+            received[chunk.ofs] = bytes(chunk.data[: chunk.count])
         sitl.link.mav.log_request_end_send(1, 0)
         data = b"".join(received[o] for o in sorted(received))
         assert len(data) == entry.size

@@ -49,15 +49,17 @@ class Console:
                 while (beat := self.vehicle.recv_match(type="SYSTEM_TIME", blocking=False)) is not None:
                     deadline_ms = deadline_ms or beat.time_boot_ms + timeout_s * 10_000.0
                     if beat.time_boot_ms > deadline_ms:
-                        raise AssertionError(f"MAVProxy never printed {text!r} in {10 * timeout_s:g} s of vehicle "
-                                             f"time; output:\n{self.output[-3000:]}")
+                        raise AssertionError(
+                            f"MAVProxy never printed {text!r} in {10 * timeout_s:g} s of vehicle "
+                            f"time; output:\n{self.output[-3000:]}"
+                        )
             elif time.monotonic() > deadline:
                 raise AssertionError(f"MAVProxy never printed {text!r}; output:\n{self.output[-3000:]}")
             if select.select([self.process.stdout], [], [], 0.2)[0]:
                 self.output += self.process.stdout.read() or ""
         return self.output
 
-    def vehicle_message(self, kind: str, condition, within_vehicle_s: float):  # noqa: ANN001, ANN201
+    def vehicle_message(self, kind: str, condition, within_vehicle_s: float):
         """The first ``kind`` message the vehicle sends meeting ``condition`` (what is queued already counts), within
         ``within_vehicle_s`` of the vehicle's own clock (SYSTEM_TIME) from now, however slowly a loaded machine runs
         it; MAVProxy's output is read meanwhile."""
@@ -114,16 +116,39 @@ def vehicle_and_mavproxy(tmp_path: Path, speedup: float, *vehicle_flags: str):
     to it over UDP, started in ``tmp_path``; yields MAVProxy's :class:`Console`. MAVProxy talks first (udpout), so the
     vehicle answers it on the address it came from."""
     sink = mavutil.mavlink_connection("udpin:127.0.0.1:0")  # the vehicle's --udp destination: its own word
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.port.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", f"{speedup:g}", "--log-dir",
-                                str(tmp_path / "logs"), *vehicle_flags], stdout=subprocess.PIPE,
-                               stderr=subprocess.DEVNULL, text=True)
+    vehicle = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sitl.mavlink",
+            "--udp",
+            str(sink.port.getsockname()[1]),
+            "--local-port",
+            "0",
+            "--tcp",
+            "0",
+            "--speedup",
+            f"{speedup:g}",
+            "--log-dir",
+            str(tmp_path / "logs"),
+            *vehicle_flags,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     mavproxy = None
     try:
         ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready")
         port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"], stdin=subprocess.PIPE,
-                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=tmp_path)
+        mavproxy = subprocess.Popen(
+            ["mavproxy.py", f"--master=udpout:127.0.0.1:{port}"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=tmp_path,
+        )
         console = Console(mavproxy, sink)
         console.expect("online system 1")
         yield console
@@ -179,9 +204,14 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
         assert ack is not None and ack.result == 0 and ack.target_system == 202
         first.close()
         assert second.recv_match(type="HEARTBEAT", blocking=True, timeout=30) is not None
-        mavproxy = subprocess.Popen(["mavproxy.py", f"--master=tcp:127.0.0.1:{sitl.tcp_port}"],
-                                    stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                    cwd=tmp_path)
+        mavproxy = subprocess.Popen(
+            ["mavproxy.py", f"--master=tcp:127.0.0.1:{sitl.tcp_port}"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=tmp_path,
+        )
         console = Console(mavproxy)
         console.expect("online system 1")
         console.expect(f"Received {len(DEFINITIONS)} parameters")  # the whole parameter list, over TCP
@@ -197,7 +227,7 @@ def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
         sitl.stop()
 
 
-def _in_mode(custom_mode: int):  # noqa: ANN202
+def _in_mode(custom_mode: int):
     """A HEARTBEAT of the vehicle's autopilot in ArduPilot Copter mode ``custom_mode``."""
     return lambda m: m.get_srcComponent() == 1 and m.custom_mode == custom_mode
 
@@ -217,8 +247,11 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         for _ in range(60):  # until the EKF has aligned ("PreArm: EKF not aligned" until then): the vehicle's word
             console.type("arm throttle")
             try:
-                console.vehicle_message("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and
-                                        m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, within_vehicle_s=5.0)
+                console.vehicle_message(
+                    "HEARTBEAT",
+                    lambda m: m.get_srcComponent() == 1 and m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+                    within_vehicle_s=5.0,
+                )
                 break
             except AssertionError:
                 continue
@@ -227,8 +260,11 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         console.vehicle_message("MISSION_ITEM_REACHED", lambda m: m.seq == 2, within_vehicle_s=600.0)
         console.type("rtl")
         console.vehicle_message("HEARTBEAT", _in_mode(6), within_vehicle_s=60.0)
-        console.vehicle_message("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not
-                                m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED, within_vehicle_s=600.0)
+        console.vehicle_message(
+            "HEARTBEAT",
+            lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+            within_vehicle_s=600.0,
+        )
         console.type("log list")  # the flight just flown is log 1
         console.expect("Log 1  numLogs 1 lastLog 1 size")
 

@@ -43,16 +43,34 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
     sink.bind(("127.0.0.1", 0))
     log = tmp_path / "sitl.log"
-    vehicle = subprocess.Popen([sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]),
-                                "--local-port", "0", "--tcp", "0", "--speedup", "10", "--log-level", "info",
-                                "--log-dir", str(tmp_path / "logs")],
-                               stdout=subprocess.PIPE, stderr=open(log, "w"), text=True)
+    with open(log, "w") as stderr:  # the child keeps its own descriptor
+        vehicle = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "sitl.mavlink",
+                "--udp",
+                str(sink.getsockname()[1]),
+                "--local-port",
+                "0",
+                "--tcp",
+                "0",
+                "--speedup",
+                "10",
+                "--log-level",
+                "info",
+                "--log-dir",
+                str(tmp_path / "logs"),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
     system_of = None
     try:
         ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
         port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(
-            mavsdk.ComponentType.GROUND_STATION))
+        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
         # MAVSDK talks first (udpout), so the vehicle answers it on the address it came from.
         assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
         system = system_of.first_autopilot(60.0)
@@ -63,8 +81,16 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         items = []
         for north, east in corners:
             lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
-            items.append(MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=6.0, speed_m_s=4.0,
-                                     is_fly_through=False, acceptance_radius_m=1.0))
+            items.append(
+                MissionItem(
+                    latitude_deg=lat,
+                    longitude_deg=lon,
+                    relative_altitude_m=6.0,
+                    speed_m_s=4.0,
+                    is_fly_through=False,
+                    acceptance_radius_m=1.0,
+                )
+            )
         mission.upload_mission(MissionPlan(items))
         action.arm()
         action.set_takeoff_altitude(6.0)

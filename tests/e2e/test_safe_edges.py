@@ -39,8 +39,9 @@ def test_a_far_home_and_a_400_m_s_target_leave_the_vehicle_flying(tmp_path: Path
         start = sitl.wait("SYSTEM_TIME").time_boot_ms
         peak = 0.0
         while True:  # vx = 400 m/s, streamed every 0.1 s of vehicle time, for 10 s of it
-            sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, MAV.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 400.0,
-                                                             0, 0, 0, 0, 0, 0, 0)
+            sitl.link.mav.set_position_target_local_ned_send(
+                0, 1, 0, MAV.MAV_FRAME_LOCAL_NED, 0x0DC7, 0, 0, 0, 400.0, 0, 0, 0, 0, 0, 0, 0
+            )
             position = sitl.wait("LOCAL_POSITION_NED")
             peak = max(peak, math.hypot(position.vx, position.vy))
             if position.time_boot_ms - start > 10_000:

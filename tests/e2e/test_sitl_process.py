@@ -51,8 +51,17 @@ def test_parameters_list_read_set_and_refusal(sitl) -> None:
         message = sitl.wait("PARAM_VALUE")
         names.add(message.param_id)
         count = message.param_count
-    assert {"GAIT_TYPE", "GAIT_PERIOD", "GAIT_SCALE", "DECOUPLER", "FL_LAW", "ATT_POLE1", "POS_POLE1",
-            "FS_GCS_TIMEOUT", "ROT_SPD_MAX"} <= names and len(names) == count
+    assert {
+        "GAIT_TYPE",
+        "GAIT_PERIOD",
+        "GAIT_SCALE",
+        "DECOUPLER",
+        "FL_LAW",
+        "ATT_POLE1",
+        "POS_POLE1",
+        "FS_GCS_TIMEOUT",
+        "ROT_SPD_MAX",
+    } <= names and len(names) == count
     sitl.link.mav.param_request_read_send(sitl.link.target_system, 0, b"GAIT_PERIOD", -1)
     assert sitl.wait("PARAM_VALUE", lambda m: m.param_id == "GAIT_PERIOD").param_value == 1.0
     assert sitl.set_param("LAND_SPEED", 80).param_value == pytest.approx(80)  # cm/s, as ArduPilot's
@@ -104,8 +113,9 @@ def test_takeoff_target_land_and_disarm(sitl) -> None:
     names = {sitl.wait("NAMED_VALUE_FLOAT").name for _ in range(6)}
     assert {"GAIT_PHASE", "DET_A"} <= names
     # NaN in a used field is refused; the vehicle keeps its target.
-    sitl.link.mav.set_position_target_local_ned_send(0, 1, 0, 1, 0b110111111000, float("nan"), 0, -6, 0, 0, 0, 0, 0,
-                                                     0, 0, 0)
+    sitl.link.mav.set_position_target_local_ned_send(
+        0, 1, 0, 1, 0b110111111000, float("nan"), 0, -6, 0, 0, 0, 0, 0, 0, 0, 0
+    )
     sitl.statustext("target refused")
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (4.0, -3.0, -6.0)) < 0.05)
     assert sitl.command(MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
@@ -158,12 +168,13 @@ def test_acceleration_targets_then_a_position_target_do_not_run_away(sitl) -> No
     start_ms = first.time_boot_ms + 100
     for k in range(5):  # each target stamped with, and sent at, the vehicle's own clock
         stamp = start_ms + 250 * k
-        sitl.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms >= stamp)
+        sitl.wait("LOCAL_POSITION_NED", lambda m, stamp=stamp: m.time_boot_ms >= stamp)
         if k < 4:
             sitl.link.mav.set_position_target_local_ned_send(stamp, 1, 0, 1, 0x0C3F, 0, 0, 0, 0, 0, 0, 1.0, 0, 0, 0, 0)
         else:
-            sitl.link.mav.set_position_target_local_ned_send(stamp, 1, 0, 1, 0x0DC0, 0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0,
-                                                             0)
+            sitl.link.mav.set_position_target_local_ned_send(
+                stamp, 1, 0, 1, 0x0DC0, 0, 0, -10.0, 0, 0, 0, 0, 0, 0, 0, 0
+            )
     end_ms = start_ms + 1000 + 15000
     farthest = target_farthest = 0.0
     message = first
@@ -176,8 +187,9 @@ def test_acceleration_targets_then_a_position_target_do_not_run_away(sitl) -> No
             target_farthest = max(target_farthest, distance)
     assert farthest < 1.5, f"vehicle went {farthest:.2f} m from the hover point"
     assert target_farthest < 1e-3, f"the echoed target drifted {target_farthest:.3f} m"
-    assert math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0)) < 0.05 or \
-        sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -10.0)) < 0.05)
+    assert math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0)) < 0.05 or sitl.wait(
+        "LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -10.0)) < 0.05
+    )
 
 
 def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -201,8 +213,9 @@ def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.nd
             x, y = r * math.cos(w * ts), r * math.sin(w * ts)
             vx, vy = -r * w * math.sin(w * ts), r * w * math.cos(w * ts)
             ax, ay = -r * w * w * math.cos(w * ts), -r * w * w * math.sin(w * ts)
-            sitl.link.mav.set_position_target_local_ned_send(message.time_boot_ms, 1, 0, 1, 0b110000000000,
-                                                             x, -y, -5.0, vx, -vy, 0, ax, -ay, 0, 0, 0)
+            sitl.link.mav.set_position_target_local_ned_send(
+                message.time_boot_ms, 1, 0, 1, 0b110000000000, x, -y, -5.0, vx, -vy, 0, ax, -ay, 0, 0, 0
+            )
             next_setpoint = t + 0.05
         if message.get_type() == "LOCAL_POSITION_NED" and t >= 0.0:
             x, y = r * math.cos(w * t), r * math.sin(w * t)
@@ -220,9 +233,11 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
         vehicle.stop()
     over_the_wire = tracking_metrics(times, errors, 120.0).sup_error_m
     in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=120.0).metrics.sup_error_m
-    print(f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
-          f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
-          f"{[t for t in vehicle.texts if 'lagging' in t]}")
+    print(
+        f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
+        f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
+        f"{[t for t in vehicle.texts if 'lagging' in t]}"
+    )
     # Measured: 0.774 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1.4 %. Without the
     # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
@@ -308,10 +323,13 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
     sitl.goto_ned(2.0, 1.0, -4.0)
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 1.0, -4.0)) < 0.05, 60)
     rng = random.Random(1234)
-    valid = [sitl.link.mav.command_long_encode(1, 0, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(sitl.link.mav),
-             sitl.link.mav.param_set_encode(1, 0, b"LAND_SPEED", 70, 9).pack(sitl.link.mav),
-             sitl.link.mav.set_position_target_local_ned_encode(0, 1, 0, 1, 0, 2.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, 0,
-                                                                0).pack(sitl.link.mav)]
+    valid = [
+        sitl.link.mav.command_long_encode(1, 0, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(sitl.link.mav),
+        sitl.link.mav.param_set_encode(1, 0, b"LAND_SPEED", 70, 9).pack(sitl.link.mav),
+        sitl.link.mav.set_position_target_local_ned_encode(0, 1, 0, 1, 0, 2.0, 1.0, -4.0, 0, 0, 0, 0, 0, 0, 0, 0).pack(
+            sitl.link.mav
+        ),
+    ]
     fuzz = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     port = sitl.vehicle_port
     for k in range(10_000):
@@ -347,7 +365,7 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
     for _ in range(3):
         # The fuzz socket is a peer now and gets the telemetry stream too; a reply the kernel dropped from a full
         # receive buffer (a slow, loaded test process) is asked for again rather than waited for forever.
-        for attempt in range(10):
+        for _attempt in range(10):
             fuzz.sendto(bytes(valid[1][:9]), ("127.0.0.1", port))
             fuzz.sendto(bytes(request), ("127.0.0.1", port))
             deadline = time.monotonic() + 2.0
@@ -396,16 +414,18 @@ def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
     assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
-@pytest.mark.parametrize("args, reason", [
-    (("--bogus",), "unrecognized arguments: --bogus"),
-    (("--speedup", "-3"), "expected a finite number > 0"),
-    (("--udp", "70000"), "expected a UDP port in 1..65535"),
-    (("--param", "LAND_SPEED=999"), "LAND_SPEED must be in"),
-    (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
-])
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (("--bogus",), "unrecognized arguments: --bogus"),
+        (("--speedup", "-3"), "expected a finite number > 0"),
+        (("--udp", "70000"), "expected a UDP port in 1..65535"),
+        (("--param", "LAND_SPEED=999"), "LAND_SPEED must be in"),
+        (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
+    ],
+)
 def test_bad_command_lines_exit_non_zero_with_a_reason(args, reason) -> None:
-    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", *args], capture_output=True, text=True,
-                         timeout=120)
+    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", *args], capture_output=True, text=True, timeout=120)
     assert run.returncode != 0 and reason in run.stderr
 
 
@@ -414,8 +434,12 @@ def test_port_in_use_exits_with_a_reason() -> None:
     busy.bind(("0.0.0.0", 0))
     port = busy.getsockname()[1]
     try:
-        run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--local-port", str(port), "--tcp", "0"],
-                             capture_output=True, text=True, timeout=120)
+        run = subprocess.run(
+            [sys.executable, "-m", "sitl.mavlink", "--local-port", str(port), "--tcp", "0"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
     finally:
         busy.close()
     assert run.returncode == 1 and f"cannot bind UDP port {port}" in run.stderr
@@ -425,14 +449,19 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     # A command for another system is ignored (no ACK); target_component 0 and 1 are ours.
     sitl.link.mav.command_long_send(7, 0, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
     sitl.link.mav.ping_send(1, 5, 0, 0)  # answered after the command was handled (or ignored)
-    assert sitl.wait(["COMMAND_ACK", "PING"], lambda m: m.get_type() == "COMMAND_ACK" or m.seq == 5).get_type() == "PING"
+    assert (
+        sitl.wait(["COMMAND_ACK", "PING"], lambda m: m.get_type() == "COMMAND_ACK" or m.seq == 5).get_type() == "PING"
+    )
     sitl.link.mav.command_long_send(1, 1, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
     assert sitl.wait("COMMAND_ACK").result == MAV.MAV_RESULT_ACCEPTED
     # Empty lists of every type: the mission holds home only (as ArduPilot's), fence and rally nothing.
-    for mission_type, expected in ((MAV.MAV_MISSION_TYPE_MISSION, 1), (MAV.MAV_MISSION_TYPE_FENCE, 0),
-                                   (MAV.MAV_MISSION_TYPE_RALLY, 0)):
+    for mission_type, expected in (
+        (MAV.MAV_MISSION_TYPE_MISSION, 1),
+        (MAV.MAV_MISSION_TYPE_FENCE, 0),
+        (MAV.MAV_MISSION_TYPE_RALLY, 0),
+    ):
         sitl.link.mav.mission_request_list_send(1, 0, mission_type)
-        count = sitl.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type)
+        count = sitl.wait("MISSION_COUNT", lambda m, kind=mission_type: m.mission_type == kind)
         assert count.count == expected
     # TIMESYNC and PING answers.
     sitl.link.mav.timesync_send(0, 123456789)
@@ -454,9 +483,24 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     # A global target (relative altitude) flies to the same place as the local one.
     sitl.takeoff(3.0)
     lat, lon = 35.7126 + math.degrees(2.0 / 6378137.0), 139.7620
-    sitl.link.mav.set_position_target_global_int_send(0, 1, 0, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                                      0b110111111000, int(lat * 1e7), int(lon * 1e7), 4.0, 0, 0, 0,
-                                                      0, 0, 0, 0, 0)
+    sitl.link.mav.set_position_target_global_int_send(
+        0,
+        1,
+        0,
+        MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        0b110111111000,
+        int(lat * 1e7),
+        int(lon * 1e7),
+        4.0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 0.0, -4.0)) < 0.05, 60)
 
 
@@ -526,9 +570,23 @@ def _upload_wpl(sitl, loader) -> int:
         if message.get_type() == "MISSION_ACK":
             return message.type
         wp = loader.wp(message.seq)
-        sitl.link.mav.mission_item_int_send(1, 0, wp.seq, wp.frame, wp.command, wp.current, wp.autocontinue,
-                                            wp.param1, wp.param2, wp.param3, wp.param4, int(round(wp.x * 1e7)),
-                                            int(round(wp.y * 1e7)), wp.z, MAV.MAV_MISSION_TYPE_MISSION)
+        sitl.link.mav.mission_item_int_send(
+            1,
+            0,
+            wp.seq,
+            wp.frame,
+            wp.command,
+            wp.current,
+            wp.autocontinue,
+            wp.param1,
+            wp.param2,
+            wp.param3,
+            wp.param4,
+            int(round(wp.x * 1e7)),
+            int(round(wp.y * 1e7)),
+            wp.z,
+            MAV.MAV_MISSION_TYPE_MISSION,
+        )
 
 
 def _download(sitl) -> list:
@@ -598,8 +656,12 @@ def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> 
         vehicle.stop()
     bad = tmp_path / "bad.waypoints"
     bad.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n")
-    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0", "--tcp",
-                          "0"], capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-m", "sitl.mavlink", "--mission", str(bad), "--local-port", "0", "--tcp", "0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 2 and "bad.waypoints:2: item 0 refused (MAV_MISSION_INVALID_PARAM5_X)" in run.stderr
 
 
@@ -643,14 +705,17 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
         estimated = [sitl.wait("ATTITUDE") for _ in range(10)]
         true = [sitl.wait("SIMSTATE") for _ in range(10)]
         for axis in ("roll", "pitch"):
-            assert abs(np.mean([getattr(m, axis) for m in estimated]) - np.mean([getattr(m, axis) for m in true])) < 0.05
+            assert (
+                abs(np.mean([getattr(m, axis) for m in estimated]) - np.mean([getattr(m, axis) for m in true])) < 0.05
+            )
         # FRD: a hovering accelerometer reads about −1 g on z (mG); one sample carries ~100 mG of noise (0.03 m/s²/√Hz
         # at 1 kHz), ten of them ~30 mG
         zacc = np.mean([sitl.wait("SCALED_IMU").zacc for _ in range(10)])
         assert 850 < -zacc < 1150
         # RAW_IMU and SIM_STATE are off unless asked for
-        sitl.vehicle.request_streams({mavutil.mavlink.MAVLINK_MSG_ID_SIM_STATE: 0.1,
-                                      mavutil.mavlink.MAVLINK_MSG_ID_RAW_IMU: 0.1})
+        sitl.vehicle.request_streams(
+            {mavutil.mavlink.MAVLINK_MSG_ID_SIM_STATE: 0.1, mavutil.mavlink.MAVLINK_MSG_ID_RAW_IMU: 0.1}
+        )
         assert 850 < -np.mean([sitl.wait("RAW_IMU").zacc for _ in range(10)]) < 1150  # same units as ArduPilot's
         # SIM_STATE (common) carries the truth with altitude: 5 m over home (40 m AMSL) within the loop's error
         assert sitl.wait("SIM_STATE").alt == pytest.approx(45.0, abs=0.5)

@@ -23,8 +23,9 @@ FOOTER = b"RRF2FOOT"
 
 
 def _gcs_fly(*args: str, timeout: float | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "gcs_scripts.fly", *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "gcs_scripts.fly", *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def test_no_vehicle_times_out_with_a_clear_message() -> None:
@@ -45,8 +46,21 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     rrd = tmp_path / "sitl.rrd"
     # --speedup 5: a setpoint late by a wall millisecond is late by five of the vehicle's (at 20x, on a loaded
     # machine, late setpoints took the error from 0.66 mm to 7 mm); 40 s of the reference, 5 gait periods.
-    run = _gcs_fly("circle", "--connect", "udpin:127.0.0.1:0", "--spawn-sitl", "--speedup", "5",
-                   "--period", "2", "--duration", "40", "--json", "--rrd", str(rrd))
+    run = _gcs_fly(
+        "circle",
+        "--connect",
+        "udpin:127.0.0.1:0",
+        "--spawn-sitl",
+        "--speedup",
+        "5",
+        "--period",
+        "2",
+        "--duration",
+        "40",
+        "--json",
+        "--rrd",
+        str(rrd),
+    )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     in_process = fly(load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0)
@@ -57,19 +71,39 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     assert 0.0 < result["achieved_speedup"] * wall_s <= 5.0 * wall_s + catch_up_limit_s(5.0) + 0.05
     assert rrd.read_bytes()[-12:].startswith(FOOTER)
     entities = _entities(rrd)
-    assert {"/world/vehicle", "/world/vehicle/rotor1/thrust", "/plots/error/position_error_m",
-            "/plots/position/x_reference", "/world/path"} <= entities
+    assert {
+        "/world/vehicle",
+        "/world/vehicle/rotor1/thrust",
+        "/plots/error/position_error_m",
+        "/plots/position/x_reference",
+        "/world/path",
+    } <= entities
     time_logged = _columns(rrd, "/plots/error/position_error_m", "Scalars:scalars").ravel()
     assert time_logged.size == result["samples"]
     # The logged errors are the ones the metric came from: their max over the last half is the sup.
-    assert np.max(time_logged[time_logged.size // 2 + 1:]) == pytest.approx(result["sup_error_m"], rel=1e-6)
+    assert np.max(time_logged[time_logged.size // 2 + 1 :]) == pytest.approx(result["sup_error_m"], rel=1e-6)
 
 
 def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     rrd = tmp_path / "interrupted.rrd"
-    process = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect", "udpin:127.0.0.1:0",
-                                "--spawn-sitl", "--speedup", "5", "--rrd", str(rrd)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs_scripts.fly",
+            "circle",
+            "--connect",
+            "udpin:127.0.0.1:0",
+            "--spawn-sitl",
+            "--speedup",
+            "5",
+            "--rrd",
+            str(rrd),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # The script's progress, until 10 s of the reference are flown (samples are logged in batches meanwhile).
     wait_for_line(process, process.stderr, "gcs-fly: flown 10 s")
     process.send_signal(signal.SIGINT)
@@ -103,9 +137,26 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     from tests.e2e.conftest import start_sitl
 
     tlog = tmp_path / "vehicle.tlog"
-    script = subprocess.Popen([sys.executable, "-m", "gcs_scripts.fly", "circle", "--connect", "udpin:127.0.0.1:0",
-                               "--duration", "20", "--start", "3,-2", "--altitude", "4", "--json"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    script = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs_scripts.fly",
+            "circle",
+            "--connect",
+            "udpin:127.0.0.1:0",
+            "--duration",
+            "20",
+            "--start",
+            "3,-2",
+            "--altitude",
+            "4",
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     listen = _listening_port(script, "gcs-fly")
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=20.0)
     try:
@@ -123,8 +174,11 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     start_ms = result["reference_start_time_boot_ms"]
     # What the vehicle was flying to (its POSITION_TARGET_LOCAL_NED, propagated from the last setpoint) is the
     # reference at the vehicle's own time: 20 s of reference in 20 s of vehicle time, 1 s of wall.
-    targets = [m for m in _tlog_messages(tlog, "POSITION_TARGET_LOCAL_NED")
-               if start_ms + 100 <= m.time_boot_ms <= start_ms + 20_000]
+    targets = [
+        m
+        for m in _tlog_messages(tlog, "POSITION_TARGET_LOCAL_NED")
+        if start_ms + 100 <= m.time_boot_ms <= start_ms + 20_000
+    ]
     assert len(targets) > 70  # POSITION_TARGET_LOCAL_NED's default 4 Hz over 20 s
     for target in targets:
         expected = reference.sample((target.time_boot_ms - start_ms) / 1000.0)
@@ -136,9 +190,23 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     from tests.e2e.conftest import start_sitl
 
     rrd, tlog = tmp_path / "telemetry.rrd", tmp_path / "vehicle.tlog"
-    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
-                                 "--rrd", str(rrd), "--rate", "20", "--json"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    recorder = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs_scripts.rerun_stream",
+            "--connect",
+            "udpin:127.0.0.1:0",
+            "--rrd",
+            str(rrd),
+            "--rate",
+            "20",
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     listen = _listening_port(recorder, "gcs-rerun")
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", "--tlog", str(tlog), speedup=10.0)
     try:
@@ -180,12 +248,21 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
         desired = _columns(rrd, f"/plots/attitude/{axis}_desired", "Scalars:scalars").ravel()
         actual = _columns(rrd, f"/plots/attitude/{axis}", "Scalars:scalars").ravel()
         airborne = slice(x.size // 2, None)
-        print(axis, np.std(desired[airborne]), np.corrcoef(desired[airborne], actual[airborne])[0, 1],
-              np.sqrt(np.mean((desired[airborne] - actual[airborne]) ** 2)))
+        print(
+            axis,
+            np.std(desired[airborne]),
+            np.corrcoef(desired[airborne], actual[airborne])[0, 1],
+            np.sqrt(np.mean((desired[airborne] - actual[airborne]) ** 2)),
+        )
         assert np.std(desired[airborne]) > 0.005
         assert np.corrcoef(desired[airborne], actual[airborne])[0, 1] > 0.9
-    assert {"/world/vehicle", "/world/vehicle/rotor4/thrust", "/plots/decoupling/mode", "/world/reference",
-            "/world/setpoint"} <= _entities(rrd)
+    assert {
+        "/world/vehicle",
+        "/world/vehicle/rotor4/thrust",
+        "/plots/decoupling/mode",
+        "/world/reference",
+        "/world/setpoint",
+    } <= _entities(rrd)
 
 
 def _recorded_until(recorder: subprocess.Popen, time_s: float) -> None:
@@ -216,12 +293,29 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
     # SIGINT's default action: a test run started in the background by a non-interactive shell inherits SIGINT
     # ignored, and the server then never ends on it (seen in CI runs started with `&`).
     native = Path(rerun_cli.__file__).with_name("rerun")
-    server = subprocess.Popen([str(native), "--port", str(grpc_port), "--save", str(received)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    recorder = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rerun_stream", "--connect", "udpin:127.0.0.1:0",
-                                 "--rerun-connect", f"rerun+http://127.0.0.1:{grpc_port}/proxy", "--rate", "20",
-                                 "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    server = subprocess.Popen(
+        [str(native), "--port", str(grpc_port), "--save", str(received)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    recorder = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gcs_scripts.rerun_stream",
+            "--connect",
+            "udpin:127.0.0.1:0",
+            "--rerun-connect",
+            f"rerun+http://127.0.0.1:{grpc_port}/proxy",
+            "--rate",
+            "20",
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     listen = _listening_port(recorder, "gcs-rerun")
     vehicle = start_sitl(tmp_path, "--out", f"127.0.0.1:{listen}", speedup=10.0)
     try:

@@ -29,8 +29,9 @@ class InProcessVehicle:
 
     process: VehicleProcess
     gcs: socket.socket
-    mav: mavlink2.MAVLink = field(default_factory=lambda: mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM,
-                                                                          srcComponent=190))
+    mav: mavlink2.MAVLink = field(
+        default_factory=lambda: mavlink2.MAVLink(None, srcSystem=GCS_SYSTEM, srcComponent=190)
+    )
     parser: mavlink2.MAVLink = field(default_factory=lambda: mavlink2.MAVLink(None))
     received: list = field(default_factory=list)
 

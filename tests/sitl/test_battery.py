@@ -19,7 +19,7 @@ HOVER_RAD_S = math.sqrt(SEED.mass_kg * SEED.gravity_m_s2 / (4.0 * SEED.thrust_co
 def test_hover_power_current_and_sag() -> None:
     model = BatteryModel()
     power = rotor_electrical_power_w(np.full(4, HOVER_RAD_S) * [1, -1, 1, -1], SEED.drag_coefficient_nm_s2, model)
-    assert power == pytest.approx(4 * SEED.drag_coefficient_nm_s2 * HOVER_RAD_S ** 3 / 0.7 + 2.0)
+    assert power == pytest.approx(4 * SEED.drag_coefficient_nm_s2 * HOVER_RAD_S**3 / 0.7 + 2.0)
     assert 60.0 < power < 70.0  # 45.6 W at the shafts
     battery = Battery(model)
     assert battery.open_circuit_v() == pytest.approx(12.6) and model.cells == 3
@@ -53,10 +53,14 @@ def test_the_monitor_counts_charge_and_raises_low_after_its_timer() -> None:
 
 
 def test_the_failsafe_lands_or_returns_as_batt_fs_low_act_says() -> None:
-    for action, mode in ((BatteryAction.LAND, Mode.LAND), (BatteryAction.RTL, Mode.RTL),
-                         (BatteryAction.NONE, Mode.GUIDED)):
-        logic = ModeLogic(gcs_failsafe=False,
-                          battery_settings=BatterySettings(low_voltage_v=11.0, low_timer_s=0.0, low_action=action))
+    for action, mode in (
+        (BatteryAction.LAND, Mode.LAND),
+        (BatteryAction.RTL, Mode.RTL),
+        (BatteryAction.NONE, Mode.GUIDED),
+    ):
+        logic = ModeLogic(
+            gcs_failsafe=False, battery_settings=BatterySettings(low_voltage_v=11.0, low_timer_s=0.0, low_action=action)
+        )
         logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3))
         logic.arm(0.0, [])
         logic.takeoff(5.0, 0.0, np.zeros(3))

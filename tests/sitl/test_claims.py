@@ -28,14 +28,28 @@ def test_the_ideal_grid_matches_its_golden_file_and_verdicts() -> None:
     results = run_grid(cases, workers=1)
     for row, result in zip(golden, results):
         assert result.sup_error_m == pytest.approx(row["sup_error_m"], rel=1e-9), row
-        assert result.rotor_saturated_steps == row["rotor_saturated_steps"] and \
-            result.singular_events == row["singular_events"]
-    flown = [{**dataclasses.asdict(r.case), "sup_error_m": r.sup_error_m,
-              "rotor_saturated_steps": r.rotor_saturated_steps, "singular_events": r.singular_events}
-             for r in results]
+        assert (
+            result.rotor_saturated_steps == row["rotor_saturated_steps"]
+            and result.singular_events == row["singular_events"]
+        )
+    flown = [
+        {
+            **dataclasses.asdict(r.case),
+            "sup_error_m": r.sup_error_m,
+            "rotor_saturated_steps": r.rotor_saturated_steps,
+            "singular_events": r.singular_events,
+        }
+        for r in results
+    ]
     expected, got = summarize(golden), summarize(flown)
-    for field in ("claim1_holds", "claim1_cases", "claim2_conventional_grows", "claim2_modified_grows",
-                  "rectilinear_within_2pct", "claim1_worst"):
+    for field in (
+        "claim1_holds",
+        "claim1_cases",
+        "claim2_conventional_grows",
+        "claim2_modified_grows",
+        "rectilinear_within_2pct",
+        "claim1_worst",
+    ):
         assert getattr(got, field) == getattr(expected, field), field
 
 
@@ -62,8 +76,10 @@ def test_the_numbers_the_report_quotes() -> None:
     assert ideal.claim1_worst == "walk T=1 s, circle, paper law"
     assert (round(ideal.claim1_worst_saturation, 3), round(ideal.claim1_worst_guard_fraction, 3)) == (0.155, 0.137)
     assert (ideal.rectilinear_within_2pct, round(ideal.rectilinear_worst_difference, 2)) == (38, 0.43)
-    assert (round(ideal.reduction_rank_correlation_min, 2), round(ideal.reduction_rank_correlation_max, 2)) == \
-        (0.03, 0.45)
+    assert (round(ideal.reduction_rank_correlation_min, 2), round(ideal.reduction_rank_correlation_max, 2)) == (
+        0.03,
+        0.45,
+    )
     assert round(ideal.exact_gain_modified_median, 1) == 9.0
     seed = _summary("paper_grid_seed_scales.json")
     assert (seed.claim1_holds, seed.claim1_cases, seed.claim1_both_diverged) == (46, 48, 12)
@@ -79,43 +95,69 @@ def test_the_numbers_the_report_quotes() -> None:
     }
     for name, (holds, ratio, conv, mod, gain) in table.items():
         s = _summary(name)
-        assert (s.claim1_holds, round(s.claim1_ratio_median, 2), s.claim2_conventional_grows,
-                s.claim2_modified_grows, round(s.exact_gain_modified_median, 2)) == (holds, ratio, conv, mod, gain), name
+        assert (
+            s.claim1_holds,
+            round(s.claim1_ratio_median, 2),
+            s.claim2_conventional_grows,
+            s.claim2_modified_grows,
+            round(s.exact_gain_modified_median, 2),
+        ) == (holds, ratio, conv, mod, gain), name
     causal = _summary("world/grid_ideal_causal.json")
     assert causal.claim1_worst == "walk T=1 s, rectilinear, paper law" and round(causal.claim1_ratio_max, 2) == 3.25
-    ekf_pid = {(r["gait"], r["period_s"], r["reference"], r["decoupler"], r["law"]): r["sup_error_m"]
-               for r in load_grid(RESULTS / "world/grid_realistic_preview_pid_ekf.json")}
+    ekf_pid = {
+        (r["gait"], r["period_s"], r["reference"], r["decoupler"], r["law"]): r["sup_error_m"]
+        for r in load_grid(RESULTS / "world/grid_realistic_preview_pid_ekf.json")
+    }
     lost = [k for k, v in ekf_pid.items() if v > 10.0]
     assert lost == [("walk", 3.0, "rectilinear", decoupler, "exact") for decoupler in ("conventional", "modified")]
     assert [round(ekf_pid[k]) for k in lost] == [541, 1014]
-    medians = {name: (round(_summary(name).median_conventional_m, 2), round(_summary(name).median_modified_m, 2))
-               for name in ("world/grid_realistic_preview.json", "world/grid_realistic_preview_ekf.json",
-                            "world/grid_realistic_preview_pid.json", "world/grid_realistic_preview_pid_ekf.json")}
+    medians = {
+        name: (round(_summary(name).median_conventional_m, 2), round(_summary(name).median_modified_m, 2))
+        for name in (
+            "world/grid_realistic_preview.json",
+            "world/grid_realistic_preview_ekf.json",
+            "world/grid_realistic_preview_pid.json",
+            "world/grid_realistic_preview_pid_ekf.json",
+        )
+    }
     assert list(medians.values()) == [(1.37, 1.26), (1.33, 1.32), (0.2, 0.17), (0.43, 0.41)]
     ekf_pd = _summary("world/grid_realistic_preview_ekf.json")
     ekf_pid_summary = _summary("world/grid_realistic_preview_pid_ekf.json")
     assert (round(ekf_pd.claim3_walk_sensitivity, 2), round(ekf_pd.claim3_run_sensitivity, 2)) == (1.37, 1.04)
-    assert (round(ekf_pid_summary.claim3_walk_sensitivity, 2), round(ekf_pid_summary.claim3_run_sensitivity, 2)) == \
-        (3.04, 1.2)
+    assert (round(ekf_pid_summary.claim3_walk_sensitivity, 2), round(ekf_pid_summary.claim3_run_sensitivity, 2)) == (
+        3.04,
+        1.2,
+    )
     assert (ekf_pid_summary.claim1_cases, ekf_pid_summary.claim1_both_diverged) == (59, 1)
     # the lost case's family has the largest attitude errors on the truth
-    by_attitude = sorted(load_grid(RESULTS / "world/grid_realistic_preview_pid.json"),
-                         key=lambda r: -r["attitude_error_rms_rad"])
+    by_attitude = sorted(
+        load_grid(RESULTS / "world/grid_realistic_preview_pid.json"), key=lambda r: -r["attitude_error_rms_rad"]
+    )
     top = by_attitude[:10]
     assert sum(r["gait"] == "walk" and r["reference"] == "rectilinear" for r in top) == 9
     assert (round(top[-1]["attitude_error_rms_rad"], 2), round(top[0]["attitude_error_rms_rad"], 2)) == (0.29, 0.34)
     assert round(float(np.median([r["attitude_error_rms_rad"] for r in by_attitude])), 2) == 0.20
-    case = {r["decoupler"]: round(r["attitude_error_rms_rad"], 2) for r in by_attitude
-            if (r["gait"], r["period_s"], r["reference"], r["law"]) == ("walk", 3.0, "rectilinear", "exact")}
+    case = {
+        r["decoupler"]: round(r["attitude_error_rms_rad"], 2)
+        for r in by_attitude
+        if (r["gait"], r["period_s"], r["reference"], r["law"]) == ("walk", 3.0, "rectilinear", "exact")
+    }
     assert case == {"conventional": 0.29, "modified": 0.30}
     pid = _summary("world/grid_realistic_preview_pid.json")
     assert (round(pid.claim3_walk_sensitivity, 2), round(pid.claim3_run_sensitivity, 2)) == (3.76, 1.25)
-    effects = {"servo": (58, 0.073), "motor": (60, 0.074), "air": (60, 0.94), "turbulence": (60, 0.97),
-               "mismatch": (48, 0.985)}
+    effects = {
+        "servo": (58, 0.073),
+        "motor": (60, 0.074),
+        "air": (60, 0.94),
+        "turbulence": (60, 0.97),
+        "mismatch": (48, 0.985),
+    }
     for name, (holds, ratio) in effects.items():
         s = _summary(f"world/effects/grid_{name}.json")
-        assert (s.claim1_holds, round(s.claim1_ratio_median, 3 if ratio < 0.1 or name == "mismatch" else 2)) == \
-            (holds, ratio), name
+        assert (s.claim1_holds, round(s.claim1_ratio_median, 3 if ratio < 0.1 or name == "mismatch" else 2)) == (
+            holds,
+            ratio,
+        ), name
 
 
 def test_the_flight_lost_on_the_ekf_is_lost_to_navigation_noise_at_the_realistic_worlds_margin() -> None:
@@ -131,14 +173,39 @@ def test_the_flight_lost_on_the_ekf_is_lost_to_navigation_noise_at_the_realistic
     realistic = load_world("realistic")
     gait = load_gait("walk").with_scale(3).with_period(3.0)
     default = sensor_config(1e-3, realistic.sensors)
-    quiet = sensor_config(1e-3, realistic.sensors, gyro_noise=0.0, accel_noise=0.0, gyro_bias_walk=0.0,
-                          accel_bias_walk=0.0, gps_markov_sigma_m=0.0, gps_position_noise_m=0.0,
-                          gps_velocity_noise_m_s=0.0, baro_noise_m=0.0, baro_drift_m_sqrt_s=0.0, mag_noise_gauss=0.0,
-                          encoder_noise_rad=0.0, encoder_quantum_rad=0.0, esc_noise_rad_s=0.0, esc_quantum_rad_s=0.0)
+    quiet = sensor_config(
+        1e-3,
+        realistic.sensors,
+        gyro_noise=0.0,
+        accel_noise=0.0,
+        gyro_bias_walk=0.0,
+        accel_bias_walk=0.0,
+        gps_markov_sigma_m=0.0,
+        gps_position_noise_m=0.0,
+        gps_velocity_noise_m_s=0.0,
+        baro_noise_m=0.0,
+        baro_drift_m_sqrt_s=0.0,
+        mag_noise_gauss=0.0,
+        encoder_noise_rad=0.0,
+        encoder_quantum_rad=0.0,
+        esc_noise_rad_s=0.0,
+        esc_quantum_rad_s=0.0,
+    )
 
     def sup(world, nav: str, sensors=None) -> float:
-        return fly(gait, "rectilinear", "exact", "conventional", 120.0, spec=POSITION_LOOPS["pid"], log_rate_hz=10.0,
-                   world=world, nav=nav, sensors=sensors, estimator=matched_estimator(default)).metrics.sup_error_m
+        return fly(
+            gait,
+            "rectilinear",
+            "exact",
+            "conventional",
+            120.0,
+            spec=POSITION_LOOPS["pid"],
+            log_rate_hz=10.0,
+            world=world,
+            nav=nav,
+            sensors=sensors,
+            estimator=matched_estimator(default),
+        ).metrics.sup_error_m
 
     truth = sup(realistic, "truth")
     assert round(truth, 2) == 0.89

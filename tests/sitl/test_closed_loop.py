@@ -123,7 +123,6 @@ def test_simulated_vehicle_reports_its_last_ticks_output() -> None:
     assert one_batch.setpoint[0] == 1.0 and one_batch.time_s == pytest.approx(0.05)
 
 
-
 def ekf_and_spool() -> list[list]:
     """A realistic-world flight on the EKF, and a vehicle on the EKF spooling (disarmed, idle) then flying."""
     from autopilot.modes import Command, Motors
@@ -138,8 +137,13 @@ def ekf_and_spool() -> list[list]:
     target = hold(np.zeros(3), 0.0, 0.0)
     for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
         vehicle.advance(40, Command(motors, target))
-    return [flight.error_norm_m.tolist(), flight.estimator_state.tolist(), flight.log.nav_position_m.ravel().tolist(),
-            vehicle.state.tolist(), vehicle.navigation.tolist()]
+    return [
+        flight.error_norm_m.tolist(),
+        flight.estimator_state.tolist(),
+        flight.log.nav_position_m.ravel().tolist(),
+        vehicle.state.tolist(),
+        vehicle.navigation.tolist(),
+    ]
 
 
 def test_the_ekf_loop_and_the_spool_agree_compiled_and_uncompiled() -> None:
@@ -152,7 +156,13 @@ def test_the_ekf_loop_and_the_spool_agree_compiled_and_uncompiled() -> None:
     from pathlib import Path
 
     script = "import json; from tests.sitl.test_closed_loop import ekf_and_spool; print(json.dumps(ekf_and_spool()))"
-    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True,
-                         cwd=Path(__file__).parents[2], env=dict(os.environ, NUMBA_DISABLE_JIT="1"))
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parents[2],
+        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+    )
     for got, expected in zip(ekf_and_spool(), json.loads(run.stdout)):
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)

@@ -16,8 +16,9 @@ FIELDS = {"singular_at_level", "margin_deg", "accepted_area_deg2", "min_scale", 
 
 
 def _run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "sitl.offline.gaits_cli", *args], capture_output=True, text=True,
-                          timeout=300, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "sitl.offline.gaits_cli", *args], capture_output=True, text=True, timeout=300, env=env
+    )
 
 
 def test_list_names_the_catalog() -> None:
@@ -33,7 +34,7 @@ def test_analyze_json_maps_each_gait_to_its_fields() -> None:
     report = json.loads(run.stdout)
     assert {"trot", "walk", "run", "transverse_gallop", "rotary_gallop"} <= set(report)
     for entry in report.values():
-        assert FIELDS <= set(entry) and set(entry["scales"]) == {"1", "2", "3"}
+        assert set(entry) >= FIELDS and set(entry["scales"]) == {"1", "2", "3"}
         assert entry["scale"] == 1 and "min_scale_for_margin" in entry
     assert report["walk"]["singular_at_level"] is True and report["walk"]["min_scale"] == 2
     assert report["walk"]["scales"]["3"]["singular_at_level"] is False
@@ -79,13 +80,16 @@ def test_user_gait_directory(tmp_path: Path) -> None:
     assert "my_walk" in json.loads(run.stdout)
 
 
-@pytest.mark.parametrize("args, reason", [
-    (("show", "gallop"), "unknown gait 'gallop'"),
-    (("analyze", "walk", "--scale", "0"), "expected integers ≥ 1"),
-    (("plot", "walk"), "the following arguments are required: --out"),
-    (("show", "walk", "--period", "-2"), "expected a finite number > 0"),
-    (("frobnicate",), "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "args, reason",
+    [
+        (("show", "gallop"), "unknown gait 'gallop'"),
+        (("analyze", "walk", "--scale", "0"), "expected integers ≥ 1"),
+        (("plot", "walk"), "the following arguments are required: --out"),
+        (("show", "walk", "--period", "-2"), "expected a finite number > 0"),
+        (("frobnicate",), "invalid choice"),
+    ],
+)
 def test_bad_input_exits_2_with_a_reason(args: tuple[str, ...], reason: str) -> None:
     run = _run(*args)
     assert run.returncode == 2
@@ -94,7 +98,7 @@ def test_bad_input_exits_2_with_a_reason(args: tuple[str, ...], reason: str) -> 
 
 def test_malformed_file_is_reported(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
-    path.write_text(WALK_TEXT.replace('leg = "LF"', 'leg = 3'))
+    path.write_text(WALK_TEXT.replace('leg = "LF"', "leg = 3"))
     run = _run("analyze", str(path))
     assert run.returncode == 2 and "rotors.1.leg must be one of" in run.stderr
 

@@ -110,8 +110,7 @@ def test_one_shot_senders_are_bounded_and_forgotten() -> None:
         senders = []
         for _ in range(300):
             sock, mav = _client(key=None)
-            sock.sendto(bytes(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)),
-                        ("127.0.0.1", link.local_port))
+            sock.sendto(bytes(M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)), ("127.0.0.1", link.local_port))
             senders.append(sock)
             _receive_all(link, len(senders))
         assert len(link.peers) == 1 + MAX_UDP_PEERS

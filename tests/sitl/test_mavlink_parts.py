@@ -27,24 +27,40 @@ HOME = Home(35.0, 139.0, 40.0)
 
 def _view(**changes) -> VehicleView:
     yaw = 0.5  # seed ψ; NED yaw −0.5
-    fields = dict(time_s=12.3456, wall_unix_us=1_700_000_000_000_000, position_ned_m=np.array([10.0, -5.0, -3.0]),
-                  velocity_ned_m_s=np.array([3.0, 4.0, -1.0]),
-                  rotation_seed=frames.rotation_from_euler(0.1, -0.2, yaw),
-                  body_rate_flu_rad_s=np.array([0.1, 0.2, 0.3]), rotor_speed_rad_s=np.array([-400.0, 400, -400, 400]),
-                  rotor_speed_max_rad_s=800.0, tilt_rad=np.array([0.1, -0.1, 0.1, -0.1]),
-                  desired_rpy_seed_rad=np.zeros(3), decoupling_det=0.9, target_ned=np.arange(9.0),
-                  target_yaw_ned_rad=-0.5, target_yaw_rate_ned_rad_s=0.0, gait_phase=0.25, achieved_speedup=10.0,
-                  mode=Mode.GUIDED, armed=True, flying=True, prearm_ok=True, home=HOME, system_id=1,
-                  measurement=_MEASUREMENT)
+    fields = dict(
+        time_s=12.3456,
+        wall_unix_us=1_700_000_000_000_000,
+        position_ned_m=np.array([10.0, -5.0, -3.0]),
+        velocity_ned_m_s=np.array([3.0, 4.0, -1.0]),
+        rotation_seed=frames.rotation_from_euler(0.1, -0.2, yaw),
+        body_rate_flu_rad_s=np.array([0.1, 0.2, 0.3]),
+        rotor_speed_rad_s=np.array([-400.0, 400, -400, 400]),
+        rotor_speed_max_rad_s=800.0,
+        tilt_rad=np.array([0.1, -0.1, 0.1, -0.1]),
+        desired_rpy_seed_rad=np.zeros(3),
+        decoupling_det=0.9,
+        target_ned=np.arange(9.0),
+        target_yaw_ned_rad=-0.5,
+        target_yaw_rate_ned_rad_s=0.0,
+        gait_phase=0.25,
+        achieved_speedup=10.0,
+        mode=Mode.GUIDED,
+        armed=True,
+        flying=True,
+        prearm_ok=True,
+        home=HOME,
+        system_id=1,
+        measurement=_MEASUREMENT,
+    )
     fields.update(changes)
     return VehicleView(**fields)
 
 
 _MEASUREMENT = np.zeros(MEAS_SIZE)
-_MEASUREMENT[MEAS_ACCEL:MEAS_ACCEL + 3] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
-_MEASUREMENT[MEAS_MAG:MEAS_MAG + 3] = (0.3, 0.04, -0.35)
+_MEASUREMENT[MEAS_ACCEL : MEAS_ACCEL + 3] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
+_MEASUREMENT[MEAS_MAG : MEAS_MAG + 3] = (0.3, 0.04, -0.35)
 _MEASUREMENT[MEAS_BARO_HEIGHT] = 3.0
-_MEASUREMENT[MEAS_GPS_POSITION:MEAS_GPS_POSITION + 3] = (11.0, 4.0, 2.5)  # seed frame: 11 m north, 4 m west
+_MEASUREMENT[MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3] = (11.0, 4.0, 2.5)  # seed frame: 11 m north, 4 m west
 
 
 def _roundtrip(message):
@@ -126,8 +142,12 @@ def test_home_conversions_are_inverse() -> None:
 def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path: Path) -> None:
     path = tmp_path / "vehicle.parm"
     store = ParameterStore(vehicle_defaults(), path)
-    for name, value, reason in [("NOPE", 1.0, "unknown parameter"), ("LAND_SPEED", 999.0, "must be in"),
-                                ("GAIT_TYPE", 1.5, "must be an integer"), ("GAIT_PERIOD", math.nan, "finite")]:
+    for name, value, reason in [
+        ("NOPE", 1.0, "unknown parameter"),
+        ("LAND_SPEED", 999.0, "must be in"),
+        ("GAIT_TYPE", 1.5, "must be an integer"),
+        ("GAIT_PERIOD", math.nan, "finite"),
+    ]:
         with pytest.raises(ParameterError, match=reason):
             store.candidate(name, value)
     assert store.values == vehicle_defaults() and not path.exists()
@@ -157,7 +177,7 @@ def _ftp(opcode: int, seq: int = 41) -> tuple[int, int, int, int, bytes]:
     assert len(reply) == ftp.PAYLOAD_SIZE
     seq_out, session, reply_opcode, size, request = struct.unpack_from("<HBBBB", reply)
     assert session == 3 and request == opcode
-    return seq_out, reply_opcode, size, request, reply[12:12 + size]
+    return seq_out, reply_opcode, size, request, reply[12 : 12 + size]
 
 
 def test_ftp_answers_without_a_file_system() -> None:
@@ -171,8 +191,19 @@ def test_ftp_answers_without_a_file_system() -> None:
 
 
 def test_dispatch_tables_are_explicit() -> None:
-    assert {M.MAV_CMD_COMPONENT_ARM_DISARM, M.MAV_CMD_DO_SET_MODE, M.MAV_CMD_NAV_TAKEOFF, M.MAV_CMD_NAV_LAND,
-            M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAV_CMD_REQUEST_MESSAGE} <= set(COMMANDS)
-    assert {M.MAVLINK_MSG_ID_COMMAND_LONG, M.MAVLINK_MSG_ID_COMMAND_INT, M.MAVLINK_MSG_ID_PARAM_SET,
-            M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED, M.MAVLINK_MSG_ID_HEARTBEAT} <= set(HANDLERS)
+    assert {
+        M.MAV_CMD_COMPONENT_ARM_DISARM,
+        M.MAV_CMD_DO_SET_MODE,
+        M.MAV_CMD_NAV_TAKEOFF,
+        M.MAV_CMD_NAV_LAND,
+        M.MAV_CMD_SET_MESSAGE_INTERVAL,
+        M.MAV_CMD_REQUEST_MESSAGE,
+    } <= set(COMMANDS)
+    assert {
+        M.MAVLINK_MSG_ID_COMMAND_LONG,
+        M.MAVLINK_MSG_ID_COMMAND_INT,
+        M.MAVLINK_MSG_ID_PARAM_SET,
+        M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+        M.MAVLINK_MSG_ID_HEARTBEAT,
+    } <= set(HANDLERS)
     assert all(message_id in M.mavlink_map for message_id in HANDLERS)

@@ -18,7 +18,8 @@ POS, VEL, ACC = np.array([1.0, 2.0, -3.0]), np.array([0.1, 0.2, 0.3]), np.array(
 YAW, YAW_RATE = 0.5, 0.1
 
 
-def _decode(mask: int, frame: int = 1, vehicle=np.zeros(3), heading: float = 0.0):
+def _decode(mask: int, frame: int = 1, vehicle: np.ndarray | None = None, heading: float = 0.0):
+    vehicle = np.zeros(3) if vehicle is None else vehicle
     return local_target_request(mask, frame, POS, VEL, ACC, YAW, YAW_RATE, vehicle, heading)
 
 
@@ -57,8 +58,11 @@ def test_every_mask_decodes_by_groups() -> None:
         if mask & (1 << 9) and not mask & (0b111 << 6):  # force with an acceleration: nothing (stop)
             assert request.kind() is None and request.position_m is None and request.velocity_m_s is None
             continue
-        for bits, field, value in ((0b111, "position_m", POS), (0b111 << 3, "velocity_m_s", VEL),
-                                   (0b111 << 6, "acceleration_m_s2", ACC)):
+        for bits, field, value in (
+            (0b111, "position_m", POS),
+            (0b111 << 3, "velocity_m_s", VEL),
+            (0b111 << 6, "acceleration_m_s2", ACC),
+        ):
             got = getattr(request, field)
             if mask & bits:
                 assert got is None, (hex(mask), field)
@@ -98,5 +102,6 @@ def test_non_finite_values_are_named() -> None:
     with pytest.raises(ValueError, match="velocity_m_s not finite"):
         request.check()
     # An ignored field may hold anything (clients send NaN there).
-    local_target_request(0x0DF8, 1, POS, np.full(3, math.nan), np.full(3, math.nan), math.nan, math.nan,
-                         np.zeros(3), 0.0).check()
+    local_target_request(
+        0x0DF8, 1, POS, np.full(3, math.nan), np.full(3, math.nan), math.nan, math.nan, np.zeros(3), 0.0
+    ).check()

@@ -29,8 +29,14 @@ MISSION = M.MAV_MISSION_TYPE_MISSION
 
 
 def _waypoint(seq: int, lat: float = 35.71, lon: float = 139.76, alt: float = 10.0, **changes) -> MissionItem:
-    fields = dict(seq=seq, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=M.MAV_CMD_NAV_WAYPOINT,
-                  x=int(lat * 1e7), y=int(lon * 1e7), z=alt)
+    fields = dict(
+        seq=seq,
+        frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        command=M.MAV_CMD_NAV_WAYPOINT,
+        x=int(lat * 1e7),
+        y=int(lon * 1e7),
+        z=alt,
+    )
     fields.update(changes)
     return MissionItem(**fields)
 
@@ -62,15 +68,18 @@ def test_item_zero_of_a_mission_downloads_as_home() -> None:
     assert protocol.on_request(GCS, 0)[0].item.x == int(1e7) and protocol.on_request(GCS, 1)[0].item.seq == 1
 
 
-@pytest.mark.parametrize("change, result", [
-    (dict(frame=M.MAV_FRAME_LOCAL_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
-    (dict(command=M.MAV_CMD_DO_SET_SERVO), M.MAV_MISSION_UNSUPPORTED),
-    (dict(x=950_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
-    (dict(y=-1_900_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
-    (dict(z=math.nan), M.MAV_MISSION_INVALID_PARAM7),
-    (dict(param1=math.inf), M.MAV_MISSION_INVALID_PARAM1),
-    (dict(param4=-math.inf), M.MAV_MISSION_INVALID_PARAM4),
-])
+@pytest.mark.parametrize(
+    "change, result",
+    [
+        (dict(frame=M.MAV_FRAME_LOCAL_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
+        (dict(command=M.MAV_CMD_DO_SET_SERVO), M.MAV_MISSION_UNSUPPORTED),
+        (dict(x=950_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
+        (dict(y=-1_900_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
+        (dict(z=math.nan), M.MAV_MISSION_INVALID_PARAM7),
+        (dict(param1=math.inf), M.MAV_MISSION_INVALID_PARAM1),
+        (dict(param4=-math.inf), M.MAV_MISSION_INVALID_PARAM4),
+    ],
+)
 def test_a_bad_item_gets_its_result_and_the_old_mission_stays(change, result) -> None:
     protocol = MissionProtocol(MISSION)
     _upload(protocol, [_waypoint(0), _waypoint(1)])
@@ -132,26 +141,48 @@ def test_requests_are_resent_and_a_stalled_upload_is_cancelled_keeping_the_old_l
 
 def test_fence_and_rally_take_their_own_commands() -> None:
     fence = MissionProtocol(M.MAV_MISSION_TYPE_FENCE)
-    vertices = [MissionItem(i, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1=3,
-                            x=int((35.71 + 0.001 * (i == 1)) * 1e7), y=int((139.76 + 0.001 * (i == 2)) * 1e7),
-                            mission_type=M.MAV_MISSION_TYPE_FENCE) for i in range(3)]
+    vertices = [
+        MissionItem(
+            i,
+            M.MAV_FRAME_GLOBAL,
+            M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            param1=3,
+            x=int((35.71 + 0.001 * (i == 1)) * 1e7),
+            y=int((139.76 + 0.001 * (i == 2)) * 1e7),
+            mission_type=M.MAV_MISSION_TYPE_FENCE,
+        )
+        for i in range(3)
+    ]
     assert _upload(fence, vertices)[0].value == M.MAV_MISSION_ACCEPTED
-    assert _upload(fence, [_waypoint(0, mission_type=M.MAV_MISSION_TYPE_FENCE)])[0].value == \
-        M.MAV_MISSION_UNSUPPORTED
+    assert _upload(fence, [_waypoint(0, mission_type=M.MAV_MISSION_TYPE_FENCE)])[0].value == M.MAV_MISSION_UNSUPPORTED
     assert len(fence.items) == 3
     rally = MissionProtocol(M.MAV_MISSION_TYPE_RALLY)
     assert rally.on_request_list(GCS)[0].value == 0  # answered, empty
 
 
 def test_float_items_convert_both_ways() -> None:
-    message = M.MAVLink_mission_item_message(1, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
-                                             0, 2.0, 0, math.nan, 35.7126, 139.762, 10.0, MISSION)
+    message = M.MAVLink_mission_item_message(
+        1,
+        1,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        M.MAV_CMD_NAV_WAYPOINT,
+        0,
+        1,
+        0,
+        2.0,
+        0,
+        math.nan,
+        35.7126,
+        139.762,
+        10.0,
+        MISSION,
+    )
     item = item_from_message(message)
     assert (item.x, item.y, item.z, item.param2) == (357126000, 1397620000, 10.0, 2.0)
     back = reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item), float_item=True)
     assert back.get_type() == "MISSION_ITEM" and back.x == pytest.approx(35.7126)
-    assert reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item)).get_type() == \
-        "MISSION_ITEM_INT"
+    assert reply_message(MissionProtocol(MISSION)._reply(ReplyKind.ITEM, GCS, 1, item)).get_type() == "MISSION_ITEM_INT"
 
 
 WPL_TEXT = """QGC WPL 110
@@ -173,13 +204,19 @@ def test_wpl_files_load_save_and_round_trip(tmp_path) -> None:
     assert load_wpl(saved) == items and not saved.with_suffix(".waypoints.tmp").exists()
 
 
-@pytest.mark.parametrize("text, reason", [
-    ("QGC WPL 100\n", r"m.waypoints:1: expected the header 'QGC WPL 110'"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\n", r"m.waypoints:2: expected 12 fields, got 7"),
-    ("QGC WPL 110\n0\t1\t0\tsixteen\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: invalid literal"),
-    ("QGC WPL 110\n1\t1\t0\t16\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: item 1 where 0 was expected"),
-    ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n", r"m.waypoints:2: item 0 refused \(MAV_MISSION_INVALID_PARAM5_X\)"),
-])
+@pytest.mark.parametrize(
+    "text, reason",
+    [
+        ("QGC WPL 100\n", r"m.waypoints:1: expected the header 'QGC WPL 110'"),
+        ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\n", r"m.waypoints:2: expected 12 fields, got 7"),
+        ("QGC WPL 110\n0\t1\t0\tsixteen\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: invalid literal"),
+        ("QGC WPL 110\n1\t1\t0\t16\t0\t0\t0\t0\t35\t139\t40\t1\n", r"m.waypoints:2: item 1 where 0 was expected"),
+        (
+            "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t95\t139\t40\t1\n",
+            r"m.waypoints:2: item 0 refused \(MAV_MISSION_INVALID_PARAM5_X\)",
+        ),
+    ],
+)
 def test_bad_wpl_files_are_refused_naming_file_and_line(tmp_path, text, reason) -> None:
     path = tmp_path / "m.waypoints"
     path.write_text(text)

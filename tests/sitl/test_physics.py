@@ -22,12 +22,27 @@ LEVEL = FixedTilt([0.0, 0.0, 0.0, 0.0])
 NO_TILT = HarmonicTilt.create([0.0] * 4, [0.0] * 4, [0.0] * 4, 1.0)
 
 
-def derivative(state: VehicleState, tilt_rad=(0.0, 0.0, 0.0, 0.0), rotor_accel=(0.0, 0.0, 0.0, 0.0),
-               params=SEED, options=FREE_FLIGHT) -> np.ndarray:
+def derivative(
+    state: VehicleState,
+    tilt_rad=(0.0, 0.0, 0.0, 0.0),
+    rotor_accel=(0.0, 0.0, 0.0, 0.0),
+    params=SEED,
+    options=FREE_FLIGHT,
+) -> np.ndarray:
     tilt = np.asarray(tilt_rad, dtype=np.float64)
     out = np.empty(STATE_SIZE)
-    state_derivative(state.to_array(), np.asarray(rotor_accel, dtype=np.float64), np.sin(tilt), np.cos(tilt), tilt,
-                     params, options, ideal_environment(), np.empty((6, 4)), out)
+    state_derivative(
+        state.to_array(),
+        np.asarray(rotor_accel, dtype=np.float64),
+        np.sin(tilt),
+        np.cos(tilt),
+        tilt,
+        params,
+        options,
+        ideal_environment(),
+        np.empty((6, 4)),
+        out,
+    )
     return out
 
 
@@ -54,7 +69,9 @@ def test_seed_start_drops_at_the_documented_rate() -> None:
     # docs/model.md §1: at 300 rad/s the rotors lift 69 % of the weight, Z̈(0) = −3.05 m/s².
     d = derivative(VehicleState.seed_airborne())
     assert d[5] == pytest.approx(-3.05, abs=0.005)
-    assert 4 * SEED.thrust_coefficient_n_s2 * 300.0**2 / (SEED.mass_kg * SEED.gravity_m_s2) == pytest.approx(0.69, abs=0.005)
+    assert 4 * SEED.thrust_coefficient_n_s2 * 300.0**2 / (SEED.mass_kg * SEED.gravity_m_s2) == pytest.approx(
+        0.69, abs=0.005
+    )
 
 
 def test_free_fall_matches_half_g_t_squared() -> None:
@@ -85,8 +102,13 @@ def test_pure_yaw_torque_gives_the_analytic_angular_acceleration(params) -> None
 
 
 def test_gyroscopic_switch_reproduces_eq_4() -> None:
-    state = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), np.array([2.0, -3.0, 0.0]),
-                         SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+    state = VehicleState(
+        np.zeros(3),
+        np.zeros(3),
+        np.eye(3),
+        np.array([2.0, -3.0, 0.0]),
+        SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN,
+    )
     with_gyro = derivative(state, options=PhysicsOptions(gyroscopic=True, ground_height_m=-np.inf))
     without = derivative(state, options=PhysicsOptions(gyroscopic=False, ground_height_m=-np.inf))
     ixx, iyy, izz = SEED.inertia_xx_kg_m2, SEED.inertia_yy_kg_m2, SEED.inertia_zz_kg_m2
@@ -117,8 +139,13 @@ def test_trim_reports_a_tilt_that_needs_a_rotor_to_reverse() -> None:
 
 def test_attitude_stays_orthonormal_over_a_million_steps() -> None:
     tilt = HarmonicTilt.create([0.0] * 4, [0.3, 0.2, 0.25, 0.35], [0.0, 1.0, 2.0, 3.0], 0.7)
-    start = VehicleState(np.zeros(3), np.zeros(3), np.eye(3), np.array([1.0, -2.0, 3.0]),
-                         SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN)
+    start = VehicleState(
+        np.zeros(3),
+        np.zeros(3),
+        np.eye(3),
+        np.array([1.0, -2.0, 3.0]),
+        SEED.hover_rotor_speed_rad_s() * ROTOR_SPIN_SIGN,
+    )
     flight = fly_open_loop(start, np.zeros(4), tilt, 1000.0, SEED, FREE_FLIGHT, record_every=100_000)
     assert flight.states.shape[0] == 10
     for row in flight.states:
@@ -162,7 +189,9 @@ def test_resting_on_the_ground_stays_at_rest() -> None:
 
 def test_lifts_off_when_thrust_exceeds_weight() -> None:
     speed = 400.0
-    vehicle = Plant(SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(rotor_speed_rad_s=speed * ROTOR_SPIN_SIGN))
+    vehicle = Plant(
+        SEED, PhysicsOptions(ground_height_m=0.0), VehicleState.level(rotor_speed_rad_s=speed * ROTOR_SPIN_SIGN)
+    )
     for _ in range(1000):
         report = vehicle.step(np.zeros(4), LEVEL)
     accel = 4 * SEED.thrust_coefficient_n_s2 * speed**2 / SEED.mass_kg - SEED.gravity_m_s2
@@ -210,12 +239,23 @@ def test_compiled_step_refuses_non_finite_input_itself() -> None:
 
     state = VehicleState.seed_airborne().to_array()
     before = state.copy()
-    flags = integrate_step(ODE3, state, 1e-3, np.array([np.nan, 0, 0, 0.0]), np.zeros((3, 4)), SEED, FREE_FLIGHT,
-                           ideal_environment(), new_workspace())
+    flags = integrate_step(
+        ODE3,
+        state,
+        1e-3,
+        np.array([np.nan, 0, 0, 0.0]),
+        np.zeros((3, 4)),
+        SEED,
+        FREE_FLIGHT,
+        ideal_environment(),
+        new_workspace(),
+    )
     assert flags & FLAG_REJECTED and np.array_equal(state, before)
     tilt = np.zeros((3, 4))
     tilt[2, 1] = np.nan
-    flags = integrate_step(ODE3, state, 1e-3, np.zeros(4), tilt, SEED, FREE_FLIGHT, ideal_environment(), new_workspace())
+    flags = integrate_step(
+        ODE3, state, 1e-3, np.zeros(4), tilt, SEED, FREE_FLIGHT, ideal_environment(), new_workspace()
+    )
     assert flags & FLAG_REJECTED and np.array_equal(state, before)
 
 
@@ -226,7 +266,9 @@ def test_inadmissible_initial_states_are_refused() -> None:
         Plant(SEED, FREE_FLIGHT, VehicleState.level(rotor_speed_rad_s=[-300.0, 900.0, -300.0, 300.0]))
     with pytest.raises(ValueError, match="position_m must be finite"):
         Plant(SEED, FREE_FLIGHT, VehicleState.level(position_m=[0.0, np.nan, 0.0]))
-    skewed = VehicleState(np.zeros(3), np.zeros(3), 1.1 * np.eye(3), np.zeros(3), VehicleState.level().rotor_speed_rad_s)
+    skewed = VehicleState(
+        np.zeros(3), np.zeros(3), 1.1 * np.eye(3), np.zeros(3), VehicleState.level().rotor_speed_rad_s
+    )
     with pytest.raises(ValueError, match="orthonormal"):
         Plant(SEED, FREE_FLIGHT, skewed)
     with pytest.raises(ValueError, match="mass_kg must be finite"):
@@ -272,29 +314,60 @@ def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> 
         options = {"gyroscopic": True, "ground_height_m": 0.0 if k % 2 == 0 else -1e300}
         environment = ideal_environment()
         if k % 3 != 0:  # the world's effects (docs/model.md §11): servos, motors, drag, wind, CoG, failures
-            options.update(servo_time_constant_s=0.02, servo_rate_limit_rad_s=8.0, servo_min_rad=-1.0,
-                           servo_max_rad=1.0, motor_time_constant_s=0.03, motor_max_accel_rad_s2=5000.0,
-                           rotor_drag_coefficient=1e-4, body_drag_area_m2=0.01, cog_offset_x_m=0.01,
-                           cog_offset_y_m=-0.005, cog_offset_z_m=0.002)
+            options.update(
+                servo_time_constant_s=0.02,
+                servo_rate_limit_rad_s=8.0,
+                servo_min_rad=-1.0,
+                servo_max_rad=1.0,
+                motor_time_constant_s=0.03,
+                motor_max_accel_rad_s2=5000.0,
+                rotor_drag_coefficient=1e-4,
+                body_drag_area_m2=0.01,
+                cog_offset_x_m=0.01,
+                cog_offset_y_m=-0.005,
+                cog_offset_z_m=0.002,
+            )
             environment[0:3] = rng.normal(scale=4.0, size=3)
             environment[3:7] = rng.uniform(0.5, 1.0, size=4)
             environment[7] = 1.0
             environment[11] = 0.3
             environment[15] = 0.05
-        cases.append({"state": state.tolist(), "u": rng.normal(scale=500.0, size=4).tolist(),
-                      "tilt": rng.uniform(-1.2, 1.2, size=4).tolist(), "cmd": rng.uniform(-1.2, 1.2, size=4).tolist(),
-                      "options": options, "env": environment.tolist()})
+        cases.append(
+            {
+                "state": state.tolist(),
+                "u": rng.normal(scale=500.0, size=4).tolist(),
+                "tilt": rng.uniform(-1.2, 1.2, size=4).tolist(),
+                "cmd": rng.uniform(-1.2, 1.2, size=4).tolist(),
+                "options": options,
+                "env": environment.tolist(),
+            }
+        )
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    run = subprocess.run([sys.executable, "-c", _UNCOMPILED_SCRIPT], input=json.dumps(cases), capture_output=True,
-                         text=True, env=env, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", _UNCOMPILED_SCRIPT],
+        input=json.dumps(cases),
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
     uncompiled = np.array(json.loads(run.stdout))
     compiled = []
     for case in cases:
         out = np.empty(STATE_SIZE)
         tilt = np.array(case["tilt"])
-        state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt),
-                         np.array(case["cmd"]), SEED, PhysicsOptions(**case["options"]), np.array(case["env"]),
-                         np.empty((6, 4)), out)
+        state_derivative(
+            np.array(case["state"]),
+            np.array(case["u"]),
+            np.sin(tilt),
+            np.cos(tilt),
+            np.array(case["cmd"]),
+            SEED,
+            PhysicsOptions(**case["options"]),
+            np.array(case["env"]),
+            np.empty((6, 4)),
+            out,
+        )
         compiled.append(out)
     compiled = np.array(compiled)
     assert np.any(compiled[:, 3:6] == 0.0)  # some cases were resting on the ground

@@ -23,17 +23,31 @@ def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> N
     rrd = tmp_path / "flight.rrd"
     record_in_process_flight(flight, gait.period_s, rrd, "test", batch=1_500)
     entities = _entities(rrd)
-    for expected in ("/world/vehicle", "/world/vehicle/arms", "/world/vehicle/rotor1/thrust", "/world/path",
-                     "/world/reference", "/world/setpoint", "/plots/position/x", "/plots/position/x_reference",
-                     "/plots/error/position_error_m", "/plots/attitude/roll_desired", "/plots/tilt/alpha4",
-                     "/plots/rotor_speed/rotor2", "/plots/decoupling/det", "/plots/decoupling/gait_phase"):
+    for expected in (
+        "/world/vehicle",
+        "/world/vehicle/arms",
+        "/world/vehicle/rotor1/thrust",
+        "/world/path",
+        "/world/reference",
+        "/world/setpoint",
+        "/plots/position/x",
+        "/plots/position/x_reference",
+        "/plots/error/position_error_m",
+        "/plots/attitude/roll_desired",
+        "/plots/tilt/alpha4",
+        "/plots/rotor_speed/rotor2",
+        "/plots/decoupling/det",
+        "/plots/decoupling/gait_phase",
+    ):
         assert expected in entities, expected
     log = flight.log
     np.testing.assert_allclose(_columns(rrd, "/plots/position/y", "Scalars:scalars").ravel(), log.position_m[:, 1])
-    np.testing.assert_allclose(_columns(rrd, "/plots/rotor_speed/rotor3", "Scalars:scalars").ravel(),
-                               log.rotor_speed_rad_s[:, 2])
-    np.testing.assert_allclose(_columns(rrd, "/plots/error/position_error_m", "Scalars:scalars").ravel(),
-                               log.position_error_m, atol=1e-12)
+    np.testing.assert_allclose(
+        _columns(rrd, "/plots/rotor_speed/rotor3", "Scalars:scalars").ravel(), log.rotor_speed_rad_s[:, 2]
+    )
+    np.testing.assert_allclose(
+        _columns(rrd, "/plots/error/position_error_m", "Scalars:scalars").ravel(), log.position_error_m, atol=1e-12
+    )
     translation = _columns(rrd, "/world/vehicle", "Transform3D:translation")
     np.testing.assert_allclose(translation, log.position_m, rtol=1e-6, atol=1e-6)
     # Rotor 2's transform is Rz(90°)·Rx(α₂): compare with the matrix route, sample 1234.
@@ -52,10 +66,12 @@ def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Pat
     rrd = tmp_path / "ekf.rrd"
     record_in_process_flight(flight, gait.period_s, rrd, "test", on_ekf=True, batch=250)
     log = flight.log
-    np.testing.assert_allclose(_columns(rrd, "/plots/estimation/position/x_estimate", "Scalars:scalars").ravel(),
-                               log.nav_position_m[:, 0])
-    np.testing.assert_allclose(_columns(rrd, "/plots/estimation/position/x_truth", "Scalars:scalars").ravel(),
-                               log.position_m[:, 0])
+    np.testing.assert_allclose(
+        _columns(rrd, "/plots/estimation/position/x_estimate", "Scalars:scalars").ravel(), log.nav_position_m[:, 0]
+    )
+    np.testing.assert_allclose(
+        _columns(rrd, "/plots/estimation/position/x_truth", "Scalars:scalars").ravel(), log.position_m[:, 0]
+    )
     gyro_estimate = _columns(rrd, "/plots/estimation/bias/gyro_z_estimate", "Scalars:scalars").ravel()
     gyro_truth = _columns(rrd, "/plots/estimation/bias/gyro_z_truth", "Scalars:scalars").ravel()
     np.testing.assert_allclose(gyro_truth, log.true_bias[:, 2])
@@ -69,8 +85,25 @@ def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Pat
 
 def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
     rrd = tmp_path / "cli.rrd"
-    run = subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", "fly", "--gait", "trot", "--reference",
-                          "hover", "--duration", "3", "--rrd", str(rrd)], capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sitl.offline.sim_cli",
+            "fly",
+            "--gait",
+            "trot",
+            "--reference",
+            "hover",
+            "--duration",
+            "3",
+            "--rrd",
+            str(rrd),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     assert "rerun " in run.stdout
     values = _columns(rrd, "/plots/position/z", "Scalars:scalars")

@@ -30,10 +30,21 @@ def vehicle():
     v.close()
 
 
-def _local_target(v: InProcessVehicle, mask: int, north: float = 0.0, east: float = 0.0, down: float = 0.0,
-                  vn: float = 0.0, ve: float = 0.0, vd: float = 0.0) -> None:
-    v.send(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, north, east, down,
-                                                           vn, ve, vd, 0, 0, 0, 0, 0))
+def _local_target(
+    v: InProcessVehicle,
+    mask: int,
+    north: float = 0.0,
+    east: float = 0.0,
+    down: float = 0.0,
+    vn: float = 0.0,
+    ve: float = 0.0,
+    vd: float = 0.0,
+) -> None:
+    v.send(
+        M.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, north, east, down, vn, ve, vd, 0, 0, 0, 0, 0
+        )
+    )
 
 
 def _lean_rad(v: InProcessVehicle) -> float:
@@ -51,18 +62,39 @@ _EXTREME = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.sample
 
 
 @settings(max_examples=60, deadline=None)
-@given(position=st.lists(_EXTREME, min_size=3, max_size=3), velocity=st.lists(_EXTREME, min_size=3, max_size=3),
-       rotor=_EXTREME, target=st.lists(_EXTREME, min_size=9, max_size=9))
+@given(
+    position=st.lists(_EXTREME, min_size=3, max_size=3),
+    velocity=st.lists(_EXTREME, min_size=3, max_size=3),
+    rotor=_EXTREME,
+    target=st.lists(_EXTREME, min_size=9, max_size=9),
+)
 def test_every_encoder_packs_a_vehicle_anywhere(position, velocity, rotor, target) -> None:
     """A vehicle 10⁷ m away at 10³⁰ m/s (an EKF that diverged) still reports: each value saturates to its field."""
     view = VehicleView(
-        time_s=12.0, wall_unix_us=1_700_000_000_000_000, position_ned_m=np.array(position),
-        velocity_ned_m_s=np.array(velocity), rotation_seed=np.eye(3), body_rate_flu_rad_s=np.zeros(3),
-        rotor_speed_rad_s=np.full(4, rotor), rotor_speed_max_rad_s=800.0, tilt_rad=np.zeros(4),
-        desired_rpy_seed_rad=np.zeros(3), decoupling_det=0.9, target_ned=np.array(target), target_yaw_ned_rad=0.0,
-        target_yaw_rate_ned_rad_s=0.0, gait_phase=0.25, achieved_speedup=10.0, mode=Mode.GUIDED, armed=True,
-        flying=True, prearm_ok=True, home=HOME, system_id=1,
-        measurement=np.zeros(_measurement_size()))
+        time_s=12.0,
+        wall_unix_us=1_700_000_000_000_000,
+        position_ned_m=np.array(position),
+        velocity_ned_m_s=np.array(velocity),
+        rotation_seed=np.eye(3),
+        body_rate_flu_rad_s=np.zeros(3),
+        rotor_speed_rad_s=np.full(4, rotor),
+        rotor_speed_max_rad_s=800.0,
+        tilt_rad=np.zeros(4),
+        desired_rpy_seed_rad=np.zeros(3),
+        decoupling_det=0.9,
+        target_ned=np.array(target),
+        target_yaw_ned_rad=0.0,
+        target_yaw_rate_ned_rad_s=0.0,
+        gait_phase=0.25,
+        achieved_speedup=10.0,
+        mode=Mode.GUIDED,
+        armed=True,
+        flying=True,
+        prearm_ok=True,
+        home=HOME,
+        system_id=1,
+        measurement=np.zeros(_measurement_size()),
+    )
     mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
     for message_id in ENCODERS:
         for message in encode(message_id, view):
@@ -72,7 +104,7 @@ def test_every_encoder_packs_a_vehicle_anywhere(position, velocity, rotor, targe
                 clamped(message).pack(mav)
             for name, kind in zip(message.fieldnames, message.fieldtypes):
                 value = getattr(message, name)
-                for x in (value if isinstance(value, (list, tuple)) else [value]):
+                for x in value if isinstance(value, (list, tuple)) else [value]:
                     if kind in INTEGER_RANGES:
                         assert INTEGER_RANGES[kind][0] <= x <= INTEGER_RANGES[kind][1]
                     elif kind == "float" and math.isfinite(x):
@@ -103,6 +135,7 @@ def test_a_home_far_away_is_refused_and_the_vehicle_flies_on(vehicle) -> None:
 
 
 # --- the envelope ---------------------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize(("north_m", "down_m"), [(60.0, 0.0), (120.0, 5.0), (300.0, 0.0)])
 def test_position_steps_are_flown_at_wpnav_speed_without_overshoot(vehicle, north_m: float, down_m: float) -> None:
@@ -170,13 +203,17 @@ def test_a_force_target_with_an_acceleration_stops_the_vehicle(vehicle) -> None:
     _local_target(vehicle, VELOCITY_ONLY, vn=5.0)
     vehicle.run(4.0)
     assert vehicle.velocity_m_s[0] > 4.0
-    vehicle.send(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0E00, 0, 0, 0, 0,
-                                                                 0, 0, 5.0, 0, 0, 0, 0))
+    vehicle.send(
+        M.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0E00, 0, 0, 0, 0, 0, 0, 5.0, 0, 0, 0, 0
+        )
+    )
     vehicle.run(15.0)
     assert np.linalg.norm(vehicle.velocity_m_s) < 0.05
 
 
 # --- land detector and crash check ----------------------------------------------------------------------------------
+
 
 def test_a_guided_target_on_the_ground_lands_and_disarms_after_disarm_delay() -> None:
     """A target at z = 0 from a 5 m hover: the descent is WPNAV_SPEED_DN, touchdown is detected (ON_GROUND, rotors
@@ -235,7 +272,7 @@ def test_after_a_crash_the_filter_holds_the_ground() -> None:
             assert vehicle.time_s < 120.0
         vehicle.run(30.0)
         nav = vehicle.process.vehicle.navigation
-        position, velocity = nav[NAV_POSITION:NAV_POSITION + 3], nav[NAV_VELOCITY:NAV_VELOCITY + 3]
+        position, velocity = nav[NAV_POSITION : NAV_POSITION + 3], nav[NAV_VELOCITY : NAV_VELOCITY + 3]
         assert np.linalg.norm(velocity) < 0.2
         assert abs(position[2]) < 0.5 and np.linalg.norm(position - vehicle.position_m) < 1.5
         assert "EKF: re-aligned at rest on the ground" in _statustexts(vehicle)
@@ -244,6 +281,7 @@ def test_after_a_crash_the_filter_holds_the_ground() -> None:
 
 
 # --- the fence ------------------------------------------------------------------------------------------------------
+
 
 def test_targets_outside_an_enabled_fence_are_refused() -> None:
     """With a 30 m circular fence: a position target and a DO_REPOSITION 60 m away are refused (ArduPilot's
@@ -256,8 +294,19 @@ def test_targets_outside_an_enabled_fence_are_refused() -> None:
         assert "target refused: outside the fence" in _statustexts(vehicle)
         assert np.hypot(*vehicle.position_m[0:2]) < 0.5
         lat, lon = HOME.to_global(60.0, 0.0)
-        assert vehicle.command(M.MAV_CMD_DO_REPOSITION, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan,
-                               lat, lon, HOME.alt_m + 10.0) == M.MAV_RESULT_FAILED
+        assert (
+            vehicle.command(
+                M.MAV_CMD_DO_REPOSITION,
+                -1,
+                M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                0,
+                math.nan,
+                lat,
+                lon,
+                HOME.alt_m + 10.0,
+            )
+            == M.MAV_RESULT_FAILED
+        )
         furthest = 0.0
         for _ in range(300):
             _local_target(vehicle, VELOCITY_ONLY, vn=SPEED_M_S * 2)
@@ -271,6 +320,7 @@ def test_targets_outside_an_enabled_fence_are_refused() -> None:
 
 
 # --- property: no message can kill the vehicle ----------------------------------------------------------------------
+
 
 def _field_values(message_type) -> st.SearchStrategy:
     """Every field of ``message_type`` over its whole range (NaN and infinities in floats)."""
@@ -293,10 +343,10 @@ def _field_values(message_type) -> st.SearchStrategy:
 def _commands() -> st.SearchStrategy:
     from sitl.mavlink.commands import COMMANDS
 
-    params = st.lists(st.one_of(st.floats(width=32), st.sampled_from([0.0, 1.0, -1.0, 1e7])), min_size=7,
-                      max_size=7)
+    params = st.lists(st.one_of(st.floats(width=32), st.sampled_from([0.0, 1.0, -1.0, 1e7])), min_size=7, max_size=7)
     return st.tuples(st.sampled_from(sorted(COMMANDS)), params).map(
-        lambda c: M.MAVLink_command_long_message(1, 1, c[0], 0, *c[1]))
+        lambda c: M.MAVLink_command_long_message(1, 1, c[0], 0, *c[1])
+    )
 
 
 def _messages() -> st.SearchStrategy:
@@ -349,10 +399,13 @@ DESCENT_M_S = 1.5  # WPNAV_SPEED_DN's default
 
 _TARGETS = st.tuples(
     st.sampled_from([POSITION_ONLY, VELOCITY_ONLY, 0x0C3F, 0x0DC0, 0x0C00]),  # pos, vel, acc, pos+vel, pos+vel+acc
-    st.lists(st.floats(-300.0, 300.0), min_size=2, max_size=2), st.floats(-100.0, 10.0),  # north, east; down
+    st.lists(st.floats(-300.0, 300.0), min_size=2, max_size=2),
+    st.floats(-100.0, 10.0),  # north, east; down
     st.lists(st.floats(-400.0, 400.0), min_size=3, max_size=3),
     st.lists(st.floats(-50.0, 50.0), min_size=3, max_size=3),
-    st.floats(0.05, 8.0), st.booleans())  # how long; streamed at 10 Hz or sent once
+    st.floats(0.05, 8.0),
+    st.booleans(),
+)  # how long; streamed at 10 Hz or sent once
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -366,8 +419,9 @@ def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:
     try:
         vehicle.take_off(10.0)
         for mask, (north, east), down, velocity, acceleration, duration, streamed in targets:
-            message = M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, north,
-                                                                      east, down, *velocity, *acceleration, 0, 0)
+            message = M.MAVLink_set_position_target_local_ned_message(
+                0, 1, 1, M.MAV_FRAME_LOCAL_NED, mask, north, east, down, *velocity, *acceleration, 0, 0
+            )
             end = vehicle.time_s + duration
             vehicle.send(message)
             while vehicle.time_s < end:

@@ -10,7 +10,9 @@ import numpy as np
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "sitl.offline.sim_cli", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "sitl.offline.sim_cli", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_openloop_demo_holds_hover_for_ten_seconds() -> None:
@@ -30,10 +32,12 @@ def test_openloop_text_output() -> None:
 
 
 def test_bad_flags_exit_non_zero_with_a_reason() -> None:
-    for args, reason in [(("openloop", "--duration", "nan"), "expected a finite number > 0"),
-                         (("openloop", "--bogus"), "unrecognized arguments: --bogus"),
-                         (("openloop", "--method", "euler"), "invalid choice: 'euler'"),
-                         ((), "required: command")]:
+    for args, reason in [
+        (("openloop", "--duration", "nan"), "expected a finite number > 0"),
+        (("openloop", "--bogus"), "unrecognized arguments: --bogus"),
+        (("openloop", "--method", "euler"), "invalid choice: 'euler'"),
+        ((), "required: command"),
+    ]:
         run = _run(*args)
         assert run.returncode == 2
         assert reason in run.stderr
@@ -41,8 +45,20 @@ def test_bad_flags_exit_non_zero_with_a_reason() -> None:
 
 def test_fly_json_has_the_documented_fields(tmp_path) -> None:
     csv = tmp_path / "log.csv"
-    run = _run("fly", "--gait", "walk", "--period", "2", "--reference", "circle", "--duration", "20", "--json",
-               "--csv", str(csv))
+    run = _run(
+        "fly",
+        "--gait",
+        "walk",
+        "--period",
+        "2",
+        "--reference",
+        "circle",
+        "--duration",
+        "20",
+        "--json",
+        "--csv",
+        str(csv),
+    )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     for key in ("sup_error_m", "rms_error_m", "singular_events", "steps_per_s"):
@@ -57,18 +73,32 @@ def test_fly_json_has_the_documented_fields(tmp_path) -> None:
 def test_fly_conventional_is_worse_than_modified() -> None:
     sup = {}
     for decoupler in ("conventional", "modified"):
-        run = _run("fly", "--gait", "trot", "--reference", "rectilinear", "--duration", "20", "--decoupler",
-                   decoupler, "--law", "paper", "--json")
+        run = _run(
+            "fly",
+            "--gait",
+            "trot",
+            "--reference",
+            "rectilinear",
+            "--duration",
+            "20",
+            "--decoupler",
+            decoupler,
+            "--law",
+            "paper",
+            "--json",
+        )
         assert run.returncode == 0, run.stderr
         sup[decoupler] = json.loads(run.stdout)["sup_error_m"]
     assert sup["modified"] < 0.5 * sup["conventional"]
 
 
 def test_fly_refuses_bad_input() -> None:
-    for args, reason in [(("fly", "--gait", "gallop"), "unknown gait 'gallop'"),
-                         (("fly", "--decoupler", "magic"), "invalid choice: 'magic'"),
-                         (("fly", "--scale", "0"), "expected an integer ≥ 1"),
-                         (("fly", "--duration", "inf"), "expected a finite number > 0")]:
+    for args, reason in [
+        (("fly", "--gait", "gallop"), "unknown gait 'gallop'"),
+        (("fly", "--decoupler", "magic"), "invalid choice: 'magic'"),
+        (("fly", "--scale", "0"), "expected an integer ≥ 1"),
+        (("fly", "--duration", "inf"), "expected a finite number > 0"),
+    ]:
         run = _run(*args)
         assert run.returncode == 2 and reason in run.stderr, (args, run.stderr)
 

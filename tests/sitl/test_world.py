@@ -66,7 +66,7 @@ def test_a_rate_limited_servo_ramps_at_the_limit_and_stops_at_its_travel() -> No
 def _hover_derivative(wind_m_s: np.ndarray, options) -> np.ndarray:
     state = VehicleState.hover().to_array()
     environment = ideal_environment()
-    environment[ENV_WIND:ENV_WIND + 3] = wind_m_s
+    environment[ENV_WIND : ENV_WIND + 3] = wind_m_s
     out = np.empty(STATE_SIZE)
     zero = np.zeros(4)
     state_derivative(state, zero, np.sin(zero), np.cos(zero), zero, SEED, options, environment, np.empty((6, 4)), out)
@@ -77,19 +77,22 @@ def test_constant_wind_on_a_hovering_vehicle_gives_the_predicted_drag() -> None:
     kd, area, rho = 1e-4, 0.008, 1.225
     options = FREE_FLIGHT._replace(rotor_drag_coefficient=kd, body_drag_area_m2=area, air_density_kg_m3=rho)
     wind = 5.0
-    accel = _hover_derivative(np.array([wind, 0.0, 0.0]), options)[STATE_VELOCITY:STATE_VELOCITY + 3]
+    accel = _hover_derivative(np.array([wind, 0.0, 0.0]), options)[STATE_VELOCITY : STATE_VELOCITY + 3]
     hover = SEED.hover_rotor_speed_rad_s()
     predicted = (4 * kd * hover * wind + 0.5 * rho * area * wind**2) / SEED.mass_kg  # v_air = −wind: pushed along it
     assert accel[0] == pytest.approx(predicted, rel=1e-12)
     assert accel[1] == pytest.approx(0.0, abs=1e-12) and accel[2] == pytest.approx(0.0, abs=1e-9)
-    still = _hover_derivative(np.zeros(3), options)[STATE_VELOCITY:STATE_VELOCITY + 3]
+    still = _hover_derivative(np.zeros(3), options)[STATE_VELOCITY : STATE_VELOCITY + 3]
     assert np.allclose(still, 0.0, atol=1e-12)  # no air-relative velocity, no drag
 
 
 def test_a_pd_position_loop_holds_its_predicted_offset_in_wind() -> None:
     """Steady state of a PD loop against a constant drag force F: k_p e = F / m."""
-    world = replace(IDEAL, aero=Aero(rotor_drag_coefficient=1e-4, body_drag_area_m2=0.008),
-                    wind=Wind(speed_m_s=4.0, direction_deg=0.0))  # from the north: blows toward −X (seed)
+    world = replace(
+        IDEAL,
+        aero=Aero(rotor_drag_coefficient=1e-4, body_drag_area_m2=0.008),
+        wind=Wind(speed_m_s=4.0, direction_deg=0.0),
+    )  # from the north: blows toward −X (seed)
     flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=30.0, world=world)
     kp = design_gains(SEED_CONTROL).position[0]
     hover = SEED.hover_rotor_speed_rad_s()
@@ -127,7 +130,7 @@ def test_a_rotor_efficiency_loss_is_survived_or_lost_as_the_trim_analysis_says(f
     trim = _trim_with_efficiency(efficiency)
     world = replace(IDEAL, failures=(Failure(time_s=2.0, kind="rotor_efficiency", rotor=1, factor=factor),))
     flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=20.0, world=world)
-    late = flight.error_norm_m[int(10.0 / 1e-3):]
+    late = flight.error_norm_m[int(10.0 / 1e-3) :]
     if trim is not None:
         # a trim exists within the limits: the vehicle, unaware of the loss, settles at a steady offset (the PD
         # loop's answer to the torque imbalance it sees as an attitude disturbance)
@@ -137,8 +140,11 @@ def test_a_rotor_efficiency_loss_is_survived_or_lost_as_the_trim_analysis_says(f
 
 
 def test_a_stuck_servo_holds_its_angle_and_the_autopilot_sees_it() -> None:
-    world = replace(IDEAL, servo=Servo(time_constant_s=0.02, rate_limit_rad_s=8.0, min_rad=-1.0, max_rad=1.0),
-                    failures=(Failure(time_s=1.0, kind="servo_stuck", rotor=2, angle_rad=0.05),))
+    world = replace(
+        IDEAL,
+        servo=Servo(time_constant_s=0.02, rate_limit_rad_s=8.0, min_rad=-1.0, max_rad=1.0),
+        failures=(Failure(time_s=1.0, kind="servo_stuck", rotor=2, angle_rad=0.05),),
+    )
     flight = fly(load_gait("walk").with_scale(3), "hover", "exact", "modified", duration_s=3.0, world=world)
     assert np.all(flight.log.tilt_rad[flight.log.time_s > 1.0, 1] == 0.05)
     assert flight.final_tilt_rad[1] == 0.05
@@ -167,7 +173,7 @@ def test_dryden_samples_have_the_variance_and_spectrum_of_mil_hdbk_1797() -> Non
     axes = np.column_stack([samples[:, 1] - mean[1], -(samples[:, 0] - mean[0]), samples[:, 2] - mean[2]])
     scales = low_altitude_scales(height, 1.0)
     for axis in range(3):
-        series = axes[n // 100:, axis]
+        series = axes[n // 100 :, axis]
         assert np.var(series) == pytest.approx(scales.sigma_m_s[axis] ** 2, rel=0.05)
         freq, psd = scipy.signal.welch(series, fs=1.0 / step_s, nperseg=2**15)
         corner = speed / scales.length_m[axis] / (2 * math.pi)  # [Hz]
@@ -195,20 +201,23 @@ def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
     assert np.array_equal(default.final.position_m, named.final.position_m)
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("[wind]\nspeed_m_s = 3\nfoo = 1\n", r"\[wind\]: unknown key 'foo'"),
-    ("[servo]\ntime_constant_s = -1\n", r"\[servo\]: time_constant_s must be in"),
-    ("[servo]\nrate_limit_rad_s = 5\n", r"rate_limit_rad_s needs time_constant_s > 0"),
-    ("[wind]\nturbulence = \"stormy\"\n", r"turbulence must be none, light"),
-    ("[mismatch]\ncog_offset_m = [0.1]\n", r"cog_offset_m must be \[x, y, z\]"),
-    ("[[failure]]\ntime_s = 1\nkind = \"servo_stuck\"\nrotor = 5\nangle_rad = 0.1\n", r"rotor must be in \[1, 4\]"),
-    ("[[failure]]\ntime_s = 1\nkind = \"explode\"\n", r"kind must be one of"),
-    ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be finite"),
-    ("[weather]\nrain = 1\n", r"unknown table or key 'weather'"),
-    ("[sensors]\ngps_lag_s = 2.0\n", r"\[sensors\]: gps_lag_s must be in"),
-    ("[sensors]\nlidar = 1\n", r"\[sensors\]: unknown key 'lidar'"),
-    ("not toml [", r"not valid TOML"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[wind]\nspeed_m_s = 3\nfoo = 1\n", r"\[wind\]: unknown key 'foo'"),
+        ("[servo]\ntime_constant_s = -1\n", r"\[servo\]: time_constant_s must be in"),
+        ("[servo]\nrate_limit_rad_s = 5\n", r"rate_limit_rad_s needs time_constant_s > 0"),
+        ('[wind]\nturbulence = "stormy"\n', r"turbulence must be none, light"),
+        ("[mismatch]\ncog_offset_m = [0.1]\n", r"cog_offset_m must be \[x, y, z\]"),
+        ('[[failure]]\ntime_s = 1\nkind = "servo_stuck"\nrotor = 5\nangle_rad = 0.1\n', r"rotor must be in \[1, 4\]"),
+        ('[[failure]]\ntime_s = 1\nkind = "explode"\n', r"kind must be one of"),
+        ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be finite"),
+        ("[weather]\nrain = 1\n", r"unknown table or key 'weather'"),
+        ("[sensors]\ngps_lag_s = 2.0\n", r"\[sensors\]: gps_lag_s must be in"),
+        ("[sensors]\nlidar = 1\n", r"\[sensors\]: unknown key 'lidar'"),
+        ("not toml [", r"not valid TOML"),
+    ],
+)
 def test_bad_world_files_are_refused_naming_file_table_and_key(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -255,15 +264,30 @@ def test_compiled_and_uncompiled_flights_in_a_full_world_agree(tmp_path: Path) -
     gusty = tmp_path / "gusty.toml"
     gusty.write_text(_realistic_text())
     with gusty.open("a") as f:
-        f.write("\n[[wind.gust]]\nstart_s = 0.05\nduration_s = 0.2\nspeed_m_s = 5.0\ndirection_deg = 90.0\n"
-                "\n[[failure]]\ntime_s = 0.1\nkind = \"rotor_efficiency\"\nrotor = 3\nfactor = 0.9\n"
-                "\n[[failure]]\ntime_s = 0.15\nkind = \"servo_stuck\"\nrotor = 4\nangle_rad = 0.02\n"
-                "\n[[failure]]\ntime_s = 0.2\nkind = \"payload\"\nmass_kg = 0.02\n")
-    run = subprocess.run([sys.executable, "-c", _UNCOMPILED_FLIGHT.replace("GUSTY", str(gusty))], capture_output=True,
-                         text=True, env=dict(os.environ, NUMBA_DISABLE_JIT="1"), check=True, timeout=900)
+        f.write(
+            "\n[[wind.gust]]\nstart_s = 0.05\nduration_s = 0.2\nspeed_m_s = 5.0\ndirection_deg = 90.0\n"
+            '\n[[failure]]\ntime_s = 0.1\nkind = "rotor_efficiency"\nrotor = 3\nfactor = 0.9\n'
+            '\n[[failure]]\ntime_s = 0.15\nkind = "servo_stuck"\nrotor = 4\nangle_rad = 0.02\n'
+            '\n[[failure]]\ntime_s = 0.2\nkind = "payload"\nmass_kg = 0.02\n'
+        )
+    run = subprocess.run(
+        [sys.executable, "-c", _UNCOMPILED_FLIGHT.replace("GUSTY", str(gusty))],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+        check=True,
+        timeout=900,
+    )
     uncompiled = np.array(json.loads(run.stdout))
-    flight = fly(load_gait("walk").with_scale(3), "circle", "exact", "modified", duration_s=0.3,
-                 world=load_world(gusty), feedforward="causal")
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "circle",
+        "exact",
+        "modified",
+        duration_s=0.3,
+        world=load_world(gusty),
+        feedforward="causal",
+    )
     compiled = np.concatenate([flight.error_norm_m, flight.final.position_m])
     np.testing.assert_allclose(compiled, uncompiled, rtol=1e-9, atol=1e-12)
 

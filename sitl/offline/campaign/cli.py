@@ -23,21 +23,34 @@ def add_campaign_parser(commands: argparse._SubParsersAction) -> None:
     from sitl.offline.campaign.runner import PROGRESS_MODES
     from sitl.offline.paper import default_workers
 
-    campaign = commands.add_parser("campaign", help="thousands of flights over factors and random draws, on Dask "
-                                                    "(docs/campaigns.md)")
+    campaign = commands.add_parser(
+        "campaign", help="thousands of flights over factors and random draws, on Dask (docs/campaigns.md)"
+    )
     actions = campaign.add_subparsers(dest="campaign_command", required=True)
     run = actions.add_parser("run", help="fly a campaign spec, storing one Parquet row per flight in --out")
     run.add_argument("spec", type=Path, help="campaign spec (.toml; `tiltrotor-sim campaign example small`)")
     run.add_argument("--out", type=Path, required=True, help="output folder (rows, manifest, report)")
-    run.add_argument("--scheduler", help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
-                                         "local cluster)")
-    run.add_argument("--workers", type=positive_int, default=default_workers(),
-                     help="worker processes of the local cluster (default: one per core; ignored with --scheduler)")
+    run.add_argument(
+        "--scheduler", help="address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a local cluster)"
+    )
+    run.add_argument(
+        "--workers",
+        type=positive_int,
+        default=default_workers(),
+        help="worker processes of the local cluster (default: one per core; ignored with --scheduler)",
+    )
     run.add_argument("--resume", action="store_true", help="fly only the flights not yet stored in --out")
-    run.add_argument("--progress", choices=PROGRESS_MODES, default="bar",
-                     help="bar (tqdm, with ETA), lines (one line per stored batch, for logs) or none (default bar)")
-    run.add_argument("--json", action="store_true", help="end with one JSON object: flights_total, flights_done, "
-                                                         "flights_failed, wall_s, out")
+    run.add_argument(
+        "--progress",
+        choices=PROGRESS_MODES,
+        default="bar",
+        help="bar (tqdm, with ETA), lines (one line per stored batch, for logs) or none (default bar)",
+    )
+    run.add_argument(
+        "--json",
+        action="store_true",
+        help="end with one JSON object: flights_total, flights_done, flights_failed, wall_s, out",
+    )
     report = actions.add_parser("report", help="the seed's claims as paired comparisons, Markdown and PNG, in DIR")
     report.add_argument("out", type=Path, help="a campaign's output folder")
     report.add_argument("--bootstrap", type=positive_int, default=2000, help="bootstrap resamples (default 2000)")
@@ -83,17 +96,21 @@ def _run(args: argparse.Namespace) -> int:
                 summary = run_campaign(spec, store, client, args.progress)
         except KeyboardInterrupt:
             signum = stopped[0] if stopped else signal.SIGINT
-            print(f"campaign {spec.name}: interrupted by {signal.Signals(signum).name}; stored rows are kept",
-                  file=sys.stderr)
+            print(
+                f"campaign {spec.name}: interrupted by {signal.Signals(signum).name}; stored rows are kept",
+                file=sys.stderr,
+            )
             return EXIT_SIGNALLED[signum]
     if args.json:
         fields = ("flights_total", "flights_done", "flights_failed", "wall_s", "out", "workers", "interrupted")
         print(json.dumps({k: v for k, v in dataclasses.asdict(summary).items() if k in fields}))
     else:
         state = "interrupted" if summary.interrupted else "finished"
-        print(f"campaign {spec.name} {state}: {summary.flights_done} of {summary.flights_total} flights stored "
-              f"({summary.flights_failed} failed), {summary.flights_this_run} this run in {summary.wall_s:.1f} s on "
-              f"{summary.workers} workers; rows in {summary.out}/flights")
+        print(
+            f"campaign {spec.name} {state}: {summary.flights_done} of {summary.flights_total} flights stored "
+            f"({summary.flights_failed} failed), {summary.flights_this_run} this run in {summary.wall_s:.1f} s on "
+            f"{summary.workers} workers; rows in {summary.out}/flights"
+        )
         if not summary.interrupted:
             print(f"report: tiltrotor-sim campaign report {summary.out}")
     return EXIT_SIGNALLED.get(summary.stop_signal, EXIT_INTERRUPTED) if summary.interrupted else 0

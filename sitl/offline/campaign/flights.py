@@ -32,8 +32,14 @@ def package_version() -> str:
 def identity_columns(flight: PlannedFlight) -> dict[str, Any]:
     """The columns that say which flight a row is: its id, cell and draw indices, factors and drawn values."""
     cell = dataclasses.asdict(flight.cell)
-    return {"flight_id": flight.flight_id, "cell": cell.pop("index"), "draw": flight.draw.index, **cell,
-            "duration_s": flight.duration_s, **flight.draw.values()}
+    return {
+        "flight_id": flight.flight_id,
+        "cell": cell.pop("index"),
+        "draw": flight.draw.index,
+        **cell,
+        "duration_s": flight.duration_s,
+        **flight.draw.values(),
+    }
 
 
 def fly_planned(flight: PlannedFlight, metrics: tuple[str, ...]) -> dict[str, Any]:
@@ -45,14 +51,24 @@ def fly_planned(flight: PlannedFlight, metrics: tuple[str, ...]) -> dict[str, An
     try:
         gait = flight.gait if flight.draw.start_phase is None else flight.gait.with_start_phase(flight.draw.start_phase)
         cell = flight.cell
-        result = fly(gait, cell.reference, cell.law, cell.decoupler, flight.duration_s,
-                     spec=POSITION_LOOPS[cell.position_loop], log_rate_hz=100.0, world=flight.draw.world(flight.world),
-                     feedforward=cell.feedforward, nav=cell.nav, sensor_seed=flight.draw.sensor_seed or 0)
+        result = fly(
+            gait,
+            cell.reference,
+            cell.law,
+            cell.decoupler,
+            flight.duration_s,
+            spec=POSITION_LOOPS[cell.position_loop],
+            log_rate_hz=100.0,
+            world=flight.draw.world(flight.world),
+            feedforward=cell.feedforward,
+            nav=cell.nav,
+            sensor_seed=flight.draw.sensor_seed or 0,
+        )
         outcome = dataclasses.asdict(result.outcome())
         row.update({m: float(outcome[m]) for m in metrics})
         row.update({c: int(outcome[c]) for c in COUNTS})
         row.update(status=STATUS_OK, reason="")
-    except Exception as error:  # noqa: BLE001 - one bad flight must not lose its batch
+    except Exception as error:
         row.update(status=STATUS_FAILED, reason=f"{type(error).__name__}: {error}")
     row["wall_s"] = time.perf_counter() - start
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
@@ -76,7 +92,15 @@ def fly_batch(flights: list[PlannedFlight], metrics: tuple[str, ...], version: s
 
 def failed_rows(flights: list[PlannedFlight], reason: str, version: str, spec_hash: str) -> list[dict]:
     """Rows recording that ``flights`` could not be flown (e.g. their worker died on both tries)."""
-    return [{**identity_columns(f), "status": STATUS_FAILED, "reason": reason, "wall_s": 0.0, "worker": "",
-             "version": version, "spec_hash": spec_hash} for f in flights]
-
-
+    return [
+        {
+            **identity_columns(f),
+            "status": STATUS_FAILED,
+            "reason": reason,
+            "wall_s": 0.0,
+            "worker": "",
+            "version": version,
+            "spec_hash": spec_hash,
+        }
+        for f in flights
+    ]

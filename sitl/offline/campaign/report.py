@@ -34,8 +34,18 @@ from sitl.offline.claims import DIVERGED_M
 REPORT = "report.md"
 CONFIDENCE = 0.95
 #: The grid's factor columns of a row (docs/campaigns.md); ``scale`` follows the gait.
-FACTOR_COLUMNS = ("gait", "period_s", "scale", "decoupler", "law", "feedforward", "reference", "world", "nav",
-                  "position_loop")
+FACTOR_COLUMNS = (
+    "gait",
+    "period_s",
+    "scale",
+    "decoupler",
+    "law",
+    "feedforward",
+    "reference",
+    "world",
+    "nav",
+    "position_loop",
+)
 _FLOOR_M = 1e-9  # log ratios of a zero error
 
 
@@ -101,14 +111,21 @@ def _key(row: dict[str, Any], leave_out: tuple[str, ...]) -> tuple:
     return tuple(row[c] for c in FACTOR_COLUMNS if c not in leave_out) + (row["draw"],)
 
 
-def _compare(claim: str, statement: str, pairs: list[tuple[str, float, float, bool]], holds_below: bool,
-             rng: np.random.Generator, resamples: int) -> PairedComparison:
+def _compare(
+    claim: str,
+    statement: str,
+    pairs: list[tuple[str, float, float, bool]],
+    holds_below: bool,
+    rng: np.random.Generator,
+    resamples: int,
+) -> PairedComparison:
     """``pairs``: (group, numerator, denominator, both diverged); the ratio is numerator / denominator."""
     kept = [(g, a, b) for g, a, b, both in pairs if not both]
     ratios = np.array([max(a, _FLOOR_M) / max(b, _FLOOR_M) for _, a, b in kept])
     if ratios.size == 0:
-        return PairedComparison(claim, statement, 0, 0, math.nan, math.nan, math.nan, math.nan, math.nan,
-                                len(pairs) - len(kept))
+        return PairedComparison(
+            claim, statement, 0, 0, math.nan, math.nan, math.nan, math.nan, math.nan, len(pairs) - len(kept)
+        )
     ratios = np.where(np.isfinite(ratios), ratios, 1e12)  # one side diverged to infinity
     holds = ratios < 1.0 if holds_below else ratios > 1.0
     logs = np.log(ratios)
@@ -123,8 +140,19 @@ def _compare(claim: str, statement: str, pairs: list[tuple[str, float, float, bo
     for i, (group, _, _) in enumerate(kept):
         groups[group].append(i)
     breakdown = tuple((g, len(ix), int(holds[ix].sum()), float(np.median(ratios[ix]))) for g, ix in groups.items())
-    return PairedComparison(claim, statement, int(ratios.size), int(holds.sum()), float(np.median(ratios)),
-                            float(low), float(high), statistic, p_value, len(pairs) - len(kept), breakdown)
+    return PairedComparison(
+        claim,
+        statement,
+        int(ratios.size),
+        int(holds.sum()),
+        float(np.median(ratios)),
+        float(low),
+        float(high),
+        statistic,
+        p_value,
+        len(pairs) - len(kept),
+        breakdown,
+    )
 
 
 def _claim1(rows: list[dict], rng: np.random.Generator, resamples: int) -> PairedComparison | None:
@@ -135,13 +163,23 @@ def _claim1(rows: list[dict], rng: np.random.Generator, resamples: int) -> Paire
         key = _key(row, ("decoupler",))
         by_key[key][row["decoupler"]] = row["sup_error_m"]
         labels[key] = f"{gait_label(row['gait'])} T={row['period_s']:g} s" + (
-            f", {row['world']}/{row['nav']}" if worlds else "")
-    pairs = [(labels[k], v["modified"], v["conventional"], _diverged(v["modified"]) and _diverged(v["conventional"]))
-             for k, v in by_key.items() if "modified" in v and "conventional" in v]
+            f", {row['world']}/{row['nav']}" if worlds else ""
+        )
+    pairs = [
+        (labels[k], v["modified"], v["conventional"], _diverged(v["modified"]) and _diverged(v["conventional"]))
+        for k, v in by_key.items()
+        if "modified" in v and "conventional" in v
+    ]
     if not pairs:
         return None
-    return _compare("claim 1", "the modified decoupler reduces the sup error (ratio modified / conventional < 1)",
-                    pairs, True, rng, resamples)
+    return _compare(
+        "claim 1",
+        "the modified decoupler reduces the sup error (ratio modified / conventional < 1)",
+        pairs,
+        True,
+        rng,
+        resamples,
+    )
 
 
 def _series(rows: list[dict], leave_out: tuple[str, ...]) -> dict[tuple, tuple[dict, dict[float, float]]]:
@@ -153,24 +191,38 @@ def _series(rows: list[dict], leave_out: tuple[str, ...]) -> dict[tuple, tuple[d
     return series
 
 
-def _claim2(rows: list[dict], periods: list[float], rng: np.random.Generator,
-            resamples: int) -> PairedComparison | None:
+def _claim2(
+    rows: list[dict], periods: list[float], rng: np.random.Generator, resamples: int
+) -> PairedComparison | None:
     if len(periods) < 2:
         return None
     pairs = []
     for row, by_period in _series(rows, ("period_s",)).values():
         if len(by_period) == len(periods):
             longest, shortest = by_period[periods[-1]], by_period[periods[0]]
-            pairs.append((f"{gait_label(row['gait'])}, {row['decoupler']}", longest, shortest,
-                          _diverged(longest) and _diverged(shortest)))
+            pairs.append(
+                (
+                    f"{gait_label(row['gait'])}, {row['decoupler']}",
+                    longest,
+                    shortest,
+                    _diverged(longest) and _diverged(shortest),
+                )
+            )
     if not pairs:
         return None
-    return _compare("claim 2", f"the error grows with the period (ratio sup error at T = {periods[-1]:g} s / at "
-                    f"T = {periods[0]:g} s > 1)", pairs, False, rng, resamples)
+    return _compare(
+        "claim 2",
+        f"the error grows with the period (ratio sup error at T = {periods[-1]:g} s / at T = {periods[0]:g} s > 1)",
+        pairs,
+        False,
+        rng,
+        resamples,
+    )
 
 
-def _claim3(rows: list[dict], periods: list[float], rng: np.random.Generator,
-            resamples: int) -> PairedComparison | None:
+def _claim3(
+    rows: list[dict], periods: list[float], rng: np.random.Generator, resamples: int
+) -> PairedComparison | None:
     if len(periods) < 2 or not {"walk", "run"} <= {row["gait"] for row in rows}:
         return None
     sensitivity: dict[tuple, dict[str, float]] = defaultdict(dict)
@@ -186,8 +238,15 @@ def _claim3(rows: list[dict], periods: list[float], rng: np.random.Generator,
     pairs = [(groups[rest], v["run"], v["walk"], False) for rest, v in sensitivity.items() if len(v) == 2]
     if not pairs:
         return None
-    return _compare("claim 3", "the run is more sensitive to the period than the walk (ratio run / walk of max/min "
-                    "sup error over the periods > 1)", pairs, False, rng, resamples)
+    return _compare(
+        "claim 3",
+        "the run is more sensitive to the period than the walk (ratio run / walk of max/min "
+        "sup error over the periods > 1)",
+        pairs,
+        False,
+        rng,
+        resamples,
+    )
 
 
 def _rates(rows: list[dict]) -> tuple[tuple[str, int, float, float, float], ...]:
@@ -227,8 +286,10 @@ def _diverged_flights(rows: list[dict]) -> tuple[str, ...]:
     for r in rows:
         if _diverged(r["sup_error_m"]):
             draws = ", ".join(f"{v} {r[v]:.4g}" for v in drawn_variables([r]) if not VARIABLES[v].is_seed)
-            lines.append(f"{r['flight_id']}: {gait_label(r['gait'])} T={r['period_s']:g} s, {r['reference']}, {r['law']} law, "
-                         f"{r['decoupler']}, {r['world']}/{r['nav']}: sup {r['sup_error_m']:.4g} m ({draws})")
+            lines.append(
+                f"{r['flight_id']}: {gait_label(r['gait'])} T={r['period_s']:g} s, {r['reference']}, {r['law']} law, "
+                f"{r['decoupler']}, {r['world']}/{r['nav']}: sup {r['sup_error_m']:.4g} m ({draws})"
+            )
     return tuple(lines)
 
 
@@ -240,12 +301,29 @@ def build_report(root: Path, resamples: int = 2000) -> tuple[CampaignReport, lis
     rows = [r for r in all_rows if r["status"] == STATUS_OK]
     rng = np.random.default_rng(int(manifest["spec_hash"], 16))
     periods = sorted({r["period_s"] for r in rows})
-    claims = tuple(c for c in (_claim1(rows, rng, resamples), _claim2(rows, periods, rng, resamples),
-                               _claim3(rows, periods, rng, resamples)) if c is not None)
-    report = CampaignReport(manifest.get("name", root.name), manifest["spec_hash"], len(all_rows),
-                            int(manifest.get("flights_total", len(all_rows))), len(all_rows) - len(rows), claims,
-                            _rates(rows) if rows else (), _medians(rows), _correlations(rows), _diverged_flights(rows),
-                            root / REPORT, ())
+    claims = tuple(
+        c
+        for c in (
+            _claim1(rows, rng, resamples),
+            _claim2(rows, periods, rng, resamples),
+            _claim3(rows, periods, rng, resamples),
+        )
+        if c is not None
+    )
+    report = CampaignReport(
+        manifest.get("name", root.name),
+        manifest["spec_hash"],
+        len(all_rows),
+        int(manifest.get("flights_total", len(all_rows))),
+        len(all_rows) - len(rows),
+        claims,
+        _rates(rows) if rows else (),
+        _medians(rows),
+        _correlations(rows),
+        _diverged_flights(rows),
+        root / REPORT,
+        (),
+    )
     return report, rows
 
 
@@ -255,8 +333,9 @@ def write_report(root: Path, resamples: int = 2000) -> CampaignReport:
 
     report, rows = build_report(root, resamples)
     figures = tuple(campaign_figures(rows, root))
-    report = CampaignReport(**{**asdict(report), "claims": report.claims, "figures": figures,
-                               "markdown_path": root / REPORT})
+    report = CampaignReport(
+        **{**asdict(report), "claims": report.claims, "figures": figures, "markdown_path": root / REPORT}
+    )
     (root / REPORT).write_text(report_markdown(report), encoding="utf-8")
     return report
 
@@ -267,31 +346,52 @@ def _fmt_p(p: float) -> str:
 
 def report_markdown(report: CampaignReport) -> str:
     """The report as Markdown (figures linked by file name, beside it)."""
-    lines = [f"# Campaign {report.name}", "",
-             f"Spec hash {report.spec_hash}; {report.rows} of {report.flights_total} flights stored, {report.failed} "
-             f"failed (left out). Diverged: sup error ≥ {DIVERGED_M:g} m or not finite. Ratios: median over pairs "
-             f"with a {CONFIDENCE:.0%} bootstrap interval; p: one-sided Wilcoxon signed-rank on the log ratios.", "",
-             "| claim | statement | pairs | holds | median ratio | 95 % CI | Wilcoxon p | both diverged |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Campaign {report.name}",
+        "",
+        f"Spec hash {report.spec_hash}; {report.rows} of {report.flights_total} flights stored, {report.failed} "
+        f"failed (left out). Diverged: sup error ≥ {DIVERGED_M:g} m or not finite. Ratios: median over pairs "
+        f"with a {CONFIDENCE:.0%} bootstrap interval; p: one-sided Wilcoxon signed-rank on the log ratios.",
+        "",
+        "| claim | statement | pairs | holds | median ratio | 95 % CI | Wilcoxon p | both diverged |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for c in report.claims:
-        lines.append(f"| {c.claim} | {c.statement} | {c.pairs} | {c.holds} ({c.share:.0%}) | {c.median_ratio:.3f} | "
-                     f"{c.ratio_ci_low:.3f}–{c.ratio_ci_high:.3f} | {_fmt_p(c.p_value)} | {c.both_diverged} |")
+        lines.append(
+            f"| {c.claim} | {c.statement} | {c.pairs} | {c.holds} ({c.share:.0%}) | {c.median_ratio:.3f} | "
+            f"{c.ratio_ci_low:.3f}–{c.ratio_ci_high:.3f} | {_fmt_p(c.p_value)} | {c.both_diverged} |"
+        )
     for c in report.claims:
         lines += ["", f"**{c.claim}** by group:", "", "| group | pairs | holds | median ratio |", "|---|---|---|---|"]
         lines += [f"| {g} | {n} | {h} ({h / n:.0%}) | {m:.3f} |" for g, n, h, m in c.breakdown]
-    lines += ["", "**Divergence, saturation and guard** per decoupler (share of flights that diverged, share with a "
-              "rotor at a speed limit at least once, mean share of ticks on the damped inverse):", "",
-              "| decoupler | flights | diverged | saturated | guard |", "|---|---|---|---|---|"]
+    lines += [
+        "",
+        "**Divergence, saturation and guard** per decoupler (share of flights that diverged, share with a "
+        "rotor at a speed limit at least once, mean share of ticks on the damped inverse):",
+        "",
+        "| decoupler | flights | diverged | saturated | guard |",
+        "|---|---|---|---|---|",
+    ]
     lines += [f"| {d} | {n} | {dv:.1%} | {s:.1%} | {g:.2%} |" for d, n, dv, s, g in report.rates]
     if report.medians:
-        lines += ["", "**Median sup error** per gait, world and decoupler [m] (over every period, reference, law and "
-                  "draw):", "", "| gait | world | decoupler | flights | median sup error [m] |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            "**Median sup error** per gait, world and decoupler [m] (over every period, reference, law and draw):",
+            "",
+            "| gait | world | decoupler | flights | median sup error [m] |",
+            "|---|---|---|---|---|",
+        ]
         lines += [f"| {g} | {w} | {d} | {n} | {m:.4g} |" for g, w, d, n, m in report.medians]
     if report.diverged:
         lines += ["", f"**Diverged flights** ({len(report.diverged)}):", ""] + [f"- {d}" for d in report.diverged]
     if report.correlations:
-        lines += ["", "**Rank correlation** (Spearman ρ) of the sup error with each drawn variable, all flights:", "",
-                  "| variable | ρ |", "|---|---|"] + [f"| {v} | {rho:+.3f} |" for v, rho in report.correlations]
+        lines += [
+            "",
+            "**Rank correlation** (Spearman ρ) of the sup error with each drawn variable, all flights:",
+            "",
+            "| variable | ρ |",
+            "|---|---|",
+        ] + [f"| {v} | {rho:+.3f} |" for v, rho in report.correlations]
     if report.figures:
         lines += [""] + [f"![{p.stem}]({p.name})" for p in report.figures]
     return "\n".join(lines) + "\n"
@@ -300,4 +400,3 @@ def report_markdown(report: CampaignReport) -> str:
 def drawn_variables(rows: list[dict]) -> list[str]:
     """The random variables present in ``rows`` (in :data:`VARIABLES` order)."""
     return [v for v in VARIABLES if rows and v in rows[0] and rows[0][v] is not None]
-

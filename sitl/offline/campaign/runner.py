@@ -14,9 +14,9 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator
 
 from tqdm import tqdm
 
@@ -59,7 +59,7 @@ def batch_size(spec: CampaignSpec, flights: int, workers: int) -> int:
 
 
 @contextmanager
-def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
+def dask_client(scheduler: str | None, workers: int) -> Iterator[object]:
     """A client of ``scheduler`` (``tcp://host:port``), or of a new ``LocalCluster`` of ``workers`` processes with
     one thread each; the scheduler retries a task once after its worker dies."""
     import dask
@@ -68,8 +68,13 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
     if scheduler is None:
         print(f"campaign: starting a local cluster of {workers} workers", file=sys.stderr, flush=True)
         with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   host="127.0.0.1", dashboard_address="127.0.0.1:0")  # any free port
+            cluster = LocalCluster(
+                n_workers=workers,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address="127.0.0.1:0",
+            )  # any free port
         try:
             client = Client(cluster)
         except BaseException:  # interrupted while connecting: the workers go too
@@ -86,9 +91,12 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator["object"]:
         if cluster is not None:
             try:
                 cluster.close()
-            except Exception as error:  # noqa: BLE001 - a nanny whose worker is restarting can trip Dask's own close
-                print(f"campaign: closing the local cluster: {type(error).__name__}: {error}; killing its processes",
-                      file=sys.stderr, flush=True)
+            except Exception as error:
+                print(
+                    f"campaign: closing the local cluster: {type(error).__name__}: {error}; killing its processes",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 kill_descendants()
 
 
@@ -111,17 +119,31 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
         client.wait_for_workers(1)  # type: ignore[attr-defined]
         workers = len(client.scheduler_info(n_workers=-1)["workers"])  # type: ignore[attr-defined]
     size = batch_size(spec, len(todo), workers)
-    batches = [todo[i:i + size] for i in range(0, len(todo), size)]
+    batches = [todo[i : i + size] for i in range(0, len(todo), size)]
     failed_before = _failed_count(store)
     done, failed, interrupted = len(stored), failed_before, False
-    bar = tqdm(total=len(plan), initial=len(stored), unit=" flights", file=sys.stderr, disable=progress != "bar",
-               smoothing=0.1)
+    bar = tqdm(
+        total=len(plan), initial=len(stored), unit=" flights", file=sys.stderr, disable=progress != "bar", smoothing=0.1
+    )
     if progress == "lines":
-        print(f"campaign {spec.name}: {len(todo)} flights to fly of {len(plan)} in {len(batches)} tasks on "
-              f"{workers} workers", file=sys.stderr, flush=True)
-    futures = {client.submit(fly_batch, batch, spec.metrics, version, spec.spec_hash,  # type: ignore[attr-defined]
-                             key=f"campaign-{spec.spec_hash}-{batch[0].flight_id}", pure=False): batch
-               for batch in batches}
+        print(
+            f"campaign {spec.name}: {len(todo)} flights to fly of {len(plan)} in {len(batches)} tasks on "
+            f"{workers} workers",
+            file=sys.stderr,
+            flush=True,
+        )
+    futures = {
+        client.submit(
+            fly_batch,
+            batch,
+            spec.metrics,
+            version,
+            spec.spec_hash,  # type: ignore[attr-defined]
+            key=f"campaign-{spec.spec_hash}-{batch[0].flight_id}",
+            pure=False,
+        ): batch
+        for batch in batches
+    }
     interrupt = _Interrupt()
     try:
         with interrupt.installed():
@@ -142,8 +164,17 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
         bar.close()
     if not interrupted:
         store.compact()
-    return RunSummary(len(plan), done, failed, done - len(stored), time.perf_counter() - start, str(store.root), workers,
-                      interrupted, interrupt.signum if interrupted else None)
+    return RunSummary(
+        len(plan),
+        done,
+        failed,
+        done - len(stored),
+        time.perf_counter() - start,
+        str(store.root),
+        workers,
+        interrupted,
+        interrupt.signum if interrupted else None,
+    )
 
 
 class _Interrupt:
@@ -191,7 +222,7 @@ class _Interrupt:
 def _rows_of(future: object, batch: list[PlannedFlight], version: str, spec_hash: str) -> list[dict]:
     try:
         return future.result()  # type: ignore[attr-defined]
-    except Exception as error:  # noqa: BLE001 - KilledWorker after the retry, or a task that could not run
+    except Exception as error:
         return failed_rows(batch, f"{type(error).__name__}: {error}", version, spec_hash)
 
 

@@ -43,10 +43,26 @@ DISTRIBUTIONS = ("uniform", "normal", "seed")
 #: Stored for every flight whatever the spec's ``metrics`` say (the report needs it).
 REQUIRED_METRIC = "sup_error_m"
 #: Metrics a spec may choose (fields of :class:`sitl.closed_loop.FlightOutcome`); the counts are always stored.
-METRICS = ("sup_error_m", "rms_error_m", "saturation_fraction", "attitude_error_rms_rad", "rotor_effort_rms_rad_s2",
-           "nav_position_rms_m", "nav_velocity_rms_m_s", "nav_attitude_rms_rad", "steps_per_s")
-COUNTS = ("singular_events", "clipped_events", "non_finite_events", "rotor_saturated_steps", "refused_setpoints",
-          "tilt_limited_events", "ticks")
+METRICS = (
+    "sup_error_m",
+    "rms_error_m",
+    "saturation_fraction",
+    "attitude_error_rms_rad",
+    "rotor_effort_rms_rad_s2",
+    "nav_position_rms_m",
+    "nav_velocity_rms_m_s",
+    "nav_attitude_rms_rad",
+    "steps_per_s",
+)
+COUNTS = (
+    "singular_events",
+    "clipped_events",
+    "non_finite_events",
+    "rotor_saturated_steps",
+    "refused_setpoints",
+    "tilt_limited_events",
+    "ticks",
+)
 SPEC_SUFFIX = ".toml"
 
 
@@ -54,7 +70,7 @@ class SpecError(ValueError):
     """A campaign spec that cannot be flown; the message names the file and the key."""
 
 
-# --- factors ------------------------------------------------------------------------------------------------------------
+# --- factors ----------------------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -76,16 +92,28 @@ class Cell:
 
 #: Factor name → its default (``tiltrotor-sim fly``'s; ``period_s`` None: the gait's own period).
 FACTOR_DEFAULTS: dict[str, Any] = {
-    "gait": "walk", "period_s": None, "scale": "analysis", "decoupler": "modified", "law": "exact",
-    "feedforward": "preview", "reference": "circle", "world": "ideal", "nav": "truth", "position_loop": "pd",
+    "gait": "walk",
+    "period_s": None,
+    "scale": "analysis",
+    "decoupler": "modified",
+    "law": "exact",
+    "feedforward": "preview",
+    "reference": "circle",
+    "world": "ideal",
+    "nav": "truth",
+    "position_loop": "pd",
 }
 _FACTOR_CHOICES: dict[str, tuple[str, ...]] = {
-    "decoupler": tuple(DECOUPLERS), "law": tuple(LAWS), "feedforward": tuple(FEEDFORWARDS),
-    "reference": tuple(r for r in REFERENCES), "nav": tuple(NAV_MODES), "position_loop": tuple(POSITION_LOOPS),
+    "decoupler": tuple(DECOUPLERS),
+    "law": tuple(LAWS),
+    "feedforward": tuple(FEEDFORWARDS),
+    "reference": tuple(r for r in REFERENCES),
+    "nav": tuple(NAV_MODES),
+    "position_loop": tuple(POSITION_LOOPS),
 }
 
 
-# --- random variables ---------------------------------------------------------------------------------------------------
+# --- random variables -------------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -107,8 +135,9 @@ VARIABLES: dict[str, Variable] = {
     "mismatch_mass": Variable("relative error of the autopilot's mass", -0.9, 9.0),
     "mismatch_inertia": Variable("relative error of the autopilot's inertia", -0.9, 9.0),
     "mismatch_thrust_coefficient": Variable("relative error of the autopilot's thrust coefficient", -0.9, 9.0),
-    "mismatch_drag_torque_coefficient": Variable("relative error of the autopilot's drag-torque coefficient",
-                                                 -0.9, 9.0),
+    "mismatch_drag_torque_coefficient": Variable(
+        "relative error of the autopilot's drag-torque coefficient", -0.9, 9.0
+    ),
     "mismatch_arm_length": Variable("relative error of the autopilot's arm length", -0.9, 9.0),
     "cog_offset_x_m": Variable("centre-of-gravity offset, body x forward [m]", -0.1, 0.1),
     "cog_offset_y_m": Variable("centre-of-gravity offset, body y left [m]", -0.1, 0.1),
@@ -158,15 +187,23 @@ class Draw:
 
     def world(self, base: WorldProfile) -> WorldProfile:
         """``base`` with the drawn wind and model errors in place."""
-        wind = {key: value for key, value in (("speed_m_s", self.wind_speed_m_s),
-                                              ("direction_deg", self.wind_direction_deg),
-                                              ("vertical_m_s", self.wind_vertical_m_s),
-                                              ("turbulence", self.turbulence_sigma_m_s),
-                                              ("seed", self.turbulence_seed)) if value is not None}
+        wind = {
+            key: value
+            for key, value in (
+                ("speed_m_s", self.wind_speed_m_s),
+                ("direction_deg", self.wind_direction_deg),
+                ("vertical_m_s", self.wind_vertical_m_s),
+                ("turbulence", self.turbulence_sigma_m_s),
+                ("seed", self.turbulence_seed),
+            )
+            if value is not None
+        }
         world = base.with_wind(**wind) if wind else base
-        mismatch = {key: getattr(self, f"mismatch_{key}") for key in ("mass", "inertia", "thrust_coefficient",
-                                                                       "drag_torque_coefficient", "arm_length")
-                    if getattr(self, f"mismatch_{key}") is not None}
+        mismatch = {
+            key: getattr(self, f"mismatch_{key}")
+            for key in ("mass", "inertia", "thrust_coefficient", "drag_torque_coefficient", "arm_length")
+            if getattr(self, f"mismatch_{key}") is not None
+        }
         offsets = (self.cog_offset_x_m, self.cog_offset_y_m, self.cog_offset_z_m)
         if any(v is not None for v in offsets):
             base_cog = world.mismatch.cog_offset_m
@@ -178,7 +215,7 @@ class Draw:
         return {name: getattr(self, name) for name in VARIABLES if getattr(self, name) is not None}
 
 
-# --- the plan -----------------------------------------------------------------------------------------------------------
+# --- the plan ---------------------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -245,8 +282,9 @@ class CampaignSpec:
             units = rng.random((self.draws, len(continuous)))
         draws = []
         for i in range(self.draws):
-            values: dict[str, Any] = {name: self.random[name].value(float(units[i, j]))
-                                      for j, name in enumerate(continuous)}
+            values: dict[str, Any] = {
+                name: self.random[name].value(float(units[i, j])) for j, name in enumerate(continuous)
+            }
             for name in seeds:
                 stream = np.random.SeedSequence([self.seed, zlib.crc32(name.encode()), i])
                 values[name] = int(stream.generate_state(1, np.uint32)[0])
@@ -261,9 +299,21 @@ class CampaignSpec:
             chosen = dict(zip(names, values))
             gait = self.gaits[chosen["gait"]]
             period = gait.period_s if chosen["period_s"] is None else chosen["period_s"]
-            cells.append(Cell(index, chosen["gait"], float(period), self._scale(chosen["scale"], chosen["gait"]),
-                              chosen["decoupler"], chosen["law"], chosen["feedforward"], chosen["reference"],
-                              chosen["world"], chosen["nav"], chosen["position_loop"]))
+            cells.append(
+                Cell(
+                    index,
+                    chosen["gait"],
+                    float(period),
+                    self._scale(chosen["scale"], chosen["gait"]),
+                    chosen["decoupler"],
+                    chosen["law"],
+                    chosen["feedforward"],
+                    chosen["reference"],
+                    chosen["world"],
+                    chosen["nav"],
+                    chosen["position_loop"],
+                )
+            )
         return cells
 
     def _scale(self, policy: str | int, gait: str) -> int:
@@ -282,8 +332,11 @@ class CampaignSpec:
             gait = self.gaits[cell.gait].with_period(cell.period_s).with_scale(cell.scale)
             world = self.worlds[cell.world]
             for draw in draws:
-                flights.append(PlannedFlight(f"{digest}-c{cell.index:05d}-d{draw.index:04d}", cell, draw,
-                                             self.duration_s, gait, world))
+                flights.append(
+                    PlannedFlight(
+                        f"{digest}-c{cell.index:05d}-d{draw.index:04d}", cell, draw, self.duration_s, gait, world
+                    )
+                )
         return flights
 
 
@@ -291,7 +344,7 @@ def _content(data: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in data.items() if k != "source"}
 
 
-# --- parsing ------------------------------------------------------------------------------------------------------------
+# --- parsing ----------------------------------------------------------------------------------------------------------
 
 
 def _number(value: object, where: str, low: float = -math.inf, high: float = math.inf) -> float:
@@ -319,8 +372,7 @@ def _parse_campaign(data: object, source: str) -> dict[str, Any]:
     where = f"{source} [campaign]"
     if not isinstance(data, dict):
         raise SpecError(f"{source}: needs a [campaign] table with duration_s and draws")
-    _unknown(data, ("name", "description", "duration_s", "draws", "sampler", "seed", "metrics", "batch_flights"),
-             where)
+    _unknown(data, ("name", "description", "duration_s", "draws", "sampler", "seed", "metrics", "batch_flights"), where)
     for key in ("duration_s", "draws"):
         if key not in data:
             raise SpecError(f"{where}: {key} is required")
@@ -338,16 +390,20 @@ def _parse_campaign(data: object, source: str) -> dict[str, Any]:
             raise SpecError(f"{where}: metrics: unknown metric {metric!r}; known: {', '.join(METRICS)}")
     chosen = tuple(m for m in METRICS if m in metrics or m == REQUIRED_METRIC)
     return {
-        "name": data.get("name", Path(source).stem), "description": data.get("description", ""),
+        "name": data.get("name", Path(source).stem),
+        "description": data.get("description", ""),
         "duration_s": _number(data["duration_s"], f"{where}: duration_s", 0.01, 3600.0),
-        "draws": _integer(data["draws"], f"{where}: draws", 1, 100_000), "sampler": sampler,
-        "seed": _integer(data.get("seed", 0), f"{where}: seed", 0, 2**63 - 1), "metrics": chosen,
+        "draws": _integer(data["draws"], f"{where}: draws", 1, 100_000),
+        "sampler": sampler,
+        "seed": _integer(data.get("seed", 0), f"{where}: seed", 0, 2**63 - 1),
+        "metrics": chosen,
         "batch_flights": _integer(data.get("batch_flights", 0), f"{where}: batch_flights", 0, 10_000),
     }
 
 
-def _parse_factors(data: object, source: str, base: Path) -> tuple[dict[str, tuple[Any, ...]], dict[str, Gait],
-                                                                   dict[str, WorldProfile]]:
+def _parse_factors(
+    data: object, source: str, base: Path
+) -> tuple[dict[str, tuple[Any, ...]], dict[str, Gait], dict[str, WorldProfile]]:
     where = f"{source} [factors]"
     if not isinstance(data, dict):
         raise SpecError(f"{where} must be a table, got {data!r}")
@@ -400,8 +456,9 @@ def _analysis_scales(factors: dict[str, tuple[Any, ...]], gaits: dict[str, Gait]
         try:
             scales[name] = flying_scale(gait)
         except ValueError as error:
-            raise SpecError(f"{source} [factors]: scale analysis for gait {name!r}: {error}; give an integer "
-                            "scale") from None
+            raise SpecError(
+                f"{source} [factors]: scale analysis for gait {name!r}: {error}; give an integer scale"
+            ) from None
     return scales
 
 
@@ -427,8 +484,10 @@ def _parse_random(data: object, source: str) -> dict[str, Distribution]:
         if kind not in DISTRIBUTIONS:
             raise SpecError(f"{where}: distribution must be one of {', '.join(DISTRIBUTIONS)}, got {kind!r}")
         if variable.is_seed != (kind == "seed"):
-            raise SpecError(f"{where}: distribution must be {'seed' if variable.is_seed else 'uniform or normal'} "
-                            f"for {name}, got {kind!r}")
+            raise SpecError(
+                f"{where}: distribution must be {'seed' if variable.is_seed else 'uniform or normal'} "
+                f"for {name}, got {kind!r}"
+            )
         keys = {"uniform": ("low", "high"), "normal": ("mean", "std"), "seed": ()}[kind]
         _unknown(body, ("distribution", *keys), where)
         for key in keys:
@@ -446,9 +505,11 @@ def _parse_random(data: object, source: str) -> dict[str, Distribution]:
         else:
             lo, hi = variable.low, variable.high
         if lo < variable.low or hi > variable.high:
-            raise SpecError(f"{where}: draws must stay in [{variable.low:g}, {variable.high:g}] "
-                            f"({variable.description}); this distribution reaches [{lo:g}, {hi:g}]"
-                            + (" within 6 std" if kind == "normal" else ""))
+            raise SpecError(
+                f"{where}: draws must stay in [{variable.low:g}, {variable.high:g}] "
+                f"({variable.description}); this distribution reaches [{lo:g}, {hi:g}]"
+                + (" within 6 std" if kind == "normal" else "")
+            )
         random[name] = Distribution(kind, **values)
     return random
 
@@ -458,9 +519,15 @@ def parse_spec(data: dict[str, Any], source: str, base: Path = Path(".")) -> Cam
     _unknown(data, ("campaign", "factors", "random"), source)
     campaign = _parse_campaign(data.get("campaign"), source)
     factors, gaits, worlds = _parse_factors(data.get("factors", {}), source, base)
-    return CampaignSpec(**campaign, factors=factors, random=_parse_random(data.get("random", {}), source),
-                        source=source, gaits=gaits, worlds=worlds,
-                        analysis_scales=_analysis_scales(factors, gaits, source))
+    return CampaignSpec(
+        **campaign,
+        factors=factors,
+        random=_parse_random(data.get("random", {}), source),
+        source=source,
+        gaits=gaits,
+        worlds=worlds,
+        analysis_scales=_analysis_scales(factors, gaits, source),
+    )
 
 
 def load_spec(path: Path | str) -> CampaignSpec:

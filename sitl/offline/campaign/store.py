@@ -39,16 +39,35 @@ class StoreError(ValueError):
 
 def row_schema(spec: CampaignSpec) -> pa.Schema:
     """The columns of a row (docs/campaigns.md): identity, factors, draws, metrics, counts, bookkeeping."""
-    columns = [("flight_id", _STRING), ("cell", pa.int64()), ("draw", pa.int64()), ("gait", _STRING),
-               ("period_s", pa.float64()), ("scale", pa.int64()), ("decoupler", _STRING), ("law", _STRING),
-               ("feedforward", _STRING), ("reference", _STRING), ("world", _STRING), ("nav", _STRING),
-               ("position_loop", _STRING), ("duration_s", pa.float64())]
-    columns += [(name, pa.int64() if VARIABLES[name].is_seed else pa.float64())
-                for name in VARIABLES if name in spec.random]
+    columns = [
+        ("flight_id", _STRING),
+        ("cell", pa.int64()),
+        ("draw", pa.int64()),
+        ("gait", _STRING),
+        ("period_s", pa.float64()),
+        ("scale", pa.int64()),
+        ("decoupler", _STRING),
+        ("law", _STRING),
+        ("feedforward", _STRING),
+        ("reference", _STRING),
+        ("world", _STRING),
+        ("nav", _STRING),
+        ("position_loop", _STRING),
+        ("duration_s", pa.float64()),
+    ]
+    columns += [
+        (name, pa.int64() if VARIABLES[name].is_seed else pa.float64()) for name in VARIABLES if name in spec.random
+    ]
     columns += [(metric, pa.float64()) for metric in spec.metrics]
     columns += [(count, pa.int64()) for count in COUNTS]
-    columns += [("status", _STRING), ("reason", _STRING), ("wall_s", pa.float64()), ("worker", _STRING),
-                ("version", _STRING), ("spec_hash", _STRING)]
+    columns += [
+        ("status", _STRING),
+        ("reason", _STRING),
+        ("wall_s", pa.float64()),
+        ("worker", _STRING),
+        ("version", _STRING),
+        ("spec_hash", _STRING),
+    ]
     return pa.schema(columns)
 
 
@@ -60,7 +79,7 @@ class CampaignStore:
     schema: pa.Schema
 
     @classmethod
-    def open(cls, root: Path, spec: CampaignSpec, spec_text: str, version: str, resume: bool) -> "CampaignStore":
+    def open(cls, root: Path, spec: CampaignSpec, spec_text: str, version: str, resume: bool) -> CampaignStore:
         """Create ``root`` for ``spec``, or (``resume``) reopen it; refuses a folder of another campaign, or one
         that already has rows when not resuming."""
         manifest_path = root / MANIFEST
@@ -71,20 +90,29 @@ class CampaignStore:
             except (OSError, ValueError, KeyError, TypeError) as error:
                 raise StoreError(f"{manifest_path}: not a campaign manifest ({error})") from None
             if stored_hash != spec.spec_hash:
-                raise StoreError(f"{root} holds campaign {manifest.get('name')!r} with spec hash {stored_hash}; "
-                                 f"this spec's hash is {spec.spec_hash} (a changed spec, gait or world): use a new "
-                                 "--out")
+                raise StoreError(
+                    f"{root} holds campaign {manifest.get('name')!r} with spec hash {stored_hash}; "
+                    f"this spec's hash is {spec.spec_hash} (a changed spec, gait or world): use a new "
+                    "--out"
+                )
             if not resume:
-                raise StoreError(f"{root} already holds this campaign; pass --resume to fly only the missing "
-                                 "flights, or use a new --out")
+                raise StoreError(
+                    f"{root} already holds this campaign; pass --resume to fly only the missing "
+                    "flights, or use a new --out"
+                )
         elif root.exists() and any(root.iterdir()):
             raise StoreError(f"{root} exists and is not a campaign folder (no {MANIFEST}); use a new --out")
         (root / FLIGHTS).mkdir(parents=True, exist_ok=True)
         recover(root)
         if not manifest_path.exists():
             (root / SPEC_COPY).write_text(spec_text, encoding="utf-8")
-            manifest = {"name": spec.name, "spec_hash": spec.spec_hash, "version": version,
-                        "flights_total": spec.flights_total, "source": spec.source}
+            manifest = {
+                "name": spec.name,
+                "spec_hash": spec.spec_hash,
+                "version": version,
+                "flights_total": spec.flights_total,
+                "source": spec.source,
+            }
             _write_atomically(manifest_path, json.dumps(manifest, indent=1).encode())
         return cls(root, row_schema(spec))
 
