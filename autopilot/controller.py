@@ -39,6 +39,10 @@ from autopilot.decoupler import (
     raw_feedforward_at,
 )
 from autopilot.feedback_linearization import (
+    CH_PITCH,
+    CH_ROLL,
+    CH_YAW,
+    CH_Z,
     GUARD_CLIPPED,
     GUARD_DAMPED,
     GUARD_NON_FINITE,
@@ -48,7 +52,7 @@ from autopilot.feedback_linearization import (
     new_linearization_workspace,
     nominal_row_scale,
 )
-from autopilot.gains import SEED_CONTROL, ControlGains, ControlSpec, design_gains
+from autopilot.gains import GAIN_D, GAIN_I, GAIN_P, SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, stage
 from autopilot.navigation import NAV_R00, NAV_R10, NAV_SIZE, NAV_VX, NAV_VY, NAV_X, NAV_Y, NavigationState
@@ -166,13 +170,9 @@ def horizontal_acceleration(
     ey = setpoint[SETPOINT_Y] - nav[NAV_Y]
     evx = setpoint[SETPOINT_VX] - nav[NAV_VX]
     evy = setpoint[SETPOINT_VY] - nav[NAV_VY]
-    k = gains.position
-    if gains.position_integral:
-        ax = setpoint[SETPOINT_AX] + k[0] * memory.position_integral[0] + k[1] * ex + k[2] * evx
-        ay = setpoint[SETPOINT_AY] + k[0] * memory.position_integral[1] + k[1] * ey + k[2] * evy
-    else:
-        ax = setpoint[SETPOINT_AX] + k[0] * ex + k[1] * evx
-        ay = setpoint[SETPOINT_AY] + k[0] * ey + k[1] * evy
+    k = gains.position  # (k_i = 0 in a PD loop, whose integral stays 0)
+    ax = setpoint[SETPOINT_AX] + k[GAIN_I] * memory.position_integral[0] + k[GAIN_P] * ex + k[GAIN_D] * evx
+    ay = setpoint[SETPOINT_AY] + k[GAIN_I] * memory.position_integral[1] + k[GAIN_P] * ey + k[GAIN_D] * evy
     norm = math.sqrt(ax * ax + ay * ay)
     limit = gains.max_horizontal_accel_m_s2
     if norm > limit:
@@ -203,17 +203,17 @@ def desired_attitude(
     (2, 3)) of the conventional command, plus the gait feed-forward when ``modified``, limited to ``max_tilt_rad``
     (derivatives zeroed and the tick counted when limited). ``filtered`` (4,), ``gait_term`` (2, 4): scratch.
     (Arrays, not the config and memory tuples, as arguments: numba inlines those at a cost of ~300 ns a tick.)"""
-    filter_derivatives(filt, filter_state[0], roll_cmd, filtered)
+    filter_derivatives(filt, filter_state[CH_ROLL], roll_cmd, filtered)
     for order in range(4):
-        desired[order, 0] = filtered[order]
-    filter_derivatives(filt, filter_state[1], pitch_cmd, filtered)
+        desired[order, CH_ROLL] = filtered[order]
+    filter_derivatives(filt, filter_state[CH_PITCH], pitch_cmd, filtered)
     for order in range(4):
-        desired[order, 1] = filtered[order]
+        desired[order, CH_PITCH] = filtered[order]
     if modified:
         feedforward_at(feedforward, time_s, gait_term)
         for order in range(4):
-            desired[order, 0] += gait_term[0, order]
-            desired[order, 1] += gait_term[1, order]
+            desired[order, CH_ROLL] += gait_term[CH_ROLL, order]
+            desired[order, CH_PITCH] += gait_term[CH_PITCH, order]
     for axis in range(2):
         if abs(desired[0, axis]) > max_tilt_rad:
             desired[0, axis] = max_tilt_rad if desired[0, axis] > 0.0 else -max_tilt_rad
@@ -225,14 +225,14 @@ def desired_attitude(
 @inner_stage
 def desired_yaw_and_altitude(setpoint: np.ndarray, desired: np.ndarray) -> None:
     """Stage 3c: ψ_d, ψ̇_d and Z_d, Ż_d, Z̈_d straight from the setpoint into ``desired`` columns 2, 3."""
-    desired[0, 2] = setpoint[SETPOINT_YAW]
-    desired[1, 2] = setpoint[SETPOINT_YAW_RATE]
-    desired[2, 2] = 0.0
-    desired[3, 2] = 0.0
-    desired[0, 3] = setpoint[SETPOINT_Z]
-    desired[1, 3] = setpoint[SETPOINT_VZ]
-    desired[2, 3] = setpoint[SETPOINT_AZ]
-    desired[3, 3] = 0.0
+    desired[0, CH_YAW] = setpoint[SETPOINT_YAW]
+    desired[1, CH_YAW] = setpoint[SETPOINT_YAW_RATE]
+    desired[2, CH_YAW] = 0.0
+    desired[3, CH_YAW] = 0.0
+    desired[0, CH_Z] = setpoint[SETPOINT_Z]
+    desired[1, CH_Z] = setpoint[SETPOINT_VZ]
+    desired[2, CH_Z] = setpoint[SETPOINT_AZ]
+    desired[3, CH_Z] = 0.0
 
 
 @inner_stage
@@ -280,8 +280,8 @@ def autopilot_step(
         pitch_cmd += pitch_ff
         preview = False
     if memory.started[0] == 0.0:  # the command filter starts at the first command
-        filter_state[0, 0] = roll_cmd
-        filter_state[1, 0] = pitch_cmd
+        filter_state[CH_ROLL, 0] = roll_cmd
+        filter_state[CH_PITCH, 0] = pitch_cmd
         memory.started[0] = 1.0
     desired_attitude(
         filt,
@@ -319,14 +319,14 @@ def autopilot_step(
         rotor_accel,
     )
     count_guards(memory.counters, flags)
-    filter_advance(filt, filter_state[0], roll_cmd)
-    filter_advance(filt, filter_state[1], pitch_cmd)
+    filter_advance(filt, filter_state[CH_ROLL], roll_cmd)
+    filter_advance(filt, filter_state[CH_PITCH], pitch_cmd)
 
     for i in range(4):
         out[OUT_U1 + i] = rotor_accel[i]
-    out[OUT_DESIRED_ROLL] = desired[0, 0]
-    out[OUT_DESIRED_PITCH] = desired[0, 1]
-    out[OUT_DESIRED_YAW] = desired[0, 2]
+    out[OUT_DESIRED_ROLL] = desired[0, CH_ROLL]
+    out[OUT_DESIRED_PITCH] = desired[0, CH_PITCH]
+    out[OUT_DESIRED_YAW] = desired[0, CH_YAW]
     out[OUT_DET] = det
     out[OUT_FLAGS] = flags
 

@@ -36,8 +36,9 @@ from autopilot.airframe import (
     torque_matrix,
 )
 from autopilot.frames import euler_from_rotation_entries, wrap_angle
-from autopilot.gains import ControlGains
+from autopilot.gains import GAIN_K0, GAIN_K1, GAIN_K2, ControlGains
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.linalg import solve4
 from autopilot.navigation import (
     NAV_P,
@@ -57,6 +58,12 @@ from autopilot.vehicle_parameters import VehicleParameters
 
 PAPER = 0
 EXACT = 1
+
+# The law's output channels y = (φ, θ, ψ, Z): the columns of its (4, 4) desired and output arrays, whose rows are the
+# derivative orders (y, ẏ, ÿ, y⃛ or b), docs/control.md.
+CHANNEL = Layout("output channel", roll=1, pitch=1, yaw=1, z=1)
+CH_ROLL, CH_PITCH, CH_YAW, CH_Z = (b.start for b in CHANNEL.blocks)
+CHANNEL_COUNT = CHANNEL.size
 LAWS: dict[str, int] = {"paper": PAPER, "exact": EXACT}
 
 # Flags returned by :func:`linearizing_control`.
@@ -119,13 +126,13 @@ def _altitude_channel(
     r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
     p, q, r = nav[NAV_P], nav[NAV_Q], nav[NAV_R]
     inv_m = 1.0 / params.mass_kg
-    outputs[0, 3] = nav[NAV_Z]
-    outputs[1, 3] = nav[NAV_VZ]
-    outputs[2, 3] = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
+    outputs[0, CH_Z] = nav[NAV_Z]
+    outputs[1, CH_Z] = nav[NAV_VZ]
+    outputs[2, CH_Z] = (r20 * fx + r21 * fy + r22 * fz) * inv_m - params.gravity_m_s2
     cx = q * fz - r * fy
     cy = r * fx - p * fz
     cz = p * fy - q * fx
-    outputs[3, 3] = (r20 * (cx + wrench_rate[0]) + r21 * (cy + wrench_rate[1]) + r22 * (cz + wrench_rate[2])) * inv_m
+    outputs[3, CH_Z] = (r20 * (cx + wrench_rate[0]) + r21 * (cy + wrench_rate[1]) + r22 * (cz + wrench_rate[2])) * inv_m
     for j in range(4):
         decoupling[3, j] = (r20 * force[0, j] + r21 * force[1, j] + r22 * force[2, j]) * inv_m * gain[j]
 
@@ -165,18 +172,18 @@ def _paper_attitude(
     """The paper law's attitude model: body rates taken as Euler rates, no gyroscopic term, α̇ = 0, W = I (no drift);
     A's attitude rows I⁻¹ τ · 2 diag|ϖ|."""
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
-    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(
+    outputs[0, CH_ROLL], outputs[0, CH_PITCH], outputs[0, CH_YAW] = euler_from_rotation_entries(
         nav[NAV_R00], nav[NAV_R10], nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
     )
-    outputs[1, 0] = nav[NAV_P]
-    outputs[1, 1] = nav[NAV_Q]
-    outputs[1, 2] = nav[NAV_R]
-    outputs[2, 0] = wrench[3] / ixx
-    outputs[2, 1] = wrench[4] / iyy
-    outputs[2, 2] = wrench[5] / izz
-    outputs[3, 0] = 0.0
-    outputs[3, 1] = 0.0
-    outputs[3, 2] = 0.0
+    outputs[1, CH_ROLL] = nav[NAV_P]
+    outputs[1, CH_PITCH] = nav[NAV_Q]
+    outputs[1, CH_YAW] = nav[NAV_R]
+    outputs[2, CH_ROLL] = wrench[3] / ixx
+    outputs[2, CH_PITCH] = wrench[4] / iyy
+    outputs[2, CH_YAW] = wrench[5] / izz
+    outputs[3, CH_ROLL] = 0.0
+    outputs[3, CH_PITCH] = 0.0
+    outputs[3, CH_YAW] = 0.0
     for j in range(4):
         decoupling[0, j] = torque[0, j] / ixx * gain[j]
         decoupling[1, j] = torque[1, j] / iyy * gain[j]
@@ -229,18 +236,20 @@ def _exact_attitude(
     thdd = bd
     add = phidd * b + 2.0 * phid * bd + phid * phid * a + sphi * qdd + cphi * rdd
     bdd = -phidd * a - 2.0 * phid * ad + phid * phid * b + cphi * qdd - sphi * rdd
-    outputs[0, 0], outputs[0, 1], outputs[0, 2] = euler_from_rotation_entries(nav[NAV_R00], nav[NAV_R10], r20, r21, r22)
-    outputs[1, 0] = phid
-    outputs[1, 1] = thd
-    outputs[1, 2] = a * sec
-    outputs[2, 0] = phidd
-    outputs[2, 1] = thdd
-    outputs[2, 2] = ad * sec + a * sec * tth * thd
-    outputs[3, 0] = (
+    outputs[0, CH_ROLL], outputs[0, CH_PITCH], outputs[0, CH_YAW] = euler_from_rotation_entries(
+        nav[NAV_R00], nav[NAV_R10], r20, r21, r22
+    )
+    outputs[1, CH_ROLL] = phid
+    outputs[1, CH_PITCH] = thd
+    outputs[1, CH_YAW] = a * sec
+    outputs[2, CH_ROLL] = phidd
+    outputs[2, CH_PITCH] = thdd
+    outputs[2, CH_YAW] = ad * sec + a * sec * tth * thd
+    outputs[3, CH_ROLL] = (
         pdd + 2.0 * sec * sec * tth * thd * thd * a + sec * sec * thdd * a + 2.0 * sec * sec * thd * ad + tth * add
     )
-    outputs[3, 1] = bdd
-    outputs[3, 2] = (
+    outputs[3, CH_PITCH] = bdd
+    outputs[3, CH_YAW] = (
         add * sec
         + 2.0 * ad * sec * tth * thd
         + a * (sec * tth * tth + sec * sec * sec) * thd * thd
@@ -322,13 +331,11 @@ def linearizing_control(
     residual = work.vectors[0]
     attitude_gain = gains.attitude
     altitude_gain = gains.altitude
-    for c in range(4):
-        if c == 3:
-            k0, k1, k2 = altitude_gain[0], altitude_gain[1], altitude_gain[2]
-        else:
-            k0, k1, k2 = attitude_gain[0], attitude_gain[1], attitude_gain[2]
+    for c in range(CHANNEL_COUNT):
+        gain = altitude_gain if c == CH_Z else attitude_gain
+        k0, k1, k2 = gain[GAIN_K0], gain[GAIN_K1], gain[GAIN_K2]
         error = desired[0, c] - outputs[0, c]
-        if c == 2:
+        if c == CH_YAW:
             error = wrap_angle(error)
         v = desired[3, c] + k2 * (desired[2, c] - outputs[2, c]) + k1 * (desired[1, c] - outputs[1, c]) + k0 * error
         residual[c] = v - outputs[3, c]

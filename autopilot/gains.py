@@ -11,6 +11,15 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.layout import Layout
+
+#: Gains of a triple-integrator channel (attitude, altitude): k₀ on the error e, k₁ on ė, k₂ on ë.
+OUTPUT_GAIN = Layout("output channel gains", error=1, rate=1, acceleration=1)
+GAIN_K0, GAIN_K1, GAIN_K2 = OUTPUT_GAIN.error.start, OUTPUT_GAIN.rate.start, OUTPUT_GAIN.acceleration.start
+#: Gains of the horizontal position loop: k_i on ∫e (0 for a PD loop), k_p on e, k_d on ė.
+POSITION_GAIN = Layout("position gains", integral=1, proportional=1, derivative=1)
+GAIN_I, GAIN_P, GAIN_D = POSITION_GAIN.integral.start, POSITION_GAIN.proportional.start, POSITION_GAIN.derivative.start
+
 
 class ControlSpec(NamedTuple):
     """Closed-loop specifications of the autopilot; :func:`design_gains` turns them into gains.
@@ -50,8 +59,9 @@ POSITION_LOOPS: dict[str, ControlSpec] = {
 class ControlGains(NamedTuple):
     """Feedback gains per channel, lowest derivative first.
 
-    ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e for φ, θ, ψ; ``altitude``: the same for Z;
-    ``position``: (k_p, k_d) or (k_i, k_p, k_d) of the horizontal acceleration command;
+    ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e for φ, θ, ψ; ``altitude``: the same for Z
+    (``OUTPUT_GAIN``); ``position``: (k_i, k_p, k_d) of the horizontal acceleration command (``POSITION_GAIN``; k_i
+    = 0 for the PD loop, ``position_integral`` False);
     plus the limits and guard settings of the :class:`ControlSpec` they came from.
     """
 
@@ -90,6 +100,13 @@ def place_chain(poles: Sequence[float]) -> np.ndarray:
     return np.asarray(control.acker(a, b, poles), dtype=np.float64).reshape(-1)
 
 
+def _position_gains(chain: np.ndarray) -> np.ndarray:
+    """(k_i, k_p, k_d) from the placed chain's gains: 3 (PID) as they are, 2 (PD) with k_i = 0."""
+    out = np.zeros(POSITION_GAIN.size)
+    out[POSITION_GAIN.size - chain.size :] = chain
+    return out
+
+
 def design_gains(spec: ControlSpec) -> ControlGains:
     """Gains meeting ``spec``: pole placement (python-control's Ackermann formula) on each chain of integrators."""
     if len(spec.attitude_poles_rad_s) != 3 or len(spec.altitude_poles_rad_s) != 3:
@@ -110,7 +127,7 @@ def design_gains(spec: ControlSpec) -> ControlGains:
     return ControlGains(
         attitude=place_chain(spec.attitude_poles_rad_s),
         altitude=place_chain(spec.altitude_poles_rad_s),
-        position=place_chain(spec.position_poles_rad_s),
+        position=_position_gains(place_chain(spec.position_poles_rad_s)),
         position_integral=len(spec.position_poles_rad_s) == 3,
         command_filter_bandwidth_rad_s=float(spec.command_filter_bandwidth_rad_s),
         max_tilt_rad=float(spec.max_tilt_rad),

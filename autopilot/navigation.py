@@ -14,20 +14,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NAV_POSITION = 0  # 3: world position [m]
-NAV_VELOCITY = 3  # 3: world velocity [m/s]
-NAV_ROTATION = 6  # 9: ᵂR, row-major
-NAV_BODY_RATE = 15  # 3: body angular velocity ω = (p, q, r) [rad/s]
-NAV_ROTOR_SPEED = 18  # 4: signed rotor speeds ϖ₁..ϖ₄ [rad/s] (ESC telemetry)
-NAV_SIZE = 22
+from autopilot.layout import Layout
 
-# Single entries the control law reads by name.
-NAV_X, NAV_Y, NAV_Z = NAV_POSITION, NAV_POSITION + 1, NAV_POSITION + 2
-NAV_VX, NAV_VY, NAV_VZ = NAV_VELOCITY, NAV_VELOCITY + 1, NAV_VELOCITY + 2
-NAV_R00, NAV_R01, NAV_R02 = NAV_ROTATION, NAV_ROTATION + 1, NAV_ROTATION + 2
-NAV_R10, NAV_R11, NAV_R12 = NAV_ROTATION + 3, NAV_ROTATION + 4, NAV_ROTATION + 5
-NAV_R20, NAV_R21, NAV_R22 = NAV_ROTATION + 6, NAV_ROTATION + 7, NAV_ROTATION + 8
-NAV_P, NAV_Q, NAV_R = NAV_BODY_RATE, NAV_BODY_RATE + 1, NAV_BODY_RATE + 2
+NAV = Layout(
+    "navigation",
+    position=3,  # world position [m]
+    velocity=3,  # world velocity [m/s]
+    rotation=9,  # ᵂR, row-major
+    body_rate=3,  # body angular velocity ω = (p, q, r) [rad/s]
+    rotor_speed=4,  # signed rotor speeds ϖ₁..ϖ₄ [rad/s] (ESC telemetry)
+)
+NAV_POSITION, NAV_VELOCITY, NAV_ROTATION = NAV.position.start, NAV.velocity.start, NAV.rotation.start
+NAV_BODY_RATE, NAV_ROTOR_SPEED = NAV.body_rate.start, NAV.rotor_speed.start
+NAV_SIZE = NAV.size
+# Single entries by name.
+NAV_X, NAV_Y, NAV_Z = (NAV.position.at(i) for i in range(3))
+NAV_VX, NAV_VY, NAV_VZ = (NAV.velocity.at(i) for i in range(3))
+NAV_R00, NAV_R01, NAV_R02, NAV_R10, NAV_R11, NAV_R12, NAV_R20, NAV_R21, NAV_R22 = (NAV.rotation.at(i) for i in range(9))
+NAV_P, NAV_Q, NAV_R = (NAV.body_rate.at(i) for i in range(3))
 
 
 @dataclass(frozen=True)
@@ -44,11 +48,11 @@ class NavigationState:
     def to_array(self) -> np.ndarray:
         """The flat layout (NAV_SIZE,)."""
         out = np.empty(NAV_SIZE)
-        out[NAV_POSITION : NAV_POSITION + 3] = self.position_m
-        out[NAV_VELOCITY : NAV_VELOCITY + 3] = self.velocity_m_s
-        out[NAV_ROTATION : NAV_ROTATION + 9] = np.asarray(self.rotation, dtype=np.float64).reshape(9)
-        out[NAV_BODY_RATE : NAV_BODY_RATE + 3] = self.body_rate_rad_s
-        out[NAV_ROTOR_SPEED : NAV_ROTOR_SPEED + 4] = self.rotor_speed_rad_s
+        out[NAV.position.slice] = self.position_m
+        out[NAV.velocity.slice] = self.velocity_m_s
+        out[NAV.rotation.slice] = np.asarray(self.rotation, dtype=np.float64).reshape(9)
+        out[NAV.body_rate.slice] = self.body_rate_rad_s
+        out[NAV.rotor_speed.slice] = self.rotor_speed_rad_s
         return out
 
     @classmethod
@@ -56,9 +60,9 @@ class NavigationState:
         """Named copy of a flat navigation state."""
         v = np.array(values, dtype=np.float64).reshape(NAV_SIZE)
         return cls(
-            v[NAV_POSITION : NAV_POSITION + 3],
-            v[NAV_VELOCITY : NAV_VELOCITY + 3],
-            v[NAV_ROTATION : NAV_ROTATION + 9].reshape(3, 3),
-            v[NAV_BODY_RATE : NAV_BODY_RATE + 3],
-            v[NAV_ROTOR_SPEED : NAV_ROTOR_SPEED + 4],
+            v[NAV.position.slice],
+            v[NAV.velocity.slice],
+            v[NAV.rotation.slice].reshape(3, 3),
+            v[NAV.body_rate.slice],
+            v[NAV.rotor_speed.slice],
         )

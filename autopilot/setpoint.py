@@ -11,17 +11,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Flat layout.
-SETPOINT_POSITION = slice(0, 3)  # world position [m], Z up
-SETPOINT_VELOCITY = slice(3, 6)  # world velocity [m/s]
-SETPOINT_ACCELERATION = slice(6, 9)  # world acceleration [m/s²] (feed-forward)
-SETPOINT_YAW = 9  # yaw ψ [rad]
-SETPOINT_YAW_RATE = 10  # ψ̇ [rad/s]
-SETPOINT_SIZE = 11
+from autopilot.layout import Layout
+
+# Flat layout, declared once.
+SETPOINT = Layout(
+    "setpoint",
+    position=3,  # world position [m], Z up
+    velocity=3,  # world velocity [m/s]
+    acceleration=3,  # world acceleration [m/s²] (feed-forward)
+    yaw=1,  # yaw ψ [rad]
+    yaw_rate=1,  # ψ̇ [rad/s]
+)
+SETPOINT_POSITION, SETPOINT_VELOCITY = SETPOINT.position.slice, SETPOINT.velocity.slice
+SETPOINT_ACCELERATION = SETPOINT.acceleration.slice
+SETPOINT_YAW, SETPOINT_YAW_RATE = SETPOINT.yaw.start, SETPOINT.yaw_rate.start
+SETPOINT_SIZE = SETPOINT.size
 # Single entries by name (compile-time constants inside numba).
-SETPOINT_X, SETPOINT_Y, SETPOINT_Z = 0, 1, 2
-SETPOINT_VX, SETPOINT_VY, SETPOINT_VZ = 3, 4, 5
-SETPOINT_AX, SETPOINT_AY, SETPOINT_AZ = 6, 7, 8
+SETPOINT_X, SETPOINT_Y, SETPOINT_Z = (SETPOINT.position.at(i) for i in range(3))
+SETPOINT_VX, SETPOINT_VY, SETPOINT_VZ = (SETPOINT.velocity.at(i) for i in range(3))
+SETPOINT_AX, SETPOINT_AY, SETPOINT_AZ = (SETPOINT.acceleration.at(i) for i in range(3))
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, kernel, stage
 from autopilot.metrics import TrackingMetrics, tracking_metrics
-from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
+from autopilot.navigation import NAV, NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_SIZE, NAV_VELOCITY
 from autopilot.references import Reference, reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 from autopilot.singularity import det_polynomial
@@ -822,9 +822,9 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         det_polynomial=det_polynomial(tilt, attitude[:, 0], attitude[:, 1], params) if rows else np.zeros(0),
         position_error_m=np.linalg.norm(state[:, POSITION] - setpoint[:, SETPOINT_POSITION], axis=1),
         rotation=state[:, ROTATION].reshape(rows, 3, 3),
-        nav_position_m=log.nav[:rows, NAV_POSITION : NAV_POSITION + 3],
-        nav_velocity_m_s=log.nav[:rows, NAV_VELOCITY : NAV_VELOCITY + 3],
-        nav_rotation=log.nav[:rows, NAV_ROTATION : NAV_ROTATION + 9].reshape(rows, 3, 3),
+        nav_position_m=log.nav[:rows, NAV.position.slice],
+        nav_velocity_m_s=log.nav[:rows, NAV.velocity.slice],
+        nav_rotation=log.nav[:rows, NAV.rotation.slice].reshape(rows, 3, 3),
         nav_bias=log.bias[:rows, 0].copy(),
         true_bias=log.bias[:rows, 1].copy(),
     )

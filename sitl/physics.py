@@ -30,30 +30,44 @@ from autopilot.airframe import (
     torque_matrix,
 )
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.vehicle_parameters import VehicleParameters
 
-# State layout (indices into the flat state array).
-POSITION = slice(0, 3)  # world position [m], Z up
-VELOCITY = slice(3, 6)  # world velocity [m/s]
-ROTATION = slice(6, 15)  # body → world rotation matrix, row-major
-BODY_RATE = slice(15, 18)  # body angular velocity ω [rad/s], FLU
-ROTOR_SPEED = slice(18, 22)  # signed rotor speeds ϖ [rad/s]
-TILT = slice(22, 26)  # actual tilt angles α [rad] (a state only with servo dynamics; else the last command)
-ROTOR_COMMAND = slice(26, 30)  # the ESC's commanded speeds ∫U [rad/s] (a state only with motor lag; else = ϖ)
-STATE_SIZE = 30
-RIGID_BODY_SIZE = 22  # the seed's state: position .. rotor speed
+# State layout (the flat state array), declared once; slices and offsets derive from it.
+STATE = Layout(
+    "state",
+    position=3,  # world position [m], Z up
+    velocity=3,  # world velocity [m/s]
+    rotation=9,  # body → world rotation matrix, row-major
+    body_rate=3,  # body angular velocity ω [rad/s], FLU
+    rotor_speed=4,  # signed rotor speeds ϖ [rad/s]
+    tilt=4,  # actual tilt angles α [rad] (a state only with servo dynamics; else the last command)
+    rotor_command=4,  # the ESC's commanded speeds ∫U [rad/s] (a state only with motor lag; else = ϖ)
+)
+POSITION, VELOCITY, ROTATION = STATE.position.slice, STATE.velocity.slice, STATE.rotation.slice
+BODY_RATE, ROTOR_SPEED = STATE.body_rate.slice, STATE.rotor_speed.slice
+TILT, ROTOR_COMMAND = STATE.tilt.slice, STATE.rotor_command.slice
+STATE_SIZE = STATE.size
+RIGID_BODY_SIZE = STATE.rotor_speed.stop  # the seed's state: position .. rotor speed
 # First index of each block, and single entries by name (compile-time constants inside numba).
-STATE_POSITION, STATE_VELOCITY, STATE_ROTATION, STATE_BODY_RATE, STATE_ROTOR_SPEED = 0, 3, 6, 15, 18
-STATE_TILT, STATE_ROTOR_COMMAND = 22, 26
-STATE_Z, STATE_VZ = 2, 5
+STATE_POSITION, STATE_VELOCITY, STATE_ROTATION = STATE.position.start, STATE.velocity.start, STATE.rotation.start
+STATE_BODY_RATE, STATE_ROTOR_SPEED = STATE.body_rate.start, STATE.rotor_speed.start
+STATE_TILT, STATE_ROTOR_COMMAND = STATE.tilt.start, STATE.rotor_command.start
+STATE_Z, STATE_VZ = STATE.position.at(2), STATE.velocity.at(2)
 
 # The environment of a step (a flat array the caller fills each tick; held over the step), docs/model.md §11.
-ENV_WIND = 0  # 3: world velocity of the air [m/s], Z up
-ENV_EFFICIENCY = 3  # 4: thrust and drag-torque factor of each rotor (1: healthy)
-ENV_SERVO_STUCK = 7  # 4: 1.0 where the rotor's tilt servo is stuck
-ENV_STUCK_ANGLE = 11  # 4: the angle a stuck servo holds [rad]
-ENV_PAYLOAD_KG = 15  # added mass at the centre of gravity [kg]
-ENV_SIZE = 16
+ENVIRONMENT = Layout(
+    "environment",
+    wind=3,  # world velocity of the air [m/s], Z up
+    efficiency=4,  # thrust and drag-torque factor of each rotor (1: healthy)
+    servo_stuck=4,  # 1.0 where the rotor's tilt servo is stuck
+    stuck_angle=4,  # the angle a stuck servo holds [rad]
+    payload_kg=1,  # added mass at the centre of gravity [kg]
+)
+ENV_WIND, ENV_EFFICIENCY = ENVIRONMENT.wind.start, ENVIRONMENT.efficiency.start
+ENV_SERVO_STUCK, ENV_STUCK_ANGLE = ENVIRONMENT.servo_stuck.start, ENVIRONMENT.stuck_angle.start
+ENV_PAYLOAD_KG = ENVIRONMENT.payload_kg.start
+ENV_SIZE = ENVIRONMENT.size
 
 # Flags returned by a step (bit field).
 FLAG_ROTOR_SATURATED = 0b1111  # bit i: rotor i+1 was held at a speed limit during the step

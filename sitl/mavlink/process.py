@@ -27,7 +27,7 @@ from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
 from autopilot.modes import Command, FlightCheck, GcsFailsafe, Mode, ModeLogic, Motors
-from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_R22, NAV_ROTATION, NAV_VELOCITY
+from autopilot.navigation import NAV, NAV_R22, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, default_values
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
@@ -181,7 +181,7 @@ class VehicleProcess:
 
     def position_m(self) -> np.ndarray:
         """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""
-        return self.vehicle.navigation[NAV_POSITION : NAV_POSITION + 3]
+        return self.vehicle.navigation[NAV.position.slice]
 
     def _apply_mode_parameters(self) -> None:
         v = self.parameters
@@ -416,7 +416,7 @@ class VehicleProcess:
         nav = self.vehicle.navigation
         command = self.modes.update(
             self.vehicle.time_s,
-            nav[NAV_POSITION : NAV_POSITION + 3],
+            nav[NAV.position.slice],
             self.on_ground,
             silent,
             ratio,
@@ -453,7 +453,7 @@ class VehicleProcess:
         """What the land detector and the crash check read, from the navigation state ``nav`` (NAV_* layout) and the
         decoupler's desired attitude of the last tick (seed frame). The attitude error is the angle of R_dᵀ R:
         cos = (tr(R_dᵀ R) − 1)/2, tr(R_dᵀ R) = Σ R_d,ij R_ij."""
-        rotation = nav[NAV_ROTATION : NAV_ROTATION + 9]
+        rotation = nav[NAV.rotation.slice]
         desired = frames.rotation_from_euler(*self.vehicle.desired_rpy_rad).reshape(9)
         cosine = 0.5 * (float(desired @ rotation) - 1.0)
         error = math.acos(min(1.0, max(-1.0, cosine)))
@@ -477,10 +477,10 @@ class VehicleProcess:
             self._view = VehicleView(
                 time_s=v.time_s,
                 wall_unix_us=int(time.time() * 1e6),
-                position_ned_m=frames.vector_seed_to_ned(nav[NAV_POSITION : NAV_POSITION + 3]),
-                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV_VELOCITY : NAV_VELOCITY + 3]),
-                rotation_seed=np.ascontiguousarray(nav[NAV_ROTATION : NAV_ROTATION + 9].reshape(3, 3)),
-                body_rate_flu_rad_s=nav[NAV_BODY_RATE : NAV_BODY_RATE + 3].copy(),
+                position_ned_m=frames.vector_seed_to_ned(nav[NAV.position.slice]),
+                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV.velocity.slice]),
+                rotation_seed=np.ascontiguousarray(nav[NAV.rotation.slice].reshape(3, 3)),
+                body_rate_flu_rad_s=nav[NAV.body_rate.slice].copy(),
                 rotor_speed_rad_s=s[ROTOR_SPEED].copy(),
                 rotor_speed_max_rad_s=v.params.rotor_speed_max_rad_s,
                 tilt_rad=v.tilt_rad.copy(),
@@ -604,9 +604,7 @@ class VehicleProcess:
         if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
             valid_at = stamp
         nav = self.vehicle.navigation
-        reason = self.modes.set_target(
-            request, valid_at, nav[NAV_POSITION : NAV_POSITION + 3], nav[NAV_VELOCITY : NAV_VELOCITY + 3]
-        )
+        reason = self.modes.set_target(request, valid_at, nav[NAV.position.slice], nav[NAV.velocity.slice])
         if reason and reason.startswith("target refused"):
             self.statustext(reason, M.MAV_SEVERITY_WARNING)
         elif reason:

@@ -32,6 +32,8 @@ from autopilot.feedback_linearization import (
 )
 from autopilot.frames import euler_from_rotation, rotation_from_euler
 from autopilot.gains import (
+    GAIN_I,
+    GAIN_P,
     SEED_CONTROL,
     chain_of_integrators,
     design_gains,
@@ -81,10 +83,11 @@ def test_design_gains_follows_the_spec() -> None:
     gains = design_gains(SEED_CONTROL)
     _assert_places(gains.attitude, SEED_CONTROL.attitude_poles_rad_s)
     _assert_places(gains.altitude, SEED_CONTROL.altitude_poles_rad_s)
-    _assert_places(gains.position, SEED_CONTROL.position_poles_rad_s)
-    assert not gains.position_integral
+    _assert_places(gains.position[GAIN_P:], SEED_CONTROL.position_poles_rad_s)
+    assert not gains.position_integral and gains.position[GAIN_I] == 0.0
     pid = design_gains(SEED_CONTROL._replace(position_poles_rad_s=(-1.0, -1.5, -2.0)))
-    assert pid.position_integral and pid.position.size == 3
+    assert pid.position_integral and pid.position[GAIN_I] > 0.0
+    _assert_places(pid.position, (-1.0, -1.5, -2.0))
     # The authors' earlier position gains 750, 1875, 1562 are s³ + 750 s² + 1875 s + 1562: poles in, gains out.
     seed_poles = np.roots([1.0, 750.0, 1875.0, 1562.0])
     np.testing.assert_allclose(place_chain(seed_poles), [1562.0, 1875.0, 750.0], rtol=1e-9)

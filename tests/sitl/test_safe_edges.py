@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from autopilot.modes import Mode
-from autopilot.navigation import NAV_POSITION, NAV_VELOCITY
+from autopilot.navigation import NAV
 from sitl.mavlink.fields import FLOAT32_MAX, INTEGER_RANGES, clamped
 from sitl.mavlink.telemetry import ENCODERS, VehicleView, encode
 from sitl.physics import ROTATION
@@ -272,7 +272,7 @@ def test_after_a_crash_the_filter_holds_the_ground() -> None:
             assert vehicle.time_s < 120.0
         vehicle.run(30.0)
         nav = vehicle.process.vehicle.navigation
-        position, velocity = nav[NAV_POSITION : NAV_POSITION + 3], nav[NAV_VELOCITY : NAV_VELOCITY + 3]
+        position, velocity = nav[NAV.position.slice], nav[NAV.velocity.slice]
         assert np.linalg.norm(velocity) < 0.2
         assert abs(position[2]) < 0.5 and np.linalg.norm(position - vehicle.position_m) < 1.5
         assert "EKF: re-aligned at rest on the ground" in _statustexts(vehicle)

@@ -12,7 +12,7 @@ import scipy.signal
 from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness
-from autopilot.gains import SEED_CONTROL, design_gains
+from autopilot.gains import GAIN_P, SEED_CONTROL, design_gains
 from autopilot.gaits import load_gait
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
@@ -94,7 +94,7 @@ def test_a_pd_position_loop_holds_its_predicted_offset_in_wind() -> None:
         wind=Wind(speed_m_s=4.0, direction_deg=0.0),
     )  # from the north: blows toward −X (seed)
     flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=30.0, world=world)
-    kp = design_gains(SEED_CONTROL).position[0]
+    kp = design_gains(SEED_CONTROL).position[GAIN_P]
     hover = SEED.hover_rotor_speed_rad_s()
     force = 4 * 1e-4 * hover * 4.0 + 0.5 * 1.225 * 0.008 * 16.0
     offset = flight.final.position_m[0] - flight.log.setpoint_position_m[-1, 0]
