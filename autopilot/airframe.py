@@ -20,8 +20,16 @@ import numpy as np
 from numba import njit
 
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.linalg import solve4
 from autopilot.vehicle_parameters import VehicleParameters
+
+#: The body wrench (f; t): the entries of :func:`body_wrench`'s tuple and the rows of the stacked effectiveness
+#: matrix [F(α); τ(α)] (6×4).
+WRENCH = Layout("body wrench", force=3, torque=3)
+WRENCH_FORCE, WRENCH_TORQUE = WRENCH.force.slice, WRENCH.torque.slice
+WRENCH_FX, WRENCH_FY, WRENCH_FZ = (WRENCH.force.at(i) for i in range(3))
+WRENCH_TX, WRENCH_TY, WRENCH_TZ = (WRENCH.torque.at(i) for i in range(3))
 
 #: Signs of the rotor speeds: ϖ₁,₃ < 0, ϖ₂,₄ > 0 (seed Section 2).
 ROTOR_SPIN_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])

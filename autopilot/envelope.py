@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.navigation import NAV_POSITION, NAV_VELOCITY
 from autopilot.setpoint import SETPOINT_AX, SETPOINT_VX, SETPOINT_X
 
@@ -51,21 +52,30 @@ SHAPE_VELOCITY = 2  # follow velocity (acceleration as feed-forward); position i
 SHAPE_ACCELERATION = 3  # follow acceleration, speed limited
 
 # Layout of the limits.
-LIMIT_MODE = 0
-LIMIT_SPEED_XY = 1  # V_xy [m/s] (WPNAV_SPEED)
-LIMIT_SPEED_UP = 2  # V_up [m/s] (WPNAV_SPEED_UP)
-LIMIT_SPEED_DOWN = 3  # V_down [m/s] (WPNAV_SPEED_DN)
-LIMIT_ACCEL_XY = 4  # min(A_xy, g tan ANGLE_MAX) [m/s²] (WPNAV_ACCEL, ANGLE_MAX)
-LIMIT_ACCEL_Z = 5  # A_z [m/s²] (WPNAV_ACCEL_Z)
-LIMIT_JERK = 6  # J [m/s³]
-LIMITS_SIZE = 7
+LIMITS = Layout(
+    "envelope limits",
+    mode=1,  # SHAPE_*
+    speed_xy=1,  # V_xy [m/s] (WPNAV_SPEED)
+    speed_up=1,  # V_up [m/s] (WPNAV_SPEED_UP)
+    speed_down=1,  # V_down [m/s] (WPNAV_SPEED_DN)
+    accel_xy=1,  # min(A_xy, g tan ANGLE_MAX) [m/s²] (WPNAV_ACCEL, ANGLE_MAX)
+    accel_z=1,  # A_z [m/s²] (WPNAV_ACCEL_Z)
+    jerk=1,  # J [m/s³]
+)
+LIMIT_MODE, LIMIT_SPEED_XY, LIMIT_SPEED_UP = LIMITS.mode.start, LIMITS.speed_xy.start, LIMITS.speed_up.start
+LIMIT_SPEED_DOWN, LIMIT_ACCEL_XY = LIMITS.speed_down.start, LIMITS.accel_xy.start
+LIMIT_ACCEL_Z, LIMIT_JERK = LIMITS.accel_z.start, LIMITS.jerk.start
+LIMITS_SIZE = LIMITS.size
 
 # Layout of the shaped state.
-SHAPED_POSITION = slice(0, 3)  # p [m]
-SHAPED_VELOCITY = slice(3, 6)  # v [m/s]
-SHAPED_ACCELERATION = slice(6, 9)  # a [m/s²]
-SHAPED_P, SHAPED_V, SHAPED_A = 0, 3, 6
-SHAPED_SIZE = 9
+SHAPED = Layout("shaped setpoint", position=3, velocity=3, acceleration=3)  # p [m], v [m/s], a [m/s²]
+SHAPED_POSITION, SHAPED_VELOCITY, SHAPED_ACCELERATION = (
+    SHAPED.position.slice,
+    SHAPED.velocity.slice,
+    SHAPED.acceleration.slice,
+)
+SHAPED_P, SHAPED_V, SHAPED_A = SHAPED.position.start, SHAPED.velocity.start, SHAPED.acceleration.start
+SHAPED_SIZE = SHAPED.size
 
 #: The √-controller's position gain k [1/s] and the velocity loop's gain k_v [1/s].
 POSITION_GAIN_PER_S = 1.0

@@ -27,28 +27,43 @@ from typing import NamedTuple
 import numpy as np
 
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_VELOCITY
 
 # Measurement layout (one row per tick, written by the sensors, read here).
-MEAS_GYRO = 0  # 3: body rate [rad/s], FLU
-MEAS_ACCEL = 3  # 3: mean specific force over the tick [m/s²], FLU
-MEAS_GPS_VALID = 6  # 1.0 when a GPS sample is delivered on this tick
-MEAS_GPS_POSITION = 7  # 3: world position [m] (the local frame of home), Z up
-MEAS_GPS_VELOCITY = 10  # 3: world velocity [m/s]
-MEAS_GPS_AGE = 13  # ticks between the sample's time and its delivery (the receiver's latency)
-MEAS_BARO_VALID = 14
-MEAS_BARO_HEIGHT = 15  # barometric height above home [m]
-MEAS_MAG_VALID = 16
-MEAS_MAG = 17  # 3: magnetic field in the body frame [gauss]
-MEAS_ROTOR_SPEED = 20  # 4: ESC telemetry, signed rotor speeds [rad/s]
-MEAS_SIZE = 24
+MEASUREMENT = Layout(
+    "measurement",
+    gyro=3,  # body rate [rad/s], FLU
+    accel=3,  # mean specific force over the tick [m/s²], FLU
+    gps_valid=1,  # 1.0 when a GPS sample is delivered on this tick
+    gps_position=3,  # world position [m] (the local frame of home), Z up
+    gps_velocity=3,  # world velocity [m/s]
+    gps_age=1,  # ticks between the sample's time and its delivery (the receiver's latency)
+    baro_valid=1,
+    baro_height=1,  # barometric height above home [m]
+    mag_valid=1,
+    mag=3,  # magnetic field in the body frame [gauss]
+    rotor_speed=4,  # ESC telemetry, signed rotor speeds [rad/s]
+)
+MEAS_GYRO, MEAS_ACCEL = MEASUREMENT.gyro.start, MEASUREMENT.accel.start
+MEAS_GPS_VALID, MEAS_GPS_POSITION = MEASUREMENT.gps_valid.start, MEASUREMENT.gps_position.start
+MEAS_GPS_VELOCITY, MEAS_GPS_AGE = MEASUREMENT.gps_velocity.start, MEASUREMENT.gps_age.start
+MEAS_BARO_VALID, MEAS_BARO_HEIGHT = MEASUREMENT.baro_valid.start, MEASUREMENT.baro_height.start
+MEAS_MAG_VALID, MEAS_MAG = MEASUREMENT.mag_valid.start, MEASUREMENT.mag.start
+MEAS_ROTOR_SPEED = MEASUREMENT.rotor_speed.start
+MEAS_SIZE = MEASUREMENT.size
 
 # Nominal state layout.
-X_POSITION, X_VELOCITY, X_ROTATION, X_GYRO_BIAS, X_ACCEL_BIAS = 0, 3, 6, 15, 18
-X_SIZE = 21
-# Error state layout.
-E_POSITION, E_VELOCITY, E_ATTITUDE, E_GYRO_BIAS, E_ACCEL_BIAS = 0, 3, 6, 9, 12
-E_SIZE = 15
+NOMINAL = Layout("nominal state", position=3, velocity=3, rotation=9, gyro_bias=3, accel_bias=3)
+X_POSITION, X_VELOCITY, X_ROTATION = NOMINAL.position.start, NOMINAL.velocity.start, NOMINAL.rotation.start
+X_GYRO_BIAS, X_ACCEL_BIAS = NOMINAL.gyro_bias.start, NOMINAL.accel_bias.start
+X_SIZE = NOMINAL.size
+# Error state layout (the covariance's rows and columns).
+ERROR = Layout("error state", position=3, velocity=3, attitude=3, gyro_bias=3, accel_bias=3)
+E_POSITION, E_VELOCITY, E_ATTITUDE = ERROR.position.start, ERROR.velocity.start, ERROR.attitude.start
+E_GYRO_BIAS, E_ACCEL_BIAS = ERROR.gyro_bias.start, ERROR.accel_bias.start
+E_SIZE = ERROR.size
+E_NAVIGATION_SIZE = ERROR.attitude.stop  # δp, δv, δθ: the navigation errors ahead of the biases
 
 # Kinds of correction (indices of EstimatorMemory.nis / fused / rejected).
 # np.int64, not int: numba would compile the correction once per kind for a literal int argument.
@@ -150,9 +165,9 @@ def new_estimator(
 ) -> EstimatorMemory:
     """A filter started at the given estimate (world frame; R body → world) with the configured initial sigmas."""
     x = np.zeros(X_SIZE)
-    x[X_POSITION : X_POSITION + 3] = position_m
-    x[X_VELOCITY : X_VELOCITY + 3] = velocity_m_s
-    x[X_ROTATION : X_ROTATION + 9] = np.asarray(rotation, dtype=np.float64).reshape(9)
+    x[NOMINAL.position.slice] = position_m
+    x[NOMINAL.velocity.slice] = velocity_m_s
+    x[NOMINAL.rotation.slice] = np.asarray(rotation, dtype=np.float64).reshape(9)
     cov = np.diag(np.asarray(config.initial_sigma) ** 2)
     slots = config.buffer_ticks // config.covariance_every
     return EstimatorMemory(

@@ -29,6 +29,14 @@ import numpy as np
 
 from autopilot.airframe import (
     ROTOR_SPIN_SIGN,
+    WRENCH_FORCE,
+    WRENCH_FX,
+    WRENCH_FY,
+    WRENCH_FZ,
+    WRENCH_TORQUE,
+    WRENCH_TX,
+    WRENCH_TY,
+    WRENCH_TZ,
     body_wrench,
     force_matrix,
     gyroscopic_torque,
@@ -122,7 +130,7 @@ def _altitude_channel(
 ) -> None:
     """Z, Ż, Z̈ = (R f)_z/m − g and b_Z = (1/m) e₃ᵀ R (ω × f + Ḟ w) (Ḟ w = 0 for the paper law); A's Z row
     (1/m) e₃ᵀ R F · 2 diag|ϖ|."""
-    fx, fy, fz = wrench[0], wrench[1], wrench[2]
+    fx, fy, fz = wrench[WRENCH_FX], wrench[WRENCH_FY], wrench[WRENCH_FZ]
     r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
     p, q, r = nav[NAV_P], nav[NAV_Q], nav[NAV_R]
     inv_m = 1.0 / params.mass_kg
@@ -132,7 +140,9 @@ def _altitude_channel(
     cx = q * fz - r * fy
     cy = r * fx - p * fz
     cz = p * fy - q * fx
-    outputs[3, CH_Z] = (r20 * (cx + wrench_rate[0]) + r21 * (cy + wrench_rate[1]) + r22 * (cz + wrench_rate[2])) * inv_m
+    outputs[3, CH_Z] = (
+        r20 * (cx + wrench_rate[WRENCH_FX]) + r21 * (cy + wrench_rate[WRENCH_FY]) + r22 * (cz + wrench_rate[WRENCH_FZ])
+    ) * inv_m
     for j in range(4):
         decoupling[3, j] = (r20 * force[0, j] + r21 * force[1, j] + r22 * force[2, j]) * inv_m * gain[j]
 
@@ -178,9 +188,9 @@ def _paper_attitude(
     outputs[1, CH_ROLL] = nav[NAV_P]
     outputs[1, CH_PITCH] = nav[NAV_Q]
     outputs[1, CH_YAW] = nav[NAV_R]
-    outputs[2, CH_ROLL] = wrench[3] / ixx
-    outputs[2, CH_PITCH] = wrench[4] / iyy
-    outputs[2, CH_YAW] = wrench[5] / izz
+    outputs[2, CH_ROLL] = wrench[WRENCH_TX] / ixx
+    outputs[2, CH_PITCH] = wrench[WRENCH_TY] / iyy
+    outputs[2, CH_YAW] = wrench[WRENCH_TZ] / izz
     outputs[3, CH_ROLL] = 0.0
     outputs[3, CH_PITCH] = 0.0
     outputs[3, CH_YAW] = 0.0
@@ -206,11 +216,11 @@ def _exact_attitude(
     r20, r21, r22 = nav[NAV_R20], nav[NAV_R21], nav[NAV_R22]
     p, q, r = nav[NAV_P], nav[NAV_Q], nav[NAV_R]
     ixx, iyy, izz = params.inertia_xx_kg_m2, params.inertia_yy_kg_m2, params.inertia_zz_kg_m2
-    dtx, dty, dtz = wrench_rate[3], wrench_rate[4], wrench_rate[5]
+    dtx, dty, dtz = wrench_rate[WRENCH_TX], wrench_rate[WRENCH_TY], wrench_rate[WRENCH_TZ]
     gx, gy, gz = gyroscopic_torque(p, q, r, ixx, iyy, izz)
-    pd = (wrench[3] - gx) / ixx
-    qd = (wrench[4] - gy) / iyy
-    rd = (wrench[5] - gz) / izz
+    pd = (wrench[WRENCH_TX] - gx) / ixx
+    qd = (wrench[WRENCH_TY] - gy) / iyy
+    rd = (wrench[WRENCH_TZ] - gz) / izz
     # d/dt (ω × Iω) = ω̇ × Iω + ω × Iω̇: the same cross product twice, with one factor differentiated.
     ax_, ay_, az_ = _cross(pd, qd, rd, ixx * p, iyy * q, izz * r)
     bx_, by_, bz_ = _cross(p, q, r, ixx * pd, iyy * qd, izz * rd)
@@ -284,8 +294,8 @@ def output_dynamics(
     ``work.decoupling``. ``nav``: the navigation state (:mod:`autopilot.navigation`); ``tilt_rate``: α̇ [rad/s]
     (ignored by the paper law). Stages: F, τ and the body wrench → (exact: Ḟ w, τ̇ w) → altitude channel → attitude
     channels."""
-    force = work.effectiveness[0:3]
-    torque = work.effectiveness[3:6]
+    force = work.effectiveness[WRENCH_FORCE]
+    torque = work.effectiveness[WRENCH_TORQUE]
     w = work.rotor[0]
     gain = work.rotor[1]
     force_matrix(sin_tilt, cos_tilt, params, force)
@@ -301,8 +311,8 @@ def output_dynamics(
         tilt_rate,
         w,
         params,
-        work.effectiveness_rate[0:3],
-        work.effectiveness_rate[3:6],
+        work.effectiveness_rate[WRENCH_FORCE],
+        work.effectiveness_rate[WRENCH_TORQUE],
         work.rotor[2],
     )
     _altitude_channel(nav, wrench, wrench_rate, force, gain, params, work.decoupling, outputs)

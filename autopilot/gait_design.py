@@ -22,6 +22,7 @@ from scipy.optimize import differential_evolution
 
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait
+from autopilot.layout import Layout
 from autopilot.singularity import analyze_tilt, flying_scale
 from autopilot.tradeoff import lateral_capacity
 from autopilot.vehicle_parameters import SEED, VehicleParameters
@@ -136,7 +137,8 @@ def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
 
 # The design vector: amplitudes [deg], phase offsets of rotors 2–4 from rotor 1 [cycles], duty factors, and (with
 # vary_bias) biases [deg].
-_AMPLITUDES, _OFFSETS, _DUTIES, _BIASES = slice(0, 4), slice(4, 7), slice(7, 11), slice(11, 15)
+_DESIGN = Layout("gait design vector", amplitudes=4, offsets=3, duties=4, biases=4)
+_AMPLITUDES, _OFFSETS, _DUTIES, _BIASES = (b.slice for b in _DESIGN.blocks)
 
 
 def _shape(base: Gait, x: np.ndarray) -> Gait:

@@ -27,6 +27,7 @@ import numpy as np
 
 from autopilot.envelope import UNSHAPED
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.setpoint import (
     SETPOINT_AX,
     SETPOINT_AY,
@@ -52,10 +53,24 @@ RECTILINEAR_SPEED_M_S = 1.5  # per axis, eq. (19)
 CIRCLE_RADIUS_M = 5.0  # eq. (20)
 CIRCLE_RATE_RAD_S = 0.1  # eq. (20)
 
-# Layout of Reference.segment (SEGMENT): unit direction, length [m], cruise speed V [m/s], acceleration time T_a [s],
-# cruise time [s], peak acceleration A [m/s²].
-SEG_DIRECTION, SEG_LENGTH, SEG_SPEED, SEG_ACCEL_TIME, SEG_CRUISE_TIME, SEG_PEAK_ACCEL = 0, 3, 4, 5, 6, 7
-SEGMENT_SIZE = 8
+# Layout of Reference.segment (SEGMENT).
+SEGMENT_LAYOUT = Layout(
+    "segment",
+    direction=3,  # unit direction
+    length=1,  # [m]
+    speed=1,  # cruise speed V [m/s]
+    accel_time=1,  # acceleration time T_a [s]
+    cruise_time=1,  # [s]
+    peak_accel=1,  # peak acceleration A [m/s²]
+)
+SEG_DIRECTION, SEG_LENGTH, SEG_SPEED = (
+    SEGMENT_LAYOUT.direction.start,
+    SEGMENT_LAYOUT.length.start,
+    SEGMENT_LAYOUT.speed.start,
+)
+SEG_ACCEL_TIME, SEG_CRUISE_TIME = SEGMENT_LAYOUT.accel_time.start, SEGMENT_LAYOUT.cruise_time.start
+SEG_PEAK_ACCEL = SEGMENT_LAYOUT.peak_accel.start
+SEGMENT_SIZE = SEGMENT_LAYOUT.size
 
 
 class Reference(NamedTuple):
@@ -125,7 +140,7 @@ class Reference(NamedTuple):
         speed = min(speed_m_s, math.sqrt(0.5 * length * accel_m_s2))
         segment = np.zeros(SEGMENT_SIZE)
         if length > 0.0:
-            segment[SEG_DIRECTION : SEG_DIRECTION + 3] = delta / length
+            segment[SEGMENT_LAYOUT.direction.slice] = delta / length
             accel_time = 2.0 * speed / accel_m_s2
             segment[SEG_LENGTH], segment[SEG_SPEED], segment[SEG_ACCEL_TIME] = length, speed, accel_time
             segment[SEG_CRUISE_TIME] = max(0.0, (length - speed * accel_time) / speed)

@@ -26,6 +26,8 @@ SETPOINT_POSITION, SETPOINT_VELOCITY = SETPOINT.position.slice, SETPOINT.velocit
 SETPOINT_ACCELERATION = SETPOINT.acceleration.slice
 SETPOINT_YAW, SETPOINT_YAW_RATE = SETPOINT.yaw.start, SETPOINT.yaw_rate.start
 SETPOINT_SIZE = SETPOINT.size
+SETPOINT_MOTION = slice(SETPOINT.velocity.start, SETPOINT.acceleration.stop)  # velocity and acceleration
+SETPOINT_KINEMATICS = slice(SETPOINT.position.start, SETPOINT.acceleration.stop)  # position, velocity, acceleration
 # Single entries by name (compile-time constants inside numba).
 SETPOINT_X, SETPOINT_Y, SETPOINT_Z = (SETPOINT.position.at(i) for i in range(3))
 SETPOINT_VX, SETPOINT_VY, SETPOINT_VZ = (SETPOINT.velocity.at(i) for i in range(3))

@@ -159,7 +159,7 @@ def reader_cost_us(mode: str, rounds: int = 20, per_round: int = 2000) -> float:
 
     from pymavlink.dialects.v20 import ardupilotmega as MAV
 
-    from gcs_scripts.telemetry import TelemetrySampler
+    from gcs_scripts.sampler import TelemetrySampler
     from gcs_scripts.vehicle_link import VehicleLink
 
     port = free_udp_port()

@@ -30,7 +30,7 @@ from autopilot.modes import Mode
 from autopilot.parameter_table import GAIT_TYPES
 from autopilot.references import REFERENCES, Reference
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_VELOCITY
-from gcs_scripts.telemetry import TelemetrySampler
+from gcs_scripts.sampler import TelemetrySampler
 from gcs_scripts.vehicle_link import MAV, Interrupted, LinkError, VehicleLink, flight_streams
 from sitl.lifecycle import EXIT_SIGNALLED, ChildProcess, SignalDeadline
 

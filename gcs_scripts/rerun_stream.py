@@ -4,7 +4,7 @@ Listens to a vehicle (or to the same stream another ground station gets), asks f
 ``--rate`` Hz of vehicle time, and logs, a batch every ``--flush-interval`` wall seconds, the entity layout of
 :mod:`sitl.recording`: the vehicle, its rotors with their tilt and thrust, the flown path, the path of the
 targets and the current one (POSITION_TARGET_LOCAL_NED), and the time series, desired attitude from ATTITUDE_TARGET.
-One row per LOCAL_POSITION_NED (:mod:`gcs_scripts.telemetry`). The time axis is the vehicle's clock (time_boot_ms).
+One row per LOCAL_POSITION_NED (:mod:`gcs_scripts.sampler`). The time axis is the vehicle's clock (time_boot_ms).
 Sink: ``--rrd FILE``, ``--rerun-connect URL`` (a running viewer), or ``--spawn`` (start a viewer; needs a display).
 """
 
@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from gcs_scripts.telemetry import TelemetrySampler
+from gcs_scripts.sampler import TelemetrySampler
 from gcs_scripts.vehicle_link import Interrupted, LinkError, VehicleLink, flight_streams
 from sitl.argtypes import positive_float
 from sitl.lifecycle import SignalDeadline

@@ -38,6 +38,8 @@ from autopilot.controller import (
 )
 from autopilot.envelope import SHAPED_SIZE, shape_setpoint
 from autopilot.estimator import (
+    E_NAVIGATION_SIZE,
+    ERROR,
     FUSE_KINDS,
     MEAS_SIZE,
     X_ACCEL_BIAS,
@@ -81,6 +83,9 @@ from sitl.physics import (
 )
 from sitl.plant import VehicleState, validate_state
 from sitl.sensors import (
+    BIAS_ACCEL,
+    BIAS_GYRO,
+    IMU_BIAS_SIZE,
     SENSOR_NOISE_SIZE,
     UNIFORM_TO_SIGMA,
     SensorConfig,
@@ -172,9 +177,9 @@ class LoopLog(NamedTuple):
     output: np.ndarray  # (rows, AUTOPILOT_OUTPUT_SIZE)
     error_norm: np.ndarray  # (n_steps,)
     nav: np.ndarray  # (rows, NAV_SIZE): what the autopilot flew on
-    covariance: np.ndarray  # (rows, 9, 9): the filter's δp, δv, δθ covariance (zeros on truth)
+    covariance: np.ndarray  # (rows, E_NAVIGATION_SIZE²): δp, δv, δθ covariance (zeros on truth)
     nis: np.ndarray  # (rows, FUSE_KINDS): the filter's last NIS of each kind of correction
-    bias: np.ndarray  # (rows, 2, 6): the filter's gyro and accelerometer biases, then the sensors' true ones
+    bias: np.ndarray  # (rows, 2, IMU_BIAS): the filter's, then the sensors' true ones
 
 
 def new_loop_memory(
@@ -222,9 +227,9 @@ def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopL
         np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)),
         np.zeros(max(1, n_steps)),
         np.zeros((n_rows, NAV_SIZE)),
-        np.zeros((n_rows, 9, 9)),
+        np.zeros((n_rows, E_NAVIGATION_SIZE, E_NAVIGATION_SIZE)),
         np.zeros((n_rows, FUSE_KINDS)),
-        np.zeros((n_rows, 2, 6)),
+        np.zeros((n_rows, 2, IMU_BIAS_SIZE)),
     )
 
 
@@ -363,15 +368,15 @@ def _log_estimator(memory: LoopMemory, log: LoopLog, k: int) -> None:
     if k % log.every != log.phase or row >= log.state.shape[0]:
         return
     estimator_memory = memory.estimator
-    for i in range(9):
-        for j in range(9):
+    for i in range(E_NAVIGATION_SIZE):
+        for j in range(E_NAVIGATION_SIZE):
             log.covariance[row, i, j] = estimator_memory.cov[i, j]
     for i in range(FUSE_KINDS):
         log.nis[row, i] = estimator_memory.nis[i]
     for i in range(3):
-        log.bias[row, 0, i] = estimator_memory.x[X_GYRO_BIAS + i]
-        log.bias[row, 0, 3 + i] = estimator_memory.x[X_ACCEL_BIAS + i]
-    for i in range(6):
+        log.bias[row, 0, BIAS_GYRO + i] = estimator_memory.x[X_GYRO_BIAS + i]
+        log.bias[row, 0, BIAS_ACCEL + i] = estimator_memory.x[X_ACCEL_BIAS + i]
+    for i in range(IMU_BIAS_SIZE):
         log.bias[row, 1, i] = memory.sensors.bias[i]
 
 
@@ -694,12 +699,13 @@ def fly(
     )
     rng = np.random.default_rng(sensor_seed)
     sensor_memory = new_sensor_memory(rng, velocity_m_s=initial.velocity_m_s)
-    error = rng.normal(0.0, estimator.initial_sigma[:9])  # the filter starts off by a draw of its own covariance
+    # The filter starts off by a draw of its own covariance.
+    error = rng.normal(0.0, estimator.initial_sigma[:E_NAVIGATION_SIZE])
     filter_memory = new_estimator(
         estimator,
-        initial.position_m + error[0:3],
-        initial.velocity_m_s + error[3:6],
-        initial.rotation @ _exp_so3(error[6:9]),
+        initial.position_m + error[ERROR.position.slice],
+        initial.velocity_m_s + error[ERROR.velocity.slice],
+        initial.rotation @ _exp_so3(error[ERROR.attitude.slice]),
     )
     memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory)
     n_steps = int(round(duration_s / step_s))

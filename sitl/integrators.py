@@ -38,7 +38,7 @@ STAGE_FRACTIONS: dict[int, tuple[float, float, float]] = {ODE3: (0.0, 0.5, 0.75)
 class Workspace(NamedTuple):
     """Scratch arrays of one integrator, allocated once so that a step allocates nothing."""
 
-    stages: np.ndarray  # (4, 22) stage derivatives k1..k4
+    stages: np.ndarray  # (4, STATE_SIZE) stage derivatives k1..k4
     trial: np.ndarray  # (22,) stage state, then the candidate next state
     effectiveness: np.ndarray  # (6, 4) F(α) and τ(α)
     trig: np.ndarray  # (2, 4) sin α, cos α

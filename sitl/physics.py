@@ -23,6 +23,8 @@ from numba import njit
 
 from autopilot.airframe import (
     ROTOR_SPIN_SIGN,
+    WRENCH_FORCE,
+    WRENCH_TORQUE,
     body_wrench,
     force_matrix,
     gyroscopic_torque,
@@ -53,7 +55,9 @@ RIGID_BODY_SIZE = STATE.rotor_speed.stop  # the seed's state: position .. rotor 
 STATE_POSITION, STATE_VELOCITY, STATE_ROTATION = STATE.position.start, STATE.velocity.start, STATE.rotation.start
 STATE_BODY_RATE, STATE_ROTOR_SPEED = STATE.body_rate.start, STATE.rotor_speed.start
 STATE_TILT, STATE_ROTOR_COMMAND = STATE.tilt.start, STATE.rotor_command.start
-STATE_Z, STATE_VZ = STATE.position.at(2), STATE.velocity.at(2)
+STATE_X, STATE_Y, STATE_Z = (STATE.position.at(i) for i in range(3))
+STATE_VX, STATE_VY, STATE_VZ = (STATE.velocity.at(i) for i in range(3))
+STATE_P, STATE_Q, STATE_R = (STATE.body_rate.at(i) for i in range(3))
 
 # The environment of a step (a flat array the caller fills each tick; held over the step), docs/model.md §11.
 ENVIRONMENT = Layout(
@@ -117,7 +121,8 @@ FREE_FLIGHT = PhysicsOptions(gyroscopic=True, ground_height_m=-math.inf)
 def ideal_environment() -> np.ndarray:
     """The environment of the seed's world (ENV_SIZE,): still air, healthy rotors and servos, no payload."""
     environment = np.zeros(ENV_SIZE)
-    environment[ENV_EFFICIENCY : ENV_EFFICIENCY + 4] = 1.0
+    for i in range(4):
+        environment[ENV_EFFICIENCY + i] = 1.0
     return environment
 
 
@@ -248,12 +253,12 @@ def state_derivative(
     ``tilt_command``: the gait's α_cmd [rad] (4,), read only with servo dynamics; ``environment``: ENV_* layout;
     ``effectiveness``: caller-owned scratch (6, 4) that receives F(α) (rows 0–2) and τ(α) (rows 3–5).
     """
-    force = effectiveness[0:3]
-    torque = effectiveness[3:6]
+    force = effectiveness[WRENCH_FORCE]
+    torque = effectiveness[WRENCH_TORQUE]
     force_matrix(sin_tilt, cos_tilt, params, force)
     torque_matrix(sin_tilt, cos_tilt, params, torque)
 
-    w = out[STATE_ROTOR_SPEED : STATE_ROTOR_SPEED + 4]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
+    w = out[ROTOR_SPEED]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
     for i in range(4):
         w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i]) * environment[ENV_EFFICIENCY + i]
     fx, fy, fz, tx, ty, tz = body_wrench(force, torque, w)

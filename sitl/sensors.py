@@ -41,14 +41,47 @@ from autopilot.estimator import (
     MEAS_ROTOR_SPEED,
 )
 from autopilot.kernel import stage
+from autopilot.layout import Layout
 from sitl.physics import STATE_BODY_RATE, STATE_POSITION, STATE_ROTATION, STATE_ROTOR_SPEED, STATE_VELOCITY
 from sitl.world.profile import Sensors
 
 # Columns of a tick's noise row.
-N_GYRO, N_ACCEL, N_GYRO_WALK, N_ACCEL_WALK, N_GPS_MARKOV, N_GPS_POSITION, N_GPS_VELOCITY = 0, 3, 6, 9, 12, 15, 18
-N_BARO, N_BARO_WALK, N_MAG, N_ESC = 21, 22, 23, 26
-N_VIBRATION_ACCEL, N_VIBRATION_GYRO, N_ENCODER = 30, 33, 36
-SENSOR_NOISE_SIZE = 40
+NOISE = Layout(
+    "sensor noise",
+    gyro=3,
+    accel=3,
+    gyro_walk=3,
+    accel_walk=3,
+    gps_markov=3,
+    gps_position=3,
+    gps_velocity=3,
+    baro=1,
+    baro_walk=1,
+    mag=3,
+    esc=4,
+    vibration_accel=3,
+    vibration_gyro=3,
+    encoder=4,
+)
+N_GYRO, N_ACCEL, N_GYRO_WALK, N_ACCEL_WALK = (
+    NOISE.gyro.start,
+    NOISE.accel.start,
+    NOISE.gyro_walk.start,
+    NOISE.accel_walk.start,
+)
+N_GPS_MARKOV, N_GPS_POSITION, N_GPS_VELOCITY = (
+    NOISE.gps_markov.start,
+    NOISE.gps_position.start,
+    NOISE.gps_velocity.start,
+)
+N_BARO, N_BARO_WALK, N_MAG, N_ESC = NOISE.baro.start, NOISE.baro_walk.start, NOISE.mag.start, NOISE.esc.start
+N_VIBRATION_ACCEL, N_VIBRATION_GYRO = NOISE.vibration_accel.start, NOISE.vibration_gyro.start
+N_ENCODER = NOISE.encoder.start
+SENSOR_NOISE_SIZE = NOISE.size
+# The IMU biases the sensors carry (SensorMemory.bias), and the flight log's bias rows.
+IMU_BIAS = Layout("IMU bias", gyro=3, accel=3)  # [rad/s], [m/s²], body FLU
+BIAS_GYRO, BIAS_ACCEL = IMU_BIAS.gyro.start, IMU_BIAS.accel.start
+IMU_BIAS_SIZE = IMU_BIAS.size
 UNIFORM_TO_SIGMA = 1.0 / math.sqrt(3.0)  # σ of a uniform ±1
 GPS_SLOTS = 16  # GPS samples in flight between measurement and delivery
 
@@ -200,8 +233,8 @@ def sample_sensors(
     bias = memory.bias
     root_h = math.sqrt(h)
     for i in range(3):
-        bias[i] += config.gyro_bias_walk * root_h * noise[N_GYRO_WALK + i]
-        bias[3 + i] += config.accel_bias_walk * root_h * noise[N_ACCEL_WALK + i]
+        bias[BIAS_GYRO + i] += config.gyro_bias_walk * root_h * noise[N_GYRO_WALK + i]
+        bias[BIAS_ACCEL + i] += config.accel_bias_walk * root_h * noise[N_ACCEL_WALK + i]
     R = STATE_ROTATION
     throttle = 0.0
     for i in range(4):
@@ -218,13 +251,13 @@ def sample_sensors(
         specific = state[R + i] * wx + state[R + 3 + i] * wy + state[R + 6 + i] * wz
         accel = (
             config.accel_scale[i] * specific
-            + bias[3 + i]
+            + bias[BIAS_ACCEL + i]
             + config.accel_noise / root_h * noise[N_ACCEL + i]
             + vibration_accel * noise[N_VIBRATION_ACCEL + i]
         )
         gyro = (
             config.gyro_scale[i] * state[STATE_BODY_RATE + i]
-            + bias[i]
+            + bias[BIAS_GYRO + i]
             + config.gyro_noise / root_h * noise[N_GYRO + i]
             + vibration_gyro * noise[N_VIBRATION_GYRO + i]
         )

@@ -23,11 +23,11 @@ from autopilot.controller import (
 )
 from autopilot.envelope import LIMIT_MODE, SHAPE_OFF, SHAPED_ACCELERATION, SHAPED_POSITION, SHAPED_VELOCITY
 from autopilot.estimator import (
+    ERROR,
     FUSE_GPS_POSITION,
-    MEAS_ACCEL,
-    MEAS_MAG,
     MEAS_MAG_VALID,
     MEAS_SIZE,
+    MEASUREMENT,
     level_attitude,
     new_estimator,
 )
@@ -53,7 +53,7 @@ from sitl.closed_loop import (
 )
 from sitl.integrators import ODE3, STAGE_FRACTIONS
 from sitl.physics import (
-    ENV_EFFICIENCY,
+    ENVIRONMENT,
     FLAG_ON_GROUND,
     POSITION,
     STATE_Z,
@@ -178,9 +178,9 @@ class SimulatedVehicle:
         mag_samples = 0
         for k in range(samples):
             sample_sensors(self.sensors, sensor_memory, self._state, self.params.gravity_m_s2, 0.0, noise[k], meas)
-            accel += meas[MEAS_ACCEL : MEAS_ACCEL + 3]
+            accel += meas[MEASUREMENT.accel.slice]
             if meas[MEAS_MAG_VALID]:
-                field += meas[MEAS_MAG : MEAS_MAG + 3]
+                field += meas[MEASUREMENT.mag.slice]
                 mag_samples += 1
         rotation = level_attitude(
             accel / samples,
@@ -219,12 +219,9 @@ class SimulatedVehicle:
         """The filter's 1σ of horizontal position [m], vertical position [m] and attitude [rad] (zeros on truth)."""
         if self.nav != "ekf":
             return 0.0, 0.0, 0.0
-        cov = self._estimator_memory.cov
-        return (
-            math.sqrt(max(cov[0, 0], cov[1, 1])),
-            math.sqrt(cov[2, 2]),
-            math.sqrt(max(cov[6, 6], cov[7, 7], cov[8, 8])),
-        )
+        sigma = np.sqrt(np.diag(self._estimator_memory.cov))
+        position, attitude = sigma[ERROR.position.slice], sigma[ERROR.attitude.slice]
+        return float(max(position[0], position[1])), float(position[2]), float(attitude.max())
 
     def navigation_contradicts_rest(self) -> bool:
         """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
@@ -273,7 +270,7 @@ class SimulatedVehicle:
 
     def set_engine_efficiency(self, efficiency: np.ndarray) -> None:
         """Thrust factor of each rotor (4,) from now on (SIM_ENGINE_MUL / SIM_ENGINE_FAIL)."""
-        self._world_memory.environment[ENV_EFFICIENCY : ENV_EFFICIENCY + 4] = efficiency
+        self._world_memory.environment[ENVIRONMENT.efficiency.slice] = efficiency
 
     @property
     def environment(self) -> np.ndarray:

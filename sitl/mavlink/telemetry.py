@@ -17,14 +17,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.estimator import (
-    MEAS_ACCEL,
     MEAS_BARO_HEIGHT,
-    MEAS_GPS_POSITION,
-    MEAS_GPS_VELOCITY,
-    MEAS_GYRO,
-    MEAS_MAG,
+    MEASUREMENT,
 )
 from autopilot.modes import Mode
+from sitl.mavlink.conventions import ACTUATOR, ACTUATOR_COUNT, NAMED_DET, NAMED_GAIT_PHASE, NAMED_SPEEDUP
 from sitl.mavlink.fields import wire_int
 
 M = mavlink2
@@ -420,17 +417,19 @@ def position_target_local_ned(v: VehicleView) -> list:
 
 
 def actuator_output_status(v: VehicleView) -> list:
-    """actuator[0..3] = signed rotor speeds [rad/s], actuator[4..7] = tilts [rad]."""
-    actuators = [float(x) for x in v.rotor_speed_rad_s] + [float(a) for a in v.tilt_rad] + [0.0] * 24
+    """The rotor speeds and tilts in the layout of ``conventions.ACTUATOR``."""
+    actuators = [0.0] * ACTUATOR_COUNT
+    actuators[ACTUATOR.rotor_speed.slice] = (float(x) for x in v.rotor_speed_rad_s)
+    actuators[ACTUATOR.tilt.slice] = (float(a) for a in v.tilt_rad)
     return [M.MAVLink_actuator_output_status_message(wire_int(v.time_s * 1e6), 0xFF, actuators)]
 
 
 def named_value_float(v: VehicleView) -> list:
     t = v.time_boot_ms
     return [
-        M.MAVLink_named_value_float_message(t, b"GAIT_PHASE", float(v.gait_phase)),
-        M.MAVLink_named_value_float_message(t, b"DET_A", float(v.decoupling_det)),
-        M.MAVLink_named_value_float_message(t, b"SPEEDUP", float(v.achieved_speedup)),
+        M.MAVLink_named_value_float_message(t, NAMED_GAIT_PHASE.encode(), float(v.gait_phase)),
+        M.MAVLink_named_value_float_message(t, NAMED_DET.encode(), float(v.decoupling_det)),
+        M.MAVLink_named_value_float_message(t, NAMED_SPEEDUP.encode(), float(v.achieved_speedup)),
     ]
 
 
@@ -456,8 +455,8 @@ def gps_raw_int(v: VehicleView) -> list:
     if v.measurement is not None and v.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
         fix, satellites = M.GPS_FIX_TYPE_NO_FIX, 0
     if v.measurement is not None:
-        position = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3])
-        velocity = frames.vector_seed_to_ned(v.measurement[MEAS_GPS_VELOCITY : MEAS_GPS_VELOCITY + 3])
+        position = frames.vector_seed_to_ned(v.measurement[MEASUREMENT.gps_position.slice])
+        velocity = frames.vector_seed_to_ned(v.measurement[MEASUREMENT.gps_velocity.slice])
     else:
         position, velocity = v.position_ned_m, v.velocity_ned_m_s
     north, east, down = (float(x) for x in position)
@@ -482,9 +481,9 @@ def gps_raw_int(v: VehicleView) -> list:
 
 def _imu_fields(m: np.ndarray) -> list[int]:
     """The IMU and magnetometer readings as SCALED_IMU/RAW_IMU carry them: body FRD, mG, mrad/s, mgauss (int16)."""
-    accel = frames.body_vector_flu_to_frd(m[MEAS_ACCEL : MEAS_ACCEL + 3]) / 9.80665 * 1000.0
-    gyro = frames.body_vector_flu_to_frd(m[MEAS_GYRO : MEAS_GYRO + 3]) * 1000.0
-    mag = frames.body_vector_flu_to_frd(m[MEAS_MAG : MEAS_MAG + 3]) * 1000.0
+    accel = frames.body_vector_flu_to_frd(m[MEASUREMENT.accel.slice]) / 9.80665 * 1000.0
+    gyro = frames.body_vector_flu_to_frd(m[MEASUREMENT.gyro.slice]) * 1000.0
+    mag = frames.body_vector_flu_to_frd(m[MEASUREMENT.mag.slice]) * 1000.0
     return [max(-32768, min(32767, wire_int(float(x)))) for x in (*accel, *gyro, *mag)]
 
 

@@ -23,6 +23,7 @@ from sitl.physics import (
     ENV_SERVO_STUCK,
     ENV_STUCK_ANGLE,
     ENV_WIND,
+    ENVIRONMENT,
     STATE_TILT,
     PhysicsOptions,
     ideal_environment,
@@ -196,7 +197,7 @@ class World:
     def new_memory(self) -> WorldMemory:
         """Fresh world memory: filters at rest, no event applied, the ideal environment plus the mean wind."""
         environment = ideal_environment()
-        environment[ENV_WIND : ENV_WIND + 3] = self.config.mean_wind_m_s
+        environment[ENVIRONMENT.wind.slice] = self.config.mean_wind_m_s
         return WorldMemory(np.zeros((3, 2)), np.zeros(1, dtype=np.int64), environment)
 
     def noise(self, n_ticks: int) -> np.ndarray:

@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -44,8 +40,9 @@ from autopilot.navigation import NavigationState
 from autopilot.setpoint import SETPOINT_SIZE, Setpoint
 from autopilot.vehicle_parameters import SEED
 from sitl.integrators import RK4, integrate_step, new_workspace
-from sitl.physics import FREE_FLIGHT, ideal_environment
+from sitl.physics import FREE_FLIGHT, ROTATION, STATE_Z, ideal_environment
 from sitl.plant import VehicleState
+from tests.uncompiled import run_uncompiled
 
 _DRAG_ANGLE_DEG = math.degrees(
     math.atan(SEED.drag_coefficient_nm_s2 / (SEED.arm_length_m * SEED.thrust_coefficient_n_s2))
@@ -114,8 +111,8 @@ def test_effectiveness_rate_by_the_quarter_turn_identity(rng: np.random.Generato
 
 
 def _outputs(state: np.ndarray) -> np.ndarray:
-    rpy = euler_from_rotation(np.ascontiguousarray(state[6:15].reshape(3, 3)))
-    return np.array([rpy[0], rpy[1], rpy[2], state[2]])
+    rpy = euler_from_rotation(np.ascontiguousarray(state[ROTATION].reshape(3, 3)))
+    return np.array([rpy[0], rpy[1], rpy[2], state[STATE_Z]])
 
 
 def test_exact_law_models_the_third_derivative_of_the_outputs(rng: np.random.Generator) -> None:
@@ -187,7 +184,7 @@ def test_command_filter_outputs_consistent_derivatives() -> None:
     state = np.zeros(3)
     for _ in range(2000):
         filter_advance(filt, state, 1.0)
-    assert state[0] == pytest.approx(1.0, abs=1e-9)
+    assert state[0] == pytest.approx(1.0, abs=1e-9)  # the filter state (y, ẏ, ÿ)
 
 
 def test_feedforward_of_a_fixed_tilt_is_the_eq_14_lateral_force() -> None:
@@ -252,23 +249,19 @@ def test_guard_damps_a_singular_decoupling_matrix_and_stays_finite() -> None:
     assert np.all(np.abs(out.rotor_accel_rad_s2) <= SEED_CONTROL.max_rotor_accel_rad_s2)
 
 
-_UNCOMPILED = """
-import json, sys
-import numpy as np
-from autopilot.controller import Autopilot
-from autopilot.gaits import load_gait
-cases = json.loads(sys.stdin.read())
-out = []
-for case in cases:
-    pilot = Autopilot(load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"],
-                      feedforward=case["feedforward"])
-    rows = []
-    for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
-        result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
-        rows.append(result.rotor_accel_rad_s2.tolist() + result.desired_rpy_rad.tolist() + [result.decoupling_det])
-    out.append(rows)
-print(json.dumps(out))
-"""
+def control_outputs(cases: list[dict]) -> list[list[list[float]]]:
+    """U, the desired attitude and det A of each case's ticks (JSON in and out, for :func:`run_uncompiled`)."""
+    out = []
+    for case in cases:
+        pilot = Autopilot(
+            load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"], feedforward=case["feedforward"]
+        )
+        rows = []
+        for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
+            result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
+            rows.append(result.rotor_accel_rad_s2.tolist() + result.desired_rpy_rad.tolist() + [result.decoupling_det])
+        out.append(rows)
+    return out
 
 
 def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) -> None:
@@ -306,21 +299,6 @@ def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) ->
                 "setpoints": setpoints,
             }
         )
-    run = subprocess.run(
-        [sys.executable, "-c", _UNCOMPILED],
-        input=json.dumps(cases),
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
-        check=True,
-        timeout=600,
-    )
-    uncompiled = json.loads(run.stdout)
-    for case, expected in zip(cases, uncompiled):
-        pilot = Autopilot(
-            load_gait(case["gait"]), law=case["law"], decoupler=case["decoupler"], feedforward=case["feedforward"]
-        )
-        for k, (state, setpoint) in enumerate(zip(case["states"], case["setpoints"])):
-            result = pilot.update(np.array(state), np.array(setpoint), 0.01 * k)
-            got = result.rotor_accel_rad_s2.tolist() + result.desired_rpy_rad.tolist() + [result.decoupling_det]
-            np.testing.assert_allclose(got, expected[k], rtol=1e-9, atol=1e-9)
+    uncompiled = run_uncompiled(control_outputs, cases)
+    for got, expected in zip(control_outputs(cases), uncompiled):
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)

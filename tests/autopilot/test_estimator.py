@@ -10,19 +10,18 @@ from scipy.stats import chi2
 
 from autopilot.estimator import (
     E_SIZE,
-    MEAS_ACCEL,
+    ERROR,
     MEAS_BARO_HEIGHT,
     MEAS_BARO_VALID,
     MEAS_GPS_AGE,
     MEAS_GPS_POSITION,
     MEAS_GPS_VALID,
     MEAS_GPS_VELOCITY,
-    MEAS_GYRO,
-    MEAS_MAG,
     MEAS_MAG_VALID,
     MEAS_SIZE,
+    MEASUREMENT,
+    NOMINAL,
     X_ACCEL_BIAS,
-    X_GYRO_BIAS,
     X_POSITION,
     estimator_config,
     estimator_step,
@@ -33,7 +32,7 @@ from autopilot.frames import rotation_from_euler
 from autopilot.gaits import load_gait
 from autopilot.navigation import NAV_SIZE
 from sitl.closed_loop import fly, matched_estimator
-from sitl.sensors import earth_field, sensor_config
+from sitl.sensors import BIAS_ACCEL, IMU_BIAS, earth_field, sensor_config
 
 FIELD = earth_field(-7.5, 49.5, 0.46)
 
@@ -65,12 +64,17 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
         k = cov @ row / s
         dx = k * innovation
         cov = cov - np.outer(k, k) * s
-        p, v, bg, ba = p + dx[0:3], v + dx[3:6], bg + dx[9:12], ba + dx[12:15]
-        rot = rot @ _exp(dx[6:9])
+        p, v, bg, ba = (
+            p + dx[ERROR.position.slice],
+            v + dx[ERROR.velocity.slice],
+            bg + dx[ERROR.gyro_bias.slice],
+            ba + dx[ERROR.accel_bias.slice],
+        )
+        rot = rot @ _exp(dx[ERROR.attitude.slice])
 
     for tick, meas in enumerate(rows, start=1):
-        w = meas[MEAS_GYRO : MEAS_GYRO + 3] - bg
-        f = meas[MEAS_ACCEL : MEAS_ACCEL + 3] - ba
+        w = meas[MEASUREMENT.gyro.slice] - bg
+        f = meas[MEASUREMENT.accel.slice] - ba
         sums += np.concatenate([w, f])
         a = rot @ f + g
         p, v, rot = p + v * h + 0.5 * a * h * h, v + a * h, rot @ _exp(w * h)
@@ -99,13 +103,13 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
         if meas[MEAS_BARO_VALID]:
             update(np.eye(E_SIZE)[2], meas[MEAS_BARO_HEIGHT] - p[2], config.baro_sigma_m**2)
         if meas[MEAS_MAG_VALID]:
-            level = rot @ meas[MEAS_MAG : MEAS_MAG + 3]
+            level = rot @ meas[MEASUREMENT.mag.slice]
             m = config.earth_field
             innovation = math.atan2(m[1], m[0]) - math.atan2(level[1], level[0])
             innovation = (innovation + math.pi) % (2 * math.pi) - math.pi
             c = np.array([m[0] * m[2], m[1] * m[2], -(m[0] ** 2 + m[1] ** 2)]) / (m[0] ** 2 + m[1] ** 2)
             row = np.zeros(E_SIZE)
-            row[6:9] = -(c @ rot)
+            row[ERROR.attitude.slice] = -(c @ rot)
             update(row, innovation, config.heading_sigma_rad**2)
         if meas[MEAS_GPS_VALID]:
             for axis in range(3):
@@ -123,22 +127,20 @@ def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0) -> np.nd
     rows = np.zeros((n, MEAS_SIZE))
     for k in range(n):
         t = (k + 1) * 1e-3
-        rows[k, MEAS_GYRO : MEAS_GYRO + 3] = [0.2 * math.sin(t), 0.1 * math.cos(2 * t), 0.05] + rng.normal(0, 0.01, 3)
-        rows[k, MEAS_ACCEL : MEAS_ACCEL + 3] = [0.3 * math.cos(t), 0.1, 9.8] + rng.normal(0, 0.05, 3)
+        rows[k, MEASUREMENT.gyro.slice] = [0.2 * math.sin(t), 0.1 * math.cos(2 * t), 0.05] + rng.normal(0, 0.01, 3)
+        rows[k, MEASUREMENT.accel.slice] = [0.3 * math.cos(t), 0.1, 9.8] + rng.normal(0, 0.05, 3)
         if (k + 1) % 20 == 0:
             rows[k, MEAS_BARO_VALID] = 1.0
             rows[k, MEAS_BARO_HEIGHT] = 0.05 * t + rng.normal(0, 0.3)
             rows[k, MEAS_MAG_VALID] = 1.0
-            rows[k, MEAS_MAG : MEAS_MAG + 3] = rotation_from_euler(0.01, -0.02, 0.05 * t).T @ FIELD + rng.normal(
+            rows[k, MEASUREMENT.mag.slice] = rotation_from_euler(0.01, -0.02, 0.05 * t).T @ FIELD + rng.normal(
                 0, 0.005, 3
             )
         if (k + 1) % 100 == 0 and k + gps_age < n:
             target = k + gps_age
             rows[target, MEAS_GPS_VALID] = 1.0
-            rows[target, MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3] = [0.1 * t, 0.02 * t, 0.05 * t] + rng.normal(
-                0, 0.3, 3
-            )
-            rows[target, MEAS_GPS_VELOCITY : MEAS_GPS_VELOCITY + 3] = [0.1, 0.02, 0.05] + rng.normal(0, 0.1, 3)
+            rows[target, MEASUREMENT.gps_position.slice] = [0.1 * t, 0.02 * t, 0.05 * t] + rng.normal(0, 0.3, 3)
+            rows[target, MEASUREMENT.gps_velocity.slice] = [0.1, 0.02, 0.05] + rng.normal(0, 0.1, 3)
             rows[target, MEAS_GPS_AGE] = gps_age
     return rows
 
@@ -238,9 +240,11 @@ def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
         sensor_seed=3,
     )
     true_bias, estimate = flight.sensor_bias, flight.estimator_state
-    assert np.max(np.abs(estimate[X_GYRO_BIAS : X_GYRO_BIAS + 3] - true_bias[0:3])) < 1e-3  # of biases ~1e-2 rad/s
-    assert abs(estimate[X_ACCEL_BIAS + 2] - true_bias[5]) < 0.02
-    assert np.max(np.abs(true_bias[0:3])) > 5e-3  # there was a bias to find
+    assert (
+        np.max(np.abs(estimate[NOMINAL.gyro_bias.slice] - true_bias[IMU_BIAS.gyro.slice])) < 1e-3
+    )  # of biases ~1e-2 rad/s
+    assert abs(estimate[X_ACCEL_BIAS + 2] - true_bias[BIAS_ACCEL + 2]) < 0.02
+    assert np.max(np.abs(true_bias[IMU_BIAS.gyro.slice])) > 5e-3  # there was a bias to find
 
 
 def test_delay_compensation_more_than_halves_the_position_error() -> None:

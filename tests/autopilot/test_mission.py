@@ -11,7 +11,7 @@ import pytest
 from autopilot.mission import MissionRunner, MissionStep, NavCommand, WaypointSettings
 from autopilot.modes import Mode, ModeLogic, Motors
 from autopilot.references import Reference
-from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
+from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
 from autopilot.targets import hold
 
 N = math.nan
@@ -61,8 +61,8 @@ def test_a_leg_is_a_smooth_trapezoid_of_speed_within_its_limits() -> None:
     leg = Reference.leg([0.0, 0.0, 5.0], [30.0, 40.0, 5.0], 10.0, speed_m_s=5.0, accel_m_s2=2.0)
     t = np.linspace(9.0, 10.0 + leg.duration_s + 1.0, 20001)
     p = np.array([leg.sample(x) for x in t])
-    speed = np.linalg.norm(p[:, 3:6], axis=1)
-    accel = np.linalg.norm(p[:, 6:9], axis=1)
+    speed = np.linalg.norm(p[:, SETPOINT_VELOCITY], axis=1)
+    accel = np.linalg.norm(p[:, SETPOINT_ACCELERATION], axis=1)
     assert leg.duration_s == pytest.approx(50.0 / 5.0 + 2.0 * 5.0 / 2.0)  # D/V + T_a, T_a = 2V/A
     assert speed.max() == pytest.approx(5.0, abs=1e-9) and accel.max() == pytest.approx(2.0, abs=1e-6)
     np.testing.assert_allclose(p[0, 0:3], [0.0, 0.0, 5.0])
@@ -73,7 +73,7 @@ def test_a_leg_is_a_smooth_trapezoid_of_speed_within_its_limits() -> None:
     np.testing.assert_allclose(np.gradient(p[:, 3], dt)[1:-1], p[1:-1, 6], atol=2e-3)
     assert np.max(np.abs(np.diff(p[:, 6]))) < 1e-3  # continuous acceleration
     short = Reference.leg([0.0, 0.0, 0.0], [2.0, 0.0, 0.0], 0.0, speed_m_s=5.0, accel_m_s2=2.0)
-    peak = max(np.linalg.norm(short.sample(x)[3:6]) for x in np.linspace(0.0, short.duration_s, 2001))
+    peak = max(np.linalg.norm(short.sample(x)[SETPOINT_VELOCITY]) for x in np.linspace(0.0, short.duration_s, 2001))
     assert peak == pytest.approx(math.sqrt(0.5 * 2.0 * 2.0), rel=1e-4)  # V lowered to √(D A / 2)
 
 

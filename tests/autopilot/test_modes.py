@@ -16,6 +16,7 @@ from autopilot.parameter_table import (
     check_value,
     default_values,
 )
+from autopilot.setpoint import SETPOINT_MOTION, SETPOINT_VZ, SETPOINT_X, SETPOINT_Z
 from autopilot.targets import TargetRequest
 
 HOME = np.zeros(3)
@@ -40,7 +41,9 @@ def test_arming_takeoff_and_landing_sequence() -> None:
     assert logic.disarm() == "Disarm: vehicle is flying (use force)"
     assert logic.land(6.0, np.array([1.0, 2.0, 5.0])) is None
     command = logic.update(7.0, np.array([1.0, 2.0, 4.5]), False, 0.0)
-    assert command.target.sample(7.0)[5] == -0.5 and list(command.target.sample(7.0)[0:2]) == [1.0, 2.0]
+    assert command.target.sample(7.0)[SETPOINT_VZ] == -0.5 and list(
+        command.target.sample(7.0)[SETPOINT_X:SETPOINT_Z]
+    ) == [1.0, 2.0]
     assert logic.update(20.0, np.array([1.0, 2.0, 0.0]), True, 0.0).motors == Motors.DISARMED
     assert not logic.armed and "Land complete, disarming" in logic.events
 
@@ -69,7 +72,7 @@ def test_stale_velocity_target_stops_from_the_flown_setpoint_and_holds_in_guided
     held = command.target.sample(30.0)
     braking = BRAKING_FRACTION * logic.waypoints.accel_m_s2
     assert held[0] == pytest.approx(5.0 + 10.0**2 / (2.0 * braking)) and held[2] == 2.0  # p + v|v|/(2 A_b)
-    assert np.all(held[3:9] == 0.0) and command.target.shaped  # a shaped hold: the envelope brakes onto it
+    assert np.all(held[SETPOINT_MOTION] == 0.0) and command.target.shaped  # a shaped hold: the envelope brakes onto it
     logic.update(2.3, HOME, False, gcs_silent_s=2.5)
     assert logic.mode == Mode.LAND and any("GCS Failsafe" in e for e in logic.events)
 

@@ -18,10 +18,11 @@ from autopilot.controller import (
     new_memory,
     new_workspace,
 )
+from autopilot.feedback_linearization import CH_PITCH, CH_ROLL
 from autopilot.gains import SEED_CONTROL, design_gains
 from autopilot.gaits import load_gait
 from autopilot.navigation import NavigationState
-from autopilot.setpoint import SETPOINT_SIZE
+from autopilot.setpoint import SETPOINT_AX, SETPOINT_SIZE, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 
 PID = SEED_CONTROL._replace(position_poles_rad_s=(-1.0, -1.5, -2.0), max_horizontal_accel_m_s2=2.0)
 
@@ -34,7 +35,7 @@ def _nav(x: float = 0.0, y: float = 0.0) -> np.ndarray:
 
 def _setpoint(x: float = 0.0, y: float = 0.0, ax: float = 0.0) -> np.ndarray:
     sp = np.zeros(SETPOINT_SIZE)
-    sp[0], sp[1], sp[2], sp[6] = x, y, 5.0, ax
+    sp[SETPOINT_X], sp[SETPOINT_Y], sp[SETPOINT_Z], sp[SETPOINT_AX] = x, y, 5.0, ax
     return sp
 
 
@@ -72,10 +73,10 @@ def test_tilt_limit_clamps_zeroes_the_derivatives_and_counts() -> None:
     memory = new_memory(np.zeros(SETPOINT_SIZE))
     work = new_workspace()
     limit = config.gains.max_tilt_rad
-    memory.filter_state[0, 0] = 2.0 * limit  # a filtered roll command beyond the limit, still rising
-    memory.filter_state[0, 1] = 1.0
-    memory.filter_state[1, 0] = 0.5 * limit  # pitch inside it
-    memory.filter_state[1, 1] = 0.3
+    memory.filter_state[CH_ROLL, 0] = 2.0 * limit  # a filtered roll command beyond the limit, still rising
+    memory.filter_state[CH_ROLL, 1] = 1.0
+    memory.filter_state[CH_PITCH, 0] = 0.5 * limit  # pitch inside it
+    memory.filter_state[CH_PITCH, 1] = 0.3
     desired = work.desired
     desired_attitude(
         config.command_filter,
@@ -94,7 +95,7 @@ def test_tilt_limit_clamps_zeroes_the_derivatives_and_counts() -> None:
     assert desired[0, 0] == limit and np.all(desired[1:4, 0] == 0.0)
     assert desired[0, 1] == pytest.approx(0.5 * limit) and desired[1, 1] == pytest.approx(0.3)
     assert memory.counters[COUNT_TILT_LIMITED] == 1
-    memory.filter_state[0, 0] = -3.0 * limit
+    memory.filter_state[CH_ROLL, 0] = -3.0 * limit
     desired_attitude(
         config.command_filter,
         config.feedforward,

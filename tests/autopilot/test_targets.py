@@ -10,6 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from autopilot.setpoint import (
+    SETPOINT_ACCELERATION,
+    SETPOINT_KINEMATICS,
+    SETPOINT_MOTION,
+    SETPOINT_POSITION,
+    SETPOINT_VELOCITY,
+    SETPOINT_YAW,
+)
 from autopilot.targets import (
     JERK_ESTIMATE_MAX_M_S3,
     JERK_HOLD_S,
@@ -29,7 +37,7 @@ P, V, A = np.array([5.0, -1.0, 8.0]), np.array([0.5, 0.2, -0.1]), np.array([0.3,
 def _follow(current: Target, request: TargetRequest, time_s: float) -> Target:
     """next_target with a vehicle exactly on its target."""
     now = current.sample(time_s)
-    return next_target(current, request, time_s, now[0:3], now[3:6], TIMEOUT_S)
+    return next_target(current, request, time_s, now[SETPOINT_POSITION], now[SETPOINT_VELOCITY], TIMEOUT_S)
 
 
 # kind, request, expected (position, velocity, acceleration) at t0 when the current target is a hold at HERE.
@@ -52,17 +60,17 @@ def test_each_sub_mode_sets_and_propagates_its_fields(kind, request_, expected) 
     p, v, a = expected
     for dt in (0.0, 0.4, 2.0):
         s = target.sample(1.0 + dt)
-        np.testing.assert_allclose(s[0:3], p + v * dt + 0.5 * a * dt * dt, atol=1e-12)
-        np.testing.assert_allclose(s[3:6], v + a * dt, atol=1e-12)
-        np.testing.assert_allclose(s[6:9], a, atol=1e-12)
+        np.testing.assert_allclose(s[SETPOINT_POSITION], p + v * dt + 0.5 * a * dt * dt, atol=1e-12)
+        np.testing.assert_allclose(s[SETPOINT_VELOCITY], v + a * dt, atol=1e-12)
+        np.testing.assert_allclose(s[SETPOINT_ACCELERATION], a, atol=1e-12)
         assert s[9] == 0.25  # yaw not given: kept
     late = target.sample(1.0 + TIMEOUT_S + 5.0)
     if kind == TargetKind.POSITION:
-        np.testing.assert_allclose(late[0:3], P)  # a position target never times out
+        np.testing.assert_allclose(late[SETPOINT_POSITION], P)  # a position target never times out
     else:
         at_timeout = p + v * TIMEOUT_S + 0.5 * a * TIMEOUT_S**2
-        np.testing.assert_allclose(late[0:3], at_timeout, atol=1e-12)
-        assert np.all(late[3:9] == 0.0)  # stopped: held where it got to
+        np.testing.assert_allclose(late[SETPOINT_POSITION], at_timeout, atol=1e-12)
+        assert np.all(late[SETPOINT_MOTION] == 0.0)  # stopped: held where it got to
 
 
 @pytest.mark.parametrize(
@@ -73,15 +81,15 @@ def test_combinations_without_a_sub_mode_stop(request_) -> None:
     moving = next_target(hold(HERE, 0.0, 0.0), TargetRequest(velocity_m_s=V), 0.0, HERE, np.zeros(3), TIMEOUT_S)
     stopped = next_target(moving, request_, 2.0, HERE, np.zeros(3), TIMEOUT_S)
     assert stopped.kind == TargetKind.HOLD
-    np.testing.assert_allclose(stopped.sample(9.0)[0:3], HERE + 2.0 * V)
-    assert np.all(stopped.sample(9.0)[3:9] == 0.0)
+    np.testing.assert_allclose(stopped.sample(9.0)[SETPOINT_POSITION], HERE + 2.0 * V)
+    assert np.all(stopped.sample(9.0)[SETPOINT_MOTION] == 0.0)
 
 
 def test_continuing_kind_integrates_ignored_fields_and_forms_a_jerk() -> None:
     first = _follow(hold(HERE, 0.0, 0.0), TargetRequest(acceleration_m_s2=np.array([1.0, 0.0, 0.0])), 1.0)
     second = _follow(first, TargetRequest(acceleration_m_s2=np.array([1.2, 0.0, 0.0])), 1.5)
-    np.testing.assert_allclose(second.setpoint[0:3], HERE + [0.125, 0.0, 0.0])  # ½·1·0.5²
-    np.testing.assert_allclose(second.setpoint[3:6], [0.5, 0.0, 0.0])
+    np.testing.assert_allclose(second.setpoint[SETPOINT_POSITION], HERE + [0.125, 0.0, 0.0])  # ½·1·0.5²
+    np.testing.assert_allclose(second.setpoint[SETPOINT_VELOCITY], [0.5, 0.0, 0.0])
     np.testing.assert_allclose(second.jerk_m_s3, [0.4, 0.0, 0.0])
     assert second.jerk_duration_s == JERK_HOLD_S == 1.0
     # The jerk acts for JERK_HOLD_S only: afterwards the acceleration stays at A + J·1.0.
@@ -110,7 +118,9 @@ def test_runaway_sequence_of_issue_10_stays_put() -> None:
     final = _follow(target, request, time_s)
     assert final.kind == TargetKind.POS_VEL and np.all(final.jerk_m_s3 == 0.0)
     for dt in np.linspace(0.0, 10.0, 41):
-        np.testing.assert_allclose(final.sample(time_s + dt)[0:9], [0, 0, 10, 0, 0, 0, 0, 0, 0], atol=1e-12)
+        np.testing.assert_allclose(
+            final.sample(time_s + dt)[SETPOINT_KINEMATICS], [0, 0, 10, 0, 0, 0, 0, 0, 0], atol=1e-12
+        )
 
 
 # --- property: random target sequences never leave the envelope of the last target --------------------------------
@@ -158,7 +168,15 @@ def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(message
         time_s += spacing
         now = previous.sample(time_s)
         request = local_target_request(
-            _mask(groups), frame, position, velocity, acceleration, yaw, yaw_rate, now[0:3] * [1, -1, -1], -now[9]
+            _mask(groups),
+            frame,
+            position,
+            velocity,
+            acceleration,
+            yaw,
+            yaw_rate,
+            now[SETPOINT_POSITION] * [1, -1, -1],
+            -now[SETPOINT_YAW],
         )
         target = _follow(previous, request, time_s)
         if np.any(target.jerk_m_s3 != 0.0):  # a jerk only between consecutive targets that both carry acceleration
@@ -166,8 +184,12 @@ def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(message
             assert 0.0 < target.jerk_duration_s <= JERK_HOLD_S
             assert np.linalg.norm(target.jerk_m_s3) <= JERK_ESTIMATE_MAX_M_S3
         if target.kind == TargetKind.HOLD:
-            assert np.all(target.setpoint[3:9] == 0.0)
-    p, v, a = target.setpoint[0:3], target.setpoint[3:6], target.setpoint[6:9]
+            assert np.all(target.setpoint[SETPOINT_MOTION] == 0.0)
+    p, v, a = (
+        target.setpoint[SETPOINT_POSITION],
+        target.setpoint[SETPOINT_VELOCITY],
+        target.setpoint[SETPOINT_ACCELERATION],
+    )
     if not target.acceleration_given:
         assert np.all(a == 0.0) and np.all(target.jerk_m_s3 == 0.0)
     for probe in probes:
@@ -177,9 +199,9 @@ def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(message
         assert np.all(np.isfinite(sample))
         dt = min(probe, target.timeout_s)
         bound_p, bound_v, bound_a = _jerk_bounds(dt, target.jerk_duration_s)
-        assert np.all(np.abs(sample[0:3] - (p + v * dt + 0.5 * a * dt * dt)) <= bound_p + 1e-9)
+        assert np.all(np.abs(sample[SETPOINT_POSITION] - (p + v * dt + 0.5 * a * dt * dt)) <= bound_p + 1e-9)
         if probe > target.timeout_s:  # timed out: stopped where it got to
-            assert np.all(sample[3:9] == 0.0)
+            assert np.all(sample[SETPOINT_MOTION] == 0.0)
         else:
-            assert np.all(np.abs(sample[3:6] - (v + a * dt)) <= bound_v + 1e-9)
-            assert np.all(np.abs(sample[6:9] - a) <= bound_a + 1e-9)
+            assert np.all(np.abs(sample[SETPOINT_VELOCITY] - (v + a * dt)) <= bound_v + 1e-9)
+            assert np.all(np.abs(sample[SETPOINT_ACCELERATION] - a) <= bound_a + 1e-9)

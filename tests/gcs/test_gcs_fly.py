@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from autopilot.gaits import load_gait
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY
 from sitl.closed_loop import fly
 from sitl.mavlink.process import catch_up_limit_s
 from tests.e2e.conftest import wait_for_line
@@ -182,8 +183,8 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
     assert len(targets) > 70  # POSITION_TARGET_LOCAL_NED's default 4 Hz over 20 s
     for target in targets:
         expected = reference.sample((target.time_boot_ms - start_ms) / 1000.0)
-        np.testing.assert_allclose([target.x, -target.y, -target.z], expected[0:3], atol=1e-4)
-        np.testing.assert_allclose([target.vx, -target.vy, -target.vz], expected[3:6], atol=1e-4)
+        np.testing.assert_allclose([target.x, -target.y, -target.z], expected[SETPOINT_POSITION], atol=1e-4)
+        np.testing.assert_allclose([target.vx, -target.vy, -target.vz], expected[SETPOINT_VELOCITY], atol=1e-4)
 
 
 def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:

@@ -7,10 +7,12 @@ import pytest
 
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
+from autopilot.setpoint import SETPOINT_X
 from autopilot.singularity import analyze_gait
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 from sitl.world import load_world
+from tests.uncompiled import run_uncompiled
 
 
 @pytest.mark.parametrize("law", ["exact", "paper"])
@@ -120,10 +122,10 @@ def test_simulated_vehicle_reports_its_last_ticks_output() -> None:
     np.testing.assert_array_equal(one_batch.desired_rpy_rad, two_batches.desired_rpy_rad)
     assert one_batch.decoupling_det == two_batches.decoupling_det
     assert not np.array_equal(one_batch.desired_rpy_rad, before_last)  # it moves from tick to tick
-    assert one_batch.setpoint[0] == 1.0 and one_batch.time_s == pytest.approx(0.05)
+    assert one_batch.setpoint[SETPOINT_X] == 1.0 and one_batch.time_s == pytest.approx(0.05)
 
 
-def ekf_and_spool() -> list[list]:
+def ekf_and_spool(_: None = None) -> list[list]:
     """A realistic-world flight on the EKF, and a vehicle on the EKF spooling (disarmed, idle) then flying."""
     from autopilot.modes import Command, Motors
     from autopilot.parameter_table import build_configuration, default_values
@@ -149,20 +151,7 @@ def ekf_and_spool() -> list[list]:
 def test_the_ekf_loop_and_the_spool_agree_compiled_and_uncompiled() -> None:
     """The EKF kernel (sensors, filter, its log) and the vehicle's spool batches, compiled and with
     NUMBA_DISABLE_JIT (the truth kernel's agreement: tests/sitl/test_world.py)."""
-    import json
-    import os
-    import subprocess
-    import sys
-    from pathlib import Path
 
-    script = "import json; from tests.sitl.test_closed_loop import ekf_and_spool; print(json.dumps(ekf_and_spool()))"
-    run = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        check=True,
-        cwd=Path(__file__).parents[2],
-        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
-    )
-    for got, expected in zip(ekf_and_spool(), json.loads(run.stdout)):
+    uncompiled = run_uncompiled(ekf_and_spool)
+    for got, expected in zip(ekf_and_spool(), uncompiled):
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.vehicle_parameters import SEED
-from sitl.physics import FREE_FLIGHT
+from sitl.physics import FREE_FLIGHT, POSITION, ROTATION, ROTOR_SPEED
 from sitl.reference_solution import CHECK_MANOEUVRE, fly_manoeuvre, solve_reference
 
 
@@ -40,6 +40,6 @@ def test_rk4_is_fourth_order(reference: np.ndarray) -> None:
 
 def test_the_manoeuvre_is_not_trivial(reference: np.ndarray) -> None:
     # It moves, turns and changes the rotor speeds, so the comparison exercises every part of the state.
-    assert np.linalg.norm(reference[0:3]) > 10.0
-    assert np.max(np.abs(reference[6:15] - np.eye(3).reshape(9))) > 0.5
-    assert np.all(np.abs(reference[18:22] - CHECK_MANOEUVRE.initial_state.rotor_speed_rad_s) > 20.0)
+    assert np.linalg.norm(reference[POSITION]) > 10.0
+    assert np.max(np.abs(reference[ROTATION] - np.eye(3).reshape(9))) > 0.5
+    assert np.all(np.abs(reference[ROTOR_SPEED] - CHECK_MANOEUVRE.initial_state.rotor_speed_rad_s) > 20.0)

@@ -12,7 +12,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
-from autopilot.estimator import MEAS_ACCEL, MEAS_BARO_HEIGHT, MEAS_GPS_POSITION, MEAS_MAG, MEAS_SIZE
+from autopilot.estimator import MEAS_BARO_HEIGHT, MEAS_SIZE, MEASUREMENT
 from autopilot.modes import Mode
 from autopilot.parameter_table import ParameterError
 from sitl.mavlink import ftp
@@ -57,10 +57,10 @@ def _view(**changes) -> VehicleView:
 
 
 _MEASUREMENT = np.zeros(MEAS_SIZE)
-_MEASUREMENT[MEAS_ACCEL : MEAS_ACCEL + 3] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
-_MEASUREMENT[MEAS_MAG : MEAS_MAG + 3] = (0.3, 0.04, -0.35)
+_MEASUREMENT[MEASUREMENT.accel.slice] = (0.1, -0.2, 9.8)  # FLU: +g up at rest
+_MEASUREMENT[MEASUREMENT.mag.slice] = (0.3, 0.04, -0.35)
 _MEASUREMENT[MEAS_BARO_HEIGHT] = 3.0
-_MEASUREMENT[MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3] = (11.0, 4.0, 2.5)  # seed frame: 11 m north, 4 m west
+_MEASUREMENT[MEASUREMENT.gps_position.slice] = (11.0, 4.0, 2.5)  # seed frame: 11 m north, 4 m west
 
 
 def _roundtrip(message):

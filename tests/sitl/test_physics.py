@@ -2,21 +2,43 @@
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
-from autopilot.airframe import ROTOR_SPIN_SIGN, trim
+from autopilot.airframe import ROTOR_SPIN_SIGN, WRENCH, trim
 from autopilot.tilt import FixedTilt, HarmonicTilt, TiltSample
 from autopilot.vehicle_parameters import SEED, vehicle_parameters
 from sitl.integrators import new_workspace
 from sitl.open_loop import fly_open_loop
-from sitl.physics import FREE_FLIGHT, STATE_SIZE, PhysicsOptions, ideal_environment, state_derivative
+from sitl.physics import (
+    BODY_RATE,
+    ENV_PAYLOAD_KG,
+    ENV_SERVO_STUCK,
+    ENV_STUCK_ANGLE,
+    ENVIRONMENT,
+    FREE_FLIGHT,
+    POSITION,
+    ROTATION,
+    ROTOR_COMMAND,
+    ROTOR_SPEED,
+    STATE_P,
+    STATE_Q,
+    STATE_R,
+    STATE_ROTOR_SPEED,
+    STATE_SIZE,
+    STATE_VX,
+    STATE_VY,
+    STATE_VZ,
+    STATE_X,
+    STATE_Z,
+    TILT,
+    VELOCITY,
+    PhysicsOptions,
+    ideal_environment,
+    state_derivative,
+)
 from sitl.plant import Plant, VehicleState
+from tests.uncompiled import run_uncompiled
 
 LEVEL = FixedTilt([0.0, 0.0, 0.0, 0.0])
 NO_TILT = HarmonicTilt.create([0.0] * 4, [0.0] * 4, [0.0] * 4, 1.0)
@@ -68,7 +90,7 @@ def test_hover_equilibrium_holds_for_ten_seconds(params) -> None:
 def test_seed_start_drops_at_the_documented_rate() -> None:
     # docs/model.md §1: at 300 rad/s the rotors lift 69 % of the weight, Z̈(0) = −3.05 m/s².
     d = derivative(VehicleState.seed_airborne())
-    assert d[5] == pytest.approx(-3.05, abs=0.005)
+    assert d[STATE_VZ] == pytest.approx(-3.05, abs=0.005)
     assert 4 * SEED.thrust_coefficient_n_s2 * 300.0**2 / (SEED.mass_kg * SEED.gravity_m_s2) == pytest.approx(
         0.69, abs=0.005
     )
@@ -80,9 +102,9 @@ def test_free_fall_matches_half_g_t_squared() -> None:
     start = VehicleState.level(position_m=(0.0, 0.0, 100.0), rotor_speed_rad_s=1e-6 * ROTOR_SPIN_SIGN)
     flight = fly_open_loop(start, np.zeros(4), NO_TILT, 3.0, params, FREE_FLIGHT, record_every=500)
     expected = 100.0 - 0.5 * SEED.gravity_m_s2 * flight.time_s**2
-    assert np.allclose(flight.states[:, 2], expected, rtol=0, atol=1e-9)
-    assert np.allclose(flight.states[:, 5], -SEED.gravity_m_s2 * flight.time_s, atol=1e-9)
-    assert np.allclose(flight.states[:, 0:2], 0.0, atol=1e-12)
+    assert np.allclose(flight.states[:, STATE_Z], expected, rtol=0, atol=1e-9)
+    assert np.allclose(flight.states[:, STATE_VZ], -SEED.gravity_m_s2 * flight.time_s, atol=1e-9)
+    assert np.allclose(flight.states[:, STATE_X:STATE_Z], 0.0, atol=1e-12)
 
 
 def test_pure_yaw_torque_gives_the_analytic_angular_acceleration(params) -> None:
@@ -90,9 +112,9 @@ def test_pure_yaw_torque_gives_the_analytic_angular_acceleration(params) -> None
     state = VehicleState.level(rotor_speed_rad_s=[-a, b, -a, b])
     d = derivative(state, params=params)
     expected = 2.0 * params.drag_coefficient_nm_s2 * (a**2 - b**2) / params.inertia_zz_kg_m2
-    assert d[17] == pytest.approx(expected, rel=1e-12)
-    assert d[15] == 0.0 and d[16] == 0.0
-    assert d[3] == 0.0 and d[4] == 0.0
+    assert d[STATE_R] == pytest.approx(expected, rel=1e-12)
+    assert d[STATE_P] == 0.0 and d[STATE_Q] == 0.0
+    assert d[STATE_VX] == 0.0 and d[STATE_VY] == 0.0
     # Integrated: constant angular acceleration, so ψ(t) = ½ ψ̈ t² and r(t) = ψ̈ t.
     vehicle = Plant(params, FREE_FLIGHT, state)
     for _ in range(500):
@@ -112,8 +134,8 @@ def test_gyroscopic_switch_reproduces_eq_4() -> None:
     with_gyro = derivative(state, options=PhysicsOptions(gyroscopic=True, ground_height_m=-np.inf))
     without = derivative(state, options=PhysicsOptions(gyroscopic=False, ground_height_m=-np.inf))
     ixx, iyy, izz = SEED.inertia_xx_kg_m2, SEED.inertia_yy_kg_m2, SEED.inertia_zz_kg_m2
-    assert with_gyro[17] == pytest.approx(-(iyy - ixx) * 2.0 * -3.0 / izz, rel=1e-12)
-    assert without[15:18] == pytest.approx([0.0, 0.0, 0.0], abs=1e-15)
+    assert with_gyro[STATE_R] == pytest.approx(-(iyy - ixx) * 2.0 * -3.0 / izz, rel=1e-12)
+    assert without[BODY_RATE] == pytest.approx([0.0, 0.0, 0.0], abs=1e-15)
 
 
 def test_tilted_trim_gives_the_lateral_force_of_model_section_6() -> None:
@@ -122,12 +144,12 @@ def test_tilted_trim_gives_the_lateral_force_of_model_section_6() -> None:
     assert not solution.reverses_rotor
     state = VehicleState.level(rotor_speed_rad_s=solution.rotor_speed_rad_s)
     d = derivative(state, tilt_rad=tilt)
-    lateral_force_n = SEED.mass_kg * d[3:5]
+    lateral_force_n = SEED.mass_kg * d[STATE_VX:STATE_VZ]
     assert lateral_force_n[0] == pytest.approx(0.0, abs=1e-12)
     assert lateral_force_n[1] == pytest.approx(-0.621, abs=0.0005)
     assert solution.lateral_force_n == pytest.approx(lateral_force_n, abs=1e-12)
-    assert d[5] == pytest.approx(0.0, abs=1e-12)  # the weight is carried
-    assert d[15:18] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)  # no torque
+    assert d[STATE_VZ] == pytest.approx(0.0, abs=1e-12)  # the weight is carried
+    assert d[BODY_RATE] == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)  # no torque
 
 
 def test_trim_reports_a_tilt_that_needs_a_rotor_to_reverse() -> None:
@@ -149,11 +171,11 @@ def test_attitude_stays_orthonormal_over_a_million_steps() -> None:
     flight = fly_open_loop(start, np.zeros(4), tilt, 1000.0, SEED, FREE_FLIGHT, record_every=100_000)
     assert flight.states.shape[0] == 10
     for row in flight.states:
-        rot = row[6:15].reshape(3, 3)
+        rot = row[ROTATION].reshape(3, 3)
         assert np.max(np.abs(rot.T @ rot - np.eye(3))) < 1e-13
         assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-13)
     # The vehicle really tumbled: the attitude moved far from level.
-    assert np.max(np.abs(flight.states[:, 6:15] - np.eye(3).reshape(9))) > 0.5
+    assert np.max(np.abs(flight.states[:, ROTATION] - np.eye(3).reshape(9))) > 0.5
 
 
 def test_rotor_speeds_saturate_at_their_limits_and_never_change_sign() -> None:
@@ -277,40 +299,45 @@ def test_inadmissible_initial_states_are_refused() -> None:
         Plant(method="euler")
 
 
-_UNCOMPILED_SCRIPT = """
-import json, sys
-import numpy as np
-from autopilot.vehicle_parameters import SEED
-from sitl.physics import PhysicsOptions, STATE_SIZE, state_derivative
-cases = json.loads(sys.stdin.read())
-outs = []
-for case in cases:
-    out = np.empty(STATE_SIZE)
-    tilt = np.array(case["tilt"])
-    state_derivative(np.array(case["state"]), np.array(case["u"]), np.sin(tilt), np.cos(tilt), np.array(case["cmd"]),
-                     SEED, PhysicsOptions(**case["options"]), np.array(case["env"]), np.empty((6, 4)), out)
-    outs.append(out.tolist())
-print(json.dumps(outs))
-"""
+def derivatives(cases: list[dict]) -> list[list[float]]:
+    """dstate/dt of each case (JSON in and out: run compiled here and uncompiled by :func:`run_uncompiled`)."""
+    outs = []
+    for case in cases:
+        out = np.empty(STATE_SIZE)
+        tilt = np.array(case["tilt"])
+        state_derivative(
+            np.array(case["state"]),
+            np.array(case["u"]),
+            np.sin(tilt),
+            np.cos(tilt),
+            np.array(case["cmd"]),
+            SEED,
+            PhysicsOptions(**case["options"]),
+            np.array(case["env"]),
+            np.empty((WRENCH.size, 4)),
+            out,
+        )
+        outs.append(out.tolist())
+    return outs
 
 
 def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> None:
     cases = []
     for k in range(40):
         state = np.empty(STATE_SIZE)
-        state[0:6] = rng.normal(size=6)
+        state[POSITION], state[VELOCITY] = rng.normal(size=3), rng.normal(size=3)
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         from autopilot.frames import rotation_from_quaternion
 
-        state[6:15] = rotation_from_quaternion(q).reshape(9)
-        state[15:18] = rng.normal(scale=3.0, size=3)
-        state[18:22] = rng.uniform(40.0, 790.0, size=4) * ROTOR_SPIN_SIGN
+        state[ROTATION] = rotation_from_quaternion(q).reshape(9)
+        state[BODY_RATE] = rng.normal(scale=3.0, size=3)
+        state[ROTOR_SPEED] = rng.uniform(40.0, 790.0, size=4) * ROTOR_SPIN_SIGN
         if k % 4 == 0:  # exercise the ground and the speed limits too
-            state[2], state[5] = -0.1, -0.2
-            state[18] = -SEED.rotor_speed_max_rad_s
-        state[22:26] = rng.uniform(-1.0, 1.0, size=4)
-        state[26:30] = state[18:22] + rng.normal(scale=20.0, size=4)
+            state[STATE_Z], state[STATE_VZ] = -0.1, -0.2
+            state[STATE_ROTOR_SPEED] = -SEED.rotor_speed_max_rad_s
+        state[TILT] = rng.uniform(-1.0, 1.0, size=4)
+        state[ROTOR_COMMAND] = state[ROTOR_SPEED] + rng.normal(scale=20.0, size=4)
         options = {"gyroscopic": True, "ground_height_m": 0.0 if k % 2 == 0 else -1e300}
         environment = ideal_environment()
         if k % 3 != 0:  # the world's effects (docs/model.md §11): servos, motors, drag, wind, CoG, failures
@@ -327,11 +354,11 @@ def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> 
                 cog_offset_y_m=-0.005,
                 cog_offset_z_m=0.002,
             )
-            environment[0:3] = rng.normal(scale=4.0, size=3)
-            environment[3:7] = rng.uniform(0.5, 1.0, size=4)
-            environment[7] = 1.0
-            environment[11] = 0.3
-            environment[15] = 0.05
+            environment[ENVIRONMENT.wind.slice] = rng.normal(scale=4.0, size=3)
+            environment[ENVIRONMENT.efficiency.slice] = rng.uniform(0.5, 1.0, size=4)
+            environment[ENV_SERVO_STUCK] = 1.0
+            environment[ENV_STUCK_ANGLE] = 0.3
+            environment[ENV_PAYLOAD_KG] = 0.05
         cases.append(
             {
                 "state": state.tolist(),
@@ -342,33 +369,7 @@ def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> 
                 "env": environment.tolist(),
             }
         )
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    run = subprocess.run(
-        [sys.executable, "-c", _UNCOMPILED_SCRIPT],
-        input=json.dumps(cases),
-        capture_output=True,
-        text=True,
-        env=env,
-        check=True,
-    )
-    uncompiled = np.array(json.loads(run.stdout))
-    compiled = []
-    for case in cases:
-        out = np.empty(STATE_SIZE)
-        tilt = np.array(case["tilt"])
-        state_derivative(
-            np.array(case["state"]),
-            np.array(case["u"]),
-            np.sin(tilt),
-            np.cos(tilt),
-            np.array(case["cmd"]),
-            SEED,
-            PhysicsOptions(**case["options"]),
-            np.array(case["env"]),
-            np.empty((6, 4)),
-            out,
-        )
-        compiled.append(out)
-    compiled = np.array(compiled)
-    assert np.any(compiled[:, 3:6] == 0.0)  # some cases were resting on the ground
+    uncompiled = np.array(run_uncompiled(derivatives, cases))
+    compiled = np.array(derivatives(cases))
+    assert np.any(compiled[:, VELOCITY] == 0.0)  # some cases were resting on the ground
     np.testing.assert_allclose(compiled, uncompiled, rtol=1e-12, atol=1e-12)

@@ -10,20 +10,17 @@ import pytest
 
 from autopilot.estimator import (
     FUSE_GPS_POSITION,
-    MEAS_ACCEL,
-    MEAS_GPS_POSITION,
     MEAS_GPS_VALID,
-    MEAS_GYRO,
-    MEAS_MAG,
     MEAS_MAG_VALID,
     MEAS_SIZE,
+    MEASUREMENT,
 )
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
 from sitl.physics import POSITION, ROTATION, ROTOR_SPEED
 from sitl.plant import VehicleState
 from sitl.sensors import (
-    N_ENCODER,
+    NOISE,
     SENSOR_NOISE_SIZE,
     encoder_reading,
     new_sensor_memory,
@@ -71,12 +68,12 @@ def test_vibration_scales_with_throttle_as_ardupilots_uniform_amplitude() -> Non
     """SIM_ACC1_RND = 4 m/s² and SIM_GYR1_RND = 10 deg/s at half throttle (|ϖ| = 400 of 800 rad/s): σ = a·0.5/√3."""
     config = sensor_config(1e-3, None, 800.0, **QUIET, vibration_accel_m_s2=4.0, vibration_gyro_deg_s=10.0)
     rows = _readings(config, _hover_state(400.0), 40000)
-    accel_sigma = rows[:, MEAS_ACCEL : MEAS_ACCEL + 3].std(axis=0)
-    gyro_sigma = rows[:, MEAS_GYRO : MEAS_GYRO + 3].std(axis=0)
+    accel_sigma = rows[:, MEASUREMENT.accel.slice].std(axis=0)
+    gyro_sigma = rows[:, MEASUREMENT.gyro.slice].std(axis=0)
     np.testing.assert_allclose(accel_sigma, 4.0 * 0.5 / math.sqrt(3.0), rtol=0.03)
     np.testing.assert_allclose(gyro_sigma, math.radians(10.0) * 0.5 / math.sqrt(3.0), rtol=0.03)
     still = _readings(config, _hover_state(0.0), 2000)
-    assert np.all(still[:, MEAS_ACCEL : MEAS_ACCEL + 3].std(axis=0) < 1e-9)  # motors stopped: no vibration
+    assert np.all(still[:, MEASUREMENT.accel.slice].std(axis=0) < 1e-9)  # motors stopped: no vibration
 
 
 def test_a_gps_glitch_offsets_the_fixes_in_its_window_only() -> None:
@@ -99,8 +96,8 @@ def test_a_gps_glitch_offsets_the_fixes_in_its_window_only() -> None:
     fixes = rows[:, MEAS_GPS_VALID] == 1.0
     inside = fixes & (t > 1.0) & (t <= 2.0)
     outside = fixes & ~((t > 1.0) & (t <= 2.0))
-    np.testing.assert_allclose(rows[inside][:, MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3], [[16.0, -3.0, 5.0]] * 10)
-    np.testing.assert_allclose(rows[outside][:, MEAS_GPS_POSITION : MEAS_GPS_POSITION + 3], [[1.0, 2.0, 3.0]] * 20)
+    np.testing.assert_allclose(rows[inside][:, MEASUREMENT.gps_position.slice], [[16.0, -3.0, 5.0]] * 10)
+    np.testing.assert_allclose(rows[outside][:, MEASUREMENT.gps_position.slice], [[1.0, 2.0, 3.0]] * 20)
 
 
 def test_the_hard_iron_offset_is_added_in_the_body_frame() -> None:
@@ -112,7 +109,7 @@ def test_the_hard_iron_offset_is_added_in_the_body_frame() -> None:
     rows = _readings(config, state, 100)
     row = rows[rows[:, MEAS_MAG_VALID] == 1.0][0]
     expected = state[ROTATION].reshape(3, 3).T @ config.earth_field_gauss + [0.1, -0.05, 0.03]
-    np.testing.assert_allclose(row[MEAS_MAG : MEAS_MAG + 3], expected, atol=1e-12)
+    np.testing.assert_allclose(row[MEASUREMENT.mag.slice], expected, atol=1e-12)
 
 
 def test_the_tilt_encoders_add_noise_and_quantise() -> None:
@@ -127,7 +124,7 @@ def test_the_tilt_encoders_add_noise_and_quantise() -> None:
     for row in rng.standard_normal((20000, SENSOR_NOISE_SIZE)):
         reading = np.zeros(4)
         encoder_reading(noisy, row, reading)
-        assert np.array_equal(reading, 0.01 * row[N_ENCODER : N_ENCODER + 4])
+        assert np.array_equal(reading, 0.01 * row[NOISE.encoder.slice])
         readings.append(reading)
     assert np.std(readings) == pytest.approx(0.01, rel=0.03)
 

@@ -14,15 +14,18 @@ from numba import njit
 from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness
 from autopilot.gains import GAIN_P, SEED_CONTROL, design_gains
 from autopilot.gaits import load_gait
+from autopilot.navigation import NAV
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 from sitl.integrators import ODE3, integrate_step, new_workspace
 from sitl.physics import (
     ENV_WIND,
+    ENVIRONMENT,
     FREE_FLIGHT,
+    POSITION,
+    STATE,
     STATE_SIZE,
     STATE_TILT,
-    STATE_VELOCITY,
     ideal_environment,
     state_derivative,
 )
@@ -32,6 +35,7 @@ from sitl.world.dryden import low_altitude_scales, one_sided_psd
 from sitl.world.profile import Aero, Failure, Gust, Mismatch, Servo, Wind
 from sitl.world.runtime import world_tick
 from sitl.world.sim_parameters import engine_efficiency, sim_values, world_from_sim_values
+from tests.uncompiled import run_uncompiled
 
 LEVEL = "fixed:0,0,0,0"
 
@@ -66,7 +70,7 @@ def test_a_rate_limited_servo_ramps_at_the_limit_and_stops_at_its_travel() -> No
 def _hover_derivative(wind_m_s: np.ndarray, options) -> np.ndarray:
     state = VehicleState.hover().to_array()
     environment = ideal_environment()
-    environment[ENV_WIND : ENV_WIND + 3] = wind_m_s
+    environment[ENVIRONMENT.wind.slice] = wind_m_s
     out = np.empty(STATE_SIZE)
     zero = np.zeros(4)
     state_derivative(state, zero, np.sin(zero), np.cos(zero), zero, SEED, options, environment, np.empty((6, 4)), out)
@@ -77,12 +81,12 @@ def test_constant_wind_on_a_hovering_vehicle_gives_the_predicted_drag() -> None:
     kd, area, rho = 1e-4, 0.008, 1.225
     options = FREE_FLIGHT._replace(rotor_drag_coefficient=kd, body_drag_area_m2=area, air_density_kg_m3=rho)
     wind = 5.0
-    accel = _hover_derivative(np.array([wind, 0.0, 0.0]), options)[STATE_VELOCITY : STATE_VELOCITY + 3]
+    accel = _hover_derivative(np.array([wind, 0.0, 0.0]), options)[STATE.velocity.slice]
     hover = SEED.hover_rotor_speed_rad_s()
     predicted = (4 * kd * hover * wind + 0.5 * rho * area * wind**2) / SEED.mass_kg  # v_air = −wind: pushed along it
     assert accel[0] == pytest.approx(predicted, rel=1e-12)
     assert accel[1] == pytest.approx(0.0, abs=1e-12) and accel[2] == pytest.approx(0.0, abs=1e-9)
-    still = _hover_derivative(np.zeros(3), options)[STATE_VELOCITY : STATE_VELOCITY + 3]
+    still = _hover_derivative(np.zeros(3), options)[STATE.velocity.slice]
     assert np.allclose(still, 0.0, atol=1e-12)  # no air-relative velocity, no drag
 
 
@@ -243,24 +247,22 @@ def test_builtin_profiles_load_and_an_unknown_name_is_refused() -> None:
         load_world("nope")
 
 
-_UNCOMPILED_FLIGHT = """
-import json
-from autopilot.gaits import load_gait
-from sitl.closed_loop import fly
-from sitl.world import load_world
-flight = fly(load_gait("walk").with_scale(3), "circle", "exact", "modified", duration_s=0.3, world=load_world("GUSTY"),
-             feedforward="causal")
-print(json.dumps(flight.error_norm_m.tolist() + flight.final.position_m.tolist()))
-"""
+def full_world_flight(profile: str) -> list[float]:
+    """A 0.3 s circle in the world of ``profile`` (a TOML path): the error norms and the final position."""
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "circle",
+        "exact",
+        "modified",
+        duration_s=0.3,
+        world=load_world(profile),
+        feedforward="causal",
+    )
+    return flight.error_norm_m.tolist() + flight.final.position_m.tolist()
 
 
 def test_compiled_and_uncompiled_flights_in_a_full_world_agree(tmp_path: Path) -> None:
     """The whole realistic world plus a gust and every failure kind, flown compiled and with NUMBA_DISABLE_JIT."""
-    import json
-    import os
-    import subprocess
-    import sys
-
     gusty = tmp_path / "gusty.toml"
     gusty.write_text(_realistic_text())
     with gusty.open("a") as f:
@@ -270,25 +272,8 @@ def test_compiled_and_uncompiled_flights_in_a_full_world_agree(tmp_path: Path) -
             '\n[[failure]]\ntime_s = 0.15\nkind = "servo_stuck"\nrotor = 4\nangle_rad = 0.02\n'
             '\n[[failure]]\ntime_s = 0.2\nkind = "payload"\nmass_kg = 0.02\n'
         )
-    run = subprocess.run(
-        [sys.executable, "-c", _UNCOMPILED_FLIGHT.replace("GUSTY", str(gusty))],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
-        check=True,
-        timeout=900,
-    )
-    uncompiled = np.array(json.loads(run.stdout))
-    flight = fly(
-        load_gait("walk").with_scale(3),
-        "circle",
-        "exact",
-        "modified",
-        duration_s=0.3,
-        world=load_world(gusty),
-        feedforward="causal",
-    )
-    compiled = np.concatenate([flight.error_norm_m, flight.final.position_m])
+    uncompiled = np.array(run_uncompiled(full_world_flight, str(gusty)))
+    compiled = np.array(full_world_flight(str(gusty)))
     np.testing.assert_allclose(compiled, uncompiled, rtol=1e-9, atol=1e-12)
 
 
@@ -336,6 +321,6 @@ def test_a_vehicle_on_the_ekf_is_not_aligned_until_the_filter_has_converged() ->
         vehicle.advance(100, Command(Motors.IDLE, hold(np.zeros(3), 0.0, 0.0)))
     assert vehicle.navigation_aligned()
     estimate = vehicle.navigation
-    assert np.linalg.norm(estimate[0:3] - vehicle.state[0:3]) < 1.5
+    assert np.linalg.norm(estimate[NAV.position.slice] - vehicle.state[POSITION]) < 1.5
     truth = SimulatedVehicle(build_configuration(default_values()), 150.0)
-    assert truth.navigation_aligned() and np.array_equal(truth.navigation[0:3], truth.state[0:3])
+    assert truth.navigation_aligned() and np.array_equal(truth.navigation[NAV.position.slice], truth.state[POSITION])

@@ -8,7 +8,7 @@ What each column comes from (see docs/sitl.md, Telemetry):
 
 - position: LOCAL_POSITION_NED; reference: the latest POSITION_TARGET_LOCAL_NED (or the caller's own reference);
 - attitude: ATTITUDE; desired attitude: ATTITUDE_TARGET's quaternion;
-- rotor speeds and tilts: ACTUATOR_OUTPUT_STATUS actuator[0..3] and [4..7];
+- rotor speeds and tilts: ACTUATOR_OUTPUT_STATUS.actuator in the layout of `sitl.mavlink.conventions`;
 - decoupling determinant and gait phase: NAMED_VALUE_FLOAT ``DET_A`` and ``GAIT_PHASE``; mode: HEARTBEAT.custom_mode.
 
 Beside them, once HOME_POSITION and SIM_STATE have come, the navigation rows (:meth:`TelemetrySampler.take_estimation`):
@@ -18,9 +18,12 @@ truth, made local with home), and EKF_STATUS_REPORT's variance ratios.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from autopilot import frames
+from sitl.mavlink.conventions import ACTUATOR, NAMED_DET, NAMED_GAIT_PHASE
 from sitl.recording import EstimationSamples, FlightSamples
 
 EKF_RATIO_NAMES = ("velocity_ratio", "pos_horiz_ratio", "pos_vert_ratio", "compass_ratio")
@@ -28,6 +31,39 @@ EKF_RATIO_NAMES = ("velocity_ratio", "pos_horiz_ratio", "pos_vert_ratio", "compa
 _ZERO3 = (0.0, 0.0, 0.0)
 _LEVEL = (1.0, 0.0, 0.0, 0.0)
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+Vector3 = tuple[float, float, float]
+Vector4 = tuple[float, float, float, float]
+
+
+class _FlightRow(NamedTuple):
+    """One row as it comes off the wire (MAVLink frames); a batch of them is decoded column by column by name."""
+
+    time_s: float
+    position_ned_m: Vector3
+    reference_ned_m: Vector3
+    attitude_ned_rad: Vector3
+    desired_quaternion_ned: Vector4
+    tilt_rad: Vector4
+    rotor_speed_rad_s: Vector4
+    det: float
+    gait_phase: float
+    mode: float
+
+
+class _EstimationRow(NamedTuple):
+    """One navigation row: the estimate (LOCAL_POSITION_NED, ATTITUDE) beside the truth (SIM_STATE), MAVLink frames."""
+
+    time_s: float
+    estimate_ned_m: Vector3
+    truth_ned_m: Vector3
+    estimate_attitude_ned_rad: Vector3
+    truth_attitude_ned_rad: Vector3
+    ekf_ratios: Vector4
+
+
+def _floats(values: tuple) -> np.ndarray:
+    return np.array(values, dtype=np.float64)
 
 
 class TelemetrySampler:
@@ -47,12 +83,12 @@ class TelemetrySampler:
         self.gait_phase = 0.0
         self.mode = 0.0
         self.last_time_boot_ms = -1
-        self._rows: list[tuple] = []
+        self._rows: list[_FlightRow] = []
         self.home: tuple[float, float, float] | None = None  # lat, lon [deg], alt [m AMSL]
         self.truth_ned: tuple[float, float, float] | None = None
         self.truth_attitude_ned = _ZERO3
         self.ekf_ratios = _ZERO4
-        self._estimation_rows: list[tuple] = []
+        self._estimation_rows: list[_EstimationRow] = []
 
     def __len__(self) -> int:
         return len(self._rows)
@@ -65,25 +101,18 @@ class TelemetrySampler:
         kind = message.get_type()
         if kind == "LOCAL_POSITION_NED":
             self.last_time_boot_ms = message.time_boot_ms
+            time_s = (message.time_boot_ms - self.time_origin_ms) * 1e-3
+            position = (message.x, message.y, message.z)
             if self.truth_ned is not None:
                 self._estimation_rows.append(
-                    (
-                        (message.time_boot_ms - self.time_origin_ms) * 1e-3,
-                        message.x,
-                        message.y,
-                        message.z,
-                        self.truth_ned,
-                        self.attitude_ned,
-                        self.truth_attitude_ned,
-                        self.ekf_ratios,
+                    _EstimationRow(
+                        time_s, position, self.truth_ned, self.attitude_ned, self.truth_attitude_ned, self.ekf_ratios
                     )
                 )
             self._rows.append(
-                (
-                    (message.time_boot_ms - self.time_origin_ms) * 1e-3,
-                    message.x,
-                    message.y,
-                    message.z,
+                _FlightRow(
+                    time_s,
+                    position,
                     self.target_ned if reference_ned is None else reference_ned,
                     self.attitude_ned,
                     self.desired_quaternion_ned,
@@ -105,12 +134,12 @@ class TelemetrySampler:
             self.target_ned = (message.x, message.y, message.z)
         elif kind == "ACTUATOR_OUTPUT_STATUS":
             actuator = message.actuator
-            self.rotor_speed = tuple(actuator[0:4])
-            self.tilt = tuple(actuator[4:8])
+            self.rotor_speed = tuple(actuator[ACTUATOR.rotor_speed.slice])
+            self.tilt = tuple(actuator[ACTUATOR.tilt.slice])
         elif kind == "NAMED_VALUE_FLOAT":
-            if message.name == "DET_A":
+            if message.name == NAMED_DET:
                 self.det = message.value
-            elif message.name == "GAIT_PHASE":
+            elif message.name == NAMED_GAIT_PHASE:
                 self.gait_phase = message.value
         elif kind == "HEARTBEAT" and message.get_srcComponent() == 1:
             self.mode = float(message.custom_mode)
@@ -150,18 +179,16 @@ class TelemetrySampler:
         if not self._estimation_rows:
             return None
         rows, self._estimation_rows = self._estimation_rows, []
-        columns = list(zip(*rows))
-        estimate_ned = np.column_stack([columns[1], columns[2], columns[3]])
-        n = len(rows)
+        c = _EstimationRow._make(zip(*rows))
         return EstimationSamples(
-            time_s=np.array(columns[0], dtype=np.float64),
-            truth_position_m=frames.vector_ned_to_seed(np.array(columns[4], dtype=np.float64)),
-            estimate_position_m=frames.vector_ned_to_seed(estimate_ned),
-            truth_rpy_rad=frames.euler_ned_to_seed(np.array(columns[6], dtype=np.float64)),
-            estimate_rpy_rad=frames.euler_ned_to_seed(np.array(columns[5], dtype=np.float64)),
-            innovations=np.array(columns[7], dtype=np.float64),
+            time_s=_floats(c.time_s),
+            truth_position_m=frames.vector_ned_to_seed(_floats(c.truth_ned_m)),
+            estimate_position_m=frames.vector_ned_to_seed(_floats(c.estimate_ned_m)),
+            truth_rpy_rad=frames.euler_ned_to_seed(_floats(c.truth_attitude_ned_rad)),
+            estimate_rpy_rad=frames.euler_ned_to_seed(_floats(c.estimate_attitude_ned_rad)),
+            innovations=_floats(c.ekf_ratios),
             innovation_names=EKF_RATIO_NAMES,
-            sigma=np.full((n, 3), np.nan),
+            sigma=np.full((len(rows), 3), np.nan),
         )
 
     def take(self) -> FlightSamples | None:
@@ -169,18 +196,17 @@ class TelemetrySampler:
         if not self._rows:
             return None
         rows, self._rows = self._rows, []
-        columns = list(zip(*rows))
-        position_ned = np.column_stack([columns[1], columns[2], columns[3]])
-        desired_q = frames.quaternion_ned_to_seed(np.array(columns[6], dtype=np.float64))
+        c = _FlightRow._make(zip(*rows))
+        desired_q = frames.quaternion_ned_to_seed(_floats(c.desired_quaternion_ned))
         return FlightSamples(
-            time_s=np.array(columns[0], dtype=np.float64),
-            position_m=frames.vector_ned_to_seed(position_ned),
-            reference_m=frames.vector_ned_to_seed(np.array(columns[4], dtype=np.float64)),
-            attitude_rpy_rad=frames.euler_ned_to_seed(np.array(columns[5], dtype=np.float64)),
+            time_s=_floats(c.time_s),
+            position_m=frames.vector_ned_to_seed(_floats(c.position_ned_m)),
+            reference_m=frames.vector_ned_to_seed(_floats(c.reference_ned_m)),
+            attitude_rpy_rad=frames.euler_ned_to_seed(_floats(c.attitude_ned_rad)),
             desired_rpy_rad=frames.euler_from_quaternion(desired_q),
-            tilt_rad=np.array(columns[7], dtype=np.float64),
-            rotor_speed_rad_s=np.array(columns[8], dtype=np.float64),
-            decoupling_det=np.array(columns[9], dtype=np.float64),
-            gait_phase=np.array(columns[10], dtype=np.float64),
-            mode=np.array(columns[11], dtype=np.float64),
+            tilt_rad=_floats(c.tilt_rad),
+            rotor_speed_rad_s=_floats(c.rotor_speed_rad_s),
+            decoupling_det=_floats(c.det),
+            gait_phase=_floats(c.gait_phase),
+            mode=_floats(c.mode),
         )
