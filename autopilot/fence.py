@@ -16,6 +16,8 @@ from enum import IntFlag
 
 import numpy as np
 
+from autopilot.events import Event
+
 
 class FenceType(IntFlag):
     """FENCE_TYPE bits."""
@@ -127,7 +129,7 @@ class FenceMonitor:
     breached: FenceType = FenceType.NONE
     count: int = 0
     last_breach_s: float = 0.0
-    events: list[str] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
 
     def update(
         self, settings: FenceSettings, zones: FenceZones, position_m: np.ndarray, home_m: np.ndarray, time_s: float
@@ -143,14 +145,14 @@ class FenceMonitor:
             self.breached |= new
             self.count += 1
             self.last_breach_s = time_s
-            self.events.append(f"Fence breached: {_names(new)}")
+            self.events.append(Event(f"Fence breached: {_names(new)}"))
         if self.breached:
             still = breaches(settings, zones, position_m, home_m, settings.margin_m)
             cleared = self.breached & ~still
             if cleared:
                 self.breached &= ~cleared
                 if not self.breached:
-                    self.events.append("Fence breach cleared")
+                    self.events.append(Event("Fence breach cleared"))
         return new
 
 

@@ -30,6 +30,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from autopilot.events import Event
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_YAW
 from autopilot.targets import Target, hold, leg, moving
 
@@ -100,7 +101,7 @@ class MissionUpdate:
 
     target: Target
     reached: list[int] = field(default_factory=list)
-    events: list[str] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     landing: bool = False
     touched_down: bool = False
 
@@ -208,7 +209,7 @@ class MissionRunner:
             if self._actions:
                 self._begin(self._actions[0], time_s)
             else:
-                self._pending.events.append(f"Reached command #{self.steps[self._index].seq}")
+                self._pending.events.append(Event(f"Reached command #{self.steps[self._index].seq}"))
                 self._index += 1
                 self._load(time_s)
         update, self._pending = self._pending, MissionUpdate(self._target)
@@ -225,7 +226,7 @@ class MissionRunner:
                 if not self.finished:
                     self.finished = True
                     self._target = hold(self._target.sample(time_s)[SETPOINT_POSITION], self._yaw_rad, time_s)
-                    self._pending.events.append("Mission complete")
+                    self._pending.events.append(Event("Mission complete"))
                 return
             step = self.steps[self._index]
             if step.command in NAVIGATION:
@@ -233,7 +234,7 @@ class MissionRunner:
                 self._begin(self._actions[0], time_s)
                 return
             self._run_do(step)
-        self._pending.events.append("Mission: too many DO commands in a row, holding")
+        self._pending.events.append(Event("Mission: too many DO commands in a row, holding"))
         self.finished = True
 
     def _run_do(self, step: MissionStep) -> None:
@@ -241,7 +242,7 @@ class MissionRunner:
             try:
                 self.settings = change_speed(self.settings, int(step.param1), float(step.param2))
             except ValueError as error:
-                self._pending.events.append(str(error))
+                self._pending.events.append(Event(str(error)))
             self._index += 1
         elif step.command == NavCommand.CONDITION_YAW:
             self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)

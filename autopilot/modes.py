@@ -54,6 +54,7 @@ from autopilot.envelope import (
     envelope_limits,
     stopping_point,
 )
+from autopilot.events import Event, Refusal, RefusalKind, Severity, invalid, not_now
 from autopilot.fence import FenceAction, FenceMonitor, FenceSettings, FenceType, FenceZones, breaches
 from autopilot.mission import (
     NAVIGATION,
@@ -172,7 +173,8 @@ class Command:
 
 @dataclass
 class ModeLogic:
-    """The state machine. ``events`` collects human-readable messages (mode changes, failsafes) for STATUSTEXT."""
+    """The state machine. ``events`` collects what the operator is told (mode changes, failsafes), typed
+    (:mod:`autopilot.events`); the requests return None or a :class:`Refusal`."""
 
     disarm_delay_s: float = 10.0
     gcs_failsafe: GcsFailsafe = GcsFailsafe.DISABLED
@@ -182,7 +184,7 @@ class ModeLogic:
     mode: Mode = Mode.LOITER
     armed: bool = False
     flying: bool = False
-    events: list[str] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     _target: Target = field(default_factory=lambda: hold(np.zeros(3), 0.0, 0.0))
     _climb_to_m: float = math.nan
     _landed_since_s: float = 0.0
@@ -211,37 +213,37 @@ class ModeLogic:
 
     # --- commands ----------------------------------------------------------------------------------------------------
 
-    def arm(self, time_s: float, prearm_failures: list[str], force: bool = False) -> str | None:
+    def arm(self, time_s: float, prearm_failures: list[str], force: bool = False) -> Refusal | None:
         """Arm; returns None on success or the reason it was refused."""
         if self.armed:
             return None
         if self.mode in NOT_ARMABLE:
-            return f"Arm: mode {self.mode.name} not armable"
+            return not_now(f"Arm: mode {self.mode.name} not armable", Severity.CRITICAL)
         if prearm_failures and not force:
-            return "PreArm: " + prearm_failures[0]
+            return not_now("PreArm: " + prearm_failures[0], Severity.CRITICAL)
         self.armed = True
         self.flying = False
         self._touched_down = False
         self._crash_since_s = self._contact_since_s = math.nan
         self._landed_since_s = time_s
-        self.events.append("Arming motors")
+        self.events.append(Event("Arming motors"))
         return None
 
-    def disarm(self, force: bool = False) -> str | None:
+    def disarm(self, force: bool = False) -> Refusal | None:
         """Disarm; refused in flight unless forced."""
         if not self.armed:
             return None
         if self.flying and not force:
-            return "Disarm: vehicle is flying (use force)"
+            return not_now("Disarm: vehicle is flying (use force)", Severity.CRITICAL)
         self._disarm("Disarming motors")
         return None
 
-    def set_mode(self, mode: int, time_s: float, position_m: np.ndarray) -> str | None:
+    def set_mode(self, mode: int, time_s: float, position_m: np.ndarray) -> Refusal | None:
         """Change mode; returns None or the reason it was refused."""
         try:
             new = Mode(int(mode))
         except ValueError:
-            return f"Mode {mode} not supported"
+            return Refusal(RefusalKind.UNSUPPORTED, f"Mode {mode} not supported")
         if new == self.mode:
             return None
         if new == Mode.AUTO:
@@ -268,23 +270,23 @@ class ModeLogic:
                 (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(), self.home_m
             )
             self._runner.start(time_s, self._target)
-        self.events.append(f"Mode {new.name}")
+        self.events.append(Event(f"Mode {new.name}"))
         return None
 
-    def start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None = None) -> str | None:
+    def start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None = None) -> Refusal | None:
         """MAV_CMD_MISSION_START: AUTO from item ``seq`` (default the first); None or the reason it was refused."""
         if not self.armed:
-            return "Mission start: not armed"
+            return not_now("Mission start: not armed")
         if self.mode != Mode.AUTO:
             refused = self.set_mode(Mode.AUTO, time_s, position_m)
             if refused:
                 return refused
         return self._start_mission(time_s, position_m, seq)
 
-    def set_mission_item(self, seq: int, time_s: float, position_m: np.ndarray) -> str | None:
+    def set_mission_item(self, seq: int, time_s: float, position_m: np.ndarray) -> Refusal | None:
         """Fly item ``seq`` next (MISSION_SET_CURRENT): at once in AUTO; None or the reason it was refused."""
         if not any(step.seq == seq for step in self.mission):
-            return f"Mission: no item {seq}"
+            return invalid(f"Mission: no item {seq}")
         if self.mode == Mode.AUTO and self.flying:
             return self._start_mission(time_s, position_m, seq)
         return None
@@ -308,7 +310,9 @@ class ModeLogic:
         if level is None:
             return
         name = "low" if level == BatteryLevel.LOW else "critical"
-        self.events.append(f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh")
+        self.events.append(
+            Event(f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh")
+        )
         action = (
             self.battery_settings.low_action if level == BatteryLevel.LOW else self.battery_settings.critical_action
         )
@@ -318,7 +322,7 @@ class ModeLogic:
             self.set_mode(Mode.LAND, time_s, position_m)
         elif self.mode != Mode.RTL:
             self.set_mode(Mode.RTL, time_s, position_m)
-        self.events.append(f"Battery failsafe: {Mode(self.mode).name}")
+        self.events.append(Event(f"Battery failsafe: {Mode(self.mode).name}", Severity.WARNING))
 
     def fence_failures(self, position_m: np.ndarray) -> list[str]:
         """The pre-arm check of an enabled fence: empty, or why arming is refused at ``position_m`` (seed frame)."""
@@ -345,15 +349,15 @@ class ModeLogic:
         elif self.mode != Mode.RTL:
             self.set_mode(Mode.RTL, time_s, position_m)
 
-    def _auto_refusal(self) -> str | None:
+    def _auto_refusal(self) -> Refusal | None:
         navigation = [step for step in self.mission if step.command in NAVIGATION]
         if not navigation:
-            return "Mode AUTO: no mission"
+            return not_now("Mode AUTO: no mission")
         if self.armed and not self.flying and navigation[0].command != NavCommand.TAKEOFF:
-            return "Mode AUTO: on the ground the mission must start with NAV_TAKEOFF"
+            return not_now("Mode AUTO: on the ground the mission must start with NAV_TAKEOFF")
         return None
 
-    def _start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None) -> str | None:
+    def _start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None) -> Refusal | None:
         if not self.armed:
             return None  # AUTO selected on the ground, disarmed: nothing to fly yet (and arming is refused in AUTO)
         if not self.flying:
@@ -365,41 +369,41 @@ class ModeLogic:
         self._runner.start(time_s, self._target, seq)
         return None
 
-    def takeoff(self, altitude_m: float, time_s: float, position_m: np.ndarray) -> str | None:
+    def takeoff(self, altitude_m: float, time_s: float, position_m: np.ndarray) -> Refusal | None:
         """Climb to ``altitude_m`` above home (GUIDED, armed, on the ground)."""
         if not (math.isfinite(altitude_m) and 0.0 < altitude_m <= self.takeoff_alt_max_m):
-            return f"Takeoff: altitude must be in (0, {self.takeoff_alt_max_m:g}] m"
+            return invalid(f"Takeoff: altitude must be in (0, {self.takeoff_alt_max_m:g}] m")
         if self.mode != Mode.GUIDED:
-            return "Takeoff: not in GUIDED"
+            return not_now("Takeoff: not in GUIDED")
         if not self.armed:
-            return "Takeoff: not armed"
+            return not_now("Takeoff: not armed")
         if self.flying:
-            return "Takeoff: already flying"
+            return not_now("Takeoff: already flying")
         self.flying = True
         self._target = moving(position_m, np.array([0.0, 0.0, TAKEOFF_CLIMB_RATE_M_S]), self._yaw(time_s), time_s)
         self._climb_to_m = altitude_m
-        self.events.append(f"Takeoff to {altitude_m:g} m")
+        self.events.append(Event(f"Takeoff to {altitude_m:g} m"))
         return None
 
-    def land(self, time_s: float, position_m: np.ndarray) -> str | None:
+    def land(self, time_s: float, position_m: np.ndarray) -> Refusal | None:
         """Switch to LAND."""
         return self.set_mode(Mode.LAND, time_s, position_m)
 
     def set_target(
         self, request: TargetRequest, time_s: float, position_m: np.ndarray, velocity_m_s: np.ndarray
-    ) -> str | None:
+    ) -> Refusal | None:
         """A GUIDED target valid at ``time_s`` [sim s]; ``position_m``, ``velocity_m_s``: the vehicle's (seed frame).
         Returns None or the reason it was ignored or refused (the current target is kept)."""
         if self.mode != Mode.GUIDED:
-            return "target ignored: not in GUIDED"
+            return not_now("target ignored: not in GUIDED")
         if not self.flying:
-            return "target ignored: not flying (take off first)"
+            return not_now("target ignored: not flying (take off first)")
         if request.position_m is not None and self.outside_fence(request.position_m):
-            return "target refused: outside the fence"
+            return invalid("target refused: outside the fence")
         try:
             target = next_target(self._target, request, time_s, position_m, velocity_m_s, self.target_timeout_s)
         except ValueError as error:
-            return f"{error}"
+            return invalid(f"{error}")
         if target.kind == TargetKind.HOLD:  # a request ArduPilot answers with "stop"
             self.stop(time_s)
             return None
@@ -444,16 +448,16 @@ class ModeLogic:
 
     def goto(
         self, position_m: np.ndarray, time_s: float, speed_m_s: float | None = None, yaw_rad: float | None = None
-    ) -> str | None:
+    ) -> Refusal | None:
         """GUIDED: fly a straight leg to ``position_m`` (seed frame) at ``speed_m_s`` (default WPNAV_SPEED) and hold
         there (DO_REPOSITION, MAVProxy's ``guided``); None or the reason it was refused."""
         if self.mode != Mode.GUIDED:
-            return "goto ignored: not in GUIDED"
+            return not_now("goto ignored: not in GUIDED")
         if not self.flying:
-            return "goto ignored: not flying (take off first)"
+            return not_now("goto ignored: not flying (take off first)")
         end = np.array(position_m, dtype=np.float64).reshape(3)
         if not np.all(np.isfinite(end)) or np.any(np.abs(end) > 1e6):
-            return "goto refused: position not finite or absurd"
+            return invalid("goto refused: position not finite or absurd")
         end[2] = max(end[2], 0.0)
         start = self._target.sample(time_s)
         if self._target.shaped:  # from where the shaped setpoint can stop, not where the raw target has got to
@@ -464,20 +468,20 @@ class ModeLogic:
         self._climb_to_m = math.nan
         return None
 
-    def change_speed(self, speed_type: int, speed_m_s: float) -> str | None:
+    def change_speed(self, speed_type: int, speed_m_s: float) -> Refusal | None:
         """DO_CHANGE_SPEED for what follows (GUIDED gotos, the mission, RTL); None or the reason it was refused."""
         try:
             self.waypoints = change_speed(self.waypoints, speed_type, speed_m_s)
             if self._runner is not None:
                 self._runner.settings = change_speed(self._runner.settings, speed_type, speed_m_s)
         except ValueError as error:
-            return str(error)
+            return invalid(str(error))
         return None
 
-    def set_yaw(self, yaw_rad: float, time_s: float) -> str | None:
+    def set_yaw(self, yaw_rad: float, time_s: float) -> Refusal | None:
         """CONDITION_YAW in GUIDED: turn the target to yaw ψ = ``yaw_rad`` [rad] (at once: no turn rate)."""
         if self.mode != Mode.GUIDED or not self.flying:
-            return "CONDITION_YAW ignored: not flying in GUIDED"
+            return not_now("CONDITION_YAW ignored: not flying in GUIDED")
         self._target = with_yaw(self._target, yaw_rad)
         return None
 
@@ -529,7 +533,9 @@ class ModeLogic:
             if self.mode != action:
                 self.set_mode(action, time_s, position_m)
             self._failsafe_active = True
-            self.events.append(f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}")
+            self.events.append(
+                Event(f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}", Severity.WARNING)
+            )
         if (
             self.ekf_failsafe
             and navigation_ratio > self.ekf_threshold
@@ -538,7 +544,9 @@ class ModeLogic:
         ):
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
-            self.events.append(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND")
+            self.events.append(
+                Event(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND", Severity.WARNING)
+            )
         breached = self.fence_monitor.update(self.fence, self.fence_zones, position_m, self.home_m, time_s)
         self.events.extend(self.fence_monitor.events)
         self.fence_monitor.events.clear()
@@ -549,11 +557,13 @@ class ModeLogic:
                 self._target = replace(stopped(self._target, time_s), envelope=self.envelope(SHAPE_POSITION))
             else:  # velocity or acceleration: it brakes from where it is
                 self.stop(time_s)
-            self.events.append(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding")
+            self.events.append(
+                Event(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding", Severity.WARNING)
+            )
         if math.isfinite(self._climb_to_m) and self._target.sample(time_s)[2] >= self._climb_to_m:
             self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s), time_s)
             self._climb_to_m = math.nan
-            self.events.append("Takeoff complete")
+            self.events.append(Event("Takeoff complete"))
         if self.mode in (Mode.AUTO, Mode.RTL) and self._runner is not None:
             update = self._runner.update(time_s, position_m, on_ground)
             self._target = update.target
@@ -592,7 +602,7 @@ class ModeLogic:
             self._touched_down = True
             self._landed_since_s = time_s
             self._hold(time_s, np.array([self.flown[0], self.flown[1], 0.0]))
-            self.events.append("Land complete")
+            self.events.append(Event("Land complete"))
             return True
         return False
 
@@ -614,7 +624,7 @@ class ModeLogic:
         self.armed = False
         self.flying = False
         self._failsafe_active = False
-        self.events.append(message)
+        self.events.append(Event(message))
 
     @property
     def target(self) -> Target:

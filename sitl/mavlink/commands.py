@@ -15,8 +15,10 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import mission
+from autopilot.events import Refusal, RefusalKind, invalid
 from autopilot.modes import Mode
 from autopilot.setpoint import SETPOINT_YAW
+from sitl.mavlink.conventions import MAV_SEVERITY
 from sitl.mavlink.link import Peer
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, ENCODERS
 
@@ -35,10 +37,11 @@ def integer(param: float) -> int:
     return int(param) if math.isfinite(param) and abs(param) < 2**31 else -1
 
 
-def _result(process: VehicleProcess, reason: str | None, failure: int) -> int:
+def _result(process: VehicleProcess, refusal: Refusal | None, failure: int) -> int:
+    """ACCEPTED, or ``failure`` with the refusal's STATUSTEXT; the mode logic's events go out first."""
     process.announce_events()
-    if reason:
-        process.statustext(reason, M.MAV_SEVERITY_WARNING)
+    if refusal is not None:
+        process.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
         return failure
     return M.MAV_RESULT_ACCEPTED
 
@@ -55,16 +58,12 @@ def set_mode(process: VehicleProcess, mode: int) -> int:
 def arm_disarm(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     force = abs(p[1] - FORCE_MAGIC) < 0.5
     if p[0] == 1.0:
-        reason = process.modes.arm(process.vehicle.time_s, process.prearm_failures(), force)
+        refusal = process.modes.arm(process.vehicle.time_s, process.prearm_failures(), force)
     elif p[0] == 0.0:
-        reason = process.modes.disarm(force)
+        refusal = process.modes.disarm(force)
     else:
         return M.MAV_RESULT_DENIED
-    process.announce_events()
-    if reason:
-        process.statustext(reason, M.MAV_SEVERITY_CRITICAL)
-        return M.MAV_RESULT_FAILED
-    return M.MAV_RESULT_ACCEPTED
+    return _result(process, refusal, M.MAV_RESULT_FAILED)
 
 
 def do_set_mode(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -74,10 +73,9 @@ def do_set_mode(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
 
 
 def nav_takeoff(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
-    reason = process.modes.takeoff(float(p[6]), process.vehicle.time_s, process.position_m())
-    return _result(
-        process, reason, M.MAV_RESULT_DENIED if reason and "altitude" in reason else M.MAV_RESULT_TEMPORARILY_REJECTED
-    )
+    refusal = process.modes.takeoff(float(p[6]), process.vehicle.time_s, process.position_m())
+    invalid_request = refusal is not None and refusal.kind is RefusalKind.INVALID  # the altitude
+    return _result(process, refusal, M.MAV_RESULT_DENIED if invalid_request else M.MAV_RESULT_TEMPORARILY_REJECTED)
 
 
 def nav_land(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
@@ -130,9 +128,9 @@ def set_mission_current(process: VehicleProcess, seq: int) -> int:
     if not 0 <= seq < count:
         process.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
         return M.MAV_RESULT_DENIED
-    reason = process.modes.set_mission_item(seq, process.vehicle.time_s, process.position_m()) if seq > 0 else None
-    if reason:
-        process.statustext(reason, M.MAV_SEVERITY_WARNING)
+    refusal = process.modes.set_mission_item(seq, process.vehicle.time_s, process.position_m()) if seq > 0 else None
+    if refusal is not None:
+        process.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
         return M.MAV_RESULT_DENIED
     process.mission_current = seq
     return M.MAV_RESULT_ACCEPTED
@@ -250,7 +248,7 @@ def do_fence_enable(process: VehicleProcess, peer: Peer, p: list[float]) -> int:
     if p[0] not in (0.0, 1.0):
         return M.MAV_RESULT_DENIED
     reason = process.set_parameter("FENCE_ENABLE", p[0])
-    return _result(process, reason, M.MAV_RESULT_FAILED)
+    return _result(process, invalid(reason) if reason else None, M.MAV_RESULT_FAILED)
 
 
 def request_autopilot_capabilities(process: VehicleProcess, peer: Peer, p: list[float]) -> int:

@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.battery import BatterySettings
+from autopilot.events import RefusalKind
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
 from autopilot.mission import WaypointSettings
@@ -40,6 +41,7 @@ from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.battery import Battery, rotor_electrical_power_w
 from sitl.mavlink import commands, ftp
+from sitl.mavlink.conventions import MAV_SEVERITY
 from sitl.mavlink.link import MavlinkLink, Peer, signing_file
 from sitl.mavlink.logs import LOG_DATA_BYTES, FlightLogs
 from sitl.mavlink.missions import (
@@ -253,8 +255,7 @@ class VehicleProcess:
         """STATUSTEXT for every event the mode logic collected (failsafes as warnings)."""
         events, self.modes.events = self.modes.events, []
         for event in events:
-            failsafe = "failsafe" in event.lower() or "not renewed" in event
-            self.statustext(event, M.MAV_SEVERITY_WARNING if failsafe else M.MAV_SEVERITY_INFO)
+            self.statustext(event.text, MAV_SEVERITY[event.severity])
 
     def set_parameter(self, name: str, value: float) -> str | None:
         """Set a parameter; None or the reason it was refused (the old value is kept)."""
@@ -604,11 +605,11 @@ class VehicleProcess:
         if 0.0 < stamp <= self.vehicle.time_s and self.vehicle.time_s - stamp < 2.0:
             valid_at = stamp
         nav = self.vehicle.navigation
-        reason = self.modes.set_target(request, valid_at, nav[NAV.position.slice], nav[NAV.velocity.slice])
-        if reason and reason.startswith("target refused"):
-            self.statustext(reason, M.MAV_SEVERITY_WARNING)
-        elif reason:
-            LOG.debug("%s", reason)
+        refusal = self.modes.set_target(request, valid_at, nav[NAV.position.slice], nav[NAV.velocity.slice])
+        if refusal is not None and refusal.kind is RefusalKind.INVALID:
+            self.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
+        elif refusal is not None:  # not now (not GUIDED, not flying): as ArduPilot, silently
+            LOG.debug("%s", refusal.text)
 
 
 # --- message handlers (message id → function) ----------------------------------------------------------------------

@@ -8,6 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from autopilot import frames
+from autopilot.events import texts
 from autopilot.fence import FenceAction, FenceSettings, FenceType, FenceZones, breaches, inside_polygon
 from autopilot.modes import Mode, ModeLogic
 from autopilot.setpoint import SETPOINT_POSITION
@@ -62,8 +63,8 @@ def _fly_out(action: int) -> ModeLogic:
 
 def test_a_breach_switches_to_rtl_land_or_brake_as_fence_action_says() -> None:
     rtl = _fly_out(FenceAction.RTL_OR_LAND)
-    assert rtl.mode == Mode.RTL and "Fence breached: circle" in rtl.events
-    assert rtl.events.index("Fence breached: circle") < rtl.events.index("Mode RTL")
+    assert rtl.mode == Mode.RTL and "Fence breached: circle" in texts(rtl.events)
+    assert texts(rtl.events).index("Fence breached: circle") < texts(rtl.events).index("Mode RTL")
     assert _fly_out(FenceAction.LAND).mode == Mode.LAND
     assert _fly_out(FenceAction.BRAKE_OR_LAND).mode == Mode.BRAKE
     report = _fly_out(FenceAction.REPORT_ONLY)

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from autopilot.events import Severity, not_now, texts
 from autopilot.mission import MissionRunner, MissionStep, NavCommand, WaypointSettings
 from autopilot.modes import Mode, ModeLogic, Motors
 from autopilot.references import Reference
@@ -46,7 +47,7 @@ def _fly(runner: MissionRunner, start_m=(0.0, 0.0, 0.0), until_s: float = 400.0)
     while t < until_s:
         update = runner.update(t, position, on_ground=position[2] <= 0.0 and t > 1.0)
         reached += update.reached
-        events += update.events
+        events += texts(update.events)
         if update.touched_down:
             break
         setpoint = update.target.sample(t)
@@ -137,17 +138,17 @@ def _follow(logic: ModeLogic, t0: float, t1: float, position: np.ndarray) -> tup
 
 def test_auto_and_rtl_in_the_mode_logic() -> None:
     logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS)
-    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) == "Mode AUTO: no mission"
+    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) == not_now("Mode AUTO: no mission")
     logic.mission = SQUARE[1:]
     logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3))
     assert logic.arm(0.0, []) is None
-    assert "NAV_TAKEOFF" in logic.set_mode(Mode.AUTO, 0.0, np.zeros(3))
+    assert "NAV_TAKEOFF" in logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)).text
     logic.mission = SQUARE
     assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None and logic.flying  # takes off on its own
     t, position = _follow(logic, 0.0, 30.0, np.zeros(3))
     assert logic.mission_current >= 2 and logic.reached[:2] == [1, 2]
     assert logic.set_mode(Mode.RTL, t, position) is None
     t, position = _follow(logic, t, 400.0, position)
-    assert not logic.armed and "Land complete, disarming" in logic.events
+    assert not logic.armed and "Land complete, disarming" in texts(logic.events)
     np.testing.assert_allclose(position, [0.0, 0.0, 0.0], atol=0.05)
-    assert logic.arm(t, []) == "Arm: mode RTL not armable"
+    assert logic.arm(t, []) == not_now("Arm: mode RTL not armable", Severity.CRITICAL)

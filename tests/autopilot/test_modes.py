@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
+from autopilot.events import Refusal, RefusalKind, Severity, invalid, not_now, texts
 from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.parameter_table import (
     DEFINITIONS,
@@ -25,27 +26,28 @@ HOME = np.zeros(3)
 def test_arming_takeoff_and_landing_sequence() -> None:
     logic = ModeLogic()
     assert logic.update(0.0, HOME, True, 0.0).motors == Motors.DISARMED
-    assert logic.arm(0.0, ["gait singular"]) == "PreArm: gait singular"
+    assert logic.arm(0.0, ["gait singular"]) == not_now("PreArm: gait singular", Severity.CRITICAL)
     assert logic.arm(0.0, []) is None and logic.armed
     assert logic.update(0.1, HOME, True, 0.0).motors == Motors.IDLE
-    assert logic.takeoff(5.0, 0.2, HOME) == "Takeoff: not in GUIDED"
+    assert logic.takeoff(5.0, 0.2, HOME) == not_now("Takeoff: not in GUIDED")
     assert logic.set_mode(Mode.GUIDED, 0.2, HOME) is None
-    assert logic.takeoff(500.0, 0.2, HOME).startswith("Takeoff: altitude")
+    refusal = logic.takeoff(500.0, 0.2, HOME)
+    assert refusal.kind is RefusalKind.INVALID and refusal.text.startswith("Takeoff: altitude")
     assert logic.takeoff(5.0, 0.3, HOME) is None
     command = logic.update(1.3, HOME, False, 0.0)
     assert command.motors == Motors.FLYING and command.target.sample(1.3)[5] == 1.0  # climbing at 1 m/s
     assert command.target.sample(1.3)[2] == pytest.approx(1.0)
     command = logic.update(5.4, np.array([0.0, 0.0, 5.0]), False, 0.0)
-    assert "Takeoff complete" in logic.events
+    assert "Takeoff complete" in texts(logic.events)
     assert command.target.sample(9.0)[2] == 5.0 and command.target.sample(9.0)[5] == 0.0
-    assert logic.disarm() == "Disarm: vehicle is flying (use force)"
+    assert logic.disarm() == not_now("Disarm: vehicle is flying (use force)", Severity.CRITICAL)
     assert logic.land(6.0, np.array([1.0, 2.0, 5.0])) is None
     command = logic.update(7.0, np.array([1.0, 2.0, 4.5]), False, 0.0)
     assert command.target.sample(7.0)[SETPOINT_VZ] == -0.5 and list(
         command.target.sample(7.0)[SETPOINT_X:SETPOINT_Z]
     ) == [1.0, 2.0]
     assert logic.update(20.0, np.array([1.0, 2.0, 0.0]), True, 0.0).motors == Motors.DISARMED
-    assert not logic.armed and "Land complete, disarming" in logic.events
+    assert not logic.armed and "Land complete, disarming" in texts(logic.events)
 
 
 def _flying(**options) -> ModeLogic:
@@ -68,13 +70,17 @@ def test_stale_velocity_target_stops_from_the_flown_setpoint_and_holds_in_guided
     logic.track(flown)
     logic.update(1.5, HOME, False, 0.0)
     command = logic.update(2.1, HOME, False, 0.0)
-    assert logic.mode == Mode.GUIDED and any("not renewed" in e for e in logic.events)
+    assert logic.mode == Mode.GUIDED and any(
+        "not renewed" in e.text and e.severity == Severity.WARNING for e in logic.events
+    )
     held = command.target.sample(30.0)
     braking = BRAKING_FRACTION * logic.waypoints.accel_m_s2
     assert held[0] == pytest.approx(5.0 + 10.0**2 / (2.0 * braking)) and held[2] == 2.0  # p + v|v|/(2 A_b)
     assert np.all(held[SETPOINT_MOTION] == 0.0) and command.target.shaped  # a shaped hold: the envelope brakes onto it
     logic.update(2.3, HOME, False, gcs_silent_s=2.5)
-    assert logic.mode == Mode.LAND and any("GCS Failsafe" in e for e in logic.events)
+    assert logic.mode == Mode.LAND and any(
+        "GCS Failsafe" in e.text and e.severity == Severity.WARNING for e in logic.events
+    )
 
 
 @pytest.mark.parametrize(
@@ -88,7 +94,7 @@ def test_gcs_failsafe_acts_as_fs_gcs_enable_says(value: int, mode: Mode) -> None
     logic.update(1.0, HOME, False, gcs_silent_s=math.inf)
     assert logic.mode == Mode.GUIDED
     logic.update(1.1, HOME, False, gcs_silent_s=2.5)
-    assert logic.mode == mode and any("GCS Failsafe" in e for e in logic.events)
+    assert logic.mode == mode and any("GCS Failsafe" in e.text and e.severity == Severity.WARNING for e in logic.events)
 
 
 def test_gcs_failsafe_disabled_does_nothing() -> None:
@@ -100,23 +106,23 @@ def test_gcs_failsafe_disabled_does_nothing() -> None:
 def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None:
     logic = ModeLogic()
     request = TargetRequest(position_m=np.array([1.0, 2.0, 3.0]))
-    assert logic.set_target(request, 0.0, HOME, HOME) == "target ignored: not in GUIDED"
+    assert logic.set_target(request, 0.0, HOME, HOME) == not_now("target ignored: not in GUIDED")
     logic.set_mode(Mode.GUIDED, 0.0, HOME)
-    assert logic.set_target(request, 0.0, HOME, HOME).startswith("target ignored: not flying")
+    assert logic.set_target(request, 0.0, HOME, HOME).text.startswith("target ignored: not flying")
     logic.arm(0.0, [])
     logic.takeoff(2.0, 0.0, HOME)
     before = logic.target
     bad = TargetRequest(position_m=np.array([1.0, math.nan, 3.0]))
-    assert logic.set_target(bad, 0.1, HOME, HOME) == "target refused: position_m not finite"
+    assert logic.set_target(bad, 0.1, HOME, HOME) == invalid("target refused: position_m not finite")
     for absurd, reason in (
         (TargetRequest(position_m=np.array([9e5, 0.0, 5.0])), "position beyond 50 km"),
         (TargetRequest(position_m=np.array([0.0, 0.0, 2e4])), "altitude beyond 10 km"),
         (TargetRequest(velocity_m_s=np.array([0.0, 2e3, 0.0])), "velocity above 1000"),
         (TargetRequest(acceleration_m_s2=np.array([1e5, 0.0, 0.0])), "acceleration above 100"),
     ):
-        assert logic.set_target(absurd, 0.1, HOME, HOME) == f"target refused: {reason}"
+        assert logic.set_target(absurd, 0.1, HOME, HOME) == invalid(f"target refused: {reason}")
     assert logic.target is before
-    assert logic.set_mode(99, 0.1, HOME) == "Mode 99 not supported"
+    assert logic.set_mode(99, 0.1, HOME) == Refusal(RefusalKind.UNSUPPORTED, "Mode 99 not supported")
 
 
 def test_jerk_estimate_from_consecutive_acceleration_targets() -> None:
@@ -158,7 +164,9 @@ def test_the_ekf_failsafe_lands_once_when_the_variance_ratio_passes_its_threshol
     logic.update(1.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=0.5)
     assert logic.mode != Mode.LAND
     logic.update(2.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=0.81)
-    assert logic.mode == Mode.LAND and any("EKF failsafe" in e for e in logic.events)
+    assert logic.mode == Mode.LAND and any(
+        "EKF failsafe" in e.text and e.severity == Severity.WARNING for e in logic.events
+    )
     logic.ekf_failsafe = False
     other = ModeLogic(ekf_failsafe=False)
     other.set_mode(4, 0.0, HOME)

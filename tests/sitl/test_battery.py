@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from autopilot.battery import BatteryAction, BatteryLevel, BatteryMonitor, BatterySettings
+from autopilot.events import texts
 from autopilot.modes import Mode, ModeLogic
 from autopilot.vehicle_parameters import SEED
 from sitl.battery import Battery, BatteryModel, rotor_electrical_power_w
@@ -66,4 +67,4 @@ def test_the_failsafe_lands_or_returns_as_batt_fs_low_act_says() -> None:
         logic.takeoff(5.0, 0.0, np.zeros(3))
         logic.battery_reading(10.8, 5.0, 0.1, 1.0, np.array([0.0, 0.0, 5.0]))
         assert logic.mode == mode
-        assert "Battery 1 is low 10.80V used 0 mAh" in logic.events
+        assert "Battery 1 is low 10.80V used 0 mAh" in texts(logic.events)
