@@ -26,7 +26,8 @@ from sitl.mavlink.link import MAX_UDP_PEERS, PEER_TIMEOUT_S, MavlinkLink, signin
 from sitl.mavlink.missions import MissionFileError, load_wpl
 from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
-from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, Home
+from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
+from sitl.mavlink.view import Home
 from sitl.world import WorldError, builtin_profiles, load_world
 from sitl.world.sim_parameters import sim_values
 

@@ -56,7 +56,20 @@ from sitl.mavlink.missions import (
 )
 from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
 from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
-from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, Home, VehicleView, encode
+from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, encode
+from sitl.mavlink.view import (
+    BatteryView,
+    ControlView,
+    FenceView,
+    Home,
+    MissionView,
+    NavigationView,
+    Pose,
+    Rotors,
+    StatusView,
+    TargetView,
+    VehicleView,
+)
 from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
 from sitl.simulated_vehicle import SimulatedVehicle
 from sitl.world import IDEAL, WorldProfile
@@ -470,58 +483,66 @@ class VehicleProcess:
             s = v.state
             nav = v.navigation
             setpoint = v.setpoint
-            target_ned = np.empty(9)
-            target_ned[0:3] = frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION])
-            target_ned[3:6] = frames.vector_seed_to_ned(setpoint[SETPOINT_VELOCITY])
-            target_ned[6:9] = frames.vector_seed_to_ned(setpoint[SETPOINT_ACCELERATION])
             elapsed = time.monotonic() - self.wall_start
+            pose = Pose(
+                frames.vector_seed_to_ned(nav[NAV.position.slice]),
+                frames.vector_seed_to_ned(nav[NAV.velocity.slice]),
+                np.ascontiguousarray(nav[NAV.rotation.slice].reshape(3, 3)),
+                nav[NAV.body_rate.slice].copy(),
+            )
+            truth = Pose(
+                frames.vector_seed_to_ned(s[POSITION]),
+                frames.vector_seed_to_ned(s[VELOCITY]),
+                np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
+                s[BODY_RATE].copy(),
+            )
+            target = TargetView(
+                frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION]),
+                frames.vector_seed_to_ned(setpoint[SETPOINT_VELOCITY]),
+                frames.vector_seed_to_ned(setpoint[SETPOINT_ACCELERATION]),
+                float(-setpoint[SETPOINT_YAW]),
+                float(-setpoint[SETPOINT_YAW_RATE]),
+            )
+            modes, battery, fence = self.modes, self.modes.battery_monitor, self.modes.fence_monitor
             self._view = VehicleView(
                 time_s=v.time_s,
                 wall_unix_us=int(time.time() * 1e6),
-                position_ned_m=frames.vector_seed_to_ned(nav[NAV.position.slice]),
-                velocity_ned_m_s=frames.vector_seed_to_ned(nav[NAV.velocity.slice]),
-                rotation_seed=np.ascontiguousarray(nav[NAV.rotation.slice].reshape(3, 3)),
-                body_rate_flu_rad_s=nav[NAV.body_rate.slice].copy(),
-                rotor_speed_rad_s=s[ROTOR_SPEED].copy(),
-                rotor_speed_max_rad_s=v.params.rotor_speed_max_rad_s,
-                tilt_rad=v.tilt_rad.copy(),
-                desired_rpy_seed_rad=v.desired_rpy_rad,
-                decoupling_det=v.decoupling_det,
-                target_ned=target_ned,
-                target_yaw_ned_rad=float(-setpoint[SETPOINT_YAW]),
-                target_yaw_rate_ned_rad_s=float(-setpoint[SETPOINT_YAW_RATE]),
-                gait_phase=(v.time_s / v.gait.period_s) % 1.0,
-                achieved_speedup=(v.time_s - self.sim_start) / elapsed if elapsed > 0 else 0.0,
-                mode=self.modes.mode,
-                armed=self.modes.armed,
-                flying=self.modes.flying,
-                prearm_ok=self.modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
+                pose=pose,
+                truth=truth,
+                rotors=Rotors(s[ROTOR_SPEED].copy(), v.params.rotor_speed_max_rad_s, v.tilt_rad.copy()),
+                control=ControlView(v.desired_rpy_rad, v.decoupling_det, (v.time_s / v.gait.period_s) % 1.0, target),
+                status=StatusView(
+                    modes.mode,
+                    modes.armed,
+                    modes.flying,
+                    modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
+                    self.link.system_id,
+                    (v.time_s - self.sim_start) / elapsed if elapsed > 0 else 0.0,
+                ),
                 home=self.home,
-                home_ned_m=frames.vector_seed_to_ned(self.modes.home_m),
-                system_id=self.link.system_id,
-                mission_current=self.mission_current,
-                mission_active=self.modes.mode == Mode.AUTO and self.modes.flying,
-                mission_finished=self.modes.mission_finished,
-                fence_enabled=self.modes.fence.enabled,
-                battery_voltage_v=self.battery.voltage_v,
-                battery_current_a=self.battery.current_a,
-                battery_consumed_mah=self.modes.battery_monitor.consumed_mah,
-                battery_consumed_j=self.modes.battery_monitor.consumed_j,
-                battery_remaining_pct=self.modes.battery_monitor.remaining_pct(self.modes.battery_settings),
-                battery_level=int(self.modes.battery_monitor.level),
-                fence_breached=int(self.modes.fence_monitor.breached),
-                fence_breach_count=self.modes.fence_monitor.count,
-                fence_breach_time_ms=int(self.modes.fence_monitor.last_breach_s * 1000),
-                mission_count=self.missions[M.MAV_MISSION_TYPE_MISSION].count,
-                truth_position_ned_m=frames.vector_seed_to_ned(s[POSITION]),
-                truth_velocity_ned_m_s=frames.vector_seed_to_ned(s[VELOCITY]),
-                truth_rotation_seed=np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
-                truth_body_rate_flu_rad_s=s[BODY_RATE].copy(),
-                nav_sigma=v.navigation_sigma(),
-                nav_aligned=v.navigation_aligned(),
-                measurement=v.measurement,
-                gps_fix_age_s=v.gps_fix_age_s,
-                gps_satellites=v.sensors.gps_satellites,
+                home_ned_m=frames.vector_seed_to_ned(modes.home_m),
+                mission=MissionView(
+                    self.mission_current,
+                    self.missions[M.MAV_MISSION_TYPE_MISSION].count,
+                    modes.mode == Mode.AUTO and modes.flying,
+                    modes.mission_finished,
+                ),
+                battery=BatteryView(
+                    self.battery.voltage_v,
+                    self.battery.current_a,
+                    battery.consumed_mah,
+                    battery.consumed_j,
+                    battery.remaining_pct(modes.battery_settings),
+                    int(battery.level),
+                ),
+                fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
+                navigation=NavigationView(
+                    v.navigation_sigma(),
+                    v.navigation_aligned(),
+                    v.measurement,
+                    v.gps_fix_age_s,
+                    v.sensors.gps_satellites,
+                ),
             )
         return self._view
 
@@ -771,8 +792,8 @@ def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mav
             np.array([m.afx, m.afy, m.afz]),
             m.yaw,
             m.yaw_rate,
-            view.position_ned_m,
-            float(view.rpy_ned_rad[2]),
+            view.pose.position_ned_m,
+            float(view.pose.rpy_ned_rad[2]),
         )
     except UnsupportedFrame as error:
         process.stop_guided(f"{error}: stopping")

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -23,9 +21,10 @@ from autopilot.estimator import (
 from autopilot.modes import Mode
 from sitl.mavlink.conventions import ACTUATOR, ACTUATOR_COUNT, NAMED_DET, NAMED_GAIT_PHASE, NAMED_SPEEDUP
 from sitl.mavlink.fields import wire_int
+from sitl.mavlink.view import VehicleView
 
 M = mavlink2
-GPS_HDOP_CM, GPS_VDOP_CM, GPS_SATELLITES = 121, 200, 10
+GPS_HDOP_CM, GPS_VDOP_CM = 121, 200
 GPS_FIX_TIMEOUT_S = 1.0  # no fix for this long: GPS_RAW_INT reports no fix
 VERSION = (0, 1, 0)
 
@@ -96,104 +95,6 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
 DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values() for m in group)
 
 
-@dataclass(frozen=True)
-class Home:
-    """Home: latitude, longitude [deg], altitude AMSL [m]; the local origin (on the ground)."""
-
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
-
-    def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
-        """Flat-earth (latitude, longitude) [deg] of a local NED offset from home."""
-        return frames.global_from_local(self.lat_deg, self.lon_deg, north_m, east_m)
-
-    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """Local (north, east) [m] of a position, flat earth about home."""
-        return frames.local_from_global(self.lat_deg, self.lon_deg, lat_deg, lon_deg)
-
-
-@dataclass(frozen=True)
-class VehicleView:
-    """What telemetry reports, in MAVLink frames and units, at one instant of the vehicle's clock. Built once per
-    telemetry round; the attitude forms and the thrust are computed on first use (a round rarely needs them all)."""
-
-    time_s: float  # sim time since boot [s]
-    wall_unix_us: int  # wall clock [µs since 1970] (SYSTEM_TIME, HOME_POSITION)
-    position_ned_m: np.ndarray
-    velocity_ned_m_s: np.ndarray
-    rotation_seed: np.ndarray  # ᵂR, body FLU → world Z up (3×3); the NED forms below come from it
-    body_rate_flu_rad_s: np.ndarray
-    rotor_speed_rad_s: np.ndarray  # signed ϖ₁..ϖ₄
-    rotor_speed_max_rad_s: float
-    tilt_rad: np.ndarray  # α₁..α₄
-    desired_rpy_seed_rad: np.ndarray  # the decoupler's (φ_d, θ_d) and ψ_d, seed convention
-    decoupling_det: float  # scaled det of A (1 at the nominal hover)
-    target_ned: np.ndarray  # (9,): propagated target position, velocity, acceleration, NED
-    target_yaw_ned_rad: float
-    target_yaw_rate_ned_rad_s: float
-    gait_phase: float  # 0..1
-    achieved_speedup: float
-    mode: Mode
-    armed: bool
-    flying: bool
-    prearm_ok: bool
-    home: Home
-    system_id: int
-    home_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # home (RTL's) from the local origin
-    mission_current: int = 0  # the current mission item (0: home)
-    mission_count: int = 1  # items in the mission, home included
-    mission_active: bool = False  # AUTO is flying the mission
-    mission_finished: bool = False  # AUTO has flown its last item
-    fence_enabled: bool = False
-    battery_voltage_v: float = 12.6
-    battery_current_a: float = 0.0
-    battery_consumed_mah: float = 0.0
-    battery_consumed_j: float = 0.0
-    battery_remaining_pct: int = 100
-    battery_level: int = 0  # autopilot.battery.BatteryLevel
-    fence_breached: int = 0  # autopilot.fence.FenceType bits breached now
-    fence_breach_count: int = 0
-    fence_breach_time_ms: int = 0  # of the last breach, on the vehicle's clock
-    # The truth, for SIMSTATE (position, velocity, attitude and rates above are what the autopilot knows: the
-    # navigation filter's estimate on the EKF, the truth otherwise).
-    truth_position_ned_m: np.ndarray | None = None
-    truth_velocity_ned_m_s: np.ndarray | None = None
-    truth_rotation_seed: np.ndarray | None = None
-    truth_body_rate_flu_rad_s: np.ndarray | None = None
-    nav_sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the filter's 1σ: horizontal, vertical [m], attitude [rad]
-    nav_aligned: bool = True
-    # The last sensor readings (autopilot.estimator MEAS_* layout) on the EKF; None on truth.
-    measurement: np.ndarray | None = None
-    gps_fix_age_s: float = 0.0  # since the receiver's last fix (inf: none yet)
-    gps_satellites: int = GPS_SATELLITES
-
-    @property
-    def time_boot_ms(self) -> int:
-        """The vehicle's clock on the wire [ms]."""
-        return wire_int(self.time_s * 1000.0)
-
-    @cached_property
-    def rpy_ned_rad(self) -> np.ndarray:
-        """roll, pitch, yaw (NED/FRD) [rad], yaw in (−π, π]."""
-        return frames.euler_seed_to_ned(frames.euler_from_rotation(self.rotation_seed))
-
-    @cached_property
-    def quaternion_ned(self) -> np.ndarray:
-        """(w, x, y, z), body FRD → NED."""
-        return frames.quaternion_seed_to_ned(frames.quaternion_from_rotation(self.rotation_seed))
-
-    @cached_property
-    def rates_frd_rad_s(self) -> np.ndarray:
-        return frames.body_vector_flu_to_frd(self.body_rate_flu_rad_s)
-
-    @cached_property
-    def collective_thrust(self) -> float:
-        """Σϖᵢ²/(4 ϖ_max²): 0 stopped, 1 every rotor at its limit."""
-        w1, w2, w3, w4 = (float(x) for x in self.rotor_speed_rad_s)
-        return (w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4) / (4.0 * self.rotor_speed_max_rad_s**2)
-
-
 Encoder = Callable[[VehicleView], list]
 
 # What a vehicle of ArduPilot's reports as present, enabled and healthy (the sensors are ideal until the sensors
@@ -224,34 +125,36 @@ _EKF_FLAGS = (
 def heartbeat(v: VehicleView) -> list:
     """HEARTBEAT: a quadrotor with ArduPilot's autopilot id, so clients map mode names as for Copter."""
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
-    if v.armed:
+    if v.status.armed:
         base |= M.MAV_MODE_FLAG_SAFETY_ARMED
-    status = M.MAV_STATE_ACTIVE if v.armed else M.MAV_STATE_STANDBY
+    status = M.MAV_STATE_ACTIVE if v.status.armed else M.MAV_STATE_STANDBY
     return [
-        M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.mode), status, 3)
+        M.MAVLink_heartbeat_message(
+            M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_ARDUPILOTMEGA, base, int(v.status.mode), status, 3
+        )
     ]
 
 
 def sys_status(v: VehicleView) -> list:
     # GEOFENCE present and enabled with FENCE_ENABLE, healthy unless breached (also when off: a ground station reads a
     # missing health bit as "fence breach"), as ArduPilot reports it.
-    fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence_enabled else 0
+    fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence.enabled else 0
     health = (
         _SENSORS
-        | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence_breached else 0)
-        | (M.MAV_SYS_STATUS_PREARM_CHECK if v.prearm_ok else 0)
+        | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence.breached else 0)
+        | (M.MAV_SYS_STATUS_PREARM_CHECK if v.status.prearm_ok else 0)
     )
     battery = M.MAV_SYS_STATUS_SENSOR_BATTERY
-    health |= battery if v.battery_level == 0 else 0
+    health |= battery if v.battery.level == 0 else 0
     return [
         M.MAVLink_sys_status_message(
             _SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
             _SENSORS | fence | battery,
             health,
             0,
-            wire_int(v.battery_voltage_v * 1000),
-            wire_int(v.battery_current_a * 100),
-            v.battery_remaining_pct,
+            wire_int(v.battery.voltage_v * 1000),
+            wire_int(v.battery.current_a * 100),
+            v.battery.remaining_pct,
             0,
             0,
             0,
@@ -268,7 +171,7 @@ _CHARGE_STATE = (M.MAV_BATTERY_CHARGE_STATE_OK, M.MAV_BATTERY_CHARGE_STATE_LOW, 
 def battery_status(v: VehicleView) -> list:
     """BATTERY_STATUS: one LiPo pack; its voltage in voltages[0] (cells unknown, as ArduPilot without cell monitoring),
     current [cA], charge [mAh] and energy [hJ] used, remaining %, the failsafe level as charge state."""
-    voltages = [min(65534, wire_int(v.battery_voltage_v * 1000))] + [65535] * 9
+    voltages = [min(65534, wire_int(v.battery.voltage_v * 1000))] + [65535] * 9
     return [
         M.MAVLink_battery_status_message(
             0,
@@ -276,12 +179,12 @@ def battery_status(v: VehicleView) -> list:
             M.MAV_BATTERY_TYPE_LIPO,
             32767,
             voltages,
-            wire_int(v.battery_current_a * 100),
-            wire_int(v.battery_consumed_mah),
-            wire_int(v.battery_consumed_j / 100.0),
-            v.battery_remaining_pct,
+            wire_int(v.battery.current_a * 100),
+            wire_int(v.battery.consumed_mah),
+            wire_int(v.battery.consumed_j / 100.0),
+            v.battery.remaining_pct,
             0,
-            _CHARGE_STATE[v.battery_level],
+            _CHARGE_STATE[v.battery.level],
         )
     ]
 
@@ -289,21 +192,21 @@ def battery_status(v: VehicleView) -> list:
 def fence_status(v: VehicleView) -> list:
     """FENCE_STATUS (with FENCE_ENABLE): breached now, breaches so far, the kind (MAXALT or BOUNDARY) and the time of
     the last [ms since boot]; mitigation not reported (UNKNOWN)."""
-    if not v.fence_enabled:
+    if not v.fence.enabled:
         return []
     kind = (
         M.FENCE_BREACH_BOUNDARY
-        if v.fence_breached & ~1
+        if v.fence.breached & ~1
         else M.FENCE_BREACH_MAXALT
-        if v.fence_breached
+        if v.fence.breached
         else M.FENCE_BREACH_NONE
     )
     return [
         M.MAVLink_fence_status_message(
-            1 if v.fence_breached else 0,
-            min(v.fence_breach_count, 65535),
+            1 if v.fence.breached else 0,
+            min(v.fence.breach_count, 65535),
             kind,
-            v.fence_breach_time_ms,
+            v.fence.breach_time_ms,
             M.FENCE_MITIGATE_UNKNOWN,
         )
     ]
@@ -314,20 +217,20 @@ def system_time(v: VehicleView) -> list:
 
 
 def attitude(v: VehicleView) -> list:
-    return [M.MAVLink_attitude_message(v.time_boot_ms, *v.rpy_ned_rad, *v.rates_frd_rad_s)]
+    return [M.MAVLink_attitude_message(v.time_boot_ms, *v.pose.rpy_ned_rad, *v.pose.rates_frd_rad_s)]
 
 
 def attitude_quaternion(v: VehicleView) -> list:
     return [
         M.MAVLink_attitude_quaternion_message(
-            v.time_boot_ms, *v.quaternion_ned, *v.rates_frd_rad_s, [0.0, 0.0, 0.0, 0.0]
+            v.time_boot_ms, *v.pose.quaternion_ned, *v.pose.rates_frd_rad_s, [0.0, 0.0, 0.0, 0.0]
         )
     ]
 
 
 def attitude_target(v: VehicleView) -> list:
     """The decoupler's desired (φ, θ) and the setpoint's ψ; rates not given, thrust as in VFR_HUD (0..1)."""
-    q = frames.quaternion_seed_to_ned(frames.quaternion_from_euler(np.asarray(v.desired_rpy_seed_rad)))
+    q = frames.quaternion_seed_to_ned(frames.quaternion_from_euler(np.asarray(v.control.desired_rpy_seed_rad)))
     ignore_rates = (
         M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
         | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
@@ -335,19 +238,19 @@ def attitude_target(v: VehicleView) -> list:
     )
     return [
         M.MAVLink_attitude_target_message(
-            v.time_boot_ms, ignore_rates, [float(x) for x in q], 0.0, 0.0, 0.0, v.collective_thrust
+            v.time_boot_ms, ignore_rates, [float(x) for x in q], 0.0, 0.0, 0.0, v.rotors.collective_thrust
         )
     ]
 
 
 def local_position_ned(v: VehicleView) -> list:
-    return [M.MAVLink_local_position_ned_message(v.time_boot_ms, *v.position_ned_m, *v.velocity_ned_m_s)]
+    return [M.MAVLink_local_position_ned_message(v.time_boot_ms, *v.pose.position_ned_m, *v.pose.velocity_ned_m_s)]
 
 
 def global_position_int(v: VehicleView) -> list:
-    north, east, down = v.position_ned_m
+    north, east, down = v.pose.position_ned_m
     lat, lon = v.home.to_global(north, east)
-    heading = wire_int(math.degrees(v.rpy_ned_rad[2]) % 360.0 * 100.0) % 36000
+    heading = wire_int(math.degrees(v.pose.rpy_ned_rad[2]) % 360.0 * 100.0) % 36000
     return [
         M.MAVLink_global_position_int_message(
             v.time_boot_ms,
@@ -355,7 +258,7 @@ def global_position_int(v: VehicleView) -> list:
             wire_int(lon * 1e7),
             wire_int((v.home.alt_m - down) * 1000),
             wire_int(-down * 1000),
-            *(wire_int(x * 100) for x in v.velocity_ned_m_s),
+            *(wire_int(x * 100) for x in v.pose.velocity_ned_m_s),
             heading,
         )
     ]
@@ -384,9 +287,9 @@ def home_position(v: VehicleView) -> list:
 
 
 def extended_sys_state(v: VehicleView) -> list:
-    if not v.armed or not v.flying:
+    if not v.status.armed or not v.status.flying:
         landed = M.MAV_LANDED_STATE_ON_GROUND
-    elif v.mode == Mode.LAND:
+    elif v.status.mode == Mode.LAND:
         landed = M.MAV_LANDED_STATE_LANDING
     else:
         landed = M.MAV_LANDED_STATE_IN_AIR
@@ -394,15 +297,15 @@ def extended_sys_state(v: VehicleView) -> list:
 
 
 def vfr_hud(v: VehicleView) -> list:
-    ground_speed = math.hypot(float(v.velocity_ned_m_s[0]), float(v.velocity_ned_m_s[1]))
+    ground_speed = math.hypot(float(v.pose.velocity_ned_m_s[0]), float(v.pose.velocity_ned_m_s[1]))
     return [
         M.MAVLink_vfr_hud_message(
             ground_speed,
             ground_speed,
-            wire_int(math.degrees(v.rpy_ned_rad[2]) // 1 % 360),
-            wire_int(100 * v.collective_thrust),
-            float(v.home.alt_m - v.position_ned_m[2]),
-            float(-v.velocity_ned_m_s[2]),
+            wire_int(math.degrees(v.pose.rpy_ned_rad[2]) // 1 % 360),
+            wire_int(100 * v.rotors.collective_thrust),
+            float(v.home.alt_m - v.pose.position_ned_m[2]),
+            float(-v.pose.velocity_ned_m_s[2]),
         )
     ]
 
@@ -411,7 +314,14 @@ def position_target_local_ned(v: VehicleView) -> list:
     """The propagated target the autopilot is flying."""
     return [
         M.MAVLink_position_target_local_ned_message(
-            v.time_boot_ms, M.MAV_FRAME_LOCAL_NED, 0, *v.target_ned, v.target_yaw_ned_rad, v.target_yaw_rate_ned_rad_s
+            v.time_boot_ms,
+            M.MAV_FRAME_LOCAL_NED,
+            0,
+            *v.control.target.position_ned_m,
+            *v.control.target.velocity_ned_m_s,
+            *v.control.target.accel_ned_m_s2,
+            v.control.target.yaw_ned_rad,
+            v.control.target.yaw_rate_ned_rad_s,
         )
     ]
 
@@ -419,46 +329,46 @@ def position_target_local_ned(v: VehicleView) -> list:
 def actuator_output_status(v: VehicleView) -> list:
     """The rotor speeds and tilts in the layout of ``conventions.ACTUATOR``."""
     actuators = [0.0] * ACTUATOR_COUNT
-    actuators[ACTUATOR.rotor_speed.slice] = (float(x) for x in v.rotor_speed_rad_s)
-    actuators[ACTUATOR.tilt.slice] = (float(a) for a in v.tilt_rad)
+    actuators[ACTUATOR.rotor_speed.slice] = (float(x) for x in v.rotors.speed_rad_s)
+    actuators[ACTUATOR.tilt.slice] = (float(a) for a in v.rotors.tilt_rad)
     return [M.MAVLink_actuator_output_status_message(wire_int(v.time_s * 1e6), 0xFF, actuators)]
 
 
 def named_value_float(v: VehicleView) -> list:
     t = v.time_boot_ms
     return [
-        M.MAVLink_named_value_float_message(t, NAMED_GAIT_PHASE.encode(), float(v.gait_phase)),
-        M.MAVLink_named_value_float_message(t, NAMED_DET.encode(), float(v.decoupling_det)),
-        M.MAVLink_named_value_float_message(t, NAMED_SPEEDUP.encode(), float(v.achieved_speedup)),
+        M.MAVLink_named_value_float_message(t, NAMED_GAIT_PHASE.encode(), float(v.control.gait_phase)),
+        M.MAVLink_named_value_float_message(t, NAMED_DET.encode(), float(v.control.decoupling_det)),
+        M.MAVLink_named_value_float_message(t, NAMED_SPEEDUP.encode(), float(v.status.achieved_speedup)),
     ]
 
 
 def mission_current(v: VehicleView) -> list:
     """MISSION_CURRENT: the current item and the mission's size (home included, as ArduPilot counts it)."""
-    if v.mission_count <= 1:
+    if v.mission.count <= 1:
         state = M.MISSION_STATE_NO_MISSION
     else:
         state = (
             M.MISSION_STATE_COMPLETE
-            if v.mission_finished
+            if v.mission.finished
             else M.MISSION_STATE_ACTIVE
-            if v.mission_active
+            if v.mission.active
             else M.MISSION_STATE_NOT_STARTED
         )
-    return [M.MAVLink_mission_current_message(v.mission_current, v.mission_count, state)]
+    return [M.MAVLink_mission_current_message(v.mission.current, v.mission.count, state)]
 
 
 def gps_raw_int(v: VehicleView) -> list:
     """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency; no fix once it
     is GPS_FIX_TIMEOUT_S old); on truth a 3-D fix at the position the autopilot flies on."""
-    fix, satellites = M.GPS_FIX_TYPE_3D_FIX, v.gps_satellites
-    if v.measurement is not None and v.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
+    fix, satellites = M.GPS_FIX_TYPE_3D_FIX, v.navigation.gps_satellites
+    if v.navigation.measurement is not None and v.navigation.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
         fix, satellites = M.GPS_FIX_TYPE_NO_FIX, 0
-    if v.measurement is not None:
-        position = frames.vector_seed_to_ned(v.measurement[MEASUREMENT.gps_position.slice])
-        velocity = frames.vector_seed_to_ned(v.measurement[MEASUREMENT.gps_velocity.slice])
+    if v.navigation.measurement is not None:
+        position = frames.vector_seed_to_ned(v.navigation.measurement[MEASUREMENT.gps_position.slice])
+        velocity = frames.vector_seed_to_ned(v.navigation.measurement[MEASUREMENT.gps_velocity.slice])
     else:
-        position, velocity = v.position_ned_m, v.velocity_ned_m_s
+        position, velocity = v.pose.position_ned_m, v.pose.velocity_ned_m_s
     north, east, down = (float(x) for x in position)
     lat, lon = v.home.to_global(north, east)
     vn, ve = float(velocity[0]), float(velocity[1])
@@ -489,25 +399,25 @@ def _imu_fields(m: np.ndarray) -> list[int]:
 
 def scaled_imu(v: VehicleView) -> list:
     """SCALED_IMU: the simulated IMU and magnetometer (body FRD; mG, mrad/s, mgauss), on the EKF only."""
-    if v.measurement is None:
+    if v.navigation.measurement is None:
         return []
-    return [M.MAVLink_scaled_imu_message(v.time_boot_ms, *_imu_fields(v.measurement))]
+    return [M.MAVLink_scaled_imu_message(v.time_boot_ms, *_imu_fields(v.navigation.measurement))]
 
 
 def raw_imu(v: VehicleView) -> list:
     """RAW_IMU: the same readings in the same units as SCALED_IMU (ArduPilot sends calibrated values in both), with a
     µs timestamp; on the EKF only."""
-    if v.measurement is None:
+    if v.navigation.measurement is None:
         return []
-    return [M.MAVLink_raw_imu_message(wire_int(v.time_s * 1e6), *_imu_fields(v.measurement))]
+    return [M.MAVLink_raw_imu_message(wire_int(v.time_s * 1e6), *_imu_fields(v.navigation.measurement))]
 
 
 def scaled_pressure(v: VehicleView) -> list:
     """SCALED_PRESSURE: the barometer's height as pressure (ISA: p = 1013.25 (1 − 2.25577e-5 h)^5.25588 hPa, h above
     mean sea level), 20 °C; on the EKF only."""
-    if v.measurement is None:
+    if v.navigation.measurement is None:
         return []
-    height = v.home.alt_m + float(v.measurement[MEAS_BARO_HEIGHT])
+    height = v.home.alt_m + float(v.navigation.measurement[MEAS_BARO_HEIGHT])
     pressure = 1013.25 * (1.0 - 2.25577e-5 * height) ** 5.25588
     return [M.MAVLink_scaled_pressure_message(v.time_boot_ms, pressure, 0.0, 2000)]
 
@@ -527,19 +437,15 @@ def gps_global_origin(v: VehicleView) -> list:
 def ekf_status_report(v: VehicleView) -> list:
     """EKF_STATUS_REPORT: the filter's 1σ against its alignment thresholds (1 m, 1 m, 0.1 rad: below 1 is healthy,
     as ArduPilot's test ratios); the estimate flags only once aligned (on truth: healthy)."""
-    horizontal, vertical, attitude = v.nav_sigma
-    flags = _EKF_FLAGS if v.nav_aligned else M.EKF_ATTITUDE
+    horizontal, vertical, attitude = v.navigation.sigma
+    flags = _EKF_FLAGS if v.navigation.aligned else M.EKF_ATTITUDE
     return [M.MAVLink_ekf_status_report_message(flags, horizontal, horizontal, vertical, attitude / 0.1, 0.0)]
 
 
 def simstate(v: VehicleView) -> list:
     """SIMSTATE (ardupilotmega): the simulator's truth, as ArduPilot SITL sends it: attitude [rad, NED], body rates
     [rad/s, FRD], position [degE7]; the accelerations are not reported (0)."""
-    position = v.position_ned_m if v.truth_position_ned_m is None else v.truth_position_ned_m
-    rotation = v.rotation_seed if v.truth_rotation_seed is None else v.truth_rotation_seed
-    rates = v.body_rate_flu_rad_s if v.truth_body_rate_flu_rad_s is None else v.truth_body_rate_flu_rad_s
-    rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(np.ascontiguousarray(rotation)))
-    frd = frames.body_vector_flu_to_frd(np.asarray(rates))
+    position, rpy, frd = v.truth.position_ned_m, v.truth.rpy_ned_rad, v.truth.rates_frd_rad_s
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
     return [
         M.MAVLink_simstate_message(
@@ -562,13 +468,9 @@ def sim_state(v: VehicleView) -> list:
     """SIM_STATE (common): the simulator's truth as ArduPilot SITL sends it: attitude quaternion and angles [rad,
     NED], body rates [rad/s, FRD], position [deg, m AMSL], velocity [m/s, NED]; accelerations and standard deviations
     not reported (0)."""
-    position = v.position_ned_m if v.truth_position_ned_m is None else v.truth_position_ned_m
-    velocity = v.velocity_ned_m_s if v.truth_velocity_ned_m_s is None else v.truth_velocity_ned_m_s
-    rotation = np.ascontiguousarray(v.rotation_seed if v.truth_rotation_seed is None else v.truth_rotation_seed)
-    rates = v.body_rate_flu_rad_s if v.truth_body_rate_flu_rad_s is None else v.truth_body_rate_flu_rad_s
-    q = frames.quaternion_seed_to_ned(frames.quaternion_from_rotation(rotation))
-    rpy = frames.euler_seed_to_ned(frames.euler_from_rotation(rotation))
-    frd = frames.body_vector_flu_to_frd(np.asarray(rates))
+    truth = v.truth
+    position, velocity, q = truth.position_ned_m, truth.velocity_ned_m_s, truth.quaternion_ned
+    rpy, frd = truth.rpy_ned_rad, truth.rates_frd_rad_s
     lat, lon = v.home.to_global(float(position[0]), float(position[1]))
     return [
         M.MAVLink_sim_state_message(
@@ -593,9 +495,10 @@ def sim_state(v: VehicleView) -> list:
 def nav_controller_output(v: VehicleView) -> list:
     """NAV_CONTROLLER_OUTPUT: the desired roll and pitch [deg], the bearing to the target and its horizontal distance,
     the altitude error [m] (target minus vehicle, up positive)."""
-    dn, de = float(v.target_ned[0] - v.position_ned_m[0]), float(v.target_ned[1] - v.position_ned_m[1])
+    offset = v.control.target.position_ned_m - v.pose.position_ned_m
+    dn, de = float(offset[0]), float(offset[1])
     bearing = wire_int(math.degrees(math.atan2(de, dn))) % 360 if math.hypot(dn, de) > 0.01 else 0
-    rpy = frames.euler_seed_to_ned(np.asarray(v.desired_rpy_seed_rad))
+    rpy = frames.euler_seed_to_ned(np.asarray(v.control.desired_rpy_seed_rad))
     return [
         M.MAVLink_nav_controller_output_message(
             float(math.degrees(rpy[0])),
@@ -603,7 +506,7 @@ def nav_controller_output(v: VehicleView) -> list:
             bearing,
             bearing,
             min(65535, wire_int(math.hypot(dn, de))),
-            float(v.position_ned_m[2] - v.target_ned[2]),
+            float(-offset[2]),
             0.0,
             0.0,
         )
@@ -626,7 +529,7 @@ def autopilot_version(v: VehicleView) -> list:
     version = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 255
     return [
         M.MAVLink_autopilot_version_message(
-            capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.system_id, [0] * 18
+            capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.status.system_id, [0] * 18
         )
     ]
 

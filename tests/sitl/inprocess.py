@@ -14,7 +14,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from sitl.mavlink.link import MavlinkLink
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
-from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, Home
+from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
+from sitl.mavlink.view import Home
 from sitl.physics import POSITION, VELOCITY
 from sitl.world import IDEAL, WorldProfile
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import struct
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,38 +20,44 @@ from sitl.mavlink import ftp
 from sitl.mavlink.commands import COMMANDS
 from sitl.mavlink.params import DEFINITIONS, ParameterStore, load_params_file, param_name, vehicle_defaults
 from sitl.mavlink.process import HANDLERS
-from sitl.mavlink.telemetry import DATA_STREAMS, DEFAULT_INTERVALS_S, ENCODERS, Home, VehicleView, encode
+from sitl.mavlink.telemetry import DATA_STREAMS, DEFAULT_INTERVALS_S, ENCODERS, encode
+from sitl.mavlink.view import (
+    BatteryView,
+    ControlView,
+    FenceView,
+    Home,
+    NavigationView,
+    Pose,
+    Rotors,
+    StatusView,
+    TargetView,
+    VehicleView,
+)
 
 M = mavlink2
 HOME = Home(35.0, 139.0, 40.0)
 
 
 def _view(**changes) -> VehicleView:
+    """A vehicle in GUIDED flight 10 m north, 5 m west, 3 m up; ``changes`` replace sub-views whole (``status=...``)."""
     yaw = 0.5  # seed ψ; NED yaw −0.5
+    pose = Pose(
+        np.array([10.0, -5.0, -3.0]),
+        np.array([3.0, 4.0, -1.0]),
+        frames.rotation_from_euler(0.1, -0.2, yaw),
+        np.array([0.1, 0.2, 0.3]),
+    )
+    target = TargetView(np.arange(3.0), np.arange(3.0, 6.0), np.arange(6.0, 9.0), -0.5, 0.0)
     fields = dict(
         time_s=12.3456,
         wall_unix_us=1_700_000_000_000_000,
-        position_ned_m=np.array([10.0, -5.0, -3.0]),
-        velocity_ned_m_s=np.array([3.0, 4.0, -1.0]),
-        rotation_seed=frames.rotation_from_euler(0.1, -0.2, yaw),
-        body_rate_flu_rad_s=np.array([0.1, 0.2, 0.3]),
-        rotor_speed_rad_s=np.array([-400.0, 400, -400, 400]),
-        rotor_speed_max_rad_s=800.0,
-        tilt_rad=np.array([0.1, -0.1, 0.1, -0.1]),
-        desired_rpy_seed_rad=np.zeros(3),
-        decoupling_det=0.9,
-        target_ned=np.arange(9.0),
-        target_yaw_ned_rad=-0.5,
-        target_yaw_rate_ned_rad_s=0.0,
-        gait_phase=0.25,
-        achieved_speedup=10.0,
-        mode=Mode.GUIDED,
-        armed=True,
-        flying=True,
-        prearm_ok=True,
+        pose=pose,
+        truth=pose,
+        rotors=Rotors(np.array([-400.0, 400, -400, 400]), 800.0, np.array([0.1, -0.1, 0.1, -0.1])),
+        control=ControlView(np.zeros(3), 0.9, 0.25, target),
+        status=StatusView(Mode.GUIDED, armed=True, flying=True, prearm_ok=True, system_id=1, achieved_speedup=10.0),
         home=HOME,
-        system_id=1,
-        measurement=_MEASUREMENT,
+        navigation=NavigationView(measurement=_MEASUREMENT),
     )
     fields.update(changes)
     return VehicleView(**fields)
@@ -72,7 +79,7 @@ def _roundtrip(message):
 def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
     assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
     assert {m for group in DATA_STREAMS.values() for m in group} <= set(ENCODERS)
-    view = _view(fence_enabled=True, fence_breached=4, fence_breach_count=2, battery_level=1)
+    view = _view(fence=FenceView(enabled=True, breached=4, breach_count=2), battery=BatteryView(level=1))
     for message_id in ENCODERS:
         messages = encode(message_id, view)
         assert messages and all(m.get_msgId() == message_id for m in messages)
@@ -84,7 +91,7 @@ def test_every_streamed_message_and_every_group_member_has_an_encoder() -> None:
     battery = _roundtrip(encode(M.MAVLINK_MSG_ID_BATTERY_STATUS, view)[0])
     assert battery.voltages[0] == 12600 and battery.voltages[1] == 65535
     assert battery.charge_state == M.MAV_BATTERY_CHARGE_STATE_LOW
-    on_truth = _view(measurement=None)  # no simulated sensors on truth: no sensor messages
+    on_truth = _view(navigation=NavigationView())  # no simulated sensors on truth: no sensor messages
     assert encode(M.MAVLINK_MSG_ID_SCALED_IMU, on_truth) == encode(M.MAVLINK_MSG_ID_SCALED_PRESSURE, on_truth) == []
     imu = _roundtrip(encode(M.MAVLINK_MSG_ID_SCALED_IMU, view)[0])
     assert (imu.xacc, imu.yacc, imu.zacc) == (10, 20, -999)  # FRD, mG
@@ -99,8 +106,11 @@ def test_encoders_carry_frames_units_and_state() -> None:
     view = _view()
     heartbeat = _roundtrip(encode(M.MAVLINK_MSG_ID_HEARTBEAT, view)[0])
     assert heartbeat.custom_mode == 4 and heartbeat.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    assert not encode(M.MAVLINK_MSG_ID_HEARTBEAT, _view(armed=False))[0].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
-    status = encode(M.MAVLINK_MSG_ID_SYS_STATUS, _view(prearm_ok=False))[0]
+    assert (
+        not encode(M.MAVLINK_MSG_ID_HEARTBEAT, _view(status=replace(_view().status, armed=False)))[0].base_mode
+        & M.MAV_MODE_FLAG_SAFETY_ARMED
+    )
+    status = encode(M.MAVLINK_MSG_ID_SYS_STATUS, _view(status=replace(_view().status, prearm_ok=False)))[0]
     assert not status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
     attitude = encode(M.MAVLINK_MSG_ID_ATTITUDE, view)[0]
     assert (attitude.roll, attitude.pitch, attitude.yaw) == pytest.approx((0.1, 0.2, -0.5))  # pitch, yaw flip
@@ -117,7 +127,7 @@ def test_encoders_carry_frames_units_and_state() -> None:
     assert list(target.q) == pytest.approx([1.0, 0.0, 0.0, 0.0])  # zero desired attitude: identity
     names = {m.name: m.value for m in encode(M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, view)}
     assert names == pytest.approx({"GAIT_PHASE": 0.25, "DET_A": 0.9, "SPEEDUP": 10.0})
-    gps = encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, _view(measurement=None))[0]  # on truth: the flown position
+    gps = encode(M.MAVLINK_MSG_ID_GPS_RAW_INT, _view(navigation=NavigationView()))[0]  # on truth: the flown position
     assert gps.fix_type == M.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible >= 6 and gps.eph < 200
     assert (gps.lat, gps.lon, gps.alt) == (position.lat, position.lon, position.alt) and gps.vel == 500
     assert gps.cog == round(math.degrees(math.atan2(4.0, 3.0)) * 100)
@@ -130,7 +140,7 @@ def test_encoders_carry_frames_units_and_state() -> None:
     assert nav.alt_error == pytest.approx(-5.0)
     origin = encode(M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, view)[0]
     assert (origin.latitude, origin.altitude) == (350000000, 40000)
-    landed = encode(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, _view(mode=Mode.LAND))[0]
+    landed = encode(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, _view(status=replace(_view().status, mode=Mode.LAND)))[0]
     assert landed.landed_state == M.MAV_LANDED_STATE_LANDING
 
 

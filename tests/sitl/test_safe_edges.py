@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from autopilot.modes import Mode
 from autopilot.navigation import NAV
 from sitl.mavlink.fields import FLOAT32_MAX, INTEGER_RANGES, clamped
-from sitl.mavlink.telemetry import ENCODERS, VehicleView, encode
+from sitl.mavlink.telemetry import ENCODERS, encode
+from sitl.mavlink.view import ControlView, NavigationView, Pose, Rotors, StatusView, TargetView, VehicleView
 from sitl.physics import ROTATION
 from tests.sitl.inprocess import HOME, InProcessVehicle, M
 
@@ -70,30 +71,18 @@ _EXTREME = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.sample
 )
 def test_every_encoder_packs_a_vehicle_anywhere(position, velocity, rotor, target) -> None:
     """A vehicle 10⁷ m away at 10³⁰ m/s (an EKF that diverged) still reports: each value saturates to its field."""
+    pose = Pose(np.array(position), np.array(velocity), np.eye(3), np.zeros(3))
+    target = TargetView(*(np.array(target[k : k + 3]) for k in (0, 3, 6)))  # position, velocity, acceleration
     view = VehicleView(
         time_s=12.0,
         wall_unix_us=1_700_000_000_000_000,
-        position_ned_m=np.array(position),
-        velocity_ned_m_s=np.array(velocity),
-        rotation_seed=np.eye(3),
-        body_rate_flu_rad_s=np.zeros(3),
-        rotor_speed_rad_s=np.full(4, rotor),
-        rotor_speed_max_rad_s=800.0,
-        tilt_rad=np.zeros(4),
-        desired_rpy_seed_rad=np.zeros(3),
-        decoupling_det=0.9,
-        target_ned=np.array(target),
-        target_yaw_ned_rad=0.0,
-        target_yaw_rate_ned_rad_s=0.0,
-        gait_phase=0.25,
-        achieved_speedup=10.0,
-        mode=Mode.GUIDED,
-        armed=True,
-        flying=True,
-        prearm_ok=True,
+        pose=pose,
+        truth=pose,
+        rotors=Rotors(np.full(4, rotor), 800.0, np.zeros(4)),
+        control=ControlView(np.zeros(3), 0.9, 0.25, target),
+        status=StatusView(Mode.GUIDED, armed=True, flying=True, prearm_ok=True, system_id=1, achieved_speedup=10.0),
         home=HOME,
-        system_id=1,
-        measurement=np.zeros(_measurement_size()),
+        navigation=NavigationView(measurement=np.zeros(_measurement_size())),
     )
     mav = M.MAVLink(None, srcSystem=1, srcComponent=1)
     for message_id in ENCODERS:
