@@ -231,14 +231,15 @@ class VehicleLink:
             reason = self.texts[-1] if self.texts else f"result {ack.result}"
             raise LinkError(f"{what or command} refused: {reason}")
 
-    def param_set(self, name: str, value: float):
-        """PARAM_SET and the vehicle's PARAM_VALUE echo (its value is the old one if the vehicle refused)."""
+    def param_echo(self, name: str, value: float):
+        """PARAM_SET and the vehicle's PARAM_VALUE echo, whatever it says (the old value if the vehicle refused);
+        :meth:`set_param` checks it."""
         self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value), MAV.MAV_PARAM_TYPE_REAL32)
         return self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
 
     def set_param(self, name: str, value: float) -> None:
         """PARAM_SET and check the echo; :class:`LinkError` if refused."""
-        echo = self.param_set(name, value)
+        echo = self.param_echo(name, value)
         if abs(echo.param_value - value) > 1e-6 * max(1.0, abs(value)):
             reason = self.texts[-1] if self.texts else "refused"
             raise LinkError(f"parameter {name} = {value:g} refused: {reason}")

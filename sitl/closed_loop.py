@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -120,13 +121,29 @@ class LoopSetup(NamedTuple):
     options: PhysicsOptions
     plant: VehicleParameters
     world: WorldConfig
-    nav_mode: int  # NAV_TRUTH or NAV_EKF
+    nav_mode: int  # a NavSource
     sensors: SensorConfig
     estimator: EstimatorConfig
 
 
-NAV_TRUTH, NAV_EKF = 0, 1
-NAV_MODES: dict[str, int] = {"truth": NAV_TRUTH, "ekf": NAV_EKF}
+class NavSource(IntEnum):
+    """What the autopilot flies on: the simulator's truth (the seed's reproduction) or its own EKF."""
+
+    TRUTH = 0
+    EKF = 1
+
+    @classmethod
+    def parse(cls, nav: str | NavSource) -> NavSource:
+        """``"truth"`` or ``"ekf"`` (or a NavSource); ValueError naming the known ones."""
+        if isinstance(nav, NavSource):
+            return nav
+        try:
+            return cls[str(nav).upper()]
+        except KeyError:
+            raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_SOURCES)}") from None
+
+
+NAV_SOURCES = tuple(source.name.lower() for source in NavSource)  # the names on command lines and in specs
 
 
 class LoopNoise(NamedTuple):
@@ -451,7 +468,7 @@ def run_closed_loop_ekf(
 def closed_loop_kernel(setup: LoopSetup):
     """The compiled loop for ``setup``'s navigation source: :func:`run_closed_loop_truth` or
     :func:`run_closed_loop_ekf` (two entry points, so that a process compiles only the one it flies)."""
-    return run_closed_loop_ekf if setup.nav_mode == NAV_EKF else run_closed_loop_truth
+    return run_closed_loop_ekf if setup.nav_mode == NavSource.EKF else run_closed_loop_truth
 
 
 @dataclass(frozen=True)
@@ -657,7 +674,7 @@ def fly(
     method: str = "ode3",
     world: WorldProfile = IDEAL,
     feedforward: str = "preview",
-    nav: str = "truth",
+    nav: str | NavSource = "truth",
     sensors: SensorConfig | None = None,
     estimator: EstimatorConfig | None = None,
     sensor_seed: int = 0,
@@ -675,8 +692,7 @@ def fly(
     filter's initial error, drawn from its initial covariance).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
-    if nav not in NAV_MODES:
-        raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_MODES)}")
+    source = NavSource.parse(nav)
     ready = World(world, step_s)
     initial, options, origin = _start(start, gyroscopic, ready)
     validate_state(initial, params)
@@ -693,7 +709,7 @@ def fly(
         options,
         params,
         ready.config,
-        NAV_MODES[nav],
+        int(source),
         sensors,
         estimator,
     )
@@ -715,7 +731,9 @@ def fly(
     state[TILT] = gait.sample(0.0).tilt_rad  # the servos start where the gait does
     noise = LoopNoise(
         ready.noise(n_steps),
-        rng.standard_normal((n_steps, SENSOR_NOISE_SIZE)) if nav == "ekf" else np.zeros((0, SENSOR_NOISE_SIZE)),
+        rng.standard_normal((n_steps, SENSOR_NOISE_SIZE))
+        if source is NavSource.EKF
+        else np.zeros((0, SENSOR_NOISE_SIZE)),
     )
     run = closed_loop_kernel(setup)
     run(setup, memory, log, state, ref, 0.0, 0, noise, FLY)  # compile or load outside the timed run

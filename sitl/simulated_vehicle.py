@@ -39,12 +39,12 @@ from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
 from sitl.closed_loop import (
     FLY,
-    NAV_MODES,
     DirectCall,
     LoopLog,
     LoopMemory,
     LoopNoise,
     LoopSetup,
+    NavSource,
     closed_loop_kernel,
     matched_estimator,
     navigation_from_truth,
@@ -93,11 +93,9 @@ class SimulatedVehicle:
         idle_speed_rad_s: float,
         step_s: float = 1e-3,
         world: WorldProfile = IDEAL,
-        nav: str = "truth",
+        nav: str | NavSource = "truth",
     ) -> None:
-        if nav not in NAV_MODES:
-            raise ValueError(f"unknown navigation {nav!r}; known: {', '.join(NAV_MODES)}")
-        self.nav = nav
+        self.nav_source = NavSource.parse(nav)
         self.step_s = step_s
         self.ticks = 0
         self.time_s = 0.0  # ticks · step_s (a count, so that the clock does not drift by rounding)
@@ -109,7 +107,7 @@ class SimulatedVehicle:
         self._sensor_rng = np.random.default_rng(world.wind.seed + 1)
         self._sensor_memory = new_sensor_memory(self._sensor_rng)
         self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
-        self._nav = np.zeros(NAV_SIZE)
+        self._nav_state = np.zeros(NAV_SIZE)
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
@@ -147,7 +145,7 @@ class SimulatedVehicle:
             self.options,
             configuration.params,
             self.world.config,
-            NAV_MODES[self.nav],
+            int(self.nav_source),
             self.sensors,
             self.estimator,
         )
@@ -162,14 +160,14 @@ class SimulatedVehicle:
         shaped[SHAPED_VELOCITY] = setpoint[SETPOINT_VELOCITY]
         shaped[SHAPED_ACCELERATION] = setpoint[SETPOINT_ACCELERATION]
         return memory._replace(
-            world=self._world_memory, sensors=self._sensor_memory, estimator=self._estimator_memory, nav=self._nav
+            world=self._world_memory, sensors=self._sensor_memory, estimator=self._estimator_memory, nav=self._nav_state
         )
 
     def align(self, samples: int = 500) -> None:
         """Ground alignment of the navigation filter (on the EKF): average ``samples`` readings of the accelerometer
         and magnetometer at rest, level from the first and head from the second; position at home, within the
         filter's initial covariance. Restarts the filter (and the sensors' clock)."""
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return
         sensor_memory = new_sensor_memory(self._sensor_rng)
         meas = np.zeros(MEAS_SIZE)
@@ -195,8 +193,8 @@ class SimulatedVehicle:
     def navigation(self) -> np.ndarray:
         """What the autopilot knows of itself (NAV_* layout of :mod:`autopilot.navigation`): the filter's estimate
         on the EKF, the truth otherwise (a copy)."""
-        if self.nav == "ekf":
-            return self._nav.copy()
+        if self.nav_source is NavSource.EKF:
+            return self._nav_state.copy()
         nav = np.zeros(NAV_SIZE)
         navigation_from_truth(self._state, nav)
         return nav
@@ -205,19 +203,19 @@ class SimulatedVehicle:
     def measurement(self) -> np.ndarray | None:
         """The last sensor readings (MEAS_* layout of :mod:`autopilot.estimator`, a copy) on the EKF; None on
         truth."""
-        return self._memory.scratch.meas.copy() if self.nav == "ekf" else None
+        return self._memory.scratch.meas.copy() if self.nav_source is NavSource.EKF else None
 
     @property
     def gps_fix_age_s(self) -> float:
         """Time since the simulated receiver's last fix [s] (inf before the first; 0 on truth)."""
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return 0.0
         last = int(self._sensor_memory.last_fix_tick[0])
         return math.inf if last < 0 else (int(self._sensor_memory.tick[0]) - last) * self.step_s
 
     def navigation_sigma(self) -> tuple[float, float, float]:
         """The filter's 1σ of horizontal position [m], vertical position [m] and attitude [rad] (zeros on truth)."""
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return 0.0, 0.0, 0.0
         sigma = np.sqrt(np.diag(self._estimator_memory.cov))
         position, attitude = sigma[ERROR.position.slice], sigma[ERROR.attitude.slice]
@@ -226,16 +224,16 @@ class SimulatedVehicle:
     def navigation_contradicts_rest(self) -> bool:
         """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
         (below ``-REST_DEPTH_M``) while it rests on the ground disarmed (what a crash's tumble does to the filter)."""
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return False
-        nav = self._nav
+        nav = self._nav_state
         speed = math.sqrt(sum(nav[NAV_VELOCITY + i] ** 2 for i in range(3)))
         return speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
 
     def navigation_aligned(self) -> bool:
         """On the EKF: GPS positions have been fused and the filter's position and attitude sigmas are small (the
         "EKF not aligned" pre-arm check); always on truth."""
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return True
         horizontal, vertical, attitude = self.navigation_sigma()
         fused = int(self._estimator_memory.fused[FUSE_GPS_POSITION])
@@ -264,7 +262,7 @@ class SimulatedVehicle:
         self._setup = self._setup._replace(sensors=self.sensors)
 
     def _sensor_noise(self, n_ticks: int) -> np.ndarray:
-        if self.nav != "ekf":
+        if self.nav_source is not NavSource.EKF:
             return NO_SENSOR_NOISE
         return self._sensor_rng.standard_normal((n_ticks, SENSOR_NOISE_SIZE))
 

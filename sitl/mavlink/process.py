@@ -2,11 +2,13 @@
 as an ArduPilot Copter SITL does (docs/sitl.md).
 
 :class:`VehicleProcess` owns the simulated vehicle (:mod:`sitl.simulated_vehicle`), the mode logic
-(:mod:`autopilot.modes`), the parameters (:mod:`sitl.mavlink.params`) and the link (:mod:`sitl.mavlink.link`). Its
-loop advances the vehicle in batches, hands every incoming message to its handler in :data:`HANDLERS` (message id →
-function) and sends the telemetry that is due (:mod:`sitl.mavlink.telemetry`). Commands are in
-:mod:`sitl.mavlink.commands`, target decoding in :mod:`sitl.mavlink.targets`, FTP in :mod:`sitl.mavlink.ftp`. Frames:
-the vehicle works in the seed frame (Z up); everything on the wire is NED/FRD through :mod:`autopilot.frames`.
+(:mod:`autopilot.modes`), the parameters (:mod:`sitl.mavlink.params`) and a link (:class:`sitl.mavlink.face.Link`). Its
+loop asks the pacer (:mod:`sitl.mavlink.pacing`) what is due, advances the vehicle in batches, hands every incoming
+message to its handler (:data:`sitl.mavlink.handlers.HANDLERS`) and sends what the telemetry scheduler
+(:mod:`sitl.mavlink.scheduler`) says is due, encoded by :mod:`sitl.mavlink.telemetry` from one
+:class:`~sitl.mavlink.view.VehicleView`. The handlers see it through :class:`sitl.mavlink.face.VehicleFace`; logs and
+the signing key are :mod:`sitl.mavlink.storage`'s. Frames: the vehicle works in the seed frame (Z up); everything on
+the wire is NED/FRD through :mod:`autopilot.frames`.
 """
 
 from __future__ import annotations
@@ -39,24 +41,25 @@ from autopilot.setpoint import (
 )
 from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
-from sitl.battery import Battery, rotor_electrical_power_w
-from sitl.mavlink import commands, ftp
+from sitl.battery_pack import Battery, rotor_electrical_power_w
 from sitl.mavlink.conventions import MAV_SEVERITY
-from sitl.mavlink.link import MavlinkLink, Peer, signing_file
-from sitl.mavlink.logs import LOG_DATA_BYTES, FlightLogs
+from sitl.mavlink.face import Link
+from sitl.mavlink.handlers import HANDLERS
+from sitl.mavlink.link import Peer
 from sitl.mavlink.missions import (
     CAPACITY,
     MissionItem,
     MissionProtocol,
     fence_zones,
-    item_from_message,
     mission_steps,
     reply_message,
     save_wpl,
 )
-from sitl.mavlink.params import BY_NAME, ParameterStore, param_name
-from sitl.mavlink.targets import UnsupportedFrame, global_target_request, local_target_request
-from sitl.mavlink.telemetry import DATA_STREAMS, VERSION, encode
+from sitl.mavlink.pacing import Pacer
+from sitl.mavlink.params import BY_NAME, ParameterStore
+from sitl.mavlink.scheduler import TelemetryScheduler
+from sitl.mavlink.storage import VehicleStorage
+from sitl.mavlink.telemetry import VERSION, encode
 from sitl.mavlink.view import (
     BatteryView,
     ControlView,
@@ -84,22 +87,13 @@ _MISSION_NAMES = {
 }
 
 
-def catch_up_limit_s(speedup: float) -> float:
-    """How far [sim s] the vehicle may fall behind its clock and still catch up; beyond it re-anchors (SITL lagging).
-    So in any wall window, sim time advanced ≤ speedup × window + this."""
-    return max(1.0, 0.25 * speedup)
-
-
-MAX_BATCH_TICKS = 20  # at most 20 ms of sim time between two looks at the link (more at high speedup: below)
-
-
 class VehicleProcess:
     """The SITL vehicle: see the module docstring. ``home``: where the local origin is; ``heading_deg``: the initial
     heading (NED, degrees from north)."""
 
     def __init__(
         self,
-        link: MavlinkLink,
+        link: Link,
         speedup: float,
         home: Home,
         heading_deg: float,
@@ -111,9 +105,8 @@ class VehicleProcess:
         log_dir: Path | None = None,
     ) -> None:
         self.link = link
-        self.logs = FlightLogs(log_dir) if log_dir is not None else None  # a log per arming (sitl.mavlink.logs)
-        self._log_peer: Peer | None = None  # who asked for LOG_DATA
-        link.flight_log = self.logs
+        self.storage = VehicleStorage(log_dir, parameters.path)  # a log per arming, the signing key
+        link.flight_log = self.storage.logs
         self.world = world
         self.speedup = speedup
         self.home = home
@@ -141,18 +134,12 @@ class VehicleProcess:
         self.modes.hold_at(0.0, self.position_m(), yaw_seed)
         self.running = True
         self.on_ground = True
-        self.wall_start = time.monotonic()
-        self.sim_start = 0.0
+        self.pacer = Pacer(speedup, self.vehicle.step_s)
+        self.pacer.start(time.monotonic(), 0.0)
+        self.scheduler = TelemetryScheduler()
         self.last_gcs_wall = math.nan  # the last heartbeat of SYSID_MYGCS [wall s]; NaN: none yet
-        self.lag_warned_wall = -1e9
         self._peers_swept_wall = -1e9
         self._faults_reported: set[str] = set()
-        self.boot_unix_us = int(time.time() * 1e6)
-        # At high speedup, look at the link every 1 ms of wall time rather than every 20 ms of sim time.
-        self.max_batch_ticks = max(MAX_BATCH_TICKS, int(self.speedup))
-        # Wake at most about once per wall millisecond when keeping up (at 1x: every tick).
-        self.min_batch_ticks = max(1, min(self.max_batch_ticks, int(self.speedup * 1e-3 / self.vehicle.step_s)))
-        self.next_telemetry_s = 0.0  # the earliest due time of any stream on any link [sim s]
         self._prearm_cache: list[str] | None = None
         self._view: VehicleView | None = None
         self.mission_file = mission_file
@@ -167,9 +154,9 @@ class VehicleProcess:
             z=home.alt_m,
         )
         self.mission_current = 0  # the item AUTO would fly (MISSION_CURRENT); 0 is home
-        self._mission_changed()
+        self.mission_changed()
 
-    def _mission_changed(self) -> None:
+    def mission_changed(self) -> None:
         """Hand the stored mission to the mode logic as steps in the seed frame (AUTO flies them)."""
         self.modes.mission = mission_steps(
             self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg, self.home.lon_deg, self.home.alt_m
@@ -188,11 +175,30 @@ class VehicleProcess:
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
-        scratch = SimulatedVehicle(self.vehicle.configuration, self.vehicle.idle_speed_rad_s, nav=self.vehicle.nav)
+        scratch = SimulatedVehicle(
+            self.vehicle.configuration, self.vehicle.idle_speed_rad_s, nav=self.vehicle.nav_source
+        )
         for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
             scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
 
-    # --- state the handlers share --------------------------------------------------------------------------------
+    # --- what the handlers see (sitl.mavlink.face.VehicleFace) ------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Sim time since boot [s]."""
+        return self.vehicle.time_s
+
+    @property
+    def step_s(self) -> float:
+        return self.vehicle.step_s
+
+    def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
+        """To ``peers`` (None: every recipient)."""
+        self.link.send(message, peers)
+
+    def heard_gcs(self) -> None:
+        """A heartbeat of SYSID_MYGCS: the GCS failsafe's clock restarts."""
+        self.last_gcs_wall = time.monotonic()
 
     def position_m(self) -> np.ndarray:
         """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""
@@ -301,40 +307,31 @@ class VehicleProcess:
     def run(self, stop_after_sim_s: float = math.inf, ready: Callable[[], None] | None = None) -> None:
         """Run until stopped (SIGINT/SIGTERM or ``running = False``) or ``stop_after_sim_s`` of sim time; ``ready`` is
         called once the compiled code is loaded, just before the clock starts."""
-        step = self.vehicle.step_s
         self.warm_up()
         if ready is not None:
             ready()
-        self.wall_start = time.monotonic()
-        self.sim_start = self.vehicle.time_s
+        self.pacer.start(time.monotonic(), self.vehicle.time_s)
         self.statustext(
             f"sitl-tiltrotor {'.'.join(map(str, VERSION))}: {self.vehicle.gait.label}, speedup {self.speedup:g}"
         )
         while self.running and self.vehicle.time_s < stop_after_sim_s:
             now = time.monotonic()
-            target_sim = self.sim_start + self.speedup * (now - self.wall_start)
-            due = int((target_sim - self.vehicle.time_s) / step + 1e-9)
-            # A batch ends on the next telemetry instant (so messages carry their exact due times) and is at most
-            # max_batch_ticks; the loop waits for min_batch_ticks to be due unless a telemetry instant comes first.
-            ahead = (self.next_telemetry_s - self.vehicle.time_s) / step  # inf when no link streams anything
-            longest = max(1, math.ceil(ahead - 1e-6)) if ahead < self.max_batch_ticks else self.max_batch_ticks
-            wanted = min(self.min_batch_ticks, longest)
-            wait = 0.01
-            if due >= wanted:
-                batch = min(due, longest)
-                self._advance(batch)
-                if target_sim - self.vehicle.time_s > catch_up_limit_s(self.speedup):
-                    self._lagging(now, target_sim)
+            plan = self.pacer.plan(now, self.vehicle.time_s, self.scheduler.next_due_s)
+            if plan.ticks:
+                self._advance(plan.ticks)
+                behind = self.pacer.lagging(now, plan, self.vehicle.time_s)
+                if behind is not None:
+                    self.statustext(
+                        f"SITL lagging: {behind:.2f} s behind speedup {self.speedup:g}", M.MAV_SEVERITY_WARNING
+                    )
                 self._send_due_telemetry()
-                wait = 0.0 if due - batch >= 1 else wait
-            if wait > 0.0:  # until the wanted ticks are due (incoming datagrams end the wait at once)
-                wait = min(wait, (self.vehicle.time_s + wanted * step - target_sim) / self.speedup)
+            wait = self.pacer.wait_s(plan, self.vehicle.time_s)
             self._update_missions()
             self._update_logs()
             if now - self._peers_swept_wall > 1.0:
                 self.link.forget_silent(now)
                 self._peers_swept_wall = now
-            readable, _, _ = select.select(self.link.filenos(), [], [], max(0.0, wait))
+            readable, _, _ = select.select(self.link.filenos(), [], [], wait)
             if readable:
                 self.receive()
 
@@ -357,43 +354,20 @@ class VehicleProcess:
 
     def _update_logs(self) -> None:
         """A log opens at arming and closes at disarming; a download in progress sends its next LOG_DATA batch."""
-        if self.logs is None:
-            return
-        if self.modes.armed and not self.logs.writing:
-            self.logs.start()
-        elif not self.modes.armed and self.logs.writing:
-            self.logs.stop()
-        if self._log_peer is not None:
-            for chunk in self.logs.pending_data():
-                data = chunk.data + bytes(LOG_DATA_BYTES - len(chunk.data))
-                self.link.send(
-                    M.MAVLink_log_data_message(chunk.log_id, chunk.offset, len(chunk.data), data), [self._log_peer]
-                )
+        for message, peer in self.storage.update(self.modes.armed):
+            self.link.send(message, [peer])
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
         """Sign with ``key`` (None: stop signing) and keep it in the signing file beside --params (if any)."""
         self.link.set_signing_key(key, initial_timestamp)
         self.statustext("Signing on" if key is not None else "Signing off")
-        path = signing_file(self.parameters.path)
-        if path is None:
-            return
-        try:
-            if key is None:
-                path.unlink(missing_ok=True)
-            else:
-                path.write_text(key.hex() + "\n")
-        except OSError as error:
-            self.statustext(f"Signing key not saved: {error.strerror}", M.MAV_SEVERITY_WARNING)
+        error = self.storage.save_signing_key(key)
+        if error is not None:
+            self.statustext(f"Signing key not saved: {error}", M.MAV_SEVERITY_WARNING)
 
     def close_logs(self) -> None:
         """Close the log being written (at shutdown)."""
-        if self.logs is not None:
-            self.logs.stop()
-
-    def send_mission_replies(self, peer: Peer, replies: list, float_item: bool = False) -> None:
-        """MAVLink messages for the mission protocol's replies, to ``peer``."""
-        for reply in replies:
-            self.link.send(reply_message(reply, float_item), [peer])
+        self.storage.close()
 
     def _update_missions(self) -> None:
         now = time.monotonic()
@@ -406,22 +380,13 @@ class VehicleProcess:
             if protocol.changed:
                 protocol.changed = False
                 if protocol.mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE):
-                    self._mission_changed()
+                    self.mission_changed()
                 if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
                     try:  # saved before it is announced: whoever reads the announcement finds the file written
                         save_wpl(self.mission_file, protocol.items)
                     except OSError as error:
                         self.statustext(f"Mission not saved: {error.strerror}", M.MAV_SEVERITY_WARNING)
                 self.statustext(f"{_MISSION_NAMES[protocol.mission_type]}: {len(protocol.items)} items stored")
-
-    def _lagging(self, now: float, target_sim: float) -> None:
-        behind = target_sim - self.vehicle.time_s
-        if now - self.lag_warned_wall > 10.0:
-            self.statustext(f"SITL lagging: {behind:.2f} s behind speedup {self.speedup:g}", M.MAV_SEVERITY_WARNING)
-            self.lag_warned_wall = now
-        # Re-anchor so that the process does not try to catch up forever.
-        self.sim_start = self.vehicle.time_s
-        self.wall_start = now
 
     def _advance(self, ticks: int) -> None:
         silent = math.inf if math.isnan(self.last_gcs_wall) else time.monotonic() - self.last_gcs_wall
@@ -483,7 +448,6 @@ class VehicleProcess:
             s = v.state
             nav = v.navigation
             setpoint = v.setpoint
-            elapsed = time.monotonic() - self.wall_start
             pose = Pose(
                 frames.vector_seed_to_ned(nav[NAV.position.slice]),
                 frames.vector_seed_to_ned(nav[NAV.velocity.slice]),
@@ -517,7 +481,7 @@ class VehicleProcess:
                     modes.flying,
                     modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
                     self.link.system_id,
-                    (v.time_s - self.sim_start) / elapsed if elapsed > 0 else 0.0,
+                    self.pacer.achieved_speedup(time.monotonic(), v.time_s),
                 ),
                 home=self.home,
                 home_ned_m=frames.vector_seed_to_ned(modes.home_m),
@@ -553,31 +517,14 @@ class VehicleProcess:
 
     def set_interval(self, peer: Peer, message_id: int, interval_s: float) -> None:
         """Stream ``message_id`` to ``peer`` every ``interval_s`` of sim time (0: off), the first one at once."""
-        peer.intervals_s[message_id] = interval_s
-        peer.next_due_s[message_id] = self.vehicle.time_s
-        self.next_telemetry_s = self.vehicle.time_s
+        self.scheduler.set_interval(peer, message_id, interval_s, self.vehicle.time_s)
 
     def time_boot_ms(self) -> int:
         """Sim time since boot [ms] (the vehicle's clock on the wire)."""
         return int(round(self.vehicle.time_s * 1000.0))
 
     def _send_due_telemetry(self) -> None:
-        now = self.vehicle.time_s
-        due_by_message: dict[int, list[Peer]] = {}
-        next_due = math.inf
-        for peer in self.link.peers.values():
-            for message_id, interval in peer.intervals_s.items():
-                if interval <= 0.0:
-                    continue
-                due = peer.next_due_s.get(message_id, 0.0)
-                if now >= due - 1e-9:
-                    due_by_message.setdefault(message_id, []).append(peer)
-                    # Next on the stream's grid (multiples of its interval on the vehicle clock), so that streams of
-                    # one rate share their instants whenever they were asked for: fewer batch ends, aligned samples.
-                    due = (math.floor(now / interval + 1e-6) + 1) * interval
-                    peer.next_due_s[message_id] = due
-                next_due = min(next_due, due)
-        self.next_telemetry_s = next_due
+        due_by_message = self.scheduler.due(self.vehicle.time_s, self.link.peers.values())
         self._view = None
         for message_id, peers in due_by_message.items():
             try:
@@ -631,271 +578,3 @@ class VehicleProcess:
             self.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
         elif refusal is not None:  # not now (not GUIDED, not flying): as ArduPilot, silently
             LOG.debug("%s", refusal.text)
-
-
-# --- message handlers (message id → function) ----------------------------------------------------------------------
-
-
-def _ack(process: VehicleProcess, peer: Peer, message: mavlink2.MAVLink_message, result: int) -> None:
-    process.link.send(
-        M.MAVLink_command_ack_message(
-            message.command, result, 0, 0, message.get_srcSystem(), message.get_srcComponent()
-        ),
-        [peer],
-    )
-
-
-def on_command_long(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
-    _ack(process, peer, m, commands.execute(process, peer, m.command, params))
-
-
-def on_command_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    params = [m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z]
-    _ack(process, peer, m, commands.execute(process, peer, m.command, params, m.frame))
-
-
-def on_set_mode(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if m.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-        commands.set_mode(process, int(m.custom_mode))
-
-
-def on_request_data_stream(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    for message_id in DATA_STREAMS.get(m.req_stream_id, ()):
-        off = m.start_stop == 0 or m.req_message_rate == 0
-        process.set_interval(peer, message_id, 0.0 if off else 1.0 / m.req_message_rate)
-
-
-def on_heartbeat(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """Only the heartbeat of SYSID_MYGCS keeps the GCS failsafe away, as ArduPilot's."""
-    if m.get_srcSystem() == int(process.parameters["SYSID_MYGCS"]):
-        process.last_gcs_wall = time.monotonic()
-
-
-def on_timesync(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if m.tc1 == 0:
-        process.link.send(M.MAVLink_timesync_message(int(process.vehicle.time_s * 1e9), m.ts1), [peer])
-
-
-def on_ping(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if m.target_system == 0:
-        process.link.send(M.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()), [peer])
-
-
-def on_file_transfer_protocol(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    payload = ftp.reply(bytes(m.payload))
-    process.link.send(
-        M.MAVLink_file_transfer_protocol_message(0, m.get_srcSystem(), m.get_srcComponent(), list(payload)), [peer]
-    )
-
-
-def _mission(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> MissionProtocol | None:
-    """The protocol of the message's mission type; an unknown type is answered UNSUPPORTED (None)."""
-    protocol = process.missions.get(getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION))
-    if protocol is None:
-        process.link.send(
-            M.MAVLink_mission_ack_message(
-                m.get_srcSystem(), m.get_srcComponent(), M.MAV_MISSION_UNSUPPORTED, m.mission_type
-            ),
-            [peer],
-        )
-    return protocol
-
-
-def _source(m: mavlink2.MAVLink_message) -> tuple[int, int]:
-    return m.get_srcSystem(), m.get_srcComponent()
-
-
-def on_mission_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if (protocol := _mission(process, peer, m)) is not None:
-        process.send_mission_replies(peer, protocol.on_request_list(_source(m)))
-
-
-def on_mission_count(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if (protocol := _mission(process, peer, m)) is not None:
-        process.send_mission_replies(peer, protocol.on_count(_source(m), m.count, time.monotonic()))
-
-
-def on_mission_item(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """MISSION_ITEM_INT, and the float MISSION_ITEM that older ground stations send; current = 2 is a GUIDED "go
-    there" (MAVProxy's ``guided LAT LON ALT``), answered with MISSION_ACK, as ArduPilot."""
-    if m.current == 2 and getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_TYPE_MISSION:
-        item = item_from_message(m)
-        params = commands.location_params(process, [0.0] * 4 + [float(item.x), float(item.y), item.z], item.frame)
-        result = commands.do_reposition(process, peer, params)
-        process.link.send(
-            M.MAVLink_mission_ack_message(
-                m.get_srcSystem(),
-                m.get_srcComponent(),
-                M.MAV_MISSION_ACCEPTED if result == M.MAV_RESULT_ACCEPTED else M.MAV_MISSION_ERROR,
-                M.MAV_MISSION_TYPE_MISSION,
-            ),
-            [peer],
-        )
-        return
-    if (protocol := _mission(process, peer, m)) is not None:
-        process.send_mission_replies(peer, protocol.on_item(_source(m), item_from_message(m), time.monotonic()))
-
-
-def on_mission_request(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """MISSION_REQUEST_INT → MISSION_ITEM_INT; MISSION_REQUEST → MISSION_ITEM."""
-    if (protocol := _mission(process, peer, m)) is not None:
-        float_item = m.get_msgId() == M.MAVLINK_MSG_ID_MISSION_REQUEST
-        process.send_mission_replies(peer, protocol.on_request(_source(m), m.seq), float_item)
-
-
-def on_mission_clear_all(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if (protocol := _mission(process, peer, m)) is not None:
-        process.send_mission_replies(peer, protocol.on_clear_all(_source(m)))
-
-
-def on_mission_set_current(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """MISSION_SET_CURRENT (deprecated for MAV_CMD_DO_SET_MISSION_CURRENT, served alike): MISSION_CURRENT back."""
-    commands.set_mission_current(process, m.seq)
-    process.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
-
-
-def on_param_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    for index in range(len(process.parameters.values)):
-        process.link.send(process.parameters.param_value(index), [peer])
-
-
-def on_param_request_read(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    name = param_name(m.param_id)
-    index = process.parameters.index_of(name, m.param_index)
-    if index is None:
-        process.statustext(f"unknown parameter {name!r}", M.MAV_SEVERITY_WARNING)
-        return
-    process.link.send(process.parameters.param_value(index), [peer])
-
-
-def on_param_set(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    name = param_name(m.param_id)
-    index = process.parameters.index_of(name)
-    if index is None:
-        process.statustext(f"unknown parameter {name!r}", M.MAV_SEVERITY_WARNING)
-        return
-    reason = process.set_parameter(name, float(m.param_value))
-    if reason:
-        process.statustext(reason, M.MAV_SEVERITY_WARNING)
-    process.link.send(process.parameters.param_value(index))  # to every link, as ArduPilot
-
-
-def on_set_position_target_local_ned(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    view = process.view()
-    try:
-        request = local_target_request(
-            m.type_mask,
-            m.coordinate_frame,
-            np.array([m.x, m.y, m.z]),
-            np.array([m.vx, m.vy, m.vz]),
-            np.array([m.afx, m.afy, m.afz]),
-            m.yaw,
-            m.yaw_rate,
-            view.pose.position_ned_m,
-            float(view.pose.rpy_ned_rad[2]),
-        )
-    except UnsupportedFrame as error:
-        process.stop_guided(f"{error}: stopping")
-        return
-    process.set_target(m, request)
-
-
-def on_setup_signing(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """SETUP_SIGNING: the key signs every link from now on (all zeros: signing off), kept beside the --params file so
-    that it survives a restart, as ArduPilot keeps it in its storage; no reply, as ArduPilot."""
-    key = bytes(m.secret_key)
-    process.set_signing_key(None if not any(key) else key, m.initial_timestamp)
-
-
-def on_log_request_list(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """LOG_ENTRY for each log in [start, end] (one with num_logs 0 when there are none, as ArduPilot)."""
-    logs = process.logs.entries() if process.logs is not None else []
-    last = logs[-1].log_id if logs else 0
-    listed = [e for e in logs if m.start <= e.log_id <= m.end]
-    for entry in listed:
-        process.link.send(
-            M.MAVLink_log_entry_message(entry.log_id, len(logs), last, entry.time_utc, entry.size), [peer]
-        )
-    if not listed:
-        process.link.send(M.MAVLink_log_entry_message(0, len(logs), last, 0, 0), [peer])
-
-
-def on_log_request_data(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if process.logs is not None and process.logs.request_data(m.id, m.ofs, m.count):
-        process._log_peer = peer
-    else:
-        process.link.send(M.MAVLink_log_data_message(m.id, m.ofs, 0, bytes(LOG_DATA_BYTES)), [peer])
-
-
-def on_log_erase(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if process.logs is not None:
-        process.logs.erase()
-        process.statustext("Logs erased")
-
-
-def on_log_request_end(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if process.logs is not None:
-        process.logs.end()
-    process._log_peer = None
-
-
-def on_set_home_position(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    """SET_HOME_POSITION: latitude, longitude [degE7], altitude [mm above mean sea level]."""
-    params = commands.location_params(
-        process, [0.0] * 4 + [float(m.latitude), float(m.longitude), m.altitude * 1e-3], M.MAV_FRAME_GLOBAL_INT
-    )
-    if commands.do_set_home(process, peer, params) != M.MAV_RESULT_ACCEPTED:
-        process.statustext("SET_HOME_POSITION refused: location out of range", M.MAV_SEVERITY_WARNING)
-
-
-def on_set_position_target_global_int(process: VehicleProcess, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    relative = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
-    if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *relative):
-        process.stop_guided(f"target frame {m.coordinate_frame} not supported: stopping")
-        return
-    north, east = process.home.to_local(m.lat_int * 1e-7, m.lon_int * 1e-7)
-    altitude = m.alt if m.coordinate_frame in relative else m.alt - process.home.alt_m
-    request = global_target_request(
-        m.type_mask,
-        np.array([north, east, -altitude]),
-        np.array([m.vx, m.vy, m.vz]),
-        np.array([m.afx, m.afy, m.afz]),
-        m.yaw,
-        m.yaw_rate,
-    )
-    process.set_target(m, request)
-
-
-Handler = Callable[[VehicleProcess, Peer, mavlink2.MAVLink_message], None]
-
-#: Incoming message id → handler; anything else is ignored.
-HANDLERS: dict[int, Handler] = {
-    M.MAVLINK_MSG_ID_HEARTBEAT: on_heartbeat,
-    M.MAVLINK_MSG_ID_COMMAND_LONG: on_command_long,
-    M.MAVLINK_MSG_ID_COMMAND_INT: on_command_int,
-    M.MAVLINK_MSG_ID_SET_MODE: on_set_mode,
-    M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: on_request_data_stream,
-    M.MAVLINK_MSG_ID_TIMESYNC: on_timesync,
-    M.MAVLINK_MSG_ID_PING: on_ping,
-    M.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: on_file_transfer_protocol,
-    M.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: on_mission_request_list,
-    M.MAVLINK_MSG_ID_MISSION_COUNT: on_mission_count,
-    M.MAVLINK_MSG_ID_MISSION_ITEM_INT: on_mission_item,
-    M.MAVLINK_MSG_ID_MISSION_ITEM: on_mission_item,
-    M.MAVLINK_MSG_ID_SET_HOME_POSITION: on_set_home_position,
-    M.MAVLINK_MSG_ID_SETUP_SIGNING: on_setup_signing,
-    M.MAVLINK_MSG_ID_LOG_REQUEST_LIST: on_log_request_list,
-    M.MAVLINK_MSG_ID_LOG_REQUEST_DATA: on_log_request_data,
-    M.MAVLINK_MSG_ID_LOG_ERASE: on_log_erase,
-    M.MAVLINK_MSG_ID_LOG_REQUEST_END: on_log_request_end,
-    M.MAVLINK_MSG_ID_MISSION_REQUEST_INT: on_mission_request,
-    M.MAVLINK_MSG_ID_MISSION_REQUEST: on_mission_request,
-    M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: on_mission_clear_all,
-    M.MAVLINK_MSG_ID_MISSION_SET_CURRENT: on_mission_set_current,
-    M.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: on_param_request_list,
-    M.MAVLINK_MSG_ID_PARAM_REQUEST_READ: on_param_request_read,
-    M.MAVLINK_MSG_ID_PARAM_SET: on_param_set,
-    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: on_set_position_target_local_ned,
-    M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: on_set_position_target_global_int,
-}

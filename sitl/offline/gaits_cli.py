@@ -288,7 +288,7 @@ def _analyze(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from sitl.offline.figures import plot_singular_curves
+    from sitl.offline.analysis_figures import plot_singular_curves
 
     path = plot_singular_curves(_load(args.gait, args), args.scales, args.out, samples=args.samples)
     print(f"wrote {path}")
@@ -324,7 +324,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
         for p in points
     ]
     if args.plot is not None:
-        from sitl.offline.figures import plot_tradeoff
+        from sitl.offline.analysis_figures import plot_tradeoff
 
         plot_tradeoff(points, front, args.plot)
     if args.json:
@@ -350,7 +350,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
 
 
 def _design(args: argparse.Namespace) -> int:
-    from sitl.offline.campaign.flights import package_version
+    from sitl.version import package_version
     from sitl.world import load_world
 
     if args.out.suffix != ".toml":
@@ -453,7 +453,7 @@ def _sensitivity(args: argparse.Namespace) -> int:
 
 
 def _plot_gait(args: argparse.Namespace) -> int:
-    from sitl.offline.figures import plot_gait
+    from sitl.offline.analysis_figures import plot_gait
 
     path = plot_gait(_load(args.gait, args), args.out)
     print(f"wrote {path}")

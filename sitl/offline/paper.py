@@ -335,7 +335,7 @@ def write_outputs(
         markdown.write_text(results_markdown(results) + "\n" + claims_markdown(results))
         written += [json_path, markdown]
     if figures_dir is not None:
-        from sitl.offline.figures import plot_radar
+        from sitl.offline.analysis_figures import plot_radar
 
         figures_dir.mkdir(parents=True, exist_ok=True)
         for law in sorted({r.case.law for r in results}):

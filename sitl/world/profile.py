@@ -16,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from autopilot.checks import number
 from sitl.world.dryden import TURBULENCE_LEVELS_W20_M_S
 
 PROFILE_SUFFIX = ".toml"
@@ -226,14 +227,7 @@ class WorldProfile:
 def _number(
     value: object, where: str, key: str, low: float = -math.inf, high: float = math.inf, allow_inf: bool = False
 ) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise WorldError(f"{where}: {key} must be a number, got {value!r}")
-    number = float(value)
-    if math.isnan(number) or (math.isinf(number) and not allow_inf):
-        raise WorldError(f"{where}: {key} must be finite, got {value!r}")
-    if not low <= number <= high:
-        raise WorldError(f"{where}: {key} must be in [{low}, {high}], got {value!r}")
-    return number
+    return number(value, f"{where}: {key}", WorldError, low, high, allow_inf)
 
 
 def _table(cls: type, data: object, where: str, checks: dict[str, dict[str, Any]]) -> Any:

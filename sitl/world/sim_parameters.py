@@ -19,7 +19,7 @@ import numpy as np
 
 from autopilot.frames import local_from_global
 from autopilot.parameter_table import ParameterDefinition
-from sitl.battery import BatteryModel
+from sitl.battery_pack import BatteryModel
 from sitl.world.profile import WorldProfile
 
 SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
@@ -156,5 +156,5 @@ def engine_efficiency(values: dict[str, float]) -> np.ndarray:
 
 
 def battery_model(values: dict[str, float]) -> BatteryModel:
-    """The simulated pack of SIM_BATT_VOLTAGE and SIM_BATT_CAP_AH (:mod:`sitl.battery`)."""
+    """The simulated pack of SIM_BATT_VOLTAGE and SIM_BATT_CAP_AH (:mod:`sitl.battery_pack`)."""
     return BatteryModel(full_voltage_v=values["SIM_BATT_VOLTAGE"], capacity_ah=values["SIM_BATT_CAP_AH"])

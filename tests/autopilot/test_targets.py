@@ -27,7 +27,7 @@ from autopilot.targets import (
     hold,
     next_target,
 )
-from sitl.mavlink.targets import local_target_request
+from sitl.mavlink.target_decoding import local_target_request
 
 TIMEOUT_S = 3.0
 HERE = np.array([1.0, 2.0, 10.0])  # seed frame, Z up

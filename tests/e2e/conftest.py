@@ -65,7 +65,7 @@ class Sitl:
 
     def set_param(self, name: str, value: float):
         """PARAM_SET and the PARAM_VALUE echo."""
-        return self.vehicle.param_set(name, value)
+        return self.vehicle.param_echo(name, value)
 
     def mode(self, mode: int):
         return self.command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1, mode)

@@ -14,7 +14,7 @@ import pytest
 from autopilot.gaits import load_gait
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY
 from sitl.closed_loop import fly
-from sitl.mavlink.process import catch_up_limit_s
+from sitl.mavlink.pacing import catch_up_limit_s
 from tests.e2e.conftest import wait_for_line
 from tests.rrd import columns as _columns
 from tests.rrd import entities as _entities

@@ -1,4 +1,4 @@
-"""The simulated battery (sitl.battery) against its equations, and the monitor and failsafe (autopilot.battery,
+"""The simulated battery (sitl.battery_pack) against its equations, and the monitor and failsafe (autopilot.battery,
 the mode logic); no socket."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from autopilot.battery import BatteryAction, BatteryLevel, BatteryMonitor, Batte
 from autopilot.events import texts
 from autopilot.modes import Mode, ModeLogic
 from autopilot.vehicle_parameters import SEED
-from sitl.battery import Battery, BatteryModel, rotor_electrical_power_w
+from sitl.battery_pack import Battery, BatteryModel, rotor_electrical_power_w
 
 HOVER_RAD_S = math.sqrt(SEED.mass_kg * SEED.gravity_m_s2 / (4.0 * SEED.thrust_coefficient_n_s2))
 

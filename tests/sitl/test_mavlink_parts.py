@@ -18,8 +18,8 @@ from autopilot.modes import Mode
 from autopilot.parameter_table import ParameterError
 from sitl.mavlink import ftp
 from sitl.mavlink.commands import COMMANDS
+from sitl.mavlink.handlers import HANDLERS
 from sitl.mavlink.params import DEFINITIONS, ParameterStore, load_params_file, param_name, vehicle_defaults
-from sitl.mavlink.process import HANDLERS
 from sitl.mavlink.telemetry import DATA_STREAMS, DEFAULT_INTERVALS_S, ENCODERS, encode
 from sitl.mavlink.view import (
     BatteryView,

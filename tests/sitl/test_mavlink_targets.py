@@ -1,4 +1,4 @@
-"""type_mask and frame decoding of SET_POSITION_TARGET_* (sitl.mavlink.targets), without a socket."""
+"""type_mask and frame decoding of SET_POSITION_TARGET_* (sitl.mavlink.target_decoding), without a socket."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from autopilot.targets import TargetKind
-from sitl.mavlink.targets import (
+from sitl.mavlink.target_decoding import (
     UnsupportedFrame,
     global_target_request,
     local_target_request,

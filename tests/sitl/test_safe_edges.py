@@ -339,7 +339,7 @@ def _commands() -> st.SearchStrategy:
 
 
 def _messages() -> st.SearchStrategy:
-    from sitl.mavlink.process import HANDLERS
+    from sitl.mavlink.handlers import HANDLERS
 
     types = [M.mavlink_map[i] for i in sorted(HANDLERS) if i not in (M.MAVLINK_MSG_ID_SETUP_SIGNING,)]
     generic = st.sampled_from(types).flatmap(lambda t: _field_values(t).map(lambda f: _build(t, f)))

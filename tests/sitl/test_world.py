@@ -215,7 +215,7 @@ def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
         ("[mismatch]\ncog_offset_m = [0.1]\n", r"cog_offset_m must be \[x, y, z\]"),
         ('[[failure]]\ntime_s = 1\nkind = "servo_stuck"\nrotor = 5\nangle_rad = 0.1\n', r"rotor must be in \[1, 4\]"),
         ('[[failure]]\ntime_s = 1\nkind = "explode"\n', r"kind must be one of"),
-        ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be finite"),
+        ("[motor]\ntime_constant_s = nan\n", r"\[motor\]: time_constant_s must be a finite number"),
         ("[weather]\nrain = 1\n", r"unknown table or key 'weather'"),
         ("[sensors]\ngps_lag_s = 2.0\n", r"\[sensors\]: gps_lag_s must be in"),
         ("[sensors]\nlidar = 1\n", r"\[sensors\]: unknown key 'lidar'"),

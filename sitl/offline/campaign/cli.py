@@ -77,9 +77,9 @@ def campaign_main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from sitl.offline.campaign.flights import package_version
     from sitl.offline.campaign.runner import dask_client, run_campaign
     from sitl.offline.campaign.store import CampaignStore
+    from sitl.version import package_version
 
     spec = load_spec(args.spec)  # a SpecError is reported by tiltrotor-sim's main
     store = CampaignStore.open(args.out, spec, args.spec.read_text(encoding="utf-8"), package_version(), args.resume)

@@ -11,8 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from sitl.offline.campaign.report import gait_label
-from sitl.offline.campaign.spec import VARIABLES
+from sitl.offline.campaign.spec import VARIABLES, gait_label
 from sitl.offline.claims import DIVERGED_M
 
 DECOUPLER_COLOURS = {"conventional": "tab:red", "modified": "tab:blue"}

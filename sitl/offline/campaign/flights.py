@@ -10,7 +10,6 @@ import dataclasses
 import os
 import socket
 import time
-from importlib import metadata
 from typing import Any
 
 from autopilot.gains import POSITION_LOOPS
@@ -19,14 +18,6 @@ from sitl.offline.campaign.spec import COUNTS, PlannedFlight
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
 _warm = False  # this process has loaded the compiled closed loop
-
-
-def package_version() -> str:
-    """The installed version of the flight stack (stored in every row)."""
-    try:
-        return metadata.version("tiltrotor-flight-stack")
-    except metadata.PackageNotFoundError:
-        return "unknown"
 
 
 def identity_columns(flight: PlannedFlight) -> dict[str, Any]:

@@ -27,25 +27,13 @@ import numpy as np
 from scipy.stats import spearmanr, wilcoxon
 
 from sitl.offline.campaign.flights import STATUS_OK
-from sitl.offline.campaign.spec import VARIABLES
+from sitl.offline.campaign.spec import FACTOR_COLUMNS, VARIABLES, gait_label
 from sitl.offline.campaign.store import read_manifest, read_rows
 from sitl.offline.claims import DIVERGED_M
 
 REPORT = "report.md"
 CONFIDENCE = 0.95
 #: The grid's factor columns of a row (docs/campaigns.md); ``scale`` follows the gait.
-FACTOR_COLUMNS = (
-    "gait",
-    "period_s",
-    "scale",
-    "decoupler",
-    "law",
-    "feedforward",
-    "reference",
-    "world",
-    "nav",
-    "position_loop",
-)
 _FLOOR_M = 1e-9  # log ratios of a zero error
 
 
@@ -96,11 +84,6 @@ class CampaignReport:
         data["figures"] = [str(p) for p in self.figures]
         data["claims"] = [{**asdict(c), "share": c.share} for c in self.claims]
         return data
-
-
-def gait_label(gait: str) -> str:
-    """A gait factor as a reader knows it: a file by its stem (``designed_walk``), a catalog name as it is."""
-    return Path(gait).stem if gait.endswith(".toml") else gait
 
 
 def _diverged(error: float) -> bool:

@@ -21,9 +21,10 @@ from dataclasses import dataclass
 from tqdm import tqdm
 
 from sitl.lifecycle import kill_descendants
-from sitl.offline.campaign.flights import STATUS_FAILED, failed_rows, fly_batch, package_version
+from sitl.offline.campaign.flights import STATUS_FAILED, failed_rows, fly_batch
 from sitl.offline.campaign.spec import CampaignSpec, PlannedFlight
 from sitl.offline.campaign.store import FLIGHTS, CampaignStore
+from sitl.version import package_version
 
 PROGRESS_MODES = ("bar", "lines", "none")
 #: Loop throughput used to size batches [physics steps/s per worker] (benchmarks/closed_loop.py measures more).

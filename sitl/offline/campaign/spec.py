@@ -19,21 +19,22 @@ import json
 import math
 import tomllib
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, get_type_hints
 
 import numpy as np
 from scipy.stats import norm, qmc
 
+from autopilot.checks import number
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.gains import POSITION_LOOPS
 from autopilot.gaits import Gait, GaitError, load_gait
 from autopilot.references import REFERENCES
 from autopilot.singularity import flying_scale
-from sitl.closed_loop import NAV_MODES
+from sitl.closed_loop import NAV_SOURCES, FlightOutcome
 from sitl.offline.paper import SCALE_POLICIES, SEED_SCALES
 from sitl.world import WorldProfile, load_world
 from sitl.world.profile import WorldError
@@ -43,26 +44,10 @@ DISTRIBUTIONS = ("uniform", "normal", "seed")
 #: Stored for every flight whatever the spec's ``metrics`` say (the report needs it).
 REQUIRED_METRIC = "sup_error_m"
 #: Metrics a spec may choose (fields of :class:`sitl.closed_loop.FlightOutcome`); the counts are always stored.
-METRICS = (
-    "sup_error_m",
-    "rms_error_m",
-    "saturation_fraction",
-    "attitude_error_rms_rad",
-    "rotor_effort_rms_rad_s2",
-    "nav_position_rms_m",
-    "nav_velocity_rms_m_s",
-    "nav_attitude_rms_rad",
-    "steps_per_s",
-)
-COUNTS = (
-    "singular_events",
-    "clipped_events",
-    "non_finite_events",
-    "rotor_saturated_steps",
-    "refused_setpoints",
-    "tilt_limited_events",
-    "ticks",
-)
+_OUTCOME_TYPES = get_type_hints(FlightOutcome)
+#: A row's metrics and counts: the float and the int fields of a flight's outcome, in its order.
+METRICS = tuple(f.name for f in fields(FlightOutcome) if _OUTCOME_TYPES[f.name] is float)
+COUNTS = tuple(f.name for f in fields(FlightOutcome) if _OUTCOME_TYPES[f.name] is int)
 SPEC_SUFFIX = ".toml"
 
 
@@ -90,6 +75,15 @@ class Cell:
     position_loop: str
 
 
+#: A row's factor columns: the fields of a cell, in its order.
+FACTOR_COLUMNS = tuple(f.name for f in fields(Cell) if f.name != "index")
+
+
+def gait_label(gait: str) -> str:
+    """A gait factor as a reader knows it: a file by its stem (``designed_walk``), a catalog name as it is."""
+    return Path(gait).stem if gait.endswith(".toml") else gait
+
+
 #: Factor name → its default (``tiltrotor-sim fly``'s; ``period_s`` None: the gait's own period).
 FACTOR_DEFAULTS: dict[str, Any] = {
     "gait": "walk",
@@ -108,7 +102,7 @@ _FACTOR_CHOICES: dict[str, tuple[str, ...]] = {
     "law": tuple(LAWS),
     "feedforward": tuple(FEEDFORWARDS),
     "reference": tuple(r for r in REFERENCES),
-    "nav": tuple(NAV_MODES),
+    "nav": NAV_SOURCES,
     "position_loop": tuple(POSITION_LOOPS),
 }
 
@@ -348,11 +342,7 @@ def _content(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def _number(value: object, where: str, low: float = -math.inf, high: float = math.inf) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SpecError(f"{where} must be a finite number, got {value!r}")
-    if not low <= value <= high:
-        raise SpecError(f"{where} must be in [{low:g}, {high:g}], got {value!r}")
-    return float(value)
+    return number(value, where, SpecError, low, high)
 
 
 def _integer(value: object, where: str, low: int, high: int | None = None) -> int:

@@ -1,0 +1,85 @@
+"""COMMAND_LONG and COMMAND_INT converted once into a typed command, as ArduPilot's ``handle_command_int_packet``
+converts both into one form: four float parameters, the raw x, y, z (params 5–7), and for the commands that take a
+place, a :class:`Location` in one unit and one altitude reference whatever frame carried it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+M = mavlink2
+#: Commands whose params 5, 6, 7 are a location.
+LOCATION_COMMANDS = frozenset({M.MAV_CMD_DO_REPOSITION, M.MAV_CMD_DO_SET_HOME})
+RELATIVE_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
+
+
+@dataclass(frozen=True)
+class Location:
+    """Latitude, longitude [deg] and altitude above home [m]; any of them may be what a client put there (NaN too)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+    @property
+    def finite(self) -> bool:
+        return math.isfinite(self.lat_deg) and math.isfinite(self.lon_deg) and math.isfinite(self.alt_m)
+
+    @property
+    def valid(self) -> bool:
+        """Finite, latitude within ±90°, longitude within ±180° (ArduPilot's check_latlng)."""
+        return self.finite and -90.0 <= self.lat_deg <= 90.0 and -180.0 <= self.lon_deg <= 180.0
+
+    @property
+    def unset(self) -> bool:
+        """Latitude and longitude both 0: no location given (DO_SET_HOME then means "here")."""
+        return self.lat_deg == 0.0 and self.lon_deg == 0.0
+
+    @classmethod
+    def from_int(cls, lat_e7: float, lon_e7: float, alt_m: float, frame: int, home_alt_m: float) -> Location:
+        """From degE7 and an altitude in ``frame`` (GLOBAL: above mean sea level; RELATIVE_ALT: above home)."""
+        above_home = alt_m if frame in RELATIVE_FRAMES else alt_m - home_alt_m
+        return cls(lat_e7 * 1e-7, lon_e7 * 1e-7, above_home)
+
+
+@dataclass(frozen=True)
+class CommandRequest:
+    """One MAV_CMD: ``command``, param1..param4, the raw params 5–7 (``x``, ``y``, ``z``; COMMAND_INT's x, y as
+    floats), the COMMAND_INT ``frame`` (None for COMMAND_LONG) and, for :data:`LOCATION_COMMANDS`, ``location``."""
+
+    command: int
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    frame: int | None = None
+    location: Location | None = None
+
+    @classmethod
+    def from_command_long(cls, m: mavlink2.MAVLink_command_long_message, home_alt_m: float) -> CommandRequest:
+        """COMMAND_LONG: a location in degrees with an altitude above mean sea level (ArduPilot's reading of
+        DO_SET_HOME)."""
+        location = None
+        if m.command in LOCATION_COMMANDS:
+            location = Location(m.param5, m.param6, m.param7 - home_alt_m)
+        return cls(m.command, m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7, None, location)
+
+    @classmethod
+    def from_command_int(cls, m: mavlink2.MAVLink_command_int_message, home_alt_m: float) -> CommandRequest:
+        """COMMAND_INT: degE7 and the altitude in its frame."""
+        location = None
+        if m.command in LOCATION_COMMANDS:
+            location = Location.from_int(float(m.x), float(m.y), m.z, m.frame, home_alt_m)
+        return cls(m.command, m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z, m.frame, location)
+
+
+def integer(param: float) -> int:
+    """A command parameter that carries an integer (a mode, a message id, flags): NaN, ±inf or a value beyond
+    int32 is -1, which no handler accepts (a float parameter can hold anything a client puts in it)."""
+    return int(param) if math.isfinite(param) and abs(param) < 2**31 else -1

@@ -1,0 +1,109 @@
+"""The narrow faces the MAVLink handlers and the vehicle process see of each other.
+
+:class:`VehicleFace` is everything a message or command handler (:mod:`sitl.mavlink.handlers`,
+:mod:`sitl.mavlink.commands`) may use of the vehicle: its clock, the mode logic, the parameters, the missions, the
+storage and a way to answer. :class:`Link` is what the process needs of a link (:class:`sitl.mavlink.link.MavlinkLink`
+on sockets; a test's fake in memory). Neither carries control law: the mode logic decides, handlers translate.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from autopilot.modes import ModeLogic
+from autopilot.targets import TargetRequest
+from sitl.mavlink.missions import MissionProtocol
+from sitl.mavlink.params import ParameterStore
+from sitl.mavlink.view import Home, VehicleView
+
+if TYPE_CHECKING:
+    from sitl.mavlink.link import Peer
+    from sitl.mavlink.storage import VehicleStorage
+
+
+class Link(Protocol):
+    """A MAVLink link: its peers, what came in, and sending to some or all of them."""
+
+    system_id: int
+    peers: dict
+
+    def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None: ...
+
+    def receive(self) -> list[tuple[Peer, mavlink2.MAVLink_message]]: ...
+
+    def filenos(self) -> list[int]: ...
+
+    def forget_silent(self, now_wall_s: float) -> None: ...
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class VehicleFace(Protocol):
+    """What the handlers may use of the vehicle process."""
+
+    modes: ModeLogic
+    parameters: ParameterStore
+    missions: dict[int, MissionProtocol]
+    home: Home
+    mission_current: int
+    storage: VehicleStorage
+
+    @property
+    def time_s(self) -> float:
+        """Sim time since boot [s]."""
+        ...
+
+    @property
+    def step_s(self) -> float:
+        """One tick [s]."""
+        ...
+
+    def position_m(self) -> np.ndarray:
+        """The position the autopilot knows (seed frame) [m]."""
+        ...
+
+    def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None:
+        """To ``peers`` (None: every recipient)."""
+        ...
+
+    def statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_INFO) -> None: ...
+
+    def announce_events(self) -> None:
+        """STATUSTEXT for the mode logic's events so far."""
+        ...
+
+    def send_now(self, message_id: int, peer: Peer) -> None:
+        """The current value of ``message_id`` to ``peer``."""
+        ...
+
+    def set_interval(self, peer: Peer, message_id: int, interval_s: float) -> None: ...
+
+    def view(self) -> VehicleView: ...
+
+    def prearm_failures(self) -> list[str]: ...
+
+    def set_parameter(self, name: str, value: float) -> str | None:
+        """None, or why it was refused (the old value kept)."""
+        ...
+
+    def set_home(self, home_m: np.ndarray) -> None: ...
+
+    def set_target(self, message: mavlink2.MAVLink_message, request: TargetRequest) -> None: ...
+
+    def stop_guided(self, reason: str) -> None: ...
+
+    def heard_gcs(self) -> None:
+        """A heartbeat of SYSID_MYGCS came now."""
+        ...
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
+
+    def mission_changed(self) -> None:
+        """The stored mission or fence changed."""
+        ...
