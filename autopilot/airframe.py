@@ -31,8 +31,20 @@ WRENCH_FORCE, WRENCH_TORQUE = WRENCH.force.slice, WRENCH.torque.slice
 WRENCH_FX, WRENCH_FY, WRENCH_FZ = (WRENCH.force.at(i) for i in range(3))
 WRENCH_TX, WRENCH_TY, WRENCH_TZ = (WRENCH.torque.at(i) for i in range(3))
 
+#: Where rotor i sits: Rz(i·π/2)·(L, 0, 0), unit directions of the arms (x toward rotor 1, y toward rotor 2).
+ROTOR_ARM_X = np.array([1.0, 0.0, -1.0, 0.0])
+ROTOR_ARM_Y = np.array([0.0, 1.0, 0.0, -1.0])
+
 #: Signs of the rotor speeds: ϖ₁,₃ < 0, ϖ₂,₄ > 0 (seed Section 2).
 ROTOR_SPIN_SIGN = np.array([-1.0, 1.0, -1.0, 1.0])
+
+
+@inner_stage
+def tilt_trig(tilt_rad: np.ndarray, sin_out: np.ndarray, cos_out: np.ndarray) -> None:
+    """sin αᵢ and cos αᵢ of the four tilts [rad] (the form every matrix here takes)."""
+    for i in range(4):
+        sin_out[i] = math.sin(tilt_rad[i])
+        cos_out[i] = math.cos(tilt_rad[i])
 
 
 @stage
@@ -187,9 +199,7 @@ def trim_series(tilts_rad: np.ndarray, params: VehicleParameters, w_out: np.ndar
     sin_t = np.empty(4)
     cos_t = np.empty(4)
     for k in range(tilts_rad.shape[0]):
-        for i in range(4):
-            sin_t[i] = math.sin(tilts_rad[k, i])
-            cos_t[i] = math.cos(tilts_rad[k, i])
+        tilt_trig(tilts_rad[k], sin_t, cos_t)
         if abs(trim_thrust(sin_t, cos_t, params, effect, system, work, w_out[k])) <= 1e-12:
             w_out[k, :] = np.nan
 
@@ -202,9 +212,7 @@ def lateral_force_series(tilts_rad: np.ndarray, w: np.ndarray, params: VehiclePa
     sin_t = np.empty(4)
     cos_t = np.empty(4)
     for k in range(tilts_rad.shape[0]):
-        for i in range(4):
-            sin_t[i] = math.sin(tilts_rad[k, i])
-            cos_t[i] = math.cos(tilts_rad[k, i])
+        tilt_trig(tilts_rad[k], sin_t, cos_t)
         force_matrix(sin_t, cos_t, params, force)
         for axis in range(2):
             out[k, axis] = (

@@ -52,6 +52,7 @@ from autopilot.feedback_linearization import (
     new_linearization_workspace,
     nominal_row_scale,
 )
+from autopilot.frames import yaw_from_rotation_entries
 from autopilot.gains import GAIN_D, GAIN_I, GAIN_P, SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, stage
@@ -271,7 +272,7 @@ def autopilot_step(
     accept_setpoint(memory, setpoint)
     sp = memory.last_setpoint
     ax, ay = horizontal_acceleration(gains, memory, nav, sp, config.step_s)
-    yaw = math.atan2(nav[NAV_R10], nav[NAV_R00])  # ψ of R (eq. 2), as frames.euler_from_rotation_entries
+    yaw = yaw_from_rotation_entries(nav[NAV_R00], nav[NAV_R10])
     roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, config.params.gravity_m_s2)
     preview = config.decoupler == MODIFIED
     if preview and config.feedforward_mode == CAUSAL:

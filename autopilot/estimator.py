@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.frames import rotation_from_euler, rotation_vector_exp, wrap_angle
 from autopilot.kernel import inner_stage, stage
 from autopilot.layout import Layout
 from autopilot.navigation import NAV_BODY_RATE, NAV_POSITION, NAV_ROTATION, NAV_ROTOR_SPEED, NAV_VELOCITY
@@ -192,32 +193,15 @@ def level_attitude(specific_force_body: np.ndarray, field_body: np.ndarray, decl
     f = np.asarray(specific_force_body, dtype=np.float64)
     roll = math.atan2(f[1], f[2])
     pitch = math.atan2(-f[0], math.hypot(f[1], f[2]))
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    tilt = np.array([[cp, sp * sr, sp * cr], [0.0, cr, -sr], [-sp, cp * sr, cp * cr]])  # Ry(θ) Rx(φ)
-    level = tilt @ np.asarray(field_body, dtype=np.float64)
+    level = rotation_from_euler(roll, pitch, 0.0) @ np.asarray(field_body, dtype=np.float64)  # Ry(θ) Rx(φ) m
     yaw = -declination_rad - math.atan2(level[1], level[0])  # the field points −declination from world X
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]]) @ tilt
+    return rotation_from_euler(roll, pitch, yaw)
 
 
 @inner_stage
 def _rotate_by(x: np.ndarray, wx: float, wy: float, wz: float) -> None:
     """R ← R Exp([w]×) (Rodrigues), in place on the nominal state's R."""
-    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if angle < 1e-12:
-        a, b = 1.0, 0.5
-    else:
-        a, b = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
-    # E = I + a [w]× + b [w]×²
-    e00 = 1.0 - b * (wy * wy + wz * wz)
-    e11 = 1.0 - b * (wx * wx + wz * wz)
-    e22 = 1.0 - b * (wx * wx + wy * wy)
-    e01 = -a * wz + b * wx * wy
-    e10 = a * wz + b * wx * wy
-    e02 = a * wy + b * wx * wz
-    e20 = -a * wy + b * wx * wz
-    e12 = -a * wx + b * wy * wz
-    e21 = a * wx + b * wy * wz
+    e00, e01, e02, e10, e11, e12, e20, e21, e22 = rotation_vector_exp(wx, wy, wz)
     R = X_ROTATION
     for row in range(3):
         r0, r1, r2 = x[R + 3 * row], x[R + 3 * row + 1], x[R + 3 * row + 2]
@@ -357,33 +341,27 @@ def _scalar_update(
 
 
 @inner_stage
-def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
+def _fuse_direct(
+    config: EstimatorConfig, memory: EstimatorMemory, error_index: int, innovation: float, variance: float, kind: int
+) -> None:
+    """A measurement of one error state itself (H = e_index): GPS position and velocity axes, the barometer."""
     h = memory.scratch[2, 2]
+    for i in range(E_SIZE):
+        h[i] = 0.0
+    h[error_index] = 1.0
+    _scalar_update(config, memory, h, innovation, variance, kind)
+
+
+@inner_stage
+def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
     x = memory.x
     for axis in range(3):
-        for i in range(E_SIZE):
-            h[i] = 0.0
-        h[E_POSITION + axis] = 1.0
-        _scalar_update(
-            config,
-            memory,
-            h,
-            meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis],
-            config.gps_position_sigma_m**2,
-            FUSE_GPS_POSITION,
-        )
+        innovation = meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis]
+        _fuse_direct(config, memory, E_POSITION + axis, innovation, config.gps_position_sigma_m**2, FUSE_GPS_POSITION)
     for axis in range(3):
-        for i in range(E_SIZE):
-            h[i] = 0.0
-        h[E_VELOCITY + axis] = 1.0
-        _scalar_update(
-            config,
-            memory,
-            h,
-            meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis],
-            config.gps_velocity_sigma_m_s**2,
-            FUSE_GPS_VELOCITY,
-        )
+        innovation = meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis]
+        variance = config.gps_velocity_sigma_m_s**2
+        _fuse_direct(config, memory, E_VELOCITY + axis, innovation, variance, FUSE_GPS_VELOCITY)
 
 
 @inner_stage
@@ -391,10 +369,8 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
     h = memory.scratch[2, 2]
     x = memory.x
     if meas[MEAS_BARO_VALID] != 0.0:
-        for i in range(E_SIZE):
-            h[i] = 0.0
-        h[E_POSITION + 2] = 1.0
-        _scalar_update(config, memory, h, meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2], config.baro_sigma_m**2, FUSE_BARO)
+        innovation = meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2]
+        _fuse_direct(config, memory, E_POSITION + 2, innovation, config.baro_sigma_m**2, FUSE_BARO)
     if meas[MEAS_MAG_VALID] != 0.0:
         # Heading: the measured field brought to the world frame by the estimate, l = R m_b, against the known
         # field m. With R_true = R Exp(δθ), l ≈ m + m × (R δθ), so the heading of l moves with the tilt error too
@@ -407,7 +383,7 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
         horizontal = field[0] * field[0] + field[1] * field[1]
         if lx * lx + ly * ly > 1e-12 and horizontal > 1e-12:
             innovation = math.atan2(field[1], field[0]) - math.atan2(ly, lx)
-            innovation = innovation - 2.0 * math.pi * math.floor((innovation + math.pi) / (2.0 * math.pi))
+            innovation = wrap_angle(innovation)
             c0 = field[0] * field[2] / horizontal
             c1 = field[1] * field[2] / horizontal
             for i in range(E_SIZE):

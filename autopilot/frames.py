@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from autopilot.kernel import inner_stage
+from autopilot.kernel import inner_stage, stage
 
 _FLIP_YZ = np.array([1.0, -1.0, -1.0])
 EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius: the flat-earth map between a local NED offset and lat/lon
@@ -67,13 +67,49 @@ def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np
     return rot
 
 
+@stage
+def rotation_vector_exp(
+    wx: float, wy: float, wz: float
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """Exp([w]×) of a rotation vector w [rad] (Rodrigues): E = I + a [w]× + b [w]×² with a = sin θ/θ,
+    b = (1 − cos θ)/θ², θ = |w|; its entries row by row."""
+    angle = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if angle < 1e-12:
+        a, b = 1.0, 0.5
+    else:
+        a, b = math.sin(angle) / angle, (1.0 - math.cos(angle)) / (angle * angle)
+    return (
+        1.0 - b * (wy * wy + wz * wz),
+        -a * wz + b * wx * wy,
+        a * wy + b * wx * wz,
+        a * wz + b * wx * wy,
+        1.0 - b * (wx * wx + wz * wz),
+        -a * wx + b * wy * wz,
+        -a * wy + b * wx * wz,
+        a * wx + b * wy * wz,
+        1.0 - b * (wx * wx + wy * wy),
+    )
+
+
+def rotation_from_vector(rotation_vector: np.ndarray) -> np.ndarray:
+    """Exp of a rotation vector [rad] as a 3×3 matrix (:func:`rotation_vector_exp`)."""
+    wx, wy, wz = (float(x) for x in np.asarray(rotation_vector, dtype=np.float64).reshape(3))
+    return np.array(rotation_vector_exp(wx, wy, wz)).reshape(3, 3)
+
+
+@inner_stage
+def yaw_from_rotation_entries(r00: float, r10: float) -> float:
+    """ψ [rad] of R = Rz(ψ)·Ry(θ)·Rx(φ) from its first column (cψ cθ, sψ cθ, ·), in (−π, π]."""
+    return math.atan2(r10, r00)
+
+
 @inner_stage
 def euler_from_rotation_entries(
     r00: float, r10: float, r20: float, r21: float, r22: float
 ) -> tuple[float, float, float]:
     """(φ, θ, ψ) [rad] from the entries of R = Rz(ψ)·Ry(θ)·Rx(φ) they depend on (eq. 2): the third row
     (−sθ, sφ cθ, cφ cθ) and the first column (cψ cθ, sψ cθ, ·); θ in [−π/2, π/2], φ, ψ in (−π, π]."""
-    return math.atan2(r21, r22), -math.asin(min(1.0, max(-1.0, r20))), math.atan2(r10, r00)
+    return math.atan2(r21, r22), -math.asin(min(1.0, max(-1.0, r20))), yaw_from_rotation_entries(r00, r10)
 
 
 @njit(cache=True, error_model="numpy")

@@ -8,12 +8,17 @@ Units are SI (rad, rad/s, m, m/s, s) unless the description says otherwise.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
+from autopilot.battery import BatterySettings
 from autopilot.decoupler import DECOUPLERS
 from autopilot.feedback_linearization import LAWS
+from autopilot.fence import FenceSettings, FenceType
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, load_gait
+from autopilot.mission import WaypointSettings
+from autopilot.modes import GcsFailsafe, ModeLogic
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: GAIT_TYPE values, in order. 7 is the untilted quadrotor (fixed:0,0,0,0).
@@ -349,3 +354,48 @@ def build_configuration(values: dict[str, float]) -> Configuration:
     return Configuration(
         gait.with_scale(scale), _LAW_NAMES[int(v["FL_LAW"])], _DECOUPLER_NAMES[int(v["DECOUPLER"])], spec, params
     )
+
+
+def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: float) -> None:
+    """The mode logic's settings from parameter values in ArduPilot's units (cm, cm/s, cdeg, ms on the wire; SI
+    inside): waypoints, failsafes (GCS, EKF, battery, crash), the envelope's limits, the fence, takeoff."""
+    modes.waypoints = WaypointSettings(
+        speed_m_s=v["WPNAV_SPEED"] / 100.0,
+        accel_m_s2=v["WPNAV_ACCEL"] / 100.0,
+        radius_m=v["WPNAV_RADIUS"] / 100.0,
+        speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0,
+        speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
+        land_speed_m_s=v["LAND_SPEED"] / 100.0,
+        rtl_altitude_m=v["RTL_ALT"] / 100.0,
+        rtl_speed_m_s=v["RTL_SPEED"] / 100.0,
+        rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0,
+    )
+    modes.disarm_delay_s = v["DISARM_DELAY"]
+    modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))
+    modes.crash_check = bool(v["FS_CRASH_CHECK"])
+    modes.angle_max_rad = math.radians(v["ANGLE_MAX"] / 100.0)
+    modes.accel_z_m_s2 = v["WPNAV_ACCEL_Z"] / 100.0
+    modes.gravity_m_s2 = gravity_m_s2
+    modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
+    modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
+    modes.ekf_threshold = v["FS_EKF_THRESH"]
+    modes.target_timeout_s = v["GUID_TIMEOUT"]
+    modes.battery_settings = BatterySettings(
+        v["BATT_CAPACITY"],
+        v["BATT_LOW_VOLT"],
+        v["BATT_CRT_VOLT"],
+        v["BATT_LOW_MAH"],
+        v["BATT_CRT_MAH"],
+        v["BATT_LOW_TIMER"],
+        int(v["BATT_FS_LOW_ACT"]),
+        int(v["BATT_FS_CRT_ACT"]),
+    )
+    modes.fence = FenceSettings(
+        bool(v["FENCE_ENABLE"]),
+        FenceType(int(v["FENCE_TYPE"])),
+        int(v["FENCE_ACTION"]),
+        v["FENCE_ALT_MAX"],
+        v["FENCE_RADIUS"],
+        v["FENCE_MARGIN"],
+    )
+    modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]

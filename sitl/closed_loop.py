@@ -51,7 +51,7 @@ from autopilot.estimator import (
     estimator_step,
     new_estimator,
 )
-from autopilot.frames import euler_from_rotation
+from autopilot.frames import euler_from_rotation, rotation_from_vector
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, kernel, stage
@@ -291,6 +291,16 @@ SPOOL_RATE_PER_S = 8.0  # when spooling, each rotor's speed error decays at this
 
 
 @inner_stage
+def tilt_at_stages(
+    gait: GaitTable, t: float, step_s: float, fractions: np.ndarray, tilt: np.ndarray, scratch: np.ndarray
+) -> None:
+    """The gait's α_cmd [rad] at the integrator's later stage times t + c_s·h (s = 1, 2) into ``tilt`` (3, 4); row 0,
+    the tick's own time, is the sample the autopilot already took. ``scratch`` (≥ 2, 4)."""
+    for s in range(1, tilt.shape[0]):
+        gait_tilt(gait, t + fractions[s] * step_s, tilt[s], scratch[0], scratch[1])
+
+
+@inner_stage
 def _tick_inputs(
     setup: LoopSetup, memory: LoopMemory, state: np.ndarray, reference: Reference, noise: LoopNoise, k: int, t: float
 ) -> None:
@@ -360,10 +370,7 @@ def _tick_control_and_step(
         for j in range(NAV_SIZE):
             log.nav[row, j] = memory.nav[j]
     step_s = setup.step_s
-    for s in range(1, 3):
-        gait_tilt(
-            setup.gait, t + setup.stage_fractions[s] * step_s, scratch.tilt[s], scratch.scratch[0], scratch.scratch[1]
-        )
+    tilt_at_stages(setup.gait, t, step_s, setup.stage_fractions, scratch.tilt, scratch.scratch)
     return integrate_step(
         setup.method,
         state,
@@ -721,7 +728,7 @@ def fly(
         estimator,
         initial.position_m + error[ERROR.position.slice],
         initial.velocity_m_s + error[ERROR.velocity.slice],
-        initial.rotation @ _exp_so3(error[ERROR.attitude.slice]),
+        initial.rotation @ rotation_from_vector(error[ERROR.attitude.slice]),
     )
     memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory)
     n_steps = int(round(duration_s / step_s))
@@ -766,16 +773,6 @@ def fly(
         estimator_rejected=memory.estimator.rejected.copy(),
         sensor_bias=memory.sensors.bias.copy(),
     )
-
-
-def _exp_so3(rotation_vector: np.ndarray) -> np.ndarray:
-    """Exp of a rotation vector [rad] as a 3×3 matrix (Rodrigues)."""
-    angle = float(np.linalg.norm(rotation_vector))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = np.asarray(rotation_vector) / angle
-    skew = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * skew + (1.0 - math.cos(angle)) * skew @ skew
 
 
 def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8, max_lag_s: float = 0.0) -> EstimatorConfig:

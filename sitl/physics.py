@@ -22,6 +22,8 @@ import numpy as np
 from numba import njit
 
 from autopilot.airframe import (
+    ROTOR_ARM_X,
+    ROTOR_ARM_Y,
     ROTOR_SPIN_SIGN,
     WRENCH_FORCE,
     WRENCH_TORQUE,
@@ -222,9 +224,7 @@ def _rotor_drag(
         along = vbx * nx + vby * ny + vbz * nz
         k = -options.rotor_drag_coefficient * abs(state[STATE_ROTOR_SPEED + i])
         dx, dy, dz = k * (vbx - along * nx), k * (vby - along * ny), k * (vbz - along * nz)
-        # rotor i sits at Rz(i·π/2)·(L, 0, 0): (L, 0), (0, L), (−L, 0), (0, −L)
-        rx = arm if i == 0 else (-arm if i == 2 else 0.0)
-        ry = arm if i == 1 else (-arm if i == 3 else 0.0)
+        rx, ry = arm * ROTOR_ARM_X[i], arm * ROTOR_ARM_Y[i]
         fx += dx
         fy += dy
         fz += dz
@@ -234,59 +234,74 @@ def _rotor_drag(
     return fx, fy, fz, tx, ty, tz
 
 
-@stage
-def state_derivative(
+@inner_stage
+def _rotor_wrench(
     state: np.ndarray,
-    rotor_accel: np.ndarray,
     sin_tilt: np.ndarray,
     cos_tilt: np.ndarray,
-    tilt_command: np.ndarray,
     params: VehicleParameters,
-    options: PhysicsOptions,
     environment: np.ndarray,
     effectiveness: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """Write dstate/dt into ``out`` (STATE_SIZE,).
-
-    ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ of the actual tilt (4,);
-    ``tilt_command``: the gait's α_cmd [rad] (4,), read only with servo dynamics; ``environment``: ENV_* layout;
-    ``effectiveness``: caller-owned scratch (6, 4) that receives F(α) (rows 0–2) and τ(α) (rows 3–5).
-    """
+    w: np.ndarray,
+) -> tuple[float, float, float, float, float, float]:
+    """Eqs. (3), (5): F(α), τ(α) into ``effectiveness`` (6, 4), wᵢ = ϖᵢ|ϖᵢ| times each rotor's efficiency into ``w``
+    (4,), and the body wrench f = F w [N], t = τ w [N·m] about the rotor plane's centre."""
     force = effectiveness[WRENCH_FORCE]
     torque = effectiveness[WRENCH_TORQUE]
     force_matrix(sin_tilt, cos_tilt, params, force)
     torque_matrix(sin_tilt, cos_tilt, params, torque)
-
-    w = out[ROTOR_SPEED]  # scratch for wᵢ = ϖᵢ|ϖᵢ|; overwritten with ϖ̇ below
     for i in range(4):
         w[i] = thrust_signal(state[STATE_ROTOR_SPEED + i]) * environment[ENV_EFFICIENCY + i]
-    fx, fy, fz, tx, ty, tz = body_wrench(force, torque, w)
+    return body_wrench(force, torque, w)
 
-    R = STATE_ROTATION
-    r00, r01, r02 = state[R], state[R + 1], state[R + 2]
-    r10, r11, r12 = state[R + 3], state[R + 4], state[R + 5]
-    r20, r21, r22 = state[R + 6], state[R + 7], state[R + 8]
-    p, q, r = state[STATE_BODY_RATE], state[STATE_BODY_RATE + 1], state[STATE_BODY_RATE + 2]
 
-    # Air: drag from the velocity relative to the wind (§11).
-    va_x = state[STATE_VELOCITY] - environment[ENV_WIND]
-    va_y = state[STATE_VELOCITY + 1] - environment[ENV_WIND + 1]
-    va_z = state[STATE_VELOCITY + 2] - environment[ENV_WIND + 2]
-    if options.rotor_drag_coefficient != 0.0:
-        dfx, dfy, dfz, dtx, dty, dtz = _rotor_drag(state, force, va_x, va_y, va_z, params, options)
-        fx += dfx
-        fy += dfy
-        fz += dfz
-        tx += dtx
-        ty += dty
-        tz += dtz
-    # The rotor forces act about the plant's centre of gravity, c away from the rotor plane's centre: τ − c × f.
+@inner_stage
+def _air_velocity(state: np.ndarray, environment: np.ndarray) -> tuple[float, float, float]:
+    """The velocity relative to the air v_a = V − wind [m/s], world frame (§11)."""
+    return (
+        state[STATE_VELOCITY] - environment[ENV_WIND],
+        state[STATE_VELOCITY + 1] - environment[ENV_WIND + 1],
+        state[STATE_VELOCITY + 2] - environment[ENV_WIND + 2],
+    )
+
+
+@inner_stage
+def _torque_about_cog(
+    fx: float, fy: float, fz: float, tx: float, ty: float, tz: float, options: PhysicsOptions
+) -> tuple[float, float, float]:
+    """The rotor forces act about the plant's centre of gravity, c away from the rotor plane's centre: τ − c × f."""
     cx, cy, cz = options.cog_offset_x_m, options.cog_offset_y_m, options.cog_offset_z_m
     if cx != 0.0 or cy != 0.0 or cz != 0.0:
         tx -= cy * fz - cz * fy
         ty -= cz * fx - cx * fz
         tz -= cx * fy - cy * fx
+    return tx, ty, tz
+
+
+@inner_stage
+def _rigid_body_rates(
+    state: np.ndarray,
+    fx: float,
+    fy: float,
+    fz: float,
+    tx: float,
+    ty: float,
+    tz: float,
+    va_x: float,
+    va_y: float,
+    va_z: float,
+    params: VehicleParameters,
+    options: PhysicsOptions,
+    environment: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Ṗ, V̇ (eq. 1 with body drag), Ṙ (eq. 6) and ω̇ (eq. 4 with the gyroscopic term) into ``out`` from the body
+    wrench (fx..tz) [N, N·m] and the air velocity [m/s]; a rigid ground cancels the accelerations while pressed."""
+    R = STATE_ROTATION
+    r00, r01, r02 = state[R], state[R + 1], state[R + 2]
+    r10, r11, r12 = state[R + 3], state[R + 4], state[R + 5]
+    r20, r21, r22 = state[R + 6], state[R + 7], state[R + 8]
+    p, q, r = state[STATE_BODY_RATE], state[STATE_BODY_RATE + 1], state[STATE_BODY_RATE + 2]
 
     # Eq. (1): world acceleration.
     inv_m = 1.0 / (params.mass_kg + environment[ENV_PAYLOAD_KG])
@@ -344,7 +359,14 @@ def state_derivative(
     out[STATE_BODY_RATE] = dp
     out[STATE_BODY_RATE + 1] = dq
     out[STATE_BODY_RATE + 2] = dr
-    # Motors (§11): ϖ̇ = U within the speed limits (and the acceleration bound), or the ESC's ∫U followed with a lag.
+
+
+@inner_stage
+def _motor_rates(
+    state: np.ndarray, rotor_accel: np.ndarray, params: VehicleParameters, options: PhysicsOptions, out: np.ndarray
+) -> None:
+    """Motors (§11): ϖ̇ = U within the speed limits (and the acceleration bound), or the ESC's ∫U followed with a
+    lag, into ``out``'s rotor speed and rotor command rates."""
     accel_limit = options.motor_max_accel_rad_s2
     lagged = options.motor_time_constant_s > 0.0
     for i in range(4):
@@ -362,7 +384,13 @@ def state_derivative(
             out[STATE_ROTOR_SPEED + i] = _rotor_speed_rate(
                 state[STATE_ROTOR_SPEED + i], _clamp(rotor_accel[i], -accel_limit, accel_limit), sign, params
             )
-    # Tilt servos (§11).
+
+
+@inner_stage
+def _servo_rates(
+    state: np.ndarray, tilt_command: np.ndarray, options: PhysicsOptions, environment: np.ndarray, out: np.ndarray
+) -> None:
+    """Tilt servos (§11): α̇ into ``out`` with servo dynamics (0 for a stuck servo), else 0 (α is the command)."""
     servo_dynamics = options.servo_time_constant_s > 0.0
     for i in range(4):
         if servo_dynamics:
@@ -371,6 +399,47 @@ def state_derivative(
             )
         else:
             out[STATE_TILT + i] = 0.0
+
+
+@stage
+def state_derivative(
+    state: np.ndarray,
+    rotor_accel: np.ndarray,
+    sin_tilt: np.ndarray,
+    cos_tilt: np.ndarray,
+    tilt_command: np.ndarray,
+    params: VehicleParameters,
+    options: PhysicsOptions,
+    environment: np.ndarray,
+    effectiveness: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Write dstate/dt into ``out`` (STATE_SIZE,): the rotor wrench, the air's (rotor drag), the CoG offset, the rigid
+    body with its ground, the motors, the servos (docs/model.md §3, §11).
+
+    ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ of the actual tilt (4,);
+    ``tilt_command``: the gait's α_cmd [rad] (4,), read only with servo dynamics; ``environment``: ENV_* layout;
+    ``effectiveness``: caller-owned scratch (6, 4) that receives F(α) (rows 0–2) and τ(α) (rows 3–5).
+    """
+    # out's rotor speed block is wᵢ's scratch until _motor_rates writes ϖ̇ there.
+    fx, fy, fz, tx, ty, tz = _rotor_wrench(
+        state, sin_tilt, cos_tilt, params, environment, effectiveness, out[ROTOR_SPEED]
+    )
+    va_x, va_y, va_z = _air_velocity(state, environment)
+    if options.rotor_drag_coefficient != 0.0:
+        dfx, dfy, dfz, dtx, dty, dtz = _rotor_drag(
+            state, effectiveness[WRENCH_FORCE], va_x, va_y, va_z, params, options
+        )
+        fx += dfx
+        fy += dfy
+        fz += dfz
+        tx += dtx
+        ty += dty
+        tz += dtz
+    tx, ty, tz = _torque_about_cog(fx, fy, fz, tx, ty, tz, options)
+    _rigid_body_rates(state, fx, fy, fz, tx, ty, tz, va_x, va_y, va_z, params, options, environment, out)
+    _motor_rates(state, rotor_accel, params, options, out)
+    _servo_rates(state, tilt_command, options, environment, out)
 
 
 @inner_stage

@@ -40,7 +40,7 @@ from autopilot.estimator import (
     MEAS_MAG_VALID,
     MEAS_ROTOR_SPEED,
 )
-from autopilot.kernel import stage
+from autopilot.kernel import inner_stage, stage
 from autopilot.layout import Layout
 from sitl.physics import STATE_BODY_RATE, STATE_POSITION, STATE_ROTATION, STATE_ROTOR_SPEED, STATE_VELOCITY
 from sitl.world.profile import Sensors
@@ -84,6 +84,11 @@ BIAS_GYRO, BIAS_ACCEL = IMU_BIAS.gyro.start, IMU_BIAS.accel.start
 IMU_BIAS_SIZE = IMU_BIAS.size
 UNIFORM_TO_SIGMA = 1.0 / math.sqrt(3.0)  # σ of a uniform ±1
 GPS_SLOTS = 16  # GPS samples in flight between measurement and delivery
+# A GPS sample in flight (a row of SensorMemory.gps_pending): the tick it is delivered (< 0: a free slot), the
+# position [m] and velocity [m/s] it carries, the tick it was taken.
+GPS_SLOT = Layout("GPS slot", due_tick=1, position=3, velocity=3, sampled_tick=1)
+SLOT_DUE_TICK, SLOT_POSITION = GPS_SLOT.due_tick.start, GPS_SLOT.position.start
+SLOT_VELOCITY, SLOT_SAMPLED_TICK = GPS_SLOT.velocity.start, GPS_SLOT.sampled_tick.start
 
 
 class SensorConfig(NamedTuple):
@@ -128,7 +133,7 @@ class SensorConfig(NamedTuple):
 
 class SensorMemory(NamedTuple):
     """What the sensors carry: the IMU biases (6,), the GPS Gauss–Markov error (3,), the barometer drift (1,),
-    GPS samples in flight (GPS_SLOTS, 8: delivery tick, position, velocity, sample tick; delivery −1 = empty), the
+    GPS samples in flight (GPS_SLOTS rows of the GPS_SLOT layout; a due tick of −1 is an empty slot), the
     previous true velocity (3,) for the delta-velocity accelerometer, the tick count (1,) and the tick of the last GPS
     delivery (1,; −1: none yet)."""
 
@@ -207,31 +212,28 @@ def new_sensor_memory(
     """Fresh sensors: turn-on gyro [rad/s] and accelerometer [m/s²] biases drawn with the given 1σ, no GPS in
     flight."""
     bias = np.concatenate([rng.normal(0.0, turn_on_bias[0], 3), rng.normal(0.0, turn_on_bias[1], 3)])
-    pending = np.zeros((GPS_SLOTS, 8))
-    pending[:, 0] = -1.0
+    pending = np.zeros((GPS_SLOTS, GPS_SLOT.size))
+    pending[:, SLOT_DUE_TICK] = -1.0
     previous = np.zeros(3) if velocity_m_s is None else np.array(velocity_m_s, dtype=np.float64)
     return SensorMemory(
         bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64)
     )
 
 
-@stage
-def sample_sensors(
+@inner_stage
+def _imu(
     config: SensorConfig,
     memory: SensorMemory,
     state: np.ndarray,
     gravity_m_s2: float,
-    time_s: float,
     noise: np.ndarray,
     meas: np.ndarray,
 ) -> None:
-    """Write this tick's measurement row ``meas`` from the true ``state`` (the physics' layout) at ``time_s``;
-    ``noise``: this tick's unit normals (SENSOR_NOISE_SIZE,)."""
+    """The gyro and accelerometer: the biases walk, vibration grows with the rotor speed, the specific force is the
+    mean over the tick (world → body), each reading scaled, biased, noisy and clipped to its range."""
     h = config.step_s
-    tick = memory.tick[0] + 1
-    memory.tick[0] = tick
-    bias = memory.bias
     root_h = math.sqrt(h)
+    bias = memory.bias
     for i in range(3):
         bias[BIAS_GYRO + i] += config.gyro_bias_walk * root_h * noise[N_GYRO_WALK + i]
         bias[BIAS_ACCEL + i] += config.accel_bias_walk * root_h * noise[N_ACCEL_WALK + i]
@@ -263,8 +265,21 @@ def sample_sensors(
         )
         meas[MEAS_ACCEL + i] = min(config.accel_limit_m_s2, max(-config.accel_limit_m_s2, accel))
         meas[MEAS_GYRO + i] = min(config.gyro_limit_rad_s, max(-config.gyro_limit_rad_s, gyro))
-    # GPS: a Gauss–Markov error advanced every tick; a sample taken every period, delivered after the lag
-    decay = math.exp(-h / config.gps_markov_time_s)
+
+
+@inner_stage
+def _gps(
+    config: SensorConfig,
+    memory: SensorMemory,
+    state: np.ndarray,
+    tick: int,
+    time_s: float,
+    noise: np.ndarray,
+    meas: np.ndarray,
+) -> None:
+    """The GPS: a Gauss–Markov error advanced every tick; a sample taken every period (none in an outage, offset in a
+    glitch) waits in a free slot and is delivered ``gps_lag_ticks`` later."""
+    decay = math.exp(-config.step_s / config.gps_markov_time_s)
     drive = config.gps_markov_sigma_m * math.sqrt(1.0 - decay * decay)
     for i in range(3):
         memory.gps_markov[i] = decay * memory.gps_markov[i] + drive * noise[N_GPS_MARKOV + i]
@@ -273,38 +288,45 @@ def sample_sensors(
     glitch = 1.0 if config.gps_glitch_start_s <= time_s < config.gps_glitch_end_s else 0.0
     if tick % config.gps_period_ticks == 0 and not outage:
         for slot in range(pending.shape[0]):
-            if pending[slot, 0] < 0.0:
-                pending[slot, 0] = tick + config.gps_lag_ticks
+            if pending[slot, SLOT_DUE_TICK] < 0.0:
+                pending[slot, SLOT_DUE_TICK] = tick + config.gps_lag_ticks
                 for i in range(3):
-                    pending[slot, 1 + i] = (
+                    pending[slot, SLOT_POSITION + i] = (
                         state[STATE_POSITION + i]
                         + memory.gps_markov[i]
                         + config.gps_position_noise_m * noise[N_GPS_POSITION + i]
                         + glitch * config.gps_glitch_m[i]
                     )
-                    pending[slot, 4 + i] = (
+                    pending[slot, SLOT_VELOCITY + i] = (
                         state[STATE_VELOCITY + i] + config.gps_velocity_noise_m_s * noise[N_GPS_VELOCITY + i]
                     )
-                pending[slot, 7] = tick
+                pending[slot, SLOT_SAMPLED_TICK] = tick
                 break
     meas[MEAS_GPS_VALID] = 0.0
     for slot in range(pending.shape[0]):
-        if 0.0 <= pending[slot, 0] <= tick:
+        if 0.0 <= pending[slot, SLOT_DUE_TICK] <= tick:
             meas[MEAS_GPS_VALID] = 1.0
             for i in range(3):
-                meas[MEAS_GPS_POSITION + i] = pending[slot, 1 + i]
-                meas[MEAS_GPS_VELOCITY + i] = pending[slot, 4 + i]
-            meas[MEAS_GPS_AGE] = tick - pending[slot, 7]
-            pending[slot, 0] = -1.0
+                meas[MEAS_GPS_POSITION + i] = pending[slot, SLOT_POSITION + i]
+                meas[MEAS_GPS_VELOCITY + i] = pending[slot, SLOT_VELOCITY + i]
+            meas[MEAS_GPS_AGE] = tick - pending[slot, SLOT_SAMPLED_TICK]
+            pending[slot, SLOT_DUE_TICK] = -1.0
             memory.last_fix_tick[0] = tick
             break
-    # barometer
-    memory.baro_drift[0] += config.baro_drift_m_sqrt_s * root_h * noise[N_BARO_WALK]
+
+
+@inner_stage
+def _baro_mag_esc(
+    config: SensorConfig, memory: SensorMemory, state: np.ndarray, tick: int, noise: np.ndarray, meas: np.ndarray
+) -> None:
+    """The barometer (height, a drift walking every tick), the magnetometer (Rᵀ m + hard iron + noise) at their
+    periods, and the ESC telemetry (noisy rotor speeds, quantised) every tick."""
+    memory.baro_drift[0] += config.baro_drift_m_sqrt_s * math.sqrt(config.step_s) * noise[N_BARO_WALK]
     meas[MEAS_BARO_VALID] = 0.0
     if tick % config.baro_period_ticks == 0:
         meas[MEAS_BARO_VALID] = 1.0
         meas[MEAS_BARO_HEIGHT] = state[STATE_POSITION + 2] + memory.baro_drift[0] + config.baro_noise_m * noise[N_BARO]
-    # magnetometer: Rᵀ m + hard iron + noise
+    R = STATE_ROTATION
     meas[MEAS_MAG_VALID] = 0.0
     if tick % config.mag_period_ticks == 0:
         meas[MEAS_MAG_VALID] = 1.0
@@ -317,11 +339,29 @@ def sample_sensors(
                 + config.mag_offset_gauss[i]
                 + config.mag_noise_gauss * noise[N_MAG + i]
             )
-    # ESC telemetry
     q = config.esc_quantum_rad_s
     for i in range(4):
         value = state[STATE_ROTOR_SPEED + i] + config.esc_noise_rad_s * noise[N_ESC + i]
         meas[MEAS_ROTOR_SPEED + i] = q * math.floor(value / q + 0.5) if q > 0.0 else value
+
+
+@stage
+def sample_sensors(
+    config: SensorConfig,
+    memory: SensorMemory,
+    state: np.ndarray,
+    gravity_m_s2: float,
+    time_s: float,
+    noise: np.ndarray,
+    meas: np.ndarray,
+) -> None:
+    """Write this tick's measurement row ``meas`` from the true ``state`` (the physics' layout) at ``time_s``;
+    ``noise``: this tick's unit normals (SENSOR_NOISE_SIZE,)."""
+    tick = memory.tick[0] + 1
+    memory.tick[0] = tick
+    _imu(config, memory, state, gravity_m_s2, noise, meas)
+    _gps(config, memory, state, tick, time_s, noise, meas)
+    _baro_mag_esc(config, memory, state, tick, noise, meas)
 
 
 @stage

@@ -24,14 +24,11 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
-from autopilot.battery import BatterySettings
 from autopilot.events import RefusalKind
-from autopilot.fence import FenceSettings, FenceType
 from autopilot.gaits import GaitError
-from autopilot.mission import WaypointSettings
-from autopilot.modes import Command, FlightCheck, GcsFailsafe, Mode, ModeLogic, Motors
+from autopilot.modes import Command, FlightCheck, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV, NAV_R22, NAV_VELOCITY
-from autopilot.parameter_table import ParameterError, build_configuration, default_values
+from autopilot.parameter_table import ParameterError, build_configuration, configure_modes, default_values
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
     SETPOINT_POSITION,
@@ -205,48 +202,8 @@ class VehicleProcess:
         return self.vehicle.navigation[NAV.position.slice]
 
     def _apply_mode_parameters(self) -> None:
-        v = self.parameters
-        self.modes.waypoints = WaypointSettings(  # ArduPilot's units on the wire: cm, cm/s, ms
-            speed_m_s=v["WPNAV_SPEED"] / 100.0,
-            accel_m_s2=v["WPNAV_ACCEL"] / 100.0,
-            radius_m=v["WPNAV_RADIUS"] / 100.0,
-            speed_up_m_s=v["WPNAV_SPEED_UP"] / 100.0,
-            speed_down_m_s=v["WPNAV_SPEED_DN"] / 100.0,
-            land_speed_m_s=v["LAND_SPEED"] / 100.0,
-            rtl_altitude_m=v["RTL_ALT"] / 100.0,
-            rtl_speed_m_s=v["RTL_SPEED"] / 100.0,
-            rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0,
-        )
-        self.modes.disarm_delay_s = v["DISARM_DELAY"]
-        self.modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))
-        self.modes.crash_check = bool(v["FS_CRASH_CHECK"])
-        self.modes.angle_max_rad = math.radians(v["ANGLE_MAX"] / 100.0)
-        self.modes.accel_z_m_s2 = v["WPNAV_ACCEL_Z"] / 100.0
-        self.modes.gravity_m_s2 = self.vehicle.params.gravity_m_s2
-        self.modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
-        self.modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
-        self.modes.ekf_threshold = v["FS_EKF_THRESH"]
-        self.modes.target_timeout_s = v["GUID_TIMEOUT"]
-        self.modes.battery_settings = BatterySettings(
-            v["BATT_CAPACITY"],
-            v["BATT_LOW_VOLT"],
-            v["BATT_CRT_VOLT"],
-            v["BATT_LOW_MAH"],
-            v["BATT_CRT_MAH"],
-            v["BATT_LOW_TIMER"],
-            int(v["BATT_FS_LOW_ACT"]),
-            int(v["BATT_FS_CRT_ACT"]),
-        )
-        self.modes.fence = FenceSettings(
-            bool(v["FENCE_ENABLE"]),
-            FenceType(int(v["FENCE_TYPE"])),
-            int(v["FENCE_ACTION"]),
-            v["FENCE_ALT_MAX"],
-            v["FENCE_RADIUS"],
-            v["FENCE_MARGIN"],
-        )
-        self.modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
-        self.vehicle.idle_speed_rad_s = v["IDLE_SPEED"]
+        configure_modes(self.modes, self.parameters.values, self.vehicle.params.gravity_m_s2)
+        self.vehicle.idle_speed_rad_s = self.parameters["IDLE_SPEED"]
 
     def prearm_failures(self) -> list[str]:
         """Reasons the vehicle may not arm (empty: it may). The gait check is cached until the configuration changes."""

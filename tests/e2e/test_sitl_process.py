@@ -177,16 +177,20 @@ def test_acceleration_targets_then_a_position_target_do_not_run_away(sitl) -> No
             )
     end_ms = start_ms + 1000 + 15000
     farthest = target_farthest = 0.0
+    taken_ms = None  # when the echo first shows the position target (the link's latency after its stamp)
     message = first
     while message.time_boot_ms < end_ms:
         message = sitl.wait(["LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED"])
         distance = math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0))
         if message.get_type() == "LOCAL_POSITION_NED":
             farthest = max(farthest, distance)
-        elif message.time_boot_ms > start_ms + 1000:
+        elif taken_ms is None and message.time_boot_ms > start_ms + 1000 and distance < 1e-3:
+            taken_ms = message.time_boot_ms
+        elif taken_ms is not None:
             target_farthest = max(target_farthest, distance)
     assert farthest < 1.5, f"vehicle went {farthest:.2f} m from the hover point"
-    assert target_farthest < 1e-3, f"the echoed target drifted {target_farthest:.3f} m"
+    assert taken_ms is not None and taken_ms < start_ms + 3000, "the position target was never echoed"
+    assert target_farthest < 1e-3, f"the echoed target drifted {target_farthest:.3f} m once taken"
     assert math.dist((message.x, message.y, message.z), (0.0, 0.0, -10.0)) < 0.05 or sitl.wait(
         "LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -10.0)) < 0.05
     )

@@ -20,12 +20,11 @@ from sitl.mavlink.commands import COMMANDS
 from sitl.mavlink.handlers import HANDLERS
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
-from sitl.mavlink.view import Home
 from tests.sitl.fake_link import FakeLink
+from tests.sitl.inprocess import GCS_SYSTEM as GCS
+from tests.sitl.inprocess import HOME
 
 M = mavlink2
-HOME = Home(35.7126, 139.7620, 40.0)
-GCS = 255
 
 
 @dataclass
