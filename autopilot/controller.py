@@ -56,6 +56,7 @@ from autopilot.frames import yaw_from_rotation_entries
 from autopilot.gains import GAIN_D, GAIN_I, GAIN_P, SEED_CONTROL, ControlGains, ControlSpec, design_gains
 from autopilot.gaits import Gait, GaitTable, gait_tilt
 from autopilot.kernel import inner_stage, stage
+from autopilot.layout import Layout
 from autopilot.navigation import NAV_R00, NAV_R10, NAV_SIZE, NAV_VX, NAV_VY, NAV_X, NAV_Y, NavigationState
 from autopilot.setpoint import (
     SETPOINT_AX,
@@ -73,21 +74,35 @@ from autopilot.setpoint import (
 )
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
-# Counters (AutopilotMemory.counters).
-COUNT_SINGULAR = 0  # ticks on which the damped inverse was used
-COUNT_CLIPPED = 1  # ticks on which some |Uᵢ| was clipped
-COUNT_NON_FINITE = 2  # ticks on which the law produced a non-finite U (replaced by 0)
-COUNT_REFUSED_SETPOINT = 3  # non-finite setpoints refused
-COUNT_TILT_LIMITED = 4  # ticks on which the desired roll or pitch hit max_tilt_rad
+# Counters (AutopilotMemory.counters, int64).
+COUNTERS = Layout(
+    "autopilot counters",
+    singular=1,  # ticks on which the damped inverse was used
+    clipped=1,  # ticks on which some |Uᵢ| was clipped
+    non_finite=1,  # ticks on which the law produced a non-finite U (replaced by 0)
+    refused_setpoint=1,  # non-finite setpoints refused
+    tilt_limited=1,  # ticks on which the desired roll or pitch hit max_tilt_rad
+)
+COUNT_SINGULAR, COUNT_CLIPPED, COUNT_NON_FINITE = (
+    COUNTERS.singular.start,
+    COUNTERS.clipped.start,
+    COUNTERS.non_finite.start,
+)
+COUNT_REFUSED_SETPOINT, COUNT_TILT_LIMITED = COUNTERS.refused_setpoint.start, COUNTERS.tilt_limited.start
 
 # Output layout (flat, AUTOPILOT_OUTPUT_SIZE).
-OUT_ROTOR_ACCEL = slice(0, 4)  # U [rad/s²]
-OUT_DESIRED_RPY = slice(4, 7)  # φ_d, θ_d, ψ_d [rad]
-OUT_U1 = 0  # U₁; U₂..U₄ follow
-OUT_DESIRED_ROLL, OUT_DESIRED_PITCH, OUT_DESIRED_YAW = 4, 5, 6
-OUT_DET = 7  # signed det of the row-scaled decoupling matrix (1 at the nominal hover, 0 singular)
-OUT_FLAGS = 8  # guard flags of this tick
-AUTOPILOT_OUTPUT_SIZE = 9
+OUTPUT = Layout(
+    "autopilot output",
+    rotor_accel=4,  # U [rad/s²]
+    desired_rpy=3,  # φ_d, θ_d, ψ_d [rad]
+    det=1,  # signed det of the row-scaled decoupling matrix (1 at the nominal hover, 0 singular)
+    flags=1,  # guard flags of this tick
+)
+OUT_ROTOR_ACCEL, OUT_DESIRED_RPY = OUTPUT.rotor_accel.slice, OUTPUT.desired_rpy.slice
+OUT_U1 = OUTPUT.rotor_accel.start  # U₁; U₂..U₄ follow
+OUT_DESIRED_ROLL, OUT_DESIRED_PITCH, OUT_DESIRED_YAW = (OUTPUT.desired_rpy.at(i) for i in range(3))
+OUT_DET, OUT_FLAGS = OUTPUT.det.start, OUTPUT.flags.start
+AUTOPILOT_OUTPUT_SIZE = OUTPUT.size
 
 
 class AutopilotConfig(NamedTuple):
@@ -112,7 +127,7 @@ class AutopilotMemory(NamedTuple):
     position_integral: np.ndarray  # (2,): ∫ horizontal position error [m·s] (PID only)
     last_setpoint: np.ndarray  # (SETPOINT_SIZE,): last valid setpoint
     started: np.ndarray  # (1,): 0 until the first tick initialised the filter
-    counters: np.ndarray  # int64 (5,): see COUNT_*
+    counters: np.ndarray  # int64 (COUNTERS.size,): see COUNT_*
 
 
 class AutopilotWorkspace(NamedTuple):
@@ -132,7 +147,9 @@ def new_memory(initial_setpoint: np.ndarray) -> AutopilotMemory:
     setpoint = np.array(initial_setpoint, dtype=np.float64).reshape(SETPOINT_SIZE)
     if not np.all(np.isfinite(setpoint)):
         raise ValueError(f"initial setpoint must be finite, got {setpoint.tolist()}")
-    return AutopilotMemory(np.zeros((2, 3)), np.zeros(2), setpoint, np.zeros(1), np.zeros(5, dtype=np.int64))
+    return AutopilotMemory(
+        np.zeros((2, 3)), np.zeros(2), setpoint, np.zeros(1), np.zeros(COUNTERS.size, dtype=np.int64)
+    )
 
 
 def new_workspace() -> AutopilotWorkspace:

@@ -46,6 +46,7 @@ from autopilot.setpoint import (
     SETPOINT_VELOCITY,
     SETPOINT_YAW,
     SETPOINT_YAW_RATE,
+    SETPOINT_Z,
 )
 
 #: Consecutive acceleration targets at most this far apart in time give a jerk estimate [s].
@@ -234,8 +235,8 @@ def next_target(
     setpoint = np.zeros(SETPOINT_SIZE)
     if request.position_m is not None:
         setpoint[SETPOINT_POSITION] = request.position_m
-        if setpoint[2] <= 0.0:  # at or below the ground at home: a touchdown, flown firmly onto the ground
-            setpoint[2] = -TOUCHDOWN_DEPTH_M
+        if setpoint[SETPOINT_Z] <= 0.0:  # at or below the ground at home: a touchdown, flown firmly onto the ground
+            setpoint[SETPOINT_Z] = -TOUCHDOWN_DEPTH_M
     else:
         setpoint[SETPOINT_POSITION] = now[SETPOINT_POSITION] if continuing else vehicle_position_m
     if request.velocity_m_s is not None:
