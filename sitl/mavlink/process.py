@@ -29,13 +29,6 @@ from autopilot.gaits import GaitError
 from autopilot.modes import Command, FlightCheck, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV, NAV_R22, NAV_VELOCITY
 from autopilot.parameter_table import ParameterError, build_configuration, configure_modes, default_values
-from autopilot.setpoint import (
-    SETPOINT_ACCELERATION,
-    SETPOINT_POSITION,
-    SETPOINT_VELOCITY,
-    SETPOINT_YAW,
-    SETPOINT_YAW_RATE,
-)
 from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.battery_pack import Battery, rotor_electrical_power_w
@@ -55,22 +48,15 @@ from sitl.mavlink.missions import (
 from sitl.mavlink.pacing import Pacer
 from sitl.mavlink.params import BY_NAME, ParameterStore
 from sitl.mavlink.scheduler import TelemetryScheduler
+from sitl.mavlink.snapshot import vehicle_view
 from sitl.mavlink.storage import VehicleStorage
 from sitl.mavlink.telemetry import VERSION, encode
 from sitl.mavlink.view import (
-    BatteryView,
-    ControlView,
-    FenceView,
     Home,
     MissionView,
-    NavigationView,
-    Pose,
-    Rotors,
-    StatusView,
-    TargetView,
     VehicleView,
 )
-from sitl.physics import BODY_RATE, FLAG_REJECTED, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
+from sitl.physics import FLAG_REJECTED, ROTATION, ROTOR_SPEED
 from sitl.simulated_vehicle import SimulatedVehicle
 from sitl.world import IDEAL, WorldProfile
 from sitl.world.sim_parameters import SIM_BY_NAME, battery_model, engine_efficiency, world_from_sim_values
@@ -401,69 +387,22 @@ class VehicleProcess:
     def view(self) -> VehicleView:
         """The vehicle in MAVLink frames, computed once per telemetry round."""
         if self._view is None:
-            v = self.vehicle
-            s = v.state
-            nav = v.navigation
-            setpoint = v.setpoint
-            pose = Pose(
-                frames.vector_seed_to_ned(nav[NAV.position.slice]),
-                frames.vector_seed_to_ned(nav[NAV.velocity.slice]),
-                np.ascontiguousarray(nav[NAV.rotation.slice].reshape(3, 3)),
-                nav[NAV.body_rate.slice].copy(),
+            modes = self.modes
+            mission = MissionView(
+                self.mission_current,
+                self.missions[M.MAV_MISSION_TYPE_MISSION].count,
+                modes.mode == Mode.AUTO and modes.flying,
+                modes.mission_finished,
             )
-            truth = Pose(
-                frames.vector_seed_to_ned(s[POSITION]),
-                frames.vector_seed_to_ned(s[VELOCITY]),
-                np.ascontiguousarray(s[ROTATION].reshape(3, 3)),
-                s[BODY_RATE].copy(),
-            )
-            target = TargetView(
-                frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION]),
-                frames.vector_seed_to_ned(setpoint[SETPOINT_VELOCITY]),
-                frames.vector_seed_to_ned(setpoint[SETPOINT_ACCELERATION]),
-                float(-setpoint[SETPOINT_YAW]),
-                float(-setpoint[SETPOINT_YAW_RATE]),
-            )
-            modes, battery, fence = self.modes, self.modes.battery_monitor, self.modes.fence_monitor
-            self._view = VehicleView(
-                time_s=v.time_s,
-                wall_unix_us=int(time.time() * 1e6),
-                pose=pose,
-                truth=truth,
-                rotors=Rotors(s[ROTOR_SPEED].copy(), v.params.rotor_speed_max_rad_s, v.tilt_rad.copy()),
-                control=ControlView(v.desired_rpy_rad, v.decoupling_det, (v.time_s / v.gait.period_s) % 1.0, target),
-                status=StatusView(
-                    modes.mode,
-                    modes.armed,
-                    modes.flying,
-                    modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
-                    self.link.system_id,
-                    self.pacer.achieved_speedup(time.monotonic(), v.time_s),
-                ),
-                home=self.home,
-                home_ned_m=frames.vector_seed_to_ned(modes.home_m),
-                mission=MissionView(
-                    self.mission_current,
-                    self.missions[M.MAV_MISSION_TYPE_MISSION].count,
-                    modes.mode == Mode.AUTO and modes.flying,
-                    modes.mission_finished,
-                ),
-                battery=BatteryView(
-                    self.battery.voltage_v,
-                    self.battery.current_a,
-                    battery.consumed_mah,
-                    battery.consumed_j,
-                    battery.remaining_pct(modes.battery_settings),
-                    int(battery.level),
-                ),
-                fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
-                navigation=NavigationView(
-                    v.navigation_sigma(),
-                    v.navigation_aligned(),
-                    v.measurement,
-                    v.gps_fix_age_s,
-                    v.sensors.gps_satellites,
-                ),
+            self._view = vehicle_view(
+                self.vehicle,
+                modes,
+                self.battery,
+                self.home,
+                self.link.system_id,
+                mission,
+                modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
+                self.pacer.achieved_speedup(time.monotonic(), self.vehicle.time_s),
             )
         return self._view
 

@@ -1,0 +1,92 @@
+"""The vehicle's state at one instant turned into a :class:`~sitl.mavlink.view.VehicleView` (MAVLink frames and
+units): the simulated vehicle (estimate and truth, rotors, the autopilot's figures), the mode logic (status, home,
+battery monitor, fence monitor) and the simulated battery. Frames through :mod:`autopilot.frames` (seed → NED)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from autopilot import frames
+from autopilot.modes import ModeLogic
+from autopilot.navigation import NAV
+from autopilot.setpoint import (
+    SETPOINT_ACCELERATION,
+    SETPOINT_POSITION,
+    SETPOINT_VELOCITY,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+)
+from sitl.battery_pack import Battery
+from sitl.mavlink.view import (
+    BatteryView,
+    ControlView,
+    FenceView,
+    Home,
+    MissionView,
+    NavigationView,
+    Pose,
+    Rotors,
+    StatusView,
+    TargetView,
+    VehicleView,
+)
+from sitl.physics import BODY_RATE, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
+from sitl.simulated_vehicle import SimulatedVehicle
+
+
+def _pose(position_m: np.ndarray, velocity_m_s: np.ndarray, rotation: np.ndarray, body_rate: np.ndarray) -> Pose:
+    """A pose from seed-frame position, velocity, ᵂR (9, row-major) and body rates (FLU)."""
+    return Pose(
+        frames.vector_seed_to_ned(position_m),
+        frames.vector_seed_to_ned(velocity_m_s),
+        np.ascontiguousarray(rotation.reshape(3, 3)),
+        body_rate.copy(),
+    )
+
+
+def vehicle_view(
+    vehicle: SimulatedVehicle,
+    modes: ModeLogic,
+    battery: Battery,
+    home: Home,
+    system_id: int,
+    mission: MissionView,
+    prearm_ok: bool,
+    achieved_speedup: float,
+) -> VehicleView:
+    """The view of ``vehicle`` now; ``mission``, ``prearm_ok`` and ``achieved_speedup`` are the process's own."""
+    v, s, nav, setpoint = vehicle, vehicle.state, vehicle.navigation, vehicle.setpoint
+    target = TargetView(
+        frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION]),
+        frames.vector_seed_to_ned(setpoint[SETPOINT_VELOCITY]),
+        frames.vector_seed_to_ned(setpoint[SETPOINT_ACCELERATION]),
+        float(-setpoint[SETPOINT_YAW]),
+        float(-setpoint[SETPOINT_YAW_RATE]),
+    )
+    monitor, fence = modes.battery_monitor, modes.fence_monitor
+    return VehicleView(
+        time_s=v.time_s,
+        wall_unix_us=int(time.time() * 1e6),
+        pose=_pose(nav[NAV.position.slice], nav[NAV.velocity.slice], nav[NAV.rotation.slice], nav[NAV.body_rate.slice]),
+        truth=_pose(s[POSITION], s[VELOCITY], s[ROTATION], s[BODY_RATE]),
+        rotors=Rotors(s[ROTOR_SPEED].copy(), v.params.rotor_speed_max_rad_s, v.tilt_rad.copy()),
+        control=ControlView(v.desired_rpy_rad, v.decoupling_det, (v.time_s / v.gait.period_s) % 1.0, target),
+        status=StatusView(modes.mode, modes.armed, modes.flying, prearm_ok, system_id, achieved_speedup),
+        home=home,
+        home_ned_m=frames.vector_seed_to_ned(modes.home_m),
+        mission=mission,
+        battery=BatteryView(
+            battery.voltage_v,
+            battery.current_a,
+            monitor.consumed_mah,
+            monitor.consumed_j,
+            monitor.remaining_pct(modes.battery_settings),
+            int(monitor.level),
+        ),
+        fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
+        navigation=NavigationView(
+            v.navigation_sigma(), v.navigation_aligned(), v.measurement, v.gps_fix_age_s, v.sensors.gps_satellites
+        ),
+    )
