@@ -14,7 +14,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl.mavlink import commands, ftp
-from sitl.mavlink.command_request import CommandRequest, Location
+from sitl.mavlink.command_request import RELATIVE_FRAMES, CommandRequest, Location
 from sitl.mavlink.face import VehicleFace
 from sitl.mavlink.link import Peer
 from sitl.mavlink.logs import LOG_DATA_BYTES
@@ -242,15 +242,14 @@ def on_set_home_position(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_m
 
 
 def on_set_position_target_global_int(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    relative = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT)
-    if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *relative):
+    if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *RELATIVE_FRAMES):
         vehicle.stop_guided(f"target frame {m.coordinate_frame} not supported: stopping")
         return
-    north, east = vehicle.home.to_local(m.lat_int * 1e-7, m.lon_int * 1e-7)
-    altitude = m.alt if m.coordinate_frame in relative else m.alt - vehicle.home.alt_m
+    location = Location.from_int(float(m.lat_int), float(m.lon_int), m.alt, m.coordinate_frame, vehicle.home.alt_m)
+    north, east = vehicle.home.to_local(location.lat_deg, location.lon_deg)
     request = global_target_request(
         m.type_mask,
-        np.array([north, east, -altitude]),
+        np.array([north, east, -location.alt_m]),
         np.array([m.vx, m.vy, m.vz]),
         np.array([m.afx, m.afy, m.afz]),
         m.yaw,

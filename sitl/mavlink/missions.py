@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot import frames
 from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
+from sitl.mavlink.command_request import RELATIVE_FRAMES
 
 M = mavlink2
 UPLOAD_TIMEOUT_S = 8.0  # ArduPilot's upload_timeout_ms [wall s]
@@ -429,8 +430,7 @@ def mission_steps(
             if item.x != 0 or item.y != 0:
                 north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
             if item.z != 0.0:
-                relative = item.frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-                up = item.z if relative else item.z - home_alt_m
+                up = item.z if item.frame in RELATIVE_FRAMES else item.z - home_alt_m
         steps.append(
             MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3, item.param4)
         )
