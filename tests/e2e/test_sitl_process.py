@@ -230,19 +230,22 @@ def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.nd
 
 
 def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> None:
-    vehicle = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    # --speedup 5: a setpoint late by a wall millisecond is late by five of the vehicle's. At 20x a CI worker sharing
+    # the cores once doubled the error (1.66 mm against 0.79 mm): the client, not the vehicle, fell behind.
+    vehicle = start_sitl(tmp_path, "--nav", "truth", speedup=5.0)
     try:
-        times, errors = _fly_circle_over_mavlink(vehicle, 120.0)
+        times, errors = _fly_circle_over_mavlink(vehicle, 60.0)
     finally:
         vehicle.stop()
-    over_the_wire = tracking_metrics(times, errors, 120.0).sup_error_m
-    in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=120.0).metrics.sup_error_m
+    over_the_wire = tracking_metrics(times, errors, 60.0).sup_error_m
+    in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=60.0).metrics.sup_error_m
     print(
         f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
         f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
         f"{[t for t in vehicle.texts if 'lagging' in t]}"
     )
-    # Measured: 0.774 mm over MAVLink (sampled at 10 Hz) against 0.785 mm in process (every tick): −1.4 %. Without the
+    # Measured 2026-12-17 (60 s at 5x): 0.767 mm over MAVLink (sampled at 10 Hz) against 0.778 mm in process (every
+    # tick): −1.4 %. Without the
     # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
 
