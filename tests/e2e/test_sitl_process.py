@@ -245,8 +245,8 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
         f"{[t for t in vehicle.texts if 'lagging' in t]}"
     )
     # Measured 2026-12-17 (60 s at 5x): 0.767 mm over MAVLink (sampled at 10 Hz) against 0.778 mm in process (every
-    # tick): −1.4 %. Without the
-    # jerk estimate of the target propagation it was +10 % (the held acceleration lags the rotating one).
+    # tick): −1.4 %. Without the jerk estimate of the target propagation it was +10 % (the held acceleration lags the
+    # rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
 
 
