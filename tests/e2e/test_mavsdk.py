@@ -114,7 +114,9 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         _until(lambda: not telemetry.armed(), 120.0, "landing and disarm")
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
-        assert math.hypot(north, east) < 1.0 and not telemetry.in_air()
+        assert math.hypot(north, east) < 1.0
+        # MAVSDK's in_air comes from EXTENDED_SYS_STATE (1 Hz), armed from HEARTBEAT: one may arrive before the other.
+        _until(lambda: not telemetry.in_air(), 10.0, "EXTENDED_SYS_STATE on the ground")
         # log_files: the flight just flown, downloaded and read back as a tlog
         log_files = LogFiles(system)  # one instance: it downloads the entries it listed
         entries = log_files.get_entries()
