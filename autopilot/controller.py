@@ -23,6 +23,15 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.cascade import (
+    CASCADE_INTEGRAL,
+    CascadeGains,
+    CascadeWorkspace,
+    allocation_row_scale,
+    cascade_control,
+    cascade_gains,
+    new_cascade_workspace,
+)
 from autopilot.decoupler import (
     CAUSAL,
     DECOUPLERS,
@@ -43,6 +52,7 @@ from autopilot.feedback_linearization import (
     CH_ROLL,
     CH_YAW,
     CH_Z,
+    CHANNEL_COUNT,
     GUARD_CLIPPED,
     GUARD_DAMPED,
     GUARD_NON_FINITE,
@@ -51,6 +61,7 @@ from autopilot.feedback_linearization import (
     linearizing_control,
     new_linearization_workspace,
     nominal_row_scale,
+    output_error,
 )
 from autopilot.frames import yaw_from_rotation_entries
 from autopilot.gains import GAIN_D, GAIN_I, GAIN_P, SEED_CONTROL, ControlGains, ControlSpec, design_gains
@@ -105,10 +116,19 @@ OUT_DET, OUT_FLAGS = OUTPUT.det.start, OUTPUT.flags.start
 AUTOPILOT_OUTPUT_SIZE = OUTPUT.size
 
 
-class AutopilotConfig(NamedTuple):
-    """Everything fixed for a flight: law, decoupler and feed-forward ids, gains, command filter, gait feed-forward,
-    parameters (the autopilot's model of the vehicle)."""
+#: ``--controller`` names: the feedback-linearization law with its decoupler (the seed's), or the baseline cascade
+#: (:mod:`autopilot.cascade`).
+FL = 0
+CASCADE = 1
+CONTROLLERS: dict[str, int] = {"fl": FL, "cascade": CASCADE}
 
+
+class AutopilotConfig(NamedTuple):
+    """Everything fixed for a flight: controller, law, decoupler and feed-forward ids, gains, command filter, gait
+    feed-forward, parameters (the autopilot's model of the vehicle), and the cascade's gains (read only when it
+    flies)."""
+
+    controller: int
     law: int
     decoupler: int
     feedforward_mode: int
@@ -118,6 +138,8 @@ class AutopilotConfig(NamedTuple):
     params: VehicleParameters
     step_s: float
     decoupling_row_scale: np.ndarray  # (4,): see feedback_linearization.nominal_row_scale
+    cascade: CascadeGains
+    allocation_row_scale: np.ndarray  # (4,): see cascade.allocation_row_scale
 
 
 class AutopilotMemory(NamedTuple):
@@ -125,6 +147,8 @@ class AutopilotMemory(NamedTuple):
 
     filter_state: np.ndarray  # (2, 3): command filter of φ and θ, (y, ẏ, ÿ)
     position_integral: np.ndarray  # (2,): ∫ horizontal position error [m·s] (PID only)
+    output_integral: np.ndarray  # (CHANNEL_COUNT,): ∫ (y_d − y) of φ, θ, ψ [rad·s] and Z [m·s] (rejection on only)
+    cascade_integral: np.ndarray  # (CASCADE_INTEGRAL.size,): the cascade's integrators
     last_setpoint: np.ndarray  # (SETPOINT_SIZE,): last valid setpoint
     started: np.ndarray  # (1,): 0 until the first tick initialised the filter
     counters: np.ndarray  # int64 (COUNTERS.size,): see COUNT_*
@@ -140,6 +164,7 @@ class AutopilotWorkspace(NamedTuple):
     filtered: np.ndarray  # (4,)
     trig: np.ndarray  # (2, 4): sin α, cos α
     rotor_accel: np.ndarray  # (4,)
+    cascade: CascadeWorkspace
 
 
 def new_memory(initial_setpoint: np.ndarray) -> AutopilotMemory:
@@ -148,7 +173,13 @@ def new_memory(initial_setpoint: np.ndarray) -> AutopilotMemory:
     if not np.all(np.isfinite(setpoint)):
         raise ValueError(f"initial setpoint must be finite, got {setpoint.tolist()}")
     return AutopilotMemory(
-        np.zeros((2, 3)), np.zeros(2), setpoint, np.zeros(1), np.zeros(COUNTERS.size, dtype=np.int64)
+        np.zeros((2, 3)),
+        np.zeros(2),
+        np.zeros(CHANNEL_COUNT),
+        np.zeros(CASCADE_INTEGRAL.size),
+        setpoint,
+        np.zeros(1),
+        np.zeros(COUNTERS.size, dtype=np.int64),
     )
 
 
@@ -162,6 +193,7 @@ def new_workspace() -> AutopilotWorkspace:
         np.zeros(4),
         np.zeros((2, 4)),
         np.zeros(4),
+        new_cascade_workspace(),
     )
 
 
@@ -216,10 +248,11 @@ def desired_attitude(
     filtered: np.ndarray,
     gait_term: np.ndarray,
     desired: np.ndarray,
-) -> None:
+) -> int:
     """Stage 3b: φ_d, θ_d and three derivatives into ``desired`` columns 0, 1: the command filter (``filter_state``
     (2, 3)) of the conventional command, plus the gait feed-forward when ``modified``, limited to ``max_tilt_rad``
-    (derivatives zeroed and the tick counted when limited). ``filtered`` (4,), ``gait_term`` (2, 4): scratch.
+    (derivatives zeroed and the tick counted when limited). Returns the limited channels as bits (1 << CH_ROLL,
+    1 << CH_PITCH). ``filtered`` (4,), ``gait_term`` (2, 4): scratch.
     (Arrays, not the config and memory tuples, as arguments: numba inlines those at a cost of ~300 ns a tick.)"""
     filter_derivatives(filt, filter_state[CH_ROLL], roll_cmd, filtered)
     for order in range(4):
@@ -232,12 +265,15 @@ def desired_attitude(
         for order in range(4):
             desired[order, CH_ROLL] += gait_term[CH_ROLL, order]
             desired[order, CH_PITCH] += gait_term[CH_PITCH, order]
+    limited = 0
     for axis in range(2):
         if abs(desired[0, axis]) > max_tilt_rad:
             desired[0, axis] = max_tilt_rad if desired[0, axis] > 0.0 else -max_tilt_rad
             for order in range(1, 4):
                 desired[order, axis] = 0.0
             counters[COUNT_TILT_LIMITED] += 1
+            limited |= 1 << axis
+    return limited
 
 
 @inner_stage
@@ -251,6 +287,29 @@ def desired_yaw_and_altitude(setpoint: np.ndarray, desired: np.ndarray) -> None:
     desired[1, CH_Z] = setpoint[SETPOINT_VZ]
     desired[2, CH_Z] = setpoint[SETPOINT_AZ]
     desired[3, CH_Z] = 0.0
+
+
+@inner_stage
+def integrate_output_errors(
+    gains: ControlGains,
+    integral: np.ndarray,
+    desired: np.ndarray,
+    outputs: np.ndarray,
+    flags: int,
+    tilt_limited: int,
+    step_s: float,
+) -> None:
+    """Stage 4c, the output integrals (disturbance rejection): ∫(y_d − y) dt += (y_d − y)·h per channel, bounded by
+    ``gains.output_integral_limit``. Anti-windup by conditional integration: nothing integrates on a tick whose U was
+    clipped or damped, nor roll or pitch while its desired angle is tilt-limited (``tilt_limited`` bits)."""
+    if flags & (GUARD_CLIPPED | GUARD_DAMPED | GUARD_NON_FINITE):
+        return
+    for c in range(CHANNEL_COUNT):
+        if tilt_limited & (1 << c):
+            continue
+        value = integral[c] + output_error(desired, outputs, c) * step_s
+        limit = gains.output_integral_limit[c]
+        integral[c] = min(limit, max(-limit, value))
 
 
 @inner_stage
@@ -282,12 +341,15 @@ def autopilot_step(
     ``time_s``: the gait clock [s]; ``tilt``, ``tilt_rate``: α(t) [rad], α̇(t) [rad/s].
     """
     gains = config.gains
+    accept_setpoint(memory, setpoint)
+    sp = memory.last_setpoint
+    if config.controller == CASCADE:
+        _cascade_step(config, memory, work, nav, sp, tilt, out)
+        return
     filt = config.command_filter
     filter_state = memory.filter_state
     desired = work.desired
     rotor_accel = work.rotor_accel
-    accept_setpoint(memory, setpoint)
-    sp = memory.last_setpoint
     ax, ay = horizontal_acceleration(gains, memory, nav, sp, config.step_s)
     yaw = yaw_from_rotation_entries(nav[NAV_R00], nav[NAV_R10])
     roll_cmd, pitch_cmd = conventional_attitude(ax, ay, yaw, config.params.gravity_m_s2)
@@ -301,7 +363,7 @@ def autopilot_step(
         filter_state[CH_ROLL, 0] = roll_cmd
         filter_state[CH_PITCH, 0] = pitch_cmd
         memory.started[0] = 1.0
-    desired_attitude(
+    tilt_limited = desired_attitude(
         filt,
         config.feedforward,
         preview,
@@ -334,9 +396,14 @@ def autopilot_step(
         config.decoupling_row_scale,
         work.linearization,
         work.outputs,
+        memory.output_integral,
         rotor_accel,
     )
     count_guards(memory.counters, flags)
+    if gains.output_integral_on:
+        integrate_output_errors(
+            gains, memory.output_integral, desired, work.outputs, flags, tilt_limited, config.step_s
+        )
     filter_advance(filt, filter_state[CH_ROLL], roll_cmd)
     filter_advance(filt, filter_state[CH_PITCH], pitch_cmd)
 
@@ -349,6 +416,50 @@ def autopilot_step(
     out[OUT_FLAGS] = flags
 
 
+@inner_stage
+def _cascade_step(
+    config: AutopilotConfig,
+    memory: AutopilotMemory,
+    work: AutopilotWorkspace,
+    nav: np.ndarray,
+    setpoint: np.ndarray,
+    tilt: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The baseline controller's tick (:mod:`autopilot.cascade`) into ``out``, with the same counters."""
+    sin_tilt = work.trig[0]
+    cos_tilt = work.trig[1]
+    for i in range(4):
+        sin_tilt[i] = math.sin(tilt[i])
+        cos_tilt[i] = math.cos(tilt[i])
+    flags, det, tilt_limited = cascade_control(
+        config.cascade,
+        config.gains,
+        config.params,
+        config.allocation_row_scale,
+        nav,
+        setpoint,
+        sin_tilt,
+        cos_tilt,
+        memory.cascade_integral,
+        config.step_s,
+        work.linearization,
+        work.cascade,
+        work.rotor_accel,
+    )
+    count_guards(memory.counters, flags)
+    if tilt_limited:
+        memory.counters[COUNT_TILT_LIMITED] += 1
+    for i in range(4):
+        out[OUT_U1 + i] = work.rotor_accel[i]
+    desired_rpy = work.cascade.desired_rpy
+    out[OUT_DESIRED_ROLL] = desired_rpy[0]
+    out[OUT_DESIRED_PITCH] = desired_rpy[1]
+    out[OUT_DESIRED_YAW] = desired_rpy[2]
+    out[OUT_DET] = det
+    out[OUT_FLAGS] = flags
+
+
 def autopilot_config(
     gait: Gait,
     law: str = "exact",
@@ -357,10 +468,14 @@ def autopilot_config(
     spec: ControlSpec = SEED_CONTROL,
     step_s: float = 1e-3,
     feedforward: str = "preview",
+    controller: str = "fl",
 ) -> AutopilotConfig:
     """Build the fixed part of the autopilot: gains from ``spec`` (python-control), the command filter at ``step_s``,
     and the modified decoupler's feed-forward table for ``gait`` (``feedforward``: ``preview`` or ``causal``, see
-    :mod:`autopilot.decoupler`). Unknown names raise ``ValueError``."""
+    :mod:`autopilot.decoupler`); ``controller``: ``fl`` or ``cascade`` (:data:`CONTROLLERS`; the cascade ignores
+    law, decoupler and feed-forward). Unknown names raise ``ValueError``."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
     if feedforward not in FEEDFORWARDS:
         raise ValueError(f"unknown feed-forward {feedforward!r}; known: {', '.join(FEEDFORWARDS)}")
     if law not in LAWS:
@@ -372,6 +487,7 @@ def autopilot_config(
     params.validate()
     gains = design_gains(spec)
     return AutopilotConfig(
+        CONTROLLERS[controller],
         LAWS[law],
         DECOUPLERS[decoupler],
         FEEDFORWARDS[feedforward],
@@ -381,6 +497,8 @@ def autopilot_config(
         params,
         float(step_s),
         nominal_row_scale(LAWS[law], params),
+        cascade_gains(spec),
+        allocation_row_scale(params),
     )
 
 
@@ -413,9 +531,10 @@ class Autopilot:
         step_s: float = 1e-3,
         initial_setpoint: np.ndarray | None = None,
         feedforward: str = "preview",
+        controller: str = "fl",
     ) -> None:
         self.gait = gait
-        self.config = autopilot_config(gait, law, decoupler, params, spec, step_s, feedforward)
+        self.config = autopilot_config(gait, law, decoupler, params, spec, step_s, feedforward, controller)
         self._gait_table: GaitTable = gait.table()
         self.memory = new_memory(np.zeros(SETPOINT_SIZE) if initial_setpoint is None else initial_setpoint)
         self._work = new_workspace()

@@ -1,7 +1,7 @@
 """Feedback linearization of (φ, θ, ψ, Z), relative degree 3 in U = ϖ̇ (seed eqs. 7–10 corrected, docs/model.md §4).
 
     y⃛ = A(x, α) U + b(x, α, α̇),   U = A⁻¹ (v − b),
-    v = y⃛_d + k₂ (ÿ_d − ÿ) + k₁ (ẏ_d − ẏ) + k₀ (y_d − y)
+    v = y⃛_d + k₂ (ÿ_d − ÿ) + k₁ (ẏ_d − ẏ) + k₀ (y_d − y) [+ k_I ∫(y_d − y) dt with disturbance rejection]
 
 Two laws:
 
@@ -320,6 +320,13 @@ def output_dynamics(
 
 
 @inner_stage
+def output_error(desired: np.ndarray, outputs: np.ndarray, channel: int) -> float:
+    """y_d − y of ``channel`` (the yaw error wrapped to (−π, π]) [rad or m]."""
+    error = desired[0, channel] - outputs[0, channel]
+    return wrap_angle(error) if channel == CH_YAW else error
+
+
+@inner_stage
 def linearizing_control(
     law: int,
     nav: np.ndarray,
@@ -332,11 +339,13 @@ def linearizing_control(
     row_scale: np.ndarray,
     work: LinearizationWorkspace,
     outputs: np.ndarray,
+    integral: np.ndarray,
     rotor_accel: np.ndarray,
 ) -> tuple[int, float]:
     """U [rad/s²] into ``rotor_accel`` (4,) for the desired outputs ``desired`` (4, 4): rows y_d, ẏ_d, ÿ_d, y⃛_d,
-    columns φ, θ, ψ, Z. ``row_scale``: :func:`nominal_row_scale`. Returns (guard flags, signed det of the scaled A:
-    1 at the nominal hover, 0 when singular). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
+    columns φ, θ, ψ, Z. ``row_scale``: :func:`nominal_row_scale`. ``integral`` (4,): ∫(y_d − y) dt per channel
+    [rad·s, m·s], weighted by ``gains.output_integral`` (not read when that is off). Returns (guard flags, signed det
+    of the scaled A: 1 at the nominal hover, 0 when singular). ``outputs`` (4, 4) receives y, ẏ, ÿ, b."""
     output_dynamics(law, nav, sin_tilt, cos_tilt, tilt_rate, params, work, outputs)
     residual = work.vectors[0]
     attitude_gain = gains.attitude
@@ -344,10 +353,14 @@ def linearizing_control(
     for c in range(CHANNEL_COUNT):
         gain = altitude_gain if c == CH_Z else attitude_gain
         k0, k1, k2 = gain[GAIN_K0], gain[GAIN_K1], gain[GAIN_K2]
-        error = desired[0, c] - outputs[0, c]
-        if c == CH_YAW:
-            error = wrap_angle(error)
-        v = desired[3, c] + k2 * (desired[2, c] - outputs[2, c]) + k1 * (desired[1, c] - outputs[1, c]) + k0 * error
+        v = (
+            desired[3, c]
+            + k2 * (desired[2, c] - outputs[2, c])
+            + k1 * (desired[1, c] - outputs[1, c])
+            + k0 * output_error(desired, outputs, c)
+        )
+        if gains.output_integral_on:  # a branch, not + 0·0: with rejection off the sum stays the seed's bit for bit
+            v += gains.output_integral[c] * integral[c]
         residual[c] = v - outputs[3, c]
     # Scale A's rows and the residual by the nominal row norms: the determinant and the damping become unit-free,
     # and a row that vanishes (e.g. the yaw row at α = ±atan(K_m/(L K_f))) stays small instead of being blown up.
@@ -357,26 +370,43 @@ def linearizing_control(
         for j in range(4):
             matrix[rrow, j] *= inverse
         residual[rrow] *= inverse
+    flags, det = guarded_solve(matrix, residual, gains, work)
+    return flags | clipped_rotor_accel(work.vectors[2], gains.max_rotor_accel_rad_s2, rotor_accel), det
+
+
+@inner_stage
+def guarded_solve(
+    matrix: np.ndarray, rhs: np.ndarray, gains: ControlGains, work: LinearizationWorkspace
+) -> tuple[int, float]:
+    """The guard of every rotor allocation: solve the row-scaled ``matrix`` (4, 4) · x = ``rhs`` (4,) into
+    ``work.vectors[2]``, with damped least squares below ``gains.singular_threshold`` of |det|. Returns (GUARD_DAMPED
+    or 0, det of ``matrix``). Scratch: ``work.normal``, ``work.vectors[1]``, ``work.solve``."""
     solution = work.vectors[2]
-    det = solve4(matrix, residual, work.solve, solution)
+    det = solve4(matrix, rhs, work.solve, solution)
+    if abs(det) >= gains.singular_threshold:
+        return 0, det
+    ratio = abs(det) / gains.singular_threshold
+    damping = gains.singular_damping * gains.singular_damping * (1.0 - ratio * ratio)
+    normal_rhs = work.vectors[1]
+    for i in range(4):
+        value = 0.0
+        for j in range(4):
+            value += matrix[j, i] * rhs[j]
+            total = 0.0
+            for k in range(4):
+                total += matrix[k, i] * matrix[k, j]
+            work.normal[i, j] = total
+        work.normal[i, i] += damping
+        normal_rhs[i] = value
+    solve4(work.normal, normal_rhs, work.solve, solution)
+    return GUARD_DAMPED, det
+
+
+@inner_stage
+def clipped_rotor_accel(solution: np.ndarray, limit: float, rotor_accel: np.ndarray) -> int:
+    """U = ``solution`` (4,) clipped to ±``limit`` [rad/s²] into ``rotor_accel``; a non-finite entry becomes 0.
+    Returns GUARD_CLIPPED | GUARD_NON_FINITE as they happened."""
     flags = 0
-    if not (abs(det) >= gains.singular_threshold):
-        ratio = abs(det) / gains.singular_threshold
-        damping = gains.singular_damping * gains.singular_damping * (1.0 - ratio * ratio)
-        rhs = work.vectors[1]
-        for i in range(4):
-            value = 0.0
-            for j in range(4):
-                value += matrix[j, i] * residual[j]
-                total = 0.0
-                for k in range(4):
-                    total += matrix[k, i] * matrix[k, j]
-                work.normal[i, j] = total
-            work.normal[i, i] += damping
-            rhs[i] = value
-        solve4(work.normal, rhs, work.solve, solution)
-        flags |= GUARD_DAMPED
-    limit = gains.max_rotor_accel_rad_s2
     for i in range(4):
         u = solution[i]
         if not math.isfinite(u):
@@ -390,7 +420,7 @@ def linearizing_control(
             flags |= GUARD_CLIPPED
         else:
             rotor_accel[i] = u
-    return flags, det
+    return flags
 
 
 def decoupling_matrix(law: int, nav: np.ndarray, tilt_rad: np.ndarray, params: VehicleParameters) -> np.ndarray:

@@ -25,8 +25,9 @@ class ControlSpec(NamedTuple):
     """Closed-loop specifications of the autopilot; :func:`design_gains` turns them into gains.
 
     Poles are closed-loop pole locations [rad/s] (real parts negative). The attitude and altitude channels are triple
-    integrators (relative degree 3, jerk-level virtual input); the horizontal position loop is a double integrator
-    closed through the attitude (PD: two poles; PID: three).
+    integrators (relative degree 3, jerk-level virtual input): three poles, or four with an integral of the output
+    error (disturbance rejection, docs/control.md); the horizontal position loop is a double integrator closed
+    through the attitude (PD: two poles; PID: three).
     """
 
     attitude_poles_rad_s: tuple[float, ...] = (-10.0, -12.0, -14.0)
@@ -45,28 +46,76 @@ class ControlSpec(NamedTuple):
     singular_threshold: float = 0.02
     #: Damping λ of the damped least-squares inverse at an exactly singular A (row-normalised units).
     singular_damping: float = 0.05
+    #: The largest constant angular acceleration [rad/s²] and vertical acceleration [m/s²] the output integrals may
+    #: cancel (their anti-windup bound; used only with four poles).
+    max_integral_angular_accel_rad_s2: float = 50.0
+    max_integral_vertical_accel_m_s2: float = 4.0
 
 
 SEED_CONTROL = ControlSpec()
+#: The PID position loop's poles: the PD's two and a slower one for the integral.
+PID_POSITION_POLES_RAD_S = (-1.0, -1.5, -2.0)
 #: The horizontal position loop: ``pd`` (the default, as the seed's experiments) or ``pid`` (our option: an integral
 #: that removes the steady offset a constant force leaves, e.g. wind drag or a centre-of-gravity offset).
 POSITION_LOOPS: dict[str, ControlSpec] = {
     "pd": SEED_CONTROL,
-    "pid": SEED_CONTROL._replace(position_poles_rad_s=(-1.0, -1.5, -2.0)),
+    "pid": SEED_CONTROL._replace(position_poles_rad_s=PID_POSITION_POLES_RAD_S),
 }
+#: The integral poles added to the attitude and altitude chains with disturbance rejection on [rad/s]: below the
+#: chains' own poles (−10…−14, −6…−10) and above the position loop's (−1…−2), docs/control.md.
+ATTITUDE_INTEGRAL_POLE_RAD_S = -4.0
+ALTITUDE_INTEGRAL_POLE_RAD_S = -3.0
+#: ``--disturbance-rejection`` values: off (the seed's law, bit for bit) or on.
+DISTURBANCE_REJECTION = ("off", "on")
+
+
+def with_disturbance_rejection(spec: ControlSpec) -> ControlSpec:
+    """``spec`` with an integral on every output channel (a fourth pole on the attitude and altitude chains) and on the
+    horizontal position (the PID loop's third pole), unless it already has them."""
+    attitude = spec.attitude_poles_rad_s
+    altitude = spec.altitude_poles_rad_s
+    position = spec.position_poles_rad_s
+    return spec._replace(
+        attitude_poles_rad_s=attitude if len(attitude) == 4 else (*attitude, ATTITUDE_INTEGRAL_POLE_RAD_S),
+        altitude_poles_rad_s=altitude if len(altitude) == 4 else (*altitude, ALTITUDE_INTEGRAL_POLE_RAD_S),
+        position_poles_rad_s=position if len(position) == 3 else PID_POSITION_POLES_RAD_S,
+    )
+
+
+def control_spec(position_loop: str = "pd", disturbance_rejection: str | bool = "off") -> ControlSpec:
+    """The spec of a named position loop (:data:`POSITION_LOOPS`) with disturbance rejection ``off`` or ``on``
+    (:data:`DISTURBANCE_REJECTION`, or a bool); unknown names raise ``ValueError``."""
+    if position_loop not in POSITION_LOOPS:
+        raise ValueError(f"unknown position loop {position_loop!r}; known: {', '.join(POSITION_LOOPS)}")
+    rejection = rejection_enabled(disturbance_rejection)
+    spec = POSITION_LOOPS[position_loop]
+    return with_disturbance_rejection(spec) if rejection else spec
+
+
+def rejection_enabled(value: str | bool) -> bool:
+    """``"on"``/``"off"`` (or a bool) as a bool; anything else raises ``ValueError`` naming the known values."""
+    if isinstance(value, bool):
+        return value
+    if value not in DISTURBANCE_REJECTION:
+        raise ValueError(f"unknown disturbance rejection {value!r}; known: {', '.join(DISTURBANCE_REJECTION)}")
+    return value == "on"
 
 
 class ControlGains(NamedTuple):
     """Feedback gains per channel, lowest derivative first.
 
-    ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e for φ, θ, ψ; ``altitude``: the same for Z
-    (``OUTPUT_GAIN``); ``position``: (k_i, k_p, k_d) of the horizontal acceleration command (``POSITION_GAIN``; k_i
-    = 0 for the PD loop, ``position_integral`` False);
-    plus the limits and guard settings of the :class:`ControlSpec` they came from.
+    ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e + k_I ∫e for φ, θ, ψ; ``altitude``: the same for Z
+    (``OUTPUT_GAIN``); ``output_integral``: k_I per channel (columns of ``CHANNEL``; zeros without disturbance
+    rejection, ``output_integral_on`` False) and ``output_integral_limit``: the bound on each |∫e| [rad·s, m·s];
+    ``position``: (k_i, k_p, k_d) of the horizontal acceleration command (``POSITION_GAIN``; k_i = 0 for the PD loop,
+    ``position_integral`` False); plus the limits and guard settings of the :class:`ControlSpec` they came from.
     """
 
     attitude: np.ndarray
     altitude: np.ndarray
+    output_integral: np.ndarray
+    output_integral_limit: np.ndarray
+    output_integral_on: bool
     position: np.ndarray
     position_integral: bool
     command_filter_bandwidth_rad_s: float
@@ -107,10 +156,23 @@ def _position_gains(chain: np.ndarray) -> np.ndarray:
     return out
 
 
+def _output_chain(poles: Sequence[float]) -> tuple[np.ndarray, float]:
+    """(k₀, k₁, k₂) and k_I of a triple-integrator channel: 3 poles place the chain (k_I = 0), 4 place the chain
+    augmented with ∫e (state ∫e, e, ė, ë)."""
+    chain = place_chain(poles)
+    if chain.size == 3:
+        return chain, 0.0
+    return chain[1:], float(chain[0])
+
+
 def design_gains(spec: ControlSpec) -> ControlGains:
     """Gains meeting ``spec``: pole placement (python-control's Ackermann formula) on each chain of integrators."""
-    if len(spec.attitude_poles_rad_s) != 3 or len(spec.altitude_poles_rad_s) != 3:
-        raise ValueError("attitude and altitude channels are triple integrators: give exactly 3 poles each")
+    if len(spec.attitude_poles_rad_s) not in (3, 4) or len(spec.altitude_poles_rad_s) not in (3, 4):
+        raise ValueError(
+            "attitude and altitude channels are triple integrators: give 3 poles each (4 with the output integral)"
+        )
+    if len(spec.attitude_poles_rad_s) != len(spec.altitude_poles_rad_s):
+        raise ValueError("give the attitude and altitude chains the same number of poles (both with or without ∫e)")
     if len(spec.position_poles_rad_s) not in (2, 3):
         raise ValueError("the position loop takes 2 poles (PD) or 3 poles (PID)")
     for name in (
@@ -120,13 +182,26 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         "max_rotor_accel_rad_s2",
         "singular_threshold",
         "singular_damping",
+        "max_integral_angular_accel_rad_s2",
+        "max_integral_vertical_accel_m_s2",
     ):
         value = getattr(spec, name)
         if not (np.isfinite(value) and value > 0.0):
             raise ValueError(f"control spec {name} must be finite and > 0, got {value!r}")
+    attitude, attitude_ki = _output_chain(spec.attitude_poles_rad_s)
+    altitude, altitude_ki = _output_chain(spec.altitude_poles_rad_s)
+    integral = np.array([attitude_ki, attitude_ki, attitude_ki, altitude_ki])
+    # At rest under a constant disturbance d (in ÿ), the integral settles where k_I ∫e = k₂ d: bound ∫e there.
+    limit = np.zeros(4)
+    if attitude_ki > 0.0:
+        limit[:3] = attitude[GAIN_K2] * spec.max_integral_angular_accel_rad_s2 / attitude_ki
+        limit[3] = altitude[GAIN_K2] * spec.max_integral_vertical_accel_m_s2 / altitude_ki
     return ControlGains(
-        attitude=place_chain(spec.attitude_poles_rad_s),
-        altitude=place_chain(spec.altitude_poles_rad_s),
+        attitude=attitude,
+        altitude=altitude,
+        output_integral=integral,
+        output_integral_limit=limit,
+        output_integral_on=attitude_ki > 0.0,
         position=_position_gains(place_chain(spec.position_poles_rad_s)),
         position_integral=len(spec.position_poles_rad_s) == 3,
         command_filter_bandwidth_rad_s=float(spec.command_filter_bandwidth_rad_s),

@@ -685,6 +685,7 @@ def fly(
     sensors: SensorConfig | None = None,
     estimator: EstimatorConfig | None = None,
     sensor_seed: int = 0,
+    controller: str = "fl",
 ) -> Flight:
     """Fly ``gait`` along ``reference`` (hover, rectilinear, circle) for ``duration_s`` [s] in process.
 
@@ -696,7 +697,9 @@ def fly(
     reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
     ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed``
     seeds their noise, the turn-on biases and the
-    filter's initial error, drawn from its initial covariance).
+    filter's initial error, drawn from its initial covariance). ``controller``: ``fl`` (the feedback linearization,
+    the seed's) or ``cascade`` (the baseline, :mod:`autopilot.cascade`); ``spec`` carries disturbance rejection
+    (:func:`autopilot.gains.control_spec`).
     """
     _check_flight_arguments(start, duration_s, log_rate_hz, method)
     source = NavSource.parse(nav)
@@ -712,7 +715,9 @@ def fly(
         step_s,
         np.array(STAGE_FRACTIONS[method_id]),
         gait.table(),
-        autopilot_config(gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s, feedforward),
+        autopilot_config(
+            gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s, feedforward, controller
+        ),
         options,
         params,
         ready.config,
