@@ -12,10 +12,17 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from autopilot.battery import BatterySettings
+from autopilot.controller import CONTROLLERS
 from autopilot.decoupler import DECOUPLERS
 from autopilot.feedback_linearization import LAWS
 from autopilot.fence import FenceSettings, FenceType
-from autopilot.gains import SEED_CONTROL, ControlSpec
+from autopilot.gains import (
+    ALTITUDE_INTEGRAL_POLE_RAD_S,
+    ATTITUDE_INTEGRAL_POLE_RAD_S,
+    PID_POSITION_POLES_RAD_S,
+    SEED_CONTROL,
+    ControlSpec,
+)
 from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
 from autopilot.modes import GcsFailsafe, ModeLogic
@@ -42,6 +49,7 @@ class ParameterDefinition:
 _SPEC = SEED_CONTROL
 _LAW_NAMES = {i: n for n, i in LAWS.items()}
 _DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
+_CONTROLLER_NAMES = {i: n for n, i in CONTROLLERS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
         "GAIT_TYPE",
@@ -72,6 +80,52 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         len(LAWS) - 1,
         True,
         "feedback linearization law: " + ", ".join(f"{i} {n}" for n, i in LAWS.items()),
+        True,
+    ),
+    ParameterDefinition(
+        "CTRL_TYPE",
+        CONTROLLERS["fl"],
+        0,
+        len(CONTROLLERS) - 1,
+        True,
+        "controller: " + ", ".join(f"{i} {n}" for n, i in CONTROLLERS.items()) + " (the baseline, docs/control.md)",
+        True,
+    ),
+    ParameterDefinition(
+        "DIST_REJ",
+        1,
+        0,
+        1,
+        True,
+        "disturbance rejection: 1 integrals on every output channel and the horizontal position (ATT_POLE_I, "
+        "ALT_POLE_I, POS_POLE_I), 0 the seed's law without them",
+        True,
+    ),
+    ParameterDefinition(
+        "ATT_POLE_I",
+        ATTITUDE_INTEGRAL_POLE_RAD_S,
+        -200.0,
+        -0.1,
+        False,
+        "attitude integral pole [rad/s] (DIST_REJ 1)",
+        True,
+    ),
+    ParameterDefinition(
+        "ALT_POLE_I",
+        ALTITUDE_INTEGRAL_POLE_RAD_S,
+        -200.0,
+        -0.1,
+        False,
+        "altitude integral pole [rad/s] (DIST_REJ 1)",
+        True,
+    ),
+    ParameterDefinition(
+        "POS_POLE_I",
+        PID_POSITION_POLES_RAD_S[0],
+        -50.0,
+        -0.05,
+        False,
+        "horizontal position integral pole [rad/s] (DIST_REJ 1)",
         True,
     ),
     *(
@@ -320,6 +374,7 @@ class Configuration:
     decoupler: str
     spec: ControlSpec
     params: VehicleParameters
+    controller: str = "fl"
 
 
 def build_configuration(values: dict[str, float]) -> Configuration:
@@ -335,10 +390,13 @@ def build_configuration(values: dict[str, float]) -> Configuration:
             scale = flying_scale(gait, params)
         except ValueError as error:
             raise ParameterError(str(error)) from None
+    rejection = bool(v["DIST_REJ"])
     spec = ControlSpec(
-        attitude_poles_rad_s=(v["ATT_POLE1"], v["ATT_POLE2"], v["ATT_POLE3"]),
-        altitude_poles_rad_s=(v["ALT_POLE1"], v["ALT_POLE2"], v["ALT_POLE3"]),
-        position_poles_rad_s=(v["POS_POLE1"], v["POS_POLE2"]),
+        attitude_poles_rad_s=(v["ATT_POLE1"], v["ATT_POLE2"], v["ATT_POLE3"])
+        + ((v["ATT_POLE_I"],) if rejection else ()),
+        altitude_poles_rad_s=(v["ALT_POLE1"], v["ALT_POLE2"], v["ALT_POLE3"])
+        + ((v["ALT_POLE_I"],) if rejection else ()),
+        position_poles_rad_s=((v["POS_POLE_I"],) if rejection else ()) + (v["POS_POLE1"], v["POS_POLE2"]),
         command_filter_bandwidth_rad_s=v["CMD_FILT_BW"],
         max_tilt_rad=v["MAX_TILT"],
         # ANGLE_MAX bounds what the position loop may ask for too (ArduPilot's lean limit)
@@ -352,7 +410,12 @@ def build_configuration(values: dict[str, float]) -> Configuration:
     if v["IDLE_SPEED"] <= v["ROT_SPD_MIN"]:
         raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
     return Configuration(
-        gait.with_scale(scale), _LAW_NAMES[int(v["FL_LAW"])], _DECOUPLER_NAMES[int(v["DECOUPLER"])], spec, params
+        gait.with_scale(scale),
+        _LAW_NAMES[int(v["FL_LAW"])],
+        _DECOUPLER_NAMES[int(v["DECOUPLER"])],
+        spec,
+        params,
+        _CONTROLLER_NAMES[int(v["CTRL_TYPE"])],
     )
 
 

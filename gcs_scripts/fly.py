@@ -23,8 +23,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import frames
+from autopilot.controller import CONTROLLERS
 from autopilot.decoupler import DECOUPLERS
 from autopilot.feedback_linearization import LAWS
+from autopilot.gains import DISTURBANCE_REJECTION
 from autopilot.metrics import tracking_metrics
 from autopilot.modes import Mode
 from autopilot.parameter_table import GAIT_TYPES
@@ -34,6 +36,7 @@ from gcs_scripts.sampler import TelemetrySampler
 from gcs_scripts.vehicle_link import MAV, Interrupted, LinkError, VehicleLink, flight_streams
 from sitl.lifecycle import EXIT_SIGNALLED, ChildProcess, SignalDeadline
 
+_CONTROLLER_NAMES = {number: name for name, number in CONTROLLERS.items()}
 VEHICLE_READY = "sitl-tiltrotor ready"  # the vehicle's readiness line (sitl.mavlink.cli.READY)
 READY_PROGRESS_INTERVAL_S = 10.0  # wall time between two lines while waiting for a spawned vehicle
 STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM, gcs-fly and its vehicle are gone within this [wall s]
@@ -274,6 +277,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=int, default=0, help="gait scale n (0: the analysis picks it)")
     parser.add_argument("--decoupler", choices=tuple(DECOUPLERS), default="modified")
     parser.add_argument("--law", choices=tuple(LAWS), default="exact")
+    parser.add_argument(
+        "--disturbance-rejection",
+        choices=DISTURBANCE_REJECTION,
+        default=None,
+        help="set the vehicle's DIST_REJ (default: leave it; the vehicle's own default is on)",
+    )
+    parser.add_argument(
+        "--controller",
+        choices=tuple(CONTROLLERS),
+        default=None,
+        help="set the vehicle's CTRL_TYPE: fl or the baseline cascade (default: leave it; the vehicle's is fl)",
+    )
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
     parser.add_argument(
@@ -366,6 +381,13 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
         vehicle.set_param("GAIT_SCALE", args.scale)
         vehicle.set_param("DECOUPLER", DECOUPLERS[args.decoupler])
         vehicle.set_param("FL_LAW", LAWS[args.law])
+        if args.disturbance_rejection is not None:
+            vehicle.set_param("DIST_REJ", DISTURBANCE_REJECTION.index(args.disturbance_rejection))
+        if args.controller is not None:
+            vehicle.set_param("CTRL_TYPE", CONTROLLERS[args.controller])
+        rejection = DISTURBANCE_REJECTION[int(vehicle.get_param("DIST_REJ"))]
+        controller = _CONTROLLER_NAMES[int(vehicle.get_param("CTRL_TYPE"))]
+        _say(f"the vehicle flies the {controller} controller with disturbance rejection {rejection}")
         reference = (
             Reference.named(args.reference, (0.0, 0.0, args.altitude))
             if args.start is None
@@ -383,6 +405,8 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
                 "period_s": args.period,
                 "decoupler": args.decoupler,
                 "law": args.law,
+                "controller": controller,
+                "disturbance_rejection": rejection,
                 "duration_s": args.duration,
             }
         )

@@ -237,6 +237,11 @@ class VehicleLink:
         self.link.mav.param_set_send(self.link.target_system, 0, name.encode(), float(value), MAV.MAV_PARAM_TYPE_REAL32)
         return self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}")
 
+    def get_param(self, name: str) -> float:
+        """PARAM_REQUEST_READ by name and the vehicle's PARAM_VALUE; :class:`LinkError` if none comes."""
+        self.link.mav.param_request_read_send(self.link.target_system, 0, name.encode(), -1)
+        return float(self.wait("PARAM_VALUE", lambda m: m.param_id == name, 10.0, f"PARAM_VALUE {name}").param_value)
+
     def set_param(self, name: str, value: float) -> None:
         """PARAM_SET and check the echo; :class:`LinkError` if refused."""
         echo = self.param_echo(name, value)

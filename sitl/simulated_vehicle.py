@@ -135,6 +135,7 @@ class SimulatedVehicle:
             self.world.autopilot_parameters(configuration.params),
             configuration.spec,
             self.step_s,
+            controller=configuration.controller,
         )
         self._setup = LoopSetup(
             ODE3,

@@ -22,7 +22,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from autopilot.gains import POSITION_LOOPS
+from autopilot.controller import CONTROLLERS
+from autopilot.gains import control_spec
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
 from sitl.offline.claims import DIVERGED_M
@@ -54,6 +55,8 @@ class Case:
     plant_gyro: bool = True
     position_loop: str = "pd"
     nav: str = "truth"
+    disturbance_rejection: str = "off"
+    controller: str = "fl"
 
 
 @dataclass(frozen=True)
@@ -91,12 +94,16 @@ def paper_cases(
     plant_gyro: bool = True,
     position_loop: str = "pd",
     nav: str = "truth",
+    disturbance_rejection: str = "off",
+    controller: str = "fl",
 ) -> list[Case]:
-    """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward`` and the
-    ``position_loop`` (:data:`autopilot.gains.POSITION_LOOPS`)."""
+    """Every case of the grid, in a fixed order, in ``world`` (a profile name or file) with ``feedforward``, the
+    ``position_loop`` (:data:`autopilot.gains.POSITION_LOOPS`), ``disturbance_rejection`` (off, on) and the
+    ``controller`` (fl, cascade)."""
     load_world(world)  # refuse a bad profile before any flight
-    if position_loop not in POSITION_LOOPS:
-        raise ValueError(f"unknown position loop {position_loop!r}; known: {', '.join(POSITION_LOOPS)}")
+    control_spec(position_loop, disturbance_rejection)  # refuse unknown names before any flight
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
     scales = {g: required_scale(g, policy) for g in gaits}
     return [
         Case(
@@ -112,6 +119,8 @@ def paper_cases(
             plant_gyro,
             position_loop,
             nav,
+            disturbance_rejection,
+            controller,
         )
         for law in PAPER_LAWS
         for reference in PAPER_REFERENCES
@@ -132,12 +141,13 @@ def fly_case(case: Case) -> CaseResult:
         case.law,
         case.decoupler,
         case.duration_s,
-        spec=POSITION_LOOPS[case.position_loop],
+        spec=control_spec(case.position_loop, case.disturbance_rejection),
         log_rate_hz=100.0,
         gyroscopic=case.plant_gyro,
         world=_world(case.world),
         feedforward=case.feedforward,
         nav=case.nav,
+        controller=case.controller,
     )
     effort = flight.effort()
     return CaseResult(

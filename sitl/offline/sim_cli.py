@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.controller import CONTROLLERS
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.frames import euler_from_rotation
-from autopilot.gains import POSITION_LOOPS
+from autopilot.gains import DISTURBANCE_REJECTION, POSITION_LOOPS, control_spec
 from autopilot.gaits import GaitError, load_gait
 from autopilot.references import REFERENCES
 from autopilot.singularity import flying_scale
@@ -152,6 +153,20 @@ def _world_arguments(command: argparse.ArgumentParser) -> None:
         default="pd",
         help="horizontal position loop: pd, or pid (adds an integral: removes steady offsets; default pd)",
     )
+    command.add_argument(
+        "--disturbance-rejection",
+        choices=DISTURBANCE_REJECTION,
+        default="off",
+        help="integrals on every output channel and the horizontal position (docs/control.md); off is the seed's "
+        "law (default off)",
+    )
+    command.add_argument(
+        "--controller",
+        choices=tuple(CONTROLLERS),
+        default="fl",
+        help="fl: feedback linearization with the decoupler (the seed's); cascade: the baseline multirotor "
+        "controller (docs/control.md; default fl)",
+    )
 
 
 def _scale(text: str) -> int | str:
@@ -181,12 +196,13 @@ def _fly(args: argparse.Namespace) -> int:
         args.duration,
         args.start,
         params,
-        POSITION_LOOPS[args.position_loop],
+        control_spec(args.position_loop, args.disturbance_rejection),
         log_rate_hz=1000.0 if args.rrd is not None else 100.0,
         gyroscopic=args.plant_gyro == "on",
         world=world,
         feedforward=args.feedforward,
         nav=args.nav,
+        controller=args.controller,
     )
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight
@@ -212,6 +228,8 @@ def _fly(args: argparse.Namespace) -> int:
         "feedforward": args.feedforward,
         "plant_gyro": args.plant_gyro == "on",
         "position_loop": args.position_loop,
+        "disturbance_rejection": args.disturbance_rejection,
+        "controller": args.controller,
         "nav": args.nav,
         **dataclasses.asdict(flight.outcome()),
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
@@ -231,8 +249,14 @@ def _fly(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         print(
-            f"{gait.label}, {args.reference}, {args.decoupler} decoupler ({args.feedforward} feed-forward), "
-            f"{args.law} law, {args.duration:g} s from the {args.start} start, world {world.name}"
+            f"{gait.label}, {args.reference}, "
+            + (
+                "cascade controller"
+                if args.controller == "cascade"
+                else f"{args.decoupler} decoupler ({args.feedforward} feed-forward), {args.law} law"
+            )
+            + f", disturbance rejection {args.disturbance_rejection}, {args.duration:g} s from the {args.start} "
+            f"start, world {world.name}"
         )
         print(
             f"  sup error {flight.metrics.sup_error_m:.6g} m, rms {flight.metrics.rms_error_m:.6g} m "
@@ -263,6 +287,8 @@ def _paper(args: argparse.Namespace) -> int:
         plant_gyro=args.plant_gyro == "on",
         position_loop=args.position_loop,
         nav=args.nav,
+        disturbance_rejection=args.disturbance_rejection,
+        controller=args.controller,
     )
     results, wall_s = timed_grid(cases, args.workers)
     written = write_outputs(results, wall_s, args.scales, args.json, args.figures)

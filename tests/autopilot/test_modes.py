@@ -142,7 +142,17 @@ def test_parameter_table() -> None:
     configuration = build_configuration(values)
     assert configuration.gait.name == "walk" and configuration.gait.scale == 3
     assert configuration.law == "exact" and configuration.decoupler == "modified"
-    assert configuration.spec.attitude_poles_rad_s == (-10.0, -12.0, -14.0)
+    # The vehicle flies with disturbance rejection on, as firmware would: a fourth (integral) pole on each chain.
+    assert configuration.spec.attitude_poles_rad_s == (-10.0, -12.0, -14.0, -4.0)
+    assert configuration.spec.altitude_poles_rad_s == (-6.0, -8.0, -10.0, -3.0)
+    assert configuration.spec.position_poles_rad_s == (-1.0, -1.5, -2.0)
+    assert configuration.controller == "fl"
+    seed_law = build_configuration({**values, "DIST_REJ": 0, "CTRL_TYPE": 1})
+    assert seed_law.spec.attitude_poles_rad_s == (-10.0, -12.0, -14.0) and seed_law.spec.position_poles_rad_s == (
+        -1.5,
+        -2.0,
+    )
+    assert seed_law.controller == "cascade"
     assert build_configuration({**values, "GAIT_TYPE": 0, "FL_LAW": 0}).gait.name == "trot"
     for name, value, reason in [
         ("NOPE", 1.0, "unknown parameter"),

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.gains import control_spec
 from autopilot.gaits import load_gait
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY
 from sitl.closed_loop import fly
@@ -64,7 +65,12 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
-    in_process = fly(load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0)
+    # The vehicle flies with disturbance rejection on (its default, DIST_REJ 1), and says so.
+    assert result["disturbance_rejection"] == "on" and result["controller"] == "fl"
+    assert "flies the fl controller with disturbance rejection on" in run.stderr
+    in_process = fly(
+        load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0, spec=control_spec("pd", "on")
+    )
     print(f"sup error over MAVLink {result['sup_error_m']:.6f} m, in process {in_process.metrics.sup_error_m:.6f} m")
     assert result["sup_error_m"] == pytest.approx(in_process.metrics.sup_error_m, rel=0.05)
     # Never faster than asked beyond the pacing's catch-up; how close to 5x a loaded machine gets is the benchmarks'.

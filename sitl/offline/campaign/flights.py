@@ -12,7 +12,7 @@ import socket
 import time
 from typing import Any
 
-from autopilot.gains import POSITION_LOOPS
+from autopilot.gains import control_spec
 from sitl.offline.campaign.spec import COUNTS, PlannedFlight
 
 STATUS_OK = "ok"
@@ -48,11 +48,12 @@ def fly_planned(flight: PlannedFlight, metrics: tuple[str, ...]) -> dict[str, An
             cell.law,
             cell.decoupler,
             flight.duration_s,
-            spec=POSITION_LOOPS[cell.position_loop],
+            spec=control_spec(cell.position_loop, cell.disturbance_rejection),
             log_rate_hz=100.0,
             world=flight.draw.world(flight.world),
             feedforward=cell.feedforward,
             nav=cell.nav,
+            controller=cell.controller,
             sensor_seed=flight.draw.sensor_seed or 0,
         )
         outcome = dataclasses.asdict(result.outcome())

@@ -28,9 +28,10 @@ import numpy as np
 from scipy.stats import norm, qmc
 
 from autopilot.checks import number
+from autopilot.controller import CONTROLLERS
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
-from autopilot.gains import POSITION_LOOPS
+from autopilot.gains import DISTURBANCE_REJECTION, POSITION_LOOPS
 from autopilot.gaits import Gait, GaitError, load_gait
 from autopilot.references import REFERENCES
 from autopilot.singularity import flying_scale
@@ -73,6 +74,8 @@ class Cell:
     world: str
     nav: str
     position_loop: str
+    disturbance_rejection: str = "off"
+    controller: str = "fl"
 
 
 #: A row's factor columns: the fields of a cell, in its order.
@@ -96,7 +99,12 @@ FACTOR_DEFAULTS: dict[str, Any] = {
     "world": "ideal",
     "nav": "truth",
     "position_loop": "pd",
+    "disturbance_rejection": "off",
+    "controller": "fl",
 }
+#: Factors added after campaigns were stored: a spec that leaves them at their default hashes as it did before them
+#: (so that its stored flights resume).
+LATER_FACTORS = ("disturbance_rejection", "controller")
 _FACTOR_CHOICES: dict[str, tuple[str, ...]] = {
     "decoupler": tuple(DECOUPLERS),
     "law": tuple(LAWS),
@@ -104,6 +112,8 @@ _FACTOR_CHOICES: dict[str, tuple[str, ...]] = {
     "reference": tuple(r for r in REFERENCES),
     "nav": NAV_SOURCES,
     "position_loop": tuple(POSITION_LOOPS),
+    "disturbance_rejection": DISTURBANCE_REJECTION,
+    "controller": tuple(CONTROLLERS),
 }
 
 
@@ -249,7 +259,11 @@ class CampaignSpec:
         """16 hex digits of SHA-256 over the parsed spec and the content of every gait and world it names."""
         canonical = {
             "campaign": [self.name, self.duration_s, self.draws, self.sampler, self.seed, list(self.metrics)],
-            "factors": {k: list(v) for k, v in self.factors.items()},
+            "factors": {
+                k: list(v)
+                for k, v in self.factors.items()
+                if not (k in LATER_FACTORS and tuple(v) == (FACTOR_DEFAULTS[k],))
+            },
             "random": {k: dataclasses.asdict(v) for k, v in self.random.items()},
             "gaits": {k: _content(dataclasses.asdict(g)) for k, g in self.gaits.items()},
             "worlds": {k: _content(dataclasses.asdict(w)) for k, w in self.worlds.items()},
@@ -306,6 +320,8 @@ class CampaignSpec:
                     chosen["world"],
                     chosen["nav"],
                     chosen["position_loop"],
+                    chosen["disturbance_rejection"],
+                    chosen["controller"],
                 )
             )
         return cells

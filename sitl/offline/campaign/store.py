@@ -24,7 +24,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from sitl.offline.campaign.spec import COUNTS, VARIABLES, CampaignSpec
+from sitl.offline.campaign.spec import COUNTS, FACTOR_DEFAULTS, LATER_FACTORS, VARIABLES, CampaignSpec
 
 MANIFEST = "campaign.json"
 SPEC_COPY = "spec.toml"
@@ -53,6 +53,8 @@ def row_schema(spec: CampaignSpec) -> pa.Schema:
         ("world", _STRING),
         ("nav", _STRING),
         ("position_loop", _STRING),
+        ("disturbance_rejection", _STRING),
+        ("controller", _STRING),
         ("duration_s", pa.float64()),
     ]
     columns += [
@@ -174,9 +176,20 @@ def read_rows(root: Path) -> pa.Table:
     if not (root / MANIFEST).exists() or not folder.is_dir():
         raise StoreError(f"{root}: not a campaign folder (no {MANIFEST} and {FLIGHTS}/)")
     recover(root)
-    if not _parts(root):
+    parts = _parts(root)
+    if not parts:
         raise StoreError(f"{root}: no flights stored yet")
-    return pq.read_table(folder).sort_by("flight_id")
+    return pa.concat_tables([_with_later_factors(pq.read_table(p)) for p in parts], promote_options="default").sort_by(
+        "flight_id"
+    )
+
+
+def _with_later_factors(table: pa.Table) -> pa.Table:
+    """Rows stored before a factor existed flew its default: the column added with that value."""
+    for name in LATER_FACTORS:
+        if name not in table.column_names:
+            table = table.append_column(pa.field(name, _STRING), pa.array([FACTOR_DEFAULTS[name]] * table.num_rows))
+    return table
 
 
 def read_manifest(root: Path) -> dict[str, Any]:
