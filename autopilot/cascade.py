@@ -35,6 +35,7 @@ from autopilot.feedback_linearization import (
     LinearizationWorkspace,
     clipped_rotor_accel,
     guarded_solve,
+    rotor_speed_limited,
 )
 from autopilot.frames import euler_from_rotation_entries
 from autopilot.gains import ControlGains, ControlSpec
@@ -136,11 +137,13 @@ def _velocity_command(
     nav: np.ndarray,
     setpoint: np.ndarray,
     integral: np.ndarray,
+    frozen: bool,
     step_s: float,
     accel: np.ndarray,
 ) -> None:
     """Position P → velocity PI → desired world acceleration [m/s²] into ``accel`` (3,), the horizontal part limited
-    to ``max_horizontal_accel_m_s2`` (its integrals frozen while limited); the integrals bounded."""
+    to ``max_horizontal_accel_m_s2`` (its integrals frozen while limited, all of them while ``frozen``: a rotor at a
+    speed limit); the integrals bounded."""
     ex = ey = ez = 0.0
     for axis in range(3):
         vertical = axis == 2
@@ -163,6 +166,8 @@ def _velocity_command(
         accel[0] *= limit / norm
         accel[1] *= limit / norm
     bound = gains.velocity_integral_limit_m_s
+    if frozen:
+        return
     if gains.velocity_i > 0.0 and horizontal_free:
         integral[CI_VELOCITY] = min(bound, max(-bound, integral[CI_VELOCITY] + ex * step_s))
         integral[CI_VELOCITY + 1] = min(bound, max(-bound, integral[CI_VELOCITY + 1] + ey * step_s))
@@ -304,7 +309,8 @@ def cascade_control(
     rates = scratch.rates
     rotation = scratch.rotation
     desired_rpy = scratch.desired_rpy
-    _velocity_command(gains, limits, nav, setpoint, integral, step_s, accel)
+    rotor_limited = rotor_speed_limited(nav, params)
+    _velocity_command(gains, limits, nav, setpoint, integral, rotor_limited, step_s, accel)
     tilt_limited = _desired_rotation(accel, setpoint[SETPOINT_YAW], limits.max_tilt_rad, params.gravity_m_s2, rotation)
     desired_rpy[0], desired_rpy[1], desired_rpy[2] = euler_from_rotation_entries(
         rotation[0, 0], rotation[1, 0], rotation[2, 0], rotation[2, 1], rotation[2, 2]
@@ -335,7 +341,8 @@ def cascade_control(
         if not math.isfinite(w[i]):
             flags |= GUARD_NON_FINITE
     flags |= clipped_rotor_accel(command, limits.max_rotor_accel_rad_s2, rotor_accel)
-    if gains.rate_i > 0.0 and not flags & (GUARD_CLIPPED | GUARD_DAMPED | GUARD_NON_FINITE):
+    frozen = rotor_limited or flags & (GUARD_CLIPPED | GUARD_DAMPED | GUARD_NON_FINITE)
+    if gains.rate_i > 0.0 and not frozen:
         bound = gains.rate_integral_limit_rad
         for axis in range(3):
             value = integral[CI_RATE + axis] + errors[axis] * step_s

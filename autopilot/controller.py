@@ -25,6 +25,8 @@ import numpy as np
 
 from autopilot.cascade import (
     CASCADE_INTEGRAL,
+    CI_RATE,
+    CI_VELOCITY,
     CascadeGains,
     CascadeWorkspace,
     allocation_row_scale,
@@ -62,6 +64,7 @@ from autopilot.feedback_linearization import (
     new_linearization_workspace,
     nominal_row_scale,
     output_error,
+    rotor_speed_limited,
 )
 from autopilot.frames import yaw_from_rotation_entries
 from autopilot.gains import GAIN_D, GAIN_I, GAIN_P, SEED_CONTROL, ControlGains, ControlSpec, design_gains
@@ -108,11 +111,13 @@ OUTPUT = Layout(
     desired_rpy=3,  # φ_d, θ_d, ψ_d [rad]
     det=1,  # signed det of the row-scaled decoupling matrix (1 at the nominal hover, 0 singular)
     flags=1,  # guard flags of this tick
+    integral=4,  # the integrators after this tick: FL ∫e of φ, θ, ψ, Z; cascade ∫ rate error p, q, r, ∫ climb error
 )
 OUT_ROTOR_ACCEL, OUT_DESIRED_RPY = OUTPUT.rotor_accel.slice, OUTPUT.desired_rpy.slice
 OUT_U1 = OUTPUT.rotor_accel.start  # U₁; U₂..U₄ follow
 OUT_DESIRED_ROLL, OUT_DESIRED_PITCH, OUT_DESIRED_YAW = (OUTPUT.desired_rpy.at(i) for i in range(3))
 OUT_DET, OUT_FLAGS = OUTPUT.det.start, OUTPUT.flags.start
+OUT_INTEGRAL, OUT_INTEGRAL_START = OUTPUT.integral.slice, OUTPUT.integral.start
 AUTOPILOT_OUTPUT_SIZE = OUTPUT.size
 
 
@@ -297,17 +302,20 @@ def integrate_output_errors(
     outputs: np.ndarray,
     flags: int,
     tilt_limited: int,
+    rotor_limited: bool,
     step_s: float,
 ) -> None:
-    """Stage 4c, the output integrals (disturbance rejection): ∫(y_d − y) dt += (y_d − y)·h per channel, bounded by
-    ``gains.output_integral_limit``. Anti-windup by conditional integration: nothing integrates on a tick whose U was
-    clipped or damped, nor roll or pitch while its desired angle is tilt-limited (``tilt_limited`` bits)."""
-    if flags & (GUARD_CLIPPED | GUARD_DAMPED | GUARD_NON_FINITE):
+    """Stage 4c, the output integrals (disturbance rejection): ∫e dt += sat(e)·h per channel (e = y_d − y clipped
+    to ``gains.output_integral_band``), bounded by ``gains.output_integral_limit``. Anti-windup by conditional
+    integration: nothing integrates on a tick whose U was clipped or damped or while a rotor is held at a speed limit
+    (``rotor_limited``), nor roll or pitch while its desired angle is tilt-limited (``tilt_limited`` bits)."""
+    if rotor_limited or flags & (GUARD_CLIPPED | GUARD_DAMPED | GUARD_NON_FINITE):
         return
     for c in range(CHANNEL_COUNT):
         if tilt_limited & (1 << c):
             continue
-        value = integral[c] + output_error(desired, outputs, c) * step_s
+        band = gains.output_integral_band[c]
+        value = integral[c] + min(band, max(-band, output_error(desired, outputs, c))) * step_s
         limit = gains.output_integral_limit[c]
         integral[c] = min(limit, max(-limit, value))
 
@@ -402,7 +410,14 @@ def autopilot_step(
     count_guards(memory.counters, flags)
     if gains.output_integral_on:
         integrate_output_errors(
-            gains, memory.output_integral, desired, work.outputs, flags, tilt_limited, config.step_s
+            gains,
+            memory.output_integral,
+            desired,
+            work.outputs,
+            flags,
+            tilt_limited,
+            rotor_speed_limited(nav, config.params),
+            config.step_s,
         )
     filter_advance(filt, filter_state[CH_ROLL], roll_cmd)
     filter_advance(filt, filter_state[CH_PITCH], pitch_cmd)
@@ -414,6 +429,8 @@ def autopilot_step(
     out[OUT_DESIRED_YAW] = desired[0, CH_YAW]
     out[OUT_DET] = det
     out[OUT_FLAGS] = flags
+    for c in range(CHANNEL_COUNT):
+        out[OUT_INTEGRAL_START + c] = memory.output_integral[c]
 
 
 @inner_stage
@@ -458,6 +475,9 @@ def _cascade_step(
     out[OUT_DESIRED_YAW] = desired_rpy[2]
     out[OUT_DET] = det
     out[OUT_FLAGS] = flags
+    for axis in range(3):
+        out[OUT_INTEGRAL_START + axis] = memory.cascade_integral[CI_RATE + axis]
+    out[OUT_INTEGRAL_START + 3] = memory.cascade_integral[CI_VELOCITY + 2]
 
 
 def autopilot_config(

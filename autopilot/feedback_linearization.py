@@ -374,6 +374,23 @@ def linearizing_control(
     return flags | clipped_rotor_accel(work.vectors[2], gains.max_rotor_accel_rad_s2, rotor_accel), det
 
 
+#: A rotor whose speed is this close to a limit [relative] counts as held there (the integrals then freeze).
+ROTOR_LIMIT_MARGIN = 1e-3
+
+
+@inner_stage
+def rotor_speed_limited(nav: np.ndarray, params: VehicleParameters) -> bool:
+    """Whether a rotor's measured speed (ESC telemetry in ``nav``) sits at its lower or upper limit: U then does not
+    act as the law assumes, so integrating the error it leaves would only wind up."""
+    high = params.rotor_speed_max_rad_s * (1.0 - ROTOR_LIMIT_MARGIN)
+    low = params.rotor_speed_min_rad_s * (1.0 + ROTOR_LIMIT_MARGIN)
+    for i in range(4):
+        speed = abs(nav[NAV_ROTOR_SPEED + i])
+        if speed >= high or speed <= low:
+            return True
+    return False
+
+
 @inner_stage
 def guarded_solve(
     matrix: np.ndarray, rhs: np.ndarray, gains: ControlGains, work: LinearizationWorkspace

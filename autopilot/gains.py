@@ -49,7 +49,11 @@ class ControlSpec(NamedTuple):
     #: The largest constant angular acceleration [rad/s²] and vertical acceleration [m/s²] the output integrals may
     #: cancel (their anti-windup bound; used only with four poles).
     max_integral_angular_accel_rad_s2: float = 50.0
-    max_integral_vertical_accel_m_s2: float = 4.0
+    max_integral_vertical_accel_m_s2: float = 2.0
+    #: The output integrals integrate the error clipped to these [rad, m]: a large transient (a fall, a recovery)
+    #: feeds them at a bounded rate instead of winding them up, while a small steady error is integrated as it is.
+    integral_error_band_rad: float = 0.1
+    integral_error_band_m: float = 0.2
 
 
 SEED_CONTROL = ControlSpec()
@@ -106,7 +110,8 @@ class ControlGains(NamedTuple):
 
     ``attitude``: (k₀, k₁, k₂) of v = y⃛_d + k₂ ë + k₁ ė + k₀ e + k_I ∫e for φ, θ, ψ; ``altitude``: the same for Z
     (``OUTPUT_GAIN``); ``output_integral``: k_I per channel (columns of ``CHANNEL``; zeros without disturbance
-    rejection, ``output_integral_on`` False) and ``output_integral_limit``: the bound on each |∫e| [rad·s, m·s];
+    rejection, ``output_integral_on`` False), ``output_integral_limit``: the bound on each |∫e| [rad·s, m·s], and
+    ``output_integral_band``: the error is clipped to ± this before it is integrated [rad, m];
     ``position``: (k_i, k_p, k_d) of the horizontal acceleration command (``POSITION_GAIN``; k_i = 0 for the PD loop,
     ``position_integral`` False); plus the limits and guard settings of the :class:`ControlSpec` they came from.
     """
@@ -115,6 +120,7 @@ class ControlGains(NamedTuple):
     altitude: np.ndarray
     output_integral: np.ndarray
     output_integral_limit: np.ndarray
+    output_integral_band: np.ndarray
     output_integral_on: bool
     position: np.ndarray
     position_integral: bool
@@ -184,6 +190,8 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         "singular_damping",
         "max_integral_angular_accel_rad_s2",
         "max_integral_vertical_accel_m_s2",
+        "integral_error_band_rad",
+        "integral_error_band_m",
     ):
         value = getattr(spec, name)
         if not (np.isfinite(value) and value > 0.0):
@@ -201,6 +209,7 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         altitude=altitude,
         output_integral=integral,
         output_integral_limit=limit,
+        output_integral_band=np.array([spec.integral_error_band_rad] * 3 + [spec.integral_error_band_m]),
         output_integral_on=attitude_ki > 0.0,
         position=_position_gains(place_chain(spec.position_poles_rad_s)),
         position_integral=len(spec.position_poles_rad_s) == 3,

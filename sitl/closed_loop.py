@@ -27,6 +27,7 @@ from autopilot.controller import (
     COUNT_TILT_LIMITED,
     OUT_DESIRED_RPY,
     OUT_DET,
+    OUT_INTEGRAL,
     OUT_ROTOR_ACCEL,
     OUT_U1,
     AutopilotConfig,
@@ -512,6 +513,7 @@ class FlightLog:
     nav_rotation: np.ndarray
     nav_bias: np.ndarray  # (rows, 6): the filter's gyro [rad/s] and accelerometer [m/s²] biases (zeros on truth)
     true_bias: np.ndarray  # (rows, 6): the sensors' own (zeros on truth)
+    integral: np.ndarray  # (rows, 4): the controller's integrators (autopilot.controller OUTPUT.integral)
 
     def to_csv(self, path: str) -> None:
         """Write the log as CSV with one header row naming each column with its unit."""
@@ -564,6 +566,7 @@ class Flight:
     estimator_state: np.ndarray  # (X_SIZE,): the filter's final nominal state (autopilot.estimator X_* layout)
     estimator_rejected: np.ndarray  # (4,): gated-out corrections of each kind
     sensor_bias: np.ndarray  # (6,): the IMU's true gyro and accelerometer biases at the end
+    output_integral: np.ndarray  # (4,): the output integrals ∫(y_d − y) dt of φ, θ, ψ [rad·s], Z [m·s] at the end
 
     def estimation_error(self) -> EstimationError:
         """Estimate minus truth over the metric window: RMS position [m], velocity [m/s], attitude angle [rad]
@@ -777,6 +780,7 @@ def fly(
         estimator_state=memory.estimator.x.copy(),
         estimator_rejected=memory.estimator.rejected.copy(),
         sensor_bias=memory.sensors.bias.copy(),
+        output_integral=memory.autopilot.output_integral.copy(),
     )
 
 
@@ -853,4 +857,5 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         nav_rotation=log.nav[:rows, NAV.rotation.slice].reshape(rows, 3, 3),
         nav_bias=log.bias[:rows, 0].copy(),
         true_bias=log.bias[:rows, 1].copy(),
+        integral=output[:, OUT_INTEGRAL],
     )

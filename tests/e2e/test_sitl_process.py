@@ -672,24 +672,58 @@ def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> 
     assert run.returncode == 2 and "bad.waypoints:2: item 0 refused (MAV_MISSION_INVALID_PARAM5_X)" in run.stderr
 
 
-def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Path) -> None:
-    """SIM_WIND_SPD / SIM_WIND_DIR set over MAVLink while hovering: the vehicle settles downwind at the PD loop's
-    offset F / (m k_p) (0.51 m for 4 m/s with this drag; docs/world.md)."""
+@pytest.mark.parametrize("rejection", [0, 1])
+def test_sim_wind_parameters_blow_the_vehicle_downwind_while_flying(tmp_path: Path, rejection: int) -> None:
+    """SIM_WIND_SPD / SIM_WIND_DIR set over MAVLink while hovering. The seed's law (DIST_REJ 0) settles downwind at
+    the PD loop's offset F / (m k_p) (0.51 m for 4 m/s with this drag; docs/world.md); with disturbance rejection
+    (DIST_REJ 1, the default) the gust pushes it, and the position integral brings it back over home while the wind
+    still blows."""
     world = tmp_path / "air.toml"
     world.write_text("[aero]\nrotor_drag_coefficient = 1.0e-4\nbody_drag_area_m2 = 0.008\n")
     sitl = start_sitl(tmp_path, "--world", str(world), "--nav", "truth", speedup=20.0)
     try:
+        assert sitl.set_param("DIST_REJ", rejection).param_value == rejection
         assert sitl.set_param("SIM_WIND_SPD", 0.0).param_value == 0.0
         sitl.takeoff(5.0)
         start = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.05)
         assert abs(start.x) < 0.05
         assert sitl.set_param("SIM_WIND_DIR", 0.0).param_value == 0.0  # from the north: blows south
         assert sitl.set_param("SIM_WIND_SPD", 4.0).param_value == pytest.approx(4.0)
-        blown = sitl.wait("LOCAL_POSITION_NED", lambda m: m.x < -0.45, timeout=60)
-        # downwind, not sideways: across the wind only the gait's own sway and the transient (a few cm)
-        assert abs(blown.y) < 0.15 and blown.x > -0.6
+        if rejection:
+            blown = sitl.wait("LOCAL_POSITION_NED", lambda m: m.x < -0.1, timeout=60)
+            assert abs(blown.y) < 0.15
+            back = sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.x) < 0.02, timeout=60)  # the wind still blows
+            assert abs(back.y) < 0.05
+        else:
+            blown = sitl.wait("LOCAL_POSITION_NED", lambda m: m.x < -0.45, timeout=60)
+            # downwind, not sideways: across the wind only the gait's own sway and the transient (a few cm)
+            assert abs(blown.y) < 0.15 and blown.x > -0.6
         sitl.set_param("SIM_WIND_SPD", 0.0)
         sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.x) < 0.05, timeout=60)  # calm again: back over home
+    finally:
+        assert sitl.stop() == 0
+
+
+@pytest.mark.parametrize("rejection", [0, 1])
+def test_the_vehicle_holds_its_hover_against_a_centre_of_gravity_offset(tmp_path: Path, rejection: int) -> None:
+    """A plant whose centre of gravity sits 5.8 mm off the rotors' centre (``--world``), the untilted quadrotor
+    (GAIT_TYPE 7) hovering at 5 m: with disturbance rejection (the default) it holds over home within 2 cm, level;
+    the seed's law (DIST_REJ 0) settles 0.63 m away (docs/reproduction.md, "Disturbance rejection")."""
+    world = tmp_path / "cog.toml"
+    world.write_text("[mismatch]\ncog_offset_m = [0.005, -0.003, 0.0]\n")
+    sitl = start_sitl(tmp_path, "--world", str(world), "--nav", "truth", speedup=20.0)
+    try:
+        assert sitl.set_param("DIST_REJ", rejection).param_value == rejection
+        assert sitl.set_param("GAIT_TYPE", 7).param_value == 7
+        sitl.takeoff(5.0)
+        sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.05, timeout=60)
+        if rejection:
+            held = sitl.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x, m.y) < 0.02, timeout=60)
+            assert abs(held.z + 5.0) < 0.05
+            attitude = sitl.wait("ATTITUDE")
+            assert abs(attitude.roll) < 0.01 and abs(attitude.pitch) < 0.01
+        else:
+            sitl.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x, m.y) > 0.6, timeout=60)
     finally:
         assert sitl.stop() == 0
 
