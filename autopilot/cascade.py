@@ -10,7 +10,7 @@ Gains come from the same :class:`autopilot.gains.ControlSpec` as the feedback-li
 (:func:`cascade_gains`): at the hover, linearised, the attitude cascade (rotor-speed loop k_m, rate P k_r, attitude P
 k_a) has the characteristic polynomial s³ + k_m s² + k_m k_r s + k_m k_r k_a, set equal to the FL law's
 (s − p₁)(s − p₂)(s − p₃); the horizontal P → velocity P likewise matches the PD position loop's two poles. With
-disturbance rejection the integrals are PI zeros at the FL law's integral poles.
+disturbance rejection the rate, climb and velocity loops become PI (zeros below).
 """
 
 from __future__ import annotations
@@ -51,6 +51,14 @@ from autopilot.navigation import (
 from autopilot.setpoint import SETPOINT_AX, SETPOINT_VX, SETPOINT_X, SETPOINT_YAW, SETPOINT_YAW_RATE
 from autopilot.vehicle_parameters import VehicleParameters
 
+#: The cascade's PI zeros with disturbance rejection on [rad/s], k_i = k_p · zero: the fastest (on a 0.05 rad/s grid)
+#: with which every complex pole pair of the linearised loop keeps a damping ratio of at least 0.6 (tested; docs/
+#: control.md, "The baseline controller").
+RATE_PI_ZERO_RAD_S = 2.8
+CLIMB_PI_ZERO_RAD_S = 0.65
+VELOCITY_PI_ZERO_RAD_S = 1.25
+PI_DAMPING_FLOOR = 0.6
+
 #: The cascade's integrators (``AutopilotMemory.cascade_integral``): ∫ velocity error (world, [m]) and ∫ rate error
 #: (body, [rad]).
 CASCADE_INTEGRAL = Layout("cascade integrals", velocity=3, rate=3)
@@ -85,8 +93,8 @@ def _coefficients(poles: tuple[float, ...]) -> np.ndarray:
 def cascade_gains(spec: ControlSpec) -> CascadeGains:
     """The cascade tuned to ``spec``'s bandwidths (see the module docstring): the three fastest attitude poles give
     k_m, k_r, k_a; the altitude chain's two lower coefficients give climb_p, altitude_p behind the same k_m; the two
-    fastest position poles give velocity_p, position_p. A fourth attitude (altitude) pole, or a third position pole,
-    adds a PI zero there: rate_i = rate_p·|p| (climb_i, velocity_i likewise)."""
+    fastest position poles give velocity_p, position_p. A fourth attitude (altitude) pole, or a third position pole
+    (disturbance rejection), adds the rate (climb, velocity) integral: a PI zero at RATE_PI_ZERO_RAD_S (…)."""
     attitude = sorted(spec.attitude_poles_rad_s, key=lambda p: p.real)  # fastest first
     altitude = sorted(spec.altitude_poles_rad_s, key=lambda p: p.real)
     position = sorted(spec.position_poles_rad_s, key=lambda p: p.real)
@@ -96,9 +104,9 @@ def cascade_gains(spec: ControlSpec) -> CascadeGains:
     climb_p, altitude_p = z1 / motor_p, z0 / z1
     _, h1, h0 = _coefficients(tuple(position[:2]))
     velocity_p, position_p = h1, h0 / h1
-    rate_i = rate_p * abs(attitude[3]) if len(attitude) == 4 else 0.0
-    climb_i = climb_p * abs(altitude[3]) if len(altitude) == 4 else 0.0
-    velocity_i = velocity_p * abs(position[2]) if len(position) == 3 else 0.0
+    rate_i = rate_p * RATE_PI_ZERO_RAD_S if len(attitude) == 4 else 0.0
+    climb_i = climb_p * CLIMB_PI_ZERO_RAD_S if len(altitude) == 4 else 0.0
+    velocity_i = velocity_p * VELOCITY_PI_ZERO_RAD_S if len(position) == 3 else 0.0
     # The integrals may cancel what the FL law's may: the same angular and vertical accelerations.
     rate_limit = spec.max_integral_angular_accel_rad_s2 / rate_i if rate_i > 0.0 else 0.0
     velocity_limit = spec.max_integral_vertical_accel_m_s2 / climb_i if climb_i > 0.0 else 0.0
@@ -120,14 +128,30 @@ def cascade_gains(spec: ControlSpec) -> CascadeGains:
     )
 
 
+def cascade_polynomials(gains: CascadeGains) -> dict[str, np.ndarray]:
+    """The linearised closed-loop characteristic polynomials at the hover (highest power first) of the attitude,
+    vertical and horizontal loops: a PI loop (k_p, k_i) behind an outer P (k_o) behind the ESC k_m gives
+    s⁴ + k_m s³ + k_m k_p s² + k_m (k_p k_o + k_i) s + k_m k_i k_o (without k_i: the cubic); the horizontal loop sees
+    the attitude as instantaneous: s³ + k_v s² + (k_v k_P + k_vi) s + k_vi k_P."""
+    km = gains.motor_p
+
+    def inner(kp: float, ki: float, outer: float) -> np.ndarray:
+        if ki == 0.0:
+            return np.array([1.0, km, km * kp, km * kp * outer])
+        return np.array([1.0, km, km * kp, km * (kp * outer + ki), km * ki * outer])
+
+    kv, kvi, kpos = gains.velocity_p, gains.velocity_i, gains.position_p
+    horizontal = np.array([1.0, kv, kv * kpos]) if kvi == 0.0 else np.array([1.0, kv, kv * kpos + kvi, kvi * kpos])
+    return {
+        "attitude": inner(gains.rate_p, gains.rate_i, gains.attitude_p),
+        "vertical": inner(gains.climb_p, gains.climb_i, gains.altitude_p),
+        "horizontal": horizontal,
+    }
+
+
 def cascade_attitude_polynomial(gains: CascadeGains) -> np.ndarray:
-    """The attitude cascade's closed-loop characteristic polynomial at the hover, linearised (highest power first):
-    s³ + k_m s² + k_m k_r s + k_m k_r k_a, or with the rate integral
-    s⁴ + k_m s³ + k_m k_r s² + k_m (k_r k_a + k_ri) s + k_m k_ri k_a."""
-    km, kr, ka, ki = gains.motor_p, gains.rate_p, gains.attitude_p, gains.rate_i
-    if ki == 0.0:
-        return np.array([1.0, km, km * kr, km * kr * ka])
-    return np.array([1.0, km, km * kr, km * (kr * ka + ki), km * ki * ka])
+    """The attitude loop's polynomial of :func:`cascade_polynomials`."""
+    return cascade_polynomials(gains)["attitude"]
 
 
 @inner_stage

@@ -5,6 +5,8 @@ Prints, in one run:
 - steps per second of the compiled closed loop (gait walk at 1/3, circle reference, exact law, modified decoupler) in
   the ideal world, the realistic world, and the realistic world flown on the EKF, each the median over ``--rounds``
   fresh processes; with the open-loop physics alone (same machine, same run) as the baseline it cannot beat;
+- the same flights with disturbance rejection on (ideal and realistic) and the baseline cascade (realistic), and
+  their ratios to rejection off, round by round;
 - with ``--baseline DIR``: the same flights from another checkout (e.g. ``git worktree add /tmp/before <commit>``),
   its rounds interleaved with this checkout's, so that both see the same machine (this 2-core machine's speed varies
   by tens of percent from minute to minute: the medians and the best rounds are compared);
@@ -47,6 +49,7 @@ if hasattr(os, "sched_setaffinity"):
 import time
 import numpy as np
 from autopilot.gaits import load_gait
+from autopilot.gains import control_spec
 from autopilot.tilt import HarmonicTilt
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
@@ -59,10 +62,19 @@ seconds = float(sys.argv[1])
 gait = load_gait("walk").with_scale(3)
 realistic = load_world("realistic")
 rates = {}
-for name, world, nav in (("ideal", IDEAL, "truth"), ("realistic", realistic, "truth"),
-                         ("realistic+ekf", realistic, "ekf")):
-    fly(gait, "circle", duration_s=0.01, world=world, nav=nav)  # compile or load outside the timed flight
-    rates[name] = fly(gait, "circle", duration_s=seconds, log_rate_hz=10.0, world=world, nav=nav).steps_per_s
+on = control_spec("pd", "on")
+off = control_spec("pd", "off")
+for name, world, nav, spec, controller in (
+    ("ideal", IDEAL, "truth", off, "fl"),
+    ("realistic", realistic, "truth", off, "fl"),
+    ("realistic+ekf", realistic, "ekf", off, "fl"),
+    ("ideal rejection", IDEAL, "truth", on, "fl"),
+    ("realistic rejection", realistic, "truth", on, "fl"),
+    ("realistic cascade", realistic, "truth", on, "cascade"),
+):
+    kwargs = dict(world=world, nav=nav, spec=spec, controller=controller)
+    fly(gait, "circle", duration_s=0.01, **kwargs)  # compile or load outside the timed flight
+    rates[name] = fly(gait, "circle", duration_s=seconds, log_rate_hz=10.0, **kwargs).steps_per_s
 tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0, 1.0, 2.0, 3.0], 1.0)
 fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, 0.01, SEED, FREE_FLIGHT)
 t0 = time.perf_counter()
@@ -70,7 +82,15 @@ fly_open_loop(VehicleState.hover(SEED), np.zeros(4), tilt, seconds, SEED, FREE_F
 rates["physics"] = seconds * 1000 / (time.perf_counter() - t0)
 print(json.dumps(rates))
 """
-NAMES = ("ideal", "realistic", "realistic+ekf", "physics")
+NAMES = (
+    "ideal",
+    "realistic",
+    "realistic+ekf",
+    "ideal rejection",
+    "realistic rejection",
+    "realistic cascade",
+    "physics",
+)
 
 
 def _subprocess_seconds(code: str, env: dict[str, str]) -> float:
@@ -149,6 +169,15 @@ def main() -> None:
         f"the autopilot and the loop take {(1 / closed - 1 / medians['physics']) * 1e9:.0f} ns of each "
         f"{1e9 / closed:.0f} ns tick (ideal world)"
     )
+    # Disturbance rejection on against off, round by round (the same process flew both, one after the other).
+    for world in ("ideal", "realistic"):
+        ratios = [r[f"{world} rejection"] / r[world] for r in rounds[None]]
+        print(
+            f"disturbance rejection on / off, {world} world: median {statistics.median(ratios):.3f}x "
+            f"(rounds {', '.join(f'{x:.3f}' for x in ratios)})"
+        )
+    ratios = [r["realistic cascade"] / r["realistic rejection"] for r in rounds[None]]
+    print(f"cascade / feedback linearization (rejection on, realistic world): median {statistics.median(ratios):.3f}x")
     print(f"closed_loop_steps_per_s {closed:.0f}")
     print(f"closed_loop_realistic_steps_per_s {medians['realistic']:.0f}")
     print(f"closed_loop_realistic_ekf_steps_per_s {medians['realistic+ekf']:.0f}")

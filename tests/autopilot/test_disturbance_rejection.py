@@ -31,6 +31,7 @@ from autopilot.setpoint import SETPOINT_SIZE, SETPOINT_Z
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 from sitl.world import load_world
+from tests.uncompiled import run_uncompiled
 
 ON = control_spec("pd", "on")
 OFF = control_spec("pd", "off")
@@ -192,3 +193,30 @@ def test_the_seeds_circle_in_the_realistic_world_tracks_within_three_decimetres(
     assert off.metrics.sup_error_m == pytest.approx(1.136, abs=0.01)
     assert on.metrics.sup_error_m == pytest.approx(0.2216, abs=0.005)
     assert on.metrics.sup_error_m <= 0.3
+
+
+def rejecting_flights(_: None = None) -> list[list[float]]:
+    """0.1 s in the realistic world with disturbance rejection on, by the FL law and by the cascade: the error norms,
+    the integrators at every tick and the final state."""
+    gait = load_gait("walk").with_scale(3)
+    out = []
+    for controller in ("fl", "cascade"):
+        flight = fly(
+            gait,
+            "circle",
+            duration_s=0.1,
+            world=load_world("realistic"),
+            spec=ON,
+            controller=controller,
+            log_rate_hz=1000.0,
+        )
+        out += [flight.error_norm_m.tolist(), flight.log.integral.ravel().tolist(), flight.final.to_array().tolist()]
+    return out
+
+
+def test_rejection_and_the_cascade_agree_compiled_and_uncompiled() -> None:
+    uncompiled = run_uncompiled(rejecting_flights)
+    compiled = rejecting_flights()
+    assert np.any(np.asarray(compiled[1]) != 0.0) and np.any(np.asarray(compiled[4]) != 0.0)  # the integrals act
+    for got, expected in zip(compiled, uncompiled):
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-12)
