@@ -54,6 +54,10 @@ class ClaimSummary:
     median_conventional_m: float
     median_modified_m: float
     exact_gain_modified_median: float
+    disturbance_rejection: str = "off"
+    controller: str = "fl"
+    #: (gait, median sup error [m] of its modified-decoupler flights: both laws, references and periods), grid order
+    median_modified_by_gait: tuple[tuple[str, float], ...] = ()
 
 
 def load_grid(path: Path) -> list[dict]:
@@ -117,7 +121,9 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
                 1.0 - index[k + ("modified",)]["sup_error_m"] / index[k + ("conventional",)]["sup_error_m"]
                 for k in keys
             ]
-            correlations.append(float(spearmanr(conv, reduction).statistic))
+            # A controller without a decoupler (the cascade) reduces nothing: no correlation to speak of.
+            constant = len(set(reduction)) <= 1
+            correlations.append(math.nan if constant else float(spearmanr(conv, reduction).statistic))
     gains = [
         index[("paper",) + k[1:] + ("modified",)]["sup_error_m"] / index[k + ("modified",)]["sup_error_m"]
         for k in pairs
@@ -153,6 +159,12 @@ def summarize(rows: list[dict], source: str = "") -> ClaimSummary:
         median_conventional_m=statistics.median(index[k + ("conventional",)]["sup_error_m"] for k in pairs),
         median_modified_m=statistics.median(index[k + ("modified",)]["sup_error_m"] for k in pairs),
         exact_gain_modified_median=statistics.median(gains) if gains else math.nan,
+        disturbance_rejection=first.get("disturbance_rejection", "off"),
+        controller=first.get("controller", "fl"),
+        median_modified_by_gait=tuple(
+            (gait, statistics.median(index[k + ("modified",)]["sup_error_m"] for k in pairs if k[2] == gait))
+            for gait in dict.fromkeys(k[2] for k in pairs)
+        ),
     )
 
 
@@ -161,6 +173,7 @@ _ROWS = (
         "world / feed-forward / position loop / nav",
         lambda s: f"{s.world} / {s.feedforward} / {s.position_loop} / {s.nav}",
     ),
+    ("controller / disturbance rejection", lambda s: f"{s.controller} / {s.disturbance_rejection}"),
     (
         "claim 1: modified < conventional",
         lambda s: (
@@ -211,6 +224,14 @@ def claims_table(summaries: list[ClaimSummary]) -> str:
     lines = ["| | " + " | ".join(Path(s.source).stem for s in summaries) + " |", "|---|" + "---|" * len(summaries)]
     for label, cell in _ROWS:
         lines.append(f"| {label} | " + " | ".join(cell(s) for s in summaries) + " |")
+    gaits = list(dict.fromkeys(g for s in summaries for g, _ in s.median_modified_by_gait))
+    for gait in gaits:
+        cells = [dict(s.median_modified_by_gait).get(gait) for s in summaries]
+        lines.append(
+            f"| median sup error, modified, {gait} [m] | "
+            + " | ".join("–" if c is None else f"{c:.3g}" for c in cells)
+            + " |"
+        )
     return "\n".join(lines) + "\n"
 
 

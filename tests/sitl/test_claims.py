@@ -69,6 +69,86 @@ def _summary(name: str):
     return summarize(load_grid(RESULTS / name), name)
 
 
+def test_the_disturbance_rejection_and_baseline_numbers_the_report_quotes() -> None:
+    """docs/reproduction.md, "Disturbance rejection and the baseline controller": the grids with rejection on and
+    with the cascade."""
+    on = {
+        name: _summary(f"world/rejection/grid_{name}_on.json")
+        for name in ("ideal_preview", "ideal_causal", "realistic_preview", "realistic_causal")
+    }
+    assert [(s.controller, s.disturbance_rejection) for s in on.values()] == [("fl", "on")] * 4
+    assert [s.claim1_holds for s in on.values()] == [60, 60, 53, 56]
+    assert [round(s.claim1_ratio_median, 3) for s in on.values()] == [0.033, 0.214, 0.94, 0.893]
+    assert [f"{s.median_conventional_m:.3g} / {s.median_modified_m:.3g}" for s in on.values()] == [
+        "0.0588 / 0.00114",
+        "0.0588 / 0.0117",
+        "0.159 / 0.136",
+        "0.159 / 0.138",
+    ]
+
+    def by_gait(name: str) -> dict[str, float]:
+        return {g: float(f"{v:.3g}") for g, v in _summary(name).median_modified_by_gait}
+
+    assert by_gait("paper_grid.json") == {
+        "rotary_gallop": 0.000438,
+        "run": 0.00495,
+        "transverse_gallop": 0.00148,
+        "trot": 0.0141,
+        "walk": 0.00434,
+    }
+    assert by_gait("world/rejection/grid_ideal_cascade_off.json") == {
+        "rotary_gallop": 0.0251,
+        "run": 0.173,
+        "transverse_gallop": 0.098,
+        "trot": 0.913,
+        "walk": 0.138,
+    }
+    assert by_gait("world/rejection/grid_ideal_cascade_on.json") == {
+        "rotary_gallop": 0.0318,
+        "run": 0.201,
+        "transverse_gallop": 0.108,
+        "trot": 0.843,
+        "walk": 0.189,
+    }
+    assert by_gait("world/rejection/grid_realistic_preview_on.json") == {
+        "rotary_gallop": 0.139,
+        "run": 0.119,
+        "transverse_gallop": 0.132,
+        "trot": 0.137,
+        "walk": 0.176,
+    }
+    assert by_gait("world/rejection/grid_realistic_cascade_off.json") == {
+        "rotary_gallop": 1.16,
+        "run": 1.2,
+        "transverse_gallop": 1.2,
+        "trot": 1.86,
+        "walk": 1.21,
+    }
+    assert by_gait("world/rejection/grid_realistic_cascade_on.json") == {
+        "rotary_gallop": 0.154,
+        "run": 0.233,
+        "transverse_gallop": 0.146,
+        "trot": 1.37,
+        "walk": 0.529,
+    }
+    assert by_gait("world/grid_realistic_preview.json") == {
+        "rotary_gallop": 1.28,
+        "run": 1.28,
+        "transverse_gallop": 1.28,
+        "trot": 1.26,
+        "walk": 1.31,
+    }
+    lost = {
+        r: [
+            (row["gait"], row["period_s"], row["reference"], round(row["sup_error_m"]))
+            for row in load_grid(RESULTS / f"world/rejection/grid_realistic_cascade_{r}.json")
+            if row["sup_error_m"] > 10.0
+        ]
+        for r in ("off", "on")
+    }
+    assert lost == {"off": [("walk", 3.0, "rectilinear", 598)] * 4, "on": [("walk", 3.0, "rectilinear", 106)] * 4}
+
+
 def test_the_numbers_the_report_quotes() -> None:
     ideal = _summary("paper_grid.json")
     assert (ideal.claim1_holds, ideal.claim1_cases) == (60, 60)
