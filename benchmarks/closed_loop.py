@@ -49,7 +49,6 @@ if hasattr(os, "sched_setaffinity"):
 import time
 import numpy as np
 from autopilot.gaits import load_gait
-from autopilot.gains import control_spec
 from autopilot.tilt import HarmonicTilt
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
@@ -62,17 +61,23 @@ seconds = float(sys.argv[1])
 gait = load_gait("walk").with_scale(3)
 realistic = load_world("realistic")
 rates = {}
-on = control_spec("pd", "on")
-off = control_spec("pd", "off")
-for name, world, nav, spec, controller in (
-    ("ideal", IDEAL, "truth", off, "fl"),
-    ("realistic", realistic, "truth", off, "fl"),
-    ("realistic+ekf", realistic, "ekf", off, "fl"),
-    ("ideal rejection", IDEAL, "truth", on, "fl"),
-    ("realistic rejection", realistic, "truth", on, "fl"),
-    ("realistic cascade", realistic, "truth", on, "cascade"),
-):
-    kwargs = dict(world=world, nav=nav, spec=spec, controller=controller)
+flights = [
+    ("ideal", IDEAL, "truth", {}),
+    ("realistic", realistic, "truth", {}),
+    ("realistic+ekf", realistic, "ekf", {}),
+]
+try:
+    from autopilot.gains import control_spec
+    on = control_spec("pd", "on")
+    flights += [
+        ("ideal rejection", IDEAL, "truth", dict(spec=on)),
+        ("realistic rejection", realistic, "truth", dict(spec=on)),
+        ("realistic cascade", realistic, "truth", dict(spec=on, controller="cascade")),
+    ]
+except ImportError:  # a baseline checkout from before disturbance rejection
+    rates.update({"ideal rejection": 0.0, "realistic rejection": 0.0, "realistic cascade": 0.0})
+for name, world, nav, extra in flights:
+    kwargs = dict(world=world, nav=nav, **extra)
     fly(gait, "circle", duration_s=0.01, **kwargs)  # compile or load outside the timed flight
     rates[name] = fly(gait, "circle", duration_s=seconds, log_rate_hz=10.0, **kwargs).steps_per_s
 tilt = HarmonicTilt.create([0.0] * 4, [0.1] * 4, [0.0, 1.0, 2.0, 3.0], 1.0)
@@ -158,11 +163,14 @@ def main() -> None:
         before = _report("baseline", rounds[args.baseline.resolve()])
     medians = _report("this", rounds[None])
     if args.baseline is not None:
-        print("this / baseline, medians: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in NAMES))
+        compared = [name for name in NAMES if before[name] > 0.0]
+        print(
+            "this / baseline, medians: " + ", ".join(f"{name} {medians[name] / before[name]:.2f}x" for name in compared)
+        )
         best = {c: {name: max(r[name] for r in rounds[c]) for name in NAMES} for c in checkouts}
         print(
             "this / baseline, best rounds (least disturbed by the machine's neighbours): "
-            + ", ".join(f"{name} {best[None][name] / best[args.baseline.resolve()][name]:.2f}x" for name in NAMES)
+            + ", ".join(f"{name} {best[None][name] / best[args.baseline.resolve()][name]:.2f}x" for name in compared)
         )
     closed = medians["ideal"]
     print(

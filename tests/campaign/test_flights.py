@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from sitl.offline.campaign.flights import STATUS_FAILED, STATUS_OK, fly_batch
-from sitl.offline.campaign.spec import COUNTS, spec_from_text
+from sitl.offline.campaign.spec import COUNTS, SpecError, spec_from_text
 from sitl.offline.paper import Case, fly_case
 
 PLAIN = """
@@ -55,3 +57,37 @@ def test_the_start_phase_and_the_sensor_seed_reach_the_flight() -> None:
     again = fly_batch([reseeded], spec.metrics, "t", "h")[0]
     assert again["nav_position_rms_m"] != base["nav_position_rms_m"]
     assert again["sensor_seed"] == 99 and shifted.draw.values() == {"start_phase": 0.5}
+
+
+def test_the_controller_and_disturbance_rejection_factors_reach_the_flight() -> None:
+    """Each (controller, disturbance_rejection) cell flies the paper's case with the same factors, and the row says
+    which; a spec that names the factors at their defaults hashes as one that does not (stored campaigns resume)."""
+    text = PLAIN.replace('decoupler = ["conventional", "modified"]', 'decoupler = "modified"')
+    crossed = text + 'controller = ["fl", "cascade"]\ndisturbance_rejection = ["off", "on"]\n'
+    spec = spec_from_text(crossed, "crossed")
+    rows = fly_batch(spec.plan(), spec.metrics, "test", spec.spec_hash)
+    assert [(r["controller"], r["disturbance_rejection"]) for r in rows] == [  # the last factor varies fastest
+        ("fl", "off"),
+        ("cascade", "off"),
+        ("fl", "on"),
+        ("cascade", "on"),
+    ]
+    for row in rows:
+        case = Case(
+            "trot",
+            row["scale"],
+            2.0,
+            "circle",
+            "modified",
+            "exact",
+            6.0,
+            "realistic",
+            disturbance_rejection=row["disturbance_rejection"],
+            controller=row["controller"],
+        )
+        assert row["status"] == STATUS_OK and row["sup_error_m"] == fly_case(case).sup_error_m
+    assert len({r["sup_error_m"] for r in rows}) == 4
+    defaults = text + 'controller = "fl"\ndisturbance_rejection = "off"\n'
+    assert spec_from_text(defaults, "d").spec_hash == spec_from_text(text, "d").spec_hash
+    with pytest.raises(SpecError, match="disturbance_rejection"):
+        spec_from_text(text + 'disturbance_rejection = "maybe"\n', "bad")
