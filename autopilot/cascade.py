@@ -94,7 +94,8 @@ def cascade_gains(spec: ControlSpec) -> CascadeGains:
     """The cascade tuned to ``spec``'s bandwidths (see the module docstring): the three fastest attitude poles give
     k_m, k_r, k_a; the altitude chain's two lower coefficients give climb_p, altitude_p behind the same k_m; the two
     fastest position poles give velocity_p, position_p. A fourth attitude (altitude) pole, or a third position pole
-    (disturbance rejection), adds the rate (climb, velocity) integral: a PI zero at RATE_PI_ZERO_RAD_S (…)."""
+    (disturbance rejection), adds the rate (climb, velocity) integral with its PI zero at RATE_PI_ZERO_RAD_S
+    (CLIMB_PI_ZERO_RAD_S, VELOCITY_PI_ZERO_RAD_S)."""
     attitude = sorted(spec.attitude_poles_rad_s, key=lambda p: p.real)  # fastest first
     altitude = sorted(spec.altitude_poles_rad_s, key=lambda p: p.real)
     position = sorted(spec.position_poles_rad_s, key=lambda p: p.real)
@@ -128,7 +129,15 @@ def cascade_gains(spec: ControlSpec) -> CascadeGains:
     )
 
 
-def cascade_polynomials(gains: CascadeGains) -> dict[str, np.ndarray]:
+class CascadePolynomials(NamedTuple):
+    """Closed-loop characteristic polynomials (highest power first) of the linearised loops at the hover."""
+
+    attitude: np.ndarray
+    vertical: np.ndarray
+    horizontal: np.ndarray
+
+
+def cascade_polynomials(gains: CascadeGains) -> CascadePolynomials:
     """The linearised closed-loop characteristic polynomials at the hover (highest power first) of the attitude,
     vertical and horizontal loops: a PI loop (k_p, k_i) behind an outer P (k_o) behind the ESC k_m gives
     s⁴ + k_m s³ + k_m k_p s² + k_m (k_p k_o + k_i) s + k_m k_i k_o (without k_i: the cubic); the horizontal loop sees
@@ -142,16 +151,11 @@ def cascade_polynomials(gains: CascadeGains) -> dict[str, np.ndarray]:
 
     kv, kvi, kpos = gains.velocity_p, gains.velocity_i, gains.position_p
     horizontal = np.array([1.0, kv, kv * kpos]) if kvi == 0.0 else np.array([1.0, kv, kv * kpos + kvi, kvi * kpos])
-    return {
-        "attitude": inner(gains.rate_p, gains.rate_i, gains.attitude_p),
-        "vertical": inner(gains.climb_p, gains.climb_i, gains.altitude_p),
-        "horizontal": horizontal,
-    }
-
-
-def cascade_attitude_polynomial(gains: CascadeGains) -> np.ndarray:
-    """The attitude loop's polynomial of :func:`cascade_polynomials`."""
-    return cascade_polynomials(gains)["attitude"]
+    return CascadePolynomials(
+        inner(gains.rate_p, gains.rate_i, gains.attitude_p),
+        inner(gains.climb_p, gains.climb_i, gains.altitude_p),
+        horizontal,
+    )
 
 
 @inner_stage

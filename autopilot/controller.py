@@ -8,7 +8,11 @@ Stages (PX4-style, each a pure function with small inputs and outputs):
 3. decoupler (:mod:`autopilot.decoupler`): desired roll and pitch, conventional or modified, with their derivatives
    from the command filter and the gait feed-forward table; limited to ``max_tilt_rad``;
 4. feedback linearization (:mod:`autopilot.feedback_linearization`): U = A⁻¹(v − b) with the singularity guard;
-   altitude and yaw track the setpoint directly.
+   altitude and yaw track the setpoint directly; with disturbance rejection (four poles per chain) v carries
+   k_I ∫e and the integrals advance after the solve, frozen by the anti-windup conditions
+   (:func:`integrate_output_errors`).
+
+With ``config.controller == CASCADE`` the baseline cascaded controller (:mod:`autopilot.cascade`) replaces stages 2–4.
 
 :class:`Autopilot` is the object front door for code that ticks one step at a time (tests, notebooks); the compiled
 loops

@@ -53,7 +53,7 @@ class ControlSpec(NamedTuple):
     #: The output integrals integrate the error clipped to these [rad, m]: a large transient (a fall, a recovery)
     #: feeds them at a bounded rate instead of winding them up, while a small steady error is integrated as it is.
     integral_error_band_rad: float = 0.1
-    integral_error_band_m: float = 0.2
+    integral_error_band_m: float = 0.05
 
 
 SEED_CONTROL = ControlSpec()

@@ -37,13 +37,13 @@ def _damping(poly: np.ndarray) -> float:
 
 def test_without_integrals_the_cascade_has_the_fl_laws_poles() -> None:
     polys = cascade_polynomials(cascade_gains(OFF))
-    np.testing.assert_allclose(polys["attitude"], np.poly(OFF.attitude_poles_rad_s), rtol=1e-12)
-    np.testing.assert_allclose(polys["horizontal"], np.poly(OFF.position_poles_rad_s), rtol=1e-12)
+    np.testing.assert_allclose(polys.attitude, np.poly(OFF.attitude_poles_rad_s), rtol=1e-12)
+    np.testing.assert_allclose(polys.horizontal, np.poly(OFF.position_poles_rad_s), rtol=1e-12)
     gains = cascade_gains(OFF)
     assert (gains.motor_p, gains.rate_p, gains.attitude_p) == pytest.approx((36.0, 428 / 36, 1680 / 428))
     assert gains.rate_i == gains.climb_i == gains.velocity_i == 0.0
     # The vertical loop shares the ESC: its two lower coefficients are the FL altitude chain's.
-    np.testing.assert_allclose(polys["vertical"][2:], np.poly(OFF.altitude_poles_rad_s)[2:], rtol=1e-12)
+    np.testing.assert_allclose(polys.vertical[2:], np.poly(OFF.altitude_poles_rad_s)[2:], rtol=1e-12)
 
 
 def test_the_pi_zeros_are_the_fastest_that_keep_the_damping() -> None:
@@ -55,18 +55,18 @@ def test_the_pi_zeros_are_the_fastest_that_keep_the_damping() -> None:
         ("vertical", CLIMB_PI_ZERO_RAD_S),
         ("horizontal", VELOCITY_PI_ZERO_RAD_S),
     ):
-        assert _damping(polys[loop]) >= PI_DAMPING_FLOOR, loop
+        assert _damping(getattr(polys, loop)) >= PI_DAMPING_FLOOR, loop
         faster = cascade_gains(ON)
         bump = {
             "attitude": {"rate_i": faster.rate_p * (zero + 0.05)},
             "vertical": {"climb_i": faster.climb_p * (zero + 0.05)},
             "horizontal": {"velocity_i": faster.velocity_p * (zero + 0.05)},
         }[loop]
-        assert _damping(cascade_polynomials(faster._replace(**bump))[loop]) < PI_DAMPING_FLOOR, loop
-        assert np.all(np.roots(polys[loop]).real < 0.0)
+        assert _damping(getattr(cascade_polynomials(faster._replace(**bump)), loop)) < PI_DAMPING_FLOOR, loop
+        assert np.all(np.roots(getattr(polys, loop)).real < 0.0)
     # docs/control.md's table
     np.testing.assert_allclose(
-        np.sort_complex(np.roots(polys["attitude"])), [-22.09, -5.83 - 7.77j, -5.83 + 7.77j, -2.26], atol=0.01
+        np.sort_complex(np.roots(polys.attitude)), [-22.09, -5.83 - 7.77j, -5.83 + 7.77j, -2.26], atol=0.01
     )
 
 

@@ -717,11 +717,12 @@ def test_the_vehicle_holds_its_hover_against_a_centre_of_gravity_offset(tmp_path
         assert sitl.set_param("GAIT_TYPE", 7).param_value == 7
         sitl.takeoff(5.0)
         sitl.wait("LOCAL_POSITION_NED", lambda m: abs(m.z + 5.0) < 0.05, timeout=60)
-        if rejection:
-            held = sitl.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x, m.y) < 0.02, timeout=60)
-            assert abs(held.z + 5.0) < 0.05
-            attitude = sitl.wait("ATTITUDE")
-            assert abs(attitude.roll) < 0.01 and abs(attitude.pitch) < 0.01
+        if rejection:  # it settles over home, at its altitude and level, and stays there
+            sitl.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x, m.y) < 0.02 and abs(m.z + 5.0) < 0.02, timeout=60)
+            sitl.wait("ATTITUDE", lambda m: abs(m.roll) < 0.005 and abs(m.pitch) < 0.005, timeout=60)
+            for _ in range(20):  # a second of vehicle time at 20 Hz
+                held = sitl.wait("LOCAL_POSITION_NED")
+                assert math.hypot(held.x, held.y) < 0.02 and abs(held.z + 5.0) < 0.02
         else:
             sitl.wait("LOCAL_POSITION_NED", lambda m: math.hypot(m.x, m.y) > 0.6, timeout=60)
     finally:
