@@ -451,17 +451,26 @@ def estimator_step(config: EstimatorConfig, memory: EstimatorMemory, meas: np.nd
         age = int(meas[MEAS_GPS_AGE])
         sample_tick = tick - age
         n = config.covariance_every
-        if config.delay_compensation and age > 0 and sample_tick % n == 0 and age < size - n and sample_tick > 0:
-            slot = (sample_tick // n) % memory.x_ring.shape[0]
+        base = sample_tick - sample_tick % n  # the last covariance step (a snapshot) at or before the sample
+        if config.delay_compensation and age > 0 and tick - base < size - n and base > 0:
+            # Back to the snapshot, forward to the sample's own tick, fuse it there, forward to now: exactly the
+            # estimate of the sample fused on time, at any GPS rate and lag (the snapshot at ``base`` already holds
+            # every earlier sample: two samples are at least 50 ticks apart at ≤ 20 Hz, a snapshot step is 10).
+            slot = (base // n) % memory.x_ring.shape[0]
             _restore_snapshot(memory, slot)
             for i in range(6):
                 memory.imu_sum[i] = 0.0
+            for replay in range(base + 1, sample_tick + 1):
+                _filter_tick(config, memory, ring[replay % size], replay)
             _fuse_gps(config, memory, meas)
-            _save_snapshot(memory, slot)
+            if sample_tick == base:
+                _save_snapshot(memory, slot)  # later restores must see this fusion
             for replay in range(sample_tick + 1, tick + 1):
                 _filter_tick(config, memory, ring[replay % size], replay)
         else:
             _fuse_gps(config, memory, meas)
+            if tick % n == 0:  # this tick's snapshot was taken before the fusion: a later restore must see it
+                _save_snapshot(memory, (tick // n) % memory.x_ring.shape[0])
     x = memory.x
     for i in range(X_SIZE):
         if not math.isfinite(x[i]):

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.stats import chi2
 
 from autopilot.estimator import (
@@ -121,9 +122,9 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
     return np.concatenate([p, v, rot.reshape(9), bg, ba]), cov
 
 
-def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0) -> np.ndarray:
+def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0, gps_every: int = 100) -> np.ndarray:
     """Measurement rows of a gently manoeuvring vehicle (noisy but self-consistent enough for the filter to run):
-    IMU every tick, baro and mag every 20 ticks, GPS every 100 (delivered ``gps_age`` ticks late)."""
+    IMU every tick, baro and mag every 20 ticks, GPS every ``gps_every`` (delivered ``gps_age`` ticks late)."""
     rows = np.zeros((n, MEAS_SIZE))
     for k in range(n):
         t = (k + 1) * 1e-3
@@ -136,7 +137,7 @@ def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0) -> np.nd
             rows[k, MEASUREMENT.mag.slice] = rotation_from_euler(0.01, -0.02, 0.05 * t).T @ FIELD + rng.normal(
                 0, 0.005, 3
             )
-        if (k + 1) % 100 == 0 and k + gps_age < n:
+        if (k + 1) % gps_every == 0 and k + gps_age < n:
             target = k + gps_age
             rows[target, MEAS_GPS_VALID] = 1.0
             rows[target, MEASUREMENT.gps_position.slice] = [0.1 * t, 0.02 * t, 0.05 * t] + rng.normal(0, 0.3, 3)
@@ -163,17 +164,25 @@ def test_the_compiled_filter_matches_a_plain_numpy_reference(rng: np.random.Gene
     assert abs(x[X_POSITION]) > 0.1  # the GPS pulled the estimate: the comparison is not of two idle filters
 
 
-def test_a_delayed_gps_sample_fused_at_its_time_equals_one_delivered_on_time() -> None:
-    """The state-buffer replay: samples delivered 200 ticks late give, 200 ticks on, exactly the estimate of the
-    same samples delivered at their own time."""
-    config = estimator_config(earth_field=tuple(FIELD), heading_sigma_rad=0.02)
-    on_time = _synthetic_rows(np.random.default_rng(5), 2400, gps_age=0)
+@pytest.mark.parametrize(
+    ("gps_every", "lag"),
+    [(100, 200), (125, 137), (125, 200), (100, 137), (50, 499), (77, 333), (1000, 1), (200, 10)],
+    ids=lambda v: str(v),
+)
+def test_a_delayed_gps_sample_fused_at_its_time_equals_one_delivered_on_time(gps_every: int, lag: int) -> None:
+    """The state-buffer replay: samples delivered ``lag`` ticks late give, ``lag`` ticks on, exactly the estimate of
+    the same samples delivered at their own time, at any rate (every 50 to 1000 ticks: SIM_GPS1_HZ 20 to 1, 8 Hz is
+    125) and any lag up to the buffer (1 to 499 ms), whether or not a sample's tick is a covariance step."""
+    config = estimator_config(earth_field=tuple(FIELD), heading_sigma_rad=0.02, max_gps_lag_ticks=500)
+    n = 2400 + lag
+    on_time = _synthetic_rows(np.random.default_rng(5), n, gps_age=0, gps_every=gps_every)
     late = on_time.copy()
     gps = slice(MEAS_GPS_VALID, MEAS_GPS_AGE + 1)
     late[:, gps] = 0.0
-    late[200:, gps] = on_time[:-200, gps]  # the same samples, each delivered 200 ticks after it was taken
-    late[late[:, MEAS_GPS_VALID] != 0.0, MEAS_GPS_AGE] = 200.0
-    on_time[2200:, MEAS_GPS_VALID] = 0.0  # the late run has not received these yet
+    late[lag:, gps] = on_time[:-lag, gps]  # the same samples, each delivered ``lag`` ticks after it was taken
+    late[late[:, MEAS_GPS_VALID] != 0.0, MEAS_GPS_AGE] = float(lag)
+    on_time[n - lag :, MEAS_GPS_VALID] = 0.0  # the late run has not received these yet
+    assert np.count_nonzero(late[:, MEAS_GPS_VALID]) >= 2
     x_on, cov_on = _run_compiled(config, on_time)
     x_late, cov_late = _run_compiled(config, late)
     np.testing.assert_allclose(x_late, x_on, rtol=1e-9, atol=1e-12)
