@@ -20,6 +20,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from autopilot.estimator import ERROR
 from autopilot.frames import euler_from_rotation, quaternion_from_euler
 from autopilot.vehicle_parameters import SEED
 
@@ -316,16 +317,9 @@ def record_in_process_flight(
 def _in_process_estimation(flight, part: slice) -> EstimationSamples:
     """The filter's rows ``part`` of an in-process flight as :class:`EstimationSamples`."""
     log = flight.log
-    covariance = flight.covariance[part]
-    sigma = np.sqrt(
-        np.column_stack(
-            [
-                np.maximum(covariance[:, 0, 0], covariance[:, 1, 1]),
-                covariance[:, 2, 2],
-                np.max(np.diagonal(covariance[:, 6:9, 6:9], axis1=1, axis2=2), axis=1),
-            ]
-        )
-    )
+    variance = np.diagonal(flight.covariance[part], axis1=1, axis2=2)  # the filter's ERROR layout
+    position, attitude = variance[:, ERROR.position.slice], variance[:, ERROR.attitude.slice]
+    sigma = np.sqrt(np.column_stack([np.maximum(position[:, 0], position[:, 1]), position[:, 2], attitude.max(axis=1)]))
     return EstimationSamples(
         log.time_s[part],
         log.position_m[part],

@@ -10,7 +10,7 @@ with the target propagated at every tick, or spools the rotors (no control) when
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,7 +23,6 @@ from autopilot.controller import (
 )
 from autopilot.envelope import LIMIT_MODE, SHAPE_OFF, SHAPED_ACCELERATION, SHAPED_POSITION, SHAPED_VELOCITY
 from autopilot.estimator import (
-    ERROR,
     FUSE_GPS_POSITION,
     MEAS_MAG_VALID,
     MEAS_SIZE,
@@ -34,6 +33,7 @@ from autopilot.estimator import (
 from autopilot.gaits import gait_tilt
 from autopilot.modes import Command, Motors
 from autopilot.navigation import NAV_POSITION, NAV_SIZE, NAV_VELOCITY
+from autopilot.navigation_health import GATES, TRUTH, NavigationHealth, navigation_health
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
@@ -214,13 +214,21 @@ class SimulatedVehicle:
         last = int(self._sensor_memory.last_fix_tick[0])
         return math.inf if last < 0 else (int(self._sensor_memory.tick[0]) - last) * self.step_s
 
-    def navigation_sigma(self) -> tuple[float, float, float]:
-        """The filter's 1σ of horizontal position [m], vertical position [m] and attitude [rad] (zeros on truth)."""
+    def navigation_health(self) -> NavigationHealth:
+        """The filter's health record (:mod:`autopilot.navigation_health`: sigmas against their gates, alignment, the
+        GPS fix, the last innovation test ratios); on truth, :data:`~autopilot.navigation_health.TRUTH`."""
         if self.nav_source is not NavSource.EKF:
-            return 0.0, 0.0, 0.0
-        sigma = np.sqrt(np.diag(self._estimator_memory.cov))
-        position, attitude = sigma[ERROR.position.slice], sigma[ERROR.attitude.slice]
-        return float(max(position[0], position[1])), float(position[2]), float(attitude.max())
+            return TRUTH
+        memory = self._estimator_memory
+        return navigation_health(
+            memory.cov,
+            memory.nis,
+            int(memory.fused[FUSE_GPS_POSITION]),
+            self.gps_fix_age_s,
+            bool(np.all(np.isfinite(self._nav_state))),
+            replace(GATES, innovation_gate_sigma=self.estimator.gate_sigma),
+            self.sensors.gps_period_ticks * self.step_s,
+        )
 
     def navigation_contradicts_rest(self) -> bool:
         """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
@@ -232,13 +240,9 @@ class SimulatedVehicle:
         return speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
 
     def navigation_aligned(self) -> bool:
-        """On the EKF: GPS positions have been fused and the filter's position and attitude sigmas are small (the
-        "EKF not aligned" pre-arm check); always on truth."""
-        if self.nav_source is not NavSource.EKF:
-            return True
-        horizontal, vertical, attitude = self.navigation_sigma()
-        fused = int(self._estimator_memory.fused[FUSE_GPS_POSITION])
-        return fused >= 30 and horizontal < 1.0 and vertical < 1.0 and attitude < 0.1
+        """On the EKF: GPS positions have been fused and the filter's sigmas are inside their gates (the "EKF not
+        aligned" pre-arm check); always on truth."""
+        return self.navigation_health().aligned
 
     def set_world(self, world: WorldProfile) -> None:
         """Change the world while flying (SIM_* parameters): wind, the plant's options and the sensors' models take

@@ -125,6 +125,7 @@ class VehicleProcess:
         self._faults_reported: set[str] = set()
         self._prearm_cache: list[str] | None = None
         self._view: VehicleView | None = None
+        self.health = self.vehicle.navigation_health()  # the filter's health record, once per batch
         self.mission_file = mission_file
         self.missions = {t: MissionProtocol(t) for t in CAPACITY}
         self.missions[M.MAV_MISSION_TYPE_MISSION].items = mission
@@ -203,7 +204,7 @@ class VehicleProcess:
         failures = list(self._prearm_cache)
         if not math.isfinite(self.vehicle.state.sum()):  # one reduction: a NaN or inf anywhere makes the sum so
             failures.append("state not finite")
-        if not self.vehicle.navigation_aligned():
+        if not self.health.aligned:
             failures.append("EKF not aligned")
         failures += self.modes.fence_failures(self.position_m())
         return failures
@@ -333,15 +334,13 @@ class VehicleProcess:
 
     def _advance(self, ticks: int) -> None:
         silent = math.inf if math.isnan(self.last_gcs_wall) else time.monotonic() - self.last_gcs_wall
-        horizontal, vertical, attitude = self.vehicle.navigation_sigma()
-        ratio = max(horizontal / 1.0, vertical / 1.0, attitude / 0.1)  # as EKF_STATUS_REPORT's
         nav = self.vehicle.navigation
         command = self.modes.update(
             self.vehicle.time_s,
             nav[NAV.position.slice],
             self.on_ground,
             silent,
-            ratio,
+            self.health.variance_ratio,
             self._flight_check(nav) if self.modes.flying else None,
         )
         self.announce_events()
@@ -351,6 +350,7 @@ class VehicleProcess:
             self.link.send(M.MAVLink_mission_item_reached_message(seq))
         self.modes.reached.clear()
         report = self.vehicle.advance(ticks, command)
+        self.health = self.vehicle.navigation_health()
         self.modes.track(self.vehicle.flown_setpoint)
         self._view = None
         dt = ticks * self.vehicle.step_s
@@ -369,6 +369,7 @@ class VehicleProcess:
             # Disarmed on the ground, the filter says it moves or is under the ground (a crash's tumble): it holds
             # the ground again by a fresh alignment at rest, as at start-up.
             self.vehicle.align()
+            self.health = self.vehicle.navigation_health()
             self.statustext("EKF: re-aligned at rest on the ground", M.MAV_SEVERITY_WARNING)
 
     def _flight_check(self, nav: np.ndarray) -> FlightCheck:
@@ -403,6 +404,7 @@ class VehicleProcess:
                 mission,
                 modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
                 self.pacer.achieved_speedup(time.monotonic(), self.vehicle.time_s),
+                self.health,
             )
         return self._view
 

@@ -11,6 +11,7 @@ import numpy as np
 from autopilot import frames
 from autopilot.modes import ModeLogic
 from autopilot.navigation import NAV
+from autopilot.navigation_health import NavigationHealth
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
     SETPOINT_POSITION,
@@ -55,8 +56,10 @@ def vehicle_view(
     mission: MissionView,
     prearm_ok: bool,
     achieved_speedup: float,
+    health: NavigationHealth,
 ) -> VehicleView:
-    """The view of ``vehicle`` now; ``mission``, ``prearm_ok`` and ``achieved_speedup`` are the process's own."""
+    """The view of ``vehicle`` now; ``mission``, ``prearm_ok``, ``achieved_speedup`` and the navigation ``health``
+    (computed once per batch) are the process's own."""
     v, s, nav, setpoint = vehicle, vehicle.state, vehicle.navigation, vehicle.setpoint
     target = TargetView(
         frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION]),
@@ -86,7 +89,5 @@ def vehicle_view(
             int(monitor.level),
         ),
         fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
-        navigation=NavigationView(
-            v.navigation_sigma(), v.navigation_aligned(), v.measurement, v.gps_fix_age_s, v.sensors.gps_satellites
-        ),
+        navigation=NavigationView(health, v.measurement, v.sensors.gps_satellites),
     )

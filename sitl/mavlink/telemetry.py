@@ -19,13 +19,13 @@ from autopilot.estimator import (
     MEASUREMENT,
 )
 from autopilot.modes import Mode
+from autopilot.navigation_health import NavigationHealth
 from sitl.mavlink.conventions import ACTUATOR, ACTUATOR_COUNT, NAMED_DET, NAMED_GAIT_PHASE, NAMED_SPEEDUP
 from sitl.mavlink.fields import wire_int
 from sitl.mavlink.view import VehicleView
 
 M = mavlink2
 GPS_HDOP_CM, GPS_VDOP_CM = 121, 200
-GPS_FIX_TIMEOUT_S = 1.0  # no fix for this long: GPS_RAW_INT reports no fix
 VERSION = (0, 1, 0)
 
 # Default intervals [sim s]: what the vehicle sends before a ground station asks for anything. The flight's core
@@ -97,8 +97,8 @@ DATA_STREAMS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in DATA_STREAMS.values()
 
 Encoder = Callable[[VehicleView], list]
 
-# What a vehicle of ArduPilot's reports as present, enabled and healthy (the sensors are ideal until the sensors
-# issue gives them noise and failures): gyro, accelerometer, magnetometer, barometer, GPS, AHRS, motor outputs.
+# What a vehicle of ArduPilot's reports as present and enabled: gyro, accelerometer, magnetometer, barometer, GPS,
+# AHRS, motor outputs. Healthy: the same, less what the navigation health record says is not (GPS, magnetometer, AHRS).
 _SENSORS = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -108,18 +108,37 @@ _SENSORS = (
     | M.MAV_SYS_STATUS_AHRS
     | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 )
-# A simulated GPS: a 3-D fix of the truth, with the quality figures of a good receiver (HDOP 1.21, 10 satellites).
-# EKF_STATUS_REPORT of a healthy filter: attitude, velocity and absolute and relative position estimates valid.
-_EKF_FLAGS = (
-    M.EKF_ATTITUDE
-    | M.EKF_VELOCITY_HORIZ
-    | M.EKF_VELOCITY_VERT
-    | M.EKF_POS_HORIZ_REL
-    | M.EKF_POS_HORIZ_ABS
-    | M.EKF_POS_VERT_ABS
-    | M.EKF_PRED_POS_HORIZ_REL
-    | M.EKF_PRED_POS_HORIZ_ABS
-)
+
+
+def _sensor_health(health: NavigationHealth) -> int:
+    """_SENSORS less the GPS, magnetometer and AHRS bits the navigation health record clears."""
+    bits = _SENSORS
+    if not health.gps_healthy:
+        bits &= ~M.MAV_SYS_STATUS_SENSOR_GPS
+    if not health.magnetometer_healthy:
+        bits &= ~M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    if not health.ahrs_healthy:
+        bits &= ~M.MAV_SYS_STATUS_AHRS
+    return bits
+
+
+def ekf_flags(health: NavigationHealth) -> int:
+    """EKF_STATUS_REPORT's flags from the health record, dropping as ArduPilot's do: no absolute horizontal position
+    (nor its prediction) without a recent GPS fix, constant-position mode once it is lost while aligned."""
+    flags = 0
+    for valid, bit in (
+        (health.attitude_valid, M.EKF_ATTITUDE),
+        (health.velocity_horizontal_valid, M.EKF_VELOCITY_HORIZ),
+        (health.velocity_vertical_valid, M.EKF_VELOCITY_VERT),
+        (health.position_horizontal_relative_valid, M.EKF_POS_HORIZ_REL | M.EKF_PRED_POS_HORIZ_REL),
+        (health.position_horizontal_absolute_valid, M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_ABS),
+        (health.position_vertical_absolute_valid, M.EKF_POS_VERT_ABS),
+    ):
+        if valid:
+            flags |= bit
+    if health.attitude_valid and not health.position_horizontal_absolute_valid and not health.gps_fix:
+        flags |= M.EKF_CONST_POS_MODE
+    return flags
 
 
 def heartbeat(v: VehicleView) -> list:
@@ -140,7 +159,7 @@ def sys_status(v: VehicleView) -> list:
     # missing health bit as "fence breach"), as ArduPilot reports it.
     fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence.enabled else 0
     health = (
-        _SENSORS
+        _sensor_health(v.navigation.health)
         | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence.breached else 0)
         | (M.MAV_SYS_STATUS_PREARM_CHECK if v.status.prearm_ok else 0)
     )
@@ -359,10 +378,11 @@ def mission_current(v: VehicleView) -> list:
 
 
 def gps_raw_int(v: VehicleView) -> list:
-    """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency; no fix once it
-    is GPS_FIX_TIMEOUT_S old); on truth a 3-D fix at the position the autopilot flies on."""
+    """GPS_RAW_INT: the receiver's last fix on the EKF (the simulated GPS, with its error and latency; no fix once the
+    health record says it is lost, ``HealthGates.gps_timeout_s`` old); on truth a 3-D fix at the position the
+    autopilot flies on."""
     fix, satellites = M.GPS_FIX_TYPE_3D_FIX, v.navigation.gps_satellites
-    if v.navigation.measurement is not None and v.navigation.gps_fix_age_s > GPS_FIX_TIMEOUT_S:
+    if not v.navigation.health.gps_fix:
         fix, satellites = M.GPS_FIX_TYPE_NO_FIX, 0
     if v.navigation.measurement is not None:
         position = frames.vector_seed_to_ned(v.navigation.measurement[MEASUREMENT.gps_position.slice])
@@ -435,11 +455,15 @@ def gps_global_origin(v: VehicleView) -> list:
 
 
 def ekf_status_report(v: VehicleView) -> list:
-    """EKF_STATUS_REPORT: the filter's 1σ against its alignment thresholds (1 m, 1 m, 0.1 rad: below 1 is healthy,
-    as ArduPilot's test ratios); the estimate flags only once aligned (on truth: healthy)."""
-    horizontal, vertical, attitude = v.navigation.sigma
-    flags = _EKF_FLAGS if v.navigation.aligned else M.EKF_ATTITUDE
-    return [M.MAVLink_ekf_status_report_message(flags, horizontal, horizontal, vertical, attitude / 0.1, 0.0)]
+    """EKF_STATUS_REPORT: the health record's flags (:func:`ekf_flags`) and, as ArduPilot's, the innovation test
+    ratios √NIS / gate of the last GPS velocity, GPS position, height and heading corrections (1 at the gate; on truth:
+    healthy, 0)."""
+    h = v.navigation.health
+    return [
+        M.MAVLink_ekf_status_report_message(
+            ekf_flags(h), h.velocity_test_ratio, h.position_test_ratio, h.height_test_ratio, h.heading_test_ratio, 0.0
+        )
+    ]
 
 
 def simstate(v: VehicleView) -> list:

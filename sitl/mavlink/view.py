@@ -13,6 +13,7 @@ import numpy as np
 
 from autopilot import frames
 from autopilot.modes import Mode
+from autopilot.navigation_health import TRUTH, NavigationHealth
 from sitl.mavlink.fields import wire_int
 
 GPS_SATELLITES = 10  # what the simulated receiver reports while it has a fix
@@ -146,14 +147,12 @@ class FenceView:
 
 @dataclass(frozen=True)
 class NavigationView:
-    """The navigation filter's health and its sensors: 1σ of horizontal, vertical position [m] and attitude [rad],
-    alignment, the last sensor readings (``autopilot.estimator.MEASUREMENT`` layout; None on truth), the age of the
-    GPS fix [s] (inf: none yet) and its satellites."""
+    """The navigation filter's health record (:mod:`autopilot.navigation_health`, the one every check and message
+    reads) and its sensors: the last readings (``autopilot.estimator.MEASUREMENT`` layout; None on truth) and the
+    GPS's satellites."""
 
-    sigma: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    aligned: bool = True
+    health: NavigationHealth = TRUTH
     measurement: np.ndarray | None = None
-    gps_fix_age_s: float = 0.0
     gps_satellites: int = GPS_SATELLITES
 
 

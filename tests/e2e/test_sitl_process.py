@@ -767,6 +767,39 @@ def test_the_vehicle_flies_on_its_ekf_and_reports_the_truth_in_simstate(tmp_path
         assert sitl.stop() == 0
 
 
+def test_a_gps_outage_clears_the_health_bits_within_a_second_and_they_return(tmp_path: Path) -> None:
+    """SIM_GPS1_ENABLE = 0 while hovering on the EKF (its failsafe off, FS_EKF_ACTION 0): within 1 s of vehicle time
+    SYS_STATUS clears its GPS health bit and EKF_STATUS_REPORT drops the absolute horizontal position (constant-position
+    mode), as the one health record says; GPS_RAW_INT has no fix. Re-enabled, all return. docs/estimation.md,
+    "Health"."""
+    sitl = start_sitl(tmp_path, speedup=10.0)  # the vehicle's default: its EKF
+    gps = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    absolute = mavutil.mavlink.EKF_POS_HORIZ_ABS
+    try:
+        for message in (mavutil.mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavutil.mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT):
+            sitl.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message, 50_000)  # 20 Hz: the bits, not the rate
+        assert sitl.set_param("FS_EKF_ACTION", 0).param_value == 0
+        sitl.takeoff(3.0)
+        healthy = sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & gps)
+        assert healthy.onboard_control_sensors_present & gps
+        assert sitl.set_param("SIM_GPS1_ENABLE", 0).param_value == 0
+        start = sitl.wait("ATTITUDE").time_boot_ms
+        sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & gps, timeout=30)
+        cleared = sitl.wait("ATTITUDE").time_boot_ms
+        assert cleared - start <= 1000, cleared - start
+        report = sitl.wait("EKF_STATUS_REPORT", lambda m: not m.flags & absolute)
+        assert report.flags & mavutil.mavlink.EKF_CONST_POS_MODE and report.flags & mavutil.mavlink.EKF_ATTITUDE
+        assert sitl.wait("GPS_RAW_INT").fix_type == mavutil.mavlink.GPS_FIX_TYPE_NO_FIX
+        assert sitl.wait("HEARTBEAT").custom_mode == 4  # still GUIDED: the failsafe is off
+        assert sitl.set_param("SIM_GPS1_ENABLE", 1).param_value == 1
+        sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & gps, timeout=30)
+        back = sitl.wait("EKF_STATUS_REPORT", lambda m: m.flags & absolute, timeout=30)
+        assert not back.flags & mavutil.mavlink.EKF_CONST_POS_MODE
+        assert sitl.wait("GPS_RAW_INT").fix_type == mavutil.mavlink.GPS_FIX_TYPE_3D_FIX
+    finally:
+        assert sitl.stop() == 0
+
+
 def test_losing_the_gps_on_the_ekf_triggers_the_ekf_failsafe_and_lands(tmp_path: Path) -> None:
     """SIM_GPS1_ENABLE = 0 while hovering on the EKF: GPS_RAW_INT reports no fix, the filter's position variance grows
     past FS_EKF_THRESH, the EKF failsafe switches to LAND (STATUSTEXT, as ArduPilot), and the vehicle lands and

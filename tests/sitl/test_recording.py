@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.estimator import E_POSITION
 from autopilot.frames import quaternion_from_rotation, rotation_from_euler
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
@@ -79,7 +80,7 @@ def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Pat
     nis = _columns(rrd, "/plots/estimation/innovations/gps_position_nis", "Scalars:scalars").ravel()
     np.testing.assert_allclose(nis, flight.nis[:, 0])
     sigma = _columns(rrd, "/plots/estimation/sigma/vertical_m", "Scalars:scalars").ravel()
-    np.testing.assert_allclose(sigma, np.sqrt(flight.covariance[:, 2, 2]))
+    np.testing.assert_allclose(sigma, np.sqrt(flight.covariance[:, E_POSITION + 2, E_POSITION + 2]))
     assert "/world/truth_path" in _entities(rrd)
 
 
