@@ -34,7 +34,8 @@ def _until(condition, timeout_s: float, what: str) -> None:
 def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -> None:
     """health_all_ok once the EKF has aligned; upload_mission, arm, takeoff, start_mission (MAVSDK's Mission plugin
     does not add ArduPilot's home item 0, so the plan's first item is a placeholder, as it is for ArduPilot);
-    goto_location; return_to_launch lands within 1 m of home and disarms; log_files lists and downloads its log."""
+    goto_location; return_to_launch lands within 1 m of home and disarms; log_files lists and downloads its log; a GPS
+    outage (SIM_GPS1_ENABLE = 0) turns health().is_global_position_ok false, and back."""
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.log_files import LogFiles, LogFilesResult
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
@@ -138,6 +139,15 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         while (message := log.recv_match(type="STATUSTEXT")) is not None:
             texts.append(message.text)
         assert "Land complete, disarming" in texts
+        # a GPS outage on the ground: MAVSDK's health follows SYS_STATUS and EKF_STATUS_REPORT, and comes back
+        from mavsdk.plugins.param import Param
+
+        params = Param(system)
+        params.set_param_int("SIM_GPS1_ENABLE", 0)
+        _until(lambda: not telemetry.health().is_global_position_ok, 30.0, "is_global_position_ok false")
+        assert not telemetry.health_all_ok()
+        params.set_param_int("SIM_GPS1_ENABLE", 1)
+        _until(lambda: telemetry.health().is_global_position_ok, 60.0, "is_global_position_ok again")
     finally:
         if system_of is not None:
             system_of.destroy()
