@@ -238,8 +238,9 @@ def horizontal_acceleration(
         ax *= limit / norm
         ay *= limit / norm
     elif gains.position_integral:
-        memory.position_integral[0] += ex * step_s
-        memory.position_integral[1] += ey * step_s
+        band = gains.position_integral_band_m
+        memory.position_integral[0] += min(band, max(-band, ex)) * step_s
+        memory.position_integral[1] += min(band, max(-band, ey)) * step_s
     return ax, ay
 
 

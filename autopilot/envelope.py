@@ -20,7 +20,7 @@ it had (p += v dt + ½ a dt², v += a dt), kept within the leashes of the vehicl
     a_cmd  = a_R + k_v (v_cmd − v)   (POSITION, VELOCITY; a_R dropped in a group whose v_cmd was limited: the
                                       feed-forward of a velocity that cannot be flown would push past the limit)
            = k_v (v_cmd − v)         (ACCELERATION)
-    a_cmd  limited: ‖a_xy‖ ≤ min(A_xy, g tan ANGLE_MAX);  |a_z| ≤ A_z
+    a_cmd  limited: ‖a_xy‖ ≤ min(A_xy, g tan ANGLE_MAX);  |a_z| ≤ A_z;  along v̂_xy at most √(2 J (V_xy − ‖v_xy‖))
     a     += (a_cmd − a) limited to J dt in norm (jerk)
 
 and (p, v, a) is this tick's setpoint.
@@ -254,6 +254,16 @@ def shape_setpoint(
     ax, ay = _limit_norm2(
         ff_xy * setpoint[SETPOINT_AX] + kv * (cx - vx), ff_xy * setpoint[SETPOINT_AX + 1] + kv * (cy - vy), accel_xy
     )
+    # Approach the speed limit no faster than the jerk limit can level off at it: along the velocity, at most
+    # √(2 J (V_xy − ‖v‖)) (the acceleration then falls at J exactly as the speed reaches V_xy: no overshoot).
+    speed = math.sqrt(vx * vx + vy * vy)
+    if speed > 1e-9:
+        ux, uy = vx / speed, vy / speed
+        along = ax * ux + ay * uy
+        cap = math.sqrt(2.0 * limits[LIMIT_JERK] * max(0.0, limits[LIMIT_SPEED_XY] - speed))
+        if along > cap:
+            ax -= (along - cap) * ux
+            ay -= (along - cap) * uy
     az = min(accel_z, max(-accel_z, ff_z * setpoint[SETPOINT_AX + 2] + kv * (cz - vz)))
     dx, dy, dz = ax - shaped[SHAPED_A], ay - shaped[SHAPED_A + 1], az - shaped[SHAPED_A + 2]
     jump = math.sqrt(dx * dx + dy * dy + dz * dz)

@@ -6,6 +6,7 @@ the control law is a hand-typed gain.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -54,6 +55,10 @@ class ControlSpec(NamedTuple):
     #: feeds them at a bounded rate instead of winding them up, while a small steady error is integrated as it is.
     integral_error_band_rad: float = 0.1
     integral_error_band_m: float = 0.05
+    #: With disturbance rejection the horizontal position integral clips its error likewise [m] (a lag behind a
+    #: fast-moving setpoint would otherwise wind it up and overshoot the speed limit; the PID loop alone keeps the
+    #: raw error, as flown in docs/reproduction.md's PID columns).
+    integral_error_band_position_m: float = 0.25
 
 
 SEED_CONTROL = ControlSpec()
@@ -122,6 +127,7 @@ class ControlGains(NamedTuple):
     output_integral_limit: np.ndarray
     output_integral_band: np.ndarray
     output_integral_on: bool
+    position_integral_band_m: float
     position: np.ndarray
     position_integral: bool
     command_filter_bandwidth_rad_s: float
@@ -192,6 +198,7 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         "max_integral_vertical_accel_m_s2",
         "integral_error_band_rad",
         "integral_error_band_m",
+        "integral_error_band_position_m",
     ):
         value = getattr(spec, name)
         if not (np.isfinite(value) and value > 0.0):
@@ -211,6 +218,8 @@ def design_gains(spec: ControlSpec) -> ControlGains:
         output_integral_limit=limit,
         output_integral_band=np.array([spec.integral_error_band_rad] * 3 + [spec.integral_error_band_m]),
         output_integral_on=attitude_ki > 0.0,
+        # inf: the PID loop without disturbance rejection integrates the raw error, as it always has
+        position_integral_band_m=float(spec.integral_error_band_position_m) if attitude_ki > 0.0 else math.inf,
         position=_position_gains(place_chain(spec.position_poles_rad_s)),
         position_integral=len(spec.position_poles_rad_s) == 3,
         command_filter_bandwidth_rad_s=float(spec.command_filter_bandwidth_rad_s),
