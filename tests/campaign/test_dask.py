@@ -6,6 +6,7 @@ import json
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -94,10 +95,14 @@ def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, t
     out = tmp_path / "out"
     client = campaign_client(spec, out, "--workers", "2")
     client.wait_for("campaign: starting a local cluster" if moment == "starting the cluster" else "stored ")
+    deadline = time.monotonic() + 5.0  # the promise under test: the client and its cluster gone within 5 s
     client.process.send_signal(signal.SIGTERM)
-    client.process.wait(timeout=5.0)  # the promise under test: gone within 5 s
+    client.process.wait(timeout=5.0)
     assert client.process.returncode == 143, "\n".join(client.lines)
-    assert _group_members(client.process.pid) == []  # no nanny, no worker left behind
+    # No nanny, no worker left behind: a killed worker may take a moment to leave the process table.
+    while (left := _group_members(client.process.pid)) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert left == []
     assert not any("Traceback" in line for line in client.lines), "\n".join(client.lines)
     if moment == "flying":
         kept = _rows(out).column("flight_id").to_pylist()

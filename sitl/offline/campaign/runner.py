@@ -92,6 +92,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[object]:
         if cluster is not None:
             try:
                 cluster.close()
+                kill_descendants()  # a worker still on its way out does not outlive the client
             except Exception as error:
                 print(
                     f"campaign: closing the local cluster: {type(error).__name__}: {error}; killing its processes",
