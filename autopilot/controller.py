@@ -27,6 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.airframe import tilt_trig
 from autopilot.cascade import (
     CASCADE_INTEGRAL,
     CI_RATE,
@@ -356,8 +357,11 @@ def autopilot_step(
     gains = config.gains
     accept_setpoint(memory, setpoint)
     sp = memory.last_setpoint
+    sin_tilt = work.trig[0]
+    cos_tilt = work.trig[1]
+    tilt_trig(tilt, sin_tilt, cos_tilt)
     if config.controller == CASCADE:
-        _cascade_step(config, memory, work, nav, sp, tilt, out)
+        _cascade_step(config, memory, work, nav, sp, out)
         return
     filt = config.command_filter
     filter_state = memory.filter_state
@@ -392,11 +396,6 @@ def autopilot_step(
     )
     desired_yaw_and_altitude(sp, desired)
 
-    sin_tilt = work.trig[0]
-    cos_tilt = work.trig[1]
-    for i in range(4):
-        sin_tilt[i] = math.sin(tilt[i])
-        cos_tilt[i] = math.cos(tilt[i])
     flags, det = linearizing_control(
         config.law,
         nav,
@@ -445,15 +444,12 @@ def _cascade_step(
     work: AutopilotWorkspace,
     nav: np.ndarray,
     setpoint: np.ndarray,
-    tilt: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """The baseline controller's tick (:mod:`autopilot.cascade`) into ``out``, with the same counters."""
+    """The baseline controller's tick (:mod:`autopilot.cascade`) into ``out``, with the same counters; sin α, cos α
+    already in ``work.trig``."""
     sin_tilt = work.trig[0]
     cos_tilt = work.trig[1]
-    for i in range(4):
-        sin_tilt[i] = math.sin(tilt[i])
-        cos_tilt[i] = math.cos(tilt[i])
     flags, det, tilt_limited = cascade_control(
         config.cascade,
         config.gains,
