@@ -1,15 +1,19 @@
 """The navigation filter: an error-state extended Kalman filter on the IMU, GPS, barometer and magnetometer.
 
 Nominal state (flat, ``X_*``): position p, velocity v (world, Z up), attitude R (body FLU → world), gyro bias b_g,
-accelerometer bias b_a. Error state (15, ``E_*``): δp, δv, δθ (body-frame attitude error, R_true = R Exp(δθ)), δb_g,
-δb_a. Frames and conventions as everywhere in the autopilot (docs/model.md §2); equations in docs/estimation.md.
+accelerometer bias b_a, the GPS receiver's position error b_p (world) and the barometer's bias b_h. Error state (19,
+``E_*``): δp, δv, δθ (body-frame attitude error, R_true = R Exp(δθ)), δb_g, δb_a, δb_p, δb_h. Frames and conventions
+as everywhere in the autopilot (docs/model.md §2); equations in docs/estimation.md.
 
 - **Prediction**, every tick with the IMU sample (delta-velocity form: the mean specific force over the tick, and
   the body rate): ω̂ = ω_m − b_g, f̂ = f_m − b_a, a = R f̂ + (0, 0, −g); p ← p + v h + ½ a h², v ← v + a h,
   R ← R Exp(ω̂ h). The covariance every ``covariance_every`` ticks over Δt: P ← Φ P Φᵀ + Q, Φ = I + A Δt with
-  δṗ = δv, δv̇ = −R [f̂]× δθ − R δb_a, δθ̇ = −[ω̂]× δθ − δb_g, random-walk biases.
-- **Corrections**, scalar and sequential, each gated (NIS = ν²/S ≤ ``gate_sigma``²): GPS position and velocity,
-  barometric height, magnetometer heading (the body field levelled by the estimate, against the known declination).
+  δṗ = δv, δv̇ = −R [f̂]× δθ − R δb_a, δθ̇ = −[ω̂]× δθ − δb_g, random-walk IMU and barometer biases, a first-order
+  Gauss–Markov GPS error δḃ_p = −δb_p/τ + w (b_p decays by e^(−Δt/τ) at each covariance step too). Φ is sparse and
+  applied block by block.
+- **Corrections**, scalar and sequential, each gated (NIS = ν²/S ≤ ``gate_sigma``²): GPS position (p + b_p) and
+  velocity, barometric height (p_z + b_h), magnetometer heading (the body field levelled by the estimate, against the
+  known declination).
 - **Delay compensation** (as a state buffer): a GPS sample measured ``age`` ticks ago is fused at its own time. The
   filter restores the snapshot taken then, fuses, and replays the buffered measurements up to now. With
   ``delay_compensation`` off it is fused as if it were current (for comparison).
@@ -55,14 +59,18 @@ MEAS_ROTOR_SPEED = MEASUREMENT.rotor_speed.start
 MEAS_SIZE = MEASUREMENT.size
 
 # Nominal state layout.
-NOMINAL = Layout("nominal state", position=3, velocity=3, rotation=9, gyro_bias=3, accel_bias=3)
+NOMINAL = Layout(
+    "nominal state", position=3, velocity=3, rotation=9, gyro_bias=3, accel_bias=3, gps_bias=3, baro_bias=1
+)
 X_POSITION, X_VELOCITY, X_ROTATION = NOMINAL.position.start, NOMINAL.velocity.start, NOMINAL.rotation.start
 X_GYRO_BIAS, X_ACCEL_BIAS = NOMINAL.gyro_bias.start, NOMINAL.accel_bias.start
+X_GPS_BIAS, X_BARO_BIAS = NOMINAL.gps_bias.start, NOMINAL.baro_bias.start
 X_SIZE = NOMINAL.size
 # Error state layout (the covariance's rows and columns).
-ERROR = Layout("error state", position=3, velocity=3, attitude=3, gyro_bias=3, accel_bias=3)
+ERROR = Layout("error state", position=3, velocity=3, attitude=3, gyro_bias=3, accel_bias=3, gps_bias=3, baro_bias=1)
 E_POSITION, E_VELOCITY, E_ATTITUDE = ERROR.position.start, ERROR.velocity.start, ERROR.attitude.start
 E_GYRO_BIAS, E_ACCEL_BIAS = ERROR.gyro_bias.start, ERROR.accel_bias.start
+E_GPS_BIAS, E_BARO_BIAS = ERROR.gps_bias.start, ERROR.baro_bias.start
 E_SIZE = ERROR.size
 E_NAVIGATION_SIZE = ERROR.attitude.stop  # δp, δv, δθ: the navigation errors ahead of the biases
 
@@ -77,7 +85,9 @@ class EstimatorConfig(NamedTuple):
 
     ``gyro_noise`` [rad/s/√Hz], ``accel_noise`` [m/s²/√Hz]; ``gyro_bias_walk`` [rad/s²/√Hz], ``accel_bias_walk``
     [m/s³/√Hz]; ``gps_position_sigma_m``, ``gps_velocity_sigma_m_s``, ``baro_sigma_m``, ``heading_sigma_rad``: 1σ of one
-    sample; ``gate_sigma``: innovation gate; ``step_s`` the tick; ``covariance_every`` ticks per covariance
+    sample's white error; ``gps_bias_sigma_m`` and ``gps_bias_time_s``: the GPS position error's stationary 1σ and
+    correlation time (first-order Gauss–Markov); ``baro_bias_walk`` [m/√s]: the barometer's drift; ``gate_sigma``:
+    innovation gate; ``step_s`` the tick; ``covariance_every`` ticks per covariance
     prediction; ``buffer_ticks`` how far back a delayed GPS sample can be fused; ``declination_rad`` of the Earth
     field at home (east positive); ``delay_compensation``; ``gravity_m_s2``.
     """
@@ -97,13 +107,17 @@ class EstimatorConfig(NamedTuple):
     earth_field: np.ndarray  # (3,)
     delay_compensation: bool
     gravity_m_s2: float
-    initial_sigma: np.ndarray  # (15,): 1σ of the initial error per error-state component
+    initial_sigma: np.ndarray  # (E_SIZE,): 1σ of the initial error per error-state component
+    gps_bias_sigma_m: float
+    gps_bias_time_s: float
+    baro_bias_walk: float
 
 
 class EstimatorMemory(NamedTuple):
-    """The filter's state: nominal ``x`` (X_SIZE,), covariance ``cov`` (15, 15), the ring of measurement rows
+    """The filter's state: nominal ``x`` (X_SIZE,), covariance ``cov`` (E_SIZE, E_SIZE), the ring of measurement rows
     (buffer_ticks, MEAS_SIZE) and of snapshots at covariance steps (x and cov), the tick count, per kind of
-    correction the last NIS, fused and rejected counts, and scratch."""
+    correction the last NIS, fused and rejected counts, the last GPS position innovations over their σ (per axis, for
+    the whiteness test), and scratch."""
 
     x: np.ndarray
     cov: np.ndarray
@@ -115,8 +129,9 @@ class EstimatorMemory(NamedTuple):
     fused: np.ndarray  # int64 (FUSE_KINDS,)
     rejected: np.ndarray  # int64 (FUSE_KINDS,)
     resets: np.ndarray  # int64 (1,)
-    scratch: np.ndarray  # (3, 15, 15): Φ, Φ P, and a row scratch
+    scratch: np.ndarray  # (3, E_SIZE, E_SIZE): Φ's blocks, (Φ P)ᵀ, and a row scratch
     imu_sum: np.ndarray  # (6,): ω̂ and f̂ summed since the last covariance step
+    gps_innovation: np.ndarray  # (3,): ν/√S of the last GPS position correction per axis (refused ones too)
 
 
 def estimator_config(
@@ -135,11 +150,29 @@ def estimator_config(
     max_gps_lag_ticks: int = 400,
     earth_field: tuple[float, float, float] = (0.3, 0.0, -0.35),
     delay_compensation: bool = True,
-    initial_sigma: tuple[float, ...] = (0.5, 0.5, 0.5, 0.2, 0.2, 0.2, 0.05, 0.05, 0.1, 0.01, 0.01, 0.01, 0.2, 0.2, 0.2),
+    initial_sigma: tuple[float, ...] | None = None,
+    gps_bias_sigma_m: float = 0.0,
+    gps_bias_time_s: float = 60.0,
+    baro_bias_walk: float = 0.0,
+    baro_bias_initial_sigma_m: float = 0.02,
+    imu_bias_initial_sigma: tuple[float, float] = (0.01, 0.2),
 ) -> EstimatorConfig:
-    """A filter configuration (defaults: a hobby-grade IMU and GPS; see docs/estimation.md)."""
+    """A filter configuration (defaults: a hobby-grade IMU and GPS; see docs/estimation.md). Without
+    ``initial_sigma`` (E_SIZE values) the filter starts 0.5 m, 0.2 m/s, 0.05 rad in roll and pitch and 0.1 rad in yaw,
+    ``imu_bias_initial_sigma`` of gyro [rad/s] and accelerometer [m/s²] biases (the IMU's turn-on spread), the GPS
+    error at its stationary σ and the barometer at
+    ``baro_bias_initial_sigma_m`` (zeroed at boot, as ArduPilot's). With ``gps_bias_sigma_m`` and ``baro_bias_walk``
+    0 the two bias states stay at zero and the filter is the one without them."""
     if covariance_every < 1 or max_gps_lag_ticks < covariance_every:
         raise ValueError("covariance_every must be >= 1 and max_gps_lag_ticks >= covariance_every")
+    if not gps_bias_time_s > 0.0:
+        raise ValueError(f"gps_bias_time_s must be > 0, got {gps_bias_time_s!r}")
+    if initial_sigma is None:
+        gyro, accel = imu_bias_initial_sigma
+        initial_sigma = (0.5,) * 3 + (0.2,) * 3 + (0.05, 0.05, 0.1) + (gyro,) * 3 + (accel,) * 3
+        initial_sigma += (gps_bias_sigma_m,) * 3 + (baro_bias_initial_sigma_m if baro_bias_walk > 0.0 else 0.0,)
+    if len(initial_sigma) != E_SIZE:
+        raise ValueError(f"initial_sigma needs {E_SIZE} values ({', '.join(ERROR.names())}), got {len(initial_sigma)}")
     buffer = (max_gps_lag_ticks // covariance_every + 2) * covariance_every
     return EstimatorConfig(
         gyro_noise,
@@ -158,6 +191,9 @@ def estimator_config(
         delay_compensation,
         gravity_m_s2,
         np.array(initial_sigma, dtype=np.float64),
+        float(gps_bias_sigma_m),
+        float(gps_bias_time_s),
+        float(baro_bias_walk),
     )
 
 
@@ -184,6 +220,7 @@ def new_estimator(
         np.zeros(1, dtype=np.int64),
         np.zeros((3, E_SIZE, E_SIZE)),
         np.zeros(6),
+        np.zeros(3),
     )
 
 
@@ -236,58 +273,65 @@ def _propagate_nominal(config: EstimatorConfig, x: np.ndarray, meas: np.ndarray,
 
 
 @inner_stage
+def _phi_times_transposed(
+    blocks: np.ndarray, w: np.ndarray, dt: float, decay: float, src: np.ndarray, dst: np.ndarray
+) -> None:
+    """dst = (Φ src)ᵀ, Φ = I + A Δt applied by its blocks (≈ 50 products per column instead of 19):
+    ``blocks[0:3, 0:3]`` = −R [f̂]× Δt, ``blocks[0:3, 3:6]`` = −R Δt, ``w`` = ω̂ Δt, ``decay`` = e^(−Δt/τ)."""
+    for c in range(E_SIZE):
+        for i in range(3):
+            p, v, t = E_POSITION + i, E_VELOCITY + i, E_ATTITUDE + i
+            dst[c, p] = src[p, c] + dt * src[v, c]
+            total = src[v, c]
+            for j in range(3):
+                total += blocks[i, j] * src[E_ATTITUDE + j, c] + blocks[i, 3 + j] * src[E_ACCEL_BIAS + j, c]
+            dst[c, v] = total
+            dst[c, E_GYRO_BIAS + i] = src[E_GYRO_BIAS + i, c]
+            dst[c, E_ACCEL_BIAS + i] = src[E_ACCEL_BIAS + i, c]
+            dst[c, E_GPS_BIAS + i] = decay * src[E_GPS_BIAS + i, c]
+            dst[c, t] = src[t, c] - dt * src[E_GYRO_BIAS + i, c]
+        # −[ω̂]× δθ Δt
+        t0, t1, t2 = src[E_ATTITUDE, c], src[E_ATTITUDE + 1, c], src[E_ATTITUDE + 2, c]
+        dst[c, E_ATTITUDE] += w[2] * t1 - w[1] * t2
+        dst[c, E_ATTITUDE + 1] += w[0] * t2 - w[2] * t0
+        dst[c, E_ATTITUDE + 2] += w[1] * t0 - w[0] * t1
+        dst[c, E_BARO_BIAS] = src[E_BARO_BIAS, c]
+
+
+@inner_stage
 def _propagate_covariance(
     config: EstimatorConfig, x: np.ndarray, cov: np.ndarray, imu_sum: np.ndarray, scratch: np.ndarray
 ) -> None:
-    """P ← Φ P Φᵀ + Q over Δt = covariance_every · step_s with the mean ω̂, f̂ of the interval."""
+    """P ← Φ P Φᵀ + Q over Δt = covariance_every · step_s with the mean ω̂, f̂ of the interval; the GPS error's mean
+    decays with its correlation time."""
     n = config.covariance_every
     dt = n * config.step_s
-    wx, wy, wz = imu_sum[0] / n, imu_sum[1] / n, imu_sum[2] / n
+    w = scratch[2, 0, :3]
+    for i in range(3):
+        w[i] = imu_sum[i] / n * dt
     fx, fy, fz = imu_sum[3] / n, imu_sum[4] / n, imu_sum[5] / n
     for i in range(6):
         imu_sum[i] = 0.0
-    phi = scratch[0]
-    for i in range(E_SIZE):
-        for j in range(E_SIZE):
-            phi[i, j] = 1.0 if i == j else 0.0
+    blocks = scratch[0]
     R = X_ROTATION
     for i in range(3):
-        phi[E_POSITION + i, E_VELOCITY + i] = dt
         r0, r1, r2 = x[R + 3 * i], x[R + 3 * i + 1], x[R + 3 * i + 2]
-        # −R [f̂]×: row i = −(r × … ) written out: [f]× = [[0, −fz, fy], [fz, 0, −fx], [−fy, fx, 0]]
-        phi[E_VELOCITY + i, E_ATTITUDE] = -(r1 * fz - r2 * fy) * dt
-        phi[E_VELOCITY + i, E_ATTITUDE + 1] = -(-r0 * fz + r2 * fx) * dt
-        phi[E_VELOCITY + i, E_ATTITUDE + 2] = -(r0 * fy - r1 * fx) * dt
+        # −R [f̂]× Δt, row i, with [f]× = [[0, −fz, fy], [fz, 0, −fx], [−fy, fx, 0]]
+        blocks[i, 0] = -(r1 * fz - r2 * fy) * dt
+        blocks[i, 1] = -(-r0 * fz + r2 * fx) * dt
+        blocks[i, 2] = -(r0 * fy - r1 * fx) * dt
         for j in range(3):
-            phi[E_VELOCITY + i, E_ACCEL_BIAS + j] = -x[R + 3 * i + j] * dt
-        phi[E_ATTITUDE + i, E_GYRO_BIAS + i] = -dt
-    # −[ω̂]× δθ
-    phi[E_ATTITUDE, E_ATTITUDE + 1] = wz * dt
-    phi[E_ATTITUDE, E_ATTITUDE + 2] = -wy * dt
-    phi[E_ATTITUDE + 1, E_ATTITUDE] = -wz * dt
-    phi[E_ATTITUDE + 1, E_ATTITUDE + 2] = wx * dt
-    phi[E_ATTITUDE + 2, E_ATTITUDE] = wy * dt
-    phi[E_ATTITUDE + 2, E_ATTITUDE + 1] = -wx * dt
-    phi_cov = scratch[1]
-    for i in range(E_SIZE):
-        for j in range(E_SIZE):
-            total = 0.0
-            for k in range(E_SIZE):
-                if phi[i, k] != 0.0:
-                    total += phi[i, k] * cov[k, j]
-            phi_cov[i, j] = total
-    for i in range(E_SIZE):
-        for j in range(i, E_SIZE):
-            total = 0.0
-            for k in range(E_SIZE):
-                if phi[j, k] != 0.0:
-                    total += phi_cov[i, k] * phi[j, k]
-            cov[i, j] = total
-            cov[j, i] = total
+            blocks[i, 3 + j] = -x[R + 3 * i + j] * dt
+    decay = math.exp(-dt / config.gps_bias_time_s)
+    for i in range(3):
+        x[X_GPS_BIAS + i] *= decay
+    _phi_times_transposed(blocks, w, dt, decay, cov, scratch[1])
+    _phi_times_transposed(blocks, w, dt, decay, scratch[1], cov)  # (Φ (Φ P)ᵀ)ᵀ = Φ P Φᵀ, P symmetric
     q_v = config.accel_noise**2 * dt
     q_t = config.gyro_noise**2 * dt
     q_bg = config.gyro_bias_walk**2 * dt
     q_ba = config.accel_bias_walk**2 * dt
+    q_gps = config.gps_bias_sigma_m**2 * (1.0 - decay * decay)  # the discrete Gauss–Markov drive, exact
     for i in range(3):
         # white acceleration noise integrated twice: the position terms of the discretised Q too
         cov[E_POSITION + i, E_POSITION + i] += q_v * dt * dt / 3.0
@@ -297,6 +341,8 @@ def _propagate_covariance(
         cov[E_ATTITUDE + i, E_ATTITUDE + i] += q_t
         cov[E_GYRO_BIAS + i, E_GYRO_BIAS + i] += q_bg
         cov[E_ACCEL_BIAS + i, E_ACCEL_BIAS + i] += q_ba
+        cov[E_GPS_BIAS + i, E_GPS_BIAS + i] += q_gps
+    cov[E_BARO_BIAS, E_BARO_BIAS] += config.baro_bias_walk**2 * dt
 
 
 @inner_stage
@@ -306,14 +352,17 @@ def _inject(x: np.ndarray, dx: np.ndarray) -> None:
         x[X_VELOCITY + i] += dx[E_VELOCITY + i]
         x[X_GYRO_BIAS + i] += dx[E_GYRO_BIAS + i]
         x[X_ACCEL_BIAS + i] += dx[E_ACCEL_BIAS + i]
+        x[X_GPS_BIAS + i] += dx[E_GPS_BIAS + i]
+    x[X_BARO_BIAS] += dx[E_BARO_BIAS]
     _rotate_by(x, dx[E_ATTITUDE], dx[E_ATTITUDE + 1], dx[E_ATTITUDE + 2])
 
 
 @inner_stage
 def _scalar_update(
     config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float, variance: float, kind: int
-) -> None:
-    """One gated scalar correction with the measurement row ``h`` (15,) and innovation ν; P ← P − K Kᵀ S."""
+) -> float:
+    """One gated scalar correction with the measurement row ``h`` (E_SIZE,) and innovation ν; P ← P − K Kᵀ S.
+    Returns ν/√S (refused or not)."""
     cov = memory.cov
     ph = memory.scratch[2, 0]
     s = variance
@@ -329,39 +378,59 @@ def _scalar_update(
     memory.nis[kind] = nis
     if not nis <= config.gate_sigma * config.gate_sigma:
         memory.rejected[kind] += 1
-        return
+        return innovation / math.sqrt(s)
     memory.fused[kind] += 1
     dx = memory.scratch[2, 1]
     for i in range(E_SIZE):
         dx[i] = ph[i] / s * innovation
     for i in range(E_SIZE):
-        for j in range(E_SIZE):
-            cov[i, j] -= ph[i] * ph[j] / s
+        for j in range(i, E_SIZE):
+            value = cov[i, j] - ph[i] * ph[j] / s
+            cov[i, j] = value
+            cov[j, i] = value
     _inject(memory.x, dx)
+    return innovation / math.sqrt(s)
 
 
 @inner_stage
 def _fuse_direct(
-    config: EstimatorConfig, memory: EstimatorMemory, error_index: int, innovation: float, variance: float, kind: int
-) -> None:
-    """A measurement of one error state itself (H = e_index): GPS position and velocity axes, the barometer."""
+    config: EstimatorConfig,
+    memory: EstimatorMemory,
+    error_index: int,
+    bias_index: int,
+    innovation: float,
+    variance: float,
+    kind: int,
+) -> float:
+    """A measurement of one error state plus, when ``bias_index`` ≥ 0, its sensor's bias state (H = e_index +
+    e_bias): GPS position (p + b_p) and velocity axes, the barometer (p_z + b_h). Returns ν/√S."""
     h = memory.scratch[2, 2]
     for i in range(E_SIZE):
         h[i] = 0.0
     h[error_index] = 1.0
-    _scalar_update(config, memory, h, innovation, variance, kind)
+    if bias_index >= 0:
+        h[bias_index] = 1.0
+    return _scalar_update(config, memory, h, innovation, variance, kind)
 
 
 @inner_stage
 def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
     x = memory.x
     for axis in range(3):
-        innovation = meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis]
-        _fuse_direct(config, memory, E_POSITION + axis, innovation, config.gps_position_sigma_m**2, FUSE_GPS_POSITION)
+        innovation = meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis] - x[X_GPS_BIAS + axis]
+        memory.gps_innovation[axis] = _fuse_direct(
+            config,
+            memory,
+            E_POSITION + axis,
+            E_GPS_BIAS + axis,
+            innovation,
+            config.gps_position_sigma_m**2,
+            FUSE_GPS_POSITION,
+        )
     for axis in range(3):
         innovation = meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis]
         variance = config.gps_velocity_sigma_m_s**2
-        _fuse_direct(config, memory, E_VELOCITY + axis, innovation, variance, FUSE_GPS_VELOCITY)
+        _fuse_direct(config, memory, E_VELOCITY + axis, -1, innovation, variance, FUSE_GPS_VELOCITY)
 
 
 @inner_stage
@@ -369,8 +438,8 @@ def _fuse_baro_and_mag(config: EstimatorConfig, memory: EstimatorMemory, meas: n
     h = memory.scratch[2, 2]
     x = memory.x
     if meas[MEAS_BARO_VALID] != 0.0:
-        innovation = meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2]
-        _fuse_direct(config, memory, E_POSITION + 2, innovation, config.baro_sigma_m**2, FUSE_BARO)
+        innovation = meas[MEAS_BARO_HEIGHT] - x[X_POSITION + 2] - x[X_BARO_BIAS]
+        _fuse_direct(config, memory, E_POSITION + 2, E_BARO_BIAS, innovation, config.baro_sigma_m**2, FUSE_BARO)
     if meas[MEAS_MAG_VALID] != 0.0:
         # Heading: the measured field brought to the world frame by the estimate, l = R m_b, against the known
         # field m. With R_true = R Exp(δθ), l ≈ m + m × (R δθ), so the heading of l moves with the tilt error too

@@ -42,6 +42,7 @@ from autopilot.envelope import SHAPED_SIZE, shape_setpoint
 from autopilot.estimator import (
     E_NAVIGATION_SIZE,
     ERROR,
+    FUSE_GPS_POSITION,
     FUSE_KINDS,
     MEAS_SIZE,
     X_ACCEL_BIAS,
@@ -62,6 +63,7 @@ from autopilot.references import Reference, reference_setpoint
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY, SETPOINT_X, SETPOINT_Y, SETPOINT_Z
 from autopilot.singularity import det_polynomial
 from autopilot.vehicle_parameters import SEED, VehicleParameters
+from sitl.estimation_consistency import inside_fraction, navigation_nees
 from sitl.integrators import METHODS, STAGE_FRACTIONS, Workspace, integrate_step
 from sitl.integrators import new_workspace as new_integrator_workspace
 from sitl.physics import (
@@ -89,6 +91,7 @@ from sitl.sensors import (
     BIAS_GYRO,
     IMU_BIAS_SIZE,
     SENSOR_NOISE_SIZE,
+    TURN_ON_BIAS_SIGMA,
     UNIFORM_TO_SIGMA,
     SensorConfig,
     SensorMemory,
@@ -198,6 +201,8 @@ class LoopLog(NamedTuple):
     covariance: np.ndarray  # (rows, E_NAVIGATION_SIZE²): δp, δv, δθ covariance (zeros on truth)
     nis: np.ndarray  # (rows, FUSE_KINDS): the filter's last NIS of each kind of correction
     bias: np.ndarray  # (rows, 2, IMU_BIAS): the filter's, then the sensors' true ones
+    gps_innovation: np.ndarray  # (rows, 3): the last GPS position innovations over their σ, per axis
+    gps_samples: np.ndarray  # (rows,): GPS position samples the filter has tested so far (fused or refused)
 
 
 def new_loop_memory(
@@ -248,6 +253,8 @@ def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopL
         np.zeros((n_rows, E_NAVIGATION_SIZE, E_NAVIGATION_SIZE)),
         np.zeros((n_rows, FUSE_KINDS)),
         np.zeros((n_rows, 2, IMU_BIAS_SIZE)),
+        np.zeros((n_rows, 3)),
+        np.zeros(n_rows),
     )
 
 
@@ -403,6 +410,10 @@ def _log_estimator(memory: LoopMemory, log: LoopLog, k: int) -> None:
         log.bias[row, 0, BIAS_ACCEL + i] = estimator_memory.x[X_ACCEL_BIAS + i]
     for i in range(IMU_BIAS_SIZE):
         log.bias[row, 1, i] = memory.sensors.bias[i]
+    for i in range(3):
+        log.gps_innovation[row, i] = estimator_memory.gps_innovation[i]
+    tested = estimator_memory.fused[FUSE_GPS_POSITION] + estimator_memory.rejected[FUSE_GPS_POSITION]
+    log.gps_samples[row] = tested // 3
 
 
 @kernel
@@ -567,14 +578,34 @@ class Flight:
     estimator_rejected: np.ndarray  # (4,): gated-out corrections of each kind
     sensor_bias: np.ndarray  # (6,): the IMU's true gyro and accelerometer biases at the end
     output_integral: np.ndarray  # (4,): the output integrals ∫(y_d − y) dt of φ, θ, ψ [rad·s], Z [m·s] at the end
+    gps_innovation: np.ndarray  # (samples, 3): each GPS position sample's innovations over their σ (N, W, U)
+    sensor_gps_error_m: np.ndarray  # (3,): the receiver's true Gauss–Markov position error at the end (world)
+    sensor_baro_drift_m: float  # the barometer's true drift at the end [m]
+
+    def nees(self) -> np.ndarray:
+        """The filter's NEES of (δp, δv, δθ) per log row (χ²(9) if it is consistent; NaN when flown on truth)."""
+        log = self.log
+        if not np.any(self.covariance):
+            return np.full(len(log.time_s), math.nan)
+        return navigation_nees(
+            log.position_m,
+            log.velocity_m_s,
+            log.rotation,
+            log.nav_position_m,
+            log.nav_velocity_m_s,
+            log.nav_rotation,
+            self.covariance,
+        )
 
     def estimation_error(self) -> EstimationError:
         """Estimate minus truth over the metric window: RMS position [m], velocity [m/s], attitude angle [rad]
-        (zeros when flown on truth)."""
+        (zeros when flown on truth), and the filter's NEES there: its mean (9 if consistent) and the fraction of
+        samples inside the per-sample 95 % bounds of χ²(9) (NaN on truth)."""
         log = self.log
         window = log.time_s >= self.metrics.window_start_s
         if not np.any(window):
-            return EstimationError(math.nan, math.nan, math.nan)
+            return EstimationError(math.nan, math.nan, math.nan, math.nan, math.nan)
+        nees = self.nees()[window]
         dp = log.nav_position_m[window] - log.position_m[window]
         dv = log.nav_velocity_m_s[window] - log.velocity_m_s[window]
         angles = [_rotation_angle(t.T @ e) for t, e in zip(log.rotation[window], log.nav_rotation[window])]
@@ -582,6 +613,8 @@ class Flight:
             float(np.sqrt(np.mean(np.sum(dp**2, axis=1)))),
             float(np.sqrt(np.mean(np.sum(dv**2, axis=1)))),
             float(np.sqrt(np.mean(np.square(angles)))),
+            float(np.mean(nees)),
+            inside_fraction(nees) if np.all(np.isfinite(nees)) else math.nan,
         )
 
     def outcome(self) -> FlightOutcome:
@@ -653,6 +686,8 @@ class EstimationError:
     position_rms_m: float
     velocity_rms_m_s: float
     attitude_rms_rad: float
+    nees_mean: float
+    nees_inside_95: float
 
 
 def _rotation_angle(rotation: np.ndarray) -> float:
@@ -729,7 +764,9 @@ def fly(
         estimator,
     )
     rng = np.random.default_rng(sensor_seed)
-    sensor_memory = new_sensor_memory(rng, velocity_m_s=initial.velocity_m_s)
+    sensor_memory = new_sensor_memory(
+        rng, velocity_m_s=initial.velocity_m_s, gps_error_sigma_m=sensors.gps_markov_sigma_m
+    )
     # The filter starts off by a draw of its own covariance.
     error = rng.normal(0.0, estimator.initial_sigma[:E_NAVIGATION_SIZE])
     filter_memory = new_estimator(
@@ -781,13 +818,23 @@ def fly(
         estimator_rejected=memory.estimator.rejected.copy(),
         sensor_bias=memory.sensors.bias.copy(),
         output_integral=memory.autopilot.output_integral.copy(),
+        gps_innovation=_new_samples(log.gps_innovation[:rows], log.gps_samples[:rows]),
+        sensor_gps_error_m=memory.sensors.gps_markov.copy(),
+        sensor_baro_drift_m=float(memory.sensors.baro_drift[0]),
     )
 
 
+def _new_samples(values: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """The logged rows (rows, k) at which exactly one new sample had arrived since the row before (a log at the
+    sample rate keeps each once; a row after two samples holds only the second, and is dropped)."""
+    new = np.diff(np.concatenate([[0.0], count])) == 1.0
+    return values[new]
+
+
 def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8, max_lag_s: float = 0.0) -> EstimatorConfig:
-    """The filter configured from the sensors' own noise figures (its assumptions match the models, except that the
-    GPS's Gauss–Markov error is taken as white and the vibration as at full throttle: docs/estimation.md); its buffer
-    holds GPS samples as late as the sensors' lag or ``max_lag_s`` [s], whichever is longer."""
+    """The filter configured from the sensors' own noise figures (its assumptions match the models: the GPS's white
+    and Gauss–Markov errors, the barometer's drift; the vibration taken as at full throttle: docs/estimation.md); its
+    buffer holds GPS samples as late as the sensors' lag or ``max_lag_s`` [s], whichever is longer."""
     field = sensors.earth_field_gauss
     horizontal = math.hypot(field[0], field[1])
     root_h = math.sqrt(sensors.step_s)  # a per-sample σ as a density: σ·√h
@@ -800,12 +847,16 @@ def matched_estimator(sensors: SensorConfig, gravity_m_s2: float = 9.8, max_lag_
         accel,
         sensors.gyro_bias_walk,
         sensors.accel_bias_walk,
-        math.hypot(sensors.gps_position_noise_m, sensors.gps_markov_sigma_m),
+        sensors.gps_position_noise_m,
         sensors.gps_velocity_noise_m_s,
         sensors.baro_noise_m,
         sensors.mag_noise_gauss / horizontal,
         max_gps_lag_ticks=max(sensors.gps_lag_ticks + 20, int(round(max_lag_s / sensors.step_s)) + 20, 40),
         earth_field=tuple(field),
+        gps_bias_sigma_m=sensors.gps_markov_sigma_m,
+        gps_bias_time_s=sensors.gps_markov_time_s,
+        baro_bias_walk=sensors.baro_drift_m_sqrt_s,
+        imu_bias_initial_sigma=TURN_ON_BIAS_SIGMA,
     )
 
 

@@ -206,17 +206,27 @@ def sensor_config(
     )
 
 
+#: 1σ of the IMU's turn-on biases: gyro [rad/s], accelerometer [m/s²] (a hobby MEMS IMU's datasheet figures; the
+#: filter's initial bias sigmas are these, as a filter tuned from the datasheet's are).
+TURN_ON_BIAS_SIGMA = (0.005, 0.1)
+
+
 def new_sensor_memory(
-    rng: np.random.Generator, turn_on_bias: tuple[float, float] = (0.005, 0.1), velocity_m_s: np.ndarray | None = None
+    rng: np.random.Generator,
+    turn_on_bias: tuple[float, float] = TURN_ON_BIAS_SIGMA,
+    velocity_m_s: np.ndarray | None = None,
+    gps_error_sigma_m: float = 0.0,
 ) -> SensorMemory:
-    """Fresh sensors: turn-on gyro [rad/s] and accelerometer [m/s²] biases drawn with the given 1σ, no GPS in
-    flight."""
+    """Fresh sensors: turn-on gyro [rad/s] and accelerometer [m/s²] biases drawn with the given 1σ, the GPS's
+    Gauss–Markov error drawn from its stationary distribution (``gps_error_sigma_m``: a receiver is already wrong
+    when it is turned on), the barometer zeroed, no GPS sample in flight."""
     bias = np.concatenate([rng.normal(0.0, turn_on_bias[0], 3), rng.normal(0.0, turn_on_bias[1], 3)])
+    gps_error = rng.normal(0.0, gps_error_sigma_m, 3)
     pending = np.zeros((GPS_SLOTS, GPS_SLOT.size))
     pending[:, SLOT_DUE_TICK] = -1.0
     previous = np.zeros(3) if velocity_m_s is None else np.array(velocity_m_s, dtype=np.float64)
     return SensorMemory(
-        bias, np.zeros(3), np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64)
+        bias, gps_error, np.zeros(1), pending, previous, np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64)
     )
 
 

@@ -105,7 +105,7 @@ class SimulatedVehicle:
         self.sensors = sensor_config(step_s, world.sensors, configuration.params.rotor_speed_max_rad_s)
         self.estimator = matched_estimator(self.sensors, configuration.params.gravity_m_s2, max_lag_s=MAX_GPS_LAG_S)
         self._sensor_rng = np.random.default_rng(world.wind.seed + 1)
-        self._sensor_memory = new_sensor_memory(self._sensor_rng)
+        self._sensor_memory = new_sensor_memory(self._sensor_rng, gps_error_sigma_m=self.sensors.gps_markov_sigma_m)
         self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
         self._nav_state = np.zeros(NAV_SIZE)
         self.idle_speed_rad_s = idle_speed_rad_s
@@ -170,7 +170,7 @@ class SimulatedVehicle:
         filter's initial covariance. Restarts the filter (and the sensors' clock)."""
         if self.nav_source is not NavSource.EKF:
             return
-        sensor_memory = new_sensor_memory(self._sensor_rng)
+        sensor_memory = new_sensor_memory(self._sensor_rng, gps_error_sigma_m=self.sensors.gps_markov_sigma_m)
         meas = np.zeros(MEAS_SIZE)
         accel, field = np.zeros(3), np.zeros(3)
         noise = self._sensor_rng.standard_normal((samples, SENSOR_NOISE_SIZE))
@@ -186,7 +186,7 @@ class SimulatedVehicle:
             field / max(mag_samples, 1),
             math.atan2(-self.sensors.earth_field_gauss[1], self.sensors.earth_field_gauss[0]),
         )
-        self._sensor_memory = new_sensor_memory(self._sensor_rng)
+        self._sensor_memory = new_sensor_memory(self._sensor_rng, gps_error_sigma_m=self.sensors.gps_markov_sigma_m)
         self._estimator_memory = new_estimator(self.estimator, self._state[POSITION], np.zeros(3), rotation)
         self._memory = self._new_loop_memory(self._memory.autopilot.last_setpoint)
 

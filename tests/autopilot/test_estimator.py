@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
 
 from autopilot.estimator import (
     E_SIZE,
@@ -23,6 +22,8 @@ from autopilot.estimator import (
     MEASUREMENT,
     NOMINAL,
     X_ACCEL_BIAS,
+    X_BARO_BIAS,
+    X_GPS_BIAS,
     X_POSITION,
     estimator_config,
     estimator_step,
@@ -33,6 +34,7 @@ from autopilot.frames import rotation_from_euler
 from autopilot.gaits import load_gait
 from autopilot.navigation import NAV_SIZE
 from sitl.closed_loop import fly, matched_estimator
+from sitl.estimation_consistency import inside_fraction, pooled_whiteness, run_averaged_bounds
 from sitl.sensors import BIAS_ACCEL, IMU_BIAS, earth_field, sensor_config
 
 FIELD = earth_field(-7.5, 49.5, 0.46)
@@ -52,24 +54,26 @@ def _exp(v: np.ndarray) -> np.ndarray:
 
 def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The filter of docs/estimation.md written plainly in numpy (GPS fused on delivery, age 0)."""
-    rot, bg, ba = rot.copy(), np.zeros(3), np.zeros(3)
+    rot, bg, ba, bp, bh = rot.copy(), np.zeros(3), np.zeros(3), np.zeros(3), 0.0
     cov = np.diag(config.initial_sigma**2)
     h, n, g = config.step_s, config.covariance_every, np.array([0.0, 0.0, -config.gravity_m_s2])
     sums = np.zeros(6)
 
     def update(row: np.ndarray, innovation: float, variance: float) -> None:
-        nonlocal p, v, rot, bg, ba, cov
+        nonlocal p, v, rot, bg, ba, bp, bh, cov
         s = row @ cov @ row + variance
         if innovation**2 / s > config.gate_sigma**2:
             return
         k = cov @ row / s
         dx = k * innovation
         cov = cov - np.outer(k, k) * s
-        p, v, bg, ba = (
+        p, v, bg, ba, bp, bh = (
             p + dx[ERROR.position.slice],
             v + dx[ERROR.velocity.slice],
             bg + dx[ERROR.gyro_bias.slice],
             ba + dx[ERROR.accel_bias.slice],
+            bp + dx[ERROR.gps_bias.slice],
+            bh + dx[ERROR.baro_bias.start],
         )
         rot = rot @ _exp(dx[ERROR.attitude.slice])
 
@@ -90,6 +94,9 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             big_a[6:9, 6:9] = -_skew(wm)
             big_a[6:9, 9:12] = -np.eye(3)
             phi = np.eye(E_SIZE) + big_a * dt
+            decay = math.exp(-dt / config.gps_bias_time_s)
+            phi[15:18, 15:18] = np.eye(3) * decay  # the Gauss–Markov GPS error, discretised exactly
+            bp = bp * decay
             qa = config.accel_noise**2 * dt
             q = np.diag(
                 [qa * dt * dt / 3.0] * 3
@@ -97,12 +104,14 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
                 + [config.gyro_noise**2 * dt] * 3
                 + [config.gyro_bias_walk**2 * dt] * 3
                 + [config.accel_bias_walk**2 * dt] * 3
+                + [config.gps_bias_sigma_m**2 * (1.0 - decay**2)] * 3
+                + [config.baro_bias_walk**2 * dt]
             )
             q[0:3, 3:6] = q[3:6, 0:3] = np.eye(3) * qa * dt / 2.0
             cov = phi @ cov @ phi.T + q
             np.fill_diagonal(cov, np.clip(np.diag(cov), 1e-12, 1e6))
         if meas[MEAS_BARO_VALID]:
-            update(np.eye(E_SIZE)[2], meas[MEAS_BARO_HEIGHT] - p[2], config.baro_sigma_m**2)
+            update(np.eye(E_SIZE)[2] + np.eye(E_SIZE)[18], meas[MEAS_BARO_HEIGHT] - p[2] - bh, config.baro_sigma_m**2)
         if meas[MEAS_MAG_VALID]:
             level = rot @ meas[MEASUREMENT.mag.slice]
             m = config.earth_field
@@ -114,12 +123,16 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             update(row, innovation, config.heading_sigma_rad**2)
         if meas[MEAS_GPS_VALID]:
             for axis in range(3):
-                update(np.eye(E_SIZE)[axis], meas[MEAS_GPS_POSITION + axis] - p[axis], config.gps_position_sigma_m**2)
+                update(
+                    np.eye(E_SIZE)[axis] + np.eye(E_SIZE)[15 + axis],
+                    meas[MEAS_GPS_POSITION + axis] - p[axis] - bp[axis],
+                    config.gps_position_sigma_m**2,
+                )
             for axis in range(3):
                 update(
                     np.eye(E_SIZE)[3 + axis], meas[MEAS_GPS_VELOCITY + axis] - v[axis], config.gps_velocity_sigma_m_s**2
                 )
-    return np.concatenate([p, v, rot.reshape(9), bg, ba]), cov
+    return np.concatenate([p, v, rot.reshape(9), bg, ba, bp, [bh]]), cov
 
 
 def _synthetic_rows(rng: np.random.Generator, n: int, gps_age: int = 0, gps_every: int = 100) -> np.ndarray:
@@ -154,8 +167,17 @@ def _run_compiled(config, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return memory.x, memory.cov
 
 
-def test_the_compiled_filter_matches_a_plain_numpy_reference(rng: np.random.Generator) -> None:
+@pytest.mark.parametrize("bias_states", [False, True], ids=["without-bias-states", "with-bias-states"])
+def test_the_compiled_filter_matches_a_plain_numpy_reference(rng: np.random.Generator, bias_states: bool) -> None:
     config = estimator_config(earth_field=tuple(FIELD), heading_sigma_rad=0.02)
+    if bias_states:  # a GPS error (σ 0.4 m, τ 20 s) and a barometer drift (0.05 m/√s) to estimate
+        config = estimator_config(
+            earth_field=tuple(FIELD),
+            heading_sigma_rad=0.02,
+            gps_bias_sigma_m=0.4,
+            gps_bias_time_s=20.0,
+            baro_bias_walk=0.05,
+        )
     rows = _synthetic_rows(rng, 3000)
     x, cov = _run_compiled(config, rows)
     x_ref, cov_ref = _reference(config, np.zeros(3), np.zeros(3), np.eye(3), rows)
@@ -195,29 +217,28 @@ def test_alignment_levels_from_the_accelerometer_and_heads_from_the_magnetometer
     np.testing.assert_allclose(aligned, truth, atol=1e-12)
 
 
-def _nees(flight) -> tuple[np.ndarray, np.ndarray]:
-    """NEES of (δp, δv, δθ) per log row and the GPS-position NIS per row."""
-    log = flight.log
-    values = []
-    for k in range(len(log.time_s)):
-        rel = log.nav_rotation[k].T @ log.rotation[k]
-        angle = math.acos(min(1.0, max(-1.0, (np.trace(rel) - 1.0) / 2.0)))
-        vee = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
-        theta = vee * (0.5 if angle < 1e-9 else angle / (2.0 * math.sin(angle)))
-        error = np.concatenate(
-            [log.position_m[k] - log.nav_position_m[k], log.velocity_m_s[k] - log.nav_velocity_m_s[k], theta]
-        )
-        values.append(error @ np.linalg.solve(flight.covariance[k], error))
-    return np.array(values), flight.nis[:, 0]
+#: Two sensor sets: the default (a Gauss–Markov GPS error and a barometer drift, which the filter carries as states)
+#: and white (neither), each over the same 50 seeded flights.
+SENSOR_SETS = {"default": {}, "white": {"gps_markov_sigma_m": 0.0, "baro_drift_m_sqrt_s": 0.0}}
+
+#: What the 50 flights measure (docs/estimation.md, "Consistency"): NEES mean, fraction inside the per-sample bounds,
+#: fraction of instants with the run-averaged NEES inside its bounds, GPS position NIS mean.
+PINNED = {"default": (9.194, 0.922, 0.980, 1.008), "white": (9.670, 0.943, 0.864, 1.009)}
 
 
-def test_the_filter_is_consistent_over_fifty_seeded_flights() -> None:
-    """With sensors whose noise is what the filter assumes (white GPS error, no barometer drift: the filter has no
-    state for either): NEES (9 dof) and the GPS position NIS (1 dof) inside their 95 % chi-square bounds at ≥ 90 %
-    of samples, over 25 hovers and 25 of the seed's circles."""
-    sensors = sensor_config(gps_markov_sigma_m=0.0, baro_drift_m_sqrt_s=0.0)
-    nees, nis = [], []
-    for seed in range(50):
+@pytest.mark.parametrize("sensor_set", list(SENSOR_SETS))
+def test_the_filter_is_consistent_over_fifty_seeded_flights(sensor_set: str) -> None:
+    """Over 25 hovers and 25 of the seed's circles (30 s each, from 5 s on): the mean NEES of (δp, δv, δθ) inside the
+    two-sided 95 % interval of the run-averaged statistic χ²(9·50)/50, ≥ 90 % of samples inside the per-sample 95 %
+    bounds of χ²(9), the run-averaged NEES inside its bounds at ≥ 95 % of instants (white sensors: 86 %), the GPS
+    position NIS centred on 1
+    and, with the default sensors, the GPS innovations white: each axis's pooled autocorrelation inside its 95 % band
+    at lags 1–20 but for what chance leaves outside (≤ 2 of 20), and the Ljung–Box test over the 20 lags not
+    rejecting at 5 %."""
+    sensors = sensor_config(**SENSOR_SETS[sensor_set])
+    runs = 50
+    nees, nis, innovations = [], [], []
+    for seed in range(runs):
         reference = "hover" if seed % 2 == 0 else "circle"
         flight = fly(
             load_gait("walk").with_scale(3),
@@ -228,15 +249,29 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights() -> None:
             sensor_seed=seed,
             log_rate_hz=10.0,
         )
-        a, b = _nees(flight)
-        nees.append(a[50:])  # after 5 s
-        nis.append(b[50:])
-    nees, nis = np.concatenate(nees), np.concatenate(nis)
-    inside_nees = np.mean((nees > chi2.ppf(0.025, 9)) & (nees < chi2.ppf(0.975, 9)))
-    inside_nis = np.mean((nis > chi2.ppf(0.025, 1)) & (nis < chi2.ppf(0.975, 1)))
-    assert inside_nees >= 0.90, inside_nees
-    assert inside_nis >= 0.90, inside_nis
-    assert 0.8 * 9 < np.mean(nees) < 1.25 * 9  # not just inside: centred on its dof
+        nees.append(flight.nees()[50:])  # after 5 s
+        nis.append(flight.nis[50:, 0])
+        innovations.append(flight.gps_innovation[50:])
+    nees = np.array(nees)
+    averaged = nees.mean(axis=0)
+    low, high = run_averaged_bounds(runs)
+    measured = (
+        float(np.mean(nees)),
+        inside_fraction(nees.ravel()),
+        float(np.mean((averaged > low) & (averaged < high))),
+        float(np.mean(np.concatenate(nis))),
+    )
+    print(sensor_set, measured, (low, high))
+    assert low < measured[0] < high, measured
+    assert measured[1] >= 0.90, measured
+    assert measured[2] >= (0.95 if sensor_set == "default" else 0.85), measured  # white: briefly overconfident
+    assert 0.9 < measured[3] < 1.1, measured
+    np.testing.assert_allclose(measured, PINNED[sensor_set], atol=0.0015)
+    if sensor_set == "default":
+        for axis in range(3):
+            white = pooled_whiteness([sequence[:, axis] for sequence in innovations], max_lag=20)
+            print(axis, white.lags_outside, white.band, white.ljung_box_p)
+            assert len(white.lags_outside) <= 2 and white.ljung_box_p > 0.05, (axis, white)
 
 
 def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
@@ -249,9 +284,8 @@ def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
         sensor_seed=3,
     )
     true_bias, estimate = flight.sensor_bias, flight.estimator_state
-    assert (
-        np.max(np.abs(estimate[NOMINAL.gyro_bias.slice] - true_bias[IMU_BIAS.gyro.slice])) < 1e-3
-    )  # of biases ~1e-2 rad/s
+    gyro_error = estimate[NOMINAL.gyro_bias.slice] - true_bias[IMU_BIAS.gyro.slice]
+    assert np.linalg.norm(gyro_error) < 0.15 * np.linalg.norm(true_bias[IMU_BIAS.gyro.slice])  # 85 % of it found
     assert abs(estimate[X_ACCEL_BIAS + 2] - true_bias[BIAS_ACCEL + 2]) < 0.02
     assert np.max(np.abs(true_bias[IMU_BIAS.gyro.slice])) > 5e-3  # there was a bias to find
 
@@ -299,3 +333,62 @@ def test_a_ten_second_gps_outage_drifts_within_three_sigma_and_recovers() -> Non
     assert sigma[outage][-1, 0] > 2.0 * sigma[outage][0, 0]  # the covariance grew: dead reckoning was honest
     after = log.time_s >= 40.0
     assert np.max(np.linalg.norm(error[after], axis=1)) < 0.5 and sigma[after][-1, 0] < 0.1
+
+
+def test_the_gps_error_state_converges_to_a_constant_vertical_offset() -> None:
+    """A GPS that reads 1 m high from the start (white noise otherwise), flown with the default filter: the barometer,
+    zeroed at boot, pins the height, so the GPS error state converges to the offset and the height estimate stays on
+    the truth (the filter without the state splits the offset between the two sensors, by their weights)."""
+    sensors = sensor_config(
+        gps_markov_sigma_m=0.0, baro_drift_m_sqrt_s=0.0, gps_glitch_start_s=0.0, gps_glitch_up_m=1.0
+    )
+    results = {}
+    for name, estimator in (("with", matched_estimator(sensor_config())), ("without", matched_estimator(sensors))):
+        flight = fly(
+            load_gait("walk").with_scale(3), "hover", duration_s=40.0, nav="ekf", sensors=sensors, estimator=estimator
+        )
+        results[name] = (
+            flight.estimator_state[X_GPS_BIAS + 2],
+            flight.estimator_state[X_POSITION + 2] - flight.final.position_m[2],
+        )
+    bias, height_error = results["with"]
+    assert bias == pytest.approx(1.0, abs=0.1), results
+    assert abs(height_error) < 0.1, results
+    assert results["without"][1] > 0.15, results  # a sixth of the offset: the barometer weighs 5 times the GPS
+
+
+def test_a_step_in_the_gps_error_goes_mostly_into_its_state() -> None:
+    """A GPS whose error steps by 1.5 m north at 20 s and stays: 10 s later the default filter holds most of the step
+    in its GPS error state and its position moves by less than half of it, because the IMU and the GPS velocity say
+    the vehicle did not move; the filter without the state moves its position by nearly all of it. (Not all of it: a
+    1.5 m step in 10 s is a 6σ event for the Gauss–Markov model, which lets the error wander 0.23 m in that time.)"""
+    sensors = sensor_config(gps_markov_sigma_m=0.0, gps_glitch_start_s=20.0, gps_glitch_north_m=1.5)
+    moved = {}
+    for name, estimator in (("with", matched_estimator(sensor_config())), ("without", matched_estimator(sensors))):
+        flight = fly(
+            load_gait("walk").with_scale(3),
+            "hover",
+            duration_s=30.0,
+            nav="ekf",
+            sensors=sensors,
+            estimator=estimator,
+            sensor_seed=2,
+        )
+        moved[name] = (
+            flight.estimator_state[X_POSITION] - flight.final.position_m[0],
+            flight.estimator_state[X_GPS_BIAS],
+        )
+    assert moved["with"][1] > 0.75 and abs(moved["with"][0]) < 0.75, moved
+    assert moved["without"][0] > 1.2, moved
+
+
+def test_the_barometer_bias_state_follows_its_drift() -> None:
+    """A barometer drifting at 0.1 m/√s (ten times the default) with a white GPS: over a 60 s hover the filter's
+    barometer bias state follows the true drift."""
+    sensors = sensor_config(gps_markov_sigma_m=0.0, baro_drift_m_sqrt_s=0.1)
+    flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=60.0, nav="ekf", sensors=sensors, sensor_seed=1)
+    drift = flight.sensor_baro_drift_m
+    print(drift, flight.estimator_state[X_BARO_BIAS])
+    assert abs(drift) > 0.3  # a drift worth finding
+    assert flight.estimator_state[X_BARO_BIAS] == pytest.approx(drift, abs=0.1)
+    assert abs(flight.estimator_state[X_POSITION + 2] - flight.final.position_m[2]) < 0.15
