@@ -11,7 +11,7 @@ as everywhere in the autopilot (docs/model.md §2); equations in docs/estimation
   δṗ = δv, δv̇ = −R [f̂]× δθ − R δb_a, δθ̇ = −[ω̂]× δθ − δb_g, random-walk IMU and barometer biases, a first-order
   Gauss–Markov GPS error δḃ_p = −δb_p/τ + w (b_p decays by e^(−Δt/τ) at each covariance step too). Φ is sparse and
   applied block by block.
-- **Corrections**, scalar and sequential, each gated (NIS = ν²/S ≤ ``gate_sigma``²): GPS position (p + b_p) and
+- **Corrections**, scalar and sequential, each gated (NIS = ν²/S ≤ ``gate_sigma[kind]``²): GPS position (p + b_p) and
   velocity, barometric height (p_z + b_h), magnetometer heading (the body field levelled by the estimate, against the
   known declination).
 - **Delay compensation** (as a state buffer): a GPS sample measured ``age`` ticks ago is fused at its own time. The
@@ -78,6 +78,9 @@ E_NAVIGATION_SIZE = ERROR.attitude.stop  # δp, δv, δθ: the navigation errors
 # np.int64, not int: numba would compile the correction once per kind for a literal int argument.
 FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = (np.int64(k) for k in range(4))
 FUSE_KINDS = 4
+#: The innovation gates [σ] of GPS position, GPS velocity, barometer, heading: ArduPilot Copter's EKF3 defaults
+#: (EK3_POS_I_GATE, EK3_VEL_I_GATE, EK3_HGT_I_GATE 500 and EK3_MAG_I_GATE 300, in percent of σ).
+INNOVATION_GATES_SIGMA = (5.0, 5.0, 5.0, 3.0)
 
 
 class EstimatorConfig(NamedTuple):
@@ -86,10 +89,10 @@ class EstimatorConfig(NamedTuple):
     ``gyro_noise`` [rad/s/√Hz], ``accel_noise`` [m/s²/√Hz]; ``gyro_bias_walk`` [rad/s²/√Hz], ``accel_bias_walk``
     [m/s³/√Hz]; ``gps_position_sigma_m``, ``gps_velocity_sigma_m_s``, ``baro_sigma_m``, ``heading_sigma_rad``: 1σ of one
     sample's white error; ``gps_bias_sigma_m`` and ``gps_bias_time_s``: the GPS position error's stationary 1σ and
-    correlation time (first-order Gauss–Markov); ``baro_bias_walk`` [m/√s]: the barometer's drift; ``gate_sigma``:
-    innovation gate; ``step_s`` the tick; ``covariance_every`` ticks per covariance
-    prediction; ``buffer_ticks`` how far back a delayed GPS sample can be fused; ``declination_rad`` of the Earth
-    field at home (east positive); ``delay_compensation``; ``gravity_m_s2``.
+    correlation time (first-order Gauss–Markov); ``baro_bias_walk`` [m/√s]: the barometer's drift; ``gate_sigma``
+    (FUSE_KINDS,): the innovation gate of each kind of correction [σ]; ``step_s`` the tick; ``covariance_every``
+    ticks per covariance prediction; ``buffer_ticks`` how far back a delayed GPS sample can be fused;
+    ``declination_rad`` of the Earth field at home (east positive); ``delay_compensation``; ``gravity_m_s2``.
     """
 
     gyro_noise: float
@@ -100,7 +103,7 @@ class EstimatorConfig(NamedTuple):
     gps_velocity_sigma_m_s: float
     baro_sigma_m: float
     heading_sigma_rad: float
-    gate_sigma: float
+    gate_sigma: np.ndarray  # (FUSE_KINDS,) [σ]
     step_s: float
     covariance_every: int
     buffer_ticks: int
@@ -145,7 +148,7 @@ def estimator_config(
     gps_velocity_sigma_m_s: float = 0.1,
     baro_sigma_m: float = 0.3,
     heading_sigma_rad: float = 0.05,
-    gate_sigma: float = 5.0,
+    gate_sigma: float | tuple[float, float, float, float] = INNOVATION_GATES_SIGMA,
     covariance_every: int = 10,
     max_gps_lag_ticks: int = 400,
     earth_field: tuple[float, float, float] = (0.3, 0.0, -0.35),
@@ -183,7 +186,7 @@ def estimator_config(
         gps_velocity_sigma_m_s,
         baro_sigma_m,
         heading_sigma_rad,
-        gate_sigma,
+        _gates(gate_sigma),
         step_s,
         int(covariance_every),
         int(buffer),
@@ -195,6 +198,13 @@ def estimator_config(
         float(gps_bias_time_s),
         float(baro_bias_walk),
     )
+
+
+def _gates(gate_sigma: float | tuple[float, ...]) -> np.ndarray:
+    gates = np.broadcast_to(np.asarray(gate_sigma, dtype=np.float64), (FUSE_KINDS,)).copy()
+    if not np.all(gates > 0.0):
+        raise ValueError(f"innovation gates must be > 0 sigma, got {gate_sigma!r}")
+    return gates
 
 
 def new_estimator(
@@ -376,7 +386,8 @@ def _scalar_update(
         s += h[i] * ph[i]
     nis = innovation * innovation / s
     memory.nis[kind] = nis
-    if not nis <= config.gate_sigma * config.gate_sigma:
+    gate = config.gate_sigma[kind]
+    if not nis <= gate * gate:
         memory.rejected[kind] += 1
         return innovation / math.sqrt(s)
     memory.fused[kind] += 1

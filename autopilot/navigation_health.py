@@ -13,7 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.estimator import ERROR, FUSE_BARO, FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_MAG
+from autopilot.estimator import (
+    ERROR,
+    FUSE_BARO,
+    FUSE_GPS_POSITION,
+    FUSE_GPS_VELOCITY,
+    FUSE_MAG,
+    INNOVATION_GATES_SIGMA,
+)
 
 
 @dataclass(frozen=True)
@@ -21,7 +28,8 @@ class HealthGates:
     """Where the filter counts as healthy: 1σ bounds of horizontal and vertical position [m], horizontal velocity
     [m/s] and attitude [rad] (ratio 1 at the bound, as ArduPilot's test ratios), the GPS fusions an aligned filter has
     taken, the age beyond which a GPS fix is lost [s] (at least ``gps_missed_fixes`` of the receiver's intervals, so
-    that a slow receiver is not lost between its fixes) and the innovation gate [σ] of the test ratios."""
+    that a slow receiver is not lost between its fixes) and the innovation gates [σ] of the test ratios (per kind of
+    correction, ``FUSE_*`` order: the filter's own)."""
 
     position_horizontal_m: float = 1.0
     position_vertical_m: float = 1.0
@@ -30,7 +38,7 @@ class HealthGates:
     aligned_gps_fusions: int = 30
     gps_timeout_s: float = 0.5
     gps_missed_fixes: float = 2.5
-    innovation_gate_sigma: float = 5.0
+    innovation_gate_sigma: tuple[float, float, float, float] = INNOVATION_GATES_SIGMA
 
 
 GATES = HealthGates()
@@ -138,7 +146,8 @@ def navigation_health(
 
     def test_ratio(kind: int) -> float:
         value = float(nis[kind])
-        return math.sqrt(value) / gates.innovation_gate_sigma if math.isfinite(value) and value >= 0.0 else math.inf
+        gate = gates.innovation_gate_sigma[kind]
+        return math.sqrt(value) / gate if math.isfinite(value) and value >= 0.0 else math.inf
 
     finite = finite and all(math.isfinite(r) for r in ratios)
     return NavigationHealth(

@@ -11,6 +11,10 @@ import pytest
 from autopilot.estimator import (
     E_SIZE,
     ERROR,
+    FUSE_BARO,
+    FUSE_GPS_POSITION,
+    FUSE_GPS_VELOCITY,
+    FUSE_MAG,
     MEAS_BARO_HEIGHT,
     MEAS_BARO_VALID,
     MEAS_GPS_AGE,
@@ -59,10 +63,10 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
     h, n, g = config.step_s, config.covariance_every, np.array([0.0, 0.0, -config.gravity_m_s2])
     sums = np.zeros(6)
 
-    def update(row: np.ndarray, innovation: float, variance: float) -> None:
+    def update(row: np.ndarray, innovation: float, variance: float, kind: int) -> None:
         nonlocal p, v, rot, bg, ba, bp, bh, cov
         s = row @ cov @ row + variance
-        if innovation**2 / s > config.gate_sigma**2:
+        if innovation**2 / s > config.gate_sigma[kind] ** 2:
             return
         k = cov @ row / s
         dx = k * innovation
@@ -111,7 +115,12 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             cov = phi @ cov @ phi.T + q
             np.fill_diagonal(cov, np.clip(np.diag(cov), 1e-12, 1e6))
         if meas[MEAS_BARO_VALID]:
-            update(np.eye(E_SIZE)[2] + np.eye(E_SIZE)[18], meas[MEAS_BARO_HEIGHT] - p[2] - bh, config.baro_sigma_m**2)
+            update(
+                np.eye(E_SIZE)[2] + np.eye(E_SIZE)[18],
+                meas[MEAS_BARO_HEIGHT] - p[2] - bh,
+                config.baro_sigma_m**2,
+                FUSE_BARO,
+            )
         if meas[MEAS_MAG_VALID]:
             level = rot @ meas[MEASUREMENT.mag.slice]
             m = config.earth_field
@@ -120,17 +129,21 @@ def _reference(config, p, v, rot, rows: np.ndarray) -> tuple[np.ndarray, np.ndar
             c = np.array([m[0] * m[2], m[1] * m[2], -(m[0] ** 2 + m[1] ** 2)]) / (m[0] ** 2 + m[1] ** 2)
             row = np.zeros(E_SIZE)
             row[ERROR.attitude.slice] = -(c @ rot)
-            update(row, innovation, config.heading_sigma_rad**2)
+            update(row, innovation, config.heading_sigma_rad**2, FUSE_MAG)
         if meas[MEAS_GPS_VALID]:
             for axis in range(3):
                 update(
                     np.eye(E_SIZE)[axis] + np.eye(E_SIZE)[15 + axis],
                     meas[MEAS_GPS_POSITION + axis] - p[axis] - bp[axis],
                     config.gps_position_sigma_m**2,
+                    FUSE_GPS_POSITION,
                 )
             for axis in range(3):
                 update(
-                    np.eye(E_SIZE)[3 + axis], meas[MEAS_GPS_VELOCITY + axis] - v[axis], config.gps_velocity_sigma_m_s**2
+                    np.eye(E_SIZE)[3 + axis],
+                    meas[MEAS_GPS_VELOCITY + axis] - v[axis],
+                    config.gps_velocity_sigma_m_s**2,
+                    FUSE_GPS_VELOCITY,
                 )
     return np.concatenate([p, v, rot.reshape(9), bg, ba, bp, [bh]]), cov
 
@@ -223,7 +236,9 @@ SENSOR_SETS = {"default": {}, "white": {"gps_markov_sigma_m": 0.0, "baro_drift_m
 
 #: What the 50 flights measure (docs/estimation.md, "Consistency"): NEES mean, fraction inside the per-sample bounds,
 #: fraction of instants with the run-averaged NEES inside its bounds, GPS position NIS mean.
-PINNED = {"default": (9.194, 0.922, 0.980, 1.008), "white": (9.670, 0.943, 0.864, 1.009)}
+PINNED = {"default": (9.179, 0.923, 0.984, 1.008), "white": (9.654, 0.943, 0.876, 1.009)}
+#: Per axis (N, W, U) of the default sensors' GPS innovations: the lags outside the 95 % band, the Ljung–Box p.
+WHITENESS = {0: ((12, 14), 0.205), 1: ((), 0.911), 2: ((3,), 0.321)}
 
 
 @pytest.mark.parametrize("sensor_set", list(SENSOR_SETS))
@@ -261,7 +276,6 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights(sensor_set: str) -> 
         float(np.mean((averaged > low) & (averaged < high))),
         float(np.mean(np.concatenate(nis))),
     )
-    print(sensor_set, measured, (low, high))
     assert low < measured[0] < high, measured
     assert measured[1] >= 0.90, measured
     assert measured[2] >= (0.95 if sensor_set == "default" else 0.85), measured  # white: briefly overconfident
@@ -270,8 +284,9 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights(sensor_set: str) -> 
     if sensor_set == "default":
         for axis in range(3):
             white = pooled_whiteness([sequence[:, axis] for sequence in innovations], max_lag=20)
-            print(axis, white.lags_outside, white.band, white.ljung_box_p)
             assert len(white.lags_outside) <= 2 and white.ljung_box_p > 0.05, (axis, white)
+            assert white.lags_outside == WHITENESS[axis][0], (axis, white)
+            assert white.ljung_box_p == pytest.approx(WHITENESS[axis][1], abs=0.005), (axis, white)
 
 
 def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
@@ -388,7 +403,6 @@ def test_the_barometer_bias_state_follows_its_drift() -> None:
     sensors = sensor_config(gps_markov_sigma_m=0.0, baro_drift_m_sqrt_s=0.1)
     flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=60.0, nav="ekf", sensors=sensors, sensor_seed=1)
     drift = flight.sensor_baro_drift_m
-    print(drift, flight.estimator_state[X_BARO_BIAS])
     assert abs(drift) > 0.3  # a drift worth finding
     assert flight.estimator_state[X_BARO_BIAS] == pytest.approx(drift, abs=0.1)
     assert abs(flight.estimator_state[X_POSITION + 2] - flight.final.position_m[2]) < 0.15

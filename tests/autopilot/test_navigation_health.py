@@ -42,7 +42,7 @@ def test_a_healthy_filter_reports_everything_valid() -> None:
     assert health.aligned and health.gps_fix and health.on_filter
     assert health.sigma_horizontal_m == pytest.approx(0.3) and health.horizontal_ratio == pytest.approx(0.3)
     assert health.attitude_ratio == pytest.approx(0.1) and health.variance_ratio == pytest.approx(0.3)
-    assert health.position_test_ratio == pytest.approx(1.0 / GATES.innovation_gate_sigma)
+    assert health.position_test_ratio == pytest.approx(1.0 / GATES.innovation_gate_sigma[FUSE_GPS_POSITION])
     flags = ekf_flags(health)
     for bit in (M.EKF_ATTITUDE, M.EKF_VELOCITY_HORIZ, M.EKF_VELOCITY_VERT, M.EKF_POS_HORIZ_REL, M.EKF_POS_VERT_ABS):
         assert flags & bit
@@ -69,7 +69,7 @@ def test_a_lost_fix_drops_the_absolute_position_and_the_gps_bit() -> None:
 
 def test_a_glitch_clears_the_gps_bit_but_keeps_the_fix() -> None:
     nis = np.ones(FUSE_KINDS)
-    nis[FUSE_GPS_POSITION] = (1.2 * GATES.innovation_gate_sigma) ** 2  # refused by the gate
+    nis[FUSE_GPS_POSITION] = (1.2 * GATES.innovation_gate_sigma[FUSE_GPS_POSITION]) ** 2  # refused by the gate
     health = _health(nis=nis)
     assert health.position_test_ratio == pytest.approx(1.2) and health.gps_fix
     assert not _sensor_health(health) & M.MAV_SYS_STATUS_SENSOR_GPS
