@@ -43,6 +43,20 @@ class HealthGates:
 
 GATES = HealthGates()
 
+#: The flags every reader shows, in this order (:meth:`NavigationHealth.flags`): EKF_STATUS_REPORT's attitude,
+#: horizontal velocity, absolute horizontal and vertical position and constant-position mode, SYS_STATUS's GPS,
+#: magnetometer and AHRS health.
+HEALTH_FLAGS = (
+    "attitude",
+    "velocity_horizontal",
+    "position_horizontal_absolute",
+    "position_vertical_absolute",
+    "constant_position_mode",
+    "gps",
+    "magnetometer",
+    "ahrs",
+)
+
 
 @dataclass(frozen=True)
 class NavigationHealth:
@@ -103,6 +117,11 @@ class NavigationHealth:
         return self.finite and self.vertical_ratio < 1.0
 
     @property
+    def constant_position_mode(self) -> bool:
+        """The attitude holds but the absolute position is gone with the GPS fix (ArduPilot's CONST_POS_MODE)."""
+        return self.attitude_valid and not self.position_horizontal_absolute_valid and not self.gps_fix
+
+    @property
     def gps_healthy(self) -> bool:
         return self.gps_fix and self.position_test_ratio < 1.0
 
@@ -113,6 +132,19 @@ class NavigationHealth:
     @property
     def ahrs_healthy(self) -> bool:
         return self.attitude_valid
+
+    def flags(self) -> tuple[bool, ...]:
+        """The flags named by :data:`HEALTH_FLAGS`, in its order."""
+        return (
+            self.attitude_valid,
+            self.velocity_horizontal_valid,
+            self.position_horizontal_absolute_valid,
+            self.position_vertical_absolute_valid,
+            self.constant_position_mode,
+            self.gps_healthy,
+            self.magnetometer_healthy,
+            self.ahrs_healthy,
+        )
 
 
 TRUTH = NavigationHealth()

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from autopilot.battery import BatterySettings
 from autopilot.controller import CONTROLLERS
 from autopilot.decoupler import DECOUPLERS
+from autopilot.estimator import INNOVATION_GATES_SIGMA
 from autopilot.feedback_linearization import LAWS
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gains import (
@@ -26,6 +27,7 @@ from autopilot.gains import (
 from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
 from autopilot.modes import GcsFailsafe, ModeLogic
+from autopilot.navigation_health import GATES, HealthGates
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: GAIT_TYPE values, in order. 7 is the untilted quadrotor (fixed:0,0,0,0).
@@ -50,6 +52,7 @@ _SPEC = SEED_CONTROL
 _LAW_NAMES = {i: n for n, i in LAWS.items()}
 _DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
 _CONTROLLER_NAMES = {i: n for n, i in CONTROLLERS.items()}
+_GATE_WHAT = ("GPS position", "GPS velocity", "barometer height", "magnetometer heading")  # FUSE_* order
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
         "GAIT_TYPE",
@@ -311,6 +314,58 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         False,
         "EKF failsafe: the filter's variance ratio above which it acts (ArduPilot's default 0.8)",
     ),
+    *(
+        ParameterDefinition(
+            f"EK3_{kind}_I_GATE",
+            round(100 * gate),
+            100,
+            1000,
+            True,
+            f"navigation filter: the {what} innovation gate [% of its σ] (ArduPilot's EKF3 name, unit and default)",
+        )
+        for kind, what, gate in zip(("POS", "VEL", "HGT", "MAG"), _GATE_WHAT, INNOVATION_GATES_SIGMA, strict=True)
+    ),
+    ParameterDefinition(
+        "NAV_GATE_POS_H",
+        GATES.position_horizontal_m,
+        0.1,
+        100.0,
+        False,
+        "navigation health: horizontal position 1σ [m] at which the filter counts as unaligned (pre-arm) and loses its "
+        "absolute position (EKF_STATUS_REPORT); its ratio is what FS_EKF_THRESH compares",
+    ),
+    ParameterDefinition(
+        "NAV_GATE_POS_V",
+        GATES.position_vertical_m,
+        0.1,
+        100.0,
+        False,
+        "navigation health: vertical position 1σ [m], as NAV_GATE_POS_H",
+    ),
+    ParameterDefinition(
+        "NAV_GATE_VEL",
+        GATES.velocity_m_s,
+        0.05,
+        20.0,
+        False,
+        "navigation health: horizontal velocity 1σ [m/s] beyond which the velocity is not valid",
+    ),
+    ParameterDefinition(
+        "NAV_GATE_ATT",
+        GATES.attitude_rad,
+        0.01,
+        1.0,
+        False,
+        "navigation health: attitude 1σ [rad] beyond which the attitude (and the AHRS) is not valid",
+    ),
+    ParameterDefinition(
+        "NAV_GPS_TIMEOUT",
+        GATES.gps_timeout_s,
+        0.1,
+        10.0,
+        False,
+        "navigation health: no GPS fix for this long [s] (at least 2.5 receiver intervals) loses the fix",
+    ),
     ParameterDefinition(
         "FS_GCS_TIMEOUT",
         5.0,
@@ -416,6 +471,21 @@ def build_configuration(values: dict[str, float]) -> Configuration:
         spec,
         params,
         _CONTROLLER_NAMES[int(v["CTRL_TYPE"])],
+    )
+
+
+def navigation_gates(v: Mapping[str, float]) -> HealthGates:
+    """The navigation health's thresholds and the filter's innovation gates [σ] from parameter values (EK3_*_I_GATE
+    in percent of σ, ArduPilot's unit; NAV_* in SI)."""
+    return HealthGates(
+        position_horizontal_m=v["NAV_GATE_POS_H"],
+        position_vertical_m=v["NAV_GATE_POS_V"],
+        velocity_m_s=v["NAV_GATE_VEL"],
+        attitude_rad=v["NAV_GATE_ATT"],
+        aligned_gps_fusions=GATES.aligned_gps_fusions,
+        gps_timeout_s=v["NAV_GPS_TIMEOUT"],
+        gps_missed_fixes=GATES.gps_missed_fixes,
+        innovation_gate_sigma=tuple(v[f"EK3_{kind}_I_GATE"] / 100.0 for kind in ("POS", "VEL", "HGT", "MAG")),
     )
 
 

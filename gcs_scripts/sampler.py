@@ -13,7 +13,8 @@ What each column comes from (see docs/sitl.md, Telemetry):
 
 Beside them, once HOME_POSITION and SIM_STATE have come, the navigation rows (:meth:`TelemetrySampler.take_estimation`):
 LOCAL_POSITION_NED and ATTITUDE (what the autopilot knows: its EKF's estimate) against SIM_STATE (the simulator's
-truth, made local with home), and EKF_STATUS_REPORT's variance ratios.
+truth, made local with home), EKF_STATUS_REPORT's variance ratios, and the health flags EKF_STATUS_REPORT and
+SYS_STATUS carry.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 
 from autopilot import frames
 from sitl.mavlink.conventions import ACTUATOR, NAMED_DET, NAMED_GAIT_PHASE
+from sitl.mavlink.telemetry import health_flags_from_wire
 from sitl.recording import EstimationSamples, FlightSamples
 
 EKF_RATIO_NAMES = ("velocity_ratio", "pos_horiz_ratio", "pos_vert_ratio", "compass_ratio")
@@ -60,6 +62,8 @@ class _EstimationRow(NamedTuple):
     estimate_attitude_ned_rad: Vector3
     truth_attitude_ned_rad: Vector3
     ekf_ratios: Vector4
+    ekf_status_flags: int
+    sensors_health: int
 
 
 def _floats(values: tuple) -> np.ndarray:
@@ -88,6 +92,8 @@ class TelemetrySampler:
         self.truth_ned: tuple[float, float, float] | None = None
         self.truth_attitude_ned = _ZERO3
         self.ekf_ratios = _ZERO4
+        self.ekf_status_flags = 0  # EKF_STATUS_REPORT.flags
+        self.sensors_health = 0  # SYS_STATUS.onboard_control_sensors_health
         self._estimation_rows: list[_EstimationRow] = []
 
     def __len__(self) -> int:
@@ -106,7 +112,14 @@ class TelemetrySampler:
             if self.truth_ned is not None:
                 self._estimation_rows.append(
                     _EstimationRow(
-                        time_s, position, self.truth_ned, self.attitude_ned, self.truth_attitude_ned, self.ekf_ratios
+                        time_s,
+                        position,
+                        self.truth_ned,
+                        self.attitude_ned,
+                        self.truth_attitude_ned,
+                        self.ekf_ratios,
+                        self.ekf_status_flags,
+                        self.sensors_health,
                     )
                 )
             self._rows.append(
@@ -162,6 +175,9 @@ class TelemetrySampler:
                 message.pos_vert_variance,
                 message.compass_variance,
             )
+            self.ekf_status_flags = message.flags
+        elif kind == "SYS_STATUS":
+            self.sensors_health = message.onboard_control_sensors_health
         return False
 
     def flush(self, recorder) -> None:
@@ -189,6 +205,9 @@ class TelemetrySampler:
             innovations=_floats(c.ekf_ratios),
             innovation_names=EKF_RATIO_NAMES,
             sigma=np.full((len(rows), 3), np.nan),
+            health=_floats(
+                [health_flags_from_wire(f, h) for f, h in zip(c.ekf_status_flags, c.sensors_health, strict=True)]
+            ),
         )
 
     def take(self) -> FlightSamples | None:

@@ -525,6 +525,7 @@ class FlightLog:
     nav_bias: np.ndarray  # (rows, 6): the filter's gyro [rad/s] and accelerometer [m/s²] biases (zeros on truth)
     true_bias: np.ndarray  # (rows, 6): the sensors' own (zeros on truth)
     integral: np.ndarray  # (rows, 4): the controller's integrators (autopilot.controller OUTPUT.integral)
+    gps_samples: np.ndarray  # (rows,): GPS position samples the filter had tested by then (zeros on truth)
 
     def to_csv(self, path: str) -> None:
         """Write the log as CSV with one header row naming each column with its unit."""
@@ -909,4 +910,5 @@ def _flight_log(log: LoopLog, rows: int, step_s: float, params: VehicleParameter
         nav_bias=log.bias[:rows, 0].copy(),
         true_bias=log.bias[:rows, 1].copy(),
         integral=output[:, OUT_INTEGRAL],
+        gps_samples=log.gps_samples[:rows].copy(),
     )

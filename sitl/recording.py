@@ -22,6 +22,7 @@ import rerun.blueprint as rrb
 
 from autopilot.estimator import ERROR
 from autopilot.frames import euler_from_rotation, quaternion_from_euler
+from autopilot.navigation_health import HEALTH_FLAGS, navigation_health
 from autopilot.vehicle_parameters import SEED
 
 TIMELINE = "sim_time"
@@ -58,7 +59,9 @@ class EstimationSamples:
     position [m] and attitude (φ, θ, ψ) [rad] (n, 3); estimated and true IMU biases (gyro [rad/s], accelerometer
     [m/s²]) (n, 6), or None where they are not known (over MAVLink); ``innovations`` (n, k) with their ``names``: the
     NIS of each kind of correction in process, EKF_STATUS_REPORT's ratios over MAVLink; the filter's 1σ of
-    horizontal and vertical position [m] and attitude [rad] (n, 3)."""
+    horizontal and vertical position [m] and attitude [rad] (n, 3); ``health`` (n, len(HEALTH_FLAGS)): the health
+    record's flags, 1 or 0 (in process from the logged covariance, innovations and GPS samples; over MAVLink from
+    EKF_STATUS_REPORT and SYS_STATUS), or None."""
 
     time_s: np.ndarray
     truth_position_m: np.ndarray
@@ -70,6 +73,7 @@ class EstimationSamples:
     sigma: np.ndarray
     estimate_bias: np.ndarray | None = None
     true_bias: np.ndarray | None = None
+    health: np.ndarray | None = None
 
 
 def default_blueprint(estimation: bool = False) -> rrb.Blueprint:
@@ -268,6 +272,9 @@ class FlightRecorder:
             series(f"{base}/innovations/{name}", samples.innovations[:, i])
         for i, name in enumerate(("horizontal_m", "vertical_m", "attitude_rad")):
             series(f"{base}/sigma/{name}", samples.sigma[:, i])
+        if samples.health is not None:
+            for i, name in enumerate(HEALTH_FLAGS):
+                series(f"{base}/health/{name}", samples.health[:, i])
         s.set_time(TIMELINE, duration=float(samples.time_s[-1]))
         s.log(
             "world/truth_path",
@@ -331,4 +338,26 @@ def _in_process_estimation(flight, part: slice) -> EstimationSamples:
         sigma,
         log.nav_bias[part],
         log.true_bias[part],
+        _in_process_health(flight, part),
     )
+
+
+def _in_process_health(flight, part: slice) -> np.ndarray:
+    """The health record's flags at the log rows ``part`` of an in-process flight (rows, len(HEALTH_FLAGS)), from the
+    logged covariance and innovations, the GPS samples counted so far (as the fusions) and the time since the last one
+    arrived (at the log's resolution), with the default gates and the receiver's interval as the log shows it."""
+    log = flight.log
+    arrived = np.flatnonzero(np.diff(np.concatenate([[0.0], log.gps_samples])) > 0.0)
+    arrival_times = log.time_s[arrived]
+    interval = float(np.median(np.diff(arrival_times))) if arrival_times.size > 1 else 0.1
+    rows = np.arange(log.time_s.size)[part]
+    flags = np.zeros((rows.size, len(HEALTH_FLAGS)))
+    for out, k in enumerate(rows):
+        last = np.searchsorted(arrived, k, side="right") - 1
+        age = log.time_s[k] - arrival_times[last] if last >= 0 else math.inf
+        finite = bool(np.all(np.isfinite(log.nav_position_m[k])) and np.all(np.isfinite(log.nav_rotation[k])))
+        health = navigation_health(
+            flight.covariance[k], flight.nis[k], int(log.gps_samples[k]), age, finite, gps_interval_s=interval
+        )
+        flags[out] = health.flags()
+    return flags

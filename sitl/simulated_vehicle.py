@@ -33,7 +33,7 @@ from autopilot.estimator import (
 from autopilot.gaits import gait_tilt
 from autopilot.modes import Command, Motors
 from autopilot.navigation import NAV_POSITION, NAV_SIZE, NAV_VELOCITY
-from autopilot.navigation_health import GATES, TRUTH, NavigationHealth, navigation_health
+from autopilot.navigation_health import GATES, TRUTH, HealthGates, NavigationHealth, navigation_health
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
@@ -108,6 +108,7 @@ class SimulatedVehicle:
         self._sensor_memory = new_sensor_memory(self._sensor_rng, gps_error_sigma_m=self.sensors.gps_markov_sigma_m)
         self._estimator_memory = new_estimator(self.estimator, np.zeros(3), np.zeros(3), np.eye(3))
         self._nav_state = np.zeros(NAV_SIZE)
+        self.health_gates = replace(GATES, innovation_gate_sigma=tuple(self.estimator.gate_sigma))
         self.idle_speed_rad_s = idle_speed_rad_s
         self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
@@ -226,7 +227,7 @@ class SimulatedVehicle:
             int(memory.fused[FUSE_GPS_POSITION]),
             self.gps_fix_age_s,
             bool(np.all(np.isfinite(self._nav_state))),
-            replace(GATES, innovation_gate_sigma=self.estimator.gate_sigma),
+            self.health_gates,
             self.sensors.gps_period_ticks * self.step_s,
         )
 
@@ -259,6 +260,13 @@ class SimulatedVehicle:
             sensors=self.sensors,
             world=self.world.config._replace(failures=self._setup.world.failures),
         )
+
+    def set_navigation_gates(self, gates: HealthGates) -> None:
+        """The health record's thresholds and the filter's innovation gates (``gates.innovation_gate_sigma``) from
+        now on (NAV_GATE_*, EK3_*_I_GATE)."""
+        self.health_gates = gates
+        self.estimator = self.estimator._replace(gate_sigma=np.array(gates.innovation_gate_sigma, dtype=np.float64))
+        self._setup = self._setup._replace(estimator=self.estimator)
 
     def set_gps_disabled(self, disabled: bool) -> None:
         """No GPS samples from now on (SIM_GPS1_ENABLE = 0), or again (1); samples already in flight arrive."""

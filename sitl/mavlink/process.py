@@ -28,7 +28,13 @@ from autopilot.events import RefusalKind
 from autopilot.gaits import GaitError
 from autopilot.modes import Command, FlightCheck, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV, NAV_R22, NAV_VELOCITY
-from autopilot.parameter_table import ParameterError, build_configuration, configure_modes, default_values
+from autopilot.parameter_table import (
+    ParameterError,
+    build_configuration,
+    configure_modes,
+    default_values,
+    navigation_gates,
+)
 from autopilot.singularity import level_singular
 from autopilot.targets import TargetRequest, hold
 from sitl.battery_pack import Battery, rotor_electrical_power_w
@@ -190,6 +196,7 @@ class VehicleProcess:
 
     def _apply_mode_parameters(self) -> None:
         configure_modes(self.modes, self.parameters.values, self.vehicle.params.gravity_m_s2)
+        self.vehicle.set_navigation_gates(navigation_gates(self.parameters.values))
         self.vehicle.idle_speed_rad_s = self.parameters["IDLE_SPEED"]
 
     def prearm_failures(self) -> list[str]:

@@ -136,9 +136,25 @@ def ekf_flags(health: NavigationHealth) -> int:
     ):
         if valid:
             flags |= bit
-    if health.attitude_valid and not health.position_horizontal_absolute_valid and not health.gps_fix:
+    if health.constant_position_mode:
         flags |= M.EKF_CONST_POS_MODE
     return flags
+
+
+def health_flags_from_wire(ekf_status_flags: int, sensors_health: int) -> tuple[bool, ...]:
+    """The health record's flags (:data:`~autopilot.navigation_health.HEALTH_FLAGS` order) as a ground station reads
+    them back: from EKF_STATUS_REPORT.flags and SYS_STATUS.onboard_control_sensors_health (the inverse of
+    :func:`ekf_flags` and :func:`_sensor_health`)."""
+    return (
+        bool(ekf_status_flags & M.EKF_ATTITUDE),
+        bool(ekf_status_flags & M.EKF_VELOCITY_HORIZ),
+        bool(ekf_status_flags & M.EKF_POS_HORIZ_ABS),
+        bool(ekf_status_flags & M.EKF_POS_VERT_ABS),
+        bool(ekf_status_flags & M.EKF_CONST_POS_MODE),
+        bool(sensors_health & M.MAV_SYS_STATUS_SENSOR_GPS),
+        bool(sensors_health & M.MAV_SYS_STATUS_SENSOR_3D_MAG),
+        bool(sensors_health & M.MAV_SYS_STATUS_AHRS),
+    )
 
 
 def heartbeat(v: VehicleView) -> list:

@@ -13,8 +13,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from autopilot.estimator import E_SIZE, ERROR, FUSE_GPS_POSITION, FUSE_KINDS, FUSE_MAG
-from autopilot.navigation_health import GATES, TRUTH, navigation_health
-from sitl.mavlink.telemetry import _sensor_health, ekf_flags
+from autopilot.navigation_health import GATES, HEALTH_FLAGS, TRUTH, navigation_health
+from sitl.mavlink.telemetry import _sensor_health, ekf_flags, health_flags_from_wire
 
 ROOT = Path(__file__).resolve().parents[2]
 ABSOLUTE = M.EKF_POS_HORIZ_ABS | M.EKF_PRED_POS_HORIZ_ABS
@@ -132,3 +132,24 @@ def test_no_covariance_is_read_by_number_outside_the_estimator() -> None:
     ]
     assert by_number("covariance[:, 0, 0]") and by_number("cov[6:9, 6:9]") and not by_number("cov[E_POSITION + 2]")
     assert offenders == []
+
+
+def test_a_ground_station_reads_back_the_flags_the_record_holds() -> None:
+    """EKF_STATUS_REPORT's flags and SYS_STATUS's health bits decoded (what gcs-rerun's navigation tab shows) are the
+    health record's flags, for each way the record can be unhealthy."""
+    cases = [
+        _health(),
+        _health(age_s=5.0),
+        _health(cov=_covariance(position_m=2.0)),
+        _health(cov=_covariance(vertical_m=2.0)),
+        _health(cov=_covariance(attitude_rad=0.5)),
+        _health(cov=_covariance(velocity_m_s=3.0)),
+        _health(nis=np.full(FUSE_KINDS, 100.0)),
+        _health(finite=False),
+        _health(fusions=3),
+        TRUTH,
+    ]
+    assert len({case.flags() for case in cases}) >= 8  # the cases differ
+    for case in cases:
+        assert health_flags_from_wire(ekf_flags(case), _sensor_health(case)) == case.flags(), case
+        assert len(case.flags()) == len(HEALTH_FLAGS)

@@ -241,6 +241,10 @@ def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     assert estimate.size == truth.size > 0.8 * x.size  # from the first SIM_STATE after HOME_POSITION on
     assert np.max(np.abs(estimate - truth)) < 1.5 and np.std(truth) > 0.3  # the truth moved with the vehicle
     assert estimate[-1] == pytest.approx(x[-1], abs=1e-6)
+    # ... and the health flags EKF_STATUS_REPORT and SYS_STATUS carry: a healthy vehicle, GPS and position included.
+    for flag in ("attitude", "position_horizontal_absolute", "gps", "ahrs"):
+        assert _columns(rrd, f"/plots/estimation/health/{flag}", "Scalars:scalars").ravel()[-1] == 1.0, flag
+    assert _columns(rrd, "/plots/estimation/health/constant_position_mode", "Scalars:scalars").ravel()[-1] == 0.0
     # Every logged position is one the vehicle sent (its tlog), in the seed frame, at its own time_boot_ms.
     sent = {m.time_boot_ms: (m.x, -m.y, -m.z) for m in _tlog_messages(tlog, "LOCAL_POSITION_NED")}
     times = _times_s(rrd, "/plots/position/x")

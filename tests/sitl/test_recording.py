@@ -14,8 +14,10 @@ from autopilot.frames import quaternion_from_rotation, rotation_from_euler
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
 from sitl.recording import record_in_process_flight
+from sitl.sensors import sensor_config
 from tests.rrd import columns as _columns
 from tests.rrd import entities as _entities
+from tests.rrd import times_s as _times_s
 
 
 def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> None:
@@ -82,6 +84,32 @@ def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Pat
     sigma = _columns(rrd, "/plots/estimation/sigma/vertical_m", "Scalars:scalars").ravel()
     np.testing.assert_allclose(sigma, np.sqrt(flight.covariance[:, E_POSITION + 2, E_POSITION + 2]))
     assert "/world/truth_path" in _entities(rrd)
+
+
+def test_the_navigation_tab_shows_the_health_flags_drop_in_a_gps_outage(tmp_path: Path) -> None:
+    """The health record's flags at each logged row (from the logged covariance, innovations and GPS samples): a GPS
+    outage from 4 s to 6 s clears the GPS health and the absolute horizontal position within the 0.5 s timeout, sets
+    constant-position mode, keeps the attitude (once the first heading fixes have brought its σ inside the gate),
+    and all return after it."""
+    gait = load_gait("walk").with_scale(3)
+    sensors = sensor_config(gps_outage_start_s=4.0, gps_outage_end_s=6.0)
+    flight = fly(gait, "hover", duration_s=9.0, log_rate_hz=50.0, nav="ekf", sensors=sensors, sensor_seed=1)
+    rrd = tmp_path / "outage.rrd"
+    record_in_process_flight(flight, gait.period_s, rrd, "test", on_ekf=True, batch=100)
+    t = _times_s(rrd, "/plots/estimation/health/gps")
+
+    def flag(name: str) -> np.ndarray:
+        return _columns(rrd, f"/plots/estimation/health/{name}", "Scalars:scalars").ravel()
+
+    before, during, after = (t > 3.5) & (t < 3.9), (t > 4.8) & (t < 6.0), t > 7.0  # aligned after 30 fixes, 3.2 s
+    for name in ("gps", "position_horizontal_absolute"):
+        assert np.all(flag(name)[before] == 1.0) and np.all(flag(name)[during] == 0.0), name
+        assert np.all(flag(name)[after] == 1.0), name
+        lost = t[(t > 4.0) & (flag(name) == 0.0)][0]
+        assert lost - 4.0 <= 0.5 + 0.2 + 0.05, (name, lost)  # the timeout after the last fix (taken 0.2 s earlier)
+    assert np.all(flag("constant_position_mode")[during] == 1.0) and np.all(flag("constant_position_mode")[after] == 0)
+    settled = t > 1.0  # the initial yaw σ (0.1 rad) sits at the attitude gate
+    assert np.all(flag("attitude")[settled] == 1.0) and np.all(flag("ahrs")[settled] == 1.0)
 
 
 def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
