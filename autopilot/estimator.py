@@ -128,7 +128,7 @@ class EstimatorMemory(NamedTuple):
     x_ring: np.ndarray
     cov_ring: np.ndarray
     tick: np.ndarray  # int64 (1,)
-    nis: np.ndarray  # (FUSE_KINDS,)
+    nis: np.ndarray  # (FUSE_KINDS,): the last NIS of each kind (GPS position: horizontal, (ν_N² + ν_E²)/(S_N + S_E))
     fused: np.ndarray  # int64 (FUSE_KINDS,)
     rejected: np.ndarray  # int64 (FUSE_KINDS,)
     resets: np.ndarray  # int64 (1,)
@@ -372,7 +372,7 @@ def _scalar_update(
     config: EstimatorConfig, memory: EstimatorMemory, h: np.ndarray, innovation: float, variance: float, kind: int
 ) -> float:
     """One gated scalar correction with the measurement row ``h`` (E_SIZE,) and innovation ν; P ← P − K Kᵀ S.
-    Returns ν/√S (refused or not)."""
+    Returns the innovation variance S (refused or not)."""
     cov = memory.cov
     ph = memory.scratch[2, 0]
     s = variance
@@ -389,7 +389,7 @@ def _scalar_update(
     gate = config.gate_sigma[kind]
     if not nis <= gate * gate:
         memory.rejected[kind] += 1
-        return innovation / math.sqrt(s)
+        return s
     memory.fused[kind] += 1
     dx = memory.scratch[2, 1]
     for i in range(E_SIZE):
@@ -400,7 +400,7 @@ def _scalar_update(
             cov[i, j] = value
             cov[j, i] = value
     _inject(memory.x, dx)
-    return innovation / math.sqrt(s)
+    return s
 
 
 @inner_stage
@@ -414,7 +414,7 @@ def _fuse_direct(
     kind: int,
 ) -> float:
     """A measurement of one error state plus, when ``bias_index`` ≥ 0, its sensor's bias state (H = e_index +
-    e_bias): GPS position (p + b_p) and velocity axes, the barometer (p_z + b_h). Returns ν/√S."""
+    e_bias): GPS position (p + b_p) and velocity axes, the barometer (p_z + b_h). Returns S."""
     h = memory.scratch[2, 2]
     for i in range(E_SIZE):
         h[i] = 0.0
@@ -427,9 +427,10 @@ def _fuse_direct(
 @inner_stage
 def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray) -> None:
     x = memory.x
+    squares, variances = 0.0, 0.0
     for axis in range(3):
         innovation = meas[MEAS_GPS_POSITION + axis] - x[X_POSITION + axis] - x[X_GPS_BIAS + axis]
-        memory.gps_innovation[axis] = _fuse_direct(
+        s = _fuse_direct(
             config,
             memory,
             E_POSITION + axis,
@@ -438,6 +439,12 @@ def _fuse_gps(config: EstimatorConfig, memory: EstimatorMemory, meas: np.ndarray
             config.gps_position_sigma_m**2,
             FUSE_GPS_POSITION,
         )
+        memory.gps_innovation[axis] = innovation / math.sqrt(s)
+        if axis < 2:
+            squares += innovation * innovation
+            variances += s
+    # The position test is horizontal, as ArduPilot's: (ν_N² + ν_E²)/(S_N + S_E), 1 on average when consistent.
+    memory.nis[FUSE_GPS_POSITION] = squares / variances
     for axis in range(3):
         innovation = meas[MEAS_GPS_VELOCITY + axis] - x[X_VELOCITY + axis]
         variance = config.gps_velocity_sigma_m_s**2

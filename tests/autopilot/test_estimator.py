@@ -235,8 +235,8 @@ def test_alignment_levels_from_the_accelerometer_and_heads_from_the_magnetometer
 SENSOR_SETS = {"default": {}, "white": {"gps_markov_sigma_m": 0.0, "baro_drift_m_sqrt_s": 0.0}}
 
 #: What the 50 flights measure (docs/estimation.md, "Consistency"): NEES mean, fraction inside the per-sample bounds,
-#: fraction of instants with the run-averaged NEES inside its bounds, GPS position NIS mean.
-PINNED = {"default": (9.179, 0.923, 0.984, 1.008), "white": (9.654, 0.943, 0.876, 1.009)}
+#: fraction of instants with the run-averaged NEES inside its bounds, horizontal GPS position NIS mean.
+PINNED = {"default": (9.179, 0.923, 0.984, 1.009), "white": (9.654, 0.943, 0.876, 1.011)}
 #: Per axis (N, W, U) of the default sensors' GPS innovations: the lags outside the 95 % band, the Ljung–Box p.
 WHITENESS = {0: ((12, 14), 0.205), 1: ((), 0.911), 2: ((3,), 0.321)}
 

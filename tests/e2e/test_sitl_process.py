@@ -800,6 +800,36 @@ def test_a_gps_outage_clears_the_health_bits_within_a_second_and_they_return(tmp
         assert sitl.stop() == 0
 
 
+def test_a_gps_glitch_is_refused_and_reported_and_the_health_returns(tmp_path: Path) -> None:
+    """SIM_GPS1_GLTCH_X = 0.0002° (22 m north) while hovering on the EKF: the filter refuses the glitched fixes, so
+    EKF_STATUS_REPORT's horizontal position test ratio passes 1 and SYS_STATUS clears its GPS health bit within 1 s
+    of vehicle time, while the receiver still has its fix and the estimate stays where the vehicle is. With the
+    glitch cleared the bit and the ratio return."""
+    sitl = start_sitl(tmp_path, speedup=10.0)
+    gps = mavutil.mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    try:
+        for message in (mavutil.mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavutil.mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT):
+            sitl.command(mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message, 50_000)
+        assert sitl.set_param("FS_EKF_ACTION", 0).param_value == 0
+        sitl.takeoff(3.0)
+        sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & gps)
+        before = sitl.wait("LOCAL_POSITION_NED")
+        assert sitl.set_param("SIM_GPS1_GLTCH_X", 0.0002).param_value == pytest.approx(0.0002)
+        start = sitl.wait("ATTITUDE").time_boot_ms
+        sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & gps, timeout=30)
+        assert sitl.wait("ATTITUDE").time_boot_ms - start <= 1000
+        report = sitl.wait("EKF_STATUS_REPORT", lambda m: m.pos_horiz_variance > 1.0)
+        assert report.flags & mavutil.mavlink.EKF_ATTITUDE
+        assert sitl.wait("GPS_RAW_INT").fix_type == mavutil.mavlink.GPS_FIX_TYPE_3D_FIX  # a fix, a wrong one
+        held = sitl.wait("LOCAL_POSITION_NED")
+        assert abs(held.x - before.x) < 2.0  # not dragged 22 m north
+        assert sitl.set_param("SIM_GPS1_GLTCH_X", 0.0).param_value == 0.0
+        sitl.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & gps, timeout=30)
+        sitl.wait("EKF_STATUS_REPORT", lambda m: m.pos_horiz_variance < 1.0, timeout=30)
+    finally:
+        assert sitl.stop() == 0
+
+
 def test_losing_the_gps_on_the_ekf_triggers_the_ekf_failsafe_and_lands(tmp_path: Path) -> None:
     """SIM_GPS1_ENABLE = 0 while hovering on the EKF: GPS_RAW_INT reports no fix, the filter's position variance grows
     past FS_EKF_THRESH, the EKF failsafe switches to LAND (STATUSTEXT, as ArduPilot), and the vehicle lands and
