@@ -235,7 +235,13 @@ def _fly(args: argparse.Namespace) -> int:
         "error_window_s": [flight.metrics.window_start_s, flight.metrics.window_end_s],
         "estimation_error": dataclasses.asdict(flight.estimation_error())
         if args.nav == "ekf"
-        else {"position_rms_m": 0.0, "velocity_rms_m_s": 0.0, "attitude_rms_rad": 0.0},
+        else {
+            "position_rms_m": 0.0,
+            "velocity_rms_m_s": 0.0,
+            "attitude_rms_rad": 0.0,
+            "nees_mean": None,  # no filter, no consistency
+            "nees_inside_95": None,
+        },
         "final": {
             "position_m": final.position_m.tolist(),
             "attitude_rpy_rad": final.euler_rad().tolist(),

@@ -70,6 +70,21 @@ def test_fly_json_has_the_documented_fields(tmp_path) -> None:
     assert csv.read_text().startswith("time_s,")
 
 
+def test_fly_on_the_ekf_reports_the_filters_consistency() -> None:
+    """``--nav ekf --json``: estimation_error carries the RMS errors and the NEES (its mean and the share of samples
+    inside the 95 % bounds of χ²(9)); on the truth the NEES is not defined (null)."""
+    results = {}
+    for nav in ("ekf", "truth"):
+        run = _run("fly", "--gait", "walk", "--reference", "hover", "--duration", "20", "--nav", nav, "--json")
+        assert run.returncode == 0, run.stderr
+        results[nav] = json.loads(run.stdout)["estimation_error"]
+    ekf = results["ekf"]
+    assert set(ekf) == {"position_rms_m", "velocity_rms_m_s", "attitude_rms_rad", "nees_mean", "nees_inside_95"}
+    assert 0.0 < ekf["position_rms_m"] < 1.0 and 1.0 < ekf["nees_mean"] < 30.0 and 0.5 < ekf["nees_inside_95"] <= 1.0
+    assert results["truth"]["position_rms_m"] == 0.0
+    assert results["truth"]["nees_mean"] is None and results["truth"]["nees_inside_95"] is None
+
+
 def test_fly_conventional_is_worse_than_modified() -> None:
     sup = {}
     for decoupler in ("conventional", "modified"):
