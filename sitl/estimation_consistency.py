@@ -17,11 +17,21 @@ from scipy.stats import chi2
 NAVIGATION_DOF = 9  # δp, δv, δθ
 
 
-def _rotation_vector(relative: np.ndarray) -> np.ndarray:
-    """Log(R) of a rotation matrix (3, 3) as a rotation vector [rad]."""
-    angle = math.acos(min(1.0, max(-1.0, (np.trace(relative) - 1.0) / 2.0)))
-    vee = np.array([relative[2, 1] - relative[1, 2], relative[0, 2] - relative[2, 0], relative[1, 0] - relative[0, 1]])
-    return vee * (0.5 if angle < 1e-9 else angle / (2.0 * math.sin(angle)))
+def _rotation_vectors(relative: np.ndarray) -> np.ndarray:
+    """Log(R) of rotation matrices (n, 3, 3) as rotation vectors (n, 3) [rad]."""
+    trace = np.einsum("nii->n", relative)
+    angle = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    vee = np.stack(
+        [
+            relative[:, 2, 1] - relative[:, 1, 2],
+            relative[:, 0, 2] - relative[:, 2, 0],
+            relative[:, 1, 0] - relative[:, 0, 1],
+        ],
+        axis=1,
+    )
+    small = angle < 1e-9
+    scale = np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))
+    return vee * scale[:, None]
 
 
 def navigation_nees(
@@ -35,13 +45,11 @@ def navigation_nees(
 ) -> np.ndarray:
     """NEES per row (rows,) of the truth (world position [m], velocity [m/s], R body → world) against the estimate,
     with the filter's (δp, δv, δθ) covariance (rows, 9, 9); δθ is the body-frame error, R_true = R̂ Exp(δθ)."""
-    rows = len(position_m)
-    values = np.empty(rows)
-    for k in range(rows):
-        theta = _rotation_vector(nav_rotation[k].T @ rotation[k])
-        error = np.concatenate([position_m[k] - nav_position_m[k], velocity_m_s[k] - nav_velocity_m_s[k], theta])
-        values[k] = error @ np.linalg.solve(covariance[k], error)
-    return values
+    theta = _rotation_vectors(np.einsum("nji,njk->nik", nav_rotation, rotation))  # R̂ᵀ R
+    error = np.concatenate([position_m - nav_position_m, velocity_m_s - nav_velocity_m_s, theta], axis=1)
+    if error.shape[0] == 0:
+        return np.zeros(0)
+    return np.einsum("ni,ni->n", error, np.linalg.solve(covariance, error[:, :, None])[:, :, 0])
 
 
 def per_sample_bounds(dof: int = NAVIGATION_DOF, confidence: float = 0.95) -> tuple[float, float]:

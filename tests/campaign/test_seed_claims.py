@@ -27,7 +27,7 @@ def test_the_stored_rows_are_the_shipped_specs_and_fly_again() -> None:
     rows = {r["flight_id"]: r for r in read_rows(PREVIEW).to_pylist()}
     plan = {f.flight_id: f for f in spec.plan()}
     assert rows.keys() == plan.keys() and {r["status"] for r in rows.values()} == {"ok"}
-    diverged = "876250fa-c00019-d0021"  # the walk at T = 3 s on the circle, exact law: lost in this world
+    diverged = "876250fa-c00010-d0002"  # the walk at T = 2 s on the rectilinear reference, exact law: lost here
     for flight_id in (next(iter(plan)), diverged, "876250fa-c00087-d0029"):
         again = fly_batch([plan[flight_id]], spec.metrics, "test", spec.spec_hash)[0]
         twice = fly_batch([plan[flight_id]], spec.metrics, "test", spec.spec_hash)[0]
@@ -48,19 +48,19 @@ def test_the_stored_rows_are_the_shipped_specs_and_fly_again() -> None:
 def test_the_preview_campaign_gives_the_reproduction_numbers() -> None:
     report, _ = build_report(PREVIEW)
     one, two, three = report.claims
-    assert (one.pairs, one.holds, one.both_diverged) == (1798, 1356, 2)
-    assert one.median_ratio == pytest.approx(0.989, abs=5e-4) and one.p_value < 1e-130
-    assert (one.ratio_ci_low, one.ratio_ci_high) == pytest.approx((0.986, 0.989), abs=5e-4)
+    assert (one.pairs, one.holds, one.both_diverged) == (1799, 1319, 1)
+    assert one.median_ratio == pytest.approx(0.990, abs=5e-4) and one.p_value < 1e-115
+    assert (one.ratio_ci_low, one.ratio_ci_high) == pytest.approx((0.989, 0.992), abs=5e-4)
     breakdown = {group: median for group, _, _, median in one.breakdown}
-    assert [round(breakdown[f"trot T={t} s"], 3) for t in (1, 2, 3)] == [0.948, 0.847, 0.746]
-    assert (two.pairs, two.holds) == (1200, 951) and two.median_ratio == pytest.approx(1.028, abs=5e-4)
-    assert (three.pairs, three.holds) == (240, 63) and three.median_ratio == pytest.approx(0.967, abs=5e-4)
+    assert [round(breakdown[f"trot T={t} s"], 3) for t in (1, 2, 3)] == [0.939, 0.820, 0.711]
+    assert (two.pairs, two.holds) == (1200, 905) and two.median_ratio == pytest.approx(1.029, abs=5e-4)
+    assert (three.pairs, three.holds) == (240, 48) and three.median_ratio == pytest.approx(0.955, abs=5e-4)
     assert three.p_value > 0.99  # not supported
-    assert len(report.diverged) == 4 and all("exact law" in line for line in report.diverged)
+    assert len(report.diverged) == 2 and all("exact law" in line for line in report.diverged)
     rho = dict(report.correlations)
-    assert rho["wind_speed_m_s"] == pytest.approx(0.44, abs=5e-3)
-    assert rho["mismatch_drag_torque_coefficient"] == pytest.approx(-0.32, abs=5e-3)
-    assert abs(rho["start_phase"]) < 0.05
+    assert rho["wind_speed_m_s"] == pytest.approx(0.513, abs=5e-4)
+    assert rho["wind_direction_deg"] == pytest.approx(0.261, abs=5e-4)
+    assert rho["mismatch_mass"] == pytest.approx(-0.225, abs=5e-4)
 
 
 def test_the_causal_campaign_flies_the_same_draws() -> None:
