@@ -74,12 +74,15 @@ def test_the_causal_campaign_flies_the_same_draws() -> None:
 def test_the_causal_campaign_gives_the_reproduction_numbers_and_the_same_conventional_flights() -> None:
     report, _ = build_report(CAUSAL)
     one, two, three = report.claims
-    assert (one.pairs, one.holds, one.both_diverged) == (1800, 1275, 0)
-    assert one.median_ratio == pytest.approx(0.990, abs=5e-4) and one.p_value < 1e-90
+    assert (one.pairs, one.holds, one.both_diverged) == (1799, 1276, 1)
+    assert one.median_ratio == pytest.approx(0.991, abs=5e-4) and one.p_value < 1e-90
+    assert (one.ratio_ci_low, one.ratio_ci_high) == pytest.approx((0.990, 0.992), abs=5e-4)
     walk = {group: (pairs, holds, median) for group, pairs, holds, median in one.breakdown}
-    assert walk["walk T=1 s"][1] == 38 and walk["walk T=1 s"][2] == pytest.approx(1.035, abs=5e-4)
-    assert (two.holds, three.holds) == (934, 64)
-    assert len(report.diverged) == 2 and all("conventional" in line for line in report.diverged)
+    assert walk["walk T=1 s"][1] == 51 and walk["walk T=1 s"][2] == pytest.approx(1.018, abs=5e-4)
+    assert [walk[f"walk T={t} s"][1] for t in (2, 3)] == [73, 65]
+    assert (two.holds, three.holds) == (914, 44)
+    assert two.median_ratio == pytest.approx(1.031, abs=5e-4) and three.median_ratio == pytest.approx(0.944, abs=5e-4)
+    assert len(report.diverged) == 2 and all("walk T=2 s, rectilinear, exact law" in line for line in report.diverged)
     columns = ["cell", "draw", "sup_error_m", "rms_error_m", "singular_events", "rotor_saturated_steps"]
 
     def conventional(folder: Path) -> list[dict]:

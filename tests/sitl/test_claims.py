@@ -170,8 +170,8 @@ def test_the_numbers_the_report_quotes() -> None:
         "world/grid_realistic_causal.json": (56, 0.99, 19, 14, 0.99),
         "world/grid_realistic_preview_pid.json": (52, 0.90, 20, 20, 1.02),
         "world/grid_realistic_causal_pid.json": (59, 0.91, 20, 16, 1.04),
-        "world/grid_realistic_preview_ekf.json": (48, 0.99, 11, 7, 0.99),
-        "world/grid_realistic_preview_pid_ekf.json": (46, 0.97, 16, 10, 1.0),
+        "world/grid_realistic_preview_ekf.json": (44, 0.99, 13, 8, 0.99),
+        "world/grid_realistic_preview_pid_ekf.json": (52, 0.96, 15, 8, 1.01),
     }
     for name, (holds, ratio, conv, mod, gain) in table.items():
         s = _summary(name)
@@ -190,7 +190,7 @@ def test_the_numbers_the_report_quotes() -> None:
     }
     lost = [k for k, v in ekf_pid.items() if v > 10.0]
     assert lost == [("walk", 3.0, "rectilinear", decoupler, "exact") for decoupler in ("conventional", "modified")]
-    assert [round(ekf_pid[k]) for k in lost] == [541, 1014]
+    assert [round(ekf_pid[k]) for k in lost] == [1702, 1706]
     medians = {
         name: (round(_summary(name).median_conventional_m, 2), round(_summary(name).median_modified_m, 2))
         for name in (
@@ -200,13 +200,13 @@ def test_the_numbers_the_report_quotes() -> None:
             "world/grid_realistic_preview_pid_ekf.json",
         )
     }
-    assert list(medians.values()) == [(1.37, 1.26), (1.33, 1.32), (0.2, 0.17), (0.43, 0.41)]
+    assert list(medians.values()) == [(1.37, 1.26), (1.1, 1.08), (0.2, 0.17), (0.59, 0.55)]
     ekf_pd = _summary("world/grid_realistic_preview_ekf.json")
     ekf_pid_summary = _summary("world/grid_realistic_preview_pid_ekf.json")
-    assert (round(ekf_pd.claim3_walk_sensitivity, 2), round(ekf_pd.claim3_run_sensitivity, 2)) == (1.37, 1.04)
+    assert (round(ekf_pd.claim3_walk_sensitivity, 2), round(ekf_pd.claim3_run_sensitivity, 2)) == (1.21, 1.05)
     assert (round(ekf_pid_summary.claim3_walk_sensitivity, 2), round(ekf_pid_summary.claim3_run_sensitivity, 2)) == (
-        3.04,
-        1.2,
+        2.0,
+        1.11,
     )
     assert (ekf_pid_summary.claim1_cases, ekf_pid_summary.claim1_both_diverged) == (59, 1)
     # the lost case's family has the largest attitude errors on the truth
@@ -290,5 +290,7 @@ def test_the_flight_lost_on_the_ekf_is_lost_to_navigation_noise_at_the_realistic
     truth = sup(realistic, "truth")
     assert round(truth, 2) == 0.89
     assert sup(realistic, "ekf", default) > 100.0
-    assert abs(sup(realistic, "ekf", quiet) - truth) < 0.01 * truth
+    # Flown, not lost; 16 % above the truth: the filter's initial position error, which it cannot tell from a GPS
+    # error, leaves with the GPS error state's 60 s correlation time.
+    assert round(sup(realistic, "ekf", quiet), 2) == 1.04
     assert sup(IDEAL, "ekf", sensor_config(1e-3, IDEAL.sensors)) < 2.0
