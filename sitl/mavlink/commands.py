@@ -173,17 +173,19 @@ def do_reposition(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
 
 
 def do_change_speed(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
-    """MAV_CMD_DO_CHANGE_SPEED: param1 speed type (0 air, 1 ground: cruise; 2 climb; 3 descent), param2 [m/s]."""
-    if not math.isfinite(c.param2):
+    """MAV_CMD_DO_CHANGE_SPEED: param1 speed type (0 air, 1 ground: cruise; 2 climb; 3 descent), param2 [m/s]. As
+    ArduPilot Copter: a speed that is not positive, or another type, is DENIED."""
+    if not (math.isfinite(c.param2) and c.param2 > 0.0) or integer(c.param1) not in (0, 1, 2, 3):
         return M.MAV_RESULT_DENIED
-    return _result(vehicle, vehicle.modes.change_speed(integer(c.param1), c.param2), M.MAV_RESULT_DENIED)
+    return _result(vehicle, vehicle.modes.change_speed(integer(c.param1), c.param2), M.MAV_RESULT_FAILED)
 
 
 def condition_yaw(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
     """MAV_CMD_CONDITION_YAW in GUIDED: param1 heading [deg, NED], param3 direction (−1 counter-clockwise, 1
-    clockwise) and param4 = 1 for a turn relative to the current heading; param2 (the turn rate) is not used."""
-    if not math.isfinite(c.param1):
-        return M.MAV_RESULT_DENIED
+    clockwise) and param4 = 1 for a turn relative to the current heading; param2 (the turn rate) is not used. As
+    ArduPilot Copter: a heading outside 0–360° or a param4 other than 0 and 1 FAILED."""
+    if not (0.0 <= c.param1 <= 360.0 and c.param4 in (0.0, 1.0)):
+        return M.MAV_RESULT_FAILED
     current = float(vehicle.modes.target.sample(vehicle.time_s)[SETPOINT_YAW])
     yaw = mission.condition_yaw(current, c.param1, c.param3, c.param4 == 1.0)
     return _result(vehicle, vehicle.modes.set_yaw(yaw, vehicle.time_s), M.MAV_RESULT_TEMPORARILY_REJECTED)

@@ -84,6 +84,10 @@ class CommandCase:
     frame: int | None = None
 
 
+def _cruise_unchanged(bench) -> bool:
+    return bench.process.modes.waypoints.speed_m_s == 10.0  # WPNAV_SPEED's default
+
+
 _FAR_E7 = int((HOME.lat_deg + 1.0) * 1e7)  # a degree north: 111 km, past the 50 km a home may move
 COMMAND_CASES = [
     CommandCase(
@@ -131,7 +135,20 @@ COMMAND_CASES = [
         effect=lambda b: b.process.modes.waypoints.speed_m_s == 5.0,
     ),
     CommandCase(M.MAV_CMD_CONDITION_YAW, (90,), M.MAV_RESULT_TEMPORARILY_REJECTED, ("STATUSTEXT",)),  # not flying
-    CommandCase(M.MAV_CMD_CONDITION_YAW, (math.inf,), M.MAV_RESULT_DENIED),
+    CommandCase(M.MAV_CMD_CONDITION_YAW, (math.inf,), M.MAV_RESULT_FAILED),  # ArduPilot Copter's answers
+    CommandCase(M.MAV_CMD_CONDITION_YAW, (720,), M.MAV_RESULT_FAILED),
+    CommandCase(M.MAV_CMD_CONDITION_YAW, (-90,), M.MAV_RESULT_FAILED),
+    CommandCase(M.MAV_CMD_CONDITION_YAW, (90, 0, 1, 2), M.MAV_RESULT_FAILED),
+    CommandCase(M.MAV_CMD_CONDITION_YAW, (math.nan,), M.MAV_RESULT_FAILED),
+    *(
+        CommandCase(
+            M.MAV_CMD_DO_CHANGE_SPEED,
+            params,
+            M.MAV_RESULT_DENIED,
+            effect=lambda b: b.process.modes.waypoints.speed_m_s == 10.0,
+        )
+        for params in ((1, 0.0), (1, -2.0), (1, math.nan), (4, 5.0), (-1, 5.0))
+    ),
     CommandCase(M.MAV_CMD_DO_SET_HOME, (1,), M.MAV_RESULT_ACCEPTED, ("STATUSTEXT", "HOME_POSITION")),
     CommandCase(
         M.MAV_CMD_DO_SET_HOME,
