@@ -7,10 +7,12 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
 
 - NAV_TAKEOFF: climb straight up to its altitude at WPNAV_SPEED_UP.
 - NAV_WAYPOINT: a straight leg to the point at WPNAV_SPEED (lowered so that its vertical part stays within
-  WPNAV_SPEED_UP / WPNAV_SPEED_DN) with WPNAV_ACCEL, reached when the leg is over and the vehicle is within
-  WPNAV_RADIUS (MISSION_ITEM_REACHED); then param1 seconds of hold ("Reached command #n"). Every waypoint is a stop:
-  ArduPilot's S-curves blend through waypoints without a hold, ours do not.
-- NAV_LOITER_UNLIM: go there and hold until the mission is changed; NAV_LOITER_TIME: hold param1 seconds.
+  WPNAV_SPEED_UP / WPNAV_SPEED_DN) with WPNAV_ACCEL, arrived when the leg is over and the vehicle is within
+  WPNAV_RADIUS; then param1 seconds of hold. An item is reported when it completes, after its hold, as ArduPilot's
+  ModeAuto does: MISSION_ITEM_REACHED and "Reached command #n" together. Every waypoint is a stop: ArduPilot's
+  S-curves blend through waypoints without a hold, ours do not.
+- NAV_LOITER_UNLIM: go there and hold until the mission is changed (never completes, so never reported);
+  NAV_LOITER_TIME: hold param1 seconds, reported after the hold.
 - NAV_LAND: go over the point (latitude and longitude given) at the current altitude, descend at WPNAV_SPEED_DN to
   LAND_ALT_LOW_M, then at LAND_SPEED; touchdown disarms (the mode logic's job).
 - NAV_RETURN_TO_LAUNCH and the RTL mode: climb to RTL_ALT if lower, fly home at RTL_SPEED (0: WPNAV_SPEED), hold
@@ -20,6 +22,8 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
   the next navigation command (ArduPilot runs them while that command flies; for these three the effect is the same).
 - A position of NaN (the item's latitude and longitude 0, or its altitude 0) means "where the vehicle is".
 - After the last item the vehicle holds where it is ("Mission complete"), still in AUTO.
+- The RTL mode flies its return as a one-step mission that announces nothing (``announce`` False): no
+  MISSION_ITEM_REACHED, "Reached command" or "Mission complete", as ArduPilot's RTL.
 """
 
 from __future__ import annotations
@@ -118,7 +122,6 @@ class _Action:
     point: np.ndarray | None = None  # GOTO: the destination (NaN: keep the current coordinate)
     speed_m_s: float = 0.0  # GOTO: 0 for WPNAV_SPEED
     duration_s: float = 0.0  # HOLD
-    arrival: bool = False  # GOTO: arriving reports the item reached (MISSION_ITEM_REACHED)
 
 
 def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings: WaypointSettings) -> float:
@@ -160,9 +163,14 @@ class MissionRunner:
     """Flies ``steps`` (in order, DO_JUMP aside) with ``settings``; ``home_m`` the launch point (seed frame)."""
 
     def __init__(
-        self, steps: tuple[MissionStep, ...], settings: WaypointSettings, home_m: np.ndarray | None = None
+        self,
+        steps: tuple[MissionStep, ...],
+        settings: WaypointSettings,
+        home_m: np.ndarray | None = None,
+        announce: bool = True,
     ) -> None:
         self.steps = tuple(steps)
+        self.announce = announce
         self.settings = self._initial_settings = settings
         self.home_m = np.zeros(3) if home_m is None else np.array(home_m, dtype=np.float64)
         self.finished = False
@@ -204,12 +212,12 @@ class MissionRunner:
             action = self._actions.pop(0)
             if action.kind == _Kind.DESCEND:
                 self._pending.touched_down = True
-            if action.arrival:
-                self._pending.reached.append(self.steps[self._index].seq)
             if self._actions:
                 self._begin(self._actions[0], time_s)
             else:
-                self._pending.events.append(Event(f"Reached command #{self.steps[self._index].seq}"))
+                if self.announce:  # the item is complete (ArduPilot's verify_command_callback)
+                    self._pending.reached.append(self.steps[self._index].seq)
+                    self._pending.events.append(Event(f"Reached command #{self.steps[self._index].seq}"))
                 self._index += 1
                 self._load(time_s)
         update, self._pending = self._pending, MissionUpdate(self._target)
@@ -226,7 +234,8 @@ class MissionRunner:
                 if not self.finished:
                     self.finished = True
                     self._target = hold(self._target.sample(time_s)[SETPOINT_POSITION], self._yaw_rad, time_s)
-                    self._pending.events.append(Event("Mission complete"))
+                    if self.announce:
+                        self._pending.events.append(Event("Mission complete"))
                 return
             step = self.steps[self._index]
             if step.command in NAVIGATION:
@@ -263,13 +272,13 @@ class MissionRunner:
         s = self.settings
         point = np.array(step.position_m, dtype=np.float64)
         if step.command == NavCommand.TAKEOFF:
-            return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]), arrival=True)]
+            return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]))]
         if step.command in (NavCommand.WAYPOINT, NavCommand.LOITER_TIME):
-            return [_Action(_Kind.GOTO, point, arrival=True), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
+            return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
         if step.command == NavCommand.LOITER_UNLIM:
-            return [_Action(_Kind.GOTO, point, arrival=True), _Action(_Kind.HOLD, duration_s=math.inf)]
+            return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=math.inf)]
         if step.command == NavCommand.LAND:
-            return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *self._descent(arrival=True)]
+            return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *self._descent()]
         # RETURN_TO_LAUNCH
         altitude = max(float(here_m[2]), s.rtl_altitude_m)
         home = self.home_m
@@ -277,12 +286,12 @@ class MissionRunner:
             _Action(_Kind.GOTO, np.array([math.nan, math.nan, altitude])),
             _Action(_Kind.GOTO, np.array([home[0], home[1], altitude]), s.rtl_speed_m_s),
             _Action(_Kind.HOLD, duration_s=s.rtl_loiter_s),
-            *self._descent(arrival=True),
+            *self._descent(),
         ]
 
-    def _descent(self, arrival: bool) -> list[_Action]:
+    def _descent(self) -> list[_Action]:
         """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""
-        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND, arrival=arrival)]
+        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND)]
 
     # --- the actions ------------------------------------------------------------------------------------------------
 

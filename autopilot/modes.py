@@ -267,7 +267,7 @@ class ModeLogic:
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
             self._runner = MissionRunner(
-                (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(), self.home_m
+                (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(), self.home_m, announce=False
             )
             self._runner.start(time_s, self._target)
         self.events.append(Event(f"Mode {new.name}"))

@@ -152,3 +152,46 @@ def test_auto_and_rtl_in_the_mode_logic() -> None:
     assert not logic.armed and "Land complete, disarming" in texts(logic.events)
     np.testing.assert_allclose(position, [0.0, 0.0, 0.0], atol=0.05)
     assert logic.arm(t, []) == not_now("Arm: mode RTL not armable", Severity.CRITICAL)
+
+
+def test_an_item_is_reported_when_it_completes_after_its_hold() -> None:
+    """ArduPilot's ModeAuto sends MISSION_ITEM_REACHED and "Reached command #n" when an item completes: a LOITER_TIME
+    of 5 s and a waypoint with a 3 s hold are reported at the end of their holds, not on arrival; a LOITER_UNLIM never
+    completes, so it is never reported."""
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.LOITER_TIME, (20.0, 0.0, 10.0), param1=5.0),
+        MissionStep(3, NavCommand.WAYPOINT, (20.0, 20.0, 10.0), param1=3.0),
+        MissionStep(4, NavCommand.LOITER_UNLIM, (0.0, 20.0, 10.0)),
+    )
+    runner = MissionRunner(steps, SETTINGS)
+    runner.start(0.0, hold(np.zeros(3), 0.0, 0.0))
+    position, t, arrived, reported = np.zeros(3), 0.0, {}, {}
+    targets = {2: (20.0, 0.0, 10.0), 3: (20.0, 20.0, 10.0), 4: (0.0, 20.0, 10.0)}
+    while t < 200.0:
+        update = runner.update(t, position, on_ground=False)
+        for seq in update.reached:
+            reported[seq] = t
+        position = update.target.sample(t)[SETPOINT_POSITION].copy()
+        for seq, point in targets.items():
+            if seq not in arrived and np.linalg.norm(position - point) <= SETTINGS.radius_m:
+                arrived[seq] = t
+        t += STEP_S
+    assert list(reported) == [1, 2, 3]  # the loiter without end is not reported
+    assert reported[2] - arrived[2] >= 5.0 - STEP_S and reported[3] - arrived[3] >= 3.0 - STEP_S
+    assert reported[2] - arrived[2] < 5.0 + 2.0 and reported[3] - arrived[3] < 3.0 + 2.0
+
+
+def test_rtl_announces_no_mission_item() -> None:
+    """The RTL mode's return is not a mission: no MISSION_ITEM_REACHED 0, no "Reached command #0", no "Mission
+    complete" (main sent all three at touchdown)."""
+    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS)
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
+    t, position = _follow(logic, 0.0, 20.0, np.zeros(3))
+    logic.events.clear()
+    assert logic.set_mode(Mode.RTL, t, position) is None
+    t, position = _follow(logic, t, 400.0, position)
+    assert not logic.armed and "Land complete, disarming" in texts(logic.events)
+    assert logic.reached == []
+    assert not any(text.startswith("Reached command") or text == "Mission complete" for text in texts(logic.events))
