@@ -74,6 +74,10 @@ class VehicleFace(Protocol):
 
     def statustext(self, text: str, severity: int = mavlink2.MAV_SEVERITY_INFO) -> None: ...
 
+    def store_missions(self) -> None:
+        """Act on, write and announce every mission list an upload or a clear changed."""
+        ...
+
     def announce_events(self) -> None:
         """STATUSTEXT for the mode logic's events so far."""
         ...

@@ -27,7 +27,10 @@ M = mavlink2
 
 
 def _send_replies(vehicle: VehicleFace, peer: Peer, replies: list, float_item: bool = False) -> None:
-    """MAVLink messages for the mission protocol's replies, to ``peer``."""
+    """MAVLink messages for the mission protocol's replies, to ``peer``; a list the replies report changed is stored
+    (acted on, written) first, so that an ACK is only sent for a list in force."""
+    if any(protocol.changed for protocol in vehicle.missions.values()):
+        vehicle.store_missions()
     for reply in replies:
         vehicle.send(reply_message(reply, float_item), [peer])
 

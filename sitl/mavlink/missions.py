@@ -411,9 +411,13 @@ def wpl_text(items: tuple[MissionItem, ...]) -> str:
 
 
 def save_wpl(path: Path, items: tuple[MissionItem, ...]) -> None:
-    """Write ``items`` to ``path`` atomically (a temporary file, then a rename): a crash never leaves half a file."""
+    """Write ``items`` to ``path`` atomically and durably (a temporary file flushed to the disk, then a rename): a
+    crash never leaves half a file, and a file the caller has reported written is on the disk."""
     temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(wpl_text(items))
+    with open(temporary, "w", encoding="utf-8") as file:
+        file.write(wpl_text(items))
+        file.flush()
+        os.fsync(file.fileno())
     os.replace(temporary, path)
 
 

@@ -328,12 +328,19 @@ class VehicleProcess:
                     peer = next((p for p in self.link.peers.values() if p.system_id == reply.system), None)
                     if peer is not None:
                         self.link.send(reply_message(reply), [peer])
+        self.store_missions()
+
+    def store_missions(self) -> None:
+        """Act on every list an upload or a clear changed: hand it to the mode logic and write the ``--mission`` file
+        (durably), then announce it. The handlers call it before they send the upload's MISSION_ACK, so that a ground
+        station that reads the ACK finds the file written and the new list in force."""
+        for protocol in self.missions.values():
             if protocol.changed:
                 protocol.changed = False
                 if protocol.mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE):
                     self.mission_changed()
                 if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
-                    try:  # saved before it is announced: whoever reads the announcement finds the file written
+                    try:
                         save_wpl(self.mission_file, protocol.items)
                     except OSError as error:
                         self.statustext(f"Mission not saved: {error.strerror}", M.MAV_SEVERITY_WARNING)

@@ -657,8 +657,9 @@ def test_mission_file_is_loaded_at_start_and_saved_on_upload(tmp_path: Path) -> 
         shorter.load(str(path))
         shorter.remove(shorter.wp(4))
         assert _upload_wpl(vehicle, shorter) == MAV.MAV_MISSION_ACCEPTED
-        vehicle.statustext("Mission: 5 items stored")
+        # written before the ACK was sent: read at once, without waiting for the announcement
         assert [line.split("\t")[3] for line in path.read_text().splitlines()[1:]] == ["16", "22", "16", "16", "20"]
+        vehicle.statustext("Mission: 5 items stored")
     finally:
         vehicle.stop()
     bad = tmp_path / "bad.waypoints"

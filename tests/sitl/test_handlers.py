@@ -312,7 +312,9 @@ MESSAGE_CASES = {
         lambda: M.MAVLink_mission_request_message(1, 1, 0, M.MAV_MISSION_TYPE_MISSION), ("MISSION_ITEM",)
     ),
     M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: MessageCase(
-        lambda: M.MAVLink_mission_clear_all_message(1, 1, M.MAV_MISSION_TYPE_MISSION), ("MISSION_ACK",)
+        # the cleared list is stored and announced ("Mission: 1 items stored") before its ACK goes out
+        lambda: M.MAVLink_mission_clear_all_message(1, 1, M.MAV_MISSION_TYPE_MISSION),
+        ("MISSION_ACK", "STATUSTEXT"),
     ),
     M.MAVLINK_MSG_ID_MISSION_SET_CURRENT: MessageCase(
         lambda: M.MAVLink_mission_set_current_message(1, 1, 0), ("MISSION_CURRENT",)
