@@ -423,7 +423,9 @@ class VehicleProcess:
         return self._view
 
     def send_now(self, message_id: int, peer: Peer) -> None:
-        """Send the current value of ``message_id`` to ``peer``."""
+        """Send the current value of ``message_id`` to ``peer`` (from a fresh view: a command that has just changed
+        the vehicle, DO_SET_HOME say, answers with the change, not with this telemetry round's view)."""
+        self._view = None
         for message in encode(message_id, self.view()):
             self.link.send(message, [peer])
 

@@ -425,3 +425,21 @@ def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:
         assert not vehicle.process._faults_reported
     finally:
         vehicle.close()
+
+
+def test_the_home_position_sent_after_do_set_home_is_the_new_home() -> None:
+    """DO_SET_HOME with a location 0.001° north: the HOME_POSITION the vehicle sends with its answer carries the new
+    home (main sent the telemetry round's cached view, with the old home)."""
+    vehicle = InProcessVehicle.start()
+    try:
+        # ATTITUDE every tick: each step builds (and caches) its telemetry view before it handles the messages
+        assert vehicle.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1000) == 0
+        vehicle.run(0.5)
+        new_lat = HOME.lat_deg + 0.001
+        first = len(vehicle.received)
+        assert vehicle.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, new_lat, HOME.lon_deg, HOME.alt_m) == 0
+        homes = [m for m in vehicle.received[first:] if m.get_type() == "HOME_POSITION"]
+        assert homes and homes[0].latitude == pytest.approx(new_lat * 1e7, abs=2)
+        assert homes[0].x == pytest.approx(111.2, abs=0.5)  # 0.001° of latitude north, in metres
+    finally:
+        vehicle.close()
