@@ -81,8 +81,14 @@ def get_home_position(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> in
     return M.MAV_RESULT_ACCEPTED
 
 
+#: The shortest message interval [s]: ArduPilot's set_ap_message_interval sends at most at 80 % of the main loop rate,
+#: in whole milliseconds; Copter's loop runs at 400 Hz (SCHED_LOOP_RATE), so 2500 µs / 800 = 3 ms.
+MIN_MESSAGE_INTERVAL_S = 0.003
+
+
 def set_message_interval(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
-    """param1 message id, param2 interval [µs]: −1 off, 0 the default, > 0 that interval (at most one per tick)."""
+    """param1 message id, param2 interval [µs]: −1 off, 0 the default, > 0 that interval, capped as ArduPilot caps it
+    (``MIN_MESSAGE_INTERVAL_S``: at most 333 Hz)."""
     message_id, interval_us = integer(c.param1), c.param2
     if message_id not in ENCODERS:
         return M.MAV_RESULT_DENIED if message_id not in M.mavlink_map else M.MAV_RESULT_UNSUPPORTED
@@ -91,7 +97,7 @@ def set_message_interval(vehicle: VehicleFace, peer: Peer, c: CommandRequest) ->
     elif interval_us == 0.0:
         interval_s = DEFAULT_INTERVALS_S.get(message_id, 0.0)
     elif math.isfinite(interval_us) and interval_us > 0.0:
-        interval_s = max(interval_us * 1e-6, vehicle.step_s)
+        interval_s = max(interval_us * 1e-6, MIN_MESSAGE_INTERVAL_S, vehicle.step_s)
     else:
         return M.MAV_RESULT_DENIED
     vehicle.set_interval(peer, message_id, interval_s)

@@ -428,18 +428,38 @@ def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:
 
 
 def test_the_home_position_sent_after_do_set_home_is_the_new_home() -> None:
-    """DO_SET_HOME with a location 0.001° north: the HOME_POSITION the vehicle sends with its answer carries the new
-    home (main sent the telemetry round's cached view, with the old home)."""
+    """DO_SET_HOME with a new location, on four consecutive ticks: each HOME_POSITION the vehicle sends with its
+    answer carries the home just set (main sent the telemetry round's cached view, with the old home, whenever a
+    stream was due on the tick the command came in)."""
     vehicle = InProcessVehicle.start()
     try:
-        # ATTITUDE every tick: each step builds (and caches) its telemetry view before it handles the messages
-        assert vehicle.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1000) == 0
+        # ATTITUDE as often as it may go (3 ms): a step that sends it builds and caches its view before the commands
+        assert vehicle.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1) == 0
         vehicle.run(0.5)
-        new_lat = HOME.lat_deg + 0.001
+        for k in range(1, 5):  # one command per tick: one of any three consecutive ticks sends ATTITUDE
+            new_lat = HOME.lat_deg + 0.001 * k
+            first = len(vehicle.received)
+            assert vehicle.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, new_lat, HOME.lon_deg, HOME.alt_m) == 0
+            homes = [m for m in vehicle.received[first:] if m.get_type() == "HOME_POSITION"]
+            assert homes and homes[0].latitude == pytest.approx(new_lat * 1e7, abs=50), k  # 5 cm; stale: 10⁴
+            assert homes[0].x == pytest.approx(111.2 * k, abs=0.5 * k)  # 0.001° of latitude north, in metres
+    finally:
+        vehicle.close()
+
+
+def test_a_message_interval_is_capped_at_ardupilots_rate() -> None:
+    """SET_MESSAGE_INTERVAL of 1 µs is accepted and capped at 3 ms, ArduPilot Copter's cap (80 % of its 400 Hz loop,
+    in whole ms): over 0.3 s of vehicle time ATTITUDE comes about 100 times (main sent it every tick and more)."""
+    vehicle = InProcessVehicle.start()
+    try:
+        assert vehicle.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 1) == 0
+        vehicle.run(0.1)
         first = len(vehicle.received)
-        assert vehicle.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, new_lat, HOME.lon_deg, HOME.alt_m) == 0
-        homes = [m for m in vehicle.received[first:] if m.get_type() == "HOME_POSITION"]
-        assert homes and homes[0].latitude == pytest.approx(new_lat * 1e7, abs=2)
-        assert homes[0].x == pytest.approx(111.2, abs=0.5)  # 0.001° of latitude north, in metres
+        start = vehicle.time_s
+        vehicle.run(0.3, batch_ticks=1)
+        boot = [m.time_boot_ms for m in vehicle.received[first:] if m.get_type() == "ATTITUDE"]
+        assert 95 <= len(boot) <= 101, len(boot)
+        assert min(b - a for a, b in zip(boot, boot[1:])) >= 3
+        assert vehicle.time_s - start == pytest.approx(0.3, abs=1e-6)
     finally:
         vehicle.close()
