@@ -237,6 +237,16 @@ def request_autopilot_capabilities(vehicle: VehicleFace, peer: Peer, c: CommandR
     return M.MAV_RESULT_ACCEPTED
 
 
+def do_flight_termination(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+    """MAV_CMD_DO_FLIGHTTERMINATION: param1 > 0.5 stops the motors at once, in flight too (ArduPilot Copter's
+    handle_flight_termination: a disarm); otherwise FAILED."""
+    if not c.param1 > 0.5:
+        return M.MAV_RESULT_FAILED
+    vehicle.modes.disarm(force=True)
+    vehicle.statustext("Flight terminated: motors stopped", M.MAV_SEVERITY_CRITICAL)
+    return M.MAV_RESULT_ACCEPTED
+
+
 #: MAV_CMD → handler; anything else is answered UNSUPPORTED.
 COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
@@ -255,6 +265,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_CONDITION_YAW: condition_yaw,
     M.MAV_CMD_DO_SET_HOME: do_set_home,
     M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
+    M.MAV_CMD_DO_FLIGHTTERMINATION: do_flight_termination,
 }
 
 

@@ -26,7 +26,11 @@ from sitl.mavlink.view import VehicleView
 
 M = mavlink2
 GPS_HDOP_CM, GPS_VDOP_CM = 121, 200
-VERSION = (0, 1, 0)
+VERSION = (0, 1, 0)  # this project's, in AUTOPILOT_VERSION.os_sw_version
+#: The ArduPilot Copter release whose MAVLink behaviour the vehicle follows (its GCS_MAVLink, AP_Mission, ModeAuto and
+#: ModeRTL code as read for docs/sitl.md), in AUTOPILOT_VERSION.flight_sw_version: what ground stations gate on.
+ARDUPILOT_COPTER_VERSION = (4, 6, 0)
+_FIRMWARE_VERSION_TYPE_OFFICIAL = 255
 
 # Default intervals [sim s]: what the vehicle sends before a ground station asks for anything. The flight's core
 # (attitude, positions) at 10 Hz, the rest at MAVProxy's default stream rate (4 Hz) or slower; a ground station sets
@@ -554,7 +558,9 @@ def nav_controller_output(v: VehicleView) -> list:
 
 
 def autopilot_version(v: VehicleView) -> list:
-    """AUTOPILOT_VERSION with the capabilities we implement (C-cast parameter encoding among them)."""
+    """AUTOPILOT_VERSION: ArduPilot Copter's capability bits (GCS_MAVLINK_Copter::capabilities and the common ones)
+    for what this vehicle implements, the ArduPilot Copter version it follows as flight_sw_version, this project's
+    version as os_sw_version (each major << 24 | minor << 16 | patch << 8 | type, ArduPilot's layout)."""
     capabilities = (
         M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
         | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
@@ -565,13 +571,30 @@ def autopilot_version(v: VehicleView) -> list:
         | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
         | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
         | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+        | M.MAV_PROTOCOL_CAPABILITY_FTP
+        | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
     )
-    version = (VERSION[0] << 24) | (VERSION[1] << 16) | (VERSION[2] << 8) | 255
     return [
         M.MAVLink_autopilot_version_message(
-            capabilities, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, v.status.system_id, [0] * 18
+            capabilities,
+            _version_word(ARDUPILOT_COPTER_VERSION),
+            0,
+            _version_word(VERSION),
+            0,
+            [0] * 8,
+            [0] * 8,
+            [0] * 8,
+            0,
+            0,
+            v.status.system_id,
+            [0] * 18,
         )
     ]
+
+
+def _version_word(version: tuple[int, int, int]) -> int:
+    major, minor, patch = version
+    return (major << 24) | (minor << 16) | (patch << 8) | _FIRMWARE_VERSION_TYPE_OFFICIAL
 
 
 #: Message id → encoder: every message the vehicle can send on request (REQUEST_MESSAGE) or stream.

@@ -33,6 +33,10 @@ def test_heartbeat_identity(sitl) -> None:
     assert version.result == MAV.MAV_RESULT_ACCEPTED
     autopilot = sitl.link.messages["AUTOPILOT_VERSION"]  # sent just before its ACK
     assert autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    for bit in (MAV.MAV_PROTOCOL_CAPABILITY_FTP, MAV.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION):
+        assert autopilot.capabilities & bit  # what we implement of ArduPilot Copter's bits
+    assert autopilot.flight_sw_version >> 8 == (4 << 16) | (6 << 8) | 0  # ArduPilot Copter 4.6.0, official
+    assert autopilot.os_sw_version >> 8 == (0 << 16) | (1 << 8) | 0  # this project's 0.1.0
     assert sitl.command(MAV.MAV_CMD_GET_HOME_POSITION).result == MAV.MAV_RESULT_ACCEPTED
     assert sitl.link.messages["HOME_POSITION"].latitude == round(35.7126e7)
     assert sitl.command(31337).result == MAV.MAV_RESULT_UNSUPPORTED

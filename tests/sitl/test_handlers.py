@@ -135,6 +135,7 @@ COMMAND_CASES = [
         effect=lambda b: b.process.modes.waypoints.speed_m_s == 5.0,
     ),
     CommandCase(M.MAV_CMD_CONDITION_YAW, (90,), M.MAV_RESULT_TEMPORARILY_REJECTED, ("STATUSTEXT",)),  # not flying
+    CommandCase(M.MAV_CMD_DO_FLIGHTTERMINATION, (0,), M.MAV_RESULT_FAILED),  # ArduPilot Copter's: param1 > 0.5
     CommandCase(M.MAV_CMD_CONDITION_YAW, (math.inf,), M.MAV_RESULT_FAILED),  # ArduPilot Copter's answers
     CommandCase(M.MAV_CMD_CONDITION_YAW, (720,), M.MAV_RESULT_FAILED),
     CommandCase(M.MAV_CMD_CONDITION_YAW, (-90,), M.MAV_RESULT_FAILED),

@@ -463,3 +463,19 @@ def test_a_message_interval_is_capped_at_ardupilots_rate() -> None:
         assert vehicle.time_s - start == pytest.approx(0.3, abs=1e-6)
     finally:
         vehicle.close()
+
+
+def test_flight_termination_stops_the_motors_in_flight() -> None:
+    """MAV_CMD_DO_FLIGHTTERMINATION with param1 = 1 at 10 m: disarmed at once, in flight (ArduPilot Copter's), with a
+    STATUSTEXT; the vehicle falls."""
+    vehicle = InProcessVehicle.start()
+    try:
+        vehicle.take_off(10.0)
+        assert vehicle.command(M.MAV_CMD_DO_FLIGHTTERMINATION, 1) == M.MAV_RESULT_ACCEPTED
+        assert not vehicle.process.modes.armed
+        assert "Flight terminated: motors stopped" in _statustexts(vehicle)
+        height = vehicle.position_m[2]
+        vehicle.run(0.5)
+        assert vehicle.position_m[2] < height - 0.5  # falling
+    finally:
+        vehicle.close()
