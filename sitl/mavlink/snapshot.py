@@ -34,6 +34,7 @@ from sitl.mavlink.view import (
     VehicleView,
 )
 from sitl.physics import BODY_RATE, POSITION, ROTATION, ROTOR_SPEED, VELOCITY
+from sitl.sensors import UNIFORM_TO_SIGMA
 from sitl.simulated_vehicle import SimulatedVehicle
 
 
@@ -89,5 +90,13 @@ def vehicle_view(
             int(monitor.level),
         ),
         fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
-        navigation=NavigationView(health, v.measurement, v.sensors.gps_satellites),
+        navigation=NavigationView(health, v.measurement, v.sensors.gps_satellites, _vibration_m_s2(v)),
     )
+
+
+def _vibration_m_s2(vehicle: SimulatedVehicle) -> float:
+    """The accelerometer's motor vibration now, 1σ per axis [m/s²]: the sensor model's a · throttle / √3, throttle the
+    mean |ϖ| over the full-throttle speed (sitl.sensors)."""
+    sensors = vehicle.sensors
+    throttle = float(np.mean(np.abs(vehicle.state[ROTOR_SPEED]))) / sensors.full_speed_rad_s
+    return sensors.vibration_accel_m_s2 * throttle * UNIFORM_TO_SIGMA

@@ -597,6 +597,53 @@ def _version_word(version: tuple[int, int, int]) -> int:
     return (major << 24) | (minor << 16) | (patch << 8) | _FIRMWARE_VERSION_TYPE_OFFICIAL
 
 
+#: PWM of the outputs in SERVO_OUTPUT_RAW [µs]: a rotor from 1000 (stopped) to 2000 (ϖ_max), linear in |ϖ| (MOT_PWM_MIN
+#: and MOT_PWM_MAX's defaults); a tilt servo 1500 at α = 0, ±500 at ±90°, clipped to 1000–2000.
+PWM_MIN_US, PWM_MAX_US, PWM_TRIM_US = 1000, 2000, 1500
+#: RC_CHANNELS: the sticks at rest, as ArduPilot SITL's default RC (no transmitter: chancount 4, the rest unused).
+RC_NEUTRAL_US = 1500
+_UNUSED_RC = 65535  # UINT16_MAX: channel unused
+_RSSI_UNKNOWN = 255
+
+
+def rc_channels(v: VehicleView) -> list:
+    """RC_CHANNELS: four channels with the sticks centred (roll, pitch, throttle, yaw at 1500 µs); the vehicle flies
+    from the ground station, not a transmitter."""
+    return [M.MAVLink_rc_channels_message(v.time_boot_ms, 4, *[RC_NEUTRAL_US] * 4, *[_UNUSED_RC] * 14, _RSSI_UNKNOWN)]
+
+
+def servo_output_raw(v: VehicleView) -> list:
+    """SERVO_OUTPUT_RAW: servo1–4 the rotors, servo5–8 the tilt servos, as PWM (``PWM_*``: docs/sitl.md)."""
+    rotors = v.rotors
+    motors = [
+        wire_int(PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * min(1.0, abs(float(w)) / rotors.speed_max_rad_s))
+        for w in rotors.speed_rad_s
+    ]
+    half_range = (PWM_MAX_US - PWM_MIN_US) / 2.0
+    tilts = [
+        wire_int(min(PWM_MAX_US, max(PWM_MIN_US, PWM_TRIM_US + half_range * float(a) / (math.pi / 2.0))))
+        for a in rotors.tilt_rad
+    ]
+    return [M.MAVLink_servo_output_raw_message(wire_int(v.time_s * 1e6), 0, *motors, *tilts)]
+
+
+def vibration(v: VehicleView) -> list:
+    """VIBRATION: the accelerometer's motor vibration (the sensor model's 1σ per axis, m/s²; 0 on an ideal IMU),
+    no clipping counted."""
+    level = float(v.navigation.vibration_m_s2)
+    return [M.MAVLink_vibration_message(wire_int(v.time_s * 1e6), level, level, level, 0, 0, 0)]
+
+
+def power_status(v: VehicleView) -> list:
+    """POWER_STATUS: a 5 V board supply from a valid brick (ArduPilot SITL's 5000 mV), no servo rail measured."""
+    return [M.MAVLink_power_status_message(5000, 0, M.MAV_POWER_STATUS_BRICK_VALID)]
+
+
+def meminfo(v: VehicleView) -> list:
+    """MEMINFO: free memory as a flight controller reports it; a simulated one has no shortage (64 KiB and 1 MiB)."""
+    return [M.MAVLink_meminfo_message(0, 65535, 1 << 20)]
+
+
 #: Message id → encoder: every message the vehicle can send on request (REQUEST_MESSAGE) or stream.
 ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
@@ -626,6 +673,11 @@ ENCODERS: dict[int, Encoder] = {
     M.MAVLINK_MSG_ID_RAW_IMU: raw_imu,
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
+    M.MAVLINK_MSG_ID_RC_CHANNELS: rc_channels,
+    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
+    M.MAVLINK_MSG_ID_VIBRATION: vibration,
+    M.MAVLINK_MSG_ID_POWER_STATUS: power_status,
+    M.MAVLINK_MSG_ID_MEMINFO: meminfo,
 }
 assert set(DEFAULT_INTERVALS_S) <= set(ENCODERS)
 

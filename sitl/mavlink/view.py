@@ -154,6 +154,7 @@ class NavigationView:
     health: NavigationHealth = TRUTH
     measurement: np.ndarray | None = None
     gps_satellites: int = GPS_SATELLITES
+    vibration_m_s2: float = 0.0  # the IMU's motor vibration now, 1σ per axis (SIM_ACC1_RND · throttle / √3)
 
 
 @dataclass(frozen=True)
