@@ -112,8 +112,8 @@ def request_message(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
         interval = peer.intervals_s.get(asked, 0.0)
         vehicle.send(M.MAVLink_message_interval_message(asked, int(interval * 1e6) if interval > 0 else -1), [peer])
         return M.MAV_RESULT_ACCEPTED
-    if message_id not in ENCODERS:
-        return M.MAV_RESULT_UNSUPPORTED if message_id in M.mavlink_map else M.MAV_RESULT_DENIED
+    if message_id not in ENCODERS:  # a message id (24 bits) we do not send, or no message id at all
+        return M.MAV_RESULT_UNSUPPORTED if 0 <= message_id < 1 << 24 else M.MAV_RESULT_DENIED
     vehicle.send_now(message_id, peer)
     return M.MAV_RESULT_ACCEPTED
 
