@@ -183,9 +183,11 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 2
     values = {**vehicle_defaults(), **sim_values(world)}
+    stored: dict[str, float] = {}
     try:
         if args.params is not None:
-            values.update(load_params_file(args.params))
+            stored = load_params_file(args.params)  # what ground stations set before: it stays set
+            values.update(stored)
     except ValueError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 2
@@ -221,7 +223,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
             args.speedup,
             Home(lat, lon, alt),
             heading,
-            ParameterStore(values, args.params),
+            ParameterStore(values, args.params, stored),
             args.mission,
             mission,
             world,

@@ -61,11 +61,17 @@ def load_params_file(path: Path) -> dict[str, float]:
 
 
 class ParameterStore:
-    """The vehicle's parameter values, saved to ``path`` (when given) on every accepted change."""
+    """The vehicle's parameter values; what a ground station has set (``stored``: the ``path`` file's values at start,
+    then every accepted change) is saved to ``path`` (when given), as ArduPilot keeps set parameters in its storage.
+    Values that came from a ``--world`` profile or the table's defaults are not saved, so a file does not freeze
+    them."""
 
-    def __init__(self, values: dict[str, float], path: Path | None = None) -> None:
+    def __init__(
+        self, values: dict[str, float], path: Path | None = None, stored: dict[str, float] | None = None
+    ) -> None:
         self.values = dict(values)
         self.path = path
+        self.stored = dict(stored or {})
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
@@ -91,13 +97,17 @@ class ParameterStore:
         value = check_vehicle_value(name, value)
         return {**self.values, name: value}, value
 
-    def commit(self, values: dict[str, float]) -> None:
-        """Take ``values`` and save the ones that differ from the defaults (atomically: write, then rename)."""
+    def commit(self, values: dict[str, float], name: str) -> None:
+        """Take ``values``, in which a ground station set ``name``, and save what has been set (atomically and
+        durably: write, flush to the disk, rename), in the table's order."""
         self.values = dict(values)
+        self.stored[name] = self.values[name]
         if self.path is None:
             return
-        defaults = vehicle_defaults()
-        lines = [f"{name} {value:.9g}\n" for name, value in self.values.items() if value != defaults[name]]
+        lines = [f"{d.name} {self.stored[d.name]:.9g}\n" for d in DEFINITIONS if d.name in self.stored]
         temporary = self.path.with_suffix(self.path.suffix + ".tmp")
-        temporary.write_text("".join(lines))
+        with open(temporary, "w", encoding="utf-8") as file:
+            file.write("".join(lines))
+            file.flush()
+            os.fsync(file.fileno())
         os.replace(temporary, self.path)

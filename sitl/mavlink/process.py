@@ -244,7 +244,7 @@ class VehicleProcess:
             self.vehicle.configure(configuration)
             self.configuration_error = None
             self._prearm_cache = None
-        self.parameters.commit(candidate)
+        self.parameters.commit(candidate, name)
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
             self.battery.model = battery_model(candidate)
             self.vehicle.set_world(world_from_sim_values(self.world, candidate, self.home.lat_deg))

@@ -162,7 +162,7 @@ def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path:
             store.candidate(name, value)
     assert store.values == vehicle_defaults() and not path.exists()
     candidate, _ = store.candidate("LAND_SPEED", 80)
-    store.commit(candidate)
+    store.commit(candidate, "LAND_SPEED")
     assert path.read_text() == "LAND_SPEED 80\n" and not path.with_suffix(".parm.tmp").exists()
     assert load_params_file(path) == {"LAND_SPEED": 80.0}
     message = _roundtrip(store.param_value(store.index_of("LAND_SPEED")))
@@ -217,3 +217,19 @@ def test_dispatch_tables_are_explicit() -> None:
         M.MAVLINK_MSG_ID_HEARTBEAT,
     } <= set(HANDLERS)
     assert all(message_id in M.mavlink_map for message_id in HANDLERS)
+
+
+def test_the_params_file_keeps_what_a_ground_station_set_and_nothing_else(tmp_path: Path) -> None:
+    """A world's SIM_* values (here SIM_WIND_DIR 0, the table's default 180) are not written to the --params file,
+    which would freeze them for the next start with another world; what a client set is, even a value equal to the
+    table's default, and what the file held at start stays in it."""
+    path = tmp_path / "vehicle.parm"
+    values = {**vehicle_defaults(), "SIM_WIND_DIR": 0.0, "SIM_WIND_SPD": 3.0}  # as --world realistic gives them
+    store = ParameterStore(values, path, stored={"WPNAV_SPEED": 500.0})
+    candidate, _ = store.candidate("LAND_SPEED", 80)
+    store.commit(candidate, "LAND_SPEED")
+    assert load_params_file(path) == {"WPNAV_SPEED": 500.0, "LAND_SPEED": 80.0}
+    candidate, _ = store.candidate("SIM_WIND_DIR", 180)
+    store.commit(candidate, "SIM_WIND_DIR")
+    assert load_params_file(path) == {"WPNAV_SPEED": 500.0, "LAND_SPEED": 80.0, "SIM_WIND_DIR": 180.0}
+    assert store.values["SIM_WIND_SPD"] == 3.0 and "SIM_WIND_SPD" not in load_params_file(path)
