@@ -207,6 +207,8 @@ class ModeLogic:
     landed: bool = True  # the land detector's verdict (EXTENDED_SYS_STATE's ON_GROUND)
     flown: np.ndarray = field(default_factory=lambda: np.zeros(SETPOINT_SIZE))  # the setpoint flown last (shaped)
     _runner: MissionRunner | None = None
+    mission_restart: bool = False  # MIS_RESTART: 0 (False) resumes AUTO at the item it left, 1 restarts the mission
+    _resume_seq: int | None = None  # the item AUTO left unfinished (None: start from the first)
     _crash_since_s: float = math.nan
     _contact_since_s: float = math.nan
     _touched_down: bool = False  # landed by the land detector since arming (DISARM_DELAY's message)
@@ -250,6 +252,8 @@ class ModeLogic:
             refused = self._auto_refusal()
             if refused:
                 return refused
+        if self.mode == Mode.AUTO and self._runner is not None:  # leaving AUTO: where to resume (AP_Mission)
+            self._resume_seq = None if self._runner.finished else self._runner.current_seq
         self.mode = new
         self._failsafe_active = False
         self._runner = None
@@ -262,8 +266,8 @@ class ModeLogic:
                 position_m, np.array([0.0, 0.0, -self.waypoints.land_speed_m_s]), self._yaw(time_s), time_s
             )
             self._climb_to_m = math.nan
-        elif new == Mode.AUTO:
-            self._start_mission(time_s, position_m, None)
+        elif new == Mode.AUTO:  # AP_Mission::start_or_resume: resume unless MIS_RESTART or nothing to resume
+            self._start_mission(time_s, position_m, None if self.mission_restart else self._resume_seq)
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
             self._runner = MissionRunner(
@@ -289,7 +293,14 @@ class ModeLogic:
             return invalid(f"Mission: no item {seq}")
         if self.mode == Mode.AUTO and self.flying:
             return self._start_mission(time_s, position_m, seq)
+        self._resume_seq = seq  # where AUTO starts next
         return None
+
+    def mission_changed(self, steps: tuple[MissionStep, ...]) -> None:
+        """A new mission list: AUTO flies it from its first item next time (ArduPilot resets the mission's index
+        when the list is replaced)."""
+        self.mission = steps
+        self._resume_seq = None
 
     @property
     def mission_finished(self) -> bool:
@@ -623,6 +634,7 @@ class ModeLogic:
     def _disarm(self, message: str) -> None:
         self.armed = False
         self.flying = False
+        self._resume_seq = None  # Copter resets the mission on disarming
         self._failsafe_active = False
         self.events.append(Event(message))
 

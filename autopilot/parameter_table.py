@@ -305,6 +305,14 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         True,
         "crash check: disarm after 2 s with an attitude error above 30°, or at an impact",
     ),
+    ParameterDefinition(
+        "MIS_RESTART",
+        0,
+        0,
+        1,
+        True,
+        "AUTO entered again: 0 resumes the mission at the item it left, 1 restarts it from the first (ArduPilot's)",
+    ),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),
     ParameterDefinition(
         "FS_EKF_THRESH",
@@ -511,6 +519,7 @@ def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: floa
     modes.gravity_m_s2 = gravity_m_s2
     modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
     modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
+    modes.mission_restart = bool(v["MIS_RESTART"])
     modes.ekf_threshold = v["FS_EKF_THRESH"]
     modes.target_timeout_s = v["GUID_TIMEOUT"]
     modes.battery_settings = BatterySettings(

@@ -148,8 +148,10 @@ class VehicleProcess:
 
     def mission_changed(self) -> None:
         """Hand the stored mission to the mode logic as steps in the seed frame (AUTO flies them)."""
-        self.modes.mission = mission_steps(
-            self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg, self.home.lon_deg, self.home.alt_m
+        self.modes.mission_changed(
+            mission_steps(
+                self.missions[M.MAV_MISSION_TYPE_MISSION].items, self.home.lat_deg, self.home.lon_deg, self.home.alt_m
+            )
         )
         self.modes.fence_zones = fence_zones(
             self.missions[M.MAV_MISSION_TYPE_FENCE].items, self.home.lat_deg, self.home.lon_deg

@@ -195,3 +195,31 @@ def test_rtl_announces_no_mission_item() -> None:
     assert not logic.armed and "Land complete, disarming" in texts(logic.events)
     assert logic.reached == []
     assert not any(text.startswith("Reached command") or text == "Mission complete" for text in texts(logic.events))
+
+
+@pytest.mark.parametrize("restart", [False, True], ids=["MIS_RESTART=0", "MIS_RESTART=1"])
+def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(restart: bool) -> None:
+    """LOITER while AUTO flies item 3 of the square, then AUTO again: with MIS_RESTART 0 (ArduPilot's default) it
+    flies item 3 again and goes on, without flying items 1 and 2 again; with 1 it starts over from item 1. With a
+    list uploaded outside AUTO it starts from the list's first item either way."""
+    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=SQUARE, mission_restart=restart)
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
+    t, position = 0.0, np.zeros(3)
+    while logic.mission_current != 3:
+        t, position = _follow(logic, t, t + STEP_S, position)
+        assert t < 200.0
+    t, position = _follow(logic, t, t + 2.0, position)  # on its way to item 3
+    logic.reached.clear()
+    assert logic.set_mode(Mode.LOITER, t, position) is None
+    t, position = _follow(logic, t, t + 5.0, position)
+    assert logic.set_mode(Mode.AUTO, t, position) is None
+    assert logic.mission_current == (1 if restart else 3)
+    expected_first = [1, 2, 3] if restart else [3, 4]
+    while len(logic.reached) < len(expected_first):
+        t, position = _follow(logic, t, t + STEP_S, position)
+        assert t < 400.0 and logic.armed
+    assert logic.reached == expected_first
+    assert logic.set_mode(Mode.LOITER, t, position) is None
+    logic.mission_changed(SQUARE)  # a new list uploaded outside AUTO: from its first item
+    assert logic.set_mode(Mode.AUTO, t, position) is None and logic.mission_current == 1
