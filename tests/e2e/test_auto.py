@@ -320,3 +320,29 @@ def test_each_arming_writes_a_flight_log_that_downloads_and_parses(tmp_path: Pat
         assert sitl.wait("LOG_ENTRY").num_logs == 0
     finally:
         assert sitl.stop() == 0
+
+
+def test_loiter_then_auto_resumes_the_mission_at_the_item_it_left(tmp_path: Path) -> None:
+    """LOITER while AUTO flies to corner 2 (item 3), then AUTO again: MISSION_CURRENT is 3 at once and the items
+    reached next are 3, 4, 5, not 1 and 2 again (ArduPilot's MIS_RESTART 0, the default)."""
+    path = tmp_path / "square.waypoints"
+    path.write_text(_square_wpl())
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(path))
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    try:
+        assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
+        assert sitl.set_param("WPNAV_SPEED", 400).param_value == 400
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.wait("MISSION_CURRENT", lambda m: m.seq == 3, timeout=120)
+        assert sitl.mode(5).result == MAV.MAV_RESULT_ACCEPTED  # LOITER
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 5)
+        assert sitl.mode(3).result == MAV.MAV_RESULT_ACCEPTED  # AUTO again
+        sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 3)
+        assert sitl.wait("MISSION_CURRENT").seq == 3
+        reached = [sitl.wait("MISSION_ITEM_REACHED", timeout=120).seq for _ in range(3)]
+        assert reached == [3, 4, 5]
+    finally:
+        assert sitl.stop() == 0
