@@ -21,6 +21,14 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
   direction −1/1 for a relative turn), DO_JUMP (param1 the item, param2 repeats, −1 for ever): run as they come, before
   the next navigation command (ArduPilot runs them while that command flies; for these three the effect is the same).
 - A position of NaN (the item's latitude and longitude 0, or its altitude 0) means "where the vehicle is".
+- NAV_SPLINE_WAYPOINT: flown as a NAV_WAYPOINT, a straight leg (ArduPilot flies a spline through it; ours is the
+  documented straight leg). NAV_DELAY: hold where the vehicle is for param1 seconds (param1 < 0, the time-of-day
+  form, holds 0 s and says so).
+- DO_SET_ROI_LOCATION (and DO_SET_ROI with a location): the yaw of every leg and hold that follows points from where
+  it starts at the region of interest, until DO_SET_ROI_NONE (or a DO_SET_ROI without a location); ArduPilot turns
+  continuously as the vehicle moves, ours aims at the start of each leg.
+- Any other command (a camera, gimbal, servo, relay item; DO_LAND_START, CONDITION_DELAY, CONDITION_DISTANCE for
+  now) is skipped with a STATUSTEXT, once per item per mission run.
 - After the last item the vehicle holds where it is ("Mission complete"), still in AUTO.
 - The RTL mode flies its return as a one-step mission that announces nothing (``announce`` False): no
   MISSION_ITEM_REACHED, "Reached command" or "Mission complete", as ArduPilot's RTL.
@@ -46,6 +54,11 @@ class NavCommand(IntEnum):
     """The mission commands the executor flies (MAV_CMD numbers)."""
 
     WAYPOINT = 16
+    SPLINE_WAYPOINT = 82
+    DELAY = 93
+    DO_SET_ROI_LOCATION = 195
+    DO_SET_ROI_NONE = 197
+    DO_SET_ROI = 201
     LOITER_UNLIM = 17
     LOITER_TIME = 19
     RETURN_TO_LAUNCH = 20
@@ -59,6 +72,8 @@ class NavCommand(IntEnum):
 NAVIGATION = frozenset(
     {
         NavCommand.WAYPOINT,
+        NavCommand.SPLINE_WAYPOINT,
+        NavCommand.DELAY,
         NavCommand.LOITER_UNLIM,
         NavCommand.LOITER_TIME,
         NavCommand.RETURN_TO_LAUNCH,
@@ -180,6 +195,8 @@ class MissionRunner:
         self._target = hold(np.zeros(3), 0.0, 0.0)
         self._yaw_rad = 0.0
         self._jumps: dict[int, int] = {}  # DO_JUMP index → jumps done
+        self._roi_m: np.ndarray | None = None  # DO_SET_ROI_LOCATION's point (seed frame), aimed at by the yaw
+        self._skipped: set[int] = set()  # items already reported as not acted on
         self._pending = MissionUpdate(self._target)
 
     # --- what the mode logic calls -------------------------------------------------------------------------------
@@ -195,6 +212,8 @@ class MissionRunner:
         """Begin (or restart) at item ``seq`` (default: the first) from the target being flown."""
         self._index = 0 if seq is None else next((i for i, s in enumerate(self.steps) if s.seq == seq), 0)
         self._jumps.clear()
+        self._skipped.clear()
+        self._roi_m = None
         self.finished = False
         self.settings = self._initial_settings
         now = target.sample(time_s)
@@ -256,6 +275,11 @@ class MissionRunner:
         elif step.command == NavCommand.CONDITION_YAW:
             self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)
             self._index += 1
+        elif step.command in (NavCommand.DO_SET_ROI_LOCATION, NavCommand.DO_SET_ROI, NavCommand.DO_SET_ROI_NONE):
+            point = np.array(step.position_m, dtype=np.float64)
+            located = step.command != NavCommand.DO_SET_ROI_NONE and np.all(np.isfinite(point[:2]))
+            self._roi_m = point if located else None
+            self._index += 1
         elif step.command == NavCommand.DO_JUMP:
             done = self._jumps.get(self._index, 0)
             repeats = int(step.param2)
@@ -265,6 +289,9 @@ class MissionRunner:
             else:
                 self._index += 1
         else:
+            if step.seq not in self._skipped:
+                self._skipped.add(step.seq)
+                self._pending.events.append(Event(f"Mission: command {step.command} (item {step.seq}) not acted on"))
             self._index += 1
 
     def _plan(self, step: MissionStep, here_m: np.ndarray) -> list[_Action]:
@@ -273,7 +300,11 @@ class MissionRunner:
         point = np.array(step.position_m, dtype=np.float64)
         if step.command == NavCommand.TAKEOFF:
             return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]))]
-        if step.command in (NavCommand.WAYPOINT, NavCommand.LOITER_TIME):
+        if step.command == NavCommand.DELAY:
+            if step.param1 < 0.0:
+                self._pending.events.append(Event("NAV_DELAY: the time-of-day form is not supported, not holding"))
+            return [_Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
+        if step.command in (NavCommand.WAYPOINT, NavCommand.SPLINE_WAYPOINT, NavCommand.LOITER_TIME):
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
         if step.command == NavCommand.LOITER_UNLIM:
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=math.inf)]
@@ -299,6 +330,8 @@ class MissionRunner:
         self._action_start_s = time_s
         here = self._target.sample(time_s)[SETPOINT_POSITION]
         s = self.settings
+        if self._roi_m is not None and math.hypot(*(self._roi_m[:2] - here[:2])) > 1e-6:
+            self._yaw_rad = math.atan2(self._roi_m[1] - here[1], self._roi_m[0] - here[0])  # seed ψ: from X, CCW
         if action.kind == _Kind.GOTO:
             end = np.where(np.isnan(action.point), here, action.point)
             if end[2] == -math.inf:  # the descent's first part

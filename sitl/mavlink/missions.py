@@ -43,21 +43,60 @@ GLOBAL_FRAMES = frozenset(
     {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 )
 MISSION_FRAMES = GLOBAL_FRAMES | {M.MAV_FRAME_MISSION}
+#: Mission items this vehicle cannot act on (it has no camera, gimbal, servo output, relay, gripper, parachute,
+#: winch or sprayer): accepted and stored as ArduPilot's AP_Mission stores them, skipped in flight with a STATUSTEXT
+#: (docs/sitl.md).
+NOT_ACTED_ON = frozenset(
+    {
+        M.MAV_CMD_DO_SET_RELAY,
+        M.MAV_CMD_DO_REPEAT_RELAY,
+        M.MAV_CMD_DO_SET_SERVO,
+        M.MAV_CMD_DO_REPEAT_SERVO,
+        M.MAV_CMD_DO_DIGICAM_CONFIGURE,
+        M.MAV_CMD_DO_DIGICAM_CONTROL,
+        M.MAV_CMD_DO_MOUNT_CONFIGURE,
+        M.MAV_CMD_DO_MOUNT_CONTROL,
+        M.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+        M.MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
+        M.MAV_CMD_DO_PARACHUTE,
+        M.MAV_CMD_DO_GRIPPER,
+        M.MAV_CMD_DO_SPRAYER,
+        M.MAV_CMD_DO_WINCH,
+        M.MAV_CMD_DO_AUX_FUNCTION,
+        M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        M.MAV_CMD_IMAGE_START_CAPTURE,
+        M.MAV_CMD_IMAGE_STOP_CAPTURE,
+        M.MAV_CMD_VIDEO_START_CAPTURE,
+        M.MAV_CMD_VIDEO_STOP_CAPTURE,
+        M.MAV_CMD_SET_CAMERA_ZOOM,
+        M.MAV_CMD_SET_CAMERA_FOCUS,
+        M.MAV_CMD_DO_LAND_START,
+        M.MAV_CMD_CONDITION_DELAY,
+        M.MAV_CMD_CONDITION_DISTANCE,
+    }
+)
 #: Commands each mission type accepts (the mission executor flies the MISSION ones; see docs/sitl.md).
 COMMANDS = {
     M.MAV_MISSION_TYPE_MISSION: frozenset(
         {
             M.MAV_CMD_NAV_WAYPOINT,
+            M.MAV_CMD_NAV_SPLINE_WAYPOINT,
             M.MAV_CMD_NAV_LOITER_UNLIM,
             M.MAV_CMD_NAV_LOITER_TIME,
             M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
             M.MAV_CMD_NAV_LAND,
             M.MAV_CMD_NAV_TAKEOFF,
+            M.MAV_CMD_NAV_DELAY,
             M.MAV_CMD_DO_JUMP,
             M.MAV_CMD_DO_CHANGE_SPEED,
             M.MAV_CMD_CONDITION_YAW,
+            M.MAV_CMD_DO_SET_ROI_LOCATION,
+            M.MAV_CMD_DO_SET_ROI,
+            M.MAV_CMD_DO_SET_ROI_NONE,
         }
-    ),
+    )
+    | NOT_ACTED_ON,
     M.MAV_MISSION_TYPE_FENCE: frozenset(
         {
             M.MAV_CMD_NAV_FENCE_RETURN_POINT,
@@ -73,6 +112,9 @@ COMMANDS = {
 POSITIONED = frozenset(
     {
         M.MAV_CMD_NAV_WAYPOINT,
+        M.MAV_CMD_NAV_SPLINE_WAYPOINT,
+        M.MAV_CMD_DO_SET_ROI_LOCATION,
+        M.MAV_CMD_DO_SET_ROI,
         M.MAV_CMD_NAV_LOITER_UNLIM,
         M.MAV_CMD_NAV_LOITER_TIME,
         M.MAV_CMD_NAV_LAND,

@@ -223,3 +223,35 @@ def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(resta
     assert logic.set_mode(Mode.LOITER, t, position) is None
     logic.mission_changed(SQUARE)  # a new list uploaded outside AUTO: from its first item
     assert logic.set_mode(Mode.AUTO, t, position) is None and logic.mission_current == 1
+
+
+def test_nav_delay_spline_waypoints_roi_and_items_not_acted_on() -> None:
+    """NAV_DELAY holds where the vehicle is for param1 s; NAV_SPLINE_WAYPOINT is flown as a straight leg to its
+    point; after DO_SET_ROI_LOCATION the legs and holds aim the yaw at the point from where they start, until
+    DO_SET_ROI_NONE; a camera item (DO_DIGICAM_CONTROL) is skipped with one STATUSTEXT, even when a DO_JUMP flies
+    past it twice."""
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, 203),  # DO_DIGICAM_CONTROL: no camera here
+        MissionStep(3, NavCommand.DELAY, param1=4.0),
+        MissionStep(4, NavCommand.DO_SET_ROI_LOCATION, (0.0, 40.0, 0.0)),
+        MissionStep(5, NavCommand.SPLINE_WAYPOINT, (40.0, 0.0, 10.0)),
+        MissionStep(6, NavCommand.DO_SET_ROI_NONE),
+        MissionStep(7, NavCommand.WAYPOINT, (40.0, 20.0, 10.0)),
+        MissionStep(8, NavCommand.DO_JUMP, param1=2, param2=1),
+        MissionStep(9, NavCommand.LOITER_UNLIM, (N, N, N)),
+    )
+    times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), until_s=300.0)
+    assert [e for e in events if "not acted on" in e] == ["Mission: command 203 (item 2) not acted on"]
+    assert reached[:4] == [1, 3, 5, 7] and reached.count(3) == 2  # the jump flew the delay again
+    # the delay: 4 s at the takeoff point, not moving
+    position = setpoints[:, SETPOINT_POSITION]
+    at_top = np.linalg.norm(position - [0.0, 0.0, 10.0], axis=1) < 1e-9
+    assert times[at_top][-1] - times[at_top][0] == pytest.approx(4.0, abs=0.1)  # the takeoff's end, then 4 s
+    # the spline waypoint's leg: straight from (0, 0) to (40, 0), yaw at the ROI (0, 40) from its start: +90°
+    on_leg = (position[:, 0] > 1.0) & (position[:, 0] < 39.0) & (position[:, 1] < 1.0)
+    assert np.any(on_leg) and np.all(np.abs(position[on_leg, 1]) < 1e-6)
+    assert np.allclose(setpoints[on_leg, SETPOINT_YAW], math.pi / 2)
+    # the hold at the spline waypoint aims from (40, 0): 135°; after DO_SET_ROI_NONE the next leg keeps that yaw
+    next_leg = (position[:, 1] > 1.0) & (position[:, 1] < 19.0) & (times < 35.0)  # the first pass
+    assert np.any(next_leg) and np.allclose(setpoints[next_leg, SETPOINT_YAW], 3 * math.pi / 4)

@@ -72,7 +72,7 @@ def test_item_zero_of_a_mission_downloads_as_home() -> None:
     "change, result",
     [
         (dict(frame=M.MAV_FRAME_LOCAL_NED), M.MAV_MISSION_UNSUPPORTED_FRAME),
-        (dict(command=M.MAV_CMD_DO_SET_SERVO), M.MAV_MISSION_UNSUPPORTED),
+        (dict(command=M.MAV_CMD_NAV_VTOL_TAKEOFF), M.MAV_MISSION_UNSUPPORTED),  # a plane's item
         (dict(x=950_000_000), M.MAV_MISSION_INVALID_PARAM5_X),
         (dict(y=-1_900_000_000), M.MAV_MISSION_INVALID_PARAM6_Y),
         (dict(z=math.nan), M.MAV_MISSION_INVALID_PARAM7),
@@ -222,3 +222,38 @@ def test_bad_wpl_files_are_refused_naming_file_and_line(tmp_path, text, reason) 
     path.write_text(text)
     with pytest.raises(MissionFileError, match=reason):
         load_wpl(path)
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        M.MAV_CMD_NAV_DELAY,
+        M.MAV_CMD_CONDITION_DELAY,
+        M.MAV_CMD_CONDITION_DISTANCE,
+        M.MAV_CMD_DO_LAND_START,
+        M.MAV_CMD_DO_SET_ROI_NONE,
+        M.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+        M.MAV_CMD_DO_DIGICAM_CONTROL,
+        M.MAV_CMD_DO_MOUNT_CONTROL,
+        M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        M.MAV_CMD_IMAGE_START_CAPTURE,
+        M.MAV_CMD_DO_SET_SERVO,
+        M.MAV_CMD_DO_SET_RELAY,
+        M.MAV_CMD_DO_PARACHUTE,
+    ],
+)
+def test_common_mission_items_upload_as_ardupilot_accepts_them(command: int) -> None:
+    """The items a MAVSDK Mission (loiter_time_s: NAV_DELAY; a camera action; a gimbal pitch) or a QGroundControl
+    survey (a camera trigger distance) uploads, and the other common ones, are stored: the upload is ACCEPTED (main
+    answered UNSUPPORTED and kept the old list). docs/sitl.md lists what each does in flight."""
+    protocol = MissionProtocol(MISSION)
+    item = MissionItem(1, M.MAV_FRAME_MISSION, command, param1=5.0)
+    assert check_item(item) == M.MAV_MISSION_ACCEPTED
+    _upload(protocol, [_waypoint(0), item, _waypoint(2)])
+    assert [i.command for i in protocol.items][1] == command
+
+
+def test_positioned_new_items_take_a_global_frame() -> None:
+    for command in (M.MAV_CMD_NAV_SPLINE_WAYPOINT, M.MAV_CMD_DO_SET_ROI_LOCATION):
+        assert check_item(_waypoint(1, command=command)) == M.MAV_MISSION_ACCEPTED
+        assert check_item(_waypoint(1, command=command, frame=M.MAV_FRAME_MISSION)) == M.MAV_MISSION_UNSUPPORTED_FRAME
