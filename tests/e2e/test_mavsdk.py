@@ -154,3 +154,69 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         vehicle.terminate()
         sink.close()
         assert vehicle.wait(timeout=30) == 0
+
+
+def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_flies(tmp_path: Path) -> None:
+    """MAVSDK's Mission items with loiter_time_s, camera_action TAKE_PHOTO and gimbal_pitch_deg upload as the
+    commands MAVSDK makes of them (a delay, a camera item, a gimbal item): ACCEPTED (main refused the whole upload as
+    UNSUPPORTED), and flown to the end; the camera and gimbal items are skipped with a STATUSTEXT."""
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+    from mavsdk.plugins.telemetry import Telemetry
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    log = tmp_path / "sitl.log"
+    with open(log, "w") as stderr:
+        vehicle = subprocess.Popen(
+            [sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]), "--local-port", "0"]
+            + ["--tcp", "0", "--speedup", "10", "--nav", "truth", "--log-level", "info"]
+            + ["--log-dir", str(tmp_path / "logs")],
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
+    system_of = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
+        assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
+        system = system_of.first_autopilot(60.0)
+        telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
+        _until(telemetry.health_all_ok, 60.0, "health_all_ok")
+        items = []
+        for north, east, extra in (
+            (0.0, 0.0, {}),  # ArduPilot's home slot
+            (8.0, 0.0, {"loiter_time_s": 2.0, "camera_action": MissionItem.CameraAction.TAKE_PHOTO}),
+            (8.0, 8.0, {"gimbal_pitch_deg": -45.0}),
+        ):
+            lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
+            items.append(
+                MissionItem(
+                    latitude_deg=lat,
+                    longitude_deg=lon,
+                    relative_altitude_m=6.0,
+                    speed_m_s=4.0,
+                    is_fly_through=False,
+                    acceptance_radius_m=1.0,
+                    **extra,
+                )
+            )
+        mission.upload_mission(MissionPlan(items))  # raises MissionError unless ACCEPTED
+        action.arm()
+        action.set_takeoff_altitude(6.0)
+        action.takeoff()
+        _until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
+        mission.start_mission()
+        _until(mission.is_mission_finished, 120.0, "the mission's end")
+        position = telemetry.position()
+        north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
+        assert math.hypot(north - 8.0, east - 8.0) < 1.5  # at the last item
+    finally:
+        if system_of is not None:
+            system_of.destroy()
+        vehicle.terminate()
+        sink.close()
+        assert vehicle.wait(timeout=30) == 0
+    assert "not acted on" in log.read_text()  # the camera and gimbal items, skipped with a STATUSTEXT (logged)
