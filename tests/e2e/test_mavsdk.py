@@ -3,6 +3,7 @@ health, a mission uploaded and flown, goto_location, return_to_launch."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import subprocess
@@ -31,6 +32,35 @@ def _until(condition, timeout_s: float, what: str) -> None:
         time.sleep(0.1)
 
 
+@contextlib.contextmanager
+def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
+    """A vehicle process (``extra`` arguments added) and a MAVSDK system connected to it, once its readiness line has
+    come; yields (system, the vehicle's log path). Both are shut down after, and the vehicle must exit 0."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
+    sink.bind(("127.0.0.1", 0))
+    log = tmp_path / "sitl.log"
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]), "--local-port", "0"]
+    command += ["--tcp", "0", "--speedup", "10", "--log-level", "info", "--log-dir", str(tmp_path / "logs"), *extra]
+    with open(log, "w") as stderr:  # the child keeps its own descriptor
+        vehicle = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, text=True)
+    system_of = None
+    try:
+        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
+        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
+        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
+        # MAVSDK talks first (udpout), so the vehicle answers it on the address it came from.
+        assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
+        system = system_of.first_autopilot(60.0)
+        assert system is not None and system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
+        yield system, log
+    finally:
+        if system_of is not None:
+            system_of.destroy()
+        vehicle.terminate()
+        sink.close()
+        assert vehicle.wait(timeout=30) == 0
+
+
 def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -> None:
     """health_all_ok once the EKF has aligned; upload_mission, arm, takeoff, start_mission (MAVSDK's Mission plugin
     does not add ArduPilot's home item 0, so the plan's first item is a placeholder, as it is for ArduPilot);
@@ -41,41 +71,7 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
-    sink.bind(("127.0.0.1", 0))
-    log = tmp_path / "sitl.log"
-    with open(log, "w") as stderr:  # the child keeps its own descriptor
-        vehicle = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "sitl.mavlink",
-                "--udp",
-                str(sink.getsockname()[1]),
-                "--local-port",
-                "0",
-                "--tcp",
-                "0",
-                "--speedup",
-                "10",
-                "--log-level",
-                "info",
-                "--log-dir",
-                str(tmp_path / "logs"),
-            ],
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
-    system_of = None
-    try:
-        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
-        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
-        # MAVSDK talks first (udpout), so the vehicle answers it on the address it came from.
-        assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
-        system = system_of.first_autopilot(60.0)
-        assert system is not None and system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
+    with _vehicle_and_mavsdk(tmp_path) as (system, _):
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
         _until(telemetry.health_all_ok, 60.0, "health_all_ok")
         corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]  # the first: ArduPilot's home slot
@@ -148,12 +144,6 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         assert not telemetry.health_all_ok()
         params.set_param_int("SIM_GPS1_ENABLE", 1)
         _until(lambda: telemetry.health().is_global_position_ok, 60.0, "is_global_position_ok again")
-    finally:
-        if system_of is not None:
-            system_of.destroy()
-        vehicle.terminate()
-        sink.close()
-        assert vehicle.wait(timeout=30) == 0
 
 
 def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_flies(tmp_path: Path) -> None:
@@ -164,25 +154,7 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sink.bind(("127.0.0.1", 0))
-    log = tmp_path / "sitl.log"
-    with open(log, "w") as stderr:
-        vehicle = subprocess.Popen(
-            [sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]), "--local-port", "0"]
-            + ["--tcp", "0", "--speedup", "10", "--nav", "truth", "--log-level", "info"]
-            + ["--log-dir", str(tmp_path / "logs")],
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
-    system_of = None
-    try:
-        ready = wait_for_line(vehicle, vehicle.stdout, "sitl-tiltrotor ready", log)
-        port = int(ready.split("udp 127.0.0.1:")[1].split(",")[0])
-        system_of = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
-        assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
-        system = system_of.first_autopilot(60.0)
+    with _vehicle_and_mavsdk(tmp_path, "--nav", "truth") as (system, log):
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
         _until(telemetry.health_all_ok, 60.0, "health_all_ok")
         items = []
@@ -213,10 +185,4 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north - 8.0, east - 8.0) < 1.5  # at the last item
-    finally:
-        if system_of is not None:
-            system_of.destroy()
-        vehicle.terminate()
-        sink.close()
-        assert vehicle.wait(timeout=30) == 0
     assert "not acted on" in log.read_text()  # the camera and gimbal items, skipped with a STATUSTEXT (logged)
