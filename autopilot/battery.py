@@ -30,6 +30,8 @@ class BatteryAction(IntEnum):
     SMART_RTL_OR_RTL = 3  # flown as RTL (no SmartRTL here)
     SMART_RTL_OR_LAND = 4  # flown as RTL
     TERMINATE = 5  # flown as LAND: this vehicle never stops its rotors in flight
+    AUTO_DO_LAND_START_OR_RTL = 6  # AUTO_RTL: the mission's landing sequence; RTL without one
+    BRAKE_OR_LAND = 7  # BRAKE (the vehicle always has a position)
 
 
 @dataclass(frozen=True)

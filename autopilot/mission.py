@@ -14,12 +14,21 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
 - NAV_LOITER_UNLIM: go there and hold until the mission is changed (never completes, so never reported);
   NAV_LOITER_TIME: hold param1 seconds, reported after the hold.
 - NAV_LAND: go over the point (latitude and longitude given) at the current altitude, descend at WPNAV_SPEED_DN to
-  LAND_ALT_LOW_M, then at LAND_SPEED; touchdown disarms (the mode logic's job).
+  LAND_ALT_LOW, then at LAND_SPEED; touchdown disarms (the mode logic's job).
 - NAV_RETURN_TO_LAUNCH and the RTL mode: climb to RTL_ALT if lower, fly home at RTL_SPEED (0: WPNAV_SPEED), hold
   RTL_LOIT_TIME, then land as NAV_LAND does.
-- DO_CHANGE_SPEED (param2 > 0: the new speed), CONDITION_YAW (param1 heading [deg, NED], param4 = 1 relative, param3
-  direction −1/1 for a relative turn), DO_JUMP (param1 the item, param2 repeats, −1 for ever): run as they come, before
-  the next navigation command (ArduPilot runs them while that command flies; for these three the effect is the same).
+- NAV_LOITER_TURNS: to the nearest point of the circle (param3 the radius [m], 0: CIRCLE_RADIUS; negative:
+  counter-clockwise), then param1 turns around the item's point at CIRCLE_RATE, facing the centre, as Copter's circle
+  (its speed and centripetal acceleration kept within WPNAV_ACCEL, as AC_Circle keeps them).
+- DO and CONDITION commands run as AP_Mission runs them: those after a navigation command run, in order, while the next
+  navigation command flies. Each waits for the one before it to be done; the navigation command completing drops the
+  ones not yet run. Most are done at once. CONDITION_DELAY is done after param1 seconds, CONDITION_DISTANCE once the
+  vehicle is within param1 metres of the leg's destination. A DO that runs during a leg acts from the next leg or
+  hold on, CONDITION_YAW at once. ArduPilot's DO_CHANGE_SPEED also changes the leg being flown.
+  - DO_CHANGE_SPEED: param2 > 0 the new speed;
+  - CONDITION_YAW: param1 heading [deg, NED], param4 = 1 relative, param3 direction −1/1 for a relative turn;
+  - DO_JUMP: param1 the item, param2 repeats, −1 for ever. It is followed when the next command is looked for, as
+    AP_Mission's get_next_cmd follows it.
 - A position of NaN (the item's latitude and longitude 0, or its altitude 0) means "where the vehicle is".
 - NAV_SPLINE_WAYPOINT: flown as a NAV_WAYPOINT, a straight leg (ArduPilot flies a spline through it; ours is the
   documented straight leg). NAV_DELAY: hold where the vehicle is for param1 seconds (param1 < 0, the time-of-day
@@ -27,9 +36,12 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
 - DO_SET_ROI_LOCATION (and DO_SET_ROI with a location): the yaw of every leg and hold that follows points from where
   it starts at the region of interest, until DO_SET_ROI_NONE (or a DO_SET_ROI without a location); ArduPilot turns
   continuously as the vehicle moves, ours aims at the start of each leg.
-- Any other command (a camera, gimbal, servo, relay item; DO_LAND_START, CONDITION_DELAY, CONDITION_DISTANCE for
-  now) is skipped with a STATUSTEXT, once per item per mission run.
+- DO_LAND_START: a marker, done at once. The mode logic's AUTO_RTL flies the mission from the one nearest the vehicle
+  (:meth:`MissionRunner.landing_sequence_seq`).
+- Any other command (a camera, gimbal, servo, relay item) is skipped with a STATUSTEXT, once per item per mission run.
 - After the last item the vehicle holds where it is ("Mission complete"), still in AUTO.
+- A new list while the mission flies (:meth:`MissionRunner.replace`): the item being flown is completed as it was,
+  then the new list goes on from the next sequence number, as AP_Mission reads the next command from storage.
 - The RTL mode flies its return as a one-step mission that announces nothing (``announce`` False): no
   MISSION_ITEM_REACHED, "Reached command" or "Mission complete", as ArduPilot's RTL.
 """
@@ -44,9 +56,9 @@ import numpy as np
 
 from autopilot.events import Event
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_YAW
-from autopilot.targets import Target, hold, leg, moving
+from autopilot.targets import Target, hold, leg, moving, orbit, with_yaw
 
-LAND_ALT_LOW_M = 10.0  # ArduPilot's LAND_ALT_LOW default: below it the final descent at LAND_SPEED
+LAND_ALT_LOW_M = 10.0  # LAND_ALT_LOW's default: below it the final descent at LAND_SPEED
 MAX_DO_COMMANDS_PER_UPDATE = 64  # a DO_JUMP loop without navigation commands cannot hang the autopilot
 
 
@@ -60,11 +72,15 @@ class NavCommand(IntEnum):
     DO_SET_ROI_NONE = 197
     DO_SET_ROI = 201
     LOITER_UNLIM = 17
+    LOITER_TURNS = 18
     LOITER_TIME = 19
     RETURN_TO_LAUNCH = 20
     LAND = 21
     TAKEOFF = 22
+    CONDITION_DELAY = 112
+    CONDITION_DISTANCE = 114
     CONDITION_YAW = 115
+    DO_LAND_START = 189
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
 
@@ -75,6 +91,7 @@ NAVIGATION = frozenset(
         NavCommand.SPLINE_WAYPOINT,
         NavCommand.DELAY,
         NavCommand.LOITER_UNLIM,
+        NavCommand.LOITER_TURNS,
         NavCommand.LOITER_TIME,
         NavCommand.RETURN_TO_LAUNCH,
         NavCommand.LAND,
@@ -110,6 +127,9 @@ class WaypointSettings:
     rtl_altitude_m: float = 15.0  # RTL_ALT
     rtl_speed_m_s: float = 0.0  # RTL_SPEED (0: WPNAV_SPEED)
     rtl_loiter_s: float = 5.0  # RTL_LOIT_TIME
+    land_alt_low_m: float = LAND_ALT_LOW_M  # LAND_ALT_LOW
+    circle_radius_m: float = 10.0  # CIRCLE_RADIUS: NAV_LOITER_TURNS with a radius of 0
+    circle_rate_rad_s: float = math.radians(20.0)  # CIRCLE_RATE (its magnitude; the item gives the direction)
 
 
 @dataclass
@@ -129,6 +149,7 @@ class _Kind(IntEnum):
     GOTO = 0  # a leg to ``point``, done when flown and within WPNAV_RADIUS
     HOLD = 1  # hold for ``duration_s`` (inf: for ever)
     DESCEND = 2  # the final descent at LAND_SPEED, done at touchdown
+    ORBIT = 3  # ``turns`` around ``point`` at ``radius_m`` from where the vehicle is on the circle, done when flown
 
 
 @dataclass(frozen=True)
@@ -137,6 +158,8 @@ class _Action:
     point: np.ndarray | None = None  # GOTO: the destination (NaN: keep the current coordinate)
     speed_m_s: float = 0.0  # GOTO: 0 for WPNAV_SPEED
     duration_s: float = 0.0  # HOLD
+    radius_m: float = 0.0  # ORBIT: > 0 clockwise seen from above, < 0 counter-clockwise (LOITER_TURNS' param3)
+    turns: float = 0.0  # ORBIT
 
 
 def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings: WaypointSettings) -> float:
@@ -189,9 +212,13 @@ class MissionRunner:
         self.settings = self._initial_settings = settings
         self.home_m = np.zeros(3) if home_m is None else np.array(home_m, dtype=np.float64)
         self.finished = False
-        self._index = 0
+        self._index = 0  # where the search for the next command starts
+        self._active: MissionStep | None = None  # the navigation command being flown
         self._actions: list[_Action] = []
+        self._queue: list[MissionStep] = []  # DO and CONDITION commands run while the active command flies
+        self._condition_since_s = math.nan  # when the condition at the queue's head began
         self._action_start_s = 0.0
+        self._destination_m = np.zeros(3)  # where the current leg ends (CONDITION_DISTANCE)
         self._target = hold(np.zeros(3), 0.0, 0.0)
         self._yaw_rad = 0.0
         self._jumps: dict[int, int] = {}  # DO_JUMP index → jumps done
@@ -203,14 +230,33 @@ class MissionRunner:
 
     @property
     def current_seq(self) -> int:
-        """The sequence number of the item being flown (MISSION_CURRENT); the last one's once finished."""
+        """The sequence number of the navigation item being flown (MISSION_CURRENT, AP_Mission's _nav_cmd.index);
+        the last item's once finished."""
+        if self._active is not None and not self.finished:
+            return self._active.seq
         if not self.steps:
             return 0
         return self.steps[min(self._index, len(self.steps) - 1)].seq
 
+    def landing_sequence_seq(self, position_m: np.ndarray) -> int | None:
+        """The DO_LAND_START nearest ``position_m`` horizontally (one without a location counts as at the vehicle, as
+        AP_Mission's get_landing_sequence_start counts it), or None without one."""
+        starts = [step for step in self.steps if step.command == NavCommand.DO_LAND_START]
+        if not starts:
+            return None
+
+        def distance(step: MissionStep) -> float:
+            point = np.array(step.position_m[:2], dtype=np.float64)
+            return 0.0 if not np.all(np.isfinite(point)) else float(np.hypot(*(point - position_m[:2])))
+
+        return min(starts, key=distance).seq
+
     def start(self, time_s: float, target: Target, seq: int | None = None) -> None:
-        """Begin (or restart) at item ``seq`` (default: the first) from the target being flown."""
-        self._index = 0 if seq is None else next((i for i, s in enumerate(self.steps) if s.seq == seq), 0)
+        """Begin (or restart) at item ``seq`` (default: the first; the next one after it when the list has no such
+        item) from the target being flown."""
+        self._index = 0 if seq is None else self._index_from(seq)
+        self._active = None
+        self._queue = []
         self._jumps.clear()
         self._skipped.clear()
         self._roi_m = None
@@ -222,9 +268,15 @@ class MissionRunner:
         self._pending = MissionUpdate(self._target)
         self._load(time_s)
 
+    def replace(self, steps: tuple[MissionStep, ...]) -> None:
+        """A new list uploaded while the mission flies: the item being flown is completed as it was, then the new
+        list goes on after its sequence number (a finished mission stays finished)."""
+        self.steps = tuple(steps)
+
     def update(self, time_s: float, position_m: np.ndarray, on_ground: bool) -> MissionUpdate:
         """Advance to ``time_s`` with the vehicle at ``position_m`` (seed frame); what to fly now and what happened
         since the last update."""
+        self._run_queue(time_s, position_m)
         for _ in range(len(self.steps) + MAX_DO_COMMANDS_PER_UPDATE):
             if self.finished or not self._actions or not self._action_done(time_s, position_m, on_ground):
                 break
@@ -234,11 +286,13 @@ class MissionRunner:
             if self._actions:
                 self._begin(self._actions[0], time_s)
             else:
-                if self.announce:  # the item is complete (ArduPilot's verify_command_callback)
-                    self._pending.reached.append(self.steps[self._index].seq)
-                    self._pending.events.append(Event(f"Reached command #{self.steps[self._index].seq}"))
-                self._index += 1
+                done = self._active
+                if self.announce and done is not None:  # the item is complete (ArduPilot's verify_command_callback)
+                    self._pending.reached.append(done.seq)
+                    self._pending.events.append(Event(f"Reached command #{done.seq}"))
+                self._index = self._index_from(done.seq + 1) if done is not None else len(self.steps)
                 self._load(time_s)
+                self._run_queue(time_s, position_m)
         update, self._pending = self._pending, MissionUpdate(self._target)
         update.target = self._target
         update.landing = bool(self._actions) and self._actions[0].kind == _Kind.DESCEND
@@ -246,53 +300,90 @@ class MissionRunner:
 
     # --- the steps -------------------------------------------------------------------------------------------------
 
+    def _index_from(self, seq: int) -> int:
+        """The index of the first step at or after sequence number ``seq`` (the list's length when none)."""
+        return next((i for i, step in enumerate(self.steps) if step.seq >= seq), len(self.steps))
+
     def _load(self, time_s: float) -> None:
-        """Run DO commands up to the next navigation command and start it (or finish)."""
-        for _ in range(MAX_DO_COMMANDS_PER_UPDATE):
+        """Find the next navigation command (following DO_JUMPs), queue the DO commands before it and start it (or
+        finish). The queue's commands up to its first condition run before the leg is planned."""
+        self._queue = []
+        self._condition_since_s = math.nan
+        self._active = None
+        for _ in range(len(self.steps) + MAX_DO_COMMANDS_PER_UPDATE):
             if self._index >= len(self.steps):
                 if not self.finished:
                     self.finished = True
-                    self._target = hold(self._target.sample(time_s)[SETPOINT_POSITION], self._yaw_rad, time_s)
+                    self._actions = []
+                    here = self._target.sample(time_s)[SETPOINT_POSITION]
+                    self._run_queue(time_s, here, before_leg=True)  # AP_Mission starts a DO after the last one
+                    self._queue = []
+                    self._target = hold(here, self._yaw_rad, time_s)
                     if self.announce:
                         self._pending.events.append(Event("Mission complete"))
                 return
             step = self.steps[self._index]
-            if step.command in NAVIGATION:
-                self._actions = self._plan(step, self._target.sample(time_s)[SETPOINT_POSITION])
+            if step.command == NavCommand.DO_JUMP:
+                self._jump(step)
+            elif step.command in NAVIGATION:
+                self._active = step
+                here = self._target.sample(time_s)[SETPOINT_POSITION]
+                self._run_queue(time_s, here, before_leg=True)  # the DO commands before the first condition
+                self._actions = self._plan(step, here)
                 self._begin(self._actions[0], time_s)
                 return
-            self._run_do(step)
+            else:
+                self._queue.append(step)
+                self._index += 1
         self._pending.events.append(Event("Mission: too many DO commands in a row, holding"))
         self.finished = True
 
-    def _run_do(self, step: MissionStep) -> None:
+    def _jump(self, step: MissionStep) -> None:
+        done = self._jumps.get(self._index, 0)
+        repeats = int(step.param2)
+        if repeats < 0 or done < repeats:
+            self._jumps[self._index] = done + 1
+            self._index = next((i for i, s in enumerate(self.steps) if s.seq == int(step.param1)), len(self.steps))
+        else:
+            self._index += 1
+
+    def _run_queue(self, time_s: float, position_m: np.ndarray, before_leg: bool = False) -> None:
+        """Run the queued DO commands in order until a condition that is not yet met (``before_leg``: until any
+        condition, which waits for the leg to begin)."""
+        while self._queue:
+            step = self._queue[0]
+            if before_leg and step.command in (NavCommand.CONDITION_DELAY, NavCommand.CONDITION_DISTANCE):
+                return
+            if step.command == NavCommand.CONDITION_DELAY:
+                if math.isnan(self._condition_since_s):
+                    self._condition_since_s = time_s
+                if time_s - self._condition_since_s < step.param1:
+                    return
+            elif step.command == NavCommand.CONDITION_DISTANCE:
+                if float(np.linalg.norm(np.asarray(position_m) - self._destination_m)) >= max(step.param1, 0.0):
+                    return
+            else:
+                self._run_do(step, time_s)
+            self._queue.pop(0)
+            self._condition_since_s = math.nan
+
+    def _run_do(self, step: MissionStep, time_s: float) -> None:
         if step.command == NavCommand.DO_CHANGE_SPEED:
             try:
                 self.settings = change_speed(self.settings, int(step.param1), float(step.param2))
             except ValueError as error:
                 self._pending.events.append(Event(str(error)))
-            self._index += 1
         elif step.command == NavCommand.CONDITION_YAW:
             self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)
-            self._index += 1
+            if self._actions:  # during a leg or a hold: at once
+                self._target = with_yaw(self._target, self._yaw_rad)
         elif step.command in (NavCommand.DO_SET_ROI_LOCATION, NavCommand.DO_SET_ROI, NavCommand.DO_SET_ROI_NONE):
             point = np.array(step.position_m, dtype=np.float64)
             located = step.command != NavCommand.DO_SET_ROI_NONE and np.all(np.isfinite(point[:2]))
             self._roi_m = point if located else None
-            self._index += 1
-        elif step.command == NavCommand.DO_JUMP:
-            done = self._jumps.get(self._index, 0)
-            repeats = int(step.param2)
-            if repeats < 0 or done < repeats:
-                self._jumps[self._index] = done + 1
-                self._index = next((i for i, s in enumerate(self.steps) if s.seq == int(step.param1)), len(self.steps))
-            else:
-                self._index += 1
-        else:
-            if step.seq not in self._skipped:
-                self._skipped.add(step.seq)
-                self._pending.events.append(Event(f"Mission: command {step.command} (item {step.seq}) not acted on"))
-            self._index += 1
+        elif step.command != NavCommand.DO_LAND_START and step.seq not in self._skipped:
+            self._skipped.add(step.seq)
+            self._pending.events.append(Event(f"Mission: command {step.command} (item {step.seq}) not acted on"))
 
     def _plan(self, step: MissionStep, here_m: np.ndarray) -> list[_Action]:
         """The actions of a navigation step flown from ``here_m``."""
@@ -308,6 +399,8 @@ class MissionRunner:
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
         if step.command == NavCommand.LOITER_UNLIM:
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=math.inf)]
+        if step.command == NavCommand.LOITER_TURNS:
+            return self._orbit_actions(step, point, here_m)
         if step.command == NavCommand.LAND:
             return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *self._descent()]
         # RETURN_TO_LAUNCH
@@ -320,6 +413,20 @@ class MissionRunner:
             *self._descent(),
         ]
 
+    def _orbit_actions(self, step: MissionStep, point: np.ndarray, here_m: np.ndarray) -> list[_Action]:
+        """NAV_LOITER_TURNS: a leg to the circle's nearest point (north of the centre from the centre itself), facing
+        the centre, then the turns."""
+        centre = np.where(np.isnan(point), here_m, point)
+        radius = abs(step.param3) if step.param3 != 0.0 else self.settings.circle_radius_m
+        radius = max(radius, 0.1)
+        offset = here_m[:2] - centre[:2]
+        angle = math.atan2(offset[1], offset[0]) if np.hypot(*offset) > 1e-6 else 0.0
+        edge = centre + np.array([radius * math.cos(angle), radius * math.sin(angle), 0.0])
+        if self._roi_m is None:
+            self._yaw_rad = angle + math.pi
+        signed = -radius if step.param3 < 0.0 else radius
+        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=max(step.param1, 0.0))]
+
     def _descent(self) -> list[_Action]:
         """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""
         return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND)]
@@ -330,23 +437,36 @@ class MissionRunner:
         self._action_start_s = time_s
         here = self._target.sample(time_s)[SETPOINT_POSITION]
         s = self.settings
+        self._destination_m = here
         if self._roi_m is not None and math.hypot(*(self._roi_m[:2] - here[:2])) > 1e-6:
             self._yaw_rad = math.atan2(self._roi_m[1] - here[1], self._roi_m[0] - here[0])  # seed ψ: from X, CCW
         if action.kind == _Kind.GOTO:
             end = np.where(np.isnan(action.point), here, action.point)
             if end[2] == -math.inf:  # the descent's first part
-                end[2] = min(here[2], LAND_ALT_LOW_M)
+                end[2] = min(here[2], s.land_alt_low_m)
             end[2] = max(end[2], 0.0)
             speed = leg_speed(here, end, action.speed_m_s or self.settings.speed_m_s, s)
             self._target = leg(here, end, self._yaw_rad, time_s, speed, s.accel_m_s2)
+            self._destination_m = end
         elif action.kind == _Kind.HOLD:
             self._target = hold(here, self._yaw_rad, time_s)
+        elif action.kind == _Kind.ORBIT:
+            centre = np.array([action.point[0], action.point[1], here[2]])
+            offset = here[:2] - centre[:2]
+            radius = abs(action.radius_m)
+            # AC_Circle's limit: the centripetal acceleration R ω² within WPNAV_ACCEL
+            rate = min(s.circle_rate_rad_s, math.sqrt(s.accel_m_s2 / radius), s.speed_m_s / radius)
+            start_angle = math.atan2(offset[1], offset[0])
+            total = 2.0 * math.pi * action.turns
+            self._target = orbit(centre, radius, start_angle, total, action.radius_m < 0.0, time_s, rate, s.accel_m_s2)
+            self._yaw_rad = float(self._target.path.sample(time_s + self._target.path.duration_s)[SETPOINT_YAW])
+            self._destination_m = self._target.sample(time_s + self._target.path.duration_s)[SETPOINT_POSITION]
         else:
             self._target = moving(here, np.array([0.0, 0.0, -s.land_speed_m_s]), self._yaw_rad, time_s)
 
     def _action_done(self, time_s: float, position_m: np.ndarray, on_ground: bool) -> bool:
         action = self._actions[0]
-        if action.kind == _Kind.GOTO:
+        if action.kind in (_Kind.GOTO, _Kind.ORBIT):
             path = self._target.path
             over = path is None or time_s >= self._action_start_s + path.duration_s
             end = self._target.sample(time_s)[SETPOINT_POSITION]

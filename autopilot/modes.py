@@ -89,10 +89,15 @@ class Mode(IntEnum):
     RTL = 6
     LAND = 9
     BRAKE = 17
+    AUTO_RTL = 27  # AUTO flying the mission's landing sequence, from its DO_LAND_START
+
+
+#: The modes that fly the stored mission.
+MISSION_MODES = frozenset({Mode.AUTO, Mode.AUTO_RTL})
 
 
 #: Modes the vehicle cannot be armed in (ArduPilot Copter with its default AUTO_OPTIONS).
-NOT_ARMABLE = frozenset({Mode.AUTO, Mode.RTL, Mode.LAND})
+NOT_ARMABLE = frozenset({Mode.AUTO, Mode.AUTO_RTL, Mode.RTL, Mode.LAND})
 
 
 class Motors(IntEnum):
@@ -124,7 +129,7 @@ class GcsFailsafe(IntEnum):
     SMARTRTL_OR_RTL = 3  # no SmartRTL here: RTL
     SMARTRTL_OR_LAND = 4  # no SmartRTL here: LAND
     LAND = 5
-    AUTO_DO_LAND_START_OR_RTL = 6  # no DO_LAND_START here: RTL
+    AUTO_DO_LAND_START_OR_RTL = 6  # AUTO_RTL with a DO_LAND_START in the mission, else RTL
     BRAKE_OR_LAND = 7  # BRAKE (the vehicle always has a position)
 
 
@@ -135,7 +140,7 @@ GCS_FAILSAFE_MODE: dict[GcsFailsafe, Mode] = {
     GcsFailsafe.SMARTRTL_OR_RTL: Mode.RTL,
     GcsFailsafe.SMARTRTL_OR_LAND: Mode.LAND,
     GcsFailsafe.LAND: Mode.LAND,
-    GcsFailsafe.AUTO_DO_LAND_START_OR_RTL: Mode.RTL,
+    GcsFailsafe.AUTO_DO_LAND_START_OR_RTL: Mode.AUTO_RTL,  # RTL without a landing sequence
     GcsFailsafe.BRAKE_OR_LAND: Mode.BRAKE,
 }
 
@@ -252,7 +257,14 @@ class ModeLogic:
             refused = self._auto_refusal()
             if refused:
                 return refused
-        if self.mode == Mode.AUTO and self._runner is not None:  # leaving AUTO: where to resume (AP_Mission)
+        landing_seq = None
+        if new == Mode.AUTO_RTL:  # ArduPilot's jump_to_landing_sequence_auto_RTL
+            landing_seq = MissionRunner(self.mission, self.waypoints).landing_sequence_seq(position_m)
+            if landing_seq is None:
+                return not_now("Mode change to AUTO RTL failed: No landing sequence found", Severity.WARNING)
+            if not self.flying:
+                return not_now("Mode change to AUTO RTL failed: not flying", Severity.WARNING)
+        if self.mode in MISSION_MODES and self._runner is not None:  # leaving AUTO: where to resume (AP_Mission)
             self._resume_seq = None if self._runner.finished else self._runner.current_seq
         self.mode = new
         self._failsafe_active = False
@@ -268,6 +280,9 @@ class ModeLogic:
             self._climb_to_m = math.nan
         elif new == Mode.AUTO:  # AP_Mission::start_or_resume: resume unless MIS_RESTART or nothing to resume
             self._start_mission(time_s, position_m, None if self.mission_restart else self._resume_seq)
+        elif new == Mode.AUTO_RTL:
+            self._start_mission(time_s, position_m, landing_seq)
+            self.events.append(Event("Landing sequence start"))
         elif new == Mode.RTL and self.flying:
             self._hold(time_s, position_m)
             self._runner = MissionRunner(
@@ -281,7 +296,7 @@ class ModeLogic:
         """MAV_CMD_MISSION_START: AUTO from item ``seq`` (default the first); None or the reason it was refused."""
         if not self.armed:
             return not_now("Mission start: not armed")
-        if self.mode != Mode.AUTO:
+        if self.mode not in MISSION_MODES:
             refused = self.set_mode(Mode.AUTO, time_s, position_m)
             if refused:
                 return refused
@@ -291,26 +306,30 @@ class ModeLogic:
         """Fly item ``seq`` next (MISSION_SET_CURRENT): at once in AUTO; None or the reason it was refused."""
         if not any(step.seq == seq for step in self.mission):
             return invalid(f"Mission: no item {seq}")
-        if self.mode == Mode.AUTO and self.flying:
+        if self.mode in MISSION_MODES and self.flying:
             return self._start_mission(time_s, position_m, seq)
         self._resume_seq = seq  # where AUTO starts next
         return None
 
     def mission_changed(self, steps: tuple[MissionStep, ...]) -> None:
-        """A new mission list: AUTO flies it from its first item next time (ArduPilot resets the mission's index
-        when the list is replaced)."""
+        """A new mission list, as AP_Mission takes one (it keeps its command index): while AUTO flies, the item being
+        flown is completed and the new list goes on after its sequence number; outside AUTO, AUTO resumes at the same
+        sequence number of the new list (from its first item when the list is shorter)."""
         self.mission = steps
-        self._resume_seq = None
+        if self.mode in MISSION_MODES and self._runner is not None:
+            self._runner.replace(steps)
+        elif self._resume_seq is not None and not any(step.seq >= self._resume_seq for step in steps):
+            self._resume_seq = None
 
     @property
     def mission_finished(self) -> bool:
         """AUTO has flown the mission's last item."""
-        return self._runner is not None and self.mode == Mode.AUTO and self._runner.finished
+        return self._runner is not None and self.mode in MISSION_MODES and self._runner.finished
 
     @property
     def mission_current(self) -> int:
         """The mission item AUTO flies (0 when not flying one)."""
-        return self._runner.current_seq if self._runner is not None and self.mode == Mode.AUTO else 0
+        return self._runner.current_seq if self._runner is not None and self.mode in MISSION_MODES else 0
 
     def battery_reading(
         self, voltage_v: float, current_a: float, dt_s: float, time_s: float, position_m: np.ndarray
@@ -331,6 +350,10 @@ class ModeLogic:
             return
         if action in (BatteryAction.LAND, BatteryAction.TERMINATE):
             self.set_mode(Mode.LAND, time_s, position_m)
+        elif action == BatteryAction.BRAKE_OR_LAND:
+            self.set_mode(Mode.BRAKE, time_s, position_m)
+        elif action == BatteryAction.AUTO_DO_LAND_START_OR_RTL:
+            self._auto_rtl_or_rtl(time_s, position_m)
         elif self.mode != Mode.RTL:
             self.set_mode(Mode.RTL, time_s, position_m)
         self.events.append(Event(f"Battery failsafe: {Mode(self.mode).name}", Severity.WARNING))
@@ -358,6 +381,11 @@ class ModeLogic:
         elif action == FenceAction.BRAKE_OR_LAND:
             self.set_mode(Mode.BRAKE, time_s, position_m)
         elif self.mode != Mode.RTL:
+            self.set_mode(Mode.RTL, time_s, position_m)
+
+    def _auto_rtl_or_rtl(self, time_s: float, position_m: np.ndarray) -> None:
+        """The failsafes' "Auto DO_LAND_START or RTL": the landing sequence when the mission has one, else RTL."""
+        if self.mode not in (Mode.AUTO_RTL, Mode.RTL) and self.set_mode(Mode.AUTO_RTL, time_s, position_m) is not None:
             self.set_mode(Mode.RTL, time_s, position_m)
 
     def _auto_refusal(self) -> Refusal | None:
@@ -541,7 +569,10 @@ class ModeLogic:
             and self.mode != Mode.LAND
         ):
             action = GCS_FAILSAFE_MODE[self.gcs_failsafe]
-            if self.mode != action:
+            if action == Mode.AUTO_RTL:
+                self._auto_rtl_or_rtl(time_s, position_m)
+                action = self.mode
+            elif self.mode != action:
                 self.set_mode(action, time_s, position_m)
             self._failsafe_active = True
             self.events.append(
@@ -575,7 +606,7 @@ class ModeLogic:
             self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s), time_s)
             self._climb_to_m = math.nan
             self.events.append(Event("Takeoff complete"))
-        if self.mode in (Mode.AUTO, Mode.RTL) and self._runner is not None:
+        if (self.mode in MISSION_MODES or self.mode == Mode.RTL) and self._runner is not None:
             update = self._runner.update(time_s, position_m, on_ground)
             self._target = update.target
             self.events.extend(update.events)

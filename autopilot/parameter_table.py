@@ -46,6 +46,9 @@ class ParameterDefinition:
     description: str
     #: Changing it while the vehicle is armed is refused (it rebuilds the controller).
     locked_when_armed: bool = False
+    #: A PARAM_SET is refused ("Param write denied"), as ArduPilot refuses its read-only parameters: it describes
+    #: the simulated vehicle and cannot be changed here (docs/sitl.md says why for each).
+    read_only: bool = False
 
 
 _SPEC = SEED_CONTROL
@@ -282,11 +285,12 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         "BATT_FS_LOW_ACT",
         0,
         0,
-        5,
+        7,
         True,
-        "battery low: 0 none, 1 LAND, 2 RTL, 3 and 4 RTL (no SmartRTL here), 5 LAND (never a terminate)",
+        "battery low: 0 none, 1 LAND, 2 RTL, 3 and 4 RTL (no SmartRTL here), 5 LAND (never a terminate), "
+        "6 AUTO_RTL (the mission's DO_LAND_START) or RTL, 7 BRAKE",
     ),
-    ParameterDefinition("BATT_FS_CRT_ACT", 0, 0, 5, True, "battery critical: as BATT_FS_LOW_ACT"),
+    ParameterDefinition("BATT_FS_CRT_ACT", 0, 0, 7, True, "battery critical: as BATT_FS_LOW_ACT"),
     ParameterDefinition(
         "FS_GCS_ENABLE",
         0,
@@ -294,8 +298,8 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         7,
         True,
         "ground-station link-loss failsafe (ArduPilot's values): "
-        "0 off, 1 RTL, 2 RTL, 3 RTL (no SmartRTL), 4 LAND (no SmartRTL), 5 LAND, 6 RTL (no "
-        "DO_LAND_START), 7 BRAKE",
+        "0 off, 1 RTL, 2 RTL, 3 RTL (no SmartRTL), 4 LAND (no SmartRTL), 5 LAND, 6 AUTO_RTL (the mission's "
+        "DO_LAND_START) or RTL, 7 BRAKE",
     ),
     ParameterDefinition(
         "FS_CRASH_CHECK",
@@ -399,6 +403,36 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         "armed on the ground without taking off for this long [s] -> disarm (0: never)",
     ),
     ParameterDefinition("SYSID_MYGCS", 255, 1, 255, True, "system id of the ground station whose heartbeat counts"),
+    # ArduPilot Copter's standard parameters that ground stations read (names, units and defaults ArduPilot's)
+    ParameterDefinition(
+        "SYSID_THISMAV", 1, 1, 255, True, "this vehicle's MAVLink system id; a change takes effect at the next start"
+    ),
+    ParameterDefinition(
+        "ARMING_CHECK",
+        1,
+        0,
+        1048575,
+        True,
+        "pre-arm checks (bitmask): 1 all, 8 GPS lock (here: the EKF aligned); 0 skips them (not the mandatory ones)",
+    ),
+    ParameterDefinition(
+        "LAND_ALT_LOW", 1000, 100, 10000, True, "NAV_LAND, RTL: LAND_SPEED below this [cm], above it WPNAV_SPEED_DN"
+    ),
+    ParameterDefinition("CIRCLE_RADIUS", 1000, 0, 200000, False, "NAV_LOITER_TURNS with no radius: this one [cm]"),
+    ParameterDefinition(
+        "CIRCLE_RATE", 20, -90, 90, False, "NAV_LOITER_TURNS: the turn rate [deg/s] (its size; the item's sign turns)"
+    ),
+    ParameterDefinition("FORMAT_VERSION", 120, 0, 65535, True, "parameter storage format (Copter's)", read_only=True),
+    ParameterDefinition("FRAME_CLASS", 1, 0, 20, True, "1 Quad: four rotors, each tilting", read_only=True),
+    ParameterDefinition("FRAME_TYPE", 0, 0, 20, True, "0 Plus: rotors on the body x and y axes", read_only=True),
+    ParameterDefinition(
+        "BATT_MONITOR", 4, 0, 30, True, "4 analog voltage and current: the simulated pack", read_only=True
+    ),
+    ParameterDefinition(
+        "WP_YAW_BEHAVIOR", 0, 0, 3, True, "0 never change yaw: AUTO keeps it (CONDITION_YAW, ROI)", read_only=True
+    ),
+    ParameterDefinition("RTL_ALT_FINAL", 0, 0, 1000, True, "0: RTL lands at home [cm]", read_only=True),
+    ParameterDefinition("FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: no RC receiver here", read_only=True),
 )
 BY_NAME: dict[str, ParameterDefinition] = {d.name: d for d in DEFINITIONS}
 
@@ -410,6 +444,20 @@ class ParameterError(ValueError):
 def default_values(definitions: tuple[ParameterDefinition, ...] = DEFINITIONS) -> dict[str, float]:
     """Every parameter of ``definitions`` at its default."""
     return {d.name: float(d.default) for d in definitions}
+
+
+def settable_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
+    """The value a PARAM_SET (or a ``--params`` line) gives the vehicle to fly: known name, finite and integral for
+    integer parameters (else :class:`ParameterError`); a value outside the range is constrained into it, as ArduPilot's
+    code constrains what it reads (ArduPilot stores and echoes what was sent, and so does the parameter store)."""
+    definition = (BY_NAME if table is None else table).get(name)
+    if definition is None:
+        raise ParameterError(f"unknown parameter {name!r}")
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    if definition.integer and float(value) != round(float(value)):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    return float(min(max(value, definition.minimum), definition.maximum))
 
 
 def check_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
@@ -510,6 +558,9 @@ def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: floa
         rtl_altitude_m=v["RTL_ALT"] / 100.0,
         rtl_speed_m_s=v["RTL_SPEED"] / 100.0,
         rtl_loiter_s=v["RTL_LOIT_TIME"] / 1000.0,
+        circle_radius_m=max(v["CIRCLE_RADIUS"] / 100.0, 0.1),
+        circle_rate_rad_s=max(math.radians(abs(v["CIRCLE_RATE"])), math.radians(1.0)),
+        land_alt_low_m=v["LAND_ALT_LOW"] / 100.0,
     )
     modes.disarm_delay_s = v["DISARM_DELAY"]
     modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))

@@ -16,6 +16,12 @@ length D is too short to reach it). Over the acceleration phase
     a(t) = A sin²(π t/T_a),  v(t) = ½A (t − T_a/(2π) sin(2π t/T_a)),  s(t) = ½A (t²/2 + (T_a/(2π))² (cos(2π t/T_a) − 1))
 
 with s(T_a) = V T_a / 2; the deceleration mirrors it. After the leg the reference holds the end point.
+
+ORBIT (a mission's NAV_LOITER_TURNS) flies the same profile in angle: θ(t) = θ₀ + σ s(t) around a centre at radius R,
+s going 0 → Θ (the turns' total angle) at an angular speed ω and angular acceleration A/R, σ = +1 counter-clockwise
+seen from above (the seed's X → Y) and −1 clockwise. Position c + R(cos θ, sin θ), velocity R σ ṡ (−sin θ, cos θ),
+acceleration R σ s̈ (−sin θ, cos θ) − R ṡ² (cos θ, sin θ); the yaw faces the centre, ψ = θ + π, ψ̇ = σ ṡ. After the
+last turn it holds where it ended.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ RECTILINEAR = 1
 CIRCLE = 2
 TARGET = 3  # a setpoint given at one instant, propagated with its own velocity and acceleration
 SEGMENT = 4  # a straight leg with a smooth trapezoid of speed (module docstring)
+ORBIT = 5  # turns around a centre with the same profile in angle (module docstring)
 REFERENCES: dict[str, int] = {"hover": HOVER, "rectilinear": RECTILINEAR, "circle": CIRCLE}
 
 RECTILINEAR_SPEED_M_S = 1.5  # per axis, eq. (19)
@@ -71,6 +78,28 @@ SEG_DIRECTION, SEG_LENGTH, SEG_SPEED = (
 SEG_ACCEL_TIME, SEG_CRUISE_TIME = SEGMENT_LAYOUT.accel_time.start, SEGMENT_LAYOUT.cruise_time.start
 SEG_PEAK_ACCEL = SEGMENT_LAYOUT.peak_accel.start
 SEGMENT_SIZE = SEGMENT_LAYOUT.size
+# Layout of Reference.segment for an ORBIT: the profile's five entries sit where a SEGMENT's do (the profile reads them
+# by the SEG_* indices), the angle's sense, the radius and the start angle where a SEGMENT has its direction.
+ORBIT_LAYOUT = Layout(
+    "orbit",
+    sense=1,  # +1 counter-clockwise seen from above, −1 clockwise
+    radius=1,  # [m]
+    start_angle=1,  # θ₀ [rad] from the seed's X axis
+    length=1,  # total angle Θ [rad]
+    speed=1,  # angular speed ω [rad/s]
+    accel_time=1,  # [s]
+    cruise_time=1,  # [s]
+    peak_accel=1,  # angular acceleration [rad/s²]
+)
+ORB_SENSE, ORB_RADIUS, ORB_START = (
+    ORBIT_LAYOUT.sense.start,
+    ORBIT_LAYOUT.radius.start,
+    ORBIT_LAYOUT.start_angle.start,
+)
+assert ORBIT_LAYOUT.size == SEGMENT_SIZE and all(
+    getattr(ORBIT_LAYOUT, name).start == getattr(SEGMENT_LAYOUT, name).start
+    for name in ("length", "speed", "accel_time", "cruise_time", "peak_accel")
+)
 
 
 class Reference(NamedTuple):
@@ -150,10 +179,47 @@ class Reference(NamedTuple):
         target[SETPOINT_YAW] = yaw_rad
         return cls(SEGMENT, start, target, float(time_s), segment=segment)
 
+    @classmethod
+    def orbit(
+        cls,
+        centre_m: np.ndarray,
+        radius_m: float,
+        start_angle_rad: float,
+        total_angle_rad: float,
+        counter_clockwise: bool,
+        time_s: float,
+        rate_rad_s: float,
+        accel_m_s2: float,
+    ) -> Reference:
+        """An ORBIT around ``centre_m`` [m] (its Z the altitude) at ``radius_m`` > 0 from ``start_angle_rad`` through
+        ``total_angle_rad`` ≥ 0, begun at ``time_s`` [s], at most ``rate_rad_s`` > 0 and ``accel_m_s2`` > 0 along the
+        circle."""
+        centre = np.array(centre_m, dtype=np.float64).reshape(3)
+        values = (radius_m, start_angle_rad, total_angle_rad, rate_rad_s, accel_m_s2)
+        if not (np.all(np.isfinite(centre)) and all(math.isfinite(v) for v in values)):
+            raise ValueError(f"an orbit needs finite values, got {centre}, {values}")
+        if radius_m <= 0.0 or total_angle_rad < 0.0 or rate_rad_s <= 0.0 or accel_m_s2 <= 0.0:
+            raise ValueError(f"an orbit needs radius, rate, acceleration > 0 and an angle ≥ 0, got {values}")
+        angular_accel = accel_m_s2 / radius_m
+        rate = min(rate_rad_s, math.sqrt(0.5 * total_angle_rad * angular_accel))
+        orbit = np.zeros(SEGMENT_SIZE)
+        orbit[ORB_SENSE] = 1.0 if counter_clockwise else -1.0
+        orbit[ORB_RADIUS], orbit[ORB_START] = radius_m, start_angle_rad
+        if rate > 0.0:
+            accel_time = 2.0 * rate / angular_accel
+            orbit[SEG_LENGTH], orbit[SEG_SPEED], orbit[SEG_ACCEL_TIME] = total_angle_rad, rate, accel_time
+            orbit[SEG_CRUISE_TIME] = max(0.0, (total_angle_rad - rate * accel_time) / rate)
+            orbit[SEG_PEAK_ACCEL] = angular_accel
+        target = np.zeros(SETPOINT_SIZE)
+        on_circle = np.array([math.cos(start_angle_rad), math.sin(start_angle_rad), 0.0])
+        target[SETPOINT_POSITION] = centre + radius_m * on_circle
+        target[SETPOINT_YAW] = start_angle_rad + math.pi
+        return cls(ORBIT, centre, target, float(time_s), segment=orbit)
+
     @property
     def duration_s(self) -> float:
-        """How long a SEGMENT takes [s] (0 for the other kinds)."""
-        if self.kind != SEGMENT:
+        """How long a SEGMENT or an ORBIT takes [s] (0 for the other kinds)."""
+        if self.kind not in (SEGMENT, ORBIT):
             return 0.0
         return 2.0 * float(self.segment[SEG_ACCEL_TIME]) + float(self.segment[SEG_CRUISE_TIME])
 
@@ -217,6 +283,23 @@ def reference_setpoint(reference: Reference, time_s: float, out: np.ndarray) -> 
             out[SETPOINT_VX + i] = u[SEG_DIRECTION + i] * speed
             out[SETPOINT_AX + i] = u[SEG_DIRECTION + i] * accel
         out[SETPOINT_YAW] = reference.target[SETPOINT_YAW]
+        return
+    if reference.kind == ORBIT:
+        turned, rate, angular_accel = _leg_profile(reference.segment, time_s - reference.target_time_s)
+        for i in range(SETPOINT_SIZE):
+            out[i] = 0.0
+        sense, radius = reference.segment[ORB_SENSE], reference.segment[ORB_RADIUS]
+        theta = reference.segment[ORB_START] + sense * turned
+        c, s = math.cos(theta), math.sin(theta)
+        out[SETPOINT_X] = reference.origin_m[0] + radius * c
+        out[SETPOINT_Y] = reference.origin_m[1] + radius * s
+        out[SETPOINT_Z] = reference.origin_m[2]
+        out[SETPOINT_VX] = -radius * sense * rate * s
+        out[SETPOINT_VY] = radius * sense * rate * c
+        out[SETPOINT_AX] = -radius * sense * angular_accel * s - radius * rate * rate * c
+        out[SETPOINT_AY] = radius * sense * angular_accel * c - radius * rate * rate * s
+        out[SETPOINT_YAW] = theta + math.pi
+        out[SETPOINT_YAW_RATE] = sense * rate
         return
     if reference.kind == TARGET:
         dt = max(0.0, time_s - reference.target_time_s)

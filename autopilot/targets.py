@@ -197,6 +197,24 @@ def leg(
     return Target(path.target.copy(), float(time_s), path=path)
 
 
+def orbit(
+    centre_m: np.ndarray,
+    radius_m: float,
+    start_angle_rad: float,
+    total_angle_rad: float,
+    counter_clockwise: bool,
+    time_s: float,
+    rate_rad_s: float,
+    accel_m_s2: float,
+) -> Target:
+    """Turns around ``centre_m`` (seed frame) at ``radius_m`` from ``start_angle_rad`` through ``total_angle_rad``,
+    begun at ``time_s``, facing the centre (:meth:`autopilot.references.Reference.orbit`); it holds the end after."""
+    path = Reference.orbit(
+        centre_m, radius_m, start_angle_rad, total_angle_rad, counter_clockwise, time_s, rate_rad_s, accel_m_s2
+    )
+    return Target(path.target.copy(), float(time_s), path=path)
+
+
 def with_yaw(target: Target, yaw_rad: float) -> Target:
     """``target`` turned to yaw ψ = ``yaw_rad`` [rad] (yaw rate zero); its position, velocity and acceleration as they
     were (CONDITION_YAW in GUIDED)."""

@@ -24,7 +24,13 @@ from sitl.argtypes import positive_float, udp_port
 from sitl.lifecycle import SignalDeadline, announce_first_compile
 from sitl.mavlink.link import MAX_UDP_PEERS, PEER_TIMEOUT_S, MavlinkLink, signing_key, stored_signing_key
 from sitl.mavlink.missions import MissionFileError, load_wpl
-from sitl.mavlink.params import ParameterStore, check_vehicle_value, load_params_file, vehicle_defaults
+from sitl.mavlink.params import (
+    ParameterStore,
+    check_vehicle_value,
+    load_params_file,
+    settable_vehicle_value,
+    vehicle_defaults,
+)
 from sitl.mavlink.process import VehicleProcess
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
 from sitl.mavlink.view import Home
@@ -173,8 +179,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
     if not 0 <= args.instance <= 100:
         print("sitl-tiltrotor: error: --instance must be in 0..100", file=sys.stderr)
         return 2
-    sysid = args.sysid if args.sysid is not None else args.instance + 1
-    if not 1 <= sysid <= 255:
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
         print("sitl-tiltrotor: error: --sysid must be in 1..255", file=sys.stderr)
         return 2
     try:
@@ -187,11 +192,18 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
     try:
         if args.params is not None:
             stored = load_params_file(args.params)  # what ground stations set before: it stays set
-            values.update(stored)
+            values.update({name: settable_vehicle_value(name, value) for name, value in stored.items()})
     except ValueError as error:
         print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
         return 2
     values.update(dict(args.param))
+    # SYSID_THISMAV: --sysid sets it and stores it (as sim_vehicle.py's --sysid does), else the one in force from
+    # --param or the --params file, else instance + 1
+    if args.sysid is not None:
+        stored["SYSID_THISMAV"] = values["SYSID_THISMAV"] = float(args.sysid)
+    elif "SYSID_THISMAV" not in stored and "SYSID_THISMAV" not in dict(args.param):
+        values["SYSID_THISMAV"] = float(args.instance + 1)
+    sysid = int(values["SYSID_THISMAV"])
     mission: tuple = ()
     if args.mission is not None and args.mission.exists():
         try:

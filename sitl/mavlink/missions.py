@@ -71,9 +71,7 @@ NOT_ACTED_ON = frozenset(
         M.MAV_CMD_VIDEO_STOP_CAPTURE,
         M.MAV_CMD_SET_CAMERA_ZOOM,
         M.MAV_CMD_SET_CAMERA_FOCUS,
-        M.MAV_CMD_DO_LAND_START,
-        M.MAV_CMD_CONDITION_DELAY,
-        M.MAV_CMD_CONDITION_DISTANCE,
+        M.MAV_CMD_NAV_PAYLOAD_PLACE,
     }
 )
 #: Commands each mission type accepts (the mission executor flies the MISSION ones; see docs/sitl.md).
@@ -84,6 +82,7 @@ COMMANDS = {
             M.MAV_CMD_NAV_SPLINE_WAYPOINT,
             M.MAV_CMD_NAV_LOITER_UNLIM,
             M.MAV_CMD_NAV_LOITER_TIME,
+            M.MAV_CMD_NAV_LOITER_TURNS,
             M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
             M.MAV_CMD_NAV_LAND,
             M.MAV_CMD_NAV_TAKEOFF,
@@ -94,6 +93,9 @@ COMMANDS = {
             M.MAV_CMD_DO_SET_ROI_LOCATION,
             M.MAV_CMD_DO_SET_ROI,
             M.MAV_CMD_DO_SET_ROI_NONE,
+            M.MAV_CMD_DO_LAND_START,
+            M.MAV_CMD_CONDITION_DELAY,
+            M.MAV_CMD_CONDITION_DISTANCE,
         }
     )
     | NOT_ACTED_ON,
@@ -117,8 +119,10 @@ POSITIONED = frozenset(
         M.MAV_CMD_DO_SET_ROI,
         M.MAV_CMD_NAV_LOITER_UNLIM,
         M.MAV_CMD_NAV_LOITER_TIME,
+        M.MAV_CMD_NAV_LOITER_TURNS,
         M.MAV_CMD_NAV_LAND,
         M.MAV_CMD_NAV_TAKEOFF,
+        M.MAV_CMD_DO_LAND_START,
         M.MAV_CMD_NAV_FENCE_RETURN_POINT,
         M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
         M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
@@ -127,6 +131,8 @@ POSITIONED = frozenset(
         M.MAV_CMD_NAV_RALLY_POINT,
     }
 )
+#: Positioned commands that may also come without a position, in a MISSION frame (QGroundControl's DO_LAND_START).
+LOCATION_OPTIONAL = frozenset({M.MAV_CMD_DO_LAND_START})
 _INVALID_PARAM = (
     M.MAV_MISSION_INVALID_PARAM1,
     M.MAV_MISSION_INVALID_PARAM2,
@@ -154,11 +160,18 @@ class MissionItem:
     mission_type: int = M.MAV_MISSION_TYPE_MISSION
 
 
+def _located(item: MissionItem) -> bool:
+    """Whether ``item``'s x, y, z are a position."""
+    if item.command in LOCATION_OPTIONAL and item.frame not in GLOBAL_FRAMES:
+        return False
+    return item.command in POSITIONED
+
+
 def check_item(item: MissionItem) -> int:
     """MAV_MISSION_ACCEPTED, or the result that names what is wrong with ``item`` (frame, command, a parameter)."""
     if item.command not in COMMANDS.get(item.mission_type, ()):
         return M.MAV_MISSION_UNSUPPORTED
-    positioned = item.command in POSITIONED
+    positioned = _located(item)
     if item.frame not in (GLOBAL_FRAMES if positioned else MISSION_FRAMES):
         return M.MAV_MISSION_UNSUPPORTED_FRAME
     for index, value in enumerate((item.param1, item.param2, item.param3, item.param4)):
@@ -472,7 +485,7 @@ def mission_steps(
     steps = []
     for item in items[1:]:
         north = east = up = math.nan
-        if item.command in POSITIONED:
+        if _located(item):
             if item.x != 0 or item.y != 0:
                 north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
             if item.z != 0.0:

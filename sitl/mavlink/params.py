@@ -14,7 +14,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.parameter_table import DEFINITIONS as AUTOPILOT_DEFINITIONS
-from autopilot.parameter_table import ParameterError, check_value, default_values
+from autopilot.parameter_table import ParameterError, check_value, default_values, settable_value
 from sitl.world.sim_parameters import SIM_DEFINITIONS
 
 M = mavlink2
@@ -30,8 +30,20 @@ def vehicle_defaults() -> dict[str, float]:
 
 
 def check_vehicle_value(name: str, value: float) -> float:
-    """A value checked against the vehicle's table (raises :class:`ParameterError` naming the reason)."""
+    """A value checked against the vehicle's table, range included (a ``--param`` flag); raises
+    :class:`ParameterError` naming the reason."""
+    if name in BY_NAME and BY_NAME[name].read_only:
+        raise ParameterError(f"{name} is read-only (it describes the simulated vehicle)")
     return check_value(name, value, BY_NAME)
+
+
+def settable_vehicle_value(name: str, value: float) -> float:
+    """What the vehicle flies for a PARAM_SET or a ``--params`` line of ``value``: constrained into the range
+    (:func:`autopilot.parameter_table.settable_value`); raises :class:`ParameterError` for an unknown or read-only
+    name ("Param write denied", ArduPilot's words), a value that is not finite, or a fraction for an integer."""
+    if name in BY_NAME and BY_NAME[name].read_only:
+        raise ParameterError(f"Param write denied ({name}): read-only")
+    return settable_value(name, value, BY_NAME)
 
 
 def param_name(raw: bytes | str) -> str:
@@ -41,8 +53,10 @@ def param_name(raw: bytes | str) -> str:
 
 
 def load_params_file(path: Path) -> dict[str, float]:
-    """Values from a "NAME VALUE" file (``#`` comments; commas allowed). A missing file gives {}; a bad line raises
-    ``ValueError`` naming the file and line, a bad name or value :class:`ParameterError`."""
+    """Values from a "NAME VALUE" file (``#`` comments; commas allowed), as they were set (a value outside its range
+    is kept: the vehicle flies it constrained, :func:`settable_vehicle_value`); read-only parameters (a MAVProxy
+    ``param save`` lists them) are skipped. A missing file gives {}; a bad line raises ``ValueError`` naming the file
+    and line, a bad name or value :class:`ParameterError`."""
     values: dict[str, float] = {}
     if not path.exists():
         return values
@@ -53,8 +67,12 @@ def load_params_file(path: Path) -> dict[str, float]:
         parts = line.replace(",", " ").split()
         if len(parts) != 2:
             raise ValueError(f"{path}:{number}: expected 'NAME VALUE'")
+        if parts[0] in BY_NAME and BY_NAME[parts[0]].read_only:
+            continue
         try:
-            values[parts[0]] = check_vehicle_value(parts[0], float(parts[1]))
+            value = float(parts[1])
+            settable_vehicle_value(parts[0], value)
+            values[parts[0]] = value
         except ValueError as error:
             raise ValueError(f"{path}:{number}: {error}") from None
     return values
@@ -77,12 +95,12 @@ class ParameterStore:
         return self.values[name]
 
     def param_value(self, index: int) -> mavlink2.MAVLink_param_value_message:
-        """PARAM_VALUE of parameter ``index``."""
+        """PARAM_VALUE of parameter ``index``: the value as it was set (ArduPilot's answer, also for a value outside
+        the range, which the vehicle flies constrained)."""
         definition = DEFINITIONS[index]
         kind = M.MAV_PARAM_TYPE_INT32 if definition.integer else M.MAV_PARAM_TYPE_REAL32
-        return M.MAVLink_param_value_message(
-            definition.name.encode(), float(self.values[definition.name]), kind, len(DEFINITIONS), index
-        )
+        value = self.stored.get(definition.name, self.values[definition.name])
+        return M.MAVLink_param_value_message(definition.name.encode(), float(value), kind, len(DEFINITIONS), index)
 
     def index_of(self, name: str, index: int = -1) -> int | None:
         """The table index of a PARAM_REQUEST_READ (by index when ≥ 0, else by name); None when unknown."""
@@ -91,17 +109,19 @@ class ParameterStore:
         return index if 0 <= index < len(DEFINITIONS) else None
 
     def candidate(self, name: str, value: float) -> tuple[dict[str, float], float]:
-        """The values with ``name`` set to ``value`` (checked); raises :class:`ParameterError` naming the reason."""
+        """The values with ``name`` at what the vehicle flies for ``value`` (constrained into its range), and that
+        value; raises :class:`ParameterError` naming the reason it cannot be set at all."""
         if name not in BY_NAME:
             raise ParameterError(f"unknown parameter {name!r}")
-        value = check_vehicle_value(name, value)
-        return {**self.values, name: value}, value
+        used = settable_vehicle_value(name, value)
+        return {**self.values, name: used}, used
 
-    def commit(self, values: dict[str, float], name: str) -> None:
-        """Take ``values``, in which a ground station set ``name``, and save what has been set (atomically and
-        durably: write, flush to the disk, rename), in the table's order."""
+    def commit(self, values: dict[str, float], name: str, sent: float | None = None) -> None:
+        """Take ``values``, in which a ground station set ``name`` (to ``sent``, when it differs from the value
+        flown), and save what has been set (atomically and durably: write, flush to the disk, rename), in the
+        table's order."""
         self.values = dict(values)
-        self.stored[name] = self.values[name]
+        self.stored[name] = self.values[name] if sent is None else float(sent)
         if self.path is None:
             return
         lines = [f"{d.name} {self.stored[d.name]:.9g}\n" for d in DEFINITIONS if d.name in self.stored]

@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot import frames
 from autopilot.events import RefusalKind
 from autopilot.gaits import GaitError
-from autopilot.modes import Command, FlightCheck, Mode, ModeLogic, Motors
+from autopilot.modes import MISSION_MODES, Command, FlightCheck, Mode, ModeLogic, Motors
 from autopilot.navigation import NAV, NAV_R22, NAV_VELOCITY
 from autopilot.parameter_table import (
     ParameterError,
@@ -74,6 +74,10 @@ _MISSION_NAMES = {
     M.MAV_MISSION_TYPE_FENCE: "Fence",
     M.MAV_MISSION_TYPE_RALLY: "Rally",
 }
+
+
+ARMING_CHECK_ALL = 1  # ARMING_CHECK's bits (ArduPilot's AP_Arming::ArmingChecks)
+ARMING_CHECK_GPS = 8
 
 
 class VehicleProcess:
@@ -202,7 +206,9 @@ class VehicleProcess:
         self.vehicle.idle_speed_rad_s = self.parameters["IDLE_SPEED"]
 
     def prearm_failures(self) -> list[str]:
-        """Reasons the vehicle may not arm (empty: it may). The gait check is cached until the configuration changes."""
+        """Reasons the vehicle may not arm (empty: it may). The gait check is cached until the configuration changes.
+        ARMING_CHECK's bits 1 (all) and 8 (GPS lock) ask for the EKF's alignment; the controller's (a vehicle without
+        a valid controller cannot fly), the state's and the fence's are mandatory, as ArduPilot's mandatory checks."""
         if self._prearm_cache is None:
             cached = []
             if self.configuration_error:
@@ -213,7 +219,7 @@ class VehicleProcess:
         failures = list(self._prearm_cache)
         if not math.isfinite(self.vehicle.state.sum()):  # one reduction: a NaN or inf anywhere makes the sum so
             failures.append("state not finite")
-        if not self.health.aligned:
+        if int(self.parameters["ARMING_CHECK"]) & (ARMING_CHECK_ALL | ARMING_CHECK_GPS) and not self.health.aligned:
             failures.append("EKF not aligned")
         failures += self.modes.fence_failures(self.position_m())
         return failures
@@ -231,6 +237,7 @@ class VehicleProcess:
 
     def set_parameter(self, name: str, value: float) -> str | None:
         """Set a parameter; None or the reason it was refused (the old value is kept)."""
+        sent = value
         try:
             candidate, value = self.parameters.candidate(name, value)
         except ParameterError as error:
@@ -246,7 +253,13 @@ class VehicleProcess:
             self.vehicle.configure(configuration)
             self.configuration_error = None
             self._prearm_cache = None
-        self.parameters.commit(candidate, name)
+        self.parameters.commit(candidate, name, sent)
+        if value != sent:  # ArduPilot stores what was sent and constrains what it flies
+            definition = BY_NAME[name]
+            self.statustext(
+                f"{name} {sent:g} is outside {definition.minimum:g}..{definition.maximum:g}: flying {value:g}",
+                M.MAV_SEVERITY_WARNING,
+            )
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
             self.battery.model = battery_model(candidate)
             self.vehicle.set_world(world_from_sim_values(self.world, candidate, self.home.lat_deg))
@@ -360,7 +373,7 @@ class VehicleProcess:
             self._flight_check(nav) if self.modes.flying else None,
         )
         self.announce_events()
-        if self.modes.mode == Mode.AUTO:
+        if self.modes.mode in MISSION_MODES:
             self.mission_current = self.modes.mission_current
         for seq in self.modes.reached:
             self.link.send(M.MAVLink_mission_item_reached_message(seq))
@@ -408,7 +421,7 @@ class VehicleProcess:
             mission = MissionView(
                 self.mission_current,
                 self.missions[M.MAV_MISSION_TYPE_MISSION].count,
-                modes.mode == Mode.AUTO and modes.flying,
+                modes.mode in MISSION_MODES and modes.flying,
                 modes.mission_finished,
             )
             self._view = vehicle_view(

@@ -10,9 +10,15 @@ import pytest
 
 from autopilot.events import Severity, not_now, texts
 from autopilot.mission import MissionRunner, MissionStep, NavCommand, WaypointSettings
-from autopilot.modes import Mode, ModeLogic, Motors
+from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.references import Reference
-from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
+from autopilot.setpoint import (
+    SETPOINT_ACCELERATION,
+    SETPOINT_POSITION,
+    SETPOINT_VELOCITY,
+    SETPOINT_YAW,
+    SETPOINT_YAW_RATE,
+)
 from autopilot.targets import hold
 
 N = math.nan
@@ -200,8 +206,9 @@ def test_rtl_announces_no_mission_item() -> None:
 @pytest.mark.parametrize("restart", [False, True], ids=["MIS_RESTART=0", "MIS_RESTART=1"])
 def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(restart: bool) -> None:
     """LOITER while AUTO flies item 3 of the square, then AUTO again: with MIS_RESTART 0 (ArduPilot's default) it
-    flies item 3 again and goes on, without flying items 1 and 2 again; with 1 it starts over from item 1. With a
-    list uploaded outside AUTO it starts from the list's first item either way."""
+    flies item 3 again and goes on, without flying items 1 and 2 again; with 1 it starts over from item 1. A list
+    uploaded outside AUTO keeps the index, as AP_Mission does: AUTO resumes at the same sequence number of the new
+    list, or at its first item when the list is shorter."""
     logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=SQUARE, mission_restart=restart)
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
     assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
@@ -221,7 +228,11 @@ def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(resta
         assert t < 400.0 and logic.armed
     assert logic.reached == expected_first
     assert logic.set_mode(Mode.LOITER, t, position) is None
-    logic.mission_changed(SQUARE)  # a new list uploaded outside AUTO: from its first item
+    left = logic._resume_seq
+    logic.mission_changed(SQUARE)  # a new list as long: AUTO resumes at the same item
+    assert logic.set_mode(Mode.AUTO, t, position) is None and logic.mission_current == (1 if restart else left)
+    assert logic.set_mode(Mode.LOITER, t, position) is None
+    logic.mission_changed(SQUARE[:2])  # shorter than where it was: from its first item
     assert logic.set_mode(Mode.AUTO, t, position) is None and logic.mission_current == 1
 
 
@@ -255,3 +266,129 @@ def test_nav_delay_spline_waypoints_roi_and_items_not_acted_on() -> None:
     # the hold at the spline waypoint aims from (40, 0): 135°; after DO_SET_ROI_NONE the next leg keeps that yaw
     next_leg = (position[:, 1] > 1.0) & (position[:, 1] < 19.0) & (times < 35.0)  # the first pass
     assert np.any(next_leg) and np.allclose(setpoints[next_leg, SETPOINT_YAW], 3 * math.pi / 4)
+
+
+def test_a_list_uploaded_while_auto_flies_completes_the_item_flown_then_goes_on_from_the_next_index() -> None:
+    """AP_Mission keeps its command index: mission A (north) flies item 3 when B (east) replaces it; item 3 of A is
+    completed where A put it, then B's items from 4 on are flown (not A's, and not B's 1–3)."""
+    north = tuple(MissionStep(i, NavCommand.WAYPOINT, (20.0 * i, 0.0, 10.0)) for i in range(2, 6))
+    east = tuple(MissionStep(i, NavCommand.WAYPOINT, (0.0, -20.0 * i, 10.0)) for i in range(2, 6))
+    takeoff = (MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),)
+    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=takeoff + north)
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
+    t, position = 0.0, np.zeros(3)
+    while logic.mission_current != 3:
+        t, position = _follow(logic, t, t + STEP_S, position)
+        assert t < 200.0
+    logic.mission_changed(takeoff + east + (MissionStep(6, NavCommand.LAND),))
+    reached_at: dict[int, np.ndarray] = {}
+    while logic.armed and t < 400.0:
+        before = len(logic.reached)
+        t, position = _follow(logic, t, t + STEP_S, position)
+        for seq in logic.reached[before:]:
+            reached_at[seq] = position.copy()
+    assert logic.reached[-4:] == [3, 4, 5, 6]
+    np.testing.assert_allclose(reached_at[3][:2], [60.0, 0.0], atol=SETTINGS.radius_m)  # A's item 3
+    np.testing.assert_allclose(reached_at[4][:2], [0.0, -80.0], atol=SETTINGS.radius_m)  # then B's 4 and 5
+    np.testing.assert_allclose(reached_at[5][:2], [0.0, -100.0], atol=SETTINGS.radius_m)
+    assert not logic.armed and position[2] == pytest.approx(0.0, abs=0.05)  # B's landing
+
+
+def _yaw_changes(times: np.ndarray, setpoints: np.ndarray) -> np.ndarray:
+    return times[1:][np.abs(np.diff(setpoints[:, SETPOINT_YAW])) > 1e-6]
+
+
+def test_condition_delay_and_distance_gate_the_do_commands_after_them_while_the_next_item_flies() -> None:
+    """As AP_Mission: the DO commands after a navigation item run while the next one flies. CONDITION_DELAY 3 s holds
+    the CONDITION_YAW after it until 3 s into the next leg; CONDITION_DISTANCE 10 m until the vehicle is within 10 m of
+    that leg's end; a condition not met when its item completes drops the commands after it."""
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.CONDITION_DELAY, param1=3.0),
+        MissionStep(3, NavCommand.CONDITION_YAW, param1=90.0),
+        MissionStep(4, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),  # 40 m: 10.5 s
+        MissionStep(5, NavCommand.CONDITION_DISTANCE, param1=10.0),
+        MissionStep(6, NavCommand.CONDITION_YAW, param1=180.0),
+        MissionStep(7, NavCommand.WAYPOINT, (40.0, 40.0, 10.0)),
+        MissionStep(8, NavCommand.CONDITION_DELAY, param1=60.0),
+        MissionStep(9, NavCommand.CONDITION_YAW, param1=270.0),  # never: item 10 completes first
+        MissionStep(10, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
+    )
+    times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), until_s=120.0)
+    assert reached == [1, 4, 7, 10] and "Mission complete" in events
+    position = setpoints[:, SETPOINT_POSITION]
+    leg_start = times[np.argmax(position[:, 0] > 1e-9)] - STEP_S  # the takeoff complete, the first leg begins
+    changes = _yaw_changes(times, setpoints)
+    assert len(changes) == 2  # the 270° never came
+    assert changes[0] - leg_start == pytest.approx(3.0, abs=2 * STEP_S)
+    assert setpoints[times >= changes[0], SETPOINT_YAW][0] == pytest.approx(-math.pi / 2)
+    at_second = np.argmax(times >= changes[1])
+    distance = np.linalg.norm(position[at_second - 1] - [40.0, 40.0, 10.0])
+    assert 9.5 <= distance < 10.0  # within 10 m of item 7's point, not before
+    assert setpoints[at_second, SETPOINT_YAW] == pytest.approx(-math.pi)
+
+
+def test_loiter_turns_circles_its_point_the_given_turns_facing_the_centre() -> None:
+    """NAV_LOITER_TURNS: a leg to the nearest point of the circle, param1 turns at the CIRCLE_RATE (lowered to keep
+    R ω² within WPNAV_ACCEL), clockwise seen from above for a positive radius (counter-clockwise negative), the yaw
+    facing the centre, then the next item."""
+    for radius, sense in ((8.0, -1.0), (-8.0, 1.0)):
+        steps = (
+            MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+            MissionStep(2, NavCommand.LOITER_TURNS, (20.0, 0.0, 10.0), param1=2.0, param3=radius),
+            MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+        )
+        _, setpoints, reached, _ = _fly(MissionRunner(steps, SETTINGS), until_s=300.0)
+        assert reached == [1, 2, 3]
+        offset = setpoints[:, SETPOINT_POSITION] - [20.0, 0.0, 10.0]
+        on_circle = np.abs(np.hypot(offset[:, 0], offset[:, 1]) - 8.0) < 1e-6
+        angle = np.unwrap(np.arctan2(offset[on_circle, 1], offset[on_circle, 0]))
+        assert sense * (angle[-1] - angle[0]) == pytest.approx(4.0 * math.pi, abs=1e-3)  # two turns, that way
+        rate = np.abs(setpoints[on_circle, SETPOINT_YAW_RATE])
+        expected = min(SETTINGS_CIRCLE_RATE, math.sqrt(SETTINGS.accel_m_s2 / 8.0))
+        assert rate.max() == pytest.approx(expected, rel=1e-6)
+        facing = np.arctan2(-offset[on_circle, 1], -offset[on_circle, 0])
+        yaw = setpoints[on_circle, SETPOINT_YAW]
+        assert np.allclose(np.cos(yaw - facing), 1.0, atol=1e-9)
+        acceleration = np.linalg.norm(setpoints[on_circle][:, SETPOINT_ACCELERATION], axis=1)
+        assert acceleration.max() <= SETTINGS.accel_m_s2 * 1.5  # centripetal and tangential together
+
+
+SETTINGS_CIRCLE_RATE = WaypointSettings().circle_rate_rad_s
+
+
+def test_auto_rtl_flies_the_landing_sequence_from_the_nearest_do_land_start_and_the_gcs_failsafe_uses_it() -> None:
+    """Mode AUTO_RTL (27) jumps to the DO_LAND_START nearest the vehicle and flies on from there to its landing
+    ("Landing sequence start"); without one it is refused with ArduPilot's words. FS_GCS_ENABLE 6 (Auto DO_LAND_START
+    or RTL) takes AUTO_RTL when the mission has a landing sequence."""
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.WAYPOINT, (60.0, 0.0, 10.0)),
+        MissionStep(3, NavCommand.DO_LAND_START, (0.0, 0.0, 0.0)),
+        MissionStep(4, NavCommand.WAYPOINT, (0.0, 5.0, 10.0)),
+        MissionStep(5, NavCommand.LAND, (0.0, 5.0, 0.0)),
+        MissionStep(6, NavCommand.DO_LAND_START, (60.0, 0.0, 0.0)),
+        MissionStep(7, NavCommand.WAYPOINT, (60.0, 5.0, 10.0)),
+        MissionStep(8, NavCommand.LAND, (60.0, 5.0, 0.0)),
+    )
+    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=SQUARE)
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
+    t, position = _follow(logic, 0.0, 15.0, np.zeros(3))
+    refusal = logic.set_mode(Mode.AUTO_RTL, t, position)
+    assert refusal is not None and refusal.text == "Mode change to AUTO RTL failed: No landing sequence found"
+    logic.mission_changed(steps)
+    assert logic.goto(np.array([50.0, 0.0, 10.0]), t) is None
+    t, position = _follow(logic, t, t + 30.0, position)
+    assert logic.set_mode(Mode.AUTO_RTL, t, position) is None and logic.mode == Mode.AUTO_RTL
+    assert "Landing sequence start" in texts(logic.events) and logic.mission_current == 7
+    t, position = _follow(logic, t, t + 200.0, position)
+    assert not logic.armed and logic.reached[-2:] == [7, 8]
+    np.testing.assert_allclose(position, [60.0, 5.0, 0.0], atol=0.05)
+
+    failsafe = ModeLogic(gcs_failsafe=GcsFailsafe.AUTO_DO_LAND_START_OR_RTL, waypoints=SETTINGS, mission=steps)
+    assert failsafe.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and failsafe.arm(0.0, []) is None
+    assert failsafe.takeoff(10.0, 0.0, np.zeros(3)) is None
+    failsafe.update(5.0, np.array([0.0, 0.0, 5.0]), False, gcs_silent_s=10.0)
+    assert failsafe.mode == Mode.AUTO_RTL and failsafe.mission_current == 4  # the start nearer home

@@ -346,3 +346,65 @@ def test_loiter_then_auto_resumes_the_mission_at_the_item_it_left(tmp_path: Path
         assert reached == [3, 4, 5]
     finally:
         assert sitl.stop() == 0
+
+
+def _line_wpl(points_ne_m: list[tuple[float, float]], altitude_m: float = 10.0) -> str:
+    """Home, NAV_TAKEOFF, a waypoint at each point (north, east of home) and NAV_LAND at the last one."""
+    lines = [
+        "QGC WPL 110",
+        f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
+        f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1",
+    ]
+    for seq, (north, east) in enumerate(points_ne_m, start=2):
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
+        lines.append(f"{seq}\t0\t3\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t{altitude_m:.6f}\t1")
+    lat, lon = frames.global_from_local(HOME[0], HOME[1], *points_ne_m[-1])
+    lines.append(f"{len(points_ne_m) + 2}\t0\t3\t21\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t0\t1")
+    return "\n".join(lines) + "\n"
+
+
+def test_a_mission_uploaded_while_auto_flies_is_flown_from_the_next_index(tmp_path: Path) -> None:
+    """Mission A (north) flies item 3 when mission B (east) is uploaded: ACCEPTED, and the download returns B; item 3
+    is completed where A put it (AP_Mission keeps the command being flown), then B's item 4 is flown and B's landing
+    (item 5), not A's: the plan the ground station shows is the one the vehicle flies."""
+    loaders = []
+    for name, points in (
+        ("north", [(15.0, 0.0), (30.0, 0.0), (45.0, 0.0)]),
+        ("east", [(0, 15.0), (0, 30.0), (0, 45.0)]),
+    ):
+        path = tmp_path / f"{name}.waypoints"
+        path.write_text(_line_wpl(points))
+        loader = mavwp.MAVWPLoader()
+        assert loader.load(str(path)) == 6
+        loaders.append(loader)
+    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    try:
+        assert _upload_wpl(sitl, loaders[0]) == MAV.MAV_MISSION_ACCEPTED
+        for name, value in (("WPNAV_SPEED", 500), ("LAND_SPEED", 100)):
+            assert sitl.set_param(name, value).param_value == value
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_ACCEPTED
+        sitl.wait("MISSION_CURRENT", lambda m: m.seq == 3, timeout=120)
+        assert _upload_wpl(sitl, loaders[1]) == MAV.MAV_MISSION_ACCEPTED  # in flight
+        where: dict[int, tuple[float, float]] = {}
+        position = (0.0, 0.0)
+        while 5 not in where:
+            message = sitl.wait(["LOCAL_POSITION_NED", "MISSION_ITEM_REACHED"], timeout=120)
+            if message.get_type() == "LOCAL_POSITION_NED":
+                position = (message.x, message.y)
+            else:
+                where[message.seq] = position
+        sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        landed = sitl.wait("LOCAL_POSITION_NED")
+        print(f"reached at (north, east) [m]: {where}; landed at ({landed.x:.2f}, {landed.y:.2f})")
+        assert math.dist(where[3], (30.0, 0.0)) < 3.0  # A's item 3
+        assert math.dist(where[4], (0.0, 45.0)) < 3.0  # B's item 4
+        assert math.dist((landed.x, landed.y), (0.0, 45.0)) < 1.0  # B's landing (item 5)
+        sitl.link.mav.mission_request_list_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
+        assert sitl.wait("MISSION_COUNT").count == 6
+        sitl.link.mav.mission_request_int_send(1, 0, 4, MAV.MAV_MISSION_TYPE_MISSION)
+        item = sitl.wait("MISSION_ITEM_INT", lambda m: m.seq == 4)
+        assert abs(item.x * 1e-7 - loaders[1].wp(4).x) < 1e-6 and abs(item.y * 1e-7 - loaders[1].wp(4).y) < 1e-6
+    finally:
+        assert sitl.stop() == 0

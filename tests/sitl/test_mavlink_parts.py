@@ -154,9 +154,9 @@ def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path:
     store = ParameterStore(vehicle_defaults(), path)
     for name, value, reason in [
         ("NOPE", 1.0, "unknown parameter"),
-        ("LAND_SPEED", 999.0, "must be in"),
         ("GAIT_TYPE", 1.5, "must be an integer"),
         ("GAIT_PERIOD", math.nan, "finite"),
+        ("FRAME_CLASS", 2.0, r"Param write denied \(FRAME_CLASS\)"),
     ]:
         with pytest.raises(ParameterError, match=reason):
             store.candidate(name, value)
@@ -169,6 +169,13 @@ def test_parameter_store_refuses_without_changing_and_saves_atomically(tmp_path:
     assert message.param_id == "LAND_SPEED" and message.param_value == pytest.approx(80)
     assert message.param_count == len(DEFINITIONS)
     assert store.index_of("NOPE") is None and store.index_of("", len(DEFINITIONS)) is None
+    # out of range: stored and echoed as sent (ArduPilot's answer), flown constrained into the range
+    candidate, used = store.candidate("LAND_SPEED", 999.0)
+    assert used == 200.0 and candidate["LAND_SPEED"] == 200.0
+    store.commit(candidate, "LAND_SPEED", 999.0)
+    assert store["LAND_SPEED"] == 200.0 and path.read_text() == "LAND_SPEED 999\n"
+    assert _roundtrip(store.param_value(store.index_of("LAND_SPEED"))).param_value == pytest.approx(999.0)
+    assert load_params_file(path) == {"LAND_SPEED": 999.0}
     assert param_name(b"GAIT_TYPE\x00\x00\x00") == "GAIT_TYPE"
 
 
@@ -177,9 +184,12 @@ def test_a_bad_params_file_is_named_by_file_and_line(tmp_path: Path) -> None:
     path.write_text("# comment\nLAND_SPEED 70\nGAIT_PERIOD 1 2\n")
     with pytest.raises(ValueError, match=r"bad.parm:3: expected 'NAME VALUE'"):
         load_params_file(path)
-    path.write_text("LAND_SPEED 700\n")
-    with pytest.raises(ValueError, match=r"bad.parm:1: LAND_SPEED must be in"):
+    path.write_text("LAND_SPEED 70\nGAIT_TYPE 1.5\n")
+    with pytest.raises(ValueError, match=r"bad.parm:2: GAIT_TYPE must be an integer"):
         load_params_file(path)
+    # out of range is kept as set (the vehicle flies it constrained); read-only lines of a `param save` are skipped
+    path.write_text("LAND_SPEED 700\nFRAME_CLASS 1\n")
+    assert load_params_file(path) == {"LAND_SPEED": 700.0}
 
 
 def _ftp(opcode: int, seq: int = 41) -> tuple[int, int, int, int, bytes]:
