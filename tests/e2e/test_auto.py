@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -406,5 +408,42 @@ def test_a_mission_uploaded_while_auto_flies_is_flown_from_the_next_index(tmp_pa
         sitl.link.mav.mission_request_int_send(1, 0, 4, MAV.MAV_MISSION_TYPE_MISSION)
         item = sitl.wait("MISSION_ITEM_INT", lambda m: m.seq == 4)
         assert abs(item.x * 1e-7 - loaders[1].wp(4).x) < 1e-6 and abs(item.y * 1e-7 - loaders[1].wp(4).y) < 1e-6
+    finally:
+        assert sitl.stop() == 0
+
+
+def test_a_qgroundcontrol_survey_converted_by_gcs_plan_loads_with_mission_and_flies(tmp_path: Path) -> None:
+    """docs/examples/survey.plan (a QGroundControl survey: takeoff, camera trigger distance, four transects, trigger
+    off, RTL) converted by `gcs-plan` loads with `--mission` and flies: every transect waypoint is reached in order
+    within WPNAV_RADIUS, each camera item is skipped with one STATUSTEXT, and RTL lands at home."""
+    survey = tmp_path / "survey.waypoints"
+    plan = Path(__file__).resolve().parents[2] / "docs" / "examples" / "survey.plan"
+    assert subprocess.run([sys.executable, "-m", "gcs_scripts.plan", str(plan), "--out", str(survey)]).returncode == 0
+    loader = mavwp.MAVWPLoader()
+    assert loader.load(str(survey)) == 13
+    sitl = start_sitl(tmp_path, "--nav", "truth", "--mission", str(survey), "--param", "LAND_SPEED=100", speedup=20.0)
+    try:
+        sitl.link.mav.mission_request_list_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
+        assert sitl.wait("MISSION_COUNT").count == 13
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_MISSION_START, 0, 0).result == MAV.MAV_RESULT_ACCEPTED
+        reached, position, closest = [], (0.0, 0.0, 0.0), {}
+        while 12 not in reached:
+            message = sitl.wait(["LOCAL_POSITION_NED", "MISSION_ITEM_REACHED"], timeout=120)
+            if message.get_type() == "LOCAL_POSITION_NED":
+                position = (message.x, message.y, message.z)
+            else:
+                reached.append(message.seq)
+                closest[message.seq] = position
+        assert reached == [1, *range(3, 11), 12]
+        for seq in range(3, 11):
+            north, east = frames.local_from_global(HOME[0], HOME[1], loader.wp(seq).x, loader.wp(seq).y)
+            assert math.dist(closest[seq], (north, east, -10.0)) <= 2.0  # WPNAV_RADIUS
+        sitl.statustext("Mission: command 206 (item 2) not acted on")
+        sitl.statustext("Mission: command 206 (item 11) not acted on")
+        sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        landed = sitl.wait("LOCAL_POSITION_NED")
+        assert math.hypot(landed.x, landed.y) < 1.0
     finally:
         assert sitl.stop() == 0

@@ -5,6 +5,7 @@ or TCP (as to ArduPilot's SITL on tcp:127.0.0.1:5760), loads a mission with ``wp
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import select
 import shutil
@@ -289,3 +290,27 @@ def test_mavproxy_loads_enables_and_lists_a_fence(tmp_path: Path) -> None:
         console.expect("fence enabled")
         console.type("fence list")
         console.expect("Saved 4 fence items")
+
+
+def test_mavproxy_wp_load_uploads_a_qgroundcontrol_survey_converted_by_gcs_plan(tmp_path: Path) -> None:
+    """The survey of docs/examples/survey.plan, converted by `gcs-plan`, goes up with MAVProxy's `wp load` (13
+    items, its camera items included: ArduPilot stores them too) and comes back the same with `wp list`."""
+    plan = Path(__file__).resolve().parents[2] / "docs" / "examples" / "survey.plan"
+    survey = tmp_path / "survey.waypoints"
+    done = subprocess.run([sys.executable, "-m", "gcs_scripts.plan", str(plan), "--out", str(survey)])
+    assert done.returncode == 0
+    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
+        console.expect(f"Received {len(DEFINITIONS)} parameters")
+        console.type("wp load survey.waypoints")
+        console.expect("Sent all 13 waypoints")
+        console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+        console.expect("Mission: 13 items stored")
+        console.type("wp list")
+        console.expect("Saved 13 waypoints to way.txt")
+        saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
+        loaded = [line.split()[3:11] for line in survey.read_text().splitlines()[1:]]
+        assert len(saved) == 13
+        for got, sent in zip(saved[1:], loaded[1:], strict=True):  # item 0 is the vehicle's home
+            assert got[0] == sent[0]
+            for a, b in zip(got[1:], sent[1:], strict=True):  # MAVProxy lists with MISSION_ITEM: float32 degrees
+                assert (math.isnan(float(a)) and math.isnan(float(b))) or float(a) == pytest.approx(float(b), abs=4e-6)
