@@ -222,7 +222,7 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
         "IDLE_SPEED", 150.0, 10.0, 340.0, False, "rotor speed magnitude when armed on the ground [rad/s]"
     ),
-    ParameterDefinition("LAND_SPEED", 50, 30, 200, False, "final descent speed in LAND, AUTO and RTL [cm/s]"),
+    ParameterDefinition("LAND_SPEED", 50, 30, 200, True, "final descent speed in LAND, AUTO and RTL [cm/s]"),
     ParameterDefinition(
         "WPNAV_SPEED", 1000, 20, 2000, False, "AUTO, RTL and GUIDED (the envelope): horizontal speed limit [cm/s]"
     ),
@@ -247,8 +247,8 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         "lean limit [cdeg]: the envelope's acceleration and the position loop's ≤ g tan ANGLE_MAX",
         True,
     ),
-    ParameterDefinition("RTL_ALT", 1500, 200, 300000, False, "RTL: climb to this altitude above home first [cm]"),
-    ParameterDefinition("RTL_SPEED", 0, 0, 2000, False, "RTL: speed home [cm/s] (0: WPNAV_SPEED)"),
+    ParameterDefinition("RTL_ALT", 1500, 200, 300000, True, "RTL: climb to this altitude above home first [cm]"),
+    ParameterDefinition("RTL_SPEED", 0, 0, 2000, True, "RTL: speed home [cm/s] (0: WPNAV_SPEED)"),
     ParameterDefinition("RTL_LOIT_TIME", 5000, 0, 60000, True, "RTL: hold above home this long [ms]"),
     ParameterDefinition("TKOFF_ALT_MAX", 100.0, 0.5, 1000.0, False, "highest accepted takeoff altitude [m]"),
     ParameterDefinition("FENCE_ENABLE", 0, 0, 1, True, "geofence: 1 enabled (DO_FENCE_ENABLE sets it too)"),
@@ -271,7 +271,7 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("FENCE_ALT_MAX", 100.0, 10.0, 1000.0, False, "geofence: highest altitude above home [m]"),
     ParameterDefinition("FENCE_RADIUS", 300.0, 30.0, 10000.0, False, "geofence: circle about home [m]"),
     ParameterDefinition("FENCE_MARGIN", 2.0, 1.0, 10.0, False, "geofence: a breach clears this far back inside [m]"),
-    ParameterDefinition("BATT_CAPACITY", 3300.0, 0.0, 100000.0, False, "battery capacity [mAh] (remaining %)"),
+    ParameterDefinition("BATT_CAPACITY", 3300, 0, 100000, True, "battery capacity [mAh] (remaining %)"),
     ParameterDefinition(
         "BATT_LOW_VOLT", 10.5, 0.0, 100.0, False, "battery low below this for BATT_LOW_TIMER [V] (0: off)"
     ),
@@ -396,10 +396,10 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ),
     ParameterDefinition(
         "DISARM_DELAY",
-        10.0,
-        0.0,
-        120.0,
-        False,
+        10,
+        0,
+        120,
+        True,
         "armed on the ground without taking off for this long [s] -> disarm (0: never)",
     ),
     ParameterDefinition("SYSID_MYGCS", 255, 1, 255, True, "system id of the ground station whose heartbeat counts"),

@@ -186,3 +186,23 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north - 8.0, east - 8.0) < 1.5  # at the last item
     assert "not acted on" in log.read_text()  # the camera and gimbal items, skipped with a STATUSTEXT (logged)
+
+
+def test_mavsdk_sees_param_set_answered_as_ardupilot_answers_it(tmp_path: Path) -> None:
+    """MAVSDK's Param plugin: a value out of range succeeds (stored and echoed as sent, as ArduPilot's answer; main
+    echoed the old value and MAVSDK timed out) and reads back as sent while the vehicle flies it constrained and says
+    so; the standard parameters read with ArduPilot's values and types (a read-only one refused is a MAVSDK timeout,
+    as on ArduPilot: tests/e2e/test_sitl_process.py shows its answer with pymavlink)."""
+    from mavsdk.plugins.param import Param
+
+    with _vehicle_and_mavsdk(tmp_path, "--params", str(tmp_path / "vehicle.parm")) as (system, log):
+        params = Param(system)
+        params.set_param_int("LAND_SPEED", 999)
+        assert params.get_param_int("LAND_SPEED") == 999
+        _until(lambda: "LAND_SPEED 999 is outside 30..200: flying 200" in log.read_text(), 10.0, "the warning")
+        assert (tmp_path / "vehicle.parm").read_text() == "LAND_SPEED 999\n"
+        params.set_param_float("WPNAV_SPEED", 5.0)  # below WPNAV_SPEED's 20: flown at 20
+        assert params.get_param_float("WPNAV_SPEED") == pytest.approx(5.0)
+        assert params.get_param_int("FRAME_CLASS") == 1 and params.get_param_int("FRAME_TYPE") == 0
+        assert params.get_param_int("SYSID_THISMAV") == 1 and params.get_param_int("ARMING_CHECK") == 1
+        assert params.get_param_int("BATT_MONITOR") == 4 and params.get_param_int("MIS_RESTART") == 0

@@ -69,9 +69,12 @@ def test_parameters_list_read_set_and_refusal(sitl) -> None:
     sitl.link.mav.param_request_read_send(sitl.link.target_system, 0, b"GAIT_PERIOD", -1)
     assert sitl.wait("PARAM_VALUE", lambda m: m.param_id == "GAIT_PERIOD").param_value == 1.0
     assert sitl.set_param("LAND_SPEED", 80).param_value == pytest.approx(80)  # cm/s, as ArduPilot's
-    refused = sitl.set_param("LAND_SPEED", 500.0)
-    assert refused.param_value == pytest.approx(80)
-    sitl.statustext("LAND_SPEED must be in")
+    outside = sitl.set_param("LAND_SPEED", 500)  # ArduPilot's answer: stored and echoed, flown constrained
+    assert outside.param_value == pytest.approx(500)
+    sitl.statustext("LAND_SPEED 500 is outside 30..200: flying 200")
+    read_only = sitl.set_param("FRAME_CLASS", 2)
+    assert read_only.param_value == 1.0 and read_only.param_type == MAV.MAV_PARAM_TYPE_INT32
+    sitl.statustext("Param write denied (FRAME_CLASS)")
     integer = sitl.set_param("GAIT_TYPE", 2.5)
     assert integer.param_value == 1.0 and integer.param_type == MAV.MAV_PARAM_TYPE_INT32
     sitl.link.mav.param_set_send(sitl.link.target_system, 0, b"NO_SUCH_PARAM", 1.0, MAV.MAV_PARAM_TYPE_REAL32)
@@ -395,19 +398,38 @@ def test_fuzz_keeps_the_vehicle_flying(sitl) -> None:
 
 
 def test_params_file_survives_a_restart(tmp_path: Path) -> None:
+    """What a ground station set is back after a restart; SYSID_THISMAV set to 7 takes effect then (the vehicle keeps
+    its id until it restarts, as ArduPilot until its next boot)."""
     params = tmp_path / "eeprom.parm"
     vehicle = start_sitl(tmp_path, "--params", str(params))
     try:
         assert vehicle.set_param("LAND_SPEED", 125).param_value == pytest.approx(125)
+        assert vehicle.set_param("SYSID_THISMAV", 7).param_value == 7
+        assert vehicle.wait("HEARTBEAT").get_srcSystem() == 1
     finally:
         vehicle.stop()
-    assert "LAND_SPEED 125" in params.read_text()
+    assert params.read_text().splitlines() == ["LAND_SPEED 125", "SYSID_THISMAV 7"]
     vehicle = start_sitl(tmp_path, "--params", str(params))
     try:
-        vehicle.link.mav.param_request_read_send(1, 0, b"LAND_SPEED", -1)
+        assert vehicle.wait("HEARTBEAT").get_srcSystem() == 7
+        vehicle.link.mav.param_request_read_send(7, 0, b"LAND_SPEED", -1)
         assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "LAND_SPEED").param_value == pytest.approx(125)
     finally:
         vehicle.stop()
+
+
+def test_arming_check_zero_skips_the_ekf_check_as_ardupilot_does(tmp_path: Path) -> None:
+    """With no GPS the EKF never aligns: arming is refused ("PreArm: EKF not aligned") while ARMING_CHECK is 1, and
+    accepted once it is 0."""
+    sitl = start_sitl(tmp_path, "--param", "SIM_GPS1_ENABLE=0")
+    try:
+        assert sitl.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_FAILED
+        sitl.statustext("PreArm: EKF not aligned")
+        assert sitl.set_param("ARMING_CHECK", 0).param_value == 0
+        assert sitl.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+    finally:
+        assert sitl.stop() == 0
 
 
 def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
