@@ -56,7 +56,7 @@ from sitl.mavlink.params import BY_NAME, ParameterStore
 from sitl.mavlink.scheduler import TelemetryScheduler
 from sitl.mavlink.snapshot import vehicle_view
 from sitl.mavlink.storage import VehicleStorage
-from sitl.mavlink.telemetry import VERSION, encode
+from sitl.mavlink.telemetry import ENCODERS, VERSION, encode
 from sitl.mavlink.view import (
     Home,
     MissionView,
@@ -170,12 +170,17 @@ class VehicleProcess:
             self.send_now(M.MAVLINK_MSG_ID_HOME_POSITION, peer)
 
     def warm_up(self) -> None:
-        """Compile (or load from the cache) every batch kind on a throwaway vehicle, before the clock starts."""
+        """Compile (or load from the cache) every batch kind on a throwaway vehicle, and the telemetry's helpers on a
+        view of this one, before the clock starts: nothing compiles after the readiness line."""
         scratch = SimulatedVehicle(
             self.vehicle.configuration, self.vehicle.idle_speed_rad_s, nav=self.vehicle.nav_source
         )
         for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
             scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
+        view = self.view()  # the telemetry's own compiled helpers (attitude from the rotation, wrapped angles)
+        for message_id in ENCODERS:
+            encode(message_id, view)
+        self._view = None
 
     # --- what the handlers see (sitl.mavlink.face.VehicleFace) ------------------------------------------------------
 
