@@ -433,6 +433,9 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ),
     ParameterDefinition("RTL_ALT_FINAL", 0, 0, 1000, True, "0: RTL lands at home [cm]", read_only=True),
     ParameterDefinition("FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: no RC receiver here", read_only=True),
+    ParameterDefinition(
+        "FENCE_AUTOENABLE", 0, 0, 3, True, "0: the fence is enabled by FENCE_ENABLE alone", read_only=True
+    ),
 )
 BY_NAME: dict[str, ParameterDefinition] = {d.name: d for d in DEFINITIONS}
 

@@ -437,9 +437,12 @@ def test_a_qgroundcontrol_survey_converted_by_gcs_plan_loads_with_mission_and_fl
                 reached.append(message.seq)
                 closest[message.seq] = position
         assert reached == [1, *range(3, 11), 12]
+        misses = []
         for seq in range(3, 11):
             north, east = frames.local_from_global(HOME[0], HOME[1], loader.wp(seq).x, loader.wp(seq).y)
-            assert math.dist(closest[seq], (north, east, -10.0)) <= 2.0  # WPNAV_RADIUS
+            misses.append(math.dist(closest[seq], (north, east, -10.0)))
+        print(f"survey: each transect waypoint reached within {max(misses):.3f} m (WPNAV_RADIUS 2 m)")
+        assert max(misses) <= 2.0
         sitl.statustext("Mission: command 206 (item 2) not acted on")
         sitl.statustext("Mission: command 206 (item 11) not acted on")
         sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
