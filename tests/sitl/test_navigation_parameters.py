@@ -52,14 +52,21 @@ def test_setting_the_thresholds_changes_what_the_vehicle_reports_and_fuses() -> 
         vehicle.close()
 
 
-@pytest.mark.parametrize("name", ["EK3_POS_I_GATE", "NAV_GATE_POS_H", "NAV_GPS_TIMEOUT"])
-def test_an_out_of_range_threshold_is_refused_and_changes_nothing(name: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "highest"),
+    [("EK3_POS_I_GATE", 1000.0), ("NAV_GATE_POS_H", 100.0), ("NAV_GPS_TIMEOUT", 10.0)],
+)
+def test_an_out_of_range_threshold_is_flown_at_its_bound_and_a_nan_changes_nothing(name: str, highest: float) -> None:
+    """As ArduPilot: 1e6 is stored as sent and flown constrained to the range's top; NaN is refused outright."""
     vehicle = InProcessVehicle.start(nav="ekf")
     try:
         before = vehicle.process.vehicle.health_gates
-        assert vehicle.process.set_parameter(name, 1e6) is not None
         assert vehicle.process.set_parameter(name, float("nan")) is not None
         assert vehicle.process.vehicle.health_gates == before
         assert np.all(vehicle.process.vehicle.estimator.gate_sigma == np.array(INNOVATION_GATES_SIGMA))
+        assert vehicle.process.set_parameter(name, 1e6) is None
+        assert vehicle.process.parameters[name] == highest and vehicle.process.parameters.stored[name] == 1e6
+        flown = navigation_gates(vehicle.process.parameters.values)
+        assert vehicle.process.vehicle.health_gates == flown and flown != before
     finally:
         vehicle.close()
