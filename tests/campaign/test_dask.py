@@ -129,7 +129,7 @@ def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     )
     data = json.loads(report.stdout)
     assert [c["claim"] for c in data["claims"]] == ["claim 1", "claim 2", "claim 3"]
-    assert data["claims"][0]["pairs"] == 16 and data["rows"] == 32
+    assert data["claims"][0]["pairs_description"]["pairs"] == 16 and data["rows"] == 32
     assert all(Path(f).is_file() for f in data["figures"]) and Path(data["markdown_path"]).is_file()
 
 

@@ -8,11 +8,15 @@ the draw index are a pair. Per claim:
 - claim 3, the walk is barely affected by the period, the run strongly: per series the period sensitivity
   max/min of the sup error over the periods, the run's against the walk's.
 
-For each: the share of pairs where it holds, the median ratio with a percentile-bootstrap confidence interval
-(resampling pairs; the generator is seeded from the spec hash, so the report is reproducible) and a one-sided
-Wilcoxon signed-rank test (scipy.stats.wilcoxon) on the log ratios. Pairs where both flights diverged (sup error ≥
-``DIVERGED_M`` or not finite) are counted apart, and failed flights are left out and counted. Written as
-``report.md`` and PNG figures into the campaign folder.
+The inference has the draw as its unit (:mod:`sitl.offline.campaign.draw_statistics`: every cell flies the same
+draws, so the pairs of one draw are correlated): per claim, the per-draw mean log ratio over the claim's cells, a
+one-sided test over draws and the bootstrap interval of the median ratio over draws; per cell (gait × period for claim
+1, gait × decoupler for claim 2, decoupler for claim 3), the same with a two-sided test, Holm-adjusted over the
+family of cells, and a verdict ("holds", "reversed", "not shown"); and the campaign's intraclass correlation and
+design effect. The pair-level figures (share of pairs where it holds, median ratio with a bootstrap over pairs, the
+Wilcoxon p over pairs) stay as description only. Pairs where both flights diverged (sup error ≥ ``DIVERGED_M`` or
+not finite) are counted apart, and failed flights are left out and counted. The generator is seeded from the spec
+hash, so the report is reproducible. Written as ``report.md`` and PNG figures into the campaign folder.
 """
 
 from __future__ import annotations
@@ -26,6 +30,14 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr, wilcoxon
 
+from sitl.offline.campaign.draw_statistics import (
+    DrawTest,
+    draw_test,
+    holm,
+    intraclass_correlation,
+    per_draw_means,
+    verdict,
+)
 from sitl.offline.campaign.flights import STATUS_OK
 from sitl.offline.campaign.spec import FACTOR_COLUMNS, VARIABLES, gait_label
 from sitl.offline.campaign.store import read_manifest, read_rows
@@ -35,6 +47,53 @@ REPORT = "report.md"
 CONFIDENCE = 0.95
 #: The grid's factor columns of a row (docs/campaigns.md); ``scale`` follows the gait.
 _FLOOR_M = 1e-9  # log ratios of a zero error
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One paired comparison of a claim: its description ``group``, the ratio's numerator and denominator [m],
+    whether both flights diverged, its ``draw`` and its ``cell`` ((name, value) pairs: the family it is tested in)."""
+
+    group: str
+    numerator: float
+    denominator: float
+    both_diverged: bool
+    draw: int
+    cell: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class CellVerdict:
+    """One cell of a claim tested over draws (two-sided), with its Holm-adjusted p-value and verdict."""
+
+    cell: tuple[tuple[str, Any], ...]
+    test: DrawTest
+    p_holm: float
+    verdict: str
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            **dict(self.cell),
+            "draws": self.test.draws,
+            "median_ratio": self.test.median_ratio,
+            "ci95": list(self.test.ci95),
+            "effect_rank_biserial": self.test.effect,
+            "p_value": self.test.p_value,
+            "p_holm": self.p_holm,
+            "method": self.test.method,
+            "verdict": self.verdict,
+        }
+
+
+@dataclass(frozen=True)
+class DrawInference:
+    """A claim with the draw as the unit: the one-sided test of the per-draw mean log ratios over all its cells,
+    the cells' verdicts, and the intraclass correlation and design effect of its log ratios."""
+
+    test: DrawTest
+    cells: tuple[CellVerdict, ...]
+    icc: float
+    design_effect: float
 
 
 @dataclass(frozen=True)
@@ -53,6 +112,7 @@ class PairedComparison:
     p_value: float
     both_diverged: int
     breakdown: tuple[tuple[str, int, int, float], ...] = field(default=())  # (group, pairs, holds, median ratio)
+    by_draw: DrawInference | None = None  # the inference (the pair-level figures above are description)
 
     @property
     def share(self) -> float:
@@ -82,8 +142,31 @@ class CampaignReport:
         data = asdict(self)
         data["markdown_path"] = str(self.markdown_path)
         data["figures"] = [str(p) for p in self.figures]
-        data["claims"] = [{**asdict(c), "share": c.share} for c in self.claims]
+        data["claims"] = [_claim_json(c) for c in self.claims]
         return data
+
+
+def _claim_json(c: PairedComparison) -> dict[str, Any]:
+    """A claim for ``campaign report --json``: the draw-level keys first, the pair-level description under
+    ``pairs_description``."""
+    pairs = {k: v for k, v in asdict(c).items() if k not in ("by_draw", "claim", "statement")}
+    out: dict[str, Any] = {"claim": c.claim, "statement": c.statement, "unit": "draw"}
+    inference = c.by_draw
+    if inference is not None:
+        out |= {
+            "draws": inference.test.draws,
+            "median_ratio": inference.test.median_ratio,
+            "ci95": list(inference.test.ci95),
+            "effect_rank_biserial": inference.test.effect,
+            "p_value": inference.test.p_value,
+            "method": inference.test.method,
+            "alternative": inference.test.alternative,
+            "icc": inference.icc,
+            "design_effect": inference.design_effect,
+            "cells": [cell.as_json() for cell in inference.cells],
+        }
+    out["pairs_description"] = {**pairs, "share": c.share}
+    return out
 
 
 def _diverged(error: float) -> bool:
@@ -97,14 +180,15 @@ def _key(row: dict[str, Any], leave_out: tuple[str, ...]) -> tuple:
 def _compare(
     claim: str,
     statement: str,
-    pairs: list[tuple[str, float, float, bool]],
+    pairs: list[Pair],
     holds_below: bool,
     rng: np.random.Generator,
     resamples: int,
 ) -> PairedComparison:
-    """``pairs``: (group, numerator, denominator, both diverged); the ratio is numerator / denominator."""
-    kept = [(g, a, b) for g, a, b, both in pairs if not both]
-    ratios = np.array([max(a, _FLOOR_M) / max(b, _FLOOR_M) for _, a, b in kept])
+    """The claim over ``pairs`` (ratio numerator / denominator): the draw-level inference and the pair-level
+    description."""
+    kept = [p for p in pairs if not p.both_diverged]
+    ratios = np.array([max(p.numerator, _FLOOR_M) / max(p.denominator, _FLOOR_M) for p in kept])
     if ratios.size == 0:
         return PairedComparison(
             claim, statement, 0, 0, math.nan, math.nan, math.nan, math.nan, math.nan, len(pairs) - len(kept)
@@ -120,8 +204,8 @@ def _compare(
     resampled = np.median(ratios[rng.integers(0, ratios.size, (resamples, ratios.size))], axis=1)
     low, high = np.quantile(resampled, [(1 - CONFIDENCE) / 2, (1 + CONFIDENCE) / 2])
     groups: dict[str, list[int]] = defaultdict(list)
-    for i, (group, _, _) in enumerate(kept):
-        groups[group].append(i)
+    for i, pair in enumerate(kept):
+        groups[pair.group].append(i)
     breakdown = tuple((g, len(ix), int(holds[ix].sum()), float(np.median(ratios[ix]))) for g, ix in groups.items())
     return PairedComparison(
         claim,
@@ -135,24 +219,63 @@ def _compare(
         p_value,
         len(pairs) - len(kept),
         breakdown,
+        _by_draw(kept, logs, holds_below, rng, resamples),
     )
+
+
+def _by_draw(
+    kept: list[Pair], logs: np.ndarray, holds_below: bool, rng: np.random.Generator, resamples: int
+) -> DrawInference:
+    """The draw-level inference of a claim's kept pairs with log ratios ``logs``."""
+    draws = np.array([p.draw for p in kept])
+    overall = draw_test(per_draw_means(draws, logs), "less" if holds_below else "greater", rng, resamples)
+    by_cell: dict[tuple, list[int]] = defaultdict(list)
+    for i, pair in enumerate(kept):
+        by_cell[pair.cell].append(i)
+    cells = sorted(by_cell, key=lambda cell: tuple(str(v) for _, v in cell))
+    tests = [draw_test(per_draw_means(draws[by_cell[c]], logs[by_cell[c]]), "two-sided", rng, resamples) for c in cells]
+    adjusted = holm([t.p_value for t in tests])
+    verdicts = tuple(
+        CellVerdict(cell, test, p_adj, verdict(test, p_adj, holds_below))
+        for cell, test, p_adj in zip(cells, tests, adjusted, strict=True)
+    )
+    cell_ids = np.array([cells.index(p.cell) for p in kept])
+    icc, design_effect = intraclass_correlation(cell_ids, draws, logs)
+    return DrawInference(overall, verdicts, icc, design_effect)
+
+
+#: Our design choices and the worlds: when a campaign varies one, every cell is split by it (a verdict may differ).
+SETTING_COLUMNS = ("world", "nav", "feedforward", "position_loop", "disturbance_rejection", "controller")
+
+
+def _settings(rows: list[dict]) -> tuple[str, ...]:
+    """The setting columns that vary in ``rows``."""
+    return tuple(c for c in SETTING_COLUMNS if len({r[c] for r in rows}) > 1)
+
+
+def _cell(row: dict, names: tuple[str, ...]) -> tuple[tuple[str, Any], ...]:
+    return tuple((name, row[name]) for name in names)
 
 
 def _claim1(rows: list[dict], rng: np.random.Generator, resamples: int) -> PairedComparison | None:
     by_key: dict[tuple, dict[str, float]] = defaultdict(dict)
-    labels: dict[tuple, str] = {}
+    first: dict[tuple, dict] = {}
     worlds = len({(r["world"], r["nav"]) for r in rows}) > 1  # then a group is per world too: they do not mix
+    cell_names = ("gait", "period_s", *_settings(rows))
     for row in rows:
         key = _key(row, ("decoupler",))
         by_key[key][row["decoupler"]] = row["sup_error_m"]
-        labels[key] = f"{gait_label(row['gait'])} T={row['period_s']:g} s" + (
+        first.setdefault(key, row)
+    pairs = []
+    for key, v in by_key.items():
+        if "modified" not in v or "conventional" not in v:
+            continue
+        row = first[key]
+        label = f"{gait_label(row['gait'])} T={row['period_s']:g} s" + (
             f", {row['world']}/{row['nav']}" if worlds else ""
         )
-    pairs = [
-        (labels[k], v["modified"], v["conventional"], _diverged(v["modified"]) and _diverged(v["conventional"]))
-        for k, v in by_key.items()
-        if "modified" in v and "conventional" in v
-    ]
+        both = _diverged(v["modified"]) and _diverged(v["conventional"])
+        pairs.append(Pair(label, v["modified"], v["conventional"], both, row["draw"], _cell(row, cell_names)))
     if not pairs:
         return None
     return _compare(
@@ -180,15 +303,18 @@ def _claim2(
     if len(periods) < 2:
         return None
     pairs = []
+    cell_names = ("gait", "decoupler", *_settings(rows))
     for row, by_period in _series(rows, ("period_s",)).values():
         if len(by_period) == len(periods):
             longest, shortest = by_period[periods[-1]], by_period[periods[0]]
             pairs.append(
-                (
+                Pair(
                     f"{gait_label(row['gait'])}, {row['decoupler']}",
                     longest,
                     shortest,
                     _diverged(longest) and _diverged(shortest),
+                    row["draw"],
+                    _cell(row, cell_names),
                 )
             )
     if not pairs:
@@ -209,7 +335,8 @@ def _claim3(
     if len(periods) < 2 or not {"walk", "run"} <= {row["gait"] for row in rows}:
         return None
     sensitivity: dict[tuple, dict[str, float]] = defaultdict(dict)
-    groups: dict[tuple, str] = {}
+    first: dict[tuple, dict] = {}
+    cell_names = ("decoupler", *_settings(rows))
     for row, by_period in _series([r for r in rows if r["gait"] in ("walk", "run")], ("period_s",)).values():
         if len(by_period) != len(periods):
             continue
@@ -217,8 +344,12 @@ def _claim3(
         value = math.inf if np.any(~np.isfinite(errors)) else float(errors.max() / max(errors.min(), _FLOOR_M))
         rest = _key(row, ("gait", "scale", "period_s"))
         sensitivity[rest][row["gait"]] = value
-        groups[rest] = row["decoupler"]
-    pairs = [(groups[rest], v["run"], v["walk"], False) for rest, v in sensitivity.items() if len(v) == 2]
+        first.setdefault(rest, row)
+    pairs = [
+        Pair(first[rest]["decoupler"], v["run"], v["walk"], False, first[rest]["draw"], _cell(first[rest], cell_names))
+        for rest, v in sensitivity.items()
+        if len(v) == 2
+    ]
     if not pairs:
         return None
     return _compare(
@@ -333,10 +464,52 @@ def report_markdown(report: CampaignReport) -> str:
         f"# Campaign {report.name}",
         "",
         f"Spec hash {report.spec_hash}; {report.rows} of {report.flights_total} flights stored, {report.failed} "
-        f"failed (left out). Diverged: sup error ≥ {DIVERGED_M:g} m or not finite. Ratios: median over pairs "
-        f"with a {CONFIDENCE:.0%} bootstrap interval; p: one-sided Wilcoxon signed-rank on the log ratios.",
+        f"failed (left out). Diverged: sup error ≥ {DIVERGED_M:g} m or not finite.",
         "",
-        "| claim | statement | pairs | holds | median ratio | 95 % CI | Wilcoxon p | both diverged |",
+        "**The claims, with the draw as the unit** (every cell flies the same draws: per draw, the mean log ratio "
+        f"over the claim's cells; the median ratio over draws with a {CONFIDENCE:.0%} bootstrap interval over draws; "
+        "p one-sided over draws: Wilcoxon signed-rank, or the exact sign test for fewer than 10 draws; r the "
+        "rank-biserial effect; ICC and design effect of the log ratios, the draw as the group):",
+        "",
+        "| claim | statement | draws | median ratio | 95 % CI | r | p | ICC | design effect |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in report.claims:
+        if c.by_draw is None:
+            continue
+        t = c.by_draw.test
+        lines.append(
+            f"| {c.claim} | {c.statement} | {t.draws} | {t.median_ratio:.3f} | {t.ci95[0]:.3f}–{t.ci95[1]:.3f} | "
+            f"{t.effect:+.2f} | {_fmt_p(t.p_value)} | {c.by_draw.icc:.3f} | {c.by_draw.design_effect:.2f} |"
+        )
+    for c in report.claims:
+        if c.by_draw is None or not c.by_draw.cells:
+            continue
+        names = [name for name, _ in c.by_draw.cells[0].cell]
+        lines += [
+            "",
+            f"**{c.claim} per cell** (two-sided test over draws, Holm-adjusted over the {len(c.by_draw.cells)} "
+            "cells; verdict at 5 %):",
+            "",
+            "| " + " | ".join(names) + " | draws | median ratio | 95 % CI | r | p | p Holm | verdict |",
+            "|" + "---|" * (len(names) + 7),
+        ]
+        for cell in c.by_draw.cells:
+            t = cell.test
+            values = [
+                gait_label(v) if n == "gait" else f"{v:g}" if isinstance(v, float) else str(v) for n, v in cell.cell
+            ]
+            lines.append(
+                "| " + " | ".join(values) + f" | {t.draws} | {t.median_ratio:.3f} | {t.ci95[0]:.3f}–{t.ci95[1]:.3f} | "
+                f"{t.effect:+.2f} | {_fmt_p(t.p_value)} | {_fmt_p(cell.p_holm)} | {cell.verdict} |"
+            )
+    lines += [
+        "",
+        "**Pair-level description** (the flight pairs are not independent: these figures describe, they do not "
+        f"test; the median ratio over pairs with a {CONFIDENCE:.0%} bootstrap over pairs and the Wilcoxon p over "
+        "pairs as the earlier reports gave them):",
+        "",
+        "| claim | statement | pairs | holds | median ratio | 95 % CI | Wilcoxon p over pairs | both diverged |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for c in report.claims:
