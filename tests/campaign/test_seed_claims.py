@@ -90,3 +90,39 @@ def test_the_causal_campaign_gives_the_reproduction_numbers_and_the_same_convent
         return [{k: r[k] for k in columns} for r in table if r["decoupler"] == "conventional"]
 
     assert conventional(CAUSAL) == conventional(PREVIEW)  # no feed-forward in it: the same flights
+
+
+def _cells(report, claim: int) -> dict[tuple, object]:
+    return {tuple(v for _, v in c.cell): c for c in report.claims[claim].by_draw.cells}
+
+
+@pytest.mark.parametrize("folder", [PREVIEW, CAUSAL], ids=["preview", "causal"])
+def test_the_claims_with_the_draw_as_the_unit_give_the_reproduction_numbers(folder: Path) -> None:
+    """docs/reproduction.md, "With the draw as the unit": every draw favours the modified decoupler (p = 2⁻³⁰), yet
+    the walk and the rotary gallop show no effect per cell after Holm; claim 2 holds in every cell; claim 3 is
+    reversed for both decouplers."""
+    report, _ = build_report(folder)
+    one, two, three = (c.by_draw for c in report.claims)
+    assert one.test.draws == 30 and one.test.p_value == pytest.approx(0.5**30) and one.test.effect == -1.0
+    assert one.test.median_ratio == pytest.approx(0.958, abs=5e-4)
+    assert one.icc == pytest.approx({PREVIEW: 0.159, CAUSAL: 0.119}[folder], abs=5e-4)
+    assert one.design_effect == pytest.approx({PREVIEW: 10.39, CAUSAL: 8.02}[folder], abs=5e-3)
+    cells = _cells(report, 0)
+    held = {key for key, cell in cells.items() if cell.verdict == "holds"}
+    assert held == {("trot", 1.0), ("trot", 2.0), ("trot", 3.0), ("run", 2.0), ("run", 3.0)} | {
+        ("transverse_gallop", 2.0),
+        ("transverse_gallop", 3.0),
+    }
+    assert all(cells[("walk", t)].verdict == "not shown" for t in (1.0, 2.0, 3.0))
+    walk = [round(cells[("walk", t)].test.median_ratio, 3) for t in (1.0, 2.0, 3.0)]
+    assert walk == {PREVIEW: [0.992, 0.995, 0.991], CAUSAL: [1.012, 0.992, 1.001]}[folder]
+    trot = [round(cells[("trot", t)].test.median_ratio, 3) for t in (1.0, 2.0, 3.0)]
+    assert trot == {PREVIEW: [0.934, 0.818, 0.707], CAUSAL: [0.94, 0.821, 0.729]}[folder]
+    assert all(cell.verdict == "holds" for cell in two.cells) and two.test.p_value < 1e-8
+    assert max(cell.p_holm for cell in two.cells) == pytest.approx({PREVIEW: 0.0145, CAUSAL: 0.0071}[folder], abs=5e-4)
+    assert [cell.verdict for cell in three.cells] == ["reversed", "reversed"] and three.test.p_value > 0.99
+    if folder == PREVIEW:
+        assert min(cells[("rotary_gallop", t)].p_holm for t in (1.0, 2.0, 3.0)) == pytest.approx(0.231, abs=5e-4)
+        assert [round(cells[(g, 1.0)].p_holm, 2) for g in ("run", "transverse_gallop")] == [0.17, 0.10]
+        assert [round(cell.test.median_ratio, 3) for cell in three.cells] == [0.960, 0.943]
+        assert [cell.p_holm for cell in three.cells] == pytest.approx([3.45e-5, 2.61e-8], rel=5e-3)
