@@ -44,8 +44,10 @@ from autopilot.decoupler import (
     DECOUPLERS,
     FEEDFORWARDS,
     MODIFIED,
+    SERVO,
     CommandFilter,
     DecouplerFeedforward,
+    ServoModel,
     command_filter,
     conventional_attitude,
     decoupler_feedforward,
@@ -490,11 +492,13 @@ def autopilot_config(
     step_s: float = 1e-3,
     feedforward: str = "preview",
     controller: str = "fl",
+    servo: ServoModel | None = None,
 ) -> AutopilotConfig:
     """Build the fixed part of the autopilot: gains from ``spec`` (python-control), the command filter at ``step_s``,
-    and the modified decoupler's feed-forward table for ``gait`` (``feedforward``: ``preview`` or ``causal``, see
-    :mod:`autopilot.decoupler`); ``controller``: ``fl`` or ``cascade`` (:data:`CONTROLLERS`; the cascade ignores
-    law, decoupler and feed-forward). Unknown names raise ``ValueError``."""
+    and the modified decoupler's feed-forward table for ``gait`` (``feedforward``: ``preview``, ``causal`` or
+    ``servo``, see :mod:`autopilot.decoupler`; ``servo`` tabulates it through the servo model ``servo``, default
+    ideal); ``controller``: ``fl`` or ``cascade`` (:data:`CONTROLLERS`; the cascade ignores law, decoupler and
+    feed-forward). Unknown names raise ``ValueError``."""
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
     if feedforward not in FEEDFORWARDS:
@@ -514,7 +518,12 @@ def autopilot_config(
         FEEDFORWARDS[feedforward],
         gains,
         command_filter(gains.command_filter_bandwidth_rad_s, step_s),
-        decoupler_feedforward(gait, params, gains.command_filter_bandwidth_rad_s),
+        decoupler_feedforward(
+            gait,
+            params,
+            gains.command_filter_bandwidth_rad_s,
+            servo=(servo or ServoModel()) if FEEDFORWARDS[feedforward] == SERVO else None,
+        ),
         params,
         float(step_s),
         nominal_row_scale(LAWS[law], params),

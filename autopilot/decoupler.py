@@ -17,6 +17,10 @@ The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. 
   table (spectral, FFT). α(t) is only C¹, so the raw feed-forward has jumps in its second derivative; the smoothing is
   what makes a third derivative exist. ``causal``: the raw value at the current time is added to the conventional
   command before the causal filter, so it lags like the feedback part and uses no future value of the gait.
+  ``servo``: as ``preview``, but tabulated from the tilt the servos will reach rather than the gait's command: the
+  gait passed through the autopilot's model of its servos (:class:`ServoModel`: first-order lag, rate limit, travel;
+  :func:`servo_response`, the periodic steady state). With an ideal servo it is ``preview`` bit for bit. Knowing the
+  servos' nominal lag is our design choice (a flight controller's actuator configuration), not the seed's.
 """
 
 from __future__ import annotations
@@ -39,7 +43,55 @@ DECOUPLERS: dict[str, int] = {"conventional": CONVENTIONAL, "modified": MODIFIED
 # How the modified decoupler's gait feed-forward reaches the attitude law (a design choice of ours, not the seed's):
 PREVIEW = 0  # zero-phase smoothed table with exact derivatives: uses the prescribed gait's future
 CAUSAL = 1  # the raw feed-forward at the current time through the same causal filter as the feedback command
-FEEDFORWARDS: dict[str, int] = {"preview": PREVIEW, "causal": CAUSAL}
+SERVO = 2  # PREVIEW of the tilt the servo model reaches (the gait filtered by the servos' lag, rate limit, travel)
+FEEDFORWARDS: dict[str, int] = {"preview": PREVIEW, "causal": CAUSAL, "servo": SERVO}
+#: Sub-steps of the servo model per τ/SERVO_STEPS_PER_TAU at least, and its periodic convergence.
+SERVO_STEPS_PER_TAU = 20
+SERVO_PERIODS_MAX = 500
+SERVO_CONVERGED_RAD = 1e-13
+
+
+class ServoModel(NamedTuple):
+    """The tilt servos as the autopilot models them: first-order lag τ [s] (0: the tilt is the command), rate limit
+    [rad/s], travel [rad] (docs/model.md §11's servo, with the world's nominal values)."""
+
+    time_constant_s: float = 0.0
+    rate_limit_rad_s: float = math.inf
+    min_rad: float = -math.inf
+    max_rad: float = math.inf
+
+
+def servo_response(tilt_rad: np.ndarray, period_s: float, servo: ServoModel) -> np.ndarray:
+    """The tilt (N, 4) [rad] the servos reach in periodic steady state when commanded the periodic ``tilt_rad``
+    (N, 4), sampled evenly over ``period_s``: α̇ = clamp((clamp(α_cmd, travel) − α)/τ, ±rate), the command linear
+    between samples, each sub-step exact for the lag under that ramp and then rate-limited. With τ = 0, the command within the
+    travel (the command itself, bit for bit, with an unbounded travel)."""
+    commanded = np.clip(np.asarray(tilt_rad, dtype=np.float64), servo.min_rad, servo.max_rad)
+    if servo.time_constant_s <= 0.0:
+        return commanded
+    samples = commanded.shape[0]
+    dt = period_s / samples
+    tau = servo.time_constant_s
+    substeps = max(1, math.ceil(dt * SERVO_STEPS_PER_TAU / tau))
+    h = dt / substeps
+    keep = math.exp(-h / tau)
+    limit = servo.rate_limit_rad_s * h
+    alpha = commanded[0].copy()
+    out = np.empty_like(commanded)
+    for _ in range(SERVO_PERIODS_MAX):
+        start = alpha.copy()
+        for i in range(samples):
+            out[i] = alpha
+            slope = (commanded[(i + 1) % samples] - commanded[i]) / dt  # the command's ramp [rad/s]
+            for k in range(substeps):
+                begin = commanded[i] + slope * (k * h)
+                # exact for a ramp: α(h) = c(h) − r τ + (α₀ − c₀ + r τ) e^(−h/τ), then the rate limit
+                exact = begin + slope * h - slope * tau + (alpha - begin + slope * tau) * keep
+                alpha = alpha + np.clip(exact - alpha, -limit, limit)
+        if np.max(np.abs(alpha - start)) < SERVO_CONVERGED_RAD:
+            break
+    return out
+
 
 FEEDFORWARD_SAMPLES = 1024
 
@@ -101,11 +153,18 @@ class DecouplerFeedforward(NamedTuple):
 
 
 def decoupler_feedforward(
-    gait: Gait, params: VehicleParameters, bandwidth_rad_s: float, samples: int = FEEDFORWARD_SAMPLES
+    gait: Gait,
+    params: VehicleParameters,
+    bandwidth_rad_s: float,
+    samples: int = FEEDFORWARD_SAMPLES,
+    servo: ServoModel | None = None,
 ) -> DecouplerFeedforward:
-    """Tabulate F_Y/(m g) and −F_X/(m g) of the eq.-(14) trim along the gait, zero-phase smoothed, with derivatives."""
+    """Tabulate F_Y/(m g) and −F_X/(m g) of the eq.-(14) trim along the gait, zero-phase smoothed, with derivatives;
+    with ``servo``, along the tilt that servo model reaches (:func:`servo_response`) instead of the gait's command."""
     times = np.arange(samples) * (gait.period_s / samples)
     tilt = gait.series(times).tilt_rad
+    if servo is not None:
+        tilt = servo_response(tilt, gait.period_s, servo)
     w = np.empty_like(tilt)
     trim_series(tilt, params, w)
     singular = bool(np.any(~np.isfinite(w)))

@@ -732,7 +732,8 @@ def fly(
     ground plane Z = 0 at the origin, rotors at 300 rad/s, the reference raised by ``GROUND_START_ALTITUDE_M``).
     ``params``: the plant's parameters; ``world``: what surrounds it (servos, motors, air, wind, the autopilot's model
     errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
-    ``feedforward``: ``preview`` or ``causal`` (see :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
+    ``feedforward``: ``preview``, ``causal`` or ``servo`` (the preview through the world's servo model; see
+    :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
     reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
     ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed``
     seeds their noise, the turn-on biases and the
@@ -755,7 +756,15 @@ def fly(
         np.array(STAGE_FRACTIONS[method_id]),
         gait.table(),
         autopilot_config(
-            gait, law, decoupler, ready.autopilot_parameters(params), spec, step_s, feedforward, controller
+            gait,
+            law,
+            decoupler,
+            ready.autopilot_parameters(params),
+            spec,
+            step_s,
+            feedforward,
+            controller,
+            ready.servo_model(),
         ),
         options,
         params,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,7 @@ from sitl.offline.paper import (
     timed_grid,
     write_outputs,
 )
+from sitl.offline.servo_sweep import DEFAULT_LAGS_MS, servo_sweep, sweep_json, sweep_markdown
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT, PhysicsOptions
 from sitl.plant import VehicleState
@@ -111,8 +113,38 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     claims.add_argument("grids", type=Path, nargs="+", help="grid result files (tiltrotor-sim paper --json)")
     claims.add_argument("--json", action="store_true", help="print a JSON list instead of the Markdown table")
+    sweep = commands.add_parser(
+        "servo-sweep", help="the modified decoupler's three feed-forwards against a tilt-servo lag (ideal otherwise)"
+    )
+    sweep.add_argument(
+        "--lags",
+        type=_lags,
+        default=DEFAULT_LAGS_MS,
+        help="servo time constants [ms], comma-separated (default " + ",".join(f"{v:g}" for v in DEFAULT_LAGS_MS) + ")",
+    )
+    sweep.add_argument("--gait", default="walk", help="gait (default walk, scaled as fly --scale auto scales it)")
+    sweep.add_argument("--period", type=positive_float, default=1.0, help="gait period T [s] (default 1)")
+    sweep.add_argument("--reference", choices=sorted(REFERENCES), default="circle", help="reference (default circle)")
+    sweep.add_argument("--duration", type=positive_float, default=60.0, help="flight time [s] (default 60)")
+    sweep.add_argument("--json", action="store_true", help="print JSON instead of the Markdown table")
     add_campaign_parser(commands)
     return parser
+
+
+def _lags(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated milliseconds, got {text!r}") from None
+    if not values or any(not (math.isfinite(v) and v > 0.0) for v in values):
+        raise argparse.ArgumentTypeError(f"servo lags must be finite and > 0 ms, got {text!r}")
+    return values
+
+
+def _servo_sweep(args: argparse.Namespace) -> int:
+    rows = servo_sweep(args.lags, args.gait, args.period, args.reference, args.duration)
+    print(sweep_json(rows) if args.json else sweep_markdown(rows), end="")
+    return 0
 
 
 def _claims(args: argparse.Namespace) -> int:
@@ -132,7 +164,7 @@ def _world_arguments(command: argparse.ArgumentParser) -> None:
         choices=sorted(FEEDFORWARDS),
         default="preview",
         help="the modified decoupler's gait feed-forward: preview (zero-phase, uses the gait's "
-        "future) or causal (default preview)",
+        "future), causal, or servo (the preview of the tilt the world's servos reach) (default preview)",
     )
     command.add_argument(
         "--plant-gyro",
@@ -346,7 +378,14 @@ def _openloop(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tiltrotor-sim``; returns the process exit code."""
     args = _build_parser().parse_args(argv)
-    handlers = {"openloop": _openloop, "fly": _fly, "paper": _paper, "claims": _claims, "campaign": campaign_main}
+    handlers = {
+        "openloop": _openloop,
+        "fly": _fly,
+        "paper": _paper,
+        "claims": _claims,
+        "campaign": campaign_main,
+        "servo-sweep": _servo_sweep,
+    }
     try:
         return handlers[args.command](args)
     except (GaitError, ValueError) as error:

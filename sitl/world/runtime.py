@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from autopilot.decoupler import ServoModel
 from autopilot.frames import vector_ned_to_seed
 from autopilot.kernel import inner_stage
 from autopilot.vehicle_parameters import VehicleParameters
@@ -178,6 +179,12 @@ class World:
             cog_offset_y_m=float(cog[1]),
             cog_offset_z_m=float(cog[2]),
         )
+
+    def servo_model(self) -> ServoModel:
+        """The servos as the autopilot models them (the ``servo`` feed-forward): the profile's, as they are (no model
+        error is drawn for them)."""
+        s = self.profile.servo
+        return ServoModel(s.time_constant_s, s.rate_limit_rad_s, s.min_rad, s.max_rad)
 
     def autopilot_parameters(self, plant: VehicleParameters) -> VehicleParameters:
         """What the autopilot believes: the plant's parameters with the profile's relative errors."""
