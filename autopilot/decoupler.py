@@ -64,8 +64,8 @@ class ServoModel(NamedTuple):
 def servo_response(tilt_rad: np.ndarray, period_s: float, servo: ServoModel) -> np.ndarray:
     """The tilt (N, 4) [rad] the servos reach in periodic steady state when commanded the periodic ``tilt_rad``
     (N, 4), sampled evenly over ``period_s``: α̇ = clamp((clamp(α_cmd, travel) − α)/τ, ±rate), the command linear
-    between samples, each sub-step exact for the lag under that ramp and then rate-limited. With τ = 0, the command within the
-    travel (the command itself, bit for bit, with an unbounded travel)."""
+    between samples, each sub-step exact for the lag under that ramp and then rate-limited. With τ = 0, the command
+    within the travel (the command itself, bit for bit, with an unbounded travel)."""
     commanded = np.clip(np.asarray(tilt_rad, dtype=np.float64), servo.min_rad, servo.max_rad)
     if servo.time_constant_s <= 0.0:
         return commanded

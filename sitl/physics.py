@@ -97,7 +97,11 @@ class PhysicsOptions(NamedTuple):
       ϖ̇ = clamp((ϖ_cmd − ϖ)/τ_m, ±limit);
     - ``rotor_drag_coefficient`` k_d [N/((rad/s)(m/s))]: in-plane drag −k_d |ϖᵢ| v⊥ of each rotor from the body-frame
       air-relative velocity; ``body_drag_area_m2`` C_D·A [m²]: −½ ρ C_D A |v_a| v_a with ``air_density_kg_m3`` ρ;
-    - ``cog_offset_*_m``: the plant's centre of gravity in the body frame, away from the rotor plane's centre.
+    - ``cog_offset_*_m``: the plant's centre of gravity in the body frame, away from the rotor plane's centre;
+    - ``rotor_inertia_kg_m2`` I_r: each rotor's moment of inertia about its spin axis zᵢ (docs/model.md §11). Its
+      angular momentum I_r ϖᵢ zᵢ turns with the body and with the tilt and changes with the spin, which puts
+      τ_r = −I_r Σᵢ (ϖ̇ᵢ zᵢ + ϖᵢ α̇ᵢ (aᵢ × zᵢ) + ω × ϖᵢ zᵢ) on the body (the spin-up reaction, the tilt-rate torque and
+      the gyroscopic torque; aᵢ the arm rotor i tilts about). 0: the seed's massless rotors.
     """
 
     gyroscopic: bool = True
@@ -114,6 +118,7 @@ class PhysicsOptions(NamedTuple):
     cog_offset_x_m: float = 0.0
     cog_offset_y_m: float = 0.0
     cog_offset_z_m: float = 0.0
+    rotor_inertia_kg_m2: float = 0.0
 
 
 FREE_FLIGHT = PhysicsOptions(gyroscopic=True, ground_height_m=-math.inf)
@@ -266,6 +271,33 @@ def _air_velocity(state: np.ndarray, environment: np.ndarray) -> tuple[float, fl
 
 
 @inner_stage
+def _rotor_inertia_torque(
+    state: np.ndarray, force: np.ndarray, rates: np.ndarray, params: VehicleParameters, options: PhysicsOptions
+) -> tuple[float, float, float]:
+    """τ_r [N·m], body frame, of the rotors' angular momentum I_r ϖᵢ zᵢ (PhysicsOptions): zᵢ = σᵢ Fᵢ/K_f, its tilt
+    derivative ∂zᵢ/∂αᵢ = aᵢ × zᵢ (rotor i tilts about its arm aᵢ); ϖ̇ᵢ and α̇ᵢ from ``rates`` (the state
+    derivative's rotor speed and tilt blocks, already written)."""
+    p, q, r = state[STATE_BODY_RATE], state[STATE_BODY_RATE + 1], state[STATE_BODY_RATE + 2]
+    hx = hy = hz = 0.0  # Σ ϖᵢ zᵢ
+    dx = dy = dz = 0.0  # Σ (ϖ̇ᵢ zᵢ + ϖᵢ α̇ᵢ aᵢ × zᵢ)
+    for i in range(4):
+        axis_sign = ROTOR_SPIN_SIGN[i] / params.thrust_coefficient_n_s2
+        zx, zy, zz = force[0, i] * axis_sign, force[1, i] * axis_sign, force[2, i] * axis_sign
+        ax, ay = ROTOR_ARM_X[i], ROTOR_ARM_Y[i]
+        speed = state[STATE_ROTOR_SPEED + i]
+        spin_up = rates[STATE_ROTOR_SPEED + i]
+        turn = speed * rates[STATE_TILT + i]
+        hx += speed * zx
+        hy += speed * zy
+        hz += speed * zz
+        dx += spin_up * zx + turn * (ay * zz)
+        dy += spin_up * zy + turn * (-ax * zz)
+        dz += spin_up * zz + turn * (ax * zy - ay * zx)
+    k = -options.rotor_inertia_kg_m2
+    return k * (dx + q * hz - r * hy), k * (dy + r * hx - p * hz), k * (dz + p * hy - q * hx)
+
+
+@inner_stage
 def _torque_about_cog(
     fx: float, fy: float, fz: float, tx: float, ty: float, tz: float, options: PhysicsOptions
 ) -> tuple[float, float, float]:
@@ -414,8 +446,8 @@ def state_derivative(
     effectiveness: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """Write dstate/dt into ``out`` (STATE_SIZE,): the rotor wrench, the air's (rotor drag), the CoG offset, the rigid
-    body with its ground, the motors, the servos (docs/model.md §3, §11).
+    """Write dstate/dt into ``out`` (STATE_SIZE,): the rotor wrench, the air's (rotor drag), the CoG offset, the motors,
+    the servos, the rotors' inertia (from their rates), the rigid body with its ground (docs/model.md §3, §11).
 
     ``rotor_accel``: U [rad/s²] (4,); ``sin_tilt``, ``cos_tilt``: sin αᵢ, cos αᵢ of the actual tilt (4,);
     ``tilt_command``: the gait's α_cmd [rad] (4,), read only with servo dynamics; ``environment``: ENV_* layout;
@@ -437,9 +469,14 @@ def state_derivative(
         ty += dty
         tz += dtz
     tx, ty, tz = _torque_about_cog(fx, fy, fz, tx, ty, tz, options)
-    _rigid_body_rates(state, fx, fy, fz, tx, ty, tz, va_x, va_y, va_z, params, options, environment, out)
     _motor_rates(state, rotor_accel, params, options, out)
     _servo_rates(state, tilt_command, options, environment, out)
+    if options.rotor_inertia_kg_m2 != 0.0:  # ϖ̇ and α̇ are in out now
+        rx, ry, rz = _rotor_inertia_torque(state, effectiveness[WRENCH_FORCE], out, params, options)
+        tx += rx
+        ty += ry
+        tz += rz
+    _rigid_body_rates(state, fx, fy, fz, tx, ty, tz, va_x, va_y, va_z, params, options, environment, out)
 
 
 @inner_stage

@@ -39,10 +39,12 @@ class Servo:
 
 @dataclass(frozen=True)
 class Motor:
-    """Rotors: lag τ [s] from the ESC's commanded speed (0: ϖ̇ = U) and the largest |ϖ̇| [rad/s²]."""
+    """Rotors: lag τ [s] from the ESC's commanded speed (0: ϖ̇ = U), the largest |ϖ̇| [rad/s²], and each rotor's
+    moment of inertia about its spin axis I_r [kg·m²] (0: massless rotors, the seed's)."""
 
     time_constant_s: float = 0.0
     max_accel_rad_s2: float = math.inf
+    rotor_inertia_kg_m2: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -382,8 +384,17 @@ def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
         Motor,
         data.get("motor", {}),
         f"{source} [motor]",
-        {"time_constant_s": {"low": 0.0, "high": 10.0}, "max_accel_rad_s2": {"low": 1.0, "allow_inf": True}},
+        {
+            "time_constant_s": {"low": 0.0, "high": 10.0},
+            "max_accel_rad_s2": {"low": 1.0, "allow_inf": True},
+            "rotor_inertia_kg_m2": {"low": 0.0, "high": 1.0},
+        },
     )
+    if motor.rotor_inertia_kg_m2 > 0.0 and servo.time_constant_s == 0.0:
+        raise WorldError(
+            f"{source} [motor]: rotor_inertia_kg_m2 needs [servo] time_constant_s > 0 (the tilt-rate torque "
+            "I_r ϖ α̇ is computed from the servo's state; an exact servo has none)"
+        )
     aero = _table(
         Aero,
         data.get("aero", {}),

@@ -172,6 +172,7 @@ class World:
             servo_max_rad=p.servo.max_rad,
             motor_time_constant_s=p.motor.time_constant_s,
             motor_max_accel_rad_s2=p.motor.max_accel_rad_s2,
+            rotor_inertia_kg_m2=p.motor.rotor_inertia_kg_m2,
             rotor_drag_coefficient=p.aero.rotor_drag_coefficient,
             body_drag_area_m2=p.aero.body_drag_area_m2,
             air_density_kg_m3=p.aero.air_density_kg_m3,
