@@ -267,7 +267,14 @@ class VehicleProcess:
             )
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
             self.battery.model = battery_model(candidate)
-            self.vehicle.set_world(world_from_sim_values(self.world, candidate, self.home.lat_deg))
+            world = world_from_sim_values(self.world, candidate, self.home.lat_deg)
+            self.vehicle.set_world(world)
+            if world.wind.blows and world.aero.rotor_drag_coefficient == world.aero.body_drag_area_m2 == 0.0:
+                self.statustext(
+                    f"{name}: the wind pushes nothing without drag: set SIM_DRAG_ROTOR and SIM_DRAG_BODY "
+                    "(realistic: 0.0001, 0.008) or start with --world realistic",
+                    M.MAV_SEVERITY_WARNING,
+                )
             self.vehicle.set_engine_efficiency(engine_efficiency(candidate))
             self.vehicle.set_gps_disabled(not candidate["SIM_GPS1_ENABLE"])
         self._apply_mode_parameters()

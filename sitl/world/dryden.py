@@ -29,6 +29,23 @@ KNOT = 0.514444  # m/s
 TURBULENCE_LEVELS_W20_M_S: dict[str, float] = {"light": 15 * KNOT, "moderate": 30 * KNOT, "severe": 45 * KNOT}
 MIN_HEIGHT_M = 10 * FEET
 MAX_HEIGHT_M = 1000 * FEET
+#: A profile's turbulence tied to its mean wind (the low-altitude rule from the wind at 20 ft, :func:`wind_at_20_ft`).
+TURBULENCE_FROM_WIND = "from_wind"
+#: Frozen turbulence not tied to the mean wind is carried past a hovering vehicle at no less than this [m/s].
+MIN_CONVECTION_SPEED_M_S = 1.0
+TWENTY_FEET_M = 20 * FEET
+
+
+def wind_at_20_ft(speed_m_s: float, height_m: float, roughness_m: float) -> float:
+    """W₂₀ [m/s]: the mean wind ``speed_m_s`` at ``height_m`` carried to 20 ft (6.1 m) by the neutral log profile
+    U(z) ∝ ln(z/z₀) over terrain of roughness z₀ = ``roughness_m`` (both heights above z₀)."""
+    return speed_m_s * math.log(TWENTY_FEET_M / roughness_m) / math.log(height_m / roughness_m)
+
+
+def sigma_w_over_sigma_u(height_m: float) -> float:
+    """σ_w/σ_u of the low-altitude model at ``height_m``: (0.177 + 0.000823 h)^0.4, h in feet (10–1000 ft)."""
+    h_ft = min(max(height_m, MIN_HEIGHT_M), MAX_HEIGHT_M) / FEET
+    return (0.177 + 0.000823 * h_ft) ** 0.4
 
 
 class DrydenScales(NamedTuple):

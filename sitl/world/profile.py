@@ -17,7 +17,13 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.checks import number
-from sitl.world.dryden import TURBULENCE_LEVELS_W20_M_S
+from sitl.world.dryden import (
+    MIN_CONVECTION_SPEED_M_S,
+    TURBULENCE_FROM_WIND,
+    TURBULENCE_LEVELS_W20_M_S,
+    sigma_w_over_sigma_u,
+    wind_at_20_ft,
+)
 
 PROFILE_SUFFIX = ".toml"
 FAILURE_KINDS = ("rotor_efficiency", "servo_stuck", "payload")
@@ -71,9 +77,10 @@ class Gust:
 
 @dataclass(frozen=True)
 class Wind:
-    """Mean wind ``speed_m_s`` from ``direction_deg`` (NED, as ArduPilot's SIM_WIND_DIR), ``vertical_m_s`` (up);
-    Dryden ``turbulence`` ("none", "light", "moderate", "severe" or σ_w [m/s]) at ``height_m`` with seed ``seed``;
-    ``gusts``."""
+    """Mean wind ``speed_m_s`` from ``direction_deg`` (NED, as ArduPilot's SIM_WIND_DIR), ``vertical_m_s`` (up), at
+    ``height_m``; Dryden ``turbulence`` ("none"; "from_wind": tied to the mean wind by MIL-HDBK-1797's low-altitude
+    rule, from the surface ``roughness_m`` z₀ or, when > 0, a turbulence ``intensity`` σ_u/U; "light", "moderate",
+    "severe": the handbook's named W₂₀, whatever the mean wind; or σ_w [m/s]) with seed ``seed``; ``gusts``."""
 
     speed_m_s: float = 0.0
     direction_deg: float = 0.0
@@ -82,12 +89,37 @@ class Wind:
     height_m: float = 10.0
     seed: int = 0
     gusts: tuple[Gust, ...] = ()
+    roughness_m: float = 0.03  # z₀ of open, flat terrain with grass (the "from_wind" rule)
+    intensity: float = 0.0  # σ_u / U at height_m (the "from_wind" rule; 0: from roughness_m)
 
     def turbulence_sigma_w_m_s(self) -> float:
-        """σ_w [m/s]: 0.1 W₂₀ of a named level (MIL-HDBK-1797), the number itself, 0 for "none"."""
+        """σ_w [m/s]: "from_wind": 0.1 W₂₀ with W₂₀ = U ln(20 ft/z₀)/ln(h/z₀) (the mean wind U at h carried to 20 ft
+        by a log profile), or σ_u = intensity·U and σ_w = σ_u (0.177 + 0.000823 h[ft])^0.4; a named level: 0.1 W₂₀
+        of MIL-HDBK-1797; a number: itself; "none": 0."""
+        if self.turbulence == TURBULENCE_FROM_WIND:
+            if self.intensity > 0.0:
+                return self.intensity * self.speed_m_s * sigma_w_over_sigma_u(self.height_m)
+            return 0.1 * wind_at_20_ft(self.speed_m_s, self.height_m, self.roughness_m)
         if isinstance(self.turbulence, str):
             return 0.0 if self.turbulence == "none" else 0.1 * TURBULENCE_LEVELS_W20_M_S[self.turbulence]
         return float(self.turbulence)
+
+    def convection_speed_m_s(self) -> float:
+        """The speed [m/s] the frozen turbulence is carried past a hovering vehicle at: the mean wind (Taylor's
+        hypothesis); with a turbulence not tied to it, at least ``MIN_CONVECTION_SPEED_M_S``."""
+        if self.turbulence == TURBULENCE_FROM_WIND:
+            return self.speed_m_s
+        return max(self.speed_m_s, MIN_CONVECTION_SPEED_M_S)
+
+    @property
+    def blows(self) -> bool:
+        """Whether any air moves: a mean wind, turbulence or a gust."""
+        return (
+            self.speed_m_s > 0.0
+            or self.vertical_m_s != 0.0
+            or self.turbulence_sigma_w_m_s() > 0.0
+            or any(g.speed_m_s > 0.0 or g.vertical_m_s != 0.0 for g in self.gusts)
+        )
 
 
 @dataclass(frozen=True)
@@ -223,6 +255,7 @@ class WorldProfile:
         """The same world with some wind fields replaced (values checked as a file's would be)."""
         wind = replace(self.wind, **changes)
         _check_wind(wind, self.source or self.name)
+        _check_wind_has_drag(wind, self.aero, self.source or self.name)
         return replace(self, wind=wind)
 
 
@@ -245,6 +278,20 @@ def _table(cls: type, data: object, where: str, checks: dict[str, dict[str, Any]
     return cls(**values)
 
 
+#: The drag that `realistic` gives, which the refusal of a wind without drag names.
+_REALISTIC_DRAG = "rotor_drag_coefficient = 1.0e-4 and body_drag_area_m2 = 0.008"
+
+
+def _check_wind_has_drag(wind: Wind, aero: Aero, source: str) -> None:
+    """A wind with no drag pushes nothing (the vehicle feels the air only through drag): refused, saying how to fix."""
+    if wind.blows and aero.rotor_drag_coefficient == 0.0 and aero.body_drag_area_m2 == 0.0:
+        raise WorldError(
+            f"{source} [wind]: a wind without drag pushes nothing: the vehicle feels the air only through [aero] "
+            f"rotor_drag_coefficient and body_drag_area_m2, which are 0 here; add them (the realistic profile has "
+            f"{_REALISTIC_DRAG}) or remove the wind"
+        )
+
+
 def _check_wind(wind: Wind, source: str) -> None:
     where = f"{source} [wind]"
     _number(wind.speed_m_s, where, "speed_m_s", 0.0, 100.0)
@@ -252,12 +299,17 @@ def _check_wind(wind: Wind, source: str) -> None:
     _number(wind.vertical_m_s, where, "vertical_m_s", -50.0, 50.0)
     _number(wind.height_m, where, "height_m", 0.0, 10000.0)
     if isinstance(wind.turbulence, str):
-        if wind.turbulence not in ("none", *TURBULENCE_LEVELS_W20_M_S):
+        if wind.turbulence not in ("none", TURBULENCE_FROM_WIND, *TURBULENCE_LEVELS_W20_M_S):
             raise WorldError(
-                f"{where}: turbulence must be none, light, moderate, severe or σ_w in m/s, got {wind.turbulence!r}"
+                f"{where}: turbulence must be none, {TURBULENCE_FROM_WIND}, light, moderate, severe or σ_w in m/s, "
+                f"got {wind.turbulence!r}"
             )
     else:
         _number(wind.turbulence, where, "turbulence", 0.0, 20.0)
+    _number(wind.roughness_m, where, "roughness_m", 1e-4, 2.0)
+    _number(wind.intensity, where, "intensity", 0.0, 1.0)
+    if wind.turbulence == TURBULENCE_FROM_WIND and wind.height_m <= wind.roughness_m:
+        raise WorldError(f"{where}: height_m must be above roughness_m for the log profile, got {wind.height_m}")
     if isinstance(wind.seed, bool) or not isinstance(wind.seed, int) or wind.seed < 0:
         raise WorldError(f"{where}: seed must be an integer >= 0, got {wind.seed!r}")
 
@@ -270,7 +322,7 @@ def _wind(data: object, source: str) -> Wind:
     gusts_data = data.pop("gust", [])
     if not isinstance(gusts_data, list):
         raise WorldError(f"{source} [[wind.gust]] must be an array of tables, got {gusts_data!r}")
-    known = ("speed_m_s", "direction_deg", "vertical_m_s", "turbulence", "height_m", "seed")
+    known = ("speed_m_s", "direction_deg", "vertical_m_s", "turbulence", "height_m", "seed", "roughness_m", "intensity")
     for key in data:
         if key not in known:
             raise WorldError(f"{where}: unknown key {key!r}; known: {', '.join(known)}, gust")
@@ -279,7 +331,7 @@ def _wind(data: object, source: str) -> Wind:
         turbulence = _number(turbulence, where, "turbulence", 0.0, 20.0)
     numbers = {
         key: _number(data[key], where, key)
-        for key in ("speed_m_s", "direction_deg", "vertical_m_s", "height_m")
+        for key in ("speed_m_s", "direction_deg", "vertical_m_s", "height_m", "roughness_m", "intensity")
         if key in data
     }
     wind = Wind(**{**data, **numbers, "turbulence": turbulence})
@@ -408,13 +460,15 @@ def profile_from_dict(data: dict[str, Any], source: str) -> WorldProfile:
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise WorldError(f"{source}: {key} must be a string, got {data[key]!r}")
+    wind = _wind(data.get("wind", {}), source)
+    _check_wind_has_drag(wind, aero, source)
     return WorldProfile(
         name=data.get("name", Path(source).stem),
         description=data.get("description", ""),
         servo=servo,
         motor=motor,
         aero=aero,
-        wind=_wind(data.get("wind", {}), source),
+        wind=wind,
         mismatch=_mismatch(data.get("mismatch", {}), source),
         failures=_failures(data.get("failure", []), source),
         sensors=_table(Sensors, data.get("sensors", {}), f"{source} [sensors]", _SENSOR_CHECKS),

@@ -32,9 +32,6 @@ from sitl.physics import (
 from sitl.world.dryden import discrete_filters, low_altitude_scales
 from sitl.world.profile import IDEAL, Wind, WorldProfile
 
-#: Frozen turbulence is carried past a hovering vehicle by the mean wind; below this speed [m/s] it is taken as this.
-MIN_CONVECTION_SPEED_M_S = 1.0
-
 # Failure kinds in the compiled event table (columns: time [s], kind, rotor index 0–3, value).
 FAILURE_EFFICIENCY, FAILURE_SERVO_STUCK, FAILURE_PAYLOAD = 0, 1, 2
 _FAILURE_IDS = {"rotor_efficiency": FAILURE_EFFICIENCY, "servo_stuck": FAILURE_SERVO_STUCK, "payload": FAILURE_PAYLOAD}
@@ -78,7 +75,7 @@ def world_config(wind: Wind, failures_table: np.ndarray, step_s: float) -> World
     transition, noise_gain, output = np.zeros((3, 2, 2)), np.zeros((3, 2, 2)), np.zeros((3, 2))
     if sigma_w > 0.0:
         scales = low_altitude_scales(wind.height_m, sigma_w)
-        transition, noise_gain, output = discrete_filters(scales, max(wind.speed_m_s, MIN_CONVECTION_SPEED_M_S), step_s)
+        transition, noise_gain, output = discrete_filters(scales, wind.convection_speed_m_s(), step_s)
     along = air_velocity_seed(1.0, wind.direction_deg, 0.0)  # u: where the mean wind goes (north wind: south)
     axes = np.column_stack([along, np.cross([0.0, 0.0, 1.0], along), [0.0, 0.0, 1.0]])
     gusts = np.array(

@@ -21,6 +21,7 @@ seed = 3
 gait = ["walk", "run"]
 period_s = [1.0, 2.0, 3.0]
 decoupler = ["conventional", "modified"]
+world = "realistic"  # a drawn wind needs a world with drag
 [random.wind_speed_m_s]
 distribution = "uniform"
 low = 0.0

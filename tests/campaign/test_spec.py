@@ -75,11 +75,12 @@ def test_a_draw_changes_the_world_and_the_gait_phase() -> None:
 
 def test_the_hash_follows_the_content_of_a_world_file(tmp_path: Path) -> None:
     world = tmp_path / "breezy.toml"
-    world.write_text("[wind]\nspeed_m_s = 2.0\n")
+    drag = "[aero]\nrotor_drag_coefficient = 1e-4\n"
+    world.write_text(drag + "[wind]\nspeed_m_s = 2.0\n")
     spec_path = tmp_path / "spec.toml"
     spec_path.write_text(SMALL.replace('world = "realistic"', 'world = "breezy.toml"'))
     first = load_spec(spec_path).spec_hash
-    world.write_text("[wind]\nspeed_m_s = 3.0\n")
+    world.write_text(drag + "[wind]\nspeed_m_s = 3.0\n")
     assert load_spec(spec_path).spec_hash != first
 
 
@@ -131,3 +132,10 @@ def test_every_variable_has_a_range_or_is_a_seed() -> None:
     for name, variable in VARIABLES.items():
         assert variable.is_seed or (math.isfinite(variable.low) and math.isfinite(variable.high)), name
     assert np.all([v.low < v.high for v in VARIABLES.values() if not v.is_seed])
+
+
+def test_a_wind_drawn_in_a_world_without_drag_is_refused_at_load() -> None:
+    """A drawn wind in the ideal world (no drag) would push nothing: the spec is refused, naming the world."""
+    text = SMALL.replace('world = "realistic"', 'world = "ideal"')
+    with pytest.raises(SpecError, match=r"world 'ideal' has no drag .* a drawn wind would push nothing"):
+        spec_from_text(text, "s")

@@ -211,7 +211,15 @@ def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
         ("[wind]\nspeed_m_s = 3\nfoo = 1\n", r"\[wind\]: unknown key 'foo'"),
         ("[servo]\ntime_constant_s = -1\n", r"\[servo\]: time_constant_s must be in"),
         ("[servo]\nrate_limit_rad_s = 5\n", r"rate_limit_rad_s needs time_constant_s > 0"),
-        ('[wind]\nturbulence = "stormy"\n', r"turbulence must be none, light"),
+        ('[wind]\nturbulence = "stormy"\n', r"turbulence must be none, from_wind, light"),
+        (
+            "[wind]\nspeed_m_s = 3\n",
+            r"\[wind\]: a wind without drag pushes nothing: .* add them \(the realistic profile has",
+        ),
+        (
+            '[aero]\nrotor_drag_coefficient = 1e-4\n[wind]\nturbulence = "from_wind"\nroughness_m = 5\n',
+            r"roughness_m must be in",
+        ),
         ("[mismatch]\ncog_offset_m = [0.1]\n", r"cog_offset_m must be \[x, y, z\]"),
         ('[[failure]]\ntime_s = 1\nkind = "servo_stuck"\nrotor = 5\nangle_rad = 0.1\n', r"rotor must be in \[1, 4\]"),
         ('[[failure]]\ntime_s = 1\nkind = "explode"\n', r"kind must be one of"),
@@ -324,3 +332,53 @@ def test_a_vehicle_on_the_ekf_is_not_aligned_until_the_filter_has_converged() ->
     assert np.linalg.norm(estimate[NAV.position.slice] - vehicle.state[POSITION]) < 1.5
     truth = SimulatedVehicle(build_configuration(default_values()), 150.0)
     assert truth.navigation_aligned() and np.array_equal(truth.navigation[NAV.position.slice], truth.state[POSITION])
+
+
+@pytest.mark.parametrize("speed", [2.0, 5.0, 8.0])
+def test_turbulence_from_the_wind_has_the_handbooks_sigma_and_spectrum_at_three_mean_winds(speed: float) -> None:
+    """turbulence = "from_wind": W₂₀ = U ln(20 ft/z₀)/ln(h/z₀) from the mean wind U at h, σ_w = 0.1 W₂₀, σ_u = σ_v =
+    σ_w/(0.177 + 0.000823 h[ft])^0.4, convected at U (Taylor): the sampled wind has those variances (within 5 %) and
+    the Dryden spectra at U (band means within 10 % over a decade around each corner)."""
+    # 4e6 samples 0.4/U apart: a record of 24,000 correlation times L_u/U (L_u = 67 m), the exact discretisation
+    # keeping each sample's statistics; the bands lie far below the Nyquist frequency (1.25 U per metre)
+    step_s, height, z0 = 0.4 / speed, 10.0, 0.03
+    wind = Wind(
+        speed_m_s=speed, direction_deg=90.0, turbulence="from_wind", height_m=height, roughness_m=z0, seed=int(speed)
+    )
+    w20 = speed * math.log(6.096 / z0) / math.log(height / z0)
+    assert wind.turbulence_sigma_w_m_s() == pytest.approx(0.1 * w20, rel=1e-12)
+    aero = Aero(rotor_drag_coefficient=1e-4)
+    world = World(replace(IDEAL, aero=aero, wind=wind), step_s)
+    n = 4_000_000
+    samples = _wind_samples(world.config, world.new_memory(), world.noise(n), step_s)
+    mean = world.config.mean_wind_m_s
+    axes = np.column_stack([samples[:, 1] - mean[1], -(samples[:, 0] - mean[0]), samples[:, 2] - mean[2]])
+    scales = low_altitude_scales(height, 0.1 * w20)
+    h_ft = height / 0.3048
+    assert scales.sigma_m_s[0] == pytest.approx(0.1 * w20 / (0.177 + 0.000823 * h_ft) ** 0.4)
+    intensity = scales.sigma_m_s[0] / speed
+    assert 0.10 < intensity < 0.25  # the 10–25 % typical near the ground, at every mean wind
+    for axis in range(3):
+        series = axes[n // 100 :, axis]
+        assert np.var(series) == pytest.approx(scales.sigma_m_s[axis] ** 2, rel=0.05)
+        freq, psd = scipy.signal.welch(series, fs=1.0 / step_s, nperseg=2**14)
+        corner = speed / scales.length_m[axis] / (2 * math.pi)
+        for low in (corner / 3, corner, 3 * corner):
+            band = (freq >= low) & (freq < low * 10 ** (1 / 3))
+            analytic = 2 * math.pi * one_sided_psd(axis, 2 * math.pi * freq[band], scales, speed)
+            assert np.mean(psd[band]) == pytest.approx(np.mean(analytic), rel=0.10)
+
+
+def test_turbulence_from_an_intensity_and_none_without_a_mean_wind() -> None:
+    """With an intensity I, σ_u = I U; with no mean wind there is no turbulence to carry (no 1 m/s floor)."""
+    wind = Wind(speed_m_s=4.0, turbulence="from_wind", intensity=0.15, height_m=10.0)
+    assert low_altitude_scales(10.0, wind.turbulence_sigma_w_m_s()).sigma_m_s[0] == pytest.approx(0.6, rel=1e-12)
+    calm = replace(wind, speed_m_s=0.0)
+    assert calm.turbulence_sigma_w_m_s() == 0.0 and not calm.blows
+    assert not World(replace(IDEAL, wind=calm)).config.turbulent
+
+
+def test_a_wind_without_drag_is_refused_where_a_campaign_draws_it() -> None:
+    with pytest.raises(WorldError, match="a wind without drag pushes nothing"):
+        IDEAL.with_wind(speed_m_s=3.0)
+    assert load_world("realistic").with_wind(speed_m_s=6.0).wind.speed_m_s == 6.0

@@ -350,8 +350,20 @@ class CampaignSpec:
         return flights
 
 
+#: World fields added after campaigns were stored, at the values that mean "as before": left out of the hash when so,
+#: so that a stored campaign keeps its hash and resumes (nested: table → field → value).
+LATER_WORLD_FIELDS: dict[str, dict[str, Any]] = {
+    "motor": {"rotor_inertia_kg_m2": 0.0},
+    "wind": {"roughness_m": 0.03, "intensity": 0.0},
+}
+
+
 def _content(data: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in data.items() if k != "source"}
+    out = {k: v for k, v in data.items() if k != "source"}
+    for table, later in LATER_WORLD_FIELDS.items():
+        if isinstance(out.get(table), dict):
+            out[table] = {k: v for k, v in out[table].items() if not (k in later and v == later[k])}
+    return out
 
 
 # --- parsing ----------------------------------------------------------------------------------------------------------
@@ -520,15 +532,38 @@ def _parse_random(data: object, source: str) -> dict[str, Distribution]:
     return random
 
 
+#: The drawn variables that make the air move.
+_WIND_VARIABLES = ("wind_speed_m_s", "wind_vertical_m_s", "turbulence_sigma_m_s")
+
+
+def _check_drawn_wind_has_drag(
+    random: dict[str, Distribution], factors: dict[str, tuple], worlds: dict[str, WorldProfile], source: str
+) -> None:
+    """A drawn wind in a world without drag would push nothing: refused at load, naming the world."""
+    drawn = [name for name in _WIND_VARIABLES if name in random]
+    if not drawn:
+        return
+    for name in factors.get("world", (FACTOR_DEFAULTS["world"],)):
+        world = worlds.get(name) or load_world(name)
+        if world.aero.rotor_drag_coefficient == 0.0 and world.aero.body_drag_area_m2 == 0.0:
+            raise SpecError(
+                f"{source} [random.{drawn[0]}]: world {name!r} has no drag ([aero] rotor_drag_coefficient and "
+                "body_drag_area_m2 are 0), so a drawn wind would push nothing: fly a world with drag (realistic) "
+                "or draw no wind"
+            )
+
+
 def parse_spec(data: dict[str, Any], source: str, base: Path = Path(".")) -> CampaignSpec:
     """A spec from parsed TOML ``data``; ``source`` names it in errors, ``base`` is the folder files are named from."""
     _unknown(data, ("campaign", "factors", "random"), source)
     campaign = _parse_campaign(data.get("campaign"), source)
     factors, gaits, worlds = _parse_factors(data.get("factors", {}), source, base)
+    random = _parse_random(data.get("random", {}), source)
+    _check_drawn_wind_has_drag(random, factors, worlds, source)
     return CampaignSpec(
         **campaign,
         factors=factors,
-        random=_parse_random(data.get("random", {}), source),
+        random=random,
         source=source,
         gaits=gaits,
         worlds=worlds,
