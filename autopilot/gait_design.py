@@ -4,8 +4,10 @@ constraints a vehicle imposes (docs/gaits.md "Designed gaits").
 Design variables, per rotor: the amplitude [deg], the touchdown phase (rotor 1's is kept: only the offsets matter)
 and the duty factor; optionally the constant bias [deg] (``DesignSpec.vary_bias``) and the waveform (one search per
 waveform, the best kept); the legs and signs are the starting gait's. Constraints, always: regular at level,
-the eq.-(14) hover trim with the rotors' signs through the cycle, and the servo limits (travel [rad], rate [rad/s] at
-the gait's period), and a steady push the position loop can lean against (:func:`holdable_push_n`); optionally a
+the eq.-(14) hover trim with the rotors' signs through the cycle, the trim's rotor speeds inside the rotor-speed limits
+with headroom for control (``DesignSpec.rotor_headroom``: a share of the hover speed kept free at each end), the
+servo limits (travel [rad], rate [rad/s] at the gait's period), and a steady push the position loop can lean against
+(:func:`holdable_push_n`); optionally a
 floor or a ceiling on the margin, the accepted area, the capacity or the steady push. Objective: maximise the
 lateral-force capacity or the margin (:mod:`autopilot.tradeoff`). Optimiser: ``scipy.optimize.differential_evolution``
 with a penalty for infeasible shapes, seeded (``seed``), started from the starting gait at its flying scale.
@@ -20,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from autopilot.airframe import trim_series
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait
 from autopilot.layout import Layout
@@ -47,8 +50,9 @@ def holdable_push_n(params: VehicleParameters = SEED, control: ControlSpec = SEE
 class DesignSpec:
     """What to optimise (``objective``), the bounds (``limits``: (name, ">=" or "<=", value)), the servo limits
     (travel ``servo_min_rad`` … ``servo_max_rad`` [rad], rate [rad/s]), the largest steady lateral push [N]
-    (``max_push_n``), whether the per-rotor bias is a variable (``vary_bias``; else the starting gait's is kept) and
-    the optimiser's settings (``seed``, ``maxiter``, ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
+    (``max_push_n``), the rotor-speed headroom (``rotor_headroom``, a share of the hover speed), whether the per-rotor
+    bias is a variable (``vary_bias``; else the starting gait's is kept) and the optimiser's settings (``seed``,
+    ``maxiter``, ``popsize``; analysis ``samples`` and ``resolution_deg``)."""
 
     objective: str = "capacity"
     limits: tuple[tuple[str, str, float], ...] = ()
@@ -57,6 +61,7 @@ class DesignSpec:
     servo_rate_rad_s: float = math.inf
     max_push_n: float = holdable_push_n()
     vary_bias: bool = False
+    rotor_headroom: float = 0.25  # of the hover speed, kept between the trim's rotor speeds and each speed limit
     seed: int = 0
     maxiter: int = 60
     popsize: int = 12
@@ -77,6 +82,8 @@ class ShapeScore:
     lowest_tilt_rad: float
     highest_tilt_rad: float
     peak_rate_rad_s: float
+    lowest_trim_speed_rad_s: float  # |ϖ| of the hover trim over the cycle (NaN where it does not exist)
+    highest_trim_speed_rad_s: float
 
 
 @dataclass(frozen=True)
@@ -97,6 +104,10 @@ def score_shape(
     cycle = gait.cycle(samples)
     analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params)
     capacity = lateral_capacity(cycle.tilt_rad, params)
+    w = np.empty_like(cycle.tilt_rad)
+    trim_series(np.ascontiguousarray(cycle.tilt_rad), params, w)
+    speeds = np.sqrt(np.abs(w))  # wᵢ = ϖᵢ|ϖᵢ|
+    finite = np.all(np.isfinite(speeds))
     return ShapeScore(
         analysis.singular_at_level,
         analysis.hover_feasible,
@@ -107,16 +118,26 @@ def score_shape(
         float(np.min(cycle.tilt_rad)),
         float(np.max(cycle.tilt_rad)),
         float(np.max(np.abs(cycle.tilt_rate_rad_s))),
+        float(np.min(speeds)) if finite else math.nan,
+        float(np.max(speeds)) if finite else math.nan,
     )
 
 
-def violations(score: ShapeScore, spec: DesignSpec) -> list[str]:
+def violations(score: ShapeScore, spec: DesignSpec, params: VehicleParameters = SEED) -> list[str]:
     """Every constraint ``score`` breaks, named (empty: feasible)."""
     broken = []
     if score.singular_at_level:
         broken.append("singular at level")
     if not score.hover_feasible:
         broken.append("no hover trim with the rotors' signs")
+    headroom = spec.rotor_headroom * params.hover_rotor_speed_rad_s()
+    low, high = params.rotor_speed_min_rad_s + headroom, params.rotor_speed_max_rad_s - headroom
+    if not (low <= score.lowest_trim_speed_rad_s and score.highest_trim_speed_rad_s <= high):
+        broken.append(
+            f"trim rotor speeds {score.lowest_trim_speed_rad_s:.0f} … {score.highest_trim_speed_rad_s:.0f} rad/s "
+            f"outside {low:.0f} … {high:.0f} rad/s (the speed limits less {spec.rotor_headroom:.0%} of the hover "
+            "speed for control)"
+        )
     if score.lowest_tilt_rad < spec.servo_min_rad - 1e-12 or score.highest_tilt_rad > spec.servo_max_rad + 1e-12:
         broken.append(
             f"tilt {score.lowest_tilt_rad:.4f} … {score.highest_tilt_rad:.4f} rad beyond the servo travel "
@@ -223,7 +244,7 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
         if not _writable(shape):
             return 2.0 * _INFEASIBLE
         score = score_shape(shape, spec.samples, spec.resolution_deg, params)
-        broken = violations(score, searching)
+        broken = violations(score, searching, params)
         if broken:
             return _INFEASIBLE + len(broken)
         value = score.lateral_capacity_n if spec.objective == "capacity" else score.margin_deg
@@ -246,7 +267,7 @@ def _design_one(base: Gait, spec: DesignSpec, name: str, params: VehicleParamete
         _shape(base, result.x), name=name, description=f"designed from {base.name}: maximise {spec.objective}"
     )
     score = score_shape(gait, 1000, 0.25, params)
-    broken = violations(score, spec) + ([] if _writable(gait) else ["amplitude + |bias| reaches 90 deg"])
+    broken = violations(score, spec, params) + ([] if _writable(gait) else ["amplitude + |bias| reaches 90 deg"])
     if broken:
         raise ValueError(f"no feasible design found from {base.name!r} (seed {spec.seed}): {'; '.join(broken)}")
     value = score.lateral_capacity_n if spec.objective == "capacity" else score.margin_deg

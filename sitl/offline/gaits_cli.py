@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.gait_design import CONSTRAINTS, OBJECTIVES, DesignSpec, design_gait, gait_toml
+from autopilot.gait_design import CONSTRAINTS, OBJECTIVES, DesignSpec, gait_toml
 from autopilot.gaits import Gait, GaitError, catalog_names, load_gait
 from autopilot.singularity import analyze_gait, min_scale
 from autopilot.tradeoff import DEFAULT_SCALES, pareto_front, tradeoff
@@ -169,6 +169,14 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     design.add_argument(
         "--bias", action="store_true", help="also choose each rotor's constant tilt bias (default: the starting gait's)"
+    )
+    design.add_argument(
+        "--flight-tolerance",
+        type=positive_float,
+        default=0.05,
+        metavar="M",
+        help="the check flight (circle, ideal world, 30 s) must keep its sup error within M metres, with no rotor "
+        "at a speed limit (default 0.05)",
     )
     design.add_argument("--seed", type=int, default=0, help="optimiser seed (default 0): the same seed, the same file")
     design.add_argument("--maxiter", type=positive_int, default=60, help="generations (default 60)")
@@ -350,6 +358,7 @@ def _tradeoff(args: argparse.Namespace) -> int:
 
 
 def _design(args: argparse.Namespace) -> int:
+    from sitl.offline.design_flight import FLIGHT_DURATION_S, FLIGHT_REFERENCE, design_that_flies
     from sitl.version import package_version
     from sitl.world import load_world
 
@@ -370,18 +379,27 @@ def _design(args: argparse.Namespace) -> int:
     waveforms = (
         ("retract_linear", "cosine", "sine") if args.waveform == "all" else ((args.waveform,) if args.waveform else ())
     )
-    result = design_gait(base, spec, args.out.stem, waveforms=waveforms)
+    flown = design_that_flies(base, spec, args.out.stem, waveforms=waveforms, tolerance_m=args.flight_tolerance)
+    result = flown.result
+    floor = [] if flown.margin_floor_deg is None else [f"margin_deg >= {flown.margin_floor_deg:g} (to fly)"]
     provenance = {
         "designed_from": base.name,
         "objective": args.objective,
         "constraints": [
             "regular at level",
             "hover trim with the rotors' signs",
+            f"trim rotor speeds within the speed limits less {spec.rotor_headroom:.0%} of the hover speed",
             f"servo travel {servo.min_rad:.4f} … {servo.max_rad:.4f} rad",
             f"servo rate {servo.rate_limit_rad_s:g} rad/s at T = {base.period_s:g} s (world {args.world})",
             f"steady push <= {spec.max_push_n:.4f} N",
             *(f"{n} {op} {v:g}" for n, op, v in args.constraint),
+            *floor,
         ],
+        "flight_check": f"{FLIGHT_REFERENCE}, ideal world, modified decoupler, exact law, {FLIGHT_DURATION_S:g} s, "
+        f"within {args.flight_tolerance:g} m and no rotor at a speed limit",
+        "flight_sup_error_m": flown.flight.sup_error_m,
+        "flight_saturated_ticks": flown.flight.saturated_ticks,
+        "designs_flown": len(flown.attempts),
         "waveforms_searched": list(waveforms) or [r.waveform for r in base.rotors[:1]],
         "bias_varied": args.bias,
         "seed": args.seed,
@@ -403,6 +421,10 @@ def _design(args: argparse.Namespace) -> int:
         **dataclasses.asdict(result.score),
         "evaluations": result.evaluations,
         "wall_s": result.wall_s,
+        "flight_sup_error_m": flown.flight.sup_error_m,
+        "flight_saturated_ticks": flown.flight.saturated_ticks,
+        "margin_floor_deg": flown.margin_floor_deg,
+        "designs_flown": len(flown.attempts),
     }
     if args.json:
         print(json.dumps(summary))
@@ -411,7 +433,10 @@ def _design(args: argparse.Namespace) -> int:
             f"designed {args.out} from {base.name}: {args.objective} {result.objective_value:.4g} "
             f"(lateral capacity {result.score.lateral_capacity_n:.4f} N, margin {result.score.margin_deg:.2f} deg, "
             f"area {result.score.accepted_area_deg2:,.0f} deg²), {result.evaluations} evaluations in "
-            f"{result.wall_s:.1f} s"
+            f"{result.wall_s:.1f} s; flies the {FLIGHT_REFERENCE} at {flown.flight.sup_error_m:.3g} m sup error "
+            f"(design {len(flown.attempts)} flown"
+            + ("" if flown.margin_floor_deg is None else f", margin floor {flown.margin_floor_deg:g} deg")
+            + ")"
         )
     return 0
 

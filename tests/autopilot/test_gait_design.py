@@ -115,3 +115,34 @@ def test_an_asymmetric_servo_travel_bounds_each_side() -> None:
     assert tilt.min() >= -0.15 and tilt.max() <= 0.9
     assert any(r.bias_deg > 0.0 for r in gait.rotors)  # the bias uses the room on the + side
     assert "-0.1500 … 0.9000 rad" in violations(score_shape(load_gait("fixed:-20,0,0,0")), spec)[0]
+
+
+def test_the_default_design_is_flown_before_it_is_written_and_flies_the_circle(tmp_path: Path) -> None:
+    """`design --from walk` without a constraint: the first design (capacity-maximal, a small margin) does not fly the
+    circle, so the margin floor is raised until one does; the written gait's trim keeps its rotor speeds inside the
+    limits with headroom, and flown again it gives the sup error its provenance records, with no rotor at a limit."""
+    from autopilot.vehicle_parameters import SEED
+    from sitl.offline.design_flight import FLIGHT_TOLERANCE_M, check_flight
+
+    out = tmp_path / "flies.toml"
+    assert main(["design", "--from", "walk", "--seed", "1", "--maxiter", "8", "--out", str(out)]) == 0
+    provenance = tomllib.loads(out.read_text())["provenance"]
+    assert provenance["designs_flown"] >= 2 and any("(to fly)" in c for c in provenance["constraints"])
+    assert provenance["flight_saturated_ticks"] == 0 and provenance["flight_sup_error_m"] <= FLIGHT_TOLERANCE_M
+    gait = load_gait(str(out))
+    again = check_flight(gait)
+    assert again.sup_error_m == provenance["flight_sup_error_m"] and again.saturated_ticks == 0
+    score = score_shape(gait)
+    headroom = 0.25 * SEED.hover_rotor_speed_rad_s()
+    assert SEED.rotor_speed_min_rad_s + headroom <= score.lowest_trim_speed_rad_s
+    assert score.highest_trim_speed_rad_s <= SEED.rotor_speed_max_rad_s - headroom
+
+
+def test_a_trim_near_a_rotor_speed_limit_is_a_violation() -> None:
+    """The capacity-maximal walk of issue 28 (a 2.4 N design at a 43° margin kept a rotor at a limit on 15 % of the
+    ticks): a shape whose trim needs a rotor speed within the headroom of a limit is refused by name."""
+    fair = score_shape(load_gait("fixed:-20,0,20,0"))
+    assert not any("trim rotor speeds" in b for b in violations(fair, DesignSpec()))
+    tight = DesignSpec(rotor_headroom=1.0)  # the limits less a whole hover speed: 391 … 439 rad/s
+    broken = violations(fair, tight)
+    assert any("trim rotor speeds" in b and "outside 391 … 439 rad/s" in b for b in broken), broken

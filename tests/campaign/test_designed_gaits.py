@@ -152,6 +152,8 @@ def test_with_a_bias_free_the_search_finds_a_constant_push_at_the_limit(tmp_path
                 "--seed",
                 "1",
                 "--bias",
+                "--flight-tolerance",
+                "0.2",
                 "--out",
                 str(out),
             ]
@@ -160,14 +162,16 @@ def test_with_a_bias_free_the_search_finds_a_constant_push_at_the_limit(tmp_path
     )
     gait = load_gait(str(out))
     capacity = lateral_capacity(gait.cycle(1000).tilt_rad)
-    assert capacity.mean_n == pytest.approx(2.4934, abs=5e-4) and capacity.net_n == pytest.approx(capacity.mean_n)
-    assert 0.96 * holdable_push_n() < capacity.net_n <= holdable_push_n()
-    assert analyze_gait(gait).margin_deg == pytest.approx(89.96, abs=0.05)
+    assert capacity.mean_n == pytest.approx(2.3430, abs=5e-4) and capacity.net_n == pytest.approx(capacity.mean_n)
+    assert 0.9 * holdable_push_n() < capacity.net_n <= holdable_push_n()  # held by the push and the rotor headroom
+    assert analyze_gait(gait).margin_deg == pytest.approx(89.95, abs=0.05)
+    provenance = tomllib.loads(out.read_text())["provenance"]
+    assert provenance["flight_sup_error_m"] == pytest.approx(0.160, abs=5e-4)  # beyond the default 0.05 m
 
 
-def test_with_the_steady_push_capped_a_bias_buys_nothing(tmp_path: Path) -> None:
-    """docs/gaits.md: from the walk, `--bias --constraint 'lateral_net_n<=0.05'` gives 0.611 N, below the bias-free
-    design's 0.638 N."""
+def test_with_the_steady_push_capped_a_bias_buys_little(tmp_path: Path) -> None:
+    """docs/gaits.md: from the walk, `--bias --constraint 'lateral_net_n<=0.05'` gives 0.636 N, 3 % above the
+    bias-free design's 0.615 N (the same command without --bias)."""
     from sitl.offline.gaits_cli import main
 
     out = tmp_path / "capped.toml"
@@ -191,8 +195,11 @@ def test_with_the_steady_push_capped_a_bias_buys_nothing(tmp_path: Path) -> None
         == 0
     )
     capacity = lateral_capacity(load_gait(str(out)).cycle(1000).tilt_rad)
-    assert capacity.mean_n == pytest.approx(0.6108, abs=5e-4) and capacity.net_n <= 0.05
-    assert capacity.mean_n < CAPACITY_N["walk"][0]
+    assert capacity.mean_n == pytest.approx(0.6362, abs=5e-4) and capacity.net_n <= 0.05
+    free = tmp_path / "free.toml"
+    assert main(["design", "--from", "walk", "--constraint", "margin_deg>=80", "--seed", "1", "--out", str(free)]) == 0
+    free_capacity = lateral_capacity(load_gait(str(free)).cycle(1000).tilt_rad).mean_n
+    assert free_capacity == pytest.approx(0.6150, abs=5e-4) and capacity.mean_n / free_capacity < 1.04
 
 
 def _claim_one_realistic(report, kind: str) -> tuple[int, int, float, float]:
