@@ -449,10 +449,9 @@ def default_values(definitions: tuple[ParameterDefinition, ...] = DEFINITIONS) -
     return {d.name: float(d.default) for d in definitions}
 
 
-def settable_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
-    """The value a PARAM_SET (or a ``--params`` line) gives the vehicle to fly: known name, finite and integral for
-    integer parameters (else :class:`ParameterError`); a value outside the range is constrained into it, as ArduPilot's
-    code constrains what it reads (ArduPilot stores and echoes what was sent, and so does the parameter store)."""
+def _definition(name: str, value: float, table: dict[str, ParameterDefinition] | None) -> ParameterDefinition:
+    """The definition of ``name`` once ``value`` is known to be a finite number, integral for an integer parameter
+    (else :class:`ParameterError` naming the reason)."""
     definition = (BY_NAME if table is None else table).get(name)
     if definition is None:
         raise ParameterError(f"unknown parameter {name!r}")
@@ -460,19 +459,21 @@ def settable_value(name: str, value: float, table: dict[str, ParameterDefinition
         raise ParameterError(f"{name} must be a finite number, got {value!r}")
     if definition.integer and float(value) != round(float(value)):
         raise ParameterError(f"{name} must be an integer, got {value!r}")
+    return definition
+
+
+def settable_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
+    """The value a PARAM_SET (or a ``--params`` line) gives the vehicle to fly: known name, finite and integral for
+    integer parameters (else :class:`ParameterError`); a value outside the range is constrained into it, as ArduPilot's
+    code constrains what it reads (ArduPilot stores and echoes what was sent, and so does the parameter store)."""
+    definition = _definition(name, value, table)
     return float(min(max(value, definition.minimum), definition.maximum))
 
 
 def check_value(name: str, value: float, table: dict[str, ParameterDefinition] | None = None) -> float:
     """The value, validated against ``table`` (default: the autopilot's): known name, finite, in range, integral for
     integer parameters."""
-    definition = (BY_NAME if table is None else table).get(name)
-    if definition is None:
-        raise ParameterError(f"unknown parameter {name!r}")
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        raise ParameterError(f"{name} must be a finite number, got {value!r}")
-    if definition.integer and float(value) != round(float(value)):
-        raise ParameterError(f"{name} must be an integer, got {value!r}")
+    definition = _definition(name, value, table)
     if not definition.minimum <= value <= definition.maximum:
         raise ParameterError(f"{name} must be in [{definition.minimum:g}, {definition.maximum:g}], got {value:g}")
     return float(value)

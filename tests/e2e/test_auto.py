@@ -19,18 +19,29 @@ HOME = (35.7126, 139.7620, 40.0)
 CORNERS_NE_M = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 10.0)]
 
 
-def _square_wpl(altitude_m: float = 10.0) -> str:
-    """Home, NAV_TAKEOFF, four waypoints of a 20 m square (north, east of home) and NAV_RETURN_TO_LAUNCH."""
+def _wpl(points_ne_m: list[tuple[float, float]], altitude_m: float = 10.0, finish: str = "rtl") -> str:
+    """Home, NAV_TAKEOFF, a waypoint at each point (north, east of home) and then NAV_RETURN_TO_LAUNCH (``finish``
+    "rtl") or NAV_LAND at the last point ("land")."""
     lines = [
         "QGC WPL 110",
         f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
         f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1",
     ]
-    for seq, (north, east) in enumerate(CORNERS_NE_M, start=2):
+    for seq, (north, east) in enumerate(points_ne_m, start=2):
         lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
         lines.append(f"{seq}\t0\t3\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t{altitude_m:.6f}\t1")
-    lines.append("6\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1")
+    last = len(points_ne_m) + 2
+    if finish == "land":
+        lat, lon = frames.global_from_local(HOME[0], HOME[1], *points_ne_m[-1])
+        lines.append(f"{last}\t0\t3\t21\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t0\t1")
+    else:
+        lines.append(f"{last}\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1")
     return "\n".join(lines) + "\n"
+
+
+def _square_wpl(altitude_m: float = 10.0) -> str:
+    """Home, NAV_TAKEOFF, four waypoints of a 20 m square (north, east of home) and NAV_RETURN_TO_LAUNCH."""
+    return _wpl(CORNERS_NE_M, altitude_m)
 
 
 def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path) -> None:
@@ -350,21 +361,6 @@ def test_loiter_then_auto_resumes_the_mission_at_the_item_it_left(tmp_path: Path
         assert sitl.stop() == 0
 
 
-def _line_wpl(points_ne_m: list[tuple[float, float]], altitude_m: float = 10.0) -> str:
-    """Home, NAV_TAKEOFF, a waypoint at each point (north, east of home) and NAV_LAND at the last one."""
-    lines = [
-        "QGC WPL 110",
-        f"0\t1\t0\t16\t0\t0\t0\t0\t{HOME[0]:.7f}\t{HOME[1]:.7f}\t{HOME[2]:.6f}\t1",
-        f"1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t{altitude_m:.6f}\t1",
-    ]
-    for seq, (north, east) in enumerate(points_ne_m, start=2):
-        lat, lon = frames.global_from_local(HOME[0], HOME[1], north, east)
-        lines.append(f"{seq}\t0\t3\t16\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t{altitude_m:.6f}\t1")
-    lat, lon = frames.global_from_local(HOME[0], HOME[1], *points_ne_m[-1])
-    lines.append(f"{len(points_ne_m) + 2}\t0\t3\t21\t0\t0\t0\t0\t{lat:.7f}\t{lon:.7f}\t0\t1")
-    return "\n".join(lines) + "\n"
-
-
 def test_a_mission_uploaded_while_auto_flies_is_flown_from_the_next_index(tmp_path: Path) -> None:
     """Mission A (north) flies item 3 when mission B (east) is uploaded: ACCEPTED, and the download returns B; item 3
     is completed where A put it (AP_Mission keeps the command being flown), then B's item 4 is flown and B's landing
@@ -375,7 +371,7 @@ def test_a_mission_uploaded_while_auto_flies_is_flown_from_the_next_index(tmp_pa
         ("east", [(0, 15.0), (0, 30.0), (0, 45.0)]),
     ):
         path = tmp_path / f"{name}.waypoints"
-        path.write_text(_line_wpl(points))
+        path.write_text(_wpl(points, finish="land"))
         loader = mavwp.MAVWPLoader()
         assert loader.load(str(path)) == 6
         loaders.append(loader)
