@@ -139,3 +139,25 @@ def test_a_wind_drawn_in_a_world_without_drag_is_refused_at_load() -> None:
     text = SMALL.replace('world = "realistic"', 'world = "ideal"')
     with pytest.raises(SpecError, match=r"world 'ideal' has no drag .* a drawn wind would push nothing"):
         spec_from_text(text, "s")
+
+
+def test_in_a_world_that_ties_turbulence_to_the_wind_a_drawn_wind_draws_the_turbulence(tmp_path: Path) -> None:
+    """A "from_wind" world: each draw's wind speed sets its turbulence by the low-altitude rule (σ_w = 0.1 W₂₀);
+    drawing the turbulence apart as well is refused."""
+    world = tmp_path / "tied.toml"
+    world.write_text('[aero]\nrotor_drag_coefficient = 1e-4\n[wind]\nturbulence = "from_wind"\nheight_m = 10.0\n')
+    text = SMALL.replace('world = "realistic"', 'world = "tied.toml"')
+    (tmp_path / "spec.toml").write_text(text)
+    spec = load_spec(tmp_path / "spec.toml")
+    speeds, sigmas = [], []
+    for flight in spec.plan()[: spec.draws]:
+        drawn = flight.draw.world(flight.world).wind
+        speeds.append(drawn.speed_m_s)
+        sigmas.append(drawn.turbulence_sigma_w_m_s())
+    w20 = np.array(speeds) * math.log(6.096 / 0.03) / math.log(10.0 / 0.03)
+    np.testing.assert_allclose(sigmas, 0.1 * w20, rtol=1e-12)
+    assert len(set(speeds)) == len(speeds) > 1
+    both = text + '\n[random.turbulence_sigma_m_s]\ndistribution = "uniform"\nlow = 0.0\nhigh = 1.0\n'
+    (tmp_path / "both.toml").write_text(both)
+    with pytest.raises(SpecError, match=r"ties its turbulence to the mean wind"):
+        load_spec(tmp_path / "both.toml")

@@ -38,6 +38,7 @@ from autopilot.singularity import flying_scale
 from sitl.closed_loop import NAV_SOURCES, FlightOutcome
 from sitl.offline.paper import SCALE_POLICIES, SEED_SCALES
 from sitl.world import WorldProfile, load_world
+from sitl.world.dryden import TURBULENCE_FROM_WIND
 from sitl.world.profile import WorldError
 
 SAMPLERS = ("lhs", "monte_carlo")
@@ -539,12 +540,18 @@ _WIND_VARIABLES = ("wind_speed_m_s", "wind_vertical_m_s", "turbulence_sigma_m_s"
 def _check_drawn_wind_has_drag(
     random: dict[str, Distribution], factors: dict[str, tuple], worlds: dict[str, WorldProfile], source: str
 ) -> None:
-    """A drawn wind in a world without drag would push nothing: refused at load, naming the world."""
+    """A drawn wind in a world without drag would push nothing, and a turbulence drawn apart from the wind in a world
+    that ties it to the wind would contradict it: both refused at load, naming the world."""
     drawn = [name for name in _WIND_VARIABLES if name in random]
     if not drawn:
         return
     for name in factors.get("world", (FACTOR_DEFAULTS["world"],)):
         world = worlds.get(name) or load_world(name)
+        if "turbulence_sigma_m_s" in random and world.wind.turbulence == TURBULENCE_FROM_WIND:
+            raise SpecError(
+                f"{source} [random.turbulence_sigma_m_s]: world {name!r} ties its turbulence to the mean wind "
+                f'(turbulence = "{TURBULENCE_FROM_WIND}"): draw the wind speed, and the turbulence follows it'
+            )
         if world.aero.rotor_drag_coefficient == 0.0 and world.aero.body_drag_area_m2 == 0.0:
             raise SpecError(
                 f"{source} [random.{drawn[0]}]: world {name!r} has no drag ([aero] rotor_drag_coefficient and "
