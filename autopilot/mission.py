@@ -30,6 +30,10 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
   - DO_JUMP: param1 the item, param2 repeats, −1 for ever. It is followed when the next command is looked for, as
     AP_Mission's get_next_cmd follows it.
 - A position of NaN (the item's latitude and longitude 0, or its altitude 0) means "where the vehicle is".
+- A NaN param (MAVLink's "not set") takes its default: no turn for CONDITION_YAW, no hold or delay, 0 turns and
+  CIRCLE_RADIUS for LOITER_TURNS, speed type 0 for DO_CHANGE_SPEED (a NaN speed changes nothing), no repeat for
+  DO_JUMP and no such item for its target (the mission ends there). Whatever a ground station uploads, the executor
+  hands the loop a finite target (a hypothesis test flies arbitrary missions).
 - NAV_SPLINE_WAYPOINT: flown as a NAV_WAYPOINT, a straight leg (ArduPilot flies a spline through it; ours is the
   documented straight leg). NAV_DELAY: hold where the vehicle is for param1 seconds (param1 < 0, the time-of-day
   form, holds 0 s and says so).
@@ -160,6 +164,11 @@ class _Action:
     duration_s: float = 0.0  # HOLD
     radius_m: float = 0.0  # ORBIT: > 0 clockwise seen from above, < 0 counter-clockwise (LOITER_TURNS' param3)
     turns: float = 0.0  # ORBIT
+
+
+def _given(value: float, default: float) -> float:
+    """A mission param, or ``default`` where it is NaN (MAVLink's "not set")."""
+    return default if math.isnan(value) else value
 
 
 def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings: WaypointSettings) -> float:
@@ -340,10 +349,11 @@ class MissionRunner:
 
     def _jump(self, step: MissionStep) -> None:
         done = self._jumps.get(self._index, 0)
-        repeats = int(step.param2)
+        repeats = int(_given(step.param2, 0.0))
         if repeats < 0 or done < repeats:
             self._jumps[self._index] = done + 1
-            self._index = next((i for i, s in enumerate(self.steps) if s.seq == int(step.param1)), len(self.steps))
+            target = int(_given(step.param1, -1.0))  # not set: no such item, the mission ends
+            self._index = next((i for i, s in enumerate(self.steps) if s.seq == target), len(self.steps))
         else:
             self._index += 1
 
@@ -370,10 +380,12 @@ class MissionRunner:
     def _run_do(self, step: MissionStep, time_s: float) -> None:
         if step.command == NavCommand.DO_CHANGE_SPEED:
             try:
-                self.settings = change_speed(self.settings, int(step.param1), float(step.param2))
+                self.settings = change_speed(self.settings, int(_given(step.param1, 0.0)), float(step.param2))
             except ValueError as error:
                 self._pending.events.append(Event(str(error)))
         elif step.command == NavCommand.CONDITION_YAW:
+            if math.isnan(step.param1):  # no heading given: nothing to turn to
+                return
             self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)
             if self._actions:  # during a leg or a hold: at once
                 self._target = with_yaw(self._target, self._yaw_rad)
@@ -417,7 +429,7 @@ class MissionRunner:
         """NAV_LOITER_TURNS: a leg to the circle's nearest point (north of the centre from the centre itself), facing
         the centre, then the turns."""
         centre = np.where(np.isnan(point), here_m, point)
-        radius = abs(step.param3) if step.param3 != 0.0 else self.settings.circle_radius_m
+        radius = abs(_given(step.param3, 0.0)) or self.settings.circle_radius_m
         radius = max(radius, 0.1)
         offset = here_m[:2] - centre[:2]
         angle = math.atan2(offset[1], offset[0]) if np.hypot(*offset) > 1e-6 else 0.0
@@ -425,7 +437,8 @@ class MissionRunner:
         if self._roi_m is None:
             self._yaw_rad = angle + math.pi
         signed = -radius if step.param3 < 0.0 else radius
-        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=max(step.param1, 0.0))]
+        turns = max(_given(step.param1, 0.0), 0.0)
+        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=turns)]
 
     def _descent(self) -> list[_Action]:
         """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""

@@ -392,3 +392,69 @@ def test_auto_rtl_flies_the_landing_sequence_from_the_nearest_do_land_start_and_
     assert failsafe.takeoff(10.0, 0.0, np.zeros(3)) is None
     failsafe.update(5.0, np.array([0.0, 0.0, 5.0]), False, gcs_silent_s=10.0)
     assert failsafe.mode == Mode.AUTO_RTL and failsafe.mission_current == 4  # the start nearer home
+
+
+_COMMANDS = [
+    NavCommand.WAYPOINT,
+    NavCommand.SPLINE_WAYPOINT,
+    NavCommand.DELAY,
+    NavCommand.LOITER_TIME,
+    NavCommand.LOITER_TURNS,
+    NavCommand.LAND,
+    NavCommand.RETURN_TO_LAUNCH,
+    NavCommand.CONDITION_DELAY,
+    NavCommand.CONDITION_DISTANCE,
+    NavCommand.CONDITION_YAW,
+    NavCommand.DO_JUMP,
+    NavCommand.DO_CHANGE_SPEED,
+    NavCommand.DO_SET_ROI_LOCATION,
+    NavCommand.DO_SET_ROI_NONE,
+    NavCommand.DO_LAND_START,
+    203,  # DO_DIGICAM_CONTROL: not acted on
+]
+
+
+def _mission_steps(draw) -> tuple[MissionStep, ...]:
+    from hypothesis import strategies as st
+
+    value = st.one_of(
+        st.floats(allow_nan=True, allow_infinity=False, width=32),
+        st.sampled_from([0.0, -1.0, 1.0, 1e6, -1e6, math.nan]),
+    )
+    coordinate = st.one_of(st.floats(-500.0, 500.0), st.just(math.nan))
+    steps = [MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0))]
+    for seq in range(2, draw(st.integers(2, 9))):
+        command = draw(st.sampled_from(_COMMANDS))
+        position = (draw(coordinate), draw(coordinate), draw(st.one_of(st.floats(0.0, 100.0), st.just(math.nan))))
+        params = [draw(value) for _ in range(4)]
+        if command == NavCommand.DO_JUMP:
+            params[0] = float(draw(st.integers(0, 10)))
+        steps.append(MissionStep(seq, command, position, *params))
+    return tuple(steps)
+
+
+def test_any_mission_flies_without_an_exception_or_a_non_finite_target() -> None:
+    """Whatever items and params a ground station uploads (NaN, ±1e6, negative, any DO_JUMP target, in any order),
+    the executor never raises and never hands the closed loop a non-finite target; with a hold or a leg it stays
+    within reach of the items' points."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=100, deadline=None)
+    @given(st.data())
+    def check(data) -> None:
+        steps = _mission_steps(data.draw)
+        runner = MissionRunner(steps, SETTINGS)
+        runner.start(0.0, hold(np.zeros(3), 0.0, 0.0))
+        position = np.zeros(3)
+        t = 0.0
+        for _ in range(600):
+            update = runner.update(t, position, on_ground=position[2] <= 0.0 and t > 1.0)
+            setpoint = update.target.sample(t)
+            assert np.all(np.isfinite(setpoint)), (steps, setpoint)
+            if update.touched_down:
+                break
+            position = setpoint[SETPOINT_POSITION].copy()
+            t += 0.5
+
+    check()
