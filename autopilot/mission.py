@@ -405,7 +405,7 @@ class MissionRunner:
             return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]))]
         if step.command == NavCommand.DELAY:
             if step.param1 < 0.0:
-                self._pending.events.append(Event("NAV_DELAY: the time-of-day form is not supported, not holding"))
+                self._pending.events.append(Event("NAV_DELAY: time of day not supported, 0 s"))
             return [_Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
         if step.command in (NavCommand.WAYPOINT, NavCommand.SPLINE_WAYPOINT, NavCommand.LOITER_TIME):
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]

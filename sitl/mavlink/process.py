@@ -260,9 +260,8 @@ class VehicleProcess:
             self._prearm_cache = None
         self.parameters.commit(candidate, name, sent)
         if value != sent:  # ArduPilot stores what was sent and constrains what it flies
-            definition = BY_NAME[name]
             self.statustext(
-                f"{name} {sent:g} is outside {definition.minimum:g}..{definition.maximum:g}: flying {value:g}",
+                f"{name} {sent:g} out of range: flying {value:g}",  # within STATUSTEXT's 50 characters
                 M.MAV_SEVERITY_WARNING,
             )
         if name in SIM_BY_NAME:  # the world changes under the flying vehicle
@@ -271,8 +270,7 @@ class VehicleProcess:
             self.vehicle.set_world(world)
             if world.wind.blows and world.aero.rotor_drag_coefficient == world.aero.body_drag_area_m2 == 0.0:
                 self.statustext(
-                    f"{name}: the wind pushes nothing without drag: set SIM_DRAG_ROTOR and SIM_DRAG_BODY "
-                    "(realistic: 0.0001, 0.008) or start with --world realistic",
+                    f"{name}: no drag, no push: set SIM_DRAG_*",  # docs/sitl.md: the values and why
                     M.MAV_SEVERITY_WARNING,
                 )
             self.vehicle.set_engine_efficiency(engine_efficiency(candidate))

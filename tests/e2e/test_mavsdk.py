@@ -199,7 +199,7 @@ def test_mavsdk_sees_param_set_answered_as_ardupilot_answers_it(tmp_path: Path) 
         params = Param(system)
         params.set_param_int("LAND_SPEED", 999)
         assert params.get_param_int("LAND_SPEED") == 999
-        _until(lambda: "LAND_SPEED 999 is outside 30..200: flying 200" in log.read_text(), 10.0, "the warning")
+        _until(lambda: "LAND_SPEED 999 out of range: flying 200" in log.read_text(), 10.0, "the warning")
         assert (tmp_path / "vehicle.parm").read_text() == "LAND_SPEED 999\n"
         params.set_param_float("WPNAV_SPEED", 5.0)  # below WPNAV_SPEED's 20: flown at 20
         assert params.get_param_float("WPNAV_SPEED") == pytest.approx(5.0)

@@ -71,7 +71,7 @@ def test_parameters_list_read_set_and_refusal(sitl) -> None:
     assert sitl.set_param("LAND_SPEED", 80).param_value == pytest.approx(80)  # cm/s, as ArduPilot's
     outside = sitl.set_param("LAND_SPEED", 500)  # ArduPilot's answer: stored and echoed, flown constrained
     assert outside.param_value == pytest.approx(500)
-    sitl.statustext("LAND_SPEED 500 is outside 30..200: flying 200")
+    sitl.statustext("LAND_SPEED 500 out of range: flying 200")
     read_only = sitl.set_param("FRAME_CLASS", 2)
     assert read_only.param_value == 1.0 and read_only.param_type == MAV.MAV_PARAM_TYPE_INT32
     sitl.statustext("Param write denied (FRAME_CLASS)")
