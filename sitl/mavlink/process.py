@@ -268,7 +268,7 @@ class VehicleProcess:
             self.battery.model = battery_model(candidate)
             world = world_from_sim_values(self.world, candidate, self.home.lat_deg)
             self.vehicle.set_world(world)
-            if world.wind.blows and world.aero.rotor_drag_coefficient == world.aero.body_drag_area_m2 == 0.0:
+            if world.wind.blows and not world.aero.drags:
                 self.statustext(
                     f"{name}: no drag, no push: set SIM_DRAG_*",  # docs/sitl.md: the values and why
                     M.MAV_SEVERITY_WARNING,

@@ -62,6 +62,11 @@ class Aero:
     body_drag_area_m2: float = 0.0
     air_density_kg_m3: float = 1.225
 
+    @property
+    def drags(self) -> bool:
+        """Whether the air acts on the vehicle at all (a wind without drag pushes nothing)."""
+        return self.rotor_drag_coefficient != 0.0 or self.body_drag_area_m2 != 0.0
+
 
 @dataclass(frozen=True)
 class Gust:
@@ -284,7 +289,7 @@ _REALISTIC_DRAG = "rotor_drag_coefficient = 1.0e-4 and body_drag_area_m2 = 0.008
 
 def _check_wind_has_drag(wind: Wind, aero: Aero, source: str) -> None:
     """A wind with no drag pushes nothing (the vehicle feels the air only through drag): refused, saying how to fix."""
-    if wind.blows and aero.rotor_drag_coefficient == 0.0 and aero.body_drag_area_m2 == 0.0:
+    if wind.blows and not aero.drags:
         raise WorldError(
             f"{source} [wind]: a wind without drag pushes nothing: the vehicle feels the air only through [aero] "
             f"rotor_drag_coefficient and body_drag_area_m2, which are 0 here; add them (the realistic profile has "

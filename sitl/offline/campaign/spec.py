@@ -552,7 +552,7 @@ def _check_drawn_wind_has_drag(
                 f"{source} [random.turbulence_sigma_m_s]: world {name!r} ties its turbulence to the mean wind "
                 f'(turbulence = "{TURBULENCE_FROM_WIND}"): draw the wind speed, and the turbulence follows it'
             )
-        if world.aero.rotor_drag_coefficient == 0.0 and world.aero.body_drag_area_m2 == 0.0:
+        if not world.aero.drags:
             raise SpecError(
                 f"{source} [random.{drawn[0]}]: world {name!r} has no drag ([aero] rotor_drag_coefficient and "
                 "body_drag_area_m2 are 0), so a drawn wind would push nothing: fly a world with drag (realistic) "
