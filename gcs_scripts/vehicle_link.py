@@ -81,8 +81,17 @@ class Interrupted(LinkError):
 class VehicleLink:
     """pymavlink connection + helpers. ``url`` as pymavlink takes it (``udpin:0.0.0.0:14550``)."""
 
-    def __init__(self, url: str, source_system: int = 255, source_component: int = 190) -> None:
+    def __init__(
+        self,
+        url: str,
+        source_system: int = 255,
+        source_component: int = 190,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.url = url
+        #: What the waits' timeouts and the heartbeat's rate are measured on [s]: the wall clock, or (a stepped
+        #: vehicle in a test) a clock that the vehicle's own steps move.
+        self.clock = clock
         if "MAVLINK20" not in os.environ:
             # Speak MAVLink 2 from the first byte: pymavlink otherwise starts in 1 and, at the first MAVLink 2 packet,
             # rebuilds its parser, dropping any signing set up on it (a signed link would then never verify).
@@ -125,7 +134,7 @@ class VehicleLink:
 
     def heartbeat(self) -> None:
         """Send a GCS heartbeat (at most every 0.2 s)."""
-        now = time.monotonic()
+        now = self.clock()
         if now - self._last_beat > 0.2:
             self.link.mav.heartbeat_send(MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self._last_beat = now
@@ -153,7 +162,7 @@ class VehicleLink:
         cost a quarter of the time per message."""
         link = self.link
         last_seq = self._last_seq
-        if not select.select([link.port], [], [], timeout_s)[0]:
+        if not self._readable(timeout_s):
             return
         for _ in range(max_datagrams):
             try:
@@ -185,6 +194,10 @@ class VehicleLink:
                     self.texts.append(message.text)
                 self._pending.append(message)
 
+    def _readable(self, timeout_s: float) -> bool:
+        """Whether a datagram waits on the UDP socket, waiting up to ``timeout_s`` for one."""
+        return bool(select.select([self.link.port], [], [], timeout_s)[0])
+
     @property
     def lost_messages(self) -> int:
         """Messages missing by their sequence numbers since the link opened (UDP links; pymavlink's count on others)."""
@@ -199,8 +212,8 @@ class VehicleLink:
     ):
         """The first message of ``types`` meeting ``condition``; :class:`LinkError` after ``timeout_s``."""
         wanted = {types} if isinstance(types, str) else set(types)
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        deadline = self.clock() + timeout_s
+        while self.clock() < deadline:
             message = self.receive()
             if message is not None and message.get_type() in wanted and condition(message):
                 return message
@@ -208,13 +221,13 @@ class VehicleLink:
 
     def text_seen(self, fragment: str, timeout_s: float) -> str:
         """A STATUSTEXT containing ``fragment``, already seen or within ``timeout_s``."""
-        deadline = time.monotonic() + timeout_s
+        deadline = self.clock() + timeout_s
         while True:
             for text in self.texts:
                 if fragment in text:
                     self.texts.remove(text)
                     return text
-            if time.monotonic() > deadline:
+            if self.clock() > deadline:
                 raise LinkError(f"timed out after {timeout_s:g} s waiting for '{fragment}'")
             self.receive()
 

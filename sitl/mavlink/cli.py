@@ -17,6 +17,9 @@ import logging
 import math
 import os
 import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.parameter_table import ParameterError
@@ -174,19 +177,44 @@ def main(argv: list[str] | None = None) -> int:
         return _start_and_run(args, started)
 
 
-def _start_and_run(args: argparse.Namespace, started: list) -> int:
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+class StartError(Exception):
+    """The vehicle cannot start: ``code`` is the exit status (2 a bad value, 1 a resource such as a port), the
+    message what was wrong."""
+
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+@dataclass
+class Assembly:
+    """A vehicle built from a command line and not yet running: the process, its link and where it sends."""
+
+    process: VehicleProcess
+    link: MavlinkLink
+    destinations: list[tuple[str, int]]
+
+    @property
+    def ready_line(self) -> str:
+        """The readiness line (the ports are the ones bound, also those the system chose)."""
+        sending = ", ".join(f"{host}:{port}" for host, port in self.destinations)
+        tcp = f", tcp 127.0.0.1:{self.link.tcp_port}" if self.link.tcp_port is not None else ""
+        system = self.link.system_id
+        return f"{READY}: system {system}, udp 127.0.0.1:{self.link.local_port}{tcp}, sending to {sending}"
+
+
+def assemble(args: argparse.Namespace, wall_clock: Callable[[], float] = time.monotonic) -> Assembly:
+    """The vehicle ``args`` (parsed by :func:`build_parser`) describe: world, parameters (``--params`` file first,
+    then ``--param``), mission file, link and log directory; :class:`StartError` names what was wrong.
+    ``wall_clock`` is the process's (see :class:`VehicleProcess`)."""
     if not 0 <= args.instance <= 100:
-        print("sitl-tiltrotor: error: --instance must be in 0..100", file=sys.stderr)
-        return 2
+        raise StartError(2, "--instance must be in 0..100")
     if args.sysid is not None and not 1 <= args.sysid <= 255:
-        print("sitl-tiltrotor: error: --sysid must be in 1..255", file=sys.stderr)
-        return 2
+        raise StartError(2, "--sysid must be in 1..255")
     try:
         world = load_world(args.world)
     except WorldError as error:
-        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
-        return 2
+        raise StartError(2, str(error)) from None
     values = {**vehicle_defaults(), **sim_values(world)}
     stored: dict[str, float] = {}
     try:
@@ -194,8 +222,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
             stored = load_params_file(args.params)  # what ground stations set before: it stays set
             values.update({name: settable_vehicle_value(name, value) for name, value in stored.items()})
     except ValueError as error:
-        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
-        return 2
+        raise StartError(2, str(error)) from None
     values.update(dict(args.param))
     # SYSID_THISMAV: --sysid sets it and stores it (as sim_vehicle.py's --sysid does), else the one in force from
     # --param or the --params file, else instance + 1
@@ -209,8 +236,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
         try:
             mission = load_wpl(args.mission)
         except (MissionFileError, OSError) as error:
-            print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
-            return 2
+            raise StartError(2, str(error)) from None
     offset = 10 * args.instance
     destinations = [("127.0.0.1", args.udp + offset), *args.out]
     try:
@@ -221,8 +247,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
             local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port, args.peer_timeout
         )
     except OSError as error:
-        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
-        return 1
+        raise StartError(1, str(error)) from None
     lat, lon, alt, heading = args.home
     log_dir = args.log_dir or (
         args.tlog.parent / "logs"
@@ -241,23 +266,32 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
             world,
             args.nav,
             log_dir,
+            wall_clock,
         )
     except OSError as error:
         link.close()
-        print(f"sitl-tiltrotor: error: log directory {log_dir}: {error.strerror}", file=sys.stderr)
-        return 1
+        raise StartError(1, f"log directory {log_dir}: {error.strerror}") from None
+    return Assembly(process, link, destinations)
+
+
+def _start_and_run(args: argparse.Namespace, started: list) -> int:
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    try:
+        assembly = assemble(args)
+    except StartError as error:
+        print(f"sitl-tiltrotor: error: {error}", file=sys.stderr)
+        return error.code
+    process = assembly.process
 
     def ready() -> None:
-        sending = ", ".join(f"{host}:{port}" for host, port in destinations)
-        tcp = f", tcp 127.0.0.1:{link.tcp_port}" if link.tcp_port is not None else ""
         started.append(process)
-        print(f"{READY}: system {sysid}, udp 127.0.0.1:{link.local_port}{tcp}, sending to {sending}", flush=True)
+        print(assembly.ready_line, flush=True)
 
     try:
         process.run(args.duration if args.duration is not None else math.inf, ready)
     finally:
         process.close_logs()
-        link.close()
+        assembly.link.close()
     return 0
 
 

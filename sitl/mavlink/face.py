@@ -106,6 +106,10 @@ class VehicleFace(Protocol):
         """A heartbeat of SYSID_MYGCS came now."""
         ...
 
+    def wall_clock(self) -> float:
+        """The wall clock the protocols' timeouts are measured on [s] (``time.monotonic`` in the real process)."""
+        ...
+
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
 
     def mission_changed(self) -> None:

@@ -7,7 +7,6 @@ parameters :mod:`sitl.mavlink.params`, the logs :mod:`sitl.mavlink.storage`. No 
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -112,7 +111,7 @@ def on_mission_request_list(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLin
 
 def on_mission_count(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     if (protocol := _mission(vehicle, peer, m)) is not None:
-        _send_replies(vehicle, peer, protocol.on_count(_source(m), m.count, time.monotonic()))
+        _send_replies(vehicle, peer, protocol.on_count(_source(m), m.count, vehicle.wall_clock()))
 
 
 def on_mission_item(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
@@ -135,7 +134,7 @@ def on_mission_item(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_messag
         )
         return
     if (protocol := _mission(vehicle, peer, m)) is not None:
-        _send_replies(vehicle, peer, protocol.on_item(_source(m), item_from_message(m), time.monotonic()))
+        _send_replies(vehicle, peer, protocol.on_item(_source(m), item_from_message(m), vehicle.wall_clock()))
 
 
 def on_mission_request(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:

@@ -96,7 +96,11 @@ class VehicleProcess:
         world: WorldProfile = IDEAL,
         nav: str = "truth",
         log_dir: Path | None = None,
+        wall_clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        #: The wall clock [s] that the pacing, the GCS silence, the mission protocol's timeouts and the peer sweep
+        #: read; a stepped driver (tests) hands one that follows its own clock, so these stay deterministic.
+        self.wall_clock = wall_clock
         self.link = link
         self.storage = VehicleStorage(log_dir, parameters.path)  # a log per arming, the signing key
         link.flight_log = self.storage.logs
@@ -128,7 +132,7 @@ class VehicleProcess:
         self.running = True
         self.on_ground = True
         self.pacer = Pacer(speedup, self.vehicle.step_s)
-        self.pacer.start(time.monotonic(), 0.0)
+        self.pacer.start(wall_clock(), 0.0)
         self.scheduler = TelemetryScheduler()
         self.last_gcs_wall = math.nan  # the last heartbeat of SYSID_MYGCS [wall s]; NaN: none yet
         self._peers_swept_wall = -1e9
@@ -199,7 +203,7 @@ class VehicleProcess:
 
     def heard_gcs(self) -> None:
         """A heartbeat of SYSID_MYGCS: the GCS failsafe's clock restarts."""
-        self.last_gcs_wall = time.monotonic()
+        self.last_gcs_wall = self.wall_clock()
 
     def position_m(self) -> np.ndarray:
         """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""
@@ -286,12 +290,12 @@ class VehicleProcess:
         self.warm_up()
         if ready is not None:
             ready()
-        self.pacer.start(time.monotonic(), self.vehicle.time_s)
+        self.pacer.start(self.wall_clock(), self.vehicle.time_s)
         self.statustext(
             f"sitl-tiltrotor {'.'.join(map(str, VERSION))}: {self.vehicle.gait.label}, speedup {self.speedup:g}"
         )
         while self.running and self.vehicle.time_s < stop_after_sim_s:
-            now = time.monotonic()
+            now = self.wall_clock()
             plan = self.pacer.plan(now, self.vehicle.time_s, self.scheduler.next_due_s)
             if plan.ticks:
                 self._advance(plan.ticks)
@@ -346,7 +350,7 @@ class VehicleProcess:
         self.storage.close()
 
     def _update_missions(self) -> None:
-        now = time.monotonic()
+        now = self.wall_clock()
         for protocol in self.missions.values():
             if protocol.receiving:
                 for reply in protocol.update(now):
@@ -372,7 +376,7 @@ class VehicleProcess:
                 self.statustext(f"{_MISSION_NAMES[protocol.mission_type]}: {len(protocol.items)} items stored")
 
     def _advance(self, ticks: int) -> None:
-        silent = math.inf if math.isnan(self.last_gcs_wall) else time.monotonic() - self.last_gcs_wall
+        silent = math.inf if math.isnan(self.last_gcs_wall) else self.wall_clock() - self.last_gcs_wall
         nav = self.vehicle.navigation
         command = self.modes.update(
             self.vehicle.time_s,
@@ -442,7 +446,7 @@ class VehicleProcess:
                 self.link.system_id,
                 mission,
                 modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
-                self.pacer.achieved_speedup(time.monotonic(), self.vehicle.time_s),
+                self.pacer.achieved_speedup(self.wall_clock(), self.vehicle.time_s),
                 self.health,
             )
         return self._view

@@ -14,6 +14,9 @@ from pymavlink import mavutil
 
 from gcs_scripts.vehicle_link import LinkError, VehicleLink
 
+MAV_MODE_FLAG_SAFETY_ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+MAV_LANDED_STATE_ON_GROUND = mavutil.mavlink.MAV_LANDED_STATE_ON_GROUND
+
 
 @dataclass
 class Sitl:
@@ -75,14 +78,30 @@ class Sitl:
         return self.wait("EKF_STATUS_REPORT", lambda m: m.flags & mavutil.mavlink.EKF_POS_HORIZ_ABS, timeout=timeout)
 
     def takeoff(self, altitude: float) -> None:
+        """GUIDED, arm, NAV_TAKEOFF to ``altitude`` [m]; returns once the takeoff target has reached it (the instant
+        the vehicle says "Takeoff complete"), read from POSITION_TARGET_LOCAL_NED."""
         self.wait_aligned()
         assert self.mode(4).result == 0
         assert self.command(400, 1).result == 0
         assert self.command(22, 0, 0, 0, 0, 0, 0, altitude).result == 0
-        self.statustext("Takeoff complete", timeout=60)
+        self.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.z + altitude) < 1e-3 and m.vz == 0.0, timeout=60)
+
+    def wait_disarmed(self, timeout: float = 60.0):
+        """Until the vehicle is disarmed and on the ground (HEARTBEAT, then EXTENDED_SYS_STATE): a landing's end."""
+        heartbeat = self.wait("HEARTBEAT", lambda m: not m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED, timeout=timeout)
+        self.wait("EXTENDED_SYS_STATE", lambda m: m.landed_state == MAV_LANDED_STATE_ON_GROUND, timeout=timeout)
+        return heartbeat
 
     def goto_ned(self, north: float, east: float, down: float, time_boot_ms: int = 0) -> None:
         self.vehicle.position_target(time_boot_ms, (north, east, down), use_velocity=False)
+
+    def clock(self) -> float:
+        """The clock the waits are measured on [wall s]."""
+        return self.vehicle.clock()
+
+    def alive(self) -> bool:
+        """The vehicle process still runs."""
+        return self.process.poll() is None
 
     def stop(self) -> int:
         self.process.terminate()

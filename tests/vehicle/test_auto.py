@@ -1,18 +1,18 @@
-"""End-to-end: missions flown in AUTO and RTL by a real vehicle process, uploaded with pymavlink's mavwp loader."""
+"""Missions flown in AUTO and RTL by the vehicle in process (:mod:`tests.vehicle.stepped`), uploaded with pymavlink's
+mavwp loader over UDP."""
 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil, mavwp
 
 from autopilot import frames
-from tests.e2e.conftest import start_sitl
-from tests.e2e.test_sitl_process import _upload_wpl
+from gcs_scripts import plan as gcs_plan
+from tests.vehicle.stepped import start_stepped
+from tests.vehicle.test_over_mavlink import _upload_wpl
 
 MAV = mavutil.mavlink
 HOME = (35.7126, 139.7620, 40.0)
@@ -51,7 +51,7 @@ def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path)
     path.write_text(_square_wpl())
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == 7
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
         for name, value in (
@@ -77,7 +77,7 @@ def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path)
             else:
                 for i, (north, east) in enumerate(CORNERS_NE_M):
                     closest[i] = min(closest[i], math.dist((message.x, message.y, message.z), (north, east, -10.0)))
-        sitl.statustext("Land complete")
+        sitl.wait_disarmed()
         assert MAV.MISSION_STATE_ACTIVE in states
         assert reached == [1, 2, 3, 4, 5, 6]
         assert max(closest) <= 1.0, closest  # WPNAV_RADIUS
@@ -96,7 +96,7 @@ def test_a_square_mission_is_flown_in_auto_and_rtl_lands_at_home(tmp_path: Path)
 def test_rtl_from_guided_climbs_to_rtl_alt_flies_home_and_lands(tmp_path: Path) -> None:
     """MAV_CMD_NAV_RETURN_TO_LAUNCH from a GUIDED hover 12 m away at 4 m: RTL (6), a climb to RTL_ALT (8 m), home,
     landed and disarmed; on the vehicle's default EKF."""
-    sitl = start_sitl(tmp_path, speedup=20.0)
+    sitl = start_stepped(tmp_path, speedup=20.0)
     try:
         for name, value in (("RTL_ALT", 800), ("RTL_LOIT_TIME", 0), ("LAND_SPEED", 100)):
             assert sitl.set_param(name, value).param_value == value
@@ -107,7 +107,7 @@ def test_rtl_from_guided_climbs_to_rtl_alt_flies_home_and_lands(tmp_path: Path) 
         sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 6)
         high = sitl.wait("LOCAL_POSITION_NED", lambda m: m.z < -7.7, timeout=60)
         assert high.x > 10.0  # climbed before going home
-        sitl.statustext("Land complete", timeout=120)
+        sitl.wait_disarmed(timeout=120)
         landed = sitl.wait("LOCAL_POSITION_NED")
         assert math.hypot(landed.x, landed.y) < 1.5  # the estimate's error and the loop's
     finally:
@@ -115,7 +115,7 @@ def test_rtl_from_guided_climbs_to_rtl_alt_flies_home_and_lands(tmp_path: Path) 
 
 
 def test_auto_is_refused_without_a_mission_and_arming_in_auto(tmp_path: Path) -> None:
-    sitl = start_sitl(tmp_path, "--nav", "truth")
+    sitl = start_stepped(tmp_path, "--nav", "truth")
     try:
         assert sitl.mode(3).result == MAV.MAV_RESULT_DENIED
         sitl.statustext("Mode AUTO: no mission")
@@ -129,7 +129,7 @@ def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None
     """DO_REPOSITION (COMMAND_INT, relative altitude), MAVProxy's "guided" (MISSION_ITEM_INT current = 2),
     CONDITION_YAW, DO_CHANGE_SPEED and DO_SET_HOME: each flown or applied as ArduPilot's GUIDED does, and RTL then
     returns to the new home."""
-    sitl = start_sitl(tmp_path, speedup=20.0)
+    sitl = start_stepped(tmp_path, speedup=20.0)
     try:
         assert sitl.set_param("RTL_LOIT_TIME", 0).param_value == 0
         sitl.takeoff(5.0)
@@ -189,7 +189,7 @@ def test_guided_reposition_goto_yaw_speed_and_a_new_home(tmp_path: Path) -> None
         sitl.goto_ned(0.0, 0.0, -5.0)
         sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (0.0, 0.0, -5.0)) < 0.3, 60)
         assert sitl.command(MAV.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == MAV.MAV_RESULT_ACCEPTED
-        sitl.statustext("Land complete", timeout=120)
+        sitl.wait_disarmed(timeout=120)
         landed = sitl.wait("LOCAL_POSITION_NED")
         assert math.hypot(landed.x - home.x, landed.y - home.y) < 0.5
     finally:
@@ -229,7 +229,7 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
     (±15 m) enabled with DO_FENCE_ENABLE refuses a GUIDED goto 25 m north, and a velocity target north makes a breach:
     STATUSTEXT, FENCE_STATUS, SYS_STATUS's geofence health bit down, RTL, landing at home."""
     vertex = MAV.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         assert (
             _upload_fence(sitl, [(MAV.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 0.0, 0.0)]) == MAV.MAV_MISSION_ACCEPTED
@@ -266,7 +266,7 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
         assert fence.breach_type == MAV.FENCE_BREACH_BOUNDARY and fence.breach_count == 1
         sitl.wait("SYS_STATUS", lambda m: not m.onboard_control_sensors_health & MAV.MAV_SYS_STATUS_GEOFENCE)
         sitl.statustext("Fence breach cleared", timeout=60)
-        sitl.statustext("Land complete", timeout=120)
+        sitl.wait_disarmed(timeout=120)
         landed = sitl.wait("LOCAL_POSITION_NED")
         assert math.hypot(landed.x, landed.y) < 0.5
     finally:
@@ -276,7 +276,7 @@ def test_a_polygon_fence_refuses_arming_outside_and_a_breach_returns_home(tmp_pa
 def test_a_small_battery_runs_low_and_its_failsafe_lands(tmp_path: Path) -> None:
     """SIM_BATT_CAP_AH 0.02 (20 mAh) with BATT_FS_LOW_ACT 1: hovering draws ~5.5 A (BATTERY_STATUS, SYS_STATUS), the
     pack's voltage falls under BATT_LOW_VOLT, "Battery 1 is low", LAND, touchdown and disarm."""
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=10.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=10.0)
     try:
         for name, value in (("SIM_BATT_CAP_AH", 0.02), ("BATT_FS_LOW_ACT", 1), ("BATT_LOW_TIMER", 1)):
             assert sitl.set_param(name, value).param_value == pytest.approx(value)
@@ -291,7 +291,7 @@ def test_a_small_battery_runs_low_and_its_failsafe_lands(tmp_path: Path) -> None
         assert "used" in text and "mAh" in text
         sitl.wait("HEARTBEAT", lambda m: m.custom_mode == 9)  # LAND
         assert sitl.wait("BATTERY_STATUS").charge_state == MAV.MAV_BATTERY_CHARGE_STATE_LOW
-        sitl.statustext("Land complete", timeout=60)
+        sitl.wait_disarmed(timeout=60)
     finally:
         assert sitl.stop() == 0
 
@@ -299,14 +299,13 @@ def test_a_small_battery_runs_low_and_its_failsafe_lands(tmp_path: Path) -> None
 def test_each_arming_writes_a_flight_log_that_downloads_and_parses(tmp_path: Path) -> None:
     """Arm, take off, land, disarm: log 1 in --log-dir; LOG_REQUEST_LIST → LOG_ENTRY; LOG_REQUEST_DATA → LOG_DATA to
     its end, written to a file pymavlink reads as a tlog of the flight; LOG_ERASE empties the list."""
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         sitl.link.mav.log_request_list_send(1, 0, 0, 0xFFFF)
         assert sitl.wait("LOG_ENTRY").num_logs == 0
         sitl.takeoff(2.0)
         assert sitl.command(MAV.MAV_CMD_NAV_LAND).result == MAV.MAV_RESULT_ACCEPTED
-        sitl.statustext("Land complete", timeout=60)
-        sitl.wait("HEARTBEAT", lambda m: not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        sitl.wait_disarmed(timeout=60)
         sitl.link.mav.log_request_list_send(1, 0, 0, 0xFFFF)
         entry = sitl.wait("LOG_ENTRY", lambda m: m.num_logs == 1)
         assert (entry.id, entry.last_log_num) == (1, 1) and entry.size > 1000
@@ -342,7 +341,7 @@ def test_loiter_then_auto_resumes_the_mission_at_the_item_it_left(tmp_path: Path
     path.write_text(_square_wpl())
     loader = mavwp.MAVWPLoader()
     loader.load(str(path))
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         assert _upload_wpl(sitl, loader) == MAV.MAV_MISSION_ACCEPTED
         assert sitl.set_param("WPNAV_SPEED", 400).param_value == 400
@@ -375,7 +374,7 @@ def test_a_mission_uploaded_while_auto_flies_is_flown_from_the_next_index(tmp_pa
         loader = mavwp.MAVWPLoader()
         assert loader.load(str(path)) == 6
         loaders.append(loader)
-    sitl = start_sitl(tmp_path, "--nav", "truth", speedup=20.0)
+    sitl = start_stepped(tmp_path, "--nav", "truth", speedup=20.0)
     try:
         assert _upload_wpl(sitl, loaders[0]) == MAV.MAV_MISSION_ACCEPTED
         for name, value in (("WPNAV_SPEED", 500), ("LAND_SPEED", 100)):
@@ -414,10 +413,12 @@ def test_a_qgroundcontrol_survey_converted_by_gcs_plan_loads_with_mission_and_fl
     within WPNAV_RADIUS, each camera item is skipped with one STATUSTEXT, and RTL lands at home."""
     survey = tmp_path / "survey.waypoints"
     plan = Path(__file__).resolve().parents[2] / "docs" / "examples" / "survey.plan"
-    assert subprocess.run([sys.executable, "-m", "gcs_scripts.plan", str(plan), "--out", str(survey)]).returncode == 0
+    assert gcs_plan.main([str(plan), "--out", str(survey)]) == 0
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(survey)) == 13
-    sitl = start_sitl(tmp_path, "--nav", "truth", "--mission", str(survey), "--param", "LAND_SPEED=100", speedup=20.0)
+    sitl = start_stepped(
+        tmp_path, "--nav", "truth", "--mission", str(survey), "--param", "LAND_SPEED=100", speedup=20.0
+    )
     try:
         sitl.link.mav.mission_request_list_send(1, 0, MAV.MAV_MISSION_TYPE_MISSION)
         assert sitl.wait("MISSION_COUNT").count == 13
