@@ -1,11 +1,31 @@
-"""Shared fixtures: the parameter sets and a reproducible random generator (no global random state)."""
+"""Shared fixtures and the suite's own rules.
+
+- ``rng`` and ``params``: a seeded generator (no global random state) and each named parameter set.
+- Hypothesis profiles (``HYPOTHESIS_PROFILE``: ``ci`` by default, ``dev``): :mod:`tests.examples`.
+- The ``subprocess`` marker: a test that starts a process (a vehicle, a client, an interpreter, a Dask worker) says
+  so, by the marker or by a fixture that starts one (:data:`SPAWNING_FIXTURES`); one that does not fails.
+- One compile: with xdist, the controller warms the numba cache (:mod:`tests.warm_cache`) before the workers start.
+"""
 
 from __future__ import annotations
 
+import multiprocessing.process
+import os
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from autopilot.vehicle_parameters import AUTHORS_SIMULINK, SEED, VehicleParameters
+from tests.examples import PROFILE
+
+settings.load_profile(PROFILE)
+
+#: Fixtures that start a process; a test using one is marked ``subprocess`` at collection.
+SPAWNING_FIXTURES = frozenset({"sitl_process", "dask_cluster", "mavproxy_session"})
 
 
 @pytest.fixture
@@ -18,3 +38,74 @@ def rng() -> np.random.Generator:
 def params(request: pytest.FixtureRequest) -> VehicleParameters:
     """Each named parameter set in turn."""
     return {"seed": SEED, "authors_simulink": AUTHORS_SIMULINK}[request.param]
+
+
+# --- the subprocess tier ---------------------------------------------------------------------------------------------
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if SPAWNING_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.subprocess)
+
+
+_POPEN_INIT = subprocess.Popen.__init__
+_PROCESS_START = multiprocessing.process.BaseProcess.start
+_unmarked_starts: list[str] = []
+
+
+def _refuse(what: str) -> None:
+    _unmarked_starts.append(what)
+    raise RuntimeError(f"this test starts {what} without the 'subprocess' marker (tests/conftest.py)")
+
+
+def _guarded_popen(self, args, *rest, **kwargs):  # type: ignore[no-untyped-def]
+    _refuse(f"a subprocess {args!r}")
+
+
+def _guarded_start(self):  # type: ignore[no-untyped-def]
+    _refuse(f"a process {self!r}")
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """Setup, call and teardown of a test not marked ``subprocess`` run with process creation refused; a start that
+    was refused fails the test's teardown even where the code under test swallowed the error."""
+    guarded = item.get_closest_marker("subprocess") is None
+    if guarded:
+        subprocess.Popen.__init__ = _guarded_popen  # type: ignore[method-assign]
+        multiprocessing.process.BaseProcess.start = _guarded_start  # type: ignore[method-assign]
+    try:
+        return (yield)
+    finally:
+        subprocess.Popen.__init__ = _POPEN_INIT  # type: ignore[method-assign]
+        multiprocessing.process.BaseProcess.start = _PROCESS_START  # type: ignore[method-assign]
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item: pytest.Item) -> None:
+    if _unmarked_starts:
+        starts = list(_unmarked_starts)
+        _unmarked_starts.clear()
+        pytest.fail(f"{item.nodeid} started {'; '.join(starts)} without the 'subprocess' marker")
+
+
+# --- one compile -----------------------------------------------------------------------------------------------------
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """In the xdist controller, before its workers start: warm the numba cache once (skipped with
+    ``TILTROTOR_WARM_CACHE=0``)."""
+    config = session.config
+    if hasattr(config, "workerinput") or (getattr(config.option, "numprocesses", None) or 0) < 2:
+        return
+    if os.environ.get("TILTROTOR_WARM_CACHE", "1") == "0":
+        return
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "tests.warm_cache"], capture_output=True, text=True)
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else done.stderr[-2000:]
+    if reporter is not None:
+        reporter.write_line(f"numba cache warmed before the workers ({time.monotonic() - start:.1f} s): {line}")
+    if done.returncode != 0:
+        raise pytest.UsageError(f"tests.warm_cache failed:\n{done.stderr[-3000:]}")

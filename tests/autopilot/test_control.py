@@ -264,6 +264,7 @@ def control_outputs(cases: list[dict]) -> list[list[list[float]]]:
     return out
 
 
+@pytest.mark.subprocess  # the NUMBA_DISABLE_JIT run is a child process
 def test_compiled_and_uncompiled_control_laws_agree(rng: np.random.Generator) -> None:
     cases = []
     for gait, law, decoupler, feedforward in (

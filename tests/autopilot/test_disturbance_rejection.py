@@ -214,6 +214,7 @@ def rejecting_flights(_: None = None) -> list[list[float]]:
     return out
 
 
+@pytest.mark.subprocess  # the NUMBA_DISABLE_JIT run is a child process
 def test_rejection_and_the_cascade_agree_compiled_and_uncompiled() -> None:
     uncompiled = run_uncompiled(rejecting_flights)
     compiled = rejecting_flights()

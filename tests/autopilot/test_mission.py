@@ -440,7 +440,9 @@ def test_any_mission_flies_without_an_exception_or_a_non_finite_target() -> None
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    @settings(max_examples=100, deadline=None)
+    from tests.examples import examples
+
+    @settings(max_examples=examples(100), deadline=None)
     @given(st.data())
     def check(data) -> None:
         steps = _mission_steps(data.draw)

@@ -15,6 +15,7 @@ from autopilot.motor_lag import compensate_motor_lag
 from autopilot.vehicle_parameters import SEED
 from sitl.closed_loop import fly
 from sitl.world.profile import profile_from_dict
+from tests.examples import examples
 
 STEP_S = 1e-3
 HOVER = SEED.hover_rotor_speed_rad_s()
@@ -23,7 +24,7 @@ finite = st.floats(-1e5, 1e5, allow_nan=False)
 
 
 @given(st.lists(finite, min_size=4, max_size=4), st.lists(st.floats(0.0, 1000.0), min_size=4, max_size=4))
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 def test_without_a_lag_the_command_is_the_law_s_bit_for_bit(accel, speed) -> None:
     rotor_accel = np.array(accel)
     before = rotor_accel.copy()
@@ -37,7 +38,7 @@ def test_without_a_lag_the_command_is_the_law_s_bit_for_bit(accel, speed) -> Non
     st.lists(st.floats(30.0, 1000.0), min_size=4, max_size=4),
     st.floats(0.001, 0.5),
 )
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 def test_the_command_reached_is_speed_plus_lag_times_u_within_the_limits(accel, speed, last, tau) -> None:
     speed = np.array(speed) * ROTOR_SPIN_SIGN
     last = np.array(last) * ROTOR_SPIN_SIGN

@@ -28,6 +28,7 @@ from autopilot.targets import (
     next_target,
 )
 from sitl.mavlink.target_decoding import local_target_request
+from tests.examples import examples
 
 TIMEOUT_S = 3.0
 HERE = np.array([1.0, 2.0, 10.0])  # seed frame, Z up
@@ -158,7 +159,7 @@ def _jerk_bounds(dt: float, duration_s: float) -> tuple[float, float, float]:
     return (j * (tau**3 / 6 + tau**2 * rest / 2 + tau * rest**2 / 2), j * (tau**2 / 2 + tau * rest), j * tau)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(st.lists(MESSAGES, min_size=1, max_size=8), st.lists(st.floats(0.0, 8.0), min_size=4, max_size=4))
 def test_random_target_sequences_stay_in_the_envelope_of_the_last_target(messages, probes) -> None:
     target = hold(np.array([0.0, 0.0, 10.0]), 0.0, 0.0)

@@ -16,6 +16,8 @@ from sitl.offline.campaign.cli import EXIT_INTERRUPTED
 from sitl.offline.campaign.spec import load_spec
 from tests.campaign.conftest import DaskCluster, campaign_client, small_spec
 
+pytestmark = pytest.mark.subprocess  # Dask schedulers, workers and campaign clients
+
 #: Columns that say how a row was computed, not what: the only ones allowed to differ between runs.
 TIMING = ("wall_s", "worker")
 

@@ -22,6 +22,7 @@ from sitl.offline.campaign.draw_statistics import (
 )
 from sitl.offline.campaign.report import build_report
 from tests.campaign.test_report import _campaign
+from tests.examples import examples
 
 
 def test_per_draw_means_average_each_draws_entries() -> None:
@@ -56,7 +57,7 @@ def test_holm_adjusts_in_the_given_order_and_keeps_nan_out_of_the_family() -> No
     assert adjusted[0] == pytest.approx(0.04) and math.isnan(adjusted[1]) and adjusted[2] == pytest.approx(0.5)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(st.lists(st.floats(0.0, 1.0), min_size=1, max_size=20))
 def test_holm_never_lowers_a_p_value_and_keeps_their_order(p_values: list[float]) -> None:
     adjusted = holm(p_values)

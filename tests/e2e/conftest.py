@@ -180,7 +180,8 @@ def start_sitl(tmp_path: Path, *extra: str, speedup: float = 10.0, signing: byte
 
 
 @pytest.fixture
-def sitl(tmp_path: Path):
+def sitl_process(tmp_path: Path):
+    """A vehicle process (:func:`start_sitl`), stopped after the test."""
     vehicle = start_sitl(tmp_path)
     yield vehicle
     vehicle.stop()

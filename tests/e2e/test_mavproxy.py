@@ -21,7 +21,10 @@ from sitl.mavlink.params import DEFINITIONS
 from tests.e2e.conftest import start_sitl, wait_for_line
 from tests.e2e.test_sitl_process import WPL
 
-pytestmark = pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is a test extra")
+pytestmark = [
+    pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is a test extra"),
+    pytest.mark.subprocess,
+]  # a vehicle process and MAVProxy
 
 
 class Console:

@@ -18,6 +18,8 @@ from pymavlink import mavutil
 from autopilot import frames
 from tests.e2e.conftest import wait_for_line
 
+pytestmark = pytest.mark.subprocess  # a vehicle process and mavsdk_server
+
 mavsdk = pytest.importorskip("mavsdk", minversion="4.1")
 
 HOME = (35.7126, 139.7620, 40.0)

@@ -7,10 +7,13 @@ import socket
 import time
 from pathlib import Path
 
+import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from tests.e2e.conftest import start_sitl
+
+pytestmark = pytest.mark.subprocess  # a vehicle process
 
 MAV = mavutil.mavlink
 SPEEDUP = 10.0

@@ -1,4 +1,6 @@
-"""End-to-end: a real sitl-tiltrotor process, a pymavlink client, UDP on 127.0.0.1."""
+"""End-to-end where the process boundary is the subject: a real ``sitl-tiltrotor`` process, a pymavlink client, UDP
+on 127.0.0.1: pacing and speedup, signing and parameters across restarts, the tlog, the exit status of bad command
+lines and busy ports. What the vehicle does over MAVLink is tested in process: ``tests/vehicle/``."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ from pymavlink import mavutil
 from tests.e2e.conftest import start_sitl
 
 MAV = mavutil.mavlink
+pytestmark = pytest.mark.subprocess  # every test here starts a vehicle process
 
 
 def test_speedup_is_honoured(tmp_path: Path) -> None:
@@ -105,19 +108,9 @@ def test_tlog_is_readable_by_pymavlink(tmp_path: Path) -> None:
     assert {"HEARTBEAT", "ATTITUDE", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
-@pytest.mark.parametrize(
-    "args, reason",
-    [
-        (("--bogus",), "unrecognized arguments: --bogus"),
-        (("--speedup", "-3"), "expected a finite number > 0"),
-        (("--udp", "70000"), "expected a UDP port in 1..65535"),
-        (("--param", "LAND_SPEED=999"), "LAND_SPEED must be in"),
-        (("--home", "95,0,0,0"), "expected LAT,LON,ALT,YAW"),
-    ],
-)
-def test_bad_command_lines_exit_non_zero_with_a_reason(args, reason) -> None:
-    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", *args], capture_output=True, text=True, timeout=120)
-    assert run.returncode != 0 and reason in run.stderr
+def test_a_bad_command_line_exits_2_as_a_process() -> None:
+    run = subprocess.run([sys.executable, "-m", "sitl.mavlink", "--bogus"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and "unrecognized arguments: --bogus" in run.stderr
 
 
 def test_port_in_use_exits_with_a_reason() -> None:

@@ -21,6 +21,8 @@ from tests.rrd import columns as _columns
 from tests.rrd import entities as _entities
 from tests.rrd import times_s as _times_s
 
+pytestmark = pytest.mark.subprocess  # gcs-fly, gcs-rerun and their vehicle processes
+
 FOOTER = b"RRF2FOOT"
 
 

@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 
 from gcs_scripts.plan import PlanError, load_plan, plan_mission
 from sitl.mavlink.missions import load_wpl, wpl_text
+from tests.examples import examples
 
 SURVEY = Path(__file__).resolve().parents[2] / "docs" / "examples" / "survey.plan"
 
@@ -86,7 +87,7 @@ json_values = st.recursive(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(st.data())
 def test_any_document_converts_or_is_refused_with_a_plan_error(data: st.DataObject) -> None:
     """Arbitrary JSON, and the survey with one value anywhere replaced by arbitrary JSON: converted, or a PlanError;
@@ -117,6 +118,7 @@ def test_any_document_converts_or_is_refused_with_a_plan_error(data: st.DataObje
     assert items[0].seq == 0 and [item.seq for item in items] == list(range(len(items)))
 
 
+@pytest.mark.subprocess  # gcs-plan's one real process: its exit status
 def test_the_command_writes_a_file_the_vehicle_loads(tmp_path: Path) -> None:
     out = tmp_path / "survey.waypoints"
     done = subprocess.run(

@@ -15,6 +15,8 @@ import pytest
 
 from sitl.mavlink.cli import COMPILING, READY
 
+pytestmark = pytest.mark.subprocess  # gcs-fly and vehicle processes, signalled
+
 HERE = Path(__file__).parent
 STOP_WITHIN_S = 5.0
 

@@ -148,6 +148,7 @@ def ekf_and_spool(_: None = None) -> list[list]:
     ]
 
 
+@pytest.mark.subprocess  # the NUMBA_DISABLE_JIT run is a child process
 def test_the_ekf_loop_and_the_spool_agree_compiled_and_uncompiled() -> None:
     """The EKF kernel (sensors, filter, its log) and the vehicle's spool batches, compiled and with
     NUMBA_DISABLE_JIT (the truth kernel's agreement: tests/sitl/test_world.py)."""

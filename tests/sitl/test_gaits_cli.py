@@ -1,4 +1,5 @@
-"""``tiltrotor-gaits`` as a user runs it: a real process, its output, files and exit codes."""
+"""``tiltrotor-gaits`` as a user runs it: its output, files and exit codes, from ``main(argv)`` in this process
+(:mod:`tests.cli`), and once as a real process."""
 
 from __future__ import annotations
 
@@ -10,15 +11,25 @@ from pathlib import Path
 
 import pytest
 
+from sitl.offline import gaits_cli
 from tests.autopilot.test_gaits import WALK_TEXT
+from tests.cli import run_main
 
 FIELDS = {"singular_at_level", "margin_deg", "accepted_area_deg2", "min_scale", "hover_feasible"}
 
 
 def _run(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "sitl.offline.gaits_cli", *args], capture_output=True, text=True, timeout=300, env=env
-    )
+    return run_main(gaits_cli.main, *args, env=env)
+
+
+@pytest.mark.subprocess
+def test_the_command_exits_with_its_status_as_a_process() -> None:
+    for args, code in ((("list",), 0), (("frobnicate",), 2)):
+        done = subprocess.run(
+            [sys.executable, "-m", "sitl.offline.gaits_cli", *args], capture_output=True, text=True, timeout=300
+        )
+        assert done.returncode == code, done.stderr
+    assert "invalid choice" in done.stderr
 
 
 def test_list_names_the_catalog() -> None:

@@ -20,6 +20,7 @@ from sitl.mavlink.commands import COMMANDS
 from sitl.mavlink.handlers import HANDLERS
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
+from tests.examples import examples
 from tests.sitl.fake_link import FakeLink
 from tests.sitl.inprocess import GCS_SYSTEM as GCS
 from tests.sitl.inprocess import HOME
@@ -201,7 +202,7 @@ def test_command_int_and_command_long_carry_one_location() -> None:
 _ANY_FLOAT = st.one_of(st.floats(width=32), st.sampled_from([0.0, 1.0, -1.0, 21196.0, 2.0**31, math.nan]))
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(command=st.sampled_from(sorted(COMMANDS)), params=st.lists(_ANY_FLOAT, min_size=7, max_size=7))
 def test_any_parameters_of_any_command_get_one_ack_and_never_a_fault(tmp_path_factory, command, params) -> None:
     """Whatever a client puts in the seven floats: one COMMAND_ACK with a MAV_RESULT, no handler fault, every message

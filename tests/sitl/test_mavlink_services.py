@@ -18,6 +18,7 @@ from sitl.mavlink.logs import LOG_DATA_BYTES
 from sitl.mavlink.pacing import LAG_WARNING_INTERVAL_S, Pacer, catch_up_limit_s
 from sitl.mavlink.scheduler import TelemetryScheduler
 from sitl.mavlink.storage import VehicleStorage
+from tests.examples import examples
 from tests.sitl.fake_link import FakeLink
 
 M = mavlink2
@@ -53,7 +54,7 @@ def test_a_vehicle_far_behind_re_anchors_and_warns_once_per_interval() -> None:
     assert pacer.lagging(3.0 + LAG_WARNING_INTERVAL_S, within, 0.02 + 19.5) is None  # within the limit: catches up
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(
     speedup=st.sampled_from([0.5, 1.0, 5.0, 20.0, 100.0]),
     gaps=st.lists(st.floats(min_value=0.0, max_value=0.05), min_size=1, max_size=60),

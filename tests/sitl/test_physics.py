@@ -321,6 +321,7 @@ def derivatives(cases: list[dict]) -> list[list[float]]:
     return outs
 
 
+@pytest.mark.subprocess  # the NUMBA_DISABLE_JIT run is a child process
 def test_compiled_and_uncompiled_derivatives_agree(rng: np.random.Generator) -> None:
     cases = []
     for k in range(40):

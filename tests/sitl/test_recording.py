@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +11,10 @@ from autopilot.estimator import E_POSITION
 from autopilot.frames import quaternion_from_rotation, rotation_from_euler
 from autopilot.gaits import load_gait
 from sitl.closed_loop import fly
+from sitl.offline import sim_cli
 from sitl.recording import record_in_process_flight
 from sitl.sensors import sensor_config
+from tests.cli import run_main
 from tests.rrd import columns as _columns
 from tests.rrd import entities as _entities
 from tests.rrd import times_s as _times_s
@@ -114,25 +114,7 @@ def test_the_navigation_tab_shows_the_health_flags_drop_in_a_gps_outage(tmp_path
 
 def test_tiltrotor_sim_fly_writes_a_recording(tmp_path: Path) -> None:
     rrd = tmp_path / "cli.rrd"
-    run = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sitl.offline.sim_cli",
-            "fly",
-            "--gait",
-            "trot",
-            "--reference",
-            "hover",
-            "--duration",
-            "3",
-            "--rrd",
-            str(rrd),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    run = run_main(sim_cli.main, "fly", "--gait", "trot", "--reference", "hover", "--duration", "3", "--rrd", str(rrd))
     assert run.returncode == 0, run.stderr
     assert "rerun " in run.stdout
     values = _columns(rrd, "/plots/position/z", "Scalars:scalars")

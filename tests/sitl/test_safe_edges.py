@@ -17,6 +17,7 @@ from sitl.mavlink.fields import FLOAT32_MAX, INTEGER_RANGES, clamped
 from sitl.mavlink.telemetry import ENCODERS, encode
 from sitl.mavlink.view import ControlView, NavigationView, Pose, Rotors, StatusView, TargetView, VehicleView
 from sitl.physics import ROTATION
+from tests.examples import examples
 from tests.sitl.inprocess import HOME, InProcessVehicle, M
 
 POSITION_ONLY = 0x0DF8
@@ -62,7 +63,7 @@ def _statustexts(v: InProcessVehicle) -> list[str]:
 _EXTREME = st.one_of(st.floats(allow_nan=False, allow_infinity=False), st.sampled_from([1e7, -1e7, 1e30, -1e30]))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=examples(60), deadline=None)
 @given(
     position=st.lists(_EXTREME, min_size=3, max_size=3),
     velocity=st.lists(_EXTREME, min_size=3, max_size=3),
@@ -354,7 +355,9 @@ def _build(message_type, fields: dict):
     return message
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]
+)
 @given(stream=st.lists(st.tuples(_messages(), st.integers(1, 400)), min_size=5, max_size=25))
 def test_no_stream_of_messages_ends_or_corrupts_the_vehicle(stream) -> None:
     """Random streams of every message and command the vehicle handles, over their whole field ranges, to a vehicle
@@ -397,7 +400,7 @@ _TARGETS = st.tuples(
 )  # how long; streamed at 10 Hz or sent once
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(25), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(targets=st.lists(_TARGETS, min_size=1, max_size=6))
 def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:
     """Any sequence of GUIDED targets (every sub-mode, speeds to 400 m/s, accelerations to 50 m/s², positions 300 m

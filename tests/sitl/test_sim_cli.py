@@ -1,4 +1,5 @@
-"""``tiltrotor-sim`` as a user runs it: a real process, its output and exit code."""
+"""``tiltrotor-sim`` as a user runs it: its output and exit code, from ``main(argv)`` in this process
+(:mod:`tests.cli`), and once as a real process (the installed entry point's exit status)."""
 
 from __future__ import annotations
 
@@ -7,12 +8,32 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
+
+from sitl.offline import sim_cli
+from tests.cli import run_main
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "sitl.offline.sim_cli", *args], capture_output=True, text=True, timeout=300
+    return run_main(sim_cli.main, *args)
+
+
+@pytest.mark.subprocess
+def test_the_command_exits_with_its_status_as_a_process() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "sitl.offline.sim_cli", "openloop", "--duration", "nan"],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
+    assert done.returncode == 2 and "expected a finite number > 0" in done.stderr
+    done = subprocess.run(
+        [sys.executable, "-m", "sitl.offline.sim_cli", "openloop", "--duration", "1", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0 and json.loads(done.stdout)["duration_s"] == 1.0
 
 
 def test_openloop_demo_holds_hover_for_ten_seconds() -> None:
@@ -118,6 +139,7 @@ def test_fly_refuses_bad_input() -> None:
         assert run.returncode == 2 and reason in run.stderr, (args, run.stderr)
 
 
+@pytest.mark.subprocess  # --workers 2: a pool of worker processes
 def test_paper_grid_writes_tables_and_figures(tmp_path) -> None:
     out = tmp_path / "grid.json"
     run = _run("paper", "--duration", "4", "--workers", "2", "--json", str(out), "--figures", str(tmp_path))

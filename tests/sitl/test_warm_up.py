@@ -11,6 +11,7 @@ import sys
 import pytest
 
 
+@pytest.mark.subprocess  # a fresh process warms up and flies
 @pytest.mark.parametrize("nav", ["ekf", "truth"])
 def test_nothing_compiles_after_the_warm_up(nav: str) -> None:
     """A fresh process warms a vehicle up, then flies GUIDED targets of each kind, a mission with a LOITER_TURNS,

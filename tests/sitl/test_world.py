@@ -271,6 +271,7 @@ def full_world_flight(profile: str) -> list[float]:
     return flight.error_norm_m.tolist() + flight.final.position_m.tolist()
 
 
+@pytest.mark.subprocess  # the NUMBA_DISABLE_JIT run is a child process
 def test_compiled_and_uncompiled_flights_in_a_full_world_agree(tmp_path: Path) -> None:
     """The whole realistic world plus a gust and every failure kind, flown compiled and with NUMBA_DISABLE_JIT."""
     gusty = tmp_path / "gusty.toml"
