@@ -17,9 +17,10 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from gcs_scripts import plan as gcs_plan
 from sitl.mavlink.params import DEFINITIONS
 from tests.e2e.conftest import start_sitl, wait_for_line
-from tests.e2e.test_sitl_process import WPL
+from tests.vehicle.test_over_mavlink import WPL
 
 pytestmark = [
     pytest.mark.skipif(shutil.which("mavproxy.py") is None, reason="MAVProxy is a test extra"),
@@ -34,7 +35,33 @@ class Console:
         self.process = process
         self.vehicle = vehicle  # what the vehicle itself sends (a console may drop a STATUSTEXT; this link does not)
         self.output = ""
+        self.since = 0  # where expect() starts looking: mark() moves it (a shared console, one test after another)
         os.set_blocking(process.stdout.fileno(), False)
+
+    def mark(self) -> None:
+        """From now on, :meth:`expect` looks only at what MAVProxy prints after this call."""
+        self._read()
+        self.since = len(self.output)
+
+    def _read(self) -> None:
+        if select.select([self.process.stdout], [], [], 0)[0]:
+            self.output += self.process.stdout.read() or ""
+
+    def stored(self, mission_type: int, count: int, within_vehicle_s: float = 60.0) -> None:
+        """Until the vehicle itself holds ``count`` items of ``mission_type`` (MISSION_COUNT, asked on the vehicle's
+        own link once a vehicle second): MAVProxy's effect on the vehicle, not a console line."""
+        now_ms = self.vehicle_message("SYSTEM_TIME", lambda m: True, within_vehicle_s).time_boot_ms
+        deadline_ms = now_ms + within_vehicle_s * 1000.0
+        while True:
+            self.vehicle.mav.mission_request_list_send(1, 0, mission_type)
+            try:  # (a list request during MAVProxy's own transfer may go unanswered: asked again)
+                held = self.vehicle_message("MISSION_COUNT", lambda m: m.mission_type == mission_type, 1.0).count
+            except AssertionError:
+                held = None
+            if held == count:
+                return
+            now_ms = self.vehicle_message("SYSTEM_TIME", lambda m: True, within_vehicle_s).time_boot_ms
+            assert now_ms < deadline_ms, f"the vehicle holds {held} items of type {mission_type}, not {count}"
 
     def type(self, command: str) -> None:
         self.process.stdin.write(command + "\n")
@@ -46,7 +73,7 @@ class Console:
         so a loaded machine, which slows the vehicle too, does not fail it; else ``timeout_s`` of wall time."""
         deadline = time.monotonic() + timeout_s
         deadline_ms = None
-        while text not in self.output:
+        while text not in self.output[self.since :]:
             if self.process.poll() is not None:
                 raise AssertionError(f"MAVProxy exited before printing {text!r}; output:\n{self.output[-3000:]}")
             if self.vehicle is not None:
@@ -61,7 +88,7 @@ class Console:
                 raise AssertionError(f"MAVProxy never printed {text!r}; output:\n{self.output[-3000:]}")
             if select.select([self.process.stdout], [], [], 0.2)[0]:
                 self.output += self.process.stdout.read() or ""
-        return self.output
+        return self.output[self.since :]
 
     def vehicle_message(self, kind: str, condition, within_vehicle_s: float):
         """The first ``kind`` message the vehicle sends meeting ``condition`` (what is queued already counts), within
@@ -95,7 +122,7 @@ class Console:
     def expect_count(self, text: str, count: int, timeout_s: float = 60.0) -> None:
         """Wait until ``text`` has appeared ``count`` times in the output."""
         deadline = time.monotonic() + timeout_s
-        while self.output.count(text) < count:
+        while self.output[self.since :].count(text) < count:
             remaining = deadline - time.monotonic()
             if remaining <= 0 or self.process.poll() is not None:
                 raise AssertionError(f"MAVProxy printed {text!r} fewer than {count} times:\n{self.output[-3000:]}")
@@ -164,30 +191,40 @@ def vehicle_and_mavproxy(tmp_path: Path, speedup: float, *vehicle_flags: str):
         sink.close()
 
 
-def test_mavproxy_loads_and_lists_a_mission(tmp_path: Path) -> None:
-    (tmp_path / "square.waypoints").write_text(WPL)
-    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
+@pytest.fixture(scope="module")
+def mavproxy_session(tmp_path_factory: pytest.TempPathFactory):
+    """One vehicle process and one MAVProxy for the tests that only upload and list (each marks the console first);
+    yields the console and MAVProxy's working directory."""
+    folder = tmp_path_factory.mktemp("mavproxy")
+    with vehicle_and_mavproxy(folder, 5.0) as console:
         console.expect(f"Received {len(DEFINITIONS)} parameters")
-        console.type("wp load square.waypoints")
-        console.expect("Sent all 6 waypoints")
-        console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
-        console.expect("Mission: 6 items stored")
-        console.type("wp list")
-        output = console.expect("Saved 6 waypoints to way.txt")
-        assert "16 3 35.7127000000 139.7620000000 10.000000 p1=2.0" in output
-        saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
-        loaded = [line.split()[3:11] for line in WPL.splitlines()[1:]]
-        assert [[float(v) for v in row] for row in saved] == [[float(v) for v in row] for row in loaded]
-        # The world's SIM_* parameters, as with ArduPilot SITL: set and read back from MAVProxy.
-        console.type("param set SIM_WIND_SPD 6")
-        for _ in range(20):  # MAVProxy sends the set from its idle loop: read back until the vehicle has it
-            seen = console.output.count("SIM_WIND_SPD = ")
-            console.type("param fetch SIM_WIND_SPD")
-            console.expect_count("SIM_WIND_SPD = ", seen + 1)
-            if console.output.rsplit("SIM_WIND_SPD = ", 1)[1].startswith("6.0"):
-                break
-        else:
-            raise AssertionError(f"SIM_WIND_SPD never read back as 6; output:\n{console.output[-2000:]}")
+        yield console, folder
+
+
+def test_mavproxy_loads_and_lists_a_mission(mavproxy_session) -> None:
+    console, tmp_path = mavproxy_session
+    console.mark()
+    (tmp_path / "square.waypoints").write_text(WPL)
+    console.type("wp load square.waypoints")
+    console.expect("Sent all 6 waypoints")
+    console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+    console.stored(mavutil.mavlink.MAV_MISSION_TYPE_MISSION, 6)
+    console.type("wp list")
+    output = console.expect("Saved 6 waypoints to way.txt")
+    assert "16 3 35.7127000000 139.7620000000 10.000000 p1=2.0" in output
+    saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
+    loaded = [line.split()[3:11] for line in WPL.splitlines()[1:]]
+    assert [[float(v) for v in row] for row in saved] == [[float(v) for v in row] for row in loaded]
+    # The world's SIM_* parameters, as with ArduPilot SITL: set and read back from MAVProxy.
+    console.type("param set SIM_WIND_SPD 6")
+    for _ in range(20):  # MAVProxy sends the set from its idle loop: read back until the vehicle has it
+        seen = console.output[console.since :].count("SIM_WIND_SPD = ")
+        console.type("param fetch SIM_WIND_SPD")
+        console.expect_count("SIM_WIND_SPD = ", seen + 1)
+        if console.output.rsplit("SIM_WIND_SPD = ", 1)[1].startswith("6.0"):
+            break
+    else:
+        raise AssertionError(f"SIM_WIND_SPD never read back as 6; output:\n{console.output[-2000:]}")
 
 
 def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
@@ -245,7 +282,7 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
     # --speedup 10) to pass on "mode auto", and an armed vehicle that has not taken off disarms after the delay.
     with vehicle_and_mavproxy(tmp_path, 10.0, "--param", "DISARM_DELAY=120") as console:
         console.type("wp load square.waypoints")
-        console.expect("Mission: 6 items stored")
+        console.stored(mavutil.mavlink.MAV_MISSION_TYPE_MISSION, 6)
         console.type("mode guided")
         console.vehicle_message("HEARTBEAT", _in_mode(4), within_vehicle_s=60.0)
         for _ in range(60):  # until the EKF has aligned ("PreArm: EKF not aligned" until then): the vehicle's word
@@ -281,39 +318,39 @@ FENCE_WPL = """QGC WPL 110
 """
 
 
-def test_mavproxy_loads_enables_and_lists_a_fence(tmp_path: Path) -> None:
+def test_mavproxy_loads_enables_and_lists_a_fence(mavproxy_session) -> None:
     """`fence load` (an inclusion square, QGC WPL items of the FENCE type), `fence enable` (DO_FENCE_ENABLE: MAVProxy
     reads SYS_STATUS's geofence bits and says so), `fence list` (downloaded back)."""
+    console, tmp_path = mavproxy_session
+    console.mark()
     (tmp_path / "square.fence").write_text(FENCE_WPL)
-    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
-        console.type("fence load square.fence")
-        console.expect("Sent all 4 fence items")
-        console.expect("Fence: 4 items stored")
-        console.type("fence enable")
-        console.expect("fence enabled")
-        console.type("fence list")
-        console.expect("Saved 4 fence items")
+    console.type("fence load square.fence")
+    console.expect("Sent all 4 fence items")
+    console.stored(mavutil.mavlink.MAV_MISSION_TYPE_FENCE, 4)
+    console.type("fence enable")
+    console.expect("fence enabled")
+    console.type("fence list")
+    console.expect("Saved 4 fence items")
 
 
-def test_mavproxy_wp_load_uploads_a_qgroundcontrol_survey_converted_by_gcs_plan(tmp_path: Path) -> None:
+def test_mavproxy_wp_load_uploads_a_qgroundcontrol_survey_converted_by_gcs_plan(mavproxy_session) -> None:
     """The survey of docs/examples/survey.plan, converted by `gcs-plan`, goes up with MAVProxy's `wp load` (13
     items, its camera items included: ArduPilot stores them too) and comes back the same with `wp list`."""
+    console, tmp_path = mavproxy_session
+    console.mark()
     plan = Path(__file__).resolve().parents[2] / "docs" / "examples" / "survey.plan"
     survey = tmp_path / "survey.waypoints"
-    done = subprocess.run([sys.executable, "-m", "gcs_scripts.plan", str(plan), "--out", str(survey)])
-    assert done.returncode == 0
-    with vehicle_and_mavproxy(tmp_path, 5.0) as console:
-        console.expect(f"Received {len(DEFINITIONS)} parameters")
-        console.type("wp load survey.waypoints")
-        console.expect("Sent all 13 waypoints")
-        console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
-        console.expect("Mission: 13 items stored")
-        console.type("wp list")
-        console.expect("Saved 13 waypoints to way.txt")
-        saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
-        loaded = [line.split()[3:11] for line in survey.read_text().splitlines()[1:]]
-        assert len(saved) == 13
-        for got, sent in zip(saved[1:], loaded[1:], strict=True):  # item 0 is the vehicle's home
-            assert got[0] == sent[0]
-            for a, b in zip(got[1:], sent[1:], strict=True):  # MAVProxy lists with MISSION_ITEM: float32 degrees
-                assert (math.isnan(float(a)) and math.isnan(float(b))) or float(a) == pytest.approx(float(b), abs=4e-6)
+    assert gcs_plan.main([str(plan), "--out", str(survey)]) == 0
+    console.type("wp load survey.waypoints")
+    console.expect("Sent all 13 waypoints")
+    console.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+    console.stored(mavutil.mavlink.MAV_MISSION_TYPE_MISSION, 13)
+    console.type("wp list")
+    console.expect("Saved 13 waypoints to way.txt")
+    saved = [line.split()[3:11] for line in (tmp_path / "way.txt").read_text().splitlines()[1:]]
+    loaded = [line.split()[3:11] for line in survey.read_text().splitlines()[1:]]
+    assert len(saved) == 13
+    for got, sent in zip(saved[1:], loaded[1:], strict=True):  # item 0 is the vehicle's home
+        assert got[0] == sent[0]
+        for a, b in zip(got[1:], sent[1:], strict=True):  # MAVProxy lists with MISSION_ITEM: float32 degrees
+            assert (math.isnan(float(a)) and math.isnan(float(b))) or float(a) == pytest.approx(float(b), abs=4e-6)

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import math
-import socket
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -25,24 +23,47 @@ mavsdk = pytest.importorskip("mavsdk", minversion="4.1")
 HOME = (35.7126, 139.7620, 40.0)
 
 
-def _until(condition, timeout_s: float, what: str) -> None:
-    """Poll a MAVSDK getter until ``condition()`` (MAVSDK's blocking API has no wait of its own)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
-        time.sleep(0.1)
+SPEEDUP = 10.0
+
+
+class VehicleClock:
+    """The vehicle's own clock, read from the SYSTEM_TIME it streams to its ``--udp`` destination (this socket):
+    MAVSDK's waits are bounded in vehicle time, so a loaded machine, which slows the vehicle too, does not fail them."""
+
+    def __init__(self) -> None:
+        self.link = mavutil.mavlink_connection("udpin:127.0.0.1:0")
+        self.port = self.link.port.getsockname()[1]
+        self.time_s = 0.0
+
+    def now_s(self) -> float:
+        """The vehicle's latest time since boot [s] (waiting up to 0.1 wall s for one)."""
+        message = self.link.recv_match(type="SYSTEM_TIME", blocking=True, timeout=0.1)
+        while message is not None:
+            self.time_s = message.time_boot_ms / 1000.0
+            message = self.link.recv_match(type="SYSTEM_TIME", blocking=False)
+        return self.time_s
+
+    def until(self, condition, timeout_s: float, what: str) -> None:
+        """Poll a MAVSDK getter until ``condition()`` (MAVSDK's blocking API has no wait of its own), for at most
+        ``timeout_s`` × the speedup of vehicle time."""
+        deadline_s = self.now_s() + timeout_s * SPEEDUP
+        while not condition():
+            if self.now_s() > deadline_s:
+                raise AssertionError(f"timed out after {timeout_s * SPEEDUP:g} s of vehicle time waiting for {what}")
+
+    def close(self) -> None:
+        self.link.close()
 
 
 @contextlib.contextmanager
 def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
     """A vehicle process (``extra`` arguments added) and a MAVSDK system connected to it, once its readiness line has
-    come; yields (system, the vehicle's log path). Both are shut down after, and the vehicle must exit 0."""
-    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle's --udp destination: bound, never read
-    sink.bind(("127.0.0.1", 0))
+    come; yields (system, the vehicle's log path, :meth:`VehicleClock.until`). Both are shut down after, and the
+    vehicle must exit 0."""
+    clock = VehicleClock()  # the vehicle's --udp destination: its clock
     log = tmp_path / "sitl.log"
-    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(sink.getsockname()[1]), "--local-port", "0"]
-    command += ["--tcp", "0", "--speedup", "10", "--log-level", "info", "--log-dir", str(tmp_path / "logs"), *extra]
+    command = [sys.executable, "-m", "sitl.mavlink", "--udp", str(clock.port), "--local-port", "0", "--tcp", "0"]
+    command += ["--speedup", f"{SPEEDUP:g}", "--log-level", "info", "--log-dir", str(tmp_path / "logs"), *extra]
     with open(log, "w") as stderr:  # the child keeps its own descriptor
         vehicle = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=stderr, text=True)
     system_of = None
@@ -54,12 +75,12 @@ def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
         assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
         system = system_of.first_autopilot(60.0)
         assert system is not None and system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
-        yield system, log
+        yield system, log, clock.until
     finally:
         if system_of is not None:
             system_of.destroy()
         vehicle.terminate()
-        sink.close()
+        clock.close()
         assert vehicle.wait(timeout=30) == 0
 
 
@@ -73,9 +94,9 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    with _vehicle_and_mavsdk(tmp_path) as (system, _):
+    with _vehicle_and_mavsdk(tmp_path) as (system, _, until):
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
-        _until(telemetry.health_all_ok, 60.0, "health_all_ok")
+        until(telemetry.health_all_ok, 60.0, "health_all_ok")
         corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]  # the first: ArduPilot's home slot
         items = []
         for north, east in corners:
@@ -94,9 +115,9 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
         action.arm()
         action.set_takeoff_altitude(6.0)
         action.takeoff()
-        _until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
+        until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
         mission.start_mission()
-        _until(mission.is_mission_finished, 120.0, "the mission's end")
+        until(mission.is_mission_finished, 120.0, "the mission's end")
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north - 0.0, east - 12.0) < 1.5  # at the last corner
@@ -108,14 +129,14 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
             n, e = frames.local_from_global(HOME[0], HOME[1], p.latitude_deg, p.longitude_deg)
             return math.hypot(n - 6.0, e - 4.0) < 0.5 and abs(p.relative_altitude_m - 5.0) < 0.5
 
-        _until(near_goal, 60.0, "goto_location's point")
+        until(near_goal, 60.0, "goto_location's point")
         action.return_to_launch()
-        _until(lambda: not telemetry.armed(), 120.0, "landing and disarm")
+        until(lambda: not telemetry.armed(), 120.0, "landing and disarm")
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north, east) < 1.0
         # MAVSDK's in_air comes from EXTENDED_SYS_STATE (1 Hz), armed from HEARTBEAT: one may arrive before the other.
-        _until(lambda: not telemetry.in_air(), 10.0, "EXTENDED_SYS_STATE on the ground")
+        until(lambda: not telemetry.in_air(), 10.0, "EXTENDED_SYS_STATE on the ground")
         # log_files: the flight just flown, downloaded and read back as a tlog
         log_files = LogFiles(system)  # one instance: it downloads the entries it listed
         entries = log_files.get_entries()
@@ -142,10 +163,10 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
 
         params = Param(system)
         params.set_param_int("SIM_GPS1_ENABLE", 0)
-        _until(lambda: not telemetry.health().is_global_position_ok, 30.0, "is_global_position_ok false")
+        until(lambda: not telemetry.health().is_global_position_ok, 30.0, "is_global_position_ok false")
         assert not telemetry.health_all_ok()
         params.set_param_int("SIM_GPS1_ENABLE", 1)
-        _until(lambda: telemetry.health().is_global_position_ok, 60.0, "is_global_position_ok again")
+        until(lambda: telemetry.health().is_global_position_ok, 60.0, "is_global_position_ok again")
 
 
 def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_flies(tmp_path: Path) -> None:
@@ -156,9 +177,9 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    with _vehicle_and_mavsdk(tmp_path, "--nav", "truth") as (system, log):
+    with _vehicle_and_mavsdk(tmp_path, "--nav", "truth") as (system, log, until):
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
-        _until(telemetry.health_all_ok, 60.0, "health_all_ok")
+        until(telemetry.health_all_ok, 60.0, "health_all_ok")
         items = []
         for north, east, extra in (
             (0.0, 0.0, {}),  # ArduPilot's home slot
@@ -181,9 +202,9 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
         action.arm()
         action.set_takeoff_altitude(6.0)
         action.takeoff()
-        _until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
+        until(lambda: telemetry.position().relative_altitude_m > 5.5, 60.0, "the takeoff")
         mission.start_mission()
-        _until(mission.is_mission_finished, 120.0, "the mission's end")
+        until(mission.is_mission_finished, 120.0, "the mission's end")
         position = telemetry.position()
         north, east = frames.local_from_global(HOME[0], HOME[1], position.latitude_deg, position.longitude_deg)
         assert math.hypot(north - 8.0, east - 8.0) < 1.5  # at the last item
@@ -197,11 +218,11 @@ def test_mavsdk_sees_param_set_answered_as_ardupilot_answers_it(tmp_path: Path) 
     as on ArduPilot: tests/e2e/test_sitl_process.py shows its answer with pymavlink)."""
     from mavsdk.plugins.param import Param
 
-    with _vehicle_and_mavsdk(tmp_path, "--params", str(tmp_path / "vehicle.parm")) as (system, log):
+    with _vehicle_and_mavsdk(tmp_path, "--params", str(tmp_path / "vehicle.parm")) as (system, log, until):
         params = Param(system)
         params.set_param_int("LAND_SPEED", 999)
         assert params.get_param_int("LAND_SPEED") == 999
-        _until(lambda: "LAND_SPEED 999 out of range: flying 200" in log.read_text(), 10.0, "the warning")
+        until(lambda: "LAND_SPEED 999 out of range: flying 200" in log.read_text(), 10.0, "the warning")
         assert (tmp_path / "vehicle.parm").read_text() == "LAND_SPEED 999\n"
         params.set_param_float("WPNAV_SPEED", 5.0)  # below WPNAV_SPEED's 20: flown at 20
         assert params.get_param_float("WPNAV_SPEED") == pytest.approx(5.0)

@@ -18,10 +18,14 @@ import select
 from collections.abc import Callable
 from pathlib import Path
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from gcs_scripts.vehicle_link import LinkError, VehicleLink
 from sitl.mavlink.cli import assemble, build_parser
 from sitl.mavlink.process import VehicleProcess
 from tests.e2e.conftest import Sitl
+
+MAV = mavlink2
 
 MAX_BATCH_TICKS = 20  # one step of the driver: at most 20 ms of vehicle time, and never past a telemetry instant
 
@@ -62,6 +66,7 @@ class SteppedSitl(Sitl):
         self.vehicle_port = assembly.link.local_port
         self.tcp_port = assembly.link.tcp_port or 0
         self.ready_line = assembly.ready_line
+        self._boot_parameters = dict(assembly.process.parameters.values)
         try:
             vehicle.wait_heartbeat(120)
         except LinkError as error:
@@ -86,6 +91,30 @@ class SteppedSitl(Sitl):
             self.advance()
             while self.vehicle.receive(0.0) is not None:
                 pass
+
+    def reset(self) -> None:
+        """Back to a vehicle as at boot for a test that only converses (``conversing``): disarmed (forced), LOITER,
+        no mission, fence or rally, every parameter as at boot (PARAM_SET, as a ground station restores a
+        snapshot), the ground station's stream rates the defaults, nothing left unread."""
+        mav = self.link.mav
+        assert self.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196).result == MAV.MAV_RESULT_ACCEPTED
+        assert self.mode(5).result == MAV.MAV_RESULT_ACCEPTED
+        self.wait("HEARTBEAT", lambda m: m.custom_mode == 5 and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
+        for mission_type in (MAV.MAV_MISSION_TYPE_MISSION, MAV.MAV_MISSION_TYPE_FENCE, MAV.MAV_MISSION_TYPE_RALLY):
+            mav.mission_clear_all_send(1, 0, mission_type)
+            self.wait("MISSION_ACK", lambda m, kind=mission_type: m.mission_type == kind)
+        values = self.process.parameters.values
+        for name, value in self._boot_parameters.items():
+            if values[name] != value:
+                self.set_param(name, value)
+        changed = {name for name, value in self._boot_parameters.items() if values[name] != value}
+        assert not changed, f"parameters not restored: {sorted(changed)}"
+        for peer in self.process.link.peers.values():  # the rates a new ground station starts with
+            peer.intervals_s = dict(self.process.link.default_intervals)
+            peer.next_due_s = {}
+        self.process.scheduler.next_due_s = self.process.vehicle.time_s
+        self.run(0.1)
+        self.vehicle.texts.clear()
 
     @property
     def vehicle_time_s(self) -> float:

@@ -23,7 +23,8 @@ from tests.vehicle.stepped import start_stepped
 MAV = mavutil.mavlink
 
 
-def test_heartbeat_identity(sitl) -> None:
+def test_heartbeat_identity(conversing) -> None:
+    sitl = conversing
     heartbeat = sitl.wait("HEARTBEAT")
     assert heartbeat.type == MAV.MAV_TYPE_QUADROTOR and heartbeat.autopilot == MAV.MAV_AUTOPILOT_ARDUPILOTMEGA
     assert heartbeat.get_srcSystem() == 1 and heartbeat.get_srcComponent() == 1
@@ -46,7 +47,8 @@ def test_heartbeat_identity(sitl) -> None:
     assert not status.onboard_control_sensors_present & MAV.MAV_SYS_STATUS_GEOFENCE
 
 
-def test_parameters_list_read_set_and_refusal(sitl) -> None:
+def test_parameters_list_read_set_and_refusal(conversing) -> None:
+    sitl = conversing
     sitl.link.mav.param_request_list_send(sitl.link.target_system, 0)
     names = set()
     count = None
@@ -412,7 +414,8 @@ def test_other_systems_missions_timesync_ping_global_targets_and_rates(sitl) -> 
     sitl.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), (2.0, 0.0, -4.0)) < 0.05, 60)
 
 
-def test_every_stream_off_keeps_the_vehicle_running(sitl) -> None:
+def test_every_stream_off_keeps_the_vehicle_running(conversing) -> None:
+    sitl = conversing
     from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
 
     for message_id in DEFAULT_INTERVALS_S:
@@ -427,7 +430,8 @@ def test_every_stream_off_keeps_the_vehicle_running(sitl) -> None:
     assert np.diff(times).tolist() == [100] * 4  # then exactly on its 10 Hz instants
 
 
-def test_mavlink_ftp_is_answered_not_left_to_time_out(sitl) -> None:
+def test_mavlink_ftp_is_answered_not_left_to_time_out(conversing) -> None:
+    sitl = conversing
     import struct
 
     def request(seq: int, opcode: int, data: bytes = b"") -> tuple:
@@ -493,7 +497,8 @@ def _download(sitl) -> list:
     return items
 
 
-def test_mission_upload_download_and_refusals_with_a_mavwp_file(sitl, tmp_path: Path) -> None:
+def test_mission_upload_download_and_refusals_with_a_mavwp_file(conversing, tmp_path: Path) -> None:
+    sitl = conversing
     from pymavlink import mavwp
 
     path = tmp_path / "square.waypoints"
