@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.stats import wilcoxon
 
 from sitl.offline.campaign.draw_statistics import (
     SIGN_TEST_BELOW,
@@ -19,6 +20,7 @@ from sitl.offline.campaign.draw_statistics import (
     intraclass_correlation,
     per_draw_means,
     rank_biserial,
+    signed_rank_permutation_p,
 )
 from sitl.offline.campaign.report import build_report
 from tests.campaign.test_report import _campaign
@@ -41,6 +43,21 @@ def test_an_effect_in_every_draw_has_the_exact_signed_rank_p_for_n_draws(n: int)
     assert test.median_ratio == pytest.approx(math.exp(np.median(values)))
     assert test.effect == -1.0 and test.ci95[0] <= test.median_ratio <= test.ci95[1] < 1.0
     assert draw_test(values, "two-sided", np.random.default_rng(0)).p_value == pytest.approx(2 * 0.5**n)
+
+
+@settings(max_examples=examples(60), deadline=None)
+@given(
+    values=st.lists(st.sampled_from([-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0]), min_size=1, max_size=8),
+    alternative=st.sampled_from(["less", "greater", "two-sided"]),
+)
+def test_the_permutation_p_with_ties_and_zeros_is_scipys_exactly(values: list[float], alternative: str) -> None:
+    """With ties or zeros and few draws, scipy's wilcoxon takes the exact permutation null one flip at a time (2 s a
+    test at 12 draws); ours is the same p-value, bit for bit, at once."""
+    array = np.array(values)
+    if not np.any(array):
+        assert signed_rank_permutation_p(array, alternative) == 1.0
+        return
+    assert signed_rank_permutation_p(array, alternative) == float(wilcoxon(array, alternative=alternative).pvalue)
 
 
 def test_few_draws_use_the_exact_sign_test() -> None:

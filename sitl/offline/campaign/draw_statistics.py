@@ -6,8 +6,10 @@ ratio per (cell, draw); a test over draws uses, per draw, the mean of its log ra
 (:func:`per_draw_means`), so n is the number of draws, not of pairs.
 
 - Test (:func:`draw_test`): the Wilcoxon signed-rank test of the per-draw means against 0 (scipy's exact null
-  distribution when n ≤ 50 and nothing is tied or zero), or, below ``SIGN_TEST_BELOW`` draws, the exact sign test
-  (binomial, p = ½ per draw), whose smallest p is 2⁻ⁿ one-sided.
+  distribution when n ≤ 50 and nothing is tied or zero; with ties or zeros and n ≤ 13, the exact permutation null of
+  all 2ⁿ sign flips, as scipy's ``wilcoxon`` takes it, computed here at once: :func:`signed_rank_permutation_p`), or,
+  below ``SIGN_TEST_BELOW`` draws, the exact sign test (binomial, p = ½ per draw), whose smallest p is 2⁻ⁿ
+  one-sided.
 - Effect size (:func:`draw_test`): the median over draws of the per-draw ratio exp(mean log ratio), with a percentile
   bootstrap interval resampling draws, and the matched-pairs rank-biserial correlation r = (W₊ − W₋)/(W₊ + W₋),
   in [−1, 1].
@@ -80,6 +82,29 @@ def _average_ranks(values: np.ndarray) -> np.ndarray:
     return ranks
 
 
+#: Up to this many draws, ties or zeros make scipy's ``wilcoxon`` take the exact permutation null (2ⁿ sign flips).
+PERMUTATION_UP_TO = 13
+
+
+def signed_rank_permutation_p(values: np.ndarray, alternative: str) -> float:
+    """The signed-rank test's p-value from its exact permutation null: W₊ (the sum of the average ranks of |x| over
+    the positive values, zeros dropped) under all 2ⁿ sign flips, compared within 100 ε relative, as scipy's
+    ``wilcoxon`` (``method="auto"``, n ≤ 13 with ties or zeros) computes it by ``permutation_test`` one flip at a
+    time; here the flips are one matrix product (2¹³ × 13 at most)."""
+    values = np.asarray(values, dtype=np.float64)
+    nonzero = values[values != 0.0]
+    if nonzero.size == 0:
+        return 1.0
+    ranks = _average_ranks(np.abs(nonzero))
+    observed = float(ranks[nonzero > 0].sum())
+    flips = (np.arange(2**nonzero.size)[:, None] >> np.arange(nonzero.size)) & 1
+    null = flips @ ranks
+    tolerance = abs(np.finfo(np.float64).eps * 100 * observed)
+    less = float(np.mean(null <= observed + tolerance))
+    greater = float(np.mean(null >= observed - tolerance))
+    return {"less": less, "greater": greater, "two-sided": min(1.0, 2.0 * min(less, greater))}[alternative]
+
+
 def draw_test(per_draw: np.ndarray, alternative: str, rng: np.random.Generator, resamples: int = 2000) -> DrawTest:
     """Test the per-draw mean log ratios ``per_draw`` against 0 (see the module docstring); the bootstrap draws its
     resamples from ``rng``."""
@@ -100,7 +125,11 @@ def draw_test(per_draw: np.ndarray, alternative: str, rng: np.random.Generator, 
         p_value = float(binomtest(below, nonzero.size, 0.5, alternative=test_alternative).pvalue)
         method = "exact sign test"
     else:
-        p_value = float(wilcoxon(values, alternative=alternative).pvalue)
+        tied = np.unique(np.abs(nonzero)).size < nonzero.size or nonzero.size < n
+        if tied and n <= PERMUTATION_UP_TO:
+            p_value = signed_rank_permutation_p(values, alternative)
+        else:
+            p_value = float(wilcoxon(values, alternative=alternative).pvalue)
         method = "Wilcoxon signed-rank"
     return DrawTest(n, median, (float(low), float(high)), rank_biserial(values), p_value, method, alternative)
 
