@@ -47,11 +47,23 @@ class Console:
         if select.select([self.process.stdout], [], [], 0)[0]:
             self.output += self.process.stdout.read() or ""
 
+    def vehicle_time_ms(self) -> int:
+        """The vehicle's clock now [ms]: its next SYSTEM_TIME on its own link."""
+        while True:
+            message = self.vehicle.recv_match(type="SYSTEM_TIME", blocking=True, timeout=0.5)
+            self._read()
+            if message is not None:
+                latest = message
+                while (message := self.vehicle.recv_match(type="SYSTEM_TIME", blocking=False)) is not None:
+                    latest = message
+                return latest.time_boot_ms
+            if self.process.poll() is not None:
+                raise AssertionError("MAVProxy exited")
+
     def stored(self, mission_type: int, count: int, within_vehicle_s: float = 60.0) -> None:
         """Until the vehicle itself holds ``count`` items of ``mission_type`` (MISSION_COUNT, asked on the vehicle's
         own link once a vehicle second): MAVProxy's effect on the vehicle, not a console line."""
-        now_ms = self.vehicle_message("SYSTEM_TIME", lambda m: True, within_vehicle_s).time_boot_ms
-        deadline_ms = now_ms + within_vehicle_s * 1000.0
+        deadline_ms = self.vehicle_time_ms() + within_vehicle_s * 1000.0
         while True:
             self.vehicle.mav.mission_request_list_send(1, 0, mission_type)
             try:  # (a list request during MAVProxy's own transfer may go unanswered: asked again)
@@ -60,8 +72,7 @@ class Console:
                 held = None
             if held == count:
                 return
-            now_ms = self.vehicle_message("SYSTEM_TIME", lambda m: True, within_vehicle_s).time_boot_ms
-            assert now_ms < deadline_ms, f"the vehicle holds {held} items of type {mission_type}, not {count}"
+            assert self.vehicle_time_ms() < deadline_ms, f"the vehicle holds {held} of type {mission_type}, not {count}"
 
     def type(self, command: str) -> None:
         self.process.stdin.write(command + "\n")

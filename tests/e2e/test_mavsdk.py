@@ -33,15 +33,15 @@ class VehicleClock:
     def __init__(self) -> None:
         self.link = mavutil.mavlink_connection("udpin:127.0.0.1:0")
         self.port = self.link.port.getsockname()[1]
-        self.time_s = 0.0
 
     def now_s(self) -> float:
-        """The vehicle's latest time since boot [s] (waiting up to 0.1 wall s for one)."""
-        message = self.link.recv_match(type="SYSTEM_TIME", blocking=True, timeout=0.1)
+        """The vehicle's latest time since boot [s], after reading all it sent (waiting up to 0.1 wall s for it);
+        pymavlink keeps the latest message of each type in ``link.messages``."""
+        message = self.link.recv_match(blocking=True, timeout=0.1)
         while message is not None:
-            self.time_s = message.time_boot_ms / 1000.0
-            message = self.link.recv_match(type="SYSTEM_TIME", blocking=False)
-        return self.time_s
+            message = self.link.recv_match(blocking=False)
+        latest = self.link.messages.get("SYSTEM_TIME")
+        return latest.time_boot_ms / 1000.0 if latest is not None else 0.0
 
     def until(self, condition, timeout_s: float, what: str) -> None:
         """Poll a MAVSDK getter until ``condition()`` (MAVSDK's blocking API has no wait of its own), for at most
@@ -51,6 +51,15 @@ class VehicleClock:
             if self.now_s() > deadline_s:
                 raise AssertionError(f"timed out after {timeout_s * SPEEDUP:g} s of vehicle time waiting for {what}")
 
+    def ready_to_arm(self, timeout_s: float = 60.0) -> None:
+        """Until SYS_STATUS says the pre-arm checks pass (MAV_SYS_STATUS_PREARM_CHECK healthy: the EKF has aligned),
+        within ``timeout_s`` × the speedup of vehicle time; MAVSDK's health_all_ok can come first."""
+        bit = mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        deadline_s = self.now_s() + timeout_s * SPEEDUP
+        while not ((status := self.link.messages.get("SYS_STATUS")) and status.onboard_control_sensors_health & bit):
+            if self.now_s() > deadline_s:
+                raise AssertionError(f"the pre-arm checks did not pass within {timeout_s * SPEEDUP:g} s")
+
     def close(self) -> None:
         self.link.close()
 
@@ -58,7 +67,7 @@ class VehicleClock:
 @contextlib.contextmanager
 def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
     """A vehicle process (``extra`` arguments added) and a MAVSDK system connected to it, once its readiness line has
-    come; yields (system, the vehicle's log path, :meth:`VehicleClock.until`). Both are shut down after, and the
+    come; yields (system, the vehicle's log path, its :class:`VehicleClock`). Both are shut down after, and the
     vehicle must exit 0."""
     clock = VehicleClock()  # the vehicle's --udp destination: its clock
     log = tmp_path / "sitl.log"
@@ -75,7 +84,7 @@ def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
         assert system_of.add_any_connection(f"udpout://127.0.0.1:{port}") == mavsdk.ConnectionResult.SUCCESS
         system = system_of.first_autopilot(60.0)
         assert system is not None and system.autopilot_type() == mavsdk.Autopilot.ARDUPILOT
-        yield system, log, clock.until
+        yield system, log, clock
     finally:
         if system_of is not None:
             system_of.destroy()
@@ -94,7 +103,8 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    with _vehicle_and_mavsdk(tmp_path) as (system, _, until):
+    with _vehicle_and_mavsdk(tmp_path) as (system, _, clock):
+        until = clock.until
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
         until(telemetry.health_all_ok, 60.0, "health_all_ok")
         corners = [(0.0, 0.0), (12.0, 0.0), (12.0, 12.0), (0.0, 12.0)]  # the first: ArduPilot's home slot
@@ -112,6 +122,7 @@ def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -
                 )
             )
         mission.upload_mission(MissionPlan(items))
+        clock.ready_to_arm()
         action.arm()
         action.set_takeoff_altitude(6.0)
         action.takeoff()
@@ -177,7 +188,8 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
     from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
     from mavsdk.plugins.telemetry import Telemetry
 
-    with _vehicle_and_mavsdk(tmp_path, "--nav", "truth") as (system, log, until):
+    with _vehicle_and_mavsdk(tmp_path, "--nav", "truth") as (system, log, clock):
+        until = clock.until
         telemetry, action, mission = Telemetry(system), Action(system), Mission(system)
         until(telemetry.health_all_ok, 60.0, "health_all_ok")
         items = []
@@ -199,6 +211,7 @@ def test_a_mavsdk_mission_with_a_loiter_a_photo_and_a_gimbal_pitch_uploads_and_f
                 )
             )
         mission.upload_mission(MissionPlan(items))  # raises MissionError unless ACCEPTED
+        clock.ready_to_arm()
         action.arm()
         action.set_takeoff_altitude(6.0)
         action.takeoff()
@@ -218,7 +231,8 @@ def test_mavsdk_sees_param_set_answered_as_ardupilot_answers_it(tmp_path: Path) 
     as on ArduPilot: tests/e2e/test_sitl_process.py shows its answer with pymavlink)."""
     from mavsdk.plugins.param import Param
 
-    with _vehicle_and_mavsdk(tmp_path, "--params", str(tmp_path / "vehicle.parm")) as (system, log, until):
+    with _vehicle_and_mavsdk(tmp_path, "--params", str(tmp_path / "vehicle.parm")) as (system, log, clock):
+        until = clock.until
         params = Param(system)
         params.set_param_int("LAND_SPEED", 999)
         assert params.get_param_int("LAND_SPEED") == 999

@@ -97,6 +97,10 @@ class SteppedSitl(Sitl):
         no mission, fence or rally, every parameter as at boot (PARAM_SET, as a ground station restores a
         snapshot), the ground station's stream rates the defaults, nothing left unread."""
         mav = self.link.mav
+        for peer in self.process.link.peers.values():  # first the rates a new ground station starts with
+            peer.intervals_s = dict(self.process.link.default_intervals)
+            peer.next_due_s = {}
+        self.process.scheduler.next_due_s = self.process.vehicle.time_s
         assert self.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196).result == MAV.MAV_RESULT_ACCEPTED
         assert self.mode(5).result == MAV.MAV_RESULT_ACCEPTED
         self.wait("HEARTBEAT", lambda m: m.custom_mode == 5 and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -106,14 +110,10 @@ class SteppedSitl(Sitl):
         values = self.process.parameters.values
         for name, value in self._boot_parameters.items():
             if values[name] != value:
-                self.set_param(name, value)
+                mav.param_set_send(1, 0, name.encode(), value, MAV.MAV_PARAM_TYPE_REAL32)
+        self.run(0.1)  # handled at the next step (an echo in the queue may be an older one: the vehicle is asked)
         changed = {name for name, value in self._boot_parameters.items() if values[name] != value}
         assert not changed, f"parameters not restored: {sorted(changed)}"
-        for peer in self.process.link.peers.values():  # the rates a new ground station starts with
-            peer.intervals_s = dict(self.process.link.default_intervals)
-            peer.next_due_s = {}
-        self.process.scheduler.next_due_s = self.process.vehicle.time_s
-        self.run(0.1)
         self.vehicle.texts.clear()
 
     @property
