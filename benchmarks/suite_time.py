@@ -1,0 +1,81 @@
+"""Wall time of the README's test command (``python -m pytest``), cold: each run with a new, empty
+``NUMBA_CACHE_DIR``, optionally with both cores loaded by other processes (``--load 2``: two ``yes > /dev/null``, as
+issue 35 measures), optionally for another checkout in the same run (``--baseline DIR``, e.g. a worktree of the
+previous main: ``git worktree add /tmp/before <commit>``; it runs with ``PYTHONPATH=DIR`` from DIR, in this venv).
+
+Prints, per run: the wall seconds, pytest's last line (passed, failed) and the 25 slowest tests pytest printed; the
+last lines are ``suite_s NAME RUN SECONDS PASSED FAILED``.
+
+    python benchmarks/suite_time.py [--runs 1] [--load 0] [--baseline DIR] [-- PYTEST_ARGS...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parents[1]
+
+
+def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float, str, list[str]]:
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        if baseline:
+            env["PYTHONPATH"] = str(checkout)
+        args = [sys.executable, "-m", "pytest", "-p", "no:cacheprovider", *extra]
+        if baseline:
+            args += ["--durations=25"]  # the checkout before issue 35 did not print them itself
+        start = time.monotonic()
+        done = subprocess.run(args, cwd=checkout, env=env, capture_output=True, text=True)
+        wall_s = time.monotonic() - start
+    lines = done.stdout.splitlines()
+    summary = next((line for line in reversed(lines) if re.search(r"\d+ (passed|failed)", line)), "(no summary)")
+    slowest: list[str] = []
+    if any("slowest" in line for line in lines):
+        start_at = next(i for i, line in enumerate(lines) if "slowest" in line)
+        slowest = [line for line in lines[start_at + 1 : start_at + 40] if re.match(r"\d+\.\d+s ", line)][:25]
+    return wall_s, summary, slowest
+
+
+def _count(summary: str, word: str) -> int:
+    match = re.search(rf"(\d+) {word}", summary)
+    return int(match.group(1)) if match else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--runs", type=int, default=1, help="runs of each checkout (default 1)")
+    parser.add_argument("--load", type=int, default=0, help="busy processes beside the suite (default 0)")
+    parser.add_argument("--baseline", type=Path, help="another checkout, run the same way in the same run")
+    parser.add_argument("pytest_args", nargs="*", help="more arguments for pytest (after --)")
+    args = parser.parse_args(argv)
+    checkouts = [("this checkout", HERE, False)]
+    if args.baseline is not None:
+        checkouts.insert(0, ("baseline", args.baseline.resolve(), True))
+    load = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(args.load)]
+    results = []
+    try:
+        for name, checkout, baseline in checkouts:
+            for run in range(1, args.runs + 1):
+                wall_s, summary, slowest = _run_suite(checkout, args.pytest_args, baseline)
+                print(f"== {name}, run {run}, load {args.load}: {wall_s:.0f} s; {summary.strip('= ')}", flush=True)
+                for line in slowest:
+                    print(f"   {line}")
+                results.append((name, run, wall_s, _count(summary, "passed"), _count(summary, "failed")))
+    finally:
+        for busy in load:
+            busy.kill()
+            busy.wait()
+    for name, run, wall_s, passed, failed in results:
+        print(f"suite_s {name.replace(' ', '_')} {run} {wall_s:.0f} {passed} {failed}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
