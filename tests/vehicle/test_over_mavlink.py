@@ -240,8 +240,9 @@ def _fly_circle_over_mavlink(sitl, duration_s: float) -> tuple[np.ndarray, np.nd
 
 
 def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> None:
-    # --speedup 5: a setpoint late by a wall millisecond is late by five of the vehicle's. At 20x a CI worker sharing
-    # the cores once doubled the error (1.66 mm against 0.79 mm): the client, not the vehicle, fell behind.
+    # Stepped, no setpoint is ever late: on a subprocess at 20x a CI worker sharing the cores once doubled the error
+    # (1.66 mm against 0.79 mm), the client, not the vehicle, falling behind. The real client over a real process
+    # flies the same comparison in tests/gcs/test_gcs_fly.py.
     vehicle = start_stepped(tmp_path, "--nav", "truth", speedup=5.0)
     try:
         times, errors = _fly_circle_over_mavlink(vehicle, 60.0)
