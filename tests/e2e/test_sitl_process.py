@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from sitl.mavlink.pacing import catch_up_limit_s
 from tests.e2e.conftest import start_sitl
 
 MAV = mavutil.mavlink
@@ -20,7 +21,8 @@ pytestmark = pytest.mark.subprocess  # every test here starts a vehicle process
 
 
 def test_speedup_is_honoured(tmp_path: Path) -> None:
-    vehicle = start_sitl(tmp_path, speedup=20.0)
+    speedup = 20.0
+    vehicle = start_sitl(tmp_path, speedup=speedup)
     try:
         samples = []
         end = time.monotonic() + 3.0
@@ -28,11 +30,15 @@ def test_speedup_is_honoured(tmp_path: Path) -> None:
             message = vehicle.wait("SYSTEM_TIME")
             samples.append((time.monotonic(), message.time_boot_ms))
         (wall0, boot0), (wall1, boot1) = samples[len(samples) // 4], samples[-1]
-        ratio = (boot1 - boot0) / 1000.0 / (wall1 - wall0)
-        # Never faster than asked; slower only when the machine cannot keep up, and then the vehicle says so (the
-        # rate itself is measured by benchmarks/sitl_speedup.py, not asserted here: tests must not time a machine).
-        assert ratio <= 22.0
-        assert ratio >= 18.0 or any("lagging" in t for t in vehicle.texts), ratio
+        window_s = wall1 - wall0
+        advanced_s = (boot1 - boot0) / 1000.0
+        # Never faster than asked: the pacing's stated bound, speedup × window + the catch-up limit (plus one
+        # SYSTEM_TIME interval, 0.2 s of sim time: the samples are its instants). Slower only when the machine cannot
+        # keep up, and then the vehicle says so (the rate itself is measured by benchmarks/sitl_speedup.py, not
+        # asserted here: tests must not time a machine).
+        assert advanced_s <= speedup * window_s + catch_up_limit_s(speedup) + 0.2
+        ratio = advanced_s / window_s
+        assert ratio >= 0.9 * speedup or any("lagging" in t for t in vehicle.texts), ratio
     finally:
         vehicle.stop()
 
