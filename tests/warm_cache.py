@@ -2,7 +2,8 @@
 suite's xdist workers fan out (``tests/conftest.py``), so that no two workers compile the same kernel at the same time
 on an empty cache. It warms what nearly every tier flies: the vehicle on each navigation source, as
 ``sitl-tiltrotor`` warms itself before its readiness line (:meth:`VehicleProcess.warm_up`), and the in-process flight
-of ``tiltrotor-sim fly``, the gait analysis and the open-loop integrator. Prints one line of seconds per part."""
+of ``tiltrotor-sim fly``, the gait analysis and the open-loop integrator. ``python -m tests.warm_cache PART...`` warms
+some of them (the suite runs two such processes at once, one per core). Prints one line of seconds per part."""
 
 from __future__ import annotations
 
@@ -29,20 +30,30 @@ def _vehicle(nav: str, log_dir: str) -> None:
         assembly.link.close()
 
 
-def main() -> int:
-    parts: list[str] = []
+PARTS = ("truth", "ekf", "offline")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Warm the parts named in ``argv`` (default all): ``truth`` and ``ekf`` (the vehicle on each), ``offline`` (an
+    in-process flight, the gait analysis, the open-loop integrator)."""
+    parts = list(argv if argv is not None else sys.argv[1:]) or list(PARTS)
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown:
+        print(f"warm_cache: unknown parts {unknown}; known: {', '.join(PARTS)}", file=sys.stderr)
+        return 2
+    report: list[str] = []
     with tempfile.TemporaryDirectory() as log_dir:
-        for nav in ("truth", "ekf"):
+        for part in parts:
             start = time.monotonic()
-            _vehicle(nav, log_dir)
-            parts.append(f"vehicle {nav} {time.monotonic() - start:.1f} s")
-    start = time.monotonic()
-    fly(load_gait("walk").with_scale(3), "circle", duration_s=0.01)
-    analyze_gait(load_gait("walk"))  # the singularity analysis' own kernels
-    with contextlib.redirect_stdout(io.StringIO()):
-        sim_cli.main(["openloop", "--duration", "0.01", "--json"])  # the open-loop integrator
-    parts.append(f"fly, analysis, open loop {time.monotonic() - start:.1f} s")
-    print("warm_cache: " + ", ".join(parts), flush=True)
+            if part == "offline":
+                fly(load_gait("walk").with_scale(3), "circle", duration_s=0.01)
+                analyze_gait(load_gait("walk"))  # the singularity analysis' own kernels
+                with contextlib.redirect_stdout(io.StringIO()):
+                    sim_cli.main(["openloop", "--duration", "0.01", "--json"])  # the open-loop integrator
+            else:
+                _vehicle(part, log_dir)
+            report.append(f"{part} {time.monotonic() - start:.1f} s")
+    print("warm_cache: " + ", ".join(report), flush=True)
     return 0
 
 
