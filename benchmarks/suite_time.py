@@ -3,7 +3,7 @@
 issue 35 measures), optionally for another checkout in the same run (``--baseline DIR``, e.g. a worktree of the
 previous main: ``git worktree add /tmp/before <commit>``; it runs with ``PYTHONPATH=DIR`` from DIR, in this venv).
 
-Prints, per run: the wall seconds, pytest's last line (passed, failed) and the 25 slowest tests pytest printed; the
+Prints, per run: the wall seconds, pytest's last line (passed, failed), what failed and the 25 slowest tests; the
 last lines are ``suite_s NAME RUN SECONDS PASSED FAILED``.
 
     python benchmarks/suite_time.py [--runs 1] [--load 0] [--baseline DIR] [-- PYTEST_ARGS...]
@@ -23,7 +23,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1]
 
 
-def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float, str, list[str]]:
+def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float, str, list[str], list[str]]:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         if baseline:
@@ -40,7 +40,8 @@ def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float,
     if any("slowest" in line for line in lines):
         start_at = next(i for i, line in enumerate(lines) if "slowest" in line)
         slowest = [line for line in lines[start_at + 1 : start_at + 40] if re.match(r"\d+\.\d+s ", line)][:25]
-    return wall_s, summary, slowest
+    failures = [line for line in lines if line.startswith(("FAILED ", "ERROR "))]
+    return wall_s, summary, slowest, failures
 
 
 def _count(summary: str, word: str) -> int:
@@ -63,9 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for name, checkout, baseline in checkouts:
             for run in range(1, args.runs + 1):
-                wall_s, summary, slowest = _run_suite(checkout, args.pytest_args, baseline)
+                wall_s, summary, slowest, failures = _run_suite(checkout, args.pytest_args, baseline)
                 print(f"== {name}, run {run}, load {args.load}: {wall_s:.0f} s; {summary.strip('= ')}", flush=True)
-                for line in slowest:
+                for line in failures + slowest:
                     print(f"   {line}")
                 results.append((name, run, wall_s, _count(summary, "passed"), _count(summary, "failed")))
     finally:
