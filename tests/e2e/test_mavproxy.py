@@ -61,12 +61,19 @@ class Console:
                 raise AssertionError("MAVProxy exited")
 
     def stored(self, mission_type: int, count: int, within_vehicle_s: float = 60.0) -> None:
-        """Until the vehicle itself holds ``count`` items of ``mission_type`` (MISSION_COUNT, asked on the vehicle's
-        own link once a vehicle second): MAVProxy's effect on the vehicle, not a console line."""
+        """Until the vehicle itself holds ``count`` items of ``mission_type``: MAVProxy's effect on the vehicle, not a
+        console line. The mission's size is read passively, from the MISSION_CURRENT the vehicle streams (``total``,
+        home included); any other list is asked for on the vehicle's own link (MISSION_REQUEST_LIST, once a vehicle
+        second), so call it only once MAVProxy has sent its items: a list request in the middle of an upload from
+        the same system would end that upload, as ArduPilot's would."""
+        if mission_type == mavutil.mavlink.MAV_MISSION_TYPE_MISSION:
+            current = self.vehicle_message("MISSION_CURRENT", lambda m: m.total == count, within_vehicle_s)
+            assert current.total == count
+            return
         deadline_ms = self.vehicle_time_ms() + within_vehicle_s * 1000.0
         while True:
             self.vehicle.mav.mission_request_list_send(1, 0, mission_type)
-            try:  # (a list request during MAVProxy's own transfer may go unanswered: asked again)
+            try:
                 held = self.vehicle_message("MISSION_COUNT", lambda m: m.mission_type == mission_type, 1.0).count
             except AssertionError:
                 held = None
@@ -157,7 +164,9 @@ def vehicle_and_mavproxy(tmp_path: Path, speedup: float, *vehicle_flags: str):
     """A vehicle process (its --udp destination a bound socket nobody reads; logs in tmp_path) and MAVProxy connected
     to it over UDP, started in ``tmp_path``; yields MAVProxy's :class:`Console`. MAVProxy talks first (udpout), so the
     vehicle answers it on the address it came from."""
-    sink = mavutil.mavlink_connection("udpin:127.0.0.1:0")  # the vehicle's --udp destination: its own word
+    # The vehicle's --udp destination: its own word. Its own system id, not MAVProxy's 255: the vehicle sends a
+    # mission protocol's retries to the first peer of the uploader's system id, which must be MAVProxy.
+    sink = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=253)
     vehicle = subprocess.Popen(
         [
             sys.executable,
