@@ -112,6 +112,7 @@ class SteppedSitl(Sitl):
             if values[name] != value:
                 mav.param_set_send(1, 0, name.encode(), value, MAV.MAV_PARAM_TYPE_REAL32)
         self.run(0.1)  # handled at the next step (an echo in the queue may be an older one: the vehicle is asked)
+        values = self.process.parameters.values  # a set replaces the store's table: read it again
         changed = {name for name, value in self._boot_parameters.items() if values[name] != value}
         assert not changed, f"parameters not restored: {sorted(changed)}"
         self.vehicle.texts.clear()
