@@ -28,6 +28,11 @@ pytestmark = [
 ]  # a vehicle process and MAVProxy
 
 
+#: How long [vehicle s] MAVProxy may take to act on a typed command: it reacts in wall time, the vehicle runs at 5-10x,
+#: and on a loaded machine MAVProxy's own loop takes seconds (a minute of wall time at 10x).
+MAVPROXY_REACTS_S = 600.0
+
+
 class Console:
     """MAVProxy's console: commands in on stdin, its output read until an expected text appears."""
 
@@ -60,7 +65,7 @@ class Console:
             if self.process.poll() is not None:
                 raise AssertionError("MAVProxy exited")
 
-    def stored(self, mission_type: int, count: int, within_vehicle_s: float = 60.0) -> None:
+    def stored(self, mission_type: int, count: int, within_vehicle_s: float = MAVPROXY_REACTS_S) -> None:
         """Until the vehicle itself holds ``count`` items of ``mission_type``: MAVProxy's effect on the vehicle, not a
         console line. The mission's size is read passively, from the MISSION_CURRENT the vehicle streams (``total``,
         home included); any other list is asked for on the vehicle's own link (MISSION_REQUEST_LIST, once a vehicle
@@ -304,7 +309,7 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
         console.type("wp load square.waypoints")
         console.stored(mavutil.mavlink.MAV_MISSION_TYPE_MISSION, 6)
         console.type("mode guided")
-        console.vehicle_message("HEARTBEAT", _in_mode(4), within_vehicle_s=60.0)
+        console.vehicle_message("HEARTBEAT", _in_mode(4), within_vehicle_s=MAVPROXY_REACTS_S)
         for _ in range(60):  # until the EKF has aligned ("PreArm: EKF not aligned" until then): the vehicle's word
             console.type("arm throttle")
             try:
@@ -317,10 +322,10 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
             except AssertionError:
                 continue
         console.type("mode auto")
-        console.vehicle_message("HEARTBEAT", _in_mode(3), within_vehicle_s=60.0)
+        console.vehicle_message("HEARTBEAT", _in_mode(3), within_vehicle_s=MAVPROXY_REACTS_S)
         console.vehicle_message("MISSION_ITEM_REACHED", lambda m: m.seq == 2, within_vehicle_s=600.0)
         console.type("rtl")
-        console.vehicle_message("HEARTBEAT", _in_mode(6), within_vehicle_s=60.0)
+        console.vehicle_message("HEARTBEAT", _in_mode(6), within_vehicle_s=MAVPROXY_REACTS_S)
         console.vehicle_message(
             "HEARTBEAT",
             lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
