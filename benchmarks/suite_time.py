@@ -6,7 +6,7 @@ previous main: ``git worktree add /tmp/before <commit>``; it runs with ``PYTHONP
 Prints, per run: the wall seconds, pytest's last line (passed, failed), what failed and the 25 slowest tests; the
 last lines are ``suite_s NAME RUN SECONDS PASSED FAILED``.
 
-    python benchmarks/suite_time.py [--runs 1] [--load 0] [--baseline DIR] [-- PYTEST_ARGS...]
+    python benchmarks/suite_time.py [--runs 1] [--load 0] [--baseline DIR] [--log-dir DIR] [-- PYTEST_ARGS...]
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parents[1]
 
 
-def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float, str, list[str], list[str]]:
+def _run_suite(
+    checkout: Path, extra: list[str], baseline: bool, log: Path | None
+) -> tuple[float, str, list[str], list[str]]:
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         if baseline:
@@ -34,6 +36,8 @@ def _run_suite(checkout: Path, extra: list[str], baseline: bool) -> tuple[float,
         start = time.monotonic()
         done = subprocess.run(args, cwd=checkout, env=env, capture_output=True, text=True)
         wall_s = time.monotonic() - start
+    if log is not None:  # the whole output: what a failure said
+        log.write_text(done.stdout + done.stderr)
     lines = done.stdout.splitlines()
     summary = next((line for line in reversed(lines) if re.search(r"\d+ (passed|failed)", line)), "(no summary)")
     slowest: list[str] = []
@@ -54,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=1, help="runs of each checkout (default 1)")
     parser.add_argument("--load", type=int, default=0, help="busy processes beside the suite (default 0)")
     parser.add_argument("--baseline", type=Path, help="another checkout, run the same way in the same run")
+    parser.add_argument("--log-dir", type=Path, help="keep each run's whole output here (run-NAME-K.log)")
     parser.add_argument("pytest_args", nargs="*", help="more arguments for pytest (after --)")
     args = parser.parse_args(argv)
     checkouts = [("this checkout", HERE, False)]
@@ -64,7 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for name, checkout, baseline in checkouts:
             for run in range(1, args.runs + 1):
-                wall_s, summary, slowest, failures = _run_suite(checkout, args.pytest_args, baseline)
+                log = None
+                if args.log_dir is not None:
+                    args.log_dir.mkdir(parents=True, exist_ok=True)
+                    log = args.log_dir / f"run-{name.replace(' ', '_')}-{run}.log"
+                wall_s, summary, slowest, failures = _run_suite(checkout, args.pytest_args, baseline, log)
                 print(f"== {name}, run {run}, load {args.load}: {wall_s:.0f} s; {summary.strip('= ')}", flush=True)
                 for line in failures + slowest:
                     print(f"   {line}")
