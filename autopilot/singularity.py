@@ -196,26 +196,32 @@ def _envelope_ratios(
     """Per φ: the extreme values of g_k(φ) = −(sin φ B_k + cos φ C_k)/A_k over the graph curves k (|A_k| ≥ eps).
 
     tan θ* = g and atan is monotone, so one atan per φ (in the caller) replaces one per curve and φ. A curve is above
-    (0, 0) when g_k(0) = −C_k/A_k > 0.
+    (0, 0) when g_k(0) = −C_k/A_k > 0. Curve by curve, so that the loop over φ has no branch and vectorises (the
+    extremes do not depend on the order the curves come in).
     """
-    for j in range(roll_rad.shape[0]):
-        sphi = math.sin(roll_rad[j])
-        cphi = math.cos(roll_rad[j])
-        up = math.inf
-        low = -math.inf
-        near = math.inf
-        for k in range(a.shape[0]):
-            if abs(a[k]) < _VERTICAL_EPS:
-                continue
-            g = -(sphi * b[k] + cphi * c[k]) / a[k]
-            if -c[k] / a[k] > 0.0:
-                up = min(up, g)
-            else:
-                low = max(low, g)
-            near = min(near, abs(g))
-        upper[j] = up
-        lower[j] = low
-        nearest[j] = near
+    n = roll_rad.shape[0]
+    sphi = np.empty(n)
+    cphi = np.empty(n)
+    for j in range(n):
+        sphi[j] = math.sin(roll_rad[j])
+        cphi[j] = math.cos(roll_rad[j])
+        upper[j] = math.inf
+        lower[j] = -math.inf
+        nearest[j] = math.inf
+    for k in range(a.shape[0]):
+        ak, bk, ck = a[k], b[k], c[k]
+        if abs(ak) < _VERTICAL_EPS:
+            continue
+        if -ck / ak > 0.0:
+            for j in range(n):
+                g = -(sphi[j] * bk + cphi[j] * ck) / ak
+                upper[j] = min(upper[j], g)
+                nearest[j] = min(nearest[j], abs(g))
+        else:
+            for j in range(n):
+                g = -(sphi[j] * bk + cphi[j] * ck) / ak
+                lower[j] = max(lower[j], g)
+                nearest[j] = min(nearest[j], abs(g))
 
 
 def curve_envelope(

@@ -4,22 +4,25 @@ from __future__ import annotations
 
 import json
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 
+from sitl.offline import sim_cli
 from sitl.offline.campaign.cli import EXIT_INTERRUPTED
 from sitl.offline.campaign.spec import load_spec
 from tests.campaign.conftest import DaskCluster, campaign_client, small_spec
+from tests.cli import run_main
 
 pytestmark = pytest.mark.subprocess  # Dask schedulers, workers and campaign clients
 
 #: Columns that say how a row was computed, not what: the only ones allowed to differ between runs.
 TIMING = ("wall_s", "worker")
+#: Flights of 5 s where the subject is which rows are stored, not what a flight does (a 20 s flight costs about
+#: 0.2 s, a 5 s one 0.03 s: the test's time is then the processes' start-up).
+SHORT_S = 5.0
 
 
 def _rows(out: Path):
@@ -51,7 +54,8 @@ def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Pa
 def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_rest(
     signum: int, dask_cluster: DaskCluster, tmp_path: Path
 ) -> None:
-    spec = small_spec(tmp_path, draws=16, batch_flights=2)  # 128 flights in 64 tasks: the signal lands mid-run
+    # 128 flights in 64 tasks: the signal lands mid-run (after the first stored task, about 2 s of flying remain)
+    spec = small_spec(tmp_path, draws=16, batch_flights=2, duration_s=SHORT_S)
     plan = {f.flight_id for f in load_spec(spec).plan()}
     out = tmp_path / "out"
     client = campaign_client(spec, out, "--scheduler", dask_cluster.address)
@@ -93,7 +97,7 @@ def _group_members(pgid: int) -> list[int]:
 
 @pytest.mark.parametrize("moment", ["starting the cluster", "flying"])
 def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, tmp_path: Path) -> None:
-    spec = small_spec(tmp_path, draws=16, batch_flights=2)
+    spec = small_spec(tmp_path, draws=16, batch_flights=2, duration_s=SHORT_S)
     out = tmp_path / "out"
     client = campaign_client(spec, out, "--workers", "2")
     client.wait_for("campaign: starting a local cluster" if moment == "starting the cluster" else "stored ")
@@ -112,7 +116,7 @@ def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, t
 
 
 def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
-    spec = small_spec(tmp_path)
+    spec = small_spec(tmp_path, duration_s=SHORT_S)
     tables = {}
     for workers in (1, 2):
         out = tmp_path / f"out{workers}"
@@ -123,12 +127,8 @@ def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     columns = [c for c in tables[1].column_names if c not in TIMING]
     assert tables[1].select(columns).equals(tables[2].select(columns))
     assert len({w for w in tables[2].column("worker").to_pylist()}) == 2  # both workers flew
-    report = subprocess.run(
-        [sys.executable, "-m", "sitl.offline.sim_cli", "campaign", "report", str(tmp_path / "out2"), "--json"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+    report = run_main(sim_cli.main, "campaign", "report", str(tmp_path / "out2"), "--json")
+    assert report.returncode == 0, report.stderr
     data = json.loads(report.stdout)
     assert [c["claim"] for c in data["claims"]] == ["claim 1", "claim 2", "claim 3"]
     assert data["claims"][0]["pairs_description"]["pairs"] == 16 and data["rows"] == 32
