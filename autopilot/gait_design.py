@@ -102,10 +102,10 @@ def score_shape(
 ) -> ShapeScore:
     """The analysis of ``gait`` at its own scale: singularity, hover trim, capacity, peak tilt and rate."""
     cycle = gait.cycle(samples)
-    analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params)
-    capacity = lateral_capacity(cycle.tilt_rad, params)
     w = np.empty_like(cycle.tilt_rad)
     trim_series(np.ascontiguousarray(cycle.tilt_rad), params, w)
+    analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params, hover_trim=w)
+    capacity = lateral_capacity(cycle.tilt_rad, params, hover_trim=w)
     speeds = np.sqrt(np.abs(w))  # wᵢ = ϖᵢ|ϖᵢ|
     finite = np.all(np.isfinite(speeds))
     return ShapeScore(

@@ -94,14 +94,23 @@ def _hermite_swing(duty_factor: float) -> tuple[float, float, float]:
 
 
 def _waveform_peak(waveform: str, duty_factor: float) -> float:
-    """max |x(u)| over the cycle (1 except for the Hermite swing, which overshoots for short duty factors)."""
+    """max |x(u)| over the cycle (1 except for the Hermite swing, which overshoots for short duty factors).
+
+    The swing's extremes are where x'(v) = k + 2a v + 3b v² = 0, solved in closed form (the design search builds a
+    gait table per evaluation, and a companion-matrix root finder cost a fifth of its time)."""
     if waveform != "retract_linear":
         return 1.0
     k, a, b = _hermite_swing(duty_factor)
+    if b == 0.0:
+        stationary = [-k / (2.0 * a)] if a != 0.0 else []
+    else:
+        disc = 4.0 * a * a - 12.0 * b * k
+        root = math.sqrt(disc) if disc >= 0.0 else math.nan
+        stationary = [(-2.0 * a + root) / (6.0 * b), (-2.0 * a - root) / (6.0 * b)]
     peak = 1.0
-    for v in np.roots([3.0 * b, 2.0 * a, k]):
-        if abs(v.imag) < 1e-12 and 0.0 < v.real < 1.0:
-            peak = max(peak, abs(-1.0 + k * v.real + a * v.real**2 + b * v.real**3))
+    for v in stationary:
+        if 0.0 < v < 1.0:  # False for NaN: no real stationary point
+            peak = max(peak, abs(-1.0 + k * v + a * v**2 + b * v**3))
     return peak
 
 

@@ -228,7 +228,10 @@ def curve_envelope(
     alpha_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED
 ) -> CurveEnvelope:
     """The envelope of the singular curves of the tilt rows ``alpha_rad`` (K, 4) on the φ grid [−90°, 90°]."""
-    coeff = det_coefficients(np.atleast_2d(alpha_rad), params)
+    return _envelope_of(det_coefficients(np.atleast_2d(alpha_rad), params), resolution_deg)
+
+
+def _envelope_of(coeff: DetCoefficients, resolution_deg: float) -> CurveEnvelope:
     roll_deg = np.linspace(-90.0, 90.0, int(round(180.0 / resolution_deg)) + 1)
     upper, lower, nearest = (np.empty(roll_deg.size) for _ in range(3))
     _envelope_ratios(coeff.a, coeff.b, coeff.c, np.radians(roll_deg), upper, lower, nearest)
@@ -277,18 +280,26 @@ class TiltAnalysis:
     level_det_max: float
 
 
-def analyze_tilt(tilt_rad: np.ndarray, resolution_deg: float = 0.25, params: VehicleParameters = SEED) -> TiltAnalysis:
+def analyze_tilt(
+    tilt_rad: np.ndarray,
+    resolution_deg: float = 0.25,
+    params: VehicleParameters = SEED,
+    hover_trim: np.ndarray | None = None,
+) -> TiltAnalysis:
     """Singularity analysis of the tilt rows ``tilt_rad`` (K, 4) [rad] sampled over one cycle (any scale, integer or
-    not: the rows are what is analysed)."""
-    level = det_coefficients(tilt_rad, params).c
+    not: the rows are what is analysed). ``hover_trim``: the rows' eq.-(14) trim w [rad²/s²] from
+    :func:`~autopilot.airframe.trim_series`, when the caller has it (not computed again)."""
+    coeff = det_coefficients(np.atleast_2d(tilt_rad), params)
+    level = coeff.c
     singular_at_level = bool(level.min() <= 0.0 <= level.max())
     if singular_at_level:
         margin, area = 0.0, 0.0
     else:
-        envelope = curve_envelope(tilt_rad, resolution_deg, params)
+        envelope = _envelope_of(coeff, resolution_deg)
         margin, area = _margin_deg(envelope), _accepted_area_deg2(envelope)
+    trim = hover_trim if hover_trim is not None else _trim_w(tilt_rad, params)
     return TiltAnalysis(
-        singular_at_level, margin, area, _hover_feasible(tilt_rad, params), float(level.min()), float(level.max())
+        singular_at_level, margin, area, usable_trim(trim) is not None, float(level.min()), float(level.max())
     )
 
 
@@ -318,19 +329,25 @@ def level_singular(gait: Gait, samples: int = 1000, params: VehicleParameters = 
 
 def hover_trim_feasible(gait: Gait, samples: int = 1000, params: VehicleParameters = SEED) -> bool:
     """Whether the eq.-(14) hover rotor speeds exist and keep the rotors' signs at every sample of the cycle."""
-    return _hover_feasible(gait.cycle(samples).tilt_rad, params)
+    return hover_trim_rows(gait.cycle(samples).tilt_rad, params) is not None
 
 
 def hover_trim_rows(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> np.ndarray | None:
     """The eq.-(14) hover trim w [rad²/s²] (K, 4) at each tilt row, or None where it fails somewhere in the cycle
     (singular, or a rotor would have to reverse)."""
-    w = np.empty_like(tilt_rad)
-    trim_series(tilt_rad, params, w)
+    return usable_trim(_trim_w(tilt_rad, params))
+
+
+def _trim_w(tilt_rad: np.ndarray, params: VehicleParameters) -> np.ndarray:
+    tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
+    w = np.empty_like(tilt)
+    trim_series(tilt, params, w)
+    return w
+
+
+def usable_trim(w: np.ndarray) -> np.ndarray | None:
+    """``w`` (trim rows [rad²/s²]), or None where it fails somewhere (not finite, or a rotor would reverse)."""
     return w if bool(np.all(np.isfinite(w)) and np.all(np.sign(w) == ROTOR_SPIN_SIGN)) else None
-
-
-def _hover_feasible(tilt_rad: np.ndarray, params: VehicleParameters) -> bool:
-    return hover_trim_rows(tilt_rad, params) is not None
 
 
 def min_scale(

@@ -20,7 +20,7 @@ import numpy as np
 
 from autopilot.airframe import lateral_force_series
 from autopilot.gaits import Gait
-from autopilot.singularity import analyze_tilt, hover_trim_rows
+from autopilot.singularity import analyze_tilt, hover_trim_rows, usable_trim
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: The scales ``tiltrotor-gaits tradeoff`` evaluates by default: 0.05, 0.10, …, 1.
@@ -55,10 +55,13 @@ class TradeoffPoint:
     lateral_net_n: float
 
 
-def lateral_capacity(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> LateralCapacity:
-    """The lateral force at the hover trim over the tilt rows ``tilt_rad`` (K, 4) [rad] of one cycle."""
+def lateral_capacity(
+    tilt_rad: np.ndarray, params: VehicleParameters = SEED, hover_trim: np.ndarray | None = None
+) -> LateralCapacity:
+    """The lateral force at the hover trim over the tilt rows ``tilt_rad`` (K, 4) [rad] of one cycle;
+    ``hover_trim`` as in :func:`~autopilot.singularity.analyze_tilt`."""
     tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
-    w = hover_trim_rows(tilt, params)
+    w = hover_trim_rows(tilt, params) if hover_trim is None else usable_trim(hover_trim)
     if w is None:
         return LateralCapacity(math.nan, math.nan, math.nan, math.nan)
     force = np.empty((tilt.shape[0], 2))

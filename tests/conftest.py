@@ -90,6 +90,16 @@ def pytest_runtest_teardown(item: pytest.Item) -> None:
         pytest.fail(f"{item.nodeid} started {'; '.join(starts)} without the 'subprocess' marker")
 
 
+# --- how many workers -------------------------------------------------------------------------------------------------
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """``-n auto``: two workers per core. The subprocess tier waits on processes that fly or serve in wall time
+    (vehicles paced at their speedup, MAVProxy, Dask workers) with its core idle; a second worker per core runs
+    other tests in those waits (docs/architecture.md, "The test tiers")."""
+    return 2 * len(os.sched_getaffinity(0))
+
+
 # --- one compile -----------------------------------------------------------------------------------------------------
 
 

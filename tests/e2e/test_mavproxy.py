@@ -331,8 +331,17 @@ def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
             lambda m: m.get_srcComponent() == 1 and not m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
             within_vehicle_s=600.0,
         )
-        console.type("log list")  # the flight just flown is log 1
-        console.expect("Log 1  numLogs 1 lastLog 1 size")
+        # The flight just flown is log 1. On a loaded machine MAVProxy's socket can overflow with the 10x streams
+        # and drop the one LOG_ENTRY (UDP; `log list` does not ask again), so type it again, as its user would.
+        for attempt in range(5):
+            console.mark()
+            console.type("log list")
+            try:
+                console.expect("Log 1  numLogs 1 lastLog 1 size", timeout_s=12.0)
+                break
+            except AssertionError:
+                if attempt == 4:
+                    raise
 
 
 FENCE_WPL = """QGC WPL 110
