@@ -25,7 +25,8 @@ def _configure_numba_cache() -> None:
             digest.update(source.relative_to(root).as_posix().encode())
             digest.update(source.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "tiltrotor-flight-stack"
-    numba.config.CACHE_DIR = str(base / f"numba-{digest.hexdigest()[:16]}")
+    # numba's config attributes are set at import, so its stubs do not know them
+    numba.config.CACHE_DIR = str(base / f"numba-{digest.hexdigest()[:16]}")  # type: ignore[attr-defined]
 
 
 _configure_numba_cache()

@@ -148,17 +148,17 @@ def chain_of_integrators(order: int) -> tuple[np.ndarray, np.ndarray]:
 
 def place_chain(poles: Sequence[float]) -> np.ndarray:
     """Gains k (lowest derivative first) with u = −k·x placing the chain's closed-loop poles at ``poles``."""
-    poles = np.asarray(poles, dtype=complex)
-    if poles.ndim != 1 or poles.size < 1:
-        raise ValueError(f"poles must be a non-empty sequence, got {poles!r}")
-    if np.any(poles.real >= 0.0):
-        raise ValueError(f"closed-loop poles must have negative real parts, got {poles.tolist()}")
-    a, b = chain_of_integrators(poles.size)
-    if poles.size == 1:
-        return np.array([-poles[0].real])
+    roots = np.asarray(poles, dtype=complex)
+    if roots.ndim != 1 or roots.size < 1:
+        raise ValueError(f"poles must be a non-empty sequence, got {roots!r}")
+    if np.any(roots.real >= 0.0):
+        raise ValueError(f"closed-loop poles must have negative real parts, got {roots.tolist()}")
+    a, b = chain_of_integrators(roots.size)
+    if roots.size == 1:
+        return np.array([-roots[0].real])
     import control  # here, not at the top: it takes ~1 s to import, and the specs and limits above do not need it
 
-    return np.asarray(control.acker(a, b, poles), dtype=np.float64).reshape(-1)
+    return np.asarray(control.acker(a, b, roots), dtype=np.float64).reshape(-1)
 
 
 def _position_gains(chain: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ from scipy.optimize import differential_evolution
 
 from autopilot.airframe import trim_series
 from autopilot.gains import SEED_CONTROL, ControlSpec
-from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait
+from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait, four_rotors
 from autopilot.layout import Layout
 from autopilot.singularity import analyze_tilt, flying_scale
 from autopilot.tradeoff import lateral_capacity
@@ -166,7 +166,7 @@ def _shape(base: Gait, x: np.ndarray) -> Gait:
     amplitudes, offsets, duties = x[_AMPLITUDES], x[_OFFSETS], x[_DUTIES]
     biases = x[_BIASES] if x.size > _BIASES.start else [r.bias_deg for r in base.rotors]
     phases = [base.rotors[0].touchdown_phase] + [(base.rotors[0].touchdown_phase + o) % 1.0 for o in offsets]
-    rotors = tuple(
+    rotors = four_rotors(
         replace(r, amplitude_deg=float(a), touchdown_phase=float(p) % 1.0, duty_factor=float(d), bias_deg=float(c))
         for r, a, p, d, c in zip(base.rotors, amplitudes, phases, duties, biases)
     )
@@ -205,7 +205,7 @@ def design_gait(
             raise ValueError(
                 f"unknown waveform {waveform!r}; known: {', '.join(w for w in WAVEFORMS if w != 'constant')}"
             )
-        shaped = replace(base, rotors=tuple(replace(r, waveform=waveform) for r in base.rotors))
+        shaped = replace(base, rotors=four_rotors(replace(r, waveform=waveform) for r in base.rotors))
         try:
             results.append(_design_one(shaped, spec, name, params))
         except ValueError as error:

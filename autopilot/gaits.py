@@ -179,6 +179,16 @@ class GaitSeries:
     tilt_accel_rad_s2: np.ndarray
 
 
+#: One entry per rotor, in rotor order.
+FourRotors = tuple[RotorGait, RotorGait, RotorGait, RotorGait]
+
+
+def four_rotors(rotors: Iterable[RotorGait]) -> FourRotors:
+    """``rotors`` as a gait's four (ValueError if there are not exactly four)."""
+    first, second, third, fourth = rotors
+    return first, second, third, fourth
+
+
 @dataclass(frozen=True)
 class Gait:
     """A tilt gait: four :class:`RotorGait`, a period [s] and a scale n ≥ 1. Implements ``TiltSchedule``."""
@@ -187,7 +197,7 @@ class Gait:
     description: str
     period_s: float
     scale: int
-    rotors: tuple[RotorGait, RotorGait, RotorGait, RotorGait]
+    rotors: FourRotors
     source: str = ""
 
     def with_period(self, period_s: float) -> Gait:
@@ -204,13 +214,13 @@ class Gait:
         top = TILT_LIMIT_DEG - max(abs(r.bias_deg) for r in self.rotors)
         if not (math.isfinite(amplitude_deg) and 0.0 <= amplitude_deg < top):
             raise GaitError(f"{self.source or self.name}: amplitude_deg must be in [0, {top:g}), got {amplitude_deg!r}")
-        return replace(self, rotors=tuple(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
+        return replace(self, rotors=four_rotors(replace(r, amplitude_deg=float(amplitude_deg)) for r in self.rotors))
 
     def with_start_phase(self, phase_cycles: float) -> Gait:
         """The same gait started ``phase_cycles`` (in [0, 1)) into its cycle: α_new(t) = α(t + phase · T)."""
         if isinstance(phase_cycles, bool) or not (isinstance(phase_cycles, (int, float)) and 0.0 <= phase_cycles < 1.0):
             raise GaitError(f"{self.source or self.name}: start phase must be a number in [0, 1), got {phase_cycles!r}")
-        shifted = tuple(
+        shifted = four_rotors(
             replace(r, touchdown_phase=((r.touchdown_phase - phase_cycles) % 1.0) % 1.0)  # -0.0 % 1 is 1
             for r in self.rotors
         )

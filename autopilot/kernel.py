@@ -20,11 +20,12 @@ function taking the loop's tuples of arrays costs seconds to compile), and calli
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 from numba import config, njit
 from numba.core.registry import CPUDispatcher
 
-_OPTIONS = {"cache": True, "error_model": "numpy", "_nrt": False}
+_OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
 
 #: ``@kernel``: an entry point of compiled code, called from Python (not inlined anywhere).
 kernel = njit(**_OPTIONS)
@@ -44,7 +45,8 @@ class _CompiledOnly(CPUDispatcher):
 
 def inner_stage(function: Callable) -> Callable:
     """``@inner_stage``: a stage only compiled code calls (see the module docstring)."""
-    dispatcher = njit(**_OPTIONS, forceinline=True, no_cpython_wrapper=True)(function)
-    if not config.DISABLE_JIT:
+    # no_cpython_wrapper is numba-internal, so its type stubs do not list it
+    dispatcher = njit(**_OPTIONS, forceinline=True, no_cpython_wrapper=True)(function)  # type: ignore[call-overload]
+    if not config.DISABLE_JIT:  # type: ignore[attr-defined]  # set by numba's config reader at import
         dispatcher.__class__ = _CompiledOnly
     return dispatcher

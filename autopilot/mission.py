@@ -454,6 +454,7 @@ class MissionRunner:
         if self._roi_m is not None and math.hypot(*(self._roi_m[:2] - here[:2])) > 1e-6:
             self._yaw_rad = math.atan2(self._roi_m[1] - here[1], self._roi_m[0] - here[0])  # seed ψ: from X, CCW
         if action.kind == _Kind.GOTO:
+            assert action.point is not None  # a GOTO has its destination
             end = np.where(np.isnan(action.point), here, action.point)
             if end[2] == -math.inf:  # the descent's first part
                 end[2] = min(here[2], s.land_alt_low_m)
@@ -464,6 +465,7 @@ class MissionRunner:
         elif action.kind == _Kind.HOLD:
             self._target = hold(here, self._yaw_rad, time_s)
         elif action.kind == _Kind.ORBIT:
+            assert action.point is not None  # an ORBIT has its centre
             centre = np.array([action.point[0], action.point[1], here[2]])
             offset = here[:2] - centre[:2]
             radius = abs(action.radius_m)
@@ -472,8 +474,10 @@ class MissionRunner:
             start_angle = math.atan2(offset[1], offset[0])
             total = 2.0 * math.pi * action.turns
             self._target = orbit(centre, radius, start_angle, total, action.radius_m < 0.0, time_s, rate, s.accel_m_s2)
-            self._yaw_rad = float(self._target.path.sample(time_s + self._target.path.duration_s)[SETPOINT_YAW])
-            self._destination_m = self._target.sample(time_s + self._target.path.duration_s)[SETPOINT_POSITION]
+            path = self._target.path
+            assert path is not None  # an orbit is a path
+            self._yaw_rad = float(path.sample(time_s + path.duration_s)[SETPOINT_YAW])
+            self._destination_m = self._target.sample(time_s + path.duration_s)[SETPOINT_POSITION]
         else:
             self._target = moving(here, np.array([0.0, 0.0, -s.land_speed_m_s]), self._yaw_rad, time_s)
 

@@ -199,9 +199,9 @@ def navigation_health(
         and ratios[3] < 1.0,
         gps_fix=gps_fix_age_s <= max(gates.gps_timeout_s, gates.gps_missed_fixes * gps_interval_s),
         gps_fix_age_s=gps_fix_age_s,
-        position_test_ratio=test_ratio(FUSE_GPS_POSITION),
-        velocity_test_ratio=test_ratio(FUSE_GPS_VELOCITY),
-        height_test_ratio=test_ratio(FUSE_BARO),
-        heading_test_ratio=test_ratio(FUSE_MAG),
+        position_test_ratio=test_ratio(int(FUSE_GPS_POSITION)),
+        velocity_test_ratio=test_ratio(int(FUSE_GPS_VELOCITY)),
+        height_test_ratio=test_ratio(int(FUSE_BARO)),
+        heading_test_ratio=test_ratio(int(FUSE_MAG)),
         finite=finite,
     )

@@ -545,7 +545,12 @@ def navigation_gates(v: Mapping[str, float]) -> HealthGates:
         aligned_gps_fusions=GATES.aligned_gps_fusions,
         gps_timeout_s=v["NAV_GPS_TIMEOUT"],
         gps_missed_fixes=GATES.gps_missed_fixes,
-        innovation_gate_sigma=tuple(v[f"EK3_{kind}_I_GATE"] / 100.0 for kind in ("POS", "VEL", "HGT", "MAG")),
+        innovation_gate_sigma=(
+            v["EK3_POS_I_GATE"] / 100.0,
+            v["EK3_VEL_I_GATE"] / 100.0,
+            v["EK3_HGT_I_GATE"] / 100.0,
+            v["EK3_MAG_I_GATE"] / 100.0,
+        ),
     )
 
 

@@ -27,6 +27,7 @@ last turn it holds where it ended.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -224,7 +225,7 @@ class Reference(NamedTuple):
         return 2.0 * float(self.segment[SEG_ACCEL_TIME]) + float(self.segment[SEG_CRUISE_TIME])
 
     @classmethod
-    def named(cls, name: str, origin_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)) -> Reference:
+    def named(cls, name: str, origin_m: np.ndarray | Sequence[float] = (0.0, 0.0, 0.0)) -> Reference:
         """The reference called ``name`` (hover, rectilinear, circle); unknown names raise ``ValueError``."""
         if name not in REFERENCES:
             raise ValueError(f"unknown reference {name!r}; known: {', '.join(REFERENCES)}")

@@ -70,7 +70,10 @@ def det_coefficients(alpha_rad: np.ndarray, params: VehicleParameters = SEED) ->
 
 
 def det_polynomial(
-    alpha_rad: np.ndarray, roll_rad: np.ndarray, pitch_rad: np.ndarray, params: VehicleParameters = SEED
+    alpha_rad: np.ndarray,
+    roll_rad: np.ndarray | float,
+    pitch_rad: np.ndarray | float,
+    params: VehicleParameters = SEED,
 ) -> np.ndarray:
     """P(α, φ, θ), broadcast over α (last axis 4) and the attitude arrays [rad]; α = 0 gives 4 cos φ cos θ."""
     coeff = det_coefficients(alpha_rad, params)

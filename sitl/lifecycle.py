@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterable
 from typing import TextIO
 
 _PR_SET_PDEATHSIG = 1
-EXIT_SIGNALLED = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + N, the shell's convention
+EXIT_SIGNALLED: dict[int, int] = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + N, the shell's convention
 
 
 def _die_with_parent() -> None:  # in the child, between fork and exec
@@ -54,7 +54,7 @@ class ChildProcess:
         self.ready_after_s = math.nan  # wall time from the start to the readiness line [s]
         self._started = time.monotonic()
         self._ready = threading.Event()
-        self._last = collections.deque(maxlen=keep_lines)
+        self._last: collections.deque[str] = collections.deque(maxlen=keep_lines)
         self._forward = forward if forward is not None else sys.stderr
         self.process = subprocess.Popen(
             argv,
@@ -78,6 +78,7 @@ class ChildProcess:
         return self.process.pid
 
     def _read_stdout(self) -> None:
+        assert self.process.stdout is not None  # started with stdout=PIPE
         for line in self.process.stdout:  # drained to the end, so the child never blocks on a full pipe
             if self.ready_line is None and line.startswith(self.ready_prefix):
                 self.ready_line = line.rstrip("\n")
@@ -85,6 +86,7 @@ class ChildProcess:
                 self._ready.set()
 
     def _read_stderr(self) -> None:
+        assert self.process.stderr is not None  # started with stderr=PIPE
         for line in self.process.stderr:
             self._last.append(line.rstrip("\n"))
             try:

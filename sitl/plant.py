@@ -8,6 +8,7 @@ call :func:`sitl.integrators.integrate_step` directly on the flat state array.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,7 +77,7 @@ class VehicleState:
     @classmethod
     def level(
         cls,
-        position_m: np.ndarray | list[float] = (0.0, 0.0, 0.0),
+        position_m: np.ndarray | Sequence[float] = (0.0, 0.0, 0.0),
         rotor_speed_rad_s: np.ndarray | list[float] = SEED_INITIAL_ROTOR_SPEED_RAD_S,
     ) -> VehicleState:
         """At rest and level at ``position_m`` with the given signed rotor speeds."""
@@ -99,7 +100,7 @@ class VehicleState:
 
     @classmethod
     def hover(
-        cls, params: VehicleParameters = SEED, position_m: np.ndarray | list[float] = (0.0, 0.0, 0.0)
+        cls, params: VehicleParameters = SEED, position_m: np.ndarray | Sequence[float] = (0.0, 0.0, 0.0)
     ) -> VehicleState:
         """Level, at rest, rotors at the analytic hover speed sqrt(m g / 4 K_f) with α = 0 (361.4 rad/s for the
         seed)."""

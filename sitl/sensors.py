@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -154,7 +154,7 @@ def earth_field(declination_deg: float, inclination_deg: float, strength_gauss: 
 
 
 def sensor_config(
-    step_s: float = 1e-3, sensors: Sensors | None = None, full_speed_rad_s: float = 800.0, **changes: float
+    step_s: float = 1e-3, sensors: Sensors | None = None, full_speed_rad_s: float = 800.0, **changes: Any
 ) -> SensorConfig:
     """The compiled sensor models for a loop stepped at ``step_s`` [s] from a world profile's ``[sensors]`` table
     (default: :class:`sitl.world.profile.Sensors`), with ``changes`` to its fields; ``full_speed_rad_s`` is the rotor

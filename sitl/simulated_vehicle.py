@@ -354,7 +354,9 @@ class SimulatedVehicle:
             self.flown_setpoint[SETPOINT_POSITION] = shaped[SHAPED_POSITION]
             self.flown_setpoint[SETPOINT_VELOCITY] = shaped[SHAPED_VELOCITY]
             self.flown_setpoint[SETPOINT_ACCELERATION] = shaped[SHAPED_ACCELERATION]
-        command, rate, accel = np.empty(4), np.empty(4), np.empty(4)
-        gait_tilt(self._setup.gait, self.time_s, command, rate, accel)
-        servo_feedback(self._state, command, rate, self.options, self._world_memory.environment, self.tilt_rad, accel)
+        tilt_command, rate, accel = np.empty(4), np.empty(4), np.empty(4)
+        gait_tilt(self._setup.gait, self.time_s, tilt_command, rate, accel)
+        servo_feedback(
+            self._state, tilt_command, rate, self.options, self._world_memory.environment, self.tilt_rad, accel
+        )
         return BatchReport(flags, bool(flags & FLAG_ON_GROUND) or self._state[STATE_Z] <= 1e-9, saturated)

@@ -65,7 +65,7 @@ def _home(text: str) -> tuple[float, float, float, float]:
         values = ()
     if len(values) != 4 or not all(math.isfinite(v) for v in values) or abs(values[0]) > 90 or abs(values[1]) > 180:
         raise argparse.ArgumentTypeError(f"expected LAT,LON,ALT,YAW (degrees, m, degrees), got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def _param_assignment(text: str) -> tuple[str, float]:

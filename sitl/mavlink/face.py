@@ -22,6 +22,7 @@ from sitl.mavlink.view import Home, VehicleView
 
 if TYPE_CHECKING:
     from sitl.mavlink.link import Peer
+    from sitl.mavlink.logs import FlightLogs
     from sitl.mavlink.storage import VehicleStorage
 
 
@@ -30,6 +31,7 @@ class Link(Protocol):
 
     system_id: int
     peers: dict
+    flight_log: FlightLogs | None  # the per-arming logs the link writes every message into, when kept
 
     def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None: ...
 

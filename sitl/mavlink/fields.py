@@ -9,6 +9,7 @@ A vehicle that flies somewhere absurd must still report it, so :func:`clamped` s
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -38,7 +39,7 @@ def wire_int(value: float) -> int:
     return round(number)
 
 
-def clamp_value(value: object, field_type: str) -> object:
+def clamp_value(value: Any, field_type: str) -> Any:
     """``value`` saturated to ``field_type`` (a MAVLink C type); chars and unknown types unchanged."""
     if field_type in INTEGER_RANGES:
         low, high = INTEGER_RANGES[field_type]

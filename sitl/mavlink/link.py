@@ -18,6 +18,7 @@ import logging
 import socket
 import struct
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -28,7 +29,7 @@ from sitl.mavlink.fields import clamped
 from sitl.mavlink.logs import FlightLogs, stamped
 
 LOG = logging.getLogger("sitl.mavlink")
-Address = tuple[str, int]
+Address = tuple[str, int] | tuple[str, str, int]  # UDP (host, port); TCP ("tcp", host, port)
 MAX_DATAGRAM = 65535
 #: UDP peers (not configured destinations, not TCP clients) that receive telemetry at once.
 MAX_UDP_PEERS = 8
@@ -260,21 +261,25 @@ class MavlinkLink:
         """Every message waiting on the sockets, with the peer it came from. Bad data is counted and dropped."""
         received = self._receive_udp()
         if self.listener is not None:
-            self._accept()
+            self._accept(self.listener)
             for peer in list(self._tcp_peers.values()):
                 received.extend(self._receive_tcp(peer))
         return received
 
-    def _accept(self) -> None:
+    def _accept(self, listener: socket.socket) -> None:
         while True:
             try:
-                stream, address = self.listener.accept()
+                stream, address = listener.accept()
             except (BlockingIOError, OSError):
                 return
             stream.setblocking(False)
             stream.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             peer = Peer(
-                ("tcp", *address), self._new_parser(), self._new_encoder(), dict(self.default_intervals), stream=stream
+                ("tcp", address[0], address[1]),
+                self._new_parser(),
+                self._new_encoder(),
+                dict(self.default_intervals),
+                stream=stream,
             )
             self._tcp_peers[stream.fileno()] = peer
             self.peers[peer.address] = peer
@@ -283,9 +288,11 @@ class MavlinkLink:
     def _receive_tcp(self, peer: Peer) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
         """A TCP client's bytes are a stream: frames may span reads, so its parser keeps what it has."""
         received: list[tuple[Peer, mavlink2.MAVLink_message]] = []
+        stream = peer.stream
+        assert stream is not None  # every peer of _tcp_peers has its connection
         while True:
             try:
-                data = peer.stream.recv(MAX_DATAGRAM)
+                data = stream.recv(MAX_DATAGRAM)
             except BlockingIOError:
                 return received
             except OSError:
@@ -304,9 +311,10 @@ class MavlinkLink:
             received.extend(self._accepted(peer, messages))
 
     def _drop(self, peer: Peer) -> None:
-        self._tcp_peers.pop(peer.stream.fileno(), None)
         self.peers.pop(peer.address, None)
-        peer.stream.close()
+        if peer.stream is not None:
+            self._tcp_peers.pop(peer.stream.fileno(), None)
+            peer.stream.close()
         LOG.info("TCP client %s:%d left", *peer.address[1:])
 
     def _accepted(self, peer: Peer, messages: list) -> list[tuple[Peer, mavlink2.MAVLink_message]]:
@@ -349,7 +357,7 @@ class MavlinkLink:
                 self._admit(peer)
             received.extend(good)
 
-    def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
+    def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None:
         """Send ``message`` to ``peers`` (default: all), packed for each with that link's own sequence number (so a
         ground station's loss count is right); the telemetry log gets it once."""
         logged = False
@@ -363,7 +371,7 @@ class MavlinkLink:
                 self._log(buffer)
                 logged = True
             if peer.stream is not None:
-                self._send_tcp(peer, bytes(buffer))
+                self._send_tcp(peer, peer.stream, bytes(buffer))
                 continue
             try:
                 self.sock.sendto(buffer, peer.address)
@@ -371,17 +379,17 @@ class MavlinkLink:
             except OSError as error:
                 LOG.debug("send to %s failed: %s", peer.address, error)
 
-    def _send_tcp(self, peer: Peer, frame: bytes) -> None:
+    def _send_tcp(self, peer: Peer, stream: socket.socket, frame: bytes) -> None:
         """Whole frames only: what the kernel did not take waits in ``pending`` and goes first next time; while some
         is still waiting, a new frame is dropped (counted), as a full serial port drops in ArduPilot."""
         try:
             if peer.pending:
-                sent = peer.stream.send(peer.pending)
+                sent = stream.send(peer.pending)
                 del peer.pending[:sent]
                 if peer.pending:
                     self.statistics.dropped += 1
                     return
-            sent = peer.stream.send(frame)
+            sent = stream.send(frame)
         except BlockingIOError:
             self.statistics.dropped += 1
             return

@@ -109,7 +109,7 @@ class FlightLogs:
         if self._download is None:
             return []
         log_id, offset, end = self._download
-        chunks = []
+        chunks: list[LogChunk] = []
         with open(self._path(log_id), "rb") as f:
             f.seek(offset)
             while len(chunks) < DATA_PER_BATCH and offset < end:

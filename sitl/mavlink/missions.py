@@ -417,7 +417,7 @@ def load_wpl(path: Path) -> tuple[MissionItem, ...]:
     lines = path.read_text().splitlines()
     if not lines or lines[0].strip() != WPL_HEADER:
         raise MissionFileError(f"{path}:1: expected the header '{WPL_HEADER}'")
-    items = []
+    items: list[MissionItem] = []
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue

@@ -17,7 +17,7 @@ import logging
 import math
 import select
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -197,7 +197,7 @@ class VehicleProcess:
     def step_s(self) -> float:
         return self.vehicle.step_s
 
-    def send(self, message: mavlink2.MAVLink_message, peers: list[Peer] | None = None) -> None:
+    def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None:
         """To ``peers`` (None: every recipient)."""
         self.link.send(message, peers)
 

@@ -378,7 +378,7 @@ def _mismatch(data: object, source: str) -> Mismatch:
         {k: relative for k in ("mass", "inertia", "thrust_coefficient", "drag_torque_coefficient", "arm_length")}
         | {"motor_time_constant": {"low": -1.0, "high": 9.0}},
     )
-    return replace(mismatch, cog_offset_m=cog_m)  # type: ignore[arg-type]
+    return replace(mismatch, cog_offset_m=cog_m)
 
 
 def _failures(data: object, source: str) -> tuple[Failure, ...]:
@@ -398,7 +398,7 @@ def _failures(data: object, source: str) -> tuple[Failure, ...]:
             "payload": ("mass_kg",),
         }[kind]
         checks: dict[str, dict[str, Any] | None] = {"time_s": {"low": 0.0}, "kind": None}
-        limits = {
+        limits: dict[str, dict[str, Any]] = {
             "rotor": {"low": 1, "high": 4},
             "factor": {"low": 0.0, "high": 1.0},
             "angle_rad": {"low": -math.pi / 2, "high": math.pi / 2},
