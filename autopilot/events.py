@@ -19,12 +19,32 @@ class Severity(IntEnum):
     INFO = 6
 
 
+class EventKind(Enum):
+    """What happened: what code (tests, the logs, a ground station's adapter) may act on, whatever the wording."""
+
+    NOTICE = "notice"  # anything else the operator is told
+    ARMED = "armed"
+    DISARMED = "disarmed"  # by command, after landing, or by a failsafe's disarm
+    MODE_CHANGED = "mode changed"
+    TAKEOFF_STARTED = "takeoff started"
+    TAKEOFF_COMPLETE = "takeoff complete"  # the takeoff target holds its altitude
+    LANDED = "landed"  # touched down and still armed (GUIDED); a landing that disarms is DISARMED
+    MISSION_ITEM_REACHED = "mission item reached"
+    MISSION_COMPLETE = "mission complete"
+    FAILSAFE = "failsafe"  # GCS, battery, EKF, stale target
+    FENCE_BREACHED = "fence breached"
+    FENCE_CLEARED = "fence cleared"
+    BATTERY = "battery"  # a battery level crossed, not yet a failsafe
+
+
 @dataclass(frozen=True)
 class Event:
-    """Something the autopilot did or saw (a mode change, a failsafe, an item reached), for the operator."""
+    """Something the autopilot did or saw (a mode change, a failsafe, an item reached), for the operator: its
+    ``kind`` for code, its ``text`` and ``severity`` for people."""
 
     text: str
     severity: Severity = Severity.INFO
+    kind: EventKind = EventKind.NOTICE
 
 
 class RefusalKind(Enum):

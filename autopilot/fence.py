@@ -16,7 +16,7 @@ from enum import IntFlag
 
 import numpy as np
 
-from autopilot.events import Event
+from autopilot.events import Event, EventKind
 
 
 class FenceType(IntFlag):
@@ -145,14 +145,14 @@ class FenceMonitor:
             self.breached |= new
             self.count += 1
             self.last_breach_s = time_s
-            self.events.append(Event(f"Fence breached: {_names(new)}"))
+            self.events.append(Event(f"Fence breached: {_names(new)}", kind=EventKind.FENCE_BREACHED))
         if self.breached:
             still = breaches(settings, zones, position_m, home_m, settings.margin_m)
             cleared = self.breached & ~still
             if cleared:
                 self.breached &= ~cleared
                 if not self.breached:
-                    self.events.append(Event("Fence breach cleared"))
+                    self.events.append(Event("Fence breach cleared", kind=EventKind.FENCE_CLEARED))
         return new
 
 

@@ -58,7 +58,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from autopilot.events import Event
+from autopilot.events import Event, EventKind
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_YAW
 from autopilot.targets import Target, hold, leg, moving, orbit, with_yaw
 
@@ -298,7 +298,8 @@ class MissionRunner:
                 done = self._active
                 if self.announce and done is not None:  # the item is complete (ArduPilot's verify_command_callback)
                     self._pending.reached.append(done.seq)
-                    self._pending.events.append(Event(f"Reached command #{done.seq}"))
+                    reached = Event(f"Reached command #{done.seq}", kind=EventKind.MISSION_ITEM_REACHED)
+                    self._pending.events.append(reached)
                 self._index = self._index_from(done.seq + 1) if done is not None else len(self.steps)
                 self._load(time_s)
                 self._run_queue(time_s, position_m)
@@ -329,7 +330,7 @@ class MissionRunner:
                     self._queue = []
                     self._target = hold(here, self._yaw_rad, time_s)
                     if self.announce:
-                        self._pending.events.append(Event("Mission complete"))
+                        self._pending.events.append(Event("Mission complete", kind=EventKind.MISSION_COMPLETE))
                 return
             step = self.steps[self._index]
             if step.command == NavCommand.DO_JUMP:

@@ -54,7 +54,7 @@ from autopilot.envelope import (
     envelope_limits,
     stopping_point,
 )
-from autopilot.events import Event, Refusal, RefusalKind, Severity, invalid, not_now
+from autopilot.events import Event, EventKind, Refusal, RefusalKind, Severity, invalid, not_now
 from autopilot.fence import FenceAction, FenceMonitor, FenceSettings, FenceType, FenceZones, breaches
 from autopilot.mission import (
     NAVIGATION,
@@ -233,7 +233,7 @@ class ModeLogic:
         self._touched_down = False
         self._crash_since_s = self._contact_since_s = math.nan
         self._landed_since_s = time_s
-        self.events.append(Event("Arming motors"))
+        self.events.append(Event("Arming motors", kind=EventKind.ARMED))
         return None
 
     def disarm(self, force: bool = False) -> Refusal | None:
@@ -289,7 +289,7 @@ class ModeLogic:
                 (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),), self._rtl_settings(), self.home_m, announce=False
             )
             self._runner.start(time_s, self._target)
-        self.events.append(Event(f"Mode {new.name}"))
+        self.events.append(Event(f"Mode {new.name}", kind=EventKind.MODE_CHANGED))
         return None
 
     def start_mission(self, time_s: float, position_m: np.ndarray, seq: int | None = None) -> Refusal | None:
@@ -341,7 +341,10 @@ class ModeLogic:
             return
         name = "low" if level == BatteryLevel.LOW else "critical"
         self.events.append(
-            Event(f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh")
+            Event(
+                f"Battery 1 is {name} {voltage_v:.2f}V used {self.battery_monitor.consumed_mah:.0f} mAh",
+                kind=EventKind.BATTERY,
+            )
         )
         action = (
             self.battery_settings.low_action if level == BatteryLevel.LOW else self.battery_settings.critical_action
@@ -356,7 +359,7 @@ class ModeLogic:
             self._auto_rtl_or_rtl(time_s, position_m)
         elif self.mode != Mode.RTL:
             self.set_mode(Mode.RTL, time_s, position_m)
-        self.events.append(Event(f"Battery failsafe: {Mode(self.mode).name}", Severity.WARNING))
+        self.events.append(Event(f"Battery failsafe: {Mode(self.mode).name}", Severity.WARNING, EventKind.FAILSAFE))
 
     def fence_failures(self, position_m: np.ndarray) -> list[str]:
         """The pre-arm check of an enabled fence: empty, or why arming is refused at ``position_m`` (seed frame)."""
@@ -421,7 +424,7 @@ class ModeLogic:
         self.flying = True
         self._target = moving(position_m, np.array([0.0, 0.0, TAKEOFF_CLIMB_RATE_M_S]), self._yaw(time_s), time_s)
         self._climb_to_m = altitude_m
-        self.events.append(Event(f"Takeoff to {altitude_m:g} m"))
+        self.events.append(Event(f"Takeoff to {altitude_m:g} m", kind=EventKind.TAKEOFF_STARTED))
         return None
 
     def land(self, time_s: float, position_m: np.ndarray) -> Refusal | None:
@@ -576,7 +579,11 @@ class ModeLogic:
                 self.set_mode(action, time_s, position_m)
             self._failsafe_active = True
             self.events.append(
-                Event(f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}", Severity.WARNING)
+                Event(
+                    f"GCS Failsafe: link lost for {gcs_silent_s:.1f} s, {action.name}",
+                    Severity.WARNING,
+                    EventKind.FAILSAFE,
+                )
             )
         if (
             self.ekf_failsafe
@@ -587,7 +594,11 @@ class ModeLogic:
             self.set_mode(Mode.LAND, time_s, position_m)
             self._failsafe_active = True
             self.events.append(
-                Event(f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND", Severity.WARNING)
+                Event(
+                    f"EKF failsafe: variance {navigation_ratio:.2f} > {self.ekf_threshold:g}, LAND",
+                    Severity.WARNING,
+                    EventKind.FAILSAFE,
+                )
             )
         breached = self.fence_monitor.update(self.fence, self.fence_zones, position_m, self.home_m, time_s)
         self.events.extend(self.fence_monitor.events)
@@ -600,12 +611,16 @@ class ModeLogic:
             else:  # velocity or acceleration: it brakes from where it is
                 self.stop(time_s)
             self.events.append(
-                Event(f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding", Severity.WARNING)
+                Event(
+                    f"GUIDED: target not renewed for {self.target_timeout_s:g} s, holding",
+                    Severity.WARNING,
+                    EventKind.FAILSAFE,
+                )
             )
         if math.isfinite(self._climb_to_m) and self._target.sample(time_s)[2] >= self._climb_to_m:
             self._target = hold(np.array([position_m[0], position_m[1], self._climb_to_m]), self._yaw(time_s), time_s)
             self._climb_to_m = math.nan
-            self.events.append(Event("Takeoff complete"))
+            self.events.append(Event("Takeoff complete", kind=EventKind.TAKEOFF_COMPLETE))
         if (self.mode in MISSION_MODES or self.mode == Mode.RTL) and self._runner is not None:
             update = self._runner.update(time_s, position_m, on_ground)
             self._target = update.target
@@ -644,7 +659,7 @@ class ModeLogic:
             self._touched_down = True
             self._landed_since_s = time_s
             self._hold(time_s, np.array([self.flown[0], self.flown[1], 0.0]))
-            self.events.append(Event("Land complete"))
+            self.events.append(Event("Land complete", kind=EventKind.LANDED))
             return True
         return False
 
@@ -667,7 +682,7 @@ class ModeLogic:
         self.flying = False
         self._resume_seq = None  # Copter resets the mission on disarming
         self._failsafe_active = False
-        self.events.append(Event(message))
+        self.events.append(Event(message, kind=EventKind.DISARMED))
 
     @property
     def target(self) -> Target:

@@ -42,6 +42,7 @@ READY_PROGRESS_INTERVAL_S = 10.0  # wall time between two lines while waiting fo
 STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM, gcs-fly and its vehicle are gone within this [wall s]
 
 SETPOINT_INTERVAL_S = 0.05  # 20 Hz of vehicle time: one setpoint per LOCAL_POSITION_NED
+STATE_INTERVAL_S = 0.5  # [vehicle s] the takeoff target and the landed state, read by the takeoff and landing waits
 PROGRESS_INTERVAL_S = 10.0  # vehicle time between two progress lines while flying the reference
 RECORD_FLUSH_INTERVAL_S = 0.2  # wall time between two batches logged to Rerun
 
@@ -119,7 +120,7 @@ def fly_reference(
     progress("reference flown; braking and landing")
     vehicle.set_mode(Mode.BRAKE, "BRAKE")
     vehicle.command(MAV.MAV_CMD_NAV_LAND, what="land")
-    vehicle.text_seen("Land complete", 120.0 + altitude_m * 4.0)
+    _wait_landed(vehicle, 120.0 + altitude_m * 4.0)
     progress("landed")
     metrics = tracking_metrics(flown.times_s, flown.errors_m, duration_s)
     return {
@@ -135,7 +136,8 @@ def fly_reference(
 
 def _take_off(vehicle: VehicleLink, altitude_m: float, progress: Callable[[str], None]) -> None:
     """Wait for the navigation filter (EKF_STATUS_REPORT: horizontal position valid), GUIDED, arm, take off to
-    ``altitude_m`` [m above home] and wait for "Takeoff complete"."""
+    ``altitude_m`` [m above home] and wait until the takeoff target holds that altitude (POSITION_TARGET_LOCAL_NED: the
+    instant ArduPilot and this vehicle end the takeoff; its wording is not waited for)."""
     vehicle.wait(
         "EKF_STATUS_REPORT",
         lambda m: m.flags & MAV.EKF_POS_HORIZ_ABS,
@@ -146,8 +148,30 @@ def _take_off(vehicle: VehicleLink, altitude_m: float, progress: Callable[[str],
     vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1, what="arm")
     progress("armed")
     vehicle.command(MAV.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, altitude_m, what="takeoff")
-    vehicle.text_seen("Takeoff complete", 120.0)
+    vehicle.wait(
+        "POSITION_TARGET_LOCAL_NED",
+        lambda m: abs(m.z + altitude_m) < 1e-3 and m.vz == 0.0,  # NED: z is down
+        120.0,
+        f"the takeoff target at {altitude_m:g} m (POSITION_TARGET_LOCAL_NED)",
+    )
     progress(f"took off to {altitude_m:g} m")
+
+
+def _wait_landed(vehicle: VehicleLink, timeout_s: float) -> None:
+    """Until the vehicle has disarmed (HEARTBEAT) and says it is on the ground (EXTENDED_SYS_STATE): a landing's
+    end, read from its state rather than from "Land complete"."""
+    vehicle.wait(
+        "HEARTBEAT",
+        lambda m: m.get_srcComponent() == 1 and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED,
+        timeout_s,
+        "the vehicle disarmed after landing (HEARTBEAT)",
+    )
+    vehicle.wait(
+        "EXTENDED_SYS_STATE",
+        lambda m: m.landed_state == MAV.MAV_LANDED_STATE_ON_GROUND,
+        timeout_s,
+        "the vehicle on the ground (EXTENDED_SYS_STATE)",
+    )
 
 
 def _go_to(vehicle: VehicleLink, point_ned_m: np.ndarray) -> None:
@@ -241,10 +265,14 @@ def _stream_reference(
 
 
 def fly_streams(recording: bool) -> dict[int, float]:
-    """What gcs-fly asks for on its link: LOCAL_POSITION_NED at the setpoint rate (it clocks the setpoints), and
-    when recording every flight message at that rate too; everything else off (the vehicle pays for each message)."""
+    """What gcs-fly asks for on its link: LOCAL_POSITION_NED at the setpoint rate (it clocks the setpoints), the
+    takeoff target and the landed state its waits read (POSITION_TARGET_LOCAL_NED, EXTENDED_SYS_STATE: at least at
+    STATE_INTERVAL_S), and when recording every flight message at the setpoint rate too; everything else off (the
+    vehicle pays for each message)."""
     streams = flight_streams(SETPOINT_INTERVAL_S if recording else 0.0)
     streams[MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED] = SETPOINT_INTERVAL_S
+    for state in (MAV.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, MAV.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
+        streams[state] = min(streams.get(state, 0.0) or STATE_INTERVAL_S, STATE_INTERVAL_S)
     return streams
 
 

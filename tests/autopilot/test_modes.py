@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
-from autopilot.events import Refusal, RefusalKind, Severity, invalid, not_now, texts
+from autopilot.events import EventKind, Refusal, RefusalKind, Severity, invalid, not_now, texts
 from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.parameter_table import (
     DEFINITIONS,
@@ -48,6 +48,34 @@ def test_arming_takeoff_and_landing_sequence() -> None:
     ) == [1.0, 2.0]
     assert logic.update(20.0, np.array([1.0, 2.0, 0.0]), True, 0.0).motors == Motors.DISARMED
     assert not logic.armed and "Land complete, disarming" in texts(logic.events)
+
+
+def test_each_event_says_what_happened_by_its_kind() -> None:
+    """The kinds code acts on (gcs-fly's waits, the logs), whatever the wording: arming, the mode, the takeoff and
+    its end, the landing that disarms, and a failsafe."""
+    logic = ModeLogic()
+    kinds: list[EventKind] = []
+
+    def drain() -> list[EventKind]:
+        kinds.extend(e.kind for e in logic.events)
+        logic.events.clear()
+        return kinds
+
+    assert logic.arm(0.0, []) is None and drain() == [EventKind.ARMED]
+    assert logic.set_mode(Mode.GUIDED, 0.1, HOME) is None and drain()[-1] == EventKind.MODE_CHANGED
+    assert logic.takeoff(5.0, 0.2, HOME) is None and drain()[-1] == EventKind.TAKEOFF_STARTED
+    logic.update(5.4, np.array([0.0, 0.0, 5.0]), False, 0.0)
+    assert drain()[-1] == EventKind.TAKEOFF_COMPLETE
+    assert logic.land(6.0, np.array([0.0, 0.0, 5.0])) is None
+    logic.update(20.0, np.array([0.0, 0.0, 0.0]), True, 0.0)
+    assert not logic.armed and EventKind.DISARMED in drain()[-2:]
+    assert all(isinstance(kind, EventKind) for kind in kinds)
+    stale = _flying(target_timeout_s=1.0)
+    assert stale.set_target(TargetRequest(velocity_m_s=np.array([1.0, 0.0, 0.0])), 1.0, HOME, np.zeros(3)) is None
+    stale.update(1.5, HOME, False, 0.0)
+    stale.events.clear()
+    stale.update(2.1, HOME, False, 0.0)  # the target not renewed for 1 s: the vehicle holds
+    assert [e.kind for e in stale.events] == [EventKind.FAILSAFE]
 
 
 def _flying(**options) -> ModeLogic:
