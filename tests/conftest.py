@@ -4,7 +4,8 @@
 - Hypothesis profiles (``HYPOTHESIS_PROFILE``: ``ci`` by default, ``dev``): :mod:`tests.examples`.
 - The ``subprocess`` marker: a test that starts a process (a vehicle, a client, an interpreter, a Dask worker) says
   so, by the marker or by a fixture that starts one (:data:`SPAWNING_FIXTURES`); one that does not fails.
-- One compile: with xdist, the controller warms the numba cache (:mod:`tests.warm_cache`) before the workers start.
+- One compile: with xdist, the controller warms the numba cache (:mod:`tests.warm_cache`) before the workers start;
+  every child process imports this tree (``PYTHONPATH``), so none compiles a second, installed copy.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,6 +25,14 @@ from autopilot.vehicle_parameters import AUTHORS_SIMULINK, SEED, VehicleParamete
 from tests.examples import PROFILE
 
 settings.load_profile(PROFILE)
+
+# Every process the suite starts imports the tree under test, as the tests themselves do (pytest puts the rootdir
+# first on sys.path). After the README's non-editable `pip install '.[test]'` a second copy lives in site-packages:
+# children importing it would test that copy, not this tree, and compile every kernel again for its paths (numba
+# caches by source path), several at once, after the one compile of the warm-up.
+_TREE = str(Path(__file__).resolve().parents[1])
+if _TREE not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (_TREE, os.environ.get("PYTHONPATH", "")) if p)
 
 #: Fixtures that start a process; a test using one is marked ``subprocess`` at collection.
 SPAWNING_FIXTURES = frozenset({"sitl_process", "dask_cluster", "mavproxy_session"})
