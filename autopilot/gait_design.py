@@ -22,11 +22,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from autopilot.airframe import trim_series
 from autopilot.gains import SEED_CONTROL, ControlSpec
 from autopilot.gaits import TILT_LIMIT_DEG, WAVEFORMS, Gait, four_rotors
 from autopilot.layout import Layout
-from autopilot.singularity import analyze_tilt, flying_scale
+from autopilot.singularity import analyze_tilt, flying_scale, trim_rows
 from autopilot.tradeoff import lateral_capacity
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
@@ -102,8 +101,7 @@ def score_shape(
 ) -> ShapeScore:
     """The analysis of ``gait`` at its own scale: singularity, hover trim, capacity, peak tilt and rate."""
     cycle = gait.cycle(samples)
-    w = np.empty_like(cycle.tilt_rad)
-    trim_series(np.ascontiguousarray(cycle.tilt_rad), params, w)
+    w = trim_rows(cycle.tilt_rad, params)
     analysis = analyze_tilt(cycle.tilt_rad, resolution_deg, params, hover_trim=w)
     capacity = lateral_capacity(cycle.tilt_rad, params, hover_trim=w)
     speeds = np.sqrt(np.abs(w))  # wᵢ = ϖᵢ|ϖᵢ|

@@ -291,7 +291,7 @@ def analyze_tilt(
 ) -> TiltAnalysis:
     """Singularity analysis of the tilt rows ``tilt_rad`` (K, 4) [rad] sampled over one cycle (any scale, integer or
     not: the rows are what is analysed). ``hover_trim``: the rows' eq.-(14) trim w [rad²/s²] from
-    :func:`~autopilot.airframe.trim_series`, when the caller has it (not computed again)."""
+    :func:`trim_rows`, when the caller has it (not computed again)."""
     coeff = det_coefficients(np.atleast_2d(tilt_rad), params)
     level = coeff.c
     singular_at_level = bool(level.min() <= 0.0 <= level.max())
@@ -300,7 +300,7 @@ def analyze_tilt(
     else:
         envelope = _envelope_of(coeff, resolution_deg)
         margin, area = _margin_deg(envelope), _accepted_area_deg2(envelope)
-    trim = hover_trim if hover_trim is not None else _trim_w(tilt_rad, params)
+    trim = hover_trim if hover_trim is not None else trim_rows(tilt_rad, params)
     return TiltAnalysis(
         singular_at_level, margin, area, usable_trim(trim) is not None, float(level.min()), float(level.max())
     )
@@ -338,10 +338,11 @@ def hover_trim_feasible(gait: Gait, samples: int = 1000, params: VehicleParamete
 def hover_trim_rows(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> np.ndarray | None:
     """The eq.-(14) hover trim w [rad²/s²] (K, 4) at each tilt row, or None where it fails somewhere in the cycle
     (singular, or a rotor would have to reverse)."""
-    return usable_trim(_trim_w(tilt_rad, params))
+    return usable_trim(trim_rows(tilt_rad, params))
 
 
-def _trim_w(tilt_rad: np.ndarray, params: VehicleParameters) -> np.ndarray:
+def trim_rows(tilt_rad: np.ndarray, params: VehicleParameters = SEED) -> np.ndarray:
+    """The eq.-(14) hover trim w [rad²/s²] (K, 4) at each tilt row, as it comes (NaN where singular)."""
     tilt = np.ascontiguousarray(tilt_rad, dtype=np.float64)
     w = np.empty_like(tilt)
     trim_series(tilt, params, w)
