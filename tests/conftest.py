@@ -54,9 +54,12 @@ def params(request: pytest.FixtureRequest) -> VehicleParameters:
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Marks a test that uses a spawning fixture ``subprocess``; puts the ``long`` tests first (stable order), so that
+    each worker starts its long tests beside the others' and no long test is the last to finish."""
     for item in items:
         if SPAWNING_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.subprocess)
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)
 
 
 _POPEN_INIT = subprocess.Popen.__init__
@@ -98,6 +101,23 @@ def pytest_runtest_teardown(item: pytest.Item) -> None:
         starts = list(_unmarked_starts)
         _unmarked_starts.clear()
         pytest.fail(f"{item.nodeid} started {'; '.join(starts)} without the 'subprocess' marker")
+
+
+#: A test whose call takes this long [s] on the 2-core machine carries the ``long`` marker.
+LONG_S = 10.0
+_unmarked_long: list[tuple[float, str]] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.when == "call" and report.duration >= LONG_S and "long" not in report.keywords:
+        _unmarked_long.append((report.duration, report.nodeid))
+
+
+def pytest_terminal_summary(terminalreporter) -> None:  # type: ignore[no-untyped-def]
+    """Names the tests that took ``LONG_S`` or more without the ``long`` marker (a load on the machine can cause
+    it; a test that is long on a quiet machine should be marked)."""
+    for duration_s, nodeid in sorted(_unmarked_long, reverse=True):
+        terminalreporter.write_line(f"long but not marked long ({duration_s:.1f} s): {nodeid}")
 
 
 # --- how many workers -------------------------------------------------------------------------------------------------

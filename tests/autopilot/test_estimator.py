@@ -241,6 +241,7 @@ PINNED = {"default": (9.179, 0.923, 0.984, 1.009), "white": (9.654, 0.943, 0.876
 WHITENESS = {0: ((12, 14), 0.205), 1: ((), 0.911), 2: ((3,), 0.321)}
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("sensor_set", list(SENSOR_SETS))
 def test_the_filter_is_consistent_over_fifty_seeded_flights(sensor_set: str) -> None:
     """Over 25 hovers and 25 of the seed's circles (30 s each, from 5 s on): the mean NEES of (δp, δv, δθ) inside the

@@ -41,6 +41,7 @@ def test_a_designed_gait_meets_every_constraint_it_was_designed_under(tmp_path: 
     assert capacity > scaled_walk  # the search starts from the walk at its flying scale and keeps the best
 
 
+@pytest.mark.long
 def test_the_same_seed_gives_the_same_file(tmp_path: Path) -> None:
     for name, seed in (("a", "5"), ("b", "5"), ("c", "6")):
         assert _design(tmp_path / f"{name}.toml", "--seed", seed) == 0

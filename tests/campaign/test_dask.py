@@ -35,6 +35,7 @@ def _finish(client) -> dict:
     return json.loads(lines[-1])
 
 
+@pytest.mark.long
 def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Path) -> None:
     spec = small_spec(tmp_path)
     plan = {f.flight_id for f in load_spec(spec).plan()}
@@ -50,6 +51,7 @@ def test_a_killed_worker_loses_no_flight(dask_cluster: DaskCluster, tmp_path: Pa
     assert statuses == {"ok"}
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL])
 def test_an_interrupted_or_killed_client_keeps_stored_rows_and_resume_flies_the_rest(
     signum: int, dask_cluster: DaskCluster, tmp_path: Path
@@ -95,6 +97,7 @@ def _group_members(pgid: int) -> list[int]:
     return members
 
 
+@pytest.mark.long
 @pytest.mark.parametrize("moment", ["starting the cluster", "flying"])
 def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, tmp_path: Path) -> None:
     spec = small_spec(tmp_path, draws=16, batch_flights=2, duration_s=SHORT_S)
@@ -115,6 +118,7 @@ def test_sigterm_ends_the_client_and_its_local_cluster_within_5_s(moment: str, t
         assert 0 < len(kept) < 128 and len(set(kept)) == len(kept)
 
 
+@pytest.mark.long
 def test_the_same_rows_from_one_and_two_workers(tmp_path: Path) -> None:
     spec = small_spec(tmp_path, duration_s=SHORT_S)
     tables = {}

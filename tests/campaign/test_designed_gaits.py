@@ -148,6 +148,7 @@ def test_the_steady_push_limit_is_where_flight_ends(angles: str, flies: bool) ->
         assert (sup < sup_within_m) if flies else not (sup < 10.0)
 
 
+@pytest.mark.long
 def test_with_a_bias_free_the_search_finds_a_constant_push_at_the_limit(tmp_path: Path) -> None:
     """docs/gaits.md "What a bias buys": from the untilted quadrotor, `--bias` finds a constant tilt that pushes
     2.49 N at a margin of 90°, held by the steady-push limit."""
@@ -182,6 +183,7 @@ def test_with_a_bias_free_the_search_finds_a_constant_push_at_the_limit(tmp_path
     assert provenance["flight_sup_error_m"] == pytest.approx(0.160, abs=5e-4)  # beyond the default 0.05 m
 
 
+@pytest.mark.long
 def test_with_the_steady_push_capped_a_bias_buys_little(tmp_path: Path) -> None:
     """docs/gaits.md: from the walk, `--bias --constraint 'lateral_net_n<=0.05'` gives 0.636 N, 3 % above the
     bias-free design's 0.615 N (the same command without --bias)."""

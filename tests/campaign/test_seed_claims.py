@@ -40,6 +40,7 @@ def test_the_stored_rows_are_the_shipped_specs_on_the_same_draws(folder: Path) -
     assert spec.draw_samples() == _spec(PREVIEW).draw_samples()  # common random numbers across the campaigns
 
 
+@pytest.mark.long
 def test_stored_flights_fly_again_bit_for_bit() -> None:
     """Flown again, a stored flight is the same bit for bit on one machine. Across machines the libm's last bits
     differ (glibc picks its exp, sin, atan2 ... by CPU), and a realistic-world flight of 120 s carries that to about

@@ -252,6 +252,7 @@ def test_mavproxy_loads_and_lists_a_mission(mavproxy_session) -> None:
         raise AssertionError(f"SIM_WIND_SPD never read back as 6; output:\n{console.output[-2000:]}")
 
 
+@pytest.mark.long
 def test_mavproxy_over_tcp_beside_other_tcp_clients(tmp_path: Path) -> None:
     """ArduPilot SITL's first port is TCP: MAVProxy connects there (``--master tcp:…``) while two more TCP clients
     come and go; each gets the stream, a client leaving disturbs nobody, and the UDP ground station keeps flying."""
@@ -298,6 +299,7 @@ def _in_mode(custom_mode: int):
     return lambda m: m.get_srcComponent() == 1 and m.custom_mode == custom_mode
 
 
+@pytest.mark.long
 def test_mavproxy_flies_a_mission_in_auto_then_rtl(tmp_path: Path) -> None:
     """`wp load`, `mode guided`, `arm throttle`, `mode auto` (the mission takes off from the ground), then `rtl`
     after the first waypoint: the vehicle flies home, lands and disarms, on the vehicle's default EKF; `log list`

@@ -93,6 +93,7 @@ def _vehicle_and_mavsdk(tmp_path: Path, *extra: str):
         assert vehicle.wait(timeout=30) == 0
 
 
+@pytest.mark.long
 def test_mavsdk_flies_a_mission_goes_to_a_location_and_returns(tmp_path: Path) -> None:
     """health_all_ok once the EKF has aligned; upload_mission, arm, takeoff, start_mission (MAVSDK's Mission plugin
     does not add ArduPilot's home item 0, so the plan's first item is a placeholder, as it is for ArduPilot);

@@ -29,6 +29,7 @@ def _achieved_speedup(sitl, wall_s: float = 2.0) -> float:
             return (last.time_boot_ms - first.time_boot_ms) / 1000.0 / (time.monotonic() - start)
 
 
+@pytest.mark.long
 def test_one_shot_senders_cost_nothing_once_silent(tmp_path: Path) -> None:
     """300 source ports each send one HEARTBEAT and close (main kept every one as a recipient for good: its speedup
     fell from 3.96 to 1.2–1.7). With --peer-timeout 1 they are forgotten a second after, and the achieved speedup is

@@ -20,6 +20,7 @@ MAV = mavutil.mavlink
 pytestmark = pytest.mark.subprocess  # every test here starts a vehicle process
 
 
+@pytest.mark.long
 def test_speedup_is_honoured(tmp_path: Path) -> None:
     speedup = 20.0
     vehicle = start_sitl(tmp_path, speedup=speedup)
@@ -43,6 +44,7 @@ def test_speedup_is_honoured(tmp_path: Path) -> None:
         vehicle.stop()
 
 
+@pytest.mark.long
 def test_setup_signing_turns_signing_on_and_survives_a_restart(tmp_path: Path) -> None:
     """SETUP_SIGNING from the ground station: the vehicle signs from then on and drops unsigned commands; the key is
     kept beside the --params file, so a restarted vehicle signs too; an all-zero key turns signing off."""
@@ -78,6 +80,7 @@ def test_setup_signing_turns_signing_on_and_survives_a_restart(tmp_path: Path) -
     assert not (tmp_path / "vehicle.parm.signing").exists()
 
 
+@pytest.mark.long
 def test_params_file_survives_a_restart(tmp_path: Path) -> None:
     """What a ground station set is back after a restart; SYSID_THISMAV set to 7 takes effect then (the vehicle keeps
     its id until it restarts, as ArduPilot until its next boot)."""

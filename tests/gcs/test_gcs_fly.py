@@ -46,6 +46,7 @@ def test_refused_arming_ends_with_the_vehicles_reason() -> None:
     assert "ending the flight" in run.stderr
 
 
+@pytest.mark.long
 def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) -> None:
     rrd = tmp_path / "sitl.rrd"
     # --speedup 5: a setpoint late by a wall millisecond is late by five of the vehicle's (at 20x, on a loaded
@@ -93,6 +94,7 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     assert np.max(time_logged[time_logged.size // 2 + 1 :]) == pytest.approx(result["sup_error_m"], rel=1e-6)
 
 
+@pytest.mark.long
 def test_sigint_mid_flight_still_writes_the_footer(tmp_path: Path) -> None:
     rrd = tmp_path / "interrupted.rrd"
     process = subprocess.Popen(
@@ -141,6 +143,7 @@ def _tlog_messages(path: Path, kind: str) -> list:
     return messages
 
 
+@pytest.mark.long
 def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> None:
     from gcs_scripts.fly import reference_from_start
     from tests.e2e.conftest import start_sitl
@@ -203,6 +206,7 @@ def test_reference_follows_the_vehicle_clock_at_speedup_20(tmp_path: Path) -> No
         )
 
 
+@pytest.mark.long
 def test_gcs_rerun_streams_a_vehicle_to_a_recording(tmp_path: Path) -> None:
     from tests.e2e.conftest import start_sitl
 
@@ -302,6 +306,7 @@ def _free_tcp_port() -> int:
         return sock.getsockname()[1]
 
 
+@pytest.mark.long
 def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
     """--rerun-connect to a running Rerun server (``rerun --save``: what a viewer would receive, written to disk)."""
     from tests.e2e.conftest import start_sitl

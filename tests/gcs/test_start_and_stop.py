@@ -48,6 +48,7 @@ def _gone(pid: int) -> bool:
     return state == "Z"  # exited, waiting for a parent to reap it
 
 
+@pytest.mark.long
 def test_a_vehicle_ready_later_than_the_timeout_is_waited_for_and_flies() -> None:
     # The stand-in is ready after 11 s: past --timeout 1 and past one progress line (every 10 s).
     run = subprocess.run(

@@ -21,6 +21,7 @@ def _case(row: dict) -> Case:
     return Case(**{k: v for k, v in row.items() if k in CASE_FIELDS})
 
 
+@pytest.mark.long
 def test_the_ideal_grid_matches_its_golden_file_and_verdicts() -> None:
     golden = load_grid(RESULTS / "paper_grid.json")
     cases = paper_cases()

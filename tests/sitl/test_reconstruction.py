@@ -3,6 +3,8 @@ classification owes to our reconstruction")."""
 
 from __future__ import annotations
 
+import pytest
+
 from autopilot.singularity import flying_scale
 from sitl.closed_loop import fly
 from sitl.offline.reconstruction import Variant, _base, build, classify, ours, sweep
@@ -16,6 +18,7 @@ def test_ours_reproduces_the_classification_but_shrinks_the_run() -> None:
     assert result.reproduces and not result.run_flies_unscaled
 
 
+@pytest.mark.long
 def test_the_sweep_counts() -> None:
     result = sweep()
     assert (result.total, result.reproducing, result.run_unscaled) == (17280, 184, 56)

@@ -355,6 +355,7 @@ def _build(message_type, fields: dict):
     return message
 
 
+@pytest.mark.long
 @settings(
     max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]
 )
@@ -400,6 +401,7 @@ _TARGETS = st.tuples(
 )  # how long; streamed at 10 Hz or sent once
 
 
+@pytest.mark.long
 @settings(max_examples=examples(25), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(targets=st.lists(_TARGETS, min_size=1, max_size=6))
 def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:

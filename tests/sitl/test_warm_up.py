@@ -11,6 +11,7 @@ import sys
 import pytest
 
 
+@pytest.mark.long
 @pytest.mark.subprocess  # a fresh process warms up and flies
 @pytest.mark.parametrize("nav", ["ekf", "truth"])
 def test_nothing_compiles_after_the_warm_up(nav: str) -> None:
