@@ -5,7 +5,8 @@
 - The ``subprocess`` marker: a test that starts a process (a vehicle, a client, an interpreter, a Dask worker) says
   so, by the marker or by a fixture that starts one (:data:`SPAWNING_FIXTURES`); one that does not fails.
 - One compile: with xdist, the controller warms the numba cache (:mod:`tests.warm_cache`) before the workers start;
-  every child process imports this tree (``PYTHONPATH``), so none compiles a second, installed copy.
+  every child process imports this tree (``PYTHONPATH``), so none compiles a second, installed copy, and reads the
+  tree's bytecode, written once (``PYTHONDONTWRITEBYTECODE`` is dropped for the suite's processes).
 """
 
 from __future__ import annotations
@@ -33,6 +34,13 @@ settings.load_profile(PROFILE)
 _TREE = str(Path(__file__).resolve().parents[1])
 if _TREE not in os.environ.get("PYTHONPATH", "").split(os.pathsep):
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (_TREE, os.environ.get("PYTHONPATH", "")) if p)
+
+# Every process the suite starts reads its bytecode from the tree's __pycache__ (gitignored), written once, as Python
+# does by default, even where PYTHONDONTWRITEBYTECODE is set (this project's machines set it): else each of the ~100
+# processes (xdist workers, vehicles, CLIs, Dask workers, MAVProxy) compiles the tree's 23 k lines again, and each
+# worker's collection rewrites every test module again (7.1 s against 3.7 s per worker on the 2-core machine).
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+sys.dont_write_bytecode = False
 
 #: Fixtures that start a process; a test using one is marked ``subprocess`` at collection.
 SPAWNING_FIXTURES = frozenset({"sitl_process", "dask_cluster", "mavproxy_session"})
@@ -143,8 +151,9 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     start = time.monotonic()
     # One process per core, each its own kernels (the vehicle on the truth with the offline tools, the vehicle on
-    # its EKF): they share some stages, each compiled by both, yet the two finish sooner than one doing all (61 s
-    # against 66 s on an empty cache, 2-core machine, 2026-12-22).
+    # its EKF). They share the tick's stages: each compiles one half of the tick first (tests/warm_cache.py) and
+    # finds the other's in the cache (both together, empty cache, 2-core machine, 2026-12-22: 35.4-36.2 s, against
+    # 38.8-42.7 s when both compiled every shared stage, and 66 s for one process doing all).
     warming = [
         subprocess.Popen(
             [sys.executable, "-m", "tests.warm_cache", *parts],
