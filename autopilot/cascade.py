@@ -114,18 +114,18 @@ def cascade_gains(spec: ControlSpec) -> CascadeGains:
     if velocity_i > 0.0:
         velocity_limit = max(velocity_limit, spec.max_horizontal_accel_m_s2 / velocity_i)
     return CascadeGains(
-        float(position_p),
-        float(velocity_p),
-        float(velocity_i),
-        float(altitude_p),
-        float(climb_p),
-        float(climb_i),
-        float(attitude_p),
-        float(rate_p),
-        float(rate_i),
-        float(motor_p),
-        float(velocity_limit),
-        float(rate_limit),
+        position_p=float(position_p),
+        velocity_p=float(velocity_p),
+        velocity_i=float(velocity_i),
+        altitude_p=float(altitude_p),
+        climb_p=float(climb_p),
+        climb_i=float(climb_i),
+        attitude_p=float(attitude_p),
+        rate_p=float(rate_p),
+        rate_i=float(rate_i),
+        motor_p=float(motor_p),
+        velocity_integral_limit_m_s=float(velocity_limit),
+        rate_integral_limit_rad=float(rate_limit),
     )
 
 

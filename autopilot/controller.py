@@ -135,6 +135,30 @@ CASCADE = 1
 CONTROLLERS: dict[str, int] = {"fl": FL, "cascade": CASCADE}
 
 
+@dataclass(frozen=True)
+class ControlChoice:
+    """Which control law a flight flies, by name: the controller (:data:`CONTROLLERS`), the feedback-linearization
+    law (``exact``, ``paper``), the decoupler (``modified``, ``conventional``) and the modified decoupler's
+    feed-forward (``preview``, ``causal``, ``servo``; :mod:`autopilot.decoupler`). The same record for the
+    in-process flight and the vehicle (whose FF_TYPE, FL_LAW, DECOUPLER and CTRL_TYPE build it). Unknown names raise
+    ``ValueError`` naming the known ones."""
+
+    controller: str = "fl"
+    law: str = "exact"
+    decoupler: str = "modified"
+    feedforward: str = "preview"
+
+    def __post_init__(self) -> None:
+        for what, name, known in (
+            ("controller", self.controller, CONTROLLERS),
+            ("feed-forward", self.feedforward, FEEDFORWARDS),
+            ("control law", self.law, LAWS),
+            ("decoupler", self.decoupler, DECOUPLERS),
+        ):
+            if name not in known:
+                raise ValueError(f"unknown {what} {name!r}; known: {', '.join(known)}")
+
+
 class AutopilotConfig(NamedTuple):
     """Everything fixed for a flight: controller, law, decoupler and feed-forward ids, gains, command filter, gait
     feed-forward, parameters (the autopilot's model of the vehicle), and the cascade's gains (read only when it
@@ -199,14 +223,14 @@ def new_memory(initial_setpoint: np.ndarray) -> AutopilotMemory:
 def new_workspace() -> AutopilotWorkspace:
     """Fresh scratch space for :func:`autopilot_step`."""
     return AutopilotWorkspace(
-        new_linearization_workspace(),
-        np.zeros((4, 4)),
-        np.zeros((4, 4)),
-        np.zeros((2, 4)),
-        np.zeros(4),
-        np.zeros((2, 4)),
-        np.zeros(4),
-        new_cascade_workspace(),
+        linearization=new_linearization_workspace(),
+        desired=np.zeros((4, 4)),
+        outputs=np.zeros((4, 4)),
+        feedforward=np.zeros((2, 4)),
+        filtered=np.zeros(4),
+        trig=np.zeros((2, 4)),
+        rotor_accel=np.zeros(4),
+        cascade=new_cascade_workspace(),
     )
 
 
@@ -502,14 +526,7 @@ def autopilot_config(
     ideal); ``controller``: ``fl`` or ``cascade`` (:data:`CONTROLLERS`; the cascade ignores law, decoupler and
     feed-forward); ``motor_time_constant_s``: the lag τ̂ [s] of the ESCs and motors the rotor commands are shaped for
     (:mod:`autopilot.motor_lag`; 0: none, the seed's). Unknown names raise ``ValueError``."""
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; known: {', '.join(CONTROLLERS)}")
-    if feedforward not in FEEDFORWARDS:
-        raise ValueError(f"unknown feed-forward {feedforward!r}; known: {', '.join(FEEDFORWARDS)}")
-    if law not in LAWS:
-        raise ValueError(f"unknown control law {law!r}; known: {', '.join(LAWS)}")
-    if decoupler not in DECOUPLERS:
-        raise ValueError(f"unknown decoupler {decoupler!r}; known: {', '.join(DECOUPLERS)}")
+    ControlChoice(controller, law, decoupler, feedforward)  # names checked once, there
     if not (math.isfinite(step_s) and step_s > 0.0):
         raise ValueError(f"step_s must be finite and > 0, got {step_s!r}")
     if not (math.isfinite(motor_time_constant_s) and motor_time_constant_s >= 0.0):
@@ -517,24 +534,24 @@ def autopilot_config(
     params.validate()
     gains = design_gains(spec)
     return AutopilotConfig(
-        CONTROLLERS[controller],
-        LAWS[law],
-        DECOUPLERS[decoupler],
-        FEEDFORWARDS[feedforward],
-        gains,
-        command_filter(gains.command_filter_bandwidth_rad_s, step_s),
-        decoupler_feedforward(
+        controller=CONTROLLERS[controller],
+        law=LAWS[law],
+        decoupler=DECOUPLERS[decoupler],
+        feedforward_mode=FEEDFORWARDS[feedforward],
+        gains=gains,
+        command_filter=command_filter(gains.command_filter_bandwidth_rad_s, step_s),
+        feedforward=decoupler_feedforward(
             gait,
             params,
             gains.command_filter_bandwidth_rad_s,
             servo=(servo or ServoModel()) if FEEDFORWARDS[feedforward] == SERVO else None,
         ),
-        params,
-        float(step_s),
-        nominal_row_scale(LAWS[law], params),
-        cascade_gains(spec),
-        allocation_row_scale(params),
-        float(motor_time_constant_s),
+        params=params,
+        step_s=float(step_s),
+        decoupling_row_scale=nominal_row_scale(LAWS[law], params),
+        cascade=cascade_gains(spec),
+        allocation_row_scale=allocation_row_scale(params),
+        motor_time_constant_s=float(motor_time_constant_s),
     )
 
 

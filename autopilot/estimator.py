@@ -74,13 +74,29 @@ E_GPS_BIAS, E_BARO_BIAS = ERROR.gps_bias.start, ERROR.baro_bias.start
 E_SIZE = ERROR.size
 E_NAVIGATION_SIZE = ERROR.attitude.stop  # δp, δv, δθ: the navigation errors ahead of the biases
 
-# Kinds of correction (indices of EstimatorMemory.nis / fused / rejected).
+
+class Correction(NamedTuple):
+    """One kind of correction the filter makes: what it corrects with, the parameter of its innovation gate
+    (ArduPilot's EKF3 name, in percent of σ) and that gate's default [σ]."""
+
+    what: str
+    gate_parameter: str
+    gate_sigma: float
+
+
+#: The kinds of correction, in the order of EstimatorMemory.nis / fused / rejected and of ``gate_sigma`` (their
+#: indices are the FUSE_* below); the gates are ArduPilot Copter's EKF3 defaults.
+CORRECTIONS = (
+    Correction(what="GPS position", gate_parameter="EK3_POS_I_GATE", gate_sigma=5.0),
+    Correction(what="GPS velocity", gate_parameter="EK3_VEL_I_GATE", gate_sigma=5.0),
+    Correction(what="barometer height", gate_parameter="EK3_HGT_I_GATE", gate_sigma=5.0),
+    Correction(what="magnetometer heading", gate_parameter="EK3_MAG_I_GATE", gate_sigma=3.0),
+)
 # np.int64, not int: numba would compile the correction once per kind for a literal int argument.
-FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = (np.int64(k) for k in range(4))
-FUSE_KINDS = 4
-#: The innovation gates [σ] of GPS position, GPS velocity, barometer, heading: ArduPilot Copter's EKF3 defaults
-#: (EK3_POS_I_GATE, EK3_VEL_I_GATE, EK3_HGT_I_GATE 500 and EK3_MAG_I_GATE 300, in percent of σ).
-INNOVATION_GATES_SIGMA = (5.0, 5.0, 5.0, 3.0)
+FUSE_GPS_POSITION, FUSE_GPS_VELOCITY, FUSE_BARO, FUSE_MAG = (np.int64(k) for k in range(len(CORRECTIONS)))
+FUSE_KINDS = len(CORRECTIONS)
+#: The innovation gates [σ] of the corrections, in their order.
+INNOVATION_GATES_SIGMA: tuple[float, float, float, float] = tuple(c.gate_sigma for c in CORRECTIONS)  # type: ignore[assignment]
 
 
 class EstimatorConfig(NamedTuple):
@@ -178,25 +194,25 @@ def estimator_config(
         raise ValueError(f"initial_sigma needs {E_SIZE} values ({', '.join(ERROR.names())}), got {len(initial_sigma)}")
     buffer = (max_gps_lag_ticks // covariance_every + 2) * covariance_every
     return EstimatorConfig(
-        gyro_noise,
-        accel_noise,
-        gyro_bias_walk,
-        accel_bias_walk,
-        gps_position_sigma_m,
-        gps_velocity_sigma_m_s,
-        baro_sigma_m,
-        heading_sigma_rad,
-        _gates(gate_sigma),
-        step_s,
-        int(covariance_every),
-        int(buffer),
-        np.array(earth_field, dtype=np.float64),
-        delay_compensation,
-        gravity_m_s2,
-        np.array(initial_sigma, dtype=np.float64),
-        float(gps_bias_sigma_m),
-        float(gps_bias_time_s),
-        float(baro_bias_walk),
+        gyro_noise=gyro_noise,
+        accel_noise=accel_noise,
+        gyro_bias_walk=gyro_bias_walk,
+        accel_bias_walk=accel_bias_walk,
+        gps_position_sigma_m=gps_position_sigma_m,
+        gps_velocity_sigma_m_s=gps_velocity_sigma_m_s,
+        baro_sigma_m=baro_sigma_m,
+        heading_sigma_rad=heading_sigma_rad,
+        gate_sigma=_gates(gate_sigma),
+        step_s=step_s,
+        covariance_every=int(covariance_every),
+        buffer_ticks=int(buffer),
+        earth_field=np.array(earth_field, dtype=np.float64),
+        delay_compensation=delay_compensation,
+        gravity_m_s2=gravity_m_s2,
+        initial_sigma=np.array(initial_sigma, dtype=np.float64),
+        gps_bias_sigma_m=float(gps_bias_sigma_m),
+        gps_bias_time_s=float(gps_bias_time_s),
+        baro_bias_walk=float(baro_bias_walk),
     )
 
 
@@ -218,19 +234,19 @@ def new_estimator(
     cov = np.diag(np.asarray(config.initial_sigma) ** 2)
     slots = config.buffer_ticks // config.covariance_every
     return EstimatorMemory(
-        x,
-        cov,
-        np.zeros((config.buffer_ticks, MEAS_SIZE)),
-        np.zeros((slots, X_SIZE)),
-        np.zeros((slots, E_SIZE, E_SIZE)),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(FUSE_KINDS),
-        np.zeros(FUSE_KINDS, dtype=np.int64),
-        np.zeros(FUSE_KINDS, dtype=np.int64),
-        np.zeros(1, dtype=np.int64),
-        np.zeros((3, E_SIZE, E_SIZE)),
-        np.zeros(6),
-        np.zeros(3),
+        x=x,
+        cov=cov,
+        meas_ring=np.zeros((config.buffer_ticks, MEAS_SIZE)),
+        x_ring=np.zeros((slots, X_SIZE)),
+        cov_ring=np.zeros((slots, E_SIZE, E_SIZE)),
+        tick=np.zeros(1, dtype=np.int64),
+        nis=np.zeros(FUSE_KINDS),
+        fused=np.zeros(FUSE_KINDS, dtype=np.int64),
+        rejected=np.zeros(FUSE_KINDS, dtype=np.int64),
+        resets=np.zeros(1, dtype=np.int64),
+        scratch=np.zeros((3, E_SIZE, E_SIZE)),
+        imu_sum=np.zeros(6),
+        gps_innovation=np.zeros(3),
     )
 
 

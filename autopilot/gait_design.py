@@ -107,17 +107,17 @@ def score_shape(
     speeds = np.sqrt(np.abs(w))  # wᵢ = ϖᵢ|ϖᵢ|
     finite = np.all(np.isfinite(speeds))
     return ShapeScore(
-        analysis.singular_at_level,
-        analysis.hover_feasible,
-        analysis.margin_deg,
-        analysis.accepted_area_deg2,
-        capacity.mean_n,
-        capacity.net_n,
-        float(np.min(cycle.tilt_rad)),
-        float(np.max(cycle.tilt_rad)),
-        float(np.max(np.abs(cycle.tilt_rate_rad_s))),
-        float(np.min(speeds)) if finite else math.nan,
-        float(np.max(speeds)) if finite else math.nan,
+        singular_at_level=analysis.singular_at_level,
+        hover_feasible=analysis.hover_feasible,
+        margin_deg=analysis.margin_deg,
+        accepted_area_deg2=analysis.accepted_area_deg2,
+        lateral_capacity_n=capacity.mean_n,
+        lateral_net_n=capacity.net_n,
+        lowest_tilt_rad=float(np.min(cycle.tilt_rad)),
+        highest_tilt_rad=float(np.max(cycle.tilt_rad)),
+        peak_rate_rad_s=float(np.max(np.abs(cycle.tilt_rate_rad_s))),
+        lowest_trim_speed_rad_s=float(np.min(speeds)) if finite else math.nan,
+        highest_trim_speed_rad_s=float(np.max(speeds)) if finite else math.nan,
     )
 
 

@@ -53,8 +53,10 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -89,33 +91,198 @@ class NavCommand(IntEnum):
     DO_CHANGE_SPEED = 178
 
 
-NAVIGATION = frozenset(
-    {
-        NavCommand.WAYPOINT,
-        NavCommand.SPLINE_WAYPOINT,
-        NavCommand.DELAY,
-        NavCommand.LOITER_UNLIM,
-        NavCommand.LOITER_TURNS,
-        NavCommand.LOITER_TIME,
-        NavCommand.RETURN_TO_LAUNCH,
-        NavCommand.LAND,
-        NavCommand.TAKEOFF,
-    }
-)
+def _given(value: float, default: float) -> float:
+    """A mission param, or ``default`` where it is NaN (MAVLink's "not set")."""
+    return default if math.isnan(value) else value
+
+
+# --- what an item says, typed: converted once from param1..param4 at the edge (MissionStep.from_params) ------------
+
+
+@dataclass(frozen=True)
+class NoContent:
+    """An item whose params the executor does not read (its position, if any, is all it says)."""
+
+
+@dataclass(frozen=True)
+class Hold:
+    """NAV_WAYPOINT, NAV_SPLINE_WAYPOINT, NAV_LOITER_TIME: the hold after arriving [s] (param1; ≥ 0)."""
+
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Delay:
+    """NAV_DELAY: hold where the vehicle is for ``seconds`` (param1; ≥ 0); ``time_of_day`` when param1 < 0 asked for
+    the time-of-day form (not supported: 0 s)."""
+
+    seconds: float
+    time_of_day: bool
+
+
+@dataclass(frozen=True)
+class Turns:
+    """NAV_LOITER_TURNS: ``turns`` (param1, ≥ 0) at ``radius_m`` (|param3|; 0: CIRCLE_RADIUS), counter-clockwise seen
+    from above when param3 < 0."""
+
+    turns: float
+    radius_m: float
+    counter_clockwise: bool
+
+
+@dataclass(frozen=True)
+class Wait:
+    """CONDITION_DELAY: done ``seconds`` (param1) after it began."""
+
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Within:
+    """CONDITION_DISTANCE: done once the vehicle is within ``metres`` (param1, ≥ 0; not set: inf, done at once) of the
+    leg's destination."""
+
+    metres: float
+
+
+@dataclass(frozen=True)
+class YawTo:
+    """CONDITION_YAW: ``heading_deg`` (param1, NED; NaN: nothing to turn to), ``relative`` (param4 = 1) a turn by that
+    much, counter-clockwise seen from above when ``direction`` (param3) < 0."""
+
+    heading_deg: float
+    direction: float
+    relative: bool
+
+
+@dataclass(frozen=True)
+class Jump:
+    """DO_JUMP: to the item ``target_seq`` (param1; not set: none, the mission ends), ``repeats`` times (param2; −1
+    for ever)."""
+
+    target_seq: int
+    repeats: int
+
+
+@dataclass(frozen=True)
+class SpeedChange:
+    """DO_CHANGE_SPEED: ``speed_type`` (param1: 0, 1 cruise, 2 climb, 3 descent) and ``speed_m_s`` (param2; ≤ 0 or not
+    finite: no change)."""
+
+    speed_type: int
+    speed_m_s: float
+
+
+Content = NoContent | Hold | Delay | Turns | Wait | Within | YawTo | Jump | SpeedChange
+NO_CONTENT = NoContent()
+
+
+def _none(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return NO_CONTENT
+
+
+def _hold(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Hold(seconds=max(0.0, _given(p1, 0.0)))
+
+
+def _delay(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Delay(seconds=max(0.0, _given(p1, 0.0)), time_of_day=p1 < 0.0)
+
+
+def _turns(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Turns(turns=max(_given(p1, 0.0), 0.0), radius_m=abs(_given(p3, 0.0)), counter_clockwise=p3 < 0.0)
+
+
+def _wait(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Wait(seconds=_given(p1, 0.0))
+
+
+def _within(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Within(metres=_given(max(p1, 0.0), math.inf))
+
+
+def _yaw(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return YawTo(heading_deg=p1, direction=_given(p3, 0.0), relative=p4 == 1.0)
+
+
+def _jump(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Jump(target_seq=int(_given(p1, -1.0)), repeats=int(_given(p2, 0.0)))
+
+
+def _speed(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return SpeedChange(speed_type=int(_given(p1, 0.0)), speed_m_s=float(p2))
+
+
+class CommandSpec(NamedTuple):
+    """What the executor knows of a command: whether it is a navigation command (flown, one at a time), whether its
+    x, y, z are a position, and how its param1..param4 become its content."""
+
+    navigation: bool
+    positioned: bool
+    content: Callable[[float, float, float, float], Content]
+
+
+#: The one registry of the mission commands the executor acts on (the MAVLink layer's accepted set is these and the
+#: ones it stores without acting on; docs/sitl.md).
+COMMANDS: dict[NavCommand, CommandSpec] = {
+    NavCommand.WAYPOINT: CommandSpec(navigation=True, positioned=True, content=_hold),
+    NavCommand.SPLINE_WAYPOINT: CommandSpec(navigation=True, positioned=True, content=_hold),
+    NavCommand.LOITER_UNLIM: CommandSpec(navigation=True, positioned=True, content=_none),
+    NavCommand.LOITER_TIME: CommandSpec(navigation=True, positioned=True, content=_hold),
+    NavCommand.LOITER_TURNS: CommandSpec(navigation=True, positioned=True, content=_turns),
+    NavCommand.RETURN_TO_LAUNCH: CommandSpec(navigation=True, positioned=False, content=_none),
+    NavCommand.LAND: CommandSpec(navigation=True, positioned=True, content=_none),
+    NavCommand.TAKEOFF: CommandSpec(navigation=True, positioned=True, content=_none),
+    NavCommand.DELAY: CommandSpec(navigation=True, positioned=False, content=_delay),
+    NavCommand.DO_JUMP: CommandSpec(navigation=False, positioned=False, content=_jump),
+    NavCommand.DO_CHANGE_SPEED: CommandSpec(navigation=False, positioned=False, content=_speed),
+    NavCommand.CONDITION_YAW: CommandSpec(navigation=False, positioned=False, content=_yaw),
+    NavCommand.DO_SET_ROI_LOCATION: CommandSpec(navigation=False, positioned=True, content=_none),
+    NavCommand.DO_SET_ROI: CommandSpec(navigation=False, positioned=True, content=_none),
+    NavCommand.DO_SET_ROI_NONE: CommandSpec(navigation=False, positioned=False, content=_none),
+    NavCommand.DO_LAND_START: CommandSpec(navigation=False, positioned=True, content=_none),
+    NavCommand.CONDITION_DELAY: CommandSpec(navigation=False, positioned=False, content=_wait),
+    NavCommand.CONDITION_DISTANCE: CommandSpec(navigation=False, positioned=False, content=_within),
+}
+NAVIGATION = frozenset(command for command, spec in COMMANDS.items() if spec.navigation)
+POSITIONED = frozenset(command for command, spec in COMMANDS.items() if spec.positioned)
 
 
 @dataclass(frozen=True)
 class MissionStep:
     """One mission item for the executor: its sequence number, command, position (seed frame [m], Z up from home; NaN
-    per component: where the vehicle is) and the item's param1..param4 in MAVLink's units."""
+    per component: where the vehicle is) and what its params say, typed (:data:`Content`; built from param1..param4
+    by :meth:`from_params`, or from all-zero params when not given)."""
 
     seq: int
     command: int
     position_m: tuple[float, float, float] = (math.nan, math.nan, math.nan)
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
+    content: Content | None = None
+
+    def __post_init__(self) -> None:
+        spec = COMMANDS.get(self.command)  # type: ignore[call-overload]
+        expected = spec.content(0.0, 0.0, 0.0, 0.0) if spec is not None else NO_CONTENT
+        if self.content is None:
+            object.__setattr__(self, "content", expected)
+        elif type(self.content) is not type(expected):
+            raise ValueError(f"command {self.command} carries {type(expected).__name__}, not {self.content!r}")
+
+    @classmethod
+    def from_params(
+        cls,
+        seq: int,
+        command: int,
+        position_m: tuple[float, float, float] = (math.nan, math.nan, math.nan),
+        param1: float = 0.0,
+        param2: float = 0.0,
+        param3: float = 0.0,
+        param4: float = 0.0,
+    ) -> MissionStep:
+        """The step of a MAVLink item: its params (MAVLink's units; NaN: not set, each its default) read once,
+        here."""
+        spec = COMMANDS.get(command)  # type: ignore[call-overload]
+        content = spec.content(param1, param2, param3, param4) if spec is not None else NO_CONTENT
+        return cls(seq=seq, command=command, position_m=position_m, content=content)
 
 
 @dataclass(frozen=True)
@@ -164,11 +331,6 @@ class _Action:
     duration_s: float = 0.0  # HOLD
     radius_m: float = 0.0  # ORBIT: > 0 clockwise seen from above, < 0 counter-clockwise (LOITER_TURNS' param3)
     turns: float = 0.0  # ORBIT
-
-
-def _given(value: float, default: float) -> float:
-    """A mission param, or ``default`` where it is NaN (MAVLink's "not set")."""
-    return default if math.isnan(value) else value
 
 
 def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings: WaypointSettings) -> float:
@@ -349,12 +511,12 @@ class MissionRunner:
         self.finished = True
 
     def _jump(self, step: MissionStep) -> None:
+        jump = step.content
+        assert isinstance(jump, Jump)  # MissionStep checks each command's content
         done = self._jumps.get(self._index, 0)
-        repeats = int(_given(step.param2, 0.0))
-        if repeats < 0 or done < repeats:
+        if jump.repeats < 0 or done < jump.repeats:
             self._jumps[self._index] = done + 1
-            target = int(_given(step.param1, -1.0))  # not set: no such item, the mission ends
-            self._index = next((i for i, s in enumerate(self.steps) if s.seq == target), len(self.steps))
+            self._index = next((i for i, s in enumerate(self.steps) if s.seq == jump.target_seq), len(self.steps))
         else:
             self._index += 1
 
@@ -365,13 +527,14 @@ class MissionRunner:
             step = self._queue[0]
             if before_leg and step.command in (NavCommand.CONDITION_DELAY, NavCommand.CONDITION_DISTANCE):
                 return
-            if step.command == NavCommand.CONDITION_DELAY:
+            content = step.content
+            if isinstance(content, Wait):
                 if math.isnan(self._condition_since_s):
                     self._condition_since_s = time_s
-                if time_s - self._condition_since_s < step.param1:
+                if time_s - self._condition_since_s < content.seconds:
                     return
-            elif step.command == NavCommand.CONDITION_DISTANCE:
-                if float(np.linalg.norm(np.asarray(position_m) - self._destination_m)) >= max(step.param1, 0.0):
+            elif isinstance(content, Within):
+                if float(np.linalg.norm(np.asarray(position_m) - self._destination_m)) >= content.metres:
                     return
             else:
                 self._run_do(step, time_s)
@@ -379,15 +542,16 @@ class MissionRunner:
             self._condition_since_s = math.nan
 
     def _run_do(self, step: MissionStep, time_s: float) -> None:
-        if step.command == NavCommand.DO_CHANGE_SPEED:
+        content = step.content
+        if isinstance(content, SpeedChange):
             try:
-                self.settings = change_speed(self.settings, int(_given(step.param1, 0.0)), float(step.param2))
+                self.settings = change_speed(self.settings, content.speed_type, content.speed_m_s)
             except ValueError as error:
                 self._pending.events.append(Event(str(error)))
-        elif step.command == NavCommand.CONDITION_YAW:
-            if math.isnan(step.param1):  # no heading given: nothing to turn to
+        elif isinstance(content, YawTo):
+            if math.isnan(content.heading_deg):  # no heading given: nothing to turn to
                 return
-            self._yaw_rad = condition_yaw(self._yaw_rad, step.param1, step.param3, step.param4 == 1.0)
+            self._yaw_rad = condition_yaw(self._yaw_rad, content.heading_deg, content.direction, content.relative)
             if self._actions:  # during a leg or a hold: at once
                 self._target = with_yaw(self._target, self._yaw_rad)
         elif step.command in (NavCommand.DO_SET_ROI_LOCATION, NavCommand.DO_SET_ROI, NavCommand.DO_SET_ROI_NONE):
@@ -404,16 +568,17 @@ class MissionRunner:
         point = np.array(step.position_m, dtype=np.float64)
         if step.command == NavCommand.TAKEOFF:
             return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]))]
-        if step.command == NavCommand.DELAY:
-            if step.param1 < 0.0:
+        content = step.content
+        if isinstance(content, Delay):
+            if content.time_of_day:
                 self._pending.events.append(Event("NAV_DELAY: time of day not supported, 0 s"))
-            return [_Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
-        if step.command in (NavCommand.WAYPOINT, NavCommand.SPLINE_WAYPOINT, NavCommand.LOITER_TIME):
-            return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=max(0.0, step.param1))]
+            return [_Action(_Kind.HOLD, duration_s=content.seconds)]
+        if isinstance(content, Hold):  # WAYPOINT, SPLINE_WAYPOINT, LOITER_TIME
+            return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=content.seconds)]
         if step.command == NavCommand.LOITER_UNLIM:
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=math.inf)]
-        if step.command == NavCommand.LOITER_TURNS:
-            return self._orbit_actions(step, point, here_m)
+        if isinstance(content, Turns):
+            return self._orbit_actions(content, point, here_m)
         if step.command == NavCommand.LAND:
             return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *self._descent()]
         # RETURN_TO_LAUNCH
@@ -426,20 +591,19 @@ class MissionRunner:
             *self._descent(),
         ]
 
-    def _orbit_actions(self, step: MissionStep, point: np.ndarray, here_m: np.ndarray) -> list[_Action]:
+    def _orbit_actions(self, loiter: Turns, point: np.ndarray, here_m: np.ndarray) -> list[_Action]:
         """NAV_LOITER_TURNS: a leg to the circle's nearest point (north of the centre from the centre itself), facing
         the centre, then the turns."""
         centre = np.where(np.isnan(point), here_m, point)
-        radius = abs(_given(step.param3, 0.0)) or self.settings.circle_radius_m
+        radius = loiter.radius_m or self.settings.circle_radius_m
         radius = max(radius, 0.1)
         offset = here_m[:2] - centre[:2]
         angle = math.atan2(offset[1], offset[0]) if np.hypot(*offset) > 1e-6 else 0.0
         edge = centre + np.array([radius * math.cos(angle), radius * math.sin(angle), 0.0])
         if self._roi_m is None:
             self._yaw_rad = angle + math.pi
-        signed = -radius if step.param3 < 0.0 else radius
-        turns = max(_given(step.param1, 0.0), 0.0)
-        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=turns)]
+        signed = -radius if loiter.counter_clockwise else radius
+        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=loiter.turns)]
 
     def _descent(self) -> list[_Action]:
         """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""

@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from autopilot.battery import BatterySettings
-from autopilot.controller import CONTROLLERS
-from autopilot.decoupler import DECOUPLERS
-from autopilot.estimator import INNOVATION_GATES_SIGMA
+from autopilot.controller import CONTROLLERS, ControlChoice
+from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
+from autopilot.estimator import CORRECTIONS
 from autopilot.feedback_linearization import LAWS
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gains import (
@@ -55,7 +55,7 @@ _SPEC = SEED_CONTROL
 _LAW_NAMES = {i: n for n, i in LAWS.items()}
 _DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
 _CONTROLLER_NAMES = {i: n for n, i in CONTROLLERS.items()}
-_GATE_WHAT = ("GPS position", "GPS velocity", "barometer height", "magnetometer heading")  # FUSE_* order
+_FEEDFORWARD_NAMES = {i: n for n, i in FEEDFORWARDS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
         "GAIT_TYPE",
@@ -77,6 +77,17 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         len(DECOUPLERS) - 1,
         True,
         "attitude-position decoupler: " + ", ".join(f"{i} {n}" for n, i in DECOUPLERS.items()),
+        True,
+    ),
+    ParameterDefinition(
+        "FF_TYPE",
+        FEEDFORWARDS["preview"],
+        0,
+        len(FEEDFORWARDS) - 1,
+        True,
+        "the modified decoupler's gait feed-forward: "
+        + ", ".join(f"{i} {n}" for n, i in FEEDFORWARDS.items())
+        + " (through the world's servo model; docs/control.md)",
         True,
     ),
     ParameterDefinition(
@@ -328,14 +339,15 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ),
     *(
         ParameterDefinition(
-            f"EK3_{kind}_I_GATE",
-            round(100 * gate),
+            correction.gate_parameter,
+            round(100 * correction.gate_sigma),
             100,
             1000,
             True,
-            f"navigation filter: the {what} innovation gate [% of its σ] (ArduPilot's EKF3 name, unit and default)",
+            f"navigation filter: the {correction.what} innovation gate [% of its σ] (ArduPilot's EKF3 name, unit and "
+            "default)",
         )
-        for kind, what, gate in zip(("POS", "VEL", "HGT", "MAG"), _GATE_WHAT, INNOVATION_GATES_SIGMA, strict=True)
+        for correction in CORRECTIONS
     ),
     ParameterDefinition(
         "NAV_GATE_POS_H",
@@ -481,8 +493,8 @@ def check_value(name: str, value: float, table: dict[str, ParameterDefinition] |
 
 @dataclass(frozen=True)
 class Configuration:
-    """What the parameter values build: the gait (scaled), the law and decoupler names, the control spec and the
-    vehicle parameters."""
+    """What the parameter values build: the gait (scaled), the law, decoupler, controller and feed-forward names, the
+    control spec and the vehicle parameters."""
 
     gait: Gait
     law: str
@@ -490,6 +502,12 @@ class Configuration:
     spec: ControlSpec
     params: VehicleParameters
     controller: str = "fl"
+    feedforward: str = "preview"
+
+    @property
+    def choice(self) -> ControlChoice:
+        """The control law these values fly (names checked)."""
+        return ControlChoice(self.controller, self.law, self.decoupler, self.feedforward)
 
 
 def build_configuration(values: dict[str, float]) -> Configuration:
@@ -525,12 +543,13 @@ def build_configuration(values: dict[str, float]) -> Configuration:
     if v["IDLE_SPEED"] <= v["ROT_SPD_MIN"]:
         raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
     return Configuration(
-        gait.with_scale(scale),
-        _LAW_NAMES[int(v["FL_LAW"])],
-        _DECOUPLER_NAMES[int(v["DECOUPLER"])],
-        spec,
-        params,
-        _CONTROLLER_NAMES[int(v["CTRL_TYPE"])],
+        gait=gait.with_scale(scale),
+        law=_LAW_NAMES[int(v["FL_LAW"])],
+        decoupler=_DECOUPLER_NAMES[int(v["DECOUPLER"])],
+        spec=spec,
+        params=params,
+        controller=_CONTROLLER_NAMES[int(v["CTRL_TYPE"])],
+        feedforward=_FEEDFORWARD_NAMES[int(v["FF_TYPE"])],
     )
 
 
@@ -545,12 +564,7 @@ def navigation_gates(v: Mapping[str, float]) -> HealthGates:
         aligned_gps_fusions=GATES.aligned_gps_fusions,
         gps_timeout_s=v["NAV_GPS_TIMEOUT"],
         gps_missed_fixes=GATES.gps_missed_fixes,
-        innovation_gate_sigma=(
-            v["EK3_POS_I_GATE"] / 100.0,
-            v["EK3_VEL_I_GATE"] / 100.0,
-            v["EK3_HGT_I_GATE"] / 100.0,
-            v["EK3_MAG_I_GATE"] / 100.0,
-        ),
+        innovation_gate_sigma=tuple(v[c.gate_parameter] / 100.0 for c in CORRECTIONS),  # type: ignore[arg-type]
     )
 
 
@@ -583,14 +597,14 @@ def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: floa
     modes.ekf_threshold = v["FS_EKF_THRESH"]
     modes.target_timeout_s = v["GUID_TIMEOUT"]
     modes.battery_settings = BatterySettings(
-        v["BATT_CAPACITY"],
-        v["BATT_LOW_VOLT"],
-        v["BATT_CRT_VOLT"],
-        v["BATT_LOW_MAH"],
-        v["BATT_CRT_MAH"],
-        v["BATT_LOW_TIMER"],
-        int(v["BATT_FS_LOW_ACT"]),
-        int(v["BATT_FS_CRT_ACT"]),
+        capacity_mah=v["BATT_CAPACITY"],
+        low_voltage_v=v["BATT_LOW_VOLT"],
+        critical_voltage_v=v["BATT_CRT_VOLT"],
+        low_mah=v["BATT_LOW_MAH"],
+        critical_mah=v["BATT_CRT_MAH"],
+        low_timer_s=v["BATT_LOW_TIMER"],
+        low_action=int(v["BATT_FS_LOW_ACT"]),
+        critical_action=int(v["BATT_FS_CRT_ACT"]),
     )
     modes.fence = FenceSettings(
         bool(v["FENCE_ENABLE"]),

@@ -312,15 +312,15 @@ def analyze_gait(
     """Singularity analysis of ``gait`` (at its own scale) over one cycle of ``samples`` tilt samples."""
     result = analyze_tilt(gait.cycle(samples).tilt_rad, resolution_deg, params)
     return GaitSingularity(
-        gait.name,
-        gait.period_s,
-        gait.scale,
-        result.singular_at_level,
-        result.margin_deg,
-        result.accepted_area_deg2,
-        result.hover_feasible,
-        result.level_det_min,
-        result.level_det_max,
+        gait=gait.name,
+        period_s=gait.period_s,
+        scale=gait.scale,
+        singular_at_level=result.singular_at_level,
+        margin_deg=result.margin_deg,
+        accepted_area_deg2=result.accepted_area_deg2,
+        hover_feasible=result.hover_feasible,
+        level_det_min=result.level_det_min,
+        level_det_max=result.level_det_max,
     )
 
 

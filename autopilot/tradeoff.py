@@ -91,16 +91,16 @@ def tradeoff(
         capacity = lateral_capacity(tilt, params)
         points.append(
             TradeoffPoint(
-                gait.name,
-                float(s),
-                analysis.singular_at_level,
-                analysis.margin_deg,
-                analysis.accepted_area_deg2,
-                analysis.hover_feasible,
-                capacity.mean_n,
-                capacity.worst_n,
-                capacity.peak_n,
-                capacity.net_n,
+                gait=gait.name,
+                scale=float(s),
+                singular_at_level=analysis.singular_at_level,
+                margin_deg=analysis.margin_deg,
+                accepted_area_deg2=analysis.accepted_area_deg2,
+                hover_feasible=analysis.hover_feasible,
+                lateral_capacity_n=capacity.mean_n,
+                lateral_worst_n=capacity.worst_n,
+                lateral_peak_n=capacity.peak_n,
+                lateral_net_n=capacity.net_n,
             )
         )
     return points

@@ -24,7 +24,7 @@ import numpy as np
 
 from autopilot import frames
 from autopilot.controller import CONTROLLERS
-from autopilot.decoupler import DECOUPLERS
+from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.gains import DISTURBANCE_REJECTION
 from autopilot.metrics import tracking_metrics
@@ -37,6 +37,7 @@ from gcs_scripts.vehicle_link import MAV, Interrupted, LinkError, VehicleLink, f
 from sitl.lifecycle import EXIT_SIGNALLED, ChildProcess, SignalDeadline
 
 _CONTROLLER_NAMES = {number: name for name, number in CONTROLLERS.items()}
+_FEEDFORWARD_NAMES = {number: name for name, number in FEEDFORWARDS.items()}
 VEHICLE_READY = "sitl-tiltrotor ready"  # the vehicle's readiness line (sitl.mavlink.cli.READY)
 READY_PROGRESS_INTERVAL_S = 10.0  # wall time between two lines while waiting for a spawned vehicle
 STOP_DEADLINE_S = 4.0  # after SIGINT/SIGTERM, gcs-fly and its vehicle are gone within this [wall s]
@@ -317,6 +318,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="set the vehicle's CTRL_TYPE: fl or the baseline cascade (default: leave it; the vehicle's is fl)",
     )
+    parser.add_argument(
+        "--feedforward",
+        choices=tuple(FEEDFORWARDS),
+        default=None,
+        help="set the vehicle's FF_TYPE: the modified decoupler's gait feed-forward, preview, causal or servo "
+        "(default: leave it; the vehicle's is preview)",
+    )
     parser.add_argument("--duration", type=float, default=120.0, help="reference duration [vehicle s]")
     parser.add_argument("--altitude", type=float, default=5.0, help="flight altitude above home [m]")
     parser.add_argument(
@@ -413,9 +421,15 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
             vehicle.set_param("DIST_REJ", DISTURBANCE_REJECTION.index(args.disturbance_rejection))
         if args.controller is not None:
             vehicle.set_param("CTRL_TYPE", CONTROLLERS[args.controller])
+        if args.feedforward is not None:
+            vehicle.set_param("FF_TYPE", FEEDFORWARDS[args.feedforward])
         rejection = DISTURBANCE_REJECTION[int(vehicle.get_param("DIST_REJ"))]
         controller = _CONTROLLER_NAMES[int(vehicle.get_param("CTRL_TYPE"))]
-        _say(f"the vehicle flies the {controller} controller with disturbance rejection {rejection}")
+        feedforward = _FEEDFORWARD_NAMES[int(vehicle.get_param("FF_TYPE"))]
+        _say(
+            f"the vehicle flies the {controller} controller with disturbance rejection {rejection} "
+            f"and the {feedforward} feed-forward"
+        )
         reference = (
             Reference.named(args.reference, (0.0, 0.0, args.altitude))
             if args.start is None
@@ -435,6 +449,7 @@ def _run(args: argparse.Namespace, vehicle: VehicleLink, stop: SignalDeadline) -
                 "law": args.law,
                 "controller": controller,
                 "disturbance_rejection": rejection,
+                "feedforward": feedforward,
                 "duration_s": args.duration,
             }
         )

@@ -112,28 +112,28 @@ class TelemetrySampler:
             if self.truth_ned is not None:
                 self._estimation_rows.append(
                     _EstimationRow(
-                        time_s,
-                        position,
-                        self.truth_ned,
-                        self.attitude_ned,
-                        self.truth_attitude_ned,
-                        self.ekf_ratios,
-                        self.ekf_status_flags,
-                        self.sensors_health,
+                        time_s=time_s,
+                        estimate_ned_m=position,
+                        truth_ned_m=self.truth_ned,
+                        estimate_attitude_ned_rad=self.attitude_ned,
+                        truth_attitude_ned_rad=self.truth_attitude_ned,
+                        ekf_ratios=self.ekf_ratios,
+                        ekf_status_flags=self.ekf_status_flags,
+                        sensors_health=self.sensors_health,
                     )
                 )
             self._rows.append(
                 _FlightRow(
-                    time_s,
-                    position,
-                    self.target_ned if reference_ned is None else reference_ned,
-                    self.attitude_ned,
-                    self.desired_quaternion_ned,
-                    self.tilt,
-                    self.rotor_speed,
-                    self.det,
-                    self.gait_phase,
-                    self.mode,
+                    time_s=time_s,
+                    position_ned_m=position,
+                    reference_ned_m=self.target_ned if reference_ned is None else reference_ned,
+                    attitude_ned_rad=self.attitude_ned,
+                    desired_quaternion_ned=self.desired_quaternion_ned,
+                    tilt_rad=self.tilt,
+                    rotor_speed_rad_s=self.rotor_speed,
+                    det=self.det,
+                    gait_phase=self.gait_phase,
+                    mode=self.mode,
                 )
             )
             return True

@@ -33,6 +33,7 @@ from autopilot.controller import (
     AutopilotConfig,
     AutopilotMemory,
     AutopilotWorkspace,
+    ControlChoice,
     autopilot_config,
     autopilot_step,
     new_memory,
@@ -152,6 +153,52 @@ class NavSource(IntEnum):
 NAV_SOURCES = tuple(source.name.lower() for source in NavSource)  # the names on command lines and in specs
 
 
+def flight_setup(
+    gait: Gait,
+    choice: ControlChoice,
+    world: World,
+    params: VehicleParameters,
+    spec: ControlSpec,
+    *,
+    step_s: float,
+    method: int,
+    options: PhysicsOptions,
+    nav: NavSource,
+    sensors: SensorConfig,
+    estimator: EstimatorConfig,
+) -> LoopSetup:
+    """The one assembly of a flight's fixed part, for the in-process flight (:func:`fly`) and the vehicle
+    (:class:`sitl.simulated_vehicle.SimulatedVehicle`) alike: the autopilot flies ``choice`` with the gains of ``spec``
+    on what ``world`` makes it believe (the plant's ``params`` with the profile's model errors, the profile's servo
+    model for the ``servo`` feed-forward, its motor lag τ̂), at ``step_s`` [s] with integrator ``method``
+    (:data:`sitl.integrators.METHODS`), on ``nav``."""
+    autopilot = autopilot_config(
+        gait,
+        choice.law,
+        choice.decoupler,
+        world.autopilot_parameters(params),
+        spec,
+        step_s,
+        feedforward=choice.feedforward,
+        controller=choice.controller,
+        servo=world.servo_model(),
+        motor_time_constant_s=world.motor_time_constant_s(),
+    )
+    return LoopSetup(
+        method=method,
+        step_s=step_s,
+        stage_fractions=np.array(STAGE_FRACTIONS[method]),
+        gait=gait.table(),
+        autopilot=autopilot,
+        options=options,
+        plant=params,
+        world=world.config,
+        nav_mode=int(nav),
+        sensors=sensors,
+        estimator=estimator,
+    )
+
+
 class LoopNoise(NamedTuple):
     """Unit normals for a run of ticks, one row per tick: the turbulence's (n, 3, 2) and the sensors' (n,
     SENSOR_NOISE_SIZE); empty blocks when the world has no turbulence or the autopilot flies on truth."""
@@ -217,48 +264,48 @@ def new_loop_memory(
     """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal);
     ``sensors`` and ``estimator`` for a flight on the EKF (placeholders otherwise)."""
     scratch = LoopScratch(
-        np.zeros(SETPOINT_SIZE),
-        np.zeros((3, 4)),
-        np.zeros(4),
-        np.zeros((2, 4)),
-        np.zeros((2, 4)),
-        np.zeros(AUTOPILOT_OUTPUT_SIZE),
-        np.zeros(MEAS_SIZE),
-        np.zeros(4),
+        setpoint=np.zeros(SETPOINT_SIZE),
+        tilt=np.zeros((3, 4)),
+        tilt_rate=np.zeros(4),
+        scratch=np.zeros((2, 4)),
+        measured=np.zeros((2, 4)),
+        output=np.zeros(AUTOPILOT_OUTPUT_SIZE),
+        meas=np.zeros(MEAS_SIZE),
+        esc_rate=np.zeros(4),
     )
     if sensors is None:
         sensors = new_sensor_memory(np.random.default_rng(0))
     if estimator is None:
         estimator = new_estimator(PLACEHOLDER_ESTIMATOR, np.zeros(3), np.zeros(3), np.eye(3))
     return LoopMemory(
-        new_memory(initial_setpoint),
-        new_workspace(),
-        new_integrator_workspace(),
-        np.zeros(NAV_SIZE),
-        (world or World()).new_memory(),
-        scratch,
-        sensors,
-        estimator,
-        np.zeros(SHAPED_SIZE),
+        autopilot=new_memory(initial_setpoint),
+        work=new_workspace(),
+        integrator=new_integrator_workspace(),
+        nav=np.zeros(NAV_SIZE),
+        world=(world or World()).new_memory(),
+        scratch=scratch,
+        sensors=sensors,
+        estimator=estimator,
+        shaped=np.zeros(SHAPED_SIZE),
     )
 
 
 def new_loop_log(n_rows: int, n_steps: int, every: int, phase: int = 0) -> LoopLog:
     """Log buffers for ``n_rows`` rows and ``n_steps`` error samples."""
     return LoopLog(
-        every,
-        phase,
-        np.zeros((n_rows, STATE_SIZE)),
-        np.zeros((n_rows, SETPOINT_SIZE)),
-        np.zeros((n_rows, 4)),
-        np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)),
-        np.zeros(max(1, n_steps)),
-        np.zeros((n_rows, NAV_SIZE)),
-        np.zeros((n_rows, E_NAVIGATION_SIZE, E_NAVIGATION_SIZE)),
-        np.zeros((n_rows, FUSE_KINDS)),
-        np.zeros((n_rows, 2, IMU_BIAS_SIZE)),
-        np.zeros((n_rows, 3)),
-        np.zeros(n_rows),
+        every=every,
+        phase=phase,
+        state=np.zeros((n_rows, STATE_SIZE)),
+        setpoint=np.zeros((n_rows, SETPOINT_SIZE)),
+        tilt=np.zeros((n_rows, 4)),
+        output=np.zeros((n_rows, AUTOPILOT_OUTPUT_SIZE)),
+        error_norm=np.zeros(max(1, n_steps)),
+        nav=np.zeros((n_rows, NAV_SIZE)),
+        covariance=np.zeros((n_rows, E_NAVIGATION_SIZE, E_NAVIGATION_SIZE)),
+        nis=np.zeros((n_rows, FUSE_KINDS)),
+        bias=np.zeros((n_rows, 2, IMU_BIAS_SIZE)),
+        gps_innovation=np.zeros((n_rows, 3)),
+        gps_samples=np.zeros(n_rows),
     )
 
 
@@ -638,22 +685,22 @@ class Flight:
         campaign stores."""
         effort, nav = self.effort(), self.estimation_error()
         return FlightOutcome(
-            self.metrics.sup_error_m,
-            self.metrics.rms_error_m,
-            effort.saturation_fraction,
-            effort.attitude_error_rms_rad,
-            effort.rotor_effort_rms_rad_s2,
-            nav.position_rms_m,
-            nav.velocity_rms_m_s,
-            nav.attitude_rms_rad,
-            self.singular_events,
-            self.clipped_events,
-            self.non_finite_events,
-            self.rotor_saturated_steps,
-            self.refused_setpoints,
-            self.tilt_limited_events,
-            self.ticks,
-            self.steps_per_s,
+            sup_error_m=self.metrics.sup_error_m,
+            rms_error_m=self.metrics.rms_error_m,
+            saturation_fraction=effort.saturation_fraction,
+            attitude_error_rms_rad=effort.attitude_error_rms_rad,
+            rotor_effort_rms_rad_s2=effort.rotor_effort_rms_rad_s2,
+            nav_position_rms_m=nav.position_rms_m,
+            nav_velocity_rms_m_s=nav.velocity_rms_m_s,
+            nav_attitude_rms_rad=nav.attitude_rms_rad,
+            singular_events=self.singular_events,
+            clipped_events=self.clipped_events,
+            non_finite_events=self.non_finite_events,
+            rotor_saturated_steps=self.rotor_saturated_steps,
+            refused_setpoints=self.refused_setpoints,
+            tilt_limited_events=self.tilt_limited_events,
+            ticks=self.ticks,
+            steps_per_s=self.steps_per_s,
         )
 
     def effort(self) -> FlightEffort:
@@ -765,29 +812,18 @@ def fly(
     method_id = METHODS[method]
     sensors = sensors or sensor_config(step_s, world.sensors, params.rotor_speed_max_rad_s)
     estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
-    setup = LoopSetup(
-        method_id,
-        step_s,
-        np.array(STAGE_FRACTIONS[method_id]),
-        gait.table(),
-        autopilot_config(
-            gait,
-            law,
-            decoupler,
-            ready.autopilot_parameters(params),
-            spec,
-            step_s,
-            feedforward,
-            controller,
-            ready.servo_model(),
-            ready.motor_time_constant_s(),
-        ),
-        options,
+    setup = flight_setup(
+        gait,
+        ControlChoice(controller, law, decoupler, feedforward),
+        ready,
         params,
-        ready.config,
-        int(source),
-        sensors,
-        estimator,
+        spec,
+        step_s=step_s,
+        method=method_id,
+        options=options,
+        nav=source,
+        sensors=sensors,
+        estimator=estimator,
     )
     rng = np.random.default_rng(sensor_seed)
     sensor_memory = new_sensor_memory(

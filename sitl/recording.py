@@ -303,16 +303,16 @@ def record_in_process_flight(
             times = log.time_s[part]
             recorder.log(
                 FlightSamples(
-                    times,
-                    log.position_m[part],
-                    log.setpoint_position_m[part],
-                    log.attitude_rpy_rad[part],
-                    log.desired_rpy_rad[part],
-                    log.tilt_rad[part],
-                    log.rotor_speed_rad_s[part],
-                    log.decoupling_det[part],
-                    (times / gait_period_s) % 1.0,
-                    np.full(times.size, 4.0),
+                    time_s=times,
+                    position_m=log.position_m[part],
+                    reference_m=log.setpoint_position_m[part],
+                    attitude_rpy_rad=log.attitude_rpy_rad[part],
+                    desired_rpy_rad=log.desired_rpy_rad[part],
+                    tilt_rad=log.tilt_rad[part],
+                    rotor_speed_rad_s=log.rotor_speed_rad_s[part],
+                    decoupling_det=log.decoupling_det[part],
+                    gait_phase=(times / gait_period_s) % 1.0,
+                    mode=np.full(times.size, 4.0),
                 )
             )
             if on_ekf:
@@ -328,17 +328,19 @@ def _in_process_estimation(flight, part: slice) -> EstimationSamples:
     position, attitude = variance[:, ERROR.position.slice], variance[:, ERROR.attitude.slice]
     sigma = np.sqrt(np.column_stack([np.maximum(position[:, 0], position[:, 1]), position[:, 2], attitude.max(axis=1)]))
     return EstimationSamples(
-        log.time_s[part],
-        log.position_m[part],
-        log.nav_position_m[part],
-        log.attitude_rpy_rad[part],
-        np.array([euler_from_rotation(np.ascontiguousarray(r)) for r in log.nav_rotation[part]]).reshape(-1, 3),
-        flight.nis[part],
-        NIS_NAMES,
-        sigma,
-        log.nav_bias[part],
-        log.true_bias[part],
-        _in_process_health(flight, part),
+        time_s=log.time_s[part],
+        truth_position_m=log.position_m[part],
+        estimate_position_m=log.nav_position_m[part],
+        truth_rpy_rad=log.attitude_rpy_rad[part],
+        estimate_rpy_rad=np.array(
+            [euler_from_rotation(np.ascontiguousarray(r)) for r in log.nav_rotation[part]]
+        ).reshape(-1, 3),
+        innovations=flight.nis[part],
+        innovation_names=NIS_NAMES,
+        sigma=sigma,
+        estimate_bias=log.nav_bias[part],
+        true_bias=log.true_bias[part],
+        health=_in_process_health(flight, part),
     )
 
 

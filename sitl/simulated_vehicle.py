@@ -19,7 +19,6 @@ from autopilot.controller import (
     AUTOPILOT_OUTPUT_SIZE,
     OUT_DESIRED_RPY,
     OUT_DET,
-    autopilot_config,
 )
 from autopilot.envelope import LIMIT_MODE, SHAPE_OFF, SHAPED_ACCELERATION, SHAPED_POSITION, SHAPED_VELOCITY
 from autopilot.estimator import (
@@ -43,15 +42,15 @@ from sitl.closed_loop import (
     LoopLog,
     LoopMemory,
     LoopNoise,
-    LoopSetup,
     NavSource,
     closed_loop_kernel,
+    flight_setup,
     matched_estimator,
     navigation_from_truth,
     new_loop_log,
     new_loop_memory,
 )
-from sitl.integrators import ODE3, STAGE_FRACTIONS
+from sitl.integrators import ODE3
 from sitl.physics import (
     ENVIRONMENT,
     FLAG_ON_GROUND,
@@ -110,7 +109,6 @@ class SimulatedVehicle:
         self._nav_state = np.zeros(NAV_SIZE)
         self.health_gates = replace(GATES, innovation_gate_sigma=tuple(self.estimator.gate_sigma))
         self.idle_speed_rad_s = idle_speed_rad_s
-        self._fractions = np.array(STAGE_FRACTIONS[ODE3])
         self._state = VehicleState.level(
             rotor_speed_rad_s=configuration.params.rotor_speed_min_rad_s * ROTOR_SPIN_SIGN
         ).to_array()
@@ -129,29 +127,20 @@ class SimulatedVehicle:
         self.configuration = configuration
         self.params = configuration.params
         self.gait = configuration.gait
-        self.autopilot_config = autopilot_config(
+        self._setup = flight_setup(
             configuration.gait,
-            configuration.law,
-            configuration.decoupler,
-            self.world.autopilot_parameters(configuration.params),
-            configuration.spec,
-            self.step_s,
-            controller=configuration.controller,
-            motor_time_constant_s=self.world.motor_time_constant_s(),
-        )
-        self._setup = LoopSetup(
-            ODE3,
-            self.step_s,
-            self._fractions,
-            configuration.gait.table(),
-            self.autopilot_config,
-            self.options,
+            configuration.choice,
+            self.world,
             configuration.params,
-            self.world.config,
-            int(self.nav_source),
-            self.sensors,
-            self.estimator,
+            configuration.spec,
+            step_s=self.step_s,
+            method=ODE3,
+            options=self.options,
+            nav=self.nav_source,
+            sensors=self.sensors,
+            estimator=self.estimator,
         )
+        self.autopilot_config = self._setup.autopilot
         self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
 
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:

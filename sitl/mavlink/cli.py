@@ -244,7 +244,14 @@ def assemble(args: argparse.Namespace, wall_clock: Callable[[], float] = time.mo
         tcp_port = None if args.no_tcp else (args.tcp if args.tcp is not None else LOCAL_PORT_BASE + offset)
         key = signing_key(args.signing_key) if args.signing_key else stored_signing_key(args.params)
         link = MavlinkLink(
-            local_port, destinations, sysid, DEFAULT_INTERVALS_S, key, args.tlog, tcp_port, args.peer_timeout
+            local_port=local_port,
+            destinations=destinations,
+            system_id=sysid,
+            default_intervals=DEFAULT_INTERVALS_S,
+            key=key,
+            tlog=args.tlog,
+            tcp_port=tcp_port,
+            peer_timeout_s=args.peer_timeout,
         )
     except OSError as error:
         raise StartError(1, str(error)) from None
@@ -256,17 +263,17 @@ def assemble(args: argparse.Namespace, wall_clock: Callable[[], float] = time.mo
     )
     try:
         process = VehicleProcess(
-            link,
-            args.speedup,
-            Home(lat, lon, alt),
-            heading,
-            ParameterStore(values, args.params, stored),
-            args.mission,
-            mission,
-            world,
-            args.nav,
-            log_dir,
-            wall_clock,
+            link=link,
+            speedup=args.speedup,
+            home=Home(lat, lon, alt),
+            heading_deg=heading,
+            parameters=ParameterStore(values, args.params, stored),
+            mission_file=args.mission,
+            mission=mission,
+            world=world,
+            nav=args.nav,
+            log_dir=log_dir,
+            wall_clock=wall_clock,
         )
     except OSError as error:
         link.close()

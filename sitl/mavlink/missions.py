@@ -29,6 +29,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import frames
 from autopilot.fence import FenceZones
+from autopilot.mission import COMMANDS as MISSION_COMMANDS
+from autopilot.mission import POSITIONED as MISSION_POSITIONED
 from autopilot.mission import MissionStep
 from sitl.mavlink.command_request import RELATIVE_FRAMES
 
@@ -74,31 +76,10 @@ NOT_ACTED_ON = frozenset(
         M.MAV_CMD_NAV_PAYLOAD_PLACE,
     }
 )
-#: Commands each mission type accepts (the mission executor flies the MISSION ones; see docs/sitl.md).
+#: Commands each mission type accepts: for MISSION, those the executor acts on (its one registry,
+#: :data:`autopilot.mission.COMMANDS`) and those stored without acting (see docs/sitl.md).
 COMMANDS = {
-    M.MAV_MISSION_TYPE_MISSION: frozenset(
-        {
-            M.MAV_CMD_NAV_WAYPOINT,
-            M.MAV_CMD_NAV_SPLINE_WAYPOINT,
-            M.MAV_CMD_NAV_LOITER_UNLIM,
-            M.MAV_CMD_NAV_LOITER_TIME,
-            M.MAV_CMD_NAV_LOITER_TURNS,
-            M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-            M.MAV_CMD_NAV_LAND,
-            M.MAV_CMD_NAV_TAKEOFF,
-            M.MAV_CMD_NAV_DELAY,
-            M.MAV_CMD_DO_JUMP,
-            M.MAV_CMD_DO_CHANGE_SPEED,
-            M.MAV_CMD_CONDITION_YAW,
-            M.MAV_CMD_DO_SET_ROI_LOCATION,
-            M.MAV_CMD_DO_SET_ROI,
-            M.MAV_CMD_DO_SET_ROI_NONE,
-            M.MAV_CMD_DO_LAND_START,
-            M.MAV_CMD_CONDITION_DELAY,
-            M.MAV_CMD_CONDITION_DISTANCE,
-        }
-    )
-    | NOT_ACTED_ON,
+    M.MAV_MISSION_TYPE_MISSION: frozenset(int(command) for command in MISSION_COMMANDS) | NOT_ACTED_ON,
     M.MAV_MISSION_TYPE_FENCE: frozenset(
         {
             M.MAV_CMD_NAV_FENCE_RETURN_POINT,
@@ -110,26 +91,10 @@ COMMANDS = {
     ),
     M.MAV_MISSION_TYPE_RALLY: frozenset({M.MAV_CMD_NAV_RALLY_POINT}),
 }
-#: Commands whose x, y, z are a position (checked as latitude, longitude, altitude).
-POSITIONED = frozenset(
-    {
-        M.MAV_CMD_NAV_WAYPOINT,
-        M.MAV_CMD_NAV_SPLINE_WAYPOINT,
-        M.MAV_CMD_DO_SET_ROI_LOCATION,
-        M.MAV_CMD_DO_SET_ROI,
-        M.MAV_CMD_NAV_LOITER_UNLIM,
-        M.MAV_CMD_NAV_LOITER_TIME,
-        M.MAV_CMD_NAV_LOITER_TURNS,
-        M.MAV_CMD_NAV_LAND,
-        M.MAV_CMD_NAV_TAKEOFF,
-        M.MAV_CMD_DO_LAND_START,
-        M.MAV_CMD_NAV_FENCE_RETURN_POINT,
-        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-        M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-        M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
-        M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-        M.MAV_CMD_NAV_RALLY_POINT,
-    }
+#: Commands whose x, y, z are a position (checked as latitude, longitude, altitude): the executor's positioned ones,
+#: the fence's and the rally point.
+POSITIONED = frozenset(int(command) for command in MISSION_POSITIONED) | (
+    COMMANDS[M.MAV_MISSION_TYPE_FENCE] | COMMANDS[M.MAV_MISSION_TYPE_RALLY]
 )
 #: Positioned commands that may also come without a position, in a MISSION frame (QGroundControl's DO_LAND_START).
 LOCATION_OPTIONAL = frozenset({M.MAV_CMD_DO_LAND_START})
@@ -339,19 +304,19 @@ def item_from_message(message: mavlink2.MAVLink_message) -> MissionItem:
     if message.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM:
         x, y = to_fixed(x, message.frame), to_fixed(y, message.frame)
     return MissionItem(
-        message.seq,
-        message.frame,
-        message.command,
-        message.current,
-        message.autocontinue,
-        message.param1,
-        message.param2,
-        message.param3,
-        message.param4,
-        int(x),
-        int(y),
-        message.z,
-        getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION),
+        seq=message.seq,
+        frame=message.frame,
+        command=message.command,
+        current=message.current,
+        autocontinue=message.autocontinue,
+        param1=message.param1,
+        param2=message.param2,
+        param3=message.param3,
+        param4=message.param4,
+        x=int(x),
+        y=int(y),
+        z=message.z,
+        mission_type=getattr(message, "mission_type", M.MAV_MISSION_TYPE_MISSION),
     )
 
 
@@ -431,7 +396,18 @@ def load_wpl(path: Path) -> tuple[MissionItem, ...]:
         except ValueError as error:
             raise MissionFileError(f"{path}:{number}: {error}") from None
         item = MissionItem(
-            seq, frame, command, current, autocontinue, p1, p2, p3, p4, to_fixed(x, frame), to_fixed(y, frame), z
+            seq=seq,
+            frame=frame,
+            command=command,
+            current=current,
+            autocontinue=autocontinue,
+            param1=p1,
+            param2=p2,
+            param3=p3,
+            param4=p4,
+            x=to_fixed(x, frame),
+            y=to_fixed(y, frame),
+            z=z,
         )
         if seq != len(items):
             raise MissionFileError(f"{path}:{number}: item {seq} where {len(items)} was expected")
@@ -491,7 +467,9 @@ def mission_steps(
             if item.z != 0.0:
                 up = item.z if item.frame in RELATIVE_FRAMES else item.z - home_alt_m
         steps.append(
-            MissionStep(item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3, item.param4)
+            MissionStep.from_params(
+                item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3, item.param4
+            )
         )
     return tuple(steps)
 

@@ -107,20 +107,20 @@ def paper_cases(
     scales = {g: required_scale(g, policy) for g in gaits}
     return [
         Case(
-            g,
-            scales[g],
-            period,
-            reference,
-            decoupler,
-            law,
-            duration_s,
-            world,
-            feedforward,
-            plant_gyro,
-            position_loop,
-            nav,
-            disturbance_rejection,
-            controller,
+            gait=g,
+            scale=scales[g],
+            period_s=period,
+            reference=reference,
+            decoupler=decoupler,
+            law=law,
+            duration_s=duration_s,
+            world=world,
+            feedforward=feedforward,
+            plant_gyro=plant_gyro,
+            position_loop=position_loop,
+            nav=nav,
+            disturbance_rejection=disturbance_rejection,
+            controller=controller,
         )
         for law in PAPER_LAWS
         for reference in PAPER_REFERENCES
@@ -151,16 +151,16 @@ def fly_case(case: Case) -> CaseResult:
     )
     effort = flight.effort()
     return CaseResult(
-        case,
-        flight.metrics.sup_error_m,
-        flight.metrics.rms_error_m,
-        flight.singular_events,
-        flight.clipped_events,
-        flight.rotor_saturated_steps,
-        flight.steps_per_s,
-        effort.saturation_fraction,
-        effort.attitude_error_rms_rad,
-        effort.rotor_effort_rms_rad_s2,
+        case=case,
+        sup_error_m=flight.metrics.sup_error_m,
+        rms_error_m=flight.metrics.rms_error_m,
+        singular_events=flight.singular_events,
+        clipped_events=flight.clipped_events,
+        rotor_saturated_steps=flight.rotor_saturated_steps,
+        steps_per_s=flight.steps_per_s,
+        saturation_fraction=effort.saturation_fraction,
+        attitude_error_rms_rad=effort.attitude_error_rms_rad,
+        rotor_effort_rms_rad_s2=effort.rotor_effort_rms_rad_s2,
     )
 
 

@@ -84,7 +84,16 @@ def world_config(wind: Wind, failures_table: np.ndarray, step_s: float) -> World
             for g in wind.gusts
         ]
     ).reshape(-1, 5)
-    return WorldConfig(mean, sigma_w > 0.0, transition, noise_gain, output, axes, gusts, failures_table)
+    return WorldConfig(
+        mean_wind_m_s=mean,
+        turbulent=sigma_w > 0.0,
+        transition=transition,
+        noise_gain=noise_gain,
+        output=output,
+        turbulence_axes=axes,
+        gusts=gusts,
+        failures=failures_table,
+    )
 
 
 def failure_table(profile: WorldProfile) -> np.ndarray:

@@ -9,7 +9,22 @@ import numpy as np
 import pytest
 
 from autopilot.events import Severity, not_now, texts
-from autopilot.mission import MissionRunner, MissionStep, NavCommand, WaypointSettings
+from autopilot.mission import (
+    COMMANDS,
+    NAVIGATION,
+    NO_CONTENT,
+    Delay,
+    Hold,
+    Jump,
+    MissionRunner,
+    MissionStep,
+    NavCommand,
+    SpeedChange,
+    Turns,
+    WaypointSettings,
+    Within,
+    YawTo,
+)
 from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
 from autopilot.references import Reference
 from autopilot.setpoint import (
@@ -35,7 +50,7 @@ SETTINGS = WaypointSettings(
 SQUARE = (
     MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
     MissionStep(2, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
-    MissionStep(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0), param1=2.0),
+    MissionStep.from_params(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0), param1=2.0),
     MissionStep(4, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
     MissionStep(5, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
     MissionStep(6, NavCommand.RETURN_TO_LAUNCH),
@@ -103,10 +118,10 @@ def test_the_square_is_flown_item_by_item_within_the_waypoint_limits() -> None:
 def test_do_jump_repeats_and_do_change_speed_sets_the_next_legs_speed() -> None:
     steps = (
         MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
-        MissionStep(2, NavCommand.DO_CHANGE_SPEED, param2=2.0),
+        MissionStep.from_params(2, NavCommand.DO_CHANGE_SPEED, param2=2.0),
         MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
-        MissionStep(4, NavCommand.DO_JUMP, param1=1, param2=2),
-        MissionStep(5, NavCommand.LOITER_TIME, (N, N, N), param1=3.0),
+        MissionStep.from_params(4, NavCommand.DO_JUMP, param1=1, param2=2),
+        MissionStep.from_params(5, NavCommand.LOITER_TIME, (N, N, N), param1=3.0),
     )
     times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), start_m=(0.0, 0.0, 10.0), until_s=200.0)
     assert reached == [1, 3, 1, 3, 1, 3, 5]
@@ -119,9 +134,9 @@ def test_do_jump_repeats_and_do_change_speed_sets_the_next_legs_speed() -> None:
 
 def test_condition_yaw_turns_the_heading_and_a_zero_position_means_here() -> None:
     steps = (
-        MissionStep(1, NavCommand.CONDITION_YAW, param1=90.0),
+        MissionStep.from_params(1, NavCommand.CONDITION_YAW, param1=90.0),
         MissionStep(2, NavCommand.WAYPOINT, (N, N, 12.0)),
-        MissionStep(3, NavCommand.CONDITION_YAW, param1=30.0, param3=-1.0, param4=1.0),
+        MissionStep.from_params(3, NavCommand.CONDITION_YAW, param1=30.0, param3=-1.0, param4=1.0),
     )
     times, setpoints, reached, _ = _fly(MissionRunner(steps, SETTINGS), start_m=(3.0, 4.0, 10.0), until_s=30.0)
     assert reached == [2]
@@ -166,8 +181,8 @@ def test_an_item_is_reported_when_it_completes_after_its_hold() -> None:
     completes, so it is never reported."""
     steps = (
         MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
-        MissionStep(2, NavCommand.LOITER_TIME, (20.0, 0.0, 10.0), param1=5.0),
-        MissionStep(3, NavCommand.WAYPOINT, (20.0, 20.0, 10.0), param1=3.0),
+        MissionStep.from_params(2, NavCommand.LOITER_TIME, (20.0, 0.0, 10.0), param1=5.0),
+        MissionStep.from_params(3, NavCommand.WAYPOINT, (20.0, 20.0, 10.0), param1=3.0),
         MissionStep(4, NavCommand.LOITER_UNLIM, (0.0, 20.0, 10.0)),
     )
     runner = MissionRunner(steps, SETTINGS)
@@ -244,12 +259,12 @@ def test_nav_delay_spline_waypoints_roi_and_items_not_acted_on() -> None:
     steps = (
         MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
         MissionStep(2, 203),  # DO_DIGICAM_CONTROL: no camera here
-        MissionStep(3, NavCommand.DELAY, param1=4.0),
+        MissionStep.from_params(3, NavCommand.DELAY, param1=4.0),
         MissionStep(4, NavCommand.DO_SET_ROI_LOCATION, (0.0, 40.0, 0.0)),
         MissionStep(5, NavCommand.SPLINE_WAYPOINT, (40.0, 0.0, 10.0)),
         MissionStep(6, NavCommand.DO_SET_ROI_NONE),
         MissionStep(7, NavCommand.WAYPOINT, (40.0, 20.0, 10.0)),
-        MissionStep(8, NavCommand.DO_JUMP, param1=2, param2=1),
+        MissionStep.from_params(8, NavCommand.DO_JUMP, param1=2, param2=1),
         MissionStep(9, NavCommand.LOITER_UNLIM, (N, N, N)),
     )
     times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), until_s=300.0)
@@ -305,14 +320,14 @@ def test_condition_delay_and_distance_gate_the_do_commands_after_them_while_the_
     that leg's end; a condition not met when its item completes drops the commands after it."""
     steps = (
         MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
-        MissionStep(2, NavCommand.CONDITION_DELAY, param1=3.0),
-        MissionStep(3, NavCommand.CONDITION_YAW, param1=90.0),
+        MissionStep.from_params(2, NavCommand.CONDITION_DELAY, param1=3.0),
+        MissionStep.from_params(3, NavCommand.CONDITION_YAW, param1=90.0),
         MissionStep(4, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),  # 40 m: 10.5 s
-        MissionStep(5, NavCommand.CONDITION_DISTANCE, param1=10.0),
-        MissionStep(6, NavCommand.CONDITION_YAW, param1=180.0),
+        MissionStep.from_params(5, NavCommand.CONDITION_DISTANCE, param1=10.0),
+        MissionStep.from_params(6, NavCommand.CONDITION_YAW, param1=180.0),
         MissionStep(7, NavCommand.WAYPOINT, (40.0, 40.0, 10.0)),
-        MissionStep(8, NavCommand.CONDITION_DELAY, param1=60.0),
-        MissionStep(9, NavCommand.CONDITION_YAW, param1=270.0),  # never: item 10 completes first
+        MissionStep.from_params(8, NavCommand.CONDITION_DELAY, param1=60.0),
+        MissionStep.from_params(9, NavCommand.CONDITION_YAW, param1=270.0),  # never: item 10 completes first
         MissionStep(10, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
     )
     times, setpoints, reached, events = _fly(MissionRunner(steps, SETTINGS), until_s=120.0)
@@ -336,7 +351,7 @@ def test_loiter_turns_circles_its_point_the_given_turns_facing_the_centre() -> N
     for radius, sense in ((8.0, -1.0), (-8.0, 1.0)):
         steps = (
             MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
-            MissionStep(2, NavCommand.LOITER_TURNS, (20.0, 0.0, 10.0), param1=2.0, param3=radius),
+            MissionStep.from_params(2, NavCommand.LOITER_TURNS, (20.0, 0.0, 10.0), param1=2.0, param3=radius),
             MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
         )
         _, setpoints, reached, _ = _fly(MissionRunner(steps, SETTINGS), until_s=300.0)
@@ -429,7 +444,7 @@ def _mission_steps(draw) -> tuple[MissionStep, ...]:
         params = [draw(value) for _ in range(4)]
         if command == NavCommand.DO_JUMP:
             params[0] = float(draw(st.integers(0, 10)))
-        steps.append(MissionStep(seq, command, position, *params))
+        steps.append(MissionStep.from_params(seq, command, position, *params))
     return tuple(steps)
 
 
@@ -460,3 +475,29 @@ def test_any_mission_flies_without_an_exception_or_a_non_finite_target() -> None
             t += 0.5
 
     check()
+
+
+def test_an_items_params_are_read_once_into_its_typed_content() -> None:
+    """MissionStep.from_params is the one place param1..param4 are read: each not-set (NaN) param takes its
+    default, and the executor reads only the typed content."""
+    assert MissionStep.from_params(1, NavCommand.DO_JUMP, param1=N, param2=N).content == Jump(target_seq=-1, repeats=0)
+    assert MissionStep.from_params(1, NavCommand.DO_JUMP, param1=4, param2=-1).content == Jump(4, -1)
+    assert MissionStep.from_params(1, NavCommand.CONDITION_DISTANCE, param1=N).content == Within(metres=math.inf)
+    assert MissionStep.from_params(1, NavCommand.CONDITION_DISTANCE, param1=-3.0).content == Within(metres=0.0)
+    assert MissionStep.from_params(1, NavCommand.LOITER_TURNS, param1=2, param3=-15).content == Turns(2.0, 15.0, True)
+    assert MissionStep.from_params(1, NavCommand.DELAY, param1=-1).content == Delay(seconds=0.0, time_of_day=True)
+    assert MissionStep.from_params(1, NavCommand.WAYPOINT, param1=N).content == Hold(seconds=0.0)
+    assert MissionStep.from_params(1, NavCommand.DO_CHANGE_SPEED, param1=N, param2=3.0).content == SpeedChange(0, 3.0)
+    yaw = MissionStep.from_params(1, NavCommand.CONDITION_YAW, param1=30.0, param3=N, param4=1.0).content
+    assert yaw == YawTo(heading_deg=30.0, direction=0.0, relative=True)
+    assert MissionStep.from_params(1, 203, param1=5.0).content == NO_CONTENT  # a camera item: stored, not read
+    # Without params, a step's content is what all-zero params say; a content of another command's type is refused.
+    assert MissionStep(1, NavCommand.LOITER_TIME).content == Hold(seconds=0.0)
+    with pytest.raises(ValueError, match="carries Jump"):
+        MissionStep(1, NavCommand.DO_JUMP, content=Hold(seconds=1.0))
+
+
+def test_the_registry_says_which_commands_are_flown() -> None:
+    assert {c for c, spec in COMMANDS.items() if spec.navigation} == NAVIGATION
+    assert NavCommand.WAYPOINT in NAVIGATION and NavCommand.DO_JUMP not in NAVIGATION
+    assert set(COMMANDS) == set(NavCommand)  # every command the executor names has its entry

@@ -28,7 +28,16 @@ def test_a_flight_without_draws_is_the_papers_case() -> None:
     spec = spec_from_text(PLAIN, "plain")
     rows = fly_batch(spec.plan(), spec.metrics, "test", spec.spec_hash)
     for row in rows:
-        case = Case("trot", row["scale"], 2.0, "circle", row["decoupler"], "exact", 6.0, "realistic")
+        case = Case(
+            gait="trot",
+            scale=row["scale"],
+            period_s=2.0,
+            reference="circle",
+            decoupler=row["decoupler"],
+            law="exact",
+            duration_s=6.0,
+            world="realistic",
+        )
         expected = fly_case(case)
         assert row["status"] == STATUS_OK and row["sup_error_m"] == expected.sup_error_m
         assert row["singular_events"] == expected.singular_events
@@ -74,14 +83,14 @@ def test_the_controller_and_disturbance_rejection_factors_reach_the_flight() -> 
     ]
     for row in rows:
         case = Case(
-            "trot",
-            row["scale"],
-            2.0,
-            "circle",
-            "modified",
-            "exact",
-            6.0,
-            "realistic",
+            gait="trot",
+            scale=row["scale"],
+            period_s=2.0,
+            reference="circle",
+            decoupler="modified",
+            law="exact",
+            duration_s=6.0,
+            world="realistic",
             disturbance_rejection=row["disturbance_rejection"],
             controller=row["controller"],
         )

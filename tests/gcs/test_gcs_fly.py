@@ -70,7 +70,8 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     result = json.loads(run.stdout)
     # The vehicle flies with disturbance rejection on (its default, DIST_REJ 1), and says so.
     assert result["disturbance_rejection"] == "on" and result["controller"] == "fl"
-    assert "flies the fl controller with disturbance rejection on" in run.stderr
+    assert result["feedforward"] == "preview"  # the vehicle's FF_TYPE 0, left alone
+    assert "flies the fl controller with disturbance rejection on and the preview feed-forward" in run.stderr
     in_process = fly(
         load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0, spec=control_spec("pd", "on")
     )

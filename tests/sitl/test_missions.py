@@ -257,3 +257,15 @@ def test_positioned_new_items_take_a_global_frame() -> None:
     for command in (M.MAV_CMD_NAV_SPLINE_WAYPOINT, M.MAV_CMD_DO_SET_ROI_LOCATION):
         assert check_item(_waypoint(1, command=command)) == M.MAV_MISSION_ACCEPTED
         assert check_item(_waypoint(1, command=command, frame=M.MAV_FRAME_MISSION)) == M.MAV_MISSION_UNSUPPORTED_FRAME
+
+
+def test_the_protocol_accepts_the_executors_registry_and_the_stored_only_commands() -> None:
+    """One registry (autopilot.mission.COMMANDS) yields what a MISSION upload accepts and which items carry a
+    position: a command added there is accepted and checked as positioned without another edit."""
+    from autopilot.mission import COMMANDS as EXECUTED
+    from sitl.mavlink.missions import COMMANDS, NOT_ACTED_ON, POSITIONED
+
+    mission = COMMANDS[mavlink2.MAV_MISSION_TYPE_MISSION]
+    assert mission == {int(c) for c in EXECUTED} | NOT_ACTED_ON
+    assert {int(c) for c, spec in EXECUTED.items() if spec.positioned} <= POSITIONED
+    assert {int(c) for c, spec in EXECUTED.items() if not spec.positioned}.isdisjoint(POSITIONED)

@@ -14,10 +14,13 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot.decoupler import SERVO, decoupler_feedforward
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
+from autopilot.parameter_table import build_configuration
 from sitl.closed_loop import fly
 from sitl.mavlink import cli
+from sitl.world import World, load_world
 from tests.vehicle.stepped import start_stepped
 
 MAV = mavutil.mavlink
@@ -259,6 +262,63 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
     # tick): −1.4 %. Without the jerk estimate of the target propagation it was +10 % (the held acceleration lags the
     # rotating one).
     assert over_the_wire == pytest.approx(in_process, rel=0.05)
+
+
+def test_the_servo_feedforward_flies_over_mavlink_as_in_process(tmp_path: Path) -> None:
+    """FF_TYPE 2 (docs/control.md): the vehicle builds the servo feed-forward from its world's servo model, as the
+    in-process flight does, and in the realistic world's servos, motors, drag and model errors it tracks the circle
+    as the in-process flight with the servo feed-forward does. Its wind is off: the vehicle's takeoff would put the
+    circle at other turbulence draws than the in-process flight's, so the comparison would be of two winds, not of two
+    assemblies of one law."""
+    configuration = build_configuration({})  # what the vehicle's defaults build: gait, rejection on, limits
+    world = load_world("realistic").with_wind(speed_m_s=0.0, turbulence="none")
+    vehicle = start_stepped(
+        tmp_path,
+        "--nav",
+        "truth",
+        "--world",
+        "realistic",
+        "--param",
+        "SIM_WIND_SPD=0",
+        "--param",
+        "SIM_WIND_TURB=0",
+        "--param",
+        "FF_TYPE=2",
+        speedup=5.0,
+    )
+    try:
+        assert vehicle.vehicle.get_param("FF_TYPE") == 2.0  # over MAVLink
+        flown = vehicle.process.vehicle.autopilot_config
+        believed = World(world, 1e-3)
+        expected = decoupler_feedforward(
+            configuration.gait,
+            believed.autopilot_parameters(configuration.params),
+            flown.gains.command_filter_bandwidth_rad_s,
+            servo=believed.servo_model(),
+        )
+        assert flown.feedforward_mode == SERVO and np.array_equal(flown.feedforward.table, expected.table)
+        times, errors = _fly_circle_over_mavlink(vehicle, 60.0)
+    finally:
+        vehicle.stop()
+    over_the_wire = tracking_metrics(times, errors, 60.0).sup_error_m
+
+    def in_process(feedforward: str) -> float:
+        flight = fly(
+            configuration.gait,
+            "circle",
+            duration_s=60.0,
+            params=configuration.params,
+            spec=configuration.spec,
+            world=world,
+            feedforward=feedforward,
+        )
+        return flight.metrics.sup_error_m
+
+    servo, preview = in_process("servo"), in_process("preview")
+    # Measured 2026-12-22: 45.74 mm over MAVLink, 46.59 mm in process (-1.8 %); the preview flies 45.72 mm: at the
+    # walk's T = 1 s the servos' 20 ms cost either feed-forward little (docs/reproduction.md has where it matters).
+    print(f"sup error: over MAVLink {over_the_wire:.5f} m; in process servo {servo:.5f} m, preview {preview:.5f} m")
+    assert over_the_wire == pytest.approx(servo, rel=0.05)
 
 
 def test_signing_accepts_signed_and_drops_unsigned(tmp_path: Path) -> None:

@@ -191,7 +191,16 @@ def compare_pairs(
     ratios = np.array([max(p.numerator, _FLOOR_M) / max(p.denominator, _FLOOR_M) for p in kept])
     if ratios.size == 0:
         return PairedComparison(
-            claim, statement, 0, 0, math.nan, math.nan, math.nan, math.nan, math.nan, len(pairs) - len(kept)
+            claim=claim,
+            statement=statement,
+            pairs=0,
+            holds=0,
+            median_ratio=math.nan,
+            ratio_ci_low=math.nan,
+            ratio_ci_high=math.nan,
+            wilcoxon_statistic=math.nan,
+            p_value=math.nan,
+            both_diverged=len(pairs) - len(kept),
         )
     ratios = np.where(np.isfinite(ratios), ratios, 1e12)  # one side diverged to infinity
     holds = ratios < 1.0 if holds_below else ratios > 1.0
@@ -208,18 +217,18 @@ def compare_pairs(
         groups[pair.group].append(i)
     breakdown = tuple((g, len(ix), int(holds[ix].sum()), float(np.median(ratios[ix]))) for g, ix in groups.items())
     return PairedComparison(
-        claim,
-        statement,
-        int(ratios.size),
-        int(holds.sum()),
-        float(np.median(ratios)),
-        float(low),
-        float(high),
-        statistic,
-        p_value,
-        len(pairs) - len(kept),
-        breakdown,
-        _by_draw(kept, logs, holds_below, rng, resamples),
+        claim=claim,
+        statement=statement,
+        pairs=int(ratios.size),
+        holds=int(holds.sum()),
+        median_ratio=float(np.median(ratios)),
+        ratio_ci_low=float(low),
+        ratio_ci_high=float(high),
+        wilcoxon_statistic=statistic,
+        p_value=p_value,
+        both_diverged=len(pairs) - len(kept),
+        breakdown=breakdown,
+        by_draw=_by_draw(kept, logs, holds_below, rng, resamples),
     )
 
 
@@ -425,18 +434,18 @@ def build_report(root: Path, resamples: int = 2000) -> tuple[CampaignReport, lis
         if c is not None
     )
     report = CampaignReport(
-        manifest.get("name", root.name),
-        manifest["spec_hash"],
-        len(all_rows),
-        int(manifest.get("flights_total", len(all_rows))),
-        len(all_rows) - len(rows),
-        claims,
-        _rates(rows) if rows else (),
-        _medians(rows),
-        _correlations(rows),
-        _diverged_flights(rows),
-        root / REPORT,
-        (),
+        name=manifest.get("name", root.name),
+        spec_hash=manifest["spec_hash"],
+        rows=len(all_rows),
+        flights_total=int(manifest.get("flights_total", len(all_rows))),
+        failed=len(all_rows) - len(rows),
+        claims=claims,
+        rates=_rates(rows) if rows else (),
+        medians=_medians(rows),
+        correlations=_correlations(rows),
+        diverged=_diverged_flights(rows),
+        markdown_path=root / REPORT,
+        figures=(),
     )
     return report, rows
 

@@ -167,15 +167,15 @@ def run_campaign(spec: CampaignSpec, store: CampaignStore, client: object, progr
     if not interrupted:
         store.compact()
     return RunSummary(
-        len(plan),
-        done,
-        failed,
-        done - len(stored),
-        time.perf_counter() - start,
-        str(store.root),
-        workers,
-        interrupted,
-        interrupt.signum if interrupted else None,
+        flights_total=len(plan),
+        flights_done=done,
+        flights_failed=failed,
+        flights_this_run=done - len(stored),
+        wall_s=time.perf_counter() - start,
+        out=str(store.root),
+        workers=workers,
+        interrupted=interrupted,
+        stop_signal=interrupt.signum if interrupted else None,
     )
 
 

@@ -310,19 +310,19 @@ class CampaignSpec:
             period = gait.period_s if chosen["period_s"] is None else chosen["period_s"]
             cells.append(
                 Cell(
-                    index,
-                    chosen["gait"],
-                    float(period),
-                    self._scale(chosen["scale"], chosen["gait"]),
-                    chosen["decoupler"],
-                    chosen["law"],
-                    chosen["feedforward"],
-                    chosen["reference"],
-                    chosen["world"],
-                    chosen["nav"],
-                    chosen["position_loop"],
-                    chosen["disturbance_rejection"],
-                    chosen["controller"],
+                    index=index,
+                    gait=chosen["gait"],
+                    period_s=float(period),
+                    scale=self._scale(chosen["scale"], chosen["gait"]),
+                    decoupler=chosen["decoupler"],
+                    law=chosen["law"],
+                    feedforward=chosen["feedforward"],
+                    reference=chosen["reference"],
+                    world=chosen["world"],
+                    nav=chosen["nav"],
+                    position_loop=chosen["position_loop"],
+                    disturbance_rejection=chosen["disturbance_rejection"],
+                    controller=chosen["controller"],
                 )
             )
         return cells
