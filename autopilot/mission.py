@@ -198,7 +198,7 @@ def _wait(p1: float, p2: float, p3: float, p4: float) -> Content:
 
 
 def _within(p1: float, p2: float, p3: float, p4: float) -> Content:
-    return Within(metres=_given(max(p1, 0.0), math.inf))
+    return Within(metres=math.inf if math.isnan(p1) else max(p1, 0.0))
 
 
 def _yaw(p1: float, p2: float, p3: float, p4: float) -> Content:
