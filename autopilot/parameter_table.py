@@ -26,7 +26,7 @@ from autopilot.gains import (
 )
 from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
-from autopilot.modes import GcsFailsafe, ModeLogic
+from autopilot.modes import GcsFailsafe, ModeSettings
 from autopilot.navigation_health import GATES, HealthGates
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
@@ -568,10 +568,10 @@ def navigation_gates(v: Mapping[str, float]) -> HealthGates:
     )
 
 
-def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: float) -> None:
-    """The mode logic's settings from parameter values in ArduPilot's units (cm, cm/s, cdeg, ms on the wire; SI
+def configure_modes(v: Mapping[str, float], gravity_m_s2: float) -> ModeSettings:
+    """The mode machine's settings from parameter values in ArduPilot's units (cm, cm/s, cdeg, ms on the wire; SI
     inside): waypoints, failsafes (GCS, EKF, battery, crash), the envelope's limits, the fence, takeoff."""
-    modes.waypoints = WaypointSettings(
+    waypoints = WaypointSettings(
         speed_m_s=v["WPNAV_SPEED"] / 100.0,
         accel_m_s2=v["WPNAV_ACCEL"] / 100.0,
         radius_m=v["WPNAV_RADIUS"] / 100.0,
@@ -585,18 +585,7 @@ def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: floa
         circle_rate_rad_s=max(math.radians(abs(v["CIRCLE_RATE"])), math.radians(1.0)),
         land_alt_low_m=v["LAND_ALT_LOW"] / 100.0,
     )
-    modes.disarm_delay_s = v["DISARM_DELAY"]
-    modes.gcs_failsafe = GcsFailsafe(int(v["FS_GCS_ENABLE"]))
-    modes.crash_check = bool(v["FS_CRASH_CHECK"])
-    modes.angle_max_rad = math.radians(v["ANGLE_MAX"] / 100.0)
-    modes.accel_z_m_s2 = v["WPNAV_ACCEL_Z"] / 100.0
-    modes.gravity_m_s2 = gravity_m_s2
-    modes.gcs_timeout_s = v["FS_GCS_TIMEOUT"]
-    modes.ekf_failsafe = bool(v["FS_EKF_ACTION"])
-    modes.mission_restart = bool(v["MIS_RESTART"])
-    modes.ekf_threshold = v["FS_EKF_THRESH"]
-    modes.target_timeout_s = v["GUID_TIMEOUT"]
-    modes.battery_settings = BatterySettings(
+    battery = BatterySettings(
         capacity_mah=v["BATT_CAPACITY"],
         low_voltage_v=v["BATT_LOW_VOLT"],
         critical_voltage_v=v["BATT_CRT_VOLT"],
@@ -606,12 +595,28 @@ def configure_modes(modes: ModeLogic, v: Mapping[str, float], gravity_m_s2: floa
         low_action=int(v["BATT_FS_LOW_ACT"]),
         critical_action=int(v["BATT_FS_CRT_ACT"]),
     )
-    modes.fence = FenceSettings(
-        bool(v["FENCE_ENABLE"]),
-        FenceType(int(v["FENCE_TYPE"])),
-        int(v["FENCE_ACTION"]),
-        v["FENCE_ALT_MAX"],
-        v["FENCE_RADIUS"],
-        v["FENCE_MARGIN"],
+    fence = FenceSettings(
+        enabled=bool(v["FENCE_ENABLE"]),
+        types=FenceType(int(v["FENCE_TYPE"])),
+        action=int(v["FENCE_ACTION"]),
+        alt_max_m=v["FENCE_ALT_MAX"],
+        radius_m=v["FENCE_RADIUS"],
+        margin_m=v["FENCE_MARGIN"],
     )
-    modes.takeoff_alt_max_m = v["TKOFF_ALT_MAX"]
+    return ModeSettings(
+        disarm_delay_s=v["DISARM_DELAY"],
+        gcs_failsafe=GcsFailsafe(int(v["FS_GCS_ENABLE"])),
+        gcs_timeout_s=v["FS_GCS_TIMEOUT"],
+        target_timeout_s=v["GUID_TIMEOUT"],
+        takeoff_alt_max_m=v["TKOFF_ALT_MAX"],
+        ekf_failsafe=bool(v["FS_EKF_ACTION"]),
+        ekf_threshold=v["FS_EKF_THRESH"],
+        crash_check=bool(v["FS_CRASH_CHECK"]),
+        mission_restart=bool(v["MIS_RESTART"]),
+        waypoints=waypoints,
+        fence=fence,
+        battery=battery,
+        angle_max_rad=math.radians(v["ANGLE_MAX"] / 100.0),
+        accel_z_m_s2=v["WPNAV_ACCEL_Z"] / 100.0,
+        gravity_m_s2=gravity_m_s2,
+    )

@@ -64,6 +64,11 @@ class Battery:
         scale = self.model.full_voltage_v / (self.model.cells * CELL_FULL_V)
         return self.model.cells * scale * float(np.interp(self.state_of_charge(), CELL_SOC, CELL_OPEN_CIRCUIT_V))
 
+    def power_rotors(self, rotor_speed_rad_s: np.ndarray, drag_coefficient_nm_s2: float, dt_s: float) -> None:
+        """Draw for ``dt_s`` [s] what the rotors at ``rotor_speed_rad_s`` (4,) and the avionics take
+        (:func:`rotor_electrical_power_w`)."""
+        self.step(rotor_electrical_power_w(rotor_speed_rad_s, drag_coefficient_nm_s2, self.model), dt_s)
+
     def step(self, power_w: float, dt_s: float) -> None:
         """Draw ``power_w`` [W] for ``dt_s`` [s]: current, terminal voltage and charge drawn. A demand beyond what the
         pack can deliver (P > E²/4R) takes the largest current it can."""

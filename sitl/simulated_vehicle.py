@@ -36,6 +36,7 @@ from autopilot.navigation_health import GATES, TRUTH, HealthGates, NavigationHea
 from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
+from autopilot.targets import hold
 from sitl.closed_loop import (
     FLY,
     DirectCall,
@@ -121,6 +122,12 @@ class SimulatedVehicle:
         self._was_flying = False
         self._logs: dict[int, LoopLog] = {}  # by batch length: one row, the batch's last tick
         self._run_closed_loop = DirectCall(closed_loop_kernel(self._setup))
+
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) every batch kind this vehicle flies, on a throwaway copy of it."""
+        scratch = SimulatedVehicle(self.configuration, self.idle_speed_rad_s, nav=self.nav_source)
+        for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
+            scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
 
     def configure(self, configuration: Configuration) -> None:
         """Rebuild the autopilot for a new configuration (only between flights)."""

@@ -76,7 +76,7 @@ def _vehicle(nav: str, log_dir: str) -> None:
     try:
         assembly.process.warm_up()
     finally:
-        assembly.process.close_logs()
+        assembly.process.storage.close()
         assembly.link.close()
 
 

@@ -297,7 +297,7 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
     try:
         process.run(args.duration if args.duration is not None else math.inf, ready)
     finally:
-        process.close_logs()
+        process.storage.close()
         assembly.link.close()
     return 0
 

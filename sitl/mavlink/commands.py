@@ -15,7 +15,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot import mission
-from autopilot.events import Refusal, RefusalKind, invalid
+from autopilot.events import Refusal, RefusalKind
 from autopilot.modes import Mode
 from autopilot.setpoint import SETPOINT_YAW
 from sitl.mavlink.command_request import CommandRequest, Location, integer
@@ -228,8 +228,7 @@ def do_fence_enable(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
     """MAV_CMD_DO_FENCE_ENABLE: param1 0 off, 1 on (FENCE_ENABLE); 2 (the floor only) is not supported."""
     if c.param1 not in (0.0, 1.0):
         return M.MAV_RESULT_DENIED
-    reason = vehicle.set_parameter("FENCE_ENABLE", c.param1)
-    return _result(vehicle, invalid(reason) if reason else None, M.MAV_RESULT_FAILED)
+    return _result(vehicle, vehicle.set_parameter("FENCE_ENABLE", c.param1), M.MAV_RESULT_FAILED)
 
 
 def request_autopilot_capabilities(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:

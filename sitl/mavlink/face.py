@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot.events import Refusal
 from autopilot.modes import ModeLogic
-from autopilot.targets import TargetRequest
 from sitl.mavlink.missions import MissionProtocol
 from sitl.mavlink.params import ParameterStore
 from sitl.mavlink.view import Home, VehicleView
@@ -70,6 +70,10 @@ class VehicleFace(Protocol):
         """The position the autopilot knows (seed frame) [m]."""
         ...
 
+    def velocity_m_s(self) -> np.ndarray:
+        """The velocity the autopilot knows (seed frame) [m/s]."""
+        ...
+
     def send(self, message: mavlink2.MAVLink_message, peers: Iterable[Peer] | None = None) -> None:
         """To ``peers`` (None: every recipient)."""
         ...
@@ -94,15 +98,11 @@ class VehicleFace(Protocol):
 
     def prearm_failures(self) -> list[str]: ...
 
-    def set_parameter(self, name: str, value: float) -> str | None:
+    def set_parameter(self, name: str, value: float) -> Refusal | None:
         """None, or why it was refused (the old value kept)."""
         ...
 
     def set_home(self, home_m: np.ndarray) -> None: ...
-
-    def set_target(self, message: mavlink2.MAVLink_message, request: TargetRequest) -> None: ...
-
-    def stop_guided(self, reason: str) -> None: ...
 
     def heard_gcs(self) -> None:
         """A heartbeat of SYSID_MYGCS came now."""
@@ -113,7 +113,3 @@ class VehicleFace(Protocol):
         ...
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
-
-    def mission_changed(self) -> None:
-        """The stored mission or fence changed."""
-        ...

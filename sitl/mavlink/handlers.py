@@ -9,17 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl.mavlink import commands, ftp
-from sitl.mavlink.command_request import RELATIVE_FRAMES, CommandRequest, Location
+from sitl.mavlink.command_request import CommandRequest, Location
 from sitl.mavlink.face import VehicleFace
+from sitl.mavlink.guided_targets import on_set_position_target_global_int, on_set_position_target_local_ned
 from sitl.mavlink.link import Peer
 from sitl.mavlink.logs import LOG_DATA_BYTES
 from sitl.mavlink.missions import MissionProtocol, item_from_message, reply_message
 from sitl.mavlink.params import param_name
-from sitl.mavlink.target_decoding import UnsupportedFrame, global_target_request, local_target_request
 from sitl.mavlink.telemetry import DATA_STREAMS
 
 M = mavlink2
@@ -175,30 +174,10 @@ def on_param_set(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) 
     if index is None:
         vehicle.statustext(f"unknown parameter {name!r}", M.MAV_SEVERITY_WARNING)
         return
-    reason = vehicle.set_parameter(name, float(m.param_value))
-    if reason:
-        vehicle.statustext(reason, M.MAV_SEVERITY_WARNING)
+    refusal = vehicle.set_parameter(name, float(m.param_value))
+    if refusal is not None:
+        vehicle.statustext(refusal.text, M.MAV_SEVERITY_WARNING)
     vehicle.send(vehicle.parameters.param_value(index))  # to every link, as ArduPilot
-
-
-def on_set_position_target_local_ned(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    view = vehicle.view()
-    try:
-        request = local_target_request(
-            m.type_mask,
-            m.coordinate_frame,
-            np.array([m.x, m.y, m.z]),
-            np.array([m.vx, m.vy, m.vz]),
-            np.array([m.afx, m.afy, m.afz]),
-            m.yaw,
-            m.yaw_rate,
-            view.pose.position_ned_m,
-            float(view.pose.rpy_ned_rad[2]),
-        )
-    except UnsupportedFrame as error:
-        vehicle.stop_guided(f"{error}: stopping")
-        return
-    vehicle.set_target(m, request)
 
 
 def on_setup_signing(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
@@ -243,23 +222,6 @@ def on_set_home_position(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_m
         vehicle.statustext("SET_HOME_POSITION refused: location out of range", M.MAV_SEVERITY_WARNING)
 
 
-def on_set_position_target_global_int(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *RELATIVE_FRAMES):
-        vehicle.stop_guided(f"target frame {m.coordinate_frame} not supported: stopping")
-        return
-    location = Location.from_int(float(m.lat_int), float(m.lon_int), m.alt, m.coordinate_frame, vehicle.home.alt_m)
-    north, east = vehicle.home.to_local(location.lat_deg, location.lon_deg)
-    request = global_target_request(
-        m.type_mask,
-        np.array([north, east, -location.alt_m]),
-        np.array([m.vx, m.vy, m.vz]),
-        np.array([m.afx, m.afy, m.afz]),
-        m.yaw,
-        m.yaw_rate,
-    )
-    vehicle.set_target(m, request)
-
-
 Handler = Callable[[VehicleFace, Peer, mavlink2.MAVLink_message], None]
 
 #: Incoming message id → handler; anything else is ignored.
@@ -292,3 +254,15 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: on_set_position_target_local_ned,
     M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: on_set_position_target_global_int,
 }
+
+
+def dispatch(vehicle: VehicleFace, system_id: int, peer: Peer, message: mavlink2.MAVLink_message) -> None:
+    """Hand one incoming message to its handler in :data:`HANDLERS`: only when it is for us (its target system 0 or
+    ``system_id``, its target component 0 or 1; 0 is broadcast) and we handle it; anything else is ignored."""
+    handler = HANDLERS.get(message.get_msgId())
+    if handler is None:
+        return
+    system = getattr(message, "target_system", system_id)
+    component = getattr(message, "target_component", 0)
+    if system in (0, system_id) and component in (0, 1):
+        handler(vehicle, peer, message)

@@ -86,10 +86,12 @@ def vehicle_view(
             battery.current_a,
             monitor.consumed_mah,
             monitor.consumed_j,
-            monitor.remaining_pct(modes.battery_settings),
+            monitor.remaining_pct(modes.settings.battery),
             int(monitor.level),
         ),
-        fence=FenceView(modes.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)),
+        fence=FenceView(
+            modes.settings.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)
+        ),
         navigation=NavigationView(health, v.measurement, v.sensors.gps_satellites, _vibration_m_s2(v)),
     )
 

@@ -10,7 +10,8 @@ from pymavlink.dialects.v20 import ardupilotmega as M
 from autopilot import frames
 from autopilot.events import texts
 from autopilot.fence import FenceAction, FenceSettings, FenceType, FenceZones, breaches, inside_polygon
-from autopilot.modes import Mode, ModeLogic
+from autopilot.modes import Mode, ModeLogic, ModeSettings
+from autopilot.modes.auto import rtl_settings
 from autopilot.setpoint import SETPOINT_POSITION
 from sitl.mavlink.missions import MissionItem, fence_zones
 
@@ -46,7 +47,7 @@ def test_each_fence_kind_and_the_margin() -> None:
 
 def _fly_out(action: int) -> ModeLogic:
     """GUIDED at 5 m, then 40 m north against a 30 m circle: the breach and what follows."""
-    logic = ModeLogic(gcs_failsafe=False, fence=FenceSettings(enabled=True, action=action, radius_m=30.0))
+    logic = ModeLogic(ModeSettings(fence=FenceSettings(enabled=True, action=action, radius_m=30.0)))
     logic.set_mode(Mode.GUIDED, 0.0, HOME)
     logic.arm(0.0, [])
     logic.takeoff(5.0, 0.0, HOME)
@@ -72,10 +73,10 @@ def test_a_breach_switches_to_rtl_land_or_brake_as_fence_action_says() -> None:
 
 
 def test_arming_is_refused_outside_an_enabled_fence_and_rtl_stays_under_its_ceiling() -> None:
-    logic = ModeLogic(fence=FenceSettings(enabled=True, radius_m=30.0, alt_max_m=12.0, margin_m=2.0))
+    logic = ModeLogic(ModeSettings(fence=FenceSettings(enabled=True, radius_m=30.0, alt_max_m=12.0, margin_m=2.0)))
     assert logic.fence_failures(np.array([0.0, 31.0, 0.0])) == ["Fence: vehicle outside fence"]
     assert logic.fence_failures(np.array([0.0, 29.0, 0.0])) == []
-    assert logic._rtl_settings().rtl_altitude_m == 10.0  # RTL_ALT 15 m under a 12 m ceiling less its margin
+    assert rtl_settings(logic).rtl_altitude_m == 10.0  # RTL_ALT 15 m under a 12 m ceiling less its margin
 
 
 def test_fence_items_become_zones_in_the_seed_frame() -> None:

@@ -25,7 +25,7 @@ from autopilot.mission import (
     Within,
     YawTo,
 )
-from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
+from autopilot.modes import GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
 from autopilot.references import Reference
 from autopilot.setpoint import (
     SETPOINT_ACCELERATION,
@@ -158,7 +158,7 @@ def _follow(logic: ModeLogic, t0: float, t1: float, position: np.ndarray) -> tup
 
 
 def test_auto_and_rtl_in_the_mode_logic() -> None:
-    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS)
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS))
     assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) == not_now("Mode AUTO: no mission")
     logic.mission = SQUARE[1:]
     logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3))
@@ -206,7 +206,7 @@ def test_an_item_is_reported_when_it_completes_after_its_hold() -> None:
 def test_rtl_announces_no_mission_item() -> None:
     """The RTL mode's return is not a mission: no MISSION_ITEM_REACHED 0, no "Reached command #0", no "Mission
     complete" (main sent all three at touchdown)."""
-    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS)
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS))
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
     assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
     t, position = _follow(logic, 0.0, 20.0, np.zeros(3))
@@ -224,7 +224,7 @@ def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(resta
     flies item 3 again and goes on, without flying items 1 and 2 again; with 1 it starts over from item 1. A list
     uploaded outside AUTO keeps the index, as AP_Mission does: AUTO resumes at the same sequence number of the new
     list, or at its first item when the list is shorter."""
-    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=SQUARE, mission_restart=restart)
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS, mission_restart=restart), mission=SQUARE)
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
     assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
     t, position = 0.0, np.zeros(3)
@@ -243,7 +243,7 @@ def test_auto_entered_again_resumes_at_the_item_it_left_unless_mis_restart(resta
         assert t < 400.0 and logic.armed
     assert logic.reached == expected_first
     assert logic.set_mode(Mode.LOITER, t, position) is None
-    left = logic._resume_seq
+    left = logic.resume_seq
     logic.mission_changed(SQUARE)  # a new list as long: AUTO resumes at the same item
     assert logic.set_mode(Mode.AUTO, t, position) is None and logic.mission_current == (1 if restart else left)
     assert logic.set_mode(Mode.LOITER, t, position) is None
@@ -289,7 +289,7 @@ def test_a_list_uploaded_while_auto_flies_completes_the_item_flown_then_goes_on_
     north = tuple(MissionStep(i, NavCommand.WAYPOINT, (20.0 * i, 0.0, 10.0)) for i in range(2, 6))
     east = tuple(MissionStep(i, NavCommand.WAYPOINT, (0.0, -20.0 * i, 10.0)) for i in range(2, 6))
     takeoff = (MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),)
-    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=takeoff + north)
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS), mission=takeoff + north)
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
     assert logic.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
     t, position = 0.0, np.zeros(3)
@@ -387,7 +387,7 @@ def test_auto_rtl_flies_the_landing_sequence_from_the_nearest_do_land_start_and_
         MissionStep(7, NavCommand.WAYPOINT, (60.0, 5.0, 10.0)),
         MissionStep(8, NavCommand.LAND, (60.0, 5.0, 0.0)),
     )
-    logic = ModeLogic(gcs_failsafe=False, waypoints=SETTINGS, mission=SQUARE)
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS), mission=SQUARE)
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
     assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
     t, position = _follow(logic, 0.0, 15.0, np.zeros(3))
@@ -402,7 +402,9 @@ def test_auto_rtl_flies_the_landing_sequence_from_the_nearest_do_land_start_and_
     assert not logic.armed and logic.reached[-2:] == [7, 8]
     np.testing.assert_allclose(position, [60.0, 5.0, 0.0], atol=0.05)
 
-    failsafe = ModeLogic(gcs_failsafe=GcsFailsafe.AUTO_DO_LAND_START_OR_RTL, waypoints=SETTINGS, mission=steps)
+    failsafe = ModeLogic(
+        ModeSettings(gcs_failsafe=GcsFailsafe.AUTO_DO_LAND_START_OR_RTL, waypoints=SETTINGS), mission=steps
+    )
     assert failsafe.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and failsafe.arm(0.0, []) is None
     assert failsafe.takeoff(10.0, 0.0, np.zeros(3)) is None
     failsafe.update(5.0, np.array([0.0, 0.0, 5.0]), False, gcs_silent_s=10.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,12 +10,15 @@ import pytest
 
 from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
 from autopilot.events import EventKind, Refusal, RefusalKind, Severity, invalid, not_now, texts
-from autopilot.modes import GcsFailsafe, Mode, ModeLogic, Motors
+from autopilot.modes import FlightCheck, GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
+from autopilot.modes.monitors import CrashCheck, EkfFailsafe, FenceFailsafe, GcsLinkFailsafe, LandDetector, monitors
+from autopilot.modes.registry import flight_modes
 from autopilot.parameter_table import (
     DEFINITIONS,
     ParameterError,
     build_configuration,
     check_value,
+    configure_modes,
     default_values,
 )
 from autopilot.setpoint import SETPOINT_MOTION, SETPOINT_VZ, SETPOINT_X, SETPOINT_Z
@@ -79,7 +83,7 @@ def test_each_event_says_what_happened_by_its_kind() -> None:
 
 
 def _flying(**options) -> ModeLogic:
-    logic = ModeLogic(**options)
+    logic = ModeLogic(ModeSettings(**options))
     logic.set_mode(Mode.GUIDED, 0.0, HOME)
     logic.arm(0.0, [])
     logic.takeoff(2.0, 0.0, HOME)
@@ -205,10 +209,74 @@ def test_the_ekf_failsafe_lands_once_when_the_variance_ratio_passes_its_threshol
     assert logic.mode == Mode.LAND and any(
         "EKF failsafe" in e.text and e.severity == Severity.WARNING for e in logic.events
     )
-    logic.ekf_failsafe = False
-    other = ModeLogic(ekf_failsafe=False)
+    other = ModeLogic(ModeSettings(ekf_failsafe=False))
     other.set_mode(4, 0.0, HOME)
     other.arm(0.0, [])
     other.takeoff(5.0, 0.1, HOME)
     other.update(2.0, np.array([0.0, 0.0, 5.0]), False, 0.0, navigation_ratio=5.0)
     assert other.mode != Mode.LAND  # FS_EKF_ACTION 0: reported, not acted on
+
+
+def test_the_settings_are_one_frozen_record_and_new_settings_keep_the_machines_state() -> None:
+    """configure_modes builds the settings once from the parameters; applying them (a PARAM_SET) changes no state
+    but the speeds DO_CHANGE_SPEED had set, which become the new WPNAV_* ones (ArduPilot's parameter write does)."""
+    values = default_values()
+    settings = configure_modes(values, 9.80665)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        settings.disarm_delay_s = 1.0  # type: ignore[misc]
+    assert settings.waypoints.speed_m_s == values["WPNAV_SPEED"] / 100.0
+    assert (
+        settings.fence.radius_m == values["FENCE_RADIUS"] and settings.battery.low_action == values["BATT_FS_LOW_ACT"]
+    )
+    logic = _flying()
+    assert logic.change_speed(1, 3.0) is None and logic.waypoints.speed_m_s == 3.0
+    target, events = logic.target, list(logic.events)
+    logic.configure(configure_modes({**values, "DISARM_DELAY": 2.0}, 9.80665))
+    assert (logic.mode, logic.armed, logic.flying, logic.target, logic.events) == (
+        Mode.GUIDED,
+        True,
+        True,
+        target,
+        events,
+    )
+    assert logic.settings.disarm_delay_s == 2.0 and logic.waypoints.speed_m_s == values["WPNAV_SPEED"] / 100.0
+
+
+def test_every_mode_is_one_registered_object() -> None:
+    """Each ArduPilot mode number the machine accepts has its own object; a machine owns its objects (a mode's own
+    state, GUIDED's takeoff altitude, is never shared between two vehicles)."""
+    first, second = flight_modes(), flight_modes()
+    assert set(first) == set(Mode) and all(first[m].number == m for m in Mode)
+    assert all(first[m] is not second[m] for m in Mode)
+    logic = ModeLogic()
+    assert logic.set_mode(99, 0.0, HOME) == Refusal(RefusalKind.UNSUPPORTED, "Mode 99 not supported")
+    for mode in (Mode.GUIDED, Mode.LOITER, Mode.BRAKE, Mode.LAND, Mode.RTL):
+        assert logic.set_mode(mode, 0.0, HOME) is None and isinstance(logic.flight_mode, type(first[mode]))
+
+
+def test_a_refused_mode_change_changes_nothing() -> None:
+    logic = _flying()
+    before = (logic.mode, logic.target, list(logic.events), logic.guided.climb_to_m)
+    assert logic.set_mode(Mode.AUTO, 0.5, HOME) == not_now("Mode AUTO: no mission")
+    assert logic.set_mode(Mode.AUTO_RTL, 0.5, HOME).text.startswith("Mode change to AUTO RTL failed")
+    assert (logic.mode, logic.target, logic.events, logic.guided.climb_to_m) == before
+
+
+def test_the_monitors_run_in_their_stated_order() -> None:
+    """The crash check first: a crash while the link is also lost disarms, and no failsafe acts on a disarmed
+    vehicle; without the crash, the GCS failsafe acts before the EKF failsafe could (both would LAND here)."""
+    assert [type(m) for m in monitors()] == [CrashCheck, LandDetector, GcsLinkFailsafe, EkfFailsafe, FenceFailsafe]
+    tumbling = FlightCheck(attitude_error_rad=math.radians(45.0), lean_rad=math.radians(45.0), descent_speed_m_s=0.0)
+    crashed = _flying(gcs_failsafe=GcsFailsafe.RTL, gcs_timeout_s=1.0)
+    up = np.array([0.0, 0.0, 5.0])
+    crashed.update(1.0, up, False, 0.0, flight=tumbling)  # airborne: the land detector clears ON_GROUND
+    crashed.update(1.5, up, False, 0.0, flight=tumbling)  # the crash check's 2 s begin
+    crashed.events.clear()
+    command = crashed.update(3.6, up, False, 10.0, navigation_ratio=5.0, flight=tumbling)
+    assert command.motors == Motors.DISARMED and [e.kind for e in crashed.events] == [EventKind.DISARMED]
+    assert crashed.mode == Mode.GUIDED
+    lost = _flying(gcs_failsafe=GcsFailsafe.RTL, gcs_timeout_s=1.0)
+    lost.events.clear()
+    assert lost.update(1.0, up, False, 10.0, navigation_ratio=5.0).motors == Motors.FLYING
+    assert lost.mode == Mode.RTL and sum(e.kind == EventKind.FAILSAFE for e in lost.events) == 1
+    assert "GCS Failsafe" in texts(lost.events)[-1]

@@ -10,7 +10,7 @@ import pytest
 
 from autopilot.battery import BatteryAction, BatteryLevel, BatteryMonitor, BatterySettings
 from autopilot.events import texts
-from autopilot.modes import Mode, ModeLogic
+from autopilot.modes import Mode, ModeLogic, ModeSettings
 from autopilot.vehicle_parameters import SEED
 from sitl.battery_pack import Battery, BatteryModel, rotor_electrical_power_w
 
@@ -59,9 +59,7 @@ def test_the_failsafe_lands_or_returns_as_batt_fs_low_act_says() -> None:
         (BatteryAction.RTL, Mode.RTL),
         (BatteryAction.NONE, Mode.GUIDED),
     ):
-        logic = ModeLogic(
-            gcs_failsafe=False, battery_settings=BatterySettings(low_voltage_v=11.0, low_timer_s=0.0, low_action=action)
-        )
+        logic = ModeLogic(ModeSettings(battery=BatterySettings(low_voltage_v=11.0, low_timer_s=0.0, low_action=action)))
         logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3))
         logic.arm(0.0, [])
         logic.takeoff(5.0, 0.0, np.zeros(3))

@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot.modes import Mode
 from sitl.mavlink.command_request import CommandRequest, Location
 from sitl.mavlink.commands import COMMANDS
-from sitl.mavlink.handlers import HANDLERS
+from sitl.mavlink.handlers import HANDLERS, dispatch
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
 from tests.examples import examples
@@ -44,7 +44,7 @@ class Bench:
         """``message`` as it comes off the wire from the ground station, handled; what the vehicle sent back."""
         wire = message.pack(mavlink2.MAVLink(None, srcSystem=GCS, srcComponent=190))
         self.link.take()
-        self.process.handle(self.gcs, mavlink2.MAVLink(None).parse_buffer(wire)[0])
+        dispatch(self.process, self.process.link.system_id, self.gcs, mavlink2.MAVLink(None).parse_buffer(wire)[0])
         self.last_sent = tuple(self.link.take())
         return list(self.last_sent)
 

@@ -119,7 +119,7 @@ def test_a_home_far_away_is_refused_and_the_vehicle_flies_on(vehicle) -> None:
     vehicle.drain()
     homes = [m for m in vehicle.received if m.get_type() == "HOME_POSITION"]
     assert homes and homes[-1].altitude == pytest.approx(HOME.alt_m * 1000, abs=1)
-    assert not vehicle.process._faults_reported
+    assert not vehicle.process.outbox.faults_reported
     accepted = vehicle.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, HOME.lat_deg + 0.001, HOME.lon_deg, 45.0)
     assert accepted == M.MAV_RESULT_ACCEPTED and vehicle.process.modes.home_m[2] == pytest.approx(5.0)
 
@@ -184,7 +184,7 @@ def test_a_400_m_s_velocity_target_is_shaped_and_stops_from_where_it_is(vehicle)
     # 3 s more at 10 m/s, then braking at A_b = 1.25 m/s² (40 m): the stop is where the flown setpoint could stop
     assert 30.0 < travelled < 80.0 and np.linalg.norm(vehicle.velocity_m_s) < 0.05
     assert vehicle.position_m[0] - start[0] < 200.0
-    assert not vehicle.process._faults_reported
+    assert not vehicle.process.outbox.faults_reported
 
 
 def test_a_force_target_with_an_acceleration_stops_the_vehicle(vehicle) -> None:
@@ -376,7 +376,7 @@ def test_no_stream_of_messages_ends_or_corrupts_the_vehicle(stream) -> None:
             state = vehicle.process.vehicle.state
             assert np.all(np.isfinite(state)) and np.all(np.isfinite(vehicle.process.vehicle.navigation))
         vehicle.run(1.0)
-        assert not vehicle.process._faults_reported, vehicle.process._faults_reported
+        assert not vehicle.process.outbox.faults_reported, vehicle.process.outbox.faults_reported
         home = vehicle.process.modes.home_m
         assert np.hypot(*home[0:2]) <= 50_000.0 and abs(home[2]) <= 10_000.0
     finally:
@@ -427,7 +427,7 @@ def test_no_sequence_of_targets_leaves_the_envelope(targets) -> None:
                 assert np.hypot(*vehicle.velocity_m_s[0:2]) <= SPEED_M_S * (1 + SPEED_MARGIN)
                 if vehicle.process.on_ground and vehicle.process.modes.armed:
                     assert -vehicle.velocity_m_s[2] <= DESCENT_M_S * (1 + SPEED_MARGIN) and lean <= ANGLE_MAX_RAD
-        assert not vehicle.process._faults_reported
+        assert not vehicle.process.outbox.faults_reported
     finally:
         vehicle.close()
 

@@ -80,7 +80,7 @@ class SteppedSitl(Sitl):
     def advance(self) -> None:
         """One batch: to the next telemetry instant, at most :data:`MAX_BATCH_TICKS` ticks."""
         process = self.process
-        due_s = process.scheduler.next_due_s - process.vehicle.time_s
+        due_s = process.outbox.scheduler.next_due_s - process.vehicle.time_s
         ticks = math.ceil(due_s / process.vehicle.step_s - 1e-6) if math.isfinite(due_s) else MAX_BATCH_TICKS
         process.step(max(1, min(MAX_BATCH_TICKS, ticks)))
 
@@ -100,7 +100,7 @@ class SteppedSitl(Sitl):
         for peer in self.process.link.peers.values():  # first the rates a new ground station starts with
             peer.intervals_s = dict(self.process.link.default_intervals)
             peer.next_due_s = {}
-        self.process.scheduler.next_due_s = self.process.vehicle.time_s
+        self.process.outbox.scheduler.next_due_s = self.process.vehicle.time_s
         assert self.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196).result == MAV.MAV_RESULT_ACCEPTED
         assert self.mode(5).result == MAV.MAV_RESULT_ACCEPTED
         self.wait("HEARTBEAT", lambda m: m.custom_mode == 5 and not m.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -128,7 +128,7 @@ class SteppedSitl(Sitl):
     def stop(self) -> int:
         """Close the logs and the sockets, as the process does at SIGTERM; 0 as its clean exit."""
         if self._process is not None:
-            self._process.close_logs()
+            self._process.storage.close()
             self._process.link.close()
             self._process = None
         self.vehicle.close()

@@ -1,0 +1,195 @@
+"""GUIDED (4): the ground station's targets, takeoff, gotos and yaw.
+
+- TAKEOFF (command 22, armed, on the ground): climb at ``TAKEOFF_CLIMB_RATE_M_S`` to the requested altitude and hold;
+- position / velocity / acceleration targets (SET_POSITION_TARGET_*), propagated between messages, each carrying the
+  envelope's limits (:mod:`autopilot.envelope`, WPNAV_* and ANGLE_MAX) for its sub-mode (:data:`SHAPING`); a stop
+  holds, shaped, at the stopping point of the setpoint flown last;
+- a velocity or acceleration target not renewed for GUID_TIMEOUT sim seconds stops from where it is (a position +
+  velocity target keeps its position) and holds, staying in GUIDED (ArduPilot's ModeGuided timeout);
+- touching down (the land detector) idles the rotors; DISARM_DELAY then disarms ("Disarming: landed").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from autopilot.envelope import (
+    SHAPE_ACCELERATION,
+    SHAPE_POSITION,
+    SHAPE_VELOCITY,
+    SHAPED_POSITION,
+    SHAPED_SIZE,
+    SHAPED_VELOCITY,
+    stopping_point,
+)
+from autopilot.events import Event, EventKind, Refusal, Severity, invalid, not_now
+from autopilot.mission import leg_speed
+from autopilot.modes.common import Mode, Motors, Tick
+from autopilot.modes.flight_mode import FlightMode
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
+from autopilot.targets import TIMED_KINDS, TargetKind, TargetRequest, hold, leg, moving, next_target, stopped, with_yaw
+
+if TYPE_CHECKING:
+    from autopilot.modes.logic import ModeLogic
+
+TAKEOFF_CLIMB_RATE_M_S = 1.0
+
+#: How each GUIDED sub-mode is shaped by the envelope (:mod:`autopilot.envelope`).
+SHAPING: dict[TargetKind, int] = {
+    TargetKind.HOLD: SHAPE_POSITION,
+    TargetKind.POSITION: SHAPE_POSITION,
+    TargetKind.POS_VEL: SHAPE_POSITION,
+    TargetKind.VEL: SHAPE_VELOCITY,
+    TargetKind.ACCEL: SHAPE_ACCELERATION,
+}
+
+
+class Guided(FlightMode):
+    """GUIDED; its own state is the takeoff's altitude (NaN: not taking off)."""
+
+    number = Mode.GUIDED
+
+    def __init__(self) -> None:
+        self.climb_to_m = math.nan
+
+    def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
+        self.climb_to_m = math.nan
+        if logic.flying:  # brake within the envelope from the setpoint being flown
+            self._shaped_stop(logic, time_s)
+        else:
+            logic.hold(time_s, position_m)
+
+    def exit(self, logic: ModeLogic) -> None:
+        self.climb_to_m = math.nan
+
+    def update(self, logic: ModeLogic, tick: Tick) -> Motors | None:
+        time_s, target = tick.time_s, logic.target
+        if target.kind in TIMED_KINDS and target.timed_out(time_s):
+            if target.kind == TargetKind.POS_VEL:  # ArduPilot zeroes velocity and acceleration, keeps position
+                logic.target = replace(stopped(target, time_s), envelope=logic.envelope(SHAPE_POSITION))
+            else:  # velocity or acceleration: it brakes from where it is
+                self.stop(logic, time_s)
+            timeout = logic.settings.target_timeout_s
+            logic.events.append(
+                Event(f"GUIDED: target not renewed for {timeout:g} s, holding", Severity.WARNING, EventKind.FAILSAFE)
+            )
+        if math.isfinite(self.climb_to_m) and logic.target.sample(time_s)[2] >= self.climb_to_m:
+            position = np.array([tick.position_m[0], tick.position_m[1], self.climb_to_m])
+            logic.target = hold(position, logic.yaw_rad(time_s), time_s)
+            self.climb_to_m = math.nan
+            logic.events.append(Event("Takeoff complete", kind=EventKind.TAKEOFF_COMPLETE))
+        return None
+
+    def landed(self, logic: ModeLogic, time_s: float) -> Motors | None:
+        logic.flying = False
+        logic.touched_down = True
+        logic.landed_since_s = time_s
+        self.climb_to_m = math.nan
+        logic.hold(time_s, np.array([logic.flown[0], logic.flown[1], 0.0]))
+        logic.events.append(Event("Land complete", kind=EventKind.LANDED))
+        return Motors.IDLE
+
+    # --- the mode's commands -----------------------------------------------------------------------------------------
+
+    def takeoff(self, logic: ModeLogic, altitude_m: float, time_s: float, position_m: np.ndarray) -> Refusal | None:
+        """Climb to ``altitude_m`` above home (armed, on the ground)."""
+        ceiling = logic.settings.takeoff_alt_max_m
+        if not (math.isfinite(altitude_m) and 0.0 < altitude_m <= ceiling):
+            return invalid(f"Takeoff: altitude must be in (0, {ceiling:g}] m")
+        if logic.mode != Mode.GUIDED:
+            return not_now("Takeoff: not in GUIDED")
+        if not logic.armed:
+            return not_now("Takeoff: not armed")
+        if logic.flying:
+            return not_now("Takeoff: already flying")
+        logic.flying = True
+        climb = np.array([0.0, 0.0, TAKEOFF_CLIMB_RATE_M_S])
+        logic.target = moving(position_m, climb, logic.yaw_rad(time_s), time_s)
+        self.climb_to_m = altitude_m
+        logic.events.append(Event(f"Takeoff to {altitude_m:g} m", kind=EventKind.TAKEOFF_STARTED))
+        return None
+
+    def set_target(
+        self, logic: ModeLogic, request: TargetRequest, time_s: float, position_m: np.ndarray, velocity_m_s: np.ndarray
+    ) -> Refusal | None:
+        """A target valid at ``time_s`` [sim s]; ``position_m``, ``velocity_m_s``: the vehicle's (seed frame). None or
+        the reason it was ignored or refused (the current target is kept)."""
+        if logic.mode != Mode.GUIDED:
+            return not_now("target ignored: not in GUIDED")
+        if not logic.flying:
+            return not_now("target ignored: not flying (take off first)")
+        if request.position_m is not None and logic.outside_fence(request.position_m):
+            return invalid("target refused: outside the fence")
+        timeout = logic.settings.target_timeout_s
+        try:
+            target = next_target(logic.target, request, time_s, position_m, velocity_m_s, timeout)
+        except ValueError as error:
+            return invalid(f"{error}")
+        if target.kind == TargetKind.HOLD:  # a request ArduPilot answers with "stop"
+            self.stop(logic, time_s)
+            return None
+        logic.target = replace(target, envelope=logic.envelope(SHAPING[target.kind]))
+        self.climb_to_m = math.nan
+        return None
+
+    def goto(
+        self,
+        logic: ModeLogic,
+        position_m: np.ndarray,
+        time_s: float,
+        speed_m_s: float | None = None,
+        yaw_rad: float | None = None,
+    ) -> Refusal | None:
+        """A straight leg to ``position_m`` (seed frame) at ``speed_m_s`` (default WPNAV_SPEED), holding there
+        (DO_REPOSITION, MAVProxy's ``guided``); None or the reason it was refused."""
+        if logic.mode != Mode.GUIDED:
+            return not_now("goto ignored: not in GUIDED")
+        if not logic.flying:
+            return not_now("goto ignored: not flying (take off first)")
+        end = np.array(position_m, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(end)) or np.any(np.abs(end) > 1e6):
+            return invalid("goto refused: position not finite or absurd")
+        end[2] = max(end[2], 0.0)
+        start = logic.target.sample(time_s)
+        if logic.target.shaped:  # from where the shaped setpoint can stop, not where the raw target has got to
+            start[SETPOINT_POSITION] = _stopping_point(logic, logic.target.envelope)
+        yaw = float(start[SETPOINT_YAW]) if yaw_rad is None else yaw_rad
+        waypoints = logic.waypoints
+        speed = leg_speed(start[0:3], end, speed_m_s or waypoints.speed_m_s, waypoints)
+        logic.target = leg(start[0:3], end, yaw, time_s, speed, waypoints.accel_m_s2)
+        self.climb_to_m = math.nan
+        return None
+
+    def set_yaw(self, logic: ModeLogic, yaw_rad: float) -> Refusal | None:
+        """CONDITION_YAW: turn the target to yaw ψ = ``yaw_rad`` [rad] (at once: no turn rate)."""
+        if logic.mode != Mode.GUIDED or not logic.flying:
+            return not_now("CONDITION_YAW ignored: not flying in GUIDED")
+        logic.target = with_yaw(logic.target, yaw_rad)
+        return None
+
+    def stop(self, logic: ModeLogic, time_s: float) -> None:
+        """Stop and hold (ArduPilot's answer to a target it cannot use, and its GUID_TIMEOUT): a shaped target from
+        where the flown setpoint can stop within the envelope; any other where its propagation is now."""
+        if logic.target.shaped:
+            self._shaped_stop(logic, time_s)
+        else:
+            logic.target = stopped(logic.target, time_s)
+            self.climb_to_m = math.nan
+
+    def _shaped_stop(self, logic: ModeLogic, time_s: float) -> None:
+        """Hold, shaped, at the point where the flown setpoint can stop within the envelope."""
+        limits = logic.envelope(SHAPE_POSITION)
+        logic.target = replace(hold(_stopping_point(logic, limits), logic.yaw_rad(time_s), time_s), envelope=limits)
+        self.climb_to_m = math.nan
+
+
+def _stopping_point(logic: ModeLogic, limits: np.ndarray) -> np.ndarray:
+    """Where the flown setpoint can stop within the envelope ``limits`` (seed frame) [m]."""
+    shaped = np.zeros(SHAPED_SIZE)
+    shaped[SHAPED_POSITION] = logic.flown[SETPOINT_POSITION]
+    shaped[SHAPED_VELOCITY] = logic.flown[SETPOINT_VELOCITY]
+    return stopping_point(shaped, limits)

@@ -1,0 +1,143 @@
+"""What a parameter change rebuilds, decided once by the table its name is in (docs/sitl.md, "Parameters"):
+
+- a name locked while armed (the gait, the controller, the law and its gains, the vehicle's constants) rebuilds the
+  flight configuration (:func:`autopilot.parameter_table.build_configuration`) and the vehicle's compiled setup;
+  refused while armed, or when the new configuration cannot be built;
+- a SIM_* name (:mod:`sitl.world.sim_parameters`) rebuilds the world under the flying vehicle: wind, failures,
+  sensors, the battery's model;
+- every change re-derives the mode machine's settings (:func:`autopilot.parameter_table.configure_modes`), the
+  navigation health gates and IDLE_SPEED, which cost nothing to rebuild.
+
+:class:`ParameterEffects` owns these rebuilds for one vehicle; the process only says what it is told
+(:class:`ParameterChange`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Flag, auto
+
+from autopilot.events import Event, Refusal, Severity, invalid, not_now
+from autopilot.gaits import GaitError
+from autopilot.modes import ModeLogic
+from autopilot.parameter_table import (
+    ParameterError,
+    build_configuration,
+    configure_modes,
+    default_values,
+    navigation_gates,
+)
+from sitl.battery_pack import Battery
+from sitl.mavlink.params import BY_NAME, ParameterStore
+from sitl.simulated_vehicle import SimulatedVehicle
+from sitl.world import WorldProfile
+from sitl.world.sim_parameters import SIM_BY_NAME, battery_model, engine_efficiency, world_from_sim_values
+
+
+class Effect(Flag):
+    """What a parameter's change rebuilds."""
+
+    MODES = auto()  # the mode settings, navigation gates, IDLE_SPEED (every change)
+    CONTROLLER = auto()  # the flight configuration: locked while armed
+    WORLD = auto()  # the simulated world (SIM_*)
+
+
+def effects_of(name: str) -> Effect:
+    """What changing parameter ``name`` (a known one) rebuilds."""
+    effect = Effect.MODES
+    if BY_NAME[name].locked_when_armed:
+        effect |= Effect.CONTROLLER
+    if name in SIM_BY_NAME:
+        effect |= Effect.WORLD
+    return effect
+
+
+@dataclass(frozen=True)
+class ParameterChange:
+    """The outcome of one PARAM_SET: None or why it was refused (nothing changed then), what the operator is told
+    (warnings), and whether the flight configuration was rebuilt (the pre-arm checks read it again)."""
+
+    refusal: Refusal | None = None
+    notices: tuple[Event, ...] = field(default=())
+    reconfigured: bool = False
+
+
+class ParameterEffects:
+    """The rebuilds of one vehicle: its simulated vehicle, battery and mode machine, in the world profile ``world``
+    (SIM_* values start from it) at latitude ``latitude_deg`` (the world's gravity and magnetic field)."""
+
+    def __init__(
+        self,
+        vehicle: SimulatedVehicle,
+        battery: Battery,
+        modes: ModeLogic,
+        world: WorldProfile,
+        latitude_deg: float,
+    ) -> None:
+        self.vehicle = vehicle
+        self.battery = battery
+        self.modes = modes
+        self.world = world
+        self.latitude_deg = latitude_deg
+
+    @classmethod
+    def assemble(
+        cls, values: dict[str, float], world: WorldProfile, latitude_deg: float, nav: str
+    ) -> tuple[ParameterEffects, str | None]:
+        """The vehicle (navigating on ``nav``), battery and mode machine that parameter ``values`` build in ``world``,
+        and None or why the values' flight configuration cannot be built (the table's defaults are flown then, and
+        the pre-arm checks say why). The mode settings are applied by :meth:`apply_modes`, after the alignment."""
+        try:
+            configuration, error = build_configuration(values), None
+        except (ParameterError, GaitError) as fault:
+            configuration, error = build_configuration(default_values()), str(fault)
+        sim_world = world_from_sim_values(world, values, latitude_deg)
+        vehicle = SimulatedVehicle(configuration, values["IDLE_SPEED"], world=sim_world, nav=nav)
+        effects = cls(vehicle, Battery(battery_model(values)), ModeLogic(), world, latitude_deg)
+        effects.apply_sim_sides(values)
+        return effects, error
+
+    def apply_sim_sides(self, values: dict[str, float]) -> None:
+        """The SIM_* values the world profile does not carry: the battery's model, the motors' efficiency, the GPS."""
+        self.battery.model = battery_model(values)
+        self.vehicle.set_engine_efficiency(engine_efficiency(values))
+        self.vehicle.set_gps_disabled(not values["SIM_GPS1_ENABLE"])
+
+    def apply_world(self, values: dict[str, float]) -> bool:
+        """The SIM_* values into the flying vehicle's world and the rest (:meth:`apply_sim_sides`); True when the
+        wind blows on a vehicle without drag (it cannot push it: docs/sitl.md)."""
+        world = world_from_sim_values(self.world, values, self.latitude_deg)
+        self.vehicle.set_world(world)
+        self.apply_sim_sides(values)
+        return world.wind.blows and not world.aero.drags
+
+    def apply_modes(self, values: dict[str, float]) -> None:
+        """The values into the mode machine's settings, the navigation gates and the idle speed."""
+        self.modes.configure(configure_modes(values, self.vehicle.params.gravity_m_s2))
+        self.vehicle.set_navigation_gates(navigation_gates(values))
+        self.vehicle.idle_speed_rad_s = values["IDLE_SPEED"]
+
+    def change(self, parameters: ParameterStore, name: str, value: float) -> ParameterChange:
+        """Set ``name`` to ``value`` in ``parameters`` and rebuild what it affects; nothing changes when refused."""
+        sent = value
+        try:
+            candidate, value = parameters.candidate(name, value)
+        except ParameterError as error:
+            return ParameterChange(invalid(f"{error}"))
+        effects = effects_of(name)
+        if Effect.CONTROLLER in effects:
+            if self.modes.armed and value != parameters[name]:
+                return ParameterChange(not_now(f"{name} refused: disarm first (changes the controller)"))
+            try:
+                configuration = build_configuration(candidate)
+            except (ParameterError, GaitError, ValueError) as error:
+                return ParameterChange(invalid(f"{name} refused: {error}"))
+            self.vehicle.configure(configuration)
+        parameters.commit(candidate, name, sent)
+        notices: tuple[Event, ...] = ()
+        if value != sent:  # ArduPilot stores what was sent and constrains what it flies
+            notices += (Event(f"{name} {sent:g} out of range: flying {value:g}", Severity.WARNING),)
+        if Effect.WORLD in effects and self.apply_world(candidate):
+            notices += (Event(f"{name}: no drag, no push: set SIM_DRAG_*", Severity.WARNING),)
+        self.apply_modes(candidate)
+        return ParameterChange(None, notices, Effect.CONTROLLER in effects)

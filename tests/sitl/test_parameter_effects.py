@@ -1,0 +1,62 @@
+"""What a parameter change rebuilds (sitl.mavlink.parameter_effects), without a process or a socket: decided by the
+table a name is in, refused without changing anything, and the world's warning said with the parameter's name."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.events import RefusalKind
+from sitl.mavlink.parameter_effects import Effect, ParameterEffects, effects_of
+from sitl.mavlink.params import DEFINITIONS, ParameterStore, vehicle_defaults
+from sitl.world import IDEAL
+from sitl.world.sim_parameters import SIM_BY_NAME
+
+
+@pytest.fixture(scope="module")
+def effects() -> tuple[ParameterEffects, ParameterStore]:
+    values = vehicle_defaults()
+    built, error = ParameterEffects.assemble(values, IDEAL, 47.0, "truth")
+    assert error is None
+    built.apply_modes(values)
+    return built, ParameterStore(values)
+
+
+def test_every_parameter_rebuilds_what_its_table_says() -> None:
+    for definition in DEFINITIONS:
+        effect = effects_of(definition.name)
+        assert Effect.MODES in effect
+        assert (Effect.CONTROLLER in effect) == definition.locked_when_armed, definition.name
+        assert (Effect.WORLD in effect) == (definition.name in SIM_BY_NAME), definition.name
+
+
+def test_a_refused_change_changes_nothing(effects) -> None:
+    built, store = effects
+    configuration, values, settings = built.vehicle.configuration, dict(store.values), built.modes.settings
+    built.modes.armed = True
+    try:
+        armed = built.change(store, "GAIT_PERIOD", store["GAIT_PERIOD"] + 1.0)
+    finally:
+        built.modes.armed = False
+    assert armed.refusal is not None and armed.refusal.kind is RefusalKind.NOT_NOW
+    unknown = built.change(store, "NO_SUCH_PARAM", 1.0)
+    assert unknown.refusal is not None and unknown.refusal.kind is RefusalKind.INVALID
+    assert "NO_SUCH_PARAM" in unknown.refusal.text
+    not_a_number = built.change(store, "WPNAV_SPEED", math.nan)
+    assert not_a_number.refusal is not None and not_a_number.refusal.kind is RefusalKind.INVALID
+    assert built.vehicle.configuration is configuration and store.values == values
+    assert built.modes.settings == settings
+
+
+def test_an_accepted_change_rebuilds_only_what_it_affects(effects) -> None:
+    built, store = effects
+    configuration = built.vehicle.configuration
+    speed = built.change(store, "WPNAV_SPEED", 500.0)
+    assert speed.refusal is None and not speed.reconfigured and not speed.notices
+    assert built.modes.settings.waypoints.speed_m_s == 5.0 and built.vehicle.configuration is configuration
+    period = built.change(store, "GAIT_PERIOD", store["GAIT_PERIOD"] + 1.0)
+    assert period.refusal is None and period.reconfigured and built.vehicle.configuration is not configuration
+    wind = built.change(store, "SIM_WIND_SPD", 5.0)
+    assert wind.refusal is None and built.vehicle.world.profile.wind.speed_m_s == 5.0
+    assert [n.text for n in wind.notices] == ["SIM_WIND_SPD: no drag, no push: set SIM_DRAG_*"]
