@@ -292,7 +292,7 @@ NIS_NAMES = ("gps_position_nis", "gps_velocity_nis", "baro_nis", "heading_nis") 
 def record_in_process_flight(
     flight, gait_period_s: float, rrd_path: Path | str, name: str, on_ekf: bool = False, batch: int = 20_000
 ) -> None:
-    """Write a :class:`sitl.closed_loop.Flight` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4); with
+    """Write a :class:`sitl.flight_results.Flight` to ``rrd_path`` with the SITL layout (mode shown as GUIDED, 4); with
     ``on_ekf`` the filter's estimate beside the truth too. The flown path is the truth."""
     log = flight.log
     recorder = FlightRecorder(name, rrd_path=rrd_path, estimation=on_ekf)

@@ -37,21 +37,10 @@ from autopilot.parameter_table import Configuration
 from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
 from autopilot.targets import hold
-from sitl.closed_loop import (
-    FLY,
-    DirectCall,
-    LoopLog,
-    LoopMemory,
-    LoopNoise,
-    NavSource,
-    closed_loop_kernel,
-    flight_setup,
-    matched_estimator,
-    navigation_from_truth,
-    new_loop_log,
-    new_loop_memory,
-)
+from sitl.flight_assembly import flight_setup, matched_estimator
 from sitl.integrators import ODE3
+from sitl.loop_kernels import FLY, DirectCall, closed_loop_kernel, navigation_from_truth
+from sitl.loop_types import LoopLog, LoopMemory, LoopNoise, NavSource, new_loop_log, new_loop_memory
 from sitl.physics import (
     ENVIRONMENT,
     FLAG_ON_GROUND,

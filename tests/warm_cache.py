@@ -21,15 +21,9 @@ from autopilot.kernel import kernel
 from autopilot.parameter_table import build_configuration
 from autopilot.singularity import analyze_gait
 from autopilot.targets import hold
-from sitl.closed_loop import (
-    FLY,
-    LoopNoise,
-    _log_estimator,
-    _tick_control_and_step,
-    _tick_inputs,
-    fly,
-    new_loop_log,
-)
+from sitl.closed_loop import fly
+from sitl.loop_kernels import FLY, _log_estimator, _tick_control_and_step, _tick_inputs
+from sitl.loop_types import LoopNoise, new_loop_log
 from sitl.mavlink.cli import assemble, build_parser
 from sitl.offline import sim_cli
 from sitl.sensors import encoder_reading, sample_sensors

@@ -62,7 +62,7 @@ class Case:
 @dataclass(frozen=True)
 class CaseResult:
     """The outcome of one :class:`Case` (errors in m; counts of autopilot ticks; see
-    :class:`sitl.closed_loop.FlightEffort` for the effort fields)."""
+    :class:`sitl.flight_results.FlightEffort` for the effort fields)."""
 
     case: Case
     sup_error_m: float

@@ -37,8 +37,9 @@ from autopilot.estimator import (
 from autopilot.frames import rotation_from_euler
 from autopilot.gaits import load_gait
 from autopilot.navigation import NAV_SIZE
-from sitl.closed_loop import fly, matched_estimator
+from sitl.closed_loop import fly
 from sitl.estimation_consistency import inside_fraction, pooled_whiteness, run_averaged_bounds
+from sitl.flight_assembly import matched_estimator
 from sitl.sensors import BIAS_ACCEL, IMU_BIAS, earth_field, sensor_config
 
 FIELD = earth_field(-7.5, 49.5, 0.46)

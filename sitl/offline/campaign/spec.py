@@ -35,7 +35,8 @@ from autopilot.gains import DISTURBANCE_REJECTION, POSITION_LOOPS
 from autopilot.gaits import Gait, GaitError, load_gait
 from autopilot.references import REFERENCES
 from autopilot.singularity import flying_scale
-from sitl.closed_loop import NAV_SOURCES, FlightOutcome
+from sitl.flight_results import FlightOutcome
+from sitl.loop_types import NAV_SOURCES
 from sitl.offline.paper import SCALE_POLICIES, SEED_SCALES
 from sitl.world import WorldProfile, load_world
 from sitl.world.dryden import TURBULENCE_FROM_WIND
@@ -45,7 +46,7 @@ SAMPLERS = ("lhs", "monte_carlo")
 DISTRIBUTIONS = ("uniform", "normal", "seed")
 #: Stored for every flight whatever the spec's ``metrics`` say (the report needs it).
 REQUIRED_METRIC = "sup_error_m"
-#: Metrics a spec may choose (fields of :class:`sitl.closed_loop.FlightOutcome`); the counts are always stored.
+#: Metrics a spec may choose (fields of :class:`sitl.flight_results.FlightOutcome`); the counts are always stored.
 _OUTCOME_TYPES = get_type_hints(FlightOutcome)
 #: A row's metrics and counts: the float and the int fields of a flight's outcome, in its order.
 METRICS = tuple(f.name for f in fields(FlightOutcome) if _OUTCOME_TYPES[f.name] is float)
