@@ -2,8 +2,11 @@
 MAV_RESULT that goes back in COMMAND_ACK. Numbers and semantics follow ArduPilot Copter (docs/sitl.md).
 
 A handler takes the vehicle's face (:class:`sitl.mavlink.face.VehicleFace`), the peer that asked and the typed command
-(:class:`sitl.mavlink.command_request.CommandRequest`, converted once from COMMAND_LONG or COMMAND_INT). No control
-law here: the mode logic decides, the handler translates its answer.
+(:class:`sitl.mavlink.command_request.CommandRequest`, converted once from COMMAND_LONG or COMMAND_INT) and returns an
+:data:`Answer`: a MAV_RESULT for a request it judged itself (a parameter out of range, a message id it does not
+know), or what the mode logic said: None (done) or a :class:`~autopilot.events.Refusal`. A refusal becomes its
+MAV_RESULT in one place, :func:`answer`, by the command's row of :data:`REFUSED` and the refusal's kind; the mode
+logic's events and the refusal's text go out first. No control law here: the mode logic decides.
 """
 
 from __future__ import annotations
@@ -27,34 +30,63 @@ from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S, ENCODERS
 M = mavlink2
 FORCE_MAGIC = 21196  # param2 of MAV_CMD_COMPONENT_ARM_DISARM that forces
 
-Handler = Callable[[VehicleFace, Peer, CommandRequest], int]
+#: What a handler returns: a MAV_RESULT it chose itself, or the mode logic's answer (None: done; a refusal).
+Answer = int | Refusal | None
+Handler = Callable[[VehicleFace, Peer, CommandRequest], Answer]
 
 
-def _result(vehicle: VehicleFace, refusal: Refusal | None, failure: int) -> int:
-    """ACCEPTED, or ``failure`` with the refusal's STATUSTEXT; the mode logic's events go out first."""
+def _all(result: int) -> dict[RefusalKind, int]:
+    return dict.fromkeys(RefusalKind, result)
+
+
+#: The MAV_RESULT of each command's refusals, by the refusal's kind: ArduPilot Copter answers each command in its own
+#: way (a refused arm FAILED, a refused mode change DENIED), so the row is the command's, the column the reason's.
+REFUSED: dict[int, dict[RefusalKind, int]] = {
+    M.MAV_CMD_COMPONENT_ARM_DISARM: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_SET_MODE: _all(M.MAV_RESULT_DENIED),
+    M.MAV_CMD_NAV_TAKEOFF: {
+        RefusalKind.INVALID: M.MAV_RESULT_DENIED,  # the altitude
+        RefusalKind.NOT_NOW: M.MAV_RESULT_TEMPORARILY_REJECTED,  # not GUIDED, not armed, flying
+        RefusalKind.UNSUPPORTED: M.MAV_RESULT_DENIED,
+    },
+    M.MAV_CMD_NAV_LAND: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_SET_MISSION_CURRENT: _all(M.MAV_RESULT_DENIED),
+    M.MAV_CMD_MISSION_START: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_REPOSITION: _all(M.MAV_RESULT_TEMPORARILY_REJECTED),
+    M.MAV_CMD_DO_CHANGE_SPEED: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_CONDITION_YAW: _all(M.MAV_RESULT_TEMPORARILY_REJECTED),
+    M.MAV_CMD_DO_FENCE_ENABLE: _all(M.MAV_RESULT_FAILED),
+}
+
+
+def answer(vehicle: VehicleFace, command: int, outcome: Answer) -> int:
+    """The MAV_RESULT of ``command``'s ``outcome``: a handler's own result as it is; otherwise the mode logic's events
+    go out, then ACCEPTED, or the refusal's STATUSTEXT and its result from :data:`REFUSED`."""
+    if isinstance(outcome, int):
+        return outcome
     vehicle.announce_events()
-    if refusal is not None:
-        vehicle.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
-        return failure
-    return M.MAV_RESULT_ACCEPTED
+    if outcome is None:
+        return M.MAV_RESULT_ACCEPTED
+    vehicle.statustext(outcome.text, MAV_SEVERITY[outcome.severity])
+    return REFUSED[command][outcome.kind]
 
 
 def set_mode(vehicle: VehicleFace, mode: int) -> int:
-    """Change mode (also the SET_MODE message); DENIED for a mode we do not fly."""
+    """Change mode (MAV_CMD_DO_SET_MODE and NAV_RETURN_TO_LAUNCH, the SET_MODE message); DENIED for a mode we do not
+    fly."""
     if mode < 0:
         return M.MAV_RESULT_DENIED
-    return _result(vehicle, vehicle.modes.set_mode(mode, vehicle.time_s, vehicle.position_m()), M.MAV_RESULT_DENIED)
+    refusal = vehicle.modes.set_mode(mode, vehicle.time_s, vehicle.position_m())
+    return answer(vehicle, M.MAV_CMD_DO_SET_MODE, refusal)
 
 
-def arm_disarm(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def arm_disarm(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     force = abs(c.param2 - FORCE_MAGIC) < 0.5
     if c.param1 == 1.0:
-        refusal = vehicle.modes.arm(vehicle.time_s, vehicle.prearm_failures(), force)
-    elif c.param1 == 0.0:
-        refusal = vehicle.modes.disarm(force)
-    else:
-        return M.MAV_RESULT_DENIED
-    return _result(vehicle, refusal, M.MAV_RESULT_FAILED)
+        return vehicle.modes.arm(vehicle.time_s, vehicle.prearm_failures(), force)
+    if c.param1 == 0.0:
+        return vehicle.modes.disarm(force)
+    return M.MAV_RESULT_DENIED
 
 
 def do_set_mode(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -64,16 +96,14 @@ def do_set_mode(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
     )
 
 
-def nav_takeoff(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
-    refusal = vehicle.modes.takeoff(float(c.z), vehicle.time_s, vehicle.position_m())
-    invalid_request = refusal is not None and refusal.kind is RefusalKind.INVALID  # the altitude
-    return _result(vehicle, refusal, M.MAV_RESULT_DENIED if invalid_request else M.MAV_RESULT_TEMPORARILY_REJECTED)
+def nav_takeoff(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    return vehicle.modes.takeoff(float(c.z), vehicle.time_s, vehicle.position_m())
 
 
-def nav_land(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def nav_land(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     if not vehicle.modes.armed:
         return M.MAV_RESULT_TEMPORARILY_REJECTED
-    return _result(vehicle, vehicle.modes.land(vehicle.time_s, vehicle.position_m()), M.MAV_RESULT_FAILED)
+    return vehicle.modes.land(vehicle.time_s, vehicle.position_m())
 
 
 def get_home_position(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -125,11 +155,9 @@ def set_mission_current(vehicle: VehicleFace, seq: int) -> int:
         vehicle.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
         return M.MAV_RESULT_DENIED
     refusal = vehicle.modes.set_mission_item(seq, vehicle.time_s, vehicle.position_m()) if seq > 0 else None
-    if refusal is not None:
-        vehicle.statustext(refusal.text, MAV_SEVERITY[refusal.severity])
-        return M.MAV_RESULT_DENIED
-    vehicle.mission_current = seq
-    return M.MAV_RESULT_ACCEPTED
+    if refusal is None:
+        vehicle.mission_current = seq
+    return answer(vehicle, M.MAV_CMD_DO_SET_MISSION_CURRENT, refusal)
 
 
 def do_set_mission_current(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -140,11 +168,10 @@ def do_set_mission_current(vehicle: VehicleFace, peer: Peer, c: CommandRequest) 
     return result
 
 
-def mission_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def mission_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     """MAV_CMD_MISSION_START: AUTO from item param1 (0: the first); param2 (the last item) is not used."""
     first = int(c.param1) if math.isfinite(c.param1) and c.param1 > 0 else None
-    reason = vehicle.modes.start_mission(vehicle.time_s, vehicle.position_m(), first)
-    return _result(vehicle, reason, M.MAV_RESULT_FAILED)
+    return vehicle.modes.start_mission(vehicle.time_s, vehicle.position_m(), first)
 
 
 def nav_return_to_launch(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -158,7 +185,7 @@ def _seed_position(vehicle: VehicleFace, location: Location) -> np.ndarray:
     return np.array([north, -east, location.alt_m])
 
 
-def do_reposition(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def do_reposition(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     """MAV_CMD_DO_REPOSITION: param1 ground speed [m/s] (≤ 0: WPNAV_SPEED), param2 bit 1 switches to GUIDED, param4
     yaw [deg, NED] (NaN: unchanged), then the location. Outside GUIDED without the bit: DENIED (ArduPilot's)."""
     location = c.location
@@ -174,19 +201,18 @@ def do_reposition(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
         vehicle.statustext("Reposition refused: outside the fence", M.MAV_SEVERITY_WARNING)
         return M.MAV_RESULT_FAILED
     speed = c.param1 if math.isfinite(c.param1) and c.param1 > 0 else None
-    refusal = vehicle.modes.goto(_seed_position(vehicle, location), vehicle.time_s, speed, yaw)
-    return _result(vehicle, refusal, M.MAV_RESULT_TEMPORARILY_REJECTED)
+    return vehicle.modes.goto(_seed_position(vehicle, location), vehicle.time_s, speed, yaw)
 
 
-def do_change_speed(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def do_change_speed(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     """MAV_CMD_DO_CHANGE_SPEED: param1 speed type (0 air, 1 ground: cruise; 2 climb; 3 descent), param2 [m/s]. As
     ArduPilot Copter: a speed that is not positive, or another type, is DENIED."""
     if not (math.isfinite(c.param2) and c.param2 > 0.0) or integer(c.param1) not in (0, 1, 2, 3):
         return M.MAV_RESULT_DENIED
-    return _result(vehicle, vehicle.modes.change_speed(integer(c.param1), c.param2), M.MAV_RESULT_FAILED)
+    return vehicle.modes.change_speed(integer(c.param1), c.param2)
 
 
-def condition_yaw(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def condition_yaw(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     """MAV_CMD_CONDITION_YAW in GUIDED: param1 heading [deg, NED], param3 direction (−1 counter-clockwise, 1
     clockwise) and param4 = 1 for a turn relative to the current heading; param2 (the turn rate) is not used. As
     ArduPilot Copter: a heading outside 0–360° or a param4 other than 0 and 1 FAILED."""
@@ -194,7 +220,7 @@ def condition_yaw(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
         return M.MAV_RESULT_FAILED
     current = float(vehicle.modes.target.sample(vehicle.time_s)[SETPOINT_YAW])
     yaw = mission.condition_yaw(current, c.param1, c.param3, c.param4 == 1.0)
-    return _result(vehicle, vehicle.modes.set_yaw(yaw, vehicle.time_s), M.MAV_RESULT_TEMPORARILY_REJECTED)
+    return vehicle.modes.set_yaw(yaw, vehicle.time_s)
 
 
 #: A home further than this from the local origin is refused (ArduPilot's EKF_ORIGIN_MAX_DIST_M) [m].
@@ -224,11 +250,11 @@ def do_set_home(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
     return M.MAV_RESULT_ACCEPTED
 
 
-def do_fence_enable(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+def do_fence_enable(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     """MAV_CMD_DO_FENCE_ENABLE: param1 0 off, 1 on (FENCE_ENABLE); 2 (the floor only) is not supported."""
     if c.param1 not in (0.0, 1.0):
         return M.MAV_RESULT_DENIED
-    return _result(vehicle, vehicle.set_parameter("FENCE_ENABLE", c.param1), M.MAV_RESULT_FAILED)
+    return vehicle.set_parameter("FENCE_ENABLE", c.param1)
 
 
 def request_autopilot_capabilities(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -273,4 +299,4 @@ def execute(vehicle: VehicleFace, peer: Peer, command: CommandRequest) -> int:
     handler = COMMANDS.get(command.command)
     if handler is None:
         return M.MAV_RESULT_UNSUPPORTED
-    return handler(vehicle, peer, command)
+    return answer(vehicle, command.command, handler(vehicle, peer, command))

@@ -119,9 +119,8 @@ def on_mission_item(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_messag
     if m.current == 2 and getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_TYPE_MISSION:
         item = item_from_message(m)
         location = Location.from_int(float(item.x), float(item.y), item.z, item.frame, vehicle.home.alt_m)
-        result = commands.do_reposition(
-            vehicle, peer, CommandRequest(M.MAV_CMD_DO_REPOSITION, x=item.x, y=item.y, z=item.z, location=location)
-        )
+        request = CommandRequest(M.MAV_CMD_DO_REPOSITION, x=item.x, y=item.y, z=item.z, location=location)
+        result = commands.answer(vehicle, M.MAV_CMD_DO_REPOSITION, commands.do_reposition(vehicle, peer, request))
         vehicle.send(
             M.MAVLink_mission_ack_message(
                 m.get_srcSystem(),

@@ -14,9 +14,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot.events import RefusalKind
 from autopilot.modes import Mode
 from sitl.mavlink.command_request import CommandRequest, Location
-from sitl.mavlink.commands import COMMANDS
+from sitl.mavlink.commands import COMMANDS, REFUSED
 from sitl.mavlink.handlers import HANDLERS, dispatch
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
 from sitl.mavlink.process import VehicleProcess
@@ -365,3 +366,20 @@ def test_a_message_for_another_system_is_not_ours(bench: Bench) -> None:
         bench.handle(M.MAVLink_command_long_message(7, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)) == []
     )
     assert not bench.process.modes.armed
+
+
+def test_a_refusal_becomes_its_commands_result_in_one_place(bench: Bench) -> None:
+    """REFUSED names every kind for each command that can be refused; the result follows the command's row and the
+    refusal's kind: takeoff to an altitude out of range is the request's fault (DENIED), takeoff while disarmed the
+    moment's (TEMPORARILY_REJECTED), and each refusal is said."""
+    assert set(REFUSED) <= set(COMMANDS) and all(set(row) == set(RefusalKind) for row in REFUSED.values())
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.GUIDED)[0] == (
+        M.MAV_RESULT_ACCEPTED
+    )
+    too_high = bench.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 1e6)
+    disarmed = bench.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 5.0)
+    assert too_high == (REFUSED[M.MAV_CMD_NAV_TAKEOFF][RefusalKind.INVALID], ["STATUSTEXT"])
+    assert disarmed == (REFUSED[M.MAV_CMD_NAV_TAKEOFF][RefusalKind.NOT_NOW], ["STATUSTEXT"])
+    assert (too_high[0], disarmed[0]) == (M.MAV_RESULT_DENIED, M.MAV_RESULT_TEMPORARILY_REJECTED)
+    unknown_mode = bench.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99)
+    assert unknown_mode == (REFUSED[M.MAV_CMD_DO_SET_MODE][RefusalKind.UNSUPPORTED], ["STATUSTEXT"])
