@@ -35,7 +35,15 @@ _COMPILE = """
 import time
 t0 = time.perf_counter()
 from autopilot.gaits import load_gait
-from sitl.closed_loop import fly
+try:  # fly(gait, reference, FlightConfig); a baseline checkout from before it took keywords
+    from autopilot.controller import ControlChoice
+    from sitl.closed_loop import FlightConfig, fly as _fly
+
+    def fly(gait, reference, **options):
+        choice = ControlChoice(**{k: options.pop(k) for k in ("controller", "law") if k in options})
+        return _fly(gait, reference, FlightConfig(choice=choice, **options))
+except ImportError:
+    from sitl.closed_loop import fly
 for law in ("exact", "paper"):
     fly(load_gait("walk").with_scale(3), "circle", law=law, duration_s=0.01)
 print(time.perf_counter() - t0)
@@ -51,7 +59,15 @@ import numpy as np
 from autopilot.gaits import load_gait
 from autopilot.tilt import HarmonicTilt
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+try:  # fly(gait, reference, FlightConfig); a baseline checkout from before it took keywords
+    from autopilot.controller import ControlChoice
+    from sitl.closed_loop import FlightConfig, fly as _fly
+
+    def fly(gait, reference, **options):
+        choice = ControlChoice(**{k: options.pop(k) for k in ("controller", "law") if k in options})
+        return _fly(gait, reference, FlightConfig(choice=choice, **options))
+except ImportError:
+    from sitl.closed_loop import fly
 from sitl.open_loop import fly_open_loop
 from sitl.physics import FREE_FLIGHT
 from sitl.plant import VehicleState

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -57,57 +58,63 @@ STARTS = ("seed", "ground")
 GROUND_START_ALTITUDE_M = 1.0
 
 
-def fly(
-    gait: Gait,
-    reference: str = "hover",
-    law: str = "exact",
-    decoupler: str = "modified",
-    duration_s: float = 120.0,
-    start: str = "seed",
-    params: VehicleParameters = SEED,
-    spec: ControlSpec = SEED_CONTROL,
-    step_s: float = 1e-3,
-    log_rate_hz: float = 100.0,
-    gyroscopic: bool = True,
-    method: str = "ode3",
-    world: WorldProfile = IDEAL,
-    feedforward: str = "preview",
-    nav: str | NavSource = "truth",
-    sensors: SensorConfig | None = None,
-    estimator: EstimatorConfig | None = None,
-    sensor_seed: int = 0,
-    controller: str = "fl",
-) -> Flight:
-    """Fly ``gait`` along ``reference`` (hover, rectilinear, circle) for ``duration_s`` [s] in process.
+@dataclass(frozen=True)
+class FlightConfig:
+    """Every choice of an in-process flight, typed (the vehicle's parameters carry the same choices: docs/sitl.md).
 
-    ``start``: ``"seed"`` (the seed's airborne start at the origin, free flight) or ``"ground"`` (at rest on the
-    ground plane Z = 0 at the origin, rotors at 300 rad/s, the reference raised by ``GROUND_START_ALTITUDE_M``).
-    ``params``: the plant's parameters; ``world``: what surrounds it (servos, motors, air, wind, the autopilot's model
-    errors, failures; docs/world.md); ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none);
-    ``feedforward``: ``preview``, ``causal`` or ``servo`` (the preview through the world's servo model; see
-    :mod:`autopilot.decoupler`). ``nav``: ``truth`` (the seed's
-    reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed by :mod:`sitl.sensors`, models
-    ``sensors`` (default: the world's ``[sensors]``) and ``estimator`` (default: matched to them); ``sensor_seed``
-    seeds their noise, the turn-on biases and the
-    filter's initial error, drawn from its initial covariance). ``controller``: ``fl`` (the feedback linearization,
-    the seed's) or ``cascade`` (the baseline, :mod:`autopilot.cascade`); ``spec`` carries disturbance rejection
-    (:func:`autopilot.gains.control_spec`).
-    """
-    _check_flight_arguments(start, duration_s, log_rate_hz, method)
-    source = NavSource.parse(nav)
+    ``choice``: controller, law, decoupler and feed-forward (:class:`autopilot.controller.ControlChoice`); ``world``:
+    what surrounds the vehicle (servos, motors, air, wind, the autopilot's model errors, failures; docs/world.md);
+    ``nav``: ``truth`` (the seed's reproduction) or ``ekf`` (the autopilot flies on :mod:`autopilot.estimator` fed
+    by :mod:`sitl.sensors` with models ``sensors`` (default: the world's ``[sensors]``) and the filter ``estimator``
+    (default: matched to them); ``sensor_seed`` seeds their noise, the turn-on biases and the filter's initial error,
+    drawn from its initial covariance); ``method``: the integrator (:data:`sitl.integrators.METHODS`) at ``step_s``
+    [s]; ``duration_s`` [s]; ``start``: ``"seed"`` (the seed's airborne start at the origin, free flight) or
+    ``"ground"`` (at rest on the ground plane Z = 0, rotors at 300 rad/s, the reference raised by
+    ``GROUND_START_ALTITUDE_M``); ``params``: the plant's parameters; ``spec``: the control specification, with
+    disturbance rejection (:func:`autopilot.gains.control_spec`); ``log_rate_hz``: the log's rate [Hz];
+    ``gyroscopic``: the plant's ω × I_B ω term (the seed's plant has none)."""
+
+    choice: ControlChoice = field(default_factory=ControlChoice)
+    world: WorldProfile = IDEAL
+    nav: NavSource = NavSource.TRUTH
+    method: str = "ode3"
+    step_s: float = 1e-3
+    duration_s: float = 120.0
+    start: str = "seed"
+    params: VehicleParameters = SEED
+    spec: ControlSpec = SEED_CONTROL
+    log_rate_hz: float = 100.0
+    gyroscopic: bool = True
+    sensors: SensorConfig | None = None
+    estimator: EstimatorConfig | None = None
+    sensor_seed: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "nav", NavSource.parse(self.nav))
+        _check_flight_arguments(self.start, self.duration_s, self.log_rate_hz, self.method)
+        if not (math.isfinite(self.step_s) and self.step_s > 0.0):
+            raise ValueError(f"step_s must be finite and > 0, got {self.step_s!r}")
+
+
+def fly(gait: Gait, reference: str = "hover", config: FlightConfig | None = None) -> Flight:
+    """Fly ``gait`` along ``reference`` (hover, rectilinear, circle) in process, as ``config`` says (default: the
+    seed's flight: the exact law, the modified decoupler, the ideal world, on truth, 120 s)."""
+    c = config or FlightConfig()
+    step_s, duration_s, log_rate_hz, params, world = c.step_s, c.duration_s, c.log_rate_hz, c.params, c.world
+    source = c.nav
     ready = World(world, step_s)
-    initial, options, origin = _start(start, gyroscopic, ready)
+    initial, options, origin = _start(c.start, c.gyroscopic, ready)
     validate_state(initial, params)
     ref = Reference.named(reference, origin)
-    method_id = METHODS[method]
-    sensors = sensors or sensor_config(step_s, world.sensors, params.rotor_speed_max_rad_s)
-    estimator = estimator or matched_estimator(sensors, params.gravity_m_s2)
+    method_id = METHODS[c.method]
+    sensors = c.sensors or sensor_config(step_s, world.sensors, params.rotor_speed_max_rad_s)
+    estimator = c.estimator or matched_estimator(sensors, params.gravity_m_s2)
     setup = flight_setup(
         gait,
-        ControlChoice(controller, law, decoupler, feedforward),
+        c.choice,
         ready,
         params,
-        spec,
+        c.spec,
         step_s=step_s,
         method=method_id,
         options=options,
@@ -115,7 +122,7 @@ def fly(
         sensors=sensors,
         estimator=estimator,
     )
-    rng = np.random.default_rng(sensor_seed)
+    rng = np.random.default_rng(c.sensor_seed)
     sensor_memory = new_sensor_memory(
         rng, velocity_m_s=initial.velocity_m_s, gps_error_sigma_m=sensors.gps_markov_sigma_m
     )

@@ -38,7 +38,7 @@ from autopilot.references import reference_setpoint
 from autopilot.setpoint import SETPOINT_ACCELERATION, SETPOINT_POSITION, SETPOINT_SIZE, SETPOINT_VELOCITY
 from autopilot.targets import hold
 from sitl.flight_assembly import flight_setup, matched_estimator
-from sitl.integrators import ODE3
+from sitl.integrators import METHODS, ODE3, STAGE_FRACTIONS
 from sitl.loop_kernels import FLY, DirectCall, closed_loop_kernel, navigation_from_truth
 from sitl.loop_types import LoopLog, LoopMemory, LoopNoise, NavSource, new_loop_log, new_loop_memory
 from sitl.physics import (
@@ -85,6 +85,7 @@ class SimulatedVehicle:
         nav: str | NavSource = "truth",
     ) -> None:
         self.nav_source = NavSource.parse(nav)
+        self.method = ODE3  # the plant's integrator (set_integrator)
         self.step_s = step_s
         self.ticks = 0
         self.time_s = 0.0  # ticks · step_s (a count, so that the clock does not drift by rounding)
@@ -130,7 +131,7 @@ class SimulatedVehicle:
             configuration.params,
             configuration.spec,
             step_s=self.step_s,
-            method=ODE3,
+            method=self.method,
             options=self.options,
             nav=self.nav_source,
             sensors=self.sensors,
@@ -246,6 +247,13 @@ class SimulatedVehicle:
             sensors=self.sensors,
             world=self.world.config._replace(failures=self._setup.world.failures),
         )
+
+    def set_integrator(self, method: int) -> None:
+        """The plant's integrator from the next batch on (:data:`sitl.integrators.METHODS`, SIM_INTEGRATOR)."""
+        if method not in METHODS.values():
+            raise ValueError(f"unknown integrator {method!r}; known: {METHODS}")
+        self.method = method
+        self._setup = self._setup._replace(method=method, stage_fractions=np.array(STAGE_FRACTIONS[method]))
 
     def set_navigation_gates(self, gates: HealthGates) -> None:
         """The health record's thresholds and the filter's innovation gates (``gates.innovation_gate_sigma``) from

@@ -21,7 +21,7 @@ from autopilot.kernel import kernel
 from autopilot.parameter_table import build_configuration
 from autopilot.singularity import analyze_gait
 from autopilot.targets import hold
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.loop_kernels import FLY, _log_estimator, _tick_control_and_step, _tick_inputs
 from sitl.loop_types import LoopNoise, new_loop_log
 from sitl.mavlink.cli import assemble, build_parser
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         for part in parts:
             start = time.monotonic()
             if part == "offline":
-                fly(load_gait("walk").with_scale(3), "circle", duration_s=0.01)
+                fly(load_gait("walk").with_scale(3), "circle", FlightConfig(duration_s=0.01))
                 analyze_gait(load_gait("walk"))  # the singularity analysis' own kernels
                 with contextlib.redirect_stdout(io.StringIO()):
                     sim_cli.main(["openloop", "--duration", "0.01", "--json"])  # the open-loop integrator

@@ -98,8 +98,10 @@ class ParameterEffects:
         return effects, error
 
     def apply_sim_sides(self, values: dict[str, float]) -> None:
-        """The SIM_* values the world profile does not carry: the battery's model, the motors' efficiency, the GPS."""
+        """The SIM_* values the world profile does not carry: the battery's model, the motors' efficiency, the GPS,
+        the plant's integrator."""
         self.battery.model = battery_model(values)
+        self.vehicle.set_integrator(int(values["SIM_INTEGRATOR"]))
         self.vehicle.set_engine_efficiency(engine_efficiency(values))
         self.vehicle.set_gps_disabled(not values["SIM_GPS1_ENABLE"])
 

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from autopilot.controller import ControlChoice
 from autopilot.gait_design import DesignResult, DesignSpec, design_gait
 from autopilot.gaits import Gait
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 
 FLIGHT_REFERENCE = "circle"
 FLIGHT_DURATION_S = 30.0
@@ -51,7 +52,11 @@ class FlownDesign:
 
 def check_flight(gait: Gait) -> FlightCheck:
     """Fly ``gait`` (at its scale and period) on the circle, ideal world, modified decoupler, exact law."""
-    flight = fly(gait, FLIGHT_REFERENCE, "exact", "modified", duration_s=FLIGHT_DURATION_S)
+    flight = fly(
+        gait,
+        FLIGHT_REFERENCE,
+        FlightConfig(choice=ControlChoice(law="exact", decoupler="modified"), duration_s=FLIGHT_DURATION_S),
+    )
     return FlightCheck(float(flight.metrics.sup_error_m), int(flight.rotor_saturated_steps), int(flight.ticks))
 
 

@@ -22,10 +22,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from autopilot.controller import CONTROLLERS
+from autopilot.controller import CONTROLLERS, ControlChoice
 from autopilot.gains import control_spec
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
+from sitl.closed_loop import FlightConfig
 from sitl.offline.claims import DIVERGED_M
 from sitl.world import WorldProfile, load_world
 
@@ -57,6 +58,13 @@ class Case:
     nav: str = "truth"
     disturbance_rejection: str = "off"
     controller: str = "fl"
+
+    @property
+    def choice(self) -> ControlChoice:
+        """The controller, law, decoupler and feed-forward it flies, typed (validated on building)."""
+        return ControlChoice(
+            controller=self.controller, law=self.law, decoupler=self.decoupler, feedforward=self.feedforward
+        )
 
 
 @dataclass(frozen=True)
@@ -138,16 +146,15 @@ def fly_case(case: Case) -> CaseResult:
     flight = fly(
         gait,
         case.reference,
-        case.law,
-        case.decoupler,
-        case.duration_s,
-        spec=control_spec(case.position_loop, case.disturbance_rejection),
-        log_rate_hz=100.0,
-        gyroscopic=case.plant_gyro,
-        world=_world(case.world),
-        feedforward=case.feedforward,
-        nav=case.nav,
-        controller=case.controller,
+        FlightConfig(
+            choice=case.choice,
+            world=_world(case.world),
+            nav=case.nav,
+            duration_s=case.duration_s,
+            spec=control_spec(case.position_loop, case.disturbance_rejection),
+            log_rate_hz=100.0,
+            gyroscopic=case.plant_gyro,
+        ),
     )
     effort = flight.effort()
     return CaseResult(

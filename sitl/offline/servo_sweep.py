@@ -12,11 +12,12 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, replace
 
+from autopilot.controller import ControlChoice
 from autopilot.decoupler import FEEDFORWARDS
 from autopilot.gaits import load_gait
 from autopilot.singularity import flying_scale
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.world import IDEAL
 from sitl.world.profile import Servo
 
@@ -54,7 +55,13 @@ def servo_sweep(
 
         def sup_error_m(decoupler: str, feedforward: str = "preview", world=world) -> float:
             flight = fly(
-                gait, reference, decoupler=decoupler, duration_s=duration_s, world=world, feedforward=feedforward
+                gait,
+                reference,
+                FlightConfig(
+                    choice=ControlChoice(decoupler=decoupler, feedforward=feedforward),
+                    world=world,
+                    duration_s=duration_s,
+                ),
             )
             return flight.metrics.sup_error_m
 

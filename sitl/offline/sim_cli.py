@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.controller import CONTROLLERS
+from autopilot.controller import CONTROLLERS, ControlChoice
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.frames import euler_from_rotation
@@ -31,7 +31,7 @@ from autopilot.singularity import flying_scale
 from autopilot.tilt import HarmonicTilt
 from autopilot.vehicle_parameters import PARAMETER_SETS, vehicle_parameters
 from sitl.argtypes import positive_float, positive_int
-from sitl.closed_loop import STARTS, fly
+from sitl.closed_loop import STARTS, FlightConfig, fly
 from sitl.integrators import METHODS
 from sitl.offline.campaign.cli import add_campaign_parser, campaign_main
 from sitl.offline.claims import claims_json, claims_table, load_grid, summarize
@@ -223,18 +223,19 @@ def _fly(args: argparse.Namespace) -> int:
     flight = fly(
         gait,
         args.reference,
-        args.law,
-        args.decoupler,
-        args.duration,
-        args.start,
-        params,
-        control_spec(args.position_loop, args.disturbance_rejection),
-        log_rate_hz=1000.0 if args.rrd is not None else 100.0,
-        gyroscopic=args.plant_gyro == "on",
-        world=world,
-        feedforward=args.feedforward,
-        nav=args.nav,
-        controller=args.controller,
+        FlightConfig(
+            choice=ControlChoice(
+                controller=args.controller, law=args.law, decoupler=args.decoupler, feedforward=args.feedforward
+            ),
+            world=world,
+            nav=args.nav,
+            duration_s=args.duration,
+            start=args.start,
+            params=params,
+            spec=control_spec(args.position_loop, args.disturbance_rejection),
+            log_rate_hz=1000.0 if args.rrd is not None else 100.0,
+            gyroscopic=args.plant_gyro == "on",
+        ),
     )
     if args.rrd is not None:
         from sitl.recording import record_in_process_flight

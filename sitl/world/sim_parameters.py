@@ -20,6 +20,7 @@ import numpy as np
 from autopilot.frames import local_from_global
 from autopilot.parameter_table import ParameterDefinition
 from sitl.battery_pack import BatteryModel
+from sitl.integrators import METHODS
 from sitl.world.dryden import TURBULENCE_FROM_WIND
 from sitl.world.profile import WorldProfile
 
@@ -52,6 +53,14 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_DRAG_BODY", 0.0, 0.0, 10.0, False, "body drag area C_D·A [m²]"),
     ParameterDefinition("SIM_SERVO_TC", 0.0, 0.0, 1.0, False, "tilt servo time constant [s] (0: exact)"),
     ParameterDefinition("SIM_MOTOR_TC", 0.0, 0.0, 1.0, False, "motor time constant [s] (0: ϖ̇ = U)"),
+    ParameterDefinition(
+        "SIM_INTEGRATOR",
+        METHODS["ode3"],
+        0,
+        len(METHODS) - 1,
+        True,
+        "the plant's integrator: " + ", ".join(f"{i} {n}" for n, i in METHODS.items()) + " (tiltrotor-sim --method)",
+    ),
 )
 SIM_BY_NAME = {d.name: d for d in SIM_DEFINITIONS}
 
@@ -89,6 +98,7 @@ def sim_values(profile: WorldProfile) -> dict[str, float]:
         "SIM_DRAG_BODY": profile.aero.body_drag_area_m2,
         "SIM_SERVO_TC": profile.servo.time_constant_s,
         "SIM_MOTOR_TC": profile.motor.time_constant_s,
+        "SIM_INTEGRATOR": float(METHODS["ode3"]),  # the world does not choose it: the seed's ode3
     }
 
 

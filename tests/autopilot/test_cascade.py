@@ -16,14 +16,14 @@ from autopilot.cascade import (
     cascade_gains,
     cascade_polynomials,
 )
-from autopilot.controller import Autopilot
+from autopilot.controller import Autopilot, ControlChoice
 from autopilot.gains import control_spec
 from autopilot.gaits import load_gait
 from autopilot.navigation import NavigationState
 from autopilot.setpoint import SETPOINT_SIZE
 from autopilot.singularity import flying_scale
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 
 OFF = control_spec("pd", "off")
 ON = control_spec("pd", "on")
@@ -89,7 +89,9 @@ def test_the_cascade_tracks_the_seeds_circle_with_every_catalog_gait(name: str) 
     gait = load_gait(name)
     gait = gait.with_scale(1 if name.startswith("fixed") else flying_scale(gait))
     for spec, expected in zip((OFF, ON), CIRCLE[name]):
-        flight = fly(gait, "circle", duration_s=60.0, controller="cascade", spec=spec)
+        flight = fly(
+            gait, "circle", FlightConfig(choice=ControlChoice(controller="cascade"), duration_s=60.0, spec=spec)
+        )
         assert flight.metrics.sup_error_m == pytest.approx(expected, rel=1e-4), spec
         assert flight.singular_events == flight.non_finite_events == flight.rotor_saturated_steps == 0
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from autopilot.controller import Autopilot
+from autopilot.controller import Autopilot, ControlChoice
 from autopilot.feedback_linearization import CH_Z
 from autopilot.gains import (
     ALTITUDE_INTEGRAL_POLE_RAD_S,
@@ -29,7 +29,7 @@ from autopilot.gaits import load_gait
 from autopilot.navigation import NavigationState
 from autopilot.setpoint import SETPOINT_SIZE, SETPOINT_Z
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.world import load_world
 from tests.uncompiled import run_uncompiled
 
@@ -114,7 +114,9 @@ def test_a_saturated_flight_does_not_wind_the_integrals_up(tmp_path: Path) -> No
         "[[failure]]\ntime_s = 8.0\nkind = 'payload'\nmass_kg = -1.75\n",
     )
     flights = {
-        r: fly(HOVER, "hover", duration_s=20.0, world=world, spec=control_spec("pd", r), log_rate_hz=1000.0)
+        r: fly(
+            HOVER, "hover", FlightConfig(world=world, duration_s=20.0, spec=control_spec("pd", r), log_rate_hz=1000.0)
+        )
         for r in ("off", "on")
     }
     on = flights["on"]
@@ -135,8 +137,8 @@ def test_a_centre_of_gravity_offset_is_held_level_and_on_target(tmp_path: Path) 
     """docs/reproduction.md, "Disturbance rejection": without the integrals the commanded attitude sits 0.19 rad
     from level and the vehicle 0.63 m from its target; with them both vanish."""
     world = _world(tmp_path, "[mismatch]\ncog_offset_m = [0.005, -0.003, 0.0]\n")
-    off = fly(HOVER, "hover", duration_s=30.0, world=world, spec=OFF)
-    on = fly(HOVER, "hover", duration_s=30.0, world=world, spec=ON)
+    off = fly(HOVER, "hover", FlightConfig(world=world, duration_s=30.0, spec=OFF))
+    on = fly(HOVER, "hover", FlightConfig(world=world, duration_s=30.0, spec=ON))
     assert off.outcome().attitude_error_rms_rad == pytest.approx(0.1930, abs=5e-4)
     assert off.metrics.sup_error_m == pytest.approx(0.6305, abs=5e-4)
     assert on.outcome().attitude_error_rms_rad <= 1e-6  # the issue's floor: 0.01 rad
@@ -158,8 +160,8 @@ def test_model_errors_leave_no_steady_offset(tmp_path: Path, mismatch: str, offs
     is left, in position or attitude."""
     world = _world(tmp_path, f"[mismatch]\n{mismatch}\n")
     gait = load_gait("fixed:17.19,0,0,0")
-    off = fly(gait, "hover", duration_s=40.0, world=world, spec=OFF)
-    on = fly(gait, "hover", duration_s=40.0, world=world, spec=ON)
+    off = fly(gait, "hover", FlightConfig(world=world, duration_s=40.0, spec=OFF))
+    on = fly(gait, "hover", FlightConfig(world=world, duration_s=40.0, spec=ON))
     assert abs(off.final.position_m[2]) == pytest.approx(offset_off, abs=1e-3)
     assert on.metrics.sup_error_m < 1e-6
     assert np.all(np.abs(on.final.euler_rad() - on.log.desired_rpy_rad[-1]) < 1e-6)
@@ -170,8 +172,8 @@ def test_model_errors_leave_no_steady_offset(tmp_path: Path, mismatch: str, offs
 def test_a_rotor_losing_a_fifth_of_its_thrust_is_recovered(tmp_path: Path) -> None:
     """Rotor 1 at 0.8 efficiency from 10 s (a step torque and a loss of lift): back within 0.05 m, and the time."""
     world = _world(tmp_path, "[[failure]]\ntime_s = 10.0\nkind = 'rotor_efficiency'\nrotor = 1\nfactor = 0.8\n")
-    off = fly(HOVER, "hover", duration_s=40.0, world=world, spec=OFF)
-    on = fly(HOVER, "hover", duration_s=40.0, world=world, spec=ON)
+    off = fly(HOVER, "hover", FlightConfig(world=world, duration_s=40.0, spec=OFF))
+    on = fly(HOVER, "hover", FlightConfig(world=world, duration_s=40.0, spec=ON))
     assert off.metrics.sup_error_m > 1.0  # the seed's law settles over a metre away
     after = on.error_time_s >= 10.0
     peak = on.error_norm_m[after].max()
@@ -188,8 +190,8 @@ def test_the_seeds_circle_in_the_realistic_world_tracks_within_three_decimetres(
     without the integrals, 6 cm with them (0.22 m in the world before issue 28, with 2.8× its turbulence)."""
     gait = load_gait("walk").with_scale(3).with_period(2.0)
     world = load_world("realistic")
-    off = fly(gait, "circle", duration_s=60.0, world=world, spec=OFF)
-    on = fly(gait, "circle", duration_s=60.0, world=world, spec=ON)
+    off = fly(gait, "circle", FlightConfig(world=world, duration_s=60.0, spec=OFF))
+    on = fly(gait, "circle", FlightConfig(world=world, duration_s=60.0, spec=ON))
     assert off.metrics.sup_error_m == pytest.approx(1.025, abs=0.01)
     assert on.metrics.sup_error_m == pytest.approx(0.0618, abs=0.002)
     assert on.metrics.sup_error_m <= 0.3
@@ -204,11 +206,13 @@ def rejecting_flights(_: None = None) -> list[list[float]]:
         flight = fly(
             gait,
             "circle",
-            duration_s=0.1,
-            world=load_world("realistic"),
-            spec=ON,
-            controller=controller,
-            log_rate_hz=1000.0,
+            FlightConfig(
+                choice=ControlChoice(controller=controller),
+                world=load_world("realistic"),
+                duration_s=0.1,
+                spec=ON,
+                log_rate_hz=1000.0,
+            ),
         )
         out += [flight.error_norm_m.tolist(), flight.log.integral.ravel().tolist(), flight.final.to_array().tolist()]
     return out

@@ -37,7 +37,7 @@ from autopilot.estimator import (
 from autopilot.frames import rotation_from_euler
 from autopilot.gaits import load_gait
 from autopilot.navigation import NAV_SIZE
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.estimation_consistency import inside_fraction, pooled_whiteness, run_averaged_bounds
 from sitl.flight_assembly import matched_estimator
 from sitl.sensors import BIAS_ACCEL, IMU_BIAS, earth_field, sensor_config
@@ -260,11 +260,7 @@ def test_the_filter_is_consistent_over_fifty_seeded_flights(sensor_set: str) -> 
         flight = fly(
             load_gait("walk").with_scale(3),
             reference,
-            duration_s=30.0,
-            nav="ekf",
-            sensors=sensors,
-            sensor_seed=seed,
-            log_rate_hz=10.0,
+            FlightConfig(nav="ekf", duration_s=30.0, log_rate_hz=10.0, sensors=sensors, sensor_seed=seed),
         )
         nees.append(flight.nees()[50:])  # after 5 s
         nis.append(flight.nis[50:, 0])
@@ -295,10 +291,7 @@ def test_gyro_bias_converges_and_the_vertical_accelerometer_bias_too() -> None:
     flight = fly(
         load_gait("walk").with_scale(3),
         "hover",
-        duration_s=60.0,
-        nav="ekf",
-        sensors=sensor_config(gps_markov_sigma_m=0.0),
-        sensor_seed=3,
+        FlightConfig(nav="ekf", duration_s=60.0, sensors=sensor_config(gps_markov_sigma_m=0.0), sensor_seed=3),
     )
     true_bias, estimate = flight.sensor_bias, flight.estimator_state
     gyro_error = estimate[NOMINAL.gyro_bias.slice] - true_bias[IMU_BIAS.gyro.slice]
@@ -317,11 +310,7 @@ def test_delay_compensation_more_than_halves_the_position_error() -> None:
                 fly(
                     load_gait("walk").with_scale(3),
                     "circle",
-                    duration_s=30.0,
-                    nav="ekf",
-                    sensors=sensors,
-                    estimator=estimator,
-                    sensor_seed=seed,
+                    FlightConfig(nav="ekf", duration_s=30.0, sensors=sensors, estimator=estimator, sensor_seed=seed),
                 )
                 .estimation_error()
                 .position_rms_m
@@ -336,11 +325,7 @@ def test_a_ten_second_gps_outage_drifts_within_three_sigma_and_recovers() -> Non
     flight = fly(
         load_gait("walk").with_scale(3),
         "hover",
-        duration_s=45.0,
-        nav="ekf",
-        sensors=sensors,
-        sensor_seed=4,
-        log_rate_hz=10.0,
+        FlightConfig(nav="ekf", duration_s=45.0, log_rate_hz=10.0, sensors=sensors, sensor_seed=4),
     )
     log = flight.log
     error = log.position_m - log.nav_position_m
@@ -362,7 +347,9 @@ def test_the_gps_error_state_converges_to_a_constant_vertical_offset() -> None:
     results = {}
     for name, estimator in (("with", matched_estimator(sensor_config())), ("without", matched_estimator(sensors))):
         flight = fly(
-            load_gait("walk").with_scale(3), "hover", duration_s=40.0, nav="ekf", sensors=sensors, estimator=estimator
+            load_gait("walk").with_scale(3),
+            "hover",
+            FlightConfig(nav="ekf", duration_s=40.0, sensors=sensors, estimator=estimator),
         )
         results[name] = (
             flight.estimator_state[X_GPS_BIAS + 2],
@@ -385,11 +372,7 @@ def test_a_step_in_the_gps_error_goes_mostly_into_its_state() -> None:
         flight = fly(
             load_gait("walk").with_scale(3),
             "hover",
-            duration_s=30.0,
-            nav="ekf",
-            sensors=sensors,
-            estimator=estimator,
-            sensor_seed=2,
+            FlightConfig(nav="ekf", duration_s=30.0, sensors=sensors, estimator=estimator, sensor_seed=2),
         )
         moved[name] = (
             flight.estimator_state[X_POSITION] - flight.final.position_m[0],
@@ -403,7 +386,11 @@ def test_the_barometer_bias_state_follows_its_drift() -> None:
     """A barometer drifting at 0.1 m/√s (ten times the default) with a white GPS: over a 60 s hover the filter's
     barometer bias state follows the true drift."""
     sensors = sensor_config(gps_markov_sigma_m=0.0, baro_drift_m_sqrt_s=0.1)
-    flight = fly(load_gait("walk").with_scale(3), "hover", duration_s=60.0, nav="ekf", sensors=sensors, sensor_seed=1)
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "hover",
+        FlightConfig(nav="ekf", duration_s=60.0, sensors=sensors, sensor_seed=1),
+    )
     drift = flight.sensor_baro_drift_m
     assert abs(drift) > 0.3  # a drift worth finding
     assert flight.estimator_state[X_BARO_BIAS] == pytest.approx(drift, abs=0.1)

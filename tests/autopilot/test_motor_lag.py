@@ -13,7 +13,7 @@ from autopilot.airframe import ROTOR_SPIN_SIGN
 from autopilot.gaits import load_gait
 from autopilot.motor_lag import compensate_motor_lag
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.world.profile import profile_from_dict
 from tests.examples import examples
 
@@ -71,7 +71,9 @@ def flights() -> dict[str, float]:
         ("compensated", _lagged_world(True)),
         ("uncompensated", _lagged_world(False)),
     ):
-        out[name] = fly(gait, "circle", duration_s=40.0, world=profile_from_dict(world, name)).metrics.sup_error_m
+        out[name] = fly(
+            gait, "circle", FlightConfig(world=profile_from_dict(world, name), duration_s=40.0)
+        ).metrics.sup_error_m
     return out
 
 

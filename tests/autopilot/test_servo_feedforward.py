@@ -10,11 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from autopilot.controller import ControlChoice
 from autopilot.decoupler import ServoModel, decoupler_feedforward, servo_response
 from autopilot.gaits import Gait, load_gait
 from autopilot.singularity import flying_scale
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.world import IDEAL
 from sitl.world.profile import Servo
 
@@ -64,8 +65,8 @@ def _walk() -> Gait:
 
 def test_with_an_ideal_servo_the_servo_feedforward_flies_the_preview_bit_for_bit() -> None:
     gait = _walk()
-    preview = fly(gait, "circle", duration_s=5.0, feedforward="preview")
-    servo = fly(gait, "circle", duration_s=5.0, feedforward="servo")
+    preview = fly(gait, "circle", FlightConfig(choice=ControlChoice(feedforward="preview"), duration_s=5.0))
+    servo = fly(gait, "circle", FlightConfig(choice=ControlChoice(feedforward="servo"), duration_s=5.0))
     assert np.array_equal(preview.log.position_m, servo.log.position_m)
     assert np.array_equal(preview.log.attitude_rpy_rad, servo.log.attitude_rpy_rad)
     assert preview.metrics.sup_error_m == servo.metrics.sup_error_m
@@ -76,7 +77,9 @@ def test_with_a_lagging_servo_the_servo_feedforward_beats_the_preview() -> None:
     tilt the servos reach flies with a smaller error than the one built from the gait's command."""
     world = replace(IDEAL, servo=Servo(0.05))
     errors = {
-        ff: fly(_walk(), "circle", duration_s=20.0, world=world, feedforward=ff).metrics.sup_error_m
+        ff: fly(
+            _walk(), "circle", FlightConfig(choice=ControlChoice(feedforward=ff), world=world, duration_s=20.0)
+        ).metrics.sup_error_m
         for ff in ("preview", "servo")
     }
     assert errors["servo"] < 0.7 * errors["preview"], errors

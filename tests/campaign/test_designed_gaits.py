@@ -9,10 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from autopilot.controller import ControlChoice
 from autopilot.gait_design import holdable_push_n
 from autopilot.gaits import load_gait
 from autopilot.singularity import analyze_gait, flying_scale
 from autopilot.tradeoff import lateral_capacity
+from sitl.closed_loop import FlightConfig
 from sitl.offline.campaign.report import build_report
 from sitl.offline.campaign.spec import load_spec
 from sitl.offline.campaign.store import read_manifest, read_rows
@@ -144,7 +146,9 @@ def test_the_steady_push_limit_is_where_flight_ends(angles: str, flies: bool) ->
     push_m_s2 = lateral_capacity(gait.cycle(4).tilt_rad).net_n / 0.429
     assert push_m_s2 == pytest.approx(5.3 if flies else 6.7, abs=0.05)
     for decoupler, sup_within_m in (("modified", 0.2), ("conventional", 2.0)):
-        sup = fly(gait, "circle", "exact", decoupler, 60.0).metrics.sup_error_m
+        sup = fly(
+            gait, "circle", FlightConfig(choice=ControlChoice(law="exact", decoupler=decoupler), duration_s=60.0)
+        ).metrics.sup_error_m
         assert (sup < sup_within_m) if flies else not (sup < 10.0)
 
 

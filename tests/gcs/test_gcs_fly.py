@@ -14,7 +14,7 @@ import pytest
 from autopilot.gains import control_spec
 from autopilot.gaits import load_gait
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.mavlink.pacing import catch_up_limit_s
 from tests.e2e.conftest import wait_for_line
 from tests.rrd import columns as _columns
@@ -73,7 +73,9 @@ def test_circle_over_mavlink_matches_in_process_and_is_recorded(tmp_path: Path) 
     assert result["feedforward"] == "preview"  # the vehicle's FF_TYPE 0, left alone
     assert "flies the fl controller with disturbance rejection on and the preview feed-forward" in run.stderr
     in_process = fly(
-        load_gait("walk").with_scale(3).with_period(2.0), "circle", duration_s=40.0, spec=control_spec("pd", "on")
+        load_gait("walk").with_scale(3).with_period(2.0),
+        "circle",
+        FlightConfig(duration_s=40.0, spec=control_spec("pd", "on")),
     )
     print(f"sup error over MAVLink {result['sup_error_m']:.6f} m, in process {in_process.metrics.sup_error_m:.6f} m")
     assert result["sup_error_m"] == pytest.approx(in_process.metrics.sup_error_m, rel=0.05)

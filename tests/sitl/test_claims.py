@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.controller import ControlChoice
+from sitl.closed_loop import FlightConfig
 from sitl.offline.claims import load_grid, summarize
 from sitl.offline.paper import Case, fly_case, paper_cases, run_grid
 
@@ -250,7 +252,13 @@ def test_the_trot_at_one_second_is_lost_to_the_rotors_inertia() -> None:
     assert float(np.abs(gait.cycle(2000).tilt_rate_rad_s).max()) == pytest.approx(3.85, abs=0.01)
 
     def sup(world, decoupler: str) -> float:
-        return fly(gait, "circle", "exact", decoupler, 120.0, world=world, log_rate_hz=10.0).metrics.sup_error_m
+        return fly(
+            gait,
+            "circle",
+            FlightConfig(
+                choice=ControlChoice(law="exact", decoupler=decoupler), world=world, duration_s=120.0, log_rate_hz=10.0
+            ),
+        ).metrics.sup_error_m
 
     for decoupler in ("conventional", "modified"):
         assert not sup(realistic, decoupler) < 100.0

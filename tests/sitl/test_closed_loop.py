@@ -5,19 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from autopilot.controller import ControlChoice
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
 from autopilot.setpoint import SETPOINT_X
 from autopilot.singularity import analyze_gait
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.world import load_world
 from tests.uncompiled import run_uncompiled
 
 
 @pytest.mark.parametrize("law", ["exact", "paper"])
 def test_hover_converges_from_the_seed_start(law: str) -> None:
-    flight = fly(load_gait("fixed:0,0,0,0"), "hover", law=law, duration_s=20.0)
+    flight = fly(load_gait("fixed:0,0,0,0"), "hover", FlightConfig(choice=ControlChoice(law=law), duration_s=20.0))
     speed = np.abs(flight.final.rotor_speed_rad_s)
     assert np.all(np.abs(speed - 361.4) <= 1.0)
     assert np.all(np.abs(speed - SEED.hover_rotor_speed_rad_s()) < 1e-6)
@@ -30,8 +31,8 @@ def test_tilted_rotors_hold_position_only_with_the_modified_decoupler() -> None:
     """α = (0.3, 0, −0.3, 0): the exact equilibrium rolls to φ = atan(F_Y / F_Z) = −0.1466 rad. The modified
     decoupler (PD position loop, no integral) holds position there; the conventional one leaves an offset."""
     gait = load_gait("fixed:17.19,0,-17.19,0")
-    modified = fly(gait, "hover", decoupler="modified", duration_s=30.0)
-    conventional = fly(gait, "hover", decoupler="conventional", duration_s=30.0)
+    modified = fly(gait, "hover", FlightConfig(choice=ControlChoice(decoupler="modified"), duration_s=30.0))
+    conventional = fly(gait, "hover", FlightConfig(choice=ControlChoice(decoupler="conventional"), duration_s=30.0))
     for flight in (modified, conventional):
         assert flight.final.euler_rad()[0] == pytest.approx(-0.1466, abs=0.003)
     assert np.linalg.norm(modified.final.position_m) < 0.01
@@ -45,7 +46,7 @@ def test_tilted_rotors_hold_position_only_with_the_modified_decoupler() -> None:
 @pytest.mark.parametrize("reference", ["circle", "rectilinear"])
 def test_walk_tracks_the_seed_references(reference: str) -> None:
     gait = load_gait("walk").with_scale(3).with_period(2.0)
-    flight = fly(gait, reference, duration_s=40.0)
+    flight = fly(gait, reference, FlightConfig(duration_s=40.0))
     assert flight.metrics.sup_error_m < 0.005
     assert flight.singular_events == 0
     final_error = np.linalg.norm(flight.final.position_m - flight.log.setpoint_position_m[-1])
@@ -53,7 +54,7 @@ def test_walk_tracks_the_seed_references(reference: str) -> None:
 
 
 def test_a_singular_gait_trips_the_guard_and_the_state_stays_finite() -> None:
-    flight = fly(load_gait("walk").with_scale(1), "hover", duration_s=10.0)
+    flight = fly(load_gait("walk").with_scale(1), "hover", FlightConfig(duration_s=10.0))
     assert flight.singular_events > 0
     assert flight.ticks == 10_000  # the flight ran to the end: no step was rejected
     for name in ("position_m", "attitude_rpy_rad", "rotor_speed_rad_s", "rotor_accel_rad_s2", "decoupling_det"):
@@ -64,7 +65,7 @@ def test_a_singular_gait_trips_the_guard_and_the_state_stays_finite() -> None:
 
 
 def test_flight_log_layout_and_ground_start(tmp_path) -> None:
-    flight = fly(load_gait("trot"), "hover", duration_s=5.0, start="ground", log_rate_hz=50.0)
+    flight = fly(load_gait("trot"), "hover", FlightConfig(duration_s=5.0, start="ground", log_rate_hz=50.0))
     log = flight.log
     assert log.time_s.shape == (250,) and np.allclose(np.diff(log.time_s), 0.02)
     assert log.position_m.shape == (250, 3) and log.tilt_rad.shape == (250, 4)
@@ -97,11 +98,11 @@ def test_tracking_metric_is_the_sup_over_the_last_half() -> None:
 def test_bad_flight_arguments_are_refused() -> None:
     gait = load_gait("trot")
     with pytest.raises(ValueError, match="unknown start 'moon'"):
-        fly(gait, start="moon")
+        fly(gait, "hover", FlightConfig(start="moon"))
     with pytest.raises(ValueError, match="unknown reference 'spiral'"):
         fly(gait, "spiral")
     with pytest.raises(ValueError, match="duration_s must be finite"):
-        fly(gait, duration_s=float("nan"))
+        fly(gait, "hover", FlightConfig(duration_s=float("nan")))
 
 
 def test_simulated_vehicle_reports_its_last_ticks_output() -> None:
@@ -133,7 +134,7 @@ def ekf_and_spool(_: None = None) -> list[list]:
     from sitl.simulated_vehicle import SimulatedVehicle
 
     world = load_world("realistic")
-    flight = fly(load_gait("walk").with_scale(3), "circle", duration_s=0.2, world=world, nav="ekf")
+    flight = fly(load_gait("walk").with_scale(3), "circle", FlightConfig(world=world, nav="ekf", duration_s=0.2))
     vehicle = SimulatedVehicle(build_configuration(default_values()), 300.0, world=world, nav="ekf")
     vehicle.align(50)
     target = hold(np.zeros(3), 0.0, 0.0)

@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from autopilot.events import RefusalKind
+from autopilot.modes import Command, Motors
+from autopilot.targets import hold
+from sitl.integrators import METHODS
 from sitl.mavlink.parameter_effects import Effect, ParameterEffects, effects_of
 from sitl.mavlink.params import DEFINITIONS, ParameterStore, vehicle_defaults
+from sitl.physics import POSITION
 from sitl.world import IDEAL
 from sitl.world.sim_parameters import SIM_BY_NAME
 
@@ -60,3 +65,30 @@ def test_an_accepted_change_rebuilds_only_what_it_affects(effects) -> None:
     wind = built.change(store, "SIM_WIND_SPD", 5.0)
     assert wind.refusal is None and built.vehicle.world.profile.wind.speed_m_s == 5.0
     assert [n.text for n in wind.notices] == ["SIM_WIND_SPD: no drag, no push: set SIM_DRAG_*"]
+
+
+def test_sim_integrator_switches_the_plants_integrator_as_tiltrotor_sim_method_does(effects) -> None:
+    """SIM_INTEGRATOR = 1 flies RK4 (``tiltrotor-sim fly --method rk4``) from the next batch on, 0 ode3 again; an
+    integrator the table does not know is refused by the vehicle itself too."""
+    built, store = effects
+    assert built.vehicle.method == METHODS["ode3"]
+    assert built.change(store, "SIM_INTEGRATOR", 1).refusal is None
+    assert built.vehicle.method == METHODS["rk4"]
+    assert built.change(store, "SIM_INTEGRATOR", 0).refusal is None and built.vehicle.method == METHODS["ode3"]
+    with pytest.raises(ValueError, match="unknown integrator"):
+        built.vehicle.set_integrator(7)
+
+
+def test_the_vehicle_flies_the_integrator_it_is_set_to() -> None:
+    """The same climb to a hold at 1 m, 0.3 s of it, with ode3 and with RK4: the two differ (the switch took effect)
+    by no more than the integrators' truncation (under a millimetre)."""
+    values = vehicle_defaults()
+    states = []
+    for method in ("ode3", "rk4"):
+        built, _ = ParameterEffects.assemble({**values, "SIM_INTEGRATOR": METHODS[method]}, IDEAL, 47.0, "truth")
+        built.apply_modes(values)
+        built.vehicle.advance(300, Command(Motors.FLYING, hold(np.array([0.0, 0.0, 1.0]), 0.0, 0.0)))
+        states.append(built.vehicle.state.copy())
+    assert np.all(np.isfinite(states)) and states[0][POSITION][2] > 0.0
+    difference = np.abs(states[0] - states[1])
+    assert 0.0 < difference[POSITION].max() < 1e-3

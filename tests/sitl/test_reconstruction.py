@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import pytest
 
+from autopilot.controller import ControlChoice
 from autopilot.singularity import flying_scale
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.offline.reconstruction import Variant, _base, build, classify, ours, sweep
 
 #: A reconstruction under which the run flies unscaled, as the seed's does (one of the sweep's 56).
@@ -32,5 +33,5 @@ def test_the_sweep_counts() -> None:
 def test_a_run_that_flies_unscaled() -> None:
     run = build(_base("run"), RUN_UNSCALED).with_period(1.0)
     assert flying_scale(run) == 1
-    flight = fly(run, "circle", "exact", "modified", 120.0)
+    flight = fly(run, "circle", FlightConfig(choice=ControlChoice(law="exact", decoupler="modified"), duration_s=120.0))
     assert flight.metrics.sup_error_m < 0.004 and flight.rotor_saturated_steps == 0

@@ -10,7 +10,7 @@ import numpy as np
 from autopilot.estimator import E_POSITION
 from autopilot.frames import quaternion_from_rotation, rotation_from_euler
 from autopilot.gaits import load_gait
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.offline import sim_cli
 from sitl.recording import record_in_process_flight
 from sitl.sensors import sensor_config
@@ -22,7 +22,7 @@ from tests.rrd import times_s as _times_s
 
 def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> None:
     gait = load_gait("walk").with_scale(3)
-    flight = fly(gait, "circle", duration_s=5.0, log_rate_hz=1000.0)
+    flight = fly(gait, "circle", FlightConfig(duration_s=5.0, log_rate_hz=1000.0))
     rrd = tmp_path / "flight.rrd"
     record_in_process_flight(flight, gait.period_s, rrd, "test", batch=1_500)
     entities = _entities(rrd)
@@ -65,7 +65,7 @@ def test_in_process_recording_has_the_layout_and_the_values(tmp_path: Path) -> N
 def test_a_flight_on_the_ekf_records_the_estimate_beside_the_truth(tmp_path: Path) -> None:
     """Position and attitude estimate and truth, the IMU biases both ways, the NIS and the filter's 1σ, read back."""
     gait = load_gait("walk").with_scale(3)
-    flight = fly(gait, "hover", duration_s=6.0, log_rate_hz=100.0, nav="ekf", sensor_seed=1)
+    flight = fly(gait, "hover", FlightConfig(nav="ekf", duration_s=6.0, log_rate_hz=100.0, sensor_seed=1))
     rrd = tmp_path / "ekf.rrd"
     record_in_process_flight(flight, gait.period_s, rrd, "test", on_ekf=True, batch=250)
     log = flight.log
@@ -93,7 +93,9 @@ def test_the_navigation_tab_shows_the_health_flags_drop_in_a_gps_outage(tmp_path
     and all return after it."""
     gait = load_gait("walk").with_scale(3)
     sensors = sensor_config(gps_outage_start_s=4.0, gps_outage_end_s=6.0)
-    flight = fly(gait, "hover", duration_s=9.0, log_rate_hz=50.0, nav="ekf", sensors=sensors, sensor_seed=1)
+    flight = fly(
+        gait, "hover", FlightConfig(nav="ekf", duration_s=9.0, log_rate_hz=50.0, sensors=sensors, sensor_seed=1)
+    )
     rrd = tmp_path / "outage.rrd"
     record_in_process_flight(flight, gait.period_s, rrd, "test", on_ekf=True, batch=100)
     t = _times_s(rrd, "/plots/estimation/health/gps")

@@ -16,7 +16,7 @@ from autopilot.estimator import (
     MEASUREMENT,
 )
 from autopilot.gaits import load_gait
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.physics import POSITION, ROTATION, ROTOR_SPEED
 from sitl.plant import VehicleState
 from sitl.sensors import (
@@ -139,11 +139,7 @@ def test_the_filter_rejects_a_three_second_gps_glitch() -> None:
     flight = fly(
         load_gait("walk").with_scale(3),
         "hover",
-        duration_s=35.0,
-        nav="ekf",
-        sensors=sensors,
-        sensor_seed=2,
-        log_rate_hz=10.0,
+        FlightConfig(nav="ekf", duration_s=35.0, log_rate_hz=10.0, sensors=sensors, sensor_seed=2),
     )
     log = flight.log
     error = np.linalg.norm(log.position_m - log.nav_position_m, axis=1)
@@ -153,11 +149,9 @@ def test_the_filter_rejects_a_three_second_gps_glitch() -> None:
     clean = fly(
         load_gait("walk").with_scale(3),
         "hover",
-        duration_s=35.0,
-        nav="ekf",
-        sensors=sensor_config(gps_markov_sigma_m=0.0),
-        sensor_seed=2,
-        log_rate_hz=10.0,
+        FlightConfig(
+            nav="ekf", duration_s=35.0, log_rate_hz=10.0, sensors=sensor_config(gps_markov_sigma_m=0.0), sensor_seed=2
+        ),
     )
     assert clean.estimator_rejected[FUSE_GPS_POSITION] < 5
 

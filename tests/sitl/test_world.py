@@ -12,11 +12,12 @@ import scipy.signal
 from numba import njit
 
 from autopilot.airframe import ROTOR_SPIN_SIGN, effectiveness
+from autopilot.controller import ControlChoice
 from autopilot.gains import GAIN_P, SEED_CONTROL, design_gains
 from autopilot.gaits import load_gait
 from autopilot.navigation import NAV
 from autopilot.vehicle_parameters import SEED
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.integrators import ODE3, integrate_step, new_workspace
 from sitl.physics import (
     ENV_WIND,
@@ -97,7 +98,11 @@ def test_a_pd_position_loop_holds_its_predicted_offset_in_wind() -> None:
         aero=Aero(rotor_drag_coefficient=1e-4, body_drag_area_m2=0.008),
         wind=Wind(speed_m_s=4.0, direction_deg=0.0),
     )  # from the north: blows toward −X (seed)
-    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=30.0, world=world)
+    flight = fly(
+        load_gait(LEVEL),
+        "hover",
+        FlightConfig(choice=ControlChoice(law="exact", decoupler="conventional"), world=world, duration_s=30.0),
+    )
     kp = design_gains(SEED_CONTROL).position[GAIN_P]
     hover = SEED.hover_rotor_speed_rad_s()
     force = 4 * 1e-4 * hover * 4.0 + 0.5 * 1.225 * 0.008 * 16.0
@@ -108,7 +113,11 @@ def test_a_pd_position_loop_holds_its_predicted_offset_in_wind() -> None:
 def test_a_mass_mismatch_gives_the_altitude_offset_the_loop_predicts() -> None:
     """The law tracks its model's Z̈ = f_z/m_model − g; at equilibrium f_z = m g, so k₀ e = k₂ g (m/m_model − 1)."""
     world = replace(IDEAL, mismatch=Mismatch(mass=0.10))
-    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=20.0, world=world)
+    flight = fly(
+        load_gait(LEVEL),
+        "hover",
+        FlightConfig(choice=ControlChoice(law="exact", decoupler="conventional"), world=world, duration_s=20.0),
+    )
     k0, _, k2 = design_gains(SEED_CONTROL).altitude
     predicted = -k2 / k0 * SEED.gravity_m_s2 * (1.0 / 1.1 - 1.0)  # Z − Z_d
     offset = flight.final.position_m[2] - flight.log.setpoint_position_m[-1, 2]
@@ -133,7 +142,11 @@ def test_a_rotor_efficiency_loss_is_survived_or_lost_as_the_trim_analysis_says(f
     efficiency = np.array([factor, 1.0, 1.0, 1.0])
     trim = _trim_with_efficiency(efficiency)
     world = replace(IDEAL, failures=(Failure(time_s=2.0, kind="rotor_efficiency", rotor=1, factor=factor),))
-    flight = fly(load_gait(LEVEL), "hover", "exact", "conventional", duration_s=20.0, world=world)
+    flight = fly(
+        load_gait(LEVEL),
+        "hover",
+        FlightConfig(choice=ControlChoice(law="exact", decoupler="conventional"), world=world, duration_s=20.0),
+    )
     late = flight.error_norm_m[int(10.0 / 1e-3) :]
     if trim is not None:
         # a trim exists within the limits: the vehicle, unaware of the loss, settles at a steady offset (the PD
@@ -149,7 +162,11 @@ def test_a_stuck_servo_holds_its_angle_and_the_autopilot_sees_it() -> None:
         servo=Servo(time_constant_s=0.02, rate_limit_rad_s=8.0, min_rad=-1.0, max_rad=1.0),
         failures=(Failure(time_s=1.0, kind="servo_stuck", rotor=2, angle_rad=0.05),),
     )
-    flight = fly(load_gait("walk").with_scale(3), "hover", "exact", "modified", duration_s=3.0, world=world)
+    flight = fly(
+        load_gait("walk").with_scale(3),
+        "hover",
+        FlightConfig(choice=ControlChoice(law="exact", decoupler="modified"), world=world, duration_s=3.0),
+    )
     assert np.all(flight.log.tilt_rad[flight.log.time_s > 1.0, 1] == 0.05)
     assert flight.final_tilt_rad[1] == 0.05
 
@@ -189,17 +206,17 @@ def test_dryden_samples_have_the_variance_and_spectrum_of_mil_hdbk_1797() -> Non
 
 def test_the_same_seed_gives_the_same_turbulence_and_another_seed_another() -> None:
     world = load_world("realistic")
-    a = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world)
-    b = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world)
-    c = fly(load_gait("walk").with_scale(3), "hover", duration_s=2.0, world=world.with_wind(seed=2))
+    a = fly(load_gait("walk").with_scale(3), "hover", FlightConfig(world=world, duration_s=2.0))
+    b = fly(load_gait("walk").with_scale(3), "hover", FlightConfig(world=world, duration_s=2.0))
+    c = fly(load_gait("walk").with_scale(3), "hover", FlightConfig(world=world.with_wind(seed=2), duration_s=2.0))
     assert np.array_equal(a.error_norm_m, b.error_norm_m)
     assert not np.array_equal(a.error_norm_m, c.error_norm_m)
 
 
 def test_the_ideal_profile_is_todays_world_bit_for_bit() -> None:
     gait = load_gait("walk").with_scale(3)
-    default = fly(gait, "circle", duration_s=3.0)
-    named = fly(gait, "circle", duration_s=3.0, world=load_world("ideal"))
+    default = fly(gait, "circle", FlightConfig(duration_s=3.0))
+    named = fly(gait, "circle", FlightConfig(world=load_world("ideal"), duration_s=3.0))
     assert load_world("ideal").is_ideal
     assert np.array_equal(default.error_norm_m, named.error_norm_m)
     assert np.array_equal(default.final.position_m, named.final.position_m)
@@ -262,11 +279,11 @@ def full_world_flight(profile: str) -> list[float]:
     flight = fly(
         load_gait("walk").with_scale(3),
         "circle",
-        "exact",
-        "modified",
-        duration_s=0.3,
-        world=load_world(profile),
-        feedforward="causal",
+        FlightConfig(
+            choice=ControlChoice(law="exact", decoupler="modified", feedforward="causal"),
+            world=load_world(profile),
+            duration_s=0.3,
+        ),
     )
     return flight.error_norm_m.tolist() + flight.final.position_m.tolist()
 

@@ -14,11 +14,12 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from autopilot.controller import ControlChoice
 from autopilot.decoupler import SERVO, decoupler_feedforward
 from autopilot.gaits import load_gait
 from autopilot.metrics import tracking_metrics
 from autopilot.parameter_table import build_configuration
-from sitl.closed_loop import fly
+from sitl.closed_loop import FlightConfig, fly
 from sitl.mavlink import cli
 from sitl.world import World, load_world
 from tests.vehicle.stepped import start_stepped
@@ -252,7 +253,7 @@ def test_circle_over_mavlink_matches_the_in_process_error(tmp_path: Path) -> Non
     finally:
         vehicle.stop()
     over_the_wire = tracking_metrics(times, errors, 60.0).sup_error_m
-    in_process = fly(load_gait("walk").with_scale(3), "circle", duration_s=60.0).metrics.sup_error_m
+    in_process = fly(load_gait("walk").with_scale(3), "circle", FlightConfig(duration_s=60.0)).metrics.sup_error_m
     print(
         f"sup error: over MAVLink {over_the_wire:.6f} m, in process {in_process:.6f} m; "
         f"largest gap between samples {np.max(np.diff(times)):.3f} s; lag reports: "
@@ -306,11 +307,13 @@ def test_the_servo_feedforward_flies_over_mavlink_as_in_process(tmp_path: Path) 
         flight = fly(
             configuration.gait,
             "circle",
-            duration_s=60.0,
-            params=configuration.params,
-            spec=configuration.spec,
-            world=world,
-            feedforward=feedforward,
+            FlightConfig(
+                choice=ControlChoice(feedforward=feedforward),
+                world=world,
+                duration_s=60.0,
+                params=configuration.params,
+                spec=configuration.spec,
+            ),
         )
         return flight.metrics.sup_error_m
 

@@ -13,6 +13,7 @@ import time
 from typing import Any
 
 from autopilot.gains import control_spec
+from sitl.closed_loop import FlightConfig
 from sitl.offline.campaign.spec import COUNTS, PlannedFlight
 
 STATUS_OK = "ok"
@@ -45,16 +46,15 @@ def fly_planned(flight: PlannedFlight, metrics: tuple[str, ...]) -> dict[str, An
         result = fly(
             gait,
             cell.reference,
-            cell.law,
-            cell.decoupler,
-            flight.duration_s,
-            spec=control_spec(cell.position_loop, cell.disturbance_rejection),
-            log_rate_hz=100.0,
-            world=flight.draw.world(flight.world),
-            feedforward=cell.feedforward,
-            nav=cell.nav,
-            controller=cell.controller,
-            sensor_seed=flight.draw.sensor_seed or 0,
+            FlightConfig(
+                choice=cell.choice,
+                world=flight.draw.world(flight.world),
+                nav=cell.nav,
+                duration_s=flight.duration_s,
+                spec=control_spec(cell.position_loop, cell.disturbance_rejection),
+                log_rate_hz=100.0,
+                sensor_seed=flight.draw.sensor_seed or 0,
+            ),
         )
         outcome = dataclasses.asdict(result.outcome())
         row.update({m: float(outcome[m]) for m in metrics})

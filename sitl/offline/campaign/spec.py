@@ -28,7 +28,7 @@ import numpy as np
 from scipy.stats import norm, qmc
 
 from autopilot.checks import number
-from autopilot.controller import CONTROLLERS
+from autopilot.controller import CONTROLLERS, ControlChoice
 from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
 from autopilot.feedback_linearization import LAWS
 from autopilot.gains import DISTURBANCE_REJECTION, POSITION_LOOPS
@@ -78,6 +78,13 @@ class Cell:
     position_loop: str
     disturbance_rejection: str = "off"
     controller: str = "fl"
+
+    @property
+    def choice(self) -> ControlChoice:
+        """The controller, law, decoupler and feed-forward it flies, typed (validated on building)."""
+        return ControlChoice(
+            controller=self.controller, law=self.law, decoupler=self.decoupler, feedforward=self.feedforward
+        )
 
 
 #: A row's factor columns: the fields of a cell, in its order.
