@@ -25,12 +25,13 @@ from typing import Any
 from numba import config, njit
 from numba.core.registry import CPUDispatcher
 
-_OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
+#: The options of every compiled function of the loop (an ``@overload`` of it takes the same).
+OPTIONS: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
 
 #: ``@kernel``: an entry point of compiled code, called from Python (not inlined anywhere).
-kernel = njit(**_OPTIONS)
+kernel = njit(**OPTIONS)
 #: ``@stage``: a function the kernels call, inlined into them; callable from Python too (tests, offline tools).
-stage = njit(**_OPTIONS, forceinline=True)
+stage = njit(**OPTIONS, forceinline=True)
 
 
 class _CompiledOnly(CPUDispatcher):
@@ -46,7 +47,7 @@ class _CompiledOnly(CPUDispatcher):
 def inner_stage(function: Callable) -> Callable:
     """``@inner_stage``: a stage only compiled code calls (see the module docstring)."""
     # no_cpython_wrapper is numba-internal, so its type stubs do not list it
-    dispatcher = njit(**_OPTIONS, forceinline=True, no_cpython_wrapper=True)(function)  # type: ignore[call-overload]
+    dispatcher = njit(**OPTIONS, forceinline=True, no_cpython_wrapper=True)(function)  # type: ignore[call-overload]
     if not config.DISABLE_JIT:  # type: ignore[attr-defined]  # set by numba's config reader at import
         dispatcher.__class__ = _CompiledOnly
     return dispatcher

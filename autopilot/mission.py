@@ -341,6 +341,8 @@ def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings
     if length == 0.0 or delta[2] == 0.0:
         return speed_m_s
     vertical_share = abs(float(delta[2])) / length
+    if vertical_share == 0.0:  # a climb too small against the leg to count (it underflows)
+        return speed_m_s
     limit = settings.speed_up_m_s if delta[2] > 0.0 else settings.speed_down_m_s
     return min(speed_m_s, limit / vertical_share)
 

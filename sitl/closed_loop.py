@@ -134,7 +134,7 @@ def fly(gait: Gait, reference: str = "hover", config: FlightConfig | None = None
         initial.velocity_m_s + error[ERROR.velocity.slice],
         initial.rotation @ rotation_from_vector(error[ERROR.attitude.slice]),
     )
-    memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory)
+    memory = new_loop_memory(ref.sample(0.0), ready, sensor_memory, filter_memory, setup.autopilot)
     n_steps = int(round(duration_s / step_s))
     log_every = max(1, int(round(1.0 / (log_rate_hz * step_s))))
     log = new_loop_log((n_steps + log_every - 1) // log_every, n_steps, log_every)

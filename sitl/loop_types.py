@@ -152,9 +152,11 @@ def new_loop_memory(
     world: World | None = None,
     sensors: SensorMemory | None = None,
     estimator: EstimatorMemory | None = None,
+    autopilot: AutopilotConfig | None = None,
 ) -> LoopMemory:
     """Fresh memory for a flight that starts on ``initial_setpoint`` (flat, finite) in ``world`` (default ideal);
-    ``sensors`` and ``estimator`` for a flight on the EKF (placeholders otherwise)."""
+    ``sensors`` and ``estimator`` for a flight on the EKF (placeholders otherwise); the autopilot's for the controller
+    of ``autopilot`` (default ``fl``)."""
     scratch = LoopScratch(
         setpoint=np.zeros(SETPOINT_SIZE),
         tilt=np.zeros((3, 4)),
@@ -170,8 +172,8 @@ def new_loop_memory(
     if estimator is None:
         estimator = new_estimator(PLACEHOLDER_ESTIMATOR, np.zeros(3), np.zeros(3), np.eye(3))
     return LoopMemory(
-        autopilot=new_memory(initial_setpoint),
-        work=new_workspace(),
+        autopilot=new_memory(initial_setpoint, autopilot),
+        work=new_workspace(autopilot),
         integrator=new_integrator_workspace(),
         nav=np.zeros(NAV_SIZE),
         world=(world or World()).new_memory(),

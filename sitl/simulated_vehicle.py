@@ -111,10 +111,11 @@ class SimulatedVehicle:
         self._state[TILT] = configuration.gait.sample(0.0).tilt_rad  # the servos start where the gait does
         self._was_flying = False
         self._logs: dict[int, LoopLog] = {}  # by batch length: one row, the batch's last tick
-        self._run_closed_loop = DirectCall(closed_loop_kernel(self._setup))
 
     def warm_up(self) -> None:
-        """Compile (or load from the cache) every batch kind this vehicle flies, on a throwaway copy of it."""
+        """Compile (or load from the cache) every batch kind this vehicle flies, on a throwaway copy of it. The loop
+        is compiled per controller (:mod:`autopilot.controllers`): another controller's is loaded when CTRL_TYPE
+        selects it (:mod:`sitl.mavlink.parameter_effects`)."""
         scratch = SimulatedVehicle(self.configuration, self.idle_speed_rad_s, nav=self.nav_source)
         for motors in (Motors.DISARMED, Motors.IDLE, Motors.FLYING):
             scratch.advance(2, Command(motors, hold(np.zeros(3), 0.0, 0.0)))
@@ -139,11 +140,13 @@ class SimulatedVehicle:
         )
         self.autopilot_config = self._setup.autopilot
         self._memory = self._new_loop_memory(np.zeros(SETPOINT_SIZE))
+        # The loop is compiled per controller (its configuration's type): a new one has its own entry point.
+        self._run_closed_loop = DirectCall(closed_loop_kernel(self._setup))
 
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
         """Fresh autopilot memory; the world (its filters, applied failures, environment), the sensors and the
         navigation filter carry on."""
-        memory = new_loop_memory(setpoint)
+        memory = new_loop_memory(setpoint, autopilot=self._setup.autopilot)
         shaped = memory.shaped  # shaping starts from the setpoint flown (autopilot.envelope)
         shaped[SHAPED_POSITION] = setpoint[SETPOINT_POSITION]
         shaped[SHAPED_VELOCITY] = setpoint[SETPOINT_VELOCITY]

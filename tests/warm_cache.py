@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from autopilot.controller import CONTROLLERS, ControlChoice
 from autopilot.estimator import estimator_step
 from autopilot.gaits import load_gait
 from autopilot.kernel import kernel
@@ -90,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         for part in parts:
             start = time.monotonic()
             if part == "offline":
-                fly(load_gait("walk").with_scale(3), "circle", FlightConfig(duration_s=0.01))
+                for controller in CONTROLLERS:  # the loop is compiled per controller (autopilot.controllers)
+                    choice = ControlChoice(controller=controller)
+                    fly(load_gait("walk").with_scale(3), "circle", FlightConfig(choice=choice, duration_s=0.01))
                 analyze_gait(load_gait("walk"))  # the singularity analysis' own kernels
                 with contextlib.redirect_stdout(io.StringIO()):
                     sim_cli.main(["openloop", "--duration", "0.01", "--json"])  # the open-loop integrator

@@ -127,6 +127,7 @@ class ParameterEffects:
         except ParameterError as error:
             return ParameterChange(invalid(f"{error}"))
         effects = effects_of(name)
+        new_controller: str | None = None
         if Effect.CONTROLLER in effects:
             if self.modes.armed and value != parameters[name]:
                 return ParameterChange(not_now(f"{name} refused: disarm first (changes the controller)"))
@@ -134,9 +135,15 @@ class ParameterEffects:
                 configuration = build_configuration(candidate)
             except (ParameterError, GaitError, ValueError) as error:
                 return ParameterChange(invalid(f"{name} refused: {error}"))
+            if configuration.controller != self.vehicle.configuration.controller:
+                new_controller = configuration.controller
             self.vehicle.configure(configuration)
         parameters.commit(candidate, name, sent)
         notices: tuple[Event, ...] = ()
+        if new_controller is not None:
+            # the loop is compiled per controller: load (or compile) the new one now, on the ground, not in flight
+            self.vehicle.warm_up()
+            notices += (Event(f"{name}: controller {new_controller} loaded"),)
         if value != sent:  # ArduPilot stores what was sent and constrains what it flies
             notices += (Event(f"{name} {sent:g} out of range: flying {value:g}", Severity.WARNING),)
         if Effect.WORLD in effects and self.apply_world(candidate):

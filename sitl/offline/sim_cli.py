@@ -290,9 +290,9 @@ def _fly(args: argparse.Namespace) -> int:
         print(
             f"{gait.label}, {args.reference}, "
             + (
-                "cascade controller"
-                if args.controller == "cascade"
-                else f"{args.decoupler} decoupler ({args.feedforward} feed-forward), {args.law} law"
+                f"{args.decoupler} decoupler ({args.feedforward} feed-forward), {args.law} law"
+                if args.controller == "fl"  # the one controller that flies the law and the decoupler
+                else f"{args.controller} controller"
             )
             + f", disturbance rejection {args.disturbance_rejection}, {args.duration:g} s from the {args.start} "
             f"start, world {world.name}"

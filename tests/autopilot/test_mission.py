@@ -24,6 +24,7 @@ from autopilot.mission import (
     WaypointSettings,
     Within,
     YawTo,
+    leg_speed,
 )
 from autopilot.modes import GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
 from autopilot.references import Reference
@@ -503,3 +504,13 @@ def test_the_registry_says_which_commands_are_flown() -> None:
     assert {c for c, spec in COMMANDS.items() if spec.navigation} == NAVIGATION
     assert NavCommand.WAYPOINT in NAVIGATION and NavCommand.DO_JUMP not in NAVIGATION
     assert set(COMMANDS) == set(NavCommand)  # every command the executor names has its entry
+
+
+def test_a_leg_whose_climb_underflows_against_its_length_is_flown_at_its_speed() -> None:
+    """Found by the property test above: a climb of 2e-309 m over a 9e14 m leg has a vertical share that underflows
+    to 0; the leg is flown at its own speed, not divided by zero."""
+    end = np.array([9.007199388958720e14, 0.0, 2.225073858507203e-309])
+    assert leg_speed(np.zeros(3), end, 10.0, SETTINGS) == 10.0
+    assert leg_speed(np.zeros(3), np.array([3.0, 0.0, 4.0]), 10.0, SETTINGS) == pytest.approx(
+        SETTINGS.speed_up_m_s / 0.8
+    )

@@ -13,11 +13,10 @@ from autopilot.controller import (
     COUNT_TILT_LIMITED,
     accept_setpoint,
     autopilot_config,
-    desired_attitude,
-    horizontal_acceleration,
     new_memory,
     new_workspace,
 )
+from autopilot.controllers.fl import desired_attitude, horizontal_acceleration
 from autopilot.feedback_linearization import CH_PITCH, CH_ROLL
 from autopilot.gains import SEED_CONTROL, design_gains
 from autopilot.gaits import load_gait
@@ -41,14 +40,14 @@ def _setpoint(x: float = 0.0, y: float = 0.0, ax: float = 0.0) -> np.ndarray:
 
 def test_position_loop_is_pd_plus_feedforward_below_the_limit() -> None:
     gains = design_gains(SEED_CONTROL)  # k_p = 3, k_d = 3.5
-    memory = new_memory(np.zeros(SETPOINT_SIZE))
+    memory = new_memory(np.zeros(SETPOINT_SIZE)).control  # fl's own memory
     ax, ay = horizontal_acceleration(gains, memory, _nav(x=0.1), _setpoint(ax=0.2), 1e-3)
     assert ax == pytest.approx(0.2 - 3.0 * 0.1) and ay == 0.0
 
 
 def test_position_loop_limits_the_norm_and_keeps_the_direction() -> None:
     gains = design_gains(SEED_CONTROL._replace(max_horizontal_accel_m_s2=2.0))
-    memory = new_memory(np.zeros(SETPOINT_SIZE))
+    memory = new_memory(np.zeros(SETPOINT_SIZE)).control  # fl's own memory
     ax, ay = horizontal_acceleration(gains, memory, _nav(), _setpoint(x=3.0, y=4.0), 1e-3)
     assert math.hypot(ax, ay) == pytest.approx(2.0)
     assert math.atan2(ay, ax) == pytest.approx(math.atan2(4.0, 3.0))
@@ -57,7 +56,7 @@ def test_position_loop_limits_the_norm_and_keeps_the_direction() -> None:
 def test_position_integral_grows_below_the_limit_and_freezes_at_it() -> None:
     gains = design_gains(PID)
     assert gains.position_integral
-    memory = new_memory(np.zeros(SETPOINT_SIZE))
+    memory = new_memory(np.zeros(SETPOINT_SIZE)).control  # fl's own memory
     for _ in range(100):  # 0.1 m error, well inside the limit: the integral accumulates 0.1 m · 0.1 s
         horizontal_acceleration(gains, memory, _nav(), _setpoint(x=0.1), 1e-3)
     assert memory.position_integral[0] == pytest.approx(0.01) and memory.position_integral[1] == 0.0
@@ -70,44 +69,45 @@ def test_position_integral_grows_below_the_limit_and_freezes_at_it() -> None:
 
 def test_tilt_limit_clamps_zeroes_the_derivatives_and_counts() -> None:
     config = autopilot_config(load_gait("trot"), decoupler="conventional")
-    memory = new_memory(np.zeros(SETPOINT_SIZE))
-    work = new_workspace()
+    memory = new_memory(np.zeros(SETPOINT_SIZE), config)
+    work = new_workspace(config)
+    own, scratch = memory.control, work.control  # fl's own memory and scratch
     limit = config.gains.max_tilt_rad
-    memory.filter_state[CH_ROLL, 0] = 2.0 * limit  # a filtered roll command beyond the limit, still rising
-    memory.filter_state[CH_ROLL, 1] = 1.0
-    memory.filter_state[CH_PITCH, 0] = 0.5 * limit  # pitch inside it
-    memory.filter_state[CH_PITCH, 1] = 0.3
-    desired = work.desired
+    own.filter_state[CH_ROLL, 0] = 2.0 * limit  # a filtered roll command beyond the limit, still rising
+    own.filter_state[CH_ROLL, 1] = 1.0
+    own.filter_state[CH_PITCH, 0] = 0.5 * limit  # pitch inside it
+    own.filter_state[CH_PITCH, 1] = 0.3
+    desired = scratch.desired
     desired_attitude(
-        config.command_filter,
-        config.feedforward,
+        config.control.command_filter,
+        config.control.feedforward,
         False,
         limit,
-        memory.filter_state,
+        own.filter_state,
         memory.counters,
         2.0 * limit,
         0.5 * limit,
         0.0,
-        work.filtered,
-        work.feedforward,
+        scratch.filtered,
+        scratch.feedforward,
         desired,
     )
     assert desired[0, 0] == limit and np.all(desired[1:4, 0] == 0.0)
     assert desired[0, 1] == pytest.approx(0.5 * limit) and desired[1, 1] == pytest.approx(0.3)
     assert memory.counters[COUNT_TILT_LIMITED] == 1
-    memory.filter_state[CH_ROLL, 0] = -3.0 * limit
+    own.filter_state[CH_ROLL, 0] = -3.0 * limit
     desired_attitude(
-        config.command_filter,
-        config.feedforward,
+        config.control.command_filter,
+        config.control.feedforward,
         False,
         limit,
-        memory.filter_state,
+        own.filter_state,
         memory.counters,
         -3.0 * limit,
         0.0,
         0.0,
-        work.filtered,
-        work.feedforward,
+        scratch.filtered,
+        scratch.feedforward,
         desired,
     )
     assert desired[0, 0] == -limit and memory.counters[COUNT_TILT_LIMITED] == 2

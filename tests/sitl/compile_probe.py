@@ -29,6 +29,11 @@ def _signatures() -> dict[str, int]:
     }
 
 
+def _grown(before: dict[str, int], after: dict[str, int]) -> dict[str, int]:
+    """The functions that gained signatures from ``before`` to ``after``, and how many."""
+    return {name: after[name] - before.get(name, 0) for name in after if after[name] > before.get(name, 0)}
+
+
 def _mission(vehicle: InProcessVehicle) -> None:
     """Upload takeoff, waypoint, LOITER_TURNS, NAV_DELAY and RTL items over the mission protocol."""
     home = vehicle.process.home
@@ -74,13 +79,19 @@ def main(nav: str) -> None:
     while process.modes.armed:  # LAND: touchdown and disarm
         vehicle.run(1.0)
         assert vehicle.time_s < 400.0, "LAND never disarmed"
+    flown_fl = _signatures()
     vehicle.send(M.MAVLink_param_set_message(1, 1, b"CTRL_TYPE", 1.0, M.MAV_PARAM_TYPE_INT32))
     vehicle.run(1.0)
+    # The loop is compiled per controller: setting CTRL_TYPE loads the cascade's at once, on the ground (its own
+    # warm-up); what counts is that nothing compiles in the flight after it.
+    texts = [m.text for m in vehicle.received if m.get_type() == "STATUSTEXT"]
+    assert "CTRL_TYPE: controller cascade loaded" in texts, texts[-5:]
+    loaded_cascade = _signatures()
     vehicle.take_off(3.0)  # the cascade
     for message_id in ENCODERS:
         encode(message_id, process.view())
     after = _signatures()
-    grown = {name: after[name] - before.get(name, 0) for name in after if after[name] > before.get(name, 0)}
+    grown = _grown(before, flown_fl) | _grown(loaded_cascade, after)
     print(json.dumps({"grown": grown, "flew_s": round(vehicle.time_s, 1), "armed": process.modes.armed}))
     vehicle.close()
 

@@ -297,7 +297,8 @@ def test_the_servo_feedforward_flies_over_mavlink_as_in_process(tmp_path: Path) 
             flown.gains.command_filter_bandwidth_rad_s,
             servo=believed.servo_model(),
         )
-        assert flown.feedforward_mode == SERVO and np.array_equal(flown.feedforward.table, expected.table)
+        flown_fl = flown.control  # the fl controller's own configuration
+        assert flown_fl.feedforward_mode == SERVO and np.array_equal(flown_fl.feedforward.table, expected.table)
         times, errors = _fly_circle_over_mavlink(vehicle, 60.0)
     finally:
         vehicle.stop()
