@@ -26,6 +26,7 @@ The jerk-level attitude law needs φ_d, θ_d and their first three derivatives. 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -36,15 +37,29 @@ from autopilot.gaits import Gait
 from autopilot.kernel import inner_stage, stage
 from autopilot.vehicle_parameters import VehicleParameters
 
-CONVENTIONAL = 0
-MODIFIED = 1
-DECOUPLERS: dict[str, int] = {"conventional": CONVENTIONAL, "modified": MODIFIED}
+
+class Decoupler(IntEnum):
+    """The attitude–position decoupler: the conventional one or the seed's modified one (docs/model.md §4)."""
+
+    CONVENTIONAL = 0
+    MODIFIED = 1
+
+
+CONVENTIONAL, MODIFIED = Decoupler.CONVENTIONAL, Decoupler.MODIFIED
+DECOUPLERS: dict[str, Decoupler] = {decoupler.name.lower(): decoupler for decoupler in Decoupler}
+
 
 # How the modified decoupler's gait feed-forward reaches the attitude law (a design choice of ours, not the seed's):
-PREVIEW = 0  # zero-phase smoothed table with exact derivatives: uses the prescribed gait's future
-CAUSAL = 1  # the raw feed-forward at the current time through the same causal filter as the feedback command
-SERVO = 2  # PREVIEW of the tilt the servo model reaches (the gait filtered by the servos' lag, rate limit, travel)
-FEEDFORWARDS: dict[str, int] = {"preview": PREVIEW, "causal": CAUSAL, "servo": SERVO}
+class Feedforward(IntEnum):
+    """How the modified decoupler's gait feed-forward is tabulated and applied."""
+
+    PREVIEW = 0  # zero-phase smoothed table with exact derivatives: uses the prescribed gait's future
+    CAUSAL = 1  # the raw feed-forward at the current time through the same causal filter as the feedback command
+    SERVO = 2  # PREVIEW of the tilt the servo model reaches (the gait filtered by the servos' lag, rate limit, travel)
+
+
+PREVIEW, CAUSAL, SERVO = Feedforward.PREVIEW, Feedforward.CAUSAL, Feedforward.SERVO
+FEEDFORWARDS: dict[str, Feedforward] = {mode.name.lower(): mode for mode in Feedforward}
 #: Sub-steps of the servo model per τ/SERVO_STEPS_PER_TAU at least, and its periodic convergence.
 SERVO_STEPS_PER_TAU = 20
 SERVO_PERIODS_MAX = 500

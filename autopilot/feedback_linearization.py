@@ -23,6 +23,7 @@ the scaled matrix falls below ``singular_threshold`` the inverse is replaced by 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -64,15 +65,22 @@ from autopilot.navigation import (
 )
 from autopilot.vehicle_parameters import VehicleParameters
 
-PAPER = 0
-EXACT = 1
+
+class Law(IntEnum):
+    """The feedback-linearization law: the seed's as printed (``paper``) or the exact one (docs/model.md §6)."""
+
+    PAPER = 0
+    EXACT = 1
+
+
+PAPER, EXACT = Law.PAPER, Law.EXACT
 
 # The law's output channels y = (φ, θ, ψ, Z): the columns of its (4, 4) desired and output arrays, whose rows are the
 # derivative orders (y, ẏ, ÿ, y⃛ or b), docs/control.md.
 CHANNEL = Layout("output channel", roll=1, pitch=1, yaw=1, z=1)
 CH_ROLL, CH_PITCH, CH_YAW, CH_Z = (b.start for b in CHANNEL.blocks)
 CHANNEL_COUNT = CHANNEL.size
-LAWS: dict[str, int] = {"paper": PAPER, "exact": EXACT}
+LAWS: dict[str, Law] = {law.name.lower(): law for law in Law}
 
 # Flags returned by :func:`linearizing_control`.
 GUARD_DAMPED = 1  # the damped least-squares inverse was used

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 from autopilot.battery import BatterySettings
 from autopilot.controller import CONTROLLERS, ControlChoice
-from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS
+from autopilot.decoupler import DECOUPLERS, FEEDFORWARDS, Decoupler, Feedforward
 from autopilot.estimator import CORRECTIONS
-from autopilot.feedback_linearization import LAWS
+from autopilot.feedback_linearization import LAWS, Law
 from autopilot.fence import FenceSettings, FenceType
 from autopilot.gains import (
     ALTITUDE_INTEGRAL_POLE_RAD_S,
@@ -52,10 +52,7 @@ class ParameterDefinition:
 
 
 _SPEC = SEED_CONTROL
-_LAW_NAMES = {i: n for n, i in LAWS.items()}
-_DECOUPLER_NAMES = {i: n for n, i in DECOUPLERS.items()}
 _CONTROLLER_NAMES = {i: n for n, i in CONTROLLERS.items()}
-_FEEDFORWARD_NAMES = {i: n for n, i in FEEDFORWARDS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
         "GAIT_TYPE",
@@ -544,12 +541,12 @@ def build_configuration(values: dict[str, float]) -> Configuration:
         raise ParameterError("IDLE_SPEED must be above ROT_SPD_MIN")
     return Configuration(
         gait=gait.with_scale(scale),
-        law=_LAW_NAMES[int(v["FL_LAW"])],
-        decoupler=_DECOUPLER_NAMES[int(v["DECOUPLER"])],
+        law=Law(int(v["FL_LAW"])).name.lower(),
+        decoupler=Decoupler(int(v["DECOUPLER"])).name.lower(),
         spec=spec,
         params=params,
         controller=_CONTROLLER_NAMES[int(v["CTRL_TYPE"])],
-        feedforward=_FEEDFORWARD_NAMES[int(v["FF_TYPE"])],
+        feedforward=Feedforward(int(v["FF_TYPE"])).name.lower(),
     )
 
 

@@ -39,7 +39,9 @@ from autopilot.decoupler import (
     MODIFIED,
     SERVO,
     CommandFilter,
+    Decoupler,
     DecouplerFeedforward,
+    Feedforward,
     ServoModel,
     command_filter,
     conventional_attitude,
@@ -59,6 +61,7 @@ from autopilot.feedback_linearization import (
     GUARD_DAMPED,
     GUARD_NON_FINITE,
     LAWS,
+    Law,
     linearizing_control,
     nominal_row_scale,
     output_error,
@@ -92,9 +95,9 @@ class FlConfig(NamedTuple):
     """What is fixed for an ``fl`` flight: law, decoupler and feed-forward ids, the command filter, the gait
     feed-forward table and the decoupling matrix's nominal row scale (4,) (feedback_linearization.nominal_row_scale)."""
 
-    law: int
-    decoupler: int
-    feedforward_mode: int
+    law: Law
+    decoupler: Decoupler
+    feedforward_mode: Feedforward
     command_filter: CommandFilter
     feedforward: DecouplerFeedforward
     decoupling_row_scale: np.ndarray
