@@ -6,7 +6,7 @@ One :class:`MissionProtocol` per mission type (MISSION, FENCE, RALLY). What the 
 purpose: an upload is staged and replaces the stored list only when it completes, so a partial, refused or timed-out
 upload keeps the old list (ArduPilot writes items into its storage as they arrive).
 
-- MISSION_COUNT n: n > capacity → NO_SPACE; n = 0 clears the list (ACCEPTED); otherwise MISSION_REQUEST_INT 0..n−1
+- MISSION_COUNT n: n > capacity → NO_SPACE; n = 0 clears the list (ACCEPTED); otherwise MISSION_REQUEST 0..n−1
   follow, each re-sent after ``REQUEST_RESEND_S`` without an answer; ``UPLOAD_TIMEOUT_S`` without an item cancels
   (OPERATION_CANCELLED). A second ground station's COUNT during an upload is DENIED; the same one restarts.
 - MISSION_ITEM_INT: not the requested seq → INVALID_SEQUENCE (the upload goes on); a bad item → its specific
@@ -156,7 +156,7 @@ class ReplyKind(IntEnum):
     """The message a :class:`Reply` stands for."""
 
     ACK = 0  # MISSION_ACK, value: MAV_MISSION_RESULT
-    REQUEST = 1  # MISSION_REQUEST_INT, value: the seq asked for
+    REQUEST = 1  # MISSION_REQUEST (ArduPilot 4.6 asks with it for INT uploads too), value: the seq asked for
     COUNT = 2  # MISSION_COUNT, value: the number of items
     ITEM = 3  # MISSION_ITEM_INT (or MISSION_ITEM), item
 
@@ -326,7 +326,7 @@ def reply_message(reply: Reply, float_item: bool = False) -> mavlink2.MAVLink_me
     if reply.kind == ReplyKind.ACK:
         return M.MAVLink_mission_ack_message(reply.system, reply.component, reply.value, reply.mission_type)
     if reply.kind == ReplyKind.REQUEST:
-        return M.MAVLink_mission_request_int_message(reply.system, reply.component, reply.value, reply.mission_type)
+        return M.MAVLink_mission_request_message(reply.system, reply.component, reply.value, reply.mission_type)
     if reply.kind == ReplyKind.COUNT:
         return M.MAVLink_mission_count_message(reply.system, reply.component, reply.value, reply.mission_type)
     item = reply.item

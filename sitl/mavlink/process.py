@@ -297,6 +297,7 @@ class VehicleProcess:
             modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
             self.pacer.achieved_speedup(self.wall_clock(), self.vehicle.time_s),
             self.health,
+            arming_checks=int(self.parameters["ARMING_CHECK"]) != 0,
         )
 
 

@@ -58,6 +58,7 @@ def vehicle_view(
     prearm_ok: bool,
     achieved_speedup: float,
     health: NavigationHealth,
+    arming_checks: bool = True,
 ) -> VehicleView:
     """The view of ``vehicle`` now; ``mission``, ``prearm_ok``, ``achieved_speedup`` and the navigation ``health``
     (computed once per batch) are the process's own."""
@@ -77,7 +78,15 @@ def vehicle_view(
         truth=_pose(s[POSITION], s[VELOCITY], s[ROTATION], s[BODY_RATE]),
         rotors=Rotors(s[ROTOR_SPEED].copy(), v.params.rotor_speed_max_rad_s, v.tilt_rad.copy()),
         control=ControlView(v.desired_rpy_rad, v.decoupling_det, (v.time_s / v.gait.period_s) % 1.0, target),
-        status=StatusView(modes.mode, modes.armed, modes.flying, prearm_ok, system_id, achieved_speedup),
+        status=StatusView(
+            mode=modes.mode,
+            armed=modes.armed,
+            flying=modes.flying,
+            prearm_ok=prearm_ok,
+            system_id=system_id,
+            achieved_speedup=achieved_speedup,
+            arming_checks=arming_checks,
+        ),
         home=home,
         home_ned_m=frames.vector_seed_to_ned(modes.home_m),
         mission=mission,

@@ -176,19 +176,21 @@ def heartbeat(v: VehicleView) -> list:
 
 def sys_status(v: VehicleView) -> list:
     # GEOFENCE present and enabled with FENCE_ENABLE, healthy unless breached (also when off: a ground station reads a
-    # missing health bit as "fence breach"), as ArduPilot reports it.
+    # missing health bit as "fence breach"), as ArduPilot reports it. PREARM_CHECK is always present, enabled while the
+    # arming checks are on (ARMING_CHECK ≠ 0) and then healthy when armed or passing (ArduPilot's GCS.cpp).
     fence = M.MAV_SYS_STATUS_GEOFENCE if v.fence.enabled else 0
+    prearm = M.MAV_SYS_STATUS_PREARM_CHECK if v.status.arming_checks else 0
     health = (
         _sensor_health(v.navigation.health)
         | (M.MAV_SYS_STATUS_GEOFENCE if not v.fence.breached else 0)
-        | (M.MAV_SYS_STATUS_PREARM_CHECK if v.status.prearm_ok else 0)
+        | (prearm if v.status.prearm_ok else 0)
     )
     battery = M.MAV_SYS_STATUS_SENSOR_BATTERY
     health |= battery if v.battery.level == 0 else 0
     return [
         M.MAVLink_sys_status_message(
             _SENSORS | M.MAV_SYS_STATUS_PREARM_CHECK | fence | battery,
-            _SENSORS | fence | battery,
+            _SENSORS | prearm | fence | battery,
             health,
             0,
             wire_int(v.battery.voltage_v * 1000),

@@ -101,7 +101,8 @@ class ControlView:
 
 @dataclass(frozen=True)
 class StatusView:
-    """Mode and arming, the pre-arm verdict, the system id and the achieved speedup (sim s per wall s)."""
+    """Mode and arming, the pre-arm verdict, the system id, the achieved speedup (sim s per wall s) and whether the
+    arming checks are on (ARMING_CHECK ≠ 0: the verdict is meaningful)."""
 
     mode: Mode
     armed: bool
@@ -109,6 +110,7 @@ class StatusView:
     prearm_ok: bool
     system_id: int
     achieved_speedup: float = 0.0
+    arming_checks: bool = True
 
 
 @dataclass(frozen=True)

@@ -262,7 +262,7 @@ MESSAGE_CASES = {
         lambda: M.MAVLink_mission_request_list_message(1, 1, M.MAV_MISSION_TYPE_MISSION), ("MISSION_COUNT",)
     ),
     M.MAVLINK_MSG_ID_MISSION_COUNT: MessageCase(
-        lambda: M.MAVLink_mission_count_message(1, 1, 2, M.MAV_MISSION_TYPE_MISSION), ("MISSION_REQUEST_INT",)
+        lambda: M.MAVLink_mission_count_message(1, 1, 2, M.MAV_MISSION_TYPE_MISSION), ("MISSION_REQUEST",)
     ),
     M.MAVLINK_MSG_ID_MISSION_ITEM_INT: MessageCase(  # current = 2: a GUIDED "go there", refused on the ground
         lambda: M.MAVLink_mission_item_int_message(

@@ -243,3 +243,21 @@ def test_the_params_file_keeps_what_a_ground_station_set_and_nothing_else(tmp_pa
     store.commit(candidate, "SIM_WIND_DIR")
     assert load_params_file(path) == {"WPNAV_SPEED": 500.0, "LAND_SPEED": 80.0, "SIM_WIND_DIR": 180.0}
     assert store.values["SIM_WIND_SPD"] == 3.0 and "SIM_WIND_SPD" not in load_params_file(path)
+
+
+def test_the_prearm_bit_is_enabled_while_the_arming_checks_are_on_as_ardupilots_gcs_reports_it() -> None:
+    """ArduPilot's SYS_STATUS: PREARM_CHECK always present; enabled while ARMING_CHECK ≠ 0, and then healthy when
+    the checks pass (or armed); with the checks off neither enabled nor healthy (no verdict to read). Autotest's
+    wait_ready_to_arm reads the bit in all three."""
+    bit = M.MAV_SYS_STATUS_PREARM_CHECK
+    for checks, ok, enabled, healthy in (
+        (True, True, True, True),
+        (True, False, True, False),
+        (False, True, False, False),
+        (False, False, False, False),
+    ):
+        status = _view(status=replace(_view().status, arming_checks=checks, prearm_ok=ok)).status
+        message = _roundtrip(encode(M.MAVLINK_MSG_ID_SYS_STATUS, _view(status=status))[0])
+        assert message.onboard_control_sensors_present & bit
+        assert bool(message.onboard_control_sensors_enabled & bit) == enabled, (checks, ok)
+        assert bool(message.onboard_control_sensors_health & bit) == healthy, (checks, ok)

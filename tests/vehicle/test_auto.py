@@ -200,7 +200,7 @@ def _upload_fence(sitl, items: list[tuple[int, float, float, float]]) -> int:
     """Upload FENCE items (command, param1, north, east [m from home]) with the mission protocol; the MISSION_ACK."""
     sitl.link.mav.mission_count_send(1, 0, len(items), MAV.MAV_MISSION_TYPE_FENCE)
     while True:
-        message = sitl.wait(["MISSION_REQUEST_INT", "MISSION_ACK"])
+        message = sitl.wait(["MISSION_REQUEST", "MISSION_ACK"])
         if message.get_type() == "MISSION_ACK":
             return message.type
         command, param1, north, east = items[message.seq]

@@ -591,7 +591,7 @@ def test_mission_upload_download_and_refusals_with_a_mavwp_file(conversing, tmp_
     sitl.link.mav.mission_count_send(1, 0, 5000, MAV.MAV_MISSION_TYPE_MISSION)
     assert sitl.wait("MISSION_ACK").type == MAV.MAV_MISSION_NO_SPACE
     sitl.link.mav.mission_count_send(1, 0, 3, MAV.MAV_MISSION_TYPE_MISSION)
-    sitl.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    sitl.wait("MISSION_REQUEST", lambda m: m.seq == 0)
     cancelled = sitl.wait("MISSION_ACK", timeout=30)  # no item sent: cancelled after 8 s of wall time
     assert cancelled.type == MAV.MAV_MISSION_OPERATION_CANCELLED
     assert len(_download(sitl)) == 6
