@@ -56,6 +56,8 @@ REFUSED: dict[int, dict[RefusalKind, int]] = {
     M.MAV_CMD_DO_CHANGE_SPEED: _all(M.MAV_RESULT_FAILED),
     M.MAV_CMD_CONDITION_YAW: _all(M.MAV_RESULT_TEMPORARILY_REJECTED),
     M.MAV_CMD_DO_FENCE_ENABLE: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_NAV_LOITER_UNLIM: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_LAND_START: _all(M.MAV_RESULT_FAILED),
 }
 
 
@@ -134,18 +136,64 @@ def set_message_interval(vehicle: VehicleFace, peer: Peer, c: CommandRequest) ->
     return M.MAV_RESULT_ACCEPTED
 
 
+#: The largest message id MESSAGE_INTERVAL carries (its message_id field is a uint16).
+MESSAGE_INTERVAL_ID_MAX = 0xFFFF
+
+
+def _send_message_interval(vehicle: VehicleFace, peer: Peer, message_id: int) -> None:
+    """MESSAGE_INTERVAL of ``message_id`` as streamed to ``peer``: its interval [µs], −1 when not streamed, 0 for a
+    message this vehicle never sends (MAVLink's "not available")."""
+    interval = peer.intervals_s.get(message_id, 0.0)
+    interval_us = int(interval * 1e6) if interval > 0 else (-1 if message_id in ENCODERS else 0)
+    vehicle.send(M.MAVLink_message_interval_message(message_id, interval_us), [peer])
+
+
 def request_message(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
     """param1 message id (MESSAGE_INTERVAL: param2 the message asked about); the message goes out before the ACK."""
     message_id = integer(c.param1)
     if message_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
         asked = integer(c.param2)
-        interval = peer.intervals_s.get(asked, 0.0)
-        vehicle.send(M.MAVLink_message_interval_message(asked, int(interval * 1e6) if interval > 0 else -1), [peer])
+        if not 0 <= asked <= MESSAGE_INTERVAL_ID_MAX:
+            return M.MAV_RESULT_DENIED
+        _send_message_interval(vehicle, peer, asked)
         return M.MAV_RESULT_ACCEPTED
     if message_id not in ENCODERS:  # a message id (24 bits) we do not send, or no message id at all
         return M.MAV_RESULT_UNSUPPORTED if 0 <= message_id < 1 << 24 else M.MAV_RESULT_DENIED
     vehicle.send_now(message_id, peer)
     return M.MAV_RESULT_ACCEPTED
+
+
+def get_message_interval(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+    """MAV_CMD_GET_MESSAGE_INTERVAL: param1 the message id; answered with MESSAGE_INTERVAL before the ACK. An id that
+    MESSAGE_INTERVAL cannot carry (outside 0 … 65535, its 16 bits) is DENIED."""
+    message_id = integer(c.param1)
+    if not 0 <= message_id <= MESSAGE_INTERVAL_ID_MAX:
+        return M.MAV_RESULT_DENIED
+    _send_message_interval(vehicle, peer, message_id)
+    return M.MAV_RESULT_ACCEPTED
+
+
+def run_prearm_checks(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+    """MAV_CMD_RUN_PREARM_CHECKS, as ArduPilot: armed, TEMPORARILY_REJECTED; otherwise every failing check is said
+    ("PreArm: …", critical) and the command is ACCEPTED whatever the verdict (SYS_STATUS's PREARM_CHECK carries it)."""
+    if vehicle.modes.armed:
+        return M.MAV_RESULT_TEMPORARILY_REJECTED
+    for failure in vehicle.prearm_failures():
+        vehicle.statustext(f"PreArm: {failure}", M.MAV_SEVERITY_CRITICAL)
+    return M.MAV_RESULT_ACCEPTED
+
+
+def nav_loiter_unlim(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    """MAV_CMD_NAV_LOITER_UNLIM as a command: LOITER, as ArduPilot Copter (FAILED when the mode cannot be entered)."""
+    return vehicle.modes.set_mode(Mode.LOITER, vehicle.time_s, vehicle.position_m())
+
+
+def do_land_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    """MAV_CMD_DO_LAND_START as a command: fly the mission's landing sequence from its nearest DO_LAND_START (AUTO_RTL,
+    ArduPilot Copter's jump_to_landing_sequence_auto_RTL); FAILED without one or when not flying."""
+    if vehicle.modes.mode == Mode.AUTO_RTL:
+        return None
+    return vehicle.modes.set_mode(Mode.AUTO_RTL, vehicle.time_s, vehicle.position_m())
 
 
 def set_mission_current(vehicle: VehicleFace, seq: int) -> int:
@@ -169,9 +217,11 @@ def do_set_mission_current(vehicle: VehicleFace, peer: Peer, c: CommandRequest) 
 
 
 def mission_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
-    """MAV_CMD_MISSION_START: AUTO from item param1 (0: the first); param2 (the last item) is not used."""
-    first = int(c.param1) if math.isfinite(c.param1) and c.param1 > 0 else None
-    return vehicle.modes.start_mission(vehicle.time_s, vehicle.position_m(), first)
+    """MAV_CMD_MISSION_START: AUTO from the first item. As ArduPilot Copter, a first or last item (param1, param2 not
+    0, NaN included) is DENIED before the vehicle's state is looked at."""
+    if c.param1 != 0.0 or c.param2 != 0.0:
+        return M.MAV_RESULT_DENIED
+    return vehicle.modes.start_mission(vehicle.time_s, vehicle.position_m())
 
 
 def nav_return_to_launch(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
@@ -291,6 +341,10 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_DO_SET_HOME: do_set_home,
     M.MAV_CMD_DO_FENCE_ENABLE: do_fence_enable,
     M.MAV_CMD_DO_FLIGHTTERMINATION: do_flight_termination,
+    M.MAV_CMD_GET_MESSAGE_INTERVAL: get_message_interval,
+    M.MAV_CMD_RUN_PREARM_CHECKS: run_prearm_checks,
+    M.MAV_CMD_NAV_LOITER_UNLIM: nav_loiter_unlim,
+    M.MAV_CMD_DO_LAND_START: do_land_start,
 }
 
 

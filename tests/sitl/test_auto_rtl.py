@@ -74,3 +74,28 @@ def test_auto_rtl_flies_the_landing_sequence_of_the_mission_over_mavlink() -> No
         assert math.hypot(north - 0.0, east - 8.0) < 0.5
     finally:
         vehicle.close()
+
+
+def test_do_land_start_as_a_command_jumps_to_the_landing_sequence() -> None:
+    """ArduPilot Copter's MAV_CMD_DO_LAND_START: FAILED without a landing sequence; with one, the mission flies from
+    its DO_LAND_START in AUTO_RTL (autotest's DO_LAND_START tests expect ACCEPTED and the mode)."""
+    vehicle = InProcessVehicle.start(LAND_SPEED=100)
+    try:
+        vehicle.take_off(6.0)
+        assert vehicle.command(M.MAV_CMD_DO_LAND_START) == M.MAV_RESULT_FAILED
+        relative = M.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        ack = _upload(
+            vehicle,
+            [
+                (M.MAV_CMD_NAV_TAKEOFF, relative, 0.0, 0.0, 6.0),
+                (M.MAV_CMD_DO_LAND_START, M.MAV_FRAME_MISSION, 0.0, 0.0, 0.0),
+                (M.MAV_CMD_NAV_LAND, relative, 0.0, 5.0, 0.0),
+            ],
+        )
+        assert ack == M.MAV_MISSION_ACCEPTED
+        assert vehicle.command(M.MAV_CMD_DO_LAND_START) == M.MAV_RESULT_ACCEPTED
+        vehicle.run(0.5)
+        assert vehicle.process.modes.mode == AUTO_RTL and "Landing sequence start" in _texts(vehicle)
+        assert vehicle.command(M.MAV_CMD_DO_LAND_START) == M.MAV_RESULT_ACCEPTED  # already flying it
+    finally:
+        vehicle.close()

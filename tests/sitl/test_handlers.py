@@ -122,6 +122,32 @@ COMMAND_CASES = [
     CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (0,), M.MAV_RESULT_ACCEPTED, ("MISSION_CURRENT",)),
     CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (5,), M.MAV_RESULT_DENIED, ("STATUSTEXT",)),  # no item 5
     CommandCase(M.MAV_CMD_MISSION_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # not armed
+    # ArduPilot Copter: a first or last item is DENIED before the state is looked at (FAILED were it looked at)
+    *(CommandCase(M.MAV_CMD_MISSION_START, params, M.MAV_RESULT_DENIED) for params in ((1,), (0, 3), (math.nan,))),
+    CommandCase(
+        M.MAV_CMD_GET_MESSAGE_INTERVAL,
+        (M.MAVLINK_MSG_ID_ATTITUDE,),
+        M.MAV_RESULT_ACCEPTED,
+        ("MESSAGE_INTERVAL",),
+        lambda b: (
+            [(m.message_id, m.interval_us) for m in b.last_sent if m.get_type() == "MESSAGE_INTERVAL"]
+            == [(M.MAVLINK_MSG_ID_ATTITUDE, -1)]
+        ),  # sent, not streamed to this ground station
+    ),
+    CommandCase(
+        M.MAV_CMD_GET_MESSAGE_INTERVAL,
+        (435,),  # AVAILABLE_MODES: a message this vehicle never sends
+        M.MAV_RESULT_ACCEPTED,
+        ("MESSAGE_INTERVAL",),
+        lambda b: [m.interval_us for m in b.last_sent if m.get_type() == "MESSAGE_INTERVAL"] == [0],
+    ),
+    CommandCase(M.MAV_CMD_GET_MESSAGE_INTERVAL, (1e30,), M.MAV_RESULT_DENIED),
+    CommandCase(M.MAV_CMD_GET_MESSAGE_INTERVAL, (65536,), M.MAV_RESULT_DENIED),  # MESSAGE_INTERVAL's id is 16 bits
+    CommandCase(M.MAV_CMD_RUN_PREARM_CHECKS, (), M.MAV_RESULT_ACCEPTED),  # nothing fails: nothing said
+    CommandCase(  # the vehicle starts in LOITER: nothing to change, nothing said
+        M.MAV_CMD_NAV_LOITER_UNLIM, (), M.MAV_RESULT_ACCEPTED, effect=lambda b: b.process.modes.mode == Mode.LOITER
+    ),
+    CommandCase(M.MAV_CMD_DO_LAND_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no landing sequence
     CommandCase(
         M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
         (),
@@ -383,3 +409,24 @@ def test_a_refusal_becomes_its_commands_result_in_one_place(bench: Bench) -> Non
     assert (too_high[0], disarmed[0]) == (M.MAV_RESULT_DENIED, M.MAV_RESULT_TEMPORARILY_REJECTED)
     unknown_mode = bench.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 99)
     assert unknown_mode == (REFUSED[M.MAV_CMD_DO_SET_MODE][RefusalKind.UNSUPPORTED], ["STATUSTEXT"])
+
+
+def test_run_prearm_checks_says_each_failure_and_is_refused_while_armed(bench: Bench) -> None:
+    """ArduPilot's MAV_CMD_RUN_PREARM_CHECKS (autotest runs it and waits for the failure's text): ACCEPTED whatever
+    the verdict, every failing check said as "PreArm: …"; TEMPORARILY_REJECTED while armed."""
+    assert bench.process.set_parameter("GAIT_SCALE", 1) is None  # the walk at n = 1 is singular at level
+    result, sent = bench.command(M.MAV_CMD_RUN_PREARM_CHECKS)
+    texts = [m.text for m in bench.last_sent if m.get_type() == "STATUSTEXT"]
+    assert result == M.MAV_RESULT_ACCEPTED and sent == ["STATUSTEXT"]
+    assert len(texts) == 1 and texts[0].startswith("PreArm: gait walk T=1s n=1 is singular")  # 50 characters
+    assert bench.process.set_parameter("GAIT_SCALE", 0) is None
+    assert bench.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)[0] == M.MAV_RESULT_ACCEPTED
+    assert bench.command(M.MAV_CMD_RUN_PREARM_CHECKS) == (M.MAV_RESULT_TEMPORARILY_REJECTED, [])
+
+
+def test_nav_loiter_unlim_switches_to_loiter(bench: Bench) -> None:
+    assert bench.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.GUIDED)[0] == (
+        M.MAV_RESULT_ACCEPTED
+    )
+    assert bench.command(M.MAV_CMD_NAV_LOITER_UNLIM) == (M.MAV_RESULT_ACCEPTED, ["STATUSTEXT"])
+    assert bench.process.modes.mode == Mode.LOITER
