@@ -441,6 +441,15 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         "WP_YAW_BEHAVIOR", 0, 0, 3, True, "0 never change yaw: AUTO keeps it (CONDITION_YAW, ROI)", read_only=True
     ),
     ParameterDefinition("RTL_ALT_FINAL", 0, 0, 1000, True, "0: RTL lands at home [cm]", read_only=True),
+    ParameterDefinition(
+        "MIS_TOTAL",
+        1,
+        0,
+        32766,
+        True,
+        "the mission's items, home included (AP_Mission's; the protocol sets it)",
+        read_only=True,
+    ),
     ParameterDefinition("FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: no RC receiver here", read_only=True),
     ParameterDefinition(
         "FENCE_AUTOENABLE", 0, 0, 3, True, "0: the fence is enabled by FENCE_ENABLE alone", read_only=True

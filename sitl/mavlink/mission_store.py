@@ -16,6 +16,7 @@ from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
 from autopilot.modes import ModeLogic
 from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, Reply, fence_zones, mission_steps, save_wpl
+from sitl.mavlink.params import ParameterStore
 from sitl.mavlink.view import Home
 
 M = mavlink2
@@ -28,13 +29,20 @@ NAMES = {
 
 class MissionStore:
     """The lists of one vehicle with home ``home``, the mission starting as ``mission``, kept in ``mission_file``
-    (None: not kept); ``modes`` flies the mission and keeps to the fence (it is handed both whenever they change)."""
+    (None: not kept); ``modes`` flies the mission and keeps to the fence (it is handed both whenever they change);
+    ``parameters``' read-only MIS_TOTAL reports the mission's items, home included, as AP_Mission's does."""
 
     def __init__(
-        self, home: Home, mission: tuple[MissionItem, ...], mission_file: Path | None, modes: ModeLogic
+        self,
+        home: Home,
+        mission: tuple[MissionItem, ...],
+        mission_file: Path | None,
+        modes: ModeLogic,
+        parameters: ParameterStore,
     ) -> None:
         self.home = home
         self.modes = modes
+        self.parameters = parameters
         self.mission_file = mission_file
         self.protocols = {t: MissionProtocol(t) for t in CAPACITY}
         self.protocols[M.MAV_MISSION_TYPE_MISSION].items = mission
@@ -52,6 +60,7 @@ class MissionStore:
         """The mission (as steps) and the fence's zones to the mode machine."""
         self.modes.mission_changed(self.steps())
         self.modes.fence_zones = self.zones()
+        self.parameters.values["MIS_TOTAL"] = float(self.protocols[M.MAV_MISSION_TYPE_MISSION].count)
 
     def steps(self) -> tuple[MissionStep, ...]:
         """The mission as the executor's steps (seed frame)."""

@@ -92,7 +92,7 @@ class VehicleProcess:
         self.last_gcs_wall = math.nan  # the last heartbeat of SYSID_MYGCS [wall s]; NaN: none yet
         self._peers_swept_wall = -1e9
         self.health = self.vehicle.navigation_health()  # the filter's health record, once per batch
-        self.mission_store = MissionStore(home, mission, mission_file, self.modes)
+        self.mission_store = MissionStore(home, mission, mission_file, self.modes, parameters)
         self.missions = self.mission_store.protocols
         self.mission_current = 0  # the item AUTO would fly (MISSION_CURRENT); 0 is home
 

@@ -99,3 +99,32 @@ def test_do_land_start_as_a_command_jumps_to_the_landing_sequence() -> None:
         assert vehicle.command(M.MAV_CMD_DO_LAND_START) == M.MAV_RESULT_ACCEPTED  # already flying it
     finally:
         vehicle.close()
+
+
+def _mis_total(vehicle: InProcessVehicle) -> float:
+    vehicle.drain()
+    first = len(vehicle.received)
+    vehicle.send(M.MAVLink_param_request_read_message(1, 1, b"MIS_TOTAL", -1))
+    vehicle.run(0.01)
+    values = [m for m in vehicle.received[first:] if m.get_type() == "PARAM_VALUE" and m.param_id == "MIS_TOTAL"]
+    return values[-1].param_value
+
+
+def test_mis_total_reports_the_missions_items_and_refuses_a_write() -> None:
+    """AP_Mission's MIS_TOTAL: the mission's items, home included (1 with no mission), read only (a PARAM_SET is
+    refused and answered with the value kept, as ArduPilot's read-only parameters)."""
+    vehicle = InProcessVehicle.start()
+    try:
+        assert _mis_total(vehicle) == 1.0
+        relative = M.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        items = [(M.MAV_CMD_NAV_TAKEOFF, relative, 0.0, 0.0, 6.0), (M.MAV_CMD_NAV_LAND, relative, 0.0, 5.0, 0.0)]
+        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
+        assert _mis_total(vehicle) == 3.0
+        vehicle.send(M.MAVLink_param_set_message(1, 1, b"MIS_TOTAL", 7.0, M.MAV_PARAM_TYPE_INT32))
+        vehicle.run(0.01)
+        assert "Param write denied (MIS_TOTAL): read-only" in _texts(vehicle) and _mis_total(vehicle) == 3.0
+        vehicle.send(M.MAVLink_mission_clear_all_message(1, 1, M.MAV_MISSION_TYPE_MISSION))
+        vehicle.run(0.05)
+        assert _mis_total(vehicle) == 1.0
+    finally:
+        vehicle.close()
