@@ -26,7 +26,7 @@ from autopilot.gains import (
 )
 from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
-from autopilot.modes import GcsFailsafe, ModeSettings
+from autopilot.modes import AutoOptions, GcsFailsafe, ModeSettings
 from autopilot.navigation_health import GATES, HealthGates
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
@@ -325,6 +325,14 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         True,
         "AUTO entered again: 0 resumes the mission at the item it left, 1 restarts it from the first (ArduPilot's)",
     ),
+    ParameterDefinition(
+        "AUTO_OPTIONS",
+        0,
+        0,
+        255,
+        True,
+        "AUTO (bitmask, ArduPilot's): 1 allows arming in AUTO, 2 then starts the mission at once (no throttle here)",
+    ),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),
     ParameterDefinition(
         "FS_EKF_THRESH",
@@ -619,6 +627,9 @@ def configure_modes(v: Mapping[str, float], gravity_m_s2: float) -> ModeSettings
         ekf_threshold=v["FS_EKF_THRESH"],
         crash_check=bool(v["FS_CRASH_CHECK"]),
         mission_restart=bool(v["MIS_RESTART"]),
+        auto_options=AutoOptions(
+            int(v["AUTO_OPTIONS"]) & (AutoOptions.ALLOW_ARMING | AutoOptions.ALLOW_TAKEOFF_WITHOUT_THROTTLE)
+        ),
         waypoints=waypoints,
         fence=fence,
         battery=battery,

@@ -14,6 +14,7 @@ Pure logic, no I/O. Mode numbers are ArduPilot Copter's; positions are in the se
 from autopilot.modes.common import (
     MISSION_MODES,
     NOT_ARMABLE,
+    AutoOptions,
     Command,
     FlightCheck,
     GcsFailsafe,
@@ -27,6 +28,7 @@ from autopilot.modes.logic import ModeLogic
 __all__ = [
     "MISSION_MODES",
     "NOT_ARMABLE",
+    "AutoOptions",
     "Command",
     "FlightCheck",
     "GcsFailsafe",

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import IntEnum
+from enum import IntEnum, IntFlag
 
 import numpy as np
 
@@ -32,8 +32,16 @@ class Mode(IntEnum):
 MISSION_MODES = frozenset({Mode.AUTO, Mode.AUTO_RTL})
 
 
-#: Modes the vehicle cannot be armed in (ArduPilot Copter with its default AUTO_OPTIONS).
+#: Modes the vehicle cannot be armed in (ArduPilot Copter with its default AUTO_OPTIONS; AUTO with its bit 0).
 NOT_ARMABLE = frozenset({Mode.AUTO, Mode.AUTO_RTL, Mode.RTL, Mode.LAND})
+
+
+class AutoOptions(IntFlag):
+    """AUTO_OPTIONS' bits that this vehicle acts on (ArduPilot Copter's numbers); the others are stored only."""
+
+    NONE = 0  # ArduPilot's default
+    ALLOW_ARMING = 1  # arming is allowed in AUTO
+    ALLOW_TAKEOFF_WITHOUT_THROTTLE = 2  # armed in AUTO, the mission starts at once (else at MISSION_START)
 
 
 class Motors(IntEnum):
@@ -71,6 +79,7 @@ class ModeSettings:
     ekf_threshold: float = 0.8  # FS_EKF_THRESH
     crash_check: bool = True  # FS_CRASH_CHECK
     mission_restart: bool = False  # MIS_RESTART: False resumes AUTO at the item it left, True restarts the mission
+    auto_options: AutoOptions = AutoOptions.NONE  # AUTO_OPTIONS
     waypoints: WaypointSettings = field(default_factory=WaypointSettings)  # WPNAV_*, RTL_*, LAND_*, CIRCLE_*
     fence: FenceSettings = field(default_factory=FenceSettings)  # FENCE_*
     battery: BatterySettings = field(default_factory=BatterySettings)  # BATT_*

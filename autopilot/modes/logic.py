@@ -25,7 +25,17 @@ from autopilot.events import Event, EventKind, Refusal, RefusalKind, Severity, i
 from autopilot.fence import FenceMonitor, FenceZones, breaches
 from autopilot.mission import MissionRunner, MissionStep, WaypointSettings, change_speed
 from autopilot.modes.auto import start_mission_at
-from autopilot.modes.common import MISSION_MODES, NOT_ARMABLE, Command, FlightCheck, Mode, ModeSettings, Motors, Tick
+from autopilot.modes.common import (
+    MISSION_MODES,
+    NOT_ARMABLE,
+    AutoOptions,
+    Command,
+    FlightCheck,
+    Mode,
+    ModeSettings,
+    Motors,
+    Tick,
+)
 from autopilot.modes.flight_mode import FlightMode
 from autopilot.modes.guided import Guided
 from autopilot.modes.monitors import Monitor, battery_failsafe, monitors
@@ -83,11 +93,16 @@ class ModeLogic:
 
     # --- arming and modes --------------------------------------------------------------------------------------------
 
-    def arm(self, time_s: float, prearm_failures: list[str], force: bool = False) -> Refusal | None:
-        """Arm; returns None on success or the reason it was refused."""
+    def arm(
+        self, time_s: float, prearm_failures: list[str], force: bool = False, position_m: np.ndarray | None = None
+    ) -> Refusal | None:
+        """Arm at ``position_m`` (seed frame; needed to start AUTO's mission at once); None on success or the reason it
+        was refused. In AUTO only with AUTO_OPTIONS' bit 0; with bit 1 too the mission starts (its first navigation
+        command a NAV_TAKEOFF), else it waits for MISSION_START (ArduPilot waits for the throttle or MISSION_START)."""
         if self.armed:
             return None
-        if self.mode in NOT_ARMABLE:
+        options = self.settings.auto_options
+        if self.mode in NOT_ARMABLE and not (self.mode == Mode.AUTO and options & AutoOptions.ALLOW_ARMING):
             return not_now(f"Arm: mode {self.mode.name} not armable", Severity.CRITICAL)
         if prearm_failures and not force:
             return not_now("PreArm: " + prearm_failures[0], Severity.CRITICAL)
@@ -98,6 +113,9 @@ class ModeLogic:
             monitor.reset()
         self.landed_since_s = time_s
         self.events.append(Event("Arming motors", kind=EventKind.ARMED))
+        start_now = self.mode == Mode.AUTO and options & AutoOptions.ALLOW_TAKEOFF_WITHOUT_THROTTLE
+        if start_now and position_m is not None and self.flight_mode.refuse(self, time_s, position_m) is None:
+            start_mission_at(self, time_s, position_m, None)
         return None
 
     def disarm(self, force: bool = False) -> Refusal | None:

@@ -85,7 +85,7 @@ def set_mode(vehicle: VehicleFace, mode: int) -> int:
 def arm_disarm(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
     force = abs(c.param2 - FORCE_MAGIC) < 0.5
     if c.param1 == 1.0:
-        return vehicle.modes.arm(vehicle.time_s, vehicle.prearm_failures(), force)
+        return vehicle.modes.arm(vehicle.time_s, vehicle.prearm_failures(), force, vehicle.position_m())
     if c.param1 == 0.0:
         return vehicle.modes.disarm(force)
     return M.MAV_RESULT_DENIED

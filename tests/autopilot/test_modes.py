@@ -10,7 +10,8 @@ import pytest
 
 from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
 from autopilot.events import EventKind, Refusal, RefusalKind, Severity, invalid, not_now, texts
-from autopilot.modes import FlightCheck, GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
+from autopilot.mission import MissionStep, NavCommand
+from autopilot.modes import AutoOptions, FlightCheck, GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
 from autopilot.modes.monitors import CrashCheck, EkfFailsafe, FenceFailsafe, GcsLinkFailsafe, LandDetector, monitors
 from autopilot.modes.registry import flight_modes
 from autopilot.parameter_table import (
@@ -280,3 +281,18 @@ def test_the_monitors_run_in_their_stated_order() -> None:
     assert lost.update(1.0, up, False, 10.0, navigation_ratio=5.0).motors == Motors.FLYING
     assert lost.mode == Mode.RTL and sum(e.kind == EventKind.FAILSAFE for e in lost.events) == 1
     assert "GCS Failsafe" in texts(lost.events)[-1]
+
+
+def test_auto_options_allow_arming_in_auto_and_starting_the_mission_at_once() -> None:
+    """ArduPilot Copter's AUTO_OPTIONS: by default arming in AUTO is refused; bit 0 allows it and the mission waits
+    for MISSION_START (there is no throttle to raise); bits 0 and 1 start it at the arming, with its NAV_TAKEOFF."""
+    takeoff = MissionStep.from_params(1, NavCommand.TAKEOFF, (math.nan, math.nan, 5.0), 0.0, 0.0, 0.0, 0.0)
+    mission = (takeoff,)
+    for options, armable, flying in ((0, False, False), (1, True, False), (3, True, True)):
+        logic = ModeLogic(ModeSettings(auto_options=AutoOptions(options)), mission=mission)
+        assert logic.set_mode(Mode.AUTO, 0.0, HOME) is None
+        refusal = logic.arm(0.0, [], position_m=HOME)
+        assert (refusal is None, logic.armed, logic.flying) == (armable, armable, flying), options
+        if armable and not flying:
+            assert logic.start_mission(0.1, HOME) is None and logic.flying
+    assert configure_modes({**default_values(), "AUTO_OPTIONS": 7}, 9.8).auto_options == AutoOptions(3)
