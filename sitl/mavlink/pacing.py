@@ -37,15 +37,24 @@ class Pacer:
     """The clock's anchors (a wall instant and the sim time it maps to) and the batch sizes for ``speedup``."""
 
     def __init__(self, speedup: float, step_s: float) -> None:
-        self.speedup = speedup
         self.step_s = step_s
-        # At high speedup, look at the link every 1 ms of wall time rather than every 20 ms of sim time.
-        self.max_batch_ticks = max(MAX_BATCH_TICKS, int(speedup))
-        # Wake at most about once per wall millisecond when keeping up (at 1x: every tick).
-        self.min_batch_ticks = max(1, min(self.max_batch_ticks, int(speedup * 1e-3 / step_s)))
         self.wall_start = 0.0
         self.sim_start = 0.0
         self._lag_warned_wall = -math.inf
+        self._set_batches(speedup)
+
+    def _set_batches(self, speedup: float) -> None:
+        self.speedup = speedup
+        # At high speedup, look at the link every 1 ms of wall time rather than every 20 ms of sim time.
+        self.max_batch_ticks = max(MAX_BATCH_TICKS, int(speedup))
+        # Wake at most about once per wall millisecond when keeping up (at 1x: every tick).
+        self.min_batch_ticks = max(1, min(self.max_batch_ticks, int(speedup * 1e-3 / self.step_s)))
+
+    def set_speedup(self, speedup: float, now_wall_s: float, sim_s: float) -> None:
+        """Run at ``speedup`` from now on (SIM_SPEEDUP set while running): the clock is anchored again at ``sim_s``, so
+        sim time neither jumps nor owes the old rate's backlog."""
+        self._set_batches(speedup)
+        self.start(now_wall_s, sim_s)
 
     def start(self, now_wall_s: float, sim_s: float) -> None:
         """Anchor the clock: ``sim_s`` is now."""

@@ -40,6 +40,11 @@ class Effect(Flag):
     MODES = auto()  # the mode settings, navigation gates, IDLE_SPEED (every change)
     CONTROLLER = auto()  # the flight configuration: locked while armed
     WORLD = auto()  # the simulated world (SIM_*)
+    PACE = auto()  # the simulation's speed (the process's pacer)
+
+
+#: The SIM_* names that set the pace, not the world.
+PACING = frozenset({"SIM_SPEEDUP"})
 
 
 def effects_of(name: str) -> Effect:
@@ -47,7 +52,9 @@ def effects_of(name: str) -> Effect:
     effect = Effect.MODES
     if BY_NAME[name].locked_when_armed:
         effect |= Effect.CONTROLLER
-    if name in SIM_BY_NAME:
+    if name in PACING:
+        effect |= Effect.PACE
+    elif name in SIM_BY_NAME:
         effect |= Effect.WORLD
     return effect
 
@@ -55,11 +62,13 @@ def effects_of(name: str) -> Effect:
 @dataclass(frozen=True)
 class ParameterChange:
     """The outcome of one PARAM_SET: None or why it was refused (nothing changed then), what the operator is told
-    (warnings), and whether the flight configuration was rebuilt (the pre-arm checks read it again)."""
+    (warnings), whether the flight configuration was rebuilt (the pre-arm checks read it again) and the new speed
+    (sim s per wall s) when the simulation's pace changed."""
 
     refusal: Refusal | None = None
     notices: tuple[Event, ...] = field(default=())
     reconfigured: bool = False
+    speedup: float | None = None
 
 
 class ParameterEffects:
@@ -149,4 +158,5 @@ class ParameterEffects:
         if Effect.WORLD in effects and self.apply_world(candidate):
             notices += (Event(f"{name}: no drag, no push: set SIM_DRAG_*", Severity.WARNING),)
         self.apply_modes(candidate)
-        return ParameterChange(None, notices, Effect.CONTROLLER in effects)
+        speedup = value if Effect.PACE in effects else None
+        return ParameterChange(None, notices, Effect.CONTROLLER in effects, speedup)

@@ -75,7 +75,8 @@ class VehicleProcess:
         self.link = link
         self.storage = VehicleStorage(log_dir, parameters.path)  # a log per arming, the signing key
         link.flight_log = self.storage.logs
-        self.speedup, self.home, self.parameters = speedup, home, parameters
+        self.home, self.parameters = home, parameters
+        parameters.values["SIM_SPEEDUP"] = speedup  # the flag sets it at start, as sim_vehicle.py's --speedup
         self.effects, error = ParameterEffects.assemble(parameters.values, world, home.lat_deg, nav)
         self.vehicle, self.battery, self.modes = self.effects.vehicle, self.effects.battery, self.effects.modes
         self.prearm = PrearmChecks(error)
@@ -158,6 +159,8 @@ class VehicleProcess:
         change = self.effects.change(self.parameters, name, value)
         if change.reconfigured:
             self.prearm.reconfigured()
+        if change.speedup is not None:
+            self.pacer.set_speedup(change.speedup, self.wall_clock(), self.vehicle.time_s)
         self.say(change.notices)
         return change.refusal
 
@@ -171,7 +174,7 @@ class VehicleProcess:
             ready()
         self.pacer.start(self.wall_clock(), self.vehicle.time_s)
         version = ".".join(map(str, VERSION))
-        self.statustext(f"sitl-tiltrotor {version}: {self.vehicle.gait.label}, speedup {self.speedup:g}")
+        self.statustext(f"sitl-tiltrotor {version}: {self.vehicle.gait.label}, speedup {self.pacer.speedup:g}")
         while self.running and self.vehicle.time_s < stop_after_sim_s:
             now = self.wall_clock()
             plan = self.pacer.plan(now, self.vehicle.time_s, self.outbox.scheduler.next_due_s)
@@ -179,7 +182,7 @@ class VehicleProcess:
                 self._advance(plan.ticks)
                 behind = self.pacer.lagging(now, plan, self.vehicle.time_s)
                 if behind is not None:
-                    text = f"SITL lagging: {behind:.2f} s behind speedup {self.speedup:g}"
+                    text = f"SITL lagging: {behind:.2f} s behind speedup {self.pacer.speedup:g}"
                     self.statustext(text, M.MAV_SEVERITY_WARNING)
                 self.outbox.send_due(self.vehicle.time_s)
             wait = self.pacer.wait_s(plan, self.vehicle.time_s)
@@ -208,8 +211,7 @@ class VehicleProcess:
         self.receive()
 
     def _service(self) -> None:
-        """The mission uploads' timeouts and the lists they changed; a log opens at arming and closes at disarming,
-        and a download in progress sends its next LOG_DATA batch."""
+        """Mission uploads' timeouts and changed lists; a log per arming, a download's next LOG_DATA batch."""
         for reply in self.mission_store.timeouts(self.wall_clock()):
             peer = next((p for p in self.link.peers.values() if p.system_id == reply.system), None)
             if peer is not None:

@@ -54,6 +54,14 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_SERVO_TC", 0.0, 0.0, 1.0, False, "tilt servo time constant [s] (0: exact)"),
     ParameterDefinition("SIM_MOTOR_TC", 0.0, 0.0, 1.0, False, "motor time constant [s] (0: ϖ̇ = U)"),
     ParameterDefinition(
+        "SIM_SPEEDUP",
+        1.0,
+        0.01,
+        10000.0,
+        False,
+        "sim time per wall time (ArduPilot SITL's; --speedup sets it at start)",
+    ),
+    ParameterDefinition(
         "SIM_INTEGRATOR",
         METHODS["ode3"],
         0,

@@ -430,3 +430,12 @@ def test_nav_loiter_unlim_switches_to_loiter(bench: Bench) -> None:
     )
     assert bench.command(M.MAV_CMD_NAV_LOITER_UNLIM) == (M.MAV_RESULT_ACCEPTED, ["STATUSTEXT"])
     assert bench.process.modes.mode == Mode.LOITER
+
+
+def test_sim_speedup_is_the_processs_speed_and_sets_it_while_running(bench: Bench) -> None:
+    """ArduPilot SITL's SIM_SPEEDUP: it reads the speed the vehicle was started with (--speedup), and a PARAM_SET
+    changes the pace from then on, answered with the new value."""
+    assert bench.process.parameters["SIM_SPEEDUP"] == bench.process.pacer.speedup == 1.0
+    sent = bench.handle(M.MAVLink_param_set_message(1, 1, b"SIM_SPEEDUP", 40.0, M.MAV_PARAM_TYPE_REAL32))
+    assert [m.param_value for m in sent if m.get_type() == "PARAM_VALUE"] == [40.0]
+    assert bench.process.pacer.speedup == 40.0

@@ -162,3 +162,14 @@ def test_the_sampler_holds_each_stream_and_converts_a_batch_to_seed_frames() -> 
     assert samples.decoupling_det.tolist() == pytest.approx([0.8]) and samples.gait_phase.tolist() == [0.25]
     assert samples.mode.tolist() == [4.0] and sampler.take() is None  # taken: cleared
     assert sampler.take_estimation() is None  # no SIM_STATE and HOME_POSITION yet: no navigation rows
+
+
+def test_a_new_speedup_anchors_the_clock_again_without_a_jump() -> None:
+    """SIM_SPEEDUP set while running: from then on sim time runs at the new rate from where it is (no backlog of the
+    old rate, no jump), and the batches follow the new rate."""
+    pacer = Pacer(1.0, STEP_S)
+    pacer.start(100.0, 0.0)
+    pacer.set_speedup(50.0, 101.0, 1.0)
+    assert pacer.plan(101.0, 1.0, math.inf).ticks == 0  # nothing owed at the switch
+    assert pacer.plan(101.1, 1.0, math.inf).ticks == pacer.max_batch_ticks  # 5 s of sim due: capped batches
+    assert pacer.max_batch_ticks == 50 and pacer.speedup == 50.0

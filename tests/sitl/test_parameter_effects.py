@@ -12,7 +12,7 @@ from autopilot.events import RefusalKind
 from autopilot.modes import Command, Motors
 from autopilot.targets import hold
 from sitl.integrators import METHODS
-from sitl.mavlink.parameter_effects import Effect, ParameterEffects, effects_of
+from sitl.mavlink.parameter_effects import PACING, Effect, ParameterEffects, effects_of
 from sitl.mavlink.params import DEFINITIONS, ParameterStore, vehicle_defaults
 from sitl.physics import POSITION
 from sitl.world import IDEAL
@@ -33,7 +33,9 @@ def test_every_parameter_rebuilds_what_its_table_says() -> None:
         effect = effects_of(definition.name)
         assert Effect.MODES in effect
         assert (Effect.CONTROLLER in effect) == definition.locked_when_armed, definition.name
-        assert (Effect.WORLD in effect) == (definition.name in SIM_BY_NAME), definition.name
+        sim = definition.name in SIM_BY_NAME
+        assert (Effect.PACE in effect) == (definition.name in PACING), definition.name
+        assert (Effect.WORLD in effect) == (sim and definition.name not in PACING), definition.name
 
 
 def test_a_refused_change_changes_nothing(effects) -> None:
@@ -92,3 +94,13 @@ def test_the_vehicle_flies_the_integrator_it_is_set_to() -> None:
     assert np.all(np.isfinite(states)) and states[0][POSITION][2] > 0.0
     difference = np.abs(states[0] - states[1])
     assert 0.0 < difference[POSITION].max() < 1e-3
+
+
+def test_sim_speedup_sets_the_pace_not_the_world(effects) -> None:
+    """SIM_SPEEDUP (ArduPilot SITL's, settable while running) changes the pacer's speed only."""
+    built, store = effects
+    world = built.vehicle.world
+    assert effects_of("SIM_SPEEDUP") == Effect.MODES | Effect.PACE
+    change = built.change(store, "SIM_SPEEDUP", 25.0)
+    assert change.refusal is None and change.speedup == 25.0 and built.vehicle.world is world
+    assert built.change(store, "SIM_SPEEDUP", -1.0).speedup == 0.01  # constrained into its range, as ArduPilot
