@@ -334,7 +334,8 @@ def extended_sys_state(v: VehicleView) -> list:
         landed = M.MAV_LANDED_STATE_LANDING
     else:
         landed = M.MAV_LANDED_STATE_IN_AIR
-    return [M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed)]
+    # vtol_state: a multicopter, as ArduPilot Copter reports itself (its GCS_MAVLINK_Copter::vtol_state)
+    return [M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_MC, landed)]
 
 
 def vfr_hud(v: VehicleView) -> list:

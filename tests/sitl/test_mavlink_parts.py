@@ -261,3 +261,16 @@ def test_the_prearm_bit_is_enabled_while_the_arming_checks_are_on_as_ardupilots_
         assert message.onboard_control_sensors_present & bit
         assert bool(message.onboard_control_sensors_enabled & bit) == enabled, (checks, ok)
         assert bool(message.onboard_control_sensors_health & bit) == healthy, (checks, ok)
+
+
+def test_extended_sys_state_says_multicopter_as_ardupilot_copter() -> None:
+    """ArduPilot Copter's EXTENDED_SYS_STATE.vtol_state is MAV_VTOL_STATE_MC whatever it does; the landed state
+    follows the vehicle (ON_GROUND disarmed, IN_AIR flying, LANDING in LAND)."""
+    for armed, flying, mode, landed in (
+        (False, False, Mode.LOITER, M.MAV_LANDED_STATE_ON_GROUND),
+        (True, True, Mode.GUIDED, M.MAV_LANDED_STATE_IN_AIR),
+        (True, True, Mode.LAND, M.MAV_LANDED_STATE_LANDING),
+    ):
+        status = replace(_view().status, armed=armed, flying=flying, mode=mode)
+        message = _roundtrip(encode(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, _view(status=status))[0])
+        assert (message.vtol_state, message.landed_state) == (M.MAV_VTOL_STATE_MC, landed)
