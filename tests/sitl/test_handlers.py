@@ -439,3 +439,12 @@ def test_sim_speedup_is_the_processs_speed_and_sets_it_while_running(bench: Benc
     sent = bench.handle(M.MAVLink_param_set_message(1, 1, b"SIM_SPEEDUP", 40.0, M.MAV_PARAM_TYPE_REAL32))
     assert [m.param_value for m in sent if m.get_type() == "PARAM_VALUE"] == [40.0]
     assert bench.process.pacer.speedup == 40.0
+
+
+def test_the_rc_stream_carries_rc_channels_and_servo_outputs_as_ardupilots(bench: Bench) -> None:
+    """ArduPilot's STREAM_RC_CHANNELS: REQUEST_DATA_STREAM RC_CHANNELS (MAVProxy's and autotest's stream requests)
+    streams RC_CHANNELS and SERVO_OUTPUT_RAW at the rate asked; off until asked (SR*_RC_CHAN's default)."""
+    assert bench.gcs.intervals_s.get(M.MAVLINK_MSG_ID_RC_CHANNELS, 0.0) == 0.0
+    bench.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_RC_CHANNELS, 4, 1))
+    for message_id in (M.MAVLINK_MSG_ID_RC_CHANNELS, M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
+        assert bench.gcs.intervals_s[message_id] == pytest.approx(0.25)
