@@ -284,7 +284,8 @@ def test_the_monitors_run_in_their_stated_order() -> None:
 
 
 def test_auto_options_allow_arming_in_auto_and_starting_the_mission_at_once() -> None:
-    """ArduPilot Copter's AUTO_OPTIONS: by default arming in AUTO is refused; bit 0 allows it and the mission waits
+    """ArduPilot Copter's AUTO_OPTIONS (ArduCopter/mode_auto.cpp, allows_arming and the takeoff's throttle wait):
+    by default arming in AUTO is refused; bit 0 allows it and the mission waits
     for MISSION_START (there is no throttle to raise); bits 0 and 1 start it at the arming, with its NAV_TAKEOFF."""
     takeoff = MissionStep.from_params(1, NavCommand.TAKEOFF, (math.nan, math.nan, 5.0), 0.0, 0.0, 0.0, 0.0)
     mission = (takeoff,)

@@ -288,7 +288,9 @@ MESSAGE_CASES = {
         lambda: M.MAVLink_mission_request_list_message(1, 1, M.MAV_MISSION_TYPE_MISSION), ("MISSION_COUNT",)
     ),
     M.MAVLINK_MSG_ID_MISSION_COUNT: MessageCase(
-        lambda: M.MAVLink_mission_count_message(1, 1, 2, M.MAV_MISSION_TYPE_MISSION), ("MISSION_REQUEST",)
+        # MissionItemProtocol::queued_request_send asks with MISSION_REQUEST, for INT uploads too
+        lambda: M.MAVLink_mission_count_message(1, 1, 2, M.MAV_MISSION_TYPE_MISSION),
+        ("MISSION_REQUEST",),
     ),
     M.MAVLINK_MSG_ID_MISSION_ITEM_INT: MessageCase(  # current = 2: a GUIDED "go there", refused on the ground
         lambda: M.MAVLink_mission_item_int_message(
@@ -412,8 +414,9 @@ def test_a_refusal_becomes_its_commands_result_in_one_place(bench: Bench) -> Non
 
 
 def test_run_prearm_checks_says_each_failure_and_is_refused_while_armed(bench: Bench) -> None:
-    """ArduPilot's MAV_CMD_RUN_PREARM_CHECKS (autotest runs it and waits for the failure's text): ACCEPTED whatever
-    the verdict, every failing check said as "PreArm: …"; TEMPORARILY_REJECTED while armed."""
+    """ArduPilot's MAV_CMD_RUN_PREARM_CHECKS (arducopter.py's EKF-health test runs it and waits for the failure's
+    text): ACCEPTED whatever the verdict, every failing check said as "PreArm: …"; TEMPORARILY_REJECTED while
+    armed."""
     assert bench.process.set_parameter("GAIT_SCALE", 1) is None  # the walk at n = 1 is singular at level
     result, sent = bench.command(M.MAV_CMD_RUN_PREARM_CHECKS)
     texts = [m.text for m in bench.last_sent if m.get_type() == "STATUSTEXT"]
@@ -425,6 +428,7 @@ def test_run_prearm_checks_says_each_failure_and_is_refused_while_armed(bench: B
 
 
 def test_nav_loiter_unlim_switches_to_loiter(bench: Bench) -> None:
+    """GCS_MAVLINK_Copter's handling of MAV_CMD_NAV_LOITER_UNLIM: set_mode(LOITER), ACCEPTED."""
     assert bench.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, Mode.GUIDED)[0] == (
         M.MAV_RESULT_ACCEPTED
     )
@@ -433,8 +437,9 @@ def test_nav_loiter_unlim_switches_to_loiter(bench: Bench) -> None:
 
 
 def test_sim_speedup_is_the_processs_speed_and_sets_it_while_running(bench: Bench) -> None:
-    """ArduPilot SITL's SIM_SPEEDUP: it reads the speed the vehicle was started with (--speedup), and a PARAM_SET
-    changes the pace from then on, answered with the new value."""
+    """ArduPilot SITL's SIM_SPEEDUP (libraries/SITL/SITL.cpp; sim_vehicle.py's --speedup sets it): it reads the
+    speed the vehicle was started with (--speedup), and a PARAM_SET changes the pace from then on, answered with the
+    new value."""
     assert bench.process.parameters["SIM_SPEEDUP"] == bench.process.pacer.speedup == 1.0
     sent = bench.handle(M.MAVLink_param_set_message(1, 1, b"SIM_SPEEDUP", 40.0, M.MAV_PARAM_TYPE_REAL32))
     assert [m.param_value for m in sent if m.get_type() == "PARAM_VALUE"] == [40.0]
@@ -442,8 +447,9 @@ def test_sim_speedup_is_the_processs_speed_and_sets_it_while_running(bench: Benc
 
 
 def test_the_rc_stream_carries_rc_channels_and_servo_outputs_as_ardupilots(bench: Bench) -> None:
-    """ArduPilot's STREAM_RC_CHANNELS: REQUEST_DATA_STREAM RC_CHANNELS (MAVProxy's and autotest's stream requests)
-    streams RC_CHANNELS and SERVO_OUTPUT_RAW at the rate asked; off until asked (SR*_RC_CHAN's default)."""
+    """ArduPilot's STREAM_RC_CHANNELS (ArduCopter/GCS_Mavlink.cpp's stream lists): REQUEST_DATA_STREAM RC_CHANNELS
+    (MAVProxy's and autotest's stream requests) streams RC_CHANNELS and SERVO_OUTPUT_RAW at the rate asked; off
+    until asked (SR*_RC_CHAN's default)."""
     assert bench.gcs.intervals_s.get(M.MAVLINK_MSG_ID_RC_CHANNELS, 0.0) == 0.0
     bench.handle(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_RC_CHANNELS, 4, 1))
     for message_id in (M.MAVLINK_MSG_ID_RC_CHANNELS, M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):

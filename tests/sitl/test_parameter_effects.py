@@ -7,13 +7,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from autopilot.events import RefusalKind
 from autopilot.modes import Command, Motors
 from autopilot.targets import hold
 from sitl.integrators import METHODS
 from sitl.mavlink.parameter_effects import PACING, Effect, ParameterEffects, effects_of
-from sitl.mavlink.params import DEFINITIONS, ParameterStore, vehicle_defaults
+from sitl.mavlink.params import BY_NAME, DEFINITIONS, ParameterStore, vehicle_defaults
 from sitl.physics import POSITION
 from sitl.world import IDEAL
 from sitl.world.sim_parameters import SIM_BY_NAME
@@ -104,3 +106,30 @@ def test_sim_speedup_sets_the_pace_not_the_world(effects) -> None:
     change = built.change(store, "SIM_SPEEDUP", 25.0)
     assert change.refusal is None and change.speedup == 25.0 and built.vehicle.world is world
     assert built.change(store, "SIM_SPEEDUP", -1.0).speedup == 0.01  # constrained into its range, as ArduPilot
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    name=st.sampled_from(["SIM_SPEEDUP", "SIM_INTEGRATOR", "AUTO_OPTIONS", "FF_TYPE", "CTRL_TYPE"]),
+    value=st.one_of(st.floats(), st.sampled_from([0.0, -1.0, 1e300, -1e300, 2.0**31, 0.5])),
+)
+def test_the_new_parameters_at_any_value_are_refused_or_flown_inside_their_range(effects, name, value) -> None:
+    """Any value of the parameters this round added or made effective: a NaN, an infinity or a fraction for an
+    integer one is refused with the old value kept; anything else is flown constrained into the range (ArduPilot's
+    rule), and what it rebuilds follows (the pace, the integrator, the mode settings)."""
+    built, store = effects
+    definition = BY_NAME[name]
+    before = store[name]
+    change = built.change(store, name, value)
+    if change.refusal is not None:
+        assert change.refusal.kind is RefusalKind.INVALID and store[name] == before
+        return
+    flown = store[name]
+    assert definition.minimum <= flown <= definition.maximum
+    if name == "SIM_SPEEDUP":
+        assert change.speedup == flown
+    if name == "SIM_INTEGRATOR":
+        assert built.vehicle.method == int(flown)
+    if name == "AUTO_OPTIONS":
+        assert int(built.modes.settings.auto_options) == int(flown) & 3
+    built.change(store, name, definition.default)  # the next example starts from the default
