@@ -5,7 +5,8 @@ Z up); :class:`MissionRunner` flies them, one update per batch, and hands back t
 (:class:`autopilot.targets.Target`: legs of :meth:`autopilot.references.Reference.leg`, holds, the landing descent)
 with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), simplified where said:
 
-- NAV_TAKEOFF: climb straight up to its altitude at WPNAV_SPEED_UP.
+- NAV_TAKEOFF: climb straight up to its altitude at WPNAV_SPEED_UP; flown from above that altitude, it holds where
+  the vehicle is (ArduPilot Copter's takeoff never descends).
 - NAV_WAYPOINT: a straight leg to the point at WPNAV_SPEED (lowered so that its vertical part stays within
   WPNAV_SPEED_UP / WPNAV_SPEED_DN) with WPNAV_ACCEL, arrived when the leg is over and the vehicle is within
   WPNAV_RADIUS; then param1 seconds of hold. An item is reported when it completes, after its hold, as ArduPilot's
@@ -568,8 +569,8 @@ class MissionRunner:
         """The actions of a navigation step flown from ``here_m``."""
         s = self.settings
         point = np.array(step.position_m, dtype=np.float64)
-        if step.command == NavCommand.TAKEOFF:
-            return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, point[2]]))]
+        if step.command == NavCommand.TAKEOFF:  # flown from above its altitude: hold (Copter's never descends)
+            return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, max(point[2], float(here_m[2]))]))]
         content = step.content
         if isinstance(content, Delay):
             if content.time_of_day:

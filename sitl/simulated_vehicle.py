@@ -230,6 +230,14 @@ class SimulatedVehicle:
         speed = math.sqrt(sum(nav[NAV_VELOCITY + i] ** 2 for i in range(3)))
         return speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
 
+    def realign_if_contradicted(self) -> bool:
+        """Disarmed on the ground (the caller's to know): align again at rest, as at start-up, when the estimate
+        contradicts the rest (:meth:`navigation_contradicts_rest`); whether it did."""
+        if not self.navigation_contradicts_rest():
+            return False
+        self.align()
+        return True
+
     def navigation_aligned(self) -> bool:
         """On the EKF: GPS positions have been fused and the filter's sigmas are inside their gates (the "EKF not
         aligned" pre-arm check); always on truth."""

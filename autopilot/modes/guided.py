@@ -1,6 +1,7 @@
 """GUIDED (4): the ground station's targets, takeoff, gotos and yaw.
 
-- TAKEOFF (command 22, armed, on the ground): climb at ``TAKEOFF_CLIMB_RATE_M_S`` to the requested altitude and hold;
+- TAKEOFF (command 22, armed, on the ground): climb straight up to the requested altitude above home at WPNAV_SPEED_UP
+  (a leg with WPNAV_ACCEL, as AUTO's NAV_TAKEOFF flies it; Copter's auto-takeoff climbs at WPNAV_SPEED_UP) and hold;
 - position / velocity / acceleration targets (SET_POSITION_TARGET_*), propagated between messages, each carrying the
   envelope's limits (:mod:`autopilot.envelope`, WPNAV_* and ANGLE_MAX) for its sub-mode (:data:`SHAPING`); a stop
   holds, shaped, at the stopping point of the setpoint flown last;
@@ -31,12 +32,10 @@ from autopilot.mission import leg_speed
 from autopilot.modes.common import Mode, Motors, Tick
 from autopilot.modes.flight_mode import FlightMode
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
-from autopilot.targets import TIMED_KINDS, TargetKind, TargetRequest, hold, leg, moving, next_target, stopped, with_yaw
+from autopilot.targets import TIMED_KINDS, TargetKind, TargetRequest, hold, leg, next_target, stopped, with_yaw
 
 if TYPE_CHECKING:
     from autopilot.modes.logic import ModeLogic
-
-TAKEOFF_CLIMB_RATE_M_S = 1.0
 
 #: How each GUIDED sub-mode is shaped by the envelope (:mod:`autopilot.envelope`).
 SHAPING: dict[TargetKind, int] = {
@@ -77,7 +76,7 @@ class Guided(FlightMode):
             logic.events.append(
                 Event(f"GUIDED: target not renewed for {timeout:g} s, holding", Severity.WARNING, EventKind.FAILSAFE)
             )
-        if math.isfinite(self.climb_to_m) and logic.target.sample(time_s)[2] >= self.climb_to_m:
+        if math.isfinite(self.climb_to_m) and logic.target.sample(time_s)[2] >= self.climb_to_m - 1e-9:
             position = np.array([tick.position_m[0], tick.position_m[1], self.climb_to_m])
             logic.target = hold(position, logic.yaw_rad(time_s), time_s)
             self.climb_to_m = math.nan
@@ -96,7 +95,8 @@ class Guided(FlightMode):
     # --- the mode's commands -----------------------------------------------------------------------------------------
 
     def takeoff(self, logic: ModeLogic, altitude_m: float, time_s: float, position_m: np.ndarray) -> Refusal | None:
-        """Climb to ``altitude_m`` above home (armed, on the ground)."""
+        """Climb to ``altitude_m`` above home (armed, on the ground; home may lie above or below the ground after a
+        DO_SET_HOME: the climb ends at home's height plus ``altitude_m``, and never below where the vehicle is)."""
         ceiling = logic.settings.takeoff_alt_max_m
         if not (math.isfinite(altitude_m) and 0.0 < altitude_m <= ceiling):
             return invalid(f"Takeoff: altitude must be in (0, {ceiling:g}] m")
@@ -107,9 +107,12 @@ class Guided(FlightMode):
         if logic.flying:
             return not_now("Takeoff: already flying")
         logic.flying = True
-        climb = np.array([0.0, 0.0, TAKEOFF_CLIMB_RATE_M_S])
-        logic.target = moving(position_m, climb, logic.yaw_rad(time_s), time_s)
-        self.climb_to_m = altitude_m
+        start = np.array(position_m, dtype=np.float64)
+        end = np.array([start[0], start[1], max(logic.home_m[2] + altitude_m, start[2])])
+        waypoints = logic.waypoints
+        speed = leg_speed(start, end, waypoints.speed_up_m_s, waypoints)
+        logic.target = leg(start, end, logic.yaw_rad(time_s), time_s, speed, waypoints.accel_m_s2)
+        self.climb_to_m = float(end[2])
         logic.events.append(Event(f"Takeoff to {altitude_m:g} m", kind=EventKind.TAKEOFF_STARTED))
         return None
 

@@ -17,8 +17,23 @@ RELATIVE_FRAMES = frozenset({M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL
 
 
 @dataclass(frozen=True)
+class Datum:
+    """What a wire altitude is measured from: the local origin's altitude above mean sea level [m] (where the vehicle
+    started: the seed frame's Z = 0) and home's height above that origin [m] (0 until a DO_SET_HOME moves home up or
+    down). GLOBAL frames are above mean sea level; RELATIVE_ALT frames above home, as ArduPilot's."""
+
+    origin_alt_m: float
+    home_up_m: float = 0.0
+
+    def up_m(self, alt_m: float, frame: int) -> float:
+        """``alt_m`` in ``frame`` as a height above the local origin [m] (the seed frame's Z)."""
+        return alt_m + self.home_up_m if frame in RELATIVE_FRAMES else alt_m - self.origin_alt_m
+
+
+@dataclass(frozen=True)
 class Location:
-    """Latitude, longitude [deg] and altitude above home [m]; any of them may be what a client put there (NaN too)."""
+    """Latitude, longitude [deg] and altitude above the local origin [m] (the seed frame's Z; home's height until a
+    DO_SET_HOME moves home); any of them may be what a client put there (NaN too)."""
 
     lat_deg: float
     lon_deg: float
@@ -39,10 +54,9 @@ class Location:
         return self.lat_deg == 0.0 and self.lon_deg == 0.0
 
     @classmethod
-    def from_int(cls, lat_e7: float, lon_e7: float, alt_m: float, frame: int, home_alt_m: float) -> Location:
+    def from_int(cls, lat_e7: float, lon_e7: float, alt_m: float, frame: int, datum: Datum) -> Location:
         """From degE7 and an altitude in ``frame`` (GLOBAL: above mean sea level; RELATIVE_ALT: above home)."""
-        above_home = alt_m if frame in RELATIVE_FRAMES else alt_m - home_alt_m
-        return cls(lat_e7 * 1e-7, lon_e7 * 1e-7, above_home)
+        return cls(lat_e7 * 1e-7, lon_e7 * 1e-7, datum.up_m(alt_m, frame))
 
 
 @dataclass(frozen=True)
@@ -62,20 +76,20 @@ class CommandRequest:
     location: Location | None = None
 
     @classmethod
-    def from_command_long(cls, m: mavlink2.MAVLink_command_long_message, home_alt_m: float) -> CommandRequest:
+    def from_command_long(cls, m: mavlink2.MAVLink_command_long_message, datum: Datum) -> CommandRequest:
         """COMMAND_LONG: a location in degrees with an altitude above mean sea level (ArduPilot's reading of
         DO_SET_HOME)."""
         location = None
         if m.command in LOCATION_COMMANDS:
-            location = Location(m.param5, m.param6, m.param7 - home_alt_m)
+            location = Location(m.param5, m.param6, datum.up_m(m.param7, M.MAV_FRAME_GLOBAL))
         return cls(m.command, m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7, None, location)
 
     @classmethod
-    def from_command_int(cls, m: mavlink2.MAVLink_command_int_message, home_alt_m: float) -> CommandRequest:
+    def from_command_int(cls, m: mavlink2.MAVLink_command_int_message, datum: Datum) -> CommandRequest:
         """COMMAND_INT: degE7 and the altitude in its frame."""
         location = None
         if m.command in LOCATION_COMMANDS:
-            location = Location.from_int(float(m.x), float(m.y), m.z, m.frame, home_alt_m)
+            location = Location.from_int(float(m.x), float(m.y), m.z, m.frame, datum)
         return cls(m.command, m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z, m.frame, location)
 
 

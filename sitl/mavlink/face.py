@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.events import Refusal
 from autopilot.modes import ModeLogic
+from sitl.mavlink.command_request import Datum
 from sitl.mavlink.missions import MissionProtocol
 from sitl.mavlink.params import ParameterStore
 from sitl.mavlink.view import Home, VehicleView
@@ -113,3 +114,8 @@ class VehicleFace(Protocol):
         ...
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
+
+
+def datum_of(vehicle: VehicleFace) -> Datum:
+    """What ``vehicle``'s wire altitudes are measured from: its local origin and home as it is now."""
+    return Datum(vehicle.home.alt_m, float(vehicle.modes.home_m[2]))

@@ -18,7 +18,7 @@ from autopilot.modes import Mode
 from autopilot.targets import TargetRequest
 from sitl.mavlink.command_request import RELATIVE_FRAMES, Location
 from sitl.mavlink.conventions import MAV_SEVERITY
-from sitl.mavlink.face import VehicleFace
+from sitl.mavlink.face import VehicleFace, datum_of
 from sitl.mavlink.link import Peer
 from sitl.mavlink.target_decoding import UnsupportedFrame, global_target_request, local_target_request
 
@@ -75,7 +75,7 @@ def on_set_position_target_global_int(vehicle: VehicleFace, peer: Peer, m: mavli
     if m.coordinate_frame not in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL, *RELATIVE_FRAMES):
         stop_guided(vehicle, f"target frame {m.coordinate_frame} not supported: stopping")
         return
-    location = Location.from_int(float(m.lat_int), float(m.lon_int), m.alt, m.coordinate_frame, vehicle.home.alt_m)
+    location = Location.from_int(float(m.lat_int), float(m.lon_int), m.alt, m.coordinate_frame, datum_of(vehicle))
     north, east = vehicle.home.to_local(location.lat_deg, location.lon_deg)
     request = global_target_request(
         m.type_mask,

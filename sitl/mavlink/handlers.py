@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from sitl.mavlink import commands, ftp
 from sitl.mavlink.command_request import CommandRequest, Location
-from sitl.mavlink.face import VehicleFace
+from sitl.mavlink.face import VehicleFace, datum_of
 from sitl.mavlink.guided_targets import on_set_position_target_global_int, on_set_position_target_local_ned
 from sitl.mavlink.link import Peer
 from sitl.mavlink.logs import LOG_DATA_BYTES
@@ -43,12 +43,12 @@ def _ack(vehicle: VehicleFace, peer: Peer, message: mavlink2.MAVLink_message, re
 
 
 def on_command_long(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    command = CommandRequest.from_command_long(m, vehicle.home.alt_m)
+    command = CommandRequest.from_command_long(m, datum_of(vehicle))
     _ack(vehicle, peer, m, commands.execute(vehicle, peer, command))
 
 
 def on_command_int(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
-    command = CommandRequest.from_command_int(m, vehicle.home.alt_m)
+    command = CommandRequest.from_command_int(m, datum_of(vehicle))
     _ack(vehicle, peer, m, commands.execute(vehicle, peer, command))
 
 
@@ -118,7 +118,7 @@ def on_mission_item(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_messag
     there" (MAVProxy's ``guided LAT LON ALT``), answered with MISSION_ACK, as ArduPilot."""
     if m.current == 2 and getattr(m, "mission_type", M.MAV_MISSION_TYPE_MISSION) == M.MAV_MISSION_TYPE_MISSION:
         item = item_from_message(m)
-        location = Location.from_int(float(item.x), float(item.y), item.z, item.frame, vehicle.home.alt_m)
+        location = Location.from_int(float(item.x), float(item.y), item.z, item.frame, datum_of(vehicle))
         request = CommandRequest(M.MAV_CMD_DO_REPOSITION, x=item.x, y=item.y, z=item.z, location=location)
         result = commands.answer(vehicle, M.MAV_CMD_DO_REPOSITION, commands.do_reposition(vehicle, peer, request))
         vehicle.send(
@@ -214,7 +214,7 @@ def on_log_request_end(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_mes
 def on_set_home_position(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     """SET_HOME_POSITION: latitude, longitude [degE7], altitude [mm above mean sea level]."""
     location = Location.from_int(
-        float(m.latitude), float(m.longitude), m.altitude * 1e-3, M.MAV_FRAME_GLOBAL_INT, vehicle.home.alt_m
+        float(m.latitude), float(m.longitude), m.altitude * 1e-3, M.MAV_FRAME_GLOBAL_INT, datum_of(vehicle)
     )
     command = CommandRequest(M.MAV_CMD_DO_SET_HOME, location=location)
     if commands.do_set_home(vehicle, peer, command) != M.MAV_RESULT_ACCEPTED:

@@ -15,6 +15,7 @@ from autopilot.events import Event, Severity
 from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
 from autopilot.modes import ModeLogic
+from sitl.mavlink.command_request import Datum
 from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, Reply, fence_zones, mission_steps, save_wpl
 from sitl.mavlink.params import ParameterStore
 from sitl.mavlink.view import Home
@@ -46,26 +47,29 @@ class MissionStore:
         self.mission_file = mission_file
         self.protocols = {t: MissionProtocol(t) for t in CAPACITY}
         self.protocols[M.MAV_MISSION_TYPE_MISSION].items = mission
+        self.hand_over()
+
+    def hand_over(self) -> None:
+        """Item 0 from home as it is now, the mission (as steps) and the fence's zones to the mode machine; again
+        whenever home moves, since the RELATIVE_ALT items are above home (AP_Mission reads them when it flies them)."""
+        north, east = float(self.modes.home_m[0]), -float(self.modes.home_m[1])
+        lat, lon = self.home.to_global(north, east)
         self.protocols[M.MAV_MISSION_TYPE_MISSION].home = MissionItem(
             0,
             M.MAV_FRAME_GLOBAL,
             M.MAV_CMD_NAV_WAYPOINT,
-            x=int(round(home.lat_deg * 1e7)),
-            y=int(round(home.lon_deg * 1e7)),
-            z=home.alt_m,
+            x=int(round(lat * 1e7)),
+            y=int(round(lon * 1e7)),
+            z=self.home.alt_m + float(self.modes.home_m[2]),
         )
-        self.hand_over()
-
-    def hand_over(self) -> None:
-        """The mission (as steps) and the fence's zones to the mode machine."""
         self.modes.mission_changed(self.steps())
         self.modes.fence_zones = self.zones()
         self.parameters.values["MIS_TOTAL"] = float(self.protocols[M.MAV_MISSION_TYPE_MISSION].count)
 
     def steps(self) -> tuple[MissionStep, ...]:
         """The mission as the executor's steps (seed frame)."""
-        home = self.home
-        return mission_steps(self.protocols[M.MAV_MISSION_TYPE_MISSION].items, home.lat_deg, home.lon_deg, home.alt_m)
+        home, datum = self.home, Datum(self.home.alt_m, float(self.modes.home_m[2]))
+        return mission_steps(self.protocols[M.MAV_MISSION_TYPE_MISSION].items, home.lat_deg, home.lon_deg, datum)
 
     def zones(self) -> FenceZones:
         """The fence's zones (seed frame)."""

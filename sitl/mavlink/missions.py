@@ -32,7 +32,7 @@ from autopilot.fence import FenceZones
 from autopilot.mission import COMMANDS as MISSION_COMMANDS
 from autopilot.mission import POSITIONED as MISSION_POSITIONED
 from autopilot.mission import MissionStep
-from sitl.mavlink.command_request import RELATIVE_FRAMES
+from sitl.mavlink.command_request import Datum
 
 M = mavlink2
 UPLOAD_TIMEOUT_S = 8.0  # ArduPilot's upload_timeout_ms [wall s]
@@ -453,19 +453,19 @@ def save_wpl(path: Path, items: tuple[MissionItem, ...]) -> None:
 
 
 def mission_steps(
-    items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float, home_alt_m: float
+    items: tuple[MissionItem, ...], origin_lat_deg: float, origin_lon_deg: float, datum: Datum
 ) -> tuple[MissionStep, ...]:
     """The executor's steps (:mod:`autopilot.mission`, seed frame) of a stored MISSION: every item after item 0 (home).
     Latitude and longitude both 0 mean "where the vehicle is" (NaN), as an altitude of 0 does (ArduPilot's defaults);
-    GLOBAL frames' altitudes are above mean sea level, the RELATIVE_ALT ones above home."""
+    GLOBAL frames' altitudes are above mean sea level, the RELATIVE_ALT ones above home as it is (``datum``)."""
     steps = []
     for item in items[1:]:
         north = east = up = math.nan
         if _located(item):
             if item.x != 0 or item.y != 0:
-                north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
+                north, east = frames.local_from_global(origin_lat_deg, origin_lon_deg, item.x * 1e-7, item.y * 1e-7)
             if item.z != 0.0:
-                up = item.z if item.frame in RELATIVE_FRAMES else item.z - home_alt_m
+                up = datum.up_m(item.z, item.frame)
         steps.append(
             MissionStep.from_params(
                 item.seq, item.command, (north, -east, up), item.param1, item.param2, item.param3, item.param4

@@ -101,6 +101,7 @@ class VehicleProcess:
         """Home moves to ``home_m`` (seed frame): RTL returns there and HOME_POSITION reports it; the local origin
         stays."""
         self.modes.home_m = np.array(home_m, dtype=np.float64)
+        self.mission_store.hand_over()  # item 0 and the RELATIVE_ALT items follow home
         self.statustext("Home set")
         for peer in self.link.peers.values():
             self.send_now(M.MAVLINK_MSG_ID_HOME_POSITION, peer)
@@ -259,10 +260,7 @@ class VehicleProcess:
             self.statustext("physics refused a step (non-finite); disarming", M.MAV_SEVERITY_CRITICAL)
             modes.disarm(force=True)
         self.on_ground = report.on_ground
-        if not modes.armed and self.on_ground and self.vehicle.navigation_contradicts_rest():
-            # Disarmed on the ground, the filter says it moves or is under the ground (a crash's tumble): it holds
-            # the ground again by a fresh alignment at rest, as at start-up.
-            self.vehicle.align()
+        if not modes.armed and self.on_ground and self.vehicle.realign_if_contradicted():  # a crash's tumble
             self.health = self.vehicle.navigation_health()
             self.statustext("EKF: re-aligned at rest on the ground", M.MAV_SEVERITY_WARNING)
 

@@ -565,11 +565,13 @@ def nav_controller_output(v: VehicleView) -> list:
 
 def autopilot_version(v: VehicleView) -> list:
     """AUTOPILOT_VERSION: ArduPilot Copter's capability bits (GCS_MAVLINK_Copter::capabilities and the common ones)
-    for what this vehicle implements, the ArduPilot Copter version it follows as flight_sw_version, this project's
-    version as os_sw_version (each major << 24 | minor << 16 | patch << 8 | type, ArduPilot's layout)."""
+    for what this vehicle implements, the parameter encoding as ArduPilot 4.6 declares it (PARAM_FLOAT, bit 2, the C
+    cast's older name; not the newer PARAM_ENCODE_C_CAST, which ArduPilot does not set); the ArduPilot Copter version
+    it follows as flight_sw_version, this project's version as os_sw_version (each major << 24 | minor << 16 | patch
+    << 8 | type, ArduPilot's layout)."""
     capabilities = (
         M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-        | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
         | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
         | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
         | M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT

@@ -40,8 +40,10 @@ def test_arming_takeoff_and_landing_sequence() -> None:
     assert refusal.kind is RefusalKind.INVALID and refusal.text.startswith("Takeoff: altitude")
     assert logic.takeoff(5.0, 0.3, HOME) is None
     command = logic.update(1.3, HOME, False, 0.0)
-    assert command.motors == Motors.FLYING and command.target.sample(1.3)[5] == 1.0  # climbing at 1 m/s
-    assert command.target.sample(1.3)[2] == pytest.approx(1.0)
+    climb = np.array([command.target.sample(t) for t in np.arange(0.3, 6.0, 0.01)])
+    assert command.motors == Motors.FLYING
+    assert climb[:, SETPOINT_VZ].max() == pytest.approx(2.5)  # WPNAV_SPEED_UP, as Copter's takeoff climbs
+    assert climb[:, SETPOINT_Z].max() == pytest.approx(5.0) and climb[0, SETPOINT_Z] == 0.0
     command = logic.update(5.4, np.array([0.0, 0.0, 5.0]), False, 0.0)
     assert "Takeoff complete" in texts(logic.events)
     assert command.target.sample(9.0)[2] == 5.0 and command.target.sample(9.0)[5] == 0.0
@@ -53,6 +55,27 @@ def test_arming_takeoff_and_landing_sequence() -> None:
     ) == [1.0, 2.0]
     assert logic.update(20.0, np.array([1.0, 2.0, 0.0]), True, 0.0).motors == Motors.DISARMED
     assert not logic.armed and "Land complete, disarming" in texts(logic.events)
+
+
+def test_takeoff_altitudes_are_above_home_where_it_is_now() -> None:
+    """ArduPilot Copter's takeoff altitude is above home: after a DO_SET_HOME 4 m up, a takeoff to 3 m climbs to
+    7 m above the local origin; an AUTO NAV_TAKEOFF flown above its altitude holds there (Copter's never descends)."""
+    logic = ModeLogic()
+    logic.home_m = np.array([0.0, 0.0, 4.0])
+    assert logic.arm(0.0, []) is None and logic.set_mode(Mode.GUIDED, 0.0, HOME) is None
+    assert logic.takeoff(3.0, 0.0, HOME) is None
+    top = logic.update(0.1, HOME, True, 0.0).target.sample(30.0)
+    assert top[SETPOINT_Z] == pytest.approx(7.0) and top[SETPOINT_VZ] == 0.0
+    above = np.array([0.0, 0.0, 20.0])
+    logic = ModeLogic(mission=(MissionStep(1, NavCommand.TAKEOFF, (math.nan, math.nan, 5.0)),))
+    logic.arm(0.0, [])
+    logic.set_mode(Mode.GUIDED, 0.0, HOME)
+    logic.flying = True
+    logic.hold_at(0.0, above)
+    assert logic.set_mode(Mode.AUTO, 1.0, above) is None
+    targets = [logic.update(t, above, False, 0.0).target.sample(t)[SETPOINT_Z] for t in np.arange(1.0, 12.0, 0.5)]
+    assert min(targets) == pytest.approx(20.0)  # never down towards 5 m
+    assert "Mission complete" in texts(logic.events)
 
 
 def test_each_event_says_what_happened_by_its_kind() -> None:

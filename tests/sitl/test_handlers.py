@@ -16,7 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.events import RefusalKind
 from autopilot.modes import Mode
-from sitl.mavlink.command_request import CommandRequest, Location
+from sitl.mavlink.command_request import CommandRequest, Datum, Location
 from sitl.mavlink.commands import COMMANDS, REFUSED
 from sitl.mavlink.handlers import HANDLERS, dispatch
 from sitl.mavlink.params import ParameterStore, vehicle_defaults
@@ -214,15 +214,19 @@ def test_a_command_is_answered_as_ardupilot_copter_answers_it(bench: Bench, case
 def test_command_int_and_command_long_carry_one_location() -> None:
     """A location is read once, in one unit and one altitude reference (above home), whatever carried it."""
     long = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_REPOSITION, 0, -1, 1, 0, 0, 35.0, 139.0, 140.0)
-    assert CommandRequest.from_command_long(long, HOME.alt_m).location == Location(35.0, 139.0, 100.0)
+    datum = Datum(HOME.alt_m)
+    assert CommandRequest.from_command_long(long, datum).location == Location(35.0, 139.0, 100.0)
     for frame, altitude in ((M.MAV_FRAME_GLOBAL_INT, 100.0), (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 140.0)):
         command = M.MAVLink_command_int_message(
             1, 1, frame, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, 350_000_000, 1_390_000_000, 140.0
         )
-        location = CommandRequest.from_command_int(command, HOME.alt_m).location
+        location = CommandRequest.from_command_int(command, datum).location
         assert location == pytest.approx(Location(35.0, 139.0, altitude))
+        # Home moved 10 m up (DO_SET_HOME): a RELATIVE_ALT altitude is above it, a GLOBAL one still above the sea.
+        moved = CommandRequest.from_command_int(command, Datum(HOME.alt_m, 10.0)).location
+        assert moved == pytest.approx(Location(35.0, 139.0, altitude + (10.0 if altitude == 140.0 else 0.0)))
     takeoff = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 7.0)
-    request = CommandRequest.from_command_long(takeoff, HOME.alt_m)
+    request = CommandRequest.from_command_long(takeoff, datum)
     assert request.location is None and request.z == 7.0  # not a location command: params as sent
 
 

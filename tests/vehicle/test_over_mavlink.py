@@ -37,7 +37,11 @@ def test_heartbeat_identity(conversing) -> None:
     version = sitl.command(MAV.MAV_CMD_REQUEST_MESSAGE, MAV.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert version.result == MAV.MAV_RESULT_ACCEPTED
     autopilot = sitl.link.messages["AUTOPILOT_VERSION"]  # sent just before its ACK
-    assert autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    # The parameter encoding as ArduPilot 4.6 declares it (GCS_Common.cpp's capabilities: PARAM_FLOAT, bit 2, the
+    # C cast's older name), never both encodings' bits (a client that reads the new ones would find them ambiguous).
+    assert autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    assert not autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    assert not autopilot.capabilities & MAV.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     for bit in (MAV.MAV_PROTOCOL_CAPABILITY_FTP, MAV.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION):
         assert autopilot.capabilities & bit  # what we implement of ArduPilot Copter's bits
     assert autopilot.flight_sw_version >> 8 == (4 << 16) | (6 << 8) | 0  # ArduPilot Copter 4.6.0, official
