@@ -42,7 +42,10 @@ with what happened. ArduPilot Copter's semantics (ModeAuto, ModeRTL, AC_WPNav), 
   it starts at the region of interest, until DO_SET_ROI_NONE (or a DO_SET_ROI without a location); ArduPilot turns
   continuously as the vehicle moves, ours aims at the start of each leg.
 - DO_LAND_START: a marker, done at once. The mode logic's AUTO_RTL flies the mission from the one nearest the vehicle
-  (:meth:`MissionRunner.landing_sequence_seq`).
+  (:func:`landing_sequence_seq`). DO_RETURN_PATH_START: a marker too; AUTO_RTL entered by the command
+  rejoins the path after it at its navigation item nearest the vehicle (:func:`return_path_seq`).
+- JUMP_TAG: a marker named by param1, done at once; DO_JUMP_TAG jumps to the first JUMP_TAG of that name (param2
+  repeats, as DO_JUMP's; no such tag: the mission ends there).
 - Any other command (a camera, gimbal, servo, relay item) is skipped with a STATUSTEXT, once per item per mission run.
 - After the last item the vehicle holds where it is ("Mission complete"), still in AUTO.
 - A new list while the mission flies (:meth:`MissionRunner.replace`): the item being flown is completed as it was,
@@ -88,8 +91,11 @@ class NavCommand(IntEnum):
     CONDITION_DISTANCE = 114
     CONDITION_YAW = 115
     DO_LAND_START = 189
+    DO_RETURN_PATH_START = 188
     DO_JUMP = 177
     DO_CHANGE_SPEED = 178
+    JUMP_TAG = 600
+    DO_JUMP_TAG = 601
 
 
 def _given(value: float, default: float) -> float:
@@ -166,6 +172,22 @@ class Jump:
 
 
 @dataclass(frozen=True)
+class Tag:
+    """JUMP_TAG: a marker named ``tag`` (param1, ≥ 0), done at once; DO_JUMP_TAG and the command jump to it."""
+
+    tag: int
+
+
+@dataclass(frozen=True)
+class JumpToTag:
+    """DO_JUMP_TAG: to the first JUMP_TAG named ``tag`` (param1; none: the mission ends), ``repeats`` times (param2;
+    −1 for ever), as DO_JUMP."""
+
+    tag: int
+    repeats: int
+
+
+@dataclass(frozen=True)
 class SpeedChange:
     """DO_CHANGE_SPEED: ``speed_type`` (param1: 0, 1 cruise, 2 climb, 3 descent) and ``speed_m_s`` (param2; ≤ 0 or not
     finite: no change)."""
@@ -174,7 +196,7 @@ class SpeedChange:
     speed_m_s: float
 
 
-Content = NoContent | Hold | Delay | Turns | Wait | Within | YawTo | Jump | SpeedChange
+Content = NoContent | Hold | Delay | Turns | Wait | Within | YawTo | Jump | Tag | JumpToTag | SpeedChange
 NO_CONTENT = NoContent()
 
 
@@ -210,6 +232,14 @@ def _jump(p1: float, p2: float, p3: float, p4: float) -> Content:
     return Jump(target_seq=int(_given(p1, -1.0)), repeats=int(_given(p2, 0.0)))
 
 
+def _tag(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return Tag(tag=int(_given(p1, -1.0)))
+
+
+def _jump_tag(p1: float, p2: float, p3: float, p4: float) -> Content:
+    return JumpToTag(tag=int(_given(p1, -1.0)), repeats=int(_given(p2, 0.0)))
+
+
 def _speed(p1: float, p2: float, p3: float, p4: float) -> Content:
     return SpeedChange(speed_type=int(_given(p1, 0.0)), speed_m_s=float(p2))
 
@@ -242,10 +272,15 @@ COMMANDS: dict[NavCommand, CommandSpec] = {
     NavCommand.DO_SET_ROI: CommandSpec(navigation=False, positioned=True, content=_none),
     NavCommand.DO_SET_ROI_NONE: CommandSpec(navigation=False, positioned=False, content=_none),
     NavCommand.DO_LAND_START: CommandSpec(navigation=False, positioned=True, content=_none),
+    NavCommand.DO_RETURN_PATH_START: CommandSpec(navigation=False, positioned=True, content=_none),
+    NavCommand.JUMP_TAG: CommandSpec(navigation=False, positioned=False, content=_tag),
+    NavCommand.DO_JUMP_TAG: CommandSpec(navigation=False, positioned=False, content=_jump_tag),
     NavCommand.CONDITION_DELAY: CommandSpec(navigation=False, positioned=False, content=_wait),
     NavCommand.CONDITION_DISTANCE: CommandSpec(navigation=False, positioned=False, content=_within),
 }
 NAVIGATION = frozenset(command for command, spec in COMMANDS.items() if spec.navigation)
+#: Items that mark a place in the mission and do nothing when run.
+MARKERS = frozenset({NavCommand.DO_LAND_START, NavCommand.DO_RETURN_PATH_START, NavCommand.JUMP_TAG})
 POSITIONED = frozenset(command for command, spec in COMMANDS.items() if spec.positioned)
 
 
@@ -371,6 +406,39 @@ def change_speed(settings: WaypointSettings, speed_type: int, speed_m_s: float) 
     raise ValueError(f"DO_CHANGE_SPEED: speed type {speed_type} not supported")
 
 
+def landing_sequence_seq(steps: tuple[MissionStep, ...], position_m: np.ndarray) -> int | None:
+    """The DO_LAND_START of ``steps`` nearest ``position_m`` horizontally (one without a location counts as at the
+    vehicle, as AP_Mission's get_landing_sequence_start counts it), or None without one."""
+    starts = [step for step in steps if step.command == NavCommand.DO_LAND_START]
+    if not starts:
+        return None
+
+    def distance(step: MissionStep) -> float:
+        point = np.array(step.position_m[:2], dtype=np.float64)
+        return 0.0 if not np.all(np.isfinite(point)) else float(np.hypot(*(point - position_m[:2])))
+
+    return min(starts, key=distance).seq
+
+
+def return_path_seq(steps: tuple[MissionStep, ...], position_m: np.ndarray) -> int | None:
+    """Where AUTO_RTL rejoins the return path: the navigation item with a position after the first
+    DO_RETURN_PATH_START of ``steps`` that is nearest ``position_m`` horizontally (ArduPilot rejoins at the closest
+    leg), or None without a marker or such an item."""
+    start = next((i for i, s in enumerate(steps) if s.command == NavCommand.DO_RETURN_PATH_START), None)
+    if start is None:
+        return None
+    located = [s for s in steps[start + 1 :] if s.command in NAVIGATION and all(map(math.isfinite, s.position_m[:2]))]
+    if not located:
+        return None
+    here = np.asarray(position_m, dtype=np.float64)[:2]
+    return min(located, key=lambda s: float(np.hypot(s.position_m[0] - here[0], s.position_m[1] - here[1]))).seq
+
+
+def tag_seq(steps: tuple[MissionStep, ...], tag: int) -> int | None:
+    """The sequence number of the first JUMP_TAG named ``tag`` in ``steps`` (None: there is none)."""
+    return next((s.seq for s in steps if isinstance(s.content, Tag) and s.content.tag == tag), None)
+
+
 class MissionRunner:
     """Flies ``steps`` (in order, DO_JUMP aside) with ``settings``; ``home_m`` the launch point (seed frame)."""
 
@@ -412,18 +480,18 @@ class MissionRunner:
             return 0
         return self.steps[min(self._index, len(self.steps) - 1)].seq
 
-    def landing_sequence_seq(self, position_m: np.ndarray) -> int | None:
-        """The DO_LAND_START nearest ``position_m`` horizontally (one without a location counts as at the vehicle, as
-        AP_Mission's get_landing_sequence_start counts it), or None without one."""
-        starts = [step for step in self.steps if step.command == NavCommand.DO_LAND_START]
-        if not starts:
-            return None
+    @property
+    def on_leg(self) -> bool:
+        """Flying a leg to a destination, what a pause may stop (ArduPilot pauses AUTO's waypoint navigation only)."""
+        return not self.finished and bool(self._actions) and self._actions[0].kind == _Kind.GOTO
 
-        def distance(step: MissionStep) -> float:
-            point = np.array(step.position_m[:2], dtype=np.float64)
-            return 0.0 if not np.all(np.isfinite(point)) else float(np.hypot(*(point - position_m[:2])))
-
-        return min(starts, key=distance).seq
+    def resume(self, time_s: float, target: Target) -> Target:
+        """Fly the current action again from ``target`` (a pause's hold): the leg from where the vehicle stopped;
+        the target to fly now."""
+        self._target = target
+        if self._actions:
+            self._begin(self._actions[0], time_s)
+        return self._target
 
     def start(self, time_s: float, target: Target, seq: int | None = None) -> None:
         """Begin (or restart) at item ``seq`` (default: the first; the next one after it when the list has no such
@@ -498,7 +566,7 @@ class MissionRunner:
                         self._pending.events.append(Event("Mission complete", kind=EventKind.MISSION_COMPLETE))
                 return
             step = self.steps[self._index]
-            if step.command == NavCommand.DO_JUMP:
+            if step.command in (NavCommand.DO_JUMP, NavCommand.DO_JUMP_TAG):
                 self._jump(step)
             elif step.command in NAVIGATION:
                 self._active = step
@@ -515,11 +583,15 @@ class MissionRunner:
 
     def _jump(self, step: MissionStep) -> None:
         jump = step.content
-        assert isinstance(jump, Jump)  # MissionStep checks each command's content
+        assert isinstance(jump, (Jump, JumpToTag))  # MissionStep checks each command's content
         done = self._jumps.get(self._index, 0)
         if jump.repeats < 0 or done < jump.repeats:
             self._jumps[self._index] = done + 1
-            self._index = next((i for i, s in enumerate(self.steps) if s.seq == jump.target_seq), len(self.steps))
+            if isinstance(jump, Jump):
+                self._index = next((i for i, s in enumerate(self.steps) if s.seq == jump.target_seq), len(self.steps))
+            else:
+                tagged = tag_seq(self.steps, jump.tag)
+                self._index = len(self.steps) if tagged is None else self._index_from(tagged)
         else:
             self._index += 1
 
@@ -561,7 +633,7 @@ class MissionRunner:
             point = np.array(step.position_m, dtype=np.float64)
             located = step.command != NavCommand.DO_SET_ROI_NONE and np.all(np.isfinite(point[:2]))
             self._roi_m = point if located else None
-        elif step.command != NavCommand.DO_LAND_START and step.seq not in self._skipped:
+        elif step.command not in MARKERS and step.seq not in self._skipped:
             self._skipped.add(step.seq)
             self._pending.events.append(Event(f"Mission: command {step.command} (item {step.seq}) not acted on"))
 

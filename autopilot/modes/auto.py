@@ -17,19 +17,34 @@ import numpy as np
 
 from autopilot.events import Event, Refusal, Severity, not_now
 from autopilot.fence import FenceType
-from autopilot.mission import NAVIGATION, MissionRunner, MissionStep, NavCommand, WaypointSettings
+from autopilot.mission import (
+    NAVIGATION,
+    MissionRunner,
+    MissionStep,
+    NavCommand,
+    WaypointSettings,
+    landing_sequence_seq,
+    return_path_seq,
+)
 from autopilot.modes.common import Mode, Motors, Tick
 from autopilot.modes.flight_mode import FlightMode
+from autopilot.modes.guided import braking_hold
 
 if TYPE_CHECKING:
     from autopilot.modes.logic import ModeLogic
 
 
 class _Runs(FlightMode):
-    """A mode whose target is the machine's mission runner's."""
+    """A mode whose target is the machine's mission runner's; ``paused`` while DO_PAUSE_CONTINUE holds it."""
+
+    def __init__(self) -> None:
+        self.paused = False
+
+    def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
+        self.paused = False
 
     def update(self, logic: ModeLogic, tick: Tick) -> Motors | None:
-        if logic.runner is None:
+        if logic.runner is None or self.paused:  # paused: the braking hold stays the target
             return None
         update = logic.runner.update(tick.time_s, tick.position_m, tick.on_ground)
         logic.target = update.target
@@ -41,8 +56,26 @@ class _Runs(FlightMode):
         return Motors.DISARMED
 
     def exit(self, logic: ModeLogic) -> None:
+        self.paused = False
         if logic.runner is not None:  # where AUTO resumes (AP_Mission)
             logic.resume_seq = None if logic.runner.finished else logic.runner.current_seq
+
+    def pause(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        """Brake to a hold on a waypoint leg (ModeAuto::pause pauses waypoint navigation only)."""
+        if self.paused:
+            return None
+        if logic.runner is None or not logic.flying or not logic.runner.on_leg:
+            return not_now(f"Pause: {logic.mode.name} is not flying a leg")
+        braking_hold(logic, time_s)
+        self.paused = True
+        return None
+
+    def resume(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        """The leg again, from where the pause stopped."""
+        if self.paused and logic.runner is not None:
+            logic.target = logic.runner.resume(time_s, logic.target)
+        self.paused = False
+        return None
 
 
 class Auto(_Runs):
@@ -57,29 +90,63 @@ class Auto(_Runs):
         return None
 
     def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
+        super().enter(logic, time_s, position_m)
         # AP_Mission::start_or_resume: resume unless MIS_RESTART or nothing to resume
         start_mission_at(logic, time_s, position_m, None if logic.settings.mission_restart else logic.resume_seq)
 
 
 class AutoRtl(_Runs):
+    """AUTO_RTL from the landing sequence, or (``return_path``) from the return path a DO_RETURN_PATH_START marks."""
+
     number = Mode.AUTO_RTL
 
+    def __init__(self) -> None:
+        super().__init__()
+        self.return_path = False  # set by return_path_start for the one entry it asks for
+
+    def _start_seq(self, logic: ModeLogic, position_m: np.ndarray) -> int | None:
+        if self.return_path:
+            return return_path_seq(logic.mission, position_m)
+        return _landing_sequence(logic, position_m)
+
     def refuse(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> Refusal | None:
-        if _landing_sequence(logic, position_m) is None:  # ArduPilot's jump_to_landing_sequence_auto_RTL
-            return not_now("Mode change to AUTO RTL failed: No landing sequence found", Severity.WARNING)
+        if self._start_seq(logic, position_m) is None:  # ArduPilot's jump_to_landing_sequence_auto_RTL
+            found = "return path" if self.return_path else "landing sequence"
+            return not_now(f"Mode change to AUTO RTL failed: No {found} found", Severity.WARNING)
         if not logic.flying:
             return not_now("Mode change to AUTO RTL failed: not flying", Severity.WARNING)
         return None
 
     def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
-        start_mission_at(logic, time_s, position_m, _landing_sequence(logic, position_m))
-        logic.events.append(Event("Landing sequence start"))
+        super().enter(logic, time_s, position_m)
+        start_mission_at(logic, time_s, position_m, self._start_seq(logic, position_m))
+        logic.events.append(Event("Return path start" if self.return_path else "Landing sequence start"))
+
+    def return_path_start(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> Refusal | None:
+        """MAV_CMD_DO_RETURN_PATH_START: AUTO_RTL rejoining the mission's return path at its item nearest the vehicle
+        (ArduPilot's return_path_start_auto_RTL); again from AUTO_RTL too."""
+        self.return_path = True
+        try:
+            refused = self.refuse(logic, time_s, position_m)
+            if refused is not None or logic.mode != Mode.AUTO_RTL:
+                return refused or logic.set_mode(Mode.AUTO_RTL, time_s, position_m)
+            self.enter(logic, time_s, position_m)
+            return None
+        finally:
+            self.return_path = False
 
 
 class Rtl(_Runs):
     number = Mode.RTL
 
+    def pause(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        return FlightMode.pause(self, logic, time_s)  # Copter's RTL has no pause
+
+    def resume(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        return FlightMode.resume(self, logic, time_s)
+
     def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
+        super().enter(logic, time_s, position_m)
         if not logic.flying:
             return
         logic.hold(time_s, position_m)
@@ -115,4 +182,4 @@ def rtl_settings(logic: ModeLogic) -> WaypointSettings:
 
 
 def _landing_sequence(logic: ModeLogic, position_m: np.ndarray) -> int | None:
-    return MissionRunner(logic.mission, logic.waypoints).landing_sequence_seq(position_m)
+    return landing_sequence_seq(logic.mission, position_m)

@@ -11,6 +11,7 @@ from enum import IntEnum, IntFlag
 import numpy as np
 
 from autopilot.battery import BatterySettings
+from autopilot.envelope import envelope_limits
 from autopilot.fence import FenceSettings
 from autopilot.mission import WaypointSettings
 from autopilot.targets import Target
@@ -86,6 +87,21 @@ class ModeSettings:
     angle_max_rad: float = math.radians(30.0)  # ANGLE_MAX: the envelope's lean limit
     accel_z_m_s2: float = 1.0  # WPNAV_ACCEL_Z
     gravity_m_s2: float = 9.80665
+
+    def envelope(self, shaping: int, waypoints: WaypointSettings) -> np.ndarray:
+        """The envelope's limits (:mod:`autopilot.envelope`) for ``shaping`` from ``waypoints``' speeds (WPNAV_*, as
+        DO_CHANGE_SPEED left them), WPNAV_ACCEL_Z and ANGLE_MAX."""
+        w = waypoints
+        return envelope_limits(
+            shaping,
+            w.speed_m_s,
+            w.speed_up_m_s,
+            w.speed_down_m_s,
+            w.accel_m_s2,
+            self.accel_z_m_s2,
+            self.angle_max_rad,
+            self.gravity_m_s2,
+        )
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from autopilot.events import Refusal
+from autopilot.events import Refusal, not_now
 from autopilot.modes.common import Mode, Motors, Tick
 
 if TYPE_CHECKING:
@@ -37,3 +37,11 @@ class FlightMode:
     def landed(self, logic: ModeLogic, time_s: float) -> Motors | None:
         """The land detector says landed: None keeps flying (the mode disarms itself at touchdown)."""
         return None
+
+    def pause(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        """DO_PAUSE_CONTINUE 0: brake to a hold, ready to resume (None), or why not (modes without a pause)."""
+        return not_now(f"Pause: not available in {self.number.name}")
+
+    def resume(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        """DO_PAUSE_CONTINUE 1: fly on from the pause (None; nothing paused: nothing to do), or why not."""
+        return not_now(f"Resume: not available in {self.number.name}")

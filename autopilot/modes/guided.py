@@ -48,22 +48,55 @@ SHAPING: dict[TargetKind, int] = {
 
 
 class Guided(FlightMode):
-    """GUIDED; its own state is the takeoff's altitude (NaN: not taking off)."""
+    """GUIDED; its own state is the takeoff's altitude (NaN: not taking off) and a pause's: ``paused``, and where a
+    resume flies to (``resume_to_m``, seed frame; None: holds where it stopped)."""
 
     number = Mode.GUIDED
 
     def __init__(self) -> None:
         self.climb_to_m = math.nan
+        self.paused = False
+        self.resume_to_m: np.ndarray | None = None
 
     def enter(self, logic: ModeLogic, time_s: float, position_m: np.ndarray) -> None:
-        self.climb_to_m = math.nan
+        self._new_target()
         if logic.flying:  # brake within the envelope from the setpoint being flown
             self._shaped_stop(logic, time_s)
         else:
             logic.hold(time_s, position_m)
 
     def exit(self, logic: ModeLogic) -> None:
+        self._new_target()
+
+    def _new_target(self) -> None:
+        """A new target (or none): no takeoff under way, nothing paused."""
         self.climb_to_m = math.nan
+        self.paused = False
+        self.resume_to_m = None
+
+    def pause(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        """Brake to a hold within the envelope (ModeGuided::pause); a resume flies on to the destination of the leg
+        or the position target being flown (a velocity or acceleration target is not resumed: it holds)."""
+        if not logic.flying:
+            return not_now("Pause: not flying")
+        if self.paused:
+            return None
+        target = logic.target
+        goal = None
+        if target.path is not None:  # a leg (a goto, a takeoff's climb): its end
+            goal = target.sample(target.time_s + target.path.duration_s)[SETPOINT_POSITION]
+        elif target.kind in (TargetKind.POSITION, TargetKind.POS_VEL):
+            goal = target.setpoint[SETPOINT_POSITION].copy()
+        self._shaped_stop(logic, time_s)
+        self.paused, self.resume_to_m = True, goal
+        return None
+
+    def resume(self, logic: ModeLogic, time_s: float) -> Refusal | None:
+        if not self.paused:
+            return None
+        goal = self.resume_to_m
+        self._new_target()
+        return None if goal is None else self.goto(logic, goal, time_s)
 
     def update(self, logic: ModeLogic, tick: Tick) -> Motors | None:
         time_s, target = tick.time_s, logic.target
@@ -136,7 +169,7 @@ class Guided(FlightMode):
             self.stop(logic, time_s)
             return None
         logic.target = replace(target, envelope=logic.envelope(SHAPING[target.kind]))
-        self.climb_to_m = math.nan
+        self._new_target()
         return None
 
     def goto(
@@ -164,7 +197,7 @@ class Guided(FlightMode):
         waypoints = logic.waypoints
         speed = leg_speed(start[0:3], end, speed_m_s or waypoints.speed_m_s, waypoints)
         logic.target = leg(start[0:3], end, yaw, time_s, speed, waypoints.accel_m_s2)
-        self.climb_to_m = math.nan
+        self._new_target()
         return None
 
     def set_yaw(self, logic: ModeLogic, yaw_rad: float) -> Refusal | None:
@@ -181,13 +214,18 @@ class Guided(FlightMode):
             self._shaped_stop(logic, time_s)
         else:
             logic.target = stopped(logic.target, time_s)
-            self.climb_to_m = math.nan
+            self._new_target()
 
     def _shaped_stop(self, logic: ModeLogic, time_s: float) -> None:
         """Hold, shaped, at the point where the flown setpoint can stop within the envelope."""
-        limits = logic.envelope(SHAPE_POSITION)
-        logic.target = replace(hold(_stopping_point(logic, limits), logic.yaw_rad(time_s), time_s), envelope=limits)
-        self.climb_to_m = math.nan
+        braking_hold(logic, time_s)
+        self._new_target()
+
+
+def braking_hold(logic: ModeLogic, time_s: float) -> None:
+    """Make the target a hold, shaped by the envelope, where the flown setpoint can stop (a pause, a stop)."""
+    limits = logic.envelope(SHAPE_POSITION)
+    logic.target = replace(hold(_stopping_point(logic, limits), logic.yaw_rad(time_s), time_s), envelope=limits)
 
 
 def _stopping_point(logic: ModeLogic, limits: np.ndarray) -> np.ndarray:

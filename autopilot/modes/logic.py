@@ -16,15 +16,15 @@ Positions are in the seed frame (Z up, origin at home on the ground). Targets: :
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
 from autopilot.battery import BatteryMonitor
-from autopilot.envelope import envelope_limits
 from autopilot.events import Event, EventKind, Refusal, RefusalKind, Severity, invalid, not_now
 from autopilot.fence import FenceMonitor, FenceZones, breaches
-from autopilot.mission import MissionRunner, MissionStep, WaypointSettings, change_speed
-from autopilot.modes.auto import start_mission_at
+from autopilot.mission import MissionRunner, MissionStep, WaypointSettings, change_speed, tag_seq
+from autopilot.modes.auto import AutoRtl, start_mission_at
 from autopilot.modes.common import (
     MISSION_MODES,
     NOT_ARMABLE,
@@ -224,6 +224,20 @@ class ModeLogic:
         """GUIDED: stop and hold (:meth:`Guided.stop`)."""
         self.guided.stop(self, time_s)
 
+    def pause(self, resume: bool, time_s: float) -> Refusal | None:
+        """DO_PAUSE_CONTINUE: brake to a hold (``resume`` False) or fly on (True), in the modes that can (GUIDED;
+        AUTO and AUTO_RTL on a leg); None or why not."""
+        return self.flight_mode.resume(self, time_s) if resume else self.flight_mode.pause(self, time_s)
+
+    def jump_to_tag(self, tag: int, time_s: float, position_m: np.ndarray) -> Refusal | None:
+        """DO_JUMP_TAG: fly on from the first JUMP_TAG ``tag`` (AP_Mission's jump_to_tag: :meth:`set_mission_item`)."""
+        seq = tag_seq(self.mission, tag)
+        return invalid(f"Mission: no JUMP_TAG {tag}") if seq is None else self.set_mission_item(seq, time_s, position_m)
+
+    def return_path_start(self, time_s: float, position_m: np.ndarray) -> Refusal | None:
+        """MAV_CMD_DO_RETURN_PATH_START (:meth:`AutoRtl.return_path_start`)."""
+        return cast(AutoRtl, self._modes[Mode.AUTO_RTL]).return_path_start(self, time_s, position_m)
+
     def land(self, time_s: float, position_m: np.ndarray) -> Refusal | None:
         """Switch to LAND."""
         return self.set_mode(Mode.LAND, time_s, position_m)
@@ -294,18 +308,8 @@ class ModeLogic:
     # --- what the rest reads and sets --------------------------------------------------------------------------------
 
     def envelope(self, shaping: int) -> np.ndarray:
-        """The envelope's limits (:mod:`autopilot.envelope`) for ``shaping`` from WPNAV_* and ANGLE_MAX."""
-        w, s = self.waypoints, self.settings
-        return envelope_limits(
-            shaping,
-            w.speed_m_s,
-            w.speed_up_m_s,
-            w.speed_down_m_s,
-            w.accel_m_s2,
-            s.accel_z_m_s2,
-            s.angle_max_rad,
-            s.gravity_m_s2,
-        )
+        """The envelope's limits for ``shaping`` from the speeds flown now (:meth:`ModeSettings.envelope`)."""
+        return self.settings.envelope(shaping, self.waypoints)
 
     def track(self, flown_setpoint: np.ndarray) -> None:
         """The setpoint the autopilot flew on the last tick (the shaped one when shaped): stops begin from it."""

@@ -58,6 +58,9 @@ REFUSED: dict[int, dict[RefusalKind, int]] = {
     M.MAV_CMD_DO_FENCE_ENABLE: _all(M.MAV_RESULT_FAILED),
     M.MAV_CMD_NAV_LOITER_UNLIM: _all(M.MAV_RESULT_FAILED),
     M.MAV_CMD_DO_LAND_START: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_PAUSE_CONTINUE: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_JUMP_TAG: _all(M.MAV_RESULT_FAILED),
+    M.MAV_CMD_DO_RETURN_PATH_START: _all(M.MAV_RESULT_FAILED),
 }
 
 
@@ -194,6 +197,29 @@ def do_land_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer
     if vehicle.modes.mode == Mode.AUTO_RTL:
         return None
     return vehicle.modes.set_mode(Mode.AUTO_RTL, vehicle.time_s, vehicle.position_m())
+
+
+def do_pause_continue(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    """MAV_CMD_DO_PAUSE_CONTINUE: param1 0 pauses (a braking hold), 1 continues; FAILED where the mode cannot (as
+    ArduPilot Copter: GUIDED, AUTO and AUTO_RTL on a leg can), DENIED for another param1."""
+    if c.param1 not in (0.0, 1.0):
+        return M.MAV_RESULT_DENIED
+    return vehicle.modes.pause(c.param1 == 1.0, vehicle.time_s)
+
+
+def do_jump_tag(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    """MAV_CMD_DO_JUMP_TAG as a command: param1 the tag (a whole number ≥ 0, else DENIED); the mission goes on from
+    its first JUMP_TAG of that tag (FAILED without one)."""
+    tag = integer(c.param1)
+    if tag < 0 or c.param1 != tag:
+        return M.MAV_RESULT_DENIED
+    return vehicle.modes.jump_to_tag(tag, vehicle.time_s, vehicle.position_m())
+
+
+def do_return_path_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
+    """MAV_CMD_DO_RETURN_PATH_START as a command: AUTO_RTL rejoining the mission's return path (after its
+    DO_RETURN_PATH_START) at its nearest item; FAILED without one or when not flying."""
+    return vehicle.modes.return_path_start(vehicle.time_s, vehicle.position_m())
 
 
 def set_mission_current(vehicle: VehicleFace, seq: int) -> int:
@@ -345,6 +371,9 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_RUN_PREARM_CHECKS: run_prearm_checks,
     M.MAV_CMD_NAV_LOITER_UNLIM: nav_loiter_unlim,
     M.MAV_CMD_DO_LAND_START: do_land_start,
+    M.MAV_CMD_DO_PAUSE_CONTINUE: do_pause_continue,
+    M.MAV_CMD_DO_JUMP_TAG: do_jump_tag,
+    M.MAV_CMD_DO_RETURN_PATH_START: do_return_path_start,
 }
 
 

@@ -514,3 +514,100 @@ def test_a_leg_whose_climb_underflows_against_its_length_is_flown_at_its_speed()
     assert leg_speed(np.zeros(3), np.array([3.0, 0.0, 4.0]), 10.0, SETTINGS) == pytest.approx(
         SETTINGS.speed_up_m_s / 0.8
     )
+
+
+def test_jump_tag_items_jump_to_the_first_tag_of_their_name_as_do_jump() -> None:
+    """JUMP_TAG marks a place (done at once, never reported); DO_JUMP_TAG goes back to it param2 times, as DO_JUMP;
+    a tag the mission does not have ends the mission there (AP_Mission finds no command to fly)."""
+    steps = (
+        MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+        MissionStep.from_params(2, NavCommand.JUMP_TAG, param1=7),
+        MissionStep(3, NavCommand.WAYPOINT, (0.0, 0.0, 10.0)),
+        MissionStep.from_params(4, NavCommand.DO_JUMP_TAG, param1=7, param2=1),
+        MissionStep(5, NavCommand.WAYPOINT, (0.0, 40.0, 10.0)),
+    )
+    _, _, reached, events = _fly(MissionRunner(steps, SETTINGS), start_m=(0.0, 0.0, 10.0), until_s=200.0)
+    assert reached == [1, 3, 3, 5] and "Mission complete" in events
+    assert not any("not acted on" in e for e in events)
+    untagged = (steps[0], MissionStep.from_params(2, NavCommand.DO_JUMP_TAG, param1=9, param2=1), steps[2])
+    _, _, reached, events = _fly(MissionRunner(untagged, SETTINGS), start_m=(0.0, 0.0, 10.0), until_s=100.0)
+    assert reached == [1] and "Mission complete" in events
+
+
+def _track(logic: ModeLogic, t0: float, t1: float, position: np.ndarray) -> tuple[float, np.ndarray]:
+    """As :func:`_follow`, the flown setpoint handed back to the logic (a stop brakes from it)."""
+    t = t0
+    while t < t1 and logic.armed:
+        command = logic.update(t, position, position[2] <= 0.0, 0.0)
+        if command.motors == Motors.FLYING:
+            setpoint = command.target.sample(t)
+            logic.track(setpoint)
+            position = setpoint[SETPOINT_POSITION].copy()
+        t += STEP_S
+    return t, position
+
+
+def test_pause_and_continue_brake_to_a_hold_and_fly_on_in_guided_and_auto() -> None:
+    """DO_PAUSE_CONTINUE as ArduPilot Copter: GUIDED pauses its goto and resumes it to the same destination; AUTO
+    pauses a leg (the item stays current) and resumes it from where it stopped; LOITER has no pause."""
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS))
+    refusal = logic.pause(False, 0.0)
+    assert refusal is not None and refusal.text == "Pause: not available in LOITER"
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
+    t, position = _track(logic, 0.0, 10.0, np.zeros(3))
+    assert logic.goto(np.array([80.0, 0.0, 10.0]), t) is None
+    t, position = _track(logic, t, t + 6.0, position)
+    assert logic.pause(False, t) is None
+    t, stopped = _track(logic, t, t + 10.0, position)
+    assert 10.0 < stopped[0] < 60.0  # braked well short of 80 m, then held
+    t, again = _track(logic, t, t + 5.0, stopped)
+    np.testing.assert_allclose(again, stopped)
+    assert logic.pause(True, t) is None
+    t, position = _track(logic, t, t + 40.0, again)
+    np.testing.assert_allclose(position, [80.0, 0.0, 10.0], atol=1e-6)
+
+    mission = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.WAYPOINT, (60.0, 0.0, 10.0)),
+        MissionStep(3, NavCommand.WAYPOINT, (60.0, 30.0, 10.0)),
+    )
+    auto = ModeLogic(ModeSettings(waypoints=SETTINGS), mission=mission)
+    assert auto.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and auto.arm(0.0, []) is None
+    assert auto.set_mode(Mode.AUTO, 0.0, np.zeros(3)) is None
+    t, position = _track(auto, 0.0, 12.0, np.zeros(3))
+    assert auto.mission_current == 2 and auto.pause(False, t) is None
+    t, stopped = _track(auto, t, t + 20.0, position)
+    assert stopped[0] < 55.0 and auto.mission_current == 2 and auto.reached == [1]
+    assert auto.pause(True, t) is None
+    t, position = _track(auto, t, t + 60.0, stopped)
+    assert auto.reached == [1, 2, 3]
+    np.testing.assert_allclose(position, [60.0, 30.0, 10.0], atol=1e-6)
+
+
+def test_return_path_start_rejoins_the_path_after_its_marker_at_the_nearest_item() -> None:
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.WAYPOINT, (60.0, 0.0, 10.0)),
+        MissionStep(3, NavCommand.DO_RETURN_PATH_START),
+        MissionStep(4, NavCommand.WAYPOINT, (10.0, 10.0, 10.0)),
+        MissionStep(5, NavCommand.WAYPOINT, (50.0, 10.0, 10.0)),
+        MissionStep(6, NavCommand.LAND, (0.0, 10.0, 0.0)),
+    )
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS), mission=steps[:2])
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
+    t, position = _track(logic, 0.0, 10.0, np.zeros(3))
+    refusal = logic.return_path_start(t, position)
+    assert refusal is not None and refusal.text == "Mode change to AUTO RTL failed: No return path found"
+    logic.mission_changed(steps)
+    assert logic.goto(np.array([55.0, 0.0, 10.0]), t) is None
+    t, position = _track(logic, t, t + 30.0, position)
+    assert logic.return_path_start(t, position) is None and logic.mode == Mode.AUTO_RTL
+    assert logic.mission_current == 5 and "Return path start" in texts(logic.events)  # (50, 10) is the nearest
+    t, position = _track(logic, t, t + 200.0, position)
+    assert not logic.armed and logic.reached[-2:] == [5, 6]
+    np.testing.assert_allclose(position, [0.0, 10.0, 0.0], atol=0.05)
+    assert logic.set_mode(Mode.LOITER, t, position) is None
+    refusal = logic.set_mode(Mode.AUTO_RTL, t, position)  # the mode itself still asks for a DO_LAND_START
+    assert refusal is not None and refusal.text == "Mode change to AUTO RTL failed: No landing sequence found"

@@ -148,6 +148,11 @@ COMMAND_CASES = [
         M.MAV_CMD_NAV_LOITER_UNLIM, (), M.MAV_RESULT_ACCEPTED, effect=lambda b: b.process.modes.mode == Mode.LOITER
     ),
     CommandCase(M.MAV_CMD_DO_LAND_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no landing sequence
+    CommandCase(M.MAV_CMD_DO_PAUSE_CONTINUE, (0,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # LOITER: no pause
+    CommandCase(M.MAV_CMD_DO_PAUSE_CONTINUE, (2,), M.MAV_RESULT_DENIED),  # neither pause nor continue
+    CommandCase(M.MAV_CMD_DO_JUMP_TAG, (3,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no JUMP_TAG 3
+    *(CommandCase(M.MAV_CMD_DO_JUMP_TAG, (tag,), M.MAV_RESULT_DENIED) for tag in (-1, 1.5, math.nan)),
+    CommandCase(M.MAV_CMD_DO_RETURN_PATH_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no return path
     CommandCase(
         M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
         (),
