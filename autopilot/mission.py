@@ -69,6 +69,7 @@ from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_YAW
 from autopilot.targets import Target, hold, leg, moving, orbit, with_yaw
 
 LAND_ALT_LOW_M = 10.0  # LAND_ALT_LOW's default: below it the final descent at LAND_SPEED
+FACING_MIN_M = 2.0  # WP_YAW_BEHAVIOR turns the yaw only for a leg longer than this horizontally (a climb keeps it)
 MAX_DO_COMMANDS_PER_UPDATE = 64  # a DO_JUMP loop without navigation commands cannot hang the autopilot
 
 
@@ -337,6 +338,7 @@ class WaypointSettings:
     land_alt_low_m: float = LAND_ALT_LOW_M  # LAND_ALT_LOW
     circle_radius_m: float = 10.0  # CIRCLE_RADIUS: NAV_LOITER_TURNS with a radius of 0
     circle_rate_rad_s: float = math.radians(20.0)  # CIRCLE_RATE (its magnitude; the item gives the direction)
+    yaw_behavior: int = 0  # WP_YAW_BEHAVIOR: 0 keep the yaw, 1 face the next waypoint, 2 except home, 3 the course
 
 
 @dataclass
@@ -439,6 +441,21 @@ def tag_seq(steps: tuple[MissionStep, ...], tag: int) -> int | None:
     return next((s.seq for s in steps if isinstance(s.content, Tag) and s.content.tag == tag), None)
 
 
+def _descent() -> list[_Action]:
+    """Down to LAND_ALT_LOW at WPNAV_SPEED_DN (skipped when already below), then the final descent."""
+    return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND)]
+
+
+def facing_heading(behavior: int, start_m: np.ndarray, end_m: np.ndarray, returning: bool) -> float | None:
+    """The seed yaw ψ [rad] a leg from ``start_m`` to ``end_m`` faces under WP_YAW_BEHAVIOR ``behavior`` (1 the next
+    waypoint, 2 the same except on the way home, 3 along the course: a straight leg's own direction), or None to keep
+    the yaw (0, a leg shorter than ``FACING_MIN_M`` horizontally, or returning under 2)."""
+    dx, dy = float(end_m[0] - start_m[0]), float(end_m[1] - start_m[1])
+    if behavior == 0 or (behavior == 2 and returning) or math.hypot(dx, dy) < FACING_MIN_M:
+        return None
+    return math.atan2(dy, dx)
+
+
 class MissionRunner:
     """Flies ``steps`` (in order, DO_JUMP aside) with ``settings``; ``home_m`` the launch point (seed frame)."""
 
@@ -479,6 +496,11 @@ class MissionRunner:
         if not self.steps:
             return 0
         return self.steps[min(self._index, len(self.steps) - 1)].seq
+
+    @property
+    def landing(self) -> bool:
+        """On the final descent of a NAV_LAND or RTL (ArduPilot's is_landing)."""
+        return bool(self._actions) and self._actions[0].kind == _Kind.DESCEND
 
     @property
     def on_leg(self) -> bool:
@@ -538,7 +560,7 @@ class MissionRunner:
                 self._run_queue(time_s, position_m)
         update, self._pending = self._pending, MissionUpdate(self._target)
         update.target = self._target
-        update.landing = bool(self._actions) and self._actions[0].kind == _Kind.DESCEND
+        update.landing = self.landing
         return update
 
     # --- the steps -------------------------------------------------------------------------------------------------
@@ -655,7 +677,7 @@ class MissionRunner:
         if isinstance(content, Turns):
             return self._orbit_actions(content, point, here_m)
         if step.command == NavCommand.LAND:
-            return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *self._descent()]
+            return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *_descent()]
         # RETURN_TO_LAUNCH
         altitude = max(float(here_m[2]), s.rtl_altitude_m)
         home = self.home_m
@@ -663,7 +685,7 @@ class MissionRunner:
             _Action(_Kind.GOTO, np.array([math.nan, math.nan, altitude])),
             _Action(_Kind.GOTO, np.array([home[0], home[1], altitude]), s.rtl_speed_m_s),
             _Action(_Kind.HOLD, duration_s=s.rtl_loiter_s),
-            *self._descent(),
+            *_descent(),
         ]
 
     def _orbit_actions(self, loiter: Turns, point: np.ndarray, here_m: np.ndarray) -> list[_Action]:
@@ -680,10 +702,6 @@ class MissionRunner:
         signed = -radius if loiter.counter_clockwise else radius
         return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=loiter.turns)]
 
-    def _descent(self) -> list[_Action]:
-        """Down to LAND_ALT_LOW_M at WPNAV_SPEED_DN (skipped when already below), then the final descent."""
-        return [_Action(_Kind.GOTO, np.array([math.nan, math.nan, -math.inf])), _Action(_Kind.DESCEND)]
-
     # --- the actions ------------------------------------------------------------------------------------------------
 
     def _begin(self, action: _Action, time_s: float) -> None:
@@ -696,6 +714,9 @@ class MissionRunner:
         if action.kind == _Kind.GOTO:
             assert action.point is not None  # a GOTO has its destination
             end = np.where(np.isnan(action.point), here, action.point)
+            returning = self._active is not None and self._active.command == NavCommand.RETURN_TO_LAUNCH
+            heading = facing_heading(s.yaw_behavior, here, end, returning) if self._roi_m is None else None
+            self._yaw_rad = self._yaw_rad if heading is None else heading
             if end[2] == -math.inf:  # the descent's first part
                 end[2] = min(here[2], s.land_alt_low_m)
             end[2] = max(end[2], 0.0)

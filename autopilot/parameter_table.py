@@ -26,7 +26,7 @@ from autopilot.gains import (
 )
 from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
-from autopilot.modes import AutoOptions, GcsFailsafe, ModeSettings
+from autopilot.modes import AutoOptions, FailsafeOptions, GcsFailsafe, ModeSettings
 from autopilot.navigation_health import GATES, HealthGates
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
@@ -252,8 +252,7 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         1000,
         8000,
         True,
-        "lean limit [cdeg]: the envelope's acceleration and the position loop's ≤ g tan ANGLE_MAX",
-        True,
+        "lean limit [cdeg]: the envelope's acceleration and the position loop's ≤ g tan ANGLE_MAX; taken in flight",
     ),
     ParameterDefinition("RTL_ALT", 1500, 200, 300000, True, "RTL: climb to this altitude above home first [cm]"),
     ParameterDefinition("RTL_SPEED", 0, 0, 2000, True, "RTL: speed home [cm/s] (0: WPNAV_SPEED)"),
@@ -332,6 +331,25 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         255,
         True,
         "AUTO (bitmask, ArduPilot's): 1 allows arming in AUTO, 2 then starts the mission at once (no throttle here)",
+    ),
+    ParameterDefinition(
+        "FS_OPTIONS",
+        int(FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL),
+        0,
+        63,
+        True,
+        "failsafe options (bitmask, ArduPilot Copter's): 2 a GCS failsafe in AUTO continues the mission, 8 a GCS or "
+        "battery failsafe while landing lets it land, 16 a GCS failsafe in LOITER or BRAKE continues (the default); "
+        "1, 4 (RC) and 32 (gripper) are stored only: no receiver, no gripper",
+    ),
+    ParameterDefinition(
+        "AVOID_ENABLE",
+        0,
+        0,
+        7,
+        True,
+        "object avoidance (bitmask, ArduPilot's: 1 fence, 2 proximity, 4 beacon): not built here, so only 0 is what "
+        "the vehicle flies (ArduPilot's default 3; docs/sitl.md)",
     ),
     ParameterDefinition("FS_EKF_ACTION", 1, 0, 1, True, "EKF failsafe: 0 off (report only), 1 LAND (ArduPilot's)"),
     ParameterDefinition(
@@ -446,7 +464,13 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         "BATT_MONITOR", 4, 0, 30, True, "4 analog voltage and current: the simulated pack", read_only=True
     ),
     ParameterDefinition(
-        "WP_YAW_BEHAVIOR", 0, 0, 3, True, "0 never change yaw: AUTO keeps it (CONDITION_YAW, ROI)", read_only=True
+        "WP_YAW_BEHAVIOR",
+        0,
+        0,
+        3,
+        True,
+        "yaw in AUTO, RTL and GUIDED gotos: 0 keep it (CONDITION_YAW, ROI turn it; this vehicle's default), 1 face the "
+        "next waypoint, 2 the same except on the way home (ArduPilot's default), 3 along the course",
     ),
     ParameterDefinition("RTL_ALT_FINAL", 0, 0, 1000, True, "0: RTL lands at home [cm]", read_only=True),
     ParameterDefinition(
@@ -457,6 +481,20 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         True,
         "the mission's items, home included (AP_Mission's; the protocol sets it)",
         read_only=True,
+    ),
+    ParameterDefinition(
+        "RALLY_TOTAL", 0, 0, 10, True, "the rally points stored (AP_Rally's; the protocol sets it)", read_only=True
+    ),
+    ParameterDefinition(
+        "RALLY_INCL_HOME", 1, 0, 1, True, "RTL: 1 home counts as a rally point (chosen when it is the nearest)"
+    ),
+    ParameterDefinition(
+        "RALLY_LIMIT_KM",
+        0.3,
+        0.0,
+        100.0,
+        False,
+        "RTL: a rally point farther than this [km] loses to a nearer home (0: the nearest rally point always)",
     ),
     ParameterDefinition("FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: no RC receiver here", read_only=True),
     ParameterDefinition(
@@ -505,6 +543,12 @@ def check_value(name: str, value: float, table: dict[str, ParameterDefinition] |
     return float(value)
 
 
+def horizontal_accel_limit(values: Mapping[str, float], gravity_m_s2: float) -> float:
+    """The position loop's bound on the horizontal acceleration it asks for [m/s²]: MAX_ACC_XY, and ANGLE_MAX's
+    g tan θ_max (ArduPilot's lean limit bounds it too)."""
+    return min(values["MAX_ACC_XY"], gravity_m_s2 * math.tan(math.radians(values["ANGLE_MAX"] / 100.0)))
+
+
 @dataclass(frozen=True)
 class Configuration:
     """What the parameter values build: the gait (scaled), the law, decoupler, controller and feed-forward names, the
@@ -546,10 +590,7 @@ def build_configuration(values: dict[str, float]) -> Configuration:
         position_poles_rad_s=((v["POS_POLE_I"],) if rejection else ()) + (v["POS_POLE1"], v["POS_POLE2"]),
         command_filter_bandwidth_rad_s=v["CMD_FILT_BW"],
         max_tilt_rad=v["MAX_TILT"],
-        # ANGLE_MAX bounds what the position loop may ask for too (ArduPilot's lean limit)
-        max_horizontal_accel_m_s2=min(
-            v["MAX_ACC_XY"], params.gravity_m_s2 * math.tan(math.radians(v["ANGLE_MAX"] / 100.0))
-        ),
+        max_horizontal_accel_m_s2=horizontal_accel_limit(v, params.gravity_m_s2),
         max_rotor_accel_rad_s2=v["ROT_ACC_MAX"],
         singular_threshold=v["SING_THRESH"],
         singular_damping=SEED_CONTROL.singular_damping,
@@ -598,6 +639,7 @@ def configure_modes(v: Mapping[str, float], gravity_m_s2: float) -> ModeSettings
         circle_radius_m=max(v["CIRCLE_RADIUS"] / 100.0, 0.1),
         circle_rate_rad_s=max(math.radians(abs(v["CIRCLE_RATE"])), math.radians(1.0)),
         land_alt_low_m=v["LAND_ALT_LOW"] / 100.0,
+        yaw_behavior=int(v["WP_YAW_BEHAVIOR"]),
     )
     battery = BatterySettings(
         capacity_mah=v["BATT_CAPACITY"],
@@ -630,6 +672,9 @@ def configure_modes(v: Mapping[str, float], gravity_m_s2: float) -> ModeSettings
         auto_options=AutoOptions(
             int(v["AUTO_OPTIONS"]) & (AutoOptions.ALLOW_ARMING | AutoOptions.ALLOW_TAKEOFF_WITHOUT_THROTTLE)
         ),
+        failsafe_options=FailsafeOptions(int(v["FS_OPTIONS"])),
+        rally_include_home=bool(v["RALLY_INCL_HOME"]),
+        rally_limit_m=v["RALLY_LIMIT_KM"] * 1000.0,
         waypoints=waypoints,
         fence=fence,
         battery=battery,

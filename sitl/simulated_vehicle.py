@@ -143,6 +143,13 @@ class SimulatedVehicle:
         # The loop is compiled per controller (its configuration's type): a new one has its own entry point.
         self._run_closed_loop = DirectCall(closed_loop_kernel(self._setup))
 
+    def set_horizontal_accel_limit(self, limit_m_s2: float) -> None:
+        """The position loop's horizontal acceleration bound [m/s²] (ANGLE_MAX), in flight: a value, not a type, of
+        the compiled loop's configuration, so the loop and its memory carry on."""
+        gains = self._setup.autopilot.gains._replace(max_horizontal_accel_m_s2=float(limit_m_s2))
+        self._setup = self._setup._replace(autopilot=self._setup.autopilot._replace(gains=gains))
+        self.autopilot_config = self._setup.autopilot
+
     def _new_loop_memory(self, setpoint: np.ndarray) -> LoopMemory:
         """Fresh autopilot memory; the world (its filters, applied failures, environment), the sensors and the
         navigation filter carry on."""
@@ -221,22 +228,17 @@ class SimulatedVehicle:
             self.sensors.gps_period_ticks * self.step_s,
         )
 
-    def navigation_contradicts_rest(self) -> bool:
-        """On the EKF: whether the estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground
-        (below ``-REST_DEPTH_M``) while it rests on the ground disarmed (what a crash's tumble does to the filter)."""
-        if self.nav_source is not NavSource.EKF:
-            return False
+    def realign_if_contradicted(self) -> bool:
+        """On the EKF, resting on the ground disarmed (the caller's to know): align again, as at start-up, when the
+        estimate says the vehicle moves (over ``REST_SPEED_M_S``) or is under the ground (below ``-REST_DEPTH_M``),
+        what a crash's tumble does to the filter; whether it did."""
         nav = self._nav_state
         speed = math.sqrt(sum(nav[NAV_VELOCITY + i] ** 2 for i in range(3)))
-        return speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
-
-    def realign_if_contradicted(self) -> bool:
-        """Disarmed on the ground (the caller's to know): align again at rest, as at start-up, when the estimate
-        contradicts the rest (:meth:`navigation_contradicts_rest`); whether it did."""
-        if not self.navigation_contradicts_rest():
-            return False
-        self.align()
-        return True
+        moving = speed > REST_SPEED_M_S or nav[NAV_POSITION + 2] < -REST_DEPTH_M or not np.all(np.isfinite(nav))
+        if self.nav_source is NavSource.EKF and moving:
+            self.align()
+            return True
+        return False
 
     def navigation_aligned(self) -> bool:
         """On the EKF: GPS positions have been fused and the filter's sigmas are inside their gates (the "EKF not

@@ -151,7 +151,8 @@ class Rtl(_Runs):
             return
         logic.hold(time_s, position_m)
         home = (MissionStep(0, NavCommand.RETURN_TO_LAUNCH),)
-        logic.runner = MissionRunner(home, rtl_settings(logic), logic.home_m, announce=False)
+        destination = rtl_destination(logic, position_m)
+        logic.runner = MissionRunner(home, rtl_settings(logic), destination, announce=False)
         logic.runner.start(time_s, logic.target)
 
     def exit(self, logic: ModeLogic) -> None:
@@ -169,6 +170,25 @@ def start_mission_at(logic: ModeLogic, time_s: float, position_m: np.ndarray, se
     logic.hold(time_s, position_m)
     logic.runner = MissionRunner(logic.mission, rtl_settings(logic), logic.home_m)
     logic.runner.start(time_s, logic.target, seq)
+
+
+def rtl_destination(logic: ModeLogic, position_m: np.ndarray) -> np.ndarray:
+    """Where RTL returns from ``position_m`` (seed frame) [m], as ArduPilot's AP_Rally chooses: the nearest rally point
+    (horizontally), unless there is none, home is nearer and RALLY_INCL_HOME counts it, or the point is beyond
+    RALLY_LIMIT_KM and home is nearer; else home. RTL lands there."""
+    home = np.array(logic.home_m, dtype=np.float64)
+    if not logic.rally_points_m:
+        return home
+
+    def distance(point: np.ndarray) -> float:
+        return float(np.hypot(point[0] - position_m[0], point[1] - position_m[1]))
+
+    nearest = min((np.array(p, dtype=np.float64) for p in logic.rally_points_m), key=distance)
+    s = logic.settings
+    home_nearer = distance(home) < distance(nearest)
+    if home_nearer and (s.rally_include_home or (s.rally_limit_m > 0.0 and distance(nearest) > s.rally_limit_m)):
+        return home
+    return np.array([nearest[0], nearest[1], home[2]])
 
 
 def rtl_settings(logic: ModeLogic) -> WaypointSettings:

@@ -45,6 +45,23 @@ class AutoOptions(IntFlag):
     ALLOW_TAKEOFF_WITHOUT_THROTTLE = 2  # armed in AUTO, the mission starts at once (else at MISSION_START)
 
 
+class FailsafeOptions(IntFlag):
+    """FS_OPTIONS' bits (ArduPilot Copter's numbers): what a failsafe leaves alone. The RC bits and the gripper's are
+    stored only (no receiver, no gripper here)."""
+
+    NONE = 0
+    RC_CONTINUE_IF_AUTO = 1
+    GCS_CONTINUE_IF_AUTO = 2  # a GCS failsafe in AUTO lets the mission fly on
+    RC_CONTINUE_IF_GUIDED = 4
+    CONTINUE_IF_LANDING = 8  # a GCS or battery failsafe while landing lets the landing go on (as LAND)
+    GCS_CONTINUE_IF_PILOT_CONTROL = 16  # ArduPilot's default: a GCS failsafe leaves a pilot's mode (LOITER, BRAKE)
+    RELEASE_GRIPPER = 32
+
+
+#: The modes that are not the autopilot's own (ArduPilot's is_autopilot() false): a pilot flies them.
+PILOT_MODES = frozenset({Mode.LOITER, Mode.BRAKE})
+
+
 class Motors(IntEnum):
     """What the rotors do this tick."""
 
@@ -81,6 +98,9 @@ class ModeSettings:
     crash_check: bool = True  # FS_CRASH_CHECK
     mission_restart: bool = False  # MIS_RESTART: False resumes AUTO at the item it left, True restarts the mission
     auto_options: AutoOptions = AutoOptions.NONE  # AUTO_OPTIONS
+    failsafe_options: FailsafeOptions = FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL  # FS_OPTIONS
+    rally_include_home: bool = True  # RALLY_INCL_HOME: RTL may choose home when nearer than every rally point
+    rally_limit_m: float = 300.0  # RALLY_LIMIT_KM (in m): a rally point farther than this loses to a nearer home
     waypoints: WaypointSettings = field(default_factory=WaypointSettings)  # WPNAV_*, RTL_*, LAND_*, CIRCLE_*
     fence: FenceSettings = field(default_factory=FenceSettings)  # FENCE_*
     battery: BatterySettings = field(default_factory=BatterySettings)  # BATT_*

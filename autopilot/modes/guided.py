@@ -28,7 +28,7 @@ from autopilot.envelope import (
     stopping_point,
 )
 from autopilot.events import Event, EventKind, Refusal, Severity, invalid, not_now
-from autopilot.mission import leg_speed
+from autopilot.mission import facing_heading, leg_speed
 from autopilot.modes.common import Mode, Motors, Tick
 from autopilot.modes.flight_mode import FlightMode
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
@@ -193,8 +193,9 @@ class Guided(FlightMode):
         start = logic.target.sample(time_s)
         if logic.target.shaped:  # from where the shaped setpoint can stop, not where the raw target has got to
             start[SETPOINT_POSITION] = _stopping_point(logic, logic.target.envelope)
-        yaw = float(start[SETPOINT_YAW]) if yaw_rad is None else yaw_rad
         waypoints = logic.waypoints
+        facing = facing_heading(waypoints.yaw_behavior, start[0:3], end, returning=False)  # WP_YAW_BEHAVIOR's default
+        yaw = yaw_rad if yaw_rad is not None else float(start[SETPOINT_YAW]) if facing is None else facing
         speed = leg_speed(start[0:3], end, speed_m_s or waypoints.speed_m_s, waypoints)
         logic.target = leg(start[0:3], end, yaw, time_s, speed, waypoints.accel_m_s2)
         self._new_target()

@@ -61,6 +61,7 @@ class ModeLogic:
     reached: list[int] = field(default_factory=list)  # mission items reached since last read (MISSION_ITEM_REACHED)
     home_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where RTL returns to (seed frame)
     fence_zones: FenceZones = field(default_factory=FenceZones)
+    rally_points_m: tuple[tuple[float, float, float], ...] = ()  # where RTL may return instead of home (seed frame)
     fence_monitor: FenceMonitor = field(default_factory=FenceMonitor)
     battery_monitor: BatteryMonitor = field(default_factory=BatteryMonitor)
     runner: MissionRunner | None = None  # what AUTO, AUTO_RTL and RTL fly
@@ -87,9 +88,7 @@ class ModeLogic:
 
     @property
     def guided(self) -> Guided:
-        guided = self._modes[Mode.GUIDED]
-        assert isinstance(guided, Guided)
-        return guided
+        return cast(Guided, self._modes[Mode.GUIDED])
 
     # --- arming and modes --------------------------------------------------------------------------------------------
 

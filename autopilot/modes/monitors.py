@@ -8,7 +8,8 @@ crash_check, land_detector and failsafe files do:
    ground, for ``LANDED_S`` → landed (EXTENDED_SYS_STATE ON_GROUND); the mode then says what follows (GUIDED idles
    the rotors and DISARM_DELAY disarms; LAND, AUTO and RTL disarm at touchdown themselves);
 3. the GCS failsafe: no heartbeat from SYSID_MYGCS for FS_GCS_TIMEOUT wall-clock seconds while flying, once one was
-   heard: what FS_GCS_ENABLE says (:class:`GcsFailsafe`);
+   heard: what FS_GCS_ENABLE says (:class:`GcsFailsafe`), unless FS_OPTIONS lets the flight go on (AUTO with bit 2,
+   landing with bit 8, a pilot's mode with bit 16: ArduPilot's order and words);
 4. the EKF failsafe: the navigation filter's variance ratio above FS_EKF_THRESH while flying (FS_EKF_ACTION): LAND;
 5. the geofence (:mod:`autopilot.fence`, FENCE_*): a new breach while flying acts as FENCE_ACTION says (RTL, LAND or
    BRAKE; report only).
@@ -28,7 +29,7 @@ import numpy as np
 from autopilot.battery import BatteryAction, BatteryLevel
 from autopilot.events import Event, EventKind, Severity
 from autopilot.fence import FenceAction
-from autopilot.modes.common import GcsFailsafe, Mode, Motors, Tick
+from autopilot.modes.common import MISSION_MODES, PILOT_MODES, FailsafeOptions, GcsFailsafe, Mode, Motors, Tick
 from autopilot.setpoint import SETPOINT_POSITION
 
 if TYPE_CHECKING:
@@ -131,6 +132,11 @@ class GcsLinkFailsafe:
             return None
         if logic.failsafe_active or logic.mode == Mode.LAND:
             return None
+        going_on = _continuing(logic)
+        if going_on is not None:  # FS_OPTIONS: told once, nothing changes
+            logic.failsafe_active = True
+            logic.events.append(Event(f"GCS Failsafe - Continuing {going_on}", Severity.WARNING, EventKind.FAILSAFE))
+            return None
         action = GCS_FAILSAFE_MODE[GcsFailsafe(s.gcs_failsafe)]
         if action == Mode.AUTO_RTL:
             auto_rtl_or_rtl(logic, tick.time_s, tick.position_m)
@@ -142,6 +148,24 @@ class GcsLinkFailsafe:
             Event(f"GCS Failsafe: link lost for {silent:.1f} s, {action.name}", Severity.WARNING, EventKind.FAILSAFE)
         )
         return None
+
+
+def _continuing(logic: ModeLogic) -> str | None:
+    """What FS_OPTIONS lets a GCS failsafe leave flying, in ArduPilot's order (its words), or None."""
+    options, mode = logic.settings.failsafe_options, logic.mode
+    if mode == Mode.AUTO and options & FailsafeOptions.GCS_CONTINUE_IF_AUTO:
+        return "Auto Mode"
+    if options & FailsafeOptions.CONTINUE_IF_LANDING and is_landing(logic):
+        return "Landing"
+    if mode in PILOT_MODES and options & FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL:
+        return "Pilot Control"
+    return None
+
+
+def is_landing(logic: ModeLogic) -> bool:
+    """LAND, or AUTO, AUTO_RTL or RTL on their final descent (ArduPilot's is_landing)."""
+    runs = logic.mode in MISSION_MODES or logic.mode == Mode.RTL
+    return logic.mode == Mode.LAND or (runs and logic.runner is not None and logic.runner.landing)
 
 
 class EkfFailsafe:
@@ -207,6 +231,10 @@ def battery_failsafe(
     battery = logic.settings.battery
     action = battery.low_action if level == BatteryLevel.LOW else battery.critical_action
     if not logic.flying or action == BatteryAction.NONE or logic.mode == Mode.LAND:
+        return
+    if logic.settings.failsafe_options & FailsafeOptions.CONTINUE_IF_LANDING and is_landing(logic):
+        logic.set_mode(Mode.LAND, time_s, position_m)  # FS_OPTIONS bit 8: the landing goes on, as LAND
+        logic.events.append(Event("Battery Failsafe - Continuing Landing", Severity.WARNING, EventKind.FAILSAFE))
         return
     if action in (BatteryAction.LAND, BatteryAction.TERMINATE):
         logic.set_mode(Mode.LAND, time_s, position_m)

@@ -16,7 +16,16 @@ from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
 from autopilot.modes import ModeLogic
 from sitl.mavlink.command_request import Datum
-from sitl.mavlink.missions import CAPACITY, MissionItem, MissionProtocol, Reply, fence_zones, mission_steps, save_wpl
+from sitl.mavlink.missions import (
+    CAPACITY,
+    MissionItem,
+    MissionProtocol,
+    Reply,
+    fence_zones,
+    mission_steps,
+    rally_points,
+    save_wpl,
+)
 from sitl.mavlink.params import ParameterStore
 from sitl.mavlink.view import Home
 
@@ -50,8 +59,9 @@ class MissionStore:
         self.hand_over()
 
     def hand_over(self) -> None:
-        """Item 0 from home as it is now, the mission (as steps) and the fence's zones to the mode machine; again
-        whenever home moves, since the RELATIVE_ALT items are above home (AP_Mission reads them when it flies them)."""
+        """Item 0 from home as it is now, the mission (as steps), the fence's zones and the rally points to the mode
+        machine; again whenever home moves, since the RELATIVE_ALT items are above home (AP_Mission reads them when it
+        flies them)."""
         north, east = float(self.modes.home_m[0]), -float(self.modes.home_m[1])
         lat, lon = self.home.to_global(north, east)
         self.protocols[M.MAV_MISSION_TYPE_MISSION].home = MissionItem(
@@ -64,7 +74,11 @@ class MissionStore:
         )
         self.modes.mission_changed(self.steps())
         self.modes.fence_zones = self.zones()
+        datum = Datum(self.home.alt_m, float(self.modes.home_m[2]))
+        rally = self.protocols[M.MAV_MISSION_TYPE_RALLY].items
+        self.modes.rally_points_m = rally_points(rally, self.home.lat_deg, self.home.lon_deg, datum)
         self.parameters.values["MIS_TOTAL"] = float(self.protocols[M.MAV_MISSION_TYPE_MISSION].count)
+        self.parameters.values["RALLY_TOTAL"] = float(len(rally))
 
     def steps(self) -> tuple[MissionStep, ...]:
         """The mission as the executor's steps (seed frame)."""
@@ -87,7 +101,7 @@ class MissionStore:
             if not protocol.changed:
                 continue
             protocol.changed = False
-            flown_changed |= protocol.mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE)
+            flown_changed = True  # the mission, the fence and the rally points are all flown
             if protocol.mission_type == M.MAV_MISSION_TYPE_MISSION and self.mission_file is not None:
                 try:
                     save_wpl(self.mission_file, protocol.items)

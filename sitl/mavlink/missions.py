@@ -474,6 +474,17 @@ def mission_steps(
     return tuple(steps)
 
 
+def rally_points(
+    items: tuple[MissionItem, ...], origin_lat_deg: float, origin_lon_deg: float, datum: Datum
+) -> tuple[tuple[float, float, float], ...]:
+    """The rally points (seed frame [m]) of stored RALLY items: where RTL may return instead of home."""
+    points = []
+    for item in items:
+        north, east = frames.local_from_global(origin_lat_deg, origin_lon_deg, item.x * 1e-7, item.y * 1e-7)
+        points.append((north, -east, datum.up_m(item.z, item.frame)))
+    return tuple(points)
+
+
 def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float) -> FenceZones:
     """The geofence's zones (:mod:`autopilot.fence`, seed frame) from stored FENCE items: runs of polygon vertices
     (param1 the vertex count of their polygon) and circles (param1 the radius [m]); the return point is not used."""

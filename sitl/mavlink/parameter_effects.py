@@ -3,6 +3,7 @@
 - a name locked while armed (the gait, the controller, the law and its gains, the vehicle's constants) rebuilds the
   flight configuration (:func:`autopilot.parameter_table.build_configuration`) and the vehicle's compiled setup;
   refused while armed, or when the new configuration cannot be built;
+- ANGLE_MAX sets the position loop's lean limit in place (with MAX_ACC_XY's), in flight too, as ArduPilot's;
 - a SIM_* name (:mod:`sitl.world.sim_parameters`) rebuilds the world under the flying vehicle: wind, failures,
   sensors, the battery's model;
 - every change re-derives the mode machine's settings (:func:`autopilot.parameter_table.configure_modes`), the
@@ -25,6 +26,7 @@ from autopilot.parameter_table import (
     build_configuration,
     configure_modes,
     default_values,
+    horizontal_accel_limit,
     navigation_gates,
 )
 from sitl.battery_pack import Battery
@@ -41,10 +43,15 @@ class Effect(Flag):
     CONTROLLER = auto()  # the flight configuration: locked while armed
     WORLD = auto()  # the simulated world (SIM_*)
     PACE = auto()  # the simulation's speed (the process's pacer)
+    LEAN = auto()  # the position loop's lean limit, in flight too
 
 
 #: The SIM_* names that set the pace, not the world.
 PACING = frozenset({"SIM_SPEEDUP"})
+#: Names the position loop's lean limit is built from (taken in flight, as ArduPilot takes ANGLE_MAX).
+LEANING = frozenset({"ANGLE_MAX"})
+#: ArduPilot parameters stored and echoed whose other values this vehicle does not fly (a warning says so).
+NOT_FLOWN = {"AVOID_ENABLE": "avoidance is not built here: flying as 0 (docs/sitl.md)"}
 
 
 def effects_of(name: str) -> Effect:
@@ -52,6 +59,8 @@ def effects_of(name: str) -> Effect:
     effect = Effect.MODES
     if BY_NAME[name].locked_when_armed:
         effect |= Effect.CONTROLLER
+    if name in LEANING:
+        effect |= Effect.LEAN
     if name in PACING:
         effect |= Effect.PACE
     elif name in SIM_BY_NAME:
@@ -155,8 +164,12 @@ class ParameterEffects:
             notices += (Event(f"{name}: controller {new_controller} loaded"),)
         if value != sent:  # ArduPilot stores what was sent and constrains what it flies
             notices += (Event(f"{name} {sent:g} out of range: flying {value:g}", Severity.WARNING),)
+        if name in NOT_FLOWN and value != BY_NAME[name].default:
+            notices += (Event(f"{name} {value:g}: {NOT_FLOWN[name]}", Severity.WARNING),)
         if Effect.WORLD in effects and self.apply_world(candidate):
             notices += (Event(f"{name}: no drag, no push: set SIM_DRAG_*", Severity.WARNING),)
+        if Effect.LEAN in effects:
+            self.vehicle.set_horizontal_accel_limit(horizontal_accel_limit(candidate, self.vehicle.params.gravity_m_s2))
         self.apply_modes(candidate)
         speedup = value if Effect.PACE in effects else None
         return ParameterChange(None, notices, Effect.CONTROLLER in effects, speedup)

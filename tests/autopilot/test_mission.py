@@ -3,6 +3,7 @@ its target says: the sequence of items, the limits of the legs, DO commands, RTL
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -611,3 +612,50 @@ def test_return_path_start_rejoins_the_path_after_its_marker_at_the_nearest_item
     assert logic.set_mode(Mode.LOITER, t, position) is None
     refusal = logic.set_mode(Mode.AUTO_RTL, t, position)  # the mode itself still asks for a DO_LAND_START
     assert refusal is not None and refusal.text == "Mode change to AUTO RTL failed: No landing sequence found"
+
+
+@pytest.mark.parametrize(
+    ("start", "include_home", "limit_m", "lands_at"),
+    [
+        ((90.0, 0.0), True, 300.0, (100.0, 0.0)),  # the rally point is nearer
+        ((10.0, 0.0), True, 300.0, (0.0, 0.0)),  # home is nearer and counts (RALLY_INCL_HOME 1, the default)
+        ((10.0, 0.0), False, 300.0, (100.0, 0.0)),  # home does not count: the rally point, within the limit
+        ((10.0, 0.0), False, 50.0, (0.0, 0.0)),  # beyond RALLY_LIMIT_KM while home is nearer: home
+    ],
+)
+def test_rtl_returns_to_the_rally_point_ap_rally_would_choose(start, include_home, limit_m, lands_at) -> None:
+    logic = ModeLogic(ModeSettings(waypoints=SETTINGS, rally_include_home=include_home, rally_limit_m=limit_m))
+    logic.rally_points_m = ((100.0, 0.0, 10.0), (-200.0, 0.0, 10.0))
+    assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
+    assert logic.takeoff(10.0, 0.0, np.zeros(3)) is None
+    t, position = _track(logic, 0.0, 10.0, np.zeros(3))
+    assert logic.goto(np.array([*start, 10.0]), t) is None
+    t, position = _track(logic, t, t + 40.0, position)
+    assert logic.set_mode(Mode.RTL, t, position) is None
+    t, position = _track(logic, t, t + 200.0, position)
+    assert not logic.armed
+    np.testing.assert_allclose(position, [*lands_at, 0.0], atol=0.05)
+
+
+@pytest.mark.parametrize("behavior", [0, 1, 2, 3])
+def test_wp_yaw_behavior_faces_the_next_waypoint_except_home_under_2(behavior: int) -> None:
+    """WP_YAW_BEHAVIOR as ArduPilot's: 0 keeps the yaw; 1 and 3 face each leg's destination (a straight leg's course
+    is its direction), the way home included; 2 the same except on the way home. A climb (no horizontal leg) keeps
+    it."""
+    steps = (
+        MissionStep(1, NavCommand.TAKEOFF, (N, N, 10.0)),
+        MissionStep(2, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
+        MissionStep(3, NavCommand.WAYPOINT, (40.0, 40.0, 10.0)),
+        MissionStep(4, NavCommand.RETURN_TO_LAUNCH),
+    )
+    settings = dataclasses.replace(SETTINGS, yaw_behavior=behavior)
+    times, setpoints, reached, _ = _fly(MissionRunner(steps, settings), until_s=300.0)
+    assert reached == [1, 2, 3, 4]
+    yaw, positions = setpoints[:, SETPOINT_YAW], setpoints[:, SETPOINT_POSITION]
+    on_leg_3 = np.linalg.norm(positions - [40.0, 20.0, 10.0], axis=1) < 0.5  # towards +Y: ψ = π/2
+    going_home = np.linalg.norm(positions - [20.0, 20.0, 15.0], axis=1) < 0.5  # towards (0, 0): ψ = −3π/4
+    assert on_leg_3.any() and going_home.any()
+    assert yaw[on_leg_3] == pytest.approx(0.0 if behavior == 0 else math.pi / 2)
+    home = {0: 0.0, 1: -0.75 * math.pi, 2: math.pi / 2, 3: -0.75 * math.pi}[behavior]
+    assert yaw[going_home] == pytest.approx(home)
+    assert yaw[times < 4.0] == pytest.approx(0.0)  # the takeoff's climb keeps it

@@ -11,7 +11,16 @@ import pytest
 from autopilot.envelope import BRAKING_FRACTION, LIMIT_MODE, SHAPE_VELOCITY
 from autopilot.events import EventKind, Refusal, RefusalKind, Severity, invalid, not_now, texts
 from autopilot.mission import MissionStep, NavCommand
-from autopilot.modes import AutoOptions, FlightCheck, GcsFailsafe, Mode, ModeLogic, ModeSettings, Motors
+from autopilot.modes import (
+    AutoOptions,
+    FailsafeOptions,
+    FlightCheck,
+    GcsFailsafe,
+    Mode,
+    ModeLogic,
+    ModeSettings,
+    Motors,
+)
 from autopilot.modes.monitors import CrashCheck, EkfFailsafe, FenceFailsafe, GcsLinkFailsafe, LandDetector, monitors
 from autopilot.modes.registry import flight_modes
 from autopilot.parameter_table import (
@@ -22,7 +31,7 @@ from autopilot.parameter_table import (
     configure_modes,
     default_values,
 )
-from autopilot.setpoint import SETPOINT_MOTION, SETPOINT_VZ, SETPOINT_X, SETPOINT_Z
+from autopilot.setpoint import SETPOINT_MOTION, SETPOINT_VZ, SETPOINT_X, SETPOINT_YAW, SETPOINT_Z
 from autopilot.targets import TargetRequest
 
 HOME = np.zeros(3)
@@ -151,6 +160,65 @@ def test_gcs_failsafe_acts_as_fs_gcs_enable_says(value: int, mode: Mode) -> None
     assert logic.mode == Mode.GUIDED
     logic.update(1.1, HOME, False, gcs_silent_s=2.5)
     assert logic.mode == mode and any("GCS Failsafe" in e.text and e.severity == Severity.WARNING for e in logic.events)
+
+
+@pytest.mark.parametrize(
+    ("options", "mode", "after", "said"),
+    [
+        (FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL, Mode.LOITER, Mode.LOITER, "Continuing Pilot Control"),
+        (FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL, Mode.BRAKE, Mode.BRAKE, "Continuing Pilot Control"),
+        (FailsafeOptions.NONE, Mode.LOITER, Mode.RTL, "RTL"),
+        (FailsafeOptions.GCS_CONTINUE_IF_PILOT_CONTROL, Mode.GUIDED, Mode.RTL, "RTL"),  # GUIDED: the autopilot's
+        (FailsafeOptions.GCS_CONTINUE_IF_AUTO, Mode.AUTO, Mode.AUTO, "Continuing Auto Mode"),
+        (FailsafeOptions.NONE, Mode.AUTO, Mode.RTL, "RTL"),
+    ],
+)
+def test_fs_options_let_a_gcs_failsafe_leave_the_flight_alone(options, mode, after, said) -> None:
+    """FS_OPTIONS as ArduPilot Copter's failsafe_gcs_on_event reads it (default 16: a pilot's mode goes on), each
+    continuing said once with ArduPilot's words ("GCS Failsafe - Continuing …")."""
+    mission = (MissionStep(1, NavCommand.TAKEOFF, (math.nan, math.nan, 2.0)),)
+    logic = ModeLogic(ModeSettings(gcs_timeout_s=2.0, gcs_failsafe=GcsFailsafe.RTL, failsafe_options=options), mission)
+    logic.set_mode(Mode.GUIDED, 0.0, HOME)
+    logic.arm(0.0, [])
+    logic.takeoff(2.0, 0.0, HOME)
+    assert logic.set_mode(mode, 0.5, HOME) is None
+    logic.update(1.1, HOME, False, gcs_silent_s=2.5)
+    logic.update(1.2, HOME, False, gcs_silent_s=2.6)
+    assert logic.mode == after
+    failsafes = [e.text for e in logic.events if e.kind == EventKind.FAILSAFE]
+    assert len(failsafes) == 1 and said in failsafes[0] and failsafes[0].startswith("GCS Failsafe")
+
+
+def _landing_in_rtl(options: FailsafeOptions, gcs: GcsFailsafe) -> tuple[ModeLogic, float, np.ndarray]:
+    """A vehicle in RTL on its final descent (a battery low at 10 V asks for RTL), flown on its target."""
+    battery = dataclasses.replace(ModeSettings().battery, low_voltage_v=10.0, low_timer_s=0.0, low_action=2)
+    logic = ModeLogic(ModeSettings(gcs_timeout_s=2.0, gcs_failsafe=gcs, failsafe_options=options, battery=battery))
+    logic.set_mode(Mode.GUIDED, 0.0, HOME)
+    logic.arm(0.0, [])
+    logic.takeoff(2.0, 0.0, HOME)
+    t, position = 0.5, np.array([0.0, 0.0, 2.0])
+    assert logic.set_mode(Mode.RTL, t, position) is None
+    while logic.runner is not None and not logic.runner.landing and t < 60.0:
+        position = logic.update(t, position, False, 0.0).target.sample(t)[0:3].copy()
+        t += 0.05
+    assert logic.runner is not None and logic.runner.landing
+    return logic, t, position
+
+
+@pytest.mark.parametrize("continuing", [True, False])
+def test_fs_options_continue_a_landing_through_a_gcs_or_battery_failsafe(continuing: bool) -> None:
+    """Bit 8 (CONTINUE_IF_LANDING): RTL on its final descent is left to land by a GCS failsafe (without it: the GCS
+    failsafe's LAND); a battery failsafe then makes it LAND ("Battery Failsafe - Continuing Landing"; without the bit
+    RTL, already flown, goes on)."""
+    options = FailsafeOptions.CONTINUE_IF_LANDING if continuing else FailsafeOptions.NONE
+    logic, t, position = _landing_in_rtl(options, GcsFailsafe.LAND)
+    logic.update(t, position, False, gcs_silent_s=3.0)
+    assert logic.mode == (Mode.RTL if continuing else Mode.LAND)
+    assert any("Continuing Landing" in e.text for e in logic.events) == continuing
+    logic, t, position = _landing_in_rtl(options, GcsFailsafe.DISABLED)
+    logic.battery_reading(9.0, 10.0, 0.1, t, position)
+    assert logic.mode == (Mode.LAND if continuing else Mode.RTL)
+    assert ("Battery Failsafe - Continuing Landing" in texts(logic.events)) == continuing
 
 
 def test_gcs_failsafe_disabled_does_nothing() -> None:
@@ -320,3 +388,15 @@ def test_auto_options_allow_arming_in_auto_and_starting_the_mission_at_once() ->
         if armable and not flying:
             assert logic.start_mission(0.1, HOME) is None and logic.flying
     assert configure_modes({**default_values(), "AUTO_OPTIONS": 7}, 9.8).auto_options == AutoOptions(3)
+
+
+def test_a_guided_goto_faces_its_destination_under_wp_yaw_behavior() -> None:
+    """ArduPilot's GUIDED position targets take WP_YAW_BEHAVIOR's default yaw: with 1 a goto faces where it goes; a
+    yaw given with it (DO_REPOSITION's param4) wins; with 0 the yaw is kept."""
+    for behavior, expected in ((1, math.pi / 2), (0, 0.0)):
+        waypoints = dataclasses.replace(ModeSettings().waypoints, yaw_behavior=behavior)
+        logic = _flying(waypoints=waypoints)
+        assert logic.goto(np.array([0.0, 50.0, 2.0]), 1.0) is None
+        assert logic.target.sample(1.0)[SETPOINT_YAW] == pytest.approx(expected)
+        assert logic.goto(np.array([0.0, 80.0, 2.0]), 2.0, yaw_rad=0.3) is None
+        assert logic.target.sample(2.0)[SETPOINT_YAW] == pytest.approx(0.3)

@@ -14,7 +14,7 @@ from autopilot.events import RefusalKind
 from autopilot.modes import Command, Motors
 from autopilot.targets import hold
 from sitl.integrators import METHODS
-from sitl.mavlink.parameter_effects import PACING, Effect, ParameterEffects, effects_of
+from sitl.mavlink.parameter_effects import LEANING, PACING, Effect, ParameterEffects, effects_of
 from sitl.mavlink.params import BY_NAME, DEFINITIONS, ParameterStore, vehicle_defaults
 from sitl.physics import POSITION
 from sitl.world import IDEAL
@@ -38,6 +38,7 @@ def test_every_parameter_rebuilds_what_its_table_says() -> None:
         sim = definition.name in SIM_BY_NAME
         assert (Effect.PACE in effect) == (definition.name in PACING), definition.name
         assert (Effect.WORLD in effect) == (sim and definition.name not in PACING), definition.name
+        assert (Effect.LEAN in effect) == (definition.name in LEANING), definition.name
 
 
 def test_a_refused_change_changes_nothing(effects) -> None:
@@ -110,7 +111,21 @@ def test_sim_speedup_sets_the_pace_not_the_world(effects) -> None:
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
-    name=st.sampled_from(["SIM_SPEEDUP", "SIM_INTEGRATOR", "AUTO_OPTIONS", "FF_TYPE", "CTRL_TYPE"]),
+    name=st.sampled_from(
+        [
+            "SIM_SPEEDUP",
+            "SIM_INTEGRATOR",
+            "AUTO_OPTIONS",
+            "FF_TYPE",
+            "CTRL_TYPE",
+            "FS_OPTIONS",
+            "RALLY_INCL_HOME",
+            "RALLY_LIMIT_KM",
+            "AVOID_ENABLE",
+            "WP_YAW_BEHAVIOR",
+            "ANGLE_MAX",
+        ]
+    ),
     value=st.one_of(st.floats(), st.sampled_from([0.0, -1.0, 1e300, -1e300, 2.0**31, 0.5])),
 )
 def test_the_new_parameters_at_any_value_are_refused_or_flown_inside_their_range(effects, name, value) -> None:
@@ -130,6 +145,40 @@ def test_the_new_parameters_at_any_value_are_refused_or_flown_inside_their_range
         assert change.speedup == flown
     if name == "SIM_INTEGRATOR":
         assert built.vehicle.method == int(flown)
+    modes = built.modes.settings
     if name == "AUTO_OPTIONS":
-        assert int(built.modes.settings.auto_options) == int(flown) & 3
+        assert int(modes.auto_options) == int(flown) & 3
+    if name == "FS_OPTIONS":
+        assert int(modes.failsafe_options) == int(flown)
+    if name == "RALLY_LIMIT_KM":
+        assert modes.rally_limit_m == pytest.approx(1000.0 * flown)
+    if name == "WP_YAW_BEHAVIOR":
+        assert built.modes.waypoints.yaw_behavior == int(flown)
+    if name == "ANGLE_MAX":  # the position loop's bound, in place: g tan θ_max under MAX_ACC_XY's 6 m/s²
+        limit = min(store["MAX_ACC_XY"], 9.80665 * math.tan(math.radians(flown / 100.0)))
+        assert built.vehicle.autopilot_config.gains.max_horizontal_accel_m_s2 == pytest.approx(limit, rel=1e-3)
     built.change(store, name, definition.default)  # the next example starts from the default
+
+
+def test_angle_max_is_taken_in_flight_and_avoid_enable_says_it_is_not_flown(effects) -> None:
+    """ANGLE_MAX while armed (ArduPilot takes it in flight; this vehicle refused it "disarm first"): the envelope's and
+    the position loop's limits change in place, the loop's memory carries on. AVOID_ENABLE is stored, and a value
+    this vehicle does not fly is said."""
+    built, store = effects
+    memory = built.vehicle._memory
+    built.modes.armed = True
+    try:
+        change = built.change(store, "ANGLE_MAX", 1500)
+    finally:
+        built.modes.armed = False
+    assert change.refusal is None and store["ANGLE_MAX"] == 1500
+    assert built.modes.settings.angle_max_rad == pytest.approx(math.radians(15.0))
+    expected = 9.80665 * math.tan(math.radians(15.0))
+    assert built.vehicle.autopilot_config.gains.max_horizontal_accel_m_s2 == pytest.approx(expected, rel=1e-3)
+    assert built.vehicle._memory is memory  # nothing rebuilt
+    built.change(store, "ANGLE_MAX", BY_NAME["ANGLE_MAX"].default)
+    avoid = built.change(store, "AVOID_ENABLE", 3)
+    assert avoid.refusal is None and store["AVOID_ENABLE"] == 3
+    said = "AVOID_ENABLE 3: avoidance is not built here: flying as 0 (docs/sitl.md)"
+    assert [n.text for n in avoid.notices] == [said]
+    built.change(store, "AVOID_ENABLE", 0)
