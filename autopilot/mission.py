@@ -65,6 +65,7 @@ from typing import NamedTuple
 import numpy as np
 
 from autopilot.events import Event, EventKind
+from autopilot.frames import wrap_angle
 from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_YAW
 from autopilot.targets import Target, hold, leg, moving, orbit, with_yaw
 
@@ -386,12 +387,32 @@ def leg_speed(start_m: np.ndarray, end_m: np.ndarray, speed_m_s: float, settings
 
 
 def condition_yaw(yaw_rad: float, heading_deg: float, direction: float, relative: bool) -> float:
-    """CONDITION_YAW's new seed yaw ψ [rad] from the current ``yaw_rad``: ``heading_deg`` is a NED heading, or with
-    ``relative`` a turn by that much, counter-clockwise (seen from above) when ``direction`` < 0; seed ψ is −heading."""
+    """CONDITION_YAW's new seed yaw ψ [rad], continuous with the current ``yaw_rad``: the turn from it as ArduPilot's
+    auto-yaw takes it. ``relative``: a turn by ``heading_deg``, counter-clockwise (seen from above, NED) when
+    ``direction`` < 0, else clockwise; otherwise the shortest turn to the NED heading ``heading_deg``, or the long way
+    round when ``direction`` asks for the other sense. Seed ψ is −heading."""
     heading_rad = math.radians(heading_deg)
     if relative:
-        return yaw_rad - heading_rad * (-1.0 if direction < 0.0 else 1.0)
-    return -heading_rad
+        turn = heading_rad * (-1.0 if direction < 0.0 else 1.0)
+    else:
+        turn = float(wrap_angle(heading_rad + yaw_rad))  # heading − the current heading (−ψ)
+        if direction < 0.0 and turn > 0.0:
+            turn -= 2.0 * math.pi
+        elif direction > 0.0 and turn < 0.0:
+            turn += 2.0 * math.pi
+    return yaw_rad - turn
+
+
+def with_speeds(settings: WaypointSettings, speeds: WaypointSettings) -> WaypointSettings:
+    """``settings`` with the speeds DO_CHANGE_SPEED and WPNAV_* set (cruise, climb, descent, acceleration) of
+    ``speeds``."""
+    return replace(
+        settings,
+        speed_m_s=speeds.speed_m_s,
+        speed_up_m_s=speeds.speed_up_m_s,
+        speed_down_m_s=speeds.speed_down_m_s,
+        accel_m_s2=speeds.accel_m_s2,
+    )
 
 
 def change_speed(settings: WaypointSettings, speed_type: int, speed_m_s: float) -> WaypointSettings:
@@ -439,6 +460,21 @@ def return_path_seq(steps: tuple[MissionStep, ...], position_m: np.ndarray) -> i
 def tag_seq(steps: tuple[MissionStep, ...], tag: int) -> int | None:
     """The sequence number of the first JUMP_TAG named ``tag`` in ``steps`` (None: there is none)."""
     return next((s.seq for s in steps if isinstance(s.content, Tag) and s.content.tag == tag), None)
+
+
+def _orbit_actions(
+    loiter: Turns, point: np.ndarray, here_m: np.ndarray, default_radius_m: float
+) -> tuple[list[_Action], float]:
+    """NAV_LOITER_TURNS: a leg to the circle's nearest point (north of the centre from the centre itself), then the
+    turns; and the yaw that faces the centre from there (seed ψ [rad])."""
+    centre = np.where(np.isnan(point), here_m, point)
+    radius = max(loiter.radius_m or default_radius_m, 0.1)
+    offset = here_m[:2] - centre[:2]
+    angle = math.atan2(offset[1], offset[0]) if np.hypot(*offset) > 1e-6 else 0.0
+    edge = centre + np.array([radius * math.cos(angle), radius * math.sin(angle), 0.0])
+    signed = -radius if loiter.counter_clockwise else radius
+    orbit = _Action(_Kind.ORBIT, centre, radius_m=signed, turns=loiter.turns)
+    return [_Action(_Kind.GOTO, edge), orbit], angle + math.pi
 
 
 def _descent() -> list[_Action]:
@@ -506,6 +542,17 @@ class MissionRunner:
     def on_leg(self) -> bool:
         """Flying a leg to a destination, what a pause may stop (ArduPilot pauses AUTO's waypoint navigation only)."""
         return not self.finished and bool(self._actions) and self._actions[0].kind == _Kind.GOTO
+
+    def reshape(self, time_s: float, limits: np.ndarray) -> Target:
+        """DO_CHANGE_SPEED on a leg: it becomes a hold at the leg's end shaped by the envelope ``limits`` (the new
+        speeds), flown on from where the flown setpoint is; arrived as the leg, within WPNAV_RADIUS. The target."""
+        path = self._target.path
+        if self.on_leg and path is not None:
+            end = path.sample(self._action_start_s + path.duration_s)
+            self._target = replace(hold(end[SETPOINT_POSITION], self._yaw_rad, time_s), envelope=limits)
+        elif self.on_leg and self._target.shaped:  # reshaped before: the new limits
+            self._target = replace(self._target, envelope=limits)
+        return self._target
 
     def resume(self, time_s: float, target: Target) -> Target:
         """Fly the current action again from ``target`` (a pause's hold): the leg from where the vehicle stopped;
@@ -675,7 +722,9 @@ class MissionRunner:
         if step.command == NavCommand.LOITER_UNLIM:
             return [_Action(_Kind.GOTO, point), _Action(_Kind.HOLD, duration_s=math.inf)]
         if isinstance(content, Turns):
-            return self._orbit_actions(content, point, here_m)
+            actions, yaw = _orbit_actions(content, point, here_m, self.settings.circle_radius_m)
+            self._yaw_rad = yaw if self._roi_m is None else self._yaw_rad
+            return actions
         if step.command == NavCommand.LAND:
             return [_Action(_Kind.GOTO, np.array([point[0], point[1], math.nan])), *_descent()]
         # RETURN_TO_LAUNCH
@@ -687,20 +736,6 @@ class MissionRunner:
             _Action(_Kind.HOLD, duration_s=s.rtl_loiter_s),
             *_descent(),
         ]
-
-    def _orbit_actions(self, loiter: Turns, point: np.ndarray, here_m: np.ndarray) -> list[_Action]:
-        """NAV_LOITER_TURNS: a leg to the circle's nearest point (north of the centre from the centre itself), facing
-        the centre, then the turns."""
-        centre = np.where(np.isnan(point), here_m, point)
-        radius = loiter.radius_m or self.settings.circle_radius_m
-        radius = max(radius, 0.1)
-        offset = here_m[:2] - centre[:2]
-        angle = math.atan2(offset[1], offset[0]) if np.hypot(*offset) > 1e-6 else 0.0
-        edge = centre + np.array([radius * math.cos(angle), radius * math.sin(angle), 0.0])
-        if self._roi_m is None:
-            self._yaw_rad = angle + math.pi
-        signed = -radius if loiter.counter_clockwise else radius
-        return [_Action(_Kind.GOTO, edge), _Action(_Kind.ORBIT, centre, radius_m=signed, turns=loiter.turns)]
 
     # --- the actions ------------------------------------------------------------------------------------------------
 

@@ -58,9 +58,10 @@ JERK_HOLD_S = 1.0
 JERK_ESTIMATE_MAX_M_S3 = 5.0
 
 #: What a target may ask for before it is refused (the envelope, :mod:`autopilot.envelope`, then shapes what is
-#: accepted): a position within 50 km of home horizontally (ArduPilot's EKF_ORIGIN_MAX_DIST_M) and 10 km vertically,
-#: a speed up to 1000 m/s, an acceleration up to 100 m/s² (about 10 g), a yaw rate up to 100 rad/s.
-TARGET_MAX_DISTANCE_M = 50_000.0
+#: accepted): a position on the Earth (within half its circumference, 20 000 km, of home horizontally: ArduPilot
+#: flies towards a far target, within its speed limits, and so does the envelope) and 10 km vertically, a speed up to
+#: 1000 m/s, an acceleration up to 100 m/s² (about 10 g), a yaw rate up to 100 rad/s.
+TARGET_MAX_DISTANCE_M = 2.0e7
 TARGET_MAX_ALTITUDE_M = 10_000.0
 TARGET_MAX_SPEED_M_S = 1000.0
 TARGET_MAX_ACCEL_M_S2 = 100.0

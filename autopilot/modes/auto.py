@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from autopilot.envelope import SHAPE_POSITION
 from autopilot.events import Event, Refusal, Severity, not_now
 from autopilot.fence import FenceType
 from autopilot.mission import (
@@ -25,6 +26,7 @@ from autopilot.mission import (
     WaypointSettings,
     landing_sequence_seq,
     return_path_seq,
+    with_speeds,
 )
 from autopilot.modes.common import Mode, Motors, Tick
 from autopilot.modes.flight_mode import FlightMode
@@ -59,6 +61,14 @@ class _Runs(FlightMode):
         self.paused = False
         if logic.runner is not None:  # where AUTO resumes (AP_Mission)
             logic.resume_seq = None if logic.runner.finished else logic.runner.current_seq
+
+    def speed_changed(self, logic: ModeLogic, time_s: float) -> None:
+        """The leg being flown at the new speeds, shaped from the flown setpoint (:meth:`MissionRunner.reshape`)."""
+        runner = logic.runner
+        if runner is not None:
+            runner.settings = with_speeds(runner.settings, logic.waypoints)
+            if not self.paused:
+                logic.target = runner.reshape(time_s, logic.settings.envelope(SHAPE_POSITION, runner.settings))
 
     def pause(self, logic: ModeLogic, time_s: float) -> Refusal | None:
         """Brake to a hold on a waypoint leg (ModeAuto::pause pauses waypoint navigation only)."""

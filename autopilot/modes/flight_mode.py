@@ -45,3 +45,6 @@ class FlightMode:
     def resume(self, logic: ModeLogic, time_s: float) -> Refusal | None:
         """DO_PAUSE_CONTINUE 1: fly on from the pause (None; nothing paused: nothing to do), or why not."""
         return not_now(f"Resume: not available in {self.number.name}")
+
+    def speed_changed(self, logic: ModeLogic, time_s: float) -> None:
+        """DO_CHANGE_SPEED changed the speeds (``logic.waypoints``): what is being flown takes them, if it can."""

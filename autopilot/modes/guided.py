@@ -31,8 +31,19 @@ from autopilot.events import Event, EventKind, Refusal, Severity, invalid, not_n
 from autopilot.mission import facing_heading, leg_speed
 from autopilot.modes.common import Mode, Motors, Tick
 from autopilot.modes.flight_mode import FlightMode
-from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW
-from autopilot.targets import TIMED_KINDS, TargetKind, TargetRequest, hold, leg, next_target, stopped, with_yaw
+from autopilot.setpoint import SETPOINT_POSITION, SETPOINT_VELOCITY, SETPOINT_YAW, SETPOINT_YAW_RATE
+from autopilot.targets import (
+    TARGET_MAX_ALTITUDE_M,
+    TARGET_MAX_DISTANCE_M,
+    TIMED_KINDS,
+    TargetKind,
+    TargetRequest,
+    hold,
+    leg,
+    next_target,
+    stopped,
+    with_yaw,
+)
 
 if TYPE_CHECKING:
     from autopilot.modes.logic import ModeLogic
@@ -187,8 +198,9 @@ class Guided(FlightMode):
         if not logic.flying:
             return not_now("goto ignored: not flying (take off first)")
         end = np.array(position_m, dtype=np.float64).reshape(3)
-        if not np.all(np.isfinite(end)) or np.any(np.abs(end) > 1e6):
-            return invalid("goto refused: position not finite or absurd")
+        far = math.hypot(end[0], end[1]) > TARGET_MAX_DISTANCE_M or abs(end[2]) > TARGET_MAX_ALTITUDE_M
+        if not np.all(np.isfinite(end)) or far:
+            return invalid("goto refused: position not finite or off the Earth")
         end[2] = max(end[2], 0.0)
         start = logic.target.sample(time_s)
         if logic.target.shaped:  # from where the shaped setpoint can stop, not where the raw target has got to
@@ -201,12 +213,34 @@ class Guided(FlightMode):
         self._new_target()
         return None
 
-    def set_yaw(self, logic: ModeLogic, yaw_rad: float) -> Refusal | None:
-        """CONDITION_YAW: turn the target to yaw ψ = ``yaw_rad`` [rad] (at once: no turn rate)."""
+    def set_yaw(self, logic: ModeLogic, yaw_rad: float, rate_rad_s: float, time_s: float) -> Refusal | None:
+        """CONDITION_YAW: turn the target to yaw ψ = ``yaw_rad`` [rad] at ``rate_rad_s`` (> 0) from its yaw now, as
+        ArduPilot's auto-yaw slews a fixed yaw; a hold or position target turns at that rate and holds the new yaw,
+        a leg or a velocity target (whose timing is its own) turns at once."""
         if logic.mode != Mode.GUIDED or not logic.flying:
             return not_now("CONDITION_YAW ignored: not flying in GUIDED")
-        logic.target = with_yaw(logic.target, yaw_rad)
+        target = logic.target
+        if target.path is not None or target.kind not in (TargetKind.HOLD, TargetKind.POSITION):
+            logic.target = with_yaw(target, yaw_rad)
+            return None
+        now = target.sample(time_s)
+        turn = yaw_rad - float(now[SETPOINT_YAW])
+        setpoint = target.setpoint.copy()
+        setpoint[SETPOINT_YAW], setpoint[SETPOINT_YAW_RATE] = now[SETPOINT_YAW], math.copysign(rate_rad_s, turn)
+        logic.target = replace(target, setpoint=setpoint, time_s=time_s, timeout_s=abs(turn) / rate_rad_s)
         return None
+
+    def speed_changed(self, logic: ModeLogic, time_s: float) -> None:
+        """DO_CHANGE_SPEED while flying: the goto being flown (a leg) becomes a position target at its end, shaped by
+        the envelope at the new speeds from where the flown setpoint is; a shaped target takes the new limits (as
+        ArduPilot's position controller takes a new speed on the leg it flies)."""
+        target = logic.target
+        if target.path is not None and logic.flying and not math.isfinite(self.climb_to_m):  # a takeoff climbs on
+            end = target.sample(target.time_s + target.path.duration_s)
+            limits = logic.envelope(SHAPE_POSITION)
+            logic.target = replace(hold(end[SETPOINT_POSITION], float(end[SETPOINT_YAW]), time_s), envelope=limits)
+        elif target.shaped:
+            logic.target = replace(target, envelope=logic.envelope(SHAPING[target.kind]))
 
     def stop(self, logic: ModeLogic, time_s: float) -> None:
         """Stop and hold (ArduPilot's answer to a target it cannot use, and its GUID_TIMEOUT): a shaped target from

@@ -76,10 +76,13 @@ class ModeLogic:
         self._modes = flight_modes()
         self._monitors: tuple[Monitor, ...] = monitors()
 
-    def configure(self, settings: ModeSettings) -> None:
-        """New settings (a parameter changed); the state is kept, the speeds are the new settings'."""
-        self.settings = settings
-        self.waypoints = settings.waypoints
+    def configure(self, settings: ModeSettings, time_s: float | None = None) -> None:
+        """New settings (a parameter changed), the state kept; at ``time_s`` [sim s] new WPNAV_* speeds act on the leg
+        being flown too, as ArduPilot's AC_WPNav takes WPNAV_SPEED mid-leg."""
+        changed = settings.waypoints != self.waypoints
+        self.settings, self.waypoints = settings, settings.waypoints
+        if changed and time_s is not None and self.flying:
+            self.flight_mode.speed_changed(self, time_s)
 
     @property
     def flight_mode(self) -> FlightMode:
@@ -215,17 +218,16 @@ class ModeLogic:
         """GUIDED: a straight leg to ``position_m`` (seed frame) and a hold there (:meth:`Guided.goto`)."""
         return self.guided.goto(self, position_m, time_s, speed_m_s, yaw_rad)
 
-    def set_yaw(self, yaw_rad: float, time_s: float) -> Refusal | None:
-        """CONDITION_YAW in GUIDED: turn the target to yaw ψ = ``yaw_rad`` [rad] (at once: no turn rate)."""
-        return self.guided.set_yaw(self, yaw_rad)
+    def set_yaw(self, yaw_rad: float, time_s: float, rate_rad_s: float) -> Refusal | None:
+        """CONDITION_YAW in GUIDED: turn the target to yaw ψ = ``yaw_rad`` [rad] at ``rate_rad_s`` (> 0)."""
+        return self.guided.set_yaw(self, yaw_rad, rate_rad_s, time_s)
 
     def stop(self, time_s: float) -> None:
         """GUIDED: stop and hold (:meth:`Guided.stop`)."""
         self.guided.stop(self, time_s)
 
     def pause(self, resume: bool, time_s: float) -> Refusal | None:
-        """DO_PAUSE_CONTINUE: brake to a hold (``resume`` False) or fly on (True), in the modes that can (GUIDED;
-        AUTO and AUTO_RTL on a leg); None or why not."""
+        """DO_PAUSE_CONTINUE: brake to a hold (``resume`` False) or fly on, where the mode can; None or why not."""
         return self.flight_mode.resume(self, time_s) if resume else self.flight_mode.pause(self, time_s)
 
     def jump_to_tag(self, tag: int, time_s: float, position_m: np.ndarray) -> Refusal | None:
@@ -241,14 +243,13 @@ class ModeLogic:
         """Switch to LAND."""
         return self.set_mode(Mode.LAND, time_s, position_m)
 
-    def change_speed(self, speed_type: int, speed_m_s: float) -> Refusal | None:
-        """DO_CHANGE_SPEED for what follows (GUIDED gotos, the mission, RTL); None or the reason it was refused."""
+    def change_speed(self, speed_type: int, speed_m_s: float, time_s: float) -> Refusal | None:
+        """DO_CHANGE_SPEED for what follows and the leg being flown (ArduPilot's); None or why it was refused."""
         try:
             self.waypoints = change_speed(self.waypoints, speed_type, speed_m_s)
-            if self.runner is not None:
-                self.runner.settings = change_speed(self.runner.settings, speed_type, speed_m_s)
         except ValueError as error:
             return invalid(str(error))
+        self.flight_mode.speed_changed(self, time_s)
         return None
 
     # --- the tick ----------------------------------------------------------------------------------------------------

@@ -285,18 +285,24 @@ def do_change_speed(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answ
     ArduPilot Copter: a speed that is not positive, or another type, is DENIED."""
     if not (math.isfinite(c.param2) and c.param2 > 0.0) or integer(c.param1) not in (0, 1, 2, 3):
         return M.MAV_RESULT_DENIED
-    return vehicle.modes.change_speed(integer(c.param1), c.param2)
+    return vehicle.modes.change_speed(integer(c.param1), c.param2, vehicle.time_s)
+
+
+#: ArduPilot Copter's ATC_SLEW_YAW default [deg/s]: the turn rate of a CONDITION_YAW whose param2 asks for none.
+YAW_SLEW_DEFAULT_DEG_S = 60.0
 
 
 def condition_yaw(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
-    """MAV_CMD_CONDITION_YAW in GUIDED: param1 heading [deg, NED], param3 direction (−1 counter-clockwise, 1
-    clockwise) and param4 = 1 for a turn relative to the current heading; param2 (the turn rate) is not used. As
-    ArduPilot Copter: a heading outside 0–360° or a param4 other than 0 and 1 FAILED."""
+    """MAV_CMD_CONDITION_YAW in GUIDED: param1 heading [deg, NED], param2 the turn rate [deg/s] (0, negative or not
+    finite: ATC_SLEW_YAW's 60), param3 direction (−1 counter-clockwise, 1 clockwise) and param4 = 1 for a turn
+    relative to the current heading. As ArduPilot Copter: a heading outside 0–360° or a param4 other than 0 and 1
+    FAILED."""
     if not (0.0 <= c.param1 <= 360.0 and c.param4 in (0.0, 1.0)):
         return M.MAV_RESULT_FAILED
     current = float(vehicle.modes.target.sample(vehicle.time_s)[SETPOINT_YAW])
     yaw = mission.condition_yaw(current, c.param1, c.param3, c.param4 == 1.0)
-    return vehicle.modes.set_yaw(yaw, vehicle.time_s)
+    rate_deg_s = c.param2 if math.isfinite(c.param2) and c.param2 > 0.0 else YAW_SLEW_DEFAULT_DEG_S
+    return vehicle.modes.set_yaw(yaw, vehicle.time_s, math.radians(rate_deg_s))
 
 
 #: A home further than this from the local origin is refused (ArduPilot's EKF_ORIGIN_MAX_DIST_M) [m].

@@ -133,7 +133,7 @@ class ParameterEffects:
 
     def apply_modes(self, values: dict[str, float]) -> None:
         """The values into the mode machine's settings, the navigation gates and the idle speed."""
-        self.modes.configure(configure_modes(values, self.vehicle.params.gravity_m_s2))
+        self.modes.configure(configure_modes(values, self.vehicle.params.gravity_m_s2), self.vehicle.time_s)
         self.vehicle.set_navigation_gates(navigation_gates(values))
         self.vehicle.idle_speed_rad_s = values["IDLE_SPEED"]
 

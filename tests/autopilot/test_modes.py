@@ -239,13 +239,15 @@ def test_targets_are_refused_outside_guided_flight_and_when_not_finite() -> None
     bad = TargetRequest(position_m=np.array([1.0, math.nan, 3.0]))
     assert logic.set_target(bad, 0.1, HOME, HOME) == invalid("target refused: position_m not finite")
     for absurd, reason in (
-        (TargetRequest(position_m=np.array([9e5, 0.0, 5.0])), "position beyond 50 km"),
+        (TargetRequest(position_m=np.array([3e7, 0.0, 5.0])), "position beyond 20000 km"),  # off the Earth
         (TargetRequest(position_m=np.array([0.0, 0.0, 2e4])), "altitude beyond 10 km"),
         (TargetRequest(velocity_m_s=np.array([0.0, 2e3, 0.0])), "velocity above 1000"),
         (TargetRequest(acceleration_m_s2=np.array([1e5, 0.0, 0.0])), "acceleration above 100"),
     ):
         assert logic.set_target(absurd, 0.1, HOME, HOME) == invalid(f"target refused: {reason}")
     assert logic.target is before
+    far = TargetRequest(position_m=np.array([5.55e5, 0.0, 5.0]))  # 5° north: flown towards, as Copter flies it
+    assert logic.set_target(far, 0.1, HOME, HOME) is None and logic.target.shaped
     assert logic.set_mode(99, 0.1, HOME) == Refusal(RefusalKind.UNSUPPORTED, "Mode 99 not supported")
 
 
@@ -321,7 +323,7 @@ def test_the_settings_are_one_frozen_record_and_new_settings_keep_the_machines_s
         settings.fence.radius_m == values["FENCE_RADIUS"] and settings.battery.low_action == values["BATT_FS_LOW_ACT"]
     )
     logic = _flying()
-    assert logic.change_speed(1, 3.0) is None and logic.waypoints.speed_m_s == 3.0
+    assert logic.change_speed(1, 3.0, 0.0) is None and logic.waypoints.speed_m_s == 3.0
     target, events = logic.target, list(logic.events)
     logic.configure(configure_modes({**values, "DISARM_DELAY": 2.0}, 9.80665))
     assert (logic.mode, logic.armed, logic.flying, logic.target, logic.events) == (
