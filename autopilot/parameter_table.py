@@ -483,6 +483,16 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         read_only=True,
     ),
     ParameterDefinition(
+        "STAT_BOOTCNT",
+        0,
+        0,
+        32767,
+        True,
+        "boots of this vehicle: each start and each reboot (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN) counts one; kept in the "
+        "--params file (AP_Stats')",
+        read_only=True,
+    ),
+    ParameterDefinition(
         "RALLY_TOTAL", 0, 0, 10, True, "the rally points stored (AP_Rally's; the protocol sets it)", read_only=True
     ),
     ParameterDefinition(

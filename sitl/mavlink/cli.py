@@ -22,6 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from autopilot.parameter_table import ParameterError
 from sitl.argtypes import positive_float, udp_port
 from sitl.lifecycle import SignalDeadline, announce_first_compile
@@ -31,13 +33,13 @@ from sitl.mavlink.params import (
     ParameterStore,
     check_vehicle_value,
     load_params_file,
-    settable_vehicle_value,
+    stored_value,
     vehicle_defaults,
 )
 from sitl.mavlink.process import VehicleProcess
 from sitl.mavlink.telemetry import DEFAULT_INTERVALS_S
 from sitl.mavlink.view import Home
-from sitl.world import WorldError, builtin_profiles, load_world
+from sitl.world import WorldError, WorldProfile, builtin_profiles, load_world
 from sitl.world.sim_parameters import sim_values
 
 LOCAL_PORT_BASE = 5760  # the vehicle's own UDP port: 5760 + 10·instance (ArduPilot SITL's first port)
@@ -220,7 +222,7 @@ def assemble(args: argparse.Namespace, wall_clock: Callable[[], float] = time.mo
     try:
         if args.params is not None:
             stored = load_params_file(args.params)  # what ground stations set before: it stays set
-            values.update({name: settable_vehicle_value(name, value) for name, value in stored.items()})
+            values.update({name: stored_value(name, value) for name, value in stored.items()})
     except ValueError as error:
         raise StartError(2, str(error)) from None
     values.update(dict(args.param))
@@ -255,30 +257,65 @@ def assemble(args: argparse.Namespace, wall_clock: Callable[[], float] = time.mo
         )
     except OSError as error:
         raise StartError(1, str(error)) from None
-    lat, lon, alt, heading = args.home
-    log_dir = args.log_dir or (
+    parameters = ParameterStore(values, args.params, stored)
+    try:
+        process = boot(args, link, parameters, mission, args.speedup, world, wall_clock)
+    except OSError as error:
+        link.close()
+        raise StartError(1, f"log directory {_log_dir(args)}: {error.strerror}") from None
+    return Assembly(process, link, destinations)
+
+
+def _log_dir(args: argparse.Namespace) -> Path:
+    return args.log_dir or (
         args.tlog.parent / "logs"
         if args.tlog is not None
         else Path.home() / ".cache" / "tiltrotor-flight-stack" / "logs" / f"instance-{args.instance}"
     )
-    try:
-        process = VehicleProcess(
-            link=link,
-            speedup=args.speedup,
-            home=Home(lat, lon, alt),
-            heading_deg=heading,
-            parameters=ParameterStore(values, args.params, stored),
-            mission_file=args.mission,
-            mission=mission,
-            world=world,
-            nav=args.nav,
-            log_dir=log_dir,
-            wall_clock=wall_clock,
-        )
-    except OSError as error:
-        link.close()
-        raise StartError(1, f"log directory {log_dir}: {error.strerror}") from None
-    return Assembly(process, link, destinations)
+
+
+def boot(
+    args: argparse.Namespace,
+    link: MavlinkLink,
+    parameters: ParameterStore,
+    mission: tuple,
+    speedup: float,
+    world: WorldProfile,
+    wall_clock: Callable[[], float] = time.monotonic,
+) -> VehicleProcess:
+    """A vehicle booted on ``link`` with ``parameters`` (one more boot in STAT_BOOTCNT) and ``mission``, at
+    ``args``' home, heading, world, navigation source and log directory: at start, and again at each reboot."""
+    lat, lon, alt, heading = args.home
+    parameters.count_boot()
+    return VehicleProcess(
+        link=link,
+        speedup=speedup,
+        home=Home(lat, lon, alt),
+        heading_deg=heading,
+        parameters=parameters,
+        mission_file=args.mission,
+        mission=mission,
+        world=world,
+        nav=args.nav,
+        log_dir=_log_dir(args),
+        wall_clock=wall_clock,
+    )
+
+
+def reboot(args: argparse.Namespace, old: VehicleProcess, link: MavlinkLink) -> VehicleProcess:
+    """The vehicle booted again in place after MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, as ArduPilot SITL restarts: the
+    parameters (SIM_SPEEDUP included), the mission, fence and rally lists, the signing key and the link (its ports, its
+    peers) carry over; the clock, the EKF, the mode machine, the stream rates and the logs start anew."""
+    old.storage.close()
+    link.restart_streams()
+    lists = {kind: protocol.items for kind, protocol in old.missions.items()}
+    world = load_world(args.world)
+    mission = lists[mavlink2.MAV_MISSION_TYPE_MISSION]
+    process = boot(args, link, old.parameters, mission, old.parameters["SIM_SPEEDUP"], world, old.wall_clock)
+    for kind, items in lists.items():
+        process.missions[kind].items = items
+    process.mission_store.hand_over()
+    return process
 
 
 def _start_and_run(args: argparse.Namespace, started: list) -> int:
@@ -295,7 +332,12 @@ def _start_and_run(args: argparse.Namespace, started: list) -> int:
         print(assembly.ready_line, flush=True)
 
     try:
-        process.run(args.duration if args.duration is not None else math.inf, ready)
+        while True:
+            process.run(args.duration if args.duration is not None else math.inf, ready)
+            if not process.reboot_requested:
+                break
+            started.clear()  # ready() takes the new one, with the readiness line again, once its loop runs
+            process = reboot(args, process, assembly.link)
     finally:
         process.storage.close()
         assembly.link.close()

@@ -354,6 +354,24 @@ def do_flight_termination(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -
     return M.MAV_RESULT_ACCEPTED
 
 
+def preflight_reboot_shutdown(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
+    """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: param1 1 (or 3, the bootloader's, which a simulation has not) reboots the
+    vehicle in place once the ACK is out, as ArduPilot SITL restarts (parameters, lists and signing kept, a new boot
+    time, the same ports); refused while armed (FAILED, with a STATUSTEXT); 0 asks nothing of the autopilot (ACCEPTED);
+    2, a shutdown, is not something a simulated vehicle does (UNSUPPORTED); anything else DENIED."""
+    if c.param1 == 0.0:
+        return M.MAV_RESULT_ACCEPTED
+    if c.param1 == 2.0:
+        return M.MAV_RESULT_UNSUPPORTED
+    if c.param1 not in (1.0, 3.0):
+        return M.MAV_RESULT_DENIED
+    if vehicle.modes.armed:
+        vehicle.statustext("Reboot refused: disarm first", M.MAV_SEVERITY_WARNING)
+        return M.MAV_RESULT_FAILED
+    vehicle.request_reboot()
+    return M.MAV_RESULT_ACCEPTED
+
+
 #: MAV_CMD → handler; anything else is answered UNSUPPORTED.
 COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
@@ -380,6 +398,7 @@ COMMANDS: dict[int, Handler] = {
     M.MAV_CMD_DO_PAUSE_CONTINUE: do_pause_continue,
     M.MAV_CMD_DO_JUMP_TAG: do_jump_tag,
     M.MAV_CMD_DO_RETURN_PATH_START: do_return_path_start,
+    M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: preflight_reboot_shutdown,
 }
 
 

@@ -115,6 +115,10 @@ class VehicleFace(Protocol):
 
     def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None: ...
 
+    def request_reboot(self) -> None:
+        """Stop the loop after this batch; the command line starts the vehicle again in place."""
+        ...
+
 
 def datum_of(vehicle: VehicleFace) -> Datum:
     """What ``vehicle``'s wire altitudes are measured from: its local origin and home as it is now."""

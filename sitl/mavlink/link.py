@@ -228,6 +228,13 @@ class MavlinkLink:
         self.peers[peer.address] = peer
         LOG.info("new peer %s:%d", *peer.address)
 
+    def restart_streams(self) -> None:
+        """Every peer back to the default stream rates, due from the clock's start (a reboot: what a client set with
+        SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM is gone, as from a rebooted ArduPilot)."""
+        for peer in self.peers.values():
+            peer.intervals_s = dict(self.default_intervals)
+            peer.next_due_s = {}
+
     def forget_silent(self, now_wall_s: float) -> None:
         """Stop sending to UDP peers (not configured destinations) silent for longer than ``peer_timeout_s``."""
         for address, peer in list(self.peers.items()):

@@ -24,6 +24,10 @@ BY_NAME = {d.name: d for d in DEFINITIONS}
 INDEX: dict[str, int] = {d.name: i for i, d in enumerate(DEFINITIONS)}
 
 
+#: Read-only to a ground station, kept in the ``--params`` file by the vehicle itself (AP_Stats' boot count).
+KEPT_READ_ONLY = frozenset({"STAT_BOOTCNT"})
+
+
 def vehicle_defaults() -> dict[str, float]:
     """Every parameter of the vehicle at its table default."""
     return default_values(DEFINITIONS)
@@ -44,6 +48,13 @@ def settable_vehicle_value(name: str, value: float) -> float:
     if name in BY_NAME and BY_NAME[name].read_only:
         raise ParameterError(f"Param write denied ({name}): read-only")
     return settable_value(name, value, BY_NAME)
+
+
+def stored_value(name: str, value: float) -> float:
+    """What the vehicle flies for a value its ``--params`` file keeps: as a PARAM_SET's
+    (:func:`settable_vehicle_value`), and a value the vehicle keeps itself (:data:`KEPT_READ_ONLY`) checked in its
+    range."""
+    return check_value(name, value, BY_NAME) if name in KEPT_READ_ONLY else settable_vehicle_value(name, value)
 
 
 def param_name(raw: bytes | str) -> str:
@@ -67,11 +78,11 @@ def load_params_file(path: Path) -> dict[str, float]:
         parts = line.replace(",", " ").split()
         if len(parts) != 2:
             raise ValueError(f"{path}:{number}: expected 'NAME VALUE'")
-        if parts[0] in BY_NAME and BY_NAME[parts[0]].read_only:
+        if parts[0] in BY_NAME and BY_NAME[parts[0]].read_only and parts[0] not in KEPT_READ_ONLY:
             continue
         try:
             value = float(parts[1])
-            settable_vehicle_value(parts[0], value)
+            stored_value(parts[0], value)
             values[parts[0]] = value
         except ValueError as error:
             raise ValueError(f"{path}:{number}: {error}") from None
@@ -115,6 +126,15 @@ class ParameterStore:
             raise ParameterError(f"unknown parameter {name!r}")
         used = settable_vehicle_value(name, value)
         return {**self.values, name: used}, used
+
+    def count_boot(self) -> None:
+        """One more boot in STAT_BOOTCNT (up to its maximum), kept in the file; a file that cannot be written leaves
+        the count in force here (the flight does not depend on it)."""
+        count = min(self.stored.get("STAT_BOOTCNT", self.values["STAT_BOOTCNT"]) + 1, BY_NAME["STAT_BOOTCNT"].maximum)
+        try:
+            self.commit({**self.values, "STAT_BOOTCNT": count}, "STAT_BOOTCNT")
+        except OSError:
+            self.values["STAT_BOOTCNT"] = self.stored["STAT_BOOTCNT"] = count
 
     def commit(self, values: dict[str, float], name: str, sent: float | None = None) -> None:
         """Take ``values``, in which a ground station set ``name`` (to ``sent``, when it differs from the value

@@ -85,8 +85,7 @@ class VehicleProcess:
         self.vehicle.align()  # on the EKF: level and heading from the sensors at rest
         self.effects.apply_modes(parameters.values)
         self.modes.hold_at(0.0, self.position_m(), yaw_seed)
-        self.running = True
-        self.on_ground = True
+        self.running, self.reboot_requested, self.on_ground = True, False, True
         self.pacer = Pacer(speedup, self.vehicle.step_s)
         self.pacer.start(wall_clock(), 0.0)
         self.outbox = Outbox(link, self._build_view)
@@ -132,6 +131,9 @@ class VehicleProcess:
     def heard_gcs(self) -> None:
         """A heartbeat of SYSID_MYGCS: the GCS failsafe's clock restarts."""
         self.last_gcs_wall = self.wall_clock()
+
+    def request_reboot(self) -> None:
+        self.running, self.reboot_requested = False, True
 
     def position_m(self) -> np.ndarray:
         """The vehicle's position as the autopilot knows it (seed frame, Z up) [m], a copy."""

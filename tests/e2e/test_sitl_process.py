@@ -14,7 +14,7 @@ import pytest
 from pymavlink import mavutil
 
 from sitl.mavlink.pacing import catch_up_limit_s
-from tests.e2e.conftest import start_sitl
+from tests.e2e.conftest import start_sitl, wait_for_line
 
 MAV = mavutil.mavlink
 pytestmark = pytest.mark.subprocess  # every test here starts a vehicle process
@@ -92,7 +92,8 @@ def test_params_file_survives_a_restart(tmp_path: Path) -> None:
         assert vehicle.wait("HEARTBEAT").get_srcSystem() == 1
     finally:
         vehicle.stop()
-    assert params.read_text().splitlines() == ["LAND_SPEED 125", "SYSID_THISMAV 7"]
+    # what was set, and the boot count the vehicle keeps there itself (AP_Stats')
+    assert params.read_text().splitlines() == ["LAND_SPEED 125", "SYSID_THISMAV 7", "STAT_BOOTCNT 1"]
     vehicle = start_sitl(tmp_path, "--params", str(params))
     try:
         assert vehicle.wait("HEARTBEAT").get_srcSystem() == 7
@@ -151,3 +152,60 @@ def test_command_int_extra_destination_and_lag_report(tmp_path: Path) -> None:
     finally:
         vehicle.stop()
         listener.close()
+
+
+def _upload_one(vehicle, mission_type: int, command: int, lat_e7: int, lon_e7: int, alt_m: float) -> None:
+    """A one-item list of ``mission_type`` (a MISSION gets home first, as ArduPilot's lists have it) over the
+    mission protocol; its MISSION_ACK must be ACCEPTED."""
+    items = [(MAV.MAV_CMD_NAV_WAYPOINT, lat_e7, lon_e7, 0.0)] if mission_type == MAV.MAV_MISSION_TYPE_MISSION else []
+    items.append((command, lat_e7, lon_e7, alt_m))
+    vehicle.link.mav.mission_count_send(1, 0, len(items), mission_type)
+    for seq, (cmd, lat, lon, alt) in enumerate(items):
+        vehicle.wait(["MISSION_REQUEST", "MISSION_REQUEST_INT"], lambda m, seq=seq: m.seq == seq)
+        vehicle.link.mav.mission_item_int_send(
+            1, 0, seq, MAV.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, 0, 0, 0, 0, lat, lon, alt, mission_type
+        )
+    ack = vehicle.wait("MISSION_ACK", lambda m: m.mission_type == mission_type)
+    assert ack.type == MAV.MAV_MISSION_ACCEPTED
+
+
+def _count(vehicle, mission_type: int) -> int:
+    vehicle.link.mav.mission_request_list_send(1, 0, mission_type)
+    return vehicle.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type).count
+
+
+def test_a_reboot_restarts_the_vehicle_in_place(tmp_path: Path) -> None:
+    """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN (param1 1) as ArduPilot SITL reboots: refused while armed; disarmed, the
+    ACK goes out, then the vehicle boots again on the same ports (this link keeps talking to it, no reconnect), with
+    a new boot time, STAT_BOOTCNT one more, and the parameters, mission, fence and rally points it had."""
+    params = tmp_path / "vehicle.parm"
+    vehicle = start_sitl(tmp_path, "--params", str(params), "--nav", "truth")
+    try:
+        vehicle.link.mav.param_request_read_send(1, 0, b"STAT_BOOTCNT", -1)
+        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "STAT_BOOTCNT").param_value == 1
+        assert vehicle.set_param("WPNAV_SPEED", 700).param_value == pytest.approx(700)
+        lat, lon = int(35.7127e7), int(139.7621e7)
+        _upload_one(vehicle, MAV.MAV_MISSION_TYPE_MISSION, MAV.MAV_CMD_NAV_WAYPOINT, lat, lon, 10.0)
+        _upload_one(vehicle, MAV.MAV_MISSION_TYPE_FENCE, MAV.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, lat, lon, 0.0)
+        _upload_one(vehicle, MAV.MAV_MISSION_TYPE_RALLY, MAV.MAV_CMD_NAV_RALLY_POINT, lat, lon, 15.0)
+        assert vehicle.mode(4).result == MAV.MAV_RESULT_ACCEPTED
+        assert vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == MAV.MAV_RESULT_ACCEPTED
+        refused = vehicle.command(MAV.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1)
+        assert refused.result == MAV.MAV_RESULT_FAILED and "Reboot refused" in vehicle.statustext("Reboot")
+        assert vehicle.command(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == MAV.MAV_RESULT_ACCEPTED
+        before = vehicle.wait("SYSTEM_TIME").time_boot_ms
+        assert vehicle.command(MAV.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == MAV.MAV_RESULT_ACCEPTED
+        wait_for_line(vehicle.process, vehicle.process.stdout, "sitl-tiltrotor ready", vehicle.log, 120.0)  # again
+        after = vehicle.wait("SYSTEM_TIME", lambda m: m.time_boot_ms < before, timeout=60)
+        assert after.time_boot_ms < before and vehicle.alive()
+        heartbeat = vehicle.wait("HEARTBEAT")
+        assert heartbeat.custom_mode == 5 and not heartbeat.base_mode & MAV.MAV_MODE_FLAG_SAFETY_ARMED  # as at boot
+        vehicle.link.mav.param_request_read_send(1, 0, b"STAT_BOOTCNT", -1)
+        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "STAT_BOOTCNT").param_value == 2
+        vehicle.link.mav.param_request_read_send(1, 0, b"WPNAV_SPEED", -1)
+        assert vehicle.wait("PARAM_VALUE", lambda m: m.param_id == "WPNAV_SPEED").param_value == pytest.approx(700)
+        assert _count(vehicle, MAV.MAV_MISSION_TYPE_MISSION) == 2  # home and the waypoint
+        assert _count(vehicle, MAV.MAV_MISSION_TYPE_FENCE) == 1 and _count(vehicle, MAV.MAV_MISSION_TYPE_RALLY) == 1
+    finally:
+        vehicle.stop()
+    assert "STAT_BOOTCNT 2" in params.read_text().splitlines()  # kept for the next start, as AP_Stats keeps it

@@ -153,3 +153,24 @@ def test_a_target_five_degrees_away_is_flown_towards_within_the_envelope(fenced:
             assert vehicle.velocity_m_s[0] > 9.8  # north
     finally:
         vehicle.close()
+
+
+@pytest.mark.parametrize("hz", [2.0, 0.5, 7.0])
+def test_a_message_interval_is_kept_as_autotest_measures_it(hz: float) -> None:
+    """vehicle_test_suite's measure_message_rate: messages counted between SYSTEM_TIME instants 10 s of vehicle time
+    apart, rounded. A 2 Hz VFR_HUD was reported at 2.55 Hz; 20 or 21 messages per 10 s is what the stream sends."""
+    vehicle = InProcessVehicle.start()
+    try:
+        assert vehicle.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_VFR_HUD, 1e6 / hz) == 0
+        vehicle.run(1.0)
+        first = len(vehicle.received)
+        vehicle.run(12.0)
+        window = vehicle.received[first:]
+        times = [i for i, m in enumerate(window) if m.get_type() == "SYSTEM_TIME"]
+        start = times[0]
+        end = next(i for i in times if window[i].time_boot_ms - window[start].time_boot_ms >= 10_000)
+        counted = sum(m.get_type() == "VFR_HUD" for m in window[start:end])
+        seconds = (window[end].time_boot_ms - window[start].time_boot_ms) / 1000.0
+        assert round(counted / seconds) == round(hz) and abs(counted - hz * seconds) <= 1.0
+    finally:
+        vehicle.close()

@@ -154,6 +154,15 @@ COMMAND_CASES = [
     *(CommandCase(M.MAV_CMD_DO_JUMP_TAG, (tag,), M.MAV_RESULT_DENIED) for tag in (-1, 1.5, math.nan)),
     CommandCase(M.MAV_CMD_DO_RETURN_PATH_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no return path
     CommandCase(
+        M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,
+        (1,),
+        M.MAV_RESULT_ACCEPTED,
+        effect=lambda b: b.process.reboot_requested and not b.process.running,  # the command line boots it again
+    ),
+    CommandCase(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (0,), M.MAV_RESULT_ACCEPTED, effect=lambda b: b.process.running),
+    CommandCase(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (2,), M.MAV_RESULT_UNSUPPORTED),  # no shutdown in a simulation
+    CommandCase(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, (math.nan,), M.MAV_RESULT_DENIED),
+    CommandCase(
         M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
         (),
         M.MAV_RESULT_ACCEPTED,
