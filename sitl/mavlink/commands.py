@@ -207,11 +207,15 @@ def do_pause_continue(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> An
     return vehicle.modes.pause(c.param1 == 1.0, vehicle.time_s)
 
 
+#: The largest jump tag (AP_Mission's tags are 16 bits): a larger one is DENIED, as ArduPilot's InvalidJumpTags test.
+JUMP_TAG_MAX = 0xFFFF
+
+
 def do_jump_tag(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> Answer:
-    """MAV_CMD_DO_JUMP_TAG as a command: param1 the tag (a whole number ≥ 0, else DENIED); the mission goes on from
-    its first JUMP_TAG of that tag (FAILED without one)."""
+    """MAV_CMD_DO_JUMP_TAG as a command: param1 the tag (a whole number in 0 … 65535, else DENIED); the mission goes
+    on from its first JUMP_TAG of that tag (FAILED without one)."""
     tag = integer(c.param1)
-    if tag < 0 or c.param1 != tag:
+    if not 0 <= tag <= JUMP_TAG_MAX or c.param1 != tag:
         return M.MAV_RESULT_DENIED
     return vehicle.modes.jump_to_tag(tag, vehicle.time_s, vehicle.position_m())
 
@@ -223,11 +227,14 @@ def do_return_path_start(vehicle: VehicleFace, peer: Peer, c: CommandRequest) ->
 
 
 def set_mission_current(vehicle: VehicleFace, seq: int) -> int:
-    """Make item ``seq`` of the mission the current one (AUTO would fly it next); DENIED past the end."""
+    """Make item ``seq`` of the mission the current one (AUTO would fly it next); FAILED past the end (AP_Mission's
+    set_current_cmd fails), DENIED for a negative one."""
     count = len(vehicle.missions[M.MAV_MISSION_TYPE_MISSION].listed())
-    if not 0 <= seq < count:
-        vehicle.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
+    if seq < 0:
         return M.MAV_RESULT_DENIED
+    if seq >= count:
+        vehicle.statustext(f"Mission: no item {seq} ({count} items)", M.MAV_SEVERITY_WARNING)
+        return M.MAV_RESULT_FAILED
     refusal = vehicle.modes.set_mission_item(seq, vehicle.time_s, vehicle.position_m()) if seq > 0 else None
     if refusal is None:
         vehicle.mission_current = seq
@@ -235,8 +242,17 @@ def set_mission_current(vehicle: VehicleFace, seq: int) -> int:
 
 
 def do_set_mission_current(vehicle: VehicleFace, peer: Peer, c: CommandRequest) -> int:
-    """param1: the item (ArduPilot's MAV_CMD_DO_SET_MISSION_CURRENT)."""
-    result = set_mission_current(vehicle, integer(c.param1))
+    """MAV_CMD_DO_SET_MISSION_CURRENT, as ArduPilot Copter answers it: param1 the item (−1: the current one, kept),
+    param2 = 1 resets the mission (its jump counters: the item is flown again from its start, as a new run);
+    another negative or not whole param1 DENIED, one past the end FAILED."""
+    if not math.isfinite(c.param1) or c.param1 != integer(c.param1):
+        return M.MAV_RESULT_DENIED
+    seq = integer(c.param1)
+    if seq == -1:
+        seq = vehicle.mission_current
+        if c.param2 != 1.0:
+            return M.MAV_RESULT_ACCEPTED
+    result = set_mission_current(vehicle, seq)
     if result == M.MAV_RESULT_ACCEPTED:
         vehicle.send_now(M.MAVLINK_MSG_ID_MISSION_CURRENT, peer)
     return result

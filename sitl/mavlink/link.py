@@ -229,8 +229,7 @@ class MavlinkLink:
         LOG.info("new peer %s:%d", *peer.address)
 
     def restart_streams(self) -> None:
-        """Every peer back to the default stream rates, due from the clock's start (a reboot: what a client set with
-        SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM is gone, as from a rebooted ArduPilot)."""
+        """Every peer back to the default stream rates, due from the clock's start (a reboot, as ArduPilot's)."""
         for peer in self.peers.values():
             peer.intervals_s = dict(self.default_intervals)
             peer.next_due_s = {}

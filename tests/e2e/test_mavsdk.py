@@ -238,7 +238,7 @@ def test_mavsdk_sees_param_set_answered_as_ardupilot_answers_it(tmp_path: Path) 
         params.set_param_int("LAND_SPEED", 999)
         assert params.get_param_int("LAND_SPEED") == 999
         until(lambda: "LAND_SPEED 999 out of range: flying 200" in log.read_text(), 10.0, "the warning")
-        assert (tmp_path / "vehicle.parm").read_text() == "LAND_SPEED 999\n"
+        assert (tmp_path / "vehicle.parm").read_text() == "LAND_SPEED 999\nSTAT_BOOTCNT 1\n"  # and the boot count
         params.set_param_float("WPNAV_SPEED", 5.0)  # below WPNAV_SPEED's 20: flown at 20
         assert params.get_param_float("WPNAV_SPEED") == pytest.approx(5.0)
         assert params.get_param_int("FRAME_CLASS") == 1 and params.get_param_int("FRAME_TYPE") == 0

@@ -120,7 +120,9 @@ COMMAND_CASES = [
     CommandCase(M.MAV_CMD_REQUEST_MESSAGE, (435,), M.MAV_RESULT_UNSUPPORTED),  # AVAILABLE_MODES: not in our dialect
     CommandCase(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1,), M.MAV_RESULT_ACCEPTED, ("AUTOPILOT_VERSION",)),
     CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (0,), M.MAV_RESULT_ACCEPTED, ("MISSION_CURRENT",)),
-    CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (5,), M.MAV_RESULT_DENIED, ("STATUSTEXT",)),  # no item 5
+    CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (5,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no item 5
+    CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (-1,), M.MAV_RESULT_ACCEPTED),  # the current one: kept
+    *(CommandCase(M.MAV_CMD_DO_SET_MISSION_CURRENT, (p,), M.MAV_RESULT_DENIED) for p in (-2, 0.5, math.nan)),
     CommandCase(M.MAV_CMD_MISSION_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # not armed
     # ArduPilot Copter: a first or last item is DENIED before the state is looked at (FAILED were it looked at)
     *(CommandCase(M.MAV_CMD_MISSION_START, params, M.MAV_RESULT_DENIED) for params in ((1,), (0, 3), (math.nan,))),
@@ -151,7 +153,8 @@ COMMAND_CASES = [
     CommandCase(M.MAV_CMD_DO_PAUSE_CONTINUE, (0,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # LOITER: no pause
     CommandCase(M.MAV_CMD_DO_PAUSE_CONTINUE, (2,), M.MAV_RESULT_DENIED),  # neither pause nor continue
     CommandCase(M.MAV_CMD_DO_JUMP_TAG, (3,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no JUMP_TAG 3
-    *(CommandCase(M.MAV_CMD_DO_JUMP_TAG, (tag,), M.MAV_RESULT_DENIED) for tag in (-1, 1.5, math.nan)),
+    CommandCase(M.MAV_CMD_DO_JUMP_TAG, (65535,), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # the largest: not here
+    *(CommandCase(M.MAV_CMD_DO_JUMP_TAG, (tag,), M.MAV_RESULT_DENIED) for tag in (-1, 1.5, math.nan, 65536)),
     CommandCase(M.MAV_CMD_DO_RETURN_PATH_START, (), M.MAV_RESULT_FAILED, ("STATUSTEXT",)),  # no return path
     CommandCase(
         M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN,

@@ -584,7 +584,8 @@ def test_mission_upload_download_and_refusals_with_a_mavwp_file(conversing, tmp_
     sitl.link.mav.mission_set_current_send(1, 0, 3)
     assert sitl.wait("MISSION_CURRENT", lambda m: m.seq == 3).total == 6
     assert sitl.command(MAV.MAV_CMD_DO_SET_MISSION_CURRENT, 2).result == MAV.MAV_RESULT_ACCEPTED
-    assert sitl.command(MAV.MAV_CMD_DO_SET_MISSION_CURRENT, 9).result == MAV.MAV_RESULT_DENIED
+    # past the end: FAILED, as ArduPilot's MissionIndexValidity asks (AP_Mission's set_current_cmd fails)
+    assert sitl.command(MAV.MAV_CMD_DO_SET_MISSION_CURRENT, 9).result == MAV.MAV_RESULT_FAILED
     # A bad item ends an upload with its result, and the stored mission stays as it was.
     bad = mavwp.MAVWPLoader()
     bad.load(str(path))
