@@ -360,6 +360,7 @@ def test_gcs_rerun_streams_live_to_a_viewer_server(tmp_path: Path) -> None:
     summary = json.loads(stdout)
     z = _columns(received, "/plots/position/z", "Scalars:scalars").ravel()
     assert z.size == summary["position_samples"] > 20
-    # It took off to 2 m; the climb at 1 m/s overshoots by 0.107 m (the same flight in process, a fixed number).
+    # It took off to 2 m; the climb (a leg at WPNAV_SPEED_UP with WPNAV_ACCEL) overshoots little: the same takeoff in
+    # process tops out 0.002 m above 2 m on truth, 0.058 m on the EKF; the plotted estimate adds its own noise.
     assert z.max() == pytest.approx(2.0, abs=0.15)
     assert {"/world/vehicle", "/world/reference", "/plots/attitude/roll_desired"} <= _entities(received)

@@ -174,3 +174,29 @@ def test_a_message_interval_is_kept_as_autotest_measures_it(hz: float) -> None:
         assert round(counted / seconds) == round(hz) and abs(counted - hz * seconds) <= 1.0
     finally:
         vehicle.close()
+
+
+def test_a_wpnav_speed_up_change_acts_on_the_climb_being_flown() -> None:
+    """WP_SPEED_UP: AUTO climbing a long leg at WPNAV_SPEED_UP; a new WPNAV_SPEED_UP is the climb rate from then on."""
+    vehicle = InProcessVehicle.start(AUTO_OPTIONS=3)
+    try:
+        items = [(M.MAV_CMD_NAV_TAKEOFF, RELATIVE, 0.0, 0.0, 5.0), (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 0.0, 0.0, 300.0)]
+        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
+        while vehicle.process.prearm_failures():
+            vehicle.run(0.5)
+        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
+        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        vehicle.run(12.0)
+        for speed in (2.5, 1.5, 4.0):
+            if speed != 2.5:  # WPNAV_SPEED_UP's default first
+                vehicle.send(
+                    M.MAVLink_param_set_message(1, 1, b"WPNAV_SPEED_UP", speed * 100.0, M.MAV_PARAM_TYPE_REAL32)
+                )
+                vehicle.run(6.0)
+            climb = []
+            for _ in range(30):
+                vehicle.run(0.1)
+                climb.append(vehicle.velocity_m_s[2])
+            assert np.array(climb) == pytest.approx(speed, abs=0.1)
+    finally:
+        vehicle.close()
