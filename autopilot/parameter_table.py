@@ -28,6 +28,7 @@ from autopilot.gaits import Gait, load_gait
 from autopilot.mission import WaypointSettings
 from autopilot.modes import AutoOptions, FailsafeOptions, GcsFailsafe, ModeSettings
 from autopilot.navigation_health import GATES, HealthGates
+from autopilot.rc_input import CHANNEL_COUNT, DEFAULT_DEAD_ZONES_US, ChannelSettings, RcSettings
 from autopilot.vehicle_parameters import SEED, VehicleParameters
 
 #: GAIT_TYPE values, in order. 7 is the untilted quadrotor (fixed:0,0,0,0).
@@ -52,6 +53,8 @@ class ParameterDefinition:
 
 
 _SPEC = SEED_CONTROL
+#: Copter's dead zones on the default stick channels [µs] (roll, pitch, throttle, yaw: RCn_DZ's defaults there).
+_DEFAULT_DZ = {n + 1: dz for n, dz in enumerate(DEFAULT_DEAD_ZONES_US.values())}
 _CONTROLLER_NAMES = {i: n for n, i in CONTROLLERS.items()}
 DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition(
@@ -506,7 +509,36 @@ DEFINITIONS: tuple[ParameterDefinition, ...] = (
         False,
         "RTL: a rally point farther than this [km] loses to a nearer home (0: the nearest rally point always)",
     ),
-    ParameterDefinition("FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: no RC receiver here", read_only=True),
+    ParameterDefinition(
+        "FS_THR_ENABLE", 0, 0, 7, True, "radio failsafe off: not built yet (the sticks' modes first)", read_only=True
+    ),
+    *(
+        ParameterDefinition(
+            f"RCMAP_{axis}", number, 1, CHANNEL_COUNT, True, f"the RC channel of the {axis.lower()} stick (ArduPilot's)"
+        )
+        for number, axis in enumerate(("ROLL", "PITCH", "THROTTLE", "YAW"), start=1)
+    ),
+    *(
+        definition
+        for n in range(1, CHANNEL_COUNT + 1)
+        for definition in (
+            ParameterDefinition(f"RC{n}_MIN", 1100, 800, 2200, True, f"RC channel {n}: its lowest PWM [µs]"),
+            ParameterDefinition(f"RC{n}_MAX", 1900, 800, 2200, True, f"RC channel {n}: its highest PWM [µs]"),
+            ParameterDefinition(f"RC{n}_TRIM", 1500, 800, 2200, True, f"RC channel {n}: its centre PWM [µs]"),
+            ParameterDefinition(
+                f"RC{n}_DZ", _DEFAULT_DZ.get(n, 0), 0, 200, True, f"RC channel {n}: dead zone about the trim [µs]"
+            ),
+            ParameterDefinition(f"RC{n}_REVERSED", 0, 0, 1, True, f"RC channel {n}: 1 reversed"),
+        )
+    ),
+    ParameterDefinition(
+        "RC_OVERRIDE_TIME",
+        3.0,
+        -1.0,
+        120.0,
+        False,
+        "RC_CHANNELS_OVERRIDE and MANUAL_CONTROL hold a channel this long [wall s] (0: not taken, -1: never expire)",
+    ),
     ParameterDefinition(
         "FENCE_AUTOENABLE", 0, 0, 3, True, "0: the fence is enabled by FENCE_ENABLE alone", read_only=True
     ),
@@ -630,6 +662,30 @@ def navigation_gates(v: Mapping[str, float]) -> HealthGates:
         gps_timeout_s=v["NAV_GPS_TIMEOUT"],
         gps_missed_fixes=GATES.gps_missed_fixes,
         innovation_gate_sigma=tuple(v[c.gate_parameter] / 100.0 for c in CORRECTIONS),  # type: ignore[arg-type]
+    )
+
+
+def rc_settings(v: Mapping[str, float]) -> RcSettings:
+    """The RC input's settings (:mod:`autopilot.rc_input`) from RCn_*, RCMAP_*, RC_OVERRIDE_TIME and SIM_RC_FAIL (0
+    when the values have none: the autopilot's table alone)."""
+    channels = tuple(
+        ChannelSettings(
+            min_us=v[f"RC{n}_MIN"],
+            max_us=v[f"RC{n}_MAX"],
+            trim_us=v[f"RC{n}_TRIM"],
+            dead_zone_us=v[f"RC{n}_DZ"],
+            reversed=bool(v[f"RC{n}_REVERSED"]),
+        )
+        for n in range(1, CHANNEL_COUNT + 1)
+    )
+    return RcSettings(
+        channels=channels,
+        roll=int(v["RCMAP_ROLL"]),
+        pitch=int(v["RCMAP_PITCH"]),
+        throttle=int(v["RCMAP_THROTTLE"]),
+        yaw=int(v["RCMAP_YAW"]),
+        override_time_s=v["RC_OVERRIDE_TIME"],
+        failure=int(v.get("SIM_RC_FAIL", 0)),
     )
 
 

@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from autopilot.events import Refusal
 from autopilot.modes import ModeLogic
+from autopilot.rc_input import RcInput
 from sitl.mavlink.command_request import Datum
 from sitl.mavlink.missions import MissionProtocol
 from sitl.mavlink.params import ParameterStore
@@ -56,6 +57,7 @@ class VehicleFace(Protocol):
     home: Home
     mission_current: int
     storage: VehicleStorage
+    rc: RcInput  # the pilot's input: the receiver and the ground station's overrides
 
     @property
     def time_s(self) -> float:

@@ -69,6 +69,21 @@ def on_heartbeat(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) 
         vehicle.heard_gcs()
 
 
+def on_rc_channels_override(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """RC_CHANNELS_OVERRIDE, only from SYSID_MYGCS (ArduPilot's): the channels it sets (:mod:`autopilot.rc_input`),
+    held for RC_OVERRIDE_TIME of wall time."""
+    if m.get_srcSystem() == int(vehicle.parameters["SYSID_MYGCS"]):
+        vehicle.rc.rc_override([int(getattr(m, f"chan{i}_raw")) for i in range(1, 19)], vehicle.wall_clock())
+
+
+def on_manual_control(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
+    """MANUAL_CONTROL from SYSID_MYGCS: its axes onto the stick channels (Copter's mapping); it counts as the ground
+    station's heartbeat too, as ArduPilot's."""
+    if m.get_srcSystem() == int(vehicle.parameters["SYSID_MYGCS"]):
+        vehicle.rc.manual_control(int(m.x), int(m.y), int(m.z), int(m.r), vehicle.wall_clock())
+        vehicle.heard_gcs()
+
+
 def on_timesync(vehicle: VehicleFace, peer: Peer, m: mavlink2.MAVLink_message) -> None:
     if m.tc1 == 0:
         vehicle.send(M.MAVLink_timesync_message(int(vehicle.time_s * 1e9), m.ts1), [peer])
@@ -252,6 +267,8 @@ HANDLERS: dict[int, Handler] = {
     M.MAVLINK_MSG_ID_PARAM_SET: on_param_set,
     M.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: on_set_position_target_local_ned,
     M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: on_set_position_target_global_int,
+    M.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE: on_rc_channels_override,
+    M.MAVLINK_MSG_ID_MANUAL_CONTROL: on_manual_control,
 }
 
 
@@ -263,5 +280,7 @@ def dispatch(vehicle: VehicleFace, system_id: int, peer: Peer, message: mavlink2
         return
     system = getattr(message, "target_system", system_id)
     component = getattr(message, "target_component", 0)
+    if getattr(message, "target", system_id) != system_id:  # MANUAL_CONTROL names its vehicle: no broadcast
+        return
     if system in (0, system_id) and component in (0, 1):
         handler(vehicle, peer, message)

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from autopilot.events import Event, Severity
 from autopilot.fence import FenceZones
 from autopilot.mission import MissionStep
-from autopilot.modes import ModeLogic
+from autopilot.modes import MISSION_MODES, ModeLogic
 from sitl.mavlink.command_request import Datum
 from sitl.mavlink.missions import (
     CAPACITY,
@@ -27,7 +27,7 @@ from sitl.mavlink.missions import (
     save_wpl,
 )
 from sitl.mavlink.params import ParameterStore
-from sitl.mavlink.view import Home
+from sitl.mavlink.view import Home, MissionView
 
 M = mavlink2
 NAMES = {
@@ -84,6 +84,13 @@ class MissionStore:
         """The mission as the executor's steps (seed frame)."""
         home, datum = self.home, Datum(self.home.alt_m, float(self.modes.home_m[2]))
         return mission_steps(self.protocols[M.MAV_MISSION_TYPE_MISSION].items, home.lat_deg, home.lon_deg, datum)
+
+    def view(self, current: int) -> MissionView:
+        """MISSION_CURRENT's view with item ``current`` the one flown (the process's, set by AUTO and the commands)."""
+        modes = self.modes
+        flying = modes.mode in MISSION_MODES and modes.flying
+        count = self.protocols[M.MAV_MISSION_TYPE_MISSION].count
+        return MissionView(current, count, flying, modes.mission_finished)
 
     def zones(self) -> FenceZones:
         """The fence's zones (seed frame)."""

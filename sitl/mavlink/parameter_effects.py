@@ -28,7 +28,9 @@ from autopilot.parameter_table import (
     default_values,
     horizontal_accel_limit,
     navigation_gates,
+    rc_settings,
 )
+from autopilot.rc_input import RcInput
 from sitl.battery_pack import Battery
 from sitl.mavlink.params import BY_NAME, ParameterStore
 from sitl.simulated_vehicle import SimulatedVehicle
@@ -95,6 +97,7 @@ class ParameterEffects:
         self.vehicle = vehicle
         self.battery = battery
         self.modes = modes
+        self.rc = RcInput()  # the pilot's input: RCn_*, RCMAP_*, RC_OVERRIDE_TIME, SIM_RC_FAIL
         self.world = world
         self.latitude_deg = latitude_deg
 
@@ -132,8 +135,9 @@ class ParameterEffects:
         return world.wind.blows and not world.aero.drags
 
     def apply_modes(self, values: dict[str, float]) -> None:
-        """The values into the mode machine's settings, the navigation gates and the idle speed."""
+        """The values into the mode machine's settings, the RC input's, the navigation gates and the idle speed."""
         self.modes.configure(configure_modes(values, self.vehicle.params.gravity_m_s2), self.vehicle.time_s)
+        self.rc.settings = rc_settings(values)
         self.vehicle.set_navigation_gates(navigation_gates(values))
         self.vehicle.idle_speed_rad_s = values["IDLE_SPEED"]
 

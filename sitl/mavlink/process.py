@@ -43,7 +43,7 @@ from sitl.mavlink.prearm import PrearmChecks
 from sitl.mavlink.snapshot import vehicle_view
 from sitl.mavlink.storage import VehicleStorage
 from sitl.mavlink.telemetry import ENCODERS, VERSION, encode
-from sitl.mavlink.view import Home, MissionView, VehicleView
+from sitl.mavlink.view import Home, VehicleView
 from sitl.physics import FLAG_REJECTED, ROTATION, ROTOR_SPEED
 from sitl.world import IDEAL, WorldProfile
 
@@ -79,6 +79,7 @@ class VehicleProcess:
         parameters.values["SIM_SPEEDUP"] = speedup  # the flag sets it at start, as sim_vehicle.py's --speedup
         self.effects, error = ParameterEffects.assemble(parameters.values, world, home.lat_deg, nav)
         self.vehicle, self.battery, self.modes = self.effects.vehicle, self.effects.battery, self.effects.modes
+        self.rc = self.effects.rc
         self.prearm = PrearmChecks(error)
         yaw_seed = -math.radians(heading_deg)
         self.vehicle.state[ROTATION] = frames.rotation_from_euler(0.0, 0.0, yaw_seed).reshape(9)
@@ -285,21 +286,18 @@ class VehicleProcess:
         self.outbox.statustext(text, severity)
 
     def _build_view(self) -> VehicleView:
-        modes = self.modes
-        in_mission = modes.mode in MISSION_MODES and modes.flying
-        count = self.missions[M.MAV_MISSION_TYPE_MISSION].count
-        mission = MissionView(self.mission_current, count, in_mission, modes.mission_finished)
         return vehicle_view(
             self.vehicle,
-            modes,
+            self.modes,
             self.battery,
             self.home,
             self.link.system_id,
-            mission,
-            modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
+            self.mission_store.view(self.mission_current),
+            self.modes.armed or not self.prearm_failures(),  # (armed: the checks passed)
             self.pacer.achieved_speedup(self.wall_clock(), self.vehicle.time_s),
             self.health,
             arming_checks=int(self.parameters["ARMING_CHECK"]) != 0,
+            rc_us=self.rc.channels_us(self.wall_clock()),
         )
 
 

@@ -59,9 +59,10 @@ def vehicle_view(
     achieved_speedup: float,
     health: NavigationHealth,
     arming_checks: bool = True,
+    rc_us: np.ndarray | None = None,
 ) -> VehicleView:
-    """The view of ``vehicle`` now; ``mission``, ``prearm_ok``, ``achieved_speedup`` and the navigation ``health``
-    (computed once per batch) are the process's own."""
+    """The view of ``vehicle`` now; ``mission``, ``prearm_ok``, ``achieved_speedup``, the navigation ``health``
+    (computed once per batch) and the RC channels ``rc_us`` [µs] (None: no RC input) are the process's own."""
     v, s, nav, setpoint = vehicle, vehicle.state, vehicle.navigation, vehicle.setpoint
     target = TargetView(
         frames.vector_seed_to_ned(setpoint[SETPOINT_POSITION]),
@@ -102,6 +103,7 @@ def vehicle_view(
             modes.settings.fence.enabled, int(fence.breached), fence.count, int(fence.last_breach_s * 1000)
         ),
         navigation=NavigationView(health, v.measurement, v.sensors.gps_satellites, _vibration_m_s2(v)),
+        rc_us=None if rc_us is None else rc_us.copy(),
     )
 
 

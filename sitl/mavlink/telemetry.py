@@ -608,16 +608,19 @@ def _version_word(version: tuple[int, int, int]) -> int:
 #: PWM of the outputs in SERVO_OUTPUT_RAW [µs]: a rotor from 1000 (stopped) to 2000 (ϖ_max), linear in |ϖ| (MOT_PWM_MIN
 #: and MOT_PWM_MAX's defaults); a tilt servo 1500 at α = 0, ±500 at ±90°, clipped to 1000–2000.
 PWM_MIN_US, PWM_MAX_US, PWM_TRIM_US = 1000, 2000, 1500
-#: RC_CHANNELS: the sticks at rest, as ArduPilot SITL's default RC (no transmitter: chancount 4, the rest unused).
-RC_NEUTRAL_US = 1500
 _UNUSED_RC = 65535  # UINT16_MAX: channel unused
 _RSSI_UNKNOWN = 255
 
 
 def rc_channels(v: VehicleView) -> list:
-    """RC_CHANNELS: four channels with the sticks centred (roll, pitch, throttle, yaw at 1500 µs); the vehicle flies
-    from the ground station, not a transmitter."""
-    return [M.MAVLink_rc_channels_message(v.time_boot_ms, 4, *[RC_NEUTRAL_US] * 4, *[_UNUSED_RC] * 14, _RSSI_UNKNOWN)]
+    """RC_CHANNELS: the 16 channels the autopilot reads (the simulated receiver with the ground station's overrides
+    over it, :mod:`autopilot.rc_input`), 17 and 18 unused; chancount 0 and every channel unused without RC input
+    (SIM_RC_FAIL 1, no override)."""
+    if v.rc_us is None:
+        return [M.MAVLink_rc_channels_message(v.time_boot_ms, 0, *[_UNUSED_RC] * 18, _RSSI_UNKNOWN)]
+    channels = [min(_UNUSED_RC, wire_int(us)) for us in v.rc_us]
+    unused = [_UNUSED_RC] * (18 - len(channels))
+    return [M.MAVLink_rc_channels_message(v.time_boot_ms, len(channels), *channels, *unused, _RSSI_UNKNOWN)]
 
 
 def servo_output_raw(v: VehicleView) -> list:

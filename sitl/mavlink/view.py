@@ -178,6 +178,7 @@ class VehicleView:
     battery: BatteryView = field(default_factory=BatteryView)
     fence: FenceView = field(default_factory=FenceView)
     navigation: NavigationView = field(default_factory=NavigationView)
+    rc_us: np.ndarray | None = None  # the RC channels the autopilot reads [µs] (RC_CHANNELS); None: no RC input
 
     @property
     def time_boot_ms(self) -> int:

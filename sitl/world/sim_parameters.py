@@ -34,6 +34,9 @@ SIM_DEFINITIONS: tuple[ParameterDefinition, ...] = (
     ParameterDefinition("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, False, "thrust factor of the motors in SIM_ENGINE_FAIL"),
     ParameterDefinition("SIM_ENGINE_FAIL", 0, 0, 15, True, "bitmask of the motors SIM_ENGINE_MUL applies to"),
     ParameterDefinition("SIM_GPS1_ENABLE", 1, 0, 1, True, "0: the GPS delivers nothing (ArduPilot's)"),
+    ParameterDefinition(
+        "SIM_RC_FAIL", 0, 0, 2, True, "RC receiver failure: 0 none, 1 no pulses, 2 neutral sticks, throttle 950 µs"
+    ),
     ParameterDefinition("SIM_GPS1_LAG_MS", 200, 0, 500, True, "GPS latency [ms]"),
     ParameterDefinition("SIM_GPS1_HZ", 10, 1, 20, True, "GPS update rate [Hz]"),
     ParameterDefinition("SIM_GPS1_NUMSATS", 10, 0, 50, True, "satellites the GPS reports"),
@@ -87,6 +90,7 @@ def sim_values(profile: WorldProfile) -> dict[str, float]:
         "SIM_ENGINE_MUL": 1.0,
         "SIM_ENGINE_FAIL": 0.0,
         "SIM_GPS1_ENABLE": 1.0,
+        "SIM_RC_FAIL": 0.0,
         "SIM_GPS1_LAG_MS": round(sensors.gps_lag_s * 1000.0),
         "SIM_GPS1_HZ": round(sensors.gps_rate_hz),
         "SIM_GPS1_NUMSATS": sensors.gps_satellites,

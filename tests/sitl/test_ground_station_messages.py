@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl.mavlink.telemetry import PWM_MAX_US, PWM_MIN_US, PWM_TRIM_US, RC_NEUTRAL_US
+from sitl.mavlink.telemetry import PWM_MAX_US, PWM_MIN_US, PWM_TRIM_US
 from sitl.physics import ROTOR_SPEED
 from tests.sitl.inprocess import InProcessVehicle, M
 
@@ -29,10 +29,11 @@ def hovering():
     vehicle.close()
 
 
-def test_rc_channels_are_sticks_at_rest(hovering) -> None:
+def test_rc_channels_are_the_transmitter_at_rest(hovering) -> None:
+    """ArduPilot SITL's RC input at rest: 16 channels, the sticks centred and the throttle low; 17, 18 unused."""
     rc = _request(hovering, M.MAVLINK_MSG_ID_RC_CHANNELS)
-    assert rc.chancount == 4 and [rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw] == [RC_NEUTRAL_US] * 4
-    assert rc.chan5_raw == rc.chan18_raw == 65535 and rc.rssi == 255  # unused, unknown
+    assert rc.chancount == 16 and [rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw] == [1500, 1500, 1000, 1500]
+    assert rc.chan16_raw == 1500 and rc.chan17_raw == rc.chan18_raw == 65535 and rc.rssi == 255  # unknown
 
 
 def test_servo_output_raw_maps_the_rotors_and_the_tilts_to_pwm(hovering) -> None:

@@ -276,7 +276,21 @@ class MessageCase:
 
 
 _LOCAL = M.MAV_FRAME_LOCAL_NED
+_KEEP = [65535] * 7 + [0] * 10  # RC_CHANNELS_OVERRIDE's channels 2–18 left as they are
 MESSAGE_CASES = {
+    M.MAVLINK_MSG_ID_RC_CHANNELS_OVERRIDE: MessageCase(
+        lambda: M.MAVLink_rc_channels_override_message(1, 1, 1700, *_KEEP),
+        (),
+        lambda b: b.process.rc.channels_us(b.process.wall_clock())[0] == 1700,  # from SYSID_MYGCS: channel 1 held
+    ),
+    M.MAVLINK_MSG_ID_MANUAL_CONTROL: MessageCase(
+        lambda: M.MAVLink_manual_control_message(1, 0, 0, 1000, 0, 0),
+        (),
+        lambda b: (
+            b.process.rc.channels_us(b.process.wall_clock())[2] == 1900  # full throttle on RCMAP_THROTTLE
+            and math.isfinite(b.process.last_gcs_wall)
+        ),  # and a heartbeat of the ground station
+    ),
     M.MAVLINK_MSG_ID_HEARTBEAT: MessageCase(
         lambda: M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3),
         (),
