@@ -124,6 +124,10 @@ def test_sim_speedup_sets_the_pace_not_the_world(effects) -> None:
             "AVOID_ENABLE",
             "WP_YAW_BEHAVIOR",
             "ANGLE_MAX",
+            "RC_OVERRIDE_TIME",
+            "SIM_RC_FAIL",
+            "RCMAP_YAW",
+            "RC3_MIN",
         ]
     ),
     value=st.one_of(st.floats(), st.sampled_from([0.0, -1.0, 1e300, -1e300, 2.0**31, 0.5])),
@@ -154,6 +158,17 @@ def test_the_new_parameters_at_any_value_are_refused_or_flown_inside_their_range
         assert modes.rally_limit_m == pytest.approx(1000.0 * flown)
     if name == "WP_YAW_BEHAVIOR":
         assert built.modes.waypoints.yaw_behavior == int(flown)
+    rc = built.rc.settings
+    if name == "RC_OVERRIDE_TIME":
+        assert rc.override_time_s == flown
+    if name == "SIM_RC_FAIL":
+        assert rc.failure == int(flown)
+    if name == "RCMAP_YAW":
+        assert rc.yaw == int(flown)
+    if name == "RC3_MIN":
+        assert rc.channels[2].min_us == flown
+    sticks = built.rc.sticks(0.0)  # whatever the settings, the sticks stay in their ranges
+    assert all(-1.0 <= v <= 1.0 for v in (sticks.roll, sticks.pitch, sticks.yaw)) and 0.0 <= sticks.throttle <= 1.0
     if name == "ANGLE_MAX":  # the position loop's bound, in place: g tan θ_max under MAX_ACC_XY's 6 m/s²
         limit = min(store["MAX_ACC_XY"], 9.80665 * math.tan(math.radians(flown / 100.0)))
         assert built.vehicle.autopilot_config.gains.max_horizontal_accel_m_s2 == pytest.approx(limit, rel=1e-3)
