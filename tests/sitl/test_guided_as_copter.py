@@ -200,3 +200,33 @@ def test_a_wpnav_speed_up_change_acts_on_the_climb_being_flown() -> None:
             assert np.array(climb) == pytest.approx(speed, abs=0.1)
     finally:
         vehicle.close()
+
+
+def test_a_wpnav_speed_dn_change_acts_on_the_descent_being_flown() -> None:
+    """WP_SPEED_DN: AUTO descending a long leg at WPNAV_SPEED_DN; a new WPNAV_SPEED_DN is the descent rate from then
+    on."""
+    vehicle = InProcessVehicle.start(AUTO_OPTIONS=3, WPNAV_SPEED_UP=500)
+    try:
+        items = [(M.MAV_CMD_NAV_TAKEOFF, RELATIVE, 0.0, 0.0, 120.0), (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 0.0, 0.0, 5.0)]
+        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
+        while vehicle.process.prearm_failures():
+            vehicle.run(0.5)
+        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
+        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        while vehicle.process.modes.mission_current != 2:  # the climb to 120 m done: the descent's leg
+            vehicle.run(0.5)
+            assert vehicle.time_s < 120.0
+        vehicle.run(6.0)
+        for speed in (1.5, 1.0, 2.5):
+            if speed != 1.5:  # WPNAV_SPEED_DN's default first
+                vehicle.send(
+                    M.MAVLink_param_set_message(1, 1, b"WPNAV_SPEED_DN", speed * 100.0, M.MAV_PARAM_TYPE_REAL32)
+                )
+                vehicle.run(5.0)
+            sink = []
+            for _ in range(20):
+                vehicle.run(0.1)
+                sink.append(-vehicle.velocity_m_s[2])
+            assert np.array(sink) == pytest.approx(speed, abs=0.1)
+    finally:
+        vehicle.close()
