@@ -478,11 +478,13 @@ def rally_points(
     items: tuple[MissionItem, ...], origin_lat_deg: float, origin_lon_deg: float, datum: Datum
 ) -> tuple[tuple[float, float, float], ...]:
     """The rally points (seed frame [m]) of stored RALLY items: where RTL may return instead of home."""
-    points = []
-    for item in items:
-        north, east = frames.local_from_global(origin_lat_deg, origin_lon_deg, item.x * 1e-7, item.y * 1e-7)
-        points.append((north, -east, datum.up_m(item.z, item.frame)))
-    return tuple(points)
+    return tuple((*_seed_xy(item, origin_lat_deg, origin_lon_deg), datum.up_m(item.z, item.frame)) for item in items)
+
+
+def _seed_xy(item: MissionItem, origin_lat_deg: float, origin_lon_deg: float) -> tuple[float, float]:
+    """The seed frame's X, Y [m] (north, west) of ``item``'s latitude and longitude [degE7]."""
+    north, east = frames.local_from_global(origin_lat_deg, origin_lon_deg, item.x * 1e-7, item.y * 1e-7)
+    return north, -east
 
 
 def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_deg: float) -> FenceZones:
@@ -490,8 +492,7 @@ def fence_zones(items: tuple[MissionItem, ...], home_lat_deg: float, home_lon_de
     (param1 the vertex count of their polygon) and circles (param1 the radius [m]); the return point is not used."""
 
     def seed_xy(item: MissionItem) -> tuple[float, float]:
-        north, east = frames.local_from_global(home_lat_deg, home_lon_deg, item.x * 1e-7, item.y * 1e-7)
-        return north, -east
+        return _seed_xy(item, home_lat_deg, home_lon_deg)
 
     polygons: dict[int, list[np.ndarray]] = {
         M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: [],

@@ -518,8 +518,9 @@ def test_a_leg_whose_climb_underflows_against_its_length_is_flown_at_its_speed()
 
 
 def test_jump_tag_items_jump_to_the_first_tag_of_their_name_as_do_jump() -> None:
-    """JUMP_TAG marks a place (done at once, never reported); DO_JUMP_TAG goes back to it param2 times, as DO_JUMP;
-    a tag the mission does not have ends the mission there (AP_Mission finds no command to fly)."""
+    """AP_Mission's jump tags (libraries/AP_Mission/AP_Mission.cpp, get_index_of_jump_tag): JUMP_TAG marks a
+    place (done at once, never reported); DO_JUMP_TAG goes back to it param2 times, as DO_JUMP; a tag the mission
+    does not have ends the mission there (AP_Mission finds no command to fly)."""
     steps = (
         MissionStep(1, NavCommand.WAYPOINT, (40.0, 0.0, 10.0)),
         MissionStep.from_params(2, NavCommand.JUMP_TAG, param1=7),
@@ -549,7 +550,8 @@ def _track(logic: ModeLogic, t0: float, t1: float, position: np.ndarray) -> tupl
 
 
 def test_pause_and_continue_brake_to_a_hold_and_fly_on_in_guided_and_auto() -> None:
-    """DO_PAUSE_CONTINUE as ArduPilot Copter: GUIDED pauses its goto and resumes it to the same destination; AUTO
+    """DO_PAUSE_CONTINUE as ArduPilot Copter's handle_command_pause_continue (ArduCopter/GCS_Mavlink.cpp, ModeGuided
+    and ModeAuto's pause/resume): GUIDED pauses its goto and resumes it to the same destination; AUTO
     pauses a leg (the item stays current) and resumes it from where it stopped; LOITER has no pause."""
     logic = ModeLogic(ModeSettings(waypoints=SETTINGS))
     refusal = logic.pause(False, 0.0)
@@ -624,6 +626,8 @@ def test_return_path_start_rejoins_the_path_after_its_marker_at_the_nearest_item
     ],
 )
 def test_rtl_returns_to_the_rally_point_ap_rally_would_choose(start, include_home, limit_m, lands_at) -> None:
+    """AP_Rally's calc_best_rally_or_home_location (libraries/AP_Rally/AP_Rally.cpp) and autotest's RTL_TO_RALLY:
+    the nearest rally point, home when nearer under RALLY_INCL_HOME or RALLY_LIMIT_KM."""
     logic = ModeLogic(ModeSettings(waypoints=SETTINGS, rally_include_home=include_home, rally_limit_m=limit_m))
     logic.rally_points_m = ((100.0, 0.0, 10.0), (-200.0, 0.0, 10.0))
     assert logic.set_mode(Mode.GUIDED, 0.0, np.zeros(3)) is None and logic.arm(0.0, []) is None
@@ -639,7 +643,8 @@ def test_rtl_returns_to_the_rally_point_ap_rally_would_choose(start, include_hom
 
 @pytest.mark.parametrize("behavior", [0, 1, 2, 3])
 def test_wp_yaw_behavior_faces_the_next_waypoint_except_home_under_2(behavior: int) -> None:
-    """WP_YAW_BEHAVIOR as ArduPilot's: 0 keeps the yaw; 1 and 3 face each leg's destination (a straight leg's course
+    """WP_YAW_BEHAVIOR as ArduPilot's (ArduCopter/autoyaw.cpp; autotest's WPYawBehaviour1RTL, MissionRTLYawBehaviour):
+    0 keeps the yaw; 1 and 3 face each leg's destination (a straight leg's course
     is its direction), the way home included; 2 the same except on the way home. A climb (no horizontal leg) keeps
     it."""
     steps = (

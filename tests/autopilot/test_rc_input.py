@@ -1,5 +1,7 @@
-"""The pilot's input (autopilot.rc_input), without a process: the receiver, RC_CHANNELS_OVERRIDE's and
-MANUAL_CONTROL's semantics as ArduPilot Copter's, their expiry, SIM_RC_FAIL, and the sticks the channels make."""
+"""The pilot's input (autopilot.rc_input), without a process: the receiver, RC_CHANNELS_OVERRIDE's semantics as
+ArduPilot's GCS_MAVLINK::handle_rc_channels_override (GCS_Common.cpp), MANUAL_CONTROL's as Copter's
+handle_manual_control_axes (ArduCopter/GCS_Mavlink.cpp), the override timeout (RC_Channels' RC_OVERRIDE_TIME),
+SIM_RC_FAIL (ArduPilot SITL's), and the sticks as RC_Channel.cpp's pwm_to_angle_dz_trim / pwm_to_range_dz."""
 
 from __future__ import annotations
 

@@ -35,6 +35,16 @@ def _yaw_rad(vehicle: InProcessVehicle) -> float:
     return float(frames.euler_from_rotation(vehicle.process.vehicle.state[ROTATION].reshape(3, 3))[2])
 
 
+def _fly_auto(vehicle: InProcessVehicle, items: list) -> None:
+    """Upload ``items`` (after home), wait for the pre-arm checks, AUTO and arm: the mission flies at once
+    (AUTO_OPTIONS 3)."""
+    assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
+    while vehicle.process.prearm_failures():
+        vehicle.run(0.5)
+    assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
+    assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+
+
 def test_do_change_speed_changes_the_goto_being_flown() -> None:
     """DO_CHANGE_SPEED_in_guided: a goto 2 km north, then 2, 10 and 4 m/s asked in turn, each held within ±0.2 m/s
     (this vehicle kept flying the leg at WPNAV_SPEED before: 9.94 m/s when 2 were asked)."""
@@ -53,18 +63,15 @@ def test_do_change_speed_changes_the_goto_being_flown() -> None:
 
 
 def test_a_wpnav_speed_change_acts_on_the_auto_leg_being_flown() -> None:
-    """WP_SPEED: WPNAV_SPEED set while AUTO flies a long leg changes that leg's speed, as AC_WPNav takes it."""
+    """autotest's WP_SPEED: WPNAV_SPEED set while AUTO flies a long leg changes that leg's speed, as AC_WPNav takes
+    it."""
     vehicle = InProcessVehicle.start(AUTO_OPTIONS=3)
     try:
         items = [
             (M.MAV_CMD_NAV_TAKEOFF, RELATIVE, 0.0, 0.0, 10.0),
             (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 2000.0, 0.0, 10.0),
         ]
-        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
-        while vehicle.process.prearm_failures():
-            vehicle.run(0.5)
-        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
-        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        _fly_auto(vehicle, items)
         vehicle.run(20.0)
         assert _ground_speeds(vehicle, 3.0) == pytest.approx(10.0, abs=0.2)  # WPNAV_SPEED's 1000 cm/s
         for speed in (7.0, 11.0):
@@ -86,11 +93,7 @@ def test_auto_entered_again_after_rtl_keeps_to_wpnav_speed() -> None:
             (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 300.0, 0.0, 10.0),
             (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 300.0, 300.0, 10.0),
         ]
-        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
-        while vehicle.process.prearm_failures():
-            vehicle.run(0.5)
-        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
-        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        _fly_auto(vehicle, items)
         vehicle.run(25.0)
         assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, RTL) == 0
         assert _ground_speeds(vehicle, 12.0).max() == pytest.approx(10.0, abs=0.2)  # home, at WPNAV_SPEED
@@ -177,15 +180,12 @@ def test_a_message_interval_is_kept_as_autotest_measures_it(hz: float) -> None:
 
 
 def test_a_wpnav_speed_up_change_acts_on_the_climb_being_flown() -> None:
-    """WP_SPEED_UP: AUTO climbing a long leg at WPNAV_SPEED_UP; a new WPNAV_SPEED_UP is the climb rate from then on."""
+    """autotest's WP_SPEED_UP: AUTO climbing a long leg at WPNAV_SPEED_UP; a new WPNAV_SPEED_UP is the climb rate from
+    then on."""
     vehicle = InProcessVehicle.start(AUTO_OPTIONS=3)
     try:
         items = [(M.MAV_CMD_NAV_TAKEOFF, RELATIVE, 0.0, 0.0, 5.0), (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 0.0, 0.0, 300.0)]
-        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
-        while vehicle.process.prearm_failures():
-            vehicle.run(0.5)
-        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
-        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        _fly_auto(vehicle, items)
         vehicle.run(12.0)
         for speed in (2.5, 1.5, 4.0):
             if speed != 2.5:  # WPNAV_SPEED_UP's default first
@@ -203,16 +203,12 @@ def test_a_wpnav_speed_up_change_acts_on_the_climb_being_flown() -> None:
 
 
 def test_a_wpnav_speed_dn_change_acts_on_the_descent_being_flown() -> None:
-    """WP_SPEED_DN: AUTO descending a long leg at WPNAV_SPEED_DN; a new WPNAV_SPEED_DN is the descent rate from then
-    on."""
+    """autotest's WP_SPEED_DN: AUTO descending a long leg at WPNAV_SPEED_DN; a new WPNAV_SPEED_DN is the descent rate
+    from then on."""
     vehicle = InProcessVehicle.start(AUTO_OPTIONS=3, WPNAV_SPEED_UP=500)
     try:
         items = [(M.MAV_CMD_NAV_TAKEOFF, RELATIVE, 0.0, 0.0, 120.0), (M.MAV_CMD_NAV_WAYPOINT, RELATIVE, 0.0, 0.0, 5.0)]
-        assert _upload(vehicle, items) == M.MAV_MISSION_ACCEPTED
-        while vehicle.process.prearm_failures():
-            vehicle.run(0.5)
-        assert vehicle.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO) == 0
-        assert vehicle.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        _fly_auto(vehicle, items)
         while vehicle.process.modes.mission_current != 2:  # the climb to 120 m done: the descent's leg
             vehicle.run(0.5)
             assert vehicle.time_s < 120.0
